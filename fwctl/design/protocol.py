@@ -1,0 +1,53 @@
+"""The small protocol every fwctl controller satisfies.
+
+A controller is reset at a trim point, then stepped at its own fixed sample period ``dt`` by the
+closed-loop harness. It sees the (true or estimated) 12-state vector in the :class:`fwctl.model.state.X`
+layout and a reference vector in the :class:`Ref` layout, and returns the 4 inputs in the
+:class:`fwctl.model.state.Ctrl` layout (absolute values, not deviations from trim).
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+class Ref(IntEnum):
+    """Index of each commanded quantity in the reference vector."""
+
+    ALTITUDE = 0  #: commanded altitude h [m]
+    COURSE = 1  #: commanded course chi [rad]
+    AIRSPEED = 2  #: commanded true airspeed Va [m/s]
+    SIDESLIP = 3  #: commanded sideslip beta [rad]
+
+
+NREF = len(Ref)
+REF_NAMES: tuple[str, ...] = ("altitude", "course", "airspeed", "sideslip")
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """Protocol shared by PID, LQR and MPC controllers.
+
+    Attributes
+    ----------
+    dt : float
+        Sample period [s].
+    name : str
+        Short name used in reports (``"pid"``, ``"lqr"``, ``"mpc"``...).
+    """
+
+    dt: float
+    name: str
+
+    def reset(self, t0: float = 0.0) -> None:
+        """Clear integrators, filters and warm starts; the next step starts from trim."""
+
+    def step(self, t: float, x: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Return the inputs, shape (NU,), for state ``x`` (NX,) and reference ``ref`` (NREF,) at time t [s]."""
+
+    def stats(self) -> dict[str, Any]:
+        """Controller-specific counters for the metrics (e.g. MPC fallbacks); may be empty."""

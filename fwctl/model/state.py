@@ -1,0 +1,93 @@
+"""Named state, input and wind layouts with a units table.
+
+Conventions: NED inertial frame, FRD body frame, ZYX (yaw-pitch-roll) Euler angles, all angles in
+radians, surfaces in radians, throttle a fraction in [0, 1]. Positive elevator is trailing edge down
+(nose-down moment, so ``C_m_delta_e < 0``); positive aileron gives a positive rolling moment; positive
+rudder gives a positive side force and a negative yawing moment.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import NamedTuple
+
+
+class X(IntEnum):
+    """Index of each state in the 12-element state vector."""
+
+    PN = 0  #: north position [m]
+    PE = 1  #: east position [m]
+    PD = 2  #: down position [m] (altitude h = -pd)
+    U = 3  #: body-x velocity [m/s]
+    V = 4  #: body-y velocity [m/s]
+    W = 5  #: body-z velocity [m/s]
+    PHI = 6  #: roll angle [rad]
+    THETA = 7  #: pitch angle [rad]
+    PSI = 8  #: yaw (heading) angle [rad]
+    P = 9  #: body roll rate [rad/s]
+    Q = 10  #: body pitch rate [rad/s]
+    R = 11  #: body yaw rate [rad/s]
+
+
+class Ctrl(IntEnum):
+    """Index of each input in the 4-element input vector."""
+
+    ELEVATOR = 0  #: delta_e [rad], trailing edge down positive
+    AILERON = 1  #: delta_a [rad], positive gives positive rolling moment
+    RUDDER = 2  #: delta_r [rad], positive gives positive side force, negative yaw moment
+    THROTTLE = 3  #: delta_t, fraction in [0, 1]
+
+
+class Wind(IntEnum):
+    """Index of each component of the 6-element wind vector fed to the dynamics."""
+
+    WN = 0  #: steady wind, north [m/s] (NED)
+    WE = 1  #: steady wind, east [m/s]
+    WD = 2  #: steady wind, down [m/s]
+    UG = 3  #: gust along body x [m/s]
+    VG = 4  #: gust along body y [m/s]
+    WG = 5  #: gust along body z [m/s]
+
+
+NX = len(X)
+NU = len(Ctrl)
+NW = len(Wind)
+
+STATE_NAMES: tuple[str, ...] = tuple(m.name.lower() for m in X)
+INPUT_NAMES: tuple[str, ...] = ("delta_e", "delta_a", "delta_r", "delta_t")
+WIND_NAMES: tuple[str, ...] = tuple(m.name.lower() for m in Wind)
+
+
+class Signal(NamedTuple):
+    """Description of one named signal: its unit, frame and sign convention."""
+
+    name: str
+    unit: str
+    frame: str
+    description: str
+
+
+STATE_TABLE: tuple[Signal, ...] = (
+    Signal("pn", "m", "NED", "north position"),
+    Signal("pe", "m", "NED", "east position"),
+    Signal("pd", "m", "NED", "down position; altitude h = -pd"),
+    Signal("u", "m/s", "body", "forward velocity"),
+    Signal("v", "m/s", "body", "rightward velocity"),
+    Signal("w", "m/s", "body", "downward velocity"),
+    Signal("phi", "rad", "Euler ZYX", "roll, right wing down positive"),
+    Signal("theta", "rad", "Euler ZYX", "pitch, nose up positive"),
+    Signal("psi", "rad", "Euler ZYX", "yaw from north, clockwise positive"),
+    Signal("p", "rad/s", "body", "roll rate"),
+    Signal("q", "rad/s", "body", "pitch rate"),
+    Signal("r", "rad/s", "body", "yaw rate"),
+)
+
+INPUT_TABLE: tuple[Signal, ...] = (
+    Signal("delta_e", "rad", "surface", "elevator, trailing edge down positive"),
+    Signal("delta_a", "rad", "surface", "aileron, positive rolls right"),
+    Signal("delta_r", "rad", "surface", "rudder, positive gives +side force, -yaw moment"),
+    Signal("delta_t", "-", "throttle", "throttle fraction in [0, 1]"),
+)
+
+#: Output names of the seed 001 (eq 125) output vector, in the order of :func:`fwctl.model.outputs`.
+OUTPUT_NAMES: tuple[str, ...] = STATE_NAMES + ("alpha", "beta", "gamma", "chi", "va", "rho")
