@@ -1,9 +1,10 @@
 """The small protocol every fwctl controller satisfies.
 
 A controller is reset at a trim point, then stepped at its own fixed sample period ``dt`` by the
-closed-loop harness. It sees the (true or estimated) 12-state vector in the :class:`fwctl.model.state.X`
-layout and a reference vector in the :class:`Ref` layout, and returns the 4 inputs in the
-:class:`fwctl.model.state.Ctrl` layout (absolute values, not deviations from trim).
+closed-loop harness. It sees the (true or estimated) observation vector in the
+:class:`fwctl.model.state.Obs` layout (the 12 states followed by airspeed, alpha, beta and course) and a
+reference vector in the :class:`Ref` layout, and returns the 4 inputs in the :class:`fwctl.model.state.Ctrl`
+layout (absolute values, not deviations from trim).
 """
 
 from __future__ import annotations
@@ -46,8 +47,8 @@ class Controller(Protocol):
     def reset(self, t0: float = 0.0) -> None:
         """Clear integrators, filters and warm starts; the next step starts from trim."""
 
-    def step(self, t: float, x: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Return the inputs, shape (NU,), for state ``x`` (NX,) and reference ``ref`` (NREF,) at time t [s]."""
+    def step(self, t: float, y: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Return the inputs, shape (NU,), for observation ``y`` (NOBS,) and reference ``ref`` (NREF,) at t [s]."""
 
     def stats(self) -> dict[str, Any]:
         """Controller-specific counters for the metrics (e.g. MPC fallbacks); may be empty."""

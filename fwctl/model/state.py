@@ -49,13 +49,41 @@ class Wind(IntEnum):
     WG = 5  #: gust along body z [m/s]
 
 
+class Obs(IntEnum):
+    """Index of each element of the observation vector a controller is stepped with.
+
+    The first 12 entries are the (true or estimated) states in the :class:`X` layout; the last four are
+    air data and course, which need the wind to compute from the states and are therefore supplied by
+    the harness (from the truth and the wind field, or from the estimator).
+    """
+
+    PN = 0
+    PE = 1
+    PD = 2
+    U = 3
+    V = 4
+    W = 5
+    PHI = 6
+    THETA = 7
+    PSI = 8
+    P = 9
+    Q = 10
+    R = 11
+    VA = 12  #: true airspeed [m/s]
+    ALPHA = 13  #: angle of attack [rad]
+    BETA = 14  #: sideslip [rad]
+    CHI = 15  #: course over ground [rad], wrapped to (-pi, pi]
+
+
 NX = len(X)
+NOBS = len(Obs)
 NU = len(Ctrl)
 NW = len(Wind)
 
 STATE_NAMES: tuple[str, ...] = tuple(m.name.lower() for m in X)
 INPUT_NAMES: tuple[str, ...] = ("delta_e", "delta_a", "delta_r", "delta_t")
 WIND_NAMES: tuple[str, ...] = tuple(m.name.lower() for m in Wind)
+OBS_NAMES: tuple[str, ...] = STATE_NAMES + ("va", "alpha", "beta", "chi")
 
 
 class Signal(NamedTuple):
