@@ -1,0 +1,1 @@
+"""Simulation: integration, scenarios, closed-loop harness, metrics and Monte-Carlo campaigns."""
