@@ -45,8 +45,12 @@ __all__ = [
 #: A float, a numpy array, or a CasADi symbolic expression.
 Scalar: TypeAlias = float | NDArray[np.float64] | ca.SX | ca.MX | ca.DM
 
-_NUMPY = SimpleNamespace(exp=np.exp, sqrt=np.sqrt, fmin=np.minimum, fmax=np.maximum)
-_CASADI = SimpleNamespace(exp=ca.exp, sqrt=ca.sqrt, fmin=ca.fmin, fmax=ca.fmax)
+_NUMPY = SimpleNamespace(
+    exp=np.exp, sqrt=np.sqrt, fmin=np.minimum, fmax=np.maximum, expm1=np.expm1, log1p=np.log1p
+)
+_CASADI = SimpleNamespace(
+    exp=ca.exp, sqrt=ca.sqrt, fmin=ca.fmin, fmax=ca.fmax, expm1=ca.expm1, log1p=ca.log1p
+)
 
 
 def is_symbolic(x: Any) -> bool:
@@ -500,8 +504,9 @@ def cas_from_tas(tas: Scalar, h: Scalar, atm: Atmosphere | None = None) -> Scala
     if not symbolic and np.any(np.asarray(m) >= 1.0):
         raise ValueError(f"cas_from_tas needs a subsonic airspeed (M < 1), got M = {np.max(m):.3f}")
     p = atm.pressure(h)
-    qc = p * ((1.0 + 0.5 * (g - 1.0) * m**2) ** (g / (g - 1.0)) - 1.0)
-    cas = ops.sqrt(2.0 * a0**2 / (g - 1.0) * ((qc / p0 + 1.0) ** ((g - 1.0) / g) - 1.0))
+    # (1 + x) ** n - 1 written as expm1(n log1p(x)): no cancellation at low speed.
+    qc = p * ops.expm1(g / (g - 1.0) * ops.log1p(0.5 * (g - 1.0) * m**2))
+    cas = ops.sqrt(2.0 * a0**2 / (g - 1.0) * ops.expm1((g - 1.0) / g * ops.log1p(qc / p0)))
     if symbolic:
         return cas
     cas = np.asarray(cas, dtype=float)
@@ -541,9 +546,9 @@ def tas_from_cas(cas: Scalar, h: Scalar, atm: Atmosphere | None = None) -> Scala
     ops = _ops(cas, h)
     if not symbolic:
         cas = _check_speed(cas, "cas")
-    qc = p0 * ((1.0 + 0.5 * (g - 1.0) * (cas / a0) ** 2) ** (g / (g - 1.0)) - 1.0)
+    qc = p0 * ops.expm1(g / (g - 1.0) * ops.log1p(0.5 * (g - 1.0) * (cas / a0) ** 2))
     p = atm.pressure(h)
-    m = ops.sqrt(2.0 / (g - 1.0) * ((qc / p + 1.0) ** ((g - 1.0) / g) - 1.0))
+    m = ops.sqrt(2.0 / (g - 1.0) * ops.expm1((g - 1.0) / g * ops.log1p(qc / p)))
     if not symbolic and np.any(np.asarray(m) >= 1.0):
         raise ValueError(f"tas_from_cas result is not subsonic (M = {np.max(m):.3f}); formula invalid")
     tas = m * atm.speed_of_sound(h)
