@@ -1,0 +1,833 @@
+"""Resumable Monte-Carlo campaign runner on Dask distributed.
+
+A campaign is a list of :class:`RunSpec` (one per Monte-Carlo draw) and a *task*, a picklable callable
+``task(spec) -> dict`` that flies every controller on that draw. :func:`run_campaign` executes the task for
+each spec on a Dask cluster (a local process cluster by default, or an existing scheduler), appending each
+run's record to ``out_dir/results.jsonl`` the moment it reaches the client. The file is the campaign's only
+state: calling :func:`run_campaign` again with the same ``out_dir`` runs only what is missing.
+
+Guarantees
+----------
+- **Durable**: each record is written, flushed and fsynced before the next one is handled; a crash loses at
+  most the runs in flight (they are re-run on resume) and can leave at most one torn last line, which readers
+  skip and the next writer truncates.
+- **Exactly once**: the client writes a run_id only if the file has no record for it yet, so a task that Dask
+  re-executes (after a worker dies) or a duplicate delivery still yields one line per run.
+- **Isolated failures**: an exception raised by the task is caught on the worker and recorded as an
+  ``"error"`` record (exception type, message, traceback); the campaign goes on. A run that keeps killing
+  workers is recorded with ``error_type`` ``"KilledWorker"``.
+
+The record layout is described in :mod:`fwctl.sim.campaign_store`; :func:`summarize` describes the
+layout of the task result it aggregates.
+
+Notes
+-----
+Task functions must be importable (or picklable by value, e.g. closures) on the workers. With a local cluster
+the workers are spawned processes, so a script that calls :func:`run_campaign` at import time needs an
+``if __name__ == "__main__":`` guard.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import socket
+import sys
+import time
+import traceback
+import uuid
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import CancelledError
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fwctl.sim.campaign_store import (
+    META_NAME,
+    RESULTS_NAME,
+    ResultWriter,
+    best_records,
+    directory_lock,
+    load_results,
+    rewrite_results,
+    scan_results,
+    write_json_atomic,
+)
+
+__all__ = [
+    "CampaignAbortedError",
+    "CampaignSummary",
+    "RunSpec",
+    "draw_specs",
+    "execute_run",
+    "load_results",
+    "measure_throughput",
+    "run_campaign",
+    "summarize",
+    "synthetic_task",
+]
+
+META_FORMAT = "fwctl-campaign/1"
+_MAX_ERROR_CHARS = 2000
+_MAX_TRACEBACK_CHARS = 8000
+
+
+class CampaignAbortedError(RuntimeError):
+    """The cluster cancelled the campaign's work (e.g. the scheduler was lost); results so far are kept."""
+
+
+def _json_default(obj: object) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    raise TypeError(f"object of type {type(obj).__name__} is not JSON-serializable")
+
+
+def _to_json(obj: Any, *, allow_nan: bool) -> Any:
+    """Round-trip through JSON: plain Python types out (numpy scalars and arrays converted)."""
+    return json.loads(json.dumps(obj, default=_json_default, allow_nan=allow_nan))
+
+
+@dataclass(frozen=True, slots=True)
+class RunSpec:
+    """One Monte-Carlo draw.
+
+    Parameters
+    ----------
+    run_id : str
+        Unique, stable name of the run within its campaign (the resume key).
+    seed : int
+        Non-negative seed for the run's own randomness (e.g. the gust realisation).
+    params : dict
+        JSON-serializable draw, e.g. perturbation factors of the aircraft parameters (dimensionless). It is
+        normalised on construction to plain JSON types (numpy scalars and arrays converted); NaN and infinity
+        are rejected.
+    """
+
+    run_id: str
+    seed: int
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.run_id, str) or not self.run_id.strip():
+            raise ValueError(f"run_id must be a non-empty string, got {self.run_id!r}")
+        if any(c in self.run_id for c in "\r\n"):
+            raise ValueError(f"run_id must not contain line breaks, got {self.run_id!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer):
+            raise ValueError(f"seed must be an int, got {type(self.seed).__name__}")
+        if self.seed < 0:
+            raise ValueError(f"seed must be non-negative, got {self.seed}")
+        if not isinstance(self.params, Mapping):
+            raise ValueError(f"params must be a dict, got {type(self.params).__name__}")
+        try:
+            params = _to_json(dict(self.params), allow_nan=False)
+        except (TypeError, ValueError) as exc:
+            msg = f"params of run {self.run_id!r} must be JSON-serializable and finite: {exc}"
+            raise ValueError(msg) from exc
+        object.__setattr__(self, "seed", int(self.seed))
+        object.__setattr__(self, "params", params)
+
+
+def draw_specs(
+    n_runs: int,
+    base_seed: int,
+    perturb: Callable[[np.random.Generator], Mapping[str, Any]] | None = None,
+) -> list[RunSpec]:
+    """Draw the run specifications of a campaign, deterministically from one seed.
+
+    Run ``i`` gets the generator
+    ``np.random.default_rng(np.random.SeedSequence(base_seed).spawn(n_runs)[i])``; its first draw is the
+    run's ``seed`` (an integer in [0, 2**63)), then ``perturb(rng)`` draws ``params``.
+
+    Parameters
+    ----------
+    n_runs : int
+        Number of runs (>= 0).
+    base_seed : int
+        Non-negative campaign seed.
+    perturb : callable, optional
+        ``perturb(rng) -> dict`` of JSON-serializable parameters (e.g. multiplicative perturbation factors).
+        ``None`` gives empty params.
+
+    Returns
+    -------
+    list of RunSpec
+        ``run_id`` is ``f"run{i:06d}"``. Because ``SeedSequence.spawn`` is prefix-stable, the first ``k``
+        specs of a larger campaign equal those of a ``k``-run campaign, so a campaign can be extended by
+        resuming it with more runs.
+
+    Raises
+    ------
+    ValueError
+        If ``n_runs`` or ``base_seed`` is not a non-negative int, or ``perturb`` returns a non-dict or
+        non-serializable value.
+    """
+    for name, value in (("n_runs", n_runs), ("base_seed", base_seed)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+            raise ValueError(f"{name} must be a non-negative int, got {value!r}")
+    if perturb is not None and not callable(perturb):
+        raise ValueError("perturb must be callable or None")
+    specs = []
+    for i, child in enumerate(np.random.SeedSequence(int(base_seed)).spawn(int(n_runs))):
+        rng = np.random.default_rng(child)
+        seed = int(rng.integers(0, 2**63, dtype=np.int64))
+        params = {} if perturb is None else perturb(rng)
+        if not isinstance(params, Mapping):
+            raise ValueError(f"perturb must return a dict, got {type(params).__name__}")
+        specs.append(RunSpec(run_id=f"run{i:06d}", seed=seed, params=dict(params)))
+    return specs
+
+
+def _utcnow() -> str:
+    return datetime.now(UTC).isoformat(timespec="milliseconds")
+
+
+def _exc_type_name(exc: BaseException) -> str:
+    cls = type(exc)
+    return cls.__qualname__ if cls.__module__ == "builtins" else f"{cls.__module__}.{cls.__qualname__}"
+
+
+def _task_name(task: Callable[..., Any]) -> str:
+    func = task.func if isinstance(task, partial) else task
+    module = getattr(func, "__module__", None) or "?"
+    name = getattr(func, "__qualname__", None) or type(func).__qualname__
+    return f"{module}:{name}"
+
+
+def _current_worker() -> str | None:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return None
+
+
+def _error_fields(exc: BaseException, *, with_traceback: bool) -> dict[str, Any]:
+    kind = _exc_type_name(exc)
+    tb = "".join(traceback.format_exception(exc))[-_MAX_TRACEBACK_CHARS:] if with_traceback else None
+    return {
+        "status": "error",
+        "result": None,
+        "error": f"{kind}: {exc}"[:_MAX_ERROR_CHARS],
+        "error_type": kind,
+        "traceback": tb,
+    }
+
+
+def execute_run(
+    spec: RunSpec, task: Callable[[RunSpec], Mapping[str, Any]], attempt: int = 1
+) -> dict[str, Any]:
+    """Run ``task(spec)`` and return its campaign record; never raises for an ordinary exception.
+
+    This is what runs on the Dask workers. The task's result must be a mapping that is JSON-serializable
+    after numpy scalars and arrays are converted to Python types; otherwise the run is an error.
+
+    Parameters
+    ----------
+    spec : RunSpec
+        The draw.
+    task : callable
+        ``task(spec) -> dict``.
+    attempt : int
+        1 for the first execution, 2 for the first retry, ...
+
+    Returns
+    -------
+    dict
+        Record with the layout of :mod:`fwctl.sim.campaign_store` (``status`` ``"ok"`` or ``"error"``).
+    """
+    t0 = time.perf_counter()
+    rec: dict[str, Any] = {"run_id": spec.run_id, "seed": spec.seed, "params": spec.params}
+    try:
+        out = task(spec)
+        if not isinstance(out, Mapping):
+            raise TypeError(f"task must return a dict, got {type(out).__name__}")
+        rec.update(status="ok", result=_to_json(dict(out), allow_nan=True), error=None, error_type=None)
+        rec["traceback"] = None
+    except Exception as exc:  # any task failure becomes an error record
+        rec.update(_error_fields(exc, with_traceback=True))
+    rec.update(
+        worker=_current_worker(),
+        pid=os.getpid(),
+        host=socket.gethostname(),
+        duration_s=time.perf_counter() - t0,
+        attempt=int(attempt),
+        finished_at=_utcnow(),
+    )
+    return rec
+
+
+def _client_side_error(spec: RunSpec, attempt: int, exc: BaseException) -> dict[str, Any]:
+    rec: dict[str, Any] = {"run_id": spec.run_id, "seed": spec.seed, "params": spec.params}
+    rec.update(_error_fields(exc, with_traceback=False))
+    rec.update(worker=None, pid=None, host=None, duration_s=None, attempt=attempt, finished_at=_utcnow())
+    return rec
+
+
+@dataclass(frozen=True, slots=True)
+class CampaignSummary:
+    """Outcome of one :func:`run_campaign` call.
+
+    Attributes
+    ----------
+    out_dir : Path
+        Campaign directory.
+    n_specs : int
+        Number of specs given.
+    n_skipped : int
+        Specs already recorded before this call (not run again).
+    n_run : int
+        Records written by this call.
+    n_ok, n_error : int
+        Final status counts over the given specs (whole file, not only this call).
+    n_retried : int
+        Resubmissions after a failed attempt (``retries``).
+    n_duplicates : int
+        Results received for a run already recorded and therefore discarded.
+    duration_s : float
+        Wall-clock duration of the call [s].
+    scheduler : str
+        ``"local"`` or the scheduler address given.
+    """
+
+    out_dir: Path
+    n_specs: int
+    n_skipped: int
+    n_run: int
+    n_ok: int
+    n_error: int
+    n_retried: int
+    n_duplicates: int
+    duration_s: float
+    scheduler: str
+
+
+@contextmanager
+def _open_client(scheduler: str | None, n_workers: int, threads_per_worker: int) -> Iterator[Any]:
+    from distributed import Client, LocalCluster
+
+    if scheduler is None:
+        with (
+            LocalCluster(
+                n_workers=n_workers,
+                threads_per_worker=threads_per_worker,
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+            ) as cluster,
+            Client(cluster, set_as_default=False) as client,
+        ):
+            yield client
+    elif scheduler.endswith(".json") and Path(scheduler).is_file():
+        with Client(scheduler_file=scheduler, set_as_default=False) as client:
+            yield client
+    else:
+        with Client(scheduler, set_as_default=False) as client:
+            yield client
+
+
+def _validate_specs(specs: Sequence[RunSpec]) -> list[RunSpec]:
+    out = list(specs)
+    seen: set[str] = set()
+    for s in out:
+        if not isinstance(s, RunSpec):
+            raise ValueError(f"specs must be RunSpec instances, got {type(s).__name__}")
+        if s.run_id in seen:
+            raise ValueError(f"duplicate run_id {s.run_id!r} in specs")
+        seen.add(s.run_id)
+    return out
+
+
+def _read_meta(path: Path) -> dict[str, Any]:
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}
+    return meta if isinstance(meta, dict) else {}
+
+
+def run_campaign(
+    specs: Sequence[RunSpec],
+    task: Callable[[RunSpec], Mapping[str, Any]],
+    out_dir: str | os.PathLike[str],
+    *,
+    scheduler: str | None = None,
+    n_workers: int = 2,
+    threads_per_worker: int = 1,
+    progress: bool = True,
+    retries: int = 1,
+    retry_failed: bool = False,
+    on_result: Callable[[dict[str, Any]], None] | None = None,
+    timeout: float | None = None,
+) -> CampaignSummary:
+    """Run (or resume) a campaign on Dask distributed, recording every run in ``out_dir``.
+
+    Parameters
+    ----------
+    specs : sequence of RunSpec
+        The runs, with unique ``run_id``.
+    task : callable
+        ``task(spec) -> dict``, picklable and importable on the workers (see module notes).
+    out_dir : path-like
+        Campaign directory (created if missing). Runs already recorded there with status ``"ok"`` are skipped,
+        as are recorded errors unless ``retry_failed``.
+    scheduler : str, optional
+        Address of an existing scheduler (``"tcp://host:port"``) or path of a scheduler file (``*.json``).
+        ``None`` starts a ``LocalCluster(processes=True)`` on 127.0.0.1 for the duration of the call.
+    n_workers : int
+        Worker processes of the local cluster (ignored with ``scheduler``).
+    threads_per_worker : int
+        Threads per local worker (ignored with ``scheduler``).
+    progress : bool
+        Show a tqdm progress bar on stderr.
+    retries : int
+        Extra attempts for a run whose attempt failed (task exception or ``KilledWorker``) before its error is
+        recorded. Deterministic failures repeat, so use 0 when the task is deterministic.
+    retry_failed : bool
+        Re-run specs recorded as ``"error"``; their error lines are removed (atomic rewrite) so the file keeps
+        one record per run.
+    on_result : callable, optional
+        Called on the client with each record right after it is durably written. An exception it raises
+        (e.g. ``KeyboardInterrupt``) stops the campaign; everything recorded so far is kept.
+    timeout : float, optional
+        Give up waiting after this many seconds [s] and raise ``TimeoutError`` (results so far are kept).
+
+    Returns
+    -------
+    CampaignSummary
+
+    Raises
+    ------
+    ValueError
+        Bad arguments, duplicate run_ids, or specs whose seed/params differ from those already recorded
+        under the same run_id in ``out_dir`` (a different campaign).
+    fwctl.sim.campaign_store.CampaignLockedError
+        If another process is running a campaign in ``out_dir``.
+    CampaignAbortedError
+        If the cluster cancels the work (e.g. the scheduler is lost).
+
+    Notes
+    -----
+    ``out_dir/campaign.json`` records the task name, spec count, scheduler (``"local"`` or the address), the
+    current session's ``started``/``finished`` times and status, and a ``sessions`` history.
+    """
+    specs = _validate_specs(specs)
+    if not callable(task):
+        raise ValueError("task must be callable")
+    for name, value, low in (
+        ("n_workers", n_workers, 1),
+        ("threads_per_worker", threads_per_worker, 1),
+        ("retries", retries, 0),
+    ):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
+    if timeout is not None and not (timeout > 0):
+        raise ValueError(f"timeout must be positive, got {timeout!r}")
+    if scheduler is not None and (not isinstance(scheduler, str) or not scheduler):
+        raise ValueError(f"scheduler must be an address string or None, got {scheduler!r}")
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    label = "local" if scheduler is None else scheduler
+    with directory_lock(out):
+        results_path = out / RESULTS_NAME
+        scan = scan_results(results_path)
+        best = best_records(scan.entries)
+        _check_consistent(specs, best, results_path)
+        spec_ids = {s.run_id for s in specs}
+        retry_ids = {
+            rid for rid, r in best.items() if retry_failed and r["status"] == "error" and rid in spec_ids
+        }
+        todo = [s for s in specs if s.run_id not in best or s.run_id in retry_ids]
+        if retry_ids:
+            keep = [
+                raw for raw, r in scan.entries if not (r["status"] == "error" and r["run_id"] in retry_ids)
+            ]
+            rewrite_results(results_path, keep)
+        status = {rid: r["status"] for rid, r in best.items() if rid not in retry_ids}
+        n_skipped = sum(1 for s in specs if s.run_id in status)
+
+        meta_path = out / META_NAME
+        meta = _read_meta(meta_path)
+        session: dict[str, Any] = {
+            "started": _utcnow(),
+            "finished": None,
+            "status": "running",
+            "scheduler": label,
+            "n_specs": len(specs),
+            "n_skipped": n_skipped,
+            "n_to_run": len(todo),
+            "retries": retries,
+            "retry_failed": retry_failed,
+            "host": socket.gethostname(),
+            "pid": os.getpid(),
+        }
+        meta.update(
+            format=META_FORMAT,
+            task=_task_name(task),
+            n_specs=len(specs),
+            scheduler=label,
+            created=meta.get("created", session["started"]),
+            started=session["started"],
+            finished=None,
+            status="running",
+        )
+        meta["sessions"] = [*meta.get("sessions", []), session]
+        write_json_atomic(meta_path, meta)
+
+        counters = {"n_run": 0, "n_retried": 0, "n_duplicates": 0}
+        outcome = "failed"
+        try:
+            if todo:
+                _execute(
+                    specs,
+                    todo,
+                    task,
+                    results_path,
+                    scheduler,
+                    n_workers,
+                    threads_per_worker,
+                    progress,
+                    retries,
+                    on_result,
+                    timeout,
+                    status,
+                    n_skipped,
+                    counters,
+                )
+            outcome = "finished"
+        except KeyboardInterrupt:
+            outcome = "interrupted"
+            raise
+        except TimeoutError:
+            outcome = "timeout"
+            raise
+        finally:
+            session.update(finished=_utcnow(), status=outcome, **counters)
+            meta.update(status=outcome, finished=session["finished"] if outcome == "finished" else None)
+            write_json_atomic(meta_path, meta)
+
+    return CampaignSummary(
+        out_dir=out,
+        n_specs=len(specs),
+        n_skipped=n_skipped,
+        n_run=counters["n_run"],
+        n_ok=sum(1 for s in specs if status.get(s.run_id) == "ok"),
+        n_error=sum(1 for s in specs if status.get(s.run_id) == "error"),
+        n_retried=counters["n_retried"],
+        n_duplicates=counters["n_duplicates"],
+        duration_s=time.perf_counter() - t_start,
+        scheduler=label,
+    )
+
+
+def _check_consistent(specs: Sequence[RunSpec], best: Mapping[str, dict[str, Any]], path: Path) -> None:
+    bad = [
+        s.run_id
+        for s in specs
+        if (r := best.get(s.run_id)) is not None and (r["seed"] != s.seed or r.get("params") != s.params)
+    ]
+    if bad:
+        raise ValueError(
+            f"{len(bad)} run(s) in {path} were recorded with a different seed or params than the given specs "
+            f"(first: {bad[:5]}); use a new out_dir or the original specs"
+        )
+
+
+def _execute(
+    specs: Sequence[RunSpec],
+    todo: Sequence[RunSpec],
+    task: Callable[[RunSpec], Mapping[str, Any]],
+    results_path: Path,
+    scheduler: str | None,
+    n_workers: int,
+    threads_per_worker: int,
+    progress: bool,
+    retries: int,
+    on_result: Callable[[dict[str, Any]], None] | None,
+    timeout: float | None,
+    status: dict[str, str],
+    n_skipped: int,
+    counters: dict[str, int],
+) -> None:
+    from distributed import as_completed
+    from tqdm.auto import tqdm
+
+    token = uuid.uuid4().hex[:8]  # keys unique per call, so campaigns sharing a scheduler never collide
+    pending: dict[str, tuple[RunSpec, int]] = {}
+    with (
+        _open_client(scheduler, n_workers, threads_per_worker) as client,
+        ResultWriter(results_path) as writer,
+        tqdm(
+            total=len(specs),
+            initial=n_skipped,
+            unit="run",
+            desc="campaign",
+            file=sys.stderr,
+            disable=not progress,
+            dynamic_ncols=True,
+        ) as bar,
+    ):
+
+        def submit(batch: Sequence[RunSpec], attempt: int) -> list[Any]:
+            keys = [f"run-{s.run_id}-{token}-a{attempt}" for s in batch]
+            futs = client.map(execute_run, batch, key=keys, pure=False, task=task, attempt=attempt)
+            for s, f in zip(batch, futs, strict=True):
+                pending[f.key] = (s, attempt)
+            return futs
+
+        ac = as_completed(submit(todo, 1), loop=client.loop, with_results=False, timeout=timeout)
+        n_err = sum(1 for v in status.values() if v == "error")
+        for fut in ac:
+            spec, attempt = pending.pop(fut.key)
+            try:
+                rec = fut.result()
+            except CancelledError as exc:
+                raise CampaignAbortedError(
+                    f"run {spec.run_id} was cancelled by the cluster; resume with the same out_dir"
+                ) from exc
+            except Exception as exc:  # KilledWorker, result deserialization, ...
+                rec = _client_side_error(spec, attempt, exc)
+            finally:
+                fut.release()
+            if rec["status"] == "error" and attempt <= retries:
+                counters["n_retried"] += 1
+                ac.update(submit([spec], attempt + 1))
+                continue
+            if spec.run_id in status:
+                counters["n_duplicates"] += 1
+                continue
+            writer.append(rec)
+            status[spec.run_id] = rec["status"]
+            counters["n_run"] += 1
+            bar.update(1)
+            if rec["status"] == "error":
+                n_err += 1
+                bar.set_postfix(errors=n_err, refresh=False)
+            if on_result is not None:
+                on_result(rec)
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool | np.bool_)
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    if not values:
+        return {k: math.nan for k in ("mean", "std", "p95", "min", "max")}
+    a = np.asarray(values, dtype=float)
+    return {
+        "mean": float(a.mean()),
+        "std": float(a.std(ddof=1)) if a.size > 1 else math.nan,
+        "p95": float(np.percentile(a, 95.0)),
+        "min": float(a.min()),
+        "max": float(a.max()),
+    }
+
+
+def summarize(
+    results: Sequence[Mapping[str, Any]],
+    metrics: list[str] | None = None,
+    *,
+    group_key: str | None = "controllers",
+    include_diverged: bool = False,
+) -> dict[str, Any]:
+    """Aggregate campaign records per group (e.g. per controller).
+
+    Expected task-result layout (``record["result"]`` of every ``"ok"`` record)::
+
+        {group_key: {group_name: {metric_name: number | None, ..., "diverged": bool}, ...}, ...}
+
+    for example ``{"controllers": {"pid": {"rms_alt": 1.2, "diverged": False}, "lqr": {...}}}``. With
+    ``group_key=None`` the whole result is one group named ``"all"``. ``"diverged"`` is reserved: a bool
+    flag, not a metric. Error records are only counted.
+
+    Parameters
+    ----------
+    results : sequence of dict
+        Records as returned by :func:`load_results`.
+    metrics : list of str, optional
+        Metrics to summarise. ``None``: every key with a numeric value (bool excluded) in any group.
+    group_key : str or None
+        Key of the per-group mapping in each result.
+    include_diverged : bool
+        Include the metric values of diverged runs in the statistics (default: exclude them, they are counted
+        in ``n_excluded_diverged``).
+
+    Returns
+    -------
+    dict
+        ``{"n_records", "n_ok", "n_error", "groups": {name: group}}`` where each group is
+        ``{"n_runs", "n_diverged", "n_diverged_unknown", "divergence_rate", "metrics": {metric: stats}}``
+        and ``stats`` is ``{"n", "n_missing", "n_excluded_diverged", "mean", "std", "p95", "min", "max"}``.
+        ``divergence_rate = n_diverged / (n_runs - n_diverged_unknown)`` (runs without a ``diverged`` flag
+        are unknown). Missing values (absent, ``None``, NaN or infinite) are counted in ``n_missing`` and
+        ignored. ``std`` is the sample standard deviation (ddof=1); ``p95`` is numpy's linearly interpolated
+        95th percentile. Undefined statistics (no values; std of one value) are NaN. Groups are in order of
+        first appearance; automatically found metrics are sorted by name.
+
+    Raises
+    ------
+    ValueError
+        If an ``"ok"`` record does not follow the layout, or a requested metric has a non-numeric value.
+    """
+    n_ok = n_error = 0
+    per_group: dict[str, list[tuple[str, Mapping[str, Any]]]] = {}
+    for rec in results:
+        if rec.get("status") != "ok":
+            n_error += 1
+            continue
+        n_ok += 1
+        rid = rec.get("run_id", "?")
+        res = rec.get("result")
+        if not isinstance(res, Mapping):
+            raise ValueError(f"run {rid}: result is not a dict")
+        groups = {"all": res} if group_key is None else res.get(group_key)
+        if not isinstance(groups, Mapping):
+            raise ValueError(f"run {rid}: result has no {group_key!r} mapping (expected layout in summarize)")
+        for name, g in groups.items():
+            if not isinstance(g, Mapping):
+                raise ValueError(f"run {rid}: group {name!r} is not a dict of metrics")
+            per_group.setdefault(str(name), []).append((rid, g))
+
+    out_groups: dict[str, Any] = {}
+    for name, rows in per_group.items():
+        names = metrics
+        if names is None:
+            names = sorted({k for _, g in rows for k, v in g.items() if k != "diverged" and _is_number(v)})
+        flags = [g.get("diverged") for _, g in rows]
+        for (rid, _), f in zip(rows, flags, strict=True):
+            if f is not None and not isinstance(f, bool | np.bool_):
+                raise ValueError(f"run {rid}: group {name!r} has non-bool 'diverged' {f!r}")
+        n_div = sum(1 for f in flags if f)
+        n_unknown = sum(1 for f in flags if f is None)
+        n_known = len(rows) - n_unknown
+        metric_stats: dict[str, Any] = {}
+        for m in names:
+            vals: list[float] = []
+            n_missing = n_excl = 0
+            for (rid, g), f in zip(rows, flags, strict=True):
+                v = g.get(m)
+                if v is not None and not _is_number(v):
+                    raise ValueError(f"run {rid}: metric {m!r} of group {name!r} is not numeric: {v!r}")
+                if v is None or not math.isfinite(float(v)):
+                    n_missing += 1
+                elif f and not include_diverged:
+                    n_excl += 1
+                else:
+                    vals.append(float(v))
+            metric_stats[m] = {
+                "n": len(vals),
+                "n_missing": n_missing,
+                "n_excluded_diverged": n_excl,
+                **_stats(vals),
+            }
+        out_groups[name] = {
+            "n_runs": len(rows),
+            "n_diverged": n_div,
+            "n_diverged_unknown": n_unknown,
+            "divergence_rate": n_div / n_known if n_known else math.nan,
+            "metrics": metric_stats,
+        }
+    return {"n_records": n_ok + n_error, "n_ok": n_ok, "n_error": n_error, "groups": out_groups}
+
+
+def measure_throughput(
+    task: Callable[[RunSpec], Mapping[str, Any]],
+    specs: Sequence[RunSpec],
+    n_workers: int,
+    *,
+    threads_per_worker: int = 1,
+) -> float:
+    """Measure campaign throughput on a fresh local cluster.
+
+    Cluster start-up and one warm-up run per worker (imports, task deserialisation) are excluded; the clock
+    covers submitting all specs until the last record is back on the client. Nothing is written to disk.
+
+    Parameters
+    ----------
+    task : callable
+        ``task(spec) -> dict``.
+    specs : sequence of RunSpec
+        Runs to time (at least one).
+    n_workers : int
+        Local worker processes (>= 1).
+    threads_per_worker : int
+        Threads per worker.
+
+    Returns
+    -------
+    float
+        Throughput [runs/s].
+
+    Raises
+    ------
+    ValueError
+        On empty specs or a bad worker count.
+    RuntimeError
+        If any run fails (the throughput of failures is meaningless).
+    """
+    specs = _validate_specs(specs)
+    if not specs:
+        raise ValueError("specs must not be empty")
+    for name, value in (("n_workers", n_workers), ("threads_per_worker", threads_per_worker)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"{name} must be an int >= 1, got {value!r}")
+    token = uuid.uuid4().hex[:8]
+    with _open_client(None, n_workers, threads_per_worker) as client:
+        client.wait_for_workers(n_workers, timeout=120)
+        warm = [
+            client.submit(execute_run, specs[0], task, key=f"warmup-{token}-{i}", workers=[addr], pure=False)
+            for i, addr in enumerate(client.nthreads())
+        ]
+        client.gather(warm)
+        t0 = time.perf_counter()
+        futs = client.map(
+            execute_run, specs, key=[f"bench-{s.run_id}-{token}" for s in specs], pure=False, task=task
+        )
+        records = client.gather(futs)
+        elapsed = time.perf_counter() - t0
+    failed = [r for r in records if r["status"] != "ok"]
+    if failed:
+        msg = f"{len(failed)} run(s) failed during the throughput measurement: {failed[0]['error']}"
+        raise RuntimeError(msg)
+    return len(specs) / elapsed
+
+
+def synthetic_task(spec: RunSpec) -> dict[str, Any]:
+    """Synthetic campaign task for benchmarks and smoke tests: burns CPU, returns seeded fake metrics.
+
+    Parameters
+    ----------
+    spec : RunSpec
+        ``spec.params["cpu_s"]`` is the CPU time to burn [s] (default 0.05).
+
+    Returns
+    -------
+    dict
+        ``{"controllers": {"a": {"score": x, "diverged": False}, "b": {...}}}`` with ``x`` drawn from
+        ``np.random.default_rng(spec.seed)``.
+    """
+    cpu_s = float(spec.params.get("cpu_s", 0.05))
+    if not (cpu_s >= 0.0 and math.isfinite(cpu_s)):
+        raise ValueError(f"cpu_s must be a finite non-negative time [s], got {cpu_s}")
+    t_end = time.process_time() + cpu_s
+    acc = 0.0
+    while time.process_time() < t_end:
+        for k in range(2000):
+            acc += math.sin(k)
+    rng = np.random.default_rng(spec.seed)
+    return {
+        "controllers": {name: {"score": float(rng.normal()), "diverged": False} for name in ("a", "b")},
+        "cpu_s": cpu_s,
+        "checksum": acc,
+    }
