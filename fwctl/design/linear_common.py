@@ -1,0 +1,640 @@
+"""Shared pieces of the linear designs (LQR and MPC): plant interface, weights, limits, augmentation.
+
+Both :mod:`fwctl.design.lqr` and :mod:`fwctl.design.mpc` work on the same *augmented* discrete-time
+model of a subsystem ("lon", "lat" or "full") of a linearization about trim:
+
+* the ZOH discretization of the selected states / inputs of the continuous Jacobians ``(A, B)``;
+* integrator states of the tracked-output errors, ``xi[k+1] = xi[k] + dt * (y_t[k] - r)`` with
+  ``y_t = C_t dx + D_t du`` (forward-Euler sum of the error, which gives zero steady-state error);
+* Bryson's-rule weights and the discrete algebraic Riccati solution (via :func:`control.dlqr`).
+
+The linear model is duck-typed: anything with attributes ``A`` (12, 12), ``B`` (12, 4), ``C`` (ny, 12),
+``D`` (ny, 4), ``x0`` (12,), ``u0`` (4,) and ``output_names`` (ny names, containing ``"pd"``, ``"va"``,
+``"beta"`` and ``"chi"``) works, e.g. :class:`fwctl.model.linearize.LinearModel` or :class:`LinearPlant`.
+
+Tracked outputs and their reference / observation indices:
+
+============  ===================  ==============  ==============
+tracked       model row            reference       observation
+============  ===================  ==============  ==============
+altitude      ``-C["pd"]``         Ref.ALTITUDE    ``-y[Obs.PD]``
+course        ``C["chi"]``         Ref.COURSE      ``y[Obs.CHI]``
+airspeed      ``C["va"]``          Ref.AIRSPEED    ``y[Obs.VA]``
+sideslip      ``C["beta"]``        Ref.SIDESLIP    ``y[Obs.BETA]``
+============  ===================  ==============  ==============
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Protocol
+
+import control
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from fwctl.design.protocol import Ref
+from fwctl.model.state import NU, NX, OUTPUT_NAMES, Ctrl, Obs, X
+
+FloatArray = NDArray[np.float64]
+
+TRACKED: tuple[str, ...] = ("altitude", "course", "airspeed", "sideslip")
+#: Reference index of each tracked output.
+TRACKED_REF: dict[str, int] = {
+    "altitude": int(Ref.ALTITUDE),
+    "course": int(Ref.COURSE),
+    "airspeed": int(Ref.AIRSPEED),
+    "sideslip": int(Ref.SIDESLIP),
+}
+_ANGLE_STATES = (int(X.PHI), int(X.THETA), int(X.PSI))
+
+
+class LinearSystemLike(Protocol):
+    """Duck-typed linear model about trim (the fields of ``fwctl.model.linearize.LinearModel``)."""
+
+    A: FloatArray
+    B: FloatArray
+    C: FloatArray
+    D: FloatArray
+    x0: FloatArray
+    u0: FloatArray
+    output_names: tuple[str, ...]
+
+
+def wrap_pi(angle: Any) -> Any:
+    """Wrap an angle [rad] (scalar or array) to the interval (-pi, pi]."""
+    a = np.asarray(angle, dtype=float)
+    w = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+    return float(w) if w.ndim == 0 else w
+
+
+@dataclass(frozen=True)
+class LinearPlant:
+    """Minimal linear model about trim (same fields as ``fwctl.model.linearize.LinearModel``).
+
+    Attributes
+    ----------
+    A : ndarray, shape (NX, NX)
+        Continuous-time state Jacobian [1/s] in the :class:`~fwctl.model.state.X` layout.
+    B : ndarray, shape (NX, NU)
+        Continuous-time input Jacobian in the :class:`~fwctl.model.state.Ctrl` layout.
+    C : ndarray, shape (ny, NX)
+        Output Jacobian, rows named by ``output_names``.
+    D : ndarray, shape (ny, NU)
+        Output feedthrough.
+    x0 : ndarray, shape (NX,)
+        Trim state.
+    u0 : ndarray, shape (NU,)
+        Trim input.
+    output_names : tuple of str
+        Name of each output row.
+    """
+
+    A: FloatArray
+    B: FloatArray
+    C: FloatArray
+    D: FloatArray
+    x0: FloatArray
+    u0: FloatArray
+    output_names: tuple[str, ...] = OUTPUT_NAMES
+
+    def __post_init__(self) -> None:
+        for name, shape in (("A", (NX, NX)), ("B", (NX, NU)), ("x0", (NX,)), ("u0", (NU,))):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.shape != shape:
+                raise ValueError(f"LinearPlant.{name} must have shape {shape}, got {arr.shape}")
+            object.__setattr__(self, name, arr)
+        C = np.asarray(self.C, dtype=float)
+        D = np.asarray(self.D, dtype=float)
+        ny = len(self.output_names)
+        if C.shape != (ny, NX) or D.shape != (ny, NU):
+            raise ValueError(f"C, D must be ({ny}, {NX}) and ({ny}, {NU}), got {C.shape} and {D.shape}")
+        object.__setattr__(self, "C", C)
+        object.__setattr__(self, "D", D)
+        for name in ("A", "B", "C", "D", "x0", "u0"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise ValueError(f"LinearPlant.{name} has non-finite entries")
+
+
+def air_data_rows(x0: FloatArray) -> dict[str, FloatArray]:
+    """Output rows (1, NX) of alpha, beta, gamma, chi and Va linearized about a wings-level, no-wind trim.
+
+    Parameters
+    ----------
+    x0 : ndarray, shape (NX,)
+        Trim state; only u, v, w, theta, psi are used.
+
+    Returns
+    -------
+    dict of str to ndarray, shape (NX,)
+        ``alpha = atan2(w, u)``, ``beta = asin(v / Va)``, ``gamma = theta - alpha``,
+        ``chi = psi + beta`` (valid for small bank), ``va = |(u, v, w)|``.
+    """
+    u, v, w = float(x0[X.U]), float(x0[X.V]), float(x0[X.W])
+    va = math.sqrt(u * u + v * v + w * w)
+    if va <= 0.0:
+        raise ValueError("trim airspeed must be positive")
+    rows = {k: np.zeros(NX) for k in ("alpha", "beta", "gamma", "chi", "va")}
+    den = u * u + w * w
+    rows["alpha"][X.U], rows["alpha"][X.W] = -w / den, u / den
+    rows["va"][[X.U, X.V, X.W]] = np.array([u, v, w]) / va
+    c = 1.0 / (va * math.sqrt(max(1.0 - (v / va) ** 2, 1e-12)))
+    rows["beta"][[X.U, X.V, X.W]] = c * (np.array([0.0, 1.0, 0.0]) - v * np.array([u, v, w]) / va**2)
+    rows["gamma"][X.THETA] = 1.0
+    rows["gamma"] -= rows["alpha"]
+    rows["chi"][X.PSI] = 1.0
+    rows["chi"] += rows["beta"]
+    return rows
+
+
+def load_seed001_plant(path: Path | str) -> LinearPlant:
+    """Build the Cessna 172 linear plant from the seed 001 A / B table (``cessna172_seed001_AB.toml``).
+
+    The table's state order (x, y, z, phi, theta, psi, u, v, w, p, q, r) is permuted to the fwctl
+    :class:`~fwctl.model.state.X` layout; the output matrix is built for ``OUTPUT_NAMES`` with the 12 states
+    followed by the air-data rows of :func:`air_data_rows` and a zero density row.
+
+    Parameters
+    ----------
+    path : path-like
+        TOML file with ``[meta] x0, u0`` and ``[matrices] A, B`` in the seed order.
+    """
+    raw = tomllib.loads(Path(path).read_text())
+    seed_order = ("pn", "pe", "pd", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+    perm = np.array([seed_order.index(name) for name in (m.name.lower() for m in X)])
+    A_seed = np.asarray(raw["matrices"]["A"], dtype=float)
+    B_seed = np.asarray(raw["matrices"]["B"], dtype=float)
+    x0 = np.asarray(raw["meta"]["x0"], dtype=float)[perm]
+    rows = air_data_rows(x0)
+    C = np.vstack([np.eye(NX)] + [rows[k][None, :] for k in ("alpha", "beta", "gamma", "chi", "va")]
+                  + [np.zeros((1, NX))])
+    return LinearPlant(A=A_seed[np.ix_(perm, perm)], B=B_seed[perm, :], C=C, D=np.zeros((C.shape[0], NU)),
+                       x0=x0, u0=np.asarray(raw["meta"]["u0"], dtype=float), output_names=OUTPUT_NAMES)
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Actuator position and rate limits (absolute values, :class:`~fwctl.model.state.Ctrl` layout).
+
+    Attributes
+    ----------
+    u_min, u_max : tuple of 4 float
+        Lower / upper position limits: surfaces [rad], throttle [-].
+    rate_max : tuple of 4 float
+        Maximum rate of change: surfaces [rad/s], throttle [1/s]; ``inf`` disables a rate limit.
+    """
+
+    u_min: tuple[float, ...] = (-math.radians(25.0), -math.radians(25.0), -math.radians(25.0), 0.0)
+    u_max: tuple[float, ...] = (math.radians(25.0), math.radians(25.0), math.radians(25.0), 1.0)
+    rate_max: tuple[float, ...] = (math.radians(60.0), math.radians(60.0), math.radians(60.0), 1.0)
+
+    def __post_init__(self) -> None:
+        for name in ("u_min", "u_max", "rate_max"):
+            val = tuple(float(v) for v in getattr(self, name))
+            if len(val) != NU:
+                raise ValueError(f"ActuatorLimits.{name} needs {NU} entries, got {len(val)}")
+            if any(math.isnan(v) for v in val):
+                raise ValueError(f"ActuatorLimits.{name} has NaN entries")
+            object.__setattr__(self, name, val)
+        if any(lo >= hi for lo, hi in zip(self.u_min, self.u_max, strict=True)):
+            raise ValueError("ActuatorLimits: every u_min must be below its u_max")
+        if any(r <= 0.0 for r in self.rate_max):
+            raise ValueError("ActuatorLimits: rate_max must be positive (use inf for no limit)")
+
+    def arrays(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Return ``(u_min, u_max, rate_max)`` as float arrays of shape (NU,)."""
+        return np.array(self.u_min), np.array(self.u_max), np.array(self.rate_max)
+
+    @classmethod
+    def from_airframe_limits(cls, lim: Any, rate_max: tuple[float, ...] | None = None) -> ActuatorLimits:
+        """Build from any object with ``delta_e_min`` ... ``delta_t_max`` attributes [rad, -]."""
+        names = ("delta_e", "delta_a", "delta_r", "delta_t")
+        lo = tuple(float(getattr(lim, f"{n}_min")) for n in names)
+        hi = tuple(float(getattr(lim, f"{n}_max")) for n in names)
+        return cls(u_min=lo, u_max=hi, rate_max=cls().rate_max if rate_max is None else rate_max)
+
+
+_STATE_NAMES = tuple(m.name.lower() for m in X)
+_VEL_FIELDS = ("u", "v", "w", "airspeed", "airspeed_int")
+
+
+@dataclass(frozen=True)
+class BrysonWeights:
+    """Maximum acceptable deviations (Bryson's rule: weight = 1 / max^2); ``inf`` means no weight.
+
+    The defaults suit a small UAV at ~25 m/s as well as a light aircraft (Cessna 172 at 62 m/s);
+    :meth:`for_airspeed` scales the velocity-like entries with the trim airspeed.
+
+    Attributes
+    ----------
+    pd, u, v, w, phi, theta, psi, p, q, r : float
+        State deviations from trim [m, m/s, rad, rad/s]; ``pd`` and ``psi`` default to ``inf`` because
+        altitude and course are penalised as tracked outputs.
+    altitude, course, airspeed, sideslip : float
+        Tracking errors [m, rad, m/s, rad].
+    altitude_int, course_int, airspeed_int, sideslip_int : float
+        Integrals of the tracking errors [m s, rad s, m, rad s].
+    delta_e, delta_a, delta_r, delta_t : float
+        Input deviations from the steady-state input [rad, -].
+    rate_e, rate_a, rate_r, rate_t : float
+        Input rates for the MPC increment penalty [rad/s, 1/s] (weight ``1 / (rate * dt)^2``).
+    """
+
+    pd: float = math.inf
+    u: float = 5.0
+    v: float = 3.0
+    w: float = 3.0
+    phi: float = 0.6
+    theta: float = 0.3
+    psi: float = math.inf
+    p: float = 1.0
+    q: float = 0.5
+    r: float = 0.5
+    altitude: float = 5.0
+    course: float = 0.25
+    airspeed: float = 2.0
+    sideslip: float = 0.05
+    altitude_int: float = 10.0
+    course_int: float = 1.0
+    airspeed_int: float = 3.0
+    sideslip_int: float = 0.5
+    delta_e: float = 0.15
+    delta_a: float = 0.2
+    delta_r: float = 0.2
+    delta_t: float = 0.3
+    rate_e: float = 1.0
+    rate_a: float = 1.0
+    rate_r: float = 1.0
+    rate_t: float = 0.5
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, int | float) or math.isnan(v) or v <= 0.0:
+                raise ValueError(f"BrysonWeights.{f.name} must be a positive number or inf, got {v!r}")
+
+    @classmethod
+    def for_airspeed(cls, va: float, va_ref: float = 25.0, **overrides: float) -> BrysonWeights:
+        """Defaults with velocity-like deviations scaled by ``va / va_ref`` [m/s / m/s]."""
+        if not va > 0.0 or not va_ref > 0.0:
+            raise ValueError("airspeeds must be positive")
+        base = cls()
+        scaled = {k: getattr(base, k) * va / va_ref for k in _VEL_FIELDS}
+        scaled.update(overrides)
+        return cls(**scaled)
+
+    @staticmethod
+    def _w(dev: float) -> float:
+        return 0.0 if math.isinf(dev) else 1.0 / dev**2
+
+    def state_weights(self) -> FloatArray:
+        """Diagonal state weights, shape (NX,); pn and pe get no weight."""
+        return np.array([self._w(getattr(self, n, math.inf)) for n in _STATE_NAMES])
+
+    def output_weights(self, tracked: tuple[str, ...]) -> FloatArray:
+        """Diagonal tracking-error weights for the given tracked outputs."""
+        return np.array([self._w(getattr(self, n)) for n in tracked])
+
+    def integral_weights(self, tracked: tuple[str, ...]) -> FloatArray:
+        """Diagonal integral-state weights for the given tracked outputs."""
+        return np.array([self._w(getattr(self, n + "_int")) for n in tracked])
+
+    def input_weights(self) -> FloatArray:
+        """Diagonal input weights, shape (NU,)."""
+        return np.array([self._w(getattr(self, n)) for n in ("delta_e", "delta_a", "delta_r", "delta_t")])
+
+    def rate_weights(self, dt: float) -> FloatArray:
+        """Diagonal input-increment weights ``1 / (rate * dt)^2``, shape (NU,); dt [s]."""
+        return np.array([self._w(getattr(self, n) * dt) for n in ("rate_e", "rate_a", "rate_r", "rate_t")])
+
+
+@dataclass(frozen=True)
+class Subsystem:
+    """Selected states, inputs and tracked outputs of a decoupled (or the full) design."""
+
+    name: str
+    states: tuple[int, ...]
+    inputs: tuple[int, ...]
+    tracked: tuple[str, ...]
+
+
+LON = Subsystem("lon", (int(X.PD), int(X.U), int(X.W), int(X.THETA), int(X.Q)),
+                (int(Ctrl.ELEVATOR), int(Ctrl.THROTTLE)), ("altitude", "airspeed"))
+LAT = Subsystem("lat", (int(X.V), int(X.PHI), int(X.PSI), int(X.P), int(X.R)),
+                (int(Ctrl.AILERON), int(Ctrl.RUDDER)), ("course", "sideslip"))
+
+
+def tracked_rows(lin: LinearSystemLike, tracked: tuple[str, ...]) -> tuple[FloatArray, FloatArray]:
+    """Rows of C and D (full state / input width) for the tracked outputs (see module table)."""
+    names = tuple(lin.output_names)
+    src = {"altitude": ("pd", -1.0), "course": ("chi", 1.0), "airspeed": ("va", 1.0),
+           "sideslip": ("beta", 1.0)}
+    Cr, Dr = [], []
+    for t in tracked:
+        if t not in src:
+            raise ValueError(f"unknown tracked output {t!r}; choose from {TRACKED}")
+        row, sign = src[t]
+        if row not in names:
+            raise ValueError(f"the linear model has no output {row!r} (needed to track {t})")
+        i = names.index(row)
+        Cr.append(sign * np.asarray(lin.C, dtype=float)[i])
+        Dr.append(sign * np.asarray(lin.D, dtype=float)[i])
+    return np.array(Cr), np.array(Dr)
+
+
+def ignorable_states(lin: LinearSystemLike) -> tuple[int, ...]:
+    """States with an all-zero A column that no tracked output reads (pn, pe for a flat-earth model)."""
+    C_t, _ = tracked_rows(lin, TRACKED)
+    A = np.asarray(lin.A, dtype=float)
+    return tuple(i for i in range(NX) if not np.any(A[:, i]) and not np.any(C_t[:, i]))
+
+
+def subsystem(lin: LinearSystemLike, model: str) -> Subsystem:
+    """The ``"lon"``, ``"lat"`` or ``"full"`` selection (full = all non-ignorable states, all inputs)."""
+    if model == "lon":
+        return LON
+    if model == "lat":
+        return LAT
+    if model == "full":
+        ign = ignorable_states(lin)
+        return Subsystem("full", tuple(i for i in range(NX) if i not in ign), tuple(range(NU)), TRACKED)
+    raise ValueError(f"unknown model {model!r}; choose 'lon', 'lat' or 'full'")
+
+
+def c2d_zoh(A: FloatArray, B: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:
+    """Exact zero-order-hold discretization via the matrix exponential of ``[[A, B], [0, 0]] dt``.
+
+    Parameters
+    ----------
+    A : ndarray, shape (n, n)
+        Continuous state matrix [1/s].
+    B : ndarray, shape (n, m)
+        Continuous input matrix.
+    dt : float
+        Sample period [s].
+
+    Returns
+    -------
+    Ad : ndarray, shape (n, n)
+    Bd : ndarray, shape (n, m)
+    """
+    if not dt > 0.0:
+        raise ValueError(f"dt must be positive, got {dt}")
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A, B
+    E = scipy.linalg.expm(M * dt)
+    return E[:n, :n], E[:n, n:]
+
+
+@dataclass(frozen=True)
+class AugmentedModel:
+    """Discrete augmented model ``z = (dx_sub, xi)`` of one subsystem, its weights and Riccati solution.
+
+    Attributes
+    ----------
+    sub : Subsystem
+        The selection (state / input indices in the full layouts and the tracked outputs).
+    dt : float
+        Sample period [s].
+    Ad : ndarray, shape (nz, nz)
+        Augmented discrete state matrix, ``nz = nx + nt``.
+    Bd : ndarray, shape (nz, nu)
+        Augmented discrete input matrix.
+    E : ndarray, shape (nz, nt)
+        Reference input: ``z[k+1] = Ad z[k] + Bd du[k] + E r`` (``E = [0; -dt I]``).
+    Ct, Dt : ndarray, shapes (nt, nx), (nt, nu)
+        Tracked outputs ``y_t = Ct dx + Dt du`` (deviations).
+    Q : ndarray, shape (nz, nz)
+        State weight (states, ``Ct' Qy Ct`` and integrals).
+    R : ndarray, shape (nu, nu)
+        Input weight.
+    Rd : ndarray, shape (nu, nu)
+        Input-increment weight (MPC only).
+    P : ndarray, shape (nz, nz)
+        Discrete Riccati solution (terminal cost).
+    K : ndarray, shape (nu, nz)
+        LQR gain, ``du = du_ss - K (z - z_ss)``.
+    T : ndarray, shape (nx + nu, nt)
+        Steady-state target map ``(dx_ss, du_ss) = T r``.
+    x0, u0 : ndarray, shapes (nx,), (nu,)
+        Trim values of the selected states and inputs.
+    """
+
+    sub: Subsystem
+    dt: float
+    Ad: FloatArray
+    Bd: FloatArray
+    E: FloatArray
+    Ct: FloatArray
+    Dt: FloatArray
+    Q: FloatArray
+    R: FloatArray
+    Rd: FloatArray
+    P: FloatArray
+    K: FloatArray
+    T: FloatArray
+    x0: FloatArray
+    u0: FloatArray
+
+    @property
+    def nx(self) -> int:
+        return len(self.sub.states)
+
+    @property
+    def nu(self) -> int:
+        return len(self.sub.inputs)
+
+    @property
+    def nt(self) -> int:
+        return len(self.sub.tracked)
+
+    @property
+    def nz(self) -> int:
+        return self.nx + self.nt
+
+    def target(self, r: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Augmented steady state ``z_ss = (dx_ss, 0)`` and input ``du_ss`` for reference deviation r."""
+        xu = self.T @ r
+        return np.concatenate([xu[: self.nx], np.zeros(self.nt)]), xu[self.nx:]
+
+
+def augment(lin: LinearSystemLike, dt: float, sub: Subsystem, weights: BrysonWeights) -> AugmentedModel:
+    """Discretize, augment with output-error integrators, weight and solve the DARE for one subsystem.
+
+    Parameters
+    ----------
+    lin : LinearSystemLike
+        Continuous linear model about trim.
+    dt : float
+        Controller sample period [s].
+    sub : Subsystem
+        States, inputs and tracked outputs to design for.
+    weights : BrysonWeights
+        Maximum acceptable deviations.
+
+    Raises
+    ------
+    ValueError
+        If the tracked outputs cannot all be held at arbitrary values in steady state, or the Riccati
+        equation has no stabilizing solution.
+    """
+    si, ui = np.array(sub.states), np.array(sub.inputs)
+    A = np.asarray(lin.A, dtype=float)[np.ix_(si, si)]
+    B = np.asarray(lin.B, dtype=float)[np.ix_(si, ui)]
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise ValueError("the linear model has non-finite A or B entries")
+    Ad, Bd = c2d_zoh(A, B, dt)
+    C_full, D_full = tracked_rows(lin, sub.tracked)
+    Ct, Dt = C_full[:, si], D_full[:, ui]
+    nx, nt = len(si), len(sub.tracked)
+    nz = nx + nt
+    Aa = np.zeros((nz, nz))
+    Aa[:nx, :nx] = Ad
+    Aa[nx:, :nx] = dt * Ct
+    Aa[nx:, nx:] = np.eye(nt)
+    Ba = np.vstack([Bd, dt * Dt])
+    E = np.vstack([np.zeros((nx, nt)), -dt * np.eye(nt)])
+
+    Qx = np.diag(weights.state_weights()[si]) + Ct.T @ np.diag(weights.output_weights(sub.tracked)) @ Ct
+    Q = np.zeros((nz, nz))
+    Q[:nx, :nx] = Qx
+    Q[nx:, nx:] = np.diag(weights.integral_weights(sub.tracked))
+    R = np.diag(weights.input_weights()[ui])
+    Rd = np.diag(weights.rate_weights(dt)[ui])
+    if np.any(np.diag(R) <= 0.0):
+        raise ValueError("every input needs a finite Bryson deviation (R must be positive definite)")
+
+    M = np.block([[Ad - np.eye(nx), Bd], [Ct, Dt]])
+    rhs = np.vstack([np.zeros((nx, nt)), np.eye(nt)])
+    T, *_ = np.linalg.lstsq(M, rhs, rcond=None)
+    if not np.allclose(M @ T, rhs, atol=1e-8):
+        raise ValueError(f"{sub.name}: the tracked outputs {sub.tracked} cannot be held independently "
+                         "in steady state with the selected inputs")
+    try:
+        K, P, _ = control.dlqr(Aa, Ba, Q, R)
+    except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as exc:
+        raise ValueError(f"{sub.name}: the discrete Riccati equation has no stabilizing solution "
+                         f"({exc})") from exc
+    x0 = np.asarray(lin.x0, dtype=float)[si]
+    u0 = np.asarray(lin.u0, dtype=float)[ui]
+    return AugmentedModel(sub=sub, dt=float(dt), Ad=Aa, Bd=Ba, E=E, Ct=Ct, Dt=Dt, Q=Q, R=R, Rd=Rd,
+                          P=np.asarray(P), K=np.asarray(K), T=T, x0=x0, u0=u0)
+
+
+def state_deviation(y: FloatArray, x0: FloatArray) -> FloatArray:
+    """State deviation ``y[:NX] - x0`` (NX,), with the Euler-angle deviations wrapped to (-pi, pi]."""
+    dx = np.asarray(y[:NX], dtype=float) - x0
+    dx[list(_ANGLE_STATES)] = wrap_pi(dx[list(_ANGLE_STATES)])
+    return dx
+
+
+def tracking_errors(y: FloatArray, ref: FloatArray, tracked: tuple[str, ...]) -> FloatArray:
+    """Measured tracking errors ``e = y_t - ref`` (course error wrapped to (-pi, pi]).
+
+    Parameters
+    ----------
+    y : ndarray, shape (NOBS,)
+        Observation in the :class:`~fwctl.model.state.Obs` layout.
+    ref : ndarray, shape (NREF,)
+        Absolute reference in the :class:`~fwctl.design.protocol.Ref` layout [m, rad, m/s, rad].
+    tracked : tuple of str
+        Which tracked outputs, in order.
+    """
+    out = np.empty(len(tracked))
+    for j, t in enumerate(tracked):
+        r = float(ref[TRACKED_REF[t]])
+        if t == "altitude":
+            out[j] = -float(y[Obs.PD]) - r
+        elif t == "airspeed":
+            out[j] = float(y[Obs.VA]) - r
+        elif t == "course":
+            out[j] = wrap_pi(float(y[Obs.CHI]) - r)
+        else:
+            out[j] = float(y[Obs.BETA]) - r
+    return out
+
+
+def conditional_integrate(xi: FloatArray, e: FloatArray, dt: float, Ki: FloatArray,
+                          sat_sign: FloatArray) -> FloatArray:
+    """Anti-windup by conditional integration of the tracking-error integrators.
+
+    Component j integrates ``xi_j += dt e_j`` unless an input i that is saturated (``sat_sign[i]`` = +1 at
+    its upper, -1 at its lower limit, 0 free) would be pushed further into saturation by the integral
+    term of the linear law ``du = -Ki xi``, i.e. unless ``sat_sign[i] * (-Ki[i, j] dt e_j) > 0``.
+
+    Parameters
+    ----------
+    xi : ndarray, shape (nt,)
+        Integrator states [output unit * s].
+    e : ndarray, shape (nt,)
+        Tracking errors ``y - r``.
+    dt : float
+        Sample period [s].
+    Ki : ndarray, shape (nu, nt)
+        Integral part of the LQR gain.
+    sat_sign : ndarray, shape (nu,)
+        Saturation side of each input.
+    """
+    step = dt * e
+    push = sat_sign[:, None] * (-Ki * step[None, :])
+    blocked = np.any(push > 0.0, axis=0)
+    return xi + np.where(blocked, 0.0, step)
+
+
+class LinearSimulator:
+    """Exact (ZOH) discrete simulation of the full 12-state linear plant, observed in the Obs layout.
+
+    Used by tests and benchmarks as a fast stand-in for the nonlinear plant. Air data are the
+    linearized outputs about the trim values of :func:`trim_air_data` (no wind).
+
+    Parameters
+    ----------
+    lin : LinearSystemLike
+        Continuous linear model about trim.
+    dt : float
+        Sample period [s].
+    """
+
+    def __init__(self, lin: LinearSystemLike, dt: float) -> None:
+        self.x0 = np.asarray(lin.x0, dtype=float)
+        self.u0 = np.asarray(lin.u0, dtype=float)
+        self.Ad, self.Bd = c2d_zoh(np.asarray(lin.A, dtype=float), np.asarray(lin.B, dtype=float), dt)
+        names = tuple(lin.output_names)
+        C, D = np.asarray(lin.C, dtype=float), np.asarray(lin.D, dtype=float)
+        self._rows = {k: (C[names.index(k)], D[names.index(k)]) for k in ("va", "alpha", "beta", "chi")}
+        self._y0 = trim_air_data(self.x0)
+        self.dx = np.zeros(NX)
+        self.du = np.zeros(NU)
+
+    def reset(self, dx0: FloatArray | None = None) -> None:
+        """Start from trim plus ``dx0`` (NX,)."""
+        self.dx = np.zeros(NX) if dx0 is None else np.asarray(dx0, dtype=float).copy()
+        self.du = np.zeros(NU)
+
+    def observe(self) -> FloatArray:
+        """Observation (NOBS,) of the current state (states, Va, alpha, beta, chi)."""
+        y = np.empty(NX + 4)
+        y[:NX] = self.x0 + self.dx
+        for k, idx in (("va", Obs.VA), ("alpha", Obs.ALPHA), ("beta", Obs.BETA), ("chi", Obs.CHI)):
+            c, d = self._rows[k]
+            y[idx] = self._y0[k] + c @ self.dx + d @ self.du
+        y[[Obs.PHI, Obs.THETA, Obs.PSI, Obs.CHI]] = wrap_pi(y[[Obs.PHI, Obs.THETA, Obs.PSI, Obs.CHI]])
+        return y
+
+    def step(self, u: FloatArray) -> None:
+        """Advance one sample with absolute input ``u`` (NU,) held constant."""
+        self.du = np.asarray(u, dtype=float) - self.u0
+        self.dx = self.Ad @ self.dx + self.Bd @ self.du
+
+
+def trim_air_data(x0: FloatArray) -> dict[str, float]:
+    """Trim airspeed [m/s], alpha, beta and course [rad] of a no-wind trim state x0 (NX,)."""
+    u, v, w = float(x0[X.U]), float(x0[X.V]), float(x0[X.W])
+    va = math.sqrt(u * u + v * v + w * w)
+    beta = math.asin(v / va)
+    return {"va": va, "alpha": math.atan2(w, u), "beta": beta, "chi": float(wrap_pi(float(x0[X.PSI]) + beta))}
