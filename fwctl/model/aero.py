@@ -1,0 +1,141 @@
+"""Aerodynamic and propulsive forces and moments, written once for numpy floats and CasADi symbols.
+
+Two aerodynamic models (``Aircraft.aero_model``):
+
+``beard_mclain``
+    Beard & McLain ch. 4: stall-blended lift, quadratic drag polar, lift and drag in the stability frame
+    rotated to body axes by alpha, body-axis lateral coefficients.
+``derivative``
+    Seed 001 section 4: lift and drag linear in alpha (eqs 100-101), stability-axis C_l and C_n rotated to
+    body axes (eqs 109, 111), CG-offset moments (eqs 116-118).
+
+Propulsion (``Propulsion.type``): ``motor_prop`` (Beard & McLain 2nd ed. motor/propeller balance),
+``kmotor`` (1st ed. law), ``thrust_linear`` and ``thrust_nonlinear`` (seed 001 eqs 119-122).
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import Any
+
+from fwctl.model.atmosphere import ISA
+from fwctl.model.params import Aircraft
+
+_ISA = ISA()
+
+
+def density(ac: Aircraft, h: Any) -> Any:
+    """Air density [kg/m^3] at altitude ``h`` [m] for the aircraft's atmosphere model."""
+    if ac.atmosphere.model == "constant":
+        return ac.atmosphere.rho
+    return _ISA.density(h)
+
+
+def stall_blend(alpha: Any, M: float, alpha0: float, ops: SimpleNamespace) -> Any:
+    """Blending function sigma(alpha) in [0, 1] of Beard & McLain eq. 4.10 (0 attached, 1 stalled)."""
+    e1 = ops.exp(-M * (alpha - alpha0))
+    e2 = ops.exp(M * (alpha + alpha0))
+    return (1 + e1 + e2) / ((1 + e1) * (1 + e2))
+
+
+def lift_drag_coefficients(ac: Aircraft, alpha: Any, ops: SimpleNamespace) -> tuple[Any, Any]:
+    """Static lift and drag coefficients C_L(alpha), C_D(alpha) [-] of the aircraft's model."""
+    a = ac.aero
+    lin = a.CL0 + a.CL_alpha * alpha
+    if ac.aero_model == "beard_mclain":
+        sigma = stall_blend(alpha, a.stall_M, a.stall_alpha0, ops)
+        sa, ca_ = ops.sin(alpha), ops.cos(alpha)
+        CL = (1 - sigma) * lin + sigma * (2 * ops.sign(alpha) * sa * sa * ca_)
+        CD = a.CD_p + lin * lin / (math.pi * ac.geometry.e * ac.geometry.AR)
+        return CL, CD
+    return lin, a.CD0 + a.CD_alpha * alpha
+
+
+def thrust_torque(ac: Aircraft, Va: Any, rho: Any, delta_t: Any, ops: SimpleNamespace) -> tuple[Any, Any]:
+    """Propeller thrust T [N] (magnitude along the thrust line) and reaction torque Q [N m].
+
+    The torque is zero for the thrust-law models; for ``motor_prop`` it enters the rolling moment as -Q.
+    """
+    p = ac.propulsion
+    if p.type == "motor_prop":
+        D = p.D_prop
+        V_in = p.V_max * delta_t
+        a = rho * D**5 * p.C_Q0 / (2 * math.pi) ** 2
+        b = rho * D**4 * p.C_Q1 * Va / (2 * math.pi) + p.KQ * p.KV / p.R_motor
+        c = rho * D**3 * p.C_Q2 * Va * Va - p.KQ * V_in / p.R_motor + p.KQ * p.i0
+        omega = (-b + ops.sqrt(b * b - 4 * a * c)) / (2 * a)
+        J = 2 * math.pi * Va / (omega * D)
+        CT = p.C_T2 * J * J + p.C_T1 * J + p.C_T0
+        CQ = p.C_Q2 * J * J + p.C_Q1 * J + p.C_Q0
+        n = omega / (2 * math.pi)
+        return rho * n * n * D**4 * CT, rho * n * n * D**5 * CQ
+    if p.type == "kmotor":
+        return 0.5 * rho * p.S_prop * p.C_prop * ((p.k_motor * delta_t) ** 2 - Va * Va), 0.0
+    T = delta_t * p.T_max
+    if p.type == "thrust_nonlinear":
+        T = T * (Va / p.v_ref) ** p.n_v * (rho / p.rho_ref) ** p.n_rho
+    return T, 0.0
+
+
+def forces_moments(
+    ac: Aircraft,
+    rates: tuple[Any, Any, Any],
+    air: tuple[Any, Any, Any],
+    rho: Any,
+    u: Any,
+    alphadot: Any,
+    ops: SimpleNamespace,
+) -> tuple[tuple[Any, Any, Any], tuple[Any, Any, Any]]:
+    """Aerodynamic plus propulsive forces [N] and moments [N m] in body axes (gravity excluded).
+
+    Parameters
+    ----------
+    rates : (p, q, r)
+        Body angular rates [rad/s].
+    air : (Va, alpha, beta)
+        Airspeed [m/s], angle of attack and sideslip [rad] relative to the air mass.
+    rho : float or symbol
+        Air density [kg/m^3].
+    u : sequence of 4
+        Inputs (delta_e, delta_a, delta_r [rad], delta_t [-]).
+    alphadot : float or symbol
+        Rate of change of alpha [rad/s] (0 unless the alpha-dot terms are included).
+    """
+    a, geo = ac.aero, ac.geometry
+    p, q, r = rates
+    Va, alpha, beta = air
+    de, da, dr, dt = u[0], u[1], u[2], u[3]
+    qbar = 0.5 * rho * Va * Va
+    c2v, b2v = geo.c / (2 * Va), geo.b / (2 * Va)
+    CL_s, CD_s = lift_drag_coefficients(ac, alpha, ops)
+    CL = CL_s + a.CL_q * c2v * q + a.CL_delta_e * de + a.CL_alphadot * c2v * alphadot
+    CD = CD_s + a.CD_q * c2v * q + a.CD_delta_e * de
+    sa, ca_ = ops.sin(alpha), ops.cos(alpha)
+    CX = -CD * ca_ + CL * sa
+    CZ = -CD * sa - CL * ca_
+    CY = a.CY0 + a.CY_beta * beta + a.CY_p * b2v * p + a.CY_r * b2v * r + a.CY_delta_a * da + a.CY_delta_r * dr
+    Cl = a.Cl0 + a.Cl_beta * beta + a.Cl_p * b2v * p + a.Cl_r * b2v * r + a.Cl_delta_a * da + a.Cl_delta_r * dr
+    Cn = a.Cn0 + a.Cn_beta * beta + a.Cn_p * b2v * p + a.Cn_r * b2v * r + a.Cn_delta_a * da + a.Cn_delta_r * dr
+    Cm = a.Cm0 + a.Cm_alpha * alpha + a.Cm_q * c2v * q + a.Cm_delta_e * de + a.Cm_alphadot * c2v * alphadot
+    if ac.aero_model == "derivative":
+        # Seed 001 eqs 109, 111: stability-axis roll and yaw coefficients rotated to body axes.
+        Cl, Cn = Cl * ca_ - Cn * sa, Cn * ca_ + Cl * sa
+    Fx, Fy, Fz = qbar * geo.S * CX, qbar * geo.S * CY, qbar * geo.S * CZ
+    # Seed 001 eqs 116-118: the aerodynamic reference point sits at (c (cg_mac - 0.25), -y_cg, z_cg) from the CG.
+    dx = geo.c * (geo.cg_mac - 0.25)
+    Mx = qbar * geo.S * geo.b * Cl - Fy * geo.z_cg - Fz * geo.y_cg
+    My = qbar * geo.S * geo.c * Cm + Fx * geo.z_cg - Fz * dx
+    Mz = qbar * geo.S * geo.b * Cn + Fx * geo.y_cg + Fy * dx
+    T, Q = thrust_torque(ac, Va, rho, dt, ops)
+    prop = ac.propulsion
+    if prop.type in ("thrust_linear", "thrust_nonlinear"):
+        cF, sF = math.cos(prop.alpha_F), math.sin(prop.alpha_F)
+        # Seed 001 eqs 121-122 (the seed's sign convention: +T sin(alpha_F) along body z).
+        Fx = Fx + T * cF
+        Fz = Fz + T * sF
+        My = My + T * cF * prop.Z_F - T * sF * prop.X_F
+    else:
+        Fx = Fx + T
+        Mx = Mx - Q
+    return (Fx, Fy, Fz), (Mx, My, Mz)

@@ -1,0 +1,96 @@
+"""Rotations between the NED inertial frame and the FRD body frame (ZYX Euler angles), and angle wrapping.
+
+Functions take an ``ops`` namespace (:data:`NUMPY` or :data:`CASADI`) so the same expressions evaluate on
+floats and trace with CasADi symbols.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+NUMPY = SimpleNamespace(
+    name="numpy",
+    sin=np.sin,
+    cos=np.cos,
+    tan=np.tan,
+    sqrt=np.sqrt,
+    atan2=np.arctan2,
+    asin=np.arcsin,
+    exp=np.exp,
+    sign=np.sign,
+    log=np.log,
+    stack=lambda v: np.array([float(e) for e in v]),
+)
+CASADI = SimpleNamespace(
+    name="casadi",
+    sin=ca.sin,
+    cos=ca.cos,
+    tan=ca.tan,
+    sqrt=ca.sqrt,
+    atan2=ca.atan2,
+    asin=ca.asin,
+    exp=ca.exp,
+    sign=ca.sign,
+    log=ca.log,
+    stack=lambda v: ca.vertcat(*v),
+)
+
+
+def rotation_body_to_ned(phi: Any, theta: Any, psi: Any, ops: SimpleNamespace = NUMPY) -> list[list[Any]]:
+    """Rotation matrix R such that v_ned = R v_body, for ZYX Euler angles [rad].
+
+    Returns a nested list (3x3) so it works for floats and CasADi symbols alike.
+    """
+    cf, sf = ops.cos(phi), ops.sin(phi)
+    ct, st = ops.cos(theta), ops.sin(theta)
+    cp, sp = ops.cos(psi), ops.sin(psi)
+    return [
+        [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
+        [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
+        [-st, sf * ct, cf * ct],
+    ]
+
+
+def mat_vec(R: list[list[Any]], v: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
+    """R @ v for a nested-list 3x3 matrix."""
+    return tuple(R[i][0] * v[0] + R[i][1] * v[1] + R[i][2] * v[2] for i in range(3))  # type: ignore[return-value]
+
+
+def mat_t_vec(R: list[list[Any]], v: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
+    """R^T @ v for a nested-list 3x3 matrix."""
+    return tuple(R[0][i] * v[0] + R[1][i] * v[1] + R[2][i] * v[2] for i in range(3))  # type: ignore[return-value]
+
+
+def wrap_pi(angle: Any) -> Any:
+    """Wrap an angle [rad] (scalar or array) to the interval (-pi, pi]."""
+    a = np.asarray(angle, dtype=float)
+    w = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+    return float(w) if w.ndim == 0 else w
+
+
+def euler_to_quaternion(phi: float, theta: float, psi: float) -> np.ndarray:
+    """Unit quaternion (w, x, y, z) of ZYX Euler angles [rad]."""
+    cf, sf = np.cos(phi / 2), np.sin(phi / 2)
+    ct, st = np.cos(theta / 2), np.sin(theta / 2)
+    cp, sp = np.cos(psi / 2), np.sin(psi / 2)
+    return np.array(
+        [
+            cf * ct * cp + sf * st * sp,
+            sf * ct * cp - cf * st * sp,
+            cf * st * cp + sf * ct * sp,
+            cf * ct * sp - sf * st * cp,
+        ]
+    )
+
+
+def quaternion_to_euler(q: np.ndarray) -> tuple[float, float, float]:
+    """ZYX Euler angles (phi, theta, psi) [rad] of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
+    phi = np.arctan2(2 * (w * x + y * z), w * w - x * x - y * y + z * z)
+    theta = np.arcsin(np.clip(2 * (w * y - x * z), -1.0, 1.0))
+    psi = np.arctan2(2 * (w * z + x * y), w * w + x * x - y * y - z * z)
+    return float(phi), float(theta), float(psi)

@@ -1,0 +1,502 @@
+"""Aircraft parameter sets: frozen dataclasses loaded from TOML files.
+
+Every field is in SI units with angles in radians unless its name says otherwise. An aircraft file has
+the sections ``[aircraft]``, ``[mass]``, ``[geometry]``, ``[atmosphere]``, ``[aero]``, ``[propulsion]``,
+``[limits]`` and optionally ``[vertical_tail]``. Unknown keys, missing keys and non-physical values raise
+:class:`AircraftFileError`, which names the file and the offending field.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+AERO_MODELS = ("beard_mclain", "derivative")
+PROPULSION_TYPES = ("motor_prop", "kmotor", "thrust_linear", "thrust_nonlinear")
+ATMOSPHERE_MODELS = ("constant", "isa")
+FQ_CLASSES = ("I", "II", "III", "IV")
+FQ_CATEGORIES = ("A", "B", "C")
+
+
+class AircraftFileError(ValueError):
+    """An aircraft file is malformed: unknown or missing key, wrong type, or non-physical value.
+
+    Attributes
+    ----------
+    source : str
+        The file (or ``"<dict>"``) the error was found in.
+    field : str
+        Dotted name of the offending field, e.g. ``"mass.m"``.
+    """
+
+    def __init__(self, source: str, field_name: str, message: str) -> None:
+        self.source = source
+        self.field = field_name
+        super().__init__(f"{source}: [{field_name}] {message}")
+
+
+@dataclass(frozen=True, slots=True)
+class MassProperties:
+    """Mass and inertia.
+
+    Attributes
+    ----------
+    m : float
+        Mass [kg].
+    Jx, Jy, Jz : float
+        Principal-ish moments of inertia about body x, y, z [kg m^2].
+    Jxz : float
+        Product of inertia [kg m^2] (inertia matrix [[Jx, 0, -Jxz], [0, Jy, 0], [-Jxz, 0, Jz]]).
+    g : float
+        Gravitational acceleration [m/s^2].
+    """
+
+    m: float
+    Jx: float
+    Jy: float
+    Jz: float
+    Jxz: float
+    g: float
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """Inertia matrix, shape (3, 3) [kg m^2]."""
+        return np.array([[self.Jx, 0.0, -self.Jxz], [0.0, self.Jy, 0.0], [-self.Jxz, 0.0, self.Jz]])
+
+    @property
+    def gammas(self) -> tuple[float, ...]:
+        """Beard & McLain inertia combinations (Gamma, Gamma_1, ..., Gamma_8), seed 000 section 5."""
+        Jx, Jy, Jz, Jxz = self.Jx, self.Jy, self.Jz, self.Jxz
+        G = Jx * Jz - Jxz**2
+        return (
+            G,
+            Jxz * (Jx - Jy + Jz) / G,
+            (Jz * (Jz - Jy) + Jxz**2) / G,
+            Jz / G,
+            Jxz / G,
+            (Jz - Jx) / Jy,
+            Jxz / Jy,
+            ((Jx - Jy) * Jx + Jxz**2) / G,
+            Jx / G,
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class Geometry:
+    """Reference geometry.
+
+    Attributes
+    ----------
+    S : float
+        Wing area [m^2].
+    b : float
+        Span [m].
+    c : float
+        Mean aerodynamic chord [m].
+    e : float
+        Oswald efficiency factor [-] (quadratic drag polar).
+    cg_mac : float
+        CG position along the chord as a fraction of the MAC [-]; 0.25 means no offset moment.
+    y_cg, z_cg : float
+        CG offsets from the aerodynamic reference point [m] (seed 001 eqs 116-118).
+    """
+
+    S: float
+    b: float
+    c: float
+    e: float
+    cg_mac: float
+    y_cg: float
+    z_cg: float
+
+    @property
+    def AR(self) -> float:
+        """Aspect ratio b^2 / S [-]."""
+        return self.b**2 / self.S
+
+
+@dataclass(frozen=True, slots=True)
+class AtmosphereSpec:
+    """Which atmosphere the aircraft flies in: ``"isa"`` or ``"constant"`` density ``rho`` [kg/m^3]."""
+
+    model: str
+    rho: float = 1.225
+
+
+@dataclass(frozen=True, slots=True)
+class Aero:
+    """Aerodynamic coefficients (non-dimensional; rate derivatives per non-dimensional rate).
+
+    Lift/drag/pitch: ``CL0, CL_alpha [1/rad], CL_q, CL_delta_e [1/rad], CL_alphadot``; ``CD0, CD_alpha``
+    (linear drag law), ``CD_p`` (parasitic drag of the quadratic polar), ``CD_q, CD_delta_e``;
+    ``Cm0, Cm_alpha, Cm_q, Cm_delta_e, Cm_alphadot``. Lateral: ``CY*, Cl*, Cn*`` for beta, p, r, delta_a,
+    delta_r. Stall blending: ``stall_M`` [1/rad] and ``stall_alpha0`` [rad]. ``alpha_max`` [rad] is the
+    largest angle of attack a trim may use.
+    """
+
+    CL0: float
+    CL_alpha: float
+    CL_q: float
+    CL_delta_e: float
+    CL_alphadot: float
+    CD0: float
+    CD_alpha: float
+    CD_p: float
+    CD_q: float
+    CD_delta_e: float
+    Cm0: float
+    Cm_alpha: float
+    Cm_q: float
+    Cm_delta_e: float
+    Cm_alphadot: float
+    CY0: float
+    CY_beta: float
+    CY_p: float
+    CY_r: float
+    CY_delta_a: float
+    CY_delta_r: float
+    Cl0: float
+    Cl_beta: float
+    Cl_p: float
+    Cl_r: float
+    Cl_delta_a: float
+    Cl_delta_r: float
+    Cn0: float
+    Cn_beta: float
+    Cn_p: float
+    Cn_r: float
+    Cn_delta_a: float
+    Cn_delta_r: float
+    stall_M: float
+    stall_alpha0: float
+    alpha_max: float
+
+
+@dataclass(frozen=True, slots=True)
+class Propulsion:
+    """Propulsion parameters; which fields are used depends on ``type``.
+
+    ``motor_prop`` (Beard & McLain 2nd ed.): ``D_prop`` [m], ``KV`` [V s/rad], ``KQ`` [N m/A],
+    ``R_motor`` [ohm], ``i0`` [A], ``V_max`` [V], ``C_Q0..2``, ``C_T0..2``.
+    ``kmotor`` (1st ed.): ``S_prop`` [m^2], ``C_prop``, ``k_motor`` [m/s].
+    ``thrust_linear`` / ``thrust_nonlinear`` (seed 001 eqs 119/120): ``T_max`` [N], ``v_ref`` [m/s],
+    ``rho_ref`` [kg/m^3], ``n_v``, ``n_rho``, ``alpha_F`` [rad], ``X_F``, ``Z_F`` [m].
+    """
+
+    type: str
+    D_prop: float = 0.0
+    KV: float = 0.0
+    KQ: float = 0.0
+    R_motor: float = 0.0
+    i0: float = 0.0
+    V_max: float = 0.0
+    C_Q2: float = 0.0
+    C_Q1: float = 0.0
+    C_Q0: float = 0.0
+    C_T2: float = 0.0
+    C_T1: float = 0.0
+    C_T0: float = 0.0
+    S_prop: float = 0.0
+    C_prop: float = 0.0
+    k_motor: float = 0.0
+    T_max: float = 0.0
+    v_ref: float = 1.0
+    rho_ref: float = 1.225
+    n_v: float = 0.0
+    n_rho: float = 0.0
+    alpha_F: float = 0.0
+    X_F: float = 0.0
+    Z_F: float = 0.0
+
+
+_PROP_REQUIRED = {
+    "motor_prop": ("D_prop", "KV", "KQ", "R_motor", "i0", "V_max", "C_Q2", "C_Q1", "C_Q0", "C_T2", "C_T1", "C_T0"),
+    "kmotor": ("S_prop", "C_prop", "k_motor"),
+    "thrust_linear": ("T_max", "alpha_F", "X_F", "Z_F"),
+    "thrust_nonlinear": ("T_max", "v_ref", "rho_ref", "n_v", "n_rho", "alpha_F", "X_F", "Z_F"),
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Limits:
+    """Actuator and envelope limits.
+
+    Surfaces in [rad], throttle fraction in [0, 1], rates in [rad/s] and [1/s], attitude command limits
+    ``phi_max``, ``theta_max`` [rad], airspeed envelope ``Va_min``, ``Va_max`` [m/s].
+    """
+
+    delta_e_min: float
+    delta_e_max: float
+    delta_a_min: float
+    delta_a_max: float
+    delta_r_min: float
+    delta_r_max: float
+    delta_t_min: float
+    delta_t_max: float
+    surface_rate_max: float
+    throttle_rate_max: float
+    phi_max: float
+    theta_max: float
+    Va_min: float
+    Va_max: float
+
+    @property
+    def u_min(self) -> np.ndarray:
+        """Lower input limits in the Ctrl layout, shape (4,)."""
+        return np.array([self.delta_e_min, self.delta_a_min, self.delta_r_min, self.delta_t_min])
+
+    @property
+    def u_max(self) -> np.ndarray:
+        """Upper input limits in the Ctrl layout, shape (4,)."""
+        return np.array([self.delta_e_max, self.delta_a_max, self.delta_r_max, self.delta_t_max])
+
+    @property
+    def rate_max(self) -> np.ndarray:
+        """Input rate limits in the Ctrl layout, shape (4,) [rad/s, 1/s]."""
+        s = self.surface_rate_max
+        return np.array([s, s, s, self.throttle_rate_max])
+
+
+@dataclass(frozen=True, slots=True)
+class VerticalTail:
+    """Vertical-tail geometry for the tail-derived lateral derivatives (seed 000 eqs 64-66).
+
+    Attributes
+    ----------
+    S_vt : float
+        Vertical-tail area [m^2].
+    l_vt : float
+        Distance from the CG to the tail's centre of pressure, along body x [m].
+    z_vt : float
+        Height of the tail's centre of pressure above the body x axis [m] (for its rolling moment).
+    eta_vt : float
+        Tail efficiency [-].
+    q_ratio : float
+        Dynamic-pressure ratio q_vt / q [-].
+    CY_beta_vt : float
+        Side-force slope of the tail on its own area [1/rad] (negative).
+    """
+
+    S_vt: float
+    l_vt: float
+    z_vt: float
+    eta_vt: float
+    q_ratio: float
+    CY_beta_vt: float
+
+
+@dataclass(frozen=True, slots=True)
+class Aircraft:
+    """A complete aircraft parameter set (immutable; make variants with :func:`dataclasses.replace`)."""
+
+    name: str
+    description: str
+    aero_model: str
+    flying_qualities_class: str
+    flight_phase_category: str
+    mass: MassProperties
+    geometry: Geometry
+    atmosphere: AtmosphereSpec
+    aero: Aero
+    propulsion: Propulsion
+    limits: Limits
+    vertical_tail: VerticalTail | None = None
+    source: str = field(default="<dict>", compare=False)
+
+
+_SECTIONS: dict[str, type] = {
+    "mass": MassProperties,
+    "geometry": Geometry,
+    "atmosphere": AtmosphereSpec,
+    "aero": Aero,
+    "propulsion": Propulsion,
+    "limits": Limits,
+    "vertical_tail": VerticalTail,
+}
+_HEADER = ("name", "description", "aero_model", "flying_qualities_class", "flight_phase_category")
+
+
+def _section(src: str, name: str, cls: type, raw: Any) -> Any:
+    if not isinstance(raw, dict):
+        raise AircraftFileError(src, name, "must be a table")
+    names = {f.name for f in fields(cls)}
+    if extra := sorted(raw.keys() - names):
+        raise AircraftFileError(src, f"{name}.{extra[0]}", f"unknown key (valid keys: {', '.join(sorted(names))})")
+    values: dict[str, Any] = {}
+    for f in fields(cls):
+        if f.name not in raw:
+            if f.default is not f.default_factory:  # has a default
+                continue
+            raise AircraftFileError(src, f"{name}.{f.name}", "missing key")
+        v = raw[f.name]
+        if f.type in ("float", float):
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise AircraftFileError(src, f"{name}.{f.name}", f"must be a number, got {v!r}")
+            v = float(v)
+            if not math.isfinite(v):
+                raise AircraftFileError(src, f"{name}.{f.name}", f"must be finite, got {v!r}")
+        elif f.type in ("str", str) and not isinstance(v, str):
+            raise AircraftFileError(src, f"{name}.{f.name}", f"must be a string, got {v!r}")
+        values[f.name] = v
+    return cls(**values)
+
+
+def _has_default(cls: type, fname: str) -> bool:
+    from dataclasses import MISSING
+
+    f = next(f for f in fields(cls) if f.name == fname)
+    return f.default is not MISSING or f.default_factory is not MISSING
+
+
+def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
+    """Build and validate an :class:`Aircraft` from a parsed TOML document.
+
+    Raises
+    ------
+    AircraftFileError
+        On an unknown or missing section or key, a wrong type, or a non-physical value.
+    """
+    src = source
+    if extra := sorted(raw.keys() - set(_SECTIONS) - {"aircraft"}):
+        raise AircraftFileError(src, extra[0], f"unknown section (valid: aircraft, {', '.join(_SECTIONS)})")
+    head = raw.get("aircraft")
+    if not isinstance(head, dict):
+        raise AircraftFileError(src, "aircraft", "missing section")
+    if extra := sorted(head.keys() - set(_HEADER)):
+        raise AircraftFileError(src, f"aircraft.{extra[0]}", f"unknown key (valid keys: {', '.join(_HEADER)})")
+    for k in _HEADER:
+        if k not in head:
+            raise AircraftFileError(src, f"aircraft.{k}", "missing key")
+        if not isinstance(head[k], str):
+            raise AircraftFileError(src, f"aircraft.{k}", f"must be a string, got {head[k]!r}")
+    parts: dict[str, Any] = {}
+    for name, cls in _SECTIONS.items():
+        if name not in raw:
+            if name == "vertical_tail":
+                continue
+            raise AircraftFileError(src, name, "missing section")
+        parts[name] = _section_checked(src, name, cls, raw[name])
+    ac = Aircraft(**{k: head[k] for k in _HEADER}, **parts, source=src)
+    validate(ac)
+    return ac
+
+
+def _section_checked(src: str, name: str, cls: type, raw: Any) -> Any:
+    if isinstance(raw, dict):
+        for f in fields(cls):
+            if f.name not in raw and not _has_default(cls, f.name):
+                raise AircraftFileError(src, f"{name}.{f.name}", "missing key")
+    return _section(src, name, cls, raw)
+
+
+def validate(ac: Aircraft) -> None:
+    """Check that an aircraft is physically meaningful.
+
+    Raises
+    ------
+    AircraftFileError
+        Naming the first offending field.
+    """
+    src = ac.source
+
+    def bad(fname: str, msg: str) -> AircraftFileError:
+        return AircraftFileError(src, fname, msg)
+
+    if ac.aero_model not in AERO_MODELS:
+        raise bad("aircraft.aero_model", f"{ac.aero_model!r} is not one of {AERO_MODELS}")
+    if ac.flying_qualities_class not in FQ_CLASSES:
+        raise bad("aircraft.flying_qualities_class", f"{ac.flying_qualities_class!r} is not one of {FQ_CLASSES}")
+    if ac.flight_phase_category not in FQ_CATEGORIES:
+        raise bad("aircraft.flight_phase_category", f"{ac.flight_phase_category!r} is not one of {FQ_CATEGORIES}")
+    m = ac.mass
+    for k in ("m", "Jx", "Jy", "Jz", "g"):
+        if getattr(m, k) <= 0:
+            raise bad(f"mass.{k}", f"must be > 0, got {getattr(m, k)}")
+    if np.any(np.linalg.eigvalsh(m.inertia) <= 0) or m.Jx * m.Jz - m.Jxz**2 <= 0:
+        raise bad("mass.Jxz", "inertia matrix is not positive definite")
+    # Triangle inequalities of a physical rigid body's principal-axis inertia.
+    ev = np.linalg.eigvalsh(m.inertia)
+    if ev[0] + ev[1] < ev[2] * (1 - 1e-9):
+        raise bad("mass.Jz", "inertia violates the triangle inequality of a rigid body")
+    geo = ac.geometry
+    for k in ("S", "b", "c", "e"):
+        if getattr(geo, k) <= 0:
+            raise bad(f"geometry.{k}", f"must be > 0, got {getattr(geo, k)}")
+    if not 0.0 <= geo.cg_mac <= 1.0:
+        raise bad("geometry.cg_mac", f"must be within [0, 1], got {geo.cg_mac}")
+    atm = ac.atmosphere
+    if atm.model not in ATMOSPHERE_MODELS:
+        raise bad("atmosphere.model", f"{atm.model!r} is not one of {ATMOSPHERE_MODELS}")
+    if atm.rho <= 0:
+        raise bad("atmosphere.rho", f"must be > 0, got {atm.rho}")
+    a = ac.aero
+    if a.CL_alpha <= 0:
+        raise bad("aero.CL_alpha", f"lift slope must be > 0, got {a.CL_alpha}")
+    if a.stall_M <= 0 or a.stall_alpha0 <= 0:
+        raise bad("aero.stall_alpha0", "stall blending parameters must be > 0")
+    if not 0 < a.alpha_max < math.pi / 2:
+        raise bad("aero.alpha_max", f"must be within (0, pi/2) rad, got {a.alpha_max}")
+    p = ac.propulsion
+    if p.type not in PROPULSION_TYPES:
+        raise bad("propulsion.type", f"{p.type!r} is not one of {PROPULSION_TYPES}")
+    for k in _PROP_REQUIRED[p.type]:
+        if k in ("D_prop", "KV", "KQ", "R_motor", "V_max", "S_prop", "k_motor", "T_max", "v_ref", "rho_ref") and (
+            getattr(p, k) <= 0
+        ):
+            raise bad(f"propulsion.{k}", f"must be > 0 for type {p.type!r}, got {getattr(p, k)}")
+    if p.type == "motor_prop" and p.C_Q0 <= 0:
+        raise bad("propulsion.C_Q0", "must be > 0 (propeller torque at zero advance ratio)")
+    lim = ac.limits
+    for pre in ("delta_e", "delta_a", "delta_r", "delta_t"):
+        lo, hi = getattr(lim, f"{pre}_min"), getattr(lim, f"{pre}_max")
+        if lo >= hi:
+            raise bad(f"limits.{pre}_max", f"inverted limits: min {lo} >= max {hi}")
+    if lim.delta_t_min < 0 or lim.delta_t_max > 1:
+        raise bad("limits.delta_t_max", "throttle limits must lie within [0, 1]")
+    for k in ("surface_rate_max", "throttle_rate_max", "phi_max", "theta_max", "Va_min"):
+        if getattr(lim, k) <= 0:
+            raise bad(f"limits.{k}", f"must be > 0, got {getattr(lim, k)}")
+    if lim.Va_min >= lim.Va_max:
+        raise bad("limits.Va_max", f"inverted limits: Va_min {lim.Va_min} >= Va_max {lim.Va_max}")
+    if ac.vertical_tail is not None:
+        vt = ac.vertical_tail
+        for k in ("S_vt", "l_vt", "eta_vt", "q_ratio"):
+            if getattr(vt, k) <= 0:
+                raise bad(f"vertical_tail.{k}", f"must be > 0, got {getattr(vt, k)}")
+        if vt.CY_beta_vt >= 0:
+            raise bad("vertical_tail.CY_beta_vt", f"must be < 0, got {vt.CY_beta_vt}")
+
+
+BUILTIN = ("aerosonde", "cessna172")
+
+
+def load_aircraft(name_or_path: str | Path) -> Aircraft:
+    """Load a shipped aircraft by name (``"aerosonde"``, ``"cessna172"``) or any TOML file by path.
+
+    Raises
+    ------
+    AircraftFileError
+        If the file is missing, is not valid TOML, or fails validation.
+    """
+    s = str(name_or_path)
+    if s in BUILTIN:
+        ref = resources.files("fwctl") / "data" / f"{s}.toml"
+        text, src = ref.read_text(encoding="utf-8"), f"{s}.toml"
+    else:
+        path = Path(s)
+        if not path.is_file():
+            raise AircraftFileError(
+                s, "file", f"no such aircraft file (built-in names: {', '.join(BUILTIN)})"
+            )
+        text, src = path.read_text(encoding="utf-8"), str(path)
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise AircraftFileError(src, "toml", f"invalid TOML: {exc}") from None
+    return aircraft_from_dict(raw, source=src)
