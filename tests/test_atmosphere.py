@@ -186,6 +186,16 @@ def test_casadi_path_equals_numpy_path() -> None:
         np.testing.assert_allclose(sym, num, rtol=1e-12)
 
 
+def test_casadi_mx_path() -> None:
+    h = ca.MX.sym("h")
+    f = ca.Function("rho", [h], [ATM.density(h), cas_from_tas(62.3866, h)])
+    for hv in (1524.0, 15000.0):
+        rho, cas = (float(v) for v in f(hv))
+        # Same formulas, MX evaluator: a few ulps (1e-12 relative).
+        assert rho == pytest.approx(ATM.density(hv), rel=1e-12)
+        assert cas == pytest.approx(cas_from_tas(62.3866, hv), rel=1e-12)
+
+
 def test_casadi_density_gradient_matches_finite_difference() -> None:
     h = ca.SX.sym("h")
     drho = ca.Function("drho", [h], [ca.jacobian(ATM.density(h), h)])

@@ -35,6 +35,7 @@ __all__ = [
     "Atmosphere",
     "ConstantDensity",
     "ISA",
+    "STANDARD_ATMOSPHERE",
     "Scalar",
     "cas_from_tas",
     "is_symbolic",
@@ -425,6 +426,10 @@ class ConstantDensity:
         return self._const(h, self.base.a0)
 
 
+#: The standard atmosphere with the seed's constants, the default of the airspeed conversions.
+STANDARD_ATMOSPHERE = ISA()
+
+
 def _check_speed(v: Any, name: str) -> NDArray[np.float64]:
     arr = _as_float_array(v, name)
     if np.any(arr < 0.0):
@@ -432,7 +437,7 @@ def _check_speed(v: Any, name: str) -> NDArray[np.float64]:
     return arr
 
 
-def mach(tas: Scalar, h: Scalar, atm: Atmosphere | None = None) -> Scalar:
+def mach(tas: Scalar, h: Scalar, atm: Atmosphere = STANDARD_ATMOSPHERE) -> Scalar:
     """Mach number ``M = V_TAS / a(h)`` (seed eq 93).
 
     Parameters
@@ -442,7 +447,7 @@ def mach(tas: Scalar, h: Scalar, atm: Atmosphere | None = None) -> Scalar:
     h : float, ndarray or casadi.SX/MX
         Geometric altitude [m].
     atm : Atmosphere, optional
-        Atmosphere model; the standard :class:`ISA` when omitted.
+        Atmosphere model; ``STANDARD_ATMOSPHERE`` (``ISA()``) when omitted.
 
     Returns
     -------
@@ -454,7 +459,6 @@ def mach(tas: Scalar, h: Scalar, atm: Atmosphere | None = None) -> Scalar:
     ValueError
         Numeric ``tas`` negative or not finite, or numeric ``h`` out of the atmosphere's range.
     """
-    atm = ISA() if atm is None else atm
     if is_symbolic(tas) or is_symbolic(h):
         return tas / atm.speed_of_sound(h)
     v = _check_speed(tas, "tas")
@@ -467,7 +471,7 @@ def _sea_level(atm: Atmosphere) -> tuple[float, float]:
     return float(atm.pressure(0.0)), float(atm.speed_of_sound(0.0))
 
 
-def cas_from_tas(tas: Scalar, h: Scalar, atm: Atmosphere | None = None) -> Scalar:
+def cas_from_tas(tas: Scalar, h: Scalar, atm: Atmosphere = STANDARD_ATMOSPHERE) -> Scalar:
     """Calibrated airspeed from true airspeed via the subsonic impact pressure (seed eqs 93-96).
 
     ``qc = P ((1 + (gamma-1)/2 M^2) ** (gamma/(gamma-1)) - 1)`` and
@@ -480,7 +484,7 @@ def cas_from_tas(tas: Scalar, h: Scalar, atm: Atmosphere | None = None) -> Scala
     h : float, ndarray or casadi.SX/MX
         Geometric altitude [m].
     atm : Atmosphere, optional
-        Atmosphere model; the standard :class:`ISA` when omitted.
+        Atmosphere model; ``STANDARD_ATMOSPHERE`` (``ISA()``) when omitted.
 
     Returns
     -------
@@ -493,7 +497,6 @@ def cas_from_tas(tas: Scalar, h: Scalar, atm: Atmosphere | None = None) -> Scala
         Numeric ``tas`` negative, non-finite or not subsonic (the isentropic formula needs M < 1),
         or numeric ``h`` out of range.
     """
-    atm = ISA() if atm is None else atm
     g = atm.gamma
     p0, a0 = _sea_level(atm)
     symbolic = is_symbolic(tas) or is_symbolic(h)
@@ -513,7 +516,7 @@ def cas_from_tas(tas: Scalar, h: Scalar, atm: Atmosphere | None = None) -> Scala
     return float(cas) if cas.ndim == 0 else cas
 
 
-def tas_from_cas(cas: Scalar, h: Scalar, atm: Atmosphere | None = None) -> Scalar:
+def tas_from_cas(cas: Scalar, h: Scalar, atm: Atmosphere = STANDARD_ATMOSPHERE) -> Scalar:
     """True airspeed from calibrated airspeed (closed-form inverse of :func:`cas_from_tas`).
 
     ``qc = P0 ((1 + (gamma-1)/2 (CAS/a0)^2) ** (gamma/(gamma-1)) - 1)``,
@@ -526,7 +529,7 @@ def tas_from_cas(cas: Scalar, h: Scalar, atm: Atmosphere | None = None) -> Scala
     h : float, ndarray or casadi.SX/MX
         Geometric altitude [m].
     atm : Atmosphere, optional
-        Atmosphere model; the standard :class:`ISA` when omitted.
+        Atmosphere model; ``STANDARD_ATMOSPHERE`` (``ISA()``) when omitted.
 
     Returns
     -------
@@ -539,7 +542,6 @@ def tas_from_cas(cas: Scalar, h: Scalar, atm: Atmosphere | None = None) -> Scala
         Numeric ``cas`` negative or non-finite, a result that is not subsonic, or numeric ``h`` out
         of range.
     """
-    atm = ISA() if atm is None else atm
     g = atm.gamma
     p0, a0 = _sea_level(atm)
     symbolic = is_symbolic(cas) or is_symbolic(h)
