@@ -60,6 +60,7 @@ __all__ = [
     "LEVELS",
     "LOW_ALTITUDE_REF",
     "MEDIUM_ALTITUDE_REF",
+    "NO_TURBULENCE",
     "DiscreteGust",
     "DrydenGust",
     "DrydenParams",
