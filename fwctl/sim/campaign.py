@@ -222,9 +222,7 @@ def _error_fields(exc: BaseException, *, with_traceback: bool) -> dict[str, Any]
     }
 
 
-def execute_run(
-    spec: RunSpec, task: Callable[[RunSpec], Mapping[str, Any]], attempt: int = 1
-) -> dict[str, Any]:
+def execute_run(spec: RunSpec, task: Callable[[RunSpec], Mapping[str, Any]], attempt: int = 1) -> dict[str, Any]:
     """Run ``task(spec)`` and return its campaign record; never raises for an ordinary exception.
 
     This is what runs on the Dask workers. The task's result must be a mapping that is JSON-serializable
@@ -321,7 +319,9 @@ def _open_client(scheduler: str | None, n_workers: int, threads_per_worker: int)
                 threads_per_worker=threads_per_worker,
                 processes=True,
                 host="127.0.0.1",
-                dashboard_address=None,
+                # The scheduler always serves HTTP (health, metrics); keep it on loopback, random port, no UI.
+                dashboard_address="127.0.0.1:0",
+                scheduler_kwargs={"dashboard": False},
             ) as cluster,
             Client(cluster, set_as_default=False) as client,
         ):
@@ -444,14 +444,10 @@ def run_campaign(
         best = best_records(scan.entries)
         _check_consistent(specs, best, results_path)
         spec_ids = {s.run_id for s in specs}
-        retry_ids = {
-            rid for rid, r in best.items() if retry_failed and r["status"] == "error" and rid in spec_ids
-        }
+        retry_ids = {rid for rid, r in best.items() if retry_failed and r["status"] == "error" and rid in spec_ids}
         todo = [s for s in specs if s.run_id not in best or s.run_id in retry_ids]
         if retry_ids:
-            keep = [
-                raw for raw, r in scan.entries if not (r["status"] == "error" and r["run_id"] in retry_ids)
-            ]
+            keep = [raw for raw, r in scan.entries if not (r["status"] == "error" and r["run_id"] in retry_ids)]
             rewrite_results(results_path, keep)
         status = {rid: r["status"] for rid, r in best.items() if rid not in retry_ids}
         n_skipped = sum(1 for s in specs if s.run_id in status)
@@ -791,9 +787,7 @@ def measure_throughput(
         ]
         client.gather(warm)
         t0 = time.perf_counter()
-        futs = client.map(
-            execute_run, specs, key=[f"bench-{s.run_id}-{token}" for s in specs], pure=False, task=task
-        )
+        futs = client.map(execute_run, specs, key=[f"bench-{s.run_id}-{token}" for s in specs], pure=False, task=task)
         records = client.gather(futs)
         elapsed = time.perf_counter() - t0
     failed = [r for r in records if r["status"] != "ok"]
