@@ -52,3 +52,10 @@ def flaky_task(spec: RunSpec) -> dict[str, Any]:
         tried.touch()
         raise RuntimeError(f"transient failure of {spec.run_id}")
     return expected_result(spec)
+
+
+def crashing_task(spec: RunSpec) -> dict[str, Any]:
+    """Kill the whole worker process (as a segfault or the OOM killer would) for specs with ``params["crash"]``."""
+    if spec.params.get("crash"):
+        os._exit(13)
+    return sleepy_task(spec)

@@ -20,9 +20,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import dask
 import numpy as np
 import pytest
-from campaign_tasks import expected_result, failing_task, flaky_task, sleepy_task
+from campaign_tasks import crashing_task, expected_result, failing_task, flaky_task, sleepy_task
 
 from fwctl.sim.campaign import (
     RunSpec,
@@ -467,6 +468,26 @@ def test_retries_resubmit_failed_attempts(shared_cluster: Cluster, tmp_path: Pat
     )
     assert (none.n_ok, none.n_error, none.n_retried) == (0, 4, 0)
     assert all(r["error_type"] == "RuntimeError" for r in load_results(out0))
+
+
+def test_run_that_kills_its_worker_is_recorded_as_killed_worker(tmp_path: Path) -> None:
+    specs = [RunSpec(s.run_id, s.seed, {**s.params, "crash": i == 1}) for i, s in enumerate(_specs(8, sleep_s=0.05))]
+    out = tmp_path / "camp"
+    # allowed-failures 0: the first worker death condemns the task. Worker-saturation 1.0 (with more tasks
+    # than 2 x threads, so the scheduler queues them): only the running task is on the dying worker, so no
+    # innocent run is blamed with it. The nannies restart the workers.
+    config = {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}
+    with dask.config.set(config):
+        summary = run_campaign(
+            specs, crashing_task, out, n_workers=2, progress=False, retries=1, timeout=CAMPAIGN_TIMEOUT_S
+        )
+    assert (summary.n_ok, summary.n_error, summary.n_retried) == (7, 1, 1)
+    records = {r["run_id"]: r for r in load_results(out)}
+    crashed = records[specs[1].run_id]
+    assert crashed["error_type"] == "distributed.scheduler.KilledWorker" and crashed["attempt"] == 2
+    assert _raw_ids(out) == Counter(s.run_id for s in specs)
+    for s in specs[:1] + specs[2:]:
+        assert records[s.run_id]["result"] == expected_result(s)
 
 
 # ----------------------------------------------------------------------------------------------------------

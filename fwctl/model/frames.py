@@ -68,7 +68,8 @@ def mat_t_vec(R: list[list[Any]], v: tuple[Any, Any, Any]) -> tuple[Any, Any, An
 def wrap_pi(angle: Any) -> Any:
     """Wrap an angle [rad] (scalar or array) to the interval (-pi, pi]."""
     a = np.asarray(angle, dtype=float)
-    w = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+    inside = (a > -np.pi) & (a <= np.pi)
+    w = np.where(inside, a, np.pi - np.mod(np.pi - a, 2.0 * np.pi))  # exact identity inside the interval
     return float(w) if w.ndim == 0 else w
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -322,18 +322,25 @@ _SECTIONS: dict[str, type] = {
 _HEADER = ("name", "description", "aero_model", "flying_qualities_class", "flight_phase_category")
 
 
+def _has_default(cls: type, fname: str) -> bool:
+    f = next(f for f in fields(cls) if f.name == fname)
+    return f.default is not MISSING or f.default_factory is not MISSING
+
+
 def _section(src: str, name: str, cls: type, raw: Any) -> Any:
+    """Validate one table against its dataclass: unknown keys first (typos), then missing keys, then types."""
     if not isinstance(raw, dict):
         raise AircraftFileError(src, name, "must be a table")
     names = {f.name for f in fields(cls)}
     if extra := sorted(raw.keys() - names):
         raise AircraftFileError(src, f"{name}.{extra[0]}", f"unknown key (valid keys: {', '.join(sorted(names))})")
+    for f in fields(cls):
+        if f.name not in raw and not _has_default(cls, f.name):
+            raise AircraftFileError(src, f"{name}.{f.name}", "missing key")
     values: dict[str, Any] = {}
     for f in fields(cls):
         if f.name not in raw:
-            if f.default is not f.default_factory:  # has a default
-                continue
-            raise AircraftFileError(src, f"{name}.{f.name}", "missing key")
+            continue
         v = raw[f.name]
         if f.type in ("float", float):
             if isinstance(v, bool) or not isinstance(v, int | float):
@@ -345,13 +352,6 @@ def _section(src: str, name: str, cls: type, raw: Any) -> Any:
             raise AircraftFileError(src, f"{name}.{f.name}", f"must be a string, got {v!r}")
         values[f.name] = v
     return cls(**values)
-
-
-def _has_default(cls: type, fname: str) -> bool:
-    from dataclasses import MISSING
-
-    f = next(f for f in fields(cls) if f.name == fname)
-    return f.default is not MISSING or f.default_factory is not MISSING
 
 
 def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
@@ -381,18 +381,10 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
             if name == "vertical_tail":
                 continue
             raise AircraftFileError(src, name, "missing section")
-        parts[name] = _section_checked(src, name, cls, raw[name])
+        parts[name] = _section(src, name, cls, raw[name])
     ac = Aircraft(**{k: head[k] for k in _HEADER}, **parts, source=src)
     validate(ac)
     return ac
-
-
-def _section_checked(src: str, name: str, cls: type, raw: Any) -> Any:
-    if isinstance(raw, dict):
-        for f in fields(cls):
-            if f.name not in raw and not _has_default(cls, f.name):
-                raise AircraftFileError(src, f"{name}.{f.name}", "missing key")
-    return _section(src, name, cls, raw)
 
 
 def validate(ac: Aircraft) -> None:

@@ -575,7 +575,7 @@ def _execute(
     ):
 
         def submit(batch: Sequence[RunSpec], attempt: int) -> list[Any]:
-            keys = [f"run-{s.run_id}-{token}-a{attempt}" for s in batch]
+            keys = [f"fwctl_run-{s.run_id}-{token}-a{attempt}" for s in batch]
             futs = client.map(execute_run, batch, key=keys, pure=False, task=task, attempt=attempt)
             for s, f in zip(batch, futs, strict=True):
                 pending[f.key] = (s, attempt)

@@ -1,0 +1,67 @@
+"""Shared session-scoped fixtures: the two shipped aircraft, their models and reference trims."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import tomllib
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import pytest  # noqa: E402
+
+from fwctl.model.dynamics import Model  # noqa: E402
+from fwctl.model.params import Aircraft, load_aircraft  # noqa: E402
+from fwctl.model.trim import TrimPoint, trim  # noqa: E402
+
+REFERENCE = Path(__file__).parent / "reference"
+
+
+def load_reference(name: str) -> dict:
+    """Parse a TOML reference table from tests/reference."""
+    return tomllib.loads((REFERENCE / name).read_text())
+
+
+def seed_table_variant(ac: Aircraft) -> Aircraft:
+    """The Cessna with C_D_alpha and C_D_delta_e negated: the variant seed 001's printed A and B were made with.
+
+    seed-errata.md: the printed model was generated with C_D = C_D0 - C_D_alpha alpha - C_D_delta_e delta_e.
+    """
+    a = ac.aero
+    return dataclasses.replace(ac, aero=dataclasses.replace(a, CD_alpha=-a.CD_alpha, CD_delta_e=-a.CD_delta_e))
+
+
+@pytest.fixture(scope="session")
+def aerosonde() -> Aircraft:
+    return load_aircraft("aerosonde")
+
+
+@pytest.fixture(scope="session")
+def cessna() -> Aircraft:
+    return load_aircraft("cessna172")
+
+
+@pytest.fixture(scope="session")
+def cessna_seed() -> Aircraft:
+    return seed_table_variant(load_aircraft("cessna172"))
+
+
+@pytest.fixture(scope="session")
+def aerosonde_model(aerosonde: Aircraft) -> Model:
+    return Model(aerosonde)
+
+
+@pytest.fixture(scope="session")
+def cessna_model(cessna: Aircraft) -> Model:
+    return Model(cessna)
+
+
+@pytest.fixture(scope="session")
+def trim_25ms(aerosonde_model: Model) -> TrimPoint:
+    return trim(aerosonde_model, 25.0, altitude=100.0)
+
+
+@pytest.fixture(scope="session")
+def trim_cessna(cessna_model: Model) -> TrimPoint:
+    return trim(cessna_model, 62.3866, altitude=1524.0)
