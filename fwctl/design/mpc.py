@@ -96,15 +96,15 @@ class OSQPSettings:
         cvxpy twin uses the same margin).
     """
 
-    eps_abs: float = 1e-4
-    eps_rel: float = 1e-4
+    eps_abs: float = 1e-3
+    eps_rel: float = 1e-3
     max_iter: int = 400
     time_limit: float = 0.02
     check_termination: int = 5
     polish: bool = False
     adaptive_rho: bool = True
     adaptive_rho_interval: int = 25
-    rho: float = 0.1
+    rho: float = 0.3
     sigma: float = 1e-6
     alpha: float = 1.6
     scaling: int = 10
@@ -491,6 +491,9 @@ class LinearMPC(PlanFallback):
         self._iu = (self.N + 1) * nz
         self._is = self._iu + self.N * nu
         self._v = np.zeros(nz + self.aug.nt + nu)
+        self._zN = slice(self.N * nz, (self.N + 1) * nz)  # terminal state in x, terminal dynamics rows in y
+        self._uL = slice(self._is - nu, self._is)
+        self._yN = self._zN
         self._q = qp.q0.copy()
         self._l = qp.l0.copy()
         self._u = qp.u0.copy()
@@ -510,6 +513,24 @@ class LinearMPC(PlanFallback):
         self._y_prev = None
         self._init_fallback()
         self.last_info = {}
+
+    def _shifted_guess(self, r: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Previous primal / dual solution shifted one stage, with a consistent tail.
+
+        The last input is repeated, the new terminal state is the successor of the old one under it
+        and the new terminal dynamics multiplier is ``P (z_N - z_ss)`` (stationarity of the terminal
+        cost). A plain duplicate of the terminal stage leaves a large dual residual on z_N (the
+        terminal weight is the largest cost), which costs ~10 extra ADMM iterations.
+        """
+        qp, a = self.qp, self.aug
+        assert self._x_prev is not None and self._y_prev is not None
+        xw = self._x_prev[qp.shift_x]
+        yw = self._y_prev[qp.shift_y]
+        zss, _ = a.target(r)
+        zN_new = a.Ad @ self._x_prev[self._zN] + a.Bd @ xw[self._uL] + a.E @ r
+        xw[self._zN] = zN_new
+        yw[self._yN] = a.P @ (zN_new - zss)
+        return xw, yw
 
     def solve(self, z0: FloatArray, r: FloatArray, du_prev: FloatArray) -> MPCPlan:
         """Solve the MPC problem (or fall back; never raises on a solver failure).
@@ -542,10 +563,12 @@ class LinearMPC(PlanFallback):
         np.add(qp.u0, qp.Mu @ v, out=self._u)
         solver = self._solver
         warm = self.settings.osqp.warm_start and self._x_prev is not None
+        if warm:
+            xw, yw = self._shifted_guess(r)
         if solver is not None:  # osqp >= 1.0 extension object: same calls without the wrapper's copies
             solver.update_data_vec(q=self._q, l=self._l, u=self._u)
             if warm:
-                solver.warm_start(self._x_prev[qp.shift_x], self._y_prev[qp.shift_y])
+                solver.warm_start(xw, yw)
             solver.solve()
             info, sol = solver.info, solver.solution
             x, y = sol.x, sol.y
@@ -553,7 +576,7 @@ class LinearMPC(PlanFallback):
             prob = self._prob
             prob.update(q=self._q, l=self._l, u=self._u)
             if warm:
-                prob.warm_start(x=self._x_prev[qp.shift_x], y=self._y_prev[qp.shift_y])
+                prob.warm_start(x=xw, y=yw)
             res = prob.solve(raise_error=False)
             info, x, y = res.info, res.x, res.y
         ok = info.status_val == _SOLVED and bool(np.isfinite(x).all())
@@ -650,7 +673,7 @@ class MPCController:
         u, sign = saturate(u_cmd, s.u_prev, self.settings.limits, self.dt)
         # saturation side of the MPC inputs: at (or beyond) a position or rate bound
         lo, hi, rate = self.settings.limits.arrays()
-        tol = 1e-6
+        tol = 2.0 * self.settings.osqp.bound_margin + 1e-6  # the QP bounds are tightened by the margin
         at_hi = u_cmd >= np.minimum(hi, s.u_prev + rate * self.dt) - tol
         at_lo = u_cmd <= np.maximum(lo, s.u_prev - rate * self.dt) + tol
         sign = np.where(sign != 0.0, sign, np.where(at_hi, 1.0, np.where(at_lo, -1.0, 0.0)))
