@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import load_reference
+
 from fwctl.model.aero import density
 from fwctl.model.dynamics import Model
 from fwctl.model.state import Ctrl, X

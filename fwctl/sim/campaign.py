@@ -556,7 +556,7 @@ def _execute(
     counters: dict[str, int],
 ) -> None:
     from distributed import as_completed
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     token = uuid.uuid4().hex[:8]  # keys unique per call, so campaigns sharing a scheduler never collide
     pending: dict[str, tuple[RunSpec, int]] = {}

@@ -1,0 +1,647 @@
+"""Successive-loop-closure PID autopilot (seed 000 section 8, Beard & McLain ch. 6).
+
+Design (:func:`design_pid`) and runtime (:class:`PIDController`) are split. The gains follow from the
+seed 002 transfer-function coefficients at a trim (:func:`fwctl.model.transfer.tf_coefficients`), so
+the same :class:`PIDDesign` settings tune any aircraft at any trim.
+
+Loops (all angles in radians, deviations ``*`` from trim fed forward)::
+
+    roll       delta_a = delta_a* + kp_phi (phi_c - phi) - kd_phi phi_dot
+    course     phi_c   = phi* + kp_chi e_chi + ki_chi int(e_chi),      e_chi wrapped to (-pi, pi]
+    sideslip   delta_r = delta_r* + kp_beta e_beta + ki_beta int(e_beta)
+    yaw damper delta_r = delta_r* + k_r (r - r_lowpass)                 (washout, alternative to sideslip)
+    pitch      delta_e = delta_e* + kp_theta (theta_c - theta) - kd_theta theta_dot
+    altitude   theta_c = theta* + kp_h e_h + ki_h int(e_h)
+    V (pitch)  theta_c = theta* + kp_V2 e_V + ki_V2 int(e_V)
+    V (thr.)   delta_t = delta_t* + kp_V e_V + ki_V int(e_V)
+
+The altitude state machine of Beard & McLain (fig. 6.21, without the take-off zone): more than
+``h_hold`` below the command (climb zone) full throttle and airspeed with pitch; more than ``h_hold``
+above (descend zone) minimum throttle and airspeed with pitch; otherwise (hold zone) altitude with pitch
+and airspeed with throttle. Zone changes are bumpless (the new integrator is back-calculated so that the
+commands stay continuous); ``h_hold = inf`` gives the hold zone everywhere.
+
+Notes
+-----
+Sign conventions (see :mod:`fwctl.model.state`): every gain takes the sign of its plant coefficient,
+so the laws above hold for any sign of the control derivatives. Two laws depart from the seed's text:
+
+* roll: the seed writes ``delta_a = kp E - kd D`` with ``D`` the difference of the error ``E``. For a
+  constant command ``D = -phi_dot``, so ``-kd D = +kd phi_dot`` would be positive rate feedback. The
+  law here is Beard & McLain's ``-kd phi_dot`` (eq. 6.6), i.e. ``kp E + kd D``.
+* sideslip: the seed writes ``delta_r = -kp E - ki I``. Positive rudder gives a positive side force
+  (and a negative yawing moment), both of which raise beta, so ``a_beta2 > 0``; with the gains of
+  Beard & McLain (2nd ed. eq. 6.15), which carry the sign of ``a_beta2``, the stabilizing law is
+  ``+kp E + ki I`` (it reduces to their ``-kp beta - ki int(beta)`` for ``beta_c = 0``).
+
+The pitch law ``kp E + kd D`` of the seed is kept (with ``D = -theta_dot``); its gains are negative
+because ``a_theta3 < 0`` (positive elevator is nose down). The derivative terms use the Euler-angle
+rates computed from the measured body rates (``phi_dot = p + (q sin phi + r cos phi) tan theta``,
+``theta_dot = q cos phi - r sin phi``): they are the variables of the seed 002 transfer functions, do
+not kick on command steps (unlike the seed's error difference), and vanish in a steady turn (unlike q).
+
+Outer PI loops are two-degree-of-freedom: their command passes a first-order prefilter whose pole
+equals the PI zero ``ki / kp``, so the predicted command responses are pure second-order ones with the
+design's damping (no zero-induced overshoot). ``PIDDesign(prefilter=False)`` gives the plain PI loops.
+The derivative gains are clamped to zero when the plant's own damping already exceeds the design's
+(large ``a_phi1``); :func:`predicted_response` reports the poles of the gains actually used.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import signal
+
+from fwctl.model.linearize import linearize
+from fwctl.model.params import Aircraft
+from fwctl.model.state import NOBS, Ctrl, X
+from fwctl.model.transfer import TFCoefficients, tf_coefficients
+from fwctl.model.trim import TrimPoint
+
+__all__ = [
+    "PIDDesign",
+    "PIDDesignError",
+    "PIDGains",
+    "LoopResponse",
+    "design_pid",
+    "predicted_response",
+    "PIDController",
+    "RUDDER_MODES",
+    "ZONE_NAMES",
+]
+
+RUDDER_MODES = ("sideslip", "yaw_damper")
+ZONE_NAMES = {-1: "descend", 0: "hold", 1: "climb"}
+
+
+class PIDDesignError(ValueError):
+    """The trim's transfer functions cannot be closed by the requested loops (zero or ill-signed gain)."""
+
+
+@dataclass(frozen=True, slots=True)
+class PIDDesign:
+    """Design choices of the successive loop closure (aircraft-independent defaults).
+
+    Attributes
+    ----------
+    e_phi_max : float
+        Roll error [rad] that saturates the aileron: kp_phi = delta_a_max / e_phi_max (B&M eq. 6.8).
+    zeta_phi : float
+        Roll-loop damping ratio [-].
+    W_chi : float
+        Bandwidth separation roll / course [-]: wn_chi = wn_phi / W_chi.
+    zeta_chi : float
+        Course-loop damping ratio [-].
+    rudder : str
+        ``"sideslip"`` (PI sideslip hold) or ``"yaw_damper"`` (washed-out yaw-rate feedback).
+    e_beta_max : float
+        Sideslip error [rad] that saturates the rudder: kp_beta = delta_r_max / e_beta_max.
+    zeta_beta : float
+        Sideslip-loop damping ratio [-].
+    zeta_dutch_roll : float
+        Yaw damper: target Dutch-roll damping ratio [-] on the linear lateral model.
+    tau_washout : float
+        Yaw damper washout time constant [s].
+    e_theta_max : float
+        Pitch error [rad] that saturates the elevator: kp_theta = delta_e_max / e_theta_max.
+    zeta_theta : float
+        Pitch-loop damping ratio [-].
+    W_h, W_V2 : float
+        Bandwidth separations pitch / altitude and pitch / airspeed-with-pitch [-].
+    zeta_h, zeta_V2 : float
+        Damping ratios of the altitude and airspeed-with-pitch loops [-].
+    wn_V : float
+        Natural frequency of the airspeed-with-throttle loop [rad/s].
+    zeta_V : float
+        Its damping ratio [-].
+    h_hold : float
+        Half width of the altitude hold zone [m]; ``inf`` disables the climb and descend zones.
+    prefilter : bool
+        Pass the outer-loop commands through the zero-cancelling first-order prefilters.
+    """
+
+    e_phi_max: float = math.radians(20.0)
+    zeta_phi: float = 0.8
+    W_chi: float = 8.0
+    zeta_chi: float = 0.9
+    rudder: str = "sideslip"
+    e_beta_max: float = math.radians(15.0)
+    zeta_beta: float = 0.707
+    zeta_dutch_roll: float = 0.5
+    tau_washout: float = 2.0
+    e_theta_max: float = math.radians(10.0)
+    zeta_theta: float = 0.707
+    W_h: float = 15.0
+    zeta_h: float = 0.9
+    W_V2: float = 15.0
+    zeta_V2: float = 0.9
+    wn_V: float = 0.5
+    zeta_V: float = 0.9
+    h_hold: float = 25.0
+    prefilter: bool = True
+
+    def __post_init__(self) -> None:
+        positive = ("e_phi_max", "e_beta_max", "e_theta_max", "tau_washout", "wn_V", "h_hold")
+        for name in positive:
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and v > 0 and not math.isnan(v)):
+                raise ValueError(f"PIDDesign.{name} must be a positive number, got {v!r}")
+        for name in ("zeta_phi", "zeta_chi", "zeta_beta", "zeta_dutch_roll", "zeta_theta", "zeta_h", "zeta_V2",
+                     "zeta_V"):  # fmt: skip
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and 0 < v <= 2):
+                raise ValueError(f"PIDDesign.{name} must be a damping ratio in (0, 2], got {v!r}")
+        for name in ("W_chi", "W_h", "W_V2"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and 1 < v < math.inf):
+                raise ValueError(f"PIDDesign.{name} must be a finite bandwidth separation > 1, got {v!r}")
+        if self.rudder not in RUDDER_MODES:
+            raise ValueError(f"PIDDesign.rudder must be one of {RUDDER_MODES}, got {self.rudder!r}")
+
+
+@dataclass(frozen=True, slots=True)
+class PIDGains:
+    """Frozen result of :func:`design_pid`.
+
+    Gains in SI units and radians: ``kp_phi`` [-], ``kd_phi`` [s]; ``kp_chi`` [-], ``ki_chi`` [1/s];
+    ``kp_beta`` [-], ``ki_beta`` [1/s]; ``k_r`` [s], ``p_wo`` [1/s]; ``kp_theta`` [-], ``kd_theta`` [s];
+    ``kp_h`` [rad/m], ``ki_h`` [rad/(m s)]; ``kp_V2`` [rad s/m], ``ki_V2`` [rad/m]; ``kp_V`` [s/m],
+    ``ki_V`` [1/m]. ``K_theta_DC`` [-] is the DC gain of the pitch loop; ``wn_*`` [rad/s] the design
+    natural frequencies; ``dutch_roll`` the Dutch-roll poles [1/s] of the linear lateral model with the
+    rudder loop closed (yaw damper) or open (sideslip mode); ``tf`` the coefficients designed from.
+    """
+
+    kp_phi: float
+    kd_phi: float
+    kp_chi: float
+    ki_chi: float
+    kp_beta: float
+    ki_beta: float
+    k_r: float
+    p_wo: float
+    kp_theta: float
+    kd_theta: float
+    K_theta_DC: float
+    kp_h: float
+    ki_h: float
+    kp_V2: float
+    ki_V2: float
+    kp_V: float
+    ki_V: float
+    wn_phi: float
+    wn_chi: float
+    wn_beta: float
+    wn_theta: float
+    wn_h: float
+    wn_V2: float
+    wn_V: float
+    dutch_roll: tuple[complex, complex]
+    tf: TFCoefficients
+    design: PIDDesign
+
+
+def _sign(v: float, what: str) -> float:
+    if not (math.isfinite(v) and v != 0.0):
+        raise PIDDesignError(f"{what} is {v}: the loop has no control authority at this trim")
+    return 1.0 if v > 0 else -1.0
+
+
+def _headroom(ac: Aircraft, tp: TrimPoint, i: int) -> float:
+    lim, u = ac.limits, float(tp.u[i])
+    room = min(float(lim.u_max[i]) - u, u - float(lim.u_min[i]))
+    if room <= 0:
+        raise PIDDesignError(f"trim input {i} ({u:.4g}) leaves no actuator headroom within the limits")
+    return room
+
+
+def _complex_damping(eigs: NDArray[np.complex128]) -> tuple[float, complex]:
+    """Smallest damping ratio among the oscillatory eigenvalues and that eigenvalue (1.0, 0 if none)."""
+    osc = [e for e in eigs if abs(e.imag) > 1e-6]
+    if not osc:
+        return 1.0, 0j
+    e = min(osc, key=lambda z: -z.real / abs(z))
+    return -e.real / abs(e), complex(e.real, abs(e.imag))
+
+
+def _yaw_damper(ac: Aircraft, tp: TrimPoint, d: PIDDesign) -> tuple[float, float, tuple[complex, complex]]:
+    """k_r by a root-locus sweep on the linear lateral model: the smallest gain giving zeta_dutch_roll."""
+    A, B = linearize(ac, tp).lat_matrices  # (v, p, r, phi, psi), (delta_a, delta_r)
+    b = B[:, 1]
+    p_wo = 1.0 / d.tau_washout
+    sgn = -_sign(float(b[2]), "d(r_dot)/d(delta_r)")  # rudder must oppose the yaw rate
+    er = np.zeros(5)
+    er[2] = 1.0
+
+    def closed(k: float) -> NDArray[np.float64]:
+        top = np.hstack([A + k * np.outer(b, er), -k * b[:, None]])
+        bottom = np.hstack([p_wo * er, [-p_wo]])
+        return np.vstack([top, bottom])
+
+    best = (-1.0, 0.0, 0j)
+    for mag in np.logspace(-3, 1, 161):
+        zeta, pole = _complex_damping(np.linalg.eigvals(closed(sgn * mag)))
+        if zeta > best[0] + 1e-9:
+            best = (zeta, sgn * mag, pole)
+        if zeta >= d.zeta_dutch_roll:
+            best = (zeta, sgn * mag, pole)
+            break
+    _, k_r, pole = best
+    return float(k_r), p_wo, (pole, pole.conjugate())
+
+
+def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign = PIDDesign()) -> PIDGains:
+    """Gains of every loop by successive loop closure at a trim (Beard & McLain sections 6.3-6.5).
+
+    Parameters
+    ----------
+    ac : Aircraft
+        The aircraft (limits give the actuator headroom).
+    tp : TrimPoint
+        Trim to design at (wings level or turning; its Va is used as the ground speed Vg).
+    design : PIDDesign
+        Design choices.
+
+    Returns
+    -------
+    PIDGains
+
+    Raises
+    ------
+    PIDDesignError
+        If a transfer-function gain is zero, a trim input has no headroom, or the pitch loop is unstable.
+
+    Notes
+    -----
+    roll: kp = sgn(a_phi2) da_max / e_phi_max, wn_phi = sqrt(kp a_phi2), kd = (2 zeta wn - a_phi1) / a_phi2;
+    course: wn = wn_phi / W_chi, kp = 2 zeta wn Vg / g, ki = wn^2 Vg / g; sideslip (2nd ed. 6.15):
+    kp = sgn(a_beta2) dr_max / e_beta_max, wn = (a_beta1 + a_beta2 kp) / (2 zeta), ki = wn^2 / a_beta2;
+    pitch: kp = sgn(a_theta3) de_max / e_theta_max, wn^2 = a_theta2 + kp a_theta3,
+    kd = (2 zeta wn - a_theta1) / a_theta3, K_DC = kp a_theta3 / wn^2; altitude: wn = wn_theta / W_h,
+    kp = 2 zeta wn / (K_DC Va), ki = wn^2 / (K_DC Va); airspeed with pitch: wn = wn_theta / W_V2,
+    kp = (a_V1 - 2 zeta wn) / (K_DC a_V3), ki = -wn^2 / (K_DC a_V3); airspeed with throttle:
+    kp = (2 zeta wn_V - a_V1) / a_V2, ki = wn_V^2 / a_V2. The actuator maxima are the headroom from trim.
+    Derivative gains (and kp_V) that would oppose the plant's own damping are clamped to zero.
+    """
+    d = design
+    k = tf_coefficients(ac, tp)
+    # roll
+    s_phi = _sign(k.a_phi2, "a_phi2")
+    kp_phi = s_phi * _headroom(ac, tp, Ctrl.AILERON) / d.e_phi_max
+    wn_phi = math.sqrt(kp_phi * k.a_phi2)
+    kd_phi = (2 * d.zeta_phi * wn_phi - k.a_phi1) / k.a_phi2
+    kd_phi = kd_phi if kd_phi * s_phi > 0 else 0.0
+    # course, with the trim airspeed as ground speed (no wind at design)
+    wn_chi = wn_phi / d.W_chi
+    kp_chi = 2 * d.zeta_chi * wn_chi * k.Va / k.g
+    ki_chi = wn_chi**2 * k.Va / k.g
+    # sideslip
+    s_beta = _sign(k.a_beta2, "a_beta2")
+    kp_beta = s_beta * _headroom(ac, tp, Ctrl.RUDDER) / d.e_beta_max
+    wn_beta = (k.a_beta1 + k.a_beta2 * kp_beta) / (2 * d.zeta_beta)
+    if wn_beta <= 0:
+        raise PIDDesignError(f"sideslip loop: a_beta1 + a_beta2 kp_beta = {2 * d.zeta_beta * wn_beta:.3g} <= 0")
+    ki_beta = wn_beta**2 / k.a_beta2
+    if d.rudder == "yaw_damper":
+        k_r, p_wo, dutch = _yaw_damper(ac, tp, d)
+    else:
+        k_r, p_wo = 0.0, 1.0 / d.tau_washout
+        A, _ = linearize(ac, tp).lat_matrices
+        _, pole = _complex_damping(np.linalg.eigvals(A))
+        dutch = (pole, pole.conjugate())
+    # pitch
+    s_th = _sign(k.a_theta3, "a_theta3")
+    kp_theta = s_th * _headroom(ac, tp, Ctrl.ELEVATOR) / d.e_theta_max
+    wn2 = k.a_theta2 + kp_theta * k.a_theta3
+    if wn2 <= 0:
+        raise PIDDesignError(f"pitch loop: a_theta2 + kp_theta a_theta3 = {wn2:.3g} <= 0 (statically unstable)")
+    wn_theta = math.sqrt(wn2)
+    kd_theta = (2 * d.zeta_theta * wn_theta - k.a_theta1) / k.a_theta3
+    kd_theta = kd_theta if kd_theta * s_th > 0 else 0.0
+    K = kp_theta * k.a_theta3 / wn2
+    # altitude
+    wn_h = wn_theta / d.W_h
+    kp_h = 2 * d.zeta_h * wn_h / (K * k.Va)
+    ki_h = wn_h**2 / (K * k.Va)
+    # airspeed with pitch
+    _sign(k.a_V3, "a_V3")
+    wn_V2 = wn_theta / d.W_V2
+    kp_V2 = (k.a_V1 - 2 * d.zeta_V2 * wn_V2) / (K * k.a_V3)
+    ki_V2 = -(wn_V2**2) / (K * k.a_V3)
+    # airspeed with throttle
+    if not k.a_V2 > 0:
+        raise PIDDesignError(f"a_V2 = {k.a_V2:.3g}: thrust does not increase with throttle at this trim")
+    kp_V = max((2 * d.zeta_V * d.wn_V - k.a_V1) / k.a_V2, 0.0)
+    ki_V = d.wn_V**2 / k.a_V2
+    return PIDGains(
+        kp_phi=kp_phi, kd_phi=kd_phi, kp_chi=kp_chi, ki_chi=ki_chi, kp_beta=kp_beta, ki_beta=ki_beta,
+        k_r=k_r, p_wo=p_wo, kp_theta=kp_theta, kd_theta=kd_theta, K_theta_DC=K, kp_h=kp_h, ki_h=ki_h,
+        kp_V2=kp_V2, ki_V2=ki_V2, kp_V=kp_V, ki_V=ki_V, wn_phi=wn_phi, wn_chi=wn_chi, wn_beta=wn_beta,
+        wn_theta=wn_theta, wn_h=wn_h, wn_V2=wn_V2, wn_V=d.wn_V, dutch_roll=dutch, tf=k, design=d,
+    )  # fmt: skip
+
+
+@dataclass(frozen=True, slots=True)
+class LoopResponse:
+    """Predicted closed-loop response of one loop (its reduced-order model, inner loops ideal).
+
+    Attributes
+    ----------
+    poles : tuple of complex
+        Closed-loop poles [1/s] (command prefilter excluded).
+    wn : float
+        Natural frequency sqrt(prod |poles|) [rad/s].
+    zeta : float
+        Damping ratio -sum(Re poles) / (2 wn) [-].
+    dc_gain : float
+        Steady-state output per unit command [-].
+    rise_time : float
+        10-90 % rise time of the command step response [s] (relative to its final value).
+    overshoot : float
+        Peak overshoot of the command step response, fraction of the final value [-].
+    """
+
+    poles: tuple[complex, complex]
+    wn: float
+    zeta: float
+    dc_gain: float
+    rise_time: float
+    overshoot: float
+
+
+def _loop_response(num: list[float], den: list[float]) -> LoopResponse:
+    poles = tuple(complex(p) for p in np.roots(den))
+    wn = math.sqrt(abs(den[2] / den[0]))
+    zeta = den[1] / (2 * wn * den[0])
+    dc = num[-1] / den[-1]
+    slow = min(-p.real for p in poles)
+    t = np.linspace(0.0, 25.0 / slow, 40001)
+    _, y = signal.step((num, den), T=t)
+    yn = y / dc
+    t10 = float(np.interp(0.1, np.maximum.accumulate(yn), t))
+    t90 = float(np.interp(0.9, np.maximum.accumulate(yn), t))
+    return LoopResponse((poles[0], poles[1]), wn, zeta, dc, t90 - t10, max(float(yn.max()) - 1.0, 0.0))
+
+
+def predicted_response(gains: PIDGains) -> dict[str, LoopResponse]:
+    """Closed-loop poles, natural frequencies and step rise times of every loop as designed.
+
+    Keys: ``"roll"`` (phi / phi_c), ``"pitch"`` (theta / theta_c), ``"sideslip"`` (beta / beta_c),
+    ``"course"`` (chi / chi_c with ideal roll), ``"altitude"`` (h / h_c with the pitch loop as its DC
+    gain), ``"airspeed_pitch"`` and ``"airspeed_throttle"`` (Va / Va_c). Outer loops include the
+    zero-cancelling prefilter when the design uses it. The inner roll and pitch loops are exact for the
+    seed 002 transfer functions (no zeros), so their rise times are those of the 2nd-order designs.
+    """
+    g, k = gains, gains.tf
+    pre = g.design.prefilter
+
+    def pi_loop(b: float, kp: float, ki: float, a: float) -> LoopResponse:
+        # plant b / (s + a) under PI (kp, ki): den s^2 + (a + b kp) s + b ki; the prefilter cancels the zero
+        num = [b * ki] if pre else [b * kp, b * ki]
+        return _loop_response(num, [1.0, a + b * kp, b * ki])
+
+    K = g.K_theta_DC
+    return {
+        "roll": _loop_response([k.a_phi2 * g.kp_phi], [1.0, k.a_phi1 + k.a_phi2 * g.kd_phi, k.a_phi2 * g.kp_phi]),
+        "pitch": _loop_response(
+            [k.a_theta3 * g.kp_theta], [1.0, k.a_theta1 + k.a_theta3 * g.kd_theta, k.a_theta2 + k.a_theta3 * g.kp_theta]
+        ),
+        "sideslip": pi_loop(k.a_beta2, g.kp_beta, g.ki_beta, k.a_beta1),
+        "course": pi_loop(k.g / k.Va, g.kp_chi, g.ki_chi, 0.0),
+        "altitude": pi_loop(K * k.Va, g.kp_h, g.ki_h, 0.0),
+        "airspeed_pitch": pi_loop(-K * k.a_V3, g.kp_V2, g.ki_V2, k.a_V1),
+        "airspeed_throttle": pi_loop(k.a_V2, g.kp_V, g.ki_V, k.a_V1),
+    }
+
+
+def _pi(ff: float, kp: float, ki: float, e: float, integ: float, dt: float, lo: float, hi: float) -> tuple:
+    """PI with output clamping and conditional integration: returns (output, new integrator)."""
+    cand = integ + e * dt
+    v = ff + kp * e + ki * cand
+    if v > hi:
+        return hi, (integ if ki * e > 0 else cand)
+    if v < lo:
+        return lo, (integ if ki * e < 0 else cand)
+    return v, cand
+
+
+def _bumpless(target: float, ff: float, kp: float, ki: float, e: float, lo: float, hi: float) -> float:
+    """Integrator value that makes ff + kp e + ki I equal target (clamped to the output range)."""
+    if ki == 0.0:
+        return 0.0
+    return (min(max(target, lo), hi) - ff - kp * e) / ki
+
+
+@dataclass(slots=True)
+class _State:
+    """All mutable runtime state of :class:`PIDController` (copy it to snapshot the controller)."""
+
+    first: bool = True
+    I_chi: float = 0.0
+    I_beta: float = 0.0
+    I_h: float = 0.0
+    I_V2: float = 0.0
+    I_V: float = 0.0
+    chi_f: float = 0.0
+    beta_f: float = 0.0
+    h_f: float = 0.0
+    Va_f: float = 0.0
+    r_lp: float = 0.0
+    zone: int = 0
+    theta_c: float = 0.0
+    delta_t: float = 0.0
+    steps: int = 0
+    zone_changes: int = 0
+    sat: list[int] = field(default_factory=lambda: [0, 0, 0, 0])
+    zone_steps: list[int] = field(default_factory=lambda: [0, 0, 0])  # descend, hold, climb
+    phi_c_sat: int = 0
+    theta_c_sat: int = 0
+
+
+_TWO_PI = 2.0 * math.pi
+
+
+def _wrap(a: float) -> float:
+    a = math.remainder(a, _TWO_PI)
+    return a + _TWO_PI if a <= -math.pi else a
+
+
+class PIDController:
+    """Runtime cascade autopilot with the gains of :func:`design_pid` (satisfies ``Controller``).
+
+    Parameters
+    ----------
+    ac : Aircraft
+        Aircraft (actuator and attitude-command limits).
+    tp : TrimPoint
+        Trim whose inputs, pitch and roll are fed forward.
+    gains : PIDGains
+        Designed gains.
+    dt : float
+        Sample period [s].
+
+    Notes
+    -----
+    ``step(t, y, ref)`` takes ``y`` (NOBS,) in the :class:`~fwctl.model.state.Obs` layout and ``ref``
+    (NREF,) in the :class:`~fwctl.design.protocol.Ref` layout (altitude [m], course [rad], airspeed
+    [m/s], sideslip [rad]) and returns absolute inputs (NU,) clipped to the actuator limits. Filters
+    start at the first observation after :meth:`reset`. Actuator rate limits are not applied here.
+    """
+
+    name = "pid"
+
+    def __init__(self, ac: Aircraft, tp: TrimPoint, gains: PIDGains, dt: float = 0.01) -> None:
+        if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive finite sample period [s], got {dt!r}")
+        self.dt = float(dt)
+        self.gains = gains
+        lim, g, dsg = ac.limits, gains, gains.design
+        u0 = [float(v) for v in tp.u]
+        self._umin = [float(v) for v in lim.u_min]
+        self._umax = [float(v) for v in lim.u_max]
+        self._ff = (u0[Ctrl.ELEVATOR], u0[Ctrl.AILERON], u0[Ctrl.RUDDER], u0[Ctrl.THROTTLE],
+                    float(tp.x[X.PHI]), float(tp.x[X.THETA]))  # fmt: skip
+
+        def pole(kp: float, ki: float) -> float:  # prefilter blend factor for the PI zero ki / kp
+            if not dsg.prefilter or kp == 0.0 or ki / kp <= 0:
+                return 1.0
+            return 1.0 - math.exp(-ki / kp * self.dt)
+
+        self._pre = (pole(g.kp_chi, g.ki_chi), pole(g.kp_beta, g.ki_beta), pole(g.kp_h, g.ki_h),
+                     pole(g.kp_V2, g.ki_V2), pole(g.kp_V, g.ki_V))  # fmt: skip
+        self._a_wo = 1.0 - math.exp(-g.p_wo * self.dt)
+        self._yaw_damper = dsg.rudder == "yaw_damper"
+        self._phi_max, self._theta_max = float(lim.phi_max), float(lim.theta_max)
+        self._h_hold = float(dsg.h_hold)
+        self._s = _State()
+        self._out = np.empty(4)
+
+    def reset(self, t0: float = 0.0) -> None:
+        """Clear integrators, filters, zone and counters; the next step starts from trim."""
+        self._s = _State()
+
+    def stats(self) -> dict[str, Any]:
+        """Step count, saturation fractions per input, command-limit fractions and altitude-zone usage."""
+        s = self._s
+        n = max(s.steps, 1)
+        out: dict[str, Any] = {"steps": s.steps, "zone_changes": s.zone_changes, "zone": ZONE_NAMES[s.zone]}
+        for i, nm in enumerate(("delta_e", "delta_a", "delta_r", "delta_t")):
+            out[f"sat_{nm}"] = s.sat[i] / n
+        out["sat_phi_c"], out["sat_theta_c"] = s.phi_c_sat / n, s.theta_c_sat / n
+        for z, nm in ((-1, "descend"), (0, "hold"), (1, "climb")):
+            out[f"zone_{nm}"] = s.zone_steps[z + 1] / n
+        return out
+
+    # -- runtime ---------------------------------------------------------------------------------------
+    def _start(self, yl: list[float]) -> None:
+        s = self._s
+        s.first = False
+        s.chi_f, s.beta_f, s.h_f, s.Va_f, s.r_lp = yl[15], yl[14], -yl[2], yl[12], yl[11]
+        s.theta_c, s.delta_t = self._ff[5], self._ff[3]
+
+    def _obs(self, y: NDArray[np.float64]) -> list[float]:
+        yl = y.tolist() if isinstance(y, np.ndarray) else [float(v) for v in y]
+        if len(yl) != NOBS:
+            raise ValueError(f"observation must have {NOBS} elements (Obs layout), got {len(yl)}")
+        if self._s.first:
+            self._start(yl)
+        return yl
+
+    def step(self, t: float, y: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Inputs (NU,) for observation ``y`` (NOBS,) and reference ``ref`` (NREF,) at time ``t`` [s]."""
+        yl = self._obs(y)
+        h_c, chi_c, Va_c, beta_c = ref.tolist() if isinstance(ref, np.ndarray) else ref
+        s, g, dt = self._s, self.gains, self.dt
+        a_chi, _, a_h, a_V2, a_V = self._pre
+        # course -> roll command
+        s.chi_f = _wrap(s.chi_f + a_chi * _wrap(chi_c - s.chi_f))
+        e = _wrap(s.chi_f - yl[15])
+        pm = self._phi_max
+        phi_c, s.I_chi = _pi(self._ff[4], g.kp_chi, g.ki_chi, e, s.I_chi, dt, -pm, pm)
+        if phi_c == pm or phi_c == -pm:
+            s.phi_c_sat += 1
+        # altitude state machine -> pitch command and throttle
+        h, Va, tm = -yl[2], yl[12], self._theta_max
+        e_h = h_c - h
+        zone = 1 if e_h > self._h_hold else (-1 if e_h < -self._h_hold else 0)
+        th_ff, dt_ff = self._ff[5], self._ff[3]
+        lo_t, hi_t = self._umin[3], self._umax[3]
+        if zone != s.zone:
+            s.zone_changes += 1
+            if zone == 0:  # entering hold: altitude filter from here, bumpless pitch and throttle integrators
+                s.h_f = h
+                s.I_h = _bumpless(s.theta_c, th_ff, g.kp_h, g.ki_h, 0.0, -tm, tm)
+                s.I_V = _bumpless(s.delta_t, dt_ff, g.kp_V, g.ki_V, s.Va_f - Va, lo_t, hi_t)
+            elif s.zone == 0:  # leaving hold: airspeed-with-pitch takes over the pitch command
+                s.I_V2 = _bumpless(s.theta_c, th_ff, g.kp_V2, g.ki_V2, s.Va_f - Va, -tm, tm)
+            s.zone = zone
+        s.zone_steps[zone + 1] += 1
+        if zone == 0:
+            s.h_f += a_h * (h_c - s.h_f)
+            s.Va_f += a_V * (Va_c - s.Va_f)
+            theta_c, s.I_h = _pi(th_ff, g.kp_h, g.ki_h, s.h_f - h, s.I_h, dt, -tm, tm)
+            d_t, s.I_V = _pi(dt_ff, g.kp_V, g.ki_V, s.Va_f - Va, s.I_V, dt, lo_t, hi_t)
+        else:
+            s.h_f = h
+            s.Va_f += a_V2 * (Va_c - s.Va_f)
+            theta_c, s.I_V2 = _pi(th_ff, g.kp_V2, g.ki_V2, s.Va_f - Va, s.I_V2, dt, -tm, tm)
+            d_t = hi_t if zone == 1 else lo_t
+        if theta_c == tm or theta_c == -tm:
+            s.theta_c_sat += 1
+        s.theta_c, s.delta_t = theta_c, d_t
+        return self._inner(yl, phi_c, theta_c, d_t, beta_c)
+
+    def step_attitude(
+        self, t: float, y: NDArray[np.float64], phi_c: float, theta_c: float, ref: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Attitude-hold mode: inputs (NU,) for bank ``phi_c`` [rad] and pitch ``theta_c`` [rad] commands.
+
+        The course and altitude loops are bypassed; throttle holds ``ref[Ref.AIRSPEED]`` and the rudder
+        loop ``ref[Ref.SIDESLIP]`` as in the hold zone. The commands are clipped to the attitude limits.
+        """
+        yl = self._obs(y)
+        _, _, Va_c, beta_c = ref.tolist() if isinstance(ref, np.ndarray) else ref
+        s, g = self._s, self.gains
+        s.Va_f += self._pre[4] * (Va_c - s.Va_f)
+        d_t, s.I_V = _pi(self._ff[3], g.kp_V, g.ki_V, s.Va_f - yl[12], s.I_V, self.dt, self._umin[3], self._umax[3])
+        pm, tm = self._phi_max, self._theta_max
+        return self._inner(yl, min(max(phi_c, -pm), pm), min(max(theta_c, -tm), tm), d_t, beta_c)
+
+    def _inner(self, yl: list[float], phi_c: float, theta_c: float, d_t: float, beta_c: float) -> NDArray[np.float64]:
+        s, g = self._s, self.gains
+        lo, hi, ff = self._umin, self._umax, self._ff
+        phi, theta, p, q, r = yl[6], yl[7], yl[9], yl[10], yl[11]
+        sf, cf = math.sin(phi), math.cos(phi)
+        phi_dot = p + (q * sf + r * cf) * math.tan(theta)
+        theta_dot = q * cf - r * sf
+        d_a = ff[1] + g.kp_phi * (phi_c - phi) - g.kd_phi * phi_dot
+        d_e = ff[0] + g.kp_theta * (theta_c - theta) - g.kd_theta * theta_dot
+        if self._yaw_damper:
+            s.r_lp += self._a_wo * (r - s.r_lp)
+            d_r = ff[2] + g.k_r * (r - s.r_lp)
+        else:
+            s.beta_f += self._pre[1] * (beta_c - s.beta_f)
+            d_r, s.I_beta = _pi(ff[2], g.kp_beta, g.ki_beta, s.beta_f - yl[14], s.I_beta, self.dt, lo[2], hi[2])
+        if not math.isfinite(d_e + d_a + d_r + d_t):
+            raise ValueError("non-finite PID output: the observation or the reference contains NaN or inf")
+        s.steps += 1
+        sat = s.sat
+        if d_e > hi[0]:
+            d_e, sat[0] = hi[0], sat[0] + 1
+        elif d_e < lo[0]:
+            d_e, sat[0] = lo[0], sat[0] + 1
+        if d_a > hi[1]:
+            d_a, sat[1] = hi[1], sat[1] + 1
+        elif d_a < lo[1]:
+            d_a, sat[1] = lo[1], sat[1] + 1
+        if d_r >= hi[2] or d_r <= lo[2]:
+            d_r, sat[2] = min(max(d_r, lo[2]), hi[2]), sat[2] + 1
+        if d_t >= hi[3] or d_t <= lo[3]:
+            sat[3] += 1
+        out = self._out
+        out[0], out[1], out[2], out[3] = d_e, d_a, d_r, d_t
+        return out.copy()
