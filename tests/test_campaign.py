@@ -26,6 +26,7 @@ import pytest
 from campaign_tasks import crashing_task, expected_result, failing_task, flaky_task, sleepy_task
 
 from fwctl.sim.campaign import (
+    CampaignAbortedError,
     RunSpec,
     draw_specs,
     execute_run,
@@ -391,6 +392,38 @@ def test_client_killed_then_resume_repairs_torn_line(shared_cluster: Cluster, tm
         "running",
         "finished",
     ]  # the killed session never closed
+
+
+def test_scheduler_lost_aborts_then_resumes_on_another_cluster(
+    own_cluster: Callable[[int], Cluster], shared_cluster: Cluster, tmp_path: Path
+) -> None:
+    cluster = own_cluster(2)
+    specs = _specs(10, sleep_s=0.2)
+    out = tmp_path / "camp"
+    seen: list[str] = []
+
+    def kill_scheduler_after_two(rec: dict[str, Any]) -> None:
+        seen.append(rec["run_id"])
+        if len(seen) == 2:
+            _kill_group(cluster.procs[0])
+
+    with pytest.raises(CampaignAbortedError):
+        run_campaign(
+            specs,
+            sleepy_task,
+            out,
+            scheduler=cluster.address,
+            progress=False,
+            on_result=kill_scheduler_after_two,
+            timeout=CAMPAIGN_TIMEOUT_S,
+        )
+    assert sorted(_raw_ids(out)) == sorted(seen)
+    assert json.loads((out / META_NAME).read_text())["status"] == "aborted"
+    summary = run_campaign(
+        specs, sleepy_task, out, scheduler=shared_cluster.address, progress=False, timeout=CAMPAIGN_TIMEOUT_S
+    )
+    assert (summary.n_skipped, summary.n_ok) == (len(seen), 10)
+    _check_complete(out, specs)
 
 
 # ----------------------------------------------------------------------------------------------------------

@@ -507,6 +507,9 @@ def run_campaign(
         except TimeoutError:
             outcome = "timeout"
             raise
+        except CampaignAbortedError:
+            outcome = "aborted"
+            raise
         finally:
             session.update(finished=_utcnow(), status=outcome, **counters)
             meta.update(status=outcome, finished=session["finished"] if outcome == "finished" else None)
