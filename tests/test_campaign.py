@@ -470,7 +470,9 @@ def test_errors_recorded_on_local_cluster_then_retried(shared_cluster: Cluster, 
     _check_complete(out, specs)  # error lines replaced: each run exactly once
 
 
-def test_retries_resubmit_failed_attempts(shared_cluster: Cluster, tmp_path: Path) -> None:
+def test_retries_resubmit_failed_attempts(
+    shared_cluster: Cluster, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     markers = tmp_path / "markers"
     markers.mkdir()
     specs = _specs(4, marker_dir=str(markers))
@@ -480,11 +482,13 @@ def test_retries_resubmit_failed_attempts(shared_cluster: Cluster, tmp_path: Pat
         flaky_task,
         out,
         scheduler=shared_cluster.address,
-        progress=False,
+        progress=True,
         retries=1,
         timeout=CAMPAIGN_TIMEOUT_S,
     )
     assert (summary.n_ok, summary.n_retried) == (4, 4)
+    captured = capsys.readouterr()
+    assert "4/4" in captured.err and captured.out == ""  # tqdm bar on stderr, nothing on stdout
     assert all(r["attempt"] == 2 for r in _check_complete(out, specs))
 
     out0 = tmp_path / "camp0"
