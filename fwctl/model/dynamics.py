@@ -243,12 +243,14 @@ class Model:
         """CasADi function ``(x, u, w, dt) -> x_next`` taking ``n_sub`` RK4 steps of ``dt / n_sub``."""
         return _substep_fn(self, int(n_sub))
 
-    def simulator(self, n_steps: int) -> ca.Function:
+    def simulator(self, n_steps: int, jit: bool | None = None) -> ca.Function:
         """Batched RK4 (CasADi ``mapaccum``): ``(x0, U (4, n), W (6, n), dt) -> X (12, n)``.
 
         Column k of the result is the state after step k + 1, with U[:, k] and W[:, k] held over step k.
+        With ``jit`` (default: when a C compiler is available) the RK4 step is compiled to machine code by
+        CasADi's JIT (about 2.5x faster than the SX virtual machine); otherwise it is interpreted.
         """
-        return _simulator_fn(self, int(n_steps))
+        return _simulator_fn(self, int(n_steps), jit_available() if jit is None else jit)
 
     # -- numeric conveniences -------------------------------------------------------------------------
     def xdot(self, x: NDArray, u: NDArray, w: NDArray | None = None) -> NDArray[np.float64]:
@@ -304,13 +306,34 @@ def _substep_fn(model: Model, n_sub: int) -> ca.Function:
     return cache[key]
 
 
-def _simulator_fn(model: Model, n_steps: int) -> ca.Function:
+_JIT_OPTS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
+
+
+def jit_available() -> bool:
+    """Whether CasADi can JIT-compile here (a working C compiler); checked once per process."""
+    global _JIT_OK
+    if _JIT_OK is None:
+        try:
+            x = ca.SX.sym("x")
+            f = ca.Function("jit_probe", [x], [2 * x], _JIT_OPTS)
+            _JIT_OK = float(f(1.5)) == 3.0
+        except Exception:  # noqa: BLE001 - any failure means: no JIT, use the interpreter
+            _JIT_OK = False
+    return _JIT_OK
+
+
+_JIT_OK: bool | None = None
+
+
+def _simulator_fn(model: Model, n_steps: int, jit: bool) -> ca.Function:
     cache = model._fn_cache
-    key = ("sim", n_steps)
+    key = ("simjit" if jit else "sim", n_steps)
     if key not in cache:
         x, u, w = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("w", NW)
         dt = ca.SX.sym("dt")
-        step = ca.Function("rk4_acc", [x, ca.vertcat(u, w, dt)], [rk4_expr(model.f, x, u, w, dt)])
+        step = ca.Function(
+            "rk4_acc", [x, ca.vertcat(u, w, dt)], [rk4_expr(model.f, x, u, w, dt)], _JIT_OPTS if jit else {}
+        )
         acc = step.mapaccum("sim", n_steps)
         X0, U, W, DT = ca.MX.sym("x0", NX), ca.MX.sym("U", NU, n_steps), ca.MX.sym("W", NW, n_steps), ca.MX.sym("dt")
         out = acc(X0, ca.vertcat(U, W, ca.repmat(DT, 1, n_steps)))

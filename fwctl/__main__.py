@@ -1,0 +1,7 @@
+"""``python -m fwctl`` runs the command line."""
+
+import sys
+
+from fwctl.cli import main
+
+sys.exit(main())
