@@ -1,0 +1,93 @@
+"""The fwctl CLI contract: command names, flags, JSON fields, exit code 2 with one line on stderr."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from fwctl.cli import main
+
+
+def run(capsys, *argv):
+    rc = main(list(argv))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_trim_json_contract(capsys):
+    rc, out, err = run(capsys, "trim", "--aircraft", "cessna172", "--va", "62.3866", "--altitude", "1524", "--json")
+    assert rc == 0 and err == ""
+    d = json.loads(out)
+    assert set(d) >= {"aircraft", "condition", "states", "inputs", "alpha", "beta", "residual"}
+    assert list(d["states"]) == ["pn", "pe", "pd", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r"]
+    assert list(d["inputs"]) == ["delta_e", "delta_a", "delta_r", "delta_t"]
+    assert d["inputs"]["delta_t"] == pytest.approx(0.67085, abs=5e-6)
+    assert d["residual"] <= 1e-9
+    assert d["condition"]["radius"] is None
+
+
+def test_gamma_in_degrees_on_the_command_line_only(capsys):
+    rc, out, _ = run(capsys, "trim", "--aircraft", "aerosonde", "--va", "25", "--gamma", "3", "--radius", "-200",
+                     "--json")  # fmt: skip
+    d = json.loads(out)
+    assert rc == 0
+    assert d["condition"]["gamma"] == pytest.approx(0.05235987755982988)
+    assert d["states"]["phi"] < 0  # left-hand orbit
+
+
+def test_linearize_json_contract(capsys):
+    rc, out, _ = run(capsys, "linearize", "--aircraft", "aerosonde", "--va", "25", "--json")
+    d = json.loads(out)
+    assert rc == 0
+    assert len(d["states"]) == 12 and len(d["inputs"]) == 4
+    assert len(d["A"]) == 12 and len(d["A"][0]) == 12 and len(d["B"][0]) == 4
+    assert d["lon"]["states"] == ["u", "w", "q", "theta", "h"] and d["lon"]["inputs"] == ["delta_e", "delta_t"]
+    assert d["lat"]["states"] == ["v", "p", "r", "phi", "psi"] and d["lat"]["inputs"] == ["delta_a", "delta_r"]
+    tf = d["transfer_functions"]
+    for k in ("a_phi1", "a_phi2", "a_beta1", "a_beta2", "a_theta1", "a_theta2", "a_theta3", "a_V1", "a_V2", "a_V3"):
+        assert isinstance(tf[k], float)
+
+
+def test_modes_json_contract(capsys):
+    rc, out, _ = run(capsys, "modes", "--aircraft", "aerosonde", "--va", "25", "--json")
+    d = json.loads(out)
+    assert rc == 0
+    names = [m["name"] for m in d["modes"]]
+    assert names == ["short_period", "phugoid", "roll", "spiral", "dutch_roll"]
+    for m in d["modes"]:
+        assert len(m["eigenvalue"]) == 2 and m["wn"] >= 0
+        osc = m["eigenvalue"][1] != 0
+        assert (m["period"] is not None) == osc and (m["time_constant"] is not None) == (not osc)
+
+
+def test_tables_without_json(capsys):
+    for cmd in ("trim", "linearize", "modes"):
+        rc, out, _ = run(capsys, cmd, "--aircraft", "aerosonde", "--va", "25")
+        assert rc == 0 and "aerosonde" in out and not out.lstrip().startswith("{")
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["trim", "--aircraft", "aerosonde", "--va", "5"], "TrimError"),
+        (["trim", "--aircraft", "nope", "--va", "25"], "no such aircraft file"),
+        (["trim", "--va", "25"], "required: --aircraft"),
+        (["fly"], "invalid choice"),
+        (["modes", "--aircraft", "aerosonde", "--va", "abc"], "invalid float value"),
+    ],
+)
+def test_errors_exit_2_with_one_line(capsys, argv, needle):
+    rc, out, err = run(capsys, *argv)
+    assert rc == 2
+    assert out == ""
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_console_script_entry_point():
+    r = subprocess.run([sys.executable, "-m", "fwctl", "trim", "--aircraft", "aerosonde", "--va", "3"],
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
