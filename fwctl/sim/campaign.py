@@ -464,6 +464,7 @@ def run_campaign(
             "n_to_run": len(todo),
             "retries": retries,
             "retry_failed": retry_failed,
+            "task": _task_name(task),
             "host": socket.gethostname(),
             "pid": os.getpid(),
         }
@@ -485,30 +486,25 @@ def run_campaign(
         try:
             if todo:
                 _execute(
-                    specs,
-                    todo,
-                    task,
-                    results_path,
-                    scheduler,
-                    n_workers,
-                    threads_per_worker,
-                    progress,
-                    retries,
-                    on_result,
-                    timeout,
-                    status,
-                    n_skipped,
-                    counters,
+                    specs=specs,
+                    todo=todo,
+                    task=task,
+                    results_path=results_path,
+                    scheduler=scheduler,
+                    n_workers=n_workers,
+                    threads_per_worker=threads_per_worker,
+                    progress=progress,
+                    retries=retries,
+                    on_result=on_result,
+                    timeout=timeout,
+                    status=status,
+                    n_skipped=n_skipped,
+                    counters=counters,
                 )
             outcome = "finished"
-        except KeyboardInterrupt:
-            outcome = "interrupted"
-            raise
-        except TimeoutError:
-            outcome = "timeout"
-            raise
-        except CampaignAbortedError:
-            outcome = "aborted"
+        except BaseException as exc:
+            outcome = _outcome_of(exc)
+            session["error"] = f"{_exc_type_name(exc)}: {exc}"[:_MAX_ERROR_CHARS]
             raise
         finally:
             session.update(finished=_utcnow(), status=outcome, **counters)
@@ -542,7 +538,18 @@ def _check_consistent(specs: Sequence[RunSpec], best: Mapping[str, dict[str, Any
         )
 
 
+def _outcome_of(exc: BaseException) -> str:
+    if isinstance(exc, KeyboardInterrupt):
+        return "interrupted"
+    if isinstance(exc, TimeoutError):
+        return "timeout"
+    if isinstance(exc, CampaignAbortedError):
+        return "aborted"
+    return "failed"
+
+
 def _execute(
+    *,
     specs: Sequence[RunSpec],
     todo: Sequence[RunSpec],
     task: Callable[[RunSpec], Mapping[str, Any]],
