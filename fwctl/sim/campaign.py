@@ -25,6 +25,11 @@ Notes
 Task functions must be importable (or picklable by value, e.g. closures) on the workers. With a local cluster
 the workers are spawned processes, so a script that calls :func:`run_campaign` at import time needs an
 ``if __name__ == "__main__":`` guard.
+
+The task is serialised with every run, so keep it small: a module-level function, or a
+``functools.partial`` of one with names and paths as arguments, not large arrays. Expensive set-up that does
+not depend on the draw (loading an aircraft, building CasADi functions, trimming) belongs in a cached
+helper (``functools.lru_cache``) so each worker process pays it once, not once per run.
 """
 
 from __future__ import annotations
