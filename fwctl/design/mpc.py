@@ -494,6 +494,15 @@ class LinearMPC(PlanFallback):
         self._zN = slice(self.N * nz, (self.N + 1) * nz)  # terminal state in x, terminal dynamics rows in y
         self._uL = slice(self._is - nu, self._is)
         self._yN = self._zN
+        # warm-start correction for the gap d between the measured z0 and the previous prediction z_1
+        # (e.g. integrators frozen by the anti-windup, model mismatch): z_k += Ad^k d keeps the shifted
+        # guess dynamically feasible (inputs unchanged). Measured on the closed-loop transient of the
+        # Cessna (full, N=30): median warm iterations 20 -> 5; correcting the inputs with the LQR
+        # sensitivity as well was worse (20), correcting the dynamics multipliers made no difference.
+        pw = [np.eye(nz)]
+        for _ in range(self.N):
+            pw.append(self.aug.Ad @ pw[-1])
+        self._corr_z = np.vstack(pw)
         self._q = qp.q0.copy()
         self._l = qp.l0.copy()
         self._u = qp.u0.copy()
@@ -514,13 +523,14 @@ class LinearMPC(PlanFallback):
         self._init_fallback()
         self.last_info = {}
 
-    def _shifted_guess(self, r: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Previous primal / dual solution shifted one stage, with a consistent tail.
+    def _shifted_guess(self, z0: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Previous primal / dual solution shifted one stage, with a consistent tail and start.
 
         The last input is repeated, the new terminal state is the successor of the old one under it
         and the new terminal dynamics multiplier is ``P (z_N - z_ss)`` (stationarity of the terminal
         cost). A plain duplicate of the terminal stage leaves a large dual residual on z_N (the
-        terminal weight is the largest cost), which costs ~10 extra ADMM iterations.
+        terminal weight is the largest cost), which costs ~10 extra ADMM iterations. The predicted
+        states are then moved by the free response ``Ad^k (z0 - z_1_predicted)``.
         """
         qp, a = self.qp, self.aug
         assert self._x_prev is not None and self._y_prev is not None
@@ -530,6 +540,7 @@ class LinearMPC(PlanFallback):
         zN_new = a.Ad @ self._x_prev[self._zN] + a.Bd @ xw[self._uL] + a.E @ r
         xw[self._zN] = zN_new
         yw[self._yN] = a.P @ (zN_new - zss)
+        xw[: self._iu] += self._corr_z @ (z0 - xw[: a.nz])
         return xw, yw
 
     def solve(self, z0: FloatArray, r: FloatArray, du_prev: FloatArray) -> MPCPlan:
@@ -564,7 +575,7 @@ class LinearMPC(PlanFallback):
         solver = self._solver
         warm = self.settings.osqp.warm_start and self._x_prev is not None
         if warm:
-            xw, yw = self._shifted_guess(r)
+            xw, yw = self._shifted_guess(z0, r)
         if solver is not None:  # osqp >= 1.0 extension object: same calls without the wrapper's copies
             solver.update_data_vec(q=self._q, l=self._l, u=self._u)
             if warm:

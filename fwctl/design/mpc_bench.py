@@ -1,0 +1,177 @@
+"""MPC speed benchmark: OSQP (warm / cold) versus the cvxpy twin on one closed-loop transient.
+
+:func:`record_transient` flies the linear plant in closed loop with the OSQP MPC through a step of
+the references and records the sequence of problems ``(z0, r, du_prev)``; :func:`replay` solves that
+same sequence with any solver object (``LinearMPC`` warm or cold, ``CvxpyMPC``) and returns the wall
+times and iterations, so that every solver sees identical problems. :func:`run_mpc_bench` tabulates
+this over models and horizons. Times are wall-clock per ``solve`` call including the Python update
+path [s]; set ``OPENBLAS_NUM_THREADS=1`` before importing numpy for stable numbers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fwctl.design.linear_common import LinearSimulator, LinearSystemLike, load_seed001_plant
+from fwctl.design.mpc import LinearMPC, MPCController, MPCSettings
+from fwctl.design.protocol import NREF, Ref
+from fwctl.model.state import Obs
+
+FloatArray = NDArray[np.float64]
+
+#: Seed 001 Cessna table shipped with the tests (the default plant until the integrator's linearization).
+DEFAULT_TABLE = Path(__file__).resolve().parents[2] / "tests" / "reference" / "cessna172_seed001_AB.toml"
+
+#: Reference step per model: altitude [m], course [rad], airspeed [m/s], sideslip [rad] increments.
+STEPS: dict[str, tuple[float, float, float, float]] = {
+    "lon": (20.0, 0.0, 3.0, 0.0),
+    "lat": (0.0, math.radians(30.0), 0.0, 0.0),
+    "full": (20.0, math.radians(30.0), 3.0, 0.0),
+}
+
+
+def default_plant() -> LinearSystemLike:
+    """The seed 001 Cessna 172 linear plant (raises FileNotFoundError outside a source checkout)."""
+    if not DEFAULT_TABLE.exists():
+        raise FileNotFoundError(f"{DEFAULT_TABLE} not found; pass lin= explicitly")
+    return load_seed001_plant(DEFAULT_TABLE)
+
+
+class _Recorder:
+    """Wraps a LinearMPC and records every (z0, r, du_prev) it is asked to solve."""
+
+    def __init__(self, mpc: LinearMPC) -> None:
+        self._mpc = mpc
+        self.aug = mpc.aug
+        self.problems: list[tuple[FloatArray, FloatArray, FloatArray]] = []
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._mpc, name)
+
+    def solve(self, z0: FloatArray, r: FloatArray, du_prev: FloatArray) -> Any:
+        self.problems.append((z0.copy(), r.copy(), du_prev.copy()))
+        return self._mpc.solve(z0, r, du_prev)
+
+
+def record_transient(lin: LinearSystemLike, settings: MPCSettings, steps: int,
+                     step_ref: tuple[float, float, float, float] | None = None, t_step: float = 0.5
+                     ) -> list[tuple[FloatArray, FloatArray, FloatArray]]:
+    """Closed-loop run of the linear plant with the OSQP MPC; returns the solved problems in order.
+
+    Parameters
+    ----------
+    lin : LinearSystemLike
+        Linear plant (also the prediction model).
+    settings : MPCSettings
+        MPC settings (model, horizon, ...).
+    steps : int
+        Number of controller steps.
+    step_ref : tuple of 4 float, optional
+        Reference increments (altitude [m], course [rad], airspeed [m/s], sideslip [rad]) applied at
+        ``t_step``; default :data:`STEPS` of the model.
+    t_step : float
+        Time of the reference step [s].
+    """
+    if steps < 1:
+        raise ValueError("steps must be >= 1")
+    rec = _Recorder(LinearMPC(lin, settings))
+    ctrl = MPCController(lin, settings, mpc=rec)
+    sim = LinearSimulator(lin, settings.dt)
+    sim.reset()
+    y = sim.observe()
+    ref0 = np.zeros(NREF)
+    ref0[Ref.ALTITUDE], ref0[Ref.COURSE] = -y[Obs.PD], y[Obs.CHI]
+    ref0[Ref.AIRSPEED], ref0[Ref.SIDESLIP] = y[Obs.VA], y[Obs.BETA]
+    inc = np.array(step_ref if step_ref is not None else STEPS[settings.model])
+    for k in range(steps):
+        t = k * settings.dt
+        ref = ref0 + (inc if t >= t_step else 0.0)
+        sim.step(ctrl.step(t, sim.observe(), ref))
+    return rec.problems
+
+
+def replay(solver: Any, problems: list[tuple[FloatArray, FloatArray, FloatArray]]
+           ) -> tuple[FloatArray, FloatArray, int]:
+    """Solve a recorded problem sequence; return (wall times [s], iterations, fallbacks)."""
+    solver.reset()
+    times = np.empty(len(problems))
+    iters = np.empty(len(problems))
+    for k, (z0, r, du_prev) in enumerate(problems):
+        t0 = time.perf_counter()
+        solver.solve(z0, r, du_prev)
+        times[k] = time.perf_counter() - t0
+        iters[k] = solver.last_info["iter"]
+    return times, iters, int(solver.fallbacks)
+
+
+def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps: int,
+              base: MPCSettings | None = None, cvxpy_solver: str = "OSQP") -> dict[str, Any]:
+    """One benchmark row (see :func:`run_mpc_bench`)."""
+    from fwctl.design.mpc_cvxpy import CvxpyMPC  # cvxpy import is slow; only when benchmarking
+
+    base = base or MPCSettings()
+    st = dataclasses.replace(base, model=model, N=N)
+    problems = record_transient(lin, st, steps)
+    warm = LinearMPC(lin, st)
+    cold = LinearMPC(lin, dataclasses.replace(st, osqp=dataclasses.replace(st.osqp, warm_start=False)))
+    tw, iw, fw = replay(warm, problems)
+    tc, ic, _ = replay(cold, problems)
+    o = st.osqp
+    opts = ({"eps_abs": o.eps_abs, "eps_rel": o.eps_rel, "max_iter": o.max_iter, "polish": o.polish}
+            if cvxpy_solver == "OSQP" else None)
+    cv = CvxpyMPC(lin, st, solver=cvxpy_solver, solver_options=opts)
+    sub = problems[: max(1, min(cvxpy_steps, len(problems)))]
+    replay(cv, sub[:1])  # first solve includes cvxpy's one-off compilation; not a per-step cost
+    tx, _, _ = replay(cv, sub)
+    osqp_med = float(np.median(tw))
+    return {"model": model, "N": N, "osqp_median_s": osqp_med, "osqp_p99_s": float(np.percentile(tw, 99)),
+            "cvxpy_median_s": float(np.median(tx)), "ratio": float(np.median(tx)) / osqp_med,
+            "warm_iters_median": float(np.median(iw)), "cold_iters_median": float(np.median(ic)),
+            "cold_median_s": float(np.median(tc)), "fallbacks": fw, "n_var": warm.qp.n, "n_con": warm.qp.m,
+            "steps": len(problems), "cvxpy_steps": len(sub), "cvxpy_solver": cvxpy_solver}
+
+
+def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tuple[int, ...] = (10, 30, 50),
+                  steps: int = 300, cvxpy_steps: int = 60, lin: LinearSystemLike | None = None,
+                  settings: MPCSettings | None = None, cvxpy_solver: str = "OSQP") -> list[dict[str, Any]]:
+    """Benchmark the OSQP MPC against the cvxpy twin on a closed-loop transient of the linear plant.
+
+    Parameters
+    ----------
+    models : tuple of str
+        Prediction models ("lon", "lat", "full").
+    horizons : tuple of int
+        Horizons N [samples].
+    steps : int
+        Closed-loop steps per (model, N) [samples at ``settings.dt``].
+    cvxpy_steps : int
+        How many of those problems the (slow) cvxpy twin solves.
+    lin : LinearSystemLike, optional
+        Linear plant; default the seed 001 Cessna table (:func:`default_plant`).
+    settings : MPCSettings, optional
+        Base settings (model and N are overridden per row).
+    cvxpy_solver : {"OSQP", "CLARABEL"}
+        Solver behind cvxpy; with "OSQP" it gets the same tolerances, so the ratio measures the
+        modelling-layer overhead a cvxpy user pays.
+
+    Returns
+    -------
+    list of dict
+        One row per (model, N): ``model, N, osqp_median_s, osqp_p99_s, cvxpy_median_s, ratio,
+        warm_iters_median, cold_iters_median`` plus ``cold_median_s, fallbacks, n_var, n_con, steps,
+        cvxpy_steps, cvxpy_solver``.
+    """
+    lin = lin if lin is not None else default_plant()
+    return [bench_one(lin, m, int(n), steps, cvxpy_steps, settings, cvxpy_solver)
+            for m in models for n in horizons]
+
+
+__all__ = ["DEFAULT_TABLE", "STEPS", "bench_one", "default_plant", "record_transient",
+           "replay", "run_mpc_bench"]
