@@ -62,6 +62,7 @@ from fwctl.sim.campaign_store import (
     load_results,
     rewrite_results,
     scan_results,
+    summarize,
     write_json_atomic,
 )
 
@@ -626,130 +627,6 @@ def _execute(
                 bar.set_postfix(errors=n_err, refresh=False)
             if on_result is not None:
                 on_result(rec)
-
-
-def _is_number(v: object) -> bool:
-    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool | np.bool_)
-
-
-def _stats(values: list[float]) -> dict[str, float]:
-    if not values:
-        return {k: math.nan for k in ("mean", "std", "p95", "min", "max")}
-    a = np.asarray(values, dtype=float)
-    return {
-        "mean": float(a.mean()),
-        "std": float(a.std(ddof=1)) if a.size > 1 else math.nan,
-        "p95": float(np.percentile(a, 95.0)),
-        "min": float(a.min()),
-        "max": float(a.max()),
-    }
-
-
-def summarize(
-    results: Sequence[Mapping[str, Any]],
-    metrics: list[str] | None = None,
-    *,
-    group_key: str | None = "controllers",
-    include_diverged: bool = False,
-) -> dict[str, Any]:
-    """Aggregate campaign records per group (e.g. per controller).
-
-    Expected task-result layout (``record["result"]`` of every ``"ok"`` record)::
-
-        {group_key: {group_name: {metric_name: number | None, ..., "diverged": bool}, ...}, ...}
-
-    for example ``{"controllers": {"pid": {"rms_alt": 1.2, "diverged": False}, "lqr": {...}}}``. With
-    ``group_key=None`` the whole result is one group named ``"all"``. ``"diverged"`` is reserved: a bool
-    flag, not a metric. Error records are only counted.
-
-    Parameters
-    ----------
-    results : sequence of dict
-        Records as returned by :func:`load_results`.
-    metrics : list of str, optional
-        Metrics to summarise. ``None``: every key with a numeric value (bool excluded) in any group.
-    group_key : str or None
-        Key of the per-group mapping in each result.
-    include_diverged : bool
-        Include the metric values of diverged runs in the statistics (default: exclude them, they are counted
-        in ``n_excluded_diverged``).
-
-    Returns
-    -------
-    dict
-        ``{"n_records", "n_ok", "n_error", "groups": {name: group}}`` where each group is
-        ``{"n_runs", "n_diverged", "n_diverged_unknown", "divergence_rate", "metrics": {metric: stats}}``
-        and ``stats`` is ``{"n", "n_missing", "n_excluded_diverged", "mean", "std", "p95", "min", "max"}``.
-        ``divergence_rate = n_diverged / (n_runs - n_diverged_unknown)`` (runs without a ``diverged`` flag
-        are unknown). Missing values (absent, ``None``, NaN or infinite) are counted in ``n_missing`` and
-        ignored. ``std`` is the sample standard deviation (ddof=1); ``p95`` is numpy's linearly interpolated
-        95th percentile. Undefined statistics (no values; std of one value) are NaN. Groups are in order of
-        first appearance; automatically found metrics are sorted by name.
-
-    Raises
-    ------
-    ValueError
-        If an ``"ok"`` record does not follow the layout, or a requested metric has a non-numeric value.
-    """
-    n_ok = n_error = 0
-    per_group: dict[str, list[tuple[str, Mapping[str, Any]]]] = {}
-    for rec in results:
-        if rec.get("status") != "ok":
-            n_error += 1
-            continue
-        n_ok += 1
-        rid = rec.get("run_id", "?")
-        res = rec.get("result")
-        if not isinstance(res, Mapping):
-            raise ValueError(f"run {rid}: result is not a dict")
-        groups = {"all": res} if group_key is None else res.get(group_key)
-        if not isinstance(groups, Mapping):
-            raise ValueError(f"run {rid}: result has no {group_key!r} mapping (expected layout in summarize)")
-        for name, g in groups.items():
-            if not isinstance(g, Mapping):
-                raise ValueError(f"run {rid}: group {name!r} is not a dict of metrics")
-            per_group.setdefault(str(name), []).append((rid, g))
-
-    out_groups: dict[str, Any] = {}
-    for name, rows in per_group.items():
-        names = metrics
-        if names is None:
-            names = sorted({k for _, g in rows for k, v in g.items() if k != "diverged" and _is_number(v)})
-        flags = [g.get("diverged") for _, g in rows]
-        for (rid, _), f in zip(rows, flags, strict=True):
-            if f is not None and not isinstance(f, bool | np.bool_):
-                raise ValueError(f"run {rid}: group {name!r} has non-bool 'diverged' {f!r}")
-        n_div = sum(1 for f in flags if f)
-        n_unknown = sum(1 for f in flags if f is None)
-        n_known = len(rows) - n_unknown
-        metric_stats: dict[str, Any] = {}
-        for m in names:
-            vals: list[float] = []
-            n_missing = n_excl = 0
-            for (rid, g), f in zip(rows, flags, strict=True):
-                v = g.get(m)
-                if v is not None and not _is_number(v):
-                    raise ValueError(f"run {rid}: metric {m!r} of group {name!r} is not numeric: {v!r}")
-                if v is None or not math.isfinite(float(v)):
-                    n_missing += 1
-                elif f and not include_diverged:
-                    n_excl += 1
-                else:
-                    vals.append(float(v))
-            metric_stats[m] = {
-                "n": len(vals),
-                "n_missing": n_missing,
-                "n_excluded_diverged": n_excl,
-                **_stats(vals),
-            }
-        out_groups[name] = {
-            "n_runs": len(rows),
-            "n_diverged": n_div,
-            "n_diverged_unknown": n_unknown,
-            "divergence_rate": n_div / n_known if n_known else math.nan,
-            "metrics": metric_stats,
-        }
-    return {"n_records": n_ok + n_error, "n_ok": n_ok, "n_error": n_error, "groups": out_groups}
 
 
 def measure_throughput(
