@@ -1,0 +1,180 @@
+"""Closed-loop harness: multi-rate timing, actuators, divergence handling, metrics on known responses."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from fwctl.design.protocol import Controller, Ref
+from fwctl.model.state import Ctrl, Obs, X
+from fwctl.sim.harness import run
+from fwctl.sim.metrics import compute_metrics, overshoot, rise_time, settling_time, step_metrics
+from fwctl.sim.plant import Actuators, Plant
+from fwctl.sim.scenario import SCENARIOS, Reference, Step, standard_scenario
+
+
+class Hold:
+    """Holds fixed inputs; counts its calls."""
+
+    name = "hold"
+
+    def __init__(self, u, dt=0.01):
+        self.u, self.dt, self.calls = np.asarray(u, float), dt, 0
+
+    def reset(self, t0=0.0):
+        self.calls = 0
+
+    def step(self, t, y, ref):
+        self.calls += 1
+        return self.u
+
+    def stats(self):
+        return {"calls": self.calls}
+
+
+def test_hold_satisfies_protocol():
+    assert isinstance(Hold(np.zeros(4)), Controller)
+
+
+def test_trim_hold_stays_put(cessna):
+    """From trim with the trim inputs held and no wind, the Cessna (all modes stable) keeps Va, h and course."""
+    sc = standard_scenario("altitude-step", cessna, duration=20.0)
+    tr = run(sc, Hold(sc.trim.u))
+    assert not tr.diverged
+    assert np.max(np.abs(tr.y[:, Obs.VA] - sc.trim.Va)) < 1e-6
+    assert np.max(np.abs(-tr.x[:, X.PD] - sc.trim.altitude)) < 1e-4
+    assert np.max(np.abs(tr.y[:, Obs.CHI])) < 1e-6
+
+
+def test_multirate_controller_calls(aerosonde):
+    sc = standard_scenario("course-step", aerosonde, duration=2.0)
+    c = Hold(sc.trim.u, dt=0.05)
+    tr = run(sc, c)
+    assert c.calls == 2.0 / 0.05 + 1
+    assert len(tr.compute_time) == c.calls
+    # inputs are held between samples: commands change only at controller samples
+    with pytest.raises(ValueError, match="whole multiple"):
+        run(sc, Hold(sc.trim.u, dt=0.015))
+
+
+def test_actuator_limits_rates_and_lag(aerosonde, aerosonde_model):
+    act = Actuators.from_aircraft(aerosonde, lag=0.05)
+    p = Plant(aerosonde_model, act, 0.01)
+    tp = SimpleNamespace(x=np.array([0, 0, -100, 25.0, 0, 1.2, 0, 0.05, 0, 0, 0, 0]))
+    p.reset(tp.x, np.array([0.0, 0.0, 0.0, 0.5]), np.zeros(6))
+    cmd = np.array([1.0, -1.0, 0.2, 2.0])  # beyond every limit
+    prev = p.u.copy()
+    for _ in range(200):
+        p.actuate(cmd)
+        assert np.all(np.abs(p.u - prev) <= np.asarray(act.rate_max) * 0.01 + 1e-12)
+        assert np.all(p.u >= aerosonde.limits.u_min) and np.all(p.u <= aerosonde.limits.u_max)
+        prev = p.u.copy()
+    np.testing.assert_allclose(p.u, [aerosonde.limits.delta_e_max, aerosonde.limits.delta_a_min, 0.2, 1.0], atol=1e-6)
+    # first-order lag without rate limiting: after one time constant, 63 % of a small step
+    act2 = Actuators((-1,) * 4, (1,) * 4, (100.0,) * 4, lag=0.1)
+    p2 = Plant(aerosonde_model, act2, 0.01)
+    p2.reset(tp.x, np.zeros(4), np.zeros(6))
+    for _ in range(10):
+        p2.actuate(np.full(4, 0.1))
+    assert p2.u[0] == pytest.approx(0.1 * (1 - math.exp(-1.0)), rel=1e-9)
+
+
+def test_divergence_ends_the_run_with_a_reason(aerosonde):
+    sc = standard_scenario("altitude-step", aerosonde, duration=30.0)
+    u = sc.trim.u.copy()
+    u[Ctrl.ELEVATOR] = aerosonde.limits.delta_e_max  # full nose-down: dives into the ground
+    tr = run(sc, Hold(u))
+    assert tr.diverged and tr.reason
+    assert tr.t[-1] < 30.0
+    n = len(tr.t)
+    assert tr.x.shape == (n, 12) and tr.u.shape == (n, 4) and tr.y.shape == (n, 16)
+    assert np.all(np.isfinite(tr.x))
+    m = compute_metrics(tr)
+    assert m["duration_flown"] == pytest.approx(tr.t[-1])
+
+
+def test_zero_wind_scenario_equals_no_wind(aerosonde):
+    sc = standard_scenario("course-step", aerosonde, wind="none", duration=3.0)
+    assert not np.any(run(sc, Hold(sc.trim.u)).wind)
+
+
+def test_standard_scenarios_and_errors(aerosonde, cessna):
+    for name in SCENARIOS:
+        for ac in (aerosonde, cessna):
+            sc = standard_scenario(name, ac)
+            assert sc.duration > 0 and sc.trim.residual <= 1e-9
+    assert standard_scenario("gust-rejection", aerosonde).wind.turbulence.sigma_u > 0
+    with pytest.raises(ValueError, match="valid: altitude-step, course-step"):
+        standard_scenario("loop", aerosonde)
+    with pytest.raises(ValueError, match="valid: none, light, moderate, severe"):
+        standard_scenario("course-step", aerosonde, wind="hurricane")
+
+
+def _second_order(zeta, wn, t, t0=1.0):
+    from scipy.signal import lti, step
+
+    s = lti([wn**2], [1, 2 * zeta * wn, wn**2])
+    tt = t[t >= t0] - t0
+    _, y = step(s, T=tt)
+    out = np.zeros_like(t)
+    out[t >= t0] = y
+    return out
+
+
+def test_metrics_on_a_known_second_order_response():
+    """zeta = 0.5, wn = 2: overshoot exp(-pi zeta / sqrt(1 - zeta^2)) = 16.30 %, 2 % settling ~ 4/(zeta wn)
+    (the exact envelope crossing is 3.7-4.1 s), 10-90 % rise time 0.82 s (1.64 / wn for zeta 0.5)."""
+    t = np.arange(0, 20, 0.001)
+    y = 20.0 * _second_order(0.5, 2.0, t)
+    assert overshoot(y, 0.0, 20.0, t, 1.0) == pytest.approx(math.exp(-math.pi * 0.5 / math.sqrt(0.75)), rel=1e-3)
+    assert rise_time(t, y, 0.0, 20.0, 1.0) == pytest.approx(1.64 / 2.0, rel=0.01)
+    ts = settling_time(t, 20.0 - y, 0.4, 1.0)
+    assert 3.0 < ts < 4.2
+    assert settling_time(t, np.where(t > 19, 5.0, 0.0), 0.4, 1.0) is None  # never settles
+
+
+def test_step_metrics_on_a_synthetic_trajectory():
+    t = np.arange(0, 30, 0.01)
+    h = 100 + 20 * _second_order(0.7, 1.0, t)
+    x = np.zeros((len(t), 12))
+    x[:, X.PD] = -h
+    y = np.zeros((len(t), 16))
+    y[:, :12] = x
+    y[:, Obs.VA] = 25.0
+    ref = Reference(base=(100.0, 0.0, 25.0, 0.0), steps=(Step(Ref.ALTITUDE, 1.0, 20.0),))
+    tr = SimpleNamespace(t=t, x=x, y=y, ref=ref.sample(t), reference=ref)
+    m = step_metrics(tr, "altitude")
+    assert m["overshoot"] == pytest.approx(math.exp(-math.pi * 0.7 / math.sqrt(1 - 0.49)), rel=1e-2)
+    assert abs(m["steady_state_error"]) < 1e-3
+    c = step_metrics(tr, "course")
+    assert c["rise_time"] is None and c["rms_error"] == 0.0
+
+
+def test_course_error_is_wrapped():
+    t = np.arange(0, 2, 0.01)
+    x = np.zeros((len(t), 12))
+    y = np.zeros((len(t), 16))
+    y[:, Obs.CHI] = math.pi - 0.01  # flying at +179.4 deg
+    ref = Reference(base=(0.0, -math.pi + 0.01, 20.0, 0.0))
+    tr = SimpleNamespace(t=t, x=x, y=y, ref=ref.sample(t), reference=ref)
+    assert step_metrics(tr, "course")["rms_error"] == pytest.approx(0.02, abs=1e-9)
+
+
+def test_scenario_validation(aerosonde):
+    sc = standard_scenario("course-step", aerosonde)
+    with pytest.raises(ValueError, match="duration"):
+        replace(sc, duration=-1.0)
+    with pytest.raises(ValueError, match="channel"):
+        Reference(base=(0, 0, 0, 0), steps=(Step(7, 1.0, 1.0),))
+
+
+def test_plot_writes_png(tmp_path, aerosonde):
+    from fwctl.plot import plot_runs
+
+    sc = standard_scenario("course-step", aerosonde, duration=2.0)
+    p = plot_runs([run(sc, Hold(sc.trim.u))], tmp_path / "r.png")
+    assert p.stat().st_size > 10_000
