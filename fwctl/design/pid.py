@@ -6,7 +6,7 @@ the same :class:`PIDDesign` settings tune any aircraft at any trim.
 
 Loops (all angles in radians, deviations ``*`` from trim fed forward)::
 
-    roll       delta_a = delta_a* + kp_phi (phi_c - phi) - kd_phi phi_dot
+    roll       delta_a = delta_a* + kp_phi (phi_c - phi) - kd_phi phi_dot + ki_phi int(phi_m - phi)
     course     phi_c   = phi* + kp_chi e_chi + ki_chi int(e_chi),      e_chi wrapped to (-pi, pi]
     sideslip   delta_r = delta_r* + kp_beta e_beta + ki_beta int(e_beta)
     yaw damper delta_r = delta_r* + k_r (r - r_lowpass)                 (washout, alternative to sideslip)
@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
+from scipy.linalg import expm
 
 from fwctl.model.linearize import linearize
 from fwctl.model.params import Aircraft
@@ -93,6 +94,13 @@ class PIDDesign:
         Roll error [rad] that saturates the aileron: kp_phi = delta_a_max / e_phi_max (B&M eq. 6.8).
     zeta_phi : float
         Roll-loop damping ratio [-].
+    W_i_phi : float
+        Roll integrator: ki_phi = kp_phi wn_phi / W_i_phi [-]. It integrates the error to the designed
+        second-order response phi_m (a reference model driven by phi_c), so it removes the steady bank
+        error of spiral and yaw-rate moments in turns without changing the nominal command response.
+    phi_rate_max : float
+        Slew-rate limit of the bank command from the course loop [rad/s]; keeps large course changes
+        from saturating the aileron (which would wind the roll reference model ahead of the aircraft).
     W_chi : float
         Bandwidth separation roll / course [-]: wn_chi = wn_phi / W_chi.
     zeta_chi : float
@@ -127,10 +135,12 @@ class PIDDesign:
 
     e_phi_max: float = math.radians(20.0)
     zeta_phi: float = 0.8
+    W_i_phi: float = 10.0
+    phi_rate_max: float = 1.0
     W_chi: float = 8.0
     zeta_chi: float = 0.9
     rudder: str = "sideslip"
-    e_beta_max: float = math.radians(15.0)
+    e_beta_max: float = math.radians(5.0)
     zeta_beta: float = 0.707
     zeta_dutch_roll: float = 0.5
     tau_washout: float = 2.0
@@ -146,7 +156,7 @@ class PIDDesign:
     prefilter: bool = True
 
     def __post_init__(self) -> None:
-        positive = ("e_phi_max", "e_beta_max", "e_theta_max", "tau_washout", "wn_V", "h_hold")
+        positive = ("e_phi_max", "phi_rate_max", "e_beta_max", "e_theta_max", "tau_washout", "wn_V", "h_hold")
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v > 0 and not math.isnan(v)):
@@ -156,7 +166,7 @@ class PIDDesign:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0 < v <= 2):
                 raise ValueError(f"PIDDesign.{name} must be a damping ratio in (0, 2], got {v!r}")
-        for name in ("W_chi", "W_h", "W_V2"):
+        for name in ("W_i_phi", "W_chi", "W_h", "W_V2"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 1 < v < math.inf):
                 raise ValueError(f"PIDDesign.{name} must be a finite bandwidth separation > 1, got {v!r}")
@@ -168,7 +178,8 @@ class PIDDesign:
 class PIDGains:
     """Frozen result of :func:`design_pid`.
 
-    Gains in SI units and radians: ``kp_phi`` [-], ``kd_phi`` [s]; ``kp_chi`` [-], ``ki_chi`` [1/s];
+    Gains in SI units and radians: ``kp_phi`` [-], ``kd_phi`` [s], ``ki_phi`` [1/s];
+    ``kp_chi`` [-], ``ki_chi`` [1/s];
     ``kp_beta`` [-], ``ki_beta`` [1/s]; ``k_r`` [s], ``p_wo`` [1/s]; ``kp_theta`` [-], ``kd_theta`` [s];
     ``kp_h`` [rad/m], ``ki_h`` [rad/(m s)]; ``kp_V2`` [rad s/m], ``ki_V2`` [rad/m]; ``kp_V`` [s/m],
     ``ki_V`` [1/m]. ``K_theta_DC`` [-] is the DC gain of the pitch loop; ``wn_*`` [rad/s] the design
@@ -178,6 +189,7 @@ class PIDGains:
 
     kp_phi: float
     kd_phi: float
+    ki_phi: float
     kp_chi: float
     ki_chi: float
     kp_beta: float
@@ -277,7 +289,8 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign = PIDDesign()) -> 
 
     Notes
     -----
-    roll: kp = sgn(a_phi2) da_max / e_phi_max, wn_phi = sqrt(kp a_phi2), kd = (2 zeta wn - a_phi1) / a_phi2;
+    roll: kp = sgn(a_phi2) da_max / e_phi_max, wn_phi = sqrt(kp a_phi2), kd = (2 zeta wn - a_phi1) / a_phi2,
+    ki = kp wn_phi / W_i_phi;
     course: wn = wn_phi / W_chi, kp = 2 zeta wn Vg / g, ki = wn^2 Vg / g; sideslip (2nd ed. 6.15):
     kp = sgn(a_beta2) dr_max / e_beta_max, wn = (a_beta1 + a_beta2 kp) / (2 zeta), ki = wn^2 / a_beta2;
     pitch: kp = sgn(a_theta3) de_max / e_theta_max, wn^2 = a_theta2 + kp a_theta3,
@@ -295,6 +308,7 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign = PIDDesign()) -> 
     wn_phi = math.sqrt(kp_phi * k.a_phi2)
     kd_phi = (2 * d.zeta_phi * wn_phi - k.a_phi1) / k.a_phi2
     kd_phi = kd_phi if kd_phi * s_phi > 0 else 0.0
+    ki_phi = kp_phi * wn_phi / d.W_i_phi
     # course, with the trim airspeed as ground speed (no wind at design)
     wn_chi = wn_phi / d.W_chi
     kp_chi = 2 * d.zeta_chi * wn_chi * k.Va / k.g
@@ -338,7 +352,7 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign = PIDDesign()) -> 
     kp_V = max((2 * d.zeta_V * d.wn_V - k.a_V1) / k.a_V2, 0.0)
     ki_V = d.wn_V**2 / k.a_V2
     return PIDGains(
-        kp_phi=kp_phi, kd_phi=kd_phi, kp_chi=kp_chi, ki_chi=ki_chi, kp_beta=kp_beta, ki_beta=ki_beta,
+        kp_phi=kp_phi, kd_phi=kd_phi, ki_phi=ki_phi, kp_chi=kp_chi, ki_chi=ki_chi, kp_beta=kp_beta, ki_beta=ki_beta,
         k_r=k_r, p_wo=p_wo, kp_theta=kp_theta, kd_theta=kd_theta, K_theta_DC=K, kp_h=kp_h, ki_h=ki_h,
         kp_V2=kp_V2, ki_V2=ki_V2, kp_V=kp_V, ki_V=ki_V, wn_phi=wn_phi, wn_chi=wn_chi, wn_beta=wn_beta,
         wn_theta=wn_theta, wn_h=wn_h, wn_V2=wn_V2, wn_V=d.wn_V, dutch_roll=dutch, tf=k, design=d,
@@ -352,11 +366,11 @@ class LoopResponse:
     Attributes
     ----------
     poles : tuple of complex
-        Closed-loop poles [1/s] (command prefilter excluded).
+        Closed-loop poles [1/s] of the command response (prefilter and roll reference model excluded).
     wn : float
-        Natural frequency sqrt(prod |poles|) [rad/s].
+        Natural frequency [rad/s].
     zeta : float
-        Damping ratio -sum(Re poles) / (2 wn) [-].
+        Damping ratio [-].
     dc_gain : float
         Steady-state output per unit command [-].
     rise_time : float
@@ -365,7 +379,7 @@ class LoopResponse:
         Peak overshoot of the command step response, fraction of the final value [-].
     """
 
-    poles: tuple[complex, complex]
+    poles: tuple[complex, ...]
     wn: float
     zeta: float
     dc_gain: float
@@ -375,7 +389,7 @@ class LoopResponse:
 
 def _loop_response(num: list[float], den: list[float]) -> LoopResponse:
     poles = tuple(complex(p) for p in np.roots(den))
-    wn = math.sqrt(abs(den[2] / den[0]))
+    wn = math.sqrt(abs(den[2] / den[0]))  # the leading quadratic s^2 + den1 s + den2 (the 2nd-order design)
     zeta = den[1] / (2 * wn * den[0])
     dc = num[-1] / den[-1]
     slow = min(-p.real for p in poles)
@@ -384,7 +398,12 @@ def _loop_response(num: list[float], den: list[float]) -> LoopResponse:
     yn = y / dc
     t10 = float(np.interp(0.1, np.maximum.accumulate(yn), t))
     t90 = float(np.interp(0.9, np.maximum.accumulate(yn), t))
-    return LoopResponse((poles[0], poles[1]), wn, zeta, dc, t90 - t10, max(float(yn.max()) - 1.0, 0.0))
+    return LoopResponse(poles, wn, zeta, dc, t90 - t10, max(float(yn.max()) - 1.0, 0.0))
+
+
+def _roll_den(g: PIDGains) -> list[float]:
+    k = g.tf
+    return [1.0, k.a_phi1 + k.a_phi2 * g.kd_phi, k.a_phi2 * g.kp_phi]
 
 
 def predicted_response(gains: PIDGains) -> dict[str, LoopResponse]:
@@ -393,8 +412,8 @@ def predicted_response(gains: PIDGains) -> dict[str, LoopResponse]:
     Keys: ``"roll"`` (phi / phi_c), ``"pitch"`` (theta / theta_c), ``"sideslip"`` (beta / beta_c),
     ``"course"`` (chi / chi_c with ideal roll), ``"altitude"`` (h / h_c with the pitch loop as its DC
     gain), ``"airspeed_pitch"`` and ``"airspeed_throttle"`` (Va / Va_c). Outer loops include the
-    zero-cancelling prefilter when the design uses it. The inner roll and pitch loops are exact for the
-    seed 002 transfer functions (no zeros), so their rise times are those of the 2nd-order designs.
+    zero-cancelling prefilter when the design uses it. The pitch and roll loops are exactly the
+    2nd-order designs (no zero; the roll integrator only sees the error to its reference model).
     """
     g, k = gains, gains.tf
     pre = g.design.prefilter
@@ -406,7 +425,7 @@ def predicted_response(gains: PIDGains) -> dict[str, LoopResponse]:
 
     K = g.K_theta_DC
     return {
-        "roll": _loop_response([k.a_phi2 * g.kp_phi], [1.0, k.a_phi1 + k.a_phi2 * g.kd_phi, k.a_phi2 * g.kp_phi]),
+        "roll": _loop_response([k.a_phi2 * g.kp_phi], _roll_den(g)),
         "pitch": _loop_response(
             [k.a_theta3 * g.kp_theta], [1.0, k.a_theta1 + k.a_theta3 * g.kd_theta, k.a_theta2 + k.a_theta3 * g.kp_theta]
         ),
@@ -441,6 +460,9 @@ class _State:
     """All mutable runtime state of :class:`PIDController` (copy it to snapshot the controller)."""
 
     first: bool = True
+    I_phi: float = 0.0
+    phi_m: float = 0.0
+    phi_m_dot: float = 0.0
     I_chi: float = 0.0
     I_beta: float = 0.0
     I_h: float = 0.0
@@ -452,6 +474,7 @@ class _State:
     Va_f: float = 0.0
     r_lp: float = 0.0
     zone: int = 0
+    phi_c: float = 0.0
     theta_c: float = 0.0
     delta_t: float = 0.0
     steps: int = 0
@@ -514,7 +537,12 @@ class PIDController:
         self._pre = (pole(g.kp_chi, g.ki_chi), pole(g.kp_beta, g.ki_beta), pole(g.kp_h, g.ki_h),
                      pole(g.kp_V2, g.ki_V2), pole(g.kp_V, g.ki_V))  # fmt: skip
         self._a_wo = 1.0 - math.exp(-g.p_wo * self.dt)
+        den = _roll_den(g)  # roll reference model, exact zero-order-hold discretization
+        Ac = np.array([[0.0, 1.0], [-den[2], -den[1]]])
+        Md = expm(np.block([[Ac, np.array([[0.0], [den[2]]])], [np.zeros((1, 3))]]) * self.dt)
+        self._roll_model = tuple(float(v) for v in (Md[0, 0], Md[0, 1], Md[1, 0], Md[1, 1], Md[0, 2], Md[1, 2]))
         self._yaw_damper = dsg.rudder == "yaw_damper"
+        self._dphi_max = dsg.phi_rate_max * self.dt
         self._phi_max, self._theta_max = float(lim.phi_max), float(lim.theta_max)
         self._h_hold = float(dsg.h_hold)
         self._s = _State()
@@ -541,6 +569,7 @@ class PIDController:
         s = self._s
         s.first = False
         s.chi_f, s.beta_f, s.h_f, s.Va_f, s.r_lp = yl[15], yl[14], -yl[2], yl[12], yl[11]
+        s.phi_m, s.phi_m_dot, s.phi_c = yl[6], 0.0, yl[6]
         s.theta_c, s.delta_t = self._ff[5], self._ff[3]
 
     def _obs(self, y: NDArray[np.float64]) -> list[float]:
@@ -564,6 +593,8 @@ class PIDController:
         phi_c, s.I_chi = _pi(self._ff[4], g.kp_chi, g.ki_chi, e, s.I_chi, dt, -pm, pm)
         if phi_c == pm or phi_c == -pm:
             s.phi_c_sat += 1
+        dphi = self._dphi_max
+        phi_c = s.phi_c = s.phi_c + min(max(phi_c - s.phi_c, -dphi), dphi)
         # altitude state machine -> pitch command and throttle
         h, Va, tm = -yl[2], yl[12], self._theta_max
         e_h = h_c - h
@@ -601,7 +632,8 @@ class PIDController:
         """Attitude-hold mode: inputs (NU,) for bank ``phi_c`` [rad] and pitch ``theta_c`` [rad] commands.
 
         The course and altitude loops are bypassed; throttle holds ``ref[Ref.AIRSPEED]`` and the rudder
-        loop ``ref[Ref.SIDESLIP]`` as in the hold zone. The commands are clipped to the attitude limits.
+        loop ``ref[Ref.SIDESLIP]`` as in the hold zone. The commands are clipped to the attitude limits
+        but not slew-limited, so that the inner loops respond as designed (see :func:`predicted_response`).
         """
         yl = self._obs(y)
         _, _, Va_c, beta_c = ref.tolist() if isinstance(ref, np.ndarray) else ref
@@ -618,7 +650,18 @@ class PIDController:
         sf, cf = math.sin(phi), math.cos(phi)
         phi_dot = p + (q * sf + r * cf) * math.tan(theta)
         theta_dot = q * cf - r * sf
-        d_a = ff[1] + g.kp_phi * (phi_c - phi) - g.kd_phi * phi_dot
+        # roll: PD on the command, integrator on the error to the reference model, conditional integration
+        e_i = s.phi_m - phi
+        cand = s.I_phi + e_i * self.dt
+        d_a = ff[1] + g.kp_phi * (phi_c - phi) - g.kd_phi * phi_dot + g.ki_phi * cand
+        m = self._roll_model
+        if d_a > hi[1] or d_a < lo[1]:  # saturated: freeze the integrator, re-sync the model to the aircraft
+            d_a = hi[1] if d_a > hi[1] else lo[1]
+            pm, pmd = phi, phi_dot
+        else:
+            s.I_phi = cand
+            pm, pmd = s.phi_m, s.phi_m_dot
+        s.phi_m, s.phi_m_dot = m[0] * pm + m[1] * pmd + m[4] * phi_c, m[2] * pm + m[3] * pmd + m[5] * phi_c
         d_e = ff[0] + g.kp_theta * (theta_c - theta) - g.kd_theta * theta_dot
         if self._yaw_damper:
             s.r_lp += self._a_wo * (r - s.r_lp)
@@ -634,10 +677,8 @@ class PIDController:
             d_e, sat[0] = hi[0], sat[0] + 1
         elif d_e < lo[0]:
             d_e, sat[0] = lo[0], sat[0] + 1
-        if d_a > hi[1]:
-            d_a, sat[1] = hi[1], sat[1] + 1
-        elif d_a < lo[1]:
-            d_a, sat[1] = lo[1], sat[1] + 1
+        if d_a >= hi[1] or d_a <= lo[1]:
+            sat[1] += 1
         if d_r >= hi[2] or d_r <= lo[2]:
             d_r, sat[2] = min(max(d_r, lo[2]), hi[2]), sat[2] + 1
         if d_t >= hi[3] or d_t <= lo[3]:
