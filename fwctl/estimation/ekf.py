@@ -1,0 +1,522 @@
+"""Full-state extended Kalman filter on the aircraft's own 6-DOF model.
+
+Why a full-state EKF rather than Beard & McLain's cascade. The cascade (an attitude EKF driven by the
+gyros and a position/wind EKF driven by GPS) is model-free, which makes it robust to a wrong airframe, but
+its accelerometer update assumes unaccelerated flight (it is biased in every turn and pull-up) and it
+does not estimate the body velocities, alpha or beta that the controllers in this toolkit consume. Here
+the plant model *is* known (the same :class:`~fwctl.model.dynamics.Model` simulates it), so the filter
+propagates the 12 states with that model and the applied inputs, and updates them with every sensor:
+gyros, accelerometers (the model's specific force, so turns and pull-ups are not errors), barometric
+altitude, differential pressure, magnetic heading and GPS. The filter state (17,) adds the steady
+horizontal wind and the three GPS Gauss-Markov position errors (:class:`~fwctl.estimation.ekf_model.E`).
+Unmodelled gusts, thrust and aerodynamic errors enter as process noise on the velocities and rates.
+
+Jacobians. ``F`` and every ``H`` are CasADi automatic differentiation of the one model
+(:func:`fwctl.model.dynamics.derivatives` traced with ``ops=CASADI``), see
+:mod:`fwctl.estimation.ekf_model`; nothing is hand-derived. ``F = I + A dt + (A dt)^2 / 2`` with
+``A = df/dx`` at the prior; the state itself is propagated with the plant's RK4.
+
+Two implementations of exactly the same filter:
+
+* :class:`EKF` (``"ekf"``), the fast path: the whole predict and each whole update are one fused CasADi
+  SX function each (Cholesky solve of the innovation covariance, Joseph form), evaluated through
+  CasADi's buffer API on preallocated numpy arrays, compiled to C when a compiler is available
+  (:mod:`fwctl.estimation.compile`).
+* :class:`FilterpyEKF` (``"ekf-filterpy"``), the reference: ``filterpy.kalman.ExtendedKalmanFilter``
+  with ``predict_x`` overridden by the RK4 step, ``F`` and ``H`` from per-step CasADi calls with numpy
+  arguments, filterpy's Joseph-form ``update`` and a wrapping ``residual`` for the angles. filterpy is
+  used as is (rather than its building blocks) because its ``update`` already is the Joseph form with a
+  residual hook, which makes it an independent check of the fused path; its (n, 1) column vectors stay
+  inside the class.
+
+Both propagate at the IMU rate, update with the IMU/air-data vector every step and with GPS whenever a
+fix is present (a GPS outage simply means no GPS updates: the GPS-error states and the position drift
+grow in the covariance and collapse again when fixes return), wrap the heading and course residuals and
+the heading state with :func:`~fwctl.model.frames.wrap_pi`, and symmetrize ``P``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+from numpy.typing import NDArray
+
+from fwctl.estimation.compile import CompileError, compiler
+from fwctl.estimation.ekf_model import (
+    GPS_ANGLE_INDEX,
+    IMU_ANGLE_INDEX,
+    NE,
+    NZ_GPS,
+    NZ_IMU,
+    E,
+    functions,
+    fused_steps,
+)
+from fwctl.estimation.protocol import Truth
+from fwctl.estimation.sensors import DEFAULT_SENSORS, Measurement, SensorParams, gps_gm_stationary_std
+from fwctl.estimation.truth import obs_errors
+from fwctl.model.dynamics import Model
+from fwctl.model.frames import wrap_pi
+from fwctl.model.params import Aircraft
+from fwctl.model.state import NOBS, NU, NX
+
+__all__ = ["BACKENDS", "DEFAULT_SETTINGS", "EKF", "EKFSettings", "FilterpyEKF", "NEES_DOF"]
+
+BACKENDS = ("auto", "compiled", "sx")
+#: Degrees of freedom of :meth:`EKF.nees`: 12 aircraft states and the 2 wind states.
+NEES_DOF = NX + 2
+_ANGLES = (E.PHI, E.THETA, E.PSI)
+
+
+@dataclass(frozen=True, slots=True)
+class EKFSettings:
+    """Tuning of the full-state EKF.
+
+    Process noise is continuous white noise on each state's derivative; its discrete covariance over a
+    step ``dt`` is ``std^2 dt``.
+
+    Attributes
+    ----------
+    position_noise_std : float
+        On pn, pe, pd [m/sqrt(s)].
+    velocity_noise_std : float
+        On u, v, w [m/s/sqrt(s)] (unmodelled forces: gusts, thrust and drag errors).
+    angle_noise_std : float
+        On phi, theta, psi [rad/sqrt(s)].
+    rate_noise_std : float
+        On p, q, r [rad/s/sqrt(s)] (unmodelled moments).
+    wind_noise_std : float
+        Random walk of the steady wind (wn, we) [m/s/sqrt(s)].
+    position0_std, velocity0_std, angle0_std, rate0_std, wind0_std, gps_error0_std : float
+        Initial standard deviations [m, m/s, rad, rad/s, m/s, m] of :meth:`EKF.reset`.
+    gps_position_floor_std : float
+        White noise assumed on the GPS north/east/altitude on top of the modelled Gauss-Markov error [m]
+        (keeps the innovation covariance well conditioned).
+    backend : str
+        ``"compiled"`` (C via the system compiler), ``"sx"`` (CasADi's SX virtual machine, about 8x
+        slower) or ``"auto"`` (compiled if a compiler is found and compiles, else SX).
+    """
+
+    position_noise_std: float = 0.05
+    velocity_noise_std: float = 0.5
+    angle_noise_std: float = 0.002
+    rate_noise_std: float = 0.1
+    wind_noise_std: float = 0.05
+    position0_std: float = 1.0
+    velocity0_std: float = 1.0
+    angle0_std: float = math.radians(3.0)
+    rate0_std: float = math.radians(2.0)
+    wind0_std: float = 3.0
+    gps_error0_std: float = 0.5
+    gps_position_floor_std: float = 0.05
+    backend: str = "auto"
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "backend":
+                if v not in BACKENDS:
+                    raise ValueError(f"EKFSettings.backend must be one of {BACKENDS}, got {v!r}")
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
+                raise ValueError(f"EKFSettings.{f.name} must be a finite number > 0, got {v!r}")
+
+    def process_intensities(self) -> NDArray[np.float64]:
+        """Continuous process-noise variances per second of the 12 aircraft and 2 wind states, shape (14,)."""
+        blocks = (
+            (self.position_noise_std, 3), (self.velocity_noise_std, 3), (self.angle_noise_std, 3),
+            (self.rate_noise_std, 3), (self.wind_noise_std, 2),
+        )  # fmt: skip
+        return np.concatenate([np.full(n, s * s) for s, n in blocks])
+
+    def initial_std(self) -> NDArray[np.float64]:
+        """Initial standard deviations of the 17 filter states, shape (17,)."""
+        blocks = (
+            (self.position0_std, 3), (self.velocity0_std, 3), (self.angle0_std, 3), (self.rate0_std, 3),
+            (self.wind0_std, 2), (self.gps_error0_std, 3),
+        )  # fmt: skip
+        return np.concatenate([np.full(n, s) for s, n in blocks])
+
+
+DEFAULT_SETTINGS = EKFSettings()
+
+
+def _parameters(sensors: SensorParams, settings: EKFSettings) -> tuple[NDArray, NDArray, NDArray]:
+    """(prm_pred, prm_imu, prm_gps) numeric parameter vectors of the fused functions (dt set per step)."""
+    stat = gps_gm_stationary_std(sensors)
+    pp = np.concatenate([[sensors.imu_dt], settings.process_intensities(), [sensors.gps_gm_rate], stat * stat])
+    s = sensors
+    pi = np.array(
+        [s.gyro_std**2, s.accel_std**2, s.static_pressure_std**2, s.diff_pressure_std**2, s.heading_std**2,
+         s.declination]
+    )  # fmt: skip
+    fl = settings.gps_position_floor_std**2
+    pg = np.array([fl, fl, s.gps_vg_std**2])
+    return pp, pi, pg
+
+
+def _check_inputs(x0: NDArray, u0: NDArray) -> tuple[NDArray, NDArray]:
+    x0 = np.asarray(x0, dtype=float)
+    u0 = np.asarray(u0, dtype=float)
+    if x0.shape != (NX,) or u0.shape != (NU,):
+        raise ValueError(f"x0 and u0 must have shapes (12,) and (4,), got {x0.shape} and {u0.shape}")
+    if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(u0))):
+        raise ValueError("x0 and u0 must be finite")
+    return x0, u0
+
+
+def _nees(x: NDArray, P: NDArray, x_true: NDArray, wind_true: NDArray) -> float:
+    e = x[:NEES_DOF] - np.concatenate([np.asarray(x_true, dtype=float), np.asarray(wind_true, dtype=float)[:2]])
+    for i in _ANGLES:
+        e[i] = wrap_pi(e[i])
+    L = np.linalg.cholesky(P[:NEES_DOF, :NEES_DOF])
+    v = np.linalg.solve(L, e)
+    return float(v @ v)
+
+
+class EKF:
+    """Fast full-state EKF (fused CasADi steps); satisfies :class:`~fwctl.estimation.protocol.Estimator`.
+
+    Parameters
+    ----------
+    ac : Aircraft or Model
+        The aircraft (a default :class:`Model` is built) or the model the plant uses.
+    sensors : SensorParams
+        The sensor specification (noise variances for R, GPS Gauss-Markov model, declination, IMU rate).
+    settings : EKFSettings
+        Process noise, initial covariance and backend.
+
+    Attributes
+    ----------
+    name : str
+        ``"ekf"``.
+    dt : float
+        Propagation period [s] (``sensors.imu_dt``).
+    backend : str
+        The backend in use, ``"compiled"`` or ``"sx"``.
+
+    Notes
+    -----
+    :meth:`step` does not copy the state between the fused calls: each reads and writes preallocated
+    arrays (two alternating buffers), which is why a step costs about 10 us compiled. After an
+    exception in :meth:`step` the filter must be :meth:`reset`.
+    """
+
+    uses_truth = False
+
+    def __init__(
+        self,
+        ac: Aircraft | Model,
+        sensors: SensorParams = DEFAULT_SENSORS,
+        settings: EKFSettings = DEFAULT_SETTINGS,
+        *,
+        name: str = "ekf",
+    ) -> None:
+        self.model = ac if isinstance(ac, Model) else Model(ac)
+        self.sensors = sensors
+        self.settings = settings
+        self.name = name
+        self.dt = sensors.imu_dt
+        predict, upd_imu, upd_gps = self._steps(settings.backend)
+        self._pp, self._pi, self._pg = _parameters(sensors, settings)
+        self._xa, self._xb = np.zeros(NE), np.zeros(NE)
+        self._Pa, self._Pb = np.zeros((NE, NE)), np.zeros((NE, NE))
+        self._u = np.zeros(NU)
+        self._zi, self._zg = np.zeros(NZ_IMU), np.zeros(NZ_GPS)
+        self._yi, self._yg = np.zeros(NZ_IMU), np.zeros(NZ_GPS)
+        self._nisi, self._nisg = np.zeros(1), np.zeros(1)
+        self._obs = np.zeros(NOBS)
+        self._keep: list[Any] = []
+        self._ev_pred = self._bind(predict, (self._xa, self._Pa, self._u, self._pp), (self._xb, self._Pb))
+        self._ev_imu = self._bind(
+            upd_imu,
+            (self._xb, self._Pb, self._u, self._zi, self._pi),
+            (self._xa, self._Pa, self._yi, self._nisi, self._obs),
+        )
+        self._ev_gps = self._bind(
+            upd_gps, (self._xa, self._Pa, self._zg, self._pg), (self._xb, self._Pb, self._yg, self._nisg, self._obs)
+        )  # fmt: skip
+        self._t = 0.0
+        self._counts = np.zeros(4)  # steps, gps updates, sum NIS imu, sum NIS gps
+
+    def _steps(self, backend: str) -> tuple[Any, Any, Any]:
+        if backend == "compiled" or (backend == "auto" and compiler() is not None):
+            try:
+                steps = fused_steps(self.model, True)
+                self.backend = "compiled"
+                return steps
+            except CompileError:
+                if backend == "compiled":
+                    raise
+        self.backend = "sx"
+        return fused_steps(self.model, False)
+
+    def initial_covariance(self) -> NDArray[np.float64]:
+        """Initial covariance of :meth:`reset`, shape (17, 17) (diagonal)."""
+        return np.diag(self.settings.initial_std() ** 2)
+
+    def reset(self, x0: NDArray, u0: NDArray, t0: float = 0.0, *, wind0: tuple[float, float] = (0.0, 0.0)) -> None:
+        """Initialise at state ``x0`` (12,) with inputs ``u0`` (4,) at ``t0`` [s], wind ``wind0`` (wn, we) [m/s]."""
+        x0, u0 = _check_inputs(x0, u0)
+        self._xa[:NX] = x0
+        self._xa[E.WN], self._xa[E.WE] = wind0
+        self._xa[E.BN :] = 0.0
+        self._xa[E.PSI] = wrap_pi(self._xa[E.PSI])
+        self._Pa[:] = self.initial_covariance()
+        self._u[:] = u0
+        self._t = float(t0)
+        self._counts[:] = 0.0
+
+    def step(self, t: float, meas: Measurement, u: NDArray, *, truth: Truth | None = None) -> NDArray[np.float64]:
+        """Propagate from the previous step to ``t`` [s] with inputs ``u`` (4,), then update with ``meas``.
+
+        Returns
+        -------
+        ndarray, shape (16,)
+            The posterior in the Obs layout (air data and course from the estimated wind).
+
+        Raises
+        ------
+        ValueError
+            If ``t`` is before the previous step, or the measurement or inputs are not finite.
+        FloatingPointError
+            If the filter diverged (non-finite posterior).
+        """
+        dt = t - self._t
+        if dt < 0:
+            raise ValueError(f"EKF.step: t = {t} is before the previous step at {self._t}")
+        self._u[:] = u
+        zi = self._zi
+        zi[0:3] = meas.gyro
+        zi[3:6] = meas.accel
+        zi[6], zi[7], zi[8] = meas.altitude, meas.diff_pressure, meas.heading
+        if not (np.isfinite(zi).all() and np.isfinite(self._u).all()):
+            raise ValueError(f"EKF.step: non-finite measurement or inputs at t = {t}")
+        if dt > 0:
+            self._pp[0] = dt
+            self._ev_pred()
+        else:
+            self._xb[:] = self._xa
+            self._Pb[:] = self._Pa
+        self._ev_imu()
+        c = self._counts
+        c[0] += 1
+        c[2] += self._nisi[0]
+        if meas.gps is not None:
+            g = meas.gps
+            zg = self._zg
+            zg[0], zg[1], zg[2], zg[3], zg[4] = g.north, g.east, g.altitude, g.ground_speed, g.course
+            if not np.isfinite(zg).all():
+                raise ValueError(f"EKF.step: non-finite GPS fix at t = {t}")
+            self._ev_gps()
+            self._xa[:] = self._xb
+            self._Pa[:] = self._Pb
+            c[1] += 1
+            c[3] += self._nisg[0]
+        if not math.isfinite(c[2] + c[3]):
+            raise FloatingPointError(f"EKF diverged at t = {t} (non-finite innovation statistic)")
+        self._t = float(t)
+        return self._obs.copy()
+
+    def _bind(self, f: Any, args: tuple[NDArray, ...], res: tuple[NDArray, ...]) -> Any:
+        """Bind preallocated arrays to a CasADi function's buffers; returns the zero-argument evaluator."""
+        buf, ev = f.buffer()
+        for i, a in enumerate(args):
+            buf.set_arg(i, memoryview(a))
+        for i, a in enumerate(res):
+            buf.set_res(i, memoryview(a))
+        self._keep.append(buf)
+        return ev
+
+    # -- diagnostics -----------------------------------------------------------------------------------
+    @property
+    def x(self) -> NDArray[np.float64]:
+        """Filter state (17,) in the E layout (a copy)."""
+        return self._xa.copy()
+
+    @property
+    def P(self) -> NDArray[np.float64]:  # noqa: N802 - the covariance keeps its usual symbol
+        """Filter covariance (17, 17) (a copy)."""
+        return self._Pa.copy()
+
+    @property
+    def obs(self) -> NDArray[np.float64]:
+        """Last returned estimate (16,) in the Obs layout (a copy)."""
+        return self._obs.copy()
+
+    @property
+    def innovation_imu(self) -> NDArray[np.float64]:
+        """Last IMU/air-data innovation (9,) (heading wrapped)."""
+        return self._yi.copy()
+
+    def nees(self, x_true: NDArray, wind_true: NDArray) -> float:
+        """NEES of the 12 aircraft states and the steady wind (wn, we) (14 dof; GPS-error states marginalized).
+
+        Parameters
+        ----------
+        x_true : ndarray, shape (12,)
+            True state.
+        wind_true : ndarray, shape (6,)
+            True wind; its steady (wn, we) are compared with the wind states.
+        """
+        return _nees(self._xa, self._Pa, x_true, wind_true)
+
+    def errors(self, x_true: NDArray, wind_true: NDArray) -> dict[str, float]:
+        """Estimate minus truth: phi, theta, psi, chi [rad], pn, pe, h [m], Va [m/s] (angles wrapped)."""
+        return obs_errors(self._obs, x_true, wind_true)
+
+    def stats(self) -> dict[str, Any]:
+        """Steps, GPS updates, mean NIS of the IMU (9 dof) and GPS (5 dof) updates, backend."""
+        n, ng, si, sg = self._counts
+        return {
+            "steps": int(n),
+            "gps_updates": int(ng),
+            "nis_imu_mean": si / n if n else math.nan,
+            "nis_gps_mean": sg / ng if ng else math.nan,
+            "backend": self.backend,
+        }
+
+
+class _ModelEKF(ExtendedKalmanFilter):  # type: ignore[misc]
+    """filterpy EKF whose state prediction is the model's RK4 step (computed with F before predict)."""
+
+    x_next: NDArray[np.float64]
+
+    def predict_x(self, u: Any = 0) -> None:
+        self.x = self.x_next
+
+
+def _wrapping_residual(angles: tuple[int, ...]) -> Any:
+    def residual(a: NDArray, b: NDArray) -> NDArray:
+        y = a - b
+        for i in angles:
+            y[i] = wrap_pi(y[i])
+        return y
+
+    return residual
+
+
+class FilterpyEKF:
+    """The same filter as :class:`EKF` on ``filterpy.kalman.ExtendedKalmanFilter`` (reference and baseline).
+
+    Parameters are those of :class:`EKF`; the backend setting is ignored (the building blocks run on the
+    SX virtual machine with numpy arguments, one CasADi call each for ``F``, ``H_imu``, ``H_gps`` and Obs).
+    """
+
+    uses_truth = False
+
+    def __init__(
+        self,
+        ac: Aircraft | Model,
+        sensors: SensorParams = DEFAULT_SENSORS,
+        settings: EKFSettings = DEFAULT_SETTINGS,
+        *,
+        name: str = "ekf-filterpy",
+    ) -> None:
+        self.model = ac if isinstance(ac, Model) else Model(ac)
+        self.sensors = sensors
+        self.settings = settings
+        self.name = name
+        self.dt = sensors.imu_dt
+        self._fn = functions(self.model)
+        self._pp, self._pi, self._pg = _parameters(sensors, settings)
+        self._kf = _ModelEKF(NE, NZ_IMU, NU)
+        self._res_imu = _wrapping_residual(IMU_ANGLE_INDEX)
+        self._res_gps = _wrapping_residual(GPS_ANGLE_INDEX)
+        self._u = np.zeros(NU)
+        self._obs = np.zeros(NOBS)
+        self._t = 0.0
+        self._counts = np.zeros(4)
+
+    def initial_covariance(self) -> NDArray[np.float64]:
+        """Initial covariance of :meth:`reset`, shape (17, 17)."""
+        return np.diag(self.settings.initial_std() ** 2)
+
+    def reset(self, x0: NDArray, u0: NDArray, t0: float = 0.0, *, wind0: tuple[float, float] = (0.0, 0.0)) -> None:
+        """Initialise at ``x0`` (12,), inputs ``u0`` (4,), time ``t0`` [s] and wind ``wind0`` (wn, we) [m/s]."""
+        x0, u0 = _check_inputs(x0, u0)
+        x = np.zeros(NE)
+        x[:NX] = x0
+        x[E.WN], x[E.WE] = wind0
+        x[E.PSI] = wrap_pi(x[E.PSI])
+        self._kf.x = x.reshape(-1, 1)
+        self._kf.P = self.initial_covariance()
+        self._u = u0.copy()
+        self._t = float(t0)
+        self._counts[:] = 0.0
+
+    def _update(self, z: NDArray, zhat: Any, H: Any, rd: Any, residual: Any) -> float:
+        kf = self._kf
+        Hm, zc = np.asarray(H), np.asarray(zhat)
+        kf.update(z.reshape(-1, 1), lambda _x: Hm, lambda _x: zc, R=np.diag(np.asarray(rd).ravel()), residual=residual)
+        kf.x[E.PSI, 0] = wrap_pi(kf.x[E.PSI, 0])
+        kf.P = 0.5 * (kf.P + kf.P.T)
+        y = kf.y.ravel()
+        return float(y @ kf.SI @ y)
+
+    def step(self, t: float, meas: Measurement, u: NDArray, *, truth: Truth | None = None) -> NDArray[np.float64]:
+        """As :meth:`EKF.step`."""
+        dt = t - self._t
+        if dt < 0:
+            raise ValueError(f"FilterpyEKF.step: t = {t} is before the previous step at {self._t}")
+        kf = self._kf
+        u = np.asarray(u, dtype=float)
+        if dt > 0:
+            self._pp[0] = dt
+            xn, F, qd = self._fn.fx(kf.x.ravel(), u, self._pp)
+            kf.x_next = np.asarray(xn)
+            kf.F = np.asarray(F)
+            kf.Q = np.diag(np.asarray(qd).ravel())
+            kf.predict()
+            kf.P = 0.5 * (kf.P + kf.P.T)
+        z = meas.imu_vector()
+        if not (np.isfinite(z).all() and np.isfinite(u).all()):
+            raise ValueError(f"FilterpyEKF.step: non-finite measurement or inputs at t = {t}")
+        zhat, H, rd = self._fn.hx_imu(kf.x.ravel(), u, self._pi)
+        c = self._counts
+        c[0] += 1
+        c[2] += self._update(z, zhat, H, rd, self._res_imu)
+        if meas.gps is not None:
+            zg = meas.gps.as_array()
+            zhat, H, rd = self._fn.hx_gps(kf.x.ravel(), self._pg)
+            c[1] += 1
+            c[3] += self._update(zg, zhat, H, rd, self._res_gps)
+        if not np.isfinite(kf.x).all():
+            raise FloatingPointError(f"FilterpyEKF diverged at t = {t}")
+        self._obs = np.asarray(self._fn.obs(kf.x.ravel())).ravel()
+        self._t = float(t)
+        return self._obs.copy()
+
+    @property
+    def x(self) -> NDArray[np.float64]:
+        """Filter state (17,) (a copy)."""
+        return self._kf.x.ravel().copy()
+
+    @property
+    def P(self) -> NDArray[np.float64]:  # noqa: N802
+        """Filter covariance (17, 17) (a copy)."""
+        return np.array(self._kf.P)
+
+    def nees(self, x_true: NDArray, wind_true: NDArray) -> float:
+        """As :meth:`EKF.nees`."""
+        return _nees(self._kf.x.ravel(), self._kf.P, x_true, wind_true)
+
+    def errors(self, x_true: NDArray, wind_true: NDArray) -> dict[str, float]:
+        """As :meth:`EKF.errors`."""
+        return obs_errors(self._obs, x_true, wind_true)
+
+    def stats(self) -> dict[str, Any]:
+        """As :meth:`EKF.stats` (backend ``"filterpy"``)."""
+        n, ng, si, sg = self._counts
+        return {
+            "steps": int(n),
+            "gps_updates": int(ng),
+            "nis_imu_mean": si / n if n else math.nan,
+            "nis_gps_mean": sg / ng if ng else math.nan,
+            "backend": "filterpy",
+        }
+

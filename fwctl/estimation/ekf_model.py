@@ -1,0 +1,293 @@
+"""CasADi expressions of the full-state EKF: process model, measurement models and fused filter steps.
+
+Everything here is traced from the one model, :func:`fwctl.model.dynamics.derivatives` with
+``ops=CASADI``; every Jacobian is CasADi automatic differentiation of those expressions.
+
+Filter state (17,), the :class:`E` layout: the 12 aircraft states (X layout), the steady horizontal wind
+(wn, we) [m/s] (random walk), and the GPS Gauss-Markov position errors (bn, be, bh) [m] (the same
+first-order Gauss-Markov process as :class:`~fwctl.estimation.sensors.SensorSuite`, continuous rate
+``k``; modelling them as states keeps the position covariance honest, since the GPS error is a slowly
+varying bias, not white noise).
+
+Two sets of CasADi functions are built from the same expressions:
+
+* building blocks (``fx``, ``hx_imu``, ``hx_gps``, ``obs``) returning predictions, Jacobians and noise
+  diagonals, for the filterpy reference filter;
+* fused steps (``predict``, ``update_imu``, ``update_gps``): the whole predict (RK4 propagation, its
+  Jacobian and ``F P F' + Q``) and each whole update (innovation with wrapped angles, Cholesky solve of
+  the innovation covariance, Joseph-form covariance, NIS, the Obs vector of the posterior) as one SX
+  function each, which the fast :class:`~fwctl.estimation.ekf.EKF` evaluates through CasADi's buffer API,
+  optionally JIT-compiled to C.
+
+Parameter vectors (numeric, so one compiled function serves any noise setting):
+
+* ``prm_pred`` (19,): ``dt`` [s], the 14 continuous process-noise intensities of the aircraft and wind
+  states (variance per second), the Gauss-Markov rate ``k`` [1/s] and the 3 stationary variances [m^2].
+* ``prm_imu`` (6,): gyro, accelerometer, static-pressure [Pa^2], differential-pressure [Pa^2] and heading
+  variances, and the magnetic declination [rad].
+* ``prm_gps`` (3,): white position variance floor (north/east, altitude) [m^2] and ground-speed variance.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+from functools import lru_cache
+from typing import Any
+
+import casadi as ca
+
+from fwctl.estimation.compile import compile_functions
+from fwctl.model import aero
+from fwctl.model.dynamics import Model, air_data, derivatives
+from fwctl.model.frames import CASADI, rotation_body_to_ned
+from fwctl.model.state import NU, NX, X
+
+__all__ = ["E", "NE", "NZ_GPS", "NZ_IMU", "IMU_ANGLE_INDEX", "GPS_ANGLE_INDEX", "Functions", "functions", "fused_steps"]
+
+
+class E(IntEnum):
+    """Index of each element of the EKF state vector."""
+
+    PN = 0
+    PE = 1
+    PD = 2
+    U = 3
+    V = 4
+    W = 5
+    PHI = 6
+    THETA = 7
+    PSI = 8
+    P = 9
+    Q = 10
+    R = 11
+    WN = 12  #: steady wind north [m/s]
+    WE = 13  #: steady wind east [m/s]
+    BN = 14  #: GPS north error [m]
+    BE = 15  #: GPS east error [m]
+    BH = 16  #: GPS altitude error [m]
+
+
+NE = len(E)
+NZ_IMU = 9  #: gyro (3), accel (3), baro altitude, differential pressure, heading
+NZ_GPS = 5  #: north, east, altitude, ground speed, course
+NPRM_PRED = 1 + 14 + 1 + 3
+NPRM_IMU = 6
+NPRM_GPS = 3
+IMU_ANGLE_INDEX = (8,)  #: heading residual is wrapped
+GPS_ANGLE_INDEX = (4,)  #: course residual is wrapped
+
+
+def _wind6(x: Any) -> list[Any]:
+    return [x[E.WN], x[E.WE], 0.0, 0.0, 0.0, 0.0]
+
+
+def _wrap(a: Any) -> Any:
+    return ca.atan2(ca.sin(a), ca.cos(a))
+
+
+def _continuous(model: Model, x: ca.SX, u: ca.SX, k_gm: Any) -> ca.SX:
+    xd = derivatives(model.aircraft, x[:NX], u, _wind6(x), model.opts, CASADI)
+    return ca.vertcat(xd, 0.0, 0.0, -k_gm * x[E.BN : E.BH + 1])
+
+
+def _process(model: Model, x: ca.SX, u: ca.SX, prm: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """(x_next, F, Qd): RK4 step, F = I + A dt + (A dt)^2 / 2 with A = df/dx by AD, diagonal Qd."""
+    dt, qc, k = prm[0], prm[1:15], prm[15]
+    stat = prm[16:19]
+
+    def f(xx: ca.SX) -> ca.SX:
+        return _continuous(model, xx, u, k)
+
+    k1 = f(x)
+    k2 = f(x + dt / 2 * k1)
+    k3 = f(x + dt / 2 * k2)
+    k4 = f(x + dt * k3)
+    xn = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    Ad = ca.jacobian(k1, x) * dt
+    F = ca.SX.eye(NE) + Ad + 0.5 * ca.mtimes(Ad, Ad)
+    qd = ca.vertcat(qc * dt, stat * -ca.expm1(-2.0 * k * dt))
+    return xn, F, qd
+
+
+def _specific_force(model: Model, x: ca.SX, u: ca.SX) -> list[Any]:
+    ac = model.aircraft
+    xd = derivatives(ac, x[:NX], u, _wind6(x), model.opts, CASADI)
+    uu, vv, ww = x[E.U], x[E.V], x[E.W]
+    p, q, r = x[E.P], x[E.Q], x[E.R]
+    g = ac.mass.g
+    st, ct = ca.sin(x[E.THETA]), ca.cos(x[E.THETA])
+    sf, cf = ca.sin(x[E.PHI]), ca.cos(x[E.PHI])
+    return [
+        xd[X.U] + q * ww - r * vv + g * st,
+        xd[X.V] + r * uu - p * ww - g * ct * sf,
+        xd[X.W] + p * vv - q * uu - g * ct * cf,
+    ]
+
+
+def _h_imu(model: Model, x: ca.SX, u: ca.SX, prm: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Predicted IMU/air-data vector (9,) and its noise variances (9,)."""
+    ac = model.aircraft
+    h = -x[E.PD]
+    rho = aero.density(ac, h)
+    Va = air_data(x[:NX], _wind6(x), CASADI)[0]
+    z = ca.vertcat(
+        x[E.P], x[E.Q], x[E.R], *_specific_force(model, x, u), h, 0.5 * rho * Va * Va, x[E.PSI] - prm[5]
+    )
+    rg = rho * ac.mass.g
+    rd = ca.vertcat(prm[0], prm[0], prm[0], prm[1], prm[1], prm[1], prm[2] / (rg * rg), prm[3], prm[4])
+    return z, rd
+
+
+def _ground_velocity(x: ca.SX) -> tuple[Any, Any]:
+    R = rotation_body_to_ned(x[E.PHI], x[E.THETA], x[E.PSI], CASADI)
+    vb = (x[E.U], x[E.V], x[E.W])
+    vn = R[0][0] * vb[0] + R[0][1] * vb[1] + R[0][2] * vb[2]
+    ve = R[1][0] * vb[0] + R[1][1] * vb[1] + R[1][2] * vb[2]
+    return vn, ve
+
+
+def _h_gps(x: ca.SX, prm: ca.SX, vg_std_sq: Any) -> tuple[ca.SX, ca.SX]:
+    """Predicted GPS vector (5,) and its noise variances (5,)."""
+    vn, ve = _ground_velocity(x)
+    Vg = ca.sqrt(vn * vn + ve * ve)
+    z = ca.vertcat(x[E.PN] + x[E.BN], x[E.PE] + x[E.BE], -x[E.PD] + x[E.BH], Vg, ca.atan2(ve, vn))
+    vgf = ca.fmax(Vg, 1.0)
+    rd = ca.vertcat(prm[0], prm[0], prm[1], vg_std_sq, vg_std_sq / (vgf * vgf))
+    return z, rd
+
+
+def _obs(x: ca.SX) -> ca.SX:
+    Va, alpha, beta, _ = air_data(x[:NX], _wind6(x), CASADI)
+    vn, ve = _ground_velocity(x)
+    states = [x[i] for i in range(NX)]
+    states[X.PSI] = _wrap(x[E.PSI])
+    return ca.vertcat(*states, Va, alpha, beta, ca.atan2(ve, vn))
+
+
+# -- fused linear algebra ------------------------------------------------------------------------------
+
+
+def _symmetric(M: ca.SX) -> ca.SX:
+    """Symmetric matrix from the upper triangle of M (the lower triangle of M is never evaluated)."""
+    return ca.triu(M, True) + ca.triu(M, False).T
+
+
+def _cholesky(S: ca.SX) -> list[list[Any]]:
+    m = S.shape[0]
+    L: list[list[Any]] = [[0.0] * m for _ in range(m)]
+    for j in range(m):
+        d = S[j, j] - sum((L[j][k] * L[j][k] for k in range(j)), ca.SX(0))
+        L[j][j] = ca.sqrt(d)
+        for i in range(j + 1, m):
+            s = S[i, j] - sum((L[i][k] * L[j][k] for k in range(j)), ca.SX(0))
+            L[i][j] = s / L[j][j]
+    return L
+
+
+def _forward(L: list[list[Any]], b: list[Any]) -> list[Any]:
+    y: list[Any] = []
+    for i in range(len(b)):
+        y.append((b[i] - sum((L[i][k] * y[k] for k in range(i)), ca.SX(0))) / L[i][i])
+    return y
+
+
+def _backward(L: list[list[Any]], y: list[Any]) -> list[Any]:
+    m = len(y)
+    x: list[Any] = [0.0] * m
+    for i in reversed(range(m)):
+        x[i] = (y[i] - sum((L[k][i] * x[k] for k in range(i + 1, m)), ca.SX(0))) / L[i][i]
+    return x
+
+
+def _update(
+    x: ca.SX, P: ca.SX, z: ca.SX, zhat: ca.SX, H: ca.SX, rd: ca.SX, angles: tuple[int, ...]
+) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Joseph-form EKF update; returns (x_post, P_post, innovation, NIS)."""
+    m = zhat.shape[0]
+    y = z - zhat
+    for i in angles:
+        y[i] = _wrap(y[i])
+    HP = ca.mtimes(H, P)  # (m, n)
+    S = ca.mtimes(HP, H.T) + ca.diag(rd)
+    S = 0.5 * (S + S.T)
+    L = _cholesky(S)
+    # K^T = S^{-1} H P, column by column of H P
+    cols = []
+    for j in range(NE):
+        cols.append(ca.vertcat(*_backward(L, _forward(L, [HP[i, j] for i in range(m)]))))
+    Kt = ca.horzcat(*cols)  # (m, n)
+    K = Kt.T
+    v = _forward(L, [y[i] for i in range(m)])
+    nis = sum((vi * vi for vi in v), ca.SX(0))
+    xp = x + ca.mtimes(K, y)
+    xp[E.PSI] = _wrap(xp[E.PSI])
+    G = ca.SX.eye(NE) - ca.mtimes(K, H)
+    Pp = _symmetric(ca.mtimes(ca.mtimes(G, P), G.T) + ca.mtimes(K * ca.repmat(rd.T, NE, 1), K.T))
+    return xp, Pp, y, nis
+
+
+class Functions:
+    """The CasADi (SX) functions of the EKF of one model (see the module docstring).
+
+    Parameters
+    ----------
+    model : Model
+        The compiled model whose expressions are traced.
+    """
+
+    def __init__(self, model: Model) -> None:
+        self.model = model
+        x = ca.SX.sym("x", NE)
+        u = ca.SX.sym("u", NU)
+        P = ca.SX.sym("P", NE, NE)
+        pp = ca.SX.sym("prm_pred", NPRM_PRED)
+        pi = ca.SX.sym("prm_imu", NPRM_IMU)
+        pg = ca.SX.sym("prm_gps", NPRM_GPS)
+        zi = ca.SX.sym("z_imu", NZ_IMU)
+        zg = ca.SX.sym("z_gps", NZ_GPS)
+        xn, F, qd = _process(model, x, u, pp)
+        hi, ri = _h_imu(model, x, u, pi)
+        Hi = ca.jacobian(hi, x)
+        hg, rg = _h_gps(x, pg, pg[2])
+        Hg = ca.jacobian(hg, x)
+        obs = _obs(x)
+        # building blocks, called with numpy arguments by the filterpy reference filter
+        self.fx = ca.Function("ekf_fx", [x, u, pp], [xn, F, qd], ["x", "u", "prm"], ["xn", "F", "qd"])
+        self.hx_imu = ca.Function("ekf_hx_imu", [x, u, pi], [hi, Hi, ri], ["x", "u", "prm"], ["z", "H", "rd"])
+        self.hx_gps = ca.Function("ekf_hx_gps", [x, pg], [hg, Hg, rg], ["x", "prm"], ["z", "H", "rd"])
+        self.obs = ca.Function("ekf_obs", [x], [obs], ["x"], ["y"])
+        # fused steps
+        Pn = _symmetric(ca.mtimes(ca.mtimes(F, P), F.T) + ca.diag(qd))
+        self.predict = ca.Function("ekf_predict", [x, P, u, pp], [xn, Pn], ["x", "P", "u", "prm"], ["xn", "Pn"])
+        xi, Pi, yi, nisi = _update(x, P, zi, hi, Hi, ri, IMU_ANGLE_INDEX)
+        self.update_imu = ca.Function(
+            "ekf_update_imu", [x, P, u, zi, pi], [xi, Pi, yi, nisi, ca.substitute(obs, x, xi)],
+            ["x", "P", "u", "z", "prm"], ["xp", "Pp", "y", "nis", "obs"],
+        )  # fmt: skip
+        xg, Pg, yg, nisg = _update(x, P, zg, hg, Hg, rg, GPS_ANGLE_INDEX)
+        self.update_gps = ca.Function(
+            "ekf_update_gps", [x, P, zg, pg], [xg, Pg, yg, nisg, ca.substitute(obs, x, xg)],
+            ["x", "P", "z", "prm"], ["xp", "Pp", "y", "nis", "obs"],
+        )  # fmt: skip
+
+
+@lru_cache(maxsize=8)
+def functions(model: Model) -> Functions:
+    """Cached :class:`Functions` of ``model``."""
+    return Functions(model)
+
+
+@lru_cache(maxsize=8)
+def fused_steps(model: Model, compiled: bool) -> tuple[ca.Function, ca.Function, ca.Function]:
+    """(predict, update_imu, update_gps) of ``model``: SX, or compiled to C (cached on disk and per process).
+
+    Raises
+    ------
+    CompileError
+        If ``compiled`` and no compiler is available or compilation fails.
+    """
+    fn = functions(model)
+    steps = [fn.predict, fn.update_imu, fn.update_gps]
+    if compiled:
+        steps = compile_functions(steps)
+    return steps[0], steps[1], steps[2]
