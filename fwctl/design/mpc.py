@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -420,6 +420,7 @@ class PlanFallback:
 
     def _init_fallback(self) -> None:
         self._good_u: FloatArray | None = None
+        self.last_plan: MPCPlan | None = None
         self._age = 0
         self.fallbacks = 0
         self.solves = 0
@@ -428,6 +429,11 @@ class PlanFallback:
 
     def _finish(self, ok: bool, u_raw: FloatArray, z_raw: FloatArray, s_raw: FloatArray, z0: FloatArray,
                 r: FloatArray, du_prev: FloatArray) -> MPCPlan:
+        self.last_plan = plan = self._plan(ok, u_raw, z_raw, s_raw, z0, r, du_prev)
+        return plan
+
+    def _plan(self, ok: bool, u_raw: FloatArray, z_raw: FloatArray, s_raw: FloatArray, z0: FloatArray,
+              r: FloatArray, du_prev: FloatArray) -> MPCPlan:
         self.solves += 1
         if ok:
             u_plan = u_raw
@@ -515,6 +521,25 @@ class LinearMPC(PlanFallback):
         self._y_prev: FloatArray | None = None
         self._init_fallback()
         self.last_info: dict[str, Any] = {}
+
+    def update_solver_settings(self, osqp_settings: OSQPSettings) -> None:
+        """Change the solver settings that OSQP allows to change after setup (not scaling / adaptive rho).
+
+        Raises
+        ------
+        ValueError
+            If ``scaling``, ``adaptive_rho``, ``adaptive_rho_interval`` or ``bound_margin`` differ (they
+            need a new setup: build a new :class:`LinearMPC`).
+        """
+        old = self.settings.osqp
+        for name in ("scaling", "adaptive_rho", "adaptive_rho_interval", "bound_margin"):
+            if getattr(old, name) != getattr(osqp_settings, name):
+                raise ValueError(f"OSQPSettings.{name} cannot change after setup; build a new LinearMPC")
+        kw = osqp_settings.as_kwargs()
+        for name in ("scaling", "adaptive_rho", "adaptive_rho_interval", "verbose"):
+            kw.pop(name)
+        self._prob.update_settings(**kw)
+        self.settings = replace(self.settings, osqp=osqp_settings)
 
     def reset(self) -> None:
         """Forget the warm start, the last good plan and the counters."""

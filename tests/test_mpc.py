@@ -1,0 +1,274 @@
+"""Linear MPC on OSQP: agreement with the cvxpy twin, constraints, soft constraints, fallback, tracking."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fwctl.design.linear_common import BrysonWeights, LinearPlant, LinearSimulator, load_seed001_plant, wrap_pi
+from fwctl.design.mpc import LinearMPC, MPCController, MPCSettings, OSQPSettings, SoftConstraints, plan_violation
+from fwctl.design.mpc_cvxpy import CvxpyMPC, CvxpyMPCController
+from fwctl.design.protocol import NREF, Controller, Ref
+from fwctl.model.state import NX, Ctrl, Obs, X
+
+TABLE = Path(__file__).parent / "reference" / "cessna172_seed001_AB.toml"
+TIGHT = OSQPSettings(eps_abs=1e-9, eps_rel=1e-9, polish=True, max_iter=200000, time_limit=30.0,
+                     check_termination=25)
+#: reference-deviation scale per tracked output for the random problems: altitude [m], course [rad], ...
+REF_SCALE = {"altitude": 40.0, "course": 0.8, "airspeed": 6.0, "sideslip": 0.05}
+
+
+@pytest.fixture(scope="module")
+def cessna() -> LinearPlant:
+    return load_seed001_plant(TABLE)
+
+
+def random_problem(rng: np.random.Generator, mpc: LinearMPC):
+    a = mpc.aug
+    z0 = np.zeros(a.nz)
+    z0[: a.nx] = rng.normal(0.0, 0.05, a.nx)
+    z0[a.nx:] = rng.normal(0.0, 2.0, a.nt)
+    r = rng.normal(0.0, 1.0, a.nt) * np.array([REF_SCALE[t] for t in a.sub.tracked])
+    du_prev = rng.uniform(mpc.lo_u, mpc.hi_u) * 0.5
+    return z0, r, du_prev
+
+
+def trim_ref(sim: LinearSimulator) -> np.ndarray:
+    y = sim.observe()
+    ref = np.zeros(NREF)
+    ref[Ref.ALTITUDE], ref[Ref.COURSE] = -y[Obs.PD], y[Obs.CHI]
+    ref[Ref.AIRSPEED], ref[Ref.SIDESLIP] = y[Obs.VA], y[Obs.BETA]
+    return ref
+
+
+@pytest.mark.parametrize("model", ["lon", "lat", "full"])
+def test_osqp_plan_equals_cvxpy_plan(cessna, model):
+    st = MPCSettings(model=model, N=15, osqp=TIGHT)
+    osqp_mpc = LinearMPC(cessna, st)
+    twin = CvxpyMPC(cessna, st)
+    assert twin.problem.is_dcp(dpp=True)
+    rng = np.random.default_rng(20261212)
+    active = 0
+    for _ in range(6):
+        z0, r, du_prev = random_problem(rng, osqp_mpc)
+        p1 = osqp_mpc.solve(z0, r, du_prev)
+        p2 = twin.solve(z0, r, du_prev)
+        assert p1.fallback == "none" and p2.fallback == "none"
+        # both solved to ~1e-9; 1e-4 rad (or throttle fraction) is the agreement the design asks for
+        np.testing.assert_allclose(p1.u[0], p2.u[0], atol=1e-4)
+        np.testing.assert_allclose(p1.u, p2.u, atol=1e-4)
+        np.testing.assert_allclose(p1.z, p2.z, atol=1e-3 * max(1.0, np.abs(p2.z).max()))
+        margin = st.osqp.bound_margin + 1e-7
+        active += int(np.any(p2.u >= osqp_mpc.hi_u - margin) or np.any(p2.u <= osqp_mpc.lo_u + margin)
+                      or np.any(np.abs(np.diff(np.vstack([du_prev, p2.u]), axis=0)) >= osqp_mpc.rate_step
+                                - margin))
+    assert active >= 2, "the random problems should exercise active input / rate constraints"
+
+
+def test_unconstrained_first_move_equals_lqr(cessna):
+    # with no rate penalty and no active constraint, the DARE terminal cost makes the finite-horizon
+    # MPC equal to the infinite-horizon LQR of the same augmented model (1e-6: solver tolerance)
+    w = dataclasses.replace(BrysonWeights.for_airspeed(62.3866), rate_e=math.inf, rate_a=math.inf,
+                            rate_r=math.inf, rate_t=math.inf)
+    st = MPCSettings(model="full", N=20, weights=w, osqp=TIGHT)
+    mpc = LinearMPC(cessna, st)
+    a = mpc.aug
+    z0 = np.zeros(a.nz)
+    z0[: a.nx] = 1e-4
+    r = np.array([0.1, 0.002, 0.02, 0.0])
+    plan = mpc.solve(z0, r, np.zeros(a.nu))
+    zss, duss = a.target(r)
+    lqr = duss - a.K @ (z0 - zss)
+    assert np.all(np.abs(lqr) < 0.5 * mpc.rate_step)  # no constraint active
+    np.testing.assert_allclose(plan.u[0], lqr, atol=1e-7)
+
+
+def test_closed_loop_plans_never_violate_hard_constraints(cessna):
+    st = MPCSettings(model="full", N=30)
+    ctrl = MPCController(cessna, st)
+    sim = LinearSimulator(cessna, st.dt)
+    sim.reset()
+    ref = trim_ref(sim)
+    ref[Ref.ALTITUDE] += 60.0
+    ref[Ref.COURSE] = wrap_pi(ref[Ref.COURSE] + math.radians(90.0))
+    ref[Ref.AIRSPEED] += 5.0
+    lo, hi, rate = st.limits.arrays()
+    u_prev = cessna.u0.copy()
+    mpc = ctrl.mpc
+    saturated = 0
+    for k in range(int(20.0 / st.dt)):
+        y = sim.observe()
+        du_prev = u_prev - cessna.u0
+        u = ctrl.step(k * st.dt, y, ref)
+        plan = mpc.last_plan
+        # the plan is projected if the ADMM solution is off by more than the bound margin; 1e-12 is
+        # the rounding of (prev + step) - prev
+        assert plan_violation(plan.u, du_prev, mpc.lo_u, mpc.hi_u, mpc.rate_step) <= 1e-12
+        assert np.all(u >= lo) and np.all(u <= hi)
+        assert np.all(np.abs(u - u_prev) <= rate * st.dt + 1e-12)
+        saturated += int(np.any(u >= hi - 1e-3) or np.any(np.abs(u - u_prev) >= rate * st.dt - 1e-3))
+        u_prev = u
+        sim.step(u)
+    assert saturated > 10  # the manoeuvre does drive inputs to their limits
+    assert ctrl.stats()["fallbacks"] == 0
+
+
+def test_soft_bank_limit_relaxes_instead_of_infeasible(cessna):
+    # start banked at 60 deg with a 45 deg soft limit: no input sequence can satisfy the limit at
+    # k = 1, so a hard constraint would be infeasible; the soft one is violated with a positive slack
+    st = MPCSettings(model="lat", N=20, soft=SoftConstraints(phi_max=math.radians(45.0)))
+    mpc = LinearMPC(cessna, st)
+    a = mpc.aug
+    z0 = np.zeros(a.nz)
+    z0[list(a.sub.states).index(int(X.PHI))] = math.radians(60.0)
+    plan = mpc.solve(z0, np.zeros(a.nt), np.zeros(a.nu))
+    assert mpc.last_info["status"] == "solved" and plan.fallback == "none"
+    assert plan.slack[0, 0] > math.radians(10.0)
+    phi_pred = plan.z[:, list(a.sub.states).index(int(X.PHI))]
+    assert phi_pred[-1] < math.radians(45.0)  # and the bank is brought back within the limit
+    # the slack covers exactly the excess bank angle: s_k = max(|phi_k| - phi_max, 0) (1e-3 rad: eps)
+    np.testing.assert_allclose(plan.slack[:, 0], np.maximum(np.abs(phi_pred[1:]) - math.radians(45.0), 0.0),
+                               atol=1e-3)
+
+
+def test_failed_solve_falls_back_and_is_counted(cessna):
+    st = MPCSettings(model="full", N=20)
+    mpc = LinearMPC(cessna, st)
+    a = mpc.aug
+    z0, r, du = np.zeros(a.nz), np.array([10.0, 0.3, 2.0, 0.0]), np.zeros(a.nu)
+    good = mpc.solve(z0, r, du)
+    assert good.fallback == "none"
+    mpc.update_solver_settings(dataclasses.replace(st.osqp, max_iter=1))
+    kinds = []
+    du_prev = good.u[0]
+    for _ in range(st.N + 2):
+        plan = mpc.solve(z0, r, du_prev)
+        kinds.append(plan.fallback)
+        assert mpc.last_info["fallback"] and mpc.last_info["status"] != "solved"
+        # 1e-12: (prev + step) - prev may differ from step by one rounding error
+        assert plan_violation(plan.u, du_prev, mpc.lo_u, mpc.hi_u, mpc.rate_step) <= 1e-12
+        du_prev = plan.u[0]
+    # the shifted previous plan first (while it lasts: N - 1 steps), then the LQR law
+    assert kinds[: st.N - 1] == ["shifted"] * (st.N - 1) and kinds[st.N - 1:] == ["lqr"] * 3
+    stats = mpc.solver_stats()
+    assert stats["fallbacks"] == st.N + 2 and stats["solves"] == st.N + 3
+
+
+def test_controller_fallback_from_cold_never_raises(cessna):
+    st = MPCSettings(model="full", N=10, osqp=OSQPSettings(max_iter=1))
+    ctrl = MPCController(cessna, st)
+    sim = LinearSimulator(cessna, st.dt)
+    sim.reset()
+    ref = trim_ref(sim)
+    ref[Ref.ALTITUDE] += 10.0
+    for k in range(40):
+        sim.step(ctrl.step(k * st.dt, sim.observe(), ref))
+    s = ctrl.stats()
+    assert s["fallbacks"] == 40 and s["solves"] == 40
+    assert -sim.observe()[Obs.PD] > ref[Ref.ALTITUDE] - 10.0  # the LQR fallback climbs
+
+
+@pytest.mark.parametrize("model", ["lon", "lat", "full"])
+def test_mpc_tracks_steps_without_offset_under_disturbance(cessna, model):
+    # constant force disturbance plus a constant airspeed offset (steady headwind) on the linear plant;
+    # integral states in the prediction model remove the steady-state error. Tolerances: the slowest
+    # closed-loop mode has tau ~ 10 s, 120 s leaves < 1 cm (or 1e-3 rad) of the step.
+    st = MPCSettings(model=model, N=20)
+    ctrl = MPCController(cessna, st)
+    assert isinstance(ctrl, Controller) and ctrl.name == "mpc"
+    sim = LinearSimulator(cessna, st.dt)
+    sim.reset()
+    ref = trim_ref(sim)
+    ref[Ref.ALTITUDE] += 20.0
+    ref[Ref.AIRSPEED] += 2.0
+    ref[Ref.COURSE] = wrap_pi(ref[Ref.COURSE] + math.radians(25.0))
+    d = np.zeros(NX)
+    d[X.U], d[X.V] = -0.04 * st.dt, 0.03 * st.dt
+    phi_max = 0.0
+    for k in range(int(120.0 / st.dt)):
+        y = sim.observe()
+        y[Obs.VA] += 1.0
+        u = ctrl.step(k * st.dt, y, ref)
+        sim.step(u)
+        sim.dx = sim.dx + d
+        phi_max = max(phi_max, abs(y[Obs.PHI]))
+    y = sim.observe()
+    assert -y[Obs.PD] == pytest.approx(ref[Ref.ALTITUDE], abs=0.01)
+    assert y[Obs.VA] + 1.0 == pytest.approx(ref[Ref.AIRSPEED], abs=0.01)
+    assert y[Obs.CHI] == pytest.approx(ref[Ref.COURSE], abs=1e-3)
+    if model != "lon":  # with "lon" the lateral axis is flown by the LQR, which has no bank limit
+        assert phi_max < st.soft.phi_max + math.radians(2.0)  # soft bank limit (2 deg: slack allowance)
+    assert ctrl.stats()["fallbacks"] == 0
+
+
+def test_altitude_step_signs(cessna):
+    st = MPCSettings(model="full", N=30)
+    ctrl = MPCController(cessna, st)
+    sim = LinearSimulator(cessna, st.dt)
+    sim.reset()
+    ref = trim_ref(sim)
+    ref[Ref.ALTITUDE] += 20.0
+    u = ctrl.step(0.0, sim.observe(), ref)
+    assert u[Ctrl.ELEVATOR] < cessna.u0[Ctrl.ELEVATOR]  # trailing edge up: nose up
+    assert u[Ctrl.THROTTLE] > cessna.u0[Ctrl.THROTTLE]
+
+
+def test_cvxpy_controller_matches_osqp_controller(cessna):
+    st = MPCSettings(model="lon", N=10, osqp=TIGHT)
+    c1, c2 = MPCController(cessna, st), CvxpyMPCController(cessna, st)
+    assert c2.name == "mpc-cvxpy" and isinstance(c2, Controller)
+    sims = [LinearSimulator(cessna, st.dt), LinearSimulator(cessna, st.dt)]
+    for s in sims:
+        s.reset()
+    ref = trim_ref(sims[0])
+    ref[Ref.ALTITUDE] += 10.0
+    for k in range(30):
+        u1 = c1.step(k * st.dt, sims[0].observe(), ref)
+        u2 = c2.step(k * st.dt, sims[1].observe(), ref)
+        np.testing.assert_allclose(u1, u2, atol=1e-4)  # same problem, both solved to ~1e-9
+        sims[0].step(u1)
+        sims[1].step(u2)
+
+
+def test_reset_restores_first_step(cessna):
+    st = MPCSettings(model="full", N=15)
+    ctrl = MPCController(cessna, st)
+    sim = LinearSimulator(cessna, st.dt)
+    sim.reset()
+    ref = trim_ref(sim)
+    ref[Ref.COURSE] += 0.2
+    u_first = ctrl.step(0.0, sim.observe(), ref)
+    for k in range(10):
+        sim.step(ctrl.step(k * st.dt, sim.observe(), ref))
+    ctrl.reset()
+    sim.reset()
+    np.testing.assert_allclose(ctrl.step(0.0, sim.observe(), ref), u_first, atol=1e-3)  # eps 1e-3 solves
+    assert ctrl.stats()["solves"] == 1
+
+
+def test_bad_settings_raise(cessna):
+    with pytest.raises(ValueError):
+        MPCSettings(N=0)
+    with pytest.raises(ValueError):
+        MPCSettings(model="roll")
+    with pytest.raises(ValueError):
+        MPCSettings(dt=-0.1)
+    with pytest.raises(ValueError):
+        OSQPSettings(eps_abs=-1e-3)
+    with pytest.raises(ValueError):
+        OSQPSettings(check_termination=0)
+    with pytest.raises(ValueError):
+        OSQPSettings(alpha=2.5)
+    with pytest.raises(ValueError):
+        SoftConstraints(alpha_min=0.3, alpha_max=0.1)
+    mpc = LinearMPC(cessna, MPCSettings(model="lon", N=5))
+    with pytest.raises(ValueError):
+        mpc.solve(np.full(mpc.aug.nz, np.nan), np.zeros(mpc.aug.nt), np.zeros(mpc.aug.nu))
+    with pytest.raises(ValueError):
+        mpc.update_solver_settings(dataclasses.replace(mpc.settings.osqp, scaling=3))
+    with pytest.raises(ValueError):
+        CvxpyMPC(cessna, MPCSettings(model="lon", N=5), solver="GUROBI")
