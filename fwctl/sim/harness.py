@@ -134,19 +134,20 @@ def model_for(ac: Aircraft) -> Model:
     return hit[1]
 
 
-def _divergence(ac: Aircraft, x: NDArray, y: NDArray, lim: DivergenceLimits) -> str:
-    if not np.all(np.isfinite(x)):
+def _divergence(ac: Aircraft, y: list[float], lim: DivergenceLimits) -> str:
+    """Why a run must stop, from the observation as a list of floats ("" if it is healthy)."""
+    if not math.isfinite(math.fsum(y)):
         return "non-finite state"
-    if -x[X.PD] < lim.min_altitude:
+    if -y[X.PD] < lim.min_altitude:
         return "ground contact"
     if y[Obs.VA] < lim.min_airspeed_factor * ac.limits.Va_min:
         return f"stall: airspeed {y[Obs.VA]:.1f} m/s"
     if y[Obs.ALPHA] > ac.aero.alpha_max + lim.alpha_margin:
         return f"stall: alpha {math.degrees(y[Obs.ALPHA]):.1f} deg"
-    if abs(x[X.PHI]) > lim.phi_max:
-        return f"attitude: bank {math.degrees(x[X.PHI]):.0f} deg"
-    if abs(x[X.THETA]) > lim.theta_max:
-        return f"attitude: pitch {math.degrees(x[X.THETA]):.0f} deg"
+    if abs(y[X.PHI]) > lim.phi_max:
+        return f"attitude: bank {math.degrees(y[X.PHI]):.0f} deg"
+    if abs(y[X.THETA]) > lim.theta_max:
+        return f"attitude: pitch {math.degrees(y[X.THETA]):.0f} deg"
     return ""
 
 
@@ -226,7 +227,7 @@ def run(
             u_cmd = controller.step(t[k], obs, R[k])
             ctimes.append(perf() - t0)
         Uc[k] = u_cmd
-        reason = _divergence(ac, plant.x, plant.y, limits)
+        reason = _divergence(ac, plant.y.tolist(), limits)
         if reason:
             last = k
             Us[k] = plant.u

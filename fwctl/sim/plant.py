@@ -119,32 +119,30 @@ class Plant:
         self._lo = list(actuators.u_min)
         self._hi = list(actuators.u_max)
         self._dmax = [r * self.dt for r in actuators.rate_max]
+        self._ul = [0.0] * NU
 
     def reset(self, x0: NDArray[np.float64], u0: NDArray[np.float64], w0: NDArray[np.float64]) -> None:
         """Start at state x0 with actuators at u0 (clipped to the limits) in wind w0."""
         self.x[:] = x0
         self.u[:] = np.clip(u0, self._lo, self._hi)
+        self._ul = self.u.tolist()
         self.w[:] = w0
         self.y[:] = observation(self.model, self.x, self.w)
         self.xdot[:] = self.model.xdot(self.x, self.u, self.w)
 
     def actuate(self, u_cmd: NDArray[np.float64]) -> None:
         """Move the actuators one step toward a command: lag, rate limit, position limit."""
-        u = self.u
+        cmd = u_cmd.tolist() if isinstance(u_cmd, np.ndarray) else list(u_cmd)
+        out = self._ul
+        lag, dmax, lo, hi = self._lag, self._dmax, self._lo, self._hi
         for i in range(NU):
-            cur = u[i]
-            d = (u_cmd[i] - cur) * self._lag
-            dm = self._dmax[i]
-            if d > dm:
-                d = dm
-            elif d < -dm:
-                d = -dm
+            cur = out[i]
+            d = (cmd[i] - cur) * lag
+            dm = dmax[i]
+            d = dm if d > dm else (-dm if d < -dm else d)
             v = cur + d
-            if v < self._lo[i]:
-                v = self._lo[i]
-            elif v > self._hi[i]:
-                v = self._hi[i]
-            u[i] = v
+            out[i] = lo[i] if v < lo[i] else (hi[i] if v > hi[i] else v)
+        self.u[:] = out
 
     def step(self, w: NDArray[np.float64], w_next: NDArray[np.float64]) -> None:
         """Integrate one RK4 step with the current actuator positions; updates x, y (observation), xdot."""
