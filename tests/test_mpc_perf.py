@@ -1,0 +1,57 @@
+"""Performance gates of the OSQP MPC, as ratios measured in the same run (robust on a shared machine).
+
+Both gates replay one recorded closed-loop transient of the linear Cessna (altitude + course +
+airspeed step, full model, N = 30), so every solver sees the same sequence of problems.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fwctl.design.linear_common import load_seed001_plant
+from fwctl.design.mpc import LinearMPC, MPCSettings
+from fwctl.design.mpc_bench import record_transient, replay
+from fwctl.design.mpc_cvxpy import CvxpyMPC
+
+pytestmark = pytest.mark.perf
+
+TABLE = Path(__file__).parent / "reference" / "cessna172_seed001_AB.toml"
+
+
+@pytest.fixture(scope="module")
+def transient():
+    lin = load_seed001_plant(TABLE)
+    st = MPCSettings(model="full", N=30)
+    return lin, st, record_transient(lin, st, steps=160)
+
+
+def test_osqp_mpc_is_5x_faster_than_cvxpy_twin(transient):
+    lin, st, problems = transient
+    t_osqp, _, fb = replay(LinearMPC(lin, st), problems)
+    o = st.osqp
+    twin = CvxpyMPC(lin, st, solver="OSQP",
+                    solver_options={"eps_abs": o.eps_abs, "eps_rel": o.eps_rel, "max_iter": o.max_iter})
+    sub = problems[:40]
+    replay(twin, sub[:1])  # one-off compilation of the parametrized problem is not a per-step cost
+    t_cvx, _, _ = replay(twin, sub)
+    # the cvxpy time includes its per-solve parameter canonicalization (what a cvxpy user pays);
+    # measured ratio ~15, the gate asks for 5 to stay robust against load on a shared machine
+    ratio = float(np.median(t_cvx)) / float(np.median(t_osqp))
+    assert ratio >= 5.0, f"OSQP {np.median(t_osqp) * 1e3:.3f} ms vs cvxpy {np.median(t_cvx) * 1e3:.3f} ms"
+    assert fb == 0
+
+
+def test_warm_start_needs_fewer_iterations_than_cold(transient):
+    lin, st, problems = transient
+    _, it_warm, _ = replay(LinearMPC(lin, st), problems)
+    cold = dataclasses.replace(st, osqp=dataclasses.replace(st.osqp, warm_start=False))
+    _, it_cold, _ = replay(LinearMPC(lin, cold), problems)
+    # iteration counts are deterministic (fixed adaptive-rho interval); measured median 5 vs 50.
+    # check_termination = 5 is what lets warm starting show: with OSQP's default 25 a warm solve still
+    # costs at least 25 iterations (measured 25 vs 50).
+    assert np.median(it_warm) < np.median(it_cold)
+    assert np.median(it_warm) <= 0.5 * np.median(it_cold)
