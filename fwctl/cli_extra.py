@@ -76,3 +76,54 @@ def table_simulate(d: dict[str, Any]) -> str:
 
 _EXTENSIONS.append(_add_simulate)
 COMMANDS["simulate"] = (cmd_simulate, table_simulate)
+
+
+def _add_compare(sub: Any) -> None:
+    p = sub.add_parser("compare", help="fly every controller through every standard scenario; write a report")
+    p.add_argument("--aircraft", default=None, help="aircraft name or path (default: aerosonde and cessna172)")
+    p.add_argument("--out", default="reports/compare", metavar="DIR", help="output folder (default reports/compare)")
+    p.add_argument("--controllers", default="pid,lqr,mpc", help="comma-separated controller names")
+    p.add_argument("--scenarios", default=None, help="comma-separated scenario names (default: all)")
+    p.add_argument("--estimators", default="truth,ekf", help="comma-separated: truth, ekf")
+    p.add_argument("--turbulence", default="none,light", help="comma-separated turbulence levels for the steps")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--json", action="store_true")
+
+
+def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
+    import time
+
+    from fwctl.design.registry import CONTROLLERS
+    from fwctl.model.wind import LEVELS
+    from fwctl.reports.compare import CompareConfig, run_comparison, write_report
+    from fwctl.sim.scenario import SCENARIOS
+
+    def names(s: str, valid: tuple[str, ...], what: str) -> tuple[str, ...]:
+        out = tuple(x.strip() for x in s.split(",") if x.strip())
+        for x in out:
+            if x not in valid:
+                raise CLIError(f"fwctl compare: unknown {what} {x!r}; valid: {', '.join(valid)}")
+        return out
+
+    cfg = CompareConfig(
+        aircraft=(args.aircraft,) if args.aircraft else ("aerosonde", "cessna172"),
+        controllers=names(args.controllers, CONTROLLERS, "controller"),
+        scenarios=names(args.scenarios, SCENARIOS, "scenario") if args.scenarios else SCENARIOS,
+        estimators=names(args.estimators, ESTIMATORS, "estimator"),
+        turbulence=names(args.turbulence, LEVELS, "wind level"),
+        seed=args.seed,
+    )
+    t0 = time.perf_counter()
+    records = run_comparison(cfg, args.out, progress=not args.no_progress)
+    path = write_report(records, cfg, args.out, time.perf_counter() - t0)
+    return {"report": str(path), "results": str(path.parent / "results.json"), "runs": len(records),
+            "diverged": sum(r["diverged"] for r in records)}  # fmt: skip
+
+
+def table_compare(d: dict[str, Any]) -> str:
+    return f"wrote {d['report']} and {d['results']}: {d['runs']} runs, {d['diverged']} diverged or failed"
+
+
+_EXTENSIONS.append(_add_compare)
+COMMANDS["compare"] = (cmd_compare, table_compare)

@@ -1,0 +1,217 @@
+"""Controller comparison: every controller through every standard scenario, on true state and on EKF
+estimates, with and without turbulence; writes ``report.md``, ``report.html``, the figures and
+``results.json``."""
+
+from __future__ import annotations
+
+import html
+import itertools
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from fwctl.model.params import load_aircraft
+from fwctl.sim.runner import fly_scenario
+from fwctl.sim.scenario import SCENARIOS, standard_scenario
+
+__all__ = ["CompareConfig", "run_comparison", "write_report"]
+
+
+@dataclass(frozen=True)
+class CompareConfig:
+    """What the comparison flies.
+
+    Attributes
+    ----------
+    aircraft : tuple of str
+        Aircraft names or paths.
+    controllers : tuple of str
+        Controller names.
+    scenarios : tuple of str
+        Standard scenario names.
+    estimators : tuple of str
+        ``truth`` and/or ``ekf``.
+    turbulence : tuple of str
+        Turbulence levels for the step scenarios (``gust-rejection`` always flies in moderate turbulence).
+    seed : int
+        Seed of turbulence and sensors.
+    """
+
+    aircraft: tuple[str, ...] = ("aerosonde", "cessna172")
+    controllers: tuple[str, ...] = ("pid", "lqr", "mpc")
+    scenarios: tuple[str, ...] = SCENARIOS
+    estimators: tuple[str, ...] = ("truth", "ekf")
+    turbulence: tuple[str, ...] = ("none", "light")
+    seed: int = 1
+
+
+def _cases(cfg: CompareConfig) -> list[tuple[str, str, str, str, str]]:
+    out = []
+    for ac, sc, est in itertools.product(cfg.aircraft, cfg.scenarios, cfg.estimators):
+        winds = ("moderate",) if sc == "gust-rejection" else cfg.turbulence
+        for wind, ctrl in itertools.product(winds, cfg.controllers):
+            out.append((ac, sc, est, wind, ctrl))
+    return out
+
+
+def run_comparison(cfg: CompareConfig, out_dir: str | Path, progress: bool = True) -> list[dict[str, Any]]:
+    """Fly the comparison matrix, write figures, and return one record per run.
+
+    A run that raises (e.g. a controller design failure) is recorded with its error; the others go on.
+    """
+    from tqdm import tqdm
+
+    from fwctl.plot import plot_runs
+
+    out = Path(out_dir)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    cases = _cases(cfg)
+    aircraft = {name: load_aircraft(name) for name in cfg.aircraft}
+    records: list[dict[str, Any]] = []
+    groups: dict[tuple[str, str, str, str], list[Any]] = {}
+    bar = tqdm(cases, desc="compare", unit="run", file=sys.stderr, disable=not progress)
+    scen_cache: dict[tuple[str, str, str], Any] = {}
+    for ac_name, sc_name, est, wind, ctrl in bar:
+        bar.set_postfix_str(f"{ac_name} {sc_name} {ctrl} {est} {wind}")
+        key = (ac_name, sc_name, wind)
+        if key not in scen_cache:
+            scen_cache[key] = standard_scenario(sc_name, aircraft[ac_name], wind=wind, seed=cfg.seed)
+        sc = scen_cache[key]
+        t0 = time.perf_counter()
+        rec: dict[str, Any] = {"aircraft": ac_name, "scenario": sc_name, "controller": ctrl, "estimator": est,
+                               "wind": wind, "seed": cfg.seed}  # fmt: skip
+        try:
+            res = fly_scenario(sc, ctrl, est)
+        except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
+            rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={})
+        else:
+            s = res.summary()
+            rec.update(diverged=s["diverged"], reason=s["reason"], metrics=s["metrics"])
+            groups.setdefault((ac_name, sc_name, est, wind), []).append(res.trajectory)
+        rec["wall_time_s"] = time.perf_counter() - t0
+        records.append(rec)
+    for (ac_name, sc_name, est, wind), trajs in groups.items():
+        fig = out / "figures" / f"{ac_name}_{sc_name}_{est}_{wind}.png"
+        plot_runs(trajs, fig, title=f"{ac_name}: {sc_name} ({est} state, turbulence {wind})")
+    return records
+
+
+def _f(v: Any, scale: float = 1.0, digits: int = 3) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return f"{v * scale:.{digits}g}"
+
+
+def _table(records: list[dict[str, Any]], ac: str, sc: str) -> list[str]:
+    head = ("| controller | estimator | turbulence | diverged | alt. settle [s] | alt. overshoot [%] | "
+            "course settle [s] | course overshoot [%] | airspeed settle [s] | alt. RMS [m] | course RMS [deg] | "
+            "airspeed RMS [m/s] | effort | saturated [%] | step median [us] | step p99 [us] |")  # fmt: skip
+    lines = [head, "|" + "|".join(["---"] * 16) + "|"]
+    for r in records:
+        if r["aircraft"] != ac or r["scenario"] != sc:
+            continue
+        m = r["metrics"]
+        if not m:
+            lines.append(f"| {r['controller']} | {r['estimator']} | {r['wind']} | error: {r.get('error', '')} |"
+                         + " - |" * 12)  # fmt: skip
+            continue
+        a, c, v = m["altitude"], m["course"], m["airspeed"]
+        lines.append(
+            f"| {r['controller']} | {r['estimator']} | {r['wind']} | "
+            f"{'**' + (r['reason'] or 'yes') + '**' if r['diverged'] else 'no'} | "
+            f"{_f(a['settling_time'])} | {_f(a['overshoot'], 100)} | {_f(c['settling_time'])} | "
+            f"{_f(c['overshoot'], 100)} | {_f(v['settling_time'])} | {_f(a['rms_error'])} | "
+            f"{_f(c['rms_error'], 180 / math.pi)} | {_f(v['rms_error'])} | {_f(m['control_effort'])} | "
+            f"{_f(m['saturation_fraction'], 100)} | {_f(m['compute_time_median_s'], 1e6)} | "
+            f"{_f(m['compute_time_p99_s'], 1e6)} |"
+        )
+    return lines
+
+
+def _verdict(records: list[dict[str, Any]], ac: str) -> str:
+    """Who wins the climbing turn (truth, no turbulence): lowest summed normalized RMS error, no divergence."""
+    rows = [r for r in records if r["aircraft"] == ac and r["scenario"] == "climbing-turn"
+            and r["estimator"] == "truth" and r["wind"] == "none" and r["metrics"]]  # fmt: skip
+    if not rows:
+        return ""
+    def score(r: dict[str, Any]) -> float:
+        m = r["metrics"]
+        return m["altitude"]["rms_error"] / 10.0 + m["course"]["rms_error"] / math.radians(10.0) + (
+            1e3 if r["diverged"] else 0.0)
+    ranked = sorted(rows, key=score)
+    parts = [f"{r['controller']} (score {score(r):.2f}{', diverged' if r['diverged'] else ''})" for r in ranked]
+    return (f"Climbing turn, true state, calm air: ranking by altitude RMS / 10 m + course RMS / 10 deg: "
+            f"{' < '.join(parts)}. Winner: **{ranked[0]['controller']}**.")
+
+
+def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str | Path, elapsed: float) -> Path:
+    """Write ``report.md``, ``report.html`` and ``results.json``; returns the Markdown path."""
+    out = Path(out_dir)
+    (out / "results.json").write_text(json.dumps({"config": cfg.__dict__, "runs": records}, indent=1))
+    n_div = sum(r["diverged"] for r in records)
+    md = [
+        "# fwctl controller comparison",
+        "",
+        f"{len(records)} runs: aircraft {', '.join(cfg.aircraft)}; controllers {', '.join(cfg.controllers)}; "
+        f"estimators {', '.join(cfg.estimators)}; turbulence {', '.join(cfg.turbulence)} (gust-rejection: "
+        f"moderate); seed {cfg.seed}. Wall time {elapsed:.0f} s. Diverged or failed runs: {n_div}.",
+        "",
+        "Metrics: 2 % settling time from the step, overshoot as a percentage of the step, RMS tracking error over "
+        "the whole run, control effort = mean squared input deviation from trim normalized by each actuator's "
+        "range, saturation = fraction of time any actuator sits on a position limit, controller compute time per "
+        "step (wall clock, this machine). Every number is in `results.json`.",
+        "",
+    ]
+    for ac in cfg.aircraft:
+        md += [f"## {ac}", "", _verdict(records, ac), ""]
+        for sc in cfg.scenarios:
+            md += [f"### {sc}", ""] + _table(records, ac, sc) + [""]
+            for est in cfg.estimators:
+                for wind in (("moderate",) if sc == "gust-rejection" else cfg.turbulence):
+                    fig = f"figures/{ac}_{sc}_{est}_{wind}.png"
+                    if (out / fig).exists():
+                        md.append(f"![{ac} {sc} {est} {wind}]({fig})")
+            md.append("")
+    text = "\n".join(md)
+    path = out / "report.md"
+    path.write_text(text)
+    (out / "report.html").write_text(_html(text))
+    return path
+
+
+def _html(md: str) -> str:
+    """A small Markdown-to-HTML conversion (headings, tables, images, paragraphs) for the report."""
+    body: list[str] = []
+    in_table = False
+    for line in md.splitlines():
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            if all(set(c) <= {"-"} for c in cells):
+                continue
+            if not in_table:
+                body.append("<table>")
+                in_table = True
+            tag = "th" if body[-1] == "<table>" else "td"
+            body.append("<tr>" + "".join(f"<{tag}>{html.escape(c).replace('**', '')}</{tag}>" for c in cells) + "</tr>")
+            continue
+        if in_table:
+            body.append("</table>")
+            in_table = False
+        if line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            body.append(f"<h{level}>{html.escape(line.lstrip('# '))}</h{level}>")
+        elif line.startswith("!["):
+            alt, src = line[2:].split("](")
+            body.append(f'<img alt="{html.escape(alt)}" src="{html.escape(src.rstrip(")"))}" width="900">')
+        elif line.strip():
+            body.append(f"<p>{html.escape(line).replace('**', '')}</p>")
+    if in_table:
+        body.append("</table>")
+    style = "body{font-family:sans-serif;max-width:1400px;margin:auto}table{border-collapse:collapse;font-size:12px}" \
+            "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}"
+    return f"<!doctype html><html><head><meta charset='utf-8'><title>fwctl comparison</title><style>{style}" \
+           f"</style></head><body>{''.join(body)}</body></html>"
