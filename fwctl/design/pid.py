@@ -576,6 +576,8 @@ class PIDController:
         yl = y.tolist() if isinstance(y, np.ndarray) else [float(v) for v in y]
         if len(yl) != NOBS:
             raise ValueError(f"observation must have {NOBS} elements (Obs layout), got {len(yl)}")
+        if not math.isfinite(sum(yl)):
+            raise ValueError("the observation contains NaN or inf")
         if self._s.first:
             self._start(yl)
         return yl
@@ -583,7 +585,9 @@ class PIDController:
     def step(self, t: float, y: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
         """Inputs (NU,) for observation ``y`` (NOBS,) and reference ``ref`` (NREF,) at time ``t`` [s]."""
         yl = self._obs(y)
-        h_c, chi_c, Va_c, beta_c = ref.tolist() if isinstance(ref, np.ndarray) else ref
+        h_c, chi_c, Va_c, beta_c = rl = ref.tolist() if isinstance(ref, np.ndarray) else list(ref)
+        if not math.isfinite(sum(rl)):
+            raise ValueError("the reference contains NaN or inf")
         s, g, dt = self._s, self.gains, self.dt
         a_chi, _, a_h, a_V2, a_V = self._pre
         # course -> roll command
@@ -636,7 +640,9 @@ class PIDController:
         but not slew-limited, so that the inner loops respond as designed (see :func:`predicted_response`).
         """
         yl = self._obs(y)
-        _, _, Va_c, beta_c = ref.tolist() if isinstance(ref, np.ndarray) else ref
+        _, _, Va_c, beta_c = rl = ref.tolist() if isinstance(ref, np.ndarray) else list(ref)
+        if not math.isfinite(sum(rl) + phi_c + theta_c):
+            raise ValueError("the reference or the attitude command contains NaN or inf")
         s, g = self._s, self.gains
         s.Va_f += self._pre[4] * (Va_c - s.Va_f)
         d_t, s.I_V = _pi(self._ff[3], g.kp_V, g.ki_V, s.Va_f - yl[12], s.I_V, self.dt, self._umin[3], self._umax[3])
@@ -669,8 +675,6 @@ class PIDController:
         else:
             s.beta_f += self._pre[1] * (beta_c - s.beta_f)
             d_r, s.I_beta = _pi(ff[2], g.kp_beta, g.ki_beta, s.beta_f - yl[14], s.I_beta, self.dt, lo[2], hi[2])
-        if not math.isfinite(d_e + d_a + d_r + d_t):
-            raise ValueError("non-finite PID output: the observation or the reference contains NaN or inf")
         s.steps += 1
         sat = s.sat
         if d_e > hi[0]:
