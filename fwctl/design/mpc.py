@@ -509,6 +509,14 @@ class LinearMPC(PlanFallback):
         for _ in range(self.N):
             pw.append(self.aug.Ad @ pw[-1])
         self._corr_z = np.vstack(pw)
+        a = self.aug
+        Acl = a.Ad - a.Bd @ a.K
+        pw = [np.eye(nz)]
+        for _ in range(self.N):
+            pw.append(Acl @ pw[-1])
+        self._cl_z = np.vstack(pw)
+        self._cl_u = np.vstack([-a.K @ p_ for p_ in pw[: self.N]])
+        self._cl_y = np.vstack([a.P @ p_ for p_ in pw])
         self._q = qp.q0.copy()
         self._l = qp.l0.copy()
         self._u = qp.u0.copy()
@@ -568,6 +576,23 @@ class LinearMPC(PlanFallback):
         xw[: self._iu] += self._corr_z @ (z0 - xw[: a.nz])
         return xw, yw
 
+    def _lqr_guess(self, z0: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """First-solve guess: the unconstrained LQR rollout ``z_k - z_ss = Acl^k (z0 - z_ss)``.
+
+        Dynamics multipliers ``P (z_k - z_ss)``, inputs ``du_ss - K (z_k - z_ss)``, slacks zero with
+        their ``s >= 0`` multipliers at ``-w_l1`` (stationarity with inactive soft bounds), other
+        inequality multipliers zero.
+        """
+        zss, duss = self.aug.target(r)
+        dz = self._cl_z @ (z0 - zss)
+        xw = np.zeros(self.qp.n)
+        yw = np.zeros(self.qp.m)
+        xw[: self._iu] = dz + np.tile(zss, self.N + 1)
+        xw[self._iu: self._is] = self._cl_u @ (z0 - zss) + np.tile(duss, self.N)
+        yw[: self._iu] = self._cl_y @ (z0 - zss)
+        yw[self.qp.m - (self.qp.n - self._is):] = -self.settings.soft.weight_l1  # s >= 0 active at s = 0
+        return xw, yw
+
     def solve(self, z0: FloatArray, r: FloatArray, du_prev: FloatArray) -> MPCPlan:
         """Solve the MPC problem (or fall back; never raises on a solver failure).
 
@@ -598,9 +623,9 @@ class LinearMPC(PlanFallback):
         np.add(qp.l0, qp.Ml @ v, out=self._l)
         np.add(qp.u0, qp.Mu @ v, out=self._u)
         solver = self._solver
-        warm = self.settings.osqp.warm_start and self._x_prev is not None
+        warm = self.settings.osqp.warm_start
         if warm:
-            xw, yw = self._shifted_guess(z0, r)
+            xw, yw = self._shifted_guess(z0, r) if self._x_prev is not None else self._lqr_guess(z0, r)
         if solver is not None:  # osqp >= 1.0 extension object: same calls without the wrapper's copies
             solver.update_data_vec(q=self._q, l=self._l, u=self._u)
             if warm:
