@@ -263,3 +263,108 @@ def test_step_cost_ratio(plant):
     t_pid = min(timeit.repeat(lambda: ctrl.step(0.0, y, ref), number=n, repeat=5))
     t_clip = min(timeit.repeat(lambda: np.clip(u, lo, hi), number=n, repeat=5))
     assert t_pid / t_clip < 6.0
+
+
+# -- closed loop on the nonlinear model --------------------------------------------------------------------
+
+
+def test_altitude_step(plant):
+    # +20 m stays inside the hold zone (h_hold = 25 m): altitude with pitch, airspeed with throttle.
+    # Measured: Aerosonde overshoot 0.45 m (2.3 %), 2 % band from 13.0 s, airspeed within 22.5-26.1 m/s;
+    # Cessna overshoot < 0.01 m, 2 % band from 7.4 s, airspeed within 60.9-62.5 m/s.
+    _, ac, tp, _ = plant
+    h_c = tp.altitude + 20.0
+    t, Y, _, ctrl = simulate(plant, trim_ref(tp, altitude=h_c), 40.0)
+    h = -Y[:, Obs.PD]
+    assert h.max() - h_c < 0.10 * 20.0
+    assert settling_time(t, h, h_c, 0.02 * 20.0) < 20.0
+    assert np.abs(Y[:, Obs.VA] - tp.Va).max() < 0.15 * tp.Va  # the throttle loop holds the speed meanwhile
+    assert ctrl.stats()["zone_hold"] == 1.0
+
+
+def test_course_step(plant):
+    # +90 deg course change. Measured: Aerosonde course overshoot 3.0 deg, 2 % band from 5.5 s, max bank
+    # 45.40 deg (limit 45), max |beta| 0.41 deg; Cessna overshoot 0.5 deg, 2 % band from 17.5 s, max bank
+    # 30.71 deg (limit 30), max |beta| 2.3 deg (adverse yaw at the roll-in: Cn_delta_a = -0.053).
+    name, ac, tp, _ = plant
+    chi_c = math.pi / 2
+    t, Y, _, ctrl = simulate(plant, trim_ref(tp, course=chi_c), 30.0)
+    chi, phi, beta = Y[:, Obs.CHI], Y[:, Obs.PHI], Y[:, Obs.BETA]
+    assert settling_time(t, chi, chi_c, 0.02 * chi_c) < 25.0
+    assert chi.max() - chi_c < math.radians(5.0)
+    # The bank command is limited to phi_max; the aircraft's bank exceeds it only by the roll loop's
+    # transient under sideslip coupling, allowed 1 deg here.
+    assert np.abs(phi).max() < ac.limits.phi_max + math.radians(1.0)
+    assert ctrl.stats()["sat_phi_c"] > 0.05  # the turn was flown at the bank limit (a saturating command)
+    # Sideslip: a transient at roll-in and roll-out, near zero in the rest of the turn (from one predicted
+    # sideslip rise time + 1 s after the roll-in: Aerosonde 3.0 s, Cessna 7.3 s). Measured there: 0.41 deg
+    # (Aerosonde), 0.41 deg (Cessna).
+    assert np.abs(beta).max() < math.radians(3.0)
+    t_ss = predicted_response(ctrl.gains)["sideslip"].rise_time + 1.0
+    turning = (t > t_ss) & (np.abs(chi - chi_c) > math.radians(20.0))
+    assert turning.sum() > 50 and np.abs(beta[turning]).max() < math.radians(0.75)
+    assert np.abs(-Y[:, Obs.PD] - tp.altitude).max() < 2.0  # altitude held through the turn
+
+
+def test_course_step_with_yaw_damper(plant):
+    # The yaw-damper alternative flies the same turn; without sideslip feedback beta is larger and the
+    # Cessna's adverse-yaw transient rolls it further past the bank command.
+    # Measured: max |beta| Aerosonde 2.7 deg, Cessna 4.3 deg; max bank 45.2 / 31.8 deg (limits 45 / 30).
+    _, ac, tp, _ = plant
+    chi_c = math.pi / 2
+    t, Y, _, _ = simulate(plant, trim_ref(tp, course=chi_c), 30.0, design=PIDDesign(rudder="yaw_damper"))
+    assert settling_time(t, Y[:, Obs.CHI], chi_c, 0.02 * chi_c) < 25.0
+    assert np.abs(Y[:, Obs.PHI]).max() < ac.limits.phi_max + math.radians(2.5)
+    assert np.abs(Y[:, Obs.BETA]).max() < math.radians(6.0)
+
+
+def test_airspeed_step(plant):
+    # Aerosonde +5 m/s: 2 % band (of the step) from 9.9 s, no overshoot. Cessna +10 m/s: the new trim
+    # needs 99.4 % throttle, so the throttle saturates (62 % of 120 s) and the approach is set by the drag
+    # (time constant ~20 s): 2 % band from 70.9 s. A saturating command, so this also checks that the
+    # throttle integrator does not wind up: overshoot 0.000 m/s for both.
+    name, ac, tp, _ = plant
+    dV = AIRSPEED_STEP[name]
+    T = 30.0 if name == "aerosonde" else 120.0
+    t, Y, _, _ = simulate(plant, trim_ref(tp, airspeed=tp.Va + dV), T)
+    Va = Y[:, Obs.VA]
+    assert settling_time(t, Va, tp.Va + dV, 0.02 * dV) < T - 10.0
+    assert Va.max() - (tp.Va + dV) < 0.05 * dV
+    assert np.abs(-Y[:, Obs.PD] - tp.altitude).max() < 2.0
+
+
+def test_inner_loop_rise_times(plant):
+    # Small attitude steps through step_attitude (course and altitude loops bypassed). The predicted 10-90 %
+    # rise times are those of the 2nd-order designs; pitch rises to the predicted DC gain K_theta_DC of its
+    # proportional loop (the aircraft later keeps rising as the flight path bends, beyond that model).
+    # Measured: roll 0.194 s vs 0.224 s predicted (Aerosonde), 0.301 vs 0.358 s (Cessna);
+    # pitch 0.152 vs 0.167 s (Aerosonde), 0.186 vs 0.204 s (Cessna). Tolerance 30 % (brief): the
+    # reduced-order models neglect the sideslip and airspeed couplings.
+    _, ac, tp, _ = plant
+    g = design_pid(ac, tp)
+    pr = predicted_response(g)
+    step = math.radians(5.0)
+    ref = trim_ref(tp)
+    t, Y, _, _ = simulate(plant, ref, 2.0, attitude=lambda t: (tp.phi + step, tp.theta))
+    assert rise_time(t, Y[:, Obs.PHI], tp.phi, tp.phi + step) == pytest.approx(pr["roll"].rise_time, rel=0.3)
+    t, Y, _, _ = simulate(plant, ref, 2.0, attitude=lambda t: (tp.phi, tp.theta + step))
+    th_final = tp.theta + g.K_theta_DC * step
+    assert rise_time(t, Y[:, Obs.THETA], tp.theta, th_final) == pytest.approx(pr["pitch"].rise_time, rel=0.3)
+
+
+@pytest.mark.parametrize("dh", [100.0, -100.0])
+def test_altitude_state_machine_anti_windup(plant, dh):
+    # A 100 m change crosses the climb (descend) zone: full (idle) throttle, airspeed with pitch, then the
+    # bumpless switch to the hold zone. The throttle sits at its limit for a long stretch, a saturating
+    # command whose integrators must not wind up. Measured: Aerosonde overshoot 0.24 m / 0.21 m, 2 % band
+    # from 16.6 s / 14.6 s; Cessna overshoot < 0.01 m, 2 % band from 30.4 s / 17.5 s.
+    _, ac, tp, _ = plant
+    h_c = tp.altitude + dh
+    t, Y, _, ctrl = simulate(plant, trim_ref(tp, altitude=h_c), 45.0)
+    h = -Y[:, Obs.PD]
+    st = ctrl.stats()
+    assert st["zone_climb" if dh > 0 else "zone_descend"] > 0.1 and st["zone_changes"] == 1 + 1
+    assert st["zone"] == "hold" and st["sat_delta_t"] > 0.1
+    assert np.sign(dh) * (h - h_c).max(initial=-np.inf) < 0.03 * abs(dh)
+    assert settling_time(t, h, h_c, 0.02 * abs(dh)) < 40.0
+    assert Y[:, Obs.VA].min() > ac.limits.Va_min  # airspeed with pitch protects the speed while climbing
