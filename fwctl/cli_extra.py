@@ -127,3 +127,58 @@ def table_compare(d: dict[str, Any]) -> str:
 
 _EXTENSIONS.append(_add_compare)
 COMMANDS["compare"] = (cmd_compare, table_compare)
+
+
+def _add_montecarlo(sub: Any) -> None:
+    p = sub.add_parser("montecarlo", help="Monte-Carlo campaign on Dask (perturbed aircraft, gust seeds)")
+    p.add_argument("--aircraft", required=True)
+    p.add_argument("--controllers", default="pid,lqr,mpc", help="comma-separated controller names")
+    p.add_argument("--scenario", required=True)
+    p.add_argument("--runs", type=int, required=True)
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of an existing Dask scheduler (default: a LocalCluster on this machine)")  # fmt: skip
+    p.add_argument("--workers", type=int, default=2, help="local workers when no scheduler is given")
+    p.add_argument("--out", default="reports/montecarlo", metavar="DIR")
+    p.add_argument("--wind", default=None, help="turbulence level (default: the scenario's)")
+    p.add_argument("--estimator", default="truth", help="truth or ekf")
+    p.add_argument("--seed", type=int, default=0, help="campaign seed (run i uses a spawned stream)")
+    p.add_argument("--spread", type=float, default=0.10, help="relative parameter spread (default 0.10)")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--json", action="store_true")
+
+
+def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
+    from fwctl.design.registry import CONTROLLERS
+    from fwctl.model.params import load_aircraft
+    from fwctl.model.wind import LEVELS
+    from fwctl.reports.montecarlo import run_montecarlo
+    from fwctl.sim.scenario import SCENARIOS
+
+    ctrls = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
+    for c in ctrls:
+        _check(c, CONTROLLERS, "controller")
+    _check(args.scenario, SCENARIOS, "scenario")
+    _check(args.wind, LEVELS, "wind level")
+    _check(args.estimator, ESTIMATORS, "estimator")
+    if args.runs < 1:
+        raise CLIError("fwctl montecarlo: --runs must be >= 1")
+    load_aircraft(args.aircraft)  # fail fast on a bad file
+    s = run_montecarlo(args.aircraft, ctrls, args.scenario, args.runs, args.out, scheduler=args.scheduler,
+                       n_workers=args.workers, wind=args.wind, seed=args.seed, spread=args.spread,
+                       estimator=args.estimator, progress=not args.no_progress)  # fmt: skip
+    s["report"] = f"{args.out}/report.md"
+    return s
+
+
+def table_montecarlo(d: dict[str, Any]) -> str:
+    lines = [f"campaign {d['campaign']['aircraft']} / {d['campaign']['scenario']}: {d['n_records']} runs "
+             f"({d['n_error']} errors), report {d['report']}"]  # fmt: skip
+    for name, g in d["groups"].items():
+        alt = g["metrics"].get("altitude_rms_error", {})
+        lines.append(f"  {name:10s} divergence rate {g['divergence_rate']:.3f}  altitude RMS mean "
+                     f"{alt.get('mean', float('nan')):.3g} m, p95 {alt.get('p95', float('nan')):.3g} m")  # fmt: skip
+    return "\n".join(lines)
+
+
+_EXTENSIONS.append(_add_montecarlo)
+COMMANDS["montecarlo"] = (cmd_montecarlo, table_montecarlo)

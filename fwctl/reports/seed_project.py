@@ -76,7 +76,8 @@ def write_seed_project(out_dir: str | Path, Va: float = 17.0, R: float = 150.0, 
         inp = f"{INPUT_NAMES[i]} | {tp.u[i]:.6g}" if i < 4 else " | "
         md.append(f"| {STATE_NAMES[i]} | {tp.x[i]:.6g} | | {inp} |")
     md += ["", f"alpha = {math.degrees(tp.alpha):.3f} deg, beta = {math.degrees(tp.beta):.4f} deg, "
-           f"bank phi = {math.degrees(tp.phi):.2f} deg, turn rate {math.degrees(tp.psi_dot):.3f} deg/s.", ""]  # fmt: skip
+           f"bank phi = {math.degrees(tp.phi):.2f} deg, turn rate {math.degrees(tp.psi_dot):.3f} deg/s.",
+           ""]  # fmt: skip
     if sat:
         md += [f"**Note.** With the 2025 Aerosonde parameter set this trim needs {', '.join(sat)} beyond the "
                f"actuator limit (delta_e = {math.degrees(tp.u[0]):.2f} deg against +-25 deg). `trim()` raises "

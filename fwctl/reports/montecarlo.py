@@ -1,0 +1,169 @@
+"""Monte-Carlo campaigns: every run draws a gust seed and perturbed aircraft parameters (+-10 % on every
+aerodynamic derivative and on the mass, recorded with the run) and flies every listed controller on that
+same draw; executed on Dask (:mod:`fwctl.sim.campaign`), summarized with histograms.
+
+The controllers are designed on the *nominal* aircraft (they do not know the perturbation); the run starts
+from the perturbed aircraft's own trim at the nominal airspeed and altitude, so every controller starts
+from the same equilibrium of the true plant.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from fwctl.model.params import Aircraft, load_aircraft
+from fwctl.model.trim import trim
+from fwctl.sim.campaign import RunSpec, draw_specs, run_campaign
+from fwctl.sim.campaign_store import load_results, summarize
+from fwctl.sim.scenario import standard_scenario
+
+__all__ = ["perturbation", "perturbed_aircraft", "montecarlo_task", "run_montecarlo", "write_montecarlo_report"]
+
+def _aero_fields(ac: Aircraft) -> tuple[str, ...]:
+    """Aerodynamic fields perturbed: every derivative (the stall-blend shape and alpha_max are left alone)."""
+    return tuple(f.name for f in dataclasses.fields(ac.aero) if f.name not in ("stall_M", "stall_alpha0", "alpha_max"))
+
+
+def perturbation(spread: float = 0.10, fields: Sequence[str] = ()) -> Any:
+    """A ``perturb(rng) -> dict`` drawing a uniform factor in [1 - spread, 1 + spread] per aero field and mass."""
+
+    def perturb(rng: np.random.Generator) -> dict[str, float]:
+        names = list(fields) + ["mass"]
+        return {n: float(rng.uniform(1 - spread, 1 + spread)) for n in names}
+
+    return perturb
+
+
+def perturbed_aircraft(ac: Aircraft, factors: dict[str, float]) -> Aircraft:
+    """The aircraft with each aero coefficient and the mass multiplied by its factor."""
+    aero = dataclasses.replace(ac.aero, **{k: getattr(ac.aero, k) * v for k, v in factors.items() if k != "mass"})
+    mass = dataclasses.replace(ac.mass, m=ac.mass.m * factors.get("mass", 1.0))
+    return dataclasses.replace(ac, aero=aero, mass=mass)
+
+
+@functools.lru_cache(maxsize=8)
+def _nominal(aircraft: str) -> Aircraft:
+    return load_aircraft(aircraft)
+
+
+def montecarlo_task(
+    spec: RunSpec, *, aircraft: str, scenario: str, controllers: tuple[str, ...], wind: str | None,
+    estimator: str = "truth",
+) -> dict[str, Any]:
+    """One campaign run: fly every controller on this run's perturbed aircraft and gust seed.
+
+    Returns ``{"controllers": {name: {metric: value, ..., "diverged": bool, "reason": str}}}``.
+    """
+    from fwctl.design.registry import make_controller
+    from fwctl.sim.harness import model_for, run
+    from fwctl.sim.metrics import compute_metrics
+
+    nominal = _nominal(aircraft)
+    true_ac = perturbed_aircraft(nominal, spec.params)
+    sc_nom = standard_scenario(scenario, nominal, wind=wind, seed=spec.seed)
+    tp_true = trim(true_ac, sc_nom.trim.Va, altitude=sc_nom.trim.altitude)
+    sc = dataclasses.replace(sc_nom, aircraft=true_ac, trim=tp_true)
+    out: dict[str, Any] = {}
+    for name in controllers:
+        ctrl = make_controller(name, nominal, sc_nom.trim, model=model_for(nominal))
+        est = sens = None
+        if estimator == "ekf":
+            from fwctl.estimation import make_estimator
+
+            est, sens = make_estimator(true_ac, sc)
+        tr = run(sc, ctrl, estimator=est, sensors=sens)
+        m = compute_metrics(tr)
+        flat: dict[str, Any] = {"diverged": tr.diverged, "reason": tr.reason}
+        for ch in ("altitude", "course", "airspeed"):
+            for k, v in m[ch].items():
+                flat[f"{ch}_{k}"] = v
+        for k in ("control_effort", "saturation_fraction", "compute_time_median_s", "compute_time_p99_s"):
+            flat[k] = m[k]
+        out[name] = flat
+    model_cache_clear(true_ac)
+    return {"controllers": out}
+
+
+def model_cache_clear(ac: Aircraft) -> None:
+    """Drop a perturbed aircraft's compiled model (one per run) from the harness cache."""
+    from fwctl.sim import harness
+
+    harness._MODELS.pop(id(ac), None)
+
+
+def run_montecarlo(
+    aircraft: str, controllers: tuple[str, ...], scenario: str, runs: int, out_dir: str | Path, *,
+    scheduler: str | None = None, n_workers: int = 2, wind: str | None = None, seed: int = 0,
+    spread: float = 0.10, estimator: str = "truth", progress: bool = True,
+) -> dict[str, Any]:
+    """Run (or resume) a campaign and write its report; returns the summary."""
+    ac = load_aircraft(aircraft)
+    specs = draw_specs(runs, seed, perturbation(spread, _aero_fields(ac)))
+    task = functools.partial(montecarlo_task, aircraft=aircraft, scenario=scenario, controllers=tuple(controllers),
+                             wind=wind, estimator=estimator)  # fmt: skip
+    cs = run_campaign(specs, task, out_dir, scheduler=scheduler, n_workers=n_workers, progress=progress, retries=0)
+    summary = summarize(load_results(out_dir))
+    summary["campaign"] = {"aircraft": aircraft, "scenario": scenario, "controllers": list(controllers),
+                           "runs": runs, "seed": seed, "spread": spread, "wind": wind, "estimator": estimator,
+                           "scheduler": cs.scheduler, "n_run_now": cs.n_run, "n_skipped": cs.n_skipped,
+                           "duration_s": cs.duration_s}  # fmt: skip
+    write_montecarlo_report(out_dir, summary)
+    return summary
+
+
+_HIST = ("altitude_rms_error", "course_rms_error", "airspeed_rms_error", "control_effort")
+
+
+def write_montecarlo_report(out_dir: str | Path, summary: dict[str, Any]) -> Path:
+    """``summary.json``, ``report.md`` and histograms per metric and controller."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+    results = [r for r in load_results(out) if r["status"] == "ok"]
+    c = summary["campaign"]
+    md = [f"# Monte-Carlo campaign: {c['aircraft']} / {c['scenario']}", "",
+          f"{summary['n_records']} runs recorded ({summary['n_ok']} ok, {summary['n_error']} errors); each run "
+          f"perturbs every aerodynamic derivative and the mass by up to +-{100 * c['spread']:.0f} % and draws its "
+          f"own gust seed (turbulence: {c['wind'] or 'scenario default'}, estimator {c['estimator']}); "
+          f"scheduler {c['scheduler']}.", "",
+          "| controller | runs | divergence rate | metric | mean | p95 | std |",
+          "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for name, g in summary["groups"].items():
+        for metric in _HIST:
+            st = g["metrics"].get(metric)
+            if st is None:
+                continue
+            md.append(f"| {name} | {g['n_runs']} | {g['divergence_rate']:.3f} | {metric} | {st['mean']:.4g} | "
+                      f"{st['p95']:.4g} | {st['std']:.4g} |")  # fmt: skip
+    md.append("")
+    (out / "figures").mkdir(exist_ok=True)
+    for metric in _HIST:
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for name in summary["groups"]:
+            rows = [r["result"]["controllers"][name] for r in results if name in r["result"]["controllers"]]
+            vals = [row.get(metric) for row in rows if not row["diverged"]]
+            vals = [v for v in vals if v is not None and math.isfinite(v)]
+            if vals:
+                ax.hist(vals, bins=20, alpha=0.5, label=name)
+        ax.set_xlabel(metric)
+        ax.set_ylabel("runs")
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(out / "figures" / f"hist_{metric}.png", dpi=80)
+        plt.close(fig)
+        md.append(f"![{metric}](figures/hist_{metric}.png)")
+    path = out / "report.md"
+    path.write_text("\n".join(md) + "\n")
+    return path
