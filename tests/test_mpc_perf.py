@@ -14,7 +14,7 @@ import pytest
 
 from fwctl.design.linear_common import load_seed001_plant
 from fwctl.design.mpc import LinearMPC, MPCSettings
-from fwctl.design.mpc_bench import record_transient, replay
+from fwctl.design.mpc_bench import record_transient, replay, replay_lockstep
 from fwctl.design.mpc_cvxpy import CvxpyMPC
 
 pytestmark = pytest.mark.perf
@@ -31,15 +31,14 @@ def transient():
 
 def test_osqp_mpc_is_5x_faster_than_cvxpy_twin(transient):
     lin, st, problems = transient
-    t_osqp, _, fb = replay(LinearMPC(lin, st), problems)
     o = st.osqp
     twin = CvxpyMPC(lin, st, solver="OSQP",
                     solver_options={"eps_abs": o.eps_abs, "eps_rel": o.eps_rel, "max_iter": o.max_iter})
-    sub = problems[:40]
-    replay(twin, sub[:1])  # one-off compilation of the parametrized problem is not a per-step cost
-    t_cvx, _, _ = replay(twin, sub)
+    replay(twin, problems[:1])  # one-off compilation of the parametrized problem is not a per-step cost
+    # interleaved solves of the same 60 problems, so that load bursts hit both alike
+    (t_osqp, _, fb), (t_cvx, _, _) = replay_lockstep([LinearMPC(lin, st), twin], problems[:60])
     # the cvxpy time includes its per-solve parameter canonicalization (what a cvxpy user pays);
-    # measured ratio ~15, the gate asks for 5 to stay robust against load on a shared machine
+    # measured ratio ~12-15, the gate asks for 5 to stay robust against load on a shared machine
     ratio = float(np.median(t_cvx)) / float(np.median(t_osqp))
     assert ratio >= 5.0, f"OSQP {np.median(t_osqp) * 1e3:.3f} ms vs cvxpy {np.median(t_cvx) * 1e3:.3f} ms"
     assert fb == 0

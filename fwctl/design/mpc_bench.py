@@ -111,6 +111,26 @@ def replay(solver: Any, problems: list[tuple[FloatArray, FloatArray, FloatArray]
     return times, iters, int(solver.fallbacks)
 
 
+def replay_lockstep(solvers: list[Any], problems: list[tuple[FloatArray, FloatArray, FloatArray]]
+                    ) -> list[tuple[FloatArray, FloatArray, int]]:
+    """Like :func:`replay` for several solvers, alternating between them problem by problem.
+
+    Interleaving makes a burst of load on a shared machine hit every solver alike, which keeps the
+    ratios of their median times stable.
+    """
+    for s in solvers:
+        s.reset()
+    times = np.empty((len(solvers), len(problems)))
+    iters = np.empty((len(solvers), len(problems)))
+    for k, (z0, r, du_prev) in enumerate(problems):
+        for j, s in enumerate(solvers):
+            t0 = time.perf_counter()
+            s.solve(z0, r, du_prev)
+            times[j, k] = time.perf_counter() - t0
+            iters[j, k] = s.last_info["iter"]
+    return [(times[j], iters[j], int(s.fallbacks)) for j, s in enumerate(solvers)]
+
+
 def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps: int,
               base: MPCSettings | None = None, cvxpy_solver: str = "OSQP") -> dict[str, Any]:
     """One benchmark row (see :func:`run_mpc_bench`)."""
@@ -129,10 +149,10 @@ def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps
     cv = CvxpyMPC(lin, st, solver=cvxpy_solver, solver_options=opts)
     sub = problems[: max(1, min(cvxpy_steps, len(problems)))]
     replay(cv, sub[:1])  # first solve includes cvxpy's one-off compilation; not a per-step cost
-    tx, _, _ = replay(cv, sub)
+    (to, _, _), (tx, _, _) = replay_lockstep([LinearMPC(lin, st), cv], sub)
     osqp_med = float(np.median(tw))
     return {"model": model, "N": N, "osqp_median_s": osqp_med, "osqp_p99_s": float(np.percentile(tw, 99)),
-            "cvxpy_median_s": float(np.median(tx)), "ratio": float(np.median(tx)) / osqp_med,
+            "cvxpy_median_s": float(np.median(tx)), "ratio": float(np.median(tx)) / float(np.median(to)),
             "warm_iters_median": float(np.median(iw)), "cold_iters_median": float(np.median(ic)),
             "cold_median_s": float(np.median(tc)), "fallbacks": fw, "n_var": warm.qp.n, "n_con": warm.qp.m,
             "steps": len(problems), "cvxpy_steps": len(sub), "cvxpy_solver": cvxpy_solver}
@@ -166,7 +186,9 @@ def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tu
     list of dict
         One row per (model, N): ``model, N, osqp_median_s, osqp_p99_s, cvxpy_median_s, ratio,
         warm_iters_median, cold_iters_median`` plus ``cold_median_s, fallbacks, n_var, n_con, steps,
-        cvxpy_steps, cvxpy_solver``.
+        cvxpy_steps, cvxpy_solver``. OSQP times and iterations are over all ``steps`` problems; the
+        ratio is cvxpy median / OSQP median over the first ``cvxpy_steps`` problems solved in lockstep
+        (:func:`replay_lockstep`), ``cvxpy_median_s`` over the same subset.
     """
     lin = lin if lin is not None else default_plant()
     return [bench_one(lin, m, int(n), steps, cvxpy_steps, settings, cvxpy_solver)
@@ -174,4 +196,4 @@ def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tu
 
 
 __all__ = ["DEFAULT_TABLE", "STEPS", "bench_one", "default_plant", "record_transient",
-           "replay", "run_mpc_bench"]
+           "replay", "replay_lockstep", "run_mpc_bench"]
