@@ -182,3 +182,31 @@ def table_montecarlo(d: dict[str, Any]) -> str:
 
 _EXTENSIONS.append(_add_montecarlo)
 COMMANDS["montecarlo"] = (cmd_montecarlo, table_montecarlo)
+
+
+def _add_bench(sub: Any) -> None:
+    from fwctl.bench import SECTIONS
+
+    p = sub.add_parser("bench", help="performance figures: model, closed loop, MPC, EKF, campaign")
+    p.add_argument("--sections", default=",".join(SECTIONS), help=f"comma-separated subset of {', '.join(SECTIONS)}")
+    p.add_argument("--quick", action="store_true", help="fewer repetitions")
+    p.add_argument("--json", action="store_true")
+
+
+def cmd_bench(args: argparse.Namespace) -> dict[str, Any]:
+    from fwctl.bench import SECTIONS, run_bench
+
+    secs = tuple(s.strip() for s in args.sections.split(",") if s.strip())
+    for s in secs:
+        _check(s, SECTIONS, "bench section")
+    return run_bench(secs, quick=args.quick)
+
+
+def _table_bench(d: dict[str, Any]) -> str:
+    from fwctl.bench import format_bench
+
+    return format_bench(d)
+
+
+_EXTENSIONS.append(_add_bench)
+COMMANDS["bench"] = (cmd_bench, _table_bench)
