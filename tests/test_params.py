@@ -8,12 +8,13 @@ from importlib import resources
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from fwctl.model.dynamics import Model
 from fwctl.model.params import AircraftFileError, aircraft_from_dict, load_aircraft
 from fwctl.model.state import Ctrl, X
+from fwctl.model.tail import TAIL_FILLED
 
 
 def raw(name: str) -> dict:
@@ -130,6 +131,8 @@ def test_loader_rejects_every_malformed_file(name, section, idx, mutation):
     keys = sorted(d[section])
     key = keys[idx % len(keys)]
     if mutation == "delete":
+        # with a [vertical_tail] section the tail fills these three (tests/test_tail.py)
+        assume(not (section == "aero" and key in TAIL_FILLED and "vertical_tail" in d))
         del d[section][key]
         expected = f"{section}.{key}"
     elif mutation == "rename":

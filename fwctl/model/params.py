@@ -375,6 +375,7 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
             raise AircraftFileError(src, f"aircraft.{k}", "missing key")
         if not isinstance(head[k], str):
             raise AircraftFileError(src, f"aircraft.{k}", f"must be a string, got {head[k]!r}")
+    raw = _fill_from_tail(src, raw)
     parts: dict[str, Any] = {}
     for name, cls in _SECTIONS.items():
         if name not in raw:
@@ -385,6 +386,28 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
     ac = Aircraft(**{k: head[k] for k in _HEADER}, **parts, source=src)
     validate(ac)
     return ac
+
+
+def _fill_from_tail(src: str, raw: dict[str, Any]) -> dict[str, Any]:
+    """Fill C_Y_beta, C_n_beta, C_l_beta missing from [aero] from the [vertical_tail] geometry (seed 000 eqs 64-66).
+
+    Keys given in [aero] are kept (the tail-derived values are reported beside them by
+    :func:`fwctl.model.tail.tail_report`).
+    """
+    from fwctl.model.tail import TAIL_FILLED, tail_derivatives
+
+    if "vertical_tail" not in raw or not isinstance(raw.get("aero"), dict):
+        return raw
+    missing = [k for k in TAIL_FILLED if k not in raw["aero"]]
+    if not missing:
+        return raw
+    vt = _section(src, "vertical_tail", VerticalTail, raw["vertical_tail"])
+    geo = _section(src, "geometry", Geometry, raw.get("geometry"))
+    d = tail_derivatives(vt, geo.S, geo.b)
+    aero = dict(raw["aero"])
+    for k in missing:
+        aero[k] = getattr(d, k)
+    return {**raw, "aero": aero}
 
 
 def validate(ac: Aircraft) -> None:
