@@ -50,6 +50,7 @@ from fwctl.model.trim import trim
 DT = 0.01  # [s] controller and plant step
 TRIMS = {"aerosonde": (25.0, 100.0), "cessna172": (62.3866, 1524.0)}  # (Va [m/s], altitude [m])
 DEFAULT = PIDDesign()
+SIDESLIP = PIDDesign(rudder="sideslip")
 AIRSPEED_STEP = {"aerosonde": 5.0, "cessna172": 10.0}  # [m/s]
 
 
@@ -163,7 +164,7 @@ def test_design_algebra(plant):
 
 def test_gain_signs(plant):
     name, ac, tp, _ = plant
-    g = design_pid(ac, tp)
+    g = design_pid(ac, tp, SIDESLIP)
     k = g.tf
     # Every gain carries the sign of its plant coefficient (see the module docstring for the Cessna aileron).
     assert np.sign(g.kp_phi) == np.sign(k.a_phi2) == (1 if name == "aerosonde" else -1)
@@ -175,7 +176,8 @@ def test_gain_signs(plant):
     assert g.kp_V2 < 0 and g.ki_V2 < 0  # too slow -> pitch down
     assert g.kp_V > 0 and g.ki_V > 0  # too slow -> more throttle
     assert 0 < g.K_theta_DC < 1
-    yd = design_pid(ac, tp, PIDDesign(rudder="yaw_damper"))
+    yd = design_pid(ac, tp)  # the default rudder loop is the yaw damper
+    g = design_pid(ac, tp, SIDESLIP)
     # Positive rudder yaws the nose left, so the damper feeds +r to +rudder, and it damps the Dutch roll
     # beyond the open-loop value (linear lateral model; the 0.5 target is reached for both aircraft).
     assert yd.k_r > 0
@@ -282,13 +284,14 @@ def test_altitude_step(plant):
     assert ctrl.stats()["zone_hold"] == 1.0
 
 
-def test_course_step(plant):
-    # +90 deg course change. Measured: Aerosonde course overshoot 3.0 deg, 2 % band from 5.5 s, max bank
-    # 45.40 deg (limit 45), max |beta| 0.41 deg; Cessna overshoot 0.5 deg, 2 % band from 17.5 s, max bank
-    # 30.71 deg (limit 30), max |beta| 2.3 deg (adverse yaw at the roll-in: Cn_delta_a = -0.053).
+def test_course_step_with_sideslip_hold(plant):
+    # +90 deg course change with the seed's sideslip hold on the rudder (calm air). Measured: Aerosonde
+    # course overshoot 3.0 deg, 2 % band from 5.5 s, max bank 45.40 deg (limit 45), max |beta| 0.41 deg;
+    # Cessna overshoot 0.5 deg, 2 % band from 17.5 s, max bank 30.71 deg (limit 30), max |beta| 2.3 deg
+    # (adverse yaw at the roll-in: Cn_delta_a = -0.053).
     name, ac, tp, _ = plant
     chi_c = math.pi / 2
-    t, Y, _, ctrl = simulate(plant, trim_ref(tp, course=chi_c), 30.0)
+    t, Y, _, ctrl = simulate(plant, trim_ref(tp, course=chi_c), 30.0, design=SIDESLIP)
     chi, phi, beta = Y[:, Obs.CHI], Y[:, Obs.PHI], Y[:, Obs.BETA]
     assert settling_time(t, chi, chi_c, 0.02 * chi_c) < 25.0
     assert chi.max() - chi_c < math.radians(5.0)
@@ -306,14 +309,16 @@ def test_course_step(plant):
     assert np.abs(-Y[:, Obs.PD] - tp.altitude).max() < 2.0  # altitude held through the turn
 
 
-def test_course_step_with_yaw_damper(plant):
-    # The yaw-damper alternative flies the same turn; without sideslip feedback beta is larger and the
-    # Cessna's adverse-yaw transient rolls it further past the bank command.
-    # Measured: max |beta| Aerosonde 2.7 deg, Cessna 4.3 deg; max bank 45.2 / 31.8 deg (limits 45 / 30).
+def test_course_step(plant):
+    # Default rudder loop (yaw damper): without sideslip feedback beta is larger than with the sideslip
+    # hold and the Cessna's adverse-yaw transient rolls it further past the bank command.
+    # Measured: course overshoot 4.2 / 0.5 deg, 2 % band from 7.6 / 17.6 s (Aerosonde / Cessna); max |beta|
+    # 2.7 / 4.3 deg; max bank 45.2 / 31.8 deg (limits 45 / 30), the 2.5 deg allowance covers the Cessna.
     _, ac, tp, _ = plant
     chi_c = math.pi / 2
-    t, Y, _, _ = simulate(plant, trim_ref(tp, course=chi_c), 30.0, design=PIDDesign(rudder="yaw_damper"))
+    t, Y, _, _ = simulate(plant, trim_ref(tp, course=chi_c), 30.0)
     assert settling_time(t, Y[:, Obs.CHI], chi_c, 0.02 * chi_c) < 25.0
+    assert Y[:, Obs.CHI].max() - chi_c < math.radians(6.0)
     assert np.abs(Y[:, Obs.PHI]).max() < ac.limits.phi_max + math.radians(2.5)
     assert np.abs(Y[:, Obs.BETA]).max() < math.radians(6.0)
 
@@ -337,7 +342,7 @@ def test_inner_loop_rise_times(plant):
     # Small attitude steps through step_attitude (course and altitude loops bypassed). The predicted 10-90 %
     # rise times are those of the 2nd-order designs; pitch rises to the predicted DC gain K_theta_DC of its
     # proportional loop (the aircraft later keeps rising as the flight path bends, beyond that model).
-    # Measured: roll 0.194 s vs 0.224 s predicted (Aerosonde), 0.301 vs 0.358 s (Cessna);
+    # Measured: roll 0.200 s vs 0.224 s predicted (Aerosonde), 0.303 vs 0.358 s (Cessna);
     # pitch 0.152 vs 0.167 s (Aerosonde), 0.186 vs 0.204 s (Cessna). Tolerance 30 % (brief): the
     # reduced-order models neglect the sideslip and airspeed couplings.
     _, ac, tp, _ = plant
@@ -368,3 +373,20 @@ def test_altitude_state_machine_anti_windup(plant, dh):
     assert np.sign(dh) * (h - h_c).max(initial=-np.inf) < 0.03 * abs(dh)
     assert settling_time(t, h, h_c, 0.02 * abs(dh)) < 40.0
     assert Y[:, Obs.VA].min() > ac.limits.Va_min  # airspeed with pitch protects the speed while climbing
+
+
+def test_gust_rejection_through_harness(plant):
+    # The shared harness (actuator rate limits, moderate Dryden turbulence, seed 0). Measured with the
+    # default yaw damper: max bank 6.0 deg (Aerosonde) / 2.1 deg (Cessna), max |beta| 4.3 / 3.5 deg. With
+    # the sideslip hold instead, the gusty beta drives the rate-limited rudder: the Aerosonde banks to
+    # 66 deg with beta 36 deg and the Cessna stalls at 12.9 s, which is why the yaw damper is the default.
+    from fwctl.sim.harness import run
+    from fwctl.sim.scenario import standard_scenario
+
+    _, ac, _, _ = plant
+    sc = standard_scenario("gust-rejection", ac)
+    tr = run(sc, PIDController(ac, sc.trim, design_pid(ac, sc.trim), DT))
+    assert not tr.diverged
+    assert np.abs(tr.x[:, Obs.PHI]).max() < math.radians(12.0)
+    assert np.abs(tr.y[:, Obs.BETA]).max() < math.radians(8.0)
+    assert np.abs(-tr.x[:, Obs.PD] - tr.ref[:, Ref.ALTITUDE]).max() < 8.0

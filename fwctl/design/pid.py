@@ -106,7 +106,11 @@ class PIDDesign:
     zeta_chi : float
         Course-loop damping ratio [-].
     rudder : str
-        ``"sideslip"`` (PI sideslip hold) or ``"yaw_damper"`` (washed-out yaw-rate feedback).
+        ``"yaw_damper"`` (washed-out yaw-rate feedback, the default, as in Beard & McLain's 2nd edition)
+        or ``"sideslip"`` (the seed's PI sideslip hold). The sideslip hold coordinates turns better in
+        calm air but feeds the gust-driven air-relative beta to the rudder: in moderate turbulence with
+        the harness's rate limits it saturates the rudder and loses the aircraft (Cessna), while the
+        yaw damper keeps the bank within a few degrees.
     e_beta_max : float
         Sideslip error [rad] that saturates the rudder: kp_beta = delta_r_max / e_beta_max.
     zeta_beta : float
@@ -139,7 +143,7 @@ class PIDDesign:
     phi_rate_max: float = 1.0
     W_chi: float = 8.0
     zeta_chi: float = 0.9
-    rudder: str = "sideslip"
+    rudder: str = "yaw_damper"
     e_beta_max: float = math.radians(5.0)
     zeta_beta: float = 0.707
     zeta_dutch_roll: float = 0.5
