@@ -1,0 +1,104 @@
+"""Reports: the seed simulation project, the controller comparison, Monte-Carlo campaigns, the simulate CLI."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from fwctl.cli import main
+from fwctl.reports.compare import CompareConfig, run_comparison, write_report
+from fwctl.reports.montecarlo import perturbed_aircraft, run_montecarlo
+from fwctl.reports.seed_project import write_seed_project
+
+
+def test_seed_project_report(tmp_path):
+    path = write_seed_project(tmp_path)
+    text = path.read_text()
+    for section in ("## 1. Trim", "## 2. Transfer functions", "## 3. State-space models", "## 4. Modes"):
+        assert section in text
+    for mode in ("short_period", "phugoid", "roll", "spiral", "dutch_roll"):
+        assert f"| {mode} |" in text
+        assert (tmp_path / "figures" / f"mode_{mode}.png").stat().st_size > 5_000
+    assert "beyond the actuator limit" in text  # the 17 m/s, 150 m trim needs -25.1 deg of elevator
+
+
+def test_comparison_report_subset(tmp_path):
+    cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid", "lqr"), scenarios=("altitude-step",),
+                        estimators=("truth",), turbulence=("none",))  # fmt: skip
+    records = run_comparison(cfg, tmp_path, progress=False)
+    assert len(records) == 2 and {r["controller"] for r in records} == {"pid", "lqr"}
+    path = write_report(records, cfg, tmp_path, 1.0)
+    md = path.read_text()
+    assert "| pid | truth | none | no |" in md
+    assert (tmp_path / "figures" / "aerosonde_altitude-step_truth_none.png").exists()
+    data = json.loads((tmp_path / "results.json").read_text())
+    m = data["runs"][0]["metrics"]
+    assert {"altitude", "course", "airspeed", "control_effort", "compute_time_median_s"} <= set(m)
+    assert "<table>" in (tmp_path / "report.html").read_text()
+
+
+def test_perturbation_is_applied_and_recorded(aerosonde):
+    f = {"CL_alpha": 1.1, "Cm_alpha": 0.9, "mass": 1.05}
+    p = perturbed_aircraft(aerosonde, f)
+    assert p.aero.CL_alpha == pytest.approx(5.61 * 1.1) and p.aero.Cm_alpha == pytest.approx(-2.74 * 0.9)
+    assert p.mass.m == pytest.approx(11.0 * 1.05) and p.aero.CD_p == aerosonde.aero.CD_p
+
+
+@pytest.mark.slow
+def test_montecarlo_through_an_external_dask_scheduler(tmp_path):
+    """A real `dask scheduler` and `dask worker` as separate processes on loopback run a small campaign of the
+    real flight task through the scheduler address; then the campaign resumes without re-running anything."""
+    from test_campaign import _start_cluster
+
+    logs = tmp_path / "cluster_logs"
+    logs.mkdir()
+    cluster = _start_cluster(logs, n_workers=1)
+    try:
+        out = tmp_path / "mc"
+        s = run_montecarlo("aerosonde", ("pid",), "altitude-step", 2, out, scheduler=cluster.address,
+                           progress=False)  # fmt: skip
+        assert s["n_ok"] == 2 and s["groups"]["pid"]["n_runs"] == 2
+        assert s["campaign"]["scheduler"] == cluster.address
+        lines = (out / "results.jsonl").read_text().splitlines()
+        recs = [json.loads(x) for x in lines]
+        assert sorted(r["run_id"] for r in recs) == ["run000000", "run000001"]
+        assert all("mass" in r["params"] and "CL_alpha" in r["params"] for r in recs)
+        assert (out / "report.md").exists() and (out / "figures" / "hist_altitude_rms_error.png").exists()
+        s2 = run_montecarlo("aerosonde", ("pid",), "altitude-step", 2, out, scheduler=cluster.address,
+                            progress=False)  # fmt: skip
+        assert s2["campaign"]["n_run_now"] == 0 and s2["campaign"]["n_skipped"] == 2
+    finally:
+        cluster.stop()
+
+
+def test_simulate_json_contract(capsys):
+    rc = main(["simulate", "--aircraft", "aerosonde", "--controller", "pid", "--scenario", "altitude-step",
+               "--duration", "20", "--json"])  # fmt: skip
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    d = json.loads(out)
+    assert {"scenario", "controller", "aircraft", "diverged", "reason", "metrics"} <= set(d)
+    m = d["metrics"]
+    for ch in ("altitude", "course", "airspeed"):
+        assert set(m[ch]) == {"rise_time", "overshoot", "settling_time", "steady_state_error", "rms_error"}
+    for k in ("control_effort", "saturation_fraction", "compute_time_median_s", "compute_time_p99_s"):
+        assert isinstance(m[k], float)
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "needle"),
+    [
+        ("--controller", "fuzzy", "valid: pid, lqr, mpc, mpc-cvxpy"),
+        ("--scenario", "barrel-roll", "valid: altitude-step, course-step, airspeed-step, climbing-turn"),
+        ("--wind", "hurricane", "valid: none, light, moderate, severe"),
+        ("--estimator", "oracle", "valid: truth, ekf"),
+    ],
+)
+def test_simulate_unknown_names_exit_2(capsys, flag, value, needle):
+    args = {"--controller": "pid", "--scenario": "altitude-step"}
+    args[flag] = value
+    argv = ["simulate", "--aircraft", "aerosonde"] + [x for kv in args.items() for x in kv]
+    rc = main(argv)
+    _, err = capsys.readouterr()
+    assert rc == 2 and needle in err and len(err.strip().splitlines()) == 1
