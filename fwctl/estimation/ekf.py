@@ -7,9 +7,11 @@ does not estimate the body velocities, alpha or beta that the controllers in thi
 the plant model *is* known (the same :class:`~fwctl.model.dynamics.Model` simulates it), so the filter
 propagates the 12 states with that model and the applied inputs, and updates them with every sensor:
 gyros, accelerometers (the model's specific force, so turns and pull-ups are not errors), barometric
-altitude, differential pressure, magnetic heading and GPS. The filter state (17,) adds the steady
-horizontal wind and the three GPS Gauss-Markov position errors (:class:`~fwctl.estimation.ekf_model.E`).
-Unmodelled gusts, thrust and aerodynamic errors enter as process noise on the velocities and rates.
+altitude, differential pressure, magnetic heading and GPS. The filter state (20,) adds the steady
+horizontal wind, three body-axis gust states (first-order Gauss-Markov, a one-pole stand-in for the
+Dryden spectra) and the three GPS Gauss-Markov position errors (:class:`~fwctl.estimation.ekf_model.E`).
+The gust states let the filter explain the accelerations and pitot readings that turbulence causes;
+remaining model errors (thrust, aerodynamics) enter as process noise on the velocities and rates.
 
 Jacobians. ``F`` and every ``H`` are CasADi automatic differentiation of the one model
 (:func:`fwctl.model.dynamics.derivatives` traced with ``ops=CASADI``), see
@@ -67,8 +69,8 @@ from fwctl.model.state import NOBS, NU, NX
 __all__ = ["BACKENDS", "DEFAULT_SETTINGS", "EKF", "EKFSettings", "FilterpyEKF", "NEES_DOF"]
 
 BACKENDS = ("auto", "compiled", "sx")
-#: Degrees of freedom of :meth:`EKF.nees`: 12 aircraft states and the 2 wind states.
-NEES_DOF = NX + 2
+#: Degrees of freedom of :meth:`EKF.nees`: 12 aircraft states, 2 steady-wind and 3 gust states.
+NEES_DOF = NX + 5
 _ANGLES = (E.PHI, E.THETA, E.PSI)
 
 
@@ -91,8 +93,13 @@ class EKFSettings:
         On p, q, r [rad/s/sqrt(s)] (unmodelled moments).
     wind_noise_std : float
         Random walk of the steady wind (wn, we) [m/s/sqrt(s)].
+    gust_std : float
+        Stationary std of each body-axis gust state [m/s] (Dryden "light" is about 1 m/s).
+    gust_length : float
+        Correlation length L of the gust states [m]; their correlation time is L / Va.
     position0_std, velocity0_std, angle0_std, rate0_std, wind0_std, gps_error0_std : float
-        Initial standard deviations [m, m/s, rad, rad/s, m/s, m] of :meth:`EKF.reset`.
+        Initial standard deviations [m, m/s, rad, rad/s, m/s, m] of :meth:`EKF.reset` (the gust states
+        start with ``gust_std``).
     gps_position_floor_std : float
         White noise assumed on the GPS north/east/altitude on top of the modelled Gauss-Markov error [m]
         (keeps the innovation covariance well conditioned).
@@ -106,10 +113,12 @@ class EKFSettings:
     angle_noise_std: float = 0.002
     rate_noise_std: float = 0.1
     wind_noise_std: float = 0.05
+    gust_std: float = 1.0
+    gust_length: float = 200.0
     position0_std: float = 1.0
-    velocity0_std: float = 1.0
-    angle0_std: float = math.radians(3.0)
-    rate0_std: float = math.radians(2.0)
+    velocity0_std: float = 0.5
+    angle0_std: float = math.radians(2.0)
+    rate0_std: float = math.radians(1.0)
     wind0_std: float = 3.0
     gps_error0_std: float = 0.5
     gps_position_floor_std: float = 0.05
@@ -134,10 +143,10 @@ class EKFSettings:
         return np.concatenate([np.full(n, s * s) for s, n in blocks])
 
     def initial_std(self) -> NDArray[np.float64]:
-        """Initial standard deviations of the 17 filter states, shape (17,)."""
+        """Initial standard deviations of the 20 filter states, shape (20,)."""
         blocks = (
             (self.position0_std, 3), (self.velocity0_std, 3), (self.angle0_std, 3), (self.rate0_std, 3),
-            (self.wind0_std, 2), (self.gps_error0_std, 3),
+            (self.wind0_std, 2), (self.gust_std, 3), (self.gps_error0_std, 3),
         )  # fmt: skip
         return np.concatenate([np.full(n, s) for s, n in blocks])
 
@@ -148,7 +157,10 @@ DEFAULT_SETTINGS = EKFSettings()
 def _parameters(sensors: SensorParams, settings: EKFSettings) -> tuple[NDArray, NDArray, NDArray]:
     """(prm_pred, prm_imu, prm_gps) numeric parameter vectors of the fused functions (dt set per step)."""
     stat = gps_gm_stationary_std(sensors)
-    pp = np.concatenate([[sensors.imu_dt], settings.process_intensities(), [sensors.gps_gm_rate], stat * stat])
+    pp = np.concatenate(
+        [[sensors.imu_dt], settings.process_intensities(), [sensors.gps_gm_rate], stat * stat,
+         [settings.gust_std**2, settings.gust_length]]
+    )  # fmt: skip
     s = sensors
     pi = np.array(
         [s.gyro_std**2, s.accel_std**2, s.static_pressure_std**2, s.diff_pressure_std**2, s.heading_std**2,
@@ -170,7 +182,8 @@ def _check_inputs(x0: NDArray, u0: NDArray) -> tuple[NDArray, NDArray]:
 
 
 def _nees(x: NDArray, P: NDArray, x_true: NDArray, wind_true: NDArray) -> float:
-    e = x[:NEES_DOF] - np.concatenate([np.asarray(x_true, dtype=float), np.asarray(wind_true, dtype=float)[:2]])
+    w = np.asarray(wind_true, dtype=float)
+    e = x[:NEES_DOF] - np.concatenate([np.asarray(x_true, dtype=float), w[:2], w[3:6]])
     for i in _ANGLES:
         e[i] = wrap_pi(e[i])
     L = np.linalg.cholesky(P[:NEES_DOF, :NEES_DOF])
@@ -256,7 +269,7 @@ class EKF:
         return fused_steps(self.model, False)
 
     def initial_covariance(self) -> NDArray[np.float64]:
-        """Initial covariance of :meth:`reset`, shape (17, 17) (diagonal)."""
+        """Initial covariance of :meth:`reset`, shape (20, 20) (diagonal)."""
         return np.diag(self.settings.initial_std() ** 2)
 
     def reset(self, x0: NDArray, u0: NDArray, t0: float = 0.0, *, wind0: tuple[float, float] = (0.0, 0.0)) -> None:
@@ -335,12 +348,12 @@ class EKF:
     # -- diagnostics -----------------------------------------------------------------------------------
     @property
     def x(self) -> NDArray[np.float64]:
-        """Filter state (17,) in the E layout (a copy)."""
+        """Filter state (20,) in the E layout (a copy)."""
         return self._xa.copy()
 
     @property
     def P(self) -> NDArray[np.float64]:  # noqa: N802 - the covariance keeps its usual symbol
-        """Filter covariance (17, 17) (a copy)."""
+        """Filter covariance (20, 20) (a copy)."""
         return self._Pa.copy()
 
     @property
@@ -354,14 +367,15 @@ class EKF:
         return self._yi.copy()
 
     def nees(self, x_true: NDArray, wind_true: NDArray) -> float:
-        """NEES of the 12 aircraft states and the steady wind (wn, we) (14 dof; GPS-error states marginalized).
+        """NEES of the 12 aircraft states, the steady wind and the gusts (17 dof; GPS errors marginalized).
 
         Parameters
         ----------
         x_true : ndarray, shape (12,)
             True state.
         wind_true : ndarray, shape (6,)
-            True wind; its steady (wn, we) are compared with the wind states.
+            True wind; its steady (wn, we) and body gusts (ug, vg, wg) are compared with the wind and gust
+            states (a true vertical steady wind wd has no filter state and is ignored).
         """
         return _nees(self._xa, self._Pa, x_true, wind_true)
 
@@ -433,7 +447,7 @@ class FilterpyEKF:
         self._counts = np.zeros(4)
 
     def initial_covariance(self) -> NDArray[np.float64]:
-        """Initial covariance of :meth:`reset`, shape (17, 17)."""
+        """Initial covariance of :meth:`reset`, shape (20, 20)."""
         return np.diag(self.settings.initial_std() ** 2)
 
     def reset(self, x0: NDArray, u0: NDArray, t0: float = 0.0, *, wind0: tuple[float, float] = (0.0, 0.0)) -> None:
@@ -493,12 +507,12 @@ class FilterpyEKF:
 
     @property
     def x(self) -> NDArray[np.float64]:
-        """Filter state (17,) (a copy)."""
+        """Filter state (20,) (a copy)."""
         return self._kf.x.ravel().copy()
 
     @property
     def P(self) -> NDArray[np.float64]:  # noqa: N802
-        """Filter covariance (17, 17) (a copy)."""
+        """Filter covariance (20, 20) (a copy)."""
         return np.array(self._kf.P)
 
     def nees(self, x_true: NDArray, wind_true: NDArray) -> float:

@@ -3,11 +3,12 @@
 Everything here is traced from the one model, :func:`fwctl.model.dynamics.derivatives` with
 ``ops=CASADI``; every Jacobian is CasADi automatic differentiation of those expressions.
 
-Filter state (17,), the :class:`E` layout: the 12 aircraft states (X layout), the steady horizontal wind
-(wn, we) [m/s] (random walk), and the GPS Gauss-Markov position errors (bn, be, bh) [m] (the same
-first-order Gauss-Markov process as :class:`~fwctl.estimation.sensors.SensorSuite`, continuous rate
-``k``; modelling them as states keeps the position covariance honest, since the GPS error is a slowly
-varying bias, not white noise).
+Filter state (20,), the :class:`E` layout: the 12 aircraft states (X layout), the steady horizontal wind
+(wn, we) [m/s] (random walk), the body-axis gusts (ug, vg, wg) [m/s] (first-order Gauss-Markov with
+correlation time L / Va, a one-pole stand-in for the Dryden spectra), and the GPS Gauss-Markov position
+errors (bn, be, bh) [m] (the same first-order Gauss-Markov process as
+:class:`~fwctl.estimation.sensors.SensorSuite`, continuous rate ``k``; modelling them as states keeps the
+position covariance honest, since the GPS error is a slowly varying bias, not white noise).
 
 Two sets of CasADi functions are built from the same expressions:
 
@@ -21,8 +22,9 @@ Two sets of CasADi functions are built from the same expressions:
 
 Parameter vectors (numeric, so one compiled function serves any noise setting):
 
-* ``prm_pred`` (19,): ``dt`` [s], the 14 continuous process-noise intensities of the aircraft and wind
-  states (variance per second), the Gauss-Markov rate ``k`` [1/s] and the 3 stationary variances [m^2].
+* ``prm_pred`` (21,): ``dt`` [s], the 14 continuous process-noise intensities of the aircraft and wind
+  states (variance per second), the GPS Gauss-Markov rate ``k`` [1/s], its 3 stationary variances
+  [m^2], the stationary gust variance [m^2/s^2] and the gust correlation length L [m].
 * ``prm_imu`` (6,): gyro, accelerometer, static-pressure [Pa^2], differential-pressure [Pa^2] and heading
   variances, and the magnetic declination [rad].
 * ``prm_gps`` (3,): white position variance floor (north/east, altitude) [m^2] and ground-speed variance.
@@ -62,15 +64,18 @@ class E(IntEnum):
     R = 11
     WN = 12  #: steady wind north [m/s]
     WE = 13  #: steady wind east [m/s]
-    BN = 14  #: GPS north error [m]
-    BE = 15  #: GPS east error [m]
-    BH = 16  #: GPS altitude error [m]
+    UG = 14  #: gust along body x [m/s]
+    VG = 15  #: gust along body y [m/s]
+    WG = 16  #: gust along body z [m/s]
+    BN = 17  #: GPS north error [m]
+    BE = 18  #: GPS east error [m]
+    BH = 19  #: GPS altitude error [m]
 
 
 NE = len(E)
 NZ_IMU = 9  #: gyro (3), accel (3), baro altitude, differential pressure, heading
 NZ_GPS = 5  #: north, east, altitude, ground speed, course
-NPRM_PRED = 1 + 14 + 1 + 3
+NPRM_PRED = 1 + 14 + 1 + 3 + 2
 NPRM_IMU = 6
 NPRM_GPS = 3
 IMU_ANGLE_INDEX = (8,)  #: heading residual is wrapped
@@ -78,25 +83,32 @@ GPS_ANGLE_INDEX = (4,)  #: course residual is wrapped
 
 
 def _wind6(x: Any) -> list[Any]:
-    return [x[E.WN], x[E.WE], 0.0, 0.0, 0.0, 0.0]
+    return [x[E.WN], x[E.WE], 0.0, x[E.UG], x[E.VG], x[E.WG]]
 
 
 def _wrap(a: Any) -> Any:
     return ca.atan2(ca.sin(a), ca.cos(a))
 
 
-def _continuous(model: Model, x: ca.SX, u: ca.SX, k_gm: Any) -> ca.SX:
+def _gust_rate(x: Any, gust_length: Any) -> Any:
+    """Inverse correlation time Va / L [1/s] of the first-order Gauss-Markov gust states."""
+    return air_data(x[:NX], _wind6(x), CASADI)[0] / gust_length
+
+
+def _continuous(model: Model, x: ca.SX, u: ca.SX, k_gm: Any, gust_length: Any) -> ca.SX:
     xd = derivatives(model.aircraft, x[:NX], u, _wind6(x), model.opts, CASADI)
-    return ca.vertcat(xd, 0.0, 0.0, -k_gm * x[E.BN : E.BH + 1])
+    k_g = _gust_rate(x, gust_length)
+    return ca.vertcat(xd, 0.0, 0.0, -k_g * x[E.UG : E.WG + 1], -k_gm * x[E.BN : E.BH + 1])
 
 
 def _process(model: Model, x: ca.SX, u: ca.SX, prm: ca.SX) -> tuple[ca.SX, ca.SX, ca.SX]:
     """(x_next, F, Qd): RK4 step, F = I + A dt + (A dt)^2 / 2 with A = df/dx by AD, diagonal Qd."""
     dt, qc, k = prm[0], prm[1:15], prm[15]
     stat = prm[16:19]
+    gust_var, gust_length = prm[19], prm[20]
 
     def f(xx: ca.SX) -> ca.SX:
-        return _continuous(model, xx, u, k)
+        return _continuous(model, xx, u, k, gust_length)
 
     k1 = f(x)
     k2 = f(x + dt / 2 * k1)
@@ -105,7 +117,8 @@ def _process(model: Model, x: ca.SX, u: ca.SX, prm: ca.SX) -> tuple[ca.SX, ca.SX
     xn = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     Ad = ca.jacobian(k1, x) * dt
     F = ca.SX.eye(NE) + Ad + 0.5 * ca.mtimes(Ad, Ad)
-    qd = ca.vertcat(qc * dt, stat * -ca.expm1(-2.0 * k * dt))
+    k_g = _gust_rate(x, gust_length)
+    qd = ca.vertcat(qc * dt, ca.repmat(gust_var * -ca.expm1(-2.0 * k_g * dt), 3, 1), stat * -ca.expm1(-2.0 * k * dt))
     return xn, F, qd
 
 
