@@ -23,6 +23,7 @@ section 8:
 
 from __future__ import annotations
 
+import copy
 import math
 import timeit
 from dataclasses import replace
@@ -44,7 +45,7 @@ from fwctl.model.dynamics import Model
 from fwctl.model.frames import rotation_body_to_ned
 from fwctl.model.params import load_aircraft
 from fwctl.model.state import NOBS, NU, Obs
-from fwctl.model.transfer import tf_coefficients
+from fwctl.model.transfer import body_lateral_derivatives, tf_coefficients
 from fwctl.model.trim import trim
 
 DT = 0.01  # [s] controller and plant step
@@ -170,6 +171,10 @@ def test_gain_signs(plant):
     assert np.sign(g.kp_phi) == np.sign(k.a_phi2) == (1 if name == "aerosonde" else -1)
     assert np.sign(g.ki_phi) == np.sign(k.a_phi2)
     assert k.a_beta2 > 0 and g.kp_beta > 0 and g.ki_beta > 0  # +rudder -> +beta
+    # The interconnect cancels the aileron's yawing moment: Cn_delta_a delta_a + Cn_delta_r k_ari delta_a = 0
+    # (both aircraft have Cn_delta_a, Cn_delta_r < 0, so k_ari < 0; 1e-12: algebra).
+    lat = body_lateral_derivatives(ac, tp.alpha)
+    assert g.k_ari < 0 and lat["Cn_delta_a"] + lat["Cn_delta_r"] * g.k_ari == pytest.approx(0.0, abs=1e-12)
     assert k.a_theta3 < 0 and g.kp_theta < 0 and g.kd_theta < 0  # +elevator -> nose down
     assert g.kp_chi > 0 and g.ki_chi > 0  # right bank turns right
     assert g.kp_h > 0 and g.ki_h > 0  # below the command -> pitch up
@@ -252,6 +257,21 @@ def test_reset_reproduces_run(plant):
     np.testing.assert_array_equal(np.array(first), np.array(again))
 
 
+def test_deepcopy_snapshots_state(plant):
+    # All mutable state lives in one private dataclass: a deepcopy mid-run continues identically.
+    _, ac, tp, _ = plant
+    ctrl = PIDController(ac, tp, design_pid(ac, tp))
+    y = observe(tp.x)
+    ref = np.array([tp.altitude + 40.0, -2.0, tp.Va - 1.0, 0.0])
+    for k in range(30):
+        ctrl.step(k * DT, y, ref)
+    snap = copy.deepcopy(ctrl)
+    a = [ctrl.step(k * DT, y, ref) for k in range(30, 60)]
+    b = [snap.step(k * DT, y, ref) for k in range(30, 60)]
+    np.testing.assert_array_equal(np.array(a), np.array(b))
+    assert snap.stats() == ctrl.stats()
+
+
 @pytest.mark.perf
 def test_step_cost_ratio(plant):
     # Gate on a ratio measured in the same run: one controller step against one np.clip of the 4 inputs
@@ -286,9 +306,8 @@ def test_altitude_step(plant):
 
 def test_course_step_with_sideslip_hold(plant):
     # +90 deg course change with the seed's sideslip hold on the rudder (calm air). Measured: Aerosonde
-    # course overshoot 3.0 deg, 2 % band from 5.5 s, max bank 45.40 deg (limit 45), max |beta| 0.41 deg;
-    # Cessna overshoot 0.5 deg, 2 % band from 17.5 s, max bank 30.71 deg (limit 30), max |beta| 2.3 deg
-    # (adverse yaw at the roll-in: Cn_delta_a = -0.053).
+    # course overshoot 3.0 deg, 2 % band from 5.5 s, max bank 45.35 deg (limit 45), max |beta| 1.04 deg;
+    # Cessna overshoot 0.4 deg, 2 % band from 17.5 s, max bank 30.40 deg (limit 30), max |beta| 1.02 deg.
     name, ac, tp, _ = plant
     chi_c = math.pi / 2
     t, Y, _, ctrl = simulate(plant, trim_ref(tp, course=chi_c), 30.0, design=SIDESLIP)
@@ -300,27 +319,29 @@ def test_course_step_with_sideslip_hold(plant):
     assert np.abs(phi).max() < ac.limits.phi_max + math.radians(1.0)
     assert ctrl.stats()["sat_phi_c"] > 0.05  # the turn was flown at the bank limit (a saturating command)
     # Sideslip: a transient at roll-in and roll-out, near zero in the rest of the turn (from one predicted
-    # sideslip rise time + 1 s after the roll-in: Aerosonde 3.0 s, Cessna 7.3 s). Measured there: 0.41 deg
-    # (Aerosonde), 0.41 deg (Cessna).
-    assert np.abs(beta).max() < math.radians(3.0)
+    # sideslip rise time + 1 s after the roll-in: Aerosonde 3.0 s, Cessna 7.3 s). Measured there: 0.12 deg
+    # (Aerosonde), 0.01 deg (Cessna).
+    assert np.abs(beta).max() < math.radians(2.0)
     t_ss = predicted_response(ctrl.gains)["sideslip"].rise_time + 1.0
     turning = (t > t_ss) & (np.abs(chi - chi_c) > math.radians(20.0))
-    assert turning.sum() > 50 and np.abs(beta[turning]).max() < math.radians(0.75)
+    assert turning.sum() > 50 and np.abs(beta[turning]).max() < math.radians(0.5)
     assert np.abs(-Y[:, Obs.PD] - tp.altitude).max() < 2.0  # altitude held through the turn
 
 
 def test_course_step(plant):
-    # Default rudder loop (yaw damper): without sideslip feedback beta is larger than with the sideslip
-    # hold and the Cessna's adverse-yaw transient rolls it further past the bank command.
-    # Measured: course overshoot 4.2 / 0.5 deg, 2 % band from 7.6 / 17.6 s (Aerosonde / Cessna); max |beta|
-    # 2.7 / 4.3 deg; max bank 45.2 / 31.8 deg (limits 45 / 30), the 2.5 deg allowance covers the Cessna.
+    # Default rudder loop (yaw damper + aileron-rudder interconnect); without sideslip feedback beta is
+    # larger than with the sideslip hold. Measured: course overshoot 3.2 / 0.5 deg, 2 % band from 5.8 /
+    # 17.6 s (Aerosonde / Cessna); max |beta| 3.0 / 3.1 deg; max bank 45.10 / 30.26 deg (limits 45 / 30).
+    # Without the interconnect the Cessna's roll-in yaw (Cn_delta_a = -0.053) takes it to 31.8 deg.
     _, ac, tp, _ = plant
     chi_c = math.pi / 2
     t, Y, _, _ = simulate(plant, trim_ref(tp, course=chi_c), 30.0)
     assert settling_time(t, Y[:, Obs.CHI], chi_c, 0.02 * chi_c) < 25.0
     assert Y[:, Obs.CHI].max() - chi_c < math.radians(6.0)
-    assert np.abs(Y[:, Obs.PHI]).max() < ac.limits.phi_max + math.radians(2.5)
-    assert np.abs(Y[:, Obs.BETA]).max() < math.radians(6.0)
+    # The bank command is limited to phi_max; the aircraft's bank exceeds it only by the roll loop's
+    # transient under sideslip coupling, allowed 1 deg here.
+    assert np.abs(Y[:, Obs.PHI]).max() < ac.limits.phi_max + math.radians(1.0)
+    assert np.abs(Y[:, Obs.BETA]).max() < math.radians(5.0)
 
 
 def test_airspeed_step(plant):
@@ -342,7 +363,7 @@ def test_inner_loop_rise_times(plant):
     # Small attitude steps through step_attitude (course and altitude loops bypassed). The predicted 10-90 %
     # rise times are those of the 2nd-order designs; pitch rises to the predicted DC gain K_theta_DC of its
     # proportional loop (the aircraft later keeps rising as the flight path bends, beyond that model).
-    # Measured: roll 0.200 s vs 0.224 s predicted (Aerosonde), 0.303 vs 0.358 s (Cessna);
+    # Measured: roll 0.185 s vs 0.224 s predicted (Aerosonde), 0.347 vs 0.358 s (Cessna);
     # pitch 0.152 vs 0.167 s (Aerosonde), 0.186 vs 0.204 s (Cessna). Tolerance 30 % (brief): the
     # reduced-order models neglect the sideslip and airspeed couplings.
     _, ac, tp, _ = plant
@@ -370,16 +391,18 @@ def test_altitude_state_machine_anti_windup(plant, dh):
     st = ctrl.stats()
     assert st["zone_climb" if dh > 0 else "zone_descend"] > 0.1 and st["zone_changes"] == 1 + 1
     assert st["zone"] == "hold" and st["sat_delta_t"] > 0.1
-    assert np.sign(dh) * (h - h_c).max(initial=-np.inf) < 0.03 * abs(dh)
+    overshoot = float(np.max(np.sign(dh) * (h - h_c)))  # [m] past the command, in the direction of travel
+    assert overshoot < 0.03 * abs(dh)
     assert settling_time(t, h, h_c, 0.02 * abs(dh)) < 40.0
     assert Y[:, Obs.VA].min() > ac.limits.Va_min  # airspeed with pitch protects the speed while climbing
 
 
 def test_gust_rejection_through_harness(plant):
     # The shared harness (actuator rate limits, moderate Dryden turbulence, seed 0). Measured with the
-    # default yaw damper: max bank 6.0 deg (Aerosonde) / 2.1 deg (Cessna), max |beta| 4.3 / 3.5 deg. With
-    # the sideslip hold instead, the gusty beta drives the rate-limited rudder: the Aerosonde banks to
-    # 66 deg with beta 36 deg and the Cessna stalls at 12.9 s, which is why the yaw damper is the default.
+    # default yaw damper: max bank 6.6 deg (Aerosonde) / 2.0 deg (Cessna), max |beta| 4.1 / 3.9 deg, max
+    # altitude error 1.4 / 5.3 m. With the sideslip hold instead, the gusty beta drives the rate-limited
+    # rudder: the Aerosonde banks to 56 deg with beta 37 deg (and without the interconnect the Cessna
+    # stalls at 12.9 s), which is why the yaw damper is the default.
     from fwctl.sim.harness import run
     from fwctl.sim.scenario import standard_scenario
 

@@ -8,8 +8,8 @@ Loops (all angles in radians, deviations ``*`` from trim fed forward)::
 
     roll       delta_a = delta_a* + kp_phi (phi_c - phi) - kd_phi phi_dot + ki_phi int(phi_m - phi)
     course     phi_c   = phi* + kp_chi e_chi + ki_chi int(e_chi),      e_chi wrapped to (-pi, pi]
-    sideslip   delta_r = delta_r* + kp_beta e_beta + ki_beta int(e_beta)
-    yaw damper delta_r = delta_r* + k_r (r - r_lowpass)                 (washout, alternative to sideslip)
+    yaw damper delta_r = delta_r* + k_ari (delta_a - delta_a*) + k_r (r - r_lowpass)    (washout, default)
+    sideslip   delta_r = delta_r* + k_ari (delta_a - delta_a*) + kp_beta e_beta + ki_beta int(e_beta)
     pitch      delta_e = delta_e* + kp_theta (theta_c - theta) - kd_theta theta_dot
     altitude   theta_c = theta* + kp_h e_h + ki_h int(e_h)
     V (pitch)  theta_c = theta* + kp_V2 e_V + ki_V2 int(e_V)
@@ -40,6 +40,12 @@ rates computed from the measured body rates (``phi_dot = p + (q sin phi + r cos 
 ``theta_dot = q cos phi - r sin phi``): they are the variables of the seed 002 transfer functions, do
 not kick on command steps (unlike the seed's error difference), and vanish in a steady turn (unlike q).
 
+The roll integrator acts on the error to a reference model of the designed roll loop (so it trims out
+steady rolling moments without changing the command response); while the aileron saturates the integrator
+is frozen and the model re-synchronised to the aircraft. The bank command from the course loop is
+slew-rate limited (``phi_rate_max``). The yaw-damper gain comes from a root-locus sweep on the linear
+lateral model with the washout but without the interconnect and the roll loop.
+
 Outer PI loops are two-degree-of-freedom: their command passes a first-order prefilter whose pole
 equals the PI zero ``ki / kp``, so the predicted command responses are pure second-order ones with the
 design's damping (no zero-induced overshoot). ``PIDDesign(prefilter=False)`` gives the plain PI loops.
@@ -61,7 +67,7 @@ from scipy.linalg import expm
 from fwctl.model.linearize import linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.state import NOBS, Ctrl, X
-from fwctl.model.transfer import TFCoefficients, tf_coefficients
+from fwctl.model.transfer import TFCoefficients, body_lateral_derivatives, tf_coefficients
 from fwctl.model.trim import TrimPoint
 
 __all__ = [
@@ -111,6 +117,10 @@ class PIDDesign:
         calm air but feeds the gust-driven air-relative beta to the rudder: in moderate turbulence with
         the harness's rate limits it saturates the rudder and loses the aircraft (Cessna), while the
         yaw damper keeps the bank within a few degrees.
+    interconnect : bool
+        Aileron-rudder interconnect: feed ``k_ari (delta_a - delta_a*)`` forward to the rudder with
+        ``k_ari = -C_n_delta_a / C_n_delta_r`` (body axes at the trim alpha), cancelling the aileron's
+        yawing moment. It keeps the Cessna (C_n_delta_a = -0.053) within its bank limit at roll-in.
     e_beta_max : float
         Sideslip error [rad] that saturates the rudder: kp_beta = delta_r_max / e_beta_max.
     zeta_beta : float
@@ -144,6 +154,7 @@ class PIDDesign:
     W_chi: float = 8.0
     zeta_chi: float = 0.9
     rudder: str = "yaw_damper"
+    interconnect: bool = True
     e_beta_max: float = math.radians(5.0)
     zeta_beta: float = 0.707
     zeta_dutch_roll: float = 0.5
@@ -183,7 +194,7 @@ class PIDGains:
     """Frozen result of :func:`design_pid`.
 
     Gains in SI units and radians: ``kp_phi`` [-], ``kd_phi`` [s], ``ki_phi`` [1/s];
-    ``kp_chi`` [-], ``ki_chi`` [1/s];
+    ``k_ari`` [-] (aileron-rudder interconnect); ``kp_chi`` [-], ``ki_chi`` [1/s];
     ``kp_beta`` [-], ``ki_beta`` [1/s]; ``k_r`` [s], ``p_wo`` [1/s]; ``kp_theta`` [-], ``kd_theta`` [s];
     ``kp_h`` [rad/m], ``ki_h`` [rad/(m s)]; ``kp_V2`` [rad s/m], ``ki_V2`` [rad/m]; ``kp_V`` [s/m],
     ``ki_V`` [1/m]. ``K_theta_DC`` [-] is the DC gain of the pitch loop; ``wn_*`` [rad/s] the design
@@ -194,6 +205,7 @@ class PIDGains:
     kp_phi: float
     kd_phi: float
     ki_phi: float
+    k_ari: float
     kp_chi: float
     ki_chi: float
     kp_beta: float
@@ -313,6 +325,8 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign = PIDDesign()) -> 
     kd_phi = (2 * d.zeta_phi * wn_phi - k.a_phi1) / k.a_phi2
     kd_phi = kd_phi if kd_phi * s_phi > 0 else 0.0
     ki_phi = kp_phi * wn_phi / d.W_i_phi
+    lat = body_lateral_derivatives(ac, tp.alpha)
+    k_ari = -lat["Cn_delta_a"] / lat["Cn_delta_r"] if d.interconnect and lat["Cn_delta_r"] != 0 else 0.0
     # course, with the trim airspeed as ground speed (no wind at design)
     wn_chi = wn_phi / d.W_chi
     kp_chi = 2 * d.zeta_chi * wn_chi * k.Va / k.g
@@ -356,7 +370,8 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign = PIDDesign()) -> 
     kp_V = max((2 * d.zeta_V * d.wn_V - k.a_V1) / k.a_V2, 0.0)
     ki_V = d.wn_V**2 / k.a_V2
     return PIDGains(
-        kp_phi=kp_phi, kd_phi=kd_phi, ki_phi=ki_phi, kp_chi=kp_chi, ki_chi=ki_chi, kp_beta=kp_beta, ki_beta=ki_beta,
+        kp_phi=kp_phi, kd_phi=kd_phi, ki_phi=ki_phi, k_ari=k_ari, kp_chi=kp_chi, ki_chi=ki_chi,
+        kp_beta=kp_beta, ki_beta=ki_beta,
         k_r=k_r, p_wo=p_wo, kp_theta=kp_theta, kd_theta=kd_theta, K_theta_DC=K, kp_h=kp_h, ki_h=ki_h,
         kp_V2=kp_V2, ki_V2=ki_V2, kp_V=kp_V, ki_V=ki_V, wn_phi=wn_phi, wn_chi=wn_chi, wn_beta=wn_beta,
         wn_theta=wn_theta, wn_h=wn_h, wn_V2=wn_V2, wn_V=d.wn_V, dutch_roll=dutch, tf=k, design=d,
@@ -673,12 +688,13 @@ class PIDController:
             pm, pmd = s.phi_m, s.phi_m_dot
         s.phi_m, s.phi_m_dot = m[0] * pm + m[1] * pmd + m[4] * phi_c, m[2] * pm + m[3] * pmd + m[5] * phi_c
         d_e = ff[0] + g.kp_theta * (theta_c - theta) - g.kd_theta * theta_dot
+        ff_r = ff[2] + g.k_ari * (d_a - ff[1])  # aileron-rudder interconnect
         if self._yaw_damper:
             s.r_lp += self._a_wo * (r - s.r_lp)
-            d_r = ff[2] + g.k_r * (r - s.r_lp)
+            d_r = ff_r + g.k_r * (r - s.r_lp)
         else:
             s.beta_f += self._pre[1] * (beta_c - s.beta_f)
-            d_r, s.I_beta = _pi(ff[2], g.kp_beta, g.ki_beta, s.beta_f - yl[14], s.I_beta, self.dt, lo[2], hi[2])
+            d_r, s.I_beta = _pi(ff_r, g.kp_beta, g.ki_beta, s.beta_f - yl[14], s.I_beta, self.dt, lo[2], hi[2])
         s.steps += 1
         sat = s.sat
         if d_e > hi[0]:
