@@ -2,8 +2,11 @@
 
 Conventions: NED inertial frame, FRD body frame, ZYX (yaw-pitch-roll) Euler angles, all angles in
 radians, surfaces in radians, throttle a fraction in [0, 1]. Positive elevator is trailing edge down
-(nose-down moment, so ``C_m_delta_e < 0``); positive aileron gives a positive rolling moment; positive
-rudder gives a positive side force and a negative yawing moment.
+(nose-down moment, so ``C_m_delta_e < 0``); positive rudder gives a positive side force and a negative
+yawing moment. The aileron's sign is the aircraft file's: for the Aerosonde (Beard & McLain,
+``C_l_delta_a > 0``) positive aileron rolls right; seed 001's Cessna tabulates ``C_l_delta_a = -0.178``
+(and prints dp/d(delta_a) = -50.19), so its positive aileron rolls left. The data are kept as published;
+every controller takes the sign from the model (e.g. the sign of a_phi2), never a hard-coded one.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ class Ctrl(IntEnum):
     """Index of each input in the 4-element input vector."""
 
     ELEVATOR = 0  #: delta_e [rad], trailing edge down positive
-    AILERON = 1  #: delta_a [rad], positive gives positive rolling moment
+    AILERON = 1  #: delta_a [rad]; rolling moment of the sign of the aircraft's C_l_delta_a
     RUDDER = 2  #: delta_r [rad], positive gives positive side force, negative yaw moment
     THROTTLE = 3  #: delta_t, fraction in [0, 1]
 
@@ -112,7 +115,7 @@ STATE_TABLE: tuple[Signal, ...] = (
 
 INPUT_TABLE: tuple[Signal, ...] = (
     Signal("delta_e", "rad", "surface", "elevator, trailing edge down positive"),
-    Signal("delta_a", "rad", "surface", "aileron, positive rolls right"),
+    Signal("delta_a", "rad", "surface", "aileron, rolling moment of the sign of C_l_delta_a"),
     Signal("delta_r", "rad", "surface", "rudder, positive gives +side force, -yaw moment"),
     Signal("delta_t", "-", "throttle", "throttle fraction in [0, 1]"),
 )
