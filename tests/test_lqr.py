@@ -12,6 +12,7 @@ import pytest
 from fwctl.design.linear_common import (
     ActuatorLimits,
     BrysonWeights,
+    ErrorLimits,
     LinearPlant,
     LinearSimulator,
     augment,
@@ -252,3 +253,29 @@ def test_bad_inputs_raise(cessna):
                         output_names=tuple(cessna.output_names[:12]))
     with pytest.raises(ValueError, match="no output"):
         design_lqr(no_va, DT)
+
+
+def test_error_limits_clip_and_integration_zone():
+    lim = ErrorLimits(altitude=10.0, course=0.2, airspeed=5.0)
+    e = np.array([30.0, -0.1])
+    np.testing.assert_allclose(lim.clip(e, ("altitude", "course")), [10.0, -0.1], atol=0.0)
+    np.testing.assert_allclose(lim.integrable(e, ("altitude", "course")), [0.0, -0.1], atol=0.0)
+    with pytest.raises(ValueError):
+        ErrorLimits(course=0.0)
+
+
+def test_large_course_step_turns_at_bounded_bank(cessna):
+    # a 90 deg course step: the clipped course error bounds the commanded bank (unclipped, the
+    # proportional law asks for ~3x the course error in bank); the turn completes without overshoot
+    # beyond 5 % and the integrators, idle during the turn, do not wind up
+    sim = LinearSimulator(cessna, DT)
+    sim.reset()
+    ctrl = LQRController(design_lqr(cessna, DT))
+    ref = trim_ref(sim)
+    ref[Ref.COURSE] = wrap_pi(ref[Ref.COURSE] + math.radians(90.0))
+    ys, _ = run(ctrl, sim, ref, int(80.0 / DT))
+    bank = np.abs(ys[:, Obs.PHI]).max()
+    assert bank < math.radians(45.0)
+    over = (wrap_pi(ys[:, Obs.CHI] - ys[0, Obs.CHI])).max() / math.radians(90.0) - 1.0
+    assert over < 0.05
+    assert ys[-1, Obs.CHI] == pytest.approx(ref[Ref.COURSE], abs=1e-3)

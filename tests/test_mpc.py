@@ -142,7 +142,7 @@ def test_failed_solve_falls_back_and_is_counted(cessna):
     z0, r, du = np.zeros(a.nz), np.array([10.0, 0.3, 2.0, 0.0]), np.zeros(a.nu)
     good = mpc.solve(z0, r, du)
     assert good.fallback == "none"
-    mpc.update_solver_settings(dataclasses.replace(st.osqp, max_iter=1))
+    mpc.update_solver_settings(dataclasses.replace(st.osqp, max_iter=1, accept_inaccurate=False))
     kinds = []
     du_prev = good.u[0]
     for _ in range(st.N + 2):
@@ -159,7 +159,9 @@ def test_failed_solve_falls_back_and_is_counted(cessna):
 
 
 def test_controller_fallback_from_cold_never_raises(cessna):
-    st = MPCSettings(model="full", N=10, osqp=OSQPSettings(max_iter=1))
+    # accept_inaccurate=False: one ADMM iteration from the LQR guess is often already "solved
+    # inaccurate" (residuals within 10x eps), which would (by default) be accepted
+    st = MPCSettings(model="full", N=10, osqp=OSQPSettings(max_iter=1, accept_inaccurate=False))
     ctrl = MPCController(cessna, st)
     sim = LinearSimulator(cessna, st.dt)
     sim.reset()
@@ -168,7 +170,7 @@ def test_controller_fallback_from_cold_never_raises(cessna):
     for k in range(40):
         sim.step(ctrl.step(k * st.dt, sim.observe(), ref))
     s = ctrl.stats()
-    assert s["fallbacks"] == 40 and s["solves"] == 40
+    assert s["fallbacks"] == 40 and s["solves"] == 40 and s["inaccurate"] == 0
     assert -sim.observe()[Obs.PD] > ref[Ref.ALTITUDE] - 10.0  # the LQR fallback climbs
 
 

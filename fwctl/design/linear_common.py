@@ -313,6 +313,53 @@ class BrysonWeights:
 
 
 @dataclass(frozen=True)
+class ErrorLimits:
+    """Clip of the tracking errors fed to the LQR laws (limits the commanded manoeuvre on big steps).
+
+    A 90 deg course step would otherwise command a bank far beyond the airframe's limits; with the
+    clip the aircraft turns at a bounded bank, and the integrators only integrate errors within the
+    limits (so they do not wind up during a long manoeuvre). Small errors, hence steady-state
+    accuracy, are untouched.
+
+    Attributes
+    ----------
+    altitude : float
+        [m]
+    course : float
+        [rad]
+    airspeed : float
+        [m/s]
+    sideslip : float
+        [rad]
+    """
+
+    altitude: float = 10.0
+    course: float = math.radians(12.0)
+    airspeed: float = 5.0
+    sideslip: float = math.inf
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not isinstance(v, int | float) or math.isnan(v) or v <= 0.0:
+                raise ValueError(f"ErrorLimits.{f.name} must be a positive number or inf, got {v!r}")
+
+    def clip(self, e: FloatArray, tracked: tuple[str, ...]) -> FloatArray:
+        """Errors e (nt,) of the ``tracked`` outputs clipped to +- their limits."""
+        lim = np.array([getattr(self, t) for t in tracked])
+        return np.clip(e, -lim, lim)
+
+    def integrable(self, e: FloatArray, tracked: tuple[str, ...]) -> FloatArray:
+        """Errors to integrate: e where ``|e|`` is within its limit, else 0 (integration zone).
+
+        Integrating even the clipped error during a long manoeuvre (a 90 deg turn takes ~10 s)
+        winds the integrators up and overshoots; the integrators are only needed near the target.
+        """
+        lim = np.array([getattr(self, t) for t in tracked])
+        return np.where(np.abs(e) <= lim, e, 0.0)
+
+
+@dataclass(frozen=True)
 class Subsystem:
     """Selected states, inputs and tracked outputs of a decoupled (or the full) design."""
 

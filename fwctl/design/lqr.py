@@ -8,11 +8,12 @@ integrators of the tracked-output errors, weighted by Bryson's rule and solved w
 
 Runtime law per block, in deviations from trim::
 
-    e       = y_t(measured) - ref                 (course error wrapped to (-pi, pi])
+    e       = clip(y_t(measured) - ref)           (course error wrapped to (-pi, pi], ErrorLimits)
     r_model = Ct dx + Dt du_prev - e               (reference expressed in the model's outputs)
     (dx_ss, du_ss) = T r_model                     (steady-state target)
     du      = du_ss - K ([dx; xi] - [dx_ss; 0])
-    xi     += dt e                                 (conditional integration, see below)
+    xi     += dt e_int                             (e_int = e inside the ErrorLimits, else 0;
+                                                   conditional integration, see below)
 
 On the linear plant ``r_model`` equals the reference deviation; on the nonlinear plant the measured
 minus modelled output difference (e.g. airspeed vs. u under wind) shifts the target, and the
@@ -37,6 +38,7 @@ from fwctl.design.linear_common import (
     ActuatorLimits,
     AugmentedModel,
     BrysonWeights,
+    ErrorLimits,
     LinearSystemLike,
     augment,
     conditional_integrate,
@@ -65,6 +67,8 @@ class LQRGains:
         Actuator position and rate limits applied by the runtime controller.
     dt : float
         Sample period [s].
+    error_limits : ErrorLimits
+        Clip of the tracking errors (bounded manoeuvres on large steps).
     """
 
     blocks: tuple[AugmentedModel, ...]
@@ -72,6 +76,7 @@ class LQRGains:
     u0: FloatArray
     limits: ActuatorLimits
     dt: float
+    error_limits: ErrorLimits = field(default_factory=ErrorLimits)
 
     def closed_loop_poles(self) -> FloatArray:
         """Eigenvalues of ``Ad - Bd K`` of every block (discrete, unconstrained), concatenated."""
@@ -79,7 +84,8 @@ class LQRGains:
 
 
 def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights | None = None,
-               limits: ActuatorLimits | None = None, structure: str = "split") -> LQRGains:
+               limits: ActuatorLimits | None = None, structure: str = "split",
+               error_limits: ErrorLimits | None = None) -> LQRGains:
     """Design the discrete LQR with integral action.
 
     Parameters
@@ -94,6 +100,8 @@ def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights |
         Actuator limits; default ``ActuatorLimits()`` (+-25 deg surfaces, throttle [0, 1]).
     structure : {"split", "full"}
         Decoupled longitudinal + lateral designs, or one coupled design.
+    error_limits : ErrorLimits, optional
+        Clip of the tracking errors; default ``ErrorLimits()`` (10 m, 12 deg, 5 m/s).
 
     Returns
     -------
@@ -118,7 +126,7 @@ def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights |
         raise ValueError(f"unknown structure {structure!r}; choose 'split' or 'full'")
     blocks = tuple(augment(lin, dt, s, weights) for s in subs)
     return LQRGains(blocks=blocks, x0=x0.copy(), u0=u0.copy(), limits=limits or ActuatorLimits(),
-                    dt=float(dt))
+                    dt=float(dt), error_limits=error_limits or ErrorLimits())
 
 
 def block_law(aug: AugmentedModel, dx: FloatArray, xi: FloatArray, e: FloatArray,
@@ -204,8 +212,9 @@ class LQRController:
         errs = []
         for j, b in enumerate(g.blocks):
             ui = list(b.sub.inputs)
-            e = tracking_errors(y, ref, b.sub.tracked)
-            errs.append(e)
+            e_raw = tracking_errors(y, ref, b.sub.tracked)
+            e = g.error_limits.clip(e_raw, b.sub.tracked)
+            errs.append(g.error_limits.integrable(e_raw, b.sub.tracked))
             u_cmd[ui] = b.u0 + block_law(b, dx, s.xi[j], e, s.u_prev[ui] - b.u0)
         u, sign = saturate(u_cmd, s.u_prev, g.limits, g.dt)
         for j, b in enumerate(g.blocks):

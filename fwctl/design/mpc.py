@@ -23,8 +23,9 @@ reference. Constraints: dynamics (equalities), input bounds and input-rate bound
 Per step only ``q``, ``l``, ``u`` change (one ``update`` call, affine maps precomputed as dense
 matrices) and the solver is warm-started from the previous primal / dual solution shifted by one stage.
 
-Fallback (never raises on a failed solve): if OSQP does not return ``solved`` (max-iter, time limit,
-infeasible, non-finite), the controller applies the remainder of the last good plan (shifted by the
+Fallback (never raises on a failed solve): if OSQP does not return ``solved`` (or ``solved
+inaccurate``, accepted by default: see :class:`OSQPSettings`) -- max-iter, time limit, infeasible,
+non-finite -- the controller applies the remainder of the last good plan (shifted by the
 number of steps since it was computed, projected onto the current rate / position limits) while it
 lasts, then the LQR law of the same augmented model (``du = du_ss - K (z - z_ss)``), saturated.
 Every such step is counted in ``stats()["fallbacks"]``.
@@ -46,6 +47,7 @@ from fwctl.design.linear_common import (
     ActuatorLimits,
     AugmentedModel,
     BrysonWeights,
+    ErrorLimits,
     LinearSystemLike,
     augment,
     conditional_integrate,
@@ -58,6 +60,7 @@ from fwctl.model.state import NU, NX, X
 
 FloatArray = NDArray[np.float64]
 _SOLVED = 1  # OSQP_SOLVED status value
+_SOLVED_INACCURATE = 2  # OSQP_SOLVED_INACCURATE: residuals within 10x eps when max_iter / time limit hit
 _INF = 1e30  # OSQP_INFTY: bounds at or beyond it are treated as infinite
 
 
@@ -94,6 +97,10 @@ class OSQPSettings:
         so that the ADMM solution (feasible only to ``~eps``) respects the true limits; any remaining
         violation is removed by an exact projection of the plan. Part of the problem definition (the
         cvxpy twin uses the same margin).
+    accept_inaccurate : bool
+        Use a ``solved inaccurate`` result (OSQP stopped at ``max_iter`` / ``time_limit`` with residuals
+        within 10x the tolerances) instead of falling back; counted in ``stats()["inaccurate"]``. Its
+        plan is projected onto the hard limits like any other. False: only ``solved`` is accepted.
     """
 
     eps_abs: float = 1e-3
@@ -110,6 +117,7 @@ class OSQPSettings:
     scaling: int = 10
     warm_start: bool = True
     bound_margin: float = 2e-4
+    accept_inaccurate: bool = True
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.bound_margin) and self.bound_margin >= 0.0):
@@ -193,6 +201,9 @@ class MPCSettings:
         Soft state / output bounds.
     osqp : OSQPSettings
         Solver settings.
+    error_limits : ErrorLimits
+        Clip of the measured tracking errors before they enter the reference (bounded manoeuvres on
+        large steps, where the linear prediction degrades) and integration zone of the integrators.
     """
 
     model: str = "full"
@@ -202,6 +213,7 @@ class MPCSettings:
     limits: ActuatorLimits = field(default_factory=ActuatorLimits)
     soft: SoftConstraints = field(default_factory=SoftConstraints)
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
+    error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(30.0)))
 
     def __post_init__(self) -> None:
         if self.model not in ("lon", "lat", "full"):
@@ -423,6 +435,7 @@ class PlanFallback:
         self.last_plan: MPCPlan | None = None
         self._age = 0
         self.fallbacks = 0
+        self.inaccurate = 0
         self.solves = 0
         self.iters: list[int] = []
         self.solve_times: list[float] = []
@@ -457,10 +470,12 @@ class PlanFallback:
         return MPCPlan(u=u_plan, z=nan_z, slack=nan_s, fallback="lqr")
 
     def solver_stats(self) -> dict[str, Any]:
-        """Counters: fallbacks, solves, median / max iterations, median / p99 solve time [s]."""
+        """Counters: fallbacks, accepted inaccurate solves, solves, median / max iterations, median / p99
+        solve time [s]."""
         it = np.array(self.iters) if self.iters else np.zeros(1)
         st = np.array(self.solve_times) if self.solve_times else np.zeros(1)
-        return {"fallbacks": self.fallbacks, "solves": self.solves, "iters_median": float(np.median(it)),
+        return {"fallbacks": self.fallbacks, "inaccurate": self.inaccurate, "solves": self.solves,
+                "iters_median": float(np.median(it)),
                 "iters_max": int(np.max(it)), "solve_time_median_s": float(np.median(st)),
                 "solve_time_p99_s": float(np.percentile(st, 99))}
 
@@ -640,7 +655,11 @@ class LinearMPC(PlanFallback):
                 prob.warm_start(x=xw, y=yw)
             res = prob.solve(raise_error=False)
             info, x, y = res.info, res.x, res.y
-        ok = info.status_val == _SOLVED and bool(np.isfinite(x).all())
+        status_val = int(info.status_val)
+        accepted = status_val == _SOLVED or (status_val == _SOLVED_INACCURATE
+                                             and self.settings.osqp.accept_inaccurate)
+        ok = accepted and bool(np.isfinite(x).all())
+        self.inaccurate += int(ok and status_val == _SOLVED_INACCURATE)
         if ok:
             self._x_prev, self._y_prev = x, y
         self.iters.append(int(info.iter))
@@ -688,6 +707,7 @@ class MPCController:
         self.x0 = np.asarray(lin.x0, dtype=float).copy()
         self.u0 = np.asarray(lin.u0, dtype=float).copy()
         self.aux: AugmentedModel | None = None
+        self.error_limits = ErrorLimits()  # for the LQR of the axis the MPC does not fly (lon / lat)
         if self.settings.model != "full":
             other = "lat" if self.settings.model == "lon" else "lon"
             self.aux = augment(lin, self.dt, subsystem(lin, other), self.settings.weights)
@@ -720,16 +740,18 @@ class MPCController:
         dx = state_deviation(y, self.x0)
         ui = list(a.sub.inputs)
         du_prev = s.u_prev[ui] - a.u0
-        e = tracking_errors(y, ref, a.sub.tracked)
+        el = self.settings.error_limits
+        e_raw = tracking_errors(y, ref, a.sub.tracked)
+        e = el.clip(e_raw, a.sub.tracked)
         dxs = dx[list(a.sub.states)]
         r_model = a.Ct @ dxs + a.Dt @ du_prev - e
         plan = self.mpc.solve(np.concatenate([dxs, s.xi]), r_model, du_prev)
         u_cmd = self.u0.copy()
         u_cmd[ui] = a.u0 + plan.u[0]
-        e_aux = np.zeros(0)
         if self.aux is not None:
             ua = list(self.aux.sub.inputs)
-            e_aux = tracking_errors(y, ref, self.aux.sub.tracked)
+            e_aux_raw = tracking_errors(y, ref, self.aux.sub.tracked)
+            e_aux = self.error_limits.clip(e_aux_raw, self.aux.sub.tracked)
             u_cmd[ua] = self.aux.u0 + block_law(self.aux, dx, s.xi_aux, e_aux, s.u_prev[ua] - self.aux.u0)
         u, sign = saturate(u_cmd, s.u_prev, self.settings.limits, self.dt)
         # saturation side of the MPC inputs: at (or beyond) a position or rate bound
@@ -738,10 +760,12 @@ class MPCController:
         at_hi = u_cmd >= np.minimum(hi, s.u_prev + rate * self.dt) - tol
         at_lo = u_cmd <= np.maximum(lo, s.u_prev - rate * self.dt) + tol
         sign = np.where(sign != 0.0, sign, np.where(at_hi, 1.0, np.where(at_lo, -1.0, 0.0)))
-        s.xi = conditional_integrate(s.xi, e, self.dt, a.K[:, a.nx:], sign[ui])
+        s.xi = conditional_integrate(s.xi, el.integrable(e_raw, a.sub.tracked), self.dt, a.K[:, a.nx:],
+                                     sign[ui])
         if self.aux is not None:
-            s.xi_aux = conditional_integrate(s.xi_aux, e_aux, self.dt, self.aux.K[:, self.aux.nx:],
-                                             sign[list(self.aux.sub.inputs)])
+            aux = self.aux
+            s.xi_aux = conditional_integrate(s.xi_aux, self.error_limits.integrable(e_aux_raw, aux.sub.tracked),
+                                             self.dt, aux.K[:, aux.nx:], sign[list(aux.sub.inputs)])
         s.u_prev = u
         s.steps += 1
         return u.copy()
