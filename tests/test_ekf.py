@@ -1,0 +1,369 @@
+"""Full-state EKF: accuracy on seeded flights, chi-square consistency, GPS outage, Joseph form, equivalence.
+
+Every flight is the model itself (``Model.step``, RK4 at 100 Hz) from a trim, sampled by the
+:class:`SensorSuite`, with the inputs known to the filter (open loop: trim inputs plus doublets).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from fwctl.estimation import EKF, EKFSettings, Estimator, FilterpyEKF, SensorParams, SensorSuite, Truth
+from fwctl.estimation.bench import measure_ekf_step, record_sequence
+from fwctl.estimation.ekf import NEES_DOF
+from fwctl.estimation.ekf_model import NE, functions
+from fwctl.estimation.truth import TruthEstimator, obs_vector
+from fwctl.model.dynamics import Model, air_data
+from fwctl.model.frames import NUMPY, rotation_body_to_ned
+from fwctl.model.params import load_aircraft
+from fwctl.model.state import NOBS, NW, Ctrl, Obs, X
+from fwctl.model.trim import trim
+from fwctl.model.wind import WindField, wind_series
+
+DT = 0.01
+ERR_KEYS = ("phi", "theta", "psi", "chi", "pn", "pe", "h", "Va")
+
+
+@pytest.fixture(scope="module")
+def models():
+    return {name: Model(load_aircraft(name)) for name in ("aerosonde", "cessna172")}
+
+
+@dataclass
+class Flight:
+    t: np.ndarray  # (n,)
+    err: dict[str, np.ndarray]  # estimate minus truth per ERR_KEYS
+    psi_true: np.ndarray
+    sigma_h: np.ndarray  # horizontal position std from P [m]
+    min_eig: np.ndarray  # smallest eigenvalue of P, sampled every 0.5 s
+    symmetric: bool
+    stats: dict
+
+
+def _doublets(t: float, u0: np.ndarray) -> np.ndarray:
+    u = u0.copy()
+    u[Ctrl.ELEVATOR] += 0.03 * (5 <= t < 6) - 0.03 * (6 <= t < 7)
+    u[Ctrl.AILERON] += 0.02 * (10 <= t < 11) - 0.02 * (11 <= t < 12)
+    return u
+
+
+DEFAULT_SENSORS = SensorParams()
+DEFAULT_SETTINGS = EKFSettings()
+
+
+def fly(model, Va, alt, R, T, seed, *, level="none", steady=(4.0, -3.0, 0.0), doublets=False, psi0=0.0,
+        sensors=DEFAULT_SENSORS, settings=DEFAULT_SETTINGS) -> Flight:  # fmt: skip
+    """Open-loop flight from a trim flown in the steady wind (the trim's air-relative velocity plus the wind)."""
+    tp = trim(model, Va, R=R, altitude=alt)
+    n = int(round(T / DT)) + 1
+    t = np.arange(n) * DT
+    W = wind_series(WindField.from_level(level, alt, steady_ned=steady, seed=seed), t, Va)
+    suite = SensorSuite(model.aircraft, sensors, np.random.default_rng(seed))
+    ekf = EKF(model, sensors, settings)
+    x, u = tp.x.copy(), tp.u.copy()
+    x[X.PSI] = psi0
+    Rb = rotation_body_to_ned(x[X.PHI], x[X.THETA], x[X.PSI])
+    x[X.U : X.W + 1] += np.array(Rb).T @ np.asarray(steady)  # steady flight relative to the air mass
+    ekf.reset(x, u)  # the filter starts at the true state but does not know the wind
+    err = {k: np.empty(n) for k in ERR_KEYS}
+    psi, sig, eig, sym = np.empty(n), np.empty(n), [], True
+    for k in range(n):
+        if k:
+            x = model.step(x, u, DT, W[k - 1])  # u was applied over the last step
+        meas = suite.measure(t[k], x, model.xdot(x, u, W[k]), W[k])
+        ekf.step(t[k], meas, u)
+        for key, v in ekf.errors(x, W[k]).items():
+            err[key][k] = v
+        psi[k] = x[X.PSI]
+        P = ekf.P
+        sig[k] = math.sqrt(P[0, 0] + P[1, 1])
+        if k % 50 == 0:
+            eig.append(np.linalg.eigvalsh(P)[0])
+            sym = sym and bool(np.array_equal(P, P.T))
+        if doublets:
+            u = _doublets(t[k], tp.u)  # the input for the next step
+    return Flight(t, err, psi, sig, np.array(eig), sym, ekf.stats())
+
+
+def rms(a: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(a))))
+
+
+CASES = {
+    # id: (aircraft, Va, altitude, R, doublets)
+    "aerosonde-level-doublets": ("aerosonde", 25.0, 100.0, math.inf, True),
+    "aerosonde-turn-R300": ("aerosonde", 25.0, 100.0, 300.0, False),
+    "cessna-level-doublets": ("cessna172", 62.3866, 1524.0, math.inf, True),
+    "cessna-turn-R1000": ("cessna172", 62.3866, 1524.0, 1000.0, False),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES), ids=list(CASES))
+def test_accuracy_in_steady_wind(models, case):
+    # 60 s, steady wind (4, -3) m/s unknown to the filter at start, seed 1. Reached (RMS over the run):
+    # roll 0.07-0.23 deg, pitch 0.05-0.17 deg, heading 0.04 deg, course 0.05-0.12 deg, horizontal
+    # position 0.12-0.21 m, Va 0.03-0.04 m/s (the model is exact, so the filter's dead reckoning is good).
+    # Bounds from the brief: 1 deg, 1 deg, 3 deg, 3 deg, 3 m; Va 0.5 m/s.
+    name, Va, alt, R, doublets = CASES[case]
+    psi0 = 3.0 if case == "aerosonde-turn-R300" else 0.0
+    f = fly(models[name], Va, alt, R, 60.0, seed=1, doublets=doublets, psi0=psi0)
+    e = f.err
+    assert math.degrees(rms(e["phi"])) < 1.0
+    assert math.degrees(rms(e["theta"])) < 1.0
+    assert math.degrees(rms(e["psi"])) < 3.0
+    assert math.degrees(rms(e["chi"])) < 3.0
+    assert rms(np.hypot(e["pn"], e["pe"])) < 3.0
+    assert rms(e["Va"]) < 0.5
+    assert f.stats["gps_updates"] == 301
+    if case == "aerosonde-turn-R300":
+        # starting at psi = 3 rad, the orbit passes psi = pi at t = 1.7 s, where the filter's wrapped
+        # heading jumps to -pi (the plant's psi is not wrapped): the wrapped heading error stays small
+        assert f.psi_true.max() > np.pi
+        assert math.degrees(np.max(np.abs(e["psi"]))) < 1.0
+
+
+@pytest.mark.parametrize("name", ["aerosonde", "cessna172"])
+def test_accuracy_in_light_turbulence(models, name):
+    # Dryden "light" turbulence plus the steady wind, level flight with doublets, 60 s, seed 2. The gust
+    # states are tuned to the Dryden band of the altitude (low: L = 200 m, sigma ~1 m/s; medium: L = 533 m,
+    # sigma 1.5 m/s). Reached (RMS over the run): Aerosonde roll 0.31, pitch 0.52 deg; Cessna roll 0.70,
+    # pitch 0.22 deg -- dominated by the first ~10 s while the gust estimates converge from zero (after
+    # 10 s: 0.1-0.3 deg); heading 0.05, course 0.08-0.22 deg; position 0.2-0.3 m.
+    # Bounds: 1 deg attitude, 3 deg heading/course, 3 m position.
+    if name == "aerosonde":
+        Va, alt, st = 25.0, 100.0, EKFSettings(gust_length=200.0, gust_std=1.0)
+    else:
+        Va, alt, st = 62.3866, 1524.0, EKFSettings(gust_length=533.0, gust_std=1.5)
+    f = fly(models[name], Va, alt, math.inf, 60.0, seed=2, level="light", doublets=True, settings=st)
+    e = f.err
+    assert math.degrees(rms(e["phi"])) < 1.0
+    assert math.degrees(rms(e["theta"])) < 1.0
+    assert math.degrees(rms(e["psi"])) < 3.0
+    assert math.degrees(rms(e["chi"])) < 3.0
+    assert rms(np.hypot(e["pn"], e["pe"])) < 3.0
+
+
+@pytest.fixture(scope="module")
+def outage_flight(models):
+    # Aerosonde in light turbulence and a (4, -3) m/s wind, no GPS for 20 <= t < 40 s, 60 s, seed 5.
+    sp = SensorParams(gps_outage=(20.0, 40.0))
+    return fly(models["aerosonde"], 25.0, 100.0, math.inf, 60.0, seed=5, level="light", sensors=sp)
+
+
+def test_gps_outage_degrades_gracefully_and_recovers(outage_flight):
+    # Reached (seed 5): before the outage |err| <= 0.36 m with sigma 0.73 m; during it the error grows to
+    # 7.5 m while sigma grows to 17.7 m (error/sigma <= 1.1); from 5 s after GPS returns |err| <= 2.5 m
+    # (the GPS's own Gauss-Markov error, which the filter cannot separate from the drift accumulated
+    # during the outage) with sigma 1.5 m. Roll error during the outage <= 0.23 deg.
+    f = outage_flight
+    horiz = np.hypot(f.err["pn"], f.err["pe"])
+    before = f.t < 20.0
+    during = (f.t >= 20.0) & (f.t < 40.0)
+    after = f.t >= 45.0
+    assert f.stats["gps_updates"] == 201  # 0..19.8 s and 40..60 s at 5 Hz
+    assert horiz[during].max() > 3 * horiz[before].max()  # the error really grows without GPS
+    assert f.sigma_h[during].max() > 5 * f.sigma_h[before].max()  # and the filter knows it
+    # bounded and consistent: never beyond 3 sigma of the filter's own covariance, never beyond 30 m
+    assert np.all(horiz[during] < 3 * f.sigma_h[during])
+    assert horiz[during].max() < 30.0
+    # recovery within 5 s of the GPS's return
+    assert horiz[after].max() < 4.0
+    assert f.sigma_h[after].max() < 2.0
+    # attitude is not affected by the outage (gyros, accelerometers and air data still update it)
+    assert math.degrees(np.max(np.abs(f.err["phi"][during]))) < 2.0
+
+
+def test_joseph_form_keeps_covariance_symmetric_positive_definite(outage_flight):
+    # Sampled every 0.5 s over the outage flight: P is exactly symmetric (the fused update assembles it
+    # from its upper triangle) and its smallest eigenvalue stays positive. Reached: min eig 6.8e-7
+    # (std 8e-4 in some combination of body rates after a gyro update).
+    f = outage_flight
+    assert f.symmetric
+    assert np.all(f.min_eig > 0)
+
+
+def test_nees_within_chi_square_bounds(models):
+    # Consistency on a matched model: the truth gets exactly the filter's process noise (additive white
+    # noise with the filter's Qd on the 12 states, random-walk wind, Gauss-Markov gusts) and the initial
+    # errors are drawn from the filter's P0. M = 8 independent seeded runs of 20 s in a turn; the NEES
+    # (17 dof) is sampled every 0.5 s after a 2 s burn-in. Per instant, M * ANEES ~ chi2(17 M), giving
+    # the 95 % band [13.0, 21.4]. The time average of ANEES is tested against that same band (it is
+    # conservative for an average of correlated samples; the chi2(17 M K) / (M K) band for K instants
+    # would wrongly treat the samples of one run as independent). Reached: time average 19.2 (upper
+    # bound 21.3), 81 % of instants inside the band; a consistent filter would give 17 and 95 %. The
+    # ~13 % excess is linearization: per state, e^2 / P averages 1.55 for roll (observed only through
+    # the dynamics and GPS course, weakly) and 1.2-1.3 for pitch and position, ~1.0 elsewhere; with the
+    # exact RK4 Jacobian instead of F = I + A dt + (A dt)^2 / 2 it is the same (19.24). Hence the
+    # fraction threshold 0.7. P0 is small here (0.1 m/s, 0.6 deg): with the default P0 the first updates
+    # with the very precise accelerometers are strongly nonlinear and the filter is overconfident for
+    # ~20 s (a known EKF limitation; an iterated update would help).
+    model = models["aerosonde"]
+    tp = trim(model, 25.0, R=300.0)
+    sp = SensorParams()
+    st = EKFSettings(velocity0_std=0.1, angle0_std=0.01, rate0_std=0.003, wind0_std=0.5, position0_std=0.3)
+    qc = st.process_intensities()
+    M, T, every, burn = 8, 20.0, 50, 2.0
+    n = int(round(T / DT)) + 1
+    nees = []
+    for run in range(M):
+        rng = np.random.default_rng(100 + run)
+        suite = SensorSuite(model.aircraft, sp, np.random.default_rng(1000 + run))
+        ekf = EKF(model, sp, st)
+        e0 = np.sqrt(np.diag(ekf.initial_covariance())) * rng.standard_normal(NE)
+        w = np.zeros(NW)
+        w[0:2], w[3:6] = e0[12:14], e0[14:17]
+        x, u = tp.x.copy(), tp.u
+        ekf.reset(x + e0[:12], u)
+        row = []
+        for k in range(n):
+            if k:
+                x = model.step(x, u, DT, w) + np.sqrt(qc[:12] * DT) * rng.standard_normal(12)
+                w[0:2] += np.sqrt(qc[12:14] * DT) * rng.standard_normal(2)
+                kg = float(air_data(x, w, NUMPY)[0]) / st.gust_length
+                w[3:6] = math.exp(-kg * DT) * w[3:6] + st.gust_std * math.sqrt(-math.expm1(-2 * kg * DT)) * (
+                    rng.standard_normal(3)
+                )
+            ekf.step(k * DT, suite.measure(k * DT, x, model.xdot(x, u, w), w), u)
+            if k % every == 0 and k * DT >= burn:
+                row.append(ekf.nees(x, w))
+        nees.append(row)
+    anees = np.mean(nees, axis=0)
+    lo, hi = chi2.ppf([0.025, 0.975], NEES_DOF * M) / M
+    assert lo < anees.mean() < hi
+    assert np.mean((anees > lo) & (anees < hi)) >= 0.7
+
+
+def test_fast_filter_matches_filterpy_reference(models):
+    # Same filter, three implementations: fused SX, fused compiled C, and filterpy's
+    # ExtendedKalmanFilter with per-step CasADi Jacobians. 3 s of a turn in wind with an initial error
+    # (16 GPS updates). Reached: max difference 6e-13 in the Obs vector and 2e-13 in the state, 1e-14 in P.
+    # Tolerance 1e-9:
+    # Cholesky solve vs filterpy's explicit inverse differ by rounding, amplified by S's condition number.
+    model = models["aerosonde"]
+    tp = trim(model, 25.0, R=300.0)
+    sp = SensorParams()
+    filters = [EKF(model, sp, EKFSettings(backend="sx")), EKF(model, sp, EKFSettings(backend="compiled")),
+               FilterpyEKF(model, sp)]  # fmt: skip
+    suite = SensorSuite(model.aircraft, sp, np.random.default_rng(3))
+    w = np.array([2.0, 1.0, 0.0, 0.3, 0.0, -0.2])
+    x = tp.x.copy()
+    x0 = x.copy()
+    x0[X.PHI] += 0.03
+    x0[X.PN] += 1.0
+    for f in filters:
+        f.reset(x0, tp.u)
+    for k in range(301):
+        if k:
+            x = model.step(x, tp.u, DT, w)
+        m = suite.measure(k * DT, x, model.xdot(x, tp.u, w), w)
+        ys = [f.step(k * DT, m, tp.u) for f in filters]
+        for y in ys[:2]:
+            np.testing.assert_allclose(y, ys[2], rtol=0, atol=1e-9)
+    for f in filters[:2]:
+        np.testing.assert_allclose(f.P, filters[2].P, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(f.x, filters[2].x, rtol=0, atol=1e-9)
+    assert [f.stats()["gps_updates"] for f in filters] == [16, 16, 16]
+    assert filters[1].stats()["backend"] == "compiled" and filters[2].stats()["backend"] == "filterpy"
+
+
+def test_jacobians_are_ad_of_the_model(models):
+    # H_imu, H_gps from CasADi AD vs central differences of the same measurement functions (step 1e-6,
+    # truncation ~1e-10, rounding ~1e-8 relative to the largest entry: tolerance 1e-6 of that scale).
+    model = models["aerosonde"]
+    fn = functions(model)
+    tp = trim(model, 25.0, R=300.0)
+    x = np.zeros(NE)
+    x[:12] = tp.x
+    x[12:17] = (2.0, -1.0, 0.3, 0.2, -0.1)
+    pi = np.array([1e-5, 6e-4, 100.0, 4.0, 3e-5, 0.1])
+    pg = np.array([0.0025, 0.0025, 0.0025])
+    pp = np.concatenate([[DT], np.full(14, 1e-3), [1 / 1100], [20.0, 20.0, 80.0], [1.0, 200.0]])
+
+    def fd(f, xc, h=1e-6):
+        cols = []
+        for i in range(NE):
+            d = np.zeros(NE)
+            d[i] = h
+            cols.append((np.asarray(f(xc + d)).ravel() - np.asarray(f(xc - d)).ravel()) / (2 * h))
+        return np.array(cols).T
+
+    H = np.asarray(fn.hx_imu(x, tp.u, pi)[1])
+    np.testing.assert_allclose(H, fd(lambda xx: fn.hx_imu(xx, tp.u, pi)[0], x), rtol=0, atol=1e-6 * np.abs(H).max())
+    Hg = np.asarray(fn.hx_gps(x, pg)[1])
+    np.testing.assert_allclose(Hg, fd(lambda xx: fn.hx_gps(xx, pg)[0], x), rtol=0, atol=1e-6 * np.abs(Hg).max())
+    # F = I + A dt + (A dt)^2 / 2 with A the model's own AD Jacobian: at zero gust the aircraft block of
+    # F is exactly that series of Model.jac's A (1e-12: the same expressions, different code path).
+    x0 = x.copy()
+    x0[14:17] = 0.0
+    F = np.asarray(fn.fx(x0, tp.u, pp)[1])
+    A = np.asarray(model.jac(tp.x, tp.u, np.array([2.0, -1.0, 0.0, 0.0, 0.0, 0.0]))[1])
+    Ad = A * DT
+    np.testing.assert_allclose(F[:12, :12], np.eye(12) + Ad + Ad @ Ad / 2, rtol=0, atol=1e-12)
+    # and F is the Jacobian of the RK4 step to O(dt^2): the neglected (dA/dx f) dt^2 / 2 terms are
+    # ~1e-3 here (position rows in a turn), so tolerance 3e-3 (vs entries up to 1 and A dt up to 0.25).
+    Ffd = fd(lambda xx: fn.fx(xx, tp.u, pp)[0], x)
+    np.testing.assert_allclose(np.asarray(fn.fx(x, tp.u, pp)[1]), Ffd, rtol=0, atol=3e-3)
+
+
+def test_protocol_conformance_and_truth_estimator(models):
+    ekf = EKF(models["aerosonde"])
+    assert isinstance(ekf, Estimator) and isinstance(FilterpyEKF(models["aerosonde"]), Estimator)
+    tr = TruthEstimator(DT)
+    assert isinstance(tr, Estimator) and tr.uses_truth and not ekf.uses_truth
+    tp = trim(models["aerosonde"], 25.0, R=300.0)
+    wind = np.array([3.0, -1.0, 0.0, 0.5, 0.0, 0.2])
+    suite = SensorSuite(models["aerosonde"].aircraft, SensorParams(), np.random.default_rng(0))
+    m = suite.measure(0.0, tp.x, tp.xdot, wind)
+    tr.reset(tp.x, tp.u)
+    y = tr.step(0.0, m, tp.u, truth=Truth(tp.x, wind))
+    assert y.shape == (NOBS,)
+    np.testing.assert_array_equal(y, obs_vector(tp.x, wind))
+    Va, alpha, beta, _ = air_data(tp.x, wind, NUMPY)
+    assert (y[Obs.VA], y[Obs.ALPHA], y[Obs.BETA]) == (Va, alpha, beta)
+    assert tr.nees(tp.x, wind) == 0.0 and all(v == 0.0 for v in tr.errors(tp.x, wind).values())
+    with pytest.raises(ValueError, match="truth"):
+        tr.step(0.01, m, tp.u)
+    # the EKF's step ignores truth and returns the Obs layout; errors() has the documented keys
+    ekf.reset(tp.x, tp.u)
+    y = ekf.step(0.0, m, tp.u, truth=Truth(tp.x, wind))
+    assert y.shape == (NOBS,) and set(ekf.errors(tp.x, wind)) == set(ERR_KEYS)
+
+
+def test_bad_input_raises(models):
+    ekf = EKF(models["aerosonde"])
+    tp = trim(models["aerosonde"], 25.0)
+    suite = SensorSuite(models["aerosonde"].aircraft, SensorParams(), np.random.default_rng(0))
+    with pytest.raises(ValueError, match="shapes"):
+        ekf.reset(tp.x[:6], tp.u)
+    ekf.reset(tp.x, tp.u, t0=1.0)
+    m = suite.measure(0.5, tp.x, tp.xdot, np.zeros(NW))
+    with pytest.raises(ValueError, match="before the previous step"):
+        ekf.step(0.5, m, tp.u)
+    u_bad = tp.u.copy()
+    u_bad[0] = np.nan
+    with pytest.raises(ValueError, match="non-finite"):
+        ekf.step(1.01, m, u_bad)
+    with pytest.raises(ValueError, match="backend"):
+        EKFSettings(backend="gpu")
+    with pytest.raises(ValueError, match="velocity_noise_std"):
+        EKFSettings(velocity_noise_std=-1.0)
+
+
+def test_compiled_step_is_much_faster_than_filterpy():
+    # Performance gate on ratios measured in the same run (robust on a shared machine). Reached on the
+    # 2-core dev machine: filterpy ~280 us, SX ~120 us, compiled ~17 us per step (ratio ~17; target of
+    # the brief <= 50 us). Gate: compiled at least 5x faster than filterpy, SX not slower than it.
+    r = measure_ekf_step("aerosonde", n_steps=300, rounds=2)
+    assert r["ratio_vs_filterpy"]["compiled"] > 5.0
+    assert r["ratio_vs_filterpy"]["sx"] > 1.0
+
+
+def test_record_sequence_is_seeded(models):
+    a = record_sequence(models["aerosonde"], 25.0, 100.0, 300.0, 30, seed=4)[2]
+    b = record_sequence(models["aerosonde"], 25.0, 100.0, 300.0, 30, seed=4)[2]
+    assert all(np.array_equal(p.accel, q.accel) for p, q in zip(a, b, strict=True))
