@@ -18,7 +18,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.design.linear_common import LinearSystemLike, augment, subsystem
-from fwctl.design.mpc import MPCController, MPCPlan, MPCSettings, PlanFallback, build_qp
+from fwctl.design.mpc import MPCController, PlanFallback
+from fwctl.design.mpc_qp import MPCPlan, MPCSettings, build_qp
 
 FloatArray = NDArray[np.float64]
 

@@ -1,0 +1,390 @@
+"""The MPC problem definition: settings, the sparse QP of :mod:`fwctl.design.mpc` and plan projection.
+
+Shared by the OSQP controller (:mod:`fwctl.design.mpc`) and its cvxpy twin
+(:mod:`fwctl.design.mpc_cvxpy`), so that both solve the same problem. See :mod:`fwctl.design.mpc` for the
+decision vector, cost and constraints.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from fwctl.design.linear_common import (
+    ActuatorLimits,
+    AugmentedModel,
+    BrysonWeights,
+    ErrorLimits,
+    LinearSystemLike,
+)
+from fwctl.model.state import X
+
+FloatArray = NDArray[np.float64]
+
+_INF = 1e30  # OSQP_INFTY: bounds at or beyond it are treated as infinite
+
+
+@dataclass(frozen=True)
+class OSQPSettings:
+    """Explicit OSQP settings of :class:`fwctl.design.mpc.LinearMPC` (OSQP >= 1.0 names in :meth:`as_kwargs`).
+
+    Attributes
+    ----------
+    eps_abs, eps_rel : float
+        Absolute / relative termination tolerances.
+    max_iter : int
+        Iteration cap (a solve that hits it triggers the fallback).
+    time_limit : float
+        Wall-clock cap per solve [s].
+    check_termination : int
+        Check the termination criteria every this many iterations. OSQP's default 25 hides the
+        benefit of warm starting (a warm solve still costs 25 iterations).
+    polish : bool
+        Solution polishing (exact active set; slower).
+    adaptive_rho : bool
+        Adapt the ADMM step size.
+    adaptive_rho_interval : int
+        Iterations between rho updates (fixed, for deterministic iteration counts; 0 = OSQP's
+        time-based heuristic).
+    rho, sigma, alpha : float
+        ADMM parameters.
+    scaling : int
+        Ruiz equilibration iterations.
+    warm_start : bool
+        Warm-start each solve from the shifted previous solution (False: cold start from zero).
+    bound_margin : float
+        The hard input-position and input-rate bounds of the QP are tightened by this amount [rad, -]
+        so that the ADMM solution (feasible only to ``~eps``) respects the true limits; any remaining
+        violation is removed by an exact projection of the plan. Part of the problem definition (the
+        cvxpy twin uses the same margin).
+    accept_inaccurate : bool
+        Use a ``solved inaccurate`` result (OSQP stopped at ``max_iter`` / ``time_limit`` with residuals
+        within 10x the tolerances) instead of falling back; counted in ``stats()["inaccurate"]``. Its
+        plan is projected onto the hard limits like any other. False: only ``solved`` is accepted.
+    """
+
+    eps_abs: float = 1e-3
+    eps_rel: float = 1e-3
+    max_iter: int = 400
+    time_limit: float = 0.02
+    check_termination: int = 5
+    polish: bool = False
+    adaptive_rho: bool = True
+    adaptive_rho_interval: int = 25
+    rho: float = 0.3
+    sigma: float = 1e-6
+    alpha: float = 1.6
+    scaling: int = 10
+    warm_start: bool = True
+    bound_margin: float = 2e-4
+    accept_inaccurate: bool = True
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.bound_margin) and self.bound_margin >= 0.0):
+            raise ValueError(f"OSQPSettings.bound_margin must be finite and >= 0, got {self.bound_margin}")
+        for name in ("eps_abs", "eps_rel", "time_limit", "rho", "sigma"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0.0):
+                raise ValueError(f"OSQPSettings.{name} must be a positive finite number, got {v!r}")
+        if not 0.0 < self.alpha < 2.0:
+            raise ValueError(f"OSQPSettings.alpha must be in (0, 2), got {self.alpha}")
+        for name in ("max_iter", "check_termination"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"OSQPSettings.{name} must be >= 1")
+        if self.adaptive_rho_interval < 0 or self.scaling < 0:
+            raise ValueError("OSQPSettings.adaptive_rho_interval and scaling must be >= 0")
+
+    def as_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for ``osqp.OSQP.setup``."""
+        return {
+            "eps_abs": float(self.eps_abs), "eps_rel": float(self.eps_rel), "max_iter": int(self.max_iter),
+            "time_limit": float(self.time_limit), "check_termination": int(self.check_termination),
+            "polishing": bool(self.polish), "adaptive_rho": bool(self.adaptive_rho),
+            "adaptive_rho_interval": int(self.adaptive_rho_interval), "rho": float(self.rho),
+            "sigma": float(self.sigma), "alpha": float(self.alpha), "scaling": int(self.scaling),
+            "warm_starting": bool(self.warm_start), "verbose": False,
+        }
+
+    def solver_kwargs(self) -> dict[str, Any]:
+        """Alias of :meth:`as_kwargs` (settings passed to ``osqp.OSQP.setup``)."""
+        return self.as_kwargs()
+
+
+@dataclass(frozen=True)
+class SoftConstraints:
+    """Soft (slack-penalized) bounds on bank angle and angle of attack (absolute values).
+
+    Attributes
+    ----------
+    phi_max : float
+        Bank-angle bound ``|phi| <= phi_max`` [rad].
+    alpha_min, alpha_max : float
+        Angle-of-attack bounds [rad] (uses the model's ``"alpha"`` output row).
+    weight_l1 : float
+        Linear slack penalty (exact-penalty part) [cost / rad].
+    weight_l2 : float
+        Quadratic slack penalty [cost / rad^2].
+    """
+
+    phi_max: float = math.radians(45.0)
+    alpha_min: float = math.radians(-5.0)
+    alpha_max: float = math.radians(12.0)
+    weight_l1: float = 1.0e3
+    weight_l2: float = 1.0e3
+
+    def __post_init__(self) -> None:
+        if not self.phi_max > 0.0:
+            raise ValueError("SoftConstraints.phi_max must be positive")
+        if not self.alpha_min < self.alpha_max:
+            raise ValueError("SoftConstraints.alpha_min must be below alpha_max")
+        if not (self.weight_l1 >= 0.0 and self.weight_l2 > 0.0):
+            raise ValueError("SoftConstraints: weight_l1 must be >= 0 and weight_l2 > 0")
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """Problem settings shared by the OSQP and cvxpy MPC.
+
+    Attributes
+    ----------
+    model : {"lon", "lat", "full"}
+        Prediction model.
+    N : int
+        Horizon [samples].
+    dt : float
+        Sample period [s] (20-50 Hz typical).
+    weights : BrysonWeights
+        Maximum deviations (state, tracking, integral, input, input rate).
+    limits : ActuatorLimits
+        Hard input position and rate limits (absolute).
+    soft : SoftConstraints
+        Soft state / output bounds.
+    osqp : OSQPSettings
+        Solver settings.
+    error_limits : ErrorLimits
+        Clip of the measured tracking errors before they enter the reference (bounded manoeuvres on
+        large steps, where the linear prediction degrades) and integration zone of the integrators.
+    """
+
+    model: str = "full"
+    N: int = 30
+    dt: float = 0.05
+    weights: BrysonWeights = field(default_factory=lambda: BrysonWeights.for_airspeed(62.3866))
+    limits: ActuatorLimits = field(default_factory=ActuatorLimits)
+    soft: SoftConstraints = field(default_factory=SoftConstraints)
+    osqp: OSQPSettings = field(default_factory=OSQPSettings)
+    error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(30.0)))
+
+    def __post_init__(self) -> None:
+        if self.model not in ("lon", "lat", "full"):
+            raise ValueError(f"MPCSettings.model must be 'lon', 'lat' or 'full', got {self.model!r}")
+        if int(self.N) < 1:
+            raise ValueError(f"MPCSettings.N must be >= 1, got {self.N}")
+        if not self.dt > 0.0:
+            raise ValueError(f"MPCSettings.dt must be positive, got {self.dt}")
+
+
+@dataclass(frozen=True)
+class MPCPlan:
+    """One MPC solution.
+
+    Attributes
+    ----------
+    u : ndarray, shape (N, nu)
+        Planned input deviations from trim (the first row is applied).
+    z : ndarray, shape (N + 1, nz)
+        Predicted augmented states (NaN on a fallback step).
+    slack : ndarray, shape (N, ns)
+        Soft-constraint slacks (NaN on a fallback step).
+    fallback : str
+        ``"none"``, ``"shifted"`` (previous plan) or ``"lqr"``.
+    """
+
+    u: FloatArray
+    z: FloatArray
+    slack: FloatArray
+    fallback: str
+
+
+@dataclass(frozen=True)
+class QPData:
+    """The MPC quadratic program ``min 1/2 x'Px + q'x  s.t.  l <= Ax <= u`` and its affine data maps.
+
+    ``q = q0 + Mq @ (r, du_prev)``, ``l = l0 + Ml @ (z0, r, du_prev)``, ``u = u0 + Mu @ (z0, r, du_prev)``.
+    """
+
+    P: sp.csc_matrix
+    A: sp.csc_matrix
+    q0: FloatArray
+    Mq: FloatArray
+    l0: FloatArray
+    u0: FloatArray
+    Ml: FloatArray
+    Mu: FloatArray
+    G: FloatArray
+    g_lo: FloatArray
+    g_hi: FloatArray
+    lo_u: FloatArray
+    hi_u: FloatArray
+    rate_step: FloatArray
+    shift_x: NDArray[np.intp]
+    shift_y: NDArray[np.intp]
+
+    @property
+    def n(self) -> int:
+        return self.P.shape[0]
+
+    @property
+    def m(self) -> int:
+        return self.A.shape[0]
+
+
+def soft_rows(lin: LinearSystemLike, aug: AugmentedModel, soft: SoftConstraints
+              ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Soft-constraint rows ``G`` (ns, nz) and deviation bounds (lo, hi) for the subsystem."""
+    si = list(aug.sub.states)
+    x0 = np.asarray(lin.x0, dtype=float)
+    rows, lo, hi = [], [], []
+    if int(X.PHI) in si:
+        g = np.zeros(aug.nz)
+        g[si.index(int(X.PHI))] = 1.0
+        rows.append(g)
+        lo.append(-soft.phi_max - x0[X.PHI])
+        hi.append(soft.phi_max - x0[X.PHI])
+    names = tuple(lin.output_names)
+    if "alpha" in names:
+        c = np.asarray(lin.C, dtype=float)[names.index("alpha")]
+        if np.any(c[si]) and not np.any(np.delete(c, si)):
+            g = np.zeros(aug.nz)
+            g[: aug.nx] = c[si]
+            alpha0 = math.atan2(x0[X.W], x0[X.U])
+            rows.append(g)
+            lo.append(soft.alpha_min - alpha0)
+            hi.append(soft.alpha_max - alpha0)
+    return np.array(rows).reshape(len(rows), aug.nz), np.array(lo), np.array(hi)
+
+
+def _stage_shift(start: int, nstage: int, width: int) -> NDArray[np.intp]:
+    """Indices that move stage k+1 into stage k (last stage kept) for a block of nstage stages."""
+    src = np.minimum(np.arange(nstage) + 1, nstage - 1)
+    return (start + src[:, None] * width + np.arange(width)[None, :]).ravel()
+
+
+def _prune(M: sp.csc_matrix, rel: float = 1e-12) -> sp.csc_matrix:
+    """Drop numerically-zero entries (e.g. round-off of the DARE or expm) to keep the KKT factor sparse."""
+    M = M.tocsc(copy=True)
+    M.data[np.abs(M.data) <= rel * np.abs(M.data).max()] = 0.0
+    M.eliminate_zeros()
+    M.sort_indices()
+    return M
+
+
+def build_qp(lin: LinearSystemLike, aug: AugmentedModel, settings: MPCSettings) -> QPData:
+    """Assemble the sparse MPC QP (see module docstring) and the affine maps of its data vectors."""
+    N, nz, nu, nt = int(settings.N), aug.nz, aug.nu, aug.nt
+    ui = list(aug.sub.inputs)
+    G, g_lo, g_hi = soft_rows(lin, aug, settings.soft)
+    ns = G.shape[0]
+    nZ, nU, nS = (N + 1) * nz, N * nu, N * ns
+    n = nZ + nU + nS
+    iz, iu, is_ = 0, nZ, nZ + nU
+    Q, R, Rd, Pf = aug.Q, aug.R, aug.Rd, aug.P
+
+    # --- cost
+    Pz = sp.block_diag([sp.kron(sp.eye(N), Q), Pf])
+    Drate = sp.eye(N) - sp.eye(N, k=-1)  # (u_k - u_{k-1}), with u_{-1} = du_prev moved into q / l / u
+    Pu = sp.kron(sp.eye(N), R) + sp.kron(Drate.T @ Drate, Rd)
+    Ps = settings.soft.weight_l2 * sp.eye(nS)
+    P = _prune(sp.triu(sp.block_diag([Pz, Pu, Ps]), format="csc"))
+
+    # q = q0 + Mq @ [r; du_prev]: z_ss and du_ss are linear in r
+    Tz = np.vstack([aug.T[: aug.nx], np.zeros((nt, nt))])  # z_ss = Tz r
+    Tu = aug.T[aug.nx:]  # du_ss = Tu r
+    q0 = np.zeros(n)
+    q0[is_:] = settings.soft.weight_l1
+    Mq = np.zeros((n, nt + nu))
+    for k in range(N):
+        Mq[iz + k * nz: iz + (k + 1) * nz, :nt] = -Q @ Tz
+        Mq[iu + k * nu: iu + (k + 1) * nu, :nt] = -R @ Tu
+    Mq[iz + N * nz: iz + (N + 1) * nz, :nt] = -Pf @ Tz
+    Mq[iu: iu + nu, nt:] = -Rd
+
+    # --- constraints
+    Ad, Bd = sp.csc_matrix(aug.Ad), sp.csc_matrix(aug.Bd)
+    Sx = sp.kron(sp.eye(N + 1, k=-1), Ad) - sp.eye(nZ)
+    Su = sp.kron(sp.vstack([sp.csc_matrix((1, N)), sp.eye(N)]), Bd)
+    Aeq = sp.hstack([Sx, Su, sp.csc_matrix((nZ, nS))])
+    Ain = sp.hstack([sp.csc_matrix((nU, nZ)), sp.eye(nU), sp.csc_matrix((nU, nS))])
+    Arate = sp.hstack([sp.csc_matrix((nU, nZ)), sp.kron(Drate, sp.eye(nu)), sp.csc_matrix((nU, nS))])
+    Gz = sp.kron(sp.hstack([sp.csc_matrix((N, 1)), sp.eye(N)]), sp.csc_matrix(G))  # acts on z_1..z_N
+    Is = sp.eye(nS)
+    Asoft_hi = sp.hstack([Gz, sp.csc_matrix((nS, nU)), -Is])
+    Asoft_lo = sp.hstack([Gz, sp.csc_matrix((nS, nU)), Is])
+    Aslack = sp.hstack([sp.csc_matrix((nS, nZ + nU)), Is])
+    A = _prune(sp.vstack([Aeq, Ain, Arate, Asoft_hi, Asoft_lo, Aslack], format="csc"))
+    m = A.shape[0]
+    ieq, iin, irate = 0, nZ, nZ + nU
+    ish, isl, iss = nZ + 2 * nU, nZ + 2 * nU + nS, nZ + 2 * nU + 2 * nS
+
+    u_min, u_max, rate = settings.limits.arrays()
+    lo_u, hi_u = u_min[ui] - aug.u0, u_max[ui] - aug.u0
+    rate_step = np.minimum(rate[ui] * settings.dt, _INF)
+    mg = settings.osqp.bound_margin
+    if np.any(hi_u - lo_u <= 2.0 * mg) or np.any(rate_step <= mg):
+        raise ValueError("OSQPSettings.bound_margin is too large for the actuator limits")
+    l0, u0v = np.zeros(m), np.zeros(m)
+    l0[iin:irate], u0v[iin:irate] = np.tile(lo_u + mg, N), np.tile(hi_u - mg, N)
+    l0[irate:ish], u0v[irate:ish] = np.tile(-(rate_step - mg), N), np.tile(rate_step - mg, N)
+    l0[ish:isl], u0v[ish:isl] = -_INF, np.tile(g_hi, N)
+    l0[isl:iss], u0v[isl:iss] = np.tile(g_lo, N), _INF
+    l0[iss:], u0v[iss:] = 0.0, _INF
+    # data vector v = [z0 (nz); r (nt); du_prev (nu)]
+    nv = nz + nt + nu
+    Mb = np.zeros((m, nv))
+    Mb[ieq: ieq + nz, :nz] = -np.eye(nz)  # -z_0 = -z_init
+    for k in range(N):  # A z_k + B u_k - z_{k+1} = -E r
+        Mb[ieq + (k + 1) * nz: ieq + (k + 2) * nz, nz: nz + nt] = -aug.E
+    Mb[irate: irate + nu, nz + nt:] = np.eye(nu)  # u_0 - u_prev within +-rate*dt
+    Ml, Mu = Mb.copy(), Mb.copy()
+    Ml[iss:], Mu[iss:] = 0.0, 0.0
+
+    shift_x = np.concatenate([_stage_shift(iz, N + 1, nz), _stage_shift(iu, N, nu),
+                              _stage_shift(is_, N, ns)]).astype(np.intp)
+    shift_y = np.concatenate([_stage_shift(ieq, N + 1, nz), _stage_shift(iin, N, nu),
+                              _stage_shift(irate, N, nu), _stage_shift(ish, N, ns),
+                              _stage_shift(isl, N, ns), _stage_shift(iss, N, ns)]).astype(np.intp)
+    return QPData(P=P, A=A, q0=q0, Mq=Mq, l0=l0, u0=u0v, Ml=Ml, Mu=Mu, G=G, g_lo=g_lo, g_hi=g_hi,
+                  lo_u=lo_u, hi_u=hi_u, rate_step=rate_step, shift_x=shift_x, shift_y=shift_y)
+
+
+def project_plan(u_plan: FloatArray, du_prev: FloatArray, lo: FloatArray, hi: FloatArray,
+                 step: FloatArray) -> FloatArray:
+    """Project a plan (N, nu) onto the position bounds and the rate bounds relative to ``du_prev``.
+
+    Sequential clipping: ``u_k`` is clipped to ``[lo, hi]`` intersected with ``u_{k-1} +- step``
+    (non-empty because ``u_{k-1}`` lies in ``[lo, hi]``), so the result satisfies every bound exactly.
+    """
+    out = np.empty_like(u_plan)
+    prev = np.minimum(np.maximum(du_prev, lo), hi)
+    for k in range(u_plan.shape[0]):
+        prev = np.minimum(np.maximum(u_plan[k], np.maximum(lo, prev - step)), np.minimum(hi, prev + step))
+        out[k] = prev
+    return out
+
+
+def plan_violation(u_plan: FloatArray, du_prev: FloatArray, lo: FloatArray, hi: FloatArray,
+                   step: FloatArray) -> float:
+    """Largest violation of the position / rate bounds by a plan (0 if feasible)."""
+    d = u_plan.copy()
+    d[0] -= du_prev
+    d[1:] -= u_plan[:-1]
+    return max(float((u_plan - hi).max()), float((lo - u_plan).max()), float((np.abs(d) - step).max()), 0.0)
+
+
+__all__ = ["MPCPlan", "MPCSettings", "OSQPSettings", "QPData", "SoftConstraints", "build_qp", "plan_violation",
+           "project_plan", "soft_rows"]
