@@ -150,6 +150,18 @@ class LinearMPC(PlanFallback):
     last_info : dict
         ``status``, ``status_val``, ``iter``, ``solve_time`` (OSQP run time [s]), ``wall_time`` [s] of the
         whole :meth:`solve` call, ``fallback`` (bool) and ``fallback_kind``.
+
+    Notes
+    -----
+    The per-step path calls the OSQP extension object behind ``osqp.OSQP`` (``update_data_vec``,
+    ``warm_start``, ``solve``, ``info``, ``solution``) directly when it exists (osqp >= 1.0), which skips
+    the Python wrapper's argument copies and result namespace (~40 us per step); otherwise it uses the
+    public ``update`` / ``warm_start`` / ``solve``. Both do the same solver calls.
+
+    Warm start: the previous primal / dual solution shifted one stage, the tail made consistent
+    (repeated last input, propagated terminal state, terminal multiplier ``P (z_N - z_ss)``) and the
+    states moved by the free response of the gap between the measured ``z0`` and the predicted
+    ``z_1``. The first solve starts from the unconstrained LQR rollout.
     """
 
     def __init__(self, lin: LinearSystemLike, settings: MPCSettings) -> None:
