@@ -367,3 +367,30 @@ def test_record_sequence_is_seeded(models):
     a = record_sequence(models["aerosonde"], 25.0, 100.0, 300.0, 30, seed=4)[2]
     b = record_sequence(models["aerosonde"], 25.0, 100.0, 300.0, 30, seed=4)[2]
     assert all(np.array_equal(p.accel, q.accel) for p, q in zip(a, b, strict=True))
+
+
+def test_deepcopy_and_pickle_snapshot_the_filter(models):
+    # A snapshot continues exactly like the original (same functions, same state): equal to the bit.
+    import copy
+    import pickle
+
+    model = models["aerosonde"]
+    x0, u0, meas = record_sequence(model, 25.0, 100.0, 300.0, 40, seed=6)
+    ekf = EKF(model)
+    ekf.reset(x0, u0)
+    for m in meas[:20]:
+        ekf.step(m.t, m, u0)
+    snaps = [copy.deepcopy(ekf), pickle.loads(pickle.dumps(ekf))]
+    for m in meas[20:]:
+        y = ekf.step(m.t, m, u0)
+        for s in snaps:
+            np.testing.assert_array_equal(s.step(m.t, m, u0), y)
+    assert snaps[0].stats() == ekf.stats()
+
+
+def test_settings_for_turbulence():
+    from fwctl.model.wind import NO_TURBULENCE, dryden_params
+
+    st = EKFSettings.for_turbulence(dryden_params("light", 1524.0), backend="sx")
+    assert (st.gust_std, st.gust_length, st.backend) == (1.5, 533.0, "sx")  # B&M table 4.1, medium altitude
+    assert EKFSettings.for_turbulence(NO_TURBULENCE) == EKFSettings()

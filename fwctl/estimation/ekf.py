@@ -65,6 +65,7 @@ from fwctl.model.dynamics import Model
 from fwctl.model.frames import wrap_pi
 from fwctl.model.params import Aircraft
 from fwctl.model.state import NOBS, NU, NX
+from fwctl.model.wind import DrydenParams
 
 __all__ = ["BACKENDS", "DEFAULT_SETTINGS", "EKF", "EKFSettings", "FilterpyEKF", "NEES_DOF"]
 
@@ -133,6 +134,30 @@ class EKFSettings:
                 continue
             if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
                 raise ValueError(f"EKFSettings.{f.name} must be a finite number > 0, got {v!r}")
+
+    @classmethod
+    def for_turbulence(cls, dryden: DrydenParams, **overrides: Any) -> EKFSettings:
+        """Settings whose gust states match a Dryden turbulence setting.
+
+        Parameters
+        ----------
+        dryden : DrydenParams
+            The expected turbulence (e.g. ``fwctl.model.wind.dryden_params("light", altitude)``);
+            ``gust_std`` becomes its largest intensity and ``gust_length`` its ``L_u``. Without
+            turbulence (all intensities zero) the defaults are kept.
+        **overrides
+            Any other field.
+
+        Returns
+        -------
+        EKFSettings
+        """
+        kw: dict[str, Any] = {}
+        sigma = max(dryden.sigma_u, dryden.sigma_v, dryden.sigma_w)
+        if sigma > 0:
+            kw = {"gust_std": float(sigma), "gust_length": float(dryden.L_u)}
+        kw.update(overrides)
+        return cls(**kw)
 
     def process_intensities(self) -> NDArray[np.float64]:
         """Continuous process-noise variances per second of the 12 aircraft and 2 wind states, shape (14,)."""
@@ -215,8 +240,13 @@ class EKF:
     Notes
     -----
     :meth:`step` does not copy the state between the fused calls: each reads and writes preallocated
-    arrays (two alternating buffers), which is why a step costs about 10 us compiled. After an
+    arrays (two alternating buffers), so a step costs about 17 us compiled (median on the 2-core dev
+    machine; about 120 us on the SX virtual machine, 280 us for :class:`FilterpyEKF`). After an
     exception in :meth:`step` the filter must be :meth:`reset`.
+
+    The aircraft parameters are constants in the traced expressions, so every distinct aircraft costs
+    one trace and, compiled, one C build (about 5 s, then cached on disk): give the filter the nominal
+    model, not a per-run perturbed one.
     """
 
     uses_truth = False
@@ -335,6 +365,15 @@ class EKF:
         self._t = float(t)
         return self._obs.copy()
 
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        """Pickle / deepcopy support: rebuild the (cached) functions and buffers, copy the filter state."""
+        state = {
+            "x": self._xa.copy(), "P": self._Pa.copy(), "u": self._u.copy(), "obs": self._obs.copy(),
+            "t": self._t, "counts": self._counts.copy(),
+        }  # fmt: skip
+        args = (self.model.aircraft, self.model.opts, self.sensors, self.settings, self.name, state)
+        return (_rebuild_ekf, args)
+
     def _bind(self, f: Any, args: tuple[NDArray, ...], res: tuple[NDArray, ...]) -> Any:
         """Bind preallocated arrays to a CasADi function's buffers; returns the zero-argument evaluator."""
         buf, ev = f.buffer()
@@ -393,6 +432,16 @@ class EKF:
             "nis_gps_mean": sg / ng if ng else math.nan,
             "backend": self.backend,
         }
+
+
+def _rebuild_ekf(
+    aircraft: Aircraft, opts: Any, sensors: SensorParams, settings: EKFSettings, name: str, state: dict[str, Any]
+) -> EKF:
+    ekf = EKF(Model(aircraft, opts), sensors, settings, name=name)
+    ekf._xa[:], ekf._Pa[:], ekf._u[:], ekf._obs[:] = state["x"], state["P"], state["u"], state["obs"]
+    ekf._t = state["t"]
+    ekf._counts[:] = state["counts"]
+    return ekf
 
 
 class _ModelEKF(ExtendedKalmanFilter):  # type: ignore[misc]

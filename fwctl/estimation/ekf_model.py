@@ -18,7 +18,7 @@ Two sets of CasADi functions are built from the same expressions:
   Jacobian and ``F P F' + Q``) and each whole update (innovation with wrapped angles, Cholesky solve of
   the innovation covariance, Joseph-form covariance, NIS, the Obs vector of the posterior) as one SX
   function each, which the fast :class:`~fwctl.estimation.ekf.EKF` evaluates through CasADi's buffer API,
-  optionally JIT-compiled to C.
+  optionally compiled to C (:mod:`fwctl.estimation.compile`).
 
 Parameter vectors (numeric, so one compiled function serves any noise setting):
 
