@@ -161,7 +161,8 @@ class LinearMPC(PlanFallback):
     Warm start: the previous primal / dual solution shifted one stage, the tail made consistent
     (repeated last input, propagated terminal state, terminal multiplier ``P (z_N - z_ss)``) and the
     states moved by the free response of the gap between the measured ``z0`` and the predicted
-    ``z_1``. The first solve starts from the unconstrained LQR rollout.
+    ``z_1``, plus the unconstrained (LQR) response to the change of the reference since the last
+    solve. The first solve starts from the unconstrained LQR rollout.
     """
 
     def __init__(self, lin: LinearSystemLike, settings: MPCSettings) -> None:
@@ -195,6 +196,12 @@ class LinearMPC(PlanFallback):
         self._cl_z = np.vstack(pw)
         self._cl_u = np.vstack([-a.K @ p_ for p_ in pw[: self.N]])
         self._cl_y = np.vstack([a.P @ p_ for p_ in pw])
+        # unconstrained sensitivity of the plan to a reference change dr (LQR about the moved target)
+        Tz = np.vstack([a.T[: a.nx], np.zeros((a.nt, a.nt))])
+        Tu = a.T[a.nx:]
+        self._dr_z = np.vstack([(np.eye(nz) - p_) @ Tz for p_ in pw])
+        self._dr_u = np.vstack([Tu + a.K @ p_ @ Tz for p_ in pw[: self.N]])
+        self._dr_y = np.vstack([-a.P @ p_ @ Tz for p_ in pw])
         self._q = qp.q0.copy()
         self._l = qp.l0.copy()
         self._u = qp.u0.copy()
@@ -205,6 +212,7 @@ class LinearMPC(PlanFallback):
                                                                  "info", "solution")) else None
         self._x_prev: FloatArray | None = None
         self._y_prev: FloatArray | None = None
+        self._r_prev = np.zeros(self.aug.nt)
         self._init_fallback()
         self.last_info: dict[str, Any] = {}
 
@@ -252,6 +260,11 @@ class LinearMPC(PlanFallback):
         xw[self._zN] = zN_new
         yw[self._yN] = a.P @ (zN_new - zss)
         xw[: self._iu] += self._corr_z @ (z0 - xw[: a.nz])
+        dr = r - self._r_prev
+        if np.any(np.abs(dr) > 1e-9):
+            xw[: self._iu] += self._dr_z @ dr
+            xw[self._iu: self._is] += self._dr_u @ dr
+            yw[: self._iu] += self._dr_y @ dr
         return xw, yw
 
     def _lqr_guess(self, z0: FloatArray, r: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -325,6 +338,7 @@ class LinearMPC(PlanFallback):
         self.inaccurate += int(ok and status_val == _SOLVED_INACCURATE)
         if ok:
             self._x_prev, self._y_prev = x, y
+            self._r_prev = np.array(r, dtype=float)
         self.iters.append(int(info.iter))
         self.solve_times.append(float(info.run_time))
         N, nu = self.N, self.aug.nu
