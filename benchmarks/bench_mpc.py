@@ -23,7 +23,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--models", nargs="+", default=["lon", "lat", "full"], choices=["lon", "lat", "full"])
     ap.add_argument("--horizons", nargs="+", type=int, default=[10, 30, 50])
     ap.add_argument("--steps", type=int, default=300)
-    ap.add_argument("--cvxpy-steps", type=int, default=60)
+    ap.add_argument("--cvxpy-steps", type=int, default=None, help="default: all steps")
     ap.add_argument("--cvxpy-solver", default="OSQP", choices=["OSQP", "CLARABEL"])
     ap.add_argument("--json", action="store_true", help="print the rows as JSON")
     args = ap.parse_args(argv)

@@ -35,8 +35,8 @@ def test_osqp_mpc_is_5x_faster_than_cvxpy_twin(transient):
     twin = CvxpyMPC(lin, st, solver="OSQP",
                     solver_options={"eps_abs": o.eps_abs, "eps_rel": o.eps_rel, "max_iter": o.max_iter})
     replay(twin, problems[:1])  # one-off compilation of the parametrized problem is not a per-step cost
-    # interleaved solves of the same 60 problems, so that load bursts hit both alike
-    (t_osqp, _, fb), (t_cvx, _, _) = replay_lockstep([LinearMPC(lin, st), twin], problems[:60])
+    # interleaved solves of the same problems, so that load bursts hit both alike
+    (t_osqp, _, fb), (t_cvx, _, _) = replay_lockstep([LinearMPC(lin, st), twin], problems)
     # the cvxpy time includes its per-solve parameter canonicalization (what a cvxpy user pays);
     # measured ratio ~12-15, the gate asks for 5 to stay robust against load on a shared machine
     ratio = float(np.median(t_cvx)) / float(np.median(t_osqp))

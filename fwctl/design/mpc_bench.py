@@ -131,7 +131,7 @@ def replay_lockstep(solvers: list[Any], problems: list[tuple[FloatArray, FloatAr
     return [(times[j], iters[j], int(s.fallbacks)) for j, s in enumerate(solvers)]
 
 
-def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps: int,
+def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps: int | None,
               base: MPCSettings | None = None, cvxpy_solver: str = "OSQP") -> dict[str, Any]:
     """One benchmark row (see :func:`run_mpc_bench`)."""
     from fwctl.design.mpc_cvxpy import CvxpyMPC  # cvxpy import is slow; only when benchmarking
@@ -147,7 +147,7 @@ def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps
     opts = ({"eps_abs": o.eps_abs, "eps_rel": o.eps_rel, "max_iter": o.max_iter, "polish": o.polish}
             if cvxpy_solver == "OSQP" else None)
     cv = CvxpyMPC(lin, st, solver=cvxpy_solver, solver_options=opts)
-    sub = problems[: max(1, min(cvxpy_steps, len(problems)))]
+    sub = problems if cvxpy_steps is None else problems[: max(1, min(cvxpy_steps, len(problems)))]
     replay(cv, sub[:1])  # first solve includes cvxpy's one-off compilation; not a per-step cost
     (to, _, _), (tx, _, _) = replay_lockstep([LinearMPC(lin, st), cv], sub)
     osqp_med = float(np.median(tw))
@@ -159,7 +159,7 @@ def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps
 
 
 def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tuple[int, ...] = (10, 30, 50),
-                  steps: int = 300, cvxpy_steps: int = 60, lin: LinearSystemLike | None = None,
+                  steps: int = 300, cvxpy_steps: int | None = None, lin: LinearSystemLike | None = None,
                   settings: MPCSettings | None = None, cvxpy_solver: str = "OSQP") -> list[dict[str, Any]]:
     """Benchmark the OSQP MPC against the cvxpy twin on a closed-loop transient of the linear plant.
 
@@ -171,8 +171,8 @@ def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tu
         Horizons N [samples].
     steps : int
         Closed-loop steps per (model, N) [samples at ``settings.dt``].
-    cvxpy_steps : int
-        How many of those problems the (slow) cvxpy twin solves.
+    cvxpy_steps : int, optional
+        How many of those problems (the first ones) the cvxpy twin solves; default all.
     lin : LinearSystemLike, optional
         Linear plant; default the seed 001 Cessna table (:func:`default_plant`).
     settings : MPCSettings, optional

@@ -169,6 +169,9 @@ class MPCSettings:
     error_limits : ErrorLimits
         Clip of the measured tracking errors before they enter the reference (bounded manoeuvres on
         large steps, where the linear prediction degrades) and integration zone of the integrators.
+        Default: 10 m, 15 deg, 5 m/s. A 30 deg course clip turned faster on the nonlinear Aerosonde
+        (settling 9 s instead of 12 s) but overshot more on the Cessna (11 % instead of 3 %) and its
+        solves after a course step took up to 150 ADMM iterations instead of ~50-100.
     """
 
     model: str = "full"
@@ -178,7 +181,7 @@ class MPCSettings:
     limits: ActuatorLimits = field(default_factory=ActuatorLimits)
     soft: SoftConstraints = field(default_factory=SoftConstraints)
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
-    error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(30.0)))
+    error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(15.0)))
 
     def __post_init__(self) -> None:
         if self.model not in ("lon", "lat", "full"):
