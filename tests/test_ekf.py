@@ -192,16 +192,17 @@ def test_nees_within_chi_square_bounds(models):
     # noise with the filter's Qd on the 12 states, random-walk wind, Gauss-Markov gusts) and the initial
     # errors are drawn from the filter's P0. M = 8 independent seeded runs of 20 s in a turn; the NEES
     # (17 dof) is sampled every 0.5 s after a 2 s burn-in. Per instant, M * ANEES ~ chi2(17 M), giving
-    # the 95 % band [13.0, 21.4]. The time average of ANEES is tested against that same band (it is
+    # the 95 % band [13.2, 21.3]. The time average of ANEES is tested against that same band (it is
     # conservative for an average of correlated samples; the chi2(17 M K) / (M K) band for K instants
-    # would wrongly treat the samples of one run as independent). Reached: time average 19.2 (upper
-    # bound 21.3), 81 % of instants inside the band; a consistent filter would give 17 and 95 %. The
-    # ~13 % excess is linearization: per state, e^2 / P averages 1.55 for roll (observed only through
-    # the dynamics and GPS course, weakly) and 1.2-1.3 for pitch and position, ~1.0 elsewhere; with the
-    # exact RK4 Jacobian instead of F = I + A dt + (A dt)^2 / 2 it is the same (19.24). Hence the
-    # fraction threshold 0.7. P0 is small here (0.1 m/s, 0.6 deg): with the default P0 the first updates
-    # with the very precise accelerometers are strongly nonlinear and the filter is overconfident for
-    # ~20 s (a known EKF limitation; an iterated update would help).
+    # would wrongly treat the samples of one run as independent). Reached with these seeds: time average
+    # 19.2, 81 % of instants inside; with four other seed sets 16.1-18.9 and
+    # 89-100 %, so over all five 17.9, about 5 % above the 17 of a perfectly consistent filter. For
+    # these seeds e^2 / P averages 1.55 for roll (observed only through the dynamics and the GPS course,
+    # weakly) and 1.2-1.3 for pitch and position, ~1.0 elsewhere -- EKF linearization; the exact RK4
+    # Jacobian instead of F = I + A dt + (A dt)^2 / 2 gives the same (19.24 vs 19.25, M = 10). Hence the
+    # fraction threshold 0.7 rather than 0.95. P0 is small here (0.1 m/s, 0.6 deg): with the default P0 the first
+    # updates with the very precise accelerometers are strongly nonlinear and the filter is
+    # overconfident for ~20 s (a known EKF limitation; an iterated update would help).
     model = models["aerosonde"]
     tp = trim(model, 25.0, R=300.0)
     sp = SensorParams()
@@ -328,6 +329,9 @@ def test_protocol_conformance_and_truth_estimator(models):
     assert tr.nees(tp.x, wind) == 0.0 and all(v == 0.0 for v in tr.errors(tp.x, wind).values())
     with pytest.raises(ValueError, match="truth"):
         tr.step(0.01, m, tp.u)
+    x4 = tp.x.copy()
+    x4[X.PSI] = 4.0  # every estimator reports psi wrapped to (-pi, pi]
+    assert tr.step(0.01, m, tp.u, truth=Truth(x4, wind))[Obs.PSI] == pytest.approx(4.0 - 2 * math.pi, abs=1e-15)
     # the EKF's step ignores truth and returns the Obs layout; errors() has the documented keys
     ekf.reset(tp.x, tp.u)
     y = ekf.step(0.0, m, tp.u, truth=Truth(tp.x, wind))

@@ -21,7 +21,8 @@ def obs_vector(x: NDArray, wind: NDArray) -> NDArray[np.float64]:
     """Observation vector (Obs layout, shape (16,)) of state ``x`` (12,) in wind ``wind`` (6,) [m/s].
 
     Va, alpha, beta are relative to the air mass (steady wind and gusts); chi = atan2(pe_dot, pn_dot) is
-    the ground-referenced course, wrapped to (-pi, pi].
+    the ground-referenced course, wrapped to (-pi, pi]. The heading psi is wrapped to (-pi, pi] too (the
+    plant's psi is not), as in every estimator's output.
     """
     x = np.asarray(x, dtype=float)
     wind = np.asarray(wind, dtype=float)
@@ -33,6 +34,7 @@ def obs_vector(x: NDArray, wind: NDArray) -> NDArray[np.float64]:
     ve = R[1][0] * x[X.U] + R[1][1] * x[X.V] + R[1][2] * x[X.W]
     y = np.empty(NOBS)
     y[:NX] = x
+    y[Obs.PSI] = wrap_pi(x[X.PSI])
     y[Obs.VA], y[Obs.ALPHA], y[Obs.BETA] = Va, alpha, beta
     y[Obs.CHI] = math.atan2(ve, vn)
     return y
