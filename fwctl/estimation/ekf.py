@@ -317,6 +317,17 @@ class EKF:
     def step(self, t: float, meas: Measurement, u: NDArray, *, truth: Truth | None = None) -> NDArray[np.float64]:
         """Propagate from the previous step to ``t`` [s] with inputs ``u`` (4,), then update with ``meas``.
 
+        Parameters
+        ----------
+        t : float
+            Time of the measurement [s], not before the previous step (equal: update only).
+        meas : Measurement
+            Sensor outputs at ``t``; its GPS fix, if any, is fused after the IMU/air-data vector.
+        u : ndarray, shape (4,)
+            Inputs applied over the step that just ended (also used by the accelerometer model).
+        truth : Truth, optional
+            Ignored (``uses_truth`` is False).
+
         Returns
         -------
         ndarray, shape (16,)
