@@ -252,7 +252,8 @@ class LinearMPC(PlanFallback):
         states are then moved by the free response ``Ad^k (z0 - z_1_predicted)``.
         """
         qp, a = self.qp, self.aug
-        assert self._x_prev is not None and self._y_prev is not None
+        if self._x_prev is None or self._y_prev is None:
+            raise RuntimeError("internal error: no previous solution to shift")
         xw = self._x_prev[qp.shift_x]
         yw = self._y_prev[qp.shift_y]
         zss, _ = a.target(r)
