@@ -398,3 +398,34 @@ def test_settings_for_turbulence():
     st = EKFSettings.for_turbulence(dryden_params("light", 1524.0), backend="sx")
     assert (st.gust_std, st.gust_length, st.backend) == (1.5, 533.0, "sx")  # B&M table 4.1, medium altitude
     assert EKFSettings.for_turbulence(NO_TURBULENCE) == EKFSettings()
+
+
+def test_iterated_update_reduces_first_update_overconfidence(models):
+    # Default P0 (0.5 m/s, 2 deg, 3 m/s wind, 1 m/s gusts) and initial errors drawn from it: the first
+    # update with the precise accelerometers (0.025 m/s^2 against prior spreads of metres per second
+    # squared) is strongly nonlinear. NEES after that first update, averaged over 16 draws: reached
+    # 5800 for the EKF, 310 with 2 iterations (17 would be consistent). Over a 20 s run the average
+    # NEES stays ~35 (EKF) vs ~26 (iterated): the iterated update helps, it does not cure the
+    # large-error start (see test_nees_within_chi_square_bounds). Gate: at most half of the EKF's.
+    model = models["aerosonde"]
+    tp = trim(model, 25.0, R=300.0)
+    sp = SensorParams()
+    out = {}
+    for it in (1, 2):
+        ekf = EKF(model, sp, EKFSettings(imu_iterations=it, backend="sx"))
+        vals = []
+        for run in range(16):
+            rng = np.random.default_rng(300 + run)
+            e0 = np.sqrt(np.diag(ekf.initial_covariance())) * rng.standard_normal(NE)
+            w = np.zeros(NW)
+            w[0:2], w[3:6] = e0[12:14], e0[14:17]
+            suite = SensorSuite(model.aircraft, sp, np.random.default_rng(run))
+            ekf.reset(tp.x + e0[:12], tp.u)
+            ekf.step(0.0, suite.measure(0.0, tp.x, model.xdot(tp.x, tp.u, w), w), tp.u)
+            vals.append(ekf.nees(tp.x, w))
+        out[it] = float(np.mean(vals))
+    assert out[2] < 0.5 * out[1]
+    with pytest.raises(ValueError, match="imu_iterations"):
+        FilterpyEKF(model, sp, EKFSettings(imu_iterations=2))
+    with pytest.raises(ValueError, match="imu_iterations"):
+        EKFSettings(imu_iterations=0)

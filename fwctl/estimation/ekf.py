@@ -104,6 +104,10 @@ class EKFSettings:
     gps_position_floor_std : float
         White noise assumed on the GPS north/east/altitude on top of the modelled Gauss-Markov error [m]
         (keeps the innovation covariance well conditioned).
+    imu_iterations : int
+        Iterations of the IMU/air-data update: 1 is the EKF; 2 or more is the iterated EKF, which
+        relinearizes the very precise accelerometer model at the posterior and so handles large initial
+        errors (see :func:`fwctl.estimation.ekf_model._update`). Costs about 3 us per extra iteration.
     backend : str
         ``"compiled"`` (C via the system compiler), ``"sx"`` (CasADi's SX virtual machine, about 8x
         slower) or ``"auto"`` (compiled if a compiler is found and compiles, else SX).
@@ -123,6 +127,7 @@ class EKFSettings:
     wind0_std: float = 3.0
     gps_error0_std: float = 0.5
     gps_position_floor_std: float = 0.05
+    imu_iterations: int = 1
     backend: str = "auto"
 
     def __post_init__(self) -> None:
@@ -131,6 +136,10 @@ class EKFSettings:
             if f.name == "backend":
                 if v not in BACKENDS:
                     raise ValueError(f"EKFSettings.backend must be one of {BACKENDS}, got {v!r}")
+                continue
+            if f.name == "imu_iterations":
+                if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                    raise ValueError(f"EKFSettings.imu_iterations must be an integer >= 1, got {v!r}")
                 continue
             if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
                 raise ValueError(f"EKFSettings.{f.name} must be a finite number > 0, got {v!r}")
@@ -287,16 +296,17 @@ class EKF:
         self._counts = np.zeros(4)  # steps, gps updates, sum NIS imu, sum NIS gps
 
     def _steps(self, backend: str) -> tuple[Any, Any, Any]:
+        it = self.settings.imu_iterations
         if backend == "compiled" or (backend == "auto" and compiler() is not None):
             try:
-                steps = fused_steps(self.model, True)
+                steps = fused_steps(self.model, True, it)
                 self.backend = "compiled"
                 return steps
             except CompileError:
                 if backend == "compiled":
                     raise
         self.backend = "sx"
-        return fused_steps(self.model, False)
+        return fused_steps(self.model, False, it)
 
     def initial_covariance(self) -> NDArray[np.float64]:
         """Initial covariance of :meth:`reset`, shape (20, 20) (diagonal)."""
@@ -478,7 +488,8 @@ class FilterpyEKF:
     """The same filter as :class:`EKF` on ``filterpy.kalman.ExtendedKalmanFilter`` (reference and baseline).
 
     Parameters are those of :class:`EKF`; the backend setting is ignored (the building blocks run on the
-    SX virtual machine with numpy arguments, one CasADi call each for ``F``, ``H_imu``, ``H_gps`` and Obs).
+    SX virtual machine with numpy arguments, one CasADi call each for ``F``, ``H_imu``, ``H_gps`` and Obs),
+    and ``imu_iterations`` must be 1 (filterpy's EKF has no iterated update).
     """
 
     uses_truth = False
@@ -491,6 +502,8 @@ class FilterpyEKF:
         *,
         name: str = "ekf-filterpy",
     ) -> None:
+        if settings.imu_iterations != 1:
+            raise ValueError("FilterpyEKF supports imu_iterations = 1 only (filterpy has no iterated EKF)")
         self.model = ac if isinstance(ac, Model) else Model(ac)
         self.sensors = sensors
         self.settings = settings

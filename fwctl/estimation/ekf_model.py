@@ -212,31 +212,46 @@ def _backward(L: list[list[Any]], y: list[Any]) -> list[Any]:
     return x
 
 
-def _update(
-    x: ca.SX, P: ca.SX, z: ca.SX, zhat: ca.SX, H: ca.SX, rd: ca.SX, angles: tuple[int, ...]
-) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-    """Joseph-form EKF update; returns (x_post, P_post, innovation, NIS)."""
-    m = zhat.shape[0]
-    y = z - zhat
-    for i in angles:
-        y[i] = _wrap(y[i])
+def _gain(P: ca.SX, H: ca.SX, rd: ca.SX) -> tuple[ca.SX, list[list[Any]]]:
+    """Kalman gain K = P H' S^-1 (Cholesky solve) and the Cholesky factor of S = H P H' + diag(rd)."""
+    m = H.shape[0]
     HP = ca.mtimes(H, P)  # (m, n)
     S = ca.mtimes(HP, H.T) + ca.diag(rd)
-    S = 0.5 * (S + S.T)
-    L = _cholesky(S)
-    # K^T = S^{-1} H P, column by column of H P
-    cols = []
-    for j in range(NE):
-        cols.append(ca.vertcat(*_backward(L, _forward(L, [HP[i, j] for i in range(m)]))))
-    Kt = ca.horzcat(*cols)  # (m, n)
-    K = Kt.T
-    v = _forward(L, [y[i] for i in range(m)])
-    nis = sum((vi * vi for vi in v), ca.SX(0))
-    xp = x + ca.mtimes(K, y)
+    L = _cholesky(0.5 * (S + S.T))
+    cols = [ca.vertcat(*_backward(L, _forward(L, [HP[i, j] for i in range(m)]))) for j in range(NE)]
+    return ca.horzcat(*cols).T, L  # K^T = S^{-1} H P, column by column of H P
+
+
+def _update(
+    x: ca.SX, P: ca.SX, z: ca.SX, h: Any, angles: tuple[int, ...], iterations: int = 1
+) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Joseph-form EKF update; returns (x_post, P_post, innovation, NIS).
+
+    ``h(x) -> (zhat, H, rd)``. With ``iterations > 1`` it is the iterated EKF (Gauss-Newton on the
+    posterior): ``x_{i+1} = x + K_i (z - h(x_i) - H_i (x - x_i))`` with ``K_i``, ``H_i`` at ``x_i``, and the
+    Joseph form with the last gain. The innovation and NIS returned are those of the prior (first
+    iteration), whose chi-square distribution does not depend on the iterations.
+    """
+    xi = x
+    y0 = nis = K = H = rd = None
+    for it in range(iterations):
+        zhat, H, rd = h(xi)
+        y = z - zhat
+        for i in angles:
+            y[i] = _wrap(y[i])
+        K, L = _gain(P, H, rd)
+        if it == 0:
+            y0 = y
+            v = _forward(L, [y[i] for i in range(y.shape[0])])
+            nis = sum((vi * vi for vi in v), ca.SX(0))
+        else:
+            y = y - ca.mtimes(H, x - xi)
+        xi = x + ca.mtimes(K, y)
+    xp = ca.SX(xi)
     xp[E.PSI] = _wrap(xp[E.PSI])
     G = ca.SX.eye(NE) - ca.mtimes(K, H)
     Pp = _symmetric(ca.mtimes(ca.mtimes(G, P), G.T) + ca.mtimes(K * ca.repmat(rd.T, NE, 1), K.T))
-    return xp, Pp, y, nis
+    return xp, Pp, y0, nis
 
 
 class Functions:
@@ -246,10 +261,15 @@ class Functions:
     ----------
     model : Model
         The compiled model whose expressions are traced.
+    imu_iterations : int
+        Iterations of the IMU/air-data update (1: EKF; more: iterated EKF).
     """
 
-    def __init__(self, model: Model) -> None:
+    def __init__(self, model: Model, imu_iterations: int = 1) -> None:
+        if isinstance(imu_iterations, bool) or not isinstance(imu_iterations, int) or imu_iterations < 1:
+            raise ValueError(f"imu_iterations must be an integer >= 1, got {imu_iterations!r}")
         self.model = model
+        self.imu_iterations = imu_iterations
         x = ca.SX.sym("x", NE)
         u = ca.SX.sym("u", NU)
         P = ca.SX.sym("P", NE, NE)
@@ -272,12 +292,13 @@ class Functions:
         # fused steps
         Pn = _symmetric(ca.mtimes(ca.mtimes(F, P), F.T) + ca.diag(qd))
         self.predict = ca.Function("ekf_predict", [x, P, u, pp], [xn, Pn], ["x", "P", "u", "prm"], ["xn", "Pn"])
-        xi, Pi, yi, nisi = _update(x, P, zi, hi, Hi, ri, IMU_ANGLE_INDEX)
+        hx_imu, hx_gps = self.hx_imu, self.hx_gps
+        xi, Pi, yi, nisi = _update(x, P, zi, lambda xx: hx_imu(xx, u, pi), IMU_ANGLE_INDEX, imu_iterations)
         self.update_imu = ca.Function(
             "ekf_update_imu", [x, P, u, zi, pi], [xi, Pi, yi, nisi, ca.substitute(obs, x, xi)],
             ["x", "P", "u", "z", "prm"], ["xp", "Pp", "y", "nis", "obs"],
         )  # fmt: skip
-        xg, Pg, yg, nisg = _update(x, P, zg, hg, Hg, rg, GPS_ANGLE_INDEX)
+        xg, Pg, yg, nisg = _update(x, P, zg, lambda xx: hx_gps(xx, pg), GPS_ANGLE_INDEX)
         self.update_gps = ca.Function(
             "ekf_update_gps", [x, P, zg, pg], [xg, Pg, yg, nisg, ca.substitute(obs, x, xg)],
             ["x", "P", "z", "prm"], ["xp", "Pp", "y", "nis", "obs"],
@@ -285,13 +306,15 @@ class Functions:
 
 
 @lru_cache(maxsize=8)
-def functions(model: Model) -> Functions:
+def functions(model: Model, imu_iterations: int = 1) -> Functions:
     """Cached :class:`Functions` of ``model``."""
-    return Functions(model)
+    return Functions(model, imu_iterations)
 
 
 @lru_cache(maxsize=8)
-def fused_steps(model: Model, compiled: bool) -> tuple[ca.Function, ca.Function, ca.Function]:
+def fused_steps(
+    model: Model, compiled: bool, imu_iterations: int = 1
+) -> tuple[ca.Function, ca.Function, ca.Function]:
     """(predict, update_imu, update_gps) of ``model``: SX, or compiled to C (cached on disk and per process).
 
     Raises
@@ -299,7 +322,7 @@ def fused_steps(model: Model, compiled: bool) -> tuple[ca.Function, ca.Function,
     CompileError
         If ``compiled`` and no compiler is available or compilation fails.
     """
-    fn = functions(model)
+    fn = functions(model, imu_iterations)
     steps = [fn.predict, fn.update_imu, fn.update_gps]
     if compiled:
         steps = compile_functions(steps)
