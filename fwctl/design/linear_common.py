@@ -38,6 +38,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from fwctl.design.protocol import Ref
+from fwctl.model.frames import wrap_pi
 from fwctl.model.state import NU, NX, OUTPUT_NAMES, Ctrl, Obs, X
 
 FloatArray = NDArray[np.float64]
@@ -63,13 +64,6 @@ class LinearSystemLike(Protocol):
     x0: FloatArray
     u0: FloatArray
     output_names: tuple[str, ...]
-
-
-def wrap_pi(angle: Any) -> Any:
-    """Wrap an angle [rad] (scalar or array) to the interval (-pi, pi]."""
-    a = np.asarray(angle, dtype=float)
-    w = np.pi - np.mod(np.pi - a, 2.0 * np.pi)
-    return float(w) if w.ndim == 0 else w
 
 
 @dataclass(frozen=True)
