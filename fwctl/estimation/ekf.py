@@ -34,7 +34,9 @@ Two implementations of exactly the same filter:
 Both propagate at the IMU rate, update with the IMU/air-data vector every step and with GPS whenever a
 fix is present (a GPS outage simply means no GPS updates: the GPS-error states and the position drift
 grow in the covariance and collapse again when fixes return), wrap the heading and course residuals and
-the heading state with :func:`~fwctl.model.frames.wrap_pi`, and symmetrize ``P``.
+the heading state with :func:`~fwctl.model.frames.wrap_pi`, and symmetrize ``P``. :class:`EKF` can
+also iterate the IMU/air-data update (``EKFSettings.imu_iterations``, iterated EKF), which tames the
+strongly nonlinear first updates after a large initialization error.
 """
 
 from __future__ import annotations
