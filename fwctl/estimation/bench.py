@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from fwctl.estimation.ekf import EKF, EKFSettings, FilterpyEKF
+from fwctl.estimation.ekf import EKF, EKFSettings
+from fwctl.estimation.ekf_reference import FilterpyEKF
 from fwctl.estimation.sensors import Measurement, SensorParams, SensorSuite
 from fwctl.model.dynamics import Model
 from fwctl.model.params import load_aircraft
