@@ -307,6 +307,7 @@ class Aircraft:
     propulsion: Propulsion
     limits: Limits
     vertical_tail: VerticalTail | None = None
+    sensors: Any = None  #: ``fwctl.estimation.sensors.SensorParams`` from the optional [sensors] section
     source: str = field(default="<dict>", compare=False)
 
 
@@ -363,8 +364,8 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
         On an unknown or missing section or key, a wrong type, or a non-physical value.
     """
     src = source
-    if extra := sorted(raw.keys() - set(_SECTIONS) - {"aircraft"}):
-        raise AircraftFileError(src, extra[0], f"unknown section (valid: aircraft, {', '.join(_SECTIONS)})")
+    if extra := sorted(raw.keys() - set(_SECTIONS) - {"aircraft", "sensors"}):
+        raise AircraftFileError(src, extra[0], f"unknown section (valid: aircraft, {', '.join(_SECTIONS)}, sensors)")
     head = raw.get("aircraft")
     if not isinstance(head, dict):
         raise AircraftFileError(src, "aircraft", "missing section")
@@ -383,6 +384,12 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
                 continue
             raise AircraftFileError(src, name, "missing section")
         parts[name] = _section(src, name, cls, raw[name])
+    if "sensors" in raw:
+        from fwctl.estimation.sensors import SensorParams  # noqa: PLC0415 - estimation builds on the model
+
+        if not isinstance(raw["sensors"], dict):
+            raise AircraftFileError(src, "sensors", "must be a table")
+        parts["sensors"] = SensorParams.from_dict(raw["sensors"], src)
     ac = Aircraft(**{k: head[k] for k in _HEADER}, **parts, source=src)
     validate(ac)
     return ac

@@ -78,7 +78,7 @@ def montecarlo_task(
         if estimator == "ekf":
             from fwctl.estimation import make_estimator
 
-            est, sens = make_estimator(true_ac, sc)
+            est, sens = make_estimator(nominal, sc)  # the filter believes the nominal aircraft
         tr = run(sc, ctrl, estimator=est, sensors=sens)
         m = compute_metrics(tr)
         flat: dict[str, Any] = {"diverged": tr.diverged, "reason": tr.reason}

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.design.protocol import Controller
+from fwctl.estimation.protocol import Truth
 from fwctl.model.dynamics import Model
 from fwctl.model.params import Aircraft
 from fwctl.model.state import NOBS, NU, NX, Obs, X
@@ -215,7 +216,12 @@ def run(
         Ys[k] = plant.y
         if estimator is not None:
             meas = sensors.measure(t[k], plant.x, plant.xdot, W[k])
-            obs = estimator.step(t[k], meas, plant.u)
+            try:
+                obs = estimator.step(t[k], meas, plant.u, truth=Truth(plant.x, W[k]))
+            except (FloatingPointError, ValueError) as exc:
+                reason = f"estimator failed: {exc}"
+                last = k - 1
+                break
             Yh[k] = obs  # type: ignore[index]
             nees[k] = estimator.nees(plant.x, W[k])  # type: ignore[index]
             for key, val in estimator.errors(plant.x, W[k]).items():
@@ -237,6 +243,8 @@ def run(
         if k < n:
             plant.step(W[k], W[k + 1])
     m = last + 1
+    if m < 1:
+        raise RuntimeError(f"run ended before its first step: {reason}")
     return Trajectory(
         t=t[:m], x=Xs[:m], y=Ys[:m], u=Us[:m], u_cmd=Uc[:m], ref=R[:m], wind=W[:m],
         yhat=None if Yh is None else Yh[:m], compute_time=np.asarray(ctimes),
