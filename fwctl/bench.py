@@ -111,9 +111,10 @@ def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict
     if "mpc" in sections:
         out["mpc"] = bench_mpc(quick)
     if "ekf" in sections:
-        from fwctl.estimation.bench import run_ekf_bench
+        from fwctl.estimation.bench import measure_ekf_step
 
-        out["ekf"] = run_ekf_bench(quick=quick)
+        out["ekf"] = {a: measure_ekf_step(a, n_steps=300 if quick else 1000, rounds=2 if quick else 3)
+                      for a in ("aerosonde", "cessna172")}  # fmt: skip
     if "campaign" in sections:
         out["campaign"] = bench_campaign(quick)
     return out
@@ -142,7 +143,11 @@ def format_bench(d: dict[str, Any]) -> str:
                          f"{r['warm_iters_median']:8.0f} {r['cold_iters_median']:8.0f}")  # fmt: skip
         lines.append("")
     if "ekf" in d:
-        lines += [f"EKF: {d['ekf']}", ""]
+        lines.append("EKF predict + update per IMU step (median):")
+        for a, e in d["ekf"].items():
+            med, ratio = e["median_us"], e["ratio_vs_filterpy"]
+            lines.append(f"  {a}: " + ", ".join(f"{k} {v:.1f} us ({ratio[k]:.1f}x filterpy)" for k, v in med.items()))
+        lines.append("")
     if "campaign" in d:
         c = d["campaign"]
         lines += [f"campaign ({c['task']}): {c['runs_per_s_1_worker']:.2f} runs/s on 1 worker, "
