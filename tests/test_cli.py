@@ -91,3 +91,20 @@ def test_console_script_entry_point():
     r = subprocess.run([sys.executable, "-m", "fwctl", "trim", "--aircraft", "aerosonde", "--va", "3"],
                        capture_output=True, text=True, timeout=120)  # fmt: skip
     assert r.returncode == 2 and "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_bench_json_contract(capsys):
+    """`fwctl bench --json`: the MPC rows carry the issue's fields; the other sections their medians."""
+    rc = main(["bench", "--sections", "closed_loop,mpc", "--quick", "--json"])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    d = json.loads(out)
+    rows = d["mpc"]
+    assert {(r["model"], r["N"]) for r in rows} == {(m, n) for m in ("lon", "lat", "full") for n in (10, 30, 50)}
+    for r in rows:
+        assert {"model", "N", "osqp_median_s", "osqp_p99_s", "cvxpy_median_s", "ratio", "warm_iters_median",
+                "cold_iters_median"} <= set(r)  # fmt: skip
+        assert r["osqp_median_s"] > 0 and r["cvxpy_median_s"] > 0
+    c = d["closed_loop"]
+    assert c["realtime_factor"] > 1 and c["pid_step_median_s"] > 0
+    assert c["per_step_total_s"] > c["pid_step_median_s"]

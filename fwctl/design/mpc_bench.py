@@ -144,7 +144,7 @@ def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps
     tw, iw, fw = replay(warm, problems)
     tc, ic, _ = replay(cold, problems)
     o = st.osqp
-    opts = ({"eps_abs": o.eps_abs, "eps_rel": o.eps_rel, "max_iter": o.max_iter, "polish": o.polish}
+    opts = ({"eps_abs": o.eps_abs, "eps_rel": o.eps_rel, "max_iter": o.max_iter, "polishing": o.polish}
             if cvxpy_solver == "OSQP" else None)
     cv = CvxpyMPC(lin, st, solver=cvxpy_solver, solver_options=opts)
     sub = problems if cvxpy_steps is None else problems[: max(1, min(cvxpy_steps, len(problems)))]

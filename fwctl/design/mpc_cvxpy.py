@@ -26,7 +26,7 @@ FloatArray = NDArray[np.float64]
 #: Tight default solver options (the cross-check against OSQP needs ~1e-6 accurate plans).
 CLARABEL_TIGHT: dict[str, Any] = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10,
                                   "tol_ktratio": 1e-8, "max_iter": 200}
-OSQP_TIGHT: dict[str, Any] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200000, "polish": True}
+OSQP_TIGHT: dict[str, Any] = {"eps_abs": 1e-9, "eps_rel": 1e-9, "max_iter": 200000, "polishing": True}
 
 
 def _sqrt_psd(M: FloatArray) -> FloatArray:
