@@ -65,7 +65,10 @@ def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str,
 
 
 def bench_mpc(quick: bool = False) -> list[dict[str, Any]]:
-    """OSQP vs cvxpy on the real Cessna linearization at the scenario trim, closed-loop transient."""
+    """OSQP vs cvxpy on the real Cessna linearization at the scenario trim, closed-loop transient.
+
+    ``ratio`` compares medians over the same problems solved in lockstep (``osqp_lockstep_median_s``).
+    """
     from fwctl.design.mpc_bench import run_mpc_bench
     from fwctl.design.registry import _mpc_settings
     from fwctl.model.dynamics import Model
@@ -77,8 +80,7 @@ def bench_mpc(quick: bool = False) -> list[dict[str, Any]]:
     m = Model(ac)
     lin = linearize(m, trim(m, 55.0, altitude=1524.0))
     settings = _mpc_settings(ac, lin, 0.05, 30, "full")
-    steps, cv = (80, 15) if quick else (300, 60)
-    return run_mpc_bench(lin=lin, settings=settings, steps=steps, cvxpy_steps=cv)
+    return run_mpc_bench(lin=lin, settings=settings, steps=80 if quick else 300, cvxpy_steps=None)
 
 
 def bench_campaign(quick: bool = False) -> dict[str, Any]:

@@ -153,6 +153,7 @@ def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps
     osqp_med = float(np.median(tw))
     return {"model": model, "N": N, "osqp_median_s": osqp_med, "osqp_p99_s": float(np.percentile(tw, 99)),
             "cvxpy_median_s": float(np.median(tx)), "ratio": float(np.median(tx)) / float(np.median(to)),
+            "osqp_lockstep_median_s": float(np.median(to)),
             "warm_iters_median": float(np.median(iw)), "cold_iters_median": float(np.median(ic)),
             "cold_median_s": float(np.median(tc)), "fallbacks": fw, "n_var": warm.qp.n, "n_con": warm.qp.m,
             "steps": len(problems), "cvxpy_steps": len(sub), "cvxpy_solver": cvxpy_solver}
