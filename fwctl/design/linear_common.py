@@ -679,3 +679,20 @@ def trim_air_data(x0: FloatArray) -> dict[str, float]:
     va = math.sqrt(u * u + v * v + w * w)
     beta = math.asin(v / va)
     return {"va": va, "alpha": math.atan2(w, u), "beta": beta, "chi": float(wrap_pi(float(x0[X.PSI]) + beta))}
+
+
+def checked_step_inputs(y: Any, ref: Any) -> tuple[FloatArray, FloatArray]:
+    """Validate a controller step's observation (Obs layout, (16,)) and reference (Ref layout, (4,)).
+
+    Raises
+    ------
+    ValueError
+        On a wrong shape or a non-finite value.
+    """
+    y = np.asarray(y, dtype=float)
+    ref = np.asarray(ref, dtype=float)
+    if y.ndim != 1 or ref.ndim != 1 or y.shape[0] < NX + 4 or ref.shape[0] < 4:
+        raise ValueError(f"y needs the Obs layout (16,) and ref the Ref layout (4,); got {y.shape}, {ref.shape}")
+    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(ref))):
+        raise ValueError("non-finite observation or reference")
+    return y, ref

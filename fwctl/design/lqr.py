@@ -41,12 +41,12 @@ from fwctl.design.linear_common import (
     ErrorLimits,
     LinearSystemLike,
     augment,
+    checked_step_inputs,
     conditional_integrate,
     state_deviation,
     subsystem,
     tracking_errors,
 )
-from fwctl.model.state import NX
 
 FloatArray = NDArray[np.float64]
 
@@ -199,13 +199,7 @@ class LQRController:
 
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
-        y = np.asarray(y, dtype=float)
-        ref = np.asarray(ref, dtype=float)
-        if y.shape[0] < NX + 4 or ref.shape[0] < 4:
-            raise ValueError(f"y needs the Obs layout (16,) and ref the Ref layout (4,); got {y.shape}, "
-                             f"{ref.shape}")
-        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(ref))):
-            raise ValueError("non-finite observation or reference")
+        y, ref = checked_step_inputs(y, ref)
         g, s = self.gains, self._s
         dx = state_deviation(y, g.x0)
         u_cmd = g.u0.copy()

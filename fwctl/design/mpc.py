@@ -46,6 +46,7 @@ from fwctl.design.linear_common import (
     ErrorLimits,
     LinearSystemLike,
     augment,
+    checked_step_inputs,
     conditional_integrate,
     state_deviation,
     subsystem,
@@ -63,7 +64,6 @@ from fwctl.design.mpc_qp import (
     project_plan,
     soft_rows,
 )
-from fwctl.model.state import NX
 
 FloatArray = NDArray[np.float64]
 _SOLVED = 1  # OSQP_SOLVED status value
@@ -407,13 +407,7 @@ class MPCController:
 
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
-        y = np.asarray(y, dtype=float)
-        ref = np.asarray(ref, dtype=float)
-        if y.shape[0] < NX + 4 or ref.shape[0] < 4:
-            raise ValueError(f"y needs the Obs layout (16,) and ref the Ref layout (4,); got {y.shape}, "
-                             f"{ref.shape}")
-        if not (np.all(np.isfinite(y)) and np.all(np.isfinite(ref))):
-            raise ValueError("non-finite observation or reference")
+        y, ref = checked_step_inputs(y, ref)
         s, a = self._s, self.aug
         dx = state_deviation(y, self.x0)
         ui = list(a.sub.inputs)
