@@ -443,14 +443,7 @@ class EKF:
 
     def stats(self) -> dict[str, Any]:
         """Steps, GPS updates, mean NIS of the IMU (9 dof) and GPS (5 dof) updates, backend."""
-        n, ng, si, sg = self._counts
-        return {
-            "steps": int(n),
-            "gps_updates": int(ng),
-            "nis_imu_mean": si / n if n else math.nan,
-            "nis_gps_mean": sg / ng if ng else math.nan,
-            "backend": self.backend,
-        }
+        return counter_stats(self._counts, self.backend)
 
 
 def _rebuild_ekf(
@@ -461,3 +454,15 @@ def _rebuild_ekf(
     ekf._t = state["t"]
     ekf._counts[:] = state["counts"]
     return ekf
+
+
+def counter_stats(counts: NDArray, backend: str) -> dict[str, Any]:
+    """Filter counters (steps, GPS updates, summed NIS of the IMU and GPS updates) as the ``stats()`` dict."""
+    n, ng, si, sg = counts
+    return {
+        "steps": int(n),
+        "gps_updates": int(ng),
+        "nis_imu_mean": si / n if n else math.nan,
+        "nis_gps_mean": sg / ng if ng else math.nan,
+        "backend": backend,
+    }

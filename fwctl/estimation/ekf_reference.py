@@ -9,14 +9,13 @@ stay inside the class.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from numpy.typing import NDArray
 
-from fwctl.estimation.ekf import DEFAULT_SETTINGS, EKFSettings, _check_inputs, _nees, _parameters
+from fwctl.estimation.ekf import DEFAULT_SETTINGS, EKFSettings, _check_inputs, _nees, _parameters, counter_stats
 from fwctl.estimation.ekf_model import GPS_ANGLE_INDEX, IMU_ANGLE_INDEX, NE, NZ_IMU, E, functions
 from fwctl.estimation.protocol import Truth
 from fwctl.estimation.sensors import DEFAULT_SENSORS, Measurement, SensorParams
@@ -162,12 +161,5 @@ class FilterpyEKF:
 
     def stats(self) -> dict[str, Any]:
         """As :meth:`EKF.stats` (backend ``"filterpy"``)."""
-        n, ng, si, sg = self._counts
-        return {
-            "steps": int(n),
-            "gps_updates": int(ng),
-            "nis_imu_mean": si / n if n else math.nan,
-            "nis_gps_mean": sg / ng if ng else math.nan,
-            "backend": "filterpy",
-        }
+        return counter_stats(self._counts, "filterpy")
 
