@@ -51,6 +51,7 @@ def _condition(tp: Any) -> dict[str, Any]:
 
 
 def cmd_trim(args: argparse.Namespace) -> dict[str, Any]:
+    """``fwctl trim``: the trim as the JSON contract's dict."""
     from fwctl.model.state import INPUT_NAMES, STATE_NAMES
 
     ac, _, tp = _load(args)
@@ -67,6 +68,7 @@ def cmd_trim(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def cmd_linearize(args: argparse.Namespace) -> dict[str, Any]:
+    """``fwctl linearize``: full, lon and lat matrices, outputs and transfer-function coefficients."""
     from fwctl.model.linearize import LAT_INPUTS, LAT_STATES, LON_INPUTS, LON_STATES, linearize
     from fwctl.model.transfer import tf_coefficients
 
@@ -91,6 +93,7 @@ def cmd_linearize(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def cmd_modes(args: argparse.Namespace) -> dict[str, Any]:
+    """``fwctl modes``: the five classical modes with their flying-qualities levels."""
     from fwctl.model.linearize import linearize
     from fwctl.model.modes import modes
 
@@ -114,6 +117,7 @@ def _fmt(v: Any) -> str:
 
 
 def table_trim(d: dict[str, Any]) -> str:
+    """Readable table of :func:`cmd_trim`'s result."""
     c = d["condition"]
     lines = [f"{d['aircraft']}: trim at Va = {c['Va']:g} m/s, gamma = {math.degrees(c['gamma']):g} deg, "
              f"R = {c['radius'] if c['radius'] is not None else 'inf'} m, h = {c['altitude']:g} m"]  # fmt: skip
@@ -131,6 +135,7 @@ def _matrix(name: str, rows: list[str], cols: list[str], M: list[list[float]]) -
 
 
 def table_linearize(d: dict[str, Any]) -> str:
+    """Readable table of :func:`cmd_linearize`'s result."""
     lines = [f"{d['aircraft']}: linear models"]
     for key in ("lon", "lat"):
         sub = d[key]
@@ -142,6 +147,7 @@ def table_linearize(d: dict[str, Any]) -> str:
 
 
 def table_modes(d: dict[str, Any]) -> str:
+    """Readable table of :func:`cmd_modes`'s result."""
     fq = d["flying_qualities"]
     head = f"  {'mode':12s} {'eigenvalue':>24s} {'wn':>8s} {'zeta':>7s} {'tau[s]':>8s} {'T[s]':>7s} level"
     lines = [f"{d['aircraft']}: modes (MIL-F-8785C class {fq['class']}, category {fq['category']})", head]
@@ -166,6 +172,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every sub-command (errors raise :class:`CLIError`)."""
     p = _Parser(prog="fwctl", description="Design and compare fixed-wing flight controllers.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for name, helptext in (("trim", "trim the aircraft for airspeed, flight-path angle and turn radius"),

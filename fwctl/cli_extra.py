@@ -35,6 +35,7 @@ def _check(value: str | None, valid: tuple[str, ...], what: str) -> None:
 
 
 def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
+    """``fwctl simulate``: one closed-loop run; the JSON contract of the harness issue."""
     from fwctl.design.registry import CONTROLLERS
     from fwctl.model.params import load_aircraft
     from fwctl.model.wind import LEVELS
@@ -56,6 +57,7 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def table_simulate(d: dict[str, Any]) -> str:
+    """Readable table of :func:`cmd_simulate`'s result."""
     m = d["metrics"]
     head = f"  {'channel':9s} {'rise[s]':>8s} {'overshoot':>9s} {'settle[s]':>9s} {'ss err':>9s} {'rms err':>9s}"
     lines = [f"{d['aircraft']} / {d['controller']} / {d['scenario']} (estimator {d['estimator']}, "
@@ -92,6 +94,7 @@ def _add_compare(sub: Any) -> None:
 
 
 def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
+    """``fwctl compare``: fly the comparison matrix and write the report."""
     import time
 
     from fwctl.design.registry import CONTROLLERS
@@ -122,6 +125,7 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def table_compare(d: dict[str, Any]) -> str:
+    """One line naming the files :func:`cmd_compare` wrote."""
     return f"wrote {d['report']} and {d['results']}: {d['runs']} runs, {d['diverged']} diverged or failed"
 
 
@@ -148,6 +152,7 @@ def _add_montecarlo(sub: Any) -> None:
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
+    """``fwctl montecarlo``: run or resume a campaign; returns its summary."""
     from fwctl.design.registry import CONTROLLERS
     from fwctl.model.params import load_aircraft
     from fwctl.model.wind import LEVELS
@@ -171,6 +176,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def table_montecarlo(d: dict[str, Any]) -> str:
+    """Readable summary of :func:`cmd_montecarlo`'s result."""
     lines = [f"campaign {d['campaign']['aircraft']} / {d['campaign']['scenario']}: {d['n_records']} runs "
              f"({d['n_error']} errors), report {d['report']}"]  # fmt: skip
     for name, g in d["groups"].items():
@@ -194,6 +200,7 @@ def _add_bench(sub: Any) -> None:
 
 
 def cmd_bench(args: argparse.Namespace) -> dict[str, Any]:
+    """``fwctl bench``: the requested benchmark sections."""
     from fwctl.bench import SECTIONS, run_bench
 
     secs = tuple(s.strip() for s in args.sections.split(",") if s.strip())

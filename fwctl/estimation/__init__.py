@@ -1,13 +1,22 @@
 """State estimation: sensor models (Beard & McLain ch. 7) and a full-state EKF on the 6-DOF model."""
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 from fwctl.estimation.ekf import EKF, EKFSettings
 from fwctl.estimation.ekf_reference import FilterpyEKF
 from fwctl.estimation.protocol import Estimator, Truth
 from fwctl.estimation.sensors import GpsSample, Measurement, SensorParams, SensorSuite
 from fwctl.estimation.truth import TruthEstimator, obs_vector
 
+if TYPE_CHECKING:
+    from fwctl.model.dynamics import Model
+    from fwctl.model.params import Aircraft
+    from fwctl.sim.scenario import Scenario
 
-def make_estimator(ac, scenario, *, model=None):  # noqa: ANN001, ANN201 - documented below
+
+def make_estimator(ac: Aircraft, scenario: Scenario, *, model: Model | None = None) -> tuple[EKF, SensorSuite]:
     """EKF and sensor suite for a scenario: sensors at the plant rate, seeded from the scenario's seed, the
     filter's gust model matched to the scenario's turbulence, the aircraft's ``[sensors]`` parameters.
 
