@@ -69,7 +69,7 @@ def montecarlo_task(
     nominal = _nominal(aircraft)
     true_ac = perturbed_aircraft(nominal, spec.params)
     sc_nom = standard_scenario(scenario, nominal, wind=wind, seed=spec.seed)
-    tp_true = trim(true_ac, sc_nom.trim.Va, altitude=sc_nom.trim.altitude)
+    tp_true = trim(model_for(true_ac), sc_nom.trim.Va, altitude=sc_nom.trim.altitude)  # one compile per run
     sc = dataclasses.replace(sc_nom, aircraft=true_ac, trim=tp_true)
     out: dict[str, Any] = {}
     for name in controllers:
