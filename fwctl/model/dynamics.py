@@ -226,22 +226,11 @@ class Model:
         return ca.Function("h_jac", [x], [y, ca.jacobian(y, x)], ["x"], ["y", "C"])
 
     @cached_property
-    def air(self) -> ca.Function:
-        """CasADi function ``(x, w) -> (Va, alpha, beta)``."""
-        x, _, w, _ = self._sym
-        Va, alpha, beta, _ = air_data(x, w, CASADI)
-        return ca.Function("air", [x, w], [Va, alpha, beta], ["x", "w"], ["Va", "alpha", "beta"])
-
-    @cached_property
     def rk4(self) -> ca.Function:
         """CasADi function ``(x, u, w, dt) -> x_next``: one RK4 step [dt in s]."""
         x, u, w, _ = self._sym
         dt = ca.SX.sym("dt")
         return ca.Function("rk4", [x, u, w, dt], [rk4_expr(self.f, x, u, w, dt)], ["x", "u", "w", "dt"], ["xn"])
-
-    def rk4_substeps(self, n_sub: int) -> ca.Function:
-        """CasADi function ``(x, u, w, dt) -> x_next`` taking ``n_sub`` RK4 steps of ``dt / n_sub``."""
-        return _substep_fn(self, int(n_sub))
 
     def simulator(self, n_steps: int, jit: bool | None = None) -> ca.Function:
         """Batched RK4 (CasADi ``mapaccum``): ``(x0, U (4, n), W (6, n), dt) -> X (12, n)``.
@@ -291,19 +280,6 @@ class Model:
 
 def _zero_w() -> NDArray[np.float64]:
     return np.zeros(NW)
-
-
-def _substep_fn(model: Model, n_sub: int) -> ca.Function:
-    cache = model._fn_cache
-    key = ("sub", n_sub)
-    if key not in cache:
-        x, u, w = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("w", NW)
-        dt = ca.SX.sym("dt")
-        xn = x
-        for _ in range(n_sub):
-            xn = rk4_expr(model.f, xn, u, w, dt / n_sub)
-        cache[key] = ca.Function(f"rk4x{n_sub}", [x, u, w, dt], [xn], ["x", "u", "w", "dt"], ["xn"])
-    return cache[key]
 
 
 _JIT_OPTS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
