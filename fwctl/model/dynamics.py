@@ -14,6 +14,8 @@ relative to the air mass.
 
 from __future__ import annotations
 
+import os
+import tempfile
 from dataclasses import dataclass, field
 from functools import cached_property
 from types import SimpleNamespace
@@ -282,7 +284,16 @@ def _zero_w() -> NDArray[np.float64]:
     return np.zeros(NW)
 
 
-_JIT_OPTS = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O2"], "verbose": False}}
+def jit_options() -> dict[str, Any]:
+    """CasADi options to JIT-compile a function with the system C compiler.
+
+    The generated source and objects go to a private temporary directory (never the working directory);
+    CasADi removes them when the function is unloaded.
+    """
+    d = os.path.join(tempfile.gettempdir(), f"fwctl-jit-{os.getuid() if hasattr(os, 'getuid') else 0}")
+    os.makedirs(d, exist_ok=True)
+    shell = {"flags": ["-O2"], "verbose": False, "directory": d + os.sep}
+    return {"jit": True, "compiler": "shell", "jit_options": shell}
 
 
 def jit_available() -> bool:
@@ -291,7 +302,7 @@ def jit_available() -> bool:
     if _JIT_OK is None:
         try:
             x = ca.SX.sym("x")
-            f = ca.Function("jit_probe", [x], [2 * x], _JIT_OPTS)
+            f = ca.Function("jit_probe", [x], [2 * x], jit_options())
             _JIT_OK = float(f(1.5)) == 3.0
         except Exception:  # noqa: BLE001 - any failure means: no JIT, use the interpreter
             _JIT_OK = False
@@ -308,7 +319,7 @@ def _simulator_fn(model: Model, n_steps: int, jit: bool) -> ca.Function:
         x, u, w = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("w", NW)
         dt = ca.SX.sym("dt")
         step = ca.Function(
-            "rk4_acc", [x, ca.vertcat(u, w, dt)], [rk4_expr(model.f, x, u, w, dt)], _JIT_OPTS if jit else {}
+            "rk4_acc", [x, ca.vertcat(u, w, dt)], [rk4_expr(model.f, x, u, w, dt)], jit_options() if jit else {}
         )
         acc = step.mapaccum("sim", n_steps)
         X0, U, W, DT = ca.MX.sym("x0", NX), ca.MX.sym("U", NU, n_steps), ca.MX.sym("W", NW, n_steps), ca.MX.sym("dt")

@@ -16,7 +16,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from fwctl.model.dynamics import _JIT_OPTS, Model, jit_available, outputs, rk4_expr
+from fwctl.model.dynamics import Model, jit_available, jit_options, outputs, rk4_expr
 from fwctl.model.frames import CASADI
 from fwctl.model.params import Aircraft
 from fwctl.model.state import NOBS, NU, NW, NX
@@ -68,7 +68,7 @@ def _plant_function(model: Model) -> ca.Function:
         yfull = outputs(model.aircraft, xn, w1, CASADI)
         y = ca.vertcat(yfull[:NX], yfull[16], yfull[12], yfull[13], yfull[15])  # Obs layout
         xd = model.f(xn, u, w1)
-        opts = _JIT_OPTS if jit_available() else {}
+        opts = jit_options() if jit_available() else {}
         cache[key] = ca.Function("plant_step", [x, u, w, w1, dt], [xn, y, xd], opts)
     return cache[key]
 
