@@ -219,24 +219,28 @@ class LinearMPC(PlanFallback):
     def update_solver_settings(self, osqp_settings: OSQPSettings) -> None:
         """Change the solver settings that OSQP allows to change after setup (not scaling / adaptive rho).
 
+        A new ``rho`` refactorizes the KKT matrix.
+
         Raises
         ------
         ValueError
-            If ``scaling``, ``adaptive_rho``, ``adaptive_rho_interval`` or ``bound_margin`` differ (they
-            need a new setup: build a new :class:`LinearMPC`).
+            If ``scaling``, ``adaptive_rho``, ``adaptive_rho_interval``, ``sigma`` or ``bound_margin``
+            differ (they need a new setup: build a new :class:`LinearMPC`; OSQP ignores a new sigma).
         """
         old = self.settings.osqp
-        for name in ("scaling", "adaptive_rho", "adaptive_rho_interval", "bound_margin"):
+        for name in ("scaling", "adaptive_rho", "adaptive_rho_interval", "sigma", "bound_margin"):
             if getattr(old, name) != getattr(osqp_settings, name):
                 raise ValueError(f"OSQPSettings.{name} cannot change after setup; build a new LinearMPC")
         kw = osqp_settings.as_kwargs()
-        for name in ("scaling", "adaptive_rho", "adaptive_rho_interval", "verbose"):
+        for name in ("scaling", "adaptive_rho", "adaptive_rho_interval", "sigma", "verbose"):
             kw.pop(name)
         self._prob.update_settings(**kw)
         self.settings = replace(self.settings, osqp=osqp_settings)
 
     def reset(self) -> None:
-        """Forget the warm start, the last good plan and the counters."""
+        """Forget the warm start, the last good plan and the counters (and an adapted rho)."""
+        if self.settings.osqp.adaptive_rho:  # OSQP keeps an adapted rho across solves: restore the set one
+            self._prob.update_settings(rho=float(self.settings.osqp.rho))
         self._x_prev = None
         self._y_prev = None
         self._init_fallback()

@@ -27,6 +27,7 @@ from fwctl.model.state import X
 FloatArray = NDArray[np.float64]
 
 _INF = 1e30  # OSQP_INFTY: bounds at or beyond it are treated as infinite
+_NO_TIME_LIMIT = 1e10  # OSQP >= 1.0 default time_limit [s]: no limit
 
 
 @dataclass(frozen=True)
@@ -36,25 +37,51 @@ class OSQPSettings:
     Attributes
     ----------
     eps_abs, eps_rel : float
-        Absolute / relative termination tolerances.
+        Absolute / relative termination tolerances (primal and dual residuals).
     max_iter : int
-        Iteration cap (a solve that hits it triggers the fallback).
-    time_limit : float
-        Wall-clock cap per solve [s].
+        Iteration cap (a solve that hits it is used if ``solved inaccurate`` and ``accept_inaccurate``,
+        else it triggers the fallback). With the defaults the closed-loop solves of the standard
+        scenarios need at most ~90 iterations, so the cap only bounds the work of a pathological solve
+        (400 iterations ~ 7-11 ms).
+    time_limit : float or None
+        Wall-clock cap per solve [s]; None (default): no cap, the work is bounded by ``max_iter`` alone.
+        A wall-clock cap makes the result depend on the machine's load: on a shared machine the process
+        is occasionally descheduled for 20-120 ms (measured: a solve stopped at the cap after 1 ADMM
+        iteration), which turns a 0.2 ms solve into a fallback and makes closed-loop runs
+        irreproducible. Set it for a hard real-time budget.
     check_termination : int
         Check the termination criteria every this many iterations. OSQP's default 25 hides the
-        benefit of warm starting (a warm solve still costs 25 iterations).
+        benefit of warm starting (a warm solve still costs 25 iterations); 1-3 saved under 10 % of
+        the iterations but each check costs a residual evaluation.
+    check_dualgap : bool
+        Also require the duality gap to be within the tolerances (OSQP >= 1.0 default: True). False
+        keeps the classic primal / dual residual criteria. With the gap check, closed-loop solves of
+        the standard scenarios took up to 400 iterations (gust rejection; p99 85 on the Cessna)
+        instead of at most ~90 (p99 30).
     polish : bool
         Solution polishing (exact active set; slower).
     adaptive_rho : bool
-        Adapt the ADMM step size.
+        Adapt the ADMM step size every ``adaptive_rho_interval`` iterations (so only solves longer
+        than that can change it). A change refactorizes the KKT matrix (~0.07 ms here) and carries over
+        to the following solves; :meth:`~fwctl.design.mpc.LinearMPC.reset` restores ``rho``. Needed for
+        hard problems far from the warm start: a 15 deg violation of the soft bank limit takes 140
+        iterations with it and ~1000 with the fixed rho = 0.1.
     adaptive_rho_interval : int
         Iterations between rho updates (fixed, for deterministic iteration counts; 0 = OSQP's
         time-based heuristic).
-    rho, sigma, alpha : float
-        ADMM parameters.
+    rho : float
+        Initial ADMM step size, for OSQP's scaled problem. Measured on the closed-loop transients and
+        the standard scenarios of both aircraft (full model, N = 30): 0.07-0.12 are best as a fixed
+        value; 0.3 (the previous default) needs 2-3x the iterations in the tail (p99), 0.05 and below
+        hit slow solves (125-400 iterations) on the Cessna.
+    sigma : float
+        ADMM primal regularization.
+    alpha : float
+        ADMM over-relaxation in (0, 2). 1.4 needed ~20 % fewer iterations than OSQP's 1.6 (and a
+        shorter tail) on the same transients; 1.8 twice as many.
     scaling : int
-        Ruiz equilibration iterations.
+        Ruiz equilibration iterations (0 is much worse: solves hit ``max_iter``; 3-25 give the same
+        iterations).
     warm_start : bool
         Warm-start each solve from the shifted previous solution (False: cold start from zero).
     bound_margin : float
@@ -71,14 +98,15 @@ class OSQPSettings:
     eps_abs: float = 1e-3
     eps_rel: float = 1e-3
     max_iter: int = 400
-    time_limit: float = 0.02
+    time_limit: float | None = None
     check_termination: int = 5
+    check_dualgap: bool = False
     polish: bool = False
     adaptive_rho: bool = True
     adaptive_rho_interval: int = 25
-    rho: float = 0.3
+    rho: float = 0.1
     sigma: float = 1e-6
-    alpha: float = 1.6
+    alpha: float = 1.4
     scaling: int = 10
     warm_start: bool = True
     bound_margin: float = 2e-4
@@ -87,7 +115,8 @@ class OSQPSettings:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.bound_margin) and self.bound_margin >= 0.0):
             raise ValueError(f"OSQPSettings.bound_margin must be finite and >= 0, got {self.bound_margin}")
-        for name in ("eps_abs", "eps_rel", "time_limit", "rho", "sigma"):
+        names = ("eps_abs", "eps_rel", "rho", "sigma") + (() if self.time_limit is None else ("time_limit",))
+        for name in names:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0.0):
                 raise ValueError(f"OSQPSettings.{name} must be a positive finite number, got {v!r}")
@@ -103,7 +132,8 @@ class OSQPSettings:
         """Keyword arguments for ``osqp.OSQP.setup``."""
         return {
             "eps_abs": float(self.eps_abs), "eps_rel": float(self.eps_rel), "max_iter": int(self.max_iter),
-            "time_limit": float(self.time_limit), "check_termination": int(self.check_termination),
+            "time_limit": _NO_TIME_LIMIT if self.time_limit is None else float(self.time_limit),
+            "check_termination": int(self.check_termination), "check_dualgap": bool(self.check_dualgap),
             "polishing": bool(self.polish), "adaptive_rho": bool(self.adaptive_rho),
             "adaptive_rho_interval": int(self.adaptive_rho_interval), "rho": float(self.rho),
             "sigma": float(self.sigma), "alpha": float(self.alpha), "scaling": int(self.scaling),
