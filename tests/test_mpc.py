@@ -252,6 +252,35 @@ def test_reset_restores_first_step(cessna):
     assert ctrl.stats()["solves"] == 1
 
 
+def test_reset_restores_an_adapted_rho(cessna):
+    # a solve far from its start (15 deg beyond the soft bank limit) adapts rho; OSQP keeps the adapted
+    # value, so without the restore the same problem after reset() takes another path (measured 138
+    # iterations, then 108 with a plan 9e-3 rad away)
+    st = MPCSettings(model="lat", N=20, soft=SoftConstraints(phi_max=math.radians(45.0)))
+    mpc = LinearMPC(cessna, st)
+    a = mpc.aug
+    z0 = np.zeros(a.nz)
+    z0[list(a.sub.states).index(int(X.PHI))] = math.radians(60.0)
+    first = mpc.solve(z0, np.zeros(a.nt), np.zeros(a.nu))
+    iters = mpc.last_info["iter"]
+    assert iters > st.osqp.adaptive_rho_interval  # long enough for rho to adapt
+    mpc.reset()
+    again = mpc.solve(z0, np.zeros(a.nt), np.zeros(a.nu))
+    assert mpc.last_info["iter"] == iters
+    np.testing.assert_array_equal(again.u, first.u)  # same deterministic computation
+
+
+def test_osqp_settings_mapping():
+    kw = OSQPSettings().as_kwargs()
+    assert kw["time_limit"] >= 1e9  # None: OSQP's "no limit" (1e10 s), the work bounded by max_iter
+    assert kw["check_dualgap"] is False and kw["polishing"] is False
+    assert OSQPSettings(time_limit=0.01).as_kwargs()["time_limit"] == 0.01
+    with pytest.raises(ValueError):
+        OSQPSettings(time_limit=-1.0)
+    with pytest.raises(ValueError):
+        OSQPSettings(time_limit=math.nan)
+
+
 def test_bad_settings_raise(cessna):
     with pytest.raises(ValueError):
         MPCSettings(N=0)
@@ -272,5 +301,7 @@ def test_bad_settings_raise(cessna):
         mpc.solve(np.full(mpc.aug.nz, np.nan), np.zeros(mpc.aug.nt), np.zeros(mpc.aug.nu))
     with pytest.raises(ValueError):
         mpc.update_solver_settings(dataclasses.replace(mpc.settings.osqp, scaling=3))
+    with pytest.raises(ValueError):  # OSQP would silently keep the old sigma
+        mpc.update_solver_settings(dataclasses.replace(mpc.settings.osqp, sigma=1e-4))
     with pytest.raises(ValueError):
         CvxpyMPC(cessna, MPCSettings(model="lon", N=5), solver="GUROBI")

@@ -49,8 +49,21 @@ def test_warm_start_needs_fewer_iterations_than_cold(transient):
     _, it_warm, _ = replay(LinearMPC(lin, st), problems)
     cold = dataclasses.replace(st, osqp=dataclasses.replace(st.osqp, warm_start=False))
     _, it_cold, _ = replay(LinearMPC(lin, cold), problems)
-    # iteration counts are deterministic (fixed adaptive-rho interval); measured median 5 vs 50.
-    # check_termination = 5 is what lets warm starting show: with OSQP's default 25 a warm solve still
-    # costs at least 25 iterations (measured 25 vs 50).
+    # iteration counts are deterministic (fixed adaptive-rho interval); measured median 3 vs 30.
+    # check_termination = 3 is what lets warm starting show: with OSQP's default 25 a warm solve still
+    # costs at least 25 iterations.
     assert np.median(it_warm) < np.median(it_cold)
     assert np.median(it_warm) <= 0.5 * np.median(it_cold)
+
+
+def test_warm_solves_have_a_short_tail(transient):
+    # the p99 solve time is set by the longest warm solves (the reference step and the manoeuvre after
+    # it): their iterations, deterministic, against a cold solve of the same problems. Measured p99 9
+    # and max 33 warm vs median 30 cold (rho 0.1, alpha 1.4, no duality-gap check); the former
+    # settings (rho 0.3, alpha 1.6, duality-gap check) had p99 20 / max 105 warm. Gates with margin.
+    lin, st, problems = transient
+    _, it_warm, _ = replay(LinearMPC(lin, st), problems)
+    cold = dataclasses.replace(st, osqp=dataclasses.replace(st.osqp, warm_start=False))
+    _, it_cold, _ = replay(LinearMPC(lin, cold), problems)
+    assert np.percentile(it_warm, 99) <= 0.5 * np.median(it_cold)
+    assert np.max(it_warm) <= 2.0 * np.median(it_cold)

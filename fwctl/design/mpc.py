@@ -205,6 +205,11 @@ class LinearMPC(PlanFallback):
         self._q = qp.q0.copy()
         self._l = qp.l0.copy()
         self._u = qp.u0.copy()
+        # the three data maps as one matrix product per step (l and u share their map: one block)
+        Mq_full = np.hstack([np.zeros((qp.n, nz)), qp.Mq])  # q depends on (r, du_prev) only
+        self._shared_lu = bool(np.array_equal(qp.Ml, qp.Mu))
+        self._M = np.vstack([Mq_full, qp.Ml] if self._shared_lu else [Mq_full, qp.Ml, qp.Mu])
+        self._d = np.empty(self._M.shape[0])
         self._prob = osqp.OSQP()
         self._prob.setup(qp.P, self._q, qp.A, self._l, self._u, **settings.osqp.as_kwargs())
         raw = getattr(self._prob, "_solver", None)
@@ -312,12 +317,14 @@ class LinearMPC(PlanFallback):
         v[:nz] = z0
         v[nz: nz + nt] = r
         v[nz + nt:] = du_prev
-        if not np.all(np.isfinite(v)):
+        if not np.isfinite(v).all():
             raise ValueError("LinearMPC.solve: non-finite state, reference or previous input")
         qp = self.qp
-        np.add(qp.q0, qp.Mq @ v[nz:], out=self._q)
-        np.add(qp.l0, qp.Ml @ v, out=self._l)
-        np.add(qp.u0, qp.Mu @ v, out=self._u)
+        d, n, m = self._d, qp.n, qp.m
+        np.matmul(self._M, v, out=d)
+        np.add(qp.q0, d[:n], out=self._q)
+        np.add(qp.l0, d[n: n + m], out=self._l)
+        np.add(qp.u0, d[n: n + m] if self._shared_lu else d[n + m:], out=self._u)
         solver = self._solver
         warm = self.settings.osqp.warm_start
         if warm:

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.design.linear_common import LinearSimulator, LinearSystemLike, load_seed001_plant
-from fwctl.design.mpc import LinearMPC, MPCController, MPCSettings
+from fwctl.design.mpc import LinearMPC, MPCController, MPCSettings, OSQPSettings
 from fwctl.design.protocol import NREF, Ref
 from fwctl.model.state import Obs
 
@@ -42,6 +42,63 @@ def default_plant() -> LinearSystemLike:
     if not DEFAULT_TABLE.exists():
         raise FileNotFoundError(f"{DEFAULT_TABLE} not found; pass lin= explicitly")
     return load_seed001_plant(DEFAULT_TABLE)
+
+
+#: Tolerances of the reference solve that the plans' accuracy is measured against.
+REFERENCE_OSQP = OSQPSettings(eps_abs=1e-8, eps_rel=1e-8, polish=True, max_iter=100000, check_termination=25,
+                              warm_start=False)
+
+
+def aircraft_plant(aircraft: str, N: int = 30, model: str = "full") -> tuple[LinearSystemLike, MPCSettings]:
+    """Linearization of an aircraft at the standard scenarios' trim and the controller registry's MPC settings.
+
+    Parameters
+    ----------
+    aircraft : str
+        Aircraft name (``"aerosonde"``, ``"cessna172"``, ...).
+    N : int
+        Horizon [samples].
+    model : {"lon", "lat", "full"}
+        Prediction model.
+
+    Returns
+    -------
+    lin : LinearModel
+        Linearization at :func:`fwctl.sim.scenario.scenario_trim_condition` (airspeed [m/s], altitude [m]).
+    settings : MPCSettings
+        What ``make_controller("mpc", ...)`` uses (20 Hz, the aircraft's limits and soft bounds).
+    """
+    from fwctl.design.registry import DEFAULT_DT, _mpc_settings
+    from fwctl.model.dynamics import Model
+    from fwctl.model.linearize import linearize
+    from fwctl.model.params import load_aircraft
+    from fwctl.model.trim import trim
+    from fwctl.sim.scenario import scenario_trim_condition
+
+    ac = load_aircraft(aircraft)
+    m = Model(ac)
+    va, alt = scenario_trim_condition(ac)
+    lin = linearize(m, trim(m, va, altitude=alt))
+    return lin, _mpc_settings(ac, lin, DEFAULT_DT["mpc"], N, model)
+
+
+def first_move_errors(lin: LinearSystemLike, settings: MPCSettings,
+                      problems: list[tuple[FloatArray, FloatArray, FloatArray]], u_first: FloatArray) -> FloatArray:
+    """Largest deviation [rad, -] of each first move from the cold solve to ~1e-8 (:data:`REFERENCE_OSQP`).
+
+    Parameters
+    ----------
+    lin, settings
+        The plant and MPC settings the first moves were computed with (the solver settings are replaced).
+    problems : list of (z0, r, du_prev)
+        The recorded problems.
+    u_first : ndarray, shape (len(problems), nu)
+        The first moves to check.
+    """
+    ref = LinearMPC(lin, dataclasses.replace(settings, osqp=dataclasses.replace(
+        REFERENCE_OSQP, bound_margin=settings.osqp.bound_margin)))
+    exact = np.array([ref.solve(*p).u[0] for p in problems])
+    return np.abs(np.asarray(u_first) - exact).max(axis=1)
 
 
 class _Recorder:
@@ -97,17 +154,22 @@ def record_transient(lin: LinearSystemLike, settings: MPCSettings, steps: int,
     return rec.problems
 
 
-def replay(solver: Any, problems: list[tuple[FloatArray, FloatArray, FloatArray]]
+def replay(solver: Any, problems: list[tuple[FloatArray, FloatArray, FloatArray]], first_moves: list[Any] | None = None
            ) -> tuple[FloatArray, FloatArray, int]:
-    """Solve a recorded problem sequence; return (wall times [s], iterations, fallbacks)."""
+    """Solve a recorded problem sequence; return (wall times [s], iterations, fallbacks).
+
+    ``first_moves``, if given, receives the first move ``plan.u[0]`` of every solve.
+    """
     solver.reset()
     times = np.empty(len(problems))
     iters = np.empty(len(problems))
     for k, (z0, r, du_prev) in enumerate(problems):
         t0 = time.perf_counter()
-        solver.solve(z0, r, du_prev)
+        plan = solver.solve(z0, r, du_prev)
         times[k] = time.perf_counter() - t0
         iters[k] = solver.last_info["iter"]
+        if first_moves is not None:
+            first_moves.append(plan.u[0].copy())
     return times, iters, int(solver.fallbacks)
 
 
@@ -132,7 +194,8 @@ def replay_lockstep(solvers: list[Any], problems: list[tuple[FloatArray, FloatAr
 
 
 def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps: int | None,
-              base: MPCSettings | None = None, cvxpy_solver: str = "OSQP") -> dict[str, Any]:
+              base: MPCSettings | None = None, cvxpy_solver: str = "OSQP", repeats: int = 1,
+              accuracy: bool = True) -> dict[str, Any]:
     """One benchmark row (see :func:`run_mpc_bench`)."""
     from fwctl.design.mpc_cvxpy import CvxpyMPC  # cvxpy import is slow; only when benchmarking
 
@@ -141,7 +204,12 @@ def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps
     problems = record_transient(lin, st, steps)
     warm = LinearMPC(lin, st)
     cold = LinearMPC(lin, dataclasses.replace(st, osqp=dataclasses.replace(st.osqp, warm_start=False)))
-    tw, iw, fw = replay(warm, problems)
+    moves: list[Any] = []
+    tw, iw, fw = replay(warm, problems, moves)
+    inaccurate = int(warm.inaccurate)
+    # further passes (same problems, same iterations: reset restores rho) only for the p99 over passes
+    p99s = [float(np.percentile(tw, 99))] + [float(np.percentile(replay(warm, problems)[0], 99))
+                                             for _ in range(max(1, repeats) - 1)]
     tc, ic, _ = replay(cold, problems)
     o = st.osqp
     opts = ({"eps_abs": o.eps_abs, "eps_rel": o.eps_rel, "max_iter": o.max_iter, "polishing": o.polish}
@@ -156,12 +224,25 @@ def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps
             "osqp_lockstep_median_s": float(np.median(to)),
             "warm_iters_median": float(np.median(iw)), "cold_iters_median": float(np.median(ic)),
             "cold_median_s": float(np.median(tc)), "fallbacks": fw, "n_var": warm.qp.n, "n_con": warm.qp.m,
-            "steps": len(problems), "cvxpy_steps": len(sub), "cvxpy_solver": cvxpy_solver}
+            "steps": len(problems), "cvxpy_steps": len(sub), "cvxpy_solver": cvxpy_solver,
+            "osqp_p99_median_of_passes_s": float(np.median(p99s)), "passes": len(p99s),
+            "warm_iters_p99": float(np.percentile(iw, 99)), "warm_iters_max": int(np.max(iw)),
+            "inaccurate": inaccurate, **_accuracy(lin, st, problems, moves, accuracy)}
+
+
+def _accuracy(lin: LinearSystemLike, st: MPCSettings, problems: list[tuple[FloatArray, FloatArray, FloatArray]],
+              moves: list[Any], enabled: bool) -> dict[str, float]:
+    if not enabled:
+        return {}
+    err = first_move_errors(lin, st, problems, np.array(moves))
+    return {"first_move_err_median": float(np.median(err)), "first_move_err_p99": float(np.percentile(err, 99)),
+            "first_move_err_max": float(np.max(err))}
 
 
 def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tuple[int, ...] = (10, 30, 50),
                   steps: int = 300, cvxpy_steps: int | None = None, lin: LinearSystemLike | None = None,
-                  settings: MPCSettings | None = None, cvxpy_solver: str = "OSQP") -> list[dict[str, Any]]:
+                  settings: MPCSettings | None = None, cvxpy_solver: str = "OSQP", aircraft: str | None = None,
+                  repeats: int = 1, accuracy: bool = True) -> list[dict[str, Any]]:
     """Benchmark the OSQP MPC against the cvxpy twin on a closed-loop transient of the linear plant.
 
     Parameters
@@ -175,26 +256,42 @@ def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tu
     cvxpy_steps : int, optional
         How many of those problems (the first ones) the cvxpy twin solves; default all.
     lin : LinearSystemLike, optional
-        Linear plant; default the seed 001 Cessna table (:func:`default_plant`).
+        Linear plant; default the linearization of ``aircraft`` if given, else the seed 001 Cessna
+        table (:func:`default_plant`).
     settings : MPCSettings, optional
-        Base settings (model and N are overridden per row).
+        Base settings (model and N are overridden per row); default the registry's settings of
+        ``aircraft`` if given, else ``MPCSettings()``.
     cvxpy_solver : {"OSQP", "CLARABEL"}
         Solver behind cvxpy; with "OSQP" it gets the same tolerances, so the ratio measures the
         modelling-layer overhead a cvxpy user pays.
+    aircraft : str, optional
+        Benchmark this aircraft at the standard scenarios' trim (:func:`aircraft_plant`).
+    repeats : int
+        Passes of the warm OSQP replay; ``osqp_p99_median_of_passes_s`` is the median over passes of
+        the per-pass p99 (less sensitive to a load burst than the single-pass ``osqp_p99_s``).
+    accuracy : bool
+        Also measure the first moves of the warm replay against solves to ~1e-8
+        (:func:`first_move_errors`; fields ``first_move_err_median / _p99 / _max`` [rad, -]).
 
     Returns
     -------
     list of dict
         One row per (model, N): ``model, N, osqp_median_s, osqp_p99_s, cvxpy_median_s, ratio,
         warm_iters_median, cold_iters_median`` plus ``cold_median_s, fallbacks, n_var, n_con, steps,
-        cvxpy_steps, cvxpy_solver``. OSQP times and iterations are over all ``steps`` problems; the
+        cvxpy_steps, cvxpy_solver, osqp_p99_median_of_passes_s, passes, warm_iters_p99, warm_iters_max,
+        inaccurate``, the accuracy fields and ``aircraft`` (None for an explicit / default plant).
+        OSQP times and iterations are over all ``steps`` problems (first pass); the
         ratio is cvxpy median / OSQP median over the first ``cvxpy_steps`` problems solved in lockstep
         (:func:`replay_lockstep`), ``cvxpy_median_s`` over the same subset.
     """
+    if aircraft is not None:
+        lin_ac, st_ac = aircraft_plant(aircraft)
+        lin = lin if lin is not None else lin_ac
+        settings = settings if settings is not None else st_ac
     lin = lin if lin is not None else default_plant()
-    return [bench_one(lin, m, int(n), steps, cvxpy_steps, settings, cvxpy_solver)
-            for m in models for n in horizons]
+    return [{**bench_one(lin, m, int(n), steps, cvxpy_steps, settings, cvxpy_solver, repeats, accuracy),
+             "aircraft": aircraft} for m in models for n in horizons]
 
 
-__all__ = ["DEFAULT_TABLE", "STEPS", "bench_one", "default_plant", "record_transient",
-           "replay", "replay_lockstep", "run_mpc_bench"]
+__all__ = ["DEFAULT_TABLE", "REFERENCE_OSQP", "STEPS", "aircraft_plant", "bench_one", "default_plant",
+           "first_move_errors", "record_transient", "replay", "replay_lockstep", "run_mpc_bench"]

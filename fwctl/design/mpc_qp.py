@@ -51,8 +51,11 @@ class OSQPSettings:
         irreproducible. Set it for a hard real-time budget.
     check_termination : int
         Check the termination criteria every this many iterations. OSQP's default 25 hides the
-        benefit of warm starting (a warm solve still costs 25 iterations); 1-3 saved under 10 % of
-        the iterations but each check costs a residual evaluation.
+        benefit of warm starting (a warm solve still costs 25 iterations). Warm solves away from a
+        reference change converge in 2-4 iterations, so 3 lets most of them stop at 3: on the
+        closed-loop transients (full model, N = 30) the median solve took 0.14 / 0.19 ms (Cessna /
+        Aerosonde) instead of 0.19 / 0.24 ms with 5, first moves within 2.4e-3 / 3.4e-3 of the exact
+        solution (5: 6.6e-3 / 1.7e-3).
     check_dualgap : bool
         Also require the duality gap to be within the tolerances (OSQP >= 1.0 default: True). False
         keeps the classic primal / dual residual criteria. With the gap check, closed-loop solves of
@@ -99,7 +102,7 @@ class OSQPSettings:
     eps_rel: float = 1e-3
     max_iter: int = 400
     time_limit: float | None = None
-    check_termination: int = 5
+    check_termination: int = 3
     check_dualgap: bool = False
     polish: bool = False
     adaptive_rho: bool = True
