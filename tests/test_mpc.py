@@ -270,6 +270,34 @@ def test_reset_restores_an_adapted_rho(cessna):
     np.testing.assert_array_equal(again.u, first.u)  # same deterministic computation
 
 
+def test_private_solver_path_falls_back_to_public_api(cessna):
+    # the per-step path uses OSQP's private extension object; if its API changes, the public one takes
+    # over and gives the same plans (same solver calls: bit-identical)
+    st = MPCSettings(model="full", N=15)
+    fast, safe = LinearMPC(cessna, st), LinearMPC(cessna, st)
+    safe._solver = object()  # an extension object without the expected methods
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        z0, r, du_prev = random_problem(rng, fast)
+        np.testing.assert_array_equal(fast.solve(z0, r, du_prev).u, safe.solve(z0, r, du_prev).u)
+        assert fast.last_info["iter"] == safe.last_info["iter"]
+    assert safe._solver is None and fast._solver is not None
+
+
+def test_bench_row_for_an_aircraft_with_accuracy():
+    from fwctl.design.mpc_bench import run_mpc_bench
+
+    rows = run_mpc_bench(models=("lon",), horizons=(10,), steps=40, cvxpy_steps=3, aircraft="aerosonde",
+                         repeats=2, accuracy=True)
+    (r,) = rows
+    assert r["aircraft"] == "aerosonde" and r["passes"] == 2 and r["steps"] == 40 and r["fallbacks"] == 0
+    assert r["warm_iters_median"] <= r["warm_iters_p99"] <= r["warm_iters_max"]
+    assert 0.0 <= r["first_move_err_median"] <= r["first_move_err_p99"] <= r["first_move_err_max"]
+    # eps = 1e-3 solves: measured first moves within 3.4e-3 of the reference on the transients (the
+    # dual tolerance is relative to |q| ~ 1e3); 1e-2 would flag a wrong reference or a broken replay
+    assert r["first_move_err_max"] < 1e-2
+
+
 def test_osqp_settings_mapping():
     kw = OSQPSettings().as_kwargs()
     assert kw["time_limit"] >= 1e9  # None: OSQP's "no limit" (1e10 s), the work bounded by max_iter

@@ -20,12 +20,19 @@ reference. Constraints: dynamics (equalities), input bounds and input-rate bound
 ``du_{-1}`` the previously applied input), and soft bounds on bank angle and angle of attack
 ``lo - s_k <= G z_k <= hi + s_k``, ``s_k >= 0``.
 
-Per step only ``q``, ``l``, ``u`` change (one ``update`` call, affine maps precomputed as dense
-matrices) and the solver is warm-started from the previous primal / dual solution shifted by one stage.
+Per step only ``q``, ``l``, ``u`` change (one ``update`` call; their affine maps precomputed as one dense
+matrix) and the solver is warm-started from the previous primal / dual solution shifted by one stage.
+
+Solver settings (:class:`OSQPSettings`) were chosen on the closed-loop transients and the standard
+scenarios of both aircraft: initial rho 0.1 with a fixed adaptation interval, over-relaxation 1.4, no
+duality-gap termination check, termination checked every 3 iterations, no wall-clock cap. Against the
+former rho 0.3 / alpha 1.6 / duality-gap check / every 5 iterations this cut the p99 solve time on the
+Cessna transient (full model, N = 30) from 1.3 ms to ~0.45 ms and the longest closed-loop solves of
+the standard scenarios from 255-400 ADMM iterations to under 90.
 
 Fallback (never raises on a failed solve): if OSQP does not return ``solved`` (or ``solved
-inaccurate``, accepted by default: see :class:`OSQPSettings`) -- max-iter, time limit, infeasible,
-non-finite -- the controller applies the remainder of the last good plan (shifted by the
+inaccurate``, accepted by default: see :class:`OSQPSettings`) -- max-iter, time limit (if set),
+infeasible, non-finite -- the controller applies the remainder of the last good plan (shifted by the
 number of steps since it was computed, projected onto the current rate / position limits) while it
 lasts, then the LQR law of the same augmented model (``du = du_ss - K (z - z_ss)``), saturated.
 Every such step is counted in ``stats()["fallbacks"]``.
@@ -68,8 +75,6 @@ from fwctl.design.mpc_qp import (
 FloatArray = NDArray[np.float64]
 _SOLVED = 1  # OSQP_SOLVED status value
 _SOLVED_INACCURATE = 2  # OSQP_SOLVED_INACCURATE: residuals within 10x eps when max_iter / time limit hit
-
-FloatArray = NDArray[np.float64]
 
 
 class PlanFallback:
@@ -155,8 +160,11 @@ class LinearMPC(PlanFallback):
     -----
     The per-step path calls the OSQP extension object behind ``osqp.OSQP`` (``update_data_vec``,
     ``warm_start``, ``solve``, ``info``, ``solution``) directly when it exists (osqp >= 1.0), which skips
-    the Python wrapper's argument copies and result namespace (~40 us per step); otherwise it uses the
-    public ``update`` / ``warm_start`` / ``solve``. Both do the same solver calls.
+    the Python wrapper's argument checks, copies and result namespace: measured 26-28 us per step
+    (10 %: median 0.200 vs 0.226 ms Cessna, 0.278 vs 0.307 ms Aerosonde, same iterations). If that
+    object is missing or its calls fail with ``AttributeError`` / ``TypeError`` (a changed private
+    API), the solver switches for good to the public ``update`` / ``warm_start`` / ``solve``, which do
+    the same solver calls.
 
     Warm start: the previous primal / dual solution shifted one stage, the tail made consistent
     (repeated last input, propagated terminal state, terminal multiplier ``P (z_N - z_ss)``) and the
@@ -294,6 +302,24 @@ class LinearMPC(PlanFallback):
         yw[self.qp.m - (self.qp.n - self._is):] = -self.settings.soft.weight_l1  # s >= 0 active at s = 0
         return xw, yw
 
+    def _solve_private(self, solver: Any, xw: FloatArray | None, yw: FloatArray | None) -> tuple[Any, Any, Any]:
+        """One solve through the OSQP extension object; returns (info, x, y)."""
+        solver.update_data_vec(q=self._q, l=self._l, u=self._u)
+        if xw is not None:
+            solver.warm_start(xw, yw)
+        solver.solve()
+        sol = solver.solution
+        return solver.info, sol.x, sol.y
+
+    def _solve_public(self, xw: FloatArray | None, yw: FloatArray | None) -> tuple[Any, Any, Any]:
+        """One solve through the public ``osqp.OSQP`` API; returns (info, x, y)."""
+        prob = self._prob
+        prob.update(q=self._q, l=self._l, u=self._u)
+        if xw is not None:
+            prob.warm_start(x=xw, y=yw)
+        res = prob.solve(raise_error=False)
+        return res.info, res.x, res.y
+
     def solve(self, z0: FloatArray, r: FloatArray, du_prev: FloatArray) -> MPCPlan:
         """Solve the MPC problem (or fall back; never raises on a solver failure).
 
@@ -327,22 +353,18 @@ class LinearMPC(PlanFallback):
         np.add(qp.u0, d[n: n + m] if self._shared_lu else d[n + m:], out=self._u)
         solver = self._solver
         warm = self.settings.osqp.warm_start
+        xw_: FloatArray | None = None
+        yw_: FloatArray | None = None
         if warm:
-            xw, yw = self._shifted_guess(z0, r) if self._x_prev is not None else self._lqr_guess(z0, r)
+            xw_, yw_ = self._shifted_guess(z0, r) if self._x_prev is not None else self._lqr_guess(z0, r)
         if solver is not None:  # osqp >= 1.0 extension object: same calls without the wrapper's copies
-            solver.update_data_vec(q=self._q, l=self._l, u=self._u)
-            if warm:
-                solver.warm_start(xw, yw)
-            solver.solve()
-            info, sol = solver.info, solver.solution
-            x, y = sol.x, sol.y
+            try:
+                info, x, y = self._solve_private(solver, xw_, yw_)
+            except (AttributeError, TypeError):  # private API changed: use the public one from now on
+                self._solver = None
+                info, x, y = self._solve_public(xw_, yw_)
         else:
-            prob = self._prob
-            prob.update(q=self._q, l=self._l, u=self._u)
-            if warm:
-                prob.warm_start(x=xw, y=yw)
-            res = prob.solve(raise_error=False)
-            info, x, y = res.info, res.x, res.y
+            info, x, y = self._solve_public(xw_, yw_)
         status_val = int(info.status_val)
         accepted = status_val == _SOLVED or (status_val == _SOLVED_INACCURATE
                                              and self.settings.osqp.accept_inaccurate)

@@ -4,7 +4,9 @@
 the references and records the sequence of problems ``(z0, r, du_prev)``; :func:`replay` solves that
 same sequence with any solver object (``LinearMPC`` warm or cold, ``CvxpyMPC``) and returns the wall
 times and iterations, so that every solver sees identical problems. :func:`run_mpc_bench` tabulates
-this over models and horizons. Times are wall-clock per ``solve`` call including the Python update
+this over models and horizons, for an explicit plant or an aircraft at its scenario trim
+(:func:`aircraft_plant`), optionally with the first-move accuracy against reference solves
+(:func:`first_move_errors`). Times are wall-clock per ``solve`` call including the Python update
 path [s]; set ``OPENBLAS_NUM_THREADS=1`` before importing numpy for stable numbers.
 """
 
@@ -44,8 +46,9 @@ def default_plant() -> LinearSystemLike:
     return load_seed001_plant(DEFAULT_TABLE)
 
 
-#: Tolerances of the reference solve that the plans' accuracy is measured against.
-REFERENCE_OSQP = OSQPSettings(eps_abs=1e-8, eps_rel=1e-8, polish=True, max_iter=100000, check_termination=25,
+#: Tolerances of the reference solve that the plans' accuracy is measured against (cold, polished; on the
+#: Cessna transients its first moves were within ~1e-6 of solves to 1e-8, at a sixth of the cost).
+REFERENCE_OSQP = OSQPSettings(eps_abs=1e-6, eps_rel=1e-6, polish=True, max_iter=100000, check_termination=25,
                               warm_start=False)
 
 
@@ -84,7 +87,7 @@ def aircraft_plant(aircraft: str, N: int = 30, model: str = "full") -> tuple[Lin
 
 def first_move_errors(lin: LinearSystemLike, settings: MPCSettings,
                       problems: list[tuple[FloatArray, FloatArray, FloatArray]], u_first: FloatArray) -> FloatArray:
-    """Largest deviation [rad, -] of each first move from the cold solve to ~1e-8 (:data:`REFERENCE_OSQP`).
+    """Largest deviation [rad, -] of each first move from a cold, polished solve to 1e-6 (:data:`REFERENCE_OSQP`).
 
     Parameters
     ----------
@@ -194,8 +197,8 @@ def replay_lockstep(solvers: list[Any], problems: list[tuple[FloatArray, FloatAr
 
 
 def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps: int | None,
-              base: MPCSettings | None = None, cvxpy_solver: str = "OSQP", repeats: int = 1,
-              accuracy: bool = True) -> dict[str, Any]:
+              base: MPCSettings | None = None, cvxpy_solver: str = "OSQP", repeats: int = 3,
+              accuracy: bool = False) -> dict[str, Any]:
     """One benchmark row (see :func:`run_mpc_bench`)."""
     from fwctl.design.mpc_cvxpy import CvxpyMPC  # cvxpy import is slow; only when benchmarking
 
@@ -207,9 +210,10 @@ def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps
     moves: list[Any] = []
     tw, iw, fw = replay(warm, problems, moves)
     inaccurate = int(warm.inaccurate)
-    # further passes (same problems, same iterations: reset restores rho) only for the p99 over passes
-    p99s = [float(np.percentile(tw, 99))] + [float(np.percentile(replay(warm, problems)[0], 99))
-                                             for _ in range(max(1, repeats) - 1)]
+    # further passes solve the same problems with the same iterations (reset restores an adapted rho);
+    # the median over passes of each pass's median / p99 is what a load burst on a shared machine
+    # hardly moves (one burst during a 300-solve pass can set that pass's p99 by itself)
+    passes = [tw] + [replay(warm, problems)[0] for _ in range(max(1, int(repeats)) - 1)]
     tc, ic, _ = replay(cold, problems)
     o = st.osqp
     opts = ({"eps_abs": o.eps_abs, "eps_rel": o.eps_rel, "max_iter": o.max_iter, "polishing": o.polish}
@@ -218,14 +222,14 @@ def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps
     sub = problems if cvxpy_steps is None else problems[: max(1, min(cvxpy_steps, len(problems)))]
     replay(cv, sub[:1])  # first solve includes cvxpy's one-off compilation; not a per-step cost
     (to, _, _), (tx, _, _) = replay_lockstep([LinearMPC(lin, st), cv], sub)
-    osqp_med = float(np.median(tw))
-    return {"model": model, "N": N, "osqp_median_s": osqp_med, "osqp_p99_s": float(np.percentile(tw, 99)),
+    return {"model": model, "N": N, "osqp_median_s": float(np.median([np.median(t) for t in passes])),
+            "osqp_p99_s": float(np.median([np.percentile(t, 99) for t in passes])),
             "cvxpy_median_s": float(np.median(tx)), "ratio": float(np.median(tx)) / float(np.median(to)),
             "osqp_lockstep_median_s": float(np.median(to)),
             "warm_iters_median": float(np.median(iw)), "cold_iters_median": float(np.median(ic)),
             "cold_median_s": float(np.median(tc)), "fallbacks": fw, "n_var": warm.qp.n, "n_con": warm.qp.m,
             "steps": len(problems), "cvxpy_steps": len(sub), "cvxpy_solver": cvxpy_solver,
-            "osqp_p99_median_of_passes_s": float(np.median(p99s)), "passes": len(p99s),
+            "osqp_p99_first_pass_s": float(np.percentile(tw, 99)), "passes": len(passes),
             "warm_iters_p99": float(np.percentile(iw, 99)), "warm_iters_max": int(np.max(iw)),
             "inaccurate": inaccurate, **_accuracy(lin, st, problems, moves, accuracy)}
 
@@ -242,7 +246,7 @@ def _accuracy(lin: LinearSystemLike, st: MPCSettings, problems: list[tuple[Float
 def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tuple[int, ...] = (10, 30, 50),
                   steps: int = 300, cvxpy_steps: int | None = None, lin: LinearSystemLike | None = None,
                   settings: MPCSettings | None = None, cvxpy_solver: str = "OSQP", aircraft: str | None = None,
-                  repeats: int = 1, accuracy: bool = True) -> list[dict[str, Any]]:
+                  repeats: int = 3, accuracy: bool = False) -> list[dict[str, Any]]:
     """Benchmark the OSQP MPC against the cvxpy twin on a closed-loop transient of the linear plant.
 
     Parameters
@@ -267,20 +271,22 @@ def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tu
     aircraft : str, optional
         Benchmark this aircraft at the standard scenarios' trim (:func:`aircraft_plant`).
     repeats : int
-        Passes of the warm OSQP replay; ``osqp_p99_median_of_passes_s`` is the median over passes of
-        the per-pass p99 (less sensitive to a load burst than the single-pass ``osqp_p99_s``).
+        Passes of the warm OSQP replay (identical problems and iterations); ``osqp_median_s`` and
+        ``osqp_p99_s`` are the medians over passes of each pass's median / p99, ``osqp_p99_first_pass_s``
+        the p99 of the first pass alone (what ``osqp_p99_s`` was before; one load burst can set it).
     accuracy : bool
-        Also measure the first moves of the warm replay against solves to ~1e-8
-        (:func:`first_move_errors`; fields ``first_move_err_median / _p99 / _max`` [rad, -]).
+        Also measure the first moves of the warm replay against reference solves
+        (:func:`first_move_errors`; fields ``first_move_err_median / _p99 / _max`` [rad, -]); costs
+        ~1-5 s per row.
 
     Returns
     -------
     list of dict
         One row per (model, N): ``model, N, osqp_median_s, osqp_p99_s, cvxpy_median_s, ratio,
         warm_iters_median, cold_iters_median`` plus ``cold_median_s, fallbacks, n_var, n_con, steps,
-        cvxpy_steps, cvxpy_solver, osqp_p99_median_of_passes_s, passes, warm_iters_p99, warm_iters_max,
-        inaccurate``, the accuracy fields and ``aircraft`` (None for an explicit / default plant).
-        OSQP times and iterations are over all ``steps`` problems (first pass); the
+        cvxpy_steps, cvxpy_solver, osqp_p99_first_pass_s, passes, warm_iters_p99, warm_iters_max,
+        inaccurate``, the accuracy fields if requested and ``aircraft`` (None for an explicit / default
+        plant). OSQP times and iterations are over all ``steps`` problems; the
         ratio is cvxpy median / OSQP median over the first ``cvxpy_steps`` problems solved in lockstep
         (:func:`replay_lockstep`), ``cvxpy_median_s`` over the same subset.
     """
