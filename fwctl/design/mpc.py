@@ -27,8 +27,11 @@ Solver settings (:class:`OSQPSettings`) were chosen on the closed-loop transient
 scenarios of both aircraft: initial rho 0.1 with a fixed adaptation interval, over-relaxation 1.4, no
 duality-gap termination check, termination checked every 3 iterations, no wall-clock cap. Against the
 former rho 0.3 / alpha 1.6 / duality-gap check / every 5 iterations this cut the p99 solve time on the
-Cessna transient (full model, N = 30) from 1.3 ms to ~0.45 ms and the longest closed-loop solves of
-the standard scenarios from 255-400 ADMM iterations to under 90.
+bench transients (full model, N = 30) from 1.3 to 0.5 ms (Cessna) and 0.74 to 0.5 ms (Aerosonde), the
+median from 0.19 to 0.15 ms and 0.26 to 0.19 ms, and the longest closed-loop solves of the standard
+scenarios from 255-260 ADMM iterations to 27-69. The solver tolerance is unchanged (1e-3); the
+duality-gap check had made most solves more accurate than it (median first-move error 2e-5 against
+1e-3 now, on the Cessna transient) at the price of those long solves.
 
 Fallback (never raises on a failed solve): if OSQP does not return ``solved`` (or ``solved
 inaccurate``, accepted by default: see :class:`OSQPSettings`) -- max-iter, time limit (if set),
@@ -160,8 +163,9 @@ class LinearMPC(PlanFallback):
     -----
     The per-step path calls the OSQP extension object behind ``osqp.OSQP`` (``update_data_vec``,
     ``warm_start``, ``solve``, ``info``, ``solution``) directly when it exists (osqp >= 1.0), which skips
-    the Python wrapper's argument checks, copies and result namespace: measured 26-28 us per step
-    (10 %: median 0.200 vs 0.226 ms Cessna, 0.278 vs 0.307 ms Aerosonde, same iterations). If that
+    the Python wrapper's argument checks, copies and result namespace: measured 20-25 us per step
+    (11 %: median 0.162 vs 0.181 ms Cessna, 0.211 vs 0.236 ms Aerosonde, full model, N = 30, same
+    iterations). If that
     object is missing or its calls fail with ``AttributeError`` / ``TypeError`` (a changed private
     API), the solver switches for good to the public ``update`` / ``warm_start`` / ``solve``, which do
     the same solver calls.
