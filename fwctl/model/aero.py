@@ -19,17 +19,15 @@ import math
 from types import SimpleNamespace
 from typing import Any
 
-from fwctl.model.atmosphere import ISA
+from fwctl.model.atmosphere import STANDARD_ATMOSPHERE
 from fwctl.model.params import Aircraft
-
-_ISA = ISA()
 
 
 def density(ac: Aircraft, h: Any) -> Any:
     """Air density [kg/m^3] at altitude ``h`` [m] for the aircraft's atmosphere model."""
     if ac.atmosphere.model == "constant":
         return ac.atmosphere.rho
-    return _ISA.density(h)
+    return STANDARD_ATMOSPHERE.density(h)
 
 
 def stall_blend(alpha: Any, M: float, alpha0: float, ops: SimpleNamespace) -> Any:
