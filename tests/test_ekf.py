@@ -187,62 +187,103 @@ def test_joseph_form_keeps_covariance_symmetric_positive_definite(outage_flight)
     assert np.all(f.min_eig > 0)
 
 
-def test_nees_within_chi_square_bounds(models):
-    # Consistency on a matched model: the truth gets exactly the filter's process noise (additive white
-    # noise with the filter's Qd on the 12 states, random-walk wind, Gauss-Markov gusts) and the initial
-    # errors are drawn from the filter's P0. M = 8 independent seeded runs of 20 s in a turn; the NEES
-    # (17 dof) is sampled every 0.5 s after a 2 s burn-in. Per instant, M * ANEES ~ chi2(17 M), giving
-    # the 95 % band [13.2, 21.3]. The time average of ANEES is tested against that same band (it is
-    # conservative for an average of correlated samples; the chi2(17 M K) / (M K) band for K instants
-    # would wrongly treat the samples of one run as independent). Reached with these seeds: time average
-    # 19.2, 81 % of instants inside; with four other seed sets 16.1-18.9 and
-    # 89-100 %, so over all five 17.9, about 5 % above the 17 of a perfectly consistent filter. For
-    # these seeds e^2 / P averages 1.55 for roll (observed only through the dynamics and the GPS course,
-    # weakly) and 1.2-1.3 for pitch and position, ~1.0 elsewhere -- EKF linearization; the exact RK4
-    # Jacobian instead of F = I + A dt + (A dt)^2 / 2 gives the same (19.24 vs 19.25, M = 10). Hence the
-    # fraction threshold 0.7 rather than 0.95. P0 is small here (0.1 m/s, 0.6 deg): with the default P0 the first
-    # updates with the very precise accelerometers are strongly nonlinear and the filter is
-    # overconfident for ~20 s (a known EKF limitation; an iterated update would help).
-    model = models["aerosonde"]
+def _matched_monte_carlo(model, settings, M, T, seed0=100):
+    """NEES of M seeded runs of a matched model: (t, nees (M, n) 17 dof, attitude (phi, theta) NEES (M, n)).
+
+    The truth gets exactly the filter's noise models: additive white noise with the filter's Qd on the 12
+    states after each RK4 step, random-walk steady wind, first-order Gauss-Markov gusts with the filter's
+    sigma and L / Va; the initial errors of the 12 states, the wind and the gusts are drawn from the
+    filter's P0 (the default one: 0.5 m/s, 2 deg, 3 m/s wind, 1 m/s gusts). Aerosonde in a 300 m turn.
+    """
     tp = trim(model, 25.0, R=300.0)
     sp = SensorParams()
-    st = EKFSettings(velocity0_std=0.1, angle0_std=0.01, rate0_std=0.003, wind0_std=0.5, position0_std=0.3)
-    qc = st.process_intensities()
-    M, T, every, burn = 8, 20.0, 50, 2.0
+    qc = settings.process_intensities()
     n = int(round(T / DT)) + 1
-    nees = []
+    nees, att = np.empty((M, n)), np.empty((M, n))
     for run in range(M):
-        rng = np.random.default_rng(100 + run)
-        suite = SensorSuite(model.aircraft, sp, np.random.default_rng(1000 + run))
-        ekf = EKF(model, sp, st)
+        rng = np.random.default_rng(seed0 + run)
+        suite = SensorSuite(model.aircraft, sp, np.random.default_rng(seed0 + 900 + run))
+        ekf = EKF(model, sp, settings)
         e0 = np.sqrt(np.diag(ekf.initial_covariance())) * rng.standard_normal(NE)
         w = np.zeros(NW)
         w[0:2], w[3:6] = e0[12:14], e0[14:17]
         x, u = tp.x.copy(), tp.u
         ekf.reset(x + e0[:12], u)
-        row = []
         for k in range(n):
             if k:
                 x = model.step(x, u, DT, w) + np.sqrt(qc[:12] * DT) * rng.standard_normal(12)
                 w[0:2] += np.sqrt(qc[12:14] * DT) * rng.standard_normal(2)
-                kg = float(air_data(x, w, NUMPY)[0]) / st.gust_length
-                w[3:6] = math.exp(-kg * DT) * w[3:6] + st.gust_std * math.sqrt(-math.expm1(-2 * kg * DT)) * (
+                kg = float(air_data(x, w, NUMPY)[0]) / settings.gust_length
+                w[3:6] = math.exp(-kg * DT) * w[3:6] + settings.gust_std * math.sqrt(-math.expm1(-2 * kg * DT)) * (
                     rng.standard_normal(3)
                 )
             ekf.step(k * DT, suite.measure(k * DT, x, model.xdot(x, u, w), w), u)
-            if k % every == 0 and k * DT >= burn:
-                row.append(ekf.nees(x, w))
-        nees.append(row)
-    anees = np.mean(nees, axis=0)
+            nees[run, k] = ekf.nees(x, w)
+            e = ekf.x[X.PHI : X.THETA + 1] - x[X.PHI : X.THETA + 1]
+            att[run, k] = e @ np.linalg.solve(ekf.P[X.PHI : X.THETA + 1, X.PHI : X.THETA + 1], e)
+    return np.arange(n) * DT, nees, att
+
+
+def test_nees_within_chi_square_bounds(models):
+    # Standard NEES test (Bar-Shalom, Li & Kirubarajan 2001, sec. 5.4) on a matched model with the
+    # default P0, M = 24 seeded runs of 20 s, NEES sampled every 0.1 s after a 2 s burn-in (181
+    # instants). Per instant, M * ANEES ~ chi2(n M) for a consistent filter, n = 17 (12 states, wind,
+    # gusts) or 2 (phi, theta): the two-sided 95 % band is chi2.ppf([0.025, 0.975], n M) / M, i.e.
+    # [14.75, 19.41] and [1.28, 2.88].
+    # (1) 17 dof: fraction of instants inside the band, expected 95 %. The instants are correlated (slow
+    #     wind, gust and attitude errors), so the fraction from one seed set scatters: for this filter,
+    #     over 2000 random 24-run subsets of a 128-run Monte-Carlo, median 92 %, 5th percentile 72 %.
+    #     Threshold 0.85, a stated margin below 95 %. Reached with these seeds: 97.2 % (mean 17.11).
+    # (2) Time average of the ANEES inside the same band, for 17 dof and for the attitude, treating each
+    #     run as ONE independent sample (effective sample count M, conservative: the samples of one run
+    #     are correlated over seconds, so chi2(n M K) / (M K) for K instants would be far too narrow).
+    #     Over the random subsets the 24-run 17-dof time average ranges 15.1-17.7 (1-99 %), slightly
+    #     below 17: the GPS-error states start at 0.5 m in P0 while the simulated GPS errors start at
+    #     zero, and the GPS floor noise is not simulated, so position is conservatively modelled (pn, pe:
+    #     e^2 / P ~ 0.3). Reached: 17.11 and attitude 2.59 (band [1.28, 2.88]).
+    #     The attitude's per-instant fraction is not asserted: with 2 dof and errors correlated over the
+    #     whole run, one run of 24 with a sustained 2.7-sigma roll error (runs 2 and 4 here: time averages
+    #     7.7 and 6.6) moves the ANEES by 0.3; reached 69 % of instants in the band (bootstrap median
+    #     100 %, 5th percentile 78 %). Over the 128 runs the attitude ANEES is 2.09 (roll e^2 / P 1.07-1.16
+    #     after 2 s: about 10 % overconfident in roll, a residual of the first-order propagation).
+    # Before the second-order update (the same Monte-Carlo, first-order EKF): time average ~97 (M = 64)
+    # and 0 % of instants in the band; see test_first_order_filter_is_overconfident_with_default_p0.
+    model = models["aerosonde"]
+    M = 24
+    t, nees, att = _matched_monte_carlo(model, EKFSettings(), M, 20.0)
+    keep = (t >= 2.0 - 1e-9) & (np.arange(t.size) % 10 == 0)
+    for dof, data in ((NEES_DOF, nees), (2, att)):
+        anees = data[:, keep].mean(axis=0)
+        lo, hi = chi2.ppf([0.025, 0.975], dof * M) / M
+        avg = float(anees.mean())
+        assert lo < avg < hi, f"{dof} dof: time-averaged ANEES {avg:.2f} outside [{lo:.2f}, {hi:.2f}]"
+        if dof == NEES_DOF:
+            inside = float(np.mean((anees > lo) & (anees < hi)))
+            assert inside >= 0.85, f"{inside:.1%} of instants in [{lo:.2f}, {hi:.2f}] (mean {avg:.2f})"
+
+
+def test_first_order_filter_is_overconfident_with_default_p0(models):
+    # The cause of the start-up overconfidence, and that the test above can fail: the accelerometers pin
+    # the air-relative velocity v_b - R(attitude)^T wind - gusts (bilinear in attitude and wind) far
+    # more precisely than the product of the attitude and wind errors; the first-order EKF ignores that
+    # product. Same matched Monte-Carlo, M = 8, 5 s: reached ANEES (17 dof, 2-5 s) ~190 first-order vs
+    # ~17 second-order. Gate: first-order above the 95 % band of chi2(17 M) / M, second-order inside.
+    model = models["aerosonde"]
+    M = 8
     lo, hi = chi2.ppf([0.025, 0.975], NEES_DOF * M) / M
-    assert lo < anees.mean() < hi
-    assert np.mean((anees > lo) & (anees < hi)) >= 0.7
+    out = {}
+    for so in (False, True):
+        t, nees, _ = _matched_monte_carlo(model, EKFSettings(second_order=so), M, 5.0, seed0=500)
+        out[so] = float(nees[:, t >= 2.0 - 1e-9].mean())
+    assert out[False] > hi, out
+    assert lo < out[True] < hi, out
 
 
 def test_fast_filter_matches_filterpy_reference(models):
     # Same filter, three implementations: fused SX, fused compiled C, and filterpy's
     # ExtendedKalmanFilter with per-step CasADi Jacobians. 3 s of a turn in wind with an initial error
-    # (16 GPS updates). Reached: max difference 6e-13 in the Obs vector and 2e-13 in the state, 1e-14 in P.
+    # (16 GPS updates), default settings (second-order IMU update). Reached: max difference 2e-14 in the
+    # Obs vector, 5e-14 in the state, 2e-15 in P (first-order, before: 6e-13, 2e-13, 1e-14).
     # Tolerance 1e-9:
     # Cholesky solve vs filterpy's explicit inverse differ by rounding, amplified by S's condition number.
     model = models["aerosonde"]
@@ -356,12 +397,15 @@ def test_bad_input_raises(models):
         EKFSettings(backend="gpu")
     with pytest.raises(ValueError, match="velocity_noise_std"):
         EKFSettings(velocity_noise_std=-1.0)
+    with pytest.raises(ValueError, match="second_order"):
+        EKFSettings(second_order=1)
 
 
 def test_compiled_step_is_much_faster_than_filterpy():
     # Performance gate on ratios measured in the same run (robust on a shared machine). Reached on the
     # 2-core dev machine: filterpy ~280 us, SX ~120 us, compiled ~17 us per step (ratio ~17; target of
-    # the brief <= 50 us). Gate: compiled at least 5x faster than filterpy, SX not slower than it.
+    # the brief <= 50 us) before the second-order update (default since); with it compiled ~28 us vs
+    # 19 us without, same run. Gate: compiled at least 5x faster than filterpy, SX not slower than it.
     r = measure_ekf_step("aerosonde", n_steps=300, rounds=2)
     assert r["ratio_vs_filterpy"]["compiled"] > 5.0
     assert r["ratio_vs_filterpy"]["sx"] > 1.0
@@ -412,7 +456,7 @@ def test_iterated_update_reduces_first_update_overconfidence(models):
     sp = SensorParams()
     out = {}
     for it in (1, 2):
-        ekf = EKF(model, sp, EKFSettings(imu_iterations=it, backend="sx"))
+        ekf = EKF(model, sp, EKFSettings(imu_iterations=it, second_order=False, backend="sx"))
         vals = []
         for run in range(16):
             rng = np.random.default_rng(300 + run)

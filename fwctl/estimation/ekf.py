@@ -35,8 +35,25 @@ Both propagate at the IMU rate, update with the IMU/air-data vector every step a
 fix is present (a GPS outage simply means no GPS updates: the GPS-error states and the position drift
 grow in the covariance and collapse again when fixes return), wrap the heading and course residuals and
 the heading state with :func:`~fwctl.model.frames.wrap_pi`, and symmetrize ``P``. :class:`EKF` can
-also iterate the IMU/air-data update (``EKFSettings.imu_iterations``, iterated EKF), which tames the
-strongly nonlinear first updates after a large initialization error.
+also iterate the IMU/air-data update (``EKFSettings.imu_iterations``, iterated EKF).
+
+Consistency and the second-order term. The accelerometers (0.025 m/s^2) pin the air-relative velocity
+``v_b - R(phi, theta, psi)^T w - gusts`` to millimetres per second at every step, and that expression is
+bilinear in the attitude and the steady wind. Linearized at the estimate, the EKF ignores the product of
+the attitude error and the wind error (about 0.035 rad x 3 m/s = 0.1 m/s with the default initial
+covariance, i.e. tens of the accelerometers' standard deviations). The wind is not observable from one
+IMU sample (only the wind-plus-gust sum is), so relinearizing (the iterated EKF) cannot remove the term,
+and the filter becomes confidently wrong about the wind/gust split and the attitude: on a matched
+Monte-Carlo (truth driven by exactly the filter's noise models, initial errors drawn from the default
+``P0``) the first-order filter's average NEES (17 dof) is ~600 over the first 2 s and still ~64 at
+10-20 s. The second-order update (``EKFSettings.second_order``, default) adds the covariance of that
+curvature term to the innovation covariance, which removes the overconfidence: average NEES 17.2
+(M = 32 runs, after 2 s) and 17.5 over the first 2 s. The rest of the filter was checked on the same
+Monte-Carlo and is consistent: ``F = I + A dt + (A dt)^2 / 2`` vs the plant's RK4 and the discrete
+process noise ``Qd = Qc dt`` (the truth adds exactly that noise after each RK4 step) leave no visible
+bias; with a small initial covariance (where the bilinear term is negligible) the first-order filter's
+per-state ``e^2 / P`` are 0.75-1.2 with M = 128 (the "roll 1.55" of an 8-run Monte-Carlo was sampling
+noise: the roll error is correlated over the whole run).
 """
 
 from __future__ import annotations
@@ -106,6 +123,12 @@ class EKFSettings:
         Iterations of the IMU/air-data update: 1 is the EKF; 2 or more is the iterated EKF, which
         relinearizes the very precise accelerometer model at the posterior and so handles large initial
         errors (see :func:`fwctl.estimation.ekf_model._update`). Costs about 3 us per extra iteration.
+    second_order : bool
+        Add the second-order terms of the IMU/air-data model to its update (Gaussian second-order
+        filter, :func:`fwctl.estimation.ekf_model._second_order`): the expected curvature term shifts the
+        predicted measurement and its covariance ``tr(Z_i P Z_j P) / 2`` is added to the innovation
+        covariance. Without it the filter is overconfident (NEES ~6x its 17 dof after 20 s) when
+        started with the default initial covariance; see the module docstring. Costs about 9 us.
     backend : str
         ``"compiled"`` (C via the system compiler), ``"sx"`` (CasADi's SX virtual machine, about 8x
         slower) or ``"auto"`` (compiled if a compiler is found and compiles, else SX).
@@ -126,6 +149,7 @@ class EKFSettings:
     gps_error0_std: float = 0.5
     gps_position_floor_std: float = 0.05
     imu_iterations: int = 1
+    second_order: bool = True
     backend: str = "auto"
 
     def __post_init__(self) -> None:
@@ -134,6 +158,10 @@ class EKFSettings:
             if f.name == "backend":
                 if v not in BACKENDS:
                     raise ValueError(f"EKFSettings.backend must be one of {BACKENDS}, got {v!r}")
+                continue
+            if f.name == "second_order":
+                if not isinstance(v, bool):
+                    raise ValueError(f"EKFSettings.second_order must be a bool, got {v!r}")
                 continue
             if f.name == "imu_iterations":
                 if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -247,8 +275,9 @@ class EKF:
     Notes
     -----
     :meth:`step` does not copy the state between the fused calls: each reads and writes preallocated
-    arrays (two alternating buffers), so a step costs about 17 us compiled (median on the 2-core dev
-    machine; about 120 us on the SX virtual machine, 280 us for the filterpy reference). After an
+    arrays (two alternating buffers), so a step costs about 28 us compiled with the second-order term
+    (19 us without; medians on the 2-core dev machine, same run); about 120 us on the SX virtual machine
+    without it, 280 us for the filterpy reference. After an
     exception in :meth:`step` the filter must be :meth:`reset`.
 
     The aircraft parameters are constants in the traced expressions, so every distinct aircraft costs
@@ -294,17 +323,17 @@ class EKF:
         self._counts = np.zeros(4)  # steps, gps updates, sum NIS imu, sum NIS gps
 
     def _steps(self, backend: str) -> tuple[Any, Any, Any]:
-        it = self.settings.imu_iterations
+        it, so = self.settings.imu_iterations, self.settings.second_order
         if backend == "compiled" or (backend == "auto" and compiler() is not None):
             try:
-                steps = fused_steps(self.model, True, it)
+                steps = fused_steps(self.model, True, it, so)
                 self.backend = "compiled"
                 return steps
             except CompileError:
                 if backend == "compiled":
                     raise
         self.backend = "sx"
-        return fused_steps(self.model, False, it)
+        return fused_steps(self.model, False, it, so)
 
     def initial_covariance(self) -> NDArray[np.float64]:
         """Initial covariance of :meth:`reset`, shape (20, 20) (diagonal)."""

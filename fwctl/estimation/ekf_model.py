@@ -12,8 +12,9 @@ position covariance honest, since the GPS error is a slowly varying bias, not wh
 
 Two sets of CasADi functions are built from the same expressions:
 
-* building blocks (``fx``, ``hx_imu``, ``hx_gps``, ``obs``) returning predictions, Jacobians and noise
-  diagonals, for the filterpy reference filter;
+* building blocks (``fx``, ``hx_imu``, ``hx_gps``, ``obs``, ``second_imu``) returning predictions,
+  Jacobians, noise diagonals and the second-order terms of the IMU/air-data model, for the filterpy
+  reference filter;
 * fused steps (``predict``, ``update_imu``, ``update_gps``): the whole predict (RK4 propagation, its
   Jacobian and ``F P F' + Q``) and each whole update (innovation with wrapped angles, Cholesky solve of
   the innovation covariance, Joseph-form covariance, NIS, the Obs vector of the posterior) as one SX
@@ -212,34 +213,66 @@ def _backward(L: list[list[Any]], y: list[Any]) -> list[Any]:
     return x
 
 
-def _gain(P: ca.SX, H: ca.SX, rd: ca.SX) -> tuple[ca.SX, list[list[Any]]]:
-    """Kalman gain K = P H' S^-1 (Cholesky solve) and the Cholesky factor of S = H P H' + diag(rd)."""
+def _gain(P: ca.SX, H: ca.SX, rd: ca.SX, S2: ca.SX | None = None) -> tuple[ca.SX, list[list[Any]]]:
+    """Kalman gain K = P H' S^-1 (Cholesky solve) and the Cholesky factor of S = H P H' + diag(rd) [+ S2]."""
     m = H.shape[0]
     HP = ca.mtimes(H, P)  # (m, n)
     S = ca.mtimes(HP, H.T) + ca.diag(rd)
+    if S2 is not None:
+        S = S + S2
     L = _cholesky(0.5 * (S + S.T))
     cols = [ca.vertcat(*_backward(L, _forward(L, [HP[i, j] for i in range(m)]))) for j in range(NE)]
     return ca.horzcat(*cols).T, L  # K^T = S^{-1} H P, column by column of H P
 
 
+def _second_order(z: ca.SX, x: ca.SX, P: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """Second-order terms of a measurement ``z(x)`` under ``x ~ N(xhat, P)``: mean shift and covariance.
+
+    With the Hessians ``Z_i`` of each component, ``E[z_i] = z_i(xhat) + tr(Z_i P) / 2`` and the
+    second-order term adds ``tr(Z_i P Z_j P) / 2`` to the innovation covariance (the Gaussian
+    second-order filter, Bar-Shalom, Li & Kirubarajan 2001, sec. 10.3.2). Components that are linear in
+    ``x`` have structurally zero Hessians and cost nothing.
+    """
+    m = z.shape[0]
+    ZP = []
+    for i in range(m):
+        Zi = ca.hessian(z[i], x)[0]
+        ZP.append(None if Zi.nnz() == 0 else ca.mtimes(Zi, P))
+    mean = ca.vertcat(*[ca.SX(0) if A is None else 0.5 * ca.trace(A) for A in ZP])
+    S2 = ca.SX.zeros(m, m)
+    for i in range(m):
+        for j in range(i, m):
+            if ZP[i] is None or ZP[j] is None:
+                continue
+            v = 0.5 * ca.sum1(ca.sum2(ZP[i] * ZP[j].T))  # tr(Z_i P Z_j P) / 2
+            S2[i, j] = v
+            S2[j, i] = v
+    return mean, S2
+
+
 def _update(
-    x: ca.SX, P: ca.SX, z: ca.SX, h: Any, angles: tuple[int, ...], iterations: int = 1
+    x: ca.SX, P: ca.SX, z: ca.SX, h: Any, angles: tuple[int, ...], iterations: int = 1, second: Any = None
 ) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
     """Joseph-form EKF update; returns (x_post, P_post, innovation, NIS).
 
     ``h(x) -> (zhat, H, rd)``. With ``iterations > 1`` it is the iterated EKF (Gauss-Newton on the
     posterior): ``x_{i+1} = x + K_i (z - h(x_i) - H_i (x - x_i))`` with ``K_i``, ``H_i`` at ``x_i``, and the
     Joseph form with the last gain. The innovation and NIS returned are those of the prior (first
-    iteration), whose chi-square distribution does not depend on the iterations.
+    iteration), whose chi-square distribution does not depend on the iterations. ``second(x, P) ->
+    (mean shift, S2)`` (see :func:`_second_order`), evaluated at the prior, adds the second-order terms
+    (S2 enters the Joseph form as measurement noise).
     """
     xi = x
     y0 = nis = K = H = rd = None
+    dz, S2 = (None, None) if second is None else second(x, P)
     for it in range(iterations):
         zhat, H, rd = h(xi)
         y = z - zhat
+        if dz is not None:
+            y = y - dz
         for i in angles:
             y[i] = _wrap(y[i])
-        K, L = _gain(P, H, rd)
+        K, L = _gain(P, H, rd, S2)
         if it == 0:
             y0 = y
             v = _forward(L, [y[i] for i in range(y.shape[0])])
@@ -250,7 +283,10 @@ def _update(
     xp = ca.SX(xi)
     xp[E.PSI] = _wrap(xp[E.PSI])
     G = ca.SX.eye(NE) - ca.mtimes(K, H)
-    Pp = _symmetric(ca.mtimes(ca.mtimes(G, P), G.T) + ca.mtimes(K * ca.repmat(rd.T, NE, 1), K.T))
+    KR = ca.mtimes(K * ca.repmat(rd.T, NE, 1), K.T)
+    if S2 is not None:
+        KR = KR + ca.mtimes(ca.mtimes(K, S2), K.T)
+    Pp = _symmetric(ca.mtimes(ca.mtimes(G, P), G.T) + KR)
     return xp, Pp, y0, nis
 
 
@@ -263,9 +299,11 @@ class Functions:
         The compiled model whose expressions are traced.
     imu_iterations : int
         Iterations of the IMU/air-data update (1: EKF; more: iterated EKF).
+    second_order : bool
+        Add the second-order terms of the IMU/air-data model to its update (:func:`_second_order`).
     """
 
-    def __init__(self, model: Model, imu_iterations: int = 1) -> None:
+    def __init__(self, model: Model, imu_iterations: int = 1, second_order: bool = False) -> None:
         if isinstance(imu_iterations, bool) or not isinstance(imu_iterations, int) or imu_iterations < 1:
             raise ValueError(f"imu_iterations must be an integer >= 1, got {imu_iterations!r}")
         self.model = model
@@ -289,11 +327,19 @@ class Functions:
         self.hx_imu = ca.Function("ekf_hx_imu", [x, u, pi], [hi, Hi, ri], ["x", "u", "prm"], ["z", "H", "rd"])
         self.hx_gps = ca.Function("ekf_hx_gps", [x, pg], [hg, Hg, rg], ["x", "prm"], ["z", "H", "rd"])
         self.obs = ca.Function("ekf_obs", [x], [obs], ["x"], ["y"])
+        dz, S2 = _second_order(hi, x, P)
+        self.second_imu = ca.Function(
+            "ekf_second_imu", [x, u, P, pi], [dz, S2], ["x", "u", "P", "prm"], ["dz", "S2"]
+        )  # fmt: skip
         # fused steps
         Pn = _symmetric(ca.mtimes(ca.mtimes(F, P), F.T) + ca.diag(qd))
         self.predict = ca.Function("ekf_predict", [x, P, u, pp], [xn, Pn], ["x", "P", "u", "prm"], ["xn", "Pn"])
         hx_imu, hx_gps = self.hx_imu, self.hx_gps
-        xi, Pi, yi, nisi = _update(x, P, zi, lambda xx: hx_imu(xx, u, pi), IMU_ANGLE_INDEX, imu_iterations)
+        second_imu = self.second_imu
+        second = (lambda xx, PP: second_imu(xx, u, PP, pi)) if second_order else None
+        xi, Pi, yi, nisi = _update(
+            x, P, zi, lambda xx: hx_imu(xx, u, pi), IMU_ANGLE_INDEX, imu_iterations, second
+        )
         self.update_imu = ca.Function(
             "ekf_update_imu", [x, P, u, zi, pi], [xi, Pi, yi, nisi, ca.substitute(obs, x, xi)],
             ["x", "P", "u", "z", "prm"], ["xp", "Pp", "y", "nis", "obs"],
@@ -306,14 +352,14 @@ class Functions:
 
 
 @lru_cache(maxsize=8)
-def functions(model: Model, imu_iterations: int = 1) -> Functions:
+def functions(model: Model, imu_iterations: int = 1, second_order: bool = False) -> Functions:
     """Cached :class:`Functions` of ``model``."""
-    return Functions(model, imu_iterations)
+    return Functions(model, imu_iterations, second_order)
 
 
 @lru_cache(maxsize=8)
 def fused_steps(
-    model: Model, compiled: bool, imu_iterations: int = 1
+    model: Model, compiled: bool, imu_iterations: int = 1, second_order: bool = False
 ) -> tuple[ca.Function, ca.Function, ca.Function]:
     """(predict, update_imu, update_gps) of ``model``: SX, or compiled to C (cached on disk and per process).
 
@@ -322,7 +368,7 @@ def fused_steps(
     CompileError
         If ``compiled`` and no compiler is available or compilation fails.
     """
-    fn = functions(model, imu_iterations)
+    fn = functions(model, imu_iterations, second_order)
     steps = [fn.predict, fn.update_imu, fn.update_gps]
     if compiled:
         steps = compile_functions(steps)

@@ -52,7 +52,10 @@ class FilterpyEKF:
 
     Parameters are those of :class:`EKF`; the backend setting is ignored (the building blocks run on the
     SX virtual machine with numpy arguments, one CasADi call each for ``F``, ``H_imu``, ``H_gps`` and Obs),
-    and ``imu_iterations`` must be 1 (filterpy's EKF has no iterated update).
+    and ``imu_iterations`` must be 1 (filterpy's EKF has no iterated update). With
+    ``settings.second_order`` (the default) the IMU/air-data update adds the second-order terms of the
+    ``second_imu`` building block: the mean shift to the predicted measurement and ``S2`` to filterpy's
+    ``R`` (so its Joseph form carries ``K S2 K'`` as the fused update does).
     """
 
     uses_truth = False
@@ -99,10 +102,13 @@ class FilterpyEKF:
         self._t = float(t0)
         self._counts[:] = 0.0
 
-    def _update(self, z: NDArray, zhat: Any, H: Any, rd: Any, residual: Any) -> float:
+    def _update(self, z: NDArray, zhat: Any, H: Any, rd: Any, residual: Any, second: Any = None) -> float:
         kf = self._kf
-        Hm, zc = np.asarray(H), np.asarray(zhat)
-        kf.update(z.reshape(-1, 1), lambda _x: Hm, lambda _x: zc, R=np.diag(np.asarray(rd).ravel()), residual=residual)
+        Hm, zc, R = np.asarray(H), np.asarray(zhat), np.diag(np.asarray(rd).ravel())
+        if second is not None:  # second-order terms: mean shift of zhat, S2 added as measurement noise
+            zc = zc + np.asarray(second[0])
+            R = R + np.asarray(second[1])
+        kf.update(z.reshape(-1, 1), lambda _x: Hm, lambda _x: zc, R=R, residual=residual)
         kf.x[E.PSI, 0] = wrap_pi(kf.x[E.PSI, 0])
         kf.P = 0.5 * (kf.P + kf.P.T)
         y = kf.y.ravel()
@@ -129,7 +135,8 @@ class FilterpyEKF:
         zhat, H, rd = self._fn.hx_imu(kf.x.ravel(), u, self._pi)
         c = self._counts
         c[0] += 1
-        c[2] += self._update(z, zhat, H, rd, self._res_imu)
+        second = self._fn.second_imu(kf.x.ravel(), u, kf.P, self._pi) if self.settings.second_order else None
+        c[2] += self._update(z, zhat, H, rd, self._res_imu, second)
         if meas.gps is not None:
             zg = meas.gps.as_array()
             zhat, H, rd = self._fn.hx_gps(kf.x.ravel(), self._pg)
