@@ -105,9 +105,10 @@ CASES = {
 
 @pytest.mark.parametrize("case", list(CASES), ids=list(CASES))
 def test_accuracy_in_steady_wind(models, case):
-    # 60 s, steady wind (4, -3) m/s unknown to the filter at start, seed 1. Reached (RMS over the run):
-    # roll 0.07-0.23 deg, pitch 0.05-0.17 deg, heading 0.04 deg, course 0.05-0.12 deg, horizontal
-    # position 0.12-0.21 m, Va 0.03-0.04 m/s (the model is exact, so the filter's dead reckoning is good).
+    # 60 s, steady wind (4, -3) m/s unknown to the filter at start, seed 1. Reached (RMS over the run,
+    # second-order update): roll 0.05-0.08 deg, pitch 0.05-0.07 deg, heading 0.04 deg, course 0.05-0.11
+    # deg, horizontal position 0.12-0.20 m, Va 0.03-0.04 m/s (first-order before: roll up to 0.23, pitch
+    # up to 0.17 deg; the model is exact, so the filter's dead reckoning is good).
     # Bounds from the brief: 1 deg, 1 deg, 3 deg, 3 deg, 3 m; Va 0.5 m/s.
     name, Va, alt, R, doublets = CASES[case]
     psi0 = 3.0 if case == "aerosonde-turn-R300" else 0.0
@@ -131,9 +132,10 @@ def test_accuracy_in_steady_wind(models, case):
 def test_accuracy_in_light_turbulence(models, name):
     # Dryden "light" turbulence plus the steady wind, level flight with doublets, 60 s, seed 2. The gust
     # states are tuned to the Dryden band of the altitude (low: L = 200 m, sigma ~1 m/s; medium: L = 533 m,
-    # sigma 1.5 m/s). Reached (RMS over the run): Aerosonde roll 0.31, pitch 0.52 deg; Cessna roll 0.70,
-    # pitch 0.22 deg -- dominated by the first ~10 s while the gust estimates converge from zero (after
-    # 10 s: 0.1-0.3 deg); heading 0.05, course 0.08-0.22 deg; position 0.2-0.3 m.
+    # sigma 1.5 m/s). Reached (RMS over the run, second-order update): Aerosonde roll 0.17, pitch 0.12
+    # deg; Cessna roll 0.31, pitch 0.22 deg (after 10 s: 0.08-0.15 deg); heading 0.04, course 0.08-0.22
+    # deg; position 0.2-0.3 m. First-order before: Aerosonde 0.31 / 0.52, Cessna 0.70 / 0.22 deg, the
+    # first ~10 s dominated by the start-up overconfidence while the wind/gust split converges.
     # Bounds: 1 deg attitude, 3 deg heading/course, 3 m position.
     if name == "aerosonde":
         Va, alt, st = 25.0, 100.0, EKFSettings(gust_length=200.0, gust_std=1.0)
