@@ -121,8 +121,12 @@ class EKFSettings:
         (keeps the innovation covariance well conditioned).
     imu_iterations : int
         Iterations of the IMU/air-data update: 1 is the EKF; 2 or more is the iterated EKF, which
-        relinearizes the very precise accelerometer model at the posterior and so handles large initial
-        errors (see :func:`fwctl.estimation.ekf_model._update`). Costs about 3 us per extra iteration.
+        relinearizes the very precise accelerometer model at the posterior (see
+        :func:`fwctl.estimation.ekf_model._update`). Costs about 3 us per extra iteration. It does not
+        cure the start-up overconfidence (the wind is not observable within one update): on the matched
+        Monte-Carlo of the tests (default P0, M = 32) the first-order filter's average NEES after 2 s is
+        24.6 with 2 iterations (97.5 with 1; 3 or 5 iterations: no better), and with ``second_order``
+        2 iterations give 18.2 against 17.2 for 1, so 1 stays the default.
     second_order : bool
         Add the second-order terms of the IMU/air-data model to its update (Gaussian second-order
         filter, :func:`fwctl.estimation.ekf_model._second_order`): the expected curvature term shifts the
