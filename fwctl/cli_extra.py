@@ -29,9 +29,18 @@ def _add_simulate(sub: Any) -> None:
     p.add_argument("--plot", default=None, metavar="FILE.png")
 
 
-def _check(value: str | None, valid: tuple[str, ...], what: str) -> None:
+def _check(value: str | None, valid: tuple[str, ...], what: str, command: str = "simulate") -> None:
+    """Raise CLIError naming the valid choices when ``value`` is not one of them (None passes)."""
     if value is not None and value not in valid:
-        raise CLIError(f"fwctl simulate: unknown {what} {value!r}; valid: {', '.join(valid)}")
+        raise CLIError(f"fwctl {command}: unknown {what} {value!r}; valid: {', '.join(valid)}")
+
+
+def _names(csv: str, valid: tuple[str, ...], what: str, command: str) -> tuple[str, ...]:
+    """A comma-separated list of names, each checked by :func:`_check`."""
+    out = tuple(x.strip() for x in csv.split(",") if x.strip())
+    for x in out:
+        _check(x, valid, what, command)
+    return out
 
 
 def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
@@ -102,19 +111,12 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     from fwctl.reports.compare import CompareConfig, run_comparison, write_report
     from fwctl.sim.scenario import SCENARIOS
 
-    def names(s: str, valid: tuple[str, ...], what: str) -> tuple[str, ...]:
-        out = tuple(x.strip() for x in s.split(",") if x.strip())
-        for x in out:
-            if x not in valid:
-                raise CLIError(f"fwctl compare: unknown {what} {x!r}; valid: {', '.join(valid)}")
-        return out
-
     cfg = CompareConfig(
         aircraft=(args.aircraft,) if args.aircraft else ("aerosonde", "cessna172"),
-        controllers=names(args.controllers, CONTROLLERS, "controller"),
-        scenarios=names(args.scenarios, SCENARIOS, "scenario") if args.scenarios else SCENARIOS,
-        estimators=names(args.estimators, ESTIMATORS, "estimator"),
-        turbulence=names(args.turbulence, LEVELS, "wind level"),
+        controllers=_names(args.controllers, CONTROLLERS, "controller", "compare"),
+        scenarios=_names(args.scenarios, SCENARIOS, "scenario", "compare") if args.scenarios else SCENARIOS,
+        estimators=_names(args.estimators, ESTIMATORS, "estimator", "compare"),
+        turbulence=_names(args.turbulence, LEVELS, "wind level", "compare"),
         seed=args.seed,
     )
     t0 = time.perf_counter()
@@ -159,12 +161,10 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
     from fwctl.reports.montecarlo import run_montecarlo
     from fwctl.sim.scenario import SCENARIOS
 
-    ctrls = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
-    for c in ctrls:
-        _check(c, CONTROLLERS, "controller")
-    _check(args.scenario, SCENARIOS, "scenario")
-    _check(args.wind, LEVELS, "wind level")
-    _check(args.estimator, ESTIMATORS, "estimator")
+    ctrls = _names(args.controllers, CONTROLLERS, "controller", "montecarlo")
+    _check(args.scenario, SCENARIOS, "scenario", "montecarlo")
+    _check(args.wind, LEVELS, "wind level", "montecarlo")
+    _check(args.estimator, ESTIMATORS, "estimator", "montecarlo")
     if args.runs < 1:
         raise CLIError("fwctl montecarlo: --runs must be >= 1")
     load_aircraft(args.aircraft)  # fail fast on a bad file
@@ -203,9 +203,7 @@ def cmd_bench(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl bench``: the requested benchmark sections."""
     from fwctl.bench import SECTIONS, run_bench
 
-    secs = tuple(s.strip() for s in args.sections.split(",") if s.strip())
-    for s in secs:
-        _check(s, SECTIONS, "bench section")
+    secs = _names(args.sections, SECTIONS, "bench section", "bench")
     return run_bench(secs, quick=args.quick)
 
 
