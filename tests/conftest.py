@@ -32,6 +32,20 @@ def seed_table_variant(ac: Aircraft) -> Aircraft:
     return dataclasses.replace(ac, aero=dataclasses.replace(a, CD_alpha=-a.CD_alpha, CD_delta_e=-a.CD_delta_e))
 
 
+def trim_ref(sim):
+    """The reference that holds a linear simulator at its current outputs (altitude, course, Va, sideslip)."""
+    import numpy as np
+
+    from fwctl.design.protocol import NREF, Ref
+    from fwctl.model.state import Obs
+
+    y = sim.observe()
+    ref = np.zeros(NREF)
+    ref[Ref.ALTITUDE], ref[Ref.COURSE] = -y[Obs.PD], y[Obs.CHI]
+    ref[Ref.AIRSPEED], ref[Ref.SIDESLIP] = y[Obs.VA], y[Obs.BETA]
+    return ref
+
+
 @pytest.fixture(scope="session")
 def aerosonde() -> Aircraft:
     return load_aircraft("aerosonde")

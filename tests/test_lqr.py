@@ -8,6 +8,7 @@ from pathlib import Path
 import control
 import numpy as np
 import pytest
+from conftest import trim_ref
 
 from fwctl.design.linear_common import (
     ActuatorLimits,
@@ -37,13 +38,6 @@ DT = 0.05
 def cessna() -> LinearPlant:
     return load_seed001_plant(TABLE)
 
-
-def trim_ref(sim: LinearSimulator) -> np.ndarray:
-    y = sim.observe()
-    ref = np.zeros(NREF)
-    ref[Ref.ALTITUDE], ref[Ref.COURSE] = -y[Obs.PD], y[Obs.CHI]
-    ref[Ref.AIRSPEED], ref[Ref.SIDESLIP] = y[Obs.VA], y[Obs.BETA]
-    return ref
 
 
 def run(ctrl, sim: LinearSimulator, ref: np.ndarray, steps: int):

@@ -8,11 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import trim_ref
 
 from fwctl.design.linear_common import BrysonWeights, LinearPlant, LinearSimulator, load_seed001_plant, wrap_pi
 from fwctl.design.mpc import LinearMPC, MPCController, MPCSettings, OSQPSettings, SoftConstraints, plan_violation
 from fwctl.design.mpc_cvxpy import CvxpyMPC, CvxpyMPCController
-from fwctl.design.protocol import NREF, Controller, Ref
+from fwctl.design.protocol import Controller, Ref
 from fwctl.model.state import NX, Ctrl, Obs, X
 
 TABLE = Path(__file__).parent / "reference" / "cessna172_seed001_AB.toml"
@@ -36,13 +37,6 @@ def random_problem(rng: np.random.Generator, mpc: LinearMPC):
     du_prev = rng.uniform(mpc.lo_u, mpc.hi_u) * 0.5
     return z0, r, du_prev
 
-
-def trim_ref(sim: LinearSimulator) -> np.ndarray:
-    y = sim.observe()
-    ref = np.zeros(NREF)
-    ref[Ref.ALTITUDE], ref[Ref.COURSE] = -y[Obs.PD], y[Obs.CHI]
-    ref[Ref.AIRSPEED], ref[Ref.SIDESLIP] = y[Obs.VA], y[Obs.BETA]
-    return ref
 
 
 @pytest.mark.parametrize("model", ["lon", "lat", "full"])
