@@ -285,8 +285,8 @@ class EKF:
     exception in :meth:`step` the filter must be :meth:`reset`.
 
     The aircraft parameters are constants in the traced expressions, so every distinct aircraft costs
-    one trace and, compiled, one C build (about 5 s, then cached on disk): give the filter the nominal
-    model, not a per-run perturbed one.
+    one trace and, compiled, one C build (about 17 s with the second-order update, then cached on disk):
+    give the filter the nominal model, not a per-run perturbed one.
     """
 
     uses_truth = False
