@@ -208,6 +208,22 @@ class PIDController:
         """Clear integrators, filters, zone and counters; the next step starts from trim."""
         self._s = _State()
 
+    def discrete_coefficients(self) -> dict[str, Any]:
+        """The per-sample filter coefficients the runtime applies (read by the linear analysis).
+
+        Returns
+        -------
+        dict
+            ``prefilter``: blend factors ``a`` (``f += a (command - f)`` each sample) of the course,
+            sideslip, altitude, airspeed-with-pitch and airspeed-with-throttle command prefilters (1.0 when a
+            prefilter is off); ``washout``: the yaw-damper low-pass blend factor; ``roll_model``: the exact
+            ZOH discretization ``(m00, m01, m10, m11, b0, b1)`` of the roll reference model
+            ``(phi_m, phi_m_dot)``; ``yaw_damper``: whether the rudder loop is the yaw damper.
+        """
+        keys = ("course", "sideslip", "altitude", "airspeed_pitch", "airspeed_throttle")
+        return {"prefilter": dict(zip(keys, self._pre, strict=True)), "washout": self._a_wo,
+                "roll_model": self._roll_model, "yaw_damper": self._yaw_damper}  # fmt: skip
+
     def stats(self) -> dict[str, Any]:
         """Step count, saturation fractions per input, command-limit fractions and altitude-zone usage."""
         s = self._s

@@ -1,0 +1,607 @@
+"""Every design as a linear discrete-time system with named signals, closed around the linear aircraft.
+
+The controllers run at their own sample period ``dt`` with the inputs held between samples (zero-order
+hold), which is what the harness flies; so the loop is analysed exactly as sampled data: the aircraft is the
+ZOH discretization of the linearization (:func:`plant_system`) at the controller's ``dt`` and the controller is
+its exact linear difference equation at the same ``dt``. Frequencies are in rad/s up to the Nyquist
+frequency ``pi / dt``.
+
+Signals (deviations from trim, SI units and radians): the actuator inputs ``delta_e, delta_a, delta_r,
+delta_t``; the measured outputs :data:`MEASURED` (the observation the controllers read: states, airspeed,
+alpha, beta, course; altitude as ``pd``); the references :data:`REFERENCES` (deviations of the commanded
+altitude, course, airspeed, sideslip); for the PID cascade the inner-loop commands ``phi_c`` and
+``theta_c``. :class:`LoopModel` keeps the plant and the controller blocks apart and joins them with
+``control.interconnect`` by signal name, so that the loop can be broken at any of these signals
+(:meth:`LoopModel.opened`).
+
+Controllers:
+
+* PID (:func:`pid_blocks`): the cascade of :mod:`fwctl.design.pid` in its altitude *hold* zone, without the
+  saturations, the bank-command slew limit and the conditional integration (the small-signal law). The
+  Euler-rate terms of the derivative feedback are linearized about the operating point.
+* LQR (:func:`lqr_block`): per block, ``du = du_ss - K ([dx; xi] - [dx_ss; 0])`` with ``(dx_ss, du_ss) = T
+  r_model`` and ``xi[k+1] = xi[k] + dt e`` (:mod:`fwctl.design.lqr`), error clips inactive.
+* MPC (:func:`mpc_affine_law`, :func:`mpc_block`): the exact unconstrained equivalent of the QP: with no
+  inequality active (and the soft-constraint slacks at zero) the QP of :func:`fwctl.design.mpc_qp.build_qp` is
+  an equality-constrained QP whose solution is affine in its data ``(z0, r, du_prev)``, obtained here by one
+  sparse KKT factorization of that same QP. Its first move ``du_0 = Fz z0 + Fr r + Fp du_prev`` is the
+  control law; ``du_prev`` (the rate penalty's anchor) is a controller state.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import control
+import numpy as np
+import scipy.linalg
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+
+from fwctl.design.linear_common import AugmentedModel, LinearSystemLike, c2d_zoh
+from fwctl.design.lqr import LQRController
+from fwctl.design.mpc import LinearMPC, MPCController
+from fwctl.design.pid import PIDController
+from fwctl.model.state import INPUT_NAMES, STATE_NAMES, X
+
+__all__ = [
+    "ACTUATORS",
+    "MEASURED",
+    "REFERENCES",
+    "PLANT_STATES",
+    "AffineLaw",
+    "LoopModel",
+    "plant_system",
+    "pid_blocks",
+    "lqr_block",
+    "mpc_affine_law",
+    "mpc_block",
+    "loop_model",
+    "close_siso",
+]
+
+FloatArray = NDArray[np.float64]
+
+ACTUATORS: tuple[str, ...] = INPUT_NAMES
+#: Measured outputs fed to the controllers (the Obs layout without pn, pe, which no controller reads).
+MEASURED: tuple[str, ...] = ("pd", "u", "v", "w", "phi", "theta", "psi", "p", "q", "r", "va", "alpha", "beta", "chi")
+REFERENCES: tuple[str, ...] = ("altitude_ref", "course_ref", "airspeed_ref", "sideslip_ref")
+#: Plant states of the analysis (pn and pe are ignorable: no force or moment depends on them).
+PLANT_STATES: tuple[str, ...] = tuple(n for n in STATE_NAMES if n not in ("pn", "pe"))
+_TRACKED_SIGNAL = {"altitude": ("pd", -1.0), "course": ("chi", 1.0), "airspeed": ("va", 1.0),
+                   "sideslip": ("beta", 1.0)}  # fmt: skip
+
+
+# -- the plant ---------------------------------------------------------------------------------------------
+def _gamma(A: FloatArray, B: FloatArray, t: float) -> tuple[FloatArray, FloatArray]:
+    """(e^{A t}, int_0^t e^{A s} ds B) by one matrix exponential."""
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n], M[:n, n:] = A * t, B * t
+    E = scipy.linalg.expm(M)
+    return E[:n, :n], E[:n, n:]
+
+
+def plant_system(lin: LinearSystemLike, dt: float, delays: Mapping[str, float] | None = None) -> control.StateSpace:
+    """The linear aircraft, ZOH-discretized at the controller's sample period, with named signals.
+
+    Parameters
+    ----------
+    lin : LinearSystemLike
+        Continuous linearization (A (12, 12), B (12, 4), C, D, output_names with the air-data rows).
+    dt : float
+        Sample period [s].
+    delays : mapping of str to float, optional
+        Transport delay [s] (>= 0) in front of actuator inputs, e.g. ``{"delta_e": 0.03}``. The delayed
+        zero-order-hold signal is discretized exactly (modified z-transform: a delay of ``(m + f) dt`` splits
+        the input matrix into ``Gamma((1 - f) dt)`` on ``u[k - m]`` and ``e^{A (1 - f) dt} Gamma(f dt)`` on
+        ``u[k - m - 1]``, with the past inputs as extra states), so the sampled loop with the delay is exact.
+
+    Returns
+    -------
+    control.StateSpace
+        Discrete system ``"plant"``: inputs :data:`ACTUATORS`; outputs :data:`MEASURED` and ``h`` (altitude
+        deviation, ``-pd``); states :data:`PLANT_STATES` (then the delay buffers ``<input>_k-1`` ...).
+
+    Raises
+    ------
+    ValueError
+        On a bad ``dt``, an unknown input name or a negative / non-finite delay.
+    """
+    if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive sample period [s], got {dt!r}")
+    keep = [STATE_NAMES.index(n) for n in PLANT_STATES]
+    A = np.asarray(lin.A, dtype=float)[np.ix_(keep, keep)]
+    B = np.asarray(lin.B, dtype=float)[keep]
+    names = tuple(lin.output_names)
+    missing = [n for n in MEASURED if n not in names]
+    if missing:
+        raise ValueError(f"the linear model has no output(s) {missing}")
+    C = np.asarray(lin.C, dtype=float)
+    dropped = [STATE_NAMES.index(n) for n in ("pn", "pe")]
+    rows = np.array([C[names.index(n)] for n in MEASURED])
+    if np.any(rows[:, dropped]):
+        raise ValueError("a measured output depends on pn or pe; the analysis drops them")
+    Cy = np.vstack([rows[:, keep], -rows[MEASURED.index("pd"), keep]])
+    Ad, Bd = c2d_zoh(A, B, dt)
+    n = len(PLANT_STATES)
+    delays = dict(delays or {})
+    for k, tau in delays.items():
+        if k not in ACTUATORS:
+            raise ValueError(f"unknown actuator input {k!r} for a delay; valid: {', '.join(ACTUATORS)}")
+        if not (math.isfinite(tau) and tau >= 0.0):
+            raise ValueError(f"delay of {k} must be finite and >= 0 [s], got {tau!r}")
+    states = list(PLANT_STATES)
+    B_now = np.zeros((n, len(ACTUATORS)))
+    extra: list[tuple[int, int, FloatArray, FloatArray]] = []  # (input, m, Gamma1, Gamma0)
+    for j, name in enumerate(ACTUATORS):
+        tau = delays.get(name, 0.0)
+        if tau == 0.0:
+            B_now[:, j] = Bd[:, j]
+            continue
+        m = int(math.floor(tau / dt + 1e-12))
+        f = tau / dt - m
+        _, g1 = _gamma(A, B[:, [j]], (1.0 - f) * dt)
+        _, g0f = _gamma(A, B[:, [j]], f * dt)
+        e_rest, _ = _gamma(A, B[:, [j]], (1.0 - f) * dt)
+        extra.append((j, m, g1[:, 0], (e_rest @ g0f)[:, 0]))
+        states += [f"{name}_k-{i}" for i in range(1, m + 2)]
+    nt = len(states)
+    Af = np.zeros((nt, nt))
+    Bf = np.zeros((nt, len(ACTUATORS)))
+    Af[:n, :n] = Ad
+    Bf[:n] = B_now
+    pos = n
+    for j, m, g1, g0 in extra:
+        # buffer b_i = u[k - i], i = 1 .. m + 1
+        Bf[pos, j] = 1.0
+        for i in range(1, m + 1):
+            Af[pos + i, pos + i - 1] = 1.0
+        if m == 0:
+            Bf[:n, j] += g1
+        else:
+            Af[:n, pos + m - 1] += g1
+        Af[:n, pos + m] += g0
+        pos += m + 1
+    Cf = np.hstack([Cy, np.zeros((Cy.shape[0], nt - n))])
+    return control.ss(Af, Bf, Cf, np.zeros((Cf.shape[0], len(ACTUATORS))), dt,
+                      inputs=list(ACTUATORS), outputs=list(MEASURED) + ["h"], states=states, name="plant")  # fmt: skip
+
+
+# -- a small writer of difference equations over named states and inputs -----------------------------------
+class _Eqs:
+    """Rows ``[states | inputs]`` of a discrete system written as named equations."""
+
+    def __init__(self, states: Sequence[str], inputs: Sequence[str]) -> None:
+        self.states, self.inputs = tuple(states), tuple(inputs)
+        self.width = len(self.states) + len(self.inputs)
+
+    def x(self, name: str) -> FloatArray:
+        v = np.zeros(self.width)
+        v[self.states.index(name)] = 1.0
+        return v
+
+    def u(self, name: str) -> FloatArray:
+        v = np.zeros(self.width)
+        v[len(self.states) + self.inputs.index(name)] = 1.0
+        return v
+
+    def zero(self) -> FloatArray:
+        return np.zeros(self.width)
+
+    def system(self, nxt: Mapping[str, FloatArray], out: Mapping[str, FloatArray], dt: float,
+               name: str) -> control.StateSpace:
+        ns = len(self.states)
+        if set(nxt) != set(self.states):
+            raise RuntimeError(f"internal error: {name}: next-state equations {sorted(nxt)} != states")
+        M = np.array([nxt[s] for s in self.states]).reshape(ns, self.width)
+        O = np.array([out[o] for o in out]).reshape(len(out), self.width)  # noqa: E741
+        return control.ss(M[:, :ns], M[:, ns:], O[:, :ns], O[:, ns:], dt, states=list(self.states),
+                          inputs=list(self.inputs), outputs=list(out), name=name)  # fmt: skip
+
+
+# -- PID -----------------------------------------------------------------------------------------------------
+def pid_blocks(ctrl: PIDController, x_op: FloatArray) -> tuple[control.StateSpace, control.StateSpace]:
+    """The PID cascade as two linear blocks: ``outer`` (course, altitude, airspeed) and ``inner`` (attitude).
+
+    Parameters
+    ----------
+    ctrl : PIDController
+        The runtime controller (its gains, sample period and filter coefficients).
+    x_op : ndarray, shape (12,)
+        Operating point of the plant (trim state): the Euler-rate feedback ``phi_dot``, ``theta_dot`` is
+        linearized about its attitude and rates.
+
+    Returns
+    -------
+    outer, inner : control.StateSpace
+        ``outer``: inputs ``course_ref, altitude_ref, airspeed_ref, chi, pd, va``, outputs ``phi_c, theta_c,
+        delta_t``; ``inner``: inputs ``phi_c, theta_c, phi, theta, p, q, r`` (and ``sideslip_ref, beta`` with
+        the sideslip rudder loop), outputs ``delta_e, delta_a, delta_r``.
+
+    Notes
+    -----
+    The hold zone of the altitude state machine (altitude with pitch, airspeed with throttle), every clip,
+    slew limit and conditional integration inactive. The update order of :meth:`PIDController.step` is kept:
+    prefilters and integrators are advanced before they are used, which gives the direct feedthrough terms.
+    """
+    g, dt = ctrl.gains, ctrl.dt
+    co = ctrl.discrete_coefficients()
+    pre = co["prefilter"]
+    # outer loops
+    E = _Eqs(("pre_chi", "int_chi", "pre_h", "int_h", "pre_va", "int_va"),
+             ("course_ref", "altitude_ref", "airspeed_ref", "chi", "pd", "va"))  # fmt: skip
+    nxt: dict[str, FloatArray] = {}
+    chi_f = (1 - pre["course"]) * E.x("pre_chi") + pre["course"] * E.u("course_ref")
+    e_chi = chi_f - E.u("chi")
+    i_chi = E.x("int_chi") + dt * e_chi
+    h_f = (1 - pre["altitude"]) * E.x("pre_h") + pre["altitude"] * E.u("altitude_ref")
+    e_h = h_f + E.u("pd")  # h = -pd
+    i_h = E.x("int_h") + dt * e_h
+    va_f = (1 - pre["airspeed_throttle"]) * E.x("pre_va") + pre["airspeed_throttle"] * E.u("airspeed_ref")
+    e_v = va_f - E.u("va")
+    i_v = E.x("int_va") + dt * e_v
+    nxt.update(pre_chi=chi_f, int_chi=i_chi, pre_h=h_f, int_h=i_h, pre_va=va_f, int_va=i_v)
+    out = {"phi_c": g.kp_chi * e_chi + g.ki_chi * i_chi, "theta_c": g.kp_h * e_h + g.ki_h * i_h,
+           "delta_t": g.kp_V * e_v + g.ki_V * i_v}  # fmt: skip
+    outer = E.system(nxt, out, dt, "outer")
+    # inner loops
+    yaw = co["yaw_damper"]
+    st = ("int_phi", "phi_m", "phi_m_dot") + (("washout_r",) if yaw else ("pre_beta", "int_beta"))
+    ins = ("phi_c", "theta_c", "phi", "theta", "p", "q", "r") + (() if yaw else ("sideslip_ref", "beta"))
+    E = _Eqs(st, ins)
+    phi0, th0 = float(x_op[X.PHI]), float(x_op[X.THETA])
+    q0, r0 = float(x_op[X.Q]), float(x_op[X.R])
+    sf, cf, tt = math.sin(phi0), math.cos(phi0), math.tan(th0)
+    phi_dot = (E.u("p") + sf * tt * E.u("q") + cf * tt * E.u("r") + (q0 * cf - r0 * sf) * tt * E.u("phi")
+               + (q0 * sf + r0 * cf) / math.cos(th0) ** 2 * E.u("theta"))  # fmt: skip
+    theta_dot = cf * E.u("q") - sf * E.u("r") - (q0 * sf + r0 * cf) * E.u("phi")
+    cand = E.x("int_phi") + dt * (E.x("phi_m") - E.u("phi"))
+    d_a = g.kp_phi * (E.u("phi_c") - E.u("phi")) - g.kd_phi * phi_dot + g.ki_phi * cand
+    m = co["roll_model"]
+    nxt = {"int_phi": cand,
+           "phi_m": m[0] * E.x("phi_m") + m[1] * E.x("phi_m_dot") + m[4] * E.u("phi_c"),
+           "phi_m_dot": m[2] * E.x("phi_m") + m[3] * E.x("phi_m_dot") + m[5] * E.u("phi_c")}  # fmt: skip
+    d_e = g.kp_theta * (E.u("theta_c") - E.u("theta")) - g.kd_theta * theta_dot
+    if yaw:
+        a = co["washout"]
+        r_lp = E.x("washout_r") + a * (E.u("r") - E.x("washout_r"))
+        nxt["washout_r"] = r_lp
+        d_r = g.k_ari * d_a + g.k_r * (E.u("r") - r_lp)
+    else:
+        b = pre["sideslip"]
+        beta_f = (1 - b) * E.x("pre_beta") + b * E.u("sideslip_ref")
+        e_b = beta_f - E.u("beta")
+        i_b = E.x("int_beta") + dt * e_b
+        nxt.update(pre_beta=beta_f, int_beta=i_b)
+        d_r = g.k_ari * d_a + g.kp_beta * e_b + g.ki_beta * i_b
+    inner = E.system(nxt, {"delta_e": d_e, "delta_a": d_a, "delta_r": d_r}, dt, "inner")
+    return outer, inner
+
+
+# -- LQR and MPC ---------------------------------------------------------------------------------------------
+def _block_inputs(aug: AugmentedModel) -> tuple[str, ...]:
+    names = [STATE_NAMES[i] for i in aug.sub.states]
+    for t in aug.sub.tracked:
+        sig = _TRACKED_SIGNAL[t][0]
+        if sig not in names:
+            names.append(sig)
+    return tuple(names) + tuple(f"{t}_ref" for t in aug.sub.tracked)
+
+
+def _block_rows(E: _Eqs, aug: AugmentedModel) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Rows of dxs (nx), the tracking errors e (nt) and r_model = Ct dxs - e (nt) in a block's equations."""
+    if np.any(aug.Dt):
+        raise ValueError("the analysis needs tracked outputs without input feedthrough (Dt = 0)")
+    dxs = np.array([E.u(STATE_NAMES[i]) for i in aug.sub.states])
+    e = np.array([_TRACKED_SIGNAL[t][1] * E.u(_TRACKED_SIGNAL[t][0]) - E.u(f"{t}_ref") for t in aug.sub.tracked])
+    return dxs, e, aug.Ct @ dxs - e
+
+
+def lqr_block(aug: AugmentedModel, name: str = "lqr") -> control.StateSpace:
+    """One LQR block (:func:`fwctl.design.lqr.block_law` with its integrators) as a linear system.
+
+    Parameters
+    ----------
+    aug : AugmentedModel
+        The block's design (its ``K``, ``T``, ``Ct`` and ``dt``).
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.StateSpace
+        States ``int_<tracked>``; inputs the block's measured states, the tracked signals and
+        ``<tracked>_ref``; outputs the block's actuator inputs.
+    """
+    E = _Eqs(tuple(f"int_{t}" for t in aug.sub.tracked), _block_inputs(aug))
+    dxs, e, r_model = _block_rows(E, aug)
+    xu = aug.T @ r_model
+    xi = np.array([E.x(f"int_{t}") for t in aug.sub.tracked])
+    du = xu[aug.nx:] - aug.K[:, : aug.nx] @ (dxs - xu[: aug.nx]) - aug.K[:, aug.nx:] @ xi
+    nxt = {f"int_{t}": xi[j] + aug.dt * e[j] for j, t in enumerate(aug.sub.tracked)}
+    return E.system(nxt, {INPUT_NAMES[i]: du[j] for j, i in enumerate(aug.sub.inputs)}, aug.dt, name)
+
+
+@dataclass(frozen=True)
+class AffineLaw:
+    """The MPC's first move with no inequality active: ``du_0 = Fz z0 + Fr r + Fp du_prev + f0``.
+
+    Attributes
+    ----------
+    Fz : ndarray, shape (nu, nz)
+        Gain on the augmented state ``z0 = (dx_sub, xi)``.
+    Fr : ndarray, shape (nu, nt)
+        Gain on the reference of the tracked outputs (model-output deviations).
+    Fp : ndarray, shape (nu, nu)
+        Gain on the previously applied input deviation (the rate penalty's anchor).
+    f0 : ndarray, shape (nu,)
+        Constant term (zero for the toolkit's QP: no linear cost on states or inputs).
+    """
+
+    Fz: FloatArray
+    Fr: FloatArray
+    Fp: FloatArray
+    f0: FloatArray
+
+    def __call__(self, z0: FloatArray, r: FloatArray, du_prev: FloatArray) -> FloatArray:
+        """First move ``du_0`` (nu,) for augmented state z0 (nz,), reference r (nt,), previous input (nu,)."""
+        return self.Fz @ z0 + self.Fr @ r + self.Fp @ du_prev + self.f0
+
+
+def mpc_affine_law(mpc: LinearMPC) -> AffineLaw:
+    """The exact unconstrained equivalent of an MPC's QP, from the QP matrices the solver is given.
+
+    Parameters
+    ----------
+    mpc : LinearMPC
+        The OSQP MPC (its :class:`~fwctl.design.mpc_qp.QPData`).
+
+    Returns
+    -------
+    AffineLaw
+
+    Notes
+    -----
+    Keeps the equality rows (``l == u``: initial state and dynamics), fixes the soft-constraint slacks at
+    zero (their ``s >= 0`` bound is active whenever the soft bounds are satisfied) and drops every other
+    inequality; the KKT system of what remains is factorized once (sparse LU) and solved for the affine
+    maps of the data vector ``(z0, r, du_prev)``.
+    """
+    qp, a = mpc.qp, mpc.aug
+    N, nz, nu, nt = mpc.N, a.nz, a.nu, a.nt
+    n_keep = (N + 1) * nz + N * nu
+    P = sp.csc_matrix(qp.P)
+    P = (P + P.T - sp.diags(P.diagonal())).tocsc()[:n_keep, :n_keep]
+    eq = np.flatnonzero((qp.l0 == qp.u0) & np.all(qp.Ml == qp.Mu, axis=1))
+    A = sp.csr_matrix(qp.A)[eq]
+    if A[:, n_keep:].nnz:
+        raise ValueError("an equality row of the MPC QP involves the slacks; no unconstrained equivalent")
+    A = A[:, :n_keep].tocsc()
+    kkt = sp.bmat([[P, A.T], [A, None]], format="csc")
+    nv = nz + nt + nu
+    rhs = np.zeros((kkt.shape[0], nv + 1))
+    rhs[:n_keep, nz:nv] = -qp.Mq[:n_keep]
+    rhs[:n_keep, nv] = -qp.q0[:n_keep]
+    rhs[n_keep:, :nv] = qp.Ml[eq]
+    rhs[n_keep:, nv] = qp.l0[eq]
+    sol = spla.splu(kkt).solve(rhs)
+    iu = (N + 1) * nz
+    F = sol[iu: iu + nu]
+    return AffineLaw(Fz=F[:, :nz], Fr=F[:, nz: nz + nt], Fp=F[:, nz + nt: nv], f0=F[:, nv])
+
+
+def mpc_block(mpc: LinearMPC, law: AffineLaw | None = None, name: str = "mpc") -> control.StateSpace:
+    """The MPC's unconstrained equivalent with its integrators and previous-input memory as a linear system.
+
+    Parameters
+    ----------
+    mpc : LinearMPC
+        The OSQP MPC.
+    law : AffineLaw, optional
+        Its unconstrained law (computed if omitted).
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.StateSpace
+        States ``int_<tracked>`` and ``prev_<input>``; inputs as :func:`lqr_block`; outputs the MPC's inputs.
+    """
+    a = mpc.aug
+    law = law or mpc_affine_law(mpc)
+    prev = tuple(f"prev_{INPUT_NAMES[i]}" for i in a.sub.inputs)
+    E = _Eqs(tuple(f"int_{t}" for t in a.sub.tracked) + prev, _block_inputs(a))
+    dxs, e, r_model = _block_rows(E, a)
+    xi = np.array([E.x(f"int_{t}") for t in a.sub.tracked])
+    up = np.array([E.x(p) for p in prev])
+    z0 = np.vstack([dxs, xi])
+    du = law.Fz @ z0 + law.Fr @ r_model + law.Fp @ up
+    if np.any(np.abs(law.f0) > 1e-9):
+        raise ValueError(f"the MPC's unconstrained law has a constant term {law.f0}; not a linear controller")
+    nxt = {f"int_{t}": xi[j] + a.dt * e[j] for j, t in enumerate(a.sub.tracked)}
+    nxt.update({p: du[j] for j, p in enumerate(prev)})
+    return E.system(nxt, {INPUT_NAMES[i]: du[j] for j, i in enumerate(a.sub.inputs)}, a.dt, name)
+
+
+# -- the loop ------------------------------------------------------------------------------------------------
+def close_siso(H: control.StateSpace, k: float = 1.0) -> FloatArray:
+    """State matrix of a SISO opened loop ``w = H v`` closed with ``v = k w`` (positive feedback through k).
+
+    Parameters
+    ----------
+    H : control.StateSpace
+        Opened loop from the receivers' side ``v`` to the producer's side ``w`` of one signal.
+    k : float
+        Gain inserted at the break point [-] (1 closes the nominal loop).
+    """
+    d = float(H.D[0, 0])
+    if abs(1.0 - k * d) < 1e-12:
+        raise ValueError("the loop with this gain has an algebraic loop (1 - k D = 0)")
+    return H.A + k * H.B @ H.C / (1.0 - k * d)
+
+
+@dataclass(frozen=True)
+class LoopModel:
+    """A design and the linear aircraft as named-signal blocks that ``control.interconnect`` joins.
+
+    Attributes
+    ----------
+    controller : str
+        ``"pid"``, ``"lqr"`` or ``"mpc"``.
+    dt : float
+        Sample period [s] of the loop.
+    plant : control.StateSpace
+        :func:`plant_system` at ``dt``.
+    blocks : tuple of control.StateSpace
+        The controller's blocks (e.g. PID ``outer`` and ``inner``; LQR ``lon`` and ``lat``).
+    loops : tuple of str
+        Default break points of the analysis: the actuator inputs, then (PID) ``phi_c``, ``theta_c``.
+    """
+
+    controller: str
+    dt: float
+    plant: control.StateSpace
+    blocks: tuple[control.StateSpace, ...]
+    loops: tuple[str, ...]
+    _wiring: dict[str, tuple[str, tuple[str, ...]]] = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        systems = (self.plant,) + self.blocks
+        producers: dict[str, str] = {}
+        receivers: dict[str, list[str]] = {}
+        for s in systems:
+            for o in s.output_labels:
+                if o in producers:
+                    raise ValueError(f"signal {o!r} is produced by both {producers[o]} and {s.name}")
+                producers[o] = s.name
+            for i in s.input_labels:
+                receivers.setdefault(i, []).append(s.name)
+        for sig, rec in receivers.items():
+            if sig not in producers and sig not in REFERENCES:
+                raise ValueError(f"signal {sig!r} read by {rec} has no producer")
+            self._wiring[sig] = (producers.get(sig, ""), tuple(rec))
+
+    @property
+    def systems(self) -> tuple[control.StateSpace, ...]:
+        """Plant and controller blocks."""
+        return (self.plant,) + self.blocks
+
+    @property
+    def break_points(self) -> tuple[str, ...]:
+        """Every signal the loop can be broken at (produced by one block and read by another)."""
+        return tuple(s for s, (p, r) in self._wiring.items() if p and r)
+
+    def _check(self, points: Sequence[str]) -> None:
+        bad = [p for p in points if p not in self.break_points]
+        if bad:
+            raise ValueError(f"cannot break the {self.controller} loop at {bad}; valid: {', '.join(self.break_points)}")
+
+    def _connections(self, opened: Sequence[str]) -> list[list[str]]:
+        return [[f"{r}.{s}", f"{p}.{s}"] for s, (p, rec) in self._wiring.items() if p and s not in opened
+                for r in rec]  # fmt: skip
+
+    def opened(self, points: Sequence[str]) -> control.StateSpace:
+        """The loop broken at ``points``: inputs drive the readers of each signal, outputs are its producers.
+
+        Parameters
+        ----------
+        points : sequence of str
+            Signals to break (any of :attr:`break_points`: actuator inputs, measured outputs, PID commands).
+
+        Returns
+        -------
+        control.StateSpace
+            ``w = H v`` with inputs and outputs named by the points; the loop transfer is ``L = -H`` (negative
+            feedback convention: the closed loop is ``v = w``).
+        """
+        points = list(points)
+        self._check(points)
+        return control.interconnect(
+            list(self.systems), connections=self._connections(points),
+            inplist=[[f"{r}.{p}" for r in self._wiring[p][1]] for p in points], inputs=points,
+            outlist=[f"{self._wiring[p][0]}.{p}" for p in points], outputs=points,
+            name=f"{self.controller}_opened", check_unused=False, warn_duplicate=False,
+        )  # fmt: skip
+
+    def loop_transfer(self, points: Sequence[str]) -> control.StateSpace:
+        """Loop transfer ``L = -H`` broken at ``points`` (SISO for one point, square MIMO for several)."""
+        return -self.opened(points)
+
+    def loops_at_a_time(self, points: Sequence[str]) -> dict[str, control.StateSpace]:
+        """The SISO loop transfer at each of ``points`` with every other loop closed.
+
+        One interconnection broken at all ``points`` (``w = H v``) is closed again at all but one point
+        (``v_j = w_j``, ``control.feedback`` with positive unit feedback on those channels), which gives the
+        same loops as :meth:`loop_transfer` of each point alone at a fraction of the cost.
+        """
+        points = list(points)
+        H = self.opened(points)
+        out = {}
+        for i, p in enumerate(points):
+            mask = np.ones(len(points))
+            mask[i] = 0.0
+            Hc = control.feedback(H, np.diag(mask), sign=1)
+            out[p] = -control.ss(Hc.A, Hc.B[:, [i]], Hc.C[[i], :], Hc.D[[i]][:, [i]], Hc.dt, inputs=[p],
+                                 outputs=[p], name=f"{self.controller}_{p}")  # fmt: skip
+        return out
+
+    def closed(self) -> control.StateSpace:
+        """The closed loop: inputs :data:`REFERENCES` (those the design reads) and ``d_<s>`` additive at each
+        break point's readers; outputs every produced signal (and ``h``)."""
+        refs = [r for r in REFERENCES if r in self._wiring]
+        bps = list(self.break_points)
+        outs = [s for s in self._output_signals()]
+        return control.interconnect(
+            list(self.systems), connections=self._connections(()),
+            inplist=[[f"{r}.{s}" for r in self._wiring[s][1]] for s in refs + bps],
+            inputs=refs + [f"d_{s}" for s in bps],
+            outlist=[f"{self._producer(s)}.{s}" for s in outs], outputs=outs,
+            name=f"{self.controller}_closed", check_unused=False, warn_duplicate=False,
+        )  # fmt: skip
+
+    def _output_signals(self) -> list[str]:
+        return [o for s in self.systems for o in s.output_labels]
+
+    def _producer(self, sig: str) -> str:
+        for s in self.systems:
+            if sig in s.output_labels:
+                return s.name
+        raise ValueError(f"no block produces {sig!r}")
+
+
+def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | None = None) -> LoopModel:
+    """The linear loop of a runtime controller around a linearization.
+
+    Parameters
+    ----------
+    ctrl : PIDController, LQRController or MPCController
+        The design (as :func:`fwctl.design.registry.make_controller` builds it).
+    lin : LinearSystemLike
+        Linearization of the aircraft flown (it may differ from the one the design was made on: robustness).
+    delays : mapping of str to float, optional
+        Transport delays [s] at actuator inputs (see :func:`plant_system`).
+
+    Raises
+    ------
+    TypeError
+        For a controller type without a linear model here.
+    """
+    if not isinstance(ctrl, PIDController | LQRController | MPCController):
+        raise TypeError(f"no linear model for a {type(ctrl).__name__}; analysable: PIDController, LQRController, "
+                        "MPCController")
+    plant = plant_system(lin, ctrl.dt, delays)
+    if isinstance(ctrl, PIDController):
+        outer, inner = pid_blocks(ctrl, np.asarray(lin.x0, dtype=float))
+        return LoopModel("pid", ctrl.dt, plant, (outer, inner), ACTUATORS + ("phi_c", "theta_c"))
+    if isinstance(ctrl, LQRController):
+        blocks = tuple(lqr_block(b, b.sub.name) for b in ctrl.gains.blocks)
+        return LoopModel("lqr", ctrl.dt, plant, blocks, ACTUATORS)
+    blocks = (mpc_block(ctrl.mpc),)
+    if ctrl.aux is not None:
+        blocks += (lqr_block(ctrl.aux, "aux"),)
+    return LoopModel("mpc", ctrl.dt, plant, blocks, ACTUATORS)

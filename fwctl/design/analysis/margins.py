@@ -1,0 +1,374 @@
+"""Classical and disk margins, sensitivity peaks of a loop transfer function (discrete or continuous time).
+
+* :func:`classical_margins`: gain, phase and delay margins with their crossover frequencies, found on a
+  frequency grid and refined by root finding on the exact frequency response (the same definitions as
+  ``control.stability_margins``: the gain margin closest to 0 dB, the phase margin smallest in magnitude; the
+  delay margin is the smallest ``(PM mod 360 deg) / w_gc`` over the gain crossovers, 0 for an unstable loop).
+* :func:`disk_margin` (one loop): ``control.disk_margins`` with the balanced skew (``sigma = 0``).
+* :func:`simultaneous_disk_margin`: the balanced disk margin for independent, simultaneous complex
+  gain-phase variations at every loop, ``alpha = 1 / max_w mu(S - I/2)`` with mu the structured singular
+  value for a diagonal complex uncertainty. python-control computes mu with slycot's AB13MD, which is not a
+  dependency here; this module computes the same D-scaled upper bound ``inf_D sigma_max(D M D^-1)`` itself
+  (Perron scaling, then a local minimization over ``log D`` at the worst frequencies), which makes the
+  returned ``alpha`` a guaranteed (conservative) margin on the frequency grid.
+* :func:`sensitivity_peaks`: ``Ms = max_w sigma_max(S)``, ``Mt = max_w sigma_max(T)`` with ``S = (I + L)^-1``.
+
+Frequencies are in rad/s; a discrete system is evaluated at ``z = exp(j w dt)`` up to the Nyquist frequency.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import control
+import numpy as np
+import scipy.optimize
+from numpy.typing import NDArray
+
+__all__ = [
+    "ClassicalMargins",
+    "DiskMargin",
+    "frequency_grid",
+    "freqresp",
+    "classical_margins",
+    "disk_margin",
+    "disk_from_alpha",
+    "mu_upper_bound",
+    "simultaneous_disk_margin",
+    "sensitivity_peaks",
+    "is_stable",
+]
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+
+def frequency_grid(dt: float, n: int = 500, w_min: float = 1e-3, w_max: float = 100.0) -> FloatArray:
+    """Log-spaced frequencies [rad/s]: up to the Nyquist frequency ``pi / dt`` (inclusive) for dt > 0.
+
+    Parameters
+    ----------
+    dt : float
+        Sample period [s]; 0 for a continuous-time system (then up to ``w_max``).
+    n : int
+        Number of frequencies.
+    w_min, w_max : float
+        Lowest frequency and (continuous time) highest frequency [rad/s].
+    """
+    top = math.pi / dt * (1.0 - 1e-9) if dt else w_max  # python-control warns above the Nyquist frequency
+    return np.logspace(math.log10(w_min), math.log10(top), n)
+
+
+def _z(sys: control.StateSpace, w: FloatArray) -> ComplexArray:
+    dt = sys.dt
+    return np.exp(1j * np.asarray(w) * dt) if dt else 1j * np.asarray(w)
+
+
+def freqresp(sys: control.StateSpace, w: FloatArray) -> ComplexArray:
+    """Frequency response ``C (zI - A)^-1 B + D`` at each frequency, shape (nw, ny, nu).
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        Discrete (``z = exp(j w dt)``) or continuous (``s = j w``) system.
+    w : ndarray, shape (nw,)
+        Frequencies [rad/s].
+
+    Notes
+    -----
+    Through the eigendecomposition of A when its eigenvectors are well conditioned (O(n) per frequency),
+    otherwise by a linear solve per frequency.
+    """
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+    z = _z(sys, np.atleast_1d(w))
+    if A.shape[0] == 0:
+        return np.broadcast_to(D.astype(complex), (len(z),) + D.shape).copy()
+    lam, V = np.linalg.eig(A)
+    if np.linalg.cond(V) < 1e8:
+        CV = C @ V
+        WB = np.linalg.solve(V, B)
+        return np.einsum("ik,wk,kj->wij", CV, 1.0 / (z[:, None] - lam[None, :]), WB) + D[None]
+    M = z[:, None, None] * np.eye(A.shape[0])[None] - A[None]
+    return C[None] @ np.linalg.solve(M, np.broadcast_to(B, (len(z),) + B.shape)) + D[None]
+
+
+def is_stable(sys: control.StateSpace, A: FloatArray | None = None) -> bool:
+    """Whether the state matrix (``A`` or the system's) is stable (|z| < 1, or Re(s) < 0)."""
+    ev = np.linalg.eigvals(np.asarray(sys.A if A is None else A, dtype=float))
+    if ev.size == 0:
+        return True
+    return bool(np.max(np.abs(ev)) < 1.0) if sys.dt else bool(np.max(ev.real) < 0.0)
+
+
+@dataclass(frozen=True)
+class ClassicalMargins:
+    """Gain, phase and delay margins of one loop.
+
+    Attributes
+    ----------
+    gain_margin_db : float
+        Gain margin [dB], the one closest to 0 dB (negative: a lower gain margin); ``inf`` without a phase
+        crossover.
+    phase_margin_deg : float
+        Phase margin [deg] smallest in magnitude; ``inf`` without a gain crossover.
+    delay_margin_s : float
+        Smallest extra loop delay [s] that destabilizes the loop (``inf`` without a gain crossover, 0 if the
+        closed loop is already unstable).
+    crossover_rad_s : float
+        Gain-crossover frequency [rad/s] of the phase margin (NaN if none).
+    phase_crossover_rad_s : float
+        Phase-crossover frequency [rad/s] of the gain margin (NaN if none).
+    gain_crossovers, phase_crossovers : tuple of float
+        Every crossover found [rad/s].
+    """
+
+    gain_margin_db: float
+    phase_margin_deg: float
+    delay_margin_s: float
+    crossover_rad_s: float
+    phase_crossover_rad_s: float
+    gain_crossovers: tuple[float, ...]
+    phase_crossovers: tuple[float, ...]
+
+
+def _siso(L: control.StateSpace) -> control.StateSpace:
+    if L.ninputs != 1 or L.noutputs != 1:
+        raise ValueError(f"a single loop needs a SISO loop transfer, got {L.noutputs}x{L.ninputs}")
+    return L
+
+
+def classical_margins(L: control.StateSpace, w: FloatArray, closed_loop_stable: bool | None = None
+                      ) -> ClassicalMargins:
+    """Margins of a SISO loop transfer ``L`` (negative feedback: closed loop ``1 / (1 + L)``).
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        SISO loop transfer (discrete or continuous).
+    w : ndarray
+        Search grid [rad/s], increasing (:func:`frequency_grid`); crossovers are refined between grid points.
+    closed_loop_stable : bool, optional
+        Nominal closed-loop stability (computed from ``L`` if omitted); an unstable loop has delay margin 0.
+    """
+    _siso(L)
+    w = np.asarray(w, dtype=float)
+
+    def resp(x: float) -> complex:
+        return complex(freqresp(L, np.array([x]))[0, 0, 0])
+
+    Lw = freqresp(L, w)[:, 0, 0]
+    mag = np.abs(Lw) - 1.0
+    gcs = [scipy.optimize.brentq(lambda x: abs(resp(x)) - 1.0, w[i], w[i + 1], xtol=1e-12)
+           for i in np.flatnonzero(np.sign(mag[:-1]) * np.sign(mag[1:]) < 0)]  # fmt: skip
+    im = Lw.imag
+    pcs = []
+    for i in np.flatnonzero(np.sign(im[:-1]) * np.sign(im[1:]) < 0):
+        x = scipy.optimize.brentq(lambda x: resp(x).imag, w[i], w[i + 1], xtol=1e-12)
+        if resp(x).real < 0:
+            pcs.append(x)
+    if L.dt:  # z = -1 (the Nyquist frequency): L is real there, a phase crossover if negative
+        w_ny = math.pi / L.dt
+        L_ny = resp(w_ny)
+        if w[-1] >= w_ny * (1.0 - 1e-6) and L_ny.real < 0 and not any(abs(x - w_ny) < 1e-6 * w_ny for x in pcs):
+            pcs.append(w_ny)
+    gm_db, w_pc = math.inf, math.nan
+    for x in pcs:
+        a = abs(resp(x))
+        g = -20.0 * math.log10(a) if a > 0 else math.inf
+        if abs(g) < abs(gm_db):
+            gm_db, w_pc = g, x
+    pm, w_gc = math.inf, math.nan
+    delays = []
+    for x in gcs:
+        p = (math.degrees(np.angle(resp(x))) % 360.0) - 180.0
+        if abs(p) < abs(pm):
+            pm, w_gc = p, x
+        delays.append(math.radians(p % 360.0) / x)
+    stable = closed_loop_stable
+    if stable is None:
+        stable = is_stable(L, _feedback_A(L))
+    dm = (min(delays) if delays else math.inf) if stable else 0.0
+    return ClassicalMargins(gain_margin_db=gm_db, phase_margin_deg=pm, delay_margin_s=dm, crossover_rad_s=w_gc,
+                            phase_crossover_rad_s=w_pc, gain_crossovers=tuple(gcs), phase_crossovers=tuple(pcs))
+
+
+def _feedback_A(L: control.StateSpace) -> FloatArray:
+    """State matrix of the negative-feedback closed loop of a square L: ``A - B (I + D)^-1 C``."""
+    n = L.ninputs
+    return np.asarray(L.A) - np.asarray(L.B) @ np.linalg.solve(np.eye(n) + np.asarray(L.D), np.asarray(L.C))
+
+
+@dataclass(frozen=True)
+class DiskMargin:
+    """Balanced disk margin.
+
+    Attributes
+    ----------
+    alpha : float
+        Disk size [-]: the loop tolerates every simultaneous gain-phase factor in the disk of radius alpha
+        (balanced: ``(1 + delta/2) / (1 - delta/2)`` with ``|delta| < alpha``).
+    gain_db : float
+        Disk-based gain margin [dB] (gain may change by this much, up or down, with no phase change).
+    phase_deg : float
+        Disk-based phase margin [deg].
+    """
+
+    alpha: float
+    gain_db: float
+    phase_deg: float
+
+    def as_dict(self) -> dict[str, float]:
+        """``{"alpha", "gain_db", "phase_deg"}``."""
+        return asdict(self)
+
+
+def disk_from_alpha(alpha: float) -> DiskMargin:
+    """Gain [dB] and phase [deg] margins of a balanced disk of size ``alpha`` (python-control's formulas).
+
+    Parameters
+    ----------
+    alpha : float
+        Disk size [-], >= 0.
+    """
+    if alpha >= 2.0:
+        return DiskMargin(alpha=float(alpha), gain_db=math.inf, phase_deg=90.0 if alpha == 2.0 else math.inf)
+    g_min = (1 - 0.5 * alpha) / (1 + 0.5 * alpha)
+    g_max = (1 + 0.5 * alpha) / (1 - 0.5 * alpha)
+    gain_db = 20.0 * math.log10(min(1.0 / g_min, g_max))
+    c = (1 + g_min * g_max) / (g_min + g_max)
+    return DiskMargin(alpha=float(alpha), gain_db=gain_db, phase_deg=math.degrees(math.acos(min(c, 1.0))))
+
+
+def disk_margin(L: control.StateSpace, w: FloatArray, response: ComplexArray | None = None) -> DiskMargin:
+    """Balanced disk margin of one loop on the grid ``w`` [rad/s].
+
+    Parameters
+    ----------
+    L : control.StateSpace
+        SISO loop transfer.
+    w : ndarray
+        Frequencies [rad/s].
+    response : ndarray, shape (nw,), optional
+        ``L`` at ``w`` if already computed.
+
+    Notes
+    -----
+    ``alpha = 1 / max_w |S - 1/2|`` with ``S = 1 / (1 + L)``: what ``control.disk_margins(L, w, skew=0)``
+    computes for a SISO loop (tests check the two agree), on a response evaluated once.
+    """
+    _siso(L)
+    Lw = freqresp(L, w)[:, 0, 0] if response is None else np.asarray(response)
+    return disk_from_alpha(float(1.0 / np.max(np.abs(1.0 / (1.0 + Lw) - 0.5))))
+
+
+def _sigma_max(M: ComplexArray) -> FloatArray:
+    return np.linalg.svd(M, compute_uv=False)[..., 0]
+
+
+def _perron_d(M: ComplexArray) -> FloatArray:
+    """Safonov's Perron scaling of |M| (batched over the leading axis): d = sqrt(left / right Perron vector)."""
+    P = np.abs(M) + 1e-12
+    ev, V = np.linalg.eig(P)
+    ew, U = np.linalg.eig(np.swapaxes(P, -1, -2))
+    k = np.arange(P.shape[0])
+    v = np.abs(V[k, :, np.argmax(ev.real, axis=-1)].real)
+    u = np.abs(U[k, :, np.argmax(ew.real, axis=-1)].real)
+    d = np.sqrt(np.maximum(u, 1e-300) / np.maximum(v, 1e-300))
+    return d / d[:, :1]
+
+
+def _perron_scaled(M: ComplexArray) -> FloatArray:
+    """min(sigma_max(M), sigma_max(D M D^-1)) with the Perron scaling D: an upper bound of mu, batched."""
+    if M.shape[-1] == 1:
+        return np.abs(M[:, 0, 0])
+    d = _perron_d(M)
+    return np.minimum(_sigma_max(M), _sigma_max(d[:, :, None] * M / d[:, None, :]))
+
+
+def _refine(M: ComplexArray) -> float:
+    """min over diagonal D of sigma_max(D M D^-1) (local minimization over log D, D[0] = 1)."""
+    n = M.shape[0]
+
+    def f(x: FloatArray) -> float:
+        d = np.exp(np.concatenate([[0.0], x]))
+        return float(_sigma_max((d[:, None] * M) / d[None, :]))
+
+    x0 = np.log(_perron_d(M[None])[0])[1:]
+    res = scipy.optimize.minimize(f, x0, method="Nelder-Mead", options={"xatol": 1e-6, "fatol": 1e-9,
+                                                                        "maxiter": 400 * n})  # fmt: skip
+    return min(float(res.fun), f(x0), float(_sigma_max(M)))
+
+
+def mu_upper_bound(M: ComplexArray, refine: int = 12) -> FloatArray:
+    """Upper bound of mu for a diagonal complex (scalar-block) uncertainty at each frequency.
+
+    Parameters
+    ----------
+    M : ndarray, shape (nw, n, n)
+        Complex matrices (one per frequency).
+    refine : int
+        Number of the largest bounds improved by a local minimization over the D scales (the peak's bound
+        is what a margin needs).
+
+    Returns
+    -------
+    ndarray, shape (nw,)
+        ``sigma_max(D M D^-1)`` for a D per frequency: always >= mu (and >= the spectral radius of M), exact
+        for n = 1.
+    """
+    M = np.asarray(M, dtype=complex)
+    if M.ndim != 3 or M.shape[1] != M.shape[2]:
+        raise ValueError(f"M must have shape (nw, n, n), got {M.shape}")
+    ub = _perron_scaled(M)
+    if M.shape[1] == 1:
+        return ub
+    done: set[int] = set()
+    for _ in range(min(refine, len(ub))):
+        order = [i for i in np.argsort(-ub) if i not in done]
+        if not order:
+            break
+        k = int(order[0])
+        best_refined = max((ub[i] for i in done), default=0.0)
+        if done and ub[k] <= best_refined:
+            break
+        ub[k] = min(ub[k], _refine(M[k]))
+        done.add(k)
+    return ub
+
+
+def simultaneous_disk_margin(Lw: ComplexArray) -> DiskMargin:
+    """Balanced disk margin for simultaneous independent variations at every loop of a square MIMO L.
+
+    Parameters
+    ----------
+    Lw : ndarray, shape (nw, n, n)
+        Frequency response of the loop transfer broken at all n points.
+    """
+    n = Lw.shape[1]
+    S = np.linalg.inv(np.eye(n)[None] + Lw)
+    mu = mu_upper_bound(S - 0.5 * np.eye(n)[None])
+    return disk_from_alpha(float(1.0 / np.max(mu)))
+
+
+def sensitivity_peaks(Lw: ComplexArray) -> tuple[float, float, FloatArray, FloatArray]:
+    """Peaks ``Ms``, ``Mt`` and the singular values of S and T over frequency.
+
+    Parameters
+    ----------
+    Lw : ndarray, shape (nw, n, n)
+        Frequency response of the loop transfer (SISO: n = 1).
+
+    Returns
+    -------
+    Ms, Mt : float
+        ``max_w sigma_max(S)``, ``max_w sigma_max(T)`` [-].
+    sigma_S, sigma_T : ndarray, shape (nw, n)
+        Singular values of ``S = (I + L)^-1`` and ``T = I - S`` at each frequency.
+    """
+    n = Lw.shape[1]
+    S = np.linalg.inv(np.eye(n)[None] + Lw)
+    T = np.eye(n)[None] - S
+    sS = np.linalg.svd(S, compute_uv=False)
+    sT = np.linalg.svd(T, compute_uv=False)
+    return float(sS[:, 0].max()), float(sT[:, 0].max()), sS, sT

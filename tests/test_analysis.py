@@ -1,0 +1,359 @@
+"""Linear analysis of the designs (fwctl.design.analysis): the linear loops equal the runtime controllers,
+margins cross-checked against python-control and in closed loop, the MPC's unconstrained equivalent against
+its QP, the mu bound against exact cases."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import control
+import numpy as np
+import pytest
+
+from fwctl.design.analysis.gains import gain_tables
+from fwctl.design.analysis.loops import (
+    ACTUATORS,
+    MEASURED,
+    REFERENCES,
+    close_siso,
+    loop_model,
+    mpc_affine_law,
+    plant_system,
+)
+from fwctl.design.analysis.margins import (
+    disk_margin,
+    freqresp,
+    frequency_grid,
+    mu_upper_bound,
+)
+from fwctl.design.analysis.report import REQUIREMENTS, analyze
+from fwctl.design.linear_common import trim_air_data
+from fwctl.design.mpc import LinearMPC, MPCController
+from fwctl.design.registry import make_controller
+from fwctl.model.linearize import linearize
+from fwctl.model.state import NOBS, OBS_NAMES
+from fwctl.model.trim import trim
+
+DESIGNS = ("pid", "lqr", "mpc")
+
+
+@pytest.fixture(scope="session")
+def lin_25(aerosonde_model, trim_25ms):
+    return linearize(aerosonde_model, trim_25ms)
+
+
+@pytest.fixture(scope="session")
+def designs(aerosonde, aerosonde_model, trim_25ms, lin_25):
+    return {c: make_controller(c, aerosonde, trim_25ms, model=aerosonde_model, lin=lin_25) for c in DESIGNS}
+
+
+@pytest.fixture(scope="session")
+def analyses(aerosonde, lin_25, designs):
+    return {c: analyze(aerosonde, lin_25, designs[c]) for c in DESIGNS}
+
+
+def _tight(settings):
+    """OSQP settings tight enough that the QP solution is exact to ~1e-9 (for comparisons with the KKT law)."""
+    return dataclasses.replace(settings, osqp=dataclasses.replace(
+        settings.osqp, eps_abs=1e-10, eps_rel=1e-10, max_iter=50000, polish=True, check_termination=1,
+        adaptive_rho_interval=0))  # fmt: skip
+
+
+# -- the linear loop is the runtime controller ----------------------------------------------------------------
+@pytest.mark.parametrize("name", DESIGNS)
+def test_linear_controller_equals_runtime_for_small_signals(aerosonde, aerosonde_model, name):
+    """Climbing right turn (so the Euler-rate linearization of the PID is exercised): the controller blocks of the
+    loop model give the runtime controller's inputs to ~second order in 2e-4 perturbations."""
+    tp = trim(aerosonde_model, 25.0, gamma=0.05, R=200.0, altitude=100.0)
+    lin = linearize(aerosonde_model, tp)
+    ctrl = make_controller(name, aerosonde, tp, model=aerosonde_model, lin=lin)
+    if name == "mpc":
+        ctrl = MPCController(lin, _tight(ctrl.settings))
+    blocks = list(loop_model(ctrl, lin).blocks)
+    ins = [s for s in MEASURED if any(s in b.input_labels for b in blocks)]
+    refs = [r for r in REFERENCES if any(r in b.input_labels for b in blocks)]
+    K = control.interconnect(blocks, inplist=ins + refs, outlist=list(ACTUATORS), check_unused=False,
+                             warn_duplicate=False)  # fmt: skip
+    ad = trim_air_data(tp.x)
+    y0 = np.concatenate([tp.x, [ad["va"], ad["alpha"], ad["beta"], ad["chi"]]])
+    ref0 = np.array([-tp.x[2], ad["chi"], ad["va"], ad["beta"]])
+    rng = np.random.default_rng(3)
+    n = 40 if name != "mpc" else 12
+    dy = rng.normal(size=(n, NOBS)) * 2e-4
+    dr = rng.normal(size=(n, 4)) * 2e-4
+    dy[0], dr[0] = 0.0, 0.0  # the runtime PID starts its filters from the first observation
+    ctrl.reset()
+    u_rt = np.array([ctrl.step(k * ctrl.dt, y0 + dy[k], ref0 + dr[k]) - tp.u for k in range(n)])
+    v = np.hstack([dy[:, [OBS_NAMES.index(s) for s in ins]], dr[:, [REFERENCES.index(r) for r in refs]]])
+    x = np.zeros(K.nstates)
+    u_lin = []
+    for k in range(n):
+        u_lin.append(K.C @ x + K.D @ v[k])
+        x = K.A @ x + K.B @ v[k]
+    scale = np.abs(u_rt).max()
+    assert scale > 1e-4
+    # PID: trigonometric terms of second order (2e-4)^2; linear designs: exact to rounding (MPC to solver tol)
+    tol = {"pid": 2e-7, "lqr": 1e-12, "mpc": 1e-8}[name]
+    np.testing.assert_allclose(np.array(u_lin), u_rt, atol=tol)
+
+
+def test_loops_at_a_time_equal_interconnect_broken_at_one_point(analyses):
+    an = analyses["pid"]
+    lm = an.model
+    w = an.omega[::20]
+    for bp in ("delta_e", "phi_c"):
+        direct = freqresp(lm.loop_transfer([bp]), w)
+        np.testing.assert_allclose(freqresp(an.loop(bp).L, w), direct, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_every_break_point_closes_to_the_same_loop(analyses, name):
+    """Breaking at any signal (actuator, measurement, cascade command) and closing it again gives the closed loop."""
+    lm = analyses[name].model
+    ref = np.sort_complex(np.linalg.eigvals(lm.closed().A))
+    for bp in lm.break_points:
+        H = lm.opened([bp])
+        ev = np.sort_complex(np.linalg.eigvals(close_siso(H, 1.0)))
+        np.testing.assert_allclose(ev, ref, atol=1e-8, err_msg=bp)
+
+
+def test_bad_break_point_and_controller_are_named(analyses, lin_25):
+    with pytest.raises(ValueError, match="cannot break the lqr loop at \\['nonsense'\\]"):
+        analyses["lqr"].model.opened(["nonsense"])
+    with pytest.raises(TypeError, match="no linear model for a object"):
+        loop_model(object(), lin_25)
+    with pytest.raises(ValueError, match="delay of delta_e must be finite and >= 0"):
+        plant_system(lin_25, 0.02, {"delta_e": -0.1})
+    with pytest.raises(ValueError, match="unknown actuator input 'elevator'"):
+        plant_system(lin_25, 0.02, {"elevator": 0.1})
+
+
+def test_integer_sample_delay_is_a_pure_shift(lin_25):
+    dt = 0.02
+    w = frequency_grid(dt, 50)
+    G = freqresp(plant_system(lin_25, dt), w)
+    Gd = freqresp(plant_system(lin_25, dt, {"delta_e": 2 * dt}), w)
+    np.testing.assert_allclose(Gd[:, :, 0], G[:, :, 0] * np.exp(-2j * w * dt)[:, None], rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(Gd[:, :, 1:], G[:, :, 1:], rtol=1e-8, atol=1e-12)
+
+
+# -- margins cross-checked --------------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", DESIGNS)
+def test_margins_agree_with_python_control(analyses, name):
+    """Every crossover python-control finds on the loop's frequency response (its FRD method, same grid) is one of
+    ours, with the same margin (to its linear interpolation between grid points); ours adds only the phase
+    crossover at the Nyquist frequency, where the discrete L is real (outside the open grid).
+
+    python-control's default (polynomial) method is not usable on these loops: on the 20-30-state discrete loops it
+    reports hundreds of spurious crossovers (e.g. gm 0.01 dB at 27 rad/s for the PID's elevator loop)."""
+    an = analyses[name]
+    for lr in an.loops:
+        gm, pm, _, wpc, wgc, _ = control.stability_margins(control.frd(lr.L, an.omega), returnall=True)
+        m = lr.margins
+        assert len(wgc) == len(m.gain_crossovers), lr.break_point
+        for w_c, p in zip(wgc, pm, strict=True):
+            j = int(np.argmin(np.abs(np.array(m.gain_crossovers) - w_c)))
+            assert m.gain_crossovers[j] == pytest.approx(w_c, rel=1e-3), lr.break_point
+            ph = np.degrees(np.angle(freqresp(lr.L, np.array([m.gain_crossovers[j]]))[0, 0, 0])) % 360 - 180
+            assert ph == pytest.approx(p, abs=0.05), lr.break_point
+        assert m.phase_margin_deg == pytest.approx(pm[np.argmin(np.abs(pm))], abs=0.05), lr.break_point
+        assert m.crossover_rad_s == pytest.approx(wgc[np.argmin(np.abs(pm))], rel=1e-3), lr.break_point
+        ours = [w for w in m.phase_crossovers if w < 0.999 * math.pi / an.dt]
+        assert len(ours) == len(wpc), lr.break_point
+        for w_p, g in zip(wpc, gm, strict=True):
+            assert min(abs(w - w_p) for w in ours) < 2e-3 * w_p, lr.break_point
+            gl = abs(freqresp(lr.L, np.array([min(ours, key=lambda w: abs(w - w_p))]))[0, 0, 0])
+            assert -20 * math.log10(gl) == pytest.approx(20 * math.log10(g), abs=0.05), lr.break_point
+        for w in m.phase_crossovers:
+            if w >= 0.999 * math.pi / an.dt:
+                L_ny = complex(freqresp(lr.L, np.array([math.pi / an.dt]))[0, 0, 0])
+                assert L_ny.real < 0 and abs(L_ny.imag) < 1e-9 * abs(L_ny)
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_disk_margins_agree_with_python_control(analyses, name):
+    an = analyses[name]
+    for lr in an.loops:
+        alpha, dgm, dpm = control.disk_margins(lr.L, an.omega, skew=0.0)
+        d = disk_margin(lr.L, an.omega)
+        assert d.alpha == pytest.approx(alpha, rel=1e-9)
+        assert d.gain_db == pytest.approx(dgm, rel=1e-9)
+        assert d.phase_deg == pytest.approx(dpm, rel=1e-9)
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_gain_margin_gain_puts_a_pole_on_the_unit_circle_at_the_phase_crossover(analyses, name):
+    an = analyses[name]
+    checked = 0
+    for lr in an.loops:
+        m = lr.margins
+        if not math.isfinite(m.gain_margin_db):
+            continue
+        Acl = close_siso(-lr.L, 10 ** (m.gain_margin_db / 20))
+        z = np.linalg.eigvals(Acl)
+        k = int(np.argmax(np.abs(z)))
+        assert abs(z[k]) == pytest.approx(1.0, abs=1e-6), lr.break_point
+        assert abs(np.angle(z[k])) / an.dt == pytest.approx(m.phase_crossover_rad_s, rel=1e-5), lr.break_point
+        checked += 1
+    assert checked >= 1
+
+
+def test_gain_margin_gain_oscillates_at_the_phase_crossover_in_simulation(analyses):
+    """The PID's elevator loop with its gain margin's gain: a sustained oscillation at the phase-crossover frequency
+    (linear closed loop simulated from a perturbed state; frequency from the zero crossings of the last 20 s)."""
+    an = analyses["pid"]
+    lr = an.loop("delta_e")
+    m = lr.margins
+    H = -lr.L
+    g = 10 ** (m.gain_margin_db / 20)
+    Acl = close_siso(H, g)
+    Ccl = H.C / (1.0 - g * float(H.D[0, 0]))
+    x = np.random.default_rng(0).normal(size=Acl.shape[0])
+    n = int(60.0 / an.dt)
+    y = np.empty(n)
+    for k in range(n):
+        y[k] = (Ccl @ x)[0]
+        x = Acl @ x
+    tail = y[-int(20.0 / an.dt):]
+    tail = tail - tail.mean()
+    crossings = np.flatnonzero(np.sign(tail[:-1]) != np.sign(tail[1:]))
+    w_osc = math.pi * (len(crossings) - 1) / ((crossings[-1] - crossings[0]) * an.dt)
+    assert w_osc == pytest.approx(m.phase_crossover_rad_s, rel=0.02)
+    amp = np.abs(tail).max()
+    assert np.abs(y[-int(40.0 / an.dt):-int(20.0 / an.dt)] - y[-int(40.0 / an.dt):-int(20.0 / an.dt)].mean()
+                  ).max() == pytest.approx(amp, rel=0.05)  # neither growing nor decaying
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_delay_margin_bounds_the_stable_delays(analyses, designs, lin_25, name):
+    """Exact sampled-data transport delay at each actuator input (modified z-transform, see plant_system):
+    0.9x the delay margin keeps the loop stable, 1.1x destabilizes it."""
+    an = analyses[name]
+    for lr in an.loops:
+        if lr.break_point not in ACTUATORS or not math.isfinite(lr.margins.delay_margin_s):
+            continue
+        tau = lr.margins.delay_margin_s
+        rho = []
+        for f in (0.9, 1.1):
+            lm = loop_model(designs[name], lin_25, delays={lr.break_point: f * tau})
+            rho.append(np.max(np.abs(np.linalg.eigvals(lm.closed().A))))
+        assert rho[0] < 1.0 < rho[1], (lr.break_point, tau, rho)
+
+
+# -- mu, disk margins, sensitivities ------------------------------------------------------------------------------
+def test_mu_upper_bound_on_exact_cases():
+    rng = np.random.default_rng(1)
+    # diagonal: mu = max |m_ii|
+    d = rng.normal(size=(5, 4)) + 1j * rng.normal(size=(5, 4))
+    D = np.array([np.diag(r) for r in d])
+    np.testing.assert_allclose(mu_upper_bound(D), np.abs(d).max(axis=1), rtol=1e-6)
+    # rank one u v^H: mu = sum |u_i| |v_i| for complex scalar blocks (Packard & Doyle 1993)
+    u = rng.normal(size=(6, 4)) + 1j * rng.normal(size=(6, 4))
+    v = rng.normal(size=(6, 4)) + 1j * rng.normal(size=(6, 4))
+    R = u[:, :, None] * v.conj()[:, None, :]
+    np.testing.assert_allclose(mu_upper_bound(R, refine=6), np.sum(np.abs(u) * np.abs(v), axis=1), rtol=1e-3)
+    # general: spectral radius <= bound <= sigma_max
+    M = rng.normal(size=(20, 4, 4)) + 1j * rng.normal(size=(20, 4, 4))
+    ub = mu_upper_bound(M)
+    assert np.all(ub >= np.abs(np.linalg.eigvals(M)).max(axis=1) - 1e-12)
+    assert np.all(ub <= np.linalg.svd(M, compute_uv=False)[:, 0] + 1e-12)
+    with pytest.raises(ValueError, match="shape"):
+        mu_upper_bound(np.zeros((3, 2, 3)))
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_simultaneous_disk_margin_within_loop_at_a_time(analyses, name):
+    an = analyses[name]
+    alphas = [lr.disk.alpha for lr in an.loops if lr.break_point in ACTUATORS]
+    assert 0 < an.simultaneous.alpha <= min(alphas) + 1e-9
+    assert an.Ms >= max(lr.Ms for lr in an.loops if lr.break_point in ACTUATORS) - 1e-9
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_requirements_are_the_fixed_ones_and_judged_by_value(analyses, name):
+    an = analyses[name]
+    assert REQUIREMENTS["gain_margin_db"][0] == 6.0 and REQUIREMENTS["phase_margin_deg"][0] == 45.0
+    assert REQUIREMENTS["Ms"][0] == 2.0
+    names = [r.name for r in an.requirements]
+    for a in ACTUATORS:
+        assert f"gain_margin_db {a}" in names and f"phase_margin_deg {a}" in names
+    for r in an.requirements:
+        if r.name.startswith("gain_margin_db"):
+            assert r.passed == (abs(r.value) >= 6.0)
+        elif r.name.startswith("phase_margin_deg"):
+            assert r.passed == (r.value >= 45.0)
+        elif r.name == "Ms":
+            assert r.passed == (r.value <= 2.0) and r.value == an.Ms
+    doc = json.loads(json.dumps(an.as_dict()))
+    assert set(doc) >= {"aircraft", "controller", "condition", "loops", "simultaneous_disk_margin", "Ms", "Mt",
+                        "closed_loop_poles", "requirements"}
+    assert set(doc["loops"][0]) >= {"break_point", "gain_margin_db", "phase_margin_deg", "delay_margin_s",
+                                    "crossover_rad_s", "disk_margin"}
+    assert set(doc["loops"][0]["disk_margin"]) == {"alpha", "gain_db", "phase_deg"}
+    assert set(doc["closed_loop_poles"][0]) == {"mode", "real", "imag", "wn", "zeta"}
+    assert set(doc["requirements"][0]) == {"name", "value", "limit", "pass"}
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_poles_are_the_closed_loop_eigenvalues(analyses, name):
+    an = analyses[name]
+    z = np.linalg.eigvals(an.model.closed().A)
+    z = z[(z.imag >= -1e-12) & (np.abs(z) > 1e-12)]
+    zp = np.array([np.exp(complex(p.real, p.imag) * an.dt) for p in an.poles])
+    for zi in z:
+        assert np.min(np.abs(zp - zi)) < 1e-9
+    assert len(zp) == len(z)
+    classical = [p.mode for p in an.poles if p.mode in ("short_period", "phugoid", "roll", "spiral", "dutch_roll")]
+    assert len(classical) == len(set(classical))
+    assert "short_period" in classical and "roll" in classical
+
+
+def test_gain_tables_are_labelled_with_the_design_gains(designs):
+    lqr = designs["lqr"]
+    tabs = gain_tables(lqr)
+    lon = next(t for t in tabs if "lon" in t.name)
+    blk = next(b for b in lqr.gains.blocks if b.sub.name == "lon")
+    assert lon.rows == ("delta_e", "delta_t")
+    assert lon.columns[-2:] == ("int_altitude", "int_airspeed")
+    np.testing.assert_array_equal(lon.values, blk.K)
+    pid = gain_tables(designs["pid"])[0]
+    assert pid.values[pid.rows.index("kp_theta (pitch)"), 0] == designs["pid"].gains.kp_theta
+    assert "kp_theta (pitch)" in str(pid)
+    mpc = gain_tables(designs["mpc"])
+    assert [t.name.split()[-1] for t in mpc] == ["Fz", "Fr", "Fp"]
+    json.dumps([t.as_dict() for t in tabs + mpc])
+
+
+# -- the MPC's unconstrained equivalent ------------------------------------------------------------------------
+def test_mpc_unconstrained_equivalent_equals_the_qp_first_move(designs, lin_25):
+    """100 random near-trim states with no active constraint: the affine law equals OSQP's first move to solver
+    tolerance (eps 1e-10 and polishing here, so 1e-7 on inputs of order 1e-2)."""
+    base = designs["mpc"]
+    mpc = LinearMPC(lin_25, _tight(base.settings))
+    law = mpc_affine_law(mpc)
+    a, qp = mpc.aug, mpc.qp
+    rng = np.random.default_rng(7)
+    x_scale = np.array([{"pd": 2.0, "u": 0.5, "v": 0.3, "w": 0.3, "phi": 0.03, "theta": 0.02, "psi": 0.03,
+                         "p": 0.02, "q": 0.02, "r": 0.02}[n] for n in (lin_25.state_names[i] for i in a.sub.states)])
+    accepted, tried = 0, 0
+    errs = []
+    while accepted < 100 and tried < 300:
+        tried += 1
+        z0 = np.concatenate([rng.normal(size=a.nx) * x_scale * 0.2, rng.normal(size=a.nt) * 0.05])
+        r = rng.normal(size=a.nt) * np.array([0.5, 0.005, 0.1, 0.002])
+        du_prev = rng.normal(size=a.nu) * 2e-3
+        plan = mpc.solve(z0, r, du_prev)
+        assert mpc.last_info["status"] == "solved"
+        u = plan.u
+        d = np.diff(np.vstack([du_prev, u]), axis=0)
+        free = (np.all(u > qp.lo_u + 1e-3) and np.all(u < qp.hi_u - 1e-3)
+                and np.all(np.abs(d) < qp.rate_step - 1e-3) and np.all(plan.slack < 1e-9))  # fmt: skip
+        if not free:
+            continue
+        accepted += 1
+        errs.append(np.abs(plan.u[0] - law(z0, r, du_prev)).max())
+    assert accepted == 100, f"only {accepted} of {tried} draws had no active constraint"
+    assert max(errs) < 1e-7
+    assert np.abs(law.f0).max() < 1e-12
