@@ -5,6 +5,11 @@ period, which must be a whole multiple of the plant step; the estimator (if any)
 (its IMU rate). Inputs are held between controller samples. A run that diverges (non-finite state,
 ground contact, stall, attitude beyond limits) ends early with its reason; everything recorded up to that
 point is kept.
+
+The loop is built for speed (issue 16): the plant's compiled step moves the actuators, integrates and flags
+a state outside the divergence envelope in one call, on two alternating record vectors; a step of the loop
+copies the wind and the command in and the new record out, and everything else is prepared once per run.
+``benchmarks/closed_loop_reference.py`` holds seeded runs that must stay identical bit for bit.
 """
 
 from __future__ import annotations
@@ -21,12 +26,12 @@ from fwctl.design.protocol import Controller
 from fwctl.estimation.protocol import Truth
 from fwctl.model.dynamics import Model
 from fwctl.model.params import Aircraft
-from fwctl.model.state import NOBS, NU, NX, Obs, X
+from fwctl.model.state import NOBS, NU, NW
 from fwctl.model.wind import wind_series
-from fwctl.sim.plant import Actuators, Plant
+from fwctl.sim.plant import NREC, REC, Actuators, Envelope, Plant
 from fwctl.sim.scenario import Reference, Scenario
 
-__all__ = ["Trajectory", "run", "DivergenceLimits", "model_for"]
+__all__ = ["Trajectory", "run", "DivergenceLimits", "model_for", "envelope"]
 
 
 @dataclass(frozen=True)
@@ -135,21 +140,20 @@ def model_for(ac: Aircraft) -> Model:
     return hit[1]
 
 
-def _divergence(ac: Aircraft, y: list[float], lim: DivergenceLimits) -> str:
-    """Why a run must stop, from the observation as a list of floats ("" if it is healthy)."""
-    if not math.isfinite(math.fsum(y)):
-        return "non-finite state"
-    if -y[X.PD] < lim.min_altitude:
-        return "ground contact"
-    if y[Obs.VA] < lim.min_airspeed_factor * ac.limits.Va_min:
-        return f"stall: airspeed {y[Obs.VA]:.1f} m/s"
-    if y[Obs.ALPHA] > ac.aero.alpha_max + lim.alpha_margin:
-        return f"stall: alpha {math.degrees(y[Obs.ALPHA]):.1f} deg"
-    if abs(y[X.PHI]) > lim.phi_max:
-        return f"attitude: bank {math.degrees(y[X.PHI]):.0f} deg"
-    if abs(y[X.THETA]) > lim.theta_max:
-        return f"attitude: pitch {math.degrees(y[X.THETA]):.0f} deg"
-    return ""
+def _held_rows(R: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    """The rows of R as arrays, one object per run of equal rows (no view made per step while a reference holds)."""
+    n = R.shape[0]
+    starts = np.flatnonzero(np.r_[True, np.any(R[1:] != R[:-1], axis=1)]).tolist()
+    out: list[NDArray[np.float64]] = []
+    for a, b in zip(starts, starts[1:] + [n], strict=True):
+        out += [R[a]] * (b - a)
+    return out
+
+
+def envelope(ac: Aircraft, lim: DivergenceLimits) -> Envelope:
+    """The plant envelope of an aircraft under divergence limits (thresholds computed once per run)."""
+    return Envelope(min_altitude=lim.min_altitude, min_airspeed=lim.min_airspeed_factor * ac.limits.Va_min,
+                    max_alpha=ac.aero.alpha_max + lim.alpha_margin, max_bank=lim.phi_max, max_pitch=lim.theta_max)
 
 
 def run(
@@ -193,58 +197,82 @@ def run(
     tp = scenario.trim
     W = wind_series(scenario.wind, t, tp.Va)
     R = scenario.reference.sample(t)
-    plant = Plant(model, Actuators.from_aircraft(ac, scenario.actuator_lag), dt)
+    env = envelope(ac, limits)
+    plant = Plant(model, Actuators.from_aircraft(ac, scenario.actuator_lag), dt, env)
     plant.reset(tp.x, tp.u, W[0])
     controller.reset(0.0)
     if estimator is not None:
         estimator.reset(tp.x, tp.u, 0.0)
         sensors.reset()
-    Xs = np.empty((n + 1, NX))
-    Ys = np.empty((n + 1, NOBS))
-    Us = np.empty((n + 1, NU))
-    Uc = np.empty((n + 1, NU))
+    # Everything per step is prepared here: the loop below makes one compiled call, copies the wind and
+    # the command in and the new record out, and looks nothing up by name.
+    evals, recs, cur = plant.kernel()
+    if cur != 0:
+        raise RuntimeError("Plant.reset must leave the first record current")
+    views = [(r[REC.X], r[REC.Y], r[REC.XDOT], r[REC.U]) for r in recs]
+    ys = [r[REC.Y] for r in recs]
+    WW = np.empty((n + 1, 2 * NW))  # wind over step k and at its end (the extra last step holds W[n])
+    WW[:, :NW] = W
+    WW[:n, NW:] = W[1:]
+    WW[n, NW:] = W[n]
+    rows = np.empty((n + 2, NREC))  # row k: the record at step k (REC layout); row k + 1 carries u_k
+    rows[0] = recs[0]
+    # memoryviews copy a small vector about twice as fast as numpy's __setitem__
+    rec_mv = [memoryview(r) for r in recs]
+    rows_mv, wind_mv, ww_mv = memoryview(rows.reshape(-1)), memoryview(WW.reshape(-1)), memoryview(plant.ww)
+    u_cmd_in = plant.u_cmd
     Yh = np.empty((n + 1, NOBS)) if estimator is not None else None
     nees = np.empty(n + 1) if estimator is not None else None
     errs: dict[str, list[float]] = {}
     ctimes: list[float] = []
-    u_cmd = tp.u.copy()
+    timed = ctimes.append
+    step = controller.step
+    tk, Rk = t.tolist(), _held_rows(R)
+    flag_at, nw2 = REC.FLAG, 2 * NW
     reason = ""
     last = n
     perf = time.perf_counter
     for k in range(n + 1):
-        Xs[k] = plant.x
-        Ys[k] = plant.y
+        i = k & 1
         if estimator is not None:
-            meas = sensors.measure(t[k], plant.x, plant.xdot, W[k])
+            x, y, xdot, u = views[i]
+            meas = sensors.measure(t[k], x, xdot, W[k])
             try:
-                obs = estimator.step(t[k], meas, plant.u, truth=Truth(plant.x, W[k]))
+                obs = estimator.step(t[k], meas, u, truth=Truth(x, W[k]))
             except (FloatingPointError, ValueError) as exc:
                 reason = f"estimator failed: {exc}"
                 last = k - 1
                 break
             Yh[k] = obs  # type: ignore[index]
-            nees[k] = estimator.nees(plant.x, W[k])  # type: ignore[index]
-            for key, val in estimator.errors(plant.x, W[k]).items():
+            nees[k] = estimator.nees(x, W[k])  # type: ignore[index]
+            for key, val in estimator.errors(x, W[k]).items():
                 errs.setdefault(key, []).append(val)
         else:
-            obs = plant.y
+            obs = ys[i]
         if k % k_ctrl == 0:
             t0 = perf()
-            u_cmd = controller.step(t[k], obs, R[k])
-            ctimes.append(perf() - t0)
-        Uc[k] = u_cmd
-        reason = _divergence(ac, plant.y.tolist(), limits)
-        if reason:
+            u_new = step(tk[k], obs, Rk[k])
+            timed(perf() - t0)
+            if k == 0 and np.shape(u_new) != (NU,):
+                raise ValueError(f"controller {controller.name!r} returned inputs of shape {np.shape(u_new)}, "
+                                 f"expected ({NU},)")
+            u_cmd_in[:] = u_new
+        if rec_mv[i][flag_at]:  # the plant flagged the state at step k: outside the envelope, or NaN
+            reason = env.violation(ys[i].tolist()) or "non-finite state"
             last = k
-            Us[k] = plant.u
+            rows[k + 1, REC.U] = views[i][3]
+            rows[k + 1, REC.U_CMD] = u_cmd_in
             break
-        plant.actuate(u_cmd)
-        Us[k] = plant.u
-        if k < n:
-            plant.step(W[k], W[k + 1])
+        o = k * nw2
+        ww_mv[:] = wind_mv[o : o + nw2]
+        evals[i]()
+        o = (k + 1) * NREC
+        rows_mv[o : o + NREC] = rec_mv[i ^ 1]
     m = last + 1
     if m < 1:
         raise RuntimeError(f"run ended before its first step: {reason}")
+    Xs, Ys = np.ascontiguousarray(rows[:m, REC.X]), np.ascontiguousarray(rows[:m, REC.Y])
+    Us, Uc = np.ascontiguousarray(rows[1 : m + 1, REC.U]), np.ascontiguousarray(rows[1 : m + 1, REC.U_CMD])
     return Trajectory(
         t=t[:m], x=Xs[:m], y=Ys[:m], u=Us[:m], u_cmd=Uc[:m], ref=R[:m], wind=W[:m],
         yhat=None if Yh is None else Yh[:m], compute_time=np.asarray(ctimes),

@@ -1,16 +1,19 @@
-"""The plant of the closed loop: the nonlinear 6-DOF model plus actuators.
+"""The plant of the closed loop: the nonlinear 6-DOF model plus actuators, in one compiled step.
 
 Actuators apply, in this order each plant step: an optional first-order lag on the command, the rate
-limits, then the deflection and throttle limits of the aircraft file. The RK4 step, the observation
-vector (states, airspeed, alpha, beta, course) and the state derivative (for the accelerometers) come out
-of one compiled CasADi function built from the one model, evaluated through CasADi's buffer interface
-(about 2-3 microseconds a call).
+limits, then the deflection and throttle limits of the aircraft file. One compiled CasADi function built
+from the one model does a whole plant step: it moves the actuators toward the command, integrates the RK4
+step with the new positions, and returns the next observation (states, airspeed, alpha, beta, course), the
+state derivative (for the accelerometers) and an envelope flag (non-finite state, ground, low airspeed,
+alpha, bank, pitch beyond the thresholds given as parameters). It is evaluated through CasADi's buffer
+interface on two alternating record vectors (:data:`REC`), so a step costs one call and no allocation.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -19,9 +22,29 @@ from numpy.typing import NDArray
 from fwctl.model.dynamics import Model, jit_available, jit_options, outputs, rk4_expr
 from fwctl.model.frames import CASADI
 from fwctl.model.params import Aircraft
-from fwctl.model.state import NOBS, NU, NW, NX
+from fwctl.model.state import NOBS, NU, NW, NX, Obs, X
 
-__all__ = ["Actuators", "Plant", "observation"]
+__all__ = ["Actuators", "Envelope", "Plant", "observation", "REC", "NREC"]
+
+
+class REC:
+    """Slices of the plant's record vector: one row of a run, the plant's state between two steps.
+
+    Row k holds ``x_k``, ``y_k`` (Obs layout), ``xdot_k = f(x_k, u_{k-1}, w_k)``, the envelope flag of
+    ``y_k``, the actuator positions ``u_{k-1}`` held over the step that ended at k, and the command
+    ``u_cmd_{k-1}`` that moved them.
+    """
+
+    X = slice(0, NX)
+    Y = slice(NX, NX + NOBS)
+    XDOT = slice(NX + NOBS, 2 * NX + NOBS)
+    FLAG = 2 * NX + NOBS
+    U = slice(2 * NX + NOBS + 1, 2 * NX + NOBS + 1 + NU)
+    U_CMD = slice(2 * NX + NOBS + 1 + NU, 2 * NX + NOBS + 1 + 2 * NU)
+
+
+NREC = 2 * NX + NOBS + 1 + 2 * NU  #: length of a record vector
+_NP = 3 * NU + 2 + 1 + 5  #: parameters: dt, lag factor, rate steps, limits, NaN probe, envelope
 
 
 @dataclass(frozen=True)
@@ -56,20 +79,106 @@ class Actuators:
         return cls(tuple(lim.u_min.tolist()), tuple(lim.u_max.tolist()), tuple(lim.rate_max.tolist()), lag)
 
 
+@dataclass(frozen=True)
+class Envelope:
+    """Thresholds of the plant's envelope flag (a state outside them ends a closed-loop run).
+
+    Attributes
+    ----------
+    min_altitude : float
+        Ground [m].
+    min_airspeed : float
+        Stall airspeed [m/s].
+    max_alpha : float
+        Stall angle of attack [rad].
+    max_bank, max_pitch : float
+        Attitude limits (absolute values) [rad].
+
+    Notes
+    -----
+    The default flags only a non-finite state.
+    """
+
+    min_altitude: float = -math.inf
+    min_airspeed: float = -math.inf
+    max_alpha: float = math.inf
+    max_bank: float = math.inf
+    max_pitch: float = math.inf
+
+    def violation(self, y: list[float]) -> str:
+        """Why the observation ``y`` (Obs layout, list of floats) is outside the envelope ("" if inside)."""
+        if not math.isfinite(math.fsum(y)):
+            return "non-finite state"
+        if -y[X.PD] < self.min_altitude:
+            return "ground contact"
+        if y[Obs.VA] < self.min_airspeed:
+            return f"stall: airspeed {y[Obs.VA]:.1f} m/s"
+        if y[Obs.ALPHA] > self.max_alpha:
+            return f"stall: alpha {math.degrees(y[Obs.ALPHA]):.1f} deg"
+        if abs(y[X.PHI]) > self.max_bank:
+            return f"attitude: bank {math.degrees(y[X.PHI]):.0f} deg"
+        if abs(y[X.THETA]) > self.max_pitch:
+            return f"attitude: pitch {math.degrees(y[X.THETA]):.0f} deg"
+        return ""
+
+
+def _actuator_expr(u: Any, cmd: Any, lag: Any, dmax: Any, lo: Any, hi: Any) -> Any:
+    """New actuator positions (CasADi): lag toward the command, rate limit, position limit (NaN propagates)."""
+    out = []
+    for i in range(NU):
+        d = (cmd[i] - u[i]) * lag
+        d = ca.if_else(d > dmax[i], dmax[i], ca.if_else(d < -dmax[i], -dmax[i], d))
+        v = u[i] + d
+        out.append(ca.if_else(v < lo[i], lo[i], ca.if_else(v > hi[i], hi[i], v)))
+    return ca.vertcat(*out)
+
+
+def _envelope_expr(y: Any, p: Any) -> Any:
+    """Envelope flag (CasADi): 0 inside; 1-5 for the first violated threshold; NaN if y is not finite."""
+    probe = ca.sum1(y) * p[0]  # p[0] = 0: NaN for a NaN or infinite entry, 0 otherwise
+    tests = (-y[X.PD] < p[1], y[Obs.VA] < p[2], y[Obs.ALPHA] > p[3], ca.fabs(y[X.PHI]) > p[4],
+             ca.fabs(y[X.THETA]) > p[5])  # fmt: skip
+    flag = ca.SX(0.0)
+    for code in range(len(tests), 0, -1):
+        flag = ca.if_else(tests[code - 1], float(code), flag)
+    return probe + flag
+
+
+def _obs_expr(model: Model, x: Any, w: Any) -> Any:
+    yfull = outputs(model.aircraft, x, w, CASADI)
+    return ca.vertcat(yfull[:NX], yfull[16], yfull[12], yfull[13], yfull[15])  # Obs layout
+
+
+def _split_params(p: Any) -> tuple[Any, Any, Any, Any, Any, Any]:
+    return p[0], p[1], p[2 : 2 + NU], p[2 + NU : 2 + 2 * NU], p[2 + 2 * NU : 2 + 3 * NU], p[2 + 3 * NU :]
+
+
 def _plant_function(model: Model) -> ca.Function:
-    """``(x, u, w, w_next, dt) -> (x_next, y_next, xdot_next)`` compiled once per model."""
+    """``(rec_k, u_cmd, [w_k, w_k+1], params) -> rec_k+1``, compiled once per model (see :class:`REC`)."""
     cache = model._fn_cache
-    key = ("plant", 0)
+    key = ("plant_record", 0)
     if key not in cache:
-        x, u = ca.SX.sym("x", NX), ca.SX.sym("u", NU)
-        w, w1 = ca.SX.sym("w", NW), ca.SX.sym("w1", NW)
-        dt = ca.SX.sym("dt")
+        rec, cmd = ca.SX.sym("rec", NREC), ca.SX.sym("u_cmd", NU)
+        ww, p = ca.SX.sym("ww", 2 * NW), ca.SX.sym("p", _NP)
+        dt, lag, dmax, lo, hi, env = _split_params(p)
+        x, w, w1 = rec[REC.X], ww[:NW], ww[NW:]
+        u = _actuator_expr(rec[REC.U], cmd, lag, dmax, lo, hi)
         xn = rk4_expr(model.f, x, u, w, dt)
-        yfull = outputs(model.aircraft, xn, w1, CASADI)
-        y = ca.vertcat(yfull[:NX], yfull[16], yfull[12], yfull[13], yfull[15])  # Obs layout
-        xd = model.f(xn, u, w1)
+        y = _obs_expr(model, xn, w1)
+        out = ca.vertcat(xn, y, model.f(xn, u, w1), _envelope_expr(y, env), u, cmd)
         opts = jit_options() if jit_available() else {}
-        cache[key] = ca.Function("plant_step", [x, u, w, w1, dt], [xn, y, xd], opts)
+        cache[key] = ca.Function("plant_step", [rec, cmd, ww, p], [out], opts)
+    return cache[key]
+
+
+def _actuator_function(model: Model) -> ca.Function:
+    """``(u, u_cmd, params) -> u_new``: the actuator law alone (interpreted; for :meth:`Plant.actuate`)."""
+    cache = model._fn_cache
+    key = ("actuators", 0)
+    if key not in cache:
+        u, cmd, p = ca.SX.sym("u", NU), ca.SX.sym("u_cmd", NU), ca.SX.sym("p", _NP)
+        _, lag, dmax, lo, hi, _ = _split_params(p)
+        cache[key] = ca.Function("actuators", [u, cmd, p], [_actuator_expr(u, cmd, lag, dmax, lo, hi)])
     return cache[key]
 
 
@@ -90,63 +199,105 @@ class Plant:
         Limits and lag.
     dt : float
         Plant step [s].
+    envelope : Envelope, optional
+        Thresholds of :attr:`flag`; default: flag only a non-finite state.
+
+    Notes
+    -----
+    The state lives in two alternating record vectors (:data:`REC` layout): :meth:`advance` evaluates the
+    compiled step from the current one into the other and swaps them. :attr:`x`, :attr:`y`, :attr:`xdot`
+    and :attr:`u` are views of the current record (valid until the next step writes into it).
+    The closed-loop harness drives the same buffers through :meth:`kernel` without the method calls.
     """
 
-    def __init__(self, model: Model, actuators: Actuators, dt: float) -> None:
+    def __init__(self, model: Model, actuators: Actuators, dt: float, envelope: Envelope | None = None) -> None:
         self.model = model
         self.act = actuators
         self.dt = float(dt)
+        env = envelope or Envelope()
+        lag = 1.0 - math.exp(-self.dt / actuators.lag) if actuators.lag > 0 else 1.0
+        self._p = np.array([self.dt, lag, *(r * self.dt for r in actuators.rate_max), *actuators.u_min,
+                            *actuators.u_max, 0.0, env.min_altitude, env.min_airspeed, env.max_alpha,
+                            env.max_bank, env.max_pitch])  # fmt: skip
+        self.envelope = env
         self._fn = _plant_function(model)
-        self._buf, self._eval = self._fn.buffer()
-        self.x = np.zeros(NX)
-        self.u = np.zeros(NU)
-        self.w = np.zeros(NW)
-        self.w_next = np.zeros(NW)
-        self.y = np.zeros(NOBS)
-        self.xdot = np.zeros(NX)
-        self._dt_arr = np.array([self.dt])
-        self._x_next = np.zeros(NX)
-        b = self._buf
-        b.set_arg(0, memoryview(self.x))
-        b.set_arg(1, memoryview(self.u))
-        b.set_arg(2, memoryview(self.w))
-        b.set_arg(3, memoryview(self.w_next))
-        b.set_arg(4, memoryview(self._dt_arr))
-        b.set_res(0, memoryview(self._x_next))
-        b.set_res(1, memoryview(self.y))
-        b.set_res(2, memoryview(self.xdot))
-        self._lag = 1.0 - math.exp(-self.dt / actuators.lag) if actuators.lag > 0 else 1.0
-        self._lo = list(actuators.u_min)
-        self._hi = list(actuators.u_max)
-        self._dmax = [r * self.dt for r in actuators.rate_max]
-        self._ul = [0.0] * NU
+        self._recs = (np.zeros(NREC), np.zeros(NREC))
+        self.u_cmd = np.zeros(NU)  #: command buffer read by the next step
+        self.ww = np.zeros(2 * NW)  #: wind over the next step and at its end
+        self._evals = []
+        for src, dst in ((0, 1), (1, 0)):
+            buf, ev = self._fn.buffer()
+            buf.set_arg(0, memoryview(self._recs[src]))
+            buf.set_arg(1, memoryview(self.u_cmd))
+            buf.set_arg(2, memoryview(self.ww))
+            buf.set_arg(3, memoryview(self._p))
+            buf.set_res(0, memoryview(self._recs[dst]))
+            self._evals.append((buf, ev))
+        self._views = tuple({name: r[getattr(REC, name)] for name in ("X", "Y", "XDOT", "U", "U_CMD")} | {"rec": r}
+                            for r in self._recs)  # fmt: skip
+        self._cur = 0
 
+    # -- state views ---------------------------------------------------------------------------------
+    @property
+    def record(self) -> NDArray[np.float64]:
+        """The current record vector (NREC,), :data:`REC` layout."""
+        return self._recs[self._cur]
+
+    @property
+    def x(self) -> NDArray[np.float64]:
+        """State (12,)."""
+        return self._views[self._cur]["X"]
+
+    @property
+    def y(self) -> NDArray[np.float64]:
+        """Observation (16,), Obs layout."""
+        return self._views[self._cur]["Y"]
+
+    @property
+    def xdot(self) -> NDArray[np.float64]:
+        """State derivative (12,) at the current state with the inputs of the step that ended here."""
+        return self._views[self._cur]["XDOT"]
+
+    @property
+    def u(self) -> NDArray[np.float64]:
+        """Actuator positions (4,)."""
+        return self._views[self._cur]["U"]
+
+    @property
+    def flag(self) -> float:
+        """Envelope flag of the current observation: 0 inside, 1-5 outside, NaN if not finite."""
+        return float(self._recs[self._cur][REC.FLAG])
+
+    # -- stepping ------------------------------------------------------------------------------------
     def reset(self, x0: NDArray[np.float64], u0: NDArray[np.float64], w0: NDArray[np.float64]) -> None:
         """Start at state x0 with actuators at u0 (clipped to the limits) in wind w0."""
-        self.x[:] = x0
-        self.u[:] = np.clip(u0, self._lo, self._hi)
-        self._ul = self.u.tolist()
-        self.w[:] = w0
-        self.y[:] = observation(self.model, self.x, self.w)
-        self.xdot[:] = self.model.xdot(self.x, self.u, self.w)
+        self._cur = 0
+        r = self._recs[0]
+        r[REC.X] = x0
+        r[REC.U] = np.clip(u0, self.act.u_min, self.act.u_max)
+        r[REC.U_CMD] = r[REC.U]
+        r[REC.Y] = observation(self.model, r[REC.X], w0)
+        r[REC.XDOT] = self.model.xdot(r[REC.X], r[REC.U], w0)
+        r[REC.FLAG] = 0.0 if not self.envelope.violation(r[REC.Y].tolist()) else 1.0
+        self.u_cmd[:] = r[REC.U]
+
+    def advance(self, u_cmd: NDArray[np.float64], w: NDArray[np.float64], w_next: NDArray[np.float64]) -> None:
+        """One plant step: move the actuators toward ``u_cmd``, then integrate in wind ``w`` -> ``w_next``."""
+        self.u_cmd[:] = u_cmd
+        self.ww[:NW] = w
+        self.ww[NW:] = w_next
+        self._evals[self._cur][1]()
+        self._cur ^= 1
 
     def actuate(self, u_cmd: NDArray[np.float64]) -> None:
-        """Move the actuators one step toward a command: lag, rate limit, position limit."""
-        cmd = u_cmd.tolist() if isinstance(u_cmd, np.ndarray) else list(u_cmd)
-        out = self._ul
-        lag, dmax, lo, hi = self._lag, self._dmax, self._lo, self._hi
-        for i in range(NU):
-            cur = out[i]
-            d = (cmd[i] - cur) * lag
-            dm = dmax[i]
-            d = dm if d > dm else (-dm if d < -dm else d)
-            v = cur + d
-            out[i] = lo[i] if v < lo[i] else (hi[i] if v > hi[i] else v)
-        self.u[:] = out
+        """Move the actuators one step toward a command (lag, rate limit, position limit) without integrating."""
+        u = self.u
+        u[:] = np.asarray(_actuator_function(self.model)(u, np.asarray(u_cmd, dtype=float), self._p)).ravel()
 
     def step(self, w: NDArray[np.float64], w_next: NDArray[np.float64]) -> None:
         """Integrate one RK4 step with the current actuator positions; updates x, y (observation), xdot."""
-        self.w[:] = w
-        self.w_next[:] = w_next
-        self._eval()
-        self.x[:] = self._x_next
+        self.advance(self.u, w, w_next)
+
+    def kernel(self) -> tuple[tuple[Any, Any], tuple[NDArray[np.float64], NDArray[np.float64]], int]:
+        """``((eval_from_0, eval_from_1), (record_0, record_1), current)`` for a loop that swaps them itself."""
+        return (self._evals[0][1], self._evals[1][1]), self._recs, self._cur

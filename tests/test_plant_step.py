@@ -1,0 +1,107 @@
+"""The compiled plant step (actuators + RK4 + observation + envelope flag) and the harness loop around it."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fwctl.model.state import NU, NW, Obs, X
+from fwctl.sim.harness import DivergenceLimits, envelope
+from fwctl.sim.plant import Actuators, Envelope, Plant, observation
+
+sys.path.insert(0, str(Path(__file__).parents[1] / "benchmarks"))
+from closed_loop_reference import reference_runs  # noqa: E402
+
+REFERENCE = Path(__file__).parent / "reference" / "closed_loop_976e0d6.npz"
+
+
+def test_runs_identical_to_the_recorded_harness():
+    """Every sample of three seeded runs (turbulence, actuator lag, a multi-rate schedule, a divergence) equals
+    the one recorded with the harness before the compiled plant step (commit 976e0d6), bit for bit: the
+    actuator law, the RK4 step and the observation are the same IEEE operations in the same order."""
+    ref = np.load(REFERENCE)
+    new = reference_runs()
+    assert sorted(new) == sorted(ref.files)
+    for key in ref.files:
+        if ref[key].dtype.kind == "U":
+            assert str(new[key]) == str(ref[key]), key
+        else:
+            assert new[key].shape == ref[key].shape, key
+            assert np.array_equal(new[key], ref[key]), f"{key}: max diff {np.max(np.abs(new[key] - ref[key]))}"
+    assert str(ref["2_reason"]).startswith("attitude")
+
+
+def test_advance_equals_the_model_rk4_step(aerosonde_model, trim_25ms):
+    """One plant step with the trim inputs held is the model's RK4 step, its observation and its derivative."""
+    p = Plant(aerosonde_model, Actuators.from_aircraft(aerosonde_model.aircraft), 0.01)
+    w0, w1 = np.array([1.0, -2.0, 0.0, 0.3, 0.1, -0.2]), np.array([1.1, -2.0, 0.1, 0.2, 0.0, -0.1])
+    p.reset(trim_25ms.x, trim_25ms.u, w0)
+    p.advance(trim_25ms.u, w0, w1)
+    xn = aerosonde_model.step(trim_25ms.x, trim_25ms.u, 0.01, w0)
+    np.testing.assert_allclose(p.x, xn, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(p.y, observation(aerosonde_model, xn, w1), rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(p.xdot, aerosonde_model.xdot(xn, trim_25ms.u, w1), rtol=1e-12, atol=1e-10)
+    np.testing.assert_array_equal(p.u, trim_25ms.u)
+    assert p.flag == 0.0
+    p.step(w1, w1)  # the older two-call API: actuate() then step() integrates with the current positions
+    p.actuate(trim_25ms.u + 0.01)
+    assert np.all(np.abs(p.u - trim_25ms.u) > 0)
+
+
+@pytest.mark.parametrize(
+    "index, value, reason",
+    [
+        (X.PD, 1.0, "ground contact"),
+        (Obs.VA, 5.0, "stall: airspeed"),
+        (Obs.ALPHA, 0.6, "stall: alpha"),
+        (X.PHI, -1.6, "attitude: bank"),
+        (X.THETA, 1.4, "attitude: pitch"),
+        (X.U, math.nan, "non-finite state"),
+        (X.Q, math.inf, "non-finite state"),
+    ],
+)
+def test_envelope_flag_agrees_with_the_reason(aerosonde, aerosonde_model, trim_25ms, index, value, reason):
+    """The compiled flag (set on the observation after a step) is non-zero exactly when the Python check
+    names a reason, for each threshold and for non-finite states."""
+    env = envelope(aerosonde, DivergenceLimits())
+    p = Plant(aerosonde_model, Actuators.from_aircraft(aerosonde), 0.01, env)
+    p.reset(trim_25ms.x, trim_25ms.u, np.zeros(NW))
+    assert p.flag == 0.0 and env.violation(p.y.tolist()) == ""
+    x = trim_25ms.x.copy()
+    if index == Obs.VA:  # air data are reached through the state: airspeed through u, alpha through w
+        x[X.U], x[X.W] = value, 0.0
+    elif index == Obs.ALPHA:
+        x[X.W] = x[X.U] * math.tan(value)
+    else:
+        x[index] = value
+    p.reset(x, trim_25ms.u, np.zeros(NW))
+    p.advance(trim_25ms.u, np.zeros(NW), np.zeros(NW))
+    flag = p.flag
+    assert env.violation(p.y.tolist()).startswith(reason)
+    assert flag != 0.0 or math.isnan(flag)
+    if reason == "non-finite state":
+        assert math.isnan(flag)
+
+
+def test_controller_output_of_the_wrong_shape_is_named(aerosonde):
+    from fwctl.sim.harness import run
+    from fwctl.sim.scenario import standard_scenario
+
+    class Three:
+        name, dt = "three", 0.01
+
+        def reset(self, t0=0.0):
+            pass
+
+        def step(self, t, y, ref):
+            return np.zeros(3)
+
+    with pytest.raises(ValueError, match=r"controller 'three' returned inputs of shape \(3,\), expected \(4,\)"):
+        run(standard_scenario("altitude-step", aerosonde, duration=1.0), Three())
+    with pytest.raises(ValueError, match="lag"):
+        Actuators((-1.0,) * NU, (1.0,) * NU, (1.0,) * NU, lag=-0.1)
+    assert Envelope().violation([0.0] * 16) == ""
