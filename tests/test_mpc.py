@@ -79,6 +79,54 @@ def test_unconstrained_first_move_equals_lqr(cessna):
     lqr = duss - a.K @ (z0 - zss)
     assert np.all(np.abs(lqr) < 0.5 * mpc.rate_step)  # no constraint active
     np.testing.assert_allclose(plan.u[0], lqr, atol=1e-7)
+    # without a rate weight the fallback's first-move gain is the LQR gain (1e-8: Riccati fixed point)
+    np.testing.assert_allclose(mpc.K_first, np.hstack([a.K, np.zeros((a.nu, a.nu))]), atol=1e-8)
+
+
+def _unconstrained_first_move(mpc: LinearMPC, z0, r, du_prev):
+    """Exact first move of the MPC QP without its inequality rows (a sparse KKT solve, no ADMM tolerance)."""
+    import scipy.sparse as sps
+    import scipy.sparse.linalg as spla
+
+    qp, a = mpc.qp, mpc.aug
+    d = mpc._M @ np.concatenate([z0, r, du_prev])
+    q, l_ = qp.q0 + d[: qp.n], qp.l0 + d[qp.n: qp.n + qp.m]
+    neq = (mpc.N + 1) * a.nz
+    Aeq = qp.A[:neq]
+    P = qp.P + sps.triu(qp.P, 1).T
+    sol = spla.spsolve(sps.bmat([[P, Aeq.T], [Aeq, None]], format="csc"), np.concatenate([-q, l_[:neq]]))
+    return sol[neq: neq + a.nu]
+
+
+@pytest.mark.parametrize("model", ["lon", "full"])
+def test_lqr_fallback_is_the_mpc_first_move_with_rate_weight(cessna, model):
+    # review defect: the fallback used the LQR gain K, which ignores the input-rate weight Rd (its first
+    # move was 3-8x the MPC's); the fallback gain is the first-stage gain of the same problem with Rd
+    st = MPCSettings(model=model, N=30)
+    mpc = LinearMPC(cessna, st)
+    a = mpc.aug
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        z0 = np.zeros(a.nz)
+        z0[: a.nx] = rng.normal(0.0, 1e-4, a.nx)
+        r = rng.normal(0.0, 1e-3, a.nt)
+        du_prev = rng.normal(0.0, 1e-3, a.nu)
+        exact = _unconstrained_first_move(mpc, z0, r, du_prev)
+        zss, duss = a.target(r)
+        law = duss - mpc.K_first @ np.concatenate([z0 - zss, du_prev - duss])
+        scale = np.abs(exact).max()
+        np.testing.assert_allclose(law, exact, rtol=0, atol=1e-6 * scale)  # ~6 digits (KKT round-off)
+        plain = duss - a.K @ (z0 - zss)
+        assert np.abs(plain - exact).max() > 0.2 * scale  # the old law is far off: the test can fail
+    # the fallback applies exactly that law: force it from a cold start (no previous plan to shift)
+    z0 = np.zeros(a.nz)
+    z0[: a.nx] = 1e-4
+    r, du_prev = np.full(a.nt, 1e-3), np.zeros(a.nu)
+    cold = dataclasses.replace(st.osqp, max_iter=1, accept_inaccurate=False, warm_start=False)
+    mpc = LinearMPC(cessna, dataclasses.replace(st, osqp=cold))
+    plan = mpc.solve(z0, r, du_prev)
+    assert plan.fallback == "lqr"
+    np.testing.assert_allclose(plan.u[0], _unconstrained_first_move(mpc, z0, r, du_prev), rtol=1e-6, atol=1e-12)
 
 
 def test_closed_loop_plans_never_violate_hard_constraints(cessna):
@@ -276,6 +324,39 @@ def test_private_solver_path_falls_back_to_public_api(cessna):
         np.testing.assert_array_equal(fast.solve(z0, r, du_prev).u, safe.solve(z0, r, du_prev).u)
         assert fast.last_info["iter"] == safe.last_info["iter"]
     assert safe._solver is None and fast._solver is not None
+
+
+class _RenamedInfo:
+    """An OSQP extension object whose ``info`` lost its ``status_val`` field (a changed private API)."""
+
+    def __init__(self, solver):
+        self._s = solver
+
+    def __getattr__(self, name):
+        return getattr(self._s, name)
+
+    @property
+    def info(self):
+        real = self._s.info
+        return type("Info", (), {"status": real.status, "iter": real.iter, "run_time": real.run_time})()
+
+
+def test_changed_private_info_falls_back_to_public_api(cessna):
+    # review defect: the read of info.status_val sat outside the private-path guard, so a changed OSQP
+    # interface raised AttributeError out of solve() instead of switching to the public API
+    st = MPCSettings(model="full", N=15)
+    ref_mpc, mpc = LinearMPC(cessna, st), LinearMPC(cessna, st)
+    assert mpc._solver is not None
+    mpc._solver = _RenamedInfo(mpc._solver)
+    z0, r, du_prev = random_problem(np.random.default_rng(3), mpc)
+    plan = mpc.solve(z0, r, du_prev)  # must not raise
+    assert mpc._solver is None and plan.fallback == "none"
+    assert mpc.last_info["status"] == "solved"
+    # the aborted private solve ran (and may have adapted rho), so the public re-solve is not bit-identical;
+    # both are eps = 1e-3 solves of the same QP (first moves within ~3e-3 of the exact one, see the bench)
+    np.testing.assert_allclose(plan.u[0], ref_mpc.solve(z0, r, du_prev).u[0], atol=1e-2)
+    mpc.solve(z0, r, du_prev)  # and it keeps working on the public path
+    assert mpc.last_info["status"] == "solved"
 
 
 def test_bench_row_for_an_aircraft_with_accuracy():

@@ -37,14 +37,18 @@ Fallback (never raises on a failed solve): if OSQP does not return ``solved`` (o
 inaccurate``, accepted by default: see :class:`OSQPSettings`) -- max-iter, time limit (if set),
 infeasible, non-finite -- the controller applies the remainder of the last good plan (shifted by the
 number of steps since it was computed, projected onto the current rate / position limits) while it
-lasts, then the LQR law of the same augmented model (``du = du_ss - K (z - z_ss)``), saturated.
-Every such step is counted in ``stats()["fallbacks"]``.
+lasts, then the linear law of the same problem, i.e. the MPC's own unconstrained first move
+(``du = du_ss - K0 [z - z_ss; du_prev - du_ss]``, :func:`~fwctl.design.mpc_qp.first_move_gain`, input-rate
+weight ``Rd`` and terminal weight included), projected onto the limits. Every such step is counted in
+``stats()["fallbacks"]``. (The plain LQR gain ``K`` of the augmented model ignores ``Rd``: its first move
+from a state deviation was 3-8x the MPC's.)
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -70,6 +74,7 @@ from fwctl.design.mpc_qp import (
     QPData,
     SoftConstraints,
     build_qp,
+    first_move_gain,
     plan_violation,
     project_plan,
     soft_rows,
@@ -80,6 +85,25 @@ _SOLVED = 1  # OSQP_SOLVED status value
 _SOLVED_INACCURATE = 2  # OSQP_SOLVED_INACCURATE: residuals within 10x eps when max_iter / time limit hit
 
 
+@dataclass(frozen=True, slots=True)
+class _SolveResult:
+    """What :class:`LinearMPC` reads of one OSQP solve (plain Python values and the solution arrays)."""
+
+    status: str
+    status_val: int
+    iter: int
+    run_time: float
+    x: FloatArray
+    y: FloatArray
+
+
+def _read_result(info: Any, x: Any, y: Any) -> _SolveResult:
+    """Read the fields of an OSQP ``info`` object and the primal / dual solution (raises on a changed API)."""
+    return _SolveResult(status=str(info.status), status_val=int(info.status_val), iter=int(info.iter),
+                        run_time=float(info.run_time), x=np.asarray(x, dtype=float),
+                        y=np.asarray(y, dtype=float))
+
+
 class PlanFallback:
     """Shared fallback logic (shifted last good plan, then LQR) of the OSQP and cvxpy MPC."""
 
@@ -88,6 +112,11 @@ class PlanFallback:
     lo_u: FloatArray
     hi_u: FloatArray
     rate_step: FloatArray
+
+    @cached_property
+    def K_first(self) -> FloatArray:
+        """Gain (nu, nz + nu) of the unconstrained first move (:func:`~fwctl.design.mpc_qp.first_move_gain`)."""
+        return first_move_gain(self.aug, self.N)
 
     def _init_fallback(self) -> None:
         self._good_u: FloatArray | None = None
@@ -123,7 +152,7 @@ class PlanFallback:
             u_plan = project_plan(np.vstack([rest, pad]), du_prev, self.lo_u, self.hi_u, self.rate_step)
             return MPCPlan(u=u_plan, z=nan_z, slack=nan_s, fallback="shifted")
         zss, duss = self.aug.target(r)
-        du = duss - self.aug.K @ (z0 - zss)
+        du = duss - self.K_first @ np.concatenate([z0 - zss, du_prev - duss])
         u_plan = project_plan(np.repeat(du[None, :], self.N, axis=0), du_prev, self.lo_u, self.hi_u,
                               self.rate_step)
         return MPCPlan(u=u_plan, z=nan_z, slack=nan_s, fallback="lqr")
@@ -165,10 +194,9 @@ class LinearMPC(PlanFallback):
     ``warm_start``, ``solve``, ``info``, ``solution``) directly when it exists (osqp >= 1.0), which skips
     the Python wrapper's argument checks, copies and result namespace: measured 20-25 us per step
     (11 %: median 0.162 vs 0.181 ms Cessna, 0.211 vs 0.236 ms Aerosonde, full model, N = 30, same
-    iterations). If that
-    object is missing or its calls fail with ``AttributeError`` / ``TypeError`` (a changed private
-    API), the solver switches for good to the public ``update`` / ``warm_start`` / ``solve``, which do
-    the same solver calls.
+    iterations). If that object is missing or its calls, or the reads of its ``info`` fields, fail with
+    ``AttributeError`` / ``TypeError`` / ``ValueError`` (a changed private API), the solver switches for
+    good to the public ``update`` / ``warm_start`` / ``solve``, which do the same solver calls.
 
     Warm start: the previous primal / dual solution shifted one stage, the tail made consistent
     (repeated last input, propagated terminal state, terminal multiplier ``P (z_N - z_ss)``) and the
@@ -306,23 +334,29 @@ class LinearMPC(PlanFallback):
         yw[self.qp.m - (self.qp.n - self._is):] = -self.settings.soft.weight_l1  # s >= 0 active at s = 0
         return xw, yw
 
-    def _solve_private(self, solver: Any, xw: FloatArray | None, yw: FloatArray | None) -> tuple[Any, Any, Any]:
-        """One solve through the OSQP extension object; returns (info, x, y)."""
+    def _solve_private(self, solver: Any, xw: FloatArray | None, yw: FloatArray | None) -> _SolveResult:
+        """One solve through the OSQP extension object.
+
+        Every access to the extension object, including the read of its ``info`` fields, happens here,
+        inside the caller's guard: a changed private interface (a renamed field, a new return type)
+        raises ``AttributeError`` / ``TypeError`` / ``ValueError`` from this method, never from the
+        caller.
+        """
         solver.update_data_vec(q=self._q, l=self._l, u=self._u)
         if xw is not None:
             solver.warm_start(xw, yw)
         solver.solve()
         sol = solver.solution
-        return solver.info, sol.x, sol.y
+        return _read_result(solver.info, sol.x, sol.y)
 
-    def _solve_public(self, xw: FloatArray | None, yw: FloatArray | None) -> tuple[Any, Any, Any]:
-        """One solve through the public ``osqp.OSQP`` API; returns (info, x, y)."""
+    def _solve_public(self, xw: FloatArray | None, yw: FloatArray | None) -> _SolveResult:
+        """One solve through the public ``osqp.OSQP`` API."""
         prob = self._prob
         prob.update(q=self._q, l=self._l, u=self._u)
         if xw is not None:
             prob.warm_start(x=xw, y=yw)
         res = prob.solve(raise_error=False)
-        return res.info, res.x, res.y
+        return _read_result(res.info, res.x, res.y)
 
     def solve(self, z0: FloatArray, r: FloatArray, du_prev: FloatArray) -> MPCPlan:
         """Solve the MPC problem (or fall back; never raises on a solver failure).
@@ -363,13 +397,13 @@ class LinearMPC(PlanFallback):
             xw_, yw_ = self._shifted_guess(z0, r) if self._x_prev is not None else self._lqr_guess(z0, r)
         if solver is not None:  # osqp >= 1.0 extension object: same calls without the wrapper's copies
             try:
-                info, x, y = self._solve_private(solver, xw_, yw_)
-            except (AttributeError, TypeError):  # private API changed: use the public one from now on
+                res = self._solve_private(solver, xw_, yw_)
+            except (AttributeError, TypeError, ValueError):  # private API changed: public one from now on
                 self._solver = None
-                info, x, y = self._solve_public(xw_, yw_)
+                res = self._solve_public(xw_, yw_)
         else:
-            info, x, y = self._solve_public(xw_, yw_)
-        status_val = int(info.status_val)
+            res = self._solve_public(xw_, yw_)
+        status_val, x, y = res.status_val, res.x, res.y
         accepted = status_val == _SOLVED or (status_val == _SOLVED_INACCURATE
                                              and self.settings.osqp.accept_inaccurate)
         ok = accepted and bool(np.isfinite(x).all())
@@ -377,13 +411,13 @@ class LinearMPC(PlanFallback):
         if ok:
             self._x_prev, self._y_prev = x, y
             self._r_prev = np.array(r, dtype=float)
-        self.iters.append(int(info.iter))
-        self.solve_times.append(float(info.run_time))
+        self.iters.append(res.iter)
+        self.solve_times.append(res.run_time)
         N, nu = self.N, self.aug.nu
         plan = self._finish(ok, x[self._iu: self._is].reshape(N, nu), x[: self._iu].reshape(N + 1, nz),
                             x[self._is:].reshape(N, -1), z0, r, du_prev)
-        self.last_info = {"status": info.status, "status_val": int(info.status_val), "iter": int(info.iter),
-                          "solve_time": float(info.run_time), "wall_time": time.perf_counter() - t_start,
+        self.last_info = {"status": res.status, "status_val": status_val, "iter": res.iter,
+                          "solve_time": res.run_time, "wall_time": time.perf_counter() - t_start,
                           "fallback": plan.fallback != "none", "fallback_kind": plan.fallback}
         return plan
 

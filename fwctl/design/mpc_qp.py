@@ -398,6 +398,53 @@ def build_qp(lin: LinearSystemLike, aug: AugmentedModel, settings: MPCSettings) 
                   lo_u=lo_u, hi_u=hi_u, rate_step=rate_step, shift_x=shift_x, shift_y=shift_y)
 
 
+def first_move_gain(aug: AugmentedModel, N: int) -> FloatArray:
+    """Gain of the MPC's unconstrained first move, input-rate weight ``Rd`` included.
+
+    The unconstrained MPC problem (see :mod:`fwctl.design.mpc`) is a finite-horizon LQR problem in the
+    extended state ``w = (z - z_ss, du_prev - du_ss)`` with input ``v = du - du_ss``::
+
+        w+ = [[Ad, 0], [0, 0]] w + [Bd; I] v
+        stage cost  |z|_Q^2 + |v|_R^2 + |v - du_prev|_Rd^2,  terminal cost  |z_N|_P^2
+
+    i.e. state weight ``blkdiag(Q, Rd)``, input weight ``R + Rd`` and cross weight ``[0; -Rd]``. The
+    backward Riccati recursion over the ``N`` stages from the terminal weight ``blkdiag(P, 0)`` gives the
+    first-stage gain ``K0``: ``du_0 = du_ss - K0 [z - z_ss; du_prev - du_ss]`` is the MPC's first move
+    whenever no constraint is active. With ``Rd = 0`` it reduces to the LQR gain ``[K, 0]`` of
+    :func:`~fwctl.design.linear_common.augment` (``P`` is the fixed point of the recursion); with the
+    default rate weights it differs from it (and from the infinite-horizon LQR with ``Rd``, which does
+    not see the terminal weight) by far more than the solver tolerance.
+
+    Parameters
+    ----------
+    aug : AugmentedModel
+        The MPC's prediction model and weights.
+    N : int
+        Horizon [samples].
+
+    Returns
+    -------
+    ndarray, shape (nu, nz + nu)
+    """
+    nz, nu = aug.nz, aug.nu
+    A = np.zeros((nz + nu, nz + nu))
+    A[:nz, :nz] = aug.Ad
+    B = np.vstack([aug.Bd, np.eye(nu)])
+    Qw = np.zeros((nz + nu, nz + nu))
+    Qw[:nz, :nz], Qw[nz:, nz:] = aug.Q, aug.Rd
+    Nw = np.vstack([np.zeros((nz, nu)), -aug.Rd])
+    Rw = aug.R + aug.Rd
+    Pk = np.zeros((nz + nu, nz + nu))
+    Pk[:nz, :nz] = aug.P
+    K = np.zeros((nu, nz + nu))
+    for _ in range(int(N)):
+        BtP = B.T @ Pk
+        K = np.linalg.solve(Rw + BtP @ B, BtP @ A + Nw.T)
+        Pk = Qw + A.T @ Pk @ A - (A.T @ Pk @ B + Nw) @ K
+        Pk = 0.5 * (Pk + Pk.T)
+    return K
+
+
 def project_plan(u_plan: FloatArray, du_prev: FloatArray, lo: FloatArray, hi: FloatArray,
                  step: FloatArray) -> FloatArray:
     """Project a plan (N, nu) onto the position bounds and the rate bounds relative to ``du_prev``.
@@ -422,5 +469,5 @@ def plan_violation(u_plan: FloatArray, du_prev: FloatArray, lo: FloatArray, hi: 
     return max(float((u_plan - hi).max()), float((lo - u_plan).max()), float((np.abs(d) - step).max()), 0.0)
 
 
-__all__ = ["MPCPlan", "MPCSettings", "OSQPSettings", "QPData", "SoftConstraints", "build_qp", "plan_violation",
-           "project_plan", "soft_rows"]
+__all__ = ["MPCPlan", "MPCSettings", "OSQPSettings", "QPData", "SoftConstraints", "build_qp", "first_move_gain",
+           "plan_violation", "project_plan", "soft_rows"]
