@@ -13,7 +13,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # pin BLAS before numpy is i
 
 import argparse  # noqa: E402
 
-from fwctl.estimation.bench import measure_ekf_step  # noqa: E402
+from fwctl.bench.ekf import measure_ekf_step  # noqa: E402
 
 
 def main() -> None:

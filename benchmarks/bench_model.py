@@ -7,7 +7,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import json  # noqa: E402
 
-from fwctl.bench_model import format_model_bench, run_model_bench  # noqa: E402
+from fwctl.bench.model import format_model_bench, run_model_bench  # noqa: E402
 
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__)

@@ -1,4 +1,4 @@
-"""Benchmark the OSQP MPC against its cvxpy twin (thin wrapper of fwctl.design.mpc_bench).
+"""Benchmark the OSQP MPC against its cvxpy twin (thin wrapper of fwctl.bench.mpc).
 
 Usage: python benchmarks/bench_mpc.py [--models lon lat full] [--horizons 10 30 50] [--steps 300]
        [--cvxpy-steps 60] [--cvxpy-solver OSQP|CLARABEL] [--json]
@@ -15,7 +15,7 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import sys  # noqa: E402
 
-from fwctl.design.mpc_bench import run_mpc_bench  # noqa: E402
+from fwctl.bench.mpc import run_mpc_bench  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
+from fwctl.bench.ekf import measure_ekf_step, record_sequence
 from fwctl.estimation import EKF, EKFSettings, Estimator, FilterpyEKF, SensorParams, SensorSuite, Truth
-from fwctl.estimation.bench import measure_ekf_step, record_sequence
 from fwctl.estimation.ekf import NEES_DOF
 from fwctl.estimation.ekf_model import NE, functions
 from fwctl.estimation.truth import TruthEstimator, obs_vector

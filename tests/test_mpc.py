@@ -279,7 +279,7 @@ def test_private_solver_path_falls_back_to_public_api(cessna):
 
 
 def test_bench_row_for_an_aircraft_with_accuracy():
-    from fwctl.design.mpc_bench import run_mpc_bench
+    from fwctl.bench.mpc import run_mpc_bench
 
     rows = run_mpc_bench(models=("lon",), horizons=(10,), steps=40, cvxpy_steps=3, aircraft="aerosonde",
                          repeats=2, accuracy=True)

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from fwctl.bench.mpc import record_transient, replay, replay_lockstep
 from fwctl.design.linear_common import load_seed001_plant
 from fwctl.design.mpc import LinearMPC, MPCSettings
-from fwctl.design.mpc_bench import record_transient, replay, replay_lockstep
 from fwctl.design.mpc_cvxpy import CvxpyMPC
 
 pytestmark = pytest.mark.perf

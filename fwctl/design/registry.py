@@ -16,7 +16,7 @@ from fwctl.model.linearize import LinearModel, linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimPoint
 
-__all__ = ["CONTROLLERS", "make_controller", "actuator_limits"]
+__all__ = ["CONTROLLERS", "DEFAULT_DT", "make_controller", "actuator_limits", "mpc_settings"]
 
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy")
 
@@ -32,7 +32,22 @@ def actuator_limits(ac: Aircraft) -> Any:
     return ActuatorLimits(tuple(lim.u_min.tolist()), tuple(lim.u_max.tolist()), tuple(lim.rate_max.tolist()))
 
 
-def _mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) -> Any:
+def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) -> Any:
+    """The ``MPCSettings`` that ``make_controller("mpc", ...)`` uses for ``ac`` linearized as ``lin``.
+
+    Parameters
+    ----------
+    ac : Aircraft
+        Aircraft (actuator limits, bank limit phi_max [rad], stall angle alpha_max [rad]).
+    lin : LinearModel
+        Linearization (its trim airspeed [m/s] scales the Bryson weights).
+    dt : float
+        Sample period [s].
+    N : int
+        Horizon [samples].
+    model : {"full", "lon", "lat"}
+        Prediction model.
+    """
     from fwctl.design.linear_common import BrysonWeights
     from fwctl.design.mpc import MPCSettings, SoftConstraints
 
@@ -91,7 +106,7 @@ def make_controller(
 
         w = BrysonWeights.for_airspeed(tp.Va)
         return LQRController(design_lqr(lin, dt=dt, weights=w, limits=actuator_limits(ac)))
-    settings = _mpc_settings(ac, lin, dt, N, mpc_model)
+    settings = mpc_settings(ac, lin, dt, N, mpc_model)
     if name == "mpc":
         from fwctl.design.mpc import MPCController
 

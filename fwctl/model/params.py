@@ -17,28 +17,15 @@ from typing import Any
 
 import numpy as np
 
+from fwctl.model.errors import AircraftFileError
+from fwctl.model.sensor_params import SensorParams
+from fwctl.model.tail import TAIL_FILLED, VerticalTail, tail_derivatives
+
 AERO_MODELS = ("beard_mclain", "derivative")
 PROPULSION_TYPES = ("motor_prop", "kmotor", "thrust_linear", "thrust_nonlinear")
 ATMOSPHERE_MODELS = ("constant", "isa")
 FQ_CLASSES = ("I", "II", "III", "IV")
 FQ_CATEGORIES = ("A", "B", "C")
-
-
-class AircraftFileError(ValueError):
-    """An aircraft file is malformed: unknown or missing key, wrong type, or non-physical value.
-
-    Attributes
-    ----------
-    source : str
-        The file (or ``"<dict>"``) the error was found in.
-    field : str
-        Dotted name of the offending field, e.g. ``"mass.m"``.
-    """
-
-    def __init__(self, source: str, field_name: str, message: str) -> None:
-        self.source = source
-        self.field = field_name
-        super().__init__(f"{source}: [{field_name}] {message}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -264,34 +251,6 @@ class Limits:
 
 
 @dataclass(frozen=True, slots=True)
-class VerticalTail:
-    """Vertical-tail geometry for the tail-derived lateral derivatives (seed 000 eqs 64-66).
-
-    Attributes
-    ----------
-    S_vt : float
-        Vertical-tail area [m^2].
-    l_vt : float
-        Distance from the CG to the tail's centre of pressure, along body x [m].
-    z_vt : float
-        Height of the tail's centre of pressure above the body x axis [m] (for its rolling moment).
-    eta_vt : float
-        Tail efficiency [-].
-    q_ratio : float
-        Dynamic-pressure ratio q_vt / q [-].
-    CY_beta_vt : float
-        Side-force slope of the tail on its own area [1/rad] (negative).
-    """
-
-    S_vt: float
-    l_vt: float
-    z_vt: float
-    eta_vt: float
-    q_ratio: float
-    CY_beta_vt: float
-
-
-@dataclass(frozen=True, slots=True)
 class Aircraft:
     """A complete aircraft parameter set (immutable; make variants with :func:`dataclasses.replace`)."""
 
@@ -307,7 +266,7 @@ class Aircraft:
     propulsion: Propulsion
     limits: Limits
     vertical_tail: VerticalTail | None = None
-    sensors: Any = None  #: ``fwctl.estimation.sensors.SensorParams`` from the optional [sensors] section
+    sensors: SensorParams | None = None  #: sensor hardware from the optional [sensors] section
     source: str = field(default="<dict>", compare=False)
 
 
@@ -385,7 +344,6 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
             raise AircraftFileError(src, name, "missing section")
         parts[name] = _section(src, name, cls, raw[name])
     if "sensors" in raw:
-        from fwctl.estimation.sensors import SensorParams  # noqa: PLC0415 - estimation builds on the model
 
         if not isinstance(raw["sensors"], dict):
             raise AircraftFileError(src, "sensors", "must be a table")
@@ -401,7 +359,6 @@ def _fill_from_tail(src: str, raw: dict[str, Any]) -> dict[str, Any]:
     Keys given in [aero] are kept (the tail-derived values are reported beside them by
     :func:`fwctl.model.tail.tail_report`).
     """
-    from fwctl.model.tail import TAIL_FILLED, tail_derivatives
 
     if "vertical_tail" not in raw or not isinstance(raw.get("aero"), dict):
         return raw

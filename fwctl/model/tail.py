@@ -13,13 +13,43 @@ at height z_vt above the body x axis.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from fwctl.model.params import Aircraft, VerticalTail
+if TYPE_CHECKING:
+    from fwctl.model.params import Aircraft
 
-__all__ = ["TailDerivatives", "tail_derivatives", "tail_report", "TAIL_FILLED"]
+__all__ = ["VerticalTail", "TailDerivatives", "tail_derivatives", "tail_report", "TAIL_FILLED"]
 
 #: The aero keys an aircraft file may leave out when it has a ``[vertical_tail]`` section.
 TAIL_FILLED = ("CY_beta", "Cn_beta", "Cl_beta")
+
+
+@dataclass(frozen=True, slots=True)
+class VerticalTail:
+    """Vertical-tail geometry for the tail-derived lateral derivatives (seed 000 eqs 64-66).
+
+    Attributes
+    ----------
+    S_vt : float
+        Vertical-tail area [m^2].
+    l_vt : float
+        Distance from the CG to the tail's centre of pressure, along body x [m].
+    z_vt : float
+        Height of the tail's centre of pressure above the body x axis [m] (for its rolling moment).
+    eta_vt : float
+        Tail efficiency [-].
+    q_ratio : float
+        Dynamic-pressure ratio q_vt / q [-].
+    CY_beta_vt : float
+        Side-force slope of the tail on its own area [1/rad] (negative).
+    """
+
+    S_vt: float
+    l_vt: float
+    z_vt: float
+    eta_vt: float
+    q_ratio: float
+    CY_beta_vt: float
 
 
 @dataclass(frozen=True, slots=True)

@@ -25,9 +25,11 @@ from fwctl.sim.campaign import RunSpec, draw_specs, run_campaign
 from fwctl.sim.campaign_store import load_results, summarize
 from fwctl.sim.scenario import standard_scenario
 
-__all__ = ["perturbation", "perturbed_aircraft", "montecarlo_task", "run_montecarlo", "write_montecarlo_report"]
+__all__ = ["aero_fields", "perturbation", "perturbed_aircraft", "montecarlo_task", "run_montecarlo",
+           "write_montecarlo_report"]
 
-def _aero_fields(ac: Aircraft) -> tuple[str, ...]:
+
+def aero_fields(ac: Aircraft) -> tuple[str, ...]:
     """Aerodynamic fields perturbed: every derivative (the stall-blend shape and alpha_max are left alone)."""
     return tuple(f.name for f in dataclasses.fields(ac.aero) if f.name not in ("stall_M", "stall_alpha0", "alpha_max"))
 
@@ -76,7 +78,7 @@ def montecarlo_task(
         ctrl = make_controller(name, nominal, sc_nom.trim, model=model_for(nominal))
         est = sens = None
         if estimator == "ekf":
-            from fwctl.estimation import make_estimator
+            from fwctl.sim.estimator import make_estimator
 
             est, sens = make_estimator(nominal, sc)  # the filter believes the nominal aircraft
         tr = run(sc, ctrl, estimator=est, sensors=sens)
@@ -106,7 +108,7 @@ def run_montecarlo(
 ) -> dict[str, Any]:
     """Run (or resume) a campaign and write its report; returns the summary."""
     ac = load_aircraft(aircraft)
-    specs = draw_specs(runs, seed, perturbation(spread, _aero_fields(ac)))
+    specs = draw_specs(runs, seed, perturbation(spread, aero_fields(ac)))
     task = functools.partial(montecarlo_task, aircraft=aircraft, scenario=scenario, controllers=tuple(controllers),
                              wind=wind, estimator=estimator)  # fmt: skip
     cs = run_campaign(specs, task, out_dir, scheduler=scheduler, n_workers=n_workers, progress=progress, retries=0)

@@ -56,7 +56,7 @@ def fly_scenario(sc: Scenario, controller: str, estimator: str = "truth", **desi
     ctrl = make_controller(controller, ac, sc.trim, model=model_for(ac), **design)
     est = sens = None
     if estimator == "ekf":
-        from fwctl.estimation import make_estimator
+        from fwctl.sim.estimator import make_estimator
 
         est, sens = make_estimator(ac, sc)
     elif estimator != "truth":

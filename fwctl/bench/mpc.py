@@ -71,7 +71,7 @@ def aircraft_plant(aircraft: str, N: int = 30, model: str = "full") -> tuple[Lin
     settings : MPCSettings
         What ``make_controller("mpc", ...)`` uses (20 Hz, the aircraft's limits and soft bounds).
     """
-    from fwctl.design.registry import DEFAULT_DT, _mpc_settings
+    from fwctl.design.registry import DEFAULT_DT, mpc_settings
     from fwctl.model.dynamics import Model
     from fwctl.model.linearize import linearize
     from fwctl.model.params import load_aircraft
@@ -82,7 +82,7 @@ def aircraft_plant(aircraft: str, N: int = 30, model: str = "full") -> tuple[Lin
     m = Model(ac)
     va, alt = scenario_trim_condition(ac)
     lin = linearize(m, trim(m, va, altitude=alt))
-    return lin, _mpc_settings(ac, lin, DEFAULT_DT["mpc"], N, model)
+    return lin, mpc_settings(ac, lin, DEFAULT_DT["mpc"], N, model)
 
 
 def first_move_errors(lin: LinearSystemLike, settings: MPCSettings,
@@ -300,4 +300,22 @@ def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tu
 
 
 __all__ = ["DEFAULT_TABLE", "REFERENCE_OSQP", "STEPS", "aircraft_plant", "bench_one", "default_plant",
-           "first_move_errors", "record_transient", "replay", "replay_lockstep", "run_mpc_bench"]
+           "first_move_errors", "record_transient", "replay", "replay_lockstep", "run_mpc_bench", "bench_mpc"]
+
+
+def bench_mpc(quick: bool = False) -> list[dict[str, Any]]:
+    """OSQP vs cvxpy on the real Cessna linearization at the scenario trim, closed-loop transient.
+
+    ``ratio`` compares medians over the same problems solved in lockstep (``osqp_lockstep_median_s``).
+    """
+    from fwctl.design.registry import mpc_settings
+    from fwctl.model.dynamics import Model
+    from fwctl.model.linearize import linearize
+    from fwctl.model.params import load_aircraft
+    from fwctl.model.trim import trim
+
+    ac = load_aircraft("cessna172")
+    m = Model(ac)
+    lin = linearize(m, trim(m, 55.0, altitude=1524.0))
+    settings = mpc_settings(ac, lin, 0.05, 30, "full")
+    return run_mpc_bench(lin=lin, settings=settings, steps=80 if quick else 300, cvxpy_steps=None)

@@ -1,23 +1,17 @@
-"""The ``fwctl`` command line.
+"""Model sub-commands of ``fwctl``: ``trim``, ``linearize`` and ``modes`` at one flight condition.
 
-Every command prints JSON on stdout with ``--json`` (SI units, radians) and a readable table otherwise.
-Any error exits with code 2 and one line on stderr that names the problem; no traceback.
+They import only the model, so they start without loading the closed-loop harness.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import sys
-from collections.abc import Callable, Sequence
 from typing import Any
 
-__all__ = ["main"]
+from fwctl.cli.common import Command
 
-
-class CLIError(Exception):
-    """An error reported as one line on stderr with exit code 2."""
+__all__ = ["COMMANDS", "cmd_trim", "cmd_linearize", "cmd_modes", "table_trim", "table_linearize", "table_modes"]
 
 
 def _condition_flags(p: argparse.ArgumentParser) -> None:
@@ -159,67 +153,17 @@ def table_modes(d: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-COMMANDS: dict[str, tuple[Callable[[argparse.Namespace], dict[str, Any]], Callable[[dict[str, Any]], str]]] = {
-    "trim": (cmd_trim, table_trim),
-    "linearize": (cmd_linearize, table_linearize),
-    "modes": (cmd_modes, table_modes),
-}
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2
-        raise CLIError(f"{self.prog}: {message}")
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of every sub-command (errors raise :class:`CLIError`)."""
-    p = _Parser(prog="fwctl", description="Design and compare fixed-wing flight controllers.")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name, helptext in (("trim", "trim the aircraft for airspeed, flight-path angle and turn radius"),
-                           ("linearize", "linear models and transfer-function coefficients at a trim"),
-                           ("modes", "dynamic modes and flying-qualities levels at a trim")):  # fmt: skip
+def _adder(name: str, helptext: str) -> Any:
+    def add(sub: Any) -> None:
         _condition_flags(sub.add_parser(name, help=helptext))
-    for extra in _EXTENSIONS:
-        extra(sub)
-    return p
+
+    return add
 
 
-#: Hooks that add sub-commands (simulate, bench, compare, montecarlo) registered by their modules.
-_EXTENSIONS: list[Callable[[Any], None]] = []
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``fwctl`` console script; returns the exit code."""
-    from fwctl import cli_extra  # noqa: F401  (registers the closed-loop commands)
-
-    try:
-        args = build_parser().parse_args(argv)
-        fn, table = COMMANDS[args.command]
-        out = fn(args)
-        if getattr(args, "json", False):
-            json.dump(out, sys.stdout, indent=2, default=_json_default)
-            sys.stdout.write("\n")
-        else:
-            print(table(out))
-        return 0
-    except CLIError as exc:
-        print(str(exc), file=sys.stderr)
-        return 2
-    except Exception as exc:  # noqa: BLE001 - the contract: one line on stderr, exit 2
-        name = type(exc).__name__
-        print(f"fwctl: {name}: {exc}".splitlines()[0], file=sys.stderr)
-        return 2
-
-
-def _json_default(o: Any) -> Any:
-    import numpy as np
-
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.floating | np.integer):
-        return o.item()
-    raise TypeError(f"not JSON serializable: {type(o).__name__}")
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+COMMANDS: dict[str, Command] = {
+    "trim": Command(_adder("trim", "trim the aircraft for airspeed, flight-path angle and turn radius"),
+                    cmd_trim, table_trim),
+    "linearize": Command(_adder("linearize", "linear models and transfer-function coefficients at a trim"),
+                         cmd_linearize, table_linearize),
+    "modes": Command(_adder("modes", "dynamic modes and flying-qualities levels at a trim"), cmd_modes, table_modes),
+}  # fmt: skip

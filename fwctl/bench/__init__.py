@@ -1,0 +1,83 @@
+"""``fwctl bench``: every performance figure of the toolkit measured in one run, BLAS pinned to one thread.
+
+One module per section: ``model`` (:mod:`fwctl.bench.model`: dynamics, RK4, 60 s of flight, trim,
+linearization), ``closed_loop`` (:mod:`fwctl.bench.closed_loop`: 60 s at 100 Hz with the PID: plant,
+controller and total per step, real-time factor), ``mpc`` (:mod:`fwctl.bench.mpc`: OSQP MPC against its
+cvxpy twin, lon / lat / full at N = 10, 30, 50), ``ekf`` (:mod:`fwctl.bench.ekf`: predict + update per IMU
+step) and ``campaign`` (:mod:`fwctl.bench.campaign`: Monte-Carlo throughput on 1 and 2 local workers). The
+scripts under ``benchmarks/`` are thin wrappers over these modules.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+__all__ = ["SECTIONS", "run_bench", "format_bench"]
+
+SECTIONS = ("model", "closed_loop", "mpc", "ekf", "campaign")
+
+
+def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict[str, Any]:
+    """Measure the requested sections; returns the ``fwctl bench --json`` document."""
+    out: dict[str, Any] = {}
+    if "model" in sections:
+        from fwctl.bench.model import run_model_bench
+
+        out["model"] = {a: run_model_bench(a, quick=quick) for a in ("aerosonde", "cessna172")}
+    if "closed_loop" in sections:
+        from fwctl.bench.closed_loop import bench_closed_loop
+
+        out["closed_loop"] = bench_closed_loop(repeat=3 if quick else 7)
+    if "mpc" in sections:
+        from fwctl.bench.mpc import bench_mpc
+
+        out["mpc"] = bench_mpc(quick)
+    if "ekf" in sections:
+        from fwctl.bench.ekf import measure_ekf_step
+
+        out["ekf"] = {a: measure_ekf_step(a, n_steps=300 if quick else 1000, rounds=2 if quick else 3)
+                      for a in ("aerosonde", "cessna172")}  # fmt: skip
+    if "campaign" in sections:
+        from fwctl.bench.campaign import bench_campaign
+
+        out["campaign"] = bench_campaign(quick)
+    return out
+
+
+
+def format_bench(d: dict[str, Any]) -> str:
+    """Readable tables of :func:`run_bench`'s document."""
+    from fwctl.bench.model import format_model_bench
+
+    lines: list[str] = []
+    for res in d.get("model", {}).values():
+        lines += [format_model_bench(res), ""]
+    if "closed_loop" in d:
+        c = d["closed_loop"]
+        lines += [f"closed loop ({c['aircraft']}, PID, 60 s at 100 Hz): {c['total_s'] * 1e3:.1f} ms "
+                  f"({c['realtime_factor']:.0f}x real time); per step {c['per_step_total_s'] * 1e6:.1f} us = "
+                  f"plant + harness {c['per_step_plant_harness_s'] * 1e6:.1f} us + PID "
+                  f"{c['pid_step_median_s'] * 1e6:.1f} us (median)", ""]  # fmt: skip
+    if "mpc" in d:
+        lines.append("MPC per-step solve (OSQP vs cvxpy, same problem):")
+        lines.append(f"  {'model':5s} {'N':>3s} {'osqp med':>10s} {'osqp p99':>10s} {'cvxpy med':>10s} {'ratio':>7s} "
+                     f"{'warm it':>8s} {'cold it':>8s}")  # fmt: skip
+        for r in d["mpc"]:
+            lines.append(f"  {r['model']:5s} {r['N']:3d} {r['osqp_median_s'] * 1e3:8.3f}ms "
+                         f"{r['osqp_p99_s'] * 1e3:8.3f}ms {r['cvxpy_median_s'] * 1e3:8.3f}ms {r['ratio']:7.1f} "
+                         f"{r['warm_iters_median']:8.0f} {r['cold_iters_median']:8.0f}")  # fmt: skip
+        lines.append("")
+    if "ekf" in d:
+        lines.append("EKF predict + update per IMU step (median):")
+        for a, e in d["ekf"].items():
+            med, ratio = e["median_us"], e["ratio_vs_filterpy"]
+            lines.append(f"  {a}: " + ", ".join(f"{k} {v:.1f} us ({ratio[k]:.1f}x filterpy)" for k, v in med.items()))
+        lines.append("")
+    if "campaign" in d:
+        c = d["campaign"]
+        lines += [f"campaign ({c['task']}): {c['runs_per_s_1_worker']:.2f} runs/s on 1 worker, "
+                  f"{c['runs_per_s_2_workers']:.2f} on 2 ({c['speedup_2_vs_1']:.2f}x)"]  # fmt: skip
+    return "\n".join(lines)

@@ -1,0 +1,69 @@
+"""The ``fwctl`` command line: the parser of every sub-command and the entry point.
+
+Every command prints JSON on stdout with ``--json`` (SI units, radians) and a readable table otherwise.
+Any error exits with code 2 and one line on stderr that names the problem; no traceback. The commands
+live one group a module: :mod:`fwctl.cli.model` (trim, linearize, modes), :mod:`fwctl.cli.simulate`,
+:mod:`fwctl.cli.campaign` (compare, montecarlo) and :mod:`fwctl.cli.bench`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+import fwctl.cli.bench as bench_cmds
+import fwctl.cli.campaign as campaign_cmds
+import fwctl.cli.model as model_cmds
+import fwctl.cli.simulate as simulate_cmds
+from fwctl.cli.common import CLIError, Command, json_default
+
+__all__ = ["COMMANDS", "build_parser", "main"]
+
+#: Every sub-command, in the order ``fwctl --help`` lists them.
+COMMANDS: dict[str, Command] = {
+    **model_cmds.COMMANDS,
+    **simulate_cmds.COMMANDS,
+    **campaign_cmds.COMMANDS,
+    **bench_cmds.COMMANDS,
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2
+        raise CLIError(f"{self.prog}: {message}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every sub-command (errors raise :class:`CLIError`)."""
+    p = _Parser(prog="fwctl", description="Design and compare fixed-wing flight controllers.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for cmd in COMMANDS.values():
+        cmd.add(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``fwctl`` console script; returns the exit code."""
+    try:
+        args = build_parser().parse_args(argv)
+        cmd = COMMANDS[args.command]
+        out = cmd.run(args)
+        if getattr(args, "json", False):
+            json.dump(out, sys.stdout, indent=2, default=json_default)
+            sys.stdout.write("\n")
+        else:
+            print(cmd.table(out))
+        return 0
+    except CLIError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    except Exception as exc:  # noqa: BLE001 - the contract: one line on stderr, exit 2
+        name = type(exc).__name__
+        print(f"fwctl: {name}: {exc}".splitlines()[0], file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
