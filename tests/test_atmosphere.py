@@ -212,7 +212,10 @@ def test_constant_density() -> None:
     atm = ConstantDensity(1.2682)
     assert isinstance(atm, Atmosphere) and isinstance(ATM, Atmosphere)
     assert atm.density(0.0) == 1.2682
-    np.testing.assert_array_equal(atm.density(np.array([0.0, 1000.0, 30000.0])), [1.2682] * 3)
+    np.testing.assert_array_equal(atm.density(np.array([-500.0, 1000.0, 20000.0])), [1.2682] * 3)
+    for h_bad in (-20000.0, 30000.0):  # altitude independent, but not meaningful outside the ISA range
+        with pytest.raises(ValueError, match=r"\[-500, 20000\]"):
+            atm.density(h_bad)
     assert atm.temperature(5000.0) == ATM.T0
     assert atm.pressure(5000.0) == ATM.P0
     assert atm.speed_of_sound(5000.0) == pytest.approx(ATM.a0, rel=1e-15)

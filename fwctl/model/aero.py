@@ -30,6 +30,27 @@ def density(ac: Aircraft, h: Any) -> Any:
     return STANDARD_ATMOSPHERE.density(h)
 
 
+def altitude_range(ac: Aircraft) -> tuple[float, float]:
+    """Altitude range [m] in which the aircraft's atmosphere model is meaningful.
+
+    The ISA's numeric range, [-500, 20000] m, for every atmosphere model: a constant-density atmosphere is
+    altitude independent but no more meaningful below -500 m or in the stratosphere above 20 km.
+    """
+    del ac  # the same range for every model today; kept per aircraft for models with another range
+    return STANDARD_ATMOSPHERE.h_min, STANDARD_ATMOSPHERE.h_max
+
+
+def check_altitude(ac: Aircraft, h: float) -> None:
+    """Raise ``ValueError`` if altitude ``h`` [m] is not finite or outside :func:`altitude_range`."""
+    lo, hi = altitude_range(ac)
+    if not (math.isfinite(h) and lo <= h <= hi):
+        shown = f"{h:g} m" if math.isfinite(h) else "a non-finite value"
+        raise ValueError(
+            f"{ac.name}: altitude {shown} is outside the range of its {ac.atmosphere.model!r} atmosphere "
+            f"[{lo:g}, {hi:g}] m"
+        )
+
+
 def stall_blend(alpha: Any, M: float, alpha0: float, ops: SimpleNamespace) -> Any:
     """Blending function sigma(alpha) in [0, 1] of Beard & McLain eq. 4.10 (0 attached, 1 stalled)."""
     e1 = ops.exp(-M * (alpha - alpha0))

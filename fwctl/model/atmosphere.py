@@ -213,7 +213,7 @@ class ISA:
         if np.any(arr < self.h_min) or np.any(arr > self.h_max):
             bad = float(arr[(arr < self.h_min) | (arr > self.h_max)].ravel()[0])
             raise ValueError(
-                f"altitude h = {bad!r} m is outside the ISA model range [{self.h_min:g}, {self.h_max:g}] m"
+                f"altitude h = {bad:g} m is outside the ISA model range [{self.h_min:g}, {self.h_max:g}] m"
             )
         return arr
 
@@ -336,8 +336,8 @@ class ConstantDensity:
 
     Notes
     -----
-    There is no altitude range check (the model is altitude independent); non-finite numeric
-    altitudes still raise ``ValueError``.
+    The model is altitude independent, but it is only meaningful where the base ISA is: numeric altitudes
+    outside ``[base.h_min, base.h_max]`` ([-500, 20000] m) or not finite raise ``ValueError``.
     """
 
     rho: float
@@ -362,7 +362,7 @@ class ConstantDensity:
     def _const(self, h: Scalar, value: float) -> Scalar:
         if is_symbolic(h):
             return 0.0 * h + value
-        arr = _as_float_array(h, "altitude h")
+        arr = self.base._check(h)
         return _out(np.full(arr.shape, value), h)
 
     def density(self, h: Scalar) -> Scalar:

@@ -30,7 +30,7 @@ _LON_IDX = (X.U, X.W, X.Q, X.THETA, X.PD)
 _LAT_IDX = (X.V, X.P, X.R, X.PHI, X.PSI)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class LinearModel:
     """Linear model about a trim: d(dx)/dt = A dx + B du, dy = C dx + D du (deviations from trim).
 
@@ -130,6 +130,17 @@ class LinearModel:
         names = ["beta", "p", "r", "phi", "psi"]
         return control.ss(T @ A @ Ti, T @ B, np.eye(5), np.zeros((5, 2)), states=names, inputs=list(LAT_INPUTS),
                           outputs=names, name="lat_beta")  # fmt: skip
+
+    def __repr__(self) -> str:
+        tp = self.trim
+        R = "inf" if np.isinf(tp.R) else f"{tp.R:g}"
+        return (
+            f"LinearModel({tp.aircraft} about Va={tp.Va:g} m/s, gamma={np.degrees(tp.gamma):g} deg, R={R} m, "
+            f"h={tp.altitude:g} m: A {self.A.shape[0]}x{self.A.shape[1]}, B {self.B.shape[0]}x{self.B.shape[1]}, "
+            f"C {self.C.shape[0]}x{self.C.shape[1]}; states ({', '.join(self.state_names)}); "
+            f"inputs ({', '.join(self.input_names)}); outputs ({', '.join(self.output_names)}); "
+            f".full, .lon, .lat are python-control StateSpace models)"
+        )
 
     def output_row(self, name: str) -> NDArray[np.float64]:
         """Row of C for output ``name`` (one of :data:`OUTPUT_NAMES`), shape (12,)."""

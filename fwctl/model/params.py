@@ -2,8 +2,9 @@
 
 Every field is in SI units with angles in radians unless its name says otherwise. An aircraft file has
 the sections ``[aircraft]``, ``[mass]``, ``[geometry]``, ``[atmosphere]``, ``[aero]``, ``[propulsion]``,
-``[limits]`` and optionally ``[vertical_tail]``. Unknown keys, missing keys and non-physical values raise
-:class:`AircraftFileError`, which names the file and the offending field.
+``[limits]`` and optionally ``[cruise]`` (the start condition of the standard scenarios and the default
+altitude of a trim: ``Va`` [m/s] and ``altitude`` [m]) and ``[vertical_tail]``. Unknown keys, missing keys
+and non-physical values raise :class:`AircraftFileError`, which names the file and the offending field.
 """
 
 from __future__ import annotations
@@ -17,11 +18,16 @@ from typing import Any
 
 import numpy as np
 
+from fwctl.model.atmosphere import STANDARD_ATMOSPHERE
+
 AERO_MODELS = ("beard_mclain", "derivative")
 PROPULSION_TYPES = ("motor_prop", "kmotor", "thrust_linear", "thrust_nonlinear")
 ATMOSPHERE_MODELS = ("constant", "isa")
 FQ_CLASSES = ("I", "II", "III", "IV")
 FQ_CATEGORIES = ("A", "B", "C")
+#: Altitude range [m] of every atmosphere model (the ISA's; a constant-density atmosphere is not meaningful
+#: outside it either).
+ALTITUDE_RANGE = (STANDARD_ATMOSPHERE.h_min, STANDARD_ATMOSPHERE.h_max)
 
 
 class AircraftFileError(ValueError):
@@ -264,6 +270,27 @@ class Limits:
 
 
 @dataclass(frozen=True, slots=True)
+class CruiseCondition:
+    """The aircraft's stated cruise condition: where its standard scenarios start and its trims default to.
+
+    Attributes
+    ----------
+    Va : float
+        Airspeed [m/s], within the file's ``[limits] Va_min .. Va_max``.
+    altitude : float
+        Altitude [m], within the atmosphere model's range.
+    stated : bool
+        ``True`` when the aircraft file gives a ``[cruise]`` section; ``False`` when the values are the
+        fallback of a file without one (the middle of the airspeed envelope, and 100 m for a constant-density
+        atmosphere or 1000 m for the ISA).
+    """
+
+    Va: float
+    altitude: float
+    stated: bool = True
+
+
+@dataclass(frozen=True, slots=True)
 class VerticalTail:
     """Vertical-tail geometry for the tail-derived lateral derivatives (seed 000 eqs 64-66).
 
@@ -307,8 +334,13 @@ class Aircraft:
     propulsion: Propulsion
     limits: Limits
     vertical_tail: VerticalTail | None = None
+    cruise: CruiseCondition | None = None  #: the file's [cruise]; None: :func:`default_cruise` (filled in)
     sensors: Any = None  #: ``fwctl.estimation.sensors.SensorParams`` from the optional [sensors] section
     source: str = field(default="<dict>", compare=False)
+
+    def __post_init__(self) -> None:
+        if self.cruise is None:
+            object.__setattr__(self, "cruise", default_cruise(self.limits, self.atmosphere))
 
 
 _SECTIONS: dict[str, type] = {
@@ -319,7 +351,9 @@ _SECTIONS: dict[str, type] = {
     "propulsion": Propulsion,
     "limits": Limits,
     "vertical_tail": VerticalTail,
+    "cruise": CruiseCondition,
 }
+_OPTIONAL = ("vertical_tail", "cruise")
 _HEADER = ("name", "description", "aero_model", "flying_qualities_class", "flight_phase_category")
 
 
@@ -380,9 +414,11 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
     parts: dict[str, Any] = {}
     for name, cls in _SECTIONS.items():
         if name not in raw:
-            if name == "vertical_tail":
+            if name in _OPTIONAL:
                 continue
             raise AircraftFileError(src, name, "missing section")
+        if name == "cruise" and isinstance(raw[name], dict) and "stated" in raw[name]:
+            raise AircraftFileError(src, "cruise.stated", "unknown key (valid keys: Va, altitude)")
         parts[name] = _section(src, name, cls, raw[name])
     if "sensors" in raw:
         from fwctl.estimation.sensors import SensorParams  # noqa: PLC0415 - estimation builds on the model
@@ -415,6 +451,13 @@ def _fill_from_tail(src: str, raw: dict[str, Any]) -> dict[str, Any]:
     for k in missing:
         aero[k] = getattr(d, k)
     return {**raw, "aero": aero}
+
+
+def default_cruise(limits: Limits, atmosphere: AtmosphereSpec) -> CruiseCondition:
+    """The cruise condition of a file without ``[cruise]``: mid-envelope airspeed, 100 m (constant density) or
+    1000 m (ISA)."""
+    alt = 100.0 if atmosphere.model == "constant" else 1000.0
+    return CruiseCondition(0.5 * (limits.Va_min + limits.Va_max), alt, stated=False)
 
 
 def validate(ac: Aircraft) -> None:
@@ -486,6 +529,13 @@ def validate(ac: Aircraft) -> None:
             raise bad(f"limits.{k}", f"must be > 0, got {getattr(lim, k)}")
     if lim.Va_min >= lim.Va_max:
         raise bad("limits.Va_max", f"inverted limits: Va_min {lim.Va_min} >= Va_max {lim.Va_max}")
+    cr = ac.cruise
+    if not lim.Va_min <= cr.Va <= lim.Va_max:
+        raise bad("cruise.Va", f"must be within [limits] Va_min .. Va_max = [{lim.Va_min:g}, {lim.Va_max:g}] m/s, "
+                  f"got {cr.Va:g}")  # fmt: skip
+    h_lo, h_hi = ALTITUDE_RANGE
+    if not h_lo <= cr.altitude <= h_hi:
+        raise bad("cruise.altitude", f"must be within the atmosphere range [{h_lo:g}, {h_hi:g}] m, got {cr.altitude:g}")
     if ac.vertical_tail is not None:
         vt = ac.vertical_tail
         for k in ("S_vt", "l_vt", "eta_vt", "q_ratio"):

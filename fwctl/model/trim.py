@@ -4,7 +4,9 @@ The unknowns are z = (u, v, w, phi, theta, p, q, r, delta_e, delta_a, delta_r, d
 equations are u_dot = v_dot = w_dot = p_dot = q_dot = r_dot = 0, phi_dot = theta_dot = 0,
 psi_dot = Va cos(gamma) / R, h_dot = Va sin(gamma), |V| = Va and v = Va sin(beta). They are solved by a
 damped Newton iteration with the exact Jacobian (CasADi AD of the one model) from a physics-based initial
-guess. A solution that violates a physical or actuator limit raises :class:`TrimError`.
+guess. A solution that violates a physical or actuator limit raises :class:`TrimError`, unless the
+caller asks for it anyway (``enforce_limits=False``); :meth:`TrimPoint.limits_exceeded` then says which
+limits it exceeds and by how much.
 """
 
 from __future__ import annotations
@@ -21,12 +23,13 @@ from fwctl.model import aero
 from fwctl.model.dynamics import Model, air_data
 from fwctl.model.frames import NUMPY
 from fwctl.model.params import Aircraft
-from fwctl.model.state import NW, X
+from fwctl.model.state import INPUT_NAMES, NW, X
 
 __all__ = ["TrimError", "TrimPoint", "trim"]
 
 RESIDUAL_TOL = 1e-9  #: max-norm of the trim equations accepted as converged
 _MAX_BANK = math.radians(80.0)  #: beyond this bank angle a turn is reported as too tight
+_HINT = " (enforce_limits=False, --ignore-limits on the command line, returns this equilibrium anyway)"
 
 
 class TrimError(RuntimeError):
@@ -44,10 +47,11 @@ class TrimError(RuntimeError):
     def __init__(self, limit: str, message: str, residual: float = float("nan")) -> None:
         self.limit = limit
         self.residual = residual
-        super().__init__(f"{message} (limit: {limit}; best residual {residual:.3g})")
+        tail = f"; best residual {residual:.3g}" if math.isfinite(residual) else ""
+        super().__init__(f"{message} (limit: {limit}{tail})")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class TrimPoint:
     """A converged trim.
 
@@ -106,10 +110,44 @@ class TrimPoint:
         names = ("delta_e", "delta_a", "delta_r", "delta_t")
         return [n for i, n in enumerate(names) if not lim.u_min[i] - 1e-12 <= self.u[i] <= lim.u_max[i] + 1e-12]
 
+    def limits_exceeded(self, ac: Aircraft) -> dict[str, float]:
+        """The limits this trim exceeds and by how much (empty for a feasible trim).
+
+        Parameters
+        ----------
+        ac : Aircraft
+            The aircraft whose limits apply.
+
+        Returns
+        -------
+        dict
+            ``{name: excess}`` for ``delta_e``, ``delta_a``, ``delta_r`` [rad], ``delta_t`` [-] beyond their
+            position limits and ``alpha`` [rad] beyond ``alpha_max``; each excess is positive.
+        """
+        lim = ac.limits
+        out: dict[str, float] = {}
+        for i, n in enumerate(INPUT_NAMES):
+            over = max(float(lim.u_min[i] - self.u[i]), float(self.u[i] - lim.u_max[i]))
+            if over > 1e-12:
+                out[n] = over
+        if self.alpha > ac.aero.alpha_max + 1e-12:
+            out["alpha"] = self.alpha - ac.aero.alpha_max
+        return out
+
     @property
     def psi_dot(self) -> float:
         """Turn rate [rad/s]."""
         return float(self.xdot[X.PSI])
+
+    def __repr__(self) -> str:
+        R = "inf" if math.isinf(self.R) else f"{self.R:g}"
+        u = ", ".join(f"{n}={v:.5g}" for n, v in zip(INPUT_NAMES, self.u, strict=True))
+        return (
+            f"TrimPoint({self.aircraft}: Va={self.Va:g} m/s, gamma={math.degrees(self.gamma):g} deg, R={R} m, "
+            f"h={self.altitude:g} m; alpha={math.degrees(self.alpha):.4g} deg, beta={math.degrees(self.beta):.4g} "
+            f"deg, phi={math.degrees(self.phi):.4g} deg, theta={math.degrees(self.theta):.4g} deg; {u}; "
+            f"residual {self.residual:.2e} in {self.iterations} iterations)"
+        )
 
 
 @lru_cache(maxsize=16)
@@ -163,7 +201,7 @@ def trim(
     Va: float,
     gamma: float = 0.0,
     R: float = math.inf,
-    altitude: float = 100.0,
+    altitude: float | None = None,
     beta: float = 0.0,
     *,
     max_iter: int = 50,
@@ -181,16 +219,17 @@ def trim(
         Flight-path angle [rad], positive climbing.
     R : float
         Turn radius [m]; ``inf`` wings level, > 0 right-hand (clockwise from above) orbit, < 0 left-hand.
-    altitude : float
-        Altitude h = -pd [m].
+    altitude : float, optional
+        Altitude h = -pd [m], within the aircraft's atmosphere range (:func:`fwctl.model.aero.altitude_range`);
+        default the aircraft file's cruise altitude (``ac.cruise.altitude``), as on the command line.
     beta : float
         Sideslip [rad]; 0 is a coordinated trim.
     max_iter : int
         Newton iteration cap.
     enforce_limits : bool
-        Raise :class:`TrimError` when the trim violates an actuator limit. ``False`` returns such a trim
-        (stall and convergence are always checked) so that it can be studied; its inputs then lie outside
-        the aircraft's limits, which :meth:`TrimPoint.saturated` reports.
+        Raise :class:`TrimError` when the trim violates an actuator or angle-of-attack limit. ``False``
+        returns such an equilibrium (convergence, bank and finiteness are always checked) so that it can be
+        studied; :meth:`TrimPoint.limits_exceeded` reports what it exceeds and by how much.
 
     Returns
     -------
@@ -205,11 +244,19 @@ def trim(
     model = ac if isinstance(ac, Model) else _default_model(ac)
     air = model.aircraft
     if not (math.isfinite(Va) and Va > 0):
-        raise TrimError("request", f"airspeed must be a finite positive number, got {Va}")
-    if not abs(gamma) < math.pi / 2 or not abs(beta) < math.pi / 2:
-        raise TrimError("request", f"gamma and beta must be within (-90, 90) deg, got {gamma}, {beta}")
+        raise TrimError("request", f"airspeed must be a finite positive number [m/s], got {_num(Va)}")
+    for nm, ang in (("gamma", gamma), ("beta", beta)):
+        if not abs(ang) < math.pi / 2:
+            shown = f"{ang:g} rad ({math.degrees(ang):.1f} deg)" if math.isfinite(ang) else _num(ang)
+            raise TrimError("request", f"{nm} must be within (-pi/2, pi/2) rad = (-90, 90) deg, got {shown}")
     if R == 0 or math.isnan(R):
-        raise TrimError("request", f"turn radius must be non-zero, got {R}")
+        raise TrimError("request", f"turn radius must be non-zero [m], got {_num(R)}")
+    if altitude is None:
+        altitude = air.cruise.altitude
+    try:
+        aero.check_altitude(air, altitude)
+    except ValueError as exc:
+        raise TrimError("request", str(exc)) from None
     Rinv = 0.0 if math.isinf(R) else 1.0 / R
     bank = math.atan(Va**2 * math.cos(gamma) * abs(Rinv) / air.mass.g)
     if bank > _MAX_BANK:
@@ -257,7 +304,7 @@ def trim(
         try:
             _check_limits(air, x, u, float(alpha), best_res, True)
         except TrimError as exc:
-            hint = f"; its best iterate violates a limit: {exc}"
+            hint = f"; its best iterate violates a limit: {exc}".replace(_HINT, "")
         raise TrimError(
             "convergence",
             f"trim of {air.name} at Va={Va} m/s, gamma={math.degrees(gamma):.2f} deg, R={R} m did not converge{hint}",
@@ -271,31 +318,44 @@ def trim(
     )  # fmt: skip
 
 
+def _num(v: float) -> str:
+    """A number as the user would read it in a message (no bare 'nan')."""
+    return f"{v:g}" if math.isfinite(v) else "a non-finite value"
+
+
 @lru_cache(maxsize=16)
 def _default_model(ac: Aircraft) -> Model:
     return Model(ac)
 
 
-def _check_limits(ac: Aircraft, x: NDArray, u: NDArray, alpha: float, res: float, actuators: bool) -> None:
+def _check_limits(ac: Aircraft, x: NDArray, u: NDArray, alpha: float, res: float, enforce: bool) -> None:
     lim = ac.limits
     if not np.all(np.isfinite(x)) or not np.all(np.isfinite(u)):
         raise TrimError("convergence", f"trim of {ac.name} diverged to non-finite values", res)
-    if alpha > ac.aero.alpha_max:
+    hint = _HINT
+    if enforce and alpha > ac.aero.alpha_max:
         raise TrimError(
             "stall",
             f"{ac.name}: trim needs alpha = {math.degrees(alpha):.1f} deg > alpha_max = "
-            f"{math.degrees(ac.aero.alpha_max):.1f} deg (below stall speed or turn too tight)",
+            f"{math.degrees(ac.aero.alpha_max):.1f} deg (below stall speed or turn too tight){hint}",
             res,
         )
     if abs(x[X.PHI]) > _MAX_BANK:
         raise TrimError("bank", f"{ac.name}: turn too tight, bank {math.degrees(x[X.PHI]):.1f} deg", res)
-    if not actuators:
+    if not enforce:
         return
     names = ("elevator", "aileron", "rudder")
     for i, nm in enumerate(names):
         if not lim.u_min[i] - 1e-12 <= u[i] <= lim.u_max[i] + 1e-12:
-            raise TrimError(nm, f"{ac.name}: trim {nm} {u[i]:.4f} rad outside [{lim.u_min[i]}, {lim.u_max[i]}]", res)
+            lo, hi = math.degrees(lim.u_min[i]), math.degrees(lim.u_max[i])
+            raise TrimError(
+                nm, f"{ac.name}: trim {nm} {math.degrees(u[i]):.2f} deg outside [{lo:.2f}, {hi:.2f}] deg{hint}", res
+            )
     if u[3] > lim.delta_t_max + 1e-12:
-        raise TrimError("throttle_max", f"{ac.name}: trim needs throttle {u[3]:.3f} > {lim.delta_t_max} (full)", res)
+        raise TrimError(
+            "throttle_max", f"{ac.name}: trim needs throttle {100 * u[3]:.1f} % > {100 * lim.delta_t_max:g} % (full)"
+            f"{hint}", res)  # fmt: skip
     if u[3] < lim.delta_t_min - 1e-12:
-        raise TrimError("throttle_min", f"{ac.name}: trim needs throttle {u[3]:.3f} < {lim.delta_t_min} (idle)", res)
+        raise TrimError(
+            "throttle_min", f"{ac.name}: trim needs throttle {100 * u[3]:.1f} % < {100 * lim.delta_t_min:g} % (idle)"
+            f"{hint}", res)  # fmt: skip
