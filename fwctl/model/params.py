@@ -19,6 +19,9 @@ from typing import Any
 import numpy as np
 
 from fwctl.model.atmosphere import STANDARD_ATMOSPHERE
+from fwctl.model.errors import AircraftFileError
+from fwctl.model.sensor_params import SensorParams
+from fwctl.model.tail import TAIL_FILLED, VerticalTail, tail_derivatives
 
 AERO_MODELS = ("beard_mclain", "derivative")
 PROPULSION_TYPES = ("motor_prop", "kmotor", "thrust_linear", "thrust_nonlinear")
@@ -28,23 +31,6 @@ FQ_CATEGORIES = ("A", "B", "C")
 #: Altitude range [m] of every atmosphere model (the ISA's; a constant-density atmosphere is not meaningful
 #: outside it either).
 ALTITUDE_RANGE = (STANDARD_ATMOSPHERE.h_min, STANDARD_ATMOSPHERE.h_max)
-
-
-class AircraftFileError(ValueError):
-    """An aircraft file is malformed: unknown or missing key, wrong type, or non-physical value.
-
-    Attributes
-    ----------
-    source : str
-        The file (or ``"<dict>"``) the error was found in.
-    field : str
-        Dotted name of the offending field, e.g. ``"mass.m"``.
-    """
-
-    def __init__(self, source: str, field_name: str, message: str) -> None:
-        self.source = source
-        self.field = field_name
-        super().__init__(f"{source}: [{field_name}] {message}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -290,35 +276,6 @@ class CruiseCondition:
     stated: bool = True
 
 
-@dataclass(frozen=True, slots=True)
-class VerticalTail:
-    """Vertical-tail geometry for the tail-derived lateral derivatives (seed 000 eqs 64-66).
-
-    Attributes
-    ----------
-    S_vt : float
-        Vertical-tail area [m^2].
-    l_vt : float
-        Distance from the CG to the tail's centre of pressure, along body x [m].
-    z_vt : float
-        Height of the tail's centre of pressure above the body x axis [m] (for its rolling moment).
-    eta_vt : float
-        Tail efficiency [-].
-    q_ratio : float
-        Dynamic-pressure ratio q_vt / q [-].
-    CY_beta_vt : float
-        Side-force slope of the tail on its own area [1/rad] (negative).
-    """
-
-    S_vt: float
-    l_vt: float
-    z_vt: float
-    eta_vt: float
-    q_ratio: float
-    CY_beta_vt: float
-
-
-@dataclass(frozen=True, slots=True)
 class Aircraft:
     """A complete aircraft parameter set (immutable; make variants with :func:`dataclasses.replace`)."""
 
@@ -335,7 +292,7 @@ class Aircraft:
     limits: Limits
     vertical_tail: VerticalTail | None = None
     cruise: CruiseCondition | None = None  #: the file's [cruise]; None: :func:`default_cruise` (filled in)
-    sensors: Any = None  #: ``fwctl.estimation.sensors.SensorParams`` from the optional [sensors] section
+    sensors: SensorParams | None = None  #: sensor hardware from the optional [sensors] section
     source: str = field(default="<dict>", compare=False)
 
     def __post_init__(self) -> None:
@@ -421,7 +378,6 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
             raise AircraftFileError(src, "cruise.stated", "unknown key (valid keys: Va, altitude)")
         parts[name] = _section(src, name, cls, raw[name])
     if "sensors" in raw:
-        from fwctl.estimation.sensors import SensorParams  # noqa: PLC0415 - estimation builds on the model
 
         if not isinstance(raw["sensors"], dict):
             raise AircraftFileError(src, "sensors", "must be a table")
@@ -437,7 +393,6 @@ def _fill_from_tail(src: str, raw: dict[str, Any]) -> dict[str, Any]:
     Keys given in [aero] are kept (the tail-derived values are reported beside them by
     :func:`fwctl.model.tail.tail_report`).
     """
-    from fwctl.model.tail import TAIL_FILLED, tail_derivatives
 
     if "vertical_tail" not in raw or not isinstance(raw.get("aero"), dict):
         return raw
