@@ -276,6 +276,7 @@ class CruiseCondition:
     stated: bool = True
 
 
+@dataclass(frozen=True, slots=True)
 class Aircraft:
     """A complete aircraft parameter set (immutable; make variants with :func:`dataclasses.replace`)."""
 
