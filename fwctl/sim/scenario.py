@@ -2,24 +2,38 @@
 
 A scenario holds the aircraft, the initial trim, the reference profile, the wind, the duration, the plant
 step and the seed. :func:`standard_scenario` builds the standard set: ``altitude-step``, ``course-step``,
-``airspeed-step``, ``climbing-turn`` and ``gust-rejection``; users build their own with :class:`Scenario`
-and :class:`Reference`.
+``airspeed-step``, ``climbing-turn`` and ``gust-rejection``, each loaded from its scenario file in
+``fwctl/data/scenarios`` (format: :mod:`fwctl.sim.scenario_file`); users write their own files or build a
+:class:`Scenario` and :class:`Reference` directly.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.design.protocol import NREF, Ref
 from fwctl.model.params import Aircraft
-from fwctl.model.trim import TrimPoint, trim
+from fwctl.model.trim import TrimError, TrimPoint, trim
 from fwctl.model.wind import LEVELS, WindField
+from fwctl.sim.scenario_file import (
+    SCENARIOS,
+    ScenarioFileError,
+    ScenarioSpec,
+    StartOverride,
+    parse_scenario,
+    read_scenario,
+)
 
-__all__ = ["Step", "Reference", "Scenario", "SCENARIOS", "standard_scenario", "scenario_trim_condition"]
+#: No start-condition override: the file's [start], then the aircraft's cruise condition.
+NO_OVERRIDE = StartOverride()
+
+__all__ = ["Step", "Reference", "Scenario", "SCENARIOS", "StartOverride", "load_scenario", "standard_scenario",
+           "scenario_trim_condition", "start_reference"]  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,6 +109,12 @@ class Scenario:
         Seed of every random draw of the run (turbulence, sensors).
     actuator_lag : float
         Time constant of a first-order actuator lag [s] (0: none).
+    description : str
+        One line on what the run does.
+    source : str
+        The scenario file it was loaded from ("" if built in code).
+    start_note : str
+        Where the start condition came from (command line, scenario file, aircraft file's cruise).
     """
 
     name: str
@@ -106,6 +126,9 @@ class Scenario:
     dt: float = 0.01
     seed: int = 0
     actuator_lag: float = 0.0
+    description: str = ""
+    source: str = ""
+    start_note: str = ""
 
     def __post_init__(self) -> None:
         if not (self.duration > 0 and math.isfinite(self.duration)):
@@ -115,28 +138,27 @@ class Scenario:
         if self.actuator_lag < 0:
             raise ValueError(f"Scenario.actuator_lag must be >= 0 s, got {self.actuator_lag}")
 
+    def start_line(self) -> str:
+        """The start condition in words (degrees): what every command prints."""
+        tp = self.trim
+        turn = "" if math.isinf(tp.R) else f", R = {tp.R:g} m"
+        where = f" ({self.start_note})" if self.start_note else ""
+        return (f"start: Va = {tp.Va:g} m/s, h = {tp.altitude:g} m, gamma = {math.degrees(tp.gamma):g} deg"
+                f"{turn}{where}")  # fmt: skip
+
     @property
     def n_steps(self) -> int:
         """Number of plant steps."""
         return int(round(self.duration / self.dt))
 
 
-#: Names of the standard scenarios.
-SCENARIOS: tuple[str, ...] = ("altitude-step", "course-step", "airspeed-step", "climbing-turn", "gust-rejection")
-
-
 def scenario_trim_condition(ac: Aircraft) -> tuple[float, float]:
-    """(airspeed [m/s], altitude [m]) the standard scenarios start from.
+    """(airspeed [m/s], altitude [m]) the standard scenarios start from: the aircraft file's ``[cruise]``.
 
     Aerosonde: 25 m/s at 100 m (its cruise). Cessna: 55 m/s at 1524 m, so that the +10 m/s airspeed step
     stays within full throttle (at 62.4 m/s the +10 m/s step would need 103 % throttle).
     """
-    if ac.name == "aerosonde":
-        return 25.0, 100.0
-    if ac.name == "cessna172":
-        return 55.0, 1524.0
-    Va = 0.5 * (ac.limits.Va_min + ac.limits.Va_max)
-    return Va, 100.0 if ac.atmosphere.model == "constant" else 1000.0
+    return ac.cruise.Va, ac.cruise.altitude
 
 
 def standard_scenario(
@@ -146,8 +168,12 @@ def standard_scenario(
     seed: int = 0,
     duration: float | None = None,
     steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    *,
+    va: float | None = None,
+    altitude: float | None = None,
+    gamma: float | None = None,
 ) -> Scenario:
-    """Build one of :data:`SCENARIOS` for an aircraft.
+    """Build one of :data:`SCENARIOS` for an aircraft, from its file in ``fwctl/data/scenarios``.
 
     Parameters
     ----------
@@ -156,14 +182,17 @@ def standard_scenario(
     ac : Aircraft
         Aircraft.
     wind : str, optional
-        Turbulence level (``none``, ``light``, ``moderate``, ``severe``); default ``none``, except
-        ``moderate`` for ``gust-rejection``.
+        Turbulence level (``none``, ``light``, ``moderate``, ``severe``); default the file's: ``none``,
+        except ``moderate`` for ``gust-rejection``.
     seed : int
         Seed of the turbulence and the sensors.
     duration : float, optional
         Override the scenario's duration [s].
     steady_wind : tuple of 3 float
         Steady NED wind [m/s].
+    va, altitude, gamma : float, optional
+        Start airspeed [m/s], altitude [m] and flight-path angle [rad]; default the aircraft's cruise
+        condition (``ac.cruise``), level.
 
     Raises
     ------
@@ -174,29 +203,141 @@ def standard_scenario(
         raise ValueError(f"unknown scenario {name!r}; valid: {', '.join(SCENARIOS)}")
     if wind is not None and wind not in LEVELS:
         raise ValueError(f"unknown wind level {wind!r}; valid: {', '.join(LEVELS)}")
-    Va, alt = scenario_trim_condition(ac)
-    tp = trim(ac, Va, altitude=alt)
-    big = ac.name == "cessna172"
-    dVa = 10.0 if big else 5.0
-    dur = {"altitude-step": 40.0, "course-step": 40.0, "airspeed-step": 40.0, "climbing-turn": 60.0,
-           "gust-rejection": 60.0}[name] * (1.5 if big else 1.0)  # fmt: skip
-    t0 = 1.0
-    steps: tuple[Step, ...]
-    if name == "altitude-step":
-        steps = (Step(Ref.ALTITUDE, t0, 20.0),)
-    elif name == "course-step":
-        steps = (Step(Ref.COURSE, t0, math.radians(90.0)),)
-    elif name == "airspeed-step":
-        steps = (Step(Ref.AIRSPEED, t0, dVa),)
-    elif name == "climbing-turn":
-        steps = (Step(Ref.ALTITUDE, t0, 50.0 if big else 30.0), Step(Ref.COURSE, t0, math.radians(90.0)))
+    return load_scenario(name, ac, wind=wind, seed=seed, duration=duration, steady_wind=tuple(steady_wind),
+                         start=StartOverride(va, altitude, gamma))  # fmt: skip
+
+
+def start_reference(tp: TrimPoint, duration: float) -> tuple[tuple[float, float, float, float], tuple[Step, ...]]:
+    """References that hold a trim: base values and the ramps of its steady climb and turn.
+
+    Parameters
+    ----------
+    tp : TrimPoint
+        Start trim (course 0 at t = 0).
+    duration : float
+        Run length [s].
+
+    Returns
+    -------
+    base : tuple of 4 float
+        (altitude [m], course [rad], airspeed [m/s], sideslip [rad]).
+    steps : tuple of Step
+        An altitude ramp at Va sin(gamma) and a course ramp at the trim's turn rate over the whole run
+        (none for a level, straight trim).
+    """
+    base = (tp.altitude, 0.0, tp.Va, 0.0)
+    steps = []
+    hdot = tp.Va * math.sin(tp.gamma)
+    if hdot != 0.0:
+        steps.append(Step(Ref.ALTITUDE, 0.0, hdot * duration, ramp=duration))
+    if not math.isinf(tp.R):
+        steps.append(Step(Ref.COURSE, 0.0, tp.psi_dot * duration, ramp=duration))
+    return base, tuple(steps)
+
+
+def load_scenario(
+    name_or_path: str | Path,
+    ac: Aircraft,
+    *,
+    wind: str | None = None,
+    seed: int = 0,
+    duration: float | None = None,
+    steady_wind: tuple[float, float, float] | None = None,
+    start: StartOverride = NO_OVERRIDE,
+    start_trim: TrimPoint | None = None,
+) -> Scenario:
+    """Load a scenario file (or a standard scenario by name) for an aircraft.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        One of :data:`SCENARIOS` or the path of a TOML file (format: :mod:`fwctl.sim.scenario_file`).
+    ac : Aircraft
+        The aircraft.
+    wind : str, optional
+        Turbulence level overriding the file's ``[wind] turbulence``.
+    seed : int
+        Seed of the turbulence and the sensors.
+    duration : float, optional
+        Simulated time [s] overriding the file's.
+    steady_wind : tuple of 3 float, optional
+        Steady NED wind [m/s] overriding the file's.
+    start : StartOverride
+        Start-condition values overriding the file's ``[start]`` and the aircraft's cruise condition.
+    start_trim : TrimPoint, optional
+        Start exactly at this trim (overrides ``start`` and the file's ``[start]``); a climbing or turning
+        trim makes the altitude or course reference follow it.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioFileError
+        Naming the file and the field: unknown key, wrong type, impossible value, or a start condition the
+        aircraft cannot trim at.
+    """
+    raw, src = read_scenario(name_or_path)
+    spec = parse_scenario(raw, ac, src)
+    return scenario_from_spec(spec, ac, wind=wind, seed=seed, duration=duration, steady_wind=steady_wind,
+                              start=start, start_trim=start_trim)  # fmt: skip
+
+
+def scenario_from_spec(
+    spec: ScenarioSpec,
+    ac: Aircraft,
+    *,
+    wind: str | None = None,
+    seed: int = 0,
+    duration: float | None = None,
+    steady_wind: tuple[float, float, float] | None = None,
+    start: StartOverride = NO_OVERRIDE,
+    start_trim: TrimPoint | None = None,
+) -> Scenario:
+    """The :class:`Scenario` of a parsed scenario file (arguments as :func:`load_scenario`)."""
+    src = spec.source
+    if wind is not None and wind not in LEVELS:
+        raise ValueError(f"unknown wind level {wind!r}; valid: {', '.join(LEVELS)}")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be > 0 s, got {duration:g}")
+    dur = spec.duration if duration is None else float(duration)
+    if start_trim is not None:
+        tp, note = start_trim, "given trim"
     else:
-        steps = ()
-    level = wind if wind is not None else ("moderate" if name == "gust-rejection" else "none")
-    chi0 = 0.0
-    ref = Reference(base=(alt, chi0, Va, 0.0), steps=steps)
-    wf = WindField.from_level(level, alt, steady_ned=steady_wind, seed=seed)
-    return Scenario(name=name, aircraft=ac, trim=tp, reference=ref, wind=wf, duration=duration or dur, seed=seed)
+        cr = ac.cruise
+        Va = next(v for v in (start.Va, spec.start_va, cr.Va) if v is not None)
+        alt = next(v for v in (start.altitude, spec.start_altitude, cr.altitude) if v is not None)
+        gamma = next(v for v in (start.gamma, spec.start_gamma, 0.0) if v is not None)
+        try:
+            tp = trim(ac, Va, gamma=gamma, altitude=alt)
+        except TrimError as exc:
+            raise ScenarioFileError(src, "start", f"cannot start {ac.name} there: {exc}") from None
+        note = _start_note(ac, start, spec)
+    base, ramps = start_reference(tp, dur)
+    steps = ramps + tuple(Step(*st) for st in spec.steps(base, dur))
+    level = spec.turbulence if wind is None else wind
+    sw = spec.steady_wind if steady_wind is None else tuple(steady_wind)
+    wf = WindField.from_level(level, tp.altitude, steady_ned=sw, seed=seed)  # type: ignore[arg-type]
+    return Scenario(name=spec.name, aircraft=ac, trim=tp, reference=Reference(base=base, steps=steps), wind=wf,
+                    duration=dur, dt=spec.dt, seed=seed, actuator_lag=spec.actuator_lag,
+                    description=spec.description, source=src, start_note=note)  # fmt: skip
+
+
+def _start_note(ac: Aircraft, start: StartOverride, spec: ScenarioSpec) -> str:
+    """Where the start condition came from, for the printed start line."""
+    parts = []
+    cli = {k for k, v in (("Va", start.Va), ("altitude", start.altitude), ("gamma", start.gamma)) if v is not None}
+    fil = {k for k, v in (("Va", spec.start_va), ("altitude", spec.start_altitude), ("gamma", spec.start_gamma))
+           if v is not None} - cli  # fmt: skip
+    if cli:
+        parts.append("command line")
+    if fil:
+        parts.append("scenario file")
+    if not {"Va", "altitude"} <= cli | fil:
+        parts.append(f"{ac.source} [cruise]" if ac.cruise.stated else
+                     f"{ac.source} has no [cruise]: mid-envelope airspeed")  # fmt: skip
+    return ", ".join(parts)
 
 
 def with_wind(sc: Scenario, level: str, steady_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Scenario:

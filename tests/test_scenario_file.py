@@ -1,0 +1,150 @@
+"""Scenario files: the documented TOML format, its errors, and the five standard scenarios shipped as files."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fwctl.design.protocol import Ref
+from fwctl.model.trim import trim
+from fwctl.model.wind import WindField
+from fwctl.sim.scenario import SCENARIOS, Reference, Step, load_scenario, standard_scenario
+from fwctl.sim.scenario_file import ScenarioFileError, StartOverride
+
+
+def _before_files(name, ac, wind=None, seed=0):
+    """The standard scenarios as the code built them before they became files (the reference)."""
+    Va, alt = {"aerosonde": (25.0, 100.0), "cessna172": (55.0, 1524.0)}[ac.name]
+    big = ac.name == "cessna172"
+    dur = {"altitude-step": 40.0, "course-step": 40.0, "airspeed-step": 40.0, "climbing-turn": 60.0,
+           "gust-rejection": 60.0}[name] * (1.5 if big else 1.0)
+    steps = {"altitude-step": (Step(Ref.ALTITUDE, 1.0, 20.0),),
+             "course-step": (Step(Ref.COURSE, 1.0, math.radians(90.0)),),
+             "airspeed-step": (Step(Ref.AIRSPEED, 1.0, 10.0 if big else 5.0),),
+             "climbing-turn": (Step(Ref.ALTITUDE, 1.0, 50.0 if big else 30.0),
+                               Step(Ref.COURSE, 1.0, math.radians(90.0))),
+             "gust-rejection": ()}[name]
+    level = wind if wind is not None else ("moderate" if name == "gust-rejection" else "none")
+    return (trim(ac, Va, altitude=alt), Reference(base=(alt, 0.0, Va, 0.0), steps=steps), dur,
+            WindField.from_level(level, alt, seed=seed))
+
+
+@pytest.mark.parametrize("ac_name", ["aerosonde", "cessna172"])
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_standard_scenarios_from_files_equal_the_previous_ones(request, ac_name, name):
+    ac = request.getfixturevalue("aerosonde" if ac_name == "aerosonde" else "cessna")
+    tp, ref, dur, wf = _before_files(name, ac, seed=3)
+    sc = standard_scenario(name, ac, seed=3)
+    assert sc.name == name and sc.reference == ref and sc.duration == dur and sc.wind == wf
+    assert sc.dt == 0.01 and sc.actuator_lag == 0.0 and sc.seed == 3
+    np.testing.assert_array_equal(sc.trim.x, tp.x)
+    np.testing.assert_array_equal(sc.trim.u, tp.u)
+    assert sc.source == f"{name}.toml" and sc.description
+    assert sc.start_line().startswith(f"start: Va = {tp.Va:g} m/s, h = {tp.altitude:g} m, gamma = 0 deg")
+
+
+def _write(tmp_path, text, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+FULL = """
+name = "tour"
+duration = 30.0
+[start]
+airspeed = 22.0
+altitude = 150.0
+[wind]
+turbulence = "light"
+steady = [1.0, -2.0, 0.0]
+[[reference]]
+channel = "course"
+kind = "ramp"
+time = 2.0
+delta_deg = 45.0
+duration = 4.0
+[[reference]]
+channel = "airspeed"
+kind = "sequence"
+times = [5.0, 10.0]
+values = [3.0, -1.0]
+[[reference]]
+kind = "climb_rate"
+time = 10.0
+rate = 2.0
+until = 20.0
+[[reference]]
+channel = "sideslip"
+kind = "step"
+time = 25.0
+delta_deg = 2.0
+"""
+
+
+def test_every_reference_kind(tmp_path, aerosonde):
+    sc = load_scenario(_write(tmp_path, FULL), aerosonde, seed=5)
+    assert (sc.name, sc.duration, sc.trim.Va, sc.trim.altitude) == ("tour", 30.0, 22.0, 150.0)
+    assert sc.wind == WindField.from_level("light", 150.0, steady_ned=(1.0, -2.0, 0.0), seed=5)
+    r = sc.reference.sample(np.array([0.0, 4.0, 6.0, 7.0, 12.0, 15.0, 20.0, 26.0]))
+    np.testing.assert_allclose(r[:, Ref.COURSE], np.radians([0, 22.5, 45, 45, 45, 45, 45, 45]), atol=1e-15)
+    np.testing.assert_allclose(r[:, Ref.AIRSPEED], [22, 22, 25, 25, 21, 21, 21, 21])
+    np.testing.assert_allclose(r[:, Ref.ALTITUDE], [150, 150, 150, 150, 154, 160, 170, 170])
+    np.testing.assert_allclose(r[:, Ref.SIDESLIP], np.radians([0, 0, 0, 0, 0, 0, 0, 2]), atol=1e-15)
+    assert "scenario file" in sc.start_note
+
+
+def test_flight_path_angle_command_and_climbing_start(tmp_path, aerosonde):
+    text = """duration = 20.0
+[start]
+gamma_deg = 2.0
+[[reference]]
+kind = "flight_path_angle"
+time = 10.0
+gamma_deg = 4.0
+"""
+    sc = load_scenario(_write(tmp_path, text), aerosonde)
+    assert sc.trim.gamma == pytest.approx(math.radians(2.0), abs=1e-12)
+    r = sc.reference.sample(np.array([0.0, 10.0, 20.0]))[:, Ref.ALTITUDE]
+    climb0 = 25.0 * math.sin(math.radians(2.0))
+    assert r[1] == pytest.approx(100.0 + 10 * climb0, rel=1e-12)
+    assert r[2] == pytest.approx(100.0 + 20 * climb0 + 10 * 25.0 * math.sin(math.radians(4.0)), rel=1e-12)
+
+
+def test_start_precedence_command_line_over_file_over_cruise(tmp_path, aerosonde):
+    p = _write(tmp_path, "[start]\naltitude = 150.0\n")
+    sc = load_scenario(p, aerosonde, start=StartOverride(Va=20.0))
+    assert (sc.trim.Va, sc.trim.altitude) == (20.0, 150.0)
+    assert sc.start_note == "command line, scenario file"
+    sc = load_scenario(p, aerosonde, start=StartOverride(altitude=300.0))
+    assert (sc.trim.Va, sc.trim.altitude) == (25.0, 300.0) and "aerosonde.toml [cruise]" in sc.start_note
+
+
+@pytest.mark.parametrize(("text", "field", "needle"), [
+    ("durashun = 3.0\n", "durashun", "unknown key"),
+    ("duration = -3.0\n", "duration", "must be > 0"),
+    ("[wind]\nturbulence = \"stormy\"\n", "wind.turbulence", "unknown level"),
+    ("[start]\naltitude = -20000.0\n", "start.altitude", "outside the range"),
+    ("[start]\nairspeed = 5.0\n", "start", "cannot start aerosonde there"),
+    ("[[reference]]\nchannel = \"course\"\nkind = \"step\"\ntime = 1.0\ndelta = 90.0\n", "reference[0].delta",
+     "course is an angle: give delta_deg"),
+    ("[[reference]]\nchannel = \"height\"\ntime = 1.0\ndelta = 9.0\n", "reference[0].channel", "must be one of"),
+    ("[[reference]]\nchannel = \"altitude\"\nkind = \"jump\"\n", "reference[0].kind", "unknown kind"),
+    ("[[reference]]\nchannel = \"altitude\"\ntime = 1.0\n", "reference[0].delta", "missing key"),
+    ("[[reference]]\nchannel = \"airspeed\"\nkind = \"sequence\"\ntimes = [2.0, 1.0]\nvalues = [1.0, 2.0]\n",
+     "reference[0].times", "must increase"),
+    ("[aircraft.aerosonde]\nwindd = 1\n", "aircraft.aerosonde.windd", "unknown key"),
+])
+def test_errors_name_the_file_and_the_field(tmp_path, aerosonde, text, field, needle):
+    p = _write(tmp_path, text, "bad.toml")
+    with pytest.raises(ScenarioFileError) as ei:
+        load_scenario(p, aerosonde)
+    assert ei.value.field == field and str(p) in str(ei.value) and needle in str(ei.value)
+    assert "nan" not in str(ei.value)
+
+
+def test_missing_file_lists_the_standard_names(aerosonde):
+    with pytest.raises(ScenarioFileError, match="altitude-step, course-step"):
+        load_scenario("no/such.toml", aerosonde)
