@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from fwctl.design.plugin import is_factory_spec, make_user_controller
 from fwctl.design.protocol import Controller
 from fwctl.model.dynamics import Model
 from fwctl.model.linearize import LinearModel, linearize
@@ -72,7 +73,8 @@ def make_controller(
     Parameters
     ----------
     name : str
-        One of :data:`CONTROLLERS`.
+        One of :data:`CONTROLLERS`, or a user's factory as ``module:Factory`` / ``path/to/file.py:Factory``
+        (:mod:`fwctl.design.plugin`; it gets the aircraft, the trim and the linearization).
     ac : Aircraft
         Aircraft.
     tp : TrimPoint
@@ -89,8 +91,12 @@ def make_controller(
     Raises
     ------
     ValueError
-        Unknown controller name (the message lists the valid names).
+        Unknown controller name (the message lists the valid names); for a ``module:Factory`` name,
+        :class:`~fwctl.design.plugin.ControllerSpecError` (a ValueError) when it cannot be imported or built or
+        does not satisfy the protocol.
     """
+    if is_factory_spec(name):
+        return make_user_controller(name, ac, tp, lin if lin is not None else linearize(model or Model(ac), tp))
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
     dt = DEFAULT_DT[name] if dt is None else dt

@@ -152,6 +152,22 @@ def _divergence(ac: Aircraft, y: list[float], lim: DivergenceLimits) -> str:
     return ""
 
 
+def _checked_first_output(controller: Controller, u: Any) -> NDArray[np.float64]:
+    """The first controller output as a float array of shape (NU,), or a ValueError naming the controller."""
+    name = getattr(controller, "name", type(controller).__name__)
+    try:
+        arr = np.asarray(u, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"controller {name!r}: step() must return {NU} inputs (delta_e, delta_a, delta_r, "
+                         f"delta_t), got {type(u).__name__}") from None  # fmt: skip
+    if arr.shape != (NU,):
+        raise ValueError(f"controller {name!r}: step() must return an array of shape ({NU},) (delta_e, delta_a, "
+                         f"delta_r, delta_t), got shape {arr.shape}")  # fmt: skip
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"controller {name!r}: step() returned non-finite inputs at t = 0")
+    return arr
+
+
 def run(
     scenario: Scenario,
     controller: Controller,
@@ -232,6 +248,8 @@ def run(
             t0 = perf()
             u_cmd = controller.step(t[k], obs, R[k])
             ctimes.append(perf() - t0)
+            if k == 0:
+                u_cmd = _checked_first_output(controller, u_cmd)
         Uc[k] = u_cmd
         reason = _divergence(ac, plant.y.tolist(), limits)
         if reason:

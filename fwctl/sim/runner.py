@@ -3,14 +3,20 @@ Monte-Carlo campaigns share."""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+from fwctl.design.plugin import check_controller
 from fwctl.design.registry import make_controller
+from fwctl.model.linearize import linearize
 from fwctl.model.params import Aircraft
+from fwctl.model.trim import TrimPoint
 from fwctl.sim.harness import Trajectory, model_for, run
 from fwctl.sim.metrics import compute_metrics
-from fwctl.sim.scenario import Scenario, standard_scenario
+from fwctl.sim.scenario import Scenario, StartOverride, load_scenario
 
 __all__ = ["FlightResult", "fly", "fly_scenario"]
 
@@ -38,7 +44,16 @@ class FlightResult:
             "diverged": tr.diverged,
             "reason": tr.reason or None,
             "metrics": self.metrics,
+            "start": start_condition(self.scenario),
+            "scenario_file": self.scenario.source or None,
         }
+
+
+def start_condition(sc: Scenario) -> dict[str, Any]:
+    """The start condition of a scenario in the JSON layout (SI units, radians) and where it came from."""
+    tp = sc.trim
+    return {"Va": tp.Va, "altitude": tp.altitude, "gamma": tp.gamma, "radius": None if math.isinf(tp.R) else tp.R,
+            "source": sc.start_note}  # fmt: skip
 
 
 def _wind_name(sc: Scenario) -> str:
@@ -50,10 +65,38 @@ def _wind_name(sc: Scenario) -> str:
     return "custom"
 
 
-def fly_scenario(sc: Scenario, controller: str, estimator: str = "truth", **design: Any) -> FlightResult:
-    """Fly a controller (by name) through a scenario, on true state or on EKF estimates."""
+#: A controller: a name (``pid``, ``lqr``, ...), a ``module:Factory`` string, or a factory callable
+#: ``factory(aircraft, trim, lin) -> Controller``.
+ControllerRef = str | Callable[..., Any]
+
+
+def fly_scenario(sc: Scenario, controller: ControllerRef, estimator: str = "truth", **design: Any) -> FlightResult:
+    """Fly a controller through a scenario, on true state or on EKF estimates.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The run.
+    controller : str or callable
+        A controller name of :data:`fwctl.design.registry.CONTROLLERS`, a ``module:Factory`` or
+        ``file.py:Factory`` string, or a factory ``factory(aircraft, trim, lin) -> Controller``.
+    estimator : str
+        ``truth`` or ``ekf``.
+    **design
+        Keyword arguments of :func:`~fwctl.design.registry.make_controller` (named controllers only).
+
+    Returns
+    -------
+    FlightResult
+    """
     ac = sc.aircraft
-    ctrl = make_controller(controller, ac, sc.trim, model=model_for(ac), **design)
+    if callable(controller):
+        name = getattr(controller, "__name__", type(controller).__name__)
+        ctrl = check_controller(controller(ac, sc.trim, linearize(model_for(ac), sc.trim)), name)
+        label = getattr(ctrl, "name", name)
+    else:
+        ctrl = make_controller(controller, ac, sc.trim, model=model_for(ac), **design)
+        label = controller
     est = sens = None
     if estimator == "ekf":
         from fwctl.sim.estimator import make_estimator
@@ -62,20 +105,64 @@ def fly_scenario(sc: Scenario, controller: str, estimator: str = "truth", **desi
     elif estimator != "truth":
         raise ValueError(f"unknown estimator {estimator!r}; valid: truth, ekf")
     tr = run(sc, ctrl, estimator=est, sensors=sens)
-    return FlightResult(sc, controller, estimator, tr, compute_metrics(tr))
+    return FlightResult(sc, label, estimator, tr, compute_metrics(tr))
 
 
 def fly(
     ac: Aircraft,
-    controller: str,
-    scenario: str,
+    controller: ControllerRef,
+    scenario: str | Path | Scenario,
     *,
     wind: str | None = None,
     seed: int = 0,
     duration: float | None = None,
     estimator: str = "truth",
-    steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    steady_wind: tuple[float, float, float] | None = None,
+    trim: TrimPoint | None = None,
+    va: float | None = None,
+    altitude: float | None = None,
+    gamma: float | None = None,
 ) -> FlightResult:
-    """Fly a named controller through a named standard scenario."""
-    sc = standard_scenario(scenario, ac, wind=wind, seed=seed, duration=duration, steady_wind=steady_wind)
+    """Fly a controller through a scenario: a standard name, a scenario file, or a :class:`Scenario`.
+
+    Parameters
+    ----------
+    ac : Aircraft
+        Aircraft.
+    controller : str or callable
+        As :func:`fly_scenario`.
+    scenario : str, Path or Scenario
+        A name of :data:`~fwctl.sim.scenario.SCENARIOS`, the path of a scenario file, or a built scenario
+        (then ``wind``, ``seed``, ``duration``, ``steady_wind`` and the start arguments must be left unset).
+    wind : str, optional
+        Turbulence level; default the scenario file's.
+    seed : int
+        Seed of the turbulence and the sensors.
+    duration : float, optional
+        Simulated time [s]; default the scenario file's.
+    estimator : str
+        ``truth`` or ``ekf``.
+    steady_wind : tuple of 3 float, optional
+        Steady NED wind [m/s]; default the scenario file's.
+    trim : TrimPoint, optional
+        Start exactly at this trim (and design the controller there); a climbing or turning trim makes the
+        altitude or course reference follow it.
+    va, altitude, gamma : float, optional
+        Start airspeed [m/s], altitude [m] and flight-path angle [rad] (instead of ``trim``); each defaults to
+        the scenario file's ``[start]``, then to the aircraft's cruise condition (``ac.cruise``), level.
+
+    Returns
+    -------
+    FlightResult
+    """
+    if isinstance(scenario, Scenario):
+        given = [k for k, v in (("wind", wind), ("duration", duration), ("steady_wind", steady_wind), ("trim", trim),
+                                ("va", va), ("altitude", altitude), ("gamma", gamma)) if v is not None]  # fmt: skip
+        if given or seed != 0:
+            raise ValueError(f"fly() with a Scenario object takes its settings from it; got {given or ['seed']}")
+        return fly_scenario(scenario, controller, estimator)
+    if trim is not None and any(v is not None for v in (va, altitude, gamma)):
+        raise ValueError("fly() takes either a trim or start values (va, altitude, gamma), not both")
+    sc = load_scenario(scenario, ac, wind=wind, seed=seed, duration=duration, steady_wind=steady_wind,
+                       start=StartOverride(va, altitude, gamma), start_trim=trim)  # fmt: skip
     return fly_scenario(sc, controller, estimator)

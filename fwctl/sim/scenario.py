@@ -303,6 +303,8 @@ def scenario_from_spec(
         raise ValueError(f"duration must be > 0 s, got {duration:g}")
     dur = spec.duration if duration is None else float(duration)
     if start_trim is not None:
+        if start_trim.aircraft != ac.name:
+            raise ValueError(f"the start trim is of {start_trim.aircraft}, not of {ac.name}")
         tp, note = start_trim, "given trim"
     else:
         cr = ac.cruise

@@ -1,0 +1,135 @@
+"""A user's own controller, named on the command line as ``module:Factory`` or ``path/to/file.py:Factory``.
+
+The factory is any callable ``factory(aircraft, trim, lin) -> Controller`` taking the
+:class:`~fwctl.model.params.Aircraft`, the design :class:`~fwctl.model.trim.TrimPoint` and the
+:class:`~fwctl.model.linearize.LinearModel` at that trim. The object it returns must satisfy the
+:class:`~fwctl.design.protocol.Controller` protocol (``dt``, ``name``, ``reset``, ``step``, ``stats``);
+:func:`check_controller` says precisely what is missing. A module is imported by name (it must be importable,
+e.g. on ``PYTHONPATH``, in every process that flies it: Dask workers included); a file is imported from its path,
+which works in any process of the same machine.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import math
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from fwctl.design.protocol import Controller
+from fwctl.model.linearize import LinearModel
+from fwctl.model.params import Aircraft
+from fwctl.model.trim import TrimPoint
+
+__all__ = ["ControllerSpecError", "is_factory_spec", "load_factory", "check_controller", "make_user_controller"]
+
+_FILE_MODULES: dict[str, Any] = {}
+
+
+class ControllerSpecError(ValueError):
+    """A ``module:Factory`` controller cannot be imported, built, or does not satisfy the protocol."""
+
+
+def is_factory_spec(name: str) -> bool:
+    """Whether a controller name is a ``module:Factory`` (or ``file.py:Factory``) reference."""
+    return ":" in name
+
+
+def load_factory(spec: str) -> Callable[..., Any]:
+    """The callable named by ``module:Factory`` or ``path/to/file.py:Factory`` (``Factory`` may be dotted).
+
+    Raises
+    ------
+    ControllerSpecError
+        If the module or file cannot be imported or has no such callable.
+    """
+    mod_name, _, attr = spec.rpartition(":")
+    if not mod_name or not attr:
+        raise ControllerSpecError(f"controller {spec!r}: expected module:Factory or path/to/file.py:Factory")
+    if mod_name.endswith(".py"):
+        path = Path(mod_name).resolve()
+        if not path.is_file():
+            raise ControllerSpecError(f"controller {spec!r}: no such file {mod_name}")
+        key = str(path)
+        module = _FILE_MODULES.get(key)
+        if module is None:
+            loader_spec = importlib.util.spec_from_file_location(f"fwctl_user_{path.stem}", path)
+            if loader_spec is None or loader_spec.loader is None:
+                raise ControllerSpecError(f"controller {spec!r}: cannot import {mod_name}")
+            module = importlib.util.module_from_spec(loader_spec)
+            try:
+                loader_spec.loader.exec_module(module)
+            except Exception as exc:  # noqa: BLE001 - any import failure is reported as the user's
+                raise ControllerSpecError(f"controller {spec!r}: importing {mod_name} failed: "
+                                          f"{type(exc).__name__}: {exc}") from exc  # fmt: skip
+            _FILE_MODULES[key] = module
+    else:
+        try:
+            module = importlib.import_module(mod_name)
+        except ImportError as exc:
+            raise ControllerSpecError(f"controller {spec!r}: cannot import module {mod_name!r} ({exc}); it must "
+                                      f"be importable (on PYTHONPATH), or name a file: path/to/file.py:{attr}") from exc
+    obj: Any = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ControllerSpecError(f"controller {spec!r}: {mod_name} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    if not callable(obj):
+        raise ControllerSpecError(f"controller {spec!r}: {attr} is not callable")
+    return obj  # type: ignore[no-any-return]
+
+
+def check_controller(obj: Any, where: str) -> Controller:
+    """Return ``obj`` if it satisfies the :class:`~fwctl.design.protocol.Controller` protocol.
+
+    Raises
+    ------
+    ControllerSpecError
+        Naming ``where`` and every missing or wrong member (``dt`` must be a positive number [s], ``name`` a
+        string, ``reset``, ``step`` and ``stats`` callables).
+    """
+    problems = []
+    dt = getattr(obj, "dt", None)
+    if isinstance(dt, bool) or not isinstance(dt, int | float) or not (math.isfinite(dt) and dt > 0):
+        problems.append(f"dt must be a positive sample period [s], got {dt!r}" if hasattr(obj, "dt") else "no dt")
+    if not isinstance(getattr(obj, "name", None), str):
+        problems.append("no name (a str)" if not hasattr(obj, "name") else f"name must be a str, got {obj.name!r}")
+    for meth in ("reset", "step", "stats"):
+        if not callable(getattr(obj, meth, None)):
+            problems.append(f"no {meth}() method")
+    if problems:
+        raise ControllerSpecError(f"controller {where}: the {type(obj).__name__} it returned does not satisfy the "
+                                  f"Controller protocol (fwctl.design.protocol): {'; '.join(problems)}")  # fmt: skip
+    return obj  # type: ignore[no-any-return]
+
+
+def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearModel) -> Controller:
+    """Build the controller named by ``spec`` (``module:Factory``) for ``ac`` at ``tp``.
+
+    Parameters
+    ----------
+    spec : str
+        ``module:Factory`` or ``path/to/file.py:Factory``.
+    ac : Aircraft
+        Aircraft.
+    tp : TrimPoint
+        Design trim.
+    lin : LinearModel
+        Linearization at ``tp``.
+
+    Raises
+    ------
+    ControllerSpecError
+        Import failure, a factory that raises, or a result that is not a Controller.
+    """
+    factory = load_factory(spec)
+    try:
+        ctrl = factory(ac, tp, lin)
+    except Exception as exc:  # noqa: BLE001 - the user's factory failed: say so, with its message
+        tb = sys.exc_info()[2]
+        raise ControllerSpecError(f"controller {spec!r}: factory(aircraft, trim, lin) raised "
+                                  f"{type(exc).__name__}: {exc}").with_traceback(tb) from exc  # fmt: skip
+    return check_controller(ctrl, repr(spec))
