@@ -100,7 +100,7 @@ def test_controller_output_of_the_wrong_shape_is_named(aerosonde):
         def step(self, t, y, ref):
             return np.zeros(3)
 
-    with pytest.raises(ValueError, match=r"controller 'three' returned inputs of shape \(3,\), expected \(4,\)"):
+    with pytest.raises(ValueError, match=r"controller 'three': step\(\) must return an array of shape \(4,\)"):
         run(standard_scenario("altitude-step", aerosonde, duration=1.0), Three())
     with pytest.raises(ValueError, match="lag"):
         Actuators((-1.0,) * NU, (1.0,) * NU, (1.0,) * NU, lag=-0.1)

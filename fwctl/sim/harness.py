@@ -156,6 +156,22 @@ def envelope(ac: Aircraft, lim: DivergenceLimits) -> Envelope:
                     max_alpha=ac.aero.alpha_max + lim.alpha_margin, max_bank=lim.phi_max, max_pitch=lim.theta_max)
 
 
+def _checked_first_output(controller: Controller, u: Any) -> NDArray[np.float64]:
+    """The first controller output as a float array of shape (NU,), or a ValueError naming the controller."""
+    name = getattr(controller, "name", type(controller).__name__)
+    try:
+        arr = np.asarray(u, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"controller {name!r}: step() must return {NU} inputs (delta_e, delta_a, delta_r, "
+                         f"delta_t), got {type(u).__name__}") from None  # fmt: skip
+    if arr.shape != (NU,):
+        raise ValueError(f"controller {name!r}: step() must return an array of shape ({NU},) (delta_e, delta_a, "
+                         f"delta_r, delta_t), got shape {arr.shape}")  # fmt: skip
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"controller {name!r}: step() returned non-finite inputs at t = 0")
+    return arr
+
+
 def run(
     scenario: Scenario,
     controller: Controller,
@@ -253,9 +269,8 @@ def run(
             t0 = perf()
             u_new = step(tk[k], obs, Rk[k])
             timed(perf() - t0)
-            if k == 0 and np.shape(u_new) != (NU,):
-                raise ValueError(f"controller {controller.name!r} returned inputs of shape {np.shape(u_new)}, "
-                                 f"expected ({NU},)")
+            if k == 0:
+                u_new = _checked_first_output(controller, u_new)
             u_cmd_in[:] = u_new
         if rec_mv[i][flag_at]:  # the plant flagged the state at step k: outside the envelope, or NaN
             reason = env.violation(ys[i].tolist()) or "non-finite state"
