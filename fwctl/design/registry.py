@@ -10,13 +10,14 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from fwctl.design.plugin import is_factory_spec, make_user_controller
 from fwctl.design.protocol import Controller
 from fwctl.model.dynamics import Model
 from fwctl.model.linearize import LinearModel, linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimPoint
 
-__all__ = ["CONTROLLERS", "make_controller", "actuator_limits"]
+__all__ = ["CONTROLLERS", "DEFAULT_DT", "make_controller", "actuator_limits", "mpc_settings"]
 
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy")
 
@@ -32,7 +33,22 @@ def actuator_limits(ac: Aircraft) -> Any:
     return ActuatorLimits(tuple(lim.u_min.tolist()), tuple(lim.u_max.tolist()), tuple(lim.rate_max.tolist()))
 
 
-def _mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) -> Any:
+def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) -> Any:
+    """The ``MPCSettings`` that ``make_controller("mpc", ...)`` uses for ``ac`` linearized as ``lin``.
+
+    Parameters
+    ----------
+    ac : Aircraft
+        Aircraft (actuator limits, bank limit phi_max [rad], stall angle alpha_max [rad]).
+    lin : LinearModel
+        Linearization (its trim airspeed [m/s] scales the Bryson weights).
+    dt : float
+        Sample period [s].
+    N : int
+        Horizon [samples].
+    model : {"full", "lon", "lat"}
+        Prediction model.
+    """
     from fwctl.design.linear_common import BrysonWeights
     from fwctl.design.mpc import MPCSettings, SoftConstraints
 
@@ -57,7 +73,8 @@ def make_controller(
     Parameters
     ----------
     name : str
-        One of :data:`CONTROLLERS`.
+        One of :data:`CONTROLLERS`, or a user's factory as ``module:Factory`` / ``path/to/file.py:Factory``
+        (:mod:`fwctl.design.plugin`; it gets the aircraft, the trim and the linearization).
     ac : Aircraft
         Aircraft.
     tp : TrimPoint
@@ -74,8 +91,12 @@ def make_controller(
     Raises
     ------
     ValueError
-        Unknown controller name (the message lists the valid names).
+        Unknown controller name (the message lists the valid names); for a ``module:Factory`` name,
+        :class:`~fwctl.design.plugin.ControllerSpecError` (a ValueError) when it cannot be imported or built or
+        does not satisfy the protocol.
     """
+    if is_factory_spec(name):
+        return make_user_controller(name, ac, tp, lin if lin is not None else linearize(model or Model(ac), tp))
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
     dt = DEFAULT_DT[name] if dt is None else dt
@@ -91,7 +112,7 @@ def make_controller(
 
         w = BrysonWeights.for_airspeed(tp.Va)
         return LQRController(design_lqr(lin, dt=dt, weights=w, limits=actuator_limits(ac)))
-    settings = _mpc_settings(ac, lin, dt, N, mpc_model)
+    settings = mpc_settings(ac, lin, dt, N, mpc_model)
     if name == "mpc":
         from fwctl.design.mpc import MPCController
 
