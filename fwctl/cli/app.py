@@ -3,7 +3,7 @@
 Every command prints JSON on stdout with ``--json`` (SI units, radians) and a readable table otherwise.
 Any error exits with code 2 and one line on stderr that names the problem; no traceback. The commands
 live one group a module: :mod:`fwctl.cli.model` (trim, linearize, modes), :mod:`fwctl.cli.simulate`,
-:mod:`fwctl.cli.campaign` (compare, montecarlo) and :mod:`fwctl.cli.bench`.
+:mod:`fwctl.cli.campaign` (compare, montecarlo), :mod:`fwctl.cli.analyze` and :mod:`fwctl.cli.bench`.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ import json
 import sys
 from collections.abc import Sequence
 
+import fwctl.cli.analyze as analyze_cmds
 import fwctl.cli.bench as bench_cmds
 import fwctl.cli.campaign as campaign_cmds
 import fwctl.cli.model as model_cmds
@@ -26,6 +27,7 @@ COMMANDS: dict[str, Command] = {
     **model_cmds.COMMANDS,
     **simulate_cmds.COMMANDS,
     **campaign_cmds.COMMANDS,
+    **analyze_cmds.COMMANDS,
     **bench_cmds.COMMANDS,
 }
 

@@ -1,0 +1,104 @@
+"""``fwctl analyze``: margins, sensitivities, closed-loop poles and gains of one design at one trim."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+from fwctl.cli.common import Command, check_name
+
+__all__ = ["COMMANDS", "ANALYZABLE", "cmd_analyze", "table_analyze"]
+
+#: Controllers with a linear model (the cvxpy twin is the same problem as ``mpc``).
+ANALYZABLE = ("pid", "lqr", "mpc")
+
+
+def _add_analyze(sub: Any) -> None:
+    p = sub.add_parser("analyze", help="stability margins, sensitivities, closed-loop poles and gains of a design")
+    p.add_argument("--aircraft", required=True, help="built-in name or path to a TOML file")
+    p.add_argument("--controller", required=True, help="pid, lqr or mpc")
+    p.add_argument("--va", type=float, default=None, metavar="M_PER_S",
+                   help="design airspeed [m/s] (default: the aircraft's cruise condition)")  # fmt: skip
+    p.add_argument("--altitude", type=float, default=None, metavar="M",
+                   help="design altitude [m] (default: the aircraft's cruise condition)")  # fmt: skip
+    p.add_argument("--gamma", type=float, default=0.0, metavar="DEG", help="flight-path angle [deg] (default 0)")
+    p.add_argument("--radius", type=float, default=None, metavar="M",
+                   help="turn radius [m]; > 0 right-hand, < 0 left-hand; omitted: wings level")  # fmt: skip
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument("--plot", default=None, metavar="DIR", help="write Bode, Nyquist, S/T and pole-map figures here")
+
+
+def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
+    """``fwctl analyze``: the analysis document (SI units, radians; margins in dB and degrees as named)."""
+    from fwctl.design.analysis.report import analyze
+    from fwctl.design.registry import make_controller
+    from fwctl.model.dynamics import Model
+    from fwctl.model.linearize import linearize
+    from fwctl.model.params import load_aircraft
+    from fwctl.model.trim import trim
+
+    check_name(args.controller, ANALYZABLE, "controller", "analyze")
+    ac = load_aircraft(args.aircraft)
+    va = ac.cruise.Va if args.va is None else args.va
+    alt = ac.cruise.altitude if args.altitude is None else args.altitude
+    model = Model(ac)
+    R = math.inf if args.radius is None else args.radius
+    tp = trim(model, va, gamma=math.radians(args.gamma), R=R, altitude=alt)
+    lin = linearize(model, tp)
+    ctrl = make_controller(args.controller, ac, tp, model=model, lin=lin)
+    an = analyze(ac, lin, ctrl, name=args.controller)
+    out = an.as_dict()
+    if args.plot:
+        from fwctl.plot_analysis import plot_analysis
+
+        out["figures"] = [str(p) for p in plot_analysis(an, args.plot)]
+    return out
+
+
+def _f(v: Any, fmt: str) -> str:
+    return "inf" if v is None else format(v, fmt)
+
+
+def table_analyze(d: dict[str, Any]) -> str:
+    """Readable table of :func:`cmd_analyze`'s result."""
+    c = d["condition"]
+    lines = [f"{d['aircraft']} / {d['controller']} at Va {c['Va']:g} m/s, h {c['altitude']:g} m, gamma "
+             f"{math.degrees(c['gamma']):g} deg (sampled at {d['dt']:g} s): closed loop "
+             f"{'stable' if d['stable'] else 'UNSTABLE'}",
+             f"  {'broken at':9s} {'GM[dB]':>7s} {'PM[deg]':>7s} {'DM[s]':>7s} {'wc[r/s]':>7s} {'disk a':>6s} "
+             f"{'dGM[dB]':>7s} {'dPM[deg]':>8s} {'Ms':>5s}"]  # fmt: skip
+    for lp in d["loops"]:
+        dm = lp["disk_margin"]
+        lines.append(f"  {lp['break_point']:9s} {_f(lp['gain_margin_db'], '7.2f')} "
+                     f"{_f(lp['phase_margin_deg'], '7.1f')} {_f(lp['delay_margin_s'], '7.3f')} "
+                     f"{_f(lp['crossover_rad_s'], '7.3g')} "
+                     f"{_f(dm['alpha'], '6.3f')} {_f(dm['gain_db'], '7.2f')} {_f(dm['phase_deg'], '8.1f')} "
+                     f"{lp['Ms']:5.2f}")  # fmt: skip
+    s = d["simultaneous_disk_margin"]
+    lines.append(f"  simultaneous disk margin at the actuator inputs: alpha {_f(s['alpha'], '.3f')} "
+                 f"(+-{_f(s['gain_db'], '.2f')} dB, +-{_f(s['phase_deg'], '.1f')} deg); Ms {d['Ms']:.2f}, "
+                 f"Mt {d['Mt']:.2f}")  # fmt: skip
+    lines.append("  requirements (MIL-F-9490D 6 dB / 45 deg at each actuator input, Ms <= 2):")
+    for r in d["requirements"]:
+        lines.append(f"    {'pass' if r['pass'] else 'FAIL'}  {r['name']:26s} {_f(r['value'], '9.3f')}  (limit "
+                     f"{r['limit']:g})")  # fmt: skip
+    lines.append("  closed-loop poles (continuous-time equivalents, one per conjugate pair):")
+    lines.append(f"    {'mode':24s} {'real':>9s} {'imag':>8s} {'wn':>7s} {'zeta':>6s}")
+    for p in d["closed_loop_poles"]:
+        lines.append(f"    {p['mode']:24s} {p['real']:9.4f} {p['imag']:8.4f} {p['wn']:7.3f} {p['zeta']:6.3f}")
+    for t in d.get("gains", []):
+        lines.append(f"  {t['name']}:")
+        cols = t["columns"]
+        w = max(9, *(len(x) + 1 for x in cols))
+        rw = max(len(r) for r in t["rows"]) + 2
+        lines.append(" " * (rw + 2) + "".join(f"{x:>{w}s}" for x in cols) + ("  unit" if t["units"] else ""))
+        for i, r in enumerate(t["rows"]):
+            unit = f"  {t['units'][i]}" if t["units"] else ""
+            lines.append(f"    {r:<{rw}s}" + "".join(f"{v:>{w}.4g}" for v in t["values"][i]) + unit)
+    if d.get("figures"):
+        lines.append("  figures: " + ", ".join(d["figures"]))
+    return "\n".join(lines)
+
+
+COMMANDS: dict[str, Command] = {"analyze": Command(_add_analyze, cmd_analyze, table_analyze)}
