@@ -37,7 +37,9 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command (errors raise :class:`CLIError`)."""
-    p = _Parser(prog="fwctl", description="Design and compare fixed-wing flight controllers.")
+    p = _Parser(prog="fwctl", description="Design and compare fixed-wing flight controllers. Units: text output in "
+                "degrees, degrees per second and percent; --json output in SI units and radians (throttle a "
+                "fraction in [0, 1]); --gamma is given in degrees.")  # fmt: skip
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for cmd in COMMANDS.values():
         cmd.add(sub)
