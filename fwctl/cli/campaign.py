@@ -6,19 +6,35 @@ import argparse
 from typing import Any
 
 from fwctl.cli.common import ESTIMATORS, CLIError, Command, check_name, names
+from fwctl.cli.simulate import check_controller_name, check_scenario_name, start_flags, start_override, turbulence_flag
 
 __all__ = ["COMMANDS", "cmd_compare", "table_compare", "cmd_montecarlo", "table_montecarlo"]
 
 
+def _controllers(csv: str, command: str) -> tuple[str, ...]:
+    out = tuple(x.strip() for x in csv.split(",") if x.strip())
+    for x in out:
+        check_controller_name(x, command)
+    return out
+
+
 def _add_compare(sub: Any) -> None:
+    from fwctl.sim.scenario import DEFAULT_SEED
+
     p = sub.add_parser("compare", help="fly every controller through every standard scenario; write a report")
     p.add_argument("--aircraft", default=None, help="aircraft name or path (default: aerosonde and cessna172)")
     p.add_argument("--out", default="reports/compare", metavar="DIR", help="output folder (default reports/compare)")
-    p.add_argument("--controllers", default="pid,lqr,mpc", help="comma-separated controller names")
-    p.add_argument("--scenarios", default=None, help="comma-separated scenario names (default: all)")
+    p.add_argument("--controllers", default="pid,lqr,mpc",
+                   help="comma-separated controller names or module:Factory / file.py:Factory references")
+    p.add_argument("--scenarios", default=None,
+                   help="comma-separated scenario names or scenario file paths (default: the five standard ones)")
     p.add_argument("--estimators", default="truth,ekf", help="comma-separated: truth, ekf")
-    p.add_argument("--turbulence", default="none,light", help="comma-separated turbulence levels for the steps")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--turbulence", "--wind", dest="turbulence", default="none,light",
+                   help="comma-separated turbulence levels for the steps")  # fmt: skip
+    start_flags(p)
+    p.add_argument("--no-save-runs", action="store_true", help="do not save every run's time series under DIR/runs")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                   help=f"turbulence and sensor seed (default {DEFAULT_SEED})")  # fmt: skip
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true")
 
@@ -27,46 +43,65 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl compare``: fly the comparison matrix and write the report."""
     import time
 
-    from fwctl.design.registry import CONTROLLERS
     from fwctl.model.wind import LEVELS
     from fwctl.reports.compare import CompareConfig, run_comparison, write_report
     from fwctl.sim.scenario import SCENARIOS
 
+    scenarios = tuple(x.strip() for x in args.scenarios.split(",") if x.strip()) if args.scenarios else SCENARIOS
+    for sc in scenarios:
+        check_scenario_name(sc, "compare")
+    st = start_override(args)
     cfg = CompareConfig(
         aircraft=(args.aircraft,) if args.aircraft else ("aerosonde", "cessna172"),
-        controllers=names(args.controllers, CONTROLLERS, "controller", "compare"),
-        scenarios=names(args.scenarios, SCENARIOS, "scenario", "compare") if args.scenarios else SCENARIOS,
+        controllers=_controllers(args.controllers, "compare"),
+        scenarios=scenarios,
         estimators=names(args.estimators, ESTIMATORS, "estimator", "compare"),
         turbulence=names(args.turbulence, LEVELS, "wind level", "compare"),
-        seed=args.seed,
-    )
+        seed=args.seed, va=st.Va, altitude=st.altitude, gamma=st.gamma, save_runs=not args.no_save_runs,
+    )  # fmt: skip
     t0 = time.perf_counter()
     records = run_comparison(cfg, args.out, progress=not args.no_progress)
     path = write_report(records, cfg, args.out, time.perf_counter() - t0)
+    from fwctl.reports.compare import start_lines
+
     return {"report": str(path), "results": str(path.parent / "results.json"), "runs": len(records),
-            "diverged": sum(r["diverged"] for r in records)}  # fmt: skip
+            "diverged": sum(r["diverged"] for r in records),
+            "start": {ac: start_lines(records, ac) for ac in cfg.aircraft},
+            "run_files": sum("run_file" in r for r in records)}  # fmt: skip
 
 
 def table_compare(d: dict[str, Any]) -> str:
-    """One line naming the files :func:`cmd_compare` wrote."""
-    return f"wrote {d['report']} and {d['results']}: {d['runs']} runs, {d['diverged']} diverged or failed"
+    """The files :func:`cmd_compare` wrote and the start condition of every aircraft and scenario."""
+    lines = [f"wrote {d['report']} and {d['results']}: {d['runs']} runs, {d['diverged']} diverged or failed, "
+             f"{d.get('run_files', 0)} runs saved under runs/"]  # fmt: skip
+    for ac, per in d.get("start", {}).items():
+        for sc, line in per.items():
+            lines.append(f"  {ac} {sc} start: {line}")
+    return "\n".join(lines)
 
 
 
 
 def _add_montecarlo(sub: Any) -> None:
+    from fwctl.sim.scenario import DEFAULT_SEED
+
     p = sub.add_parser("montecarlo", help="Monte-Carlo campaign on Dask (perturbed aircraft, gust seeds)")
     p.add_argument("--aircraft", required=True)
-    p.add_argument("--controllers", default="pid,lqr,mpc", help="comma-separated controller names")
-    p.add_argument("--scenario", required=True)
+    p.add_argument("--controllers", default="pid,lqr,mpc",
+                   help="comma-separated controller names or module:Factory / file.py:Factory references (a module "
+                        "must be importable by the Dask workers; a file path works on this machine)")  # fmt: skip
+    p.add_argument("--scenario", required=True, help="a standard scenario name or the path of a scenario file")
     p.add_argument("--runs", type=int, required=True)
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="address of an existing Dask scheduler (default: a LocalCluster on this machine)")  # fmt: skip
     p.add_argument("--workers", type=int, default=2, help="local workers when no scheduler is given")
     p.add_argument("--out", default="reports/montecarlo", metavar="DIR")
-    p.add_argument("--wind", default=None, help="turbulence level (default: the scenario's)")
+    turbulence_flag(p, "turbulence level (default: the scenario's)")
+    start_flags(p)
+    p.add_argument("--no-save-runs", action="store_true", help="do not save every run's time series under DIR/runs")
     p.add_argument("--estimator", default="truth", help="truth or ekf")
-    p.add_argument("--seed", type=int, default=0, help="campaign seed (run i uses a spawned stream)")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                   help=f"campaign seed (run i uses a spawned stream; default {DEFAULT_SEED})")  # fmt: skip
     p.add_argument("--spread", type=float, default=0.10, help="relative parameter spread (default 0.10)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true")
@@ -74,14 +109,12 @@ def _add_montecarlo(sub: Any) -> None:
 
 def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl montecarlo``: run or resume a campaign; returns its summary."""
-    from fwctl.design.registry import CONTROLLERS
     from fwctl.model.params import load_aircraft
     from fwctl.model.wind import LEVELS
     from fwctl.reports.montecarlo import run_montecarlo
-    from fwctl.sim.scenario import SCENARIOS
 
-    ctrls = names(args.controllers, CONTROLLERS, "controller", "montecarlo")
-    check_name(args.scenario, SCENARIOS, "scenario", "montecarlo")
+    ctrls = _controllers(args.controllers, "montecarlo")
+    check_scenario_name(args.scenario, "montecarlo")
     check_name(args.wind, LEVELS, "wind level", "montecarlo")
     check_name(args.estimator, ESTIMATORS, "estimator", "montecarlo")
     if args.runs < 1:
@@ -89,15 +122,23 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
     load_aircraft(args.aircraft)  # fail fast on a bad file
     s = run_montecarlo(args.aircraft, ctrls, args.scenario, args.runs, args.out, scheduler=args.scheduler,
                        n_workers=args.workers, wind=args.wind, seed=args.seed, spread=args.spread,
-                       estimator=args.estimator, progress=not args.no_progress)  # fmt: skip
+                       estimator=args.estimator, progress=not args.no_progress, start=start_override(args),
+                       save_runs=not args.no_save_runs)  # fmt: skip
     s["report"] = f"{args.out}/report.md"
     return s
 
 
 def table_montecarlo(d: dict[str, Any]) -> str:
     """Readable summary of :func:`cmd_montecarlo`'s result."""
-    lines = [f"campaign {d['campaign']['aircraft']} / {d['campaign']['scenario']}: {d['n_records']} runs "
-             f"({d['n_error']} errors), report {d['report']}"]  # fmt: skip
+    import math
+
+    c = d["campaign"]
+    lines = [f"campaign {c['aircraft']} / {c['scenario']}: {d['n_records']} runs ({d['n_error']} errors), report "
+             f"{d['report']}"]  # fmt: skip
+    if "start" in c:
+        st = c["start"]
+        lines.append(f"  start (nominal aircraft): Va = {st['Va']:g} m/s, h = {st['altitude']:g} m, gamma = "
+                     f"{math.degrees(st['gamma']):g} deg ({st['source']})")  # fmt: skip
     for name, g in d["groups"].items():
         alt = g["metrics"].get("altitude_rms_error", {})
         lines.append(f"  {name:10s} divergence rate {g['divergence_rate']:.3f}  altitude RMS mean "

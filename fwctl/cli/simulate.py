@@ -5,68 +5,154 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from fwctl.cli.common import ESTIMATORS, Command, check_name
+from fwctl.cli.common import ESTIMATORS, CLIError, Command, check_name
 
 __all__ = ["COMMANDS", "cmd_simulate", "table_simulate"]
 
 
+def start_flags(p: Any) -> None:
+    """``--va``, ``--altitude``, ``--gamma``: the start condition (default: the scenario's, then the aircraft's)."""
+    p.add_argument("--va", type=float, default=None, metavar="M_PER_S",
+                   help="start airspeed [m/s] (default: the scenario file's [start], then the aircraft file's "
+                        "[cruise]: aerosonde 25, cessna172 55)")  # fmt: skip
+    p.add_argument("--altitude", type=float, default=None, metavar="M",
+                   help="start altitude [m] (default: as --va; aerosonde 100, cessna172 1524)")
+    p.add_argument("--gamma", type=float, default=None, metavar="DEG",
+                   help="start flight-path angle [deg], within (-90, 90); the altitude reference follows the climb "
+                        "(default 0)")  # fmt: skip
+
+
+def turbulence_flag(p: Any, helptext: str) -> None:
+    """``--turbulence`` (``--wind`` kept as its alias) on one destination, ``wind``."""
+    p.add_argument("--turbulence", "--wind", dest="wind", default=None, help=helptext)
+
+
+def start_override(args: argparse.Namespace) -> Any:
+    """The :class:`~fwctl.sim.scenario_file.StartOverride` of the start flags."""
+    from fwctl.cli.model import check_gamma_deg
+    from fwctl.sim.scenario_file import StartOverride
+
+    return StartOverride(args.va, args.altitude, check_gamma_deg(args.gamma, args.command))
+
+
+def check_controller_name(value: str, command: str) -> None:
+    """A built-in controller name or a ``module:Factory`` / ``file.py:Factory`` reference."""
+    from fwctl.design.plugin import is_factory_spec
+    from fwctl.design.registry import CONTROLLERS
+
+    if not is_factory_spec(value):
+        check_name(value, CONTROLLERS + ("module:Factory",), "controller", command)
+
+
+def check_scenario_name(value: str, command: str) -> None:
+    """A standard scenario name or the path of an existing scenario file."""
+    from pathlib import Path
+
+    from fwctl.sim.scenario import SCENARIOS
+
+    if value not in SCENARIOS and not Path(value).is_file():
+        raise CLIError(f"fwctl {command}: unknown scenario {value!r}; valid: {', '.join(SCENARIOS)} or the path of a "
+                       "scenario file (.toml)")  # fmt: skip
+
+
 def _add_simulate(sub: Any) -> None:
+    from fwctl.sim.scenario import DEFAULT_SEED
+
     p = sub.add_parser("simulate", help="fly a controller through a scenario and score it")
     p.add_argument("--aircraft", required=True, help="built-in name or path to a TOML file")
-    p.add_argument("--controller", required=True, help="pid, lqr, mpc or mpc-cvxpy")
+    p.add_argument("--controller", required=True,
+                   help="pid, lqr, mpc, mpc-cvxpy, or your own as module:Factory or path/to/file.py:Factory (a "
+                        "callable factory(aircraft, trim, lin) returning a Controller)")  # fmt: skip
     p.add_argument("--scenario", required=True,
-                   help="altitude-step, course-step, airspeed-step, climbing-turn or gust-rejection")  # fmt: skip
-    p.add_argument("--wind", default=None, help="turbulence: none, light, moderate or severe")
-    p.add_argument("--steady-wind", type=float, nargs=3, default=(0.0, 0.0, 0.0), metavar=("WN", "WE", "WD"),
-                   help="steady NED wind [m/s]")  # fmt: skip
+                   help="altitude-step, course-step, airspeed-step, climbing-turn, gust-rejection, or the path of a "
+                        "scenario file (.toml)")  # fmt: skip
+    turbulence_flag(p, "turbulence: none, light, moderate or severe (default: the scenario's)")
+    p.add_argument("--steady-wind", type=float, nargs=3, default=None, metavar=("WN", "WE", "WD"),
+                   help="steady NED wind [m/s] (default: the scenario's, none for the standard ones)")  # fmt: skip
+    start_flags(p)
     p.add_argument("--estimator", default="truth", help="truth or ekf")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED,
+                   help=f"turbulence and sensor seed (default {DEFAULT_SEED})")  # fmt: skip
     p.add_argument("--duration", type=float, default=None, metavar="S")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print JSON (SI units, radians) instead of a table")
     p.add_argument("--plot", default=None, metavar="FILE.png")
+    p.add_argument("--save", default=None, metavar="FILE",
+                   help="save every time series and the metadata of the run: FILE.npz, or FILE.csv (one flat "
+                        "table); read back with fwctl.sim.load_run")  # fmt: skip
 
 
 def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl simulate``: one closed-loop run; the JSON contract of the harness issue."""
-    from fwctl.design.registry import CONTROLLERS
     from fwctl.model.params import load_aircraft
     from fwctl.model.wind import LEVELS
-    from fwctl.sim.runner import fly
-    from fwctl.sim.scenario import SCENARIOS
+    from fwctl.sim.runner import fly_scenario
+    from fwctl.sim.scenario import load_scenario
 
-    check_name(args.controller, CONTROLLERS, "controller")
-    check_name(args.scenario, SCENARIOS, "scenario")
+    check_controller_name(args.controller, "simulate")
+    check_scenario_name(args.scenario, "simulate")
     check_name(args.wind, LEVELS, "wind level")
     check_name(args.estimator, ESTIMATORS, "estimator")
+    if args.save and not args.save.endswith((".npz", ".csv")):
+        raise CLIError(f"fwctl simulate: --save needs a .npz or .csv file name, got {args.save!r}")
+    start = start_override(args)
     ac = load_aircraft(args.aircraft)
-    res = fly(ac, args.controller, args.scenario, wind=args.wind, seed=args.seed, duration=args.duration,
-              estimator=args.estimator, steady_wind=tuple(args.steady_wind))  # fmt: skip
+    steady = None if args.steady_wind is None else tuple(args.steady_wind)
+    sc = load_scenario(args.scenario, ac, wind=args.wind, seed=args.seed, duration=args.duration,
+                       steady_wind=steady, start=start)  # fmt: skip
+    res = fly_scenario(sc, args.controller, args.estimator)
     if args.plot:
         from fwctl.plot import plot_runs
 
         plot_runs([res.trajectory], args.plot)
-    return res.summary()
+    out = res.summary()
+    if args.save:
+        from fwctl.sim.runs import save_run
+
+        save_run(args.save, res.trajectory, **run_meta(out))
+        out["saved"] = args.save
+    return out
+
+
+def run_meta(summary: dict[str, Any]) -> dict[str, Any]:
+    """The metadata a saved run carries, from a run's summary."""
+    keep = ("estimator", "wind", "seed", "start", "scenario_file", "metrics")
+    return {k: summary[k] for k in keep if k in summary}
 
 
 def table_simulate(d: dict[str, Any]) -> str:
-    """Readable table of :func:`cmd_simulate`'s result."""
+    """Readable table of :func:`cmd_simulate`'s result (degrees and percent; the JSON is SI and radians)."""
+    import math
+
     m = d["metrics"]
-    head = f"  {'channel':9s} {'rise[s]':>8s} {'overshoot':>9s} {'settle[s]':>9s} {'ss err':>9s} {'rms err':>9s}"
+    deg = 180.0 / math.pi
+    head = (f"  {'channel':9s} {'rise[s]':>8s} {'overshoot':>9s} {'settle[s]':>9s} {'ss err':>9s} {'rms err':>9s}"
+            "  (overshoot in %; errors in m, deg, m/s)")  # fmt: skip
     lines = [f"{d['aircraft']} / {d['controller']} / {d['scenario']} (estimator {d['estimator']}, "
-             f"wind {d['wind']}): {'DIVERGED: ' + d['reason'] if d['diverged'] else 'ok'}", head]  # fmt: skip
+             f"wind {d['wind']}): {'DIVERGED: ' + d['reason'] if d['diverged'] else 'ok'}"]  # fmt: skip
+    if "start" in d:
+        st = d["start"]
+        turn = "" if st["radius"] is None else f", R = {st['radius']:g} m"
+        lines.append(f"  start: Va = {st['Va']:g} m/s, h = {st['altitude']:g} m, gamma = "
+                     f"{math.degrees(st['gamma']):g} deg{turn} ({st['source']})")  # fmt: skip
+    lines.append(head)
     for ch in ("altitude", "course", "airspeed"):
         c = m[ch]
-        f = [("-" if c[k] is None else f"{c[k]:.3g}") for k in
-             ("rise_time", "overshoot", "settling_time", "steady_state_error", "rms_error")]  # fmt: skip
+        scale = {"rise_time": 1.0, "overshoot": 100.0, "settling_time": 1.0,
+                 "steady_state_error": deg if ch == "course" else 1.0, "rms_error": deg if ch == "course" else 1.0}
+        f = [("-" if c[k] is None else f"{c[k] * scale[k]:.3g}") for k in scale]  # fmt: skip
         lines.append(f"  {ch:9s} {f[0]:>8s} {f[1]:>9s} {f[2]:>9s} {f[3]:>9s} {f[4]:>9s}")
     lines.append(f"  control effort {m['control_effort']:.4g}, saturated {100 * m['saturation_fraction']:.1f} % "
                  f"of the time, controller step median {m['compute_time_median_s'] * 1e6:.1f} us, "
                  f"p99 {m['compute_time_p99_s'] * 1e6:.1f} us")  # fmt: skip
     if "estimation" in m:
         e = m["estimation"]
-        lines.append("  estimation RMS: " + ", ".join(f"{k} {v:.3g}" for k, v in e.items()))
+        ang = {"phi", "theta", "psi", "chi", "alpha", "beta"}
+        unit = {**{k: " deg" for k in ang}, "pn": " m", "pe": " m", "h": " m", "Va": " m/s"}
+        lines.append("  estimation RMS: " + ", ".join(f"{k} {v * (deg if k in ang else 1.0):.3g}{unit.get(k, '')}"
+                                                      for k, v in e.items()))  # fmt: skip
+    if d.get("saved"):
+        lines.append(f"  saved {d['saved']}")
     return "\n".join(lines)
-
 
 
 COMMANDS: dict[str, Command] = {"simulate": Command(_add_simulate, cmd_simulate, table_simulate)}

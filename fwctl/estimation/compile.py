@@ -15,6 +15,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -51,10 +52,11 @@ def _key(f: ca.Function) -> str:
     return h.hexdigest()[:20]
 
 
-def compile_functions(functions: list[ca.Function]) -> list[ca.Function]:
+def compile_functions(functions: list[ca.Function], what: str = "CasADi functions") -> list[ca.Function]:
     """Compiled (``casadi.external``) equivalents of ``functions``, same names and signatures.
 
-    Missing libraries are compiled in parallel subprocesses.
+    Missing libraries are compiled in parallel subprocesses; when any is, one line on stderr says what is
+    compiled (``what`` and the function names), that it happens once, and where it is cached.
 
     Raises
     ------
@@ -82,6 +84,10 @@ def compile_functions(functions: list[ca.Function]) -> list[ca.Function]:
         part = root / f".{so.name}.{os.getpid()}.part"
         proc = subprocess.Popen([cc, *_FLAGS, str(src), "-o", str(part)], stderr=subprocess.PIPE)
         jobs.append((proc, part, so, tmp))
+    if jobs:
+        todo = ", ".join(so.name.rsplit("_", 1)[0] for _, _, so, _ in jobs)
+        print(f"fwctl: compiling {what} ({todo}) to C once (a minute or so); cached in {root}",
+              file=sys.stderr, flush=True)  # fmt: skip
     errors = []
     for proc, part, so, tmp in jobs:
         _, err = proc.communicate()

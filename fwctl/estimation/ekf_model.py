@@ -371,5 +371,5 @@ def fused_steps(
     fn = functions(model, imu_iterations, second_order)
     steps = [fn.predict, fn.update_imu, fn.update_gps]
     if compiled:
-        steps = compile_functions(steps)
+        steps = compile_functions(steps, f"the EKF of {model.aircraft.name}")
     return steps[0], steps[1], steps[2]

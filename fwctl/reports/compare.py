@@ -15,8 +15,9 @@ from pathlib import Path
 from typing import Any
 
 from fwctl.model.params import load_aircraft
-from fwctl.sim.runner import fly_scenario
-from fwctl.sim.scenario import SCENARIOS, standard_scenario
+from fwctl.sim.runner import fly_scenario, start_condition
+from fwctl.sim.runs import slug
+from fwctl.sim.scenario import DEFAULT_SEED, SCENARIOS, StartOverride, load_scenario
 
 __all__ = ["CompareConfig", "run_comparison", "write_report"]
 
@@ -30,15 +31,20 @@ class CompareConfig:
     aircraft : tuple of str
         Aircraft names or paths.
     controllers : tuple of str
-        Controller names.
+        Controller names, or ``module:Factory`` / ``file.py:Factory`` references to a user's controller.
     scenarios : tuple of str
-        Standard scenario names.
+        Standard scenario names or paths of scenario files.
     estimators : tuple of str
         ``truth`` and/or ``ekf``.
     turbulence : tuple of str
         Turbulence levels for the step scenarios (``gust-rejection`` always flies in moderate turbulence).
     seed : int
         Seed of turbulence and sensors.
+    va, altitude, gamma : float or None
+        Start airspeed [m/s], altitude [m] and flight-path angle [rad] of every run; None: the scenario's
+        ``[start]``, then the aircraft file's ``[cruise]`` (level flight).
+    save_runs : bool
+        Save every run's time series as ``runs/<case>.npz`` beside ``results.json`` (``run_file`` in each record).
     """
 
     aircraft: tuple[str, ...] = ("aerosonde", "cessna172")
@@ -46,7 +52,11 @@ class CompareConfig:
     scenarios: tuple[str, ...] = SCENARIOS
     estimators: tuple[str, ...] = ("truth", "ekf")
     turbulence: tuple[str, ...] = ("none", "light")
-    seed: int = 1
+    seed: int = DEFAULT_SEED
+    va: float | None = None
+    altitude: float | None = None
+    gamma: float | None = None
+    save_runs: bool = True
 
 
 def _cases(cfg: CompareConfig) -> list[tuple[str, str, str, str, str]]:
@@ -78,13 +88,15 @@ def run_comparison(cfg: CompareConfig, out_dir: str | Path, progress: bool = Tru
     for ac_name, sc_name, est, wind, ctrl in bar:
         bar.set_postfix_str(f"{ac_name} {sc_name} {ctrl} {est} {wind}")
         key = (ac_name, sc_name, wind)
-        if key not in scen_cache:
-            scen_cache[key] = standard_scenario(sc_name, aircraft[ac_name], wind=wind, seed=cfg.seed)
-        sc = scen_cache[key]
         t0 = time.perf_counter()
         rec: dict[str, Any] = {"aircraft": ac_name, "scenario": sc_name, "controller": ctrl, "estimator": est,
                                "wind": wind, "seed": cfg.seed}  # fmt: skip
         try:
+            if key not in scen_cache:
+                scen_cache[key] = load_scenario(sc_name, aircraft[ac_name], wind=wind, seed=cfg.seed,
+                                                start=StartOverride(cfg.va, cfg.altitude, cfg.gamma))  # fmt: skip
+            sc = scen_cache[key]
+            rec["start"] = start_condition(sc)
             res = fly_scenario(sc, ctrl, est)
         except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
             rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={})
@@ -92,12 +104,38 @@ def run_comparison(cfg: CompareConfig, out_dir: str | Path, progress: bool = Tru
             s = res.summary()
             rec.update(diverged=s["diverged"], reason=s["reason"], metrics=s["metrics"])
             groups.setdefault((ac_name, sc_name, est, wind), []).append(res.trajectory)
+            if cfg.save_runs:
+                rec["run_file"] = _save(out, res, rec)
         rec["wall_time_s"] = time.perf_counter() - t0
         records.append(rec)
     for (ac_name, sc_name, est, wind), trajs in groups.items():
-        fig = out / "figures" / f"{ac_name}_{sc_name}_{est}_{wind}.png"
+        fig = out / "figures" / f"{slug(ac_name)}_{slug(sc_name)}_{est}_{wind}.png"
         plot_runs(trajs, fig, title=f"{ac_name}: {sc_name} ({est} state, turbulence {wind})")
     return records
+
+
+def _save(out: Path, res: Any, rec: dict[str, Any]) -> str:
+    """Save one run under ``out/runs``; returns its path relative to ``out``."""
+    from fwctl.sim.runs import save_run
+
+    rel = f"runs/{slug(rec['aircraft'])}_{slug(rec['scenario'])}_{slug(rec['controller'])}_{rec['estimator']}_" \
+          f"{rec['wind']}.npz"
+    save_run(out / rel, res.trajectory, estimator=rec["estimator"], wind=rec["wind"], seed=rec["seed"],
+             start=rec["start"], scenario_file=res.scenario.source, metrics=rec["metrics"])  # fmt: skip
+    return rel
+
+
+def start_lines(records: list[dict[str, Any]], ac: str) -> dict[str, str]:
+    """The start condition of each scenario flown by aircraft ``ac``, in words (degrees), from the records."""
+    out: dict[str, str] = {}
+    for r in records:
+        st = r.get("start")
+        if r["aircraft"] != ac or st is None or r["scenario"] in out:
+            continue
+        turn = "" if st["radius"] is None else f", R = {st['radius']:g} m"
+        out[r["scenario"]] = (f"Va = {st['Va']:g} m/s, h = {st['altitude']:g} m, gamma = "
+                              f"{math.degrees(st['gamma']):g} deg{turn} ({st['source']})")  # fmt: skip
+    return out
 
 
 def _f(v: Any, scale: float = 1.0, digits: int = 3) -> str:
@@ -167,12 +205,13 @@ def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str
         "",
     ]
     for ac in cfg.aircraft:
-        md += [f"## {ac}", "", _verdict(records, ac), ""]
+        md += [f"## {ac}", "", *(f"Start ({sc}): {line}." for sc, line in start_lines(records, ac).items()),
+               "", _verdict(records, ac), ""]
         for sc in cfg.scenarios:
             md += [f"### {sc}", ""] + _table(records, ac, sc) + [""]
             for est in cfg.estimators:
                 for wind in (("moderate",) if sc == "gust-rejection" else cfg.turbulence):
-                    fig = f"figures/{ac}_{sc}_{est}_{wind}.png"
+                    fig = f"figures/{slug(ac)}_{slug(sc)}_{est}_{wind}.png"
                     if (out / fig).exists():
                         md.append(f"![{ac} {sc} {est} {wind}]({fig})")
             md.append("")

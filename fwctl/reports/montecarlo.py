@@ -23,7 +23,8 @@ from fwctl.model.params import Aircraft, load_aircraft
 from fwctl.model.trim import trim
 from fwctl.sim.campaign import RunSpec, draw_specs, run_campaign
 from fwctl.sim.campaign_store import load_results, summarize
-from fwctl.sim.scenario import standard_scenario
+from fwctl.sim.runner import start_condition
+from fwctl.sim.scenario import DEFAULT_SEED, NO_OVERRIDE, StartOverride, load_scenario
 
 __all__ = ["aero_fields", "perturbation", "perturbed_aircraft", "montecarlo_task", "run_montecarlo",
            "write_montecarlo_report"]
@@ -58,11 +59,33 @@ def _nominal(aircraft: str) -> Aircraft:
 
 def montecarlo_task(
     spec: RunSpec, *, aircraft: str, scenario: str, controllers: tuple[str, ...], wind: str | None,
-    estimator: str = "truth",
+    estimator: str = "truth", start: StartOverride = NO_OVERRIDE, save_dir: str | None = None,
 ) -> dict[str, Any]:
     """One campaign run: fly every controller on this run's perturbed aircraft and gust seed.
 
-    Returns ``{"controllers": {name: {metric: value, ..., "diverged": bool, "reason": str}}}``.
+    Parameters
+    ----------
+    spec : RunSpec
+        The draw (gust seed and perturbation factors).
+    aircraft : str
+        Aircraft name or file.
+    scenario : str
+        Standard scenario name or scenario file path.
+    controllers : tuple of str
+        Controller names or ``module:Factory`` references (imported on the worker).
+    wind : str or None
+        Turbulence level (None: the scenario's).
+    estimator : str
+        ``truth`` or ``ekf``.
+    start : StartOverride
+        Start-condition values (None fields: the scenario's, then the aircraft's cruise condition).
+    save_dir : str, optional
+        Campaign folder: each run is saved as ``runs/<run_id>_<controller>.npz`` there, named by ``run_file``.
+
+    Returns
+    -------
+    dict
+        ``{"controllers": {name: {metric: value, ..., "diverged": bool, "reason": str, "run_file": str}}}``.
     """
     from fwctl.design.registry import make_controller
     from fwctl.sim.harness import model_for, run
@@ -70,8 +93,9 @@ def montecarlo_task(
 
     nominal = _nominal(aircraft)
     true_ac = perturbed_aircraft(nominal, spec.params)
-    sc_nom = standard_scenario(scenario, nominal, wind=wind, seed=spec.seed)
-    tp_true = trim(model_for(true_ac), sc_nom.trim.Va, altitude=sc_nom.trim.altitude)  # one compile per run
+    sc_nom = load_scenario(scenario, nominal, wind=wind, seed=spec.seed, start=start)
+    tp0 = sc_nom.trim
+    tp_true = trim(model_for(true_ac), tp0.Va, gamma=tp0.gamma, altitude=tp0.altitude)  # one compile per run
     sc = dataclasses.replace(sc_nom, aircraft=true_ac, trim=tp_true)
     out: dict[str, Any] = {}
     for name in controllers:
@@ -89,6 +113,13 @@ def montecarlo_task(
                 flat[f"{ch}_{k}"] = v
         for k in ("control_effort", "saturation_fraction", "compute_time_median_s", "compute_time_p99_s"):
             flat[k] = m[k]
+        if save_dir is not None:
+            from fwctl.sim.runs import save_run, slug
+
+            rel = f"runs/{spec.run_id}_{slug(name)}.npz"
+            save_run(Path(save_dir) / rel, tr, run_id=spec.run_id, seed=spec.seed, params=spec.params,
+                     estimator=estimator, wind=wind, metrics=flat)  # fmt: skip
+            flat["run_file"] = rel
         out[name] = flat
     model_cache_clear(true_ac)
     return {"controllers": out}
@@ -103,20 +134,28 @@ def model_cache_clear(ac: Aircraft) -> None:
 
 def run_montecarlo(
     aircraft: str, controllers: tuple[str, ...], scenario: str, runs: int, out_dir: str | Path, *,
-    scheduler: str | None = None, n_workers: int = 2, wind: str | None = None, seed: int = 0,
-    spread: float = 0.10, estimator: str = "truth", progress: bool = True,
+    scheduler: str | None = None, n_workers: int = 2, wind: str | None = None, seed: int = DEFAULT_SEED,
+    spread: float = 0.10, estimator: str = "truth", progress: bool = True, start: StartOverride = NO_OVERRIDE,
+    save_runs: bool = True,
 ) -> dict[str, Any]:
-    """Run (or resume) a campaign and write its report; returns the summary."""
+    """Run (or resume) a campaign and write its report; returns the summary.
+
+    Each run's time series are saved in ``out_dir/runs`` (``save_runs``) and named in ``results.jsonl``
+    (``run_file`` of each controller's result); the start condition of the nominal aircraft is in the
+    summary's ``campaign.start``.
+    """
     ac = load_aircraft(aircraft)
     specs = draw_specs(runs, seed, perturbation(spread, aero_fields(ac)))
+    sc0 = load_scenario(scenario, ac, wind=wind, seed=seed, duration=1.0, start=start)  # fail fast, and the start
+    save_dir = str(Path(out_dir).resolve()) if save_runs else None
     task = functools.partial(montecarlo_task, aircraft=aircraft, scenario=scenario, controllers=tuple(controllers),
-                             wind=wind, estimator=estimator)  # fmt: skip
+                             wind=wind, estimator=estimator, start=start, save_dir=save_dir)  # fmt: skip
     cs = run_campaign(specs, task, out_dir, scheduler=scheduler, n_workers=n_workers, progress=progress, retries=0)
     summary = summarize(load_results(out_dir))
     summary["campaign"] = {"aircraft": aircraft, "scenario": scenario, "controllers": list(controllers),
                            "runs": runs, "seed": seed, "spread": spread, "wind": wind, "estimator": estimator,
                            "scheduler": cs.scheduler, "n_run_now": cs.n_run, "n_skipped": cs.n_skipped,
-                           "duration_s": cs.duration_s}  # fmt: skip
+                           "duration_s": cs.duration_s, "start": start_condition(sc0)}  # fmt: skip
     write_montecarlo_report(out_dir, summary)
     return summary
 

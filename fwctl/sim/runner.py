@@ -16,7 +16,7 @@ from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimPoint
 from fwctl.sim.harness import Trajectory, model_for, run
 from fwctl.sim.metrics import compute_metrics
-from fwctl.sim.scenario import Scenario, StartOverride, load_scenario
+from fwctl.sim.scenario import DEFAULT_SEED, Scenario, StartOverride, load_scenario
 
 __all__ = ["FlightResult", "fly", "fly_scenario"]
 
@@ -114,7 +114,7 @@ def fly(
     scenario: str | Path | Scenario,
     *,
     wind: str | None = None,
-    seed: int = 0,
+    seed: int = DEFAULT_SEED,
     duration: float | None = None,
     estimator: str = "truth",
     steady_wind: tuple[float, float, float] | None = None,

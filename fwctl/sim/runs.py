@@ -21,6 +21,7 @@ import io
 import json
 import math
 import platform
+import re
 from pathlib import Path
 from typing import Any
 
@@ -32,7 +33,7 @@ from fwctl.model.state import INPUT_NAMES, OBS_NAMES, STATE_NAMES, WIND_NAMES
 from fwctl.sim.harness import Trajectory
 from fwctl.sim.scenario import Reference, Step
 
-__all__ = ["FORMAT", "RunFileError", "save_run", "load_run", "run_metadata"]
+__all__ = ["FORMAT", "RunFileError", "save_run", "load_run", "load_run_metadata", "run_metadata", "slug"]
 
 FORMAT = "fwctl-run-1"  #: format tag written into every file's metadata
 _SERIES = {"x": STATE_NAMES, "y": OBS_NAMES, "u": INPUT_NAMES, "u_cmd": INPUT_NAMES, "ref": REF_NAMES,
@@ -41,6 +42,15 @@ _SERIES = {"x": STATE_NAMES, "y": OBS_NAMES, "u": INPUT_NAMES, "u_cmd": INPUT_NA
 
 class RunFileError(ValueError):
     """A run file cannot be written or read (unknown suffix, missing series, not an fwctl run)."""
+
+
+def slug(name: str) -> str:
+    """A file-name-safe form of a scenario path or controller reference (``a/b/my run.toml`` -> ``my_run``)."""
+    stem = Path(name).stem if name.endswith(".toml") else name
+    if ":" in name:
+        mod, _, attr = name.rpartition(":")
+        stem = f"{Path(mod).stem}-{attr}"
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", stem)
 
 
 def _versions() -> dict[str, str]:

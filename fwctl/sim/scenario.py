@@ -29,11 +29,15 @@ from fwctl.sim.scenario_file import (
     read_scenario,
 )
 
+#: The seed every command and function uses unless told otherwise.
+DEFAULT_SEED = 0
+
 #: No start-condition override: the file's [start], then the aircraft's cruise condition.
 NO_OVERRIDE = StartOverride()
 
-__all__ = ["Step", "Reference", "Scenario", "SCENARIOS", "StartOverride", "load_scenario", "standard_scenario",
-           "scenario_trim_condition", "start_reference"]  # fmt: skip
+__all__ = ["DEFAULT_SEED", "NO_OVERRIDE", "Step", "Reference", "Scenario", "SCENARIOS", "StartOverride",
+           "load_scenario", "scenario_from_spec", "standard_scenario", "scenario_trim_condition",
+           "start_reference"]  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -124,7 +128,7 @@ class Scenario:
     wind: WindField = field(default_factory=WindField)
     duration: float = 40.0
     dt: float = 0.01
-    seed: int = 0
+    seed: int = DEFAULT_SEED
     actuator_lag: float = 0.0
     description: str = ""
     source: str = ""
@@ -165,7 +169,7 @@ def standard_scenario(
     name: str,
     ac: Aircraft,
     wind: str | None = None,
-    seed: int = 0,
+    seed: int = DEFAULT_SEED,
     duration: float | None = None,
     steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
     *,
@@ -240,7 +244,7 @@ def load_scenario(
     ac: Aircraft,
     *,
     wind: str | None = None,
-    seed: int = 0,
+    seed: int = DEFAULT_SEED,
     duration: float | None = None,
     steady_wind: tuple[float, float, float] | None = None,
     start: StartOverride = NO_OVERRIDE,
@@ -289,7 +293,7 @@ def scenario_from_spec(
     ac: Aircraft,
     *,
     wind: str | None = None,
-    seed: int = 0,
+    seed: int = DEFAULT_SEED,
     duration: float | None = None,
     steady_wind: tuple[float, float, float] | None = None,
     start: StartOverride = NO_OVERRIDE,
