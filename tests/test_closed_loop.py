@@ -13,8 +13,10 @@ import math
 import numpy as np
 import pytest
 
+from fwctl.design.protocol import Ref
+from fwctl.model.frames import wrap_pi
 from fwctl.model.params import load_aircraft
-from fwctl.model.state import Obs
+from fwctl.model.state import Obs, X
 from fwctl.sim.runner import fly_scenario
 from fwctl.sim.scenario import SCENARIOS, standard_scenario
 
@@ -97,6 +99,21 @@ def test_steady_state_error_vanishes_in_a_constant_crosswind(ac, controller):
     y = r.trajectory.y
     vg = float(np.linalg.norm(y[-1, Obs.U : Obs.W + 1]))
     assert abs(vg - y[-1, Obs.VA]) > 3.0
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("ac", AIRCRAFT)
+def test_a_steady_crosswind_run_starts_in_equilibrium(ac, controller):
+    """5 m/s crosswind, constant references, 30 s: altitude within 0.1 m and course within 0.2 deg all the
+    time (the run starts from the trim in that air mass, crabbed 11.5 / 5.2 deg). Reached: at most 3e-5 m
+    and 5e-5 deg (MPC; PID and LQR ~1e-7). From the still-air trim (beta = -11.3 / -5.2 deg at t = 0) the
+    same runs strayed by 0.03-2.4 m and 0.2-10 deg."""
+    sc = standard_scenario("gust-rejection", _ac(ac), wind="none", duration=30.0, steady_wind=(0.0, 5.0, 0.0))
+    tr = fly_scenario(sc, controller).trajectory
+    assert not tr.diverged and tr.t[-1] == pytest.approx(30.0)
+    assert abs(tr.y[0, Obs.BETA]) < 1e-9 and abs(sc.trim.crab) > math.radians(5.0)
+    assert np.max(np.abs(-tr.x[:, X.PD] - tr.ref[:, Ref.ALTITUDE])) < 0.1
+    assert np.max(np.abs(wrap_pi(tr.y[:, Obs.CHI] - tr.ref[:, Ref.COURSE]))) < math.radians(0.2)
 
 
 def test_mpc_has_no_fallbacks_on_the_standard_set():

@@ -160,3 +160,75 @@ def test_envelope_sweep_converges_or_raises(request, name):
                 assert tp.alpha <= ac.aero.alpha_max
                 assert np.hypot(np.hypot(tp.x[3], tp.x[4]), tp.x[5]) == pytest.approx(Va, rel=1e-9)
     assert ok > 20 and fail > 5
+
+
+@pytest.mark.parametrize("wind", [(0.0, 5.0, 0.0), (-5.0, 0.0, 0.0), (3.0, -4.0, 0.5)])
+def test_trim_in_a_steady_wind_is_the_air_mass_equilibrium(aerosonde_model, trim_25ms, wind):
+    """Air-relative trim unchanged by the wind (same Va, alpha, beta, attitude but heading, inputs); heading
+    crabbed so that the ground course is the requested one; ground-relative position rates = air + wind;
+    the one model in that wind is at rest (1e-9: the trim tolerance)."""
+    from fwctl.model.dynamics import air_data
+    from fwctl.model.frames import rotation_body_to_ned
+
+    tp = trim(aerosonde_model, 25.0, altitude=100.0, wind=wind, course=0.0)
+    w6 = np.concatenate([wind, np.zeros(3)])
+    assert tp.residual <= RESIDUAL_TOL
+    xd = aerosonde_model.xdot(tp.x, tp.u, w6)
+    np.testing.assert_allclose(xd[[X.U, X.V, X.W, X.PHI, X.THETA, X.PSI, X.P, X.Q, X.R]], 0.0, atol=RESIDUAL_TOL)
+    np.testing.assert_allclose(tp.xdot, xd, atol=1e-12)
+    va, alpha, beta, _ = air_data(tp.x, w6)
+    assert abs(va - 25.0) < 1e-9 and abs(alpha - trim_25ms.alpha) < 1e-9 and abs(beta) < 1e-9
+    np.testing.assert_allclose(tp.u, trim_25ms.u, atol=1e-12)
+    assert tp.x[X.PHI] == trim_25ms.x[X.PHI] and tp.x[X.THETA] == trim_25ms.x[X.THETA]
+    # ground course 0, heading = -crab; position rates: the air-relative velocity plus the wind
+    assert abs(tp.course) < 1e-12 and abs(tp.xdot[X.PE]) < 1e-9
+    Rm = np.array(rotation_body_to_ned(tp.x[X.PHI], tp.x[X.THETA], tp.x[X.PSI]))
+    v_air_ned = Rm @ (tp.x[[X.U, X.V, X.W]] - Rm.T @ np.asarray(wind))
+    np.testing.assert_allclose(tp.xdot[[X.PN, X.PE, X.PD]], v_air_ned + np.asarray(wind), atol=1e-12)
+    # the wind triangle closes: the air-relative track points upwind by asin(crosswind / Vh) (course 0,
+    # so the crosswind is the east wind); the crab angle is course minus heading
+    vh = math.hypot(v_air_ned[0], v_air_ned[1])
+    assert abs(vh * math.sin(-math.atan2(v_air_ned[1], v_air_ned[0])) - wind[1]) < 1e-9
+    assert abs(tp.crab + tp.x[X.PSI]) < 1e-12
+    if wind == (0.0, 5.0, 0.0):  # 5 m/s crosswind at 25 m/s: crab asin(5 / Vh) = 11.54 deg
+        assert abs(math.degrees(tp.crab) - 11.54) < 0.01
+    if wind == (-5.0, 0.0, 0.0):  # 5 m/s headwind: ground speed Vh - 5, no crab (2.7e-5 rad: the trim bank)
+        assert abs(tp.xdot[X.PN] - (vh - 5.0)) < 1e-9 and abs(tp.crab) < 1e-4
+    # air-relative climb: the vertical wind sinks the ground path (gamma is air-relative)
+    assert abs(-tp.xdot[X.PD] - (25.0 * math.sin(tp.gamma) - wind[2])) < 1e-9
+
+
+def test_trim_in_wind_rejects_what_is_no_equilibrium(aerosonde_model):
+    with pytest.raises(TrimError, match="turn") as e:  # a steady turn in a horizontal wind
+        trim(aerosonde_model, 25.0, R=300.0, altitude=100.0, wind=(0.0, 5.0, 0.0))
+    assert e.value.limit == "request"
+    with pytest.raises(TrimError, match="crosswind") as e:
+        trim(aerosonde_model, 25.0, altitude=100.0, wind=(0.0, 30.0, 0.0), course=0.0)
+    assert e.value.limit == "request"
+    with pytest.raises(TrimError, match="headwind"):
+        trim(aerosonde_model, 25.0, altitude=100.0, wind=(-30.0, 0.0, 0.0), course=0.0)
+    with pytest.raises(TrimError, match="wind must be 3 finite"):
+        trim(aerosonde_model, 25.0, altitude=100.0, wind=(0.0, math.nan, 0.0))
+    # a vertical wind alone does not rotate with the heading: a turn in it is an equilibrium
+    tp = trim(aerosonde_model, 25.0, R=300.0, altitude=100.0, wind=(0.0, 0.0, 1.0))
+    assert tp.residual <= RESIDUAL_TOL
+
+
+def test_linearization_in_a_steady_wind_matches_finite_differences(aerosonde_model):
+    """In a crosswind the heading enters the dynamics (the body-axis wind rotates with psi): the linear
+    model of a wind trim is taken in that wind (central differences of the one model, 1e-6)."""
+    from fwctl.model.linearize import linearize
+
+    wind = (0.0, 5.0, 0.0)
+    tp = trim(aerosonde_model, 25.0, altitude=100.0, wind=wind, course=0.0)
+    lin = linearize(aerosonde_model, tp)
+    w6 = np.concatenate([wind, np.zeros(3)])
+    h = 1e-6
+    for j in (X.U, X.V, X.PSI):
+        dx = np.zeros(12)
+        dx[j] = h
+        fd = (aerosonde_model.xdot(tp.x + dx, tp.u, w6) - aerosonde_model.xdot(tp.x - dx, tp.u, w6)) / (2 * h)
+        np.testing.assert_allclose(lin.A[:, j], fd, atol=1e-6)
+    assert np.abs(lin.A[[X.U, X.V], X.PSI]).max() > 0.1  # the wind term is there
+    assert abs(lin.y0[lin.output_names.index("va")] - 25.0) < 1e-9  # outputs in the wind too
+    assert abs(lin.y0[lin.output_names.index("chi")]) < 1e-9

@@ -298,7 +298,8 @@ def soft_rows(lin: LinearSystemLike, aug: AugmentedModel, soft: SoftConstraints
         if np.any(c[si]) and not np.any(np.delete(c, si)):
             g = np.zeros(aug.nz)
             g[: aug.nx] = c[si]
-            alpha0 = math.atan2(x0[X.W], x0[X.U])
+            y0 = getattr(lin, "y0", None)  # trim outputs (air-relative alpha, also in a steady wind)
+            alpha0 = float(y0[names.index("alpha")]) if y0 is not None else math.atan2(x0[X.W], x0[X.U])
             rows.append(g)
             lo.append(soft.alpha_min - alpha0)
             hi.append(soft.alpha_max - alpha0)

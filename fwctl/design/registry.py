@@ -3,6 +3,11 @@
 ``pid`` (successive loop closure on the seed 002 transfer functions, 100 Hz), ``lqr`` (discrete LQR with
 integral action, 50 Hz), ``mpc`` (linear MPC on OSQP, full coupled model, 20 Hz) and ``mpc-cvxpy`` (the same
 problem in cvxpy).
+
+In a steady wind the linear controllers (LQR, MPC) are designed on :func:`design_model`: the still-air
+Jacobians of the trim's air-relative equilibrium, about the trim's own operating point. The wind is a
+disturbance for the design (offset-free tracking removes it), the gains do not depend on the heading,
+and a run that starts at the trim starts with zero deviations, i.e. in equilibrium.
 """
 
 from __future__ import annotations
@@ -16,12 +21,47 @@ from fwctl.model.linearize import LinearModel, linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimPoint
 
-__all__ = ["CONTROLLERS", "DEFAULT_DT", "make_controller", "actuator_limits", "mpc_settings"]
+__all__ = ["CONTROLLERS", "DEFAULT_DT", "design_model", "make_controller", "actuator_limits", "mpc_settings"]
 
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy")
 
 #: Default sample periods [s].
 DEFAULT_DT = {"pid": 0.01, "lqr": 0.02, "mpc": 0.05, "mpc-cvxpy": 0.05}
+
+
+def design_model(model: Model, tp: TrimPoint) -> LinearModel:
+    """The linear model the LQR and MPC are designed on for a trim ``tp`` (in still air: ``linearize``).
+
+    For a trim in a steady wind: the Jacobians of the same air-relative equilibrium in still air (same
+    airspeed, air-relative flight-path angle, radius, altitude, sideslip) with the operating point
+    (``x0``, ``u0``, the state part of ``y0``) and ``trim`` of ``tp`` itself. The true Jacobian in the wind
+    (:func:`~fwctl.model.linearize.linearize` of ``tp``) couples the heading to the body velocities through
+    the rotating body-axis wind, which holds near the trim heading only: an LQR designed on it after a 90 deg
+    turn in a 5 m/s crosswind kept a 13 deg course error; the still-air Jacobians are heading-invariant.
+
+    Parameters
+    ----------
+    model : Model
+        The aircraft model.
+    tp : TrimPoint
+        The design trim (any wind).
+
+    Returns
+    -------
+    LinearModel
+    """
+    import dataclasses
+
+    import numpy as np
+
+    if not np.any(tp.wind):
+        return linearize(model, tp)
+    from fwctl.model.trim import trim
+
+    still = linearize(model, trim(model, tp.Va, tp.gamma, tp.R, tp.altitude, tp.beta))
+    y0 = still.y0.copy()
+    y0[: tp.x.size] = tp.x
+    return dataclasses.replace(still, x0=tp.x.copy(), u0=tp.u.copy(), y0=y0, trim=tp)
 
 
 def actuator_limits(ac: Aircraft) -> Any:
@@ -99,7 +139,7 @@ def make_controller(
 
         return PIDController(ac, tp, design_pid(ac, tp), dt=dt)
     if lin is None:
-        lin = linearize(model or Model(ac), tp)
+        lin = design_model(model or Model(ac), tp)
     if name == "lqr":
         from fwctl.design.linear_common import BrysonWeights
         from fwctl.design.lqr import LQRController, design_lqr

@@ -222,10 +222,10 @@ class Model:
 
     @cached_property
     def h_jac(self) -> ca.Function:
-        """CasADi function ``x -> (y, C)`` with C = dy/dx (18x12) at zero wind."""
-        x, _, _, _ = self._sym
-        y = outputs(self.aircraft, x, [0.0] * NW, CASADI)
-        return ca.Function("h_jac", [x], [y, ca.jacobian(y, x)], ["x"], ["y", "C"])
+        """CasADi function ``(x, w) -> (y, C)`` with C = dy/dx (18x12) in the wind w (6,)."""
+        x, _, w, _ = self._sym
+        y = outputs(self.aircraft, x, w, CASADI)
+        return ca.Function("h_jac", [x, w], [y, ca.jacobian(y, x)], ["x", "w"], ["y", "C"])
 
     @cached_property
     def rk4(self) -> ca.Function:

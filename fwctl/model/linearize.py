@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from fwctl.model.dynamics import Model
 from fwctl.model.params import Aircraft
-from fwctl.model.state import INPUT_NAMES, NW, OUTPUT_NAMES, STATE_NAMES, X
+from fwctl.model.state import INPUT_NAMES, OUTPUT_NAMES, STATE_NAMES, X
 from fwctl.model.trim import TrimPoint
 
 __all__ = ["LinearModel", "linearize", "LON_STATES", "LAT_STATES", "LON_INPUTS", "LAT_INPUTS"]
@@ -155,15 +155,16 @@ def linearize(ac: Aircraft | Model, tp: TrimPoint) -> LinearModel:
     ac : Aircraft or Model
         The aircraft (default model options) or a model (e.g. with alpha-dot terms).
     tp : TrimPoint
-        Any trim: wings level, climbing or turning.
+        Any trim: wings level, climbing or turning; a trim in a steady wind is linearized in that wind.
 
     Returns
     -------
     LinearModel
     """
     model = ac if isinstance(ac, Model) else Model(ac)
-    _, A, B = model.jac(tp.x, tp.u, np.zeros(NW))
-    y0, C = model.h_jac(tp.x)
+    w = tp.wind6  # the trim's steady wind (zero for a still-air trim)
+    _, A, B = model.jac(tp.x, tp.u, w)
+    y0, C = model.h_jac(tp.x, w)
     C = np.asarray(C)
     return LinearModel(
         A=np.asarray(A), B=np.asarray(B), C=C, D=np.zeros((C.shape[0], 4)),

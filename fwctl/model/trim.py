@@ -7,12 +7,23 @@ damped Newton iteration with the exact Jacobian (CasADi AD of the one model) fro
 guess. A solution that violates a physical or actuator limit raises :class:`TrimError`, unless the
 caller asks for it anyway (``enforce_limits=False``); :meth:`TrimPoint.limits_exceeded` then says which
 limits it exceeds and by how much.
+
+Trim in a steady wind (``wind``, NED [m/s]). The states u, v, w of the model are the ground-relative
+velocity in body axes; airspeed, alpha, beta and the flight-path angle ``gamma`` of a trim request are
+air-relative. In a steady wind and wings level (p = q = r = 0) the forces depend on the air-relative
+velocity only and the transport terms vanish, so the air-relative equilibrium is the still-air one: the
+trim solves it as above, turns the aircraft to the requested ground ``course`` (the heading then differs
+from the course by the crab angle), adds the wind to the body velocity and re-evaluates the one model in
+that wind (accelerations, rates, airspeed, climb rate and course are the reported residual). The
+ground-relative position rates (``xdot[PN:PD]``) include the wind. A steady turn in a horizontal wind is
+no equilibrium of these states (the body-axis wind rotates with the heading) and raises
+:class:`TrimError`; in a vertical wind it is one (the body-axis wind is parallel to the turn rate).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import casadi as ca
@@ -21,7 +32,7 @@ from numpy.typing import NDArray
 
 from fwctl.model import aero
 from fwctl.model.dynamics import Model, air_data
-from fwctl.model.frames import NUMPY
+from fwctl.model.frames import NUMPY, mat_t_vec, mat_vec, rotation_body_to_ned, wrap_pi
 from fwctl.model.params import Aircraft
 from fwctl.model.state import INPUT_NAMES, NW, X
 
@@ -68,17 +79,19 @@ class TrimPoint:
     altitude : float
         Altitude [m].
     x : ndarray, shape (12,)
-        Trim state (pn = pe = psi = 0).
+        Trim state (pn = pe = 0; psi = 0 unless a course was requested; u, v, w ground-relative).
     u : ndarray, shape (4,)
         Trim inputs.
     xdot : ndarray, shape (12,)
-        f(x, u) at the trim.
+        f(x, u, wind) at the trim (position rates ground-relative, wind included).
     alpha, beta : float
-        Angle of attack and sideslip [rad].
+        Angle of attack and sideslip [rad] (air-relative).
     residual : float
         Max-norm of the trim equations.
     iterations : int
         Newton iterations used.
+    wind : ndarray, shape (3,)
+        Steady NED wind [m/s] the trim was computed in (zero: still air).
     """
 
     aircraft: str
@@ -93,6 +106,22 @@ class TrimPoint:
     beta: float
     residual: float
     iterations: int
+    wind: NDArray[np.float64] = field(default_factory=lambda: np.zeros(3))
+
+    @property
+    def wind6(self) -> NDArray[np.float64]:
+        """The trim's wind in the model's Wind layout (steady NED, zero gusts), shape (6,)."""
+        return np.concatenate([np.asarray(self.wind, dtype=float), np.zeros(3)])
+
+    @property
+    def course(self) -> float:
+        """Ground course chi = atan2(pe_dot, pn_dot) [rad]."""
+        return float(math.atan2(self.xdot[X.PE], self.xdot[X.PN]))
+
+    @property
+    def crab(self) -> float:
+        """Crab angle: ground course minus heading, wrapped to (-pi, pi] [rad] (sideslip included)."""
+        return float(wrap_pi(self.course - float(self.x[X.PSI])))
 
     @property
     def phi(self) -> float:
@@ -146,7 +175,9 @@ class TrimPoint:
             f"TrimPoint({self.aircraft}: Va={self.Va:g} m/s, gamma={math.degrees(self.gamma):g} deg, R={R} m, "
             f"h={self.altitude:g} m; alpha={math.degrees(self.alpha):.4g} deg, beta={math.degrees(self.beta):.4g} "
             f"deg, phi={math.degrees(self.phi):.4g} deg, theta={math.degrees(self.theta):.4g} deg; {u}; "
-            f"residual {self.residual:.2e} in {self.iterations} iterations)"
+            + (f"wind ({', '.join(f'{w:g}' for w in self.wind)}) m/s NED, course {math.degrees(self.course):.4g} "
+               f"deg, heading {math.degrees(float(self.x[X.PSI])):.4g} deg; " if np.any(self.wind) else "")
+            + f"residual {self.residual:.2e} in {self.iterations} iterations)"
         )
 
 
@@ -206,6 +237,8 @@ def trim(
     *,
     max_iter: int = 50,
     enforce_limits: bool = True,
+    wind: tuple[float, float, float] | NDArray[np.float64] = (0.0, 0.0, 0.0),
+    course: float | None = None,
 ) -> TrimPoint:
     """Trim for airspeed, flight-path angle and turn radius.
 
@@ -230,6 +263,12 @@ def trim(
         Raise :class:`TrimError` when the trim violates an actuator or angle-of-attack limit. ``False``
         returns such an equilibrium (convergence, bank and finiteness are always checked) so that it can be
         studied; :meth:`TrimPoint.limits_exceeded` reports what it exceeds and by how much.
+    wind : array-like, shape (3,)
+        Steady wind (north, east, down) [m/s] of the air mass the aircraft flies in (see the module
+        docstring); ``Va``, ``gamma`` and ``beta`` are relative to it.
+    course : float, optional
+        Ground course [rad] of a wings-level trim; the heading is chosen to fly it (crabbing into a
+        crosswind). Default: heading 0 (the course then differs from it by the crab angle).
 
     Returns
     -------
@@ -239,10 +278,19 @@ def trim(
     ------
     TrimError
         If the request is infeasible (below stall, beyond full throttle, a turn too tight, surfaces
-        saturated) or the iteration does not reach :data:`RESIDUAL_TOL`.
+        saturated, a turn or a course request in a horizontal wind no slower than the airspeed) or the
+        iteration does not reach :data:`RESIDUAL_TOL`.
     """
     model = ac if isinstance(ac, Model) else _default_model(ac)
     air = model.aircraft
+    w_ned = np.asarray(wind, dtype=float).reshape(-1)
+    if w_ned.shape != (3,) or not np.all(np.isfinite(w_ned)):
+        raise TrimError("request", f"wind must be 3 finite numbers (north, east, down) [m/s], got {wind!r}")
+    if course is not None and not math.isfinite(course):
+        raise TrimError("request", f"course must be a finite angle [rad], got {_num(course)}")
+    if not math.isinf(R) and (course is not None or np.hypot(w_ned[0], w_ned[1]) > 0.0):
+        raise TrimError("request", "a steady turn has no fixed course and, in a horizontal wind, is no equilibrium "
+                        "of the ground-relative state: trim wings level (R = inf) for a course or a wind")
     if not (math.isfinite(Va) and Va > 0):
         raise TrimError("request", f"airspeed must be a finite positive number [m/s], got {_num(Va)}")
     for nm, ang in (("gamma", gamma), ("beta", beta)):
@@ -311,11 +359,61 @@ def trim(
             best_res,
         )
     _check_limits(air, x, u, float(alpha), best_res, enforce_limits)
+    w6 = np.concatenate([w_ned, np.zeros(3)])
+    if course is not None or np.any(w_ned):
+        x = _in_wind(air.name, x, w_ned, 0.0 if course is None else float(course), course is not None)
+        best_res = max(best_res, _wind_residual(model, x, u, w6, Va, gamma, Rinv, course))
+        if best_res > RESIDUAL_TOL:  # the wings-level argument failed: a model change broke it
+            raise TrimError("convergence", f"trim of {air.name} in the wind {w_ned.tolist()} m/s is off", best_res)
     return TrimPoint(
         aircraft=air.name, Va=float(Va), gamma=float(gamma), R=float(R), altitude=float(altitude),
-        x=x, u=u, xdot=model.xdot(x, u), alpha=float(alpha), beta=float(beta_s),
-        residual=best_res, iterations=it,
+        x=x, u=u, xdot=model.xdot(x, u, w6), alpha=float(alpha), beta=float(beta_s),
+        residual=best_res, iterations=it, wind=w_ned.copy(),
     )  # fmt: skip
+
+
+def _in_wind(name: str, x_air: NDArray, w_ned: NDArray, course: float, turn: bool) -> NDArray:
+    """The wings-level still-air trim state x_air flown in the steady wind w_ned (3,) [m/s].
+
+    With ``turn`` the heading is chosen so that the ground velocity points along ``course`` [rad]:
+    the air-relative velocity's horizontal direction ``psi + eta`` (eta from alpha, beta and theta)
+    must satisfy ``Vh sin(course - psi - eta) = we cos(course) - wn sin(course)`` (no cross-track
+    ground speed), with a positive along-track ground speed. Otherwise the heading stays 0. The body
+    velocity becomes ground-relative: ``v_b = v_air + R^T w``.
+    """
+    x = x_air.copy()
+    v_air = (float(x[X.U]), float(x[X.V]), float(x[X.W]))
+    if turn:
+        vn, ve, _ = mat_vec(rotation_body_to_ned(float(x[X.PHI]), float(x[X.THETA]), 0.0), v_air)
+        vh, eta = math.hypot(vn, ve), math.atan2(ve, vn)
+        cross = w_ned[1] * math.cos(course) - w_ned[0] * math.sin(course)
+        if abs(cross) >= vh:
+            raise TrimError("request", f"{name}: a crosswind of {abs(cross):.3g} m/s is not below the horizontal "
+                            f"airspeed {vh:.3g} m/s: course {math.degrees(course):.1f} deg cannot be held")
+        delta = math.asin(cross / vh)
+        along = vh * math.cos(delta) + w_ned[0] * math.cos(course) + w_ned[1] * math.sin(course)
+        if along <= 0.0:
+            raise TrimError("request", f"{name}: the headwind exceeds the airspeed: no progress along course "
+                            f"{math.degrees(course):.1f} deg")
+        x[X.PSI] = wrap_pi(course - delta - eta)
+    Rm = rotation_body_to_ned(float(x[X.PHI]), float(x[X.THETA]), float(x[X.PSI]))
+    wb = mat_t_vec(Rm, (float(w_ned[0]), float(w_ned[1]), float(w_ned[2])))
+    x[X.U], x[X.V], x[X.W] = v_air[0] + wb[0], v_air[1] + wb[1], v_air[2] + wb[2]
+    return x
+
+
+def _wind_residual(model: Model, x: NDArray, u: NDArray, w6: NDArray, Va: float, gamma: float, Rinv: float,
+                   course: float | None) -> float:
+    """Max-norm of the trim equations evaluated with the one model in the wind w6 (6,)."""
+    xd = model.xdot(x, u, w6)
+    va, _, _, _ = air_data(x, w6, NUMPY)
+    res = [float(xd[i]) for i in (X.U, X.V, X.W, X.PHI, X.THETA, X.P, X.Q, X.R)]
+    res.append(float(xd[X.PSI]) - Va * math.cos(gamma) * Rinv)
+    res.append(float(va) - Va)
+    res.append(-float(xd[X.PD]) - (Va * math.sin(gamma) - float(w6[2])))  # ground climb rate = air + wind
+    if course is not None:
+        res.append(math.sin(math.atan2(float(xd[X.PE]), float(xd[X.PN])) - course))
+    return float(np.max(np.abs(res)))
 
 
 def _num(v: float) -> str:

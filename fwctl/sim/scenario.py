@@ -19,7 +19,8 @@ from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimPoint, trim
 from fwctl.model.wind import LEVELS, WindField
 
-__all__ = ["Step", "Reference", "Scenario", "SCENARIOS", "standard_scenario", "scenario_trim_condition"]
+__all__ = ["Step", "Reference", "Scenario", "SCENARIOS", "standard_scenario", "scenario_trim_condition",
+           "trim_in_wind", "with_wind"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,7 +164,10 @@ def standard_scenario(
     duration : float, optional
         Override the scenario's duration [s].
     steady_wind : tuple of 3 float
-        Steady NED wind [m/s].
+        Steady NED wind [m/s]. The run starts from the trim in that air mass: air-relative trim at the
+        scenario's airspeed, heading crabbed so that the ground course is the commanded one, and level
+        over the ground (a vertical wind ``wd`` gives the air-relative flight-path angle
+        ``asin(wd / Va)``).
 
     Raises
     ------
@@ -175,7 +179,11 @@ def standard_scenario(
     if wind is not None and wind not in LEVELS:
         raise ValueError(f"unknown wind level {wind!r}; valid: {', '.join(LEVELS)}")
     Va, alt = scenario_trim_condition(ac)
-    tp = trim(ac, Va, altitude=alt)
+    chi0 = 0.0
+    if any(steady_wind):  # level over the ground on the commanded course, in that air mass
+        tp = trim(ac, Va, math.asin(float(steady_wind[2]) / Va), altitude=alt, wind=steady_wind, course=chi0)
+    else:
+        tp = trim(ac, Va, altitude=alt)
     big = ac.name == "cessna172"
     dVa = 10.0 if big else 5.0
     dur = {"altitude-step": 40.0, "course-step": 40.0, "airspeed-step": 40.0, "climbing-turn": 60.0,
@@ -193,13 +201,32 @@ def standard_scenario(
     else:
         steps = ()
     level = wind if wind is not None else ("moderate" if name == "gust-rejection" else "none")
-    chi0 = 0.0
     ref = Reference(base=(alt, chi0, Va, 0.0), steps=steps)
     wf = WindField.from_level(level, alt, steady_ned=steady_wind, seed=seed)
     return Scenario(name=name, aircraft=ac, trim=tp, reference=ref, wind=wf, duration=duration or dur, seed=seed)
 
 
+def trim_in_wind(tp: TrimPoint, ac: Aircraft,
+                 steady_ned: tuple[float, float, float] | NDArray[np.float64]) -> TrimPoint:
+    """The trim ``tp`` re-solved in a steady NED wind [m/s] (``tp`` itself if that is its wind already).
+
+    Same airspeed, turn radius, altitude and sideslip (air-relative) and the same ground climb rate (the
+    air-relative flight-path angle absorbs a change of the vertical wind); a wings-level trim keeps its
+    ground course and crabs into the wind. A turning trim in a horizontal wind raises
+    :class:`~fwctl.model.trim.TrimError` (no equilibrium).
+    """
+    w = np.asarray(steady_ned, dtype=float)
+    if np.array_equal(w, np.asarray(tp.wind, dtype=float)):
+        return tp
+    course = tp.course if math.isinf(tp.R) else None
+    climb = tp.Va * math.sin(tp.gamma) - float(tp.wind[2])  # ground climb rate [m/s]
+    gamma = math.asin(max(-1.0, min(1.0, (climb + float(w[2])) / tp.Va)))
+    return trim(ac, tp.Va, gamma, tp.R, tp.altitude, tp.beta, wind=w, course=course)
+
+
 def with_wind(sc: Scenario, level: str, steady_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Scenario:
-    """A copy of a scenario with another turbulence level and steady wind."""
+    """A copy of a scenario with another turbulence level and steady wind; it starts from the trim in that
+    steady wind (:func:`trim_in_wind`)."""
     alt = sc.trim.altitude
-    return replace(sc, wind=WindField.from_level(level, alt, steady_ned=steady_ned, seed=sc.seed))
+    return replace(sc, trim=trim_in_wind(sc.trim, sc.aircraft, steady_ned),
+                   wind=WindField.from_level(level, alt, steady_ned=steady_ned, seed=sc.seed))
