@@ -25,11 +25,13 @@ def test_seed_project_report(tmp_path):
 
 def test_comparison_report_subset(tmp_path):
     cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid", "lqr"), scenarios=("altitude-step",),
-                        estimators=("truth",), turbulence=("none",))  # fmt: skip
+                        estimators=("truth",), turbulence=("none",), robustness_runs=0)  # fmt: skip
     records = run_comparison(cfg, tmp_path, progress=False)
     assert len(records) == 2 and {r["controller"] for r in records} == {"pid", "lqr"}
     path = write_report(records, cfg, tmp_path, 1.0)
     md = path.read_text()
+    assert "### robustness (aerosonde)" in md and "| lqr | delta_e |" in md  # issue 13's section
+    assert (tmp_path / "figures" / "robustness_aerosonde_pid_nyquist.png").exists()
     assert "| pid | truth | none | no |" in md
     assert (tmp_path / "figures" / "aerosonde_altitude-step_truth_none.png").exists()
     data = json.loads((tmp_path / "results.json").read_text())

@@ -45,6 +45,9 @@ class CompareConfig:
         ``[start]``, then the aircraft file's ``[cruise]`` (level flight).
     save_runs : bool
         Save every run's time series as ``runs/<case>.npz`` beside ``results.json`` (``run_file`` in each record).
+    robustness_runs : int
+        Perturbed aircraft of the robustness section's worst case (:mod:`fwctl.reports.robustness`; 0: nominal
+        margins only).
     """
 
     aircraft: tuple[str, ...] = ("aerosonde", "cessna172")
@@ -57,6 +60,7 @@ class CompareConfig:
     altitude: float | None = None
     gamma: float | None = None
     save_runs: bool = True
+    robustness_runs: int = 20
 
 
 def _cases(cfg: CompareConfig) -> list[tuple[str, str, str, str, str]]:
@@ -215,11 +219,20 @@ def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str
                     if (out / fig).exists():
                         md.append(f"![{ac} {sc} {est} {wind}]({fig})")
             md.append("")
+        md += _robustness(ac, cfg, out)
     text = "\n".join(md)
     path = out / "report.md"
     path.write_text(text)
     (out / "report.html").write_text(_html(text))
     return path
+
+
+def _robustness(ac: str, cfg: CompareConfig, out: Path) -> list[str]:
+    """The robustness section of one aircraft (issue 13; built in :mod:`fwctl.reports.robustness`)."""
+    from fwctl.reports.robustness import robustness_section
+
+    return robustness_section(ac, cfg.controllers, out, runs=cfg.robustness_runs, va=cfg.va, altitude=cfg.altitude,
+                              gamma=cfg.gamma)  # fmt: skip
 
 
 def _html(md: str) -> str:

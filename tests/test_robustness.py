@@ -1,0 +1,60 @@
+"""Robustness report (fwctl.reports.robustness): margins on the Monte-Carlo perturbation set, and the linear
+closed loop beside the nonlinear flight."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from fwctl.reports.robustness import jsonable, linear_vs_nonlinear, perturbed_margins, robustness_table
+
+SMALL_STEP = """
+name = "small-altitude-step"
+duration = 20.0
+[wind]
+turbulence = "none"
+[[reference]]
+channel = "altitude"
+kind = "step"
+time = 1.0
+delta = 1.0
+"""
+
+
+def test_zero_spread_reproduces_the_nominal_margins(aerosonde):
+    r = perturbed_margins(aerosonde, ("lqr",), 2, seed=3, spread=0.0)
+    c = r["controllers"]["lqr"]
+    assert [x["run_id"] for x in c["runs"]] == ["run000000", "run000001"]
+    for row in c["runs"]:
+        for k in ("Ms", "simultaneous_alpha", "min_phase_margin_deg", "min_delay_margin_s"):
+            assert row[k] == pytest.approx(c["nominal"][k], rel=1e-7), k
+    assert c["stable_fraction"] == 1.0
+
+
+def test_perturbed_set_summary(aerosonde):
+    r = perturbed_margins(aerosonde, ("pid", "lqr", "nmpc"), 3, seed=0)
+    assert set(r["controllers"]) == {"pid", "lqr"}  # no linear model: skipped
+    assert r["perturbed"][-1] == "mass" and "CL_alpha" in r["perturbed"]
+    for c in r["controllers"].values():
+        s = c["summary"]["Ms"]
+        vals = [x["Ms"] for x in c["runs"]]
+        assert s["worst"] == max(vals) and s["p05"] <= s["median"] <= s["p95"]
+        assert len({round(v, 9) for v in vals}) == 3  # each draw is a different aircraft
+    lines = robustness_table(r)
+    assert any(line.startswith("| lqr | Ms |") for line in lines)
+    json.dumps(jsonable(r), allow_nan=False)
+
+
+def test_linear_prediction_matches_the_nonlinear_flight_for_a_small_step(aerosonde, tmp_path):
+    """A 1 m altitude step stays inside the LQR's error clip and the aircraft's linear range: the linear closed loop
+    predicts the nonlinear 6-DOF flight to within 3 % of the step (the 20 m standard step does not: the clip acts)."""
+    f = tmp_path / "small.toml"
+    f.write_text(SMALL_STEP)
+    r = linear_vs_nonlinear(aerosonde, "lqr", str(f))
+    alt = r["channels"]["altitude"]
+    assert alt["step"] == 1.0
+    assert alt["max_difference"] < 0.03 * alt["step"]
+    assert r["channels"]["airspeed"]["max_difference"] < 0.01
+    with pytest.raises(ValueError, match="no linear model for controller 'mpc-cvxpy'"):
+        linear_vs_nonlinear(aerosonde, "mpc-cvxpy")
