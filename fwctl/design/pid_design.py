@@ -232,6 +232,15 @@ def _yaw_damper(ac: Aircraft, tp: TrimPoint, d: PIDDesign) -> tuple[float, float
     return float(k_r), p_wo, (pole, pole.conjugate())
 
 
+def _sideslip_gains(ac: Aircraft, tp: TrimPoint, k: TFCoefficients, d: PIDDesign) -> tuple[float, float, float]:
+    s_beta = _sign(k.a_beta2, "a_beta2")
+    kp_beta = s_beta * _headroom(ac, tp, Ctrl.RUDDER) / d.e_beta_max
+    wn_beta = (k.a_beta1 + k.a_beta2 * kp_beta) / (2 * d.zeta_beta)
+    if wn_beta <= 0:
+        raise PIDDesignError(f"sideslip loop: a_beta1 + a_beta2 kp_beta = {2 * d.zeta_beta * wn_beta:.3g} <= 0")
+    return kp_beta, wn_beta**2 / k.a_beta2, wn_beta
+
+
 def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign = PIDDesign()) -> PIDGains:
     """Gains of every loop by successive loop closure at a trim (Beard & McLain sections 6.3-6.5).
 
@@ -264,7 +273,9 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign = PIDDesign()) -> 
     kp = 2 zeta wn / (K_DC Va), ki = wn^2 / (K_DC Va); airspeed with pitch: wn = wn_theta / W_V2,
     kp = (a_V1 - 2 zeta wn) / (K_DC a_V3), ki = -wn^2 / (K_DC a_V3); airspeed with throttle:
     kp = (2 zeta wn_V - a_V1) / a_V2, ki = wn_V^2 / a_V2. The actuator maxima are the headroom from trim.
-    Derivative gains (and kp_V) that would oppose the plant's own damping are clamped to zero.
+    Derivative gains (and kp_V) that would oppose the plant's own damping are clamped to zero. An
+    aircraft without rudder (``[actuators] rudder = false``) gets no sideslip loop and no yaw damper
+    (their gains are 0).
     """
     d = design
     k = tf_coefficients(ac, tp)
@@ -281,16 +292,19 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign = PIDDesign()) -> 
     wn_chi = wn_phi / d.W_chi
     kp_chi = 2 * d.zeta_chi * wn_chi * k.Va / k.g
     ki_chi = wn_chi**2 * k.Va / k.g
-    # sideslip
-    s_beta = _sign(k.a_beta2, "a_beta2")
-    kp_beta = s_beta * _headroom(ac, tp, Ctrl.RUDDER) / d.e_beta_max
-    wn_beta = (k.a_beta1 + k.a_beta2 * kp_beta) / (2 * d.zeta_beta)
-    if wn_beta <= 0:
-        raise PIDDesignError(f"sideslip loop: a_beta1 + a_beta2 kp_beta = {2 * d.zeta_beta * wn_beta:.3g} <= 0")
-    ki_beta = wn_beta**2 / k.a_beta2
-    if d.rudder == "yaw_damper":
+    # sideslip and yaw damping
+    if ac.actuators is not None and not ac.actuators.rudder:
+        # no rudder (a flying wing): no sideslip loop and no yaw damper; report the open-loop Dutch roll
+        kp_beta = ki_beta = wn_beta = k_r = 0.0
+        p_wo = 1.0 / d.tau_washout
+        A, _ = linearize(ac, tp).lat_matrices
+        _, pole = _complex_damping(np.linalg.eigvals(A))
+        dutch = (pole, pole.conjugate())
+    elif d.rudder == "yaw_damper":
+        kp_beta, ki_beta, wn_beta = _sideslip_gains(ac, tp, k, d)
         k_r, p_wo, dutch = _yaw_damper(ac, tp, d)
     else:
+        kp_beta, ki_beta, wn_beta = _sideslip_gains(ac, tp, k, d)
         k_r, p_wo = 0.0, 1.0 / d.tau_washout
         A, _ = linearize(ac, tp).lat_matrices
         _, pole = _complex_damping(np.linalg.eigvals(A))

@@ -8,9 +8,18 @@ Two aerodynamic models (``Aircraft.aero_model``):
 ``derivative``
     Seed 001 section 4: lift and drag linear in alpha (eqs 100-101), stability-axis C_l and C_n rotated to
     body axes (eqs 109, 111), CG-offset moments (eqs 116-118).
+``pyfly``
+    ``beard_mclain`` with the stall blending also applied to the drag (induced drag attached, flat-plate
+    ``2 |sin(alpha)|^3`` stalled) and the pitching moment (``Cm_fp sign(alpha) sin(alpha)^2`` stalled), as
+    the PyFly simulator computes them (``shared/reference/x8/protocol.md`` section 3).
+
+Optional terms of every model (zero by default): ``CD_beta1 beta + CD_beta2 beta^2 + CD_delta_e2 delta_e^2``
+in the drag coefficient. Options: ``Cm_q_length`` (``"chord"`` or PyFly's ``"span"``) and ``force_axes``
+(``"stability"`` or PyFly's ``"pyfly"`` rotation of ``(-D, Y, -L)``), see :func:`forces_moments`.
 
 Propulsion (``Propulsion.type``): ``motor_prop`` (Beard & McLain 2nd ed. motor/propeller balance),
-``kmotor`` (1st ed. law), ``thrust_linear`` and ``thrust_nonlinear`` (seed 001 eqs 119-122).
+``kmotor`` (1st ed. law), ``kmotor_vd`` (PyFly's discharge-velocity law with propeller torque),
+``thrust_linear`` and ``thrust_nonlinear`` (seed 001 eqs 119-122).
 """
 
 from __future__ import annotations
@@ -41,19 +50,33 @@ def lift_drag_coefficients(ac: Aircraft, alpha: Any, ops: SimpleNamespace) -> tu
     """Static lift and drag coefficients C_L(alpha), C_D(alpha) [-] of the aircraft's model."""
     a = ac.aero
     lin = a.CL0 + a.CL_alpha * alpha
-    if ac.aero_model == "beard_mclain":
+    if ac.aero_model in ("beard_mclain", "pyfly"):
         sigma = stall_blend(alpha, a.stall_M, a.stall_alpha0, ops)
         sa, ca_ = ops.sin(alpha), ops.cos(alpha)
         CL = (1 - sigma) * lin + sigma * (2 * ops.sign(alpha) * sa * sa * ca_)
-        CD = a.CD_p + lin * lin / (math.pi * ac.geometry.e * ac.geometry.AR)
-        return CL, CD
+        induced = lin * lin / (math.pi * ac.geometry.e * ac.geometry.AR)
+        if ac.aero_model == "pyfly":
+            return CL, a.CD_p + (1 - sigma) * induced + sigma * (2 * ops.sign(alpha) * sa * sa * sa)
+        return CL, a.CD_p + induced
     return lin, a.CD0 + a.CD_alpha * alpha
+
+
+def pitch_coefficient(ac: Aircraft, alpha: Any, ops: SimpleNamespace) -> Any:
+    """Static pitching-moment coefficient C_m(alpha) [-]: linear, or stall-blended for ``pyfly``."""
+    a = ac.aero
+    lin = a.Cm0 + a.Cm_alpha * alpha
+    if ac.aero_model != "pyfly":
+        return lin
+    sigma = stall_blend(alpha, a.stall_M, a.stall_alpha0, ops)
+    sa = ops.sin(alpha)
+    return (1 - sigma) * lin + sigma * (a.Cm_fp * ops.sign(alpha) * sa * sa)
 
 
 def thrust_torque(ac: Aircraft, Va: Any, rho: Any, delta_t: Any, ops: SimpleNamespace) -> tuple[Any, Any]:
     """Propeller thrust T [N] (magnitude along the thrust line) and reaction torque Q [N m].
 
-    The torque is zero for the thrust-law models; for ``motor_prop`` it enters the rolling moment as -Q.
+    The torque is zero for the thrust-law models and ``kmotor``; for ``motor_prop`` and ``kmotor_vd`` it
+    enters the rolling moment as -Q.
     """
     p = ac.propulsion
     if p.type == "motor_prop":
@@ -70,6 +93,10 @@ def thrust_torque(ac: Aircraft, Va: Any, rho: Any, delta_t: Any, ops: SimpleName
         return rho * n * n * D**4 * CT, rho * n * n * D**5 * CQ
     if p.type == "kmotor":
         return 0.5 * rho * p.S_prop * p.C_prop * ((p.k_motor * delta_t) ** 2 - Va * Va), 0.0
+    if p.type == "kmotor_vd":
+        Vd = Va + delta_t * (p.k_motor - Va)
+        omega = p.k_Omega * delta_t
+        return 0.5 * rho * p.S_prop * p.C_prop * Vd * (Vd - Va), p.k_T_P * omega * omega
     T = delta_t * p.T_max
     if p.type == "thrust_nonlinear":
         T = T * (Va / p.v_ref) ** p.n_v * (rho / p.rho_ref) ** p.n_rho
@@ -99,6 +126,15 @@ def forces_moments(
         Inputs (delta_e, delta_a, delta_r [rad], delta_t [-]).
     alphadot : float or symbol
         Rate of change of alpha [rad/s] (0 unless the alpha-dot terms are included).
+
+    Notes
+    -----
+    ``force_axes = "pyfly"`` reproduces PyFly's force rotation (a quirk of that simulator, kept as an
+    explicit option): ``[Fx, Fy, Fz] = R [-D, Y, -L]`` with
+    ``R = [[ca cb, ca sb, -sa], [-sb, cb, 0], [sa cb, sa sb, ca]]`` (``ca = cos(alpha)``, ``sb = sin(beta)``),
+    PyFly's Euler body-from-vehicle matrix at (phi, theta, psi) = (0, alpha, beta); all three of lift,
+    side force and drag are rotated (the standard form rotates lift and drag by alpha only and takes the
+    side force in body axes). At beta = 0 both agree.
     """
     a, geo = ac.aero, ac.geometry
     p, q, r = rates
@@ -109,13 +145,25 @@ def forces_moments(
     CL_s, CD_s = lift_drag_coefficients(ac, alpha, ops)
     CL = CL_s + a.CL_q * c2v * q + a.CL_delta_e * de + a.CL_alphadot * c2v * alphadot
     CD = CD_s + a.CD_q * c2v * q + a.CD_delta_e * de
+    # Optional terms, added only when present so that the standard forms stay bit-for-bit unchanged.
+    if a.CD_beta1 != 0.0 or a.CD_beta2 != 0.0:
+        CD = CD + a.CD_beta1 * beta + a.CD_beta2 * beta * beta
+    if a.CD_delta_e2 != 0.0:
+        CD = CD + a.CD_delta_e2 * de * de
     sa, ca_ = ops.sin(alpha), ops.cos(alpha)
-    CX = -CD * ca_ + CL * sa
-    CZ = -CD * sa - CL * ca_
     CY = a.CY0 + a.CY_beta * beta + a.CY_p * b2v * p + a.CY_r * b2v * r + a.CY_delta_a * da + a.CY_delta_r * dr
+    if a.force_axes == "pyfly":
+        sb, cb = ops.sin(beta), ops.cos(beta)
+        CX = -CD * ca_ * cb + CY * ca_ * sb + CL * sa
+        CZ = -CD * sa * cb + CY * sa * sb - CL * ca_
+        CY = CD * sb + CY * cb
+    else:
+        CX = -CD * ca_ + CL * sa
+        CZ = -CD * sa - CL * ca_
     Cl = a.Cl0 + a.Cl_beta * beta + a.Cl_p * b2v * p + a.Cl_r * b2v * r + a.Cl_delta_a * da + a.Cl_delta_r * dr
     Cn = a.Cn0 + a.Cn_beta * beta + a.Cn_p * b2v * p + a.Cn_r * b2v * r + a.Cn_delta_a * da + a.Cn_delta_r * dr
-    Cm = a.Cm0 + a.Cm_alpha * alpha + a.Cm_q * c2v * q + a.Cm_delta_e * de + a.Cm_alphadot * c2v * alphadot
+    q_len = b2v if a.Cm_q_length == "span" else c2v  # "span": PyFly's quirk, b / (2 Va) for the pitch rate
+    Cm = pitch_coefficient(ac, alpha, ops) + a.Cm_q * q_len * q + a.Cm_delta_e * de + a.Cm_alphadot * c2v * alphadot
     if ac.aero_model == "derivative":
         # Seed 001 eqs 109, 111: stability-axis roll and yaw coefficients rotated to body axes.
         Cl, Cn = Cl * ca_ - Cn * sa, Cn * ca_ + Cl * sa

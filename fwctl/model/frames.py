@@ -23,6 +23,8 @@ NUMPY = SimpleNamespace(
     exp=np.exp,
     sign=np.sign,
     log=np.log,
+    fmin=np.minimum,
+    fmax=np.maximum,
     stack=lambda v: np.array([float(e) for e in v]),
 )
 CASADI = SimpleNamespace(
@@ -36,6 +38,8 @@ CASADI = SimpleNamespace(
     exp=ca.exp,
     sign=ca.sign,
     log=ca.log,
+    fmin=ca.fmin,
+    fmax=ca.fmax,
     stack=lambda v: ca.vertcat(*v),
 )
 

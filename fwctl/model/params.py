@@ -2,7 +2,8 @@
 
 Every field is in SI units with angles in radians unless its name says otherwise. An aircraft file has
 the sections ``[aircraft]``, ``[mass]``, ``[geometry]``, ``[atmosphere]``, ``[aero]``, ``[propulsion]``,
-``[limits]`` and optionally ``[vertical_tail]``. Unknown keys, missing keys and non-physical values raise
+``[limits]`` and optionally ``[vertical_tail]``, ``[actuators]`` and ``[sensors]``. Unknown keys, missing
+keys and non-physical values raise
 :class:`AircraftFileError`, which names the file and the offending field.
 """
 
@@ -17,8 +18,13 @@ from typing import Any
 
 import numpy as np
 
-AERO_MODELS = ("beard_mclain", "derivative")
-PROPULSION_TYPES = ("motor_prop", "kmotor", "thrust_linear", "thrust_nonlinear")
+AERO_MODELS = ("beard_mclain", "derivative", "pyfly")
+PROPULSION_TYPES = ("motor_prop", "kmotor", "kmotor_vd", "thrust_linear", "thrust_nonlinear")
+INERTIA_CHECKS = ("rigid_body", "positive_definite")
+CM_Q_LENGTHS = ("chord", "span")
+FORCE_AXES = ("stability", "pyfly")
+MIXINGS = ("direct", "elevon")
+SURFACE_MODELS = ("rate_limited", "second_order")
 ATMOSPHERE_MODELS = ("constant", "isa")
 FQ_CLASSES = ("I", "II", "III", "IV")
 FQ_CATEGORIES = ("A", "B", "C")
@@ -55,6 +61,12 @@ class MassProperties:
         Product of inertia [kg m^2] (inertia matrix [[Jx, 0, -Jxz], [0, Jy, 0], [-Jxz, 0, Jz]]).
     g : float
         Gravitational acceleration [m/s^2].
+    inertia_check : str
+        ``"rigid_body"`` (default): the inertia matrix must be positive definite and satisfy the triangle
+        inequality of a rigid body. ``"positive_definite"`` only asks for positive definiteness: the
+        Skywalker X8's published inertia (Jx = 1.229, Jy = 0.1702, Jz = 0.8808, Jxz = 0.9343 kg m^2) has
+        principal moments 0.104, 0.170, 2.005 kg m^2, which no rigid body has; it is kept as published
+        because the benchmark it comes from flies it.
     """
 
     m: float
@@ -63,6 +75,7 @@ class MassProperties:
     Jz: float
     Jxz: float
     g: float
+    inertia_check: str = "rigid_body"
 
     @property
     def inertia(self) -> np.ndarray:
@@ -138,6 +151,16 @@ class Aero:
     ``Cm0, Cm_alpha, Cm_q, Cm_delta_e, Cm_alphadot``. Lateral: ``CY*, Cl*, Cn*`` for beta, p, r, delta_a,
     delta_r. Stall blending: ``stall_M`` [1/rad] and ``stall_alpha0`` [rad]. ``alpha_max`` [rad] is the
     largest angle of attack a trim may use.
+
+    Optional terms (their defaults leave the standard forms unchanged): ``CD_beta1`` [1/rad] and
+    ``CD_beta2`` [1/rad^2] add ``CD_beta1 beta + CD_beta2 beta^2`` to the drag coefficient,
+    ``CD_delta_e2`` [1/rad^2] adds ``CD_delta_e2 delta_e^2`` (PyFly's elevator drag), ``Cm_fp`` is the
+    flat-plate pitching moment blended in at stall (``aero_model = "pyfly"``). Two options reproduce
+    quirks of the PyFly simulator explicitly: ``Cm_q_length = "span"`` non-dimensionalises the pitch rate
+    of ``Cm_q`` with ``b / (2 Va)`` instead of the standard ``c / (2 Va)`` (default ``"chord"``), and
+    ``force_axes = "pyfly"`` rotates ``(-D, Y, -L)`` to body axes with PyFly's matrix
+    ``R(alpha, beta)`` (see :func:`fwctl.model.aero.forces_moments`) instead of the standard
+    stability-axis rotation of lift and drag by alpha with a body-axis side force (``"stability"``).
     """
 
     CL0: float
@@ -176,6 +199,12 @@ class Aero:
     stall_M: float
     stall_alpha0: float
     alpha_max: float
+    CD_beta1: float = 0.0
+    CD_beta2: float = 0.0
+    CD_delta_e2: float = 0.0
+    Cm_fp: float = 0.0
+    Cm_q_length: str = "chord"
+    force_axes: str = "stability"
 
 
 @dataclass(frozen=True, slots=True)
@@ -185,6 +214,9 @@ class Propulsion:
     ``motor_prop`` (Beard & McLain 2nd ed.): ``D_prop`` [m], ``KV`` [V s/rad], ``KQ`` [N m/A],
     ``R_motor`` [ohm], ``i0`` [A], ``V_max`` [V], ``C_Q0..2``, ``C_T0..2``.
     ``kmotor`` (1st ed.): ``S_prop`` [m^2], ``C_prop``, ``k_motor`` [m/s].
+    ``kmotor_vd`` (PyFly's law): ``S_prop``, ``C_prop``, ``k_motor`` as above with the discharge velocity
+    ``Vd = Va + delta_t (k_motor - Va)`` and thrust ``0.5 rho S_prop C_prop Vd (Vd - Va)``, plus the
+    propeller torque ``k_T_P (k_Omega delta_t)^2`` (``k_T_P`` [N m s^2], ``k_Omega`` [rad/s]).
     ``thrust_linear`` / ``thrust_nonlinear`` (seed 001 eqs 119/120): ``T_max`` [N], ``v_ref`` [m/s],
     ``rho_ref`` [kg/m^3], ``n_v``, ``n_rho``, ``alpha_F`` [rad], ``X_F``, ``Z_F`` [m].
     """
@@ -205,6 +237,8 @@ class Propulsion:
     S_prop: float = 0.0
     C_prop: float = 0.0
     k_motor: float = 0.0
+    k_T_P: float = 0.0
+    k_Omega: float = 0.0
     T_max: float = 0.0
     v_ref: float = 1.0
     rho_ref: float = 1.225
@@ -218,6 +252,7 @@ class Propulsion:
 _PROP_REQUIRED = {
     "motor_prop": ("D_prop", "KV", "KQ", "R_motor", "i0", "V_max", "C_Q2", "C_Q1", "C_Q0", "C_T2", "C_T1", "C_T0"),
     "kmotor": ("S_prop", "C_prop", "k_motor"),
+    "kmotor_vd": ("S_prop", "C_prop", "k_motor", "k_T_P", "k_Omega"),
     "thrust_linear": ("T_max", "alpha_F", "X_F", "Z_F"),
     "thrust_nonlinear": ("T_max", "v_ref", "rho_ref", "n_v", "n_rho", "alpha_F", "X_F", "Z_F"),
 }
@@ -261,6 +296,46 @@ class Limits:
         """Input rate limits in the Ctrl layout, shape (4,) [rad/s, 1/s]."""
         s = self.surface_rate_max
         return np.array([s, s, s, self.throttle_rate_max])
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorSpec:
+    """Actuator layout and dynamics of the optional ``[actuators]`` section.
+
+    Without the section an aircraft has the default actuators: one surface per Ctrl channel, moved by
+    the plant with its rate and position limits (``Limits``).
+
+    Attributes
+    ----------
+    mixing : str
+        ``"direct"`` (one surface per channel) or ``"elevon"``: two elevons, right = delta_e - delta_a and
+        left = delta_e + delta_a, from which the effective elevator (right + left) / 2 and aileron
+        (left - right) / 2 follow.
+    rudder : bool
+        Whether the aircraft has a rudder; without one the rudder input is held at 0 (and trim frees the
+        sideslip instead).
+    surface_model : str
+        ``"rate_limited"`` (the plant's rate and position limits) or ``"second_order"``:
+        ``ddot(delta) = omega0^2 (delta_c - delta) - 2 zeta omega0 dot(delta)`` with the rate limit
+        ``Limits.surface_rate_max`` [rad/s] and the position limits ``surface_min`` .. ``surface_max``.
+    omega0 : float
+        Natural frequency of the second-order surface actuator [rad/s].
+    zeta : float
+        Its damping ratio [-].
+    surface_min, surface_max : float
+        Position limits of each (elevon) surface [rad].
+    throttle_tau : float
+        Time constant of the first-order throttle lag [s] (0: none).
+    """
+
+    mixing: str = "direct"
+    rudder: bool = True
+    surface_model: str = "rate_limited"
+    omega0: float = 0.0
+    zeta: float = 0.0
+    surface_min: float = 0.0
+    surface_max: float = 0.0
+    throttle_tau: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -308,6 +383,7 @@ class Aircraft:
     limits: Limits
     vertical_tail: VerticalTail | None = None
     sensors: Any = None  #: ``fwctl.estimation.sensors.SensorParams`` from the optional [sensors] section
+    actuators: ActuatorSpec | None = None  #: the optional [actuators] section (None: default actuators)
     source: str = field(default="<dict>", compare=False)
 
 
@@ -319,7 +395,9 @@ _SECTIONS: dict[str, type] = {
     "propulsion": Propulsion,
     "limits": Limits,
     "vertical_tail": VerticalTail,
+    "actuators": ActuatorSpec,
 }
+_OPTIONAL_SECTIONS = ("vertical_tail", "actuators")
 _HEADER = ("name", "description", "aero_model", "flying_qualities_class", "flight_phase_category")
 
 
@@ -351,6 +429,8 @@ def _section(src: str, name: str, cls: type, raw: Any) -> Any:
                 raise AircraftFileError(src, f"{name}.{f.name}", f"must be finite, got {v!r}")
         elif f.type in ("str", str) and not isinstance(v, str):
             raise AircraftFileError(src, f"{name}.{f.name}", f"must be a string, got {v!r}")
+        elif f.type in ("bool", bool) and not isinstance(v, bool):
+            raise AircraftFileError(src, f"{name}.{f.name}", f"must be true or false, got {v!r}")
         values[f.name] = v
     return cls(**values)
 
@@ -380,7 +460,7 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
     parts: dict[str, Any] = {}
     for name, cls in _SECTIONS.items():
         if name not in raw:
-            if name == "vertical_tail":
+            if name in _OPTIONAL_SECTIONS:
                 continue
             raise AircraftFileError(src, name, "missing section")
         parts[name] = _section(src, name, cls, raw[name])
@@ -440,11 +520,13 @@ def validate(ac: Aircraft) -> None:
     for k in ("m", "Jx", "Jy", "Jz", "g"):
         if getattr(m, k) <= 0:
             raise bad(f"mass.{k}", f"must be > 0, got {getattr(m, k)}")
+    if m.inertia_check not in INERTIA_CHECKS:
+        raise bad("mass.inertia_check", f"{m.inertia_check!r} is not one of {INERTIA_CHECKS}")
     if np.any(np.linalg.eigvalsh(m.inertia) <= 0) or m.Jx * m.Jz - m.Jxz**2 <= 0:
         raise bad("mass.Jxz", "inertia matrix is not positive definite")
     # Triangle inequalities of a physical rigid body's principal-axis inertia.
     ev = np.linalg.eigvalsh(m.inertia)
-    if ev[0] + ev[1] < ev[2] * (1 - 1e-9):
+    if m.inertia_check == "rigid_body" and ev[0] + ev[1] < ev[2] * (1 - 1e-9):
         raise bad("mass.Jz", "inertia violates the triangle inequality of a rigid body")
     geo = ac.geometry
     for k in ("S", "b", "c", "e"):
@@ -464,11 +546,16 @@ def validate(ac: Aircraft) -> None:
         raise bad("aero.stall_alpha0", "stall blending parameters must be > 0")
     if not 0 < a.alpha_max < math.pi / 2:
         raise bad("aero.alpha_max", f"must be within (0, pi/2) rad, got {a.alpha_max}")
+    if a.Cm_q_length not in CM_Q_LENGTHS:
+        raise bad("aero.Cm_q_length", f"{a.Cm_q_length!r} is not one of {CM_Q_LENGTHS}")
+    if a.force_axes not in FORCE_AXES:
+        raise bad("aero.force_axes", f"{a.force_axes!r} is not one of {FORCE_AXES}")
     p = ac.propulsion
     if p.type not in PROPULSION_TYPES:
         raise bad("propulsion.type", f"{p.type!r} is not one of {PROPULSION_TYPES}")
     for k in _PROP_REQUIRED[p.type]:
-        if k in ("D_prop", "KV", "KQ", "R_motor", "V_max", "S_prop", "k_motor", "T_max", "v_ref", "rho_ref") and (
+        if k in ("D_prop", "KV", "KQ", "R_motor", "V_max", "S_prop", "k_motor", "T_max", "v_ref", "rho_ref",
+                 "k_Omega") and (
             getattr(p, k) <= 0
         ):
             raise bad(f"propulsion.{k}", f"must be > 0 for type {p.type!r}, got {getattr(p, k)}")
@@ -486,6 +573,8 @@ def validate(ac: Aircraft) -> None:
             raise bad(f"limits.{k}", f"must be > 0, got {getattr(lim, k)}")
     if lim.Va_min >= lim.Va_max:
         raise bad("limits.Va_max", f"inverted limits: Va_min {lim.Va_min} >= Va_max {lim.Va_max}")
+    if ac.actuators is not None:
+        _validate_actuators(ac.actuators, bad)
     if ac.vertical_tail is not None:
         vt = ac.vertical_tail
         for k in ("S_vt", "l_vt", "eta_vt", "q_ratio"):
@@ -495,11 +584,26 @@ def validate(ac: Aircraft) -> None:
             raise bad("vertical_tail.CY_beta_vt", f"must be < 0, got {vt.CY_beta_vt}")
 
 
-BUILTIN = ("aerosonde", "cessna172")
+def _validate_actuators(act: ActuatorSpec, bad: Any) -> None:
+    if act.mixing not in MIXINGS:
+        raise bad("actuators.mixing", f"{act.mixing!r} is not one of {MIXINGS}")
+    if act.surface_model not in SURFACE_MODELS:
+        raise bad("actuators.surface_model", f"{act.surface_model!r} is not one of {SURFACE_MODELS}")
+    if act.throttle_tau < 0:
+        raise bad("actuators.throttle_tau", f"must be >= 0 s, got {act.throttle_tau}")
+    if act.surface_model == "second_order":
+        for k in ("omega0", "zeta"):
+            if getattr(act, k) <= 0:
+                raise bad(f"actuators.{k}", f"must be > 0 for a second-order actuator, got {getattr(act, k)}")
+        if act.surface_min >= act.surface_max:
+            raise bad("actuators.surface_max", f"inverted limits: min {act.surface_min} >= max {act.surface_max}")
+
+
+BUILTIN = ("aerosonde", "cessna172", "x8")
 
 
 def load_aircraft(name_or_path: str | Path) -> Aircraft:
-    """Load a shipped aircraft by name (``"aerosonde"``, ``"cessna172"``) or any TOML file by path.
+    """Load a shipped aircraft by name (``"aerosonde"``, ``"cessna172"``, ``"x8"``) or any TOML file by path.
 
     Raises
     ------

@@ -5,7 +5,7 @@ Coefficients follow the seed's derivations, with its known errata corrected (see
 coefficient a_V1 uses the linear drag law C_D0 + C_D_alpha alpha (not "-C_D(alpha) - C_D_alpha alpha").
 For the ``derivative`` aerodynamic model, the stability-axis C_l and C_n are rotated to body axes at the
 trim alpha before the Gamma weighting (seed 001 eqs 109, 111); CG-offset moments are not part of these
-reduced-order models.
+reduced-order models. ``Cm_q_length = "span"`` (PyFly's quirk) makes a_theta1 use the span.
 """
 
 from __future__ import annotations
@@ -96,7 +96,7 @@ def tf_coefficients(ac: Aircraft, tp: TrimPoint) -> TFCoefficients:
         a_phi2=qbar_b * Cp_da,
         a_beta1=-rho * Va * S * a.CY_beta / (2 * m * math.cos(beta)),
         a_beta2=rho * Va * S * a.CY_delta_r / (2 * m * math.cos(beta)),
-        a_theta1=-pitch * a.Cm_q * c / (2 * Va),
+        a_theta1=-pitch * a.Cm_q * (b if a.Cm_q_length == "span" else c) / (2 * Va),
         a_theta2=-pitch * a.Cm_alpha,
         a_theta3=pitch * a.Cm_delta_e,
         a_V1=rho * Va * S / m * (a.CD0 + a.CD_alpha * alpha + a.CD_delta_e * de) - dTdV / m,

@@ -2,7 +2,8 @@
 
 The unknowns are z = (u, v, w, phi, theta, p, q, r, delta_e, delta_a, delta_r, delta_t); the twelve
 equations are u_dot = v_dot = w_dot = p_dot = q_dot = r_dot = 0, phi_dot = theta_dot = 0,
-psi_dot = Va cos(gamma) / R, h_dot = Va sin(gamma), |V| = Va and v = Va sin(beta). They are solved by a
+psi_dot = Va cos(gamma) / R, h_dot = Va sin(gamma), |V| = Va and v = Va sin(beta) (for an aircraft without
+rudder, ``[actuators] rudder = false``, the last one is delta_r = 0 and the sideslip is free). They are solved by a
 damped Newton iteration with the exact Jacobian (CasADi AD of the one model) from a physics-based initial
 guess. A solution that violates a physical or actuator limit raises :class:`TrimError`.
 """
@@ -120,13 +121,15 @@ def _residual_fn(model: Model) -> ca.Function:
     x = ca.vertcat(0, 0, -alt, z[0], z[1], z[2], z[3], z[4], 0, z[5], z[6], z[7])
     u = z[8:12]
     xdot = model.f(x, u, ca.DM.zeros(NW))
+    act = model.aircraft.actuators
+    side = z[10] if act is not None and not act.rudder else z[1] - Va * ca.sin(beta)
     res = ca.vertcat(
         xdot[X.U], xdot[X.V], xdot[X.W], xdot[X.P], xdot[X.Q], xdot[X.R],
         xdot[X.PHI], xdot[X.THETA],
         xdot[X.PSI] - Va * ca.cos(gamma) * Rinv,
         -xdot[X.PD] - Va * ca.sin(gamma),
         ca.sqrt(z[0] ** 2 + z[1] ** 2 + z[2] ** 2) - Va,
-        z[1] - Va * ca.sin(beta),
+        side,
     )  # fmt: skip
     return ca.Function("trim_res", [z, prm], [res, ca.jacobian(res, z)])
 
@@ -184,7 +187,8 @@ def trim(
     altitude : float
         Altitude h = -pd [m].
     beta : float
-        Sideslip [rad]; 0 is a coordinated trim.
+        Sideslip [rad]; 0 is a coordinated trim. An aircraft without rudder cannot choose its sideslip:
+        it must be 0 (the trim then solves for the sideslip with the rudder held at 0).
     max_iter : int
         Newton iteration cap.
     enforce_limits : bool
@@ -208,6 +212,8 @@ def trim(
         raise TrimError("request", f"airspeed must be a finite positive number, got {Va}")
     if not abs(gamma) < math.pi / 2 or not abs(beta) < math.pi / 2:
         raise TrimError("request", f"gamma and beta must be within (-90, 90) deg, got {gamma}, {beta}")
+    if air.actuators is not None and not air.actuators.rudder and beta != 0.0:
+        raise TrimError("request", f"{air.name} has no rudder: its trim sideslip follows from the trim, beta must be 0")
     if R == 0 or math.isnan(R):
         raise TrimError("request", f"turn radius must be non-zero, got {R}")
     Rinv = 0.0 if math.isinf(R) else 1.0 / R

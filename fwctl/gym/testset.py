@@ -1,0 +1,206 @@
+"""The fixed-wing-gym test set: 100 attitude-reference scenarios of the Skywalker X8, shipped as plain JSON.
+
+The benchmark's own file (``test_set_wind_none_step20-20-3.npy``) is a NumPy object array, i.e. a
+pickle, and loading a pickle runs code. It was converted once with :func:`convert_npy` into
+``fwctl/data/gym_test_set.json`` (every float written with its shortest round-trip repr, so the values are
+bit-for-bit those of the ``.npy``), which :func:`load_test_set` reads. A ``.npy`` is read only when the
+caller passes ``allow_pickle=True`` (the CLI's ``--allow-pickle``).
+
+Data from PyFly and fixed-wing-gym, MIT License, Copyright (c) 2019 eivindeb.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fwctl.model.state import NX, X
+
+__all__ = [
+    "AttitudeScenario",
+    "GymDataError",
+    "STATE_KEYS",
+    "TARGET_KEYS",
+    "convert_npy",
+    "load_test_set",
+    "scenarios_from_records",
+]
+
+ATTRIBUTION = "Data from PyFly and fixed-wing-gym, MIT License, Copyright (c) 2019 eivindeb."
+#: Keys of a scenario's initial state, as fixed-wing-gym names them (SI units, radians, NED, body velocity).
+STATE_KEYS = ("roll", "pitch", "yaw", "omega_p", "omega_q", "omega_r", "position_n", "position_e", "position_d",
+              "velocity_u", "velocity_v", "velocity_w", "Va", "alpha", "beta", "elevator", "aileron", "throttle",
+              "wind_n", "wind_e", "wind_d")  # fmt: skip
+#: Keys of a scenario's target: roll [rad], pitch [rad], airspeed [m/s].
+TARGET_KEYS = ("roll", "pitch", "Va")
+_TO_X = {"position_n": X.PN, "position_e": X.PE, "position_d": X.PD, "velocity_u": X.U, "velocity_v": X.V,
+         "velocity_w": X.W, "roll": X.PHI, "pitch": X.THETA, "yaw": X.PSI, "omega_p": X.P, "omega_q": X.Q,
+         "omega_r": X.R}  # fmt: skip
+_ZERO_KEYS = ("elevator", "aileron", "throttle", "wind_n", "wind_e", "wind_d")
+
+
+class GymDataError(ValueError):
+    """A test-set file is missing, unreadable, of the wrong kind, or holds an invalid scenario."""
+
+
+@dataclass(frozen=True)
+class AttitudeScenario:
+    """One scenario: an arbitrary initial state and constant roll / pitch / airspeed targets.
+
+    Attributes
+    ----------
+    index : int
+        Position in the test set (0-based).
+    x0 : ndarray, shape (12,)
+        Initial airframe state (X layout); actuators start at 0.
+    target : tuple of 3 float
+        Initial targets: roll [rad], pitch [rad], airspeed [m/s] (the airspeed target then follows the
+        protocol's schedule, :func:`fwctl.gym.protocol.airspeed_target_update`).
+    """
+
+    index: int
+    x0: NDArray[np.float64]
+    target: tuple[float, float, float]
+
+
+def _finite(v: Any, where: str) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer):
+        raise GymDataError(f"{where}: must be a number, got {v!r}")
+    f = float(v)
+    if not math.isfinite(f):
+        raise GymDataError(f"{where}: must be finite, got {v!r}")
+    return f
+
+
+def scenarios_from_records(records: list[dict[str, Any]], source: str = "<records>") -> list[AttitudeScenario]:
+    """Validate fixed-wing-gym scenario records (``{"state": {...}, "target": {...}}``) into scenarios.
+
+    Raises
+    ------
+    GymDataError
+        On a missing or unknown key, a non-finite value, a redundant air-data value (Va, alpha, beta)
+        inconsistent with the body velocity, or a non-zero initial actuator / wind value (the protocol
+        starts the actuators at 0 in calm air).
+    """
+    if not isinstance(records, list) or not records:
+        raise GymDataError(f"{source}: expected a non-empty list of scenarios")
+    out = []
+    for i, rec in enumerate(records):
+        where = f"{source}: scenario {i}"
+        if not isinstance(rec, dict) or set(rec) - {"index"} != {"state", "target"}:
+            raise GymDataError(f"{where}: expected the keys 'state' and 'target'")
+        st, tg = rec["state"], rec["target"]
+        for name, d, keys in (("state", st, STATE_KEYS), ("target", tg, TARGET_KEYS)):
+            if not isinstance(d, dict) or set(d) != set(keys):
+                got = sorted(d) if isinstance(d, dict) else d
+                raise GymDataError(f"{where}: {name} needs exactly the keys {list(keys)}, got {got}")
+        s = {k: _finite(st[k], f"{where}: state.{k}") for k in STATE_KEYS}
+        t = tuple(_finite(tg[k], f"{where}: target.{k}") for k in TARGET_KEYS)
+        x0 = np.zeros(NX)
+        for k, ix in _TO_X.items():
+            x0[ix] = s[k]
+        u, v, w = x0[X.U], x0[X.V], x0[X.W]
+        Va = math.sqrt(u * u + v * v + w * w)
+        if not (Va > 0 and t[2] > 0):
+            raise GymDataError(f"{where}: airspeed and airspeed target must be > 0")
+        derived = {"Va": Va, "alpha": math.atan2(w, u), "beta": math.asin(v / Va)}
+        for k, val in derived.items():
+            if abs(val - s[k]) > 1e-9 * max(1.0, abs(val)):
+                raise GymDataError(f"{where}: state.{k} = {s[k]} disagrees with the body velocity ({val})")
+        for k in _ZERO_KEYS:
+            if s[k] != 0.0:
+                raise GymDataError(f"{where}: state.{k} = {s[k]}: the protocol starts with actuators at 0, no wind")
+        out.append(AttitudeScenario(index=i, x0=x0, target=(t[0], t[1], t[2])))
+    return out
+
+
+def _records_from_csv(path: Path) -> list[dict[str, Any]]:
+    with path.open(newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(row for row in fh if not row.startswith("#")))
+    out = []
+    for r in rows:
+        try:
+            out.append({"state": {k: float(r[k]) for k in STATE_KEYS},
+                        "target": {k: float(r["target_" + k]) for k in TARGET_KEYS}})  # fmt: skip
+        except (KeyError, TypeError, ValueError) as exc:
+            raise GymDataError(f"{path}: CSV needs the columns {list(STATE_KEYS)} and target_roll, "
+                               f"target_pitch, target_Va with numbers ({exc})") from None  # fmt: skip
+    return out
+
+
+def _records_from_npy(path: Path) -> list[dict[str, Any]]:
+    try:
+        arr = np.load(path, allow_pickle=True)
+    except (OSError, ValueError, EOFError) as exc:
+        raise GymDataError(f"{path}: not a readable .npy file ({exc})") from None
+    return [dict(state=dict(d["state"]), target=dict(d["target"])) for d in arr.tolist()]
+
+
+def load_test_set(path: str | Path | None = None, *, allow_pickle: bool = False) -> list[AttitudeScenario]:
+    """Load a test set: the shipped one (default), a JSON or CSV file, or a ``.npy`` with ``allow_pickle``.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        File to read; ``None`` reads the shipped ``fwctl/data/gym_test_set.json``.
+    allow_pickle : bool
+        Accept a ``.npy`` file (a pickle: loading it can run arbitrary code, so only for a trusted file).
+
+    Raises
+    ------
+    GymDataError
+        Missing file, a ``.npy`` without ``allow_pickle``, an unknown extension, or invalid content.
+    """
+    if path is None:
+        text = (resources.files("fwctl") / "data" / "gym_test_set.json").read_text(encoding="utf-8")
+        return scenarios_from_records(json.loads(text)["scenarios"], "gym_test_set.json")
+    p = Path(path)
+    if not p.is_file():
+        raise GymDataError(f"{p}: no such test-set file")
+    suffix = p.suffix.lower()
+    if suffix == ".npy":
+        if not allow_pickle:
+            raise GymDataError(f"{p}: a .npy test set is a pickle and loading it runs code; convert it to JSON "
+                               "or pass allow_pickle (--allow-pickle) if you trust the file")  # fmt: skip
+        return scenarios_from_records(_records_from_npy(p), str(p))
+    if suffix == ".json":
+        try:
+            raw = json.loads(p.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise GymDataError(f"{p}: invalid JSON ({exc})") from None
+        recs = raw.get("scenarios") if isinstance(raw, dict) else raw
+        return scenarios_from_records(recs, str(p))
+    if suffix == ".csv":
+        return scenarios_from_records(_records_from_csv(p), str(p))
+    raise GymDataError(f"{p}: unknown test-set format {suffix!r} (use .json or .csv; .npy with allow_pickle)")
+
+
+def convert_npy(npy_path: str | Path, out_path: str | Path) -> int:
+    """Convert a fixed-wing-gym ``.npy`` test set (a pickle: trusted files only) to the plain JSON format.
+
+    Returns
+    -------
+    int
+        Number of scenarios written.
+    """
+    recs = _records_from_npy(Path(npy_path))
+    scenarios_from_records(recs, str(npy_path))  # validate before writing
+    doc = {
+        "about": ("The 100 no-turbulence scenarios of the fixed-wing-gym attitude-control benchmark "
+                  "(test_set_wind_none_step20-20-3.npy, fixed-wing-gym 877e4ba), converted once from the "
+                  "pickle to plain JSON by fwctl.gym.testset.convert_npy; floats are exact. SI units, "
+                  "radians, NED position, body-axis velocity."),
+        "license": ATTRIBUTION,
+        "scenarios": [{"index": i, "state": {k: float(r["state"][k]) for k in STATE_KEYS},
+                       "target": {k: float(r["target"][k]) for k in TARGET_KEYS}} for i, r in enumerate(recs)],
+    }  # fmt: skip
+    Path(out_path).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    return len(recs)
