@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from fwctl.model.dynamics import Model
 from fwctl.model.params import Aircraft
-from fwctl.model.state import INPUT_NAMES, NW, OUTPUT_NAMES, STATE_NAMES, X
+from fwctl.model.state import INPUT_NAMES, OUTPUT_NAMES, STATE_NAMES, X
 from fwctl.model.trim import TrimPoint
 
 __all__ = ["LinearModel", "linearize", "LON_STATES", "LAT_STATES", "LON_INPUTS", "LAT_INPUTS"]
@@ -30,7 +30,7 @@ _LON_IDX = (X.U, X.W, X.Q, X.THETA, X.PD)
 _LAT_IDX = (X.V, X.P, X.R, X.PHI, X.PSI)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, repr=False)
 class LinearModel:
     """Linear model about a trim: d(dx)/dt = A dx + B du, dy = C dx + D du (deviations from trim).
 
@@ -131,6 +131,17 @@ class LinearModel:
         return control.ss(T @ A @ Ti, T @ B, np.eye(5), np.zeros((5, 2)), states=names, inputs=list(LAT_INPUTS),
                           outputs=names, name="lat_beta")  # fmt: skip
 
+    def __repr__(self) -> str:
+        tp = self.trim
+        R = "inf" if np.isinf(tp.R) else f"{tp.R:g}"
+        return (
+            f"LinearModel({tp.aircraft} about Va={tp.Va:g} m/s, gamma={np.degrees(tp.gamma):g} deg, R={R} m, "
+            f"h={tp.altitude:g} m: A {self.A.shape[0]}x{self.A.shape[1]}, B {self.B.shape[0]}x{self.B.shape[1]}, "
+            f"C {self.C.shape[0]}x{self.C.shape[1]}; states ({', '.join(self.state_names)}); "
+            f"inputs ({', '.join(self.input_names)}); outputs ({', '.join(self.output_names)}); "
+            f".full, .lon, .lat are python-control StateSpace models)"
+        )
+
     def output_row(self, name: str) -> NDArray[np.float64]:
         """Row of C for output ``name`` (one of :data:`OUTPUT_NAMES`), shape (12,)."""
         return self.C[self.output_names.index(name)]
@@ -144,15 +155,16 @@ def linearize(ac: Aircraft | Model, tp: TrimPoint) -> LinearModel:
     ac : Aircraft or Model
         The aircraft (default model options) or a model (e.g. with alpha-dot terms).
     tp : TrimPoint
-        Any trim: wings level, climbing or turning.
+        Any trim: wings level, climbing or turning; a trim in a steady wind is linearized in that wind.
 
     Returns
     -------
     LinearModel
     """
     model = ac if isinstance(ac, Model) else Model(ac)
-    _, A, B = model.jac(tp.x, tp.u, np.zeros(NW))
-    y0, C = model.h_jac(tp.x)
+    w = tp.wind6  # the trim's steady wind (zero for a still-air trim)
+    _, A, B = model.jac(tp.x, tp.u, w)
+    y0, C = model.h_jac(tp.x, w)
     C = np.asarray(C)
     return LinearModel(
         A=np.asarray(A), B=np.asarray(B), C=C, D=np.zeros((C.shape[0], 4)),
