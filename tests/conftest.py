@@ -79,3 +79,24 @@ def trim_25ms(aerosonde_model: Model) -> TrimPoint:
 @pytest.fixture(scope="session")
 def trim_cessna(cessna_model: Model) -> TrimPoint:
     return trim(cessna_model, 62.3866, altitude=1524.0)
+
+
+@pytest.fixture(scope="session")
+def x8() -> Aircraft:
+    return load_aircraft("x8")
+
+
+@pytest.fixture(scope="session")
+def gym_pid_episode(x8):
+    """Scenario 0 of the shipped fixed-wing-gym test set flown by the benchmark PID, and its commands."""
+    from fwctl.gym.pid import GymPID
+    from fwctl.gym.protocol import observe, run_episode
+    from fwctl.gym.testset import load_test_set
+
+    ac = x8
+    sc = load_test_set()[0]
+    ep = run_episode(ac, sc, GymPID())
+    pid = GymPID()
+    pid.reset()
+    cmds = [pid.step(0.0, observe(ac, ep.x[k]), ep.targets[k]) for k in range(ep.steps)]
+    return ep, cmds

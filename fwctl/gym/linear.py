@@ -299,7 +299,7 @@ class AttitudeMPC(AttitudeLQR):
         self._l, self._u = np.zeros(n), np.zeros(n)
         self._prob = osqp.OSQP()
         self._prob.setup(Pq, np.zeros(Pq.shape[0]), A, self._l, self._u, verbose=False, eps_abs=1e-5,
-                         eps_rel=1e-5, max_iter=4000, polish=False, warm_starting=True)  # fmt: skip
+                         eps_rel=1e-5, max_iter=4000, polishing=False, warm_starting=True)  # fmt: skip
 
     def reset(self, t0: float = 0.0) -> None:
         """Zero the integrators and the hold; keep the factorized QP."""
@@ -330,7 +330,7 @@ class AttitudeMPC(AttitudeLQR):
         self._l[:nz], self._u[:nz] = -w0, -w0
         self._l[self._neq:], self._u[self._neq:] = np.tile(lo, N), np.tile(hi, N)
         self._prob.update(l=self._l, u=self._u)
-        res = self._prob.solve()
+        res = self._prob.solve(raise_error=False)
         self.solves += 1
         ok = res.info.status in ("solved", "solved inaccurate") and res.x is not None and np.all(np.isfinite(res.x))
         self.last_info = {"status": res.info.status, "iter": res.info.iter}

@@ -80,8 +80,8 @@ class GymProtocol:
     def __post_init__(self) -> None:
         if not self.dt > 0:
             raise ValueError(f"GymProtocol.dt must be > 0 s, got {self.dt}")
-        if not (1 <= self.streak <= self.max_steps):
-            raise ValueError(f"GymProtocol needs 1 <= streak <= max_steps, got {self.streak}, {self.max_steps}")
+        if not (self.streak >= 1 and self.max_steps >= 1):
+            raise ValueError(f"GymProtocol needs streak >= 1 and max_steps >= 1, got {self.streak}, {self.max_steps}")
         if len(self.bounds) != 3 or any(not b > 0 for b in self.bounds):
             raise ValueError(f"GymProtocol.bounds needs 3 positive bands, got {self.bounds}")
 

@@ -247,32 +247,37 @@ class ActuatedModel:
 
     @cached_property
     def step_fn(self) -> ca.Function:
-        """CasADi ``(x, xa, cmd (Ctrl layout), w, dt) -> (x_next, xa_next, u_eff_next, y_next)``, compiled.
+        """CasADi ``(x, xa, cmd (Ctrl layout), w, dt) -> (x_next, xa_next, u_eff_next, y_next)``.
 
-        ``y_next`` is the observation (Obs layout, (16,)) of ``x_next`` in the wind ``w``.
+        ``y_next`` is the observation (Obs layout, (16,)) of ``x_next`` in the wind ``w``. One RK4 sub-step
+        is generated once and called ``n_sub`` times from the step, which is compiled (JIT, when a C compiler
+        is available); compiling the unrolled step instead takes ~3x longer for the same run time.
         """
         ac = self.aircraft
-        x, xa = ca.SX.sym("x", NX), ca.SX.sym("xa", NA)
-        cmd, w, dt = ca.SX.sym("cmd", NU), ca.SX.sym("w", NW), ca.SX.sym("dt")
-        c = ca.vertcat(*mix_commands(ac, cmd, CASADI))
-        z = ca.vertcat(x, xa)
+        jit = jit_options() if jit_available() else {}
+        z, c, w, h = ca.SX.sym("z", NX + NA), ca.SX.sym("c", NU), ca.SX.sym("w", NW), ca.SX.sym("h")
 
         def fz(zz: ca.SX) -> ca.SX:
             return self.f(zz[:NX], zz[NX:], c, w)
 
-        h = dt / self.n_sub
-        for _ in range(self.n_sub):
-            k1 = fz(z)
-            k2 = fz(z + h / 2 * k1)
-            k3 = fz(z + h / 2 * k2)
-            k4 = fz(z + h * k3)
-            z = z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        k1 = fz(z)
+        k2 = fz(z + h / 2 * k1)
+        k3 = fz(z + h / 2 * k2)
+        k4 = fz(z + h * k3)
+        sub = ca.Function("act_substep", [z, c, w, h], [z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+        cmd = ca.SX.sym("cmd", NU)
+        mix = ca.Function("act_mix", [cmd], [ca.vertcat(*mix_commands(ac, cmd, CASADI))])
         xn, xan = z[:NX], _clip_states(ac, z[NX:])
         u_eff = ca.vertcat(*effective_inputs(ac, [xan[0], xan[1], xan[2], xan[3]], CASADI))
         yf = outputs(ac, xn, w, CASADI)
         y = ca.vertcat(yf[:NX], yf[16], yf[12], yf[13], yf[15])  # Obs layout
-        opts = jit_options() if jit_available() else {}
-        return ca.Function("actuated_step", [x, xa, cmd, w, dt], [xn, xan, u_eff, y], opts)
+        post = ca.Function("act_post", [z, w], [xn, xan, u_eff, y])
+        X0, XA, CMD = ca.MX.sym("x", NX), ca.MX.sym("xa", NA), ca.MX.sym("cmd", NU)
+        W, DT = ca.MX.sym("w", NW), ca.MX.sym("dt")
+        zz, cc = ca.vertcat(X0, XA), mix(CMD)
+        for _ in range(self.n_sub):
+            zz = sub(zz, cc, W, DT / self.n_sub)
+        return ca.Function("actuated_step", [X0, XA, CMD, W, DT], list(post(zz, W)), jit)
 
     def xdot(self, x: NDArray, xa: NDArray, cmd: NDArray, w: NDArray | None = None) -> NDArray[np.float64]:
         """Numeric augmented derivative for a command in the Ctrl layout, shape (19,)."""
