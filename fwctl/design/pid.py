@@ -202,7 +202,19 @@ class PIDController:
         self._phi_max, self._theta_max = float(lim.phi_max), float(lim.theta_max)
         self._h_hold = float(dsg.h_hold)
         self._s = _State()
-        self._out = np.empty(4)
+        self._pack()
+
+    def _pack(self) -> None:
+        """Constants of :meth:`step` in one tuple, unpacked at once per step (no attribute look-ups per term)."""
+        g = self.gains
+        self._k_outer = (g.kp_chi, g.ki_chi, g.kp_h, g.ki_h, g.kp_V2, g.ki_V2, g.kp_V, g.ki_V, self._ff[4],
+                         self._ff[5], self._ff[3], self._umin[3], self._umax[3], self._phi_max, self._theta_max,
+                         self._dphi_max, self._h_hold, self._pre[0], self._pre[2], self._pre[3], self._pre[4],
+                         self.dt)  # fmt: skip
+        self._k_inner = (g.kp_phi, g.kd_phi, g.ki_phi, g.kp_theta, g.kd_theta, g.k_ari, g.k_r, g.kp_beta,
+                         g.ki_beta, self._ff[0], self._ff[1], self._ff[2], self._umin[0], self._umin[1],
+                         self._umin[2], self._umin[3], self._umax[0], self._umax[1], self._umax[2], self._umax[3],
+                         self._roll_model, self._yaw_damper, self._a_wo, self._pre[1], self.dt)  # fmt: skip
 
     def reset(self, t0: float = 0.0) -> None:
         """Clear integrators, filters, zone and counters; the next step starts from trim."""
@@ -244,42 +256,39 @@ class PIDController:
         h_c, chi_c, Va_c, beta_c = rl = ref.tolist() if isinstance(ref, np.ndarray) else list(ref)
         if not math.isfinite(sum(rl)):
             raise ValueError("the reference contains NaN or inf")
-        s, g, dt = self._s, self.gains, self.dt
-        a_chi, _, a_h, a_V2, a_V = self._pre
+        s = self._s
+        (kp_chi, ki_chi, kp_h, ki_h, kp_V2, ki_V2, kp_V, ki_V, phi_ff, th_ff, dt_ff, lo_t, hi_t, pm, tm, dphi,
+         h_hold, a_chi, a_h, a_V2, a_V, dt) = self._k_outer  # fmt: skip
         # course -> roll command
-        s.chi_f = _wrap(s.chi_f + a_chi * _wrap(chi_c - s.chi_f))
-        e = _wrap(s.chi_f - yl[15])
-        pm = self._phi_max
-        phi_c, s.I_chi = _pi(self._ff[4], g.kp_chi, g.ki_chi, e, s.I_chi, dt, -pm, pm)
+        s.chi_f = chi_f = _wrap(s.chi_f + a_chi * _wrap(chi_c - s.chi_f))
+        e = _wrap(chi_f - yl[15])
+        phi_c, s.I_chi = _pi(phi_ff, kp_chi, ki_chi, e, s.I_chi, dt, -pm, pm)
         if phi_c == pm or phi_c == -pm:
             s.phi_c_sat += 1
-        dphi = self._dphi_max
         phi_c = s.phi_c = s.phi_c + min(max(phi_c - s.phi_c, -dphi), dphi)
         # altitude state machine -> pitch command and throttle
-        h, Va, tm = -yl[2], yl[12], self._theta_max
+        h, Va = -yl[2], yl[12]
         e_h = h_c - h
-        zone = 1 if e_h > self._h_hold else (-1 if e_h < -self._h_hold else 0)
-        th_ff, dt_ff = self._ff[5], self._ff[3]
-        lo_t, hi_t = self._umin[3], self._umax[3]
+        zone = 1 if e_h > h_hold else (-1 if e_h < -h_hold else 0)
         if zone != s.zone:
             s.zone_changes += 1
             if zone == 0:  # entering hold: altitude filter from here, bumpless pitch and throttle integrators
                 s.h_f = h
-                s.I_h = _bumpless(s.theta_c, th_ff, g.kp_h, g.ki_h, 0.0, -tm, tm)
-                s.I_V = _bumpless(s.delta_t, dt_ff, g.kp_V, g.ki_V, s.Va_f - Va, lo_t, hi_t)
+                s.I_h = _bumpless(s.theta_c, th_ff, kp_h, ki_h, 0.0, -tm, tm)
+                s.I_V = _bumpless(s.delta_t, dt_ff, kp_V, ki_V, s.Va_f - Va, lo_t, hi_t)
             elif s.zone == 0:  # leaving hold: airspeed-with-pitch takes over the pitch command
-                s.I_V2 = _bumpless(s.theta_c, th_ff, g.kp_V2, g.ki_V2, s.Va_f - Va, -tm, tm)
+                s.I_V2 = _bumpless(s.theta_c, th_ff, kp_V2, ki_V2, s.Va_f - Va, -tm, tm)
             s.zone = zone
         s.zone_steps[zone + 1] += 1
         if zone == 0:
-            s.h_f += a_h * (h_c - s.h_f)
-            s.Va_f += a_V * (Va_c - s.Va_f)
-            theta_c, s.I_h = _pi(th_ff, g.kp_h, g.ki_h, s.h_f - h, s.I_h, dt, -tm, tm)
-            d_t, s.I_V = _pi(dt_ff, g.kp_V, g.ki_V, s.Va_f - Va, s.I_V, dt, lo_t, hi_t)
+            s.h_f = h_f = s.h_f + a_h * (h_c - s.h_f)
+            s.Va_f = Va_f = s.Va_f + a_V * (Va_c - s.Va_f)
+            theta_c, s.I_h = _pi(th_ff, kp_h, ki_h, h_f - h, s.I_h, dt, -tm, tm)
+            d_t, s.I_V = _pi(dt_ff, kp_V, ki_V, Va_f - Va, s.I_V, dt, lo_t, hi_t)
         else:
             s.h_f = h
-            s.Va_f += a_V2 * (Va_c - s.Va_f)
-            theta_c, s.I_V2 = _pi(th_ff, g.kp_V2, g.ki_V2, s.Va_f - Va, s.I_V2, dt, -tm, tm)
+            s.Va_f = Va_f = s.Va_f + a_V2 * (Va_c - s.Va_f)
+            theta_c, s.I_V2 = _pi(th_ff, kp_V2, ki_V2, Va_f - Va, s.I_V2, dt, -tm, tm)
             d_t = hi_t if zone == 1 else lo_t
         if theta_c == tm or theta_c == -tm:
             s.theta_c_sat += 1
@@ -306,44 +315,42 @@ class PIDController:
         return self._inner(yl, min(max(phi_c, -pm), pm), min(max(theta_c, -tm), tm), d_t, beta_c)
 
     def _inner(self, yl: list[float], phi_c: float, theta_c: float, d_t: float, beta_c: float) -> NDArray[np.float64]:
-        s, g = self._s, self.gains
-        lo, hi, ff = self._umin, self._umax, self._ff
+        s = self._s
+        (kp_phi, kd_phi, ki_phi, kp_theta, kd_theta, k_ari, k_r, kp_beta, ki_beta, ff_e, ff_a, ff_r0, lo_e, lo_a,
+         lo_r, lo_t, hi_e, hi_a, hi_r, hi_t, m, yaw_damper, a_wo, a_beta, dt) = self._k_inner  # fmt: skip
         phi, theta, p, q, r = yl[6], yl[7], yl[9], yl[10], yl[11]
         sf, cf = math.sin(phi), math.cos(phi)
         phi_dot = p + (q * sf + r * cf) * math.tan(theta)
         theta_dot = q * cf - r * sf
         # roll: PD on the command, integrator on the error to the reference model, conditional integration
         e_i = s.phi_m - phi
-        cand = s.I_phi + e_i * self.dt
-        d_a = ff[1] + g.kp_phi * (phi_c - phi) - g.kd_phi * phi_dot + g.ki_phi * cand
-        m = self._roll_model
-        if d_a > hi[1] or d_a < lo[1]:  # saturated: freeze the integrator, re-sync the model to the aircraft
-            d_a = hi[1] if d_a > hi[1] else lo[1]
+        cand = s.I_phi + e_i * dt
+        d_a = ff_a + kp_phi * (phi_c - phi) - kd_phi * phi_dot + ki_phi * cand
+        if d_a > hi_a or d_a < lo_a:  # saturated: freeze the integrator, re-sync the model to the aircraft
+            d_a = hi_a if d_a > hi_a else lo_a
             pm, pmd = phi, phi_dot
         else:
             s.I_phi = cand
             pm, pmd = s.phi_m, s.phi_m_dot
         s.phi_m, s.phi_m_dot = m[0] * pm + m[1] * pmd + m[4] * phi_c, m[2] * pm + m[3] * pmd + m[5] * phi_c
-        d_e = ff[0] + g.kp_theta * (theta_c - theta) - g.kd_theta * theta_dot
-        ff_r = ff[2] + g.k_ari * (d_a - ff[1])  # aileron-rudder interconnect
-        if self._yaw_damper:
-            s.r_lp += self._a_wo * (r - s.r_lp)
-            d_r = ff_r + g.k_r * (r - s.r_lp)
+        d_e = ff_e + kp_theta * (theta_c - theta) - kd_theta * theta_dot
+        ff_r = ff_r0 + k_ari * (d_a - ff_a)  # aileron-rudder interconnect
+        if yaw_damper:
+            s.r_lp = r_lp = s.r_lp + a_wo * (r - s.r_lp)
+            d_r = ff_r + k_r * (r - r_lp)
         else:
-            s.beta_f += self._pre[1] * (beta_c - s.beta_f)
-            d_r, s.I_beta = _pi(ff_r, g.kp_beta, g.ki_beta, s.beta_f - yl[14], s.I_beta, self.dt, lo[2], hi[2])
+            s.beta_f = beta_f = s.beta_f + a_beta * (beta_c - s.beta_f)
+            d_r, s.I_beta = _pi(ff_r, kp_beta, ki_beta, beta_f - yl[14], s.I_beta, dt, lo_r, hi_r)
         s.steps += 1
         sat = s.sat
-        if d_e > hi[0]:
-            d_e, sat[0] = hi[0], sat[0] + 1
-        elif d_e < lo[0]:
-            d_e, sat[0] = lo[0], sat[0] + 1
-        if d_a >= hi[1] or d_a <= lo[1]:
+        if d_e > hi_e:
+            d_e, sat[0] = hi_e, sat[0] + 1
+        elif d_e < lo_e:
+            d_e, sat[0] = lo_e, sat[0] + 1
+        if d_a >= hi_a or d_a <= lo_a:
             sat[1] += 1
-        if d_r >= hi[2] or d_r <= lo[2]:
-            d_r, sat[2] = min(max(d_r, lo[2]), hi[2]), sat[2] + 1
-        if d_t >= hi[3] or d_t <= lo[3]:
+        if d_r >= hi_r or d_r <= lo_r:
+            d_r, sat[2] = min(max(d_r, lo_r), hi_r), sat[2] + 1
+        if d_t >= hi_t or d_t <= lo_t:
             sat[3] += 1
-        out = self._out
-        out[0], out[1], out[2], out[3] = d_e, d_a, d_r, d_t
-        return out.copy()
+        return np.array((d_e, d_a, d_r, d_t))
