@@ -33,7 +33,7 @@ from fwctl.sim.scenario_file import (
 NO_OVERRIDE = StartOverride()
 
 __all__ = ["Step", "Reference", "Scenario", "SCENARIOS", "StartOverride", "load_scenario", "standard_scenario",
-           "scenario_trim_condition", "start_reference"]  # fmt: skip
+           "scenario_trim_condition", "start_reference", "trim_in_wind", "with_wind"]  # fmt: skip
 
 
 @dataclass(frozen=True, slots=True)
@@ -189,7 +189,9 @@ def standard_scenario(
     duration : float, optional
         Override the scenario's duration [s].
     steady_wind : tuple of 3 float
-        Steady NED wind [m/s].
+        Steady NED wind [m/s]. The run starts from the trim in that air mass: air-relative trim, heading
+        crabbed so that the ground course is the commanded one, flight path over the ground as requested
+        (level by default; a vertical wind ``wd`` changes the air-relative flight-path angle).
     va, altitude, gamma : float, optional
         Start airspeed [m/s], altitude [m] and flight-path angle [rad]; default the aircraft's cruise
         condition (``ac.cruise``), level.
@@ -227,7 +229,7 @@ def start_reference(tp: TrimPoint, duration: float) -> tuple[tuple[float, float,
     """
     base = (tp.altitude, 0.0, tp.Va, 0.0)
     steps = []
-    hdot = tp.Va * math.sin(tp.gamma)
+    hdot = tp.Va * math.sin(tp.gamma) - float(tp.wind[2])  # over the ground: gamma is air-relative
     if hdot != 0.0:
         steps.append(Step(Ref.ALTITUDE, 0.0, hdot * duration, ramp=duration))
     if not math.isinf(tp.R):
@@ -302,24 +304,32 @@ def scenario_from_spec(
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be > 0 s, got {duration:g}")
     dur = spec.duration if duration is None else float(duration)
+    sw = spec.steady_wind if steady_wind is None else tuple(steady_wind)
     if start_trim is not None:
         if start_trim.aircraft != ac.name:
             raise ValueError(f"the start trim is of {start_trim.aircraft}, not of {ac.name}")
-        tp, note = start_trim, "given trim"
+        try:
+            tp = trim_in_wind(start_trim, ac, sw)
+        except TrimError as exc:
+            raise ScenarioFileError(src, "start", f"cannot start {ac.name} there: {exc}") from None
+        note = "given trim" if tp is start_trim else "given trim, re-trimmed in the steady wind"
     else:
         cr = ac.cruise
         Va = next(v for v in (start.Va, spec.start_va, cr.Va) if v is not None)
         alt = next(v for v in (start.altitude, spec.start_altitude, cr.altitude) if v is not None)
         gamma = next(v for v in (start.gamma, spec.start_gamma, 0.0) if v is not None)
         try:
-            tp = trim(ac, Va, gamma=gamma, altitude=alt)
+            if any(sw):  # in that air mass: the ground path of gamma, on course 0 (crabbed)
+                gamma_air = math.asin(max(-1.0, min(1.0, math.sin(gamma) + float(sw[2]) / Va)))
+                tp = trim(ac, Va, gamma=gamma_air, altitude=alt, wind=sw, course=0.0)
+            else:
+                tp = trim(ac, Va, gamma=gamma, altitude=alt)
         except TrimError as exc:
             raise ScenarioFileError(src, "start", f"cannot start {ac.name} there: {exc}") from None
         note = _start_note(ac, start, spec)
     base, ramps = start_reference(tp, dur)
     steps = ramps + tuple(Step(*st) for st in spec.steps(base, dur))
     level = spec.turbulence if wind is None else wind
-    sw = spec.steady_wind if steady_wind is None else tuple(steady_wind)
     wf = WindField.from_level(level, tp.altitude, steady_ned=sw, seed=seed)  # type: ignore[arg-type]
     return Scenario(name=spec.name, aircraft=ac, trim=tp, reference=Reference(base=base, steps=steps), wind=wf,
                     duration=dur, dt=spec.dt, seed=seed, actuator_lag=spec.actuator_lag,
@@ -342,7 +352,27 @@ def _start_note(ac: Aircraft, start: StartOverride, spec: ScenarioSpec) -> str:
     return ", ".join(parts)
 
 
+def trim_in_wind(tp: TrimPoint, ac: Aircraft,
+                 steady_ned: tuple[float, float, float] | NDArray[np.float64]) -> TrimPoint:
+    """The trim ``tp`` re-solved in a steady NED wind [m/s] (``tp`` itself if that is its wind already).
+
+    Same airspeed, turn radius, altitude and sideslip (air-relative) and the same ground climb rate (the
+    air-relative flight-path angle absorbs a change of the vertical wind); a wings-level trim keeps its
+    ground course and crabs into the wind. A turning trim in a horizontal wind raises
+    :class:`~fwctl.model.trim.TrimError` (no equilibrium).
+    """
+    w = np.asarray(steady_ned, dtype=float)
+    if np.array_equal(w, np.asarray(tp.wind, dtype=float)):
+        return tp
+    course = tp.course if math.isinf(tp.R) else None
+    climb = tp.Va * math.sin(tp.gamma) - float(tp.wind[2])  # ground climb rate [m/s]
+    gamma = math.asin(max(-1.0, min(1.0, (climb + float(w[2])) / tp.Va)))
+    return trim(ac, tp.Va, gamma, tp.R, tp.altitude, tp.beta, wind=w, course=course)
+
+
 def with_wind(sc: Scenario, level: str, steady_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Scenario:
-    """A copy of a scenario with another turbulence level and steady wind."""
+    """A copy of a scenario with another turbulence level and steady wind; it starts from the trim in that
+    steady wind (:func:`trim_in_wind`)."""
     alt = sc.trim.altitude
-    return replace(sc, wind=WindField.from_level(level, alt, steady_ned=steady_ned, seed=sc.seed))
+    return replace(sc, trim=trim_in_wind(sc.trim, sc.aircraft, steady_ned),
+                   wind=WindField.from_level(level, alt, steady_ned=steady_ned, seed=sc.seed))
