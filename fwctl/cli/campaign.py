@@ -19,6 +19,12 @@ def _add_compare(sub: Any) -> None:
     p.add_argument("--estimators", default="truth,ekf", help="comma-separated: truth, ekf")
     p.add_argument("--turbulence", default="none,light", help="comma-separated turbulence levels for the steps")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--workers", type=int, default=2,
+                   help="local Dask workers when no scheduler is given (default 2; 0: fly in this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of an existing Dask scheduler (default: a LocalCluster on this machine)")
+    p.add_argument("--duration", type=float, default=None, help="flight time of every run [s] (default: each "
+                   "scenario's)")  # fmt: skip
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true")
 
@@ -39,9 +45,15 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         estimators=names(args.estimators, ESTIMATORS, "estimator", "compare"),
         turbulence=names(args.turbulence, LEVELS, "wind level", "compare"),
         seed=args.seed,
+        duration=args.duration,
     )
+    if args.workers < 0:
+        raise CLIError("fwctl compare: --workers must be >= 0")
+    if args.duration is not None and not args.duration > 0:
+        raise CLIError("fwctl compare: --duration must be > 0 s")
     t0 = time.perf_counter()
-    records = run_comparison(cfg, args.out, progress=not args.no_progress)
+    records = run_comparison(cfg, args.out, progress=not args.no_progress, n_workers=args.workers,
+                             scheduler=args.scheduler)  # fmt: skip
     path = write_report(records, cfg, args.out, time.perf_counter() - t0)
     return {"report": str(path), "results": str(path.parent / "results.json"), "runs": len(records),
             "diverged": sum(r["diverged"] for r in records)}  # fmt: skip

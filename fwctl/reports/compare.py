@@ -8,15 +8,11 @@ import html
 import itertools
 import json
 import math
-import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fwctl.model.params import load_aircraft
-from fwctl.sim.runner import fly_scenario
-from fwctl.sim.scenario import SCENARIOS, standard_scenario
+from fwctl.sim.scenario import SCENARIOS
 
 __all__ = ["CompareConfig", "run_comparison", "write_report"]
 
@@ -39,6 +35,8 @@ class CompareConfig:
         Turbulence levels for the step scenarios (``gust-rejection`` always flies in moderate turbulence).
     seed : int
         Seed of turbulence and sensors.
+    duration : float, optional
+        Flight time of every run [s]; default each scenario's.
     """
 
     aircraft: tuple[str, ...] = ("aerosonde", "cessna172")
@@ -47,6 +45,7 @@ class CompareConfig:
     estimators: tuple[str, ...] = ("truth", "ekf")
     turbulence: tuple[str, ...] = ("none", "light")
     seed: int = 1
+    duration: float | None = None
 
 
 def _cases(cfg: CompareConfig) -> list[tuple[str, str, str, str, str]]:
@@ -58,46 +57,20 @@ def _cases(cfg: CompareConfig) -> list[tuple[str, str, str, str, str]]:
     return out
 
 
-def run_comparison(cfg: CompareConfig, out_dir: str | Path, progress: bool = True) -> list[dict[str, Any]]:
-    """Fly the comparison matrix, write figures, and return one record per run.
+def run_comparison(
+    cfg: CompareConfig, out_dir: str | Path, progress: bool = True, *, n_workers: int = 2,
+    scheduler: str | None = None,
+) -> list[dict[str, Any]]:
+    """Fly the comparison matrix, write figures, and return one record per run (in the matrix order).
 
-    A run that raises (e.g. a controller design failure) is recorded with its error; the others go on.
+    The runs are independent tasks on Dask (:mod:`fwctl.reports.compare_runs`): a ``LocalCluster`` of
+    ``n_workers`` processes, or the existing ``scheduler``; ``n_workers=0`` flies them in this process. A run
+    that raises (e.g. a controller design failure) is recorded with its error; the others go on.
     """
-    from tqdm import tqdm
+    from fwctl.reports.compare_runs import fly_comparison
 
-    from fwctl.plot import plot_runs
-
-    out = Path(out_dir)
-    (out / "figures").mkdir(parents=True, exist_ok=True)
-    cases = _cases(cfg)
-    aircraft = {name: load_aircraft(name) for name in cfg.aircraft}
-    records: list[dict[str, Any]] = []
-    groups: dict[tuple[str, str, str, str], list[Any]] = {}
-    bar = tqdm(cases, desc="compare", unit="run", file=sys.stderr, disable=not progress)
-    scen_cache: dict[tuple[str, str, str], Any] = {}
-    for ac_name, sc_name, est, wind, ctrl in bar:
-        bar.set_postfix_str(f"{ac_name} {sc_name} {ctrl} {est} {wind}")
-        key = (ac_name, sc_name, wind)
-        if key not in scen_cache:
-            scen_cache[key] = standard_scenario(sc_name, aircraft[ac_name], wind=wind, seed=cfg.seed)
-        sc = scen_cache[key]
-        t0 = time.perf_counter()
-        rec: dict[str, Any] = {"aircraft": ac_name, "scenario": sc_name, "controller": ctrl, "estimator": est,
-                               "wind": wind, "seed": cfg.seed}  # fmt: skip
-        try:
-            res = fly_scenario(sc, ctrl, est)
-        except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
-            rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={})
-        else:
-            s = res.summary()
-            rec.update(diverged=s["diverged"], reason=s["reason"], metrics=s["metrics"])
-            groups.setdefault((ac_name, sc_name, est, wind), []).append(res.trajectory)
-        rec["wall_time_s"] = time.perf_counter() - t0
-        records.append(rec)
-    for (ac_name, sc_name, est, wind), trajs in groups.items():
-        fig = out / "figures" / f"{ac_name}_{sc_name}_{est}_{wind}.png"
-        plot_runs(trajs, fig, title=f"{ac_name}: {sc_name} ({est} state, turbulence {wind})")
-    return records
+    return fly_comparison(_cases(cfg), out_dir, seed=cfg.seed, duration=cfg.duration, progress=progress,
+                          n_workers=n_workers, scheduler=scheduler)  # fmt: skip
 
 
 def _f(v: Any, scale: float = 1.0, digits: int = 3) -> str:

@@ -82,6 +82,7 @@ __all__ = [
     "execute_run",
     "load_results",
     "measure_throughput",
+    "open_client",
     "run_campaign",
     "summarize",
     "synthetic_task",
@@ -140,7 +141,13 @@ class CampaignSummary:
 
 
 @contextmanager
-def _open_client(scheduler: str | None, n_workers: int, threads_per_worker: int) -> Iterator[Any]:
+def open_client(scheduler: str | None, n_workers: int, threads_per_worker: int = 1) -> Iterator[Any]:
+    """A Dask client: on a fresh ``LocalCluster`` of ``n_workers`` processes (loopback, no dashboard) when
+    ``scheduler`` is None, else connected to that address (``tcp://host:port``) or scheduler file (``*.json``).
+
+    The local cluster is closed when the context exits. Used by :func:`run_campaign` and the comparison
+    report (:mod:`fwctl.reports.compare`).
+    """
     from distributed import Client, LocalCluster
 
     if scheduler is None:
@@ -402,7 +409,7 @@ def _execute(
     token = uuid.uuid4().hex[:8]  # keys unique per call, so campaigns sharing a scheduler never collide
     pending: dict[str, tuple[RunSpec, int]] = {}
     with (
-        _open_client(scheduler, n_workers, threads_per_worker) as client,
+        open_client(scheduler, n_workers, threads_per_worker) as client,
         ResultWriter(results_path) as writer,
         tqdm(
             total=len(specs),
@@ -496,7 +503,7 @@ def measure_throughput(
         if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ValueError(f"{name} must be an int >= 1, got {value!r}")
     token = uuid.uuid4().hex[:8]
-    with _open_client(None, n_workers, threads_per_worker) as client:
+    with open_client(None, n_workers, threads_per_worker) as client:
         client.wait_for_workers(n_workers, timeout=120)
         warm = [
             client.submit(execute_run, specs[0], task, key=f"warmup-{token}-{i}", workers=[addr], pure=False)

@@ -7,6 +7,9 @@ step with the new positions, and returns the next observation (states, airspeed,
 state derivative (for the accelerometers) and an envelope flag (non-finite state, ground, low airspeed,
 alpha, bank, pitch beyond the thresholds given as parameters). It is evaluated through CasADi's buffer
 interface on two alternating record vectors (:data:`REC`), so a step costs one call and no allocation.
+The step is compiled to a C library cached on disk by content (:func:`fwctl.estimation.compile.compile_functions`,
+as the EKF), so a new process (a Dask worker, the CLI) loads it instead of compiling it; without a C compiler
+CasADi's JIT or, failing that, its interpreter evaluates the same function.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.estimation.compile import CompileError, compile_functions
 from fwctl.model.dynamics import Model, jit_available, jit_options, outputs, rk4_expr
 from fwctl.model.frames import CASADI
 from fwctl.model.params import Aircraft
@@ -166,8 +170,13 @@ def _plant_function(model: Model) -> ca.Function:
         xn = rk4_expr(model.f, x, u, w, dt)
         y = _obs_expr(model, xn, w1)
         out = ca.vertcat(xn, y, model.f(xn, u, w1), _envelope_expr(y, env), u, cmd)
-        opts = jit_options() if jit_available() else {}
-        cache[key] = ca.Function("plant_step", [rec, cmd, ww, p], [out], opts)
+        fn = ca.Function("plant_step", [rec, cmd, ww, p], [out])
+        try:  # a C library cached on disk by content (a new process loads it in milliseconds)
+            fn = compile_functions([fn])[0]
+        except CompileError:
+            if jit_available():
+                fn = ca.Function("plant_step", [rec, cmd, ww, p], [out], jit_options())
+        cache[key] = fn
     return cache[key]
 
 

@@ -1,0 +1,252 @@
+"""How the comparison's runs are flown: independent tasks on Dask, on the engine of the Monte-Carlo campaigns.
+
+Every run of the matrix (aircraft x scenario x estimator x turbulence x controller) is one task,
+:func:`fly_case`, a pure function of its case and seed; every figure (one per aircraft, scenario, estimator and
+turbulence, the controllers on the same axes) is one more task that takes the runs' results where they are
+and returns the PNG, which the client writes (so a remote cluster needs no shared file system).
+:func:`fly_comparison` submits them to a ``LocalCluster`` of ``n_workers`` processes (the default) or to an
+existing scheduler (``scheduler="tcp://host:port"``), with the campaign's progress bar, and returns the records
+in the order of the cases, so the report is the same whatever order the runs finished in. ``n_workers=0``
+flies everything in this process, one run after another (the serial reference: the records are bit-identical,
+apart from the timing fields ``wall_time_s`` and ``compute_time_*``).
+
+The aircraft, the scenarios and the EKF's compiled functions are cached per process (``functools.lru_cache``
+here and in :func:`fwctl.estimation.ekf_model.fused_steps`), so a worker builds or loads each aircraft's filter
+once, not once per run. Before the first EKF run of an aircraft, one task per aircraft
+(:func:`warm_estimator`) builds that filter (or loads it from the disk cache): two workers never compile the
+same filter at the same time, and the truth runs go on meanwhile.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import time
+import uuid
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from fwctl.model.params import Aircraft, load_aircraft
+from fwctl.sim.harness import Trajectory
+from fwctl.sim.runner import fly_scenario
+from fwctl.sim.scenario import Scenario, standard_scenario
+
+__all__ = ["Case", "fly_case", "fly_comparison", "plot_group", "render_group", "warm_estimator", "TIMING_FIELDS"]
+
+#: One run of the matrix: (aircraft, scenario, estimator, turbulence, controller).
+Case = tuple[str, str, str, str, str]
+
+#: Record and metric fields that are wall-clock measurements (they differ between any two runs).
+TIMING_FIELDS = ("wall_time_s", "compute_time_median_s", "compute_time_p99_s")
+
+
+@functools.lru_cache(maxsize=8)
+def _aircraft(name: str) -> Aircraft:
+    return load_aircraft(name)
+
+
+@functools.lru_cache(maxsize=128)
+def _scenario(aircraft: str, scenario: str, wind: str, seed: int, duration: float | None) -> Scenario:
+    return standard_scenario(scenario, _aircraft(aircraft), wind=wind, seed=seed, duration=duration)
+
+
+def fly_case(case: Case, seed: int, duration: float | None = None) -> tuple[dict[str, Any], Trajectory | None]:
+    """Fly one run of the comparison.
+
+    Parameters
+    ----------
+    case : Case
+        (aircraft name or path, scenario, estimator, turbulence level, controller).
+    seed : int
+        Seed of the turbulence and the sensors.
+    duration : float, optional
+        Flight time [s]; default the scenario's.
+
+    Returns
+    -------
+    (dict, Trajectory or None)
+        The run's record (names, ``diverged``, ``reason``, ``metrics``, ``wall_time_s`` [s]; ``error`` if the
+        run raised, e.g. a controller design failure, which is recorded, not raised) and its trajectory
+        (None after an error).
+    """
+    ac_name, sc_name, est, wind, ctrl = case
+    t0 = time.perf_counter()
+    rec: dict[str, Any] = {"aircraft": ac_name, "scenario": sc_name, "controller": ctrl, "estimator": est,
+                           "wind": wind, "seed": seed}  # fmt: skip
+    traj = None
+    try:
+        res = fly_scenario(_scenario(ac_name, sc_name, wind, seed, duration), ctrl, est)
+    except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
+        rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={})
+    else:
+        s = res.summary()
+        rec.update(diverged=s["diverged"], reason=s["reason"], metrics=s["metrics"])
+        traj = res.trajectory
+    rec["wall_time_s"] = time.perf_counter() - t0
+    return rec, traj
+
+
+def warm_estimator(aircraft: str) -> float:
+    """Build (or load from the disk cache) the EKF of an aircraft in this process; returns the time taken [s]."""
+    from fwctl.sim.estimator import make_estimator
+
+    t0 = time.perf_counter()
+    ac = _aircraft(aircraft)
+    make_estimator(ac, standard_scenario("altitude-step", ac))
+    return time.perf_counter() - t0
+
+
+def plot_group(path: str | Path, title: str, *runs: tuple[dict[str, Any], Trajectory | None]) -> str | None:
+    """The figure of one group of runs (their trajectories on the same axes); None if none of them flew."""
+    from fwctl.plot import plot_runs
+
+    trajs = [tr for _, tr in runs if tr is not None]
+    if not trajs:
+        return None
+    return str(plot_runs(trajs, path, title=title))
+
+
+def render_group(title: str, *runs: tuple[dict[str, Any], Trajectory | None]) -> bytes | None:
+    """:func:`plot_group` on a worker: the PNG's bytes (the client writes the file, wherever the worker runs)."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="fwctl-compare-") as tmp:
+        path = plot_group(Path(tmp) / "figure.png", title, *runs)
+        return None if path is None else Path(path).read_bytes()
+
+
+def _groups(cases: Sequence[Case]) -> dict[tuple[str, str, str, str], list[int]]:
+    groups: dict[tuple[str, str, str, str], list[int]] = {}
+    for i, (ac, sc, est, wind, _) in enumerate(cases):
+        groups.setdefault((ac, sc, est, wind), []).append(i)
+    return groups
+
+
+def _figure(out: Path, key: tuple[str, str, str, str]) -> tuple[Path, str]:
+    ac, sc, est, wind = key
+    return out / "figures" / f"{ac}_{sc}_{est}_{wind}.png", f"{ac}: {sc} ({est} state, turbulence {wind})"
+
+
+def fly_comparison(
+    cases: Sequence[Case],
+    out_dir: str | Path,
+    *,
+    seed: int,
+    duration: float | None = None,
+    progress: bool = True,
+    n_workers: int = 2,
+    scheduler: str | None = None,
+) -> list[dict[str, Any]]:
+    """Fly every case, write one figure per group, and return the records in the order of ``cases``.
+
+    Parameters
+    ----------
+    cases : sequence of Case
+        The runs.
+    out_dir : path-like
+        Folder of the report; figures go to ``out_dir/figures``.
+    seed : int
+        Seed of every run's turbulence and sensors.
+    duration : float, optional
+        Flight time of every run [s]; default each scenario's.
+    progress : bool
+        Show the progress bar (tqdm, on stderr).
+    n_workers : int
+        Worker processes of the local cluster; 0 flies the runs in this process, one after another.
+        Ignored with ``scheduler``.
+    scheduler : str, optional
+        Address (or ``*.json`` scheduler file) of an existing Dask scheduler.
+
+    Returns
+    -------
+    list of dict
+        One record per case (see :func:`fly_case`).
+
+    Raises
+    ------
+    ValueError
+        On a bad worker count.
+    """
+    from tqdm import tqdm
+
+    if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 0:
+        raise ValueError(f"n_workers must be an int >= 0, got {n_workers!r}")
+    out = Path(out_dir)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    groups = _groups(cases)
+    bar = tqdm(total=len(cases), desc="compare", unit="run", file=sys.stderr, disable=not progress,
+               dynamic_ncols=True)  # fmt: skip
+    with bar:
+        if n_workers == 0 and scheduler is None:
+            results = []
+            for case in cases:
+                bar.set_postfix_str(" ".join(case), refresh=False)
+                results.append(fly_case(case, seed, duration))
+                bar.update(1)
+            for key, idx in groups.items():
+                plot_group(*_figure(out, key), *(results[i] for i in idx))
+            return [rec for rec, _ in results]
+        return _fly_on_dask(cases, groups, out, seed, duration, bar, n_workers, scheduler)
+
+
+def _fly_on_dask(
+    cases: Sequence[Case],
+    groups: dict[tuple[str, str, str, str], list[int]],
+    out: Path,
+    seed: int,
+    duration: float | None,
+    bar: Any,
+    n_workers: int,
+    scheduler: str | None,
+) -> list[dict[str, Any]]:
+    from distributed import as_completed
+
+    from fwctl.sim.campaign import open_client
+
+    token = uuid.uuid4().hex[:8]  # keys unique per call: comparisons sharing a scheduler never collide
+    records: list[dict[str, Any] | None] = [None] * len(cases)
+    runs: dict[str, int] = {}  # future key -> case index
+    futures: dict[int, Any] = {}  # case index -> future, kept until its group's figure is submitted
+    left = {key: len(idx) for key, idx in groups.items()}
+    group_of = {i: key for key, idx in groups.items() for i in idx}
+    with open_client(scheduler, max(n_workers, 1)) as client:
+
+        def submit(idx: Sequence[int]) -> list[Any]:
+            futs = client.map(fly_case, [cases[i] for i in idx], seed=seed, duration=duration, pure=False,
+                              key=[f"fwctl_compare-{token}-{i}" for i in idx])  # fmt: skip
+            for i, f in zip(idx, futs, strict=True):
+                runs[f.key] = i
+                futures[i] = f
+            return futs
+
+        ekf_aircraft = sorted({c[0] for c in cases if c[2] == "ekf"})
+        held = {a: [i for i, c in enumerate(cases) if c[2] == "ekf" and c[0] == a] for a in ekf_aircraft}
+        warm = {client.submit(warm_estimator, a, pure=False, key=f"fwctl_compare-{token}-warm-{a}"): a
+                for a in ekf_aircraft}  # fmt: skip
+        first = [i for i, c in enumerate(cases) if c[2] != "ekf"]
+        plots = []
+        n_err = 0
+        pending = as_completed([*warm, *submit(first)], loop=client.loop, with_results=False)
+        for fut in pending:
+            if fut in warm:  # the filter is built (a failure here shows again, recorded, in each EKF run)
+                pending.update(submit(held.pop(warm.pop(fut))))
+                fut.release()
+                continue
+            i = runs.pop(fut.key)
+            rec, _ = fut.result()
+            records[i] = rec
+            bar.update(1)
+            if "error" in rec:
+                n_err += 1
+                bar.set_postfix(errors=n_err, refresh=False)
+            key = group_of[i]
+            left[key] -= 1
+            if left[key] == 0:  # the figure takes the trajectories from the workers that hold them
+                path, title = _figure(out, key)
+                plots.append((path, client.submit(render_group, title, *(futures.pop(j) for j in groups[key]),
+                                                  pure=False, key=f"fwctl_compare-{token}-plot-{len(plots)}")))
+        for path, png in zip([p for p, _ in plots], client.gather([f for _, f in plots]), strict=True):
+            if png is not None:
+                path.write_bytes(png)
+    return [r for r in records if r is not None]

@@ -1,0 +1,41 @@
+"""The comparison on Dask: the same records and figures as flying the runs one after another in this process."""
+
+from __future__ import annotations
+
+import pytest
+
+from fwctl.cli import main
+from fwctl.reports.compare import CompareConfig, run_comparison
+from fwctl.reports.compare_runs import TIMING_FIELDS
+
+
+def _without_timing(rec: dict) -> dict:
+    out = {k: v for k, v in rec.items() if k not in TIMING_FIELDS}
+    out["metrics"] = {k: v for k, v in rec["metrics"].items() if k not in TIMING_FIELDS}
+    return out
+
+
+def test_dask_comparison_is_bit_identical_to_the_serial_one(tmp_path):
+    """Two local workers (EKF runs behind the per-aircraft warm-up task) give records equal to the last bit
+    (timing fields aside) and byte-identical figures, in the matrix order."""
+    cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid", "lqr"), scenarios=("course-step",),
+                        estimators=("truth", "ekf"), turbulence=("light",), duration=4.0)  # fmt: skip
+    serial = run_comparison(cfg, tmp_path / "serial", progress=False, n_workers=0)
+    dask = run_comparison(cfg, tmp_path / "dask", progress=False, n_workers=2)
+    assert [(r["controller"], r["estimator"]) for r in dask] == [("pid", "truth"), ("lqr", "truth"),
+                                                                 ("pid", "ekf"), ("lqr", "ekf")]
+    assert "error" not in serial[0] and serial[0]["metrics"]["course"]
+    assert [_without_timing(r) for r in dask] == [_without_timing(r) for r in serial]
+    figs = sorted(p.name for p in (tmp_path / "serial" / "figures").iterdir())
+    assert figs == ["aerosonde_course-step_ekf_light.png", "aerosonde_course-step_truth_light.png"]
+    for name in figs:
+        png = (tmp_path / "serial" / "figures" / name).read_bytes()
+        assert (tmp_path / "dask" / "figures" / name).read_bytes() == png
+
+
+def test_compare_cli_rejects_a_bad_worker_count(capsys):
+    assert main(["compare", "--workers", "-1", "--aircraft", "aerosonde"]) == 2
+    assert "--workers must be >= 0" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="n_workers"):
+        run_comparison(CompareConfig(aircraft=("aerosonde",)), "/nonexistent-never-written", progress=False,
+                       n_workers=-1)
