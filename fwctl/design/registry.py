@@ -1,8 +1,9 @@
 """Build any of the toolkit's controllers for an aircraft at a trim, by name.
 
 ``pid`` (successive loop closure on the seed 002 transfer functions, 100 Hz), ``lqr`` (discrete LQR with
-integral action, 50 Hz), ``mpc`` (linear MPC on OSQP, full coupled model, 20 Hz) and ``mpc-cvxpy`` (the same
-problem in cvxpy).
+integral action, 50 Hz), ``mpc`` (linear MPC on OSQP, full coupled model, 20 Hz), ``mpc-cvxpy`` (the same
+problem in cvxpy), ``nmpc`` (nonlinear MPC on the 6-DOF model by real-time iteration on OSQP, 20 Hz, N = 20)
+and ``nmpc-ipopt`` (the same nonlinear problem solved to convergence by IPOPT each sample).
 """
 
 from __future__ import annotations
@@ -16,12 +17,15 @@ from fwctl.model.linearize import LinearModel, linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimPoint
 
-__all__ = ["CONTROLLERS", "make_controller", "actuator_limits"]
+__all__ = ["CONTROLLERS", "DEFAULT_DT", "DEFAULT_N", "make_controller", "actuator_limits", "nmpc_settings"]
 
-CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy")
+CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy", "nmpc", "nmpc-ipopt")
 
 #: Default sample periods [s].
-DEFAULT_DT = {"pid": 0.01, "lqr": 0.02, "mpc": 0.05, "mpc-cvxpy": 0.05}
+DEFAULT_DT = {"pid": 0.01, "lqr": 0.02, "mpc": 0.05, "mpc-cvxpy": 0.05, "nmpc": 0.05, "nmpc-ipopt": 0.05}
+
+#: Default horizons [samples] of the predictive controllers.
+DEFAULT_N = {"mpc": 30, "mpc-cvxpy": 30, "nmpc": 20, "nmpc-ipopt": 20}
 
 
 def actuator_limits(ac: Aircraft) -> Any:
@@ -41,6 +45,15 @@ def _mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str)
                        limits=actuator_limits(ac), soft=soft)  # fmt: skip
 
 
+def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
+    """The NMPC's settings: weights, limits, soft envelope and error clip of the linear MPC's settings."""
+    from fwctl.design.nmpc_problem import NMPCSettings
+
+    ms = _mpc_settings(ac, lin, dt, N, "full")
+    return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=ms.soft,
+                        error_limits=ms.error_limits, osqp=ms.osqp)  # fmt: skip
+
+
 def make_controller(
     name: str,
     ac: Aircraft,
@@ -49,7 +62,7 @@ def make_controller(
     model: Model | None = None,
     lin: LinearModel | None = None,
     dt: float | None = None,
-    N: int = 30,
+    N: int | None = None,
     mpc_model: str = "full",
 ) -> Controller:
     """A controller designed for ``ac`` at trim ``tp``.
@@ -66,8 +79,8 @@ def make_controller(
         A model / linearization to reuse.
     dt : float, optional
         Sample period [s]; default per controller (:data:`DEFAULT_DT`).
-    N : int
-        MPC horizon.
+    N : int, optional
+        Horizon of the predictive controllers; default per controller (:data:`DEFAULT_N`).
     mpc_model : str
         MPC prediction model: ``"full"``, ``"lon"`` or ``"lat"``.
 
@@ -91,6 +104,18 @@ def make_controller(
 
         w = BrysonWeights.for_airspeed(tp.Va)
         return LQRController(design_lqr(lin, dt=dt, weights=w, limits=actuator_limits(ac)))
+    N = DEFAULT_N[name] if N is None else N
+    if name in ("nmpc", "nmpc-ipopt"):
+        if mpc_model != "full":
+            raise ValueError(f"{name} predicts with the full model; mpc_model must be 'full', got {mpc_model!r}")
+        nst = nmpc_settings(ac, lin, dt, N)
+        if name == "nmpc":
+            from fwctl.design.nmpc import NMPCController
+
+            return NMPCController(model or Model(ac), lin, tp, nst)
+        from fwctl.design.nmpc_ipopt import IpoptNMPCController
+
+        return IpoptNMPCController(model or Model(ac), lin, tp, nst)
     settings = _mpc_settings(ac, lin, dt, N, mpc_model)
     if name == "mpc":
         from fwctl.design.mpc import MPCController

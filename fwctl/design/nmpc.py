@@ -1,0 +1,561 @@
+"""Nonlinear MPC by real-time iteration (SQP-RTI): one Gauss-Newton SQP step per sample on OSQP.
+
+The problem (multiple shooting on the one 6-DOF model, cost, constraints, integral states) is defined in
+:mod:`fwctl.design.nmpc_problem`. Each sample is split in two phases:
+
+Preparation (after the input is sent, before the next state arrives)
+    One compiled CasADi call (``Function.map`` over the N shooting nodes plus the terminal node,
+    JIT-compiled when a C compiler is available) returns, at the shifted previous solution, the
+    successor states, the dynamics Jacobians, the Gauss-Newton Hessian blocks and gradients, the
+    reference sensitivities and the linearized soft constraints. Their nonzeros are scattered into the
+    QP's fixed sparsity pattern (built once: the CSC positions of every entry are computed at setup)
+    and OSQP's matrices are updated in place (``update(Px=..., Ax=...)``, which refactorizes the KKT
+    matrix).
+Feedback (when the state arrives)
+    The measured state enters the initial-value rows; the change of the (clipped) reference and of
+    the input target since the preparation is applied exactly (the cost and the integrator dynamics
+    are affine in them); OSQP solves, warm-started from the previous primal / dual solution shifted
+    one stage (the QP is in deviations from the shifted trajectory, so the primal guess is the gap of
+    the initial state). The first input of the updated plan is applied, and the plan is shifted for
+    the next preparation.
+
+Fallback (as the linear MPC's, :class:`fwctl.design.mpc.PlanFallback`): a QP that OSQP does not solve
+(or a non-finite linearization) never raises; the controller applies the remainder of the last good
+plan, then the LQR law of the linear MPC's augmented model at the design trim, and counts every such
+step in ``stats()["fallbacks"]``. After a failed preparation the trajectory is re-initialized at the
+measured state.
+
+Compiled functions are cached per process and per problem (aircraft, trim, horizon, weights), so a
+comparison or a Monte-Carlo worker compiles once per aircraft (about 8-10 s with gcc -O2 here).
+Controllers pickle by their design inputs and rebuild (from the cache) when unpickled.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from numpy.typing import NDArray
+
+from fwctl.design.linear_common import checked_step_inputs, conditional_integrate, state_deviation, tracking_errors
+from fwctl.design.lqr import saturate
+from fwctl.design.mpc import PlanFallback
+from fwctl.design.mpc_qp import MPCPlan
+from fwctl.design.nmpc_problem import NMPCProblem, NMPCSettings, NP, NP_AFF, stage_param, wind_from_observation
+from fwctl.model.dynamics import Model, jit_available, jit_options
+from fwctl.model.frames import wrap_pi
+from fwctl.model.state import Obs, X
+from fwctl.model.trim import TrimPoint
+
+__all__ = ["RTISolver", "NMPCController", "NMPCSettings"]
+
+FloatArray = NDArray[np.float64]
+_INF = 1e30
+_SOLVED, _SOLVED_INACCURATE = 1, 2
+_PA = slice(NP - NP_AFF, NP)
+_CACHE: dict[str, Any] = {}
+
+
+def problem_key(model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings) -> str:
+    """Content hash of everything the compiled functions depend on (aircraft, trim, linearization, settings)."""
+    h = hashlib.sha256()
+    h.update(repr(model.aircraft).encode())
+    h.update(repr(model.opts).encode())
+    h.update(repr(settings).encode())
+    for a in (tp.x, tp.u, lin.A, lin.B, lin.C, lin.D):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+def _prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
+    """``(Z (nz, N+1), U (nu, N), p (NP)) -> stage outputs (mapped) + terminal outputs`` (one call)."""
+    N = prob.N
+    Z, U, P = ca.MX.sym("Z", prob.nz, N + 1), ca.MX.sym("U", prob.nu, N), ca.MX.sym("p", NP)
+    st = prob.stage_lin.map(N)(Z[:, :N], U, ca.repmat(P, 1, N))
+    te = prob.term_lin(Z[:, N], P)
+    return ca.Function("nmpc_prep", [Z, U, P], list(st) + list(te), jit_options() if jit else {})
+
+
+def _assemble(rows: list[NDArray], cols: list[NDArray], shape: tuple[int, int]) -> tuple[sp.csc_matrix, NDArray]:
+    """CSC pattern of the given (row, col) entries and, per entry, its position in ``data``."""
+    r = np.concatenate(rows).astype(np.int64)
+    c = np.concatenate(cols).astype(np.int64)
+    tags = np.arange(1, r.size + 1, dtype=float)
+    M = sp.coo_matrix((tags, (r, c)), shape=shape).tocsc()
+    M.sort_indices()
+    if M.nnz != r.size:
+        raise RuntimeError("internal error: duplicate QP entries")
+    pos = np.empty(r.size, dtype=np.int64)
+    pos[M.data.astype(np.int64) - 1] = np.arange(M.nnz)
+    return M, pos
+
+
+@dataclass
+class _Layout:
+    """Index ranges of the QP variables and constraints."""
+
+    N: int
+    nz: int
+    nu: int
+    ns: int
+
+    def __post_init__(self) -> None:
+        N, nz, nu, ns = self.N, self.nz, self.nu, self.ns
+        self.iu = (N + 1) * nz
+        self.is_ = self.iu + N * nu
+        self.n = self.is_ + N * ns
+        self.ieq, self.iin = 0, (N + 1) * nz
+        self.irate = self.iin + N * nu
+        self.ish = self.irate + N * nu
+        self.isl = self.ish + N * ns
+        self.iss = self.isl + N * ns
+        self.m = self.iss + N * ns
+
+
+def _shift(start: int, nstage: int, width: int) -> NDArray[np.intp]:
+    src = np.minimum(np.arange(nstage) + 1, nstage - 1)
+    return (start + src[:, None] * width + np.arange(width)[None, :]).ravel()
+
+
+class RTISolver(PlanFallback):
+    """SQP-RTI on OSQP for one :class:`~fwctl.design.nmpc_problem.NMPCProblem`.
+
+    Parameters
+    ----------
+    prob : NMPCProblem
+        The problem.
+    prep : casadi.Function
+        The (compiled) preparation function of :func:`_prep_function`.
+
+    Attributes
+    ----------
+    last_info : dict
+        ``status``, ``iter``, ``prep_time``, ``feedback_time`` [s], ``fallback`` (bool), ``fallback_kind``.
+    prep_times, feedback_times : list of float
+        Wall time of every preparation / feedback phase [s].
+    """
+
+    def __init__(self, prob: NMPCProblem, prep: ca.Function) -> None:
+        self.prob = prob
+        self.settings = prob.settings
+        self.N = prob.N
+        self.aug = prob.aug
+        L = self.lay = _Layout(prob.N, prob.nz, prob.nu, prob.ns)
+        N, nz, nu, ns = L.N, L.nz, L.nu, L.ns
+        u0 = self.aug.u0
+        self.lo_u, self.hi_u, self.rate_step = prob.u_min - u0, prob.u_max - u0, prob.rate_step
+        # --- compiled preparation function through the buffer interface
+        self._fn = prep
+        self._buf, self._eval = prep.buffer()
+        self._Z = np.zeros(nz * (N + 1))
+        self._U = np.zeros(nu * N)
+        self._p = np.zeros(NP)
+        for i, a in enumerate((self._Z, self._U, self._p)):
+            self._buf.set_arg(i, memoryview(a))
+        self._out = [np.zeros(prep.nnz_out(i)) for i in range(prep.n_out())]
+        for i, a in enumerate(self._out):
+            self._buf.set_res(i, memoryview(a))
+        self.Zb = self._Z.reshape(N + 1, nz)  # row k = shooting state k (column-major (nz, N+1))
+        self.Ub = self._U.reshape(N, nu)
+        self._build_qp()
+        self._init_fallback()
+        self.prep_times: list[float] = []
+        self.feedback_times: list[float] = []
+        self.last_info: dict[str, Any] = {}
+        self._ready = False
+
+    # -- QP pattern -------------------------------------------------------------------------------------
+    def _build_qp(self) -> None:
+        prob, L = self.prob, self.lay
+        N, nz, nu, ns = L.N, L.nz, L.nu, L.ns
+        st = self.settings
+        k_ = np.arange(N)
+        # P: Gauss-Newton blocks (dynamic), input block and slack diagonal (constant)
+        hr, hc = (np.array(v) for v in prob.sp_H.get_triplet())
+        Pr = [((np.arange(N + 1) * nz)[:, None] + hr[None, :]).ravel(),
+              ((np.arange(N + 1) * nz)[:, None] + hc[None, :]).ravel()]
+        D = sp.eye(N) - sp.eye(N, k=-1)
+        Pu = sp.triu(sp.kron(sp.eye(N), sp.diags(prob.R)) + sp.kron(D.T @ D, sp.diags(prob.Rd))).tocoo()
+        Prow = [Pr[0], L.iu + Pu.row, L.is_ + np.arange(N * ns)]
+        Pcol = [Pr[1], L.iu + Pu.col, L.is_ + np.arange(N * ns)]
+        self.P, pos = _assemble(Prow, Pcol, (L.n, L.n))
+        nH = Pr[0].size
+        self._P_dyn = pos[:nH]
+        self.P.data[pos[nH: nH + Pu.nnz]] = Pu.data
+        self.P.data[pos[nH + Pu.nnz:]] = st.soft.weight_l2
+        self._P_val = self.P.data.copy()
+        # A: dynamics (A_k, B_k dynamic; -I constant), input bounds, rates, soft rows, slack rows
+        ar, ac = (np.array(v) for v in prob.sp_A.get_triplet())
+        br, bc = (np.array(v) for v in prob.sp_B.get_triplet())
+        gr, gc = (np.array(v) for v in prob.sp_S.get_triplet())
+        eye_z = np.arange((N + 1) * nz)
+        rows: list[NDArray] = [
+            (L.ieq + ((k_ + 1) * nz)[:, None] + ar[None, :]).ravel(),
+            (L.ieq + ((k_ + 1) * nz)[:, None] + br[None, :]).ravel(),
+            L.ieq + eye_z,
+            L.iin + np.arange(N * nu),
+            L.irate + np.arange(N * nu),
+            L.irate + np.arange(nu, N * nu),
+        ]
+        cols: list[NDArray] = [
+            ((k_ * nz)[:, None] + ac[None, :]).ravel(),
+            (L.iu + (k_ * nu)[:, None] + bc[None, :]).ravel(),
+            eye_z,
+            L.iu + np.arange(N * nu),
+            L.iu + np.arange(N * nu),
+            L.iu + np.arange(N * nu - nu),
+        ]
+        vals: list[Any] = [None, None, -1.0, 1.0, 1.0, -1.0]
+        # soft rows on z_1 .. z_N: G z -+ s
+        for base, sgn in ((L.ish, -1.0), (L.isl, 1.0)):
+            rows.append((base + (k_ * ns)[:, None] + gr[None, :]).ravel())
+            cols.append((((k_ + 1) * nz)[:, None] + gc[None, :]).ravel())
+            vals.append(None)
+            rows.append(base + np.arange(N * ns))
+            cols.append(L.is_ + np.arange(N * ns))
+            vals.append(sgn)
+        rows.append(L.iss + np.arange(N * ns))
+        cols.append(L.is_ + np.arange(N * ns))
+        vals.append(1.0)
+        self.A, pos = _assemble(rows, cols, (L.m, L.n))
+        off = np.cumsum([0] + [r.size for r in rows])
+        self._A_dyn = {name: pos[off[i]: off[i + 1]] for i, name in ((0, "A"), (1, "B"), (6, "Gh"), (8, "Gl"))}
+        for i, v in enumerate(vals):
+            if v is not None:
+                self.A.data[pos[off[i]: off[i + 1]]] = v
+        self._A_val = self.A.data.copy()
+        # constant parts of the vectors
+        self._q = np.zeros(L.n)
+        self._q[L.is_:] = st.soft.weight_l1
+        self._l = np.zeros(L.m)
+        self._u = np.zeros(L.m)
+        self._l[L.ish: L.isl], self._u[L.isl: L.iss] = -_INF, _INF
+        self._l[L.iss:], self._u[L.iss:] = 0.0, _INF
+        s_lo = np.array([-st.soft.phi_max, st.soft.alpha_min])
+        s_hi = np.array([st.soft.phi_max, st.soft.alpha_max])
+        self._s_lo, self._s_hi = s_lo, s_hi
+        mg = st.osqp.bound_margin
+        self._mg = mg
+        self._rs = prob.rate_step - mg
+        if np.any(prob.u_max - prob.u_min <= 2 * mg) or np.any(self._rs <= 0.0):
+            raise ValueError("OSQPSettings.bound_margin is too large for the actuator limits")
+        # dF/dp (constant: -dt on the integrator rows), for the reference update in the feedback phase
+        self._dF_dpa = prob.dF_dpa
+        self._Dd = D
+        self.shift_y = np.concatenate([_shift(L.ieq, N + 1, nz), _shift(L.iin, N, nu), _shift(L.irate, N, nu),
+                                       _shift(L.ish, N, ns), _shift(L.isl, N, ns), _shift(L.iss, N, ns)])
+        self._prob: Any = None  # set up at the first preparation, so that OSQP scales real data
+        self._y = np.zeros(L.m)
+        self._s_bar = np.zeros((N, ns))
+
+    # -- runtime ----------------------------------------------------------------------------------------
+    def reset(self, z_init: FloatArray, u_init: FloatArray) -> None:
+        """Start from a constant trajectory at ``z_init`` (nz,) with inputs ``u_init`` (nu,) (absolute)."""
+        if self.settings.osqp.adaptive_rho and self._prob is not None:
+            self._prob.update_settings(rho=float(self.settings.osqp.rho))
+        self.Zb[:] = z_init
+        self.Ub[:] = u_init
+        self._s_bar[:] = 0.0
+        self._y[:] = 0.0
+        self._ready = False
+        self._init_fallback()
+        self.prep_times = []
+        self.feedback_times = []
+        self.last_info = {}
+
+    def prepare(self, p: FloatArray, u_ss: FloatArray, u_prev: FloatArray) -> bool:
+        """Linearize at the current (shifted) trajectory and update the QP; False on a non-finite result.
+
+        Parameters
+        ----------
+        p : ndarray, shape (NP,)
+            Stage parameters (wind, references, targets) expected at the next sample.
+        u_ss : ndarray, shape (nu,)
+            Input target [rad, -].
+        u_prev : ndarray, shape (nu,)
+            The input being applied now (anchor of the first rate constraint).
+        """
+        t0 = time.perf_counter()
+        L, prob = self.lay, self.prob
+        N, nz, nu, ns = L.N, L.nz, L.nu, L.ns
+        self._p[:] = p
+        self._eval()
+        F, Ja, Jb, H, g, Gp, soft, Gs, HN, gN, GpN, softN, GsN = self._out
+        ok = bool(np.isfinite(F).all() and np.isfinite(H).all() and np.isfinite(Ja).all()
+                  and np.isfinite(HN).all() and np.isfinite(Gs).all() and np.isfinite(GsN).all())
+        self._ready = ok
+        if not ok:
+            self.prep_times.append(time.perf_counter() - t0)
+            return False
+        Pd = self._P_val
+        Pd[self._P_dyn] = np.concatenate([H, HN])
+        Ad = self._A_val
+        Ad[self._A_dyn["A"]] = Ja
+        Ad[self._A_dyn["B"]] = Jb
+        gs_all = np.concatenate([Gs[prob.sp_S.nnz():], GsN])  # soft rows of z_1 .. z_N
+        Ad[self._A_dyn["Gh"]] = gs_all
+        Ad[self._A_dyn["Gl"]] = gs_all
+        q, lo, hi = self._q, self._l, self._u
+        q[: N * nz] = g
+        q[N * nz: L.iu] = gN
+        Ub = self.Ub
+        du = Ub - u_ss
+        rate = np.empty_like(Ub)
+        rate[0] = Ub[0] - u_prev
+        rate[1:] = Ub[1:] - Ub[:-1]
+        gr = rate * prob.Rd
+        gu = du * prob.R + gr
+        gu[:-1] -= gr[1:]
+        q[L.iu: L.is_] = gu.ravel()
+        Zb = self.Zb
+        defect = F.reshape(N, nz) - Zb[1:]
+        lo[nz: L.iin] = hi[nz: L.iin] = -defect.ravel()
+        lo[L.iin: L.irate] = (prob.u_min + self._mg - Ub).ravel()
+        hi[L.iin: L.irate] = (prob.u_max - self._mg - Ub).ravel()
+        lo[L.irate: L.ish] = (-self._rs - rate).ravel()
+        hi[L.irate: L.ish] = (self._rs - rate).ravel()
+        sv = np.vstack([soft.reshape(N, ns)[1:], softN[None, :]])
+        hi[L.ish: L.isl] = (self._s_hi - sv).ravel()
+        lo[L.isl: L.iss] = (self._s_lo - sv).ravel()
+        self._Gp = np.concatenate([Gp, GpN]).reshape(N + 1, NP_AFF, nz)
+        self._p_prep = p.copy()
+        self._uss_prep = u_ss.copy()
+        try:
+            if self._prob is None:
+                self.P.data[:] = Pd
+                self.A.data[:] = Ad
+                self._prob = osqp.OSQP()
+                self._prob.setup(self.P, q, self.A, lo, hi, **self.settings.osqp.as_kwargs())
+            else:
+                self._prob.update(Px=Pd, Ax=Ad)
+        except ValueError:
+            self._ready = False
+        self.prep_times.append(time.perf_counter() - t0)
+        return self._ready
+
+    def feedback(self, z_meas: FloatArray, p: FloatArray, u_ss: FloatArray, z_lin: FloatArray,
+                 r_lin: FloatArray, du_prev: FloatArray) -> MPCPlan:
+        """Insert the measured state, solve the QP and return the plan (deviations from the design trim).
+
+        Parameters
+        ----------
+        z_meas : ndarray, shape (nz,)
+            Measured shooting state (psi unwrapped to the predicted one) and integrators.
+        p : ndarray, shape (NP,)
+            Stage parameters now (references after the clip, targets); the change since the
+            preparation is applied exactly.
+        u_ss : ndarray, shape (nu,)
+            Input target now.
+        z_lin, r_lin, du_prev : ndarray
+            The linear MPC's augmented state, reference and previous input deviation (for the LQR
+            fallback of :class:`~fwctl.design.mpc.PlanFallback`).
+        """
+        t0 = time.perf_counter()
+        L, N, nz, nu = self.lay, self.lay.N, self.lay.nz, self.lay.nu
+        x = None
+        status, iters = "not prepared", 0
+        if self._ready:
+            dp = p[_PA] - self._p_prep[_PA]
+            dp[1] = wrap_pi(dp[1])
+            q = self._q.copy()
+            q[: L.iu] += np.einsum("kpz,p->kz", self._Gp, dp).ravel()
+            q[L.iu: L.is_] -= np.tile((u_ss - self._uss_prep) * self.prob.R, N)
+            lo, hi = self._l.copy(), self._u.copy()
+            gap = z_meas - self.Zb[0]
+            lo[:nz] = hi[:nz] = -gap
+            dF = self._dF_dpa @ dp
+            lo[nz: L.iin] -= np.tile(dF, N)
+            hi[nz: L.iin] -= np.tile(dF, N)
+            xw = np.zeros(L.n)
+            xw[:nz] = gap
+            xw[L.is_:] = self._s_bar.ravel()
+            try:
+                self._prob.update(q=q, l=lo, u=hi)
+                if self.settings.osqp.warm_start:
+                    self._prob.warm_start(x=xw, y=self._y)
+                res = self._prob.solve(raise_error=False)
+                status, iters = str(res.info.status), int(res.info.iter)
+                sv = int(res.info.status_val)
+                accepted = sv == _SOLVED or (sv == _SOLVED_INACCURATE and self.settings.osqp.accept_inaccurate)
+                if accepted and np.isfinite(res.x).all():
+                    x = res.x
+                    self.inaccurate += int(sv == _SOLVED_INACCURATE)
+                    self._y = res.y[self.shift_y]
+            except ValueError as exc:  # OSQP rejected the data: treat as a failed solve
+                status = f"error: {exc}"
+        ok = x is not None
+        if ok:
+            self.Zb[:] += x[: L.iu].reshape(N + 1, nz)
+            self.Ub[:] += x[L.iu: L.is_].reshape(N, nu)
+            self._s_bar[:] = x[L.is_:].reshape(N, -1)
+        u_dev = self.Ub - self.aug.u0
+        plan = self._finish(ok, u_dev, self.Zb.copy(), self._s_bar.copy(), z_lin, r_lin, du_prev)
+        if not ok:
+            # the applied fallback plan becomes the trajectory's inputs; the states restart at the measurement
+            self.Ub[:] = self.aug.u0 + plan.u
+            if not self._ready:
+                self.Zb[:] = z_meas
+            self._y[:] = 0.0
+        else:
+            self.Ub[:] = self.aug.u0 + plan.u  # projected onto the hard limits if needed
+        self.iters.append(iters)
+        dt_fb = time.perf_counter() - t0
+        self.feedback_times.append(dt_fb)
+        self.solve_times.append(dt_fb)
+        self.last_info = {"status": status, "iter": iters, "feedback_time": dt_fb,
+                          "prep_time": self.prep_times[-1] if self.prep_times else 0.0,
+                          "fallback": plan.fallback != "none", "fallback_kind": plan.fallback}
+        return plan
+
+    def shift(self) -> None:
+        """Shift the trajectory one stage (last state and input repeated) for the next preparation."""
+        self.Zb[:-1] = self.Zb[1:].copy()
+        self.Ub[:-1] = self.Ub[1:].copy()
+        self._s_bar[:-1] = self._s_bar[1:].copy()
+
+    def timing_stats(self) -> dict[str, Any]:
+        """Median / p99 of the preparation, feedback and total times [s], and the QP iterations."""
+        pt = np.array(self.prep_times[1:] or [0.0])
+        ft = np.array(self.feedback_times[1:] or [0.0])
+        n = min(len(pt), len(ft))
+        tot = pt[:n] + ft[:n]
+        return {"rti_prep_median_s": float(np.median(pt)), "rti_feedback_median_s": float(np.median(ft)),
+                "rti_total_median_s": float(np.median(tot)), "rti_total_p99_s": float(np.percentile(tot, 99))}
+
+
+@dataclass
+class _NMPCRuntime:
+    xi: FloatArray
+    u_prev: FloatArray
+    wind: FloatArray
+    steps: int = 0
+
+
+class NMPCController:
+    """Nonlinear MPC as a :class:`~fwctl.design.protocol.Controller` (``name = "nmpc"``, SQP-RTI on OSQP).
+
+    Parameters
+    ----------
+    model : Model
+        The aircraft's model.
+    lin : LinearModel-like
+        Linearization at ``tp`` (terminal weight, fallback LQR law).
+    tp : TrimPoint
+        Design trim (initial trajectory).
+    settings : NMPCSettings, optional
+        Problem and solver settings.
+
+    Notes
+    -----
+    Per sample: the measured tracking errors are clipped (:class:`~fwctl.design.linear_settings.ErrorLimits`)
+    and turned into the references of the prediction, the wind estimate is filtered, the feedback
+    phase solves, the input is saturated to the hard limits, the integrators integrate the measured
+    errors (integration zone and conditional integration, as the linear MPC), and the preparation phase
+    for the next sample runs before ``step`` returns.
+    """
+
+    name = "nmpc"
+
+    def __init__(self, model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings | None = None) -> None:
+        self._args = (model, lin, tp, settings)
+        self.settings = settings or NMPCSettings()
+        self.dt = float(self.settings.dt)
+        self.model, self.lin, self.tp = model, lin, tp
+        self.solver = self._make_solver()
+        self.prob: NMPCProblem = self.solver.prob
+        self.aug = self.prob.aug
+        self.x0 = np.asarray(lin.x0, dtype=float).copy()
+        self.u0 = np.asarray(lin.u0, dtype=float).copy()
+        self._si = list(self.prob.states)
+        self._s = self._fresh()
+        self.reset()
+
+    def _make_solver(self) -> Any:
+        key = "rti:" + problem_key(self.model, self.lin, self.tp, self.settings)
+        jit = bool(self.settings.jit and jit_available())
+        hit = _CACHE.get(key + str(jit))
+        if hit is None:
+            prob = NMPCProblem(self.model, self.lin, self.tp, self.settings)
+            hit = _CACHE[key + str(jit)] = (prob, _prep_function(prob, jit))
+        return RTISolver(*hit)
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"args": self._args}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__init__(*state["args"])  # type: ignore[misc]
+
+    def _fresh(self) -> _NMPCRuntime:
+        return _NMPCRuntime(xi=np.zeros(4), u_prev=self.u0.copy(), wind=np.array(self.settings.steady_wind))
+
+    @property
+    def last_info(self) -> dict[str, Any]:
+        """Solver information of the last step (see :attr:`RTISolver.last_info`)."""
+        return self.solver.last_info
+
+    def reset(self, t0: float = 0.0) -> None:
+        """Clear integrators, wind estimate, warm start and counters; restart the trajectory at the trim."""
+        self._s = self._fresh()
+        z_init = np.concatenate([self.x0[self._si], np.zeros(4)])
+        self.solver.reset(z_init, self.u0)
+        self._p = self._params(np.array([-self.x0[X.PD], self.x0[X.PSI], self.tp.Va, 0.0]))
+        self._prepare()
+
+    def _params(self, ref_eff: FloatArray) -> FloatArray:
+        xss, self._u_ss = self.prob.target(float(ref_eff[2]))
+        return stage_param(self._s.wind, ref_eff, xss)
+
+    def _prepare(self) -> None:
+        self.solver.prepare(self._p, self._u_ss, self._s.u_prev)
+
+    def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
+        """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
+        y, ref = checked_step_inputs(y, ref)
+        s, a, st = self._s, self.aug, self.settings
+        if st.wind_estimate:
+            k = 1.0 - math.exp(-self.dt / st.wind_tau)
+            s.wind = s.wind + k * (wind_from_observation(y) - s.wind)
+        tracked = a.sub.tracked
+        e_raw = tracking_errors(y, ref, tracked)
+        e = st.error_limits.clip(e_raw, tracked)
+        y_t = np.array([-y[Obs.PD], y[Obs.CHI], y[Obs.VA], y[Obs.BETA]])
+        ref_eff = y_t - e
+        p = self._params(ref_eff)
+        z_pred = self.solver.Zb[0]
+        z_meas = np.concatenate([y[self._si], s.xi])
+        ipsi = self._si.index(int(X.PSI))
+        z_meas[ipsi] = z_pred[ipsi] + wrap_pi(z_meas[ipsi] - z_pred[ipsi])
+        # the linear MPC's coordinates, for the LQR fallback
+        dxs = state_deviation(y, self.x0)[self._si]
+        du_prev = s.u_prev - a.u0
+        r_lin = a.Ct @ dxs + a.Dt @ du_prev - e
+        plan = self.solver.feedback(z_meas, p, self._u_ss, np.concatenate([dxs, s.xi]), r_lin, du_prev)
+        u_cmd = a.u0 + plan.u[0]
+        u, sign = saturate(u_cmd, s.u_prev, st.limits, self.dt)
+        lo, hi, rate = st.limits.arrays()
+        tol = 2.0 * st.osqp.bound_margin + 1e-6
+        at_hi = u_cmd >= np.minimum(hi, s.u_prev + rate * self.dt) - tol
+        at_lo = u_cmd <= np.maximum(lo, s.u_prev - rate * self.dt) + tol
+        sign = np.where(sign != 0.0, sign, np.where(at_hi, 1.0, np.where(at_lo, -1.0, 0.0)))
+        s.xi = conditional_integrate(s.xi, st.error_limits.integrable(e_raw, tracked), self.dt, a.K[:, a.nx:], sign)
+        s.u_prev = u
+        s.steps += 1
+        self.solver.shift()
+        self._p = p
+        self._prepare()
+        return u.copy()
+
+    def stats(self) -> dict[str, Any]:
+        """``{"fallbacks", "solves", "iters_median", ..., "rti_prep_median_s", ...}``."""
+        out = self.solver.solver_stats()
+        out.update(self.solver.timing_stats())
+        out["steps"] = self._s.steps
+        return out
+

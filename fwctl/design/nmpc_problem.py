@@ -1,0 +1,314 @@
+"""The nonlinear MPC problem: settings, multiple-shooting stage functions and the steady-state targets.
+
+Shared by the real-time-iteration controller (:mod:`fwctl.design.nmpc`, SQP-RTI on OSQP) and the
+converged reference (:mod:`fwctl.design.nmpc_ipopt`, IPOPT), so that both solve the same problem.
+
+Prediction model
+    Multiple shooting over the 6-DOF model of :mod:`fwctl.model.dynamics`: one shooting interval is
+    ``substeps`` RK4 steps (:func:`fwctl.model.dynamics.rk4_expr` of ``Model.f``, the plant's step) of
+    the full 12-state model with the inputs held. The shooting state is the linear MPC's ``"full"``
+    augmented state ``z = (x_sub, xi)``: the 10 states that act on the dynamics or the tracked outputs
+    (pn and pe are ignorable on a flat earth, as in :func:`fwctl.design.linear_common.subsystem`) plus
+    four integrators of the tracked-output errors.
+Offset-free tracking: integral states
+    ``xi[k+1] = xi[k] + dt e(x_k)`` with ``e = (h - h_r, wrap(chi - chi_r), Va - Va_r, beta - beta_r)``,
+    fed each sample with the *measured* error (conditional integration and integration zone as the
+    linear MPC). With them any converged closed loop has zero tracking error in steady state, under
+    model mismatch (estimator errors, unmodelled gusts) as well.
+Wind
+    A steady NED wind in the prediction: the setting ``steady_wind`` or, with ``wind_estimate``, the
+    wind seen in the observation (ground velocity minus air velocity from Va, alpha, beta), low-pass
+    filtered with time constant ``wind_tau``.
+Cost (Gauss-Newton least squares, the nonlinear counterpart of the linear MPC's cost)
+    Stage: Bryson weights on the air-relative body velocity, attitude and rates about the steady state
+    of the (clipped) reference, on the tracking errors and on the integrators, on ``u - u_ss`` and on
+    the input increments. Terminal: the DARE solution ``P`` of the linear MPC's augmented model on the
+    deviation ``delta(z_N)`` from that steady state (altitude and heading deviations expressed through
+    the tracking errors, so that the quadratic form is invariant to the reference). Soft constraints:
+    bank ``|phi| <= phi_max`` and ``alpha_min <= alpha <= alpha_max`` with an L1 + L2 slack penalty.
+    Hard constraints: input position and rate limits.
+Steady-state targets
+    Trims of the one model (level, wings-level) over the aircraft's airspeed envelope at the design
+    altitude, interpolated in airspeed: ``u_ss``, air-relative ``(u_r, w_r)`` and ``theta``.
+Parameter vector ``p`` of every stage (:data:`NP` entries)
+    ``(w_n, w_e, w_d, h_r, chi_r, Va_r, beta_r, ur_ss, wr_ss, theta_ss)``. Cost, constraints and
+    integrator dynamics are affine in the last 7 entries with constant slopes, so a change of the
+    reference after the preparation phase is applied exactly by a vector update.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from fwctl.design.linear_common import AugmentedModel, augment, subsystem
+from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
+from fwctl.design.mpc_qp import OSQPSettings, SoftConstraints
+from fwctl.model.dynamics import Model, air_data, rk4_expr
+from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
+from fwctl.model.state import NU, NW, NX, Obs, X
+from fwctl.model.trim import TrimError, TrimPoint, trim
+
+__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "wind_from_observation"]
+
+FloatArray = NDArray[np.float64]
+
+NP = 10  #: stage parameters: steady wind (3), references (4), steady-state air velocity and pitch (3)
+NP_AFF = 7  #: the trailing parameters that enter affinely (references and targets)
+_IW = slice(0, 3)
+
+
+@dataclass(frozen=True)
+class NMPCSettings:
+    """Settings of the nonlinear MPC (RTI and IPOPT alike).
+
+    Attributes
+    ----------
+    N : int
+        Horizon [samples].
+    dt : float
+        Sample period = shooting interval [s].
+    substeps : int
+        RK4 steps per shooting interval (1: one RK4 step of ``dt``).
+    weights : BrysonWeights
+        Maximum deviations (states, tracking errors, integrals, inputs, input rates), as the linear MPC.
+    limits : ActuatorLimits
+        Hard input position and rate limits (absolute).
+    soft : SoftConstraints
+        Soft bank and angle-of-attack bounds and their slack penalties.
+    error_limits : ErrorLimits
+        Clip of the measured tracking errors before they enter the reference, and integration zone of
+        the integrators (as the linear MPC).
+    osqp : OSQPSettings
+        Solver settings of the RTI's QP.
+    wind_estimate : bool
+        Predict with the wind estimated from the observation (else with ``steady_wind``).
+    wind_tau : float
+        Time constant of the wind estimate's low-pass filter [s].
+    steady_wind : tuple of 3 float
+        Steady NED wind [m/s] assumed in the prediction when ``wind_estimate`` is False, and the
+        initial value of the estimate.
+    jit : bool
+        JIT-compile the preparation function with the system C compiler when one is available.
+    """
+
+    N: int = 20
+    dt: float = 0.05
+    substeps: int = 1
+    weights: BrysonWeights = field(default_factory=BrysonWeights)
+    limits: ActuatorLimits = field(default_factory=ActuatorLimits)
+    soft: SoftConstraints = field(default_factory=SoftConstraints)
+    error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(15.0)))
+    osqp: OSQPSettings = field(default_factory=OSQPSettings)
+    wind_estimate: bool = True
+    wind_tau: float = 2.0
+    steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    jit: bool = True
+
+    def __post_init__(self) -> None:
+        if int(self.N) < 2:
+            raise ValueError(f"NMPCSettings.N must be >= 2, got {self.N}")
+        if not (math.isfinite(self.dt) and self.dt > 0.0):
+            raise ValueError(f"NMPCSettings.dt must be positive, got {self.dt}")
+        if int(self.substeps) < 1:
+            raise ValueError(f"NMPCSettings.substeps must be >= 1, got {self.substeps}")
+        if not (math.isfinite(self.wind_tau) and self.wind_tau > 0.0):
+            raise ValueError(f"NMPCSettings.wind_tau must be positive, got {self.wind_tau}")
+        w = tuple(float(v) for v in self.steady_wind)
+        if len(w) != 3 or not all(math.isfinite(v) for v in w):
+            raise ValueError(f"NMPCSettings.steady_wind needs 3 finite values [m/s], got {self.steady_wind}")
+        object.__setattr__(self, "steady_wind", w)
+
+
+def wind_from_observation(y: FloatArray) -> FloatArray:
+    """Steady NED wind [m/s] implied by an observation (Obs layout): ground minus air velocity.
+
+    The air-relative body velocity is ``Va (cos a cos b, sin b, sin a cos b)``, the inverse of
+    :func:`fwctl.model.dynamics.air_data`.
+    """
+    va, al, be = float(y[Obs.VA]), float(y[Obs.ALPHA]), float(y[Obs.BETA])
+    air = (va * math.cos(al) * math.cos(be), va * math.sin(be), va * math.sin(al) * math.cos(be))
+    wb = (float(y[X.U]) - air[0], float(y[X.V]) - air[1], float(y[X.W]) - air[2])
+    R = rotation_body_to_ned(float(y[X.PHI]), float(y[X.THETA]), float(y[X.PSI]))
+    return np.array(mat_vec(R, wb), dtype=float)
+
+
+class NMPCProblem:
+    """The symbolic problem of one aircraft at one design trim: stage functions, weights, targets.
+
+    Parameters
+    ----------
+    model : Model
+        The aircraft's model (the one dynamics definition).
+    lin : LinearModel-like
+        Linearization at the design trim (for the terminal weight and the fallback LQR law).
+    tp : TrimPoint
+        Design trim.
+    settings : NMPCSettings
+        Horizon, weights, limits.
+
+    Attributes
+    ----------
+    aug : AugmentedModel
+        The linear MPC's augmented model at the design trim (states, DARE ``P``, LQR gain ``K``).
+    states : tuple of int
+        Indices (X layout) of the shooting states.
+    nx, nz, nu, ns : int
+        Shooting states, augmented states, inputs, soft constraints per stage.
+    """
+
+    def __init__(self, model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings) -> None:
+        self.model = model
+        self.settings = settings
+        self.tp = tp
+        self.N = int(settings.N)
+        self.dt = float(settings.dt)
+        self.aug: AugmentedModel = augment(lin, self.dt, subsystem(lin, "full"), settings.weights)
+        self.states = tuple(self.aug.sub.states)
+        self.nx = len(self.states)
+        self.nz = self.nx + 4
+        self.nu = NU
+        self.ns = 2
+        w = settings.weights
+        self.wx = np.sqrt(w.state_weights()[list(self.states)])
+        self.wy = np.sqrt(w.output_weights(self.aug.sub.tracked))
+        self.wi = np.sqrt(w.integral_weights(self.aug.sub.tracked))
+        self.R = w.input_weights()
+        self.Rd = w.rate_weights(self.dt)
+        P = 0.5 * (self.aug.P + self.aug.P.T)
+        self.L = np.linalg.cholesky(P + 1e-12 * np.eye(self.nz) * np.trace(P))
+        u_min, u_max, rate = settings.limits.arrays()
+        self.u_min, self.u_max, self.rate_step = u_min, u_max, rate * self.dt
+        self._build_targets(tp)
+        self._build_functions()
+
+    # -- steady-state targets ---------------------------------------------------------------------------
+    def _build_targets(self, tp: TrimPoint) -> None:
+        lim = self.model.aircraft.limits
+        rows = []
+        for va in np.linspace(lim.Va_min, lim.Va_max, 12):
+            try:
+                t = trim(self.model, float(va), altitude=tp.altitude, enforce_limits=False)
+            except TrimError:
+                continue
+            Va, al, be, (ur, vr, wr) = air_data(t.x, np.zeros(NW))
+            rows.append([float(va), ur, wr, t.x[X.THETA], *t.u])
+        Va0, al0, be0, (ur0, vr0, wr0) = air_data(tp.x, np.zeros(NW))
+        rows.append([float(tp.Va), ur0, wr0, tp.x[X.THETA], *tp.u])
+        tab = np.array(sorted(rows))
+        _, keep = np.unique(np.round(tab[:, 0], 9), return_index=True)
+        self.target_table = tab[keep]
+
+    def target(self, va_ref: float) -> tuple[FloatArray, FloatArray]:
+        """Steady level flight at ``va_ref`` [m/s]: ``((ur, wr, theta), u_ss)`` interpolated in the trims.
+
+        ``u_ss`` is clipped to the input limits (trims beyond them are kept in the table, unenforced).
+        """
+        tab = self.target_table
+        vals = np.array([np.interp(va_ref, tab[:, 0], tab[:, j]) for j in range(1, tab.shape[1])])
+        return vals[:3], np.clip(vals[3:], self.u_min, self.u_max)
+
+    # -- symbolic functions -----------------------------------------------------------------------------
+    def _x12(self, z: Any) -> Any:
+        x = [0.0] * NX
+        for j, i in enumerate(self.states):
+            x[i] = z[j]
+        return ca.vertcat(*x)
+
+    def _errors(self, x12: Any, p: Any) -> tuple[Any, Any, Any, Any]:
+        """Tracking errors (4), alpha, beta and the air-relative body velocity of a state."""
+        wind = ca.vertcat(p[_IW], 0.0, 0.0, 0.0)
+        Va, alpha, beta, (ur, vr, wr) = air_data(x12, wind, CASADI)
+        R = rotation_body_to_ned(x12[X.PHI], x12[X.THETA], x12[X.PSI], CASADI)
+        vn, ve, _ = mat_vec(R, (x12[X.U], x12[X.V], x12[X.W]))
+        c = p[4]
+        e_chi = ca.atan2(ve * ca.cos(c) - vn * ca.sin(c), vn * ca.cos(c) + ve * ca.sin(c))
+        e = ca.vertcat(-x12[X.PD] - p[3], e_chi, Va - p[5], beta - p[6])
+        return e, alpha, beta, ca.vertcat(ur, vr, wr)
+
+    def _deviation(self, z: Any, p: Any) -> tuple[Any, Any, Any]:
+        """Deviation ``delta`` (nz) from the reference's steady state, the errors and alpha."""
+        x12 = self._x12(z)
+        e, alpha, beta, vr = self._errors(x12, p)
+        d = []
+        for i in self.states:
+            if i == X.PD:
+                d.append(-e[0])
+            elif i == X.PSI:
+                d.append(e[1] - (beta - p[6]))
+            elif i == X.U:
+                d.append(vr[0] - p[7])
+            elif i == X.V:
+                d.append(vr[1])
+            elif i == X.W:
+                d.append(vr[2] - p[8])
+            elif i == X.THETA:
+                d.append(x12[i] - p[9])
+            else:
+                d.append(x12[i])
+        return ca.vertcat(*d, z[self.nx:]), e, alpha
+
+    def _build_functions(self) -> None:
+        nz, nu, nx = self.nz, self.nu, self.nx
+        z, u, p = ca.SX.sym("z", nz), ca.SX.sym("u", nu), ca.SX.sym("p", NP)
+        x12 = self._x12(z)
+        wind = ca.vertcat(p[_IW], 0.0, 0.0, 0.0)
+        h = self.dt / int(self.settings.substeps)
+        xn = x12
+        for _ in range(int(self.settings.substeps)):
+            xn = rk4_expr(self.model.f, xn, u, wind, h)
+        delta, e, alpha = self._deviation(z, p)
+        xi_next = z[nx:] + self.dt * e
+        F = ca.vertcat(*[xn[i] for i in self.states], xi_next)
+        rho = ca.vertcat(self.wx * delta[:nx], self.wy * e, self.wi * z[nx:])
+        soft = ca.vertcat(z[self.states.index(int(X.PHI))], alpha)
+        rho_N = ca.mtimes(self.L.T, delta)
+        # exact (NLP) functions, shared with IPOPT
+        self.f_dyn = ca.Function("nmpc_dyn", [z, u, p], [F], ["z", "u", "p"], ["z_next"])
+        self.f_res = ca.Function("nmpc_res", [z, p], [rho, soft], ["z", "p"], ["rho", "soft"])
+        self.f_res_N = ca.Function("nmpc_res_N", [z, p], [rho_N, soft], ["z", "p"], ["rho", "soft"])
+        # Gauss-Newton linearizations for the RTI
+        pa = p[NP - NP_AFF:]
+        out = []
+        for r_ in (rho, rho_N):
+            J = ca.jacobian(r_, z)
+            H = ca.triu(ca.mtimes(J.T, J))
+            g = ca.mtimes(J.T, r_)
+            Gp = ca.mtimes(J.T, ca.jacobian(r_, pa))
+            out.append((H, g, Gp))
+        Jsoft = ca.jacobian(soft, z)
+        self.sp_A = ca.jacobian(F, z).sparsity()
+        self.sp_B = ca.jacobian(F, u).sparsity()
+        self.sp_H = out[0][0].sparsity() + out[1][0].sparsity()
+        self.sp_S = Jsoft.sparsity()
+        # constant (-dt on the integrator rows): the references enter the dynamics affinely
+        z_trim = np.concatenate([self.tp.x[list(self.states)], np.zeros(4)])
+        p_trim = np.concatenate([np.zeros(3), [self.tp.altitude, 0.0, self.tp.Va, 0.0], self.target(self.tp.Va)[0]])
+        self.dF_dpa = ca.Function("dfp", [z, u, p], [ca.jacobian(F, pa)])(z_trim, self.tp.u, p_trim).full()
+        if not np.all(np.isfinite(self.dF_dpa)):
+            raise ValueError("the reference sensitivity of the dynamics is not finite at the trim")
+
+        def nz_of(M: Any, sp: ca.Sparsity) -> Any:
+            M = ca.project(M, sp) if M.sparsity() != sp else M
+            return ca.vertcat(*M.nonzeros()) if sp.nnz() else ca.SX(0, 1)
+
+        H, g, Gp = out[0]
+        stage = ca.Function(
+            "nmpc_stage", [z, u, p],
+            [ca.densify(F), nz_of(ca.jacobian(F, z), self.sp_A), nz_of(ca.jacobian(F, u), self.sp_B),
+             nz_of(H, self.sp_H), ca.densify(g), ca.vec(ca.densify(Gp)), ca.densify(soft), nz_of(Jsoft, self.sp_S)])
+        HN, gN, GpN = out[1]
+        term = ca.Function("nmpc_term", [z, p], [nz_of(HN, self.sp_H), ca.densify(gN), ca.vec(ca.densify(GpN)),
+                                                  ca.densify(soft), nz_of(Jsoft, self.sp_S)])
+        self.stage_lin = stage
+        self.term_lin = term
+
+
+def stage_param(wind: FloatArray, ref_eff: FloatArray, xss: FloatArray) -> FloatArray:
+    """Stage parameter vector (NP,) from wind (3) [m/s], references (4) and targets (ur, wr, theta)."""
+    return np.concatenate([wind, ref_eff, xss]).astype(float)
