@@ -48,7 +48,7 @@ from fwctl.design.linear_common import checked_step_inputs, conditional_integrat
 from fwctl.design.lqr import saturate
 from fwctl.design.mpc import PlanFallback
 from fwctl.design.mpc_qp import MPCPlan
-from fwctl.design.nmpc_problem import NMPCProblem, NMPCSettings, NP, NP_AFF, stage_param, wind_from_observation
+from fwctl.design.nmpc_problem import NP, NP_AFF, NMPCProblem, NMPCSettings, stage_param, wind_from_observation
 from fwctl.model.dynamics import Model, jit_available, jit_options
 from fwctl.model.frames import wrap_pi
 from fwctl.model.state import Obs, X
@@ -148,7 +148,7 @@ class RTISolver(PlanFallback):
         self.N = prob.N
         self.aug = prob.aug
         L = self.lay = _Layout(prob.N, prob.nz, prob.nu, prob.ns)
-        N, nz, nu, ns = L.N, L.nz, L.nu, L.ns
+        N, nz, nu = L.N, L.nz, L.nu
         u0 = self.aug.u0
         self.lo_u, self.hi_u, self.rate_step = prob.u_min - u0, prob.u_max - u0, prob.rate_step
         # --- compiled preparation function through the buffer interface
@@ -284,7 +284,7 @@ class RTISolver(PlanFallback):
         """
         t0 = time.perf_counter()
         L, prob = self.lay, self.prob
-        N, nz, nu, ns = L.N, L.nz, L.nu, L.ns
+        N, nz, ns = L.N, L.nz, L.ns
         self._p[:] = p
         self._eval()
         F, Ja, Jb, H, g, Gp, soft, Gs, HN, gN, GpN, softN, GsN = self._out
