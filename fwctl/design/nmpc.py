@@ -63,8 +63,8 @@ _PA = slice(NP - NP_AFF, NP)
 _CACHE: dict[str, Any] = {}
 
 
-def problem_key(model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings) -> str:
-    """Content hash of everything the compiled functions depend on (aircraft, trim, linearization, settings)."""
+def problem_key(model: Model, lin: Any, tp: TrimPoint, settings: Any) -> str:
+    """Content hash of what compiled functions depend on (aircraft, trim, linearization, settings)."""
     h = hashlib.sha256()
     h.update(repr(model.aircraft).encode())
     h.update(repr(model.opts).encode())
@@ -75,12 +75,25 @@ def problem_key(model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings) -
 
 
 def _prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
-    """``(Z (nz, N+1), U (nu, N), p (NP)) -> stage outputs (mapped) + terminal outputs`` (one call)."""
+    """``(Z (nz, N+1), U (nu, N), p (NP)) -> stage outputs (mapped) + terminal outputs`` (one call).
+
+    The stage and terminal functions are JIT-compiled once per stage definition (aircraft, trim, dt,
+    weights: not the horizon) and cached; the map over the horizon calls the compiled stage N times.
+    """
+    st = prob.settings
+    key = "stage:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights)) + str(jit)
+    if key not in _CACHE:
+        opts = jit_options() if jit else {}
+        stage = ca.Function("nmpc_stage_c", prob.stage_lin.sx_in(), prob.stage_lin.call(prob.stage_lin.sx_in()),
+                            opts)
+        term = ca.Function("nmpc_term_c", prob.term_lin.sx_in(), prob.term_lin.call(prob.term_lin.sx_in()), opts)
+        _CACHE[key] = (stage, term)
+    stage, term = _CACHE[key]
     N = prob.N
     Z, U, P = ca.MX.sym("Z", prob.nz, N + 1), ca.MX.sym("U", prob.nu, N), ca.MX.sym("p", NP)
-    st = prob.stage_lin.map(N)(Z[:, :N], U, ca.repmat(P, 1, N))
-    te = prob.term_lin(Z[:, N], P)
-    return ca.Function("nmpc_prep", [Z, U, P], list(st) + list(te), jit_options() if jit else {})
+    st = stage.map(N)(Z[:, :N], U, ca.repmat(P, 1, N))
+    te = term(Z[:, N], P)
+    return ca.Function("nmpc_prep", [Z, U, P], list(st) + list(te))
 
 
 def _assemble(rows: list[NDArray], cols: list[NDArray], shape: tuple[int, int]) -> tuple[sp.csc_matrix, NDArray]:
@@ -487,10 +500,14 @@ class NMPCController:
         return RTISolver(*hit)
 
     def __getstate__(self) -> dict[str, Any]:
-        return {"args": self._args}
+        """Pickle the design inputs only (the model by its parameters; no compiled function, no solver)."""
+        model, lin, tp, settings = self._args
+        return {"aircraft": model.aircraft, "opts": model.opts, "lin": lin, "tp": tp, "settings": settings}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(*state["args"])  # type: ignore[misc]
+        """Rebuild from the design inputs (compiled functions from the process cache or compiled anew)."""
+        model = Model(state["aircraft"], state["opts"])
+        self.__init__(model, state["lin"], state["tp"], state["settings"])  # type: ignore[misc]
 
     def _fresh(self) -> _NMPCRuntime:
         return _NMPCRuntime(xi=np.zeros(4), u_prev=self.u0.copy(), wind=np.array(self.settings.steady_wind))

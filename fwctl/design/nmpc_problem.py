@@ -164,6 +164,7 @@ class NMPCProblem:
 
     def __init__(self, model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings) -> None:
         self.model = model
+        self.lin = lin
         self.settings = settings
         self.tp = tp
         self.N = int(settings.N)

@@ -1,0 +1,169 @@
+"""Nonlinear MPC (SQP-RTI on OSQP) and its converged IPOPT reference on the nonlinear plant.
+
+One JIT compilation per session (Aerosonde, N = 20); closed loops are short (a few seconds of flight at
+20 Hz), the IPOPT reference costs ~0.1-0.4 s a sample here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import pickle
+
+import numpy as np
+import pytest
+
+from fwctl.design.nmpc import NMPCController
+from fwctl.design.nmpc_ipopt import IpoptNMPCController
+from fwctl.design.nmpc_problem import NMPCSettings, wind_from_observation
+from fwctl.design.protocol import Controller, Ref
+from fwctl.design.registry import make_controller, nmpc_settings
+from fwctl.model.linearize import linearize
+from fwctl.model.state import NOBS, NU, Obs, X
+from fwctl.sim.harness import model_for, run
+from fwctl.sim.plant import observation
+from fwctl.sim.scenario import standard_scenario
+
+
+@pytest.fixture(scope="module")
+def design(aerosonde):
+    sc = standard_scenario("course-step", aerosonde)
+    model = model_for(aerosonde)
+    lin = linearize(model, sc.trim)
+    return aerosonde, sc.trim, model, lin
+
+
+@pytest.fixture(scope="module")
+def rti(design):
+    ac, tp, model, lin = design
+    return make_controller("nmpc", ac, tp, model=model, lin=lin)
+
+
+def _run(ac, scenario, duration, ctrl):
+    sc = standard_scenario(scenario, ac, duration=duration)
+    ctrl.reset()
+    return run(sc, ctrl)
+
+
+@pytest.fixture(scope="module")
+def pairs(design):
+    """RTI and IPOPT closed loops on two scenarios (course step 3 s, airspeed step 2.5 s), N = 10 (the
+    compiled stage function is the same for every horizon; IPOPT costs ~linearly in N)."""
+    ac, tp, model, lin = design
+    st = nmpc_settings(ac, lin, 0.05, 10)
+    rti, ipopt = NMPCController(model, lin, tp, st), IpoptNMPCController(model, lin, tp, st)
+    out = {}
+    for scenario, dur in (("course-step", 3.0), ("airspeed-step", 2.5)):
+        out[scenario] = (_run(ac, scenario, dur, rti), _run(ac, scenario, dur, ipopt))
+        out[scenario + "-stats"] = (rti.stats(), ipopt.stats())
+    return out
+
+
+def test_protocol_and_registry(rti, design):
+    ac, tp, model, lin = design
+    assert isinstance(rti, Controller) and rti.name == "nmpc" and rti.dt == 0.05
+    assert rti.settings.N == 20
+    st = nmpc_settings(ac, lin, 0.05, 20)
+    # the envelope of the aircraft file, as the linear MPC's settings
+    assert st.soft.phi_max == ac.limits.phi_max
+    assert st.limits.u_max == tuple(ac.limits.u_max.tolist())
+    with pytest.raises(ValueError, match="mpc_model"):
+        make_controller("nmpc", ac, tp, model=model, lin=lin, mpc_model="lon")
+    with pytest.raises(ValueError, match="N must be >= 2"):
+        NMPCSettings(N=1)
+    with pytest.raises(ValueError, match="non-finite"):
+        rti.step(0.0, np.full(NOBS, np.nan), np.zeros(4))
+
+
+def test_rti_stays_close_to_converged_ipopt(pairs):
+    """RTI (one Gauss-Newton QP a sample) vs IPOPT to tol 1e-8, same problem, same plant.
+
+    Measured (Aerosonde): course step after 4 s: course within 0.05 deg, altitude 0.02 m, airspeed
+    0.01 m/s, inputs 0.003; airspeed step after 3 s: airspeed within 0.01 m/s, throttle 0.003. Bounds
+    are 5-20x these."""
+    for scenario in ("course-step", "airspeed-step"):
+        a, b = pairs[scenario]
+        assert not a.diverged and not b.diverged
+        n = min(len(a.t), len(b.t))
+        assert n == len(a.t)
+        dy = np.abs(a.y[:n] - b.y[:n])
+        assert dy[:, Obs.CHI].max() < math.radians(0.5), scenario
+        assert dy[:, X.PD].max() < 0.2, scenario
+        assert dy[:, Obs.VA].max() < 0.1, scenario
+        assert np.abs(a.u[:n] - b.u[:n]).max() < 0.03, scenario
+        sa, sb = pairs[scenario + "-stats"]
+        assert sa["fallbacks"] == 0 and sb["fallbacks"] == 0
+    # the course step really turns (more than 10 deg in 2 s) and the airspeed step accelerates
+    a, _ = pairs["course-step"]
+    assert a.y[-1, Obs.CHI] > math.radians(10.0)
+    a, _ = pairs["airspeed-step"]
+    assert a.y[-1, Obs.VA] > a.y[0, Obs.VA] + 1.0
+
+
+def test_limits_respected_in_closed_loop(pairs, design):
+    ac = design[0]
+    lo, hi, rate = ac.limits.u_min, ac.limits.u_max, ac.limits.rate_max
+    for scenario in ("course-step", "airspeed-step"):
+        tr, _ = pairs[scenario]
+        u = tr.u_cmd[::5]  # one command per controller sample (plant at 100 Hz, controller at 20 Hz)
+        assert np.all(u >= lo - 1e-12) and np.all(u <= hi + 1e-12)
+        assert np.all(np.abs(np.diff(u, axis=0)) <= rate * 0.05 + 1e-9)
+    tr, _ = pairs["course-step"]
+    assert np.abs(tr.x[:, X.PHI]).max() <= ac.limits.phi_max + math.radians(1.0)
+
+
+def test_failed_qp_falls_back_and_is_counted(design):
+    """An OSQP that never converges (1 iteration, inaccurate results refused): no exception, LQR law, counted."""
+    ac, tp, model, lin = design
+    st = nmpc_settings(ac, lin, 0.05, 20)
+    bad = dataclasses.replace(st, osqp=dataclasses.replace(st.osqp, max_iter=1, accept_inaccurate=False))
+    ctrl = NMPCController(model, lin, tp, bad)
+    y = observation(model, tp.x, np.zeros(6))
+    ref = np.array([tp.altitude + 10.0, 0.2, tp.Va, 0.0])
+    u_prev = tp.u
+    for _ in range(5):
+        u = ctrl.step(0.0, y, ref)
+        assert u.shape == (NU,) and np.all(np.isfinite(u))
+        assert np.all(np.abs(u - u_prev) <= ac.limits.rate_max * 0.05 + 1e-12)
+        u_prev = u
+    s = ctrl.stats()
+    assert s["fallbacks"] == 5 and s["solves"] == 5
+    assert ctrl.last_info["fallback_kind"] == "lqr"
+
+
+def test_failed_preparation_is_a_fallback_not_an_exception(rti, design):
+    """A non-finite linearization (a trajectory at zero airspeed) is a fallback step, not a crash."""
+    _, tp, model, _ = design
+    rti.reset()
+    rti.solver.Zb[:] = 0.0  # airspeed 0: alpha / beta are NaN
+    rti._prepare()
+    y = observation(model, tp.x, np.zeros(6))
+    u = rti.step(0.0, y, np.array([tp.altitude, 0.0, tp.Va, 0.0]))
+    assert np.all(np.isfinite(u)) and rti.stats()["fallbacks"] == 1
+    u = rti.step(0.05, y, np.array([tp.altitude, 0.0, tp.Va, 0.0]))  # re-initialized at the measurement
+    assert rti.stats()["fallbacks"] == 1 and rti.last_info["fallback_kind"] == "none"
+    rti.reset()
+
+
+def test_pickle_round_trip_gives_the_same_steps(rti, design):
+    _, tp, model, _ = design
+    y = observation(model, tp.x, np.zeros(6))
+    ref = np.zeros(4)
+    ref[Ref.ALTITUDE], ref[Ref.COURSE], ref[Ref.AIRSPEED] = tp.altitude + 5.0, 0.3, tp.Va
+    rti.reset()
+    clone = pickle.loads(pickle.dumps(rti))
+    assert isinstance(clone, NMPCController) and clone.name == "nmpc"
+    for k in range(3):
+        np.testing.assert_allclose(clone.step(0.05 * k, y, ref), rti.step(0.05 * k, y, ref), atol=1e-9)
+    ip = pickle.loads(pickle.dumps(IpoptNMPCController(*rti._args)))
+    assert ip.name == "nmpc-ipopt"
+    rti.reset()
+
+
+def test_wind_from_observation_inverts_air_data(design):
+    _, tp, model, _ = design
+    w = np.array([3.0, -4.0, 0.5, 0.0, 0.0, 0.0])
+    x = tp.x.copy()
+    x[X.PHI], x[X.PSI] = 0.2, 1.0
+    y = observation(model, x, w)
+    np.testing.assert_allclose(wind_from_observation(y), w[:3], atol=1e-10)
