@@ -12,7 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fwctl.sim.scenario import SCENARIOS
+from fwctl.sim.runs import slug
+from fwctl.sim.scenario import DEFAULT_SEED, SCENARIOS
 
 __all__ = ["CompareConfig", "run_comparison", "write_report"]
 
@@ -26,15 +27,20 @@ class CompareConfig:
     aircraft : tuple of str
         Aircraft names or paths.
     controllers : tuple of str
-        Controller names.
+        Controller names, or ``module:Factory`` / ``file.py:Factory`` references to a user's controller.
     scenarios : tuple of str
-        Standard scenario names.
+        Standard scenario names or paths of scenario files.
     estimators : tuple of str
         ``truth`` and/or ``ekf``.
     turbulence : tuple of str
         Turbulence levels for the step scenarios (``gust-rejection`` always flies in moderate turbulence).
     seed : int
         Seed of turbulence and sensors.
+    va, altitude, gamma : float or None
+        Start airspeed [m/s], altitude [m] and flight-path angle [rad] of every run; None: the scenario's
+        ``[start]``, then the aircraft file's ``[cruise]`` (level flight).
+    save_runs : bool
+        Save every run's time series as ``runs/<case>.npz`` beside ``results.json`` (``run_file`` in each record).
     duration : float, optional
         Flight time of every run [s]; default each scenario's.
     """
@@ -44,7 +50,11 @@ class CompareConfig:
     scenarios: tuple[str, ...] = SCENARIOS
     estimators: tuple[str, ...] = ("truth", "ekf")
     turbulence: tuple[str, ...] = ("none", "light")
-    seed: int = 1
+    seed: int = DEFAULT_SEED
+    va: float | None = None
+    altitude: float | None = None
+    gamma: float | None = None
+    save_runs: bool = True
     duration: float | None = None
 
 
@@ -61,16 +71,32 @@ def run_comparison(
     cfg: CompareConfig, out_dir: str | Path, progress: bool = True, *, n_workers: int = 2,
     scheduler: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Fly the comparison matrix, write figures, and return one record per run (in the matrix order).
+    """Fly the comparison matrix, write figures (and the runs' time series), return one record per run.
 
     The runs are independent tasks on Dask (:mod:`fwctl.reports.compare_runs`): a ``LocalCluster`` of
-    ``n_workers`` processes, or the existing ``scheduler``; ``n_workers=0`` flies them in this process. A run
-    that raises (e.g. a controller design failure) is recorded with its error; the others go on.
+    ``n_workers`` processes, or the existing ``scheduler``; ``n_workers=0`` flies them in this process. The
+    records come in the matrix order whatever order the runs finish in. A run that raises (e.g. a controller
+    design failure) is recorded with its error; the others go on.
     """
-    from fwctl.reports.compare_runs import fly_comparison
+    from fwctl.reports.compare_runs import Settings, fly_comparison
 
-    return fly_comparison(_cases(cfg), out_dir, seed=cfg.seed, duration=cfg.duration, progress=progress,
-                          n_workers=n_workers, scheduler=scheduler)  # fmt: skip
+    settings = Settings(seed=cfg.seed, va=cfg.va, altitude=cfg.altitude, gamma=cfg.gamma, duration=cfg.duration,
+                        save_runs=cfg.save_runs)  # fmt: skip
+    return fly_comparison(_cases(cfg), out_dir, settings, progress=progress, n_workers=n_workers,
+                          scheduler=scheduler)  # fmt: skip
+
+
+def start_lines(records: list[dict[str, Any]], ac: str) -> dict[str, str]:
+    """The start condition of each scenario flown by aircraft ``ac``, in words (degrees), from the records."""
+    out: dict[str, str] = {}
+    for r in records:
+        st = r.get("start")
+        if r["aircraft"] != ac or st is None or r["scenario"] in out:
+            continue
+        turn = "" if st["radius"] is None else f", R = {st['radius']:g} m"
+        out[r["scenario"]] = (f"Va = {st['Va']:g} m/s, h = {st['altitude']:g} m, gamma = "
+                              f"{math.degrees(st['gamma']):g} deg{turn} ({st['source']})")  # fmt: skip
+    return out
 
 
 def _f(v: Any, scale: float = 1.0, digits: int = 3) -> str:
@@ -140,12 +166,13 @@ def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str
         "",
     ]
     for ac in cfg.aircraft:
-        md += [f"## {ac}", "", _verdict(records, ac), ""]
+        md += [f"## {ac}", "", *(f"Start ({sc}): {line}." for sc, line in start_lines(records, ac).items()),
+               "", _verdict(records, ac), ""]
         for sc in cfg.scenarios:
             md += [f"### {sc}", ""] + _table(records, ac, sc) + [""]
             for est in cfg.estimators:
                 for wind in (("moderate",) if sc == "gust-rejection" else cfg.turbulence):
-                    fig = f"figures/{ac}_{sc}_{est}_{wind}.png"
+                    fig = f"figures/{slug(ac)}_{slug(sc)}_{est}_{wind}.png"
                     if (out / fig).exists():
                         md.append(f"![{ac} {sc} {est} {wind}]({fig})")
             md.append("")

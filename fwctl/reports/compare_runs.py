@@ -24,15 +24,18 @@ import sys
 import time
 import uuid
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from fwctl.model.params import Aircraft, load_aircraft
 from fwctl.sim.harness import Trajectory
-from fwctl.sim.runner import fly_scenario
-from fwctl.sim.scenario import Scenario, standard_scenario
+from fwctl.sim.runner import fly_scenario, start_condition
+from fwctl.sim.runs import slug
+from fwctl.sim.scenario import DEFAULT_SEED, Scenario, StartOverride, load_scenario, standard_scenario
 
-__all__ = ["Case", "fly_case", "fly_comparison", "plot_group", "render_group", "warm_estimator", "TIMING_FIELDS"]
+__all__ = ["Case", "Settings", "fly_case", "fly_comparison", "plot_group", "render_group", "warm_estimator",
+           "TIMING_FIELDS"]
 
 #: One run of the matrix: (aircraft, scenario, estimator, turbulence, controller).
 Case = tuple[str, str, str, str, str]
@@ -41,50 +44,86 @@ Case = tuple[str, str, str, str, str]
 TIMING_FIELDS = ("wall_time_s", "compute_time_median_s", "compute_time_p99_s")
 
 
+@dataclass(frozen=True)
+class Settings:
+    """What every run of a comparison shares.
+
+    Attributes
+    ----------
+    seed : int
+        Seed of the turbulence and the sensors.
+    va, altitude, gamma : float or None
+        Start airspeed [m/s], altitude [m] and flight-path angle [rad]; None: the scenario's, then the aircraft's.
+    duration : float, optional
+        Flight time [s]; default each scenario's.
+    save_runs : bool
+        Save every run's time series under ``out_dir/runs`` (written by the client).
+    """
+
+    seed: int = DEFAULT_SEED
+    va: float | None = None
+    altitude: float | None = None
+    gamma: float | None = None
+    duration: float | None = None
+    save_runs: bool = True
+
+
 @functools.lru_cache(maxsize=8)
 def _aircraft(name: str) -> Aircraft:
     return load_aircraft(name)
 
 
 @functools.lru_cache(maxsize=128)
-def _scenario(aircraft: str, scenario: str, wind: str, seed: int, duration: float | None) -> Scenario:
-    return standard_scenario(scenario, _aircraft(aircraft), wind=wind, seed=seed, duration=duration)
+def _scenario(aircraft: str, scenario: str, wind: str, s: Settings) -> Scenario:
+    return load_scenario(scenario, _aircraft(aircraft), wind=wind, seed=s.seed, duration=s.duration,
+                         start=StartOverride(s.va, s.altitude, s.gamma))  # fmt: skip
 
 
-def fly_case(case: Case, seed: int, duration: float | None = None) -> tuple[dict[str, Any], Trajectory | None]:
+def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory | None, str | None]:
     """Fly one run of the comparison.
 
     Parameters
     ----------
     case : Case
-        (aircraft name or path, scenario, estimator, turbulence level, controller).
-    seed : int
-        Seed of the turbulence and the sensors.
-    duration : float, optional
-        Flight time [s]; default the scenario's.
+        (aircraft name or path, scenario name or file, estimator, turbulence level, controller).
+    settings : Settings
+        Seed, start condition and duration of every run.
 
     Returns
     -------
-    (dict, Trajectory or None)
-        The run's record (names, ``diverged``, ``reason``, ``metrics``, ``wall_time_s`` [s]; ``error`` if the
-        run raised, e.g. a controller design failure, which is recorded, not raised) and its trajectory
-        (None after an error).
+    (dict, Trajectory or None, str or None)
+        The run's record (names, ``start``, ``diverged``, ``reason``, ``metrics``, ``wall_time_s`` [s];
+        ``error`` if the run raised, e.g. a controller design failure, which is recorded, not raised), its
+        trajectory (None after an error) and the scenario's source file.
     """
     ac_name, sc_name, est, wind, ctrl = case
     t0 = time.perf_counter()
     rec: dict[str, Any] = {"aircraft": ac_name, "scenario": sc_name, "controller": ctrl, "estimator": est,
-                           "wind": wind, "seed": seed}  # fmt: skip
-    traj = None
+                           "wind": wind, "seed": settings.seed}  # fmt: skip
+    traj = source = None
     try:
-        res = fly_scenario(_scenario(ac_name, sc_name, wind, seed, duration), ctrl, est)
+        sc = _scenario(ac_name, sc_name, wind, settings)
+        rec["start"] = start_condition(sc)
+        res = fly_scenario(sc, ctrl, est)
     except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
         rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={})
     else:
         s = res.summary()
         rec.update(diverged=s["diverged"], reason=s["reason"], metrics=s["metrics"])
-        traj = res.trajectory
+        traj, source = res.trajectory, res.scenario.source
     rec["wall_time_s"] = time.perf_counter() - t0
-    return rec, traj
+    return rec, traj, source
+
+
+def _save(out: Path, rec: dict[str, Any], traj: Trajectory, source: str | None) -> str:
+    """Save one run under ``out/runs``; returns its path relative to ``out``."""
+    from fwctl.sim.runs import save_run
+
+    rel = f"runs/{slug(rec['aircraft'])}_{slug(rec['scenario'])}_{slug(rec['controller'])}_{rec['estimator']}_" \
+          f"{rec['wind']}.npz"
+    save_run(out / rel, traj, estimator=rec["estimator"], wind=rec["wind"], seed=rec["seed"], start=rec["start"],
+             scenario_file=source, metrics=rec["metrics"])  # fmt: skip
+    return rel
 
 
 def warm_estimator(aircraft: str) -> float:
@@ -97,17 +136,17 @@ def warm_estimator(aircraft: str) -> float:
     return time.perf_counter() - t0
 
 
-def plot_group(path: str | Path, title: str, *runs: tuple[dict[str, Any], Trajectory | None]) -> str | None:
+def plot_group(path: str | Path, title: str, *runs: tuple[dict[str, Any], Trajectory | None, Any]) -> str | None:
     """The figure of one group of runs (their trajectories on the same axes); None if none of them flew."""
     from fwctl.plot import plot_runs
 
-    trajs = [tr for _, tr in runs if tr is not None]
+    trajs = [run[1] for run in runs if run[1] is not None]
     if not trajs:
         return None
     return str(plot_runs(trajs, path, title=title))
 
 
-def render_group(title: str, *runs: tuple[dict[str, Any], Trajectory | None]) -> bytes | None:
+def render_group(title: str, *runs: tuple[dict[str, Any], Trajectory | None, Any]) -> bytes | None:
     """:func:`plot_group` on a worker: the PNG's bytes (the client writes the file, wherever the worker runs)."""
     import tempfile
 
@@ -125,15 +164,14 @@ def _groups(cases: Sequence[Case]) -> dict[tuple[str, str, str, str], list[int]]
 
 def _figure(out: Path, key: tuple[str, str, str, str]) -> tuple[Path, str]:
     ac, sc, est, wind = key
-    return out / "figures" / f"{ac}_{sc}_{est}_{wind}.png", f"{ac}: {sc} ({est} state, turbulence {wind})"
+    return out / "figures" / f"{slug(ac)}_{slug(sc)}_{est}_{wind}.png", f"{ac}: {sc} ({est} state, turbulence {wind})"
 
 
 def fly_comparison(
     cases: Sequence[Case],
     out_dir: str | Path,
+    settings: Settings = Settings(),
     *,
-    seed: int,
-    duration: float | None = None,
     progress: bool = True,
     n_workers: int = 2,
     scheduler: str | None = None,
@@ -145,11 +183,9 @@ def fly_comparison(
     cases : sequence of Case
         The runs.
     out_dir : path-like
-        Folder of the report; figures go to ``out_dir/figures``.
-    seed : int
-        Seed of every run's turbulence and sensors.
-    duration : float, optional
-        Flight time of every run [s]; default each scenario's.
+        Folder of the report; figures go to ``out_dir/figures``, the runs' time series to ``out_dir/runs``.
+    settings : Settings
+        What every run shares (seed, start condition, duration, whether to save the runs).
     progress : bool
         Show the progress bar (tqdm, on stderr).
     n_workers : int
@@ -182,20 +218,25 @@ def fly_comparison(
             results = []
             for case in cases:
                 bar.set_postfix_str(" ".join(case), refresh=False)
-                results.append(fly_case(case, seed, duration))
+                results.append(fly_case(case, settings))
+                _keep(out, settings, *results[-1])
                 bar.update(1)
             for key, idx in groups.items():
                 plot_group(*_figure(out, key), *(results[i] for i in idx))
-            return [rec for rec, _ in results]
-        return _fly_on_dask(cases, groups, out, seed, duration, bar, n_workers, scheduler)
+            return [rec for rec, _, _ in results]
+        return _fly_on_dask(cases, groups, out, settings, bar, n_workers, scheduler)
+
+
+def _keep(out: Path, settings: Settings, rec: dict[str, Any], traj: Trajectory | None, source: str | None) -> None:
+    if settings.save_runs and traj is not None:
+        rec["run_file"] = _save(out, rec, traj, source)
 
 
 def _fly_on_dask(
     cases: Sequence[Case],
     groups: dict[tuple[str, str, str, str], list[int]],
     out: Path,
-    seed: int,
-    duration: float | None,
+    settings: Settings,
     bar: Any,
     n_workers: int,
     scheduler: str | None,
@@ -213,7 +254,7 @@ def _fly_on_dask(
     with open_client(scheduler, max(n_workers, 1)) as client:
 
         def submit(idx: Sequence[int]) -> list[Any]:
-            futs = client.map(fly_case, [cases[i] for i in idx], seed=seed, duration=duration, pure=False,
+            futs = client.map(fly_case, [cases[i] for i in idx], settings=settings, pure=False,
                               key=[f"fwctl_compare-{token}-{i}" for i in idx])  # fmt: skip
             for i, f in zip(idx, futs, strict=True):
                 runs[f.key] = i
@@ -234,7 +275,8 @@ def _fly_on_dask(
                 fut.release()
                 continue
             i = runs.pop(fut.key)
-            rec, _ = fut.result()
+            rec, traj, source = fut.result()
+            _keep(out, settings, rec, traj, source)
             records[i] = rec
             bar.update(1)
             if "error" in rec:
