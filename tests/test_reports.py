@@ -26,7 +26,7 @@ def test_seed_project_report(tmp_path):
 def test_comparison_report_subset(tmp_path):
     cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid", "lqr"), scenarios=("altitude-step",),
                         estimators=("truth",), turbulence=("none",))  # fmt: skip
-    records = run_comparison(cfg, tmp_path, progress=False)
+    records = run_comparison(cfg, tmp_path, progress=False, n_workers=0)  # on Dask: tests/test_compare_dask.py
     assert len(records) == 2 and {r["controller"] for r in records} == {"pid", "lqr"}
     path = write_report(records, cfg, tmp_path, 1.0)
     md = path.read_text()
