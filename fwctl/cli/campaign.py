@@ -35,6 +35,14 @@ def _add_compare(sub: Any) -> None:
     p.add_argument("--no-save-runs", action="store_true", help="do not save every run's time series under DIR/runs")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED,
                    help=f"turbulence and sensor seed (default {DEFAULT_SEED})")  # fmt: skip
+    p.add_argument("--workers", type=int, default=2,
+                   help="local Dask workers when no scheduler is given (default 2; 0: fly in this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of an existing Dask scheduler (default: a LocalCluster on this machine)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="flight time of every run [s] (default: each scenario's)")
+    p.add_argument("--robustness-runs", type=int, default=20, metavar="N",
+                   help="perturbed aircraft in the robustness section (default 20; 0: nominal margins only)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true")
 
@@ -58,9 +66,17 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         estimators=names(args.estimators, ESTIMATORS, "estimator", "compare"),
         turbulence=names(args.turbulence, LEVELS, "wind level", "compare"),
         seed=args.seed, va=st.Va, altitude=st.altitude, gamma=st.gamma, save_runs=not args.no_save_runs,
+        duration=args.duration, robustness_runs=args.robustness_runs,
     )  # fmt: skip
+    if args.robustness_runs < 0:
+        raise CLIError("fwctl compare: --robustness-runs must be >= 0")
+    if args.workers < 0:
+        raise CLIError("fwctl compare: --workers must be >= 0")
+    if args.duration is not None and not args.duration > 0:
+        raise CLIError("fwctl compare: --duration must be > 0 s")
     t0 = time.perf_counter()
-    records = run_comparison(cfg, args.out, progress=not args.no_progress)
+    records = run_comparison(cfg, args.out, progress=not args.no_progress, n_workers=args.workers,
+                             scheduler=args.scheduler)  # fmt: skip
     path = write_report(records, cfg, args.out, time.perf_counter() - t0)
     from fwctl.reports.compare import start_lines
 

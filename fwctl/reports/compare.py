@@ -8,16 +8,12 @@ import html
 import itertools
 import json
 import math
-import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from fwctl.model.params import load_aircraft
-from fwctl.sim.runner import fly_scenario, start_condition
 from fwctl.sim.runs import slug
-from fwctl.sim.scenario import DEFAULT_SEED, SCENARIOS, StartOverride, load_scenario
+from fwctl.sim.scenario import DEFAULT_SEED, SCENARIOS
 
 __all__ = ["CompareConfig", "run_comparison", "write_report"]
 
@@ -45,6 +41,8 @@ class CompareConfig:
         ``[start]``, then the aircraft file's ``[cruise]`` (level flight).
     save_runs : bool
         Save every run's time series as ``runs/<case>.npz`` beside ``results.json`` (``run_file`` in each record).
+    duration : float, optional
+        Flight time of every run [s]; default each scenario's.
     robustness_runs : int
         Perturbed aircraft of the robustness section's worst case (:mod:`fwctl.reports.robustness`; 0: nominal
         margins only).
@@ -60,6 +58,7 @@ class CompareConfig:
     altitude: float | None = None
     gamma: float | None = None
     save_runs: bool = True
+    duration: float | None = None
     robustness_runs: int = 20
 
 
@@ -72,61 +71,23 @@ def _cases(cfg: CompareConfig) -> list[tuple[str, str, str, str, str]]:
     return out
 
 
-def run_comparison(cfg: CompareConfig, out_dir: str | Path, progress: bool = True) -> list[dict[str, Any]]:
-    """Fly the comparison matrix, write figures, and return one record per run.
+def run_comparison(
+    cfg: CompareConfig, out_dir: str | Path, progress: bool = True, *, n_workers: int = 2,
+    scheduler: str | None = None,
+) -> list[dict[str, Any]]:
+    """Fly the comparison matrix, write figures (and the runs' time series), return one record per run.
 
-    A run that raises (e.g. a controller design failure) is recorded with its error; the others go on.
+    The runs are independent tasks on Dask (:mod:`fwctl.reports.compare_runs`): a ``LocalCluster`` of
+    ``n_workers`` processes, or the existing ``scheduler``; ``n_workers=0`` flies them in this process. The
+    records come in the matrix order whatever order the runs finish in. A run that raises (e.g. a controller
+    design failure) is recorded with its error; the others go on.
     """
-    from tqdm import tqdm
+    from fwctl.reports.compare_runs import Settings, fly_comparison
 
-    from fwctl.plot import plot_runs
-
-    out = Path(out_dir)
-    (out / "figures").mkdir(parents=True, exist_ok=True)
-    cases = _cases(cfg)
-    aircraft = {name: load_aircraft(name) for name in cfg.aircraft}
-    records: list[dict[str, Any]] = []
-    groups: dict[tuple[str, str, str, str], list[Any]] = {}
-    bar = tqdm(cases, desc="compare", unit="run", file=sys.stderr, disable=not progress)
-    scen_cache: dict[tuple[str, str, str], Any] = {}
-    for ac_name, sc_name, est, wind, ctrl in bar:
-        bar.set_postfix_str(f"{ac_name} {sc_name} {ctrl} {est} {wind}")
-        key = (ac_name, sc_name, wind)
-        t0 = time.perf_counter()
-        rec: dict[str, Any] = {"aircraft": ac_name, "scenario": sc_name, "controller": ctrl, "estimator": est,
-                               "wind": wind, "seed": cfg.seed}  # fmt: skip
-        try:
-            if key not in scen_cache:
-                scen_cache[key] = load_scenario(sc_name, aircraft[ac_name], wind=wind, seed=cfg.seed,
-                                                start=StartOverride(cfg.va, cfg.altitude, cfg.gamma))  # fmt: skip
-            sc = scen_cache[key]
-            rec["start"] = start_condition(sc)
-            res = fly_scenario(sc, ctrl, est)
-        except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
-            rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={})
-        else:
-            s = res.summary()
-            rec.update(diverged=s["diverged"], reason=s["reason"], metrics=s["metrics"])
-            groups.setdefault((ac_name, sc_name, est, wind), []).append(res.trajectory)
-            if cfg.save_runs:
-                rec["run_file"] = _save(out, res, rec)
-        rec["wall_time_s"] = time.perf_counter() - t0
-        records.append(rec)
-    for (ac_name, sc_name, est, wind), trajs in groups.items():
-        fig = out / "figures" / f"{slug(ac_name)}_{slug(sc_name)}_{est}_{wind}.png"
-        plot_runs(trajs, fig, title=f"{ac_name}: {sc_name} ({est} state, turbulence {wind})")
-    return records
-
-
-def _save(out: Path, res: Any, rec: dict[str, Any]) -> str:
-    """Save one run under ``out/runs``; returns its path relative to ``out``."""
-    from fwctl.sim.runs import save_run
-
-    rel = f"runs/{slug(rec['aircraft'])}_{slug(rec['scenario'])}_{slug(rec['controller'])}_{rec['estimator']}_" \
-          f"{rec['wind']}.npz"
-    save_run(out / rel, res.trajectory, estimator=rec["estimator"], wind=rec["wind"], seed=rec["seed"],
-             start=rec["start"], scenario_file=res.scenario.source, metrics=rec["metrics"])  # fmt: skip
-    return rel
+    settings = Settings(seed=cfg.seed, va=cfg.va, altitude=cfg.altitude, gamma=cfg.gamma, duration=cfg.duration,
+                        save_runs=cfg.save_runs)  # fmt: skip
+    return fly_comparison(_cases(cfg), out_dir, settings, progress=progress, n_workers=n_workers,
+                          scheduler=scheduler)  # fmt: skip
 
 
 def start_lines(records: list[dict[str, Any]], ac: str) -> dict[str, str]:
