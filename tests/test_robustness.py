@@ -36,6 +36,7 @@ def test_perturbed_set_summary(aerosonde):
     r = perturbed_margins(aerosonde, ("pid", "lqr", "nmpc"), 3, seed=0)
     assert set(r["controllers"]) == {"pid", "lqr"}  # no linear model: skipped
     assert r["perturbed"][-1] == "mass" and "CL_alpha" in r["perturbed"]
+    assert "force_axes" not in r["perturbed"] and "Cm_q_length" not in r["perturbed"]  # options, not coefficients
     for c in r["controllers"].values():
         s = c["summary"]["Ms"]
         vals = [x["Ms"] for x in c["runs"]]

@@ -31,8 +31,11 @@ __all__ = ["aero_fields", "perturbation", "perturbed_aircraft", "montecarlo_task
 
 
 def aero_fields(ac: Aircraft) -> tuple[str, ...]:
-    """Aerodynamic fields perturbed: every derivative (the stall-blend shape and alpha_max are left alone)."""
-    return tuple(f.name for f in dataclasses.fields(ac.aero) if f.name not in ("stall_M", "stall_alpha0", "alpha_max"))
+    """Aerodynamic fields perturbed: every derivative (the stall-blend shape and alpha_max are left alone; options
+    that are not numbers, e.g. ``Cm_q_length`` and ``force_axes``, are not coefficients)."""
+    skip = ("stall_M", "stall_alpha0", "alpha_max")
+    return tuple(f.name for f in dataclasses.fields(ac.aero) if f.name not in skip
+                 and type(getattr(ac.aero, f.name)) in (int, float))  # fmt: skip
 
 
 def perturbation(spread: float = 0.10, fields: Sequence[str] = ()) -> Any:
