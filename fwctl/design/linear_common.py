@@ -221,11 +221,11 @@ def tracked_rows(lin: LinearSystemLike, tracked: tuple[str, ...]) -> tuple[Float
     """Rows of C and D (full state / input width) for the tracked outputs (see module table)."""
     names = tuple(lin.output_names)
     src = {"altitude": ("pd", -1.0), "course": ("chi", 1.0), "airspeed": ("va", 1.0),
-           "sideslip": ("beta", 1.0)}
+           "sideslip": ("beta", 1.0), "bank": ("phi", 1.0)}
     Cr, Dr = [], []
     for t in tracked:
         if t not in src:
-            raise ValueError(f"unknown tracked output {t!r}; choose from {TRACKED}")
+            raise ValueError(f"unknown tracked output {t!r}; choose from {TRACKED + ('bank',)}")
         row, sign = src[t]
         if row not in names:
             raise ValueError(f"the linear model has no output {row!r} (needed to track {t})")

@@ -27,6 +27,9 @@ FloatArray = NDArray[np.float64]
 class ActuatorLimits:
     """Actuator position and rate limits (absolute values, :class:`~fwctl.model.state.Ctrl` layout).
 
+    No defaults: the limits come from the aircraft file (:func:`fwctl.design.envelope.envelope`) or are
+    given explicitly.
+
     Attributes
     ----------
     u_min, u_max : tuple of 4 float
@@ -35,9 +38,9 @@ class ActuatorLimits:
         Maximum rate of change: surfaces [rad/s], throttle [1/s]; ``inf`` disables a rate limit.
     """
 
-    u_min: tuple[float, ...] = (-math.radians(25.0), -math.radians(25.0), -math.radians(25.0), 0.0)
-    u_max: tuple[float, ...] = (math.radians(25.0), math.radians(25.0), math.radians(25.0), 1.0)
-    rate_max: tuple[float, ...] = (math.radians(60.0), math.radians(60.0), math.radians(60.0), 1.0)
+    u_min: tuple[float, ...]
+    u_max: tuple[float, ...]
+    rate_max: tuple[float, ...]
 
     def __post_init__(self) -> None:
         for name in ("u_min", "u_max", "rate_max"):
@@ -57,12 +60,14 @@ class ActuatorLimits:
         return np.array(self.u_min), np.array(self.u_max), np.array(self.rate_max)
 
     @classmethod
-    def from_airframe_limits(cls, lim: Any, rate_max: tuple[float, ...] | None = None) -> ActuatorLimits:
-        """Build from any object with ``delta_e_min`` ... ``delta_t_max`` attributes [rad, -]."""
+    def from_airframe_limits(cls, lim: Any) -> ActuatorLimits:
+        """Build from an aircraft file's ``[limits]`` (``delta_e_min`` ... ``delta_t_max`` [rad, -] and the
+        ``surface_rate_max`` [rad/s], ``throttle_rate_max`` [1/s] rate limits)."""
         names = ("delta_e", "delta_a", "delta_r", "delta_t")
         lo = tuple(float(getattr(lim, f"{n}_min")) for n in names)
         hi = tuple(float(getattr(lim, f"{n}_max")) for n in names)
-        return cls(u_min=lo, u_max=hi, rate_max=cls().rate_max if rate_max is None else rate_max)
+        s = float(lim.surface_rate_max)
+        return cls(u_min=lo, u_max=hi, rate_max=(s, s, s, float(lim.throttle_rate_max)))
 
 
 _STATE_NAMES = tuple(m.name.lower() for m in X)
@@ -81,10 +86,10 @@ class BrysonWeights:
     pd, u, v, w, phi, theta, psi, p, q, r : float
         State deviations from trim [m, m/s, rad, rad/s]; ``pd`` and ``psi`` default to ``inf`` because
         altitude and course are penalised as tracked outputs.
-    altitude, course, airspeed, sideslip : float
-        Tracking errors [m, rad, m/s, rad].
-    altitude_int, course_int, airspeed_int, sideslip_int : float
-        Integrals of the tracking errors [m s, rad s, m, rad s].
+    altitude, course, airspeed, sideslip, bank : float
+        Tracking errors [m, rad, m/s, rad, rad] (bank: the LQR's inner lateral loop).
+    altitude_int, course_int, airspeed_int, sideslip_int, bank_int : float
+        Integrals of the tracking errors [m s, rad s, m, rad s, rad s].
     delta_e, delta_a, delta_r, delta_t : float
         Input deviations from the steady-state input [rad, -].
     rate_e, rate_a, rate_r, rate_t : float
@@ -105,10 +110,12 @@ class BrysonWeights:
     course: float = 0.25
     airspeed: float = 2.0
     sideslip: float = 0.05
+    bank: float = 0.1
     altitude_int: float = 10.0
     course_int: float = 1.0
     airspeed_int: float = 3.0
     sideslip_int: float = 0.5
+    bank_int: float = 3.0
     delta_e: float = 0.15
     delta_a: float = 0.2
     delta_r: float = 0.2
@@ -178,12 +185,15 @@ class ErrorLimits:
         [m/s]
     sideslip : float
         [rad]
+    bank : float
+        [rad] (the bank error of the LQR's inner lateral loop, see :mod:`fwctl.design.lqr`).
     """
 
     altitude: float = 10.0
     course: float = math.radians(12.0)
     airspeed: float = 5.0
     sideslip: float = math.inf
+    bank: float = 0.1
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -1,14 +1,26 @@
-"""Discrete LQR with output-error integrators (lon + lat, or one coupled design).
+"""Discrete LQR with output-error integrators (lon + lat, or one coupled design), and a bank-limited course loop.
 
 Design (:func:`design_lqr`) and runtime (:class:`LQRController`) are split. Each block ("lon": states
-pd, u, w, theta, q / inputs delta_e, delta_t / tracked altitude, airspeed; "lat": v, phi, psi, p, r /
-delta_a, delta_r / course, sideslip; or "full") is the ZOH-discretized model augmented with
-integrators of the tracked-output errors, weighted by Bryson's rule and solved with
-:func:`control.dlqr` (see :mod:`fwctl.design.linear_common`).
+pd, u, w, theta, q / inputs delta_e, delta_t / tracked altitude, airspeed; "lat": v, phi, p, r /
+delta_a, delta_r / tracked bank, sideslip; or "full": every state but pn, pe, psi / all inputs / altitude,
+bank, airspeed, sideslip) is the ZOH-discretized model augmented with integrators of the tracked-output
+errors, weighted by Bryson's rule and solved with :func:`control.dlqr` (see
+:mod:`fwctl.design.linear_common`).
+
+Course is flown by an outer loop that commands the bank the LQR tracks, saturated at the envelope's
+bank limit (a hard limit on the command; the inner loop's overshoot of it is small)::
+
+    phi_c = clip(phi* - w_chi e_chi / k_turn, -phi_max, phi_max)      e_chi = chi - chi_c, wrapped
+    (then slew-rate limited to phi_rate_max = phi_max w_bank / 4)
+
+``k_turn`` [rad/s per rad] is the steady turn rate per radian of bank of the linear model (from the
+block's steady-state target map), so that with an ideal bank loop the course error decays as
+``exp(-w_chi t)``; ``w_chi`` is the inner bank loop's bandwidth (``2.3 / t90`` of its step response)
+divided by ``course_separation``.
 
 Runtime law per block, in deviations from trim::
 
-    e       = clip(y_t(measured) - ref)           (course error wrapped to (-pi, pi], ErrorLimits)
+    e       = clip(y_t(measured) - ref)           (ErrorLimits; the bank reference is phi_c)
     r_model = Ct dx + Dt du_prev - e               (reference expressed in the model's outputs)
     (dx_ss, du_ss) = T r_model                     (steady-state target)
     du      = du_ss - K ([dx; xi] - [dx_ss; 0])
@@ -26,29 +38,142 @@ the direction the integration would push it further.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.design.envelope import Envelope
 from fwctl.design.linear_common import (
-    LAT,
     LON,
-    ActuatorLimits,
     AugmentedModel,
     BrysonWeights,
     ErrorLimits,
     LinearSystemLike,
+    Subsystem,
     augment,
     checked_step_inputs,
     conditional_integrate,
+    ignorable_states,
     state_deviation,
-    subsystem,
     tracking_errors,
 )
+from fwctl.design.linear_settings import ActuatorLimits
+from fwctl.model.frames import wrap_pi
+from fwctl.model.state import NX, Ctrl, Obs, X
 
 FloatArray = NDArray[np.float64]
+
+#: The lateral block of the LQR: bank and sideslip tracked (the course loop commands the bank).
+LAT_BANK = Subsystem("lat", (int(X.V), int(X.PHI), int(X.P), int(X.R)), (int(Ctrl.AILERON), int(Ctrl.RUDDER)),
+                     ("bank", "sideslip"))
+
+
+def full_bank_subsystem(lin: LinearSystemLike) -> Subsystem:
+    """The coupled design's selection: every state but pn, pe and psi, all inputs, bank tracked for course.
+
+    Raises
+    ------
+    ValueError
+        If another state's dynamics depend on psi (the heading cannot then be left out).
+    """
+    drop = set(ignorable_states(lin)) | {int(X.PSI)}
+    states = tuple(i for i in range(NX) if i not in drop)
+    if np.any(np.asarray(lin.A, dtype=float)[np.ix_(states, [int(X.PSI)])]):
+        raise ValueError("the linear model's dynamics depend on psi: the bank-tracking design needs them not to")
+    return Subsystem("full", states, tuple(range(4)), ("altitude", "bank", "airspeed", "sideslip"))
+
+
+@dataclass(frozen=True)
+class CourseLoop:
+    """Outer course loop of the LQR: a bank command saturated at the bank limit.
+
+    Attributes
+    ----------
+    w_chi : float
+        Course bandwidth [rad/s] (course error time constant ``1 / w_chi`` with an ideal bank loop).
+    k_turn : float
+        Steady turn rate per radian of bank deviation of the linear model [1/s].
+    phi_trim : float
+        Trim bank [rad] (the command's centre).
+    phi_max : float
+        Bank limit [rad]: ``|phi_c| <= phi_max``.
+    w_bank : float
+        Bandwidth of the inner bank loop it was derived from [rad/s].
+    phi_rate_max : float
+        Slew-rate limit of the bank command [rad/s]: ``phi_max w_bank / 4`` (full bank in about four
+        time constants of the bank loop), so that a roll-in to the limit does not overshoot it.
+    """
+
+    w_chi: float
+    k_turn: float
+    phi_trim: float
+    phi_max: float
+    w_bank: float
+    phi_rate_max: float
+
+    def command(self, e_chi: float, phi_prev: float, dt: float) -> tuple[float, bool]:
+        """Bank command [rad] for course error ``e_chi = chi - chi_c`` [rad], slewed from the previous
+        command ``phi_prev`` [rad] over ``dt`` [s]; and whether the bank limit clipped it."""
+        phi_c = self.phi_trim - self.w_chi * e_chi / self.k_turn
+        sat = abs(phi_c) >= self.phi_max
+        phi_c = min(max(phi_c, -self.phi_max), self.phi_max)
+        step = self.phi_rate_max * dt
+        return min(max(phi_c, phi_prev - step), phi_prev + step), sat
+
+
+def _bank_column(aug: AugmentedModel) -> int:
+    return aug.sub.tracked.index("bank")
+
+
+def course_loop(aug: AugmentedModel, x0: FloatArray, phi_max: float, separation: float = 6.0) -> CourseLoop:
+    """Derive the bank-limited course loop from the block that tracks the bank.
+
+    Parameters
+    ----------
+    aug : AugmentedModel
+        A block whose tracked outputs include ``"bank"``.
+    x0 : ndarray, shape (NX,)
+        Trim state.
+    phi_max : float
+        Bank limit [rad].
+    separation : float
+        Bandwidth ratio bank loop / course loop [-].
+
+    Raises
+    ------
+    ValueError
+        If the model does not turn when it banks, or the bank loop is too slow to measure.
+    """
+    j = _bank_column(aug)
+    si = list(aug.sub.states)
+    unit = np.zeros(aug.nt)
+    unit[j] = 1.0
+    xu = aug.T @ unit
+    phi0, th0 = float(x0[X.PHI]), float(x0[X.THETA])
+    q_ss = xu[si.index(int(X.Q))] if int(X.Q) in si else 0.0
+    k_turn = float((q_ss * math.sin(phi0) + xu[si.index(int(X.R))] * math.cos(phi0)) / math.cos(th0))
+    if not abs(k_turn) > 1e-9:
+        raise ValueError("the linear model does not turn when it banks (k_turn = 0): no course loop")
+    # inner bank-loop step response on the linear model: z+ = Ad z + Bd du + E r, du = du_ss - K (z - z_ss)
+    zss, duss = aug.target(unit)
+    Acl = aug.Ad - aug.Bd @ aug.K
+    off = aug.Bd @ (duss + aug.K @ zss) + aug.E @ unit
+    z = np.zeros(aug.nz)
+    ip = si.index(int(X.PHI))
+    t90 = math.inf
+    for k in range(1, int(60.0 / aug.dt)):
+        z = Acl @ z + off
+        if z[ip] >= 0.9:
+            t90 = k * aug.dt
+            break
+    if not math.isfinite(t90):
+        raise ValueError("the LQR bank loop does not reach 90 % of a bank step within 60 s")
+    w_bank = 2.3 / t90
+    return CourseLoop(w_chi=w_bank / separation, k_turn=k_turn, phi_trim=phi0, phi_max=float(phi_max),
+                      w_bank=w_bank, phi_rate_max=float(phi_max) * w_bank / 4.0)
 
 
 @dataclass(frozen=True)
@@ -67,6 +192,10 @@ class LQRGains:
         Actuator position and rate limits applied by the runtime controller.
     dt : float
         Sample period [s].
+    course : CourseLoop
+        The bank-limited outer course loop.
+    envelope : Envelope
+        The envelope the design was given.
     error_limits : ErrorLimits
         Clip of the tracking errors (bounded manoeuvres on large steps).
     """
@@ -76,6 +205,8 @@ class LQRGains:
     u0: FloatArray
     limits: ActuatorLimits
     dt: float
+    course: CourseLoop
+    envelope: Envelope
     error_limits: ErrorLimits = field(default_factory=ErrorLimits)
 
     def closed_loop_poles(self) -> FloatArray:
@@ -83,10 +214,10 @@ class LQRGains:
         return np.concatenate([np.linalg.eigvals(b.Ad - b.Bd @ b.K) for b in self.blocks])
 
 
-def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights | None = None,
-               limits: ActuatorLimits | None = None, structure: str = "split",
-               error_limits: ErrorLimits | None = None) -> LQRGains:
-    """Design the discrete LQR with integral action.
+def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights | None = None, *,
+               envelope: Envelope, structure: str = "split", error_limits: ErrorLimits | None = None,
+               course_separation: float = 6.0) -> LQRGains:
+    """Design the discrete LQR with integral action and its bank-limited course loop.
 
     Parameters
     ----------
@@ -96,12 +227,15 @@ def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights |
         Controller sample period [s].
     weights : BrysonWeights, optional
         Maximum deviations; default ``BrysonWeights.for_airspeed(Va_trim)``.
-    limits : ActuatorLimits, optional
-        Actuator limits; default ``ActuatorLimits()`` (+-25 deg surfaces, throttle [0, 1]).
+    envelope : Envelope
+        Bank limit and actuator limits (:func:`fwctl.design.envelope.envelope` of the aircraft); required.
     structure : {"split", "full"}
         Decoupled longitudinal + lateral designs, or one coupled design.
     error_limits : ErrorLimits, optional
-        Clip of the tracking errors; default ``ErrorLimits()`` (10 m, 12 deg, 5 m/s).
+        Clip of the tracking errors; default ``ErrorLimits()`` (10 m, 5 m/s; the course error is not
+        clipped: the bank limit bounds the turn).
+    course_separation : float
+        Bandwidth ratio inner bank loop / outer course loop [-], > 1.
 
     Returns
     -------
@@ -110,23 +244,36 @@ def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights |
     Raises
     ------
     ValueError
-        On a bad ``structure`` or ``dt``, or if a Riccati equation has no stabilizing solution.
+        On a bad ``structure``, ``dt`` or envelope, or if a Riccati equation has no stabilizing solution.
     """
     if not dt > 0.0:
         raise ValueError(f"dt must be positive, got {dt}")
+    if not isinstance(envelope, Envelope):
+        raise ValueError(f"design_lqr needs an Envelope (fwctl.design.envelope.envelope(aircraft)), got {envelope!r}")
+    if not course_separation > 1.0:
+        raise ValueError(f"course_separation must be > 1, got {course_separation}")
     x0 = np.asarray(lin.x0, dtype=float)
     u0 = np.asarray(lin.u0, dtype=float)
     if weights is None:
         weights = BrysonWeights.for_airspeed(float(np.linalg.norm(x0[3:6])))
     if structure == "split":
-        subs = (LON, LAT)
+        subs: tuple[Subsystem, ...] = (LON, LAT_BANK)
     elif structure == "full":
-        subs = (subsystem(lin, "full"),)
+        subs = (full_bank_subsystem(lin),)
     else:
         raise ValueError(f"unknown structure {structure!r}; choose 'split' or 'full'")
     blocks = tuple(augment(lin, dt, s, weights) for s in subs)
-    return LQRGains(blocks=blocks, x0=x0.copy(), u0=u0.copy(), limits=limits or ActuatorLimits(),
-                    dt=float(dt), error_limits=error_limits or ErrorLimits())
+    course = course_loop(blocks[-1], x0, envelope.phi_max, course_separation)
+    return LQRGains(blocks=blocks, x0=x0.copy(), u0=u0.copy(), limits=envelope.actuators, dt=float(dt),
+                    course=course, envelope=envelope, error_limits=error_limits or ErrorLimits())
+
+
+def lqr_errors(y: FloatArray, ref: FloatArray, phi_c: float, tracked: tuple[str, ...]) -> FloatArray:
+    """Tracking errors ``y_t - ref`` of a block; the bank error is measured against the command phi_c [rad]."""
+    out = np.empty(len(tracked))
+    for j, t in enumerate(tracked):
+        out[j] = wrap_pi(float(y[Obs.PHI]) - phi_c) if t == "bank" else tracking_errors(y, ref, (t,))[0]
+    return out
 
 
 def block_law(aug: AugmentedModel, dx: FloatArray, xi: FloatArray, e: FloatArray,
@@ -170,6 +317,8 @@ class _LQRRuntime:
     u_prev: FloatArray
     steps: int = 0
     saturated_steps: int = 0
+    bank_limited_steps: int = 0
+    phi_c: float = 0.0
     t_last: float = field(default=0.0)
 
 
@@ -190,7 +339,8 @@ class LQRController:
         self._s = self._fresh()
 
     def _fresh(self) -> _LQRRuntime:
-        return _LQRRuntime(xi=[np.zeros(b.nt) for b in self.gains.blocks], u_prev=self.gains.u0.copy())
+        g = self.gains
+        return _LQRRuntime(xi=[np.zeros(b.nt) for b in g.blocks], u_prev=g.u0.copy(), phi_c=g.course.phi_trim)
 
     def reset(self, t0: float = 0.0) -> None:
         """Clear the integrators; the rate limiter starts from the trim input."""
@@ -204,9 +354,12 @@ class LQRController:
         dx = state_deviation(y, g.x0)
         u_cmd = g.u0.copy()
         errs = []
+        phi_c, bank_sat = g.course.command(float(tracking_errors(y, ref, ("course",))[0]), s.phi_c, g.dt)
+        s.phi_c = phi_c
+        s.bank_limited_steps += int(bank_sat)
         for j, b in enumerate(g.blocks):
             ui = list(b.sub.inputs)
-            e_raw = tracking_errors(y, ref, b.sub.tracked)
+            e_raw = lqr_errors(y, ref, phi_c, b.sub.tracked)
             e = g.error_limits.clip(e_raw, b.sub.tracked)
             errs.append(g.error_limits.integrable(e_raw, b.sub.tracked))
             u_cmd[ui] = b.u0 + block_law(b, dx, s.xi[j], e, s.u_prev[ui] - b.u0)
@@ -220,8 +373,9 @@ class LQRController:
         return u.copy()
 
     def stats(self) -> dict[str, Any]:
-        """``{"steps", "saturated_steps"}`` since the last reset."""
-        return {"steps": self._s.steps, "saturated_steps": self._s.saturated_steps}
+        """``{"steps", "saturated_steps", "bank_limited_steps"}`` since the last reset."""
+        s = self._s
+        return {"steps": s.steps, "saturated_steps": s.saturated_steps, "bank_limited_steps": s.bank_limited_steps}
 
     @property
     def integrators(self) -> tuple[FloatArray, ...]:
@@ -229,4 +383,5 @@ class LQRController:
         return tuple(x.copy() for x in self._s.xi)
 
 
-__all__ = ["LQRController", "LQRGains", "block_law", "design_lqr", "saturate"]
+__all__ = ["LAT_BANK", "CourseLoop", "LQRController", "LQRGains", "block_law", "course_loop", "design_lqr",
+           "full_bank_subsystem", "lqr_errors", "saturate"]

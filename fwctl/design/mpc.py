@@ -52,6 +52,7 @@ import osqp
 from numpy.typing import NDArray
 
 from fwctl.design.linear_common import (
+    LON,
     AugmentedModel,
     ErrorLimits,
     LinearSystemLike,
@@ -62,7 +63,7 @@ from fwctl.design.linear_common import (
     subsystem,
     tracking_errors,
 )
-from fwctl.design.lqr import block_law, saturate
+from fwctl.design.lqr import LAT_BANK, CourseLoop, block_law, course_loop, lqr_errors, saturate
 from fwctl.design.mpc_qp import (
     MPCPlan,
     MPCSettings,
@@ -394,6 +395,7 @@ class _MPCRuntime:
     xi_aux: FloatArray
     u_prev: FloatArray
     steps: int = 0
+    phi_c: float = 0.0  # bank command of the lateral LQR's course loop (model "lon")
 
 
 class MPCController:
@@ -406,31 +408,34 @@ class MPCController:
     ----------
     lin : LinearSystemLike
         Continuous linear model about trim.
-    settings : MPCSettings, optional
-        Problem and solver settings.
+    settings : MPCSettings
+        Problem and solver settings (limits from the envelope: :meth:`MPCSettings.from_envelope`).
     mpc : object, optional
         A pre-built solver with the :class:`LinearMPC` interface (used by the cvxpy twin).
     """
 
     name = "mpc"
 
-    def __init__(self, lin: LinearSystemLike, settings: MPCSettings | None = None, mpc: Any = None) -> None:
-        self.settings = settings or MPCSettings()
+    def __init__(self, lin: LinearSystemLike, settings: MPCSettings, mpc: Any = None) -> None:
+        self.settings = settings
         self.dt = float(self.settings.dt)
         self.mpc = mpc if mpc is not None else LinearMPC(lin, self.settings)
         self.aug: AugmentedModel = self.mpc.aug
         self.x0 = np.asarray(lin.x0, dtype=float).copy()
         self.u0 = np.asarray(lin.u0, dtype=float).copy()
         self.aux: AugmentedModel | None = None
+        self.course: CourseLoop | None = None  # bank-limited course loop of the lateral LQR (model "lon")
         self.error_limits = ErrorLimits()  # for the LQR of the axis the MPC does not fly (lon / lat)
         if self.settings.model != "full":
-            other = "lat" if self.settings.model == "lon" else "lon"
-            self.aux = augment(lin, self.dt, subsystem(lin, other), self.settings.weights)
+            sub = LAT_BANK if self.settings.model == "lon" else LON
+            self.aux = augment(lin, self.dt, sub, self.settings.weights)
+            if sub is LAT_BANK:
+                self.course = course_loop(self.aux, self.x0, self.settings.soft.phi_max)
         self._s = self._fresh()
 
     def _fresh(self) -> _MPCRuntime:
         return _MPCRuntime(xi=np.zeros(self.aug.nt), xi_aux=np.zeros(0 if self.aux is None else self.aux.nt),
-                           u_prev=self.u0.copy())
+                           u_prev=self.u0.copy(), phi_c=self.course.phi_trim if self.course else 0.0)
 
     @property
     def last_info(self) -> dict[str, Any]:
@@ -459,7 +464,11 @@ class MPCController:
         u_cmd[ui] = a.u0 + plan.u[0]
         if self.aux is not None:
             ua = list(self.aux.sub.inputs)
-            e_aux_raw = tracking_errors(y, ref, self.aux.sub.tracked)
+            phi_c = 0.0
+            if self.course is not None:
+                e_chi = float(tracking_errors(y, ref, ("course",))[0])
+                phi_c = s.phi_c = self.course.command(e_chi, s.phi_c, self.dt)[0]
+            e_aux_raw = lqr_errors(y, ref, phi_c, self.aux.sub.tracked)
             e_aux = self.error_limits.clip(e_aux_raw, self.aux.sub.tracked)
             u_cmd[ua] = self.aux.u0 + block_law(self.aux, dx, s.xi_aux, e_aux, s.u_prev[ua] - self.aux.u0)
         u, sign = saturate(u_cmd, s.u_prev, self.settings.limits, self.dt)

@@ -153,9 +153,8 @@ class CvxpyMPCController(MPCController):
 
     name = "mpc-cvxpy"
 
-    def __init__(self, lin: LinearSystemLike, settings: MPCSettings | None = None, solver: str = "CLARABEL",
+    def __init__(self, lin: LinearSystemLike, settings: MPCSettings, solver: str = "CLARABEL",
                  solver_options: dict[str, Any] | None = None) -> None:
-        settings = settings or MPCSettings()
         super().__init__(lin, settings, mpc=CvxpyMPC(lin, settings, solver=solver,
                                                       solver_options=solver_options))
 

@@ -15,6 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from fwctl.design.envelope import Envelope
 from fwctl.design.linear_common import (
     ActuatorLimits,
     AugmentedModel,
@@ -152,6 +153,11 @@ class OSQPSettings:
 class SoftConstraints:
     """Soft (slack-penalized) bounds on bank angle and angle of attack (absolute values).
 
+    The bounds have no default: they are the aircraft's envelope (:meth:`from_envelope`). The exact (l1)
+    penalty makes the slack zero whenever the hard-bounded problem is feasible and the penalty exceeds the
+    constraint's multiplier, so the bounds act as hard ones in practice (in the envelope tests of every
+    scenario, calm, in crosswind and in light turbulence, the bank stays within 1 deg of ``phi_max``).
+
     Attributes
     ----------
     phi_max : float
@@ -164,9 +170,9 @@ class SoftConstraints:
         Quadratic slack penalty [cost / rad^2].
     """
 
-    phi_max: float = math.radians(45.0)
-    alpha_min: float = math.radians(-5.0)
-    alpha_max: float = math.radians(12.0)
+    phi_max: float
+    alpha_min: float
+    alpha_max: float
     weight_l1: float = 1.0e3
     weight_l2: float = 1.0e3
 
@@ -177,6 +183,11 @@ class SoftConstraints:
             raise ValueError("SoftConstraints.alpha_min must be below alpha_max")
         if not (self.weight_l1 >= 0.0 and self.weight_l2 > 0.0):
             raise ValueError("SoftConstraints: weight_l1 must be >= 0 and weight_l2 > 0")
+
+    @classmethod
+    def from_envelope(cls, env: Envelope, **weights: float) -> SoftConstraints:
+        """The envelope's bank limit and alpha band, with the default (or given) slack weights."""
+        return cls(phi_max=env.phi_max, alpha_min=env.alpha_min, alpha_max=env.alpha_max, **weights)
 
 
 @dataclass(frozen=True)
@@ -192,11 +203,12 @@ class MPCSettings:
     dt : float
         Sample period [s] (20-50 Hz typical).
     weights : BrysonWeights
-        Maximum deviations (state, tracking, integral, input, input rate).
+        Maximum deviations (state, tracking, integral, input, input rate); required (keyword), e.g.
+        ``BrysonWeights.for_airspeed(Va_trim)``.
     limits : ActuatorLimits
-        Hard input position and rate limits (absolute).
+        Hard input position and rate limits (absolute); required (keyword), the envelope's actuators.
     soft : SoftConstraints
-        Soft state / output bounds.
+        Soft state / output bounds; required (keyword), ``SoftConstraints.from_envelope(env)``.
     osqp : OSQPSettings
         Solver settings.
     error_limits : ErrorLimits
@@ -210,9 +222,9 @@ class MPCSettings:
     model: str = "full"
     N: int = 30
     dt: float = 0.05
-    weights: BrysonWeights = field(default_factory=lambda: BrysonWeights.for_airspeed(62.3866))
-    limits: ActuatorLimits = field(default_factory=ActuatorLimits)
-    soft: SoftConstraints = field(default_factory=SoftConstraints)
+    weights: BrysonWeights = field(kw_only=True)
+    limits: ActuatorLimits = field(kw_only=True)
+    soft: SoftConstraints = field(kw_only=True)
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
     error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(15.0)))
 
@@ -223,6 +235,14 @@ class MPCSettings:
             raise ValueError(f"MPCSettings.N must be >= 1, got {self.N}")
         if not self.dt > 0.0:
             raise ValueError(f"MPCSettings.dt must be positive, got {self.dt}")
+        for name, cls in (("weights", BrysonWeights), ("limits", ActuatorLimits), ("soft", SoftConstraints)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"MPCSettings.{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
+
+    @classmethod
+    def from_envelope(cls, env: Envelope, weights: BrysonWeights, **kw: Any) -> MPCSettings:
+        """Settings whose hard and soft limits are the envelope's (actuators, bank, alpha band)."""
+        return cls(weights=weights, limits=env.actuators, soft=SoftConstraints.from_envelope(env), **kw)
 
 
 @dataclass(frozen=True)

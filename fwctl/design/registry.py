@@ -1,5 +1,8 @@
 """Build any of the toolkit's controllers for an aircraft at a trim, by name.
 
+Every controller gets the same authority: the aircraft's :func:`~fwctl.design.envelope.envelope`
+(re-exported here), i.e. the bank limit, the alpha band and the actuator limits of its file.
+
 ``pid`` (successive loop closure on the seed 002 transfer functions, 100 Hz), ``lqr`` (discrete LQR with
 integral action, 50 Hz), ``mpc`` (linear MPC on OSQP, full coupled model, 20 Hz) and ``mpc-cvxpy`` (the same
 problem in cvxpy).
@@ -7,16 +10,16 @@ problem in cvxpy).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
+from fwctl.design.envelope import envelope
 from fwctl.design.protocol import Controller
 from fwctl.model.dynamics import Model
 from fwctl.model.linearize import LinearModel, linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimPoint
 
-__all__ = ["CONTROLLERS", "make_controller", "actuator_limits"]
+__all__ = ["CONTROLLERS", "DEFAULT_DT", "make_controller", "actuator_limits", "mpc_settings", "envelope"]
 
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy")
 
@@ -25,20 +28,30 @@ DEFAULT_DT = {"pid": 0.01, "lqr": 0.02, "mpc": 0.05, "mpc-cvxpy": 0.05}
 
 
 def actuator_limits(ac: Aircraft) -> Any:
-    """The aircraft file's actuator limits as the linear controllers' ``ActuatorLimits``."""
-    from fwctl.design.linear_common import ActuatorLimits
-
-    lim = ac.limits
-    return ActuatorLimits(tuple(lim.u_min.tolist()), tuple(lim.u_max.tolist()), tuple(lim.rate_max.tolist()))
+    """The aircraft file's actuator limits as the linear controllers' ``ActuatorLimits`` (the envelope's)."""
+    return envelope(ac).actuators
 
 
-def _mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) -> Any:
+def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) -> Any:
+    """The ``MPCSettings`` that ``make_controller("mpc", ...)`` uses for ``ac`` linearized as ``lin``.
+
+    Parameters
+    ----------
+    ac : Aircraft
+        Aircraft: its envelope (actuator limits, bank limit phi_max [rad], alpha band [rad]).
+    lin : LinearModel
+        Linearization (its trim airspeed [m/s] scales the Bryson weights).
+    dt : float
+        Sample period [s].
+    N : int
+        Horizon [samples].
+    model : {"full", "lon", "lat"}
+        Prediction model.
+    """
     from fwctl.design.linear_common import BrysonWeights
-    from fwctl.design.mpc import MPCSettings, SoftConstraints
+    from fwctl.design.mpc import MPCSettings
 
-    soft = SoftConstraints(phi_max=ac.limits.phi_max, alpha_max=min(ac.aero.alpha_max, math.radians(14.0)))
-    return MPCSettings(model=model, N=N, dt=dt, weights=BrysonWeights.for_airspeed(lin.trim.Va),
-                       limits=actuator_limits(ac), soft=soft)  # fmt: skip
+    return MPCSettings.from_envelope(envelope(ac), BrysonWeights.for_airspeed(lin.trim.Va), model=model, N=N, dt=dt)
 
 
 def make_controller(
@@ -90,8 +103,8 @@ def make_controller(
         from fwctl.design.lqr import LQRController, design_lqr
 
         w = BrysonWeights.for_airspeed(tp.Va)
-        return LQRController(design_lqr(lin, dt=dt, weights=w, limits=actuator_limits(ac)))
-    settings = _mpc_settings(ac, lin, dt, N, mpc_model)
+        return LQRController(design_lqr(lin, dt=dt, weights=w, envelope=envelope(ac)))
+    settings = mpc_settings(ac, lin, dt, N, mpc_model)
     if name == "mpc":
         from fwctl.design.mpc import MPCController
 
@@ -99,3 +112,5 @@ def make_controller(
     from fwctl.design.mpc_cvxpy import CvxpyMPCController
 
     return CvxpyMPCController(lin, settings)
+
+_mpc_settings = mpc_settings  # old private name, still used by fwctl/bench.py until the layout refactor lands
