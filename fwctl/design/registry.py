@@ -112,5 +112,3 @@ def make_controller(
     from fwctl.design.mpc_cvxpy import CvxpyMPCController
 
     return CvxpyMPCController(lin, settings)
-
-_mpc_settings = mpc_settings  # old private name, still used by fwctl/bench.py until the layout refactor lands

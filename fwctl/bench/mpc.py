@@ -46,6 +46,16 @@ def default_plant() -> LinearSystemLike:
     return load_seed001_plant(DEFAULT_TABLE)
 
 
+def default_settings(lin: LinearSystemLike) -> MPCSettings:
+    """MPC settings for the seed 001 Cessna table: the Cessna 172's envelope, weights at the table's airspeed."""
+    from fwctl.design.envelope import envelope
+    from fwctl.design.linear_common import BrysonWeights
+    from fwctl.model.params import load_aircraft
+
+    va = float(np.linalg.norm(np.asarray(lin.x0, dtype=float)[3:6]))
+    return MPCSettings.from_envelope(envelope(load_aircraft("cessna172")), BrysonWeights.for_airspeed(va))
+
+
 #: Tolerances of the reference solve that the plans' accuracy is measured against (cold, polished; on the
 #: Cessna transients its first moves were within ~1e-6 of solves to 1e-8, at a sixth of the cost).
 REFERENCE_OSQP = OSQPSettings(eps_abs=1e-6, eps_rel=1e-6, polish=True, max_iter=100000, check_termination=25,
@@ -71,7 +81,7 @@ def aircraft_plant(aircraft: str, N: int = 30, model: str = "full") -> tuple[Lin
     settings : MPCSettings
         What ``make_controller("mpc", ...)`` uses (20 Hz, the aircraft's limits and soft bounds).
     """
-    from fwctl.design.registry import DEFAULT_DT, _mpc_settings
+    from fwctl.design.registry import DEFAULT_DT, mpc_settings
     from fwctl.model.dynamics import Model
     from fwctl.model.linearize import linearize
     from fwctl.model.params import load_aircraft
@@ -82,7 +92,7 @@ def aircraft_plant(aircraft: str, N: int = 30, model: str = "full") -> tuple[Lin
     m = Model(ac)
     va, alt = scenario_trim_condition(ac)
     lin = linearize(m, trim(m, va, altitude=alt))
-    return lin, _mpc_settings(ac, lin, DEFAULT_DT["mpc"], N, model)
+    return lin, mpc_settings(ac, lin, DEFAULT_DT["mpc"], N, model)
 
 
 def first_move_errors(lin: LinearSystemLike, settings: MPCSettings,
@@ -202,7 +212,7 @@ def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps
     """One benchmark row (see :func:`run_mpc_bench`)."""
     from fwctl.design.mpc_cvxpy import CvxpyMPC  # cvxpy import is slow; only when benchmarking
 
-    base = base or MPCSettings()
+    base = base or default_settings(lin)
     st = dataclasses.replace(base, model=model, N=N)
     problems = record_transient(lin, st, steps)
     warm = LinearMPC(lin, st)
@@ -264,7 +274,7 @@ def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tu
         table (:func:`default_plant`).
     settings : MPCSettings, optional
         Base settings (model and N are overridden per row); default the registry's settings of
-        ``aircraft`` if given, else ``MPCSettings()``.
+        ``aircraft`` if given, else :func:`default_settings`.
     cvxpy_solver : {"OSQP", "CLARABEL"}
         Solver behind cvxpy; with "OSQP" it gets the same tolerances, so the ratio measures the
         modelling-layer overhead a cvxpy user pays.
@@ -300,4 +310,22 @@ def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tu
 
 
 __all__ = ["DEFAULT_TABLE", "REFERENCE_OSQP", "STEPS", "aircraft_plant", "bench_one", "default_plant",
-           "first_move_errors", "record_transient", "replay", "replay_lockstep", "run_mpc_bench"]
+           "first_move_errors", "record_transient", "replay", "replay_lockstep", "run_mpc_bench", "bench_mpc"]
+
+
+def bench_mpc(quick: bool = False) -> list[dict[str, Any]]:
+    """OSQP vs cvxpy on the real Cessna linearization at the scenario trim, closed-loop transient.
+
+    ``ratio`` compares medians over the same problems solved in lockstep (``osqp_lockstep_median_s``).
+    """
+    from fwctl.design.registry import mpc_settings
+    from fwctl.model.dynamics import Model
+    from fwctl.model.linearize import linearize
+    from fwctl.model.params import load_aircraft
+    from fwctl.model.trim import trim
+
+    ac = load_aircraft("cessna172")
+    m = Model(ac)
+    lin = linearize(m, trim(m, 55.0, altitude=1524.0))
+    settings = mpc_settings(ac, lin, 0.05, 30, "full")
+    return run_mpc_bench(lin=lin, settings=settings, steps=80 if quick else 300, cvxpy_steps=None)
