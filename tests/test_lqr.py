@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from conftest import trim_ref
 
+from fwctl.design.envelope import envelope
 from fwctl.design.linear_common import (
     ActuatorLimits,
     BrysonWeights,
@@ -28,10 +29,12 @@ from fwctl.design.linear_common import (
 )
 from fwctl.design.lqr import LQRController, design_lqr
 from fwctl.design.protocol import NREF, Controller, Ref
+from fwctl.model.params import load_aircraft
 from fwctl.model.state import NOBS, NX, Ctrl, Obs, X
 
 TABLE = Path(__file__).parent / "reference" / "cessna172_seed001_AB.toml"
 DT = 0.05
+ENV = envelope(load_aircraft("cessna172"))  # the seed table is the Cessna 172: its file's limits
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +81,7 @@ def test_c2d_zoh_matches_python_control(cessna):
 @pytest.mark.parametrize("structure", ["split", "full"])
 @pytest.mark.parametrize("dt", [0.02, 0.05])
 def test_closed_loop_poles_inside_unit_circle(cessna, structure, dt):
-    g = design_lqr(cessna, dt, structure=structure)
+    g = design_lqr(cessna, dt, envelope=ENV, structure=structure)
     poles = g.closed_loop_poles()
     assert np.all(np.abs(poles) < 1.0 - 1e-6)
     # the augmented model has the integrators: nz = nx + nt per block
@@ -98,7 +101,7 @@ def test_riccati_gain_matches_scipy(cessna):
 def test_altitude_and_airspeed_steps_track_without_offset(cessna):
     sim = LinearSimulator(cessna, DT)
     sim.reset()
-    ctrl = LQRController(design_lqr(cessna, DT))
+    ctrl = LQRController(design_lqr(cessna, DT, envelope=ENV))
     ref = trim_ref(sim)
     ref[Ref.ALTITUDE] += 15.0
     ref[Ref.AIRSPEED] += 2.0
@@ -112,14 +115,14 @@ def test_altitude_and_airspeed_steps_track_without_offset(cessna):
     # (tau ~ 10 s), so after 120 s the residual of a 15 m / 2 m/s step is well below 1 cm / 1 cm/s.
     assert -ys[-1, Obs.PD] == pytest.approx(ref[Ref.ALTITUDE], abs=0.01)
     assert ys[-1, Obs.VA] == pytest.approx(ref[Ref.AIRSPEED], abs=0.01)
-    assert np.all(us >= np.array(ActuatorLimits().u_min) - 1e-12)
-    assert np.all(us <= np.array(ActuatorLimits().u_max) + 1e-12)
+    assert np.all(us >= np.array(ENV.actuators.u_min) - 1e-12)
+    assert np.all(us <= np.array(ENV.actuators.u_max) + 1e-12)
 
 
 def test_course_step_banks_into_the_turn_and_settles(cessna):
     sim = LinearSimulator(cessna, DT)
     sim.reset()
-    ctrl = LQRController(design_lqr(cessna, DT))
+    ctrl = LQRController(design_lqr(cessna, DT, envelope=ENV))
     ref = trim_ref(sim)
     ref[Ref.COURSE] = wrap_pi(ref[Ref.COURSE] + math.radians(20.0))
     ys, _ = run(ctrl, sim, ref, int(90.0 / DT))
@@ -133,7 +136,7 @@ def test_offset_free_under_constant_disturbance_and_airspeed_bias(cessna):
     # measurement (steady headwind component) must not leave a steady-state tracking error
     sim = LinearSimulator(cessna, DT)
     sim.reset()
-    ctrl = LQRController(design_lqr(cessna, DT))
+    ctrl = LQRController(design_lqr(cessna, DT, envelope=ENV))
     ref = trim_ref(sim)
     d = np.zeros(NX)
     d[X.U], d[X.W] = -0.05 * DT, 0.05 * DT  # [m/s per step]
@@ -175,7 +178,7 @@ def test_conditional_integration_blocks_only_windup():
 def _climb(cessna, dh: float, steps: int):
     sim = LinearSimulator(cessna, DT)
     sim.reset()
-    ctrl = LQRController(design_lqr(cessna, DT))
+    ctrl = LQRController(design_lqr(cessna, DT, envelope=ENV))
     ref = trim_ref(sim)
     ref[Ref.ALTITUDE] += dh
     ys, us = run(ctrl, sim, ref, steps)
@@ -193,7 +196,7 @@ def test_antiwindup_prevents_integrator_windup_in_a_saturating_climb(cessna, mon
     over_aw = (-ys[:, Obs.PD]).max() - ref[Ref.ALTITUDE]
     assert -ys[-1, Obs.PD] == pytest.approx(ref[Ref.ALTITUDE], abs=0.01)
     rate = np.abs(np.diff(np.vstack([cessna.u0, us]), axis=0)) / DT
-    assert np.all(rate <= np.array(ActuatorLimits().rate_max) + 1e-9)
+    assert np.all(rate <= np.array(ENV.actuators.rate_max) + 1e-9)
 
     import fwctl.design.lqr as lqr_mod
 
@@ -204,7 +207,7 @@ def test_antiwindup_prevents_integrator_windup_in_a_saturating_climb(cessna, mon
 
 
 def test_controller_protocol_and_reset(cessna):
-    ctrl = LQRController(design_lqr(cessna, DT))
+    ctrl = LQRController(design_lqr(cessna, DT, envelope=ENV))
     assert isinstance(ctrl, Controller) and ctrl.name == "lqr" and ctrl.dt == DT
     sim = LinearSimulator(cessna, DT)
     sim.reset()
@@ -223,20 +226,20 @@ def test_controller_protocol_and_reset(cessna):
 
 def test_bad_inputs_raise(cessna):
     with pytest.raises(ValueError):
-        design_lqr(cessna, 0.0)
+        design_lqr(cessna, 0.0, envelope=ENV)
     with pytest.raises(ValueError):
-        design_lqr(cessna, DT, structure="diagonal")
+        design_lqr(cessna, DT, envelope=ENV, structure="diagonal")
     with pytest.raises(ValueError):
         BrysonWeights(u=-1.0)
     with pytest.raises(ValueError):
         BrysonWeights(delta_e=float("nan"))
     with pytest.raises(ValueError):
-        ActuatorLimits(u_min=(0.0, 0.0, 0.0))
+        ActuatorLimits(u_min=(0.0, 0.0, 0.0), u_max=ENV.actuators.u_max, rate_max=ENV.actuators.rate_max)
     with pytest.raises(ValueError):
-        ActuatorLimits(u_min=(0.1, -0.1, -0.1, 0.0), u_max=(0.0, 0.1, 0.1, 1.0))
+        ActuatorLimits(u_min=(0.1, -0.1, -0.1, 0.0), u_max=(0.0, 0.1, 0.1, 1.0), rate_max=ENV.actuators.rate_max)
     with pytest.raises(ValueError):
         LinearPlant(A=np.zeros((3, 3)), B=cessna.B, C=cessna.C, D=cessna.D, x0=cessna.x0, u0=cessna.u0)
-    ctrl = LQRController(design_lqr(cessna, DT))
+    ctrl = LQRController(design_lqr(cessna, DT, envelope=ENV))
     y = np.zeros(NOBS)
     y[Obs.VA] = float("nan")
     with pytest.raises(ValueError):
@@ -246,7 +249,11 @@ def test_bad_inputs_raise(cessna):
     no_va = LinearPlant(A=cessna.A, B=cessna.B, C=cessna.C[:12], D=cessna.D[:12], x0=cessna.x0, u0=cessna.u0,
                         output_names=tuple(cessna.output_names[:12]))
     with pytest.raises(ValueError, match="no output"):
-        design_lqr(no_va, DT)
+        design_lqr(no_va, DT, envelope=ENV)
+    with pytest.raises(TypeError):
+        design_lqr(cessna, DT)  # no envelope: the limits must be given
+    with pytest.raises(TypeError):
+        ActuatorLimits()  # no aircraft-specific default limits
 
 
 def test_error_limits_clip_and_integration_zone():
@@ -259,17 +266,18 @@ def test_error_limits_clip_and_integration_zone():
 
 
 def test_large_course_step_turns_at_bounded_bank(cessna):
-    # a 90 deg course step: the clipped course error bounds the commanded bank (unclipped, the
-    # proportional law asks for ~3x the course error in bank); the turn completes without overshoot
-    # beyond 5 % and the integrators, idle during the turn, do not wind up
+    # a 90 deg course step: the course loop's bank command saturates at the envelope's phi_max (30 deg),
+    # the inner bank loop holds it within 1 deg, the turn completes without overshoot beyond 5 % and the
+    # integrators do not wind up
     sim = LinearSimulator(cessna, DT)
     sim.reset()
-    ctrl = LQRController(design_lqr(cessna, DT))
+    ctrl = LQRController(design_lqr(cessna, DT, envelope=ENV))
     ref = trim_ref(sim)
     ref[Ref.COURSE] = wrap_pi(ref[Ref.COURSE] + math.radians(90.0))
     ys, _ = run(ctrl, sim, ref, int(80.0 / DT))
     bank = np.abs(ys[:, Obs.PHI]).max()
-    assert bank < math.radians(45.0)
+    assert ENV.phi_max - math.radians(1.0) < bank <= ENV.phi_max + math.radians(1.0)  # uses, not exceeds, it
+    assert ctrl.stats()["bank_limited_steps"] > int(5.0 / DT)
     over = (wrap_pi(ys[:, Obs.CHI] - ys[0, Obs.CHI])).max() / math.radians(90.0) - 1.0
     assert over < 0.05
     assert ys[-1, Obs.CHI] == pytest.approx(ref[Ref.COURSE], abs=1e-3)

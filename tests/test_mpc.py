@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 from conftest import trim_ref
 
+from fwctl.design.envelope import envelope
 from fwctl.design.linear_common import BrysonWeights, LinearPlant, LinearSimulator, load_seed001_plant, wrap_pi
 from fwctl.design.mpc import LinearMPC, MPCController, MPCSettings, OSQPSettings, SoftConstraints, plan_violation
 from fwctl.design.mpc_cvxpy import CvxpyMPC, CvxpyMPCController
 from fwctl.design.protocol import Controller, Ref
+from fwctl.model.params import load_aircraft
 from fwctl.model.state import NX, Ctrl, Obs, X
 
 TABLE = Path(__file__).parent / "reference" / "cessna172_seed001_AB.toml"
@@ -21,6 +23,17 @@ TIGHT = OSQPSettings(eps_abs=1e-9, eps_rel=1e-9, polish=True, max_iter=200000, t
                      check_termination=25)
 #: reference-deviation scale per tracked output for the random problems: altitude [m], course [rad], ...
 REF_SCALE = {"altitude": 40.0, "course": 0.8, "airspeed": 6.0, "sideslip": 0.05}
+
+
+#: the seed table is the Cessna 172: its file's envelope, weights at the table's trim airspeed
+ENV = envelope(load_aircraft("cessna172"))
+ENV_SOFT = SoftConstraints.from_envelope(ENV)
+
+
+def settings(**kw) -> MPCSettings:
+    """MPCSettings with the Cessna's envelope and weights unless given."""
+    base = {"weights": BrysonWeights.for_airspeed(62.3866), "limits": ENV.actuators, "soft": ENV_SOFT}
+    return MPCSettings(**{**base, **kw})
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +54,7 @@ def random_problem(rng: np.random.Generator, mpc: LinearMPC):
 
 @pytest.mark.parametrize("model", ["lon", "lat", "full"])
 def test_osqp_plan_equals_cvxpy_plan(cessna, model):
-    st = MPCSettings(model=model, N=15, osqp=TIGHT)
+    st = settings(model=model, N=15, osqp=TIGHT)
     osqp_mpc = LinearMPC(cessna, st)
     twin = CvxpyMPC(cessna, st)
     assert twin.problem.is_dcp(dpp=True)
@@ -68,7 +81,7 @@ def test_unconstrained_first_move_equals_lqr(cessna):
     # MPC equal to the infinite-horizon LQR of the same augmented model (1e-6: solver tolerance)
     w = dataclasses.replace(BrysonWeights.for_airspeed(62.3866), rate_e=math.inf, rate_a=math.inf,
                             rate_r=math.inf, rate_t=math.inf)
-    st = MPCSettings(model="full", N=20, weights=w, osqp=TIGHT)
+    st = settings(model="full", N=20, weights=w, osqp=TIGHT)
     mpc = LinearMPC(cessna, st)
     a = mpc.aug
     z0 = np.zeros(a.nz)
@@ -102,7 +115,7 @@ def _unconstrained_first_move(mpc: LinearMPC, z0, r, du_prev):
 def test_lqr_fallback_is_the_mpc_first_move_with_rate_weight(cessna, model):
     # review defect: the fallback used the LQR gain K, which ignores the input-rate weight Rd (its first
     # move was 3-8x the MPC's); the fallback gain is the first-stage gain of the same problem with Rd
-    st = MPCSettings(model=model, N=30)
+    st = settings(model=model, N=30)
     mpc = LinearMPC(cessna, st)
     a = mpc.aug
     rng = np.random.default_rng(11)
@@ -130,7 +143,7 @@ def test_lqr_fallback_is_the_mpc_first_move_with_rate_weight(cessna, model):
 
 
 def test_closed_loop_plans_never_violate_hard_constraints(cessna):
-    st = MPCSettings(model="full", N=30)
+    st = settings(model="full", N=30)
     ctrl = MPCController(cessna, st)
     sim = LinearSimulator(cessna, st.dt)
     sim.reset()
@@ -162,7 +175,7 @@ def test_closed_loop_plans_never_violate_hard_constraints(cessna):
 def test_soft_bank_limit_relaxes_instead_of_infeasible(cessna):
     # start banked at 60 deg with a 45 deg soft limit: no input sequence can satisfy the limit at
     # k = 1, so a hard constraint would be infeasible; the soft one is violated with a positive slack
-    st = MPCSettings(model="lat", N=20, soft=SoftConstraints(phi_max=math.radians(45.0)))
+    st = settings(model="lat", N=20, soft=dataclasses.replace(ENV_SOFT, phi_max=math.radians(45.0)))
     mpc = LinearMPC(cessna, st)
     a = mpc.aug
     z0 = np.zeros(a.nz)
@@ -178,7 +191,7 @@ def test_soft_bank_limit_relaxes_instead_of_infeasible(cessna):
 
 
 def test_failed_solve_falls_back_and_is_counted(cessna):
-    st = MPCSettings(model="full", N=20)
+    st = settings(model="full", N=20)
     mpc = LinearMPC(cessna, st)
     a = mpc.aug
     z0, r, du = np.zeros(a.nz), np.array([10.0, 0.3, 2.0, 0.0]), np.zeros(a.nu)
@@ -203,7 +216,7 @@ def test_failed_solve_falls_back_and_is_counted(cessna):
 def test_controller_fallback_from_cold_never_raises(cessna):
     # accept_inaccurate=False: one ADMM iteration from the LQR guess is often already "solved
     # inaccurate" (residuals within 10x eps), which would (by default) be accepted
-    st = MPCSettings(model="full", N=10, osqp=OSQPSettings(max_iter=1, accept_inaccurate=False))
+    st = settings(model="full", N=10, osqp=OSQPSettings(max_iter=1, accept_inaccurate=False))
     ctrl = MPCController(cessna, st)
     sim = LinearSimulator(cessna, st.dt)
     sim.reset()
@@ -221,7 +234,7 @@ def test_mpc_tracks_steps_without_offset_under_disturbance(cessna, model):
     # constant force disturbance plus a constant airspeed offset (steady headwind) on the linear plant;
     # integral states in the prediction model remove the steady-state error. Tolerances: the slowest
     # closed-loop mode has tau ~ 10 s, 120 s leaves < 1 cm (or 1e-3 rad) of the step.
-    st = MPCSettings(model=model, N=20)
+    st = settings(model=model, N=20)
     ctrl = MPCController(cessna, st)
     assert isinstance(ctrl, Controller) and ctrl.name == "mpc"
     sim = LinearSimulator(cessna, st.dt)
@@ -250,7 +263,7 @@ def test_mpc_tracks_steps_without_offset_under_disturbance(cessna, model):
 
 
 def test_altitude_step_signs(cessna):
-    st = MPCSettings(model="full", N=30)
+    st = settings(model="full", N=30)
     ctrl = MPCController(cessna, st)
     sim = LinearSimulator(cessna, st.dt)
     sim.reset()
@@ -262,7 +275,7 @@ def test_altitude_step_signs(cessna):
 
 
 def test_cvxpy_controller_matches_osqp_controller(cessna):
-    st = MPCSettings(model="lon", N=10, osqp=TIGHT)
+    st = settings(model="lon", N=10, osqp=TIGHT)
     c1, c2 = MPCController(cessna, st), CvxpyMPCController(cessna, st)
     assert c2.name == "mpc-cvxpy" and isinstance(c2, Controller)
     sims = [LinearSimulator(cessna, st.dt), LinearSimulator(cessna, st.dt)]
@@ -279,7 +292,7 @@ def test_cvxpy_controller_matches_osqp_controller(cessna):
 
 
 def test_reset_restores_first_step(cessna):
-    st = MPCSettings(model="full", N=15)
+    st = settings(model="full", N=15)
     ctrl = MPCController(cessna, st)
     sim = LinearSimulator(cessna, st.dt)
     sim.reset()
@@ -298,7 +311,7 @@ def test_reset_restores_an_adapted_rho(cessna):
     # a solve far from its start (15 deg beyond the soft bank limit) adapts rho; OSQP keeps the adapted
     # value, so without the restore the same problem after reset() takes another path (measured 138
     # iterations, then 108 with a plan 9e-3 rad away)
-    st = MPCSettings(model="lat", N=20, soft=SoftConstraints(phi_max=math.radians(45.0)))
+    st = settings(model="lat", N=20, soft=dataclasses.replace(ENV_SOFT, phi_max=math.radians(45.0)))
     mpc = LinearMPC(cessna, st)
     a = mpc.aug
     z0 = np.zeros(a.nz)
@@ -315,7 +328,7 @@ def test_reset_restores_an_adapted_rho(cessna):
 def test_private_solver_path_falls_back_to_public_api(cessna):
     # the per-step path uses OSQP's private extension object; if its API changes, the public one takes
     # over and gives the same plans (same solver calls: bit-identical)
-    st = MPCSettings(model="full", N=15)
+    st = settings(model="full", N=15)
     fast, safe = LinearMPC(cessna, st), LinearMPC(cessna, st)
     safe._solver = object()  # an extension object without the expected methods
     rng = np.random.default_rng(7)
@@ -344,7 +357,7 @@ class _RenamedInfo:
 def test_changed_private_info_falls_back_to_public_api(cessna):
     # review defect: the read of info.status_val sat outside the private-path guard, so a changed OSQP
     # interface raised AttributeError out of solve() instead of switching to the public API
-    st = MPCSettings(model="full", N=15)
+    st = settings(model="full", N=15)
     ref_mpc, mpc = LinearMPC(cessna, st), LinearMPC(cessna, st)
     assert mpc._solver is not None
     mpc._solver = _RenamedInfo(mpc._solver)
@@ -386,11 +399,11 @@ def test_osqp_settings_mapping():
 
 def test_bad_settings_raise(cessna):
     with pytest.raises(ValueError):
-        MPCSettings(N=0)
+        settings(N=0)
     with pytest.raises(ValueError):
-        MPCSettings(model="roll")
+        settings(model="roll")
     with pytest.raises(ValueError):
-        MPCSettings(dt=-0.1)
+        settings(dt=-0.1)
     with pytest.raises(ValueError):
         OSQPSettings(eps_abs=-1e-3)
     with pytest.raises(ValueError):
@@ -398,8 +411,12 @@ def test_bad_settings_raise(cessna):
     with pytest.raises(ValueError):
         OSQPSettings(alpha=2.5)
     with pytest.raises(ValueError):
-        SoftConstraints(alpha_min=0.3, alpha_max=0.1)
-    mpc = LinearMPC(cessna, MPCSettings(model="lon", N=5))
+        SoftConstraints(phi_max=0.5, alpha_min=0.3, alpha_max=0.1)
+    with pytest.raises(TypeError):
+        MPCSettings(model="full", N=10)  # no weights, limits or soft bounds: they must be given
+    with pytest.raises(ValueError):
+        MPCSettings(weights=BrysonWeights(), limits=ENV.actuators, soft=ENV)
+    mpc = LinearMPC(cessna, settings(model="lon", N=5))
     with pytest.raises(ValueError):
         mpc.solve(np.full(mpc.aug.nz, np.nan), np.zeros(mpc.aug.nt), np.zeros(mpc.aug.nu))
     with pytest.raises(ValueError):
@@ -407,4 +424,4 @@ def test_bad_settings_raise(cessna):
     with pytest.raises(ValueError):  # OSQP would silently keep the old sigma
         mpc.update_solver_settings(dataclasses.replace(mpc.settings.osqp, sigma=1e-4))
     with pytest.raises(ValueError):
-        CvxpyMPC(cessna, MPCSettings(model="lon", N=5), solver="GUROBI")
+        CvxpyMPC(cessna, settings(model="lon", N=5), solver="GUROBI")

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fwctl.bench.mpc import record_transient, replay, replay_lockstep
+from fwctl.bench.mpc import default_settings, record_transient, replay, replay_lockstep
 from fwctl.design.linear_common import load_seed001_plant
-from fwctl.design.mpc import LinearMPC, MPCSettings
+from fwctl.design.mpc import LinearMPC
 from fwctl.design.mpc_cvxpy import CvxpyMPC
 
 pytestmark = pytest.mark.perf
@@ -25,7 +25,7 @@ TABLE = Path(__file__).parent / "reference" / "cessna172_seed001_AB.toml"
 @pytest.fixture(scope="module")
 def transient():
     lin = load_seed001_plant(TABLE)
-    st = MPCSettings(model="full", N=30)
+    st = dataclasses.replace(default_settings(lin), model="full", N=30)
     return lin, st, record_transient(lin, st, steps=160)
 
 

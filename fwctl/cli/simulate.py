@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
 
 from fwctl.cli.common import ESTIMATORS, Command, check_name
@@ -53,15 +54,20 @@ def table_simulate(d: dict[str, Any]) -> str:
     m = d["metrics"]
     head = f"  {'channel':9s} {'rise[s]':>8s} {'overshoot':>9s} {'settle[s]':>9s} {'ss err':>9s} {'rms err':>9s}"
     lines = [f"{d['aircraft']} / {d['controller']} / {d['scenario']} (estimator {d['estimator']}, "
-             f"wind {d['wind']}): {'DIVERGED: ' + d['reason'] if d['diverged'] else 'ok'}", head]  # fmt: skip
+             f"wind {d['wind']}): {d['verdict']} ({d['verdict_detail']})", head]  # fmt: skip
     for ch in ("altitude", "course", "airspeed"):
         c = m[ch]
         f = [("-" if c[k] is None else f"{c[k]:.3g}") for k in
              ("rise_time", "overshoot", "settling_time", "steady_state_error", "rms_error")]  # fmt: skip
         lines.append(f"  {ch:9s} {f[0]:>8s} {f[1]:>9s} {f[2]:>9s} {f[3]:>9s} {f[4]:>9s}")
-    lines.append(f"  control effort {m['control_effort']:.4g}, saturated {100 * m['saturation_fraction']:.1f} % "
-                 f"of the time, controller step median {m['compute_time_median_s'] * 1e6:.1f} us, "
-                 f"p99 {m['compute_time_p99_s'] * 1e6:.1f} us")  # fmt: skip
+    sat, env = m["saturation"], m["envelope"]
+    per = ", ".join(f"{k} {100 * v['position']:.1f}/{100 * v['rate']:.1f}" for k, v in sat.items() if k != "total")
+    lines.append(f"  saturated (position/rate, % of the time): total {100 * sat['total']['position']:.1f}/"
+                 f"{100 * sat['total']['rate']:.1f}; {per}")
+    lines.append(f"  envelope used: bank {math.degrees(env['phi_max_used']):.1f} deg, "
+                 f"alpha {math.degrees(env['alpha_max_used']):.1f} deg")
+    lines.append(f"  control effort {m['control_effort']:.4g}, controller step median "
+                 f"{m['compute_time_median_s'] * 1e6:.1f} us, p99 {m['compute_time_p99_s'] * 1e6:.1f} us")
     if "estimation" in m:
         e = m["estimation"]
         lines.append("  estimation RMS: " + ", ".join(f"{k} {v:.3g}" for k, v in e.items()))

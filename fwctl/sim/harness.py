@@ -86,6 +86,8 @@ class Trajectory:
         Trim inputs of the initial condition.
     u_min, u_max : ndarray, shape (4,)
         Actuator limits.
+    rate_max : ndarray or None, shape (4,)
+        Actuator rate limits [rad/s, 1/s] (None: unknown, no rate saturation measured).
     reference : Reference
         The scenario's reference profile (for step metrics).
     controller_stats : dict
@@ -116,6 +118,7 @@ class Trajectory:
     u_min: NDArray[np.float64]
     u_max: NDArray[np.float64]
     reference: Reference | None = None
+    rate_max: NDArray[np.float64] | None = None
     controller_stats: dict[str, Any] = field(default_factory=dict)
     estimator_stats: dict[str, Any] = field(default_factory=dict)
     nees: NDArray[np.float64] | None = None
@@ -251,7 +254,7 @@ def run(
         diverged=bool(reason), reason=reason, scenario=scenario.name,
         controller=getattr(controller, "name", type(controller).__name__), aircraft=ac.name,
         u_trim=tp.u.copy(), u_min=ac.limits.u_min, u_max=ac.limits.u_max,
-        reference=scenario.reference,
+        reference=scenario.reference, rate_max=ac.limits.rate_max,
         controller_stats=dict(controller.stats()) if hasattr(controller, "stats") else {},
         estimator_stats=dict(estimator.stats()) if estimator is not None else {},
         nees=None if nees is None else nees[:m],

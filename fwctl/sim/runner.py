@@ -3,7 +3,7 @@ Monte-Carlo campaigns share."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from fwctl.design.registry import make_controller
@@ -11,19 +11,24 @@ from fwctl.model.params import Aircraft
 from fwctl.sim.harness import Trajectory, model_for, run
 from fwctl.sim.metrics import compute_metrics
 from fwctl.sim.scenario import Scenario, standard_scenario
+from fwctl.sim.verdict import Verdict, judge
 
 __all__ = ["FlightResult", "fly", "fly_scenario"]
 
 
 @dataclass
 class FlightResult:
-    """A run and its metrics."""
+    """A run, its metrics and its verdict (:func:`fwctl.sim.verdict.judge`, computed on construction)."""
 
     scenario: Scenario
     controller: str
     estimator: str
     trajectory: Trajectory
     metrics: dict[str, Any]
+    verdict: Verdict = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.verdict = judge(self.trajectory)
 
     def summary(self) -> dict[str, Any]:
         """The CLI's JSON layout."""
@@ -37,6 +42,9 @@ class FlightResult:
             "seed": self.scenario.seed,
             "diverged": tr.diverged,
             "reason": tr.reason or None,
+            "verdict": self.verdict.verdict,
+            "verdict_detail": self.verdict.detail,
+            "verdict_evidence": self.verdict.evidence,
             "metrics": self.metrics,
         }
 
