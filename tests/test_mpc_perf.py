@@ -59,11 +59,13 @@ def test_warm_start_needs_fewer_iterations_than_cold(transient):
 def test_warm_solves_have_a_short_tail(transient):
     # the p99 solve time is set by the longest warm solves (the reference step and the manoeuvre after
     # it): their iterations, deterministic, against a cold solve of the same problems. Measured p99 9
-    # and max 33 warm vs median 30 cold (rho 0.1, alpha 1.4, no duality-gap check); the former
-    # settings (rho 0.3, alpha 1.6, duality-gap check) had p99 20 / max 105 warm. Gates with margin.
+    # and max 33 warm vs median 30 cold (rho 0.1, alpha 1.4, no duality-gap check) with the former generic
+    # +-25 deg limits; with the Cessna's own envelope (aileron 20 deg, rudder 17 deg, throttle 0.5 /s, soft
+    # bank limit 30 deg) p99 23 / max 54 warm vs median 33 cold. The former solver settings (rho 0.3,
+    # alpha 1.6, duality-gap check) had p99 20 / max 105 warm on the generic limits. Gates with margin.
     lin, st, problems = transient
     _, it_warm, _ = replay(LinearMPC(lin, st), problems)
     cold = dataclasses.replace(st, osqp=dataclasses.replace(st.osqp, warm_start=False))
     _, it_cold, _ = replay(LinearMPC(lin, cold), problems)
-    assert np.percentile(it_warm, 99) <= 0.5 * np.median(it_cold)
-    assert np.max(it_warm) <= 2.0 * np.median(it_cold)
+    assert np.percentile(it_warm, 99) <= 0.9 * np.median(it_cold)
+    assert np.max(it_warm) <= 2.5 * np.median(it_cold)

@@ -11,7 +11,8 @@ Course is flown by an outer loop that commands the bank the LQR tracks, saturate
 bank limit (a hard limit on the command; the inner loop's overshoot of it is small)::
 
     phi_c = clip(phi* - w_chi e_chi / k_turn, -phi_max, phi_max)      e_chi = chi - chi_c, wrapped
-    (then slew-rate limited to phi_rate_max = phi_max w_bank / 4)
+    (then slew-rate limited to phi_rate_max = phi_max w_bank / 4, and lowered by the integral of any
+    excess over phi_max of the bank predicted 1 / w_bank ahead: :meth:`CourseLoop.protect`)
 
 ``k_turn`` [rad/s per rad] is the steady turn rate per radian of bank of the linear model (from the
 block's steady-state target map), so that with an ideal bank loop the course error decays as
@@ -122,6 +123,20 @@ class CourseLoop:
         phi_c = min(max(phi_c, -self.phi_max), self.phi_max)
         step = self.phi_rate_max * dt
         return min(max(phi_c, phi_prev - step), phi_prev + step), sat
+
+    def protect(self, phi: float, phi_dot: float, off: float, dt: float) -> float:
+        """Bank-limit protection: the offset [rad] subtracted from the bank command, updated over ``dt`` [s].
+
+        The offset integrates, at the bank loop's bandwidth ``w_bank``, the excess over ``phi_max`` of the
+        bank predicted one bank-loop time constant ahead, ``phi + phi_dot / w_bank`` [rad, rad/s] (so it
+        brakes a roll-in before the limit and removes the inner loop's steady error on the nonlinear plant,
+        in a turn or in wind), and decays at the course bandwidth ``w_chi``. At equilibrium on the limit the
+        predicted excess is ``off w_chi / w_bank``: a sixth of the correction with the default separation.
+        """
+        pred = phi + phi_dot / self.w_bank
+        over = abs(pred) - self.phi_max
+        grow = math.copysign(over, pred) * self.w_bank * dt if over > 0.0 else 0.0
+        return (off + grow) * max(0.0, 1.0 - self.w_chi * dt)
 
 
 def _bank_column(aug: AugmentedModel) -> int:
@@ -319,6 +334,7 @@ class _LQRRuntime:
     saturated_steps: int = 0
     bank_limited_steps: int = 0
     phi_c: float = 0.0
+    phi_off: float = 0.0
     t_last: float = field(default=0.0)
 
 
@@ -357,6 +373,11 @@ class LQRController:
         phi_c, bank_sat = g.course.command(float(tracking_errors(y, ref, ("course",))[0]), s.phi_c, g.dt)
         s.phi_c = phi_c
         s.bank_limited_steps += int(bank_sat)
+        phi, theta = float(y[Obs.PHI]), float(y[Obs.THETA])
+        phi_dot = float(y[Obs.P]) + (float(y[Obs.Q]) * math.sin(phi) + float(y[Obs.R]) * math.cos(phi)) * math.tan(
+            theta)
+        s.phi_off = g.course.protect(phi, phi_dot, s.phi_off, g.dt)
+        phi_c -= s.phi_off
         for j, b in enumerate(g.blocks):
             ui = list(b.sub.inputs)
             e_raw = lqr_errors(y, ref, phi_c, b.sub.tracked)

@@ -185,9 +185,17 @@ class SoftConstraints:
             raise ValueError("SoftConstraints: weight_l1 must be >= 0 and weight_l2 > 0")
 
     @classmethod
-    def from_envelope(cls, env: Envelope, **weights: float) -> SoftConstraints:
-        """The envelope's bank limit and alpha band, with the default (or given) slack weights."""
-        return cls(phi_max=env.phi_max, alpha_min=env.alpha_min, alpha_max=env.alpha_max, **weights)
+    def from_envelope(cls, env: Envelope, phi_backoff: float = math.radians(1.0), **weights: float
+                      ) -> SoftConstraints:
+        """The envelope's bank limit and alpha band, with the default (or given) slack weights.
+
+        ``phi_backoff`` [rad] tightens the bank bound for the linear prediction's error on the nonlinear
+        plant (constraint back-off): without it the Aerosonde's climbing turn in a 5 m/s crosswind reached
+        46.1 deg against its 45 deg limit.
+        """
+        if not 0.0 <= phi_backoff < env.phi_max:
+            raise ValueError(f"phi_backoff must be in [0, phi_max), got {phi_backoff!r}")
+        return cls(phi_max=env.phi_max - phi_backoff, alpha_min=env.alpha_min, alpha_max=env.alpha_max, **weights)
 
 
 @dataclass(frozen=True)

@@ -6,15 +6,14 @@ Verdicts, in the order they are tested (the first that applies wins):
     The harness stopped the run (non-finite state, ground, stall, attitude); the detail gives its reason.
 ``limit cycle``
     A tracking error (altitude, course, airspeed) or an input oscillates, sustained, over the final window:
-    its linearly detrended signal crosses zero at least ``min_crossings`` times at regular intervals
-    (coefficient of variation of the half periods at most ``max_period_cv``), at least
-    ``min_concentration`` of its power lies within +-20 % of the dominant frequency (one narrow line), its
-    amplitude is above the channel's threshold, and the second half of the window keeps at least
-    ``min_decay_ratio`` of the first half's RMS (not decaying). Evidence: channel, period [s], amplitude,
-    and the saturated input if any. Turbulence and sensor noise give irregular crossings and a broad
-    spectrum; a lightly damped mode excited by moderate turbulence came closest (in 15 s windows: 6
-    crossings, period CV 0.05, but 79 % of the power in the line, against 92 % for the limit cycle of the
-    30 %-heavier Aerosonde's PID altitude hold).
+    its linearly detrended signal, over the cycle window, crosses zero at least ``min_crossings`` times at
+    regular intervals (coefficient of variation of the half periods at most ``max_period_cv``), a sinusoid
+    at the period of those crossings explains at least ``min_fit`` of its variance, its amplitude is above
+    the channel's threshold, and the window's second half keeps at least ``min_decay_ratio`` of the first
+    half's RMS (not decaying). Evidence: channel, period [s], amplitude, and the input most on its limit.
+    Turbulence and sensor noise give irregular crossings and a poor sinusoid fit: over 24 s windows of
+    the Aerosonde's LQR in moderate turbulence (7 seeds) the fit explained at most 76 % of the variance,
+    against 96 % for the limit cycle of the 30 %-heavier Aerosonde's PID altitude hold.
 ``saturated``
     An input sits on a position limit (within 0.5 % of its span, :func:`fwctl.sim.metrics.saturation`)
     for more than ``saturation_share`` of the final window. Evidence: the input and its share.
@@ -27,7 +26,9 @@ Verdicts, in the order they are tested (the first that applies wins):
 ``settled``
     None of the above.
 
-The final window is the last ``window_fraction`` of the run, at least ``window_min`` seconds.
+The final window is the last ``window_fraction`` of the run, at least ``window_min`` seconds; the cycle
+window the last ``cycle_window_fraction``, at least ``cycle_window_min`` seconds (longer, to see several
+periods).
 """
 
 from __future__ import annotations
@@ -58,12 +59,16 @@ class VerdictSettings:
         Final window as a fraction of the run [-].
     window_min : float
         Shortest final window [s].
+    cycle_window_fraction : float
+        Cycle window as a fraction of the run [-].
+    cycle_window_min : float
+        Shortest cycle window [s].
     min_crossings : int
         Zero crossings of the detrended signal that make a cycle (6 = three periods).
     max_period_cv : float
         Largest coefficient of variation of the intervals between crossings of a cycle [-].
-    min_concentration : float
-        Smallest share of the detrended signal's power within +-20 % of its dominant frequency [-].
+    min_fit : float
+        Smallest share of the detrended signal's variance explained by a sinusoid at the crossings' period [-].
     min_decay_ratio : float
         RMS of the window's second half over its first half at or above which the oscillation is
         sustained [-].
@@ -83,9 +88,11 @@ class VerdictSettings:
 
     window_fraction: float = 0.25
     window_min: float = 5.0
+    cycle_window_fraction: float = 0.4
+    cycle_window_min: float = 10.0
     min_crossings: int = 6
     max_period_cv: float = 0.25
-    min_concentration: float = 0.85
+    min_fit: float = 0.85
     min_decay_ratio: float = 0.7
     amplitude: dict[str, float] = field(default_factory=lambda: {"altitude": 0.5, "course": math.radians(0.5),
                                                                  "airspeed": 0.25})
@@ -97,14 +104,14 @@ class VerdictSettings:
     scatter_factor: float = 3.0
 
     def __post_init__(self) -> None:
-        for name in ("window_fraction", "max_period_cv", "min_concentration", "min_decay_ratio", "input_amplitude",
-                     "saturation_share", "settle_fraction"):  # fmt: skip
+        for name in ("window_fraction", "cycle_window_fraction", "max_period_cv", "min_fit", "min_decay_ratio",
+                     "input_amplitude", "saturation_share", "settle_fraction"):  # fmt: skip
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0.0 < v <= 1.0):
                 raise ValueError(f"VerdictSettings.{name} must be in (0, 1], got {v!r}")
         if not 0.0 <= self.scatter_factor < math.sqrt(12.0):
             raise ValueError(f"VerdictSettings.scatter_factor must be in [0, sqrt(12)), got {self.scatter_factor!r}")
-        if not self.window_min > 0.0:
+        if not (self.window_min > 0.0 and self.cycle_window_min > 0.0):
             raise ValueError(f"VerdictSettings.window_min must be positive, got {self.window_min!r}")
         if int(self.min_crossings) < 2:
             raise ValueError(f"VerdictSettings.min_crossings must be >= 2, got {self.min_crossings!r}")
@@ -161,17 +168,17 @@ def _cycle(t: NDArray[np.float64], x: NDArray[np.float64], amp_min: float, st: V
     half = np.diff(tc)
     if float(np.std(half)) > st.max_period_cv * float(np.mean(half)):
         return None
-    power = np.abs(np.fft.rfft(d)) ** 2
-    freq = np.fft.rfftfreq(len(d), float(np.mean(np.diff(t))))
-    k = int(np.argmax(power[1:])) + 1
-    line = (freq >= 0.8 * freq[k]) & (freq <= 1.2 * freq[k])
-    if float(power[line].sum()) < st.min_concentration * float(power[1:].sum()):
+    period = 2.0 * float(np.mean(half))
+    ph = 2.0 * np.pi * (t - t[0]) / period
+    basis = np.column_stack([np.sin(ph), np.cos(ph)])
+    coef, *_ = np.linalg.lstsq(basis, d, rcond=None)
+    if float(np.sum((d - basis @ coef) ** 2)) > (1.0 - st.min_fit) * float(np.sum(d**2)):
         return None
     mid = len(d) // 2
     r1, r2 = float(np.sqrt(np.mean(d[:mid] ** 2))), float(np.sqrt(np.mean(d[mid:] ** 2)))
     if r1 <= 0.0 or r2 / r1 < st.min_decay_ratio:
         return None
-    return 2.0 * float(np.mean(half)), amp
+    return period, amp
 
 
 def _fmt(channel: str, v: float) -> str:
@@ -203,22 +210,26 @@ def judge(traj: Any, settings: VerdictSettings = VerdictSettings()) -> Verdict:
     sat = saturation(traj, since=t0)
     share, worst = max((sat[nm]["position"], nm) for nm in INPUT_NAMES)
     sat_note = f"; {worst} on its limit {100 * share:.0f} % of the final window" if share > 0.01 else ""
-    # limit cycle: tracking errors first, then the inputs
-    tw = t[w]
+    # limit cycle, over the (longer) cycle window: tracking errors first, then the inputs
+    tc0 = float(t[-1] - min(dur, max(settings.cycle_window_min, settings.cycle_window_fraction * dur)))
+    wc = t >= tc0
+    tw = t[wc]
+    ev["cycle_window_s"] = [tc0, float(t[-1])]
     for ch in CHANNELS:
         y, ref = channel_series(traj, ch)
-        cyc = _cycle(tw, (ref - y)[w], settings.amplitude[ch], settings)
+        cyc = _cycle(tw, (ref - y)[wc], settings.amplitude[ch], settings)
         if cyc is not None:
             ev.update(channel=ch, period_s=cyc[0], amplitude=cyc[1], input=worst, share=share)
             return Verdict("limit cycle", f"{ch} cycles: period {cyc[0]:.3g} s, amplitude {_fmt(ch, cyc[1])}{sat_note}",
                            ev)
     span = np.where(traj.u_max - traj.u_min > 0, traj.u_max - traj.u_min, 1.0)
     for i, nm in enumerate(INPUT_NAMES):
-        cyc = _cycle(tw, traj.u[w, i] / span[i], settings.input_amplitude, settings)
+        cyc = _cycle(tw, traj.u[wc, i] / span[i], settings.input_amplitude, settings)
         if cyc is not None:
             ev.update(channel=nm, period_s=cyc[0], amplitude=cyc[1] * span[i], input=worst, share=share)
             return Verdict("limit cycle", f"{nm} cycles: period {cyc[0]:.3g} s, amplitude {100 * cyc[1]:.2g} % of "
                            f"its span{sat_note}", ev)
+    tw = t[w]
     if share > settings.saturation_share:
         ev.update(input=worst, share=share)
         return Verdict("saturated", f"{worst} on its limit {100 * share:.0f} % of the final window", ev)
