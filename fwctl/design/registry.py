@@ -4,8 +4,14 @@ Every controller gets the same authority: the aircraft's :func:`~fwctl.design.en
 (re-exported here), i.e. the bank limit, the alpha band and the actuator limits of its file.
 
 ``pid`` (successive loop closure on the seed 002 transfer functions, 100 Hz), ``lqr`` (discrete LQR with
-integral action, 50 Hz), ``mpc`` (linear MPC on OSQP, full coupled model, 20 Hz) and ``mpc-cvxpy`` (the same
-problem in cvxpy).
+integral action, 50 Hz), ``mpc`` (linear MPC on OSQP, full coupled model, 20 Hz), ``mpc-cvxpy`` (the same
+problem in cvxpy), ``nmpc`` (nonlinear MPC on the 6-DOF model by real-time iteration on OSQP, 20 Hz, N = 20)
+and ``nmpc-ipopt`` (the same nonlinear problem solved to convergence by IPOPT each sample).
+
+In a steady wind the linear controllers (LQR, MPC) are designed on :func:`design_model`: the still-air
+Jacobians of the trim's air-relative equilibrium, about the trim's own operating point. The wind is a
+disturbance for the design (offset-free tracking removes it), the gains do not depend on the heading,
+and a run that starts at the trim starts with zero deviations, i.e. in equilibrium.
 """
 
 from __future__ import annotations
@@ -13,18 +19,58 @@ from __future__ import annotations
 from typing import Any
 
 from fwctl.design.envelope import envelope
+from fwctl.design.plugin import is_factory_spec, make_user_controller
 from fwctl.design.protocol import Controller
 from fwctl.model.dynamics import Model
 from fwctl.model.linearize import LinearModel, linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimPoint
 
-__all__ = ["CONTROLLERS", "DEFAULT_DT", "make_controller", "actuator_limits", "mpc_settings", "envelope"]
+__all__ = ["CONTROLLERS", "DEFAULT_DT", "DEFAULT_N", "design_model", "make_controller", "actuator_limits",
+           "mpc_settings", "nmpc_settings", "envelope"]
 
-CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy")
+CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy", "nmpc", "nmpc-ipopt")
 
 #: Default sample periods [s].
-DEFAULT_DT = {"pid": 0.01, "lqr": 0.02, "mpc": 0.05, "mpc-cvxpy": 0.05}
+DEFAULT_DT = {"pid": 0.01, "lqr": 0.02, "mpc": 0.05, "mpc-cvxpy": 0.05, "nmpc": 0.05, "nmpc-ipopt": 0.05}
+
+#: Default horizons [samples] of the predictive controllers.
+DEFAULT_N = {"mpc": 30, "mpc-cvxpy": 30, "nmpc": 20, "nmpc-ipopt": 20}
+
+
+def design_model(model: Model, tp: TrimPoint) -> LinearModel:
+    """The linear model the LQR and MPC are designed on for a trim ``tp`` (in still air: ``linearize``).
+
+    For a trim in a steady wind: the Jacobians of the same air-relative equilibrium in still air (same
+    airspeed, air-relative flight-path angle, radius, altitude, sideslip) with the operating point
+    (``x0``, ``u0``, the state part of ``y0``) and ``trim`` of ``tp`` itself. The true Jacobian in the wind
+    (:func:`~fwctl.model.linearize.linearize` of ``tp``) couples the heading to the body velocities through
+    the rotating body-axis wind, which holds near the trim heading only: an LQR designed on it after a 90 deg
+    turn in a 5 m/s crosswind kept a 13 deg course error; the still-air Jacobians are heading-invariant.
+
+    Parameters
+    ----------
+    model : Model
+        The aircraft model.
+    tp : TrimPoint
+        The design trim (any wind).
+
+    Returns
+    -------
+    LinearModel
+    """
+    import dataclasses
+
+    import numpy as np
+
+    if not np.any(tp.wind):
+        return linearize(model, tp)
+    from fwctl.model.trim import trim
+
+    still = linearize(model, trim(model, tp.Va, tp.gamma, tp.R, tp.altitude, tp.beta))
+    y0 = still.y0.copy()
+    y0[: tp.x.size] = tp.x
+    return dataclasses.replace(still, x0=tp.x.copy(), u0=tp.u.copy(), y0=y0, trim=tp)
 
 
 def actuator_limits(ac: Aircraft) -> Any:
@@ -54,6 +100,29 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
     return MPCSettings.from_envelope(envelope(ac), BrysonWeights.for_airspeed(lin.trim.Va), model=model, N=N, dt=dt)
 
 
+def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
+    """The NMPC's settings: the weights, limits, soft envelope and error clip of :func:`mpc_settings`.
+
+    Parameters
+    ----------
+    ac : Aircraft
+        Aircraft.
+    lin : LinearModel
+        Linearization at the design trim.
+    dt : float
+        Sample period [s].
+    N : int
+        Horizon [samples].
+    """
+    from fwctl.design.mpc import SoftConstraints
+    from fwctl.design.nmpc_problem import NMPCSettings
+
+    ms = mpc_settings(ac, lin, dt, N, "full")
+    soft = SoftConstraints.from_envelope(envelope(ac), phi_backoff=0.0)  # the nonlinear prediction needs no back-off
+    return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft,
+                        error_limits=ms.error_limits, osqp=ms.osqp)  # fmt: skip
+
+
 def make_controller(
     name: str,
     ac: Aircraft,
@@ -62,7 +131,7 @@ def make_controller(
     model: Model | None = None,
     lin: LinearModel | None = None,
     dt: float | None = None,
-    N: int = 30,
+    N: int | None = None,
     mpc_model: str = "full",
 ) -> Controller:
     """A controller designed for ``ac`` at trim ``tp``.
@@ -70,7 +139,8 @@ def make_controller(
     Parameters
     ----------
     name : str
-        One of :data:`CONTROLLERS`.
+        One of :data:`CONTROLLERS`, or a user's factory as ``module:Factory`` / ``path/to/file.py:Factory``
+        (:mod:`fwctl.design.plugin`; it gets the aircraft, the trim and the linearization).
     ac : Aircraft
         Aircraft.
     tp : TrimPoint
@@ -79,16 +149,20 @@ def make_controller(
         A model / linearization to reuse.
     dt : float, optional
         Sample period [s]; default per controller (:data:`DEFAULT_DT`).
-    N : int
-        MPC horizon.
+    N : int, optional
+        Horizon of the predictive controllers; default per controller (:data:`DEFAULT_N`).
     mpc_model : str
         MPC prediction model: ``"full"``, ``"lon"`` or ``"lat"``.
 
     Raises
     ------
     ValueError
-        Unknown controller name (the message lists the valid names).
+        Unknown controller name (the message lists the valid names); for a ``module:Factory`` name,
+        :class:`~fwctl.design.plugin.ControllerSpecError` (a ValueError) when it cannot be imported or built or
+        does not satisfy the protocol.
     """
+    if is_factory_spec(name):
+        return make_user_controller(name, ac, tp, lin if lin is not None else linearize(model or Model(ac), tp))
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
     dt = DEFAULT_DT[name] if dt is None else dt
@@ -97,13 +171,25 @@ def make_controller(
 
         return PIDController(ac, tp, design_pid(ac, tp), dt=dt)
     if lin is None:
-        lin = linearize(model or Model(ac), tp)
+        lin = design_model(model or Model(ac), tp)
     if name == "lqr":
         from fwctl.design.linear_common import BrysonWeights
         from fwctl.design.lqr import LQRController, design_lqr
 
         w = BrysonWeights.for_airspeed(tp.Va)
         return LQRController(design_lqr(lin, dt=dt, weights=w, envelope=envelope(ac)))
+    N = DEFAULT_N[name] if N is None else N
+    if name in ("nmpc", "nmpc-ipopt"):
+        if mpc_model != "full":
+            raise ValueError(f"{name} predicts with the full model; mpc_model must be 'full', got {mpc_model!r}")
+        nst = nmpc_settings(ac, lin, dt, N)
+        if name == "nmpc":
+            from fwctl.design.nmpc import NMPCController
+
+            return NMPCController(model or Model(ac), lin, tp, nst)
+        from fwctl.design.nmpc_ipopt import IpoptNMPCController
+
+        return IpoptNMPCController(model or Model(ac), lin, tp, nst)
     settings = mpc_settings(ac, lin, dt, N, mpc_model)
     if name == "mpc":
         from fwctl.design.mpc import MPCController
