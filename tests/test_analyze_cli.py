@@ -22,7 +22,7 @@ def test_analyze_json_contract(capsys, tmp_path):
     d = json.loads(out)
     assert d["aircraft"] == "cessna172" and d["controller"] == "lqr"
     assert d["condition"]["Va"] == pytest.approx(55.0) and d["condition"]["altitude"] == 1524.0
-    assert [lp["break_point"] for lp in d["loops"]] == ["delta_e", "delta_a", "delta_r", "delta_t"]
+    assert [lp["break_point"] for lp in d["loops"]] == ["delta_e", "delta_a", "delta_r", "delta_t", "phi_c"]
     for lp in d["loops"]:
         assert set(lp) >= {"break_point", "gain_margin_db", "phase_margin_deg", "delay_margin_s", "crossover_rad_s",
                            "disk_margin"}

@@ -19,8 +19,9 @@ Controllers:
 * PID (:func:`pid_blocks`): the cascade of :mod:`fwctl.design.pid` in its altitude *hold* zone, without the
   saturations, the bank-command slew limit and the conditional integration (the small-signal law). The
   Euler-rate terms of the derivative feedback are linearized about the operating point.
-* LQR (:func:`lqr_block`): per block, ``du = du_ss - K ([dx; xi] - [dx_ss; 0])`` with ``(dx_ss, du_ss) = T
-  r_model`` and ``xi[k+1] = xi[k] + dt e`` (:mod:`fwctl.design.lqr`), error clips inactive.
+* LQR (:func:`lqr_block`, :func:`course_block`): per block, ``du = du_ss - K ([dx; xi] - [dx_ss; 0])`` with
+  ``(dx_ss, du_ss) = T r_model`` and ``xi[k+1] = xi[k] + dt e`` (:mod:`fwctl.design.lqr`), error clips
+  inactive; the lateral block tracks the bank command ``phi_c`` of the outer course loop (a cascade point).
 * MPC (:func:`mpc_affine_law`, :func:`mpc_block`): the exact unconstrained equivalent of the QP: with no
   inequality active (and the soft-constraint slacks at zero) the QP of :func:`fwctl.design.mpc_qp.build_qp` is
   an equality-constrained QP whose solution is affine in its data ``(z0, r, du_prev)``, obtained here by one
@@ -43,7 +44,7 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from fwctl.design.linear_common import AugmentedModel, LinearSystemLike, c2d_zoh
-from fwctl.design.lqr import LQRController
+from fwctl.design.lqr import CourseLoop, LQRController
 from fwctl.design.mpc import LinearMPC, MPCController
 from fwctl.design.pid import PIDController
 from fwctl.model.state import INPUT_NAMES, STATE_NAMES, X
@@ -58,6 +59,7 @@ __all__ = [
     "plant_system",
     "pid_blocks",
     "lqr_block",
+    "course_block",
     "mpc_affine_law",
     "mpc_block",
     "loop_model",
@@ -72,8 +74,10 @@ MEASURED: tuple[str, ...] = ("pd", "u", "v", "w", "phi", "theta", "psi", "p", "q
 REFERENCES: tuple[str, ...] = ("altitude_ref", "course_ref", "airspeed_ref", "sideslip_ref")
 #: Plant states of the analysis (pn and pe are ignorable: no force or moment depends on them).
 PLANT_STATES: tuple[str, ...] = tuple(n for n in STATE_NAMES if n not in ("pn", "pe"))
-_TRACKED_SIGNAL = {"altitude": ("pd", -1.0), "course": ("chi", 1.0), "airspeed": ("va", 1.0),
-                   "sideslip": ("beta", 1.0)}  # fmt: skip
+#: Tracked output -> (measured signal, sign, reference input): the bank is tracked against the course loop's phi_c.
+_TRACKED_SIGNAL = {"altitude": ("pd", -1.0, "altitude_ref"), "course": ("chi", 1.0, "course_ref"),
+                   "airspeed": ("va", 1.0, "airspeed_ref"), "sideslip": ("beta", 1.0, "sideslip_ref"),
+                   "bank": ("phi", 1.0, "phi_c")}  # fmt: skip
 
 
 # -- the plant ---------------------------------------------------------------------------------------------
@@ -290,7 +294,7 @@ def _block_inputs(aug: AugmentedModel) -> tuple[str, ...]:
         sig = _TRACKED_SIGNAL[t][0]
         if sig not in names:
             names.append(sig)
-    return tuple(names) + tuple(f"{t}_ref" for t in aug.sub.tracked)
+    return tuple(names) + tuple(_TRACKED_SIGNAL[t][2] for t in aug.sub.tracked)
 
 
 def _block_rows(E: _Eqs, aug: AugmentedModel) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -298,7 +302,8 @@ def _block_rows(E: _Eqs, aug: AugmentedModel) -> tuple[FloatArray, FloatArray, F
     if np.any(aug.Dt):
         raise ValueError("the analysis needs tracked outputs without input feedthrough (Dt = 0)")
     dxs = np.array([E.u(STATE_NAMES[i]) for i in aug.sub.states])
-    e = np.array([_TRACKED_SIGNAL[t][1] * E.u(_TRACKED_SIGNAL[t][0]) - E.u(f"{t}_ref") for t in aug.sub.tracked])
+    e = np.array([_TRACKED_SIGNAL[t][1] * E.u(_TRACKED_SIGNAL[t][0]) - E.u(_TRACKED_SIGNAL[t][2])
+                  for t in aug.sub.tracked])  # fmt: skip
     return dxs, e, aug.Ct @ dxs - e
 
 
@@ -325,6 +330,29 @@ def lqr_block(aug: AugmentedModel, name: str = "lqr") -> control.StateSpace:
     du = xu[aug.nx:] - aug.K[:, : aug.nx] @ (dxs - xu[: aug.nx]) - aug.K[:, aug.nx:] @ xi
     nxt = {f"int_{t}": xi[j] + aug.dt * e[j] for j, t in enumerate(aug.sub.tracked)}
     return E.system(nxt, {INPUT_NAMES[i]: du[j] for j, i in enumerate(aug.sub.inputs)}, aug.dt, name)
+
+
+def course_block(course: CourseLoop, dt: float, name: str = "course") -> control.StateSpace:
+    """The LQR's outer course loop (:class:`fwctl.design.lqr.CourseLoop`) as a static linear block.
+
+    Parameters
+    ----------
+    course : CourseLoop
+        The design's course loop.
+    dt : float
+        Sample period [s].
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``chi, course_ref``; output ``phi_c = -(w_chi / k_turn) (chi - course_ref)`` (deviation from the
+        trim bank). The bank-limit clip, the slew-rate limit and the bank-limit protection (an offset that only
+        grows beyond the limit) are inactive for small signals.
+    """
+    E = _Eqs((), ("chi", "course_ref"))
+    return E.system({}, {"phi_c": -(course.w_chi / course.k_turn) * (E.u("chi") - E.u("course_ref"))}, dt, name)
 
 
 @dataclass(frozen=True)
@@ -460,7 +488,8 @@ class LoopModel:
     blocks : tuple of control.StateSpace
         The controller's blocks (e.g. PID ``outer`` and ``inner``; LQR ``lon`` and ``lat``).
     loops : tuple of str
-        Default break points of the analysis: the actuator inputs, then (PID) ``phi_c``, ``theta_c``.
+        Default break points of the analysis: the actuator inputs, then the cascade commands (PID ``phi_c``,
+        ``theta_c``; LQR ``phi_c``).
     """
 
     controller: str
@@ -600,8 +629,11 @@ def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | N
         return LoopModel("pid", ctrl.dt, plant, (outer, inner), ACTUATORS + ("phi_c", "theta_c"))
     if isinstance(ctrl, LQRController):
         blocks = tuple(lqr_block(b, b.sub.name) for b in ctrl.gains.blocks)
-        return LoopModel("lqr", ctrl.dt, plant, blocks, ACTUATORS)
+        blocks += (course_block(ctrl.gains.course, ctrl.dt),)
+        return LoopModel("lqr", ctrl.dt, plant, blocks, ACTUATORS + ("phi_c",))
     blocks = (mpc_block(ctrl.mpc),)
     if ctrl.aux is not None:
         blocks += (lqr_block(ctrl.aux, "aux"),)
-    return LoopModel("mpc", ctrl.dt, plant, blocks, ACTUATORS)
+    if ctrl.course is not None:
+        blocks += (course_block(ctrl.course, ctrl.dt),)
+    return LoopModel("mpc", ctrl.dt, plant, blocks, ACTUATORS + (("phi_c",) if ctrl.course is not None else ()))

@@ -4,7 +4,8 @@ poles, gain tables, and the requirements checked pass / fail.
 Requirements (:data:`REQUIREMENTS`): the classical 6 dB gain margin and 45 deg phase margin at every actuator
 input, loop at a time with the others closed (MIL-F-9490D, 3.1.3.6), a sensitivity peak at the plant input
 ``Ms <= 2`` (6 dB), and a stable closed loop. They are fixed: a design that misses one is reported as failing
-it. The PID's cascade points ``phi_c`` and ``theta_c`` are analysed and reported but carry no requirement.
+it. The cascade points (the PID's ``phi_c`` and ``theta_c``, the LQR course loop's ``phi_c``) are analysed and
+reported but carry no requirement.
 """
 
 from __future__ import annotations
@@ -209,7 +210,8 @@ def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = Non
     ctrl : PIDController, LQRController or MPCController
         The design.
     loops : tuple of str, optional
-        Break points (default: the actuator inputs, then for the PID ``phi_c`` and ``theta_c``).
+        Break points (default: the actuator inputs, then the cascade commands: PID ``phi_c`` and ``theta_c``,
+        LQR ``phi_c``).
     n_freq : int
         Frequencies of the grid (log-spaced from 1e-3 rad/s to the Nyquist frequency).
     labels : bool
