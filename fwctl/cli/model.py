@@ -156,6 +156,10 @@ def _shown(k: str, v: float) -> str:
     return f"  {k:8s} {'0' if abs(v) < 1e-12 else f'{v * f:.6g}'} {unit}"
 
 
+def _g4(v: float | None) -> str:
+    return "-" if v is None else f"{v:.4g}"
+
+
 def table_trim(d: dict[str, Any]) -> str:
     """Readable table of :func:`cmd_trim`'s result (degrees, degrees per second and percent)."""
     c = d["condition"]
@@ -211,9 +215,9 @@ def table_modes(d: dict[str, Any]) -> str:
         ev = f"{re:.4f}{'+' if im >= 0 else '-'}{abs(im):.4f}j"
         osc = m["period"] is not None
         zeta = f"{m['zeta']:.3f}" if osc else "-"
-        tau = _fmt(m["time_constant"]) if not osc and re < 0 else "-"
+        tau = _g4(m["time_constant"]) if not osc and re < 0 else "-"
         lines.append(f"  {m['name']:12s} {ev:>24s} {m['wn']:8.4f} {zeta:>7s} {tau:>8s} "
-                     f"{_fmt(m['period']):>7s} {_fmt(m['t_double']):>7s} {m['level']}")  # fmt: skip
+                     f"{_g4(m['period']):>7s} {_g4(m['t_double']):>7s} {m['level']}")  # fmt: skip
     return "\n".join(lines)
 
 

@@ -95,7 +95,8 @@ def montecarlo_task(
     true_ac = perturbed_aircraft(nominal, spec.params)
     sc_nom = load_scenario(scenario, nominal, wind=wind, seed=spec.seed, start=start)
     tp0 = sc_nom.trim
-    tp_true = trim(model_for(true_ac), tp0.Va, gamma=tp0.gamma, altitude=tp0.altitude)  # one compile per run
+    tp_true = trim(model_for(true_ac), tp0.Va, gamma=tp0.gamma, altitude=tp0.altitude, wind=tp0.wind,
+                   course=tp0.course)  # the perturbed aircraft's equilibrium in the scenario's air; one compile per run
     sc = dataclasses.replace(sc_nom, aircraft=true_ac, trim=tp_true)
     out: dict[str, Any] = {}
     for name in controllers:
