@@ -100,9 +100,9 @@ class NMPCSettings:
     N: int = 20
     dt: float = 0.05
     substeps: int = 1
-    weights: BrysonWeights = field(default_factory=BrysonWeights)
-    limits: ActuatorLimits = field(default_factory=ActuatorLimits)
-    soft: SoftConstraints = field(default_factory=SoftConstraints)
+    weights: BrysonWeights = field(kw_only=True)
+    limits: ActuatorLimits = field(kw_only=True)
+    soft: SoftConstraints = field(kw_only=True)
     error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(15.0)))
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
     wind_estimate: bool = True

@@ -1,5 +1,8 @@
 """Build any of the toolkit's controllers for an aircraft at a trim, by name.
 
+Every controller gets the same authority: the aircraft's :func:`~fwctl.design.envelope.envelope`
+(re-exported here), i.e. the bank limit, the alpha band and the actuator limits of its file.
+
 ``pid`` (successive loop closure on the seed 002 transfer functions, 100 Hz), ``lqr`` (discrete LQR with
 integral action, 50 Hz), ``mpc`` (linear MPC on OSQP, full coupled model, 20 Hz), ``mpc-cvxpy`` (the same
 problem in cvxpy), ``nmpc`` (nonlinear MPC on the 6-DOF model by real-time iteration on OSQP, 20 Hz, N = 20)
@@ -13,9 +16,9 @@ and a run that starts at the trim starts with zero deviations, i.e. in equilibri
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
+from fwctl.design.envelope import envelope
 from fwctl.design.plugin import is_factory_spec, make_user_controller
 from fwctl.design.protocol import Controller
 from fwctl.model.dynamics import Model
@@ -24,7 +27,7 @@ from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimPoint
 
 __all__ = ["CONTROLLERS", "DEFAULT_DT", "DEFAULT_N", "design_model", "make_controller", "actuator_limits",
-           "mpc_settings", "nmpc_settings"]
+           "mpc_settings", "nmpc_settings", "envelope"]
 
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy", "nmpc", "nmpc-ipopt")
 
@@ -71,11 +74,8 @@ def design_model(model: Model, tp: TrimPoint) -> LinearModel:
 
 
 def actuator_limits(ac: Aircraft) -> Any:
-    """The aircraft file's actuator limits as the linear controllers' ``ActuatorLimits``."""
-    from fwctl.design.linear_common import ActuatorLimits
-
-    lim = ac.limits
-    return ActuatorLimits(tuple(lim.u_min.tolist()), tuple(lim.u_max.tolist()), tuple(lim.rate_max.tolist()))
+    """The aircraft file's actuator limits as the linear controllers' ``ActuatorLimits`` (the envelope's)."""
+    return envelope(ac).actuators
 
 
 def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) -> Any:
@@ -84,7 +84,7 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
     Parameters
     ----------
     ac : Aircraft
-        Aircraft (actuator limits, bank limit phi_max [rad], stall angle alpha_max [rad]).
+        Aircraft: its envelope (actuator limits, bank limit phi_max [rad], alpha band [rad]).
     lin : LinearModel
         Linearization (its trim airspeed [m/s] scales the Bryson weights).
     dt : float
@@ -95,11 +95,9 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
         Prediction model.
     """
     from fwctl.design.linear_common import BrysonWeights
-    from fwctl.design.mpc import MPCSettings, SoftConstraints
+    from fwctl.design.mpc import MPCSettings
 
-    soft = SoftConstraints(phi_max=ac.limits.phi_max, alpha_max=min(ac.aero.alpha_max, math.radians(14.0)))
-    return MPCSettings(model=model, N=N, dt=dt, weights=BrysonWeights.for_airspeed(lin.trim.Va),
-                       limits=actuator_limits(ac), soft=soft)  # fmt: skip
+    return MPCSettings.from_envelope(envelope(ac), BrysonWeights.for_airspeed(lin.trim.Va), model=model, N=N, dt=dt)
 
 
 def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
@@ -116,10 +114,12 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
     N : int
         Horizon [samples].
     """
+    from fwctl.design.mpc import SoftConstraints
     from fwctl.design.nmpc_problem import NMPCSettings
 
     ms = mpc_settings(ac, lin, dt, N, "full")
-    return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=ms.soft,
+    soft = SoftConstraints.from_envelope(envelope(ac), phi_backoff=0.0)  # the nonlinear prediction needs no back-off
+    return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft,
                         error_limits=ms.error_limits, osqp=ms.osqp)  # fmt: skip
 
 
@@ -177,7 +177,7 @@ def make_controller(
         from fwctl.design.lqr import LQRController, design_lqr
 
         w = BrysonWeights.for_airspeed(tp.Va)
-        return LQRController(design_lqr(lin, dt=dt, weights=w, limits=actuator_limits(ac)))
+        return LQRController(design_lqr(lin, dt=dt, weights=w, envelope=envelope(ac)))
     N = DEFAULT_N[name] if N is None else N
     if name in ("nmpc", "nmpc-ipopt"):
         if mpc_model != "full":

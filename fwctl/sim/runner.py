@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -17,19 +17,24 @@ from fwctl.model.trim import TrimPoint
 from fwctl.sim.harness import Trajectory, model_for, run
 from fwctl.sim.metrics import compute_metrics
 from fwctl.sim.scenario import DEFAULT_SEED, Scenario, StartOverride, load_scenario
+from fwctl.sim.verdict import Verdict, judge
 
 __all__ = ["FlightResult", "fly", "fly_scenario"]
 
 
 @dataclass
 class FlightResult:
-    """A run and its metrics."""
+    """A run, its metrics and its verdict (:func:`fwctl.sim.verdict.judge`, computed on construction)."""
 
     scenario: Scenario
     controller: str
     estimator: str
     trajectory: Trajectory
     metrics: dict[str, Any]
+    verdict: Verdict = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.verdict = judge(self.trajectory)
 
     def summary(self) -> dict[str, Any]:
         """The CLI's JSON layout."""
@@ -43,6 +48,9 @@ class FlightResult:
             "seed": self.scenario.seed,
             "diverged": tr.diverged,
             "reason": tr.reason or None,
+            "verdict": self.verdict.verdict,
+            "verdict_detail": self.verdict.detail,
+            "verdict_evidence": self.verdict.evidence,
             "metrics": self.metrics,
             "start": start_condition(self.scenario),
             "scenario_file": self.scenario.source or None,
