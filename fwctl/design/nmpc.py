@@ -265,6 +265,12 @@ class RTISolver(PlanFallback):
         self.shift_y = np.concatenate([_shift(L.ieq, N + 1, nz), _shift(L.iin, N, nu), _shift(L.irate, N, nu),
                                        _shift(L.ish, N, ns), _shift(L.isl, N, ns), _shift(L.iss, N, ns)])
         self._prob: Any = None  # set up at the first preparation, so that OSQP scales real data
+        self._raw: Any = None  # the OSQP extension object (osqp >= 1.0), used directly when it exists
+        ar, ac = (np.array(v) for v in prob.sp_A.get_triplet())
+        self._ak = (np.repeat(np.arange(N), ar.size), np.tile(ar, N), np.tile(ac, N))
+        self._Ak = np.zeros((N, nz, nz))
+        self._S = np.zeros((N + 1, nz, nz))  # sensitivities d z_k / d z_0 of the linearized dynamics
+        self._d = np.zeros((N + 1, nz))  # free response of the defects (inputs unchanged)
         self._y = np.zeros(L.m)
         self._s_bar = np.zeros((N, ns))
 
@@ -329,6 +335,14 @@ class RTISolver(PlanFallback):
         q[L.iu: L.is_] = gu.ravel()
         Zb = self.Zb
         defect = F.reshape(N, nz) - Zb[1:]
+        # dynamics-consistent warm start: z_k = d_k + S_k gap (inputs unchanged), for the feedback phase
+        Ak, S, d = self._Ak, self._S, self._d
+        Ak[self._ak] = Ja
+        S[0] = np.eye(nz)
+        d[0] = 0.0
+        for k in range(N):
+            np.matmul(Ak[k], S[k], out=S[k + 1])
+            d[k + 1] = Ak[k] @ d[k] + defect[k]
         lo[nz: L.iin] = hi[nz: L.iin] = -defect.ravel()
         lo[L.iin: L.irate] = (prob.u_min + self._mg - Ub).ravel()
         hi[L.iin: L.irate] = (prob.u_max - self._mg - Ub).ravel()
@@ -346,6 +360,15 @@ class RTISolver(PlanFallback):
                 self.A.data[:] = Ad
                 self._prob = osqp.OSQP()
                 self._prob.setup(self.P, q, self.A, lo, hi, **self.settings.osqp.as_kwargs())
+                raw = getattr(self._prob, "_solver", None)
+                names = ("update_data_vec", "update_data_mat", "warm_start", "solve", "info", "solution")
+                self._raw = raw if all(hasattr(raw, a) for a in names) else None
+            elif self._raw is not None:
+                try:
+                    self._raw.update_data_mat(P_x=Pd, P_i=None, A_x=Ad, A_i=None)
+                except (AttributeError, TypeError):  # private API changed: public API from now on
+                    self._raw = None
+                    self._prob.update(Px=Pd, Ax=Ad)
             else:
                 self._prob.update(Px=Pd, Ax=Ad)
         except ValueError:
@@ -387,20 +410,17 @@ class RTISolver(PlanFallback):
             lo[nz: L.iin] -= np.tile(dF, N)
             hi[nz: L.iin] -= np.tile(dF, N)
             xw = np.zeros(L.n)
-            xw[:nz] = gap
+            xw[: L.iu] = (self._d + self._S @ gap).ravel()
             xw[L.is_:] = self._s_bar.ravel()
             try:
-                self._prob.update(q=q, l=lo, u=hi)
-                if self.settings.osqp.warm_start:
-                    self._prob.warm_start(x=xw, y=self._y)
-                res = self._prob.solve(raise_error=False)
-                status, iters = str(res.info.status), int(res.info.iter)
-                sv = int(res.info.status_val)
+                info, xs, ys = self._solve(q, lo, hi, xw)
+                status, iters = str(info.status), int(info.iter)
+                sv = int(info.status_val)
                 accepted = sv == _SOLVED or (sv == _SOLVED_INACCURATE and self.settings.osqp.accept_inaccurate)
-                if accepted and np.isfinite(res.x).all():
-                    x = res.x
+                if accepted and np.isfinite(xs).all():
+                    x = np.array(xs)
                     self.inaccurate += int(sv == _SOLVED_INACCURATE)
-                    self._y = res.y[self.shift_y]
+                    self._y = np.asarray(ys)[self.shift_y]
             except ValueError as exc:  # OSQP rejected the data: treat as a failed solve
                 status = f"error: {exc}"
         ok = x is not None
@@ -426,6 +446,31 @@ class RTISolver(PlanFallback):
                           "prep_time": self.prep_times[-1] if self.prep_times else 0.0,
                           "fallback": plan.fallback != "none", "fallback_kind": plan.fallback}
         return plan
+
+    def _solve(self, q: FloatArray, lo: FloatArray, hi: FloatArray, xw: FloatArray) -> tuple[Any, Any, Any]:
+        """Update the vectors, warm-start and solve; returns (info, x, y).
+
+        Through the OSQP extension object when it exists (skips the wrapper's checks and copies, as the
+        linear MPC does), else through the public API.
+        """
+        raw, warm = self._raw, self.settings.osqp.warm_start
+        if raw is not None:
+            try:
+                np.clip(lo, -_INF, None, out=lo)
+                np.clip(hi, None, _INF, out=hi)
+                raw.update_data_vec(q=q, l=lo, u=hi)
+                if warm:
+                    raw.warm_start(xw, self._y)
+                raw.solve()
+                sol = raw.solution
+                return raw.info, sol.x, sol.y
+            except (AttributeError, TypeError):
+                self._raw = None
+        self._prob.update(q=q, l=lo, u=hi)
+        if warm:
+            self._prob.warm_start(x=xw, y=self._y)
+        res = self._prob.solve(raise_error=False)
+        return res.info, res.x, res.y
 
     def shift(self) -> None:
         """Shift the trajectory one stage (last state and input repeated) for the next preparation."""
@@ -510,7 +555,11 @@ class NMPCController:
         self.__init__(model, state["lin"], state["tp"], state["settings"])  # type: ignore[misc]
 
     def _fresh(self) -> _NMPCRuntime:
-        return _NMPCRuntime(xi=np.zeros(4), u_prev=self.u0.copy(), wind=np.array(self.settings.steady_wind))
+        wind = np.array(self.settings.steady_wind)
+        tp_wind = np.asarray(getattr(self.tp, "wind", np.zeros(3)), dtype=float)
+        if self.settings.wind_estimate and np.any(tp_wind):
+            wind = tp_wind.copy()  # a run that starts at a trim in wind starts with that wind estimated
+        return _NMPCRuntime(xi=np.zeros(4), u_prev=self.u0.copy(), wind=wind)
 
     @property
     def last_info(self) -> dict[str, Any]:
