@@ -4,7 +4,9 @@ One module per section: ``model`` (:mod:`fwctl.bench.model`: dynamics, RK4, 60 s
 linearization), ``closed_loop`` (:mod:`fwctl.bench.closed_loop`: 60 s at 100 Hz with the PID: plant,
 controller and total per step, real-time factor), ``mpc`` (:mod:`fwctl.bench.mpc`: OSQP MPC against its
 cvxpy twin, lon / lat / full at N = 10, 30, 50), ``ekf`` (:mod:`fwctl.bench.ekf`: predict + update per IMU
-step) and ``campaign`` (:mod:`fwctl.bench.campaign`: Monte-Carlo throughput on 1 and 2 local workers). The
+step), ``campaign`` (:mod:`fwctl.bench.campaign`: Monte-Carlo throughput on 1 and 2 local workers) and
+``nmpc`` (:mod:`fwctl.bench.nmpc`: SQP-RTI preparation / feedback against the converged IPOPT NMPC on
+closed-loop transients, both aircraft). The
 scripts under ``benchmarks/`` are thin wrappers over these modules.
 """
 
@@ -17,7 +19,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 __all__ = ["SECTIONS", "run_bench", "format_bench"]
 
-SECTIONS = ("model", "closed_loop", "mpc", "ekf", "campaign")
+SECTIONS = ("model", "closed_loop", "mpc", "ekf", "campaign", "nmpc")
 
 
 def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict[str, Any]:
@@ -44,6 +46,10 @@ def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict
         from fwctl.bench.campaign import bench_campaign
 
         out["campaign"] = bench_campaign(quick)
+    if "nmpc" in sections:
+        from fwctl.bench.nmpc import bench_nmpc
+
+        out["nmpc"] = bench_nmpc(quick)
     return out
 
 
@@ -80,4 +86,8 @@ def format_bench(d: dict[str, Any]) -> str:
         c = d["campaign"]
         lines += [f"campaign ({c['task']}): {c['runs_per_s_1_worker']:.2f} runs/s on 1 worker, "
                   f"{c['runs_per_s_2_workers']:.2f} on 2 ({c['speedup_2_vs_1']:.2f}x)"]  # fmt: skip
+    if "nmpc" in d:
+        from fwctl.bench.nmpc import format_nmpc
+
+        lines += [""] + format_nmpc(d["nmpc"])
     return "\n".join(lines)

@@ -13,7 +13,7 @@ __all__ = ["COMMANDS", "cmd_bench"]
 def _add_bench(sub: Any) -> None:
     from fwctl.bench import SECTIONS
 
-    p = sub.add_parser("bench", help="performance figures: model, closed loop, MPC, EKF, campaign")
+    p = sub.add_parser("bench", help="performance figures: model, closed loop, MPC, EKF, campaign, NMPC")
     p.add_argument("--sections", default=",".join(SECTIONS), help=f"comma-separated subset of {', '.join(SECTIONS)}")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.add_argument("--json", action="store_true")

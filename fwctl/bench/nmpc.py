@@ -1,0 +1,122 @@
+"""NMPC speed benchmark: SQP-RTI (preparation, feedback) against the converged IPOPT NMPC, same closed loops.
+
+Each aircraft flies the transients of the standard step scenarios (altitude, course, airspeed, climbing
+turn) on the nonlinear plant with the RTI controller (``make_controller("nmpc")``), and the first
+``t_ipopt`` seconds of the same transients with the IPOPT controller (``make_controller("nmpc-ipopt")``,
+same problem, tolerance 1e-8), one scenario after the other in the same run. (Stepping IPOPT in lockstep
+inside the RTI's loop was tried first: IPOPT's working set evicts the RTI's from the caches and made the RTI
+steps that follow an IPOPT solve 2-4x slower.) Times are wall-clock per phase from the solvers' own records
+[s]; the first sample of each run (OSQP setup, IPOPT cold start) is excluded. The JIT compilation of the
+RTI's stage function happens once per aircraft before the timed samples and is not timed.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fwctl.design.registry import make_controller
+from fwctl.model.params import load_aircraft
+from fwctl.sim.harness import model_for, run
+from fwctl.sim.scenario import standard_scenario
+
+__all__ = ["BENCH_SCENARIOS", "bench_nmpc", "format_nmpc", "nmpc_rows", "transient_timings"]
+
+FloatArray = NDArray[np.float64]
+
+BENCH_SCENARIOS: tuple[str, ...] = ("altitude-step", "course-step", "airspeed-step", "climbing-turn")
+
+
+def transient_timings(aircraft: str, scenarios: tuple[str, ...], duration: float, t_ipopt: float,
+                     N: int = 20) -> dict[str, Any]:
+    """Per-sample times of the RTI and of IPOPT on closed-loop transients of one aircraft.
+
+    Parameters
+    ----------
+    aircraft : str
+        Aircraft name.
+    scenarios : tuple of str
+        Standard scenarios to fly.
+    duration : float
+        Flight per scenario [s].
+    t_ipopt : float
+        The IPOPT controller flies the first ``t_ipopt`` seconds of each scenario [s].
+    N : int
+        Horizon [samples].
+
+    Returns
+    -------
+    dict
+        ``prep``, ``feedback``, ``total``, ``ipopt`` (arrays of wall times [s]), ``iters`` (QP iterations),
+        ``fallbacks`` (RTI fallback steps), ``diverged`` (scenario names that diverged).
+    """
+    ac = load_aircraft(aircraft)
+    model = model_for(ac)
+    prep: list[float] = []
+    fb: list[float] = []
+    tot: list[float] = []
+    ip: list[float] = []
+    iters: list[int] = []
+    fallbacks, diverged = 0, []
+    for name in scenarios:
+        sc = standard_scenario(name, ac, duration=duration)
+        rti = make_controller("nmpc", ac, sc.trim, model=model, N=N)
+        tr = run(sc, rti)
+        if tr.diverged:
+            diverged.append(name)
+        s = rti.solver  # type: ignore[attr-defined]
+        pt, ft = np.array(s.prep_times[1:]), np.array(s.feedback_times[1:])
+        n = min(len(pt), len(ft))
+        prep += pt[:n].tolist()
+        fb += ft[:n].tolist()
+        tot += (pt[:n] + ft[:n]).tolist()
+        iters += s.iters[1:]
+        fallbacks += int(rti.stats()["fallbacks"])
+        ipopt = make_controller("nmpc-ipopt", ac, sc.trim, model=model, N=N)
+        tr = run(standard_scenario(name, ac, duration=t_ipopt), ipopt)
+        if tr.diverged:
+            diverged.append(name + " (ipopt)")
+        ip += ipopt.solver.solve_times[1:]  # type: ignore[attr-defined]
+    return {"prep": np.array(prep), "feedback": np.array(fb), "total": np.array(tot), "ipopt": np.array(ip),
+            "iters": np.array(iters), "fallbacks": fallbacks, "diverged": diverged}
+
+
+def nmpc_rows(aircraft: tuple[str, ...] = ("aerosonde", "cessna172"), quick: bool = False,
+              N: int = 20) -> list[dict[str, Any]]:
+    """The ``nmpc`` section: one row per aircraft with the issue's fields.
+
+    ``rti_total`` is preparation + feedback of the same sample; ``ratio`` is the median IPOPT solve over
+    the median RTI total, measured in the same run.
+    """
+    duration, t_ipopt = (6.0, 1.5) if quick else (12.0, 3.0)
+    rows = []
+    for a in aircraft:
+        t = transient_timings(a, BENCH_SCENARIOS, duration, t_ipopt, N)
+        tot_med = float(np.median(t["total"]))
+        ip_med = float(np.median(t["ipopt"]))
+        rows.append({"aircraft": a, "N": int(N), "rti_prep_median_s": float(np.median(t["prep"])),
+                     "rti_feedback_median_s": float(np.median(t["feedback"])), "rti_total_median_s": tot_med,
+                     "rti_total_p99_s": float(np.percentile(t["total"], 99)), "ipopt_median_s": ip_med,
+                     "ratio": ip_med / tot_med, "qp_iters_median": float(np.median(t["iters"])),
+                     "fallbacks": int(t["fallbacks"])})  # fmt: skip
+    return rows
+
+
+def bench_nmpc(quick: bool = False) -> list[dict[str, Any]]:
+    """``fwctl bench --sections nmpc``: :func:`nmpc_rows` for both aircraft."""
+    return nmpc_rows(quick=quick)
+
+
+def format_nmpc(rows: list[dict[str, Any]]) -> list[str]:
+    """Table lines of the ``nmpc`` section."""
+    lines = ["NMPC per sample (SQP-RTI on OSQP vs converged IPOPT, closed-loop transients):",
+             f"  {'aircraft':10s} {'N':>3s} {'prep med':>9s} {'fb med':>9s} {'total med':>10s} {'total p99':>10s} "
+             f"{'ipopt med':>10s} {'ratio':>6s} {'qp it':>6s} {'fallb.':>6s}"]  # fmt: skip
+    for r in rows:
+        lines.append(f"  {r['aircraft']:10s} {r['N']:3d} {r['rti_prep_median_s'] * 1e3:7.3f}ms "
+                     f"{r['rti_feedback_median_s'] * 1e3:7.3f}ms {r['rti_total_median_s'] * 1e3:8.3f}ms "
+                     f"{r['rti_total_p99_s'] * 1e3:8.3f}ms {r['ipopt_median_s'] * 1e3:8.1f}ms {r['ratio']:6.0f} "
+                     f"{r['qp_iters_median']:6.0f} {r['fallbacks']:6d}")  # fmt: skip
+    return lines
