@@ -61,8 +61,9 @@ def _add_simulate(sub: Any) -> None:
     p = sub.add_parser("simulate", help="fly a controller through a scenario and score it")
     p.add_argument("--aircraft", required=True, help="built-in name or path to a TOML file")
     p.add_argument("--controller", required=True,
-                   help="pid, lqr, mpc, mpc-cvxpy, or your own as module:Factory or path/to/file.py:Factory (a "
-                        "callable factory(aircraft, trim, lin) returning a Controller)")  # fmt: skip
+                   help="pid, lqr, mpc, mpc-cvxpy, nmpc, nmpc-ipopt, or your own as module:Factory or "
+                        "path/to/file.py:Factory (a callable factory(aircraft, trim, lin) returning a "
+                        "Controller)")  # fmt: skip
     p.add_argument("--scenario", required=True,
                    help="altitude-step, course-step, airspeed-step, climbing-turn, gust-rejection, or the path of a "
                         "scenario file (.toml)")  # fmt: skip
