@@ -83,17 +83,33 @@ def transient_timings(aircraft: str, scenarios: tuple[str, ...], duration: float
             "iters": np.array(iters), "fallbacks": fallbacks, "diverged": diverged}
 
 
-def nmpc_rows(aircraft: tuple[str, ...] = ("aerosonde", "cessna172"), quick: bool = False,
-              N: int = 20) -> list[dict[str, Any]]:
+def nmpc_rows(aircraft: tuple[str, ...] = ("aerosonde", "cessna172"), quick: bool = False, N: int = 20,
+              scenarios: tuple[str, ...] = BENCH_SCENARIOS, duration: float | None = None,
+              t_ipopt: float | None = None) -> list[dict[str, Any]]:
     """The ``nmpc`` section: one row per aircraft with the issue's fields.
 
     ``rti_total`` is preparation + feedback of the same sample; ``ratio`` is the median IPOPT solve over
     the median RTI total, measured in the same run.
+
+    Parameters
+    ----------
+    aircraft : tuple of str
+        Aircraft names.
+    quick : bool
+        Shorter transients: 6 s of RTI and 1.5 s of IPOPT per scenario (else 12 s and 3 s).
+    N : int
+        Horizon [samples].
+    scenarios : tuple of str
+        Standard scenarios flown.
+    duration, t_ipopt : float, optional
+        Override the RTI / IPOPT flight per scenario [s].
     """
-    duration, t_ipopt = (6.0, 1.5) if quick else (12.0, 3.0)
+    dur, t_ip = (6.0, 1.5) if quick else (12.0, 3.0)
+    dur = dur if duration is None else duration
+    t_ip = t_ip if t_ipopt is None else t_ipopt
     rows = []
     for a in aircraft:
-        t = transient_timings(a, BENCH_SCENARIOS, duration, t_ipopt, N)
+        t = transient_timings(a, scenarios, dur, t_ip, N)
         tot_med = float(np.median(t["total"]))
         ip_med = float(np.median(t["ipopt"]))
         rows.append({"aircraft": a, "N": int(N), "rti_prep_median_s": float(np.median(t["prep"])),
@@ -101,6 +117,8 @@ def nmpc_rows(aircraft: tuple[str, ...] = ("aerosonde", "cessna172"), quick: boo
                      "rti_total_p99_s": float(np.percentile(t["total"], 99)), "ipopt_median_s": ip_med,
                      "ratio": ip_med / tot_med, "qp_iters_median": float(np.median(t["iters"])),
                      "fallbacks": int(t["fallbacks"])})  # fmt: skip
+        if t["diverged"]:
+            raise RuntimeError(f"{a}: NMPC diverged in {', '.join(t['diverged'])} during the benchmark")
     return rows
 
 
