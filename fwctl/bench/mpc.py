@@ -46,6 +46,16 @@ def default_plant() -> LinearSystemLike:
     return load_seed001_plant(DEFAULT_TABLE)
 
 
+def default_settings(lin: LinearSystemLike) -> MPCSettings:
+    """MPC settings for the seed 001 Cessna table: the Cessna 172's envelope, weights at the table's airspeed."""
+    from fwctl.design.envelope import envelope
+    from fwctl.design.linear_common import BrysonWeights
+    from fwctl.model.params import load_aircraft
+
+    va = float(np.linalg.norm(np.asarray(lin.x0, dtype=float)[3:6]))
+    return MPCSettings.from_envelope(envelope(load_aircraft("cessna172")), BrysonWeights.for_airspeed(va))
+
+
 #: Tolerances of the reference solve that the plans' accuracy is measured against (cold, polished; on the
 #: Cessna transients its first moves were within ~1e-6 of solves to 1e-8, at a sixth of the cost).
 REFERENCE_OSQP = OSQPSettings(eps_abs=1e-6, eps_rel=1e-6, polish=True, max_iter=100000, check_termination=25,
@@ -202,7 +212,7 @@ def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps
     """One benchmark row (see :func:`run_mpc_bench`)."""
     from fwctl.design.mpc_cvxpy import CvxpyMPC  # cvxpy import is slow; only when benchmarking
 
-    base = base or MPCSettings()
+    base = base or default_settings(lin)
     st = dataclasses.replace(base, model=model, N=N)
     problems = record_transient(lin, st, steps)
     warm = LinearMPC(lin, st)
@@ -264,7 +274,7 @@ def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tu
         table (:func:`default_plant`).
     settings : MPCSettings, optional
         Base settings (model and N are overridden per row); default the registry's settings of
-        ``aircraft`` if given, else ``MPCSettings()``.
+        ``aircraft`` if given, else :func:`default_settings`.
     cvxpy_solver : {"OSQP", "CLARABEL"}
         Solver behind cvxpy; with "OSQP" it gets the same tolerances, so the ratio measures the
         modelling-layer overhead a cvxpy user pays.

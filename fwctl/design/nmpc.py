@@ -507,7 +507,7 @@ class NMPCController:
         Linearization at ``tp`` (terminal weight, fallback LQR law).
     tp : TrimPoint
         Design trim (initial trajectory).
-    settings : NMPCSettings, optional
+    settings : NMPCSettings
         Problem and solver settings.
 
     Notes
@@ -521,9 +521,9 @@ class NMPCController:
 
     name = "nmpc"
 
-    def __init__(self, model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings | None = None) -> None:
+    def __init__(self, model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings) -> None:
         self._args = (model, lin, tp, settings)
-        self.settings = settings or NMPCSettings()
+        self.settings = settings
         self.dt = float(self.settings.dt)
         self.model, self.lin, self.tp = model, lin, tp
         self.solver = self._make_solver()
