@@ -6,8 +6,8 @@ controller and total per step, real-time factor), ``mpc`` (:mod:`fwctl.bench.mpc
 cvxpy twin, lon / lat / full at N = 10, 30, 50), ``ekf`` (:mod:`fwctl.bench.ekf`: predict + update per IMU
 step), ``campaign`` (:mod:`fwctl.bench.campaign`: Monte-Carlo throughput on 1 and 2 local workers) and
 ``nmpc`` (:mod:`fwctl.bench.nmpc`: SQP-RTI preparation / feedback against the converged IPOPT NMPC on
-closed-loop transients, both aircraft). The
-scripts under ``benchmarks/`` are thin wrappers over these modules.
+closed-loop transients, both aircraft) and ``analysis`` (:mod:`fwctl.bench.analysis`: the linear analysis of
+the three designs at one trim). The scripts under ``benchmarks/`` are thin wrappers over these modules.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 __all__ = ["SECTIONS", "run_bench", "format_bench"]
 
-SECTIONS = ("model", "closed_loop", "mpc", "ekf", "campaign", "nmpc")
+SECTIONS = ("model", "closed_loop", "mpc", "ekf", "campaign", "nmpc", "analysis")
 
 
 def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict[str, Any]:
@@ -50,6 +50,10 @@ def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict
         from fwctl.bench.nmpc import bench_nmpc
 
         out["nmpc"] = bench_nmpc(quick)
+    if "analysis" in sections:
+        from fwctl.bench.analysis import bench_analysis
+
+        out["analysis"] = bench_analysis(quick)
     return out
 
 
@@ -90,4 +94,8 @@ def format_bench(d: dict[str, Any]) -> str:
         from fwctl.bench.nmpc import format_nmpc
 
         lines += [""] + format_nmpc(d["nmpc"])
+    if "analysis" in d:
+        from fwctl.bench.analysis import format_analysis
+
+        lines += [""] + format_analysis(d["analysis"])
     return "\n".join(lines)

@@ -65,6 +65,30 @@ def _z(sys: control.StateSpace, w: FloatArray) -> ComplexArray:
     return np.exp(1j * np.asarray(w) * dt) if dt else 1j * np.asarray(w)
 
 
+class _Response:
+    """Frequency-response evaluator of one system: the eigendecomposition of A is computed once."""
+
+    def __init__(self, sys: control.StateSpace) -> None:
+        self.sys = sys
+        self.A, self.B, self.C, self.D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+        self.modal = False
+        if self.A.shape[0]:
+            lam, V = np.linalg.eig(self.A)
+            if np.linalg.cond(V) < 1e8:
+                self.modal, self.lam = True, lam
+                self.CV, self.WB = self.C @ V, np.linalg.solve(V, self.B)
+
+    def __call__(self, w: FloatArray) -> ComplexArray:
+        z = _z(self.sys, np.atleast_1d(np.asarray(w, dtype=float)))
+        A, B, C, D = self.A, self.B, self.C, self.D
+        if A.shape[0] == 0:
+            return np.broadcast_to(D.astype(complex), (len(z),) + D.shape).copy()
+        if self.modal:
+            return np.einsum("ik,wk,kj->wij", self.CV, 1.0 / (z[:, None] - self.lam[None, :]), self.WB) + D[None]
+        M = z[:, None, None] * np.eye(A.shape[0])[None] - A[None]
+        return C[None] @ np.linalg.solve(M, np.broadcast_to(B, (len(z),) + B.shape)) + D[None]
+
+
 def freqresp(sys: control.StateSpace, w: FloatArray) -> ComplexArray:
     """Frequency response ``C (zI - A)^-1 B + D`` at each frequency, shape (nw, ny, nu).
 
@@ -80,17 +104,7 @@ def freqresp(sys: control.StateSpace, w: FloatArray) -> ComplexArray:
     Through the eigendecomposition of A when its eigenvectors are well conditioned (O(n) per frequency),
     otherwise by a linear solve per frequency.
     """
-    A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
-    z = _z(sys, np.atleast_1d(w))
-    if A.shape[0] == 0:
-        return np.broadcast_to(D.astype(complex), (len(z),) + D.shape).copy()
-    lam, V = np.linalg.eig(A)
-    if np.linalg.cond(V) < 1e8:
-        CV = C @ V
-        WB = np.linalg.solve(V, B)
-        return np.einsum("ik,wk,kj->wij", CV, 1.0 / (z[:, None] - lam[None, :]), WB) + D[None]
-    M = z[:, None, None] * np.eye(A.shape[0])[None] - A[None]
-    return C[None] @ np.linalg.solve(M, np.broadcast_to(B, (len(z),) + B.shape)) + D[None]
+    return _Response(sys)(w)
 
 
 def is_stable(sys: control.StateSpace, A: FloatArray | None = None) -> bool:
@@ -154,10 +168,12 @@ def classical_margins(L: control.StateSpace, w: FloatArray, closed_loop_stable: 
     _siso(L)
     w = np.asarray(w, dtype=float)
 
-    def resp(x: float) -> complex:
-        return complex(freqresp(L, np.array([x]))[0, 0, 0])
+    ev = _Response(L)
 
-    Lw = freqresp(L, w)[:, 0, 0]
+    def resp(x: float) -> complex:
+        return complex(ev(np.array([x]))[0, 0, 0])
+
+    Lw = ev(w)[:, 0, 0]
     mag = np.abs(Lw) - 1.0
     gcs = [scipy.optimize.brentq(lambda x: abs(resp(x)) - 1.0, w[i], w[i + 1], xtol=1e-12)
            for i in np.flatnonzero(np.sign(mag[:-1]) * np.sign(mag[1:]) < 0)]  # fmt: skip
