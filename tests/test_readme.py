@@ -105,6 +105,20 @@ def test_readme_output_matches_a_real_run(command, expected, tmp_path, monkeypat
     _compare(expected, out.rstrip("\n").split("\n"), closed_loop=command.startswith("fwctl simulate"))
 
 
+def test_the_python_example_runs(tmp_path, monkeypatch):
+    """The README's "From Python" block, with the scenario file and controller it names, as a user runs it."""
+    text = README.read_text()
+    code = next(m.group(1) for m in re.finditer(r"```python\n(.*?)```", text, flags=re.S)
+                if m.group(1).startswith("from fwctl"))  # fmt: skip
+    for name, body in _files().items():
+        (tmp_path / name).write_text(body)
+    monkeypatch.chdir(tmp_path)
+    ns: dict = {}
+    exec(compile(code, "README.md", "exec"), ns)  # noqa: S102 - the README's own example
+    assert ns["res"].scenario.name == "climb-and-turn" and ns["res"].scenario.trim.Va == 22.0
+    assert not ns["res"].trajectory.diverged
+
+
 def test_the_checker_catches_a_stale_number():
     with pytest.raises(AssertionError, match="number 3.41"):
         _compare(["  altitude      3.41      8.29"], ["  altitude      3.52      8.29"], closed_loop=True)

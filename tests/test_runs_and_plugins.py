@@ -46,7 +46,7 @@ def test_load_run_errors(tmp_path):
         save_run(tmp_path / "x.txt", None)  # type: ignore[arg-type]
 
 
-def test_fly_starts_from_the_given_trim_or_values(aerosonde):
+def test_fly_starts_from_the_given_trim_or_values(aerosonde, tmp_path):
     tp = trim(aerosonde, 22.0, gamma=0.03, altitude=200.0)
     res = fly(aerosonde, "lqr", "altitude-step", duration=2.0, trim=tp)
     tr = res.trajectory
@@ -54,6 +54,10 @@ def test_fly_starts_from_the_given_trim_or_values(aerosonde):
     # the reference follows the start climb, then adds the +20 m step
     assert tr.ref[-1, 0] == pytest.approx(200.0 + 22.0 * math.sin(0.03) * 2.0 + 20.0, rel=1e-9)
     assert res.summary()["start"]["Va"] == 22.0 and res.summary()["start"]["source"] == "given trim"
+    # the climb that holds the start is not a commanded change: the step metrics see only the +20 m
+    assert tr.reference.step_of(0) == (1.0, 20.0) and len(tr.reference.follow) == 1
+    back = fwctl.sim.load_run(save_run(tmp_path / "climb.npz", tr))
+    assert back.reference == tr.reference
     res2 = fly(aerosonde, "pid", "course-step", duration=1.0, va=20.0, altitude=150.0)
     assert (res2.scenario.trim.Va, res2.scenario.trim.altitude) == (20.0, 150.0)
     with pytest.raises(ValueError, match="either a trim or start values"):

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.design.protocol import REF_NAMES
-from fwctl.model.state import INPUT_NAMES, OBS_NAMES, STATE_NAMES, WIND_NAMES
+from fwctl.model.state import INPUT_NAMES, NOBS, NX, OBS_NAMES, STATE_NAMES, WIND_NAMES
 from fwctl.sim.harness import Trajectory
 from fwctl.sim.scenario import Reference, Step
 
@@ -87,7 +87,8 @@ def run_metadata(tr: Trajectory, **extra: Any) -> dict[str, Any]:
         "controller_stats": _plain(tr.controller_stats),
         "estimator_stats": _plain(tr.estimator_stats),
         "reference": None if ref is None else {"base": list(ref.base),
-                                              "steps": [[s.channel, s.time, s.delta, s.ramp] for s in ref.steps]},
+                                              "steps": [[s.channel, s.time, s.delta, s.ramp] for s in ref.steps],
+                                              "follow": [[s.channel, s.time, s.delta, s.ramp] for s in ref.follow]},
         "versions": _versions(),
     }  # fmt: skip
     meta.update(_plain(extra))
@@ -120,9 +121,13 @@ def save_run(path: str | Path, tr: Trajectory, **meta: Any) -> Path:
         raise RunFileError(f"{p}: a run is saved as .npz or .csv, got suffix {p.suffix!r}")
     p.parent.mkdir(parents=True, exist_ok=True)
     md = run_metadata(tr, **meta)
+    # The observation repeats the 12 states: store only its air data and course when it does.
+    md["y_states_from_x"] = bool(tr.y.shape == (len(tr.t), NOBS) and np.array_equal(tr.y[:, :NX], tr.x))
     if p.suffix == ".npz":
         arrays: dict[str, NDArray[Any]] = {k: getattr(tr, k) for k in ("t", *_SERIES, "compute_time", "u_trim",
                                                                           "u_min", "u_max")}  # fmt: skip
+        if md["y_states_from_x"]:
+            arrays["y"] = tr.y[:, NX:]
         if tr.yhat is not None:
             arrays["yhat"] = tr.yhat
         if tr.nees is not None:
@@ -132,7 +137,7 @@ def save_run(path: str | Path, tr: Trajectory, **meta: Any) -> Path:
             np.savez_compressed(fh, meta=np.array(json.dumps(md)), **arrays)
         return p
     md.update(u_trim=tr.u_trim.tolist(), u_min=tr.u_min.tolist(), u_max=tr.u_max.tolist())
-    cols, data = _flat(tr, meta.get("controller_dt"))
+    cols, data = _flat(tr, meta.get("controller_dt"), md["y_states_from_x"])
     md["compute_time_every"] = _ctrl_every(tr, meta.get("controller_dt"))
     with p.open("w", newline="") as fh:
         fh.write(f"# meta: {json.dumps(md)}\n")
@@ -152,10 +157,14 @@ def _ctrl_every(tr: Trajectory, controller_dt: float | None) -> int | None:
     return max(1, int(math.ceil(n / len(tr.compute_time))))
 
 
-def _flat(tr: Trajectory, controller_dt: float | None) -> tuple[list[str], NDArray[np.float64]]:
+def _flat(tr: Trajectory, controller_dt: float | None, y_dedup: bool) -> tuple[list[str], NDArray[np.float64]]:
     n = len(tr.t)
     cols, blocks = ["t"], [tr.t[:, None]]
     for key, names in _SERIES.items():
+        if key == "y" and y_dedup:
+            cols += [f"y_{nm}" for nm in names[NX:]]
+            blocks.append(tr.y[:, NX:])
+            continue
         cols += [f"{key}_{nm}" for nm in names]
         blocks.append(getattr(tr, key))
     if tr.yhat is not None:
@@ -216,6 +225,8 @@ def load_run(path: str | Path) -> Trajectory:
     missing = [k for k in ("t", *_SERIES) if k not in arr]
     if missing:
         raise RunFileError(f"{p}: missing series {', '.join(missing)}")
+    if md.get("y_states_from_x"):
+        arr["y"] = np.hstack([arr["x"], arr["y"]])
     ref = md.get("reference")
     return Trajectory(
         t=arr["t"], x=arr["x"], y=arr["y"], u=arr["u"], u_cmd=arr["u_cmd"], ref=arr["ref"], wind=arr["wind"],
@@ -224,8 +235,9 @@ def load_run(path: str | Path) -> Trajectory:
         u_trim=np.asarray(arr.get("u_trim", md.get("u_trim")), dtype=float),
         u_min=np.asarray(arr.get("u_min", md.get("u_min")), dtype=float),
         u_max=np.asarray(arr.get("u_max", md.get("u_max")), dtype=float),
-        reference=None if ref is None else Reference(tuple(ref["base"]), tuple(Step(int(s[0]), *s[1:]) for s in
-                                                                              ref["steps"])),
+        reference=None if ref is None else Reference(
+            tuple(ref["base"]), tuple(Step(int(s[0]), *s[1:]) for s in ref["steps"]),
+            tuple(Step(int(s[0]), *s[1:]) for s in ref.get("follow", []))),
         controller_stats=md.get("controller_stats", {}), estimator_stats=md.get("estimator_stats", {}),
         nees=arr.get("nees"), est_errors={k[4:]: v for k, v in arr.items() if k.startswith("est_")},
     )  # fmt: skip
@@ -252,6 +264,8 @@ def _read_csv(p: Path) -> tuple[dict[str, Any], dict[str, NDArray[np.float64]]]:
     col = {c: data[:, i] for i, c in enumerate(cols)}
     arr: dict[str, NDArray[np.float64]] = {"t": col["t"]}
     for key, names in (*_SERIES.items(), ("yhat", OBS_NAMES)):
+        if key == "y" and md.get("y_states_from_x"):
+            names = names[NX:]
         keys = [f"{key}_{nm}" for nm in names]
         if all(k in col for k in keys):
             arr[key] = np.column_stack([col[k] for k in keys])

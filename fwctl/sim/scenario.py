@@ -55,15 +55,20 @@ class Step:
 
 @dataclass(frozen=True, slots=True)
 class Reference:
-    """Piecewise reference: base values (altitude [m], course [rad], airspeed [m/s], sideslip [rad]) plus steps."""
+    """Piecewise reference: base values (altitude [m], course [rad], airspeed [m/s], sideslip [rad]) plus steps.
+
+    ``follow`` holds ramps that keep a climbing or turning start in equilibrium (see :func:`start_reference`):
+    they are part of the reference but not commanded changes, so :meth:`step_of` leaves them out.
+    """
 
     base: tuple[float, float, float, float]
     steps: tuple[Step, ...] = ()
+    follow: tuple[Step, ...] = ()
 
     def __post_init__(self) -> None:
         if len(self.base) != NREF:
             raise ValueError(f"Reference.base needs {NREF} values (altitude, course, airspeed, sideslip)")
-        for s in self.steps:
+        for s in self.steps + self.follow:
             if not 0 <= s.channel < NREF:
                 raise ValueError(f"Step.channel must be in [0, {NREF}), got {s.channel}")
             if s.ramp < 0:
@@ -73,7 +78,7 @@ class Reference:
         """Reference values at times ``t`` (n,), shape (n, 4)."""
         t = np.asarray(t, dtype=float)
         out = np.tile(np.asarray(self.base, dtype=float), (len(t), 1))
-        for s in self.steps:
+        for s in self.steps + self.follow:
             if s.ramp > 0:
                 frac = np.clip((t - s.time) / s.ramp, 0.0, 1.0)
             else:
@@ -332,11 +337,12 @@ def scenario_from_spec(
             raise ScenarioFileError(src, "start", f"cannot start {ac.name} there: {exc}") from None
         note = _start_note(ac, start, spec)
     base, ramps = start_reference(tp, dur)
-    steps = ramps + tuple(Step(*st) for st in spec.steps(base, dur))
+    steps = tuple(Step(*st) for st in spec.steps(base, dur))
     level = spec.turbulence if wind is None else wind
     wf = WindField.from_level(level, tp.altitude, steady_ned=sw, seed=seed)  # type: ignore[arg-type]
-    return Scenario(name=spec.name, aircraft=ac, trim=tp, reference=Reference(base=base, steps=steps), wind=wf,
-                    duration=dur, dt=spec.dt, seed=seed, actuator_lag=spec.actuator_lag,
+    ref = Reference(base=base, steps=steps, follow=ramps)
+    return Scenario(name=spec.name, aircraft=ac, trim=tp, reference=ref, wind=wf, duration=dur, dt=spec.dt,
+                    seed=seed, actuator_lag=spec.actuator_lag,
                     description=spec.description, source=src, start_note=note)  # fmt: skip
 
 
