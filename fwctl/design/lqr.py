@@ -10,7 +10,7 @@ errors, weighted by Bryson's rule and solved with :func:`control.dlqr` (see
 Course is flown by an outer loop that commands the bank the LQR tracks, saturated at the envelope's
 bank limit (a hard limit on the command; the inner loop's overshoot of it is small)::
 
-    phi_c = clip(phi* - w_chi e_chi / k_turn, -phi_max, phi_max)      e_chi = chi - chi_c, wrapped
+    phi_c = clip(phi* - (w_chi e_chi + w_chi^2 / 4 int(e_chi)) / k_turn, -phi_max, phi_max)    e_chi = chi - chi_c
     (then slew-rate limited to phi_rate_max = phi_max w_bank / 4, and lowered by the integral of any
     excess over phi_max of the bank predicted 1 / w_bank ahead: :meth:`CourseLoop.protect`)
 
@@ -106,6 +106,9 @@ class CourseLoop:
     phi_rate_max : float
         Slew-rate limit of the bank command [rad/s]: ``phi_max w_bank / 4`` (full bank in about four
         time constants of the bank loop), so that a roll-in to the limit does not overshoot it.
+    zone : float
+        Course errors [rad] within which the course integrator integrates (5 deg): it removes the slow
+        steady-state course error of the sideslip loop's transient in a steady crosswind.
     """
 
     w_chi: float
@@ -114,11 +117,23 @@ class CourseLoop:
     phi_max: float
     w_bank: float
     phi_rate_max: float
+    zone: float = math.radians(5.0)
 
-    def command(self, e_chi: float, phi_prev: float, dt: float) -> tuple[float, bool]:
-        """Bank command [rad] for course error ``e_chi = chi - chi_c`` [rad], slewed from the previous
-        command ``phi_prev`` [rad] over ``dt`` [s]; and whether the bank limit clipped it."""
-        phi_c = self.phi_trim - self.w_chi * e_chi / self.k_turn
+    @property
+    def ki(self) -> float:
+        """Integral gain of the course loop [1/s^2]: ``w_chi^2 / 4`` (a double pole at ``-w_chi / 2``)."""
+        return self.w_chi**2 / 4.0
+
+    def integrate(self, e_chi: float, integ: float, limited: bool, dt: float) -> float:
+        """The course-error integral [rad s] after ``dt`` [s]: it integrates only within ``zone`` of the
+        target and while the bank command is not on its limit (no windup during a turn)."""
+        return integ + e_chi * dt if (abs(e_chi) <= self.zone and not limited) else integ
+
+    def command(self, e_chi: float, phi_prev: float, dt: float, integ: float = 0.0) -> tuple[float, bool]:
+        """Bank command [rad] for course error ``e_chi = chi - chi_c`` [rad] and its integral ``integ``
+        [rad s], slewed from the previous command ``phi_prev`` [rad] over ``dt`` [s]; and whether the bank
+        limit clipped it."""
+        phi_c = self.phi_trim - (self.w_chi * e_chi + self.ki * integ) / self.k_turn
         sat = abs(phi_c) >= self.phi_max
         phi_c = min(max(phi_c, -self.phi_max), self.phi_max)
         step = self.phi_rate_max * dt
@@ -335,6 +350,7 @@ class _LQRRuntime:
     bank_limited_steps: int = 0
     phi_c: float = 0.0
     phi_off: float = 0.0
+    chi_int: float = 0.0
     t_last: float = field(default=0.0)
 
 
@@ -370,7 +386,9 @@ class LQRController:
         dx = state_deviation(y, g.x0)
         u_cmd = g.u0.copy()
         errs = []
-        phi_c, bank_sat = g.course.command(float(tracking_errors(y, ref, ("course",))[0]), s.phi_c, g.dt)
+        e_chi = float(tracking_errors(y, ref, ("course",))[0])
+        phi_c, bank_sat = g.course.command(e_chi, s.phi_c, g.dt, s.chi_int)
+        s.chi_int = g.course.integrate(e_chi, s.chi_int, bank_sat, g.dt)
         s.phi_c = phi_c
         s.bank_limited_steps += int(bank_sat)
         phi, theta = float(y[Obs.PHI]), float(y[Obs.THETA])
