@@ -31,8 +31,11 @@ __all__ = ["aero_fields", "perturbation", "perturbed_aircraft", "montecarlo_task
 
 
 def aero_fields(ac: Aircraft) -> tuple[str, ...]:
-    """Aerodynamic fields perturbed: every derivative (the stall-blend shape and alpha_max are left alone)."""
-    return tuple(f.name for f in dataclasses.fields(ac.aero) if f.name not in ("stall_M", "stall_alpha0", "alpha_max"))
+    """Aerodynamic fields perturbed: every numeric derivative (the stall-blend shape, alpha_max and non-numeric
+    settings such as ``Cm_q_length`` are left alone)."""
+    return tuple(f.name for f in dataclasses.fields(ac.aero)
+                 if f.name not in ("stall_M", "stall_alpha0", "alpha_max")
+                 and isinstance(getattr(ac.aero, f.name), int | float))
 
 
 def perturbation(spread: float = 0.10, fields: Sequence[str] = ()) -> Any:
