@@ -105,3 +105,18 @@ def test_controller_output_of_the_wrong_shape_is_named(aerosonde):
     with pytest.raises(ValueError, match="lag"):
         Actuators((-1.0,) * NU, (1.0,) * NU, (1.0,) * NU, lag=-0.1)
     assert Envelope().violation([0.0] * 16) == ""
+
+
+def test_wrap_pi_scalar_path_equals_the_array_path():
+    """The float fast path of wrap_pi gives the array path's bits (signs of zero included), NaN for NaN/inf."""
+    from fwctl.model.frames import wrap_pi
+
+    rng = np.random.default_rng(0)
+    a = np.concatenate([rng.uniform(-50, 50, 20000), rng.uniform(-1e6, 1e6, 5000),
+                        [math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 0.0, -0.0, 1e300,
+                         np.nextafter(math.pi, 4), np.nextafter(-math.pi, -4)]])  # fmt: skip
+    vec = wrap_pi(a)
+    scalar = np.array([wrap_pi(float(v)) for v in a])
+    assert np.array_equal(vec, scalar) and np.array_equal(np.signbit(vec), np.signbit(scalar))
+    assert np.all((scalar > -math.pi) & (scalar <= math.pi))
+    assert math.isnan(wrap_pi(math.nan)) and math.isnan(wrap_pi(math.inf))

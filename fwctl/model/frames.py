@@ -6,6 +6,7 @@ floats and trace with CasADi symbols.
 
 from __future__ import annotations
 
+import math
 from types import SimpleNamespace
 from typing import Any
 
@@ -65,8 +66,13 @@ def mat_t_vec(R: list[list[Any]], v: tuple[Any, Any, Any]) -> tuple[Any, Any, An
     return tuple(R[0][i] * v[0] + R[1][i] * v[1] + R[2][i] * v[2] for i in range(3))  # type: ignore[return-value]
 
 
+_TWO_PI = 2.0 * math.pi
+
+
 def wrap_pi(angle: Any) -> Any:
     """Wrap an angle [rad] (scalar or array) to the interval (-pi, pi]."""
+    if isinstance(angle, float):  # scalar fast path (Python's float % is numpy's float mod: the same bits)
+        return angle if -math.pi < angle <= math.pi else math.pi - (math.pi - angle) % _TWO_PI
     a = np.asarray(angle, dtype=float)
     inside = (a > -np.pi) & (a <= np.pi)
     w = np.where(inside, a, np.pi - np.mod(np.pi - a, 2.0 * np.pi))  # exact identity inside the interval
