@@ -60,7 +60,18 @@ def format_bench(d: dict[str, Any]) -> str:
         lines += [f"closed loop ({c['aircraft']}, PID, 60 s at 100 Hz): {c['total_s'] * 1e3:.1f} ms "
                   f"({c['realtime_factor']:.0f}x real time); per step {c['per_step_total_s'] * 1e6:.1f} us = "
                   f"plant + harness {c['per_step_plant_harness_s'] * 1e6:.1f} us + PID "
-                  f"{c['pid_step_median_s'] * 1e6:.1f} us (median)", ""]  # fmt: skip
+                  f"{c['pid_step_median_s'] * 1e6:.1f} us (median)"]  # fmt: skip
+        if "plant_step_s" in c:
+            lines += [f"  fastest run {c['per_step_total_min_s'] * 1e6:.2f} us a step ({c['realtime_factor_max']:.0f}x "
+                      f"real time); plant step alone {c['plant_step_s'] * 1e6:.2f} us, harness "
+                      f"{c['harness_overhead_s'] * 1e6:.2f} us ({c['harness_overhead_ratio']:.2f}x the plant step); "
+                      f"load {c['load']:.1f}"]  # fmt: skip
+        if "speedup_vs_976e0d6" in c:
+            b = c["baseline"]
+            lines += [f"  vs 976e0d6 ({b['per_step_total_s'] * 1e6:.2f} us a step, plant step "
+                      f"{b['plant_step_s'] * 1e6:.2f} us, load {b['load']:.1f}): {c['speedup_vs_976e0d6']:.2f}x faster "
+                      f"({c['speedup_vs_976e0d6_normalized']:.2f}x in plant steps)"]  # fmt: skip
+        lines.append("")
     if "mpc" in d:
         lines.append("MPC per-step solve (OSQP vs cvxpy, same problem):")
         lines.append(f"  {'model':5s} {'N':>3s} {'osqp med':>10s} {'osqp p99':>10s} {'cvxpy med':>10s} {'ratio':>7s} "
@@ -80,4 +91,8 @@ def format_bench(d: dict[str, Any]) -> str:
         c = d["campaign"]
         lines += [f"campaign ({c['task']}): {c['runs_per_s_1_worker']:.2f} runs/s on 1 worker, "
                   f"{c['runs_per_s_2_workers']:.2f} on 2 ({c['speedup_2_vs_1']:.2f}x)"]  # fmt: skip
+        if "compare" in c:
+            m = c["compare"]
+            lines += [f"compare ({m['task']}, {m['runs']} runs): {m['runs_per_s_1_worker']:.2f} runs/s on 1 worker, "
+                      f"{m['runs_per_s_2_workers']:.2f} on 2 ({m['speedup_2_vs_1']:.2f}x; target >= 1.8x)"]  # fmt: skip
     return "\n".join(lines)

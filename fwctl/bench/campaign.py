@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["bench_campaign", "synthetic_throughput"]
+__all__ = ["bench_campaign", "bench_compare_mix", "compare_mix_cases", "compare_task", "synthetic_throughput"]
 
 
 def bench_campaign(quick: bool = False) -> dict[str, Any]:
@@ -22,7 +22,49 @@ def bench_campaign(quick: bool = False) -> dict[str, Any]:
     one = measure_throughput(task, specs, 1)
     two = measure_throughput(task, specs, 2)
     return {"task": "aerosonde altitude-step, pid, light turbulence (40 s flight + trim + compile per run)",
-            "runs": n, "runs_per_s_1_worker": one, "runs_per_s_2_workers": two, "speedup_2_vs_1": two / one}
+            "runs": n, "runs_per_s_1_worker": one, "runs_per_s_2_workers": two, "speedup_2_vs_1": two / one,
+            "compare": bench_compare_mix(quick)}
+
+
+def compare_mix_cases(quick: bool = False) -> list[tuple[str, str, str, str, str]]:
+    """The comparison's run mix on one aircraft: every controller on true state and on EKF estimates.
+
+    Aerosonde, light turbulence, PID / LQR / MPC x truth / EKF x the altitude and course steps (the course step
+    only with ``quick``): 12 runs (6).
+    """
+    scenarios = ("course-step",) if quick else ("altitude-step", "course-step")
+    return [("aerosonde", sc, est, "light", ctrl) for est in ("ekf", "truth") for sc in scenarios
+            for ctrl in ("pid", "lqr", "mpc")]  # fmt: skip
+
+
+def compare_task(spec: Any, *, duration: float) -> dict[str, Any]:
+    """One comparison run as a campaign task: ``spec.params["case"]`` is the case; returns its record."""
+    from fwctl.reports.compare_runs import Settings, fly_case
+
+    rec, _, _ = fly_case(tuple(spec.params["case"]), Settings(seed=spec.seed, duration=duration, save_runs=False))
+    if "error" in rec:
+        raise RuntimeError(rec["error"])
+    return rec
+
+
+def bench_compare_mix(quick: bool = False, duration: float = 20.0) -> dict[str, Any]:
+    """Runs per second of the comparison's run mix (:func:`compare_mix_cases`, ``duration`` s each) on 1 and
+    2 local workers, and the scaling ratio (target >= 1.8).
+
+    Each worker first flies one EKF run (warm-up, not timed: imports, the EKF's and the plant's compiled
+    functions, loaded from the disk cache), as in a comparison where they are paid once per worker.
+    """
+    import functools
+
+    from fwctl.sim.campaign import RunSpec, measure_throughput
+
+    cases = compare_mix_cases(quick)
+    specs = [RunSpec(run_id=f"case{i:03d}", seed=1, params={"case": list(c)}) for i, c in enumerate(cases)]
+    task = functools.partial(compare_task, duration=duration)
+    one = measure_throughput(task, specs, 1)
+    two = measure_throughput(task, specs, 2)
+    return {"task": f"comparison mix: aerosonde, light turbulence, pid/lqr/mpc x truth/ekf, {duration:g} s per run",
+            "runs": len(specs), "runs_per_s_1_worker": one, "runs_per_s_2_workers": two, "speedup_2_vs_1": two / one}
 
 
 

@@ -6,7 +6,7 @@ import statistics
 import time
 from typing import Any
 
-__all__ = ["HoldTrim", "bench_closed_loop"]
+__all__ = ["BASELINE_976E0D6", "HoldTrim", "bench_closed_loop", "plant_step_time"]
 
 
 class HoldTrim:
@@ -37,8 +37,57 @@ class HoldTrim:
         return {}
 
 
+#: The closed loop before issue 16 (commit 976e0d6: Python actuators and divergence checks around a compiled
+#: RK4 + observation step), measured on the 2-core dev machine with ``benchmarks/closed_loop_baseline.py``
+#: (minima over 15 repetitions, alternating with the new code, other agents loading the machine: load average
+#: in ``load``; the new code measured 5.68 us a step, plant step 0.59 us, in the same sitting).
+#: ``plant_step_s`` is that code's compiled plant step alone, measured in the same process: the ratio
+#: ``per_step_total_s / plant_step_s`` compares sittings of different load.
+BASELINE_976E0D6: dict[str, Any] = {
+    "commit": "976e0d6",
+    "per_step_total_s": 9.305e-6,
+    "per_step_plant_harness_s": 5.267e-6,
+    "plant_step_s": 0.565e-6,
+    "load": 3.61,
+    "measured": "2026-12-15T08:10Z",
+}
+
+
+def plant_step_time(aircraft: str = "aerosonde", n: int = 6000, repeat: int = 5) -> float:
+    """Minimum over ``repeat`` loops of ``n`` calls of the compiled plant step alone [s per call]."""
+    import numpy as np
+
+    from fwctl.model.params import load_aircraft
+    from fwctl.sim.harness import model_for
+    from fwctl.sim.plant import Actuators, Plant
+    from fwctl.sim.scenario import standard_scenario
+
+    ac = load_aircraft(aircraft)
+    sc = standard_scenario("altitude-step", ac)
+    p = Plant(model_for(ac), Actuators.from_aircraft(ac), sc.dt)
+    p.reset(sc.trim.x, sc.trim.u, np.zeros(6))
+    evals, _, _ = p.kernel()
+    ev = evals[0]
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            ev()
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best
+
+
 def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str, Any]:
-    """60 s of the altitude step at 100 Hz with the PID, against the same run with a do-nothing controller."""
+    """60 s of the altitude step at 100 Hz with the PID, against the same run with a do-nothing controller.
+
+    Returns medians (``total_s``, ``per_step_*``) and, robust to the load of a shared machine, minima
+    (``*_min_s``); the compiled plant step alone (``plant_step_s``); the harness's own cost per step
+    (``harness_overhead_s``: the do-nothing run minus the plant step; ``harness_overhead_ratio`` to the plant
+    step, target < 1.5); and the speed-up on :data:`BASELINE_976E0D6` (``speedup_vs_976e0d6``, raw, and
+    ``speedup_vs_976e0d6_normalized``, both sides measured in plant steps, which cancels the load).
+    """
+    import os
+
     from fwctl.design.registry import make_controller
     from fwctl.model.params import load_aircraft
     from fwctl.sim.harness import model_for, run
@@ -49,6 +98,7 @@ def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str,
     pid = make_controller("pid", ac, sc.trim, model=model_for(ac))
     hold = HoldTrim(sc.trim.u.copy(), 0.01)
     run(sc, pid)
+    run(sc, hold)
     totals, plants, ctrl = [], [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
@@ -59,10 +109,19 @@ def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str,
         run(sc, hold)
         plants.append(time.perf_counter() - t0)
     n = sc.n_steps
+    step = plant_step_time(aircraft, n)
     total, plant = statistics.median(totals), statistics.median(plants)
-    return {"aircraft": aircraft, "duration_s": 60.0, "rate_hz": 100.0, "total_s": total,
-            "realtime_factor": 60.0 / total, "per_step_total_s": total / n, "per_step_plant_harness_s": plant / n,
-            "pid_step_median_s": statistics.median(ctrl), "plant_only_realtime_factor": 60.0 / plant}  # fmt: skip
-
-
-
+    total_min, plant_min = min(totals) / n, min(plants) / n
+    out = {"aircraft": aircraft, "duration_s": 60.0, "rate_hz": 100.0, "total_s": total,
+           "realtime_factor": 60.0 / total, "per_step_total_s": total / n, "per_step_plant_harness_s": plant / n,
+           "pid_step_median_s": statistics.median(ctrl), "plant_only_realtime_factor": 60.0 / plant,
+           "per_step_total_min_s": total_min, "per_step_plant_harness_min_s": plant_min,
+           "realtime_factor_max": 60.0 / (total_min * n), "plant_step_s": step,
+           "harness_overhead_s": plant_min - step, "harness_overhead_ratio": (plant_min - step) / step,
+           "load": os.getloadavg()[0]}  # fmt: skip
+    b = BASELINE_976E0D6
+    if b["per_step_total_s"] > 0:
+        out["baseline"] = dict(b)
+        out["speedup_vs_976e0d6"] = b["per_step_total_s"] / total_min
+        out["speedup_vs_976e0d6_normalized"] = (b["per_step_total_s"] / b["plant_step_s"]) / (total_min / step)
+    return out
