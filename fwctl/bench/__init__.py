@@ -94,5 +94,7 @@ def format_bench(d: dict[str, Any]) -> str:
         if "compare" in c:
             m = c["compare"]
             lines += [f"compare ({m['task']}, {m['runs']} runs): {m['runs_per_s_1_worker']:.2f} runs/s on 1 worker, "
-                      f"{m['runs_per_s_2_workers']:.2f} on 2 ({m['speedup_2_vs_1']:.2f}x; target >= 1.8x)"]  # fmt: skip
+                      f"{m['runs_per_s_2_workers']:.2f} on 2 ({m['speedup_2_vs_1']:.2f}x; target >= 1.8x); "
+                      f"a fixed-cost task scaled {m['synthetic_speedup_2_vs_1']:.2f}x in the same sitting (load "
+                      f"{m['load']:.1f})"]  # fmt: skip
     return "\n".join(lines)

@@ -53,8 +53,12 @@ def bench_compare_mix(quick: bool = False, duration: float = 20.0) -> dict[str, 
 
     Each worker first flies one EKF run (warm-up, not timed: imports, the EKF's and the plant's compiled
     functions, loaded from the disk cache), as in a comparison where they are paid once per worker.
+    ``synthetic_speedup_2_vs_1``, measured right after on a task of fixed CPU cost
+    (:func:`synthetic_throughput`), is what the machine gives two workers at that moment: on a shared machine
+    it is the ceiling of ``speedup_2_vs_1``.
     """
     import functools
+    import os
 
     from fwctl.sim.campaign import RunSpec, measure_throughput
 
@@ -63,8 +67,10 @@ def bench_compare_mix(quick: bool = False, duration: float = 20.0) -> dict[str, 
     task = functools.partial(compare_task, duration=duration)
     one = measure_throughput(task, specs, 1)
     two = measure_throughput(task, specs, 2)
+    control = synthetic_throughput(runs=8, cpu_s=0.1, repeat=1)["speedup_2w"]
     return {"task": f"comparison mix: aerosonde, light turbulence, pid/lqr/mpc x truth/ekf, {duration:g} s per run",
-            "runs": len(specs), "runs_per_s_1_worker": one, "runs_per_s_2_workers": two, "speedup_2_vs_1": two / one}
+            "runs": len(specs), "runs_per_s_1_worker": one, "runs_per_s_2_workers": two, "speedup_2_vs_1": two / one,
+            "synthetic_speedup_2_vs_1": control, "load": os.getloadavg()[0]}
 
 
 
