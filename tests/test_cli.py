@@ -108,3 +108,5 @@ def test_bench_json_contract(capsys):
     c = d["closed_loop"]
     assert c["realtime_factor"] > 1 and c["pid_step_median_s"] > 0
     assert c["per_step_total_s"] > c["pid_step_median_s"]
+    assert 0 < c["plant_step_s"] < c["per_step_plant_harness_min_s"] <= c["per_step_plant_harness_s"]
+    assert c["baseline"]["commit"] == "976e0d6" and c["speedup_vs_976e0d6_normalized"] > 0
