@@ -31,8 +31,10 @@ __all__ = ["aero_fields", "perturbation", "perturbed_aircraft", "montecarlo_task
 
 
 def aero_fields(ac: Aircraft) -> tuple[str, ...]:
-    """Aerodynamic fields perturbed: every derivative (the stall-blend shape and alpha_max are left alone)."""
-    return tuple(f.name for f in dataclasses.fields(ac.aero) if f.name not in ("stall_M", "stall_alpha0", "alpha_max"))
+    """Aerodynamic fields perturbed: every numeric derivative (the stall-blend shape, alpha_max and the string
+    options such as ``Cm_q_length`` are left alone)."""
+    return tuple(f.name for f in dataclasses.fields(ac.aero) if f.name not in ("stall_M", "stall_alpha0", "alpha_max")
+                 and isinstance(getattr(ac.aero, f.name), float))  # fmt: skip
 
 
 def perturbation(spread: float = 0.10, fields: Sequence[str] = ()) -> Any:
@@ -95,7 +97,8 @@ def montecarlo_task(
     true_ac = perturbed_aircraft(nominal, spec.params)
     sc_nom = load_scenario(scenario, nominal, wind=wind, seed=spec.seed, start=start)
     tp0 = sc_nom.trim
-    tp_true = trim(model_for(true_ac), tp0.Va, gamma=tp0.gamma, altitude=tp0.altitude)  # one compile per run
+    tp_true = trim(model_for(true_ac), tp0.Va, gamma=tp0.gamma, altitude=tp0.altitude, wind=tp0.wind,
+                   course=tp0.course)  # the perturbed aircraft's equilibrium in the scenario's air; one compile per run
     sc = dataclasses.replace(sc_nom, aircraft=true_ac, trim=tp_true)
     out: dict[str, Any] = {}
     for name in controllers:
