@@ -41,6 +41,8 @@ def _add_compare(sub: Any) -> None:
                    help="address of an existing Dask scheduler (default: a LocalCluster on this machine)")
     p.add_argument("--duration", type=float, default=None,
                    help="flight time of every run [s] (default: each scenario's)")
+    p.add_argument("--robustness-runs", type=int, default=20, metavar="N",
+                   help="perturbed aircraft in the robustness section (default 20; 0: nominal margins only)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true")
 
@@ -64,8 +66,10 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         estimators=names(args.estimators, ESTIMATORS, "estimator", "compare"),
         turbulence=names(args.turbulence, LEVELS, "wind level", "compare"),
         seed=args.seed, va=st.Va, altitude=st.altitude, gamma=st.gamma, save_runs=not args.no_save_runs,
-        duration=args.duration,
+        duration=args.duration, robustness_runs=args.robustness_runs,
     )  # fmt: skip
+    if args.robustness_runs < 0:
+        raise CLIError("fwctl compare: --robustness-runs must be >= 0")
     if args.workers < 0:
         raise CLIError("fwctl compare: --workers must be >= 0")
     if args.duration is not None and not args.duration > 0:
