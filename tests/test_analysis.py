@@ -62,14 +62,17 @@ def _tight(settings):
 
 
 # -- the linear loop is the runtime controller ----------------------------------------------------------------
-@pytest.mark.parametrize("name", DESIGNS)
+@pytest.mark.parametrize("name", DESIGNS + ("mpc-lon",))
 def test_linear_controller_equals_runtime_for_small_signals(aerosonde, aerosonde_model, name):
     """Climbing right turn (so the Euler-rate linearization of the PID is exercised): the controller blocks of the
     loop model give the runtime controller's inputs to ~second order in 2e-4 perturbations."""
     tp = trim(aerosonde_model, 25.0, gamma=0.05, R=200.0, altitude=100.0)
     lin = linearize(aerosonde_model, tp)
-    ctrl = make_controller(name, aerosonde, tp, model=aerosonde_model, lin=lin)
-    if name == "mpc":
+    if name == "mpc-lon":  # longitudinal MPC beside the lateral LQR and its course loop
+        ctrl = make_controller("mpc", aerosonde, tp, model=aerosonde_model, lin=lin, mpc_model="lon")
+    else:
+        ctrl = make_controller(name, aerosonde, tp, model=aerosonde_model, lin=lin)
+    if name.startswith("mpc"):
         ctrl = MPCController(lin, _tight(ctrl.settings))
     blocks = list(loop_model(ctrl, lin).blocks)
     ins = [s for s in MEASURED if any(s in b.input_labels for b in blocks)]
@@ -80,7 +83,7 @@ def test_linear_controller_equals_runtime_for_small_signals(aerosonde, aerosonde
     y0 = np.concatenate([tp.x, [ad["va"], ad["alpha"], ad["beta"], ad["chi"]]])
     ref0 = np.array([-tp.x[2], ad["chi"], ad["va"], ad["beta"]])
     rng = np.random.default_rng(3)
-    n = 40 if name != "mpc" else 12
+    n = 40 if not name.startswith("mpc") else 12
     dy = rng.normal(size=(n, NOBS)) * 2e-4
     dr = rng.normal(size=(n, 4)) * 2e-4
     dy[0], dr[0] = 0.0, 0.0  # the runtime PID starts its filters from the first observation
@@ -95,7 +98,7 @@ def test_linear_controller_equals_runtime_for_small_signals(aerosonde, aerosonde
     scale = np.abs(u_rt).max()
     assert scale > 1e-4
     # PID: trigonometric terms of second order (2e-4)^2; linear designs: exact to rounding (MPC to solver tol)
-    tol = {"pid": 2e-7, "lqr": 1e-12, "mpc": 1e-8}[name]
+    tol = {"pid": 2e-7, "lqr": 1e-12, "mpc": 1e-8, "mpc-lon": 1e-8}[name]
     np.testing.assert_allclose(np.array(u_lin), u_rt, atol=tol)
 
 

@@ -332,8 +332,8 @@ def lqr_block(aug: AugmentedModel, name: str = "lqr") -> control.StateSpace:
     return E.system(nxt, {INPUT_NAMES[i]: du[j] for j, i in enumerate(aug.sub.inputs)}, aug.dt, name)
 
 
-def course_block(course: CourseLoop, dt: float, name: str = "course") -> control.StateSpace:
-    """The LQR's outer course loop (:class:`fwctl.design.lqr.CourseLoop`) as a static linear block.
+def course_block(course: CourseLoop, dt: float, integral: bool = True, name: str = "course") -> control.StateSpace:
+    """The LQR's outer course loop (:class:`fwctl.design.lqr.CourseLoop`) as a linear block.
 
     Parameters
     ----------
@@ -341,18 +341,26 @@ def course_block(course: CourseLoop, dt: float, name: str = "course") -> control
         The design's course loop.
     dt : float
         Sample period [s].
+    integral : bool
+        Whether the runtime feeds the course-error integral (the LQR does; the lateral LQR beside a
+        longitudinal MPC does not).
     name : str
         System name.
 
     Returns
     -------
     control.StateSpace
-        Inputs ``chi, course_ref``; output ``phi_c = -(w_chi / k_turn) (chi - course_ref)`` (deviation from the
-        trim bank). The bank-limit clip, the slew-rate limit and the bank-limit protection (an offset that only
-        grows beyond the limit) are inactive for small signals.
+        Inputs ``chi, course_ref``; output ``phi_c = -(w_chi e + ki I) / k_turn`` (deviation from the trim bank)
+        with ``e = chi - course_ref`` and, if ``integral``, the state ``int_chi`` (``I[k+1] = I[k] + dt e``; the
+        command uses the integral before the update, as :meth:`fwctl.design.lqr.LQRController.step`). The
+        bank-limit clip, the slew-rate limit, the 5 deg integration zone and the bank-limit protection (an offset
+        that only grows beyond the limit) are inactive for small signals.
     """
-    E = _Eqs((), ("chi", "course_ref"))
-    return E.system({}, {"phi_c": -(course.w_chi / course.k_turn) * (E.u("chi") - E.u("course_ref"))}, dt, name)
+    E = _Eqs(("int_chi",) if integral else (), ("chi", "course_ref"))
+    e = E.u("chi") - E.u("course_ref")
+    cmd = course.w_chi * e + (course.ki * E.x("int_chi") if integral else 0.0)
+    nxt = {"int_chi": E.x("int_chi") + dt * e} if integral else {}
+    return E.system(nxt, {"phi_c": -cmd / course.k_turn}, dt, name)
 
 
 @dataclass(frozen=True)
@@ -635,5 +643,5 @@ def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | N
     if ctrl.aux is not None:
         blocks += (lqr_block(ctrl.aux, "aux"),)
     if ctrl.course is not None:
-        blocks += (course_block(ctrl.course, ctrl.dt),)
+        blocks += (course_block(ctrl.course, ctrl.dt, integral=False),)
     return LoopModel("mpc", ctrl.dt, plant, blocks, ACTUATORS + (("phi_c",) if ctrl.course is not None else ()))
