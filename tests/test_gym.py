@@ -202,3 +202,52 @@ def test_fwctl_attitude_controllers_fly_a_scenario(x8, name):
 def test_unknown_gym_controller_is_named(x8):
     with pytest.raises(ValueError, match="valid: gym-pid, pid, lqr, mpc"):
         make_gym_controller("pidd", x8)
+
+
+# -- CLI and report -----------------------------------------------------------------------------------------
+def _small_set(tmp_path, n=2):
+    doc = json.loads((Path(__file__).parents[1] / "fwctl" / "data" / "gym_test_set.json").read_text())
+    doc["scenarios"] = doc["scenarios"][:n]
+    p = tmp_path / "small.json"
+    p.write_text(json.dumps(doc))
+    return p
+
+
+def test_cli_gym_json_contract(tmp_path, capsys):
+    from fwctl.cli import main
+
+    out = tmp_path / "out"
+    assert main(["gym", "--controller", "gym-pid", "--test-set", str(_small_set(tmp_path)), "--json",
+                 "--out", str(out)]) == 0  # fmt: skip
+    d = json.loads(capsys.readouterr().out)
+    assert set(d) == {"controller", "scenarios", "success_pct", "rise_time_s", "settling_time_s", "overshoot_pct",
+                      "control_variation", "per_scenario"}  # fmt: skip
+    assert d["controller"] == "gym-pid" and d["scenarios"] == 2
+    assert set(d["success_pct"]) == {"roll", "pitch", "Va", "all"} and d["success_pct"]["all"] == 100.0
+    s = d["per_scenario"][1]
+    assert set(s) == {"index", "termination", "steps", "success", "rise_time_s", "settling_time_s", "overshoot",
+                      "control_variation"}  # fmt: skip
+    assert s["index"] == 1 and s["termination"] == "success" and s["settling_time_s"]["all"] == s["steps"] * 0.01
+    assert (out / "gym_gym-pid.json").is_file() and (out / "gym_gym-pid.png").stat().st_size > 10_000
+
+
+def test_cli_gym_errors(tmp_path, capsys):
+    from fwctl.cli import main
+
+    assert main(["gym", "--controller", "pi"]) == 2
+    assert "valid: gym-pid, pid, lqr, mpc" in capsys.readouterr().err
+    p = tmp_path / "set.npy"
+    np.save(p, np.zeros(2))
+    assert main(["gym", "--controller", "gym-pid", "--test-set", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "--allow-pickle" in err and len(err.strip().splitlines()) == 1
+
+
+def test_report_table_lists_every_controller(x8):
+    from fwctl.gym.benchmark import run_benchmark
+    from fwctl.reports.gym import gym_table
+
+    sc = load_test_set()[:1]
+    rows = [run_benchmark(c, sc, x8).summary() for c in ("gym-pid", "lqr")]
+    lines = gym_table(rows)
+    assert len(lines) == 4 and lines[2].startswith("| gym-pid | 100 / 100 / 100 / 100 |") and "| lqr |" in lines[3]

@@ -4,7 +4,8 @@ One module per section: ``model`` (:mod:`fwctl.bench.model`: dynamics, RK4, 60 s
 linearization), ``closed_loop`` (:mod:`fwctl.bench.closed_loop`: 60 s at 100 Hz with the PID: plant,
 controller and total per step, real-time factor), ``mpc`` (:mod:`fwctl.bench.mpc`: OSQP MPC against its
 cvxpy twin, lon / lat / full at N = 10, 30, 50), ``ekf`` (:mod:`fwctl.bench.ekf`: predict + update per IMU
-step) and ``campaign`` (:mod:`fwctl.bench.campaign`: Monte-Carlo throughput on 1 and 2 local workers). The
+step), ``campaign`` (:mod:`fwctl.bench.campaign`: Monte-Carlo throughput on 1 and 2 local workers) and
+``gym`` (:mod:`fwctl.bench.gym`: the 100 fixed-wing-gym scenarios with the benchmark PID). The
 scripts under ``benchmarks/`` are thin wrappers over these modules.
 """
 
@@ -17,7 +18,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 __all__ = ["SECTIONS", "run_bench", "format_bench"]
 
-SECTIONS = ("model", "closed_loop", "mpc", "ekf", "campaign")
+SECTIONS = ("model", "closed_loop", "mpc", "ekf", "campaign", "gym")
 
 
 def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict[str, Any]:
@@ -44,6 +45,10 @@ def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict
         from fwctl.bench.campaign import bench_campaign
 
         out["campaign"] = bench_campaign(quick)
+    if "gym" in sections:
+        from fwctl.bench.gym import bench_gym
+
+        out["gym"] = bench_gym(quick)
     return out
 
 
@@ -80,4 +85,8 @@ def format_bench(d: dict[str, Any]) -> str:
         c = d["campaign"]
         lines += [f"campaign ({c['task']}): {c['runs_per_s_1_worker']:.2f} runs/s on 1 worker, "
                   f"{c['runs_per_s_2_workers']:.2f} on 2 ({c['speedup_2_vs_1']:.2f}x)"]  # fmt: skip
+    if "gym" in d:
+        from fwctl.bench.gym import format_gym_bench
+
+        lines += ["", format_gym_bench(d["gym"])]
     return "\n".join(lines)

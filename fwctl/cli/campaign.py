@@ -42,6 +42,8 @@ def _add_compare(sub: Any) -> None:
     p.add_argument("--duration", type=float, default=None,
                    help="flight time of every run [s] (default: each scenario's)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-gym", action="store_true",
+                   help="skip the fixed-wing-gym section (flown by default unless --aircraft names another aircraft)")
     p.add_argument("--json", action="store_true")
 
 
@@ -73,7 +75,10 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     t0 = time.perf_counter()
     records = run_comparison(cfg, args.out, progress=not args.no_progress, n_workers=args.workers,
                              scheduler=args.scheduler)  # fmt: skip
-    path = write_report(records, cfg, args.out, time.perf_counter() - t0)
+    from fwctl.gym.controllers import GYM_CONTROLLERS
+
+    gym = () if args.no_gym or args.aircraft not in (None, "x8") else GYM_CONTROLLERS
+    path = write_report(records, cfg, args.out, time.perf_counter() - t0, gym_controllers=gym)
     from fwctl.reports.compare import start_lines
 
     return {"report": str(path), "results": str(path.parent / "results.json"), "runs": len(records),

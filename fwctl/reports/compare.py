@@ -147,8 +147,13 @@ def _verdict(records: list[dict[str, Any]], ac: str) -> str:
             f"{' < '.join(parts)}. Winner: **{ranked[0]['controller']}**.")
 
 
-def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str | Path, elapsed: float) -> Path:
-    """Write ``report.md``, ``report.html`` and ``results.json``; returns the Markdown path."""
+def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str | Path, elapsed: float,
+                 gym_controllers: tuple[str, ...] = ()) -> Path:  # fmt: skip
+    """Write ``report.md``, ``report.html`` and ``results.json``; returns the Markdown path.
+
+    ``gym_controllers`` (names of :data:`fwctl.gym.controllers.GYM_CONTROLLERS`) adds the fixed-wing-gym
+    section (:func:`fwctl.reports.gym.gym_section`: flies them, writes ``gym.json`` and ``figures/gym.png``).
+    """
     out = Path(out_dir)
     (out / "results.json").write_text(json.dumps({"config": cfg.__dict__, "runs": records}, indent=1))
     n_div = sum(r["diverged"] for r in records)
@@ -176,6 +181,10 @@ def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str
                     if (out / fig).exists():
                         md.append(f"![{ac} {sc} {est} {wind}]({fig})")
             md.append("")
+    if gym_controllers:
+        from fwctl.reports.gym import gym_section
+
+        md += gym_section(out, gym_controllers)
     text = "\n".join(md)
     path = out / "report.md"
     path.write_text(text)

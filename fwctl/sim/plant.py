@@ -78,7 +78,20 @@ class Actuators:
 
     @classmethod
     def from_aircraft(cls, ac: Aircraft, lag: float = 0.0) -> Actuators:
-        """Limits of an aircraft file, with an optional lag [s]."""
+        """Limits of an aircraft file, with an optional lag [s].
+
+        Raises
+        ------
+        ValueError
+            For an aircraft whose ``[actuators]`` have states of their own (second-order elevons, the X8):
+            this plant has no actuator states; :class:`fwctl.model.actuators.ActuatedModel` integrates them
+            (``fwctl gym``).
+        """
+        act = ac.actuators
+        if act is not None and (act.surface_model != "rate_limited" or act.mixing != "direct"):
+            raise ValueError(f"{ac.name}: its actuators ({act.mixing} mixing, {act.surface_model} surfaces) have "
+                             "states this plant does not integrate; fly it with `fwctl gym` "
+                             "(fwctl.model.actuators.ActuatedModel)")  # fmt: skip
         lim = ac.limits
         return cls(tuple(lim.u_min.tolist()), tuple(lim.u_max.tolist()), tuple(lim.rate_max.tolist()), lag)
 

@@ -1,0 +1,61 @@
+"""``fwctl gym``: the fixed-wing-gym attitude benchmark (Skywalker X8, 100 scenarios) for one controller."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from fwctl.cli.common import CLIError, Command, check_name
+
+__all__ = ["COMMANDS", "cmd_gym", "table_gym"]
+
+
+def _add_gym(sub: Any) -> None:
+    p = sub.add_parser("gym", help="fixed-wing-gym attitude benchmark on the Skywalker X8")
+    p.add_argument("--controller", required=True, help="gym-pid (the benchmark's PID), pid, lqr or mpc")
+    p.add_argument("--test-set", default=None, metavar="FILE",
+                   help="scenarios as JSON or CSV (default: the shipped 100); .npy only with --allow-pickle")
+    p.add_argument("--allow-pickle", action="store_true",
+                   help="accept a .npy test set (a pickle: loading it runs code; trusted files only)")  # fmt: skip
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--out", default=None, metavar="DIR", help="write gym_<controller>.json and a figure here")
+
+
+def cmd_gym(args: argparse.Namespace) -> dict[str, Any]:
+    """``fwctl gym``: fly the controller through the test set; the issue's JSON contract."""
+    from fwctl.gym.benchmark import run_benchmark
+    from fwctl.gym.controllers import GYM_CONTROLLERS
+    from fwctl.gym.testset import GymDataError, load_test_set
+
+    check_name(args.controller, GYM_CONTROLLERS, "controller", "gym")
+    try:
+        scenarios = load_test_set(args.test_set, allow_pickle=args.allow_pickle)
+    except GymDataError as exc:
+        raise CLIError(f"fwctl gym: {exc}") from None
+    res = run_benchmark(args.controller, scenarios)
+    doc = res.summary()
+    if args.out:
+        from fwctl.reports.gym import plot_gym
+
+        out = Path(args.out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / f"gym_{args.controller}.json").write_text(json.dumps(doc, indent=1))
+        plot_gym([res], out / f"gym_{args.controller}.png")
+    return doc
+
+
+def table_gym(d: dict[str, Any]) -> str:
+    """Readable table of :func:`cmd_gym`'s result."""
+    from fwctl.reports.gym import gym_table
+
+    ends: dict[str, int] = {}
+    for s in d["per_scenario"]:
+        ends[s["termination"]] = ends.get(s["termination"], 0) + 1
+    lines = [f"fixed-wing-gym, x8, {d['controller']}: {d['scenarios']} scenarios ("
+             + ", ".join(f"{n} {k}" for k, n in sorted(ends.items())) + ")", *gym_table([d])]  # fmt: skip
+    return "\n".join(lines)
+
+
+COMMANDS: dict[str, Command] = {"gym": Command(_add_gym, cmd_gym, table_gym)}
