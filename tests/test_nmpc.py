@@ -70,7 +70,9 @@ def test_protocol_and_registry(rti, design):
     with pytest.raises(ValueError, match="mpc_model"):
         make_controller("nmpc", ac, tp, model=model, lin=lin, mpc_model="lon")
     with pytest.raises(ValueError, match="N must be >= 2"):
-        NMPCSettings(N=1)
+        NMPCSettings(N=1, weights=st.weights, limits=st.limits, soft=st.soft)
+    with pytest.raises(TypeError):
+        NMPCSettings(N=20)  # no aircraft-specific default weights, limits or soft bounds
     with pytest.raises(ValueError, match="non-finite"):
         rti.step(0.0, np.full(NOBS, np.nan), np.zeros(4))
 
