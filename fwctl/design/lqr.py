@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.linear_common import (
     LAT,
     LON,
@@ -184,22 +185,25 @@ class LQRController:
 
     name = "lqr"
 
-    def __init__(self, gains: LQRGains) -> None:
+    def __init__(self, gains: LQRGains, *, airspeed_filter: AirspeedFilterSettings | None = None) -> None:
         self.gains = gains
         self.dt = gains.dt
+        self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)
         self._s = self._fresh()
 
     def _fresh(self) -> _LQRRuntime:
         return _LQRRuntime(xi=[np.zeros(b.nt) for b in self.gains.blocks], u_prev=self.gains.u0.copy())
 
     def reset(self, t0: float = 0.0) -> None:
-        """Clear the integrators; the rate limiter starts from the trim input."""
+        """Clear the integrators and the airspeed filter; the rate limiter starts from the trim input."""
         self._s = self._fresh()
+        self.airspeed_filter.reset()
         self._s.t_last = float(t0)
 
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
         y, ref = checked_step_inputs(y, ref)
+        y = self.airspeed_filter.apply(y)  # the airspeed output sees the complementary-filtered airspeed
         g, s = self.gains, self._s
         dx = state_deviation(y, g.x0)
         u_cmd = g.u0.copy()

@@ -55,6 +55,7 @@ import numpy as np
 import osqp
 from numpy.typing import NDArray
 
+from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.linear_common import (
     AugmentedModel,
     ErrorLimits,
@@ -448,9 +449,11 @@ class MPCController:
 
     name = "mpc"
 
-    def __init__(self, lin: LinearSystemLike, settings: MPCSettings | None = None, mpc: Any = None) -> None:
+    def __init__(self, lin: LinearSystemLike, settings: MPCSettings | None = None, mpc: Any = None, *,
+                 airspeed_filter: AirspeedFilterSettings | None = None) -> None:
         self.settings = settings or MPCSettings()
         self.dt = float(self.settings.dt)
+        self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)
         self.mpc = mpc if mpc is not None else LinearMPC(lin, self.settings)
         self.aug: AugmentedModel = self.mpc.aug
         self.x0 = np.asarray(lin.x0, dtype=float).copy()
@@ -472,13 +475,16 @@ class MPCController:
         return self.mpc.last_info
 
     def reset(self, t0: float = 0.0) -> None:
-        """Clear integrators, warm start and counters; the rate limits start from the trim input."""
+        """Clear integrators, warm start, counters and the airspeed filter; the rate limits start from the trim
+        input."""
         self.mpc.reset()
+        self.airspeed_filter.reset()
         self._s = self._fresh()
 
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
         y, ref = checked_step_inputs(y, ref)
+        y = self.airspeed_filter.apply(y)  # the airspeed output sees the complementary-filtered airspeed
         s, a = self._s, self.aug
         dx = state_deviation(y, self.x0)
         ui = list(a.sub.inputs)

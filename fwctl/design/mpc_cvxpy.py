@@ -17,6 +17,7 @@ import cvxpy as cp
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.design.airspeed_filter import AirspeedFilterSettings
 from fwctl.design.linear_common import LinearSystemLike, augment, subsystem
 from fwctl.design.mpc import MPCController, PlanFallback
 from fwctl.design.mpc_qp import MPCPlan, MPCSettings, build_qp
@@ -154,10 +155,11 @@ class CvxpyMPCController(MPCController):
     name = "mpc-cvxpy"
 
     def __init__(self, lin: LinearSystemLike, settings: MPCSettings | None = None, solver: str = "CLARABEL",
-                 solver_options: dict[str, Any] | None = None) -> None:
+                 solver_options: dict[str, Any] | None = None, *,
+                 airspeed_filter: AirspeedFilterSettings | None = None) -> None:
         settings = settings or MPCSettings()
-        super().__init__(lin, settings, mpc=CvxpyMPC(lin, settings, solver=solver,
-                                                      solver_options=solver_options))
+        super().__init__(lin, settings, mpc=CvxpyMPC(lin, settings, solver=solver, solver_options=solver_options),
+                         airspeed_filter=airspeed_filter)
 
 
 __all__ = ["CLARABEL_TIGHT", "OSQP_TIGHT", "CvxpyMPC", "CvxpyMPCController"]

@@ -64,6 +64,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
+from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.pid_design import (
     RUDDER_MODES,
     LoopResponse,
@@ -173,7 +174,8 @@ class PIDController:
 
     name = "pid"
 
-    def __init__(self, ac: Aircraft, tp: TrimPoint, gains: PIDGains, dt: float = 0.01) -> None:
+    def __init__(self, ac: Aircraft, tp: TrimPoint, gains: PIDGains, dt: float = 0.01, *,
+                 airspeed_filter: AirspeedFilterSettings | None = None) -> None:
         if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive finite sample period [s], got {dt!r}")
         self.dt = float(dt)
@@ -203,10 +205,13 @@ class PIDController:
         self._h_hold = float(dsg.h_hold)
         self._s = _State()
         self._out = np.empty(4)
+        self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)
+        self._va_filter = self.airspeed_filter.settings.enabled
 
     def reset(self, t0: float = 0.0) -> None:
         """Clear integrators, filters, zone and counters; the next step starts from trim."""
         self._s = _State()
+        self.airspeed_filter.reset()
 
     def discrete_coefficients(self) -> dict[str, Any]:
         """The per-sample filter coefficients the runtime applies (read by the linear analysis).
@@ -250,6 +255,8 @@ class PIDController:
             raise ValueError(f"observation must have {NOBS} elements (Obs layout), got {len(yl)}")
         if not math.isfinite(sum(yl)):
             raise ValueError("the observation contains NaN or inf")
+        if self._va_filter:  # the airspeed loops see the complementary-filtered airspeed
+            yl[12] = self.airspeed_filter.update(yl)
         if self._s.first:
             self._start(yl)
         return yl

@@ -107,6 +107,7 @@ def make_controller(
     dt: float | None = None,
     N: int = 30,
     mpc_model: str = "full",
+    airspeed_filter: Any = None,
 ) -> Controller:
     """A controller designed for ``ac`` at trim ``tp``.
 
@@ -127,6 +128,9 @@ def make_controller(
         MPC horizon.
     mpc_model : str
         MPC prediction model: ``"full"``, ``"lon"`` or ``"lat"``.
+    airspeed_filter : AirspeedFilterSettings, optional
+        The airspeed feedback filter of PID, LQR and MPC (:mod:`fwctl.design.airspeed_filter`); default its
+        default settings, ``AirspeedFilterSettings(omega=math.inf)`` feeds the raw airspeed back.
 
     Raises
     ------
@@ -136,14 +140,14 @@ def make_controller(
         does not satisfy the protocol.
     """
     if is_factory_spec(name):
-        return make_user_controller(name, ac, tp, lin if lin is not None else linearize(model or Model(ac), tp))
+        return make_user_controller(name, ac, tp, lin if lin is not None else design_model(model or Model(ac), tp))
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
     dt = DEFAULT_DT[name] if dt is None else dt
     if name == "pid":
         from fwctl.design.pid import PIDController, design_pid
 
-        return PIDController(ac, tp, design_pid(ac, tp), dt=dt)
+        return PIDController(ac, tp, design_pid(ac, tp), dt=dt, airspeed_filter=airspeed_filter)
     if lin is None:
         lin = design_model(model or Model(ac), tp)
     if name == "lqr":
@@ -151,12 +155,13 @@ def make_controller(
         from fwctl.design.lqr import LQRController, design_lqr
 
         w = BrysonWeights.for_airspeed(tp.Va)
-        return LQRController(design_lqr(lin, dt=dt, weights=w, limits=actuator_limits(ac)))
+        return LQRController(design_lqr(lin, dt=dt, weights=w, limits=actuator_limits(ac)),
+                             airspeed_filter=airspeed_filter)
     settings = mpc_settings(ac, lin, dt, N, mpc_model)
     if name == "mpc":
         from fwctl.design.mpc import MPCController
 
-        return MPCController(lin, settings)
+        return MPCController(lin, settings, airspeed_filter=airspeed_filter)
     from fwctl.design.mpc_cvxpy import CvxpyMPCController
 
-    return CvxpyMPCController(lin, settings)
+    return CvxpyMPCController(lin, settings, airspeed_filter=airspeed_filter)

@@ -1,0 +1,142 @@
+"""Airspeed feedback that turbulence does not slam: a complementary filter shared by PID, LQR and MPC.
+
+The airspeed loops (PID throttle and airspeed-with-pitch loops, the airspeed output of the LQR and MPC)
+regulate the aircraft's energy relative to the air mass. Turbulence changes the measured airspeed by
+several m/s within seconds (Dryden "moderate" at 1524 m: sigma_u = 3 m/s, correlation time L_u / Va ~ 10 s)
+while the aircraft's own speed hardly changes: fed back raw, the gusts drive the throttle from stop to
+stop. The filter separates the two by their origin rather than by a low-pass on the airspeed (which would
+lag the aircraft's own speed changes as much as the gusts):
+
+* the total wind is measured each sample as ``w_m = v_ned - v_air_ned``: the inertial velocity
+  ``v_ned = R(phi, theta, psi) (u, v, w)`` (GPS/INS: the observed body velocities are ground-relative)
+  minus the air-relative velocity from the air data, ``v_air_ned = R Va (cos a cos b, sin b, sin a cos b)``;
+* the wind estimate follows it through a first-order low-pass of crossover ``omega`` [rad/s]:
+  ``w_f += a (w_m - w_f)`` with ``a = 1 - exp(-omega dt)``; during the first ``init_time`` after a reset
+  ``a = 1 / n`` (n-th sample), i.e. the running mean, so that an error of the first samples (an estimator
+  still converging: 0.3 m/s at t = 0 on the EKF) does not linger for ``1 / omega`` seconds;
+* the filtered airspeed is the inertial velocity relative to that wind, ``Va_f = |v_ned - w_f|``.
+
+Seen from the airspeed, this is a complementary filter of the pitot airspeed (below ``omega``) and the
+inertially measured speed change (above ``omega``; the integral of the longitudinal acceleration, here
+read as the change of the observed inertial velocity): the aircraft's own accelerations pass without lag
+at every frequency, gusts faster than ``omega`` are removed, and a steady wind, slow gusts and a sensor
+bias are followed with time constant ``1 / omega``. The filter starts at the first observation after
+:meth:`AirspeedFilter.reset` (no start-up transient) and only needs the observation vector, so it works
+on the true state and on the estimator's output alike.
+
+What it cannot remove: the throttle the altitude hold needs in vertical gusts. In the Cessna's moderate
+turbulence (sigma_w = 3 m/s, L_w = 533 m) holding altitude in a 3 m/s downdraft takes 81 % throttle and a
+4.5 m/s one 97 % (trim 49 %): with the horizontal gusts alone the filter takes the throttle off its stops
+entirely (PID 26 -> 0 %, LQR 12 -> 0 %), with the vertical ones alone it changes nothing (27 / 13 %).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fwctl.model.state import Obs
+
+__all__ = ["AirspeedFilter", "AirspeedFilterSettings"]
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class AirspeedFilterSettings:
+    """Settings of :class:`AirspeedFilter`.
+
+    Attributes
+    ----------
+    omega : float
+        Crossover frequency [rad/s] of the wind estimate; ``inf`` disables the filter (raw airspeed fed
+        back). Chosen from closed-loop runs of both aircraft in moderate turbulence: 0.2 rad/s left the
+        Cessna LQR's throttle on a stop 28 % of the time, 0.05 15 %, 0.02 12 % (raw: 39 %); below 0.05
+        the gain is small and a change of the steady wind takes longer than 20 s to be followed.
+    init_time : float
+        Start-up averaging time [s] (see the module docstring); 0: the first sample initializes the wind.
+        On the EKF's airspeed-step runs initializing from the first sample left the true airspeed 0.3 m/s
+        off for ~20 s (Aerosonde LQR settling 34 s instead of 3 s); averaging over the whole ``1 / omega``
+        instead let more of the first seconds' gusts through (Cessna PID throttle on a stop 36 % instead
+        of 29 % on the true state).
+    """
+
+    omega: float = 0.05
+    init_time: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.omega, int | float) and self.omega > 0.0 and not math.isnan(self.omega)):
+            raise ValueError(f"AirspeedFilterSettings.omega must be > 0 rad/s (inf: no filter), got {self.omega!r}")
+        if not (isinstance(self.init_time, int | float) and math.isfinite(self.init_time) and self.init_time >= 0):
+            raise ValueError(f"AirspeedFilterSettings.init_time must be >= 0 s, got {self.init_time!r}")
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the filter changes the airspeed (``omega`` finite)."""
+        return math.isfinite(self.omega)
+
+
+class AirspeedFilter:
+    """Complementary airspeed filter (see the module docstring).
+
+    Parameters
+    ----------
+    dt : float
+        Sample period [s] of :meth:`apply`.
+    settings : AirspeedFilterSettings
+        Crossover frequency.
+    """
+
+    def __init__(self, dt: float, settings: AirspeedFilterSettings | None = None) -> None:
+        if not (math.isfinite(dt) and dt > 0.0):
+            raise ValueError(f"dt must be a positive finite sample period [s], got {dt!r}")
+        self.settings = settings or AirspeedFilterSettings()
+        self.dt = float(dt)
+        om = self.settings.omega
+        self._a = 1.0 if not math.isfinite(om) else 1.0 - math.exp(-om * self.dt)
+        self._n_avg = max(1, min(int(round(1.0 / self._a)), int(round(self.settings.init_time / self.dt))))
+        self._w = [0.0, 0.0, 0.0]
+        self._n = 0
+
+    def reset(self) -> None:
+        """Forget the wind estimate; the next observation initializes it."""
+        self._n = 0
+
+    @property
+    def wind(self) -> FloatArray:
+        """Current low-passed wind estimate (north, east, down) [m/s] (a copy)."""
+        return np.array(self._w)
+
+    def update(self, y: FloatArray | list[float]) -> float:
+        """Advance the filter by one sample with observation ``y`` (Obs layout, (16,)); filtered Va [m/s]."""
+        _, _, _, u, v, w, phi, theta, psi, _, _, _, va, al, be = y[:15]
+        cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+        cp, sp = math.cos(psi), math.sin(psi)
+        cb = math.cos(be)
+        # body velocity minus air-relative velocity (the total wind in body axes), then both to NED
+        du, dv, dw = u - va * math.cos(al) * cb, v - va * math.sin(be), w - va * math.sin(al) * cb
+        r10, r11, r12 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct  # row 2 of R^T (body y in NED)
+        r20, r21, r22 = cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct  # row 3 of R^T (body z in NED)
+        r00, r01, r02 = ct * cp, ct * sp, -st  # row 1 of R^T (body x in NED)
+        wn = r00 * du + r10 * dv + r20 * dw
+        we = r01 * du + r11 * dv + r21 * dw
+        wd = r02 * du + r12 * dv + r22 * dw
+        wf = self._w
+        self._n += 1
+        a = 1.0 / self._n if self._n <= self._n_avg else self._a  # running mean over the start-up time
+        fn, fe, fd = wf[0] + a * (wn - wf[0]), wf[1] + a * (we - wf[1]), wf[2] + a * (wd - wf[2])
+        wf[0], wf[1], wf[2] = fn, fe, fd
+        vn = r00 * u + r10 * v + r20 * w - fn
+        ve = r01 * u + r11 * v + r21 * w - fe
+        vd = r02 * u + r12 * v + r22 * w - fd
+        return math.sqrt(vn * vn + ve * ve + vd * vd)
+
+    def apply(self, y: FloatArray) -> FloatArray:
+        """Advance by one sample and return a copy of ``y`` with its airspeed (``Obs.VA``) filtered."""
+        out = np.array(y, dtype=float)
+        if self.settings.enabled:
+            out[Obs.VA] = self.update(out.tolist())
+        return out
