@@ -154,10 +154,9 @@ class CvxpyMPCController(MPCController):
 
     name = "mpc-cvxpy"
 
-    def __init__(self, lin: LinearSystemLike, settings: MPCSettings | None = None, solver: str = "CLARABEL",
+    def __init__(self, lin: LinearSystemLike, settings: MPCSettings, solver: str = "CLARABEL",
                  solver_options: dict[str, Any] | None = None, *,
                  airspeed_filter: AirspeedFilterSettings | None = None) -> None:
-        settings = settings or MPCSettings()
         super().__init__(lin, settings, mpc=CvxpyMPC(lin, settings, solver=solver, solver_options=solver_options),
                          airspeed_filter=airspeed_filter)
 
