@@ -24,6 +24,12 @@ bias are followed with time constant ``1 / omega``. The filter starts at the fir
 :meth:`AirspeedFilter.reset` (no start-up transient) and only needs the observation vector, so it works
 on the true state and on the estimator's output alike.
 
+The LQR and MPC also feed back the body velocity relative to that filtered air mass, ``v_b - R^T w_f``,
+instead of the ground-relative ``v_b``: their design model is the still-air linearization about the
+air-relative trim (:func:`fwctl.design.registry.design_model`), so that a steady wind is no state
+deviation on any heading (with ``v_b`` the wind appears as a velocity deviation that rotates with the
+heading and that the integrators must absorb after every turn).
+
 What it cannot remove: the throttle the altitude hold needs in vertical gusts. In the Cessna's moderate
 turbulence (sigma_w = 3 m/s, L_w = 533 m) holding altitude in a 3 m/s downdraft takes 81 % throttle and a
 4.5 m/s one 97 % (trim 49 %): with the horizontal gusts alone the filter takes the throttle off its stops
@@ -99,6 +105,7 @@ class AirspeedFilter:
         self._a = 1.0 if not math.isfinite(om) else 1.0 - math.exp(-om * self.dt)
         self._n_avg = max(1, min(int(round(1.0 / self._a)), int(round(self.settings.init_time / self.dt))))
         self._w = [0.0, 0.0, 0.0]
+        self._v_rel = (0.0, 0.0, 0.0)
         self._n = 0
 
     def reset(self) -> None:
@@ -129,14 +136,29 @@ class AirspeedFilter:
         a = 1.0 / self._n if self._n <= self._n_avg else self._a  # running mean over the start-up time
         fn, fe, fd = wf[0] + a * (wn - wf[0]), wf[1] + a * (we - wf[1]), wf[2] + a * (wd - wf[2])
         wf[0], wf[1], wf[2] = fn, fe, fd
-        vn = r00 * u + r10 * v + r20 * w - fn
-        ve = r01 * u + r11 * v + r21 * w - fe
-        vd = r02 * u + r12 * v + r22 * w - fd
-        return math.sqrt(vn * vn + ve * ve + vd * vd)
+        # velocity relative to the filtered air mass, in body axes: v_b - R^T w_f (its norm is Va_f)
+        ur = u - (r00 * fn + r01 * fe + r02 * fd)
+        vr = v - (r10 * fn + r11 * fe + r12 * fd)
+        wr = w - (r20 * fn + r21 * fe + r22 * fd)
+        self._v_rel = (ur, vr, wr)
+        return math.sqrt(ur * ur + vr * vr + wr * wr)
 
-    def apply(self, y: FloatArray) -> FloatArray:
-        """Advance by one sample and return a copy of ``y`` with its airspeed (``Obs.VA``) filtered."""
+    @property
+    def relative_velocity(self) -> tuple[float, float, float]:
+        """Body velocity relative to the filtered air mass ``v_b - R^T w_f`` [m/s] of the last update."""
+        return self._v_rel
+
+    def apply(self, y: FloatArray, *, velocity: bool = False) -> FloatArray:
+        """Advance by one sample; a copy of ``y`` with its airspeed (``Obs.VA``) filtered.
+
+        With ``velocity`` the body velocities (``Obs.U:Obs.W``) become the velocity relative to the
+        filtered air mass, ``v_b - R^T w_f`` (what the LQR and MPC regulate: a steady wind then is no
+        state deviation on any heading, and gusts faster than ``omega`` do not enter it either). A disabled
+        filter returns ``y`` unchanged (ground-relative velocities, raw airspeed).
+        """
         out = np.array(y, dtype=float)
         if self.settings.enabled:
             out[Obs.VA] = self.update(out.tolist())
+            if velocity:
+                out[Obs.U], out[Obs.V], out[Obs.W] = self._v_rel
         return out

@@ -369,7 +369,7 @@ class LQRController:
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
         y, ref = checked_step_inputs(y, ref)
-        y = self.airspeed_filter.apply(y)  # the airspeed output sees the complementary-filtered airspeed
+        y = self.airspeed_filter.apply(y, velocity=True)  # filtered airspeed, velocity relative to the air mass
         g, s = self.gains, self._s
         dx = state_deviation(y, g.x0)
         u_cmd = g.u0.copy()

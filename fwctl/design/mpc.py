@@ -489,7 +489,7 @@ class MPCController:
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
         y, ref = checked_step_inputs(y, ref)
-        y = self.airspeed_filter.apply(y)  # the airspeed output sees the complementary-filtered airspeed
+        y = self.airspeed_filter.apply(y, velocity=True)  # filtered airspeed, velocity relative to the air mass
         s, a = self._s, self.aug
         dx = state_deviation(y, self.x0)
         ui = list(a.sub.inputs)

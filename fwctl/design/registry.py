@@ -9,9 +9,10 @@ problem in cvxpy), ``nmpc`` (nonlinear MPC on the 6-DOF model by real-time itera
 and ``nmpc-ipopt`` (the same nonlinear problem solved to convergence by IPOPT each sample).
 
 In a steady wind the linear controllers (LQR, MPC) are designed on :func:`design_model`: the still-air
-Jacobians of the trim's air-relative equilibrium, about the trim's own operating point. The wind is a
-disturbance for the design (offset-free tracking removes it), the gains do not depend on the heading,
-and a run that starts at the trim starts with zero deviations, i.e. in equilibrium.
+Jacobians of the trim's air-relative equilibrium, about the trim's attitude, heading and air-relative
+velocity, and they feed back the velocity relative to the filtered air mass
+(:mod:`fwctl.design.airspeed_filter`). The wind is then no state deviation on any heading, the gains do not
+depend on the heading, and a run that starts at the trim starts in equilibrium.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from fwctl.design.protocol import Controller
 from fwctl.model.dynamics import Model
 from fwctl.model.linearize import LinearModel, linearize
 from fwctl.model.params import Aircraft
+from fwctl.model.state import X
 from fwctl.model.trim import TrimPoint
 
 __all__ = ["CONTROLLERS", "DEFAULT_DT", "DEFAULT_N", "design_model", "make_controller", "actuator_limits",
@@ -42,11 +44,13 @@ def design_model(model: Model, tp: TrimPoint) -> LinearModel:
     """The linear model the LQR and MPC are designed on for a trim ``tp`` (in still air: ``linearize``).
 
     For a trim in a steady wind: the Jacobians of the same air-relative equilibrium in still air (same
-    airspeed, air-relative flight-path angle, radius, altitude, sideslip) with the operating point
-    (``x0``, ``u0``, the state part of ``y0``) and ``trim`` of ``tp`` itself. The true Jacobian in the wind
-    (:func:`~fwctl.model.linearize.linearize` of ``tp``) couples the heading to the body velocities through
-    the rotating body-axis wind, which holds near the trim heading only: an LQR designed on it after a 90 deg
-    turn in a 5 m/s crosswind kept a 13 deg course error; the still-air Jacobians are heading-invariant.
+    airspeed, air-relative flight-path angle, radius, altitude, sideslip) about the operating point of
+    ``tp`` (attitude, heading, altitude, ``u0``, ``trim``) with its air-relative body velocity: the LQR and
+    MPC feed back the velocity relative to the (filtered) air mass, :mod:`fwctl.design.airspeed_filter`.
+    The true Jacobian in the wind (:func:`~fwctl.model.linearize.linearize` of ``tp``) couples the heading
+    to the ground-relative body velocities through the rotating body-axis wind, which holds near the trim
+    heading only: an LQR designed on it kept a 13 deg course error after a 90 deg turn in a 5 m/s
+    crosswind; the still-air Jacobians are heading-invariant.
 
     Parameters
     ----------
@@ -68,9 +72,11 @@ def design_model(model: Model, tp: TrimPoint) -> LinearModel:
     from fwctl.model.trim import trim
 
     still = linearize(model, trim(model, tp.Va, tp.gamma, tp.R, tp.altitude, tp.beta))
+    x0 = tp.x.copy()
+    x0[X.U: X.W + 1] = still.x0[X.U: X.W + 1]  # air-relative body velocity (what the controllers feed back)
     y0 = still.y0.copy()
-    y0[: tp.x.size] = tp.x
-    return dataclasses.replace(still, x0=tp.x.copy(), u0=tp.u.copy(), y0=y0, trim=tp)
+    y0[: x0.size] = x0
+    return dataclasses.replace(still, x0=x0, u0=tp.u.copy(), y0=y0, trim=tp)
 
 
 def actuator_limits(ac: Aircraft) -> Any:
@@ -166,7 +172,7 @@ def make_controller(
         does not satisfy the protocol.
     """
     if is_factory_spec(name):
-        return make_user_controller(name, ac, tp, lin if lin is not None else design_model(model or Model(ac), tp))
+        return make_user_controller(name, ac, tp, lin if lin is not None else linearize(model or Model(ac), tp))
     if name not in CONTROLLERS:
         raise ValueError(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
     dt = DEFAULT_DT[name] if dt is None else dt
