@@ -178,3 +178,81 @@ def test_plot_writes_png(tmp_path, aerosonde):
     sc = standard_scenario("course-step", aerosonde, duration=2.0)
     p = plot_runs([run(sc, Hold(sc.trim.u))], tmp_path / "r.png")
     assert p.stat().st_size > 10_000
+
+
+class Ramp(Hold):
+    """Returns the trim plus a ramp on the elevator: sample k commands ``u0 + k * 1e-4`` (to see the delay)."""
+
+    def step(self, t, y, ref):
+        self.calls += 1
+        out = self.u.copy()
+        out[Ctrl.ELEVATOR] += 1e-4 * (self.calls - 1)
+        return out
+
+
+def test_compute_delay_applies_each_command_one_controller_sample_late(aerosonde):
+    sc = standard_scenario("course-step", aerosonde, duration=1.0)
+    now = run(sc, Ramp(sc.trim.u, dt=0.05))
+    late = run(sc, Ramp(sc.trim.u, dt=0.05), compute_delay=True)
+    assert not now.compute_delay and late.compute_delay
+    k = np.arange(0, len(now.t), 5)  # controller samples (50 ms at the 10 ms plant step)
+    # without delay the command of sample j acts from sample j; with it, from sample j + 1 (trim first)
+    np.testing.assert_allclose(now.u_cmd[k, Ctrl.ELEVATOR] - sc.trim.u[0], 1e-4 * np.arange(len(k)), atol=1e-15)
+    np.testing.assert_allclose(late.u_cmd[k[1:], Ctrl.ELEVATOR], now.u_cmd[k[:-1], Ctrl.ELEVATOR], atol=1e-15)
+    assert late.u_cmd[0, Ctrl.ELEVATOR] == now.u_cmd[0, Ctrl.ELEVATOR] == sc.trim.u[0]
+    np.testing.assert_array_equal(late.u_cmd[1:5], late.u_cmd[:1].repeat(4, axis=0))  # held between samples
+
+
+class RecordingTruth:
+    """The truth estimator, recording the inputs the harness feeds it and taking a measurable time."""
+
+    name, dt, uses_truth = "truth", 0.01, True
+
+    def __init__(self):
+        from fwctl.estimation import TruthEstimator
+
+        self.inner, self.u = TruthEstimator(0.01), []
+
+    def reset(self, x0, u0, t0=0.0):
+        self.inner.reset(x0, u0, t0)
+        self.u = []
+
+    def step(self, t, meas, u, *, truth=None):
+        self.u.append(np.array(u, dtype=float))
+        return self.inner.step(t, meas, u, truth=truth)
+
+    def nees(self, x, w):
+        return 0.0
+
+    def errors(self, x, w):
+        return self.inner.errors(x, w)
+
+    def stats(self):
+        return {}
+
+
+def test_estimator_gets_the_commanded_inputs_and_its_time_is_reported(aerosonde):
+    """An autopilot knows what it commanded, not where the actuators are: with a command step larger than
+    one rate-limited plant step the two differ, and the estimator sees the commands (default) or, on
+    request, the true actuator positions. Its compute time is recorded beside the controller's."""
+    from fwctl.estimation import SensorSuite
+    from fwctl.model.sensor_params import SensorParams
+
+    sc = standard_scenario("course-step", aerosonde, duration=0.5)
+    u_big = sc.trim.u.copy()
+    u_big[Ctrl.ELEVATOR] += 0.2  # beyond one 10 ms step of the elevator rate limit
+    for inputs in ("commanded", "actuator"):
+        est = RecordingTruth()
+        sens = SensorSuite(aerosonde, SensorParams(), np.random.default_rng(0))
+        tr = run(sc, Hold(u_big, dt=0.05), estimator=est, sensors=sens, estimator_inputs=inputs)
+        fed = np.array(est.u)
+        # step k propagates over [t_{k-1}, t_k): the command in effect then, or the actuators' positions
+        expect = tr.u_cmd[:-1] if inputs == "commanded" else tr.u[:-1]
+        np.testing.assert_array_equal(fed[1:], expect)
+        assert tr.estimator_inputs == inputs
+        assert len(tr.estimator_compute_time) == len(tr.t) and np.all(tr.estimator_compute_time > 0)
+        m = compute_metrics(tr)
+        assert 0 < m["estimator_compute_time_median_s"] <= m["estimator_compute_time_p99_s"]
+    assert np.abs(tr.u_cmd[:-1] - tr.u[:-1]).max() > 0.1  # commands and actuator positions do differ
+    with pytest.raises(ValueError, match="estimator_inputs"):
+        run(sc, Hold(u_big), estimator=est, sensors=sens, estimator_inputs="true")

@@ -73,6 +73,11 @@ def _add_simulate(sub: Any) -> None:
                    help="steady NED wind [m/s] (default: the scenario's, none for the standard ones)")  # fmt: skip
     start_flags(p)
     p.add_argument("--estimator", default="truth", help="truth or ekf")
+    p.add_argument("--compute-delay", action="store_true",
+                   help="apply each command one controller sample late (computation delay; default: none)")
+    p.add_argument("--estimator-inputs", default="commanded", choices=("commanded", "actuator"),
+                   help="what the EKF propagates with: the commanded inputs (default, as an autopilot) or the "
+                        "plant's true actuator positions")  # fmt: skip
     p.add_argument("--seed", type=int, default=DEFAULT_SEED,
                    help=f"turbulence and sensor seed (default {DEFAULT_SEED})")  # fmt: skip
     p.add_argument("--duration", type=float, default=None, metavar="S")
@@ -101,7 +106,8 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     steady = None if args.steady_wind is None else tuple(args.steady_wind)
     sc = load_scenario(args.scenario, ac, wind=args.wind, seed=args.seed, duration=args.duration,
                        steady_wind=steady, start=start)  # fmt: skip
-    res = fly_scenario(sc, args.controller, args.estimator)
+    res = fly_scenario(sc, args.controller, args.estimator, compute_delay=bool(getattr(args, "compute_delay", False)),
+                       estimator_inputs=getattr(args, "estimator_inputs", "commanded"))
     if args.plot:
         from fwctl.plot import plot_runs
 
@@ -148,8 +154,11 @@ def table_simulate(d: dict[str, Any]) -> str:
                  f"{100 * sat['total']['rate']:.1f}; {per}")
     lines.append(f"  envelope used: bank {math.degrees(env['phi_max_used']):.1f} deg, "
                  f"alpha {math.degrees(env['alpha_max_used']):.1f} deg")
+    est_t = (f"; estimator step median {m['estimator_compute_time_median_s'] * 1e6:.1f} us, p99 "
+             f"{m['estimator_compute_time_p99_s'] * 1e6:.1f} us" if "estimator_compute_time_median_s" in m else "")
+    delay = ", computation delay 1 controller sample" if d.get("compute_delay") else ""
     lines.append(f"  control effort {m['control_effort']:.4g}, controller step median "
-                 f"{m['compute_time_median_s'] * 1e6:.1f} us, p99 {m['compute_time_p99_s'] * 1e6:.1f} us")
+                 f"{m['compute_time_median_s'] * 1e6:.1f} us, p99 {m['compute_time_p99_s'] * 1e6:.1f} us{est_t}{delay}")
     if "estimation" in m:
         e = m["estimation"]
         ang = {"phi", "theta", "psi", "chi", "alpha", "beta"}

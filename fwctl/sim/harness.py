@@ -10,6 +10,14 @@ The loop is built for speed (issue 16): the plant's compiled step moves the actu
 a state outside the divergence envelope in one call, on two alternating record vectors; a step of the loop
 copies the wind and the command in and the new record out, and everything else is prepared once per run.
 ``benchmarks/closed_loop_reference.py`` holds seeded runs that must stay identical bit for bit.
+
+Realism options (issue 11), both stated in what a run reports: ``compute_delay`` applies each command one
+controller sample after the observation it was computed from (the controller's computation takes its
+sample period; off by default, on in the comparison report), and ``estimator_inputs`` chooses what the
+estimator propagates with: ``"commanded"`` (default), the commands the autopilot sent over the step that
+just ended, as a real autopilot knows them, or ``"actuator"``, the plant's true actuator positions
+(after lag, rate and position limits), which a real autopilot does not measure. The estimator's compute
+time per step is recorded beside the controller's.
 """
 
 from __future__ import annotations
@@ -31,7 +39,7 @@ from fwctl.model.wind import wind_series
 from fwctl.sim.plant import NREC, REC, Actuators, Envelope, Plant
 from fwctl.sim.scenario import Reference, Scenario
 
-__all__ = ["Trajectory", "run", "DivergenceLimits", "model_for", "envelope"]
+__all__ = ["ESTIMATOR_INPUTS", "Trajectory", "run", "DivergenceLimits", "model_for", "envelope"]
 
 
 @dataclass(frozen=True)
@@ -81,6 +89,12 @@ class Trajectory:
         The observation the controller saw (estimate), if an estimator was used.
     compute_time : ndarray
         Controller step wall times [s].
+    estimator_compute_time : ndarray
+        Estimator step wall times [s] (empty without an estimator).
+    compute_delay : bool
+        Whether each command was applied one controller sample late (see :func:`run`).
+    estimator_inputs : str
+        What the estimator propagated with: ``"commanded"`` or ``"actuator"``.
     diverged : bool
         Whether the run ended early.
     reason : str
@@ -128,7 +142,13 @@ class Trajectory:
     estimator_stats: dict[str, Any] = field(default_factory=dict)
     nees: NDArray[np.float64] | None = None
     est_errors: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    estimator_compute_time: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    compute_delay: bool = False
+    estimator_inputs: str = "commanded"
 
+
+#: What the estimator may be fed with (see :func:`run`).
+ESTIMATOR_INPUTS: tuple[str, ...] = ("commanded", "actuator")
 
 _MODELS: dict[int, tuple[Aircraft, Model]] = {}
 
@@ -181,6 +201,9 @@ def run(
     estimator: Any | None = None,
     sensors: Any | None = None,
     limits: DivergenceLimits = DivergenceLimits(),
+    *,
+    compute_delay: bool = False,
+    estimator_inputs: str = "commanded",
 ) -> Trajectory:
     """Fly ``controller`` through ``scenario``.
 
@@ -197,10 +220,23 @@ def run(
         A sensor suite producing measurements from the true state.
     limits : DivergenceLimits
         When to stop a run as diverged.
+    compute_delay : bool
+        Apply each command from the next controller sample on (one sample of computation delay, as an
+        autopilot that computes during its sample period); the first sample applies the trim input.
+        False: the command acts at the instant of the observation (zero computation time).
+    estimator_inputs : {"commanded", "actuator"}
+        Inputs the estimator propagates with over the step that just ended: the commands in effect
+        (default, what an autopilot knows) or the plant's true actuator positions.
 
     Returns
     -------
     Trajectory
+
+    Raises
+    ------
+    ValueError
+        A controller period that is not a whole multiple of the plant step, an estimator without sensors,
+        or an unknown ``estimator_inputs``.
     """
     ac = scenario.aircraft
     model = model_for(ac)
@@ -211,6 +247,8 @@ def run(
         raise ValueError(f"controller dt {controller.dt} s is not a whole multiple of the plant step {dt} s")
     if estimator is not None and sensors is None:
         raise ValueError("an estimator needs a sensor suite")
+    if estimator_inputs not in ESTIMATOR_INPUTS:
+        raise ValueError(f"unknown estimator_inputs {estimator_inputs!r}; valid: {', '.join(ESTIMATOR_INPUTS)}")
     n = scenario.n_steps
     t = np.arange(n + 1) * dt
     tp = scenario.trim
@@ -244,7 +282,10 @@ def run(
     nees = np.empty(n + 1) if estimator is not None else None
     errs: dict[str, list[float]] = {}
     ctimes: list[float] = []
+    etimes: list[float] = []
     timed = ctimes.append
+    commanded = estimator_inputs == "commanded"
+    pending = np.array(u_cmd_in, dtype=float) if compute_delay else None  # computed, applied next sample
     step = controller.step
     tk, Rk = t.tolist(), _held_rows(R)
     flag_at, nw2 = REC.FLAG, 2 * NW
@@ -257,7 +298,9 @@ def run(
             x, y, xdot, u = views[i]
             meas = sensors.measure(t[k], x, xdot, W[k])
             try:
-                obs = estimator.step(t[k], meas, u, truth=Truth(x, W[k]))
+                te = perf()
+                obs = estimator.step(t[k], meas, u_cmd_in if commanded else u, truth=Truth(x, W[k]))
+                etimes.append(perf() - te)
             except (FloatingPointError, ValueError) as exc:
                 reason = f"estimator failed: {exc}"
                 last = k - 1
@@ -274,7 +317,11 @@ def run(
             timed(perf() - t0)
             if k == 0:
                 u_new = _checked_first_output(controller, u_new)
-            u_cmd_in[:] = u_new
+            if pending is not None:  # one sample of computation delay: apply the previous sample's command
+                u_cmd_in[:] = pending
+                pending[:] = u_new
+            else:
+                u_cmd_in[:] = u_new
         if rec_mv[i][flag_at]:  # the plant flagged the state at step k: outside the envelope, or NaN
             reason = env.violation(ys[i].tolist()) or "non-finite state"
             last = k
@@ -302,4 +349,6 @@ def run(
         estimator_stats=dict(estimator.stats()) if estimator is not None else {},
         nees=None if nees is None else nees[:m],
         est_errors={k_: np.asarray(v) for k_, v in errs.items()},
+        estimator_compute_time=np.asarray(etimes), compute_delay=bool(compute_delay),
+        estimator_inputs=estimator_inputs,
     )  # fmt: skip

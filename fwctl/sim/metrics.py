@@ -192,6 +192,10 @@ def compute_metrics(traj: Any) -> dict[str, Any]:
     ct = traj.compute_time
     out["compute_time_median_s"] = float(np.median(ct)) if len(ct) else float("nan")
     out["compute_time_p99_s"] = float(np.percentile(ct, 99)) if len(ct) else float("nan")
+    et = getattr(traj, "estimator_compute_time", np.zeros(0))
+    if len(et):  # beside the controller's: the estimator's wall time per step [s]
+        out["estimator_compute_time_median_s"] = float(np.median(et))
+        out["estimator_compute_time_p99_s"] = float(np.percentile(et, 99))
     beta = traj.y[:, Obs.BETA]
     out["sideslip_rms"] = float(np.sqrt(np.mean(beta**2)))
     out["max_bank"] = float(np.max(np.abs(traj.x[:, X.PHI])))

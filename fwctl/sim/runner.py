@@ -52,6 +52,8 @@ class FlightResult:
             "verdict_detail": self.verdict.detail,
             "verdict_evidence": self.verdict.evidence,
             "metrics": self.metrics,
+            "compute_delay": tr.compute_delay,
+            "estimator_inputs": tr.estimator_inputs if self.estimator != "truth" else None,
             "start": start_condition(self.scenario),
             "scenario_file": self.scenario.source or None,
         }
@@ -78,7 +80,8 @@ def _wind_name(sc: Scenario) -> str:
 ControllerRef = str | Callable[..., Any]
 
 
-def fly_scenario(sc: Scenario, controller: ControllerRef, estimator: str = "truth", **design: Any) -> FlightResult:
+def fly_scenario(sc: Scenario, controller: ControllerRef, estimator: str = "truth", *, compute_delay: bool = False,
+                 estimator_inputs: str = "commanded", **design: Any) -> FlightResult:
     """Fly a controller through a scenario, on true state or on EKF estimates.
 
     Parameters
@@ -90,6 +93,10 @@ def fly_scenario(sc: Scenario, controller: ControllerRef, estimator: str = "trut
         ``file.py:Factory`` string, or a factory ``factory(aircraft, trim, lin) -> Controller``.
     estimator : str
         ``truth`` or ``ekf``.
+    compute_delay : bool
+        One controller sample of computation delay (:func:`~fwctl.sim.harness.run`).
+    estimator_inputs : str
+        ``"commanded"`` (default) or ``"actuator"``: what the estimator propagates with.
     **design
         Keyword arguments of :func:`~fwctl.design.registry.make_controller` (named controllers only).
 
@@ -112,7 +119,7 @@ def fly_scenario(sc: Scenario, controller: ControllerRef, estimator: str = "trut
         est, sens = make_estimator(ac, sc)
     elif estimator != "truth":
         raise ValueError(f"unknown estimator {estimator!r}; valid: truth, ekf")
-    tr = run(sc, ctrl, estimator=est, sensors=sens)
+    tr = run(sc, ctrl, estimator=est, sensors=sens, compute_delay=compute_delay, estimator_inputs=estimator_inputs)
     return FlightResult(sc, label, estimator, tr, compute_metrics(tr))
 
 
@@ -130,6 +137,8 @@ def fly(
     va: float | None = None,
     altitude: float | None = None,
     gamma: float | None = None,
+    compute_delay: bool = False,
+    estimator_inputs: str = "commanded",
 ) -> FlightResult:
     """Fly a controller through a scenario: a standard name, a scenario file, or a :class:`Scenario`.
 
@@ -158,19 +167,22 @@ def fly(
     va, altitude, gamma : float, optional
         Start airspeed [m/s], altitude [m] and flight-path angle [rad] (instead of ``trim``); each defaults to
         the scenario file's ``[start]``, then to the aircraft's cruise condition (``ac.cruise``), level.
+    compute_delay, estimator_inputs
+        Harness realism options, as :func:`fly_scenario`.
 
     Returns
     -------
     FlightResult
     """
+    realism = {"compute_delay": compute_delay, "estimator_inputs": estimator_inputs}
     if isinstance(scenario, Scenario):
         given = [k for k, v in (("wind", wind), ("duration", duration), ("steady_wind", steady_wind), ("trim", trim),
                                 ("va", va), ("altitude", altitude), ("gamma", gamma)) if v is not None]  # fmt: skip
         if given or seed != 0:
             raise ValueError(f"fly() with a Scenario object takes its settings from it; got {given or ['seed']}")
-        return fly_scenario(scenario, controller, estimator)
+        return fly_scenario(scenario, controller, estimator, **realism)
     if trim is not None and any(v is not None for v in (va, altitude, gamma)):
         raise ValueError("fly() takes either a trim or start values (va, altitude, gamma), not both")
     sc = load_scenario(scenario, ac, wind=wind, seed=seed, duration=duration, steady_wind=steady_wind,
                        start=StartOverride(va, altitude, gamma), start_trim=trim)  # fmt: skip
-    return fly_scenario(sc, controller, estimator)
+    return fly_scenario(sc, controller, estimator, **realism)
