@@ -44,6 +44,8 @@ def _add_compare(sub: Any) -> None:
     p.add_argument("--robustness-runs", type=int, default=20, metavar="N",
                    help="perturbed aircraft in the robustness section (default 20; 0: nominal margins only)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-gym", action="store_true",
+                   help="skip the fixed-wing-gym section (flown by default unless --aircraft names another aircraft)")
     p.add_argument("--json", action="store_true")
 
 
@@ -77,7 +79,10 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     t0 = time.perf_counter()
     records = run_comparison(cfg, args.out, progress=not args.no_progress, n_workers=args.workers,
                              scheduler=args.scheduler)  # fmt: skip
-    path = write_report(records, cfg, args.out, time.perf_counter() - t0)
+    from fwctl.gym.controllers import GYM_CONTROLLERS
+
+    gym = () if args.no_gym or args.aircraft not in (None, "x8") else GYM_CONTROLLERS
+    path = write_report(records, cfg, args.out, time.perf_counter() - t0, gym_controllers=gym)
     from fwctl.reports.compare import start_lines
 
     return {"report": str(path), "results": str(path.parent / "results.json"), "runs": len(records),
