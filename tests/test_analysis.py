@@ -86,9 +86,13 @@ def test_linear_controller_equals_runtime_for_small_signals(aerosonde, aerosonde
     n = 40 if not name.startswith("mpc") else 12
     dy = rng.normal(size=(n, NOBS)) * 2e-4
     dr = rng.normal(size=(n, 4)) * 2e-4
-    dy[0], dr[0] = 0.0, 0.0  # the runtime PID starts its filters from the first observation
     ctrl.reset()
-    u_rt = np.array([ctrl.step(k * ctrl.dt, y0 + dy[k], ref0 + dr[k]) - tp.u for k in range(n)])
+    # at trim first: the PID starts its filters from the first observation, and the airspeed filter averages
+    # over its start-up time (time-varying) before it becomes the LTI low-pass the analysis models
+    n0 = int(math.ceil(ctrl.airspeed_filter.settings.init_time / ctrl.dt)) + 2
+    for k in range(n0):
+        ctrl.step(k * ctrl.dt, y0, ref0)
+    u_rt = np.array([ctrl.step((n0 + k) * ctrl.dt, y0 + dy[k], ref0 + dr[k]) - tp.u for k in range(n)])
     v = np.hstack([dy[:, [OBS_NAMES.index(s) for s in ins]], dr[:, [REFERENCES.index(r) for r in refs]]])
     x = np.zeros(K.nstates)
     u_lin = []
@@ -97,8 +101,9 @@ def test_linear_controller_equals_runtime_for_small_signals(aerosonde, aerosonde
         x = K.A @ x + K.B @ v[k]
     scale = np.abs(u_rt).max()
     assert scale > 1e-4
-    # PID: trigonometric terms of second order (2e-4)^2; linear designs: exact to rounding (MPC to solver tol)
-    tol = {"pid": 2e-7, "lqr": 1e-12, "mpc": 1e-8, "mpc-lon": 1e-8}[name]
+    # second-order terms in the 2e-4 perturbations: the PID's Euler-rate feedback, the airspeed filter's rotations
+    # and norm (every design); the MPC adds its solver tolerance
+    tol = 2e-7
     np.testing.assert_allclose(np.array(u_lin), u_rt, atol=tol)
 
 

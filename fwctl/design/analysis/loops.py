@@ -14,7 +14,8 @@ altitude, course, airspeed, sideslip); for the PID cascade the inner-loop comman
 ``control.interconnect`` by signal name, so that the loop can be broken at any of these signals
 (:meth:`LoopModel.opened`).
 
-Controllers:
+Controllers (each reads the airspeed through its complementary filter, :func:`airspeed_filter_block`, when the
+filter is on: the default):
 
 * PID (:func:`pid_blocks`): the cascade of :mod:`fwctl.design.pid` in its altitude *hold* zone, without the
   saturations, the bank-command slew limit and the conditional integration (the small-signal law). The
@@ -43,6 +44,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
+from fwctl.design.airspeed_filter import AirspeedFilter
 from fwctl.design.linear_common import AugmentedModel, LinearSystemLike, c2d_zoh
 from fwctl.design.lqr import CourseLoop, LQRController
 from fwctl.design.mpc import LinearMPC, MPCController
@@ -60,6 +62,7 @@ __all__ = [
     "pid_blocks",
     "lqr_block",
     "course_block",
+    "airspeed_filter_block",
     "mpc_affine_law",
     "mpc_block",
     "loop_model",
@@ -363,6 +366,66 @@ def course_block(course: CourseLoop, dt: float, integral: bool = True, name: str
     return E.system(nxt, {"phi_c": -cmd / course.k_turn}, dt, name)
 
 
+def airspeed_filter_block(filt: AirspeedFilter, x_op: FloatArray, velocity: bool,
+                          name: str = "airspeed_filter") -> control.StateSpace:
+    """The complementary airspeed filter (:mod:`fwctl.design.airspeed_filter`) linearized about still air.
+
+    Parameters
+    ----------
+    filt : AirspeedFilter
+        The controller's filter (its sample period and crossover ``omega``).
+    x_op : ndarray, shape (12,)
+        Operating point (a still-air trim: the measured wind is zero there).
+    velocity : bool
+        Also output the body velocity relative to the filtered air mass (what the LQR and MPC feed back).
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.StateSpace
+        States ``wind_n, wind_e, wind_d`` (the low-passed wind estimate [m/s]); inputs ``u, v, w, va, alpha,
+        beta``; outputs ``va_f`` (and ``u_f, v_f, w_f``).
+
+    Notes
+    -----
+    The filter after its start-up averaging (the first ``init_time`` seconds after a reset use a running
+    mean: time-varying), with ``w_f += a (w_m - w_f)``, ``a = 1 - exp(-omega dt)``, ``w_m = R (v_b - v_air)``
+    and the outputs ``v_rel = v_b - R^T w_f``, ``va_f = |v_rel|``, all to first order about the operating point
+    (where ``w_m = w_f = 0``, so the attitude enters only at second order).
+    """
+    from fwctl.design.linear_common import trim_air_data
+
+    a = 1.0 - math.exp(-filt.settings.omega * filt.dt)
+    phi, th, psi = (float(x_op[i]) for i in (X.PHI, X.THETA, X.PSI))
+    cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
+    R = np.array([[ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
+                  [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
+                  [-st, sf * ct, cf * ct]])  # body -> NED  # fmt: skip
+    ad = trim_air_data(np.asarray(x_op, dtype=float))
+    va, al, be = ad["va"], ad["alpha"], ad["beta"]
+    ca, sa, cb, sb = math.cos(al), math.sin(al), math.cos(be), math.sin(be)
+    J = np.array([[ca * cb, -va * sa * cb, -va * ca * sb], [sb, 0.0, va * cb], [sa * cb, va * ca * cb, -va * sa * sb]])
+    E = _Eqs(("wind_n", "wind_e", "wind_d"), ("u", "v", "w", "va", "alpha", "beta"))
+    vb = np.array([E.u("u"), E.u("v"), E.u("w")])
+    w_m = R @ (vb - J @ np.array([E.u("va"), E.u("alpha"), E.u("beta")]))
+    wf = np.array([E.x(n) for n in E.states])
+    wf_new = (1.0 - a) * wf + a * w_m
+    v_rel = vb - R.T @ wf_new
+    v0 = np.asarray(x_op, dtype=float)[[X.U, X.V, X.W]]
+    out = {"va_f": (v0 / np.linalg.norm(v0)) @ v_rel}
+    if velocity:
+        out.update(u_f=v_rel[0], v_f=v_rel[1], w_f=v_rel[2])
+    return E.system(dict(zip(E.states, wf_new, strict=True)), out, filt.dt, name)
+
+
+def _reading_filtered(sys: control.StateSpace, names: Mapping[str, str]) -> control.StateSpace:
+    """The same block with its inputs renamed (e.g. ``va`` -> ``va_f``: it reads the filter's output)."""
+    return control.ss(sys.A, sys.B, sys.C, sys.D, sys.dt, states=list(sys.state_labels),
+                      inputs=[names.get(n, n) for n in sys.input_labels], outputs=list(sys.output_labels),
+                      name=sys.name)  # fmt: skip
+
+
 @dataclass(frozen=True)
 class AffineLaw:
     """The MPC's first move with no inequality active: ``du_0 = Fz z0 + Fr r + Fp du_prev + f0``.
@@ -632,16 +695,25 @@ def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | N
         raise TypeError(f"no linear model for a {type(ctrl).__name__}; analysable: PIDController, LQRController, "
                         "MPCController")
     plant = plant_system(lin, ctrl.dt, delays)
+    x_op = np.asarray(lin.x0, dtype=float)
+    filt = getattr(ctrl, "airspeed_filter", None)
+    filtered = filt is not None and filt.settings.enabled
     if isinstance(ctrl, PIDController):
-        outer, inner = pid_blocks(ctrl, np.asarray(lin.x0, dtype=float))
-        return LoopModel("pid", ctrl.dt, plant, (outer, inner), ACTUATORS + ("phi_c", "theta_c"))
-    if isinstance(ctrl, LQRController):
+        blocks: tuple[control.StateSpace, ...] = pid_blocks(ctrl, x_op)
+        loops = ACTUATORS + ("phi_c", "theta_c")
+    elif isinstance(ctrl, LQRController):
         blocks = tuple(lqr_block(b, b.sub.name) for b in ctrl.gains.blocks)
         blocks += (course_block(ctrl.gains.course, ctrl.dt),)
-        return LoopModel("lqr", ctrl.dt, plant, blocks, ACTUATORS + ("phi_c",))
-    blocks = (mpc_block(ctrl.mpc),)
-    if ctrl.aux is not None:
-        blocks += (lqr_block(ctrl.aux, "aux"),)
-    if ctrl.course is not None:
-        blocks += (course_block(ctrl.course, ctrl.dt, integral=False),)
-    return LoopModel("mpc", ctrl.dt, plant, blocks, ACTUATORS + (("phi_c",) if ctrl.course is not None else ()))
+        loops = ACTUATORS + ("phi_c",)
+    else:
+        blocks = (mpc_block(ctrl.mpc),)
+        if ctrl.aux is not None:
+            blocks += (lqr_block(ctrl.aux, "aux"),)
+        if ctrl.course is not None:
+            blocks += (course_block(ctrl.course, ctrl.dt, integral=False),)
+        loops = ACTUATORS + (("phi_c",) if ctrl.course is not None else ())
+    if filtered:  # the PID reads the filtered airspeed; the LQR and MPC also the air-mass-relative velocity
+        velocity = not isinstance(ctrl, PIDController)
+        names = {"va": "va_f"} | ({"u": "u_f", "v": "v_f", "w": "w_f"} if velocity else {})
+        blocks = tuple(_reading_filtered(b, names) for b in blocks) + (airspeed_filter_block(filt, x_op, velocity),)
+    return LoopModel(ctrl.name, ctrl.dt, plant, blocks, loops)
