@@ -6,6 +6,10 @@ output lines. Text must match exactly (whitespace collapsed); numbers must match
 (the README number is the output rounded to the README's digits, +-1 in the last digit), closed-loop figures
 (``fwctl simulate``) within 2 % or 1 in the last digit, and controller timings (numbers followed by ``us``) are
 not compared.
+
+When a change alters a quoted output on purpose, re-run the commands and paste their real output with
+``python tests/test_readme.py --update`` (the ``  ...`` elisions of a block are kept only where the block is
+left unchanged; check the diff).
 """
 
 from __future__ import annotations
@@ -126,3 +130,43 @@ def test_the_checker_catches_a_stale_number():
     with pytest.raises(AssertionError, match="number 0.641"):
         _compare(["zeta 0.641"], ["zeta 0.643"], closed_loop=False)
     _compare(["median 967.7 us"], ["median 12.0 us"], closed_loop=False)
+
+
+def update_readme() -> int:
+    """Re-run every quoted command whose output no longer matches and paste the real output; returns the count."""
+    import contextlib
+    import io
+    import os
+    import tempfile
+
+    text = README.read_text()
+    changed = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, body in _files().items():
+            Path(tmp, name).write_text(body)
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            for command, expected in _blocks():
+                buf = io.StringIO()
+                with contextlib.redirect_stdout(buf):
+                    assert main(shlex.split(command)[1:]) == 0, command
+                actual = buf.getvalue().rstrip("\n").split("\n")
+                try:
+                    _compare(expected, actual, closed_loop=command.startswith("fwctl simulate"))
+                except AssertionError:
+                    old = "\n".join([f"$ {command}", *expected])
+                    text = text.replace(old, "\n".join([f"$ {command}", *actual]), 1)
+                    changed += 1
+        finally:
+            os.chdir(cwd)
+    README.write_text(text)
+    return changed
+
+
+if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:] != ["--update"]:
+        sys.exit("usage: python tests/test_readme.py --update")
+    print(f"updated {update_readme()} README block(s)")
