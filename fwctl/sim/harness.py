@@ -240,6 +240,7 @@ def run(
     rec_mv = [memoryview(r) for r in recs]
     rows_mv, wind_mv, ww_mv = memoryview(rows.reshape(-1)), memoryview(WW.reshape(-1)), memoryview(plant.ww)
     u_cmd_in = plant.u_cmd
+    u_cmd_mv = memoryview(u_cmd_in)
     Yh = np.empty((n + 1, NOBS)) if estimator is not None else None
     nees = np.empty(n + 1) if estimator is not None else None
     errs: dict[str, list[float]] = {}
@@ -274,7 +275,10 @@ def run(
             timed(perf() - t0)
             if k == 0:
                 u_new = _checked_first_output(controller, u_new)
-            u_cmd_in[:] = u_new
+            try:  # a float64 array (every fwctl controller): one memcpy
+                u_cmd_mv[:] = memoryview(u_new)
+            except (TypeError, ValueError):  # a list, another dtype, a strided view: numpy converts
+                u_cmd_in[:] = u_new
         if rec_mv[i][flag_at]:  # the plant flagged the state at step k: outside the envelope, or NaN
             reason = env.violation(ys[i].tolist()) or "non-finite state"
             last = k
