@@ -273,7 +273,7 @@ class SensorSuite:
             raise ValueError(
                 f"x, xdot, wind must have shapes (12,), (12,), (6,); got {x.shape}, {xdot.shape}, {wind.shape}"
             )
-        if not (np.all(np.isfinite(x)) and np.all(np.isfinite(xdot)) and np.all(np.isfinite(wind))):
+        if not (np.isfinite(x).all() and np.isfinite(xdot).all() and np.isfinite(wind).all()):
             raise ValueError(f"non-finite state, derivative or wind at t = {t}")
         s, p, rng = self._s, self.params, self.rng
         if t < s.last_t:
@@ -292,7 +292,7 @@ class SensorSuite:
         gyro = x[X.P : X.R + 1] + s.gyro_bias + p.gyro_std * e[0:3]
         accel = specific_force(x, xdot, g) + s.accel_bias + p.accel_std * e[3:6]
         h_baro = h + (s.static_bias + p.static_pressure_std * e[6]) / (rho * g)
-        Va = float(air_data(x, wind, NUMPY)[0])
+        Va = float(air_data(x.tolist(), wind.tolist(), NUMPY)[0])  # Python floats: faster, the same bits
         dp = 0.5 * rho * Va * Va + s.diff_bias + p.diff_pressure_std * e[7]
         rho_baro = float(aero.density(self.aircraft, h_baro))
         airspeed = math.sqrt(2.0 * max(dp, 0.0) / rho_baro)

@@ -28,10 +28,11 @@ def obs_vector(x: NDArray, wind: NDArray) -> NDArray[np.float64]:
     wind = np.asarray(wind, dtype=float)
     if x.shape != (NX,) or wind.shape != (NW,):
         raise ValueError(f"x and wind must have shapes (12,) and (6,), got {x.shape} and {wind.shape}")
-    Va, alpha, beta, _ = air_data(x, wind, NUMPY)
-    R = rotation_body_to_ned(x[X.PHI], x[X.THETA], x[X.PSI])
-    vn = R[0][0] * x[X.U] + R[0][1] * x[X.V] + R[0][2] * x[X.W]
-    ve = R[1][0] * x[X.U] + R[1][1] * x[X.V] + R[1][2] * x[X.W]
+    xl, wl = x.tolist(), wind.tolist()  # Python floats index and multiply faster than numpy scalars (same bits)
+    Va, alpha, beta, _ = air_data(xl, wl, NUMPY)
+    R = rotation_body_to_ned(xl[X.PHI], xl[X.THETA], xl[X.PSI])
+    vn = R[0][0] * xl[X.U] + R[0][1] * xl[X.V] + R[0][2] * xl[X.W]
+    ve = R[1][0] * xl[X.U] + R[1][1] * xl[X.V] + R[1][2] * xl[X.W]
     y = np.empty(NOBS)
     y[:NX] = x
     y[Obs.PSI] = wrap_pi(x[X.PSI])
