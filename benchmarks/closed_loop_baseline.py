@@ -2,7 +2,8 @@
 
 ``PYTHONPATH=CHECKOUT python benchmarks/closed_loop_baseline.py [REPEAT]`` prints one JSON line: the minimum and
 median per step of the PID run (``total``), of the same run with the trim inputs held (``hold``: plant +
-harness) and of the compiled plant step alone (``plant_step``), in microseconds, and the load average. It runs
+harness) and of the compiled plant step alone (``plant_step``), in microseconds, wall clock and (``*_cpu_*``) CPU
+time of the thread (what other processes on a shared machine disturb least), and the load average. It runs
 on the code before issue 16 (commit 976e0d6, a ``Plant`` with ``_eval``) as on the current one (``kernel()``),
 so the two can be measured alternately in one sitting; ``fwctl.bench.closed_loop.BASELINE_976E0D6`` holds the
 figures of 976e0d6 measured this way.
@@ -63,13 +64,17 @@ def main(repeat: int) -> dict[str, float]:
             ev()
 
     out: dict[str, list[float]] = {"total": [], "hold": [], "plant_step": []}
+    cpu: dict[str, list[float]] = {k: [] for k in out}
     for _ in range(repeat):
         for name, fn in (("total", lambda: run(sc, pid)), ("hold", lambda: run(sc, hold)), ("plant_step", plant_alone)):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.thread_time()
             fn()
-            out[name].append((time.perf_counter() - t0) / n * 1e6)
+            c1, t1 = time.thread_time(), time.perf_counter()
+            out[name].append((t1 - t0) / n * 1e6)
+            cpu[name].append((c1 - c0) / n * 1e6)
     res = {f"{k}_min_us": min(v) for k, v in out.items()}
     res |= {f"{k}_median_us": statistics.median(v) for k, v in out.items()}
+    res |= {f"{k}_cpu_min_us": min(v) for k, v in cpu.items()}  # CPU time of this thread: robust to other load
     return {k: round(v, 3) for k, v in res.items()} | {"load": round(os.getloadavg()[0], 2)}
 
 
