@@ -4,9 +4,10 @@ One module per section: ``model`` (:mod:`fwctl.bench.model`: dynamics, RK4, 60 s
 linearization), ``closed_loop`` (:mod:`fwctl.bench.closed_loop`: 60 s at 100 Hz with the PID: plant,
 controller and total per step, real-time factor), ``mpc`` (:mod:`fwctl.bench.mpc`: OSQP MPC against its
 cvxpy twin, lon / lat / full at N = 10, 30, 50), ``ekf`` (:mod:`fwctl.bench.ekf`: predict + update per IMU
-step), ``campaign`` (:mod:`fwctl.bench.campaign`: Monte-Carlo throughput on 1 and 2 local workers) and
+step), ``campaign`` (:mod:`fwctl.bench.campaign`: Monte-Carlo throughput on 1 and 2 local workers),
 ``nmpc`` (:mod:`fwctl.bench.nmpc`: SQP-RTI preparation / feedback against the converged IPOPT NMPC on
-closed-loop transients, both aircraft). The
+closed-loop transients, both aircraft) and ``gym`` (:mod:`fwctl.bench.gym`: the 100 fixed-wing-gym
+scenarios with the benchmark PID). The
 scripts under ``benchmarks/`` are thin wrappers over these modules.
 """
 
@@ -19,7 +20,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 __all__ = ["SECTIONS", "run_bench", "format_bench"]
 
-SECTIONS = ("model", "closed_loop", "mpc", "ekf", "campaign", "nmpc")
+SECTIONS = ("model", "closed_loop", "mpc", "ekf", "campaign", "nmpc", "gym")
 
 
 def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict[str, Any]:
@@ -50,6 +51,10 @@ def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict
         from fwctl.bench.nmpc import bench_nmpc
 
         out["nmpc"] = bench_nmpc(quick)
+    if "gym" in sections:
+        from fwctl.bench.gym import bench_gym
+
+        out["gym"] = bench_gym(quick)
     return out
 
 
@@ -107,4 +112,8 @@ def format_bench(d: dict[str, Any]) -> str:
         from fwctl.bench.nmpc import format_nmpc
 
         lines += [""] + format_nmpc(d["nmpc"])
+    if "gym" in d:
+        from fwctl.bench.gym import format_gym_bench
+
+        lines += ["", format_gym_bench(d["gym"])]
     return "\n".join(lines)
