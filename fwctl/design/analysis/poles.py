@@ -94,15 +94,19 @@ def labelled_poles(cl: control.StateSpace, blocks: tuple[control.StateSpace, ...
     weight = np.ones(len(labels))
     names: list[str] = []
     for k, lab in enumerate(labels):
-        blk, _, st = lab.partition("_")
-        if blk == "plant":
+        if lab.startswith("plant_"):
+            st = lab[len("plant_"):]
             weight[k] = sc.get(st, 0.0)  # delay buffers: no weight
             names.append(st)
             continue
-        for b in blocks:
-            if b.name == blk and st in b.state_labels:
+        name = lab
+        for b in sorted(blocks, key=lambda b: -len(b.name)):  # interconnect names states <block>_<state>
+            st = lab[len(b.name) + 1:]
+            if lab.startswith(f"{b.name}_") and st in b.state_labels:
                 weight[k] = float(np.linalg.norm(np.asarray(b.C)[:, b.state_labels.index(st)])) or 1e-6
-        names.append(lab.replace("_", ":", 1))
+                name = f"{b.name}:{st}"
+                break
+        names.append(name)
     keep = [i for i in range(len(lam)) if lam[i].imag >= -1e-12 and abs(lam[i]) > 1e-12]
     S = V[:, keep] * weight[:, None]
     cand: list[tuple[float, int, str]] = []
