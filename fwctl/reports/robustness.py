@@ -40,7 +40,7 @@ from fwctl.sim.campaign import draw_specs
 
 __all__ = ["ANALYZABLE", "DesignPoint", "design_point", "jsonable", "margin_row", "perturbed_margins",
            "robustness_table", "plot_robustness", "linear_vs_nonlinear", "plot_linear_vs_nonlinear",
-           "robustness_section"]
+           "robustness_section", "write_robustness_report"]
 
 #: Controllers with a linear model.
 ANALYZABLE: tuple[str, ...] = ("pid", "lqr", "mpc")
@@ -458,3 +458,62 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
         plot_robustness(res, out / fig)
         md += robustness_table(res) + ["", f"![{ac.name} perturbed margins]({fig})", ""]
     return md
+
+
+def write_robustness_report(aircraft: str, out_dir: str | Path, *, runs: int = 50, seed: int = 0,
+                            controllers: Sequence[str] = ANALYZABLE,
+                            scenarios: Sequence[str] = ("altitude-step", "course-step", "airspeed-step")) -> Path:
+    """A standalone robustness report: the comparison's section, plus the linear prediction beside the flight.
+
+    Parameters
+    ----------
+    aircraft : str
+        Aircraft name or path.
+    out_dir : str or Path
+        Output folder (``report.md``, ``robustness_<aircraft>.json``, ``figures/``).
+    runs : int
+        Perturbed aircraft.
+    seed : int
+        Their draw's seed.
+    controllers : sequence of str
+        Designs (among :data:`ANALYZABLE`).
+    scenarios : sequence of str
+        Scenarios (names or files) flown for the linear-versus-nonlinear comparison, in calm air.
+
+    Returns
+    -------
+    Path
+        ``report.md``.
+    """
+    from fwctl.sim.runs import slug
+
+    out = Path(out_dir)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    md = [f"# Robustness of the designs: {aircraft}", ""]
+    md += robustness_section(aircraft, controllers, out, runs=runs, seed=seed)
+    md += ["### linear prediction beside the nonlinear flight", "",
+           "The linear closed loop (the loop model `fwctl analyze` uses) driven by the scenario's reference, "
+           "against the nonlinear 6-DOF flight of the same design in calm air; the difference is linear minus "
+           "nonlinear at the controller's samples. Where it is large, the linear analysis no longer describes the "
+           "flight (saturations, error clips, the bank limit, the altitude state machine, large-angle kinematics).",
+           "",
+           "| controller | scenario | channel | step | RMS difference | max difference |", "|---|---|---|---|---|---|"]
+    ac = load_aircraft(aircraft)
+    figs = []
+    units = {"altitude": ("m", 1.0), "course": ("deg", 180 / math.pi), "airspeed": ("m/s", 1.0)}
+    for c in [c for c in controllers if c in ANALYZABLE]:
+        for sc in scenarios:
+            r = linear_vs_nonlinear(ac, c, sc)
+            for ch, v in r["channels"].items():
+                if v["step"] is None:
+                    continue
+                u, k = units[ch]
+                md.append(f"| {c} | {r['scenario']} | {ch} | {_g(v['step'] * k)} {u} | {_g(v['rms_difference'] * k)} "
+                          f"{u} | {_g(v['max_difference'] * k)} {u} |")  # fmt: skip
+            fig = f"figures/linear_vs_nonlinear_{slug(aircraft)}_{c}_{slug(sc)}.png"
+            plot_linear_vs_nonlinear(r, out / fig)
+            figs.append(f"![{c} {sc}]({fig})")
+    md += [""] + figs + [""]
+    path = out / "report.md"
+    path.write_text("\n".join(md) + "\n")
+    return path
