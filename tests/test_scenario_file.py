@@ -9,7 +9,7 @@ import pytest
 
 from fwctl.design.protocol import Ref
 from fwctl.model.trim import trim
-from fwctl.model.wind import WindField
+from fwctl.model.wind import DiscreteGust, WindField
 from fwctl.sim.scenario import SCENARIOS, Reference, Step, load_scenario, standard_scenario
 from fwctl.sim.scenario_file import ScenarioFileError, StartOverride
 
@@ -60,6 +60,10 @@ altitude = 150.0
 [wind]
 turbulence = "light"
 steady = [1.0, -2.0, 0.0]
+[[wind.gust]]
+start = 12.0
+duration = 2.0
+amplitude = [0.0, 0.0, 3.0]
 [[reference]]
 channel = "course"
 kind = "ramp"
@@ -87,7 +91,8 @@ delta_deg = 2.0
 def test_every_reference_kind(tmp_path, aerosonde):
     sc = load_scenario(_write(tmp_path, FULL), aerosonde, seed=5)
     assert (sc.name, sc.duration, sc.trim.Va, sc.trim.altitude) == ("tour", 30.0, 22.0, 150.0)
-    assert sc.wind == WindField.from_level("light", 150.0, steady_ned=(1.0, -2.0, 0.0), seed=5)
+    gust = DiscreteGust(12.0, 2.0, (0.0, 0.0, 3.0), "body")
+    assert sc.wind == WindField.from_level("light", 150.0, steady_ned=(1.0, -2.0, 0.0), seed=5, gusts=(gust,))
     r = sc.reference.sample(np.array([0.0, 4.0, 6.0, 7.0, 12.0, 15.0, 20.0, 26.0]))
     np.testing.assert_allclose(r[:, Ref.COURSE], np.radians([0, 22.5, 45, 45, 45, 45, 45, 45]), atol=1e-15)
     np.testing.assert_allclose(r[:, Ref.AIRSPEED], [22, 22, 25, 25, 21, 21, 21, 21])
@@ -136,6 +141,10 @@ def test_start_precedence_command_line_over_file_over_cruise(tmp_path, aerosonde
     ("[[reference]]\nchannel = \"airspeed\"\nkind = \"sequence\"\ntimes = [2.0, 1.0]\nvalues = [1.0, 2.0]\n",
      "reference[0].times", "must increase"),
     ("[aircraft.aerosonde]\nwindd = 1\n", "aircraft.aerosonde.windd", "unknown key"),
+    ("[[wind.gust]]\nstart = 1.0\nduration = 1.0\namplitude = [1.0, 0.0]\n", "wind.gust[0].amplitude",
+     "list of 3"),
+    ("[[wind.gust]]\nstart = 1.0\nduration = 1.0\namplitude = [1.0, 0.0, 0.0]\nframe = \"xyz\"\n",
+     "wind.gust[0].frame", "frame must be one of"),
 ])
 def test_errors_name_the_file_and_the_field(tmp_path, aerosonde, text, field, needle):
     p = _write(tmp_path, text, "bad.toml")

@@ -339,7 +339,7 @@ def scenario_from_spec(
     base, ramps = start_reference(tp, dur)
     steps = tuple(Step(*st) for st in spec.steps(base, dur))
     level = spec.turbulence if wind is None else wind
-    wf = WindField.from_level(level, tp.altitude, steady_ned=sw, seed=seed)  # type: ignore[arg-type]
+    wf = WindField.from_level(level, tp.altitude, steady_ned=sw, seed=seed, gusts=spec.gusts)  # type: ignore[arg-type]
     ref = Reference(base=base, steps=steps, follow=ramps)
     return Scenario(name=spec.name, aircraft=ac, trim=tp, reference=ref, wind=wf, duration=dur, dt=spec.dt,
                     seed=seed, actuator_lag=spec.actuator_lag,

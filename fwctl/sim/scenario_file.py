@@ -19,6 +19,12 @@ entries is optional; units are SI except the keys ending in ``_deg``, which are 
     turbulence = "none"            # none, light, moderate or severe (Dryden presets)
     steady = [0.0, 0.0, 0.0]       # steady wind, NED [m/s]
 
+    [[wind.gust]]                  # any number of 1-cosine gusts
+    start = 10.0                   # onset [s]
+    duration = 2.0                 # [s]
+    amplitude = [0.0, 0.0, 3.0]    # peak [m/s]
+    frame = "body"                 # "body" (ug, vg, wg) or "ned" (added to the steady wind)
+
     [[reference]]                  # any number of entries, added on top of the start condition
     channel = "altitude"           # altitude [m], airspeed [m/s], course [deg], sideslip [deg]
     kind = "step"                  # step, ramp, sequence, climb_rate or flight_path_angle
@@ -54,7 +60,7 @@ from typing import Any
 from fwctl.design.protocol import REF_NAMES, Ref
 from fwctl.model.aero import check_altitude
 from fwctl.model.params import Aircraft
-from fwctl.model.wind import LEVELS
+from fwctl.model.wind import LEVELS, DiscreteGust
 
 __all__ = ["SCENARIOS", "ScenarioFileError", "ScenarioSpec", "StartOverride", "parse_scenario", "read_scenario"]
 
@@ -66,7 +72,8 @@ StepTuple = tuple[int, float, float, float]
 
 _TOP = {"name", "description", "duration", "dt", "actuator_lag", "start", "wind", "reference", "aircraft"}
 _START = {"airspeed", "altitude", "gamma_deg"}
-_WIND = {"turbulence", "steady"}
+_WIND = {"turbulence", "steady", "gust"}
+_GUST = {"start", "duration", "amplitude", "frame"}
 _KINDS = {
     "step": ({"time"}, set()),
     "ramp": ({"time", "duration"}, set()),
@@ -129,6 +136,8 @@ class ScenarioSpec:
         Dryden level.
     steady_wind : tuple of 3 float
         Steady NED wind [m/s].
+    gusts : tuple of DiscreteGust
+        1-cosine gusts.
     commands : tuple of dict
         The validated ``[[reference]]`` entries, resolved to steps by :meth:`steps`.
     """
@@ -144,6 +153,7 @@ class ScenarioSpec:
     start_gamma: float | None
     turbulence: str
     steady_wind: tuple[float, float, float]
+    gusts: tuple[DiscreteGust, ...]
     commands: tuple[dict[str, Any], ...]
 
     def steps(self, base: tuple[float, float, float, float], duration: float) -> list[StepTuple]:
@@ -244,6 +254,26 @@ def _table(src: str, fld: str, v: Any, keys: set[str]) -> dict[str, Any]:
     if extra := sorted(v.keys() - keys):
         raise ScenarioFileError(src, f"{fld}.{extra[0]}", f"unknown key (valid: {_valid(keys)})")
     return v
+
+
+def _gust(src: str, i: int, g: Any) -> DiscreteGust:
+    fld = f"wind.gust[{i}]"
+    g = _table(src, fld, g, _GUST)
+    for k in ("start", "duration", "amplitude"):
+        if k not in g:
+            raise ScenarioFileError(src, f"{fld}.{k}", "missing key")
+    amp = g["amplitude"]
+    if not isinstance(amp, list) or len(amp) != 3:
+        raise ScenarioFileError(src, f"{fld}.amplitude", f"must be a list of 3 numbers [m/s], got {amp!r}")
+    try:
+        return DiscreteGust(_num(src, f"{fld}.start", g["start"], nonneg=True),
+                            _num(src, f"{fld}.duration", g["duration"], positive=True),
+                            tuple(_num(src, f"{fld}.amplitude[{j}]", v) for j, v in enumerate(amp)),  # type: ignore[arg-type]
+                            g.get("frame", "body"))  # fmt: skip
+    except ValueError as exc:
+        if isinstance(exc, ScenarioFileError):
+            raise
+        raise ScenarioFileError(src, f"{fld}.frame", str(exc)) from None
 
 
 def _command(src: str, i: int, e: Any) -> dict[str, Any]:
@@ -350,6 +380,9 @@ def parse_scenario(raw: Mapping[str, Any], ac: Aircraft, source: str = "<dict>")
     refs = d.get("reference", [])
     if not isinstance(refs, list):
         raise ScenarioFileError(src, "reference", "must be an array of tables ([[reference]])")
+    gusts = w.get("gust", [])
+    if not isinstance(gusts, list):
+        raise ScenarioFileError(src, "wind.gust", "must be an array of tables ([[wind.gust]])")
     return ScenarioSpec(
         name=name, description=desc, source=src,
         duration=_num(src, "duration", d.get("duration", 40.0), positive=True), dt=dt,
@@ -357,5 +390,6 @@ def parse_scenario(raw: Mapping[str, Any], ac: Aircraft, source: str = "<dict>")
         start_va=_num(src, "start.airspeed", st["airspeed"], positive=True) if "airspeed" in st else None,
         start_altitude=h, start_gamma=None if g is None else math.radians(g), turbulence=level,
         steady_wind=tuple(_num(src, f"wind.steady[{j}]", v) for j, v in enumerate(sw)),  # type: ignore[arg-type]
+        gusts=tuple(_gust(src, i, g) for i, g in enumerate(gusts)),
         commands=tuple(_command(src, i, e) for i, e in enumerate(refs)),
     )  # fmt: skip
