@@ -38,6 +38,8 @@ def test_comparison_report_subset(tmp_path):
     m = data["runs"][0]["metrics"]
     assert {"altitude", "course", "airspeed", "control_effort", "compute_time_median_s"} <= set(m)
     assert "<table>" in (tmp_path / "report.html").read_text()
+    # harness realism (issue 11): the comparison flies with one sample of computation delay and says so
+    assert all(r["compute_delay"] for r in records) and "Computation delay: on" in md and "pid 10 ms" in md
 
 
 def test_perturbation_is_applied_and_recorded(aerosonde):
@@ -86,6 +88,22 @@ def test_simulate_json_contract(capsys):
         assert set(m[ch]) == {"rise_time", "overshoot", "settling_time", "steady_state_error", "rms_error"}
     for k in ("control_effort", "saturation_fraction", "compute_time_median_s", "compute_time_p99_s"):
         assert isinstance(m[k], float)
+    assert d["compute_delay"] is False and d["estimator_inputs"] is None  # additive fields (issue 11)
+
+
+def test_simulate_reports_the_estimator_time_and_the_delay(capsys):
+    rc = main(["simulate", "--aircraft", "aerosonde", "--controller", "lqr", "--scenario", "altitude-step",
+               "--duration", "3", "--estimator", "ekf", "--compute-delay", "--json"])  # fmt: skip
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    d = json.loads(out)
+    m = d["metrics"]
+    assert d["compute_delay"] is True and d["estimator_inputs"] == "commanded"
+    assert 0 < m["estimator_compute_time_median_s"] <= m["estimator_compute_time_p99_s"]
+    rc = main(["simulate", "--aircraft", "aerosonde", "--controller", "lqr", "--scenario", "altitude-step",
+               "--duration", "3", "--estimator", "ekf", "--compute-delay"])  # fmt: skip
+    out, _ = capsys.readouterr()
+    assert rc == 0 and "estimator step median" in out and "computation delay 1 controller sample" in out
 
 
 @pytest.mark.parametrize(

@@ -44,6 +44,8 @@ def _add_compare(sub: Any) -> None:
     p.add_argument("--robustness-runs", type=int, default=20, metavar="N",
                    help="perturbed aircraft in the robustness section (default 20; 0: nominal margins only)")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-compute-delay", action="store_true",
+                   help="fly without the one-sample computation delay (the report says which)")
     p.add_argument("--no-gym", action="store_true",
                    help="skip the fixed-wing-gym section (flown by default unless --aircraft names another aircraft)")
     p.add_argument("--json", action="store_true")
@@ -69,6 +71,7 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         turbulence=names(args.turbulence, LEVELS, "wind level", "compare"),
         seed=args.seed, va=st.Va, altitude=st.altitude, gamma=st.gamma, save_runs=not args.no_save_runs,
         duration=args.duration, robustness_runs=args.robustness_runs,
+        compute_delay=not getattr(args, "no_compute_delay", False),
     )  # fmt: skip
     if args.robustness_runs < 0:
         raise CLIError("fwctl compare: --robustness-runs must be >= 0")

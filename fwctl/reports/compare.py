@@ -46,6 +46,9 @@ class CompareConfig:
     robustness_runs : int
         Perturbed aircraft of the robustness section's worst case (:mod:`fwctl.reports.robustness`; 0: nominal
         margins only).
+    compute_delay : bool
+        Fly with one controller sample of computation delay (:func:`fwctl.sim.harness.run`; default on, and
+        the report says so).
     """
 
     aircraft: tuple[str, ...] = ("aerosonde", "cessna172")
@@ -60,6 +63,7 @@ class CompareConfig:
     save_runs: bool = True
     duration: float | None = None
     robustness_runs: int = 20
+    compute_delay: bool = True
 
 
 def _cases(cfg: CompareConfig) -> list[tuple[str, str, str, str, str]]:
@@ -85,7 +89,7 @@ def run_comparison(
     from fwctl.reports.compare_runs import Settings, fly_comparison
 
     settings = Settings(seed=cfg.seed, va=cfg.va, altitude=cfg.altitude, gamma=cfg.gamma, duration=cfg.duration,
-                        save_runs=cfg.save_runs)  # fmt: skip
+                        save_runs=cfg.save_runs, compute_delay=cfg.compute_delay)  # fmt: skip
     return fly_comparison(_cases(cfg), out_dir, settings, progress=progress, n_workers=n_workers,
                           scheduler=scheduler)  # fmt: skip
 
@@ -173,6 +177,8 @@ def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str
         "range, saturation = fraction of time any actuator sits on a position limit, controller compute time per "
         "step (wall clock, this machine). Every number is in `results.json`.",
         "",
+        _harness_line(cfg),
+        "",
     ]
     for ac in cfg.aircraft:
         md += [f"## {ac}", "", *(f"Start ({sc}): {line}." for sc, line in start_lines(records, ac).items()),
@@ -195,6 +201,19 @@ def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str
     path.write_text(text)
     (out / "report.html").write_text(_html(text))
     return path
+
+
+def _harness_line(cfg: CompareConfig) -> str:
+    """How the harness flew the runs (computation delay, what the EKF is fed, the airspeed feedback)."""
+    from fwctl.design.registry import DEFAULT_DT
+
+    delay = (("Computation delay: on; each command acts one controller sample after the observation it was "
+              "computed from (" + ", ".join(f"{c} {1e3 * DEFAULT_DT[c]:g} ms" for c in cfg.controllers
+                                              if c in DEFAULT_DT) + ").")
+             if cfg.compute_delay else "Computation delay: off (commands act at the instant of their observation).")
+    return (f"Harness: {delay} The EKF propagates with the commanded inputs (not the true actuator positions); "
+            "its compute time per step is in `results.json` (`estimator_compute_time_*`). PID, LQR and MPC feed "
+            "back the complementary-filtered airspeed (`fwctl.design.airspeed_filter`).")
 
 
 def _robustness(ac: str, cfg: CompareConfig, out: Path) -> list[str]:

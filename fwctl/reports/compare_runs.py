@@ -58,6 +58,8 @@ class Settings:
         Flight time [s]; default each scenario's.
     save_runs : bool
         Save every run's time series under ``out_dir/runs`` (written by the client).
+    compute_delay : bool
+        One controller sample of computation delay in every run (:func:`fwctl.sim.harness.run`).
     """
 
     seed: int = DEFAULT_SEED
@@ -66,6 +68,7 @@ class Settings:
     gamma: float | None = None
     duration: float | None = None
     save_runs: bool = True
+    compute_delay: bool = False
 
 
 @functools.lru_cache(maxsize=8)
@@ -104,12 +107,12 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
     try:
         sc = _scenario(ac_name, sc_name, wind, settings)
         rec["start"] = start_condition(sc)
-        res = fly_scenario(sc, ctrl, est)
+        res = fly_scenario(sc, ctrl, est, compute_delay=settings.compute_delay)
     except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
         rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={})
     else:
         s = res.summary()
-        rec.update(diverged=s["diverged"], reason=s["reason"], metrics=s["metrics"])
+        rec.update(diverged=s["diverged"], reason=s["reason"], metrics=s["metrics"], compute_delay=s["compute_delay"])
         traj, source = res.trajectory, res.scenario.source
     rec["wall_time_s"] = time.perf_counter() - t0
     return rec, traj, source
