@@ -57,6 +57,8 @@ def test_trim_ignore_limits_json_and_warning(capsys):
      "or the path of a scenario file"),
     (["simulate", "--aircraft", "aerosonde", "--controller", "pdi", "--scenario", "altitude-step"],
      "valid: pid, lqr, mpc, mpc-cvxpy"),
+    (["compare", "--aircraft", "aerosonde", "--controllers", "pid,nosuchmod_xyz:make", "--out", "/nonexistent/x"],
+     "fwctl compare: controller 'nosuchmod_xyz:make': cannot import module 'nosuchmod_xyz'"),
 ])
 def test_input_errors_in_the_users_units(capsys, argv, needle):
     rc, out, err = run(capsys, *argv)

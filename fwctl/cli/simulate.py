@@ -38,11 +38,16 @@ def start_override(args: argparse.Namespace) -> Any:
 
 def check_controller_name(value: str, command: str) -> None:
     """A built-in controller name or a ``module:Factory`` / ``file.py:Factory`` reference."""
-    from fwctl.design.plugin import is_factory_spec
+    from fwctl.design.plugin import ControllerSpecError, is_factory_spec, load_factory
     from fwctl.design.registry import CONTROLLERS
 
     if not is_factory_spec(value):
         check_name(value, CONTROLLERS + ("module:Factory",), "controller", command)
+        return
+    try:
+        load_factory(value)  # fail before any run is flown (compare and montecarlo would record it per run)
+    except ControllerSpecError as exc:
+        raise CLIError(f"fwctl {command}: {exc}") from None
 
 
 def check_scenario_name(value: str, command: str) -> None:
