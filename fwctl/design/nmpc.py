@@ -25,8 +25,10 @@ plan, then the LQR law of the linear MPC's augmented model at the design trim, a
 step in ``stats()["fallbacks"]``. After a failed preparation the trajectory is re-initialized at the
 measured state.
 
-Compiled functions are cached per process and per problem (aircraft, trim, horizon, weights), so a
-comparison or a Monte-Carlo worker compiles once per aircraft (about 8-10 s with gcc -O2 here).
+The stage functions are compiled to C once per stage definition and cached on disk
+(:func:`fwctl.model.compile.compile_functions`, about 8-10 s of gcc the first time, then milliseconds to
+load in any process), and the built problems per process, so a comparison or a Monte-Carlo worker builds
+each aircraft's controller once.
 Controllers pickle by their design inputs and rebuild (from the cache) when unpickled.
 """
 
@@ -49,7 +51,8 @@ from fwctl.design.lqr import saturate
 from fwctl.design.mpc import PlanFallback
 from fwctl.design.mpc_qp import MPCPlan
 from fwctl.design.nmpc_problem import NP, NP_AFF, NMPCProblem, NMPCSettings, stage_param, wind_from_observation
-from fwctl.model.dynamics import Model, jit_available, jit_options
+from fwctl.model.compile import CompileError, compile_functions, compiler
+from fwctl.model.dynamics import Model
 from fwctl.model.frames import wrap_pi
 from fwctl.model.state import Obs, X
 from fwctl.model.trim import TrimPoint
@@ -74,21 +77,30 @@ def problem_key(model: Model, lin: Any, tp: TrimPoint, settings: Any) -> str:
     return h.hexdigest()
 
 
-def _prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
-    """``(Z (nz, N+1), U (nu, N), p (NP)) -> stage outputs (mapped) + terminal outputs`` (one call).
+def _stage_functions(prob: NMPCProblem, jit: bool) -> tuple[ca.Function, ca.Function]:
+    """The stage and terminal linearization functions, compiled to C.
 
-    The stage and terminal functions are JIT-compiled once per stage definition (aircraft, trim, dt,
-    weights: not the horizon) and cached; the map over the horizon calls the compiled stage N times.
+    Compiled once per stage definition (aircraft, trim, dt, weights: not the horizon) into a shared
+    library cached on disk by content (:func:`fwctl.model.compile.compile_functions`, the cache of the
+    plant and the EKF), so a second process (a Dask worker, a test session) loads it in milliseconds;
+    without a C compiler the CasADi virtual machine evaluates them (about 5x slower).
     """
     st = prob.settings
     key = "stage:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights)) + str(jit)
     if key not in _CACHE:
-        opts = jit_options() if jit else {}
-        stage = ca.Function("nmpc_stage_c", prob.stage_lin.sx_in(), prob.stage_lin.call(prob.stage_lin.sx_in()),
-                            opts)
-        term = ca.Function("nmpc_term_c", prob.term_lin.sx_in(), prob.term_lin.call(prob.term_lin.sx_in()), opts)
-        _CACHE[key] = (stage, term)
-    stage, term = _CACHE[key]
+        fns = [prob.stage_lin, prob.term_lin]
+        if jit:
+            try:
+                fns = compile_functions(fns, what="the NMPC's stage linearization")
+            except CompileError:
+                fns = [prob.stage_lin, prob.term_lin]
+        _CACHE[key] = tuple(fns)
+    return _CACHE[key]
+
+
+def _prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
+    """``(Z (nz, N+1), U (nu, N), p (NP)) -> stage outputs (mapped) + terminal outputs`` (one call)."""
+    stage, term = _stage_functions(prob, jit)
     N = prob.N
     Z, U, P = ca.MX.sym("Z", prob.nz, N + 1), ca.MX.sym("U", prob.nu, N), ca.MX.sym("p", NP)
     st = stage.map(N)(Z[:, :N], U, ca.repmat(P, 1, N))
@@ -192,8 +204,9 @@ class RTISolver(PlanFallback):
         k_ = np.arange(N)
         # P: Gauss-Newton blocks (dynamic), input block and slack diagonal (constant)
         hr, hc = (np.array(v) for v in prob.sp_H.get_triplet())
-        Pr = [((np.arange(N + 1) * nz)[:, None] + hr[None, :]).ravel(),
-              ((np.arange(N + 1) * nz)[:, None] + hc[None, :]).ravel()]
+        tr, tc = (np.array(v) for v in prob.sp_HN.get_triplet())
+        Pr = [np.concatenate([((np.arange(N) * nz)[:, None] + hr[None, :]).ravel(), N * nz + tr]),
+              np.concatenate([((np.arange(N) * nz)[:, None] + hc[None, :]).ravel(), N * nz + tc])]
         D = sp.eye(N) - sp.eye(N, k=-1)
         Pu = sp.triu(sp.kron(sp.eye(N), sp.diags(prob.R)) + sp.kron(D.T @ D, sp.diags(prob.Rd))).tocoo()
         Prow = [Pr[0], L.iu + Pu.row, L.is_ + np.arange(N * ns)]
@@ -537,7 +550,7 @@ class NMPCController:
 
     def _make_solver(self) -> Any:
         key = "rti:" + problem_key(self.model, self.lin, self.tp, self.settings)
-        jit = bool(self.settings.jit and jit_available())
+        jit = bool(self.settings.jit and compiler() is not None)
         hit = _CACHE.get(key + str(jit))
         if hit is None:
             prob = NMPCProblem(self.model, self.lin, self.tp, self.settings)

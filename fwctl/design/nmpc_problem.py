@@ -94,7 +94,7 @@ class NMPCSettings:
         Steady NED wind [m/s] assumed in the prediction when ``wind_estimate`` is False, and the
         initial value of the estimate.
     jit : bool
-        JIT-compile the preparation function with the system C compiler when one is available.
+        Compile the stage linearization to C (disk-cached) when a C compiler is available.
     """
 
     N: int = 20
@@ -285,7 +285,8 @@ class NMPCProblem:
         Jsoft = ca.jacobian(soft, z)
         self.sp_A = ca.jacobian(F, z).sparsity()
         self.sp_B = ca.jacobian(F, u).sparsity()
-        self.sp_H = out[0][0].sparsity() + out[1][0].sparsity()
+        self.sp_H = out[0][0].sparsity()  # stage Gauss-Newton block (sparser than the terminal one)
+        self.sp_HN = out[1][0].sparsity()
         self.sp_S = Jsoft.sparsity()
         # constant (-dt on the integrator rows): the references enter the dynamics affinely
         z_trim = np.concatenate([self.tp.x[list(self.states)], np.zeros(4)])
@@ -304,7 +305,7 @@ class NMPCProblem:
             [ca.densify(F), nz_of(ca.jacobian(F, z), self.sp_A), nz_of(ca.jacobian(F, u), self.sp_B),
              nz_of(H, self.sp_H), ca.densify(g), ca.vec(ca.densify(Gp)), ca.densify(soft), nz_of(Jsoft, self.sp_S)])
         HN, gN, GpN = out[1]
-        term = ca.Function("nmpc_term", [z, p], [nz_of(HN, self.sp_H), ca.densify(gN), ca.vec(ca.densify(GpN)),
+        term = ca.Function("nmpc_term", [z, p], [nz_of(HN, self.sp_HN), ca.densify(gN), ca.vec(ca.densify(GpN)),
                                                   ca.densify(soft), nz_of(Jsoft, self.sp_S)])
         self.stage_lin = stage
         self.term_lin = term
