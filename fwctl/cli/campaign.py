@@ -24,7 +24,7 @@ def _add_compare(sub: Any) -> None:
     p = sub.add_parser("compare", help="fly every controller through every standard scenario; write a report")
     p.add_argument("--aircraft", default=None, help="aircraft name or path (default: aerosonde and cessna172)")
     p.add_argument("--out", default="reports/compare", metavar="DIR", help="output folder (default reports/compare)")
-    p.add_argument("--controllers", default="pid,lqr,mpc",
+    p.add_argument("--controllers", default="pid,lqr,mpc,nmpc",
                    help="comma-separated controller names or module:Factory / file.py:Factory references")
     p.add_argument("--scenarios", default=None,
                    help="comma-separated scenario names or scenario file paths (default: the five standard ones)")

@@ -49,7 +49,7 @@ class CompareConfig:
     """
 
     aircraft: tuple[str, ...] = ("aerosonde", "cessna172")
-    controllers: tuple[str, ...] = ("pid", "lqr", "mpc")
+    controllers: tuple[str, ...] = ("pid", "lqr", "mpc", "nmpc")
     scenarios: tuple[str, ...] = SCENARIOS
     estimators: tuple[str, ...] = ("truth", "ekf")
     turbulence: tuple[str, ...] = ("none", "light")
