@@ -8,6 +8,7 @@ import html
 import itertools
 import json
 import math
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -109,46 +110,95 @@ def _f(v: Any, scale: float = 1.0, digits: int = 3) -> str:
     return f"{v * scale:.{digits}g}"
 
 
+def _settle_cell(m: dict[str, Any]) -> str:
+    return " / ".join(_f(m[ch]["settling_time"]) if m[ch]["overshoot"] is not None else "-"
+                      for ch in ("altitude", "course", "airspeed"))  # fmt: skip
+
+
 def _table(records: list[dict[str, Any]], ac: str, sc: str) -> list[str]:
-    head = ("| controller | estimator | turbulence | diverged | alt. settle [s] | alt. overshoot [%] | "
-            "course settle [s] | course overshoot [%] | airspeed settle [s] | alt. RMS [m] | course RMS [deg] | "
-            "airspeed RMS [m/s] | effort | saturated [%] | step median [us] | step p99 [us] |")  # fmt: skip
-    lines = [head, "|" + "|".join(["---"] * 16) + "|"]
+    head = ("| controller | estimator | turbulence | verdict | settle alt / crs / spd [s] | overshoot alt / crs [%] "
+            "| RMS alt [m] / crs [deg] / spd [m/s] | on limit pos / rate [%] | peak bank [deg] | step [us] |")
+    lines = [head, "|" + "|".join(["---"] * 10) + "|"]
     for r in records:
         if r["aircraft"] != ac or r["scenario"] != sc:
             continue
         m = r["metrics"]
         if not m:
-            lines.append(f"| {r['controller']} | {r['estimator']} | {r['wind']} | error: {r.get('error', '')} |"
-                         + " - |" * 12)  # fmt: skip
+            lines.append(f"| {r['controller']} | {r['estimator']} | {r['wind']} | error | {r.get('error', '')} |"
+                         + " - |" * 5)  # fmt: skip
             continue
-        a, c, v = m["altitude"], m["course"], m["airspeed"]
+        a, c, v, sat = m["altitude"], m["course"], m["airspeed"], m["saturation"]["total"]
         lines.append(
-            f"| {r['controller']} | {r['estimator']} | {r['wind']} | "
-            f"{'**' + (r['reason'] or 'yes') + '**' if r['diverged'] else 'no'} | "
-            f"{_f(a['settling_time'])} | {_f(a['overshoot'], 100)} | {_f(c['settling_time'])} | "
-            f"{_f(c['overshoot'], 100)} | {_f(v['settling_time'])} | {_f(a['rms_error'])} | "
-            f"{_f(c['rms_error'], 180 / math.pi)} | {_f(v['rms_error'])} | {_f(m['control_effort'])} | "
-            f"{_f(m['saturation_fraction'], 100)} | {_f(m['compute_time_median_s'], 1e6)} | "
-            f"{_f(m['compute_time_p99_s'], 1e6)} |"
+            f"| {r['controller']} | {r['estimator']} | {r['wind']} | {r.get('verdict', '-')} | {_settle_cell(m)} | "
+            f"{_f(a['overshoot'], 100)} / {_f(c['overshoot'], 100)} | {_f(a['rms_error'])} / "
+            f"{_f(c['rms_error'], 180 / math.pi)} / {_f(v['rms_error'])} | {_f(sat['position'], 100, 2)} / "
+            f"{_f(sat['rate'], 100, 2)} | {_f(m['envelope']['phi_max_used'], 180 / math.pi)} | "
+            f"{_f(m['compute_time_median_s'], 1e6)} |"
         )
-    return lines
+    details = [f"- {r['controller']} / {r['estimator']} / {r['wind']}: {r['verdict']}: {r['verdict_detail']}"
+               for r in records if r["aircraft"] == ac and r["scenario"] == sc and r.get("verdict") != "settled"]
+    return lines + ([""] + details if details else [])
 
 
-def _verdict(records: list[dict[str, Any]], ac: str) -> str:
-    """Who wins the climbing turn (truth, no turbulence): lowest summed normalized RMS error, no divergence."""
-    rows = [r for r in records if r["aircraft"] == ac and r["scenario"] == "climbing-turn"
-            and r["estimator"] == "truth" and r["wind"] == "none" and r["metrics"]]  # fmt: skip
-    if not rows:
-        return ""
-    def score(r: dict[str, Any]) -> float:
-        m = r["metrics"]
-        return m["altitude"]["rms_error"] / 10.0 + m["course"]["rms_error"] / math.radians(10.0) + (
-            1e3 if r["diverged"] else 0.0)
-    ranked = sorted(rows, key=score)
-    parts = [f"{r['controller']} (score {score(r):.2f}{', diverged' if r['diverged'] else ''})" for r in ranked]
-    return (f"Climbing turn, true state, calm air: ranking by altitude RMS / 10 m + course RMS / 10 deg: "
-            f"{' < '.join(parts)}. Winner: **{ranked[0]['controller']}**.")
+def _hid(text: str) -> str:
+    """The HTML id of a heading (and of the links to it)."""
+    return re.sub(r"[^a-z0-9.]+", "-", text.lower()).strip("-")
+
+
+def _anchor(*parts: str) -> str:
+    if parts and parts[0] == "robustness":
+        return _hid(f"robustness ({parts[1]})")
+    return _hid(": ".join(parts))
+
+
+def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path) -> list[str]:
+    """The report's opening: verdict matrix, per-criterion ranking, winner or trade-off, radar charts, contents."""
+    from fwctl.reports.compare_summary import CRITERIA, criteria_table, plot_radar, rankings, tradeoff_sentence
+
+    ctrls = tuple(cfg.controllers)
+    toc = ["Contents:", ""]
+    for a in cfg.aircraft:
+        toc.append(f"- [{a}](#{_anchor(a)}): " + ", ".join(f"[{sc}](#{_anchor(a, sc)})" for sc in cfg.scenarios)
+                  + f", [robustness](#{_anchor('robustness', a)})")
+    md = [*toc, "", "## Summary", "", "<!--row-->", "### Verdict matrix", ""]
+    # verdict matrix: one row per scenario / estimator / turbulence, one column per aircraft x controller
+    keys: list[tuple[str, str, str]] = []
+    for r in records:
+        k = (r["scenario"], r["estimator"], r["wind"])
+        if k not in keys:
+            keys.append(k)
+    by = {(r["aircraft"], r["scenario"], r["estimator"], r["wind"], r["controller"]): r for r in records}
+    md += ["Verdict of every run (colour in the HTML report): settled, not settled (still moving at the end), limit "
+           "cycle (sustained oscillation), saturated (an input on its limit more than 20 % of the final window), "
+           "diverged. Details under each scenario's table.", ""]  # fmt: skip
+    head = "| scenario | estimator | turbulence | " + " | ".join(f"{a} {c}" for a in cfg.aircraft for c in ctrls) + " |"
+    md += [head, "|" + "|".join(["---"] * (3 + len(cfg.aircraft) * len(ctrls))) + "|"]
+    for sc, est, wind in keys:
+        cells = [by[(a, sc, est, wind, c)].get("verdict", "-") if (a, sc, est, wind, c) in by else "-"
+                 for a in cfg.aircraft for c in ctrls]  # fmt: skip
+        md.append(f"| [{sc}](#{_anchor(cfg.aircraft[0], sc)}) | {est} | {wind} | " + " | ".join(cells) + " |")
+    md += ["<!--next-->", "### Ranking per criterion", "",
+           "Each criterion ranks the controllers on its own (lower is better; `=` marks values within 2 %), over the "
+           "same runs for every controller (all scenarios, estimators and turbulence levels of the aircraft). A "
+           "winner is named only where one controller is at least as good on every criterion.", ""]  # fmt: skip
+    tables = {a: criteria_table(records, a, ctrls) for a in cfg.aircraft}
+    ranks = {a: rankings(tables[a]) for a in cfg.aircraft}
+    md += ["| criterion | group | " + " | ".join(cfg.aircraft) + " |", "|" + "|".join(["---"] * (2 + len(cfg.aircraft)))
+           + "|"]  # fmt: skip
+    for c in CRITERIA:
+        cells = []
+        for a in cfg.aircraft:
+            row = tables[a][c.key]
+            cells.append(" < ".join(" = ".join(f"{k} {_f(row[k])}" for k in grp) for grp in ranks[a][c.key]))
+        md.append(f"| {c.label} [{c.unit}] | {c.group} | " + " | ".join(cells) + " |")
+    md += ["<!--/row-->", ""]
+    for a in cfg.aircraft:
+        md += [f"**{a}**: {tradeoff_sentence(tables[a], ranks[a])}", ""]
+    for a in cfg.aircraft:
+        fig = f"figures/{slug(a)}_radar.png"
+        plot_radar(tables[a], a, out / fig)
+        md.append(f"![{a} criteria radar]({fig})")
+    return md + [""]
 
 
 def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str | Path, elapsed: float) -> Path:
@@ -161,19 +211,23 @@ def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str
         "",
         f"{len(records)} runs: aircraft {', '.join(cfg.aircraft)}; controllers {', '.join(cfg.controllers)}; "
         f"estimators {', '.join(cfg.estimators)}; turbulence {', '.join(cfg.turbulence)} (gust-rejection: "
-        f"moderate); seed {cfg.seed}. Wall time {elapsed:.0f} s. Diverged or failed runs: {n_div}.",
+        f"moderate); seed {cfg.seed}. Wall time {elapsed:.0f} s. Diverged or failed runs: {n_div}. Every "
+        "controller flies with the same envelope, the aircraft file's (bank, alpha, actuator limits).",
         "",
-        "Metrics: 2 % settling time from the step, overshoot as a percentage of the step, RMS tracking error over "
-        "the whole run, control effort = mean squared input deviation from trim normalized by each actuator's "
-        "range, saturation = fraction of time any actuator sits on a position limit, controller compute time per "
-        "step (wall clock, this machine). Every number is in `results.json`.",
+        *_summary(records, cfg, out),
+        "## Metrics",
+        "",
+        "2 % settling time from the step, overshoot as a percentage of the step, RMS tracking error over the whole "
+        "run, control effort = mean squared input deviation from trim normalized by each actuator's range, "
+        "'on limit' = fraction of time any actuator is within 0.5 % of its span from a position limit (pos) or "
+        "of its rate limit (rate), measured on the actuators (the same code for every controller), peak bank, "
+        "controller compute time per step (median, wall clock, this machine). Every number is in `results.json`.",
         "",
     ]
     for ac in cfg.aircraft:
-        md += [f"## {ac}", "", *(f"Start ({sc}): {line}." for sc, line in start_lines(records, ac).items()),
-               "", _verdict(records, ac), ""]
+        md += [f"## {ac}", "", *(f"Start ({sc}): {line}." for sc, line in start_lines(records, ac).items()), ""]
         for sc in cfg.scenarios:
-            md += [f"### {sc}", ""] + _table(records, ac, sc) + [""]
+            md += [f"### {ac}: {sc}", ""] + _table(records, ac, sc) + [""]
             for est in cfg.estimators:
                 for wind in (("moderate",) if sc == "gust-rejection" else cfg.turbulence):
                     fig = f"figures/{slug(ac)}_{slug(sc)}_{est}_{wind}.png"
@@ -196,35 +250,74 @@ def _robustness(ac: str, cfg: CompareConfig, out: Path) -> list[str]:
                               gamma=cfg.gamma)  # fmt: skip
 
 
+#: Layout markers of the Markdown (HTML comments there): a row of side-by-side blocks.
+_BLOCKS = {"<!--row-->": '<div class="row"><div>', "<!--next-->": "</div><div>", "<!--/row-->": "</div></div>"}
+_LINK = re.compile(r"\[([^\]]+)\]\(#([^)]+)\)")
+
+
+def _inline(text: str) -> str:
+    """Escaped text with ``**bold**`` and ``[text](#anchor)`` links."""
+    t = html.escape(text)
+    t = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)
+    return _LINK.sub(r'<a href="#\2">\1</a>', t)
+
+
+def _cell(tag: str, text: str) -> str:
+    from fwctl.reports.compare_summary import VERDICT_COLOURS
+
+    colour = VERDICT_COLOURS.get(text.strip())
+    style = f' class="v" style="background:{colour}"' if colour else ""
+    return f"<{tag}{style}>{_inline(text)}</{tag}>"
+
+
 def _html(md: str) -> str:
-    """A small Markdown-to-HTML conversion (headings, tables, images, paragraphs) for the report."""
+    """A small Markdown-to-HTML conversion for the report: headings with ids, tables with verdict cells coloured,
+    links, lists, and the figures of a section as a gallery of thumbnails (click for the full size)."""
     body: list[str] = []
-    in_table = False
+    mode = ""  # "table", "list", "gallery" or ""
+
+    def close() -> None:
+        nonlocal mode
+        body.append({"table": "</table>", "list": "</ul>", "gallery": "</div>"}.get(mode, ""))
+        mode = ""
+
     for line in md.splitlines():
-        if line.startswith("|"):
+        if line in _BLOCKS:
+            close()
+            body.append(_BLOCKS[line])
+            continue
+        kind = ("table" if line.startswith("|") else "list" if line.startswith("- ") else
+                "gallery" if line.startswith("![") else "")  # fmt: skip
+        if kind != mode:
+            close()
+            if kind:
+                body.append({"table": "<table>", "list": "<ul>", "gallery": '<div class="gallery">'}[kind])
+                mode = kind
+        if kind == "table":
             cells = [c.strip() for c in line.strip("|").split("|")]
             if all(set(c) <= {"-"} for c in cells):
                 continue
-            if not in_table:
-                body.append("<table>")
-                in_table = True
             tag = "th" if body[-1] == "<table>" else "td"
-            body.append("<tr>" + "".join(f"<{tag}>{html.escape(c).replace('**', '')}</{tag}>" for c in cells) + "</tr>")
-            continue
-        if in_table:
-            body.append("</table>")
-            in_table = False
-        if line.startswith("#"):
-            level = len(line) - len(line.lstrip("#"))
-            body.append(f"<h{level}>{html.escape(line.lstrip('# '))}</h{level}>")
-        elif line.startswith("!["):
+            body.append("<tr>" + "".join(_cell(tag, c) for c in cells) + "</tr>")
+        elif kind == "list":
+            body.append(f"<li>{_inline(line[2:])}</li>")
+        elif kind == "gallery":
             alt, src = line[2:].split("](")
-            body.append(f'<img alt="{html.escape(alt)}" src="{html.escape(src.rstrip(")"))}" width="900">')
+            src = html.escape(src.rstrip(")"))
+            body.append(f'<a href="{src}"><img alt="{html.escape(alt)}" title="{html.escape(alt)}" src="{src}"></a>')
+        elif line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            text = line.lstrip("# ")
+            body.append(f'<h{level} id="{_hid(text)}">{html.escape(text)}</h{level}>')
         elif line.strip():
-            body.append(f"<p>{html.escape(line).replace('**', '')}</p>")
-    if in_table:
-        body.append("</table>")
-    style = "body{font-family:sans-serif;max-width:1400px;margin:auto}table{border-collapse:collapse;font-size:12px}" \
-            "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}"
-    return f"<!doctype html><html><head><meta charset='utf-8'><title>fwctl comparison</title><style>{style}" \
-           f"</style></head><body>{''.join(body)}</body></html>"
+            body.append(f"<p>{_inline(line)}</p>")
+    close()
+    style = ("body{font-family:sans-serif;max-width:1400px;margin:auto;padding:0 12px}"
+             "table{border-collapse:collapse;font-size:12px;margin:6px 0}"
+             "td,th{border:1px solid #ccc;padding:2px 6px;text-align:left}th{background:#eee}"
+             "td.v{text-align:center}"
+             ".gallery img{width:440px;margin:2px;border:1px solid #ddd}"
+             ".row{display:flex;gap:28px;align-items:flex-start}.row h3{margin-top:0}"
+             "h2{border-bottom:2px solid #888;margin-top:28px}a{color:#1a5fb4}")  # fmt: skip
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>fwctl comparison</title><style>{style}"
+            f"</style></head><body>{''.join(body)}</body></html>")

@@ -92,7 +92,8 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
     Returns
     -------
     (dict, Trajectory or None, str or None)
-        The run's record (names, ``start``, ``diverged``, ``reason``, ``metrics``, ``wall_time_s`` [s];
+        The run's record (names, ``start``, ``diverged``, ``reason``, ``verdict``, ``verdict_detail``,
+        ``metrics``, ``wall_time_s`` [s];
         ``error`` if the run raised, e.g. a controller design failure, which is recorded, not raised), its
         trajectory (None after an error) and the scenario's source file.
     """
@@ -106,10 +107,12 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
         rec["start"] = start_condition(sc)
         res = fly_scenario(sc, ctrl, est)
     except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
-        rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={})
+        rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={},
+                   verdict="error", verdict_detail=f"{type(exc).__name__}: {exc}")
     else:
         s = res.summary()
-        rec.update(diverged=s["diverged"], reason=s["reason"], metrics=s["metrics"])
+        rec.update(diverged=s["diverged"], reason=s["reason"], verdict=s["verdict"], verdict_detail=s["verdict_detail"],
+                   metrics=s["metrics"])
         traj, source = res.trajectory, res.scenario.source
     rec["wall_time_s"] = time.perf_counter() - t0
     return rec, traj, source
