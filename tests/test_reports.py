@@ -32,7 +32,13 @@ def test_comparison_report_subset(tmp_path):
     md = path.read_text()
     assert "### robustness (aerosonde)" in md and "| lqr | delta_e |" in md  # issue 13's section
     assert (tmp_path / "figures" / "robustness_aerosonde_pid_nyquist.png").exists()
-    assert "| pid | truth | none | no |" in md
+    assert "| pid | truth | none | settled |" in md  # every table has the verdict
+    assert md.index("## Summary") < md.index("## Metrics") < md.index("## aerosonde")  # the report opens with it
+    assert "### Ranking per criterion" in md and (tmp_path / "figures" / "aerosonde_radar.png").exists()
+    assert "Winner: " not in md  # no single made-up score
+    page = (tmp_path / "report.html").read_text()
+    assert 'id="aerosonde-altitude-step"' in page and 'href="#aerosonde-altitude-step"' in page  # section links
+    assert 'class="v" style="background:#b7e1b0">settled' in page  # verdict cells coloured
     assert (tmp_path / "figures" / "aerosonde_altitude-step_truth_none.png").exists()
     data = json.loads((tmp_path / "results.json").read_text())
     m = data["runs"][0]["metrics"]
@@ -81,7 +87,13 @@ def test_simulate_json_contract(capsys):
     assert rc == 0, err
     d = json.loads(out)
     assert {"scenario", "controller", "aircraft", "diverged", "reason", "metrics"} <= set(d)
+    assert {"verdict", "verdict_detail"} <= set(d)
+    assert d["verdict"] in ("settled", "not settled", "limit cycle", "saturated", "diverged")
     m = d["metrics"]
+    assert set(m["saturation"]) == {"delta_e", "delta_a", "delta_r", "delta_t", "total"}
+    assert all(set(v) == {"position", "rate"} and 0.0 <= v["position"] <= 1.0 for v in m["saturation"].values())
+    assert set(m["envelope"]) == {"phi_max_used", "alpha_max_used"} and m["envelope"]["alpha_max_used"] < 0.5  # rad
+    assert m["saturation_fraction"] == m["saturation"]["total"]["position"]
     for ch in ("altitude", "course", "airspeed"):
         assert set(m[ch]) == {"rise_time", "overshoot", "settling_time", "steady_state_error", "rms_error"}
     for k in ("control_effort", "saturation_fraction", "compute_time_median_s", "compute_time_p99_s"):

@@ -80,8 +80,11 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     path = write_report(records, cfg, args.out, time.perf_counter() - t0)
     from fwctl.reports.compare import start_lines
 
+    verdicts: dict[str, int] = {}
+    for r in records:
+        verdicts[r.get("verdict", "-")] = verdicts.get(r.get("verdict", "-"), 0) + 1
     return {"report": str(path), "results": str(path.parent / "results.json"), "runs": len(records),
-            "diverged": sum(r["diverged"] for r in records),
+            "diverged": sum(r["diverged"] for r in records), "verdicts": verdicts,
             "start": {ac: start_lines(records, ac) for ac in cfg.aircraft},
             "run_files": sum("run_file" in r for r in records)}  # fmt: skip
 
@@ -90,6 +93,8 @@ def table_compare(d: dict[str, Any]) -> str:
     """The files :func:`cmd_compare` wrote and the start condition of every aircraft and scenario."""
     lines = [f"wrote {d['report']} and {d['results']}: {d['runs']} runs, {d['diverged']} diverged or failed, "
              f"{d.get('run_files', 0)} runs saved under runs/"]  # fmt: skip
+    if d.get("verdicts"):
+        lines.append("  verdicts: " + ", ".join(f"{n} {k}" for k, n in d["verdicts"].items()))
     for ac, per in d.get("start", {}).items():
         for sc, line in per.items():
             lines.append(f"  {ac} {sc} start: {line}")
@@ -157,8 +162,10 @@ def table_montecarlo(d: dict[str, Any]) -> str:
                      f"{math.degrees(st['gamma']):g} deg ({st['source']})")  # fmt: skip
     for name, g in d["groups"].items():
         alt = g["metrics"].get("altitude_rms_error", {})
+        verdicts = ", ".join(f"{n} {k}" for k, n in g.get("verdicts", {}).items() if n)
         lines.append(f"  {name:10s} divergence rate {g['divergence_rate']:.3f}  altitude RMS mean "
-                     f"{alt.get('mean', float('nan')):.3g} m, p95 {alt.get('p95', float('nan')):.3g} m")  # fmt: skip
+                     f"{alt.get('mean', float('nan')):.3g} m, p95 {alt.get('p95', float('nan')):.3g} m; "
+                     f"verdicts: {verdicts or '-'}")  # fmt: skip
     return "\n".join(lines)
 
 

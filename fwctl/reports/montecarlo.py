@@ -27,7 +27,7 @@ from fwctl.sim.runner import start_condition
 from fwctl.sim.scenario import DEFAULT_SEED, NO_OVERRIDE, StartOverride, load_scenario
 
 __all__ = ["aero_fields", "perturbation", "perturbed_aircraft", "montecarlo_task", "run_montecarlo",
-           "write_montecarlo_report"]
+           "write_montecarlo_report", "add_verdict_counts"]
 
 
 def aero_fields(ac: Aircraft) -> tuple[str, ...]:
@@ -92,6 +92,7 @@ def montecarlo_task(
     from fwctl.design.registry import make_controller
     from fwctl.sim.harness import model_for, run
     from fwctl.sim.metrics import compute_metrics
+    from fwctl.sim.verdict import judge
 
     nominal = _nominal(aircraft)
     true_ac = perturbed_aircraft(nominal, spec.params)
@@ -110,12 +111,16 @@ def montecarlo_task(
             est, sens = make_estimator(nominal, sc)  # the filter believes the nominal aircraft
         tr = run(sc, ctrl, estimator=est, sensors=sens)
         m = compute_metrics(tr)
-        flat: dict[str, Any] = {"diverged": tr.diverged, "reason": tr.reason}
+        v = judge(tr)
+        flat: dict[str, Any] = {"diverged": tr.diverged, "reason": tr.reason, "verdict": v.verdict,
+                                "verdict_detail": v.detail}  # fmt: skip
         for ch in ("altitude", "course", "airspeed"):
             for k, v in m[ch].items():
                 flat[f"{ch}_{k}"] = v
         for k in ("control_effort", "saturation_fraction", "compute_time_median_s", "compute_time_p99_s"):
             flat[k] = m[k]
+        flat["saturation_rate_fraction"] = m["saturation"]["total"]["rate"]
+        flat.update(m["envelope"])
         if save_dir is not None:
             from fwctl.sim.runs import save_run, slug
 
@@ -155,11 +160,28 @@ def run_montecarlo(
                              wind=wind, estimator=estimator, start=start, save_dir=save_dir)  # fmt: skip
     cs = run_campaign(specs, task, out_dir, scheduler=scheduler, n_workers=n_workers, progress=progress, retries=0)
     summary = summarize(load_results(out_dir))
+    add_verdict_counts(summary, load_results(out_dir))
     summary["campaign"] = {"aircraft": aircraft, "scenario": scenario, "controllers": list(controllers),
                            "runs": runs, "seed": seed, "spread": spread, "wind": wind, "estimator": estimator,
                            "scheduler": cs.scheduler, "n_run_now": cs.n_run, "n_skipped": cs.n_skipped,
                            "duration_s": cs.duration_s, "start": start_condition(sc0)}  # fmt: skip
     write_montecarlo_report(out_dir, summary)
+    return summary
+
+
+def add_verdict_counts(summary: dict[str, Any], results: list[dict[str, Any]]) -> dict[str, Any]:
+    """Add ``verdicts`` (``{verdict: count}``, every verdict of :data:`fwctl.sim.verdict.VERDICTS`) to each group."""
+    from fwctl.sim.verdict import VERDICTS
+
+    for name, g in summary["groups"].items():
+        counts = dict.fromkeys(VERDICTS, 0)
+        for r in results:
+            row = r["result"]["controllers"].get(name) if r.get("status") == "ok" else None
+            if row is not None:
+                v = row.get("verdict") or ("diverged" if row.get("diverged") else None)
+                if v in counts:
+                    counts[v] += 1
+        g["verdicts"] = counts
     return summary
 
 
@@ -173,6 +195,8 @@ def write_montecarlo_report(out_dir: str | Path, summary: dict[str, Any]) -> Pat
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from fwctl.sim.verdict import VERDICTS
+
     out = Path(out_dir)
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     results = [r for r in load_results(out) if r["status"] == "ok"]
@@ -182,6 +206,10 @@ def write_montecarlo_report(out_dir: str | Path, summary: dict[str, Any]) -> Pat
           f"perturbs every aerodynamic derivative and the mass by up to +-{100 * c['spread']:.0f} % and draws its "
           f"own gust seed (turbulence: {c['wind'] or 'scenario default'}, estimator {c['estimator']}); "
           f"scheduler {c['scheduler']}.", "",
+          "Verdicts of the runs (counts):", "",
+          "| controller | runs | " + " | ".join(VERDICTS) + " |", "|" + "|".join(["---"] * (2 + len(VERDICTS))) + "|",
+          *(f"| {name} | {g['n_runs']} | " + " | ".join(str(g.get("verdicts", {}).get(v, "-")) for v in VERDICTS)
+            + " |" for name, g in summary["groups"].items()), "",
           "| controller | runs | divergence rate | metric | mean | p95 | std |",
           "|---|---|---|---|---|---|---|"]  # fmt: skip
     for name, g in summary["groups"].items():
