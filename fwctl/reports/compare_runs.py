@@ -41,7 +41,8 @@ __all__ = ["Case", "Settings", "fly_case", "fly_comparison", "plot_group", "rend
 Case = tuple[str, str, str, str, str]
 
 #: Record and metric fields that are wall-clock measurements (they differ between any two runs).
-TIMING_FIELDS = ("wall_time_s", "compute_time_median_s", "compute_time_p99_s")
+TIMING_FIELDS = ("wall_time_s", "compute_time_median_s", "compute_time_p99_s", "estimator_compute_time_median_s",
+                 "estimator_compute_time_p99_s")
 
 
 @dataclass(frozen=True)
