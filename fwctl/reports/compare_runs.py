@@ -41,7 +41,8 @@ __all__ = ["Case", "Settings", "fly_case", "fly_comparison", "plot_group", "rend
 Case = tuple[str, str, str, str, str]
 
 #: Record and metric fields that are wall-clock measurements (they differ between any two runs).
-TIMING_FIELDS = ("wall_time_s", "compute_time_median_s", "compute_time_p99_s")
+TIMING_FIELDS = ("wall_time_s", "compute_time_median_s", "compute_time_p99_s", "estimator_compute_time_median_s",
+                 "estimator_compute_time_p99_s")
 
 
 @dataclass(frozen=True)
@@ -58,6 +59,8 @@ class Settings:
         Flight time [s]; default each scenario's.
     save_runs : bool
         Save every run's time series under ``out_dir/runs`` (written by the client).
+    compute_delay : bool
+        One controller sample of computation delay in every run (:func:`fwctl.sim.harness.run`).
     """
 
     seed: int = DEFAULT_SEED
@@ -66,6 +69,7 @@ class Settings:
     gamma: float | None = None
     duration: float | None = None
     save_runs: bool = True
+    compute_delay: bool = False
 
 
 @functools.lru_cache(maxsize=8)
@@ -92,7 +96,8 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
     Returns
     -------
     (dict, Trajectory or None, str or None)
-        The run's record (names, ``start``, ``diverged``, ``reason``, ``metrics``, ``wall_time_s`` [s];
+        The run's record (names, ``start``, ``diverged``, ``reason``, ``verdict``, ``verdict_detail``,
+        ``metrics``, ``wall_time_s`` [s];
         ``error`` if the run raised, e.g. a controller design failure, which is recorded, not raised), its
         trajectory (None after an error) and the scenario's source file.
     """
@@ -104,12 +109,14 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
     try:
         sc = _scenario(ac_name, sc_name, wind, settings)
         rec["start"] = start_condition(sc)
-        res = fly_scenario(sc, ctrl, est)
+        res = fly_scenario(sc, ctrl, est, compute_delay=settings.compute_delay)
     except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
-        rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={})
+        rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={},
+                   verdict="error", verdict_detail=f"{type(exc).__name__}: {exc}")
     else:
         s = res.summary()
-        rec.update(diverged=s["diverged"], reason=s["reason"], metrics=s["metrics"])
+        rec.update(diverged=s["diverged"], reason=s["reason"], verdict=s["verdict"], verdict_detail=s["verdict_detail"],
+                   metrics=s["metrics"], compute_delay=s["compute_delay"])
         traj, source = res.trajectory, res.scenario.source
     rec["wall_time_s"] = time.perf_counter() - t0
     return rec, traj, source
