@@ -33,7 +33,7 @@ def bench_gym(quick: bool = False, controller: str = "gym-pid") -> dict[str, Any
     dict
         ``controller``, ``scenarios``, ``steps`` (all episodes), ``compile_s``, ``pass_s`` (every pass),
         ``median_s``, ``per_step_us``, ``plant_per_step_us`` (baseline), ``ratio_vs_plant``,
-        ``target_s`` and ``within_target``.
+        ``success_pct`` (all channels, the issue asks 100 for gym-pid), ``target_s`` and ``within_target``.
     """
     ac = load_aircraft("x8")
     sc = load_test_set()
@@ -41,11 +41,12 @@ def bench_gym(quick: bool = False, controller: str = "gym-pid") -> dict[str, Any
     model = actuated_model(ac, GymProtocol().n_sub)
     fn = model.step_fn
     compile_s = time.perf_counter() - t0
-    passes, steps = [], 0
+    passes, steps, success = [], 0, float("nan")
     for _ in range(1 if quick else 3):
         res = run_benchmark(controller, sc, ac)
         passes.append(res.wall_time)
         steps = sum(ep.steps for ep in res.episodes)
+        success = res.row["success_pct"]["all"]
     buf, ev = fn.buffer()
     x, xa, cmd, w, dt = sc[0].x0.copy(), np.zeros(7), np.array([0.0, 0.0, 0.0, 0.5]), np.zeros(6), np.array([0.01])
     outs = [np.zeros(12), np.zeros(7), np.zeros(4), np.zeros(16)]
@@ -62,12 +63,14 @@ def bench_gym(quick: bool = False, controller: str = "gym-pid") -> dict[str, Any
     per_step = med / steps * 1e6
     return {"controller": controller, "scenarios": len(sc), "steps": steps, "compile_s": compile_s,
             "pass_s": passes, "median_s": med, "per_step_us": per_step, "plant_per_step_us": plant_us,
-            "ratio_vs_plant": per_step / plant_us, "target_s": TARGET_S, "within_target": med < TARGET_S}  # fmt: skip
+            "ratio_vs_plant": per_step / plant_us, "success_pct": success, "target_s": TARGET_S,
+            "within_target": med < TARGET_S}  # fmt: skip
 
 
 def format_gym_bench(d: dict[str, Any]) -> str:
     """One line of :func:`bench_gym`'s result."""
-    return (f"fixed-wing-gym ({d['controller']}, {d['scenarios']} scenarios, {d['steps']} steps): median "
+    return (f"fixed-wing-gym ({d['controller']}, {d['scenarios']} scenarios, {d['success_pct']:.0f} % success, "
+            f"{d['steps']} steps): median "
             f"{d['median_s']:.2f} s (target < {d['target_s']:.0f} s), {d['per_step_us']:.1f} us a step = "
             f"{d['ratio_vs_plant']:.2f}x the plant step alone ({d['plant_per_step_us']:.1f} us); "
             f"plant compilation {d['compile_s']:.1f} s")  # fmt: skip
