@@ -214,3 +214,19 @@ def test_plant_step_agrees_with_tight_solve_ivp(x8, gym_pid_episode):
     assert worst[[X.PHI, X.THETA, X.PSI]].max() < 1e-4
     assert worst[[X.U, X.V, X.W]].max() < 2e-3
     assert worst[12:15].max() < 1e-4
+
+
+def test_x8_flies_a_standard_scenario_through_the_harness(x8):
+    """The closed-loop harness's plant carries the actuator states: the same step as ActuatedModel's."""
+    from fwctl.sim.runner import fly
+
+    res = fly(x8, "pid", "altitude-step", duration=15.0)
+    tr = res.trajectory
+    assert not tr.diverged
+    assert abs(-tr.x[-1, X.PD] - (res.scenario.reference.base[0] + 20.0)) < 1.0  # the +20 m step, within 1 m
+    model = actuated_model(x8)
+    x, xa = tr.x[0].copy(), model.initial_state(tr.u_trim)
+    for k in range(200):
+        x, xa, u = model.step(x, xa, tr.u_cmd[k], 0.01)
+        np.testing.assert_allclose(x, tr.x[k + 1], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(u, tr.u[k], rtol=1e-12, atol=1e-12)  # u[k]: the positions at the end of step k

@@ -52,6 +52,7 @@ __all__ = [
     "LinearPlant",
     "air_data_rows",
     "load_seed001_plant",
+    "without_dead_rudder",
     "ActuatorLimits",
     "BrysonWeights",
     "ErrorLimits",
@@ -243,15 +244,34 @@ def ignorable_states(lin: LinearSystemLike) -> tuple[int, ...]:
 
 
 def subsystem(lin: LinearSystemLike, model: str) -> Subsystem:
-    """The ``"lon"``, ``"lat"`` or ``"full"`` selection (full = all non-ignorable states, all inputs)."""
+    """The ``"lon"``, ``"lat"`` or ``"full"`` selection (full = all non-ignorable states, all inputs).
+
+    Without a rudder (its column of B is zero, e.g. a flying wing) the rudder is dropped from the inputs and
+    the sideslip from the tracked outputs (:func:`without_dead_rudder`).
+    """
     if model == "lon":
-        return LON
-    if model == "lat":
-        return LAT
-    if model == "full":
+        sub = LON
+    elif model == "lat":
+        sub = LAT
+    elif model == "full":
         ign = ignorable_states(lin)
-        return Subsystem("full", tuple(i for i in range(NX) if i not in ign), tuple(range(NU)), TRACKED)
-    raise ValueError(f"unknown model {model!r}; choose 'lon', 'lat' or 'full'")
+        sub = Subsystem("full", tuple(i for i in range(NX) if i not in ign), tuple(range(NU)), TRACKED)
+    else:
+        raise ValueError(f"unknown model {model!r}; choose 'lon', 'lat' or 'full'")
+    return without_dead_rudder(lin, sub)
+
+
+def without_dead_rudder(lin: LinearSystemLike, sub: Subsystem) -> Subsystem:
+    """``sub`` without the rudder input and the sideslip output when the rudder has no effect (zero B column).
+
+    An aircraft without rudder (a flying wing such as the X8) cannot hold a sideslip at will; designing
+    for it would make the steady-state target map singular.
+    """
+    r = int(Ctrl.RUDDER)
+    if r not in sub.inputs or np.any(np.asarray(lin.B, dtype=float)[:, r]):
+        return sub
+    return Subsystem(sub.name, sub.states, tuple(i for i in sub.inputs if i != r),
+                     tuple(t for t in sub.tracked if t != "sideslip"))  # fmt: skip
 
 
 def c2d_zoh(A: FloatArray, B: FloatArray, dt: float) -> tuple[FloatArray, FloatArray]:

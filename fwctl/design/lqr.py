@@ -61,6 +61,7 @@ from fwctl.design.linear_common import (
     ignorable_states,
     state_deviation,
     tracking_errors,
+    without_dead_rudder,
 )
 from fwctl.design.linear_settings import ActuatorLimits
 from fwctl.model.frames import wrap_pi
@@ -293,7 +294,7 @@ def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights |
         subs = (full_bank_subsystem(lin),)
     else:
         raise ValueError(f"unknown structure {structure!r}; choose 'split' or 'full'")
-    blocks = tuple(augment(lin, dt, s, weights) for s in subs)
+    blocks = tuple(augment(lin, dt, without_dead_rudder(lin, s), weights) for s in subs)
     course = course_loop(blocks[-1], x0, envelope.phi_max, course_separation)
     return LQRGains(blocks=blocks, x0=x0.copy(), u0=u0.copy(), limits=envelope.actuators, dt=float(dt),
                     course=course, envelope=envelope, error_limits=error_limits or ErrorLimits())

@@ -246,15 +246,9 @@ class ActuatedModel:
         return ca.Function("f_act", [x, xa, c, w], [rhs], ["x", "xa", "c", "w"], ["xdot"])
 
     @cached_property
-    def step_fn(self) -> ca.Function:
-        """CasADi ``(x, xa, cmd (Ctrl layout), w, dt) -> (x_next, xa_next, u_eff_next, y_next)``.
-
-        ``y_next`` is the observation (Obs layout, (16,)) of ``x_next`` in the wind ``w``. One RK4 sub-step
-        is generated once and called ``n_sub`` times from the step, which is compiled (JIT, when a C compiler
-        is available); compiling the unrolled step instead takes ~3x longer for the same run time.
-        """
+    def _pieces(self) -> tuple[ca.Function, ca.Function]:
+        """(one RK4 sub-step ``(z, c, w, h) -> z_next`` of z = (x, xa), the mixing ``cmd -> c``), uncompiled."""
         ac = self.aircraft
-        jit = jit_options() if jit_available() else {}
         z, c, w, h = ca.SX.sym("z", NX + NA), ca.SX.sym("c", NU), ca.SX.sym("w", NW), ca.SX.sym("h")
 
         def fz(zz: ca.SX) -> ca.SX:
@@ -267,17 +261,46 @@ class ActuatedModel:
         sub = ca.Function("act_substep", [z, c, w, h], [z + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
         cmd = ca.SX.sym("cmd", NU)
         mix = ca.Function("act_mix", [cmd], [ca.vertcat(*mix_commands(ac, cmd, CASADI))])
-        xn, xan = z[:NX], _clip_states(ac, z[NX:])
-        u_eff = ca.vertcat(*effective_inputs(ac, [xan[0], xan[1], xan[2], xan[3]], CASADI))
-        yf = outputs(ac, xn, w, CASADI)
-        y = ca.vertcat(yf[:NX], yf[16], yf[12], yf[13], yf[15])  # Obs layout
-        post = ca.Function("act_post", [z, w], [xn, xan, u_eff, y])
+        return sub, mix
+
+    def step_expr(self, x: ca.MX, xa: ca.MX, cmd: ca.MX, w: ca.MX, dt: ca.MX) -> tuple[ca.MX, ca.MX, ca.MX]:
+        """Symbolic plant step (MX): (x_next (12), xa_next (7, clipped), effective inputs u (4) of xa_next).
+
+        The command (Ctrl layout) is mixed and held over the step, the wind ``w`` (6) is held, and the step
+        ``dt`` [s] is split into ``n_sub`` RK4 sub-steps.
+        """
+        sub, mix = self._pieces
+        z, c = ca.vertcat(x, xa), mix(cmd)
+        for _ in range(self.n_sub):
+            z = sub(z, c, w, dt / self.n_sub)
+        xs, xas = ca.SX.sym("x", NX), ca.SX.sym("xa", NA)
+        xac = _clip_states(self.aircraft, xas)
+        ue = ca.vertcat(*effective_inputs(self.aircraft, [xac[0], xac[1], xac[2], xac[3]], CASADI))
+        post = ca.Function("act_clip", [xs, xas], [xs, xac, ue])
+        return tuple(post(z[:NX], z[NX:]))  # type: ignore[return-value]
+
+    @cached_property
+    def step_fn(self) -> ca.Function:
+        """CasADi ``(x, xa, cmd (Ctrl layout), w, dt) -> (x_next, xa_next, u_eff_next, y_next)``.
+
+        ``y_next`` is the observation (Obs layout, (16,)) of ``x_next`` in the wind ``w``. The RK4 sub-step
+        is generated once and called ``n_sub`` times from the step, which is compiled (JIT, when a C
+        compiler is available); compiling the unrolled step instead takes ~3x longer for the same run time.
+        """
+        ac = self.aircraft
         X0, XA, CMD = ca.MX.sym("x", NX), ca.MX.sym("xa", NA), ca.MX.sym("cmd", NU)
         W, DT = ca.MX.sym("w", NW), ca.MX.sym("dt")
-        zz, cc = ca.vertcat(X0, XA), mix(CMD)
-        for _ in range(self.n_sub):
-            zz = sub(zz, cc, W, DT / self.n_sub)
-        return ca.Function("actuated_step", [X0, XA, CMD, W, DT], list(post(zz, W)), jit)
+        xn, xan, ue = self.step_expr(X0, XA, CMD, W, DT)
+        xs, ws = ca.SX.sym("x", NX), ca.SX.sym("w", NW)
+        yf = outputs(ac, xs, ws, CASADI)
+        obs = ca.Function("act_obs", [xs, ws], [ca.vertcat(yf[:NX], yf[16], yf[12], yf[13], yf[15])])  # Obs layout
+        jit = jit_options() if jit_available() else {}
+        return ca.Function("actuated_step", [X0, XA, CMD, W, DT], [xn, xan, ue, obs(xn, W)], jit)
+
+    def initial_state(self, u0: NDArray) -> NDArray[np.float64]:
+        """Actuator state (Act layout) at rest at the inputs ``u0`` (Ctrl layout): mixed, clipped, rates 0."""
+        s = mix_commands(self.aircraft, np.asarray(u0, dtype=float))
+        return np.array([float(s[0]), float(s[1]), float(s[2]), float(s[3]), 0.0, 0.0, 0.0])
 
     def xdot(self, x: NDArray, xa: NDArray, cmd: NDArray, w: NDArray | None = None) -> NDArray[np.float64]:
         """Numeric augmented derivative for a command in the Ctrl layout, shape (19,)."""

@@ -7,6 +7,10 @@ step with the new positions, and returns the next observation (states, airspeed,
 state derivative (for the accelerometers) and an envelope flag (non-finite state, ground, low airspeed,
 alpha, bank, pitch beyond the thresholds given as parameters). It is evaluated through CasADi's buffer
 interface on two alternating record vectors (:data:`REC`), so a step costs one call and no allocation.
+An aircraft whose actuators have states of their own (``[actuators] surface_model = "second_order"``, the
+X8: elevons, second-order servos) carries them in the record (``REC.XA``) and is stepped by
+:meth:`fwctl.model.actuators.ActuatedModel.step_expr` (mixing, 10 RK4 sub-steps of airframe and actuators);
+its step is JIT-compiled per process instead of cached on disk.
 The step is compiled to a C library cached on disk by content (:func:`fwctl.estimation.compile.compile_functions`,
 as the EKF), so a new process (a Dask worker, the CLI) loads it instead of compiling it; without a C compiler
 CasADi's JIT or, failing that, its interpreter evaluates the same function.
@@ -23,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.estimation.compile import CompileError, compile_functions
+from fwctl.model.actuators import NA, ActuatedModel, effective_inputs, has_actuator_states
 from fwctl.model.dynamics import Model, jit_available, jit_options, outputs, rk4_expr
 from fwctl.model.frames import CASADI
 from fwctl.model.params import Aircraft
@@ -36,7 +41,8 @@ class REC:
 
     Row k holds ``x_k``, ``y_k`` (Obs layout), ``xdot_k = f(x_k, u_{k-1}, w_k)``, the envelope flag of
     ``y_k``, the actuator positions ``u_{k-1}`` held over the step that ended at k, and the command
-    ``u_cmd_{k-1}`` that moved them.
+    ``u_cmd_{k-1}`` that moved them, and the actuator states (:class:`~fwctl.model.actuators.Act` layout) of
+    an aircraft that has them (zero otherwise).
     """
 
     X = slice(0, NX)
@@ -45,9 +51,11 @@ class REC:
     FLAG = 2 * NX + NOBS
     U = slice(2 * NX + NOBS + 1, 2 * NX + NOBS + 1 + NU)
     U_CMD = slice(2 * NX + NOBS + 1 + NU, 2 * NX + NOBS + 1 + 2 * NU)
+    XA = slice(2 * NX + NOBS + 1 + 2 * NU, 2 * NX + NOBS + 1 + 2 * NU + NA)
 
 
-NREC = 2 * NX + NOBS + 1 + 2 * NU  #: length of a record vector
+_NREC_BASE = 2 * NX + NOBS + 1 + 2 * NU  #: the part of a record the plant without actuator states reads
+NREC = _NREC_BASE + NA  #: length of a record vector
 _NP = 3 * NU + 2 + 1 + 5  #: parameters: dt, lag factor, rate steps, limits, NaN probe, envelope
 
 
@@ -83,15 +91,11 @@ class Actuators:
         Raises
         ------
         ValueError
-            For an aircraft whose ``[actuators]`` have states of their own (second-order elevons, the X8):
-            this plant has no actuator states; :class:`fwctl.model.actuators.ActuatedModel` integrates them
-            (``fwctl gym``).
+            A lag for an aircraft whose actuators have states of their own (their dynamics are the file's).
         """
-        act = ac.actuators
-        if act is not None and (act.surface_model != "rate_limited" or act.mixing != "direct"):
-            raise ValueError(f"{ac.name}: its actuators ({act.mixing} mixing, {act.surface_model} surfaces) have "
-                             "states this plant does not integrate; fly it with `fwctl gym` "
-                             "(fwctl.model.actuators.ActuatedModel)")  # fmt: skip
+        if has_actuator_states(ac) and lag > 0:
+            raise ValueError(f"{ac.name}: its actuator dynamics come from its [actuators] section; "
+                             f"a first-order lag ({lag} s) cannot be added")  # fmt: skip
         lim = ac.limits
         return cls(tuple(lim.u_min.tolist()), tuple(lim.u_max.tolist()), tuple(lim.rate_max.tolist()), lag)
 
@@ -175,7 +179,7 @@ def _plant_function(model: Model) -> ca.Function:
     cache = model._fn_cache
     key = ("plant_record", 0)
     if key not in cache:
-        rec, cmd = ca.SX.sym("rec", NREC), ca.SX.sym("u_cmd", NU)
+        rec, cmd = ca.SX.sym("rec", _NREC_BASE), ca.SX.sym("u_cmd", NU)
         ww, p = ca.SX.sym("ww", 2 * NW), ca.SX.sym("p", _NP)
         dt, lag, dmax, lo, hi, env = _split_params(p)
         x, w, w1 = rec[REC.X], ww[:NW], ww[NW:]
@@ -190,6 +194,25 @@ def _plant_function(model: Model) -> ca.Function:
             if jit_available():
                 fn = ca.Function("plant_step", [rec, cmd, ww, p], [out], jit_options())
         cache[key] = fn
+    return cache[key]
+
+
+def _actuated_plant_function(model: Model) -> ca.Function:
+    """The record step of an aircraft with actuator states (JIT-compiled once per model and process)."""
+    cache = model._fn_cache
+    key = ("plant_record_actuated", 0)
+    if key not in cache:
+        am = ActuatedModel(model.aircraft, opts=model.opts)
+        rec, cmd = ca.MX.sym("rec", NREC), ca.MX.sym("u_cmd", NU)
+        ww, p = ca.MX.sym("ww", 2 * NW), ca.MX.sym("p", _NP)
+        xn, xan, u = am.step_expr(rec[REC.X], rec[REC.XA], cmd, ww[:NW], p[0])
+        xs, us, ws, ps = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("w", NW), ca.SX.sym("p", _NP)
+        y = _obs_expr(model, xs, ws)
+        post = ca.Function("plant_post", [xs, us, ws, ps],
+                           [ca.vertcat(y, model.f(xs, us, ws), _envelope_expr(y, _split_params(ps)[5]))])  # fmt: skip
+        out = ca.vertcat(xn, post(xn, u, ww[NW:], p), u, cmd, xan)
+        cache[key] = ca.Function("plant_step_actuated", [rec, cmd, ww, p], [out],
+                                 jit_options() if jit_available() else {})  # fmt: skip
     return cache[key]
 
 
@@ -242,18 +265,21 @@ class Plant:
                             *actuators.u_max, 0.0, env.min_altitude, env.min_airspeed, env.max_alpha,
                             env.max_bank, env.max_pitch])  # fmt: skip
         self.envelope = env
-        self._fn = _plant_function(model)
+        self._actuated = has_actuator_states(model.aircraft)
+        self._fn = _actuated_plant_function(model) if self._actuated else _plant_function(model)
+        self._am = ActuatedModel(model.aircraft, opts=model.opts) if self._actuated else None
+        n = NREC if self._actuated else _NREC_BASE
         self._recs = (np.zeros(NREC), np.zeros(NREC))
         self.u_cmd = np.zeros(NU)  #: command buffer read by the next step
         self.ww = np.zeros(2 * NW)  #: wind over the next step and at its end
         self._evals = []
         for src, dst in ((0, 1), (1, 0)):
             buf, ev = self._fn.buffer()
-            buf.set_arg(0, memoryview(self._recs[src]))
+            buf.set_arg(0, memoryview(self._recs[src][:n]))
             buf.set_arg(1, memoryview(self.u_cmd))
             buf.set_arg(2, memoryview(self.ww))
             buf.set_arg(3, memoryview(self._p))
-            buf.set_res(0, memoryview(self._recs[dst]))
+            buf.set_res(0, memoryview(self._recs[dst][:n]))
             self._evals.append((buf, ev))
         self._views = tuple({name: r[getattr(REC, name)] for name in ("X", "Y", "XDOT", "U", "U_CMD")} | {"rec": r}
                             for r in self._recs)  # fmt: skip
@@ -292,11 +318,16 @@ class Plant:
 
     # -- stepping ------------------------------------------------------------------------------------
     def reset(self, x0: NDArray[np.float64], u0: NDArray[np.float64], w0: NDArray[np.float64]) -> None:
-        """Start at state x0 with actuators at u0 (clipped to the limits) in wind w0."""
+        """Start at state x0 with actuators at rest at u0 (clipped to the limits) in wind w0."""
         self._cur = 0
         r = self._recs[0]
         r[REC.X] = x0
-        r[REC.U] = np.clip(u0, self.act.u_min, self.act.u_max)
+        if self._am is not None:  # the physical actuators (e.g. elevons) at rest at u0
+            r[REC.XA] = self._am.initial_state(u0)
+            r[REC.U] = np.array(effective_inputs(self.model.aircraft, r[REC.XA][:4]), dtype=float)
+        else:
+            r[REC.XA] = 0.0
+            r[REC.U] = np.clip(u0, self.act.u_min, self.act.u_max)
         r[REC.U_CMD] = r[REC.U]
         r[REC.Y] = observation(self.model, r[REC.X], w0)
         r[REC.XDOT] = self.model.xdot(r[REC.X], r[REC.U], w0)
@@ -312,7 +343,15 @@ class Plant:
         self._cur ^= 1
 
     def actuate(self, u_cmd: NDArray[np.float64]) -> None:
-        """Move the actuators one step toward a command (lag, rate limit, position limit) without integrating."""
+        """Move the actuators one step toward a command (lag, rate limit, position limit) without integrating.
+
+        Raises
+        ------
+        ValueError
+            For an aircraft with actuator states (they move with the airframe, in :meth:`advance` only).
+        """
+        if self._actuated:
+            raise ValueError(f"{self.model.aircraft.name}: its actuator states move with the airframe; use advance()")
         u = self.u
         u[:] = np.asarray(_actuator_function(self.model)(u, np.asarray(u_cmd, dtype=float), self._p)).ravel()
 
