@@ -29,7 +29,7 @@ def _add_compare(sub: Any) -> None:
     p.add_argument("--scenarios", default=None,
                    help="comma-separated scenario names or scenario file paths (default: the five standard ones)")
     p.add_argument("--estimators", default="truth,ekf", help="comma-separated: truth, ekf")
-    p.add_argument("--turbulence", "--wind", dest="turbulence", default="none,light",
+    p.add_argument("--turbulence", "--wind", dest="turbulence", default="none,light", metavar="LEVELS",
                    help="comma-separated turbulence levels for the steps")  # fmt: skip
     start_flags(p)
     p.add_argument("--no-save-runs", action="store_true", help="do not save every run's time series under DIR/runs")

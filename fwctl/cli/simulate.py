@@ -25,7 +25,7 @@ def start_flags(p: Any) -> None:
 
 def turbulence_flag(p: Any, helptext: str) -> None:
     """``--turbulence`` (``--wind`` kept as its alias) on one destination, ``wind``."""
-    p.add_argument("--turbulence", "--wind", dest="wind", default=None, help=helptext)
+    p.add_argument("--turbulence", "--wind", dest="wind", default=None, metavar="LEVEL", help=helptext)
 
 
 def start_override(args: argparse.Namespace) -> Any:
