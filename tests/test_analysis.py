@@ -289,9 +289,9 @@ def test_requirements_are_the_fixed_ones_and_judged_by_value(analyses, name):
         assert f"gain_margin_db {a}" in names and f"phase_margin_deg {a}" in names
     for r in an.requirements:
         if r.name.startswith("gain_margin_db"):
-            assert r.passed == (abs(r.value) >= 6.0)
+            assert r.passed == (an.stable and abs(r.value) >= 6.0)
         elif r.name.startswith("phase_margin_deg"):
-            assert r.passed == (r.value >= 45.0)
+            assert r.passed == (an.stable and abs(r.value) >= 45.0)
         elif r.name == "Ms":
             assert r.passed == (r.value <= 2.0) and r.value == an.Ms
     doc = json.loads(json.dumps(an.as_dict()))

@@ -48,8 +48,18 @@ def test_analyze_defaults_to_cruise_and_prints_failures(capsys):
     assert "kp_theta (pitch)" in out
 
 
+def test_analyze_breaks_the_loop_where_asked(capsys):
+    code, out, err = _run(capsys, "analyze", "--aircraft", "aerosonde", "--controller", "mpc", "--break-at",
+                          "theta, delta_t", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert [lp["break_point"] for lp in d["loops"]] == ["theta", "delta_t"]
+    assert [r["name"] for r in d["requirements"]][:2] == ["gain_margin_db delta_t", "phase_margin_deg delta_t"]
+
+
 @pytest.mark.parametrize(("argv", "msg"), [
     (("--controller", "nmpc"), "fwctl analyze: unknown controller 'nmpc'; valid: pid, lqr, mpc"),
+    (("--controller", "lqr", "--break-at", "elevator"), "fwctl: ValueError: cannot break the lqr loop at ['elevator']"),
     (("--controller", "lqr", "--va", "-3"), "fwctl:"),
 ])
 def test_analyze_errors_are_one_line(capsys, argv, msg):

@@ -27,7 +27,7 @@ def test_zero_spread_reproduces_the_nominal_margins(aerosonde):
     c = r["controllers"]["lqr"]
     assert [x["run_id"] for x in c["runs"]] == ["run000000", "run000001"]
     for row in c["runs"]:
-        for k in ("Ms", "simultaneous_alpha", "min_phase_margin_deg", "min_delay_margin_s"):
+        for k in ("Ms", "simultaneous_alpha", "min_abs_phase_margin_deg", "min_delay_margin_s"):
             assert row[k] == pytest.approx(c["nominal"][k], rel=1e-7), k
     assert c["stable_fraction"] == 1.0
 

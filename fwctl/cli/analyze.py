@@ -25,6 +25,9 @@ def _add_analyze(sub: Any) -> None:
     p.add_argument("--gamma", type=float, default=0.0, metavar="DEG", help="flight-path angle [deg] (default 0)")
     p.add_argument("--radius", type=float, default=None, metavar="M",
                    help="turn radius [m]; > 0 right-hand, < 0 left-hand; omitted: wings level")  # fmt: skip
+    p.add_argument("--break-at", default=None, metavar="SIGNALS",
+                   help="comma-separated break points (default: the actuator inputs and the cascade commands); any "
+                        "actuator input, measured output (theta, q, va, chi, ...) or cascade command (phi_c, theta_c)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--plot", default=None, metavar="DIR", help="write Bode, Nyquist, S/T and pole-map figures here")
 
@@ -47,7 +50,8 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
     tp = trim(model, va, gamma=math.radians(args.gamma), R=R, altitude=alt)
     lin = linearize(model, tp)
     ctrl = make_controller(args.controller, ac, tp, model=model, lin=lin)
-    an = analyze(ac, lin, ctrl, name=args.controller)
+    loops = tuple(x.strip() for x in args.break_at.split(",") if x.strip()) if args.break_at else None
+    an = analyze(ac, lin, ctrl, name=args.controller, loops=loops)
     out = an.as_dict()
     if args.plot:
         from fwctl.plot_analysis import plot_analysis
@@ -79,7 +83,7 @@ def table_analyze(d: dict[str, Any]) -> str:
     lines.append(f"  simultaneous disk margin at the actuator inputs: alpha {_f(s['alpha'], '.3f')} "
                  f"(+-{_f(s['gain_db'], '.2f')} dB, +-{_f(s['phase_deg'], '.1f')} deg); Ms {d['Ms']:.2f}, "
                  f"Mt {d['Mt']:.2f}")  # fmt: skip
-    lines.append("  requirements (MIL-F-9490D 6 dB / 45 deg at each actuator input, Ms <= 2):")
+    lines.append("  requirements (MIL-F-9490D |GM| >= 6 dB, |PM| >= 45 deg at each actuator input; Ms <= 2):")
     for r in d["requirements"]:
         lines.append(f"    {'pass' if r['pass'] else 'FAIL'}  {r['name']:26s} {_f(r['value'], '9.3f')}  (limit "
                      f"{r['limit']:g})")  # fmt: skip

@@ -44,8 +44,8 @@ __all__ = ["ANALYZABLE", "DesignPoint", "design_point", "jsonable", "margin_row"
 
 #: Controllers with a linear model.
 ANALYZABLE: tuple[str, ...] = ("pid", "lqr", "mpc")
-_METRICS = ("simultaneous_gain_db", "simultaneous_phase_deg", "Ms", "min_abs_gain_margin_db", "min_phase_margin_deg",
-            "min_delay_margin_s")  # fmt: skip
+_METRICS = ("simultaneous_gain_db", "simultaneous_phase_deg", "Ms", "min_abs_gain_margin_db",
+            "min_abs_phase_margin_deg", "min_delay_margin_s")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -103,7 +103,8 @@ def margin_row(an: Analysis) -> dict[str, Any]:
     -------
     dict
         ``stable``, ``Ms``, ``simultaneous_alpha`` / ``_gain_db`` / ``_phase_deg``, ``min_abs_gain_margin_db``
-        (smallest |GM| over the actuator inputs), ``min_phase_margin_deg``, ``min_delay_margin_s``,
+        (smallest |GM| over the actuator inputs), ``min_abs_phase_margin_deg`` (smallest |PM|),
+        ``min_delay_margin_s``,
         ``meets_requirements`` and ``loops`` (per input: ``gain_margin_db``, ``phase_margin_deg``,
         ``delay_margin_s``, ``disk_alpha``). Unbounded margins are ``inf``.
     """
@@ -112,7 +113,7 @@ def margin_row(an: Analysis) -> dict[str, Any]:
         "stable": an.stable, "Ms": an.Ms, "simultaneous_alpha": an.simultaneous.alpha,
         "simultaneous_gain_db": an.simultaneous.gain_db, "simultaneous_phase_deg": an.simultaneous.phase_deg,
         "min_abs_gain_margin_db": min(abs(lr.margins.gain_margin_db) for lr in acts),
-        "min_phase_margin_deg": min(lr.margins.phase_margin_deg for lr in acts),
+        "min_abs_phase_margin_deg": min(abs(lr.margins.phase_margin_deg) for lr in acts),
         "min_delay_margin_s": min(lr.margins.delay_margin_s for lr in acts),
         "meets_requirements": not an.failed(),
         "loops": {lr.break_point: {"gain_margin_db": lr.margins.gain_margin_db,
@@ -249,7 +250,7 @@ def plot_robustness(result: dict[str, Any], path: str | Path) -> Path:
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
     panels = (("simultaneous_gain_db", "simultaneous disk gain margin [dB]", None),
               ("Ms", "Ms (input sensitivity peak) [-]", 2.0),
-              ("min_phase_margin_deg", "smallest phase margin over the inputs [deg]", 45.0))  # fmt: skip
+              ("min_abs_phase_margin_deg", "smallest |phase margin| over the inputs [deg]", 45.0))  # fmt: skip
     for ax, (key, label, limit) in zip(axes, panels, strict=True):
         vals = {c: [x[key] for x in r["runs"] if "error" not in x and math.isfinite(x[key])]
                 for c, r in result["controllers"].items()}  # fmt: skip

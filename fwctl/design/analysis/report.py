@@ -95,7 +95,10 @@ class Requirement:
     limit : float
         The requirement's bound.
     passed : bool
-        Whether it holds (gain margins in magnitude: a lower gain margin of -8 dB meets 6 dB).
+        Whether it holds. Margins count in magnitude and only for a stable closed loop: a lower gain margin of
+        -8 dB meets 6 dB, and a phase margin of -55 deg (the gain crossover 55 deg past -1 on the lead side, which a
+        stable loop shows when the loop opened there is unstable) meets 45 deg: the phase may change by 55 deg
+        either way before the loop goes unstable.
     """
 
     name: str
@@ -108,10 +111,10 @@ class Requirement:
         return {"name": self.name, "value": _num(self.value), "limit": self.limit, "pass": self.passed}
 
 
-def _requirement(name: str, key: str, value: float) -> Requirement:
+def _requirement(name: str, key: str, value: float, stable: bool = True) -> Requirement:
     limit, sense = REQUIREMENTS[key]
-    if sense == ">=":
-        ok = abs(value) >= limit if key == "gain_margin_db" else value >= limit
+    if sense == ">=":  # margins: in magnitude (distance to -1 either way), and only for a stable closed loop
+        ok = stable and abs(value) >= limit
     elif sense == "<=":
         ok = value <= limit
     else:
@@ -253,9 +256,10 @@ def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = Non
     reqs = []
     for lr in results:
         if lr.break_point in ACTUATORS:
-            reqs.append(_requirement(f"gain_margin_db {lr.break_point}", "gain_margin_db", lr.margins.gain_margin_db))
+            reqs.append(_requirement(f"gain_margin_db {lr.break_point}", "gain_margin_db", lr.margins.gain_margin_db,
+                                     stable))  # fmt: skip
             reqs.append(_requirement(f"phase_margin_deg {lr.break_point}", "phase_margin_deg",
-                                     lr.margins.phase_margin_deg))  # fmt: skip
+                                     lr.margins.phase_margin_deg, stable))  # fmt: skip
     reqs.append(_requirement("Ms", "Ms", Ms))
     reqs.append(_requirement("closed_loop_max_real", "closed_loop_max_real", max_real))
     return Analysis(aircraft=ac.name, controller=name or lm.controller, condition=_condition(lin.trim), dt=lm.dt,
