@@ -114,6 +114,15 @@ def test_x8_inertia_needs_the_explicit_option(x8):
     raw["aero"]["Cm_q_length"] = "wingspan"
     with pytest.raises(AircraftFileError, match="Cm_q_length"):
         aircraft_from_dict(raw)
+    raw["aero"]["Cm_q_length"] = "span"
+    for key, bad, msg in (("mixing", "canard", "actuators.mixing"), ("rudder", "no", "true or false"),
+                          ("zeta", 0.0, "actuators.zeta"), ("surface_max", -1.0, "actuators.surface_max")):
+        good = raw["actuators"][key]
+        raw["actuators"][key] = bad
+        with pytest.raises(AircraftFileError, match=msg):
+            aircraft_from_dict(raw)
+        raw["actuators"][key] = good
+    assert aircraft_from_dict(raw).actuators == x8.actuators
     assert dataclasses.replace(x8).actuators.rudder is False
 
 

@@ -33,9 +33,10 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.model.actuator_spec import ActuatorSpec
 from fwctl.model.dynamics import Model, Options, derivatives, jit_available, jit_options, outputs
 from fwctl.model.frames import CASADI, NUMPY
-from fwctl.model.params import ActuatorSpec, Aircraft
+from fwctl.model.params import Aircraft
 from fwctl.model.state import NU, NW, NX
 
 __all__ = [

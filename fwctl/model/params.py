@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from fwctl.model.actuator_spec import ActuatorSpec, validate_actuators
 from fwctl.model.atmosphere import STANDARD_ATMOSPHERE
 from fwctl.model.errors import AircraftFileError
 from fwctl.model.sensor_params import SensorParams
@@ -29,8 +30,6 @@ PROPULSION_TYPES = ("motor_prop", "kmotor", "kmotor_vd", "thrust_linear", "thrus
 INERTIA_CHECKS = ("rigid_body", "positive_definite")
 CM_Q_LENGTHS = ("chord", "span")
 FORCE_AXES = ("stability", "pyfly")
-MIXINGS = ("direct", "elevon")
-SURFACE_MODELS = ("rate_limited", "second_order")
 ATMOSPHERE_MODELS = ("constant", "isa")
 FQ_CLASSES = ("I", "II", "III", "IV")
 FQ_CATEGORIES = ("A", "B", "C")
@@ -291,46 +290,6 @@ class Limits:
 
 
 @dataclass(frozen=True, slots=True)
-class ActuatorSpec:
-    """Actuator layout and dynamics of the optional ``[actuators]`` section.
-
-    Without the section an aircraft has the default actuators: one surface per Ctrl channel, moved by
-    the plant with its rate and position limits (``Limits``).
-
-    Attributes
-    ----------
-    mixing : str
-        ``"direct"`` (one surface per channel) or ``"elevon"``: two elevons, right = delta_e - delta_a and
-        left = delta_e + delta_a, from which the effective elevator (right + left) / 2 and aileron
-        (left - right) / 2 follow.
-    rudder : bool
-        Whether the aircraft has a rudder; without one the rudder input is held at 0 (and trim frees the
-        sideslip instead).
-    surface_model : str
-        ``"rate_limited"`` (the plant's rate and position limits) or ``"second_order"``:
-        ``ddot(delta) = omega0^2 (delta_c - delta) - 2 zeta omega0 dot(delta)`` with the rate limit
-        ``Limits.surface_rate_max`` [rad/s] and the position limits ``surface_min`` .. ``surface_max``.
-    omega0 : float
-        Natural frequency of the second-order surface actuator [rad/s].
-    zeta : float
-        Its damping ratio [-].
-    surface_min, surface_max : float
-        Position limits of each (elevon) surface [rad].
-    throttle_tau : float
-        Time constant of the first-order throttle lag [s] (0: none).
-    """
-
-    mixing: str = "direct"
-    rudder: bool = True
-    surface_model: str = "rate_limited"
-    omega0: float = 0.0
-    zeta: float = 0.0
-    surface_min: float = 0.0
-    surface_max: float = 0.0
-    throttle_tau: float = 0.0
-
-
-@dataclass(frozen=True, slots=True)
 class CruiseCondition:
     """The aircraft's stated cruise condition: where its standard scenarios start and its trims default to.
 
@@ -579,7 +538,7 @@ def validate(ac: Aircraft) -> None:
     if not h_lo <= cr.altitude <= h_hi:
         raise bad("cruise.altitude", f"must be within the atmosphere range [{h_lo:g}, {h_hi:g}] m, got {cr.altitude:g}")
     if ac.actuators is not None:
-        _validate_actuators(ac.actuators, bad)
+        validate_actuators(ac.actuators, bad)
     if ac.vertical_tail is not None:
         vt = ac.vertical_tail
         for k in ("S_vt", "l_vt", "eta_vt", "q_ratio"):
@@ -587,21 +546,6 @@ def validate(ac: Aircraft) -> None:
                 raise bad(f"vertical_tail.{k}", f"must be > 0, got {getattr(vt, k)}")
         if vt.CY_beta_vt >= 0:
             raise bad("vertical_tail.CY_beta_vt", f"must be < 0, got {vt.CY_beta_vt}")
-
-
-def _validate_actuators(act: ActuatorSpec, bad: Any) -> None:
-    if act.mixing not in MIXINGS:
-        raise bad("actuators.mixing", f"{act.mixing!r} is not one of {MIXINGS}")
-    if act.surface_model not in SURFACE_MODELS:
-        raise bad("actuators.surface_model", f"{act.surface_model!r} is not one of {SURFACE_MODELS}")
-    if act.throttle_tau < 0:
-        raise bad("actuators.throttle_tau", f"must be >= 0 s, got {act.throttle_tau}")
-    if act.surface_model == "second_order":
-        for k in ("omega0", "zeta"):
-            if getattr(act, k) <= 0:
-                raise bad(f"actuators.{k}", f"must be > 0 for a second-order actuator, got {getattr(act, k)}")
-        if act.surface_min >= act.surface_max:
-            raise bad("actuators.surface_max", f"inverted limits: min {act.surface_min} >= max {act.surface_max}")
 
 
 BUILTIN = ("aerosonde", "cessna172", "x8")
