@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from fwctl.reports.robustness import jsonable, linear_vs_nonlinear, perturbed_margins, robustness_table
@@ -49,13 +50,19 @@ def test_perturbed_set_summary(aerosonde):
 
 def test_linear_prediction_matches_the_nonlinear_flight_for_a_small_step(aerosonde, tmp_path):
     """A 1 m altitude step stays inside the LQR's error clip and the aircraft's linear range: the linear closed loop
-    predicts the nonlinear 6-DOF flight to within 3 % of the step (the 20 m standard step does not: the clip acts)."""
+    predicts the nonlinear 6-DOF flight to within 0.5 % of the step (measured 0.11 %; the 20 m standard step does
+    not: the clip acts). With one sample of computation delay in the harness, the delayed linear loop predicts the
+    delayed flight as well, and the delay itself moves the flight by more than that (measured 0.55 %)."""
     f = tmp_path / "small.toml"
     f.write_text(SMALL_STEP)
     r = linear_vs_nonlinear(aerosonde, "lqr", str(f))
     alt = r["channels"]["altitude"]
     assert alt["step"] == 1.0
-    assert alt["max_difference"] < 0.03 * alt["step"]
+    assert alt["max_difference"] < 0.005 * alt["step"]
     assert r["channels"]["airspeed"]["max_difference"] < 0.01
+    rd = linear_vs_nonlinear(aerosonde, "lqr", str(f), compute_delay=True)
+    alt_d = rd["channels"]["altitude"]
+    assert alt_d["max_difference"] < 0.002
+    assert np.abs(alt_d["nonlinear"] - alt["nonlinear"]).max() > 2 * alt_d["max_difference"]
     with pytest.raises(ValueError, match="no linear model for controller 'mpc-cvxpy'"):
         linear_vs_nonlinear(aerosonde, "mpc-cvxpy")

@@ -28,6 +28,8 @@ def _add_analyze(sub: Any) -> None:
     p.add_argument("--break-at", default=None, metavar="SIGNALS",
                    help="comma-separated break points (default: the actuator inputs and the cascade commands); any "
                         "actuator input, measured output (theta, q, va, chi, ...) or cascade command (phi_c, theta_c)")
+    p.add_argument("--compute-delay", action="store_true",
+                   help="one controller sample of computation delay at the actuators (as fwctl compare flies)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--plot", default=None, metavar="DIR", help="write Bode, Nyquist, S/T and pole-map figures here")
 
@@ -51,7 +53,7 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
     lin = linearize(model, tp)
     ctrl = make_controller(args.controller, ac, tp, model=model, lin=lin)
     loops = tuple(x.strip() for x in args.break_at.split(",") if x.strip()) if args.break_at else None
-    an = analyze(ac, lin, ctrl, name=args.controller, loops=loops)
+    an = analyze(ac, lin, ctrl, name=args.controller, loops=loops, compute_delay=args.compute_delay)
     out = an.as_dict()
     if args.plot:
         from fwctl.plot_analysis import plot_analysis
@@ -68,7 +70,8 @@ def table_analyze(d: dict[str, Any]) -> str:
     """Readable table of :func:`cmd_analyze`'s result."""
     c = d["condition"]
     lines = [f"{d['aircraft']} / {d['controller']} at Va {c['Va']:g} m/s, h {c['altitude']:g} m, gamma "
-             f"{math.degrees(c['gamma']):g} deg (sampled at {d['dt']:g} s): closed loop "
+             f"{math.degrees(c['gamma']):g} deg (sampled at {d['dt']:g} s"
+             f"{', one sample of computation delay' if d.get('compute_delay') else ''}): closed loop "
              f"{'stable' if d['stable'] else 'UNSTABLE'}",
              f"  {'broken at':9s} {'GM[dB]':>7s} {'PM[deg]':>7s} {'DM[s]':>7s} {'wc[r/s]':>7s} {'disk a':>6s} "
              f"{'dGM[dB]':>7s} {'dPM[deg]':>8s} {'Ms':>5s}"]  # fmt: skip

@@ -275,7 +275,7 @@ def _robustness(ac: str, cfg: CompareConfig, out: Path) -> list[str]:
     from fwctl.reports.robustness import robustness_section
 
     return robustness_section(ac, cfg.controllers, out, runs=cfg.robustness_runs, va=cfg.va, altitude=cfg.altitude,
-                              gamma=cfg.gamma)  # fmt: skip
+                              gamma=cfg.gamma, compute_delay=cfg.compute_delay)  # fmt: skip
 
 
 #: Layout markers of the Markdown (HTML comments there): a row of side-by-side blocks.

@@ -135,7 +135,7 @@ def _stats(nominal: float, vals: list[float], worst_is_max: bool) -> dict[str, f
 
 def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANALYZABLE, runs: int = 20, *,
                       seed: int = 0, spread: float = 0.10, va: float | None = None, altitude: float | None = None,
-                      gamma: float | None = None) -> dict[str, Any]:
+                      gamma: float | None = None, compute_delay: bool = False) -> dict[str, Any]:
     """Margins of the nominal designs on each perturbed aircraft of a Monte-Carlo draw.
 
     Parameters
@@ -152,6 +152,8 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
         Relative perturbation half-width [-] of every aerodynamic derivative and the mass.
     va, altitude, gamma : float, optional
         Design condition [m/s, m, rad]; default the aircraft's cruise condition, level.
+    compute_delay : bool
+        Analyse with one controller sample of computation delay (as the comparison flies).
 
     Returns
     -------
@@ -164,7 +166,8 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
     dp = design_point(ac, va, altitude, gamma)
     names = [c for c in controllers if c in ANALYZABLE]
     designs = {c: make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin) for c in names}
-    nominal = {c: margin_row(analyze(ac, dp.lin, designs[c], labels=False, name=c)) for c in names}
+    nominal = {c: margin_row(analyze(ac, dp.lin, designs[c], labels=False, name=c, compute_delay=compute_delay))
+               for c in names}  # fmt: skip
     fields = aero_fields(ac)
     specs = draw_specs(runs, seed, perturbation(spread, fields))
     rows: dict[str, list[dict[str, Any]]] = {c: [] for c in names}
@@ -179,11 +182,12 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
             continue
         lin = linearize(m, tp)
         for c in names:
-            rows[c].append({"run_id": spec.run_id, **margin_row(analyze(true_ac, lin, designs[c], labels=False,
-                                                                        name=c))})  # fmt: skip
+            an = analyze(true_ac, lin, designs[c], labels=False, name=c, compute_delay=compute_delay)
+            rows[c].append({"run_id": spec.run_id, **margin_row(an)})
     out: dict[str, Any] = {"aircraft": ac.name, "condition": {"Va": dp.trim.Va, "altitude": dp.trim.altitude,
                                                               "gamma": dp.trim.gamma},
-                           "runs": runs, "seed": seed, "spread": spread, "perturbed": list(fields) + ["mass"],
+                           "runs": runs, "seed": seed, "spread": spread, "compute_delay": compute_delay,
+                           "perturbed": list(fields) + ["mass"],
                            "controllers": {}}  # fmt: skip
     for c in names:
         ok = [r for r in rows[c] if "error" not in r]
@@ -280,7 +284,7 @@ _CHANNELS = {"altitude": ("h", Ref.ALTITUDE), "course": ("chi", Ref.COURSE), "ai
 
 
 def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude-step", *,
-                        duration: float | None = None) -> dict[str, Any]:
+                        duration: float | None = None, compute_delay: bool = False) -> dict[str, Any]:
     """The linear closed loop's prediction of a scenario beside the nonlinear flight of the same design.
 
     Parameters
@@ -293,6 +297,8 @@ def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude
         Standard scenario name or scenario file (calm air is flown: the linear loop has no turbulence input).
     duration : float, optional
         Override of the scenario's duration [s].
+    compute_delay : bool
+        Fly and analyse with one controller sample of computation delay.
 
     Returns
     -------
@@ -313,13 +319,13 @@ def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude
     if controller not in ANALYZABLE:
         raise ValueError(f"no linear model for controller {controller!r}; valid: {', '.join(ANALYZABLE)}")
     sc = load_scenario(scenario, ac, wind="none", duration=duration)
-    res = fly_scenario(sc, controller)
+    res = fly_scenario(sc, controller, compute_delay=compute_delay)
     tr = res.trajectory
     tp = sc.trim
     model = Model(ac)
     lin = linearize(model, tp)
     ctrl = make_controller(controller, ac, tp, model=model, lin=lin)
-    cl = loop_model(ctrl, lin).closed()
+    cl = loop_model(ctrl, lin, compute_delay=compute_delay).closed()
     k = int(round(ctrl.dt / sc.dt))
     t = tr.t[::k]
     R = sc.reference.sample(t)
@@ -394,7 +400,7 @@ def plot_linear_vs_nonlinear(result: dict[str, Any], path: str | Path) -> Path:
 # -- the comparison report's section ----------------------------------------------------------------------------
 def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str | Path, *, runs: int = 20,
                        seed: int = 0, va: float | None = None, altitude: float | None = None,
-                       gamma: float | None = None) -> list[str]:
+                       gamma: float | None = None, compute_delay: bool = False) -> list[str]:
     """Markdown lines of the comparison report's robustness section for one aircraft (figures written).
 
     Parameters
@@ -411,6 +417,8 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
         Their draw's seed.
     va, altitude, gamma : float, optional
         Design condition [m/s, m, rad] (the runs' start condition).
+    compute_delay : bool
+        Analyse with one controller sample of computation delay (as the comparison's runs fly).
     """
     from fwctl.plot_analysis import plot_bode, plot_nyquist
     from fwctl.sim.runs import slug
@@ -421,14 +429,15 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
     names = [c for c in controllers if c in ANALYZABLE]
     md = [f"### robustness ({ac.name})", "",
           f"Linear analysis at the design trim (Va {dp.trim.Va:g} m/s, h {dp.trim.altitude:g} m), each loop broken at "
-          "an actuator input with the others closed (`fwctl analyze`); requirements 6 dB / 45 deg per input "
-          "(MIL-F-9490D) and Ms <= 2.", "",
+          "an actuator input with the others closed (`fwctl analyze`"
+          f"{' --compute-delay: one controller sample of computation delay, as the runs fly' if compute_delay else ''}"
+          "); requirements |GM| >= 6 dB, |PM| >= 45 deg per input (MIL-F-9490D) and Ms <= 2.", "",
           "| controller | input | GM [dB] | PM [deg] | delay margin [s] | crossover [rad/s] | disk GM [dB] | "
           "disk PM [deg] |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     analyses = {}
     for c in names:
         ctrl = make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin)
-        an = analyses[c] = analyze(ac, dp.lin, ctrl, name=c)
+        an = analyses[c] = analyze(ac, dp.lin, ctrl, name=c, compute_delay=compute_delay)
         for lr in an.loops:
             m = lr.margins
             md.append(f"| {c} | {lr.break_point} | {_g(m.gain_margin_db)} | {_g(m.phase_margin_deg)} | "
@@ -453,7 +462,7 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
     md.append("")
     if runs > 0 and names:
         res = perturbed_margins(ac, names, runs, seed=seed, va=dp.trim.Va, altitude=dp.trim.altitude,
-                                gamma=dp.trim.gamma)  # fmt: skip
+                                gamma=dp.trim.gamma, compute_delay=compute_delay)  # fmt: skip
         (out / f"robustness_{slug(aircraft)}.json").write_text(json.dumps(jsonable(res), indent=1))
         fig = f"figures/robustness_{slug(aircraft)}_perturbed.png"
         plot_robustness(res, out / fig)

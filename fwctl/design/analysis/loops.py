@@ -674,7 +674,8 @@ class LoopModel:
         raise ValueError(f"no block produces {sig!r}")
 
 
-def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | None = None) -> LoopModel:
+def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | None = None, *,
+               compute_delay: bool = False) -> LoopModel:
     """The linear loop of a runtime controller around a linearization.
 
     Parameters
@@ -685,6 +686,9 @@ def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | N
         Linearization of the aircraft flown (it may differ from the one the design was made on: robustness).
     delays : mapping of str to float, optional
         Transport delays [s] at actuator inputs (see :func:`plant_system`).
+    compute_delay : bool
+        One controller sample of computation delay at every actuator input, as the harness's ``compute_delay``
+        flies it (each command acts from the next sample on; added to ``delays``).
 
     Raises
     ------
@@ -694,6 +698,8 @@ def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | N
     if not isinstance(ctrl, PIDController | LQRController | MPCController):
         raise TypeError(f"no linear model for a {type(ctrl).__name__}; analysable: PIDController, LQRController, "
                         "MPCController")
+    if compute_delay:
+        delays = {a: float((delays or {}).get(a, 0.0)) + ctrl.dt for a in ACTUATORS}
     plant = plant_system(lin, ctrl.dt, delays)
     x_op = np.asarray(lin.x0, dtype=float)
     filt = getattr(ctrl, "airspeed_filter", None)

@@ -154,6 +154,8 @@ class Analysis:
         The linear loop (to break it elsewhere or simulate it).
     stable : bool
         Nominal closed-loop stability.
+    compute_delay : bool
+        Whether the loop has one controller sample of computation delay at the actuator inputs.
     """
 
     aircraft: str
@@ -172,6 +174,7 @@ class Analysis:
     sigma_T: NDArray[np.float64] = field(repr=False)
     model: LoopModel = field(repr=False)
     stable: bool = True
+    compute_delay: bool = False
 
     def loop(self, break_point: str) -> LoopResult:
         """The result at one break point."""
@@ -189,7 +192,7 @@ class Analysis:
         return {"aircraft": self.aircraft, "controller": self.controller, "condition": self.condition,
                 "dt": self.dt, "loops": [lr.as_dict() for lr in self.loops],
                 "simultaneous_disk_margin": {k: _num(v) for k, v in self.simultaneous.as_dict().items()},
-                "Ms": self.Ms, "Mt": self.Mt, "stable": self.stable,
+                "Ms": self.Ms, "Mt": self.Mt, "stable": self.stable, "compute_delay": self.compute_delay,
                 "closed_loop_poles": [p.as_dict() for p in self.poles],
                 "requirements": [r.as_dict() for r in self.requirements],
                 "gains": [g.as_dict() for g in self.gains]}  # fmt: skip
@@ -201,7 +204,7 @@ def _condition(tp: Any) -> dict[str, Any]:
 
 
 def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = None, n_freq: int = 400,
-            labels: bool = True, name: str | None = None) -> Analysis:
+            labels: bool = True, name: str | None = None, compute_delay: bool = False) -> Analysis:
     """Margins, sensitivities, poles and gains of a design flying the aircraft linearized as ``lin``.
 
     Parameters
@@ -221,13 +224,16 @@ def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = Non
         Compute the labelled poles and gain tables (off for fast robustness sweeps).
     name : str, optional
         Controller name in the result (default: the loop model's).
+    compute_delay : bool
+        Analyse the loop with one controller sample of computation delay at every actuator input (as the
+        harness flies with ``compute_delay``, the comparison report's default).
 
     Returns
     -------
     Analysis
     """
     law = mpc_affine_law(ctrl.mpc) if isinstance(ctrl, MPCController) else None
-    lm = loop_model(ctrl, lin)
+    lm = loop_model(ctrl, lin, compute_delay=compute_delay)
     w = frequency_grid(lm.dt, n=n_freq)
     cl = lm.closed()
     stable = bool(np.max(np.abs(np.linalg.eigvals(cl.A))) < 1.0)
@@ -265,4 +271,4 @@ def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = Non
     return Analysis(aircraft=ac.name, controller=name or lm.controller, condition=_condition(lin.trim), dt=lm.dt,
                     loops=tuple(results), simultaneous=sim, Ms=Ms, Mt=Mt, poles=tuple(poles),
                     requirements=tuple(reqs), gains=tuple(tables), omega=w, sigma_S=sS, sigma_T=sT, model=lm,
-                    stable=stable)  # fmt: skip
+                    stable=stable, compute_delay=compute_delay)  # fmt: skip
