@@ -243,6 +243,15 @@ def test_cli_gym_errors(tmp_path, capsys):
     assert "--allow-pickle" in err and len(err.strip().splitlines()) == 1
 
 
+def test_report_section_writes_table_and_figure(tmp_path):
+    from fwctl.reports.gym import gym_section
+
+    lines = gym_section(tmp_path, ("gym-pid", "pid"), scenarios=load_test_set()[:2])
+    assert lines[0].startswith("## External benchmark") and any(ln.startswith("| pid | 100") for ln in lines)
+    assert len(json.loads((tmp_path / "gym.json").read_text())) == 2
+    assert (tmp_path / "figures" / "gym.png").stat().st_size > 10_000
+
+
 def test_report_table_lists_every_controller(x8):
     from fwctl.gym.benchmark import run_benchmark
     from fwctl.reports.gym import gym_table

@@ -221,17 +221,16 @@ class _Plant:
         self.xa[:] = self.xan
 
 
-_MODELS: dict[tuple[int, int], tuple[Aircraft, ActuatedModel]] = {}
+_MODELS: dict[tuple[Aircraft, int], ActuatedModel] = {}
 
 
 def actuated_model(ac: Aircraft, n_sub: int = 10) -> ActuatedModel:
-    """A compiled :class:`ActuatedModel` per aircraft and sub-step count, reused across episodes."""
-    key = (id(ac), n_sub)
-    hit = _MODELS.get(key)
-    if hit is None or hit[0] is not ac:
-        hit = (ac, ActuatedModel(ac, n_sub=n_sub))
-        _MODELS[key] = hit
-    return hit[1]
+    """A compiled :class:`ActuatedModel` per aircraft (by value: equal parameter sets share it) and sub-step
+    count, reused across episodes and benchmark runs."""
+    key = (ac, n_sub)
+    if key not in _MODELS:
+        _MODELS[key] = ActuatedModel(ac, n_sub=n_sub)
+    return _MODELS[key]
 
 
 def run_episode(ac: Aircraft, scenario: AttitudeScenario, controller: AttitudeController,

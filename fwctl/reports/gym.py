@@ -21,6 +21,7 @@ import numpy as np  # noqa: E402
 
 from fwctl.gym.benchmark import GymResult, run_benchmark  # noqa: E402
 from fwctl.gym.controllers import GYM_CONTROLLERS  # noqa: E402
+from fwctl.gym.testset import AttitudeScenario  # noqa: E402
 
 __all__ = ["gym_section", "gym_table", "plot_gym"]
 
@@ -87,8 +88,9 @@ def plot_gym(results: Sequence[GymResult], path: str | Path) -> Path:
     return path
 
 
-def gym_section(out_dir: str | Path, controllers: Sequence[str] = GYM_CONTROLLERS) -> list[str]:
-    """Fly every controller through the shipped test set; write ``gym.json`` and ``figures/gym.png``.
+def gym_section(out_dir: str | Path, controllers: Sequence[str] = GYM_CONTROLLERS,
+                scenarios: Sequence[AttitudeScenario] | None = None) -> list[str]:  # fmt: skip
+    """Fly every controller through the test set; write ``gym.json`` and ``figures/gym.png``.
 
     Parameters
     ----------
@@ -96,6 +98,8 @@ def gym_section(out_dir: str | Path, controllers: Sequence[str] = GYM_CONTROLLER
         Report directory.
     controllers : sequence of str
         Names of :data:`~fwctl.gym.controllers.GYM_CONTROLLERS`.
+    scenarios : sequence of AttitudeScenario, optional
+        Default: the shipped 100 (:func:`fwctl.gym.testset.load_test_set`).
 
     Returns
     -------
@@ -104,14 +108,15 @@ def gym_section(out_dir: str | Path, controllers: Sequence[str] = GYM_CONTROLLER
     """
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
-    results = [run_benchmark(c) for c in controllers]
+    sc = list(scenarios) if scenarios is not None else None
+    results = [run_benchmark(c, sc) for c in controllers]
     docs = [r.summary() for r in results]
     (out / "gym.json").write_text(json.dumps(docs, indent=1))
     plot_gym(results, out / "figures" / "gym.png")
     return [
         "## External benchmark: fixed-wing-gym attitude control (Skywalker X8)",
         "",
-        f"The {docs[0]['scenarios']} no-turbulence scenarios of fixed-wing-gym (Bohn et al., ICUAS 2019) from "
+        f"{docs[0]['scenarios']} no-turbulence scenarios of fixed-wing-gym (Bohn et al., ICUAS 2019) from "
         "random attitudes, rates and airspeeds to roll / pitch / airspeed targets, on the X8 model of PyFly, with "
         "the benchmark's timing, termination (100 steps in band, 15 s time-out) and metrics. `gym-pid` is the "
         "benchmark's own PID; `pid`, `lqr` and `mpc` are fwctl's, designed on the X8 trimmed at 22 m/s. Means over "
