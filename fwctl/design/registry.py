@@ -100,14 +100,20 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
     model : {"full", "lon", "lat"}
         Prediction model.
     """
-    from fwctl.design.linear_common import BrysonWeights
+    from fwctl.design.linear_common import BrysonWeights, ErrorLimits
     from fwctl.design.mpc import MPCSettings
 
-    return MPCSettings.from_envelope(envelope(ac), BrysonWeights.for_airspeed(lin.trim.Va), model=model, N=N, dt=dt)
+    env = envelope(ac)
+    # the course-error clip is half the bank limit, so that a large course step asks for about the full bank:
+    # Aerosonde (45 deg) 22.5 deg: peak bank 40.7 deg in the course step, settling 9.4 s, overshoot 2.9 %
+    # (with the former 15 deg: 26.9 deg, 11.9 s, 2.2 %); Cessna (30 deg) 15 deg as before (it reached 30.0 deg)
+    return MPCSettings.from_envelope(env, BrysonWeights.for_airspeed(lin.trim.Va), model=model, N=N, dt=dt,
+                                     error_limits=ErrorLimits(course=env.phi_max / 2.0))
 
 
 def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
-    """The NMPC's settings: the weights, limits, soft envelope and error clip of :func:`mpc_settings`.
+    """The NMPC's settings: the weights, limits and soft envelope of :func:`mpc_settings` (the bank bound without
+    the linear MPC's back-off; the NMPC keeps its own course-error clip, 15 deg).
 
     Parameters
     ----------
@@ -125,8 +131,7 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
 
     ms = mpc_settings(ac, lin, dt, N, "full")
     soft = SoftConstraints.from_envelope(envelope(ac), phi_backoff=0.0)  # the nonlinear prediction needs no back-off
-    return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft,
-                        error_limits=ms.error_limits, osqp=ms.osqp)  # fmt: skip
+    return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=ms.osqp)  # fmt: skip
 
 
 def make_controller(
