@@ -34,7 +34,6 @@ Controllers pickle by their design inputs and rebuild (from the cache) when unpi
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time
 from dataclasses import dataclass
@@ -50,8 +49,18 @@ from fwctl.design.linear_common import checked_step_inputs, conditional_integrat
 from fwctl.design.lqr import saturate
 from fwctl.design.mpc import PlanFallback
 from fwctl.design.mpc_qp import MPCPlan
-from fwctl.design.nmpc_problem import NP, NP_AFF, NMPCProblem, NMPCSettings, stage_param, wind_from_observation
-from fwctl.model.compile import CompileError, compile_functions, compiler
+from fwctl.design.nmpc_problem import (
+    _CACHE,
+    NP,
+    NP_AFF,
+    NMPCProblem,
+    NMPCSettings,
+    prep_function,
+    problem_key,
+    stage_param,
+    wind_from_observation,
+)
+from fwctl.model.compile import compiler
 from fwctl.model.dynamics import Model
 from fwctl.model.frames import wrap_pi
 from fwctl.model.state import Obs, X
@@ -63,49 +72,6 @@ FloatArray = NDArray[np.float64]
 _INF = 1e30
 _SOLVED, _SOLVED_INACCURATE = 1, 2
 _PA = slice(NP - NP_AFF, NP)
-_CACHE: dict[str, Any] = {}
-
-
-def problem_key(model: Model, lin: Any, tp: TrimPoint, settings: Any) -> str:
-    """Content hash of what compiled functions depend on (aircraft, trim, linearization, settings)."""
-    h = hashlib.sha256()
-    h.update(repr(model.aircraft).encode())
-    h.update(repr(model.opts).encode())
-    h.update(repr(settings).encode())
-    for a in (tp.x, tp.u, lin.A, lin.B, lin.C, lin.D):
-        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
-    return h.hexdigest()
-
-
-def _stage_functions(prob: NMPCProblem, jit: bool) -> tuple[ca.Function, ca.Function]:
-    """The stage and terminal linearization functions, compiled to C.
-
-    Compiled once per stage definition (aircraft, trim, dt, weights: not the horizon) into a shared
-    library cached on disk by content (:func:`fwctl.model.compile.compile_functions`, the cache of the
-    plant and the EKF), so a second process (a Dask worker, a test session) loads it in milliseconds;
-    without a C compiler the CasADi virtual machine evaluates them (about 5x slower).
-    """
-    st = prob.settings
-    key = "stage:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights)) + str(jit)
-    if key not in _CACHE:
-        fns = [prob.stage_lin, prob.term_lin]
-        if jit:
-            try:
-                fns = compile_functions(fns, what="the NMPC's stage linearization")
-            except CompileError:
-                fns = [prob.stage_lin, prob.term_lin]
-        _CACHE[key] = tuple(fns)
-    return _CACHE[key]
-
-
-def _prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
-    """``(Z (nz, N+1), U (nu, N), p (NP)) -> stage outputs (mapped) + terminal outputs`` (one call)."""
-    stage, term = _stage_functions(prob, jit)
-    N = prob.N
-    Z, U, P = ca.MX.sym("Z", prob.nz, N + 1), ca.MX.sym("U", prob.nu, N), ca.MX.sym("p", NP)
-    st = stage.map(N)(Z[:, :N], U, ca.repmat(P, 1, N))
-    te = term(Z[:, N], P)
-    return ca.Function("nmpc_prep", [Z, U, P], list(st) + list(te))
 
 
 def _assemble(rows: list[NDArray], cols: list[NDArray], shape: tuple[int, int]) -> tuple[sp.csc_matrix, NDArray]:
@@ -554,7 +520,7 @@ class NMPCController:
         hit = _CACHE.get(key + str(jit))
         if hit is None:
             prob = NMPCProblem(self.model, self.lin, self.tp, self.settings)
-            hit = _CACHE[key + str(jit)] = (prob, _prep_function(prob, jit))
+            hit = _CACHE[key + str(jit)] = (prob, prep_function(prob, jit))
         return RTISolver(*hit)
 
     def __getstate__(self) -> dict[str, Any]:

@@ -20,8 +20,8 @@ from numpy.typing import NDArray
 
 from fwctl.design.mpc import PlanFallback
 from fwctl.design.mpc_qp import MPCPlan
-from fwctl.design.nmpc import _CACHE, NMPCController, problem_key
-from fwctl.design.nmpc_problem import NP, NMPCProblem
+from fwctl.design.nmpc import NMPCController
+from fwctl.design.nmpc_problem import _CACHE, NP, NMPCProblem, problem_key
 
 __all__ = ["IpoptSolver", "IpoptNMPCController", "build_nlp"]
 

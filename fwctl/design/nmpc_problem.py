@@ -38,6 +38,7 @@ Parameter vector ``p`` of every stage (:data:`NP` entries)
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -49,18 +50,22 @@ from numpy.typing import NDArray
 from fwctl.design.linear_common import AugmentedModel, augment, subsystem
 from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
 from fwctl.design.mpc_qp import OSQPSettings, SoftConstraints
+from fwctl.model.compile import CompileError, compile_functions
 from fwctl.model.dynamics import Model, air_data, rk4_expr
 from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
 from fwctl.model.state import NU, NW, NX, Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 
-__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "wind_from_observation"]
+__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "prep_function", "problem_key", "stage_functions",
+           "stage_param", "wind_from_observation"]
 
 FloatArray = NDArray[np.float64]
 
 NP = 10  #: stage parameters: steady wind (3), references (4), steady-state air velocity and pitch (3)
 NP_AFF = 7  #: the trailing parameters that enter affinely (references and targets)
 _IW = slice(0, 3)
+#: Built problems and compiled functions per process, by content key (see :func:`problem_key`).
+_CACHE: dict[str, Any] = {}
 
 
 @dataclass(frozen=True)
@@ -309,6 +314,48 @@ class NMPCProblem:
                                                   ca.densify(soft), nz_of(Jsoft, self.sp_S)])
         self.stage_lin = stage
         self.term_lin = term
+
+
+def problem_key(model: Model, lin: Any, tp: TrimPoint, settings: Any) -> str:
+    """Content hash of what compiled functions depend on (aircraft, trim, linearization, settings)."""
+    h = hashlib.sha256()
+    h.update(repr(model.aircraft).encode())
+    h.update(repr(model.opts).encode())
+    h.update(repr(settings).encode())
+    for a in (tp.x, tp.u, lin.A, lin.B, lin.C, lin.D):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+def stage_functions(prob: NMPCProblem, jit: bool) -> tuple[ca.Function, ca.Function]:
+    """The stage and terminal linearization functions, compiled to C.
+
+    Compiled once per stage definition (aircraft, trim, dt, weights: not the horizon) into a shared
+    library cached on disk by content (:func:`fwctl.model.compile.compile_functions`, the cache of the
+    plant and the EKF), so a second process (a Dask worker, a test session) loads it in milliseconds;
+    without a C compiler the CasADi virtual machine evaluates them (about 5x slower).
+    """
+    st = prob.settings
+    key = "stage:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights)) + str(jit)
+    if key not in _CACHE:
+        fns = [prob.stage_lin, prob.term_lin]
+        if jit:
+            try:
+                fns = compile_functions(fns, what="the NMPC's stage linearization")
+            except CompileError:
+                fns = [prob.stage_lin, prob.term_lin]
+        _CACHE[key] = tuple(fns)
+    return _CACHE[key]
+
+
+def prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
+    """``(Z (nz, N+1), U (nu, N), p (NP)) -> stage outputs (mapped) + terminal outputs`` (one call)."""
+    stage, term = stage_functions(prob, jit)
+    N = prob.N
+    Z, U, P = ca.MX.sym("Z", prob.nz, N + 1), ca.MX.sym("U", prob.nu, N), ca.MX.sym("p", NP)
+    st = stage.map(N)(Z[:, :N], U, ca.repmat(P, 1, N))
+    te = term(Z[:, N], P)
+    return ca.Function("nmpc_prep", [Z, U, P], list(st) + list(te))
 
 
 def stage_param(wind: FloatArray, ref_eff: FloatArray, xss: FloatArray) -> FloatArray:
