@@ -100,8 +100,8 @@ def _on_stop(r) -> float:
 def test_filter_takes_the_throttle_off_its_stops_in_horizontal_gusts(controller):
     """Cessna, moderate turbulence without its vertical gusts, 90 s: throttle within 1e-3 of a stop
     26 / 12 / 10 % of the time with the raw airspeed (PID / LQR / MPC), 0 % filtered. With the vertical
-    gusts (holding altitude in 3-4.5 m/s drafts needs 81-97 % or 16-0 % throttle) 49 / 39 / 33 % raw and
-    30 / 16 / 17 % filtered: the rest is energy the altitude hold needs, which no airspeed filter removes."""
+    gusts 49 / 39 / 33 % raw and 31 / 19 / 19 % filtered: the rest is the throttle the altitude hold needs
+    (see the next test), which no airspeed filter removes."""
     raw = _on_stop(_run("cessna172", "gust-rejection", controller, math.inf, vertical=False))
     filt = _on_stop(_run("cessna172", "gust-rejection", controller, 0.05, vertical=False))
     assert raw > 0.05 and filt <= 0.01
@@ -118,3 +118,26 @@ def test_airspeed_step_metrics_are_kept(controller):
         for k in ("rise_time", "settling_time", "rms_error"):
             assert filt[k] <= 1.2 * raw[k] + 1e-9, (ac, k, raw[k], filt[k])
     assert _on_stop(_run("aerosonde", "gust-rejection", controller, 0.05)) <= 0.01
+
+
+def test_holding_the_cessna_in_its_moderate_vertical_gusts_needs_the_throttle_stops():
+    """Why the Cessna's gust-rejection throttle stays on a stop 16-31 % of the time even filtered: holding
+    altitude and airspeed in a steady draft takes full throttle above a 4.8 m/s downdraft and idle beyond a
+    4.6 m/s updraft (trims at the air-relative climb that cancels it), and in this run (seed 0, sigma_w = 3
+    m/s, L_w = 533 m) the vertical gust is beyond those 17.8 % of the time (Gaussian: 11.7 %). Any controller
+    that holds the references spends at least about that long on a stop; no airspeed filter changes it."""
+    from fwctl.model.trim import trim
+    from fwctl.model.wind import wind_series
+
+    ac = load_aircraft("cessna172")
+    sc = standard_scenario("gust-rejection", ac, seed=0)
+
+    def throttle(w):
+        return trim(ac, sc.trim.Va, gamma=math.asin(w / sc.trim.Va), altitude=sc.trim.altitude,
+                    enforce_limits=False).u[Ctrl.THROTTLE]
+
+    assert throttle(4.8) >= 1.0 > throttle(4.7) and throttle(-4.6) <= 0.0 < throttle(-4.5)
+    t = np.arange(sc.n_steps + 1) * sc.dt
+    wg = wind_series(sc.wind, t, sc.trim.Va)[:, 5]  # body-z gust, positive down
+    beyond = float(np.mean((wg > 4.8) | (wg < -4.6)))
+    assert 0.15 < beyond < 0.20

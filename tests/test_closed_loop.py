@@ -136,10 +136,11 @@ def test_ekf_accuracy_on_a_seeded_pid_flight(ac, scenario):
 
 
 #: Measured conservatism of the EKF in the harness's calm-air runs: the seed-averaged time-mean NEES is
-#: 7.3-7.6 for 17 dof (0.43-0.45 x dof; PID course-step, 20 s, seeds 0-5, both aircraft), because the
+#: 7.5 for 17 dof (0.44 x dof; PID course-step, 20 s, seeds 0-5, both aircraft, EKF fed the commanded
+#: inputs; 7.3-7.5 when it was fed the true actuator positions), because the
 #: true plant has none of the process noise the filter assumes (0.5 m/s/sqrt(s) on the velocities, 0.1
 #: rad/s/sqrt(s) on the rates) and no gusts while the filter's gust states keep their 1 m/s prior. In
-#: moderate turbulence the same average is 10.7-13.0 (seeds 0-3). The lower end of the band is widened
+#: moderate turbulence the same average is 11.1-12.9 (seeds 0-3). The lower end of the band is widened
 #: by this factor; the upper end (overconfidence, the failure that hides wrong estimates) is not.
 NEES_CONSERVATISM = 0.5
 NEES_SEEDS = (0, 1, 2, 3)
@@ -150,7 +151,7 @@ def test_ekf_nees_is_consistent_in_the_harness(ac):
     """The filter's time-averaged NEES in the harness's own runs, averaged over seeds, lies within the
     95 % chi-square band of an M-run average of a 17-dof NEES (the time average of correlated samples
     varies less than one sample, so the band is conservative), its lower end times the documented
-    conservatism factor (measured: 7.3-7.6 against a band of [5.9, 23.2] for M = 4; in these runs the
+    conservatism factor (measured: 7.5 against a band of [5.9, 23.2] for M = 4; in these runs the
     filter starts at the true trim and zero wind, so the first-order update scores about the same, 8.2)."""
     from scipy.stats import chi2
 
