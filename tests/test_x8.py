@@ -114,6 +114,15 @@ def test_x8_inertia_needs_the_explicit_option(x8):
     raw["aero"]["Cm_q_length"] = "wingspan"
     with pytest.raises(AircraftFileError, match="Cm_q_length"):
         aircraft_from_dict(raw)
+    raw["aero"]["Cm_q_length"] = "span"
+    for key, bad, msg in (("mixing", "canard", "actuators.mixing"), ("rudder", "no", "true or false"),
+                          ("zeta", 0.0, "actuators.zeta"), ("surface_max", -1.0, "actuators.surface_max")):
+        good = raw["actuators"][key]
+        raw["actuators"][key] = bad
+        with pytest.raises(AircraftFileError, match=msg):
+            aircraft_from_dict(raw)
+        raw["actuators"][key] = good
+    assert aircraft_from_dict(raw).actuators == x8.actuators
     assert dataclasses.replace(x8).actuators.rudder is False
 
 
@@ -214,3 +223,19 @@ def test_plant_step_agrees_with_tight_solve_ivp(x8, gym_pid_episode):
     assert worst[[X.PHI, X.THETA, X.PSI]].max() < 1e-4
     assert worst[[X.U, X.V, X.W]].max() < 2e-3
     assert worst[12:15].max() < 1e-4
+
+
+def test_x8_flies_a_standard_scenario_through_the_harness(x8):
+    """The closed-loop harness's plant carries the actuator states: the same step as ActuatedModel's."""
+    from fwctl.sim.runner import fly
+
+    res = fly(x8, "pid", "altitude-step", duration=15.0)
+    tr = res.trajectory
+    assert not tr.diverged
+    assert abs(-tr.x[-1, X.PD] - (res.scenario.reference.base[0] + 20.0)) < 1.0  # the +20 m step, within 1 m
+    model = actuated_model(x8)
+    x, xa = tr.x[0].copy(), model.initial_state(tr.u_trim)
+    for k in range(200):
+        x, xa, u = model.step(x, xa, tr.u_cmd[k], 0.01)
+        np.testing.assert_allclose(x, tr.x[k + 1], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(u, tr.u[k], rtol=1e-12, atol=1e-12)  # u[k]: the positions at the end of step k

@@ -24,12 +24,12 @@ def _add_compare(sub: Any) -> None:
     p = sub.add_parser("compare", help="fly every controller through every standard scenario; write a report")
     p.add_argument("--aircraft", default=None, help="aircraft name or path (default: aerosonde and cessna172)")
     p.add_argument("--out", default="reports/compare", metavar="DIR", help="output folder (default reports/compare)")
-    p.add_argument("--controllers", default="pid,lqr,mpc",
+    p.add_argument("--controllers", default="pid,lqr,mpc,nmpc",
                    help="comma-separated controller names or module:Factory / file.py:Factory references")
     p.add_argument("--scenarios", default=None,
                    help="comma-separated scenario names or scenario file paths (default: the five standard ones)")
     p.add_argument("--estimators", default="truth,ekf", help="comma-separated: truth, ekf")
-    p.add_argument("--turbulence", "--wind", dest="turbulence", default="none,light",
+    p.add_argument("--turbulence", "--wind", dest="turbulence", default="none,light", metavar="LEVELS",
                    help="comma-separated turbulence levels for the steps")  # fmt: skip
     start_flags(p)
     p.add_argument("--no-save-runs", action="store_true", help="do not save every run's time series under DIR/runs")
@@ -88,8 +88,11 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     path = write_report(records, cfg, args.out, time.perf_counter() - t0, gym_controllers=gym)
     from fwctl.reports.compare import start_lines
 
+    verdicts: dict[str, int] = {}
+    for r in records:
+        verdicts[r.get("verdict", "-")] = verdicts.get(r.get("verdict", "-"), 0) + 1
     return {"report": str(path), "results": str(path.parent / "results.json"), "runs": len(records),
-            "diverged": sum(r["diverged"] for r in records),
+            "diverged": sum(r["diverged"] for r in records), "verdicts": verdicts,
             "start": {ac: start_lines(records, ac) for ac in cfg.aircraft},
             "run_files": sum("run_file" in r for r in records)}  # fmt: skip
 
@@ -98,6 +101,8 @@ def table_compare(d: dict[str, Any]) -> str:
     """The files :func:`cmd_compare` wrote and the start condition of every aircraft and scenario."""
     lines = [f"wrote {d['report']} and {d['results']}: {d['runs']} runs, {d['diverged']} diverged or failed, "
              f"{d.get('run_files', 0)} runs saved under runs/"]  # fmt: skip
+    if d.get("verdicts"):
+        lines.append("  verdicts: " + ", ".join(f"{n} {k}" for k, n in d["verdicts"].items()))
     for ac, per in d.get("start", {}).items():
         for sc, line in per.items():
             lines.append(f"  {ac} {sc} start: {line}")
@@ -165,8 +170,10 @@ def table_montecarlo(d: dict[str, Any]) -> str:
                      f"{math.degrees(st['gamma']):g} deg ({st['source']})")  # fmt: skip
     for name, g in d["groups"].items():
         alt = g["metrics"].get("altitude_rms_error", {})
+        verdicts = ", ".join(f"{n} {k}" for k, n in g.get("verdicts", {}).items() if n)
         lines.append(f"  {name:10s} divergence rate {g['divergence_rate']:.3f}  altitude RMS mean "
-                     f"{alt.get('mean', float('nan')):.3g} m, p95 {alt.get('p95', float('nan')):.3g} m")  # fmt: skip
+                     f"{alt.get('mean', float('nan')):.3g} m, p95 {alt.get('p95', float('nan')):.3g} m; "
+                     f"verdicts: {verdicts or '-'}")  # fmt: skip
     return "\n".join(lines)
 
 
