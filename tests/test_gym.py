@@ -129,7 +129,7 @@ def test_success_after_the_streak_and_failure_on_the_constraint(x8):
     ep = run_episode(x8, on_target, GymPID(), GymProtocol(streak=5, max_steps=40))
     assert ep.termination == "success" and ep.steps == 5  # G_0 .. G_5 in band, k >= streak
     x0 = tp.x.copy()
-    x0[X.P] = 20.0  # far beyond 360 deg/s (the roll damping halves it within 20 ms)
+    x0[X.P] = 7.0  # beyond 360 deg/s; the roll damping brings it below within the step: caught at a sub-step
     ep = run_episode(x8, AttitudeScenario(index=2, x0=x0, target=(0.0, 0.0, 22.0)), GymPID())
     assert ep.termination == "failure" and ep.steps == 0 and "body rate" in ep.reason
 

@@ -49,7 +49,7 @@ def bench_gym(quick: bool = False, controller: str = "gym-pid") -> dict[str, Any
         success = res.row["success_pct"]["all"]
     buf, ev = fn.buffer()
     x, xa, cmd, w, dt = sc[0].x0.copy(), np.zeros(7), np.array([0.0, 0.0, 0.0, 0.5]), np.zeros(6), np.array([0.01])
-    outs = [np.zeros(12), np.zeros(7), np.zeros(4), np.zeros(16)]
+    outs = [np.zeros(12), np.zeros(7), np.zeros(4), np.zeros(16), np.zeros(2)]
     for i, a in enumerate((x, xa, cmd, w, dt)):
         buf.set_arg(i, memoryview(a))
     for i, a in enumerate(outs):

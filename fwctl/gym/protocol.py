@@ -5,7 +5,8 @@ Everything follows ``shared/reference/x8/protocol.md`` (sections 5, 8 and 9). Pe
 1. the controller reads the state at t = k dt and the target T_k and returns u_k (held over the step);
 2. the plant (:class:`~fwctl.model.actuators.ActuatedModel`: airframe plus elevon and throttle actuators)
    integrates over [k dt, (k+1) dt];
-3. with the new state x_{k+1}: the constraint check (|p|, |q|, |r| > 360 deg/s or Va > 70 m/s: failure),
+3. with the new state x_{k+1}: the constraint check (|p|, |q|, |r| > 360 deg/s or Va > 70 m/s at any
+   sub-step end of the step: failure; PyFly checks at its integrator stages),
    the goal status G_{k+1} against the **old** target T_k, the termination test (success after 100
    consecutive in-band steps, time-out at 1500 steps), the target update to T_{k+1}
    (:func:`airspeed_target_update`), and the tracking error E_{k+1} against the **new** target.
@@ -208,10 +209,11 @@ class _Plant:
         self.x, self.xa = np.zeros(NX), np.zeros(NA)
         self.cmd, self.w, self.dt = np.zeros(4), np.zeros(NW), np.array([dt])
         self.xn, self.xan, self.u, self.y = np.zeros(NX), np.zeros(NA), np.zeros(4), np.zeros(NOBS)
+        self.peaks = np.zeros(2)
         self._buf, self._eval = model.step_fn.buffer()
         for i, a in enumerate((self.x, self.xa, self.cmd, self.w, self.dt)):
             self._buf.set_arg(i, memoryview(a))
-        for i, a in enumerate((self.xn, self.xan, self.u, self.y)):
+        for i, a in enumerate((self.xn, self.xan, self.u, self.y, self.peaks)):
             self._buf.set_res(i, memoryview(a))
 
     def step(self, cmd: NDArray[np.float64]) -> None:
@@ -263,12 +265,12 @@ def run_episode(ac: Aircraft, scenario: AttitudeScenario, controller: AttitudeCo
         rec = commanded_inputs(ac, u)
         plant.step(u)
         y = plant.y.copy()
-        rates = np.abs(plant.x[[9, 10, 11]])
-        if not np.all(np.isfinite(y)) or rates.max() > protocol.rate_limit or y[Obs.VA] > protocol.va_limit:
+        rate, va = float(plant.peaks[0]), float(plant.peaks[1])  # largest within the step (sub-step ends)
+        if not np.all(np.isfinite(y)) or not rate <= protocol.rate_limit or not va <= protocol.va_limit:
             termination = "failure"
             reason = "non-finite state" if not np.all(np.isfinite(y)) else (
-                f"constraint: body rate {math.degrees(rates.max()):.0f} deg/s" if rates.max() > protocol.rate_limit
-                else f"constraint: airspeed {y[Obs.VA]:.1f} m/s")  # fmt: skip
+                f"constraint: body rate {math.degrees(rate):.0f} deg/s" if not rate <= protocol.rate_limit
+                else f"constraint: airspeed {va:.1f} m/s")  # fmt: skip
             break
         C.append(rec[[Ctrl.ELEVATOR, Ctrl.AILERON, Ctrl.THROTTLE]])
         k += 1

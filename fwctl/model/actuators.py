@@ -34,10 +34,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.model.actuator_spec import ActuatorSpec
-from fwctl.model.dynamics import Model, Options, derivatives, jit_available, jit_options, outputs
+from fwctl.model.dynamics import Model, Options, air_data, derivatives, jit_available, jit_options, outputs
 from fwctl.model.frames import CASADI, NUMPY
 from fwctl.model.params import Aircraft
-from fwctl.model.state import NU, NW, NX
+from fwctl.model.state import NU, NW, NX, X
 
 __all__ = [
     "Act",
@@ -270,33 +270,45 @@ class ActuatedModel:
         The command (Ctrl layout) is mixed and held over the step, the wind ``w`` (6) is held, and the step
         ``dt`` [s] is split into ``n_sub`` RK4 sub-steps.
         """
+        return self._step_and_peaks(x, xa, cmd, w, dt)[:3]  # type: ignore[return-value]
+
+    def _step_and_peaks(self, x: ca.MX, xa: ca.MX, cmd: ca.MX, w: ca.MX, dt: ca.MX) -> tuple[ca.MX, ...]:
+        """:meth:`step_expr` and the largest |p|, |q|, |r| [rad/s] and airspeed [m/s] at the sub-step ends."""
         sub, mix = self._pieces
         z, c = ca.vertcat(x, xa), mix(cmd)
+        zs, ws = ca.SX.sym("z", NX + NA), ca.SX.sym("w", NW)
+        va, _, _, _ = air_data(zs[:NX], ws, CASADI)
+        peak = ca.Function("act_peak", [zs, ws], [ca.vertcat(ca.mmax(ca.fabs(zs[X.P:X.R + 1])), va)])
+        peaks = None
         for _ in range(self.n_sub):
             z = sub(z, c, w, dt / self.n_sub)
+            pk = peak(z, w)
+            peaks = pk if peaks is None else ca.fmax(peaks, pk)
         xs, xas = ca.SX.sym("x", NX), ca.SX.sym("xa", NA)
         xac = _clip_states(self.aircraft, xas)
         ue = ca.vertcat(*effective_inputs(self.aircraft, [xac[0], xac[1], xac[2], xac[3]], CASADI))
         post = ca.Function("act_clip", [xs, xas], [xs, xac, ue])
-        return tuple(post(z[:NX], z[NX:]))  # type: ignore[return-value]
+        return (*post(z[:NX], z[NX:]), peaks)
 
     @cached_property
     def step_fn(self) -> ca.Function:
-        """CasADi ``(x, xa, cmd (Ctrl layout), w, dt) -> (x_next, xa_next, u_eff_next, y_next)``.
+        """CasADi ``(x, xa, cmd (Ctrl layout), w, dt) -> (x_next, xa_next, u_eff_next, y_next, peaks)``.
 
-        ``y_next`` is the observation (Obs layout, (16,)) of ``x_next`` in the wind ``w``. The RK4 sub-step
+        ``y_next`` is the observation (Obs layout, (16,)) of ``x_next`` in the wind ``w``; ``peaks`` (2,) the
+        largest body rate max(|p|, |q|, |r|) [rad/s] and airspeed [m/s] at the ends of the sub-steps (for
+        constraint checks within a step, as PyFly makes them at its integrator stages). The RK4 sub-step
         is generated once and called ``n_sub`` times from the step, which is compiled (JIT, when a C
         compiler is available); compiling the unrolled step instead takes ~3x longer for the same run time.
         """
         ac = self.aircraft
         X0, XA, CMD = ca.MX.sym("x", NX), ca.MX.sym("xa", NA), ca.MX.sym("cmd", NU)
         W, DT = ca.MX.sym("w", NW), ca.MX.sym("dt")
-        xn, xan, ue = self.step_expr(X0, XA, CMD, W, DT)
+        xn, xan, ue, peaks = self._step_and_peaks(X0, XA, CMD, W, DT)
         xs, ws = ca.SX.sym("x", NX), ca.SX.sym("w", NW)
         yf = outputs(ac, xs, ws, CASADI)
         obs = ca.Function("act_obs", [xs, ws], [ca.vertcat(yf[:NX], yf[16], yf[12], yf[13], yf[15])])  # Obs layout
         jit = jit_options() if jit_available() else {}
-        return ca.Function("actuated_step", [X0, XA, CMD, W, DT], [xn, xan, ue, obs(xn, W)], jit)
+        return ca.Function("actuated_step", [X0, XA, CMD, W, DT], [xn, xan, ue, obs(xn, W), peaks], jit)
 
     def initial_state(self, u0: NDArray) -> NDArray[np.float64]:
         """Actuator state (Act layout) at rest at the inputs ``u0`` (Ctrl layout): mixed, clipped, rates 0."""
@@ -312,5 +324,5 @@ class ActuatedModel:
         self, x: NDArray, xa: NDArray, cmd: NDArray, dt: float, w: NDArray | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """One plant step of ``dt`` [s] with the command held: (x_next (12,), xa_next (7,), u_eff (4,))."""
-        xn, xan, ue, _ = self.step_fn(x, xa, cmd, np.zeros(NW) if w is None else w, dt)
+        xn, xan, ue, _, _ = self.step_fn(x, xa, cmd, np.zeros(NW) if w is None else w, dt)
         return np.asarray(xn).ravel(), np.asarray(xan).ravel(), np.asarray(ue).ravel()
