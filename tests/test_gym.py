@@ -129,7 +129,7 @@ def test_success_after_the_streak_and_failure_on_the_constraint(x8):
     ep = run_episode(x8, on_target, GymPID(), GymProtocol(streak=5, max_steps=40))
     assert ep.termination == "success" and ep.steps == 5  # G_0 .. G_5 in band, k >= streak
     x0 = tp.x.copy()
-    x0[X.P] = 20.0  # far beyond 360 deg/s (the roll damping halves it within 20 ms)
+    x0[X.P] = 7.0  # beyond 360 deg/s; the roll damping brings it below within the step: caught at a sub-step
     ep = run_episode(x8, AttitudeScenario(index=2, x0=x0, target=(0.0, 0.0, 22.0)), GymPID())
     assert ep.termination == "failure" and ep.steps == 0 and "body rate" in ep.reason
 
@@ -241,6 +241,15 @@ def test_cli_gym_errors(tmp_path, capsys):
     assert main(["gym", "--controller", "gym-pid", "--test-set", str(p)]) == 2
     err = capsys.readouterr().err
     assert "--allow-pickle" in err and len(err.strip().splitlines()) == 1
+
+
+def test_report_section_writes_table_and_figure(tmp_path):
+    from fwctl.reports.gym import gym_section
+
+    lines = gym_section(tmp_path, ("gym-pid", "pid"), scenarios=load_test_set()[:2])
+    assert lines[0].startswith("## External benchmark") and any(ln.startswith("| pid | 100") for ln in lines)
+    assert len(json.loads((tmp_path / "gym.json").read_text())) == 2
+    assert (tmp_path / "figures" / "gym.png").stat().st_size > 10_000
 
 
 def test_report_table_lists_every_controller(x8):
