@@ -365,3 +365,30 @@ def test_mpc_unconstrained_equivalent_equals_the_qp_first_move(designs, lin_25):
     assert accepted == 100, f"only {accepted} of {tried} draws had no active constraint"
     assert max(errs) < 1e-7
     assert np.abs(law.f0).max() < 1e-12
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_disk_margins_guarantee_the_gains_they_promise(analyses, name):
+    """The balanced disk of size alpha contains the real gains [g_min, g_max]: every input's gain scaled to 0.99 g_max
+    or 1.01 g_min simultaneously (simultaneous disk) or one input's alone (its own disk) keeps the loop stable."""
+    an = analyses[name]
+    lm = an.model
+    H = lm.opened(list(ACTUATORS))
+    A, B, C, D = (np.asarray(m) for m in (H.A, H.B, H.C, H.D))
+
+    def stable(g):
+        G = np.diag(g)
+        Acl = A + B @ G @ np.linalg.solve(np.eye(len(g)) - D @ G, C)
+        return np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0
+
+    def bounds(alpha):
+        return (1 - alpha / 2) / (1 + alpha / 2), (1 + alpha / 2) / (1 - alpha / 2) if alpha < 2 else np.inf
+
+    g_min, g_max = bounds(an.simultaneous.alpha)
+    assert stable(np.full(4, 1.01 * g_min)) and stable(np.full(4, 0.99 * g_max))
+    for i, a in enumerate(ACTUATORS):
+        lo, hi = bounds(an.loop(a).disk.alpha)
+        for k in (1.01 * lo, min(0.99 * hi, 1e6)):
+            g = np.ones(4)
+            g[i] = k
+            assert stable(g), (a, k)
