@@ -101,13 +101,13 @@ def test_steady_state_error_vanishes_in_a_constant_crosswind(ac, controller):
     assert abs(vg - y[-1, Obs.VA]) > 3.0
 
 
-@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("controller", (*CONTROLLERS, "nmpc"))
 @pytest.mark.parametrize("ac", AIRCRAFT)
 def test_a_steady_crosswind_run_starts_in_equilibrium(ac, controller):
     """5 m/s crosswind, constant references, 30 s: altitude within 0.1 m and course within 0.2 deg all the
     time (the run starts from the trim in that air mass, crabbed 11.5 / 5.2 deg). Reached: at most 3e-5 m
-    and 5e-5 deg (MPC; PID and LQR ~1e-7). From the still-air trim (beta = -11.3 / -5.2 deg at t = 0) the
-    same runs strayed by 0.03-2.4 m and 0.2-10 deg."""
+    and 5e-5 deg (MPC; PID and LQR ~1e-7), NMPC 0.015 m and 0.03 deg. From the still-air trim (beta =
+    -11.3 / -5.2 deg at t = 0) the PID, LQR and MPC runs strayed by 0.03-2.4 m and 0.2-10 deg."""
     sc = standard_scenario("gust-rejection", _ac(ac), wind="none", duration=30.0, steady_wind=(0.0, 5.0, 0.0))
     tr = fly_scenario(sc, controller).trajectory
     assert not tr.diverged and tr.t[-1] == pytest.approx(30.0)

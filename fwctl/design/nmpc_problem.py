@@ -199,7 +199,7 @@ class NMPCProblem:
                 continue
             Va, al, be, (ur, vr, wr) = air_data(t.x, np.zeros(NW))
             rows.append([float(va), ur, wr, t.x[X.THETA], *t.u])
-        Va0, al0, be0, (ur0, vr0, wr0) = air_data(tp.x, np.zeros(NW))
+        Va0, al0, be0, (ur0, vr0, wr0) = air_data(tp.x, tp.wind6)  # the trim may be in a steady wind
         rows.append([float(tp.Va), ur0, wr0, tp.x[X.THETA], *tp.u])
         tab = np.array(sorted(rows))
         _, keep = np.unique(np.round(tab[:, 0], 9), return_index=True)
