@@ -260,3 +260,14 @@ def test_report_table_lists_every_controller(x8):
     rows = [run_benchmark(c, sc, x8).summary() for c in ("gym-pid", "lqr")]
     lines = gym_table(rows)
     assert len(lines) == 4 and lines[2].startswith("| gym-pid | 100 / 100 / 100 / 100 |") and "| lqr |" in lines[3]
+
+
+def test_mpc_episodes_do_not_depend_on_their_order(x8):
+    """reset() cold-starts OSQP and restores its rho: an episode flies the same after another one."""
+    ctrl = make_gym_controller("mpc", x8)
+    sc = load_test_set()
+    first = run_episode(x8, sc[40], ctrl)
+    run_episode(x8, sc[3], ctrl)
+    again = run_episode(x8, sc[40], ctrl)
+    assert first.steps == again.steps
+    np.testing.assert_array_equal(first.x, again.x)

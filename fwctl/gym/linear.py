@@ -42,6 +42,7 @@ FloatArray = NDArray[np.float64]
 STATES = (X.U, X.V, X.W, X.PHI, X.THETA, X.P, X.Q, X.R)
 INPUTS = (Ctrl.ELEVATOR, Ctrl.AILERON, Ctrl.THROTTLE)
 TRACKED = ("roll", "pitch", "Va")
+_RHO = 0.1  #: OSQP's initial ADMM step (its default), restored at every reset
 
 
 @dataclass(frozen=True)
@@ -296,14 +297,18 @@ class AttitudeMPC(AttitudeLQR):
         A = sp.vstack([Aeq, Aineq], format="csc")
         self._neq = (N + 1) * nz
         n = A.shape[0]
+        self._nvar = A.shape[1]
         self._l, self._u = np.zeros(n), np.zeros(n)
         self._prob = osqp.OSQP()
-        self._prob.setup(Pq, np.zeros(Pq.shape[0]), A, self._l, self._u, verbose=False, eps_abs=1e-5,
+        self._prob.setup(Pq, np.zeros(Pq.shape[0]), A, self._l, self._u, verbose=False, rho=_RHO, eps_abs=1e-5,
                          eps_rel=1e-5, max_iter=4000, polishing=False, warm_starting=True)  # fmt: skip
 
     def reset(self, t0: float = 0.0) -> None:
-        """Zero the integrators and the hold; keep the factorized QP."""
+        """Zero the integrators and the hold, cold-start the solver (episodes do not depend on their order);
+        the factorized QP is kept."""
         self._s = _LinState()
+        self._prob.update_settings(rho=_RHO)  # OSQP keeps an adapted rho across solves: restore the set one
+        self._prob.warm_start(x=np.zeros(self._nvar), y=np.zeros(self._l.size))
 
     def _bounds(self, du_ss: FloatArray) -> tuple[FloatArray, FloatArray]:
         d = self.design
