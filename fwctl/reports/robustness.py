@@ -429,9 +429,10 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
     names = [c for c in controllers if c in ANALYZABLE]
     md = [f"### robustness ({ac.name})", "",
           f"Linear analysis at the design trim (Va {dp.trim.Va:g} m/s, h {dp.trim.altitude:g} m), each loop broken at "
-          "an actuator input with the others closed (`fwctl analyze`"
-          f"{' --compute-delay: one controller sample of computation delay, as the runs fly' if compute_delay else ''}"
-          "); requirements |GM| >= 6 dB, |PM| >= 45 deg per input (MIL-F-9490D) and Ms <= 2.", "",
+          "an actuator input with the others closed ("
+          + ("`fwctl analyze --compute-delay`: one controller sample of computation delay, as the runs fly"
+             if compute_delay else "`fwctl analyze`")
+          + "); requirements |GM| >= 6 dB, |PM| >= 45 deg per input (MIL-F-9490D) and Ms <= 2.", "",
           "| controller | input | GM [dB] | PM [deg] | delay margin [s] | crossover [rad/s] | disk GM [dB] | "
           "disk PM [deg] |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     analyses = {}
