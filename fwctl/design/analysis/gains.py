@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from fwctl.design.analysis.loops import AffineLaw, mpc_affine_law
+from fwctl.design.analysis.blocks import AffineLaw, mpc_affine_law
 from fwctl.design.linear_common import AugmentedModel
 from fwctl.design.lqr import LQRController
 from fwctl.design.mpc import MPCController
