@@ -4,20 +4,21 @@ The problem (multiple shooting on the one 6-DOF model, cost, constraints, integr
 :mod:`fwctl.design.nmpc_problem`. Each sample is split in two phases:
 
 Preparation (after the input is sent, before the next state arrives)
-    One compiled CasADi call (``Function.map`` over the N shooting nodes plus the terminal node,
-    JIT-compiled when a C compiler is available) returns, at the shifted previous solution, the
+    One CasADi call (``Function.map`` over the N shooting nodes of the stage linearization compiled to
+    C, plus the terminal node) returns, at the shifted previous solution, the
     successor states, the dynamics Jacobians, the Gauss-Newton Hessian blocks and gradients, the
     reference sensitivities and the linearized soft constraints. Their nonzeros are scattered into the
     QP's fixed sparsity pattern (built once: the CSC positions of every entry are computed at setup)
-    and OSQP's matrices are updated in place (``update(Px=..., Ax=...)``, which refactorizes the KKT
-    matrix).
+    and OSQP's matrices are updated in place (``update_data_mat``, which refactorizes the KKT matrix:
+    the largest single cost of a sample, ~0.3 ms here).
 Feedback (when the state arrives)
     The measured state enters the initial-value rows; the change of the (clipped) reference and of
     the input target since the preparation is applied exactly (the cost and the integrator dynamics
     are affine in them); OSQP solves, warm-started from the previous primal / dual solution shifted
-    one stage (the QP is in deviations from the shifted trajectory, so the primal guess is the gap of
-    the initial state). The first input of the updated plan is applied, and the plan is shifted for
-    the next preparation.
+    one stage (the QP is in deviations from the shifted trajectory, so the primal guess is the free
+    response of the linearized dynamics to the gap of the initial state: median QP iterations on the
+    Aerosonde course step 6 instead of 9 with the gap alone). The first input of the updated plan is
+    applied, and the plan is shifted for the next preparation.
 
 Fallback (as the linear MPC's, :class:`fwctl.design.mpc.PlanFallback`): a QP that OSQP does not solve
 (or a non-finite linearization) never raises; the controller applies the remainder of the last good
