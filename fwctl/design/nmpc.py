@@ -248,9 +248,8 @@ class RTISolver(PlanFallback):
         self._raw: Any = None  # the OSQP extension object (osqp >= 1.0), used directly when it exists
         ar, ac = (np.array(v) for v in prob.sp_A.get_triplet())
         self._ak = (np.repeat(np.arange(N), ar.size), np.tile(ar, N), np.tile(ac, N))
-        self._Ak = np.zeros((N, nz, nz))
-        self._S = np.zeros((N + 1, nz, nz))  # sensitivities d z_k / d z_0 of the linearized dynamics
-        self._d = np.zeros((N + 1, nz))  # free response of the defects (inputs unchanged)
+        self._Ak = np.zeros((N, nz, nz))  # dense dF/dz of every stage
+        self._defect = np.zeros((N, nz))
         self._y = np.zeros(L.m)
         self._s_bar = np.zeros((N, ns))
 
@@ -315,14 +314,9 @@ class RTISolver(PlanFallback):
         q[L.iu: L.is_] = gu.ravel()
         Zb = self.Zb
         defect = F.reshape(N, nz) - Zb[1:]
-        # dynamics-consistent warm start: z_k = d_k + S_k gap (inputs unchanged), for the feedback phase
-        Ak, S, d = self._Ak, self._S, self._d
-        Ak[self._ak] = Ja
-        S[0] = np.eye(nz)
-        d[0] = 0.0
-        for k in range(N):
-            np.matmul(Ak[k], S[k], out=S[k + 1])
-            d[k + 1] = Ak[k] @ d[k] + defect[k]
+        # for the dynamics-consistent warm start of the feedback phase (free response to the state gap)
+        self._Ak[self._ak] = Ja
+        self._defect = defect
         lo[nz: L.iin] = hi[nz: L.iin] = -defect.ravel()
         lo[L.iin: L.irate] = (prob.u_min + self._mg - Ub).ravel()
         hi[L.iin: L.irate] = (prob.u_max - self._mg - Ub).ravel()
@@ -375,22 +369,29 @@ class RTISolver(PlanFallback):
         """
         t0 = time.perf_counter()
         L, N, nz, nu = self.lay, self.lay.N, self.lay.nz, self.lay.nu
-        x = None
+        x = None  # the QP's solution (None: failed)
         status, iters = "not prepared", 0
         if self._ready:
             dp = p[_PA] - self._p_prep[_PA]
             dp[1] = wrap_pi(dp[1])
             q = self._q.copy()
-            q[: L.iu] += np.einsum("kpz,p->kz", self._Gp, dp).ravel()
-            q[L.iu: L.is_] -= np.tile((u_ss - self._uss_prep) * self.prob.R, N)
             lo, hi = self._l.copy(), self._u.copy()
+            if dp.any():  # the reference (or its steady state) moved since the preparation
+                q[: L.iu] += np.einsum("kpz,p->kz", self._Gp, dp).ravel()
+                dF = self._dF_dpa @ dp
+                lo[nz: L.iin].reshape(N, nz)[:] -= dF
+                hi[nz: L.iin].reshape(N, nz)[:] -= dF
+            duss = u_ss - self._uss_prep
+            if duss.any():
+                q[L.iu: L.is_].reshape(N, nu)[:] -= duss * self.prob.R
             gap = z_meas - self.Zb[0]
             lo[:nz] = hi[:nz] = -gap
-            dF = self._dF_dpa @ dp
-            lo[nz: L.iin] -= np.tile(dF, N)
-            hi[nz: L.iin] -= np.tile(dF, N)
             xw = np.zeros(L.n)
-            xw[: L.iu] = (self._d + self._S @ gap).ravel()
+            zw = xw[: L.iu].reshape(N + 1, nz)  # z_k+1 = A_k z_k + defect_k from z_0 = gap, inputs unchanged
+            zw[0] = gap
+            Ak, dk = self._Ak, self._defect
+            for k in range(N):
+                np.add(Ak[k] @ zw[k], dk[k], out=zw[k + 1])
             xw[L.is_:] = self._s_bar.ravel()
             try:
                 info, xs, ys = self._solve(q, lo, hi, xw)
@@ -436,8 +437,8 @@ class RTISolver(PlanFallback):
         raw, warm = self._raw, self.settings.osqp.warm_start
         if raw is not None:
             try:
-                np.clip(lo, -_INF, None, out=lo)
-                np.clip(hi, None, _INF, out=hi)
+                np.maximum(lo, -_INF, out=lo)
+                np.minimum(hi, _INF, out=hi)
                 raw.update_data_vec(q=q, l=lo, u=hi)
                 if warm:
                     raw.warm_start(xw, self._y)
@@ -512,6 +513,8 @@ class NMPCController:
         self.x0 = np.asarray(lin.x0, dtype=float).copy()
         self.u0 = np.asarray(lin.u0, dtype=float).copy()
         self._si = list(self.prob.states)
+        self._ipsi = self._si.index(int(X.PSI))
+        self._lim = self.settings.limits.arrays()
         self._s = self._fresh()
         self.reset()
 
@@ -576,8 +579,8 @@ class NMPCController:
         p = self._params(ref_eff)
         z_pred = self.solver.Zb[0]
         z_meas = np.concatenate([y[self._si], s.xi])
-        ipsi = self._si.index(int(X.PSI))
-        z_meas[ipsi] = z_pred[ipsi] + wrap_pi(z_meas[ipsi] - z_pred[ipsi])
+        ipsi = self._ipsi
+        z_meas[ipsi] = z_pred[ipsi] + math.remainder(z_meas[ipsi] - z_pred[ipsi], 2.0 * math.pi)
         # the linear MPC's coordinates, for the LQR fallback
         dxs = state_deviation(y, self.x0)[self._si]
         du_prev = s.u_prev - a.u0
@@ -585,7 +588,7 @@ class NMPCController:
         plan = self.solver.feedback(z_meas, p, self._u_ss, np.concatenate([dxs, s.xi]), r_lin, du_prev)
         u_cmd = a.u0 + plan.u[0]
         u, sign = saturate(u_cmd, s.u_prev, st.limits, self.dt)
-        lo, hi, rate = st.limits.arrays()
+        lo, hi, rate = self._lim
         tol = 2.0 * st.osqp.bound_margin + 1e-6
         at_hi = u_cmd >= np.minimum(hi, s.u_prev + rate * self.dt) - tol
         at_lo = u_cmd <= np.maximum(lo, s.u_prev - rate * self.dt) + tol

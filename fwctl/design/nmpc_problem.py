@@ -41,6 +41,7 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Any
 
 import casadi as ca
@@ -64,6 +65,7 @@ FloatArray = NDArray[np.float64]
 NP = 10  #: stage parameters: steady wind (3), references (4), steady-state air velocity and pitch (3)
 NP_AFF = 7  #: the trailing parameters that enter affinely (references and targets)
 _IW = slice(0, 3)
+_SCALAR = SimpleNamespace(sin=math.sin, cos=math.cos)  # the frames' rotation on Python floats (4x faster)
 #: Built problems and compiled functions per process, by content key (see :func:`problem_key`).
 _CACHE: dict[str, Any] = {}
 
@@ -139,7 +141,7 @@ def wind_from_observation(y: FloatArray) -> FloatArray:
     va, al, be = float(y[Obs.VA]), float(y[Obs.ALPHA]), float(y[Obs.BETA])
     air = (va * math.cos(al) * math.cos(be), va * math.sin(be), va * math.sin(al) * math.cos(be))
     wb = (float(y[X.U]) - air[0], float(y[X.V]) - air[1], float(y[X.W]) - air[2])
-    R = rotation_body_to_ned(float(y[X.PHI]), float(y[X.THETA]), float(y[X.PSI]))
+    R = rotation_body_to_ned(float(y[X.PHI]), float(y[X.THETA]), float(y[X.PSI]), _SCALAR)
     return np.array(mat_vec(R, wb), dtype=float)
 
 
@@ -216,8 +218,11 @@ class NMPCProblem:
         ``u_ss`` is clipped to the input limits (trims beyond them are kept in the table, unenforced).
         """
         tab = self.target_table
-        vals = np.array([np.interp(va_ref, tab[:, 0], tab[:, j]) for j in range(1, tab.shape[1])])
-        return vals[:3], np.clip(vals[3:], self.u_min, self.u_max)
+        va = tab[:, 0]
+        i = min(max(int(np.searchsorted(va, va_ref)) - 1, 0), len(va) - 2)
+        w = min(max((va_ref - va[i]) / (va[i + 1] - va[i]), 0.0), 1.0)  # linear, held beyond the table
+        vals = (1.0 - w) * tab[i, 1:] + w * tab[i + 1, 1:]
+        return vals[:3], np.minimum(np.maximum(vals[3:], self.u_min), self.u_max)
 
     # -- symbolic functions -----------------------------------------------------------------------------
     def _x12(self, z: Any) -> Any:
