@@ -9,7 +9,8 @@ commands (the norm of their column of the block's output matrix). A pole takes a
 criterion with that open-loop mode's eigenvector is at least 0.5 (one pole per mode, best match first);
 the match ignores altitude and heading, as :mod:`fwctl.model.modes` does, and a pole whose controller
 components outweigh its body-axis motion (u, w, q, theta, v, p, r, phi) matches none. Any other pole is
-named after its dominant component: a plant quantity (``altitude``, ``heading``,
+named after its dominant component (for an oscillatory pole, heading and altitude excluded: they integrate the
+yaw rate and the climb rate of every lateral and longitudinal oscillation): a plant quantity (``altitude``, ``heading``,
 ``airspeed``, ...) or a controller state as ``block:state`` (e.g. ``outer:int_h``).
 """
 
@@ -137,8 +138,11 @@ def labelled_poles(cl: control.StateSpace, blocks: tuple[control.StateSpace, ...
         s = complex(math.log(abs(z)), math.atan2(z.imag, z.real)) / dt if dt else z
         if j in taken:
             label = taken[j]
-        else:
-            k = int(np.argmax(np.abs(S[:, j])))
+        else:  # dominant component; an oscillation is not named after heading or altitude, its integrals
+            mag = np.abs(S[:, j])
+            if abs(z.imag) > 1e-9:
+                mag = np.where([n in ("psi", "pd") for n in names], 0.0, mag)
+            k = int(np.argmax(mag))
             label = _PLANT_LABEL.get(names[k], names[k])
         wn = abs(s)
         out.append(Pole(mode=label, real=s.real, imag=abs(s.imag), wn=wn, zeta=-s.real / wn if wn > 0 else 1.0))
