@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -101,6 +102,20 @@ def test_simulate_json_contract(capsys):
     for k in ("control_effort", "saturation_fraction", "compute_time_median_s", "compute_time_p99_s"):
         assert isinstance(m[k], float)
     assert d["compute_delay"] is False and d["estimator_inputs"] is None  # additive fields (issue 11)
+
+
+def test_simulate_start_in_a_steady_wind_says_the_crab(capsys):
+    rc = main(["simulate", "--aircraft", "aerosonde", "--controller", "pid", "--scenario", "gust-rejection",
+               "--turbulence", "none", "--steady-wind", "0", "5", "0", "--duration", "2", "--json"])  # fmt: skip
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    st = json.loads(out)["start"]
+    assert st["wind"] == [0.0, 5.0, 0.0] and abs(st["course"]) < 1e-9
+    assert abs(math.degrees(st["crab"]) - 11.54) < 0.01 and abs(st["heading"] + st["crab"]) < 1e-12
+    rc = main(["simulate", "--aircraft", "aerosonde", "--controller", "pid", "--scenario", "gust-rejection",
+               "--turbulence", "none", "--steady-wind", "0", "5", "0", "--duration", "2"])  # fmt: skip
+    out, _ = capsys.readouterr()
+    assert "heading -11.54 deg, course 0.00 deg, crab 11.54 deg" in out
 
 
 def test_simulate_reports_the_estimator_time_and_the_delay(capsys):

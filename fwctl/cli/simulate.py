@@ -146,6 +146,11 @@ def table_simulate(d: dict[str, Any]) -> str:
         turn = "" if st["radius"] is None else f", R = {st['radius']:g} m"
         lines.append(f"  start: Va = {st['Va']:g} m/s, h = {st['altitude']:g} m, gamma = "
                      f"{math.degrees(st['gamma']):g} deg{turn} ({st['source']})")  # fmt: skip
+        if "crab" in st:
+            w = ", ".join(f"{v:g}" for v in st["wind"])
+            hdg, crs, crab = (round(math.degrees(st[k]), 2) + 0.0 for k in ("heading", "course", "crab"))
+            lines.append(f"  trimmed in the steady wind ({w}) m/s NED: heading {hdg:.2f} deg, course {crs:.2f} deg, "
+                         f"crab {crab:.2f} deg")
     lines.append(head)
     for ch in ("altitude", "course", "airspeed"):
         c = m[ch]

@@ -13,6 +13,7 @@ from fwctl.design.plugin import check_controller
 from fwctl.design.registry import make_controller
 from fwctl.model.linearize import linearize
 from fwctl.model.params import Aircraft
+from fwctl.model.state import X
 from fwctl.model.trim import TrimPoint
 from fwctl.sim.harness import Trajectory, model_for, run
 from fwctl.sim.metrics import compute_metrics
@@ -62,8 +63,11 @@ class FlightResult:
 def start_condition(sc: Scenario) -> dict[str, Any]:
     """The start condition of a scenario in the JSON layout (SI units, radians) and where it came from."""
     tp = sc.trim
-    return {"Va": tp.Va, "altitude": tp.altitude, "gamma": tp.gamma, "radius": None if math.isinf(tp.R) else tp.R,
-            "source": sc.start_note}  # fmt: skip
+    out = {"Va": tp.Va, "altitude": tp.altitude, "gamma": tp.gamma, "radius": None if math.isinf(tp.R) else tp.R,
+           "source": sc.start_note}  # fmt: skip
+    if any(float(w) != 0.0 for w in tp.wind):  # trimmed in a steady wind: heading and course differ by the crab
+        out.update(wind=[float(w) for w in tp.wind], heading=float(tp.x[X.PSI]), course=tp.course, crab=tp.crab)
+    return out
 
 
 def _wind_name(sc: Scenario) -> str:
