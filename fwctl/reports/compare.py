@@ -195,13 +195,14 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path) -> li
             row = tables[a][c.key]
             cells.append(" < ".join(" = ".join(f"{k} {_f(row[k])}" for k in grp) for grp in ranks[a][c.key]))
         md.append(f"| {c.label} [{c.unit}] | {c.group} | " + " | ".join(cells) + " |")
-    md += ["<!--/row-->", ""]
+    md.append("")
     for a in cfg.aircraft:
         md += [f"**{a}**: {tradeoff_sentence(tables[a], ranks[a])}", ""]
     for a in cfg.aircraft:
         fig = f"figures/{slug(a)}_radar.png"
         plot_radar(tables[a], a, out / fig)
         md.append(f"![{a} criteria radar]({fig})")
+    md += ["<!--/row-->", ""]
     return md + [""]
 
 
@@ -342,7 +343,7 @@ def _html(md: str) -> str:
     close()
     style = ("body{font-family:sans-serif;max-width:1400px;margin:auto;padding:0 12px}"
              "table{border-collapse:collapse;font-size:12px;margin:6px 0}"
-             "td,th{border:1px solid #ccc;padding:2px 6px;text-align:left}th{background:#eee}"
+             "td,th{border:1px solid #ccc;padding:2px 6px;text-align:left;white-space:nowrap}th{background:#eee}"
              "td.v{text-align:center}"
              ".gallery img{width:440px;margin:2px;border:1px solid #ddd}"
              ".row{display:flex;gap:28px;align-items:flex-start}.row h3{margin-top:0}"
