@@ -94,7 +94,7 @@ def test_synthetic_verdicts():
 
 def test_heavier_aerosonde_pid_altitude_step_is_a_limit_cycle(aerosonde):
     # the case, built from the shipped file: 30 % more mass, PID altitude step. The altitude swings
-    # with a ~3 s period to the end of the run (measured: period 3.2 s, amplitude 1.1 m); the old CLI said "ok"
+    # with a ~3 s period to the end of the run (measured: period 3.3 s, amplitude 1.3 m); the old CLI said "ok"
     heavy = dataclasses.replace(aerosonde, mass=dataclasses.replace(aerosonde.mass, m=aerosonde.mass.m * 1.3))
     res = fly(heavy, "pid", "altitude-step")
     v = res.verdict

@@ -11,9 +11,9 @@ Verdicts, in the order they are tested (the first that applies wins):
     at the period of those crossings explains at least ``min_fit`` of its variance, its amplitude is above
     the channel's threshold, and the window's second half keeps at least ``min_decay_ratio`` of the first
     half's RMS (not decaying). Evidence: channel, period [s], amplitude, and the input most on its limit.
-    Turbulence and sensor noise give irregular crossings and a poor sinusoid fit: over 24 s windows of
-    the Aerosonde's LQR in moderate turbulence (7 seeds) the fit explained at most 76 % of the variance,
-    against 96 % for the limit cycle of the 30 %-heavier Aerosonde's PID altitude hold.
+    Turbulence and sensor noise give irregular crossings and a poor sinusoid fit: over 24 s windows of the
+    Aerosonde in moderate turbulence (LQR altitude error, 7 seeds; MPC course error) the fit explained at most
+    76 % of the variance, against 96 % for the limit cycle of the 30 %-heavier Aerosonde's PID altitude hold.
 ``saturated``
     An input sits on a position limit (within 0.5 % of its span, :func:`fwctl.sim.metrics.saturation`)
     for more than ``saturation_share`` of the final window. Evidence: the input and its share.
