@@ -129,7 +129,7 @@ def test_success_after_the_streak_and_failure_on_the_constraint(x8):
     ep = run_episode(x8, on_target, GymPID(), GymProtocol(streak=5, max_steps=40))
     assert ep.termination == "success" and ep.steps == 5  # G_0 .. G_5 in band, k >= streak
     x0 = tp.x.copy()
-    x0[X.P] = 20.0  # far beyond 360 deg/s (the roll damping halves it within 20 ms)
+    x0[X.P] = 7.0  # beyond 360 deg/s; the roll damping brings it below within the step: caught at a sub-step
     ep = run_episode(x8, AttitudeScenario(index=2, x0=x0, target=(0.0, 0.0, 22.0)), GymPID())
     assert ep.termination == "failure" and ep.steps == 0 and "body rate" in ep.reason
 
@@ -243,6 +243,15 @@ def test_cli_gym_errors(tmp_path, capsys):
     assert "--allow-pickle" in err and len(err.strip().splitlines()) == 1
 
 
+def test_report_section_writes_table_and_figure(tmp_path):
+    from fwctl.reports.gym import gym_section
+
+    lines = gym_section(tmp_path, ("gym-pid", "pid"), scenarios=load_test_set()[:2])
+    assert lines[0].startswith("## External benchmark") and any(ln.startswith("| pid | 100") for ln in lines)
+    assert len(json.loads((tmp_path / "gym.json").read_text())) == 2
+    assert (tmp_path / "figures" / "gym.png").stat().st_size > 10_000
+
+
 def test_report_table_lists_every_controller(x8):
     from fwctl.gym.benchmark import run_benchmark
     from fwctl.reports.gym import gym_table
@@ -251,3 +260,14 @@ def test_report_table_lists_every_controller(x8):
     rows = [run_benchmark(c, sc, x8).summary() for c in ("gym-pid", "lqr")]
     lines = gym_table(rows)
     assert len(lines) == 4 and lines[2].startswith("| gym-pid | 100 / 100 / 100 / 100 |") and "| lqr |" in lines[3]
+
+
+def test_mpc_episodes_do_not_depend_on_their_order(x8):
+    """reset() cold-starts OSQP and restores its rho: an episode flies the same after another one."""
+    ctrl = make_gym_controller("mpc", x8)
+    sc = load_test_set()
+    first = run_episode(x8, sc[40], ctrl)
+    run_episode(x8, sc[3], ctrl)
+    again = run_episode(x8, sc[40], ctrl)
+    assert first.steps == again.steps
+    np.testing.assert_array_equal(first.x, again.x)

@@ -4,20 +4,21 @@ The problem (multiple shooting on the one 6-DOF model, cost, constraints, integr
 :mod:`fwctl.design.nmpc_problem`. Each sample is split in two phases:
 
 Preparation (after the input is sent, before the next state arrives)
-    One compiled CasADi call (``Function.map`` over the N shooting nodes plus the terminal node,
-    JIT-compiled when a C compiler is available) returns, at the shifted previous solution, the
+    One CasADi call (``Function.map`` over the N shooting nodes of the stage linearization compiled to
+    C, plus the terminal node) returns, at the shifted previous solution, the
     successor states, the dynamics Jacobians, the Gauss-Newton Hessian blocks and gradients, the
     reference sensitivities and the linearized soft constraints. Their nonzeros are scattered into the
     QP's fixed sparsity pattern (built once: the CSC positions of every entry are computed at setup)
-    and OSQP's matrices are updated in place (``update(Px=..., Ax=...)``, which refactorizes the KKT
-    matrix).
+    and OSQP's matrices are updated in place (``update_data_mat``, which refactorizes the KKT matrix:
+    the largest single cost of a sample, ~0.3 ms here).
 Feedback (when the state arrives)
     The measured state enters the initial-value rows; the change of the (clipped) reference and of
     the input target since the preparation is applied exactly (the cost and the integrator dynamics
     are affine in them); OSQP solves, warm-started from the previous primal / dual solution shifted
-    one stage (the QP is in deviations from the shifted trajectory, so the primal guess is the gap of
-    the initial state). The first input of the updated plan is applied, and the plan is shifted for
-    the next preparation.
+    one stage (the QP is in deviations from the shifted trajectory, so the primal guess is the free
+    response of the linearized dynamics to the gap of the initial state: median QP iterations on the
+    Aerosonde course step 6 instead of 9 with the gap alone). The first input of the updated plan is
+    applied, and the plan is shifted for the next preparation.
 
 Fallback (as the linear MPC's, :class:`fwctl.design.mpc.PlanFallback`): a QP that OSQP does not solve
 (or a non-finite linearization) never raises; the controller applies the remainder of the last good
@@ -34,7 +35,6 @@ Controllers pickle by their design inputs and rebuild (from the cache) when unpi
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time
 from dataclasses import dataclass
@@ -50,8 +50,18 @@ from fwctl.design.linear_common import checked_step_inputs, conditional_integrat
 from fwctl.design.lqr import saturate
 from fwctl.design.mpc import PlanFallback
 from fwctl.design.mpc_qp import MPCPlan
-from fwctl.design.nmpc_problem import NP, NP_AFF, NMPCProblem, NMPCSettings, stage_param, wind_from_observation
-from fwctl.model.compile import CompileError, compile_functions, compiler
+from fwctl.design.nmpc_problem import (
+    _CACHE,
+    NP,
+    NP_AFF,
+    NMPCProblem,
+    NMPCSettings,
+    prep_function,
+    problem_key,
+    stage_param,
+    wind_from_observation,
+)
+from fwctl.model.compile import compiler
 from fwctl.model.dynamics import Model
 from fwctl.model.frames import wrap_pi
 from fwctl.model.state import Obs, X
@@ -63,49 +73,6 @@ FloatArray = NDArray[np.float64]
 _INF = 1e30
 _SOLVED, _SOLVED_INACCURATE = 1, 2
 _PA = slice(NP - NP_AFF, NP)
-_CACHE: dict[str, Any] = {}
-
-
-def problem_key(model: Model, lin: Any, tp: TrimPoint, settings: Any) -> str:
-    """Content hash of what compiled functions depend on (aircraft, trim, linearization, settings)."""
-    h = hashlib.sha256()
-    h.update(repr(model.aircraft).encode())
-    h.update(repr(model.opts).encode())
-    h.update(repr(settings).encode())
-    for a in (tp.x, tp.u, lin.A, lin.B, lin.C, lin.D):
-        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
-    return h.hexdigest()
-
-
-def _stage_functions(prob: NMPCProblem, jit: bool) -> tuple[ca.Function, ca.Function]:
-    """The stage and terminal linearization functions, compiled to C.
-
-    Compiled once per stage definition (aircraft, trim, dt, weights: not the horizon) into a shared
-    library cached on disk by content (:func:`fwctl.model.compile.compile_functions`, the cache of the
-    plant and the EKF), so a second process (a Dask worker, a test session) loads it in milliseconds;
-    without a C compiler the CasADi virtual machine evaluates them (about 5x slower).
-    """
-    st = prob.settings
-    key = "stage:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights)) + str(jit)
-    if key not in _CACHE:
-        fns = [prob.stage_lin, prob.term_lin]
-        if jit:
-            try:
-                fns = compile_functions(fns, what="the NMPC's stage linearization")
-            except CompileError:
-                fns = [prob.stage_lin, prob.term_lin]
-        _CACHE[key] = tuple(fns)
-    return _CACHE[key]
-
-
-def _prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
-    """``(Z (nz, N+1), U (nu, N), p (NP)) -> stage outputs (mapped) + terminal outputs`` (one call)."""
-    stage, term = _stage_functions(prob, jit)
-    N = prob.N
-    Z, U, P = ca.MX.sym("Z", prob.nz, N + 1), ca.MX.sym("U", prob.nu, N), ca.MX.sym("p", NP)
-    st = stage.map(N)(Z[:, :N], U, ca.repmat(P, 1, N))
-    te = term(Z[:, N], P)
-    return ca.Function("nmpc_prep", [Z, U, P], list(st) + list(te))
 
 
 def _assemble(rows: list[NDArray], cols: list[NDArray], shape: tuple[int, int]) -> tuple[sp.csc_matrix, NDArray]:
@@ -281,9 +248,8 @@ class RTISolver(PlanFallback):
         self._raw: Any = None  # the OSQP extension object (osqp >= 1.0), used directly when it exists
         ar, ac = (np.array(v) for v in prob.sp_A.get_triplet())
         self._ak = (np.repeat(np.arange(N), ar.size), np.tile(ar, N), np.tile(ac, N))
-        self._Ak = np.zeros((N, nz, nz))
-        self._S = np.zeros((N + 1, nz, nz))  # sensitivities d z_k / d z_0 of the linearized dynamics
-        self._d = np.zeros((N + 1, nz))  # free response of the defects (inputs unchanged)
+        self._Ak = np.zeros((N, nz, nz))  # dense dF/dz of every stage
+        self._defect = np.zeros((N, nz))
         self._y = np.zeros(L.m)
         self._s_bar = np.zeros((N, ns))
 
@@ -348,14 +314,9 @@ class RTISolver(PlanFallback):
         q[L.iu: L.is_] = gu.ravel()
         Zb = self.Zb
         defect = F.reshape(N, nz) - Zb[1:]
-        # dynamics-consistent warm start: z_k = d_k + S_k gap (inputs unchanged), for the feedback phase
-        Ak, S, d = self._Ak, self._S, self._d
-        Ak[self._ak] = Ja
-        S[0] = np.eye(nz)
-        d[0] = 0.0
-        for k in range(N):
-            np.matmul(Ak[k], S[k], out=S[k + 1])
-            d[k + 1] = Ak[k] @ d[k] + defect[k]
+        # for the dynamics-consistent warm start of the feedback phase (free response to the state gap)
+        self._Ak[self._ak] = Ja
+        self._defect = defect
         lo[nz: L.iin] = hi[nz: L.iin] = -defect.ravel()
         lo[L.iin: L.irate] = (prob.u_min + self._mg - Ub).ravel()
         hi[L.iin: L.irate] = (prob.u_max - self._mg - Ub).ravel()
@@ -408,22 +369,29 @@ class RTISolver(PlanFallback):
         """
         t0 = time.perf_counter()
         L, N, nz, nu = self.lay, self.lay.N, self.lay.nz, self.lay.nu
-        x = None
+        x = None  # the QP's solution (None: failed)
         status, iters = "not prepared", 0
         if self._ready:
             dp = p[_PA] - self._p_prep[_PA]
             dp[1] = wrap_pi(dp[1])
             q = self._q.copy()
-            q[: L.iu] += np.einsum("kpz,p->kz", self._Gp, dp).ravel()
-            q[L.iu: L.is_] -= np.tile((u_ss - self._uss_prep) * self.prob.R, N)
             lo, hi = self._l.copy(), self._u.copy()
+            if dp.any():  # the reference (or its steady state) moved since the preparation
+                q[: L.iu] += np.einsum("kpz,p->kz", self._Gp, dp).ravel()
+                dF = self._dF_dpa @ dp
+                lo[nz: L.iin].reshape(N, nz)[:] -= dF
+                hi[nz: L.iin].reshape(N, nz)[:] -= dF
+            duss = u_ss - self._uss_prep
+            if duss.any():
+                q[L.iu: L.is_].reshape(N, nu)[:] -= duss * self.prob.R
             gap = z_meas - self.Zb[0]
             lo[:nz] = hi[:nz] = -gap
-            dF = self._dF_dpa @ dp
-            lo[nz: L.iin] -= np.tile(dF, N)
-            hi[nz: L.iin] -= np.tile(dF, N)
             xw = np.zeros(L.n)
-            xw[: L.iu] = (self._d + self._S @ gap).ravel()
+            zw = xw[: L.iu].reshape(N + 1, nz)  # z_k+1 = A_k z_k + defect_k from z_0 = gap, inputs unchanged
+            zw[0] = gap
+            Ak, dk = self._Ak, self._defect
+            for k in range(N):
+                np.add(Ak[k] @ zw[k], dk[k], out=zw[k + 1])
             xw[L.is_:] = self._s_bar.ravel()
             try:
                 info, xs, ys = self._solve(q, lo, hi, xw)
@@ -469,8 +437,8 @@ class RTISolver(PlanFallback):
         raw, warm = self._raw, self.settings.osqp.warm_start
         if raw is not None:
             try:
-                np.clip(lo, -_INF, None, out=lo)
-                np.clip(hi, None, _INF, out=hi)
+                np.maximum(lo, -_INF, out=lo)
+                np.minimum(hi, _INF, out=hi)
                 raw.update_data_vec(q=q, l=lo, u=hi)
                 if warm:
                     raw.warm_start(xw, self._y)
@@ -545,6 +513,8 @@ class NMPCController:
         self.x0 = np.asarray(lin.x0, dtype=float).copy()
         self.u0 = np.asarray(lin.u0, dtype=float).copy()
         self._si = list(self.prob.states)
+        self._ipsi = self._si.index(int(X.PSI))
+        self._lim = self.settings.limits.arrays()
         self._s = self._fresh()
         self.reset()
 
@@ -554,7 +524,7 @@ class NMPCController:
         hit = _CACHE.get(key + str(jit))
         if hit is None:
             prob = NMPCProblem(self.model, self.lin, self.tp, self.settings)
-            hit = _CACHE[key + str(jit)] = (prob, _prep_function(prob, jit))
+            hit = _CACHE[key + str(jit)] = (prob, prep_function(prob, jit))
         return RTISolver(*hit)
 
     def __getstate__(self) -> dict[str, Any]:
@@ -609,8 +579,8 @@ class NMPCController:
         p = self._params(ref_eff)
         z_pred = self.solver.Zb[0]
         z_meas = np.concatenate([y[self._si], s.xi])
-        ipsi = self._si.index(int(X.PSI))
-        z_meas[ipsi] = z_pred[ipsi] + wrap_pi(z_meas[ipsi] - z_pred[ipsi])
+        ipsi = self._ipsi
+        z_meas[ipsi] = z_pred[ipsi] + math.remainder(z_meas[ipsi] - z_pred[ipsi], 2.0 * math.pi)
         # the linear MPC's coordinates, for the LQR fallback
         dxs = state_deviation(y, self.x0)[self._si]
         du_prev = s.u_prev - a.u0
@@ -618,7 +588,7 @@ class NMPCController:
         plan = self.solver.feedback(z_meas, p, self._u_ss, np.concatenate([dxs, s.xi]), r_lin, du_prev)
         u_cmd = a.u0 + plan.u[0]
         u, sign = saturate(u_cmd, s.u_prev, st.limits, self.dt)
-        lo, hi, rate = st.limits.arrays()
+        lo, hi, rate = self._lim
         tol = 2.0 * st.osqp.bound_margin + 1e-6
         at_hi = u_cmd >= np.minimum(hi, s.u_prev + rate * self.dt) - tol
         at_lo = u_cmd <= np.maximum(lo, s.u_prev - rate * self.dt) + tol
