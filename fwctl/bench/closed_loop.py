@@ -38,23 +38,24 @@ class HoldTrim:
 
 
 #: The closed loop before issue 16 (commit 976e0d6: Python actuators and divergence checks around a compiled
-#: RK4 + observation step), measured on the 2-core dev machine with ``benchmarks/closed_loop_baseline.py``
-#: (minima over 15 repetitions, alternating with the new code, other agents loading the machine: load average
-#: in ``load``; the new code measured 5.68 us a step, plant step 0.59 us, in the same sitting).
-#: ``plant_step_s`` is that code's compiled plant step alone, measured in the same process: the ratio
-#: ``per_step_total_s / plant_step_s`` compares sittings of different load.
+#: RK4 + observation step) on the 2-core dev machine, measured with ``benchmarks/closed_loop_baseline.py``
+#: alternately with the new code: minima over 15 repetitions of the CPU time of the measuring thread (other
+#: agents were loading the machine, load average in ``load``; wall-clock minima at load 3.6 were 9.31 us a step
+#: for 976e0d6 and 5.68 us for the new code). ``plant_step_s`` is that code's compiled plant step alone,
+#: measured in the same process: the ratio ``per_step_total_s / plant_step_s`` compares sittings.
 BASELINE_976E0D6: dict[str, Any] = {
     "commit": "976e0d6",
-    "per_step_total_s": 9.305e-6,
-    "per_step_plant_harness_s": 5.267e-6,
-    "plant_step_s": 0.565e-6,
-    "load": 3.61,
-    "measured": "2026-12-15T08:10Z",
+    "per_step_total_s": 9.438e-6,
+    "per_step_plant_harness_s": 5.258e-6,
+    "plant_step_s": 0.573e-6,
+    "clock": "thread CPU time",
+    "load": 8.19,
+    "measured": "2026-12-15T08:26Z",
 }
 
 
 def plant_step_time(aircraft: str = "aerosonde", n: int = 6000, repeat: int = 5) -> float:
-    """Minimum over ``repeat`` loops of ``n`` calls of the compiled plant step alone [s per call]."""
+    """Minimum over ``repeat`` loops of ``n`` calls of the compiled plant step alone [s of thread CPU time per call]."""
     import numpy as np
 
     from fwctl.model.params import load_aircraft
@@ -70,21 +71,22 @@ def plant_step_time(aircraft: str = "aerosonde", n: int = 6000, repeat: int = 5)
     ev = evals[0]
     best = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.thread_time()
         for _ in range(n):
             ev()
-        best = min(best, (time.perf_counter() - t0) / n)
+        best = min(best, (time.thread_time() - t0) / n)
     return best
 
 
 def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str, Any]:
     """60 s of the altitude step at 100 Hz with the PID, against the same run with a do-nothing controller.
 
-    Returns medians (``total_s``, ``per_step_*``) and, robust to the load of a shared machine, minima
-    (``*_min_s``); the compiled plant step alone (``plant_step_s``); the harness's own cost per step
-    (``harness_overhead_s``: the do-nothing run minus the plant step; ``harness_overhead_ratio`` to the plant
-    step, target < 1.5); and the speed-up on :data:`BASELINE_976E0D6` (``speedup_vs_976e0d6``, raw, and
-    ``speedup_vs_976e0d6_normalized``, both sides measured in plant steps, which cancels the load).
+    Returns wall-clock medians (``total_s``, ``per_step_*``) and, robust to the load of a shared machine,
+    minima of the thread's CPU time (``*_min_s``, ``realtime_factor_max``); the compiled plant step alone
+    (``plant_step_s``, CPU time); the harness's own cost per step (``harness_overhead_s``: the do-nothing run
+    minus the plant step; ``harness_overhead_ratio`` to the plant step, target < 1.5); and the speed-up on
+    :data:`BASELINE_976E0D6` (``speedup_vs_976e0d6``, CPU time against CPU time, and
+    ``speedup_vs_976e0d6_normalized``, both sides counted in plant steps).
     """
     import os
 
@@ -99,19 +101,23 @@ def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str,
     hold = HoldTrim(sc.trim.u.copy(), 0.01)
     run(sc, pid)
     run(sc, hold)
-    totals, plants, ctrl = [], [], []
+    totals, plants, ctrl, cpu_totals, cpu_plants = [], [], [], [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         tr = run(sc, pid)
-        totals.append(time.perf_counter() - t0)
+        c1, t1 = time.thread_time(), time.perf_counter()
+        totals.append(t1 - t0)
+        cpu_totals.append(c1 - c0)
         ctrl.append(float(statistics.median(tr.compute_time)))
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         run(sc, hold)
-        plants.append(time.perf_counter() - t0)
+        c1, t1 = time.thread_time(), time.perf_counter()
+        plants.append(t1 - t0)
+        cpu_plants.append(c1 - c0)
     n = sc.n_steps
     step = plant_step_time(aircraft, n)
     total, plant = statistics.median(totals), statistics.median(plants)
-    total_min, plant_min = min(totals) / n, min(plants) / n
+    total_min, plant_min = min(cpu_totals) / n, min(cpu_plants) / n
     out = {"aircraft": aircraft, "duration_s": 60.0, "rate_hz": 100.0, "total_s": total,
            "realtime_factor": 60.0 / total, "per_step_total_s": total / n, "per_step_plant_harness_s": plant / n,
            "pid_step_median_s": statistics.median(ctrl), "plant_only_realtime_factor": 60.0 / plant,
