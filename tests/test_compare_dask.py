@@ -39,3 +39,17 @@ def test_compare_cli_rejects_a_bad_worker_count(capsys):
     with pytest.raises(ValueError, match="n_workers"):
         run_comparison(CompareConfig(aircraft=("aerosonde",)), "/nonexistent-never-written", progress=False,
                        n_workers=-1)
+
+
+def test_bench_compare_mix_task_is_one_comparison_run():
+    """The campaign bench's task flies a case of the comparison's mix and returns its record (errors raise)."""
+    from fwctl.bench.campaign import compare_mix_cases, compare_task
+    from fwctl.sim.campaign import RunSpec
+
+    cases = compare_mix_cases(quick=True)
+    assert len(cases) == 6 and cases[0][2] == "ekf"  # the warm-up run of each worker builds its EKF
+    assert {c[4] for c in cases} == {"pid", "lqr", "mpc"} and {c[2] for c in cases} == {"truth", "ekf"}
+    rec = compare_task(RunSpec("r", 1, {"case": ["aerosonde", "course-step", "truth", "light", "pid"]}), duration=2.0)
+    assert rec["controller"] == "pid" and not rec["diverged"] and rec["metrics"]["course"]
+    with pytest.raises(RuntimeError, match="unknown"):
+        compare_task(RunSpec("r", 1, {"case": ["aerosonde", "course-step", "truth", "light", "nope"]}), duration=2.0)
