@@ -20,7 +20,11 @@ def test_dask_comparison_is_bit_identical_to_the_serial_one(tmp_path):
     (timing fields aside) and byte-identical figures, in the matrix order."""
     cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid", "lqr"), scenarios=("course-step",),
                         estimators=("truth", "ekf"), turbulence=("light",), duration=4.0)  # fmt: skip
+    from fwctl.estimation.ekf_model import fused_steps
+
+    misses = fused_steps.cache_info().misses
     serial = run_comparison(cfg, tmp_path / "serial", progress=False, n_workers=0)
+    assert fused_steps.cache_info().misses - misses <= 1  # one EKF build (or disk load) for both EKF runs
     dask = run_comparison(cfg, tmp_path / "dask", progress=False, n_workers=2)
     assert [(r["controller"], r["estimator"]) for r in dask] == [("pid", "truth"), ("lqr", "truth"),
                                                                  ("pid", "ekf"), ("lqr", "ekf")]
