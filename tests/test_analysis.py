@@ -62,14 +62,17 @@ def _tight(settings):
 
 
 # -- the linear loop is the runtime controller ----------------------------------------------------------------
-@pytest.mark.parametrize("name", DESIGNS)
+@pytest.mark.parametrize("name", DESIGNS + ("mpc-lon",))
 def test_linear_controller_equals_runtime_for_small_signals(aerosonde, aerosonde_model, name):
     """Climbing right turn (so the Euler-rate linearization of the PID is exercised): the controller blocks of the
     loop model give the runtime controller's inputs to ~second order in 2e-4 perturbations."""
     tp = trim(aerosonde_model, 25.0, gamma=0.05, R=200.0, altitude=100.0)
     lin = linearize(aerosonde_model, tp)
-    ctrl = make_controller(name, aerosonde, tp, model=aerosonde_model, lin=lin)
-    if name == "mpc":
+    if name == "mpc-lon":  # longitudinal MPC beside the lateral LQR and its course loop
+        ctrl = make_controller("mpc", aerosonde, tp, model=aerosonde_model, lin=lin, mpc_model="lon")
+    else:
+        ctrl = make_controller(name, aerosonde, tp, model=aerosonde_model, lin=lin)
+    if name.startswith("mpc"):
         ctrl = MPCController(lin, _tight(ctrl.settings))
     blocks = list(loop_model(ctrl, lin).blocks)
     ins = [s for s in MEASURED if any(s in b.input_labels for b in blocks)]
@@ -80,12 +83,16 @@ def test_linear_controller_equals_runtime_for_small_signals(aerosonde, aerosonde
     y0 = np.concatenate([tp.x, [ad["va"], ad["alpha"], ad["beta"], ad["chi"]]])
     ref0 = np.array([-tp.x[2], ad["chi"], ad["va"], ad["beta"]])
     rng = np.random.default_rng(3)
-    n = 40 if name != "mpc" else 12
+    n = 40 if not name.startswith("mpc") else 12
     dy = rng.normal(size=(n, NOBS)) * 2e-4
     dr = rng.normal(size=(n, 4)) * 2e-4
-    dy[0], dr[0] = 0.0, 0.0  # the runtime PID starts its filters from the first observation
     ctrl.reset()
-    u_rt = np.array([ctrl.step(k * ctrl.dt, y0 + dy[k], ref0 + dr[k]) - tp.u for k in range(n)])
+    # at trim first: the PID starts its filters from the first observation, and the airspeed filter averages
+    # over its start-up time (time-varying) before it becomes the LTI low-pass the analysis models
+    n0 = int(math.ceil(ctrl.airspeed_filter.settings.init_time / ctrl.dt)) + 2
+    for k in range(n0):
+        ctrl.step(k * ctrl.dt, y0, ref0)
+    u_rt = np.array([ctrl.step((n0 + k) * ctrl.dt, y0 + dy[k], ref0 + dr[k]) - tp.u for k in range(n)])
     v = np.hstack([dy[:, [OBS_NAMES.index(s) for s in ins]], dr[:, [REFERENCES.index(r) for r in refs]]])
     x = np.zeros(K.nstates)
     u_lin = []
@@ -94,8 +101,9 @@ def test_linear_controller_equals_runtime_for_small_signals(aerosonde, aerosonde
         x = K.A @ x + K.B @ v[k]
     scale = np.abs(u_rt).max()
     assert scale > 1e-4
-    # PID: trigonometric terms of second order (2e-4)^2; linear designs: exact to rounding (MPC to solver tol)
-    tol = {"pid": 2e-7, "lqr": 1e-12, "mpc": 1e-8}[name]
+    # second-order terms in the 2e-4 perturbations: the PID's Euler-rate feedback, the airspeed filter's rotations
+    # and norm (every design); the MPC adds its solver tolerance
+    tol = 2e-7
     np.testing.assert_allclose(np.array(u_lin), u_rt, atol=tol)
 
 
@@ -281,9 +289,9 @@ def test_requirements_are_the_fixed_ones_and_judged_by_value(analyses, name):
         assert f"gain_margin_db {a}" in names and f"phase_margin_deg {a}" in names
     for r in an.requirements:
         if r.name.startswith("gain_margin_db"):
-            assert r.passed == (abs(r.value) >= 6.0)
+            assert r.passed == (an.stable and abs(r.value) >= 6.0)
         elif r.name.startswith("phase_margin_deg"):
-            assert r.passed == (r.value >= 45.0)
+            assert r.passed == (an.stable and abs(r.value) >= 45.0)
         elif r.name == "Ms":
             assert r.passed == (r.value <= 2.0) and r.value == an.Ms
     doc = json.loads(json.dumps(an.as_dict()))
@@ -357,3 +365,30 @@ def test_mpc_unconstrained_equivalent_equals_the_qp_first_move(designs, lin_25):
     assert accepted == 100, f"only {accepted} of {tried} draws had no active constraint"
     assert max(errs) < 1e-7
     assert np.abs(law.f0).max() < 1e-12
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_disk_margins_guarantee_the_gains_they_promise(analyses, name):
+    """The balanced disk of size alpha contains the real gains [g_min, g_max]: every input's gain scaled to 0.99 g_max
+    or 1.01 g_min simultaneously (simultaneous disk) or one input's alone (its own disk) keeps the loop stable."""
+    an = analyses[name]
+    lm = an.model
+    H = lm.opened(list(ACTUATORS))
+    A, B, C, D = (np.asarray(m) for m in (H.A, H.B, H.C, H.D))
+
+    def stable(g):
+        G = np.diag(g)
+        Acl = A + B @ G @ np.linalg.solve(np.eye(len(g)) - D @ G, C)
+        return np.max(np.abs(np.linalg.eigvals(Acl))) < 1.0
+
+    def bounds(alpha):
+        return (1 - alpha / 2) / (1 + alpha / 2), (1 + alpha / 2) / (1 - alpha / 2) if alpha < 2 else np.inf
+
+    g_min, g_max = bounds(an.simultaneous.alpha)
+    assert stable(np.full(4, 1.01 * g_min)) and stable(np.full(4, 0.99 * g_max))
+    for i, a in enumerate(ACTUATORS):
+        lo, hi = bounds(an.loop(a).disk.alpha)
+        for k in (1.01 * lo, min(0.99 * hi, 1e6)):
+            g = np.ones(4)
+            g[i] = k
+            assert stable(g), (a, k)

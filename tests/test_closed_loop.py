@@ -101,13 +101,13 @@ def test_steady_state_error_vanishes_in_a_constant_crosswind(ac, controller):
     assert abs(vg - y[-1, Obs.VA]) > 3.0
 
 
-@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("controller", (*CONTROLLERS, "nmpc"))
 @pytest.mark.parametrize("ac", AIRCRAFT)
 def test_a_steady_crosswind_run_starts_in_equilibrium(ac, controller):
     """5 m/s crosswind, constant references, 30 s: altitude within 0.1 m and course within 0.2 deg all the
     time (the run starts from the trim in that air mass, crabbed 11.5 / 5.2 deg). Reached: at most 3e-5 m
-    and 5e-5 deg (MPC; PID and LQR ~1e-7). From the still-air trim (beta = -11.3 / -5.2 deg at t = 0) the
-    same runs strayed by 0.03-2.4 m and 0.2-10 deg."""
+    and 5e-5 deg (MPC; PID and LQR ~1e-7), NMPC 0.015 m and 0.03 deg. From the still-air trim (beta =
+    -11.3 / -5.2 deg at t = 0) the PID, LQR and MPC runs strayed by 0.03-2.4 m and 0.2-10 deg."""
     sc = standard_scenario("gust-rejection", _ac(ac), wind="none", duration=30.0, steady_wind=(0.0, 5.0, 0.0))
     tr = fly_scenario(sc, controller).trajectory
     assert not tr.diverged and tr.t[-1] == pytest.approx(30.0)
@@ -136,10 +136,11 @@ def test_ekf_accuracy_on_a_seeded_pid_flight(ac, scenario):
 
 
 #: Measured conservatism of the EKF in the harness's calm-air runs: the seed-averaged time-mean NEES is
-#: 7.3-7.6 for 17 dof (0.43-0.45 x dof; PID course-step, 20 s, seeds 0-5, both aircraft), because the
+#: 7.5 for 17 dof (0.44 x dof; PID course-step, 20 s, seeds 0-5, both aircraft, EKF fed the commanded
+#: inputs; 7.3-7.5 when it was fed the true actuator positions), because the
 #: true plant has none of the process noise the filter assumes (0.5 m/s/sqrt(s) on the velocities, 0.1
 #: rad/s/sqrt(s) on the rates) and no gusts while the filter's gust states keep their 1 m/s prior. In
-#: moderate turbulence the same average is 10.7-13.0 (seeds 0-3). The lower end of the band is widened
+#: moderate turbulence the same average is 11.1-12.9 (seeds 0-3). The lower end of the band is widened
 #: by this factor; the upper end (overconfidence, the failure that hides wrong estimates) is not.
 NEES_CONSERVATISM = 0.5
 NEES_SEEDS = (0, 1, 2, 3)
@@ -150,7 +151,7 @@ def test_ekf_nees_is_consistent_in_the_harness(ac):
     """The filter's time-averaged NEES in the harness's own runs, averaged over seeds, lies within the
     95 % chi-square band of an M-run average of a 17-dof NEES (the time average of correlated samples
     varies less than one sample, so the band is conservative), its lower end times the documented
-    conservatism factor (measured: 7.3-7.6 against a band of [5.9, 23.2] for M = 4; in these runs the
+    conservatism factor (measured: 7.5 against a band of [5.9, 23.2] for M = 4; in these runs the
     filter starts at the true trim and zero wind, so the first-order update scores about the same, 8.2)."""
     from scipy.stats import chi2
 

@@ -40,12 +40,12 @@ from fwctl.sim.campaign import draw_specs
 
 __all__ = ["ANALYZABLE", "DesignPoint", "design_point", "jsonable", "margin_row", "perturbed_margins",
            "robustness_table", "plot_robustness", "linear_vs_nonlinear", "plot_linear_vs_nonlinear",
-           "robustness_section"]
+           "robustness_section", "write_robustness_report"]
 
 #: Controllers with a linear model.
 ANALYZABLE: tuple[str, ...] = ("pid", "lqr", "mpc")
-_METRICS = ("simultaneous_gain_db", "simultaneous_phase_deg", "Ms", "min_abs_gain_margin_db", "min_phase_margin_deg",
-            "min_delay_margin_s")  # fmt: skip
+_METRICS = ("simultaneous_gain_db", "simultaneous_phase_deg", "Ms", "min_abs_gain_margin_db",
+            "min_abs_phase_margin_deg", "min_delay_margin_s")  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -103,7 +103,8 @@ def margin_row(an: Analysis) -> dict[str, Any]:
     -------
     dict
         ``stable``, ``Ms``, ``simultaneous_alpha`` / ``_gain_db`` / ``_phase_deg``, ``min_abs_gain_margin_db``
-        (smallest |GM| over the actuator inputs), ``min_phase_margin_deg``, ``min_delay_margin_s``,
+        (smallest |GM| over the actuator inputs), ``min_abs_phase_margin_deg`` (smallest |PM|),
+        ``min_delay_margin_s``,
         ``meets_requirements`` and ``loops`` (per input: ``gain_margin_db``, ``phase_margin_deg``,
         ``delay_margin_s``, ``disk_alpha``). Unbounded margins are ``inf``.
     """
@@ -112,7 +113,7 @@ def margin_row(an: Analysis) -> dict[str, Any]:
         "stable": an.stable, "Ms": an.Ms, "simultaneous_alpha": an.simultaneous.alpha,
         "simultaneous_gain_db": an.simultaneous.gain_db, "simultaneous_phase_deg": an.simultaneous.phase_deg,
         "min_abs_gain_margin_db": min(abs(lr.margins.gain_margin_db) for lr in acts),
-        "min_phase_margin_deg": min(lr.margins.phase_margin_deg for lr in acts),
+        "min_abs_phase_margin_deg": min(abs(lr.margins.phase_margin_deg) for lr in acts),
         "min_delay_margin_s": min(lr.margins.delay_margin_s for lr in acts),
         "meets_requirements": not an.failed(),
         "loops": {lr.break_point: {"gain_margin_db": lr.margins.gain_margin_db,
@@ -134,7 +135,7 @@ def _stats(nominal: float, vals: list[float], worst_is_max: bool) -> dict[str, f
 
 def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANALYZABLE, runs: int = 20, *,
                       seed: int = 0, spread: float = 0.10, va: float | None = None, altitude: float | None = None,
-                      gamma: float | None = None) -> dict[str, Any]:
+                      gamma: float | None = None, compute_delay: bool = False) -> dict[str, Any]:
     """Margins of the nominal designs on each perturbed aircraft of a Monte-Carlo draw.
 
     Parameters
@@ -151,6 +152,8 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
         Relative perturbation half-width [-] of every aerodynamic derivative and the mass.
     va, altitude, gamma : float, optional
         Design condition [m/s, m, rad]; default the aircraft's cruise condition, level.
+    compute_delay : bool
+        Analyse with one controller sample of computation delay (as the comparison flies).
 
     Returns
     -------
@@ -163,7 +166,8 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
     dp = design_point(ac, va, altitude, gamma)
     names = [c for c in controllers if c in ANALYZABLE]
     designs = {c: make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin) for c in names}
-    nominal = {c: margin_row(analyze(ac, dp.lin, designs[c], labels=False, name=c)) for c in names}
+    nominal = {c: margin_row(analyze(ac, dp.lin, designs[c], labels=False, name=c, compute_delay=compute_delay))
+               for c in names}  # fmt: skip
     fields = aero_fields(ac)
     specs = draw_specs(runs, seed, perturbation(spread, fields))
     rows: dict[str, list[dict[str, Any]]] = {c: [] for c in names}
@@ -178,11 +182,12 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
             continue
         lin = linearize(m, tp)
         for c in names:
-            rows[c].append({"run_id": spec.run_id, **margin_row(analyze(true_ac, lin, designs[c], labels=False,
-                                                                        name=c))})  # fmt: skip
+            an = analyze(true_ac, lin, designs[c], labels=False, name=c, compute_delay=compute_delay)
+            rows[c].append({"run_id": spec.run_id, **margin_row(an)})
     out: dict[str, Any] = {"aircraft": ac.name, "condition": {"Va": dp.trim.Va, "altitude": dp.trim.altitude,
                                                               "gamma": dp.trim.gamma},
-                           "runs": runs, "seed": seed, "spread": spread, "perturbed": list(fields) + ["mass"],
+                           "runs": runs, "seed": seed, "spread": spread, "compute_delay": compute_delay,
+                           "perturbed": list(fields) + ["mass"],
                            "controllers": {}}  # fmt: skip
     for c in names:
         ok = [r for r in rows[c] if "error" not in r]
@@ -249,7 +254,7 @@ def plot_robustness(result: dict[str, Any], path: str | Path) -> Path:
     fig, axes = plt.subplots(1, 3, figsize=(14, 4))
     panels = (("simultaneous_gain_db", "simultaneous disk gain margin [dB]", None),
               ("Ms", "Ms (input sensitivity peak) [-]", 2.0),
-              ("min_phase_margin_deg", "smallest phase margin over the inputs [deg]", 45.0))  # fmt: skip
+              ("min_abs_phase_margin_deg", "smallest |phase margin| over the inputs [deg]", 45.0))  # fmt: skip
     for ax, (key, label, limit) in zip(axes, panels, strict=True):
         vals = {c: [x[key] for x in r["runs"] if "error" not in x and math.isfinite(x[key])]
                 for c, r in result["controllers"].items()}  # fmt: skip
@@ -279,7 +284,7 @@ _CHANNELS = {"altitude": ("h", Ref.ALTITUDE), "course": ("chi", Ref.COURSE), "ai
 
 
 def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude-step", *,
-                        duration: float | None = None) -> dict[str, Any]:
+                        duration: float | None = None, compute_delay: bool = False) -> dict[str, Any]:
     """The linear closed loop's prediction of a scenario beside the nonlinear flight of the same design.
 
     Parameters
@@ -292,6 +297,8 @@ def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude
         Standard scenario name or scenario file (calm air is flown: the linear loop has no turbulence input).
     duration : float, optional
         Override of the scenario's duration [s].
+    compute_delay : bool
+        Fly and analyse with one controller sample of computation delay.
 
     Returns
     -------
@@ -312,13 +319,13 @@ def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude
     if controller not in ANALYZABLE:
         raise ValueError(f"no linear model for controller {controller!r}; valid: {', '.join(ANALYZABLE)}")
     sc = load_scenario(scenario, ac, wind="none", duration=duration)
-    res = fly_scenario(sc, controller)
+    res = fly_scenario(sc, controller, compute_delay=compute_delay)
     tr = res.trajectory
     tp = sc.trim
     model = Model(ac)
     lin = linearize(model, tp)
     ctrl = make_controller(controller, ac, tp, model=model, lin=lin)
-    cl = loop_model(ctrl, lin).closed()
+    cl = loop_model(ctrl, lin, compute_delay=compute_delay).closed()
     k = int(round(ctrl.dt / sc.dt))
     t = tr.t[::k]
     R = sc.reference.sample(t)
@@ -393,7 +400,7 @@ def plot_linear_vs_nonlinear(result: dict[str, Any], path: str | Path) -> Path:
 # -- the comparison report's section ----------------------------------------------------------------------------
 def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str | Path, *, runs: int = 20,
                        seed: int = 0, va: float | None = None, altitude: float | None = None,
-                       gamma: float | None = None) -> list[str]:
+                       gamma: float | None = None, compute_delay: bool = False) -> list[str]:
     """Markdown lines of the comparison report's robustness section for one aircraft (figures written).
 
     Parameters
@@ -410,6 +417,8 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
         Their draw's seed.
     va, altitude, gamma : float, optional
         Design condition [m/s, m, rad] (the runs' start condition).
+    compute_delay : bool
+        Analyse with one controller sample of computation delay (as the comparison's runs fly).
     """
     from fwctl.plot_analysis import plot_bode, plot_nyquist
     from fwctl.sim.runs import slug
@@ -420,14 +429,16 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
     names = [c for c in controllers if c in ANALYZABLE]
     md = [f"### robustness ({ac.name})", "",
           f"Linear analysis at the design trim (Va {dp.trim.Va:g} m/s, h {dp.trim.altitude:g} m), each loop broken at "
-          "an actuator input with the others closed (`fwctl analyze`); requirements 6 dB / 45 deg per input "
-          "(MIL-F-9490D) and Ms <= 2.", "",
+          "an actuator input with the others closed ("
+          + ("`fwctl analyze --compute-delay`: one controller sample of computation delay, as the runs fly"
+             if compute_delay else "`fwctl analyze`")
+          + "); requirements |GM| >= 6 dB, |PM| >= 45 deg per input (MIL-F-9490D) and Ms <= 2.", "",
           "| controller | input | GM [dB] | PM [deg] | delay margin [s] | crossover [rad/s] | disk GM [dB] | "
           "disk PM [deg] |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     analyses = {}
     for c in names:
         ctrl = make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin)
-        an = analyses[c] = analyze(ac, dp.lin, ctrl, name=c)
+        an = analyses[c] = analyze(ac, dp.lin, ctrl, name=c, compute_delay=compute_delay)
         for lr in an.loops:
             m = lr.margins
             md.append(f"| {c} | {lr.break_point} | {_g(m.gain_margin_db)} | {_g(m.phase_margin_deg)} | "
@@ -452,9 +463,68 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
     md.append("")
     if runs > 0 and names:
         res = perturbed_margins(ac, names, runs, seed=seed, va=dp.trim.Va, altitude=dp.trim.altitude,
-                                gamma=dp.trim.gamma)  # fmt: skip
+                                gamma=dp.trim.gamma, compute_delay=compute_delay)  # fmt: skip
         (out / f"robustness_{slug(aircraft)}.json").write_text(json.dumps(jsonable(res), indent=1))
         fig = f"figures/robustness_{slug(aircraft)}_perturbed.png"
         plot_robustness(res, out / fig)
         md += robustness_table(res) + ["", f"![{ac.name} perturbed margins]({fig})", ""]
     return md
+
+
+def write_robustness_report(aircraft: str, out_dir: str | Path, *, runs: int = 50, seed: int = 0,
+                            controllers: Sequence[str] = ANALYZABLE,
+                            scenarios: Sequence[str] = ("altitude-step", "course-step", "airspeed-step")) -> Path:
+    """A standalone robustness report: the comparison's section, plus the linear prediction beside the flight.
+
+    Parameters
+    ----------
+    aircraft : str
+        Aircraft name or path.
+    out_dir : str or Path
+        Output folder (``report.md``, ``robustness_<aircraft>.json``, ``figures/``).
+    runs : int
+        Perturbed aircraft.
+    seed : int
+        Their draw's seed.
+    controllers : sequence of str
+        Designs (among :data:`ANALYZABLE`).
+    scenarios : sequence of str
+        Scenarios (names or files) flown for the linear-versus-nonlinear comparison, in calm air.
+
+    Returns
+    -------
+    Path
+        ``report.md``.
+    """
+    from fwctl.sim.runs import slug
+
+    out = Path(out_dir)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    md = [f"# Robustness of the designs: {aircraft}", ""]
+    md += robustness_section(aircraft, controllers, out, runs=runs, seed=seed)
+    md += ["### linear prediction beside the nonlinear flight", "",
+           "The linear closed loop (the loop model `fwctl analyze` uses) driven by the scenario's reference, "
+           "against the nonlinear 6-DOF flight of the same design in calm air; the difference is linear minus "
+           "nonlinear at the controller's samples. Where it is large, the linear analysis no longer describes the "
+           "flight (saturations, error clips, the bank limit, the altitude state machine, large-angle kinematics).",
+           "",
+           "| controller | scenario | channel | step | RMS difference | max difference |", "|---|---|---|---|---|---|"]
+    ac = load_aircraft(aircraft)
+    figs = []
+    units = {"altitude": ("m", 1.0), "course": ("deg", 180 / math.pi), "airspeed": ("m/s", 1.0)}
+    for c in [c for c in controllers if c in ANALYZABLE]:
+        for sc in scenarios:
+            r = linear_vs_nonlinear(ac, c, sc)
+            for ch, v in r["channels"].items():
+                if v["step"] is None:
+                    continue
+                u, k = units[ch]
+                md.append(f"| {c} | {r['scenario']} | {ch} | {_g(v['step'] * k)} {u} | {_g(v['rms_difference'] * k)} "
+                          f"{u} | {_g(v['max_difference'] * k)} {u} |")  # fmt: skip
+            fig = f"figures/linear_vs_nonlinear_{slug(aircraft)}_{c}_{slug(sc)}.png"
+            plot_linear_vs_nonlinear(r, out / fig)
+            figs.append(f"![{c} {sc}]({fig})")
+    md += [""] + figs + [""]
+    path = out / "report.md"
+    path.write_text("\n".join(md) + "\n")
+    return path
