@@ -66,3 +66,30 @@ def test_linear_prediction_matches_the_nonlinear_flight_for_a_small_step(aeroson
     assert np.abs(alt_d["nonlinear"] - alt["nonlinear"]).max() > 2 * alt_d["max_difference"]
     with pytest.raises(ValueError, match="no linear model for controller 'mpc-cvxpy'"):
         linear_vs_nonlinear(aerosonde, "mpc-cvxpy")
+
+
+def test_x8_loop_has_its_actuator_dynamics(tmp_path):
+    """The X8's second-order elevons and throttle lag (its file's [actuators]) are part of the analysed plant: the
+    airframe block is the one linearization, the actuator poles are the file's, the missing rudder is no loop,
+    and the linear loop predicts the flown small step (which integrates those actuators) within 2 %."""
+    import math
+
+    from fwctl.design.analysis.loops import actuator_linearization
+    from fwctl.model.linearize import linearize
+    from fwctl.model.params import load_aircraft
+    from fwctl.model.trim import trim
+
+    ac = load_aircraft("x8")
+    lin = linearize(ac, trim(ac, ac.cruise.Va, altitude=ac.cruise.altitude))
+    A, B, names = actuator_linearization(ac, lin)
+    np.testing.assert_allclose(A[:12, :12], lin.A, atol=1e-12)
+    spec = ac.actuators
+    w0, z = spec.omega0, spec.zeta
+    expect = sorted([-z * w0 + w0 * math.sqrt(z * z - 1), -z * w0 - w0 * math.sqrt(z * z - 1)] * 2
+                    + [-1.0 / spec.throttle_tau])  # fmt: skip
+    np.testing.assert_allclose(sorted(np.linalg.eigvals(A[12:, 12:]).real), expect, rtol=1e-9)
+    assert names == ("act_s0", "act_s1", "act_throttle", "act_s0_rate", "act_s1_rate")
+    f = tmp_path / "small.toml"
+    f.write_text(SMALL_STEP)
+    r = linear_vs_nonlinear(ac, "lqr", str(f))
+    assert not r["diverged"] and r["channels"]["altitude"]["max_difference"] < 0.02

@@ -325,7 +325,7 @@ def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude
     model = Model(ac)
     lin = linearize(model, tp)
     ctrl = make_controller(controller, ac, tp, model=model, lin=lin)
-    cl = loop_model(ctrl, lin, compute_delay=compute_delay).closed()
+    cl = loop_model(ctrl, lin, compute_delay=compute_delay, ac=ac).closed()
     k = int(round(ctrl.dt / sc.dt))
     t = tr.t[::k]
     R = sc.reference.sample(t)

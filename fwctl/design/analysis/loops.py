@@ -66,6 +66,7 @@ __all__ = [
     "AffineLaw",
     "LoopModel",
     "plant_system",
+    "actuator_linearization",
     "pid_blocks",
     "lqr_block",
     "course_block",
@@ -94,7 +95,48 @@ def _gamma(A: FloatArray, B: FloatArray, t: float) -> tuple[FloatArray, FloatArr
     return E[:n, :n], E[:n, n:]
 
 
-def plant_system(lin: LinearSystemLike, dt: float, delays: Mapping[str, float] | None = None) -> control.StateSpace:
+def actuator_linearization(ac: Any, lin: LinearSystemLike) -> tuple[FloatArray, FloatArray, tuple[str, ...]]:
+    """Continuous linearization of an aircraft with actuator states (:mod:`fwctl.model.actuators`) about a trim.
+
+    Parameters
+    ----------
+    ac : Aircraft
+        Aircraft whose ``[actuators]`` have states (second-order surfaces, e.g. the X8's elevons).
+    lin : LinearSystemLike
+        The airframe's linearization (its trim state ``x0`` and inputs ``u0``).
+
+    Returns
+    -------
+    A : ndarray, shape (12 + na, 12 + na)
+        Jacobian of :func:`fwctl.model.actuators.actuated_derivatives` w.r.t. (airframe, actuator) states.
+    B : ndarray, shape (12 + na, 4)
+        Jacobian w.r.t. the commands (Ctrl layout: through the mixing of :func:`~fwctl.model.actuators.mix_commands`).
+    names : tuple of str
+        Names of the na actuator states, ``act_s0`` ... (:class:`fwctl.model.actuators.Act`, lower case; the
+        rudder's two are left out when the aircraft has none).
+    """
+    import casadi as ca
+
+    from fwctl.model.actuators import Act, ActuatedModel, mix_commands
+    from fwctl.model.frames import CASADI
+
+    am = ActuatedModel(ac)
+    x, xa, cmd = ca.SX.sym("x", 12), ca.SX.sym("xa", len(Act)), ca.SX.sym("cmd", 4)
+    act = ca.vertcat(*mix_commands(ac, [cmd[i] for i in range(4)], CASADI))
+    rhs = am.f(x, xa, act, ca.DM.zeros(6))
+    z = ca.vertcat(x, xa)
+    jac = ca.Function("actuated_jacobians", [x, xa, cmd], [ca.jacobian(rhs, z), ca.jacobian(rhs, cmd)])
+    u0 = np.asarray(lin.u0, dtype=float)
+    A, B = (np.asarray(m) for m in jac(np.asarray(lin.x0, dtype=float), am.initial_state(u0), u0))
+    acts = list(Act)
+    if not am.aircraft.actuators.rudder:  # no rudder: S2 is pinned at 0 (limits 0, 0) and drives nothing
+        acts = [m for m in acts if m not in (Act.S2, Act.S2_RATE)]
+    keep = list(range(12)) + [12 + int(m) for m in acts]
+    return A[np.ix_(keep, keep)], B[keep], tuple(f"act_{m.name.lower()}" for m in acts)
+
+
+def plant_system(lin: LinearSystemLike, dt: float, delays: Mapping[str, float] | None = None,
+                 actuators: tuple[FloatArray, FloatArray, tuple[str, ...]] | None = None) -> control.StateSpace:
     """The linear aircraft, ZOH-discretized at the controller's sample period, with named signals.
 
     Parameters
@@ -108,6 +150,9 @@ def plant_system(lin: LinearSystemLike, dt: float, delays: Mapping[str, float] |
         zero-order-hold signal is discretized exactly (modified z-transform: a delay of ``(m + f) dt`` splits
         the input matrix into ``Gamma((1 - f) dt)`` on ``u[k - m]`` and ``e^{A (1 - f) dt} Gamma(f dt)`` on
         ``u[k - m - 1]``, with the past inputs as extra states), so the sampled loop with the delay is exact.
+    actuators : tuple, optional
+        :func:`actuator_linearization` of an aircraft whose actuators have states: the plant then has them too
+        (its inputs are the commands, before the actuator dynamics).
 
     Returns
     -------
@@ -123,8 +168,15 @@ def plant_system(lin: LinearSystemLike, dt: float, delays: Mapping[str, float] |
     if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive sample period [s], got {dt!r}")
     keep = [STATE_NAMES.index(n) for n in PLANT_STATES]
-    A = np.asarray(lin.A, dtype=float)[np.ix_(keep, keep)]
-    B = np.asarray(lin.B, dtype=float)[keep]
+    plant_states = list(PLANT_STATES)
+    if actuators is None:
+        A = np.asarray(lin.A, dtype=float)[np.ix_(keep, keep)]
+        B = np.asarray(lin.B, dtype=float)[keep]
+    else:
+        Aa, Ba, act_names = actuators
+        ka = keep + list(range(12, 12 + len(act_names)))
+        A, B = np.asarray(Aa, dtype=float)[np.ix_(ka, ka)], np.asarray(Ba, dtype=float)[ka]
+        plant_states += list(act_names)
     names = tuple(lin.output_names)
     missing = [n for n in MEASURED if n not in names]
     if missing:
@@ -135,15 +187,16 @@ def plant_system(lin: LinearSystemLike, dt: float, delays: Mapping[str, float] |
     if np.any(rows[:, dropped]):
         raise ValueError("a measured output depends on pn or pe; the analysis drops them")
     Cy = np.vstack([rows[:, keep], -rows[MEASURED.index("pd"), keep]])
+    Cy = np.hstack([Cy, np.zeros((Cy.shape[0], len(plant_states) - len(keep)))])
     Ad, Bd = c2d_zoh(A, B, dt)
-    n = len(PLANT_STATES)
+    n = len(plant_states)
     delays = dict(delays or {})
     for k, tau in delays.items():
         if k not in ACTUATORS:
             raise ValueError(f"unknown actuator input {k!r} for a delay; valid: {', '.join(ACTUATORS)}")
         if not (math.isfinite(tau) and tau >= 0.0):
             raise ValueError(f"delay of {k} must be finite and >= 0 [s], got {tau!r}")
-    states = list(PLANT_STATES)
+    states = list(plant_states)
     B_now = np.zeros((n, len(ACTUATORS)))
     extra: list[tuple[int, int, FloatArray, FloatArray]] = []  # (input, m, Gamma1, Gamma0)
     for j, name in enumerate(ACTUATORS):
@@ -213,7 +266,7 @@ class LoopModel:
         The controller's blocks (e.g. PID ``outer`` and ``inner``; LQR ``lon`` and ``lat``).
     loops : tuple of str
         Default break points of the analysis: the actuator inputs, then the cascade commands (PID ``phi_c``,
-        ``theta_c``; LQR ``phi_c``).
+        ``theta_c``; LQR ``phi_c``); points the design does not drive are dropped.
     """
 
     controller: str
@@ -235,14 +288,22 @@ class LoopModel:
             for i in s.input_labels:
                 receivers.setdefault(i, []).append(s.name)
         for sig, rec in receivers.items():
-            if sig not in producers and sig not in REFERENCES:
+            held = sig in ACTUATORS and rec == [self.plant.name]  # an input the design does not use: at trim
+            if sig not in producers and sig not in REFERENCES and not held:
                 raise ValueError(f"signal {sig!r} read by {rec} has no producer")
             self._wiring[sig] = (producers.get(sig, ""), tuple(rec))
+        object.__setattr__(self, "loops", tuple(p for p in self.loops if p in self.break_points))
 
     @property
     def systems(self) -> tuple[control.StateSpace, ...]:
         """Plant and controller blocks."""
         return (self.plant,) + self.blocks
+
+    @property
+    def actuators(self) -> tuple[str, ...]:
+        """The actuator inputs the design commands (an input it does not use, e.g. a rudder the aircraft lacks,
+        stays at its trim value and is no break point)."""
+        return tuple(a for a in ACTUATORS if a in self.break_points)
 
     @property
     def break_points(self) -> tuple[str, ...]:
@@ -328,7 +389,7 @@ class LoopModel:
 
 
 def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | None = None, *,
-               compute_delay: bool = False) -> LoopModel:
+               compute_delay: bool = False, ac: Any = None) -> LoopModel:
     """The linear loop of a runtime controller around a linearization.
 
     Parameters
@@ -342,6 +403,9 @@ def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | N
     compute_delay : bool
         One controller sample of computation delay at every actuator input, as the harness's ``compute_delay``
         flies it (each command acts from the next sample on; added to ``delays``).
+    ac : Aircraft, optional
+        The aircraft linearized as ``lin``: if its actuators have states (second-order surfaces), the plant
+        includes their linear dynamics (:func:`actuator_linearization`), as the harness flies them.
 
     Raises
     ------
@@ -353,7 +417,10 @@ def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | N
                         "MPCController")
     if compute_delay:
         delays = {a: float((delays or {}).get(a, 0.0)) + ctrl.dt for a in ACTUATORS}
-    plant = plant_system(lin, ctrl.dt, delays)
+    from fwctl.model.actuators import has_actuator_states
+
+    act = actuator_linearization(ac, lin) if ac is not None and has_actuator_states(ac) else None
+    plant = plant_system(lin, ctrl.dt, delays, act)
     x_op = np.asarray(lin.x0, dtype=float)
     filt = getattr(ctrl, "airspeed_filter", None)
     filtered = filt is not None and filt.settings.enabled

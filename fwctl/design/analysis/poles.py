@@ -97,8 +97,9 @@ def labelled_poles(cl: control.StateSpace, blocks: tuple[control.StateSpace, ...
     for k, lab in enumerate(labels):
         if lab.startswith("plant_"):
             st = lab[len("plant_"):]
-            weight[k] = sc.get(st, 0.0)  # delay buffers: no weight
-            names.append(st)
+            # actuator states: a small weight (a mode is theirs only when nothing else moves); delay buffers: none
+            weight[k] = 1e-3 if st.startswith("act_") else sc.get(st, 0.0)
+            names.append(f"actuator:{st[4:]}" if st.startswith("act_") else st)
             continue
         name = lab
         for b in sorted(blocks, key=lambda b: -len(b.name)):  # interconnect names states <block>_<state>

@@ -210,7 +210,7 @@ def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = Non
     Parameters
     ----------
     ac : Aircraft
-        The aircraft (geometry for the mode labels, its name).
+        The aircraft (geometry for the mode labels, its name, actuator dynamics if its actuators have states).
     lin : LinearModel
         Linearization of the aircraft flown; for robustness, a perturbed aircraft's (the design stays nominal).
     ctrl : PIDController, LQRController or MPCController
@@ -233,7 +233,7 @@ def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = Non
     Analysis
     """
     law = mpc_affine_law(ctrl.mpc) if isinstance(ctrl, MPCController) else None
-    lm = loop_model(ctrl, lin, compute_delay=compute_delay)
+    lm = loop_model(ctrl, lin, compute_delay=compute_delay, ac=ac)
     w = frequency_grid(lm.dt, n=n_freq)
     cl = lm.closed()
     stable = bool(np.max(np.abs(np.linalg.eigvals(cl.A))) < 1.0)
@@ -243,7 +243,7 @@ def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = Non
         Ms, Mt, _, _ = sensitivity_peaks(Lw)
         results.append(LoopResult(bp, classical_margins(L, w, closed_loop_stable=stable),
                                   disk_margin(L, w, Lw[:, 0, 0]), Ms, Mt, L, Lw[:, 0, 0]))  # fmt: skip
-    Lmimo = freqresp(lm.loop_transfer(list(ACTUATORS)), w)
+    Lmimo = freqresp(lm.loop_transfer(list(lm.actuators)), w)
     Ms, Mt, sS, sT = sensitivity_peaks(Lmimo)
     sim = simultaneous_disk_margin(Lmimo)
     poles: list[Pole] = []
