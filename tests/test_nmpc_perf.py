@@ -21,7 +21,8 @@ def test_rti_is_much_faster_than_converged_ipopt():
     assert set(row) == FIELDS  # the bench section's JSON contract
     assert row["fallbacks"] == 0
     assert row["rti_prep_median_s"] + row["rti_feedback_median_s"] <= 1.5 * row["rti_total_median_s"]
-    # measured ~60-120x at N = 10 (IPOPT on CasADi's SX virtual machine, exact Hessian, tol 1e-8); the
-    # issue's target is 20x at N = 20, the gate asks for 10x to stay robust on a loaded machine
+    # measured 139x at N = 10 in wall time at a load average of ~5 (RTI 0.42 ms, IPOPT 58 ms: exact Hessian
+    # on CasADi's SX virtual machine, tol 1e-8); in CPU time the N = 20 ratio was 58-60x. The target
+    # is 20x at N = 20; the gate asks for 10x to stay robust on a loaded machine
     assert row["ratio"] >= 10.0, row
     assert row["qp_iters_median"] <= 25
