@@ -69,6 +69,7 @@ def test_montecarlo_through_an_external_dask_scheduler(tmp_path):
         s = run_montecarlo("aerosonde", ("pid",), "altitude-step", 2, out, scheduler=cluster.address,
                            progress=False)  # fmt: skip
         assert s["n_ok"] == 2 and s["groups"]["pid"]["n_runs"] == 2
+        assert sum(s["groups"]["pid"]["verdicts"].values()) == 2  # every run has its verdict
         assert s["campaign"]["scheduler"] == cluster.address
         lines = (out / "results.jsonl").read_text().splitlines()
         recs = [json.loads(x) for x in lines]

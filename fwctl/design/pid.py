@@ -65,6 +65,7 @@ from numpy.typing import NDArray
 from scipy.linalg import expm
 
 from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
+from fwctl.design.envelope import envelope
 from fwctl.design.pid_design import (
     RUDDER_MODES,
     LoopResponse,
@@ -180,10 +181,10 @@ class PIDController:
             raise ValueError(f"dt must be a positive finite sample period [s], got {dt!r}")
         self.dt = float(dt)
         self.gains = gains
-        lim, g, dsg = ac.limits, gains, gains.design
+        env, g, dsg = envelope(ac), gains, gains.design  # the authority every controller gets
         u0 = [float(v) for v in tp.u]
-        self._umin = [float(v) for v in lim.u_min]
-        self._umax = [float(v) for v in lim.u_max]
+        self._umin = [float(v) for v in env.actuators.u_min]
+        self._umax = [float(v) for v in env.actuators.u_max]
         self._ff = (u0[Ctrl.ELEVATOR], u0[Ctrl.AILERON], u0[Ctrl.RUDDER], u0[Ctrl.THROTTLE],
                     float(tp.x[X.PHI]), float(tp.x[X.THETA]))  # fmt: skip
 
@@ -201,7 +202,7 @@ class PIDController:
         self._roll_model = tuple(float(v) for v in (Md[0, 0], Md[0, 1], Md[1, 0], Md[1, 1], Md[0, 2], Md[1, 2]))
         self._yaw_damper = dsg.rudder == "yaw_damper"
         self._dphi_max = dsg.phi_rate_max * self.dt
-        self._phi_max, self._theta_max = float(lim.phi_max), float(lim.theta_max)
+        self._phi_max, self._theta_max = float(env.phi_max), float(env.theta_max)
         self._h_hold = float(dsg.h_hold)
         self._s = _State()
         self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
+from fwctl.design.envelope import envelope
 from fwctl.model.linearize import linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.state import Ctrl
@@ -190,8 +191,8 @@ def _sign(v: float, what: str) -> float:
 
 
 def _headroom(ac: Aircraft, tp: TrimPoint, i: int) -> float:
-    lim, u = ac.limits, float(tp.u[i])
-    room = min(float(lim.u_max[i]) - u, u - float(lim.u_min[i]))
+    act, u = envelope(ac).actuators, float(tp.u[i])
+    room = min(float(act.u_max[i]) - u, u - float(act.u_min[i]))
     if room <= 0:
         raise PIDDesignError(f"trim input {i} ({u:.4g}) leaves no actuator headroom within the limits")
     return room
