@@ -20,7 +20,11 @@ def test_dask_comparison_is_bit_identical_to_the_serial_one(tmp_path):
     (timing fields aside) and byte-identical figures, in the matrix order."""
     cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid", "lqr"), scenarios=("course-step",),
                         estimators=("truth", "ekf"), turbulence=("light",), duration=4.0)  # fmt: skip
+    from fwctl.estimation.ekf_model import fused_steps
+
+    misses = fused_steps.cache_info().misses
     serial = run_comparison(cfg, tmp_path / "serial", progress=False, n_workers=0)
+    assert fused_steps.cache_info().misses - misses <= 1  # one EKF build (or disk load) for both EKF runs
     dask = run_comparison(cfg, tmp_path / "dask", progress=False, n_workers=2)
     assert [(r["controller"], r["estimator"]) for r in dask] == [("pid", "truth"), ("lqr", "truth"),
                                                                  ("pid", "ekf"), ("lqr", "ekf")]
@@ -39,3 +43,17 @@ def test_compare_cli_rejects_a_bad_worker_count(capsys):
     with pytest.raises(ValueError, match="n_workers"):
         run_comparison(CompareConfig(aircraft=("aerosonde",)), "/nonexistent-never-written", progress=False,
                        n_workers=-1)
+
+
+def test_bench_compare_mix_task_is_one_comparison_run():
+    """The campaign bench's task flies a case of the comparison's mix and returns its record (errors raise)."""
+    from fwctl.bench.campaign import compare_mix_cases, compare_task
+    from fwctl.sim.campaign import RunSpec
+
+    cases = compare_mix_cases(quick=True)
+    assert len(cases) == 6 and cases[0][2] == "ekf"  # the warm-up run of each worker builds its EKF
+    assert {c[4] for c in cases} == {"pid", "lqr", "mpc"} and {c[2] for c in cases} == {"truth", "ekf"}
+    rec = compare_task(RunSpec("r", 1, {"case": ["aerosonde", "course-step", "truth", "light", "pid"]}), duration=2.0)
+    assert rec["controller"] == "pid" and not rec["diverged"] and rec["metrics"]["course"]
+    with pytest.raises(RuntimeError, match="unknown"):
+        compare_task(RunSpec("r", 1, {"case": ["aerosonde", "course-step", "truth", "light", "nope"]}), duration=2.0)
