@@ -169,3 +169,17 @@ def test_wind_from_observation_inverts_air_data(design):
     x[X.PHI], x[X.PSI] = 0.2, 1.0
     y = observation(model, x, w)
     np.testing.assert_allclose(wind_from_observation(y), w[:3], atol=1e-10)
+
+
+def test_offset_free_in_a_steady_crosswind(aerosonde):
+    """Altitude +20 m in a 5 m/s crosswind, from the trim in that air mass: the wind estimate (prediction) and
+    the integral states (offset) hold course and airspeed. Measured: altitude error after 20 s 1 mm, course
+    within 0.27 deg throughout, airspeed error 0.2 mm/s."""
+    from fwctl.sim.runner import fly
+
+    tr = fly(aerosonde, "nmpc", "altitude-step", steady_wind=(0.0, 5.0, 0.0), duration=20.0).trajectory
+    assert not tr.diverged and tr.controller_stats["fallbacks"] == 0
+    assert abs(tr.ref[-1, Ref.ALTITUDE] + tr.y[-1, X.PD]) < 0.05
+    e_chi = np.angle(np.exp(1j * (tr.y[:, Obs.CHI] - tr.ref[:, Ref.COURSE])))
+    assert np.abs(e_chi).max() < math.radians(1.0)
+    assert abs(tr.y[-1, Obs.VA] - tr.ref[-1, Ref.AIRSPEED]) < 0.02
