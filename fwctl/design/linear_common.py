@@ -24,6 +24,8 @@ altitude      ``-C["pd"]``         Ref.ALTITUDE    ``-y[Obs.PD]``
 course        ``C["chi"]``         Ref.COURSE      ``y[Obs.CHI]``
 airspeed      ``C["va"]``          Ref.AIRSPEED    ``y[Obs.VA]``
 sideslip      ``C["beta"]``        Ref.SIDESLIP    ``y[Obs.BETA]``
+bank          ``C["phi"]``         (LQR's course   ``y[Obs.PHI]``
+                                   loop command)
 ============  ===================  ==============  ==============
 """
 
