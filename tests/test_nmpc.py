@@ -78,18 +78,18 @@ def test_protocol_and_registry(rti, design):
 
 
 def test_rti_stays_close_to_converged_ipopt(pairs):
-    """RTI (one Gauss-Newton QP a sample) vs IPOPT to tol 1e-8, same problem, same plant.
+    """RTI (one Gauss-Newton QP a sample) vs IPOPT to tol 1e-8, same problem, same plant, N = 10.
 
-    Measured (Aerosonde): course step after 4 s: course within 0.05 deg, altitude 0.02 m, airspeed
-    0.01 m/s, inputs 0.003; airspeed step after 3 s: airspeed within 0.01 m/s, throttle 0.003. Bounds
-    are 5-20x these."""
+    Measured (Aerosonde): course step (3 s): course within 0.34 deg, altitude 0.013 m, airspeed 0.009 m/s,
+    inputs 0.004; airspeed step (2.5 s): course 0.017 deg, altitude 0.033 m, airspeed 0.005 m/s, inputs
+    0.006. Bounds: 3x (course) to 6-20x these (deterministic runs: no solver time limit)."""
     for scenario in ("course-step", "airspeed-step"):
         a, b = pairs[scenario]
         assert not a.diverged and not b.diverged
         n = min(len(a.t), len(b.t))
         assert n == len(a.t)
         dy = np.abs(a.y[:n] - b.y[:n])
-        assert dy[:, Obs.CHI].max() < math.radians(0.5), scenario
+        assert dy[:, Obs.CHI].max() < math.radians(1.0), scenario
         assert dy[:, X.PD].max() < 0.2, scenario
         assert dy[:, Obs.VA].max() < 0.1, scenario
         assert np.abs(a.u[:n] - b.u[:n]).max() < 0.03, scenario
@@ -169,3 +169,17 @@ def test_wind_from_observation_inverts_air_data(design):
     x[X.PHI], x[X.PSI] = 0.2, 1.0
     y = observation(model, x, w)
     np.testing.assert_allclose(wind_from_observation(y), w[:3], atol=1e-10)
+
+
+def test_offset_free_in_a_steady_crosswind(aerosonde):
+    """Altitude +20 m in a 5 m/s crosswind, from the trim in that air mass: the wind estimate (prediction) and
+    the integral states (offset) hold course and airspeed. Measured: altitude error after 20 s 1 mm, course
+    within 0.27 deg throughout, airspeed error 0.2 mm/s."""
+    from fwctl.sim.runner import fly
+
+    tr = fly(aerosonde, "nmpc", "altitude-step", steady_wind=(0.0, 5.0, 0.0), duration=20.0).trajectory
+    assert not tr.diverged and tr.controller_stats["fallbacks"] == 0
+    assert abs(tr.ref[-1, Ref.ALTITUDE] + tr.y[-1, X.PD]) < 0.05
+    e_chi = np.angle(np.exp(1j * (tr.y[:, Obs.CHI] - tr.ref[:, Ref.COURSE])))
+    assert np.abs(e_chi).max() < math.radians(1.0)
+    assert abs(tr.y[-1, Obs.VA] - tr.ref[-1, Ref.AIRSPEED]) < 0.02
