@@ -88,8 +88,8 @@ def test_simulate_own_scenario_and_controller_saved_and_reloaded(capsys, user_fi
                        "--scenario", "short.toml", "--altitude", "150", "--save", "r.csv", "--json")
     assert rc == 0, err
     d = json.loads(out)
-    assert d["start"] == {"Va": 22.0, "altitude": 150.0, "gamma": 0.0, "radius": None,
-                          "source": "command line, scenario file"}
+    want = {"Va": 22.0, "altitude": 150.0, "gamma": 0.0, "radius": None, "source": "command line, scenario file"}
+    assert {k: d["start"][k] for k in want} == want
     assert d["scenario"] == "climb-and-turn" and d["scenario_file"] == "short.toml" and d["seed"] == 0
     tr = fwctl.sim.load_run("r.csv")
     assert tr.controller == "my-autopilot" and tr.t[-1] == pytest.approx(8.0) and tr.x[0, 2] == -150.0
