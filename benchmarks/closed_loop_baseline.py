@@ -1,7 +1,7 @@
 """Per-step figures of the PID closed loop (aerosonde altitude step, 60 s at 100 Hz) for any fwctl checkout.
 
-``PYTHONPATH=CHECKOUT python benchmarks/closed_loop_baseline.py [REPEAT]`` prints one JSON line: the minimum and
-median per step of the PID run (``total``), of the same run with the trim inputs held (``hold``: plant +
+``PYTHONPATH=CHECKOUT python benchmarks/closed_loop_baseline.py [REPEAT] [--raw-airspeed]`` prints one JSON line:
+the minimum and median per step of the PID run (``total``), of the same run with the trim inputs held (``hold``: plant +
 harness) and of the compiled plant step alone (``plant_step``), in microseconds, wall clock and (``*_cpu_*``) CPU
 time of the thread (what other processes on a shared machine disturb least), and the load average. It runs
 on the code before issue 16 (commit 976e0d6, a ``Plant`` with ``_eval``) as on the current one (``kernel()``),
@@ -12,6 +12,7 @@ figures of 976e0d6 measured this way.
 from __future__ import annotations
 
 import json
+import math
 import os
 import statistics
 import sys
@@ -46,12 +47,18 @@ class Hold:
         return {}
 
 
-def main(repeat: int) -> dict[str, float]:
-    """Measure; returns the figures [us per step]."""
+def main(repeat: int, raw_airspeed: bool = False) -> dict[str, float]:
+    """Measure; returns the figures [us per step]. ``raw_airspeed``: the PID without issue 11's airspeed filter
+    (the control law of 976e0d6, for a like-for-like comparison)."""
     ac = load_aircraft("aerosonde")
     sc = standard_scenario("altitude-step", ac, duration=60.0)
     m = model_for(ac)
-    pid, hold = make_controller("pid", ac, sc.trim, model=m), Hold(sc.trim.u.copy())
+    extra = {}
+    if raw_airspeed:
+        from fwctl.design.airspeed_filter import AirspeedFilterSettings
+
+        extra = {"airspeed_filter": AirspeedFilterSettings(omega=math.inf)}
+    pid, hold = make_controller("pid", ac, sc.trim, model=m, **extra), Hold(sc.trim.u.copy())
     run(sc, pid)
     run(sc, hold)
     n = sc.n_steps
@@ -79,4 +86,4 @@ def main(repeat: int) -> dict[str, float]:
 
 
 if __name__ == "__main__":
-    print(json.dumps(main(int(sys.argv[1]) if len(sys.argv) > 1 else 15)))
+    print(json.dumps(main(int(sys.argv[1]) if len(sys.argv) > 1 else 15, "--raw-airspeed" in sys.argv)))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from fwctl.cli import main
@@ -35,6 +36,10 @@ def test_dask_comparison_is_bit_identical_to_the_serial_one(tmp_path):
     for name in figs:
         png = (tmp_path / "serial" / "figures" / name).read_bytes()
         assert (tmp_path / "dask" / "figures" / name).read_bytes() == png
+    for r in dask:  # the saved runs, compressed on the workers and written by the client
+        with np.load(tmp_path / "dask" / r["run_file"]) as a, np.load(tmp_path / "serial" / r["run_file"]) as b:
+            assert a.files == b.files and all(np.array_equal(a[k], b[k]) for k in a.files
+                                                  if k not in ("meta", "compute_time", "estimator_compute_time"))
 
 
 def test_compare_cli_rejects_a_bad_worker_count(capsys):

@@ -34,8 +34,8 @@ from fwctl.sim.runner import fly_scenario, start_condition
 from fwctl.sim.runs import slug
 from fwctl.sim.scenario import DEFAULT_SEED, Scenario, StartOverride, load_scenario, standard_scenario
 
-__all__ = ["Case", "Settings", "fly_case", "fly_comparison", "plot_group", "render_group", "warm_estimator",
-           "TIMING_FIELDS"]
+__all__ = ["Case", "Settings", "fly_case", "fly_comparison", "plot_group", "record_and_file", "render_group",
+           "warm_estimator", "TIMING_FIELDS"]
 
 #: One run of the matrix: (aircraft, scenario, estimator, turbulence, controller).
 Case = tuple[str, str, str, str, str]
@@ -122,15 +122,42 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
     return rec, traj, source
 
 
-def _save(out: Path, rec: dict[str, Any], traj: Trajectory, source: str | None) -> str:
-    """Save one run under ``out/runs``; returns its path relative to ``out``."""
+def _run_file(rec: dict[str, Any]) -> str:
+    """Where a run is saved, relative to the report folder."""
+    return f"runs/{slug(rec['aircraft'])}_{slug(rec['scenario'])}_{slug(rec['controller'])}_{rec['estimator']}_" \
+           f"{rec['wind']}.npz"
+
+
+def _write_run(path: Path, rec: dict[str, Any], traj: Trajectory, source: str | None) -> None:
     from fwctl.sim.runs import save_run
 
-    rel = f"runs/{slug(rec['aircraft'])}_{slug(rec['scenario'])}_{slug(rec['controller'])}_{rec['estimator']}_" \
-          f"{rec['wind']}.npz"
-    save_run(out / rel, traj, estimator=rec["estimator"], wind=rec["wind"], seed=rec["seed"], start=rec["start"],
+    save_run(path, traj, estimator=rec["estimator"], wind=rec["wind"], seed=rec["seed"], start=rec["start"],
              scenario_file=source, metrics=rec["metrics"])  # fmt: skip
+
+
+def _save(out: Path, rec: dict[str, Any], traj: Trajectory, source: str | None) -> str:
+    """Save one run under ``out/runs``; returns its path relative to ``out``."""
+    rel = _run_file(rec)
+    _write_run(out / rel, rec, traj, source)
     return rel
+
+
+def record_and_file(run: tuple[dict[str, Any], Trajectory | None, str | None], save: bool
+                    ) -> tuple[dict[str, Any], bytes | None]:
+    """On the worker that holds a run: its record and, if ``save``, its ``.npz`` file's bytes.
+
+    The client receives these instead of the trajectory: the compression runs in parallel on the workers and
+    the client only writes the bytes (wherever the workers run).
+    """
+    import tempfile
+
+    rec, traj, source = run
+    if not save or traj is None:
+        return rec, None
+    with tempfile.TemporaryDirectory(prefix="fwctl-run-") as tmp:
+        path = Path(tmp) / "run.npz"
+        _write_run(path, rec, traj, source)
+        return rec, path.read_bytes()
 
 
 def warm_estimator(aircraft: str) -> float:
@@ -263,10 +290,12 @@ def _fly_on_dask(
         def submit(idx: Sequence[int]) -> list[Any]:
             futs = client.map(fly_case, [cases[i] for i in idx], settings=settings, pure=False,
                               key=[f"fwctl_compare-{token}-{i}" for i in idx])  # fmt: skip
-            for i, f in zip(idx, futs, strict=True):
-                runs[f.key] = i
+            small = client.map(record_and_file, futs, save=settings.save_runs, pure=False,
+                               key=[f"fwctl_compare-{token}-{i}-record" for i in idx])  # fmt: skip
+            for i, f, g in zip(idx, futs, small, strict=True):
+                runs[g.key] = i
                 futures[i] = f
-            return futs
+            return small
 
         ekf_aircraft = sorted({c[0] for c in cases if c[2] == "ekf"})
         held = {a: [i for i, c in enumerate(cases) if c[2] == "ekf" and c[0] == a] for a in ekf_aircraft}
@@ -282,8 +311,12 @@ def _fly_on_dask(
                 fut.release()
                 continue
             i = runs.pop(fut.key)
-            rec, traj, source = fut.result()
-            _keep(out, settings, rec, traj, source)
+            rec, npz = fut.result()
+            fut.release()
+            if npz is not None:
+                rec["run_file"] = rel = _run_file(rec)
+                (out / rel).parent.mkdir(parents=True, exist_ok=True)
+                (out / rel).write_bytes(npz)
             records[i] = rec
             bar.update(1)
             if "error" in rec:
