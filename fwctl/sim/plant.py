@@ -9,11 +9,10 @@ alpha, bank, pitch beyond the thresholds given as parameters). It is evaluated t
 interface on two alternating record vectors (:data:`REC`), so a step costs one call and no allocation.
 An aircraft whose actuators have states of their own (``[actuators] surface_model = "second_order"``, the
 X8: elevons, second-order servos) carries them in the record (``REC.XA``) and is stepped by
-:meth:`fwctl.model.actuators.ActuatedModel.step_expr` (mixing, 10 RK4 sub-steps of airframe and actuators);
-its step is JIT-compiled per process instead of cached on disk.
-The step is compiled to a C library cached on disk by content (:func:`fwctl.estimation.compile.compile_functions`,
-as the EKF), so a new process (a Dask worker, the CLI) loads it instead of compiling it; without a C compiler
-CasADi's JIT or, failing that, its interpreter evaluates the same function.
+:meth:`fwctl.model.actuators.ActuatedModel.step_expr` (mixing, 10 RK4 sub-steps of airframe and actuators).
+Both steps are JIT-compiled once per model and process (not cached on disk, unlike the EKF: a Monte-Carlo
+campaign flies a new perturbed model every run); without a C compiler CasADi's interpreter evaluates the same
+functions.
 """
 
 from __future__ import annotations
@@ -26,7 +25,6 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from fwctl.estimation.compile import CompileError, compile_functions
 from fwctl.model.actuators import NA, ActuatedModel, effective_inputs, has_actuator_states
 from fwctl.model.dynamics import Model, jit_available, jit_options, outputs, rk4_expr
 from fwctl.model.frames import CASADI
@@ -187,13 +185,10 @@ def _plant_function(model: Model) -> ca.Function:
         xn = rk4_expr(model.f, x, u, w, dt)
         y = _obs_expr(model, xn, w1)
         out = ca.vertcat(xn, y, model.f(xn, u, w1), _envelope_expr(y, env), u, cmd)
-        fn = ca.Function("plant_step", [rec, cmd, ww, p], [out])
-        try:  # a C library cached on disk by content (a new process loads it in milliseconds)
-            fn = compile_functions([fn])[0]
-        except CompileError:
-            if jit_available():
-                fn = ca.Function("plant_step", [rec, cmd, ww, p], [out], jit_options())
-        cache[key] = fn
+        # JIT-compiled in memory (~0.5 s once per model and process), not cached on disk like the EKF: a
+        # Monte-Carlo campaign flies a new perturbed model every run, and would leave one library per run.
+        opts = jit_options() if jit_available() else {}
+        cache[key] = ca.Function("plant_step", [rec, cmd, ww, p], [out], opts)
     return cache[key]
 
 
