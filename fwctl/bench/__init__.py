@@ -85,7 +85,9 @@ def format_bench(d: dict[str, Any]) -> str:
             b = c["baseline"]
             lines += [f"  vs 976e0d6 ({b['per_step_total_s'] * 1e6:.2f} us a step, plant step "
                       f"{b['plant_step_s'] * 1e6:.2f} us, load {b['load']:.1f}): {c['speedup_vs_976e0d6']:.2f}x faster "
-                      f"({c['speedup_vs_976e0d6_normalized']:.2f}x in plant steps)"]  # fmt: skip
+                      f"({c['speedup_vs_976e0d6_normalized']:.2f}x in plant steps); with 976e0d6's control law "
+                      f"(no airspeed filter) {c['per_step_total_same_law_min_s'] * 1e6:.2f} us, "
+                      f"{c['speedup_vs_976e0d6_same_law']:.2f}x"]  # fmt: skip
         lines.append("")
     if "mpc" in d:
         lines.append("MPC per-step solve (OSQP vs cvxpy, same problem):")

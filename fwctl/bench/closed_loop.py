@@ -86,10 +86,14 @@ def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str,
     (``plant_step_s``, CPU time); the harness's own cost per step (``harness_overhead_s``: the do-nothing run
     minus the plant step; ``harness_overhead_ratio`` to the plant step, target < 1.5); and the speed-up on
     :data:`BASELINE_976E0D6` (``speedup_vs_976e0d6``, CPU time against CPU time, and
-    ``speedup_vs_976e0d6_normalized``, both sides counted in plant steps).
+    ``speedup_vs_976e0d6_normalized``, both sides counted in plant steps). The PID as shipped runs the airspeed
+    filter that 976e0d6's did not have; ``speedup_vs_976e0d6_same_law`` times the PID without it (the control
+    law of 976e0d6, ``per_step_total_same_law_min_s``).
     """
+    import math
     import os
 
+    from fwctl.design.airspeed_filter import AirspeedFilterSettings
     from fwctl.design.registry import make_controller
     from fwctl.model.params import load_aircraft
     from fwctl.sim.harness import model_for, run
@@ -98,11 +102,17 @@ def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str,
     ac = load_aircraft(aircraft)
     sc = standard_scenario("altitude-step", ac, duration=60.0)
     pid = make_controller("pid", ac, sc.trim, model=model_for(ac))
+    raw = make_controller("pid", ac, sc.trim, model=model_for(ac), airspeed_filter=AirspeedFilterSettings(math.inf))
     hold = HoldTrim(sc.trim.u.copy(), 0.01)
     run(sc, pid)
     run(sc, hold)
-    totals, plants, ctrl, cpu_totals, cpu_plants = [], [], [], [], []
+    run(sc, raw)
+    totals, plants, ctrl, cpu_totals, cpu_plants, cpu_raw, steps = [], [], [], [], [], [], []
     for _ in range(repeat):
+        steps.append(plant_step_time(aircraft, sc.n_steps, repeat=3))  # interleaved: the same machine state
+        c0 = time.thread_time()
+        run(sc, raw)
+        cpu_raw.append(time.thread_time() - c0)
         t0, c0 = time.perf_counter(), time.thread_time()
         tr = run(sc, pid)
         c1, t1 = time.thread_time(), time.perf_counter()
@@ -115,7 +125,7 @@ def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str,
         plants.append(t1 - t0)
         cpu_plants.append(c1 - c0)
     n = sc.n_steps
-    step = plant_step_time(aircraft, n)
+    step = min(steps)
     total, plant = statistics.median(totals), statistics.median(plants)
     total_min, plant_min = min(cpu_totals) / n, min(cpu_plants) / n
     out = {"aircraft": aircraft, "duration_s": 60.0, "rate_hz": 100.0, "total_s": total,
@@ -130,4 +140,6 @@ def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str,
         out["baseline"] = dict(b)
         out["speedup_vs_976e0d6"] = b["per_step_total_s"] / total_min
         out["speedup_vs_976e0d6_normalized"] = (b["per_step_total_s"] / b["plant_step_s"]) / (total_min / step)
+        out["per_step_total_same_law_min_s"] = raw_min = min(cpu_raw) / n
+        out["speedup_vs_976e0d6_same_law"] = b["per_step_total_s"] / raw_min
     return out
