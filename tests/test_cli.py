@@ -110,3 +110,4 @@ def test_bench_json_contract(capsys):
     assert c["per_step_total_s"] > c["pid_step_median_s"]
     assert 0 < c["plant_step_s"] < c["per_step_plant_harness_min_s"] <= c["per_step_plant_harness_s"]
     assert c["baseline"]["commit"] == "976e0d6" and c["speedup_vs_976e0d6_normalized"] > 0
+    assert 0 < c["per_step_total_same_law_min_s"] and c["speedup_vs_976e0d6_same_law"] > 0
