@@ -119,3 +119,32 @@ def test_wrap_pi_scalar_path_equals_the_array_path():
     scalar = np.array([wrap_pi(float(v)) for v in a])
     assert np.array_equal(vec, scalar) and np.array_equal(np.signbit(vec), np.signbit(scalar))
     assert math.isnan(wrap_pi(math.nan)) and math.isnan(wrap_pi(math.inf))
+
+
+def test_a_non_finite_state_ends_the_run_before_the_controller_sees_it(aerosonde):
+    """A NaN command makes the next state NaN: the run ends as diverged ("non-finite state") at that step, the
+    strict controller (which raises on a non-finite observation, like the PID) is not called with it."""
+    from fwctl.sim.harness import run
+    from fwctl.sim.scenario import standard_scenario
+
+    class Strict:
+        name, dt = "strict", 0.01
+
+        def __init__(self, u):
+            self.u, self.seen = u, 0
+
+        def reset(self, t0=0.0):
+            pass
+
+        def step(self, t, y, ref):
+            if not np.all(np.isfinite(y)):
+                raise ValueError("the observation contains NaN or inf")
+            self.seen += 1
+            return self.u if t < 0.5 else np.full(NU, math.nan)
+
+    sc = standard_scenario("altitude-step", aerosonde, duration=2.0)
+    c = Strict(sc.trim.u.copy())
+    tr = run(sc, c)
+    assert tr.diverged and tr.reason == "non-finite state"
+    assert len(tr.t) == 52 and c.seen == 51  # the NaN command at step 50, the NaN state at step 51
+    assert np.all(np.isfinite(tr.x[:51])) and not np.all(np.isfinite(tr.x[51]))

@@ -295,6 +295,12 @@ def run(
     perf = time.perf_counter
     for k in range(n + 1):
         i = k & 1
+        flag = rec_mv[i][flag_at]  # the plant's flag of the state at step k: 0 inside the envelope
+        if flag != flag:  # NaN: a non-finite state ends the run before the estimator or the controller sees it
+            reason, last = "non-finite state", k
+            rows[k + 1, REC.U] = views[i][3]
+            rows[k + 1, REC.U_CMD] = u_cmd_in
+            break
         if estimator is not None:
             x, y, xdot, u = views[i]
             meas = sensors.measure(t[k], x, xdot, W[k])
@@ -326,8 +332,8 @@ def run(
                     u_cmd_mv[:] = memoryview(u_new)
                 except (TypeError, ValueError):  # a list, another dtype, a strided view: numpy converts
                     u_cmd_in[:] = u_new
-        if rec_mv[i][flag_at]:  # the plant flagged the state at step k: outside the envelope, or NaN
-            reason = env.violation(ys[i].tolist()) or "non-finite state"
+        if flag:  # outside the envelope: the controller's command of this step is recorded, then the run ends
+            reason = env.violation(ys[i].tolist())
             last = k
             rows[k + 1, REC.U] = views[i][3]
             rows[k + 1, REC.U_CMD] = u_cmd_in
