@@ -155,7 +155,7 @@ def _anchor(*parts: str) -> str:
     return _hid(": ".join(parts))
 
 
-def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path) -> list[str]:
+def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: bool = False) -> list[str]:
     """The report's opening: verdict matrix, per-criterion ranking, winner or trade-off, radar charts, contents."""
     from fwctl.reports.compare_summary import CRITERIA, criteria_table, plot_radar, rankings, tradeoff_sentence
 
@@ -164,6 +164,10 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path) -> li
     for a in cfg.aircraft:
         toc.append(f"- [{a}](#{_anchor(a)}): " + ", ".join(f"[{sc}](#{_anchor(a, sc)})" for sc in cfg.scenarios)
                   + f", [robustness](#{_anchor('robustness', a)})")
+    if gym:
+        from fwctl.reports.gym import GYM_HEADING
+
+        toc.append(f"- [fixed-wing-gym on the X8](#{_hid(GYM_HEADING)})")
     md = [*toc, "", "## Summary", "", "<!--row-->", "### Verdict matrix", ""]
     # verdict matrix: one row per scenario / estimator / turbulence, one column per aircraft x controller
     keys: list[tuple[str, str, str]] = []
@@ -224,7 +228,7 @@ def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str
         f"moderate); seed {cfg.seed}. Wall time {elapsed:.0f} s. Diverged or failed runs: {n_div}. Every "
         "controller flies with the same envelope, the aircraft file's (bank, alpha, actuator limits).",
         "",
-        *_summary(records, cfg, out),
+        *_summary(records, cfg, out, gym=bool(gym_controllers)),
         "## Metrics",
         "",
         "2 % settling time from the step, overshoot as a percentage of the step, RMS tracking error over the whole "
@@ -237,7 +241,10 @@ def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str
         "",
     ]
     for ac in cfg.aircraft:
-        md += [f"## {ac}", "", *(f"Start ({sc}): {line}." for sc, line in start_lines(records, ac).items()), ""]
+        starts: dict[str, list[str]] = {}
+        for sc, line in start_lines(records, ac).items():
+            starts.setdefault(line, []).append(sc)
+        md += [f"## {ac}", "", *(f"Start ({', '.join(scs)}): {line}." for line, scs in starts.items()), ""]
         for sc in cfg.scenarios:
             md += [f"### {ac}: {sc}", ""] + _table(records, ac, sc) + [""]
             for est in cfg.estimators:
@@ -346,7 +353,7 @@ def _html(md: str) -> str:
              "td,th{border:1px solid #ccc;padding:2px 6px;text-align:left;white-space:nowrap}th{background:#eee}"
              "td.v{text-align:center}"
              ".gallery img{width:440px;margin:2px;border:1px solid #ddd}"
-             ".row{display:flex;gap:28px;align-items:flex-start}.row h3{margin-top:0}"
+             ".row{display:flex;flex-wrap:wrap;gap:28px;align-items:flex-start}.row h3{margin-top:0}"
              "h2{border-bottom:2px solid #888;margin-top:28px}a{color:#1a5fb4}")  # fmt: skip
     return (f"<!doctype html><html><head><meta charset='utf-8'><title>fwctl comparison</title><style>{style}"
             f"</style></head><body>{''.join(body)}</body></html>")

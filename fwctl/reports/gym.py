@@ -23,7 +23,10 @@ from fwctl.gym.benchmark import GymResult, run_benchmark  # noqa: E402
 from fwctl.gym.controllers import GYM_CONTROLLERS  # noqa: E402
 from fwctl.gym.testset import AttitudeScenario  # noqa: E402
 
-__all__ = ["gym_section", "gym_table", "plot_gym"]
+__all__ = ["GYM_HEADING", "gym_section", "gym_table", "plot_gym"]
+
+#: Heading of the report section (the comparison's contents link to it).
+GYM_HEADING = "External benchmark: fixed-wing-gym attitude control (Skywalker X8)"
 
 
 def _f(v: Any, digits: int = 3) -> str:
@@ -114,7 +117,7 @@ def gym_section(out_dir: str | Path, controllers: Sequence[str] = GYM_CONTROLLER
     (out / "gym.json").write_text(json.dumps(docs, indent=1))
     plot_gym(results, out / "figures" / "gym.png")
     return [
-        "## External benchmark: fixed-wing-gym attitude control (Skywalker X8)",
+        f"## {GYM_HEADING}",
         "",
         f"{docs[0]['scenarios']} no-turbulence scenarios of fixed-wing-gym (Bohn et al., ICUAS 2019) from "
         "random attitudes, rates and airspeeds to roll / pitch / airspeed targets, on the X8 model of PyFly, with "
