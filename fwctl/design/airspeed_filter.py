@@ -36,17 +36,6 @@ draft takes full throttle beyond a 4.8 m/s downdraft and idle beyond a 4.6 m/s u
 gust-rejection run (seed 0) the vertical gust is beyond those 17.8 % of the time. With the horizontal gusts
 alone the filter takes the throttle off its stops entirely (PID 26 -> 0 %, LQR 12 -> 0 %, MPC 10 -> 0 %),
 with all of them it brings 49 / 39 / 33 % down to 31 / 19 / 19 % (true state; within 0.1 % of the range).
-
-The LQR and MPC also feed back the body velocity relative to that filtered air mass, ``v_b - R^T w_f``,
-instead of the ground-relative ``v_b``: their design model is the still-air linearization about the
-air-relative trim (:func:`fwctl.design.registry.design_model`), so that a steady wind is no state
-deviation on any heading (with ``v_b`` the wind appears as a velocity deviation that rotates with the
-heading and that the integrators must absorb after every turn).
-
-What it cannot remove: the throttle the altitude hold needs in vertical gusts. In the Cessna's moderate
-turbulence (sigma_w = 3 m/s, L_w = 533 m) holding altitude in a 3 m/s downdraft takes 81 % throttle and a
-4.5 m/s one 97 % (trim 49 %): with the horizontal gusts alone the filter takes the throttle off its stops
-entirely (PID 26 -> 0 %, LQR 12 -> 0 %), with the vertical ones alone it changes nothing (27 / 13 %).
 """
 
 from __future__ import annotations
