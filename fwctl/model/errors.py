@@ -1,12 +1,12 @@
-"""The error raised for a malformed aircraft file (shared by every reader of an aircraft file's tables)."""
+"""Errors raised for a malformed data file: the aircraft file here, the scenario file in :mod:`fwctl.sim`."""
 
 from __future__ import annotations
 
-__all__ = ["AircraftFileError"]
+__all__ = ["DataFileError", "AircraftFileError"]
 
 
-class AircraftFileError(ValueError):
-    """An aircraft file is malformed: unknown or missing key, wrong type, or non-physical value.
+class DataFileError(ValueError):
+    """A data file is malformed; the message names the file and the offending field.
 
     Attributes
     ----------
@@ -20,3 +20,7 @@ class AircraftFileError(ValueError):
         self.source = source
         self.field = field_name
         super().__init__(f"{source}: [{field_name}] {message}")
+
+
+class AircraftFileError(DataFileError):
+    """An aircraft file is malformed: unknown or missing key, wrong type, or non-physical value."""

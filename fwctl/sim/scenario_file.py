@@ -59,6 +59,7 @@ from typing import Any
 
 from fwctl.design.protocol import REF_NAMES, Ref
 from fwctl.model.aero import check_altitude
+from fwctl.model.errors import DataFileError
 from fwctl.model.params import Aircraft
 from fwctl.model.wind import LEVELS, DiscreteGust
 
@@ -84,7 +85,7 @@ _KINDS = {
 _ANGLE = {"course", "sideslip"}
 
 
-class ScenarioFileError(ValueError):
+class ScenarioFileError(DataFileError):
     """A scenario file is malformed or asks for something impossible.
 
     Attributes
@@ -94,11 +95,6 @@ class ScenarioFileError(ValueError):
     field : str
         Dotted name of the offending field, e.g. ``"reference[2].delta_deg"``.
     """
-
-    def __init__(self, source: str, field_name: str, message: str) -> None:
-        self.source = source
-        self.field = field_name
-        super().__init__(f"{source}: [{field_name}] {message}")
 
 
 @dataclass(frozen=True, slots=True)
