@@ -55,6 +55,7 @@ from fwctl.design.nmpc_problem import (
     NP,
     NP_AFF,
     NMPCProblem,
+    PREP_OUTPUTS,
     NMPCSettings,
     prep_function,
     problem_key,
@@ -63,7 +64,6 @@ from fwctl.design.nmpc_problem import (
 )
 from fwctl.model.compile import compiler
 from fwctl.model.dynamics import Model
-from fwctl.model.frames import wrap_pi
 from fwctl.model.state import Obs, X
 from fwctl.model.trim import TrimPoint
 
@@ -151,9 +151,13 @@ class RTISolver(PlanFallback):
         self._p = np.zeros(NP)
         for i, a in enumerate((self._Z, self._U, self._p)):
             self._buf.set_arg(i, memoryview(a))
-        self._out = [np.zeros(prep.nnz_out(i)) for i in range(prep.n_out())]
-        for i, a in enumerate(self._out):
-            self._buf.set_res(i, memoryview(a))
+        # all outputs in one contiguous buffer (one finiteness check; each QP block one slice of it)
+        sizes = [prep.nnz_out(i) for i in range(prep.n_out())]
+        off = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        self._obuf = np.zeros(int(off[-1]))
+        self._sl = {name: slice(int(off[i]), int(off[i + 1])) for i, name in enumerate(PREP_OUTPUTS)}
+        for i in range(prep.n_out()):
+            self._buf.set_res(i, memoryview(self._obuf[off[i]: off[i + 1]]))
         self.Zb = self._Z.reshape(N + 1, nz)  # row k = shooting state k (column-major (nz, N+1))
         self.Ub = self._U.reshape(N, nu)
         self._build_qp()
@@ -181,6 +185,8 @@ class RTISolver(PlanFallback):
         self.P, pos = _assemble(Prow, Pcol, (L.n, L.n))
         nH = Pr[0].size
         self._P_dyn = pos[:nH]
+        self._P_diag = self._P_dyn[Pr[0] == Pr[1]]  # diagonal of the Gauss-Newton blocks (regularized)
+        self._lm = 1.0 + float(st.regularization)
         self.P.data[pos[nH: nH + Pu.nnz]] = Pu.data
         self.P.data[pos[nH + Pu.nnz:]] = st.soft.weight_l2
         self._P_val = self.P.data.copy()
@@ -247,9 +253,29 @@ class RTISolver(PlanFallback):
         self._prob: Any = None  # set up at the first preparation, so that OSQP scales real data
         self._raw: Any = None  # the OSQP extension object (osqp >= 1.0), used directly when it exists
         ar, ac = (np.array(v) for v in prob.sp_A.get_triplet())
-        self._ak = (np.repeat(np.arange(N), ar.size), np.tile(ar, N), np.tile(ac, N))
+        self._ak = ((np.arange(N) * nz * nz)[:, None] + (ar * nz + ac)[None, :]).ravel()  # flat, dense (N, nz, nz)
         self._Ak = np.zeros((N, nz, nz))  # dense dF/dz of every stage
         self._defect = np.zeros((N, nz))
+        # where the preparation's outputs go: P (Hessian blocks, one slice), A (gathered), q and the bounds
+        sl, nS = self._sl, prob.sp_S.nnz()
+        self._sl_P = slice(sl["H"].start, sl["HN"].stop)
+        self._sl_g = slice(sl["g"].start, sl["gN"].stop)
+        self._sl_Gp = slice(sl["Gp"].start, sl["GpN"].stop)
+        self._sl_soft = slice(sl["soft"].start + ns, sl["softN"].stop)  # soft values of z_1 .. z_N
+        gs = np.arange(sl["Gs"].start + nS, sl["GsN"].stop)
+        self._A_dst = np.concatenate([self._A_dyn[k] for k in ("A", "B", "Gh", "Gl")])
+        self._A_src = np.concatenate([np.arange(sl["Ja"].start, sl["Ja"].stop), np.arange(sl["Jb"].start, sl["Jb"].stop),
+                                      gs, gs])
+        # input block of the cost (constant): gradient at the trajectory = Mu U - R u_ss (tiled) - Rd u_prev (stage 0)
+        self._Mu = (sp.kron(sp.eye(N), sp.diags(prob.R)) + sp.kron(D.T @ D, sp.diags(prob.Rd))).toarray()
+        self._umin_t = np.tile(prob.u_min + mg, N)
+        self._umax_t = np.tile(prob.u_max - mg, N)
+        self._rs_t = np.tile(self._rs, N)
+        self._shi_t = np.tile(s_hi, N)
+        self._slo_t = np.tile(s_lo, N)
+        self._rate = np.zeros(N * nu)
+        self._p_prep = np.zeros(NP)
+        self._uss_prep = np.zeros(nu)
         self._y = np.zeros(L.m)
         self._s_bar = np.zeros((N, ns))
 
@@ -281,53 +307,43 @@ class RTISolver(PlanFallback):
             The input being applied now (anchor of the first rate constraint).
         """
         t0 = time.perf_counter()
-        L, prob = self.lay, self.prob
-        N, nz, ns = L.N, L.nz, L.ns
+        L, prob, o = self.lay, self.prob, self._obuf
+        N, nz, nu = L.N, L.nz, L.nu
         self._p[:] = p
         self._eval()
-        F, Ja, Jb, H, g, Gp, soft, Gs, HN, gN, GpN, softN, GsN = self._out
-        ok = bool(np.isfinite(F).all() and np.isfinite(H).all() and np.isfinite(Ja).all()
-                  and np.isfinite(HN).all() and np.isfinite(Gs).all() and np.isfinite(GsN).all())
-        self._ready = ok
+        self._ready = ok = math.isfinite(float(o.sum()))  # any NaN / inf (or overflow) in any output
         if not ok:
             self.prep_times.append(time.perf_counter() - t0)
             return False
-        Pd = self._P_val
-        Pd[self._P_dyn] = np.concatenate([H, HN])
-        Ad = self._A_val
-        Ad[self._A_dyn["A"]] = Ja
-        Ad[self._A_dyn["B"]] = Jb
-        gs_all = np.concatenate([Gs[prob.sp_S.nnz():], GsN])  # soft rows of z_1 .. z_N
-        Ad[self._A_dyn["Gh"]] = gs_all
-        Ad[self._A_dyn["Gl"]] = gs_all
-        q, lo, hi = self._q, self._l, self._u
-        q[: N * nz] = g
-        q[N * nz: L.iu] = gN
-        Ub = self.Ub
-        du = Ub - u_ss
-        rate = np.empty_like(Ub)
-        rate[0] = Ub[0] - u_prev
-        rate[1:] = Ub[1:] - Ub[:-1]
-        gr = rate * prob.Rd
-        gu = du * prob.R + gr
-        gu[:-1] -= gr[1:]
-        q[L.iu: L.is_] = gu.ravel()
-        Zb = self.Zb
-        defect = F.reshape(N, nz) - Zb[1:]
-        # for the dynamics-consistent warm start of the feedback phase (free response to the state gap)
-        self._Ak[self._ak] = Ja
-        self._defect = defect
-        lo[nz: L.iin] = hi[nz: L.iin] = -defect.ravel()
-        lo[L.iin: L.irate] = (prob.u_min + self._mg - Ub).ravel()
-        hi[L.iin: L.irate] = (prob.u_max - self._mg - Ub).ravel()
-        lo[L.irate: L.ish] = (-self._rs - rate).ravel()
-        hi[L.irate: L.ish] = (self._rs - rate).ravel()
-        sv = np.vstack([soft.reshape(N, ns)[1:], softN[None, :]])
-        hi[L.ish: L.isl] = (self._s_hi - sv).ravel()
-        lo[L.isl: L.iss] = (self._s_lo - sv).ravel()
-        self._Gp = np.concatenate([Gp, GpN]).reshape(N + 1, NP_AFF, nz)
-        self._p_prep = p.copy()
-        self._uss_prep = u_ss.copy()
+        Pd, Ad = self._P_val, self._A_val
+        Pd[self._P_dyn] = o[self._sl_P]
+        Pd[self._P_diag] *= self._lm
+        Ad[self._A_dst] = o[self._A_src]
+        q, lo, hi, U = self._q, self._l, self._u, self._U
+        q[: L.iu] = o[self._sl_g]
+        qu = q[L.iu: L.is_]
+        np.matmul(self._Mu, U, out=qu)
+        qu -= np.tile(u_ss * prob.R, N)
+        qu[:nu] -= prob.Rd * u_prev
+        rate = self._rate
+        rate[:nu] = U[:nu] - u_prev
+        np.subtract(U[nu:], U[:-nu], out=rate[nu:])
+        # defects of the shifted trajectory (also the warm start's drift in the feedback phase)
+        defect = self._defect.reshape(-1)
+        np.subtract(o[self._sl["F"]], self._Z[nz:], out=defect)
+        self._Ak.reshape(-1)[self._ak] = o[self._sl["Ja"]]
+        np.negative(defect, out=lo[nz: L.iin])
+        hi[nz: L.iin] = lo[nz: L.iin]
+        np.subtract(self._umin_t, U, out=lo[L.iin: L.irate])
+        np.subtract(self._umax_t, U, out=hi[L.iin: L.irate])
+        np.subtract(-self._rs_t, rate, out=lo[L.irate: L.ish])
+        np.subtract(self._rs_t, rate, out=hi[L.irate: L.ish])
+        sv = o[self._sl_soft]
+        np.subtract(self._shi_t, sv, out=hi[L.ish: L.isl])
+        np.subtract(self._slo_t, sv, out=lo[L.isl: L.iss])
+        self._Gp = o[self._sl_Gp].reshape(N + 1, NP_AFF, nz)
+        self._p_prep[:] = p
+        self._uss_prep[:] = u_ss
         try:
             if self._prob is None:
                 self.P.data[:] = Pd
@@ -373,11 +389,11 @@ class RTISolver(PlanFallback):
         status, iters = "not prepared", 0
         if self._ready:
             dp = p[_PA] - self._p_prep[_PA]
-            dp[1] = wrap_pi(dp[1])
+            dp[1] = math.remainder(dp[1], 2.0 * math.pi)
             q = self._q.copy()
             lo, hi = self._l.copy(), self._u.copy()
             if dp.any():  # the reference (or its steady state) moved since the preparation
-                q[: L.iu] += np.einsum("kpz,p->kz", self._Gp, dp).ravel()
+                q[: L.iu] += np.matmul(dp, self._Gp).reshape(-1)
                 dF = self._dF_dpa @ dp
                 lo[nz: L.iin].reshape(N, nz)[:] -= dF
                 hi[nz: L.iin].reshape(N, nz)[:] -= dF
@@ -436,9 +452,7 @@ class RTISolver(PlanFallback):
         """
         raw, warm = self._raw, self.settings.osqp.warm_start
         if raw is not None:
-            try:
-                np.maximum(lo, -_INF, out=lo)
-                np.minimum(hi, _INF, out=hi)
+            try:  # the infinite bounds are exactly -+_INF (never shifted), within OSQP's range
                 raw.update_data_vec(q=q, l=lo, u=hi)
                 if warm:
                     raw.warm_start(xw, self._y)

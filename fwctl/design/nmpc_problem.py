@@ -57,7 +57,7 @@ from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
 from fwctl.model.state import NU, NW, NX, Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 
-__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "prep_function", "problem_key", "stage_functions",
+__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "PREP_OUTPUTS", "prep_function", "problem_key", "stage_functions",
            "stage_param", "wind_from_observation"]
 
 FloatArray = NDArray[np.float64]
@@ -93,6 +93,15 @@ class NMPCSettings:
         the integrators (as the linear MPC).
     osqp : OSQPSettings
         Solver settings of the RTI's QP.
+    regularization : float
+        Levenberg-Marquardt factor ``mu`` of the RTI [-]: the diagonal of every Gauss-Newton Hessian
+        block of the shooting states is multiplied by ``1 + mu`` (Marquardt's scaling, invariant to the
+        states' units). This is a proximal term on the SQP step; it leaves the converged solution
+        unchanged and only shortens the steps. Without it (0), a large residual that persists along the
+        horizon (the throttle-limited airspeed step, the bank-limited climbing turn) made the one-step
+        iteration oscillate from sample to sample (period two, the plan's last nodes swinging by 20 m/s
+        in w): the Gauss-Newton Hessian leaves out the multiplier-weighted curvature of the dynamics, which
+        such residuals make large. RTI alone, not IPOPT, uses it.
     wind_estimate : bool
         Predict with the wind estimated from the observation (else with ``steady_wind``).
     wind_tau : float
@@ -112,6 +121,7 @@ class NMPCSettings:
     soft: SoftConstraints = field(kw_only=True)
     error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(15.0)))
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
+    regularization: float = 1.0
     wind_estimate: bool = True
     wind_tau: float = 2.0
     steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -122,6 +132,8 @@ class NMPCSettings:
             raise ValueError(f"NMPCSettings.N must be >= 2, got {self.N}")
         if not (math.isfinite(self.dt) and self.dt > 0.0):
             raise ValueError(f"NMPCSettings.dt must be positive, got {self.dt}")
+        if not (math.isfinite(self.regularization) and self.regularization >= 0.0):
+            raise ValueError(f"NMPCSettings.regularization must be finite and >= 0, got {self.regularization}")
         if int(self.substeps) < 1:
             raise ValueError(f"NMPCSettings.substeps must be >= 1, got {self.substeps}")
         if not (math.isfinite(self.wind_tau) and self.wind_tau > 0.0):
@@ -353,14 +365,21 @@ def stage_functions(prob: NMPCProblem, jit: bool) -> tuple[ca.Function, ca.Funct
     return _CACHE[key]
 
 
+#: Outputs of :func:`prep_function`, in order: the Gauss-Newton Hessian blocks, gradients, reference
+#: sensitivities, soft-constraint values and Jacobians of the N stages followed by the terminal node's, then
+#: the stages' successors and dynamics Jacobians (grouped so that each QP block is one contiguous slice).
+PREP_OUTPUTS: tuple[str, ...] = ("H", "HN", "g", "gN", "Gp", "GpN", "soft", "softN", "Gs", "GsN", "F", "Ja", "Jb")
+
+
 def prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
-    """``(Z (nz, N+1), U (nu, N), p (NP)) -> stage outputs (mapped) + terminal outputs`` (one call)."""
+    """``(Z (nz, N+1), U (nu, N), p (NP)) -> PREP_OUTPUTS`` (one call: the stages mapped, then the terminal node)."""
     stage, term = stage_functions(prob, jit)
     N = prob.N
     Z, U, P = ca.MX.sym("Z", prob.nz, N + 1), ca.MX.sym("U", prob.nu, N), ca.MX.sym("p", NP)
-    st = stage.map(N)(Z[:, :N], U, ca.repmat(P, 1, N))
-    te = term(Z[:, N], P)
-    return ca.Function("nmpc_prep", [Z, U, P], list(st) + list(te))
+    F, Ja, Jb, H, g, Gp, soft, Gs = stage.map(N)(Z[:, :N], U, ca.repmat(P, 1, N))
+    HN, gN, GpN, softN, GsN = term(Z[:, N], P)
+    return ca.Function("nmpc_prep", [Z, U, P], [H, HN, g, gN, Gp, GpN, soft, softN, Gs, GsN, F, Ja, Jb],
+                       ["Z", "U", "p"], list(PREP_OUTPUTS))
 
 
 def stage_param(wind: FloatArray, ref_eff: FloatArray, xss: FloatArray) -> FloatArray:

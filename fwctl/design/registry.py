@@ -112,8 +112,8 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
 
 
 def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
-    """The NMPC's settings: the weights, limits and soft envelope of :func:`mpc_settings` (the bank bound without
-    the linear MPC's back-off; the NMPC keeps its own course-error clip, 15 deg).
+    """The NMPC's settings: the weights, limits, error clip and soft envelope of :func:`mpc_settings` (the bank
+    bound without the linear MPC's back-off: the nonlinear prediction needs none).
 
     Parameters
     ----------
@@ -131,7 +131,8 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
 
     ms = mpc_settings(ac, lin, dt, N, "full")
     soft = SoftConstraints.from_envelope(envelope(ac), phi_backoff=0.0)  # the nonlinear prediction needs no back-off
-    return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=ms.osqp)  # fmt: skip
+    return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=ms.osqp,
+                        error_limits=ms.error_limits)
 
 
 def make_controller(
