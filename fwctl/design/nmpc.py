@@ -54,8 +54,8 @@ from fwctl.design.nmpc_problem import (
     _CACHE,
     NP,
     NP_AFF,
-    NMPCProblem,
     PREP_OUTPUTS,
+    NMPCProblem,
     NMPCSettings,
     prep_function,
     problem_key,
@@ -264,8 +264,7 @@ class RTISolver(PlanFallback):
         self._sl_soft = slice(sl["soft"].start + ns, sl["softN"].stop)  # soft values of z_1 .. z_N
         gs = np.arange(sl["Gs"].start + nS, sl["GsN"].stop)
         self._A_dst = np.concatenate([self._A_dyn[k] for k in ("A", "B", "Gh", "Gl")])
-        self._A_src = np.concatenate([np.arange(sl["Ja"].start, sl["Ja"].stop), np.arange(sl["Jb"].start, sl["Jb"].stop),
-                                      gs, gs])
+        self._A_src = np.concatenate([np.arange(sl["Ja"].start, sl["Jb"].stop), gs, gs])  # Ja, Jb adjacent
         # input block of the cost (constant): gradient at the trajectory = Mu U - R u_ss (tiled) - Rd u_prev (stage 0)
         self._Mu = (sp.kron(sp.eye(N), sp.diags(prob.R)) + sp.kron(D.T @ D, sp.diags(prob.Rd))).toarray()
         self._umin_t = np.tile(prob.u_min + mg, N)

@@ -57,8 +57,8 @@ from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
 from fwctl.model.state import NU, NW, NX, Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 
-__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "PREP_OUTPUTS", "prep_function", "problem_key", "stage_functions",
-           "stage_param", "wind_from_observation"]
+__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "PREP_OUTPUTS", "prep_function", "problem_key",
+           "stage_functions", "stage_param", "wind_from_observation"]
 
 FloatArray = NDArray[np.float64]
 
