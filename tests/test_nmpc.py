@@ -80,16 +80,17 @@ def test_protocol_and_registry(rti, design):
 def test_rti_stays_close_to_converged_ipopt(pairs):
     """RTI (one Gauss-Newton QP a sample) vs IPOPT to tol 1e-8, same problem, same plant, N = 10.
 
-    Measured (Aerosonde): course step (3 s): course within 0.34 deg, altitude 0.013 m, airspeed 0.009 m/s,
-    inputs 0.004; airspeed step (2.5 s): course 0.017 deg, altitude 0.033 m, airspeed 0.005 m/s, inputs
-    0.006. Bounds: 3x (course) to 6-20x these (deterministic runs: no solver time limit)."""
+    Measured (Aerosonde, course clip 22.5 deg, regularization 0.3): course step (3 s): course within
+    1.07 deg, altitude 0.041 m, airspeed 0.013 m/s, inputs 0.014; airspeed step (2.5 s): course 0.018 deg,
+    altitude 0.022 m, airspeed 0.007 m/s, inputs 0.006. Bounds: 1.4x (course) to 2-8x these (deterministic
+    runs: no solver time limit). Without the regularization the course step stays within 0.64 deg."""
     for scenario in ("course-step", "airspeed-step"):
         a, b = pairs[scenario]
         assert not a.diverged and not b.diverged
         n = min(len(a.t), len(b.t))
         assert n == len(a.t)
         dy = np.abs(a.y[:n] - b.y[:n])
-        assert dy[:, Obs.CHI].max() < math.radians(1.0), scenario
+        assert dy[:, Obs.CHI].max() < math.radians(1.5), scenario
         assert dy[:, X.PD].max() < 0.2, scenario
         assert dy[:, Obs.VA].max() < 0.1, scenario
         assert np.abs(a.u[:n] - b.u[:n]).max() < 0.03, scenario

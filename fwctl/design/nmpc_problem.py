@@ -101,7 +101,11 @@ class NMPCSettings:
         horizon (the throttle-limited airspeed step, the bank-limited climbing turn) made the one-step
         iteration oscillate from sample to sample (period two, the plan's last nodes swinging by 20 m/s
         in w): the Gauss-Newton Hessian leaves out the multiplier-weighted curvature of the dynamics, which
-        such residuals make large. RTI alone, not IPOPT, uses it.
+        such residuals make large. RTI alone, not IPOPT, uses it. Measured (calm, true state, full runs;
+        altitude RMS against IPOPT's): Cessna airspeed step 0.80 m (0) -> 0.10 m (0.3) -> 0.21 m (1),
+        IPOPT 0.22 m; Cessna course step 0.174 / 0.179 / 0.199 m, IPOPT 0.174 m; the Cessna climbing
+        turn's QP iterations p90 30 -> 9. Larger values slow the response to a reference step (Aerosonde
+        course step, N = 10: largest course difference to IPOPT 0.64 / 1.07 / 2.03 deg).
     wind_estimate : bool
         Predict with the wind estimated from the observation (else with ``steady_wind``).
     wind_tau : float
@@ -121,7 +125,7 @@ class NMPCSettings:
     soft: SoftConstraints = field(kw_only=True)
     error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(15.0)))
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
-    regularization: float = 1.0
+    regularization: float = 0.3
     wind_estimate: bool = True
     wind_tau: float = 2.0
     steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
