@@ -243,7 +243,7 @@ def test_course_error_wraps_the_short_way(plant):
     # -sign(kp_phi) relative to trim.
     u = ctrl.step(0.0, y, np.array([tp.altitude, math.radians(179.0), tp.Va, 0.0]))
     assert np.sign(u[1] - tp.u[1]) == -np.sign(g.kp_phi)
-    assert ctrl._s.phi_c < 0
+    assert ctrl.state.phi_c < 0
 
 
 def test_reset_reproduces_run(plant):

@@ -56,6 +56,7 @@ The derivative gains are clamped to zero when the plant's own damping already ex
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -64,6 +65,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
+from fwctl.design import pid_law
 from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.envelope import envelope
 from fwctl.design.pid_design import (
@@ -77,7 +79,7 @@ from fwctl.design.pid_design import (
     predicted_response,
 )
 from fwctl.model.params import Aircraft
-from fwctl.model.state import NOBS, Ctrl, X
+from fwctl.model.state import NOBS, NU, Ctrl, X
 from fwctl.model.trim import TrimPoint
 
 __all__ = [
@@ -88,6 +90,7 @@ __all__ = [
     "design_pid",
     "predicted_response",
     "PIDController",
+    "PIDState",
     "RUDDER_MODES",
     "ZONE_NAMES",
 ]
@@ -114,8 +117,38 @@ def _bumpless(target: float, ff: float, kp: float, ki: float, e: float, lo: floa
 
 
 @dataclass(slots=True)
-class _State:
-    """All mutable runtime state of :class:`PIDController` (copy it to snapshot the controller)."""
+class PIDState:
+    """All mutable runtime state of :class:`PIDController` (:attr:`PIDController.state` gives a copy).
+
+    Attributes
+    ----------
+    first : bool
+        No observation since the last reset (the filters start at the next one).
+    I_phi, I_chi, I_beta, I_h, I_V2, I_V : float
+        Integrators of the roll, course, sideslip, altitude, airspeed-with-pitch and airspeed-with-throttle
+        loops [rad s, rad s, rad s, m s, m, m].
+    phi_m, phi_m_dot : float
+        Roll reference model: bank [rad] and bank rate [rad/s].
+    chi_f, beta_f, h_f, Va_f : float
+        Prefiltered course [rad], sideslip [rad], altitude [m] and airspeed [m/s] commands.
+    r_lp : float
+        Low-passed yaw rate of the washout [rad/s].
+    zone : int
+        Altitude zone (-1 descend, 0 hold, 1 climb).
+    phi_c, theta_c, delta_t : float
+        Last bank and pitch commands [rad] and throttle [-] of the outer loops.
+    steps, zone_changes : int
+        Samples and zone changes since the reset.
+    sat : list of 4 int
+        Samples with each input (Ctrl layout) on a limit.
+    zone_steps : list of 3 int
+        Samples in the descend, hold and climb zones.
+    phi_c_sat, theta_c_sat : int
+        Samples with the course or altitude loop's command on its attitude limit.
+    wind : tuple of 3 float
+        The airspeed filter's wind estimate (north, east, down) [m/s] (filled in by
+        :attr:`PIDController.state`; the Python law keeps it in :attr:`PIDController.airspeed_filter`).
+    """
 
     first: bool = True
     I_phi: float = 0.0
@@ -141,6 +174,7 @@ class _State:
     zone_steps: list[int] = field(default_factory=lambda: [0, 0, 0])  # descend, hold, climb
     phi_c_sat: int = 0
     theta_c_sat: int = 0
+    wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 _TWO_PI = 2.0 * math.pi
@@ -164,6 +198,12 @@ class PIDController:
         Designed gains.
     dt : float
         Sample period [s].
+    airspeed_filter : AirspeedFilterSettings, optional
+        The complementary airspeed filter of the airspeed loops (default its defaults; ``omega = inf``: raw
+        airspeed).
+    compiled : bool
+        Run the law as one compiled CasADi function (:mod:`fwctl.design.pid_law`, default); ``False``: the
+        Python law of this module, the reference the compiled one is tested against (same numbers).
 
     Notes
     -----
@@ -171,12 +211,15 @@ class PIDController:
     (NREF,) in the :class:`~fwctl.design.protocol.Ref` layout (altitude [m], course [rad], airspeed
     [m/s], sideslip [rad]) and returns absolute inputs (NU,) clipped to the actuator limits. Filters
     start at the first observation after :meth:`reset`. Actuator rate limits are not applied here.
+
+    The compiled law keeps the state in a vector (:data:`fwctl.design.pid_law.STATE`); :attr:`state` is a
+    readable copy in both modes. Controllers deepcopy and pickle (a copy continues identically).
     """
 
     name = "pid"
 
     def __init__(self, ac: Aircraft, tp: TrimPoint, gains: PIDGains, dt: float = 0.01, *,
-                 airspeed_filter: AirspeedFilterSettings | None = None) -> None:
+                 airspeed_filter: AirspeedFilterSettings | None = None, compiled: bool = True) -> None:
         if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive finite sample period [s], got {dt!r}")
         self.dt = float(dt)
@@ -204,10 +247,13 @@ class PIDController:
         self._dphi_max = dsg.phi_rate_max * self.dt
         self._phi_max, self._theta_max = float(env.phi_max), float(env.theta_max)
         self._h_hold = float(dsg.h_hold)
-        self._s = _State()
+        self._s = PIDState()
         self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)
         self._va_filter = self.airspeed_filter.settings.enabled
         self._pack()
+        self.compiled = bool(compiled)
+        if self.compiled:
+            self._bind(None)
 
     def _pack(self) -> None:
         """Constants of :meth:`step` in one tuple, unpacked at once per step (no attribute look-ups per term)."""
@@ -221,10 +267,99 @@ class PIDController:
                          self._umin[2], self._umin[3], self._umax[0], self._umax[1], self._umax[2], self._umax[3],
                          self._roll_model, self._yaw_damper, self._a_wo, self._pre[1], self.dt)  # fmt: skip
 
+    # -- the compiled law: constants, buffers, state vector --------------------------------------------
+    def _consts(self) -> NDArray[np.float64]:
+        """The constants vector of the compiled law (:data:`fwctl.design.pid_law.CONSTS` layout)."""
+        g, f = self.gains, self.airspeed_filter
+        val = {"ff_e": self._ff[0], "ff_a": self._ff[1], "ff_r": self._ff[2], "ff_t": self._ff[3],
+               "ff_phi": self._ff[4], "ff_theta": self._ff[5], "phi_max": self._phi_max, "theta_max": self._theta_max,
+               "dphi": self._dphi_max, "h_hold": self._h_hold, "dt": self.dt, "a_wo": self._a_wo,
+               "yaw_damper": float(self._yaw_damper), "va_filter": float(self._va_filter), "va_a": f._a,
+               "va_n_avg": float(f._n_avg), "zero": 0.0}  # fmt: skip
+        val |= {f"lo_{k}": v for k, v in zip("eart", self._umin, strict=True)}
+        val |= {f"hi_{k}": v for k, v in zip("eart", self._umax, strict=True)}
+        val |= {f"a_{k}": v for k, v in zip(("chi", "beta", "h", "V2", "V"), self._pre, strict=True)}
+        val |= {f"m{i}": v for i, v in enumerate(self._roll_model)}
+        return np.array([float(val[k]) if k in val else float(getattr(g, k)) for k in pid_law.CONSTS])
+
+    def _bind(self, sv: NDArray[np.float64] | None) -> None:
+        """Buffers of the compiled law: two alternating state vectors (``sv`` or a fresh one current)."""
+        step_fn, att_fn = pid_law.pid_functions()
+        self._S = (np.zeros(pid_law.NS), np.zeros(pid_law.NS))
+        self._cur = 0
+        self._yb, self._rb, self._ab = np.zeros(NOBS), np.zeros(4), np.zeros(2)
+        self._ub, self._fb, self._cb = np.zeros(NU), np.zeros(1), self._consts()
+        self._flag = memoryview(self._fb)
+        self._evals: list[list[Any]] = [[], []]
+        for fn, ins, evals in ((step_fn, (self._yb, self._rb), self._evals[0]),
+                               (att_fn, (self._yb, self._rb, self._ab), self._evals[1])):  # fmt: skip
+            for src in (0, 1):
+                buf, ev = fn.buffer()
+                for i, arr in enumerate((self._S[src], *ins, self._cb)):
+                    buf.set_arg(i, memoryview(arr))
+                for i, arr in enumerate((self._ub, self._S[src ^ 1], self._fb)):
+                    buf.set_res(i, memoryview(arr))
+                evals.append((buf, ev))
+        self._step_ev = (self._evals[0][0][1], self._evals[0][1][1])
+        self._bound: list[list[Any]] = [[self._yb, self._rb], [self._yb, self._rb]]  # what each step eval reads
+        self._seen: list[list[Any]] = [[None, None], [None, None]]  # the inputs of the last call per parity
+        self._y_mv, self._r_mv = memoryview(self._yb), memoryview(self._rb)
+        self._att_ev = (self._evals[1][0][1], self._evals[1][1][1])
+        if sv is None:
+            self._S[0][pid_law.STATE.index("first")] = 1.0
+        else:
+            self._S[0][:] = sv
+
+    _RUNTIME = frozenset(("_S", "_cur", "_yb", "_rb", "_ab", "_ub", "_fb", "_cb", "_flag",
+                          "_evals", "_step_ev", "_att_ev", "_bound", "_seen", "_y_mv",
+                          "_r_mv"))  # fmt: skip
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Picklable state (the compiled law's buffers are rebuilt by :meth:`__setstate__`)."""
+        d = {k: v for k, v in self.__dict__.items() if k not in self._RUNTIME}
+        if self.compiled:
+            d["_state_vector"] = self._S[self._cur].copy()
+        return d
+
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        """Restore from :meth:`__getstate__` (a copy continues the run identically)."""
+        d = dict(d)
+        sv = d.pop("_state_vector", None)
+        self.__dict__.update(d)
+        if self.compiled:
+            self._bind(sv)
+
+    @property
+    def state(self) -> PIDState:
+        """A copy of the runtime state (integrators, filters, zone, counters, the airspeed filter's wind)."""
+        if not self.compiled:
+            st = copy.deepcopy(self._s)
+            st.wind = tuple(self.airspeed_filter.wind.tolist())  # type: ignore[assignment]
+            return st
+        v = dict(zip(pid_law.STATE, self._S[self._cur].tolist(), strict=True))
+        ints = ("zone", "steps", "zone_changes", "phi_c_sat", "theta_c_sat")
+        kw = {k: (int(v[k]) if k in ints else v[k]) for k in PIDState.__dataclass_fields__ if k in v}
+        return PIDState(**(kw | {"first": v["first"] == 1.0,
+                                 "sat": [int(v[k]) for k in ("sat_e", "sat_a", "sat_r", "sat_t")],
+                                 "zone_steps": [int(v[k]) for k in ("zone_descend", "zone_hold", "zone_climb")],
+                                 "wind": (v["wind_n"], v["wind_e"], v["wind_d"])}))  # fmt: skip
+
     def reset(self, t0: float = 0.0) -> None:
-        """Clear integrators, filters, zone and counters; the next step starts from trim."""
-        self._s = _State()
+        """Clear integrators, filters, zone and counters; the next step starts from trim.
+
+        The airspeed filter restarts its start-up average (its wind estimate is overwritten by the first sample).
+        """
         self.airspeed_filter.reset()
+        if not self.compiled:
+            self._s = PIDState()
+            return
+        old = self._S[self._cur]
+        new = np.zeros(pid_law.NS)
+        for k in ("wind_n", "wind_e", "wind_d"):  # as AirspeedFilter.reset, which keeps the estimate
+            i = pid_law.STATE.index(k)
+            new[i] = old[i]
+        new[pid_law.STATE.index("first")] = 1.0
+        old[:] = new
 
     def discrete_coefficients(self) -> dict[str, Any]:
         """The per-sample filter coefficients the runtime applies (read by the linear analysis).
@@ -244,7 +379,7 @@ class PIDController:
 
     def stats(self) -> dict[str, Any]:
         """Step count, saturation fractions per input, command-limit fractions and altitude-zone usage."""
-        s = self._s
+        s = self._s if not self.compiled else self.state
         n = max(s.steps, 1)
         out: dict[str, Any] = {"steps": s.steps, "zone_changes": s.zone_changes, "zone": ZONE_NAMES[s.zone]}
         for i, nm in enumerate(("delta_e", "delta_a", "delta_r", "delta_t")):
@@ -274,8 +409,83 @@ class PIDController:
             self._start(yl)
         return yl
 
+    @staticmethod
+    def _copy_in(v: Any, own: NDArray[np.float64], what: str) -> None:
+        """Copy an input vector of any sequence type into the compiled law's buffer ``own``."""
+        vl = v.tolist() if isinstance(v, np.ndarray) else [float(e) for e in v]
+        if len(vl) != len(own):
+            raise ValueError(f"{what} must have {len(own)} elements, got {len(vl)}")
+        own[:] = vl
+
+    def _load(self, y: Any, ref: Any) -> None:
+        """Copy an observation and a reference into the compiled law's own input buffers."""
+        self._copy_in(y, self._yb, "observation (Obs layout)")
+        self._copy_in(ref, self._rb, "reference (Ref layout)")
+
+    def _inputs(self, i: int, y: Any, ref: Any) -> None:
+        """Make the compiled step of state parity ``i`` read ``y`` and ``ref``: in place, or copied in.
+
+        An input passed again as the same object (the harness passes its two record views and the reference row
+        held until the reference changes) that is a C-contiguous float64 vector is read in place from then on:
+        a step then copies nothing. Any other input (a new array per call, as an estimator's output, a list) is
+        copied into the controller's own buffer at each call (a memcpy for a float64 vector).
+        """
+        bound, seen = self._bound[i], self._seen[i]
+        if y is not bound[0]:
+            if y is seen[0] and self._vector(y, NOBS):
+                self._evals[0][i][0].set_arg(1, memoryview(y))  # ~1 us, once
+                bound[0] = y
+            else:
+                if bound[0] is not self._yb:
+                    self._evals[0][i][0].set_arg(1, memoryview(self._yb))
+                    bound[0] = self._yb
+                seen[0] = y
+                try:
+                    self._y_mv[:] = memoryview(y)
+                except (TypeError, ValueError):
+                    self._copy_in(y, self._yb, "observation (Obs layout)")
+        if ref is not bound[1]:
+            if ref is seen[1] and self._vector(ref, 4):
+                self._evals[0][i][0].set_arg(2, memoryview(ref))
+                bound[1] = ref
+            else:
+                if bound[1] is not self._rb:
+                    self._evals[0][i][0].set_arg(2, memoryview(self._rb))
+                    bound[1] = self._rb
+                seen[1] = ref
+                try:
+                    self._r_mv[:] = memoryview(ref)
+                except (TypeError, ValueError):
+                    self._copy_in(ref, self._rb, "reference (Ref layout)")
+
+    @staticmethod
+    def _vector(v: Any, n: int) -> bool:
+        """Whether ``v`` can be read in place: a C-contiguous float64 array of shape (n,)."""
+        return type(v) is np.ndarray and v.dtype == np.float64 and v.shape == (n,) and v.flags.c_contiguous
+
+    def _nonfinite(self, y: Any, what: str) -> ValueError:
+        """The error of a NaN/inf input found by the compiled law (the observation is named first)."""
+        yl = y.tolist() if isinstance(y, np.ndarray) else [float(v) for v in y]
+        if not math.isfinite(sum(yl)):
+            return ValueError("the observation contains NaN or inf")
+        return ValueError(f"the {what} contains NaN or inf")
+
     def step(self, t: float, y: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
         """Inputs (NU,) for observation ``y`` (NOBS,) and reference ``ref`` (NREF,) at time ``t`` [s]."""
+        if not self.compiled:
+            return self._step_py(y, ref)
+        i = self._cur
+        b = self._bound[i]
+        if y is not b[0] or ref is not b[1]:  # the harness passes the same two arrays run-long: nothing to do
+            self._inputs(i, y, ref)
+        self._step_ev[i]()
+        if self._flag[0]:  # NaN: a non-finite input (the state is left as it was)
+            raise self._nonfinite(y, "reference")
+        self._cur = i ^ 1
+        return self._ub.copy()
+
+    def _step_py(self, y: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:meth:`step` in Python: the reference law."""
         yl = self._obs(y)
         h_c, chi_c, Va_c, beta_c = rl = ref.tolist() if isinstance(ref, np.ndarray) else list(ref)
         if not math.isfinite(sum(rl)):
@@ -328,6 +538,20 @@ class PIDController:
         loop ``ref[Ref.SIDESLIP]`` as in the hold zone. The commands are clipped to the attitude limits
         but not slew-limited, so that the inner loops respond as designed (see :func:`predicted_response`).
         """
+        if not self.compiled:
+            return self._step_attitude_py(y, phi_c, theta_c, ref)
+        self._load(y, ref)
+        self._ab[0], self._ab[1] = phi_c, theta_c
+        i = self._cur
+        self._att_ev[i]()
+        if self._flag[0]:
+            raise self._nonfinite(y, "reference or the attitude command")
+        self._cur = i ^ 1
+        return self._ub.copy()
+
+    def _step_attitude_py(self, y: NDArray[np.float64], phi_c: float, theta_c: float,
+                          ref: NDArray[np.float64]) -> NDArray[np.float64]:  # fmt: skip
+        """:meth:`step_attitude` in Python: the reference law."""
         yl = self._obs(y)
         _, _, Va_c, beta_c = rl = ref.tolist() if isinstance(ref, np.ndarray) else list(ref)
         if not math.isfinite(sum(rl) + phi_c + theta_c):
