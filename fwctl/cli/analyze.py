@@ -6,7 +6,7 @@ import argparse
 import math
 from typing import Any
 
-from fwctl.cli.common import Command, check_name
+from fwctl.cli.common import CLIError, Command, check_name
 
 __all__ = ["COMMANDS", "ANALYZABLE", "cmd_analyze", "table_analyze"]
 
@@ -17,7 +17,9 @@ ANALYZABLE = ("pid", "lqr", "mpc")
 def _add_analyze(sub: Any) -> None:
     p = sub.add_parser("analyze", help="stability margins, sensitivities, closed-loop poles and gains of a design")
     p.add_argument("--aircraft", required=True, help="built-in name or path to a TOML file")
-    p.add_argument("--controller", required=True, help="pid, lqr or mpc")
+    p.add_argument("--controller", required=True,
+                   help="pid, lqr, mpc, or module:Factory / file.py:Factory for your own controller with a "
+                        "linear_blocks(x_op) method (fwctl.design.protocol.LinearizableController)")
     p.add_argument("--va", type=float, default=None, metavar="M_PER_S",
                    help="design airspeed [m/s] (default: the aircraft's cruise condition)")  # fmt: skip
     p.add_argument("--altitude", type=float, default=None, metavar="M",
@@ -36,14 +38,21 @@ def _add_analyze(sub: Any) -> None:
 
 def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl analyze``: the analysis document (SI units, radians; margins in dB and degrees as named)."""
+    from fwctl.design.analysis.loops import is_analysable
     from fwctl.design.analysis.report import analyze
+    from fwctl.design.plugin import is_factory_spec
     from fwctl.design.registry import make_controller
     from fwctl.model.dynamics import Model
     from fwctl.model.linearize import linearize
     from fwctl.model.params import load_aircraft
     from fwctl.model.trim import trim
 
-    check_name(args.controller, ANALYZABLE, "controller", "analyze")
+    if is_factory_spec(args.controller):
+        from fwctl.cli.simulate import check_controller_name
+
+        check_controller_name(args.controller, "analyze")
+    else:
+        check_name(args.controller, ANALYZABLE + ("module:Factory",), "controller", "analyze")
     ac = load_aircraft(args.aircraft)
     va = ac.cruise.Va if args.va is None else args.va
     alt = ac.cruise.altitude if args.altitude is None else args.altitude
@@ -52,6 +61,10 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
     tp = trim(model, va, gamma=math.radians(args.gamma), R=R, altitude=alt)
     lin = linearize(model, tp)
     ctrl = make_controller(args.controller, ac, tp, model=model, lin=lin)
+    if not is_analysable(ctrl):
+        raise CLIError(f"fwctl analyze: controller {args.controller!r} ({type(ctrl).__name__}) has no linear model: "
+                       "give it a linear_blocks(x_op) method returning its discrete control.StateSpace blocks "
+                       "(fwctl.design.protocol.LinearizableController)")  # fmt: skip
     loops = tuple(x.strip() for x in args.break_at.split(",") if x.strip()) if args.break_at else None
     an = analyze(ac, lin, ctrl, name=args.controller, loops=loops, compute_delay=args.compute_delay)
     out = an.as_dict()

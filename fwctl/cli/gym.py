@@ -14,7 +14,10 @@ __all__ = ["COMMANDS", "cmd_gym", "table_gym"]
 
 def _add_gym(sub: Any) -> None:
     p = sub.add_parser("gym", help="fixed-wing-gym attitude benchmark on the Skywalker X8")
-    p.add_argument("--controller", required=True, help="gym-pid (the benchmark's PID), pid, lqr or mpc")
+    p.add_argument("--controller", required=True,
+                   help="gym-pid (the benchmark's PID), pid, lqr, mpc, or module:Factory / file.py:Factory for your "
+                        "own attitude controller: factory(aircraft, trim, lin) -> object with dt, name, reset(t0), "
+                        "step(t, y, ref) where ref = (roll [rad], pitch [rad], airspeed [m/s])")
     p.add_argument("--test-set", default=None, metavar="FILE",
                    help="scenarios as JSON or CSV (default: the shipped 100); .npy only with --allow-pickle")
     p.add_argument("--allow-pickle", action="store_true",
@@ -25,11 +28,18 @@ def _add_gym(sub: Any) -> None:
 
 def cmd_gym(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl gym``: fly the controller through the test set; the issue's JSON contract."""
+    from fwctl.design.plugin import is_factory_spec
     from fwctl.gym.benchmark import run_benchmark
     from fwctl.gym.controllers import GYM_CONTROLLERS
     from fwctl.gym.testset import GymDataError, load_test_set
+    from fwctl.sim.runs import slug
 
-    check_name(args.controller, GYM_CONTROLLERS, "controller", "gym")
+    if is_factory_spec(args.controller):
+        from fwctl.cli.simulate import check_controller_name
+
+        check_controller_name(args.controller, "gym")
+    else:
+        check_name(args.controller, GYM_CONTROLLERS + ("module:Factory",), "controller", "gym")
     try:
         scenarios = load_test_set(args.test_set, allow_pickle=args.allow_pickle)
     except GymDataError as exc:
@@ -41,8 +51,8 @@ def cmd_gym(args: argparse.Namespace) -> dict[str, Any]:
 
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / f"gym_{args.controller}.json").write_text(json.dumps(doc, indent=1))
-        plot_gym([res], out / f"gym_{args.controller}.png")
+        (out / f"gym_{slug(args.controller)}.json").write_text(json.dumps(doc, indent=1))
+        plot_gym([res], out / f"gym_{slug(args.controller)}.png")
     return doc
 
 

@@ -82,14 +82,27 @@ def load_factory(spec: str) -> Callable[..., Any]:
     return obj  # type: ignore[no-any-return]
 
 
-def check_controller(obj: Any, where: str) -> Controller:
+def check_controller(obj: Any, where: str, methods: tuple[str, ...] = ("reset", "step", "stats"),
+                     protocol: str = "Controller protocol (fwctl.design.protocol)") -> Controller:
     """Return ``obj`` if it satisfies the :class:`~fwctl.design.protocol.Controller` protocol.
+
+    Parameters
+    ----------
+    obj : object
+        What the factory returned.
+    where : str
+        How to name the controller in the message (its spec).
+    methods : tuple of str
+        The methods it must have (default the Controller protocol's; the gym's attitude protocol has no
+        ``stats``).
+    protocol : str
+        The protocol's name in the message.
 
     Raises
     ------
     ControllerSpecError
         Naming ``where`` and every missing or wrong member (``dt`` must be a positive number [s], ``name`` a
-        string, ``reset``, ``step`` and ``stats`` callables).
+        string, each of ``methods`` a callable).
     """
     problems = []
     dt = getattr(obj, "dt", None)
@@ -97,16 +110,18 @@ def check_controller(obj: Any, where: str) -> Controller:
         problems.append(f"dt must be a positive sample period [s], got {dt!r}" if hasattr(obj, "dt") else "no dt")
     if not isinstance(getattr(obj, "name", None), str):
         problems.append("no name (a str)" if not hasattr(obj, "name") else f"name must be a str, got {obj.name!r}")
-    for meth in ("reset", "step", "stats"):
+    for meth in methods:
         if not callable(getattr(obj, meth, None)):
             problems.append(f"no {meth}() method")
     if problems:
         raise ControllerSpecError(f"controller {where}: the {type(obj).__name__} it returned does not satisfy the "
-                                  f"Controller protocol (fwctl.design.protocol): {'; '.join(problems)}")  # fmt: skip
+                                  f"{protocol}: {'; '.join(problems)}")  # fmt: skip
     return obj  # type: ignore[no-any-return]
 
 
-def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearModel) -> Controller:
+def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearModel,
+                         methods: tuple[str, ...] = ("reset", "step", "stats"),
+                         protocol: str = "Controller protocol (fwctl.design.protocol)") -> Controller:
     """Build the controller named by ``spec`` (``module:Factory``) for ``ac`` at ``tp``.
 
     Parameters
@@ -119,6 +134,8 @@ def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearMode
         Design trim.
     lin : LinearModel
         Linearization at ``tp``.
+    methods, protocol : optional
+        What the result must provide (see :func:`check_controller`).
 
     Raises
     ------
@@ -132,4 +149,4 @@ def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearMode
         tb = sys.exc_info()[2]
         raise ControllerSpecError(f"controller {spec!r}: factory(aircraft, trim, lin) raised "
                                   f"{type(exc).__name__}: {exc}").with_traceback(tb) from exc  # fmt: skip
-    return check_controller(ctrl, repr(spec))
+    return check_controller(ctrl, repr(spec), methods, protocol)

@@ -52,3 +52,27 @@ class Controller(Protocol):
 
     def stats(self) -> dict[str, Any]:
         """Controller-specific counters for the metrics (e.g. MPC fallbacks); may be empty."""
+
+
+@runtime_checkable
+class LinearizableController(Controller, Protocol):
+    """A :class:`Controller` that also gives its small-signal law, so that ``fwctl analyze`` can close it.
+
+    fwctl's PID, LQR and MPC have their linear models in :mod:`fwctl.design.analysis`; a user's controller
+    (``module:Factory``) joins the linear analysis (margins, sensitivities, poles, the robustness section) by
+    providing :meth:`linear_blocks`.
+    """
+
+    def linear_blocks(self, x_op: NDArray[np.float64]) -> Any:
+        """The controller's linear law about the operating state ``x_op`` (12,) [SI units, rad].
+
+        Returns
+        -------
+        control.StateSpace or tuple of control.StateSpace
+            Discrete-time blocks with sample period :attr:`dt` [s] and named signals, all deviations from
+            trim: inputs among the measured outputs (``pd, u, v, w, phi, theta, psi, p, q, r, va, alpha,
+            beta, chi``), the references (``altitude_ref, course_ref, airspeed_ref, sideslip_ref``) and the
+            outputs of the controller's other blocks; outputs among the actuator inputs (``delta_e,
+            delta_a, delta_r, delta_t``; one not produced stays at trim) and signals read by its other blocks
+            (cascade points, which the analysis can also break).
+        """

@@ -92,7 +92,7 @@ def run_benchmark(controller: str, scenarios: list[AttitudeScenario] | None = No
     Parameters
     ----------
     controller : str
-        Controller name.
+        Controller name, or a user's ``module:Factory`` (see :func:`~fwctl.gym.controllers.make_gym_controller`).
     scenarios : list of AttitudeScenario, optional
         Default: the shipped test set (:func:`~fwctl.gym.testset.load_test_set`).
     ac : Aircraft, optional

@@ -162,15 +162,39 @@ class AttitudePID:
 
 
 def make_gym_controller(name: str, ac: Aircraft, tp: TrimPoint | None = None, dt: float = 0.01) -> Any:
-    """A controller of :data:`GYM_CONTROLLERS` for the benchmark, designed at ``tp`` (default :func:`design_trim`).
+    """A controller for the benchmark, designed at ``tp`` (default :func:`design_trim`).
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`GYM_CONTROLLERS`, or a user's ``module:Factory`` / ``path/to/file.py:Factory``:
+        ``factory(aircraft, trim, lin)`` (the design trim and its linearization) returning an
+        :class:`~fwctl.gym.protocol.AttitudeController` (``dt``, ``name``, ``reset``, ``step``; ``stats``
+        optional).
+    ac : Aircraft
+        The aircraft flown (the X8).
+    tp : TrimPoint, optional
+        Design trim.
+    dt : float
+        Control step [s] of the built-in designs.
 
     Raises
     ------
     ValueError
         Unknown controller name (the message lists the valid names).
+    ControllerSpecError
+        A user's factory that cannot be imported, raises, or returns no attitude controller.
     """
+    from fwctl.design.plugin import is_factory_spec, make_user_controller
+
+    if is_factory_spec(name):
+        from fwctl.model.linearize import linearize
+
+        tp = design_trim(ac) if tp is None else tp
+        return make_user_controller(name, ac, tp, linearize(ac, tp), methods=("reset", "step"),
+                                    protocol="attitude-controller protocol (fwctl.gym.protocol.AttitudeController)")
     if name not in GYM_CONTROLLERS:
-        raise ValueError(f"unknown gym controller {name!r}; valid: {', '.join(GYM_CONTROLLERS)}")
+        raise ValueError(f"unknown gym controller {name!r}; valid: {', '.join(GYM_CONTROLLERS)} or module:Factory")
     if name == "gym-pid":
         return GymPID()
     tp = design_trim(ac) if tp is None else tp

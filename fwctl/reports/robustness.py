@@ -26,8 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from fwctl.design.analysis.loops import ACTUATORS, loop_model
+from fwctl.design.analysis.loops import ACTUATORS, is_analysable, loop_model
 from fwctl.design.analysis.report import Analysis, analyze
+from fwctl.design.plugin import is_factory_spec
 from fwctl.design.protocol import Ref
 from fwctl.design.registry import make_controller
 from fwctl.model.dynamics import Model
@@ -38,7 +39,8 @@ from fwctl.model.trim import TrimError, TrimPoint, trim
 from fwctl.reports.montecarlo import aero_fields, perturbation, perturbed_aircraft
 from fwctl.sim.campaign import draw_specs
 
-__all__ = ["ANALYZABLE", "DesignPoint", "design_point", "jsonable", "margin_row", "perturbed_margins",
+__all__ = ["ANALYZABLE", "DesignPoint", "analysable_designs", "design_point", "jsonable", "margin_row",
+           "perturbed_margins",
            "robustness_table", "plot_robustness", "linear_vs_nonlinear", "plot_linear_vs_nonlinear",
            "robustness_section", "write_robustness_report"]
 
@@ -133,6 +135,22 @@ def _stats(nominal: float, vals: list[float], worst_is_max: bool) -> dict[str, f
             "median": float(np.median(fin)), "p95": float(np.percentile(fin, 95))}  # fmt: skip
 
 
+def analysable_designs(controllers: Sequence[str], ac: Aircraft, dp: DesignPoint) -> dict[str, Any]:
+    """The designs of ``controllers`` that have a linear model, built at the design point, in their order.
+
+    Built-in names among :data:`ANALYZABLE` are always analysable; a user's ``module:Factory`` is built and kept
+    if its controller has a ``linear_blocks`` method (:class:`~fwctl.design.protocol.LinearizableController`).
+    Other names (``nmpc``, ``mpc-cvxpy``, ...) are left out without being built.
+    """
+    out: dict[str, Any] = {}
+    for c in controllers:
+        if c in ANALYZABLE or is_factory_spec(c):
+            ctrl = make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin)
+            if is_analysable(ctrl):
+                out[c] = ctrl
+    return out
+
+
 def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANALYZABLE, runs: int = 20, *,
                       seed: int = 0, spread: float = 0.10, va: float | None = None, altitude: float | None = None,
                       gamma: float | None = None, compute_delay: bool = False) -> dict[str, Any]:
@@ -143,7 +161,8 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
     aircraft : str or Aircraft
         Built-in name, path, or the nominal aircraft.
     controllers : sequence of str
-        Designs among :data:`ANALYZABLE` (others are skipped).
+        Designs: names among :data:`ANALYZABLE` or a user's ``module:Factory`` with a linear model (others are
+        skipped, see :func:`analysable_designs`).
     runs : int
         Number of perturbed aircraft.
     seed : int
@@ -164,8 +183,8 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
     """
     ac = load_aircraft(aircraft) if isinstance(aircraft, str) else aircraft
     dp = design_point(ac, va, altitude, gamma)
-    names = [c for c in controllers if c in ANALYZABLE]
-    designs = {c: make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin) for c in names}
+    designs = analysable_designs(controllers, ac, dp)
+    names = list(designs)
     nominal = {c: margin_row(analyze(ac, dp.lin, designs[c], labels=False, name=c, compute_delay=compute_delay))
                for c in names}  # fmt: skip
     fields = aero_fields(ac)
@@ -426,7 +445,8 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
     out = Path(out_dir)
     ac = load_aircraft(aircraft)
     dp = design_point(ac, va, altitude, gamma)
-    names = [c for c in controllers if c in ANALYZABLE]
+    designs = analysable_designs(controllers, ac, dp)
+    names = list(designs)
     md = [f"### robustness ({ac.name})", "",
           f"Linear analysis at the design trim (Va {dp.trim.Va:g} m/s, h {dp.trim.altitude:g} m), each loop broken at "
           "an actuator input with the others closed ("
@@ -436,8 +456,7 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
           "| controller | input | GM [dB] | PM [deg] | delay margin [s] | crossover [rad/s] | disk GM [dB] | "
           "disk PM [deg] |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     analyses = {}
-    for c in names:
-        ctrl = make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin)
+    for c, ctrl in designs.items():
         an = analyses[c] = analyze(ac, dp.lin, ctrl, name=c, compute_delay=compute_delay)
         for lr in an.loops:
             m = lr.margins
@@ -450,12 +469,12 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
         md.append(f"- {c}: simultaneous disk margin +-{_g(an.simultaneous.gain_db)} dB / "
                   f"+-{_g(an.simultaneous.phase_deg)} deg, Ms {an.Ms:.2f}, Mt {an.Mt:.2f}; requirements missed: "
                   f"{fails}.")  # fmt: skip
-    skipped = [c for c in controllers if c not in ANALYZABLE]
+    skipped = [c for c in controllers if c not in designs]
     if skipped:
         md.append(f"- not analysed (no linear model): {', '.join(skipped)}.")
     md.append("")
     for c, an in analyses.items():
-        stem = f"robustness_{slug(aircraft)}_{c}"
+        stem = f"robustness_{slug(aircraft)}_{slug(c)}"
         plot_bode(an, out / "figures" / f"{stem}_bode.png")
         plot_nyquist(an, out / "figures" / f"{stem}_nyquist.png")
         md += [f"![{ac.name} {c} Bode](figures/{stem}_bode.png)",

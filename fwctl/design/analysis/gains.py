@@ -5,6 +5,8 @@
   columns its states and the integrators ``int_<tracked>`` (of the tracking error ``y - r``).
 * MPC: the unconstrained equivalent ``du_0 = Fz z0 + Fr r + Fp du_prev``: ``Fz`` (columns the states and
   integrators), ``Fr`` (columns the tracked references ``r_<tracked>``) and ``Fp`` (columns ``prev_<input>``).
+* A user's :class:`~fwctl.design.protocol.LinearizableController`: per block of its ``linear_blocks``, the direct
+  feedthrough ``D`` (rows its outputs, columns its inputs), the static part of its law.
 """
 
 from __future__ import annotations
@@ -84,7 +86,7 @@ def _lqr_table(aug: AugmentedModel, name: str) -> GainTable:
                      values=np.asarray(aug.K))  # fmt: skip
 
 
-def gain_tables(ctrl: Any, law: AffineLaw | None = None) -> list[GainTable]:
+def gain_tables(ctrl: Any, law: AffineLaw | None = None, blocks: tuple[Any, ...] = ()) -> list[GainTable]:
     """Labelled gain tables of a design.
 
     Parameters
@@ -93,6 +95,8 @@ def gain_tables(ctrl: Any, law: AffineLaw | None = None) -> list[GainTable]:
         The design.
     law : AffineLaw, optional
         The MPC's unconstrained law, if already computed.
+    blocks : tuple of control.StateSpace
+        A user's controller's blocks (:func:`~fwctl.design.analysis.loops.user_blocks`): their feedthrough.
 
     Raises
     ------
@@ -119,4 +123,7 @@ def gain_tables(ctrl: Any, law: AffineLaw | None = None) -> list[GainTable]:
         if ctrl.aux is not None:
             out.append(_lqr_table(ctrl.aux, f"lqr {ctrl.aux.sub.name} K (axis the MPC does not fly)"))
         return out
+    if blocks:
+        return [GainTable(f"{b.name} feedthrough D", tuple(b.output_labels), tuple(b.input_labels),
+                          np.asarray(b.D, dtype=float)) for b in blocks]  # fmt: skip
     raise TypeError(f"no gain tables for a {type(ctrl).__name__}")

@@ -74,6 +74,8 @@ __all__ = [
     "mpc_affine_law",
     "mpc_block",
     "loop_model",
+    "is_analysable",
+    "user_blocks",
     "close_siso",
 ]
 
@@ -388,14 +390,82 @@ class LoopModel:
         raise ValueError(f"no block produces {sig!r}")
 
 
+def is_analysable(ctrl: Any) -> bool:
+    """Whether :func:`loop_model` can build the linear loop of ``ctrl`` (fwctl's PID, LQR, MPC, or a
+    :class:`~fwctl.design.protocol.LinearizableController`)."""
+    return isinstance(ctrl, PIDController | LQRController | MPCController) or callable(
+        getattr(ctrl, "linear_blocks", None))
+
+
+def user_blocks(ctrl: Any, x_op: FloatArray) -> tuple[tuple[control.StateSpace, ...], tuple[str, ...]]:
+    """The checked blocks of a user's :class:`~fwctl.design.protocol.LinearizableController` and its cascade points.
+
+    Parameters
+    ----------
+    ctrl : LinearizableController
+        The controller.
+    x_op : ndarray, shape (12,)
+        Operating state [SI units, rad] passed to its ``linear_blocks``.
+
+    Returns
+    -------
+    blocks : tuple of control.StateSpace
+        Its blocks, each named (``<controller name>`` or ``<controller name>_<k>`` when unnamed).
+    internal : tuple of str
+        Signals one of its blocks produces and another reads (break points besides the actuator inputs).
+
+    Raises
+    ------
+    ValueError
+        Naming the block and the problem: not a discrete ``control.StateSpace`` at ``ctrl.dt``, an input that is
+        no measured output, reference or other block's output, an output that is neither an actuator input nor
+        read by another block, a signal produced twice, or no actuator input driven at all.
+    """
+    got = ctrl.linear_blocks(np.asarray(x_op, dtype=float))
+    raw = (got,) if isinstance(got, control.StateSpace) else tuple(got)
+    who = f"{type(ctrl).__name__}.linear_blocks"
+    blocks = []
+    for k, b in enumerate(raw):
+        if not isinstance(b, control.StateSpace):
+            raise ValueError(f"{who}: block {k} is a {type(b).__name__}, not a control.StateSpace")
+        if not b.isdtime(strict=True) or b.dt is True or abs(float(b.dt) - float(ctrl.dt)) > 1e-12:
+            raise ValueError(f"{who}: block {k} must be discrete with dt = the controller's {ctrl.dt} s, got dt "
+                             f"{b.dt!r}")  # fmt: skip
+        if not np.all(np.isfinite(np.concatenate([np.ravel(m) for m in (b.A, b.B, b.C, b.D)]))):
+            raise ValueError(f"{who}: block {k} has non-finite matrices")
+        name = b.name if not b.name.startswith("sys[") else (ctrl.name if len(raw) == 1 else f"{ctrl.name}_{k}")
+        blocks.append(b if b.name == name else control.ss(b.A, b.B, b.C, b.D, b.dt, name=name,
+                                                          inputs=b.input_labels, outputs=b.output_labels,
+                                                          states=b.state_labels))  # fmt: skip
+    produced = [o for b in blocks for o in b.output_labels]
+    read = {i for b in blocks for i in b.input_labels}
+    for b in blocks:
+        bad_in = [i for i in b.input_labels if i not in MEASURED and i not in REFERENCES and i not in produced]
+        bad_out = [o for o in b.output_labels if o not in ACTUATORS and o not in read]
+        if bad_in or bad_out:
+            raise ValueError(f"{who}: block {b.name!r} " + "; ".join(
+                ([f"reads unknown signals {bad_in} (valid: {', '.join(MEASURED + REFERENCES)} or another block's "
+                  "output)"] if bad_in else []) +
+                ([f"writes signals {bad_out} that are no actuator input ({', '.join(ACTUATORS)}) and that no other "
+                  "block reads"] if bad_out else [])))  # fmt: skip
+    twice = sorted({o for o in produced if produced.count(o) > 1})
+    if twice:
+        raise ValueError(f"{who}: signals {twice} are produced by more than one block")
+    if not any(o in ACTUATORS for o in produced):
+        raise ValueError(f"{who}: no block drives an actuator input ({', '.join(ACTUATORS)})")
+    internal = tuple(o for o in produced if o not in ACTUATORS)
+    return tuple(blocks), internal
+
+
 def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | None = None, *,
                compute_delay: bool = False, ac: Any = None) -> LoopModel:
     """The linear loop of a runtime controller around a linearization.
 
     Parameters
     ----------
-    ctrl : PIDController, LQRController or MPCController
-        The design (as :func:`fwctl.design.registry.make_controller` builds it).
+    ctrl : PIDController, LQRController, MPCController or LinearizableController
+        The design (as :func:`fwctl.design.registry.make_controller` builds it), or a user's controller with a
+        ``linear_blocks(x_op)`` method (:class:`~fwctl.design.protocol.LinearizableController`).
     lin : LinearSystemLike
         Linearization of the aircraft flown (it may differ from the one the design was made on: robustness).
     delays : mapping of str to float, optional
@@ -411,10 +481,13 @@ def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | N
     ------
     TypeError
         For a controller type without a linear model here.
+    ValueError
+        For a user's blocks that are not discrete at the controller's ``dt`` or read or write unknown signals.
     """
-    if not isinstance(ctrl, PIDController | LQRController | MPCController):
+    if not is_analysable(ctrl):
         raise TypeError(f"no linear model for a {type(ctrl).__name__}; analysable: PIDController, LQRController, "
-                        "MPCController")
+                        "MPCController and any controller with a linear_blocks(x_op) method "
+                        "(fwctl.design.protocol.LinearizableController)")  # fmt: skip
     if compute_delay:
         delays = {a: float((delays or {}).get(a, 0.0)) + ctrl.dt for a in ACTUATORS}
     from fwctl.model.actuators import has_actuator_states
@@ -424,6 +497,9 @@ def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | N
     x_op = np.asarray(lin.x0, dtype=float)
     filt = getattr(ctrl, "airspeed_filter", None)
     filtered = filt is not None and filt.settings.enabled
+    if not isinstance(ctrl, PIDController | LQRController | MPCController):  # a user's LinearizableController
+        blocks, internal = user_blocks(ctrl, x_op)
+        return LoopModel(ctrl.name, ctrl.dt, plant, blocks, ACTUATORS + internal)
     if isinstance(ctrl, PIDController):
         blocks: tuple[control.StateSpace, ...] = pid_blocks(ctrl, x_op)
         loops = ACTUATORS + ("phi_c", "theta_c")

@@ -31,7 +31,9 @@ from fwctl.design.analysis.margins import (
     simultaneous_disk_margin,
 )
 from fwctl.design.analysis.poles import Pole, labelled_poles
+from fwctl.design.lqr import LQRController
 from fwctl.design.mpc import MPCController
+from fwctl.design.pid import PIDController
 
 __all__ = ["REQUIREMENTS", "LoopResult", "Requirement", "Analysis", "analyze"]
 
@@ -213,8 +215,9 @@ def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = Non
         The aircraft (geometry for the mode labels, its name, actuator dynamics if its actuators have states).
     lin : LinearModel
         Linearization of the aircraft flown; for robustness, a perturbed aircraft's (the design stays nominal).
-    ctrl : PIDController, LQRController or MPCController
-        The design.
+    ctrl : PIDController, LQRController, MPCController or LinearizableController
+        The design (a user's controller with a ``linear_blocks(x_op)`` method: see
+        :class:`~fwctl.design.protocol.LinearizableController`).
     loops : tuple of str, optional
         Break points (default: the actuator inputs, then the cascade commands: PID ``phi_c`` and ``theta_c``,
         LQR ``phi_c``).
@@ -256,7 +259,8 @@ def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = Non
         except ValueError:  # an unusual eigenstructure: label by dominant component only
             classical = None
         poles = labelled_poles(cl, lm.blocks, ac, lin, classical)
-        tables = gain_tables(ctrl, law)
+        builtin = isinstance(ctrl, PIDController | LQRController | MPCController)
+        tables = gain_tables(ctrl, law, () if builtin else lm.blocks)
     ev = np.linalg.eigvals(cl.A)
     max_real = float(np.max(np.log(np.maximum(np.abs(ev), 1e-300)))) / lm.dt
     reqs = []
