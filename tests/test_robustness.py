@@ -36,7 +36,8 @@ def test_zero_spread_reproduces_the_nominal_margins(aerosonde):
 def test_perturbed_set_summary(aerosonde):
     r = perturbed_margins(aerosonde, ("pid", "lqr", "nmpc"), 3, seed=0)
     assert set(r["controllers"]) == {"pid", "lqr"}  # no linear model: skipped
-    assert r["perturbed"][-1] == "mass" and "CL_alpha" in r["perturbed"]
+    assert r["perturbed"][-5:] == ["mass", "inertia_Sx", "inertia_Sy", "inertia_Sz", "cg_mac_shift"]
+    assert "CL_alpha" in r["perturbed"]
     assert "force_axes" not in r["perturbed"] and "Cm_q_length" not in r["perturbed"]  # options, not coefficients
     for c in r["controllers"].values():
         s = c["summary"]["Ms"]
@@ -45,6 +46,7 @@ def test_perturbed_set_summary(aerosonde):
         assert len({round(v, 9) for v in vals}) == 3  # each draw is a different aircraft
     lines = robustness_table(r)
     assert any(line.startswith("| lqr | Ms |") for line in lines)
+    assert "the inertia (mass distribution) within +-10 %, the CG within +-5.0 % of the MAC" in lines[0]
     json.dumps(jsonable(r), allow_nan=False)
 
 

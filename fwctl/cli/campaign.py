@@ -131,7 +131,11 @@ def _add_montecarlo(sub: Any) -> None:
     p.add_argument("--estimator", default="truth", help="truth or ekf")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED,
                    help=f"campaign seed (run i uses a spawned stream; default {DEFAULT_SEED})")  # fmt: skip
-    p.add_argument("--spread", type=float, default=0.10, help="relative parameter spread (default 0.10)")
+    p.add_argument("--spread", type=float, default=0.10,
+                   help="relative parameter spread (default 0.10; the CG moves within +-spread/2 of the MAC)")
+    p.add_argument("--perturb", default="aero,mass,inertia,cg", metavar="GROUPS",
+                   help="what each run perturbs, comma-separated among aero (every aerodynamic derivative), mass, "
+                        "inertia (the mass distribution's second moments) and cg (along the chord); default all")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--json", action="store_true")
 
@@ -140,7 +144,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl montecarlo``: run or resume a campaign; returns its summary."""
     from fwctl.model.params import load_aircraft
     from fwctl.model.wind import LEVELS
-    from fwctl.reports.montecarlo import run_montecarlo
+    from fwctl.reports.montecarlo import PERTURBED_GROUPS, run_montecarlo
 
     ctrls = _controllers(args.controllers, "montecarlo")
     check_scenario_name(args.scenario, "montecarlo")
@@ -148,11 +152,16 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
     check_name(args.estimator, ESTIMATORS, "estimator", "montecarlo")
     if args.runs < 1:
         raise CLIError("fwctl montecarlo: --runs must be >= 1")
+    perturb = names(args.perturb, PERTURBED_GROUPS, "perturbation group", "montecarlo")
+    if not perturb:
+        raise CLIError(f"fwctl montecarlo: --perturb needs at least one of {', '.join(PERTURBED_GROUPS)}")
+    if not 0.0 <= args.spread < 1.0:
+        raise CLIError(f"fwctl montecarlo: --spread must be within [0, 1), got {args.spread:g}")
     load_aircraft(args.aircraft)  # fail fast on a bad file
     s = run_montecarlo(args.aircraft, ctrls, args.scenario, args.runs, args.out, scheduler=args.scheduler,
                        n_workers=args.workers, wind=args.wind, seed=args.seed, spread=args.spread,
                        estimator=args.estimator, progress=not args.no_progress, start=start_override(args),
-                       save_runs=not args.no_save_runs)  # fmt: skip
+                       save_runs=not args.no_save_runs, perturb=perturb)  # fmt: skip
     s["report"] = f"{args.out}/report.md"
     return s
 

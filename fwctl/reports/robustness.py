@@ -2,12 +2,13 @@
 nonlinear flight.
 
 * :func:`perturbed_margins`: each design is made on the *nominal* aircraft at its design trim; each perturbed
-  aircraft of a Monte-Carlo campaign (:func:`fwctl.reports.montecarlo.perturbation`: every aerodynamic
-  derivative and the mass scaled by up to +-``spread``, drawn by :func:`fwctl.sim.campaign.draw_specs` from the
-  same seed, so run ``i`` here is run ``i`` of ``fwctl montecarlo --seed S``) is trimmed at the same airspeed and
-  altitude and linearized there, and the nominal design is analysed on it (:func:`fwctl.design.analysis.analyze`):
-  margins per actuator input, simultaneous disk margin, Ms, stability; summarized as nominal, worst, 5 / 50 / 95 %
-  and the fraction of draws meeting every requirement.
+  aircraft of a Monte-Carlo campaign (:func:`fwctl.reports.montecarlo.perturbation`: aerodynamic derivatives,
+  mass, mass distribution (inertia) and CG position, by up to +-``spread``, drawn by
+  :func:`fwctl.sim.campaign.draw_specs` from the same seed, so run ``i`` here is run ``i`` of
+  ``fwctl montecarlo --seed S``) is trimmed at the same airspeed and altitude and linearized there, and the
+  nominal design is analysed on it (:func:`fwctl.design.analysis.analyze`): margins per actuator input,
+  simultaneous disk margin, Ms, stability; summarized as nominal, worst, 5 / 50 / 95 % and the fraction of
+  draws meeting every requirement.
 * :func:`linear_vs_nonlinear`: the linear closed loop's response to a scenario's reference steps (the loop model of
   :mod:`fwctl.design.analysis.loops`, simulated at the controller's sample period) beside the nonlinear 6-DOF flight
   of the same design through the same scenario, with the difference per channel.
@@ -36,7 +37,7 @@ from fwctl.model.linearize import LinearModel, linearize
 from fwctl.model.params import Aircraft, load_aircraft
 from fwctl.model.state import Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
-from fwctl.reports.montecarlo import aero_fields, perturbation, perturbed_aircraft
+from fwctl.reports.montecarlo import PERTURBED_GROUPS, aero_fields, perturbation, perturbed_aircraft, perturbed_names
 from fwctl.sim.campaign import draw_specs
 
 __all__ = ["ANALYZABLE", "DesignPoint", "analysable_designs", "design_point", "jsonable", "margin_row",
@@ -153,7 +154,8 @@ def analysable_designs(controllers: Sequence[str], ac: Aircraft, dp: DesignPoint
 
 def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANALYZABLE, runs: int = 20, *,
                       seed: int = 0, spread: float = 0.10, va: float | None = None, altitude: float | None = None,
-                      gamma: float | None = None, compute_delay: bool = False) -> dict[str, Any]:
+                      gamma: float | None = None, compute_delay: bool = False,
+                      perturb: Sequence[str] = PERTURBED_GROUPS) -> dict[str, Any]:
     """Margins of the nominal designs on each perturbed aircraft of a Monte-Carlo draw.
 
     Parameters
@@ -168,11 +170,13 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
     seed : int
         Campaign seed (the draws equal ``fwctl montecarlo``'s with this seed and spread).
     spread : float
-        Relative perturbation half-width [-] of every aerodynamic derivative and the mass.
+        Relative perturbation half-width [-] (:func:`fwctl.reports.montecarlo.perturbation`).
     va, altitude, gamma : float, optional
         Design condition [m/s, m, rad]; default the aircraft's cruise condition, level.
     compute_delay : bool
         Analyse with one controller sample of computation delay (as the comparison flies).
+    perturb : sequence of str
+        What is perturbed (:data:`fwctl.reports.montecarlo.PERTURBED_GROUPS`: aero, mass, inertia, cg).
 
     Returns
     -------
@@ -188,16 +192,17 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
     nominal = {c: margin_row(analyze(ac, dp.lin, designs[c], labels=False, name=c, compute_delay=compute_delay))
                for c in names}  # fmt: skip
     fields = aero_fields(ac)
-    specs = draw_specs(runs, seed, perturbation(spread, fields))
+    specs = draw_specs(runs, seed, perturbation(spread, fields, perturb))
     rows: dict[str, list[dict[str, Any]]] = {c: [] for c in names}
     for spec in specs:
-        true_ac = perturbed_aircraft(ac, spec.params)
         try:
+            true_ac = perturbed_aircraft(ac, spec.params)
             m = Model(true_ac)
             tp = trim(m, dp.trim.Va, gamma=dp.trim.gamma, altitude=dp.trim.altitude)
         except (TrimError, ValueError) as exc:  # a perturbed aircraft that cannot fly the condition
             for c in names:
-                rows[c].append({"run_id": spec.run_id, "error": f"trim: {exc}"})
+                what = "trim" if isinstance(exc, TrimError) else "aircraft"
+                rows[c].append({"run_id": spec.run_id, "error": f"{what}: {exc}"})
             continue
         lin = linearize(m, tp)
         for c in names:
@@ -206,7 +211,7 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
     out: dict[str, Any] = {"aircraft": ac.name, "condition": {"Va": dp.trim.Va, "altitude": dp.trim.altitude,
                                                               "gamma": dp.trim.gamma},
                            "runs": runs, "seed": seed, "spread": spread, "compute_delay": compute_delay,
-                           "perturbed": list(fields) + ["mass"],
+                           "perturbed": perturbed_names(fields, perturb),
                            "controllers": {}}  # fmt: skip
     for c in names:
         ok = [r for r in rows[c] if "error" not in r]
@@ -239,11 +244,19 @@ def _g(v: float, fmt: str = ".3g") -> str:
     return "inf" if math.isinf(v) else ("-" if math.isnan(v) else format(v, fmt))
 
 
+_NON_AERO = ("mass", "inertia_Sx", "inertia_Sy", "inertia_Sz", "cg_mac_shift")
+
+
 def robustness_table(result: dict[str, Any]) -> list[str]:
     """Markdown table of :func:`perturbed_margins`: per controller and metric, nominal / worst / 5-50-95 %."""
-    lines = [f"{result['runs']} perturbed aircraft (every aerodynamic derivative and the mass within "
-             f"+-{100 * result['spread']:.0f} %, seed {result['seed']}, the Monte-Carlo campaign's draws), designs "
-             "made on the nominal aircraft.", "",
+    per = result["perturbed"]
+    what = [w for w, on in (("every aerodynamic derivative", any(k not in _NON_AERO for k in per)),
+                            ("the mass", "mass" in per), ("the inertia (mass distribution)", "inertia_Sx" in per))
+            if on]  # fmt: skip
+    sp = 100 * result["spread"]
+    cg = f", the CG within +-{sp / 2:.1f} % of the MAC" if "cg_mac_shift" in per else ""
+    lines = [f"{result['runs']} perturbed aircraft ({', '.join(what) or 'nothing'} within +-{sp:.0f} %{cg}, seed "
+             f"{result['seed']}, the Monte-Carlo campaign's draws), designs made on the nominal aircraft.", "",
              "| controller | metric | nominal | worst | 5 % | median | 95 % |", "|---|---|---|---|---|---|---|"]
     for c, r in result["controllers"].items():
         for k, s in r["summary"].items():
