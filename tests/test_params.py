@@ -173,3 +173,30 @@ def test_cessna_aileron_sign_is_the_seeds():
     aileron rolls left; controllers use the sign of a_phi2 from the model, never a hard-coded one."""
     ac = load_aircraft("cessna172")
     assert ac.aero.Cl_delta_a < 0
+
+
+def test_design_section_sets_pid_choices_checked_by_name():
+    from fwctl.design.pid_design import PIDDesign, design_pid, pid_design_for
+    from fwctl.model.trim import trim
+
+    d = raw("aerosonde")
+    d["design"] = {"pid": {"zeta_phi": 1.2, "h_hold": 30}}
+    ac = aircraft_from_dict(d, "mine.toml")
+    assert ac.design.for_controller("pid") == {"zeta_phi": 1.2, "h_hold": 30.0}
+    assert pid_design_for(ac) == PIDDesign(zeta_phi=1.2, h_hold=30.0)
+    g = design_pid(ac, trim(ac, 25.0, altitude=100.0))
+    assert g.design.zeta_phi == 1.2 and g.design.h_hold == 30.0
+    for bad, field, words in (({"lqr": {"q": 1.0}}, "design.lqr", "unknown controller"),
+                              ({"pid": {"zeta_phi": [1.0]}}, "design.pid.zeta_phi", "finite number"),
+                              ({"pid": 3.0}, "design.pid", "must be a table")):  # fmt: skip
+        d["design"] = bad
+        with pytest.raises(AircraftFileError, match=words) as ei:
+            aircraft_from_dict(d, "mine.toml")
+        assert ei.value.field == field
+    for bad, field, words in (({"zeta_phy": 1.0}, "design.pid.zeta_phy", "unknown key"),
+                              ({"h_hold": -5.0}, "design.pid.h_hold", "positive")):  # fmt: skip
+        d["design"] = {"pid": bad}
+        ac = aircraft_from_dict(d, "mine.toml")  # the model does not know PIDDesign: checked at design time
+        with pytest.raises(AircraftFileError, match=words) as ei:
+            pid_design_for(ac)
+        assert ei.value.field == field and "mine.toml" in str(ei.value)

@@ -239,3 +239,21 @@ def test_x8_flies_a_standard_scenario_through_the_harness(x8):
         x, xa, u = model.step(x, xa, tr.u_cmd[k], 0.01)
         np.testing.assert_allclose(x, tr.x[k + 1], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(u, tr.u[k], rtol=1e-12, atol=1e-12)  # u[k]: the positions at the end of step k
+
+
+def test_x8_file_pid_choices_fly_the_course_step_the_default_design_stalls_in():
+    """x8.toml's [design.pid] (zeta_phi 2, zeta_theta 1.5: rate feedback the default design clamps to 0 on the
+    X8's strong natural damping): the 90 deg course step, flown as the comparison flies it (one sample of
+    computation delay), settles; with fwctl's default design the same run stalls (airspeed 7.2 m/s at 13.2 s)."""
+    import dataclasses
+
+    from fwctl.model.params import DesignChoices, load_aircraft
+    from fwctl.sim.runner import fly
+
+    x8 = load_aircraft("x8")
+    assert x8.design.for_controller("pid") == {"zeta_phi": 2.0, "zeta_theta": 1.5}
+    res = fly(x8, "pid", "course-step", compute_delay=True)
+    assert res.verdict.verdict == "settled"
+    default = fly(dataclasses.replace(x8, design=DesignChoices()), "pid", "course-step", compute_delay=True,
+                  duration=16.0)  # fmt: skip
+    assert default.trajectory.diverged and "stall" in default.trajectory.reason

@@ -30,6 +30,7 @@ __all__ = [
     "PIDGains",
     "LoopResponse",
     "design_pid",
+    "pid_design_for",
     "predicted_response",
     "RUDDER_MODES",
 ]
@@ -242,7 +243,32 @@ def _sideslip_gains(ac: Aircraft, tp: TrimPoint, k: TFCoefficients, d: PIDDesign
     return kp_beta, wn_beta**2 / k.a_beta2, wn_beta
 
 
-def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign = PIDDesign()) -> PIDGains:
+def pid_design_for(ac: Aircraft) -> PIDDesign:
+    """The :class:`PIDDesign` of an aircraft: the defaults with its file's ``[design.pid]`` choices applied.
+
+    Raises
+    ------
+    AircraftFileError
+        Naming the file and the ``design.pid.<field>`` that is no :class:`PIDDesign` field or has a bad value.
+    """
+    import dataclasses
+
+    from fwctl.model.errors import AircraftFileError
+
+    kw = ac.design.for_controller("pid")
+    valid = {f.name for f in dataclasses.fields(PIDDesign)}
+    for k in kw:
+        if k not in valid:
+            raise AircraftFileError(ac.source, f"design.pid.{k}",
+                                    f"unknown key (valid keys: {', '.join(sorted(valid))})")
+    try:
+        return PIDDesign(**kw)
+    except ValueError as exc:
+        field = next((k for k in kw if f"PIDDesign.{k} " in str(exc)), next(iter(kw), ""))
+        raise AircraftFileError(ac.source, f"design.pid.{field}", str(exc)) from None
+
+
+def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None) -> PIDGains:
     """Gains of every loop by successive loop closure at a trim (Beard & McLain sections 6.3-6.5).
 
     Parameters
@@ -251,8 +277,8 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign = PIDDesign()) -> 
         The aircraft (limits give the actuator headroom).
     tp : TrimPoint
         Trim to design at (wings level or turning; its Va is used as the ground speed Vg).
-    design : PIDDesign
-        Design choices.
+    design : PIDDesign, optional
+        Design choices; default :func:`pid_design_for` (fwctl's defaults with the aircraft file's ``[design.pid]``).
 
     Returns
     -------
@@ -278,7 +304,7 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign = PIDDesign()) -> 
     aircraft without rudder (``[actuators] rudder = false``) gets no sideslip loop and no yaw damper
     (their gains are 0).
     """
-    d = design
+    d = pid_design_for(ac) if design is None else design
     k = tf_coefficients(ac, tp)
     # roll
     s_phi = _sign(k.a_phi2, "a_phi2")

@@ -4,7 +4,8 @@ Every field is in SI units with angles in radians unless its name says otherwise
 the sections ``[aircraft]``, ``[mass]``, ``[geometry]``, ``[atmosphere]``, ``[aero]``, ``[propulsion]``,
 ``[limits]`` and optionally ``[cruise]`` (the start condition of the standard scenarios and the default
 altitude of a trim: ``Va`` [m/s] and ``altitude`` [m]), ``[vertical_tail]``, ``[actuators]`` (elevons,
-second-order surface actuators, no rudder) and ``[sensors]``. Unknown keys, missing keys
+second-order surface actuators, no rudder), ``[sensors]`` and ``[design.<controller>]`` (design choices of a
+built-in controller for this aircraft, see :class:`DesignChoices`). Unknown keys, missing keys
 and non-physical values raise :class:`AircraftFileError`, which names the file and the offending field.
 """
 
@@ -310,6 +311,59 @@ class CruiseCondition:
     stated: bool = True
 
 
+#: Controllers whose design choices an aircraft file may set in ``[design.<name>]``.
+DESIGN_SECTIONS = ("pid",)
+
+
+@dataclass(frozen=True, slots=True)
+class DesignChoices:
+    """Design choices of built-in controllers for one aircraft: the file's ``[design.<controller>]`` tables.
+
+    Attributes
+    ----------
+    pid : tuple of (str, value) pairs
+        Fields of :class:`fwctl.design.pid_design.PIDDesign` that differ from its defaults for this aircraft (SI
+        units, radians), e.g. ``zeta_phi = 2.0``; the field names are checked when the controller is designed
+        (the model package does not know the design packages).
+    """
+
+    pid: tuple[tuple[str, Any], ...] = ()
+
+    def for_controller(self, name: str) -> dict[str, Any]:
+        """The choices of controller ``name`` as keyword arguments (empty when the file sets none)."""
+        return dict(getattr(self, name, ()) or ())
+
+    @classmethod
+    def from_dict(cls, raw: Any, source: str = "<dict>") -> DesignChoices:
+        """Parse the ``[design]`` table: one sub-table per controller of :data:`DESIGN_SECTIONS`, scalar values.
+
+        Raises
+        ------
+        AircraftFileError
+            An unknown controller table, a value that is not a number, string or boolean, or a non-finite number.
+        """
+        if not isinstance(raw, dict):
+            raise AircraftFileError(source, "design", "must be a table of [design.<controller>] tables")
+        out: dict[str, tuple[tuple[str, Any], ...]] = {}
+        for ctrl, table in raw.items():
+            if ctrl not in DESIGN_SECTIONS:
+                raise AircraftFileError(source, f"design.{ctrl}", f"unknown controller (valid: "
+                                        f"{', '.join(DESIGN_SECTIONS)})")  # fmt: skip
+            if not isinstance(table, dict):
+                raise AircraftFileError(source, f"design.{ctrl}", "must be a table")
+            items = []
+            for k, v in table.items():
+                if isinstance(v, bool) or isinstance(v, str):
+                    items.append((k, v))
+                elif isinstance(v, int | float) and math.isfinite(v):
+                    items.append((k, float(v)))
+                else:
+                    raise AircraftFileError(source, f"design.{ctrl}.{k}", f"must be a finite number, a string or "
+                                            f"true/false, got {v!r}")  # fmt: skip
+            out[ctrl] = tuple(items)
+        return cls(**out)
+
+
 @dataclass(frozen=True, slots=True)
 class Aircraft:
     """A complete aircraft parameter set (immutable; make variants with :func:`dataclasses.replace`)."""
@@ -329,6 +383,7 @@ class Aircraft:
     cruise: CruiseCondition | None = None  #: the file's [cruise]; None: :func:`default_cruise` (filled in)
     sensors: SensorParams | None = None  #: sensor hardware from the optional [sensors] section
     actuators: ActuatorSpec | None = None  #: the optional [actuators] section (None: default actuators)
+    design: DesignChoices = field(default_factory=DesignChoices)  #: the optional [design.<controller>] tables
     source: str = field(default="<dict>", compare=False)
 
     def __post_init__(self) -> None:
@@ -394,8 +449,9 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
         On an unknown or missing section or key, a wrong type, or a non-physical value.
     """
     src = source
-    if extra := sorted(raw.keys() - set(_SECTIONS) - {"aircraft", "sensors"}):
-        raise AircraftFileError(src, extra[0], f"unknown section (valid: aircraft, {', '.join(_SECTIONS)}, sensors)")
+    if extra := sorted(raw.keys() - set(_SECTIONS) - {"aircraft", "sensors", "design"}):
+        raise AircraftFileError(src, extra[0], f"unknown section (valid: aircraft, {', '.join(_SECTIONS)}, sensors, "
+                                "design)")  # fmt: skip
     head = raw.get("aircraft")
     if not isinstance(head, dict):
         raise AircraftFileError(src, "aircraft", "missing section")
@@ -421,6 +477,8 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
         if not isinstance(raw["sensors"], dict):
             raise AircraftFileError(src, "sensors", "must be a table")
         parts["sensors"] = SensorParams.from_dict(raw["sensors"], src)
+    if "design" in raw:
+        parts["design"] = DesignChoices.from_dict(raw["design"], src)
     ac = Aircraft(**{k: head[k] for k in _HEADER}, **parts, source=src)
     validate(ac)
     return ac
