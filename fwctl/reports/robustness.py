@@ -2,12 +2,13 @@
 nonlinear flight.
 
 * :func:`perturbed_margins`: each design is made on the *nominal* aircraft at its design trim; each perturbed
-  aircraft of a Monte-Carlo campaign (:func:`fwctl.reports.montecarlo.perturbation`: every aerodynamic
-  derivative and the mass scaled by up to +-``spread``, drawn by :func:`fwctl.sim.campaign.draw_specs` from the
-  same seed, so run ``i`` here is run ``i`` of ``fwctl montecarlo --seed S``) is trimmed at the same airspeed and
-  altitude and linearized there, and the nominal design is analysed on it (:func:`fwctl.design.analysis.analyze`):
-  margins per actuator input, simultaneous disk margin, Ms, stability; summarized as nominal, worst, 5 / 50 / 95 %
-  and the fraction of draws meeting every requirement.
+  aircraft of a Monte-Carlo campaign (:func:`fwctl.reports.montecarlo.perturbation`: aerodynamic derivatives,
+  mass, mass distribution (inertia) and CG position, by up to +-``spread``, drawn by
+  :func:`fwctl.sim.campaign.draw_specs` from the same seed, so run ``i`` here is run ``i`` of
+  ``fwctl montecarlo --seed S``) is trimmed at the same airspeed and altitude and linearized there, and the
+  nominal design is analysed on it (:func:`fwctl.design.analysis.analyze`): margins per actuator input,
+  simultaneous disk margin, Ms, stability; summarized as nominal, worst, 5 / 50 / 95 % and the fraction of
+  draws meeting every requirement.
 * :func:`linear_vs_nonlinear`: the linear closed loop's response to a scenario's reference steps (the loop model of
   :mod:`fwctl.design.analysis.loops`, simulated at the controller's sample period) beside the nonlinear 6-DOF flight
   of the same design through the same scenario, with the difference per channel.
@@ -26,8 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from fwctl.design.analysis.loops import ACTUATORS, loop_model
+from fwctl.design.analysis.loops import ACTUATORS, is_analysable, loop_model
 from fwctl.design.analysis.report import Analysis, analyze
+from fwctl.design.plugin import is_factory_spec
 from fwctl.design.protocol import Ref
 from fwctl.design.registry import make_controller
 from fwctl.model.dynamics import Model
@@ -35,10 +37,11 @@ from fwctl.model.linearize import LinearModel, linearize
 from fwctl.model.params import Aircraft, load_aircraft
 from fwctl.model.state import Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
-from fwctl.reports.montecarlo import aero_fields, perturbation, perturbed_aircraft
+from fwctl.reports.montecarlo import PERTURBED_GROUPS, aero_fields, perturbation, perturbed_aircraft, perturbed_names
 from fwctl.sim.campaign import draw_specs
 
-__all__ = ["ANALYZABLE", "DesignPoint", "design_point", "jsonable", "margin_row", "perturbed_margins",
+__all__ = ["ANALYZABLE", "DesignPoint", "analysable_designs", "design_point", "jsonable", "margin_row",
+           "perturbed_margins",
            "robustness_table", "plot_robustness", "linear_vs_nonlinear", "plot_linear_vs_nonlinear",
            "robustness_section", "write_robustness_report"]
 
@@ -133,9 +136,26 @@ def _stats(nominal: float, vals: list[float], worst_is_max: bool) -> dict[str, f
             "median": float(np.median(fin)), "p95": float(np.percentile(fin, 95))}  # fmt: skip
 
 
+def analysable_designs(controllers: Sequence[str], ac: Aircraft, dp: DesignPoint) -> dict[str, Any]:
+    """The designs of ``controllers`` that have a linear model, built at the design point, in their order.
+
+    Built-in names among :data:`ANALYZABLE` are always analysable; a user's ``module:Factory`` is built and kept
+    if its controller has a ``linear_blocks`` method (:class:`~fwctl.design.protocol.LinearizableController`).
+    Other names (``nmpc``, ``mpc-cvxpy``, ...) are left out without being built.
+    """
+    out: dict[str, Any] = {}
+    for c in controllers:
+        if c in ANALYZABLE or is_factory_spec(c):
+            ctrl = make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin)
+            if is_analysable(ctrl):
+                out[c] = ctrl
+    return out
+
+
 def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANALYZABLE, runs: int = 20, *,
                       seed: int = 0, spread: float = 0.10, va: float | None = None, altitude: float | None = None,
-                      gamma: float | None = None, compute_delay: bool = False) -> dict[str, Any]:
+                      gamma: float | None = None, compute_delay: bool = False,
+                      perturb: Sequence[str] = PERTURBED_GROUPS) -> dict[str, Any]:
     """Margins of the nominal designs on each perturbed aircraft of a Monte-Carlo draw.
 
     Parameters
@@ -143,17 +163,20 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
     aircraft : str or Aircraft
         Built-in name, path, or the nominal aircraft.
     controllers : sequence of str
-        Designs among :data:`ANALYZABLE` (others are skipped).
+        Designs: names among :data:`ANALYZABLE` or a user's ``module:Factory`` with a linear model (others are
+        skipped, see :func:`analysable_designs`).
     runs : int
         Number of perturbed aircraft.
     seed : int
         Campaign seed (the draws equal ``fwctl montecarlo``'s with this seed and spread).
     spread : float
-        Relative perturbation half-width [-] of every aerodynamic derivative and the mass.
+        Relative perturbation half-width [-] (:func:`fwctl.reports.montecarlo.perturbation`).
     va, altitude, gamma : float, optional
         Design condition [m/s, m, rad]; default the aircraft's cruise condition, level.
     compute_delay : bool
         Analyse with one controller sample of computation delay (as the comparison flies).
+    perturb : sequence of str
+        What is perturbed (:data:`fwctl.reports.montecarlo.PERTURBED_GROUPS`: aero, mass, inertia, cg).
 
     Returns
     -------
@@ -164,21 +187,22 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
     """
     ac = load_aircraft(aircraft) if isinstance(aircraft, str) else aircraft
     dp = design_point(ac, va, altitude, gamma)
-    names = [c for c in controllers if c in ANALYZABLE]
-    designs = {c: make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin) for c in names}
+    designs = analysable_designs(controllers, ac, dp)
+    names = list(designs)
     nominal = {c: margin_row(analyze(ac, dp.lin, designs[c], labels=False, name=c, compute_delay=compute_delay))
                for c in names}  # fmt: skip
     fields = aero_fields(ac)
-    specs = draw_specs(runs, seed, perturbation(spread, fields))
+    specs = draw_specs(runs, seed, perturbation(spread, fields, perturb))
     rows: dict[str, list[dict[str, Any]]] = {c: [] for c in names}
     for spec in specs:
-        true_ac = perturbed_aircraft(ac, spec.params)
         try:
+            true_ac = perturbed_aircraft(ac, spec.params)
             m = Model(true_ac)
             tp = trim(m, dp.trim.Va, gamma=dp.trim.gamma, altitude=dp.trim.altitude)
         except (TrimError, ValueError) as exc:  # a perturbed aircraft that cannot fly the condition
             for c in names:
-                rows[c].append({"run_id": spec.run_id, "error": f"trim: {exc}"})
+                what = "trim" if isinstance(exc, TrimError) else "aircraft"
+                rows[c].append({"run_id": spec.run_id, "error": f"{what}: {exc}"})
             continue
         lin = linearize(m, tp)
         for c in names:
@@ -187,7 +211,7 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
     out: dict[str, Any] = {"aircraft": ac.name, "condition": {"Va": dp.trim.Va, "altitude": dp.trim.altitude,
                                                               "gamma": dp.trim.gamma},
                            "runs": runs, "seed": seed, "spread": spread, "compute_delay": compute_delay,
-                           "perturbed": list(fields) + ["mass"],
+                           "perturbed": perturbed_names(fields, perturb),
                            "controllers": {}}  # fmt: skip
     for c in names:
         ok = [r for r in rows[c] if "error" not in r]
@@ -220,11 +244,19 @@ def _g(v: float, fmt: str = ".3g") -> str:
     return "inf" if math.isinf(v) else ("-" if math.isnan(v) else format(v, fmt))
 
 
+_NON_AERO = ("mass", "inertia_Sx", "inertia_Sy", "inertia_Sz", "cg_mac_shift")
+
+
 def robustness_table(result: dict[str, Any]) -> list[str]:
     """Markdown table of :func:`perturbed_margins`: per controller and metric, nominal / worst / 5-50-95 %."""
-    lines = [f"{result['runs']} perturbed aircraft (every aerodynamic derivative and the mass within "
-             f"+-{100 * result['spread']:.0f} %, seed {result['seed']}, the Monte-Carlo campaign's draws), designs "
-             "made on the nominal aircraft.", "",
+    per = result["perturbed"]
+    what = [w for w, on in (("every aerodynamic derivative", any(k not in _NON_AERO for k in per)),
+                            ("the mass", "mass" in per), ("the inertia (mass distribution)", "inertia_Sx" in per))
+            if on]  # fmt: skip
+    sp = 100 * result["spread"]
+    cg = f", the CG within +-{sp / 2:.1f} % of the MAC" if "cg_mac_shift" in per else ""
+    lines = [f"{result['runs']} perturbed aircraft ({', '.join(what) or 'nothing'} within +-{sp:.0f} %{cg}, seed "
+             f"{result['seed']}, the Monte-Carlo campaign's draws), designs made on the nominal aircraft.", "",
              "| controller | metric | nominal | worst | 5 % | median | 95 % |", "|---|---|---|---|---|---|---|"]
     for c, r in result["controllers"].items():
         for k, s in r["summary"].items():
@@ -426,7 +458,8 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
     out = Path(out_dir)
     ac = load_aircraft(aircraft)
     dp = design_point(ac, va, altitude, gamma)
-    names = [c for c in controllers if c in ANALYZABLE]
+    designs = analysable_designs(controllers, ac, dp)
+    names = list(designs)
     md = [f"### robustness ({ac.name})", "",
           f"Linear analysis at the design trim (Va {dp.trim.Va:g} m/s, h {dp.trim.altitude:g} m), each loop broken at "
           "an actuator input with the others closed ("
@@ -436,8 +469,7 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
           "| controller | input | GM [dB] | PM [deg] | delay margin [s] | crossover [rad/s] | disk GM [dB] | "
           "disk PM [deg] |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     analyses = {}
-    for c in names:
-        ctrl = make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin)
+    for c, ctrl in designs.items():
         an = analyses[c] = analyze(ac, dp.lin, ctrl, name=c, compute_delay=compute_delay)
         for lr in an.loops:
             m = lr.margins
@@ -450,12 +482,12 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
         md.append(f"- {c}: simultaneous disk margin +-{_g(an.simultaneous.gain_db)} dB / "
                   f"+-{_g(an.simultaneous.phase_deg)} deg, Ms {an.Ms:.2f}, Mt {an.Mt:.2f}; requirements missed: "
                   f"{fails}.")  # fmt: skip
-    skipped = [c for c in controllers if c not in ANALYZABLE]
+    skipped = [c for c in controllers if c not in designs]
     if skipped:
         md.append(f"- not analysed (no linear model): {', '.join(skipped)}.")
     md.append("")
     for c, an in analyses.items():
-        stem = f"robustness_{slug(aircraft)}_{c}"
+        stem = f"robustness_{slug(aircraft)}_{slug(c)}"
         plot_bode(an, out / "figures" / f"{stem}_bode.png")
         plot_nyquist(an, out / "figures" / f"{stem}_nyquist.png")
         md += [f"![{ac.name} {c} Bode](figures/{stem}_bode.png)",
