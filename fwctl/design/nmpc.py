@@ -60,6 +60,7 @@ from fwctl.design.nmpc_problem import (
     prep_function,
     problem_key,
     stage_param,
+    warm_function,
     wind_from_observation,
 )
 from fwctl.model.compile import compiler
@@ -124,7 +125,9 @@ class RTISolver(PlanFallback):
     prob : NMPCProblem
         The problem.
     prep : casadi.Function
-        The (compiled) preparation function of :func:`_prep_function`.
+        The (compiled) preparation function of :func:`~fwctl.design.nmpc_problem.prep_function`.
+    warm : casadi.Function
+        The (compiled) warm-start propagation of :func:`~fwctl.design.nmpc_problem.warm_function`.
 
     Attributes
     ----------
@@ -134,7 +137,7 @@ class RTISolver(PlanFallback):
         Wall time of every preparation / feedback phase [s].
     """
 
-    def __init__(self, prob: NMPCProblem, prep: ca.Function) -> None:
+    def __init__(self, prob: NMPCProblem, prep: ca.Function, warm: ca.Function) -> None:
         self.prob = prob
         self.settings = prob.settings
         self.N = prob.N
@@ -161,6 +164,13 @@ class RTISolver(PlanFallback):
         self.Zb = self._Z.reshape(N + 1, nz)  # row k = shooting state k (column-major (nz, N+1))
         self.Ub = self._U.reshape(N, nu)
         self._build_qp()
+        # the warm start's free response, computed by a compiled function into the primal warm start
+        self._xw = np.zeros(L.n)
+        self._gap = np.zeros(nz)
+        self._wbuf, self._weval = warm.buffer()
+        for i, a in enumerate((self._obuf[self._sl["Ja"]], self._defect.reshape(-1), self._gap)):
+            self._wbuf.set_arg(i, memoryview(a))
+        self._wbuf.set_res(0, memoryview(self._xw[: L.iu]))
         self._init_fallback()
         self.prep_times: list[float] = []
         self.feedback_times: list[float] = []
@@ -252,10 +262,7 @@ class RTISolver(PlanFallback):
                                        _shift(L.ish, N, ns), _shift(L.isl, N, ns), _shift(L.iss, N, ns)])
         self._prob: Any = None  # set up at the first preparation, so that OSQP scales real data
         self._raw: Any = None  # the OSQP extension object (osqp >= 1.0), used directly when it exists
-        ar, ac = (np.array(v) for v in prob.sp_A.get_triplet())
-        self._ak = ((np.arange(N) * nz * nz)[:, None] + (ar * nz + ac)[None, :]).ravel()  # flat, dense (N, nz, nz)
-        self._Ak = np.zeros((N, nz, nz))  # dense dF/dz of every stage
-        self._defect = np.zeros((N, nz))
+        self._defect = np.zeros((N, nz))  # of the shifted trajectory (warm start's drift in the feedback)
         # where the preparation's outputs go: P (Hessian blocks, one slice), A (gathered), q and the bounds
         sl, nS = self._sl, prob.sp_S.nnz()
         self._sl_P = slice(sl["H"].start, sl["HN"].stop)
@@ -330,7 +337,6 @@ class RTISolver(PlanFallback):
         # defects of the shifted trajectory (also the warm start's drift in the feedback phase)
         defect = self._defect.reshape(-1)
         np.subtract(o[self._sl["F"]], self._Z[nz:], out=defect)
-        self._Ak.reshape(-1)[self._ak] = o[self._sl["Ja"]]
         np.negative(defect, out=lo[nz: L.iin])
         hi[nz: L.iin] = lo[nz: L.iin]
         np.subtract(self._umin_t, U, out=lo[L.iin: L.irate])
@@ -401,12 +407,9 @@ class RTISolver(PlanFallback):
                 q[L.iu: L.is_].reshape(N, nu)[:] -= duss * self.prob.R
             gap = z_meas - self.Zb[0]
             lo[:nz] = hi[:nz] = -gap
-            xw = np.zeros(L.n)
-            zw = xw[: L.iu].reshape(N + 1, nz)  # z_k+1 = A_k z_k + defect_k from z_0 = gap, inputs unchanged
-            zw[0] = gap
-            Ak, dk = self._Ak, self._defect
-            for k in range(N):
-                np.add(Ak[k] @ zw[k], dk[k], out=zw[k + 1])
+            xw = self._xw  # z_k+1 = A_k z_k + defect_k from z_0 = gap, inputs unchanged, slacks as planned
+            self._gap[:] = gap
+            self._weval()
             xw[L.is_:] = self._s_bar.ravel()
             try:
                 info, xs, ys = self._solve(q, lo, hi, xw)
@@ -537,7 +540,7 @@ class NMPCController:
         hit = _CACHE.get(key + str(jit))
         if hit is None:
             prob = NMPCProblem(self.model, self.lin, self.tp, self.settings)
-            hit = _CACHE[key + str(jit)] = (prob, prep_function(prob, jit))
+            hit = _CACHE[key + str(jit)] = (prob, prep_function(prob, jit), warm_function(prob, jit))
         return RTISolver(*hit)
 
     def __getstate__(self) -> dict[str, Any]:

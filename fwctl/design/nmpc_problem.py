@@ -58,7 +58,7 @@ from fwctl.model.state import NU, NW, NX, Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 
 __all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "PREP_OUTPUTS", "prep_function", "problem_key",
-           "stage_functions", "stage_param", "wind_from_observation"]
+           "stage_functions", "stage_param", "warm_function", "wind_from_observation"]
 
 FloatArray = NDArray[np.float64]
 
@@ -384,6 +384,32 @@ def prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
     HN, gN, GpN, softN, GsN = term(Z[:, N], P)
     return ca.Function("nmpc_prep", [Z, U, P], [H, HN, g, gN, Gp, GpN, soft, softN, Gs, GsN, F, Ja, Jb],
                        ["Z", "U", "p"], list(PREP_OUTPUTS))
+
+
+def warm_function(prob: NMPCProblem, jit: bool) -> ca.Function:
+    """``(Ja (nnz(dF/dz) N), defect (nz N), gap (nz)) -> z (nz (N+1))``: the free response of the linearized
+    dynamics, ``z_0 = gap``, ``z_{k+1} = A_k z_k + defect_k`` (the RTI's primal warm start), compiled to C.
+
+    ``Ja`` holds the nonzeros of every stage's ``dF/dz`` as :func:`prep_function` returns them. In numpy the
+    same recursion is 20 small matrix products a sample (~45 us of call overhead at N = 20).
+    """
+    N, nz, spA = prob.N, prob.nz, prob.sp_A
+    key = f"warm:{N}:{nz}:" + hashlib.sha256(spA.serialize().encode()).hexdigest() + str(jit)
+    if key not in _CACHE:
+        na = spA.nnz()
+        ja, d, gap = ca.SX.sym("ja", na * N), ca.SX.sym("d", nz * N), ca.SX.sym("gap", nz)
+        z, out = gap, [gap]
+        for k in range(N):
+            z = ca.mtimes(ca.SX(spA, ja[k * na: (k + 1) * na]), z) + d[k * nz: (k + 1) * nz]
+            out.append(z)
+        fn = ca.Function("nmpc_warm", [ja, d, gap], [ca.vertcat(*out)], ["ja", "defect", "gap"], ["z"])
+        if jit:
+            try:
+                fn = compile_functions([fn], what="the NMPC's warm start")[0]
+            except CompileError:
+                pass
+        _CACHE[key] = fn
+    return _CACHE[key]
 
 
 def stage_param(wind: FloatArray, ref_eff: FloatArray, xss: FloatArray) -> FloatArray:
