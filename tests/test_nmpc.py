@@ -184,3 +184,33 @@ def test_offset_free_in_a_steady_crosswind(aerosonde):
     e_chi = np.angle(np.exp(1j * (tr.y[:, Obs.CHI] - tr.ref[:, Ref.COURSE])))
     assert np.abs(e_chi).max() < math.radians(1.0)
     assert abs(tr.y[-1, Obs.VA] - tr.ref[-1, Ref.AIRSPEED]) < 0.02
+
+
+def test_airspeed_is_fed_back_through_the_shared_filter(design):
+    """A pitot gust (+3 m/s of airspeed for 1 s, the inertial velocity unchanged) after 2 s of trim. The NMPC
+    predicts the airspeed from the inertial velocity and its estimate of the air mass, so the gust enters only
+    through that estimate: with the shared complementary filter (the default, as PID, LQR and MPC) the filter's
+    (crossover 0.05 rad/s), with the raw airspeed (``omega=inf``) the NMPC's own 2 s low-pass, which follows the
+    gust 8x as far and cuts the throttle."""
+    from fwctl.design.airspeed_filter import AirspeedFilterSettings
+
+    ac, tp, model, lin = design
+    y0 = observation(model, tp.x, np.zeros(6))
+    ref = np.array([tp.altitude, tp.x[X.PSI], tp.Va, 0.0])
+    y = y0.copy()
+    y[Obs.VA] += 3.0
+    dthr, dwind = {}, {}
+    for name, asf in (("filtered", None), ("raw", AirspeedFilterSettings(omega=math.inf))):
+        ctrl = make_controller("nmpc", ac, tp, model=model, lin=lin, airspeed_filter=asf)
+        for k in range(40):
+            u_trim = ctrl.step(0.05 * k, y0, ref)
+        for k in range(20):
+            u = ctrl.step(2.0 + 0.05 * k, y, ref)
+        dthr[name] = u[3] - u_trim[3]
+        dwind[name] = float(np.linalg.norm(ctrl._s.wind))
+        if asf is None:  # one estimate of the air mass: the filter's is the prediction's
+            np.testing.assert_allclose(ctrl._s.wind, ctrl.airspeed_filter.wind, atol=0.0)
+    # wind estimates measured 1.18 and 0.146 m/s (3 (1 - exp(-1 / 2)) and about 3 (1 - exp(-0.05)))
+    assert 1.0 < dwind["raw"] < 1.3 and dwind["filtered"] < 0.2
+    assert dthr["raw"] < -0.05  # measured -0.180
+    assert abs(dthr["filtered"]) < 0.2 * abs(dthr["raw"])  # measured -0.010

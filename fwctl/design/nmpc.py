@@ -46,6 +46,7 @@ import osqp
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.linear_common import checked_step_inputs, conditional_integrate, state_deviation, tracking_errors
 from fwctl.design.lqr import saturate
 from fwctl.design.mpc import PlanFallback
@@ -506,22 +507,33 @@ class NMPCController:
         Design trim (initial trajectory).
     settings : NMPCSettings
         Problem and solver settings.
+    airspeed_filter : AirspeedFilterSettings, optional
+        The complementary airspeed filter shared with PID, LQR and MPC (:mod:`fwctl.design.airspeed_filter`),
+        default its default settings. Enabled, its filtered airspeed is the fed-back one and (with
+        ``NMPCSettings.wind_estimate``) its estimate of the air mass the prediction's steady wind, so the
+        predicted airspeed at the first node is the filtered airspeed and gusts faster than the filter's
+        crossover are fed back through neither. ``omega=inf`` disables it: raw airspeed, and the NMPC's own
+        wind estimate (low-pass of time constant ``NMPCSettings.wind_tau``). The body velocities stay
+        ground-relative (the prediction carries the wind explicitly).
 
     Notes
     -----
-    Per sample: the measured tracking errors are clipped (:class:`~fwctl.design.linear_settings.ErrorLimits`)
-    and turned into the references of the prediction, the wind estimate is filtered, the feedback
-    phase solves, the input is saturated to the hard limits, the integrators integrate the measured
-    errors (integration zone and conditional integration, as the linear MPC), and the preparation phase
-    for the next sample runs before ``step`` returns.
+    Per sample: the airspeed is filtered, the measured tracking errors are clipped
+    (:class:`~fwctl.design.linear_settings.ErrorLimits`) and turned into the references of the prediction,
+    the wind estimate is updated, the feedback phase solves, the input is saturated to the hard limits, the
+    integrators integrate the measured errors (integration zone and conditional integration, as the linear
+    MPC), and the preparation phase for the next sample runs before ``step`` returns.
     """
 
     name = "nmpc"
 
-    def __init__(self, model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings) -> None:
+    def __init__(self, model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings, *,
+                 airspeed_filter: AirspeedFilterSettings | None = None) -> None:
         self._args = (model, lin, tp, settings)
+        self._asf = airspeed_filter
         self.settings = settings
         self.dt = float(self.settings.dt)
+        self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)
         self.model, self.lin, self.tp = model, lin, tp
         self.solver = self._make_solver()
         self.prob: NMPCProblem = self.solver.prob
@@ -546,12 +558,14 @@ class NMPCController:
     def __getstate__(self) -> dict[str, Any]:
         """Pickle the design inputs only (the model by its parameters; no compiled function, no solver)."""
         model, lin, tp, settings = self._args
-        return {"aircraft": model.aircraft, "opts": model.opts, "lin": lin, "tp": tp, "settings": settings}
+        return {"aircraft": model.aircraft, "opts": model.opts, "lin": lin, "tp": tp, "settings": settings,
+                "airspeed_filter": self._asf}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         """Rebuild from the design inputs (compiled functions from the process cache or compiled anew)."""
         model = Model(state["aircraft"], state["opts"])
-        self.__init__(model, state["lin"], state["tp"], state["settings"])  # type: ignore[misc]
+        self.__init__(model, state["lin"], state["tp"], state["settings"],  # type: ignore[misc]
+                      airspeed_filter=state.get("airspeed_filter"))
 
     def _fresh(self) -> _NMPCRuntime:
         wind = np.array(self.settings.steady_wind)
@@ -566,7 +580,9 @@ class NMPCController:
         return self.solver.last_info
 
     def reset(self, t0: float = 0.0) -> None:
-        """Clear integrators, wind estimate, warm start and counters; restart the trajectory at the trim."""
+        """Clear integrators, wind estimate, airspeed filter, warm start and counters; restart the trajectory at
+        the trim."""
+        self.airspeed_filter.reset()
         self._s = self._fresh()
         z_init = np.concatenate([self.x0[self._si], np.zeros(4)])
         self.solver.reset(z_init, self.u0)
@@ -583,10 +599,15 @@ class NMPCController:
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
         y, ref = checked_step_inputs(y, ref)
-        s, a, st = self._s, self.aug, self.settings
+        s, a, st, asf = self._s, self.aug, self.settings, self.airspeed_filter
+        if asf.settings.enabled:
+            y = asf.apply(y)  # filtered airspeed (ground-relative body velocities: the prediction has the wind)
         if st.wind_estimate:
-            k = 1.0 - math.exp(-self.dt / st.wind_tau)
-            s.wind = s.wind + k * (wind_from_observation(y) - s.wind)
+            if asf.settings.enabled:  # one estimate of the air mass for the fed-back and the predicted airspeed
+                s.wind = asf.wind
+            else:
+                k = 1.0 - math.exp(-self.dt / st.wind_tau)
+                s.wind = s.wind + k * (wind_from_observation(y) - s.wind)
         tracked = a.sub.tracked
         e_raw = tracking_errors(y, ref, tracked)
         e = st.error_limits.clip(e_raw, tracked)

@@ -17,8 +17,9 @@ Offset-free tracking: integral states
     model mismatch (estimator errors, unmodelled gusts) as well.
 Wind
     A steady NED wind in the prediction: the setting ``steady_wind`` or, with ``wind_estimate``, the
-    wind seen in the observation (ground velocity minus air velocity from Va, alpha, beta), low-pass
-    filtered with time constant ``wind_tau``.
+    air mass estimated from the observation (ground velocity minus air velocity from Va, alpha, beta): the
+    shared airspeed filter's estimate (:mod:`fwctl.design.airspeed_filter`, the controller's default), or
+    without that filter a low-pass with time constant ``wind_tau``.
 Cost (Gauss-Newton least squares, the nonlinear counterpart of the linear MPC's cost)
     Stage: Bryson weights on the air-relative body velocity, attitude and rates about the steady state
     of the (clipped) reference, on the tracking errors and on the integrators, on ``u - u_ss`` and on
@@ -109,7 +110,8 @@ class NMPCSettings:
     wind_estimate : bool
         Predict with the wind estimated from the observation (else with ``steady_wind``).
     wind_tau : float
-        Time constant of the wind estimate's low-pass filter [s].
+        Time constant of the wind estimate's low-pass filter [s] (used when the controller's airspeed
+        filter is disabled; otherwise the filter's estimate is the prediction's wind).
     steady_wind : tuple of 3 float
         Steady NED wind [m/s] assumed in the prediction when ``wind_estimate`` is False, and the
         initial value of the estimate.

@@ -167,7 +167,7 @@ def make_controller(
     mpc_model : str
         MPC prediction model: ``"full"``, ``"lon"`` or ``"lat"``.
     airspeed_filter : AirspeedFilterSettings, optional
-        The airspeed feedback filter of PID, LQR and MPC (:mod:`fwctl.design.airspeed_filter`); default its
+        The airspeed feedback filter of PID, LQR, MPC and NMPC (:mod:`fwctl.design.airspeed_filter`); default its
         default settings, ``AirspeedFilterSettings(omega=math.inf)`` feeds the raw airspeed back.
 
     Raises
@@ -203,10 +203,10 @@ def make_controller(
         if name == "nmpc":
             from fwctl.design.nmpc import NMPCController
 
-            return NMPCController(model or Model(ac), lin, tp, nst)
+            return NMPCController(model or Model(ac), lin, tp, nst, airspeed_filter=airspeed_filter)
         from fwctl.design.nmpc_ipopt import IpoptNMPCController
 
-        return IpoptNMPCController(model or Model(ac), lin, tp, nst)
+        return IpoptNMPCController(model or Model(ac), lin, tp, nst, airspeed_filter=airspeed_filter)
     settings = mpc_settings(ac, lin, dt, N, mpc_model)
     if name == "mpc":
         from fwctl.design.mpc import MPCController
