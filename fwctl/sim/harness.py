@@ -293,56 +293,93 @@ def run(
     reason = ""
     last = n
     perf = time.perf_counter
-    for k in range(n + 1):
-        i = k & 1
-        flag = rec_mv[i][flag_at]  # the plant's flag of the state at step k: 0 inside the envelope
-        if flag != flag:  # NaN: a non-finite state ends the run before the estimator or the controller sees it
-            reason, last = "non-finite state", k
-            rows[k + 1, REC.U] = views[i][3]
-            rows[k + 1, REC.U_CMD] = u_cmd_in
-            break
-        if estimator is not None:
-            x, y, xdot, u = views[i]
-            meas = sensors.measure(t[k], x, xdot, W[k])
-            try:
-                te = perf()
-                obs = estimator.step(t[k], meas, u_cmd_in if commanded else u, truth=Truth(x, W[k]))
-                etimes.append(perf() - te)
-            except (FloatingPointError, ValueError) as exc:
-                reason = f"estimator failed: {exc}"
-                last = k - 1
+    windy = not bool((WW == WW[0]).all())  # in still air the wind buffer is filled once
+    ww_mv[:] = wind_mv[0:nw2]
+    pend_mv = memoryview(pending) if pending is not None else None
+    # The general loop does every step of a run with an estimator or several plant steps per controller sample,
+    # and of any run its first sample (the output is checked) and its flagged last step. The other steps of a
+    # run on the true state with the controller at the plant rate go through the second loop: the same steps
+    # without the estimator, the sample-rate test and the first-output check, one test of the flag.
+    fast = estimator is None and k_ctrl == 1
+    start, end, stop = 0, 1 if fast else n + 1, False
+    while True:
+        for k in range(start, end):
+            i = k & 1
+            flag = rec_mv[i][flag_at]  # the plant's flag of the state at step k: 0 inside the envelope
+            if flag != flag:  # NaN: a non-finite state ends the run before the estimator or the controller sees it
+                reason, last, stop = "non-finite state", k, True
+                rows[k + 1, REC.U] = views[i][3]
+                rows[k + 1, REC.U_CMD] = u_cmd_in
                 break
-            Yh[k] = obs  # type: ignore[index]
-            nees[k] = estimator.nees(x, W[k])  # type: ignore[index]
-            for key, val in estimator.errors(x, W[k]).items():
-                errs.setdefault(key, []).append(val)
-        else:
-            obs = ys[i]
-        if k % k_ctrl == 0:
-            t0 = perf()
-            u_new = step(tk[k], obs, Rk[k])
-            timed(perf() - t0)
-            if k == 0:
-                u_new = _checked_first_output(controller, u_new)
-            if pending is not None:  # one sample of computation delay: apply the previous sample's command
-                u_cmd_in[:] = pending
-                pending[:] = u_new
+            if estimator is not None:
+                x, y, xdot, u = views[i]
+                meas = sensors.measure(t[k], x, xdot, W[k])
+                try:
+                    te = perf()
+                    obs = estimator.step(t[k], meas, u_cmd_in if commanded else u, truth=Truth(x, W[k]))
+                    etimes.append(perf() - te)
+                except (FloatingPointError, ValueError) as exc:
+                    reason, last, stop = f"estimator failed: {exc}", k - 1, True
+                    break
+                Yh[k] = obs  # type: ignore[index]
+                nees[k] = estimator.nees(x, W[k])  # type: ignore[index]
+                for key, val in estimator.errors(x, W[k]).items():
+                    errs.setdefault(key, []).append(val)
             else:
-                try:  # a float64 array (every fwctl controller): one memcpy
-                    u_cmd_mv[:] = memoryview(u_new)
-                except (TypeError, ValueError):  # a list, another dtype, a strided view: numpy converts
-                    u_cmd_in[:] = u_new
-        if flag:  # outside the envelope: the controller's command of this step is recorded, then the run ends
-            reason = env.violation(ys[i].tolist())
-            last = k
-            rows[k + 1, REC.U] = views[i][3]
-            rows[k + 1, REC.U_CMD] = u_cmd_in
+                obs = ys[i]
+            if k % k_ctrl == 0:
+                t0 = perf()
+                u_new = step(tk[k], obs, Rk[k])
+                timed(perf() - t0)
+                if k == 0:
+                    u_new = _checked_first_output(controller, u_new)
+                if pending is not None:  # one sample of computation delay: apply the previous sample's command
+                    u_cmd_in[:] = pending
+                    pending[:] = u_new
+                else:
+                    try:  # a float64 array (every fwctl controller): one memcpy
+                        u_cmd_mv[:] = memoryview(u_new)
+                    except (TypeError, ValueError):  # a list, another dtype, a strided view: numpy converts
+                        u_cmd_in[:] = u_new
+            if flag:  # outside the envelope: the controller's command of this step is recorded, then the run ends
+                reason, last, stop = env.violation(ys[i].tolist()), k, True
+                rows[k + 1, REC.U] = views[i][3]
+                rows[k + 1, REC.U_CMD] = u_cmd_in
+                break
+            o = k * nw2
+            ww_mv[:] = wind_mv[o : o + nw2]
+            evals[i]()
+            o = (k + 1) * NREC
+            rows_mv[o : o + NREC] = rec_mv[i ^ 1]
+        if stop or end > n:
             break
-        o = k * nw2
-        ww_mv[:] = wind_mv[o : o + nw2]
-        evals[i]()
-        o = (k + 1) * NREC
-        rows_mv[o : o + NREC] = rec_mv[i ^ 1]
+        for k in range(end, n + 1):  # true state, controller at the plant rate: the same steps, fewer branches
+            i = k & 1
+            if rec_mv[i][flag_at]:  # NaN (truthy) or outside the envelope: this step is the general loop's
+                break
+            t0 = perf()
+            u_new = step(tk[k], ys[i], Rk[k])
+            timed(perf() - t0)
+            if pend_mv is not None:
+                u_cmd_mv[:] = pend_mv
+                try:
+                    pend_mv[:] = memoryview(u_new)
+                except (TypeError, ValueError):
+                    pending[:] = u_new  # type: ignore[index]
+            else:
+                try:
+                    u_cmd_mv[:] = memoryview(u_new)
+                except (TypeError, ValueError):
+                    u_cmd_in[:] = u_new
+            if windy:
+                o = k * nw2
+                ww_mv[:] = wind_mv[o : o + nw2]
+            evals[i]()
+            o = (k + 1) * NREC
+            rows_mv[o : o + NREC] = rec_mv[i ^ 1]
+        else:
+            break
+        start, end = k, k + 1
     m = last + 1
     if m < 1:
         raise RuntimeError(f"run ended before its first step: {reason}")
