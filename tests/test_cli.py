@@ -111,3 +111,5 @@ def test_bench_json_contract(capsys):
     assert 0 < c["plant_step_s"] < c["per_step_plant_harness_min_s"] <= c["per_step_plant_harness_s"]
     assert c["baseline"]["commit"] == "976e0d6" and c["speedup_vs_976e0d6_normalized"] > 0
     assert 0 < c["per_step_total_same_law_min_s"] and c["speedup_vs_976e0d6_same_law"] > 0
+    assert c["pid_step_python_median_s"] > 0 and c["per_step_total_python_law_min_s"] > 0
+    assert c["pid_compiled_speedup"] > 0 and c["closed_loop_compiled_speedup"] > 0

@@ -148,3 +148,72 @@ def test_a_non_finite_state_ends_the_run_before_the_controller_sees_it(aerosonde
     assert tr.diverged and tr.reason == "non-finite state"
     assert len(tr.t) == 52 and c.seen == 51  # the NaN command at step 50, the NaN state at step 51
     assert np.all(np.isfinite(tr.x[:51])) and not np.all(np.isfinite(tr.x[51]))
+
+
+@pytest.mark.parametrize("delay", [False, True])
+def test_the_loop_without_estimator_equals_the_general_loop(aerosonde, monkeypatch, delay):
+    """The harness's second loop (true state, controller at the plant rate) records what its general loop
+    records, bit for bit: the PID in turbulence and in still air, a run ending on the envelope (the flagged last
+    step goes back to the general loop), a non-finite state, with and without the computation delay."""
+    from fwctl.bench.closed_loop import HoldTrim
+    from fwctl.design.registry import make_controller
+    from fwctl.sim import harness
+    from fwctl.sim.scenario import standard_scenario
+
+    class Kick(HoldTrim):  # trim inputs, then a full-deflection aileron (ends on the bank limit), or NaN
+        def __init__(self, u, dt, bad):
+            super().__init__(u, dt)
+            self.bad = bad
+
+        def step(self, t, y, ref):
+            if t < 0.3:
+                return self.u
+            return np.full(NU, math.nan) if self.bad else self.u + np.array([0.0, 0.5, 0.0, 0.0])
+
+    runs = []
+    for fast in (True, False):
+        monkeypatch.setattr(harness, "_FAST_LOOP", fast)
+        out = []
+        for wind, ctrl in (("moderate", "pid"), (None, "pid"), (None, "kick"), (None, "nan")):
+            sc = standard_scenario("climbing-turn", aerosonde, wind=wind, seed=2, duration=3.0)
+            c = (make_controller("pid", aerosonde, sc.trim) if ctrl == "pid" else
+                 Kick(sc.trim.u.copy(), 0.01, ctrl == "nan"))  # fmt: skip
+            out.append(harness.run(sc, c, compute_delay=delay))
+        runs.append(out)
+    for a, b in zip(*runs, strict=True):
+        assert a.reason == b.reason and len(a.t) == len(b.t) and len(a.compute_time) == len(b.compute_time)
+        for f in ("x", "y", "u", "u_cmd", "ref", "wind"):
+            assert np.array_equal(getattr(a, f), getattr(b, f), equal_nan=True), f
+        assert a.controller_stats == b.controller_stats
+    assert [r.reason.split(":")[0] for r in runs[0]] == ["", "", "attitude", "non-finite state"]
+
+
+@pytest.mark.perf
+def test_harness_overhead_ratio():
+    """The harness's own cost per step (a do-nothing controller's run minus the plant step) against the plant
+    step, both measured here (thread CPU-time minima). Measured on the shared 2-core machine: 1.2-1.5x (target
+    of issue 16: < 1.5x); the gate of 3 leaves room for load and still catches per-step work added to the loop."""
+    import time
+
+    from fwctl.bench.closed_loop import HoldTrim
+    from fwctl.model.params import load_aircraft
+    from fwctl.sim.harness import model_for, run
+    from fwctl.sim.scenario import standard_scenario
+
+    ac = load_aircraft("aerosonde")
+    sc = standard_scenario("altitude-step", ac, duration=30.0)
+    hold = HoldTrim(sc.trim.u.copy(), 0.01)
+    run(sc, hold)
+    p = Plant(model_for(ac), Actuators.from_aircraft(ac), sc.dt)
+    p.reset(sc.trim.x, sc.trim.u, np.zeros(NW))
+    ev = p.kernel()[0][0]
+    best, step = math.inf, math.inf
+    for _ in range(5):
+        c0 = time.thread_time()
+        for _ in range(sc.n_steps):
+            ev()
+        step = min(step, (time.thread_time() - c0) / sc.n_steps)
+        c0 = time.thread_time()
+        run(sc, hold)
+        best = min(best, (time.thread_time() - c0) / sc.n_steps)
+    assert (best - step) / step < 3.0

@@ -81,6 +81,12 @@ def format_bench(d: dict[str, Any]) -> str:
                       f"real time); plant step alone {c['plant_step_s'] * 1e6:.2f} us, harness "
                       f"{c['harness_overhead_s'] * 1e6:.2f} us ({c['harness_overhead_ratio']:.2f}x the plant step); "
                       f"load {c['load']:.1f}"]  # fmt: skip
+        if "pid_compiled_speedup" in c:
+            lines += [f"  PID law compiled {c['pid_step_median_s'] * 1e6:.2f} us a step, in Python "
+                      f"{c['pid_step_python_median_s'] * 1e6:.2f} us ({c['pid_compiled_speedup']:.1f}x, medians); "
+                      f"closed loop {c['per_step_total_min_s'] * 1e6:.2f} vs "
+                      f"{c['per_step_total_python_law_min_s'] * 1e6:.2f} us a step "
+                      f"({c['closed_loop_compiled_speedup']:.2f}x)"]  # fmt: skip
         if "speedup_vs_976e0d6" in c:
             b = c["baseline"]
             lines += [f"  vs 976e0d6 ({b['per_step_total_s'] * 1e6:.2f} us a step, plant step "

@@ -88,12 +88,16 @@ def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str,
     :data:`BASELINE_976E0D6` (``speedup_vs_976e0d6``, CPU time against CPU time, and
     ``speedup_vs_976e0d6_normalized``, both sides counted in plant steps). The PID as shipped runs the airspeed
     filter that 976e0d6's did not have; ``speedup_vs_976e0d6_same_law`` times the PID without it (the control
-    law of 976e0d6, ``per_step_total_same_law_min_s``).
+    law of 976e0d6, ``per_step_total_same_law_min_s``). The PID runs its law compiled (:mod:`fwctl.design.pid_law`);
+    the same run with the Python law (``compiled=False``, the reference) gives ``per_step_total_python_law_min_s``,
+    ``pid_step_python_median_s`` and the ratios ``pid_compiled_speedup`` (controller step, medians) and
+    ``closed_loop_compiled_speedup`` (whole closed loop, CPU-time minima), all measured in the same run.
     """
     import math
     import os
 
     from fwctl.design.airspeed_filter import AirspeedFilterSettings
+    from fwctl.design.pid import PIDController
     from fwctl.design.registry import make_controller
     from fwctl.model.params import load_aircraft
     from fwctl.sim.harness import model_for, run
@@ -103,16 +107,23 @@ def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str,
     sc = standard_scenario("altitude-step", ac, duration=60.0)
     pid = make_controller("pid", ac, sc.trim, model=model_for(ac))
     raw = make_controller("pid", ac, sc.trim, model=model_for(ac), airspeed_filter=AirspeedFilterSettings(math.inf))
+    py = PIDController(ac, sc.trim, pid.gains, pid.dt, airspeed_filter=pid.airspeed_filter.settings, compiled=False)
     hold = HoldTrim(sc.trim.u.copy(), 0.01)
     run(sc, pid)
     run(sc, hold)
     run(sc, raw)
+    run(sc, py)
     totals, plants, ctrl, cpu_totals, cpu_plants, cpu_raw, steps = [], [], [], [], [], [], []
+    cpu_py, ctrl_py = [], []
     for _ in range(repeat):
         steps.append(plant_step_time(aircraft, sc.n_steps, repeat=3))  # interleaved: the same machine state
         c0 = time.thread_time()
         run(sc, raw)
         cpu_raw.append(time.thread_time() - c0)
+        c0 = time.thread_time()
+        tr = run(sc, py)
+        cpu_py.append(time.thread_time() - c0)
+        ctrl_py.append(float(statistics.median(tr.compute_time)))
         t0, c0 = time.perf_counter(), time.thread_time()
         tr = run(sc, pid)
         c1, t1 = time.thread_time(), time.perf_counter()
@@ -134,7 +145,10 @@ def bench_closed_loop(aircraft: str = "aerosonde", repeat: int = 5) -> dict[str,
            "per_step_total_min_s": total_min, "per_step_plant_harness_min_s": plant_min,
            "realtime_factor_max": 60.0 / (total_min * n), "plant_step_s": step,
            "harness_overhead_s": plant_min - step, "harness_overhead_ratio": (plant_min - step) / step,
+           "per_step_total_python_law_min_s": min(cpu_py) / n, "pid_step_python_median_s": statistics.median(ctrl_py),
            "load": os.getloadavg()[0]}  # fmt: skip
+    out["pid_compiled_speedup"] = out["pid_step_python_median_s"] / out["pid_step_median_s"]
+    out["closed_loop_compiled_speedup"] = out["per_step_total_python_law_min_s"] / total_min
     b = BASELINE_976E0D6
     if b["per_step_total_s"] > 0:
         out["baseline"] = dict(b)

@@ -151,6 +151,7 @@ class Trajectory:
 ESTIMATOR_INPUTS: tuple[str, ...] = ("commanded", "actuator")
 
 _MODELS: dict[int, tuple[Aircraft, Model]] = {}
+_FAST_LOOP = True  #: whether :func:`run` may use its loop without estimator (False: the general loop; for tests)
 
 
 def model_for(ac: Aircraft) -> Model:
@@ -300,7 +301,7 @@ def run(
     # and of any run its first sample (the output is checked) and its flagged last step. The other steps of a
     # run on the true state with the controller at the plant rate go through the second loop: the same steps
     # without the estimator, the sample-rate test and the first-output check, one test of the flag.
-    fast = estimator is None and k_ctrl == 1
+    fast = _FAST_LOOP and estimator is None and k_ctrl == 1
     start, end, stop = 0, 1 if fast else n + 1, False
     while True:
         for k in range(start, end):
