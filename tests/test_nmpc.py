@@ -214,3 +214,42 @@ def test_airspeed_is_fed_back_through_the_shared_filter(design):
     assert 1.0 < dwind["raw"] < 1.3 and dwind["filtered"] < 0.2
     assert dthr["raw"] < -0.05  # measured -0.180
     assert abs(dthr["filtered"]) < 0.2 * abs(dthr["raw"])  # measured -0.010
+
+
+@pytest.mark.parametrize("name", ("nmpc", "mpc"))
+def test_delay_compensation_predicts_one_sample_ahead(design, name):
+    """In a loop that applies each command one sample late (the comparison's ``compute_delay``), predicting from
+    the state one sample ahead under the command already issued keeps altitude and airspeed close to the
+    undelayed loop's (Aerosonde course step, 5 s). Measured max differences to the undelayed loop without / with
+    the compensation: NMPC altitude 0.095 / 0.016 m, airspeed 0.020 / 0.0023 m/s; MPC 0.121 / 0.028 m,
+    0.029 / 0.011 m/s. (The course lags the undelayed loop's by the delay either way: 0.4 / 2.6 deg.)"""
+    ac, tp, model, lin = design
+    sc = standard_scenario("course-step", ac, duration=5.0)
+    ref = run(sc, make_controller(name, ac, tp, model=model, lin=lin))
+    err = {}
+    for dc in (False, True):
+        ctrl = make_controller(name, ac, tp, model=model, lin=lin, delay_compensation=dc)
+        assert ctrl.settings.delay_compensation is dc
+        tr = run(sc, ctrl, compute_delay=True)
+        assert not tr.diverged and ctrl.stats()["fallbacks"] == 0
+        d = np.abs(tr.y - ref.y)
+        err[dc] = (d[:, X.PD].max(), d[:, Obs.VA].max())
+    assert err[True][0] < 0.4 * err[False][0] and err[True][1] < 0.5 * err[False][1], err
+
+
+def test_the_comparison_tells_the_predictive_controllers_of_its_delay(monkeypatch):
+    from fwctl.reports import compare_runs
+
+    seen = []
+
+    def fake(sc, ctrl, est, **kw):
+        seen.append(kw)
+        raise RuntimeError("not flown")
+
+    monkeypatch.setattr(compare_runs, "fly_scenario", fake)
+    for delay in (True, False):
+        rec, _, _ = compare_runs.fly_case(("aerosonde", "course-step", "truth", "none", "nmpc"),
+                                          compare_runs.Settings(compute_delay=delay))
+        assert rec["verdict"] == "error"
+    assert seen == [{"compute_delay": True, "delay_compensation": True},
+                    {"compute_delay": False, "delay_compensation": False}]

@@ -499,7 +499,10 @@ class MPCController:
         e = el.clip(e_raw, a.sub.tracked)
         dxs = dx[list(a.sub.states)]
         r_model = a.Ct @ dxs + a.Dt @ du_prev - e
-        plan = self.mpc.solve(np.concatenate([dxs, s.xi]), r_model, du_prev)
+        z0 = np.concatenate([dxs, s.xi])
+        if self.settings.delay_compensation:  # one sample ahead, under the command already issued
+            z0 = a.Ad @ z0 + a.Bd @ du_prev + a.E @ r_model
+        plan = self.mpc.solve(z0, r_model, du_prev)
         u_cmd = self.u0.copy()
         u_cmd[ui] = a.u0 + plan.u[0]
         if self.aux is not None:

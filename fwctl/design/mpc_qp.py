@@ -225,6 +225,12 @@ class MPCSettings:
         Default: 10 m, 15 deg, 5 m/s. A 30 deg course clip turned faster on the nonlinear Aerosonde
         (settling 9 s instead of 12 s) but overshot more on the Cessna (11 % instead of 3 %) and its
         solves after a course step took up to 150 ADMM iterations instead of ~50-100.
+    delay_compensation : bool
+        The command computed at a sample acts from the next sample on (one sample of computation delay,
+        ``compute_delay`` of :func:`fwctl.sim.harness.run`): predict (with the augmented linear model) from the state
+        one sample ahead under the command already issued, so that the plan's first input is the one that
+        acts next. Set by the comparison from its own ``compute_delay`` (:mod:`fwctl.reports.compare_runs`);
+        default off (no delay).
     """
 
     model: str = "full"
@@ -235,6 +241,7 @@ class MPCSettings:
     soft: SoftConstraints = field(kw_only=True)
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
     error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(15.0)))
+    delay_compensation: bool = False
 
     def __post_init__(self) -> None:
         if self.model not in ("lon", "lat", "full"):

@@ -58,6 +58,7 @@ from fwctl.design.nmpc_problem import (
     PREP_OUTPUTS,
     NMPCProblem,
     NMPCSettings,
+    dyn_function,
     prep_function,
     problem_key,
     stage_param,
@@ -543,6 +544,13 @@ class NMPCController:
         self._si = list(self.prob.states)
         self._ipsi = self._si.index(int(X.PSI))
         self._lim = self.settings.limits.arrays()
+        if self.settings.delay_compensation:  # the shooting interval, compiled, through its buffer interface
+            nz = self.prob.nz
+            self._zd, self._ud, self._pd, self._zn = np.zeros(nz), np.zeros(self.prob.nu), np.zeros(NP), np.zeros(nz)
+            self._dbuf, self._deval = dyn_function(self.prob, bool(self.settings.jit and compiler())).buffer()
+            for i, a in enumerate((self._zd, self._ud, self._pd)):
+                self._dbuf.set_arg(i, memoryview(a))
+            self._dbuf.set_res(0, memoryview(self._zn))
         self._s = self._fresh()
         self.reset()
 
@@ -618,6 +626,10 @@ class NMPCController:
         z_meas = np.concatenate([y[self._si], s.xi])
         ipsi = self._ipsi
         z_meas[ipsi] = z_pred[ipsi] + math.remainder(z_meas[ipsi] - z_pred[ipsi], 2.0 * math.pi)
+        if st.delay_compensation:  # the state when this sample's command will act: one interval under u_prev
+            self._zd[:], self._ud[:], self._pd[:] = z_meas, s.u_prev, p
+            self._deval()
+            z_meas = self._zn.copy()
         # the linear MPC's coordinates, for the LQR fallback
         dxs = state_deviation(y, self.x0)[self._si]
         du_prev = s.u_prev - a.u0

@@ -58,8 +58,8 @@ from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
 from fwctl.model.state import NU, NW, NX, Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 
-__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "PREP_OUTPUTS", "prep_function", "problem_key",
-           "stage_functions", "stage_param", "warm_function", "wind_from_observation"]
+__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "PREP_OUTPUTS", "dyn_function", "prep_function",
+           "problem_key", "stage_functions", "stage_param", "warm_function", "wind_from_observation"]
 
 FloatArray = NDArray[np.float64]
 
@@ -117,6 +117,12 @@ class NMPCSettings:
         initial value of the estimate.
     jit : bool
         Compile the stage linearization to C (disk-cached) when a C compiler is available.
+    delay_compensation : bool
+        The command computed at a sample acts from the next sample on (one sample of computation delay,
+        ``compute_delay`` of :func:`fwctl.sim.harness.run`): predict (one shooting interval, integrators
+        too) from the state one sample ahead under the command already issued, so that the plan's first
+        input is the one that acts next. Set by the comparison from its own ``compute_delay``
+        (:mod:`fwctl.reports.compare_runs`); default off (no delay).
     """
 
     N: int = 20
@@ -132,6 +138,7 @@ class NMPCSettings:
     wind_tau: float = 2.0
     steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
     jit: bool = True
+    delay_compensation: bool = False
 
     def __post_init__(self) -> None:
         if int(self.N) < 2:
@@ -386,6 +393,21 @@ def prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
     HN, gN, GpN, softN, GsN = term(Z[:, N], P)
     return ca.Function("nmpc_prep", [Z, U, P], [H, HN, g, gN, Gp, GpN, soft, softN, Gs, GsN, F, Ja, Jb],
                        ["Z", "U", "p"], list(PREP_OUTPUTS))
+
+
+def dyn_function(prob: NMPCProblem, jit: bool) -> ca.Function:
+    """The shooting interval ``(z, u, p) -> z_next`` (:attr:`NMPCProblem.f_dyn`), compiled to C (disk-cached)."""
+    st = prob.settings
+    key = "dyn:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights)) + str(jit)
+    if key not in _CACHE:
+        fn = prob.f_dyn
+        if jit:
+            try:
+                fn = compile_functions([fn], what="the NMPC's shooting interval")[0]
+            except CompileError:
+                pass
+        _CACHE[key] = fn
+    return _CACHE[key]
 
 
 def warm_function(prob: NMPCProblem, jit: bool) -> ca.Function:

@@ -17,6 +17,7 @@ depend on the heading, and a run that starts at the trim starts in equilibrium.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 from fwctl.design.envelope import envelope
@@ -63,8 +64,6 @@ def design_model(model: Model, tp: TrimPoint) -> LinearModel:
     -------
     LinearModel
     """
-    import dataclasses
-
     import numpy as np
 
     if not np.any(tp.wind):
@@ -146,6 +145,7 @@ def make_controller(
     N: int | None = None,
     mpc_model: str = "full",
     airspeed_filter: Any = None,
+    delay_compensation: bool = False,
 ) -> Controller:
     """A controller designed for ``ac`` at trim ``tp``.
 
@@ -169,6 +169,10 @@ def make_controller(
     airspeed_filter : AirspeedFilterSettings, optional
         The airspeed feedback filter of PID, LQR, MPC and NMPC (:mod:`fwctl.design.airspeed_filter`); default its
         default settings, ``AirspeedFilterSettings(omega=math.inf)`` feeds the raw airspeed back.
+    delay_compensation : bool
+        The predictive controllers (MPC, NMPC) predict from the state one sample ahead under the command
+        already issued, for a loop that applies each command one sample late (``delay_compensation`` of
+        ``MPCSettings`` / ``NMPCSettings``); PID and LQR have no prediction and ignore it.
 
     Raises
     ------
@@ -199,7 +203,7 @@ def make_controller(
     if name in ("nmpc", "nmpc-ipopt"):
         if mpc_model != "full":
             raise ValueError(f"{name} predicts with the full model; mpc_model must be 'full', got {mpc_model!r}")
-        nst = nmpc_settings(ac, lin, dt, N)
+        nst = dataclasses.replace(nmpc_settings(ac, lin, dt, N), delay_compensation=bool(delay_compensation))
         if name == "nmpc":
             from fwctl.design.nmpc import NMPCController
 
@@ -207,7 +211,7 @@ def make_controller(
         from fwctl.design.nmpc_ipopt import IpoptNMPCController
 
         return IpoptNMPCController(model or Model(ac), lin, tp, nst, airspeed_filter=airspeed_filter)
-    settings = mpc_settings(ac, lin, dt, N, mpc_model)
+    settings = dataclasses.replace(mpc_settings(ac, lin, dt, N, mpc_model), delay_compensation=bool(delay_compensation))
     if name == "mpc":
         from fwctl.design.mpc import MPCController
 

@@ -60,7 +60,9 @@ class Settings:
     save_runs : bool
         Save every run's time series under ``out_dir/runs`` (written by the client).
     compute_delay : bool
-        One controller sample of computation delay in every run (:func:`fwctl.sim.harness.run`).
+        One controller sample of computation delay in every run (:func:`fwctl.sim.harness.run`); the MPC and
+        NMPC are told (``delay_compensation`` of :func:`fwctl.design.registry.make_controller`) and predict
+        from the state one sample ahead.
     """
 
     seed: int = DEFAULT_SEED
@@ -109,7 +111,9 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
     try:
         sc = _scenario(ac_name, sc_name, wind, settings)
         rec["start"] = start_condition(sc)
-        res = fly_scenario(sc, ctrl, est, compute_delay=settings.compute_delay)
+        # the predictive controllers learn of the delay from the comparison's configuration
+        res = fly_scenario(sc, ctrl, est, compute_delay=settings.compute_delay,
+                           delay_compensation=settings.compute_delay)
     except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
         rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={},
                    verdict="error", verdict_detail=f"{type(exc).__name__}: {exc}")
