@@ -26,13 +26,18 @@ def test_seed_project_report(tmp_path):
 
 def test_comparison_report_subset(tmp_path):
     cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid", "lqr"), scenarios=("altitude-step",),
-                        estimators=("truth",), turbulence=("none",), robustness_runs=0)  # fmt: skip
+                        estimators=("truth",), turbulence=("none",), robustness_runs=0,
+                        linear_scenarios=("altitude-step",))  # fmt: skip
     records = run_comparison(cfg, tmp_path, progress=False, n_workers=0)  # on Dask: tests/test_compare_dask.py
     assert len(records) == 2 and {r["controller"] for r in records} == {"pid", "lqr"}
     path = write_report(records, cfg, tmp_path, 1.0)
     md = path.read_text()
     assert "### robustness (aerosonde)" in md and "| lqr | delta_e |" in md  # issue 13's section
     assert (tmp_path / "figures" / "robustness_aerosonde_pid_nyquist.png").exists()
+    # the linear closed loop of each design beside its flight (with the runs' computation delay)
+    assert "#### linear prediction beside the nonlinear flight (aerosonde)" in md and "with the runs' computation" in md
+    assert "| lqr | altitude-step | altitude | 20 m |" in md
+    assert (tmp_path / "figures" / "linear_vs_nonlinear_aerosonde_lqr_altitude-step.png").exists()
     assert "| pid | truth | none | settled |" in md  # every table has the verdict
     assert md.index("## Summary") < md.index("## Metrics") < md.index("## aerosonde")  # the report opens with it
     assert "### Ranking per criterion" in md and (tmp_path / "figures" / "aerosonde_radar.png").exists()

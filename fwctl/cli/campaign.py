@@ -43,6 +43,9 @@ def _add_compare(sub: Any) -> None:
                    help="flight time of every run [s] (default: each scenario's)")
     p.add_argument("--robustness-runs", type=int, default=20, metavar="N",
                    help="perturbed aircraft in the robustness section (default 20; 0: nominal margins only)")
+    p.add_argument("--linear-scenarios", default="altitude-step,course-step", metavar="SCENARIOS",
+                   help="scenarios of the robustness section's linear prediction beside the nonlinear flight, per "
+                        "design with a linear model, in calm air (default altitude-step,course-step; none: skip)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--no-compute-delay", action="store_true",
                    help="fly without the one-sample computation delay (the report says which)")
@@ -63,6 +66,10 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     for sc in scenarios:
         check_scenario_name(sc, "compare")
     st = start_override(args)
+    lin_sc = () if args.linear_scenarios.strip() == "none" else tuple(
+        x.strip() for x in args.linear_scenarios.split(",") if x.strip())
+    for sc in lin_sc:
+        check_scenario_name(sc, "compare")
     cfg = CompareConfig(
         aircraft=(args.aircraft,) if args.aircraft else ("aerosonde", "cessna172"),
         controllers=_controllers(args.controllers, "compare"),
@@ -71,7 +78,7 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         turbulence=names(args.turbulence, LEVELS, "wind level", "compare"),
         seed=args.seed, va=st.Va, altitude=st.altitude, gamma=st.gamma, save_runs=not args.no_save_runs,
         duration=args.duration, robustness_runs=args.robustness_runs,
-        compute_delay=not getattr(args, "no_compute_delay", False),
+        compute_delay=not getattr(args, "no_compute_delay", False), linear_scenarios=lin_sc,
     )  # fmt: skip
     if args.robustness_runs < 0:
         raise CLIError("fwctl compare: --robustness-runs must be >= 0")

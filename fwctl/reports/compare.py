@@ -50,6 +50,9 @@ class CompareConfig:
     compute_delay : bool
         Fly with one controller sample of computation delay (:func:`fwctl.sim.harness.run`; default on, and
         the report says so).
+    linear_scenarios : tuple of str
+        Scenarios of the robustness section's linear prediction beside the flight, per design with a linear model
+        (:func:`fwctl.reports.robustness.linear_vs_flown_lines`; the first gets figures); empty: none.
     """
 
     aircraft: tuple[str, ...] = ("aerosonde", "cessna172")
@@ -65,6 +68,7 @@ class CompareConfig:
     duration: float | None = None
     robustness_runs: int = 20
     compute_delay: bool = True
+    linear_scenarios: tuple[str, ...] = ("altitude-step", "course-step")
 
 
 def _cases(cfg: CompareConfig) -> list[tuple[str, str, str, str, str]]:
@@ -281,9 +285,11 @@ def _harness_line(cfg: CompareConfig) -> str:
 def _robustness(ac: str, cfg: CompareConfig, out: Path) -> list[str]:
     """The robustness section of one aircraft (issue 13; built in :mod:`fwctl.reports.robustness`)."""
     from fwctl.reports.robustness import robustness_section
+    from fwctl.sim.scenario import StartOverride
 
     return robustness_section(ac, cfg.controllers, out, runs=cfg.robustness_runs, va=cfg.va, altitude=cfg.altitude,
-                              gamma=cfg.gamma, compute_delay=cfg.compute_delay)  # fmt: skip
+                              gamma=cfg.gamma, compute_delay=cfg.compute_delay, linear_scenarios=cfg.linear_scenarios,
+                              start=StartOverride(cfg.va, cfg.altitude, cfg.gamma))  # fmt: skip
 
 
 #: Layout markers of the Markdown (HTML comments there): a row of side-by-side blocks.

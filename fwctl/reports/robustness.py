@@ -43,7 +43,7 @@ from fwctl.sim.campaign import draw_specs
 __all__ = ["ANALYZABLE", "DesignPoint", "analysable_designs", "design_point", "jsonable", "margin_row",
            "perturbed_margins",
            "robustness_table", "plot_robustness", "linear_vs_nonlinear", "plot_linear_vs_nonlinear",
-           "robustness_section", "write_robustness_report"]
+           "robustness_section", "write_robustness_report", "linear_vs_flown_lines"]
 
 #: Controllers with a linear model.
 ANALYZABLE: tuple[str, ...] = ("pid", "lqr", "mpc")
@@ -316,7 +316,8 @@ _CHANNELS = {"altitude": ("h", Ref.ALTITUDE), "course": ("chi", Ref.COURSE), "ai
 
 
 def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude-step", *,
-                        duration: float | None = None, compute_delay: bool = False) -> dict[str, Any]:
+                        duration: float | None = None, compute_delay: bool = False,
+                        start: Any = None) -> dict[str, Any]:
     """The linear closed loop's prediction of a scenario beside the nonlinear flight of the same design.
 
     Parameters
@@ -324,13 +325,15 @@ def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude
     ac : Aircraft
         Aircraft.
     controller : str
-        One of :data:`ANALYZABLE`.
+        One of :data:`ANALYZABLE`, or a user's ``module:Factory`` whose controller has ``linear_blocks``.
     scenario : str
         Standard scenario name or scenario file (calm air is flown: the linear loop has no turbulence input).
     duration : float, optional
         Override of the scenario's duration [s].
     compute_delay : bool
         Fly and analyse with one controller sample of computation delay.
+    start : StartOverride, optional
+        Start condition overrides (``--va``, ``--altitude``, ``--gamma``), as the comparison's runs.
 
     Returns
     -------
@@ -346,17 +349,20 @@ def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude
     """
     from fwctl.sim.metrics import channel_series
     from fwctl.sim.runner import fly_scenario
-    from fwctl.sim.scenario import load_scenario
+    from fwctl.sim.scenario import NO_OVERRIDE, load_scenario
 
-    if controller not in ANALYZABLE:
-        raise ValueError(f"no linear model for controller {controller!r}; valid: {', '.join(ANALYZABLE)}")
-    sc = load_scenario(scenario, ac, wind="none", duration=duration)
-    res = fly_scenario(sc, controller, compute_delay=compute_delay)
-    tr = res.trajectory
+    if controller not in ANALYZABLE and not is_factory_spec(controller):
+        raise ValueError(f"no linear model for controller {controller!r}; valid: {', '.join(ANALYZABLE)} or a "
+                         "module:Factory with linear_blocks")  # fmt: skip
+    sc = load_scenario(scenario, ac, wind="none", duration=duration, start=NO_OVERRIDE if start is None else start)
     tp = sc.trim
     model = Model(ac)
     lin = linearize(model, tp)
     ctrl = make_controller(controller, ac, tp, model=model, lin=lin)
+    if not is_analysable(ctrl):
+        raise ValueError(f"no linear model for controller {controller!r}: it has no linear_blocks method")
+    res = fly_scenario(sc, controller, compute_delay=compute_delay)
+    tr = res.trajectory
     cl = loop_model(ctrl, lin, compute_delay=compute_delay, ac=ac).closed()
     k = int(round(ctrl.dt / sc.dt))
     t = tr.t[::k]
@@ -432,7 +438,8 @@ def plot_linear_vs_nonlinear(result: dict[str, Any], path: str | Path) -> Path:
 # -- the comparison report's section ----------------------------------------------------------------------------
 def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str | Path, *, runs: int = 20,
                        seed: int = 0, va: float | None = None, altitude: float | None = None,
-                       gamma: float | None = None, compute_delay: bool = False) -> list[str]:
+                       gamma: float | None = None, compute_delay: bool = False,
+                       linear_scenarios: Sequence[str] = (), start: Any = None) -> list[str]:
     """Markdown lines of the comparison report's robustness section for one aircraft (figures written).
 
     Parameters
@@ -451,6 +458,11 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
         Design condition [m/s, m, rad] (the runs' start condition).
     compute_delay : bool
         Analyse with one controller sample of computation delay (as the comparison's runs fly).
+    linear_scenarios : sequence of str
+        Scenarios for the linear prediction beside the flight (:func:`linear_vs_flown_lines`; the first gets
+        figures); empty: none.
+    start : StartOverride, optional
+        The runs' start condition overrides (for those flights).
     """
     from fwctl.plot_analysis import plot_bode, plot_nyquist
     from fwctl.sim.runs import slug
@@ -500,7 +512,62 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
         fig = f"figures/robustness_{slug(aircraft)}_perturbed.png"
         plot_robustness(res, out / fig)
         md += robustness_table(res) + ["", f"![{ac.name} perturbed margins]({fig})", ""]
+    if linear_scenarios and names:
+        md += [f"#### linear prediction beside the nonlinear flight ({ac.name})", ""]
+        md += linear_vs_flown_lines(ac, names, linear_scenarios, out, compute_delay=compute_delay, start=start,
+                                    figures=linear_scenarios[:1])  # fmt: skip
     return md
+
+
+def linear_vs_flown_lines(ac: Aircraft, controllers: Sequence[str], scenarios: Sequence[str], out_dir: str | Path, *,
+                          compute_delay: bool = False, start: Any = None,
+                          figures: Sequence[str] | None = None) -> list[str]:
+    """Markdown lines: the linear closed loop's prediction beside the nonlinear flight, per design and scenario.
+
+    Parameters
+    ----------
+    ac : Aircraft
+        Aircraft.
+    controllers : sequence of str
+        Designs with a linear model (:func:`analysable_designs`' names).
+    scenarios : sequence of str
+        Scenarios (names or files) flown in calm air.
+    out_dir : str or Path
+        Report directory (figures into ``figures/``).
+    compute_delay : bool
+        Fly and analyse with one controller sample of computation delay.
+    start : StartOverride, optional
+        Start condition overrides.
+    figures : sequence of str, optional
+        Scenarios that also get a figure per design (default: all).
+    """
+    from fwctl.sim.runs import slug
+
+    out = Path(out_dir)
+    md = ["The linear closed loop (the loop model `fwctl analyze` uses"
+          + (", with the runs' computation delay" if compute_delay else "")
+          + ") driven by the scenario's reference, against the nonlinear 6-DOF flight of the same design in calm "
+          "air; the difference is linear minus nonlinear at the controller's samples. Where it is large, the linear "
+          "analysis no longer describes the flight (saturations, error clips, the bank limit, the altitude state "
+          "machine, large-angle kinematics).", "",
+          "| controller | scenario | channel | step | RMS difference | max difference |",
+          "|---|---|---|---|---|---|"]  # fmt: skip
+    figs = []
+    units = {"altitude": ("m", 1.0), "course": ("deg", 180 / math.pi), "airspeed": ("m/s", 1.0)}
+    for c in controllers:
+        for sc in scenarios:
+            r = linear_vs_nonlinear(ac, c, sc, compute_delay=compute_delay, start=start)
+            for ch, v in r["channels"].items():
+                if v["step"] is None:
+                    continue
+                u, k = units[ch]
+                md.append(f"| {c} | {r['scenario']} | {ch} | {_g(v['step'] * k)} {u} | {_g(v['rms_difference'] * k)} "
+                          f"{u} | {_g(v['max_difference'] * k)} {u} |")  # fmt: skip
+            if figures is None or sc in figures:
+                fig = f"figures/linear_vs_nonlinear_{slug(ac.name)}_{slug(c)}_{slug(sc)}.png"
+                plot_linear_vs_nonlinear(r, out / fig)
+                figs.append(f"![{ac.name} {c} {sc}: linear prediction and flight]({fig})")
+    return md + [""] + figs + [""]
 
 
 def write_robustness_report(aircraft: str, out_dir: str | Path, *, runs: int = 50, seed: int = 0,
@@ -528,35 +595,13 @@ def write_robustness_report(aircraft: str, out_dir: str | Path, *, runs: int = 5
     Path
         ``report.md``.
     """
-    from fwctl.sim.runs import slug
-
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     md = [f"# Robustness of the designs: {aircraft}", ""]
     md += robustness_section(aircraft, controllers, out, runs=runs, seed=seed)
-    md += ["### linear prediction beside the nonlinear flight", "",
-           "The linear closed loop (the loop model `fwctl analyze` uses) driven by the scenario's reference, "
-           "against the nonlinear 6-DOF flight of the same design in calm air; the difference is linear minus "
-           "nonlinear at the controller's samples. Where it is large, the linear analysis no longer describes the "
-           "flight (saturations, error clips, the bank limit, the altitude state machine, large-angle kinematics).",
-           "",
-           "| controller | scenario | channel | step | RMS difference | max difference |", "|---|---|---|---|---|---|"]
     ac = load_aircraft(aircraft)
-    figs = []
-    units = {"altitude": ("m", 1.0), "course": ("deg", 180 / math.pi), "airspeed": ("m/s", 1.0)}
-    for c in [c for c in controllers if c in ANALYZABLE]:
-        for sc in scenarios:
-            r = linear_vs_nonlinear(ac, c, sc)
-            for ch, v in r["channels"].items():
-                if v["step"] is None:
-                    continue
-                u, k = units[ch]
-                md.append(f"| {c} | {r['scenario']} | {ch} | {_g(v['step'] * k)} {u} | {_g(v['rms_difference'] * k)} "
-                          f"{u} | {_g(v['max_difference'] * k)} {u} |")  # fmt: skip
-            fig = f"figures/linear_vs_nonlinear_{slug(aircraft)}_{c}_{slug(sc)}.png"
-            plot_linear_vs_nonlinear(r, out / fig)
-            figs.append(f"![{c} {sc}]({fig})")
-    md += [""] + figs + [""]
+    md += ["### linear prediction beside the nonlinear flight", ""]
+    md += linear_vs_flown_lines(ac, list(analysable_designs(controllers, ac, design_point(ac))), scenarios, out)
     path = out / "report.md"
     path.write_text("\n".join(md) + "\n")
     return path
