@@ -80,16 +80,17 @@ def test_protocol_and_registry(rti, design):
 def test_rti_stays_close_to_converged_ipopt(pairs):
     """RTI (one Gauss-Newton QP a sample) vs IPOPT to tol 1e-8, same problem, same plant, N = 10.
 
-    Measured (Aerosonde): course step (3 s): course within 0.34 deg, altitude 0.013 m, airspeed 0.009 m/s,
-    inputs 0.004; airspeed step (2.5 s): course 0.017 deg, altitude 0.033 m, airspeed 0.005 m/s, inputs
-    0.006. Bounds: 3x (course) to 6-20x these (deterministic runs: no solver time limit)."""
+    Measured (Aerosonde, course clip 22.5 deg, regularization 0.3): course step (3 s): course within
+    1.07 deg, altitude 0.041 m, airspeed 0.013 m/s, inputs 0.014; airspeed step (2.5 s): course 0.018 deg,
+    altitude 0.022 m, airspeed 0.007 m/s, inputs 0.006. Bounds: 1.4x (course) to 2-8x these (deterministic
+    runs: no solver time limit). Without the regularization the course step stays within 0.64 deg."""
     for scenario in ("course-step", "airspeed-step"):
         a, b = pairs[scenario]
         assert not a.diverged and not b.diverged
         n = min(len(a.t), len(b.t))
         assert n == len(a.t)
         dy = np.abs(a.y[:n] - b.y[:n])
-        assert dy[:, Obs.CHI].max() < math.radians(1.0), scenario
+        assert dy[:, Obs.CHI].max() < math.radians(1.5), scenario
         assert dy[:, X.PD].max() < 0.2, scenario
         assert dy[:, Obs.VA].max() < 0.1, scenario
         assert np.abs(a.u[:n] - b.u[:n]).max() < 0.03, scenario
@@ -183,3 +184,33 @@ def test_offset_free_in_a_steady_crosswind(aerosonde):
     e_chi = np.angle(np.exp(1j * (tr.y[:, Obs.CHI] - tr.ref[:, Ref.COURSE])))
     assert np.abs(e_chi).max() < math.radians(1.0)
     assert abs(tr.y[-1, Obs.VA] - tr.ref[-1, Ref.AIRSPEED]) < 0.02
+
+
+def test_airspeed_is_fed_back_through_the_shared_filter(design):
+    """A pitot gust (+3 m/s of airspeed for 1 s, the inertial velocity unchanged) after 2 s of trim. The NMPC
+    predicts the airspeed from the inertial velocity and its estimate of the air mass, so the gust enters only
+    through that estimate: with the shared complementary filter (the default, as PID, LQR and MPC) the filter's
+    (crossover 0.05 rad/s), with the raw airspeed (``omega=inf``) the NMPC's own 2 s low-pass, which follows the
+    gust 8x as far and cuts the throttle."""
+    from fwctl.design.airspeed_filter import AirspeedFilterSettings
+
+    ac, tp, model, lin = design
+    y0 = observation(model, tp.x, np.zeros(6))
+    ref = np.array([tp.altitude, tp.x[X.PSI], tp.Va, 0.0])
+    y = y0.copy()
+    y[Obs.VA] += 3.0
+    dthr, dwind = {}, {}
+    for name, asf in (("filtered", None), ("raw", AirspeedFilterSettings(omega=math.inf))):
+        ctrl = make_controller("nmpc", ac, tp, model=model, lin=lin, airspeed_filter=asf)
+        for k in range(40):
+            u_trim = ctrl.step(0.05 * k, y0, ref)
+        for k in range(20):
+            u = ctrl.step(2.0 + 0.05 * k, y, ref)
+        dthr[name] = u[3] - u_trim[3]
+        dwind[name] = float(np.linalg.norm(ctrl._s.wind))
+        if asf is None:  # one estimate of the air mass: the filter's is the prediction's
+            np.testing.assert_allclose(ctrl._s.wind, ctrl.airspeed_filter.wind, atol=0.0)
+    # wind estimates measured 1.18 and 0.146 m/s (3 (1 - exp(-1 / 2)) and about 3 (1 - exp(-0.05)))
+    assert 1.0 < dwind["raw"] < 1.3 and dwind["filtered"] < 0.2
+    assert dthr["raw"] < -0.05  # measured -0.180
+    assert abs(dthr["filtered"]) < 0.2 * abs(dthr["raw"])  # measured -0.010

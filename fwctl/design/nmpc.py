@@ -46,6 +46,7 @@ import osqp
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.linear_common import checked_step_inputs, conditional_integrate, state_deviation, tracking_errors
 from fwctl.design.lqr import saturate
 from fwctl.design.mpc import PlanFallback
@@ -54,16 +55,17 @@ from fwctl.design.nmpc_problem import (
     _CACHE,
     NP,
     NP_AFF,
+    PREP_OUTPUTS,
     NMPCProblem,
     NMPCSettings,
     prep_function,
     problem_key,
     stage_param,
+    warm_function,
     wind_from_observation,
 )
 from fwctl.model.compile import compiler
 from fwctl.model.dynamics import Model
-from fwctl.model.frames import wrap_pi
 from fwctl.model.state import Obs, X
 from fwctl.model.trim import TrimPoint
 
@@ -124,7 +126,9 @@ class RTISolver(PlanFallback):
     prob : NMPCProblem
         The problem.
     prep : casadi.Function
-        The (compiled) preparation function of :func:`_prep_function`.
+        The (compiled) preparation function of :func:`~fwctl.design.nmpc_problem.prep_function`.
+    warm : casadi.Function
+        The (compiled) warm-start propagation of :func:`~fwctl.design.nmpc_problem.warm_function`.
 
     Attributes
     ----------
@@ -134,7 +138,7 @@ class RTISolver(PlanFallback):
         Wall time of every preparation / feedback phase [s].
     """
 
-    def __init__(self, prob: NMPCProblem, prep: ca.Function) -> None:
+    def __init__(self, prob: NMPCProblem, prep: ca.Function, warm: ca.Function) -> None:
         self.prob = prob
         self.settings = prob.settings
         self.N = prob.N
@@ -151,12 +155,23 @@ class RTISolver(PlanFallback):
         self._p = np.zeros(NP)
         for i, a in enumerate((self._Z, self._U, self._p)):
             self._buf.set_arg(i, memoryview(a))
-        self._out = [np.zeros(prep.nnz_out(i)) for i in range(prep.n_out())]
-        for i, a in enumerate(self._out):
-            self._buf.set_res(i, memoryview(a))
+        # all outputs in one contiguous buffer (one finiteness check; each QP block one slice of it)
+        sizes = [prep.nnz_out(i) for i in range(prep.n_out())]
+        off = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        self._obuf = np.zeros(int(off[-1]))
+        self._sl = {name: slice(int(off[i]), int(off[i + 1])) for i, name in enumerate(PREP_OUTPUTS)}
+        for i in range(prep.n_out()):
+            self._buf.set_res(i, memoryview(self._obuf[off[i]: off[i + 1]]))
         self.Zb = self._Z.reshape(N + 1, nz)  # row k = shooting state k (column-major (nz, N+1))
         self.Ub = self._U.reshape(N, nu)
         self._build_qp()
+        # the warm start's free response, computed by a compiled function into the primal warm start
+        self._xw = np.zeros(L.n)
+        self._gap = np.zeros(nz)
+        self._wbuf, self._weval = warm.buffer()
+        for i, a in enumerate((self._obuf[self._sl["Ja"]], self._defect.reshape(-1), self._gap)):
+            self._wbuf.set_arg(i, memoryview(a))
+        self._wbuf.set_res(0, memoryview(self._xw[: L.iu]))
         self._init_fallback()
         self.prep_times: list[float] = []
         self.feedback_times: list[float] = []
@@ -181,6 +196,8 @@ class RTISolver(PlanFallback):
         self.P, pos = _assemble(Prow, Pcol, (L.n, L.n))
         nH = Pr[0].size
         self._P_dyn = pos[:nH]
+        self._P_diag = self._P_dyn[Pr[0] == Pr[1]]  # diagonal of the Gauss-Newton blocks (regularized)
+        self._lm = 1.0 + float(st.regularization)
         self.P.data[pos[nH: nH + Pu.nnz]] = Pu.data
         self.P.data[pos[nH + Pu.nnz:]] = st.soft.weight_l2
         self._P_val = self.P.data.copy()
@@ -246,10 +263,26 @@ class RTISolver(PlanFallback):
                                        _shift(L.ish, N, ns), _shift(L.isl, N, ns), _shift(L.iss, N, ns)])
         self._prob: Any = None  # set up at the first preparation, so that OSQP scales real data
         self._raw: Any = None  # the OSQP extension object (osqp >= 1.0), used directly when it exists
-        ar, ac = (np.array(v) for v in prob.sp_A.get_triplet())
-        self._ak = (np.repeat(np.arange(N), ar.size), np.tile(ar, N), np.tile(ac, N))
-        self._Ak = np.zeros((N, nz, nz))  # dense dF/dz of every stage
-        self._defect = np.zeros((N, nz))
+        self._defect = np.zeros((N, nz))  # of the shifted trajectory (warm start's drift in the feedback)
+        # where the preparation's outputs go: P (Hessian blocks, one slice), A (gathered), q and the bounds
+        sl, nS = self._sl, prob.sp_S.nnz()
+        self._sl_P = slice(sl["H"].start, sl["HN"].stop)
+        self._sl_g = slice(sl["g"].start, sl["gN"].stop)
+        self._sl_Gp = slice(sl["Gp"].start, sl["GpN"].stop)
+        self._sl_soft = slice(sl["soft"].start + ns, sl["softN"].stop)  # soft values of z_1 .. z_N
+        gs = np.arange(sl["Gs"].start + nS, sl["GsN"].stop)
+        self._A_dst = np.concatenate([self._A_dyn[k] for k in ("A", "B", "Gh", "Gl")])
+        self._A_src = np.concatenate([np.arange(sl["Ja"].start, sl["Jb"].stop), gs, gs])  # Ja, Jb adjacent
+        # input block of the cost (constant): gradient at the trajectory = Mu U - R u_ss (tiled) - Rd u_prev (stage 0)
+        self._Mu = (sp.kron(sp.eye(N), sp.diags(prob.R)) + sp.kron(D.T @ D, sp.diags(prob.Rd))).toarray()
+        self._umin_t = np.tile(prob.u_min + mg, N)
+        self._umax_t = np.tile(prob.u_max - mg, N)
+        self._rs_t = np.tile(self._rs, N)
+        self._shi_t = np.tile(s_hi, N)
+        self._slo_t = np.tile(s_lo, N)
+        self._rate = np.zeros(N * nu)
+        self._p_prep = np.zeros(NP)
+        self._uss_prep = np.zeros(nu)
         self._y = np.zeros(L.m)
         self._s_bar = np.zeros((N, ns))
 
@@ -281,53 +314,42 @@ class RTISolver(PlanFallback):
             The input being applied now (anchor of the first rate constraint).
         """
         t0 = time.perf_counter()
-        L, prob = self.lay, self.prob
-        N, nz, ns = L.N, L.nz, L.ns
+        L, prob, o = self.lay, self.prob, self._obuf
+        N, nz, nu = L.N, L.nz, L.nu
         self._p[:] = p
         self._eval()
-        F, Ja, Jb, H, g, Gp, soft, Gs, HN, gN, GpN, softN, GsN = self._out
-        ok = bool(np.isfinite(F).all() and np.isfinite(H).all() and np.isfinite(Ja).all()
-                  and np.isfinite(HN).all() and np.isfinite(Gs).all() and np.isfinite(GsN).all())
-        self._ready = ok
+        self._ready = ok = math.isfinite(float(o.sum()))  # any NaN / inf (or overflow) in any output
         if not ok:
             self.prep_times.append(time.perf_counter() - t0)
             return False
-        Pd = self._P_val
-        Pd[self._P_dyn] = np.concatenate([H, HN])
-        Ad = self._A_val
-        Ad[self._A_dyn["A"]] = Ja
-        Ad[self._A_dyn["B"]] = Jb
-        gs_all = np.concatenate([Gs[prob.sp_S.nnz():], GsN])  # soft rows of z_1 .. z_N
-        Ad[self._A_dyn["Gh"]] = gs_all
-        Ad[self._A_dyn["Gl"]] = gs_all
-        q, lo, hi = self._q, self._l, self._u
-        q[: N * nz] = g
-        q[N * nz: L.iu] = gN
-        Ub = self.Ub
-        du = Ub - u_ss
-        rate = np.empty_like(Ub)
-        rate[0] = Ub[0] - u_prev
-        rate[1:] = Ub[1:] - Ub[:-1]
-        gr = rate * prob.Rd
-        gu = du * prob.R + gr
-        gu[:-1] -= gr[1:]
-        q[L.iu: L.is_] = gu.ravel()
-        Zb = self.Zb
-        defect = F.reshape(N, nz) - Zb[1:]
-        # for the dynamics-consistent warm start of the feedback phase (free response to the state gap)
-        self._Ak[self._ak] = Ja
-        self._defect = defect
-        lo[nz: L.iin] = hi[nz: L.iin] = -defect.ravel()
-        lo[L.iin: L.irate] = (prob.u_min + self._mg - Ub).ravel()
-        hi[L.iin: L.irate] = (prob.u_max - self._mg - Ub).ravel()
-        lo[L.irate: L.ish] = (-self._rs - rate).ravel()
-        hi[L.irate: L.ish] = (self._rs - rate).ravel()
-        sv = np.vstack([soft.reshape(N, ns)[1:], softN[None, :]])
-        hi[L.ish: L.isl] = (self._s_hi - sv).ravel()
-        lo[L.isl: L.iss] = (self._s_lo - sv).ravel()
-        self._Gp = np.concatenate([Gp, GpN]).reshape(N + 1, NP_AFF, nz)
-        self._p_prep = p.copy()
-        self._uss_prep = u_ss.copy()
+        Pd, Ad = self._P_val, self._A_val
+        Pd[self._P_dyn] = o[self._sl_P]
+        Pd[self._P_diag] *= self._lm
+        Ad[self._A_dst] = o[self._A_src]
+        q, lo, hi, U = self._q, self._l, self._u, self._U
+        q[: L.iu] = o[self._sl_g]
+        qu = q[L.iu: L.is_]
+        np.matmul(self._Mu, U, out=qu)
+        qu -= np.tile(u_ss * prob.R, N)
+        qu[:nu] -= prob.Rd * u_prev
+        rate = self._rate
+        rate[:nu] = U[:nu] - u_prev
+        np.subtract(U[nu:], U[:-nu], out=rate[nu:])
+        # defects of the shifted trajectory (also the warm start's drift in the feedback phase)
+        defect = self._defect.reshape(-1)
+        np.subtract(o[self._sl["F"]], self._Z[nz:], out=defect)
+        np.negative(defect, out=lo[nz: L.iin])
+        hi[nz: L.iin] = lo[nz: L.iin]
+        np.subtract(self._umin_t, U, out=lo[L.iin: L.irate])
+        np.subtract(self._umax_t, U, out=hi[L.iin: L.irate])
+        np.subtract(-self._rs_t, rate, out=lo[L.irate: L.ish])
+        np.subtract(self._rs_t, rate, out=hi[L.irate: L.ish])
+        sv = o[self._sl_soft]
+        np.subtract(self._shi_t, sv, out=hi[L.ish: L.isl])
+        np.subtract(self._slo_t, sv, out=lo[L.isl: L.iss])
+        self._Gp = o[self._sl_Gp].reshape(N + 1, NP_AFF, nz)
+        self._p_prep[:] = p
+        self._uss_prep[:] = u_ss
         try:
             if self._prob is None:
                 self.P.data[:] = Pd
@@ -373,11 +395,11 @@ class RTISolver(PlanFallback):
         status, iters = "not prepared", 0
         if self._ready:
             dp = p[_PA] - self._p_prep[_PA]
-            dp[1] = wrap_pi(dp[1])
+            dp[1] = math.remainder(dp[1], 2.0 * math.pi)
             q = self._q.copy()
             lo, hi = self._l.copy(), self._u.copy()
             if dp.any():  # the reference (or its steady state) moved since the preparation
-                q[: L.iu] += np.einsum("kpz,p->kz", self._Gp, dp).ravel()
+                q[: L.iu] += np.matmul(dp, self._Gp).reshape(-1)
                 dF = self._dF_dpa @ dp
                 lo[nz: L.iin].reshape(N, nz)[:] -= dF
                 hi[nz: L.iin].reshape(N, nz)[:] -= dF
@@ -386,12 +408,9 @@ class RTISolver(PlanFallback):
                 q[L.iu: L.is_].reshape(N, nu)[:] -= duss * self.prob.R
             gap = z_meas - self.Zb[0]
             lo[:nz] = hi[:nz] = -gap
-            xw = np.zeros(L.n)
-            zw = xw[: L.iu].reshape(N + 1, nz)  # z_k+1 = A_k z_k + defect_k from z_0 = gap, inputs unchanged
-            zw[0] = gap
-            Ak, dk = self._Ak, self._defect
-            for k in range(N):
-                np.add(Ak[k] @ zw[k], dk[k], out=zw[k + 1])
+            xw = self._xw  # z_k+1 = A_k z_k + defect_k from z_0 = gap, inputs unchanged, slacks as planned
+            self._gap[:] = gap
+            self._weval()
             xw[L.is_:] = self._s_bar.ravel()
             try:
                 info, xs, ys = self._solve(q, lo, hi, xw)
@@ -436,9 +455,7 @@ class RTISolver(PlanFallback):
         """
         raw, warm = self._raw, self.settings.osqp.warm_start
         if raw is not None:
-            try:
-                np.maximum(lo, -_INF, out=lo)
-                np.minimum(hi, _INF, out=hi)
+            try:  # the infinite bounds are exactly -+_INF (never shifted), within OSQP's range
                 raw.update_data_vec(q=q, l=lo, u=hi)
                 if warm:
                     raw.warm_start(xw, self._y)
@@ -490,22 +507,33 @@ class NMPCController:
         Design trim (initial trajectory).
     settings : NMPCSettings
         Problem and solver settings.
+    airspeed_filter : AirspeedFilterSettings, optional
+        The complementary airspeed filter shared with PID, LQR and MPC (:mod:`fwctl.design.airspeed_filter`),
+        default its default settings. Enabled, its filtered airspeed is the fed-back one and (with
+        ``NMPCSettings.wind_estimate``) its estimate of the air mass the prediction's steady wind, so the
+        predicted airspeed at the first node is the filtered airspeed and gusts faster than the filter's
+        crossover are fed back through neither. ``omega=inf`` disables it: raw airspeed, and the NMPC's own
+        wind estimate (low-pass of time constant ``NMPCSettings.wind_tau``). The body velocities stay
+        ground-relative (the prediction carries the wind explicitly).
 
     Notes
     -----
-    Per sample: the measured tracking errors are clipped (:class:`~fwctl.design.linear_settings.ErrorLimits`)
-    and turned into the references of the prediction, the wind estimate is filtered, the feedback
-    phase solves, the input is saturated to the hard limits, the integrators integrate the measured
-    errors (integration zone and conditional integration, as the linear MPC), and the preparation phase
-    for the next sample runs before ``step`` returns.
+    Per sample: the airspeed is filtered, the measured tracking errors are clipped
+    (:class:`~fwctl.design.linear_settings.ErrorLimits`) and turned into the references of the prediction,
+    the wind estimate is updated, the feedback phase solves, the input is saturated to the hard limits, the
+    integrators integrate the measured errors (integration zone and conditional integration, as the linear
+    MPC), and the preparation phase for the next sample runs before ``step`` returns.
     """
 
     name = "nmpc"
 
-    def __init__(self, model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings) -> None:
+    def __init__(self, model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings, *,
+                 airspeed_filter: AirspeedFilterSettings | None = None) -> None:
         self._args = (model, lin, tp, settings)
+        self._asf = airspeed_filter
         self.settings = settings
         self.dt = float(self.settings.dt)
+        self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)
         self.model, self.lin, self.tp = model, lin, tp
         self.solver = self._make_solver()
         self.prob: NMPCProblem = self.solver.prob
@@ -524,18 +552,20 @@ class NMPCController:
         hit = _CACHE.get(key + str(jit))
         if hit is None:
             prob = NMPCProblem(self.model, self.lin, self.tp, self.settings)
-            hit = _CACHE[key + str(jit)] = (prob, prep_function(prob, jit))
+            hit = _CACHE[key + str(jit)] = (prob, prep_function(prob, jit), warm_function(prob, jit))
         return RTISolver(*hit)
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickle the design inputs only (the model by its parameters; no compiled function, no solver)."""
         model, lin, tp, settings = self._args
-        return {"aircraft": model.aircraft, "opts": model.opts, "lin": lin, "tp": tp, "settings": settings}
+        return {"aircraft": model.aircraft, "opts": model.opts, "lin": lin, "tp": tp, "settings": settings,
+                "airspeed_filter": self._asf}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         """Rebuild from the design inputs (compiled functions from the process cache or compiled anew)."""
         model = Model(state["aircraft"], state["opts"])
-        self.__init__(model, state["lin"], state["tp"], state["settings"])  # type: ignore[misc]
+        self.__init__(model, state["lin"], state["tp"], state["settings"],  # type: ignore[misc]
+                      airspeed_filter=state.get("airspeed_filter"))
 
     def _fresh(self) -> _NMPCRuntime:
         wind = np.array(self.settings.steady_wind)
@@ -550,7 +580,9 @@ class NMPCController:
         return self.solver.last_info
 
     def reset(self, t0: float = 0.0) -> None:
-        """Clear integrators, wind estimate, warm start and counters; restart the trajectory at the trim."""
+        """Clear integrators, wind estimate, airspeed filter, warm start and counters; restart the trajectory at
+        the trim."""
+        self.airspeed_filter.reset()
         self._s = self._fresh()
         z_init = np.concatenate([self.x0[self._si], np.zeros(4)])
         self.solver.reset(z_init, self.u0)
@@ -567,10 +599,15 @@ class NMPCController:
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
         y, ref = checked_step_inputs(y, ref)
-        s, a, st = self._s, self.aug, self.settings
+        s, a, st, asf = self._s, self.aug, self.settings, self.airspeed_filter
+        if asf.settings.enabled:
+            y = asf.apply(y)  # filtered airspeed (ground-relative body velocities: the prediction has the wind)
         if st.wind_estimate:
-            k = 1.0 - math.exp(-self.dt / st.wind_tau)
-            s.wind = s.wind + k * (wind_from_observation(y) - s.wind)
+            if asf.settings.enabled:  # one estimate of the air mass for the fed-back and the predicted airspeed
+                s.wind = asf.wind
+            else:
+                k = 1.0 - math.exp(-self.dt / st.wind_tau)
+                s.wind = s.wind + k * (wind_from_observation(y) - s.wind)
         tracked = a.sub.tracked
         e_raw = tracking_errors(y, ref, tracked)
         e = st.error_limits.clip(e_raw, tracked)

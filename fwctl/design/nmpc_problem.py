@@ -17,8 +17,9 @@ Offset-free tracking: integral states
     model mismatch (estimator errors, unmodelled gusts) as well.
 Wind
     A steady NED wind in the prediction: the setting ``steady_wind`` or, with ``wind_estimate``, the
-    wind seen in the observation (ground velocity minus air velocity from Va, alpha, beta), low-pass
-    filtered with time constant ``wind_tau``.
+    air mass estimated from the observation (ground velocity minus air velocity from Va, alpha, beta): the
+    shared airspeed filter's estimate (:mod:`fwctl.design.airspeed_filter`, the controller's default), or
+    without that filter a low-pass with time constant ``wind_tau``.
 Cost (Gauss-Newton least squares, the nonlinear counterpart of the linear MPC's cost)
     Stage: Bryson weights on the air-relative body velocity, attitude and rates about the steady state
     of the (clipped) reference, on the tracking errors and on the integrators, on ``u - u_ss`` and on
@@ -57,8 +58,8 @@ from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
 from fwctl.model.state import NU, NW, NX, Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 
-__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "prep_function", "problem_key", "stage_functions",
-           "stage_param", "wind_from_observation"]
+__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "PREP_OUTPUTS", "prep_function", "problem_key",
+           "stage_functions", "stage_param", "warm_function", "wind_from_observation"]
 
 FloatArray = NDArray[np.float64]
 
@@ -93,10 +94,24 @@ class NMPCSettings:
         the integrators (as the linear MPC).
     osqp : OSQPSettings
         Solver settings of the RTI's QP.
+    regularization : float
+        Levenberg-Marquardt factor ``mu`` of the RTI [-]: the diagonal of every Gauss-Newton Hessian
+        block of the shooting states is multiplied by ``1 + mu`` (Marquardt's scaling, invariant to the
+        states' units). This is a proximal term on the SQP step; it leaves the converged solution
+        unchanged and only shortens the steps. Without it (0), a large residual that persists along the
+        horizon (the throttle-limited airspeed step, the bank-limited climbing turn) made the one-step
+        iteration oscillate from sample to sample (period two, the plan's last nodes swinging by 20 m/s
+        in w): the Gauss-Newton Hessian leaves out the multiplier-weighted curvature of the dynamics, which
+        such residuals make large. RTI alone, not IPOPT, uses it. Measured (calm, true state, full runs;
+        altitude RMS against IPOPT's): Cessna airspeed step 0.80 m (0) -> 0.10 m (0.3) -> 0.21 m (1),
+        IPOPT 0.22 m; Cessna course step 0.174 / 0.179 / 0.199 m, IPOPT 0.174 m; the Cessna climbing
+        turn's QP iterations p90 30 -> 9. Larger values slow the response to a reference step (Aerosonde
+        course step, N = 10: largest course difference to IPOPT 0.64 / 1.07 / 2.03 deg).
     wind_estimate : bool
         Predict with the wind estimated from the observation (else with ``steady_wind``).
     wind_tau : float
-        Time constant of the wind estimate's low-pass filter [s].
+        Time constant of the wind estimate's low-pass filter [s] (used when the controller's airspeed
+        filter is disabled; otherwise the filter's estimate is the prediction's wind).
     steady_wind : tuple of 3 float
         Steady NED wind [m/s] assumed in the prediction when ``wind_estimate`` is False, and the
         initial value of the estimate.
@@ -112,6 +127,7 @@ class NMPCSettings:
     soft: SoftConstraints = field(kw_only=True)
     error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(15.0)))
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
+    regularization: float = 0.3
     wind_estimate: bool = True
     wind_tau: float = 2.0
     steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -122,6 +138,8 @@ class NMPCSettings:
             raise ValueError(f"NMPCSettings.N must be >= 2, got {self.N}")
         if not (math.isfinite(self.dt) and self.dt > 0.0):
             raise ValueError(f"NMPCSettings.dt must be positive, got {self.dt}")
+        if not (math.isfinite(self.regularization) and self.regularization >= 0.0):
+            raise ValueError(f"NMPCSettings.regularization must be finite and >= 0, got {self.regularization}")
         if int(self.substeps) < 1:
             raise ValueError(f"NMPCSettings.substeps must be >= 1, got {self.substeps}")
         if not (math.isfinite(self.wind_tau) and self.wind_tau > 0.0):
@@ -353,14 +371,47 @@ def stage_functions(prob: NMPCProblem, jit: bool) -> tuple[ca.Function, ca.Funct
     return _CACHE[key]
 
 
+#: Outputs of :func:`prep_function`, in order: the Gauss-Newton Hessian blocks, gradients, reference
+#: sensitivities, soft-constraint values and Jacobians of the N stages followed by the terminal node's, then
+#: the stages' successors and dynamics Jacobians (grouped so that each QP block is one contiguous slice).
+PREP_OUTPUTS: tuple[str, ...] = ("H", "HN", "g", "gN", "Gp", "GpN", "soft", "softN", "Gs", "GsN", "F", "Ja", "Jb")
+
+
 def prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
-    """``(Z (nz, N+1), U (nu, N), p (NP)) -> stage outputs (mapped) + terminal outputs`` (one call)."""
+    """``(Z (nz, N+1), U (nu, N), p (NP)) -> PREP_OUTPUTS`` (one call: the stages mapped, then the terminal node)."""
     stage, term = stage_functions(prob, jit)
     N = prob.N
     Z, U, P = ca.MX.sym("Z", prob.nz, N + 1), ca.MX.sym("U", prob.nu, N), ca.MX.sym("p", NP)
-    st = stage.map(N)(Z[:, :N], U, ca.repmat(P, 1, N))
-    te = term(Z[:, N], P)
-    return ca.Function("nmpc_prep", [Z, U, P], list(st) + list(te))
+    F, Ja, Jb, H, g, Gp, soft, Gs = stage.map(N)(Z[:, :N], U, ca.repmat(P, 1, N))
+    HN, gN, GpN, softN, GsN = term(Z[:, N], P)
+    return ca.Function("nmpc_prep", [Z, U, P], [H, HN, g, gN, Gp, GpN, soft, softN, Gs, GsN, F, Ja, Jb],
+                       ["Z", "U", "p"], list(PREP_OUTPUTS))
+
+
+def warm_function(prob: NMPCProblem, jit: bool) -> ca.Function:
+    """``(Ja (nnz(dF/dz) N), defect (nz N), gap (nz)) -> z (nz (N+1))``: the free response of the linearized
+    dynamics, ``z_0 = gap``, ``z_{k+1} = A_k z_k + defect_k`` (the RTI's primal warm start), compiled to C.
+
+    ``Ja`` holds the nonzeros of every stage's ``dF/dz`` as :func:`prep_function` returns them. In numpy the
+    same recursion is 20 small matrix products a sample (~45 us of call overhead at N = 20).
+    """
+    N, nz, spA = prob.N, prob.nz, prob.sp_A
+    key = f"warm:{N}:{nz}:" + hashlib.sha256(spA.serialize().encode()).hexdigest() + str(jit)
+    if key not in _CACHE:
+        na = spA.nnz()
+        ja, d, gap = ca.SX.sym("ja", na * N), ca.SX.sym("d", nz * N), ca.SX.sym("gap", nz)
+        z, out = gap, [gap]
+        for k in range(N):
+            z = ca.mtimes(ca.SX(spA, ja[k * na: (k + 1) * na]), z) + d[k * nz: (k + 1) * nz]
+            out.append(z)
+        fn = ca.Function("nmpc_warm", [ja, d, gap], [ca.vertcat(*out)], ["ja", "defect", "gap"], ["z"])
+        if jit:
+            try:
+                fn = compile_functions([fn], what="the NMPC's warm start")[0]
+            except CompileError:
+                pass
+        _CACHE[key] = fn
+    return _CACHE[key]
 
 
 def stage_param(wind: FloatArray, ref_eff: FloatArray, xss: FloatArray) -> FloatArray:

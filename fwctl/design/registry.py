@@ -112,8 +112,8 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
 
 
 def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
-    """The NMPC's settings: the weights, limits and soft envelope of :func:`mpc_settings` (the bank bound without
-    the linear MPC's back-off; the NMPC keeps its own course-error clip, 15 deg).
+    """The NMPC's settings: the weights, limits, error clip and soft envelope of :func:`mpc_settings` (the bank
+    bound without the linear MPC's back-off: the nonlinear prediction needs none).
 
     Parameters
     ----------
@@ -131,7 +131,8 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
 
     ms = mpc_settings(ac, lin, dt, N, "full")
     soft = SoftConstraints.from_envelope(envelope(ac), phi_backoff=0.0)  # the nonlinear prediction needs no back-off
-    return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=ms.osqp)  # fmt: skip
+    return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=ms.osqp,
+                        error_limits=ms.error_limits)
 
 
 def make_controller(
@@ -166,7 +167,7 @@ def make_controller(
     mpc_model : str
         MPC prediction model: ``"full"``, ``"lon"`` or ``"lat"``.
     airspeed_filter : AirspeedFilterSettings, optional
-        The airspeed feedback filter of PID, LQR and MPC (:mod:`fwctl.design.airspeed_filter`); default its
+        The airspeed feedback filter of PID, LQR, MPC and NMPC (:mod:`fwctl.design.airspeed_filter`); default its
         default settings, ``AirspeedFilterSettings(omega=math.inf)`` feeds the raw airspeed back.
 
     Raises
@@ -202,10 +203,10 @@ def make_controller(
         if name == "nmpc":
             from fwctl.design.nmpc import NMPCController
 
-            return NMPCController(model or Model(ac), lin, tp, nst)
+            return NMPCController(model or Model(ac), lin, tp, nst, airspeed_filter=airspeed_filter)
         from fwctl.design.nmpc_ipopt import IpoptNMPCController
 
-        return IpoptNMPCController(model or Model(ac), lin, tp, nst)
+        return IpoptNMPCController(model or Model(ac), lin, tp, nst, airspeed_filter=airspeed_filter)
     settings = mpc_settings(ac, lin, dt, N, mpc_model)
     if name == "mpc":
         from fwctl.design.mpc import MPCController
