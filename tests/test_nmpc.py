@@ -80,10 +80,10 @@ def test_protocol_and_registry(rti, design):
 def test_rti_stays_close_to_converged_ipopt(pairs):
     """RTI (one Gauss-Newton QP a sample) vs IPOPT to tol 1e-8, same problem, same plant, N = 10.
 
-    Measured (Aerosonde, course clip 22.5 deg, regularization 0.3): course step (3 s): course within
-    1.07 deg, altitude 0.041 m, airspeed 0.013 m/s, inputs 0.014; airspeed step (2.5 s): course 0.018 deg,
-    altitude 0.022 m, airspeed 0.007 m/s, inputs 0.006. Bounds: 1.4x (course) to 2-8x these (deterministic
-    runs: no solver time limit). Without the regularization the course step stays within 0.64 deg."""
+    Measured (Aerosonde, course clip 22.5 deg, regularization 0.3, OSQP scaling 2): course step (3 s): course
+    within 0.99 deg, altitude 0.040 m, airspeed 0.009 m/s, inputs 0.014; airspeed step (2.5 s): course 0.015
+    deg, altitude 0.023 m, airspeed 0.007 m/s, inputs 0.006. Bounds: 1.5x (course) to 2-9x these (deterministic
+    runs: no solver time limit). Without the regularization the course step stayed within 0.64 deg."""
     for scenario in ("course-step", "airspeed-step"):
         a, b = pairs[scenario]
         assert not a.diverged and not b.diverged

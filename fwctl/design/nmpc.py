@@ -7,18 +7,23 @@ Preparation (after the input is sent, before the next state arrives)
     One CasADi call (``Function.map`` over the N shooting nodes of the stage linearization compiled to
     C, plus the terminal node) returns, at the shifted previous solution, the
     successor states, the dynamics Jacobians, the Gauss-Newton Hessian blocks and gradients, the
-    reference sensitivities and the linearized soft constraints. Their nonzeros are scattered into the
-    QP's fixed sparsity pattern (built once: the CSC positions of every entry are computed at setup)
-    and OSQP's matrices are updated in place (``update_data_mat``, which refactorizes the KKT matrix:
-    the largest single cost of a sample, ~0.3 ms here).
+    reference sensitivities and the linearized soft constraints, all in one buffer. Their nonzeros are
+    scattered into the QP's fixed sparsity pattern (built once: the CSC positions of every entry are
+    computed at setup), the Gauss-Newton blocks get a Levenberg-Marquardt term
+    (``NMPCSettings.regularization``) and OSQP's matrices are updated in place (``update_data_mat``,
+    which re-runs OSQP's Ruiz equilibration and refactorizes the KKT matrix: the largest single cost of
+    a sample; with the NMPC's 2 scaling iterations ~0.18 ms here, with OSQP's 10 0.32 ms, see
+    :func:`fwctl.design.registry.nmpc_settings`).
 Feedback (when the state arrives)
     The measured state enters the initial-value rows; the change of the (clipped) reference and of
     the input target since the preparation is applied exactly (the cost and the integrator dynamics
     are affine in them); OSQP solves, warm-started from the previous primal / dual solution shifted
     one stage (the QP is in deviations from the shifted trajectory, so the primal guess is the free
-    response of the linearized dynamics to the gap of the initial state: median QP iterations on the
-    Aerosonde course step 6 instead of 9 with the gap alone). The first input of the updated plan is
-    applied, and the plan is shifted for the next preparation.
+    response of the linearized dynamics to the gap of the initial state, computed by a compiled
+    function: median QP iterations on the Aerosonde course step 6 instead of 9 with the gap alone). The
+    first input of the updated plan is applied, and the plan is shifted for the next preparation. With
+    ``NMPCSettings.delay_compensation`` the measured state is first propagated one shooting interval under
+    the command already issued (a loop that applies each command one sample late).
 
 Fallback (as the linear MPC's, :class:`fwctl.design.mpc.PlanFallback`): a QP that OSQP does not solve
 (or a non-finite linearization) never raises; the controller applies the remainder of the last good
@@ -65,6 +70,7 @@ from fwctl.design.nmpc_problem import (
     warm_function,
     wind_from_observation,
 )
+from fwctl.design.nmpc_qp import QPLayout, assemble_csc, shift_index
 from fwctl.model.compile import compiler
 from fwctl.model.dynamics import Model
 from fwctl.model.state import Obs, X
@@ -76,47 +82,6 @@ FloatArray = NDArray[np.float64]
 _INF = 1e30
 _SOLVED, _SOLVED_INACCURATE = 1, 2
 _PA = slice(NP - NP_AFF, NP)
-
-
-def _assemble(rows: list[NDArray], cols: list[NDArray], shape: tuple[int, int]) -> tuple[sp.csc_matrix, NDArray]:
-    """CSC pattern of the given (row, col) entries and, per entry, its position in ``data``."""
-    r = np.concatenate(rows).astype(np.int64)
-    c = np.concatenate(cols).astype(np.int64)
-    tags = np.arange(1, r.size + 1, dtype=float)
-    M = sp.coo_matrix((tags, (r, c)), shape=shape).tocsc()
-    M.sort_indices()
-    if M.nnz != r.size:
-        raise RuntimeError("internal error: duplicate QP entries")
-    pos = np.empty(r.size, dtype=np.int64)
-    pos[M.data.astype(np.int64) - 1] = np.arange(M.nnz)
-    return M, pos
-
-
-@dataclass
-class _Layout:
-    """Index ranges of the QP variables and constraints."""
-
-    N: int
-    nz: int
-    nu: int
-    ns: int
-
-    def __post_init__(self) -> None:
-        N, nz, nu, ns = self.N, self.nz, self.nu, self.ns
-        self.iu = (N + 1) * nz
-        self.is_ = self.iu + N * nu
-        self.n = self.is_ + N * ns
-        self.ieq, self.iin = 0, (N + 1) * nz
-        self.irate = self.iin + N * nu
-        self.ish = self.irate + N * nu
-        self.isl = self.ish + N * ns
-        self.iss = self.isl + N * ns
-        self.m = self.iss + N * ns
-
-
-def _shift(start: int, nstage: int, width: int) -> NDArray[np.intp]:
-    src = np.minimum(np.arange(nstage) + 1, nstage - 1)
-    return (start + src[:, None] * width + np.arange(width)[None, :]).ravel()
 
 
 class RTISolver(PlanFallback):
@@ -144,7 +109,7 @@ class RTISolver(PlanFallback):
         self.settings = prob.settings
         self.N = prob.N
         self.aug = prob.aug
-        L = self.lay = _Layout(prob.N, prob.nz, prob.nu, prob.ns)
+        L = self.lay = QPLayout(prob.N, prob.nz, prob.nu, prob.ns)
         N, nz, nu = L.N, L.nz, L.nu
         u0 = self.aug.u0
         self.lo_u, self.hi_u, self.rate_step = prob.u_min - u0, prob.u_max - u0, prob.rate_step
@@ -194,7 +159,7 @@ class RTISolver(PlanFallback):
         Pu = sp.triu(sp.kron(sp.eye(N), sp.diags(prob.R)) + sp.kron(D.T @ D, sp.diags(prob.Rd))).tocoo()
         Prow = [Pr[0], L.iu + Pu.row, L.is_ + np.arange(N * ns)]
         Pcol = [Pr[1], L.iu + Pu.col, L.is_ + np.arange(N * ns)]
-        self.P, pos = _assemble(Prow, Pcol, (L.n, L.n))
+        self.P, pos = assemble_csc(Prow, Pcol, (L.n, L.n))
         nH = Pr[0].size
         self._P_dyn = pos[:nH]
         self._P_diag = self._P_dyn[Pr[0] == Pr[1]]  # diagonal of the Gauss-Newton blocks (regularized)
@@ -235,7 +200,7 @@ class RTISolver(PlanFallback):
         rows.append(L.iss + np.arange(N * ns))
         cols.append(L.is_ + np.arange(N * ns))
         vals.append(1.0)
-        self.A, pos = _assemble(rows, cols, (L.m, L.n))
+        self.A, pos = assemble_csc(rows, cols, (L.m, L.n))
         off = np.cumsum([0] + [r.size for r in rows])
         self._A_dyn = {name: pos[off[i]: off[i + 1]] for i, name in ((0, "A"), (1, "B"), (6, "Gh"), (8, "Gl"))}
         for i, v in enumerate(vals):
@@ -260,8 +225,9 @@ class RTISolver(PlanFallback):
         # dF/dp (constant: -dt on the integrator rows), for the reference update in the feedback phase
         self._dF_dpa = prob.dF_dpa
         self._Dd = D
-        self.shift_y = np.concatenate([_shift(L.ieq, N + 1, nz), _shift(L.iin, N, nu), _shift(L.irate, N, nu),
-                                       _shift(L.ish, N, ns), _shift(L.isl, N, ns), _shift(L.iss, N, ns)])
+        sh = shift_index
+        self.shift_y = np.concatenate([sh(L.ieq, N + 1, nz), sh(L.iin, N, nu), sh(L.irate, N, nu), sh(L.ish, N, ns),
+                                       sh(L.isl, N, ns), sh(L.iss, N, ns)])
         self._prob: Any = None  # set up at the first preparation, so that OSQP scales real data
         self._raw: Any = None  # the OSQP extension object (osqp >= 1.0), used directly when it exists
         self._defect = np.zeros((N, nz))  # of the shifted trajectory (warm start's drift in the feedback)

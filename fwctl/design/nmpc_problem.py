@@ -106,7 +106,7 @@ class NMPCSettings:
         altitude RMS against IPOPT's): Cessna airspeed step 0.80 m (0) -> 0.10 m (0.3) -> 0.21 m (1),
         IPOPT 0.22 m; Cessna course step 0.174 / 0.179 / 0.199 m, IPOPT 0.174 m; the Cessna climbing
         turn's QP iterations p90 30 -> 9. Larger values slow the response to a reference step (Aerosonde
-        course step, N = 10: largest course difference to IPOPT 0.64 / 1.07 / 2.03 deg).
+        course step, N = 10, OSQP scaling 10: largest course difference to IPOPT 0.64 / 1.07 / 2.03 deg).
     wind_estimate : bool
         Predict with the wind estimated from the observation (else with ``steady_wind``).
     wind_tau : float
