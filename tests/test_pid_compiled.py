@@ -238,3 +238,24 @@ def test_compiled_step_is_much_cheaper_than_python(aerosonde):
     t_py = min(timeit.repeat(lambda: py.step(0.0, ys[0], refs[0]), number=n, repeat=5))
     t_cc = min(timeit.repeat(lambda: cc.step(0.0, ys[0], refs[0]), number=n, repeat=5))
     assert t_cc / t_py < 0.4
+
+
+def test_step_into_writes_what_step_returns(aerosonde):
+    # the harness's path (BufferedController): the command buffer is written in place, alternating with step()
+    ac, tp, g = aerosonde
+    ys, refs = _inputs(tp, n=20, seed=2)
+    for compiled in (False, True):
+        a, b = PIDController(ac, tp, g, compiled=compiled), PIDController(ac, tp, g, compiled=compiled)
+        out, other = np.zeros(4), np.zeros(4)
+        for k in range(20):
+            u = a.step(0.0, ys[k], refs[k])
+            if k % 3 == 2:
+                np.testing.assert_array_equal(u, b.step(0.0, ys[k], refs[k]))
+            else:
+                buf = out if k % 2 else other
+                assert b.step_into(0.0, ys[k], refs[k], buf) is None
+                np.testing.assert_array_equal(u, buf)
+        assert a.state == b.state
+    for bad in (np.zeros(3), np.zeros(4, dtype=np.float32), np.zeros(8)[::2], [0.0] * 4):
+        with pytest.raises(ValueError, match="step_into needs a writeable C-contiguous float64 array"):
+            b.step_into(0.0, ys[0], refs[0], bad)

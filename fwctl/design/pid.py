@@ -58,7 +58,6 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -78,6 +77,7 @@ from fwctl.design.pid_design import (
     design_pid,
     predicted_response,
 )
+from fwctl.design.pid_law import PIDState
 from fwctl.model.params import Aircraft
 from fwctl.model.state import NOBS, NU, Ctrl, X
 from fwctl.model.trim import TrimPoint
@@ -114,67 +114,6 @@ def _bumpless(target: float, ff: float, kp: float, ki: float, e: float, lo: floa
     if ki == 0.0:
         return 0.0
     return (min(max(target, lo), hi) - ff - kp * e) / ki
-
-
-@dataclass(slots=True)
-class PIDState:
-    """All mutable runtime state of :class:`PIDController` (:attr:`PIDController.state` gives a copy).
-
-    Attributes
-    ----------
-    first : bool
-        No observation since the last reset (the filters start at the next one).
-    I_phi, I_chi, I_beta, I_h, I_V2, I_V : float
-        Integrators of the roll, course, sideslip, altitude, airspeed-with-pitch and airspeed-with-throttle
-        loops [rad s, rad s, rad s, m s, m, m].
-    phi_m, phi_m_dot : float
-        Roll reference model: bank [rad] and bank rate [rad/s].
-    chi_f, beta_f, h_f, Va_f : float
-        Prefiltered course [rad], sideslip [rad], altitude [m] and airspeed [m/s] commands.
-    r_lp : float
-        Low-passed yaw rate of the washout [rad/s].
-    zone : int
-        Altitude zone (-1 descend, 0 hold, 1 climb).
-    phi_c, theta_c, delta_t : float
-        Last bank and pitch commands [rad] and throttle [-] of the outer loops.
-    steps, zone_changes : int
-        Samples and zone changes since the reset.
-    sat : list of 4 int
-        Samples with each input (Ctrl layout) on a limit.
-    zone_steps : list of 3 int
-        Samples in the descend, hold and climb zones.
-    phi_c_sat, theta_c_sat : int
-        Samples with the course or altitude loop's command on its attitude limit.
-    wind : tuple of 3 float
-        The airspeed filter's wind estimate (north, east, down) [m/s] (filled in by
-        :attr:`PIDController.state`; the Python law keeps it in :attr:`PIDController.airspeed_filter`).
-    """
-
-    first: bool = True
-    I_phi: float = 0.0
-    phi_m: float = 0.0
-    phi_m_dot: float = 0.0
-    I_chi: float = 0.0
-    I_beta: float = 0.0
-    I_h: float = 0.0
-    I_V2: float = 0.0
-    I_V: float = 0.0
-    chi_f: float = 0.0
-    beta_f: float = 0.0
-    h_f: float = 0.0
-    Va_f: float = 0.0
-    r_lp: float = 0.0
-    zone: int = 0
-    phi_c: float = 0.0
-    theta_c: float = 0.0
-    delta_t: float = 0.0
-    steps: int = 0
-    zone_changes: int = 0
-    sat: list[int] = field(default_factory=lambda: [0, 0, 0, 0])
-    zone_steps: list[int] = field(default_factory=lambda: [0, 0, 0])  # descend, hold, climb
-    phi_c_sat: int = 0
-    theta_c_sat: int = 0
-    wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 _TWO_PI = 2.0 * math.pi
@@ -301,7 +240,7 @@ class PIDController:
                     buf.set_res(i, memoryview(arr))
                 evals.append((buf, ev))
         self._step_ev = (self._evals[0][0][1], self._evals[0][1][1])
-        self._bound: list[list[Any]] = [[self._yb, self._rb], [self._yb, self._rb]]  # what each step eval reads
+        self._bound: list[list[Any]] = [[self._yb, self._rb, self._ub], [self._yb, self._rb, self._ub]]  # y, ref, u
         self._seen: list[list[Any]] = [[None, None], [None, None]]  # the inputs of the last call per parity
         self._y_mv, self._r_mv = memoryview(self._yb), memoryview(self._rb)
         self._att_ev = (self._evals[1][0][1], self._evals[1][1][1])
@@ -478,11 +417,41 @@ class PIDController:
         b = self._bound[i]
         if y is not b[0] or ref is not b[1]:  # the harness passes the same two arrays run-long: nothing to do
             self._inputs(i, y, ref)
+        if b[2] is not self._ub:
+            self._output(i, self._ub)
         self._step_ev[i]()
         if self._flag[0]:  # NaN: a non-finite input (the state is left as it was)
             raise self._nonfinite(y, "reference")
         self._cur = i ^ 1
         return self._ub.copy()
+
+    def step_into(self, t: float, y: NDArray[np.float64], ref: NDArray[np.float64], out: NDArray[np.float64]) -> None:
+        """:meth:`step`, writing the inputs into ``out`` (C-contiguous float64, (NU,)) instead of a new array.
+
+        The compiled law writes into ``out`` directly (the harness passes its command buffer: no copy, no
+        allocation); ``out`` is undefined after an exception.
+        """
+        if not self.compiled:
+            out[:] = self._step_py(y, ref)
+            return
+        i = self._cur
+        b = self._bound[i]
+        if y is not b[0] or ref is not b[1]:
+            self._inputs(i, y, ref)
+        if out is not b[2]:
+            self._output(i, out)
+        self._step_ev[i]()
+        if self._flag[0]:
+            raise self._nonfinite(y, "reference")
+        self._cur = i ^ 1
+
+    def _output(self, i: int, out: Any) -> None:
+        """Make the compiled step of state parity ``i`` write its inputs into ``out`` (~1 us, once per buffer)."""
+        if not (self._vector(out, NU) and out.flags.writeable):
+            raise ValueError(f"step_into needs a writeable C-contiguous float64 array of shape ({NU},) for the "
+                             f"inputs, got {type(out).__name__} {getattr(out, 'shape', '')}")  # fmt: skip
+        self._evals[0][i][0].set_res(0, memoryview(out))
+        self._bound[i][2] = out
 
     def _step_py(self, y: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
         """:meth:`step` in Python: the reference law."""

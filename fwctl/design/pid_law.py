@@ -19,6 +19,7 @@ compiler CasADi's interpreter evaluates the same functions.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi as ca
@@ -26,7 +27,7 @@ import casadi as ca
 from fwctl.model.compile import CompileError, compile_functions
 from fwctl.model.state import NOBS
 
-__all__ = ["STATE", "CONSTS", "NS", "NC", "pid_functions"]
+__all__ = ["STATE", "CONSTS", "NS", "NC", "PIDState", "pid_functions"]
 
 #: Entries of the state vector ``s``: the fields of :class:`~fwctl.design.pid.PIDState` (counters and the
 #: zone as floats; ``sat_*`` and ``zone_*`` are the lists ``sat`` and ``zone_steps``), then the airspeed
@@ -49,6 +50,67 @@ CONSTS: tuple[str, ...] = (
     "va_filter", "va_a", "va_n_avg", "zero",
 )  # fmt: skip
 NS, NC = len(STATE), len(CONSTS)
+
+@dataclass(slots=True)
+class PIDState:
+    """All mutable runtime state of :class:`~fwctl.design.pid.PIDController` (its ``state`` property gives a copy).
+
+    Attributes
+    ----------
+    first : bool
+        No observation since the last reset (the filters start at the next one).
+    I_phi, I_chi, I_beta, I_h, I_V2, I_V : float
+        Integrators of the roll, course, sideslip, altitude, airspeed-with-pitch and airspeed-with-throttle
+        loops [rad s, rad s, rad s, m s, m, m].
+    phi_m, phi_m_dot : float
+        Roll reference model: bank [rad] and bank rate [rad/s].
+    chi_f, beta_f, h_f, Va_f : float
+        Prefiltered course [rad], sideslip [rad], altitude [m] and airspeed [m/s] commands.
+    r_lp : float
+        Low-passed yaw rate of the washout [rad/s].
+    zone : int
+        Altitude zone (-1 descend, 0 hold, 1 climb).
+    phi_c, theta_c, delta_t : float
+        Last bank and pitch commands [rad] and throttle [-] of the outer loops.
+    steps, zone_changes : int
+        Samples and zone changes since the reset.
+    sat : list of 4 int
+        Samples with each input (Ctrl layout) on a limit.
+    zone_steps : list of 3 int
+        Samples in the descend, hold and climb zones.
+    phi_c_sat, theta_c_sat : int
+        Samples with the course or altitude loop's command on its attitude limit.
+    wind : tuple of 3 float
+        The airspeed filter's wind estimate (north, east, down) [m/s] (filled in by
+        ``PIDController.state``; the Python law keeps it in ``PIDController.airspeed_filter``).
+    """
+
+    first: bool = True
+    I_phi: float = 0.0
+    phi_m: float = 0.0
+    phi_m_dot: float = 0.0
+    I_chi: float = 0.0
+    I_beta: float = 0.0
+    I_h: float = 0.0
+    I_V2: float = 0.0
+    I_V: float = 0.0
+    chi_f: float = 0.0
+    beta_f: float = 0.0
+    h_f: float = 0.0
+    Va_f: float = 0.0
+    r_lp: float = 0.0
+    zone: int = 0
+    phi_c: float = 0.0
+    theta_c: float = 0.0
+    delta_t: float = 0.0
+    steps: int = 0
+    zone_changes: int = 0
+    sat: list[int] = field(default_factory=lambda: [0, 0, 0, 0])
+    zone_steps: list[int] = field(default_factory=lambda: [0, 0, 0])  # descend, hold, climb
+    phi_c_sat: int = 0
+    theta_c_sat: int = 0
+    wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
 
 _TWO_PI = 6.283185307179586  # 2.0 * math.pi, as in the Python law
 _PI = 3.141592653589793

@@ -55,6 +55,21 @@ class Controller(Protocol):
 
 
 @runtime_checkable
+class BufferedController(Controller, Protocol):
+    """A :class:`Controller` that can also write its inputs into a buffer of the caller (no array per sample).
+
+    The closed-loop harness calls :meth:`step_into` with its command buffer instead of :meth:`step` when a
+    controller has it (runs on the true state, controller at the plant rate); fwctl's PID does.
+    """
+
+    def step_into(self, t: float, y: NDArray[np.float64], ref: NDArray[np.float64], out: NDArray[np.float64]) -> None:
+        """As :meth:`Controller.step`, writing the inputs into ``out`` (a C-contiguous float64 array (NU,)).
+
+        ``out`` holds the inputs after a normal return; its content is undefined after an exception.
+        """
+
+
+@runtime_checkable
 class LinearizableController(Controller, Protocol):
     """A :class:`Controller` that also gives its small-signal law, so that ``fwctl analyze`` can close it.
 

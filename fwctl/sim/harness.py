@@ -8,7 +8,9 @@ point is kept.
 
 The loop is built for speed (issue 16): the plant's compiled step moves the actuators, integrates and flags
 a state outside the divergence envelope in one call, on two alternating record vectors; a step of the loop
-copies the wind and the command in and the new record out, and everything else is prepared once per run.
+copies the wind (in turbulence) and the command in and the new record out, and everything else is prepared
+once per run. A controller with ``step_into`` (:class:`~fwctl.design.protocol.BufferedController`, e.g. the
+compiled PID) writes its command into the plant's command buffer itself, so a PID step allocates nothing.
 ``benchmarks/closed_loop_reference.py`` holds seeded runs that must stay identical bit for bit.
 
 Realism options (issue 11), both stated in what a run reports: ``compute_delay`` applies each command one
@@ -297,6 +299,10 @@ def run(
     windy = not bool((WW == WW[0]).all())  # in still air the wind buffer is filled once
     ww_mv[:] = wind_mv[0:nw2]
     pend_mv = memoryview(pending) if pending is not None else None
+    out, out_mv = (u_cmd_in, u_cmd_mv) if pending is None else (pending, pend_mv)  # where the second loop copies u
+    last_u: Any = out  # the controller's last output (no controller returns the harness's own buffer)
+    last_mv: memoryview | None = None
+    into = getattr(controller, "step_into", None)
     # The general loop does every step of a run with an estimator or several plant steps per controller sample,
     # and of any run its first sample (the output is checked) and its flagged last step. The other steps of a
     # run on the true state with the controller at the plant rate go through the second loop: the same steps
@@ -358,20 +364,28 @@ def run(
             i = k & 1
             if rec_mv[i][flag_at]:  # NaN (truthy) or outside the envelope: this step is the general loop's
                 break
-            t0 = perf()
-            u_new = step(tk[k], ys[i], Rk[k])
-            timed(perf() - t0)
-            if pend_mv is not None:
+            if pend_mv is not None:  # the previous sample's command now, this one at the next sample
                 u_cmd_mv[:] = pend_mv
-                try:
-                    pend_mv[:] = memoryview(u_new)
-                except (TypeError, ValueError):
-                    pending[:] = u_new  # type: ignore[index]
+            if into is not None:  # the controller writes into the command buffer (a BufferedController)
+                t0 = perf()
+                into(tk[k], ys[i], Rk[k], out)
+                timed(perf() - t0)
             else:
-                try:
-                    u_cmd_mv[:] = memoryview(u_new)
-                except (TypeError, ValueError):
-                    u_cmd_in[:] = u_new
+                t0 = perf()
+                u_new = step(tk[k], ys[i], Rk[k])
+                timed(perf() - t0)
+                if u_new is not last_u:  # a new array: one memcpy through its memoryview
+                    last_u = u_new
+                    try:
+                        last_mv = memoryview(u_new)
+                        out_mv[:] = last_mv
+                    except (TypeError, ValueError):  # a list, another dtype or shape: numpy converts (or names it)
+                        last_mv = None
+                        out[:] = u_new
+                elif last_mv is not None:  # the same array as at the last sample (its memoryview reads its values)
+                    out_mv[:] = last_mv
+                else:
+                    out[:] = u_new
             if windy:
                 o = k * nw2
                 ww_mv[:] = wind_mv[o : o + nw2]
