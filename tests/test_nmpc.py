@@ -184,3 +184,72 @@ def test_offset_free_in_a_steady_crosswind(aerosonde):
     e_chi = np.angle(np.exp(1j * (tr.y[:, Obs.CHI] - tr.ref[:, Ref.COURSE])))
     assert np.abs(e_chi).max() < math.radians(1.0)
     assert abs(tr.y[-1, Obs.VA] - tr.ref[-1, Ref.AIRSPEED]) < 0.02
+
+
+def test_airspeed_is_fed_back_through_the_shared_filter(design):
+    """A pitot gust (+3 m/s of airspeed for 1 s, the inertial velocity unchanged) after 2 s of trim. The NMPC
+    predicts the airspeed from the inertial velocity and its estimate of the air mass, so the gust enters only
+    through that estimate: with the shared complementary filter (the default, as PID, LQR and MPC) the filter's
+    (crossover 0.05 rad/s), with the raw airspeed (``omega=inf``) the NMPC's own 2 s low-pass, which follows the
+    gust 8x as far and cuts the throttle."""
+    from fwctl.design.airspeed_filter import AirspeedFilterSettings
+
+    ac, tp, model, lin = design
+    y0 = observation(model, tp.x, np.zeros(6))
+    ref = np.array([tp.altitude, tp.x[X.PSI], tp.Va, 0.0])
+    y = y0.copy()
+    y[Obs.VA] += 3.0
+    dthr, dwind = {}, {}
+    for name, asf in (("filtered", None), ("raw", AirspeedFilterSettings(omega=math.inf))):
+        ctrl = make_controller("nmpc", ac, tp, model=model, lin=lin, airspeed_filter=asf)
+        for k in range(40):
+            u_trim = ctrl.step(0.05 * k, y0, ref)
+        for k in range(20):
+            u = ctrl.step(2.0 + 0.05 * k, y, ref)
+        dthr[name] = u[3] - u_trim[3]
+        dwind[name] = float(np.linalg.norm(ctrl._s.wind))
+        if asf is None:  # one estimate of the air mass: the filter's is the prediction's
+            np.testing.assert_allclose(ctrl._s.wind, ctrl.airspeed_filter.wind, atol=0.0)
+    # wind estimates measured 1.18 and 0.146 m/s (3 (1 - exp(-1 / 2)) and about 3 (1 - exp(-0.05)))
+    assert 1.0 < dwind["raw"] < 1.3 and dwind["filtered"] < 0.2
+    assert dthr["raw"] < -0.05  # measured -0.180
+    assert abs(dthr["filtered"]) < 0.2 * abs(dthr["raw"])  # measured -0.010
+
+
+@pytest.mark.parametrize("name", ("nmpc", "mpc"))
+def test_delay_compensation_predicts_one_sample_ahead(design, name):
+    """In a loop that applies each command one sample late (the comparison's ``compute_delay``), predicting from
+    the state one sample ahead under the command already issued keeps altitude and airspeed close to the
+    undelayed loop's (Aerosonde course step, 5 s). Measured max differences to the undelayed loop without / with
+    the compensation: NMPC altitude 0.095 / 0.016 m, airspeed 0.020 / 0.0023 m/s; MPC 0.121 / 0.028 m,
+    0.029 / 0.011 m/s. (The course lags the undelayed loop's by the delay either way: 0.4 / 2.6 deg.)"""
+    ac, tp, model, lin = design
+    sc = standard_scenario("course-step", ac, duration=5.0)
+    ref = run(sc, make_controller(name, ac, tp, model=model, lin=lin))
+    err = {}
+    for dc in (False, True):
+        ctrl = make_controller(name, ac, tp, model=model, lin=lin, delay_compensation=dc)
+        assert ctrl.settings.delay_compensation is dc
+        tr = run(sc, ctrl, compute_delay=True)
+        assert not tr.diverged and ctrl.stats()["fallbacks"] == 0
+        d = np.abs(tr.y - ref.y)
+        err[dc] = (d[:, X.PD].max(), d[:, Obs.VA].max())
+    assert err[True][0] < 0.4 * err[False][0] and err[True][1] < 0.5 * err[False][1], err
+
+
+def test_the_comparison_tells_the_predictive_controllers_of_its_delay(monkeypatch):
+    from fwctl.reports import compare_runs
+
+    seen = []
+
+    def fake(sc, ctrl, est, **kw):
+        seen.append(kw)
+        raise RuntimeError("not flown")
+
+    monkeypatch.setattr(compare_runs, "fly_scenario", fake)
+    for delay in (True, False):
+        rec, _, _ = compare_runs.fly_case(("aerosonde", "course-step", "truth", "none", "nmpc"),
+                                          compare_runs.Settings(compute_delay=delay))
+        assert rec["verdict"] == "error"
+    assert seen == [{"compute_delay": True, "delay_compensation": True},
+                    {"compute_delay": False, "delay_compensation": False}]

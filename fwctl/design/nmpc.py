@@ -46,6 +46,7 @@ import osqp
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.linear_common import checked_step_inputs, conditional_integrate, state_deviation, tracking_errors
 from fwctl.design.lqr import saturate
 from fwctl.design.mpc import PlanFallback
@@ -57,9 +58,11 @@ from fwctl.design.nmpc_problem import (
     PREP_OUTPUTS,
     NMPCProblem,
     NMPCSettings,
+    dyn_function,
     prep_function,
     problem_key,
     stage_param,
+    warm_function,
     wind_from_observation,
 )
 from fwctl.model.compile import compiler
@@ -124,7 +127,9 @@ class RTISolver(PlanFallback):
     prob : NMPCProblem
         The problem.
     prep : casadi.Function
-        The (compiled) preparation function of :func:`_prep_function`.
+        The (compiled) preparation function of :func:`~fwctl.design.nmpc_problem.prep_function`.
+    warm : casadi.Function
+        The (compiled) warm-start propagation of :func:`~fwctl.design.nmpc_problem.warm_function`.
 
     Attributes
     ----------
@@ -134,7 +139,7 @@ class RTISolver(PlanFallback):
         Wall time of every preparation / feedback phase [s].
     """
 
-    def __init__(self, prob: NMPCProblem, prep: ca.Function) -> None:
+    def __init__(self, prob: NMPCProblem, prep: ca.Function, warm: ca.Function) -> None:
         self.prob = prob
         self.settings = prob.settings
         self.N = prob.N
@@ -161,6 +166,13 @@ class RTISolver(PlanFallback):
         self.Zb = self._Z.reshape(N + 1, nz)  # row k = shooting state k (column-major (nz, N+1))
         self.Ub = self._U.reshape(N, nu)
         self._build_qp()
+        # the warm start's free response, computed by a compiled function into the primal warm start
+        self._xw = np.zeros(L.n)
+        self._gap = np.zeros(nz)
+        self._wbuf, self._weval = warm.buffer()
+        for i, a in enumerate((self._obuf[self._sl["Ja"]], self._defect.reshape(-1), self._gap)):
+            self._wbuf.set_arg(i, memoryview(a))
+        self._wbuf.set_res(0, memoryview(self._xw[: L.iu]))
         self._init_fallback()
         self.prep_times: list[float] = []
         self.feedback_times: list[float] = []
@@ -252,10 +264,7 @@ class RTISolver(PlanFallback):
                                        _shift(L.ish, N, ns), _shift(L.isl, N, ns), _shift(L.iss, N, ns)])
         self._prob: Any = None  # set up at the first preparation, so that OSQP scales real data
         self._raw: Any = None  # the OSQP extension object (osqp >= 1.0), used directly when it exists
-        ar, ac = (np.array(v) for v in prob.sp_A.get_triplet())
-        self._ak = ((np.arange(N) * nz * nz)[:, None] + (ar * nz + ac)[None, :]).ravel()  # flat, dense (N, nz, nz)
-        self._Ak = np.zeros((N, nz, nz))  # dense dF/dz of every stage
-        self._defect = np.zeros((N, nz))
+        self._defect = np.zeros((N, nz))  # of the shifted trajectory (warm start's drift in the feedback)
         # where the preparation's outputs go: P (Hessian blocks, one slice), A (gathered), q and the bounds
         sl, nS = self._sl, prob.sp_S.nnz()
         self._sl_P = slice(sl["H"].start, sl["HN"].stop)
@@ -330,7 +339,6 @@ class RTISolver(PlanFallback):
         # defects of the shifted trajectory (also the warm start's drift in the feedback phase)
         defect = self._defect.reshape(-1)
         np.subtract(o[self._sl["F"]], self._Z[nz:], out=defect)
-        self._Ak.reshape(-1)[self._ak] = o[self._sl["Ja"]]
         np.negative(defect, out=lo[nz: L.iin])
         hi[nz: L.iin] = lo[nz: L.iin]
         np.subtract(self._umin_t, U, out=lo[L.iin: L.irate])
@@ -401,12 +409,9 @@ class RTISolver(PlanFallback):
                 q[L.iu: L.is_].reshape(N, nu)[:] -= duss * self.prob.R
             gap = z_meas - self.Zb[0]
             lo[:nz] = hi[:nz] = -gap
-            xw = np.zeros(L.n)
-            zw = xw[: L.iu].reshape(N + 1, nz)  # z_k+1 = A_k z_k + defect_k from z_0 = gap, inputs unchanged
-            zw[0] = gap
-            Ak, dk = self._Ak, self._defect
-            for k in range(N):
-                np.add(Ak[k] @ zw[k], dk[k], out=zw[k + 1])
+            xw = self._xw  # z_k+1 = A_k z_k + defect_k from z_0 = gap, inputs unchanged, slacks as planned
+            self._gap[:] = gap
+            self._weval()
             xw[L.is_:] = self._s_bar.ravel()
             try:
                 info, xs, ys = self._solve(q, lo, hi, xw)
@@ -503,22 +508,33 @@ class NMPCController:
         Design trim (initial trajectory).
     settings : NMPCSettings
         Problem and solver settings.
+    airspeed_filter : AirspeedFilterSettings, optional
+        The complementary airspeed filter shared with PID, LQR and MPC (:mod:`fwctl.design.airspeed_filter`),
+        default its default settings. Enabled, its filtered airspeed is the fed-back one and (with
+        ``NMPCSettings.wind_estimate``) its estimate of the air mass the prediction's steady wind, so the
+        predicted airspeed at the first node is the filtered airspeed and gusts faster than the filter's
+        crossover are fed back through neither. ``omega=inf`` disables it: raw airspeed, and the NMPC's own
+        wind estimate (low-pass of time constant ``NMPCSettings.wind_tau``). The body velocities stay
+        ground-relative (the prediction carries the wind explicitly).
 
     Notes
     -----
-    Per sample: the measured tracking errors are clipped (:class:`~fwctl.design.linear_settings.ErrorLimits`)
-    and turned into the references of the prediction, the wind estimate is filtered, the feedback
-    phase solves, the input is saturated to the hard limits, the integrators integrate the measured
-    errors (integration zone and conditional integration, as the linear MPC), and the preparation phase
-    for the next sample runs before ``step`` returns.
+    Per sample: the airspeed is filtered, the measured tracking errors are clipped
+    (:class:`~fwctl.design.linear_settings.ErrorLimits`) and turned into the references of the prediction,
+    the wind estimate is updated, the feedback phase solves, the input is saturated to the hard limits, the
+    integrators integrate the measured errors (integration zone and conditional integration, as the linear
+    MPC), and the preparation phase for the next sample runs before ``step`` returns.
     """
 
     name = "nmpc"
 
-    def __init__(self, model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings) -> None:
+    def __init__(self, model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings, *,
+                 airspeed_filter: AirspeedFilterSettings | None = None) -> None:
         self._args = (model, lin, tp, settings)
+        self._asf = airspeed_filter
         self.settings = settings
         self.dt = float(self.settings.dt)
+        self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)
         self.model, self.lin, self.tp = model, lin, tp
         self.solver = self._make_solver()
         self.prob: NMPCProblem = self.solver.prob
@@ -528,6 +544,13 @@ class NMPCController:
         self._si = list(self.prob.states)
         self._ipsi = self._si.index(int(X.PSI))
         self._lim = self.settings.limits.arrays()
+        if self.settings.delay_compensation:  # the shooting interval, compiled, through its buffer interface
+            nz = self.prob.nz
+            self._zd, self._ud, self._pd, self._zn = np.zeros(nz), np.zeros(self.prob.nu), np.zeros(NP), np.zeros(nz)
+            self._dbuf, self._deval = dyn_function(self.prob, bool(self.settings.jit and compiler())).buffer()
+            for i, a in enumerate((self._zd, self._ud, self._pd)):
+                self._dbuf.set_arg(i, memoryview(a))
+            self._dbuf.set_res(0, memoryview(self._zn))
         self._s = self._fresh()
         self.reset()
 
@@ -537,18 +560,20 @@ class NMPCController:
         hit = _CACHE.get(key + str(jit))
         if hit is None:
             prob = NMPCProblem(self.model, self.lin, self.tp, self.settings)
-            hit = _CACHE[key + str(jit)] = (prob, prep_function(prob, jit))
+            hit = _CACHE[key + str(jit)] = (prob, prep_function(prob, jit), warm_function(prob, jit))
         return RTISolver(*hit)
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickle the design inputs only (the model by its parameters; no compiled function, no solver)."""
         model, lin, tp, settings = self._args
-        return {"aircraft": model.aircraft, "opts": model.opts, "lin": lin, "tp": tp, "settings": settings}
+        return {"aircraft": model.aircraft, "opts": model.opts, "lin": lin, "tp": tp, "settings": settings,
+                "airspeed_filter": self._asf}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         """Rebuild from the design inputs (compiled functions from the process cache or compiled anew)."""
         model = Model(state["aircraft"], state["opts"])
-        self.__init__(model, state["lin"], state["tp"], state["settings"])  # type: ignore[misc]
+        self.__init__(model, state["lin"], state["tp"], state["settings"],  # type: ignore[misc]
+                      airspeed_filter=state.get("airspeed_filter"))
 
     def _fresh(self) -> _NMPCRuntime:
         wind = np.array(self.settings.steady_wind)
@@ -563,7 +588,9 @@ class NMPCController:
         return self.solver.last_info
 
     def reset(self, t0: float = 0.0) -> None:
-        """Clear integrators, wind estimate, warm start and counters; restart the trajectory at the trim."""
+        """Clear integrators, wind estimate, airspeed filter, warm start and counters; restart the trajectory at
+        the trim."""
+        self.airspeed_filter.reset()
         self._s = self._fresh()
         z_init = np.concatenate([self.x0[self._si], np.zeros(4)])
         self.solver.reset(z_init, self.u0)
@@ -580,10 +607,15 @@ class NMPCController:
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
         y, ref = checked_step_inputs(y, ref)
-        s, a, st = self._s, self.aug, self.settings
+        s, a, st, asf = self._s, self.aug, self.settings, self.airspeed_filter
+        if asf.settings.enabled:
+            y = asf.apply(y)  # filtered airspeed (ground-relative body velocities: the prediction has the wind)
         if st.wind_estimate:
-            k = 1.0 - math.exp(-self.dt / st.wind_tau)
-            s.wind = s.wind + k * (wind_from_observation(y) - s.wind)
+            if asf.settings.enabled:  # one estimate of the air mass for the fed-back and the predicted airspeed
+                s.wind = asf.wind
+            else:
+                k = 1.0 - math.exp(-self.dt / st.wind_tau)
+                s.wind = s.wind + k * (wind_from_observation(y) - s.wind)
         tracked = a.sub.tracked
         e_raw = tracking_errors(y, ref, tracked)
         e = st.error_limits.clip(e_raw, tracked)
@@ -594,6 +626,10 @@ class NMPCController:
         z_meas = np.concatenate([y[self._si], s.xi])
         ipsi = self._ipsi
         z_meas[ipsi] = z_pred[ipsi] + math.remainder(z_meas[ipsi] - z_pred[ipsi], 2.0 * math.pi)
+        if st.delay_compensation:  # the state when this sample's command will act: one interval under u_prev
+            self._zd[:], self._ud[:], self._pd[:] = z_meas, s.u_prev, p
+            self._deval()
+            z_meas = self._zn.copy()
         # the linear MPC's coordinates, for the LQR fallback
         dxs = state_deviation(y, self.x0)[self._si]
         du_prev = s.u_prev - a.u0

@@ -17,8 +17,9 @@ Offset-free tracking: integral states
     model mismatch (estimator errors, unmodelled gusts) as well.
 Wind
     A steady NED wind in the prediction: the setting ``steady_wind`` or, with ``wind_estimate``, the
-    wind seen in the observation (ground velocity minus air velocity from Va, alpha, beta), low-pass
-    filtered with time constant ``wind_tau``.
+    air mass estimated from the observation (ground velocity minus air velocity from Va, alpha, beta): the
+    shared airspeed filter's estimate (:mod:`fwctl.design.airspeed_filter`, the controller's default), or
+    without that filter a low-pass with time constant ``wind_tau``.
 Cost (Gauss-Newton least squares, the nonlinear counterpart of the linear MPC's cost)
     Stage: Bryson weights on the air-relative body velocity, attitude and rates about the steady state
     of the (clipped) reference, on the tracking errors and on the integrators, on ``u - u_ss`` and on
@@ -57,8 +58,8 @@ from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
 from fwctl.model.state import NU, NW, NX, Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 
-__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "PREP_OUTPUTS", "prep_function", "problem_key",
-           "stage_functions", "stage_param", "wind_from_observation"]
+__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "PREP_OUTPUTS", "dyn_function", "prep_function",
+           "problem_key", "stage_functions", "stage_param", "warm_function", "wind_from_observation"]
 
 FloatArray = NDArray[np.float64]
 
@@ -109,12 +110,19 @@ class NMPCSettings:
     wind_estimate : bool
         Predict with the wind estimated from the observation (else with ``steady_wind``).
     wind_tau : float
-        Time constant of the wind estimate's low-pass filter [s].
+        Time constant of the wind estimate's low-pass filter [s] (used when the controller's airspeed
+        filter is disabled; otherwise the filter's estimate is the prediction's wind).
     steady_wind : tuple of 3 float
         Steady NED wind [m/s] assumed in the prediction when ``wind_estimate`` is False, and the
         initial value of the estimate.
     jit : bool
         Compile the stage linearization to C (disk-cached) when a C compiler is available.
+    delay_compensation : bool
+        The command computed at a sample acts from the next sample on (one sample of computation delay,
+        ``compute_delay`` of :func:`fwctl.sim.harness.run`): predict (one shooting interval, integrators
+        too) from the state one sample ahead under the command already issued, so that the plan's first
+        input is the one that acts next. Set by the comparison from its own ``compute_delay``
+        (:mod:`fwctl.reports.compare_runs`); default off (no delay).
     """
 
     N: int = 20
@@ -130,6 +138,7 @@ class NMPCSettings:
     wind_tau: float = 2.0
     steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
     jit: bool = True
+    delay_compensation: bool = False
 
     def __post_init__(self) -> None:
         if int(self.N) < 2:
@@ -384,6 +393,47 @@ def prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
     HN, gN, GpN, softN, GsN = term(Z[:, N], P)
     return ca.Function("nmpc_prep", [Z, U, P], [H, HN, g, gN, Gp, GpN, soft, softN, Gs, GsN, F, Ja, Jb],
                        ["Z", "U", "p"], list(PREP_OUTPUTS))
+
+
+def dyn_function(prob: NMPCProblem, jit: bool) -> ca.Function:
+    """The shooting interval ``(z, u, p) -> z_next`` (:attr:`NMPCProblem.f_dyn`), compiled to C (disk-cached)."""
+    st = prob.settings
+    key = "dyn:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights)) + str(jit)
+    if key not in _CACHE:
+        fn = prob.f_dyn
+        if jit:
+            try:
+                fn = compile_functions([fn], what="the NMPC's shooting interval")[0]
+            except CompileError:
+                pass
+        _CACHE[key] = fn
+    return _CACHE[key]
+
+
+def warm_function(prob: NMPCProblem, jit: bool) -> ca.Function:
+    """``(Ja (nnz(dF/dz) N), defect (nz N), gap (nz)) -> z (nz (N+1))``: the free response of the linearized
+    dynamics, ``z_0 = gap``, ``z_{k+1} = A_k z_k + defect_k`` (the RTI's primal warm start), compiled to C.
+
+    ``Ja`` holds the nonzeros of every stage's ``dF/dz`` as :func:`prep_function` returns them. In numpy the
+    same recursion is 20 small matrix products a sample (~45 us of call overhead at N = 20).
+    """
+    N, nz, spA = prob.N, prob.nz, prob.sp_A
+    key = f"warm:{N}:{nz}:" + hashlib.sha256(spA.serialize().encode()).hexdigest() + str(jit)
+    if key not in _CACHE:
+        na = spA.nnz()
+        ja, d, gap = ca.SX.sym("ja", na * N), ca.SX.sym("d", nz * N), ca.SX.sym("gap", nz)
+        z, out = gap, [gap]
+        for k in range(N):
+            z = ca.mtimes(ca.SX(spA, ja[k * na: (k + 1) * na]), z) + d[k * nz: (k + 1) * nz]
+            out.append(z)
+        fn = ca.Function("nmpc_warm", [ja, d, gap], [ca.vertcat(*out)], ["ja", "defect", "gap"], ["z"])
+        if jit:
+            try:
+                fn = compile_functions([fn], what="the NMPC's warm start")[0]
+            except CompileError:
+                pass
+        _CACHE[key] = fn
+    return _CACHE[key]
 
 
 def stage_param(wind: FloatArray, ref_eff: FloatArray, xss: FloatArray) -> FloatArray:
