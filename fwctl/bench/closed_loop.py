@@ -38,19 +38,20 @@ class HoldTrim:
 
 
 #: The closed loop before issue 16 (commit 976e0d6: Python actuators and divergence checks around a compiled
-#: RK4 + observation step) on the 2-core dev machine, measured with ``benchmarks/closed_loop_baseline.py``
-#: alternately with the new code: minima over 15 repetitions of the CPU time of the measuring thread (other
-#: agents were loading the machine, load average in ``load``; wall-clock minima at load 3.6 were 9.31 us a step
-#: for 976e0d6 and 5.68 us for the new code). ``plant_step_s`` is that code's compiled plant step alone,
-#: measured in the same process: the ratio ``per_step_total_s / plant_step_s`` compares sittings.
+#: RK4 + observation step, the PID law in Python) on the 2-core dev machine, measured with
+#: ``benchmarks/closed_loop_baseline.py`` alternately with the new code (4 rounds, 2026-12-15 10:50 UTC): the
+#: fastest of the 4 runs of 976e0d6, each the minimum over 15 repetitions of the CPU time of the measuring thread
+#: (other agents were loading the machine, load average in ``load``; the 4 runs gave 8.91-9.28 us a step).
+#: ``plant_step_s`` is that code's compiled plant step alone, measured in the same process: the ratio
+#: ``per_step_total_s / plant_step_s`` compares sittings.
 BASELINE_976E0D6: dict[str, Any] = {
     "commit": "976e0d6",
-    "per_step_total_s": 9.438e-6,
-    "per_step_plant_harness_s": 5.258e-6,
-    "plant_step_s": 0.573e-6,
+    "per_step_total_s": 8.911e-6,
+    "per_step_plant_harness_s": 4.972e-6,
+    "plant_step_s": 0.562e-6,
     "clock": "thread CPU time",
-    "load": 8.19,
-    "measured": "2026-12-15T08:26Z",
+    "load": 2.01,
+    "measured": "2026-12-15T10:50Z",
 }
 
 
