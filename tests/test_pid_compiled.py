@@ -259,3 +259,20 @@ def test_step_into_writes_what_step_returns(aerosonde):
     for bad in (np.zeros(3), np.zeros(4, dtype=np.float32), np.zeros(8)[::2], [0.0] * 4):
         with pytest.raises(ValueError, match="step_into needs a writeable C-contiguous float64 array"):
             b.step_into(0.0, ys[0], refs[0], bad)
+
+
+def test_without_a_c_compiler_the_interpreted_law_is_the_same(monkeypatch):
+    # no compiler: pid_functions falls back to CasADi's virtual machine on the same expressions
+    from fwctl.design import pid_law
+    from fwctl.model.compile import CompileError
+
+    def no_compiler(functions, what=""):
+        raise CompileError("no C compiler found")
+
+    monkeypatch.setattr(pid_law, "compile_functions", no_compiler)
+    monkeypatch.setattr(pid_law, "_FUNCTIONS", {})
+    assert all(f.is_a("SXFunction") for f in pid_law.pid_functions())
+    ac, sc = _scenario("cessna172", wind="light", steps=(Step(Ref.ALTITUDE, 0.5, 40.0),), duration=4.0)
+    g = design_pid(ac, sc.trim)
+    ca, cb = (PIDController(ac, sc.trim, g, compiled=c) for c in (False, True))
+    _same_runs(run(sc, ca), run(sc, cb), ca, cb)

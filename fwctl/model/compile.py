@@ -86,7 +86,7 @@ def compile_functions(functions: list[ca.Function], what: str = "CasADi function
         jobs.append((proc, part, so, tmp))
     if jobs:
         todo = ", ".join(so.name.rsplit("_", 1)[0] for _, _, so, _ in jobs)
-        print(f"fwctl: compiling {what} ({todo}) to C once (a minute or so); cached in {root}",
+        print(f"fwctl: compiling {what} ({todo}) to C once (seconds to a minute); cached in {root}",
               file=sys.stderr, flush=True)  # fmt: skip
     errors = []
     for proc, part, so, tmp in jobs:
