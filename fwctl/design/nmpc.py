@@ -139,6 +139,8 @@ class RTISolver(PlanFallback):
             self._wbuf.set_arg(i, memoryview(a))
         self._wbuf.set_res(0, memoryview(self._xw[: L.iu]))
         self._init_fallback()
+        self._pending: tuple[Any, ...] | None = None  # the last feedback's solution, taken over by _commit
+        self._no_z, self._no_s = np.zeros((0, L.nz)), np.zeros((0, L.ns))
         self.prep_times: list[float] = []
         self.feedback_times: list[float] = []
         self.last_info: dict[str, Any] = {}
@@ -263,12 +265,13 @@ class RTISolver(PlanFallback):
         self._s_bar[:] = 0.0
         self._y[:] = 0.0
         self._ready = False
+        self._pending = None
         self._init_fallback()
         self.prep_times = []
         self.feedback_times = []
         self.last_info = {}
 
-    def prepare(self, p: FloatArray, u_ss: FloatArray, u_prev: FloatArray) -> bool:
+    def prepare(self, p: FloatArray, u_ss: FloatArray, u_prev: FloatArray, shift: bool = False) -> bool:
         """Linearize at the current (shifted) trajectory and update the QP; False on a non-finite result.
 
         Parameters
@@ -279,8 +282,15 @@ class RTISolver(PlanFallback):
             Input target [rad, -].
         u_prev : ndarray, shape (nu,)
             The input being applied now (anchor of the first rate constraint).
+        shift : bool
+            First take over the last feedback's solution (trajectory, plan check and projection, duals)
+            and shift it one stage (:meth:`shift`): the bookkeeping the feedback leaves for after the input
+            is sent, timed here.
         """
         t0 = time.perf_counter()
+        self._commit()
+        if shift:
+            self.shift()
         L, prob, o = self.lay, self.prob, self._obuf
         N, nz, nu = L.N, L.nz, L.nu
         self._p[:] = p
@@ -341,7 +351,12 @@ class RTISolver(PlanFallback):
 
     def feedback(self, z_meas: FloatArray, p: FloatArray, u_ss: FloatArray, z_lin: FloatArray,
                  r_lin: FloatArray, du_prev: FloatArray) -> MPCPlan:
-        """Insert the measured state, solve the QP and return the plan (deviations from the design trim).
+        """Insert the measured state, solve the QP and return the first move (deviation from the design trim).
+
+        The returned :class:`~fwctl.design.mpc_qp.MPCPlan` of a solved QP holds the first move only (``u``
+        of shape (1, nu), within the hard limits; empty ``z`` and ``slack``): the full plan is taken over,
+        checked and projected at the next :meth:`prepare` (then ``last_plan``). A fallback returns the whole
+        fallback plan.
 
         Parameters
         ----------
@@ -387,24 +402,25 @@ class RTISolver(PlanFallback):
                 if accepted and np.isfinite(xs).all():
                     x = np.array(xs)
                     self.inaccurate += int(sv == _SOLVED_INACCURATE)
-                    self._y = np.asarray(ys)[self.shift_y]
             except ValueError as exc:  # OSQP rejected the data: treat as a failed solve
                 status = f"error: {exc}"
-        ok = x is not None
-        if ok:
-            self.Zb[:] += x[: L.iu].reshape(N + 1, nz)
-            self.Ub[:] += x[L.iu: L.is_].reshape(N, nu)
-            self._s_bar[:] = x[L.is_:].reshape(N, -1)
-        u_dev = self.Ub - self.aug.u0
-        plan = self._finish(ok, u_dev, self.Zb.copy(), self._s_bar.copy(), z_lin, r_lin, du_prev)
-        if not ok:
+        if x is not None:
+            # the first move now, as the plan's projection onto the hard limits makes it (clipped to the
+            # position bounds and the rate bounds about du_prev); the rest waits for the next preparation
+            prev = np.minimum(np.maximum(du_prev, self.lo_u), self.hi_u)
+            u0 = self.Ub[0] + x[L.iu: L.iu + nu] - self.aug.u0
+            u0 = np.minimum(np.maximum(u0, np.maximum(self.lo_u, prev - self.rate_step)),
+                            np.minimum(self.hi_u, prev + self.rate_step))
+            self._pending = (x, np.array(ys), z_lin, r_lin, du_prev)
+            plan = MPCPlan(u=u0[None, :], z=self._no_z, slack=self._no_s, fallback="none")
+        else:
+            plan = self._finish(False, self.Ub - self.aug.u0, self.Zb.copy(), self._s_bar.copy(), z_lin, r_lin,
+                                du_prev)
             # the applied fallback plan becomes the trajectory's inputs; the states restart at the measurement
             self.Ub[:] = self.aug.u0 + plan.u
             if not self._ready:
                 self.Zb[:] = z_meas
             self._y[:] = 0.0
-        else:
-            self.Ub[:] = self.aug.u0 + plan.u  # projected onto the hard limits if needed
         self.iters.append(iters)
         dt_fb = time.perf_counter() - t0
         self.feedback_times.append(dt_fb)
@@ -413,6 +429,22 @@ class RTISolver(PlanFallback):
                           "prep_time": self.prep_times[-1] if self.prep_times else 0.0,
                           "fallback": plan.fallback != "none", "fallback_kind": plan.fallback}
         return plan
+
+    def _commit(self) -> None:
+        """Take over the last accepted QP solution: trajectory, plan (checked and projected onto the hard
+        limits, :class:`~fwctl.design.mpc.PlanFallback`: ``last_plan``, the shifted-plan fallback) and the
+        duals shifted for the next warm start."""
+        if self._pending is None:
+            return
+        x, ys, z_lin, r_lin, du_prev = self._pending
+        self._pending = None
+        L, N, nz, nu = self.lay, self.lay.N, self.lay.nz, self.lay.nu
+        self.Zb[:] += x[: L.iu].reshape(N + 1, nz)
+        self.Ub[:] += x[L.iu: L.is_].reshape(N, nu)
+        self._s_bar[:] = x[L.is_:].reshape(N, -1)
+        plan = self._finish(True, self.Ub - self.aug.u0, self.Zb.copy(), self._s_bar.copy(), z_lin, r_lin, du_prev)
+        self.Ub[:] = self.aug.u0 + plan.u  # projected onto the hard limits if needed
+        self._y = ys[self.shift_y]
 
     def _solve(self, q: FloatArray, lo: FloatArray, hi: FloatArray, xw: FloatArray) -> tuple[Any, Any, Any]:
         """Update the vectors, warm-start and solve; returns (info, x, y).
@@ -567,8 +599,8 @@ class NMPCController:
         xss, self._u_ss = self.prob.target(float(ref_eff[2]))
         return stage_param(self._s.wind, ref_eff, xss)
 
-    def _prepare(self) -> None:
-        self.solver.prepare(self._p, self._u_ss, self._s.u_prev)
+    def _prepare(self, shift: bool = False) -> None:
+        self.solver.prepare(self._p, self._u_ss, self._s.u_prev, shift=shift)
 
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
@@ -611,9 +643,8 @@ class NMPCController:
         s.xi = conditional_integrate(s.xi, st.error_limits.integrable(e_raw, tracked), self.dt, a.K[:, a.nx:], sign)
         s.u_prev = u
         s.steps += 1
-        self.solver.shift()
         self._p = p
-        self._prepare()
+        self._prepare(shift=True)
         return u.copy()
 
     def stats(self) -> dict[str, Any]:

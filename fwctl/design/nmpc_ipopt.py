@@ -103,8 +103,11 @@ class IpoptSolver(PlanFallback):
         self.last_info = {}
         self._u_prev = np.array(u_init, dtype=float)
 
-    def prepare(self, p: FloatArray, u_ss: FloatArray, u_prev: FloatArray) -> bool:
-        """Nothing to prepare for a converged solve; remembers the applied input (rate anchor)."""
+    def prepare(self, p: FloatArray, u_ss: FloatArray, u_prev: FloatArray, shift: bool = False) -> bool:
+        """Nothing to prepare for a converged solve: shifts the last solution (the next warm start) if
+        ``shift`` and remembers the applied input (rate anchor)."""
+        if shift:
+            self.shift()
         self._u_prev = np.array(u_prev, dtype=float)
         return True
 
