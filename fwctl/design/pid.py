@@ -3,7 +3,9 @@
 Design (:func:`design_pid`, in :mod:`fwctl.design.pid_design`, re-exported here) and runtime
 (:class:`PIDController`, this module) are split. The gains follow from the seed 002 transfer-function
 coefficients at a trim (:func:`fwctl.model.transfer.tf_coefficients`), so the same :class:`PIDDesign`
-settings tune any aircraft at any trim.
+settings tune any aircraft at any trim. The runtime law is written twice: in Python here (the reference,
+``PIDController(..., compiled=False)``) and as one compiled CasADi function in :mod:`fwctl.design.pid_law`
+(the default, about 10x cheaper a step), operation for operation the same numbers.
 
 Loops (all angles in radians, deviations ``*`` from trim fed forward)::
 
