@@ -230,13 +230,16 @@ def test_python_law_state_view(aerosonde):
 @pytest.mark.perf
 def test_compiled_step_is_much_cheaper_than_python(aerosonde):
     # Gate on a ratio measured in the same run. Measured on the shared 2-core machine: 0.54 us against 4.9 us
-    # a step (ratio 0.11); the bound 0.4 leaves room for load and still catches a fall-back to Python work.
+    # a step (ratio 0.11; a new input array at every call costs ~1 us more, ratio ~0.35); the bound 0.4 leaves
+    # room for load and still catches a fall-back to Python work.
+    # The inputs are the same two arrays at every call, as the harness passes them.
     ac, tp, g = aerosonde
     ys, refs = _inputs(tp, n=2)
+    y, r = ys[0].copy(), refs[0].copy()
     py, cc = PIDController(ac, tp, g, compiled=False), PIDController(ac, tp, g)
     n = 4000
-    t_py = min(timeit.repeat(lambda: py.step(0.0, ys[0], refs[0]), number=n, repeat=5))
-    t_cc = min(timeit.repeat(lambda: cc.step(0.0, ys[0], refs[0]), number=n, repeat=5))
+    t_py = min(timeit.repeat(lambda: py.step(0.0, y, r), number=n, repeat=5))
+    t_cc = min(timeit.repeat(lambda: cc.step(0.0, y, r), number=n, repeat=5))
     assert t_cc / t_py < 0.4
 
 
