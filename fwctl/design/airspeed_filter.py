@@ -115,6 +115,16 @@ class AirspeedFilter:
         self._n = 0
 
     @property
+    def blend(self) -> float:
+        """Blend factor ``a = 1 - exp(-omega dt)`` of the wind low-pass after the start-up [-] (1 when disabled)."""
+        return self._a
+
+    @property
+    def startup_samples(self) -> int:
+        """Samples averaged at the start (``a = 1 / n`` for the n-th sample up to this count) [-]."""
+        return self._n_avg
+
+    @property
     def wind(self) -> FloatArray:
         """Current low-passed wind estimate (north, east, down) [m/s] (a copy)."""
         return np.array(self._w)

@@ -215,8 +215,8 @@ class PIDController:
         val = {"ff_e": self._ff[0], "ff_a": self._ff[1], "ff_r": self._ff[2], "ff_t": self._ff[3],
                "ff_phi": self._ff[4], "ff_theta": self._ff[5], "phi_max": self._phi_max, "theta_max": self._theta_max,
                "dphi": self._dphi_max, "h_hold": self._h_hold, "dt": self.dt, "a_wo": self._a_wo,
-               "yaw_damper": float(self._yaw_damper), "va_filter": float(self._va_filter), "va_a": f._a,
-               "va_n_avg": float(f._n_avg), "zero": 0.0}  # fmt: skip
+               "yaw_damper": float(self._yaw_damper), "va_filter": float(self._va_filter), "va_a": f.blend,
+               "va_n_avg": float(f.startup_samples), "zero": 0.0}  # fmt: skip
         val |= {f"lo_{k}": v for k, v in zip("eart", self._umin, strict=True)}
         val |= {f"hi_{k}": v for k, v in zip("eart", self._umax, strict=True)}
         val |= {f"a_{k}": v for k, v in zip(("chi", "beta", "h", "V2", "V"), self._pre, strict=True)}

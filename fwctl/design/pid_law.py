@@ -153,7 +153,11 @@ def _bumpless(target: Any, ff: Any, kp: Any, ki: Any, e: Any, lo: Any, hi: Any) 
 
 
 def _airspeed_filter(y: list[Any], w: list[Any], n: Any, c: dict[str, Any]) -> tuple[Any, list[Any], Any]:
-    """One sample of :meth:`fwctl.design.airspeed_filter.AirspeedFilter.update`: (Va_f, new wind, new count)."""
+    """One sample of :meth:`fwctl.design.airspeed_filter.AirspeedFilter.update`: (Va_f, new wind, new count).
+
+    The same operations as the Python filter (which the LQR, the MPC and the Python PID law run), checked equal
+    by the closed-loop runs of ``tests/test_pid_compiled.py`` with the filter on.
+    """
     u, v, wb, phi, theta, psi, va, al, be = y[3], y[4], y[5], y[6], y[7], y[8], y[12], y[13], y[14]
     cf, sf, ct, st = ca.cos(phi), ca.sin(phi), ca.cos(theta), ca.sin(theta)
     cp, sp = ca.cos(psi), ca.sin(psi)
