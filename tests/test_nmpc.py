@@ -80,20 +80,21 @@ def test_protocol_and_registry(rti, design):
 def test_rti_stays_close_to_converged_ipopt(pairs):
     """RTI (one Gauss-Newton QP a sample) vs IPOPT to tol 1e-8, same problem, same plant, N = 10.
 
-    Measured (Aerosonde, course clip 22.5 deg, regularization 0.3, OSQP scaling 2): course step (3 s): course
-    within 0.99 deg, altitude 0.040 m, airspeed 0.009 m/s, inputs 0.014; airspeed step (2.5 s): course 0.015
-    deg, altitude 0.023 m, airspeed 0.007 m/s, inputs 0.006. Bounds: 1.5x (course) to 2-9x these (deterministic
-    runs: no solver time limit). Without the regularization the course step stayed within 0.64 deg."""
+    Measured (Aerosonde, course clip 22.5 deg, regularization 1.5, OSQP scaling 2): course step (3 s): course
+    within 2.33 deg, altitude 0.076 m, airspeed 0.011 m/s, inputs 0.027; airspeed step (2.5 s): course 0.012
+    deg, altitude 0.027 m, airspeed 0.016 m/s, inputs 0.008. Bounds: 1.3x (course) to 2-9x these (deterministic
+    runs: no solver time limit). Without the regularization the course step stayed within 0.58 deg: it slows
+    the plan after a step (see ``test_regularization_stops_the_period_two_iteration``)."""
     for scenario in ("course-step", "airspeed-step"):
         a, b = pairs[scenario]
         assert not a.diverged and not b.diverged
         n = min(len(a.t), len(b.t))
         assert n == len(a.t)
         dy = np.abs(a.y[:n] - b.y[:n])
-        assert dy[:, Obs.CHI].max() < math.radians(1.5), scenario
+        assert dy[:, Obs.CHI].max() < math.radians(3.0), scenario
         assert dy[:, X.PD].max() < 0.2, scenario
         assert dy[:, Obs.VA].max() < 0.1, scenario
-        assert np.abs(a.u[:n] - b.u[:n]).max() < 0.03, scenario
+        assert np.abs(a.u[:n] - b.u[:n]).max() < 0.05, scenario
         sa, sb = pairs[scenario + "-stats"]
         assert sa["fallbacks"] == 0 and sb["fallbacks"] == 0
     # the course step really turns (more than 10 deg in 2 s) and the airspeed step accelerates
@@ -253,3 +254,34 @@ def test_the_comparison_tells_the_predictive_controllers_of_its_delay(monkeypatc
         assert rec["verdict"] == "error"
     assert seen == [{"compute_delay": True, "delay_compensation": True},
                     {"compute_delay": False, "delay_compensation": False}]
+
+
+def test_regularization_stops_the_period_two_iteration():
+    """Cessna airspeed step (+10 m/s, the throttle at its stop: a residual the inputs cannot remove), 6 s. Without
+    the Levenberg-Marquardt term the one-step iteration swings between two plans from sample to sample (the
+    last node's w jumped by up to 25.7 m/s between consecutive samples after 3 s); with the default (ramp to
+    1.5) by at most 0.003 m/s."""
+    from fwctl.model.params import load_aircraft
+
+    ac = load_aircraft("cessna172")
+    model = model_for(ac)
+    sc = standard_scenario("airspeed-step", ac, duration=6.0)
+    lin = linearize(model, sc.trim)
+    jumps = {}
+    for reg in (0.0, None):
+        st = nmpc_settings(ac, lin, 0.05, 20)
+        st = st if reg is None else dataclasses.replace(st, regularization=reg)
+        ctrl = NMPCController(model, lin, sc.trim, st)
+        w_last = []
+        prepare = ctrl.solver.prepare
+
+        def recording(*args, prepare=prepare, ctrl=ctrl, w_last=w_last, **kw):
+            ok = prepare(*args, **kw)
+            w_last.append(ctrl.solver.Zb[-1, ctrl.prob.states.index(int(X.W))])
+            return ok
+
+        ctrl.solver.prepare = recording
+        tr = run(sc, ctrl)
+        assert not tr.diverged and ctrl.stats()["fallbacks"] == 0
+        jumps[reg] = float(np.abs(np.diff(w_last[60:])).max())
+    assert jumps[0.0] > 5.0 and jumps[None] < 0.5, jumps

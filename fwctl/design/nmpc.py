@@ -164,8 +164,9 @@ class RTISolver(PlanFallback):
         self.P, pos = assemble_csc(Prow, Pcol, (L.n, L.n))
         nH = Pr[0].size
         self._P_dyn = pos[:nH]
-        self._P_diag = self._P_dyn[Pr[0] == Pr[1]]  # diagonal of the Gauss-Newton blocks (regularized)
-        self._lm = 1.0 + float(st.regularization)
+        diag = Pr[0] == Pr[1]
+        self._P_diag = self._P_dyn[diag]  # diagonal of the Gauss-Newton blocks (regularized)
+        self._lm = 1.0 + float(st.regularization) * (Pr[0][diag] // nz) / N  # mu k / N on stage k's block
         self.P.data[pos[nH: nH + Pu.nnz]] = Pu.data
         self.P.data[pos[nH + Pu.nnz:]] = st.soft.weight_l2
         self._P_val = self.P.data.copy()

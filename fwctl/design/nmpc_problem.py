@@ -95,18 +95,20 @@ class NMPCSettings:
     osqp : OSQPSettings
         Solver settings of the RTI's QP.
     regularization : float
-        Levenberg-Marquardt factor ``mu`` of the RTI [-]: the diagonal of every Gauss-Newton Hessian
-        block of the shooting states is multiplied by ``1 + mu`` (Marquardt's scaling, invariant to the
-        states' units). This is a proximal term on the SQP step; it leaves the converged solution
-        unchanged and only shortens the steps. Without it (0), a large residual that persists along the
-        horizon (the throttle-limited airspeed step, the bank-limited climbing turn) made the one-step
-        iteration oscillate from sample to sample (period two, the plan's last nodes swinging by 20 m/s
-        in w): the Gauss-Newton Hessian leaves out the multiplier-weighted curvature of the dynamics, which
-        such residuals make large. RTI alone, not IPOPT, uses it. Measured (calm, true state, full runs;
-        altitude RMS against IPOPT's): Cessna airspeed step 0.80 m (0) -> 0.10 m (0.3) -> 0.21 m (1),
-        IPOPT 0.22 m; Cessna course step 0.174 / 0.179 / 0.199 m, IPOPT 0.174 m; the Cessna climbing
-        turn's QP iterations p90 30 -> 9. Larger values slow the response to a reference step (Aerosonde
-        course step, N = 10, OSQP scaling 10: largest course difference to IPOPT 0.64 / 1.07 / 2.03 deg).
+        Levenberg-Marquardt factor ``mu`` of the RTI [-]: the diagonal of the Gauss-Newton Hessian block of
+        shooting node k is multiplied by ``1 + mu k / N`` (Marquardt's scaling, invariant to the states'
+        units; nothing on the measured first node, ``mu`` on the terminal one). This is a proximal term on
+        the SQP step; it leaves the converged solution unchanged and only shortens the steps. Without it
+        (0), a large residual that persists along the horizon (the throttle-limited airspeed step, the
+        bank-limited climbing turn) made the one-step iteration oscillate from sample to sample (period two,
+        the plan's last node swinging by up to 26 m/s in w): the Gauss-Newton Hessian leaves out the
+        multiplier-weighted curvature of the dynamics, which such residuals make large. RTI alone, not
+        IPOPT, uses it. Measured on the Cessna (calm, true state, 12 s): the last node's w still jumped by
+        19 / 10 m/s from one sample to the next in the airspeed step with a uniform 0.3 / 0.7, by 10 m/s
+        with this ramp at 0.7, by at most 0.05 m/s with the ramp at 1.0 and 1.5 (climbing turn: ramp 0.7
+        already 0.07). Whole airspeed step: altitude RMS 0.80 m without, 0.20 m with the ramp at 1.5,
+        IPOPT 0.22 m. The price is a slower plan after a reference step (Aerosonde course step, N = 10:
+        largest course difference to IPOPT 0.58 deg without, 1.78 / 2.33 deg with the ramp at 1.0 / 1.5).
     wind_estimate : bool
         Predict with the wind estimated from the observation (else with ``steady_wind``).
     wind_tau : float
@@ -133,7 +135,7 @@ class NMPCSettings:
     soft: SoftConstraints = field(kw_only=True)
     error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(15.0)))
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
-    regularization: float = 0.3
+    regularization: float = 1.5
     wind_estimate: bool = True
     wind_tau: float = 2.0
     steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
