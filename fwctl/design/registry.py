@@ -132,8 +132,8 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
     soft = SoftConstraints.from_envelope(envelope(ac), phi_backoff=0.0)  # the nonlinear prediction needs no back-off
     # OSQP re-runs its Ruiz equilibration at every matrix update (every sample of the RTI, never in the linear
     # MPC): 2 iterations instead of 10 took the update of the NMPC's QP (N = 20) from 0.32 to ~0.18 ms with the
-    # same closed loops (Cessna course / airspeed step: altitude RMS 0.178 / 0.103 m vs 0.179 / 0.103 m, QP
-    # iterations p90 9); 1 iteration lengthened the tail (max 51 / 138 iterations vs 18 / 66)
+    # same closed loops (regularization 0.3 then; Cessna course / airspeed step: altitude RMS 0.178 / 0.103 m
+    # vs 0.179 / 0.103 m, QP iterations p90 9); 1 iteration lengthened the tail (max 51 / 138 vs 18 / 66)
     osqp = dataclasses.replace(ms.osqp, scaling=2)
     return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=osqp,
                         error_limits=ms.error_limits)
