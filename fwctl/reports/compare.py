@@ -277,9 +277,13 @@ def _harness_line(cfg: CompareConfig) -> str:
               "computed from (" + ", ".join(f"{c} {1e3 * DEFAULT_DT[c]:g} ms" for c in cfg.controllers
                                               if c in DEFAULT_DT) + ").")
              if cfg.compute_delay else "Computation delay: off (commands act at the instant of their observation).")
+    if cfg.compute_delay and any(c in ("mpc", "mpc-cvxpy", "nmpc", "nmpc-ipopt") for c in cfg.controllers):
+        delay += (" The MPC and NMPC know of it and predict from the state one sample ahead under the command "
+                  "already issued (`delay_compensation`; the robustness section's linear loops are the "
+                  "uncompensated designs).")
     return (f"Harness: {delay} The EKF propagates with the commanded inputs (not the true actuator positions); "
-            "its compute time per step is in `results.json` (`estimator_compute_time_*`). PID, LQR and MPC feed "
-            "back the complementary-filtered airspeed (`fwctl.design.airspeed_filter`).")
+            "its compute time per step is in `results.json` (`estimator_compute_time_*`). PID, LQR, MPC and NMPC "
+            "feed back the complementary-filtered airspeed (`fwctl.design.airspeed_filter`).")
 
 
 def _robustness(ac: str, cfg: CompareConfig, out: Path) -> list[str]:
