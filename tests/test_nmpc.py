@@ -285,3 +285,22 @@ def test_regularization_stops_the_period_two_iteration():
         assert not tr.diverged and ctrl.stats()["fallbacks"] == 0
         jumps[reg] = float(np.abs(np.diff(w_last[60:])).max())
     assert jumps[0.0] > 5.0 and jumps[None] < 0.5, jumps
+
+
+def test_simulate_delay_compensation_flag(capsys):
+    """``fwctl simulate --compute-delay --delay-compensation`` flies the compensating MPC; the flag alone is an
+    error that names the missing ``--compute-delay``."""
+    import json
+
+    from fwctl.cli import main
+
+    base = ["simulate", "--aircraft", "aerosonde", "--controller", "mpc", "--scenario", "course-step",
+            "--duration", "2", "--json"]
+    assert main([*base, "--delay-compensation"]) == 2
+    assert "--delay-compensation needs --compute-delay" in capsys.readouterr().err
+    out = {}
+    for extra in ((), ("--delay-compensation",)):
+        assert main([*base, "--compute-delay", *extra]) == 0
+        out[extra] = json.loads(capsys.readouterr().out)
+    assert out[()]["compute_delay"] and out[("--delay-compensation",)]["compute_delay"]
+    assert out[()]["metrics"]["control_effort"] != out[("--delay-compensation",)]["metrics"]["control_effort"]

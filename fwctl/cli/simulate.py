@@ -80,6 +80,9 @@ def _add_simulate(sub: Any) -> None:
     p.add_argument("--estimator", default="truth", help="truth or ekf")
     p.add_argument("--compute-delay", action="store_true",
                    help="apply each command one controller sample late (computation delay; default: none)")
+    p.add_argument("--delay-compensation", action="store_true",
+                   help="with --compute-delay: the MPC and NMPC predict from the state one sample ahead under the "
+                        "command already issued, as in fwctl compare (default: off)")  # fmt: skip
     p.add_argument("--estimator-inputs", default="commanded", choices=("commanded", "actuator"),
                    help="what the EKF propagates with: the commanded inputs (default, as an autopilot) or the "
                         "plant's true actuator positions")  # fmt: skip
@@ -111,8 +114,13 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     steady = None if args.steady_wind is None else tuple(args.steady_wind)
     sc = load_scenario(args.scenario, ac, wind=args.wind, seed=args.seed, duration=args.duration,
                        steady_wind=steady, start=start)  # fmt: skip
-    res = fly_scenario(sc, args.controller, args.estimator, compute_delay=bool(getattr(args, "compute_delay", False)),
-                       estimator_inputs=getattr(args, "estimator_inputs", "commanded"))
+    delay = bool(getattr(args, "compute_delay", False))
+    compensate = bool(getattr(args, "delay_compensation", False))
+    if compensate and not delay:
+        raise CLIError("fwctl simulate: --delay-compensation needs --compute-delay (there is no delay to compensate)")
+    res = fly_scenario(sc, args.controller, args.estimator, compute_delay=delay,
+                       estimator_inputs=getattr(args, "estimator_inputs", "commanded"),
+                       **({"delay_compensation": True} if compensate else {}))
     if args.plot:
         from fwctl.plot import plot_runs
 
