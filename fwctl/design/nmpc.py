@@ -48,7 +48,6 @@ from typing import Any
 import casadi as ca
 import numpy as np
 import osqp
-import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
@@ -70,7 +69,7 @@ from fwctl.design.nmpc_problem import (
     warm_function,
     wind_from_observation,
 )
-from fwctl.design.nmpc_qp import QPLayout, assemble_csc, shift_index
+from fwctl.design.nmpc_qp import QPLayout, rti_pattern, shift_index
 from fwctl.model.compile import compiler
 from fwctl.model.dynamics import Model
 from fwctl.model.state import Obs, X
@@ -151,65 +150,11 @@ class RTISolver(PlanFallback):
         prob, L = self.prob, self.lay
         N, nz, nu, ns = L.N, L.nz, L.nu, L.ns
         st = self.settings
-        k_ = np.arange(N)
-        # P: Gauss-Newton blocks (dynamic), input block and slack diagonal (constant)
-        hr, hc = (np.array(v) for v in prob.sp_H.get_triplet())
-        tr, tc = (np.array(v) for v in prob.sp_HN.get_triplet())
-        Pr = [np.concatenate([((np.arange(N) * nz)[:, None] + hr[None, :]).ravel(), N * nz + tr]),
-              np.concatenate([((np.arange(N) * nz)[:, None] + hc[None, :]).ravel(), N * nz + tc])]
-        D = sp.eye(N) - sp.eye(N, k=-1)
-        Pu = sp.triu(sp.kron(sp.eye(N), sp.diags(prob.R)) + sp.kron(D.T @ D, sp.diags(prob.Rd))).tocoo()
-        Prow = [Pr[0], L.iu + Pu.row, L.is_ + np.arange(N * ns)]
-        Pcol = [Pr[1], L.iu + Pu.col, L.is_ + np.arange(N * ns)]
-        self.P, pos = assemble_csc(Prow, Pcol, (L.n, L.n))
-        nH = Pr[0].size
-        self._P_dyn = pos[:nH]
-        diag = Pr[0] == Pr[1]
-        self._P_diag = self._P_dyn[diag]  # diagonal of the Gauss-Newton blocks (regularized)
-        self._lm = 1.0 + float(st.regularization) * (Pr[0][diag] // nz) / N  # mu k / N on stage k's block
-        self.P.data[pos[nH: nH + Pu.nnz]] = Pu.data
-        self.P.data[pos[nH + Pu.nnz:]] = st.soft.weight_l2
-        self._P_val = self.P.data.copy()
-        # A: dynamics (A_k, B_k dynamic; -I constant), input bounds, rates, soft rows, slack rows
-        ar, ac = (np.array(v) for v in prob.sp_A.get_triplet())
-        br, bc = (np.array(v) for v in prob.sp_B.get_triplet())
-        gr, gc = (np.array(v) for v in prob.sp_S.get_triplet())
-        eye_z = np.arange((N + 1) * nz)
-        rows: list[NDArray] = [
-            (L.ieq + ((k_ + 1) * nz)[:, None] + ar[None, :]).ravel(),
-            (L.ieq + ((k_ + 1) * nz)[:, None] + br[None, :]).ravel(),
-            L.ieq + eye_z,
-            L.iin + np.arange(N * nu),
-            L.irate + np.arange(N * nu),
-            L.irate + np.arange(nu, N * nu),
-        ]
-        cols: list[NDArray] = [
-            ((k_ * nz)[:, None] + ac[None, :]).ravel(),
-            (L.iu + (k_ * nu)[:, None] + bc[None, :]).ravel(),
-            eye_z,
-            L.iu + np.arange(N * nu),
-            L.iu + np.arange(N * nu),
-            L.iu + np.arange(N * nu - nu),
-        ]
-        vals: list[Any] = [None, None, -1.0, 1.0, 1.0, -1.0]
-        # soft rows on z_1 .. z_N: G z -+ s
-        for base, sgn in ((L.ish, -1.0), (L.isl, 1.0)):
-            rows.append((base + (k_ * ns)[:, None] + gr[None, :]).ravel())
-            cols.append((((k_ + 1) * nz)[:, None] + gc[None, :]).ravel())
-            vals.append(None)
-            rows.append(base + np.arange(N * ns))
-            cols.append(L.is_ + np.arange(N * ns))
-            vals.append(sgn)
-        rows.append(L.iss + np.arange(N * ns))
-        cols.append(L.is_ + np.arange(N * ns))
-        vals.append(1.0)
-        self.A, pos = assemble_csc(rows, cols, (L.m, L.n))
-        off = np.cumsum([0] + [r.size for r in rows])
-        self._A_dyn = {name: pos[off[i]: off[i + 1]] for i, name in ((0, "A"), (1, "B"), (6, "Gh"), (8, "Gl"))}
-        for i, v in enumerate(vals):
-            if v is not None:
-                self.A.data[pos[off[i]: off[i + 1]]] = v
-        self._A_val = self.A.data.copy()
+        pat = rti_pattern(prob, L, st.soft.weight_l2)
+        self.P, self.A, self._P_dyn, self._A_dyn = pat.P, pat.A, pat.P_dyn, pat.A_dyn
+        self._P_diag = pat.P_diag  # diagonal of the Gauss-Newton blocks (regularized: mu k / N on node k's)
+        self._lm = 1.0 + float(st.regularization) * pat.P_diag_node / N
+        self._P_val, self._A_val = self.P.data.copy(), self.A.data.copy()
         # constant parts of the vectors
         self._q = np.zeros(L.n)
         self._q[L.is_:] = st.soft.weight_l1
@@ -227,7 +172,6 @@ class RTISolver(PlanFallback):
             raise ValueError("OSQPSettings.bound_margin is too large for the actuator limits")
         # dF/dp (constant: -dt on the integrator rows), for the reference update in the feedback phase
         self._dF_dpa = prob.dF_dpa
-        self._Dd = D
         sh = shift_index
         self.shift_y = np.concatenate([sh(L.ieq, N + 1, nz), sh(L.iin, N, nu), sh(L.irate, N, nu), sh(L.ish, N, ns),
                                        sh(L.isl, N, ns), sh(L.iss, N, ns)])
@@ -244,7 +188,7 @@ class RTISolver(PlanFallback):
         self._A_dst = np.concatenate([self._A_dyn[k] for k in ("A", "B", "Gh", "Gl")])
         self._A_src = np.concatenate([np.arange(sl["Ja"].start, sl["Jb"].stop), gs, gs])  # Ja, Jb adjacent
         # input block of the cost (constant): gradient at the trajectory = Mu U - R u_ss (tiled) - Rd u_prev (stage 0)
-        self._Mu = (sp.kron(sp.eye(N), sp.diags(prob.R)) + sp.kron(D.T @ D, sp.diags(prob.Rd))).toarray()
+        self._Mu = pat.Mu
         self._umin_t = np.tile(prob.u_min + mg, N)
         self._umax_t = np.tile(prob.u_max - mg, N)
         self._rs_t = np.tile(self._rs, N)
