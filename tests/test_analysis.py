@@ -33,7 +33,7 @@ from fwctl.design.linear_common import trim_air_data
 from fwctl.design.mpc import LinearMPC, MPCController
 from fwctl.design.registry import make_controller
 from fwctl.model.linearize import linearize
-from fwctl.model.state import NOBS, OBS_NAMES
+from fwctl.model.state import INPUT_NAMES, NOBS, OBS_NAMES
 from fwctl.model.trim import trim
 
 DESIGNS = ("pid", "lqr", "mpc")
@@ -392,3 +392,42 @@ def test_disk_margins_guarantee_the_gains_they_promise(analyses, name):
             g = np.ones(4)
             g[i] = k
             assert stable(g), (a, k)
+
+
+def test_mpc_block_with_delay_compensation_equals_the_runtime_law(aerosonde, aerosonde_model, trim_25ms, lin_25):
+    """The comparison's MPC predicts one sample ahead under the command already issued: its linear block (with
+    ``delay_compensation``) simulated on the same small deviations gives the runtime's commands, two samples from
+    reset (the second one through the integrators and the previous-input memory), to solver tolerance (tight OSQP,
+    no active constraint, raw airspeed: the filter's block is checked elsewhere)."""
+    from fwctl.design.airspeed_filter import AirspeedFilterSettings
+    from fwctl.design.analysis.blocks import mpc_block
+    from fwctl.model.state import Obs
+    from fwctl.sim.plant import observation
+
+    base = make_controller("mpc", aerosonde, trim_25ms, model=aerosonde_model, lin=lin_25)
+    settings = dataclasses.replace(_tight(base.settings), delay_compensation=True)
+    ctrl = MPCController(lin_25, settings, airspeed_filter=AirspeedFilterSettings(omega=math.inf))
+    blk = mpc_block(ctrl.mpc, delay_compensation=True)
+    plain = mpc_block(ctrl.mpc)
+    tp = trim_25ms
+    w0 = np.zeros(6)
+    y0 = observation(aerosonde_model, tp.x, w0)
+    ref0 = np.array([-tp.x[2], y0[Obs.CHI], tp.Va, 0.0])
+    rng = np.random.default_rng(5)
+    ctrl.reset()
+    x_blk = np.zeros(blk.nstates)
+    for _ in range(2):
+        x = tp.x.copy()
+        x[2:12] += rng.normal(size=10) * np.array([0.3, 0.2, 0.05, 0.05, 0.005, 0.004, 0.005, 0.003, 0.003, 0.003])
+        y = observation(aerosonde_model, x, w0)
+        ref = ref0 + np.array([0.5, 0.004, 0.1, 0.0])
+        du_run = ctrl.step(0.0, y, ref) - tp.u
+        dev = {n: y[getattr(Obs, n.upper())] - y0[getattr(Obs, n.upper())] for n in MEASURED}
+        dev |= dict(zip(REFERENCES, ref - ref0, strict=True))
+        v = np.array([dev[n] for n in blk.input_labels])
+        du_blk = np.asarray(blk.C) @ x_blk + np.asarray(blk.D) @ v
+        x_blk = np.asarray(blk.A) @ x_blk + np.asarray(blk.B) @ v
+        order = [list(INPUT_NAMES).index(o) for o in blk.output_labels]
+        assert np.abs(du_blk - du_run[order]).max() < 1e-7
+        assert ctrl.mpc.last_info["status"] == "solved"
+    assert np.abs(np.asarray(plain.D) - np.asarray(blk.D)).max() > 1e-3  # the compensation changes the law

@@ -31,7 +31,8 @@ def _add_analyze(sub: Any) -> None:
                    help="comma-separated break points (default: the actuator inputs and the cascade commands); any "
                         "actuator input, measured output (theta, q, va, chi, ...) or cascade command (phi_c, theta_c)")
     p.add_argument("--compute-delay", action="store_true",
-                   help="one controller sample of computation delay at the actuators (as fwctl compare flies)")
+                   help="one controller sample of computation delay at the actuators, and the MPC compensating it (as "
+                        "fwctl compare flies)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--plot", default=None, metavar="DIR", help="write Bode, Nyquist, S/T and pole-map figures here")
 
@@ -60,7 +61,7 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
     R = math.inf if args.radius is None else args.radius
     tp = trim(model, va, gamma=math.radians(args.gamma), R=R, altitude=alt)
     lin = linearize(model, tp)
-    ctrl = make_controller(args.controller, ac, tp, model=model, lin=lin)
+    ctrl = make_controller(args.controller, ac, tp, model=model, lin=lin, delay_compensation=args.compute_delay)
     if not is_analysable(ctrl):
         raise CLIError(f"fwctl analyze: controller {args.controller!r} ({type(ctrl).__name__}) has no linear model: "
                        "give it a linear_blocks(x_op) method returning its discrete control.StateSpace blocks "

@@ -279,8 +279,7 @@ def _harness_line(cfg: CompareConfig) -> str:
              if cfg.compute_delay else "Computation delay: off (commands act at the instant of their observation).")
     if cfg.compute_delay and any(c in ("mpc", "mpc-cvxpy", "nmpc", "nmpc-ipopt") for c in cfg.controllers):
         delay += (" The MPC and NMPC know of it and predict from the state one sample ahead under the command "
-                  "already issued (`delay_compensation`; the robustness section's linear loops are the "
-                  "uncompensated designs).")
+                  "already issued (`delay_compensation`; so does the MPC of the robustness section's linear loops).")
     return (f"Harness: {delay} The EKF propagates with the commanded inputs (not the true actuator positions); "
             "its compute time per step is in `results.json` (`estimator_compute_time_*`). PID, LQR, MPC and NMPC "
             "feed back the complementary-filtered airspeed (`fwctl.design.airspeed_filter`).")

@@ -136,8 +136,12 @@ def _stats(nominal: float, vals: list[float], worst_is_max: bool) -> dict[str, f
             "median": float(np.median(fin)), "p95": float(np.percentile(fin, 95))}  # fmt: skip
 
 
-def analysable_designs(controllers: Sequence[str], ac: Aircraft, dp: DesignPoint) -> dict[str, Any]:
+def analysable_designs(controllers: Sequence[str], ac: Aircraft, dp: DesignPoint, *,
+                       delay_compensation: bool = False) -> dict[str, Any]:
     """The designs of ``controllers`` that have a linear model, built at the design point, in their order.
+
+    ``delay_compensation`` builds the MPC as the comparison flies it with its computation delay (predicting one
+    sample ahead, ``make_controller(..., delay_compensation=True)``).
 
     Built-in names among :data:`ANALYZABLE` are always analysable; a user's ``module:Factory`` is built and kept
     if its controller has a ``linear_blocks`` method (:class:`~fwctl.design.protocol.LinearizableController`).
@@ -146,7 +150,7 @@ def analysable_designs(controllers: Sequence[str], ac: Aircraft, dp: DesignPoint
     out: dict[str, Any] = {}
     for c in controllers:
         if c in ANALYZABLE or is_factory_spec(c):
-            ctrl = make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin)
+            ctrl = make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin, delay_compensation=delay_compensation)
             if is_analysable(ctrl):
                 out[c] = ctrl
     return out
@@ -187,7 +191,7 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
     """
     ac = load_aircraft(aircraft) if isinstance(aircraft, str) else aircraft
     dp = design_point(ac, va, altitude, gamma)
-    designs = analysable_designs(controllers, ac, dp)
+    designs = analysable_designs(controllers, ac, dp, delay_compensation=compute_delay)
     names = list(designs)
     nominal = {c: margin_row(analyze(ac, dp.lin, designs[c], labels=False, name=c, compute_delay=compute_delay))
                for c in names}  # fmt: skip
@@ -331,7 +335,8 @@ def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude
     duration : float, optional
         Override of the scenario's duration [s].
     compute_delay : bool
-        Fly and analyse with one controller sample of computation delay.
+        Fly and analyse with one controller sample of computation delay (the MPC then compensates it, as in
+        the comparison).
     start : StartOverride, optional
         Start condition overrides (``--va``, ``--altitude``, ``--gamma``), as the comparison's runs.
 
@@ -358,10 +363,11 @@ def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude
     tp = sc.trim
     model = Model(ac)
     lin = linearize(model, tp)
-    ctrl = make_controller(controller, ac, tp, model=model, lin=lin)
+    ctrl = make_controller(controller, ac, tp, model=model, lin=lin, delay_compensation=compute_delay)
     if not is_analysable(ctrl):
         raise ValueError(f"no linear model for controller {controller!r}: it has no linear_blocks method")
-    res = fly_scenario(sc, controller, compute_delay=compute_delay)
+    design = {} if is_factory_spec(controller) else {"delay_compensation": compute_delay}
+    res = fly_scenario(sc, controller, compute_delay=compute_delay, **design)  # as the comparison flies it
     tr = res.trajectory
     cl = loop_model(ctrl, lin, compute_delay=compute_delay, ac=ac).closed()
     k = int(round(ctrl.dt / sc.dt))
@@ -470,7 +476,7 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
     out = Path(out_dir)
     ac = load_aircraft(aircraft)
     dp = design_point(ac, va, altitude, gamma)
-    designs = analysable_designs(controllers, ac, dp)
+    designs = analysable_designs(controllers, ac, dp, delay_compensation=compute_delay)
     names = list(designs)
     md = [f"### robustness ({ac.name})", "",
           f"Linear analysis at the design trim (Va {dp.trim.Va:g} m/s, h {dp.trim.altitude:g} m), each loop broken at "

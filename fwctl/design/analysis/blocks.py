@@ -360,7 +360,8 @@ def mpc_affine_law(mpc: LinearMPC) -> AffineLaw:
     return AffineLaw(Fz=F[:, :nz], Fr=F[:, nz: nz + nt], Fp=F[:, nz + nt: nv], f0=F[:, nv])
 
 
-def mpc_block(mpc: LinearMPC, law: AffineLaw | None = None, name: str = "mpc") -> control.StateSpace:
+def mpc_block(mpc: LinearMPC, law: AffineLaw | None = None, name: str = "mpc", *,
+              delay_compensation: bool = False) -> control.StateSpace:
     """The MPC's unconstrained equivalent with its integrators and previous-input memory as a linear system.
 
     Parameters
@@ -371,6 +372,11 @@ def mpc_block(mpc: LinearMPC, law: AffineLaw | None = None, name: str = "mpc") -
         Its unconstrained law (computed if omitted).
     name : str
         System name.
+    delay_compensation : bool
+        The runtime's ``MPCSettings.delay_compensation``: the law acts on the augmented state predicted one
+        sample ahead under the command already issued, ``Ad z0 + Bd du_prev + E r``
+        (:meth:`fwctl.design.mpc.MPCController.step`), with ``du_prev`` the previous output (the memory state
+        ``prev_<input>``).
 
     Returns
     -------
@@ -385,6 +391,8 @@ def mpc_block(mpc: LinearMPC, law: AffineLaw | None = None, name: str = "mpc") -
     xi = np.array([E.x(f"int_{t}") for t in a.sub.tracked])
     up = np.array([E.x(p) for p in prev])
     z0 = np.vstack([dxs, xi])
+    if delay_compensation:
+        z0 = a.Ad @ z0 + a.Bd @ up + a.E @ r_model
     du = law.Fz @ z0 + law.Fr @ r_model + law.Fp @ up
     if np.any(np.abs(law.f0) > 1e-9):
         raise ValueError(f"the MPC's unconstrained law has a constant term {law.f0}; not a linear controller")

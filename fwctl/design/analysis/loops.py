@@ -508,7 +508,7 @@ def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | N
         blocks += (course_block(ctrl.gains.course, ctrl.dt),)
         loops = ACTUATORS + ("phi_c",)
     else:
-        blocks = (mpc_block(ctrl.mpc),)
+        blocks = (mpc_block(ctrl.mpc, delay_compensation=ctrl.settings.delay_compensation),)
         if ctrl.aux is not None:
             blocks += (lqr_block(ctrl.aux, "aux"),)
         if ctrl.course is not None:
