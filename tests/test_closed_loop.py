@@ -169,13 +169,12 @@ def test_ekf_nees_is_consistent_in_the_harness(ac):
     assert lo <= float(np.mean(means)) <= hi, (means, lo, hi)
 
 
-@pytest.mark.parametrize("wind", ("none", "light"))
 @pytest.mark.parametrize("controller", CONTROLLERS)
 @pytest.mark.parametrize("ac", AIRCRAFT)
-def test_every_controller_flies_every_scenario_on_ekf_estimates(ac, controller, wind):
+def test_every_controller_flies_every_scenario_on_ekf_estimates(ac, controller):
+    """On EKF estimates in turbulence (light; the gust rejection's moderate), the harder half of the comparison's EKF
+    runs: calm-air EKF flights are in the comparison itself and in ``test_ekf_accuracy_on_a_seeded_pid_flight``."""
     for sc in SCENARIOS:
-        w = "moderate" if sc == "gust-rejection" else wind
-        if sc == "gust-rejection" and wind == "light":
-            continue  # the same moderate-turbulence run as wind="none"
+        w = "moderate" if sc == "gust-rejection" else "light"
         r = flight(ac, sc, controller, "ekf", w)
         assert not r.trajectory.diverged, (sc, r.trajectory.reason)
