@@ -281,3 +281,18 @@ def test_large_course_step_turns_at_bounded_bank(cessna):
     over = (wrap_pi(ys[:, Obs.CHI] - ys[0, Obs.CHI])).max() / math.radians(90.0) - 1.0
     assert over < 0.05
     assert ys[-1, Obs.CHI] == pytest.approx(ref[Ref.COURSE], abs=1e-3)
+
+
+def test_augment_accepts_weights_whose_output_term_is_asymmetric_at_round_off(aerosonde_model, trim_25ms):
+    """``Ct' W Ct`` of the tracked outputs is symmetric only to round-off for some weights, and python-control's dlqr
+    refuses an asymmetric Q: a course deviation of 0.1 rad made the Aerosonde's full and lateral designs fail (the
+    X8's Q was 2.8e-17 off symmetric). The state weight is symmetrized; the default weights' Q is exactly symmetric,
+    so every default design is unchanged bit for bit."""
+    from fwctl.design.linear_common import BrysonWeights, augment, subsystem
+    from fwctl.model.linearize import linearize
+
+    lin = linearize(aerosonde_model, trim_25ms)
+    for model in ("full", "lat"):
+        aug = augment(lin, 0.05, subsystem(lin, model), BrysonWeights.for_airspeed(25.0, course=0.1))
+        assert np.array_equal(aug.Q, aug.Q.T)
+        assert np.max(np.abs(np.linalg.eigvals(aug.Ad - aug.Bd @ aug.K))) < 1.0

@@ -412,6 +412,7 @@ def augment(lin: LinearSystemLike, dt: float, sub: Subsystem, weights: BrysonWei
     E = np.vstack([np.zeros((nx, nt)), -dt * np.eye(nt)])
 
     Qx = np.diag(weights.state_weights()[si]) + Ct.T @ np.diag(weights.output_weights(sub.tracked)) @ Ct
+    Qx = 0.5 * (Qx + Qx.T)  # Ct' W Ct is symmetric only to round-off for some weights; dlqr insists on symmetry
     Q = np.zeros((nz, nz))
     Q[:nx, :nx] = Qx
     Q[nx:, nx:] = np.diag(weights.integral_weights(sub.tracked))
