@@ -371,33 +371,30 @@ class PIDController:
         a step then copies nothing. Any other input (a new array per call, as an estimator's output, a list) is
         copied into the controller's own buffer at each call (a memcpy for a float64 vector).
         """
-        bound, seen = self._bound[i], self._seen[i]
+        bound = self._bound[i]
         if y is not bound[0]:
-            if y is seen[0] and self._vector(y, NOBS):
-                self._evals[0][i][0].set_arg(1, memoryview(y))  # ~1 us, once
-                bound[0] = y
-            else:
-                if bound[0] is not self._yb:
-                    self._evals[0][i][0].set_arg(1, memoryview(self._yb))
-                    bound[0] = self._yb
-                seen[0] = y
-                try:
-                    self._y_mv[:] = memoryview(y)
-                except (TypeError, ValueError):
-                    self._copy_in(y, self._yb, "observation (Obs layout)")
+            self._rebind(i, 0, y, self._yb, self._y_mv, NOBS, "observation (Obs layout)")
         if ref is not bound[1]:
-            if ref is seen[1] and self._vector(ref, 4):
-                self._evals[0][i][0].set_arg(2, memoryview(ref))
-                bound[1] = ref
-            else:
-                if bound[1] is not self._rb:
-                    self._evals[0][i][0].set_arg(2, memoryview(self._rb))
-                    bound[1] = self._rb
-                seen[1] = ref
-                try:
-                    self._r_mv[:] = memoryview(ref)
-                except (TypeError, ValueError):
-                    self._copy_in(ref, self._rb, "reference (Ref layout)")
+            self._rebind(i, 1, ref, self._rb, self._r_mv, 4, "reference (Ref layout)")
+
+    def _rebind(self, i: int, slot: int, v: Any, own: NDArray[np.float64], own_mv: memoryview, n: int,
+                what: str) -> None:
+        """Input ``slot`` (0 observation, 1 reference) of the parity-``i`` step, for an object not bound to it: a
+        float64 vector seen in the previous call is bound in place (~1 us, once); anything else is copied into
+        the controller's own buffer ``own``, which is then what the step reads."""
+        bound, seen, arg = self._bound[i], self._seen[i], slot + 1
+        if v is seen[slot] and self._vector(v, n):
+            self._evals[0][i][0].set_arg(arg, memoryview(v))
+            bound[slot] = v
+            return
+        if bound[slot] is not own:
+            self._evals[0][i][0].set_arg(arg, memoryview(own))
+            bound[slot] = own
+        seen[slot] = v
+        try:
+            own_mv[:] = memoryview(v)
+        except (TypeError, ValueError):
+            self._copy_in(v, own, what)
 
     @staticmethod
     def _vector(v: Any, n: int) -> bool:
