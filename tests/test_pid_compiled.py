@@ -267,12 +267,13 @@ def test_step_into_writes_what_step_returns(aerosonde):
 def test_without_a_c_compiler_the_interpreted_law_is_the_same(monkeypatch):
     # no compiler: pid_functions falls back to CasADi's virtual machine on the same expressions
     from fwctl.design import pid_law
+    from fwctl.model import compile as compile_module
     from fwctl.model.compile import CompileError
 
     def no_compiler(functions, what=""):
         raise CompileError("no C compiler found")
 
-    monkeypatch.setattr(pid_law, "compile_functions", no_compiler)
+    monkeypatch.setattr(compile_module, "compile_functions", no_compiler)
     monkeypatch.setattr(pid_law, "_FUNCTIONS", {})
     assert all(f.is_a("SXFunction") for f in pid_law.pid_functions())
     ac, sc = _scenario("cessna172", wind="light", steps=(Step(Ref.ALTITUDE, 0.5, 40.0),), duration=4.0)

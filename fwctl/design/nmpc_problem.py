@@ -52,7 +52,7 @@ from numpy.typing import NDArray
 from fwctl.design.linear_common import AugmentedModel, augment, subsystem
 from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
 from fwctl.design.mpc_qp import OSQPSettings, SoftConstraints
-from fwctl.model.compile import CompileError, compile_functions
+from fwctl.model.compile import compiled_or_interpreted
 from fwctl.model.dynamics import Model, air_data, rk4_expr
 from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
 from fwctl.model.state import NU, NW, NX, Obs, X
@@ -372,10 +372,7 @@ def stage_functions(prob: NMPCProblem, jit: bool) -> tuple[ca.Function, ca.Funct
     if key not in _CACHE:
         fns = [prob.stage_lin, prob.term_lin]
         if jit:
-            try:
-                fns = compile_functions(fns, what="the NMPC's stage linearization")
-            except CompileError:
-                fns = [prob.stage_lin, prob.term_lin]
+            fns = compiled_or_interpreted(fns, what="the NMPC's stage linearization")
         _CACHE[key] = tuple(fns)
     return _CACHE[key]
 
@@ -404,10 +401,7 @@ def dyn_function(prob: NMPCProblem, jit: bool) -> ca.Function:
     if key not in _CACHE:
         fn = prob.f_dyn
         if jit:
-            try:
-                fn = compile_functions([fn], what="the NMPC's shooting interval")[0]
-            except CompileError:
-                pass
+            fn = compiled_or_interpreted([fn], what="the NMPC's shooting interval")[0]
         _CACHE[key] = fn
     return _CACHE[key]
 
@@ -430,10 +424,7 @@ def warm_function(prob: NMPCProblem, jit: bool) -> ca.Function:
             out.append(z)
         fn = ca.Function("nmpc_warm", [ja, d, gap], [ca.vertcat(*out)], ["ja", "defect", "gap"], ["z"])
         if jit:
-            try:
-                fn = compile_functions([fn], what="the NMPC's warm start")[0]
-            except CompileError:
-                pass
+            fn = compiled_or_interpreted([fn], what="the NMPC's warm start")[0]
         _CACHE[key] = fn
     return _CACHE[key]
 

@@ -24,7 +24,7 @@ from typing import Any
 
 import casadi as ca
 
-from fwctl.model.compile import CompileError, compile_functions
+from fwctl.model.compile import compiled_or_interpreted
 from fwctl.model.state import NOBS
 
 __all__ = ["STATE", "CONSTS", "NS", "NC", "PIDState", "pid_functions"]
@@ -339,8 +339,5 @@ def pid_functions(compiled: bool = True) -> tuple[ca.Function, ca.Function]:
         fns = _FUNCTIONS.get(False) or _build()
         _FUNCTIONS[False] = fns
         if compiled:
-            try:
-                _FUNCTIONS[True] = tuple(compile_functions(list(fns), "the PID control law"))  # type: ignore[assignment]
-            except CompileError:
-                _FUNCTIONS[True] = fns
+            _FUNCTIONS[True] = tuple(compiled_or_interpreted(list(fns), "the PID control law"))  # type: ignore[assignment]
     return _FUNCTIONS[compiled]

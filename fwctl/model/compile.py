@@ -21,7 +21,7 @@ from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["CompileError", "cache_dir", "compile_functions", "compiler"]
+__all__ = ["CompileError", "cache_dir", "compile_functions", "compiled_or_interpreted", "compiler"]
 
 _FLAGS = ("-O1", "-shared", "-fPIC")
 
@@ -100,3 +100,12 @@ def compile_functions(functions: list[ca.Function], what: str = "CasADi function
     if errors:
         raise CompileError(f"compiling {what} failed:\n" + "\n".join(errors))
     return [ca.external(f.name(), str(so)) for f, so in zip(functions, targets, strict=True)]
+
+
+def compiled_or_interpreted(functions: list[ca.Function], what: str = "CasADi functions") -> list[ca.Function]:
+    """:func:`compile_functions`, or ``functions`` themselves (CasADi's virtual machine, the same results, slower)
+    when there is no C compiler or compilation fails."""
+    try:
+        return compile_functions(functions, what)
+    except CompileError:
+        return list(functions)
