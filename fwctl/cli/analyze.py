@@ -6,7 +6,7 @@ import argparse
 import math
 from typing import Any
 
-from fwctl.cli.common import CLIError, Command, check_name
+from fwctl.cli.common import CLIError, Command
 
 __all__ = ["COMMANDS", "ANALYZABLE", "cmd_analyze", "table_analyze"]
 
@@ -39,21 +39,16 @@ def _add_analyze(sub: Any) -> None:
 
 def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl analyze``: the analysis document (SI units, radians; margins in dB and degrees as named)."""
+    from fwctl.cli.simulate import check_controller_name
     from fwctl.design.analysis.loops import is_analysable
     from fwctl.design.analysis.report import analyze
-    from fwctl.design.plugin import is_factory_spec
     from fwctl.design.registry import make_controller
     from fwctl.model.dynamics import Model
     from fwctl.model.linearize import linearize
     from fwctl.model.params import load_aircraft
     from fwctl.model.trim import trim
 
-    if is_factory_spec(args.controller):
-        from fwctl.cli.simulate import check_controller_name
-
-        check_controller_name(args.controller, "analyze")
-    else:
-        check_name(args.controller, ANALYZABLE + ("module:Factory",), "controller", "analyze")
+    check_controller_name(args.controller, "analyze", ANALYZABLE)
     ac = load_aircraft(args.aircraft)
     va = ac.cruise.Va if args.va is None else args.va
     alt = ac.cruise.altitude if args.altitude is None else args.altitude

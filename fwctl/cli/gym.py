@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from fwctl.cli.common import CLIError, Command, check_name
+from fwctl.cli.common import CLIError, Command
 
 __all__ = ["COMMANDS", "cmd_gym", "table_gym"]
 
@@ -28,18 +28,13 @@ def _add_gym(sub: Any) -> None:
 
 def cmd_gym(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl gym``: fly the controller through the test set; the issue's JSON contract."""
-    from fwctl.design.plugin import is_factory_spec
+    from fwctl.cli.simulate import check_controller_name
     from fwctl.gym.benchmark import run_benchmark
     from fwctl.gym.controllers import GYM_CONTROLLERS
     from fwctl.gym.testset import GymDataError, load_test_set
     from fwctl.sim.runs import slug
 
-    if is_factory_spec(args.controller):
-        from fwctl.cli.simulate import check_controller_name
-
-        check_controller_name(args.controller, "gym")
-    else:
-        check_name(args.controller, GYM_CONTROLLERS + ("module:Factory",), "controller", "gym")
+    check_controller_name(args.controller, "gym", GYM_CONTROLLERS)
     try:
         scenarios = load_test_set(args.test_set, allow_pickle=args.allow_pickle)
     except GymDataError as exc:

@@ -36,13 +36,14 @@ def start_override(args: argparse.Namespace) -> Any:
     return StartOverride(args.va, args.altitude, check_gamma_deg(args.gamma, args.command))
 
 
-def check_controller_name(value: str, command: str) -> None:
-    """A built-in controller name or a ``module:Factory`` / ``file.py:Factory`` reference."""
+def check_controller_name(value: str, command: str, valid: tuple[str, ...] | None = None) -> None:
+    """A built-in controller name (of ``valid``, default :data:`fwctl.design.registry.CONTROLLERS`) or a
+    ``module:Factory`` / ``file.py:Factory`` reference whose factory can be imported."""
     from fwctl.design.plugin import ControllerSpecError, is_factory_spec, load_factory
     from fwctl.design.registry import CONTROLLERS
 
     if not is_factory_spec(value):
-        check_name(value, CONTROLLERS + ("module:Factory",), "controller", command)
+        check_name(value, (CONTROLLERS if valid is None else valid) + ("module:Factory",), "controller", command)
         return
     try:
         load_factory(value)  # fail before any run is flown (compare and montecarlo would record it per run)
