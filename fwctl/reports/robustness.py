@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -159,7 +159,8 @@ def analysable_designs(controllers: Sequence[str], ac: Aircraft, dp: DesignPoint
 def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANALYZABLE, runs: int = 20, *,
                       seed: int = 0, spread: float = 0.10, va: float | None = None, altitude: float | None = None,
                       gamma: float | None = None, compute_delay: bool = False,
-                      perturb: Sequence[str] = PERTURBED_GROUPS) -> dict[str, Any]:
+                      perturb: Sequence[str] = PERTURBED_GROUPS,
+                      designs: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Margins of the nominal designs on each perturbed aircraft of a Monte-Carlo draw.
 
     Parameters
@@ -181,6 +182,9 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
         Analyse with one controller sample of computation delay (as the comparison flies).
     perturb : sequence of str
         What is perturbed (:data:`fwctl.reports.montecarlo.PERTURBED_GROUPS`: aero, mass, inertia, cg).
+    designs : mapping of str to controller, optional
+        The designs of ``controllers`` already built at this design point (:func:`analysable_designs` with
+        ``delay_compensation=compute_delay``); default: built here.
 
     Returns
     -------
@@ -191,7 +195,8 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
     """
     ac = load_aircraft(aircraft) if isinstance(aircraft, str) else aircraft
     dp = design_point(ac, va, altitude, gamma)
-    designs = analysable_designs(controllers, ac, dp, delay_compensation=compute_delay)
+    if designs is None:
+        designs = analysable_designs(controllers, ac, dp, delay_compensation=compute_delay)
     names = list(designs)
     nominal = {c: margin_row(analyze(ac, dp.lin, designs[c], labels=False, name=c, compute_delay=compute_delay))
                for c in names}  # fmt: skip
@@ -513,7 +518,7 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
     md.append("")
     if runs > 0 and names:
         res = perturbed_margins(ac, names, runs, seed=seed, va=dp.trim.Va, altitude=dp.trim.altitude,
-                                gamma=dp.trim.gamma, compute_delay=compute_delay)  # fmt: skip
+                                gamma=dp.trim.gamma, compute_delay=compute_delay, designs=designs)  # fmt: skip
         (out / f"robustness_{slug(aircraft)}.json").write_text(json.dumps(jsonable(res), indent=1))
         fig = f"figures/robustness_{slug(aircraft)}_perturbed.png"
         plot_robustness(res, out / fig)
