@@ -138,7 +138,8 @@ def test_first_compilation_is_announced_once(tmp_path, monkeypatch, capsys):
     from fwctl.estimation.compile import compile_functions, compiler
 
     if compiler() is None:
-        pytest.skip("no C compiler")
+        pytest.skip("no C compiler ($CC, gcc, cc, clang) on this machine: nothing is compiled, so there is no "
+                    "announcement to check (the interpreted fallback is tested in test_pid_compiled.py)")
     monkeypatch.setenv("FWCTL_CACHE_DIR", str(tmp_path))
     x = ca.SX.sym("x")
     f = ca.Function("iss12_square", [x], [x * x])
