@@ -19,10 +19,14 @@ from closed_loop_reference import reference_runs  # noqa: E402
 REFERENCE = Path(__file__).parent / "reference" / "closed_loop_976e0d6.npz"
 
 
-def test_runs_identical_to_the_recorded_harness():
-    """Every sample of three seeded runs (turbulence, actuator lag, a multi-rate schedule, a divergence) equals
-    the one recorded with the harness before the compiled plant step (commit 976e0d6), bit for bit: the
-    actuator law, the RK4 step and the observation are the same IEEE operations in the same order."""
+def test_runs_match_the_recorded_harness():
+    """Every sample of three seeded runs (turbulence, actuator lag, a multi-rate schedule, a divergence) matches
+    the one recorded with the harness before the compiled plant step (commit 976e0d6).
+
+    The recording was made on another CPU: FMA contraction and another libm change the last bits (8.5e-26 on a
+    state that is zero to round-off was seen on an AMD EPYC), so the comparison is at a stated tolerance,
+    relative 1e-9 and absolute 1e-9 (SI units, radians), far below any physical effect and far above round-off
+    carried through 60 s of flight. The divergence reason and the run lengths must be the same exactly."""
     ref = np.load(REFERENCE)
     new = reference_runs()
     assert sorted(new) == sorted(ref.files)
@@ -31,7 +35,7 @@ def test_runs_identical_to_the_recorded_harness():
             assert str(new[key]) == str(ref[key]), key
         else:
             assert new[key].shape == ref[key].shape, key
-            assert np.array_equal(new[key], ref[key]), f"{key}: max diff {np.max(np.abs(new[key] - ref[key]))}"
+            np.testing.assert_allclose(new[key], ref[key], rtol=1e-9, atol=1e-9, err_msg=key)
     assert str(ref["2_reason"]).startswith("attitude")
 
 

@@ -5,7 +5,8 @@ Comparison: README lines must appear in the command's output in order; a line ``
 output lines. Text must match exactly (whitespace collapsed); numbers must match to their printed precision
 (the README number is the output rounded to the README's digits, +-1 in the last digit), closed-loop figures
 (``fwctl simulate``) within 2 % or 1 in the last digit, and controller timings (numbers followed by ``us``) are
-not compared.
+not compared. Round-off figures (a README number in exponent notation below ``ROUND_OFF`` = 1e-9, such as a trim
+residual of 3.76e-12) depend on the CPU (FMA, libm): the run's number must be below the same bound, not equal.
 
 When a change alters a quoted output on purpose, re-run the commands and paste their real output with
 ``python tests/test_readme.py --update`` (the ``  ...`` elisions of a block are kept only where the block is
@@ -24,6 +25,8 @@ from fwctl.cli import main
 
 README = Path(__file__).parent.parent / "README.md"
 _NUM = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+#: README numbers in exponent notation below this magnitude are round-off: compared as a bound, not a value.
+ROUND_OFF = 1e-9
 
 
 def _blocks() -> list[tuple[str, list[str]]]:
@@ -63,6 +66,10 @@ def _match(expected: str, actual: str, closed_loop: bool) -> str | None:
         if e_txt[i + 1].startswith(" us"):
             continue
         ev, av = float(e), float(a)
+        if "e" in e.lower() and abs(ev) < ROUND_OFF:
+            if abs(av) >= ROUND_OFF:
+                return f"round-off {e} (README) vs {a} (run), beyond {ROUND_OFF:g}"
+            continue
         tol = _digits_unit(e) * 1.0001
         if closed_loop:
             tol = max(tol, 0.02 * abs(ev))
@@ -130,6 +137,9 @@ def test_the_checker_catches_a_stale_number():
     with pytest.raises(AssertionError, match="number 0.641"):
         _compare(["zeta 0.641"], ["zeta 0.643"], closed_loop=False)
     _compare(["median 967.7 us"], ["median 12.0 us"], closed_loop=False)
+    _compare(["residual 3.76e-12 (3 Newton iterations)"], ["residual 4.1e-12 (3 Newton iterations)"], False)
+    with pytest.raises(AssertionError, match="round-off 3.76e-12"):
+        _compare(["residual 3.76e-12 (3 Newton iterations)"], ["residual 2.0e-08 (3 Newton iterations)"], False)
 
 
 def update_readme() -> int:

@@ -6,7 +6,7 @@ import argparse
 import math
 from typing import Any
 
-from fwctl.cli.common import CLIError, Command
+from fwctl.cli.common import CLIError, Command, add_command, aircraft_flags, condition_flags
 
 __all__ = ["COMMANDS", "ANALYZABLE", "cmd_analyze", "table_analyze"]
 
@@ -15,25 +15,17 @@ ANALYZABLE = ("pid", "lqr", "mpc")
 
 
 def _add_analyze(sub: Any) -> None:
-    p = sub.add_parser("analyze", help="stability margins, sensitivities, closed-loop poles and gains of a design")
-    p.add_argument("--aircraft", required=True, help="built-in name or path to a TOML file")
+    p = add_command(sub, "analyze", "stability margins, sensitivities, closed-loop poles and gains of a design",
+                    aircraft_flags(), condition_flags(gamma_default=0.0, radius=True, what="design"))  # fmt: skip
     p.add_argument("--controller", required=True,
                    help="pid, lqr, mpc, or module:Factory / file.py:Factory for your own controller with a "
                         "linear_blocks(x_op) method (fwctl.design.protocol.LinearizableController)")
-    p.add_argument("--va", type=float, default=None, metavar="M_PER_S",
-                   help="design airspeed [m/s] (default: the aircraft's cruise condition)")  # fmt: skip
-    p.add_argument("--altitude", type=float, default=None, metavar="M",
-                   help="design altitude [m] (default: the aircraft's cruise condition)")  # fmt: skip
-    p.add_argument("--gamma", type=float, default=0.0, metavar="DEG", help="flight-path angle [deg] (default 0)")
-    p.add_argument("--radius", type=float, default=None, metavar="M",
-                   help="turn radius [m]; > 0 right-hand, < 0 left-hand; omitted: wings level")  # fmt: skip
     p.add_argument("--break-at", default=None, metavar="SIGNALS",
                    help="comma-separated break points (default: the actuator inputs and the cascade commands); any "
                         "actuator input, measured output (theta, q, va, chi, ...) or cascade command (phi_c, theta_c)")
     p.add_argument("--compute-delay", action="store_true",
                    help="one controller sample of computation delay at the actuators, and the MPC compensating it (as "
                         "fwctl compare flies)")
-    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.add_argument("--plot", default=None, metavar="DIR", help="write Bode, Nyquist, S/T and pole-map figures here")
 
 

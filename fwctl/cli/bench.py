@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from fwctl.cli.common import Command, names
+from fwctl.cli.common import Command, add_command, names
 
 __all__ = ["COMMANDS", "cmd_bench"]
 
@@ -13,10 +13,9 @@ __all__ = ["COMMANDS", "cmd_bench"]
 def _add_bench(sub: Any) -> None:
     from fwctl.bench import SECTIONS
 
-    p = sub.add_parser("bench", help="performance figures: model, closed loop, MPC, EKF, campaign, NMPC")
+    p = add_command(sub, "bench", "performance figures: model, closed loop, MPC, EKF, campaign, NMPC")
     p.add_argument("--sections", default=",".join(SECTIONS), help=f"comma-separated subset of {', '.join(SECTIONS)}")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
-    p.add_argument("--json", action="store_true")
 
 
 def cmd_bench(args: argparse.Namespace) -> dict[str, Any]:

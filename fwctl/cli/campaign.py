@@ -5,8 +5,17 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from fwctl.cli.common import ESTIMATORS, CLIError, Command, check_name, names
-from fwctl.cli.simulate import check_controller_name, check_scenario_name, start_flags, start_override, turbulence_flag
+from fwctl.cli.common import (
+    ESTIMATORS,
+    CLIError,
+    Command,
+    add_command,
+    aircraft_flags,
+    check_name,
+    condition_flags,
+    names,
+)
+from fwctl.cli.simulate import check_controller_name, check_scenario_name, start_override, turbulence_flag
 
 __all__ = ["COMMANDS", "cmd_compare", "table_compare", "cmd_montecarlo", "table_montecarlo"]
 
@@ -21,8 +30,9 @@ def _controllers(csv: str, command: str) -> tuple[str, ...]:
 def _add_compare(sub: Any) -> None:
     from fwctl.sim.scenario import DEFAULT_SEED
 
-    p = sub.add_parser("compare", help="fly every controller through every standard scenario; write a report")
-    p.add_argument("--aircraft", default=None, help="aircraft name or path (default: aerosonde and cessna172)")
+    p = add_command(sub, "compare", "fly every controller through every standard scenario; write a report",
+                    aircraft_flags(False, "aircraft name or path (default: aerosonde and cessna172)"),
+                    condition_flags())  # fmt: skip
     p.add_argument("--out", default="reports/compare", metavar="DIR", help="output folder (default reports/compare)")
     p.add_argument("--controllers", default="pid,lqr,mpc,nmpc",
                    help="comma-separated controller names or module:Factory / file.py:Factory references")
@@ -31,7 +41,6 @@ def _add_compare(sub: Any) -> None:
     p.add_argument("--estimators", default="truth,ekf", help="comma-separated: truth, ekf")
     p.add_argument("--turbulence", "--wind", dest="turbulence", default="none,light", metavar="LEVELS",
                    help="comma-separated turbulence levels for the steps")  # fmt: skip
-    start_flags(p)
     p.add_argument("--no-save-runs", action="store_true", help="do not save every run's time series under DIR/runs")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED,
                    help=f"turbulence and sensor seed (default {DEFAULT_SEED})")  # fmt: skip
@@ -51,7 +60,6 @@ def _add_compare(sub: Any) -> None:
                    help="fly without the one-sample computation delay (the report says which)")
     p.add_argument("--no-gym", action="store_true",
                    help="skip the fixed-wing-gym section (flown by default unless --aircraft names another aircraft)")
-    p.add_argument("--json", action="store_true")
 
 
 def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
@@ -121,8 +129,8 @@ def table_compare(d: dict[str, Any]) -> str:
 def _add_montecarlo(sub: Any) -> None:
     from fwctl.sim.scenario import DEFAULT_SEED
 
-    p = sub.add_parser("montecarlo", help="Monte-Carlo campaign on Dask (perturbed aircraft, gust seeds)")
-    p.add_argument("--aircraft", required=True)
+    p = add_command(sub, "montecarlo", "Monte-Carlo campaign on Dask (perturbed aircraft, gust seeds)",
+                    aircraft_flags(), condition_flags())  # fmt: skip
     p.add_argument("--controllers", default="pid,lqr,mpc",
                    help="comma-separated controller names or module:Factory / file.py:Factory references (a module "
                         "must be importable by the Dask workers; a file path works on this machine)")  # fmt: skip
@@ -133,7 +141,6 @@ def _add_montecarlo(sub: Any) -> None:
     p.add_argument("--workers", type=int, default=2, help="local workers when no scheduler is given")
     p.add_argument("--out", default="reports/montecarlo", metavar="DIR")
     turbulence_flag(p, "turbulence level (default: the scenario's)")
-    start_flags(p)
     p.add_argument("--no-save-runs", action="store_true", help="do not save every run's time series under DIR/runs")
     p.add_argument("--estimator", default="truth", help="truth or ekf")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED,
@@ -144,7 +151,6 @@ def _add_montecarlo(sub: Any) -> None:
                    help="what each run perturbs, comma-separated among aero (every aerodynamic derivative), mass, "
                         "inertia (the mass distribution's second moments) and cg (along the chord); default all")
     p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--json", action="store_true")
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:

@@ -7,7 +7,18 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["CLIError", "Command", "ESTIMATORS", "check_name", "names", "json_default"]
+__all__ = [
+    "CLIError",
+    "Command",
+    "ESTIMATORS",
+    "add_command",
+    "aircraft_flags",
+    "check_name",
+    "condition_flags",
+    "json_default",
+    "names",
+    "output_flags",
+]
 
 #: Estimators a closed-loop command accepts.
 ESTIMATORS = ("truth", "ekf")
@@ -34,6 +45,69 @@ class Command:
     add: Callable[[Any], None]
     run: Callable[[argparse.Namespace], dict[str, Any]]
     table: Callable[[dict[str, Any]], str]
+
+
+def output_flags() -> argparse.ArgumentParser:
+    """The parent parser of the flags every sub-command takes: ``--json`` and ``--traceback``.
+
+    ``--traceback`` is also a flag of ``fwctl`` itself (before the sub-command); on a sub-command its default is
+    suppressed so that it never overrides the global one.
+    """
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--json", action="store_true", help="print JSON (SI units, radians) instead of a table")
+    p.add_argument("--traceback", action="store_true", default=argparse.SUPPRESS,
+                   help="on an error, print its full traceback after the one-line message")  # fmt: skip
+    return p
+
+
+def aircraft_flags(required: bool = True, helptext: str | None = None) -> argparse.ArgumentParser:
+    """The parent parser of ``--aircraft`` (a built-in name or the path of a TOML file)."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--aircraft", required=required,
+                   help=helptext or "built-in name (aerosonde, cessna172, x8) or path to a TOML file")  # fmt: skip
+    return p
+
+
+def condition_flags(
+    *, va_required: bool = False, gamma_default: float | None = None, radius: bool = False, what: str = "start"
+) -> argparse.ArgumentParser:
+    """The parent parser of a flight condition: ``--va`` [m/s], ``--altitude`` [m], ``--gamma`` [deg] and, with
+    ``radius``, ``--radius`` [m].
+
+    Parameters
+    ----------
+    va_required : bool
+        ``--va`` must be given (the model commands); otherwise it defaults to the scenario's, then the aircraft
+        file's ``[cruise]`` airspeed.
+    gamma_default : float or None
+        Default flight-path angle [deg] (None: the scenario's, then 0).
+    radius : bool
+        Add ``--radius`` (turn radius [m]; > 0 right-hand, < 0 left-hand; omitted: wings level).
+    what : str
+        The condition's name in the help texts ("start", "design", "trim").
+    """
+    p = argparse.ArgumentParser(add_help=False)
+    if va_required:
+        p.add_argument("--va", type=float, required=True, metavar="M_PER_S", help=f"{what} airspeed [m/s]")
+    else:
+        p.add_argument("--va", type=float, default=None, metavar="M_PER_S",
+                       help=f"{what} airspeed [m/s] (default: the scenario file's [start], then the aircraft file's "
+                            "[cruise]: aerosonde 25, cessna172 55)")  # fmt: skip
+    p.add_argument("--altitude", type=float, default=None, metavar="M",
+                   help=f"{what} altitude [m] (default: the aircraft file's [cruise] altitude: aerosonde 100, "
+                        "cessna172 1524)")  # fmt: skip
+    dflt = "the scenario's, then 0" if gamma_default is None else f"{gamma_default:g}"
+    p.add_argument("--gamma", type=float, default=gamma_default, metavar="DEG",
+                   help=f"{what} flight-path angle [deg], within (-90, 90) (default {dflt})")  # fmt: skip
+    if radius:
+        p.add_argument("--radius", type=float, default=None, metavar="M",
+                       help="turn radius [m]; > 0 right-hand, < 0 left-hand; omitted: wings level")  # fmt: skip
+    return p
+
+
+def add_command(sub: Any, name: str, helptext: str, *parents: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """Add sub-command ``name`` with the shared flags (:func:`output_flags`) and any other parent parsers."""
+    return sub.add_parser(name, help=helptext, parents=[output_flags(), *parents])
 
 
 def check_name(value: str | None, valid: tuple[str, ...], what: str, command: str = "simulate") -> None:

@@ -7,13 +7,13 @@ import json
 from pathlib import Path
 from typing import Any
 
-from fwctl.cli.common import CLIError, Command
+from fwctl.cli.common import CLIError, Command, add_command
 
 __all__ = ["COMMANDS", "cmd_gym", "table_gym"]
 
 
 def _add_gym(sub: Any) -> None:
-    p = sub.add_parser("gym", help="fixed-wing-gym attitude benchmark on the Skywalker X8")
+    p = add_command(sub, "gym", "fixed-wing-gym attitude benchmark on the Skywalker X8")
     p.add_argument("--controller", required=True,
                    help="gym-pid (the benchmark's PID), pid, lqr, mpc, or module:Factory / file.py:Factory for your "
                         "own attitude controller: factory(aircraft, trim, lin) -> object with dt, name, reset(t0), "
@@ -22,7 +22,6 @@ def _add_gym(sub: Any) -> None:
                    help="scenarios as JSON or CSV (default: the shipped 100); .npy only with --allow-pickle")
     p.add_argument("--allow-pickle", action="store_true",
                    help="accept a .npy test set (a pickle: loading it runs code; trusted files only)")  # fmt: skip
-    p.add_argument("--json", action="store_true")
     p.add_argument("--out", default=None, metavar="DIR", help="write gym_<controller>.json and a figure here")
 
 

@@ -10,25 +10,15 @@ import math
 import sys
 from typing import Any
 
-from fwctl.cli.common import CLIError, Command
+from fwctl.cli.common import CLIError, Command, add_command, aircraft_flags, condition_flags
 
 __all__ = ["COMMANDS", "cmd_trim", "cmd_linearize", "cmd_modes", "table_trim", "table_linearize", "table_modes"]
 
 
 def _condition_flags(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--aircraft", required=True, help="built-in name (aerosonde, cessna172) or path to a TOML file")
-    p.add_argument("--va", type=float, required=True, metavar="M_PER_S", help="airspeed [m/s]")
-    p.add_argument("--gamma", type=float, default=0.0, metavar="DEG",
-                   help="flight-path angle [deg], within (-90, 90) (default 0)")  # fmt: skip
-    p.add_argument("--radius", type=float, default=None, metavar="M",
-                   help="turn radius [m]; > 0 right-hand, < 0 left-hand; omitted: wings level")  # fmt: skip
-    p.add_argument("--altitude", type=float, default=None, metavar="M",
-                   help="altitude [m] (default: the aircraft file's [cruise] altitude: aerosonde 100, cessna172 "
-                        "1524)")  # fmt: skip
     p.add_argument("--ignore-limits", action="store_true",
                    help="return the equilibrium even if it exceeds an actuator or alpha limit (reported in "
                         "limits_exceeded and on stderr)")  # fmt: skip
-    p.add_argument("--json", action="store_true", help="print JSON (SI units, radians) instead of a table")
 
 
 def check_gamma_deg(gamma_deg: float | None, command: str) -> float | None:
@@ -223,7 +213,8 @@ def table_modes(d: dict[str, Any]) -> str:
 
 def _adder(name: str, helptext: str) -> Any:
     def add(sub: Any) -> None:
-        _condition_flags(sub.add_parser(name, help=helptext))
+        parents = (aircraft_flags(), condition_flags(va_required=True, gamma_default=0.0, radius=True, what="trim"))
+        _condition_flags(add_command(sub, name, helptext, *parents))
 
     return add
 

@@ -6,21 +6,9 @@ import argparse
 import math
 from typing import Any
 
-from fwctl.cli.common import ESTIMATORS, CLIError, Command, check_name
+from fwctl.cli.common import ESTIMATORS, CLIError, Command, add_command, aircraft_flags, check_name, condition_flags
 
 __all__ = ["COMMANDS", "cmd_simulate", "table_simulate"]
-
-
-def start_flags(p: Any) -> None:
-    """``--va``, ``--altitude``, ``--gamma``: the start condition (default: the scenario's, then the aircraft's)."""
-    p.add_argument("--va", type=float, default=None, metavar="M_PER_S",
-                   help="start airspeed [m/s] (default: the scenario file's [start], then the aircraft file's "
-                        "[cruise]: aerosonde 25, cessna172 55)")  # fmt: skip
-    p.add_argument("--altitude", type=float, default=None, metavar="M",
-                   help="start altitude [m] (default: as --va; aerosonde 100, cessna172 1524)")
-    p.add_argument("--gamma", type=float, default=None, metavar="DEG",
-                   help="start flight-path angle [deg], within (-90, 90); the altitude reference follows the climb "
-                        "(default 0)")  # fmt: skip
 
 
 def turbulence_flag(p: Any, helptext: str) -> None:
@@ -65,8 +53,8 @@ def check_scenario_name(value: str, command: str) -> None:
 def _add_simulate(sub: Any) -> None:
     from fwctl.sim.scenario import DEFAULT_SEED
 
-    p = sub.add_parser("simulate", help="fly a controller through a scenario and score it")
-    p.add_argument("--aircraft", required=True, help="built-in name or path to a TOML file")
+    p = add_command(sub, "simulate", "fly a controller through a scenario and score it", aircraft_flags(),
+                    condition_flags())  # fmt: skip
     p.add_argument("--controller", required=True,
                    help="pid, lqr, mpc, mpc-cvxpy, nmpc, nmpc-ipopt, or your own as module:Factory or "
                         "path/to/file.py:Factory (a callable factory(aircraft, trim, lin) returning a "
@@ -77,7 +65,6 @@ def _add_simulate(sub: Any) -> None:
     turbulence_flag(p, "turbulence: none, light, moderate or severe (default: the scenario's)")
     p.add_argument("--steady-wind", type=float, nargs=3, default=None, metavar=("WN", "WE", "WD"),
                    help="steady NED wind [m/s] (default: the scenario's, none for the standard ones)")  # fmt: skip
-    start_flags(p)
     p.add_argument("--estimator", default="truth", help="truth or ekf")
     p.add_argument("--compute-delay", action="store_true",
                    help="apply each command one controller sample late (computation delay; default: none)")
@@ -90,7 +77,6 @@ def _add_simulate(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=DEFAULT_SEED,
                    help=f"turbulence and sensor seed (default {DEFAULT_SEED})")  # fmt: skip
     p.add_argument("--duration", type=float, default=None, metavar="S")
-    p.add_argument("--json", action="store_true", help="print JSON (SI units, radians) instead of a table")
     p.add_argument("--plot", default=None, metavar="FILE.png")
     p.add_argument("--save", default=None, metavar="FILE",
                    help="save every time series and the metadata of the run: FILE.npz, or FILE.csv (one flat "
