@@ -135,7 +135,7 @@ def test_montecarlo_dask_workers_import_the_users_controller(capsys, user_files)
 
 
 def test_first_compilation_is_announced_once(tmp_path, monkeypatch, capsys):
-    from fwctl.estimation.compile import compile_functions, compiler
+    from fwctl.model.compile import compile_functions, compiler
 
     if compiler() is None:
         pytest.skip("no C compiler ($CC, gcc, cc, clang) on this machine: nothing is compiled, so there is no "

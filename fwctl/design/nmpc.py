@@ -56,10 +56,10 @@ from fwctl.design.lqr import saturate
 from fwctl.design.mpc import PlanFallback
 from fwctl.design.mpc_qp import MPCPlan
 from fwctl.design.nmpc_problem import (
-    _CACHE,
     NP,
     NP_AFF,
     PREP_OUTPUTS,
+    PROBLEM_CACHE,
     NMPCProblem,
     NMPCSettings,
     dyn_function,
@@ -500,10 +500,10 @@ class NMPCController:
     def _make_solver(self) -> Any:
         key = "rti:" + problem_key(self.model, self.lin, self.tp, self.settings)
         jit = bool(self.settings.jit and compiler() is not None)
-        hit = _CACHE.get(key + str(jit))
+        hit = PROBLEM_CACHE.get(key + str(jit))
         if hit is None:
             prob = NMPCProblem(self.model, self.lin, self.tp, self.settings)
-            hit = _CACHE[key + str(jit)] = (prob, prep_function(prob, jit), warm_function(prob, jit))
+            hit = PROBLEM_CACHE[key + str(jit)] = (prob, prep_function(prob, jit), warm_function(prob, jit))
         return RTISolver(*hit)
 
     def __getstate__(self) -> dict[str, Any]:

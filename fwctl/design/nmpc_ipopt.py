@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from fwctl.design.mpc import PlanFallback
 from fwctl.design.mpc_qp import MPCPlan
 from fwctl.design.nmpc import NMPCController
-from fwctl.design.nmpc_problem import _CACHE, NP, NMPCProblem, problem_key
+from fwctl.design.nmpc_problem import NP, PROBLEM_CACHE, NMPCProblem, problem_key
 
 __all__ = ["IpoptSolver", "IpoptNMPCController", "build_nlp"]
 
@@ -167,8 +167,8 @@ class IpoptNMPCController(NMPCController):
 
     def _make_solver(self) -> Any:
         key = "ipopt:" + problem_key(self.model, self.lin, self.tp, self.settings)
-        hit = _CACHE.get(key)
+        hit = PROBLEM_CACHE.get(key)
         if hit is None:
             prob = NMPCProblem(self.model, self.lin, self.tp, self.settings)
-            hit = _CACHE[key] = (prob, build_nlp(prob))
+            hit = PROBLEM_CACHE[key] = (prob, build_nlp(prob))
         return IpoptSolver(*hit)

@@ -58,8 +58,8 @@ from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
 from fwctl.model.state import NU, NW, NX, Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 
-__all__ = ["NMPCSettings", "NMPCProblem", "NP", "NP_AFF", "PREP_OUTPUTS", "dyn_function", "prep_function",
-           "problem_key", "stage_functions", "stage_param", "warm_function", "wind_from_observation"]
+__all__ = ["NMPCSettings", "NMPCProblem", "NP", "PROBLEM_CACHE", "NP_AFF", "PREP_OUTPUTS", "dyn_function",
+           "prep_function", "problem_key", "stage_functions", "stage_param", "warm_function", "wind_from_observation"]
 
 FloatArray = NDArray[np.float64]
 
@@ -68,7 +68,7 @@ NP_AFF = 7  #: the trailing parameters that enter affinely (references and targe
 _IW = slice(0, 3)
 _SCALAR = SimpleNamespace(sin=math.sin, cos=math.cos)  # the frames' rotation on Python floats (4x faster)
 #: Built problems and compiled functions per process, by content key (see :func:`problem_key`).
-_CACHE: dict[str, Any] = {}
+PROBLEM_CACHE: dict[str, Any] = {}
 
 
 @dataclass(frozen=True)
@@ -369,12 +369,12 @@ def stage_functions(prob: NMPCProblem, jit: bool) -> tuple[ca.Function, ca.Funct
     """
     st = prob.settings
     key = "stage:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights)) + str(jit)
-    if key not in _CACHE:
+    if key not in PROBLEM_CACHE:
         fns = [prob.stage_lin, prob.term_lin]
         if jit:
             fns = compiled_or_interpreted(fns, what="the NMPC's stage linearization")
-        _CACHE[key] = tuple(fns)
-    return _CACHE[key]
+        PROBLEM_CACHE[key] = tuple(fns)
+    return PROBLEM_CACHE[key]
 
 
 #: Outputs of :func:`prep_function`, in order: the Gauss-Newton Hessian blocks, gradients, reference
@@ -398,12 +398,12 @@ def dyn_function(prob: NMPCProblem, jit: bool) -> ca.Function:
     """The shooting interval ``(z, u, p) -> z_next`` (:attr:`NMPCProblem.f_dyn`), compiled to C (disk-cached)."""
     st = prob.settings
     key = "dyn:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights)) + str(jit)
-    if key not in _CACHE:
+    if key not in PROBLEM_CACHE:
         fn = prob.f_dyn
         if jit:
             fn = compiled_or_interpreted([fn], what="the NMPC's shooting interval")[0]
-        _CACHE[key] = fn
-    return _CACHE[key]
+        PROBLEM_CACHE[key] = fn
+    return PROBLEM_CACHE[key]
 
 
 def warm_function(prob: NMPCProblem, jit: bool) -> ca.Function:
@@ -415,7 +415,7 @@ def warm_function(prob: NMPCProblem, jit: bool) -> ca.Function:
     """
     N, nz, spA = prob.N, prob.nz, prob.sp_A
     key = f"warm:{N}:{nz}:" + hashlib.sha256(spA.serialize().encode()).hexdigest() + str(jit)
-    if key not in _CACHE:
+    if key not in PROBLEM_CACHE:
         na = spA.nnz()
         ja, d, gap = ca.SX.sym("ja", na * N), ca.SX.sym("d", nz * N), ca.SX.sym("gap", nz)
         z, out = gap, [gap]
@@ -425,8 +425,8 @@ def warm_function(prob: NMPCProblem, jit: bool) -> ca.Function:
         fn = ca.Function("nmpc_warm", [ja, d, gap], [ca.vertcat(*out)], ["ja", "defect", "gap"], ["z"])
         if jit:
             fn = compiled_or_interpreted([fn], what="the NMPC's warm start")[0]
-        _CACHE[key] = fn
-    return _CACHE[key]
+        PROBLEM_CACHE[key] = fn
+    return PROBLEM_CACHE[key]
 
 
 def stage_param(wind: FloatArray, ref_eff: FloatArray, xss: FloatArray) -> FloatArray:

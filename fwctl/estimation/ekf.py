@@ -23,7 +23,7 @@ Two implementations of exactly the same filter:
 * :class:`EKF` (``"ekf"``), the fast path: the whole predict and each whole update are one fused CasADi
   SX function each (Cholesky solve of the innovation covariance, Joseph form), evaluated through
   CasADi's buffer API on preallocated numpy arrays, compiled to C when a compiler is available
-  (:mod:`fwctl.estimation.compile`).
+  (:mod:`fwctl.model.compile`).
 * :class:`~fwctl.estimation.ekf_reference.FilterpyEKF` (``"ekf-filterpy"``), the reference:
   ``filterpy.kalman.ExtendedKalmanFilter`` with ``predict_x`` overridden by the RK4 step, ``F`` and
   ``H`` from per-step CasADi calls with numpy arguments, filterpy's Joseph-form ``update`` and a
@@ -65,7 +65,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fwctl.estimation.compile import CompileError, compiler
 from fwctl.estimation.ekf_model import (
     NE,
     NZ_GPS,
@@ -76,13 +75,24 @@ from fwctl.estimation.ekf_model import (
 from fwctl.estimation.protocol import Truth
 from fwctl.estimation.sensors import DEFAULT_SENSORS, Measurement, SensorParams, gps_gm_stationary_std
 from fwctl.estimation.truth import obs_errors
+from fwctl.model.compile import CompileError, compiler
 from fwctl.model.dynamics import Model
 from fwctl.model.frames import wrap_pi
 from fwctl.model.params import Aircraft
 from fwctl.model.state import NOBS, NU, NX
 from fwctl.model.wind import DrydenParams
 
-__all__ = ["BACKENDS", "DEFAULT_SETTINGS", "EKF", "EKFSettings", "NEES_DOF"]
+__all__ = [
+    "BACKENDS",
+    "DEFAULT_SETTINGS",
+    "EKF",
+    "EKFSettings",
+    "NEES_DOF",
+    "check_initial_state",
+    "counter_stats",
+    "filter_parameters",
+    "nees",
+]
 
 BACKENDS = ("auto", "compiled", "sx")
 #: Degrees of freedom of :meth:`EKF.nees`: 12 aircraft states, 2 steady-wind and 3 gust states.
@@ -218,7 +228,7 @@ class EKFSettings:
 DEFAULT_SETTINGS = EKFSettings()
 
 
-def _parameters(sensors: SensorParams, settings: EKFSettings) -> tuple[NDArray, NDArray, NDArray]:
+def filter_parameters(sensors: SensorParams, settings: EKFSettings) -> tuple[NDArray, NDArray, NDArray]:
     """(prm_pred, prm_imu, prm_gps) numeric parameter vectors of the fused functions (dt set per step)."""
     stat = gps_gm_stationary_std(sensors)
     pp = np.concatenate(
@@ -235,7 +245,9 @@ def _parameters(sensors: SensorParams, settings: EKFSettings) -> tuple[NDArray, 
     return pp, pi, pg
 
 
-def _check_inputs(x0: NDArray, u0: NDArray) -> tuple[NDArray, NDArray]:
+def check_initial_state(x0: NDArray, u0: NDArray) -> tuple[NDArray, NDArray]:
+    """The initial state (12,) and inputs (4,) as float arrays; ``ValueError`` if a shape is wrong or a value is
+    not finite."""
     x0 = np.asarray(x0, dtype=float)
     u0 = np.asarray(u0, dtype=float)
     if x0.shape != (NX,) or u0.shape != (NU,):
@@ -245,7 +257,9 @@ def _check_inputs(x0: NDArray, u0: NDArray) -> tuple[NDArray, NDArray]:
     return x0, u0
 
 
-def _nees(x: NDArray, P: NDArray, x_true: NDArray, wind_true: NDArray) -> float:
+def nees(x: NDArray, P: NDArray, x_true: NDArray, wind_true: NDArray) -> float:
+    """Normalized estimation error squared of the first :data:`NEES_DOF` filter states (12 aircraft states,
+    horizontal steady wind, gust velocities) against the truth, angles wrapped [dimensionless]."""
     w = np.asarray(wind_true, dtype=float)
     e = x[:NEES_DOF] - np.concatenate([np.asarray(x_true, dtype=float), w[:2], w[3:6]])
     for i in _ANGLES:
@@ -305,7 +319,7 @@ class EKF:
         self.name = name
         self.dt = sensors.imu_dt
         predict, upd_imu, upd_gps = self._steps(settings.backend)
-        self._pp, self._pi, self._pg = _parameters(sensors, settings)
+        self._pp, self._pi, self._pg = filter_parameters(sensors, settings)
         self._xa, self._xb = np.zeros(NE), np.zeros(NE)
         self._Pa, self._Pb = np.zeros((NE, NE)), np.zeros((NE, NE))
         self._u = np.zeros(NU)
@@ -345,7 +359,7 @@ class EKF:
 
     def reset(self, x0: NDArray, u0: NDArray, t0: float = 0.0, *, wind0: tuple[float, float] = (0.0, 0.0)) -> None:
         """Initialise at state ``x0`` (12,) with inputs ``u0`` (4,) at ``t0`` [s], wind ``wind0`` (wn, we) [m/s]."""
-        x0, u0 = _check_inputs(x0, u0)
+        x0, u0 = check_initial_state(x0, u0)
         self._xa[:NX] = x0
         self._xa[E.WN], self._xa[E.WE] = wind0
         self._xa[E.BN :] = 0.0
@@ -468,7 +482,7 @@ class EKF:
             True wind; its steady (wn, we) and body gusts (ug, vg, wg) are compared with the wind and gust
             states (a true vertical steady wind wd has no filter state and is ignored).
         """
-        return _nees(self._xa, self._Pa, x_true, wind_true)
+        return nees(self._xa, self._Pa, x_true, wind_true)
 
     def errors(self, x_true: NDArray, wind_true: NDArray) -> dict[str, float]:
         """Estimate minus truth: phi, theta, psi, chi [rad], pn, pe, h [m], Va [m/s] (angles wrapped)."""

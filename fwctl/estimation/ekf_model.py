@@ -19,7 +19,7 @@ Two sets of CasADi functions are built from the same expressions:
   Jacobian and ``F P F' + Q``) and each whole update (innovation with wrapped angles, Cholesky solve of
   the innovation covariance, Joseph-form covariance, NIS, the Obs vector of the posterior) as one SX
   function each, which the fast :class:`~fwctl.estimation.ekf.EKF` evaluates through CasADi's buffer API,
-  optionally compiled to C (:mod:`fwctl.estimation.compile`).
+  optionally compiled to C (:mod:`fwctl.model.compile`).
 
 Parameter vectors (numeric, so one compiled function serves any noise setting):
 
@@ -39,8 +39,8 @@ from typing import Any
 
 import casadi as ca
 
-from fwctl.estimation.compile import compile_functions
 from fwctl.model import aero
+from fwctl.model.compile import compile_functions
 from fwctl.model.dynamics import Model, air_data, derivatives
 from fwctl.model.frames import CASADI, rotation_body_to_ned
 from fwctl.model.state import NU, NX, X

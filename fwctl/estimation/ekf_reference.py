@@ -15,7 +15,14 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from numpy.typing import NDArray
 
-from fwctl.estimation.ekf import DEFAULT_SETTINGS, EKFSettings, _check_inputs, _nees, _parameters, counter_stats
+from fwctl.estimation.ekf import (
+    DEFAULT_SETTINGS,
+    EKFSettings,
+    check_initial_state,
+    counter_stats,
+    filter_parameters,
+    nees,
+)
 from fwctl.estimation.ekf_model import GPS_ANGLE_INDEX, IMU_ANGLE_INDEX, NE, NZ_IMU, E, functions
 from fwctl.estimation.protocol import Truth
 from fwctl.estimation.sensors import DEFAULT_SENSORS, Measurement, SensorParams
@@ -76,7 +83,7 @@ class FilterpyEKF:
         self.name = name
         self.dt = sensors.imu_dt
         self._fn = functions(self.model)
-        self._pp, self._pi, self._pg = _parameters(sensors, settings)
+        self._pp, self._pi, self._pg = filter_parameters(sensors, settings)
         self._kf = _ModelEKF(NE, NZ_IMU, NU)
         self._res_imu = _wrapping_residual(IMU_ANGLE_INDEX)
         self._res_gps = _wrapping_residual(GPS_ANGLE_INDEX)
@@ -91,7 +98,7 @@ class FilterpyEKF:
 
     def reset(self, x0: NDArray, u0: NDArray, t0: float = 0.0, *, wind0: tuple[float, float] = (0.0, 0.0)) -> None:
         """Initialise at ``x0`` (12,), inputs ``u0`` (4,), time ``t0`` [s] and wind ``wind0`` (wn, we) [m/s]."""
-        x0, u0 = _check_inputs(x0, u0)
+        x0, u0 = check_initial_state(x0, u0)
         x = np.zeros(NE)
         x[:NX] = x0
         x[E.WN], x[E.WE] = wind0
@@ -160,7 +167,7 @@ class FilterpyEKF:
 
     def nees(self, x_true: NDArray, wind_true: NDArray) -> float:
         """As :meth:`EKF.nees`."""
-        return _nees(self._kf.x.ravel(), self._kf.P, x_true, wind_true)
+        return nees(self._kf.x.ravel(), self._kf.P, x_true, wind_true)
 
     def errors(self, x_true: NDArray, wind_true: NDArray) -> dict[str, float]:
         """As :meth:`EKF.errors`."""
