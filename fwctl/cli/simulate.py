@@ -21,6 +21,22 @@ def start_override(args: argparse.Namespace) -> Any:
     from fwctl.cli.model import check_gamma_deg
     from fwctl.sim.scenario_file import StartOverride
 
+    cmd = f"fwctl {args.command}"
+    if args.va is not None and not (math.isfinite(args.va) and args.va > 0):
+        raise CLIError(f"{cmd}: --va must be a finite airspeed > 0 m/s, got {args.va:g}")
+    if args.altitude is not None and not math.isfinite(args.altitude):
+        raise CLIError(f"{cmd}: --altitude must be a finite altitude [m], got {args.altitude:g}")
+    wind = getattr(args, "steady_wind", None)
+    if wind is not None and not all(math.isfinite(w) for w in wind):
+        raise CLIError(f"{cmd}: --steady-wind must be 3 finite numbers (north, east, down) [m/s], got "
+                       f"{' '.join(f'{w:g}' for w in wind)}")  # fmt: skip
+    if args.altitude is not None:
+        from fwctl.model.params import ALTITUDE_RANGE
+
+        lo, hi = ALTITUDE_RANGE
+        if not lo <= args.altitude <= hi:
+            raise CLIError(f"{cmd}: --altitude {args.altitude:g} m is outside the atmosphere's range "
+                           f"[{lo:g}, {hi:g}] m")  # fmt: skip
     return StartOverride(args.va, args.altitude, check_gamma_deg(args.gamma, args.command))
 
 

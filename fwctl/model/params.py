@@ -12,7 +12,6 @@ and non-physical values raise :class:`AircraftFileError`, which names the file a
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import MISSING, dataclass, field, fields
 from importlib import resources
 from pathlib import Path
@@ -22,7 +21,7 @@ import numpy as np
 
 from fwctl.model.actuator_spec import ActuatorSpec, validate_actuators
 from fwctl.model.atmosphere import STANDARD_ATMOSPHERE
-from fwctl.model.errors import AircraftFileError
+from fwctl.model.errors import AircraftFileError, read_toml
 from fwctl.model.sensor_params import SensorParams
 from fwctl.model.tail import TAIL_FILLED, VerticalTail, tail_derivatives
 
@@ -34,6 +33,11 @@ FORCE_AXES = ("stability", "pyfly")
 ATMOSPHERE_MODELS = ("constant", "isa")
 FQ_CLASSES = ("I", "II", "III", "IV")
 FQ_CATEGORIES = ("A", "B", "C")
+#: Wing loading m g / S [N/m^2] of a flyable fixed-wing aircraft (a data-entry guard, far outside real designs:
+#: hang gliders ~60, the Aerosonde ~200, the Cessna 172 ~630, airliners ~7000).
+WING_LOADING = (5.0, 20000.0)
+#: Aspect ratio b^2 / S of a fixed wing (the X8 flying wing ~4.3, sailplanes ~30), likewise a guard.
+ASPECT_RATIO = (0.5, 60.0)
 #: Altitude range [m] of every atmosphere model (the ISA's; a constant-density atmosphere is not meaningful
 #: outside it either).
 ALTITUDE_RANGE = (STANDARD_ATMOSPHERE.h_min, STANDARD_ATMOSPHERE.h_max)
@@ -549,6 +553,14 @@ def validate(ac: Aircraft) -> None:
             raise bad(f"geometry.{k}", f"must be > 0, got {getattr(geo, k)}")
     if not 0.0 <= geo.cg_mac <= 1.0:
         raise bad("geometry.cg_mac", f"must be within [0, 1], got {geo.cg_mac}")
+    loading = m.m * m.g / geo.S  # [N/m^2]
+    if not WING_LOADING[0] <= loading <= WING_LOADING[1]:
+        raise bad("geometry.S", f"wing area {geo.S:g} m^2 with mass {m.m:g} kg is a wing loading of {loading:.3g} "
+                  f"N/m^2, outside [{WING_LOADING[0]:g}, {WING_LOADING[1]:g}] N/m^2 (hang glider ~60, Aerosonde ~200, "
+                  "airliner ~7000)")  # fmt: skip
+    if not ASPECT_RATIO[0] <= geo.b**2 / geo.S <= ASPECT_RATIO[1]:
+        raise bad("geometry.b", f"span {geo.b:g} m and wing area {geo.S:g} m^2 give an aspect ratio of "
+                  f"{geo.b**2 / geo.S:.3g}, outside [{ASPECT_RATIO[0]:g}, {ASPECT_RATIO[1]:g}]")  # fmt: skip
     atm = ac.atmosphere
     if atm.model not in ATMOSPHERE_MODELS:
         raise bad("atmosphere.model", f"{atm.model!r} is not one of {ATMOSPHERE_MODELS}")
@@ -620,16 +632,14 @@ def load_aircraft(name_or_path: str | Path) -> Aircraft:
     s = str(name_or_path)
     if s in BUILTIN:
         ref = resources.files("fwctl") / "data" / f"{s}.toml"
-        text, src = ref.read_text(encoding="utf-8"), f"{s}.toml"
+        raw = read_toml(ref, f"{s}.toml", AircraftFileError)
+        src = f"{s}.toml"
     else:
         path = Path(s)
         if not path.is_file():
             raise AircraftFileError(
                 s, "file", f"no such aircraft file (built-in names: {', '.join(BUILTIN)})"
             )
-        text, src = path.read_text(encoding="utf-8"), str(path)
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise AircraftFileError(src, "toml", f"invalid TOML: {exc}") from None
+        src = str(path)
+        raw = read_toml(path, src, AircraftFileError)
     return aircraft_from_dict(raw, source=src)

@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.model import aero
+from fwctl.model.atmosphere import mach
 from fwctl.model.dynamics import Model, air_data
 from fwctl.model.frames import NUMPY, mat_t_vec, mat_vec, rotation_body_to_ned, wrap_pi
 from fwctl.model.params import Aircraft
@@ -41,7 +42,9 @@ __all__ = ["TrimError", "TrimPoint", "trim"]
 
 RESIDUAL_TOL = 1e-9  #: max-norm of the trim equations accepted as converged
 _MAX_BANK = math.radians(80.0)  #: beyond this bank angle a turn is reported as too tight
-_HINT = " (enforce_limits=False, --ignore-limits on the command line, returns this equilibrium anyway)"
+_HINT = " (to get this equilibrium anyway: enforce_limits=False, or --ignore-limits on the command line)"
+#: Highest Mach number of a trim request: the aerodynamic model is incompressible (no Mach effects).
+MACH_MAX = 0.6
 
 
 class TrimError(RuntimeError):
@@ -311,6 +314,10 @@ def trim(
         aero.check_altitude(air, altitude)
     except ValueError as exc:
         raise TrimError("request", str(exc)) from None
+    m_req = float(mach(Va, altitude))  # the ISA's speed of sound, whatever the density model
+    if m_req > MACH_MAX:
+        raise TrimError("request", f"{air.name}: airspeed {Va:g} m/s is Mach {m_req:.2f} at {altitude:g} m, beyond "
+                        f"the incompressible aerodynamic model (Mach <= {MACH_MAX:g})")  # fmt: skip
     Rinv = 0.0 if math.isinf(R) else 1.0 / R
     bank = math.atan(Va**2 * math.cos(gamma) * abs(Rinv) / air.mass.g)
     if bank > _MAX_BANK:
@@ -358,7 +365,8 @@ def trim(
         try:
             _check_limits(air, x, u, float(alpha), best_res, True)
         except TrimError as exc:
-            hint = f"; its best iterate violates a limit: {exc}".replace(_HINT, "")
+            if not (exc.limit == "bank" and Rinv == 0.0):  # a wings-level request: the iterate's bank is no cause
+                hint = f"; its best iterate violates a limit: {exc}".replace(_HINT, "")
         raise TrimError(
             "convergence",
             f"trim of {air.name} at Va={Va} m/s, gamma={math.degrees(gamma):.2f} deg, R={R} m did not converge{hint}",

@@ -21,6 +21,7 @@ from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimError, TrimPoint, trim
 from fwctl.model.wind import LEVELS, WindField
 from fwctl.sim.scenario_file import (
+    MAX_RUN_SAMPLES,
     SCENARIOS,
     ScenarioFileError,
     ScenarioSpec,
@@ -35,9 +36,13 @@ DEFAULT_SEED = 0
 #: No start-condition override: the file's [start], then the aircraft's cruise condition.
 NO_OVERRIDE = StartOverride()
 
-__all__ = ["DEFAULT_SEED", "NO_OVERRIDE", "Step", "Reference", "Scenario", "SCENARIOS", "StartOverride",
-           "load_scenario", "scenario_from_spec", "standard_scenario", "scenario_trim_condition",
+__all__ = ["DEFAULT_SEED", "NO_OVERRIDE", "StartConditionError", "Step", "Reference", "Scenario", "SCENARIOS",
+           "StartOverride", "load_scenario", "scenario_from_spec", "standard_scenario", "scenario_trim_condition",
            "start_reference", "trim_in_wind", "with_wind"]  # fmt: skip
+
+
+class StartConditionError(ValueError):
+    """The start condition given as arguments (not read from the scenario file) cannot be trimmed."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -313,6 +318,9 @@ def scenario_from_spec(
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise ValueError(f"duration must be > 0 s, got {duration:g}")
     dur = spec.duration if duration is None else float(duration)
+    if dur / spec.dt > MAX_RUN_SAMPLES:
+        raise ValueError(f"duration {dur:g} s at dt = {spec.dt:g} s is {dur / spec.dt:.3g} samples; a run holds at "
+                         f"most {MAX_RUN_SAMPLES:.0e} ({MAX_RUN_SAMPLES * spec.dt:g} s)")  # fmt: skip
     sw = spec.steady_wind if steady_wind is None else tuple(steady_wind)
     if start_trim is not None:
         if start_trim.aircraft != ac.name:
@@ -334,6 +342,14 @@ def scenario_from_spec(
             else:
                 tp = trim(ac, Va, gamma=gamma, altitude=alt)
         except TrimError as exc:
+            given = [f"{k} {v:g}" for k, v in (("--va", start.Va), ("--altitude", start.altitude)) if v is not None]
+            if start.gamma is not None:
+                given.append(f"--gamma {math.degrees(start.gamma):g}")
+            if steady_wind is not None and any(steady_wind):
+                given.append("--steady-wind " + " ".join(f"{w:g}" for w in steady_wind))
+            if given:  # the user's start, not the file's: name what they gave
+                raise StartConditionError(f"cannot start {ac.name} at {', '.join(given)} (start of {spec.name}): {exc}"
+                                          ) from None  # fmt: skip
             raise ScenarioFileError(src, "start", f"cannot start {ac.name} there: {exc}") from None
         note = _start_note(ac, start, spec)
     base, ramps = start_reference(tp, dur)

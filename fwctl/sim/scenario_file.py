@@ -50,7 +50,6 @@ Every error is a :class:`ScenarioFileError` naming the file and the field.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
@@ -59,7 +58,7 @@ from typing import Any
 
 from fwctl.design.protocol import REF_NAMES, Ref
 from fwctl.model.aero import check_altitude
-from fwctl.model.errors import DataFileError
+from fwctl.model.errors import DataFileError, read_toml
 from fwctl.model.params import Aircraft
 from fwctl.model.wind import LEVELS, DiscreteGust
 
@@ -68,6 +67,8 @@ __all__ = ["SCENARIOS", "ScenarioFileError", "ScenarioSpec", "StartOverride", "p
 #: Names of the standard scenarios (shipped as ``fwctl/data/scenarios/<name>.toml``).
 SCENARIOS: tuple[str, ...] = ("altitude-step", "course-step", "airspeed-step", "climbing-turn", "gust-rejection")
 
+#: Most plant samples in one run (its time series are held in memory: about 0.5 kB a sample).
+MAX_RUN_SAMPLES = 1_000_000
 #: One reference change: (channel (Ref index), start time [s], change [m, rad, m/s], ramp duration [s]).
 StepTuple = tuple[int, float, float, float]
 
@@ -198,16 +199,14 @@ def read_scenario(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
     s = str(name_or_path)
     if s in SCENARIOS:
         ref = resources.files("fwctl") / "data" / "scenarios" / f"{s}.toml"
-        text, src = ref.read_text(encoding="utf-8"), f"{s}.toml"
+        src = f"{s}.toml"
+        raw = read_toml(ref, src, ScenarioFileError)
     else:
         path = Path(s)
         if not path.is_file():
             raise ScenarioFileError(s, "file", f"no such scenario file (standard scenarios: {', '.join(SCENARIOS)})")
-        text, src = path.read_text(encoding="utf-8"), str(path)
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioFileError(src, "toml", f"invalid TOML: {exc}") from None
+        src = str(path)
+        raw = read_toml(path, src, ScenarioFileError)
     raw.setdefault("name", Path(src).stem)
     return raw, src
 
@@ -379,9 +378,13 @@ def parse_scenario(raw: Mapping[str, Any], ac: Aircraft, source: str = "<dict>")
     gusts = w.get("gust", [])
     if not isinstance(gusts, list):
         raise ScenarioFileError(src, "wind.gust", "must be an array of tables ([[wind.gust]])")
+    duration = _num(src, "duration", d.get("duration", 40.0), positive=True)
+    if duration / dt > MAX_RUN_SAMPLES:
+        raise ScenarioFileError(src, "duration", f"{duration:g} s at dt = {dt:g} s is {duration / dt:.3g} samples; a "
+                                f"run holds at most {MAX_RUN_SAMPLES:.0e} ({MAX_RUN_SAMPLES * dt:g} s at this dt)")
     return ScenarioSpec(
         name=name, description=desc, source=src,
-        duration=_num(src, "duration", d.get("duration", 40.0), positive=True), dt=dt,
+        duration=duration, dt=dt,
         actuator_lag=_num(src, "actuator_lag", d.get("actuator_lag", 0.0), nonneg=True),
         start_va=_num(src, "start.airspeed", st["airspeed"], positive=True) if "airspeed" in st else None,
         start_altitude=h, start_gamma=None if g is None else math.radians(g), turbulence=level,
