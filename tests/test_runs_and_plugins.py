@@ -83,8 +83,10 @@ def test_user_controller_protocol_errors(tmp_path, aerosonde):
     f.write_text(BAD)
     with pytest.raises(ControllerSpecError, match=r"does not satisfy the Controller protocol.*no step\(\) method"):
         fly(aerosonde, f"{f}:no_step", "altitude-step", duration=1.0)
-    with pytest.raises(ValueError, match=r"shape \(4,\)"):
-        fly(aerosonde, f"{f}:wrong_shape", "altitude-step", duration=1.0)
+    # A wrong output is checked at every call (fwctl.design.guard): at the first one too, it ends the run with
+    # its cause as the run's status (test_controller_guard.py has the later calls).
+    tr = fly(aerosonde, f"{f}:wrong_shape", "altitude-step", duration=1.0).trajectory
+    assert tr.diverged and "at t = 0.000 s" in tr.reason and "shape (4,)" in tr.reason and "got shape (2,)" in tr.reason
     with pytest.raises(ControllerSpecError, match="raised RuntimeError: design failed"):
         fly(aerosonde, f"{f}:raises", "altitude-step", duration=1.0)
     with pytest.raises(ControllerSpecError, match="has no attribute 'nothing'"):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Any
 
 from fwctl.cli.common import ESTIMATORS, CLIError, Command, add_command, aircraft_flags, check_name, condition_flags
@@ -124,16 +125,23 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     res = fly_scenario(sc, args.controller, args.estimator, compute_delay=delay,
                        estimator_inputs=getattr(args, "estimator_inputs", "commanded"),
                        **({"delay_compensation": True} if compensate else {}))
+    stats = res.trajectory.controller_stats
+    if "fault" in stats:  # a user controller failed: the run ended there (its status says so); say why on stderr
+        print(f"fwctl simulate: {stats['fault']}", file=sys.stderr)
+        if getattr(args, "traceback", False) and "fault_traceback" in stats:
+            print(stats["fault_traceback"].rstrip("\n"), file=sys.stderr)
     if args.plot:
         from fwctl.plot import plot_runs
 
         plot_runs([res.trajectory], args.plot)
+        print(f"fwctl simulate: wrote {args.plot}", file=sys.stderr)
     out = res.summary()
     if args.save:
         from fwctl.sim.runs import save_run
 
         save_run(args.save, res.trajectory, **run_meta(out))
         out["saved"] = args.save
+        print(f"fwctl simulate: wrote {args.save}", file=sys.stderr)
     return out
 
 
@@ -151,7 +159,7 @@ def table_simulate(d: dict[str, Any]) -> str:
     head = (f"  {'channel':9s} {'rise[s]':>8s} {'overshoot':>9s} {'settle[s]':>9s} {'ss err':>9s} {'rms err':>9s}"
             "  (overshoot in %; errors in m, deg, m/s)")  # fmt: skip
     lines = [f"{d['aircraft']} / {d['controller']} / {d['scenario']} (estimator {d['estimator']}, "
-             f"wind {d['wind']}): {d['verdict']} ({d['verdict_detail']})"]  # fmt: skip
+             f"turbulence {d['wind']}): {d['verdict']} ({d['verdict_detail']})"]  # fmt: skip
     if "start" in d:
         st = d["start"]
         turn = "" if st["radius"] is None else f", R = {st['radius']:g} m"

@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from fwctl.design.guard import DEFAULT_STEP_BUDGET_S, GuardedController, captured_stdout
 from fwctl.design.protocol import Controller
 from fwctl.model.linearize import LinearModel
 from fwctl.model.params import Aircraft
@@ -61,12 +62,19 @@ def load_factory(spec: str) -> Callable[..., Any]:
                 raise ControllerSpecError(f"controller {spec!r}: cannot import {mod_name}")
             module = importlib.util.module_from_spec(loader_spec)
             try:
-                loader_spec.loader.exec_module(module)
+                with captured_stdout(spec):
+                    loader_spec.loader.exec_module(module)
+            except SystemExit as exc:
+                raise ControllerSpecError(f"controller {spec!r}: importing {mod_name} called sys.exit({exc.code!r})"
+                                          ) from None  # fmt: skip
             except Exception as exc:  # noqa: BLE001 - any import failure is reported as the user's
                 raise ControllerSpecError(f"controller {spec!r}: importing {mod_name} failed: "
                                           f"{type(exc).__name__}: {exc}") from exc  # fmt: skip
             _FILE_MODULES[key] = module
     else:
+        if "/" in mod_name or "\\" in mod_name or mod_name.startswith("."):
+            raise ControllerSpecError(f"controller {spec!r}: {mod_name!r} is neither a module name (dotted, on "
+                                      "PYTHONPATH) nor a Python file (path/to/file.py)")  # fmt: skip
         try:
             module = importlib.import_module(mod_name)
         except ImportError as exc:
@@ -121,7 +129,8 @@ def check_controller(obj: Any, where: str, methods: tuple[str, ...] = ("reset", 
 
 def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearModel,
                          methods: tuple[str, ...] = ("reset", "step", "stats"),
-                         protocol: str = "Controller protocol (fwctl.design.protocol)") -> Controller:
+                         protocol: str = "Controller protocol (fwctl.design.protocol)",
+                         step_budget_s: float = DEFAULT_STEP_BUDGET_S) -> Controller:
     """Build the controller named by ``spec`` (``module:Factory``) for ``ac`` at ``tp``.
 
     Parameters
@@ -136,6 +145,13 @@ def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearMode
         Linearization at ``tp``.
     methods, protocol : optional
         What the result must provide (see :func:`check_controller`).
+    step_budget_s : float
+        Wall-clock budget of one step [s] (:class:`~fwctl.design.guard.GuardedController`).
+
+    Returns
+    -------
+    GuardedController
+        The factory's controller, checked at every call (:mod:`fwctl.design.guard`).
 
     Raises
     ------
@@ -144,9 +160,13 @@ def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearMode
     """
     factory = load_factory(spec)
     try:
-        ctrl = factory(ac, tp, lin)
+        with captured_stdout(spec):
+            ctrl = factory(ac, tp, lin)
+    except SystemExit as exc:  # the factory must not end the process (it would kill a Dask worker)
+        raise ControllerSpecError(f"controller {spec!r}: factory(aircraft, trim, lin) called sys.exit({exc.code!r})"
+                                  ) from None  # fmt: skip
     except Exception as exc:  # noqa: BLE001 - the user's factory failed: say so, with its message
         tb = sys.exc_info()[2]
         raise ControllerSpecError(f"controller {spec!r}: factory(aircraft, trim, lin) raised "
                                   f"{type(exc).__name__}: {exc}").with_traceback(tb) from exc  # fmt: skip
-    return check_controller(ctrl, repr(spec), methods, protocol)
+    return GuardedController(check_controller(ctrl, repr(spec), methods, protocol), step_budget_s)

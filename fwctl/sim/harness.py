@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.design.guard import ControllerFault
 from fwctl.design.protocol import Controller
 from fwctl.estimation.protocol import Truth
 from fwctl.model.dynamics import Model
@@ -309,92 +310,99 @@ def run(
     # without the estimator, the sample-rate test and the first-output check, one test of the flag.
     fast = _FAST_LOOP and estimator is None and k_ctrl == 1
     start, end, stop = 0, 1 if fast else n + 1, False
-    while True:
-        for k in range(start, end):
-            i = k & 1
-            flag = rec_mv[i][flag_at]  # the plant's flag of the state at step k: 0 inside the envelope
-            if flag != flag:  # NaN: a non-finite state ends the run before the estimator or the controller sees it
-                reason, last, stop = "non-finite state", k, True
-                rows[k + 1, REC.U] = views[i][3]
-                rows[k + 1, REC.U_CMD] = u_cmd_in
-                break
-            if estimator is not None:
-                x, y, xdot, u = views[i]
-                meas = sensors.measure(t[k], x, xdot, W[k])
-                try:
-                    te = perf()
-                    obs = estimator.step(t[k], meas, u_cmd_in if commanded else u, truth=Truth(x, W[k]))
-                    etimes.append(perf() - te)
-                except (FloatingPointError, ValueError) as exc:
-                    reason, last, stop = f"estimator failed: {exc}", k - 1, True
+    k = 0
+    try:
+        while True:
+            for k in range(start, end):
+                i = k & 1
+                flag = rec_mv[i][flag_at]  # the plant's flag of the state at step k: 0 inside the envelope
+                if flag != flag:  # NaN: a non-finite state ends the run before the estimator or the controller sees it
+                    reason, last, stop = "non-finite state", k, True
+                    rows[k + 1, REC.U] = views[i][3]
+                    rows[k + 1, REC.U_CMD] = u_cmd_in
                     break
-                Yh[k] = obs  # type: ignore[index]
-                nees[k] = estimator.nees(x, W[k])  # type: ignore[index]
-                for key, val in estimator.errors(x, W[k]).items():
-                    errs.setdefault(key, []).append(val)
-            else:
-                obs = ys[i]
-            if k % k_ctrl == 0:
-                t0 = perf()
-                u_new = step(tk[k], obs, Rk[k])
-                timed(perf() - t0)
-                if k == 0:
-                    u_new = _checked_first_output(controller, u_new)
-                if pending is not None:  # one sample of computation delay: apply the previous sample's command
-                    u_cmd_in[:] = pending
-                    pending[:] = u_new
-                else:
-                    try:  # a float64 array (every fwctl controller): one memcpy
-                        u_cmd_mv[:] = memoryview(u_new)
-                    except (TypeError, ValueError):  # a list, another dtype, a strided view: numpy converts
-                        u_cmd_in[:] = u_new
-            if flag:  # outside the envelope: the controller's command of this step is recorded, then the run ends
-                reason, last, stop = env.violation(ys[i].tolist()), k, True
-                rows[k + 1, REC.U] = views[i][3]
-                rows[k + 1, REC.U_CMD] = u_cmd_in
-                break
-            o = k * nw2
-            ww_mv[:] = wind_mv[o : o + nw2]
-            evals[i]()
-            o = (k + 1) * NREC
-            rows_mv[o : o + NREC] = rec_mv[i ^ 1]
-        if stop or end > n:
-            break
-        for k in range(end, n + 1):  # true state, controller at the plant rate: the same steps, fewer branches
-            i = k & 1
-            if rec_mv[i][flag_at]:  # NaN (truthy) or outside the envelope: this step is the general loop's
-                break
-            if pend_mv is not None:  # the previous sample's command now, this one at the next sample
-                u_cmd_mv[:] = pend_mv
-            if into is not None:  # the controller writes into the command buffer (a BufferedController)
-                t0 = perf()
-                into(tk[k], ys[i], Rk[k], out)
-                timed(perf() - t0)
-            else:
-                t0 = perf()
-                u_new = step(tk[k], ys[i], Rk[k])
-                timed(perf() - t0)
-                if u_new is not last_u:  # a new array: one memcpy through its memoryview
-                    last_u = u_new
+                if estimator is not None:
+                    x, y, xdot, u = views[i]
+                    meas = sensors.measure(t[k], x, xdot, W[k])
                     try:
-                        last_mv = memoryview(u_new)
-                        out_mv[:] = last_mv
-                    except (TypeError, ValueError):  # a list, another dtype or shape: numpy converts (or names it)
-                        last_mv = None
-                        out[:] = u_new
-                elif last_mv is not None:  # the same array as at the last sample (its memoryview reads its values)
-                    out_mv[:] = last_mv
+                        te = perf()
+                        obs = estimator.step(t[k], meas, u_cmd_in if commanded else u, truth=Truth(x, W[k]))
+                        etimes.append(perf() - te)
+                    except (FloatingPointError, ValueError) as exc:
+                        reason, last, stop = f"estimator failed: {exc}", k - 1, True
+                        break
+                    Yh[k] = obs  # type: ignore[index]
+                    nees[k] = estimator.nees(x, W[k])  # type: ignore[index]
+                    for key, val in estimator.errors(x, W[k]).items():
+                        errs.setdefault(key, []).append(val)
                 else:
-                    out[:] = u_new
-            if windy:
+                    obs = ys[i]
+                if k % k_ctrl == 0:
+                    t0 = perf()
+                    u_new = step(tk[k], obs, Rk[k])
+                    timed(perf() - t0)
+                    if k == 0:
+                        u_new = _checked_first_output(controller, u_new)
+                    if pending is not None:  # one sample of computation delay: apply the previous sample's command
+                        u_cmd_in[:] = pending
+                        pending[:] = u_new
+                    else:
+                        try:  # a float64 array (every fwctl controller): one memcpy
+                            u_cmd_mv[:] = memoryview(u_new)
+                        except (TypeError, ValueError):  # a list, another dtype, a strided view: numpy converts
+                            u_cmd_in[:] = u_new
+                if flag:  # outside the envelope: the controller's command of this step is recorded, then the run ends
+                    reason, last, stop = env.violation(ys[i].tolist()), k, True
+                    rows[k + 1, REC.U] = views[i][3]
+                    rows[k + 1, REC.U_CMD] = u_cmd_in
+                    break
                 o = k * nw2
                 ww_mv[:] = wind_mv[o : o + nw2]
-            evals[i]()
-            o = (k + 1) * NREC
-            rows_mv[o : o + NREC] = rec_mv[i ^ 1]
-        else:
-            break
-        start, end = k, k + 1
+                evals[i]()
+                o = (k + 1) * NREC
+                rows_mv[o : o + NREC] = rec_mv[i ^ 1]
+            if stop or end > n:
+                break
+            for k in range(end, n + 1):  # true state, controller at the plant rate: the same steps, fewer branches
+                i = k & 1
+                if rec_mv[i][flag_at]:  # NaN (truthy) or outside the envelope: this step is the general loop's
+                    break
+                if pend_mv is not None:  # the previous sample's command now, this one at the next sample
+                    u_cmd_mv[:] = pend_mv
+                if into is not None:  # the controller writes into the command buffer (a BufferedController)
+                    t0 = perf()
+                    into(tk[k], ys[i], Rk[k], out)
+                    timed(perf() - t0)
+                else:
+                    t0 = perf()
+                    u_new = step(tk[k], ys[i], Rk[k])
+                    timed(perf() - t0)
+                    if u_new is not last_u:  # a new array: one memcpy through its memoryview
+                        last_u = u_new
+                        try:
+                            last_mv = memoryview(u_new)
+                            out_mv[:] = last_mv
+                        except (TypeError, ValueError):  # a list, another dtype or shape: numpy converts (or names it)
+                            last_mv = None
+                            out[:] = u_new
+                    elif last_mv is not None:  # the same array as at the last sample (its memoryview reads its values)
+                        out_mv[:] = last_mv
+                    else:
+                        out[:] = u_new
+                if windy:
+                    o = k * nw2
+                    ww_mv[:] = wind_mv[o : o + nw2]
+                evals[i]()
+                o = (k + 1) * NREC
+                rows_mv[o : o + NREC] = rec_mv[i ^ 1]
+            else:
+                break
+            start, end = k, k + 1
+    except ControllerFault as fault:  # a user controller failed (fwctl.design.guard): the run ends here, named
+        i = k & 1
+        reason, last = f"controller fault: {fault}", k
+        rows[k + 1, REC.U] = views[i][3]
+        rows[k + 1, REC.U_CMD] = u_cmd_in
     m = last + 1
     if m < 1:
         raise RuntimeError(f"run ended before its first step: {reason}")
