@@ -14,7 +14,7 @@ Commands arrive in the :class:`~fwctl.model.state.Ctrl` layout (elevator, ailero
     d(delta_dot)/dt = omega0^2 (delta_c - clip(delta)) - 2 zeta omega0 clip(delta_dot),
 
 the throttle ``d(delta_t)/dt = (delta_t,c - delta_t) / tau``; the stored states are clipped to their limits
-at the end of every step (PyFly's actuator, ``shared/reference/x8/protocol.md`` section 4). With
+at the end of every step (PyFly's actuator, docs/x8.md section 4). With
 omega0 = 100 rad/s and zeta = 1.71 the surface poles are -32.3 and -309.7 rad/s: explicit RK4 over a 10 ms
 plant step would be unstable (h lambda = -3.1 < -2.785), so :class:`ActuatedModel` integrates each plant
 step with ``n_sub`` RK4 sub-steps (default 10, h lambda = -0.31, where RK4's amplification matches
@@ -139,7 +139,7 @@ def effective_inputs(ac: Aircraft, surfaces: Any, ops: SimpleNamespace = NUMPY) 
 def commanded_inputs(ac: Aircraft, cmd: Any) -> NDArray[np.float64]:
     """The effective inputs a command asks for (mixed, clipped, un-mixed), shape (4,).
 
-    This is what fixed-wing-gym records as the elevator / aileron / throttle command (protocol.md
+    This is what fixed-wing-gym records as the elevator / aileron / throttle command (docs/x8.md
     section 4.1): e.g. elevator -30 deg with aileron +30 deg on the X8 gives elevator -15 deg and aileron
     +15 deg, because the right elevon saturates at -30 deg.
     """

@@ -11,7 +11,7 @@ Two aerodynamic models (``Aircraft.aero_model``):
 ``pyfly``
     ``beard_mclain`` with the stall blending also applied to the drag (induced drag attached, flat-plate
     ``2 |sin(alpha)|^3`` stalled) and the pitching moment (``Cm_fp sign(alpha) sin(alpha)^2`` stalled), as
-    the PyFly simulator computes them (``shared/reference/x8/protocol.md`` section 3).
+    the PyFly simulator computes them (docs/x8.md section 3; the models: docs/conventions.md section 5).
 
 Optional terms of every model (zero by default): ``CD_beta1 beta + CD_beta2 beta^2 + CD_delta_e2 delta_e^2``
 in the drag coefficient. Options: ``Cm_q_length`` (``"chord"`` or PyFly's ``"span"``) and ``force_axes``
@@ -186,10 +186,10 @@ def forces_moments(
     q_len = b2v if a.Cm_q_length == "span" else c2v  # "span": PyFly's quirk, b / (2 Va) for the pitch rate
     Cm = pitch_coefficient(ac, alpha, ops) + a.Cm_q * q_len * q + a.Cm_delta_e * de + a.Cm_alphadot * c2v * alphadot
     if ac.aero_model == "derivative":
-        # Seed 001 eqs 109, 111: stability-axis roll and yaw coefficients rotated to body axes.
+        # docs/conventions.md section 5.3 (seed 001 eqs 109, 111): stability-axis C_l and C_n rotated to body axes.
         Cl, Cn = Cl * ca_ - Cn * sa, Cn * ca_ + Cl * sa
     Fx, Fy, Fz = qbar * geo.S * CX, qbar * geo.S * CY, qbar * geo.S * CZ
-    # Seed 001 eqs 116-118: the aerodynamic reference point sits at (c (cg_mac - 0.25), -y_cg, z_cg) from the CG.
+    # docs/conventions.md section 5.6: the aero reference point is at (c (cg_mac - 0.25), -y_cg, z_cg) from the CG.
     dx = geo.c * (geo.cg_mac - 0.25)
     Mx = qbar * geo.S * geo.b * Cl - Fy * geo.z_cg - Fz * geo.y_cg
     My = qbar * geo.S * geo.c * Cm + Fx * geo.z_cg - Fz * dx
@@ -198,7 +198,7 @@ def forces_moments(
     prop = ac.propulsion
     if prop.type in ("thrust_linear", "thrust_nonlinear"):
         cF, sF = math.cos(prop.alpha_F), math.sin(prop.alpha_F)
-        # Seed 001 eqs 121-122 (the seed's sign convention: +T sin(alpha_F) along body z).
+        # docs/conventions.md section 6.4 (seed 001 eqs 121-122, its sign: +T sin(alpha_F) along body z).
         Fx = Fx + T * cF
         Fz = Fz + T * sF
         My = My + T * cF * prop.Z_F - T * sF * prop.X_F

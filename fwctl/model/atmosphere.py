@@ -1,7 +1,7 @@
 """International Standard Atmosphere (troposphere and lower stratosphere) and airspeed conversions.
 
 The model follows seed 001, section 3 (eqs 81-96), with the two exponent typos corrected (see
-``/work/shared/reference/seed-errata.md``):
+docs/seed-notes.md section 6.2; the model itself: docs/conventions.md section 7):
 
 * troposphere, ``h <= 11 km``: ``T = T0 + k h`` and ``P = P0 (T / T0) ** (-g / (k R))``
   (eq 89 prints the exponent ``-gamma / (gamma - 1)``, which makes pressure *rise* with altitude);
@@ -124,7 +124,7 @@ class Atmosphere(Protocol):
 
 @dataclass(frozen=True, slots=True)
 class ISA:
-    """International Standard Atmosphere, 0-20 km, with the constants of seed 001 (eqs 81-86).
+    """International Standard Atmosphere, 0-20 km, with seed 001's constants (docs/seed-notes.md section 3.3).
 
     Parameters
     ----------

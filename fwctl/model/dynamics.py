@@ -40,7 +40,7 @@ class Options:
     Attributes
     ----------
     alphadot : bool
-        Include the C_L_alphadot and C_m_alphadot terms. Off by default, as in seed 001's linear model.
+        Include the C_L_alphadot and C_m_alphadot terms. Off by default (docs/conventions.md section 5.7).
         The forces are affine in alpha-dot, so the implicit equation is solved in closed form.
     forces : bool
         Include gravity, aerodynamic and propulsive forces and moments. ``False`` gives seed 000's
@@ -55,7 +55,7 @@ def air_data(x: Any, wind: Any, ops: SimpleNamespace = NUMPY) -> tuple[Any, Any,
     """Airspeed [m/s], alpha [rad], beta [rad] and the air-relative body velocity (ur, vr, wr) [m/s].
 
     alpha = atan2(w_r, u_r), beta = asin(v_r / Va) (seed 001 eq 99's atan2(v, V) is a typo with the same
-    slope at v = 0; see tests/test_dynamics.py).
+    slope at v = 0; docs/seed-notes.md section 6.2).
     """
     R = rotation_body_to_ned(x[6], x[7], x[8], ops)
     wb = mat_t_vec(R, (wind[0], wind[1], wind[2]))
@@ -146,7 +146,7 @@ def derivatives(
 
 
 def outputs(ac: Aircraft, x: Any, wind: Any = None, ops: SimpleNamespace = NUMPY) -> Any:
-    """Seed 001 output vector (eq 125), shape (18,): the 12 states, alpha, beta, gamma, chi, Va, rho.
+    """Seed 001 output vector (docs/conventions.md section 2.5), shape (18,): states, alpha, beta, gamma, chi, Va, rho.
 
     gamma = atan2(-pd_dot, horizontal ground speed) and chi = atan2(pe_dot, pn_dot) are ground-referenced;
     Va, alpha and beta are air-relative; rho [kg/m^3] at the current altitude.

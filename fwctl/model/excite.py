@@ -1,7 +1,7 @@
 """Show the dynamic modes in the simulator: excite each in the nonlinear model beside the linear prediction.
 
-Seed 002: the short period and phugoid are "induced by impulse on elevator"; roll, spiral and dutch roll by
-"doublet on aileron or rudder". :func:`excite` applies such an input on top of the trim, simulates the
+Seed 002 (docs/seed-notes.md 4.12): the short period and phugoid are "induced by impulse on elevator"; roll, spiral and
+dutch roll by "doublet on aileron or rudder". :func:`excite` applies such an input on top of the trim, simulates the
 nonlinear model (RK4) and the linear model (exact zero-order-hold discretization) with the same inputs,
 and returns both responses as deviations from the trim trajectory.
 """

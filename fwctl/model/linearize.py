@@ -1,6 +1,6 @@
 """Exact linearization about a trim by automatic differentiation of the one model.
 
-:func:`linearize` returns the full 12-state model with the seed 001 outputs (eqs 125, 131-133), the
+:func:`linearize` returns the full 12-state model with the seed 001 outputs (docs/conventions.md section 2.5), the
 decoupled longitudinal (u, w, q, theta, h; delta_e, delta_t) and lateral (v, p, r, phi, psi; delta_a,
 delta_r) models of seed 002, and their alpha / beta forms, as python-control ``StateSpace`` objects with
 named signals.
@@ -110,7 +110,7 @@ class LinearModel:
 
     @cached_property
     def lon_alpha(self) -> control.StateSpace:
-        """Longitudinal model in (u, alpha, q, theta, h): seed 002's alternative form.
+        """Longitudinal model in (u, alpha, q, theta, h): seed 002's alternative form (docs/seed-notes.md section 4.11).
 
         alpha-bar = w-bar / (Va* cos alpha*), the similarity transform the seed uses.
         """
@@ -123,7 +123,7 @@ class LinearModel:
 
     @cached_property
     def lat_beta(self) -> control.StateSpace:
-        """Lateral model in (beta, p, r, phi, psi): beta-bar = v-bar / (Va* cos beta*) (seeds 000, 002)."""
+        """Lateral model in (beta, p, r, phi, psi): beta-bar = v-bar / (Va* cos beta*), docs/seed-notes.md 4.11."""
         A, B = self.lat_matrices
         T = np.diag([1.0 / (self.trim.Va * np.cos(self.trim.beta)), 1.0, 1.0, 1.0, 1.0])
         Ti = np.linalg.inv(T)

@@ -76,7 +76,7 @@ class MassProperties:
 
     @property
     def gammas(self) -> tuple[float, ...]:
-        """Beard & McLain inertia combinations (Gamma, Gamma_1, ..., Gamma_8), seed 000 section 5."""
+        """Beard & McLain inertia combinations (Gamma, Gamma_1, ..., Gamma_8), docs/conventions.md section 4.3."""
         Jx, Jy, Jz, Jxz = self.Jx, self.Jy, self.Jz, self.Jxz
         G = Jx * Jz - Jxz**2
         return (
@@ -109,7 +109,7 @@ class Geometry:
     cg_mac : float
         CG position along the chord as a fraction of the MAC [-]; 0.25 means no offset moment.
     y_cg, z_cg : float
-        CG offsets from the aerodynamic reference point [m] (seed 001 eqs 116-118).
+        CG offsets from the aerodynamic reference point [m] (docs/conventions.md section 5.6).
     """
 
     S: float
@@ -209,7 +209,7 @@ class Propulsion:
     ``kmotor_vd`` (PyFly's law): ``S_prop``, ``C_prop``, ``k_motor`` as above with the discharge velocity
     ``Vd = Va + delta_t (k_motor - Va)`` and thrust ``0.5 rho S_prop C_prop Vd (Vd - Va)``, plus the
     propeller torque ``k_T_P (k_Omega delta_t)^2`` (``k_T_P`` [N m s^2], ``k_Omega`` [rad/s]).
-    ``thrust_linear`` / ``thrust_nonlinear`` (seed 001 eqs 119/120): ``T_max`` [N], ``v_ref`` [m/s],
+    ``thrust_linear`` / ``thrust_nonlinear`` (docs/conventions.md section 6.4): ``T_max`` [N], ``v_ref`` [m/s],
     ``rho_ref`` [kg/m^3], ``n_v``, ``n_rho``, ``alpha_F`` [rad], ``X_F``, ``Z_F`` [m].
     """
 
@@ -485,7 +485,7 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
 
 
 def _fill_from_tail(src: str, raw: dict[str, Any]) -> dict[str, Any]:
-    """Fill C_Y_beta, C_n_beta, C_l_beta missing from [aero] from the [vertical_tail] geometry (seed 000 eqs 64-66).
+    """Fill C_Y_beta, C_n_beta, C_l_beta missing from [aero] from [vertical_tail] (docs/conventions.md section 5.8).
 
     Keys given in [aero] are kept (the tail-derived values are reported beside them by
     :func:`fwctl.model.tail.tail_report`).

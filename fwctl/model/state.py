@@ -1,6 +1,6 @@
 """Named state, input and wind layouts with a units table.
 
-Conventions: NED inertial frame, FRD body frame, ZYX (yaw-pitch-roll) Euler angles, all angles in
+Conventions (docs/conventions.md sections 1-3): NED inertial, FRD body, ZYX (yaw-pitch-roll) Euler angles, all angles in
 radians, surfaces in radians, throttle a fraction in [0, 1]. Positive elevator is trailing edge down
 (nose-down moment, so ``C_m_delta_e < 0``); positive rudder gives a positive side force and a negative
 yawing moment. The aileron's sign is the aircraft file's: for the Aerosonde (Beard & McLain,
@@ -120,5 +120,5 @@ INPUT_TABLE: tuple[Signal, ...] = (
     Signal("delta_t", "-", "throttle", "throttle fraction in [0, 1]"),
 )
 
-#: Output names of the seed 001 (eq 125) output vector, in the order of :func:`fwctl.model.outputs`.
+#: Names of the seed 001 outputs (docs/conventions.md section 2.5), in the order of :func:`fwctl.model.outputs`.
 OUTPUT_NAMES: tuple[str, ...] = STATE_NAMES + ("alpha", "beta", "gamma", "chi", "va", "rho")

@@ -1,4 +1,4 @@
-"""Lateral derivatives from vertical-tail geometry (seed 000 section 4, eqs 64-66).
+"""Lateral derivatives from vertical-tail geometry (docs/seed-notes.md section 2.4, eqs 64-66).
 
     C_Y_beta  = (q_vt / q) (1 + d sigma / d beta) eta_vt (S_vt / S) C_Y_beta_vt            (eq 65)
     C_n_beta  = -(q_vt / q) eta_vt (S_vt l_vt / (S b)) C_Y_beta_vt                          (eq 66)
@@ -26,7 +26,7 @@ TAIL_FILLED = ("CY_beta", "Cn_beta", "Cl_beta")
 
 @dataclass(frozen=True, slots=True)
 class VerticalTail:
-    """Vertical-tail geometry for the tail-derived lateral derivatives (seed 000 eqs 64-66).
+    """Vertical-tail geometry for the tail-derived lateral derivatives (docs/conventions.md section 5.8).
 
     Attributes
     ----------

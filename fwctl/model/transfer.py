@@ -1,7 +1,7 @@
-"""The transfer functions of seed 002 (Beard & McLain ch. 5) at a trim.
+"""The transfer functions of seed 002 (Beard & McLain ch. 5; docs/seed-notes.md sections 4.5-4.10) at a trim.
 
 Coefficients follow the seed's derivations, with its known errata corrected (see
-``tests/test_transfer.py``): the pitch bracket carries rho Va^2 c S / (2 Jy) throughout, and the airspeed
+docs/seed-notes.md section 6.3): the pitch bracket carries rho Va^2 c S / (2 Jy) throughout, and the airspeed
 coefficient a_V1 uses the linear drag law C_D0 + C_D_alpha alpha (not "-C_D(alpha) - C_D_alpha alpha").
 For the ``derivative`` aerodynamic model, the stability-axis C_l and C_n are rotated to body axes at the
 trim alpha before the Gamma weighting (seed 001 eqs 109, 111); CG-offset moments are not part of these
@@ -27,7 +27,7 @@ __all__ = ["TFCoefficients", "tf_coefficients", "transfer_functions", "body_late
 
 @dataclass(frozen=True, slots=True)
 class TFCoefficients:
-    """Coefficients of the seed 002 transfer functions (SI units, radians).
+    """Coefficients of the seed 002 transfer functions (docs/seed-notes.md sections 4.5-4.10; SI, radians).
 
     ``a_phi1`` [1/s], ``a_phi2`` [1/s^2]; ``a_beta1`` [1/s], ``a_beta2`` [1/s]; ``a_theta1`` [1/s],
     ``a_theta2`` [1/s^2], ``a_theta3`` [1/s^2]; ``a_V1`` [1/s], ``a_V2`` [m/s^2], ``a_V3`` [m/s^2];
@@ -77,7 +77,7 @@ def _thrust_partials(ac: Aircraft, Va: float, rho: float, dt: float) -> tuple[fl
 
 
 def tf_coefficients(ac: Aircraft, tp: TrimPoint) -> TFCoefficients:
-    """Transfer-function coefficients at a trim (seed 002 / Beard & McLain eqs 5.23-5.31)."""
+    """Transfer-function coefficients at a trim (docs/seed-notes.md sections 4.5-4.10, Beard & McLain eqs 5.23-5.31)."""
     Va, alpha, beta = tp.Va, tp.alpha, tp.beta
     rho = float(aero.density(ac, tp.altitude))
     S, b, c = ac.geometry.S, ac.geometry.b, ac.geometry.c
@@ -108,7 +108,7 @@ def tf_coefficients(ac: Aircraft, tp: TrimPoint) -> TFCoefficients:
 
 
 def transfer_functions(ac: Aircraft, tp: TrimPoint) -> dict[str, control.TransferFunction]:
-    """The seed 002 transfer functions at a trim, keyed ``"phi/delta_a"``, ``"chi/phi"``,
+    """The transfer functions of docs/seed-notes.md sections 4.5-4.10 at a trim, keyed ``"phi/delta_a"``, ``"chi/phi"``,
     ``"beta/delta_r"``, ``"theta/delta_e"``, ``"h/theta"``, ``"Va/delta_t"``, ``"Va/theta"``."""
     k = tf_coefficients(ac, tp)
     s = control.tf("s")

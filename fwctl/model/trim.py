@@ -1,4 +1,4 @@
-"""Trim: solve f(x*, u*) = xdot* for a given airspeed, flight-path angle and turn radius (seed 002).
+"""Trim: solve f(x*, u*) = xdot* for an airspeed, flight-path angle and turn radius (docs/conventions.md section 9.1).
 
 The unknowns are z = (u, v, w, phi, theta, p, q, r, delta_e, delta_a, delta_r, delta_t); the twelve
 equations are u_dot = v_dot = w_dot = p_dot = q_dot = r_dot = 0, phi_dot = theta_dot = 0,
