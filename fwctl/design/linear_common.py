@@ -180,7 +180,7 @@ def air_data_rows(x0: FloatArray) -> dict[str, FloatArray]:
 
 
 def load_seed001_plant(path: Path | str) -> LinearPlant:
-    """Build the Cessna 172 linear plant from the seed 001 A / B table (``cessna172_seed001_AB.toml``).
+    """Build the Cessna 172 linear plant from seed 001's A / B (docs/seed-notes.md section 3.7, in the tests' table).
 
     The table's state order (x, y, z, phi, theta, psi, u, v, w, p, q, r) is permuted to the fwctl
     :class:`~fwctl.model.state.X` layout; the output matrix is built for ``OUTPUT_NAMES`` with the 12 states

@@ -1,4 +1,4 @@
-"""Successive-loop-closure PID autopilot (seed 000 section 8, Beard & McLain ch. 6).
+"""Successive-loop-closure PID autopilot (docs/seed-notes.md sections 2.8, 5 and 6.4; Beard & McLain ch. 6).
 
 Design (:func:`design_pid`, in :mod:`fwctl.design.pid_design`, re-exported here) and runtime
 (:class:`PIDController`, this module) are split. The gains follow from the seed 002 transfer-function

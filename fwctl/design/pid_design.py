@@ -1,4 +1,4 @@
-"""Design of the successive-loop-closure PID autopilot (seed 000 section 8, Beard & McLain ch. 6).
+"""Design of the successive-loop-closure PID autopilot (docs/seed-notes.md section 5, Beard & McLain ch. 6).
 
 :func:`design_pid` turns the seed 002 transfer-function coefficients at a trim
 (:func:`fwctl.model.transfer.tf_coefficients`) and the aircraft-independent :class:`PIDDesign` settings

@@ -4,5 +4,5 @@
 termination), ``metrics`` (the benchmark's metrics and aggregation), ``pid`` (the benchmark PID),
 ``controllers`` (fwctl's PID, LQR and MPC at attitude level) and ``benchmark`` (fly a controller through
 a test set). The package sits at the level of :mod:`fwctl.sim`: it imports the model and the design
-packages, and nothing in ``model`` or ``design`` imports it. See ``shared/reference/x8/protocol.md``.
+packages, and nothing in ``model`` or ``design`` imports it. See docs/x8.md.
 """

@@ -5,7 +5,7 @@ All are designed on the aircraft linearized at one trim inside the scenario rang
 
 ``pid``
     The inner loops of fwctl's successive loop closure (:func:`fwctl.design.pid_design.design_pid`: roll
-    and pitch attitude hold from the seed 002 transfer functions, airspeed with throttle), with the trim
+    and pitch attitude hold from docs/seed-notes.md section 4, airspeed with throttle), with the trim
     inputs fed forward, the pitch command scaled by 1 / K_DC (the pitch loop's DC gain), and integrators
     with conditional integration (anti-windup) on roll, pitch and airspeed.
 ``lqr``, ``mpc``

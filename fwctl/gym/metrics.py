@@ -1,4 +1,4 @@
-"""The fixed-wing-gym metrics and their aggregation, exactly as ``protocol.md`` section 10 defines them.
+"""The fixed-wing-gym metrics and their aggregation, exactly as docs/x8.md section 10 defines them.
 
 Per episode (``FixedWingAircraft.get_metric``), from the errors E_0 .. E_K, the goal flags G_0 .. G_K and
 the recorded commands c_0 .. c_{K-1}:

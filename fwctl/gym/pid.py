@@ -1,4 +1,4 @@
-"""The fixed-wing-gym benchmark PID (PyFly's ``pid_controller.py``), exactly as ``protocol.md`` section 9.
+"""The fixed-wing-gym benchmark PID (PyFly's ``pid_controller.py``), exactly as docs/x8.md section 9.
 
 100 Hz, no noise, no delay; integrators start at 0, integrate-then-use, no anti-windup, no angle
 wrapping; the gains of ``x8_params.json`` (``pid_controller``)::

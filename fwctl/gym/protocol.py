@@ -1,6 +1,6 @@
 """The fixed-wing-gym closed loop: timing, goal and error evaluation, airspeed schedule and termination.
 
-Everything follows ``shared/reference/x8/protocol.md`` (sections 5, 8 and 9). Per step k = 0, 1, ...:
+Everything follows docs/x8.md sections 5, 8 and 9. Per step k = 0, 1, ...:
 
 1. the controller reads the state at t = k dt and the target T_k and returns u_k (held over the step);
 2. the plant (:class:`~fwctl.model.actuators.ActuatedModel`: airframe plus elevon and throttle actuators)
@@ -50,7 +50,7 @@ CHANNELS = ("roll", "pitch", "Va")
 
 @dataclass(frozen=True)
 class GymProtocol:
-    """Timing, bands and limits of the benchmark (defaults: exactly protocol.md).
+    """Timing, bands and limits of the benchmark (defaults: exactly docs/x8.md).
 
     Attributes
     ----------
