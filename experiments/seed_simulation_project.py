@@ -1,5 +1,5 @@
-"""Seed 002's simulation project: Aerosonde trim at 17 m/s on a 150 m orbit, transfer functions, state-space
-models, modes and the modes shown in the simulator. Writes a Markdown report with PNG figures.
+"""Seed 002's simulation project (docs/seed-notes.md section 4.13): Aerosonde trim at 17 m/s on a 150 m orbit, TFs,
+state-space models, modes and the modes shown in the simulator. Writes a Markdown report with PNG figures.
 
     python experiments/seed_simulation_project.py [--out reports/seed_project]
 """

@@ -28,7 +28,7 @@ from fwctl.model.state import Obs
 
 FloatArray = NDArray[np.float64]
 
-#: Seed 001 Cessna table shipped with the tests (the default plant until the integrator's linearization).
+#: Seed 001 Cessna table (docs/seed-notes.md section 3.7) shipped with the tests (the default plant).
 DEFAULT_TABLE = Path(__file__).resolve().parents[2] / "tests" / "reference" / "cessna172_seed001_AB.toml"
 
 #: Reference step per model: altitude [m], course [rad], airspeed [m/s], sideslip [rad] increments.
@@ -40,14 +40,14 @@ STEPS: dict[str, tuple[float, float, float, float]] = {
 
 
 def default_plant() -> LinearSystemLike:
-    """The seed 001 Cessna 172 linear plant (raises FileNotFoundError outside a source checkout)."""
+    """The Cessna 172 linear plant of docs/seed-notes.md section 3.7 (FileNotFoundError outside a source checkout)."""
     if not DEFAULT_TABLE.exists():
         raise FileNotFoundError(f"{DEFAULT_TABLE} not found; pass lin= explicitly")
     return load_seed001_plant(DEFAULT_TABLE)
 
 
 def default_settings(lin: LinearSystemLike) -> MPCSettings:
-    """MPC settings for the seed 001 Cessna table: the Cessna 172's envelope, weights at the table's airspeed."""
+    """MPC settings for the Cessna table (docs/seed-notes.md section 3.7): its envelope, weights at its airspeed."""
     from fwctl.design.envelope import envelope
     from fwctl.design.linear_common import BrysonWeights
     from fwctl.model.params import load_aircraft
@@ -271,7 +271,7 @@ def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tu
         How many of those problems (the first ones) the cvxpy twin solves; default all.
     lin : LinearSystemLike, optional
         Linear plant; default the linearization of ``aircraft`` if given, else the seed 001 Cessna
-        table (:func:`default_plant`).
+        table (:func:`default_plant`, docs/seed-notes.md section 3.7).
     settings : MPCSettings, optional
         Base settings (model and N are overridden per row); default the registry's settings of
         ``aircraft`` if given, else :func:`default_settings`.

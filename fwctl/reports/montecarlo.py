@@ -13,7 +13,7 @@ relative spread ``s`` (default 0.10):
   inequality holds for any draw, which independent factors on Jx, Jy, Jz would break);
 * ``cg``: the CG along the chord, ``cg_mac`` plus a uniform shift in [-s/2, +s/2] of the MAC (+-5 % MAC at
   the default spread), which moves the aerodynamic reference point and so the static margin (seed 001
-  eqs 116-118).
+  eqs 116-118, docs/conventions.md section 5.6).
 
 The draws are made in that order, after the gust seed, so the aero and mass factors of a run equal those of
 campaigns made before the inertia and CG groups existed.

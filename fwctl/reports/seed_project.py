@@ -1,4 +1,4 @@
-"""Seed 002's simulation project, complete, as a Markdown report with PNG figures.
+"""Seed 002's simulation project (docs/seed-notes.md section 4.13), complete, as a Markdown report with PNG figures.
 
 1. Trim the Aerosonde at Va = 17 m/s on an R = 150 m orbit.
 2. The transfer functions of the chapter.
