@@ -26,7 +26,7 @@ def load_reference(name: str) -> dict:
 def seed_table_variant(ac: Aircraft) -> Aircraft:
     """The Cessna with C_D_alpha and C_D_delta_e negated: the variant seed 001's printed A and B were made with.
 
-    seed-errata.md: the printed model was generated with C_D = C_D0 - C_D_alpha alpha - C_D_delta_e delta_e.
+    docs/seed-notes.md section 6.2: the printed model was made with C_D = C_D0 - C_D_alpha alpha - C_D_delta_e delta_e.
     """
     a = ac.aero
     return dataclasses.replace(ac, aero=dataclasses.replace(a, CD_alpha=-a.CD_alpha, CD_delta_e=-a.CD_delta_e))

@@ -1,4 +1,4 @@
-"""Tests of the ISA model (seed 001 section 3, corrected) and the airspeed conversions."""
+"""Tests of the ISA model (seed 001 section 3 with docs/seed-notes.md section 6.2) and the airspeed conversions."""
 
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ def test_sea_level_density() -> None:
 
 
 def test_density_at_5000_ft_matches_seed() -> None:
-    # Seed 001 eq 128 prints rho(1524 m) = 1.0557 (4 significant figures): half a unit in the last place.
+    # Seed 001 eq 128 (docs/seed-notes.md section 3.6): rho(1524 m) = 1.0557 (4 digits), half a unit in the last place.
     assert ATM.density(1524.0) == pytest.approx(1.0557, abs=5e-5)
 
 

@@ -106,7 +106,7 @@ def test_air_data_relative_to_air_mass():
 
 
 def test_beta_is_asin_not_atan2():
-    """Seed 001 eq 99 prints beta = atan2(v, V_TAS), a typo: beta = asin(v / V) (same slope at v = 0)."""
+    """Seed 001 eq 99 prints beta = atan2(v, V_TAS), a typo: beta = asin(v / V) (docs/seed-notes.md section 6.2)."""
     x = np.zeros(12)
     x[X.U], x[X.V] = 20.0, 8.0
     _, _, beta, _ = air_data(x, np.zeros(6), NUMPY)
@@ -146,7 +146,7 @@ def test_force_free_rigid_body_conserves_energy_and_momentum(name):
 
     With dt = 0.01 s and rates ~1 rad/s, RK4's local error ~ (omega dt)^5 gives drift ~1e-9 relative over 2000
     steps; halving dt must shrink the drift by ~2^4 (fourth order). Seed 000's printed force-free r-dot
-    (Gamma_7 p q - Gamma_1 q r) is used as corrected in seed-errata.md.
+    (Gamma_7 p q - Gamma_1 q r) is used as corrected in docs/seed-notes.md section 6.1.
     """
     ac = load_aircraft(name)
     m = Model(ac, Options(forces=False))
@@ -200,7 +200,7 @@ def test_euler_quaternion_round_trip_and_rotation(phi, theta, psi):
 
 def test_kinematics_match_seed_001_eqs_55_57():
     """Navigation equations against seed 001 eqs 55-57 written out term by term (seed 000 eq 50's v coefficient
-    is sin(phi) sin(theta) sin(psi) + cos(phi) cos(psi), as seed-errata.md notes)."""
+    is sin(phi) sin(theta) sin(psi) + cos(phi) cos(psi), as docs/seed-notes.md section 6.1 notes)."""
     phi, th, psi, u, v, w = 0.3, -0.2, 1.1, 30.0, 2.0, -1.5
     s, c = np.sin, np.cos
     xd = w * (s(phi) * s(psi) + c(phi) * c(psi) * s(th)) - v * (c(phi) * s(psi) - c(psi) * s(phi) * s(th)) + u * c(

@@ -1,6 +1,6 @@
 """The fixed-wing-gym protocol: metrics on hand-made series, the stepping order, the test set, controllers.
 
-Definitions: ``shared/reference/x8/protocol.md`` sections 7-10.
+Definitions: docs/x8.md sections 7-10.
 """
 
 from __future__ import annotations

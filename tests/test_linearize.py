@@ -1,4 +1,4 @@
-"""Linearization against seed 001's printed model, the transfer functions and the mode analysis."""
+"""Linearization against seed 001's printed model (docs/seed-notes.md section 3.7), the transfer functions, modes."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def _perm(order):
 def test_seed_001_A_and_B_every_entry(seed_lin):
     """Seed 001 eqs 134/135, every printed entry within its printed rounding, on the negated-drag variant.
 
-    Exception (seed-errata.md): the altitude column du/dz, dw/dz was printed with a density gradient ~2.25x
+    Exception (docs/seed-notes.md section 6.2): the altitude column du/dz, dw/dz implies a density gradient ~2.25x
     the ISA one (-0.0001, -0.0022 where the ISA gives -2.5e-5, -9.8e-4); checked separately below.
     The printed state order is (x, y, z, phi, theta, psi, u, v, w, p, q, r), not eq 78's.
     """
@@ -86,8 +86,8 @@ def test_seed_001_output_rows(seed_lin):
 
 
 def test_physical_drag_changes_exactly_four_entries(cessna):
-    """seed-errata.md: with eq 101 as printed, du/dw = 0.091, du/d(de) = -1.910, dq/dw = -0.265, dq/d(de) = -34.42
-    and every other entry keeps its printed value."""
+    """docs/seed-notes.md section 6.2: with eq 101 as printed, du/dw = 0.091, du/d(de) = -1.910, dq/dw = -0.265,
+    dq/d(de) = -34.42, and every other entry keeps its printed value."""
     ref = load_reference("seed001_cessna172.toml")
     lin = linearize(cessna, trim(cessna, 62.3866, altitude=1524.0))
     phys = ref["physical"]
@@ -113,7 +113,7 @@ def test_physical_drag_changes_exactly_four_entries(cessna):
     named = {("A", "u", "w"), ("A", "q", "w"), ("B", "u", 0), ("B", "q", 0)}
     altitude = {("A", "u", "pd"), ("A", "w", "pd")}
     assert named <= changed
-    # Departure from seed-errata.md, which says only four entries change: du/du changes too, because the
+    # docs/seed-notes.md section 6.4: beyond the four entries of its section 6.2, du/du changes too, because the
     # physical trim's throttle (0.67085 vs 0.6792) and elevator change the thrust and drag speed derivatives:
     # -0.04716 here against the printed -0.0477 (1 %).
     assert lin.A[X.U, X.U] == pytest.approx(-0.04716, abs=5e-5)
@@ -132,7 +132,7 @@ def test_decoupled_models_and_forms(trim_25ms, aerosonde):
     assert lin.full.nstates == 12 and lin.full.noutputs == 18
     A_lon = lin.lon.A
     cf = np.cos(trim_25ms.phi)  # the trim banks ~0.03 deg against the propeller torque
-    # seed 002 structure: h row = (sin th, -cos th, 0, u cos th + w sin th, 0), theta row = q
+    # seed 002 structure (docs/seed-notes.md 4.11): h row = (sin th, -cos th, 0, u cos th + w sin th, 0), theta row = q
     th, u, w = trim_25ms.theta, trim_25ms.x[X.U], trim_25ms.x[X.W]
     np.testing.assert_allclose(
         A_lon[4], [np.sin(th), -cf * np.cos(th), 0, u * np.cos(th) + cf * w * np.sin(th), 0], rtol=1e-9, atol=1e-12
@@ -144,13 +144,13 @@ def test_decoupled_models_and_forms(trim_25ms, aerosonde):
     Va, al = trim_25ms.Va, trim_25ms.alpha
     assert lin.lon_alpha.A[0, 1] == pytest.approx(A_lon[0, 1] * Va * np.cos(al))
     assert lin.lat_beta.A[1, 0] == pytest.approx(lin.lat.A[1, 0] * Va * np.cos(trim_25ms.beta))
-    # seed 000/002 erratum: d(psi-dot)/d(phi) = (q cos phi - r sin phi) sec theta (zero wings level)
+    # docs/seed-notes.md section 6.1 erratum: d(psi-dot)/d(phi) = (q cos phi - r sin phi) sec theta (zero wings level)
     assert lin.lat.A[4, 3] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_turning_trim_lateral_erratum(aerosonde_model):
-    """In a turn, d(psi-dot)/d(phi) = (q* cos phi* - r* sin phi*) sec theta* (seed-errata.md), and the phi row
-    carries -r* sin(phi*) tan(theta*): the AD Jacobian gives the corrected entries."""
+    """In a turn, d(psi-dot)/d(phi) = (q* cos phi* - r* sin phi*) sec theta* (docs/seed-notes.md section 6.1),
+    and the phi row carries -r* sin(phi*) tan(theta*): the AD Jacobian gives the corrected entries."""
     tp = trim(aerosonde_model, 22.0, gamma=0.05, R=150.0)
     lin = linearize(aerosonde_model, tp)
     phi, th = tp.phi, tp.theta
@@ -177,7 +177,7 @@ def test_linear_model_matches_nonlinear_for_small_steps(request, name):
 
 
 def test_tf_coefficients_equal_jacobian_entries(trim_25ms, aerosonde):
-    """At wings-level trim the seed 002 coefficients are exactly entries of the AD Jacobian (q* = 0, Cm* = 0)."""
+    """At wings-level trim the docs/seed-notes.md section 4 coefficients are AD Jacobian entries (q* = 0, Cm* = 0)."""
     lin = linearize(aerosonde, trim_25ms)
     k = tf_coefficients(aerosonde, trim_25ms)
     A, B = lin.A, lin.B
@@ -199,12 +199,12 @@ def test_tf_coefficients_equal_jacobian_entries(trim_25ms, aerosonde):
 
 
 def test_airspeed_coefficients_against_jacobian(cessna_seed):
-    """a_V2 is (1/m) dT/d(delta_t) along body x: equal to B[u, delta_t] at seed 001's alpha = 0 trim."""
+    """a_V2 = (1/m) dT/d(delta_t) along x: B[u, delta_t] at the alpha = 0 trim of docs/seed-notes.md section 3.6."""
     tp = trim(cessna_seed, 62.3866, altitude=1524.0)
     lin = linearize(cessna_seed, tp)
     k = tf_coefficients(cessna_seed, tp)
     assert k.a_V2 == pytest.approx(lin.B[X.U, Ctrl.THROTTLE], rel=1e-9)
-    assert k.a_V2 == pytest.approx(1.462, abs=5e-4)  # seed 001 eq 135 du/d(delta_t)
+    assert k.a_V2 == pytest.approx(1.462, abs=5e-4)  # du/d(delta_t) of docs/seed-notes.md section 3.7
 
 
 def test_transfer_function_objects(trim_25ms, aerosonde):

@@ -1,4 +1,4 @@
-"""LQR design and runtime on the seed 001 Cessna 172 linear model (tests/reference/cessna172_seed001_AB.toml)."""
+"""LQR design and runtime on the seed 001 Cessna 172 linear model (docs/seed-notes.md section 3.7)."""
 
 from __future__ import annotations
 

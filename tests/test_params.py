@@ -37,7 +37,7 @@ def test_load_from_user_path(tmp_path):
 
 
 def test_aerosonde_values_match_reference(aerosonde):
-    # shared/reference/aerosonde.md, exact transcription.
+    # docs/aerosonde.md section 2, exact transcription.
     assert aerosonde.mass.Jxz == 0.1204 and aerosonde.atmosphere.rho == 1.2682
     assert aerosonde.propulsion.KV == pytest.approx(60 / (2 * np.pi * 145), rel=1e-6)
     assert aerosonde.propulsion.V_max == pytest.approx(3.7 * 12)
@@ -45,7 +45,7 @@ def test_aerosonde_values_match_reference(aerosonde):
 
 
 def test_cessna_values_match_seed(cessna):
-    # Seed 001 section 1: mangled symbols decoded (C_L_uparrow = C_L_alpha, *_ie = *_delta_e, C_*_dagger = alphadot).
+    # docs/seed-notes.md section 3.1 (OCR decoded: C_L_uparrow = C_L_alpha, *_ie = *_delta_e, C_*_dagger = alphadot).
     a = cessna.aero
     assert (a.CL_alpha, a.CL_delta_e, a.CL_q, a.CL_alphadot) == (5.143, 0.43, 3.9, 0.0)
     assert (a.Cm_alphadot, a.Cl_delta_a, a.Cn_delta_r) == (-7.27, -0.178, -0.0657)
@@ -151,7 +151,7 @@ def test_loader_rejects_every_malformed_file(name, section, idx, mutation):
 
 @pytest.mark.parametrize("name", ["aerosonde", "cessna172"])
 def test_control_sign_conventions(name, request):
-    """STYLE.md conventions: +delta_e nose down, +delta_a rolls right, +delta_r +side force and -yaw moment."""
+    """docs/conventions.md section 3: +delta_e nose down, +delta_a rolls right, +delta_r +side force and -yaw moment."""
     ac = load_aircraft(name)
     m = Model(ac)
     x = np.zeros(12)
@@ -169,8 +169,9 @@ def test_control_sign_conventions(name, request):
 
 def test_cessna_aileron_sign_is_the_seeds():
     """Seed 001 prints C_l_delta_a = -0.178 (and dp/d(delta_a) = -50.19): its aileron is positive right-wing-down
-    trailing edge, i.e. the opposite of Beard & McLain's. We keep the seed's data and sign, so a positive Cessna
-    aileron rolls left; controllers use the sign of a_phi2 from the model, never a hard-coded one."""
+    trailing edge, the opposite of Beard & McLain's (docs/seed-notes.md section 6.2). We keep the seed's data and
+    sign, so a positive Cessna aileron rolls left; controllers use the sign of a_phi2 from the model, never a
+    hard-coded one."""
     ac = load_aircraft("cessna172")
     assert ac.aero.Cl_delta_a < 0
 

@@ -6,7 +6,7 @@ The closed loop is a minimal fixed-step loop written here (the shared harness is
 observation built from the true state with no wind, and the controller at 100 Hz.
 
 Sign conventions checked against the model (fwctl/model/state.py), and where the code departs from seed 000
-section 8:
+section 8 (docs/seed-notes.md sections 2.8 and 6.4):
 
 * roll: the seed's ``delta_a = kp E - kd D`` (D the difference of the error) is positive rate feedback for
   a constant command, because D = -phi_dot. The controller uses Beard & McLain's ``kp E - kd phi_dot``

@@ -1,4 +1,4 @@
-"""Tail-derived lateral derivatives (seed 000 eqs 64-66)."""
+"""Tail-derived lateral derivatives (docs/conventions.md section 5.8)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Trim: seed 001's trimmed condition, equilibria, turns, climbs, and a sweep of the envelope."""
+"""Trim: seed 001's trimmed condition (docs/seed-notes.md section 3.6), equilibria, turns, climbs, an envelope sweep."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from fwctl.model.trim import RESIDUAL_TOL, TrimError, trim
 def test_cessna_seed_trim_reproduces_eq_127(cessna_seed, cessna):
     """Seed 001 eq 127: u0 = (-0.0032115, 0, 0, 0.6792) at 62.3866 m/s, 1524 m, with alpha = theta = 0.
 
-    The printed table was made with the drag slopes negated (seed-errata.md), so the variant reproduces it;
+    The printed table was made with negated drag slopes (docs/seed-notes.md section 6.2): the variant reproduces it;
     tolerance: half a unit of the last printed digit.
     """
     ref = load_reference("seed001_cessna172.toml")["trim"]
@@ -32,7 +32,7 @@ def test_cessna_seed_trim_reproduces_eq_127(cessna_seed, cessna):
 
 
 def test_cessna_physical_trim(cessna):
-    """seed-errata.md: with eq 101 as printed (drag rising with alpha and elevator) the trim is
+    """docs/seed-notes.md section 6.2: with eq 101 as printed (drag rising with alpha and elevator) the trim is
     delta_e = -0.0031648, delta_t = 0.67085 (quoted to 5 significant digits)."""
     ref = load_reference("seed001_cessna172.toml")["physical"]
     tp = trim(cessna, 62.3866, altitude=1524.0)
@@ -41,7 +41,7 @@ def test_cessna_physical_trim(cessna):
 
 
 def test_cg_offset_moments_matter(cessna_seed):
-    """seed-errata.md: without the CG-offset moments (eqs 116-118) the trim elevator is about -0.0125."""
+    """docs/seed-notes.md section 6.2: without the CG-offset moments (eqs 116-118) the trim elevator is ~ -0.0125."""
     import dataclasses
 
     geo = dataclasses.replace(cessna_seed.geometry, cg_mac=0.25, z_cg=0.0)
@@ -50,7 +50,7 @@ def test_cg_offset_moments_matter(cessna_seed):
 
 
 def test_linear_thrust_law_gives_half_throttle(cessna_seed):
-    """seed-errata.md: the linear thrust law, eq 119, trims near delta_t = 0.50 instead of 0.6792."""
+    """docs/seed-notes.md section 6.2: the linear thrust law, eq 119, trims near delta_t = 0.50 instead of 0.6792."""
     import dataclasses
 
     ac = dataclasses.replace(cessna_seed, propulsion=dataclasses.replace(cessna_seed.propulsion, type="thrust_linear"))
@@ -127,7 +127,7 @@ def test_infeasible_requests_raise_trim_error(request, name, kwargs, limit):
 
 
 def test_seed_project_trim_needs_more_than_full_elevator(aerosonde_model):
-    """Seed 002's project trims the Aerosonde at 17 m/s on a 150 m orbit. With the 2025 parameter set the trim
+    """Seed 002's project (docs/seed-notes.md section 4.13): 17 m/s on a 150 m orbit. With the 2025 parameters the trim
     needs delta_e = -0.438 rad, just beyond the 25 deg (0.4363 rad) limit: it is reported, not hidden."""
     tp = trim(aerosonde_model, 17.0, R=150.0, enforce_limits=False)
     assert tp.saturated(aerosonde_model.aircraft) == ["delta_e"]

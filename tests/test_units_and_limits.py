@@ -39,7 +39,7 @@ def test_altitude_outside_the_atmosphere_range_is_rejected(request, name, h):
 
 
 def test_ignore_limits_returns_the_equilibrium_and_what_it_exceeds(aerosonde_model):
-    """Seed 002's project: 17 m/s on a 150 m orbit needs 25.1 deg of elevator (limit 25 deg)."""
+    """Seed 002's project (docs/seed-notes.md section 4.13): 17 m/s, R = 150 m needs 25.1 deg of elevator (limit 25)."""
     ac = aerosonde_model.aircraft
     with pytest.raises(TrimError, match=r"elevator -25\.1\d deg outside \[-25\.00, 25\.00\] deg") as ei:
         trim(aerosonde_model, 17.0, R=150.0)

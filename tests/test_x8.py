@@ -1,6 +1,6 @@
 """The Skywalker X8 of the fixed-wing-gym benchmark: PyFly's force model, elevon actuators, integration.
 
-References: ``shared/reference/x8/protocol.md`` (sections 2-4; its Gamma values are printed there), and a
+References: docs/x8.md sections 2-4 (its Gamma values are printed there), and a
 tight-tolerance ``scipy.integrate.solve_ivp`` of the same augmented model.
 """
 
@@ -30,7 +30,7 @@ from fwctl.model.trim import TrimError, trim
 
 
 def test_inertia_gammas_are_the_protocols(x8):
-    # protocol.md section 2: Gamma = 0.20958671, Gamma_1..8 as printed (to 6 decimals: half a unit of the last)
+    # docs/x8.md section 2: Gamma = 0.20958671, Gamma_1..8 as printed (to 6 decimals: half a unit of the last)
     ref = (0.20958671, 8.646389, 7.151279, 4.202557, 4.457821, -2.045828, 5.489424, 10.373662, 5.863921)
     np.testing.assert_allclose(x8.mass.gammas, ref, rtol=0, atol=5.01e-7)
 
@@ -78,7 +78,7 @@ def _pyfly_forces(ac, x, u):
 
 @pytest.mark.parametrize("seed", range(6))
 def test_forces_and_moments_are_pyflys(x8, seed):
-    """u, v, w and p, q, r derivatives against protocol.md section 3, quirks included, up to deep stall."""
+    """u, v, w and p, q, r derivatives against docs/x8.md section 3, quirks included, up to deep stall."""
     rng = np.random.default_rng(seed)
     Va = rng.uniform(12, 32)
     alpha = rng.uniform(-0.35, 0.45)  # across the stall blend (a_0 = 0.267)
@@ -139,7 +139,7 @@ def test_trim_at_18_m_s(x8):
 
 
 def test_elevon_mixing_and_recorded_commands(x8):
-    # protocol.md section 4.1: delta_e = -30 deg, delta_a = +30 deg -> right -30 (clipped from -60), left 0,
+    # docs/x8.md section 4.1: delta_e = -30 deg, delta_a = +30 deg -> right -30 (clipped from -60), left 0,
     # recorded / effective elevator -15 deg and aileron +15 deg
     cmd = np.radians([-30.0, 30.0, 5.0, 0.0])
     cmd[3] = 1.4
@@ -198,7 +198,7 @@ def test_plant_step_agrees_with_tight_solve_ivp(x8, gym_pid_episode):
     held, actuator states clipped at the end of every step. The 1 ms RK4 sub-steps agree to within
     1e-4 rad in attitude, 2e-3 m/s in velocity and 1e-4 rad in the elevons (measured 5.6e-5, 8.0e-4,
     4.8e-5); the error is set by the rate-limit switches inside sub-steps (kinks of the right-hand side).
-    PyFly's own integration (RK45, rtol 1e-3) is looser than this (protocol.md section 11).
+    PyFly's own integration (RK45, rtol 1e-3) is looser than this (docs/x8.md section 11).
     """
     ep, cmds = gym_pid_episode
     model = actuated_model(x8)

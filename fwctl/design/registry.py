@@ -3,7 +3,7 @@
 Every controller gets the same authority: the aircraft's :func:`~fwctl.design.envelope.envelope`
 (re-exported here), i.e. the bank limit, the alpha band and the actuator limits of its file.
 
-``pid`` (successive loop closure, docs/seed-notes.md section 5, 100 Hz), ``lqr`` (discrete LQR with
+``pid`` (successive loop closure, docs/seed-notes.md section 5; 100 Hz), ``lqr`` (discrete LQR with
 integral action, 50 Hz), ``mpc`` (linear MPC on OSQP, full coupled model, 20 Hz), ``mpc-cvxpy`` (the same
 problem in cvxpy), ``nmpc`` (nonlinear MPC on the 6-DOF model by real-time iteration on OSQP, 20 Hz, N = 20)
 and ``nmpc-ipopt`` (the same nonlinear problem solved to convergence by IPOPT each sample).
