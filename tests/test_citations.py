@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import ast
 import io
+import math
 import re
 import tokenize
 from dataclasses import dataclass
@@ -246,3 +247,122 @@ def test_python_and_toml_units_are_docstrings_and_comments_only(tmp_path: Path) 
     toml = tmp_path / "a.toml"
     toml.write_text('# head\n# more\nname = "x # not a comment"  # tail\n')
     assert [u.text for u in _toml_units(toml)] == ["# head\n# more", "# tail"]
+
+
+# -- the numbers of docs/ agree with the aircraft files ---------------------------------------------------------
+
+DATA = ROOT / "fwctl" / "data"
+_NUMBER = r"(?<![\w.^])-?\d+(?:\.\d+)?(?:e-?\d+)?(?![\d/])"
+
+
+def _toml_values(name: str) -> dict[str, float]:
+    """Every numeric entry of an aircraft file, by key (keys are unique across its sections)."""
+    import tomllib
+
+    out: dict[str, float] = {}
+    for section in tomllib.loads((DATA / f"{name}.toml").read_text(encoding="utf-8")).values():
+        if isinstance(section, dict):
+            out.update({k: float(v) for k, v in section.items() if type(v) in (int, float)})
+    return out
+
+
+def _toml_key(doc_name: str, aliases: dict[str, str]) -> str:
+    """The aircraft-file key of a coefficient as the documents write it (``C_L_alpha`` -> ``CL_alpha``)."""
+    if doc_name in aliases:
+        return aliases[doc_name]
+    key = re.sub(r"^C_([LDmYln])_?(?=0$)", r"C\1", doc_name)  # C_L_0, C_L0 -> CL0
+    return re.sub(r"^C_([LDmYln])_", r"C\1_", key)  # C_L_alpha -> CL_alpha
+
+
+def test_aerosonde_doc_agrees_with_its_file() -> None:
+    """Every ``name = number`` of docs/aerosonde.md section 2 equals the shipped file's value."""
+    text = (ROOT / "docs" / "aerosonde.md").read_text(encoding="utf-8")
+    section = text[text.index("## 2. Parameters") : text.index("## 3.")]
+    pairs = re.findall(rf"`([A-Za-z_0-9]+) = (?:[^`]*= )?({_NUMBER})", section)
+    values = _toml_values("aerosonde")
+    aliases = {"M": "stall_M", "alpha_0": "stall_alpha0"}
+    derived = {"AR"}
+    checked = 0
+    for name, value in pairs:
+        if name in derived:
+            continue
+        key = _toml_key(name, aliases)
+        assert key in values, f"docs/aerosonde.md names {name} ({key}), which the aircraft file does not have"
+        assert values[key] == pytest.approx(float(value), rel=1e-12, abs=0.0), (name, values[key], value)
+        checked += 1
+    assert checked >= 50, checked
+
+
+def test_x8_doc_agrees_with_its_file() -> None:
+    """Every value of the table of docs/x8.md section 1 equals the shipped file's value."""
+    text = (ROOT / "docs" / "x8.md").read_text(encoding="utf-8")
+    table = text[text.index("## 1. Aircraft") : text.index("## 2.")]
+    values = _toml_values("x8")
+    aliases = {
+        "mass": "m", "S_wing": "S", "M": "stall_M", "a_0": "stall_alpha0",
+        "C_D_delta_e": "CD_delta_e2",  # PyFly's elevator drag is quadratic (docs/x8.md section 3)
+    }  # fmt: skip
+    checked = 0
+    for row in table.splitlines():
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        if len(cells) != 3 or not cells[0].startswith("`"):
+            continue
+        names = re.findall(r"`([A-Za-z_0-9]+)`", cells[0])
+        numbers = re.findall(_NUMBER, cells[1])[: len(names)]
+        assert len(numbers) == len(names), row
+        for name, value in zip(names, numbers, strict=True):
+            key = _toml_key(name, aliases)
+            assert key in values, f"docs/x8.md names {name} ({key}), which the aircraft file does not have"
+            assert values[key] == float(value), (name, values[key], value)
+            checked += 1
+    # The values given in the prose: the unused linear drag law (kept for the airspeed TF) and the environment.
+    prose = {"C_D_0": "CD0", "C_D_alpha1": "CD_alpha", "rho": "rho", "g": "g"}
+    for name, value in re.findall(rf"`([A-Za-z_0-9]+) = ({_NUMBER})", table):
+        if name in prose:
+            assert values[prose[name]] == float(value), (name, values[prose[name]], value)
+            checked += 1
+    assert checked >= 52, checked
+
+
+def test_cessna_doc_agrees_with_its_file() -> None:
+    """The geometry, mass, engine and derivative tables of docs/seed-notes.md section 3.1 equal the shipped file."""
+    text = (ROOT / "docs" / "seed-notes.md").read_text(encoding="utf-8")
+    section = text[text.index("### 3.1 ") : text.index("### 3.2 ")]
+    values = _toml_values("cessna172")
+    checked = 0
+    columns: list[str] = []
+    for row in section.splitlines():
+        cells = [c.strip() for c in row.strip().strip("|").split("|")]
+        if cells and cells[0] == "":
+            columns = cells[1:]
+            continue
+        if cells and re.fullmatch(r"C_[LDmYln]", cells[0]):
+            axis = cells[0][2]
+            for col, cell in zip(columns, cells[1:], strict=True):
+                if not cell:
+                    continue
+                suffix = {"0": "0", "alpha-dot": "_alphadot"}.get(col, f"_{col}")
+                if col == "alpha / beta":
+                    suffix = "_alpha" if axis in "LDm" else "_beta"
+                key = f"C{axis}{suffix}"
+                assert values[key] == float(cell), (key, values[key], cell)
+                checked += 1
+    scalars = {
+        "wing area S": "S", "span b": "b", "mean chord c": "c", "mass m": "m", "CG_mac": "cg_mac", "g": "g",
+        "I_xx": "Jx", "I_yy": "Jy", "I_zz": "Jz", "I_xz": "Jxz",
+    }  # fmt: skip
+    for label, key in scalars.items():
+        m = re.search(rf"\| {re.escape(label)} \| ({_NUMBER})", section)
+        assert m, label
+        assert values[key] == float(m.group(1)), (label, values[key], m.group(1))
+        checked += 1
+    engine = ("v_ref", "rho_ref", "n_v", "n_rho", "X_F", "Z_F", "T_max")
+    for name in engine:
+        m = re.search(rf"`{name} = ({_NUMBER})", section)
+        assert m, name
+        assert values[name] == float(m.group(1)), (name, values[name], m.group(1))
+        checked += 1
+    m = re.search(rf"\| y_CG, z_CG \| ({_NUMBER}), ({_NUMBER}) m \|", section)
+    assert m and (values["y_cg"], values["z_cg"]) == (float(m.group(1)), float(m.group(2)))
+    assert values["alpha_F"] == pytest.approx(math.radians(1.0), rel=1e-15)
+    assert checked >= 45, checked
