@@ -7,7 +7,7 @@ Every flight is the model itself (``Model.step``, RK4 at 100 Hz) from a trim, sa
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pytest
@@ -189,17 +189,27 @@ def test_joseph_form_keeps_covariance_symmetric_positive_definite(outage_flight)
     assert np.all(f.min_eig > 0)
 
 
-def _matched_monte_carlo(model, settings, M, T, seed0=100):
+def _stated_intensities(settings):
+    """The process-noise variances per second of the 12 states and the 2 wind states, computed here from the
+    settings' stated standard deviations (not by the filter's own ``process_intensities()``), so that the truth's
+    noise is drawn independently of the code under test: a wrong Q in the filter moves the NEES."""
+    stds = [settings.position_noise_std] * 3 + [settings.velocity_noise_std] * 3 + [settings.angle_noise_std] * 3
+    stds += [settings.rate_noise_std] * 3 + [settings.wind_noise_std] * 2
+    return np.square(np.array(stds))
+
+
+def _matched_monte_carlo(model, settings, M, T, seed0=100, truth_settings=None):
     """NEES of M seeded runs of a matched model: (t, nees (M, n) 17 dof, attitude (phi, theta) NEES (M, n)).
 
-    The truth gets exactly the filter's noise models: additive white noise with the filter's Qd on the 12
-    states after each RK4 step, random-walk steady wind, first-order Gauss-Markov gusts with the filter's
-    sigma and L / Va; the initial errors of the 12 states, the wind and the gusts are drawn from the
-    filter's P0 (the default one: 0.5 m/s, 2 deg, 3 m/s wind, 1 m/s gusts). Aerosonde in a 300 m turn.
+    The truth gets the noise models the settings state (``truth_settings``, default the filter's): additive
+    white noise with intensities from :func:`_stated_intensities` on the 12 states after each RK4 step,
+    random-walk steady wind, first-order Gauss-Markov gusts with the stated sigma and L / Va; the initial
+    errors of the 12 states, the wind and the gusts are drawn from the filter's P0 (the default one: 0.5 m/s,
+    2 deg, 3 m/s wind, 1 m/s gusts). Aerosonde in a 300 m turn.
     """
     tp = trim(model, 25.0, R=300.0)
     sp = SensorParams()
-    qc = settings.process_intensities()
+    qc = _stated_intensities(settings if truth_settings is None else truth_settings)
     n = int(round(T / DT)) + 1
     nees, att = np.empty((M, n)), np.empty((M, n))
     for run in range(M):
@@ -262,6 +272,25 @@ def test_nees_within_chi_square_bounds(models):
         if dof == NEES_DOF:
             inside = float(np.mean((anees > lo) & (anees < hi)))
             assert inside >= 0.85, f"{inside:.1%} of instants in [{lo:.2f}, {hi:.2f}] (mean {avg:.2f})"
+
+
+def test_a_wrong_process_noise_moves_nees_out_of_its_band(models):
+    """The NEES test sees a wrong Q: the filter assumes process noise 4x the truth's (intensities, i.e. its
+    standard deviations doubled) or a quarter of it, on the same matched Monte-Carlo (M = 8, 8 s, NEES after
+    2 s). Reached: matched 14.8, Q x4 12.5 (below) and Q / 4 29.9 (above) the 95 % band of chi2(17 M) / M,
+    [13.2, 21.3]. The seeds are fixed; the margins (0.7 and 8.6) are far beyond a change of CPU."""
+    model = models["aerosonde"]
+    M = 8
+    lo, hi = chi2.ppf([0.025, 0.975], NEES_DOF * M) / M
+    base = EKFSettings()
+    names = ("position_noise_std", "velocity_noise_std", "angle_noise_std", "rate_noise_std", "wind_noise_std")
+    out = {}
+    for k in (1.0, 2.0, 0.5):
+        filt = replace(base, **{n: getattr(base, n) * k for n in names})
+        t, nees, _ = _matched_monte_carlo(model, filt, M, 8.0, seed0=700, truth_settings=base)
+        out[k] = float(nees[:, t >= 2.0 - 1e-9].mean())
+    assert lo < out[1.0] < hi, out
+    assert out[2.0] < lo and out[0.5] > hi, out
 
 
 def test_first_order_filter_is_overconfident_with_default_p0(models):
