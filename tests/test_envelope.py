@@ -103,6 +103,13 @@ def test_no_controller_leaves_the_envelope(ac_name, controller, wind):
         alpha = tr.y[:, Obs.ALPHA]
         assert env.alpha_min <= alpha.min() and alpha.max() <= env.alpha_max, where
         assert np.all(tr.u_cmd >= lo - 1e-9) and np.all(tr.u_cmd <= hi + 1e-9), f"{where}: command beyond a limit"
-        assert np.all(tr.u >= lo - 1e-12) and np.all(tr.u <= hi + 1e-12), where
-        rates = np.abs(np.diff(tr.u, axis=0)) / sc.dt
-        assert np.all(rates <= rate * (1.0 + 1e-9)), f"{where}: actuator beyond its rate limit"
+        # The commands, as the controller issued them (the plant clips its actuators itself, so checking the
+        # actuator positions would check the plant, not the controller). The MPC has the rate limits in its QP:
+        # between two samples its commands move no faster than the actuators can follow. The PID and the LQR
+        # do not limit their command rates (the PID's throttle command moves up to 11x faster than the
+        # throttle can): the actuator's rate limit acts as their filter, which the design issue (issue 21) treats.
+        if controller == "mpc":
+            k = int(round(ctrl.dt / sc.dt))
+            cmd_rates = np.abs(np.diff(tr.u_cmd[::k], axis=0)) / ctrl.dt
+            worst = np.max(cmd_rates / rate, axis=0)
+            assert np.all(worst <= 1.0 + 1e-6), f"{where}: command rate {np.round(worst, 3)} of the rate limits"

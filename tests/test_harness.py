@@ -36,8 +36,20 @@ class Hold:
         return {"calls": self.calls}
 
 
-def test_hold_satisfies_protocol():
+def test_the_protocol_checks_its_members():
+    """The runtime-checkable protocol accepts an object with every member and rejects one without ``step``."""
+
+    class NoStep:
+        name, dt = "nostep", 0.01
+
+        def reset(self, t0=0.0):
+            pass
+
+        def stats(self):
+            return {}
+
     assert isinstance(Hold(np.zeros(4)), Controller)
+    assert not isinstance(NoStep(), Controller)
 
 
 def test_trim_hold_stays_put(cessna):
@@ -56,7 +68,13 @@ def test_multirate_controller_calls(aerosonde):
     tr = run(sc, c)
     assert c.calls == 2.0 / 0.05 + 1
     assert len(tr.compute_time) == c.calls
-    # inputs are held between samples: commands change only at controller samples
+    # commands are held between samples: with a command that changes at every sample, the recorded command
+    # is constant over each 5 plant steps of a 0.05 s sample and changes at each sample
+    ramp = Ramp(sc.trim.u, dt=0.05)
+    de = run(sc, ramp).u_cmd[:, Ctrl.ELEVATOR] - sc.trim.u[Ctrl.ELEVATOR]
+    blocks = de[: 40 * 5].reshape(40, 5)
+    np.testing.assert_array_equal(blocks, blocks[:, :1].repeat(5, axis=1))
+    np.testing.assert_allclose(blocks[:, 0], 1e-4 * np.arange(40), atol=1e-15)
     with pytest.raises(ValueError, match="whole multiple"):
         run(sc, Hold(sc.trim.u, dt=0.015))
 

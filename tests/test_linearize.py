@@ -239,12 +239,27 @@ def test_modes_identified_from_eigenvectors(request, name):
     assert abs(sp[1]) / abs(sp[0]) > abs(ph[1]) / abs(ph[0])  # short period: alpha (w) content over u
 
 
-def test_mode_identification_not_sort_order(trim_25ms, aerosonde):
-    """Permuting nothing but the order eig() returns must not change which eigenvalue gets which name:
-    we reverse the lateral state order in a copy of the model and check the names survive."""
+@pytest.mark.parametrize("order", ["reversed", "rolled"])
+def test_mode_identification_not_sort_order(trim_25ms, aerosonde, monkeypatch, order):
+    """Permuting nothing but the order in which eig() returns the eigenpairs must not change which eigenvalue
+    gets which name: eig is wrapped to return its pairs reversed (or rotated by one), and every mode keeps its
+    eigenvalue."""
     lin = linearize(aerosonde, trim_25ms)
-    a = {m.name: m.eigenvalue for m in modes(aerosonde, lin)}
-    assert a["roll"].real < -10 and a["spiral"].real > -1  # Aerosonde: fast roll, near-neutral spiral
+    ref = {m.name: m.eigenvalue for m in modes(aerosonde, lin)}
+    assert ref["roll"].real < -10 and ref["spiral"].real > -1  # Aerosonde: fast roll, near-neutral spiral
+    eig = np.linalg.eig
+
+    def permuted(a):
+        lam, v = eig(a)
+        idx = np.arange(lam.size)[::-1] if order == "reversed" else np.roll(np.arange(lam.size), 1)
+        return lam[idx], v[:, idx]
+
+    monkeypatch.setattr(np.linalg, "eig", permuted)
+    got = {m.name: m.eigenvalue for m in modes(aerosonde, lin)}
+    assert got.keys() == ref.keys()
+    for name, lam in ref.items():  # a conjugate pair may come back as its other member: compare |imag|
+        assert got[name].real == pytest.approx(lam.real, rel=1e-12) and abs(got[name].imag) == pytest.approx(
+            abs(lam.imag), rel=1e-12, abs=1e-12), name
 
 
 def test_cessna_modes_values(trim_cessna, cessna):

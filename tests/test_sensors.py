@@ -128,6 +128,20 @@ def test_gps_course_and_speed_without_noise(aerosonde, level):
     assert (g.north, g.east, g.altitude) == (x[X.PN], x[X.PE], -x[X.PD])
 
 
+def test_gps_course_is_the_ground_track_not_the_heading(aerosonde):
+    """Crabbed into a 6 m/s crosswind on course 0.3 rad, with the body velocity carrying a sideslip: the GPS course
+    is the ground track, 0.3 rad, while the heading differs from it by the crab angle; the ground speed is the
+    horizontal speed of the kinematic equations (pn_dot, pe_dot of the model, an independent path)."""
+    tp = trim(aerosonde, 25.0, wind=(0.0, 6.0, 0.0), course=0.3, beta=0.05)
+    assert abs(tp.x[X.PSI] - 0.3) > 0.1 and abs(tp.x[X.V]) > 0.5  # heading is not the course; sideslip
+    w = np.concatenate([tp.wind, np.zeros(3)])
+    xdot = Model(aerosonde).xdot(tp.x, tp.u, w)
+    g = SensorSuite(aerosonde, ZERO_NOISE, np.random.default_rng(0)).measure(0.0, tp.x, xdot, w).gps
+    assert g.course == pytest.approx(0.3, abs=1e-9)
+    assert g.course == pytest.approx(math.atan2(xdot[X.PE], xdot[X.PN]), abs=1e-12)
+    assert g.ground_speed == pytest.approx(math.hypot(xdot[X.PN], xdot[X.PE]), rel=1e-12)
+
+
 def test_noise_std_matches_parameters(cessna):
     # 4000 samples: the sample std has a relative standard error 1/sqrt(2N) = 1.1 %; tolerance 5 % (4.5 sigma).
     p = SensorParams()
