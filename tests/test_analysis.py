@@ -23,6 +23,7 @@ from fwctl.design.analysis.loops import (
     plant_system,
 )
 from fwctl.design.analysis.margins import (
+    classical_margins,
     disk_margin,
     freqresp,
     frequency_grid,
@@ -167,6 +168,10 @@ def test_margins_agree_with_python_control(analyses, name):
             ph = np.degrees(np.angle(freqresp(lr.L, np.array([m.gain_crossovers[j]]))[0, 0, 0])) % 360 - 180
             assert ph == pytest.approx(p, abs=0.05), lr.break_point
         assert m.phase_margin_deg == pytest.approx(pm[np.argmin(np.abs(pm))], abs=0.05), lr.break_point
+        # the reported gain margin is python-control's closest to 0 dB (or the Nyquist crossover's, if closer)
+        pc_db = [20 * math.log10(g) for g in gm]
+        if pc_db and m.phase_crossover_rad_s < 0.999 * math.pi / an.dt:
+            assert m.gain_margin_db == pytest.approx(min(pc_db, key=abs), abs=0.05), lr.break_point
         assert m.crossover_rad_s == pytest.approx(wgc[np.argmin(np.abs(pm))], rel=1e-3), lr.break_point
         ours = [w for w in m.phase_crossovers if w < 0.999 * math.pi / an.dt]
         assert len(ours) == len(wpc), lr.break_point
@@ -237,17 +242,52 @@ def test_gain_margin_gain_oscillates_at_the_phase_crossover_in_simulation(analys
 @pytest.mark.parametrize("name", DESIGNS)
 def test_delay_margin_bounds_the_stable_delays(analyses, designs, lin_25, name):
     """Exact sampled-data transport delay at each actuator input (modified z-transform, see plant_system):
-    0.9x the delay margin keeps the loop stable, 1.1x destabilizes it."""
+    0.99x the delay margin keeps the loop stable, 1.01x destabilizes it (the margin is right to 1 %), on every
+    actuator loop with a finite delay margin (at least one per design)."""
     an = analyses[name]
+    checked = []
     for lr in an.loops:
         if lr.break_point not in ACTUATORS or not math.isfinite(lr.margins.delay_margin_s):
             continue
         tau = lr.margins.delay_margin_s
         rho = []
-        for f in (0.9, 1.1):
+        for f in (0.99, 1.01):
             lm = loop_model(designs[name], lin_25, delays={lr.break_point: f * tau})
             rho.append(np.max(np.abs(np.linalg.eigvals(lm.closed().A))))
         assert rho[0] < 1.0 < rho[1], (lr.break_point, tau, rho)
+        checked.append(lr.break_point)
+    assert len(checked) >= 2, checked
+
+
+def _multi_crossover_loops() -> dict[str, control.TransferFunction]:
+    s = control.tf("s")
+    return {
+        "conditionally stable": 20 * (s + 1) ** 2 / (s**3 * (s / 10 + 1) ** 2),
+        "three gain crossovers": 3 / (s + 1) ** 3 * (s**2 + 0.4 * s + 4) / (s**2 + 0.05 * s + 4),
+        "two phase crossovers of both signs": 2 * (s**2 + 0.1 * s + 9) / ((s + 0.3) * (s**2 + 0.02 * s + 4) * (s + 2)),
+    }
+
+
+@pytest.mark.parametrize("which", list(_multi_crossover_loops()))
+def test_the_crossover_choice_on_loops_with_several_crossings(which):
+    """On loops with two or three crossovers of a kind, the reported gain margin is the one closest to 0 dB, the
+    phase margin the one smallest in magnitude, and the delay margin the smallest over every gain crossover, as
+    python-control's stability_margins (polynomial method, exact on these small rational loops) gives them."""
+    tf = _multi_crossover_loops()[which]
+    L = control.ss(tf)
+    m = classical_margins(L, np.logspace(-3, 2, 3000))
+    gm, pm, _, wpc, wgc, _ = control.stability_margins(tf, returnall=True)
+    keep_p, keep_g = np.asarray(wpc) < 100.0, np.asarray(wgc) < 100.0  # within the grid (root-finding noise beyond)
+    gm, wpc, pm, wgc = np.asarray(gm)[keep_p], np.asarray(wpc)[keep_p], np.asarray(pm)[keep_g], np.asarray(wgc)[keep_g]
+    assert len(m.phase_crossovers) == len(wpc) and len(m.gain_crossovers) == len(wgc)
+    assert len(wpc) + len(wgc) >= 3
+    db = [20 * math.log10(g) for g in gm]
+    assert m.gain_margin_db == pytest.approx(min(db, key=abs), abs=1e-6)
+    assert m.phase_crossover_rad_s == pytest.approx(wpc[int(np.argmin(np.abs(db)))], rel=1e-6)
+    assert m.phase_margin_deg == pytest.approx(pm[int(np.argmin(np.abs(pm)))], abs=1e-6)
+    stable = bool(np.all(np.linalg.eigvals(control.feedback(L, 1).A).real < 0))
+    delays = [math.radians(p % 360.0) / w for p, w in zip(pm, wgc, strict=True)]
+    assert m.delay_margin_s == pytest.approx(min(delays) if stable else 0.0, rel=1e-6)
 
 
 # -- mu, disk margins, sensitivities ------------------------------------------------------------------------------
