@@ -306,3 +306,47 @@ def test_modes_shown_in_the_simulator(trim_25ms, aerosonde_model, mode):
     err = np.max(np.abs(r.dx_nonlinear[:, idx] - r.dx_linear[:, idx]))
     assert peak > 0
     assert err < 0.2 * peak, (mode, err, peak)
+
+
+#: Beard & McLain's Aerosonde (docs/aerosonde.md section 2), typed here from the published table, not read from
+#: the aircraft file: the lateral derivatives below are computed from these numbers alone.
+_BM_AEROSONDE = {
+    "rho": 1.2682, "S": 0.55, "b": 2.8956, "m": 11.0, "Jx": 0.8244, "Jz": 1.759, "Jxz": 0.1204,
+    "CY_beta": -0.98, "CY_p": 0.0, "CY_r": 0.0,
+    "Cl_beta": -0.13, "Cl_p": -0.51, "Cl_r": 0.25, "Cn_beta": 0.073, "Cn_p": 0.069, "Cn_r": -0.095,
+}  # fmt: skip
+
+
+def test_aerosonde_lateral_derivatives_equal_beard_mclain_table_5_2(aerosonde, trim_25ms):
+    """The lateral state-space entries of the wings-level 25 m/s trim (Y_v, Y_p, Y_r, L_v, L_p, L_r, N_v, N_p, N_r)
+    equal Beard & McLain's Table 5.2 expressions evaluated with the published coefficients (v* = p* = q* = r* = 0
+    at this trim, so the trim-rate terms vanish): a 5 % change of any lateral derivative in the aircraft file, or
+    an error in the model's lateral moments, fails here. The AD Jacobian is exact; tolerance 1e-9 relative."""
+    p = _BM_AEROSONDE
+    tp = trim_25ms
+    A = linearize(aerosonde, tp).A
+    u, w, Va = tp.x[X.U], tp.x[X.W], tp.Va
+    gam = p["Jx"] * p["Jz"] - p["Jxz"] ** 2
+    g3, g4, g8 = p["Jz"] / gam, p["Jxz"] / gam, p["Jx"] / gam
+
+    def cp(k):
+        return g3 * p[f"Cl_{k}"] + g4 * p[f"Cn_{k}"]
+
+    def cr(k):
+        return g4 * p[f"Cl_{k}"] + g8 * p[f"Cn_{k}"]
+
+    qS, b = 0.5 * p["rho"] * Va * p["S"], p["b"]  # rho Va S / 2
+    expected = {
+        (X.V, X.V): p["rho"] * Va * p["S"] * p["CY_beta"] / (2 * p["m"]),
+        (X.V, X.P): w + p["rho"] * Va * p["S"] * b * p["CY_p"] / (4 * p["m"]),
+        (X.V, X.R): -u + p["rho"] * Va * p["S"] * b * p["CY_r"] / (4 * p["m"]),
+        (X.P, X.V): qS * b * cp("beta"),
+        (X.P, X.P): qS * b * b * cp("p") / 2,
+        (X.P, X.R): qS * b * b * cp("r") / 2,
+        (X.R, X.V): qS * b * cr("beta"),
+        (X.R, X.P): qS * b * b * cr("p") / 2,
+        (X.R, X.R): qS * b * b * cr("r") / 2,
+    }
+    assert abs(tp.x[X.V]) < 1e-12 and abs(tp.x[X.Q]) < 1e-12
+    for (i, j), val in expected.items():
+        assert A[i, j] == pytest.approx(val, rel=1e-9, abs=1e-12), (X(i).name, X(j).name)
