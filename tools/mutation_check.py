@@ -1,0 +1,159 @@
+"""The project's own mutation check: deliberate faults, one at a time, in a temporary copy of the source.
+
+Each mutation in :data:`MUTATIONS` replaces one exact snippet of one module (a sign, a factor, a dropped row, a
+wrong choice) and names the test files that ought to catch it. For each, the script copies the repository to a
+temporary folder, applies the fault, runs those tests there (``python -m pytest -x -q``, the copy first on the
+import path) and records whether any test failed (the mutant is *killed*) or all passed (it *survived*).
+The kill rate is printed and written as JSON::
+
+    python tools/mutation_check.py                 # every mutation (about 15-25 min on 2 cores)
+    python tools/mutation_check.py --only margins  # the mutations whose name contains "margins"
+    python tools/mutation_check.py --list          # the list, without running anything
+
+A snippet that is not found exactly once is an error (the list has gone stale: fix the entry, do not drop it);
+``tests/test_mutation_list.py`` checks that in the default test suite, so the list stays applicable.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Mutation:
+    """One deliberate fault: in ``path``, ``old`` (found exactly once) becomes ``new``; ``tests`` should fail."""
+
+    name: str
+    path: str
+    old: str
+    new: str
+    tests: tuple[str, ...]
+    why: str
+
+
+MUTATIONS: tuple[Mutation, ...] = (
+    # -- margins ----------------------------------------------------------------------------------------------
+    Mutation("margins: delay margin x1.05", "fwctl/design/analysis/margins.py",
+             "dm = (min(delays) if delays else math.inf) if stable else 0.0",
+             "dm = (1.05 * min(delays) if delays else math.inf) if stable else 0.0",
+             ("tests/test_analysis.py",), "the delay margin must be right to 1 %"),
+    Mutation("margins: gain margin at the least limiting crossover", "fwctl/design/analysis/margins.py",
+             "        if abs(g) < abs(gm_db):\n            gm_db, w_pc = g, x",
+             "        if abs(g) > abs(gm_db) or not math.isfinite(gm_db):\n            gm_db, w_pc = g, x",
+             ("tests/test_analysis.py",), "the reported gain margin is the one closest to 0 dB"),
+    Mutation("margins: phase margin sign", "fwctl/design/analysis/margins.py",
+             "p = (math.degrees(np.angle(resp(x))) % 360.0) - 180.0",
+             "p = 180.0 - (math.degrees(np.angle(resp(x))) % 360.0)",
+             ("tests/test_analysis.py",), "phase margins against python-control"),
+    # -- trim and linearization -------------------------------------------------------------------------------
+    Mutation("trim: residual tolerance x1e6", "fwctl/model/trim.py",
+             "RESIDUAL_TOL = 1e-9", "RESIDUAL_TOL = 1e-3",
+             ("tests/test_trim.py",), "an equilibrium stays put"),
+    Mutation("aerosonde: Cn_r 5 % off", "fwctl/data/aerosonde.toml",
+             "Cn_r = -0.095", "Cn_r = -0.09975",
+             ("tests/test_linearize.py", "tests/test_params.py"), "the published lateral derivatives"),
+    Mutation("aerosonde: CY_beta 5 % off", "fwctl/data/aerosonde.toml",
+             "CY_beta = -0.98", "CY_beta = -1.029",
+             ("tests/test_linearize.py", "tests/test_params.py"), "the published lateral derivatives"),
+    # -- estimation -------------------------------------------------------------------------------------------
+    Mutation("ekf: process noise x4", "fwctl/estimation/ekf.py",
+             "return np.concatenate([np.full(n, s * s) for s, n in blocks])\n\n    def initial_std",
+             "return 4.0 * np.concatenate([np.full(n, s * s) for s, n in blocks])\n\n    def initial_std",
+             ("tests/test_ekf.py",), "the NEES test with an independently drawn truth"),
+    Mutation("sensors: GPS course from the heading", "fwctl/estimation/sensors.py",
+             "course=wrap_pi(math.atan2(ve, vn) + course_std * e[1]),",
+             "course=wrap_pi(x[X.PSI] + course_std * e[1]),",
+             ("tests/test_sensors.py",), "course is the ground track, not the heading"),
+    # -- harness, guard and inputs ----------------------------------------------------------------------------
+    Mutation("guard: non-finite outputs accepted", "fwctl/design/guard.py",
+             "        if not np.all(np.isfinite(arr)):\n            raise self._fail(",
+             "        if False:\n            raise self._fail(",
+             ("tests/test_controller_guard.py",), "a controller returning NaN is named as the cause"),
+    Mutation("params: wing-loading guard off", "fwctl/model/params.py",
+             "    if not WING_LOADING[0] <= loading <= WING_LOADING[1]:",
+             "    if False:",
+             ("tests/test_hostile_inputs.py",), "absurd geometry is a file error"),
+)
+
+
+def _copy_tree(dst: Path) -> None:
+    ignore = shutil.ignore_patterns(".git", "__pycache__", "*.pyc", "reports", ".pytest_cache", "*.egg-info")
+    shutil.copytree(ROOT, dst, ignore=ignore, dirs_exist_ok=True)
+
+
+def check_applicable(m: Mutation, root: Path = ROOT) -> str | None:
+    """None if the mutation's snippet occurs exactly once in its file, else why not."""
+    p = root / m.path
+    if not p.is_file():
+        return f"{m.path}: no such file"
+    n = p.read_text().count(m.old)
+    return None if n == 1 else f"{m.path}: the snippet occurs {n} times (expected once)"
+
+
+def run_one(m: Mutation, workdir: Path, timeout_s: float) -> dict[str, object]:
+    """Apply ``m`` in a fresh copy under ``workdir``, run its tests there; the outcome as a record."""
+    copy = workdir / "src"
+    if copy.exists():
+        shutil.rmtree(copy)
+    _copy_tree(copy)
+    p = copy / m.path
+    p.write_text(p.read_text().replace(m.old, m.new, 1))
+    env = dict(os.environ, PYTHONPATH=str(copy), OPENBLAS_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-p", "no:randomly", *m.tests]
+    t0 = time.perf_counter()
+    try:
+        proc = subprocess.run(cmd, cwd=copy, env=env, capture_output=True, text=True, timeout=timeout_s)
+        killed, tail = proc.returncode != 0, (proc.stdout.strip().splitlines() or [""])[-1]
+    except subprocess.TimeoutExpired:
+        killed, tail = True, f"timed out after {timeout_s:g} s (counted as killed)"
+    return {**asdict(m), "killed": killed, "summary": tail, "seconds": round(time.perf_counter() - t0, 1)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the mutation check; exit 0 when it ran (whatever the kill rate), 2 when the list is stale."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--only", default="", help="run the mutations whose name contains this text")
+    ap.add_argument("--list", action="store_true", help="list the mutations and check they apply; run nothing")
+    ap.add_argument("--out", default="reports/mutation_check.json", help="JSON record of the run")
+    ap.add_argument("--timeout", type=float, default=900.0, help="per mutation [s]")
+    args = ap.parse_args(argv)
+    chosen = [m for m in MUTATIONS if args.only in m.name]
+    stale = [(m.name, why) for m in chosen if (why := check_applicable(m))]
+    for name, why in stale:
+        print(f"stale mutation {name!r}: {why}", file=sys.stderr)
+    if stale:
+        return 2
+    if args.list:
+        for m in chosen:
+            print(f"{m.name:55s} {m.path}  ->  {', '.join(m.tests)}")
+        return 0
+    out = []
+    with tempfile.TemporaryDirectory(prefix="fwctl-mutants-") as tmp:
+        for i, m in enumerate(chosen, 1):
+            rec = run_one(m, Path(tmp), args.timeout)
+            out.append(rec)
+            state = "killed  " if rec["killed"] else "SURVIVED"
+            print(f"[{i}/{len(chosen)}] {state} {m.name} ({rec['seconds']} s): {rec['summary']}", flush=True)
+    killed = sum(bool(r["killed"]) for r in out)
+    rate = killed / len(out) if out else 1.0
+    print(f"kill rate {killed}/{len(out)} = {100 * rate:.0f} %")
+    dst = Path(args.out)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    dst.write_text(json.dumps({"killed": killed, "total": len(out), "kill_rate": rate, "mutations": out}, indent=2))
+    print(f"wrote {dst}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
