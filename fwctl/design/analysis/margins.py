@@ -12,6 +12,15 @@
   (Perron scaling, then a local minimization over ``log D`` at the worst frequencies), which makes the
   returned ``alpha`` a guaranteed (conservative) margin on the frequency grid.
 * :func:`sensitivity_peaks`: ``Ms = max_w sigma_max(S)``, ``Mt = max_w sigma_max(T)`` with ``S = (I + L)^-1``.
+* :func:`refine_peak`: a peak found on the grid, refined by a bounded scalar maximization (scipy's
+  ``minimize_scalar``, Brent's method on log-frequency) between the grid neighbours of each of the highest grid
+  maxima: a 400-point grid over five decades reads a lightly damped peak (zeta = 0.075) ~1 % low, the refined
+  peak is exact to the optimizer's tolerance. Ms, Mt and the single-loop disk margins are refined this way.
+
+Gain margins: at every phase crossover (``L`` real and negative, ``L = -a``) the loop goes unstable when its
+gain is multiplied by ``1 / a``. Crossovers with ``a < 1`` bound the gain *increase* (the upper gain margin
+``20 log10(1 / a) > 0`` dB, the smallest of them), those with ``a > 1`` the gain *reduction* (the lower gain
+margin, a negative dB number, the one closest to 0 dB); a conditionally stable loop has both.
 
 Frequencies are in rad/s; a discrete system is evaluated at ``z = exp(j w dt)`` up to the Nyquist frequency.
 """
@@ -20,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import control
 import numpy as np
@@ -37,6 +47,7 @@ __all__ = [
     "mu_upper_bound",
     "simultaneous_disk_margin",
     "sensitivity_peaks",
+    "refine_peak",
     "is_stable",
 ]
 
@@ -123,7 +134,8 @@ class ClassicalMargins:
     ----------
     gain_margin_db : float
         Gain margin [dB], the one closest to 0 dB (negative: a lower gain margin); ``inf`` without a phase
-        crossover.
+        crossover (kept for compatibility: :attr:`gain_margin_upper_db` and :attr:`gain_margin_lower_db` say
+        which side).
     phase_margin_deg : float
         Phase margin [deg] smallest in magnitude; ``inf`` without a gain crossover.
     delay_margin_s : float
@@ -135,6 +147,10 @@ class ClassicalMargins:
         Phase-crossover frequency [rad/s] of the gain margin (NaN if none).
     gain_crossovers, phase_crossovers : tuple of float
         Every crossover found [rad/s].
+    gain_margin_upper_db : float
+        How much the loop gain may rise before the closed loop goes unstable [dB], > 0; ``inf`` if never.
+    gain_margin_lower_db : float
+        How much it may fall (the gain-reduction margin) [dB], < 0; ``-inf`` if never.
     """
 
     gain_margin_db: float
@@ -144,6 +160,8 @@ class ClassicalMargins:
     phase_crossover_rad_s: float
     gain_crossovers: tuple[float, ...]
     phase_crossovers: tuple[float, ...]
+    gain_margin_upper_db: float = math.inf
+    gain_margin_lower_db: float = -math.inf
 
 
 def _siso(L: control.StateSpace) -> control.StateSpace:
@@ -189,11 +207,16 @@ def classical_margins(L: control.StateSpace, w: FloatArray, closed_loop_stable: 
         if w[-1] >= w_ny * (1.0 - 1e-6) and L_ny.real < 0 and not any(abs(x - w_ny) < 1e-6 * w_ny for x in pcs):
             pcs.append(w_ny)
     gm_db, w_pc = math.inf, math.nan
+    upper, lower = math.inf, -math.inf
     for x in pcs:
         a = abs(resp(x))
         g = -20.0 * math.log10(a) if a > 0 else math.inf
         if abs(g) < abs(gm_db):
             gm_db, w_pc = g, x
+        if g > 0:
+            upper = min(upper, g)
+        elif g < 0:
+            lower = max(lower, g)
     pm, w_gc = math.inf, math.nan
     delays = []
     for x in gcs:
@@ -206,7 +229,8 @@ def classical_margins(L: control.StateSpace, w: FloatArray, closed_loop_stable: 
         stable = is_stable(L, _feedback_A(L))
     dm = (min(delays) if delays else math.inf) if stable else 0.0
     return ClassicalMargins(gain_margin_db=gm_db, phase_margin_deg=pm, delay_margin_s=dm, crossover_rad_s=w_gc,
-                            phase_crossover_rad_s=w_pc, gain_crossovers=tuple(gcs), phase_crossovers=tuple(pcs))
+                            phase_crossover_rad_s=w_pc, gain_crossovers=tuple(gcs), phase_crossovers=tuple(pcs),
+                            gain_margin_upper_db=upper, gain_margin_lower_db=lower)
 
 
 def _feedback_A(L: control.StateSpace) -> FloatArray:
@@ -256,8 +280,9 @@ def disk_from_alpha(alpha: float) -> DiskMargin:
     return DiskMargin(alpha=float(alpha), gain_db=gain_db, phase_deg=math.degrees(math.acos(min(c, 1.0))))
 
 
-def disk_margin(L: control.StateSpace, w: FloatArray, response: ComplexArray | None = None) -> DiskMargin:
-    """Balanced disk margin of one loop on the grid ``w`` [rad/s].
+def disk_margin(L: control.StateSpace, w: FloatArray, response: ComplexArray | None = None,
+                refine: bool = True) -> DiskMargin:
+    """Balanced disk margin of one loop on the grid ``w`` [rad/s], its worst frequency refined.
 
     Parameters
     ----------
@@ -267,6 +292,8 @@ def disk_margin(L: control.StateSpace, w: FloatArray, response: ComplexArray | N
         Frequencies [rad/s].
     response : ndarray, shape (nw,), optional
         ``L`` at ``w`` if already computed.
+    refine : bool
+        Refine the worst frequency between grid points (:func:`refine_peak`).
 
     Notes
     -----
@@ -274,8 +301,61 @@ def disk_margin(L: control.StateSpace, w: FloatArray, response: ComplexArray | N
     computes for a SISO loop (tests check the two agree), on a response evaluated once.
     """
     _siso(L)
+    w = np.asarray(w, dtype=float)
     Lw = freqresp(L, w)[:, 0, 0] if response is None else np.asarray(response)
-    return disk_from_alpha(float(1.0 / np.max(np.abs(1.0 / (1.0 + Lw) - 0.5))))
+    v = np.abs(1.0 / (1.0 + Lw) - 0.5)
+    peak = float(np.max(v))
+    if refine:
+        ev = _Response(L)
+        peak, _ = refine_peak(lambda x: np.abs(1.0 / (1.0 + ev(x)[:, 0, 0]) - 0.5), w, v)
+    return disk_from_alpha(float(1.0 / peak))
+
+
+def refine_peak(f: Any, w: FloatArray, values: FloatArray | None = None, n_peaks: int = 3) -> tuple[float, float]:
+    """The maximum of ``f`` over the grid's span, refined between grid points around its highest grid maxima.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(w) -> ndarray`` of the same shape as ``w`` [rad/s] (real, e.g. ``|S(jw)|``).
+    w : ndarray, shape (nw,)
+        Increasing grid [rad/s] (> 0).
+    values : ndarray, shape (nw,), optional
+        ``f(w)`` if already computed.
+    n_peaks : int
+        Number of the highest local grid maxima refined (a neighbouring peak may overtake the grid's highest).
+
+    Returns
+    -------
+    peak : float
+        ``max f`` found (never below the grid's maximum).
+    w_peak : float
+        Its frequency [rad/s].
+
+    Notes
+    -----
+    Each local grid maximum ``i`` is refined by ``scipy.optimize.minimize_scalar(method="bounded")`` on
+    ``log w`` in ``[w[i-1], w[i+1]]`` (a smooth peak lies in that bracket), to ``xatol = 1e-10`` in ``log w``.
+    """
+    w = np.asarray(w, dtype=float)
+    v = np.asarray(f(w) if values is None else values, dtype=float)
+    if v.shape != w.shape or w.size == 0:
+        raise ValueError(f"values must have the grid's shape {w.shape}, got {v.shape}")
+    n = len(w)
+    left = np.concatenate([[-np.inf], v[:-1]])
+    right = np.concatenate([v[1:], [-np.inf]])
+    local = np.flatnonzero((v >= left) & (v >= right))
+    best_i = int(np.argmax(v))
+    best, w_best = float(v[best_i]), float(w[best_i])
+    for i in local[np.argsort(-v[local])][:n_peaks]:
+        lo, hi = math.log(w[max(i - 1, 0)]), math.log(w[min(i + 1, n - 1)])
+        if hi <= lo:
+            continue
+        res = scipy.optimize.minimize_scalar(lambda x: -float(f(np.array([math.exp(x)]))[0]), bounds=(lo, hi),
+                                             method="bounded", options={"xatol": 1e-10})  # fmt: skip
+        if -res.fun > best:
+            best, w_best = float(-res.fun), math.exp(float(res.x))
+    return best, w_best
 
 
 def _sigma_max(M: ComplexArray) -> FloatArray:
@@ -353,38 +433,73 @@ def mu_upper_bound(M: ComplexArray, refine: int = 12) -> FloatArray:
     return ub
 
 
-def simultaneous_disk_margin(Lw: ComplexArray) -> DiskMargin:
+def simultaneous_disk_margin(Lw: ComplexArray, L: control.StateSpace | None = None,
+                             w: FloatArray | None = None) -> DiskMargin:
     """Balanced disk margin for simultaneous independent variations at every loop of a square MIMO L.
 
     Parameters
     ----------
     Lw : ndarray, shape (nw, n, n)
         Frequency response of the loop transfer broken at all n points.
+    L : control.StateSpace, optional
+        That loop transfer: given with ``w``, the worst frequency is refined between grid points (the Perron
+        bound maximized by :func:`refine_peak`, then its D scales minimized there).
+    w : ndarray, shape (nw,), optional
+        The grid of ``Lw`` [rad/s].
     """
     n = Lw.shape[1]
-    S = np.linalg.inv(np.eye(n)[None] + Lw)
-    mu = mu_upper_bound(S - 0.5 * np.eye(n)[None])
-    return disk_from_alpha(float(1.0 / np.max(mu)))
+    eye = np.eye(n)[None]
+    S = np.linalg.inv(eye + Lw)
+    mu = mu_upper_bound(S - 0.5 * eye)
+    worst = float(np.max(mu))
+    if L is not None and w is not None:
+        ev = _Response(L)
+
+        def m_at(x: FloatArray) -> ComplexArray:
+            return np.linalg.inv(eye + ev(x)) - 0.5 * eye
+
+        _, w_pk = refine_peak(lambda x: _perron_scaled(m_at(x)), w)
+        worst = max(worst, float(mu_upper_bound(m_at(np.array([w_pk])))[0]))
+    return disk_from_alpha(float(1.0 / worst))
 
 
-def sensitivity_peaks(Lw: ComplexArray) -> tuple[float, float, FloatArray, FloatArray]:
+def sensitivity_peaks(Lw: ComplexArray, L: control.StateSpace | None = None, w: FloatArray | None = None
+                      ) -> tuple[float, float, FloatArray, FloatArray]:
     """Peaks ``Ms``, ``Mt`` and the singular values of S and T over frequency.
 
     Parameters
     ----------
     Lw : ndarray, shape (nw, n, n)
         Frequency response of the loop transfer (SISO: n = 1).
+    L : control.StateSpace, optional
+        The loop transfer whose response ``Lw`` is: given with ``w``, the peaks are refined between grid points
+        (:func:`refine_peak`).
+    w : ndarray, shape (nw,), optional
+        The grid of ``Lw`` [rad/s].
 
     Returns
     -------
     Ms, Mt : float
         ``max_w sigma_max(S)``, ``max_w sigma_max(T)`` [-].
     sigma_S, sigma_T : ndarray, shape (nw, n)
-        Singular values of ``S = (I + L)^-1`` and ``T = I - S`` at each frequency.
+        Singular values of ``S = (I + L)^-1`` and ``T = I - S`` at each frequency (on the grid).
     """
     n = Lw.shape[1]
-    S = np.linalg.inv(np.eye(n)[None] + Lw)
-    T = np.eye(n)[None] - S
+    eye = np.eye(n)[None]
+    S = np.linalg.inv(eye + Lw)
+    T = eye - S
     sS = np.linalg.svd(S, compute_uv=False)
     sT = np.linalg.svd(T, compute_uv=False)
-    return float(sS[:, 0].max()), float(sT[:, 0].max()), sS, sT
+    Ms, Mt = float(sS[:, 0].max()), float(sT[:, 0].max())
+    if L is not None and w is not None:
+        ev = _Response(L)
+
+        def s_max(x: FloatArray) -> FloatArray:
+            return _sigma_max(np.linalg.inv(eye + ev(x)))
+
+        def t_max(x: FloatArray) -> FloatArray:
+            return _sigma_max(eye - np.linalg.inv(eye + ev(x)))
+
+        Ms = refine_peak(s_max, w, sS[:, 0])[0]
+        Mt = refine_peak(t_max, w, sT[:, 0])[0]
+    return Ms, Mt, sS, sT
