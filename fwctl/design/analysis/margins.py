@@ -335,7 +335,8 @@ def refine_peak(f: Any, w: FloatArray, values: FloatArray | None = None, n_peaks
     Notes
     -----
     Each local grid maximum ``i`` is refined by ``scipy.optimize.minimize_scalar(method="bounded")`` on
-    ``log w`` in ``[w[i-1], w[i+1]]`` (a smooth peak lies in that bracket), to ``xatol = 1e-10`` in ``log w``.
+    ``log w`` in ``[w[i-1], w[i+1]]`` (a smooth peak lies in that bracket), to ``xatol = 1e-7`` in ``log w``: a
+    peak of width ``zeta`` in ``log w`` is then exact to ~``(1e-7 / zeta)^2`` relative.
     """
     w = np.asarray(w, dtype=float)
     v = np.asarray(f(w) if values is None else values, dtype=float)
@@ -352,7 +353,7 @@ def refine_peak(f: Any, w: FloatArray, values: FloatArray | None = None, n_peaks
         if hi <= lo:
             continue
         res = scipy.optimize.minimize_scalar(lambda x: -float(f(np.array([math.exp(x)]))[0]), bounds=(lo, hi),
-                                             method="bounded", options={"xatol": 1e-10})  # fmt: skip
+                                             method="bounded", options={"xatol": 1e-7})  # fmt: skip
         if -res.fun > best:
             best, w_best = float(-res.fun), math.exp(float(res.x))
     return best, w_best
