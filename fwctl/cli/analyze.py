@@ -26,6 +26,9 @@ def _add_analyze(sub: Any) -> None:
     p.add_argument("--compute-delay", action="store_true",
                    help="one controller sample of computation delay at the actuators, and the MPC compensating it (as "
                         "fwctl compare flies)")
+    p.add_argument("--no-sensitivity", action="store_true",
+                   help="skip the design-parameter sensitivities of the failing requirements (a re-design and partial "
+                        "re-analysis per parameter, a few seconds)")  # fmt: skip
     p.add_argument("--plot", default=None, metavar="DIR", help="write Bode, Nyquist, S/T and pole-map figures here")
 
 
@@ -55,6 +58,10 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
                        "(fwctl.design.protocol.LinearizableController)")  # fmt: skip
     loops = tuple(x.strip() for x in args.break_at.split(",") if x.strip()) if args.break_at else None
     an = analyze(ac, lin, ctrl, name=args.controller, loops=loops, compute_delay=args.compute_delay)
+    if not args.no_sensitivity:
+        from fwctl.design.analysis.sensitivity import sensitivities
+
+        an = sensitivities(an, ac, lin, ctrl)
     out = an.as_dict()
     if args.plot:
         from fwctl.plot_analysis import plot_analysis
@@ -67,18 +74,36 @@ def _f(v: Any, fmt: str) -> str:
     return "inf" if v is None else format(v, fmt)
 
 
+def _req_what(r: dict[str, Any]) -> str:
+    return r["name"] + (f" at {r['frequency_rad_s']:.3g} rad/s" if "frequency_rad_s" in r else "")
+
+
+def _req_line(r: dict[str, Any], width: int) -> list[str]:
+    value = _f(r["value"], "9.3f") if r["value"] is not None else ("-inf" if r["limit"] < 0 else "inf").rjust(9)
+    unit = f" {r['unit']}" if r.get("unit", "-") != "-" else ""
+    out = [f"    {'pass' if r['pass'] else 'FAIL'}  {_req_what(r):{width}s} {value}  (limit {r['limit']:g}{unit})"]
+    for x in r.get("sensitive_to", []):
+        out.append(f"          {x['direction']} {x['parameter']} (now {x['value']:.4g}): d/d{x['parameter']} "
+                   f"{x['derivative']:+.4g} {x['unit']}, {x['per_10_percent']:+.3g}{unit} per +10 %")
+    return out
+
+
 def table_analyze(d: dict[str, Any]) -> str:
     """Readable table of :func:`cmd_analyze`'s result."""
     c = d["condition"]
     lines = [f"{d['aircraft']} / {d['controller']} at Va {c['Va']:g} m/s, h {c['altitude']:g} m, gamma "
              f"{math.degrees(c['gamma']):g} deg (sampled at {d['dt']:g} s"
-             f"{', one sample of computation delay' if d.get('compute_delay') else ''}): closed loop "
-             f"{'stable' if d['stable'] else 'UNSTABLE'}",
-             f"  {'broken at':9s} {'GM[dB]':>7s} {'PM[deg]':>7s} {'DM[s]':>7s} {'wc[r/s]':>7s} {'disk a':>6s} "
-             f"{'dGM[dB]':>7s} {'dPM[deg]':>8s} {'Ms':>5s}"]  # fmt: skip
+             f"{', one sample of computation delay' if d.get('compute_delay') else ''}; actuator model: "
+             f"{d.get('actuator_model', 'none')}): closed loop {'stable' if d['stable'] else 'UNSTABLE'}",
+             "  GM+ = gain-increase margin, GM- = gain-reduction margin (how far the loop gain may rise / fall), "
+             "from every phase crossover",
+             f"  {'broken at':9s} {'GM+[dB]':>7s} {'GM-[dB]':>7s} {'PM[deg]':>7s} {'DM[s]':>7s} {'wc[r/s]':>7s} "
+             f"{'disk a':>6s} {'dGM[dB]':>7s} {'dPM[deg]':>8s} {'Ms':>5s}"]  # fmt: skip
     for lp in d["loops"]:
         dm = lp["disk_margin"]
-        lines.append(f"  {lp['break_point']:9s} {_f(lp['gain_margin_db'], '7.2f')} "
+        lower = lp.get("gain_margin_lower_db")
+        lines.append(f"  {lp['break_point']:9s} {_f(lp.get('gain_margin_upper_db'), '7.2f')} "
+                     f"{'-inf' if lower is None else format(lower, '.2f'):>7s} "
                      f"{_f(lp['phase_margin_deg'], '7.1f')} {_f(lp['delay_margin_s'], '7.3f')} "
                      f"{_f(lp['crossover_rad_s'], '7.3g')} "
                      f"{_f(dm['alpha'], '6.3f')} {_f(dm['gain_db'], '7.2f')} {_f(dm['phase_deg'], '8.1f')} "
@@ -87,14 +112,18 @@ def table_analyze(d: dict[str, Any]) -> str:
     lines.append(f"  simultaneous disk margin at the actuator inputs: alpha {_f(s['alpha'], '.3f')} "
                  f"(+-{_f(s['gain_db'], '.2f')} dB, +-{_f(s['phase_deg'], '.1f')} deg); Ms {d['Ms']:.2f}, "
                  f"Mt {d['Mt']:.2f}")  # fmt: skip
-    lines.append("  requirements (MIL-F-9490D |GM| >= 6 dB, |PM| >= 45 deg at each actuator input; Ms <= 2):")
+    bw = d.get("bandwidth_rad_s")
+    lines.append("  requirements (MIL-F-9490D GM+ >= 6 dB, GM- <= -6 dB, |PM| >= 45 deg at each actuator input and "
+                 "cascade break point; Ms <= 2; closed-loop damping >= 0.35 up to "
+                 f"{_f(bw, '.3g')} rad/s); for a failing one, the design parameters it is most sensitive to:")
+    width = max((len(_req_what(r)) for r in d["requirements"]), default=10)
     for r in d["requirements"]:
-        lines.append(f"    {'pass' if r['pass'] else 'FAIL'}  {r['name']:26s} {_f(r['value'], '9.3f')}  (limit "
-                     f"{r['limit']:g})")  # fmt: skip
+        lines.extend(_req_line(r, width))
     lines.append("  closed-loop poles (continuous-time equivalents, one per conjugate pair):")
-    lines.append(f"    {'mode':24s} {'real':>9s} {'imag':>8s} {'wn':>7s} {'zeta':>6s}")
+    mw = max((len(p["mode"]) for p in d["closed_loop_poles"]), default=4)
+    lines.append(f"    {'mode':{mw}s} {'real':>9s} {'imag':>8s} {'wn':>7s} {'zeta':>6s}")
     for p in d["closed_loop_poles"]:
-        lines.append(f"    {p['mode']:24s} {p['real']:9.4f} {p['imag']:8.4f} {p['wn']:7.3f} {p['zeta']:6.3f}")
+        lines.append(f"    {p['mode']:{mw}s} {p['real']:9.4f} {p['imag']:8.4f} {p['wn']:7.3f} {p['zeta']:6.3f}")
     for t in d.get("gains", []):
         lines.append(f"  {t['name']}:")
         cols = t["columns"]
