@@ -190,10 +190,11 @@ def test_disk_margins_agree_with_python_control(analyses, name):
     an = analyses[name]
     for lr in an.loops:
         alpha, dgm, dpm = control.disk_margins(lr.L, an.omega, skew=0.0)
-        d = disk_margin(lr.L, an.omega)
+        d = disk_margin(lr.L, an.omega, refine=False)  # on the grid: python-control's
         assert d.alpha == pytest.approx(alpha, rel=1e-9)
         assert d.gain_db == pytest.approx(dgm, rel=1e-9)
         assert d.phase_deg == pytest.approx(dpm, rel=1e-9)
+        assert lr.disk.alpha <= alpha * (1 + 1e-12)  # refined between grid points: the worst frequency is worse
 
 
 @pytest.mark.parametrize("name", DESIGNS)
@@ -322,26 +323,31 @@ def test_simultaneous_disk_margin_within_loop_at_a_time(analyses, name):
 @pytest.mark.parametrize("name", DESIGNS)
 def test_requirements_are_the_fixed_ones_and_judged_by_value(analyses, name):
     an = analyses[name]
-    assert REQUIREMENTS["gain_margin_db"][0] == 6.0 and REQUIREMENTS["phase_margin_deg"][0] == 45.0
-    assert REQUIREMENTS["Ms"][0] == 2.0
+    assert REQUIREMENTS["gain_margin_upper_db"][0] == 6.0 and REQUIREMENTS["gain_margin_lower_db"][0] == -6.0
+    assert REQUIREMENTS["phase_margin_deg"][0] == 45.0 and REQUIREMENTS["Ms"][0] == 2.0
     names = [r.name for r in an.requirements]
     for a in ACTUATORS:
-        assert f"gain_margin_db {a}" in names and f"phase_margin_deg {a}" in names
+        for key in ("gain_margin_upper_db", "gain_margin_lower_db", "phase_margin_deg"):
+            assert f"{key} {a}" in names
     for r in an.requirements:
-        if r.name.startswith("gain_margin_db"):
-            assert r.passed == (an.stable and abs(r.value) >= 6.0)
+        if r.name.startswith("gain_margin_upper_db"):
+            assert r.passed == (an.stable and r.value >= 6.0)
+            assert r.value == an.loop(r.at).margins.gain_margin_upper_db
+        elif r.name.startswith("gain_margin_lower_db"):
+            assert r.passed == (an.stable and r.value <= -6.0)
+            assert r.value == an.loop(r.at).margins.gain_margin_lower_db
         elif r.name.startswith("phase_margin_deg"):
             assert r.passed == (an.stable and abs(r.value) >= 45.0)
         elif r.name == "Ms":
             assert r.passed == (r.value <= 2.0) and r.value == an.Ms
     doc = json.loads(json.dumps(an.as_dict()))
     assert set(doc) >= {"aircraft", "controller", "condition", "loops", "simultaneous_disk_margin", "Ms", "Mt",
-                        "closed_loop_poles", "requirements"}
-    assert set(doc["loops"][0]) >= {"break_point", "gain_margin_db", "phase_margin_deg", "delay_margin_s",
-                                    "crossover_rad_s", "disk_margin"}
+                        "closed_loop_poles", "requirements", "actuator_model"}
+    assert set(doc["loops"][0]) >= {"break_point", "gain_margin_db", "gain_margin_upper_db", "gain_margin_lower_db",
+                                    "phase_margin_deg", "delay_margin_s", "crossover_rad_s", "disk_margin"}
     assert set(doc["loops"][0]["disk_margin"]) == {"alpha", "gain_db", "phase_deg"}
     assert set(doc["closed_loop_poles"][0]) == {"mode", "real", "imag", "wn", "zeta"}
-    assert set(doc["requirements"][0]) == {"name", "value", "limit", "pass"}
+    assert set(doc["requirements"][0]) == {"name", "value", "limit", "unit", "pass"}
 
 
 @pytest.mark.parametrize("name", DESIGNS)

@@ -55,6 +55,11 @@ _RATES = ("rate_e", "rate_a", "rate_r", "rate_t")
 _MARGINS = ("gain_margin_upper_db", "gain_margin_lower_db", "phase_margin_deg")
 
 
+def _per(num: str, den: str) -> str:
+    """``num/den`` with a compound denominator in parentheses (``deg/(rad/s)``)."""
+    return f"{num}/({den})" if ("/" in den or " " in den) else f"{num}/{den}"
+
+
 def design_parameters(ctrl: Any, tp: Any) -> dict[str, tuple[float, str]]:
     """The design parameters of a controller: name -> (value, unit).
 
@@ -222,7 +227,7 @@ def sensitivities(an: Analysis, ac: Any, lin: Any, ctrl: Any, *, design_lin: Any
             if not math.isfinite(v1):
                 continue
             der = (v1 - v0) / h
-            table[k].append(Sensitivity(parameter=name, value=value, derivative=der, unit=f"{r.unit}/{unit}",
+            table[k].append(Sensitivity(parameter=name, value=value, derivative=der, unit=_per(r.unit, unit),
                                         direction="raise" if r.improvement(der) > 0 else "lower",
                                         per_10_percent=0.1 * value * der))  # fmt: skip
     best = {r.name: tuple(sorted(t, key=lambda x: -abs(x.per_10_percent))[:top]) for r, t in zip(failing, table,
