@@ -7,6 +7,7 @@ import json
 import pytest
 
 from fwctl.cli import main
+from fwctl.cli.analyze import table_analyze
 
 
 def _run(capsys, *argv):
@@ -32,29 +33,47 @@ def test_analyze_json_contract(capsys, tmp_path):
     assert all(set(p) == {"mode", "real", "imag", "wn", "zeta"} for p in d["closed_loop_poles"])
     assert all(p["real"] < 0 for p in d["closed_loop_poles"])
     reqs = {r["name"]: r for r in d["requirements"]}
-    assert reqs["Ms"]["limit"] == 2.0 and reqs["gain_margin_db delta_e"]["limit"] == 6.0
-    assert reqs["phase_margin_deg delta_a"]["limit"] == 45.0
-    assert all(set(r) == {"name", "value", "limit", "pass"} for r in d["requirements"])
+    assert reqs["Ms"]["limit"] == 2.0 and reqs["gain_margin_upper_db delta_e"]["limit"] == 6.0
+    assert reqs["gain_margin_lower_db delta_e"]["limit"] == -6.0 and reqs["phase_margin_deg delta_a"]["limit"] == 45.0
+    assert reqs["phase_margin_deg phi_c"]["limit"] == 45.0  # the course loop's cascade point
+    for r in d["requirements"]:
+        assert set(r) - {"frequency_rad_s", "sensitive_to"} == {"name", "value", "limit", "unit", "pass"}
+        assert ("sensitive_to" in r) == (not r["pass"] and r["value"] is not None)
+        assert ("frequency_rad_s" in r) == r["name"].startswith("closed_loop_damping ")
+    for lp in d["loops"]:  # null: unbounded (no phase crossover on that side)
+        assert lp["gain_margin_upper_db"] is None or lp["gain_margin_upper_db"] > 0
+        assert lp["gain_margin_lower_db"] is None or lp["gain_margin_lower_db"] < 0
+    assert d["actuator_model"] == "none"
     assert len(d["figures"]) == 4 and all((tmp_path / p.split("/")[-1]).stat().st_size > 10_000 for p in d["figures"])
 
 
 def test_analyze_defaults_to_cruise_and_prints_failures(capsys):
-    code, out, err = _run(capsys, "analyze", "--aircraft", "aerosonde", "--controller", "pid")
+    code, out, err = _run(capsys, "analyze", "--aircraft", "aerosonde", "--controller", "pid", "--json")
     assert code == 0, err
-    assert out.startswith("aerosonde / pid at Va 25 m/s, h 100 m")
-    assert "phi_c" in out and "theta_c" in out  # the cascade loops
-    verdicts = [ln.split()[0] for ln in out.splitlines() if ln.strip().startswith(("pass ", "FAIL "))]
-    assert len(verdicts) == 2 * 4 + 2  # GM and PM per actuator input, Ms, closed-loop stability
-    assert "kp_theta (pitch)" in out
+    d = json.loads(out)
+    text = table_analyze(d)
+    assert text.startswith("aerosonde / pid at Va 25 m/s, h 100 m") and "actuator model: none" in text
+    assert "GM+[dB] GM-[dB]" in text and "gain-reduction margin" in text
+    lines = text.splitlines()
+    verdicts = [ln.split()[1] for ln in lines if ln.strip().startswith(("pass ", "FAIL "))]
+    damping = [v for v in verdicts if v == "closed_loop_damping"]
+    assert len(verdicts) == 3 * (4 + 2) + 2 + len(damping) and damping  # GM+, GM-, PM per input and cascade point
+    i = next(k for k, ln in enumerate(lines) if "FAIL  phase_margin_deg theta_c" in ln)
+    assert lines[i + 1].split()[0] in ("raise", "lower") and "per +10 %" in lines[i + 1]
+    assert any("FAIL  closed_loop_damping pitch/altitude cascade at 2.17 rad/s" in ln for ln in lines)
+    modes = [p["mode"] for p in d["closed_loop_poles"]]
+    assert len(modes) == len(set(modes)) and "kp_theta (pitch)" in text
 
 
 def test_analyze_breaks_the_loop_where_asked(capsys):
     code, out, err = _run(capsys, "analyze", "--aircraft", "aerosonde", "--controller", "mpc", "--break-at",
-                          "theta, delta_t", "--json")
+                          "theta, delta_t", "--json", "--no-sensitivity")
     assert code == 0, err
     d = json.loads(out)
     assert [lp["break_point"] for lp in d["loops"]] == ["theta", "delta_t"]
-    assert [r["name"] for r in d["requirements"]][:2] == ["gain_margin_db delta_t", "phase_margin_deg delta_t"]
+    names = [r["name"] for r in d["requirements"]]
+    assert names[:3] == ["gain_margin_upper_db delta_t", "gain_margin_lower_db delta_t", "phase_margin_deg delta_t"]
+    assert not any(n.endswith(" theta") for n in names)  # a measured output is no requirement's break point
 
 
 @pytest.mark.parametrize(("argv", "msg"), [
