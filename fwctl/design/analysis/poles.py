@@ -8,7 +8,8 @@ eigenvectors, Perez-Arriaga, Verghese and Schweppe 1982): the share of each stat
 mode, independent of the states' units. In this order:
 
 1. a classical mode name (``short_period``, ``phugoid``, ``roll``, ``spiral``, ``dutch_roll``) when the body-axis
-   states (u, w, q, theta, v, p, r, phi) carry at least half of the participation, the eigenvector's modal
+   states (u, w, q, theta, v, p, r, phi) carry at least 30 % of the participation (the rest may be the states of
+   the loop that closes the mode, e.g. the PID's roll reference model in its closed-loop roll), the eigenvector's modal
    assurance criterion with that open-loop mode's (non-dimensional components, as :mod:`fwctl.model.modes`) is
    at least 0.5, and the closed-loop natural frequency is within a factor of 2 of the open-loop mode's (a
    closed loop that moves a mode further has made it another mode; one pole per mode, best match first);
@@ -202,7 +203,7 @@ def labelled_poles(cl: control.StateSpace, blocks: tuple[control.StateSpace, ...
             rows = [idx[n] for n in axis]
             for j, i in enumerate(keep):
                 ratio = abs(s_all[j]) / max(float(mode.wn), 1e-12)
-                if P[body, i].sum() < 0.5 or not 0.5 <= ratio <= 2.0:
+                if P[body, i].sum() < 0.3 or not 0.5 <= ratio <= 2.0:
                     continue
                 v = V[rows, i] * np.array([sc[n] for n in axis])
                 den = float(np.vdot(e, e).real * np.vdot(v, v).real)
