@@ -113,9 +113,11 @@ def table_analyze(d: dict[str, Any]) -> str:
                  f"(+-{_f(s['gain_db'], '.2f')} dB, +-{_f(s['phase_deg'], '.1f')} deg); Ms {d['Ms']:.2f}, "
                  f"Mt {d['Mt']:.2f}")  # fmt: skip
     bw = d.get("bandwidth_rad_s")
-    lines.append("  requirements (MIL-F-9490D GM+ >= 6 dB, GM- <= -6 dB, |PM| >= 45 deg at each actuator input and "
-                 "cascade break point; Ms <= 2; closed-loop damping >= 0.35 up to "
-                 f"{_f(bw, '.3g')} rad/s); for a failing one, the design parameters it is most sensitive to:")
+    lines.append("  requirements: GM+ >= 6 dB, GM- <= -6 dB, |PM| >= 45 deg at each actuator input and cascade break "
+                 "point (MIL-F-9490D);")
+    lines.append(f"  Ms <= 2; damping >= 0.35 (MIL-F-8785C short period) of the closed-loop poles up to "
+                 f"{_f(bw, '.3g')} rad/s; under a")  # fmt: skip
+    lines.append("  failing one, the design parameters it is most sensitive to (finite differences of re-designs):")
     width = max((len(_req_what(r)) for r in d["requirements"]), default=10)
     for r in d["requirements"]:
         lines.extend(_req_line(r, width))
