@@ -323,7 +323,8 @@ def refine_peak(f: Any, w: FloatArray, values: FloatArray | None = None, n_peaks
     values : ndarray, shape (nw,), optional
         ``f(w)`` if already computed.
     n_peaks : int
-        Number of the highest local grid maxima refined (a neighbouring peak may overtake the grid's highest).
+        Largest number of local grid maxima refined: the highest ones, within 10 % of the grid's maximum (a
+        neighbouring peak may overtake the grid's highest).
 
     Returns
     -------
@@ -348,7 +349,9 @@ def refine_peak(f: Any, w: FloatArray, values: FloatArray | None = None, n_peaks
     local = np.flatnonzero((v >= left) & (v >= right))
     best_i = int(np.argmax(v))
     best, w_best = float(v[best_i]), float(w[best_i])
-    for i in local[np.argsort(-v[local])][:n_peaks]:
+    # a peak the grid reads low is low by a few per cent at most: only maxima within 10 % of the highest can win
+    cand = [i for i in local[np.argsort(-v[local])][:n_peaks] if v[i] >= 0.9 * best]
+    for i in cand:
         lo, hi = math.log(w[max(i - 1, 0)]), math.log(w[min(i + 1, n - 1)])
         if hi <= lo:
             continue
