@@ -24,7 +24,7 @@ def short_run(aerosonde):
 @pytest.mark.parametrize("suffix", [".npz", ".csv"])
 def test_save_and_load_round_trip(tmp_path, short_run, suffix):
     tr = short_run.trajectory
-    p = save_run(tmp_path / f"run{suffix}", tr, seed=4, estimator="truth", controller_dt=0.01)
+    p = save_run(tmp_path / f"run{suffix}", tr, exact=True, seed=4, estimator="truth", controller_dt=0.01)
     back = fwctl.sim.load_run(p)
     for k in ("t", "x", "y", "u", "u_cmd", "ref", "wind", "u_trim", "u_min", "u_max", "compute_time"):
         np.testing.assert_array_equal(getattr(back, k), getattr(tr, k), err_msg=k)
@@ -32,7 +32,7 @@ def test_save_and_load_round_trip(tmp_path, short_run, suffix):
                                                                              False)
     assert back.reference == tr.reference
     md = load_run_metadata(p)
-    assert md["seed"] == 4 and md["versions"]["fwctl"] and md["format"] == "fwctl-run-1"
+    assert md["seed"] == 4 and md["versions"]["fwctl"] and md["format"] == "fwctl-run-2"
 
 
 def test_load_run_errors(tmp_path):

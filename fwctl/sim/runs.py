@@ -2,16 +2,31 @@
 
 Two formats, chosen by the file's suffix:
 
-* ``.npz`` (numpy archive): one array per series (``t``, ``x``, ``y``, ``u``, ``u_cmd``, ``ref``, ``wind``,
-  ``yhat``, ``compute_time``, ``nees``, ``est_<name>``, ``u_trim``, ``u_min``, ``u_max``) and ``meta``, a
-  JSON string;
+* ``.npz`` (numpy archive): one entry per series (``t``, ``x``, ``y``, ``u``, ``u_cmd``, ``ref``, ``wind``,
+  ``yhat``, ``compute_time``, ``nees``, ``est_<name>``; ``u_trim``, ``u_min``, ``u_max`` as plain arrays) and
+  ``meta``, a JSON string. Each series is encoded (:data:`RESOLUTION`, ``codec`` in the metadata): quantized to
+  a fixed step per channel (``compact``, the default) or kept bit for bit (``exact=True``), then differenced
+  along time, its bytes split into planes and LZMA-compressed. Read the entries with :func:`load_run`, not
+  with ``np.load`` alone;
 * ``.csv``: one flat table, a row per plant step and a column per signal (``t``, ``x_pn`` ... ``x_r``,
   ``y_va`` ... , ``u_delta_e`` ..., ``u_cmd_*``, ``ref_altitude`` ..., ``wind_*``, ``yhat_*``, ``nees``,
-  ``est_*``, ``compute_time`` at the controller's sample steps, empty elsewhere), preceded by ``# meta: {json}``.
+  ``est_*``, ``compute_time`` at the controller's sample steps, empty elsewhere), preceded by ``# meta: {json}``;
+  always exact.
 
 Units are those of the Trajectory: SI and radians. The metadata holds the aircraft, controller, scenario,
 estimator, seed, the start condition, the reference profile, the run's status and the versions of fwctl,
-Python, numpy and CasADi. :func:`load_run` reads either format back into a Trajectory.
+Python, numpy and CasADi. :func:`load_run` reads either format back into a Trajectory (and the format
+``fwctl-run-1`` of earlier versions: one ``np.savez_compressed`` array per series).
+
+Notes
+-----
+Why the compact default: a run's float64 series carry ~7 bytes of entropy per sample (turbulence, sensor noise
+and the low mantissa bits of integrated states), so no lossless coding gets far below the 1-2 MB of a 60 s run:
+measured on the 18 runs of ``fwctl compare --aircraft aerosonde --controllers pid`` (calm, light and moderate
+turbulence, true state and EKF), zlib of every series as in ``fwctl-run-1`` 24.6 MB, the exact coding here
+19.9 MB, float32 and zlib 7.9 MB, the compact coding 2.6 MB. A loaded value is within half a step of
+:data:`RESOLUTION` of the flown one. Non-finite values, or a series too large for its step (a diverged run),
+are kept exact.
 """
 
 from __future__ import annotations
@@ -19,6 +34,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import lzma
 import math
 import platform
 import re
@@ -33,11 +49,31 @@ from fwctl.model.state import INPUT_NAMES, NOBS, NX, OBS_NAMES, STATE_NAMES, WIN
 from fwctl.sim.harness import Trajectory
 from fwctl.sim.scenario import Reference, Step
 
-__all__ = ["FORMAT", "RunFileError", "save_run", "load_run", "load_run_metadata", "run_metadata", "slug"]
+__all__ = ["FORMAT", "RESOLUTION", "RunFileError", "save_run", "load_run", "load_run_metadata", "run_metadata",
+           "slug"]  # fmt: skip
 
-FORMAT = "fwctl-run-1"  #: format tag written into every file's metadata
+FORMAT = "fwctl-run-2"  #: format tag written into every file's metadata
+_FORMATS = ("fwctl-run-1", FORMAT)  # formats load_run reads
 _SERIES = {"x": STATE_NAMES, "y": OBS_NAMES, "u": INPUT_NAMES, "u_cmd": INPUT_NAMES, "ref": REF_NAMES,
            "wind": WIND_NAMES}  # fmt: skip
+
+_POS, _VEL, _ANG, _RATE, _SURF = 1e-3, 1e-3, 1e-4, 1e-4, 1e-5  # [m], [m/s], [rad], [rad/s], [rad] and [-]
+_OBS_STEP = (_POS,) * 3 + (_VEL,) * 3 + (_ANG,) * 3 + (_RATE,) * 3 + (_VEL, _ANG, _ANG, _ANG)
+_EST_STEP = {"phi": _ANG, "theta": _ANG, "psi": _ANG, "chi": _ANG, "pn": _POS, "pe": _POS, "h": _POS, "Va": _VEL}
+
+#: Quantization step of each channel in a compact ``.npz`` run (SI units, radians): states, observations and
+#: estimates (position 1 mm, velocity and airspeed 1 mm/s, angles 1e-4 rad = 0.006 deg, rates 1e-4 rad/s), inputs
+#: (surfaces 1e-5 rad, throttle 1e-5), wind (1 mm/s), compute time (10 ns), NEES (1e-4) and estimation errors (as
+#: their channel). The rms of the rounding (step / sqrt(12)) is 80x or more below the sensor noise of
+#: :class:`~fwctl.model.sensor_params.SensorParams` (gyros 2.3e-3 rad/s, GPS ground speed 0.05 m/s, position
+#: 0.2 m) and below the printed precision of every metric. ``t`` and ``ref`` are always exact, and so is a series
+#: without an entry (``est_<name>`` of a user's estimator).
+RESOLUTION: dict[str, tuple[float, ...]] = {
+    "x": _OBS_STEP[:NX], "y": _OBS_STEP, "yhat": _OBS_STEP, "u": (_SURF,) * 4, "u_cmd": (_SURF,) * 4,
+    "wind": (_VEL,) * 6, "compute_time": (1e-8,), "nees": (1e-4,),
+    **{f"est_{k}": (v,) for k, v in _EST_STEP.items()},
+}  # fmt: skip
+_MAX_INT = 2.0**50  # largest |value / step| quantized (exact integers in float64, no int64 overflow in differences)
 
 
 class RunFileError(ValueError):
@@ -99,7 +135,7 @@ def _plain(d: dict[str, Any]) -> dict[str, Any]:
     return json.loads(json.dumps(d, default=lambda o: o.item() if isinstance(o, np.generic) else str(o)))
 
 
-def save_run(path: str | Path, tr: Trajectory, **meta: Any) -> Path:
+def save_run(path: str | Path, tr: Trajectory, *, exact: bool = False, **meta: Any) -> Path:
     """Write a run to ``path`` (``.npz`` or ``.csv``, by suffix); returns the path.
 
     Parameters
@@ -108,6 +144,9 @@ def save_run(path: str | Path, tr: Trajectory, **meta: Any) -> Path:
         Target file; its folder is created.
     tr : Trajectory
         The run.
+    exact : bool
+        ``.npz`` only: keep every series bit for bit (about 5x larger) instead of quantizing it to
+        :data:`RESOLUTION` (a CSV is always exact).
     **meta
         Extra metadata (see :func:`run_metadata`); ``controller_dt`` [s] places the compute times in a CSV.
 
@@ -124,17 +163,25 @@ def save_run(path: str | Path, tr: Trajectory, **meta: Any) -> Path:
     # The observation repeats the 12 states: store only its air data and course when it does.
     md["y_states_from_x"] = bool(tr.y.shape == (len(tr.t), NOBS) and np.array_equal(tr.y[:, :NX], tr.x))
     if p.suffix == ".npz":
-        arrays: dict[str, NDArray[Any]] = {k: getattr(tr, k) for k in ("t", *_SERIES, "compute_time", "u_trim",
-                                                                          "u_min", "u_max")}  # fmt: skip
+        series: dict[str, NDArray[Any]] = {k: getattr(tr, k) for k in ("t", *_SERIES, "compute_time")}
         if md["y_states_from_x"]:
-            arrays["y"] = tr.y[:, NX:]
+            series["y"] = tr.y[:, NX:]
         if tr.yhat is not None:
-            arrays["yhat"] = tr.yhat
+            series["yhat"] = tr.yhat
         if tr.nees is not None:
-            arrays["nees"] = tr.nees
-        arrays.update({f"est_{k}": np.asarray(v) for k, v in tr.est_errors.items()})
+            series["nees"] = tr.nees
+        series.update({f"est_{k}": np.asarray(v) for k, v in tr.est_errors.items()})
+        codec: dict[str, dict[str, Any]] = {}
+        blobs: dict[str, NDArray[np.uint8]] = {}
+        for key, a in series.items():
+            step = None if exact else RESOLUTION.get(key)
+            if key == "y" and step is not None and md["y_states_from_x"]:
+                step = step[NX:]
+            blobs[key], codec[key] = _encode(np.asarray(a, dtype=float), step)
+        md["codec"] = codec
+        plain = {k: np.asarray(getattr(tr, k), dtype=float) for k in ("u_trim", "u_min", "u_max")}
         with p.open("wb") as fh:
-            np.savez_compressed(fh, meta=np.array(json.dumps(md)), **arrays)
+            np.savez(fh, meta=np.array(json.dumps(md)), **plain, **blobs)
         return p
     md.update(u_trim=tr.u_trim.tolist(), u_min=tr.u_min.tolist(), u_max=tr.u_max.tolist())
     cols, data = _flat(tr, meta.get("controller_dt"), md["y_states_from_x"])
@@ -215,13 +262,17 @@ def load_run(path: str | Path) -> Trajectory:
             if "meta" not in z:
                 raise RunFileError(f"{p}: not an fwctl run (no 'meta' entry)")
             md = json.loads(str(z["meta"]))
-            arr = {k: np.asarray(z[k]) for k in z.files if k != "meta"}
+            codec = md.get("codec", {})
+            arr = {k: _decode(np.asarray(z[k]), codec[k]) if k in codec else np.asarray(z[k])
+                   for k in z.files if k != "meta"}  # fmt: skip
     elif p.suffix == ".csv":
         md, arr = _read_csv(p)
     else:
         raise RunFileError(f"{p}: a run file is .npz or .csv, got suffix {p.suffix!r}")
-    if md.get("format") != FORMAT:
-        raise RunFileError(f"{p}: not an fwctl run file (format {md.get('format')!r}, expected {FORMAT!r})")
+    if md.get("format") not in _FORMATS:
+        raise RunFileError(
+            f"{p}: not an fwctl run file (format {md.get('format')!r}, expected one of {', '.join(_FORMATS)})"
+        )
     missing = [k for k in ("t", *_SERIES) if k not in arr]
     if missing:
         raise RunFileError(f"{p}: missing series {', '.join(missing)}")
@@ -257,7 +308,7 @@ def _read_csv(p: Path) -> tuple[dict[str, Any], dict[str, NDArray[np.float64]]]:
     first, _, rest = text.partition("\n")
     if not first.startswith("# meta: "):
         raise RunFileError(f"{p}: not an fwctl run (no '# meta:' first line)")
-    md = json.loads(first[len("# meta: "):])
+    md = json.loads(first[len("# meta: ") :])
     rows = list(csv.reader(io.StringIO(rest)))
     cols, body = rows[0], rows[1:]
     data = np.array([[float(v) if v != "" else np.nan for v in r] for r in body], dtype=float).reshape(-1, len(cols))
@@ -279,3 +330,44 @@ def _read_csv(p: Path) -> tuple[dict[str, Any], dict[str, NDArray[np.float64]]]:
     if ct is not None:
         arr["compute_time"] = ct[~np.isnan(ct)]
     return md, arr
+
+
+def _encode(a: NDArray[np.float64], step: tuple[float, ...] | None) -> tuple[NDArray[np.uint8], dict[str, Any]]:
+    """One series as LZMA-compressed byte planes of its differences along time, and how to decode it.
+
+    With ``step`` (one per column), the integers ``round(a / step)``; without, or when ``a`` holds a non-finite
+    value or one beyond :data:`_MAX_INT` steps, the bit patterns of ``a`` (exact). The order of the difference
+    (1 or 2) is the one with the smaller sum of magnitudes.
+    """
+    cols = a.reshape(len(a), -1)
+    q = None if step is None else np.asarray(step, dtype=float)
+    if q is not None and (q.shape != (cols.shape[1],) or not np.isfinite(cols).all()
+                          or (cols.size and float(np.max(np.abs(cols) / q)) >= _MAX_INT)):  # fmt: skip
+        q = None
+    ints = cols.view(np.int64) if q is None else np.rint(cols / q).astype(np.int64)
+    with np.errstate(over="ignore"):  # bit patterns: wrapping differences, undone by wrapping sums
+        d1 = np.diff(ints, axis=0, prepend=np.zeros((1, ints.shape[1]), np.int64))
+        d2 = np.diff(d1, axis=0, prepend=np.zeros((1, ints.shape[1]), np.int64))
+        zz = [((d << 1) ^ (d >> 63)).view(np.uint64) for d in (d1, d2)]  # zigzag: small magnitudes, small numbers
+    order = 1 if float(np.sum(zz[0], dtype=float)) <= float(np.sum(zz[1], dtype=float)) else 2
+    planes = np.ascontiguousarray(zz[order - 1].T).view(np.uint8).reshape(ints.shape[1], -1, 8).transpose(0, 2, 1)
+    blob = np.frombuffer(lzma.compress(np.ascontiguousarray(planes).tobytes()), dtype=np.uint8)
+    return blob, {"shape": list(a.shape), "order": order, "step": None if q is None else q.tolist()}
+
+
+def _decode(blob: NDArray[np.uint8], spec: dict[str, Any]) -> NDArray[np.float64]:
+    """Inverse of :func:`_encode`."""
+    shape = tuple(int(n) for n in spec["shape"])
+    n = shape[0] if shape else 0
+    m = int(np.prod(shape[1:], dtype=int)) if len(shape) > 1 else 1
+    planes = np.frombuffer(lzma.decompress(blob.tobytes()), dtype=np.uint8).reshape(m, 8, n)
+    zz = np.ascontiguousarray(planes.transpose(0, 2, 1)).view(np.uint64).reshape(m, n).T
+    d = ((zz >> np.uint64(1)) ^ (np.uint64(0) - (zz & np.uint64(1)))).view(np.int64)
+    with np.errstate(over="ignore"):
+        for _ in range(int(spec["order"])):
+            d = np.cumsum(d, axis=0, dtype=np.int64)
+    if spec["step"] is None:
+        out = np.ascontiguousarray(d).view(np.float64)
+    else:
+        out = d * np.asarray(spec["step"], dtype=float)
+    return out.reshape(shape)
