@@ -687,8 +687,9 @@ def test_summarize_hand_computed() -> None:
 
 
 def test_measure_throughput_respects_the_serial_bound() -> None:
-    # 4 runs of 0.2 s on one single-threaded worker cannot exceed 1 / 0.2 = 5 runs/s; overheads are far below
-    # the 4 s it would take to fall under 1 run/s.
+    # 4 runs of 0.2 s on one single-threaded worker cannot exceed 1 / 0.2 = 5 runs/s, whatever the load: the
+    # bound fails if the clock misses a run or the count is wrong. No lower bound: how slow a loaded machine
+    # makes the overheads is not this test's business (the bench's campaign section measures throughput).
     specs = _specs(4, sleep_s=0.2)
     rate = measure_throughput(sleepy_task, specs, n_workers=1)
-    assert 1.0 < rate <= 5.0
+    assert 0.0 < rate <= 5.0

@@ -94,7 +94,10 @@ def test_console_script_entry_point():
 
 
 def test_bench_json_contract(capsys):
-    """`fwctl bench --json`: the MPC rows carry the issue's fields; the other sections their medians."""
+    """`fwctl bench --json`: the MPC rows carry the issue's fields; the closed loop its figures, consistent with one
+    another and with the shipped baseline (no wall-clock bound: that is the bench's job, not the suite's)."""
+    from fwctl.bench.closed_loop import load_baseline
+
     rc = main(["bench", "--sections", "closed_loop,mpc", "--quick", "--json"])
     out, err = capsys.readouterr()
     assert rc == 0, err
@@ -105,11 +108,15 @@ def test_bench_json_contract(capsys):
         assert {"model", "N", "osqp_median_s", "osqp_p99_s", "cvxpy_median_s", "ratio", "warm_iters_median",
                 "cold_iters_median"} <= set(r)  # fmt: skip
         assert r["osqp_median_s"] > 0 and r["cvxpy_median_s"] > 0
+        assert r["ratio"] == pytest.approx(r["cvxpy_median_s"] / r["osqp_lockstep_median_s"], rel=1e-12)
     c = d["closed_loop"]
-    assert c["realtime_factor"] > 1 and c["pid_step_median_s"] > 0
-    assert c["per_step_total_s"] > c["pid_step_median_s"]
+    assert c["realtime_factor"] == pytest.approx(60.0 / c["total_s"], rel=1e-12) and c["pid_step_median_s"] > 0
+    assert c["per_step_total_s"] > c["pid_step_median_s"]  # the PID step is a part of the closed-loop step
+    # thread CPU-time minima never exceed the wall-clock medians of the same runs
     assert 0 < c["plant_step_s"] < c["per_step_plant_harness_min_s"] <= c["per_step_plant_harness_s"]
-    assert c["baseline"]["commit"] == "976e0d6" and c["speedup_vs_976e0d6_normalized"] > 0
-    assert 0 < c["per_step_total_same_law_min_s"] and c["speedup_vs_976e0d6_same_law"] > 0
+    b = load_baseline()
+    assert c["baseline"] == b and b["commit"] and b["per_step_total_s"] > b["plant_step_s"] > 0
+    assert c["speedup_vs_baseline"] == pytest.approx(b["per_step_total_s"] / c["per_step_total_min_s"], rel=1e-12)
+    assert 0 < c["per_step_total_same_law_min_s"] and c["speedup_vs_baseline_same_law"] > 0
     assert c["pid_step_python_median_s"] > 0 and c["per_step_total_python_law_min_s"] > 0
     assert c["pid_compiled_speedup"] > 0 and c["closed_loop_compiled_speedup"] > 0

@@ -403,6 +403,7 @@ def test_bad_input_raises(models):
         EKFSettings(second_order=1)
 
 
+@pytest.mark.perf
 def test_compiled_step_is_much_faster_than_filterpy():
     # Performance gate on ratios measured in the same run (robust on a shared machine). Reached on the
     # 2-core dev machine: filterpy ~280 us, SX ~120 us, compiled ~17 us per step (ratio ~17; target of

@@ -1,7 +1,9 @@
-"""Performance gates of the OSQP MPC, as ratios measured in the same run (robust on a shared machine).
+"""Performance gates of the OSQP MPC: a time ratio measured in the same run, and iteration counts.
 
-Both gates replay one recorded closed-loop transient of the linear Cessna (altitude + course +
-airspeed step, full model, N = 30), so every solver sees the same sequence of problems.
+The gates replay one recorded closed-loop transient of the linear Cessna (altitude + course + airspeed step,
+full model, N = 30), so every solver sees the same sequence of problems. Only the OSQP / cvxpy gate reads a
+clock (marked ``perf``: the two solvers alternate problem by problem, so a load burst hits both alike, and the
+ratio's margin is 2.5x; ~4 s, kept in the default suite); the iteration counts are deterministic.
 """
 
 from __future__ import annotations
@@ -17,8 +19,6 @@ from fwctl.design.linear_common import load_seed001_plant
 from fwctl.design.mpc import LinearMPC
 from fwctl.design.mpc_cvxpy import CvxpyMPC
 
-pytestmark = pytest.mark.perf
-
 TABLE = Path(__file__).parent / "reference" / "cessna172_seed001_AB.toml"
 
 
@@ -29,6 +29,7 @@ def transient():
     return lin, st, record_transient(lin, st, steps=160)
 
 
+@pytest.mark.perf
 def test_osqp_mpc_is_5x_faster_than_cvxpy_twin(transient):
     lin, st, problems = transient
     o = st.osqp

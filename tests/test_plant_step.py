@@ -3,18 +3,15 @@
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from closed_loop_reference import reference_runs
 
 from fwctl.model.state import NU, NW, Obs, X
 from fwctl.sim.harness import DivergenceLimits, envelope
 from fwctl.sim.plant import Actuators, Envelope, Plant, observation
-
-sys.path.insert(0, str(Path(__file__).parents[1] / "benchmarks"))
-from closed_loop_reference import reference_runs  # noqa: E402
 
 REFERENCE = Path(__file__).parent / "reference" / "closed_loop_976e0d6.npz"
 

@@ -13,7 +13,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["bench_analysis", "format_analysis"]
+from fwctl.bench.registry import Section
+
+__all__ = ["SECTION", "TARGET_S", "bench_analysis", "format_analysis"]
 
 _DESIGNS = ("pid", "lqr", "mpc")
 TARGET_S = 1.0
@@ -69,10 +71,18 @@ def bench_analysis(quick: bool = False, aircraft: tuple[str, ...] = ("aerosonde"
                 tot += dt
             totals.append(tot)
         total = float(np.median(totals))
-        rows.append({"aircraft": name, "Va": tp.Va, "altitude": tp.altitude,
-                     "design_median_s": {c: float(np.median(v)) for c, v in design_t.items()},
-                     "analysis_median_s": {c: float(np.median(v)) for c, v in an_t.items()},
-                     "analysis_total_median_s": total, "target_s": TARGET_S, "ratio_to_target": total / TARGET_S})
+        rows.append(
+            {
+                "aircraft": name,
+                "Va": tp.Va,
+                "altitude": tp.altitude,
+                "design_median_s": {c: float(np.median(v)) for c, v in design_t.items()},
+                "analysis_median_s": {c: float(np.median(v)) for c, v in an_t.items()},
+                "analysis_total_median_s": total,
+                "target_s": TARGET_S,
+                "ratio_to_target": total / TARGET_S,
+            }
+        )
     return rows
 
 
@@ -81,7 +91,14 @@ def format_analysis(rows: list[dict[str, Any]]) -> list[str]:
     lines = ["linear analysis of the three designs at the cruise trim (median, ms):"]
     for r in rows:
         a, d = r["analysis_median_s"], r["design_median_s"]
-        lines.append(f"  {r['aircraft']}: analysis " + ", ".join(f"{c} {a[c] * 1e3:.0f}" for c in a)
-                     + f"; total {r['analysis_total_median_s'] * 1e3:.0f} ms ({r['ratio_to_target']:.2f}x the "
-                     f"{r['target_s']:g} s target); design " + ", ".join(f"{c} {d[c] * 1e3:.0f}" for c in d))
+        lines.append(
+            f"  {r['aircraft']}: analysis "
+            + ", ".join(f"{c} {a[c] * 1e3:.0f}" for c in a)
+            + f"; total {r['analysis_total_median_s'] * 1e3:.0f} ms ({r['ratio_to_target']:.2f}x the "
+            f"{r['target_s']:g} s target); design " + ", ".join(f"{c} {d[c] * 1e3:.0f}" for c in d)
+        )
     return lines
+
+
+SECTION = Section("analysis", "the linear analysis of the PID, LQR and MPC designs at the cruise trim (both aircraft)",
+                  lambda o: bench_analysis(o.quick), format_analysis)  # fmt: skip

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["bench_campaign", "bench_compare_mix", "compare_mix_cases", "compare_task", "synthetic_throughput"]
+from fwctl.bench.registry import Section
+
+__all__ = ["SECTION", "bench_campaign", "bench_compare_mix", "compare_mix_cases", "compare_task", "format_campaign",
+           "synthetic_throughput"]  # fmt: skip
 
 
 def bench_campaign(quick: bool = False) -> dict[str, Any]:
@@ -21,9 +24,14 @@ def bench_campaign(quick: bool = False) -> dict[str, Any]:
                              wind="light")  # fmt: skip
     one = measure_throughput(task, specs, 1)
     two = measure_throughput(task, specs, 2)
-    return {"task": "aerosonde altitude-step, pid, light turbulence (40 s flight + trim + compile per run)",
-            "runs": n, "runs_per_s_1_worker": one, "runs_per_s_2_workers": two, "speedup_2_vs_1": two / one,
-            "compare": bench_compare_mix(quick)}
+    return {
+        "task": "aerosonde altitude-step, pid, light turbulence (40 s flight + trim + compile per run)",
+        "runs": n,
+        "runs_per_s_1_worker": one,
+        "runs_per_s_2_workers": two,
+        "speedup_2_vs_1": two / one,
+        "compare": bench_compare_mix(quick),
+    }
 
 
 def compare_mix_cases(quick: bool = False) -> list[tuple[str, str, str, str, str]]:
@@ -68,12 +76,15 @@ def bench_compare_mix(quick: bool = False, duration: float = 20.0) -> dict[str, 
     one = measure_throughput(task, specs, 1)
     two = measure_throughput(task, specs, 2)
     control = synthetic_throughput(runs=8, cpu_s=0.1, repeat=1)["speedup_2w"]
-    return {"task": f"comparison mix: aerosonde, light turbulence, pid/lqr/mpc x truth/ekf, {duration:g} s per run",
-            "runs": len(specs), "runs_per_s_1_worker": one, "runs_per_s_2_workers": two, "speedup_2_vs_1": two / one,
-            "synthetic_speedup_2_vs_1": control, "load": os.getloadavg()[0]}
-
-
-
+    return {
+        "task": f"comparison mix: aerosonde, light turbulence, pid/lqr/mpc x truth/ekf, {duration:g} s per run",
+        "runs": len(specs),
+        "runs_per_s_1_worker": one,
+        "runs_per_s_2_workers": two,
+        "speedup_2_vs_1": two / one,
+        "synthetic_speedup_2_vs_1": control,
+        "load": os.getloadavg()[0],
+    }
 
 
 def synthetic_throughput(runs: int = 40, cpu_s: float = 0.05, repeat: int = 3) -> dict[str, Any]:
@@ -115,5 +126,29 @@ def synthetic_throughput(runs: int = 40, cpu_s: float = 0.05, repeat: int = 3) -
         rates["1 worker"].append(measure_throughput(synthetic_task, specs, n_workers=1))
         rates["2 workers"].append(measure_throughput(synthetic_task, specs, n_workers=2))
     med = {k: statistics.median(v) for k, v in rates.items()}
-    return {"runs": runs, "cpu_s": cpu_s, "repeat": repeat, "rates": rates, "median": med,
-            "efficiency_1w": med["1 worker"] / med["serial"], "speedup_2w": med["2 workers"] / med["1 worker"]}
+    return {
+        "runs": runs,
+        "cpu_s": cpu_s,
+        "repeat": repeat,
+        "rates": rates,
+        "median": med,
+        "efficiency_1w": med["1 worker"] / med["serial"],
+        "speedup_2w": med["2 workers"] / med["1 worker"],
+    }
+
+
+def format_campaign(c: dict[str, Any]) -> list[str]:
+    """Lines of the ``campaign`` section."""
+    lines = [f"campaign ({c['task']}): {c['runs_per_s_1_worker']:.2f} runs/s on 1 worker, "
+             f"{c['runs_per_s_2_workers']:.2f} on 2 ({c['speedup_2_vs_1']:.2f}x)"]  # fmt: skip
+    if "compare" in c:
+        m = c["compare"]
+        lines += [f"compare ({m['task']}, {m['runs']} runs): {m['runs_per_s_1_worker']:.2f} runs/s on 1 worker, "
+                  f"{m['runs_per_s_2_workers']:.2f} on 2 ({m['speedup_2_vs_1']:.2f}x; target >= 1.8x); "
+                  f"a fixed-cost task scaled {m['synthetic_speedup_2_vs_1']:.2f}x in the same sitting (load "
+                  f"{m['load']:.1f})"]  # fmt: skip
+    return lines
+
+
+SECTION = Section("campaign", "Monte-Carlo and comparison runs per second on 1 and 2 local Dask workers",
+                  lambda o: bench_campaign(o.quick), format_campaign)  # fmt: skip

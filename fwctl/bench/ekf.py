@@ -3,7 +3,7 @@
 :func:`measure_ekf_step` records a seeded sensor sequence once (a steady turn with wind), then replays
 it through each filter and reports the median wall time per step, with ratios against the filterpy
 reference measured in the same run (ratios are robust on a noisy shared machine; absolute times are
-not). Set ``OPENBLAS_NUM_THREADS=1`` before numpy is imported for representative numbers.
+not). ``fwctl bench --sections ekf`` (both aircraft) runs it with BLAS on one thread, for representative numbers.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from fwctl.bench.registry import BenchOptions, Section
 from fwctl.estimation.ekf import EKF, EKFSettings
 from fwctl.estimation.ekf_reference import FilterpyEKF
 from fwctl.estimation.sensors import Measurement, SensorParams, SensorSuite
@@ -21,7 +22,7 @@ from fwctl.model.dynamics import Model
 from fwctl.model.params import load_aircraft
 from fwctl.model.trim import trim
 
-__all__ = ["measure_ekf_step", "record_sequence"]
+__all__ = ["SECTION", "format_ekf", "measure_ekf_step", "record_sequence"]
 
 _CASES = {"aerosonde": (25.0, 100.0, 300.0), "cessna172": (62.3866, 1524.0, 1000.0)}
 
@@ -116,3 +117,21 @@ def measure_ekf_step(
         "mean_us": mean,
         "ratio_vs_filterpy": {k: base / v if v > 0 else math.inf for k, v in med.items()},
     }
+
+
+def _run(opts: BenchOptions) -> dict[str, Any]:
+    n, rounds = (300, 2) if opts.quick else (1000, 3)
+    return {a: measure_ekf_step(a, n_steps=n, rounds=rounds) for a in ("aerosonde", "cessna172")}
+
+
+def format_ekf(d: dict[str, Any]) -> list[str]:
+    """Lines of the ``ekf`` section: the median per filter and its speed-up on filterpy, per aircraft."""
+    lines = ["EKF predict + update per IMU step (median):"]
+    for a, e in d.items():
+        med, ratio = e["median_us"], e["ratio_vs_filterpy"]
+        lines.append(f"  {a}: " + ", ".join(f"{k} {v:.1f} us ({ratio[k]:.1f}x filterpy)" for k, v in med.items()))
+    return lines
+
+
+SECTION = Section("ekf", "EKF predict + update per IMU step against the filterpy reference (both aircraft)", _run,
+                  format_ekf)  # fmt: skip

@@ -14,12 +14,13 @@ from typing import Any
 
 import numpy as np
 
+from fwctl.bench.registry import Section
 from fwctl.gym.benchmark import run_benchmark
 from fwctl.gym.protocol import GymProtocol, actuated_model
 from fwctl.gym.testset import load_test_set
 from fwctl.model.params import load_aircraft
 
-__all__ = ["bench_gym", "format_gym_bench"]
+__all__ = ["SECTION", "TARGET_S", "bench_gym", "format_gym_bench"]
 
 #: The issue's target for the 100 scenarios with gym-pid [s].
 TARGET_S = 60.0
@@ -74,3 +75,7 @@ def format_gym_bench(d: dict[str, Any]) -> str:
             f"{d['median_s']:.2f} s (target < {d['target_s']:.0f} s), {d['per_step_us']:.1f} us a step = "
             f"{d['ratio_vs_plant']:.2f}x the plant step alone ({d['plant_per_step_us']:.1f} us); "
             f"plant compilation {d['compile_s']:.1f} s")  # fmt: skip
+
+
+SECTION = Section("gym", "the 100 fixed-wing-gym scenarios flown by the benchmark PID, against the plant alone",
+                  lambda o: bench_gym(o.quick), lambda d: [format_gym_bench(d)])  # fmt: skip

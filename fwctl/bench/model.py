@@ -1,6 +1,6 @@
 """Benchmarks of the flight model: dynamics evaluation, RK4 step, 60 s of flight, trim, linearization.
 
-Used by ``fwctl bench`` and ``benchmarks/bench_model.py``. Each figure is the median of repeated timings in
+The ``model`` section of ``fwctl bench`` (both shipped aircraft). Each figure is the median of repeated timings in
 this process; ratios compare against baselines measured in the same run (the numpy evaluation of the same
 dynamics, the interpreted CasADi simulator).
 """
@@ -14,11 +14,14 @@ from typing import Any
 
 import numpy as np
 
+from fwctl.bench.registry import BenchOptions, Section
 from fwctl.model.dynamics import Model, derivatives, jit_available
 from fwctl.model.frames import NUMPY
 from fwctl.model.linearize import linearize
 from fwctl.model.params import load_aircraft
 from fwctl.model.trim import trim
+
+__all__ = ["SECTION", "format_model_bench", "median_time", "run_model_bench"]
 
 
 def median_time(fn: Callable[[], Any], repeat: int, inner: int = 1) -> float:
@@ -83,3 +86,17 @@ def format_model_bench(d: dict[str, Any]) -> str:
             f"  linearization              {d['linearize_s'] * 1e3:9.3f} ms",
         ]
     )
+
+
+def _run(opts: BenchOptions) -> dict[str, Any]:
+    return {a: run_model_bench(a, quick=opts.quick) for a in ("aerosonde", "cessna172")}
+
+
+def _format(d: dict[str, Any]) -> list[str]:
+    lines: list[str] = []
+    for res in d.values():
+        lines += [*format_model_bench(res).splitlines(), ""]
+    return lines[:-1]
+
+
+SECTION = Section("model", "dynamics, RK4 step, 60 s of flight, trim, linearization (both aircraft)", _run, _format)

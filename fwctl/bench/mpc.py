@@ -7,7 +7,7 @@ times and iterations, so that every solver sees identical problems. :func:`run_m
 this over models and horizons, for an explicit plant or an aircraft at its scenario trim
 (:func:`aircraft_plant`), optionally with the first-move accuracy against reference solves
 (:func:`first_move_errors`). Times are wall-clock per ``solve`` call including the Python update
-path [s]; set ``OPENBLAS_NUM_THREADS=1`` before importing numpy for stable numbers.
+path [s]; ``fwctl bench`` runs them with BLAS on one thread, for stable numbers.
 """
 
 from __future__ import annotations
@@ -15,21 +15,22 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from fwctl.design.linear_common import LinearSimulator, LinearSystemLike, load_seed001_plant
+from fwctl.bench.registry import Section
+from fwctl.design.linear_common import LinearSimulator, LinearSystemLike
 from fwctl.design.mpc import LinearMPC, MPCController, MPCSettings, OSQPSettings
 from fwctl.design.protocol import NREF, Ref
 from fwctl.model.state import Obs
 
-FloatArray = NDArray[np.float64]
+__all__ = ["REFERENCE_OSQP", "SECTION", "STEPS", "aircraft_plant", "bench_mpc", "bench_one", "default_settings",
+           "first_move_errors", "format_mpc", "record_transient", "replay", "replay_lockstep",
+           "run_mpc_bench"]  # fmt: skip
 
-#: Seed 001 Cessna table shipped with the tests (the default plant until the integrator's linearization).
-DEFAULT_TABLE = Path(__file__).resolve().parents[2] / "tests" / "reference" / "cessna172_seed001_AB.toml"
+FloatArray = NDArray[np.float64]
 
 #: Reference step per model: altitude [m], course [rad], airspeed [m/s], sideslip [rad] increments.
 STEPS: dict[str, tuple[float, float, float, float]] = {
@@ -39,15 +40,8 @@ STEPS: dict[str, tuple[float, float, float, float]] = {
 }
 
 
-def default_plant() -> LinearSystemLike:
-    """The seed 001 Cessna 172 linear plant (raises FileNotFoundError outside a source checkout)."""
-    if not DEFAULT_TABLE.exists():
-        raise FileNotFoundError(f"{DEFAULT_TABLE} not found; pass lin= explicitly")
-    return load_seed001_plant(DEFAULT_TABLE)
-
-
 def default_settings(lin: LinearSystemLike) -> MPCSettings:
-    """MPC settings for the seed 001 Cessna table: the Cessna 172's envelope, weights at the table's airspeed."""
+    """MPC settings for a Cessna 172 plant given as a table: the Cessna 172's envelope, weights at its airspeed."""
     from fwctl.design.envelope import envelope
     from fwctl.design.linear_common import BrysonWeights
     from fwctl.model.params import load_aircraft
@@ -58,8 +52,9 @@ def default_settings(lin: LinearSystemLike) -> MPCSettings:
 
 #: Tolerances of the reference solve that the plans' accuracy is measured against (cold, polished; on the
 #: Cessna transients its first moves were within ~1e-6 of solves to 1e-8, at a sixth of the cost).
-REFERENCE_OSQP = OSQPSettings(eps_abs=1e-6, eps_rel=1e-6, polish=True, max_iter=100000, check_termination=25,
-                              warm_start=False)
+REFERENCE_OSQP = OSQPSettings(
+    eps_abs=1e-6, eps_rel=1e-6, polish=True, max_iter=100000, check_termination=25, warm_start=False
+)
 
 
 def aircraft_plant(aircraft: str, N: int = 30, model: str = "full") -> tuple[LinearSystemLike, MPCSettings]:
@@ -95,8 +90,12 @@ def aircraft_plant(aircraft: str, N: int = 30, model: str = "full") -> tuple[Lin
     return lin, mpc_settings(ac, lin, DEFAULT_DT["mpc"], N, model)
 
 
-def first_move_errors(lin: LinearSystemLike, settings: MPCSettings,
-                      problems: list[tuple[FloatArray, FloatArray, FloatArray]], u_first: FloatArray) -> FloatArray:
+def first_move_errors(
+    lin: LinearSystemLike,
+    settings: MPCSettings,
+    problems: list[tuple[FloatArray, FloatArray, FloatArray]],
+    u_first: FloatArray,
+) -> FloatArray:
     """Largest deviation [rad, -] of each first move from a cold, polished solve to 1e-6 (:data:`REFERENCE_OSQP`).
 
     Parameters
@@ -108,8 +107,12 @@ def first_move_errors(lin: LinearSystemLike, settings: MPCSettings,
     u_first : ndarray, shape (len(problems), nu)
         The first moves to check.
     """
-    ref = LinearMPC(lin, dataclasses.replace(settings, osqp=dataclasses.replace(
-        REFERENCE_OSQP, bound_margin=settings.osqp.bound_margin)))
+    ref = LinearMPC(
+        lin,
+        dataclasses.replace(
+            settings, osqp=dataclasses.replace(REFERENCE_OSQP, bound_margin=settings.osqp.bound_margin)
+        ),
+    )
     exact = np.array([ref.solve(*p).u[0] for p in problems])
     return np.abs(np.asarray(u_first) - exact).max(axis=1)
 
@@ -130,9 +133,13 @@ class _Recorder:
         return self._mpc.solve(z0, r, du_prev)
 
 
-def record_transient(lin: LinearSystemLike, settings: MPCSettings, steps: int,
-                     step_ref: tuple[float, float, float, float] | None = None, t_step: float = 0.5
-                     ) -> list[tuple[FloatArray, FloatArray, FloatArray]]:
+def record_transient(
+    lin: LinearSystemLike,
+    settings: MPCSettings,
+    steps: int,
+    step_ref: tuple[float, float, float, float] | None = None,
+    t_step: float = 0.5,
+) -> list[tuple[FloatArray, FloatArray, FloatArray]]:
     """Closed-loop run of the linear plant with the OSQP MPC; returns the solved problems in order.
 
     Parameters
@@ -167,8 +174,9 @@ def record_transient(lin: LinearSystemLike, settings: MPCSettings, steps: int,
     return rec.problems
 
 
-def replay(solver: Any, problems: list[tuple[FloatArray, FloatArray, FloatArray]], first_moves: list[Any] | None = None
-           ) -> tuple[FloatArray, FloatArray, int]:
+def replay(
+    solver: Any, problems: list[tuple[FloatArray, FloatArray, FloatArray]], first_moves: list[Any] | None = None
+) -> tuple[FloatArray, FloatArray, int]:
     """Solve a recorded problem sequence; return (wall times [s], iterations, fallbacks).
 
     ``first_moves``, if given, receives the first move ``plan.u[0]`` of every solve.
@@ -186,8 +194,9 @@ def replay(solver: Any, problems: list[tuple[FloatArray, FloatArray, FloatArray]
     return times, iters, int(solver.fallbacks)
 
 
-def replay_lockstep(solvers: list[Any], problems: list[tuple[FloatArray, FloatArray, FloatArray]]
-                    ) -> list[tuple[FloatArray, FloatArray, int]]:
+def replay_lockstep(
+    solvers: list[Any], problems: list[tuple[FloatArray, FloatArray, FloatArray]]
+) -> list[tuple[FloatArray, FloatArray, int]]:
     """Like :func:`replay` for several solvers, alternating between them problem by problem.
 
     Interleaving makes a burst of load on a shared machine hit every solver alike, which keeps the
@@ -206,9 +215,17 @@ def replay_lockstep(solvers: list[Any], problems: list[tuple[FloatArray, FloatAr
     return [(times[j], iters[j], int(s.fallbacks)) for j, s in enumerate(solvers)]
 
 
-def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps: int | None,
-              base: MPCSettings | None = None, cvxpy_solver: str = "OSQP", repeats: int = 3,
-              accuracy: bool = False) -> dict[str, Any]:
+def bench_one(
+    lin: LinearSystemLike,
+    model: str,
+    N: int,
+    steps: int,
+    cvxpy_steps: int | None,
+    base: MPCSettings | None = None,
+    cvxpy_solver: str = "OSQP",
+    repeats: int = 3,
+    accuracy: bool = False,
+) -> dict[str, Any]:
     """One benchmark row (see :func:`run_mpc_bench`)."""
     from fwctl.design.mpc_cvxpy import CvxpyMPC  # cvxpy import is slow; only when benchmarking
 
@@ -226,37 +243,70 @@ def bench_one(lin: LinearSystemLike, model: str, N: int, steps: int, cvxpy_steps
     passes = [tw] + [replay(warm, problems)[0] for _ in range(max(1, int(repeats)) - 1)]
     tc, ic, _ = replay(cold, problems)
     o = st.osqp
-    opts = ({"eps_abs": o.eps_abs, "eps_rel": o.eps_rel, "max_iter": o.max_iter, "polishing": o.polish}
-            if cvxpy_solver == "OSQP" else None)
+    opts = (
+        {"eps_abs": o.eps_abs, "eps_rel": o.eps_rel, "max_iter": o.max_iter, "polishing": o.polish}
+        if cvxpy_solver == "OSQP"
+        else None
+    )
     cv = CvxpyMPC(lin, st, solver=cvxpy_solver, solver_options=opts)
     sub = problems if cvxpy_steps is None else problems[: max(1, min(cvxpy_steps, len(problems)))]
     replay(cv, sub[:1])  # first solve includes cvxpy's one-off compilation; not a per-step cost
     (to, _, _), (tx, _, _) = replay_lockstep([LinearMPC(lin, st), cv], sub)
-    return {"model": model, "N": N, "osqp_median_s": float(np.median([np.median(t) for t in passes])),
-            "osqp_p99_s": float(np.median([np.percentile(t, 99) for t in passes])),
-            "cvxpy_median_s": float(np.median(tx)), "ratio": float(np.median(tx)) / float(np.median(to)),
-            "osqp_lockstep_median_s": float(np.median(to)),
-            "warm_iters_median": float(np.median(iw)), "cold_iters_median": float(np.median(ic)),
-            "cold_median_s": float(np.median(tc)), "fallbacks": fw, "n_var": warm.qp.n, "n_con": warm.qp.m,
-            "steps": len(problems), "cvxpy_steps": len(sub), "cvxpy_solver": cvxpy_solver,
-            "osqp_p99_first_pass_s": float(np.percentile(tw, 99)), "passes": len(passes),
-            "warm_iters_p99": float(np.percentile(iw, 99)), "warm_iters_max": int(np.max(iw)),
-            "inaccurate": inaccurate, **_accuracy(lin, st, problems, moves, accuracy)}
+    return {
+        "model": model,
+        "N": N,
+        "osqp_median_s": float(np.median([np.median(t) for t in passes])),
+        "osqp_p99_s": float(np.median([np.percentile(t, 99) for t in passes])),
+        "cvxpy_median_s": float(np.median(tx)),
+        "ratio": float(np.median(tx)) / float(np.median(to)),
+        "osqp_lockstep_median_s": float(np.median(to)),
+        "warm_iters_median": float(np.median(iw)),
+        "cold_iters_median": float(np.median(ic)),
+        "cold_median_s": float(np.median(tc)),
+        "fallbacks": fw,
+        "n_var": warm.qp.n,
+        "n_con": warm.qp.m,
+        "steps": len(problems),
+        "cvxpy_steps": len(sub),
+        "cvxpy_solver": cvxpy_solver,
+        "osqp_p99_first_pass_s": float(np.percentile(tw, 99)),
+        "passes": len(passes),
+        "warm_iters_p99": float(np.percentile(iw, 99)),
+        "warm_iters_max": int(np.max(iw)),
+        "inaccurate": inaccurate,
+        **_accuracy(lin, st, problems, moves, accuracy),
+    }
 
 
-def _accuracy(lin: LinearSystemLike, st: MPCSettings, problems: list[tuple[FloatArray, FloatArray, FloatArray]],
-              moves: list[Any], enabled: bool) -> dict[str, float]:
+def _accuracy(
+    lin: LinearSystemLike,
+    st: MPCSettings,
+    problems: list[tuple[FloatArray, FloatArray, FloatArray]],
+    moves: list[Any],
+    enabled: bool,
+) -> dict[str, float]:
     if not enabled:
         return {}
     err = first_move_errors(lin, st, problems, np.array(moves))
-    return {"first_move_err_median": float(np.median(err)), "first_move_err_p99": float(np.percentile(err, 99)),
-            "first_move_err_max": float(np.max(err))}
+    return {
+        "first_move_err_median": float(np.median(err)),
+        "first_move_err_p99": float(np.percentile(err, 99)),
+        "first_move_err_max": float(np.max(err)),
+    }
 
 
-def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tuple[int, ...] = (10, 30, 50),
-                  steps: int = 300, cvxpy_steps: int | None = None, lin: LinearSystemLike | None = None,
-                  settings: MPCSettings | None = None, cvxpy_solver: str = "OSQP", aircraft: str | None = None,
-                  repeats: int = 3, accuracy: bool = False) -> list[dict[str, Any]]:
+def run_mpc_bench(
+    models: tuple[str, ...] = ("lon", "lat", "full"),
+    horizons: tuple[int, ...] = (10, 30, 50),
+    steps: int = 300,
+    cvxpy_steps: int | None = None,
+    lin: LinearSystemLike | None = None,
+    settings: MPCSettings | None = None,
+    cvxpy_solver: str = "OSQP",
+    aircraft: str | None = None,
+    repeats: int = 3,
+    accuracy: bool = False,
+) -> list[dict[str, Any]]:
     """Benchmark the OSQP MPC against the cvxpy twin on a closed-loop transient of the linear plant.
 
     Parameters
@@ -270,16 +320,16 @@ def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tu
     cvxpy_steps : int, optional
         How many of those problems (the first ones) the cvxpy twin solves; default all.
     lin : LinearSystemLike, optional
-        Linear plant; default the linearization of ``aircraft`` if given, else the seed 001 Cessna
-        table (:func:`default_plant`).
+        Linear plant; default the linearization of ``aircraft`` (the Cessna 172 if neither is given).
     settings : MPCSettings, optional
         Base settings (model and N are overridden per row); default the registry's settings of
-        ``aircraft`` if given, else :func:`default_settings`.
+        ``aircraft``, else (an explicit plant alone) :func:`default_settings`.
     cvxpy_solver : {"OSQP", "CLARABEL"}
         Solver behind cvxpy; with "OSQP" it gets the same tolerances, so the ratio measures the
         modelling-layer overhead a cvxpy user pays.
     aircraft : str, optional
-        Benchmark this aircraft at the standard scenarios' trim (:func:`aircraft_plant`).
+        Benchmark this aircraft at the standard scenarios' trim (:func:`aircraft_plant`); ``"cessna172"`` when
+        neither ``lin`` nor ``aircraft`` is given.
     repeats : int
         Passes of the warm OSQP replay (identical problems and iterations); ``osqp_median_s`` and
         ``osqp_p99_s`` are the medians over passes of each pass's median / p99, ``osqp_p99_first_pass_s``
@@ -295,22 +345,25 @@ def run_mpc_bench(models: tuple[str, ...] = ("lon", "lat", "full"), horizons: tu
         One row per (model, N): ``model, N, osqp_median_s, osqp_p99_s, cvxpy_median_s, ratio,
         warm_iters_median, cold_iters_median`` plus ``cold_median_s, fallbacks, n_var, n_con, steps,
         cvxpy_steps, cvxpy_solver, osqp_p99_first_pass_s, passes, warm_iters_p99, warm_iters_max,
-        inaccurate``, the accuracy fields if requested and ``aircraft`` (None for an explicit / default
-        plant). OSQP times and iterations are over all ``steps`` problems; the
-        ratio is cvxpy median / OSQP median over the first ``cvxpy_steps`` problems solved in lockstep
-        (:func:`replay_lockstep`), ``cvxpy_median_s`` over the same subset.
+        inaccurate``, the accuracy fields if requested and ``aircraft`` (None for an explicit plant). OSQP
+        times and iterations are over all ``steps`` problems; the ratio is cvxpy median / OSQP median over the
+        first ``cvxpy_steps`` problems solved in lockstep (:func:`replay_lockstep`), ``cvxpy_median_s`` over
+        the same subset.
     """
+    if lin is None and aircraft is None:
+        aircraft = "cessna172"
     if aircraft is not None:
         lin_ac, st_ac = aircraft_plant(aircraft)
         lin = lin if lin is not None else lin_ac
         settings = settings if settings is not None else st_ac
-    lin = lin if lin is not None else default_plant()
-    return [{**bench_one(lin, m, int(n), steps, cvxpy_steps, settings, cvxpy_solver, repeats, accuracy),
-             "aircraft": aircraft} for m in models for n in horizons]
-
-
-__all__ = ["DEFAULT_TABLE", "REFERENCE_OSQP", "STEPS", "aircraft_plant", "bench_one", "default_plant",
-           "first_move_errors", "record_transient", "replay", "replay_lockstep", "run_mpc_bench", "bench_mpc"]
+    return [
+        {
+            **bench_one(lin, m, int(n), steps, cvxpy_steps, settings, cvxpy_solver, repeats, accuracy),
+            "aircraft": aircraft,
+        }
+        for m in models
+        for n in horizons
+    ]
 
 
 def bench_mpc(quick: bool = False) -> list[dict[str, Any]]:
@@ -329,3 +382,19 @@ def bench_mpc(quick: bool = False) -> list[dict[str, Any]]:
     lin = linearize(m, trim(m, 55.0, altitude=1524.0))
     settings = mpc_settings(ac, lin, 0.05, 30, "full")
     return run_mpc_bench(lin=lin, settings=settings, steps=80 if quick else 300, cvxpy_steps=None)
+
+
+def format_mpc(rows: list[dict[str, Any]]) -> list[str]:
+    """Table lines of the ``mpc`` section."""
+    lines = ["MPC per-step solve (OSQP vs cvxpy, same problem):",
+             f"  {'model':5s} {'N':>3s} {'osqp med':>10s} {'osqp p99':>10s} {'cvxpy med':>10s} {'ratio':>7s} "
+             f"{'warm it':>8s} {'cold it':>8s}"]  # fmt: skip
+    for r in rows:
+        lines.append(f"  {r['model']:5s} {r['N']:3d} {r['osqp_median_s'] * 1e3:8.3f}ms "
+                     f"{r['osqp_p99_s'] * 1e3:8.3f}ms {r['cvxpy_median_s'] * 1e3:8.3f}ms {r['ratio']:7.1f} "
+                     f"{r['warm_iters_median']:8.0f} {r['cold_iters_median']:8.0f}")  # fmt: skip
+    return lines
+
+
+SECTION = Section("mpc", "OSQP MPC against its cvxpy twin on the Cessna linearization, lon / lat / full x N",
+                  lambda o: bench_mpc(o.quick), format_mpc)  # fmt: skip

@@ -7,30 +7,36 @@ same problem, tolerance 1e-8), one scenario after the other in the same run. (St
 inside the RTI's loop was tried first: IPOPT's working set evicts the RTI's from the caches and made the RTI
 steps that follow an IPOPT solve 2-4x slower.) Times are wall-clock per phase from the solvers' own records
 [s]; the first sample of each run (OSQP setup, IPOPT cold start) is excluded. The JIT compilation of the
-RTI's stage function happens once per aircraft before the timed samples and is not timed.
+RTI's stage function happens once per aircraft before the timed samples and is not timed. With
+``BenchOptions.cpu_time`` every phase is timed in process CPU time instead (:func:`cpu_clock`).
 """
 
 from __future__ import annotations
 
+import contextlib
+import time
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.bench.registry import BenchOptions, Section
 from fwctl.design.registry import make_controller
 from fwctl.model.params import load_aircraft
 from fwctl.sim.harness import model_for, run
 from fwctl.sim.scenario import standard_scenario
 
-__all__ = ["BENCH_SCENARIOS", "bench_nmpc", "format_nmpc", "nmpc_rows", "transient_timings"]
+__all__ = ["BENCH_SCENARIOS", "SECTION", "bench_nmpc", "cpu_clock", "format_nmpc", "nmpc_rows", "transient_timings"]
 
 FloatArray = NDArray[np.float64]
 
 BENCH_SCENARIOS: tuple[str, ...] = ("altitude-step", "course-step", "airspeed-step", "climbing-turn")
 
 
-def transient_timings(aircraft: str, scenarios: tuple[str, ...], duration: float, t_ipopt: float,
-                     N: int = 20) -> dict[str, Any]:
+def transient_timings(
+    aircraft: str, scenarios: tuple[str, ...], duration: float, t_ipopt: float, N: int = 20
+) -> dict[str, Any]:
     """Per-sample times of the RTI and of IPOPT on closed-loop transients of one aircraft.
 
     Parameters
@@ -79,13 +85,25 @@ def transient_timings(aircraft: str, scenarios: tuple[str, ...], duration: float
         if tr.diverged:
             diverged.append(name + " (ipopt)")
         ip += ipopt.solver.solve_times[1:]  # type: ignore[attr-defined]
-    return {"prep": np.array(prep), "feedback": np.array(fb), "total": np.array(tot), "ipopt": np.array(ip),
-            "iters": np.array(iters), "fallbacks": fallbacks, "diverged": diverged}
+    return {
+        "prep": np.array(prep),
+        "feedback": np.array(fb),
+        "total": np.array(tot),
+        "ipopt": np.array(ip),
+        "iters": np.array(iters),
+        "fallbacks": fallbacks,
+        "diverged": diverged,
+    }
 
 
-def nmpc_rows(aircraft: tuple[str, ...] = ("aerosonde", "cessna172"), quick: bool = False, N: int = 20,
-              scenarios: tuple[str, ...] = BENCH_SCENARIOS, duration: float | None = None,
-              t_ipopt: float | None = None) -> list[dict[str, Any]]:
+def nmpc_rows(
+    aircraft: tuple[str, ...] = ("aerosonde", "cessna172"),
+    quick: bool = False,
+    N: int = 20,
+    scenarios: tuple[str, ...] = BENCH_SCENARIOS,
+    duration: float | None = None,
+    t_ipopt: float | None = None,
+) -> list[dict[str, Any]]:
     """The ``nmpc`` section: one row per aircraft with the issue's fields.
 
     ``rti_total`` is preparation + feedback of the same sample; ``ratio`` is the median IPOPT solve over
@@ -122,14 +140,35 @@ def nmpc_rows(aircraft: tuple[str, ...] = ("aerosonde", "cessna172"), quick: boo
     return rows
 
 
-def bench_nmpc(quick: bool = False) -> list[dict[str, Any]]:
-    """``fwctl bench --sections nmpc``: :func:`nmpc_rows` for both aircraft."""
-    return nmpc_rows(quick=quick)
+@contextlib.contextmanager
+def cpu_clock() -> Iterator[None]:
+    """Within the block, ``time.perf_counter`` is ``time.process_time`` (the process's CPU time) [s].
+
+    The NMPC solvers read ``time.perf_counter`` when they record a phase; this swaps the clock they read for the
+    block's duration and restores it after, also on an error.
+    """
+    wall = time.perf_counter
+    time.perf_counter = time.process_time
+    try:
+        yield
+    finally:
+        time.perf_counter = wall
+
+
+def bench_nmpc(quick: bool = False, cpu_time: bool = False) -> list[dict[str, Any]]:
+    """``fwctl bench --sections nmpc``: :func:`nmpc_rows` for both aircraft, in wall or process CPU time.
+
+    Each row gets ``clock``: ``"wall"`` or ``"process CPU"``.
+    """
+    with cpu_clock() if cpu_time else contextlib.nullcontext():
+        rows = nmpc_rows(quick=quick)
+    return [{**r, "clock": "process CPU" if cpu_time else "wall"} for r in rows]
 
 
 def format_nmpc(rows: list[dict[str, Any]]) -> list[str]:
     """Table lines of the ``nmpc`` section."""
-    lines = ["NMPC per sample (SQP-RTI on OSQP vs converged IPOPT, closed-loop transients):",
+    clock = rows[0].get("clock", "wall") if rows else "wall"
+    lines = [f"NMPC per sample (SQP-RTI on OSQP vs converged IPOPT, closed-loop transients; {clock} time):",
              f"  {'aircraft':10s} {'N':>3s} {'prep med':>9s} {'fb med':>9s} {'total med':>10s} {'total p99':>10s} "
              f"{'ipopt med':>10s} {'ratio':>6s} {'qp it':>6s} {'fallb.':>6s}"]  # fmt: skip
     for r in rows:
@@ -138,3 +177,11 @@ def format_nmpc(rows: list[dict[str, Any]]) -> list[str]:
                      f"{r['rti_total_p99_s'] * 1e3:8.3f}ms {r['ipopt_median_s'] * 1e3:8.1f}ms {r['ratio']:6.0f} "
                      f"{r['qp_iters_median']:6.0f} {r['fallbacks']:6d}")  # fmt: skip
     return lines
+
+
+def _run(opts: BenchOptions) -> list[dict[str, Any]]:
+    return bench_nmpc(opts.quick, opts.cpu_time)
+
+
+SECTION = Section("nmpc", "SQP-RTI preparation / feedback against the converged IPOPT NMPC (both aircraft)", _run,
+                  format_nmpc)  # fmt: skip

@@ -1,34 +1,47 @@
-"""``fwctl bench``: every performance figure, measured in one run (the sections of :mod:`fwctl.bench`)."""
+"""``fwctl bench``: every performance figure, measured in one run (the sections of :mod:`fwctl.bench.registry`)."""
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
-from fwctl.cli.common import Command, names
+from fwctl.cli.common import CLIError, Command, names
 
 __all__ = ["COMMANDS", "cmd_bench"]
 
 
 def _add_bench(sub: Any) -> None:
-    from fwctl.bench import SECTIONS
+    from fwctl.bench.registry import SECTIONS
 
-    p = sub.add_parser("bench", help="performance figures: model, closed loop, MPC, EKF, campaign, NMPC")
+    p = sub.add_parser(
+        "bench",
+        help="performance figures: model, closed loop, MPC, EKF, campaign, NMPC, gym, analysis",
+        description="Measure the requested sections with BLAS on one thread (threadpoolctl).",
+    )
     p.add_argument("--sections", default=",".join(SECTIONS), help=f"comma-separated subset of {', '.join(SECTIONS)}")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
+    p.add_argument("--cpu-time", action="store_true", help="time the NMPC section in process CPU time")
+    p.add_argument("--baseline-checkout", metavar="DIR", default=None,
+                   help="closed_loop: also measure this fwctl source checkout alternately with this code")  # fmt: skip
     p.add_argument("--json", action="store_true")
 
 
 def cmd_bench(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl bench``: the requested benchmark sections."""
-    from fwctl.bench import SECTIONS, run_bench
+    from fwctl.bench.registry import SECTIONS, BenchOptions, run_bench
 
     secs = names(args.sections, SECTIONS, "bench section", "bench")
-    return run_bench(secs, quick=args.quick)
+    checkout = None if args.baseline_checkout is None else Path(args.baseline_checkout)
+    try:
+        opts = BenchOptions(quick=args.quick, cpu_time=args.cpu_time, baseline_checkout=checkout)
+    except ValueError as exc:
+        raise CLIError(f"bench: {exc}") from None
+    return run_bench(secs, opts)
 
 
 def _table_bench(d: dict[str, Any]) -> str:
-    from fwctl.bench import format_bench
+    from fwctl.bench.registry import format_bench
 
     return format_bench(d)
 

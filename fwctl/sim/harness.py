@@ -11,7 +11,7 @@ a state outside the divergence envelope in one call, on two alternating record v
 copies the wind (in turbulence) and the command in and the new record out, and everything else is prepared
 once per run. A controller with ``step_into`` (:class:`~fwctl.design.protocol.BufferedController`, e.g. the
 compiled PID) writes its command into the plant's command buffer itself, so a PID step allocates nothing.
-``benchmarks/closed_loop_reference.py`` holds seeded runs that must stay identical bit for bit.
+``tests/closed_loop_reference.py`` holds seeded runs that must stay identical bit for bit.
 
 Realism options (issue 11), both stated in what a run reports: ``compute_delay`` applies each command one
 controller sample after the observation it was computed from (the controller's computation takes its

@@ -1,6 +1,6 @@
 """Seeded closed-loop runs whose every sample must not change when the harness or the plant is optimized.
 
-``python benchmarks/closed_loop_reference.py OUT.npz`` records the runs of :func:`reference_runs` with whatever
+``python tests/closed_loop_reference.py OUT.npz`` records the runs of :func:`reference_runs` with whatever
 fwctl is importable (``PYTHONPATH=...`` selects a checkout): ``tests/reference/closed_loop_976e0d6.npz`` was
 recorded with commit 976e0d6 (the harness before issue 16) and ``tests/test_plant_step.py`` replays the runs
 against it. The controller is a fixed open-loop schedule of surface doublets (defined here, not a designed
