@@ -41,7 +41,7 @@ STEPS: dict[str, tuple[float, float, float, float]] = {
 
 
 def default_settings(lin: LinearSystemLike) -> MPCSettings:
-    """MPC settings for a Cessna 172 plant given as a table: the Cessna 172's envelope, weights at its airspeed."""
+    """MPC settings for a Cessna table (docs/seed-notes.md section 3.7): its envelope, weights at its airspeed."""
     from fwctl.design.envelope import envelope
     from fwctl.design.linear_common import BrysonWeights
     from fwctl.model.params import load_aircraft

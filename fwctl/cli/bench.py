@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from fwctl.cli.common import CLIError, Command, names
+from fwctl.cli.common import CLIError, Command, add_command, names
 
 __all__ = ["COMMANDS", "cmd_bench"]
 
@@ -14,17 +14,13 @@ __all__ = ["COMMANDS", "cmd_bench"]
 def _add_bench(sub: Any) -> None:
     from fwctl.bench.registry import SECTIONS
 
-    p = sub.add_parser(
-        "bench",
-        help="performance figures: model, closed loop, MPC, EKF, campaign, NMPC, gym, analysis",
-        description="Measure the requested sections with BLAS on one thread (threadpoolctl).",
-    )
+    p = add_command(sub, "bench", "performance figures (BLAS on one thread): model, closed loop, MPC, EKF, campaign, "
+                    "NMPC, gym, analysis")  # fmt: skip
     p.add_argument("--sections", default=",".join(SECTIONS), help=f"comma-separated subset of {', '.join(SECTIONS)}")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
     p.add_argument("--cpu-time", action="store_true", help="time the NMPC section in process CPU time")
     p.add_argument("--baseline-checkout", metavar="DIR", default=None,
                    help="closed_loop: also measure this fwctl source checkout alternately with this code")  # fmt: skip
-    p.add_argument("--json", action="store_true")
 
 
 def cmd_bench(args: argparse.Namespace) -> dict[str, Any]:

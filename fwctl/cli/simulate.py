@@ -4,23 +4,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from typing import Any
 
-from fwctl.cli.common import ESTIMATORS, CLIError, Command, check_name
+from fwctl.cli.common import ESTIMATORS, CLIError, Command, add_command, aircraft_flags, check_name, condition_flags
 
 __all__ = ["COMMANDS", "cmd_simulate", "table_simulate"]
-
-
-def start_flags(p: Any) -> None:
-    """``--va``, ``--altitude``, ``--gamma``: the start condition (default: the scenario's, then the aircraft's)."""
-    p.add_argument("--va", type=float, default=None, metavar="M_PER_S",
-                   help="start airspeed [m/s] (default: the scenario file's [start], then the aircraft file's "
-                        "[cruise]: aerosonde 25, cessna172 55)")  # fmt: skip
-    p.add_argument("--altitude", type=float, default=None, metavar="M",
-                   help="start altitude [m] (default: as --va; aerosonde 100, cessna172 1524)")
-    p.add_argument("--gamma", type=float, default=None, metavar="DEG",
-                   help="start flight-path angle [deg], within (-90, 90); the altitude reference follows the climb "
-                        "(default 0)")  # fmt: skip
 
 
 def turbulence_flag(p: Any, helptext: str) -> None:
@@ -33,6 +22,22 @@ def start_override(args: argparse.Namespace) -> Any:
     from fwctl.cli.model import check_gamma_deg
     from fwctl.sim.scenario_file import StartOverride
 
+    cmd = f"fwctl {args.command}"
+    if args.va is not None and not (math.isfinite(args.va) and args.va > 0):
+        raise CLIError(f"{cmd}: --va must be a finite airspeed > 0 m/s, got {args.va:g}")
+    if args.altitude is not None and not math.isfinite(args.altitude):
+        raise CLIError(f"{cmd}: --altitude must be a finite altitude [m], got {args.altitude:g}")
+    wind = getattr(args, "steady_wind", None)
+    if wind is not None and not all(math.isfinite(w) for w in wind):
+        raise CLIError(f"{cmd}: --steady-wind must be 3 finite numbers (north, east, down) [m/s], got "
+                       f"{' '.join(f'{w:g}' for w in wind)}")  # fmt: skip
+    if args.altitude is not None:
+        from fwctl.model.params import ALTITUDE_RANGE
+
+        lo, hi = ALTITUDE_RANGE
+        if not lo <= args.altitude <= hi:
+            raise CLIError(f"{cmd}: --altitude {args.altitude:g} m is outside the atmosphere's range "
+                           f"[{lo:g}, {hi:g}] m")  # fmt: skip
     return StartOverride(args.va, args.altitude, check_gamma_deg(args.gamma, args.command))
 
 
@@ -65,8 +70,8 @@ def check_scenario_name(value: str, command: str) -> None:
 def _add_simulate(sub: Any) -> None:
     from fwctl.sim.scenario import DEFAULT_SEED
 
-    p = sub.add_parser("simulate", help="fly a controller through a scenario and score it")
-    p.add_argument("--aircraft", required=True, help="built-in name or path to a TOML file")
+    p = add_command(sub, "simulate", "fly a controller through a scenario and score it", aircraft_flags(),
+                    condition_flags())  # fmt: skip
     p.add_argument("--controller", required=True,
                    help="pid, lqr, mpc, mpc-cvxpy, nmpc, nmpc-ipopt, or your own as module:Factory or "
                         "path/to/file.py:Factory (a callable factory(aircraft, trim, lin) returning a "
@@ -77,7 +82,6 @@ def _add_simulate(sub: Any) -> None:
     turbulence_flag(p, "turbulence: none, light, moderate or severe (default: the scenario's)")
     p.add_argument("--steady-wind", type=float, nargs=3, default=None, metavar=("WN", "WE", "WD"),
                    help="steady NED wind [m/s] (default: the scenario's, none for the standard ones)")  # fmt: skip
-    start_flags(p)
     p.add_argument("--estimator", default="truth", help="truth or ekf")
     p.add_argument("--compute-delay", action="store_true",
                    help="apply each command one controller sample late (computation delay; default: none)")
@@ -90,7 +94,6 @@ def _add_simulate(sub: Any) -> None:
     p.add_argument("--seed", type=int, default=DEFAULT_SEED,
                    help=f"turbulence and sensor seed (default {DEFAULT_SEED})")  # fmt: skip
     p.add_argument("--duration", type=float, default=None, metavar="S")
-    p.add_argument("--json", action="store_true", help="print JSON (SI units, radians) instead of a table")
     p.add_argument("--plot", default=None, metavar="FILE.png")
     p.add_argument("--save", default=None, metavar="FILE",
                    help="save every time series and the metadata of the run: FILE.npz, or FILE.csv (one flat "
@@ -122,16 +125,23 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     res = fly_scenario(sc, args.controller, args.estimator, compute_delay=delay,
                        estimator_inputs=getattr(args, "estimator_inputs", "commanded"),
                        **({"delay_compensation": True} if compensate else {}))
+    stats = res.trajectory.controller_stats
+    if "fault" in stats:  # a user controller failed: the run ended there (its status says so); say why on stderr
+        print(f"fwctl simulate: {stats['fault']}", file=sys.stderr)
+        if getattr(args, "traceback", False) and "fault_traceback" in stats:
+            print(stats["fault_traceback"].rstrip("\n"), file=sys.stderr)
     if args.plot:
         from fwctl.plot import plot_runs
 
         plot_runs([res.trajectory], args.plot)
+        print(f"fwctl simulate: wrote {args.plot}", file=sys.stderr)
     out = res.summary()
     if args.save:
         from fwctl.sim.runs import save_run
 
         save_run(args.save, res.trajectory, **run_meta(out))
         out["saved"] = args.save
+        print(f"fwctl simulate: wrote {args.save}", file=sys.stderr)
     return out
 
 
@@ -149,7 +159,7 @@ def table_simulate(d: dict[str, Any]) -> str:
     head = (f"  {'channel':9s} {'rise[s]':>8s} {'overshoot':>9s} {'settle[s]':>9s} {'ss err':>9s} {'rms err':>9s}"
             "  (overshoot in %; errors in m, deg, m/s)")  # fmt: skip
     lines = [f"{d['aircraft']} / {d['controller']} / {d['scenario']} (estimator {d['estimator']}, "
-             f"wind {d['wind']}): {d['verdict']} ({d['verdict_detail']})"]  # fmt: skip
+             f"turbulence {d['wind']}): {d['verdict']} ({d['verdict_detail']})"]  # fmt: skip
     if "start" in d:
         st = d["start"]
         turn = "" if st["radius"] is None else f", R = {st['radius']:g} m"
