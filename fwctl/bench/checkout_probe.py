@@ -9,7 +9,8 @@ Measured (Aerosonde altitude step, 60 s at 100 Hz, after a warm-up run): per ste
 of the same run with the trim inputs held (``hold``: plant + harness) and of the compiled plant step alone
 (``plant_step``), in microseconds, as minima and medians over ``repeat`` repetitions of the wall clock and
 (``*_cpu_*``) of the CPU time of the thread, which other processes on a shared machine disturb least; and the
-load average. ``--raw-airspeed``: the PID without issue 11's airspeed filter (the control law of 976e0d6).
+load average, and which fwctl was measured. ``--raw-airspeed``: the PID without issue 11's airspeed filter
+(the control law of 976e0d6).
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ class _Hold:
         return {}
 
 
-def measure(repeat: int = 15, raw_airspeed: bool = False) -> dict[str, float]:
+def measure(repeat: int = 15, raw_airspeed: bool = False) -> dict[str, Any]:
     """The figures [us per step] of the fwctl that is imported (see the module's docstring).
 
     Parameters
@@ -58,7 +59,8 @@ def measure(repeat: int = 15, raw_airspeed: bool = False) -> dict[str, float]:
     Returns
     -------
     dict
-        ``{total,hold,plant_step}_{min,median}_us``, ``{total,hold,plant_step}_cpu_min_us`` and ``load``.
+        ``{total,hold,plant_step}_{min,median}_us``, ``{total,hold,plant_step}_cpu_min_us``, ``load`` and
+        ``source`` (the folder of the fwctl package measured).
     """
     import numpy as np
 
@@ -100,7 +102,10 @@ def measure(repeat: int = 15, raw_airspeed: bool = False) -> dict[str, float]:
     res = {f"{k}_min_us": min(v) for k, v in wall.items()}
     res |= {f"{k}_median_us": statistics.median(v) for k, v in wall.items()}
     res |= {f"{k}_cpu_min_us": min(v) for k, v in cpu.items()}
-    return {k: round(v, 3) for k, v in res.items()} | {"load": round(os.getloadavg()[0], 2)}
+    import fwctl
+
+    source = os.path.dirname(os.path.abspath(fwctl.__file__))
+    return {k: round(v, 3) for k, v in res.items()} | {"load": round(os.getloadavg()[0], 2), "source": source}
 
 
 if __name__ == "__main__":

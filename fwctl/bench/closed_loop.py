@@ -186,6 +186,13 @@ def compare_checkouts(checkout: str | Path, rounds: int = 4, repeat: int = 15) -
     repeat : int
         Repetitions of each run inside a probe.
 
+    Raises
+    ------
+    ValueError
+        If ``checkout`` has no ``fwctl/`` folder.
+    RuntimeError
+        If a probe fails or measured another fwctl than the one asked for.
+
     Returns
     -------
     dict
@@ -197,7 +204,7 @@ def compare_checkouts(checkout: str | Path, rounds: int = 4, repeat: int = 15) -
     src = resources.files("fwctl.bench").joinpath("checkout_probe.py").read_text()
     here = Path(__file__).resolve().parents[2]
 
-    def probe(root: Path, *args: str) -> dict[str, float]:
+    def probe(root: Path, *args: str) -> dict[str, Any]:
         env = {**os.environ, "PYTHONPATH": str(root), "OPENBLAS_NUM_THREADS": "1"}
         with tempfile.TemporaryDirectory() as cwd:
             r = subprocess.run([sys.executable, "-c", src, str(repeat), *args], env=env, cwd=cwd,
@@ -205,9 +212,14 @@ def compare_checkouts(checkout: str | Path, rounds: int = 4, repeat: int = 15) -
         if r.returncode != 0:
             tail = (r.stderr.strip().splitlines() or ["no output"])[-1]
             raise RuntimeError(f"closed-loop probe failed on {root}: {tail}")
-        return dict(json.loads(r.stdout.strip().splitlines()[-1]))
+        out = dict(json.loads(r.stdout.strip().splitlines()[-1]))
+        if Path(out["source"]).resolve() != root / "fwctl":
+            raise RuntimeError(f"closed-loop probe of {root} measured the fwctl in {out['source']}")
+        return out
 
     root = Path(checkout).resolve()
+    if not (root / "fwctl").is_dir():
+        raise ValueError(f"{root}: not a source checkout of fwctl (no fwctl/ in it)")
     runs = [{"baseline": probe(root), "current": probe(here), "current_same_law": probe(here, "--raw-airspeed")}
             for _ in range(max(1, int(rounds)))]  # fmt: skip
 
