@@ -108,14 +108,19 @@ def run_bench(sections: Sequence[str] = SECTIONS, options: BenchOptions | None =
     -------
     dict
         ``{name: document}`` for each requested section.
+
+    Raises
+    ------
+    KeyError
+        For a name that is not a section (before anything runs).
     """
     from threadpoolctl import threadpool_limits
 
     opts = options if options is not None else BenchOptions()
-    wanted = [get_section(n) for n in SECTIONS if n in set(sections)]
     unknown = set(sections) - set(SECTIONS)
     if unknown:
         raise KeyError(f"unknown bench sections {sorted(unknown)}; sections: {', '.join(SECTIONS)}")
+    wanted = [get_section(n) for n in SECTIONS if n in set(sections)]
     with threadpool_limits(limits=1, user_api="blas"):
         return {s.name: s.run(opts) for s in wanted}
 
