@@ -108,3 +108,15 @@ def test_format_1_files_still_load(tmp_path, ekf_run):
     back = fwctl.sim.load_run(tmp_path / "old.npz")
     for key in SERIES:
         np.testing.assert_array_equal(getattr(back, key), getattr(tr, key), err_msg=key)
+
+
+def test_empty_and_single_sample_series_round_trip(tmp_path, ekf_run):
+    """A run that ended at its first step: one sample per series, no controller sample timed."""
+    n1 = {k: getattr(ekf_run, k)[:1] for k in ("t", "x", "y", "u", "u_cmd", "ref", "wind", "yhat", "nees")}
+    tr = dataclasses.replace(ekf_run, **n1, compute_time=np.zeros(0), est_errors={}, diverged=True, reason="x")
+    for exact in (False, True):
+        back = fwctl.sim.load_run(save_run(tmp_path / f"one{exact}.npz", tr, exact=exact))
+        assert back.compute_time.shape == (0,) and back.est_errors == {}
+        for key in n1:
+            assert getattr(back, key).shape == getattr(tr, key).shape, key
+        np.testing.assert_array_equal(back.t, tr.t)

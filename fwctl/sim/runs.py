@@ -339,7 +339,7 @@ def _encode(a: NDArray[np.float64], step: tuple[float, ...] | None) -> tuple[NDA
     value or one beyond :data:`_MAX_INT` steps, the bit patterns of ``a`` (exact). The order of the difference
     (1 or 2) is the one with the smaller sum of magnitudes.
     """
-    cols = a.reshape(len(a), -1)
+    cols = a.reshape(len(a), int(np.prod(a.shape[1:], dtype=int)) if a.ndim > 1 else 1)
     q = None if step is None else np.asarray(step, dtype=float)
     if q is not None and (q.shape != (cols.shape[1],) or not np.isfinite(cols).all()
                           or (cols.size and float(np.max(np.abs(cols) / q)) >= _MAX_INT)):  # fmt: skip
