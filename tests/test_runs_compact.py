@@ -59,8 +59,8 @@ def test_exact_run_is_bit_for_bit(tmp_path, ekf_run):
 
 
 def test_compact_run_size_bound(tmp_path, ekf_run):
-    """Bytes per plant step of the heaviest run kind. Measured: the 60 s runs of the comparison 4-49 B a step (calm
-    truth runs to EKF runs in moderate turbulence), this 12 s EKF run 61 and 341 exact (5.6x); zlib of the float64
+    """Bytes per plant step of the heaviest run kind. Measured: the 60 s runs of the comparison 5-51 B a step (calm
+    truth runs to EKF runs in moderate turbulence), this 12 s EKF run 64 and 345 exact (5.4x); zlib of the float64
     series (format fwctl-run-1) 170-400. The comparison's 144 runs in 30 MB leave ~150 B a step on average: the
     bound asks for 90 on this worst kind and a 4x gain on the exact coding."""
     tr = ekf_run

@@ -24,7 +24,7 @@ Why the compact default: a run's float64 series carry ~7 bytes of entropy per sa
 and the low mantissa bits of integrated states), so no lossless coding gets far below the 1-2 MB of a 60 s run:
 measured on the 18 runs of ``fwctl compare --aircraft aerosonde --controllers pid`` (calm, light and moderate
 turbulence, true state and EKF), zlib of every series as in ``fwctl-run-1`` 24.6 MB, the exact coding here
-19.9 MB, float32 and zlib 7.9 MB, the compact coding 2.6 MB. A loaded value is within half a step of
+20.1 MB, float32 and zlib 7.9 MB, the compact coding 2.7 MB. A loaded value is within half a step of
 :data:`RESOLUTION` of the flown one. Non-finite values, or a series too large for its step (a diverged run),
 are kept exact.
 """
@@ -73,6 +73,9 @@ RESOLUTION: dict[str, tuple[float, ...]] = {
     "wind": (_VEL,) * 6, "compute_time": (1e-8,), "nees": (1e-4,),
     **{f"est_{k}": (v,) for k, v in _EST_STEP.items()},
 }  # fmt: skip
+#: LZMA preset: 1 saves a heavy run in ~56 ms of CPU (zlib of the float64 series took 69 ms) for 5 % more bytes
+#: than the default 6 (157 ms).
+_LZMA_PRESET = 1
 _MAX_INT = 2.0**50  # largest |value / step| quantized (exact integers in float64, no int64 overflow in differences)
 
 
@@ -351,7 +354,7 @@ def _encode(a: NDArray[np.float64], step: tuple[float, ...] | None) -> tuple[NDA
         zz = [((d << 1) ^ (d >> 63)).view(np.uint64) for d in (d1, d2)]  # zigzag: small magnitudes, small numbers
     order = 1 if float(np.sum(zz[0], dtype=float)) <= float(np.sum(zz[1], dtype=float)) else 2
     planes = np.ascontiguousarray(zz[order - 1].T).view(np.uint8).reshape(ints.shape[1], -1, 8).transpose(0, 2, 1)
-    blob = np.frombuffer(lzma.compress(np.ascontiguousarray(planes).tobytes()), dtype=np.uint8)
+    blob = np.frombuffer(lzma.compress(np.ascontiguousarray(planes).tobytes(), preset=_LZMA_PRESET), dtype=np.uint8)
     return blob, {"shape": list(a.shape), "order": order, "step": None if q is None else q.tolist()}
 
 
