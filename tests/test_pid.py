@@ -32,8 +32,8 @@ import control
 import numpy as np
 import pytest
 
-from fwctl.design.pid import (
-    PIDController,
+from fwctl.design.pid import PIDController
+from fwctl.design.pid_design import (
     PIDDesign,
     PIDDesignError,
     PIDGains,

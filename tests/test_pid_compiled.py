@@ -1,11 +1,13 @@
-"""The compiled PID law (fwctl/design/pid_law.py) against the Python law of fwctl/design/pid.py.
+"""The PID law, written once over ``ops`` (fwctl/design/pid_law.py), against the Python reference law.
 
-``PIDController(..., compiled=False)`` runs the Python law, the reference; the default runs the same law as one
-compiled CasADi function. Both fly the same closed-loop runs through the harness (turbulence, all three altitude
-zones with their bumpless transfers, saturated surfaces and attitude commands, yaw damper and sideslip rudder
-modes, airspeed filter on and off, integrators switched off, the attitude mode): commands, states, counters and
-the runtime state must agree to 1e-12 (relative; measured: identical bits). Then the contract around it:
-non-finite inputs, other input types, deepcopy / pickle, reset, and a performance gate.
+``tests/pid_reference.py`` keeps the cascade written as Python statements (the formulation the one expression
+replaced; :class:`ReferencePID`). The law runs compiled to C (``PIDController``'s default), interpreted by CasADi
+(``compiled=False``, and what runs without a C compiler) and on Python floats (``ops=SCALAR``). All fly the same
+closed-loop runs through the harness (turbulence, all three altitude zones with their bumpless transfers,
+saturated surfaces and attitude commands, yaw damper and sideslip rudder modes, airspeed filter on and off,
+integrators switched off, the attitude mode): commands, states, counters and the runtime state must agree to
+1e-12 (relative; measured: identical bits). Then the contract around it: non-finite inputs, other input types,
+deepcopy / pickle, reset, and a performance gate.
 """
 
 from __future__ import annotations
@@ -19,9 +21,14 @@ from dataclasses import asdict, replace
 import numpy as np
 import pytest
 
+from pid_reference import ReferencePID
+
+from fwctl.design import pid_law
 from fwctl.design.airspeed_filter import AirspeedFilterSettings
-from fwctl.design.pid import PIDController, PIDDesign, design_pid
+from fwctl.design.pid import PIDController
+from fwctl.design.pid_design import PIDDesign, design_pid
 from fwctl.design.protocol import Ref
+from fwctl.model.frames import SCALAR
 from fwctl.model.params import load_aircraft
 from fwctl.model.state import Obs
 from fwctl.sim.harness import run
@@ -97,32 +104,36 @@ def _same_runs(ta, tb, ca, cb):
 
 @pytest.fixture(scope="module")
 def flown():
-    """Every case flown with both laws: name -> (traj python, traj compiled, ctrl python, ctrl compiled)."""
+    """Every case flown by the reference and the law: name -> (trajectories, controllers), reference first, then
+    the law compiled and interpreted."""
     out = {}
     for name, (acn, wind, steps, design, filt, override) in CASES.items():
         ac, sc = _scenario(acn, wind=wind, steps=steps)
         g = replace(design_pid(ac, sc.trim, design), **override)
-        ctrls = [PIDController(ac, sc.trim, g, 0.01, airspeed_filter=filt, compiled=c) for c in (False, True)]
-        out[name] = (*(run(sc, c) for c in ctrls), *ctrls)
+        ctrls = [ReferencePID(ac, sc.trim, g, 0.01, airspeed_filter=filt)]
+        ctrls += [PIDController(ac, sc.trim, g, 0.01, airspeed_filter=filt, compiled=c) for c in (True, False)]
+        out[name] = ([run(sc, c) for c in ctrls], ctrls)
     return out
 
 
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_compiled_law_equals_python_law(flown, case):
-    ta, tb, ca, cb = flown[case]
-    _same_runs(ta, tb, ca, cb)
+def test_law_equals_the_python_reference(flown, case):
+    (ta, tb, ti), (ca, cb, ci) = flown[case]
+    _same_runs(ta, tb, ca, cb)  # compiled to C
+    _same_runs(ta, ti, ca, ci)  # interpreted by CasADi
+    assert cb.compiled and not ci.compiled and pid_law.pid_functions(False)[0].is_a("SXFunction")
     assert not cb.state.first and cb.state.steps == len(ta.t)
 
 
 def test_cases_cover_the_law(flown):
     # what the cases are for: every zone, the zone changes, the saturations, both rudder modes
-    st = {k: v[0].controller_stats for k, v in flown.items()}
+    st = {k: v[0][0].controller_stats for k, v in flown.items()}
     z = st["zones-yaw-damper"]
     assert z["zone_descend"] > 0 and z["zone_climb"] > 0 and z["zone_hold"] > 0 and z["zone_changes"] >= 3
     assert z["sat_phi_c"] > 0 and z["sat_theta_c"] > 0 and z["sat_delta_e"] > 0 and z["sat_delta_t"] > 0
     assert st["sideslip-raw-airspeed"]["zone_climb"] > 0 and st["no-integrators"]["zone_descend"] > 0
     assert st["x8-aileron-saturation"]["sat_delta_a"] > 0
-    assert flown["sideslip-raw-airspeed"][3].gains.design.rudder == "sideslip"
+    assert flown["sideslip-raw-airspeed"][1][1].gains.design.rudder == "sideslip"
 
 
 def test_attitude_mode_and_reset_equal():
@@ -130,7 +141,7 @@ def test_attitude_mode_and_reset_equal():
     # from the first one's airspeed-filter wind estimate, as AirspeedFilter.reset keeps it
     ac, sc = _scenario("aerosonde", wind="light", duration=8.0)
     g = design_pid(ac, sc.trim)
-    ca, cb = (Attitude(PIDController(ac, sc.trim, g, compiled=c)) for c in (False, True))
+    ca, cb = Attitude(ReferencePID(ac, sc.trim, g)), Attitude(PIDController(ac, sc.trim, g))
     for _ in range(2):
         ta, tb = run(sc, ca), run(sc, cb)
         _same_runs(ta, tb, ca.ctrl, cb.ctrl)
@@ -180,7 +191,7 @@ def test_input_types_and_lengths(aerosonde):
     # lists, object arrays, strided views and other arrays per call give the results of the float64 arrays
     ac, tp, g = aerosonde
     ys, refs = _inputs(tp)
-    a, b = PIDController(ac, tp, g, compiled=False), PIDController(ac, tp, g)
+    a, b = ReferencePID(ac, tp, g), PIDController(ac, tp, g)
     wide = np.zeros((len(ys), 32))
     wide[:, ::2] = ys
     for k in range(len(ys)):
@@ -217,26 +228,42 @@ def test_copies_continue_identically(aerosonde, how):
     assert snap.state.first and snap.state.steps == 0 and c.state.steps == 60  # independent buffers
 
 
-def test_python_law_state_view(aerosonde):
+def test_law_on_floats_equals_the_compiled_law(aerosonde):
+    # the one expression evaluated on Python floats (ops=SCALAR) gives the compiled step's inputs and state
     ac, tp, g = aerosonde
-    ys, refs = _inputs(tp, n=5)
-    a, b = PIDController(ac, tp, g, compiled=False), PIDController(ac, tp, g)
-    for k in range(5):
-        a.step(0.0, ys[k], refs[k])
-        b.step(0.0, ys[k], refs[k])
-    assert a.state == b.state and a.state is not a._s and a.state.wind == tuple(a.airspeed_filter.wind.tolist())
+    ys, refs = _inputs(tp, n=40, seed=3)
+    ref_ctrl, b = ReferencePID(ac, tp, g), PIDController(ac, tp, g)
+    c = b.law_constants()
+    s = dict(zip(pid_law.STATE, b.state_vector().tolist(), strict=True))
+    for k in range(len(ys)):
+        y, r = ys[k].tolist(), refs[k].tolist()
+        if k % 4 == 3:
+            u, s, flag = pid_law.pid_attitude(s, y, r, (0.3, -0.1), c, SCALAR)
+            ub = b.step_attitude(0.0, ys[k], 0.3, -0.1, refs[k])
+            ur = ref_ctrl.step_attitude(0.0, ys[k], 0.3, -0.1, refs[k])
+        else:
+            u, s, flag = pid_law.pid_step(s, y, r, c, SCALAR)
+            ub, ur = b.step(0.0, ys[k], refs[k]), ref_ctrl.step(0.0, ys[k], refs[k])
+        assert flag == 0.0
+        _close(u, ub)
+        _close(u, ur)
+        _close([s[n] for n in pid_law.STATE], b.state_vector())
+    assert b.state == ref_ctrl.state
+    bad = ys[0].tolist()
+    bad[Obs.VA] = math.inf
+    assert math.isnan(pid_law.pid_step(s, bad, refs[0].tolist(), c, SCALAR)[2])
 
 
 @pytest.mark.perf
 def test_compiled_step_is_much_cheaper_than_python(aerosonde):
     # Gate on a ratio measured in the same run. Measured on the shared 2-core machine: 0.54 us against 4.9 us
-    # a step (ratio 0.11; a new input array at every call costs ~1 us more, ratio ~0.35); the bound 0.4 leaves
-    # room for load and still catches a fall-back to Python work.
+    # a step with the Python reference law (ratio 0.11; a new input array at every call costs ~1 us more, ratio
+    # ~0.35); the bound 0.4 leaves room for load and still catches a fall-back to Python work.
     # The inputs are the same two arrays at every call, as the harness passes them.
     ac, tp, g = aerosonde
     ys, refs = _inputs(tp, n=2)
     y, r = ys[0].copy(), refs[0].copy()
-    py, cc = PIDController(ac, tp, g, compiled=False), PIDController(ac, tp, g)
+    py, cc = ReferencePID(ac, tp, g), PIDController(ac, tp, g)
     n = 4000
     t_py = min(timeit.repeat(lambda: py.step(0.0, y, r), number=n, repeat=5))
     t_cc = min(timeit.repeat(lambda: cc.step(0.0, y, r), number=n, repeat=5))
@@ -248,7 +275,7 @@ def test_step_into_writes_what_step_returns(aerosonde):
     ac, tp, g = aerosonde
     ys, refs = _inputs(tp, n=20, seed=2)
     for compiled in (False, True):
-        a, b = PIDController(ac, tp, g, compiled=compiled), PIDController(ac, tp, g, compiled=compiled)
+        a, b = ReferencePID(ac, tp, g), PIDController(ac, tp, g, compiled=compiled)
         out, other = np.zeros(4), np.zeros(4)
         for k in range(20):
             u = a.step(0.0, ys[k], refs[k])
@@ -266,7 +293,6 @@ def test_step_into_writes_what_step_returns(aerosonde):
 
 def test_without_a_c_compiler_the_interpreted_law_is_the_same(monkeypatch):
     # no compiler: pid_functions falls back to CasADi's virtual machine on the same expressions
-    from fwctl.design import pid_law
     from fwctl.model import compile as compile_module
     from fwctl.model.compile import CompileError
 
@@ -278,5 +304,5 @@ def test_without_a_c_compiler_the_interpreted_law_is_the_same(monkeypatch):
     assert all(f.is_a("SXFunction") for f in pid_law.pid_functions())
     ac, sc = _scenario("cessna172", wind="light", steps=(Step(Ref.ALTITUDE, 0.5, 40.0),), duration=4.0)
     g = design_pid(ac, sc.trim)
-    ca, cb = (PIDController(ac, sc.trim, g, compiled=c) for c in (False, True))
+    ca, cb = ReferencePID(ac, sc.trim, g), PIDController(ac, sc.trim, g)
     _same_runs(run(sc, ca), run(sc, cb), ca, cb)

@@ -43,14 +43,70 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from types import SimpleNamespace
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.model.frames import SCALAR, mat_t_vec, mat_vec, rotation_body_to_ned
 from fwctl.model.state import Obs
 
-__all__ = ["AirspeedFilter", "AirspeedFilterSettings"]
+__all__ = ["AirspeedFilter", "AirspeedFilterSettings", "filter_step"]
 
 FloatArray = NDArray[np.float64]
+Vec3 = tuple[Any, Any, Any]
+
+
+def filter_step(y: Any, wind: Any, n: Any, blend: Any, n_avg: Any,
+                ops: SimpleNamespace = SCALAR) -> tuple[Any, Vec3, Any, Vec3]:  # fmt: skip
+    """One sample of the complementary airspeed filter: the filter's only definition.
+
+    :class:`AirspeedFilter` evaluates it on floats (``ops=SCALAR``; the LQR, MPC and NMPC read their airspeed
+    through that object), the PID law traces it with CasADi symbols inside its compiled step
+    (:mod:`fwctl.design.pid_law`), and the analysis linearizes it by automatic differentiation
+    (:func:`fwctl.design.analysis.blocks.airspeed_filter_block`).
+
+    Parameters
+    ----------
+    y : sequence, shape (NOBS,)
+        Observation (:class:`~fwctl.model.state.Obs` layout): body velocities [m/s], Euler angles [rad] and
+        the air data (airspeed [m/s], alpha and beta [rad]) are read.
+    wind : sequence of 3
+        Current wind estimate (north, east, down) [m/s].
+    n : int or float
+        Samples since the last reset [-] (0 after a reset: the next sample initializes the estimate).
+    blend : float
+        Blend factor ``a = 1 - exp(-omega dt)`` of the low-pass after the start-up [-] (1: raw airspeed).
+    n_avg : int or float
+        Start-up samples averaged (``a = 1 / n`` for the n-th sample up to this count) [-].
+    ops : SimpleNamespace
+        :data:`~fwctl.model.frames.SCALAR` (floats) or :data:`~fwctl.model.frames.CASADI` (symbols).
+
+    Returns
+    -------
+    va_f : float or SX
+        Filtered airspeed ``|v_b - R^T w_f|`` [m/s].
+    wind : tuple of 3
+        New wind estimate ``w_f`` (north, east, down) [m/s].
+    n : int or float
+        ``n + 1``.
+    v_rel : tuple of 3
+        Body velocity relative to the filtered air mass ``v_b - R^T w_f`` [m/s].
+    """
+    u, v, w, va, al, be = y[3], y[4], y[5], y[12], y[13], y[14]  # Obs.U, V, W, VA, ALPHA, BETA
+    R = rotation_body_to_ned(y[6], y[7], y[8], ops)  # Obs.PHI, THETA, PSI
+    cos, sin = ops.cos, ops.sin
+    cb = cos(be)
+    # body velocity minus air-relative velocity (the total wind in body axes), then to NED
+    wm = mat_vec(R, (u - va * cos(al) * cb, v - va * sin(be), w - va * sin(al) * cb))
+    n1 = n + 1
+    a = ops.if_else(n1 <= n_avg, 1.0 / n1, blend)  # running mean over the start-up time
+    wf = (wind[0] + a * (wm[0] - wind[0]), wind[1] + a * (wm[1] - wind[1]), wind[2] + a * (wm[2] - wind[2]))
+    # velocity relative to the filtered air mass, in body axes: v_b - R^T w_f (its norm is Va_f)
+    wb = mat_t_vec(R, wf)
+    v_rel = (u - wb[0], v - wb[1], w - wb[2])
+    return ops.sqrt(v_rel[0] * v_rel[0] + v_rel[1] * v_rel[1] + v_rel[2] * v_rel[2]), wf, n1, v_rel
 
 
 @dataclass(frozen=True)
@@ -131,29 +187,9 @@ class AirspeedFilter:
 
     def update(self, y: FloatArray | list[float]) -> float:
         """Advance the filter by one sample with observation ``y`` (Obs layout, (16,)); filtered Va [m/s]."""
-        _, _, _, u, v, w, phi, theta, psi, _, _, _, va, al, be = y[:15]
-        cf, sf, ct, st = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-        cp, sp = math.cos(psi), math.sin(psi)
-        cb = math.cos(be)
-        # body velocity minus air-relative velocity (the total wind in body axes), then both to NED
-        du, dv, dw = u - va * math.cos(al) * cb, v - va * math.sin(be), w - va * math.sin(al) * cb
-        r10, r11, r12 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct  # row 2 of R^T (body y in NED)
-        r20, r21, r22 = cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct  # row 3 of R^T (body z in NED)
-        r00, r01, r02 = ct * cp, ct * sp, -st  # row 1 of R^T (body x in NED)
-        wn = r00 * du + r10 * dv + r20 * dw
-        we = r01 * du + r11 * dv + r21 * dw
-        wd = r02 * du + r12 * dv + r22 * dw
-        wf = self._w
-        self._n += 1
-        a = 1.0 / self._n if self._n <= self._n_avg else self._a  # running mean over the start-up time
-        fn, fe, fd = wf[0] + a * (wn - wf[0]), wf[1] + a * (we - wf[1]), wf[2] + a * (wd - wf[2])
-        wf[0], wf[1], wf[2] = fn, fe, fd
-        # velocity relative to the filtered air mass, in body axes: v_b - R^T w_f (its norm is Va_f)
-        ur = u - (r00 * fn + r01 * fe + r02 * fd)
-        vr = v - (r10 * fn + r11 * fe + r12 * fd)
-        wr = w - (r20 * fn + r21 * fe + r22 * fd)
-        self._v_rel = (ur, vr, wr)
-        return math.sqrt(ur * ur + vr * vr + wr * wr)
+        va_f, w, self._n, self._v_rel = filter_step(y, self._w, self._n, self._a, self._n_avg, SCALAR)
+        self._w = list(w)
+        return va_f  # type: ignore[no-any-return]
 
     @property
     def relative_velocity(self) -> tuple[float, float, float]:

@@ -1,11 +1,12 @@
 """Successive-loop-closure PID autopilot (seed 000 section 8, Beard & McLain ch. 6).
 
-Design (:func:`design_pid`, in :mod:`fwctl.design.pid_design`, re-exported here) and runtime
-(:class:`PIDController`, this module) are split. The gains follow from the seed 002 transfer-function
-coefficients at a trim (:func:`fwctl.model.transfer.tf_coefficients`), so the same :class:`PIDDesign`
-settings tune any aircraft at any trim. The runtime law is written twice: in Python here (the reference,
-``PIDController(..., compiled=False)``) and as one compiled CasADi function in :mod:`fwctl.design.pid_law`
-(the default, about 10x cheaper a step), operation for operation the same numbers.
+Design (:func:`~fwctl.design.pid_design.design_pid` and :class:`~fwctl.design.pid_design.PIDDesign`, in
+:mod:`fwctl.design.pid_design`) and runtime (:class:`PIDController`, this module) are split. The gains follow from
+the seed 002 transfer-function coefficients at a trim (:func:`fwctl.model.transfer.tf_coefficients`), so the same
+``PIDDesign`` settings tune any aircraft at any trim. The runtime law is written once, over ``ops``, in
+:mod:`fwctl.design.pid_law`; this module derives its per-sample constants from the gains and runs it as one
+compiled CasADi function (the default; without a C compiler, or with ``compiled=False``, the same function
+interpreted by CasADi).
 
 Loops (all angles in radians, deviations ``*`` from trim fed forward)::
 
@@ -58,7 +59,6 @@ The derivative gains are clamped to zero when the plant's own damping already ex
 
 from __future__ import annotations
 
-import copy
 import math
 from typing import Any
 
@@ -69,61 +69,16 @@ from scipy.linalg import expm
 from fwctl.design import pid_law
 from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.envelope import envelope
-from fwctl.design.pid_design import (
-    RUDDER_MODES,
-    LoopResponse,
-    PIDDesign,
-    PIDDesignError,
-    PIDGains,
-    _roll_den,
-    design_pid,
-    predicted_response,
-)
+from fwctl.design.pid_design import PIDGains, roll_loop_denominator
 from fwctl.design.pid_law import PIDState
 from fwctl.model.params import Aircraft
 from fwctl.model.state import NOBS, NU, Ctrl, X
 from fwctl.model.trim import TrimPoint
 
-__all__ = [
-    "PIDDesign",
-    "PIDDesignError",
-    "PIDGains",
-    "LoopResponse",
-    "design_pid",
-    "predicted_response",
-    "PIDController",
-    "PIDState",
-    "RUDDER_MODES",
-    "ZONE_NAMES",
-]
+__all__ = ["PIDController", "ZONE_NAMES"]
 
+#: Names of the altitude zones of :attr:`PIDState.zone <fwctl.design.pid_law.PIDState.zone>`.
 ZONE_NAMES = {-1: "descend", 0: "hold", 1: "climb"}
-
-
-def _pi(ff: float, kp: float, ki: float, e: float, integ: float, dt: float, lo: float, hi: float) -> tuple:
-    """PI with output clamping and conditional integration: returns (output, new integrator)."""
-    cand = integ + e * dt
-    v = ff + kp * e + ki * cand
-    if v > hi:
-        return hi, (integ if ki * e > 0 else cand)
-    if v < lo:
-        return lo, (integ if ki * e < 0 else cand)
-    return v, cand
-
-
-def _bumpless(target: float, ff: float, kp: float, ki: float, e: float, lo: float, hi: float) -> float:
-    """Integrator value that makes ff + kp e + ki I equal target (clamped to the output range)."""
-    if ki == 0.0:
-        return 0.0
-    return (min(max(target, lo), hi) - ff - kp * e) / ki
-
-
-_TWO_PI = 2.0 * math.pi
-
-
-def _wrap(a: float) -> float:
-    a = math.remainder(a, _TWO_PI)
-    return a + _TWO_PI if a <= -math.pi else a
 
 
 class PIDController:
@@ -143,8 +98,8 @@ class PIDController:
         The complementary airspeed filter of the airspeed loops (default its defaults; ``omega = inf``: raw
         airspeed).
     compiled : bool
-        Run the law as one compiled CasADi function (:mod:`fwctl.design.pid_law`, default); ``False``: the
-        Python law of this module, the reference the compiled one is tested against (same numbers).
+        Run the law (:mod:`fwctl.design.pid_law`) as compiled C (default; CasADi's interpreter when there is no
+        C compiler); ``False``: interpreted by CasADi (no compilation; the same numbers, a few times slower).
 
     Notes
     -----
@@ -153,8 +108,8 @@ class PIDController:
     [m/s], sideslip [rad]) and returns absolute inputs (NU,) clipped to the actuator limits. Filters
     start at the first observation after :meth:`reset`. Actuator rate limits are not applied here.
 
-    The compiled law keeps the state in a vector (:data:`fwctl.design.pid_law.STATE`); :attr:`state` is a
-    readable copy in both modes. Controllers deepcopy and pickle (a copy continues identically).
+    The law keeps the state in a vector (:data:`fwctl.design.pid_law.STATE`); :attr:`state` is a readable
+    copy. Controllers deepcopy and pickle (a copy continues identically).
     """
 
     name = "pid"
@@ -180,7 +135,7 @@ class PIDController:
         self._pre = (pole(g.kp_chi, g.ki_chi), pole(g.kp_beta, g.ki_beta), pole(g.kp_h, g.ki_h),
                      pole(g.kp_V2, g.ki_V2), pole(g.kp_V, g.ki_V))  # fmt: skip
         self._a_wo = 1.0 - math.exp(-g.p_wo * self.dt)
-        den = _roll_den(g)  # roll reference model, exact zero-order-hold discretization
+        den = roll_loop_denominator(g)  # roll reference model, exact zero-order-hold discretization
         Ac = np.array([[0.0, 1.0], [-den[2], -den[1]]])
         Md = expm(np.block([[Ac, np.array([[0.0], [den[2]]])], [np.zeros((1, 3))]]) * self.dt)
         self._roll_model = tuple(float(v) for v in (Md[0, 0], Md[0, 1], Md[1, 0], Md[1, 1], Md[0, 2], Md[1, 2]))
@@ -188,29 +143,16 @@ class PIDController:
         self._dphi_max = dsg.phi_rate_max * self.dt
         self._phi_max, self._theta_max = float(env.phi_max), float(env.theta_max)
         self._h_hold = float(dsg.h_hold)
-        self._s = PIDState()
-        self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)
+        self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)  # its settings and coefficients
         self._va_filter = self.airspeed_filter.settings.enabled
-        self._pack()
         self.compiled = bool(compiled)
-        if self.compiled:
-            self._bind(None)
+        self._bind(None)
 
-    def _pack(self) -> None:
-        """Constants of :meth:`step` in one tuple, unpacked at once per step (no attribute look-ups per term)."""
-        g = self.gains
-        self._k_outer = (g.kp_chi, g.ki_chi, g.kp_h, g.ki_h, g.kp_V2, g.ki_V2, g.kp_V, g.ki_V, self._ff[4],
-                         self._ff[5], self._ff[3], self._umin[3], self._umax[3], self._phi_max, self._theta_max,
-                         self._dphi_max, self._h_hold, self._pre[0], self._pre[2], self._pre[3], self._pre[4],
-                         self.dt)  # fmt: skip
-        self._k_inner = (g.kp_phi, g.kd_phi, g.ki_phi, g.kp_theta, g.kd_theta, g.k_ari, g.k_r, g.kp_beta,
-                         g.ki_beta, self._ff[0], self._ff[1], self._ff[2], self._umin[0], self._umin[1],
-                         self._umin[2], self._umin[3], self._umax[0], self._umax[1], self._umax[2], self._umax[3],
-                         self._roll_model, self._yaw_damper, self._a_wo, self._pre[1], self.dt)  # fmt: skip
-
-    # -- the compiled law: constants, buffers, state vector --------------------------------------------
-    def _consts(self) -> NDArray[np.float64]:
-        """The constants vector of the compiled law (:data:`fwctl.design.pid_law.CONSTS` layout)."""
+    # -- the law: constants, buffers, state vector -----------------------------------------------------
+    def law_constants(self) -> dict[str, float]:
+        """The constants of the law (:data:`fwctl.design.pid_law.CONSTS` names): gains, trim feed-forward [rad],
+        actuator and attitude limits, filter coefficients and mode switches, as :mod:`fwctl.design.pid_law`
+        reads them (the analysis linearizes the law at them)."""
         g, f = self.gains, self.airspeed_filter
         val = {"ff_e": self._ff[0], "ff_a": self._ff[1], "ff_r": self._ff[2], "ff_t": self._ff[3],
                "ff_phi": self._ff[4], "ff_theta": self._ff[5], "phi_max": self._phi_max, "theta_max": self._theta_max,
@@ -221,15 +163,16 @@ class PIDController:
         val |= {f"hi_{k}": v for k, v in zip("eart", self._umax, strict=True)}
         val |= {f"a_{k}": v for k, v in zip(("chi", "beta", "h", "V2", "V"), self._pre, strict=True)}
         val |= {f"m{i}": v for i, v in enumerate(self._roll_model)}
-        return np.array([float(val[k]) if k in val else float(getattr(g, k)) for k in pid_law.CONSTS])
+        return {k: float(val[k]) if k in val else float(getattr(g, k)) for k in pid_law.CONSTS}
 
     def _bind(self, sv: NDArray[np.float64] | None) -> None:
-        """Buffers of the compiled law: two alternating state vectors (``sv`` or a fresh one current)."""
-        step_fn, att_fn = pid_law.pid_functions()
+        """Buffers of the law's functions: two alternating state vectors (``sv`` or a fresh one current)."""
+        step_fn, att_fn = pid_law.pid_functions(self.compiled)
         self._S = (np.zeros(pid_law.NS), np.zeros(pid_law.NS))
         self._cur = 0
         self._yb, self._rb, self._ab = np.zeros(NOBS), np.zeros(4), np.zeros(2)
-        self._ub, self._fb, self._cb = np.zeros(NU), np.zeros(1), self._consts()
+        self._ub, self._fb = np.zeros(NU), np.zeros(1)
+        self._cb = np.array(list(self.law_constants().values()))
         self._flag = memoryview(self._fb)
         self._evals: list[list[Any]] = [[], []]
         for fn, ins, evals in ((step_fn, (self._yb, self._rb), self._evals[0]),
@@ -256,10 +199,9 @@ class PIDController:
                           "_r_mv"))  # fmt: skip
 
     def __getstate__(self) -> dict[str, Any]:
-        """Picklable state (the compiled law's buffers are rebuilt by :meth:`__setstate__`)."""
+        """Picklable state (the law's buffers are rebuilt by :meth:`__setstate__`)."""
         d = {k: v for k, v in self.__dict__.items() if k not in self._RUNTIME}
-        if self.compiled:
-            d["_state_vector"] = self._S[self._cur].copy()
+        d["_state_vector"] = self._S[self._cur].copy()
         return d
 
     def __setstate__(self, d: dict[str, Any]) -> None:
@@ -267,16 +209,15 @@ class PIDController:
         d = dict(d)
         sv = d.pop("_state_vector", None)
         self.__dict__.update(d)
-        if self.compiled:
-            self._bind(sv)
+        self._bind(sv)
+
+    def state_vector(self) -> NDArray[np.float64]:
+        """A copy of the law's state vector (:data:`fwctl.design.pid_law.STATE` layout), shape (NS,)."""
+        return self._S[self._cur].copy()
 
     @property
     def state(self) -> PIDState:
         """A copy of the runtime state (integrators, filters, zone, counters, the airspeed filter's wind)."""
-        if not self.compiled:
-            st = copy.deepcopy(self._s)
-            st.wind = tuple(self.airspeed_filter.wind.tolist())  # type: ignore[assignment]
-            return st
         v = dict(zip(pid_law.STATE, self._S[self._cur].tolist(), strict=True))
         ints = ("zone", "steps", "zone_changes", "phi_c_sat", "theta_c_sat")
         kw = {k: (int(v[k]) if k in ints else v[k]) for k in PIDState.__dataclass_fields__ if k in v}
@@ -290,10 +231,6 @@ class PIDController:
 
         The airspeed filter restarts its start-up average (its wind estimate is overwritten by the first sample).
         """
-        self.airspeed_filter.reset()
-        if not self.compiled:
-            self._s = PIDState()
-            return
         old = self._S[self._cur]
         new = np.zeros(pid_law.NS)
         for k in ("wind_n", "wind_e", "wind_d"):  # as AirspeedFilter.reset, which keeps the estimate
@@ -320,7 +257,7 @@ class PIDController:
 
     def stats(self) -> dict[str, Any]:
         """Step count, saturation fractions per input, command-limit fractions and altitude-zone usage."""
-        s = self._s if not self.compiled else self.state
+        s = self.state
         n = max(s.steps, 1)
         out: dict[str, Any] = {"steps": s.steps, "zone_changes": s.zone_changes, "zone": ZONE_NAMES[s.zone]}
         for i, nm in enumerate(("delta_e", "delta_a", "delta_r", "delta_t")):
@@ -331,25 +268,6 @@ class PIDController:
         return out
 
     # -- runtime ---------------------------------------------------------------------------------------
-    def _start(self, yl: list[float]) -> None:
-        s = self._s
-        s.first = False
-        s.chi_f, s.beta_f, s.h_f, s.Va_f, s.r_lp = yl[15], yl[14], -yl[2], yl[12], yl[11]
-        s.phi_m, s.phi_m_dot, s.phi_c = yl[6], 0.0, yl[6]
-        s.theta_c, s.delta_t = self._ff[5], self._ff[3]
-
-    def _obs(self, y: NDArray[np.float64]) -> list[float]:
-        yl = y.tolist() if isinstance(y, np.ndarray) else [float(v) for v in y]
-        if len(yl) != NOBS:
-            raise ValueError(f"observation must have {NOBS} elements (Obs layout), got {len(yl)}")
-        if not math.isfinite(sum(yl)):
-            raise ValueError("the observation contains NaN or inf")
-        if self._va_filter:  # the airspeed loops see the complementary-filtered airspeed
-            yl[12] = self.airspeed_filter.update(yl)
-        if self._s.first:
-            self._start(yl)
-        return yl
-
     @staticmethod
     def _copy_in(v: Any, own: NDArray[np.float64], what: str) -> None:
         """Copy an input vector of any sequence type into the compiled law's buffer ``own``."""
@@ -410,8 +328,6 @@ class PIDController:
 
     def step(self, t: float, y: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
         """Inputs (NU,) for observation ``y`` (NOBS,) and reference ``ref`` (NREF,) at time ``t`` [s]."""
-        if not self.compiled:
-            return self._step_py(y, ref)
         i = self._cur
         b = self._bound[i]
         if y is not b[0] or ref is not b[1]:  # the harness passes the same two arrays run-long: nothing to do
@@ -427,12 +343,9 @@ class PIDController:
     def step_into(self, t: float, y: NDArray[np.float64], ref: NDArray[np.float64], out: NDArray[np.float64]) -> None:
         """:meth:`step`, writing the inputs into ``out`` (C-contiguous float64, (NU,)) instead of a new array.
 
-        The compiled law writes into ``out`` directly (the harness passes its command buffer: no copy, no
+        The law writes into ``out`` directly (the harness passes its command buffer: no copy, no
         allocation); ``out`` is undefined after an exception.
         """
-        if not self.compiled:
-            out[:] = self._step_py(y, ref)
-            return
         i = self._cur
         b = self._bound[i]
         if y is not b[0] or ref is not b[1]:
@@ -452,51 +365,6 @@ class PIDController:
         self._evals[0][i][0].set_res(0, memoryview(out))
         self._bound[i][2] = out
 
-    def _step_py(self, y: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
-        """:meth:`step` in Python: the reference law."""
-        yl = self._obs(y)
-        h_c, chi_c, Va_c, beta_c = rl = ref.tolist() if isinstance(ref, np.ndarray) else list(ref)
-        if not math.isfinite(sum(rl)):
-            raise ValueError("the reference contains NaN or inf")
-        s = self._s
-        (kp_chi, ki_chi, kp_h, ki_h, kp_V2, ki_V2, kp_V, ki_V, phi_ff, th_ff, dt_ff, lo_t, hi_t, pm, tm, dphi,
-         h_hold, a_chi, a_h, a_V2, a_V, dt) = self._k_outer  # fmt: skip
-        # course -> roll command
-        s.chi_f = chi_f = _wrap(s.chi_f + a_chi * _wrap(chi_c - s.chi_f))
-        e = _wrap(chi_f - yl[15])
-        phi_c, s.I_chi = _pi(phi_ff, kp_chi, ki_chi, e, s.I_chi, dt, -pm, pm)
-        if phi_c == pm or phi_c == -pm:
-            s.phi_c_sat += 1
-        phi_c = s.phi_c = s.phi_c + min(max(phi_c - s.phi_c, -dphi), dphi)
-        # altitude state machine -> pitch command and throttle
-        h, Va = -yl[2], yl[12]
-        e_h = h_c - h
-        zone = 1 if e_h > h_hold else (-1 if e_h < -h_hold else 0)
-        if zone != s.zone:
-            s.zone_changes += 1
-            if zone == 0:  # entering hold: altitude filter from here, bumpless pitch and throttle integrators
-                s.h_f = h
-                s.I_h = _bumpless(s.theta_c, th_ff, kp_h, ki_h, 0.0, -tm, tm)
-                s.I_V = _bumpless(s.delta_t, dt_ff, kp_V, ki_V, s.Va_f - Va, lo_t, hi_t)
-            elif s.zone == 0:  # leaving hold: airspeed-with-pitch takes over the pitch command
-                s.I_V2 = _bumpless(s.theta_c, th_ff, kp_V2, ki_V2, s.Va_f - Va, -tm, tm)
-            s.zone = zone
-        s.zone_steps[zone + 1] += 1
-        if zone == 0:
-            s.h_f = h_f = s.h_f + a_h * (h_c - s.h_f)
-            s.Va_f = Va_f = s.Va_f + a_V * (Va_c - s.Va_f)
-            theta_c, s.I_h = _pi(th_ff, kp_h, ki_h, h_f - h, s.I_h, dt, -tm, tm)
-            d_t, s.I_V = _pi(dt_ff, kp_V, ki_V, Va_f - Va, s.I_V, dt, lo_t, hi_t)
-        else:
-            s.h_f = h
-            s.Va_f = Va_f = s.Va_f + a_V2 * (Va_c - s.Va_f)
-            theta_c, s.I_V2 = _pi(th_ff, kp_V2, ki_V2, Va_f - Va, s.I_V2, dt, -tm, tm)
-            d_t = hi_t if zone == 1 else lo_t
-        if theta_c == tm or theta_c == -tm:
-            s.theta_c_sat += 1
-        s.theta_c, s.delta_t = theta_c, d_t
-        return self._inner(yl, phi_c, theta_c, d_t, beta_c)
-
     def step_attitude(
         self, t: float, y: NDArray[np.float64], phi_c: float, theta_c: float, ref: NDArray[np.float64]
     ) -> NDArray[np.float64]:
@@ -506,8 +374,6 @@ class PIDController:
         loop ``ref[Ref.SIDESLIP]`` as in the hold zone. The commands are clipped to the attitude limits
         but not slew-limited, so that the inner loops respond as designed (see :func:`predicted_response`).
         """
-        if not self.compiled:
-            return self._step_attitude_py(y, phi_c, theta_c, ref)
         self._load(y, ref)
         self._ab[0], self._ab[1] = phi_c, theta_c
         i = self._cur
@@ -516,57 +382,3 @@ class PIDController:
             raise self._nonfinite(y, "reference or the attitude command")
         self._cur = i ^ 1
         return self._ub.copy()
-
-    def _step_attitude_py(self, y: NDArray[np.float64], phi_c: float, theta_c: float,
-                          ref: NDArray[np.float64]) -> NDArray[np.float64]:  # fmt: skip
-        """:meth:`step_attitude` in Python: the reference law."""
-        yl = self._obs(y)
-        _, _, Va_c, beta_c = rl = ref.tolist() if isinstance(ref, np.ndarray) else list(ref)
-        if not math.isfinite(sum(rl) + phi_c + theta_c):
-            raise ValueError("the reference or the attitude command contains NaN or inf")
-        s, g = self._s, self.gains
-        s.Va_f += self._pre[4] * (Va_c - s.Va_f)
-        d_t, s.I_V = _pi(self._ff[3], g.kp_V, g.ki_V, s.Va_f - yl[12], s.I_V, self.dt, self._umin[3], self._umax[3])
-        pm, tm = self._phi_max, self._theta_max
-        return self._inner(yl, min(max(phi_c, -pm), pm), min(max(theta_c, -tm), tm), d_t, beta_c)
-
-    def _inner(self, yl: list[float], phi_c: float, theta_c: float, d_t: float, beta_c: float) -> NDArray[np.float64]:
-        s = self._s
-        (kp_phi, kd_phi, ki_phi, kp_theta, kd_theta, k_ari, k_r, kp_beta, ki_beta, ff_e, ff_a, ff_r0, lo_e, lo_a,
-         lo_r, lo_t, hi_e, hi_a, hi_r, hi_t, m, yaw_damper, a_wo, a_beta, dt) = self._k_inner  # fmt: skip
-        phi, theta, p, q, r = yl[6], yl[7], yl[9], yl[10], yl[11]
-        sf, cf = math.sin(phi), math.cos(phi)
-        phi_dot = p + (q * sf + r * cf) * math.tan(theta)
-        theta_dot = q * cf - r * sf
-        # roll: PD on the command, integrator on the error to the reference model, conditional integration
-        e_i = s.phi_m - phi
-        cand = s.I_phi + e_i * dt
-        d_a = ff_a + kp_phi * (phi_c - phi) - kd_phi * phi_dot + ki_phi * cand
-        if d_a > hi_a or d_a < lo_a:  # saturated: freeze the integrator, re-sync the model to the aircraft
-            d_a = hi_a if d_a > hi_a else lo_a
-            pm, pmd = phi, phi_dot
-        else:
-            s.I_phi = cand
-            pm, pmd = s.phi_m, s.phi_m_dot
-        s.phi_m, s.phi_m_dot = m[0] * pm + m[1] * pmd + m[4] * phi_c, m[2] * pm + m[3] * pmd + m[5] * phi_c
-        d_e = ff_e + kp_theta * (theta_c - theta) - kd_theta * theta_dot
-        ff_r = ff_r0 + k_ari * (d_a - ff_a)  # aileron-rudder interconnect
-        if yaw_damper:
-            s.r_lp = r_lp = s.r_lp + a_wo * (r - s.r_lp)
-            d_r = ff_r + k_r * (r - r_lp)
-        else:
-            s.beta_f = beta_f = s.beta_f + a_beta * (beta_c - s.beta_f)
-            d_r, s.I_beta = _pi(ff_r, kp_beta, ki_beta, beta_f - yl[14], s.I_beta, dt, lo_r, hi_r)
-        s.steps += 1
-        sat = s.sat
-        if d_e > hi_e:
-            d_e, sat[0] = hi_e, sat[0] + 1
-        elif d_e < lo_e:
-            d_e, sat[0] = lo_e, sat[0] + 1
-        if d_a >= hi_a or d_a <= lo_a:
-            sat[1] += 1
-        if d_r >= hi_r or d_r <= lo_r:
-            d_r, sat[2] = min(max(d_r, lo_r), hi_r), sat[2] + 1
-        if d_t >= hi_t or d_t <= lo_t:
-            sat[3] += 1
-        return np.array((d_e, d_a, d_r, d_t))

@@ -32,6 +32,7 @@ __all__ = [
     "design_pid",
     "pid_design_for",
     "predicted_response",
+    "roll_loop_denominator",
     "RUDDER_MODES",
 ]
 
@@ -411,7 +412,11 @@ def _loop_response(num: list[float], den: list[float]) -> LoopResponse:
     return LoopResponse(poles, wn, zeta, dc, t90 - t10, max(float(yn.max()) - 1.0, 0.0))
 
 
-def _roll_den(g: PIDGains) -> list[float]:
+def roll_loop_denominator(g: PIDGains) -> list[float]:
+    """Denominator ``[1, a_phi1 + a_phi2 kd_phi, a_phi2 kp_phi]`` of the designed roll loop ``phi / phi_c``.
+
+    The runtime's roll reference model (:class:`fwctl.design.pid.PIDController`) is this loop, discretized.
+    """
     k = g.tf
     return [1.0, k.a_phi1 + k.a_phi2 * g.kd_phi, k.a_phi2 * g.kp_phi]
 
@@ -435,7 +440,7 @@ def predicted_response(gains: PIDGains) -> dict[str, LoopResponse]:
 
     K = g.K_theta_DC
     return {
-        "roll": _loop_response([k.a_phi2 * g.kp_phi], _roll_den(g)),
+        "roll": _loop_response([k.a_phi2 * g.kp_phi], roll_loop_denominator(g)),
         "pitch": _loop_response(
             [k.a_theta3 * g.kp_theta], [1.0, k.a_theta1 + k.a_theta3 * g.kd_theta, k.a_theta2 + k.a_theta3 * g.kp_theta]
         ),

@@ -1,35 +1,49 @@
-"""The PID cascade's control law as one compiled CasADi function, for :class:`~fwctl.design.pid.PIDController`.
+"""The PID cascade's control law, written once over ``ops`` for :class:`~fwctl.design.pid.PIDController`.
 
-:func:`pid_functions` gives ``pid_step(s, y, ref, c) -> (u, s', flag)`` and
-``pid_attitude(s, y, ref, att, c) -> (u, s', flag)``: one sample of :meth:`PIDController.step` and of
-:meth:`PIDController.step_attitude` for the state vector ``s`` (:data:`STATE` layout), the observation ``y``
-(Obs layout), the reference ``ref`` (Ref layout), the attitude command ``att = (phi_c, theta_c)`` [rad] and
-the constants ``c`` (:data:`CONSTS` layout: gains, trim feed-forward, limits, filter coefficients and the
-mode switches). ``flag`` is 0, or NaN when the observation or the reference (or the attitude command) has a
-NaN or an infinite entry (a sum multiplied by the constant ``zero``, which CasADi cannot fold away).
+:func:`pid_step` and :func:`pid_attitude` are one sample of :meth:`PIDController.step` and of
+:meth:`PIDController.step_attitude`: ``(s, y, ref[, att], c) -> (u, s', flag)`` for the state ``s``
+(:data:`STATE` names), the observation ``y`` (Obs layout), the reference ``ref`` (Ref layout), the attitude
+command ``att = (phi_c, theta_c)`` [rad] and the constants ``c`` (:data:`CONSTS` names: gains, trim
+feed-forward, limits, filter coefficients and the mode switches). ``flag`` is 0, or NaN when the observation or
+the reference (or the attitude command) has a NaN or an infinite entry (a sum multiplied by the constant
+``zero``, which CasADi cannot fold away). They are built from :func:`observe` (the airspeed filter,
+:func:`fwctl.design.airspeed_filter.filter_step`, and the start values), :func:`outer_loops` (course loop and
+altitude state machine) and :func:`inner_loops` (roll, pitch and rudder loops, saturation counters).
 
-The expressions repeat the Python law of :mod:`fwctl.design.pid` operation for operation, in the same order
-(branches become ``if_else`` selections; comparisons, clamps and the course wrap are the same IEEE
-operations), so that both give the same numbers: ``tests/test_pid_compiled.py`` flies both through full
-closed-loop runs. Because every aircraft- and design-dependent number is a parameter, the two functions do not
-depend on the aircraft or the gains: they are compiled to C once and cached on disk
-(:func:`fwctl.model.compile.compile_functions`), and a process loads them in milliseconds. Without a C
-compiler CasADi's interpreter evaluates the same functions.
+The law is written as in :mod:`fwctl.model.dynamics`: over an ``ops`` namespace (:data:`~fwctl.model.frames.CASADI`
+traces it with symbols, :data:`~fwctl.model.frames.SCALAR` evaluates it on floats), with every branch an
+``ops.if_else`` selection. From this one expression come
+
+* the compiled step: :func:`pid_functions` traces it into two CasADi functions, compiled to C once and cached on
+  disk (:func:`fwctl.model.compile.compile_functions`); because every aircraft- and design-dependent number is a
+  parameter, they serve every aircraft and design, and a process loads them in milliseconds;
+* the interpreted step: the same functions evaluated by CasADi's virtual machine (no C compiler, or
+  ``PIDController(..., compiled=False)``);
+* the linear blocks of the analysis: CasADi Jacobians of :func:`outer_loops` and :func:`inner_loops` at the
+  operating point (:func:`fwctl.design.analysis.blocks.pid_blocks`).
+
+``tests/pid_reference.py`` keeps the law written as Python statements, the reference the tests fly this one
+against (closed-loop runs of every zone, both rudder modes, saturations and the attitude mode: identical to the
+last bit, tolerance 1e-12), and the blocks linearized by hand (equal to 1e-9).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Any
 
 import casadi as ca
 
+from fwctl.design.airspeed_filter import filter_step
 from fwctl.model.compile import compiled_or_interpreted
+from fwctl.model.frames import CASADI
 from fwctl.model.state import NOBS
 
-__all__ = ["STATE", "CONSTS", "NS", "NC", "PIDState", "pid_functions"]
+__all__ = ["STATE", "CONSTS", "NS", "NC", "PIDState", "observe", "outer_loops", "inner_loops", "pid_step",
+           "pid_attitude", "pid_functions"]  # fmt: skip
 
-#: Entries of the state vector ``s``: the fields of :class:`~fwctl.design.pid.PIDState` (counters and the
+#: Entries of the state vector ``s``: the fields of :class:`PIDState` (counters and the
 #: zone as floats; ``sat_*`` and ``zone_*`` are the lists ``sat`` and ``zone_steps``), then the airspeed
 #: filter's wind estimate (north, east, down) [m/s] and its sample count.
 STATE: tuple[str, ...] = (
@@ -51,9 +65,12 @@ CONSTS: tuple[str, ...] = (
 )  # fmt: skip
 NS, NC = len(STATE), len(CONSTS)
 
+
 @dataclass(slots=True)
 class PIDState:
-    """All mutable runtime state of :class:`~fwctl.design.pid.PIDController` (its ``state`` property gives a copy).
+    """The runtime state of :class:`~fwctl.design.pid.PIDController`, readable (its ``state`` property).
+
+    The law keeps it as a vector (:data:`STATE`); this is its named copy.
 
     Attributes
     ----------
@@ -81,8 +98,7 @@ class PIDState:
     phi_c_sat, theta_c_sat : int
         Samples with the course or altitude loop's command on its attitude limit.
     wind : tuple of 3 float
-        The airspeed filter's wind estimate (north, east, down) [m/s] (filled in by
-        ``PIDController.state``; the Python law keeps it in ``PIDController.airspeed_filter``).
+        The airspeed filter's wind estimate (north, east, down) [m/s] (the state vector's ``wind_*``).
     """
 
     first: bool = True
@@ -112,157 +128,212 @@ class PIDState:
     wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
-_TWO_PI = 6.283185307179586  # 2.0 * math.pi, as in the Python law
+_TWO_PI = 6.283185307179586  # 2.0 * math.pi
 _PI = 3.141592653589793
+Dict = dict[str, Any]
 
 
-def _sel(c: Any, a: Any, b: Any) -> Any:
-    return ca.if_else(c, a, b)
-
-
-def _max(a: Any, b: Any) -> Any:
+def _max(a: Any, b: Any, ops: SimpleNamespace) -> Any:
     """Python's ``max(a, b)``: ``b`` if ``b > a`` else ``a``."""
-    return _sel(b > a, b, a)
+    return ops.if_else(b > a, b, a)
 
 
-def _min(a: Any, b: Any) -> Any:
+def _min(a: Any, b: Any, ops: SimpleNamespace) -> Any:
     """Python's ``min(a, b)``: ``b`` if ``b < a`` else ``a``."""
-    return _sel(b < a, b, a)
+    return ops.if_else(b < a, b, a)
 
 
-def _wrap(a: Any) -> Any:
-    """``math.remainder(a, 2 pi)`` moved from -pi to +pi (the Python law's ``_wrap``)."""
-    a = ca.remainder(a, _TWO_PI)
-    return _sel(a <= -_PI, a + _TWO_PI, a)
+def _wrap(a: Any, ops: SimpleNamespace) -> Any:
+    """An angle [rad] wrapped to (-pi, pi]: the IEEE remainder by 2 pi, moved from -pi to +pi."""
+    a = ops.remainder(a, _TWO_PI)
+    return ops.if_else(a <= -_PI, a + _TWO_PI, a)
 
 
-def _pi(ff: Any, kp: Any, ki: Any, e: Any, integ: Any, dt: Any, lo: Any, hi: Any) -> tuple[Any, Any]:
-    """PI with output clamping and conditional integration (the Python law's ``_pi``)."""
+def _pi(ff: Any, kp: Any, ki: Any, e: Any, integ: Any, dt: Any, lo: Any, hi: Any,
+        ops: SimpleNamespace) -> tuple[Any, Any]:  # fmt: skip
+    """PI with output clamping and conditional integration: (output, new integrator)."""
+    sel = ops.if_else
     cand = integ + e * dt
     v = ff + kp * e + ki * cand
     above, below = v > hi, v < lo
-    out = _sel(above, hi, _sel(below, lo, v))
+    out = sel(above, hi, sel(below, lo, v))
     kie = ki * e
-    new = _sel(above, _sel(kie > 0, integ, cand), _sel(below, _sel(kie < 0, integ, cand), cand))
+    new = sel(above, sel(kie > 0, integ, cand), sel(below, sel(kie < 0, integ, cand), cand))
     return out, new
 
 
-def _bumpless(target: Any, ff: Any, kp: Any, ki: Any, e: Any, lo: Any, hi: Any) -> Any:
+def _bumpless(target: Any, ff: Any, kp: Any, ki: Any, e: Any, lo: Any, hi: Any, ops: SimpleNamespace) -> Any:
     """Integrator value that makes ``ff + kp e + ki I`` equal the clamped target (0 for ``ki == 0``)."""
-    return _sel(ki == 0.0, 0.0, (_min(_max(target, lo), hi) - ff - kp * e) / ki)
+    off = ki == 0.0
+    num = _min(_max(target, lo, ops), hi, ops) - ff - kp * e
+    return ops.if_else(off, 0.0, num / ops.if_else(off, 1.0, ki))
 
 
-def _airspeed_filter(y: list[Any], w: list[Any], n: Any, c: dict[str, Any]) -> tuple[Any, list[Any], Any]:
-    """One sample of :meth:`fwctl.design.airspeed_filter.AirspeedFilter.update`: (Va_f, new wind, new count).
-
-    The same operations as the Python filter (which the LQR, the MPC and the Python PID law run), checked equal
-    by the closed-loop runs of ``tests/test_pid_compiled.py`` with the filter on.
-    """
-    u, v, wb, phi, theta, psi, va, al, be = y[3], y[4], y[5], y[6], y[7], y[8], y[12], y[13], y[14]
-    cf, sf, ct, st = ca.cos(phi), ca.sin(phi), ca.cos(theta), ca.sin(theta)
-    cp, sp = ca.cos(psi), ca.sin(psi)
-    cb = ca.cos(be)
-    du, dv, dw = u - va * ca.cos(al) * cb, v - va * ca.sin(be), wb - va * ca.sin(al) * cb
-    r10, r11, r12 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct
-    r20, r21, r22 = cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct
-    r00, r01, r02 = ct * cp, ct * sp, -st
-    wn = r00 * du + r10 * dv + r20 * dw
-    we = r01 * du + r11 * dv + r21 * dw
-    wd = r02 * du + r12 * dv + r22 * dw
-    n1 = n + 1.0
-    a = _sel(n1 <= c["va_n_avg"], 1.0 / n1, c["va_a"])
-    fn, fe, fd = w[0] + a * (wn - w[0]), w[1] + a * (we - w[1]), w[2] + a * (wd - w[2])
-    ur = u - (r00 * fn + r01 * fe + r02 * fd)
-    vr = v - (r10 * fn + r11 * fe + r12 * fd)
-    wr = wb - (r20 * fn + r21 * fe + r22 * fd)
-    return ca.sqrt(ur * ur + vr * vr + wr * wr), [fn, fe, fd], n1
-
-
-def _probe(values: list[Any], zero: Any) -> Any:
-    """NaN if any value is NaN or infinite (or their sum overflows), else 0: Python's ``sum`` times ``zero``."""
+def _probe(values: Any, zero: Any) -> Any:
+    """NaN if any value is NaN or infinite (or their sum overflows), else 0: their sum times ``zero``."""
     acc = values[0]
     for v in values[1:]:
         acc = acc + v
     return acc * zero
 
 
-def _observe(s: dict[str, Any], y: list[Any], c: dict[str, Any]) -> tuple[dict[str, Any], list[Any]]:
-    """The law's ``_obs``: airspeed filter (if on), then the start values on the first sample."""
+def observe(s: Dict, y: Any, c: Dict, ops: SimpleNamespace = CASADI) -> tuple[Dict, list[Any]]:
+    """The airspeed filter (if on) and, on the first sample after a reset, the start values.
+
+    Parameters
+    ----------
+    s : dict
+        State (:data:`STATE` names).
+    y : sequence, shape (NOBS,)
+        Observation (Obs layout).
+    c : dict
+        Constants (:data:`CONSTS` names).
+    ops : SimpleNamespace
+        :data:`~fwctl.model.frames.CASADI` or :data:`~fwctl.model.frames.SCALAR`.
+
+    Returns
+    -------
+    s : dict
+        A new state with the filter advanced and the filters started.
+    y : list
+        The observation the loops read (its airspeed filtered when the filter is on).
+    """
+    sel = ops.if_else
     on = c["va_filter"] == 1.0
-    va_f, w1, n1 = _airspeed_filter(y, [s["wind_n"], s["wind_e"], s["wind_d"]], s["va_samples"], c)
+    wind = (s["wind_n"], s["wind_e"], s["wind_d"])
+    va_f, w1, n1, _ = filter_step(y, wind, s["va_samples"], c["va_a"], c["va_n_avg"], ops)
     y = list(y)
-    y[12] = _sel(on, va_f, y[12])
+    y[12] = sel(on, va_f, y[12])
     s = dict(s)
-    s["wind_n"], s["wind_e"], s["wind_d"] = (_sel(on, a, b) for a, b in zip(w1, (s["wind_n"], s["wind_e"],
-                                                                                  s["wind_d"]), strict=True))
-    s["va_samples"] = _sel(on, n1, s["va_samples"])
+    s["wind_n"], s["wind_e"], s["wind_d"] = (sel(on, a, b) for a, b in zip(w1, wind, strict=True))
+    s["va_samples"] = sel(on, n1, s["va_samples"])
     first = s["first"] == 1.0
     start = {"chi_f": y[15], "beta_f": y[14], "h_f": -y[2], "Va_f": y[12], "r_lp": y[11], "phi_m": y[6],
              "phi_m_dot": 0.0, "phi_c": y[6], "theta_c": c["ff_theta"], "delta_t": c["ff_t"], "first": 0.0}  # fmt: skip
     for k, v in start.items():
-        s[k] = _sel(first, v, s[k])
+        s[k] = sel(first, v, s[k])
     return s, y
 
 
-def _outer(s: dict[str, Any], y: list[Any], ref: list[Any], c: dict[str, Any]) -> tuple[Any, Any, Any]:
-    """Course loop and altitude state machine (updates ``s``): (phi_c, theta_c, delta_t)."""
+def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASADI) -> tuple[Any, Any, Any]:
+    """Course loop and altitude state machine: ``(phi_c, theta_c, delta_t)``; advances ``s`` in place.
+
+    Parameters
+    ----------
+    s : dict
+        State (:data:`STATE` names), updated in place.
+    y : sequence, shape (NOBS,)
+        Observation the loops read (after :func:`observe`).
+    ref : sequence, shape (NREF,)
+        Reference (Ref layout): altitude [m], course [rad], airspeed [m/s], sideslip [rad].
+    c : dict
+        Constants (:data:`CONSTS` names).
+    ops : SimpleNamespace
+        :data:`~fwctl.model.frames.CASADI` or :data:`~fwctl.model.frames.SCALAR`.
+
+    Returns
+    -------
+    phi_c, theta_c : float or SX
+        Bank and pitch commands [rad] (absolute).
+    delta_t : float or SX
+        Throttle [-].
+
+    Notes
+    -----
+    More than ``h_hold`` below the altitude command (climb zone): full throttle and airspeed with pitch; more
+    than ``h_hold`` above (descend zone): minimum throttle and airspeed with pitch; otherwise (hold zone)
+    altitude with pitch and airspeed with throttle. A zone change back-calculates the new integrator so that
+    the commands stay continuous (bumpless).
+    """
+    sel, lor, land = ops.if_else, ops.logic_or, ops.logic_and
     h_c, chi_c, va_c = ref[0], ref[1], ref[2]
     pm, tm, dt, lo_t, hi_t = c["phi_max"], c["theta_max"], c["dt"], c["lo_t"], c["hi_t"]
     # course -> roll command
-    chi_f = s["chi_f"] = _wrap(s["chi_f"] + c["a_chi"] * _wrap(chi_c - s["chi_f"]))
-    e = _wrap(chi_f - y[15])
-    phi_c, s["I_chi"] = _pi(c["ff_phi"], c["kp_chi"], c["ki_chi"], e, s["I_chi"], dt, -pm, pm)
-    s["phi_c_sat"] = s["phi_c_sat"] + _sel(ca.logic_or(phi_c == pm, phi_c == -pm), 1.0, 0.0)
+    chi_f = s["chi_f"] = _wrap(s["chi_f"] + c["a_chi"] * _wrap(chi_c - s["chi_f"], ops), ops)
+    e = _wrap(chi_f - y[15], ops)
+    phi_c, s["I_chi"] = _pi(c["ff_phi"], c["kp_chi"], c["ki_chi"], e, s["I_chi"], dt, -pm, pm, ops)
+    s["phi_c_sat"] = s["phi_c_sat"] + sel(lor(phi_c == pm, phi_c == -pm), 1.0, 0.0)
     dphi = c["dphi"]
-    phi_c = s["phi_c"] = s["phi_c"] + _min(_max(phi_c - s["phi_c"], -dphi), dphi)
+    phi_c = s["phi_c"] = s["phi_c"] + _min(_max(phi_c - s["phi_c"], -dphi, ops), dphi, ops)
     # altitude state machine -> pitch command and throttle
     h, va = -y[2], y[12]
     e_h = h_c - h
-    zone = _sel(e_h > c["h_hold"], 1.0, _sel(e_h < -c["h_hold"], -1.0, 0.0))
+    zone = sel(e_h > c["h_hold"], 1.0, sel(e_h < -c["h_hold"], -1.0, 0.0))
     changed = zone != s["zone"]
-    s["zone_changes"] = s["zone_changes"] + _sel(changed, 1.0, 0.0)
-    enter_hold = ca.logic_and(changed, zone == 0.0)
-    leave_hold = ca.logic_and(ca.logic_and(changed, zone != 0.0), s["zone"] == 0.0)
+    s["zone_changes"] = s["zone_changes"] + sel(changed, 1.0, 0.0)
+    enter_hold = land(changed, zone == 0.0)
+    leave_hold = land(land(changed, zone != 0.0), s["zone"] == 0.0)
     th_ff, dt_ff = c["ff_theta"], c["ff_t"]
-    h_f = _sel(enter_hold, h, s["h_f"])
-    i_h = _sel(enter_hold, _bumpless(s["theta_c"], th_ff, c["kp_h"], c["ki_h"], 0.0, -tm, tm), s["I_h"])
-    i_v = _sel(enter_hold, _bumpless(s["delta_t"], dt_ff, c["kp_V"], c["ki_V"], s["Va_f"] - va, lo_t, hi_t), s["I_V"])
-    i_v2 = _sel(leave_hold, _bumpless(s["theta_c"], th_ff, c["kp_V2"], c["ki_V2"], s["Va_f"] - va, -tm, tm),
-                s["I_V2"])  # fmt: skip
+    h_f = sel(enter_hold, h, s["h_f"])
+    i_h = sel(enter_hold, _bumpless(s["theta_c"], th_ff, c["kp_h"], c["ki_h"], 0.0, -tm, tm, ops), s["I_h"])
+    i_v = sel(enter_hold, _bumpless(s["delta_t"], dt_ff, c["kp_V"], c["ki_V"], s["Va_f"] - va, lo_t, hi_t, ops),
+              s["I_V"])  # fmt: skip
+    i_v2 = sel(leave_hold, _bumpless(s["theta_c"], th_ff, c["kp_V2"], c["ki_V2"], s["Va_f"] - va, -tm, tm, ops),
+               s["I_V2"])  # fmt: skip
     s["zone"] = zone
     for name, z in (("zone_descend", -1.0), ("zone_hold", 0.0), ("zone_climb", 1.0)):
-        s[name] = s[name] + _sel(zone == z, 1.0, 0.0)
+        s[name] = s[name] + sel(zone == z, 1.0, 0.0)
     hold = zone == 0.0
     # hold zone: altitude with pitch, airspeed with throttle
     h_f_hold = h_f + c["a_h"] * (h_c - h_f)
     va_f_hold = s["Va_f"] + c["a_V"] * (va_c - s["Va_f"])
-    th_hold, i_h_hold = _pi(th_ff, c["kp_h"], c["ki_h"], h_f_hold - h, i_h, dt, -tm, tm)
-    dt_hold, i_v_hold = _pi(dt_ff, c["kp_V"], c["ki_V"], va_f_hold - va, i_v, dt, lo_t, hi_t)
+    th_hold, i_h_hold = _pi(th_ff, c["kp_h"], c["ki_h"], h_f_hold - h, i_h, dt, -tm, tm, ops)
+    dt_hold, i_v_hold = _pi(dt_ff, c["kp_V"], c["ki_V"], va_f_hold - va, i_v, dt, lo_t, hi_t, ops)
     # climb / descend zone: airspeed with pitch, throttle on its stop
     va_f_other = s["Va_f"] + c["a_V2"] * (va_c - s["Va_f"])
-    th_other, i_v2_other = _pi(th_ff, c["kp_V2"], c["ki_V2"], va_f_other - va, i_v2, dt, -tm, tm)
-    dt_other = _sel(zone == 1.0, hi_t, lo_t)
-    s["h_f"] = _sel(hold, h_f_hold, h)
-    s["Va_f"] = _sel(hold, va_f_hold, va_f_other)
-    theta_c = _sel(hold, th_hold, th_other)
-    d_t = _sel(hold, dt_hold, dt_other)
-    s["I_h"] = _sel(hold, i_h_hold, i_h)
-    s["I_V"] = _sel(hold, i_v_hold, i_v)
-    s["I_V2"] = _sel(hold, i_v2, i_v2_other)
-    s["theta_c_sat"] = s["theta_c_sat"] + _sel(ca.logic_or(theta_c == tm, theta_c == -tm), 1.0, 0.0)
+    th_other, i_v2_other = _pi(th_ff, c["kp_V2"], c["ki_V2"], va_f_other - va, i_v2, dt, -tm, tm, ops)
+    dt_other = sel(zone == 1.0, hi_t, lo_t)
+    s["h_f"] = sel(hold, h_f_hold, h)
+    s["Va_f"] = sel(hold, va_f_hold, va_f_other)
+    theta_c = sel(hold, th_hold, th_other)
+    d_t = sel(hold, dt_hold, dt_other)
+    s["I_h"] = sel(hold, i_h_hold, i_h)
+    s["I_V"] = sel(hold, i_v_hold, i_v)
+    s["I_V2"] = sel(hold, i_v2, i_v2_other)
+    s["theta_c_sat"] = s["theta_c_sat"] + sel(lor(theta_c == tm, theta_c == -tm), 1.0, 0.0)
     s["theta_c"], s["delta_t"] = theta_c, d_t
     return phi_c, theta_c, d_t
 
 
-def _inner(s: dict[str, Any], y: list[Any], phi_c: Any, theta_c: Any, d_t: Any, beta_c: Any,
-           c: dict[str, Any]) -> list[Any]:  # fmt: skip
-    """Roll, pitch and rudder loops and the saturation counters (updates ``s``): the inputs (Ctrl layout)."""
+def inner_loops(s: Dict, y: Any, phi_c: Any, theta_c: Any, d_t: Any, beta_c: Any, c: Dict,
+                ops: SimpleNamespace = CASADI) -> list[Any]:  # fmt: skip
+    """Roll, pitch and rudder loops and the saturation counters: the inputs (Ctrl layout); advances ``s`` in place.
+
+    Parameters
+    ----------
+    s : dict
+        State (:data:`STATE` names), updated in place.
+    y : sequence, shape (NOBS,)
+        Observation the loops read (after :func:`observe`).
+    phi_c, theta_c : float or SX
+        Bank and pitch commands [rad].
+    d_t : float or SX
+        Throttle of the outer loops [-] (passed through, counted when on a limit).
+    beta_c : float or SX
+        Sideslip command [rad] (the sideslip rudder loop).
+    c : dict
+        Constants (:data:`CONSTS` names).
+    ops : SimpleNamespace
+        :data:`~fwctl.model.frames.CASADI` or :data:`~fwctl.model.frames.SCALAR`.
+
+    Returns
+    -------
+    list of 4
+        Elevator, aileron, rudder [rad] and throttle [-], clipped to the actuator limits.
+
+    Notes
+    -----
+    The derivative terms use the Euler-angle rates of the measured body rates. The roll integrator acts on the
+    error to the roll reference model; while the aileron saturates it is frozen and the model re-synchronised to
+    the aircraft. The rudder is the yaw damper (washout) or the sideslip PI, plus the aileron-rudder interconnect.
+    """
+    sel, lor = ops.if_else, ops.logic_or
     dt = c["dt"]
     lo_e, lo_a, lo_r, lo_t, hi_e, hi_a, hi_r, hi_t = (c[k] for k in ("lo_e", "lo_a", "lo_r", "lo_t", "hi_e", "hi_a",
                                                                      "hi_r", "hi_t"))  # fmt: skip
     phi, theta, p, q, r = y[6], y[7], y[9], y[10], y[11]
-    sf, cf = ca.sin(phi), ca.cos(phi)
-    phi_dot = p + (q * sf + r * cf) * ca.tan(theta)
+    sf, cf = ops.sin(phi), ops.cos(phi)
+    phi_dot = p + (q * sf + r * cf) * ops.tan(theta)
     theta_dot = q * cf - r * sf
     # roll: PD on the command, integrator on the error to the reference model, conditional integration
     e_i = s["phi_m"] - phi
@@ -270,10 +341,10 @@ def _inner(s: dict[str, Any], y: list[Any], phi_c: Any, theta_c: Any, d_t: Any, 
     ff_a = c["ff_a"]
     d_a = ff_a + c["kp_phi"] * (phi_c - phi) - c["kd_phi"] * phi_dot + c["ki_phi"] * cand
     above = d_a > hi_a
-    sat = ca.logic_or(above, d_a < lo_a)
-    d_a = _sel(sat, _sel(above, hi_a, lo_a), d_a)
-    pm, pmd = _sel(sat, phi, s["phi_m"]), _sel(sat, phi_dot, s["phi_m_dot"])
-    s["I_phi"] = _sel(sat, s["I_phi"], cand)
+    sat = lor(above, d_a < lo_a)
+    d_a = sel(sat, sel(above, hi_a, lo_a), d_a)
+    pm, pmd = sel(sat, phi, s["phi_m"]), sel(sat, phi_dot, s["phi_m_dot"])
+    s["I_phi"] = sel(sat, s["I_phi"], cand)
     s["phi_m"] = c["m0"] * pm + c["m1"] * pmd + c["m4"] * phi_c
     s["phi_m_dot"] = c["m2"] * pm + c["m3"] * pmd + c["m5"] * phi_c
     d_e = c["ff_e"] + c["kp_theta"] * (theta_c - theta) - c["kd_theta"] * theta_dot
@@ -282,48 +353,83 @@ def _inner(s: dict[str, Any], y: list[Any], phi_c: Any, theta_c: Any, d_t: Any, 
     r_lp = s["r_lp"] + c["a_wo"] * (r - s["r_lp"])
     d_r_yaw = ff_r + c["k_r"] * (r - r_lp)
     beta_f = s["beta_f"] + c["a_beta"] * (beta_c - s["beta_f"])
-    d_r_beta, i_beta = _pi(ff_r, c["kp_beta"], c["ki_beta"], beta_f - y[14], s["I_beta"], dt, lo_r, hi_r)
-    s["r_lp"] = _sel(yaw, r_lp, s["r_lp"])
-    s["beta_f"] = _sel(yaw, s["beta_f"], beta_f)
-    s["I_beta"] = _sel(yaw, s["I_beta"], i_beta)
-    d_r = _sel(yaw, d_r_yaw, d_r_beta)
+    d_r_beta, i_beta = _pi(ff_r, c["kp_beta"], c["ki_beta"], beta_f - y[14], s["I_beta"], dt, lo_r, hi_r, ops)
+    s["r_lp"] = sel(yaw, r_lp, s["r_lp"])
+    s["beta_f"] = sel(yaw, s["beta_f"], beta_f)
+    s["I_beta"] = sel(yaw, s["I_beta"], i_beta)
+    d_r = sel(yaw, d_r_yaw, d_r_beta)
     s["steps"] = s["steps"] + 1.0
-    one = lambda cond: _sel(cond, 1.0, 0.0)  # noqa: E731
-    s["sat_e"] = s["sat_e"] + one(ca.logic_or(d_e > hi_e, d_e < lo_e))
-    d_e = _sel(d_e > hi_e, hi_e, _sel(d_e < lo_e, lo_e, d_e))
-    s["sat_a"] = s["sat_a"] + one(ca.logic_or(d_a >= hi_a, d_a <= lo_a))
-    sat_r = ca.logic_or(d_r >= hi_r, d_r <= lo_r)
-    s["sat_r"] = s["sat_r"] + one(sat_r)
-    d_r = _sel(sat_r, _min(_max(d_r, lo_r), hi_r), d_r)
-    s["sat_t"] = s["sat_t"] + one(ca.logic_or(d_t >= hi_t, d_t <= lo_t))
+    s["sat_e"] = s["sat_e"] + sel(lor(d_e > hi_e, d_e < lo_e), 1.0, 0.0)
+    d_e = sel(d_e > hi_e, hi_e, sel(d_e < lo_e, lo_e, d_e))
+    s["sat_a"] = s["sat_a"] + sel(lor(d_a >= hi_a, d_a <= lo_a), 1.0, 0.0)
+    sat_r = lor(d_r >= hi_r, d_r <= lo_r)
+    s["sat_r"] = s["sat_r"] + sel(sat_r, 1.0, 0.0)
+    d_r = sel(sat_r, _min(_max(d_r, lo_r, ops), hi_r, ops), d_r)
+    s["sat_t"] = s["sat_t"] + sel(lor(d_t >= hi_t, d_t <= lo_t), 1.0, 0.0)
     return [d_e, d_a, d_r, d_t]
+
+
+def pid_step(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASADI) -> tuple[list[Any], Dict, Any]:
+    """One sample of :meth:`PIDController.step <fwctl.design.pid.PIDController.step>`: ``(u, s', flag)``.
+
+    Parameters
+    ----------
+    s : dict
+        State (:data:`STATE` names; not modified).
+    y : sequence, shape (NOBS,)
+        Observation (Obs layout).
+    ref : sequence, shape (NREF,)
+        Reference (Ref layout).
+    c : dict
+        Constants (:data:`CONSTS` names).
+    ops : SimpleNamespace
+        :data:`~fwctl.model.frames.CASADI` or :data:`~fwctl.model.frames.SCALAR`.
+
+    Returns
+    -------
+    u : list of 4
+        Inputs (Ctrl layout).
+    s : dict
+        Next state.
+    flag : float or SX
+        0, or NaN for a NaN or infinite entry of ``y`` or ``ref``.
+    """
+    s, yl = observe(s, y, c, ops)
+    phi_c, theta_c, d_t = outer_loops(s, yl, ref, c, ops)
+    u = inner_loops(s, yl, phi_c, theta_c, d_t, ref[3], c, ops)
+    return u, s, _probe(y, c["zero"]) + _probe(ref, c["zero"])
+
+
+def pid_attitude(s: Dict, y: Any, ref: Any, att: Any, c: Dict,
+                 ops: SimpleNamespace = CASADI) -> tuple[list[Any], Dict, Any]:  # fmt: skip
+    """One sample of :meth:`PIDController.step_attitude <fwctl.design.pid.PIDController.step_attitude>`.
+
+    The course and altitude loops are bypassed: the attitude command ``att = (phi_c, theta_c)`` [rad] is clipped
+    to the attitude limits and the throttle holds ``ref[Ref.AIRSPEED]`` as in the hold zone. Parameters and
+    returns as :func:`pid_step` (``flag`` also covers ``att``).
+    """
+    s, yl = observe(s, y, c, ops)
+    s["Va_f"] = s["Va_f"] + c["a_V"] * (ref[2] - s["Va_f"])
+    d_t, s["I_V"] = _pi(c["ff_t"], c["kp_V"], c["ki_V"], s["Va_f"] - yl[12], s["I_V"], c["dt"], c["lo_t"], c["hi_t"],
+                        ops)  # fmt: skip
+    pm, tm = c["phi_max"], c["theta_max"]
+    u = inner_loops(s, yl, _min(_max(att[0], -pm, ops), pm, ops), _min(_max(att[1], -tm, ops), tm, ops), d_t, ref[3],
+                    c, ops)  # fmt: skip
+    return u, s, _probe(y, c["zero"]) + _probe([*ref, att[0], att[1]], c["zero"])
 
 
 def _build() -> tuple[ca.Function, ca.Function]:
     sv, yv, rv, av, cv = (ca.SX.sym(n, k) for n, k in (("s", NS), ("y", NOBS), ("ref", 4), ("att", 2), ("c", NC)))
     c = {k: cv[i] for i, k in enumerate(CONSTS)}
-    y, ref = [yv[i] for i in range(NOBS)], [rv[i] for i in range(4)]
-
-    def state(d: dict[str, Any]) -> Any:
-        return ca.vertcat(*(d[k] for k in STATE))
-
-    # course and altitude mode (PIDController.step)
-    s, yl = _observe({k: sv[i] for i, k in enumerate(STATE)}, y, c)
-    phi_c, theta_c, d_t = _outer(s, yl, ref, c)
-    u = _inner(s, yl, phi_c, theta_c, d_t, ref[3], c)
-    flag = _probe(y, c["zero"]) + _probe(ref, c["zero"])
-    step = ca.Function("pid_step", [sv, yv, rv, cv], [ca.vertcat(*u), state(s), flag],
+    s0 = {k: sv[i] for i, k in enumerate(STATE)}
+    y, ref, att = [yv[i] for i in range(NOBS)], [rv[i] for i in range(4)], [av[0], av[1]]
+    u, s, flag = pid_step(s0, y, ref, c)
+    step = ca.Function("pid_step", [sv, yv, rv, cv], [ca.vertcat(*u), ca.vertcat(*(s[k] for k in STATE)), flag],
                        ["s", "y", "ref", "c"], ["u", "s_next", "flag"])  # fmt: skip
-    # attitude mode (PIDController.step_attitude): throttle holds the airspeed as in the hold zone
-    s, yl = _observe({k: sv[i] for i, k in enumerate(STATE)}, y, c)
-    s["Va_f"] = s["Va_f"] + c["a_V"] * (ref[2] - s["Va_f"])
-    d_t, s["I_V"] = _pi(c["ff_t"], c["kp_V"], c["ki_V"], s["Va_f"] - yl[12], s["I_V"], c["dt"], c["lo_t"], c["hi_t"])
-    pm, tm = c["phi_max"], c["theta_max"]
-    u = _inner(s, yl, _min(_max(av[0], -pm), pm), _min(_max(av[1], -tm), tm), d_t, ref[3], c)
-    flag = _probe(y, c["zero"]) + _probe([*ref, av[0], av[1]], c["zero"])
-    att = ca.Function("pid_attitude", [sv, yv, rv, av, cv], [ca.vertcat(*u), state(s), flag],
-                      ["s", "y", "ref", "att", "c"], ["u", "s_next", "flag"])  # fmt: skip
-    return step, att
+    u, s, flag = pid_attitude(s0, y, ref, att, c)
+    att_fn = ca.Function("pid_attitude", [sv, yv, rv, av, cv], [ca.vertcat(*u), ca.vertcat(*(s[k] for k in STATE)),
+                         flag], ["s", "y", "ref", "att", "c"], ["u", "s_next", "flag"])  # fmt: skip
+    return step, att_fn
 
 
 _FUNCTIONS: dict[bool, tuple[ca.Function, ca.Function]] = {}

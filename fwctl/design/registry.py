@@ -192,7 +192,8 @@ def make_controller(
         raise ValueError(f"unknown controller {name!r}; valid: {', '.join(CONTROLLERS)}")
     dt = DEFAULT_DT[name] if dt is None else dt
     if name == "pid":
-        from fwctl.design.pid import PIDController, design_pid
+        from fwctl.design.pid import PIDController
+        from fwctl.design.pid_design import design_pid
 
         return PIDController(ac, tp, design_pid(ac, tp), dt=dt, airspeed_filter=airspeed_filter)
     if lin is None:

@@ -1,7 +1,10 @@
 """Rotations between the NED inertial frame and the FRD body frame (ZYX Euler angles), and angle wrapping.
 
-Functions take an ``ops`` namespace (:data:`NUMPY` or :data:`CASADI`) so the same expressions evaluate on
-floats and trace with CasADi symbols.
+Functions take an ``ops`` namespace (:data:`NUMPY`, :data:`SCALAR` or :data:`CASADI`) so the same expressions
+evaluate on arrays, on Python floats and trace with CasADi symbols. Besides the elementary functions, each
+namespace has ``if_else(cond, a, b)``, ``logic_and``, ``logic_or`` and ``remainder`` (IEEE remainder, as
+:func:`math.remainder`), so that a law with branches (the PID cascade of :mod:`fwctl.design.pid_law`) is written
+once as selections that CasADi can trace and compile.
 """
 
 from __future__ import annotations
@@ -12,6 +15,14 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+
+_np_remainder = np.frompyfunc(math.remainder, 2, 1)
+
+
+def _numpy_remainder(a: Any, b: Any) -> Any:
+    """IEEE remainder of arrays, element by element (:func:`math.remainder`; ``np.remainder`` is the floored mod)."""
+    return np.asarray(_np_remainder(a, b), dtype=float)
+
 
 NUMPY = SimpleNamespace(
     name="numpy",
@@ -27,6 +38,28 @@ NUMPY = SimpleNamespace(
     fmin=np.minimum,
     fmax=np.maximum,
     stack=lambda v: np.array([float(e) for e in v]),
+    if_else=np.where,
+    logic_and=np.logical_and,
+    logic_or=np.logical_or,
+    remainder=_numpy_remainder,
+)
+#: Python floats through the :mod:`math` module: the scalar laws evaluated per sample (several times cheaper
+#: than NumPy's functions on scalars, and the same C library functions as CasADi's compiled code calls).
+SCALAR = SimpleNamespace(
+    name="scalar",
+    sin=math.sin,
+    cos=math.cos,
+    tan=math.tan,
+    sqrt=math.sqrt,
+    atan2=math.atan2,
+    asin=math.asin,
+    exp=math.exp,
+    log=math.log,
+    stack=lambda v: np.array([float(e) for e in v]),
+    if_else=lambda c, a, b: a if c else b,
+    logic_and=lambda a, b: bool(a and b),
+    logic_or=lambda a, b: bool(a or b),
+    remainder=math.remainder,
 )
 CASADI = SimpleNamespace(
     name="casadi",
@@ -42,6 +75,10 @@ CASADI = SimpleNamespace(
     fmin=ca.fmin,
     fmax=ca.fmax,
     stack=lambda v: ca.vertcat(*v),
+    if_else=ca.if_else,
+    logic_and=ca.logic_and,
+    logic_or=ca.logic_or,
+    remainder=ca.remainder,
 )
 
 
@@ -50,9 +87,10 @@ def rotation_body_to_ned(phi: Any, theta: Any, psi: Any, ops: SimpleNamespace = 
 
     Returns a nested list (3x3) so it works for floats and CasADi symbols alike.
     """
-    cf, sf = ops.cos(phi), ops.sin(phi)
-    ct, st = ops.cos(theta), ops.sin(theta)
-    cp, sp = ops.cos(psi), ops.sin(psi)
+    cos, sin = ops.cos, ops.sin
+    cf, sf = cos(phi), sin(phi)
+    ct, st = cos(theta), sin(theta)
+    cp, sp = cos(psi), sin(psi)
     return [
         [ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
         [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
@@ -61,13 +99,17 @@ def rotation_body_to_ned(phi: Any, theta: Any, psi: Any, ops: SimpleNamespace = 
 
 
 def mat_vec(R: list[list[Any]], v: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
-    """R @ v for a nested-list 3x3 matrix."""
-    return tuple(R[i][0] * v[0] + R[i][1] * v[1] + R[i][2] * v[2] for i in range(3))  # type: ignore[return-value]
+    """R @ v for a nested-list 3x3 matrix (each row summed left to right)."""
+    r0, r1, r2 = R
+    return (r0[0] * v[0] + r0[1] * v[1] + r0[2] * v[2], r1[0] * v[0] + r1[1] * v[1] + r1[2] * v[2],
+            r2[0] * v[0] + r2[1] * v[1] + r2[2] * v[2])  # fmt: skip
 
 
 def mat_t_vec(R: list[list[Any]], v: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
-    """R^T @ v for a nested-list 3x3 matrix."""
-    return tuple(R[0][i] * v[0] + R[1][i] * v[1] + R[2][i] * v[2] for i in range(3))  # type: ignore[return-value]
+    """R^T @ v for a nested-list 3x3 matrix (each column summed top to bottom)."""
+    r0, r1, r2 = R
+    return (r0[0] * v[0] + r1[0] * v[1] + r2[0] * v[2], r0[1] * v[0] + r1[1] * v[1] + r2[1] * v[2],
+            r0[2] * v[0] + r1[2] * v[1] + r2[2] * v[2])  # fmt: skip
 
 
 _TWO_PI = 2.0 * math.pi
