@@ -98,6 +98,16 @@ class ReferenceAirspeedFilter:
         self._n = 0
 
     @property
+    def blend(self) -> float:
+        """Blend factor of the wind low-pass after the start-up [-]."""
+        return self._a
+
+    @property
+    def startup_samples(self) -> int:
+        """Samples of the start-up running mean [-]."""
+        return self._n_avg
+
+    @property
     def wind(self) -> FloatArray:
         """Wind estimate (north, east, down) [m/s]."""
         return np.array(self._w)

@@ -141,3 +141,27 @@ def test_holding_the_cessna_in_its_moderate_vertical_gusts_needs_the_throttle_st
     wg = wind_series(sc.wind, t, sc.trim.Va)[:, 5]  # body-z gust, positive down
     beyond = float(np.mean((wg > 4.8) | (wg < -4.6)))
     assert 0.15 < beyond < 0.20
+
+
+@pytest.mark.parametrize(("omega", "init_time"), [(0.05, 2.0), (0.3, 0.0), (0.05, 0.5)])
+def test_the_one_expression_equals_the_written_out_filter(omega, init_time):
+    # AirspeedFilter runs filter_step (over the frames' rotation, on floats); tests/pid_reference.py keeps the
+    # filter written out element by element with its own rotation matrix. Random attitudes, air data and winds,
+    # a reset half-way (the start-up average again): the same airspeed, wind and relative velocity to 1e-12
+    # (relative; measured: identical bits).
+    from pid_reference import ReferenceAirspeedFilter
+
+    settings = AirspeedFilterSettings(omega=omega, init_time=init_time)
+    f, ref = AirspeedFilter(0.01, settings), ReferenceAirspeedFilter(0.01, settings)
+    rng = np.random.default_rng(11)
+    scale = np.r_[np.ones(3), 25.0, 2.0, 2.0, 0.6, 0.3, 3.0, 0.2 * np.ones(3), 25.0, 0.1, 0.05, 3.0]
+    for k in range(400):
+        y = (rng.normal(size=NOBS) * scale).tolist()
+        if k == 200:
+            f.reset()
+            ref.reset()
+        a, b = f.update(y), ref.update(y)
+        assert abs(a - b) <= 1e-12 * abs(b)
+        np.testing.assert_allclose(f.wind, ref.wind, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(f.relative_velocity, ref.relative_velocity, rtol=1e-12, atol=1e-12)
+    assert f.startup_samples == ref.startup_samples and f.blend == ref.blend

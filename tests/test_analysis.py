@@ -431,3 +431,68 @@ def test_mpc_block_with_delay_compensation_equals_the_runtime_law(aerosonde, aer
         assert np.abs(du_blk - du_run[order]).max() < 1e-7
         assert ctrl.mpc.last_info["status"] == "solved"
     assert np.abs(np.asarray(plain.D) - np.asarray(blk.D)).max() > 1e-3  # the compensation changes the law
+
+
+# -- the PID's blocks and the airspeed filter's block: automatic differentiation of the one law ----------------
+#: (aircraft, airspeed [m/s], turn radius [m]) of the operating points: level flight and a climbing turn (the
+#: Euler-rate feedback and the filter's rotation linearized away from wings level).
+BLOCK_TRIMS = (("aerosonde", 25.0, 200.0), ("cessna172", 55.0, 600.0), ("x8", 18.0, 150.0))
+
+
+def _block_trims():
+    from fwctl.model.dynamics import Model
+    from fwctl.model.params import load_aircraft
+
+    for name, va, radius in BLOCK_TRIMS:
+        ac = load_aircraft(name)
+        m = Model(ac)
+        yield name, ac, trim(m, va, altitude=100.0)
+        yield name, ac, trim(m, va, gamma=0.05, R=radius, altitude=100.0)
+
+
+def _same_block(ad, hand):
+    """Labels equal; A, B, C, D equal to 1e-9 relative to the matrix's largest entry (at least 1)."""
+    assert (ad.state_labels, ad.input_labels, ad.output_labels, ad.dt, ad.name) == (
+        hand.state_labels, hand.input_labels, hand.output_labels, hand.dt, hand.name)  # fmt: skip
+    for m in "ABCD":
+        a, h = getattr(ad, m), getattr(hand, m)
+        assert a.shape == h.shape
+        assert float(np.max(np.abs(a - h), initial=0.0)) <= 1e-9 * max(1.0, float(np.max(np.abs(h), initial=0.0)))
+
+
+def test_pid_blocks_equal_the_hand_linearization():
+    # The blocks by automatic differentiation of the law (fwctl.design.pid_law) against the hand linearization the
+    # analysis used before (tests/pid_reference.py), for both rudder modes, with and without prefilters, at two
+    # sample periods, level and in a climbing turn, on the three aircraft: equal to 1e-9 (measured: ~1e-16).
+    from pid_reference import ReferencePID, pid_blocks_reference
+
+    from fwctl.design.analysis.blocks import pid_blocks
+    from fwctl.design.pid import PIDController
+    from fwctl.design.pid_design import PIDDesign, design_pid
+
+    n = 0
+    for _, ac, tp in _block_trims():
+        for design, dt in ((PIDDesign(), 0.01), (PIDDesign(rudder="sideslip"), 0.02), (PIDDesign(prefilter=False,
+                           rudder="sideslip"), 0.01), (PIDDesign(prefilter=False), 0.05)):  # fmt: skip
+            g = design_pid(ac, tp, design)
+            ad = pid_blocks(PIDController(ac, tp, g, dt), tp.x)
+            hand = pid_blocks_reference(ReferencePID(ac, tp, g, dt), tp.x)
+            for a, h in zip(ad, hand, strict=True):
+                _same_block(a, h)
+                n += 1
+    assert n == 2 * 4 * 2 * len(BLOCK_TRIMS)
+
+
+def test_airspeed_filter_block_equals_the_hand_linearization():
+    # the filter's block by automatic differentiation of filter_step against its hand linearization
+    from pid_reference import ReferenceAirspeedFilter, airspeed_filter_block_reference
+
+    from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
+    from fwctl.design.analysis.blocks import airspeed_filter_block
+
+    for _, _, tp in _block_trims():
+        for settings, dt in ((AirspeedFilterSettings(), 0.01), (AirspeedFilterSettings(omega=0.3), 0.05)):
+            for velocity in (False, True):
+                ad = airspeed_filter_block(AirspeedFilter(dt, settings), tp.x, velocity)
+                hand = airspeed_filter_block_reference(ReferenceAirspeedFilter(dt, settings), tp.x, velocity)
+                _same_block(ad, hand)

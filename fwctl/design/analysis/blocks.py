@@ -13,18 +13,22 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
+import casadi as ca
 import control
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
-from fwctl.design.airspeed_filter import AirspeedFilter
-from fwctl.design.linear_common import AugmentedModel
+from fwctl.design.airspeed_filter import AirspeedFilter, filter_step
+from fwctl.design.linear_common import AugmentedModel, trim_air_data
 from fwctl.design.lqr import CourseLoop
 from fwctl.design.mpc import LinearMPC
 from fwctl.design.pid import PIDController
-from fwctl.model.state import INPUT_NAMES, STATE_NAMES, X
+from fwctl.design.pid_law import CONSTS, NC, NS, STATE, inner_loops, outer_loops
+from fwctl.design.protocol import Ref
+from fwctl.model.frames import CASADI, SCALAR, mat_vec, rotation_body_to_ned
+from fwctl.model.state import INPUT_NAMES, NOBS, STATE_NAMES, Obs, X
 
 __all__ = ["AffineLaw", "pid_blocks", "lqr_block", "course_block", "airspeed_filter_block", "mpc_affine_law",
            "mpc_block", "reading_filtered"]
@@ -69,14 +73,78 @@ class _Eqs:
                           inputs=list(self.inputs), outputs=list(out), name=name)  # fmt: skip
 
 
-# -- PID -----------------------------------------------------------------------------------------------------
+# -- PID: the law's Jacobians at the operating point ----------------------------------------------------------
+#: Outer block: state name -> law state; input name -> (argument, index) of :func:`fwctl.design.pid_law.outer_loops`.
+_OUTER_STATES = {"pre_chi": "chi_f", "int_chi": "I_chi", "pre_h": "h_f", "int_h": "I_h", "pre_va": "Va_f",
+                 "int_va": "I_V"}  # fmt: skip
+_OUTER_INPUTS = {"course_ref": ("ref", Ref.COURSE), "altitude_ref": ("ref", Ref.ALTITUDE),
+                 "airspeed_ref": ("ref", Ref.AIRSPEED), "chi": ("y", Obs.CHI), "pd": ("y", Obs.PD), "va": ("y", Obs.VA)}
+_OUTER_OUTPUTS = ("phi_c", "theta_c", "delta_t")
+#: Inner block (the rudder loop's states and inputs by mode); ``cmd`` = (phi_c, theta_c, delta_t, beta_c).
+_INNER_STATES = {"int_phi": "I_phi", "phi_m": "phi_m", "phi_m_dot": "phi_m_dot"}
+_RUDDER_STATES = {True: {"washout_r": "r_lp"}, False: {"pre_beta": "beta_f", "int_beta": "I_beta"}}
+_INNER_INPUTS = {"phi_c": ("cmd", 0), "theta_c": ("cmd", 1), "phi": ("y", Obs.PHI), "theta": ("y", Obs.THETA),
+                 "p": ("y", Obs.P), "q": ("y", Obs.Q), "r": ("y", Obs.R)}  # fmt: skip
+_RUDDER_INPUTS = {True: {}, False: {"sideslip_ref": ("cmd", 3), "beta": ("y", Obs.BETA)}}
+_INNER_OUTPUTS = ("delta_e", "delta_a", "delta_r")
+#: Constants that bound the law (clips, slew limit, hold band): lifted to +-inf for the small-signal blocks.
+_UNBOUNDED = {"lo_e": -math.inf, "lo_a": -math.inf, "lo_r": -math.inf, "lo_t": -math.inf, "hi_e": math.inf,
+              "hi_a": math.inf, "hi_r": math.inf, "hi_t": math.inf, "phi_max": math.inf, "theta_max": math.inf,
+              "dphi": math.inf, "h_hold": math.inf}  # fmt: skip
+_JACOBIANS: dict[str, ca.Function] = {}
+
+
+def _pid_jacobians() -> tuple[ca.Function, ca.Function]:
+    """``outer(s, y, ref, c)`` and ``inner(s, y, cmd, c)``: the Jacobians ``d(s', out) / d(s, y, ref|cmd)`` of
+    :func:`fwctl.design.pid_law.outer_loops` and :func:`~fwctl.design.pid_law.inner_loops` (built once)."""
+    if not _JACOBIANS:
+        sv, yv, rv, mv, cv = (ca.SX.sym(n, k) for n, k in (("s", NS), ("y", NOBS), ("ref", 4), ("cmd", 4), ("c", NC)))
+        c = {k: cv[i] for i, k in enumerate(CONSTS)}
+        y = [yv[i] for i in range(NOBS)]
+        s = {k: sv[i] for i, k in enumerate(STATE)}
+        out = outer_loops(s, y, [rv[i] for i in range(4)], c, CASADI)
+        f = ca.vertcat(*(s[k] for k in STATE), *out)
+        J = ca.jacobian(f, ca.vertcat(sv, yv, rv))
+        _JACOBIANS["outer"] = ca.Function("pid_outer_jacobian", [sv, yv, rv, cv], [J])
+        s = {k: sv[i] for i, k in enumerate(STATE)}
+        u = inner_loops(s, y, mv[0], mv[1], mv[2], mv[3], c, CASADI)
+        f = ca.vertcat(*(s[k] for k in STATE), *u)
+        J = ca.jacobian(f, ca.vertcat(sv, yv, mv))
+        _JACOBIANS["inner"] = ca.Function("pid_inner_jacobian", [sv, yv, mv, cv], [J])
+    return _JACOBIANS["outer"], _JACOBIANS["inner"]
+
+
+def _linear_block(J: FloatArray, states: Mapping[str, str], inputs: Mapping[str, tuple[str, int]],
+                  outputs: Sequence[str], args: Sequence[tuple[str, int]], dt: float, name: str) -> control.StateSpace:
+    """The block of rows ``(s', out)`` and columns ``(s, *args)`` of a law Jacobian, for the named states and inputs.
+
+    Every column left out (the law's other states and inputs) must be zero in the block's rows: what the block
+    leaves out does not act on it at the operating point.
+    """
+    cols = {("s", i): i for i in range(NS)}
+    off = NS
+    for arg, n in args:
+        cols |= {(arg, i): off + i for i in range(n)}
+        off += n
+    rows = [STATE.index(k) for k in states.values()] + [NS + i for i in range(len(outputs))]
+    xc = [STATE.index(k) for k in states.values()]
+    uc = [cols[a] for a in inputs.values()]
+    Jb = J[rows]
+    rest = np.delete(Jb, xc + uc, axis=1)
+    if np.any(np.abs(rest) > 1e-12 * max(1.0, float(np.max(np.abs(Jb))))):
+        raise RuntimeError(f"internal error: the PID law's {name} loops depend on signals their block leaves out")
+    ns = len(states)
+    return control.ss(Jb[:ns, xc], Jb[:ns, uc], Jb[ns:, xc], Jb[ns:, uc], dt, states=list(states),
+                      inputs=list(inputs), outputs=list(outputs), name=name)  # fmt: skip
+
+
 def pid_blocks(ctrl: PIDController, x_op: FloatArray) -> tuple[control.StateSpace, control.StateSpace]:
     """The PID cascade as two linear blocks: ``outer`` (course, altitude, airspeed) and ``inner`` (attitude).
 
     Parameters
     ----------
     ctrl : PIDController
-        The runtime controller (its gains, sample period and filter coefficients).
+        The runtime controller (its law's constants: gains, sample period and filter coefficients).
     x_op : ndarray, shape (12,)
         Operating point of the plant (trim state): the Euler-rate feedback ``phi_dot``, ``theta_dot`` is
         linearized about its attitude and rates.
@@ -90,61 +158,31 @@ def pid_blocks(ctrl: PIDController, x_op: FloatArray) -> tuple[control.StateSpac
 
     Notes
     -----
-    The hold zone of the altitude state machine (altitude with pitch, airspeed with throttle), every clip,
-    slew limit and conditional integration inactive. The update order of :meth:`PIDController.step` is kept:
-    prefilters and integrators are advanced before they are used, which gives the direct feedthrough terms.
+    The Jacobians of the law itself (:func:`fwctl.design.pid_law.outer_loops` and
+    :func:`~fwctl.design.pid_law.inner_loops`, by CasADi's automatic differentiation) at the operating point:
+    the hold zone of the altitude state machine (altitude with pitch, airspeed with throttle) with every clip,
+    slew limit and conditional integration inactive (their bounds lifted to infinity), the filters at their
+    commands, the integrators at zero. The update order of :meth:`PIDController.step` is the law's: prefilters
+    and integrators are advanced before they are used, which gives the direct feedthrough terms.
     """
-    g, dt = ctrl.gains, ctrl.dt
-    co = ctrl.discrete_coefficients()
-    pre = co["prefilter"]
-    # outer loops
-    E = _Eqs(("pre_chi", "int_chi", "pre_h", "int_h", "pre_va", "int_va"),
-             ("course_ref", "altitude_ref", "airspeed_ref", "chi", "pd", "va"))  # fmt: skip
-    nxt: dict[str, FloatArray] = {}
-    chi_f = (1 - pre["course"]) * E.x("pre_chi") + pre["course"] * E.u("course_ref")
-    e_chi = chi_f - E.u("chi")
-    i_chi = E.x("int_chi") + dt * e_chi
-    h_f = (1 - pre["altitude"]) * E.x("pre_h") + pre["altitude"] * E.u("altitude_ref")
-    e_h = h_f + E.u("pd")  # h = -pd
-    i_h = E.x("int_h") + dt * e_h
-    va_f = (1 - pre["airspeed_throttle"]) * E.x("pre_va") + pre["airspeed_throttle"] * E.u("airspeed_ref")
-    e_v = va_f - E.u("va")
-    i_v = E.x("int_va") + dt * e_v
-    nxt.update(pre_chi=chi_f, int_chi=i_chi, pre_h=h_f, int_h=i_h, pre_va=va_f, int_va=i_v)
-    out = {"phi_c": g.kp_chi * e_chi + g.ki_chi * i_chi, "theta_c": g.kp_h * e_h + g.ki_h * i_h,
-           "delta_t": g.kp_V * e_v + g.ki_V * i_v}  # fmt: skip
-    outer = E.system(nxt, out, dt, "outer")
-    # inner loops
-    yaw = co["yaw_damper"]
-    st = ("int_phi", "phi_m", "phi_m_dot") + (("washout_r",) if yaw else ("pre_beta", "int_beta"))
-    ins = ("phi_c", "theta_c", "phi", "theta", "p", "q", "r") + (() if yaw else ("sideslip_ref", "beta"))
-    E = _Eqs(st, ins)
-    phi0, th0 = float(x_op[X.PHI]), float(x_op[X.THETA])
-    q0, r0 = float(x_op[X.Q]), float(x_op[X.R])
-    sf, cf, tt = math.sin(phi0), math.cos(phi0), math.tan(th0)
-    phi_dot = (E.u("p") + sf * tt * E.u("q") + cf * tt * E.u("r") + (q0 * cf - r0 * sf) * tt * E.u("phi")
-               + (q0 * sf + r0 * cf) / math.cos(th0) ** 2 * E.u("theta"))  # fmt: skip
-    theta_dot = cf * E.u("q") - sf * E.u("r") - (q0 * sf + r0 * cf) * E.u("phi")
-    cand = E.x("int_phi") + dt * (E.x("phi_m") - E.u("phi"))
-    d_a = g.kp_phi * (E.u("phi_c") - E.u("phi")) - g.kd_phi * phi_dot + g.ki_phi * cand
-    m = co["roll_model"]
-    nxt = {"int_phi": cand,
-           "phi_m": m[0] * E.x("phi_m") + m[1] * E.x("phi_m_dot") + m[4] * E.u("phi_c"),
-           "phi_m_dot": m[2] * E.x("phi_m") + m[3] * E.x("phi_m_dot") + m[5] * E.u("phi_c")}  # fmt: skip
-    d_e = g.kp_theta * (E.u("theta_c") - E.u("theta")) - g.kd_theta * theta_dot
-    if yaw:
-        a = co["washout"]
-        r_lp = E.x("washout_r") + a * (E.u("r") - E.x("washout_r"))
-        nxt["washout_r"] = r_lp
-        d_r = g.k_ari * d_a + g.k_r * (E.u("r") - r_lp)
-    else:
-        b = pre["sideslip"]
-        beta_f = (1 - b) * E.x("pre_beta") + b * E.u("sideslip_ref")
-        e_b = beta_f - E.u("beta")
-        i_b = E.x("int_beta") + dt * e_b
-        nxt.update(pre_beta=beta_f, int_beta=i_b)
-        d_r = g.k_ari * d_a + g.kp_beta * e_b + g.ki_beta * i_b
-    inner = E.system(nxt, {"delta_e": d_e, "delta_a": d_a, "delta_r": d_r}, dt, "inner")
+    c = ctrl.law_constants() | _UNBOUNDED
+    x = np.asarray(x_op, dtype=float)
+    ad = trim_air_data(x)
+    vn, ve, _ = mat_vec(rotation_body_to_ned(x[X.PHI], x[X.THETA], x[X.PSI], SCALAR), (x[X.U], x[X.V], x[X.W]))
+    chi = math.atan2(ve, vn)
+    y = np.concatenate([x, [ad["va"], ad["alpha"], ad["beta"], chi]])
+    ref = [-x[X.PD], chi, ad["va"], ad["beta"]]
+    s = dict.fromkeys(STATE, 0.0) | {"chi_f": chi, "h_f": -x[X.PD], "Va_f": ad["va"], "beta_f": ad["beta"],
+                                     "r_lp": x[X.R], "phi_m": x[X.PHI], "phi_c": c["ff_phi"],
+                                     "theta_c": c["ff_theta"], "delta_t": c["ff_t"]}  # fmt: skip
+    sv, cv = [s[k] for k in STATE], [c[k] for k in CONSTS]
+    f_outer, f_inner = _pid_jacobians()
+    J = np.array(f_outer(sv, y, ref, cv))
+    outer = _linear_block(J, _OUTER_STATES, _OUTER_INPUTS, _OUTER_OUTPUTS, (("y", NOBS), ("ref", 4)), ctrl.dt, "outer")
+    yaw = c["yaw_damper"] == 1.0
+    J = np.array(f_inner(sv, y, [x[X.PHI], x[X.THETA], c["ff_t"], ad["beta"]], cv))
+    inner = _linear_block(J, _INNER_STATES | _RUDDER_STATES[yaw], _INNER_INPUTS | _RUDDER_INPUTS[yaw],
+                          _INNER_OUTPUTS, (("y", NOBS), ("cmd", 4)), ctrl.dt, "inner")  # fmt: skip
     return outer, inner
 
 
@@ -247,34 +285,28 @@ def airspeed_filter_block(filt: AirspeedFilter, x_op: FloatArray, velocity: bool
 
     Notes
     -----
-    The filter after its start-up averaging (the first ``init_time`` seconds after a reset use a running
-    mean: time-varying), with ``w_f += a (w_m - w_f)``, ``a = 1 - exp(-omega dt)``, ``w_m = R (v_b - v_air)``
-    and the outputs ``v_rel = v_b - R^T w_f``, ``va_f = |v_rel|``, all to first order about the operating point
-    (where ``w_m = w_f = 0``, so the attitude enters only at second order).
+    The Jacobians of :func:`fwctl.design.airspeed_filter.filter_step` itself (automatic differentiation) about
+    the operating point with a zero wind estimate, after the start-up averaging (the first ``init_time`` seconds
+    after a reset use a running mean: time-varying): ``w_f += a (w_m - w_f)``, ``a = 1 - exp(-omega dt)``,
+    ``w_m = R (v_b - v_air)``, outputs ``v_rel = v_b - R^T w_f`` and ``va_f = |v_rel|``. The attitude is held at
+    the operating point (where ``w_m = w_f = 0`` it enters only at second order).
     """
-    from fwctl.design.linear_common import trim_air_data
-
-    a = 1.0 - math.exp(-filt.settings.omega * filt.dt)
-    phi, th, psi = (float(x_op[i]) for i in (X.PHI, X.THETA, X.PSI))
-    cf, sf, ct, st, cp, sp = math.cos(phi), math.sin(phi), math.cos(th), math.sin(th), math.cos(psi), math.sin(psi)
-    R = np.array([[ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp],
-                  [ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp],
-                  [-st, sf * ct, cf * ct]])  # body -> NED  # fmt: skip
-    ad = trim_air_data(np.asarray(x_op, dtype=float))
-    va, al, be = ad["va"], ad["alpha"], ad["beta"]
-    ca, sa, cb, sb = math.cos(al), math.sin(al), math.cos(be), math.sin(be)
-    J = np.array([[ca * cb, -va * sa * cb, -va * ca * sb], [sb, 0.0, va * cb], [sa * cb, va * ca * cb, -va * sa * sb]])
-    E = _Eqs(("wind_n", "wind_e", "wind_d"), ("u", "v", "w", "va", "alpha", "beta"))
-    vb = np.array([E.u("u"), E.u("v"), E.u("w")])
-    w_m = R @ (vb - J @ np.array([E.u("va"), E.u("alpha"), E.u("beta")]))
-    wf = np.array([E.x(n) for n in E.states])
-    wf_new = (1.0 - a) * wf + a * w_m
-    v_rel = vb - R.T @ wf_new
-    v0 = np.asarray(x_op, dtype=float)[[X.U, X.V, X.W]]
-    out = {"va_f": (v0 / np.linalg.norm(v0)) @ v_rel}
-    if velocity:
-        out.update(u_f=v_rel[0], v_f=v_rel[1], w_f=v_rel[2])
-    return E.system(dict(zip(E.states, wf_new, strict=True)), out, filt.dt, name)
+    if "filter" not in _JACOBIANS:
+        wv, yv, av = ca.SX.sym("w", 3), ca.SX.sym("y", NOBS), ca.SX.sym("a")
+        va_f, wf, _, v_rel = filter_step([yv[i] for i in range(NOBS)], [wv[0], wv[1], wv[2]], 1.0, av, 0.0, CASADI)
+        f = ca.vertcat(*wf, va_f, *v_rel)
+        _JACOBIANS["filter"] = ca.Function("airspeed_filter_jacobian", [wv, yv, av],
+                                           [ca.jacobian(f, ca.vertcat(wv, yv))])  # fmt: skip
+    x = np.asarray(x_op, dtype=float)
+    ad = trim_air_data(x)
+    y = np.concatenate([x, [ad["va"], ad["alpha"], ad["beta"], 0.0]])
+    J = np.array(_JACOBIANS["filter"](np.zeros(3), y, filt.blend))
+    cols = [0, 1, 2] + [3 + i for i in (Obs.U, Obs.V, Obs.W, Obs.VA, Obs.ALPHA, Obs.BETA)]
+    rows = list(range(7 if velocity else 4))
+    M = J[np.ix_(rows, cols)]
+    outputs = ["va_f"] + (["u_f", "v_f", "w_f"] if velocity else [])
+    return control.ss(M[:3, :3], M[:3, 3:], M[3:, :3], M[3:, 3:], filt.dt, states=["wind_n", "wind_e", "wind_d"],
+                      inputs=["u", "v", "w", "va", "alpha", "beta"], outputs=outputs, name=name)  # fmt: skip
 
 
 def reading_filtered(sys: control.StateSpace, names: Mapping[str, str]) -> control.StateSpace:
