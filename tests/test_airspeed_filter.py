@@ -25,7 +25,7 @@ def _obs(psi: float, v_air_body: np.ndarray, wind_ned: np.ndarray, theta: float 
     vb = v_air_body + R.T @ wind_ned
     y = np.zeros(NOBS)
     y[Obs.THETA], y[Obs.PSI] = theta, psi
-    y[Obs.U: Obs.W + 1] = vb
+    y[Obs.U : Obs.W + 1] = vb
     va = float(np.linalg.norm(v_air_body))
     y[Obs.VA], y[Obs.ALPHA], y[Obs.BETA] = va, math.atan2(v_air_body[2], v_air_body[0]), math.asin(v_air_body[1] / va)
     return y.tolist()
@@ -86,8 +86,9 @@ def test_start_up_average_and_bad_settings():
 def _run(ac: str, scenario: str, controller: str, omega: float, vertical: bool = True):
     sc = standard_scenario(scenario, load_aircraft(ac), seed=0)
     if not vertical:
-        sc = dataclasses.replace(sc, wind=dataclasses.replace(
-            sc.wind, turbulence=dataclasses.replace(sc.wind.turbulence, sigma_w=0.0)))
+        sc = dataclasses.replace(
+            sc, wind=dataclasses.replace(sc.wind, turbulence=dataclasses.replace(sc.wind.turbulence, sigma_w=0.0))
+        )
     return fly_scenario(sc, controller, airspeed_filter=AirspeedFilterSettings(omega=omega))
 
 
@@ -133,8 +134,9 @@ def test_holding_the_cessna_in_its_moderate_vertical_gusts_needs_the_throttle_st
     sc = standard_scenario("gust-rejection", ac, seed=0)
 
     def throttle(w):
-        return trim(ac, sc.trim.Va, gamma=math.asin(w / sc.trim.Va), altitude=sc.trim.altitude,
-                    enforce_limits=False).u[Ctrl.THROTTLE]
+        return trim(ac, sc.trim.Va, gamma=math.asin(w / sc.trim.Va), altitude=sc.trim.altitude, enforce_limits=False).u[
+            Ctrl.THROTTLE
+        ]
 
     assert throttle(4.8) >= 1.0 > throttle(4.7) and throttle(-4.6) <= 0.0 < throttle(-4.5)
     t = np.arange(sc.n_steps + 1) * sc.dt

@@ -20,7 +20,6 @@ from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
-
 from pid_reference import ReferencePID
 
 from fwctl.design import pid_law

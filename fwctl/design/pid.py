@@ -114,8 +114,16 @@ class PIDController:
 
     name = "pid"
 
-    def __init__(self, ac: Aircraft, tp: TrimPoint, gains: PIDGains, dt: float = 0.01, *,
-                 airspeed_filter: AirspeedFilterSettings | None = None, compiled: bool = True) -> None:
+    def __init__(
+        self,
+        ac: Aircraft,
+        tp: TrimPoint,
+        gains: PIDGains,
+        dt: float = 0.01,
+        *,
+        airspeed_filter: AirspeedFilterSettings | None = None,
+        compiled: bool = True,
+    ) -> None:
         if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive finite sample period [s], got {dt!r}")
         self.dt = float(dt)
@@ -295,8 +303,9 @@ class PIDController:
         if ref is not bound[1]:
             self._rebind(i, 1, ref, self._rb, self._r_mv, 4, "reference (Ref layout)")
 
-    def _rebind(self, i: int, slot: int, v: Any, own: NDArray[np.float64], own_mv: memoryview, n: int,
-                what: str) -> None:
+    def _rebind(
+        self, i: int, slot: int, v: Any, own: NDArray[np.float64], own_mv: memoryview, n: int, what: str
+    ) -> None:
         """Input ``slot`` (0 observation, 1 reference) of the parity-``i`` step, for an object not bound to it: a
         float64 vector seen in the previous call is bound in place (~1 us, once); anything else is copied into
         the controller's own buffer ``own``, which is then what the step reads."""

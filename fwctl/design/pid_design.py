@@ -260,8 +260,9 @@ def pid_design_for(ac: Aircraft) -> PIDDesign:
     valid = {f.name for f in dataclasses.fields(PIDDesign)}
     for k in kw:
         if k not in valid:
-            raise AircraftFileError(ac.source, f"design.pid.{k}",
-                                    f"unknown key (valid keys: {', '.join(sorted(valid))})")
+            raise AircraftFileError(
+                ac.source, f"design.pid.{k}", f"unknown key (valid keys: {', '.join(sorted(valid))})"
+            )
     try:
         return PIDDesign(**kw)
     except ValueError as exc:

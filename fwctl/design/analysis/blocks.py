@@ -30,8 +30,16 @@ from fwctl.design.protocol import Ref
 from fwctl.model.frames import CASADI, SCALAR, mat_vec, rotation_body_to_ned
 from fwctl.model.state import INPUT_NAMES, NOBS, STATE_NAMES, Obs, X
 
-__all__ = ["AffineLaw", "pid_blocks", "lqr_block", "course_block", "airspeed_filter_block", "mpc_affine_law",
-           "mpc_block", "reading_filtered"]
+__all__ = [
+    "AffineLaw",
+    "pid_blocks",
+    "lqr_block",
+    "course_block",
+    "airspeed_filter_block",
+    "mpc_affine_law",
+    "mpc_block",
+    "reading_filtered",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -62,8 +70,9 @@ class _Eqs:
     def zero(self) -> FloatArray:
         return np.zeros(self.width)
 
-    def system(self, nxt: Mapping[str, FloatArray], out: Mapping[str, FloatArray], dt: float,
-               name: str) -> control.StateSpace:
+    def system(
+        self, nxt: Mapping[str, FloatArray], out: Mapping[str, FloatArray], dt: float, name: str
+    ) -> control.StateSpace:
         ns = len(self.states)
         if set(nxt) != set(self.states):
             raise RuntimeError(f"internal error: {name}: next-state equations {sorted(nxt)} != states")
@@ -77,8 +86,14 @@ class _Eqs:
 #: Outer block: state name -> law state; input name -> (argument, index) of :func:`fwctl.design.pid_law.outer_loops`.
 _OUTER_STATES = {"pre_chi": "chi_f", "int_chi": "I_chi", "pre_h": "h_f", "int_h": "I_h", "pre_va": "Va_f",
                  "int_va": "I_V"}  # fmt: skip
-_OUTER_INPUTS = {"course_ref": ("ref", Ref.COURSE), "altitude_ref": ("ref", Ref.ALTITUDE),
-                 "airspeed_ref": ("ref", Ref.AIRSPEED), "chi": ("y", Obs.CHI), "pd": ("y", Obs.PD), "va": ("y", Obs.VA)}
+_OUTER_INPUTS = {
+    "course_ref": ("ref", Ref.COURSE),
+    "altitude_ref": ("ref", Ref.ALTITUDE),
+    "airspeed_ref": ("ref", Ref.AIRSPEED),
+    "chi": ("y", Obs.CHI),
+    "pd": ("y", Obs.PD),
+    "va": ("y", Obs.VA),
+}
 _OUTER_OUTPUTS = ("phi_c", "theta_c", "delta_t")
 #: Inner block (the rudder loop's states and inputs by mode); ``cmd`` = (phi_c, theta_c, delta_t, beta_c).
 _INNER_STATES = {"int_phi": "I_phi", "phi_m": "phi_m", "phi_m_dot": "phi_m_dot"}
@@ -114,8 +129,15 @@ def _pid_jacobians() -> tuple[ca.Function, ca.Function]:
     return _JACOBIANS["outer"], _JACOBIANS["inner"]
 
 
-def _linear_block(J: FloatArray, states: Mapping[str, str], inputs: Mapping[str, tuple[str, int]],
-                  outputs: Sequence[str], args: Sequence[tuple[str, int]], dt: float, name: str) -> control.StateSpace:
+def _linear_block(
+    J: FloatArray,
+    states: Mapping[str, str],
+    inputs: Mapping[str, tuple[str, int]],
+    outputs: Sequence[str],
+    args: Sequence[tuple[str, int]],
+    dt: float,
+    name: str,
+) -> control.StateSpace:
     """The block of rows ``(s', out)`` and columns ``(s, *args)`` of a law Jacobian, for the named states and inputs.
 
     Every column left out (the law's other states and inputs) must be zero in the block's rows: what the block
@@ -226,7 +248,7 @@ def lqr_block(aug: AugmentedModel, name: str = "lqr") -> control.StateSpace:
     dxs, e, r_model = _block_rows(E, aug)
     xu = aug.T @ r_model
     xi = np.array([E.x(f"int_{t}") for t in aug.sub.tracked])
-    du = xu[aug.nx:] - aug.K[:, : aug.nx] @ (dxs - xu[: aug.nx]) - aug.K[:, aug.nx:] @ xi
+    du = xu[aug.nx :] - aug.K[:, : aug.nx] @ (dxs - xu[: aug.nx]) - aug.K[:, aug.nx :] @ xi
     nxt = {f"int_{t}": xi[j] + aug.dt * e[j] for j, t in enumerate(aug.sub.tracked)}
     return E.system(nxt, {INPUT_NAMES[i]: du[j] for j, i in enumerate(aug.sub.inputs)}, aug.dt, name)
 
@@ -262,8 +284,9 @@ def course_block(course: CourseLoop, dt: float, integral: bool = True, name: str
     return E.system(nxt, {"phi_c": -cmd / course.k_turn}, dt, name)
 
 
-def airspeed_filter_block(filt: AirspeedFilter, x_op: FloatArray, velocity: bool,
-                          name: str = "airspeed_filter") -> control.StateSpace:
+def airspeed_filter_block(
+    filt: AirspeedFilter, x_op: FloatArray, velocity: bool, name: str = "airspeed_filter"
+) -> control.StateSpace:
     """The complementary airspeed filter (:mod:`fwctl.design.airspeed_filter`) linearized about still air.
 
     Parameters
@@ -388,12 +411,13 @@ def mpc_affine_law(mpc: LinearMPC) -> AffineLaw:
     rhs[n_keep:, nv] = qp.l0[eq]
     sol = spla.splu(kkt).solve(rhs)
     iu = (N + 1) * nz
-    F = sol[iu: iu + nu]
-    return AffineLaw(Fz=F[:, :nz], Fr=F[:, nz: nz + nt], Fp=F[:, nz + nt: nv], f0=F[:, nv])
+    F = sol[iu : iu + nu]
+    return AffineLaw(Fz=F[:, :nz], Fr=F[:, nz : nz + nt], Fp=F[:, nz + nt : nv], f0=F[:, nv])
 
 
-def mpc_block(mpc: LinearMPC, law: AffineLaw | None = None, name: str = "mpc", *,
-              delay_compensation: bool = False) -> control.StateSpace:
+def mpc_block(
+    mpc: LinearMPC, law: AffineLaw | None = None, name: str = "mpc", *, delay_compensation: bool = False
+) -> control.StateSpace:
     """The MPC's unconstrained equivalent with its integrators and previous-input memory as a linear system.
 
     Parameters
