@@ -42,7 +42,6 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 from typing import Any
 
 import casadi as ca
@@ -54,7 +53,7 @@ from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLim
 from fwctl.design.mpc_qp import OSQPSettings, SoftConstraints
 from fwctl.model.compile import compiled_or_interpreted
 from fwctl.model.dynamics import Model, air_data, rk4_expr
-from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
+from fwctl.model.frames import CASADI, SCALAR, mat_vec, rotation_body_to_ned
 from fwctl.model.state import NU, NW, NX, Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 
@@ -66,7 +65,6 @@ FloatArray = NDArray[np.float64]
 NP = 10  #: stage parameters: steady wind (3), references (4), steady-state air velocity and pitch (3)
 NP_AFF = 7  #: the trailing parameters that enter affinely (references and targets)
 _IW = slice(0, 3)
-_SCALAR = SimpleNamespace(sin=math.sin, cos=math.cos)  # the frames' rotation on Python floats (4x faster)
 #: Built problems and compiled functions per process, by content key (see :func:`problem_key`).
 PROBLEM_CACHE: dict[str, Any] = {}
 
@@ -168,7 +166,7 @@ def wind_from_observation(y: FloatArray) -> FloatArray:
     va, al, be = float(y[Obs.VA]), float(y[Obs.ALPHA]), float(y[Obs.BETA])
     air = (va * math.cos(al) * math.cos(be), va * math.sin(be), va * math.sin(al) * math.cos(be))
     wb = (float(y[X.U]) - air[0], float(y[X.V]) - air[1], float(y[X.W]) - air[2])
-    R = rotation_body_to_ned(float(y[X.PHI]), float(y[X.THETA]), float(y[X.PSI]), _SCALAR)
+    R = rotation_body_to_ned(float(y[X.PHI]), float(y[X.THETA]), float(y[X.PSI]), SCALAR)
     return np.array(mat_vec(R, wb), dtype=float)
 
 
