@@ -82,7 +82,7 @@ ZONE_NAMES = {-1: "descend", 0: "hold", 1: "climb"}
 
 
 class PIDController:
-    """Runtime cascade autopilot with the gains of :func:`design_pid` (satisfies ``Controller``).
+    """Runtime cascade autopilot with the gains of :func:`~fwctl.design.pid_design.design_pid` (a ``Controller``).
 
     Parameters
     ----------
@@ -180,7 +180,8 @@ class PIDController:
         self._cur = 0
         self._yb, self._rb, self._ab = np.zeros(NOBS), np.zeros(4), np.zeros(2)
         self._ub, self._fb = np.zeros(NU), np.zeros(1)
-        self._cb = np.array(list(self.law_constants().values()))
+        c = self.law_constants()
+        self._cb = np.array([c[k] for k in pid_law.CONSTS])
         self._flag = memoryview(self._fb)
         self._evals: list[list[Any]] = [[], []]
         for fn, ins, evals in ((step_fn, (self._yb, self._rb), self._evals[0]),
@@ -248,7 +249,7 @@ class PIDController:
         old[:] = new
 
     def discrete_coefficients(self) -> dict[str, Any]:
-        """The per-sample filter coefficients the runtime applies (read by the linear analysis).
+        """The per-sample filter coefficients the runtime applies (among :meth:`law_constants`), by role.
 
         Returns
         -------

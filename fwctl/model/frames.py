@@ -100,16 +100,16 @@ def rotation_body_to_ned(phi: Any, theta: Any, psi: Any, ops: SimpleNamespace = 
 
 def mat_vec(R: list[list[Any]], v: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
     """R @ v for a nested-list 3x3 matrix (each row summed left to right)."""
-    r0, r1, r2 = R
-    return (r0[0] * v[0] + r0[1] * v[1] + r0[2] * v[2], r1[0] * v[0] + r1[1] * v[1] + r1[2] * v[2],
-            r2[0] * v[0] + r2[1] * v[1] + r2[2] * v[2])  # fmt: skip
+    (a, b, c), (d, e, f), (g, h, i) = R
+    x, y, z = v
+    return a * x + b * y + c * z, d * x + e * y + f * z, g * x + h * y + i * z
 
 
 def mat_t_vec(R: list[list[Any]], v: tuple[Any, Any, Any]) -> tuple[Any, Any, Any]:
     """R^T @ v for a nested-list 3x3 matrix (each column summed top to bottom)."""
-    r0, r1, r2 = R
-    return (r0[0] * v[0] + r1[0] * v[1] + r2[0] * v[2], r0[1] * v[0] + r1[1] * v[1] + r2[1] * v[2],
-            r0[2] * v[0] + r1[2] * v[1] + r2[2] * v[2])  # fmt: skip
+    (a, b, c), (d, e, f), (g, h, i) = R
+    x, y, z = v
+    return a * x + d * y + g * z, b * x + e * y + h * z, c * x + f * y + i * z
 
 
 _TWO_PI = 2.0 * math.pi
