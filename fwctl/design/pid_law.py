@@ -436,7 +436,9 @@ _FUNCTIONS: dict[bool, tuple[ca.Function, ca.Function]] = {}
 
 
 def pid_functions(compiled: bool = True) -> tuple[ca.Function, ca.Function]:
-    """``(pid_step, pid_attitude)``, built once per process; ``compiled``: the C libraries of the disk cache.
+    """``(pid_step, pid_attitude)`` as CasADi functions, traced once per process from :func:`pid_step` and
+    :func:`pid_attitude` (``s``, ``y``, ``ref``, ``att`` and ``c`` vectors in the :data:`STATE`, Obs, Ref and
+    :data:`CONSTS` layouts); ``compiled``: the C libraries of the disk cache, else the interpreted functions.
 
     Without a C compiler (:class:`~fwctl.model.compile.CompileError`) the interpreted functions are returned:
     the same law, evaluated by CasADi's virtual machine.
