@@ -9,6 +9,7 @@ equation at its sample period, with named signals (deviations from trim, SI unit
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -106,27 +107,23 @@ _INNER_OUTPUTS = ("delta_e", "delta_a", "delta_r")
 _UNBOUNDED = {"lo_e": -math.inf, "lo_a": -math.inf, "lo_r": -math.inf, "lo_t": -math.inf, "hi_e": math.inf,
               "hi_a": math.inf, "hi_r": math.inf, "hi_t": math.inf, "phi_max": math.inf, "theta_max": math.inf,
               "dphi": math.inf, "h_hold": math.inf}  # fmt: skip
-_JACOBIANS: dict[str, ca.Function] = {}
 
 
+@functools.cache
 def _pid_jacobians() -> tuple[ca.Function, ca.Function]:
     """``outer(s, y, ref, c)`` and ``inner(s, y, cmd, c)``: the Jacobians ``d(s', out) / d(s, y, ref|cmd)`` of
     :func:`fwctl.design.pid_law.outer_loops` and :func:`~fwctl.design.pid_law.inner_loops` (built once)."""
-    if not _JACOBIANS:
-        sv, yv, rv, mv, cv = (ca.SX.sym(n, k) for n, k in (("s", NS), ("y", NOBS), ("ref", 4), ("cmd", 4), ("c", NC)))
-        c = {k: cv[i] for i, k in enumerate(CONSTS)}
-        y = [yv[i] for i in range(NOBS)]
-        s = {k: sv[i] for i, k in enumerate(STATE)}
-        out = outer_loops(s, y, [rv[i] for i in range(4)], c, CASADI)
-        f = ca.vertcat(*(s[k] for k in STATE), *out)
-        J = ca.jacobian(f, ca.vertcat(sv, yv, rv))
-        _JACOBIANS["outer"] = ca.Function("pid_outer_jacobian", [sv, yv, rv, cv], [J])
-        s = {k: sv[i] for i, k in enumerate(STATE)}
-        u = inner_loops(s, y, mv[0], mv[1], mv[2], mv[3], c, CASADI)
-        f = ca.vertcat(*(s[k] for k in STATE), *u)
-        J = ca.jacobian(f, ca.vertcat(sv, yv, mv))
-        _JACOBIANS["inner"] = ca.Function("pid_inner_jacobian", [sv, yv, mv, cv], [J])
-    return _JACOBIANS["outer"], _JACOBIANS["inner"]
+    sv, yv, rv, mv, cv = (ca.SX.sym(n, k) for n, k in (("s", NS), ("y", NOBS), ("ref", 4), ("cmd", 4), ("c", NC)))
+    c = {k: cv[i] for i, k in enumerate(CONSTS)}
+    y = [yv[i] for i in range(NOBS)]
+    s = {k: sv[i] for i, k in enumerate(STATE)}
+    out = outer_loops(s, y, [rv[i] for i in range(4)], c, CASADI)
+    J = ca.jacobian(ca.vertcat(*(s[k] for k in STATE), *out), ca.vertcat(sv, yv, rv))
+    outer = ca.Function("pid_outer_jacobian", [sv, yv, rv, cv], [J])
+    s = {k: sv[i] for i, k in enumerate(STATE)}
+    u = inner_loops(s, y, mv[0], mv[1], mv[2], mv[3], c, CASADI)
+    J = ca.jacobian(ca.vertcat(*(s[k] for k in STATE), *u), ca.vertcat(sv, yv, mv))
+    return outer, ca.Function("pid_inner_jacobian", [sv, yv, mv, cv], [J])
 
 
 def _linear_block(
@@ -314,22 +311,26 @@ def airspeed_filter_block(
     ``w_m = R (v_b - v_air)``, outputs ``v_rel = v_b - R^T w_f`` and ``va_f = |v_rel|``. The attitude is held at
     the operating point (where ``w_m = w_f = 0`` it enters only at second order).
     """
-    if "filter" not in _JACOBIANS:
-        wv, yv, av = ca.SX.sym("w", 3), ca.SX.sym("y", NOBS), ca.SX.sym("a")
-        va_f, wf, _, v_rel = filter_step([yv[i] for i in range(NOBS)], [wv[0], wv[1], wv[2]], 1.0, av, 0.0, CASADI)
-        f = ca.vertcat(*wf, va_f, *v_rel)
-        _JACOBIANS["filter"] = ca.Function("airspeed_filter_jacobian", [wv, yv, av],
-                                           [ca.jacobian(f, ca.vertcat(wv, yv))])  # fmt: skip
     x = np.asarray(x_op, dtype=float)
     ad = trim_air_data(x)
     y = np.concatenate([x, [ad["va"], ad["alpha"], ad["beta"], 0.0]])
-    J = np.array(_JACOBIANS["filter"](np.zeros(3), y, filt.blend))
+    J = np.array(_filter_jacobian()(np.zeros(3), y, filt.blend))
     cols = [0, 1, 2] + [3 + i for i in (Obs.U, Obs.V, Obs.W, Obs.VA, Obs.ALPHA, Obs.BETA)]
     rows = list(range(7 if velocity else 4))
     M = J[np.ix_(rows, cols)]
     outputs = ["va_f"] + (["u_f", "v_f", "w_f"] if velocity else [])
     return control.ss(M[:3, :3], M[:3, 3:], M[3:, :3], M[3:, 3:], filt.dt, states=["wind_n", "wind_e", "wind_d"],
                       inputs=["u", "v", "w", "va", "alpha", "beta"], outputs=outputs, name=name)  # fmt: skip
+
+
+@functools.cache
+def _filter_jacobian() -> ca.Function:
+    """``J(w, y, a)``: the Jacobian ``d(w_f', va_f, v_rel) / d(w, y)`` of one sample of
+    :func:`fwctl.design.airspeed_filter.filter_step` after its start-up (blend factor ``a``; built once)."""
+    wv, yv, av = ca.SX.sym("w", 3), ca.SX.sym("y", NOBS), ca.SX.sym("a")
+    va_f, wf, _, v_rel = filter_step([yv[i] for i in range(NOBS)], [wv[0], wv[1], wv[2]], 1.0, av, 0.0, CASADI)
+    J = ca.jacobian(ca.vertcat(*wf, va_f, *v_rel), ca.vertcat(wv, yv))
+    return ca.Function("airspeed_filter_jacobian", [wv, yv, av], [J])
 
 
 def reading_filtered(sys: control.StateSpace, names: Mapping[str, str]) -> control.StateSpace:
