@@ -1,4 +1,4 @@
-"""Linearization against seed 001's printed model, the transfer functions and the mode analysis."""
+"""Linearization against seed 001's printed model (docs/seed-notes.md section 3.7), the transfer functions, modes."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def _perm(order):
 def test_seed_001_A_and_B_every_entry(seed_lin):
     """Seed 001 eqs 134/135, every printed entry within its printed rounding, on the negated-drag variant.
 
-    Exception (seed-errata.md): the altitude column du/dz, dw/dz was printed with a density gradient ~2.25x
+    Exception (docs/seed-notes.md section 6.2): the altitude column du/dz, dw/dz implies a density gradient ~2.25x
     the ISA one (-0.0001, -0.0022 where the ISA gives -2.5e-5, -9.8e-4); checked separately below.
     The printed state order is (x, y, z, phi, theta, psi, u, v, w, p, q, r), not eq 78's.
     """
@@ -86,8 +86,8 @@ def test_seed_001_output_rows(seed_lin):
 
 
 def test_physical_drag_changes_exactly_four_entries(cessna):
-    """seed-errata.md: with eq 101 as printed, du/dw = 0.091, du/d(de) = -1.910, dq/dw = -0.265, dq/d(de) = -34.42
-    and every other entry keeps its printed value."""
+    """docs/seed-notes.md section 6.2: with eq 101 as printed, du/dw = 0.091, du/d(de) = -1.910, dq/dw = -0.265,
+    dq/d(de) = -34.42, and every other entry keeps its printed value."""
     ref = load_reference("seed001_cessna172.toml")
     lin = linearize(cessna, trim(cessna, 62.3866, altitude=1524.0))
     phys = ref["physical"]
@@ -113,7 +113,7 @@ def test_physical_drag_changes_exactly_four_entries(cessna):
     named = {("A", "u", "w"), ("A", "q", "w"), ("B", "u", 0), ("B", "q", 0)}
     altitude = {("A", "u", "pd"), ("A", "w", "pd")}
     assert named <= changed
-    # Departure from seed-errata.md, which says only four entries change: du/du changes too, because the
+    # docs/seed-notes.md section 6.4: beyond the four entries of its section 6.2, du/du changes too, because the
     # physical trim's throttle (0.67085 vs 0.6792) and elevator change the thrust and drag speed derivatives:
     # -0.04716 here against the printed -0.0477 (1 %).
     assert lin.A[X.U, X.U] == pytest.approx(-0.04716, abs=5e-5)
@@ -132,7 +132,7 @@ def test_decoupled_models_and_forms(trim_25ms, aerosonde):
     assert lin.full.nstates == 12 and lin.full.noutputs == 18
     A_lon = lin.lon.A
     cf = np.cos(trim_25ms.phi)  # the trim banks ~0.03 deg against the propeller torque
-    # seed 002 structure: h row = (sin th, -cos th, 0, u cos th + w sin th, 0), theta row = q
+    # seed 002 structure (docs/seed-notes.md 4.11): h row = (sin th, -cos th, 0, u cos th + w sin th, 0), theta row = q
     th, u, w = trim_25ms.theta, trim_25ms.x[X.U], trim_25ms.x[X.W]
     np.testing.assert_allclose(
         A_lon[4], [np.sin(th), -cf * np.cos(th), 0, u * np.cos(th) + cf * w * np.sin(th), 0], rtol=1e-9, atol=1e-12
@@ -144,13 +144,13 @@ def test_decoupled_models_and_forms(trim_25ms, aerosonde):
     Va, al = trim_25ms.Va, trim_25ms.alpha
     assert lin.lon_alpha.A[0, 1] == pytest.approx(A_lon[0, 1] * Va * np.cos(al))
     assert lin.lat_beta.A[1, 0] == pytest.approx(lin.lat.A[1, 0] * Va * np.cos(trim_25ms.beta))
-    # seed 000/002 erratum: d(psi-dot)/d(phi) = (q cos phi - r sin phi) sec theta (zero wings level)
+    # docs/seed-notes.md section 6.1 erratum: d(psi-dot)/d(phi) = (q cos phi - r sin phi) sec theta (zero wings level)
     assert lin.lat.A[4, 3] == pytest.approx(0.0, abs=1e-12)
 
 
 def test_turning_trim_lateral_erratum(aerosonde_model):
-    """In a turn, d(psi-dot)/d(phi) = (q* cos phi* - r* sin phi*) sec theta* (seed-errata.md), and the phi row
-    carries -r* sin(phi*) tan(theta*): the AD Jacobian gives the corrected entries."""
+    """In a turn, d(psi-dot)/d(phi) = (q* cos phi* - r* sin phi*) sec theta* (docs/seed-notes.md section 6.1),
+    and the phi row carries -r* sin(phi*) tan(theta*): the AD Jacobian gives the corrected entries."""
     tp = trim(aerosonde_model, 22.0, gamma=0.05, R=150.0)
     lin = linearize(aerosonde_model, tp)
     phi, th = tp.phi, tp.theta
@@ -177,7 +177,7 @@ def test_linear_model_matches_nonlinear_for_small_steps(request, name):
 
 
 def test_tf_coefficients_equal_jacobian_entries(trim_25ms, aerosonde):
-    """At wings-level trim the seed 002 coefficients are exactly entries of the AD Jacobian (q* = 0, Cm* = 0)."""
+    """At wings-level trim the docs/seed-notes.md section 4 coefficients are AD Jacobian entries (q* = 0, Cm* = 0)."""
     lin = linearize(aerosonde, trim_25ms)
     k = tf_coefficients(aerosonde, trim_25ms)
     A, B = lin.A, lin.B
@@ -199,12 +199,12 @@ def test_tf_coefficients_equal_jacobian_entries(trim_25ms, aerosonde):
 
 
 def test_airspeed_coefficients_against_jacobian(cessna_seed):
-    """a_V2 is (1/m) dT/d(delta_t) along body x: equal to B[u, delta_t] at seed 001's alpha = 0 trim."""
+    """a_V2 = (1/m) dT/d(delta_t) along x: B[u, delta_t] at the alpha = 0 trim of docs/seed-notes.md section 3.6."""
     tp = trim(cessna_seed, 62.3866, altitude=1524.0)
     lin = linearize(cessna_seed, tp)
     k = tf_coefficients(cessna_seed, tp)
     assert k.a_V2 == pytest.approx(lin.B[X.U, Ctrl.THROTTLE], rel=1e-9)
-    assert k.a_V2 == pytest.approx(1.462, abs=5e-4)  # seed 001 eq 135 du/d(delta_t)
+    assert k.a_V2 == pytest.approx(1.462, abs=5e-4)  # du/d(delta_t) of docs/seed-notes.md section 3.7
 
 
 def test_transfer_function_objects(trim_25ms, aerosonde):
@@ -239,12 +239,27 @@ def test_modes_identified_from_eigenvectors(request, name):
     assert abs(sp[1]) / abs(sp[0]) > abs(ph[1]) / abs(ph[0])  # short period: alpha (w) content over u
 
 
-def test_mode_identification_not_sort_order(trim_25ms, aerosonde):
-    """Permuting nothing but the order eig() returns must not change which eigenvalue gets which name:
-    we reverse the lateral state order in a copy of the model and check the names survive."""
+@pytest.mark.parametrize("order", ["reversed", "rolled"])
+def test_mode_identification_not_sort_order(trim_25ms, aerosonde, monkeypatch, order):
+    """Permuting nothing but the order in which eig() returns the eigenpairs must not change which eigenvalue
+    gets which name: eig is wrapped to return its pairs reversed (or rotated by one), and every mode keeps its
+    eigenvalue."""
     lin = linearize(aerosonde, trim_25ms)
-    a = {m.name: m.eigenvalue for m in modes(aerosonde, lin)}
-    assert a["roll"].real < -10 and a["spiral"].real > -1  # Aerosonde: fast roll, near-neutral spiral
+    ref = {m.name: m.eigenvalue for m in modes(aerosonde, lin)}
+    assert ref["roll"].real < -10 and ref["spiral"].real > -1  # Aerosonde: fast roll, near-neutral spiral
+    eig = np.linalg.eig
+
+    def permuted(a):
+        lam, v = eig(a)
+        idx = np.arange(lam.size)[::-1] if order == "reversed" else np.roll(np.arange(lam.size), 1)
+        return lam[idx], v[:, idx]
+
+    monkeypatch.setattr(np.linalg, "eig", permuted)
+    got = {m.name: m.eigenvalue for m in modes(aerosonde, lin)}
+    assert got.keys() == ref.keys()
+    for name, lam in ref.items():  # a conjugate pair may come back as its other member: compare |imag|
+        assert got[name].real == pytest.approx(lam.real, rel=1e-12) and abs(got[name].imag) == pytest.approx(
+            abs(lam.imag), rel=1e-12, abs=1e-12), name
 
 
 def test_cessna_modes_values(trim_cessna, cessna):
@@ -291,3 +306,47 @@ def test_modes_shown_in_the_simulator(trim_25ms, aerosonde_model, mode):
     err = np.max(np.abs(r.dx_nonlinear[:, idx] - r.dx_linear[:, idx]))
     assert peak > 0
     assert err < 0.2 * peak, (mode, err, peak)
+
+
+#: Beard & McLain's Aerosonde (docs/aerosonde.md section 2), typed here from the published table, not read from
+#: the aircraft file: the lateral derivatives below are computed from these numbers alone.
+_BM_AEROSONDE = {
+    "rho": 1.2682, "S": 0.55, "b": 2.8956, "m": 11.0, "Jx": 0.8244, "Jz": 1.759, "Jxz": 0.1204,
+    "CY_beta": -0.98, "CY_p": 0.0, "CY_r": 0.0,
+    "Cl_beta": -0.13, "Cl_p": -0.51, "Cl_r": 0.25, "Cn_beta": 0.073, "Cn_p": 0.069, "Cn_r": -0.095,
+}  # fmt: skip
+
+
+def test_aerosonde_lateral_derivatives_equal_beard_mclain_table_5_2(aerosonde, trim_25ms):
+    """The lateral state-space entries of the wings-level 25 m/s trim (Y_v, Y_p, Y_r, L_v, L_p, L_r, N_v, N_p, N_r)
+    equal Beard & McLain's Table 5.2 expressions evaluated with the published coefficients (v* = p* = q* = r* = 0
+    at this trim, so the trim-rate terms vanish): a 5 % change of any lateral derivative in the aircraft file, or
+    an error in the model's lateral moments, fails here. The AD Jacobian is exact; tolerance 1e-9 relative."""
+    p = _BM_AEROSONDE
+    tp = trim_25ms
+    A = linearize(aerosonde, tp).A
+    u, w, Va = tp.x[X.U], tp.x[X.W], tp.Va
+    gam = p["Jx"] * p["Jz"] - p["Jxz"] ** 2
+    g3, g4, g8 = p["Jz"] / gam, p["Jxz"] / gam, p["Jx"] / gam
+
+    def cp(k):
+        return g3 * p[f"Cl_{k}"] + g4 * p[f"Cn_{k}"]
+
+    def cr(k):
+        return g4 * p[f"Cl_{k}"] + g8 * p[f"Cn_{k}"]
+
+    qS, b = 0.5 * p["rho"] * Va * p["S"], p["b"]  # rho Va S / 2
+    expected = {
+        (X.V, X.V): p["rho"] * Va * p["S"] * p["CY_beta"] / (2 * p["m"]),
+        (X.V, X.P): w + p["rho"] * Va * p["S"] * b * p["CY_p"] / (4 * p["m"]),
+        (X.V, X.R): -u + p["rho"] * Va * p["S"] * b * p["CY_r"] / (4 * p["m"]),
+        (X.P, X.V): qS * b * cp("beta"),
+        (X.P, X.P): qS * b * b * cp("p") / 2,
+        (X.P, X.R): qS * b * b * cp("r") / 2,
+        (X.R, X.V): qS * b * cr("beta"),
+        (X.R, X.P): qS * b * b * cr("p") / 2,
+        (X.R, X.R): qS * b * b * cr("r") / 2,
+    }
+    assert abs(tp.x[X.V]) < 1e-12 and abs(tp.x[X.Q]) < 1e-12
+    for (i, j), val in expected.items():
+        assert A[i, j] == pytest.approx(val, rel=1e-9, abs=1e-12), (X(i).name, X(j).name)
