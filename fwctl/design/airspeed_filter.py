@@ -51,10 +51,37 @@ from numpy.typing import NDArray
 from fwctl.model.frames import SCALAR, mat_t_vec, mat_vec, rotation_body_to_ned
 from fwctl.model.state import Obs
 
-__all__ = ["AirspeedFilter", "AirspeedFilterSettings", "filter_step"]
+__all__ = ["AirspeedFilter", "AirspeedFilterSettings", "filter_step", "measured_wind"]
 
 FloatArray = NDArray[np.float64]
 Vec3 = tuple[Any, Any, Any]
+
+
+def measured_wind(y: Any, ops: SimpleNamespace = SCALAR) -> Vec3:
+    """Total wind (north, east, down) [m/s] one observation measures: ``v_ned - v_air_ned``.
+
+    The inertial velocity ``R (u, v, w)`` minus the air-relative velocity from the air data,
+    ``R Va (cos a cos b, sin b, sin a cos b)`` (the inverse of :func:`fwctl.model.dynamics.air_data`): the
+    measurement :func:`filter_step` low-passes, and the steady wind the NMPC's prediction assumes.
+
+    Parameters
+    ----------
+    y : sequence, shape (NOBS,)
+        Observation (:class:`~fwctl.model.state.Obs` layout).
+    ops : SimpleNamespace
+        :data:`~fwctl.model.frames.SCALAR` (floats) or :data:`~fwctl.model.frames.CASADI` (symbols).
+    """
+    return _wind_in_ned(y, ops)[0]
+
+
+def _wind_in_ned(y: Any, ops: SimpleNamespace) -> tuple[Vec3, list[list[Any]]]:
+    """:func:`measured_wind` and the body-to-NED rotation it used."""
+    u, v, w, va, al, be = y[3], y[4], y[5], y[12], y[13], y[14]  # Obs.U, V, W, VA, ALPHA, BETA
+    R = rotation_body_to_ned(y[6], y[7], y[8], ops)  # Obs.PHI, THETA, PSI
+    cos, sin = ops.cos, ops.sin
+    cb = cos(be)
+    # body velocity minus air-relative velocity (the total wind in body axes), then to NED
+    return mat_vec(R, (u - va * cos(al) * cb, v - va * sin(be), w - va * sin(al) * cb)), R
 
 
 def filter_step(y: Any, wind: Any, n: Any, blend: Any, n_avg: Any,
@@ -93,12 +120,8 @@ def filter_step(y: Any, wind: Any, n: Any, blend: Any, n_avg: Any,
     v_rel : tuple of 3
         Body velocity relative to the filtered air mass ``v_b - R^T w_f`` [m/s].
     """
-    u, v, w, va, al, be = y[3], y[4], y[5], y[12], y[13], y[14]  # Obs.U, V, W, VA, ALPHA, BETA
-    R = rotation_body_to_ned(y[6], y[7], y[8], ops)  # Obs.PHI, THETA, PSI
-    cos, sin = ops.cos, ops.sin
-    cb = cos(be)
-    # body velocity minus air-relative velocity (the total wind in body axes), then to NED
-    wm = mat_vec(R, (u - va * cos(al) * cb, v - va * sin(be), w - va * sin(al) * cb))
+    wm, R = _wind_in_ned(y, ops)
+    u, v, w = y[3], y[4], y[5]  # Obs.U, V, W
     n1 = n + 1
     a = ops.if_else(n1 <= n_avg, 1.0 / n1, blend)  # running mean over the start-up time
     wf = (wind[0] + a * (wm[0] - wind[0]), wind[1] + a * (wm[1] - wind[1]), wind[2] + a * (wm[2] - wind[2]))

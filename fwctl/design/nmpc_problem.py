@@ -48,13 +48,14 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.design.airspeed_filter import measured_wind
 from fwctl.design.linear_common import AugmentedModel, augment, subsystem
 from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
 from fwctl.design.mpc_qp import OSQPSettings, SoftConstraints
 from fwctl.model.compile import compiled_or_interpreted
 from fwctl.model.dynamics import Model, air_data, rk4_expr
-from fwctl.model.frames import CASADI, SCALAR, mat_vec, rotation_body_to_ned
-from fwctl.model.state import NU, NW, NX, Obs, X
+from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
+from fwctl.model.state import NU, NW, NX, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 
 __all__ = ["NMPCSettings", "NMPCProblem", "NP", "PROBLEM_CACHE", "NP_AFF", "PREP_OUTPUTS", "dyn_function",
@@ -160,14 +161,9 @@ class NMPCSettings:
 def wind_from_observation(y: FloatArray) -> FloatArray:
     """Steady NED wind [m/s] implied by an observation (Obs layout): ground minus air velocity.
 
-    The air-relative body velocity is ``Va (cos a cos b, sin b, sin a cos b)``, the inverse of
-    :func:`fwctl.model.dynamics.air_data`.
+    The airspeed filter's measurement (:func:`fwctl.design.airspeed_filter.measured_wind`), as an array.
     """
-    va, al, be = float(y[Obs.VA]), float(y[Obs.ALPHA]), float(y[Obs.BETA])
-    air = (va * math.cos(al) * math.cos(be), va * math.sin(be), va * math.sin(al) * math.cos(be))
-    wb = (float(y[X.U]) - air[0], float(y[X.V]) - air[1], float(y[X.W]) - air[2])
-    R = rotation_body_to_ned(float(y[X.PHI]), float(y[X.THETA]), float(y[X.PSI]), SCALAR)
-    return np.array(mat_vec(R, wb), dtype=float)
+    return np.array(measured_wind([float(v) for v in y]), dtype=float)
 
 
 class NMPCProblem:
