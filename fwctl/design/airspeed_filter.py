@@ -70,6 +70,11 @@ def measured_wind(y: Any, ops: SimpleNamespace = SCALAR) -> Vec3:
         Observation (:class:`~fwctl.model.state.Obs` layout).
     ops : SimpleNamespace
         :data:`~fwctl.model.frames.SCALAR` (floats) or :data:`~fwctl.model.frames.CASADI` (symbols).
+
+    Returns
+    -------
+    tuple of 3
+        The measured wind (north, east, down) [m/s].
     """
     return _wind_in_ned(y, ops)[0]
 
