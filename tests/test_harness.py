@@ -173,10 +173,11 @@ def test_scenario_validation(aerosonde):
 
 
 def test_plot_writes_png(tmp_path, aerosonde):
-    from fwctl.plot import plot_runs
+    from fwctl.plotting.figure import save_figure
+    from fwctl.plotting.runs import plot_runs
 
     sc = standard_scenario("course-step", aerosonde, duration=2.0)
-    p = plot_runs([run(sc, Hold(sc.trim.u))], tmp_path / "r.png")
+    p = save_figure(plot_runs([run(sc, Hold(sc.trim.u))]), tmp_path / "r.png")
     assert p.stat().st_size > 10_000
 
 

@@ -7,12 +7,16 @@ those inside an ``if TYPE_CHECKING:`` block (annotations only, never executed). 
 * ``design`` and ``estimation`` import only ``model`` (and not each other);
 * ``sim`` imports ``model``, ``design`` and ``estimation``;
 * ``gym`` (attitude-benchmark protocol) sits beside ``sim`` and may import it;
-* ``reports`` import ``sim`` and below;
+* ``plotting`` (figures, :class:`matplotlib.figure.Figure` objects, no pyplot) draws objects of ``sim`` and
+  below; it sits beside ``gym`` (it draws gym results, but imports their types only for annotations);
+* ``studies`` (comparisons, Monte-Carlo campaigns, robustness, the gym benchmark runs: computation that
+  returns typed results) imports ``sim``, ``gym``, ``plotting`` and below (``plotting`` for the figures a
+  Dask worker renders where the trajectories are);
+* ``reports`` (Markdown, HTML and figures of the studies' results) import ``studies`` and below;
 * ``bench`` (performance figures) may import everything below the CLI;
 * the CLI (``fwctl.cli``) imports everything, and nothing imports the CLI.
 
-Top-level modules ``fwctl/plot*.py`` are plotting helpers at the ``reports`` level. No module takes a
-private (``_name``) object from another package, and no two modules import each other.
+No module takes a private (``_name``) object from another package, and no two modules import each other.
 """
 
 from __future__ import annotations
@@ -31,10 +35,11 @@ ALLOWED: dict[str, set[str]] = {
     "estimation": {"model"},
     "sim": {"model", "design", "estimation"},
     "gym": {"model", "design", "estimation", "sim"},
-    "reports": {"model", "design", "estimation", "sim", "gym", "plot"},
-    "plot": {"model", "design", "estimation", "sim"},
-    "bench": {"model", "design", "estimation", "sim", "gym", "reports", "plot"},
-    "cli": {"model", "design", "estimation", "sim", "gym", "reports", "plot", "bench"},
+    "plotting": {"model", "design", "estimation", "sim"},
+    "studies": {"model", "design", "estimation", "sim", "gym", "plotting"},
+    "reports": {"model", "design", "estimation", "sim", "gym", "plotting", "studies"},
+    "bench": {"model", "design", "estimation", "sim", "gym", "plotting", "studies", "reports"},
+    "cli": {"model", "design", "estimation", "sim", "gym", "plotting", "studies", "reports", "bench"},
     "root": {"cli"},  # fwctl/__init__.py, fwctl/__main__.py
 }
 
@@ -52,8 +57,6 @@ def _layer(module: str) -> str:
     if len(parts) == 1:
         return "root"
     top = parts[1]
-    if top.startswith("plot"):
-        return "plot"
     if top in ("__main__",):
         return "root"
     return top

@@ -65,9 +65,11 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
     an = analyze(ac, lin, ctrl, name=args.controller, loops=loops, compute_delay=args.compute_delay)
     out = an.as_dict()
     if args.plot:
-        from fwctl.plot_analysis import plot_analysis
+        from fwctl.plotting.analysis import save_analysis_figures
+        from fwctl.plotting.figure import use_file_backend
 
-        out["figures"] = [str(p) for p in plot_analysis(an, args.plot)]
+        use_file_backend()
+        out["figures"] = [str(p) for p in save_analysis_figures(an, args.plot)]
     return out
 
 

@@ -42,12 +42,14 @@ def cmd_gym(args: argparse.Namespace) -> dict[str, Any]:
     res = run_benchmark(args.controller, scenarios)
     doc = res.summary()
     if args.out:
-        from fwctl.reports.gym import plot_gym
+        from fwctl.plotting.figure import save_figure, use_file_backend
+        from fwctl.plotting.gym import plot_gym
 
+        use_file_backend()
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         (out / f"gym_{slug(args.controller)}.json").write_text(json.dumps(doc, indent=1))
-        plot_gym([res], out / f"gym_{slug(args.controller)}.png")
+        save_figure(plot_gym([res]), out / f"gym_{slug(args.controller)}.png")
     return doc
 
 

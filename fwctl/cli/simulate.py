@@ -123,9 +123,11 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
                        estimator_inputs=getattr(args, "estimator_inputs", "commanded"),
                        **({"delay_compensation": True} if compensate else {}))
     if args.plot:
-        from fwctl.plot import plot_runs
+        from fwctl.plotting.figure import save_figure, use_file_backend
+        from fwctl.plotting.runs import plot_runs
 
-        plot_runs([res.trajectory], args.plot)
+        use_file_backend()
+        save_figure(plot_runs([res.trajectory]), args.plot)
     out = res.summary()
     if args.save:
         from fwctl.sim.runs import save_run

@@ -176,12 +176,13 @@ def warm_estimator(aircraft: str) -> float:
 
 def plot_group(path: str | Path, title: str, *runs: tuple[dict[str, Any], Trajectory | None, Any]) -> str | None:
     """The figure of one group of runs (their trajectories on the same axes); None if none of them flew."""
-    from fwctl.plot import plot_runs
+    from fwctl.plotting.figure import save_figure
+    from fwctl.plotting.runs import plot_runs
 
     trajs = [run[1] for run in runs if run[1] is not None]
     if not trajs:
         return None
-    return str(plot_runs(trajs, path, title=title))
+    return str(save_figure(plot_runs(trajs, title=title), path))
 
 
 def render_group(title: str, *runs: tuple[dict[str, Any], Trajectory | None, Any]) -> bytes | None:

@@ -475,7 +475,8 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
     start : StartOverride, optional
         The runs' start condition overrides (for those flights).
     """
-    from fwctl.plot_analysis import plot_bode, plot_nyquist
+    from fwctl.plotting.analysis import plot_bode, plot_nyquist
+    from fwctl.plotting.figure import save_figure
     from fwctl.sim.runs import slug
 
     out = Path(out_dir)
@@ -511,8 +512,8 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
     md.append("")
     for c, an in analyses.items():
         stem = f"robustness_{slug(aircraft)}_{slug(c)}"
-        plot_bode(an, out / "figures" / f"{stem}_bode.png")
-        plot_nyquist(an, out / "figures" / f"{stem}_nyquist.png")
+        save_figure(plot_bode(an), out / "figures" / f"{stem}_bode.png")
+        save_figure(plot_nyquist(an), out / "figures" / f"{stem}_nyquist.png")
         md += [f"![{ac.name} {c} Bode](figures/{stem}_bode.png)",
                f"![{ac.name} {c} Nyquist](figures/{stem}_nyquist.png)"]
     md.append("")

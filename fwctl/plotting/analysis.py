@@ -1,53 +1,54 @@
-"""Figures of a linear design analysis (:class:`fwctl.design.analysis.report.Analysis`), matplotlib Agg, files only.
+"""Figures of a linear design analysis (:class:`fwctl.design.analysis.report.Analysis`).
 
 :func:`plot_bode` (loop transfer at each break point, crossovers marked), :func:`plot_nyquist` (one panel per
 break point with the unit circle and the region the disk margin keeps the loop away from), :func:`plot_sigma`
 (singular values of S and T at the actuator inputs, Ms and Mt marked), :func:`plot_poles` (closed-loop poles,
-continuous-time equivalents, labelled by mode) and :func:`plot_analysis` (all four into a directory).
+continuous-time equivalents, labelled by mode) each return their figure; :func:`save_analysis_figures` writes
+all four into a directory.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
-import matplotlib
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from fwctl.plotting.figure import axes_or_new, figure_or_new, save_figure
 
-__all__ = ["plot_bode", "plot_nyquist", "plot_sigma", "plot_poles", "plot_analysis"]
+if TYPE_CHECKING:
+    from fwctl.design.analysis.report import Analysis
+
+__all__ = ["plot_bode", "plot_nyquist", "plot_sigma", "plot_poles", "save_analysis_figures"]
 
 
-def _title(an: Any, what: str) -> str:
+def _title(an: Analysis, what: str) -> str:
     c = an.condition
     return f"{an.aircraft} / {an.controller}: {what} (Va {c['Va']:g} m/s, h {c['altitude']:g} m, dt {an.dt:g} s)"
 
 
-def _save(fig: Any, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
-
-
-def plot_bode(an: Any, path: str | Path, break_points: tuple[str, ...] | None = None) -> Path:
+def plot_bode(an: Analysis, break_points: tuple[str, ...] | None = None, fig: Figure | None = None) -> Figure:
     """Bode diagram of the loop transfer at each break point (the other loops closed).
 
     Parameters
     ----------
     an : Analysis
         The analysis.
-    path : str or Path
-        PNG file.
     break_points : tuple of str, optional
         Which loops (default: all analysed).
+    fig : Figure, optional
+        Figure to draw into (2 x 1 axes are added); default a new 9 x 7 in figure.
+
+    Returns
+    -------
+    Figure
+        The figure.
     """
-    fig, (am, ap) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    fig = figure_or_new(fig, (9, 7))
+    am, ap = fig.subplots(2, 1, sharex=True)
     lo, hi = -200.0, 0.0
     for lr in an.loops:
         if break_points and lr.break_point not in break_points:
@@ -77,7 +78,8 @@ def plot_bode(an: Any, path: str | Path, break_points: tuple[str, ...] | None = 
     am.grid(True, which="both", alpha=0.3)
     ap.grid(True, which="both", alpha=0.3)
     am.set_title(_title(an, "loop transfer at each break point"), fontsize=10)
-    return _save(fig, path)
+    fig.tight_layout()
+    return fig
 
 
 def _disk_region(alpha: float) -> tuple[float, float] | None:
@@ -90,20 +92,27 @@ def _disk_region(alpha: float) -> tuple[float, float] | None:
     return 0.5 * (a + b), 0.5 * (b - a)
 
 
-def plot_nyquist(an: Any, path: str | Path) -> Path:
+def plot_nyquist(an: Analysis, fig: Figure | None = None) -> Figure:
     """Nyquist plot of each loop, with the unit circle, -1 and the disk its disk margin keeps L away from.
 
     Parameters
     ----------
     an : Analysis
         The analysis.
-    path : str or Path
-        PNG file.
+    fig : Figure, optional
+        Figure to draw into (one axes per loop, three to a row, are added); default a new figure of 4.2 x 4.0 in
+        per panel.
+
+    Returns
+    -------
+    Figure
+        The figure.
     """
     n = len(an.loops)
     cols = min(3, n)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.0 * rows), squeeze=False)
+    fig = figure_or_new(fig, (4.2 * cols, 4.0 * rows))
+    axes = fig.subplots(rows, cols, squeeze=False)
     t = np.linspace(0, 2 * np.pi, 200)
     for ax, lr in zip(axes.ravel(), an.loops, strict=False):
         L = lr.response
@@ -126,20 +135,26 @@ def plot_nyquist(an: Any, path: str | Path) -> Path:
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     fig.suptitle(_title(an, "Nyquist"), fontsize=10)
-    return _save(fig, path)
+    fig.tight_layout()
+    return fig
 
 
-def plot_sigma(an: Any, path: str | Path) -> Path:
+def plot_sigma(an: Analysis, ax: Axes | None = None) -> Figure:
     """Singular values of the input sensitivity S and complementary sensitivity T over frequency.
 
     Parameters
     ----------
     an : Analysis
         The analysis.
-    path : str or Path
-        PNG file.
+    ax : Axes, optional
+        Axes to draw into; default those of a new 9 x 5 in figure.
+
+    Returns
+    -------
+    Figure
+        The figure of the axes.
     """
-    fig, ax = plt.subplots(figsize=(9, 5))
+    fig, ax = axes_or_new(ax, (9, 5))
     for k in range(an.sigma_S.shape[1]):
         ax.semilogx(an.omega, 20 * np.log10(an.sigma_S[:, k]), "C0", lw=1.4 if k == 0 else 0.8,
                     label="sigma(S)" if k == 0 else None)  # fmt: skip
@@ -154,22 +169,29 @@ def plot_sigma(an: Any, path: str | Path) -> Path:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(_title(an, "S and T at the actuator inputs"), fontsize=10)
-    return _save(fig, path)
+    fig.tight_layout()
+    return fig
 
 
-def plot_poles(an: Any, path: str | Path, zoom: float = 1.5) -> Path:
+def plot_poles(an: Analysis, zoom: float = 1.5, fig: Figure | None = None) -> Figure:
     """Closed-loop poles (continuous-time equivalents, both members of each pair), labelled by mode.
 
     Parameters
     ----------
     an : Analysis
         The analysis.
-    path : str or Path
-        PNG file.
     zoom : float
         Half-width [1/s] of the right panel, a close-up of the slow poles (outer loops, integrators).
+    fig : Figure, optional
+        Figure to draw into (1 x 2 axes are added); default a new 13 x 5.5 in figure.
+
+    Returns
+    -------
+    Figure
+        The figure.
     """
-    fig, axes = plt.subplots(1, 2, figsize=(13, 5.5))
+    fig = figure_or_new(fig, (13, 5.5))
+    axes = fig.subplots(1, 2)
     modes = sorted({p.mode for p in an.poles})
     colors = {m: f"C{i % 10}" for i, m in enumerate(modes)}
     lim = max([abs(p.real) for p in an.poles] + [abs(p.imag) for p in an.poles] + [1.0]) * 1.1
@@ -196,10 +218,11 @@ def plot_poles(an: Any, path: str | Path, zoom: float = 1.5) -> Path:
         ax.grid(True, alpha=0.3)
     axes[0].set_title(_title(an, "closed-loop poles"), fontsize=9)
     axes[1].set_title(f"close-up |s| < {zoom:g} 1/s", fontsize=9)
-    return _save(fig, path)
+    fig.tight_layout()
+    return fig
 
 
-def plot_analysis(an: Any, out_dir: str | Path) -> list[Path]:
+def save_analysis_figures(an: Analysis, out_dir: str | Path) -> list[Path]:
     """All four figures into ``out_dir`` as ``<aircraft>_<controller>_{bode,nyquist,sigma,poles}.png``.
 
     Parameters
@@ -211,5 +234,5 @@ def plot_analysis(an: Any, out_dir: str | Path) -> list[Path]:
     """
     out = Path(out_dir)
     stem = f"{an.aircraft}_{an.controller}"
-    return [plot_bode(an, out / f"{stem}_bode.png"), plot_nyquist(an, out / f"{stem}_nyquist.png"),
-            plot_sigma(an, out / f"{stem}_sigma.png"), plot_poles(an, out / f"{stem}_poles.png")]  # fmt: skip
+    figures = {"bode": plot_bode, "nyquist": plot_nyquist, "sigma": plot_sigma, "poles": plot_poles}
+    return [save_figure(plot(an), out / f"{stem}_{kind}.png") for kind, plot in figures.items()]

@@ -1,20 +1,20 @@
-"""Plots of closed-loop runs with matplotlib (Agg backend; files only, never a window)."""
+"""Plots of closed-loop runs: references against responses and inputs against their limits (:func:`plot_runs`)."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
-import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from fwctl.model.state import INPUT_NAMES, Obs, X
+from fwctl.plotting.figure import figure_or_new
+from fwctl.sim.metrics import channel_series
 
-from fwctl.model.state import INPUT_NAMES, Obs  # noqa: E402
-from fwctl.sim.metrics import channel_series  # noqa: E402
+if TYPE_CHECKING:
+    from fwctl.sim.harness import Trajectory
 
 __all__ = ["plot_runs", "plot_inputs"]
 
@@ -22,20 +22,41 @@ _UNITS = {"altitude": ("h [m]", 1.0), "course": ("chi [deg]", 180 / math.pi), "a
           "sideslip": ("beta [deg]", 180 / math.pi)}  # fmt: skip
 
 
-def plot_runs(trajs: Sequence[Any], path: str | Path, title: str = "") -> Path:
+def plot_runs(trajs: Sequence[Trajectory], title: str = "", fig: Figure | None = None) -> Figure:
     """References against responses (altitude, course, airspeed, sideslip, bank) and inputs against limits.
 
     Several trajectories (e.g. one per controller on the same scenario) share the axes.
+
+    Parameters
+    ----------
+    trajs : sequence of Trajectory
+        The runs (at least one); the first one's references and limits are drawn.
+    title : str
+        Figure title; default ``"<aircraft>: <scenario>"`` of the first run.
+    fig : Figure, optional
+        Figure to draw into (5 x 2 axes are added); default a new 12 x 12 in figure.
+
+    Returns
+    -------
+    Figure
+        The figure.
+
+    Raises
+    ------
+    ValueError
+        Without any trajectory.
     """
-    path = Path(path)
-    fig, axes = plt.subplots(5, 2, figsize=(12, 12), sharex=True)
+    if not trajs:
+        raise ValueError("plot_runs needs at least one trajectory")
+    fig = figure_or_new(fig, (12, 12))
+    axes = fig.subplots(5, 2, sharex=True)
     left = ["altitude", "course", "airspeed", "sideslip"]
     for tr in trajs:
         lbl = tr.controller + (" (diverged)" if tr.diverged else "")
         for ax, name in zip(axes[:4, 0], left, strict=True):
             y, ref = channel_series(tr, name)
             ax.plot(tr.t, y * _UNITS[name][1], label=lbl)
-        axes[4, 0].plot(tr.t, np.degrees(tr.x[:, 6]), label=lbl)
+        axes[4, 0].plot(tr.t, np.degrees(tr.x[:, X.PHI]), label=lbl)
         for i in range(4):
             ax = axes[i, 1]
             scale = 1.0 if i == 3 else 180 / math.pi
@@ -59,12 +80,9 @@ def plot_runs(trajs: Sequence[Any], path: str | Path, title: str = "") -> Path:
     axes[0, 0].legend(loc="best", fontsize=8)
     fig.suptitle(title or f"{tr0.aircraft}: {tr0.scenario}")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return fig
 
 
-def plot_inputs(tr: Any, path: str | Path) -> Path:
-    """Inputs against their limits for one run."""
-    return plot_runs([tr], path, title=f"{tr.aircraft}: {tr.scenario} ({tr.controller})")
+def plot_inputs(tr: Trajectory, fig: Figure | None = None) -> Figure:
+    """:func:`plot_runs` of one run, titled with its controller."""
+    return plot_runs([tr], title=f"{tr.aircraft}: {tr.scenario} ({tr.controller})", fig=fig)
