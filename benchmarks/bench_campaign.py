@@ -1,6 +1,6 @@
 """Throughput of the campaign runner: runs/s on 1 and 2 local Dask workers (thin wrapper of fwctl.bench.campaign).
 
-The task is :func:`fwctl.sim.campaign.synthetic_task`, which burns ``--cpu-s`` seconds of CPU per run (50 ms by
+The task is :func:`fwctl.studies.campaign.synthetic_task`, which burns ``--cpu-s`` seconds of CPU per run (50 ms by
 default) and returns seeded fake metrics. The baseline, measured in the same process and run, is a serial
 loop calling the task directly (no Dask). Reported numbers are medians over ``--repeat`` repetitions:
 

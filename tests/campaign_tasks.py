@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from fwctl.sim.campaign import RunSpec
+from fwctl.studies.campaign_run import RunSpec
 
 
 def expected_result(spec: RunSpec) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""Tests of the Monte-Carlo campaign runner (fwctl.sim.campaign) on real Dask clusters over loopback.
+"""Tests of the Monte-Carlo campaign runner (fwctl.studies.campaign) on real Dask clusters over loopback.
 
 External clusters are a ``dask scheduler`` and ``dask worker --no-nanny`` processes started here, each in its
 own process group; finalizers kill the groups even when a test fails. Every wait is bounded.
@@ -25,23 +25,17 @@ import numpy as np
 import pytest
 from campaign_tasks import crashing_task, expected_result, failing_task, flaky_task, sleepy_task
 
-from fwctl.sim.campaign import (
-    CampaignAbortedError,
-    RunSpec,
-    draw_specs,
-    execute_run,
-    load_results,
-    measure_throughput,
-    run_campaign,
-    summarize,
-)
-from fwctl.sim.campaign_store import (
+from fwctl.studies.campaign import CampaignAbortedError, measure_throughput, run_campaign
+from fwctl.studies.campaign_run import RunSpec, draw_specs, execute_run
+from fwctl.studies.campaign_store import (
     META_NAME,
     RESULTS_NAME,
     CampaignLockedError,
     ResultWriter,
     directory_lock,
+    load_results,
     scan_results,
+    summarize,
 )
 
 TESTS_DIR = Path(__file__).resolve().parent
@@ -350,7 +344,8 @@ _CLIENT_SCRIPT = textwrap.dedent(
     """
     import sys
     from campaign_tasks import sleepy_task
-    from fwctl.sim.campaign import draw_specs, run_campaign
+    from fwctl.studies.campaign import run_campaign
+    from fwctl.studies.campaign_run import draw_specs
     specs = draw_specs(12, 2024, lambda rng: {"gain": float(rng.uniform(0.5, 1.5)), "sleep_s": 0.15})
     run_campaign(specs, sleepy_task, sys.argv[1], scheduler=sys.argv[2], progress=False)
     """

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from fwctl.cli import main
-from fwctl.reports.compare import CompareConfig, run_comparison
-from fwctl.reports.compare_runs import TIMING_FIELDS
+from fwctl.studies.compare import TIMING_FIELDS, CompareConfig, run_comparison
 
 
 def _without_timing(rec: dict) -> dict:
@@ -53,7 +52,7 @@ def test_compare_cli_rejects_a_bad_worker_count(capsys):
 def test_bench_compare_mix_task_is_one_comparison_run():
     """The campaign bench's task flies a case of the comparison's mix and returns its record (errors raise)."""
     from fwctl.bench.campaign import compare_mix_cases, compare_task
-    from fwctl.sim.campaign import RunSpec
+    from fwctl.studies.campaign_run import RunSpec
 
     cases = compare_mix_cases(quick=True)
     assert len(cases) == 6 and cases[0][2] == "ekf"  # the warm-up run of each worker builds its EKF

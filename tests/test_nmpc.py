@@ -239,7 +239,7 @@ def test_delay_compensation_predicts_one_sample_ahead(design, name):
 
 
 def test_the_comparison_tells_the_predictive_controllers_of_its_delay(monkeypatch):
-    from fwctl.reports import compare_runs
+    from fwctl.studies import compare as compare_runs
 
     seen = []
 

@@ -11,9 +11,7 @@ import pytest
 from fwctl.model.errors import AircraftFileError
 from fwctl.model.linearize import linearize
 from fwctl.model.params import validate
-from fwctl.model.state import X
-from fwctl.model.trim import trim
-from fwctl.reports.montecarlo import (
+from fwctl.model.perturb import (
     CG_KEY,
     INERTIA_KEYS,
     aero_fields,
@@ -22,7 +20,9 @@ from fwctl.reports.montecarlo import (
     perturbed_inertia,
     perturbed_names,
 )
-from fwctl.sim.campaign import draw_specs
+from fwctl.model.state import X
+from fwctl.model.trim import trim
+from fwctl.studies.campaign_run import draw_specs
 
 
 def _inertia(m, x, y, z):

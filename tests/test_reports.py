@@ -8,9 +8,12 @@ import math
 import pytest
 
 from fwctl.cli import main
-from fwctl.reports.compare import CompareConfig, run_comparison, write_report
-from fwctl.reports.montecarlo import perturbed_aircraft, run_montecarlo
+from fwctl.model.perturb import perturbed_aircraft
+from fwctl.reports.compare import write_report
+from fwctl.reports.montecarlo import write_montecarlo_report
 from fwctl.reports.seed_project import write_seed_project
+from fwctl.studies.compare import CompareConfig, run_comparison
+from fwctl.studies.montecarlo import run_montecarlo
 
 
 def test_seed_project_report(tmp_path):
@@ -74,6 +77,7 @@ def test_montecarlo_through_an_external_dask_scheduler(tmp_path):
         out = tmp_path / "mc"
         s = run_montecarlo("aerosonde", ("pid",), "altitude-step", 2, out, scheduler=cluster.address,
                            progress=False)  # fmt: skip
+        write_montecarlo_report(out, s)
         assert s["n_ok"] == 2 and s["groups"]["pid"]["n_runs"] == 2
         assert sum(s["groups"]["pid"]["verdicts"].values()) == 2  # every run has its verdict
         assert s["campaign"]["scheduler"] == cluster.address

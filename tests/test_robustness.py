@@ -1,5 +1,5 @@
-"""Robustness report (fwctl.reports.robustness): margins on the Monte-Carlo perturbation set, and the linear
-closed loop beside the nonlinear flight."""
+"""Robustness study and report (fwctl.studies.robustness, fwctl.reports.robustness): margins on the Monte-Carlo
+perturbation set, and the linear closed loop beside the nonlinear flight."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from fwctl.reports.robustness import jsonable, linear_vs_nonlinear, perturbed_margins, robustness_table
+from fwctl.reports.robustness import robustness_table
+from fwctl.studies.robustness import jsonable, linear_vs_nonlinear, perturbed_margins
 
 SMALL_STEP = """
 name = "small-altitude-step"

@@ -98,7 +98,7 @@ def test_cli_analyze_takes_a_user_controller_and_refuses_one_without_a_linear_mo
 
 
 def test_robustness_keeps_user_designs_with_a_linear_model(aerosonde):
-    from fwctl.reports.robustness import analysable_designs, design_point
+    from fwctl.studies.robustness import analysable_designs, design_point
 
     dp = design_point(aerosonde)
     no_lin = SPEC.replace("make_state_feedback", "make_no_linear_model")

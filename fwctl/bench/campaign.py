@@ -12,8 +12,10 @@ def bench_campaign(quick: bool = False) -> dict[str, Any]:
     import functools
 
     from fwctl.model.params import load_aircraft
-    from fwctl.reports.montecarlo import aero_fields, montecarlo_task, perturbation
-    from fwctl.sim.campaign import draw_specs, measure_throughput
+    from fwctl.model.perturb import aero_fields, perturbation
+    from fwctl.studies.campaign import measure_throughput
+    from fwctl.studies.campaign_run import draw_specs
+    from fwctl.studies.montecarlo import montecarlo_task
 
     n = 6 if quick else 16
     specs = draw_specs(n, 0, perturbation(0.1, aero_fields(load_aircraft("aerosonde"))))
@@ -39,7 +41,7 @@ def compare_mix_cases(quick: bool = False) -> list[tuple[str, str, str, str, str
 
 def compare_task(spec: Any, *, duration: float) -> dict[str, Any]:
     """One comparison run as a campaign task: ``spec.params["case"]`` is the case; returns its record."""
-    from fwctl.reports.compare_runs import Settings, fly_case
+    from fwctl.studies.compare import Settings, fly_case
 
     rec, _, _ = fly_case(tuple(spec.params["case"]), Settings(seed=spec.seed, duration=duration, save_runs=False))
     if "error" in rec:
@@ -60,7 +62,8 @@ def bench_compare_mix(quick: bool = False, duration: float = 20.0) -> dict[str, 
     import functools
     import os
 
-    from fwctl.sim.campaign import RunSpec, measure_throughput
+    from fwctl.studies.campaign import measure_throughput
+    from fwctl.studies.campaign_run import RunSpec
 
     cases = compare_mix_cases(quick)
     specs = [RunSpec(run_id=f"case{i:03d}", seed=1, params={"case": list(c)}) for i, c in enumerate(cases)]
@@ -77,7 +80,7 @@ def bench_compare_mix(quick: bool = False, duration: float = 20.0) -> dict[str, 
 
 
 def synthetic_throughput(runs: int = 40, cpu_s: float = 0.05, repeat: int = 3) -> dict[str, Any]:
-    """Dask overhead and scaling on a task of known cost: :func:`fwctl.sim.campaign.synthetic_task`.
+    """Dask overhead and scaling on a task of known cost: :func:`fwctl.studies.campaign.synthetic_task`.
 
     The baseline, measured in the same call, is a serial loop calling the task directly (no Dask).
 
@@ -99,7 +102,8 @@ def synthetic_throughput(runs: int = 40, cpu_s: float = 0.05, repeat: int = 3) -
     import statistics
     import time
 
-    from fwctl.sim.campaign import draw_specs, measure_throughput, synthetic_task
+    from fwctl.studies.campaign import measure_throughput, synthetic_task
+    from fwctl.studies.campaign_run import draw_specs
 
     specs = draw_specs(runs, 0, lambda rng: {"cpu_s": cpu_s})
 

@@ -59,8 +59,9 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     import time
 
     from fwctl.model.wind import LEVELS
-    from fwctl.reports.compare import CompareConfig, run_comparison, write_report
+    from fwctl.reports.compare import write_report
     from fwctl.sim.scenario import SCENARIOS
+    from fwctl.studies.compare import CompareConfig, run_comparison
 
     scenarios = tuple(x.strip() for x in args.scenarios.split(",") if x.strip()) if args.scenarios else SCENARIOS
     for sc in scenarios:
@@ -150,8 +151,10 @@ def _add_montecarlo(sub: Any) -> None:
 def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl montecarlo``: run or resume a campaign; returns its summary."""
     from fwctl.model.params import load_aircraft
+    from fwctl.model.perturb import PERTURBED_GROUPS
     from fwctl.model.wind import LEVELS
-    from fwctl.reports.montecarlo import PERTURBED_GROUPS, run_montecarlo
+    from fwctl.reports.montecarlo import write_montecarlo_report
+    from fwctl.studies.montecarlo import run_montecarlo
 
     ctrls = _controllers(args.controllers, "montecarlo")
     check_scenario_name(args.scenario, "montecarlo")
@@ -169,6 +172,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
                        n_workers=args.workers, wind=args.wind, seed=args.seed, spread=args.spread,
                        estimator=args.estimator, progress=not args.no_progress, start=start_override(args),
                        save_runs=not args.no_save_runs, perturb=perturb)  # fmt: skip
+    write_montecarlo_report(args.out, s)
     s["report"] = f"{args.out}/report.md"
     return s
 

@@ -229,7 +229,7 @@ class MPCSettings:
         The command computed at a sample acts from the next sample on (one sample of computation delay,
         ``compute_delay`` of :func:`fwctl.sim.harness.run`): predict (with the augmented linear model) from the state
         one sample ahead under the command already issued, so that the plan's first input is the one that
-        acts next. Set by the comparison from its own ``compute_delay`` (:mod:`fwctl.reports.compare_runs`);
+        acts next. Set by the comparison from its own ``compute_delay`` (:mod:`fwctl.studies.compare`);
         default off (no delay).
     """
 

@@ -124,7 +124,7 @@ class NMPCSettings:
         ``compute_delay`` of :func:`fwctl.sim.harness.run`): predict (one shooting interval, integrators
         too) from the state one sample ahead under the command already issued, so that the plan's first
         input is the one that acts next. Set by the comparison from its own ``compute_delay``
-        (:mod:`fwctl.reports.compare_runs`); default off (no delay).
+        (:mod:`fwctl.studies.compare`); default off (no delay).
     """
 
     N: int = 20

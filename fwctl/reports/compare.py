@@ -1,102 +1,19 @@
-"""Controller comparison: every controller through every standard scenario, on true state and on EKF
-estimates, with and without turbulence; writes ``report.md``, ``report.html``, the figures and
-``results.json``."""
+"""The controller comparison's report: ``report.md``, ``report.html`` and ``results.json`` from the records of
+:func:`fwctl.studies.compare.run_comparison` (which flies the runs and renders the runs' figures)."""
 
 from __future__ import annotations
 
 import html
-import itertools
 import json
 import math
 import re
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from fwctl.sim.runs import slug
-from fwctl.sim.scenario import DEFAULT_SEED, SCENARIOS
+from fwctl.studies.compare import CompareConfig
 
-__all__ = ["CompareConfig", "run_comparison", "write_report"]
-
-
-@dataclass(frozen=True)
-class CompareConfig:
-    """What the comparison flies.
-
-    Attributes
-    ----------
-    aircraft : tuple of str
-        Aircraft names or paths.
-    controllers : tuple of str
-        Controller names, or ``module:Factory`` / ``file.py:Factory`` references to a user's controller.
-    scenarios : tuple of str
-        Standard scenario names or paths of scenario files.
-    estimators : tuple of str
-        ``truth`` and/or ``ekf``.
-    turbulence : tuple of str
-        Turbulence levels for the step scenarios (``gust-rejection`` always flies in moderate turbulence).
-    seed : int
-        Seed of turbulence and sensors.
-    va, altitude, gamma : float or None
-        Start airspeed [m/s], altitude [m] and flight-path angle [rad] of every run; None: the scenario's
-        ``[start]``, then the aircraft file's ``[cruise]`` (level flight).
-    save_runs : bool
-        Save every run's time series as ``runs/<case>.npz`` beside ``results.json`` (``run_file`` in each record).
-    duration : float, optional
-        Flight time of every run [s]; default each scenario's.
-    robustness_runs : int
-        Perturbed aircraft of the robustness section's worst case (:mod:`fwctl.reports.robustness`; 0: nominal
-        margins only).
-    compute_delay : bool
-        Fly with one controller sample of computation delay (:func:`fwctl.sim.harness.run`; default on, and
-        the report says so).
-    linear_scenarios : tuple of str
-        Scenarios of the robustness section's linear prediction beside the flight, per design with a linear model
-        (:func:`fwctl.reports.robustness.linear_vs_flown_lines`; the first gets figures); empty: none.
-    """
-
-    aircraft: tuple[str, ...] = ("aerosonde", "cessna172")
-    controllers: tuple[str, ...] = ("pid", "lqr", "mpc", "nmpc")
-    scenarios: tuple[str, ...] = SCENARIOS
-    estimators: tuple[str, ...] = ("truth", "ekf")
-    turbulence: tuple[str, ...] = ("none", "light")
-    seed: int = DEFAULT_SEED
-    va: float | None = None
-    altitude: float | None = None
-    gamma: float | None = None
-    save_runs: bool = True
-    duration: float | None = None
-    robustness_runs: int = 20
-    compute_delay: bool = True
-    linear_scenarios: tuple[str, ...] = ("altitude-step", "course-step")
-
-
-def _cases(cfg: CompareConfig) -> list[tuple[str, str, str, str, str]]:
-    out = []
-    for ac, sc, est in itertools.product(cfg.aircraft, cfg.scenarios, cfg.estimators):
-        winds = ("moderate",) if sc == "gust-rejection" else cfg.turbulence
-        for wind, ctrl in itertools.product(winds, cfg.controllers):
-            out.append((ac, sc, est, wind, ctrl))
-    return out
-
-
-def run_comparison(
-    cfg: CompareConfig, out_dir: str | Path, progress: bool = True, *, n_workers: int = 2,
-    scheduler: str | None = None,
-) -> list[dict[str, Any]]:
-    """Fly the comparison matrix, write figures (and the runs' time series), return one record per run.
-
-    The runs are independent tasks on Dask (:mod:`fwctl.reports.compare_runs`): a ``LocalCluster`` of
-    ``n_workers`` processes, or the existing ``scheduler``; ``n_workers=0`` flies them in this process. The
-    records come in the matrix order whatever order the runs finish in. A run that raises (e.g. a controller
-    design failure) is recorded with its error; the others go on.
-    """
-    from fwctl.reports.compare_runs import Settings, fly_comparison
-
-    settings = Settings(seed=cfg.seed, va=cfg.va, altitude=cfg.altitude, gamma=cfg.gamma, duration=cfg.duration,
-                        save_runs=cfg.save_runs, compute_delay=cfg.compute_delay)  # fmt: skip
-    return fly_comparison(_cases(cfg), out_dir, settings, progress=progress, n_workers=n_workers,
-                          scheduler=scheduler)  # fmt: skip
+__all__ = ["start_lines", "write_report"]
 
 
 def start_lines(records: list[dict[str, Any]], ac: str) -> dict[str, str]:
@@ -161,7 +78,7 @@ def _anchor(*parts: str) -> str:
 
 def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: bool = False) -> list[str]:
     """The report's opening: verdict matrix, per-criterion ranking, winner or trade-off, radar charts, contents."""
-    from fwctl.reports.compare_summary import CRITERIA, criteria_table, plot_radar, rankings, tradeoff_sentence
+    from fwctl.reports.compare_summary import CRITERIA, criteria_table, rankings, tradeoff_sentence, write_radar
 
     ctrls = tuple(cfg.controllers)
     toc = ["Contents:", ""]
@@ -208,7 +125,7 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: 
         md += [f"**{a}**: {tradeoff_sentence(tables[a], ranks[a])}", ""]
     for a in cfg.aircraft:
         fig = f"figures/{slug(a)}_radar.png"
-        plot_radar(tables[a], a, out / fig)
+        write_radar(tables[a], a, out / fig)
         md.append(f"![{a} criteria radar]({fig})")
     md += ["<!--/row-->", ""]
     return md + [""]
@@ -286,7 +203,7 @@ def _harness_line(cfg: CompareConfig) -> str:
 
 
 def _robustness(ac: str, cfg: CompareConfig, out: Path) -> list[str]:
-    """The robustness section of one aircraft (issue 13; built in :mod:`fwctl.reports.robustness`)."""
+    """The robustness section of one aircraft (issue 13; :mod:`fwctl.reports.robustness`)."""
     from fwctl.reports.robustness import robustness_section
     from fwctl.sim.scenario import StartOverride
 

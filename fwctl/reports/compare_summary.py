@@ -23,11 +23,11 @@ __all__ = [
     "VERDICT_COLOURS",
     "criteria_table",
     "dominant",
-    "plot_radar",
     "radar_scores",
     "rankings",
     "tradeoff_sentence",
     "verdict_matrix",
+    "write_radar",
 ]
 
 #: Background colour of each verdict in the HTML report.
@@ -288,34 +288,11 @@ def radar_scores(table: dict[str, dict[str, float]]) -> dict[str, list[float]]:
     return out
 
 
-def plot_radar(table: dict[str, dict[str, float]], ac: str, path: str | Path) -> Path:
-    """Radar chart of :func:`radar_scores` (outer = better; 1 = best of these controllers)."""
-    import matplotlib
+def write_radar(table: dict[str, dict[str, float]], ac: str, path: str | Path) -> Path:
+    """Write the radar chart of :func:`radar_scores` (:func:`fwctl.plotting.compare.plot_radar`) to ``path``."""
+    from fwctl.plotting.compare import plot_radar
+    from fwctl.plotting.figure import save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    scores = radar_scores(table)
-    ang = np.linspace(0.0, 2.0 * np.pi, len(CRITERIA), endpoint=False)
-    fig = plt.figure(figsize=(6.6, 5.4))
-    ax = fig.add_subplot(projection="polar")
-    for ctrl, vals in scores.items():
-        closed = np.r_[vals, vals[:1]]
-        ax.plot(np.r_[ang, ang[:1]], closed, lw=2, label=ctrl)
-        ax.fill(np.r_[ang, ang[:1]], closed, alpha=0.08)
-    ax.set_xticks(ang)
-    ax.set_xticklabels([])
-    for a, c in zip(ang, CRITERIA, strict=True):
-        ha = "left" if math.cos(a) > 0.2 else ("right" if math.cos(a) < -0.2 else "center")
-        ax.text(a, 1.1, c.short, ha=ha, va="center", fontsize=8)
-    ax.set_yticks([0.25, 0.5, 0.75, 1.0])
-    ax.set_yticklabels(["0.25", "0.5", "0.75", "best"], fontsize=7, color="#555")
-    ax.set_ylim(0.0, 1.0)
-    ax.set_title(f"{ac}: best / value per criterion (outer = better)", fontsize=10, pad=18)
-    ax.legend(loc="lower left", bbox_to_anchor=(-0.32, -0.12), fontsize=9, frameon=False)
-    fig.subplots_adjust(left=0.16, right=0.86, top=0.86, bottom=0.1)
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=90)
-    plt.close(fig)
-    return p
+    title = f"{ac}: best / value per criterion (outer = better)"
+    fig = plot_radar(radar_scores(table), [c.short for c in CRITERIA], title)
+    return save_figure(fig, path)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -23,6 +22,8 @@ from fwctl.model.params import load_aircraft
 from fwctl.model.state import INPUT_NAMES, STATE_NAMES, X
 from fwctl.model.transfer import tf_coefficients, transfer_functions
 from fwctl.model.trim import trim
+from fwctl.plotting.figure import save_figure
+from fwctl.plotting.modes import plot_mode_response
 
 __all__ = ["write_seed_project"]
 
@@ -31,31 +32,6 @@ def _mat(name: str, M: np.ndarray, rows: list[str], cols: list[str]) -> list[str
     out = [f"**{name}**", "", "| | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
     out += [f"| {r} | " + " | ".join(f"{v:.4g}" for v in row) + " |" for r, row in zip(rows, M, strict=True)]
     return out + [""]
-
-
-def _plot_mode(resp: Any, path: Path, title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    idx = (X.U, X.W, X.Q, X.THETA) if resp.mode in ("short_period", "phugoid") else (X.V, X.P, X.R, X.PHI)
-    fig, axes = plt.subplots(len(idx) + 1, 1, figsize=(8, 9), sharex=True)
-    for ax, i in zip(axes, idx, strict=False):
-        scale = 180 / math.pi if i in (X.Q, X.THETA, X.P, X.R, X.PHI) else 1.0
-        unit = "deg" if i in (X.THETA, X.PHI) else ("deg/s" if scale != 1.0 else "m/s")
-        ax.plot(resp.t, resp.dx_nonlinear[:, i] * scale, label="nonlinear")
-        ax.plot(resp.t, resp.dx_linear[:, i] * scale, "--", label="linear")
-        ax.set_ylabel(f"d{STATE_NAMES[i]} [{unit}]")
-    axes[0].legend()
-    ch = EXCITATIONS[resp.mode].channel
-    axes[-1].plot(resp.t, np.degrees(resp.du[:, ch]), "k")
-    axes[-1].set_ylabel(f"d{INPUT_NAMES[ch]} [deg]")
-    axes[-1].set_xlabel("t [s]")
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
 
 
 def write_seed_project(out_dir: str | Path, Va: float = 17.0, R: float = 150.0, altitude: float = 100.0) -> Path:
@@ -120,9 +96,9 @@ def write_seed_project(out_dir: str | Path, Va: float = 17.0, R: float = 150.0, 
            "the same input.", ""]  # fmt: skip
     for name, exc in EXCITATIONS.items():
         resp = excite(model, lin, name)
-        fig = out / "figures" / f"mode_{name}.png"
-        _plot_mode(resp, fig, f"{name}: {INPUT_NAMES[exc.channel]} {'doublet' if exc.doublet else 'pulse'} "
-                   f"{math.degrees(exc.amplitude):.1f} deg")  # fmt: skip
+        title = (f"{name}: {INPUT_NAMES[exc.channel]} {'doublet' if exc.doublet else 'pulse'} "
+                 f"{math.degrees(exc.amplitude):.1f} deg")  # fmt: skip
+        save_figure(plot_mode_response(resp, title), out / "figures" / f"mode_{name}.png")
         idx = {"short_period": X.Q, "phugoid": X.U, "roll": X.P, "dutch_roll": X.R, "spiral": X.PHI}[name]
         peak = float(np.max(np.abs(resp.dx_nonlinear[:, idx])))
         err = float(np.max(np.abs(resp.dx_nonlinear[:, idx] - resp.dx_linear[:, idx])))

@@ -3,8 +3,8 @@
 A :class:`RunSpec` names one draw (``run_id``, ``seed`` and JSON-serializable ``params``); :func:`draw_specs`
 draws a campaign's specs deterministically from one seed. :func:`execute_run` is what runs on a Dask worker:
 it calls the task on a spec and turns the outcome (result or exception) into the campaign record whose layout
-is described in :mod:`fwctl.sim.campaign_store`. The runner that schedules, retries and records the runs is
-:mod:`fwctl.sim.campaign`, which re-exports these names.
+is described in :mod:`fwctl.studies.campaign_store`. The runner that schedules, retries and records the runs is
+:mod:`fwctl.studies.campaign`.
 """
 
 from __future__ import annotations
@@ -21,9 +21,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["RunSpec", "draw_specs", "execute_run"]
+__all__ = ["MAX_ERROR_CHARS", "RunSpec", "client_side_error", "draw_specs", "exc_type_name", "execute_run", "utcnow"]
 
-_MAX_ERROR_CHARS = 2000
+#: Longest ``error`` message kept in a record [characters].
+MAX_ERROR_CHARS = 2000
 _MAX_TRACEBACK_CHARS = 8000
 
 
@@ -130,11 +131,13 @@ def draw_specs(
     return specs
 
 
-def _utcnow() -> str:
+def utcnow() -> str:
+    """The current UTC time as ISO 8601 with milliseconds (the records' ``finished_at``)."""
     return datetime.now(UTC).isoformat(timespec="milliseconds")
 
 
-def _exc_type_name(exc: BaseException) -> str:
+def exc_type_name(exc: BaseException) -> str:
+    """The exception's class name, qualified by its module unless it is a builtin (a record's ``error_type``)."""
     cls = type(exc)
     return cls.__qualname__ if cls.__module__ == "builtins" else f"{cls.__module__}.{cls.__qualname__}"
 
@@ -149,12 +152,12 @@ def _current_worker() -> str | None:
 
 
 def _error_fields(exc: BaseException, *, with_traceback: bool) -> dict[str, Any]:
-    kind = _exc_type_name(exc)
+    kind = exc_type_name(exc)
     tb = "".join(traceback.format_exception(exc))[-_MAX_TRACEBACK_CHARS:] if with_traceback else None
     return {
         "status": "error",
         "result": None,
-        "error": f"{kind}: {exc}"[:_MAX_ERROR_CHARS],
+        "error": f"{kind}: {exc}"[:MAX_ERROR_CHARS],
         "error_type": kind,
         "traceback": tb,
     }
@@ -178,7 +181,7 @@ def execute_run(spec: RunSpec, task: Callable[[RunSpec], Mapping[str, Any]], att
     Returns
     -------
     dict
-        Record with the layout of :mod:`fwctl.sim.campaign_store` (``status`` ``"ok"`` or ``"error"``).
+        Record with the layout of :mod:`fwctl.studies.campaign_store` (``status`` ``"ok"`` or ``"error"``).
     """
     t0 = time.perf_counter()
     rec: dict[str, Any] = {"run_id": spec.run_id, "seed": spec.seed, "params": spec.params}
@@ -196,13 +199,15 @@ def execute_run(spec: RunSpec, task: Callable[[RunSpec], Mapping[str, Any]], att
         host=socket.gethostname(),
         duration_s=time.perf_counter() - t0,
         attempt=int(attempt),
-        finished_at=_utcnow(),
+        finished_at=utcnow(),
     )
     return rec
 
 
-def _client_side_error(spec: RunSpec, attempt: int, exc: BaseException) -> dict[str, Any]:
+def client_side_error(spec: RunSpec, attempt: int, exc: BaseException) -> dict[str, Any]:
+    """The error record of a run that failed outside the task, seen by the client (e.g. a killed worker): no
+    traceback, no worker fields."""
     rec: dict[str, Any] = {"run_id": spec.run_id, "seed": spec.seed, "params": spec.params}
     rec.update(_error_fields(exc, with_traceback=False))
-    rec.update(worker=None, pid=None, host=None, duration_s=None, attempt=attempt, finished_at=_utcnow())
+    rec.update(worker=None, pid=None, host=None, duration_s=None, attempt=attempt, finished_at=utcnow())
     return rec

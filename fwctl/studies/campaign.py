@@ -17,9 +17,11 @@ Guarantees
   ``"error"`` record (exception type, message, traceback); the campaign goes on. A run that keeps killing
   workers is recorded with ``error_type`` ``"KilledWorker"``.
 
-The record layout is described in :mod:`fwctl.sim.campaign_store`; :func:`summarize` describes the
-layout of the task result it aggregates. One run's specification and record (:class:`RunSpec`,
-:func:`draw_specs`, :func:`execute_run`) live in :mod:`fwctl.sim.campaign_run` and are re-exported here.
+The record layout is described in :mod:`fwctl.studies.campaign_store`, whose
+:func:`~fwctl.studies.campaign_store.summarize` describes the layout of the task result it aggregates. One
+run's specification and record (:class:`~fwctl.studies.campaign_run.RunSpec`,
+:func:`~fwctl.studies.campaign_run.draw_specs`, :func:`~fwctl.studies.campaign_run.execute_run`) live in
+:mod:`fwctl.studies.campaign_run`.
 
 Notes
 -----
@@ -52,39 +54,31 @@ from typing import Any
 
 import numpy as np
 
-from fwctl.sim.campaign_run import (
-    _MAX_ERROR_CHARS,
+from fwctl.studies.campaign_run import (
+    MAX_ERROR_CHARS,
     RunSpec,
-    _client_side_error,
-    _exc_type_name,
-    _utcnow,
-    draw_specs,
+    client_side_error,
+    exc_type_name,
     execute_run,
+    utcnow,
 )
-from fwctl.sim.campaign_store import (
+from fwctl.studies.campaign_store import (
     META_NAME,
     RESULTS_NAME,
     ResultWriter,
     best_records,
     directory_lock,
-    load_results,
     rewrite_results,
     scan_results,
-    summarize,
     write_json_atomic,
 )
 
 __all__ = [
     "CampaignAbortedError",
     "CampaignSummary",
-    "RunSpec",
-    "draw_specs",
-    "execute_run",
-    "load_results",
     "measure_throughput",
     "open_client",
     "run_campaign",
-    "summarize",
     "synthetic_task",
 ]
 
@@ -146,7 +140,7 @@ def open_client(scheduler: str | None, n_workers: int, threads_per_worker: int =
     ``scheduler`` is None, else connected to that address (``tcp://host:port``) or scheduler file (``*.json``).
 
     The local cluster is closed when the context exits. Used by :func:`run_campaign` and the comparison
-    report (:mod:`fwctl.reports.compare`).
+    report (:mod:`fwctl.studies.compare`).
     """
     from distributed import Client, LocalCluster
 
@@ -247,7 +241,7 @@ def run_campaign(
     ValueError
         Bad arguments, duplicate run_ids, or specs whose seed/params differ from those already recorded
         under the same run_id in ``out_dir`` (a different campaign).
-    fwctl.sim.campaign_store.CampaignLockedError
+    fwctl.studies.campaign_store.CampaignLockedError
         If another process is running a campaign in ``out_dir``.
     CampaignAbortedError
         If the cluster cancels the work (e.g. the scheduler is lost).
@@ -293,7 +287,7 @@ def run_campaign(
         meta_path = out / META_NAME
         meta = _read_meta(meta_path)
         session: dict[str, Any] = {
-            "started": _utcnow(),
+            "started": utcnow(),
             "finished": None,
             "status": "running",
             "scheduler": label,
@@ -342,10 +336,10 @@ def run_campaign(
             outcome = "finished"
         except BaseException as exc:
             outcome = _outcome_of(exc)
-            session["error"] = f"{_exc_type_name(exc)}: {exc}"[:_MAX_ERROR_CHARS]
+            session["error"] = f"{exc_type_name(exc)}: {exc}"[:MAX_ERROR_CHARS]
             raise
         finally:
-            session.update(finished=_utcnow(), status=outcome, **counters)
+            session.update(finished=utcnow(), status=outcome, **counters)
             meta.update(status=outcome, finished=session["finished"] if outcome == "finished" else None)
             write_json_atomic(meta_path, meta)
 
@@ -440,7 +434,7 @@ def _execute(
                     f"run {spec.run_id} was cancelled by the cluster; resume with the same out_dir"
                 ) from exc
             except Exception as exc:  # KilledWorker, result deserialization, ...
-                rec = _client_side_error(spec, attempt, exc)
+                rec = client_side_error(spec, attempt, exc)
             finally:
                 fut.release()
             if rec["status"] == "error" and attempt <= retries:

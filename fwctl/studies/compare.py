@@ -1,4 +1,6 @@
-"""How the comparison's runs are flown: independent tasks on Dask, on the engine of the Monte-Carlo campaigns.
+"""The controller comparison: every controller through every scenario, on true state and on EKF estimates, with
+and without turbulence (:class:`CompareConfig`, :func:`run_comparison`), flown as independent tasks on Dask, on
+the engine of the Monte-Carlo campaigns. The report is :mod:`fwctl.reports.compare`'s.
 
 Every run of the matrix (aircraft x scenario x estimator x turbulence x controller) is one task,
 :func:`fly_case`, a pure function of its case and seed; every figure (one per aircraft, scenario, estimator and
@@ -20,6 +22,7 @@ same filter at the same time, and the truth runs go on meanwhile.
 from __future__ import annotations
 
 import functools
+import itertools
 import sys
 import time
 import uuid
@@ -32,10 +35,10 @@ from fwctl.model.params import Aircraft, load_aircraft
 from fwctl.sim.harness import Trajectory
 from fwctl.sim.runner import fly_scenario, start_condition
 from fwctl.sim.runs import slug
-from fwctl.sim.scenario import DEFAULT_SEED, Scenario, StartOverride, load_scenario, standard_scenario
+from fwctl.sim.scenario import DEFAULT_SEED, SCENARIOS, Scenario, StartOverride, load_scenario, standard_scenario
 
-__all__ = ["Case", "Settings", "fly_case", "fly_comparison", "plot_group", "record_and_file", "render_group",
-           "warm_estimator", "TIMING_FIELDS"]
+__all__ = ["Case", "CompareConfig", "Settings", "cases", "fly_case", "fly_comparison", "plot_group",
+           "record_and_file", "render_group", "run_comparison", "warm_estimator", "TIMING_FIELDS"]
 
 #: One run of the matrix: (aircraft, scenario, estimator, turbulence, controller).
 Case = tuple[str, str, str, str, str]
@@ -282,7 +285,7 @@ def _fly_on_dask(
 ) -> list[dict[str, Any]]:
     from distributed import as_completed
 
-    from fwctl.sim.campaign import open_client
+    from fwctl.studies.campaign import open_client
 
     token = uuid.uuid4().hex[:8]  # keys unique per call: comparisons sharing a scheduler never collide
     records: list[dict[str, Any] | None] = [None] * len(cases)
@@ -337,3 +340,83 @@ def _fly_on_dask(
             if png is not None:
                 path.write_bytes(png)
     return [r for r in records if r is not None]
+
+
+@dataclass(frozen=True)
+class CompareConfig:
+    """What the comparison flies.
+
+    Attributes
+    ----------
+    aircraft : tuple of str
+        Aircraft names or paths.
+    controllers : tuple of str
+        Controller names, or ``module:Factory`` / ``file.py:Factory`` references to a user's controller.
+    scenarios : tuple of str
+        Standard scenario names or paths of scenario files.
+    estimators : tuple of str
+        ``truth`` and/or ``ekf``.
+    turbulence : tuple of str
+        Turbulence levels for the step scenarios (``gust-rejection`` always flies in moderate turbulence).
+    seed : int
+        Seed of turbulence and sensors.
+    va, altitude, gamma : float or None
+        Start airspeed [m/s], altitude [m] and flight-path angle [rad] of every run; None: the scenario's
+        ``[start]``, then the aircraft file's ``[cruise]`` (level flight).
+    save_runs : bool
+        Save every run's time series as ``runs/<case>.npz`` beside ``results.json`` (``run_file`` in each record).
+    duration : float, optional
+        Flight time of every run [s]; default each scenario's.
+    robustness_runs : int
+        Perturbed aircraft of the robustness section's worst case (:mod:`fwctl.studies.robustness`; 0: nominal
+        margins only).
+    compute_delay : bool
+        Fly with one controller sample of computation delay (:func:`fwctl.sim.harness.run`; default on, and
+        the report says so).
+    linear_scenarios : tuple of str
+        Scenarios of the robustness section's linear prediction beside the flight, per design with a linear model
+        (:func:`fwctl.reports.robustness.linear_vs_flown_lines`; the first gets figures); empty: none.
+    """
+
+    aircraft: tuple[str, ...] = ("aerosonde", "cessna172")
+    controllers: tuple[str, ...] = ("pid", "lqr", "mpc", "nmpc")
+    scenarios: tuple[str, ...] = SCENARIOS
+    estimators: tuple[str, ...] = ("truth", "ekf")
+    turbulence: tuple[str, ...] = ("none", "light")
+    seed: int = DEFAULT_SEED
+    va: float | None = None
+    altitude: float | None = None
+    gamma: float | None = None
+    save_runs: bool = True
+    duration: float | None = None
+    robustness_runs: int = 20
+    compute_delay: bool = True
+    linear_scenarios: tuple[str, ...] = ("altitude-step", "course-step")
+
+
+def cases(cfg: CompareConfig) -> list[Case]:
+    """The runs of the comparison matrix, in the report's order: aircraft x scenario x estimator x turbulence x
+    controller (``gust-rejection`` only in moderate turbulence)."""
+    out = []
+    for ac, sc, est in itertools.product(cfg.aircraft, cfg.scenarios, cfg.estimators):
+        winds = ("moderate",) if sc == "gust-rejection" else cfg.turbulence
+        for wind, ctrl in itertools.product(winds, cfg.controllers):
+            out.append((ac, sc, est, wind, ctrl))
+    return out
+
+
+def run_comparison(
+    cfg: CompareConfig, out_dir: str | Path, progress: bool = True, *, n_workers: int = 2,
+    scheduler: str | None = None,
+) -> list[dict[str, Any]]:
+    """Fly the comparison matrix, write figures (and the runs' time series), return one record per run.
+
+    The runs are independent tasks on Dask (:func:`fly_comparison`): a ``LocalCluster`` of
+    ``n_workers`` processes, or the existing ``scheduler``; ``n_workers=0`` flies them in this process. The
+    records come in the matrix order whatever order the runs finish in. A run that raises (e.g. a controller
+    design failure) is recorded with its error; the others go on.
+    """
+    settings = Settings(seed=cfg.seed, va=cfg.va, altitude=cfg.altitude, gamma=cfg.gamma, duration=cfg.duration,
+                        save_runs=cfg.save_runs, compute_delay=cfg.compute_delay)  # fmt: skip
+    return fly_comparison(cases(cfg), out_dir, settings, progress=progress, n_workers=n_workers,
+                          scheduler=scheduler)  # fmt: skip

@@ -1,0 +1,160 @@
+"""Monte-Carlo campaigns: every run draws a gust seed and a perturbed aircraft (recorded with the run) and flies
+every listed controller on that same draw; executed on Dask (:mod:`fwctl.studies.campaign`).
+
+The perturbation model (aero, mass, inertia, CG) is :mod:`fwctl.model.perturb`'s. The controllers are designed on
+the *nominal* aircraft (they do not know the perturbation); the run starts from the perturbed aircraft's own trim
+at the nominal airspeed and altitude, so every controller starts from the same equilibrium of the true plant.
+The summary is rendered by :func:`fwctl.reports.montecarlo.write_montecarlo_report`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from fwctl.model.params import Aircraft, load_aircraft
+from fwctl.model.perturb import PERTURBED_GROUPS, aero_fields, check_groups, perturbation, perturbed_aircraft
+from fwctl.model.trim import trim
+from fwctl.sim.runner import start_condition
+from fwctl.sim.scenario import DEFAULT_SEED, NO_OVERRIDE, StartOverride, load_scenario
+from fwctl.studies.campaign import run_campaign
+from fwctl.studies.campaign_run import RunSpec, draw_specs
+from fwctl.studies.campaign_store import load_results, summarize
+
+__all__ = ["add_verdict_counts", "model_cache_clear", "montecarlo_task", "run_montecarlo"]
+
+
+@functools.lru_cache(maxsize=8)
+def _nominal(aircraft: str) -> Aircraft:
+    return load_aircraft(aircraft)
+
+
+def montecarlo_task(
+    spec: RunSpec, *, aircraft: str, scenario: str, controllers: tuple[str, ...], wind: str | None,
+    estimator: str = "truth", start: StartOverride = NO_OVERRIDE, save_dir: str | None = None,
+) -> dict[str, Any]:
+    """One campaign run: fly every controller on this run's perturbed aircraft and gust seed.
+
+    Parameters
+    ----------
+    spec : RunSpec
+        The draw (gust seed and perturbation factors).
+    aircraft : str
+        Aircraft name or file.
+    scenario : str
+        Standard scenario name or scenario file path.
+    controllers : tuple of str
+        Controller names or ``module:Factory`` references (imported on the worker).
+    wind : str or None
+        Turbulence level (None: the scenario's).
+    estimator : str
+        ``truth`` or ``ekf``.
+    start : StartOverride
+        Start-condition values (None fields: the scenario's, then the aircraft's cruise condition).
+    save_dir : str, optional
+        Campaign folder: each run is saved as ``runs/<run_id>_<controller>.npz`` there, named by ``run_file``.
+
+    Returns
+    -------
+    dict
+        ``{"controllers": {name: {metric: value, ..., "diverged": bool, "reason": str, "run_file": str}}}``.
+    """
+    from fwctl.design.registry import make_controller
+    from fwctl.sim.harness import model_for, run
+    from fwctl.sim.metrics import compute_metrics
+    from fwctl.sim.verdict import judge
+
+    nominal = _nominal(aircraft)
+    true_ac = perturbed_aircraft(nominal, spec.params)
+    sc_nom = load_scenario(scenario, nominal, wind=wind, seed=spec.seed, start=start)
+    tp0 = sc_nom.trim
+    tp_true = trim(model_for(true_ac), tp0.Va, gamma=tp0.gamma, altitude=tp0.altitude, wind=tp0.wind,
+                   course=tp0.course)  # the perturbed aircraft's equilibrium in the scenario's air; one compile per run
+    sc = dataclasses.replace(sc_nom, aircraft=true_ac, trim=tp_true)
+    out: dict[str, Any] = {}
+    for name in controllers:
+        ctrl = make_controller(name, nominal, sc_nom.trim, model=model_for(nominal))
+        est = sens = None
+        if estimator == "ekf":
+            from fwctl.sim.estimator import make_estimator
+
+            est, sens = make_estimator(nominal, sc)  # the filter believes the nominal aircraft
+        tr = run(sc, ctrl, estimator=est, sensors=sens)
+        m = compute_metrics(tr)
+        v = judge(tr)
+        flat: dict[str, Any] = {"diverged": tr.diverged, "reason": tr.reason, "verdict": v.verdict,
+                                "verdict_detail": v.detail}  # fmt: skip
+        for ch in ("altitude", "course", "airspeed"):
+            for k, v in m[ch].items():
+                flat[f"{ch}_{k}"] = v
+        for k in ("control_effort", "saturation_fraction", "compute_time_median_s", "compute_time_p99_s"):
+            flat[k] = m[k]
+        flat["saturation_rate_fraction"] = m["saturation"]["total"]["rate"]
+        flat.update(m["envelope"])
+        if save_dir is not None:
+            from fwctl.sim.runs import save_run, slug
+
+            rel = f"runs/{spec.run_id}_{slug(name)}.npz"
+            save_run(Path(save_dir) / rel, tr, run_id=spec.run_id, seed=spec.seed, params=spec.params,
+                     estimator=estimator, wind=wind, metrics=flat)  # fmt: skip
+            flat["run_file"] = rel
+        out[name] = flat
+    model_cache_clear(true_ac)
+    return {"controllers": out}
+
+
+def model_cache_clear(ac: Aircraft) -> None:
+    """Drop a perturbed aircraft's compiled model (one per run) from the harness cache."""
+    from fwctl.sim import harness
+
+    harness._MODELS.pop(id(ac), None)
+
+
+def run_montecarlo(
+    aircraft: str, controllers: tuple[str, ...], scenario: str, runs: int, out_dir: str | Path, *,
+    scheduler: str | None = None, n_workers: int = 2, wind: str | None = None, seed: int = DEFAULT_SEED,
+    spread: float = 0.10, estimator: str = "truth", progress: bool = True, start: StartOverride = NO_OVERRIDE,
+    save_runs: bool = True, perturb: Sequence[str] = PERTURBED_GROUPS,
+) -> dict[str, Any]:
+    """Run (or resume) a campaign; returns its summary (:func:`fwctl.reports.montecarlo.write_montecarlo_report`
+    writes ``summary.json``, ``report.md`` and the histograms from it).
+
+    Each run's time series are saved in ``out_dir/runs`` (``save_runs``) and named in ``results.jsonl``
+    (``run_file`` of each controller's result); the start condition of the nominal aircraft is in the
+    summary's ``campaign.start``, what was perturbed in ``campaign.perturbed`` (``perturb``: groups among
+    :data:`PERTURBED_GROUPS`).
+    """
+    ac = load_aircraft(aircraft)
+    specs = draw_specs(runs, seed, perturbation(spread, aero_fields(ac), perturb))
+    sc0 = load_scenario(scenario, ac, wind=wind, seed=seed, duration=1.0, start=start)  # fail fast, and the start
+    save_dir = str(Path(out_dir).resolve()) if save_runs else None
+    task = functools.partial(montecarlo_task, aircraft=aircraft, scenario=scenario, controllers=tuple(controllers),
+                             wind=wind, estimator=estimator, start=start, save_dir=save_dir)  # fmt: skip
+    cs = run_campaign(specs, task, out_dir, scheduler=scheduler, n_workers=n_workers, progress=progress, retries=0)
+    summary = summarize(load_results(out_dir))
+    add_verdict_counts(summary, load_results(out_dir))
+    summary["campaign"] = {"aircraft": aircraft, "scenario": scenario, "controllers": list(controllers),
+                           "runs": runs, "seed": seed, "spread": spread, "perturbed": list(check_groups(perturb)),
+                           "wind": wind, "estimator": estimator,
+                           "scheduler": cs.scheduler, "n_run_now": cs.n_run, "n_skipped": cs.n_skipped,
+                           "duration_s": cs.duration_s, "start": start_condition(sc0)}  # fmt: skip
+    return summary
+
+
+def add_verdict_counts(summary: dict[str, Any], results: list[dict[str, Any]]) -> dict[str, Any]:
+    """Add ``verdicts`` (``{verdict: count}``, every verdict of :data:`fwctl.sim.verdict.VERDICTS`) to each group."""
+    from fwctl.sim.verdict import VERDICTS
+
+    for name, g in summary["groups"].items():
+        counts = dict.fromkeys(VERDICTS, 0)
+        for r in results:
+            row = r["result"]["controllers"].get(name) if r.get("status") == "ok" else None
+            if row is not None:
+                v = row.get("verdict") or ("diverged" if row.get("diverged") else None)
+                if v in counts:
+                    counts[v] += 1
+        g["verdicts"] = counts
+    return summary

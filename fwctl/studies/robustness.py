@@ -1,0 +1,332 @@
+"""Robustness of the designs: margins on the Monte-Carlo perturbation set, and the linear prediction beside the
+nonlinear flight.
+
+* :func:`perturbed_margins`: each design is made on the *nominal* aircraft at its design trim; each perturbed
+  aircraft of a Monte-Carlo campaign (:func:`fwctl.model.perturb.perturbation`: aerodynamic derivatives,
+  mass, mass distribution (inertia) and CG position, by up to +-``spread``, drawn by
+  :func:`fwctl.studies.campaign_run.draw_specs` from the same seed, so run ``i`` here is run ``i`` of
+  ``fwctl montecarlo --seed S``) is trimmed at the same airspeed and altitude and linearized there, and the
+  nominal design is analysed on it (:func:`fwctl.design.analysis.analyze`): margins per actuator input,
+  simultaneous disk margin, Ms, stability; summarized as nominal, worst, 5 / 50 / 95 % and the fraction of
+  draws meeting every requirement.
+* :func:`linear_vs_nonlinear`: the linear closed loop's response to a scenario's reference steps (the loop model of
+  :mod:`fwctl.design.analysis.loops`, simulated at the controller's sample period) beside the nonlinear 6-DOF flight
+  of the same design through the same scenario, with the difference per channel.
+
+The comparison report's section that renders them is :func:`fwctl.reports.robustness.robustness_section`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from fwctl.design.analysis.loops import ACTUATORS, is_analysable, loop_model
+from fwctl.design.analysis.report import Analysis, analyze
+from fwctl.design.plugin import is_factory_spec
+from fwctl.design.protocol import Ref
+from fwctl.design.registry import make_controller
+from fwctl.model.dynamics import Model
+from fwctl.model.linearize import LinearModel, linearize
+from fwctl.model.params import Aircraft, load_aircraft
+from fwctl.model.perturb import PERTURBED_GROUPS, aero_fields, perturbation, perturbed_aircraft, perturbed_names
+from fwctl.model.state import Obs, X
+from fwctl.model.trim import TrimError, TrimPoint, trim
+from fwctl.studies.campaign_run import draw_specs
+
+__all__ = ["ANALYZABLE", "DesignPoint", "analysable_designs", "design_point", "jsonable", "linear_vs_nonlinear",
+           "margin_row", "perturbed_margins"]
+
+#: Controllers with a linear model.
+ANALYZABLE: tuple[str, ...] = ("pid", "lqr", "mpc")
+_METRICS = ("simultaneous_gain_db", "simultaneous_phase_deg", "Ms", "min_abs_gain_margin_db",
+            "min_abs_phase_margin_deg", "min_delay_margin_s")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class DesignPoint:
+    """An aircraft at its design trim.
+
+    Attributes
+    ----------
+    aircraft : Aircraft
+        The (nominal) aircraft.
+    model : Model
+        Its model.
+    trim : TrimPoint
+        Design trim.
+    lin : LinearModel
+        Linearization there.
+    """
+
+    aircraft: Aircraft
+    model: Model
+    trim: TrimPoint
+    lin: LinearModel
+
+
+def design_point(ac: Aircraft, va: float | None = None, altitude: float | None = None,
+                 gamma: float | None = None) -> DesignPoint:
+    """Trim and linearize an aircraft at a condition (default: its file's cruise condition, level flight).
+
+    Parameters
+    ----------
+    ac : Aircraft
+        The aircraft.
+    va : float, optional
+        Airspeed [m/s].
+    altitude : float, optional
+        Altitude [m].
+    gamma : float, optional
+        Flight-path angle [rad].
+    """
+    model = Model(ac)
+    tp = trim(model, ac.cruise.Va if va is None else va, gamma=0.0 if gamma is None else gamma,
+              altitude=ac.cruise.altitude if altitude is None else altitude)  # fmt: skip
+    return DesignPoint(ac, model, tp, linearize(model, tp))
+
+
+def margin_row(an: Analysis) -> dict[str, Any]:
+    """The robustness figures of one analysis as a flat JSON-friendly dict.
+
+    Parameters
+    ----------
+    an : Analysis
+        An analysis (loops at the actuator inputs).
+
+    Returns
+    -------
+    dict
+        ``stable``, ``Ms``, ``simultaneous_alpha`` / ``_gain_db`` / ``_phase_deg``, ``min_abs_gain_margin_db``
+        (smallest |GM| over the actuator inputs), ``min_abs_phase_margin_deg`` (smallest |PM|),
+        ``min_delay_margin_s``,
+        ``meets_requirements`` and ``loops`` (per input: ``gain_margin_db``, ``phase_margin_deg``,
+        ``delay_margin_s``, ``disk_alpha``). Unbounded margins are ``inf``.
+    """
+    acts = [lr for lr in an.loops if lr.break_point in ACTUATORS]
+    return {
+        "stable": an.stable, "Ms": an.Ms, "simultaneous_alpha": an.simultaneous.alpha,
+        "simultaneous_gain_db": an.simultaneous.gain_db, "simultaneous_phase_deg": an.simultaneous.phase_deg,
+        "min_abs_gain_margin_db": min(abs(lr.margins.gain_margin_db) for lr in acts),
+        "min_abs_phase_margin_deg": min(abs(lr.margins.phase_margin_deg) for lr in acts),
+        "min_delay_margin_s": min(lr.margins.delay_margin_s for lr in acts),
+        "meets_requirements": not an.failed(),
+        "loops": {lr.break_point: {"gain_margin_db": lr.margins.gain_margin_db,
+                                   "phase_margin_deg": lr.margins.phase_margin_deg,
+                                   "delay_margin_s": lr.margins.delay_margin_s, "disk_alpha": lr.disk.alpha}
+                  for lr in acts},
+    }  # fmt: skip
+
+
+def _stats(nominal: float, vals: list[float], worst_is_max: bool) -> dict[str, float]:
+    v = np.array([x for x in vals if not math.isnan(x)], dtype=float)
+    fin = v[np.isfinite(v)] if np.any(np.isfinite(v)) else v
+    if not len(v):
+        return {"nominal": nominal, "worst": math.nan, "p05": math.nan, "median": math.nan, "p95": math.nan}
+    worst = float(np.max(v) if worst_is_max else np.min(v))
+    return {"nominal": nominal, "worst": worst, "p05": float(np.percentile(fin, 5)),
+            "median": float(np.median(fin)), "p95": float(np.percentile(fin, 95))}  # fmt: skip
+
+
+def analysable_designs(controllers: Sequence[str], ac: Aircraft, dp: DesignPoint, *,
+                       delay_compensation: bool = False) -> dict[str, Any]:
+    """The designs of ``controllers`` that have a linear model, built at the design point, in their order.
+
+    ``delay_compensation`` builds the MPC as the comparison flies it with its computation delay (predicting one
+    sample ahead, ``make_controller(..., delay_compensation=True)``).
+
+    Built-in names among :data:`ANALYZABLE` are always analysable; a user's ``module:Factory`` is built and kept
+    if its controller has a ``linear_blocks`` method (:class:`~fwctl.design.protocol.LinearizableController`).
+    Other names (``nmpc``, ``mpc-cvxpy``, ...) are left out without being built.
+    """
+    out: dict[str, Any] = {}
+    for c in controllers:
+        if c in ANALYZABLE or is_factory_spec(c):
+            ctrl = make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin, delay_compensation=delay_compensation)
+            if is_analysable(ctrl):
+                out[c] = ctrl
+    return out
+
+
+def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANALYZABLE, runs: int = 20, *,
+                      seed: int = 0, spread: float = 0.10, va: float | None = None, altitude: float | None = None,
+                      gamma: float | None = None, compute_delay: bool = False,
+                      perturb: Sequence[str] = PERTURBED_GROUPS,
+                      designs: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Margins of the nominal designs on each perturbed aircraft of a Monte-Carlo draw.
+
+    Parameters
+    ----------
+    aircraft : str or Aircraft
+        Built-in name, path, or the nominal aircraft.
+    controllers : sequence of str
+        Designs: names among :data:`ANALYZABLE` or a user's ``module:Factory`` with a linear model (others are
+        skipped, see :func:`analysable_designs`).
+    runs : int
+        Number of perturbed aircraft.
+    seed : int
+        Campaign seed (the draws equal ``fwctl montecarlo``'s with this seed and spread).
+    spread : float
+        Relative perturbation half-width [-] (:func:`fwctl.model.perturb.perturbation`).
+    va, altitude, gamma : float, optional
+        Design condition [m/s, m, rad]; default the aircraft's cruise condition, level.
+    compute_delay : bool
+        Analyse with one controller sample of computation delay (as the comparison flies).
+    perturb : sequence of str
+        What is perturbed (:data:`fwctl.model.perturb.PERTURBED_GROUPS`: aero, mass, inertia, cg).
+    designs : mapping of str to controller, optional
+        The designs of ``controllers`` already built at this design point (:func:`analysable_designs` with
+        ``delay_compensation=compute_delay``); default: built here.
+
+    Returns
+    -------
+    dict
+        ``{"aircraft", "condition", "runs", "seed", "spread", "perturbed": [fields], "controllers": {name:
+        {"nominal": row, "runs": [row with run_id / trim error], "summary": {metric: {nominal, worst, p05,
+        median, p95}}, "stable_fraction", "requirements_fraction"}}}`` with rows of :func:`margin_row`.
+    """
+    ac = load_aircraft(aircraft) if isinstance(aircraft, str) else aircraft
+    dp = design_point(ac, va, altitude, gamma)
+    if designs is None:
+        designs = analysable_designs(controllers, ac, dp, delay_compensation=compute_delay)
+    names = list(designs)
+    nominal = {c: margin_row(analyze(ac, dp.lin, designs[c], labels=False, name=c, compute_delay=compute_delay))
+               for c in names}  # fmt: skip
+    fields = aero_fields(ac)
+    specs = draw_specs(runs, seed, perturbation(spread, fields, perturb))
+    rows: dict[str, list[dict[str, Any]]] = {c: [] for c in names}
+    for spec in specs:
+        try:
+            true_ac = perturbed_aircraft(ac, spec.params)
+            m = Model(true_ac)
+            tp = trim(m, dp.trim.Va, gamma=dp.trim.gamma, altitude=dp.trim.altitude)
+        except (TrimError, ValueError) as exc:  # a perturbed aircraft that cannot fly the condition
+            for c in names:
+                what = "trim" if isinstance(exc, TrimError) else "aircraft"
+                rows[c].append({"run_id": spec.run_id, "error": f"{what}: {exc}"})
+            continue
+        lin = linearize(m, tp)
+        for c in names:
+            an = analyze(true_ac, lin, designs[c], labels=False, name=c, compute_delay=compute_delay)
+            rows[c].append({"run_id": spec.run_id, **margin_row(an)})
+    out: dict[str, Any] = {"aircraft": ac.name, "condition": {"Va": dp.trim.Va, "altitude": dp.trim.altitude,
+                                                              "gamma": dp.trim.gamma},
+                           "runs": runs, "seed": seed, "spread": spread, "compute_delay": compute_delay,
+                           "perturbed": perturbed_names(fields, perturb),
+                           "controllers": {}}  # fmt: skip
+    for c in names:
+        ok = [r for r in rows[c] if "error" not in r]
+        summ = {k: _stats(nominal[c][k], [r[k] for r in ok], worst_is_max=(k == "Ms")) for k in _METRICS}
+        out["controllers"][c] = {
+            "nominal": nominal[c], "runs": rows[c], "summary": summ,
+            "stable_fraction": (sum(r["stable"] for r in ok) / len(ok)) if ok else math.nan,
+            "requirements_fraction": (sum(r["meets_requirements"] for r in ok) / len(ok)) if ok else math.nan,
+            "trim_failures": len(rows[c]) - len(ok),
+        }  # fmt: skip
+    return out
+
+
+def jsonable(obj: Any) -> Any:
+    """A copy of ``obj`` for strict JSON: non-finite floats as None, numpy values as Python ones."""
+    if isinstance(obj, dict):
+        return {k: jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+# -- linear prediction beside the nonlinear flight ---------------------------------------------------------
+_CHANNELS = {"altitude": ("h", Ref.ALTITUDE), "course": ("chi", Ref.COURSE), "airspeed": ("va", Ref.AIRSPEED)}
+
+
+def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude-step", *,
+                        duration: float | None = None, compute_delay: bool = False,
+                        start: Any = None) -> dict[str, Any]:
+    """The linear closed loop's prediction of a scenario beside the nonlinear flight of the same design.
+
+    Parameters
+    ----------
+    ac : Aircraft
+        Aircraft.
+    controller : str
+        One of :data:`ANALYZABLE`, or a user's ``module:Factory`` whose controller has ``linear_blocks``.
+    scenario : str
+        Standard scenario name or scenario file (calm air is flown: the linear loop has no turbulence input).
+    duration : float, optional
+        Override of the scenario's duration [s].
+    compute_delay : bool
+        Fly and analyse with one controller sample of computation delay (the MPC then compensates it, as in
+        the comparison).
+    start : StartOverride, optional
+        Start condition overrides (``--va``, ``--altitude``, ``--gamma``), as the comparison's runs.
+
+    Returns
+    -------
+    dict
+        ``{"aircraft", "controller", "scenario", "t" (controller samples [s]), "channels": {name: {"nonlinear",
+        "linear", "reference" (absolute values), "rms_difference", "max_difference", "step"}}}``; the difference is
+        linear minus nonlinear at the controller's samples.
+
+    Raises
+    ------
+    ValueError
+        For a controller without a linear model.
+    """
+    from fwctl.sim.metrics import channel_series
+    from fwctl.sim.runner import fly_scenario
+    from fwctl.sim.scenario import NO_OVERRIDE, load_scenario
+
+    if controller not in ANALYZABLE and not is_factory_spec(controller):
+        raise ValueError(f"no linear model for controller {controller!r}; valid: {', '.join(ANALYZABLE)} or a "
+                         "module:Factory with linear_blocks")  # fmt: skip
+    sc = load_scenario(scenario, ac, wind="none", duration=duration, start=NO_OVERRIDE if start is None else start)
+    tp = sc.trim
+    model = Model(ac)
+    lin = linearize(model, tp)
+    ctrl = make_controller(controller, ac, tp, model=model, lin=lin, delay_compensation=compute_delay)
+    if not is_analysable(ctrl):
+        raise ValueError(f"no linear model for controller {controller!r}: it has no linear_blocks method")
+    design = {} if is_factory_spec(controller) else {"delay_compensation": compute_delay}
+    res = fly_scenario(sc, controller, compute_delay=compute_delay, **design)  # as the comparison flies it
+    tr = res.trajectory
+    cl = loop_model(ctrl, lin, compute_delay=compute_delay, ac=ac).closed()
+    k = int(round(ctrl.dt / sc.dt))
+    t = tr.t[::k]
+    R = sc.reference.sample(t)
+    R0 = np.asarray(sc.reference.base, dtype=float)
+    ins = list(cl.input_labels)
+    U = np.zeros((len(t), len(ins)))
+    for ref_name, ref_idx in (("altitude_ref", Ref.ALTITUDE), ("course_ref", Ref.COURSE),
+                              ("airspeed_ref", Ref.AIRSPEED), ("sideslip_ref", Ref.SIDESLIP)):  # fmt: skip
+        if ref_name in ins:
+            U[:, ins.index(ref_name)] = R[:, ref_idx] - R0[ref_idx]
+    A, B, C, D = (np.asarray(m) for m in (cl.A, cl.B, cl.C, cl.D))
+    x = np.zeros(A.shape[0])
+    Y = np.empty((len(t), C.shape[0]))
+    for i in range(len(t)):
+        Y[i] = C @ x + D @ U[i]
+        x = A @ x + B @ U[i]
+    outs = list(cl.output_labels)
+    y0 = {"h": -float(tp.x[X.PD]), "chi": float(tr.y[0, Obs.CHI]), "va": float(tp.Va)}
+    chans: dict[str, Any] = {}
+    for name, (sig, ref_idx) in _CHANNELS.items():
+        y_nl, ref = channel_series(tr, name)
+        y_nl, ref = y_nl[::k], ref[::k]
+        y_lin = y0[sig] + Y[:, outs.index(sig)]
+        d = y_lin - y_nl
+        step = sc.reference.step_of(ref_idx)
+        chans[name] = {"nonlinear": y_nl, "linear": y_lin, "reference": ref,
+                       "rms_difference": float(np.sqrt(np.mean(d**2))), "max_difference": float(np.max(np.abs(d))),
+                       "step": None if step is None else step[1]}  # fmt: skip
+    return {"aircraft": ac.name, "controller": controller, "scenario": sc.name, "t": t, "diverged": tr.diverged,
+            "channels": chans}  # fmt: skip
