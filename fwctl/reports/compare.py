@@ -3,13 +3,20 @@
 
 from __future__ import annotations
 
-import html
 import json
 import math
-import re
 from pathlib import Path
 from typing import Any
 
+from fwctl.reports.compare_summary import (
+    CRITERIA,
+    VERDICT_COLOURS,
+    criteria_table,
+    rankings,
+    tradeoff_sentence,
+    write_radar,
+)
+from fwctl.reports.html import heading_id, markdown_to_html
 from fwctl.sim.runs import slug
 from fwctl.studies.compare import CompareConfig
 
@@ -65,21 +72,14 @@ def _table(records: list[dict[str, Any]], ac: str, sc: str) -> list[str]:
     return lines + ([""] + details if details else [])
 
 
-def _hid(text: str) -> str:
-    """The HTML id of a heading (and of the links to it)."""
-    return re.sub(r"[^a-z0-9.]+", "-", text.lower()).strip("-")
-
-
 def _anchor(*parts: str) -> str:
     if parts and parts[0] == "robustness":
-        return _hid(f"robustness ({parts[1]})")
-    return _hid(": ".join(parts))
+        return heading_id(f"robustness ({parts[1]})")
+    return heading_id(": ".join(parts))
 
 
 def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: bool = False) -> list[str]:
     """The report's opening: verdict matrix, per-criterion ranking, winner or trade-off, radar charts, contents."""
-    from fwctl.reports.compare_summary import CRITERIA, criteria_table, rankings, tradeoff_sentence, write_radar
-
     ctrls = tuple(cfg.controllers)
     toc = ["Contents:", ""]
     for a in cfg.aircraft:
@@ -88,7 +88,7 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: 
     if gym:
         from fwctl.reports.gym import GYM_HEADING
 
-        toc.append(f"- [fixed-wing-gym on the X8](#{_hid(GYM_HEADING)})")
+        toc.append(f"- [fixed-wing-gym on the X8](#{heading_id(GYM_HEADING)})")
     md = [*toc, "", "## Summary", "", "<!--row-->", "### Verdict matrix", ""]
     # verdict matrix: one row per scenario / estimator / turbulence, one column per aircraft x controller
     keys: list[tuple[str, str, str]] = []
@@ -182,7 +182,7 @@ def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str
     text = "\n".join(md)
     path = out / "report.md"
     path.write_text(text)
-    (out / "report.html").write_text(_html(text))
+    (out / "report.html").write_text(markdown_to_html(text, "fwctl comparison", VERDICT_COLOURS))
     return path
 
 
@@ -210,76 +210,3 @@ def _robustness(ac: str, cfg: CompareConfig, out: Path) -> list[str]:
     return robustness_section(ac, cfg.controllers, out, runs=cfg.robustness_runs, va=cfg.va, altitude=cfg.altitude,
                               gamma=cfg.gamma, compute_delay=cfg.compute_delay, linear_scenarios=cfg.linear_scenarios,
                               start=StartOverride(cfg.va, cfg.altitude, cfg.gamma))  # fmt: skip
-
-
-#: Layout markers of the Markdown (HTML comments there): a row of side-by-side blocks.
-_BLOCKS = {"<!--row-->": '<div class="row"><div>', "<!--next-->": "</div><div>", "<!--/row-->": "</div></div>"}
-_LINK = re.compile(r"\[([^\]]+)\]\(#([^)]+)\)")
-
-
-def _inline(text: str) -> str:
-    """Escaped text with ``**bold**`` and ``[text](#anchor)`` links."""
-    t = html.escape(text)
-    t = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", t)
-    return _LINK.sub(r'<a href="#\2">\1</a>', t)
-
-
-def _cell(tag: str, text: str) -> str:
-    from fwctl.reports.compare_summary import VERDICT_COLOURS
-
-    colour = VERDICT_COLOURS.get(text.strip())
-    style = f' class="v" style="background:{colour}"' if colour else ""
-    return f"<{tag}{style}>{_inline(text)}</{tag}>"
-
-
-def _html(md: str) -> str:
-    """A small Markdown-to-HTML conversion for the report: headings with ids, tables with verdict cells coloured,
-    links, lists, and the figures of a section as a gallery of thumbnails (click for the full size)."""
-    body: list[str] = []
-    mode = ""  # "table", "list", "gallery" or ""
-
-    def close() -> None:
-        nonlocal mode
-        body.append({"table": "</table>", "list": "</ul>", "gallery": "</div>"}.get(mode, ""))
-        mode = ""
-
-    for line in md.splitlines():
-        if line in _BLOCKS:
-            close()
-            body.append(_BLOCKS[line])
-            continue
-        kind = ("table" if line.startswith("|") else "list" if line.startswith("- ") else
-                "gallery" if line.startswith("![") else "")  # fmt: skip
-        if kind != mode:
-            close()
-            if kind:
-                body.append({"table": "<table>", "list": "<ul>", "gallery": '<div class="gallery">'}[kind])
-                mode = kind
-        if kind == "table":
-            cells = [c.strip() for c in line.strip("|").split("|")]
-            if all(set(c) <= {"-"} for c in cells):
-                continue
-            tag = "th" if body[-1] == "<table>" else "td"
-            body.append("<tr>" + "".join(_cell(tag, c) for c in cells) + "</tr>")
-        elif kind == "list":
-            body.append(f"<li>{_inline(line[2:])}</li>")
-        elif kind == "gallery":
-            alt, src = line[2:].split("](")
-            src = html.escape(src.rstrip(")"))
-            body.append(f'<a href="{src}"><img alt="{html.escape(alt)}" title="{html.escape(alt)}" src="{src}"></a>')
-        elif line.startswith("#"):
-            level = len(line) - len(line.lstrip("#"))
-            text = line.lstrip("# ")
-            body.append(f'<h{level} id="{_hid(text)}">{html.escape(text)}</h{level}>')
-        elif line.strip():
-            body.append(f"<p>{_inline(line)}</p>")
-    close()
-    style = ("body{font-family:sans-serif;max-width:1400px;margin:auto;padding:0 12px}"
-             "table{border-collapse:collapse;font-size:12px;margin:6px 0}"
-             "td,th{border:1px solid #ccc;padding:2px 6px;text-align:left;white-space:nowrap}th{background:#eee}"
-             "td.v{text-align:center}"
-             ".gallery img{width:440px;margin:2px;border:1px solid #ddd}"
-             ".row{display:flex;flex-wrap:wrap;gap:28px;align-items:flex-start}.row h3{margin-top:0}"
-             "h2{border-bottom:2px solid #888;margin-top:28px}a{color:#1a5fb4}")  # fmt: skip
-    return (f"<!doctype html><html><head><meta charset='utf-8'><title>fwctl comparison</title><style>{style}"
-            f"</style></head><body>{''.join(body)}</body></html>")
