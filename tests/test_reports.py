@@ -78,9 +78,12 @@ def test_montecarlo_through_an_external_dask_scheduler(tmp_path):
         s = run_montecarlo("aerosonde", ("pid",), "altitude-step", 2, out, scheduler=cluster.address,
                            progress=False)  # fmt: skip
         write_montecarlo_report(out, s)
-        assert s["n_ok"] == 2 and s["groups"]["pid"]["n_runs"] == 2
-        assert sum(s["groups"]["pid"]["verdicts"].values()) == 2  # every run has its verdict
-        assert s["campaign"]["scheduler"] == cluster.address
+        assert s.n_ok == 2 and s.groups["pid"]["n_runs"] == 2
+        assert sum(s.groups["pid"]["verdicts"].values()) == 2  # every run has its verdict
+        assert s.campaign.scheduler == cluster.address
+        doc = json.loads((out / "summary.json").read_text())
+        assert list(doc) == ["n_records", "n_ok", "n_error", "groups", "campaign"]
+        assert doc["campaign"]["perturbed"] == ["aero", "mass", "inertia", "cg"] and doc["campaign"]["runs"] == 2
         lines = (out / "results.jsonl").read_text().splitlines()
         recs = [json.loads(x) for x in lines]
         assert sorted(r["run_id"] for r in recs) == ["run000000", "run000001"]
@@ -88,7 +91,7 @@ def test_montecarlo_through_an_external_dask_scheduler(tmp_path):
         assert (out / "report.md").exists() and (out / "figures" / "hist_altitude_rms_error.png").exists()
         s2 = run_montecarlo("aerosonde", ("pid",), "altitude-step", 2, out, scheduler=cluster.address,
                             progress=False)  # fmt: skip
-        assert s2["campaign"]["n_run_now"] == 0 and s2["campaign"]["n_skipped"] == 2
+        assert s2.campaign.n_run_now == 0 and s2.campaign.n_skipped == 2
     finally:
         cluster.stop()
 

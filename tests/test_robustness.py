@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from fwctl.reports.robustness import robustness_table
-from fwctl.studies.robustness import jsonable, linear_vs_nonlinear, perturbed_margins
+from fwctl.studies.robustness import linear_vs_nonlinear, perturbed_margins
 
 SMALL_STEP = """
 name = "small-altitude-step"
@@ -26,29 +26,31 @@ delta = 1.0
 
 def test_zero_spread_reproduces_the_nominal_margins(aerosonde):
     r = perturbed_margins(aerosonde, ("lqr",), 2, seed=3, spread=0.0)
-    c = r["controllers"]["lqr"]
-    assert [x["run_id"] for x in c["runs"]] == ["run000000", "run000001"]
-    for row in c["runs"]:
+    c = r.controllers["lqr"]
+    assert [x["run_id"] for x in c.runs] == ["run000000", "run000001"]
+    for row in c.runs:
         for k in ("Ms", "simultaneous_alpha", "min_abs_phase_margin_deg", "min_delay_margin_s"):
-            assert row[k] == pytest.approx(c["nominal"][k], rel=1e-7), k
-    assert c["stable_fraction"] == 1.0
+            assert row[k] == pytest.approx(c.nominal[k], rel=1e-7), k
+    assert c.stable_fraction == 1.0
 
 
 def test_perturbed_set_summary(aerosonde):
     r = perturbed_margins(aerosonde, ("pid", "lqr", "nmpc"), 3, seed=0)
-    assert set(r["controllers"]) == {"pid", "lqr"}  # no linear model: skipped
-    assert r["perturbed"][-5:] == ["mass", "inertia_Sx", "inertia_Sy", "inertia_Sz", "cg_mac_shift"]
-    assert "CL_alpha" in r["perturbed"]
-    assert "force_axes" not in r["perturbed"] and "Cm_q_length" not in r["perturbed"]  # options, not coefficients
-    for c in r["controllers"].values():
-        s = c["summary"]["Ms"]
-        vals = [x["Ms"] for x in c["runs"]]
-        assert s["worst"] == max(vals) and s["p05"] <= s["median"] <= s["p95"]
+    assert set(r.controllers) == {"pid", "lqr"}  # no linear model: skipped
+    assert r.perturbed[-5:] == ("mass", "inertia_Sx", "inertia_Sy", "inertia_Sz", "cg_mac_shift")
+    assert "CL_alpha" in r.perturbed
+    assert "force_axes" not in r.perturbed and "Cm_q_length" not in r.perturbed  # options, not coefficients
+    for c in r.controllers.values():
+        s = c.summary["Ms"]
+        vals = [x["Ms"] for x in c.runs]
+        assert s.worst == max(vals) and s.p05 <= s.median <= s.p95
         assert len({round(v, 9) for v in vals}) == 3  # each draw is a different aircraft
     lines = robustness_table(r)
     assert any(line.startswith("| lqr | Ms |") for line in lines)
     assert "the inertia (mass distribution) within +-10 %, the CG within +-5.0 % of the MAC" in lines[0]
-    json.dumps(jsonable(r), allow_nan=False)
+    doc = json.loads(json.dumps(r.to_json(), allow_nan=False))
+    assert doc["controllers"]["lqr"]["summary"]["Ms"]["worst"] == r.controllers["lqr"].summary["Ms"].worst
+    assert list(doc) == ["aircraft", "condition", "runs", "seed", "spread", "compute_delay", "perturbed", "controllers"]
 
 
 def test_linear_prediction_matches_the_nonlinear_flight_for_a_small_step(aerosonde, tmp_path):
@@ -59,14 +61,16 @@ def test_linear_prediction_matches_the_nonlinear_flight_for_a_small_step(aeroson
     f = tmp_path / "small.toml"
     f.write_text(SMALL_STEP)
     r = linear_vs_nonlinear(aerosonde, "lqr", str(f))
-    alt = r["channels"]["altitude"]
-    assert alt["step"] == 1.0
-    assert alt["max_difference"] < 0.005 * alt["step"]
-    assert r["channels"]["airspeed"]["max_difference"] < 0.01
+    alt = r.channels["altitude"]
+    assert alt.step == 1.0
+    assert alt.max_difference < 0.005 * alt.step
+    assert r.channels["airspeed"].max_difference < 0.01
     rd = linear_vs_nonlinear(aerosonde, "lqr", str(f), compute_delay=True)
-    alt_d = rd["channels"]["altitude"]
-    assert alt_d["max_difference"] < 0.002
-    assert np.abs(alt_d["nonlinear"] - alt["nonlinear"]).max() > 2 * alt_d["max_difference"]
+    alt_d = rd.channels["altitude"]
+    assert alt_d.max_difference < 0.002
+    assert np.abs(alt_d.nonlinear - alt.nonlinear).max() > 2 * alt_d.max_difference
+    doc = json.loads(json.dumps(rd.to_json(), allow_nan=False))
+    assert len(doc["t"]) == len(doc["channels"]["altitude"]["linear"]) == len(rd.t)
     with pytest.raises(ValueError, match="no linear model for controller 'mpc-cvxpy'"):
         linear_vs_nonlinear(aerosonde, "mpc-cvxpy")
 
@@ -95,4 +99,4 @@ def test_x8_loop_has_its_actuator_dynamics(tmp_path):
     f = tmp_path / "small.toml"
     f.write_text(SMALL_STEP)
     r = linear_vs_nonlinear(ac, "lqr", str(f))
-    assert not r["diverged"] and r["channels"]["altitude"]["max_difference"] < 0.02
+    assert not r.diverged and r.channels["altitude"].max_difference < 0.02

@@ -179,8 +179,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
                        estimator=args.estimator, progress=not args.no_progress, start=start_override(args),
                        save_runs=not args.no_save_runs, perturb=perturb)  # fmt: skip
     write_montecarlo_report(args.out, s)
-    s["report"] = f"{args.out}/report.md"
-    return s
+    return {**s.to_json(), "report": f"{args.out}/report.md"}
 
 
 def table_montecarlo(d: dict[str, Any]) -> str:

@@ -27,9 +27,9 @@ from fwctl.plotting.robustness import plot_linear_vs_nonlinear, plot_robustness
 from fwctl.sim.runs import slug
 from fwctl.studies.robustness import (
     ANALYZABLE,
+    PerturbedMargins,
     analysable_designs,
     design_point,
-    jsonable,
     linear_vs_nonlinear,
     perturbed_margins,
 )
@@ -44,23 +44,24 @@ def _g(v: float, fmt: str = ".3g") -> str:
 _NON_AERO = ("mass", "inertia_Sx", "inertia_Sy", "inertia_Sz", "cg_mac_shift")
 
 
-def robustness_table(result: dict[str, Any]) -> list[str]:
-    """Markdown table of :func:`perturbed_margins`: per controller and metric, nominal / worst / 5-50-95 %."""
-    per = result["perturbed"]
+def robustness_table(result: PerturbedMargins) -> list[str]:
+    """Markdown table of :func:`~fwctl.studies.robustness.perturbed_margins`: per controller and metric, nominal /
+    worst / 5-50-95 %."""
+    per = result.perturbed
     what = [w for w, on in (("every aerodynamic derivative", any(k not in _NON_AERO for k in per)),
                             ("the mass", "mass" in per), ("the inertia (mass distribution)", "inertia_Sx" in per))
             if on]  # fmt: skip
-    sp = 100 * result["spread"]
+    sp = 100 * result.spread
     cg = f", the CG within +-{sp / 2:.1f} % of the MAC" if "cg_mac_shift" in per else ""
-    lines = [f"{result['runs']} perturbed aircraft ({', '.join(what) or 'nothing'} within +-{sp:.0f} %{cg}, seed "
-             f"{result['seed']}, the Monte-Carlo campaign's draws), designs made on the nominal aircraft.", "",
+    lines = [f"{result.runs} perturbed aircraft ({', '.join(what) or 'nothing'} within +-{sp:.0f} %{cg}, seed "
+             f"{result.seed}, the Monte-Carlo campaign's draws), designs made on the nominal aircraft.", "",
              "| controller | metric | nominal | worst | 5 % | median | 95 % |", "|---|---|---|---|---|---|---|"]
-    for c, r in result["controllers"].items():
-        for k, s in r["summary"].items():
-            lines.append(f"| {c} | {k} | {_g(s['nominal'])} | {_g(s['worst'])} | {_g(s['p05'])} | "
-                         f"{_g(s['median'])} | {_g(s['p95'])} |")  # fmt: skip
-        lines.append(f"| {c} | stable / meets every requirement | - | {_g(r['stable_fraction'], '.0%')} / "
-                     f"{_g(r['requirements_fraction'], '.0%')} of the draws (trim failures {r['trim_failures']}) "
+    for c, r in result.controllers.items():
+        for k, s in r.summary.items():
+            lines.append(f"| {c} | {k} | {_g(s.nominal)} | {_g(s.worst)} | {_g(s.p05)} | {_g(s.median)} | "
+                         f"{_g(s.p95)} |")  # fmt: skip
+        lines.append(f"| {c} | stable / meets every requirement | - | {_g(r.stable_fraction, '.0%')} / "
+                     f"{_g(r.requirements_fraction, '.0%')} of the draws (trim failures {r.trim_failures}) "
                      "| | | |")  # fmt: skip
     return lines
 
@@ -134,7 +135,7 @@ def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str |
     if runs > 0 and names:
         res = perturbed_margins(ac, names, runs, seed=seed, va=dp.trim.Va, altitude=dp.trim.altitude,
                                 gamma=dp.trim.gamma, compute_delay=compute_delay, designs=designs)  # fmt: skip
-        (out / f"robustness_{slug(aircraft)}.json").write_text(json.dumps(jsonable(res), indent=1))
+        (out / f"robustness_{slug(aircraft)}.json").write_text(json.dumps(res.to_json(), indent=1))
         fig = f"figures/robustness_{slug(aircraft)}_perturbed.png"
         save_figure(plot_robustness(res), out / fig)
         md += robustness_table(res) + ["", f"![{ac.name} perturbed margins]({fig})", ""]
@@ -181,12 +182,12 @@ def linear_vs_flown_lines(ac: Aircraft, controllers: Sequence[str], scenarios: S
     for c in controllers:
         for sc in scenarios:
             r = linear_vs_nonlinear(ac, c, sc, compute_delay=compute_delay, start=start)
-            for ch, v in r["channels"].items():
-                if v["step"] is None:
+            for ch, v in r.channels.items():
+                if v.step is None:
                     continue
                 u, k = units[ch]
-                md.append(f"| {c} | {r['scenario']} | {ch} | {_g(v['step'] * k)} {u} | {_g(v['rms_difference'] * k)} "
-                          f"{u} | {_g(v['max_difference'] * k)} {u} |")  # fmt: skip
+                md.append(f"| {c} | {r.scenario} | {ch} | {_g(v.step * k)} {u} | {_g(v.rms_difference * k)} "
+                          f"{u} | {_g(v.max_difference * k)} {u} |")  # fmt: skip
             if figures is None or sc in figures:
                 fig = f"figures/linear_vs_nonlinear_{slug(ac.name)}_{slug(c)}_{slug(sc)}.png"
                 save_figure(plot_linear_vs_nonlinear(r), out / fig)

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +25,88 @@ from fwctl.studies.campaign import run_campaign
 from fwctl.studies.campaign_run import RunSpec, draw_specs
 from fwctl.studies.campaign_store import load_results, summarize
 
-__all__ = ["add_verdict_counts", "model_cache_clear", "montecarlo_task", "run_montecarlo"]
+__all__ = ["MonteCarloCampaign", "MonteCarloSummary", "add_verdict_counts", "model_cache_clear", "montecarlo_task",
+           "run_montecarlo"]
+
+
+@dataclass(frozen=True)
+class MonteCarloCampaign:
+    """What a campaign flew and how this call ran it.
+
+    Attributes
+    ----------
+    aircraft, scenario : str
+        Aircraft and scenario (names or files).
+    controllers : tuple of str
+        The controllers flown on every draw.
+    runs, seed : int
+        Number of draws and the campaign seed.
+    spread : float
+        Relative perturbation half-width [-].
+    perturbed : tuple of str
+        Perturbation groups (:data:`fwctl.model.perturb.PERTURBED_GROUPS`).
+    wind : str or None
+        Turbulence level (None: the scenario's).
+    estimator : str
+        ``truth`` or ``ekf``.
+    scheduler : str
+        ``local`` or the scheduler's address.
+    n_run_now, n_skipped : int
+        Runs flown by this call, and runs found already recorded.
+    duration_s : float
+        Wall time of this call [s].
+    start : dict
+        Start condition of the nominal aircraft (:func:`fwctl.sim.runner.start_condition`).
+    """
+
+    aircraft: str
+    scenario: str
+    controllers: tuple[str, ...]
+    runs: int
+    seed: int
+    spread: float
+    perturbed: tuple[str, ...]
+    wind: str | None
+    estimator: str
+    scheduler: str
+    n_run_now: int
+    n_skipped: int
+    duration_s: float
+    start: Mapping[str, Any]
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``campaign`` entry of ``summary.json``."""
+        d = dataclasses.asdict(self)
+        d.update(controllers=list(self.controllers), perturbed=list(self.perturbed), start=dict(self.start))
+        return d
+
+
+@dataclass(frozen=True)
+class MonteCarloSummary:
+    """The result of :func:`run_montecarlo`: the campaign's records aggregated per controller.
+
+    Attributes
+    ----------
+    n_records, n_ok, n_error : int
+        Records in the campaign's file, and how many of them are results and errors.
+    groups : dict
+        Per controller: :func:`fwctl.studies.campaign_store.summarize`'s group (runs, divergence rate, metric
+        statistics) with its ``verdicts`` counts (:func:`add_verdict_counts`).
+    campaign : MonteCarloCampaign
+        What was flown.
+    """
+
+    n_records: int
+    n_ok: int
+    n_error: int
+    groups: Mapping[str, Mapping[str, Any]]
+    campaign: MonteCarloCampaign
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``summary.json`` document (NaN statistics stay NaN, as ``json.dumps`` writes them)."""
+        groups = {k: dict(v) for k, v in self.groups.items()}
+        return {"n_records": self.n_records, "n_ok": self.n_ok, "n_error": self.n_error, "groups": groups,
+                "campaign": self.campaign.to_json()}  # fmt: skip
 
 
 @functools.lru_cache(maxsize=8)
@@ -118,7 +200,7 @@ def run_montecarlo(
     scheduler: str | None = None, n_workers: int = 2, wind: str | None = None, seed: int = DEFAULT_SEED,
     spread: float = 0.10, estimator: str = "truth", progress: bool = True, start: StartOverride = NO_OVERRIDE,
     save_runs: bool = True, perturb: Sequence[str] = PERTURBED_GROUPS,
-) -> dict[str, Any]:
+) -> MonteCarloSummary:
     """Run (or resume) a campaign; returns its summary (:func:`fwctl.reports.montecarlo.write_montecarlo_report`
     writes ``summary.json``, ``report.md`` and the histograms from it).
 
@@ -134,14 +216,15 @@ def run_montecarlo(
     task = functools.partial(montecarlo_task, aircraft=aircraft, scenario=scenario, controllers=tuple(controllers),
                              wind=wind, estimator=estimator, start=start, save_dir=save_dir)  # fmt: skip
     cs = run_campaign(specs, task, out_dir, scheduler=scheduler, n_workers=n_workers, progress=progress, retries=0)
-    summary = summarize(load_results(out_dir))
-    add_verdict_counts(summary, load_results(out_dir))
-    summary["campaign"] = {"aircraft": aircraft, "scenario": scenario, "controllers": list(controllers),
-                           "runs": runs, "seed": seed, "spread": spread, "perturbed": list(check_groups(perturb)),
-                           "wind": wind, "estimator": estimator,
-                           "scheduler": cs.scheduler, "n_run_now": cs.n_run, "n_skipped": cs.n_skipped,
-                           "duration_s": cs.duration_s, "start": start_condition(sc0)}  # fmt: skip
-    return summary
+    results = load_results(out_dir)
+    summary = add_verdict_counts(summarize(results), results)
+    campaign = MonteCarloCampaign(aircraft=aircraft, scenario=scenario, controllers=tuple(controllers), runs=runs,
+                                  seed=seed, spread=spread, perturbed=check_groups(perturb), wind=wind,
+                                  estimator=estimator, scheduler=cs.scheduler, n_run_now=cs.n_run,
+                                  n_skipped=cs.n_skipped, duration_s=cs.duration_s,
+                                  start=start_condition(sc0))  # fmt: skip
+    return MonteCarloSummary(n_records=summary["n_records"], n_ok=summary["n_ok"], n_error=summary["n_error"],
+                             groups=summary["groups"], campaign=campaign)
 
 
 def add_verdict_counts(summary: dict[str, Any], results: list[dict[str, Any]]) -> dict[str, Any]:

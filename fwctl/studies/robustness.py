@@ -18,12 +18,14 @@ The comparison report's section that renders them is :func:`fwctl.reports.robust
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from fwctl.design.analysis.loops import ACTUATORS, is_analysable, loop_model
 from fwctl.design.analysis.report import Analysis, analyze
@@ -38,7 +40,8 @@ from fwctl.model.state import Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 from fwctl.studies.campaign_run import draw_specs
 
-__all__ = ["ANALYZABLE", "DesignPoint", "analysable_designs", "design_point", "jsonable", "linear_vs_nonlinear",
+__all__ = ["ANALYZABLE", "ChannelPrediction", "ControllerMargins", "LinearVsNonlinear", "MarginStats",
+           "PerturbedMargins", "DesignPoint", "analysable_designs", "design_point", "jsonable", "linear_vs_nonlinear",
            "margin_row", "perturbed_margins"]
 
 #: Controllers with a linear model.
@@ -122,14 +125,111 @@ def margin_row(an: Analysis) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def _stats(nominal: float, vals: list[float], worst_is_max: bool) -> dict[str, float]:
-    v = np.array([x for x in vals if not math.isnan(x)], dtype=float)
-    fin = v[np.isfinite(v)] if np.any(np.isfinite(v)) else v
-    if not len(v):
-        return {"nominal": nominal, "worst": math.nan, "p05": math.nan, "median": math.nan, "p95": math.nan}
-    worst = float(np.max(v) if worst_is_max else np.min(v))
-    return {"nominal": nominal, "worst": worst, "p05": float(np.percentile(fin, 5)),
-            "median": float(np.median(fin)), "p95": float(np.percentile(fin, 95))}  # fmt: skip
+@dataclass(frozen=True)
+class MarginStats:
+    """One robustness metric over the perturbed set (in the metric's unit; ``inf`` for an unbounded margin).
+
+    Attributes
+    ----------
+    nominal : float
+        On the nominal aircraft.
+    worst : float
+        Smallest over the draws (largest for ``Ms``); NaN without a draw.
+    p05, median, p95 : float
+        Percentiles over the draws' finite values (over all when none is finite).
+    """
+
+    nominal: float
+    worst: float
+    p05: float
+    median: float
+    p95: float
+
+    @classmethod
+    def of(cls, nominal: float, vals: Sequence[float], worst_is_max: bool) -> MarginStats:
+        """The statistics of ``vals`` (NaNs left out) beside the nominal value."""
+        v = np.array([x for x in vals if not math.isnan(x)], dtype=float)
+        fin = v[np.isfinite(v)] if np.any(np.isfinite(v)) else v
+        if not len(v):
+            return cls(nominal, math.nan, math.nan, math.nan, math.nan)
+        worst = float(np.max(v) if worst_is_max else np.min(v))
+        return cls(nominal, worst, float(np.percentile(fin, 5)), float(np.median(fin)), float(np.percentile(fin, 95)))
+
+    def to_json(self) -> dict[str, float | None]:
+        """``{nominal, worst, p05, median, p95}`` (non-finite values as None)."""
+        return jsonable(dataclasses.asdict(self))
+
+
+@dataclass(frozen=True)
+class ControllerMargins:
+    """The margins of one nominal design over the perturbed set.
+
+    Attributes
+    ----------
+    nominal : dict
+        :func:`margin_row` on the nominal aircraft.
+    runs : tuple of dict
+        One row per draw: ``run_id`` and :func:`margin_row`, or ``run_id`` and ``error`` (trim or aircraft).
+    summary : dict of str to MarginStats
+        Per robustness metric (simultaneous disk margin, Ms, smallest |GM| / |PM|, smallest delay margin).
+    stable_fraction, requirements_fraction : float
+        Share of the analysed draws with a stable loop / meeting every requirement [-] (NaN without one).
+    trim_failures : int
+        Draws that could not be analysed.
+    """
+
+    nominal: Mapping[str, Any]
+    runs: tuple[Mapping[str, Any], ...]
+    summary: Mapping[str, MarginStats]
+    stable_fraction: float
+    requirements_fraction: float
+    trim_failures: int
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON document (``summary`` as :meth:`MarginStats.to_json`; non-finite values as None)."""
+        return jsonable({"nominal": dict(self.nominal), "runs": [dict(r) for r in self.runs],
+                         "summary": {k: dataclasses.asdict(v) for k, v in self.summary.items()},
+                         "stable_fraction": self.stable_fraction, "requirements_fraction": self.requirements_fraction,
+                         "trim_failures": self.trim_failures})  # fmt: skip
+
+
+@dataclass(frozen=True)
+class PerturbedMargins:
+    """The result of :func:`perturbed_margins`.
+
+    Attributes
+    ----------
+    aircraft : str
+        The nominal aircraft's name.
+    condition : dict
+        Design condition: ``Va`` [m/s], ``altitude`` [m], ``gamma`` [rad].
+    runs, seed : int
+        Number of draws and their seed.
+    spread : float
+        Relative perturbation half-width [-].
+    compute_delay : bool
+        Analysed with one controller sample of computation delay.
+    perturbed : tuple of str
+        The keys each draw perturbs (:func:`fwctl.model.perturb.perturbed_names`).
+    controllers : dict of str to ControllerMargins
+        Per analysed design, in the order asked.
+    """
+
+    aircraft: str
+    condition: Mapping[str, float]
+    runs: int
+    seed: int
+    spread: float
+    compute_delay: bool
+    perturbed: tuple[str, ...]
+    controllers: Mapping[str, ControllerMargins]
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``robustness_<aircraft>.json`` document (strict JSON: non-finite values as None)."""
+        return jsonable({"aircraft": self.aircraft, "condition": dict(self.condition), "runs": self.runs,
+                         "seed": self.seed, "spread": self.spread, "compute_delay": self.compute_delay,
+                         "perturbed": list(self.perturbed),
+                         "controllers": {c: m.to_json() for c, m in self.controllers.items()}})  # fmt: skip
 
 
 def analysable_designs(controllers: Sequence[str], ac: Aircraft, dp: DesignPoint, *,
@@ -156,7 +256,7 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
                       seed: int = 0, spread: float = 0.10, va: float | None = None, altitude: float | None = None,
                       gamma: float | None = None, compute_delay: bool = False,
                       perturb: Sequence[str] = PERTURBED_GROUPS,
-                      designs: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                      designs: Mapping[str, Any] | None = None) -> PerturbedMargins:
     """Margins of the nominal designs on each perturbed aircraft of a Monte-Carlo draw.
 
     Parameters
@@ -184,10 +284,9 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
 
     Returns
     -------
-    dict
-        ``{"aircraft", "condition", "runs", "seed", "spread", "perturbed": [fields], "controllers": {name:
-        {"nominal": row, "runs": [row with run_id / trim error], "summary": {metric: {nominal, worst, p05,
-        median, p95}}, "stable_fraction", "requirements_fraction"}}}`` with rows of :func:`margin_row`.
+    PerturbedMargins
+        Per design: the nominal row, one row per draw (:func:`margin_row`, or the trim error), the summary per
+        metric and the shares of stable draws and of draws meeting every requirement.
     """
     ac = load_aircraft(aircraft) if isinstance(aircraft, str) else aircraft
     dp = design_point(ac, va, altitude, gamma)
@@ -213,21 +312,20 @@ def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANA
         for c in names:
             an = analyze(true_ac, lin, designs[c], labels=False, name=c, compute_delay=compute_delay)
             rows[c].append({"run_id": spec.run_id, **margin_row(an)})
-    out: dict[str, Any] = {"aircraft": ac.name, "condition": {"Va": dp.trim.Va, "altitude": dp.trim.altitude,
-                                                              "gamma": dp.trim.gamma},
-                           "runs": runs, "seed": seed, "spread": spread, "compute_delay": compute_delay,
-                           "perturbed": perturbed_names(fields, perturb),
-                           "controllers": {}}  # fmt: skip
+    per: dict[str, ControllerMargins] = {}
     for c in names:
         ok = [r for r in rows[c] if "error" not in r]
-        summ = {k: _stats(nominal[c][k], [r[k] for r in ok], worst_is_max=(k == "Ms")) for k in _METRICS}
-        out["controllers"][c] = {
-            "nominal": nominal[c], "runs": rows[c], "summary": summ,
-            "stable_fraction": (sum(r["stable"] for r in ok) / len(ok)) if ok else math.nan,
-            "requirements_fraction": (sum(r["meets_requirements"] for r in ok) / len(ok)) if ok else math.nan,
-            "trim_failures": len(rows[c]) - len(ok),
-        }  # fmt: skip
-    return out
+        per[c] = ControllerMargins(
+            nominal=nominal[c], runs=tuple(rows[c]),
+            summary={k: MarginStats.of(nominal[c][k], [r[k] for r in ok], worst_is_max=(k == "Ms")) for k in _METRICS},
+            stable_fraction=(sum(r["stable"] for r in ok) / len(ok)) if ok else math.nan,
+            requirements_fraction=(sum(r["meets_requirements"] for r in ok) / len(ok)) if ok else math.nan,
+            trim_failures=len(rows[c]) - len(ok),
+        )  # fmt: skip
+    return PerturbedMargins(aircraft=ac.name, condition={"Va": dp.trim.Va, "altitude": dp.trim.altitude,
+                                                         "gamma": dp.trim.gamma},
+                            runs=runs, seed=seed, spread=spread, compute_delay=compute_delay,
+                            perturbed=tuple(perturbed_names(fields, perturb)), controllers=per)  # fmt: skip
 
 
 def jsonable(obj: Any) -> Any:
@@ -246,12 +344,64 @@ def jsonable(obj: Any) -> Any:
 
 
 # -- linear prediction beside the nonlinear flight ---------------------------------------------------------
+@dataclass(frozen=True)
+class ChannelPrediction:
+    """One channel of :func:`linear_vs_nonlinear`, at the controller's samples (absolute values, SI: m, rad, m/s).
+
+    Attributes
+    ----------
+    nonlinear, linear, reference : ndarray, shape (K,)
+        The flown response, the linear closed loop's prediction and the reference.
+    rms_difference, max_difference : float
+        RMS and largest |linear - nonlinear| over the run.
+    step : float or None
+        The reference step's size (None: the channel has no step).
+    """
+
+    nonlinear: NDArray[np.float64]
+    linear: NDArray[np.float64]
+    reference: NDArray[np.float64]
+    rms_difference: float
+    max_difference: float
+    step: float | None
+
+
+@dataclass(frozen=True)
+class LinearVsNonlinear:
+    """The result of :func:`linear_vs_nonlinear`.
+
+    Attributes
+    ----------
+    aircraft, controller, scenario : str
+        What was flown.
+    t : ndarray, shape (K,)
+        Controller sample times [s].
+    diverged : bool
+        The nonlinear flight diverged.
+    channels : dict of str to ChannelPrediction
+        ``altitude``, ``course`` and ``airspeed``.
+    """
+
+    aircraft: str
+    controller: str
+    scenario: str
+    t: NDArray[np.float64]
+    diverged: bool
+    channels: Mapping[str, ChannelPrediction]
+
+    def to_json(self) -> dict[str, Any]:
+        """The result as strict JSON (arrays as lists, non-finite values as None)."""
+        return jsonable({"aircraft": self.aircraft, "controller": self.controller, "scenario": self.scenario,
+                         "t": self.t, "diverged": self.diverged,
+                         "channels": {k: dataclasses.asdict(v) for k, v in self.channels.items()}})  # fmt: skip
+
+
 _CHANNELS = {"altitude": ("h", Ref.ALTITUDE), "course": ("chi", Ref.COURSE), "airspeed": ("va", Ref.AIRSPEED)}
 
 
 def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude-step", *,
                         duration: float | None = None, compute_delay: bool = False,
-                        start: Any = None) -> dict[str, Any]:
+                        start: Any = None) -> LinearVsNonlinear:
     """The linear closed loop's prediction of a scenario beside the nonlinear flight of the same design.
 
     Parameters
@@ -272,10 +422,9 @@ def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude
 
     Returns
     -------
-    dict
-        ``{"aircraft", "controller", "scenario", "t" (controller samples [s]), "channels": {name: {"nonlinear",
-        "linear", "reference" (absolute values), "rms_difference", "max_difference", "step"}}}``; the difference is
-        linear minus nonlinear at the controller's samples.
+    LinearVsNonlinear
+        Per channel the flown and the predicted response at the controller's samples, and their difference
+        (linear minus nonlinear).
 
     Raises
     ------
@@ -318,15 +467,16 @@ def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude
         x = A @ x + B @ U[i]
     outs = list(cl.output_labels)
     y0 = {"h": -float(tp.x[X.PD]), "chi": float(tr.y[0, Obs.CHI]), "va": float(tp.Va)}
-    chans: dict[str, Any] = {}
+    chans: dict[str, ChannelPrediction] = {}
     for name, (sig, ref_idx) in _CHANNELS.items():
         y_nl, ref = channel_series(tr, name)
         y_nl, ref = y_nl[::k], ref[::k]
         y_lin = y0[sig] + Y[:, outs.index(sig)]
         d = y_lin - y_nl
         step = sc.reference.step_of(ref_idx)
-        chans[name] = {"nonlinear": y_nl, "linear": y_lin, "reference": ref,
-                       "rms_difference": float(np.sqrt(np.mean(d**2))), "max_difference": float(np.max(np.abs(d))),
-                       "step": None if step is None else step[1]}  # fmt: skip
-    return {"aircraft": ac.name, "controller": controller, "scenario": sc.name, "t": t, "diverged": tr.diverged,
-            "channels": chans}  # fmt: skip
+        chans[name] = ChannelPrediction(nonlinear=y_nl, linear=y_lin, reference=ref,
+                                        rms_difference=float(np.sqrt(np.mean(d**2))),
+                                        max_difference=float(np.max(np.abs(d))),
+                                        step=None if step is None else float(step[1]))  # fmt: skip
+    return LinearVsNonlinear(aircraft=ac.name, controller=controller, scenario=sc.name, t=t,
+                             diverged=bool(tr.diverged), channels=chans)  # fmt: skip
