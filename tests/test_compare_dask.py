@@ -23,9 +23,9 @@ def test_dask_comparison_is_bit_identical_to_the_serial_one(tmp_path):
     from fwctl.estimation.ekf_model import fused_steps
 
     misses = fused_steps.cache_info().misses
-    serial = run_comparison(cfg, tmp_path / "serial", progress=False, n_workers=0)
+    serial = run_comparison(cfg, tmp_path / "serial", progress=False, n_workers=0).records
     assert fused_steps.cache_info().misses - misses <= 1  # one EKF build (or disk load) for both EKF runs
-    dask = run_comparison(cfg, tmp_path / "dask", progress=False, n_workers=2)
+    dask = run_comparison(cfg, tmp_path / "dask", progress=False, n_workers=2).records
     assert [(r["controller"], r["estimator"]) for r in dask] == [("pid", "truth"), ("lqr", "truth"),
                                                                  ("pid", "ekf"), ("lqr", "ekf")]
     assert "error" not in serial[0] and serial[0]["metrics"]["course"]

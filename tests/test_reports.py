@@ -31,9 +31,14 @@ def test_comparison_report_subset(tmp_path):
     cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid", "lqr"), scenarios=("altitude-step",),
                         estimators=("truth",), turbulence=("none",), robustness_runs=0,
                         linear_scenarios=("altitude-step",))  # fmt: skip
-    records = run_comparison(cfg, tmp_path, progress=False, n_workers=0)  # on Dask: tests/test_compare_dask.py
+    comparison = run_comparison(cfg, tmp_path, progress=False, n_workers=0)  # on Dask: tests/test_compare_dask.py
+    records = comparison.records
     assert len(records) == 2 and {r["controller"] for r in records} == {"pid", "lqr"}
-    path = write_report(records, cfg, tmp_path, 1.0)
+    assert comparison.config is cfg and comparison.elapsed_s > 0 and comparison.verdict_counts() == {"settled": 2}
+    path = write_report(comparison, tmp_path)
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert doc == json.loads(json.dumps(comparison.to_json())) and list(doc) == ["config", "runs"]
+    assert doc["config"]["controllers"] == ["pid", "lqr"] and len(doc["runs"]) == 2
     md = path.read_text()
     assert "### robustness (aerosonde)" in md and "| lqr | delta_e |" in md  # issue 13's section
     assert (tmp_path / "figures" / "robustness_aerosonde_pid_nyquist.png").exists()

@@ -64,7 +64,6 @@ def _add_compare(sub: Any) -> None:
 
 def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl compare``: fly the comparison matrix and write the report."""
-    import time
 
     from fwctl.model.wind import LEVELS
     from fwctl.reports.compare import write_report
@@ -95,18 +94,16 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         raise CLIError("fwctl compare: --workers must be >= 0")
     if args.duration is not None and not args.duration > 0:
         raise CLIError("fwctl compare: --duration must be > 0 s")
-    t0 = time.perf_counter()
-    records = run_comparison(cfg, args.out, progress=not args.no_progress, n_workers=args.workers,
-                             scheduler=args.scheduler)  # fmt: skip
+    comparison = run_comparison(cfg, args.out, progress=not args.no_progress, n_workers=args.workers,
+                                scheduler=args.scheduler)  # fmt: skip
+    records = comparison.records
     from fwctl.gym.controllers import GYM_CONTROLLERS
 
     gym = () if args.no_gym or args.aircraft not in (None, "x8") else GYM_CONTROLLERS
-    path = write_report(records, cfg, args.out, time.perf_counter() - t0, gym_controllers=gym)
+    path = write_report(comparison, args.out, gym_controllers=gym)
     from fwctl.reports.compare import start_lines
 
-    verdicts: dict[str, int] = {}
-    for r in records:
-        verdicts[r.get("verdict", "-")] = verdicts.get(r.get("verdict", "-"), 0) + 1
+    verdicts = comparison.verdict_counts()
     return {"report": str(path), "results": str(path.parent / "results.json"), "runs": len(records),
             "diverged": sum(r["diverged"] for r in records), "verdicts": verdicts,
             "start": {ac: start_lines(records, ac) for ac in cfg.aircraft},

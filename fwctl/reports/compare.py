@@ -1,10 +1,12 @@
 """The controller comparison's report: ``report.md``, ``report.html`` and ``results.json`` from the records of
-:func:`fwctl.studies.compare.run_comparison` (which flies the runs and renders the runs' figures)."""
+:func:`fwctl.studies.compare.run_comparison` (a :class:`~fwctl.studies.compare.Comparison`; it flies the runs and
+renders the runs' figures)."""
 
 from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -18,12 +20,12 @@ from fwctl.reports.compare_summary import (
 )
 from fwctl.reports.html import heading_id, markdown_to_html
 from fwctl.sim.runs import slug
-from fwctl.studies.compare import CompareConfig
+from fwctl.studies.compare import CompareConfig, Comparison
 
 __all__ = ["start_lines", "write_report"]
 
 
-def start_lines(records: list[dict[str, Any]], ac: str) -> dict[str, str]:
+def start_lines(records: Sequence[dict[str, Any]], ac: str) -> dict[str, str]:
     """The start condition of each scenario flown by aircraft ``ac``, in words (degrees), from the records."""
     out: dict[str, str] = {}
     for r in records:
@@ -131,15 +133,15 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: 
     return md + [""]
 
 
-def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str | Path, elapsed: float,
-                 gym_controllers: tuple[str, ...] = ()) -> Path:  # fmt: skip
-    """Write ``report.md``, ``report.html`` and ``results.json``; returns the Markdown path.
+def write_report(comparison: Comparison, out_dir: str | Path, gym_controllers: tuple[str, ...] = ()) -> Path:
+    """Write ``report.md``, ``report.html`` and ``results.json`` of a comparison; returns the Markdown path.
 
     ``gym_controllers`` (names of :data:`fwctl.gym.controllers.GYM_CONTROLLERS`) adds the fixed-wing-gym
     section (:func:`fwctl.reports.gym.gym_section`: flies them, writes ``gym.json`` and ``figures/gym.png``).
     """
+    records, cfg, elapsed = list(comparison.records), comparison.config, comparison.elapsed_s
     out = Path(out_dir)
-    (out / "results.json").write_text(json.dumps({"config": cfg.__dict__, "runs": records}, indent=1))
+    (out / "results.json").write_text(json.dumps(comparison.to_json(), indent=1))
     n_div = sum(r["diverged"] for r in records)
     md = [
         "# fwctl controller comparison",

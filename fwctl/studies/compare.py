@@ -37,7 +37,7 @@ from fwctl.sim.runner import fly_scenario, start_condition
 from fwctl.sim.runs import slug
 from fwctl.sim.scenario import DEFAULT_SEED, SCENARIOS, Scenario, StartOverride, load_scenario, standard_scenario
 
-__all__ = ["Case", "CompareConfig", "Settings", "cases", "fly_case", "fly_comparison", "plot_group",
+__all__ = ["Case", "CompareConfig", "Comparison", "Settings", "cases", "fly_case", "fly_comparison", "plot_group",
            "record_and_file", "render_group", "run_comparison", "warm_estimator", "TIMING_FIELDS"]
 
 #: One run of the matrix: (aircraft, scenario, estimator, turbulence, controller).
@@ -405,18 +405,52 @@ def cases(cfg: CompareConfig) -> list[Case]:
     return out
 
 
+@dataclass(frozen=True)
+class Comparison:
+    """The result of :func:`run_comparison`.
+
+    Attributes
+    ----------
+    config : CompareConfig
+        What was flown.
+    records : tuple of dict
+        One record per run (:func:`fly_case`), in the order of :func:`cases`, with ``run_file`` where the run was
+        saved.
+    elapsed_s : float
+        Wall time of the flights and their figures [s].
+    """
+
+    config: CompareConfig
+    records: tuple[dict[str, Any], ...]
+    elapsed_s: float
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``results.json`` document: ``{"config": the configuration's fields, "runs": the records}``."""
+        return {"config": dict(vars(self.config)), "runs": list(self.records)}
+
+    def verdict_counts(self) -> dict[str, int]:
+        """How many runs got each verdict (``-`` for a record without one), in the order first met."""
+        out: dict[str, int] = {}
+        for r in self.records:
+            out[r.get("verdict", "-")] = out.get(r.get("verdict", "-"), 0) + 1
+        return out
+
+
 def run_comparison(
     cfg: CompareConfig, out_dir: str | Path, progress: bool = True, *, n_workers: int = 2,
     scheduler: str | None = None,
-) -> list[dict[str, Any]]:
-    """Fly the comparison matrix, write figures (and the runs' time series), return one record per run.
+) -> Comparison:
+    """Fly the comparison matrix and write the runs' figures (and their time series).
 
     The runs are independent tasks on Dask (:func:`fly_comparison`): a ``LocalCluster`` of
     ``n_workers`` processes, or the existing ``scheduler``; ``n_workers=0`` flies them in this process. The
     records come in the matrix order whatever order the runs finish in. A run that raises (e.g. a controller
-    design failure) is recorded with its error; the others go on.
+    design failure) is recorded with its error; the others go on. The report is
+    :func:`fwctl.reports.compare.write_report`'s.
     """
     settings = Settings(seed=cfg.seed, va=cfg.va, altitude=cfg.altitude, gamma=cfg.gamma, duration=cfg.duration,
                         save_runs=cfg.save_runs, compute_delay=cfg.compute_delay)  # fmt: skip
-    return fly_comparison(cases(cfg), out_dir, settings, progress=progress, n_workers=n_workers,
-                          scheduler=scheduler)  # fmt: skip
+    t0 = time.perf_counter()
+    records = fly_comparison(cases(cfg), out_dir, settings, progress=progress, n_workers=n_workers,
+                             scheduler=scheduler)  # fmt: skip
+    return Comparison(cfg, tuple(records), time.perf_counter() - t0)
