@@ -12,7 +12,7 @@ from fwctl.model.perturb import perturbed_aircraft
 from fwctl.reports.compare import write_report
 from fwctl.reports.montecarlo import write_montecarlo_report
 from fwctl.reports.seed_project import write_seed_project
-from fwctl.studies.compare import CompareConfig, run_comparison
+from fwctl.studies.compare import CompareConfig, robustness_studies, run_comparison
 from fwctl.studies.montecarlo import run_montecarlo
 
 
@@ -35,7 +35,7 @@ def test_comparison_report_subset(tmp_path):
     records = comparison.records
     assert len(records) == 2 and {r["controller"] for r in records} == {"pid", "lqr"}
     assert comparison.config is cfg and comparison.elapsed_s > 0 and comparison.verdict_counts() == {"settled": 2}
-    path = write_report(comparison, tmp_path)
+    path = write_report(comparison, robustness_studies(cfg), tmp_path)
     doc = json.loads((tmp_path / "results.json").read_text())
     assert doc == json.loads(json.dumps(comparison.to_json())) and list(doc) == ["config", "runs"]
     assert doc["config"]["controllers"] == ["pid", "lqr"] and len(doc["runs"]) == 2

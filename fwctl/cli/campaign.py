@@ -68,7 +68,7 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     from fwctl.model.wind import LEVELS
     from fwctl.reports.compare import write_report
     from fwctl.sim.scenario import SCENARIOS
-    from fwctl.studies.compare import CompareConfig, run_comparison
+    from fwctl.studies.compare import CompareConfig, robustness_studies, run_comparison
 
     scenarios = tuple(x.strip() for x in args.scenarios.split(",") if x.strip()) if args.scenarios else SCENARIOS
     for sc in scenarios:
@@ -100,7 +100,7 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     from fwctl.gym.controllers import GYM_CONTROLLERS
 
     gym = () if args.no_gym or args.aircraft not in (None, "x8") else GYM_CONTROLLERS
-    path = write_report(comparison, args.out, gym_controllers=gym)
+    path = write_report(comparison, robustness_studies(cfg), args.out, gym_controllers=gym)
     from fwctl.reports.compare import start_lines
 
     verdicts = comparison.verdict_counts()

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,8 +19,10 @@ from fwctl.reports.compare_summary import (
     write_radar,
 )
 from fwctl.reports.html import heading_id, markdown_to_html
+from fwctl.reports.robustness import robustness_section
 from fwctl.sim.runs import slug
 from fwctl.studies.compare import CompareConfig, Comparison
+from fwctl.studies.robustness import RobustnessStudy
 
 __all__ = ["start_lines", "write_report"]
 
@@ -133,8 +135,12 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: 
     return md + [""]
 
 
-def write_report(comparison: Comparison, out_dir: str | Path, gym_controllers: tuple[str, ...] = ()) -> Path:
+def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStudy], out_dir: str | Path,
+                 gym_controllers: tuple[str, ...] = ()) -> Path:  # fmt: skip
     """Write ``report.md``, ``report.html`` and ``results.json`` of a comparison; returns the Markdown path.
+
+    ``robustness`` holds the robustness study of every aircraft (:func:`fwctl.studies.compare.robustness_studies`),
+    rendered by :func:`fwctl.reports.robustness.robustness_section`.
 
     ``gym_controllers`` (names of :data:`fwctl.gym.controllers.GYM_CONTROLLERS`) adds the fixed-wing-gym
     section (:func:`fwctl.reports.gym.gym_section`: flies them, writes ``gym.json`` and ``figures/gym.png``).
@@ -176,7 +182,7 @@ def write_report(comparison: Comparison, out_dir: str | Path, gym_controllers: t
                     if (out / fig).exists():
                         md.append(f"![{ac} {sc} {est} {wind}]({fig})")
             md.append("")
-        md += _robustness(ac, cfg, out)
+        md += robustness_section(robustness[ac], out)
     if gym_controllers:
         from fwctl.reports.gym import gym_section
 
@@ -202,13 +208,3 @@ def _harness_line(cfg: CompareConfig) -> str:
     return (f"Harness: {delay} The EKF propagates with the commanded inputs (not the true actuator positions); "
             "its compute time per step is in `results.json` (`estimator_compute_time_*`). PID, LQR, MPC and NMPC "
             "feed back the complementary-filtered airspeed (`fwctl.design.airspeed_filter`).")
-
-
-def _robustness(ac: str, cfg: CompareConfig, out: Path) -> list[str]:
-    """The robustness section of one aircraft (issue 13; :mod:`fwctl.reports.robustness`)."""
-    from fwctl.reports.robustness import robustness_section
-    from fwctl.sim.scenario import StartOverride
-
-    return robustness_section(ac, cfg.controllers, out, runs=cfg.robustness_runs, va=cfg.va, altitude=cfg.altitude,
-                              gamma=cfg.gamma, compute_delay=cfg.compute_delay, linear_scenarios=cfg.linear_scenarios,
-                              start=StartOverride(cfg.va, cfg.altitude, cfg.gamma))  # fmt: skip

@@ -1,38 +1,27 @@
-"""The robustness section of the comparison report, and a standalone robustness report.
-
-The numbers come from :mod:`fwctl.studies.robustness` (margins on the Monte-Carlo perturbation set, the linear
-prediction beside the nonlinear flight), the figures from :mod:`fwctl.plotting.robustness` and
-:mod:`fwctl.plotting.analysis`:
+"""The robustness section of the comparison report, and a standalone robustness report: rendering of
+:class:`fwctl.studies.robustness.RobustnessStudy` (figures from :mod:`fwctl.plotting.robustness` and
+:mod:`fwctl.plotting.analysis`).
 
 * :func:`robustness_table`: the perturbed-set summary as a Markdown table;
 * :func:`robustness_section`: the section the comparison report adds per aircraft (nominal margins table, one Bode
-  and one Nyquist figure per controller, the perturbed-set summary);
+  and one Nyquist figure per controller, the perturbed-set summary, the linear prediction beside the flight);
 * :func:`linear_vs_flown_lines`: the linear prediction beside the flight, per design and scenario;
 * :func:`write_robustness_report`: a standalone report of one aircraft.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
-from fwctl.design.analysis.report import analyze
-from fwctl.model.params import Aircraft, load_aircraft
 from fwctl.plotting.analysis import plot_bode, plot_nyquist
 from fwctl.plotting.figure import save_figure
 from fwctl.plotting.robustness import plot_linear_vs_nonlinear, plot_robustness
 from fwctl.sim.runs import slug
-from fwctl.studies.robustness import (
-    ANALYZABLE,
-    PerturbedMargins,
-    analysable_designs,
-    design_point,
-    linear_vs_nonlinear,
-    perturbed_margins,
-)
+from fwctl.studies.robustness import ANALYZABLE, PerturbedMargins, RobustnessStudy, robustness_study
 
 __all__ = ["linear_vs_flown_lines", "robustness_section", "robustness_table", "write_robustness_report"]
 
@@ -66,111 +55,83 @@ def robustness_table(result: PerturbedMargins) -> list[str]:
     return lines
 
 
-def robustness_section(aircraft: str, controllers: Sequence[str], out_dir: str | Path, *, runs: int = 20,
-                       seed: int = 0, va: float | None = None, altitude: float | None = None,
-                       gamma: float | None = None, compute_delay: bool = False,
-                       linear_scenarios: Sequence[str] = (), start: Any = None) -> list[str]:
-    """Markdown lines of the comparison report's robustness section for one aircraft (figures written).
+def robustness_section(study: RobustnessStudy, out_dir: str | Path) -> list[str]:
+    """Markdown lines of the comparison report's robustness section for one aircraft (figures and
+    ``robustness_<aircraft>.json`` written).
 
     Parameters
     ----------
-    aircraft : str
-        Aircraft name or path.
-    controllers : sequence of str
-        The report's controllers (those without a linear model are listed as not analysed).
+    study : RobustnessStudy
+        :func:`fwctl.studies.robustness.robustness_study`'s result.
     out_dir : str or Path
-        Report directory (figures into ``figures/``, the numbers into ``robustness_<aircraft>.json``).
-    runs : int
-        Perturbed aircraft for the worst case (0: nominal only).
-    seed : int
-        Their draw's seed.
-    va, altitude, gamma : float, optional
-        Design condition [m/s, m, rad] (the runs' start condition).
-    compute_delay : bool
-        Analyse with one controller sample of computation delay (as the comparison's runs fly).
-    linear_scenarios : sequence of str
-        Scenarios for the linear prediction beside the flight (:func:`linear_vs_flown_lines`; the first gets
-        figures); empty: none.
-    start : StartOverride, optional
-        The runs' start condition overrides (for those flights).
+        Report directory (figures into ``figures/``, the perturbed set's numbers into
+        ``robustness_<aircraft>.json``).
+
+    Returns
+    -------
+    list of str
+        The lines; the linear prediction beside the flight has figures for the first of its scenarios.
     """
     out = Path(out_dir)
-    ac = load_aircraft(aircraft)
-    dp = design_point(ac, va, altitude, gamma)
-    designs = analysable_designs(controllers, ac, dp, delay_compensation=compute_delay)
-    names = list(designs)
-    md = [f"### robustness ({ac.name})", "",
-          f"Linear analysis at the design trim (Va {dp.trim.Va:g} m/s, h {dp.trim.altitude:g} m), each loop broken at "
+    name, cond = study.aircraft_name, study.condition
+    md = [f"### robustness ({name})", "",
+          f"Linear analysis at the design trim (Va {cond['Va']:g} m/s, h {cond['altitude']:g} m), each loop broken at "
           "an actuator input with the others closed ("
           + ("`fwctl analyze --compute-delay`: one controller sample of computation delay, as the runs fly"
-             if compute_delay else "`fwctl analyze`")
+             if study.compute_delay else "`fwctl analyze`")
           + "); requirements |GM| >= 6 dB, |PM| >= 45 deg per input (MIL-F-9490D) and Ms <= 2.", "",
           "| controller | input | GM [dB] | PM [deg] | delay margin [s] | crossover [rad/s] | disk GM [dB] | "
           "disk PM [deg] |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
-    analyses = {}
-    for c, ctrl in designs.items():
-        an = analyses[c] = analyze(ac, dp.lin, ctrl, name=c, compute_delay=compute_delay)
+    for c, an in study.analyses.items():
         for lr in an.loops:
             m = lr.margins
             md.append(f"| {c} | {lr.break_point} | {_g(m.gain_margin_db)} | {_g(m.phase_margin_deg)} | "
                       f"{_g(m.delay_margin_s)} | {_g(m.crossover_rad_s)} | {_g(lr.disk.gain_db)} | "
                       f"{_g(lr.disk.phase_deg)} |")  # fmt: skip
     md += [""]
-    for c, an in analyses.items():
+    for c, an in study.analyses.items():
         fails = ", ".join(f"{r.name} {r.value:.3g} (limit {r.limit:g})" for r in an.failed()) or "none"
         md.append(f"- {c}: simultaneous disk margin +-{_g(an.simultaneous.gain_db)} dB / "
                   f"+-{_g(an.simultaneous.phase_deg)} deg, Ms {an.Ms:.2f}, Mt {an.Mt:.2f}; requirements missed: "
                   f"{fails}.")  # fmt: skip
-    skipped = [c for c in controllers if c not in designs]
-    if skipped:
-        md.append(f"- not analysed (no linear model): {', '.join(skipped)}.")
+    if study.skipped:
+        md.append(f"- not analysed (no linear model): {', '.join(study.skipped)}.")
     md.append("")
-    for c, an in analyses.items():
-        stem = f"robustness_{slug(aircraft)}_{slug(c)}"
+    for c, an in study.analyses.items():
+        stem = f"robustness_{slug(study.aircraft)}_{slug(c)}"
         save_figure(plot_bode(an), out / "figures" / f"{stem}_bode.png")
         save_figure(plot_nyquist(an), out / "figures" / f"{stem}_nyquist.png")
-        md += [f"![{ac.name} {c} Bode](figures/{stem}_bode.png)",
-               f"![{ac.name} {c} Nyquist](figures/{stem}_nyquist.png)"]
+        md += [f"![{name} {c} Bode](figures/{stem}_bode.png)", f"![{name} {c} Nyquist](figures/{stem}_nyquist.png)"]
     md.append("")
-    if runs > 0 and names:
-        res = perturbed_margins(ac, names, runs, seed=seed, va=dp.trim.Va, altitude=dp.trim.altitude,
-                                gamma=dp.trim.gamma, compute_delay=compute_delay, designs=designs)  # fmt: skip
-        (out / f"robustness_{slug(aircraft)}.json").write_text(json.dumps(res.to_json(), indent=1))
-        fig = f"figures/robustness_{slug(aircraft)}_perturbed.png"
+    if study.perturbed is not None:
+        res = study.perturbed
+        (out / f"robustness_{slug(study.aircraft)}.json").write_text(json.dumps(res.to_json(), indent=1))
+        fig = f"figures/robustness_{slug(study.aircraft)}_perturbed.png"
         save_figure(plot_robustness(res), out / fig)
-        md += robustness_table(res) + ["", f"![{ac.name} perturbed margins]({fig})", ""]
-    if linear_scenarios and names:
-        md += [f"#### linear prediction beside the nonlinear flight ({ac.name})", ""]
-        md += linear_vs_flown_lines(ac, names, linear_scenarios, out, compute_delay=compute_delay, start=start,
-                                    figures=linear_scenarios[:1])  # fmt: skip
+        md += robustness_table(res) + ["", f"![{name} perturbed margins]({fig})", ""]
+    if study.linear:
+        first = next(iter(study.linear))[1]
+        md += [f"#### linear prediction beside the nonlinear flight ({name})", ""]
+        md += linear_vs_flown_lines(study, out, figures=(first,))
     return md
 
 
-def linear_vs_flown_lines(ac: Aircraft, controllers: Sequence[str], scenarios: Sequence[str], out_dir: str | Path, *,
-                          compute_delay: bool = False, start: Any = None,
-                          figures: Sequence[str] | None = None) -> list[str]:
+def linear_vs_flown_lines(study: RobustnessStudy, out_dir: str | Path, *,
+                          figures: Sequence[str] | None = None) -> list[str]:  # fmt: skip
     """Markdown lines: the linear closed loop's prediction beside the nonlinear flight, per design and scenario.
 
     Parameters
     ----------
-    ac : Aircraft
-        Aircraft.
-    controllers : sequence of str
-        Designs with a linear model (:func:`analysable_designs`' names).
-    scenarios : sequence of str
-        Scenarios (names or files) flown in calm air.
+    study : RobustnessStudy
+        The study (its ``linear`` results).
     out_dir : str or Path
         Report directory (figures into ``figures/``).
-    compute_delay : bool
-        Fly and analyse with one controller sample of computation delay.
-    start : StartOverride, optional
-        Start condition overrides.
     figures : sequence of str, optional
-        Scenarios that also get a figure per design (default: all).
+        Scenarios (as given to the study) that also get a figure per design (default: all).
     """
     out = Path(out_dir)
     md = ["The linear closed loop (the loop model `fwctl analyze` uses"
-          + (", with the runs' computation delay" if compute_delay else "")
+          + (", with the runs' computation delay" if study.compute_delay else "")
           + ") driven by the scenario's reference, against the nonlinear 6-DOF flight of the same design in calm "
           "air; the difference is linear minus nonlinear at the controller's samples. Where it is large, the linear "
           "analysis no longer describes the flight (saturations, error clips, the bank limit, the altitude state "
@@ -179,19 +140,18 @@ def linear_vs_flown_lines(ac: Aircraft, controllers: Sequence[str], scenarios: S
           "|---|---|---|---|---|---|"]  # fmt: skip
     figs = []
     units = {"altitude": ("m", 1.0), "course": ("deg", 180 / math.pi), "airspeed": ("m/s", 1.0)}
-    for c in controllers:
-        for sc in scenarios:
-            r = linear_vs_nonlinear(ac, c, sc, compute_delay=compute_delay, start=start)
-            for ch, v in r.channels.items():
-                if v.step is None:
-                    continue
-                u, k = units[ch]
-                md.append(f"| {c} | {r.scenario} | {ch} | {_g(v.step * k)} {u} | {_g(v.rms_difference * k)} "
-                          f"{u} | {_g(v.max_difference * k)} {u} |")  # fmt: skip
-            if figures is None or sc in figures:
-                fig = f"figures/linear_vs_nonlinear_{slug(ac.name)}_{slug(c)}_{slug(sc)}.png"
-                save_figure(plot_linear_vs_nonlinear(r), out / fig)
-                figs.append(f"![{ac.name} {c} {sc}: linear prediction and flight]({fig})")
+    name = study.aircraft_name
+    for (c, sc), r in study.linear.items():
+        for ch, v in r.channels.items():
+            if v.step is None:
+                continue
+            u, k = units[ch]
+            md.append(f"| {c} | {r.scenario} | {ch} | {_g(v.step * k)} {u} | {_g(v.rms_difference * k)} "
+                      f"{u} | {_g(v.max_difference * k)} {u} |")  # fmt: skip
+        if figures is None or sc in figures:
+            fig = f"figures/linear_vs_nonlinear_{slug(name)}_{slug(c)}_{slug(sc)}.png"
+            save_figure(plot_linear_vs_nonlinear(r), out / fig)
+            figs.append(f"![{name} {c} {sc}: linear prediction and flight]({fig})")
     return md + [""] + figs + [""]
 
 
@@ -211,7 +171,7 @@ def write_robustness_report(aircraft: str, out_dir: str | Path, *, runs: int = 5
     seed : int
         Their draw's seed.
     controllers : sequence of str
-        Designs (among :data:`ANALYZABLE`).
+        Designs (among :data:`~fwctl.studies.robustness.ANALYZABLE`).
     scenarios : sequence of str
         Scenarios (names or files) flown for the linear-versus-nonlinear comparison, in calm air.
 
@@ -222,11 +182,11 @@ def write_robustness_report(aircraft: str, out_dir: str | Path, *, runs: int = 5
     """
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
+    study = robustness_study(aircraft, controllers, runs=runs, seed=seed, linear_scenarios=scenarios)
     md = [f"# Robustness of the designs: {aircraft}", ""]
-    md += robustness_section(aircraft, controllers, out, runs=runs, seed=seed)
-    ac = load_aircraft(aircraft)
+    md += robustness_section(dataclasses.replace(study, linear={}), out)
     md += ["### linear prediction beside the nonlinear flight", ""]
-    md += linear_vs_flown_lines(ac, list(analysable_designs(controllers, ac, design_point(ac))), scenarios, out)
+    md += linear_vs_flown_lines(study, out)
     path = out / "report.md"
     path.write_text("\n".join(md) + "\n")
     return path

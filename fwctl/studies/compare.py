@@ -36,9 +36,10 @@ from fwctl.sim.harness import Trajectory
 from fwctl.sim.runner import fly_scenario, start_condition
 from fwctl.sim.runs import slug
 from fwctl.sim.scenario import DEFAULT_SEED, SCENARIOS, Scenario, StartOverride, load_scenario, standard_scenario
+from fwctl.studies.robustness import RobustnessStudy, robustness_study
 
 __all__ = ["Case", "CompareConfig", "Comparison", "Settings", "cases", "fly_case", "fly_comparison", "plot_group",
-           "record_and_file", "render_group", "run_comparison", "warm_estimator", "TIMING_FIELDS"]
+           "record_and_file", "render_group", "robustness_studies", "run_comparison", "warm_estimator", "TIMING_FIELDS"]
 
 #: One run of the matrix: (aircraft, scenario, estimator, turbulence, controller).
 Case = tuple[str, str, str, str, str]
@@ -454,3 +455,14 @@ def run_comparison(
     records = fly_comparison(cases(cfg), out_dir, settings, progress=progress, n_workers=n_workers,
                              scheduler=scheduler)  # fmt: skip
     return Comparison(cfg, tuple(records), time.perf_counter() - t0)
+
+
+def robustness_studies(cfg: CompareConfig) -> dict[str, RobustnessStudy]:
+    """The robustness study of every aircraft of the comparison (:func:`fwctl.studies.robustness.robustness_study`
+    at the runs' start condition, with their computation delay; ``cfg.robustness_runs`` perturbed aircraft and the
+    linear prediction of ``cfg.linear_scenarios``)."""
+    start = StartOverride(cfg.va, cfg.altitude, cfg.gamma)
+    return {ac: robustness_study(ac, cfg.controllers, runs=cfg.robustness_runs, va=cfg.va, altitude=cfg.altitude,
+                                 gamma=cfg.gamma, compute_delay=cfg.compute_delay,
+                                 linear_scenarios=cfg.linear_scenarios, start=start)
+            for ac in cfg.aircraft}  # fmt: skip

@@ -40,9 +40,9 @@ from fwctl.model.state import Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 from fwctl.studies.campaign_run import draw_specs
 
-__all__ = ["ANALYZABLE", "ChannelPrediction", "ControllerMargins", "LinearVsNonlinear", "MarginStats",
-           "PerturbedMargins", "DesignPoint", "analysable_designs", "design_point", "jsonable", "linear_vs_nonlinear",
-           "margin_row", "perturbed_margins"]
+__all__ = ["ANALYZABLE", "ChannelPrediction", "ControllerMargins", "DesignPoint", "LinearVsNonlinear", "MarginStats",
+           "PerturbedMargins", "RobustnessStudy", "analysable_designs", "design_point", "jsonable",
+           "linear_vs_nonlinear", "margin_row", "perturbed_margins", "robustness_study"]
 
 #: Controllers with a linear model.
 ANALYZABLE: tuple[str, ...] = ("pid", "lqr", "mpc")
@@ -480,3 +480,94 @@ def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude
                                         step=None if step is None else float(step[1]))  # fmt: skip
     return LinearVsNonlinear(aircraft=ac.name, controller=controller, scenario=sc.name, t=t,
                              diverged=bool(tr.diverged), channels=chans)  # fmt: skip
+
+
+# -- the robustness study of one aircraft (the comparison report's section) ------------------------------------
+@dataclass(frozen=True)
+class RobustnessStudy:
+    """Everything the robustness section of one aircraft shows (:func:`robustness_study`).
+
+    Attributes
+    ----------
+    aircraft : str
+        The aircraft as given (name or file; the figures' file names come from it).
+    aircraft_name : str
+        Its name.
+    condition : dict
+        Design trim: ``Va`` [m/s], ``altitude`` [m], ``gamma`` [rad].
+    compute_delay : bool
+        Analysed (and flown) with one controller sample of computation delay.
+    analyses : dict of str to Analysis
+        The nominal linear analysis of each design with a linear model, in the order asked.
+    skipped : tuple of str
+        The controllers without a linear model (not analysed).
+    perturbed : PerturbedMargins or None
+        Margins on the perturbed set (None: no draws asked, or no design to analyse).
+    linear : dict of (str, str) to LinearVsNonlinear
+        The linear prediction beside the flight per (controller, scenario as given), in the order flown.
+    """
+
+    aircraft: str
+    aircraft_name: str
+    condition: Mapping[str, float]
+    compute_delay: bool
+    analyses: Mapping[str, Analysis]
+    skipped: tuple[str, ...]
+    perturbed: PerturbedMargins | None
+    linear: Mapping[tuple[str, str], LinearVsNonlinear]
+
+    def to_json(self) -> dict[str, Any]:
+        """The study as strict JSON (analyses as ``fwctl analyze --json`` documents)."""
+        return jsonable({"aircraft": self.aircraft_name, "condition": dict(self.condition),
+                         "compute_delay": self.compute_delay,
+                         "analyses": {c: an.as_dict() for c, an in self.analyses.items()},
+                         "skipped": list(self.skipped),
+                         "perturbed": None if self.perturbed is None else self.perturbed.to_json(),
+                         "linear": [r.to_json() for r in self.linear.values()]})  # fmt: skip
+
+
+def robustness_study(aircraft: str, controllers: Sequence[str], *, runs: int = 20, seed: int = 0,
+                     va: float | None = None, altitude: float | None = None, gamma: float | None = None,
+                     compute_delay: bool = False, linear_scenarios: Sequence[str] = (),
+                     start: Any = None) -> RobustnessStudy:  # fmt: skip
+    """The robustness of the designs of one aircraft: nominal analyses, the perturbed set, the linear prediction.
+
+    Parameters
+    ----------
+    aircraft : str
+        Aircraft name or path.
+    controllers : sequence of str
+        The controllers (those without a linear model are listed in ``skipped``).
+    runs : int
+        Perturbed aircraft (:func:`perturbed_margins`; 0: nominal only).
+    seed : int
+        Their draw's seed.
+    va, altitude, gamma : float, optional
+        Design condition [m/s, m, rad] (the runs' start condition); default the aircraft's cruise, level.
+    compute_delay : bool
+        Analyse and fly with one controller sample of computation delay (as the comparison's runs fly).
+    linear_scenarios : sequence of str
+        Scenarios of the linear prediction beside the flight (:func:`linear_vs_nonlinear`, calm air), per design.
+    start : StartOverride, optional
+        Start condition overrides of those flights.
+
+    Returns
+    -------
+    RobustnessStudy
+        The results.
+    """
+    ac = load_aircraft(aircraft)
+    dp = design_point(ac, va, altitude, gamma)
+    designs = analysable_designs(controllers, ac, dp, delay_compensation=compute_delay)
+    analyses = {c: analyze(ac, dp.lin, ctrl, name=c, compute_delay=compute_delay) for c, ctrl in designs.items()}
+    perturbed = None
+    if runs > 0 and designs:
+        perturbed = perturbed_margins(ac, list(designs), runs, seed=seed, va=dp.trim.Va, altitude=dp.trim.altitude,
+                                      gamma=dp.trim.gamma, compute_delay=compute_delay, designs=designs)  # fmt: skip
+    linear = {(c, sc): linear_vs_nonlinear(ac, c, sc, compute_delay=compute_delay, start=start)
+              for c in designs for sc in linear_scenarios}  # fmt: skip
+    return RobustnessStudy(aircraft=aircraft, aircraft_name=ac.name,
+                           condition={"Va": dp.trim.Va, "altitude": dp.trim.altitude, "gamma": dp.trim.gamma},
+                           compute_delay=compute_delay, analyses=analyses,
+                           skipped=tuple(c for c in controllers if c not in designs), perturbed=perturbed,
+                           linear=linear)  # fmt: skip
