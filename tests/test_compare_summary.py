@@ -6,15 +6,8 @@ import math
 
 import pytest
 
-from fwctl.reports.compare_summary import (
-    CRITERIA,
-    criteria_table,
-    dominant,
-    radar_scores,
-    rankings,
-    tradeoff_sentence,
-    verdict_matrix,
-)
+from fwctl.reports.compare_summary import tradeoff_sentence
+from fwctl.studies.ranking import CRITERIA, criteria_table, dominant, radar_scores, rankings, verdict_matrix
 
 
 def record(ctrl: str, *, rms: float = 1.0, settle: float | None = 10.0, step_us: float = 10.0, sat: float = 0.0,

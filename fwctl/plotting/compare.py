@@ -22,7 +22,7 @@ def plot_radar(scores: Mapping[str, Sequence[float]], labels: Sequence[str], tit
     ----------
     scores : mapping of str to sequence of float
         Per controller, one score [-] per criterion, in the order of ``labels``
-        (:func:`fwctl.reports.compare_summary.radar_scores`).
+        (:func:`fwctl.studies.ranking.radar_scores`).
     labels : sequence of str
         A few words per criterion, written around the chart.
     title : str

@@ -10,18 +10,12 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from fwctl.reports.compare_summary import (
-    CRITERIA,
-    VERDICT_COLOURS,
-    criteria_table,
-    rankings,
-    tradeoff_sentence,
-    write_radar,
-)
+from fwctl.reports.compare_summary import VERDICT_COLOURS, tradeoff_sentence, write_radar
 from fwctl.reports.html import heading_id, markdown_to_html
 from fwctl.reports.robustness import robustness_section
 from fwctl.sim.runs import slug
 from fwctl.studies.compare import CompareConfig, Comparison
+from fwctl.studies.ranking import CRITERIA, criteria_table, rankings
 from fwctl.studies.robustness import RobustnessStudy
 
 __all__ = ["start_lines", "write_report"]
