@@ -32,8 +32,18 @@ import numpy as np
 
 from fwctl.model.params import Aircraft, MassProperties, validate
 
-__all__ = ["CG_KEY", "INERTIA_KEYS", "PERTURBED_GROUPS", "Perturb", "aero_fields", "check_groups", "perturbation",
-           "perturbed_aircraft", "perturbed_inertia", "perturbed_names"]
+__all__ = [
+    "CG_KEY",
+    "INERTIA_KEYS",
+    "PERTURBED_GROUPS",
+    "Perturb",
+    "aero_fields",
+    "check_groups",
+    "perturbation",
+    "perturbed_aircraft",
+    "perturbed_inertia",
+    "perturbed_names",
+]
 
 
 def aero_fields(ac: Aircraft) -> tuple[str, ...]:

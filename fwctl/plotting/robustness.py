@@ -57,8 +57,6 @@ def plot_robustness(result: PerturbedMargins, fig: Figure | None = None) -> Figu
     return fig
 
 
-
-
 def plot_linear_vs_nonlinear(result: LinearVsNonlinear, fig: Figure | None = None) -> Figure:
     """The channels of :func:`fwctl.studies.robustness.linear_vs_nonlinear`: nonlinear flight, linear prediction,
     reference.

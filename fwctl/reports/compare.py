@@ -46,8 +46,10 @@ def _settle_cell(m: dict[str, Any]) -> str:
 
 
 def _table(records: list[dict[str, Any]], ac: str, sc: str) -> list[str]:
-    head = ("| controller | estimator | turbulence | verdict | settle alt / crs / spd [s] | overshoot alt / crs [%] "
-            "| RMS alt [m] / crs [deg] / spd [m/s] | on limit pos / rate [%] | peak bank [deg] | step [us] |")
+    head = (
+        "| controller | estimator | turbulence | verdict | settle alt / crs / spd [s] | overshoot alt / crs [%] "
+        "| RMS alt [m] / crs [deg] / spd [m/s] | on limit pos / rate [%] | peak bank [deg] | step [us] |"
+    )
     lines = [head, "|" + "|".join(["---"] * 10) + "|"]
     for r in records:
         if r["aircraft"] != ac or r["scenario"] != sc:
@@ -65,8 +67,11 @@ def _table(records: list[dict[str, Any]], ac: str, sc: str) -> list[str]:
             f"{_f(sat['rate'], 100, 2)} | {_f(m['envelope']['phi_max_used'], 180 / math.pi)} | "
             f"{_f(m['compute_time_median_s'], 1e6)} |"
         )
-    details = [f"- {r['controller']} / {r['estimator']} / {r['wind']}: {r['verdict']}: {r['verdict_detail']}"
-               for r in records if r["aircraft"] == ac and r["scenario"] == sc and r.get("verdict") != "settled"]
+    details = [
+        f"- {r['controller']} / {r['estimator']} / {r['wind']}: {r['verdict']}: {r['verdict_detail']}"
+        for r in records
+        if r["aircraft"] == ac and r["scenario"] == sc and r.get("verdict") != "settled"
+    ]
     return lines + ([""] + details if details else [])
 
 
@@ -81,8 +86,11 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: 
     ctrls = tuple(cfg.controllers)
     toc = ["Contents:", ""]
     for a in cfg.aircraft:
-        toc.append(f"- [{a}](#{_anchor(a)}): " + ", ".join(f"[{sc}](#{_anchor(a, sc)})" for sc in cfg.scenarios)
-                  + f", [robustness](#{_anchor('robustness', a)})")
+        toc.append(
+            f"- [{a}](#{_anchor(a)}): "
+            + ", ".join(f"[{sc}](#{_anchor(a, sc)})" for sc in cfg.scenarios)
+            + f", [robustness](#{_anchor('robustness', a)})"
+        )
     if gym:
         from fwctl.reports.gym import GYM_HEADING
 
@@ -171,7 +179,7 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
         for sc in cfg.scenarios:
             md += [f"### {ac}: {sc}", ""] + _table(records, ac, sc) + [""]
             for est in cfg.estimators:
-                for wind in (("moderate",) if sc == "gust-rejection" else cfg.turbulence):
+                for wind in ("moderate",) if sc == "gust-rejection" else cfg.turbulence:
                     fig = f"figures/{slug(ac)}_{slug(sc)}_{est}_{wind}.png"
                     if (out / fig).exists():
                         md.append(f"![{ac} {sc} {est} {wind}]({fig})")
@@ -192,13 +200,23 @@ def _harness_line(cfg: CompareConfig) -> str:
     """How the harness flew the runs (computation delay, what the EKF is fed, the airspeed feedback)."""
     from fwctl.design.registry import DEFAULT_DT
 
-    delay = (("Computation delay: on; each command acts one controller sample after the observation it was "
-              "computed from (" + ", ".join(f"{c} {1e3 * DEFAULT_DT[c]:g} ms" for c in cfg.controllers
-                                              if c in DEFAULT_DT) + ").")
-             if cfg.compute_delay else "Computation delay: off (commands act at the instant of their observation).")
+    delay = (
+        (
+            "Computation delay: on; each command acts one controller sample after the observation it was "
+            "computed from ("
+            + ", ".join(f"{c} {1e3 * DEFAULT_DT[c]:g} ms" for c in cfg.controllers if c in DEFAULT_DT)
+            + ")."
+        )
+        if cfg.compute_delay
+        else "Computation delay: off (commands act at the instant of their observation)."
+    )
     if cfg.compute_delay and any(c in ("mpc", "mpc-cvxpy", "nmpc", "nmpc-ipopt") for c in cfg.controllers):
-        delay += (" The MPC and NMPC know of it and predict from the state one sample ahead under the command "
-                  "already issued (`delay_compensation`; so does the MPC of the robustness section's linear loops).")
-    return (f"Harness: {delay} The EKF propagates with the commanded inputs (not the true actuator positions); "
-            "its compute time per step is in `results.json` (`estimator_compute_time_*`). PID, LQR, MPC and NMPC "
-            "feed back the complementary-filtered airspeed (`fwctl.design.airspeed_filter`).")
+        delay += (
+            " The MPC and NMPC know of it and predict from the state one sample ahead under the command "
+            "already issued (`delay_compensation`; so does the MPC of the robustness section's linear loops)."
+        )
+    return (
+        f"Harness: {delay} The EKF propagates with the commanded inputs (not the true actuator positions); "
+        "its compute time per step is in `results.json` (`estimator_compute_time_*`). PID, LQR, MPC and NMPC "
+        "feed back the complementary-filtered airspeed (`fwctl.design.airspeed_filter`)."
+    )

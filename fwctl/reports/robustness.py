@@ -42,9 +42,13 @@ def robustness_table(result: PerturbedMargins) -> list[str]:
             if on]  # fmt: skip
     sp = 100 * result.spread
     cg = f", the CG within +-{sp / 2:.1f} % of the MAC" if "cg_mac_shift" in per else ""
-    lines = [f"{result.runs} perturbed aircraft ({', '.join(what) or 'nothing'} within +-{sp:.0f} %{cg}, seed "
-             f"{result.seed}, the Monte-Carlo campaign's draws), designs made on the nominal aircraft.", "",
-             "| controller | metric | nominal | worst | 5 % | median | 95 % |", "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"{result.runs} perturbed aircraft ({', '.join(what) or 'nothing'} within +-{sp:.0f} %{cg}, seed "
+        f"{result.seed}, the Monte-Carlo campaign's draws), designs made on the nominal aircraft.",
+        "",
+        "| controller | metric | nominal | worst | 5 % | median | 95 % |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for c, r in result.controllers.items():
         for k, s in r.summary.items():
             lines.append(f"| {c} | {k} | {_g(s.nominal)} | {_g(s.worst)} | {_g(s.p05)} | {_g(s.median)} | "
@@ -155,9 +159,15 @@ def linear_vs_flown_lines(study: RobustnessStudy, out_dir: str | Path, *,
     return md + [""] + figs + [""]
 
 
-def write_robustness_report(aircraft: str, out_dir: str | Path, *, runs: int = 50, seed: int = 0,
-                            controllers: Sequence[str] = ANALYZABLE,
-                            scenarios: Sequence[str] = ("altitude-step", "course-step", "airspeed-step")) -> Path:
+def write_robustness_report(
+    aircraft: str,
+    out_dir: str | Path,
+    *,
+    runs: int = 50,
+    seed: int = 0,
+    controllers: Sequence[str] = ANALYZABLE,
+    scenarios: Sequence[str] = ("altitude-step", "course-step", "airspeed-step"),
+) -> Path:
     """A standalone robustness report: the comparison's section, plus the linear prediction beside the flight.
 
     Parameters

@@ -38,15 +38,34 @@ from fwctl.sim.runs import slug
 from fwctl.sim.scenario import DEFAULT_SEED, SCENARIOS, Scenario, StartOverride, load_scenario, standard_scenario
 from fwctl.studies.robustness import RobustnessStudy, robustness_study
 
-__all__ = ["Case", "CompareConfig", "Comparison", "Settings", "cases", "fly_case", "fly_comparison", "plot_group",
-           "record_and_file", "render_group", "robustness_studies", "run_comparison", "warm_estimator", "TIMING_FIELDS"]
+__all__ = [
+    "Case",
+    "CompareConfig",
+    "Comparison",
+    "Settings",
+    "cases",
+    "fly_case",
+    "fly_comparison",
+    "plot_group",
+    "record_and_file",
+    "render_group",
+    "robustness_studies",
+    "run_comparison",
+    "warm_estimator",
+    "TIMING_FIELDS",
+]
 
 #: One run of the matrix: (aircraft, scenario, estimator, turbulence, controller).
 Case = tuple[str, str, str, str, str]
 
 #: Record and metric fields that are wall-clock measurements (they differ between any two runs).
-TIMING_FIELDS = ("wall_time_s", "compute_time_median_s", "compute_time_p99_s", "estimator_compute_time_median_s",
-                 "estimator_compute_time_p99_s")
+TIMING_FIELDS = (
+    "wall_time_s",
+    "compute_time_median_s",
+    "compute_time_p99_s",
+    "estimator_compute_time_median_s",
+    "estimator_compute_time_p99_s",
+)
 
 
 @dataclass(frozen=True)
@@ -116,15 +135,28 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
         sc = _scenario(ac_name, sc_name, wind, settings)
         rec["start"] = start_condition(sc)
         # the predictive controllers learn of the delay from the comparison's configuration
-        res = fly_scenario(sc, ctrl, est, compute_delay=settings.compute_delay,
-                           delay_compensation=settings.compute_delay)
+        res = fly_scenario(
+            sc, ctrl, est, compute_delay=settings.compute_delay, delay_compensation=settings.compute_delay
+        )
     except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
-        rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={},
-                   verdict="error", verdict_detail=f"{type(exc).__name__}: {exc}")
+        rec.update(
+            error=f"{type(exc).__name__}: {exc}",
+            diverged=True,
+            reason="error",
+            metrics={},
+            verdict="error",
+            verdict_detail=f"{type(exc).__name__}: {exc}",
+        )
     else:
         s = res.summary()
-        rec.update(diverged=s["diverged"], reason=s["reason"], verdict=s["verdict"], verdict_detail=s["verdict_detail"],
-                   metrics=s["metrics"], compute_delay=s["compute_delay"])
+        rec.update(
+            diverged=s["diverged"],
+            reason=s["reason"],
+            verdict=s["verdict"],
+            verdict_detail=s["verdict_detail"],
+            metrics=s["metrics"],
+            compute_delay=s["compute_delay"],
+        )
         traj, source = res.trajectory, res.scenario.source
     rec["wall_time_s"] = time.perf_counter() - t0
     return rec, traj, source
@@ -132,8 +164,10 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
 
 def _run_file(rec: dict[str, Any]) -> str:
     """Where a run is saved, relative to the report folder."""
-    return f"runs/{slug(rec['aircraft'])}_{slug(rec['scenario'])}_{slug(rec['controller'])}_{rec['estimator']}_" \
-           f"{rec['wind']}.npz"
+    return (
+        f"runs/{slug(rec['aircraft'])}_{slug(rec['scenario'])}_{slug(rec['controller'])}_{rec['estimator']}_"
+        f"{rec['wind']}.npz"
+    )
 
 
 def _write_run(path: Path, rec: dict[str, Any], traj: Trajectory, source: str | None) -> None:
@@ -150,8 +184,9 @@ def _save(out: Path, rec: dict[str, Any], traj: Trajectory, source: str | None) 
     return rel
 
 
-def record_and_file(run: tuple[dict[str, Any], Trajectory | None, str | None], save: bool
-                    ) -> tuple[dict[str, Any], bytes | None]:
+def record_and_file(
+    run: tuple[dict[str, Any], Trajectory | None, str | None], save: bool
+) -> tuple[dict[str, Any], bytes | None]:
     """On the worker that holds a run: its record and, if ``save``, its ``.npz`` file's bytes.
 
     The client receives these instead of the trajectory: the compression runs in parallel on the workers and
@@ -335,8 +370,18 @@ def _fly_on_dask(
             left[key] -= 1
             if left[key] == 0:  # the figure takes the trajectories from the workers that hold them
                 path, title = _figure(out, key)
-                plots.append((path, client.submit(render_group, title, *(futures.pop(j) for j in groups[key]),
-                                                  pure=False, key=f"fwctl_compare-{token}-plot-{len(plots)}")))
+                plots.append(
+                    (
+                        path,
+                        client.submit(
+                            render_group,
+                            title,
+                            *(futures.pop(j) for j in groups[key]),
+                            pure=False,
+                            key=f"fwctl_compare-{token}-plot-{len(plots)}",
+                        ),
+                    )
+                )
         for path, png in zip([p for p, _ in plots], client.gather([f for _, f in plots]), strict=True):
             if png is not None:
                 path.write_bytes(png)
@@ -438,7 +483,11 @@ class Comparison:
 
 
 def run_comparison(
-    cfg: CompareConfig, out_dir: str | Path, progress: bool = True, *, n_workers: int = 2,
+    cfg: CompareConfig,
+    out_dir: str | Path,
+    progress: bool = True,
+    *,
+    n_workers: int = 2,
     scheduler: str | None = None,
 ) -> Comparison:
     """Fly the comparison matrix and write the runs' figures (and their time series).

@@ -25,8 +25,14 @@ from fwctl.studies.campaign import run_campaign
 from fwctl.studies.campaign_run import RunSpec, draw_specs
 from fwctl.studies.campaign_store import load_results, summarize
 
-__all__ = ["MonteCarloCampaign", "MonteCarloSummary", "add_verdict_counts", "model_cache_clear", "montecarlo_task",
-           "run_montecarlo"]
+__all__ = [
+    "MonteCarloCampaign",
+    "MonteCarloSummary",
+    "add_verdict_counts",
+    "model_cache_clear",
+    "montecarlo_task",
+    "run_montecarlo",
+]
 
 
 @dataclass(frozen=True)
@@ -115,8 +121,15 @@ def _nominal(aircraft: str) -> Aircraft:
 
 
 def montecarlo_task(
-    spec: RunSpec, *, aircraft: str, scenario: str, controllers: tuple[str, ...], wind: str | None,
-    estimator: str = "truth", start: StartOverride = NO_OVERRIDE, save_dir: str | None = None,
+    spec: RunSpec,
+    *,
+    aircraft: str,
+    scenario: str,
+    controllers: tuple[str, ...],
+    wind: str | None,
+    estimator: str = "truth",
+    start: StartOverride = NO_OVERRIDE,
+    save_dir: str | None = None,
 ) -> dict[str, Any]:
     """One campaign run: fly every controller on this run's perturbed aircraft and gust seed.
 
@@ -153,8 +166,9 @@ def montecarlo_task(
     true_ac = perturbed_aircraft(nominal, spec.params)
     sc_nom = load_scenario(scenario, nominal, wind=wind, seed=spec.seed, start=start)
     tp0 = sc_nom.trim
-    tp_true = trim(model_for(true_ac), tp0.Va, gamma=tp0.gamma, altitude=tp0.altitude, wind=tp0.wind,
-                   course=tp0.course)  # the perturbed aircraft's equilibrium in the scenario's air; one compile per run
+    tp_true = trim(
+        model_for(true_ac), tp0.Va, gamma=tp0.gamma, altitude=tp0.altitude, wind=tp0.wind, course=tp0.course
+    )  # the perturbed aircraft's equilibrium in the scenario's air; one compile per run
     sc = dataclasses.replace(sc_nom, aircraft=true_ac, trim=tp_true)
     out: dict[str, Any] = {}
     for name in controllers:
@@ -196,10 +210,22 @@ def model_cache_clear(ac: Aircraft) -> None:
 
 
 def run_montecarlo(
-    aircraft: str, controllers: tuple[str, ...], scenario: str, runs: int, out_dir: str | Path, *,
-    scheduler: str | None = None, n_workers: int = 2, wind: str | None = None, seed: int = DEFAULT_SEED,
-    spread: float = 0.10, estimator: str = "truth", progress: bool = True, start: StartOverride = NO_OVERRIDE,
-    save_runs: bool = True, perturb: Sequence[str] = PERTURBED_GROUPS,
+    aircraft: str,
+    controllers: tuple[str, ...],
+    scenario: str,
+    runs: int,
+    out_dir: str | Path,
+    *,
+    scheduler: str | None = None,
+    n_workers: int = 2,
+    wind: str | None = None,
+    seed: int = DEFAULT_SEED,
+    spread: float = 0.10,
+    estimator: str = "truth",
+    progress: bool = True,
+    start: StartOverride = NO_OVERRIDE,
+    save_runs: bool = True,
+    perturb: Sequence[str] = PERTURBED_GROUPS,
 ) -> MonteCarloSummary:
     """Run (or resume) a campaign; returns its summary (:func:`fwctl.reports.montecarlo.write_montecarlo_report`
     writes ``summary.json``, ``report.md`` and the histograms from it).
@@ -223,8 +249,13 @@ def run_montecarlo(
                                   estimator=estimator, scheduler=cs.scheduler, n_run_now=cs.n_run,
                                   n_skipped=cs.n_skipped, duration_s=cs.duration_s,
                                   start=start_condition(sc0))  # fmt: skip
-    return MonteCarloSummary(n_records=summary["n_records"], n_ok=summary["n_ok"], n_error=summary["n_error"],
-                             groups=summary["groups"], campaign=campaign)
+    return MonteCarloSummary(
+        n_records=summary["n_records"],
+        n_ok=summary["n_ok"],
+        n_error=summary["n_error"],
+        groups=summary["groups"],
+        campaign=campaign,
+    )
 
 
 def add_verdict_counts(summary: dict[str, Any], results: list[dict[str, Any]]) -> dict[str, Any]:

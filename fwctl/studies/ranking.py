@@ -19,6 +19,7 @@ import numpy as np
 
 __all__ = ["CRITERIA", "Criterion", "criteria_table", "dominant", "radar_scores", "rankings", "verdict_matrix"]
 
+
 def _mean(vals: list[float]) -> float:
     return float(np.mean(vals)) if vals else math.nan
 

@@ -40,9 +40,23 @@ from fwctl.model.state import Obs, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 from fwctl.studies.campaign_run import draw_specs
 
-__all__ = ["ANALYZABLE", "ChannelPrediction", "ControllerMargins", "DesignPoint", "LinearVsNonlinear", "MarginStats",
-           "PerturbedMargins", "RobustnessStudy", "analysable_designs", "design_point", "jsonable",
-           "linear_vs_nonlinear", "margin_row", "perturbed_margins", "robustness_study"]
+__all__ = [
+    "ANALYZABLE",
+    "ChannelPrediction",
+    "ControllerMargins",
+    "DesignPoint",
+    "LinearVsNonlinear",
+    "MarginStats",
+    "PerturbedMargins",
+    "RobustnessStudy",
+    "analysable_designs",
+    "design_point",
+    "jsonable",
+    "linear_vs_nonlinear",
+    "margin_row",
+    "perturbed_margins",
+    "robustness_study",
+]
 
 #: Controllers with a linear model.
 ANALYZABLE: tuple[str, ...] = ("pid", "lqr", "mpc")
@@ -72,8 +86,9 @@ class DesignPoint:
     lin: LinearModel
 
 
-def design_point(ac: Aircraft, va: float | None = None, altitude: float | None = None,
-                 gamma: float | None = None) -> DesignPoint:
+def design_point(
+    ac: Aircraft, va: float | None = None, altitude: float | None = None, gamma: float | None = None
+) -> DesignPoint:
     """Trim and linearize an aircraft at a condition (default: its file's cruise condition, level flight).
 
     Parameters
@@ -232,8 +247,9 @@ class PerturbedMargins:
                          "controllers": {c: m.to_json() for c, m in self.controllers.items()}})  # fmt: skip
 
 
-def analysable_designs(controllers: Sequence[str], ac: Aircraft, dp: DesignPoint, *,
-                       delay_compensation: bool = False) -> dict[str, Any]:
+def analysable_designs(
+    controllers: Sequence[str], ac: Aircraft, dp: DesignPoint, *, delay_compensation: bool = False
+) -> dict[str, Any]:
     """The designs of ``controllers`` that have a linear model, built at the design point, in their order.
 
     ``delay_compensation`` builds the MPC as the comparison flies it with its computation delay (predicting one
@@ -252,11 +268,20 @@ def analysable_designs(controllers: Sequence[str], ac: Aircraft, dp: DesignPoint
     return out
 
 
-def perturbed_margins(aircraft: str | Aircraft, controllers: Sequence[str] = ANALYZABLE, runs: int = 20, *,
-                      seed: int = 0, spread: float = 0.10, va: float | None = None, altitude: float | None = None,
-                      gamma: float | None = None, compute_delay: bool = False,
-                      perturb: Sequence[str] = PERTURBED_GROUPS,
-                      designs: Mapping[str, Any] | None = None) -> PerturbedMargins:
+def perturbed_margins(
+    aircraft: str | Aircraft,
+    controllers: Sequence[str] = ANALYZABLE,
+    runs: int = 20,
+    *,
+    seed: int = 0,
+    spread: float = 0.10,
+    va: float | None = None,
+    altitude: float | None = None,
+    gamma: float | None = None,
+    compute_delay: bool = False,
+    perturb: Sequence[str] = PERTURBED_GROUPS,
+    designs: Mapping[str, Any] | None = None,
+) -> PerturbedMargins:
     """Margins of the nominal designs on each perturbed aircraft of a Monte-Carlo draw.
 
     Parameters
@@ -399,9 +424,15 @@ class LinearVsNonlinear:
 _CHANNELS = {"altitude": ("h", Ref.ALTITUDE), "course": ("chi", Ref.COURSE), "airspeed": ("va", Ref.AIRSPEED)}
 
 
-def linear_vs_nonlinear(ac: Aircraft, controller: str, scenario: str = "altitude-step", *,
-                        duration: float | None = None, compute_delay: bool = False,
-                        start: Any = None) -> LinearVsNonlinear:
+def linear_vs_nonlinear(
+    ac: Aircraft,
+    controller: str,
+    scenario: str = "altitude-step",
+    *,
+    duration: float | None = None,
+    compute_delay: bool = False,
+    start: Any = None,
+) -> LinearVsNonlinear:
     """The linear closed loop's prediction of a scenario beside the nonlinear flight of the same design.
 
     Parameters
