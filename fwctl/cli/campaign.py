@@ -64,8 +64,8 @@ def _add_compare(sub: Any) -> None:
 
 def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl compare``: fly the comparison matrix and write the report."""
-
     from fwctl.model.wind import LEVELS
+    from fwctl.plotting.figure import use_file_backend
     from fwctl.reports.compare import write_report
     from fwctl.sim.scenario import SCENARIOS
     from fwctl.studies.compare import CompareConfig, robustness_studies, run_comparison
@@ -94,6 +94,7 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         raise CLIError("fwctl compare: --workers must be >= 0")
     if args.duration is not None and not args.duration > 0:
         raise CLIError("fwctl compare: --duration must be > 0 s")
+    use_file_backend()
     comparison = run_comparison(cfg, args.out, progress=not args.no_progress, n_workers=args.workers,
                                 scheduler=args.scheduler)  # fmt: skip
     records = comparison.records
@@ -156,6 +157,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
     from fwctl.model.params import load_aircraft
     from fwctl.model.perturb import PERTURBED_GROUPS
     from fwctl.model.wind import LEVELS
+    from fwctl.plotting.figure import use_file_backend
     from fwctl.reports.montecarlo import write_montecarlo_report
     from fwctl.studies.montecarlo import run_montecarlo
 
@@ -175,6 +177,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
                        n_workers=args.workers, wind=args.wind, seed=args.seed, spread=args.spread,
                        estimator=args.estimator, progress=not args.no_progress, start=start_override(args),
                        save_runs=not args.no_save_runs, perturb=perturb)  # fmt: skip
+    use_file_backend()
     write_montecarlo_report(args.out, s)
     return {**s.to_json(), "report": f"{args.out}/report.md"}
 
