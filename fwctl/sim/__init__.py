@@ -1,4 +1,4 @@
-"""Simulation: integration, scenarios, closed-loop harness, metrics and Monte-Carlo campaigns.
+"""Simulation: integration, scenarios, closed-loop harness, metrics and saved runs (campaigns: :mod:`fwctl.studies`).
 
 ``fwctl.sim.load_run(path)`` reads a saved run (``fwctl simulate --save``, ``compare``, ``montecarlo``)
 back into a :class:`~fwctl.sim.harness.Trajectory`; ``fwctl.sim.save_run`` writes one.
