@@ -39,7 +39,7 @@ def fake_section(monkeypatch):
 
     def run(opts: BenchOptions) -> dict:
         seen["opts"] = opts
-        seen["blas_threads"] = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+        seen["blas_threads"] = {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
         return {"value": 3}
 
     mod = types.ModuleType("fake_bench_section")
@@ -55,12 +55,13 @@ def test_run_bench_limits_blas_to_one_thread_and_passes_the_options(fake_section
     from threadpoolctl import threadpool_info, threadpool_limits
 
     with threadpool_limits(limits=2, user_api="blas"):  # a caller's setting, which the bench must override
-        if {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"} != {2}:
-            pytest.skip("this BLAS cannot be set to 2 threads, so a limit to 1 cannot be told from its default")
+        two = {i["filepath"] for i in threadpool_info() if i["user_api"] == "blas" and i["num_threads"] == 2}
+        if not two:  # (a single-threaded build, as the OpenBLAS that scs ships, stays at 1 whatever is asked)
+            pytest.skip("no BLAS here can be set to 2 threads, so a limit to 1 cannot be told from its default")
         doc = run_bench(("fake",), BenchOptions(quick=True, cpu_time=True))
     assert doc == {"fake": {"value": 3}}
     assert fake_section["opts"] == BenchOptions(quick=True, cpu_time=True)
-    assert fake_section["blas_threads"] and set(fake_section["blas_threads"]) == {1}
+    assert two <= set(fake_section["blas_threads"]) and set(fake_section["blas_threads"].values()) == {1}
     assert format_bench(doc) == "fake value 3"
 
 

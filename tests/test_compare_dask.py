@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from fwctl.cli import main
-from fwctl.reports.compare import CompareConfig, run_comparison
-from fwctl.reports.compare_runs import TIMING_FIELDS
+from fwctl.studies.compare import TIMING_FIELDS, CompareConfig, run_comparison
 
 
 def _without_timing(rec: dict) -> dict:
@@ -24,9 +23,9 @@ def test_dask_comparison_is_bit_identical_to_the_serial_one(tmp_path):
     from fwctl.estimation.ekf_model import fused_steps
 
     misses = fused_steps.cache_info().misses
-    serial = run_comparison(cfg, tmp_path / "serial", progress=False, n_workers=0)
+    serial = run_comparison(cfg, tmp_path / "serial", progress=False, n_workers=0).records
     assert fused_steps.cache_info().misses - misses <= 1  # one EKF build (or disk load) for both EKF runs
-    dask = run_comparison(cfg, tmp_path / "dask", progress=False, n_workers=2)
+    dask = run_comparison(cfg, tmp_path / "dask", progress=False, n_workers=2).records
     assert [(r["controller"], r["estimator"]) for r in dask] == [("pid", "truth"), ("lqr", "truth"),
                                                                  ("pid", "ekf"), ("lqr", "ekf")]
     assert "error" not in serial[0] and serial[0]["metrics"]["course"]
@@ -53,7 +52,7 @@ def test_compare_cli_rejects_a_bad_worker_count(capsys):
 def test_bench_compare_mix_task_is_one_comparison_run():
     """The campaign bench's task flies a case of the comparison's mix and returns its record (errors raise)."""
     from fwctl.bench.campaign import compare_mix_cases, compare_task
-    from fwctl.sim.campaign import RunSpec
+    from fwctl.studies.campaign_run import RunSpec
 
     cases = compare_mix_cases(quick=True)
     assert len(cases) == 6 and cases[0][2] == "ekf"  # the warm-up run of each worker builds its EKF

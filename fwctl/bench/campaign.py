@@ -35,7 +35,7 @@ def _cpu_now() -> float:
 def measure_mix(task: Callable[[Any], Mapping[str, Any]], specs: Sequence[Any], n_workers: int) -> dict[str, float]:
     """Throughput of a campaign task on a fresh local cluster and the workers' CPU time per run.
 
-    As :func:`fwctl.sim.campaign.measure_throughput` (cluster start-up and one warm-up run per worker not timed),
+    As :func:`fwctl.studies.campaign.measure_throughput` (cluster start-up and one warm-up run per worker not timed),
     plus the CPU time of every worker process and its children over the timed window.
 
     Parameters
@@ -57,7 +57,8 @@ def measure_mix(task: Callable[[Any], Mapping[str, Any]], specs: Sequence[Any], 
     RuntimeError
         If a run fails.
     """
-    from fwctl.sim.campaign import execute_run, open_client
+    from fwctl.studies.campaign import open_client
+    from fwctl.studies.campaign_run import execute_run
 
     token = f"{os.getpid()}-{time.monotonic_ns()}"
     with open_client(None, n_workers) as client:
@@ -104,8 +105,9 @@ def bench_campaign(quick: bool = False) -> dict[str, Any]:
     import functools
 
     from fwctl.model.params import load_aircraft
-    from fwctl.reports.montecarlo import aero_fields, montecarlo_task, perturbation
-    from fwctl.sim.campaign import draw_specs
+    from fwctl.model.perturb import aero_fields, perturbation
+    from fwctl.studies.campaign_run import draw_specs
+    from fwctl.studies.montecarlo import montecarlo_task
 
     n = 6 if quick else 16
     specs = draw_specs(n, 0, perturbation(0.1, aero_fields(load_aircraft("aerosonde"))))
@@ -129,7 +131,7 @@ def compare_mix_cases(quick: bool = False) -> list[tuple[str, str, str, str, str
 
 def compare_task(spec: Any, *, duration: float) -> dict[str, Any]:
     """One comparison run as a campaign task: ``spec.params["case"]`` is the case; returns its record."""
-    from fwctl.reports.compare_runs import Settings, fly_case
+    from fwctl.studies.compare import Settings, fly_case
 
     rec, _, _ = fly_case(tuple(spec.params["case"]), Settings(seed=spec.seed, duration=duration, save_runs=False))
     if "error" in rec:
@@ -146,7 +148,7 @@ def bench_compare_mix(quick: bool = False, duration: float = 20.0) -> dict[str, 
     """
     import functools
 
-    from fwctl.sim.campaign import RunSpec
+    from fwctl.studies.campaign_run import RunSpec
 
     cases = compare_mix_cases(quick)
     specs = [RunSpec(run_id=f"case{i:03d}", seed=1, params={"case": list(c)}) for i, c in enumerate(cases)]
@@ -156,7 +158,7 @@ def bench_compare_mix(quick: bool = False, duration: float = 20.0) -> dict[str, 
 
 
 def synthetic_throughput(runs: int = 40, cpu_s: float = 0.05, repeat: int = 3) -> dict[str, Any]:
-    """Dask overhead and scaling on a task of known cost: :func:`fwctl.sim.campaign.synthetic_task`.
+    """Dask overhead and scaling on a task of known cost: :func:`fwctl.studies.campaign.synthetic_task`.
 
     The baseline, measured in the same call, is a serial loop calling the task directly (no Dask).
 
@@ -178,7 +180,8 @@ def synthetic_throughput(runs: int = 40, cpu_s: float = 0.05, repeat: int = 3) -
     import statistics
     import time
 
-    from fwctl.sim.campaign import draw_specs, measure_throughput, synthetic_task
+    from fwctl.studies.campaign import measure_throughput, synthetic_task
+    from fwctl.studies.campaign_run import draw_specs
 
     specs = draw_specs(runs, 0, lambda rng: {"cpu_s": cpu_s})
 
