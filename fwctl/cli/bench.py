@@ -1,4 +1,4 @@
-"""``fwctl bench``: every performance figure, measured in one run (the sections of :mod:`fwctl.bench.registry`)."""
+"""``fwctl bench``: every performance figure, measured in one run (the sections of :mod:`fwctl.bench`)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ __all__ = ["COMMANDS", "cmd_bench"]
 
 
 def _add_bench(sub: Any) -> None:
-    from fwctl.bench.registry import SECTIONS
+    from fwctl.bench import SECTIONS
 
     p = add_command(sub, "bench", "performance figures (BLAS on one thread): model, closed loop, MPC, EKF, campaign, "
                     "NMPC, gym, analysis")  # fmt: skip
@@ -25,19 +25,19 @@ def _add_bench(sub: Any) -> None:
 
 def cmd_bench(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl bench``: the requested benchmark sections."""
-    from fwctl.bench.registry import SECTIONS, BenchOptions, run_bench
+    from fwctl.bench import SECTIONS, BenchOptions, run_bench
 
     secs = names(args.sections, SECTIONS, "bench section", "bench")
     checkout = None if args.baseline_checkout is None else Path(args.baseline_checkout)
     try:
         opts = BenchOptions(quick=args.quick, cpu_time=args.cpu_time, baseline_checkout=checkout)
     except ValueError as exc:
-        raise CLIError(f"bench: {exc}") from None
+        raise CLIError(f"fwctl bench: {exc}") from None
     return run_bench(secs, opts)
 
 
 def _table_bench(d: dict[str, Any]) -> str:
-    from fwctl.bench.registry import format_bench
+    from fwctl.bench import format_bench
 
     return format_bench(d)
 
