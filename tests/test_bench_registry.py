@@ -110,3 +110,14 @@ def test_compare_checkouts_refuses_what_is_not_a_checkout(tmp_path):
     (tmp_path / "fwctl").mkdir()  # an empty package folder: the probe cannot import fwctl's closed loop from it
     with pytest.raises(RuntimeError, match="probe"):
         compare_checkouts(tmp_path, rounds=1, repeat=1)
+
+
+def test_cli_refuses_a_bad_section_or_checkout_in_one_line(tmp_path, capsys):
+    from fwctl.cli import main
+
+    for argv, needle in ((["bench", "--sections", "plant"], "unknown bench section 'plant'"),
+                         (["bench", "--sections", "closed_loop", "--baseline-checkout", str(tmp_path)],
+                          "not a source checkout")):  # fmt: skip
+        assert main(argv) == 2
+        out, err = capsys.readouterr()
+        assert out == "" and needle in err and len(err.strip().splitlines()) == 1 and err.startswith("fwctl bench:")
