@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
 from typing import Any
 
 from fwctl.cli.common import (
@@ -95,13 +97,20 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     if args.duration is not None and not args.duration > 0:
         raise CLIError("fwctl compare: --duration must be > 0 s")
     use_file_backend()
-    comparison = run_comparison(cfg, args.out, progress=not args.no_progress, n_workers=args.workers,
-                                scheduler=args.scheduler)  # fmt: skip
-    records = comparison.records
     from fwctl.gym.controllers import GYM_CONTROLLERS
+    from fwctl.reports.outdir import OutputFolderError, staged_output
 
     gym = () if args.no_gym or args.aircraft not in (None, "x8") else GYM_CONTROLLERS
-    path = write_report(comparison, robustness_studies(cfg), args.out, gym_controllers=gym)
+    try:
+        with staged_output(args.out) as tmp:  # the report replaces --out whole, or --out is left as it was
+            comparison = run_comparison(cfg, tmp, progress=not args.no_progress, n_workers=args.workers,
+                                        scheduler=args.scheduler)  # fmt: skip
+            written = write_report(comparison, robustness_studies(cfg), tmp, gym_controllers=gym)
+    except OutputFolderError as exc:
+        raise CLIError(f"fwctl compare: --out {exc}") from None
+    records = comparison.records
+    path = Path(args.out) / written.relative_to(tmp)
+    print(f"fwctl compare: wrote {args.out}", file=sys.stderr)
     from fwctl.reports.compare import start_lines
 
     verdicts = comparison.verdict_counts()

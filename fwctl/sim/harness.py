@@ -42,7 +42,7 @@ from fwctl.model.wind import wind_series
 from fwctl.sim.plant import NREC, REC, Actuators, Envelope, Plant
 from fwctl.sim.scenario import Reference, Scenario
 
-__all__ = ["ESTIMATOR_INPUTS", "Trajectory", "run", "DivergenceLimits", "model_for", "envelope"]
+__all__ = ["ESTIMATOR_INPUTS", "Trajectory", "run", "DivergenceLimits", "model_for", "forget_model", "envelope"]
 
 
 @dataclass(frozen=True)
@@ -165,6 +165,13 @@ def model_for(ac: Aircraft) -> Model:
         hit = (ac, Model(ac))
         _MODELS[key] = hit
     return hit[1]
+
+
+def forget_model(ac: Aircraft) -> None:
+    """Drop ``ac``'s compiled model from :func:`model_for`'s cache (a perturbed aircraft flown once)."""
+    hit = _MODELS.get(id(ac))
+    if hit is not None and hit[0] is ac:
+        del _MODELS[id(ac)]
 
 
 def _held_rows(R: NDArray[np.float64]) -> list[NDArray[np.float64]]:

@@ -204,9 +204,9 @@ def montecarlo_task(
 
 def model_cache_clear(ac: Aircraft) -> None:
     """Drop a perturbed aircraft's compiled model (one per run) from the harness cache."""
-    from fwctl.sim import harness
+    from fwctl.sim.harness import forget_model
 
-    harness._MODELS.pop(id(ac), None)
+    forget_model(ac)
 
 
 def run_montecarlo(
