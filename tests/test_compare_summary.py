@@ -54,3 +54,20 @@ def test_unsettled_channel_counts_the_duration_and_a_failed_run_ranks_last():
     cols, rows = verdict_matrix(recs, "ac", ("a", "b", "c"), ("altitude-step",))
     assert cols == ["altitude-step / truth / none"] and [r[1][0]["verdict"] for r in rows] == ["settled"] * 2 + [
         "diverged"]
+
+
+def test_absent_metrics_of_a_faulty_run_do_not_break_the_tables():
+    """A run that ended before a metric could be measured has ``None`` there (course RMS, peak bank, compute time):
+    the table skips it instead of failing on ``math.degrees(None)``; the other controller's figures stand."""
+    bad = record("bad", rms=None, bank=None)
+    bad["metrics"]["compute_time_median_s"] = None
+    t = criteria_table([record("good"), bad], "ac", ("good", "bad"))
+    assert t["course_rms"]["good"] == pytest.approx(math.degrees(1.0)) and math.isnan(t["course_rms"]["bad"])
+    assert math.isnan(t["peak_bank"]["bad"]) and math.isnan(t["compute_time"]["bad"])
+    assert rankings(t)["course_rms"][0] == ["good"]
+
+
+def test_one_controller_gets_a_sentence_that_makes_sense():
+    t = criteria_table([record("only")], "ac", ("only",))
+    s = tradeoff_sentence(t, rankings(t))
+    assert s.startswith("One controller was flown (only)") and "(no winner): ." not in s

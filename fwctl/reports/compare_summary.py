@@ -24,6 +24,9 @@ VERDICT_COLOURS = {
 
 def tradeoff_sentence(table: dict[str, dict[str, float]], ranks: dict[str, list[list[str]]]) -> str:
     """One sentence: the winner if one dominates, else who leads on which criteria."""
+    ctrls = list(next(iter(table.values()), {}))
+    if len(ctrls) == 1:
+        return f"One controller was flown ({ctrls[0]}): the tables give its figures; there is none to rank it against."
     win = dominant(table)
     if win is not None:
         return f"**{win}** is at least as good as every other controller on every criterion: it is the winner."

@@ -20,8 +20,16 @@ import numpy as np
 __all__ = ["CRITERIA", "Criterion", "criteria_table", "dominant", "radar_scores", "rankings", "verdict_matrix"]
 
 
+_DEG = 180.0 / math.pi
+
+
 def _mean(vals: list[float]) -> float:
     return float(np.mean(vals)) if vals else math.nan
+
+
+def _scaled(v: float | None, k: float) -> list[float]:
+    """``[k * v]``, or no value when the metric is absent (a run that ended before it could be measured)."""
+    return [] if v is None else [k * v]
 
 
 def _settle(r: dict[str, Any]) -> list[float]:
@@ -76,7 +84,7 @@ CRITERIA: tuple[Criterion, ...] = (
         "m",
         "altitude RMS",
         "tracking",
-        lambda r: [r["metrics"]["altitude"]["rms_error"]],
+        lambda r: _scaled(r["metrics"]["altitude"]["rms_error"], 1.0),
     ),
     Criterion(
         "course_rms",
@@ -84,7 +92,7 @@ CRITERIA: tuple[Criterion, ...] = (
         "deg",
         "course RMS",
         "tracking",
-        lambda r: [math.degrees(r["metrics"]["course"]["rms_error"])],
+        lambda r: _scaled(r["metrics"]["course"]["rms_error"], _DEG),
     ),
     Criterion(
         "airspeed_rms",
@@ -92,7 +100,7 @@ CRITERIA: tuple[Criterion, ...] = (
         "m/s",
         "airspeed RMS",
         "tracking",
-        lambda r: [r["metrics"]["airspeed"]["rms_error"]],
+        lambda r: _scaled(r["metrics"]["airspeed"]["rms_error"], 1.0),
     ),
     Criterion(
         "total_variation",
@@ -111,7 +119,8 @@ CRITERIA: tuple[Criterion, ...] = (
         lambda r: [100.0 * (r.get("verdict") == "limit cycle")],
     ),
     Criterion(
-        "control_effort", "control effort", "-", "control effort", "effort", lambda r: [r["metrics"]["control_effort"]]
+        "control_effort", "control effort", "-", "control effort", "effort",
+        lambda r: _scaled(r["metrics"]["control_effort"], 1.0),
     ),
     Criterion(
         "saturation",
@@ -135,7 +144,7 @@ CRITERIA: tuple[Criterion, ...] = (
         "deg",
         "peak bank",
         "envelope",
-        lambda r: [math.degrees(r["metrics"]["envelope"]["phi_max_used"])],
+        lambda r: _scaled(r["metrics"]["envelope"]["phi_max_used"], _DEG),
         "max",
     ),
     Criterion(
@@ -144,7 +153,7 @@ CRITERIA: tuple[Criterion, ...] = (
         "deg",
         "peak alpha",
         "envelope",
-        lambda r: [math.degrees(r["metrics"]["envelope"]["alpha_max_used"])],
+        lambda r: _scaled(r["metrics"]["envelope"]["alpha_max_used"], _DEG),
         "max",
     ),
     Criterion(
@@ -153,7 +162,7 @@ CRITERIA: tuple[Criterion, ...] = (
         "us",
         "compute time",
         "compute",
-        lambda r: [1e6 * r["metrics"]["compute_time_median_s"]],
+        lambda r: _scaled(r["metrics"]["compute_time_median_s"], 1e6),
     ),
 )
 
