@@ -52,3 +52,20 @@ def test_gym_study_is_every_controllers_summary():
     doc = study.to_json()
     assert len(doc) == 1 and doc[0]["controller"] == "gym-pid" and doc[0]["scenarios"] == 1
     assert doc[0]["per_scenario"][0]["termination"] == study.results[0].episodes[0].termination
+
+
+def test_compare_honours_a_scenario_files_turbulence_and_name(tmp_path):
+    """A scenario file that states its turbulence is flown in that one only (as gust-rejection in moderate), a calm
+    one at every --turbulence level; the report names a file by the ``name`` it states, not by its path."""
+    from fwctl.studies.compare import CompareConfig, cases, scenario_label
+
+    f = tmp_path / "sub" / "gusty.toml"
+    f.parent.mkdir()
+    f.write_text('name = "my-gusts"\nduration = 5.0\n[wind]\nturbulence = "severe"\n')
+    cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid",), scenarios=(str(f), "altitude-step",
+                        "gust-rejection"), estimators=("truth",), turbulence=("none", "light"))  # fmt: skip
+    winds = {}
+    for _, sc, _, wind, _ in cases(cfg):
+        winds.setdefault(sc, []).append(wind)
+    assert winds == {str(f): ["severe"], "altitude-step": ["none", "light"], "gust-rejection": ["moderate"]}
+    assert scenario_label(str(f)) == "my-gusts" and scenario_label("course-step") == "course-step"

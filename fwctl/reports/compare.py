@@ -14,7 +14,7 @@ from fwctl.reports.compare_summary import VERDICT_COLOURS, tradeoff_sentence, wr
 from fwctl.reports.html import heading_id, markdown_to_html
 from fwctl.reports.robustness import robustness_section
 from fwctl.sim.runs import slug
-from fwctl.studies.compare import CompareConfig, Comparison
+from fwctl.studies.compare import CompareConfig, Comparison, scenario_label, scenario_turbulence
 from fwctl.studies.ranking import CRITERIA, criteria_table, rankings
 from fwctl.studies.robustness import RobustnessStudy
 
@@ -84,11 +84,12 @@ def _anchor(*parts: str) -> str:
 def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: bool = False) -> list[str]:
     """The report's opening: verdict matrix, per-criterion ranking, winner or trade-off, radar charts, contents."""
     ctrls = tuple(cfg.controllers)
+    label = {sc: scenario_label(sc) for sc in cfg.scenarios}
     toc = ["Contents:", ""]
     for a in cfg.aircraft:
         toc.append(
             f"- [{a}](#{_anchor(a)}): "
-            + ", ".join(f"[{sc}](#{_anchor(a, sc)})" for sc in cfg.scenarios)
+            + ", ".join(f"[{label[sc]}](#{_anchor(a, label[sc])})" for sc in cfg.scenarios)
             + f", [robustness](#{_anchor('robustness', a)})"
         )
     if gym:
@@ -111,7 +112,8 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: 
     for sc, est, wind in keys:
         cells = [by[(a, sc, est, wind, c)].get("verdict", "-") if (a, sc, est, wind, c) in by else "-"
                  for a in cfg.aircraft for c in ctrls]  # fmt: skip
-        md.append(f"| [{sc}](#{_anchor(cfg.aircraft[0], sc)}) | {est} | {wind} | " + " | ".join(cells) + " |")
+        md.append(f"| [{label.get(sc, sc)}](#{_anchor(cfg.aircraft[0], label.get(sc, sc))}) | {est} | {wind} | "
+                  + " | ".join(cells) + " |")  # fmt: skip
     md += ["<!--next-->", "### Ranking per criterion", "",
            "Each criterion ranks the controllers on its own (lower is better; `=` marks values within 2 %), over the "
            "same runs for every controller (all scenarios, estimators and turbulence levels of the aircraft). A "
@@ -148,6 +150,7 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
     section (:func:`fwctl.reports.gym.gym_section`: flies them, writes ``gym.json`` and ``figures/gym.png``).
     """
     records, cfg, elapsed = list(comparison.records), comparison.config, comparison.elapsed_s
+    label = {sc: scenario_label(sc) for sc in cfg.scenarios}
     out = Path(out_dir)
     (out / "results.json").write_text(json.dumps(comparison.to_json(), indent=1))
     n_div = sum(r["diverged"] for r in records)
@@ -155,8 +158,9 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
         "# fwctl controller comparison",
         "",
         f"{len(records)} runs: aircraft {', '.join(cfg.aircraft)}; controllers {', '.join(cfg.controllers)}; "
-        f"estimators {', '.join(cfg.estimators)}; turbulence {', '.join(cfg.turbulence)} (gust-rejection: "
-        f"moderate); seed {cfg.seed}. Wall time {elapsed:.0f} s. Diverged or failed runs: {n_div}. Every "
+        f"estimators {', '.join(cfg.estimators)}; turbulence {', '.join(cfg.turbulence)} (a scenario that states "
+        f"its own, as gust-rejection's moderate, in that one); seed {cfg.seed}. Wall time {elapsed:.0f} s. "
+        f"Diverged or failed runs: {n_div}. Every "
         "controller flies with the same envelope, the aircraft file's (bank, alpha, actuator limits).",
         "",
         *_summary(records, cfg, out, gym=bool(gym_controllers)),
@@ -174,12 +178,12 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
     for ac in cfg.aircraft:
         starts: dict[str, list[str]] = {}
         for sc, line in start_lines(records, ac).items():
-            starts.setdefault(line, []).append(sc)
+            starts.setdefault(line, []).append(label.get(sc, sc))
         md += [f"## {ac}", "", *(f"Start ({', '.join(scs)}): {line}." for line, scs in starts.items()), ""]
         for sc in cfg.scenarios:
-            md += [f"### {ac}: {sc}", ""] + _table(records, ac, sc) + [""]
+            md += [f"### {ac}: {label[sc]}", ""] + _table(records, ac, sc) + [""]
             for est in cfg.estimators:
-                for wind in ("moderate",) if sc == "gust-rejection" else cfg.turbulence:
+                for wind in scenario_turbulence(sc, cfg.turbulence):
                     fig = f"figures/{slug(ac)}_{slug(sc)}_{est}_{wind}.png"
                     if (out / fig).exists():
                         md.append(f"![{ac} {sc} {est} {wind}]({fig})")

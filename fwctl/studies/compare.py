@@ -44,6 +44,8 @@ __all__ = [
     "Comparison",
     "Settings",
     "cases",
+    "scenario_label",
+    "scenario_turbulence",
     "fly_case",
     "fly_comparison",
     "plot_group",
@@ -440,12 +442,36 @@ class CompareConfig:
     linear_scenarios: tuple[str, ...] = ("altitude-step", "course-step")
 
 
+def scenario_label(sc: str) -> str:
+    """How the report names a scenario: a standard one by its name, a scenario file by the ``name`` it states."""
+    from fwctl.sim.scenario import SCENARIOS
+    from fwctl.sim.scenario_file import read_scenario
+
+    if sc in SCENARIOS:
+        return sc
+    raw, _ = read_scenario(sc)
+    return str(raw.get("name", sc))
+
+
+def scenario_turbulence(sc: str, levels: tuple[str, ...]) -> tuple[str, ...]:
+    """The turbulence levels a scenario is flown in: the one its file states when that is not ``"none"`` (the
+    turbulence is part of the scenario, as in ``gust-rejection``), else every one of ``levels``."""
+    from fwctl.sim.scenario_file import read_scenario
+
+    raw, _ = read_scenario(sc)
+    wind = raw.get("wind", {})
+    level = wind.get("turbulence", "none") if isinstance(wind, dict) else "none"
+    return levels if level == "none" else (str(level),)
+
+
 def cases(cfg: CompareConfig) -> list[Case]:
     """The runs of the comparison matrix, in the report's order: aircraft x scenario x estimator x turbulence x
-    controller (``gust-rejection`` only in moderate turbulence)."""
+    controller (a scenario whose file states a turbulence, as ``gust-rejection``'s moderate, only in that one:
+    :func:`scenario_turbulence`)."""
     out = []
+    winds_of = {sc: scenario_turbulence(sc, cfg.turbulence) for sc in cfg.scenarios}
     for ac, sc, est in itertools.product(cfg.aircraft, cfg.scenarios, cfg.estimators):
-        winds = ("moderate",) if sc == "gust-rejection" else cfg.turbulence
+        winds = winds_of[sc]
         for wind, ctrl in itertools.product(winds, cfg.controllers):
             out.append((ac, sc, est, wind, ctrl))
     return out
