@@ -12,6 +12,7 @@ import control
 import numpy as np
 import pytest
 
+from fwctl.design.analysis.blocks import mpc_affine_law
 from fwctl.design.analysis.gains import gain_tables
 from fwctl.design.analysis.loops import (
     ACTUATORS,
@@ -19,7 +20,6 @@ from fwctl.design.analysis.loops import (
     REFERENCES,
     close_siso,
     loop_model,
-    mpc_affine_law,
     plant_system,
 )
 from fwctl.design.analysis.margins import (

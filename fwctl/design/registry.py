@@ -1,7 +1,7 @@
 """Build any of the toolkit's controllers for an aircraft at a trim, by name.
 
 Every controller gets the same authority: the aircraft's :func:`~fwctl.design.envelope.envelope`
-(re-exported here), i.e. the bank limit, the alpha band and the actuator limits of its file.
+(of :mod:`fwctl.design.envelope`), i.e. the bank limit, the alpha band and the actuator limits of its file.
 
 ``pid`` (successive loop closure, docs/seed-notes.md section 5; 100 Hz), ``lqr`` (discrete LQR with
 integral action, 50 Hz), ``mpc`` (linear MPC on OSQP, full coupled model, 20 Hz), ``mpc-cvxpy`` (the same
@@ -30,7 +30,7 @@ from fwctl.model.state import X
 from fwctl.model.trim import TrimPoint
 
 __all__ = ["CONTROLLERS", "DEFAULT_DT", "DEFAULT_N", "design_model", "make_controller", "actuator_limits",
-           "mpc_settings", "nmpc_settings", "envelope"]
+           "mpc_settings", "nmpc_settings"]
 
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy", "nmpc", "nmpc-ipopt")
 

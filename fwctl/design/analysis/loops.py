@@ -14,7 +14,7 @@ altitude, course, airspeed, sideslip); for the PID cascade the inner-loop comman
 ``control.interconnect`` by signal name, so that the loop can be broken at any of these signals
 (:meth:`LoopModel.opened`).
 
-Controllers (written in :mod:`fwctl.design.analysis.blocks`, re-exported here; each reads the airspeed through its
+Controllers (written in :mod:`fwctl.design.analysis.blocks`; each reads the airspeed through its
 complementary filter, :func:`airspeed_filter_block`, when the filter is on: the default):
 
 * PID (:func:`pid_blocks`): the cascade of :mod:`fwctl.design.pid` in its altitude *hold* zone, without the
@@ -43,11 +43,9 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from fwctl.design.analysis.blocks import (
-    AffineLaw,
     airspeed_filter_block,
     course_block,
     lqr_block,
-    mpc_affine_law,
     mpc_block,
     pid_blocks,
     reading_filtered,
@@ -63,16 +61,9 @@ __all__ = [
     "MEASURED",
     "REFERENCES",
     "PLANT_STATES",
-    "AffineLaw",
     "LoopModel",
     "plant_system",
     "actuator_linearization",
-    "pid_blocks",
-    "lqr_block",
-    "course_block",
-    "airspeed_filter_block",
-    "mpc_affine_law",
-    "mpc_block",
     "loop_model",
     "is_analysable",
     "user_blocks",

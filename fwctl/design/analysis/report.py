@@ -18,8 +18,9 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.design.analysis.blocks import mpc_affine_law
 from fwctl.design.analysis.gains import GainTable, gain_tables
-from fwctl.design.analysis.loops import ACTUATORS, LoopModel, loop_model, mpc_affine_law
+from fwctl.design.analysis.loops import ACTUATORS, LoopModel, loop_model
 from fwctl.design.analysis.margins import (
     ClassicalMargins,
     DiskMargin,
