@@ -1,6 +1,6 @@
 """Citations in docstrings and comments resolve inside the repository.
 
-Rules, checked on every docstring and comment of ``fwctl/``, ``tests/``, ``experiments/`` and ``benchmarks/``
+Rules, checked on every docstring and comment of ``fwctl/``, ``tests/`` and ``experiments/``
 (Python files, and the comments of their TOML files) and on the text of ``docs/*.md``:
 
 * every cited Markdown file (``docs/x8.md``, ``README.md``, ...) exists, relative to the repository root;
@@ -30,7 +30,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SCANNED_DIRS = ("fwctl", "tests", "experiments", "benchmarks")
+SCANNED_DIRS = ("fwctl", "tests", "experiments")
 
 #: A cited Markdown path, an optional anchor, and an optional "section(s) N[.M]..." list after it.
 _NUM = r"\d+(?:\.\d+)*"

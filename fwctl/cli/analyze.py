@@ -64,9 +64,11 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
         an = sensitivities(an, ac, lin, ctrl)
     out = an.as_dict()
     if args.plot:
-        from fwctl.plot_analysis import plot_analysis
+        from fwctl.plotting.analysis import save_analysis_figures
+        from fwctl.plotting.figure import use_file_backend
 
-        out["figures"] = [str(p) for p in plot_analysis(an, args.plot)]
+        use_file_backend()
+        out["figures"] = [str(p) for p in save_analysis_figures(an, args.plot)]
     return out
 
 

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
-from fwctl.cli.common import Command, add_command, names
+from fwctl.cli.common import CLIError, Command, add_command, names
 
 __all__ = ["COMMANDS", "cmd_bench"]
 
@@ -13,17 +14,26 @@ __all__ = ["COMMANDS", "cmd_bench"]
 def _add_bench(sub: Any) -> None:
     from fwctl.bench import SECTIONS
 
-    p = add_command(sub, "bench", "performance figures: model, closed loop, MPC, EKF, campaign, NMPC")
+    p = add_command(sub, "bench", "performance figures (BLAS on one thread): model, closed loop, MPC, EKF, campaign, "
+                    "NMPC, gym, analysis")  # fmt: skip
     p.add_argument("--sections", default=",".join(SECTIONS), help=f"comma-separated subset of {', '.join(SECTIONS)}")
     p.add_argument("--quick", action="store_true", help="fewer repetitions")
+    p.add_argument("--cpu-time", action="store_true", help="time the NMPC section in process CPU time")
+    p.add_argument("--baseline-checkout", metavar="DIR", default=None,
+                   help="closed_loop: also measure this fwctl source checkout alternately with this code")  # fmt: skip
 
 
 def cmd_bench(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl bench``: the requested benchmark sections."""
-    from fwctl.bench import SECTIONS, run_bench
+    from fwctl.bench import SECTIONS, BenchOptions, run_bench
 
     secs = names(args.sections, SECTIONS, "bench section", "bench")
-    return run_bench(secs, quick=args.quick)
+    checkout = None if args.baseline_checkout is None else Path(args.baseline_checkout)
+    try:
+        opts = BenchOptions(quick=args.quick, cpu_time=args.cpu_time, baseline_checkout=checkout)
+    except ValueError as exc:
+        raise CLIError(f"fwctl bench: {exc}") from None
+    return run_bench(secs, opts)
 
 
 def _table_bench(d: dict[str, Any]) -> str:
