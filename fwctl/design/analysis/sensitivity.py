@@ -106,7 +106,7 @@ def redesign(ctrl: Any, ac: Any, tp: Any, design_lin: Any, changes: dict[str, fl
     from fwctl.design.envelope import envelope
 
     if isinstance(ctrl, PIDController):
-        from fwctl.design.pid import design_pid
+        from fwctl.design.pid_design import design_pid
 
         design = dataclasses.replace(ctrl.gains.design, **changes)
         return PIDController(ac, tp, design_pid(ac, tp, design), dt=ctrl.dt,
