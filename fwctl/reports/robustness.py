@@ -83,7 +83,9 @@ def robustness_section(study: RobustnessStudy, out_dir: str | Path) -> list[str]
           "an actuator input with the others closed ("
           + ("`fwctl analyze --compute-delay`: one controller sample of computation delay, as the runs fly"
              if study.compute_delay else "`fwctl analyze`")
-          + "); requirements |GM| >= 6 dB, |PM| >= 45 deg per input (MIL-F-9490D) and Ms <= 2.", "",
+          + "); requirements (those of `fwctl analyze`): upper and lower gain margins of 6 dB and a 45 deg phase "
+          "margin at every actuator input and every cascade point (MIL-F-9490D), Ms <= 2, and every closed-loop "
+          "pole inside the bandwidth damped at zeta >= 0.35.", "",
           "| controller | input | GM [dB] | PM [deg] | delay margin [s] | crossover [rad/s] | disk GM [dB] | "
           "disk PM [deg] |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
     for c, an in study.analyses.items():
