@@ -69,3 +69,16 @@ def test_compare_honours_a_scenario_files_turbulence_and_name(tmp_path):
         winds.setdefault(sc, []).append(wind)
     assert winds == {str(f): ["severe"], "altitude-step": ["none", "light"], "gust-rejection": ["moderate"]}
     assert scenario_label(str(f)) == "my-gusts" and scenario_label("course-step") == "course-step"
+
+
+def test_the_robustness_study_skips_a_factory_that_cannot_build_and_says_why(tmp_path):
+    """A user's factory that raises is left out of the robustness section, with its reason, instead of ending the
+    main job (issue 23); the built-in designs are still analysed."""
+    from fwctl.studies.robustness import robustness_study
+
+    f = tmp_path / "broken.py"
+    f.write_text("def make(ac, tp, lin):\n    raise RuntimeError('design failed')\n")
+    study = robustness_study("aerosonde", ("lqr", f"{f}:make"), runs=0, linear_scenarios=())
+    assert list(study.analyses) == ["lqr"]
+    assert "raised RuntimeError: design failed" in study.failed[f"{f}:make"]
+    assert study.to_json()["failed"] == dict(study.failed)

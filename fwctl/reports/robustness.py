@@ -102,6 +102,8 @@ def robustness_section(study: RobustnessStudy, out_dir: str | Path) -> list[str]
                   f"{fails}.")  # fmt: skip
     if study.skipped:
         md.append(f"- not analysed (no linear model): {', '.join(study.skipped)}.")
+    for c, why in study.failed.items():
+        md.append(f"- not analysed (its factory could not build it): {c}: {why}")
     md.append("")
     for c, an in study.analyses.items():
         stem = f"robustness_{slug(study.aircraft)}_{slug(c)}"

@@ -21,7 +21,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from fwctl.design.analysis.loops import ACTUATORS, is_analysable, loop_model
 from fwctl.design.analysis.report import Analysis, analyze
-from fwctl.design.plugin import is_factory_spec
+from fwctl.design.plugin import ControllerSpecError, is_factory_spec
 from fwctl.design.protocol import Ref
 from fwctl.design.registry import make_controller
 from fwctl.model.dynamics import Model
@@ -248,7 +248,8 @@ class PerturbedMargins:
 
 
 def analysable_designs(
-    controllers: Sequence[str], ac: Aircraft, dp: DesignPoint, *, delay_compensation: bool = False
+    controllers: Sequence[str], ac: Aircraft, dp: DesignPoint, *, delay_compensation: bool = False,
+    failed: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """The designs of ``controllers`` that have a linear model, built at the design point, in their order.
 
@@ -257,12 +258,21 @@ def analysable_designs(
 
     Built-in names among :data:`ANALYZABLE` are always analysable; a user's ``module:Factory`` is built and kept
     if its controller has a ``linear_blocks`` method (:class:`~fwctl.design.protocol.LinearizableController`).
-    Other names (``nmpc``, ``mpc-cvxpy``, ...) are left out without being built.
+    Other names (``nmpc``, ``mpc-cvxpy``, ...) are left out without being built. A user's factory that cannot be
+    built (it raises, or its result is no controller) is left out too, with the reason in ``failed`` when given
+    (otherwise its :class:`~fwctl.design.plugin.ControllerSpecError` is raised).
     """
     out: dict[str, Any] = {}
     for c in controllers:
         if c in ANALYZABLE or is_factory_spec(c):
-            ctrl = make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin, delay_compensation=delay_compensation)
+            try:
+                ctrl = make_controller(c, ac, dp.trim, model=dp.model, lin=dp.lin,
+                                       delay_compensation=delay_compensation)  # fmt: skip
+            except ControllerSpecError as exc:
+                if failed is None:
+                    raise
+                failed[c] = str(exc)
+                continue
             if is_analysable(ctrl):
                 out[c] = ctrl
     return out
@@ -536,6 +546,8 @@ class RobustnessStudy:
         Margins on the perturbed set (None: no draws asked, or no design to analyse).
     linear : dict of (str, str) to LinearVsNonlinear
         The linear prediction beside the flight per (controller, scenario as given), in the order flown.
+    failed : dict of str to str
+        A user's controller whose factory could not build it, with the reason (left out of the section).
     """
 
     aircraft: str
@@ -546,13 +558,14 @@ class RobustnessStudy:
     skipped: tuple[str, ...]
     perturbed: PerturbedMargins | None
     linear: Mapping[tuple[str, str], LinearVsNonlinear]
+    failed: Mapping[str, str] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         """The study as strict JSON (analyses as ``fwctl analyze --json`` documents)."""
         return jsonable({"aircraft": self.aircraft_name, "condition": dict(self.condition),
                          "compute_delay": self.compute_delay,
                          "analyses": {c: an.as_dict() for c, an in self.analyses.items()},
-                         "skipped": list(self.skipped),
+                         "skipped": list(self.skipped), "failed": dict(self.failed),
                          "perturbed": None if self.perturbed is None else self.perturbed.to_json(),
                          "linear": [r.to_json() for r in self.linear.values()]})  # fmt: skip
 
@@ -589,7 +602,8 @@ def robustness_study(aircraft: str, controllers: Sequence[str], *, runs: int = 2
     """
     ac = load_aircraft(aircraft)
     dp = design_point(ac, va, altitude, gamma)
-    designs = analysable_designs(controllers, ac, dp, delay_compensation=compute_delay)
+    failed: dict[str, str] = {}
+    designs = analysable_designs(controllers, ac, dp, delay_compensation=compute_delay, failed=failed)
     analyses = {c: analyze(ac, dp.lin, ctrl, name=c, compute_delay=compute_delay) for c, ctrl in designs.items()}
     perturbed = None
     if runs > 0 and designs:
@@ -600,5 +614,5 @@ def robustness_study(aircraft: str, controllers: Sequence[str], *, runs: int = 2
     return RobustnessStudy(aircraft=aircraft, aircraft_name=ac.name,
                            condition={"Va": dp.trim.Va, "altitude": dp.trim.altitude, "gamma": dp.trim.gamma},
                            compute_delay=compute_delay, analyses=analyses,
-                           skipped=tuple(c for c in controllers if c not in designs), perturbed=perturbed,
-                           linear=linear)  # fmt: skip
+                           skipped=tuple(c for c in controllers if c not in designs and c not in failed),
+                           perturbed=perturbed, linear=linear, failed=failed)  # fmt: skip
