@@ -104,3 +104,17 @@ def test_a_wings_level_trim_that_fails_is_not_called_a_tight_turn(tmp_path):
 def test_the_limit_hint_says_how_to_get_the_equilibrium():
     with pytest.raises(TrimError, match=r"to get this equilibrium anyway: enforce_limits=False, or --ignore-limits"):
         trim(load_aircraft("aerosonde"), 60.0)
+
+
+def test_a_reference_after_the_end_of_the_run_is_a_file_error(tmp_path, capsys):
+    f = tmp_path / "late.toml"
+    f.write_text('duration = 20.0\n[[reference]]\nchannel = "altitude"\ntime = 30.0\ndelta = 10.0\n')
+    err = _fails(["simulate", "--aircraft", "aerosonde", "--controller", "pid", "--scenario", str(f)], capsys)
+    assert "late.toml: [reference[0].time] 30 s is not before the end of the run (duration = 20 s)" in err
+
+
+def test_a_duration_that_cuts_a_reference_off_is_a_warning(capsys):
+    assert main(["simulate", "--aircraft", "aerosonde", "--controller", "pid", "--scenario", "altitude-step",
+                 "--duration", "0.5", "--json"]) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert "warning: altitude-step: reference change(s) at 1 s" in err and "not flown" in err

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import warnings
 from typing import Any
 
 from fwctl.cli.common import ESTIMATORS, CLIError, Command, add_command, aircraft_flags, check_name, condition_flags
@@ -105,7 +106,7 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     from fwctl.model.params import load_aircraft
     from fwctl.model.wind import LEVELS
     from fwctl.sim.runner import fly_scenario
-    from fwctl.sim.scenario import load_scenario
+    from fwctl.sim.scenario import ReferenceAfterEndWarning, load_scenario
 
     check_controller_name(args.controller, "simulate")
     check_scenario_name(args.scenario, "simulate")
@@ -116,8 +117,13 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     start = start_override(args)
     ac = load_aircraft(args.aircraft)
     steady = None if args.steady_wind is None else tuple(args.steady_wind)
-    sc = load_scenario(args.scenario, ac, wind=args.wind, seed=args.seed, duration=args.duration,
-                       steady_wind=steady, start=start)  # fmt: skip
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ReferenceAfterEndWarning)
+        sc = load_scenario(args.scenario, ac, wind=args.wind, seed=args.seed, duration=args.duration,
+                           steady_wind=steady, start=start)  # fmt: skip
+    for w in caught:
+        if issubclass(w.category, ReferenceAfterEndWarning):
+            print(f"fwctl simulate: warning: {w.message} (--duration {args.duration:g})", file=sys.stderr)
     delay = bool(getattr(args, "compute_delay", False))
     compensate = bool(getattr(args, "delay_compensation", False))
     if compensate and not delay:

@@ -10,6 +10,7 @@ step and the seed. :func:`standard_scenario` builds the standard set: ``altitude
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -36,9 +37,13 @@ DEFAULT_SEED = 0
 #: No start-condition override: the file's [start], then the aircraft's cruise condition.
 NO_OVERRIDE = StartOverride()
 
-__all__ = ["DEFAULT_SEED", "NO_OVERRIDE", "StartConditionError", "Step", "Reference", "Scenario", "SCENARIOS",
-           "StartOverride", "load_scenario", "scenario_from_spec", "standard_scenario", "scenario_trim_condition",
-           "start_reference", "trim_in_wind", "with_wind"]  # fmt: skip
+__all__ = ["DEFAULT_SEED", "NO_OVERRIDE", "ReferenceAfterEndWarning", "StartConditionError", "Step", "Reference",
+           "Scenario", "SCENARIOS", "StartOverride", "load_scenario", "scenario_from_spec", "standard_scenario",
+           "scenario_trim_condition", "start_reference", "trim_in_wind", "with_wind"]  # fmt: skip
+
+
+class ReferenceAfterEndWarning(UserWarning):
+    """A reference change comes after the end of a run shortened below its scenario's duration."""
 
 
 class StartConditionError(ValueError):
@@ -354,6 +359,11 @@ def scenario_from_spec(
         note = _start_note(ac, start, spec)
     base, ramps = start_reference(tp, dur)
     steps = tuple(Step(*st) for st in spec.steps(base, dur))
+    late = sorted({st.time for st in steps if st.time >= dur})
+    if late:  # only a shortened run gets here: a file's own late change is a ScenarioFileError
+        warnings.warn(f"{spec.name}: reference change(s) at {', '.join(f'{t:g}' for t in late)} s come at or after the "
+                      f"end of the {dur:g} s run and are not flown; their metrics are absent",
+                      ReferenceAfterEndWarning, stacklevel=2)  # fmt: skip
     level = spec.turbulence if wind is None else wind
     wf = WindField.from_level(level, tp.altitude, steady_ned=sw, seed=seed, gusts=spec.gusts)  # type: ignore[arg-type]
     ref = Reference(base=base, steps=steps, follow=ramps)

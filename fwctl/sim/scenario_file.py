@@ -379,6 +379,13 @@ def parse_scenario(raw: Mapping[str, Any], ac: Aircraft, source: str = "<dict>")
     if not isinstance(gusts, list):
         raise ScenarioFileError(src, "wind.gust", "must be an array of tables ([[wind.gust]])")
     duration = _num(src, "duration", d.get("duration", 40.0), positive=True)
+    commands = tuple(_command(src, i, e) for i, e in enumerate(refs))
+    for i, c in enumerate(commands):  # a reference change after the end of the run would never be flown
+        times = c["times"] if "times" in c else [c["time"]] if "time" in c else []
+        if times and max(times) >= duration:
+            key = "times" if "times" in c else "time"
+            raise ScenarioFileError(src, f"reference[{i}].{key}", f"{max(times):g} s is not before the end of the run "
+                                    f"(duration = {duration:g} s): the change would never be flown")  # fmt: skip
     if duration / dt > MAX_RUN_SAMPLES:
         raise ScenarioFileError(src, "duration", f"{duration:g} s at dt = {dt:g} s is {duration / dt:.3g} samples; a "
                                 f"run holds at most {MAX_RUN_SAMPLES:.0e} ({MAX_RUN_SAMPLES * dt:g} s at this dt)")
@@ -390,5 +397,5 @@ def parse_scenario(raw: Mapping[str, Any], ac: Aircraft, source: str = "<dict>")
         start_altitude=h, start_gamma=None if g is None else math.radians(g), turbulence=level,
         steady_wind=tuple(_num(src, f"wind.steady[{j}]", v) for j, v in enumerate(sw)),  # type: ignore[arg-type]
         gusts=tuple(_gust(src, i, g) for i, g in enumerate(gusts)),
-        commands=tuple(_command(src, i, e) for i, e in enumerate(refs)),
+        commands=commands,
     )  # fmt: skip
