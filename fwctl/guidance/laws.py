@@ -168,7 +168,7 @@ class L1Settings:
         Largest difference kept between the integrated course command and the measured course [rad].
     """
 
-    period: float = 15.0
+    period: float = 20.0
     damping: float = 0.75
     course_window: float = math.radians(45.0)
 

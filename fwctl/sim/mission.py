@@ -423,12 +423,16 @@ def fly_mission(
     sc = Scenario(name=spec.name, aircraft=ac, trim=tp, reference=Reference(base=(alt, chi0, va, 0.0)), wind=wf,
                   duration=float(duration), seed=seed, description=spec.description, source=spec.source,
                   start_note="mission file")  # fmt: skip
-    inner = make_controller(controller, ac, tp, model=model_for(ac))
+    # designed at the still-air trim of the start condition (the same air-relative equilibrium): a design
+    # linearized at the trim in a crosswind gets other gains (the PID's yaw damper: k_r 10 instead of 0.11 for
+    # the Aerosonde in a 3 m/s east wind), though the aircraft's air-relative dynamics are the same
+    tp_design = trim(ac, va, altitude=alt)
+    inner = make_controller(controller, ac, tp_design, model=model_for(ac))
     lon = None
     if longitudinal == "tecs":
         from fwctl.design.tecs import TECS, tecs_settings
 
-        lon = TECS(ac, tp, tecs_settings(ac), dt=inner.dt)
+        lon = TECS(ac, tp_design, tecs_settings(ac), dt=inner.dt)
     law = make_guidance(guidance, va_max=env.Va_max)
     mc = MissionController(inner, legs, law, va_max=env.Va_max, longitudinal=lon)
     est = sens = None
