@@ -4,7 +4,7 @@ Every ``import`` and ``from ... import`` at any depth of every module under ``fw
 those inside an ``if TYPE_CHECKING:`` block (annotations only, never executed). The layers, bottom up:
 
 * ``model`` imports no other fwctl package;
-* ``design`` and ``estimation`` import only ``model`` (and not each other);
+* ``design``, ``guidance`` and ``estimation`` import only ``model`` (and not each other);
 * ``sim`` imports ``model``, ``design`` and ``estimation``;
 * ``gym`` (attitude-benchmark protocol) sits beside ``sim`` and may import it;
 * ``reports`` import ``sim`` and below;
@@ -28,13 +28,14 @@ ROOT = Path(__file__).resolve().parents[1] / "fwctl"
 ALLOWED: dict[str, set[str]] = {
     "model": set(),
     "design": {"model"},
+    "guidance": {"model"},  # lateral guidance and path management (issue 25), at the design level
     "estimation": {"model"},
-    "sim": {"model", "design", "estimation"},
-    "gym": {"model", "design", "estimation", "sim"},
-    "reports": {"model", "design", "estimation", "sim", "gym", "plot"},
-    "plot": {"model", "design", "estimation", "sim"},
-    "bench": {"model", "design", "estimation", "sim", "gym", "reports", "plot"},
-    "cli": {"model", "design", "estimation", "sim", "gym", "reports", "plot", "bench"},
+    "sim": {"model", "design", "guidance", "estimation"},
+    "gym": {"model", "design", "guidance", "estimation", "sim"},
+    "reports": {"model", "design", "guidance", "estimation", "sim", "gym", "plot"},
+    "plot": {"model", "design", "guidance", "estimation", "sim"},
+    "bench": {"model", "design", "guidance", "estimation", "sim", "gym", "reports", "plot"},
+    "cli": {"model", "design", "guidance", "estimation", "sim", "gym", "reports", "plot", "bench"},
     "root": {"cli"},  # fwctl/__init__.py, fwctl/__main__.py
 }
 

@@ -22,6 +22,7 @@ import fwctl.cli.analyze as analyze_cmds
 import fwctl.cli.bench as bench_cmds
 import fwctl.cli.campaign as campaign_cmds
 import fwctl.cli.gym as gym_cmds
+import fwctl.cli.mission as mission_cmds
 import fwctl.cli.model as model_cmds
 import fwctl.cli.simulate as simulate_cmds
 from fwctl.cli.common import CLIError, Command, json_default
@@ -32,6 +33,7 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 COMMANDS: dict[str, Command] = {
     **model_cmds.COMMANDS,
     **simulate_cmds.COMMANDS,
+    **mission_cmds.COMMANDS,
     **campaign_cmds.COMMANDS,
     **analyze_cmds.COMMANDS,
     **gym_cmds.COMMANDS,
