@@ -117,11 +117,15 @@ def _dubins_length_brute(ps, chi_s, pe, chi_e, R):
 
 
 @pytest.mark.parametrize("case", [((0, 0), 0.0, (600, 300), 90 * DEG), ((0, 0), 0.0, (100, -400), 180 * DEG),
-                                  ((0, 0), 45 * DEG, (-300, 200), -30 * DEG)])
+                                  ((0, 0), 45 * DEG, (-300, 200), -30 * DEG), ((0, 0), 0.0, (500, 400), 0.0),
+                                  ((0, 0), 0.0, (500, -400), 0.0)])
 def test_dubins_continuous_tangent_and_shortest(case):
     ps, chi_s, pe, chi_e = case
     R = 100.0
     L, segs = dubins(ps, chi_s, pe, chi_e, R)
+    if pe[0] == 500:  # a lateral offset at the same course: a crossing tangent (right-straight-left or mirror)
+        assert [k for k, _ in segs] == ["dubins_arc", "dubins_line", "dubins_arc"]
+        assert segs[0][1].direction == -segs[2][1].direction
     # continuity and tangency: each segment starts where the last ended, on the same course
     p, chi = np.array(ps, float), chi_s
     total = 0.0
@@ -129,6 +133,7 @@ def test_dubins_continuous_tangent_and_shortest(case):
         pp = seg.local(*p)
         assert abs(pp.e) < 1e-6 and abs(math.remainder(pp.chi_p - chi, 2 * math.pi)) < 1e-6
         end = seg.end
+        assert abs(seg.local(end.rn, end.re).e) < 1e-6  # the end point lies on the segment
         p = np.array([end.rn, end.re])
         chi = math.atan2(end.qe, end.qn)
         total += seg.radius * seg.sweep if isinstance(seg, Arc) else math.hypot(end.rn - seg.rn, end.re - seg.re)
