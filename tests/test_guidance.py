@@ -116,9 +116,16 @@ def _dubins_length_brute(ps, chi_s, pe, chi_e, R):
     return best
 
 
-@pytest.mark.parametrize("case", [((0, 0), 0.0, (600, 300), 90 * DEG), ((0, 0), 0.0, (100, -400), 180 * DEG),
-                                  ((0, 0), 45 * DEG, (-300, 200), -30 * DEG), ((0, 0), 0.0, (500, 400), 0.0),
-                                  ((0, 0), 0.0, (500, -400), 0.0)])
+@pytest.mark.parametrize(
+    "case",
+    [
+        ((0, 0), 0.0, (600, 300), 90 * DEG),
+        ((0, 0), 0.0, (100, -400), 180 * DEG),
+        ((0, 0), 45 * DEG, (-300, 200), -30 * DEG),
+        ((0, 0), 0.0, (500, 400), 0.0),
+        ((0, 0), 0.0, (500, -400), 0.0),
+    ],
+)
 def test_dubins_continuous_tangent_and_shortest(case):
     ps, chi_s, pe, chi_e = case
     R = 100.0
@@ -217,17 +224,26 @@ def aerosonde():
 _OK = {"name": "m", "waypoint": [{"n": 0, "e": 0, "altitude": 100}, {"n": 500, "e": 0, "altitude": 100}]}
 
 
-@pytest.mark.parametrize("raw, field", [
-    ({**_OK, "radious": 3}, "radious"),
-    ({**_OK, "path": "spline"}, "path"),
-    ({"waypoint": [{"n": 0, "e": 0}]}, "waypoint[0].altitude"),
-    ({"waypoint": [{"n": 0, "e": 0, "altitude": 100}]}, "waypoint"),
-    ({"orbit": [{"center_n": 0, "center_e": 0, "radius": 100, "altitude": 100, "direction": "left", "turns": 1}]},
-     "orbit[0].direction"),
-    ({**_OK, "start": {"va": 99.0}}, "start.va"),
-    ({**_OK, "wind": {"turbulence": "extreme"}}, "wind.turbulence"),
-    ({**_OK, "wind": {"steady": [1, 2]}}, "wind.steady"),
-])
+@pytest.mark.parametrize(
+    "raw, field",
+    [
+        ({**_OK, "radious": 3}, "radious"),
+        ({**_OK, "path": "spline"}, "path"),
+        ({"waypoint": [{"n": 0, "e": 0}]}, "waypoint[0].altitude"),
+        ({"waypoint": [{"n": 0, "e": 0, "altitude": 100}]}, "waypoint"),
+        (
+            {
+                "orbit": [
+                    {"center_n": 0, "center_e": 0, "radius": 100, "altitude": 100, "direction": "left", "turns": 1}
+                ]
+            },
+            "orbit[0].direction",
+        ),
+        ({**_OK, "start": {"va": 99.0}}, "start.va"),
+        ({**_OK, "wind": {"turbulence": "extreme"}}, "wind.turbulence"),
+        ({**_OK, "wind": {"steady": [1, 2]}}, "wind.steady"),
+    ],
+)
 def test_mission_file_errors_name_file_and_field(aerosonde, raw, field):
     with pytest.raises(MissionFileError) as exc:
         parse_mission(raw, aerosonde, "my.toml")

@@ -16,22 +16,41 @@ def _add_mission(sub: Any) -> None:
 
     p = add_command(sub, "mission", "fly a mission: a path manager and a guidance law around an inner controller",
                     aircraft_flags())  # fmt: skip
-    p.add_argument("--controller", required=True,
-                   help="inner controller: pid, lqr, mpc, mpc-cvxpy, nmpc, nmpc-ipopt or module:Factory")
-    p.add_argument("--mission", required=True,
-                   help=f"{', '.join(MISSIONS)}, or the path of a mission file (.toml)")
+    p.add_argument(
+        "--controller",
+        required=True,
+        help="inner controller: pid, lqr, mpc, mpc-cvxpy, nmpc, nmpc-ipopt or module:Factory",
+    )
+    p.add_argument("--mission", required=True, help=f"{', '.join(MISSIONS)}, or the path of a mission file (.toml)")
     p.add_argument("--guidance", default="npfg", help="lateral guidance: vf, l1 or npfg (default npfg)")
-    p.add_argument("--longitudinal", default="default",
-                   help="longitudinal outer loop: default (the controller's own) or tecs (the PID's pitch loop)")
+    p.add_argument(
+        "--longitudinal",
+        default="default",
+        help="longitudinal outer loop: default (the controller's own) or tecs (the PID's pitch loop)",
+    )
     p.add_argument("--estimator", default="truth", help="truth or ekf")
-    p.add_argument("--steady-wind", type=float, nargs=3, default=None, metavar=("WN", "WE", "WD"),
-                   help="steady NED wind [m/s] (default: the mission file's)")
-    p.add_argument("--turbulence", default=None, metavar="LEVEL",
-                   help="none, light, moderate or severe (default: the mission file's)")
+    p.add_argument(
+        "--steady-wind",
+        type=float,
+        nargs=3,
+        default=None,
+        metavar=("WN", "WE", "WD"),
+        help="steady NED wind [m/s] (default: the mission file's)",
+    )
+    p.add_argument(
+        "--turbulence",
+        default=None,
+        metavar="LEVEL",
+        help="none, light, moderate or severe (default: the mission file's)",
+    )
     p.add_argument("--seed", type=int, default=0, help="turbulence and sensor seed (default 0)")
     p.add_argument("--save", default=None, metavar="FILE", help="save the run: FILE.npz or FILE.csv")
-    p.add_argument("--plot", default=None, metavar="DIR",
-                   help="write ground_track.png (north-east, path and wind), altitude.png and airspeed.png")
+    p.add_argument(
+        "--plot",
+        default=None,
+        metavar="DIR",
+        help="write ground_track.png (north-east, path and wind), altitude.png and airspeed.png",
+    )
 
 
 def cmd_mission(args: argparse.Namespace) -> dict[str, Any]:

@@ -80,8 +80,19 @@ class LateralGuidance(Protocol):
     def reset(self) -> None:
         """Forget the law's state (a new path, or a new run)."""
 
-    def command(self, pp: PathPoint, pn: float, pe: float, vn: float, ve: float, wn: float, we: float,
-                va: float, chi: float, dt: float) -> GuidanceCommand:
+    def command(
+        self,
+        pp: PathPoint,
+        pn: float,
+        pe: float,
+        vn: float,
+        ve: float,
+        wn: float,
+        we: float,
+        va: float,
+        chi: float,
+        dt: float,
+    ) -> GuidanceCommand:
         """The command at one sample.
 
         Parameters
@@ -144,8 +155,19 @@ class VectorField:
     def reset(self) -> None:
         """No state."""
 
-    def command(self, pp: PathPoint, pn: float, pe: float, vn: float, ve: float, wn: float, we: float,
-                va: float, chi: float, dt: float) -> GuidanceCommand:
+    def command(
+        self,
+        pp: PathPoint,
+        pn: float,
+        pe: float,
+        vn: float,
+        ve: float,
+        wn: float,
+        we: float,
+        va: float,
+        chi: float,
+        dt: float,
+    ) -> GuidanceCommand:
         """Course from the field at the aircraft (see :meth:`LateralGuidance.command`)."""
         s = self.settings
         vg = math.hypot(vn, ve)
@@ -212,8 +234,19 @@ class L1:
         phi = math.atan2(pe - ce, pn - cn) + lam * beta  # ahead in the direction of flight
         return cn + R * math.cos(phi), ce + R * math.sin(phi)
 
-    def command(self, pp: PathPoint, pn: float, pe: float, vn: float, ve: float, wn: float, we: float,
-                va: float, chi: float, dt: float) -> GuidanceCommand:
+    def command(
+        self,
+        pp: PathPoint,
+        pn: float,
+        pe: float,
+        vn: float,
+        ve: float,
+        wn: float,
+        we: float,
+        va: float,
+        chi: float,
+        dt: float,
+    ) -> GuidanceCommand:
         """Course command from the L1 acceleration (see :meth:`LateralGuidance.command`)."""
         s = self.settings
         vg = max(math.hypot(vn, ve), 1.0)
@@ -310,8 +343,19 @@ class NPFG:
         nn, ne = sgn * te, -sgn * tn
         return math.sin(theta) * tn + math.cos(theta) * nn, math.sin(theta) * te + math.cos(theta) * ne
 
-    def command(self, pp: PathPoint, pn: float, pe: float, vn: float, ve: float, wn: float, we: float,
-                va: float, chi: float, dt: float) -> GuidanceCommand:
+    def command(
+        self,
+        pp: PathPoint,
+        pn: float,
+        pe: float,
+        vn: float,
+        ve: float,
+        wn: float,
+        we: float,
+        va: float,
+        chi: float,
+        dt: float,
+    ) -> GuidanceCommand:
         """Air-relative course, airspeed and feasibility (see :meth:`LateralGuidance.command`)."""
         s = self.settings
         vg = math.hypot(vn, ve)

@@ -34,8 +34,9 @@ PATH_KINDS: tuple[str, ...] = ("lines", "fillets", "dubins")
 _TWO_PI = 2.0 * math.pi
 
 
-def min_turn_radius(va: float, phi_max: float, wind_speed: float = 0.0, *, g: float = 9.81,
-                    bank_fraction: float = 0.8) -> float:
+def min_turn_radius(
+    va: float, phi_max: float, wind_speed: float = 0.0, *, g: float = 9.81, bank_fraction: float = 0.8
+) -> float:
     """The smallest turn radius [m] flown within a fraction of the bank limit at the highest ground speed.
 
     ``R = (va + wind_speed)^2 / (g tan(bank_fraction phi_max))``: a coordinated turn at ground speed
@@ -123,8 +124,9 @@ def _u(angle: float) -> tuple[float, float]:
     return math.cos(angle), math.sin(angle)
 
 
-def dubins(ps: tuple[float, float], chi_s: float, pe: tuple[float, float], chi_e: float,
-           R: float) -> tuple[float, list[tuple[str, Segment]]]:
+def dubins(
+    ps: tuple[float, float], chi_s: float, pe: tuple[float, float], chi_e: float, R: float
+) -> tuple[float, list[tuple[str, Segment]]]:
     """The shortest Dubins path from (ps, chi_s) to (pe, chi_e) with turns of radius R.
 
     Each candidate (start turn ``ls``, end turn ``le`` in {+1 cw, -1 ccw}) has circles centred at
@@ -194,8 +196,9 @@ def _with_altitude(seg: Segment, h: float) -> Segment:
     return Arc(seg.cn, seg.ce, seg.radius, seg.direction, seg.sweep, h, seg.end)
 
 
-def build_path(waypoints: Sequence[Waypoint], orbits: Sequence[Orbit], kind: str, radius: float,
-               airspeed: float) -> tuple[Leg, ...]:
+def build_path(
+    waypoints: Sequence[Waypoint], orbits: Sequence[Orbit], kind: str, radius: float, airspeed: float
+) -> tuple[Leg, ...]:
     """The legs of a mission: the waypoint path of ``kind``, then the orbits.
 
     Parameters
@@ -234,7 +237,10 @@ def build_path(waypoints: Sequence[Waypoint], orbits: Sequence[Orbit], kind: str
     for wp in w[1:]:
         va = wp.airspeed if math.isfinite(wp.airspeed) else va
         speeds.append(va)
-    q = [_unit(b.n - a.n, b.e - a.e, f"waypoints {i} and {i + 1}") for i, (a, b) in enumerate(zip(w, w[1:]))]
+    q = [
+        _unit(b.n - a.n, b.e - a.e, f"waypoints {i} and {i + 1}")
+        for i, (a, b) in enumerate(zip(w, w[1:], strict=False))
+    ]
     n = len(w)
     if kind == "lines":
         for i in range(1, n):

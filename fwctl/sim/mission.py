@@ -120,8 +120,17 @@ class MissionController:
         Time the mission ended [s] (NaN while it goes on).
     """
 
-    def __init__(self, inner: Any, legs: Any, guidance: LateralGuidance, *, va_max: float, lead: float | None = None,
-                 wind_tau: float = 3.0, longitudinal: Any = None) -> None:
+    def __init__(
+        self,
+        inner: Any,
+        legs: Any,
+        guidance: LateralGuidance,
+        *,
+        va_max: float,
+        lead: float | None = None,
+        wind_tau: float = 3.0,
+        longitudinal: Any = None,
+    ) -> None:
         self.inner = inner
         self.dt = float(inner.dt)
         self.name = f"{getattr(inner, 'name', type(inner).__name__)}+{guidance.name}"
@@ -263,8 +272,9 @@ def _start_pose(spec: MissionSpec, legs: tuple[Leg, ...]) -> tuple[float, float,
     return n, e, _wrap(math.pi + o.direction * math.pi / 2)
 
 
-def start_trim(ac: Aircraft, va: float, altitude: float, wind: tuple[float, float, float], course: float,
-               n: float, e: float) -> TrimPoint:
+def start_trim(
+    ac: Aircraft, va: float, altitude: float, wind: tuple[float, float, float], course: float, n: float, e: float
+) -> TrimPoint:
     """The wings-level trim at ``va`` [m/s] and ``altitude`` [m] at (n, e) [m] on ``course`` [rad] in ``wind``.
 
     When the wind makes the course impossible to hold (a headwind or crosswind beyond the airspeed), the
@@ -446,8 +456,17 @@ def fly_mission(
     return _score(spec, ac, controller, guidance, longitudinal, estimator, tr, mc, legs)
 
 
-def _score(spec: MissionSpec, ac: Aircraft, controller: str, guidance: str, longitudinal: str, estimator: str,
-           tr: Trajectory, mc: MissionController, legs: tuple[Leg, ...]) -> MissionResult:
+def _score(
+    spec: MissionSpec,
+    ac: Aircraft,
+    controller: str,
+    guidance: str,
+    longitudinal: str,
+    estimator: str,
+    tr: Trajectory,
+    mc: MissionController,
+    legs: tuple[Leg, ...],
+) -> MissionResult:
     lg = mc.log
     lt = np.asarray(lg.t)
     finished = math.isfinite(mc.finished_at)
@@ -458,8 +477,18 @@ def _score(spec: MissionSpec, ac: Aircraft, controller: str, guidance: str, long
     leg_i = np.asarray(lg.leg, dtype=np.int64)[idx]
     ref = np.column_stack([np.asarray(lg.altitude)[idx], np.asarray(lg.course)[idx], np.asarray(lg.airspeed)[idx],
                            np.zeros(m)])  # fmt: skip
-    trc = replace(tr, t=tr.t[:m], x=tr.x[:m], y=tr.y[:m], u=tr.u[:m], u_cmd=tr.u_cmd[:m], ref=ref, wind=tr.wind[:m],
-                  yhat=None if tr.yhat is None else tr.yhat[:m], nees=None if tr.nees is None else tr.nees[:m])
+    trc = replace(
+        tr,
+        t=tr.t[:m],
+        x=tr.x[:m],
+        y=tr.y[:m],
+        u=tr.u[:m],
+        u_cmd=tr.u_cmd[:m],
+        ref=ref,
+        wind=tr.wind[:m],
+        yhat=None if tr.yhat is None else tr.yhat[:m],
+        nees=None if tr.nees is None else tr.nees[:m],
+    )
     x = trc.x
     xt = np.array([legs[k].segment.local(float(x[i, X.PN]), float(x[i, X.PE])).e for i, k in enumerate(leg_i)])
     captured = np.asarray(lg.captured, dtype=bool)[idx]
@@ -503,8 +532,13 @@ def _score(spec: MissionSpec, ac: Aircraft, controller: str, guidance: str, long
         "metrics": {
             "verdict_detail": detail,
             "estimator": estimator,
-            "orbits_flown": int(sum(1 for k in range(len(legs)) if legs[k].kind == "orbit" and
-                                    (k < mc.manager.index or (k == mc.manager.index and finished)))),  # fmt: skip
+            "orbits_flown": int(
+                sum(
+                    1
+                    for k in range(len(legs))
+                    if legs[k].kind == "orbit" and (k < mc.manager.index or (k == mc.manager.index and finished))
+                )
+            ),  # fmt: skip
             "orbits_total": len(spec.orbits),
             "saturation": sat,
             "throttle_on_stop_fraction": sat["delta_t"]["position"],

@@ -214,7 +214,7 @@ def parse_mission(raw: Mapping[str, Any], ac: Aircraft, source: str = "<dict>") 
         fld = f"orbit[{i}]"
         d = e["direction"]
         if d not in _DIRECTIONS:
-            raise MissionFileError(src, f"{fld}.direction", f"must be \"cw\" or \"ccw\", got {d!r}")
+            raise MissionFileError(src, f"{fld}.direction", f'must be "cw" or "ccw", got {d!r}')
         spd = _num(src, f"{fld}.airspeed", e["airspeed"], positive=True) if "airspeed" in e else math.nan
         orbits.append(Orbit(_num(src, f"{fld}.center_n", e["center_n"]), _num(src, f"{fld}.center_e", e["center_e"]),
                             _num(src, f"{fld}.radius", e["radius"], positive=True),

@@ -1,0 +1,163 @@
+"""Missions flown in the harness (issue 25): the done-when figures on the Aerosonde with PID inner loops.
+
+* 5 m/s steady wind, light turbulence: cross-track RMS <= 1 m on a straight line and <= 2 m on an orbit
+  for each of vf, l1 and npfg (the shipped line and orbit missions, shortened: 1 km and 1.25 turns);
+* every waypoint of every shipped mission reached (NPFG; all three laws in the slow test);
+* wind 1.2x the airspeed: NPFG neither diverges nor stalls and reports a bearing feasibility below 1;
+  vector field and L1 end with a verdict, not an exception;
+* ``fwctl mission --json`` prints exactly the issue's fields.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+from contextlib import redirect_stdout
+from dataclasses import replace
+
+import pytest
+
+from fwctl.cli.app import main
+from fwctl.design.envelope import envelope
+from fwctl.guidance import Waypoint
+from fwctl.model.params import load_aircraft
+from fwctl.sim.mission import fly_mission
+from fwctl.sim.mission_file import MISSIONS, load_mission
+
+LAWS = ("vf", "l1", "npfg")
+
+
+@pytest.fixture(scope="module")
+def aerosonde():
+    return load_aircraft("aerosonde")
+
+
+@pytest.fixture(scope="module")
+def short_line(aerosonde):
+    spec = load_mission("line-crosswind", aerosonde)
+    return replace(spec, waypoints=(spec.waypoints[0], Waypoint(1000.0, 0.0, 100.0)))
+
+
+@pytest.fixture(scope="module")
+def short_orbit(aerosonde):
+    spec = load_mission("orbit-steady-wind", aerosonde)
+    return replace(spec, orbits=(replace(spec.orbits[0], turns=1.25),))
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_line_in_wind_and_light_turbulence(aerosonde, short_line, law):
+    r = fly_mission(aerosonde, "pid", short_line, guidance=law, steady_wind=(0.0, 5.0, 0.0), turbulence="light")
+    j = r.to_json()
+    assert j["verdict"] == "completed" and j["waypoints_reached"] == 2
+    assert j["cross_track_rms_m"] <= 1.0
+    assert (j["bearing_feasibility_min"] is None) == (law != "npfg")
+
+
+@pytest.mark.parametrize("law", LAWS)
+def test_orbit_in_wind_and_light_turbulence(aerosonde, short_orbit, law):
+    r = fly_mission(aerosonde, "pid", short_orbit, guidance=law, steady_wind=(0.0, 5.0, 0.0), turbulence="light")
+    j = r.to_json()
+    assert j["verdict"] == "completed" and j["metrics"]["orbits_flown"] == 1
+    assert j["cross_track_rms_m"] <= 2.0
+    # the orbit counts its 1.25 turns: its duration is at least the turns' length at the highest ground speed
+    assert j["legs"][0]["duration_s"] >= 1.25 * 2 * math.pi * 200.0 / 30.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mission", [m for m in MISSIONS if m != "line-strong-headwind"])
+def test_every_waypoint_of_shipped_missions_reached(aerosonde, mission):
+    j = fly_mission(aerosonde, "pid", mission, guidance="npfg").to_json()
+    assert j["verdict"] == "completed", j["metrics"]["verdict_detail"]
+    assert j["waypoints_reached"] == j["waypoints_total"]
+    assert j["metrics"]["orbits_flown"] == j["metrics"]["orbits_total"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("law", ("vf", "l1"))
+@pytest.mark.parametrize("mission", [m for m in MISSIONS if m != "line-strong-headwind"])
+def test_every_waypoint_reached_vf_l1(aerosonde, mission, law):
+    j = fly_mission(aerosonde, "pid", mission, guidance=law).to_json()
+    assert j["verdict"] == "completed" and j["waypoints_reached"] == j["waypoints_total"]
+
+
+def test_npfg_in_wind_beyond_the_airspeed(aerosonde):
+    spec = load_mission("line-strong-headwind", aerosonde)
+    assert math.hypot(*spec.steady_wind[:2]) == pytest.approx(1.2 * spec.start_va)
+    r = fly_mission(aerosonde, "pid", spec, guidance="npfg")
+    j = r.to_json()
+    assert j["verdict"] == "completed" and j["waypoints_reached"] == 2  # neither diverged nor stalled
+    assert j["bearing_feasibility_min"] < 1.0
+    assert j["metrics"]["airspeed_min_mps"] > envelope(aerosonde).Va_min
+    assert j["metrics"]["airspeed_max_mps"] > 1.2 * spec.start_va  # it raised the airspeed to make progress
+
+
+@pytest.mark.parametrize("law", ("vf", "l1"))
+def test_course_laws_in_wind_beyond_the_airspeed_end_with_a_verdict(aerosonde, law):
+    j = fly_mission(aerosonde, "pid", "line-strong-headwind", guidance=law, duration=60.0).to_json()
+    assert j["verdict"] in ("completed", "incomplete", "diverged")
+    assert j["bearing_feasibility_min"] is None
+
+
+def test_cli_json_fields(aerosonde):
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        code = main(
+            [
+                "mission",
+                "--aircraft",
+                "aerosonde",
+                "--controller",
+                "pid",
+                "--mission",
+                "line-crosswind",
+                "--guidance",
+                "l1",
+                "--turbulence",
+                "none",
+                "--steady-wind",
+                "0",
+                "3",
+                "0",
+                "--json",
+            ]
+        )
+    assert code == 0
+    d = json.loads(buf.getvalue())
+    assert set(d) == {
+        "aircraft",
+        "controller",
+        "guidance",
+        "longitudinal",
+        "mission",
+        "verdict",
+        "cross_track_rms_m",
+        "cross_track_max_m",
+        "altitude_rms_m",
+        "airspeed_rms_mps",
+        "waypoints_reached",
+        "waypoints_total",
+        "duration_s",
+        "ground_speed_min_mps",
+        "bearing_feasibility_min",
+        "legs",
+        "metrics",
+    }
+    assert d["guidance"] == "l1" and d["longitudinal"] == "default" and d["bearing_feasibility_min"] is None
+    assert set(d["legs"][0]) == {"index", "kind", "cross_track_rms_m", "cross_track_max_m", "duration_s"}
+    assert d["metrics"]["wind_steady_ned_mps"] == [0.0, 3.0, 0.0]
+
+
+@pytest.mark.parametrize(
+    "argv, msg",
+    [
+        (["--guidance", "pp"], "unknown guidance law 'pp'; valid: vf, l1, npfg"),
+        (["--longitudinal", "x"], "unknown longitudinal loop"),
+        (["--mission", "nowhere.toml"], "unknown mission 'nowhere.toml'"),
+    ],
+)
+def test_cli_errors(argv, msg, capsys):
+    base = ["mission", "--aircraft", "aerosonde", "--controller", "pid", "--mission", "line-crosswind"]
+    args = base + argv if "--mission" not in argv else base[:-2] + argv
+    assert main(args) == 2
+    assert msg in capsys.readouterr().err
