@@ -66,6 +66,9 @@ def _add_simulate(sub: Any) -> None:
     p.add_argument("--steady-wind", type=float, nargs=3, default=None, metavar=("WN", "WE", "WD"),
                    help="steady NED wind [m/s] (default: the scenario's, none for the standard ones)")  # fmt: skip
     p.add_argument("--estimator", default="truth", help="truth or ekf")
+    p.add_argument("--longitudinal", default="default",
+                   help="longitudinal outer loop: default (the controller's own) or tecs (total energy control "
+                        "over the PID's pitch loop; --controller pid)")  # fmt: skip
     p.add_argument("--compute-delay", action="store_true",
                    help="apply each command one controller sample late (computation delay; default: none)")
     p.add_argument("--delay-compensation", action="store_true",
@@ -94,6 +97,10 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     check_scenario_name(args.scenario, "simulate")
     check_name(args.wind, LEVELS, "wind level")
     check_name(args.estimator, ESTIMATORS, "estimator")
+    check_name(args.longitudinal, ("default", "tecs"), "longitudinal loop")
+    if args.longitudinal == "tecs" and args.controller != "pid":
+        raise CLIError("fwctl simulate: --longitudinal tecs drives the PID's pitch loop (its attitude-command mode); "
+                       f"use --controller pid, not {args.controller!r}")  # fmt: skip
     if args.save and not args.save.endswith((".npz", ".csv")):
         raise CLIError(f"fwctl simulate: --save needs a .npz or .csv file name, got {args.save!r}")
     start = start_override(args)
@@ -105,7 +112,12 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     compensate = bool(getattr(args, "delay_compensation", False))
     if compensate and not delay:
         raise CLIError("fwctl simulate: --delay-compensation needs --compute-delay (there is no delay to compensate)")
-    res = fly_scenario(sc, args.controller, args.estimator, compute_delay=delay,
+    controller: Any = args.controller
+    if args.longitudinal == "tecs":
+        from fwctl.design.tecs import make_tecs_controller
+
+        controller = make_tecs_controller
+    res = fly_scenario(sc, controller, args.estimator, compute_delay=delay,
                        estimator_inputs=getattr(args, "estimator_inputs", "commanded"),
                        **({"delay_compensation": True} if compensate else {}))
     if args.plot:

@@ -312,7 +312,7 @@ class CruiseCondition:
 
 
 #: Controllers whose design choices an aircraft file may set in ``[design.<name>]``.
-DESIGN_SECTIONS = ("pid",)
+DESIGN_SECTIONS = ("pid", "tecs")
 
 
 @dataclass(frozen=True, slots=True)
@@ -325,9 +325,13 @@ class DesignChoices:
         Fields of :class:`fwctl.design.pid_design.PIDDesign` that differ from its defaults for this aircraft (SI
         units, radians), e.g. ``zeta_phi = 2.0``; the field names are checked when the controller is designed
         (the model package does not know the design packages).
+    tecs : tuple of (str, value) pairs
+        Fields of :class:`fwctl.design.tecs.TECSSettings` for this aircraft (``[design.tecs]``; checked by name
+        when TECS is built).
     """
 
     pid: tuple[tuple[str, Any], ...] = ()
+    tecs: tuple[tuple[str, Any], ...] = ()
 
     def for_controller(self, name: str) -> dict[str, Any]:
         """The choices of controller ``name`` as keyword arguments (empty when the file sets none)."""

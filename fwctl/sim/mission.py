@@ -15,8 +15,9 @@ airspeed (raised by NPFG for its minimum ground speed). Two adaptations to cours
   and the reference is NPFG's; a ground course cannot be held by a course loop once the wind exceeds the
   airspeed.
 
-With ``longitudinal`` (:class:`fwctl.design.tecs.TECS`) the pitch and throttle come from TECS and the PID
-flies its attitude-command mode (``step_attitude``), the bank from a course PI with the PID's gains.
+With ``longitudinal="tecs"`` the inner controller is :class:`fwctl.design.tecs.TECSController`: pitch and
+throttle from TECS, the PID in its attitude-command mode (``step_attitude``), the bank from a course PI with
+the PID's gains.
 
 :func:`fly_mission` builds the start trim (on the first leg, in the mission's steady wind), the scenario
 and the controllers, flies the mission, and scores it (:class:`MissionResult`): cross-track RMS and maximum
@@ -107,9 +108,6 @@ class MissionController:
         Course lead [s] (default :func:`course_lead` of ``inner``).
     wind_tau : float
         Time constant of the low-pass on the wind estimated from the observation [s].
-    longitudinal : optional
-        A TECS (:class:`fwctl.design.tecs.TECS`): pitch and throttle from it, ``inner`` flown through its
-        ``step_attitude`` (the PID's attitude mode).
 
     Attributes
     ----------
@@ -139,10 +137,6 @@ class MissionController:
         self.va_max = float(va_max)
         self.lead = course_lead(inner) if lead is None else float(lead)
         self._a_wind = 1.0 - math.exp(-self.dt / wind_tau)
-        self.longitudinal = longitudinal
-        if longitudinal is not None and not hasattr(inner, "step_attitude"):
-            raise ValueError(f"--longitudinal tecs needs an inner controller with an attitude-command mode "
-                             f"(step_attitude: the PID), not {self.name.split('+')[0]!r}")  # fmt: skip
         self.reset(0.0)
 
     def reset(self, t0: float = 0.0) -> None:
@@ -150,15 +144,11 @@ class MissionController:
         self.inner.reset(t0)
         self.guidance.reset()
         self.manager.reset(t0)
-        if self.longitudinal is not None:
-            self.longitudinal.reset(t0)
         self.log = _Log()
         self.finished_at = math.nan
         self._wind: tuple[float, float] | None = None
         self._ref = np.zeros(4)
         self._y = np.zeros(NOBS)
-        self._i_chi = 0.0
-        self._phi_c = 0.0
 
     def stats(self) -> dict[str, Any]:
         """The inner controller's counters, and the waypoints reached."""
@@ -221,28 +211,7 @@ class MissionController:
     def step(self, t: float, y: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
         """Inputs (NU,) for observation ``y`` (NOBS,); the harness's ``ref`` is ignored (the mission sets them)."""
         r, cmd, air = self.references(t, y)
-        yy = self._y if air else y
-        if self.longitudinal is None:
-            return self.inner.step(t, yy, r)
-        return self._step_tecs(t, yy, r, cmd)
-
-    def _step_tecs(self, t: float, y: NDArray[np.float64], r: NDArray[np.float64],
-                   cmd: GuidanceCommand) -> NDArray[np.float64]:  # fmt: skip
-        """TECS pitch and throttle; bank from a course PI with the PID's gains plus the turn's bank."""
-        g = self.inner.gains
-        e = _wrap(float(r[Ref.COURSE]) - float(y[Obs.CHI]))
-        vg = max(math.hypot(float(y[Obs.U]), float(y[Obs.V])), 1.0)
-        phi_ff = math.atan(vg * cmd.course_rate / 9.81)
-        pm = self.inner._phi_max if hasattr(self.inner, "_phi_max") else math.radians(45.0)
-        cand = self._i_chi + e * self.dt
-        phi_c = phi_ff + g.kp_chi * e + g.ki_chi * cand
-        if abs(phi_c) < pm:
-            self._i_chi = cand
-        phi_c = max(-pm, min(pm, phi_c))
-        theta_c, throttle = self.longitudinal.step(t, y, float(r[Ref.ALTITUDE]), float(r[Ref.AIRSPEED]))
-        u = self.inner.step_attitude(t, y, phi_c, theta_c, r)
-        u[3] = throttle
-        return u
+        return self.inner.step(t, self._y if air else y, r)
 
 
 def mission_radius(spec: MissionSpec, ac: Aircraft, va: float) -> float:
@@ -437,14 +406,17 @@ def fly_mission(
     # linearized at the trim in a crosswind gets other gains (the PID's yaw damper: k_r 10 instead of 0.11 for
     # the Aerosonde in a 3 m/s east wind), though the aircraft's air-relative dynamics are the same
     tp_design = trim(ac, va, altitude=alt)
-    inner = make_controller(controller, ac, tp_design, model=model_for(ac))
-    lon = None
     if longitudinal == "tecs":
-        from fwctl.design.tecs import TECS, tecs_settings
+        if controller != "pid":
+            raise ValueError(f"--longitudinal tecs drives the PID's pitch loop (its attitude-command mode), not "
+                             f"{controller!r}")  # fmt: skip
+        from fwctl.design.tecs import make_tecs_controller
 
-        lon = TECS(ac, tp_design, tecs_settings(ac), dt=inner.dt)
+        inner: Any = make_tecs_controller(ac, tp_design)
+    else:
+        inner = make_controller(controller, ac, tp_design, model=model_for(ac))
     law = make_guidance(guidance, va_max=env.Va_max)
-    mc = MissionController(inner, legs, law, va_max=env.Va_max, longitudinal=lon)
+    mc = MissionController(inner, legs, law, va_max=env.Va_max)
     est = sens = None
     if estimator == "ekf":
         from fwctl.sim.estimator import make_estimator
