@@ -4,16 +4,19 @@ The structure of PX4's ``src/lib/tecs`` and ArduPilot's ``AP_TECS`` (Lambregts' 
 written from the energy equations. With the specific energies ``E_p = g h`` and ``E_k = V^2 / 2``:
 
 * height and speed errors become rate set-points: ``hdot_sp = (h_sp - h) / tau_h + hdot_ff``, clipped to
-  ``[-sink_max, climb_max]``, and ``Vdot_sp = (V_sp - V) / tau_v`` (so an airspeed step follows a
-  first-order response of time constant ``tau_v`` while the throttle has authority);
+  ``[-sink_max, climb_max]``, and ``Vdot_sp = (V_sp - V) / tau_v``, clipped to the accelerations the climb
+  and glide energy rates give at constant height, ``g sin(gamma_climb)`` and ``g sin(gamma_glide)`` (so an
+  airspeed step follows a first-order response of time constant ``tau_v`` while the throttle has authority);
 * the specific total energy rate ``Edot = g hdot + V Vdot`` drives the throttle: a feed-forward from the
   set-point, ``delta_t = ff(Edot_sp)``, plus a PI on ``(Edot_sp - Edot) / (g V)``, whose integrator
   stops while the throttle is on a stop in the error's direction;
 * the specific energy balance rate ``Bdot = w_h g hdot - w_v V Vdot`` (speed weight ``w = w_v`` in [0, 2],
   ``w_h = 2 - w``) drives the pitch command: ``theta_c = theta_trim + Bdot_sp / (g V) + PI on
-  (Bdot_sp - Bdot) / (g V)``, the integrator frozen while the command is on its limit;
+  (Bdot_sp - Bdot) / (g V)`` (the proportional gain split between the error's height and speed parts), the
+  integrator frozen while the command is on its limit;
 * underspeed protection: below ``(1 + underspeed_margin) Va_min`` the speed weight slides to 2 (pitch
-  holds speed only), the throttle to full and the climb set-point to zero.
+  holds speed only), the throttle to full and the climb set-point to zero; the speed set-point itself is
+  kept within ``[(1 + underspeed_margin) Va_min, Va_max]``.
 
 What the model gives that PX4 and ArduPilot ask their users for (:func:`energy_limits`): the climb limit
 is the full-throttle steady climb rate and the sink limit the idle glide's sink rate at the design airspeed
@@ -77,7 +80,10 @@ class TECSSettings:
     ki_throttle : float
         Throttle integral gain, same units [1/s].
     k_pitch : float
-        Pitch proportional gain on the normalized balance-rate error [rad].
+        Pitch proportional gain on the height part of the normalized balance-rate error [rad].
+    k_pitch_speed : float
+        Pitch proportional gain on its speed part [rad] (lower: pitch acts on the measured acceleration
+        through gravity at once, so a high gain there oscillates when the speed weight is high).
     ki_pitch : float
         Pitch integral gain [rad/s].
     climb_fraction, sink_fraction : float
@@ -96,6 +102,7 @@ class TECSSettings:
     k_throttle: float = 0.5
     ki_throttle: float = 0.1
     k_pitch: float = 1.0
+    k_pitch_speed: float = 0.2
     ki_pitch: float = 0.5
     climb_fraction: float = 0.8
     sink_fraction: float = 0.8
@@ -305,6 +312,7 @@ class TECS:
         self.g = float(ac.mass.g)
         env = envelope(ac)
         self.va_min, self.theta_max, self.phi_max = float(env.Va_min), float(env.theta_max), float(env.phi_max)
+        self.va_max = float(env.Va_max)
         self.theta_trim = float(tp.theta) - float(tp.gamma)  # pitch of level flight at the trim's alpha
         self.limits = energy_limits(ac, tp.Va, tp.altitude)
         self.airspeed_filter = AirspeedFilter(self.dt)
@@ -343,8 +351,9 @@ class TECS:
         Rm = rotation_body_to_ned(yl[Obs.PHI], yl[Obs.THETA], yl[Obs.PSI])
         hdot = -mat_vec(Rm, (yl[Obs.U], yl[Obs.V], yl[Obs.W]))[2]
         h = -yl[Obs.PD]
-        # underspeed: 0 above (1 + margin) Va_min, 1 at Va_min
+        # underspeed: 0 above (1 + margin) Va_min, 1 at Va_min; the speed set-point is kept above that band
         v_prot = (1.0 + s.underspeed_margin) * self.va_min
+        v_sp = min(max(v_sp, v_prot), self.va_max)
         under = min(max((v_prot - V) / max(v_prot - self.va_min, 1e-6), 0.0), 1.0)
         climb = s.climb_fraction * lim.climb_rate * (1.0 - under)
         sink = s.sink_fraction * lim.sink_rate
@@ -355,7 +364,9 @@ class TECS:
                 ff = s.hrate_ff * r
         self._h_sp_prev = h_sp
         hdot_sp = min(max((h_sp - h) / s.tau_h + ff, -sink), climb)
-        vdot_sp = (v_sp - V) / s.tau_v
+        # the speed-rate set-point within what the energy allows at constant height: the full-throttle climb's
+        # and the idle glide's energy rates spent on speed, g sin(gamma)
+        vdot_sp = min(max((v_sp - V) / s.tau_v, g * math.sin(lim.gamma_glide)), g * math.sin(lim.gamma_climb))
         gv = g * V
         # normalized energy rates (dimensionless, "flight-path angle" units)
         e_sp = hdot_sp / V + vdot_sp / g
@@ -383,8 +394,10 @@ class TECS:
         thr = thr + under * (hi - thr)
         # pitch: feed-forward of the balance rate set-point + PI on its error
         err_b = b_sp - b
+        err_hp = w_h * (hdot_sp - hdot) / V  # the balance error's height and speed parts (err_b = err_hp + err_vp)
+        err_vp = -w_v * (vdot_sp - self._vdot) / g
         cand = self._i_pitch + s.ki_pitch * err_b * dt
-        theta = self.theta_trim + b_sp / max(w_h, 1.0) + s.k_pitch * err_b + cand
+        theta = self.theta_trim + b_sp / max(w_h, 1.0) + s.k_pitch * err_hp + s.k_pitch_speed * err_vp + cand
         tm = self.theta_max
         if theta > tm:
             theta = tm
@@ -438,11 +451,14 @@ class TECSController:
         self._i_chi = 0.0
         self._steps = 0
         self._thr_stop = 0
+        self._under = 0
 
     def stats(self) -> dict[str, Any]:
-        """The PID's counters and the fraction of samples with the TECS throttle on a stop."""
+        """The PID's counters, the fraction of samples with the TECS throttle on a stop and with the underspeed
+        protection acting."""
         out = dict(self.pid.stats())
         out["tecs_throttle_on_stop"] = self._thr_stop / max(self._steps, 1)
+        out["tecs_underspeed"] = self._under / max(self._steps, 1)
         return out
 
     def step(self, t: float, y: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -460,6 +476,7 @@ class TECSController:
         self._steps += 1
         lim = self.tecs.limits
         self._thr_stop += thr <= lim.throttle_min or thr >= lim.throttle_max
+        self._under += self.tecs.last["underspeed"] > 0.0
         return u
 
 
