@@ -12,7 +12,6 @@ and non-physical values raise :class:`AircraftFileError`, which names the file a
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import MISSING, dataclass, field, fields
 from importlib import resources
 from pathlib import Path
@@ -22,7 +21,7 @@ import numpy as np
 
 from fwctl.model.actuator_spec import ActuatorSpec, validate_actuators
 from fwctl.model.atmosphere import STANDARD_ATMOSPHERE
-from fwctl.model.errors import AircraftFileError
+from fwctl.model.errors import AircraftFileError, read_toml
 from fwctl.model.sensor_params import SensorParams
 from fwctl.model.tail import TAIL_FILLED, VerticalTail, tail_derivatives
 
@@ -34,6 +33,11 @@ FORCE_AXES = ("stability", "pyfly")
 ATMOSPHERE_MODELS = ("constant", "isa")
 FQ_CLASSES = ("I", "II", "III", "IV")
 FQ_CATEGORIES = ("A", "B", "C")
+#: Wing loading m g / S [N/m^2] of a flyable fixed-wing aircraft (a data-entry guard, far outside real designs:
+#: hang gliders ~60, the Aerosonde ~200, the Cessna 172 ~630, airliners ~7000).
+WING_LOADING = (5.0, 20000.0)
+#: Aspect ratio b^2 / S of a fixed wing (the X8 flying wing ~4.3, sailplanes ~30), likewise a guard.
+ASPECT_RATIO = (0.5, 60.0)
 #: Altitude range [m] of every atmosphere model (the ISA's; a constant-density atmosphere is not meaningful
 #: outside it either).
 ALTITUDE_RANGE = (STANDARD_ATMOSPHERE.h_min, STANDARD_ATMOSPHERE.h_max)
@@ -76,7 +80,7 @@ class MassProperties:
 
     @property
     def gammas(self) -> tuple[float, ...]:
-        """Beard & McLain inertia combinations (Gamma, Gamma_1, ..., Gamma_8), seed 000 section 5."""
+        """Beard & McLain inertia combinations (Gamma, Gamma_1, ..., Gamma_8), docs/conventions.md section 4.3."""
         Jx, Jy, Jz, Jxz = self.Jx, self.Jy, self.Jz, self.Jxz
         G = Jx * Jz - Jxz**2
         return (
@@ -109,7 +113,7 @@ class Geometry:
     cg_mac : float
         CG position along the chord as a fraction of the MAC [-]; 0.25 means no offset moment.
     y_cg, z_cg : float
-        CG offsets from the aerodynamic reference point [m] (seed 001 eqs 116-118).
+        CG offsets from the aerodynamic reference point [m] (docs/conventions.md section 5.6).
     """
 
     S: float
@@ -209,7 +213,7 @@ class Propulsion:
     ``kmotor_vd`` (PyFly's law): ``S_prop``, ``C_prop``, ``k_motor`` as above with the discharge velocity
     ``Vd = Va + delta_t (k_motor - Va)`` and thrust ``0.5 rho S_prop C_prop Vd (Vd - Va)``, plus the
     propeller torque ``k_T_P (k_Omega delta_t)^2`` (``k_T_P`` [N m s^2], ``k_Omega`` [rad/s]).
-    ``thrust_linear`` / ``thrust_nonlinear`` (seed 001 eqs 119/120): ``T_max`` [N], ``v_ref`` [m/s],
+    ``thrust_linear`` / ``thrust_nonlinear`` (docs/conventions.md section 6.4): ``T_max`` [N], ``v_ref`` [m/s],
     ``rho_ref`` [kg/m^3], ``n_v``, ``n_rho``, ``alpha_F`` [rad], ``X_F``, ``Z_F`` [m].
     """
 
@@ -489,7 +493,7 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
 
 
 def _fill_from_tail(src: str, raw: dict[str, Any]) -> dict[str, Any]:
-    """Fill C_Y_beta, C_n_beta, C_l_beta missing from [aero] from the [vertical_tail] geometry (seed 000 eqs 64-66).
+    """Fill C_Y_beta, C_n_beta, C_l_beta missing from [aero] from [vertical_tail] (docs/conventions.md section 5.8).
 
     Keys given in [aero] are kept (the tail-derived values are reported beside them by
     :func:`fwctl.model.tail.tail_report`).
@@ -553,6 +557,14 @@ def validate(ac: Aircraft) -> None:
             raise bad(f"geometry.{k}", f"must be > 0, got {getattr(geo, k)}")
     if not 0.0 <= geo.cg_mac <= 1.0:
         raise bad("geometry.cg_mac", f"must be within [0, 1], got {geo.cg_mac}")
+    loading = m.m * m.g / geo.S  # [N/m^2]
+    if not WING_LOADING[0] <= loading <= WING_LOADING[1]:
+        raise bad("geometry.S", f"wing area {geo.S:g} m^2 with mass {m.m:g} kg is a wing loading of {loading:.3g} "
+                  f"N/m^2, outside [{WING_LOADING[0]:g}, {WING_LOADING[1]:g}] N/m^2 (hang glider ~60, Aerosonde ~200, "
+                  "airliner ~7000)")  # fmt: skip
+    if not ASPECT_RATIO[0] <= geo.b**2 / geo.S <= ASPECT_RATIO[1]:
+        raise bad("geometry.b", f"span {geo.b:g} m and wing area {geo.S:g} m^2 give an aspect ratio of "
+                  f"{geo.b**2 / geo.S:.3g}, outside [{ASPECT_RATIO[0]:g}, {ASPECT_RATIO[1]:g}]")  # fmt: skip
     atm = ac.atmosphere
     if atm.model not in ATMOSPHERE_MODELS:
         raise bad("atmosphere.model", f"{atm.model!r} is not one of {ATMOSPHERE_MODELS}")
@@ -624,16 +636,14 @@ def load_aircraft(name_or_path: str | Path) -> Aircraft:
     s = str(name_or_path)
     if s in BUILTIN:
         ref = resources.files("fwctl") / "data" / f"{s}.toml"
-        text, src = ref.read_text(encoding="utf-8"), f"{s}.toml"
+        raw = read_toml(ref, f"{s}.toml", AircraftFileError)
+        src = f"{s}.toml"
     else:
         path = Path(s)
         if not path.is_file():
             raise AircraftFileError(
                 s, "file", f"no such aircraft file (built-in names: {', '.join(BUILTIN)})"
             )
-        text, src = path.read_text(encoding="utf-8"), str(path)
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise AircraftFileError(src, "toml", f"invalid TOML: {exc}") from None
+        src = str(path)
+        raw = read_toml(path, src, AircraftFileError)
     return aircraft_from_dict(raw, source=src)
