@@ -113,7 +113,8 @@ def test_readme_output_matches_a_real_run(command, expected, tmp_path, monkeypat
     rc = main(shlex.split(command)[1:])
     out, err = capsys.readouterr()
     assert rc == 0, err
-    _compare(expected, out.rstrip("\n").split("\n"), closed_loop=command.startswith(("fwctl simulate", "fwctl mission")))
+    closed_loop = command.startswith(("fwctl simulate", "fwctl mission"))
+    _compare(expected, out.rstrip("\n").split("\n"), closed_loop=closed_loop)
 
 
 def test_the_python_example_runs(tmp_path, monkeypatch):
