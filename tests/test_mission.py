@@ -161,3 +161,41 @@ def test_cli_errors(argv, msg, capsys):
     args = base + argv if "--mission" not in argv else base[:-2] + argv
     assert main(args) == 2
     assert msg in capsys.readouterr().err
+
+
+def test_mission_with_tecs_and_ekf(aerosonde, short_line):
+    """TECS as the longitudinal loop, then the EKF's estimates instead of the true state: the same line is flown."""
+    j = fly_mission(aerosonde, "pid", short_line, guidance="npfg", longitudinal="tecs").to_json()
+    assert j["verdict"] == "completed" and j["longitudinal"] == "tecs"
+    assert j["cross_track_rms_m"] <= 1.0 and j["altitude_rms_m"] <= 1.0
+    j = fly_mission(aerosonde, "pid", short_line, guidance="l1", estimator="ekf").to_json()
+    assert j["verdict"] == "completed" and j["metrics"]["estimator"] == "ekf"
+    assert j["cross_track_rms_m"] <= 2.0
+    with pytest.raises(ValueError, match="PID's pitch loop"):
+        fly_mission(aerosonde, "lqr", short_line, longitudinal="tecs")
+
+
+def test_cli_save_and_plot(tmp_path):
+    buf = io.StringIO()
+    with redirect_stdout(buf):
+        code = main(["mission", "--aircraft", "aerosonde", "--controller", "pid", "--mission", "orbit-steady-wind",
+                     "--guidance", "vf", "--save", str(tmp_path / "run.npz"), "--plot", str(tmp_path / "fig"),
+                     "--json"])  # fmt: skip
+    assert code == 0
+    d = json.loads(buf.getvalue())
+    assert {p.rsplit("/", 1)[-1] for p in d["plots"]} == {"ground_track.png", "altitude.png", "airspeed.png"}
+    assert all((tmp_path / "fig" / n).stat().st_size > 1000 for n in ("ground_track.png", "altitude.png"))
+    from fwctl.sim.runs import load_run
+
+    tr = load_run(tmp_path / "run.npz")
+    assert tr.t[-1] == pytest.approx(d["duration_s"], abs=0.02)
+
+
+def test_simulate_longitudinal_tecs(capsys):
+    assert main(["simulate", "--aircraft", "cessna172", "--controller", "pid", "--scenario", "altitude-step",
+                 "--longitudinal", "tecs", "--duration", "20", "--json"]) == 0  # fmt: skip
+    d = json.loads(capsys.readouterr().out)
+    assert d["controller"] == "pid+tecs" and d["verdict"] in ("settled", "not settled")
+    assert main(["simulate", "--aircraft", "cessna172", "--controller", "lqr", "--scenario", "altitude-step",
+                 "--longitudinal", "tecs"]) == 2  # fmt: skip
+    assert "use --controller pid" in capsys.readouterr().err
