@@ -181,3 +181,21 @@ def test_settings_validation():
         TECSSettings(tau_v=0.0)
     with pytest.raises(ValueError, match="climb_fraction"):
         TECSSettings(climb_fraction=1.5)
+
+
+def test_campaign_longitudinal_flag(tmp_path, capsys):
+    """``--longitudinal tecs`` on compare and montecarlo flies the PID under TECS (its factory, importable by the
+    workers); with another controller, or another loop name, it is an error."""
+    from fwctl.cli.app import main
+
+    assert main(["montecarlo", "--aircraft", "cessna172", "--controllers", "lqr", "--scenario", "altitude-step",
+                 "--runs", "1", "--longitudinal", "tecs"]) == 2  # fmt: skip
+    assert "use --controllers pid" in capsys.readouterr().err
+    assert main(["compare", "--controllers", "pid", "--longitudinal", "energy"]) == 2
+    assert "unknown longitudinal loop 'energy'" in capsys.readouterr().err
+    from fwctl.cli.campaign import TECS_FACTORY
+    from fwctl.design.registry import make_controller
+
+    ac = load_aircraft("cessna172")
+    c = make_controller(TECS_FACTORY, ac, trim(ac, 55.0, altitude=1524.0))  # what each campaign task builds
+    assert c.name == "pid+tecs"

@@ -20,11 +20,27 @@ from fwctl.cli.simulate import check_controller_name, check_scenario_name, start
 __all__ = ["COMMANDS", "cmd_compare", "table_compare", "cmd_montecarlo", "table_montecarlo"]
 
 
-def _controllers(csv: str, command: str) -> tuple[str, ...]:
+#: The controller reference of the PID under TECS (``--longitudinal tecs``): a factory the Dask workers import.
+TECS_FACTORY = "fwctl.design.tecs:make_tecs_controller"
+
+
+def _controllers(csv: str, command: str, longitudinal: str = "default") -> tuple[str, ...]:
     out = tuple(x.strip() for x in csv.split(",") if x.strip())
     for x in out:
         check_controller_name(x, command)
+    check_name(longitudinal, ("default", "tecs"), "longitudinal loop", command)
+    if longitudinal == "tecs":
+        if out != ("pid",):
+            raise CLIError(f"fwctl {command}: --longitudinal tecs drives the PID's pitch loop (its attitude-command "
+                           f"mode); use --controllers pid, not {csv!r}")  # fmt: skip
+        return (TECS_FACTORY,)
     return out
+
+
+def _longitudinal_flag(p: Any) -> None:
+    p.add_argument("--longitudinal", default="default",
+                   help="longitudinal outer loop: default (each controller's own) or tecs (total energy control "
+                        "over the PID's pitch loop; --controllers pid; runs labelled " + TECS_FACTORY + ")")
 
 
 def _add_compare(sub: Any) -> None:
@@ -60,6 +76,7 @@ def _add_compare(sub: Any) -> None:
                    help="fly without the one-sample computation delay (the report says which)")
     p.add_argument("--no-gym", action="store_true",
                    help="skip the fixed-wing-gym section (flown by default unless --aircraft names another aircraft)")
+    _longitudinal_flag(p)
 
 
 def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
@@ -80,7 +97,7 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         check_scenario_name(sc, "compare")
     cfg = CompareConfig(
         aircraft=(args.aircraft,) if args.aircraft else ("aerosonde", "cessna172"),
-        controllers=_controllers(args.controllers, "compare"),
+        controllers=_controllers(args.controllers, "compare", getattr(args, "longitudinal", "default")),
         scenarios=scenarios,
         estimators=names(args.estimators, ESTIMATORS, "estimator", "compare"),
         turbulence=names(args.turbulence, LEVELS, "wind level", "compare"),
@@ -151,6 +168,7 @@ def _add_montecarlo(sub: Any) -> None:
                    help="what each run perturbs, comma-separated among aero (every aerodynamic derivative), mass, "
                         "inertia (the mass distribution's second moments) and cg (along the chord); default all")
     p.add_argument("--no-progress", action="store_true")
+    _longitudinal_flag(p)
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
@@ -159,7 +177,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
     from fwctl.model.wind import LEVELS
     from fwctl.reports.montecarlo import PERTURBED_GROUPS, run_montecarlo
 
-    ctrls = _controllers(args.controllers, "montecarlo")
+    ctrls = _controllers(args.controllers, "montecarlo", getattr(args, "longitudinal", "default"))
     check_scenario_name(args.scenario, "montecarlo")
     check_name(args.wind, LEVELS, "wind level", "montecarlo")
     check_name(args.estimator, ESTIMATORS, "estimator", "montecarlo")
