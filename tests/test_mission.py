@@ -199,3 +199,15 @@ def test_simulate_longitudinal_tecs(capsys):
     assert main(["simulate", "--aircraft", "cessna172", "--controller", "lqr", "--scenario", "altitude-step",
                  "--longitudinal", "tecs"]) == 2  # fmt: skip
     assert "use --controller pid" in capsys.readouterr().err
+
+
+def test_orbit_tighter_than_the_bank_limit_is_an_error(aerosonde):
+    from fwctl.sim.mission_file import MissionFileError, parse_mission
+
+    raw = {"orbit": [{"center_n": 0, "center_e": 0, "radius": 50.0, "altitude": 100, "direction": "cw", "turns": 1}],
+           "wind": {"steady": [0.0, 5.0, 0.0]}}  # fmt: skip
+    spec = parse_mission(raw, aerosonde, "tight.toml")
+    with pytest.raises(MissionFileError) as exc:
+        fly_mission(aerosonde, "pid", spec)
+    # (25 + 5)^2 / (9.81 tan 45 deg) = 91.7 m
+    assert exc.value.field == "orbit[0].radius" and "smallest turn radius 92 m" in str(exc.value)

@@ -48,7 +48,7 @@ from fwctl.model.trim import TrimError, TrimPoint, trim
 from fwctl.model.wind import WindField
 from fwctl.sim.harness import Trajectory, model_for, run
 from fwctl.sim.metrics import envelope_use, saturation
-from fwctl.sim.mission_file import MissionSpec, load_mission
+from fwctl.sim.mission_file import MissionFileError, MissionSpec, load_mission
 from fwctl.sim.scenario import Reference, Scenario
 
 __all__ = ["LONGITUDINAL", "MissionController", "MissionResult", "fly_mission", "mission_radius"]
@@ -223,6 +223,28 @@ def mission_radius(spec: MissionSpec, ac: Aircraft, va: float) -> float:
     return _min_radius(va, envelope(ac).phi_max, w, g=ac.mass.g)
 
 
+def _check_radii(spec: MissionSpec, ac: Aircraft, va: float) -> None:
+    """A turn radius the aircraft cannot fly within its bank limit at the highest ground speed is an error naming
+    the field (:func:`fwctl.guidance.min_turn_radius` with the whole bank limit)."""
+    w = math.hypot(spec.steady_wind[0], spec.steady_wind[1])
+    phi_max = envelope(ac).phi_max
+    checks = [("radius", spec.radius, va)] if spec.radius is not None and spec.waypoints else []
+    speeds = [wp.airspeed for wp in spec.waypoints if math.isfinite(wp.airspeed)]
+    if checks and speeds:
+        checks = [("radius", spec.radius, max([va, *speeds]))]
+    checks += [(f"orbit[{i}].radius", o.radius, o.airspeed if math.isfinite(o.airspeed) else va)
+               for i, o in enumerate(spec.orbits)]  # fmt: skip
+    for fld, r, v in checks:
+        r_min = _min_radius(v, phi_max, w, g=ac.mass.g, bank_fraction=1.0)
+        if r is not None and r < r_min:
+            raise MissionFileError(
+                spec.source,
+                fld,
+                f"{r:g} m is below {ac.name}'s smallest turn radius {r_min:.0f} m "
+                f"at {v:g} m/s in a {w:g} m/s wind (bank limit {math.degrees(phi_max):.0f} deg)",
+            )
+
+
 def _leg_length(leg: Leg, prev: tuple[float, float]) -> tuple[float, tuple[float, float]]:
     seg = leg.segment
     if isinstance(seg, Arc):
@@ -386,6 +408,7 @@ def fly_mission(
     sw = tuple(float(v) for v in (spec.steady_wind if steady_wind is None else steady_wind))
     level = spec.turbulence if turbulence is None else turbulence
     spec = replace(spec, steady_wind=sw, turbulence=level)  # type: ignore[arg-type]
+    _check_radii(spec, ac, va)
     legs = build_path(spec.waypoints, spec.orbits, spec.path, mission_radius(spec, ac, va), va)
     n0, e0, chi0 = _start_pose(spec, legs)
     tp = start_trim(ac, va, alt, sw, chi0, n0, e0)  # type: ignore[arg-type]
