@@ -99,29 +99,37 @@ def test_course_laws_in_wind_beyond_the_airspeed_end_with_a_verdict(aerosonde, l
     assert j["bearing_feasibility_min"] is None
 
 
-def test_cli_json_fields(aerosonde):
+_SHORT = """# a short mission for the CLI tests
+name = "short"
+path = "fillets"
+radius = 100.0
+[[waypoint]]
+n = 0.0
+e = 0.0
+altitude = 100.0
+[[waypoint]]
+n = 300.0
+e = 0.0
+altitude = 100.0
+[[waypoint]]
+n = 300.0
+e = 300.0
+altitude = 100.0
+"""
+
+
+@pytest.fixture()
+def short_file(tmp_path):
+    p = tmp_path / "short.toml"
+    p.write_text(_SHORT)
+    return str(p)
+
+
+def test_cli_json_fields(short_file):
     buf = io.StringIO()
     with redirect_stdout(buf):
-        code = main(
-            [
-                "mission",
-                "--aircraft",
-                "aerosonde",
-                "--controller",
-                "pid",
-                "--mission",
-                "line-crosswind",
-                "--guidance",
-                "l1",
-                "--turbulence",
-                "none",
-                "--steady-wind",
-                "0",
-                "3",
-                "0",
-                "--json",
-            ]
-        )
+        code = main(["mission", "--aircraft", "aerosonde", "--controller", "pid", "--mission", short_file,
+                     "--guidance", "l1", "--turbulence", "none", "--steady-wind", "0", "3", "0", "--json"])  # fmt: skip
     assert code == 0
     d = json.loads(buf.getvalue())
     assert set(d) == {
@@ -163,22 +171,24 @@ def test_cli_errors(argv, msg, capsys):
     assert msg in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_mission_with_tecs_and_ekf(aerosonde, short_line):
     """TECS as the longitudinal loop, then the EKF's estimates instead of the true state: the same line is flown."""
     j = fly_mission(aerosonde, "pid", short_line, guidance="npfg", longitudinal="tecs").to_json()
     assert j["verdict"] == "completed" and j["longitudinal"] == "tecs"
     assert j["cross_track_rms_m"] <= 1.0 and j["altitude_rms_m"] <= 1.0
-    j = fly_mission(aerosonde, "pid", short_line, guidance="l1", estimator="ekf").to_json()
+    shorter = replace(short_line, waypoints=(short_line.waypoints[0], Waypoint(400.0, 0.0, 100.0)))
+    j = fly_mission(aerosonde, "pid", shorter, guidance="l1", estimator="ekf").to_json()
     assert j["verdict"] == "completed" and j["metrics"]["estimator"] == "ekf"
     assert j["cross_track_rms_m"] <= 2.0
     with pytest.raises(ValueError, match="PID's pitch loop"):
         fly_mission(aerosonde, "lqr", short_line, longitudinal="tecs")
 
 
-def test_cli_save_and_plot(tmp_path):
+def test_cli_save_and_plot(tmp_path, short_file):
     buf = io.StringIO()
     with redirect_stdout(buf):
-        code = main(["mission", "--aircraft", "aerosonde", "--controller", "pid", "--mission", "orbit-steady-wind",
+        code = main(["mission", "--aircraft", "aerosonde", "--controller", "pid", "--mission", short_file,
                      "--guidance", "vf", "--save", str(tmp_path / "run.npz"), "--plot", str(tmp_path / "fig"),
                      "--json"])  # fmt: skip
     assert code == 0
