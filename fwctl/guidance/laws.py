@@ -375,8 +375,9 @@ class NPFG:
         # airspeed to keep min_ground_speed along b: sqrt(Va^2 - w_cross^2) + w_along >= Vg_min
         need = s.min_ground_speed - along
         va_ref = math.sqrt(need * need + cross2) if need > 0 else 0.0
-        vg_ff = max(vg, 1.0)
-        return GuidanceCommand(math.atan2(ae, an), course_rate=pp.kappa * vg_ff, air_relative=True,
+        # the air-relative course turns at a_lat / Va, and the path's curvature asks a_lat = kappa Vg^2
+        rate = pp.kappa * vg * vg / va
+        return GuidanceCommand(math.atan2(ae, an), course_rate=rate, air_relative=True,
                                airspeed=min(va_ref, s.va_max), feasibility=feas)  # fmt: skip
 
 
