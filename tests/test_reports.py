@@ -8,9 +8,12 @@ import math
 import pytest
 
 from fwctl.cli import main
-from fwctl.reports.compare import CompareConfig, run_comparison, write_report
-from fwctl.reports.montecarlo import perturbed_aircraft, run_montecarlo
+from fwctl.model.perturb import perturbed_aircraft
+from fwctl.reports.compare import write_report
+from fwctl.reports.montecarlo import write_montecarlo_report
 from fwctl.reports.seed_project import write_seed_project
+from fwctl.studies.compare import CompareConfig, robustness_studies, run_comparison
+from fwctl.studies.montecarlo import run_montecarlo
 
 
 def test_seed_project_report(tmp_path):
@@ -28,9 +31,14 @@ def test_comparison_report_subset(tmp_path):
     cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid", "lqr"), scenarios=("altitude-step",),
                         estimators=("truth",), turbulence=("none",), robustness_runs=0,
                         linear_scenarios=("altitude-step",))  # fmt: skip
-    records = run_comparison(cfg, tmp_path, progress=False, n_workers=0)  # on Dask: tests/test_compare_dask.py
+    comparison = run_comparison(cfg, tmp_path, progress=False, n_workers=0)  # on Dask: tests/test_compare_dask.py
+    records = comparison.records
     assert len(records) == 2 and {r["controller"] for r in records} == {"pid", "lqr"}
-    path = write_report(records, cfg, tmp_path, 1.0)
+    assert comparison.config is cfg and comparison.elapsed_s > 0 and comparison.verdict_counts() == {"settled": 2}
+    path = write_report(comparison, robustness_studies(cfg), tmp_path)
+    doc = json.loads((tmp_path / "results.json").read_text())
+    assert doc == json.loads(json.dumps(comparison.to_json())) and list(doc) == ["config", "runs"]
+    assert doc["config"]["controllers"] == ["pid", "lqr"] and len(doc["runs"]) == 2
     md = path.read_text()
     assert "### robustness (aerosonde)" in md and "| lqr | delta_e |" in md  # issue 13's section
     assert (tmp_path / "figures" / "robustness_aerosonde_pid_nyquist.png").exists()
@@ -74,9 +82,13 @@ def test_montecarlo_through_an_external_dask_scheduler(tmp_path):
         out = tmp_path / "mc"
         s = run_montecarlo("aerosonde", ("pid",), "altitude-step", 2, out, scheduler=cluster.address,
                            progress=False)  # fmt: skip
-        assert s["n_ok"] == 2 and s["groups"]["pid"]["n_runs"] == 2
-        assert sum(s["groups"]["pid"]["verdicts"].values()) == 2  # every run has its verdict
-        assert s["campaign"]["scheduler"] == cluster.address
+        write_montecarlo_report(out, s)
+        assert s.n_ok == 2 and s.groups["pid"]["n_runs"] == 2
+        assert sum(s.groups["pid"]["verdicts"].values()) == 2  # every run has its verdict
+        assert s.campaign.scheduler == cluster.address
+        doc = json.loads((out / "summary.json").read_text())
+        assert list(doc) == ["n_records", "n_ok", "n_error", "groups", "campaign"]
+        assert doc["campaign"]["perturbed"] == ["aero", "mass", "inertia", "cg"] and doc["campaign"]["runs"] == 2
         lines = (out / "results.jsonl").read_text().splitlines()
         recs = [json.loads(x) for x in lines]
         assert sorted(r["run_id"] for r in recs) == ["run000000", "run000001"]
@@ -84,7 +96,7 @@ def test_montecarlo_through_an_external_dask_scheduler(tmp_path):
         assert (out / "report.md").exists() and (out / "figures" / "hist_altitude_rms_error.png").exists()
         s2 = run_montecarlo("aerosonde", ("pid",), "altitude-step", 2, out, scheduler=cluster.address,
                             progress=False)  # fmt: skip
-        assert s2["campaign"]["n_run_now"] == 0 and s2["campaign"]["n_skipped"] == 2
+        assert s2.campaign.n_run_now == 0 and s2.campaign.n_skipped == 2
     finally:
         cluster.stop()
 

@@ -84,8 +84,10 @@ def cmd_mission(args: argparse.Namespace) -> dict[str, Any]:
                       steady_wind=None if args.steady_wind is None else tuple(args.steady_wind))  # fmt: skip
     out = res.to_json()
     if args.plot:
-        from fwctl.plot_mission import mission_figures
+        from fwctl.plotting.figure import use_file_backend
+        from fwctl.plotting.mission import mission_figures
 
+        use_file_backend()
         out["plots"] = [str(p) for p in mission_figures(res, args.plot)]
     if args.save:
         from fwctl.sim.runs import save_run

@@ -1,6 +1,7 @@
 """Figures of a flown mission: the ground track over the path with the wind, the altitude and the airspeed.
 
-Drawn with matplotlib's object API (:class:`matplotlib.figure.Figure`; no pyplot, no backend chosen here).
+Each function draws into the caller's axes (``ax=None``: a new figure) and returns the figure
+(:mod:`fwctl.plotting.figure`); :func:`mission_figures` writes the three files of ``fwctl mission --plot``.
 """
 
 from __future__ import annotations
@@ -10,11 +11,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from fwctl.model.state import Obs, X
+from fwctl.plotting.figure import axes_or_new, save_figure
 
-__all__ = ["mission_figures", "path_polyline"]
+__all__ = ["mission_figures", "path_polyline", "plot_ground_track", "plot_mission_channel"]
 
 
 def path_polyline(legs: Any, step: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
@@ -39,10 +42,7 @@ def path_polyline(legs: Any, step: float = 2.0) -> tuple[np.ndarray, np.ndarray]
             es += [seg.re, e1]
             continue
         sweep = min(seg.sweep, 2 * math.pi)
-        if ns:  # start the arc at the bearing of the last point
-            b0 = math.atan2(es[-1] - seg.ce, ns[-1] - seg.cn)
-        else:
-            b0 = math.pi
+        b0 = math.atan2(es[-1] - seg.ce, ns[-1] - seg.cn) if ns else math.pi  # from the last point's bearing
         k = max(int(seg.radius * sweep / step), 8)
         b = b0 + seg.direction * np.linspace(0.0, sweep, k)
         ns += list(seg.cn + seg.radius * np.cos(b))
@@ -50,21 +50,22 @@ def path_polyline(legs: Any, step: float = 2.0) -> tuple[np.ndarray, np.ndarray]
     return np.asarray(ns), np.asarray(es)
 
 
-def mission_figures(res: Any, out_dir: str | Path) -> list[Path]:
-    """Write ``ground_track.png``, ``altitude.png`` and ``airspeed.png`` of a :class:`~fwctl.sim.mission.MissionResult`.
+def _title(res: Any) -> str:
+    return f"{res.aircraft} / {res.controller} / {res.guidance} ({res.longitudinal}) / {res.spec.name}: {res.verdict}"
 
-    Returns
-    -------
-    list of Path
-        The files written.
+
+def plot_ground_track(res: Any, ax: Axes | None = None) -> Figure:
+    """North over east [m]: the path, the flown track, the waypoints and the steady wind (an arrow).
+
+    Parameters
+    ----------
+    res : fwctl.sim.mission.MissionResult
+        The flown mission.
+    ax : Axes, optional
+        Where to draw (default: a new figure).
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    fig, ax = axes_or_new(ax, (7, 7))
     tr = res.trajectory
-    title = f"{res.aircraft} / {res.controller} / {res.guidance} ({res.longitudinal}) / {res.spec.name}: {res.verdict}"
-    files = []
-    fig = Figure(figsize=(7, 7))
-    ax = fig.add_subplot(1, 1, 1)
     pn, pe = path_polyline(res.legs)
     ax.plot(pe, pn, "k--", lw=1, label="path")
     ax.plot(tr.x[:, X.PE], tr.x[:, X.PN], lw=1.5, label="flown")
@@ -83,20 +84,29 @@ def mission_figures(res: Any, out_dir: str | Path) -> list[Path]:
     ax.set_ylabel("north [m]")
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(loc="best")
-    ax.set_title(title, fontsize=9)
-    files.append(out / "ground_track.png")
-    fig.savefig(files[-1], dpi=110)
-    for name, col, ylab in (("altitude", 0, "altitude [m]"), ("airspeed", 2, "airspeed [m/s]")):
-        fig = Figure(figsize=(8, 3.5))
-        ax = fig.add_subplot(1, 1, 1)
-        y = -tr.x[:, X.PD] if name == "altitude" else tr.y[:, Obs.VA]
-        ax.plot(tr.t, y, label="flown")
-        ax.plot(tr.t, tr.ref[:, col], "k--", lw=1, label="reference")
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(ylab)
-        ax.legend(loc="best")
-        ax.set_title(title, fontsize=9)
-        fig.tight_layout()
-        files.append(out / f"{name}.png")
-        fig.savefig(files[-1], dpi=110)
-    return files
+    ax.set_title(_title(res), fontsize=9)
+    return fig
+
+
+def plot_mission_channel(res: Any, channel: str, ax: Axes | None = None) -> Figure:
+    """``"altitude"`` [m] or ``"airspeed"`` [m/s] over time, flown and referenced."""
+    if channel not in ("altitude", "airspeed"):
+        raise ValueError(f"channel must be 'altitude' or 'airspeed', got {channel!r}")
+    fig, ax = axes_or_new(ax, (8, 3.5))
+    tr = res.trajectory
+    y = -tr.x[:, X.PD] if channel == "altitude" else tr.y[:, Obs.VA]
+    ax.plot(tr.t, y, label="flown")
+    ax.plot(tr.t, tr.ref[:, 0 if channel == "altitude" else 2], "k--", lw=1, label="reference")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("altitude [m]" if channel == "altitude" else "airspeed [m/s]")
+    ax.legend(loc="best")
+    ax.set_title(_title(res), fontsize=9)
+    return fig
+
+
+def mission_figures(res: Any, out_dir: str | Path) -> list[Path]:
+    """Write ``ground_track.png``, ``altitude.png`` and ``airspeed.png`` of a mission result into ``out_dir``."""
+    out = Path(out_dir)
+    return [save_figure(plot_ground_track(res), out / "ground_track.png", dpi=110),
+            save_figure(plot_mission_channel(res, "altitude"), out / "altitude.png", dpi=110, tight=True),
+            save_figure(plot_mission_channel(res, "airspeed"), out / "airspeed.png", dpi=110, tight=True)]  # fmt: skip
