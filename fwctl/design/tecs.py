@@ -485,7 +485,8 @@ def make_tecs_controller(ac: Aircraft, tp: TrimPoint, lin: Any = None, *, dt: fl
 
     The signature is a controller factory's (``factory(aircraft, trim, lin)``); ``lin`` is unused.
     """
-    from fwctl.design.pid import PIDController, design_pid
+    from fwctl.design.pid import PIDController
+    from fwctl.design.pid_design import design_pid
 
     pid = PIDController(ac, tp, design_pid(ac, tp), dt=dt)
     return TECSController(pid, TECS(ac, tp, tecs_settings(ac), dt=dt))
