@@ -221,3 +221,21 @@ def test_orbit_tighter_than_the_bank_limit_is_an_error(aerosonde):
         fly_mission(aerosonde, "pid", spec)
     # (25 + 5)^2 / (9.81 tan 45 deg) = 91.7 m
     assert exc.value.field == "orbit[0].radius" and "smallest turn radius 92 m" in str(exc.value)
+
+
+def test_mission_plots_draw_into_the_callers_axes(aerosonde, short_file):
+    from matplotlib.figure import Figure
+
+    from fwctl.plotting.mission import path_polyline, plot_ground_track, plot_mission_channel
+
+    res = fly_mission(aerosonde, "pid", load_mission(short_file, aerosonde), guidance="vf")
+    fig = Figure()
+    ax = fig.add_subplot(1, 1, 1)
+    assert plot_ground_track(res, ax=ax) is fig
+    assert len(ax.lines) >= 3  # path, track, waypoints
+    assert isinstance(plot_mission_channel(res, "airspeed"), Figure)
+    n, e = path_polyline(res.legs)
+    # the fillet path's polyline stays within the fillet's corner cut: no point beyond the two legs' span
+    assert n.min() >= -1e-9 and n.max() <= 300.0 + 1e-9 and e.min() >= -1e-9 and e.max() <= 300.0 + 1e-9
+    with pytest.raises(ValueError, match="channel"):
+        plot_mission_channel(res, "course")
