@@ -239,3 +239,28 @@ def test_mission_plots_draw_into_the_callers_axes(aerosonde, short_file):
     assert n.min() >= -1e-9 and n.max() <= 300.0 + 1e-9 and e.min() >= -1e-9 and e.max() <= 300.0 + 1e-9
     with pytest.raises(ValueError, match="channel"):
         plot_mission_channel(res, "course")
+
+
+def test_course_lead_is_the_measured_ramp_lag(aerosonde):
+    """The lead fed forward for the PID (its course prefilter's time constant) equals the lag of its course behind a
+    0.1 rad/s course ramp, measured in flight; the LQR has no ramp lag and gets no lead."""
+    import numpy as np
+
+    from fwctl.design.protocol import Ref
+    from fwctl.design.registry import make_controller
+    from fwctl.model.trim import trim
+    from fwctl.sim.harness import model_for, run
+    from fwctl.sim.mission import course_lead
+    from fwctl.sim.scenario import Reference, Scenario, Step
+
+    tp = trim(aerosonde, 25.0, altitude=100.0)
+    ramp = Reference(base=(100.0, 0.0, 25.0, 0.0), steps=(Step(Ref.COURSE, 0.0, 3.0, ramp=30.0),))
+    sc = Scenario(name="ramp", aircraft=aerosonde, trim=tp, reference=ramp, duration=30.0)
+    for name, lead in (("pid", None), ("lqr", 0.0)):
+        c = make_controller(name, aerosonde, tp, model=model_for(aerosonde))
+        tr = run(sc, c)
+        late = tr.t > 20.0
+        lag = float(np.mean(tr.ref[late, 1] - np.unwrap(tr.y[:, 15])[late])) / 0.1
+        assert course_lead(c) == pytest.approx(lag, abs=0.02)
+        if lead is not None:
+            assert course_lead(c) == lead
