@@ -264,3 +264,16 @@ def test_course_lead_is_the_measured_ramp_lag(aerosonde):
         assert course_lead(c) == pytest.approx(lag, abs=0.02)
         if lead is not None:
             assert course_lead(c) == lead
+
+
+def test_missions_study_and_report_section(short_file):
+    from fwctl.reports.missions import missions_section
+    from fwctl.studies.missions import run_missions
+
+    study = run_missions("aerosonde", ("pid",), ("vf", "npfg"), (short_file,), calm_and_turbulent=False)
+    assert [(r.guidance, r.turbulence, r.verdict) for r in study.rows] == [("vf", "none", "completed"),
+                                                                          ("npfg", "none", "completed")]
+    doc = study.to_json()
+    assert doc[0]["bearing_feasibility_min"] is None and doc[1]["bearing_feasibility_min"] == 1.0
+    md = missions_section(study)
+    assert md[0] == "## Missions" and "| pid | npfg | none | completed | 3/3 |" in "\n".join(md)

@@ -77,6 +77,10 @@ def _add_compare(sub: Any) -> None:
     p.add_argument("--no-gym", action="store_true",
                    help="skip the fixed-wing-gym section (flown by default unless --aircraft names another aircraft)")
     _longitudinal_flag(p)
+    p.add_argument("--missions", default=None, metavar="NAMES",
+                   help="add the missions section: 'all' or comma-separated shipped missions, flown by every guidance "
+                        "law with each of the controllers (pid, lqr, mpc, nmpc among them) on the Aerosonde, calm "
+                        "and turbulent, in this process (default: none)")  # fmt: skip
 
 
 def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
@@ -118,7 +122,19 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     from fwctl.gym.controllers import GYM_CONTROLLERS
 
     gym = () if args.no_gym or args.aircraft not in (None, "x8") else GYM_CONTROLLERS
-    path = write_report(comparison, robustness_studies(cfg), args.out, gym_controllers=gym)
+    missions = None
+    if getattr(args, "missions", None):
+        from fwctl.guidance import GUIDANCE_LAWS
+        from fwctl.sim.mission_file import MISSIONS
+        from fwctl.studies.missions import run_missions
+
+        mission_names = MISSIONS if args.missions == "all" else tuple(
+            x.strip() for x in args.missions.split(",") if x.strip())  # fmt: skip
+        for m in mission_names:
+            check_name(m, MISSIONS, "mission", "compare")
+        inner = tuple(c for c in cfg.controllers if c in ("pid", "lqr", "mpc", "nmpc"))
+        missions = run_missions("aerosonde", inner or ("pid",), GUIDANCE_LAWS, mission_names, seed=args.seed)
+    path = write_report(comparison, robustness_studies(cfg), args.out, gym_controllers=gym, missions=missions)
     from fwctl.reports.compare import start_lines
 
     verdicts = comparison.verdict_counts()

@@ -138,7 +138,7 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: 
 
 
 def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStudy], out_dir: str | Path,
-                 gym_controllers: tuple[str, ...] = ()) -> Path:  # fmt: skip
+                 gym_controllers: tuple[str, ...] = (), missions: Any = None) -> Path:  # fmt: skip
     """Write ``report.md``, ``report.html`` and ``results.json`` of a comparison; returns the Markdown path.
 
     ``robustness`` holds the robustness study of every aircraft (:func:`fwctl.studies.compare.robustness_studies`),
@@ -146,6 +146,9 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
 
     ``gym_controllers`` (names of :data:`fwctl.gym.controllers.GYM_CONTROLLERS`) adds the fixed-wing-gym
     section (:func:`fwctl.reports.gym.gym_section`: flies them, writes ``gym.json`` and ``figures/gym.png``).
+
+    ``missions`` (a :class:`fwctl.studies.missions.MissionStudy`) adds the missions section
+    (:func:`fwctl.reports.missions.missions_section`) and writes ``missions.json``.
     """
     records, cfg, elapsed = list(comparison.records), comparison.config, comparison.elapsed_s
     out = Path(out_dir)
@@ -189,6 +192,11 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
         from fwctl.reports.gym import gym_section
 
         md += gym_section(out, gym_controllers)
+    if missions is not None:
+        from fwctl.reports.missions import missions_section
+
+        (out / "missions.json").write_text(json.dumps(missions.to_json(), indent=1))
+        md += missions_section(missions)
     text = "\n".join(md)
     path = out / "report.md"
     path.write_text(text)
