@@ -413,3 +413,30 @@ def test_gust_rejection_through_harness(plant):
     assert np.abs(tr.x[:, Obs.PHI]).max() < math.radians(12.0)
     assert np.abs(tr.y[:, Obs.BETA]).max() < math.radians(8.0)
     assert np.abs(-tr.x[:, Obs.PD] - tr.ref[:, Ref.ALTITUDE]).max() < 8.0
+
+
+def test_the_design_in_a_steady_wind_is_the_still_air_design():
+    """A steady wind leaves the air-relative dynamics unchanged, so the gains designed at a trim in a 4 m/s
+    crosswind equal those at the still-air trim (the crosswind's lateral sub-model once merged spiral and heading
+    into a slow oscillatory pair and put the yaw damper at its sweep limit, k_r = 10 instead of 0.11)."""
+    ac = load_aircraft("aerosonde")
+    still = design_pid(ac, trim(ac, 25.0))
+    for w in ((0.0, 4.0, 0.0), (3.0, 5.0, 0.0), (0.0, -4.0, 0.0)):
+        windy = design_pid(ac, trim(ac, 25.0, wind=w, course=0.0))
+        assert windy.k_r == pytest.approx(still.k_r, rel=1e-6), w
+        assert windy.kp_phi == pytest.approx(still.kp_phi, rel=1e-6) and windy.kp_h == pytest.approx(still.kp_h, rel=1e-6)
+
+
+@pytest.mark.parametrize("heading_deg", [0, 90, 180, 270])
+def test_no_actuator_chatters_in_a_10_mps_steady_wind(heading_deg):
+    """Constant references in a 10 m/s steady wind from four directions, 20 s, calm air: no actuator sits on its
+    rate limit more than 5 % of the run (the rudder once chattered at two samples' period, 96 % of the time)."""
+    from fwctl.sim.runner import fly
+
+    ac = load_aircraft("aerosonde")
+    a = math.radians(heading_deg)
+    w = (10.0 * math.cos(a), 10.0 * math.sin(a), 0.0)
+    f = fly(ac, "pid", "gust-rejection", wind="none", steady_wind=w, duration=20.0)
+    sat = f.summary()["metrics"]["saturation"]
+    worst = max(v["rate"] for k, v in sat.items() if k != "total")
+    assert worst <= 0.05, (w, {k: v["rate"] for k, v in sat.items()})

@@ -22,7 +22,7 @@ from fwctl.model.linearize import linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.state import Ctrl
 from fwctl.model.transfer import TFCoefficients, body_lateral_derivatives, tf_coefficients
-from fwctl.model.trim import TrimPoint
+from fwctl.model.trim import TrimPoint, trim
 
 __all__ = [
     "PIDDesign",
@@ -307,6 +307,13 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None) -> 
     (their gains are 0).
     """
     d = pid_design_for(ac) if design is None else design
+    if np.any(np.asarray(tp.wind) != 0.0):
+        # A steady wind leaves the air-relative dynamics unchanged, but the lateral sub-model of a trim in a
+        # crosswind couples the heading into the ground-relative side velocity: its spiral and heading modes merge
+        # into a slow oscillatory pair that the yaw-damper root locus tried to damp (k_r at its sweep limit, 10,
+        # instead of 0.11 for the Aerosonde in a 3 m/s crosswind: a chattering rudder). The loops are designed at
+        # the same air-relative condition in still air; the trim inputs are the same.
+        tp = trim(ac, tp.Va, tp.gamma, tp.R, tp.altitude, tp.beta, enforce_limits=False)
     k = tf_coefficients(ac, tp)
     # roll
     s_phi = _sign(k.a_phi2, "a_phi2")
