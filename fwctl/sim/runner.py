@@ -52,6 +52,7 @@ class FlightResult:
             "verdict": self.verdict.verdict,
             "verdict_detail": self.verdict.detail,
             "verdict_evidence": self.verdict.evidence,
+            "verdict_windows": self.verdict.windows,
             "metrics": self.metrics,
             "compute_delay": tr.compute_delay,
             "estimator_inputs": tr.estimator_inputs if self.estimator != "truth" else None,
