@@ -11,6 +11,7 @@ from fwctl.cli import main
 from fwctl.reports.compare import CompareConfig, run_comparison, write_report
 from fwctl.reports.montecarlo import perturbed_aircraft, run_montecarlo
 from fwctl.reports.seed_project import write_seed_project
+from fwctl.sim.verdict import VERDICTS
 
 
 def test_seed_project_report(tmp_path):
@@ -97,7 +98,7 @@ def test_simulate_json_contract(capsys):
     d = json.loads(out)
     assert {"scenario", "controller", "aircraft", "diverged", "reason", "metrics"} <= set(d)
     assert {"verdict", "verdict_detail"} <= set(d)
-    assert d["verdict"] in ("settled", "not settled", "limit cycle", "saturated", "diverged")
+    assert d["verdict"] in VERDICTS
     m = d["metrics"]
     assert set(m["saturation"]) == {"delta_e", "delta_a", "delta_r", "delta_t", "total"}
     assert all(set(v) == {"position", "rate"} and 0.0 <= v["position"] <= 1.0 for v in m["saturation"].values())

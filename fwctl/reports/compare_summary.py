@@ -35,6 +35,8 @@ VERDICT_COLOURS = {
     "settled": "#b7e1b0",
     "not settled": "#f6e58d",
     "limit cycle": "#f5b36b",
+    "chattering": "#f5b36b",
+    "lightly damped": "#f6d08d",
     "saturated": "#c9b3e6",
     "diverged": "#f08080",
     "error": "#f08080",
