@@ -455,8 +455,7 @@ def judge(traj: Any, settings: VerdictSettings = VerdictSettings()) -> Verdict:
     for f in found:
         f.pop("_bad")
     if not found:
-        return Verdict("settled", "every channel within its band over the final window, no oscillation, chatter or "
-                       "saturation", [], windows)  # fmt: skip
+        return Verdict("settled", "every channel within its band over the final window", [], windows)
     others = list(dict.fromkeys(f"{f['channel']} {f['verdict']}" for f in found[1:]))
     detail = notes[0] + (f"; also {', '.join(others)}" if others else "")
     return Verdict(found[0]["verdict"], detail, found, windows)
