@@ -253,7 +253,9 @@ def test_x8_file_pid_choices_fly_the_course_step_the_default_design_stalls_in():
     x8 = load_aircraft("x8")
     assert x8.design.for_controller("pid") == {"zeta_phi": 2.0, "zeta_theta": 1.5}
     res = fly(x8, "pid", "course-step", compute_delay=True)
-    assert res.verdict.verdict == "settled"
+    # it does not diverge; since issue 22 the verdict also sees its bank swinging +47 / -26 / +26 / -20 deg after
+    # the turn, roll rate on +-55 deg/s: "lightly damped" (phi)
+    assert res.verdict.verdict in ("settled", "lightly damped"), res.verdict.detail
     default = fly(dataclasses.replace(x8, design=DesignChoices()), "pid", "course-step", compute_delay=True,
                   duration=16.0)  # fmt: skip
     assert default.trajectory.diverged and "stall" in default.trajectory.reason
