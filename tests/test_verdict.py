@@ -12,7 +12,7 @@ import pytest
 from fwctl.model.state import NOBS, NU, NX, Ctrl, Obs, X
 from fwctl.sim.metrics import compute_metrics, saturation
 from fwctl.sim.runner import fly
-from fwctl.sim.verdict import VerdictSettings, judge
+from fwctl.sim.verdict import VerdictSettings, judge, tally
 
 U_MIN = np.array([-0.4363, -0.4363, -0.4363, 0.0])
 U_MAX = np.array([0.4363, 0.4363, 0.4363, 1.0])
@@ -148,3 +148,17 @@ def test_aerosonde_pid_pitch_ringing_is_lightly_damped(aerosonde):
     assert theta["kind"] == "damping" and 0.04 < theta["value"] < 0.1 and theta["wn"] == pytest.approx(2.2, rel=0.1)
     env = res.metrics["envelope"]
     assert env["phi_max_used"] < math.radians(1.0) and 0.0 < env["alpha_max_used"] < aerosonde.aero.alpha_max
+
+
+def test_tally_gives_the_majority_with_its_count_and_ties_to_the_worse():
+    t = tally(["settled"] * 3 + ["not settled"] * 2)
+    assert (t.verdict, t.count, t.n, t.label) == ("settled", 3, 5, "settled 3/5")
+    assert t.counts == {"not settled": 2, "settled": 3}  # worst first
+    assert tally(["settled", "chattering"]).verdict == "chattering"  # a tie: the worse
+    assert tally(["error", "settled"]).verdict == "error"
+    assert tally(["saturated"]).label == "saturated"  # one run: no count
+    assert tally(["lightly damped"] * 4 + ["settled"]).to_json()["label"] == "lightly damped 4/5"
+    with pytest.raises(ValueError, match="unknown verdicts"):
+        tally(["ok"])
+    with pytest.raises(ValueError, match="at least one"):
+        tally([])

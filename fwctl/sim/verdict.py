@@ -55,6 +55,8 @@ periods).
 from __future__ import annotations
 
 import math
+from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -65,7 +67,7 @@ from fwctl.model.state import Obs, Wind, X
 from fwctl.sim.metrics import CHANNELS, INPUT_NAMES, channel_series, saturation
 from fwctl.sim.verdict_stats import damped_modes, drift_test, reversal_rate, ringing
 
-__all__ = ["VERDICTS", "Verdict", "VerdictSettings", "judge"]
+__all__ = ["VERDICTS", "Verdict", "VerdictSettings", "VerdictTally", "judge", "tally"]
 
 #: The verdicts, worst first: a run's verdict is that of its worst finding.
 VERDICTS: tuple[str, ...] = ("diverged", "limit cycle", "chattering", "saturated", "lightly damped", "not settled",
@@ -459,3 +461,66 @@ def judge(traj: Any, settings: VerdictSettings = VerdictSettings()) -> Verdict:
     others = list(dict.fromkeys(f"{f['channel']} {f['verdict']}" for f in found[1:]))
     detail = notes[0] + (f"; also {', '.join(others)}" if others else "")
     return Verdict(found[0]["verdict"], detail, found, windows)
+
+
+@dataclass(frozen=True)
+class VerdictTally:
+    """The verdicts of one case flown over several seeds.
+
+    Attributes
+    ----------
+    verdict : str
+        The majority verdict (a tie goes to the worse verdict, in the order of :data:`VERDICTS`; ``error``,
+        a run that raised, is worse than any).
+    count : int
+        Runs with that verdict.
+    n : int
+        Runs.
+    counts : dict of str to int
+        Runs per verdict, worst first.
+    """
+
+    verdict: str
+    count: int
+    n: int
+    counts: dict[str, int]
+
+    @property
+    def label(self) -> str:
+        """``"settled 5/5"``, ``"not settled 2/5"``; the bare verdict for a single run."""
+        return self.verdict if self.n == 1 else f"{self.verdict} {self.count}/{self.n}"
+
+    def to_json(self) -> dict[str, Any]:
+        """``verdict``, ``count``, ``n``, ``counts`` and ``label``."""
+        return {"verdict": self.verdict, "count": self.count, "n": self.n, "counts": dict(self.counts),
+                "label": self.label}  # fmt: skip
+
+
+def _rank(verdict: str) -> int:
+    return -1 if verdict not in VERDICTS else VERDICTS.index(verdict)
+
+
+def tally(verdicts: Iterable[str]) -> VerdictTally:
+    """Majority verdict of the runs of one case (e.g. one per turbulence seed), with its count.
+
+    Parameters
+    ----------
+    verdicts : iterable of str
+        One verdict per run (:data:`VERDICTS` or ``error``).
+
+    Returns
+    -------
+    VerdictTally
+
+    Raises
+    ------
+    ValueError
+        No verdicts, or an unknown one.
+    """
+    c = Counter(verdicts)
+    if not c:
+        raise ValueError("tally needs at least one verdict")
+    if unknown := set(c) - set(VERDICTS) - {"error"}:
+        raise ValueError(f"unknown verdicts {sorted(unknown)}; valid: {', '.join(VERDICTS)}, error")
+    order = sorted(c, key=lambda v: (-c[v], _rank(v)))
+    return VerdictTally(order[0], c[order[0]], sum(c.values()), {v: c[v] for v in sorted(c, key=_rank)})
