@@ -58,3 +58,14 @@ def test_case_records_give_medians_ranges_and_the_majority_verdict():
     # undefined on half the seeds: undefined
     two = case_records([run(0, "settled", 1.0, 10.0), run(1, "settled", 1.0, None)])[0]
     assert two["metrics"]["altitude"]["settling_time"] is None
+
+
+def test_montecarlo_groups_get_the_same_majority_verdict():
+    from fwctl.reports.montecarlo import add_verdict_counts
+
+    rows = ["settled", "settled", "not settled", "chattering", "settled"]
+    results = [{"status": "ok", "result": {"controllers": {"pid": {"verdict": v}}}} for v in rows]
+    results.append({"status": "error"})
+    g = add_verdict_counts({"groups": {"pid": {}}}, results)["groups"]["pid"]
+    assert g["verdicts"]["settled"] == 3 and g["verdicts"]["chattering"] == 1 and sum(g["verdicts"].values()) == 5
+    assert g["verdict"]["label"] == "settled 3/5" and g["verdict"]["verdict"] == "settled"

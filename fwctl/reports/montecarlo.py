@@ -257,8 +257,9 @@ def run_montecarlo(
 
 
 def add_verdict_counts(summary: dict[str, Any], results: list[dict[str, Any]]) -> dict[str, Any]:
-    """Add ``verdicts`` (``{verdict: count}``, every verdict of :data:`fwctl.sim.verdict.VERDICTS`) to each group."""
-    from fwctl.sim.verdict import VERDICTS
+    """Add ``verdicts`` (``{verdict: count}``, every verdict of :data:`fwctl.sim.verdict.VERDICTS`) and
+    ``verdict`` (the majority with its count, :func:`fwctl.sim.verdict.tally`, as in the comparison) to each group."""
+    from fwctl.sim.verdict import VERDICTS, tally
 
     for name, g in summary["groups"].items():
         counts = dict.fromkeys(VERDICTS, 0)
@@ -269,6 +270,8 @@ def add_verdict_counts(summary: dict[str, Any], results: list[dict[str, Any]]) -
                 if v in counts:
                     counts[v] += 1
         g["verdicts"] = counts
+        if sum(counts.values()):
+            g["verdict"] = tally(v for v, n in counts.items() for _ in range(n)).to_json()
     return summary
 
 
@@ -294,8 +297,10 @@ def write_montecarlo_report(out_dir: str | Path, summary: dict[str, Any]) -> Pat
           f"own gust seed (turbulence: {c['wind'] or 'scenario default'}, estimator {c['estimator']}); "
           f"scheduler {c['scheduler']}.", "",
           "Verdicts of the runs (counts):", "",
-          "| controller | runs | " + " | ".join(VERDICTS) + " |", "|" + "|".join(["---"] * (2 + len(VERDICTS))) + "|",
-          *(f"| {name} | {g['n_runs']} | " + " | ".join(str(g.get("verdicts", {}).get(v, "-")) for v in VERDICTS)
+          "| controller | runs | verdict | " + " | ".join(VERDICTS) + " |",
+          "|" + "|".join(["---"] * (3 + len(VERDICTS))) + "|",
+          *(f"| {name} | {g['n_runs']} | {g.get('verdict', {}).get('label', '-')} | "
+            + " | ".join(str(g.get("verdicts", {}).get(v, "-")) for v in VERDICTS)
             + " |" for name, g in summary["groups"].items()), "",
           "| controller | runs | divergence rate | metric | mean | p95 | std |",
           "|---|---|---|---|---|---|---|"]  # fmt: skip
