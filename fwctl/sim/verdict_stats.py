@@ -133,9 +133,10 @@ def damped_modes(
     """Oscillatory modes of a sampled response, by the matrix-pencil method (Hua & Sarkar 1990).
 
     The segment is resampled every ``dt_fit`` (linear interpolation) and its mean removed; a Hankel matrix of
-    pencil parameter ``L = N / 3`` (at most 200) is truncated to ``order`` singular values, whose pencil
-    gives the poles ``z_i``; the amplitudes are the least-squares fit of the ``z_i^k``. Only complex pairs
-    with a damped natural frequency between ``w_min`` and half the resampled Nyquist frequency are returned.
+    pencil parameter ``L = N / 3`` (at most 100) is truncated to its ``order`` leading right singular vectors
+    (eigenvectors of its Gram matrix), whose pencil gives the poles ``z_i``; the amplitudes are the
+    least-squares fit of the ``z_i^k``. Only complex pairs with a damped natural frequency between ``w_min`` and
+    half the resampled Nyquist frequency are returned.
 
     Parameters
     ----------
@@ -162,22 +163,22 @@ def damped_modes(
     y = y - y.mean()
     energy = float(y @ y)
     n = len(y)
-    L = min(n // 3, 200)
+    L = min(n // 3, 100)
     if energy <= 0.0 or L <= order:
         return []
-    Y = np.lib.stride_tricks.sliding_window_view(y, L + 1)  # (n - L, L + 1) Hankel
-    _, sv, vh = np.linalg.svd(Y, full_matrices=False)
-    m = min(order, int(np.sum(sv > 1e-9 * sv[0])))
+    Y = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(y, L + 1))  # (n - L, L + 1) Hankel
+    ev, vecs = np.linalg.eigh(Y.T @ Y)  # right singular vectors, singular values squared (ascending)
+    ev, vecs = ev[::-1], vecs[:, ::-1]
+    m = min(order, int(np.sum(ev > 1e-18 * ev[0])))
     if m < 2:
         return []
-    v = vh[:m].T  # (L + 1, m)
+    v = vecs[:, :m]  # (L + 1, m)
     z = np.linalg.eigvals(np.linalg.pinv(v[:-1]) @ v[1:])
     z = z[np.abs(z) > 1e-12]
-    k = np.arange(n)
-    basis = z[None, :] ** k[:, None]
+    basis = np.vander(z, n, increasing=True).T  # (n, m): z_i ** k
     c, *_ = np.linalg.lstsq(basis, y.astype(complex), rcond=None)
     out = []
-    for zi, ci in zip(z, c, strict=True):
+    for j, (zi, ci) in enumerate(zip(z, c, strict=True)):
         if zi.imag <= 0.0:
             continue
         s = np.log(zi) / dt_fit
@@ -185,7 +186,7 @@ def damped_modes(
         if not w_min <= wd <= 0.5 * math.pi / dt_fit:
             continue
         wn = abs(s)
-        part = 2.0 * np.real(ci * zi**k)
+        part = 2.0 * np.real(ci * basis[:, j])
         out.append(DampedMode(float(wn), float(-s.real / wn), float(2.0 * abs(ci)), float(part @ part) / energy))
     return sorted(out, key=lambda md: -md.amplitude)
 
