@@ -20,15 +20,18 @@ def test_dask_comparison_is_bit_identical_to_the_serial_one(tmp_path):
     """Two local workers (EKF runs behind the per-aircraft warm-up task) give records equal to the last bit
     (timing fields aside) and byte-identical figures, in the matrix order."""
     cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid", "lqr"), scenarios=("course-step",),
-                        estimators=("truth", "ekf"), turbulence=("light",), duration=4.0)  # fmt: skip
+                        estimators=("truth", "ekf"), turbulence=("light",), duration=4.0, seeds=2)  # fmt: skip
     from fwctl.estimation.ekf_model import fused_steps
 
     misses = fused_steps.cache_info().misses
     serial = run_comparison(cfg, tmp_path / "serial", progress=False, n_workers=0)
     assert fused_steps.cache_info().misses - misses <= 1  # one EKF build (or disk load) for both EKF runs
     dask = run_comparison(cfg, tmp_path / "dask", progress=False, n_workers=2)
-    assert [(r["controller"], r["estimator"]) for r in dask] == [("pid", "truth"), ("lqr", "truth"),
-                                                                 ("pid", "ekf"), ("lqr", "ekf")]
+    # each turbulent case over its 2 seeds, consecutively, every run with its seed and its own file
+    assert [(r["controller"], r["estimator"], r["seed"]) for r in dask] == [
+        (c, e, s) for e in ("truth", "ekf") for c in ("pid", "lqr") for s in (0, 1)]
+    assert len({r["run_file"] for r in dask}) == 8 and dask[1]["run_file"].endswith("_light_seed1.npz")
+    assert dask[0]["metrics"]["course"]["rms_error"] != dask[1]["metrics"]["course"]["rms_error"]
     assert "error" not in serial[0] and serial[0]["metrics"]["course"]
     assert [_without_timing(r) for r in dask] == [_without_timing(r) for r in serial]
     figs = sorted(p.name for p in (tmp_path / "serial" / "figures").iterdir())

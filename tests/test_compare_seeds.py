@@ -69,3 +69,31 @@ def test_montecarlo_groups_get_the_same_majority_verdict():
     g = add_verdict_counts({"groups": {"pid": {}}}, results)["groups"]["pid"]
     assert g["verdicts"]["settled"] == 3 and g["verdicts"]["chattering"] == 1 and sum(g["verdicts"].values()) == 5
     assert g["verdict"]["label"] == "settled 3/5" and g["verdict"]["verdict"] == "settled"
+
+
+def test_the_report_table_shows_the_majority_with_its_count_and_the_ranges():
+    from fwctl.reports import compare
+
+    full = {
+        "altitude": {"rms_error": 1.0, "settling_time": 10.0, "overshoot": 0.1},
+        "course": {"rms_error": 0.01, "settling_time": None, "overshoot": None},
+        "airspeed": {"rms_error": 0.5, "settling_time": None, "overshoot": None},
+        "saturation": {"total": {"position": 0.0, "rate": 0.0}},
+        "envelope": {"phi_max_used": 0.1},
+        "compute_time_median_s": 1e-4,
+    }
+    runs = []
+    for s, (v, rms) in enumerate([("settled", 1.0), ("settled", 2.0), ("not settled", 5.0)]):
+        m = {**full, "altitude": {**full["altitude"], "rms_error": rms}}
+        runs.append({**run(s, v, rms, 10.0), "metrics": m})
+    lines = compare._table(case_records(runs), "ac", "altitude-step")
+    row = next(ln for ln in lines if ln.startswith("| pid |"))
+    assert "| settled 2/3 |" in row and "2 (1-5)" in row  # median 2 m, range 1-5 m
+    assert not [ln for ln in lines if ln.startswith("- pid")]  # the majority is settled: no detail line
+
+
+def test_compare_cli_rejects_zero_seeds(capsys):
+    from fwctl.cli import main
+
+    assert main(["compare", "--seeds", "0", "--aircraft", "aerosonde"]) == 2
+    assert "--seeds must be >= 1" in capsys.readouterr().err

@@ -43,7 +43,10 @@ def _add_compare(sub: Any) -> None:
                    help="comma-separated turbulence levels for the steps")  # fmt: skip
     p.add_argument("--no-save-runs", action="store_true", help="do not save every run's time series under DIR/runs")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED,
-                   help=f"turbulence and sensor seed (default {DEFAULT_SEED})")  # fmt: skip
+                   help=f"turbulence and sensor seed (default {DEFAULT_SEED}; the first of --seeds)")  # fmt: skip
+    p.add_argument("--seeds", type=int, default=5, metavar="N",
+                   help="seeds of each turbulent case, --seed .. --seed + N - 1 (default 5; calm cases fly once); "
+                        "the report gives medians, ranges and the majority verdict with its count")  # fmt: skip
     p.add_argument("--workers", type=int, default=2,
                    help="local Dask workers when no scheduler is given (default 2; 0: fly in this process)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -84,12 +87,15 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         scenarios=scenarios,
         estimators=names(args.estimators, ESTIMATORS, "estimator", "compare"),
         turbulence=names(args.turbulence, LEVELS, "wind level", "compare"),
-        seed=args.seed, va=st.Va, altitude=st.altitude, gamma=st.gamma, save_runs=not args.no_save_runs,
+        seed=args.seed, seeds=max(args.seeds, 1), va=st.Va, altitude=st.altitude, gamma=st.gamma,
+        save_runs=not args.no_save_runs,
         duration=args.duration, robustness_runs=args.robustness_runs,
         compute_delay=not getattr(args, "no_compute_delay", False), linear_scenarios=lin_sc,
     )  # fmt: skip
     if args.robustness_runs < 0:
         raise CLIError("fwctl compare: --robustness-runs must be >= 0")
+    if args.seeds < 1:
+        raise CLIError("fwctl compare: --seeds must be >= 1")
     if args.workers < 0:
         raise CLIError("fwctl compare: --workers must be >= 0")
     if args.duration is not None and not args.duration > 0:

@@ -36,7 +36,11 @@ class CompareConfig:
     turbulence : tuple of str
         Turbulence levels for the step scenarios (``gust-rejection`` always flies in moderate turbulence).
     seed : int
-        Seed of turbulence and sensors.
+        Seed of turbulence and sensors (the first of a turbulent case's seeds).
+    seeds : int
+        Seeds of each turbulent case, ``seed .. seed + seeds - 1`` (calm cases are deterministic and fly
+        once); the report gives each case's medians, ranges and majority verdict
+        (:func:`fwctl.reports.compare_seeds.case_records`), ``results.json`` every run with its ``seed``.
     va, altitude, gamma : float or None
         Start airspeed [m/s], altitude [m] and flight-path angle [rad] of every run; None: the scenario's
         ``[start]``, then the aircraft file's ``[cruise]`` (level flight).
@@ -61,6 +65,7 @@ class CompareConfig:
     estimators: tuple[str, ...] = ("truth", "ekf")
     turbulence: tuple[str, ...] = ("none", "light")
     seed: int = DEFAULT_SEED
+    seeds: int = 5
     va: float | None = None
     altitude: float | None = None
     gamma: float | None = None
@@ -71,13 +76,18 @@ class CompareConfig:
     linear_scenarios: tuple[str, ...] = ("altitude-step", "course-step")
 
 
-def _cases(cfg: CompareConfig) -> list[tuple[str, str, str, str, str]]:
-    out = []
+def _cases(cfg: CompareConfig) -> tuple[list[tuple[str, str, str, str, str]], list[int]]:
+    """The runs of the matrix and their seeds: each turbulent case once per seed, consecutively."""
+    from fwctl.reports.compare_seeds import seeds_of
+
+    out, seeds = [], []
     for ac, sc, est in itertools.product(cfg.aircraft, cfg.scenarios, cfg.estimators):
         winds = ("moderate",) if sc == "gust-rejection" else cfg.turbulence
         for wind, ctrl in itertools.product(winds, cfg.controllers):
-            out.append((ac, sc, est, wind, ctrl))
-    return out
+            for s in seeds_of(wind, cfg.seed, cfg.seeds):
+                out.append((ac, sc, est, wind, ctrl))
+                seeds.append(s)
+    return out, seeds
 
 
 def run_comparison(
@@ -95,7 +105,8 @@ def run_comparison(
 
     settings = Settings(seed=cfg.seed, va=cfg.va, altitude=cfg.altitude, gamma=cfg.gamma, duration=cfg.duration,
                         save_runs=cfg.save_runs, compute_delay=cfg.compute_delay)  # fmt: skip
-    return fly_comparison(_cases(cfg), out_dir, settings, progress=progress, n_workers=n_workers,
+    cases, seeds = _cases(cfg)
+    return fly_comparison(cases, out_dir, settings, seeds=seeds, progress=progress, n_workers=n_workers,
                           scheduler=scheduler)  # fmt: skip
 
 
@@ -118,8 +129,21 @@ def _f(v: Any, scale: float = 1.0, digits: int = 3) -> str:
     return f"{v * scale:.{digits}g}"
 
 
-def _settle_cell(m: dict[str, Any]) -> str:
-    return " / ".join(_f(m[ch]["settling_time"]) if m[ch]["overshoot"] is not None else "-"
+def _fr(m: dict[str, Any], rng: dict[str, Any], path: tuple[str, ...], scale: float = 1.0, digits: int = 3) -> str:
+    """The median of a metric over a case's seeds, with its range (min-max) when there are several."""
+    v: Any = m
+    r: Any = rng
+    for k in path:
+        v = v.get(k) if isinstance(v, dict) else None
+        r = r.get(k) if isinstance(r, dict) else None
+    cell = _f(v, scale, digits)
+    if isinstance(r, list) and r[0] != r[1]:
+        cell += f" ({_f(r[0], scale, 2)}-{_f(r[1], scale, 2)})"
+    return cell
+
+
+def _settle_cell(m: dict[str, Any], rng: dict[str, Any] | None = None) -> str:
+    return " / ".join(_fr(m, rng or {}, (ch, "settling_time")) if m[ch]["overshoot"] is not None else "-"
                       for ch in ("altitude", "course", "airspeed"))  # fmt: skip
 
 
@@ -135,16 +159,20 @@ def _table(records: list[dict[str, Any]], ac: str, sc: str) -> list[str]:
             lines.append(f"| {r['controller']} | {r['estimator']} | {r['wind']} | error | {r.get('error', '')} |"
                          + " - |" * 5)  # fmt: skip
             continue
-        a, c, v, sat = m["altitude"], m["course"], m["airspeed"], m["saturation"]["total"]
+        g = r.get("metrics_range") or {}
+        deg = 180 / math.pi
         lines.append(
-            f"| {r['controller']} | {r['estimator']} | {r['wind']} | {r.get('verdict', '-')} | {_settle_cell(m)} | "
-            f"{_f(a['overshoot'], 100)} / {_f(c['overshoot'], 100)} | {_f(a['rms_error'])} / "
-            f"{_f(c['rms_error'], 180 / math.pi)} / {_f(v['rms_error'])} | {_f(sat['position'], 100, 2)} / "
-            f"{_f(sat['rate'], 100, 2)} | {_f(m['envelope']['phi_max_used'], 180 / math.pi)} | "
-            f"{_f(m['compute_time_median_s'], 1e6)} |"
+            f"| {r['controller']} | {r['estimator']} | {r['wind']} | {r.get('verdict_label', r.get('verdict', '-'))} | "
+            f"{_settle_cell(m, g)} | {_fr(m, g, ('altitude', 'overshoot'), 100)} / "
+            f"{_fr(m, g, ('course', 'overshoot'), 100)} | {_fr(m, g, ('altitude', 'rms_error'))} / "
+            f"{_fr(m, g, ('course', 'rms_error'), deg)} / {_fr(m, g, ('airspeed', 'rms_error'))} | "
+            f"{_fr(m, g, ('saturation', 'total', 'position'), 100, 2)} / "
+            f"{_fr(m, g, ('saturation', 'total', 'rate'), 100, 2)} | {_fr(m, g, ('envelope', 'phi_max_used'), deg)} | "
+            f"{_fr(m, g, ('compute_time_median_s',), 1e6)} |"
         )
-    details = [f"- {r['controller']} / {r['estimator']} / {r['wind']}: {r['verdict']}: {r['verdict_detail']}"
-               for r in records if r["aircraft"] == ac and r["scenario"] == sc and r.get("verdict") != "settled"]
+    details = [f"- {r['controller']} / {r['estimator']} / {r['wind']}: {r.get('verdict_label', r['verdict'])}: "
+               f"{r['verdict_detail']}" for r in records
+               if r["aircraft"] == ac and r["scenario"] == sc and r.get("verdict") != "settled"]  # fmt: skip
     return lines + ([""] + details if details else [])
 
 
@@ -180,14 +208,18 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: 
         if k not in keys:
             keys.append(k)
     by = {(r["aircraft"], r["scenario"], r["estimator"], r["wind"], r["controller"]): r for r in records}
-    md += ["Verdict of every run (colour in the HTML report): settled, not settled (still moving at the end), limit "
-           "cycle (sustained oscillation), saturated (an input on its limit more than 20 % of the final window), "
-           "diverged. Details under each scenario's table.", ""]  # fmt: skip
+    md += ["Verdict of every case (colour in the HTML report): settled, not settled (off its band, still moving or "
+           "wandering at the end), lightly damped (a ringing with damping ratio below 0.1), saturated (an input on "
+           "a position or rate limit more than 20 % of the final window), chattering (an actuator reversing fast "
+           "or on its rate limit), limit cycle (sustained oscillation), diverged. A turbulent case flies "
+           f"{cfg.seeds} seeds: its verdict is the majority, with its count (`settled {cfg.seeds}/{cfg.seeds}`), "
+           "and its numbers are medians (range in the tables). Details under each scenario's table.",
+           ""]  # fmt: skip
     head = "| scenario | estimator | turbulence | " + " | ".join(f"{a} {c}" for a in cfg.aircraft for c in ctrls) + " |"
     md += [head, "|" + "|".join(["---"] * (3 + len(cfg.aircraft) * len(ctrls))) + "|"]
     for sc, est, wind in keys:
-        cells = [by[(a, sc, est, wind, c)].get("verdict", "-") if (a, sc, est, wind, c) in by else "-"
-                 for a in cfg.aircraft for c in ctrls]  # fmt: skip
+        cells = [by[(a, sc, est, wind, c)].get("verdict_label", by[(a, sc, est, wind, c)].get("verdict", "-"))
+                 if (a, sc, est, wind, c) in by else "-" for a in cfg.aircraft for c in ctrls]  # fmt: skip
         md.append(f"| [{sc}](#{_anchor(cfg.aircraft[0], sc)}) | {est} | {wind} | " + " | ".join(cells) + " |")
     md += ["<!--next-->", "### Ranking per criterion", "",
            "Each criterion ranks the controllers on its own (lower is better; `=` marks values within 2 %), over the "
@@ -221,15 +253,19 @@ def write_report(records: list[dict[str, Any]], cfg: CompareConfig, out_dir: str
     ``gym_controllers`` (names of :data:`fwctl.gym.controllers.GYM_CONTROLLERS`) adds the fixed-wing-gym
     section (:func:`fwctl.reports.gym.gym_section`: flies them, writes ``gym.json`` and ``figures/gym.png``).
     """
+    from fwctl.reports.compare_seeds import case_records
+
     out = Path(out_dir)
     (out / "results.json").write_text(json.dumps({"config": cfg.__dict__, "runs": records}, indent=1))
     n_div = sum(r["diverged"] for r in records)
+    runs, records = records, case_records(records)  # the report: one record per case (medians, majority)
     md = [
         "# fwctl controller comparison",
         "",
-        f"{len(records)} runs: aircraft {', '.join(cfg.aircraft)}; controllers {', '.join(cfg.controllers)}; "
-        f"estimators {', '.join(cfg.estimators)}; turbulence {', '.join(cfg.turbulence)} (gust-rejection: "
-        f"moderate); seed {cfg.seed}. Wall time {elapsed:.0f} s. Diverged or failed runs: {n_div}. Every "
+        f"{len(runs)} runs ({len(records)} cases): aircraft {', '.join(cfg.aircraft)}; controllers "
+        f"{', '.join(cfg.controllers)}; estimators {', '.join(cfg.estimators)}; turbulence "
+        f"{', '.join(cfg.turbulence)} (gust-rejection: moderate); seeds {cfg.seed}-{cfg.seed + cfg.seeds - 1} "
+        f"in turbulence, {cfg.seed} in calm air. Wall time {elapsed:.0f} s. Diverged or failed runs: {n_div}. Every "
         "controller flies with the same envelope, the aircraft file's (bank, alpha, actuator limits).",
         "",
         *_summary(records, cfg, out, gym=bool(gym_controllers)),

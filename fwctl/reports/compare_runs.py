@@ -19,6 +19,7 @@ same filter at the same time, and the truth runs go on meanwhile.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import sys
 import time
@@ -127,9 +128,10 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
 
 
 def _run_file(rec: dict[str, Any]) -> str:
-    """Where a run is saved, relative to the report folder."""
+    """Where a run is saved, relative to the report folder (a turbulent run's name ends in its seed)."""
+    seed = "" if rec["wind"] == "none" else f"_seed{rec['seed']}"
     return f"runs/{slug(rec['aircraft'])}_{slug(rec['scenario'])}_{slug(rec['controller'])}_{rec['estimator']}_" \
-           f"{rec['wind']}.npz"
+           f"{rec['wind']}{seed}.npz"
 
 
 def _write_run(path: Path, rec: dict[str, Any], traj: Trajectory, source: str | None) -> None:
@@ -194,9 +196,13 @@ def render_group(title: str, *runs: tuple[dict[str, Any], Trajectory | None, Any
 
 
 def _groups(cases: Sequence[Case]) -> dict[tuple[str, str, str, str], list[int]]:
+    """The runs of each figure: per (aircraft, scenario, estimator, turbulence), each case's first run (seed)."""
     groups: dict[tuple[str, str, str, str], list[int]] = {}
-    for i, (ac, sc, est, wind, _) in enumerate(cases):
-        groups.setdefault((ac, sc, est, wind), []).append(i)
+    seen: set[Case] = set()
+    for i, case in enumerate(cases):
+        if case not in seen:
+            seen.add(case)
+            groups.setdefault(case[:4], []).append(i)
     return groups
 
 
@@ -210,11 +216,15 @@ def fly_comparison(
     out_dir: str | Path,
     settings: Settings = Settings(),
     *,
+    seeds: Sequence[int] | None = None,
     progress: bool = True,
     n_workers: int = 2,
     scheduler: str | None = None,
 ) -> list[dict[str, Any]]:
     """Fly every case, write one figure per group, and return the records in the order of ``cases``.
+
+    A case may appear several times with different ``seeds`` (a turbulent case over N seeds); the figure of a
+    group shows each case's first run.
 
     Parameters
     ----------
@@ -224,6 +234,8 @@ def fly_comparison(
         Folder of the report; figures go to ``out_dir/figures``, the runs' time series to ``out_dir/runs``.
     settings : Settings
         What every run shares (seed, start condition, duration, whether to save the runs).
+    seeds : sequence of int, optional
+        The seed of each case (same length as ``cases``); default ``settings.seed`` for all.
     progress : bool
         Show the progress bar (tqdm, on stderr).
     n_workers : int
@@ -246,6 +258,9 @@ def fly_comparison(
 
     if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 0:
         raise ValueError(f"n_workers must be an int >= 0, got {n_workers!r}")
+    if seeds is not None and len(seeds) != len(cases):
+        raise ValueError(f"one seed per case: {len(seeds)} seeds for {len(cases)} cases")
+    per = [settings] * len(cases) if seeds is None else [dataclasses.replace(settings, seed=int(s)) for s in seeds]
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     groups = _groups(cases)
@@ -254,15 +269,15 @@ def fly_comparison(
     with bar:
         if n_workers == 0 and scheduler is None:
             results = []
-            for case in cases:
+            for case, st in zip(cases, per, strict=True):
                 bar.set_postfix_str(" ".join(case), refresh=False)
-                results.append(fly_case(case, settings))
+                results.append(fly_case(case, st))
                 _keep(out, settings, *results[-1])
                 bar.update(1)
             for key, idx in groups.items():
                 plot_group(*_figure(out, key), *(results[i] for i in idx))
             return [rec for rec, _, _ in results]
-        return _fly_on_dask(cases, groups, out, settings, bar, n_workers, scheduler)
+        return _fly_on_dask(cases, groups, out, per, bar, n_workers, scheduler)
 
 
 def _keep(out: Path, settings: Settings, rec: dict[str, Any], traj: Trajectory | None, source: str | None) -> None:
@@ -274,7 +289,7 @@ def _fly_on_dask(
     cases: Sequence[Case],
     groups: dict[tuple[str, str, str, str], list[int]],
     out: Path,
-    settings: Settings,
+    per: Sequence[Settings],
     bar: Any,
     n_workers: int,
     scheduler: str | None,
@@ -292,13 +307,14 @@ def _fly_on_dask(
     with open_client(scheduler, max(n_workers, 1)) as client:
 
         def submit(idx: Sequence[int]) -> list[Any]:
-            futs = client.map(fly_case, [cases[i] for i in idx], settings=settings, pure=False,
+            futs = client.map(fly_case, [cases[i] for i in idx], [per[i] for i in idx], pure=False,
                               key=[f"fwctl_compare-{token}-{i}" for i in idx])  # fmt: skip
-            small = client.map(record_and_file, futs, save=settings.save_runs, pure=False,
+            small = client.map(record_and_file, futs, save=per[0].save_runs, pure=False,
                                key=[f"fwctl_compare-{token}-{i}-record" for i in idx])  # fmt: skip
             for i, f, g in zip(idx, futs, small, strict=True):
                 runs[g.key] = i
-                futures[i] = f
+                if i in group_of:  # kept until its group's figure is submitted
+                    futures[i] = f
             return small
 
         ekf_aircraft = sorted({c[0] for c in cases if c[2] == "ekf"})
@@ -326,7 +342,9 @@ def _fly_on_dask(
             if "error" in rec:
                 n_err += 1
                 bar.set_postfix(errors=n_err, refresh=False)
-            key = group_of[i]
+            key = group_of.get(i)
+            if key is None:  # a further seed of a case: not in the figure
+                continue
             left[key] -= 1
             if left[key] == 0:  # the figure takes the trajectories from the workers that hold them
                 path, title = _figure(out, key)
