@@ -107,10 +107,10 @@ def test_synthetic_verdicts():
     v = judge(synthetic(T, u=u))
     assert v.verdict == "saturated" and v.evidence[0]["channel"] == "delta_t" and v.evidence[0]["value"] > 0.99
     assert v.evidence[0]["kind"] == "position limit"
-    # the elevator slewing at 98 % of its rate limit, reversing every 0.1 s for the last 20 s: 10 reversals a
-    # second against the 8 / s limit, chattering
+    # the elevator slewing at 98 % of its rate limit, reversing every 0.08 s for the last 20 s: 12.5 reversals
+    # a second against the 10 / s limit, chattering
     u = np.tile([0.0, 0.0, 0.0, 0.5], (len(T), 1))
-    tri = np.abs(((T - 40.0) / 0.1) % 2.0 - 1.0) * RATE[0] * 0.1 * 0.98  # triangle at 98 % of the rate limit
+    tri = np.abs(((T - 40.0) / 0.08) % 2.0 - 1.0) * RATE[0] * 0.08 * 0.98  # triangle at 98 % of the rate limit
     u[T >= 40.0, Ctrl.ELEVATOR] = tri[T >= 40.0]
     v = judge(synthetic(T, u=u))
     assert v.verdict == "chattering" and v.evidence[0]["channel"] == "delta_e", v.detail

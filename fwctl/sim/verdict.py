@@ -152,7 +152,7 @@ class VerdictSettings:
     zeta_min: float = 0.1
     mode_noise_factor: float = 4.0
     chatter_rate_share: float = 0.1
-    chatter_hz: float = 8.0
+    chatter_hz: float = 10.0
     chatter_hysteresis: float = 0.01
     saturation_share: float = 0.2
     settle_fraction: float = 0.02
