@@ -1,10 +1,10 @@
-"""A comparison case over several seeds: medians, ranges and the majority verdict (fwctl.reports.compare_seeds)."""
+"""A comparison case over several seeds: medians, ranges and the majority verdict (fwctl.studies.seeds)."""
 
 from __future__ import annotations
 
 import pytest
 
-from fwctl.reports.compare_seeds import case_records, seeds_of
+from fwctl.studies.seeds import case_records, seeds_of
 
 
 def run(seed, verdict, rms, settle, ctrl="pid", wind="light"):
@@ -61,7 +61,7 @@ def test_case_records_give_medians_ranges_and_the_majority_verdict():
 
 
 def test_montecarlo_groups_get_the_same_majority_verdict():
-    from fwctl.reports.montecarlo import add_verdict_counts
+    from fwctl.studies.montecarlo import add_verdict_counts
 
     rows = ["settled", "settled", "not settled", "chattering", "settled"]
     results = [{"status": "ok", "result": {"controllers": {"pid": {"verdict": v}}}} for v in rows]

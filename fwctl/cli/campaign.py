@@ -67,11 +67,11 @@ def _add_compare(sub: Any) -> None:
 
 def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl compare``: fly the comparison matrix and write the report."""
-    import time
-
     from fwctl.model.wind import LEVELS
-    from fwctl.reports.compare import CompareConfig, run_comparison, write_report
+    from fwctl.plotting.figure import use_file_backend
+    from fwctl.reports.compare import write_report
     from fwctl.sim.scenario import SCENARIOS
+    from fwctl.studies.compare import CompareConfig, robustness_studies, run_comparison
 
     scenarios = tuple(x.strip() for x in args.scenarios.split(",") if x.strip()) if args.scenarios else SCENARIOS
     for sc in scenarios:
@@ -100,18 +100,17 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         raise CLIError("fwctl compare: --workers must be >= 0")
     if args.duration is not None and not args.duration > 0:
         raise CLIError("fwctl compare: --duration must be > 0 s")
-    t0 = time.perf_counter()
-    records = run_comparison(cfg, args.out, progress=not args.no_progress, n_workers=args.workers,
-                             scheduler=args.scheduler)  # fmt: skip
+    use_file_backend()
+    comparison = run_comparison(cfg, args.out, progress=not args.no_progress, n_workers=args.workers,
+                                scheduler=args.scheduler)  # fmt: skip
+    records = comparison.records
     from fwctl.gym.controllers import GYM_CONTROLLERS
 
     gym = () if args.no_gym or args.aircraft not in (None, "x8") else GYM_CONTROLLERS
-    path = write_report(records, cfg, args.out, time.perf_counter() - t0, gym_controllers=gym)
+    path = write_report(comparison, robustness_studies(cfg), args.out, gym_controllers=gym)
     from fwctl.reports.compare import start_lines
 
-    verdicts: dict[str, int] = {}
-    for r in records:
-        verdicts[r.get("verdict", "-")] = verdicts.get(r.get("verdict", "-"), 0) + 1
+    verdicts = comparison.verdict_counts()
     return {"report": str(path), "results": str(path.parent / "results.json"), "runs": len(records),
             "diverged": sum(r["diverged"] for r in records), "verdicts": verdicts,
             "start": {ac: start_lines(records, ac) for ac in cfg.aircraft},
@@ -162,8 +161,11 @@ def _add_montecarlo(sub: Any) -> None:
 def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl montecarlo``: run or resume a campaign; returns its summary."""
     from fwctl.model.params import load_aircraft
+    from fwctl.model.perturb import PERTURBED_GROUPS
     from fwctl.model.wind import LEVELS
-    from fwctl.reports.montecarlo import PERTURBED_GROUPS, run_montecarlo
+    from fwctl.plotting.figure import use_file_backend
+    from fwctl.reports.montecarlo import write_montecarlo_report
+    from fwctl.studies.montecarlo import run_montecarlo
 
     ctrls = _controllers(args.controllers, "montecarlo")
     check_scenario_name(args.scenario, "montecarlo")
@@ -181,8 +183,9 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
                        n_workers=args.workers, wind=args.wind, seed=args.seed, spread=args.spread,
                        estimator=args.estimator, progress=not args.no_progress, start=start_override(args),
                        save_runs=not args.no_save_runs, perturb=perturb)  # fmt: skip
-    s["report"] = f"{args.out}/report.md"
-    return s
+    use_file_backend()
+    write_montecarlo_report(args.out, s)
+    return {**s.to_json(), "report": f"{args.out}/report.md"}
 
 
 def table_montecarlo(d: dict[str, Any]) -> str:
