@@ -90,6 +90,11 @@ def test_the_report_table_shows_the_majority_with_its_count_and_the_ranges():
     row = next(ln for ln in lines if ln.startswith("| pid |"))
     assert "| settled 2/3 |" in row and "2 (1-5)" in row  # median 2 m, range 1-5 m
     assert not [ln for ln in lines if ln.startswith("- pid")]  # the majority is settled: no detail line
+    from fwctl.reports.compare_summary import VERDICT_COLOURS
+    from fwctl.reports.html import markdown_to_html
+
+    page = markdown_to_html("\n".join(lines), "t", VERDICT_COLOURS)
+    assert f'style="background:{VERDICT_COLOURS["settled"]}">settled 2/3<' in page  # coloured with its count
 
 
 def test_compare_cli_rejects_zero_seeds(capsys):

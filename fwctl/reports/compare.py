@@ -48,9 +48,8 @@ def _fr(m: dict[str, Any], rng: dict[str, Any], path: tuple[str, ...], scale: fl
         v = v.get(k) if isinstance(v, dict) else None
         r = r.get(k) if isinstance(r, dict) else None
     cell = _f(v, scale, digits)
-    if isinstance(r, list) and r[0] != r[1]:
-        cell += f" ({_f(r[0], scale, 2)}-{_f(r[1], scale, 2)})"
-    return cell
+    lo, hi = (_f(r[0], scale, digits), _f(r[1], scale, digits)) if isinstance(r, list) else ("", "")
+    return cell + (f" ({lo}-{hi})" if lo != hi else "")
 
 
 def _settle_cell(m: dict[str, Any], rng: dict[str, Any] | None = None) -> str:

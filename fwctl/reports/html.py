@@ -4,7 +4,8 @@
 ``<br>``) and adds what the reports need on top of it, by editing markdown-it's token stream before rendering:
 
 * every heading gets an ``id`` (:func:`heading_id`), the target of the reports' ``[text](#id)`` links;
-* a table cell whose whole text is a verdict gets its colour (``colours``);
+* a table cell whose whole text is a verdict, or a verdict with its count over seeds (``settled 4/5``), gets its
+  colour (``colours``);
 * a paragraph made only of images becomes a gallery of thumbnails (click one for the full size);
 * the layout markers ``<!--row-->``, ``<!--next-->``, ``<!--/row-->`` (HTML comments, so invisible in
   Markdown viewers) lay the blocks between them out side by side.
@@ -59,6 +60,10 @@ def _gallery(inline: Token) -> str | None:
     return '<div class="gallery">' + "".join(out) + "</div>\n"
 
 
+#: The count of a majority verdict over seeds, after the verdict (``settled 4/5``).
+_COUNT = re.compile(r"\s+\d+/\d+$")
+
+
 def _transform(tokens: list[Token], colours: Mapping[str, str]) -> list[Token]:
     out: list[Token] = []
     i = 0
@@ -70,7 +75,7 @@ def _transform(tokens: list[Token], colours: Mapping[str, str]) -> list[Token]:
         elif tok.type == "heading_open" and nxt is not None:
             tok.attrSet("id", heading_id(nxt.content))
         elif tok.type in ("td_open", "th_open") and nxt is not None and nxt.type == "inline":
-            colour = colours.get(nxt.content.strip())
+            colour = colours.get(_COUNT.sub("", nxt.content.strip()))
             if colour:
                 tok.attrSet("class", "v")
                 tok.attrSet("style", f"background:{colour}")
