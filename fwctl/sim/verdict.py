@@ -36,7 +36,8 @@ attitudes ``phi`` and ``theta`` [rad] and the applied inputs ``delta_e``, ``delt
 ``not settled`` (kinds ``too short``, ``offset``, ``trend``, ``wander``)
     A tracked channel is not inside its band at the end. The band is fixed before the run: 2 %
     (``settle_fraction``) of the commanded step, at least the channel's floor (``settle_floor``).
-    ``too short``: the final window starts before the last commanded change is over. ``offset`` and
+    ``too short``: the run ends less than ``window_min`` after the last commanded change (a final window that
+    would start during the change is shortened to start at its end otherwise). ``offset`` and
     ``trend``: the mean error or its change over the final window passes the band by more than its
     significance margin (:func:`~fwctl.sim.verdict_stats.drift_test`: 3 and 5 standard deviations of the
     detrended error over the noise window, the last ``noise_windows`` final windows, so that stationary
@@ -386,9 +387,10 @@ def _settling(
     w = traj.t >= t0
     span_s = float(traj.t[-1] - t0)
     if t0 < t_step:
-        out.append(_finding("not settled", "too short", "run", span_s, float(traj.t[-1] - t_step), "s",
-                            f"the final window ({span_s:.3g} s) starts before the commanded change ends at "
-                            f"t = {t_step:.3g} s", 10.0))  # fmt: skip
+        after = max(float(traj.t[-1]) - t_step, 0.0)
+        out.append(_finding("not settled", "too short", "run", after, st.window_min, "s",
+                            f"the run ends {after:.3g} s after the commanded change (at t = {t_step:.3g} s), less "
+                            f"than the {st.window_min:g} s final window", 10.0))  # fmt: skip
     va = max(float(np.mean(traj.y[:, Obs.VA])), 1.0)
     for ch, ref_idx in CHANNELS.items():
         e = sig[ch]
@@ -437,7 +439,9 @@ def judge(traj: Any, settings: VerdictSettings = VerdictSettings()) -> Verdict:
     t0 = float(t[-1] - tw)
     tc0 = float(t[-1] - min(dur, max(st.cycle_window_min, st.cycle_window_fraction * dur)))
     t_step = _step_end(traj)
-    t_noise = max(float(t[0]), min(t0, max(float(t[-1] - st.noise_windows * tw), t_step)))
+    if t0 < t_step and float(t[-1]) - t_step >= st.window_min:  # judge only what follows the commanded change
+        t0, tw = t_step, float(t[-1]) - t_step
+    t_noise = max(float(t[0]), min(t0, float(t[-1] - st.noise_windows * tw)))
     windows = {"window_s": [t0, float(t[-1])], "cycle_window_s": [tc0, float(t[-1])],
                "noise_window_s": [t_noise, float(t[-1])]}  # fmt: skip
     found: list[dict[str, Any]] = []
