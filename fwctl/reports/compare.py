@@ -180,7 +180,7 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
         f"{len(runs)} runs ({len(records)} cases): aircraft {', '.join(cfg.aircraft)}; controllers "
         f"{', '.join(cfg.controllers)}; estimators {', '.join(cfg.estimators)}; turbulence "
         f"{', '.join(cfg.turbulence)} (a scenario that states its own, as gust-rejection's moderate, in that one); "
-        f"seeds {cfg.seed}-{cfg.seed + cfg.seeds - 1} in turbulence, {cfg.seed} in calm air. Wall time "
+        f"{_seeds_words(cfg)}. Wall time "
         f"{elapsed:.0f} s. Diverged or failed runs: {n_div}. Every "
         "controller flies with the same envelope, the aircraft file's (bank, alpha, actuator limits).",
         "",
@@ -219,6 +219,12 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
     path.write_text(text)
     (out / "report.html").write_text(markdown_to_html(text, "fwctl comparison", VERDICT_COLOURS))
     return path
+
+
+def _seeds_words(cfg: CompareConfig) -> str:
+    if cfg.seeds == 1:
+        return f"seed {cfg.seed}"
+    return f"seeds {cfg.seed}-{cfg.seed + cfg.seeds - 1} in turbulence, {cfg.seed} in calm air"
 
 
 def _harness_line(cfg: CompareConfig) -> str:
