@@ -57,15 +57,22 @@ def test_gym_study_is_every_controllers_summary():
 def test_compare_honours_a_scenario_files_turbulence_and_name(tmp_path):
     """A scenario file that states its turbulence is flown in that one only (as gust-rejection in moderate), a calm
     one at every --turbulence level; the report names a file by the ``name`` it states, not by its path."""
-    from fwctl.studies.compare import CompareConfig, cases, scenario_label
+    import dataclasses
+
+    from fwctl.studies.compare import CompareConfig, case_seeds, cases, scenario_label
 
     f = tmp_path / "sub" / "gusty.toml"
     f.parent.mkdir()
     f.write_text('name = "my-gusts"\nduration = 5.0\n[wind]\nturbulence = "severe"\n')
     cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid",), scenarios=(str(f), "altitude-step",
-                        "gust-rejection"), estimators=("truth",), turbulence=("none", "light"))  # fmt: skip
+                        "gust-rejection"), estimators=("truth",), turbulence=("none", "light"), seeds=1)  # fmt: skip
     winds = {}
     for _, sc, _, wind, _ in cases(cfg):
         winds.setdefault(sc, []).append(wind)
     assert winds == {str(f): ["severe"], "altitude-step": ["none", "light"], "gust-rejection": ["moderate"]}
+    # with 3 seeds every turbulent case flies 3 times (seeds 0-2), the calm one once
+    three = dataclasses.replace(cfg, seeds=3)
+    assert [(c[1], c[3], s) for c, s in zip(cases(three), case_seeds(three), strict=True)][3:7] == [
+        ("altitude-step", "none", 0), ("altitude-step", "light", 0), ("altitude-step", "light", 1),
+        ("altitude-step", "light", 2)]
     assert scenario_label(str(f)) == "my-gusts" and scenario_label("course-step") == "course-step"
