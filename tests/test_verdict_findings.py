@@ -174,3 +174,13 @@ def test_two_sample_chatter_is_chattering_with_or_without_compute_delay(aerosond
     assert v.verdict == "chattering", v.detail
     assert v.evidence[0]["channel"] == "delta_r"
     assert not [f for f in v.evidence if f["verdict"] == "limit cycle" and f["channel"] == "delta_r"]
+
+
+def test_the_same_flight_gets_the_same_verdict_in_simulate_and_compare(aerosonde):
+    # issue 22: the rudder chatter that simulate and compare judged differently; the comparison flies with one
+    # sample of computation delay, so simulate does too here
+    from fwctl.studies.compare import Settings, fly_case
+
+    rec, _, _ = fly_case(("aerosonde", "course-step", "truth", "light", "lqr"), Settings(seed=2, compute_delay=True))
+    sim = fly(aerosonde, "lqr", "course-step", wind="light", seed=2, compute_delay=True).summary()
+    assert rec["verdict"] == sim["verdict"] == "chattering" and rec["verdict_detail"] == sim["verdict_detail"]
