@@ -18,12 +18,16 @@ attitudes ``phi`` and ``theta`` [rad] and the applied inputs ``delta_e``, ``delt
     ``input_amplitude`` of the span) and its second half keeps ``min_decay_ratio`` of the first half's RMS.
     Turbulence and sensor noise give irregular crossings and a poor fit (at most 76 % of the variance
     explained over 24 s windows of the Aerosonde in moderate turbulence, against 96 % for the limit cycle of
-    the 30 %-heavier Aerosonde's PID altitude hold).
-``chattering`` (kinds ``rate limit``, ``reversals``)
-    An actuator, over the final window, sits on its rate limit (within 0.5 % of it,
-    :func:`fwctl.sim.metrics.saturation`) more than ``chatter_rate_share`` of the time while reversing, or
-    reverses direction by more than ``chatter_hysteresis`` of its span more often than ``chatter_hz``
-    times a second (:func:`~fwctl.sim.verdict_stats.reversal_rate`).
+    the 30 %-heavier Aerosonde's PID altitude hold). An input cycling faster than ``chatter_hz / 2`` (e.g. at
+    two samples' period) is chattering, not a limit cycle.
+``chattering`` (kinds ``reversals``, ``rate limit``)
+    An actuator, over the final window, reverses direction by more than ``chatter_hysteresis`` (1 %) of its
+    span more often than ``chatter_hz`` (10) times a second (:func:`~fwctl.sim.verdict_stats.reversal_rate`),
+    or sits on its rate limit (within 0.5 % of it, :func:`fwctl.sim.metrics.saturation`) more than
+    ``chatter_rate_share`` (10 %) of the time while reversing more than ``chatter_hz / 2`` times a second.
+    Measured: the Aerosonde PID on EKF estimates reverses its elevator 16-19 times a second (14 deg peak to
+    peak in calm air), the LQR's rudder in turbulence 14-17 times; the designs called settled reverse at most
+    9 times a second (the LQR's rudder on EKF estimates in calm air).
 ``saturated`` (kinds ``position limit``, ``rate limit``)
     An input sits on a position limit (within 0.5 % of its span) or on its rate limit for more than
     ``saturation_share`` of the final window.
