@@ -12,7 +12,8 @@
   :mod:`~fwctl.studies.campaign` (:mod:`~fwctl.studies.campaign_run`: one run; :mod:`~fwctl.studies.campaign_store`:
   the records on disk);
 * :mod:`~fwctl.studies.gym`: the fixed-wing-gym benchmark of several controllers
-  (:class:`~fwctl.studies.gym.GymStudy`).
+  (:class:`~fwctl.studies.gym.GymStudy`);
+* :mod:`~fwctl.studies.seeds`: a comparison case over its turbulence seeds (medians, ranges, majority verdict).
 
 Rendering them (Markdown, HTML, figures) is :mod:`fwctl.reports`' and :mod:`fwctl.plotting`'s job.
 """
