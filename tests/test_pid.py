@@ -424,7 +424,8 @@ def test_the_design_in_a_steady_wind_is_the_still_air_design():
     for w in ((0.0, 4.0, 0.0), (3.0, 5.0, 0.0), (0.0, -4.0, 0.0)):
         windy = design_pid(ac, trim(ac, 25.0, wind=w, course=0.0))
         assert windy.k_r == pytest.approx(still.k_r, rel=1e-6), w
-        assert windy.kp_phi == pytest.approx(still.kp_phi, rel=1e-6) and windy.kp_h == pytest.approx(still.kp_h, rel=1e-6)
+        assert windy.kp_phi == pytest.approx(still.kp_phi, rel=1e-6)
+        assert windy.kp_h == pytest.approx(still.kp_h, rel=1e-6)
 
 
 @pytest.mark.parametrize("heading_deg", [0, 90, 180, 270])
