@@ -169,3 +169,15 @@ def test_simulate_unknown_names_exit_2(capsys, flag, value, needle):
     rc = main(argv)
     _, err = capsys.readouterr()
     assert rc == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_montecarlo_report_says_what_was_perturbed():
+    """The sentence follows --perturb and --spread (it once said "every aerodynamic derivative and the mass"
+    whatever was drawn)."""
+    from fwctl.reports.montecarlo import perturbation_words
+
+    assert perturbation_words(("mass",), 0.1) == "the mass by up to +-10 %"
+    s = perturbation_words(("aero", "inertia", "cg"), 0.2)
+    assert "every aerodynamic derivative and the mass distribution" in s and "+-20 %" in s
+    assert "moves the CG by up to +-10 % of the mean aerodynamic chord" in s and "the mass by" not in s
+    assert perturbation_words((), 0.1) == "nothing (nominal aircraft)"
