@@ -3,16 +3,19 @@
 Everything follows ``shared/reference/x8/protocol.md`` (sections 5, 8 and 9). Per step k = 0, 1, ...:
 
 1. the controller reads the state at t = k dt and the target T_k and returns u_k (held over the step);
-2. the plant (:class:`~fwctl.model.actuators.ActuatedModel`: airframe plus elevon and throttle actuators)
-   integrates over [k dt, (k+1) dt];
+2. the plant (:class:`~fwctl.gym.plant.GustPlant`: airframe plus elevon and throttle actuators, in the
+   scenario's steady wind and gust sample k, both held over the step) integrates over [k dt, (k+1) dt];
 3. with the new state x_{k+1}: the constraint check (|p|, |q|, |r| > 360 deg/s or Va > 70 m/s at any
-   sub-step end of the step: failure; PyFly checks at its integrator stages),
+   sub-step end of the step: failure, the failed step counted in the episode length as PyFly's
+   ``steps_count`` counts it; PyFly checks at its integrator stages),
    the goal status G_{k+1} against the **old** target T_k, the termination test (success after 100
    consecutive in-band steps, time-out at 1500 steps), the target update to T_{k+1}
    (:func:`airspeed_target_update`), and the tracking error E_{k+1} against the **new** target.
 
 At reset G_0 and E_0 come from x_0 and T_0. Errors: roll wrap(phi - phi_ref) into [-pi, pi) (the
-benchmark's sign), pitch theta_ref - theta, airspeed Va_ref - Va.
+benchmark's sign), pitch theta_ref - theta, airspeed Va_ref - Va. The airspeed (and alpha, beta) the
+controller and the errors see after step k is relative to the steady wind and gust sample k
+(protocol-turbulence.md section 13.3); at reset, sample 0 is 0 and only the steady wind enters.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.gym.plant import NG, GustPlant
 from fwctl.gym.testset import AttitudeScenario
 from fwctl.model.actuators import NA, ActuatedModel, commanded_inputs
 from fwctl.model.dynamics import outputs
@@ -153,9 +157,9 @@ def goal_status(y: NDArray[np.float64], target: NDArray[np.float64], bounds: tup
     return np.abs(tracking_errors(y, target)) <= np.asarray(bounds)
 
 
-def observe(ac: Aircraft, x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Observation vector (Obs layout, (16,)) of an airframe state in calm air."""
-    yf = outputs(ac, x, np.zeros(NW))
+def observe(ac: Aircraft, x: NDArray[np.float64], wind: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """Observation vector (Obs layout, (16,)) of an airframe state in a wind (Wind layout, (6,); default calm)."""
+    yf = outputs(ac, x, np.zeros(NW) if wind is None else np.asarray(wind, dtype=float)[:NW])
     return np.concatenate([yf[:NX], [yf[16], yf[12], yf[13], yf[15]]])
 
 
@@ -170,7 +174,8 @@ class Episode:
     termination : str
         One of :data:`TERMINATIONS`.
     steps : int
-        Episode length K [steps].
+        Episode length K [steps]; after a failure it counts the failed step, whose end state is not kept,
+        so that the series below then have one row fewer (errors, goals, x, u, targets: K rows).
     errors : ndarray, shape (K + 1, 3)
         E_0 .. E_K (roll, pitch, Va) [rad, rad, m/s].
     goals : ndarray, shape (K + 1, 3)
@@ -203,11 +208,11 @@ class Episode:
 
 
 class _Plant:
-    """The compiled actuated step through CasADi's buffer interface (a few microseconds a call)."""
+    """The compiled benchmark step through CasADi's buffer interface (a few microseconds a call)."""
 
-    def __init__(self, model: ActuatedModel, dt: float) -> None:
+    def __init__(self, model: GustPlant, dt: float) -> None:
         self.x, self.xa = np.zeros(NX), np.zeros(NA)
-        self.cmd, self.w, self.dt = np.zeros(4), np.zeros(NW), np.array([dt])
+        self.cmd, self.w, self.dt = np.zeros(4), np.zeros(NG), np.array([dt])
         self.xn, self.xan, self.u, self.y = np.zeros(NX), np.zeros(NA), np.zeros(4), np.zeros(NOBS)
         self.peaks = np.zeros(2)
         self._buf, self._eval = model.step_fn.buffer()
@@ -224,6 +229,7 @@ class _Plant:
 
 
 _MODELS: dict[tuple[Aircraft, int], ActuatedModel] = {}
+_PLANTS: dict[tuple[Aircraft, int], GustPlant] = {}
 
 
 def actuated_model(ac: Aircraft, n_sub: int = 10) -> ActuatedModel:
@@ -235,24 +241,52 @@ def actuated_model(ac: Aircraft, n_sub: int = 10) -> ActuatedModel:
     return _MODELS[key]
 
 
+def gust_plant(ac: Aircraft, n_sub: int = 10) -> GustPlant:
+    """The benchmark's compiled :class:`~fwctl.gym.plant.GustPlant` per aircraft and sub-step count (shared)."""
+    key = (ac, n_sub)
+    if key not in _PLANTS:
+        _PLANTS[key] = GustPlant(ac, n_sub=n_sub)
+    return _PLANTS[key]
+
+
 def run_episode(ac: Aircraft, scenario: AttitudeScenario, controller: AttitudeController,
-                protocol: GymProtocol = GymProtocol()) -> Episode:  # fmt: skip
+                protocol: GymProtocol = GymProtocol(), gusts: NDArray[np.float64] | None = None) -> Episode:  # fmt: skip
     """Fly one scenario with the benchmark's timing and termination rules (module docstring).
+
+    Parameters
+    ----------
+    ac : Aircraft
+        The aircraft (the X8).
+    scenario : AttitudeScenario
+        Initial state, targets and steady wind.
+    controller : AttitudeController
+        The controller (reset at the start).
+    protocol : GymProtocol
+        Timing, bands and limits.
+    gusts : ndarray, shape (>= max_steps, 6), optional
+        Gust sample k held over step k: (u_g, v_g, w_g) [m/s], (p_g, q_g, r_g) [rad/s], body axes
+        (:func:`fwctl.gym.turbulence.gust_series`); none if omitted.
 
     Raises
     ------
     ValueError
-        If the controller's sample period is not the protocol's step, or it returns a non-finite command.
+        If the controller's sample period is not the protocol's step, it returns a non-finite command, or
+        the gust series is too short or not finite.
     """
     if abs(controller.dt - protocol.dt) > 1e-12:
         raise ValueError(f"the protocol steps the controller every {protocol.dt} s, got controller dt {controller.dt}")
     dt, K_max, bounds = protocol.dt, protocol.max_steps, protocol.bounds
-    plant = _Plant(actuated_model(ac, protocol.n_sub), dt)
+    if gusts is not None:
+        gusts = np.asarray(gusts, dtype=float)
+        if gusts.ndim != 2 or gusts.shape[1] != 6 or gusts.shape[0] < K_max or not np.all(np.isfinite(gusts)):
+            raise ValueError(f"gusts must be a finite array of shape (>= {K_max}, 6), got {gusts.shape}")
+    plant = _Plant(gust_plant(ac, protocol.n_sub), dt)
     plant.x[:] = scenario.x0
     plant.dt[0] = dt
+    plant.w[:3] = scenario.wind
     T = np.array(scenario.target, dtype=float)
     theta_r = float(T[1])
-    y = observe(ac, plant.x)
+    y = observe(ac, plant.x, plant.w)  # gust sample 0 is 0 in the benchmark: the steady wind alone
     E, G, C = [tracking_errors(y, T)], [goal_status(y, T, bounds)], []
     Xs, Us, Ts = [plant.x.copy()], [plant.u.copy()], [T.copy()]
     controller.reset(0.0)
@@ -263,17 +297,19 @@ def run_episode(ac: Aircraft, scenario: AttitudeScenario, controller: AttitudeCo
         if u.shape != (4,) or not np.all(np.isfinite(u)):
             raise ValueError(f"controller {controller.name!r} returned {u!r} at step {k}: need 4 finite inputs")
         rec = commanded_inputs(ac, u)
+        if gusts is not None:
+            plant.w[3:6], plant.w[NW:] = gusts[k, :3], gusts[k, 3:]
         plant.step(u)
         y = plant.y.copy()
         rate, va = float(plant.peaks[0]), float(plant.peaks[1])  # largest within the step (sub-step ends)
+        C.append(rec[[Ctrl.ELEVATOR, Ctrl.AILERON, Ctrl.THROTTLE]])
+        k += 1
         if not np.all(np.isfinite(y)) or not rate <= protocol.rate_limit or not va <= protocol.va_limit:
-            termination = "failure"
+            termination = "failure"  # the failed step counts (PyFly's steps_count); its state is not kept
             reason = "non-finite state" if not np.all(np.isfinite(y)) else (
                 f"constraint: body rate {math.degrees(rate):.0f} deg/s" if not rate <= protocol.rate_limit
                 else f"constraint: airspeed {va:.1f} m/s")  # fmt: skip
             break
-        C.append(rec[[Ctrl.ELEVATOR, Ctrl.AILERON, Ctrl.THROTTLE]])
-        k += 1
         g = goal_status(y, T, bounds)  # against the old target T_k
         streak = streak + 1 if g.all() else 0
         G.append(g)

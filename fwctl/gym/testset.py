@@ -1,10 +1,17 @@
-"""The fixed-wing-gym test set: 100 attitude-reference scenarios of the Skywalker X8, shipped as plain JSON.
+"""The fixed-wing-gym test sets: 100 attitude-reference scenarios of the Skywalker X8 per wind level, plain JSON.
 
-The benchmark's own file (``test_set_wind_none_step20-20-3.npy``) is a NumPy object array, i.e. a
-pickle, and loading a pickle runs code. It was converted once with :func:`convert_npy` into
-``fwctl/data/gym_test_set.json`` (every float written with its shortest round-trip repr, so the values are
-bit-for-bit those of the ``.npy``), which :func:`load_test_set` reads. A ``.npy`` is read only when the
-caller passes ``allow_pickle=True`` (the CLI's ``--allow-pickle``).
+The benchmark's own files (``test_set_wind_<level>_step20-20-3.npy``) are NumPy object arrays, i.e.
+pickles, and loading a pickle runs code. They were converted once with :func:`convert_npy` into
+``fwctl/data/gym_test_set.json`` (no wind; fixed-wing-gym 877e4ba) and ``fwctl/data/gym_test_set_<level>.json``
+for ``light``, ``moderate``, ``severe`` (the scenarios with their steady winds, fixed-wing-gym b00938c; the gust
+noise is a formula, :func:`fwctl.gym.turbulence.turbulence_noise`, so it is not stored), every float written
+with its shortest round-trip repr, so the values are bit-for-bit those of the ``.npy``. :func:`load_test_set`
+reads them. A ``.npy`` is read only when the caller passes ``allow_pickle=True`` (the CLI's ``--allow-pickle``).
+
+A scenario's stored ``Va`` is the airspeed relative to the steady wind (NED, rotated into body axes with the
+initial attitude) and is checked against the body velocity. Its ``alpha`` and ``beta`` are checked only in calm
+air: in the wind sets they are not PyFly's (they differ by up to 2.8 rad, protocol-turbulence.md section 13.2),
+and nothing reads them (the initial air data are recomputed from the body velocity and the wind).
 
 Data from PyFly and fixed-wing-gym, MIT License, Copyright (c) 2019 eivindeb.
 """
@@ -22,11 +29,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.model.frames import mat_t_vec, rotation_body_to_ned
 from fwctl.model.state import NX, X
 
 __all__ = [
     "AttitudeScenario",
     "GymDataError",
+    "SHIPPED_LEVELS",
     "STATE_KEYS",
     "TARGET_KEYS",
     "convert_npy",
@@ -44,7 +53,10 @@ TARGET_KEYS = ("roll", "pitch", "Va")
 _TO_X = {"position_n": X.PN, "position_e": X.PE, "position_d": X.PD, "velocity_u": X.U, "velocity_v": X.V,
          "velocity_w": X.W, "roll": X.PHI, "pitch": X.THETA, "yaw": X.PSI, "omega_p": X.P, "omega_q": X.Q,
          "omega_r": X.R}  # fmt: skip
-_ZERO_KEYS = ("elevator", "aileron", "throttle", "wind_n", "wind_e", "wind_d")
+_ZERO_KEYS = ("elevator", "aileron", "throttle")
+#: The shipped test sets by wind level (files under ``fwctl/data``).
+SHIPPED_LEVELS = {"none": "gym_test_set.json", "light": "gym_test_set_light.json",
+                  "moderate": "gym_test_set_moderate.json", "severe": "gym_test_set_severe.json"}  # fmt: skip
 
 
 class GymDataError(ValueError):
@@ -64,11 +76,14 @@ class AttitudeScenario:
     target : tuple of 3 float
         Initial targets: roll [rad], pitch [rad], airspeed [m/s] (the airspeed target then follows the
         protocol's schedule, :func:`fwctl.gym.protocol.airspeed_target_update`).
+    wind : tuple of 3 float
+        Steady wind (north, east, down) [m/s], constant over the episode.
     """
 
     index: int
     x0: NDArray[np.float64]
     target: tuple[float, float, float]
+    wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 def _finite(v: Any, where: str) -> float:
@@ -86,9 +101,9 @@ def scenarios_from_records(records: list[dict[str, Any]], source: str = "<record
     Raises
     ------
     GymDataError
-        On a missing or unknown key, a non-finite value, a redundant air-data value (Va, alpha, beta)
-        inconsistent with the body velocity, or a non-zero initial actuator / wind value (the protocol
-        starts the actuators at 0 in calm air).
+        On a missing or unknown key, a non-finite value, a redundant air-data value inconsistent with the
+        body velocity and the wind (Va; in calm air also alpha and beta), or a non-zero initial actuator
+        value (the protocol starts the actuators at 0).
     """
     if not isinstance(records, list) or not records:
         raise GymDataError(f"{source}: expected a non-empty list of scenarios")
@@ -107,18 +122,23 @@ def scenarios_from_records(records: list[dict[str, Any]], source: str = "<record
         x0 = np.zeros(NX)
         for k, ix in _TO_X.items():
             x0[ix] = s[k]
-        u, v, w = x0[X.U], x0[X.V], x0[X.W]
+        wind = (s["wind_n"], s["wind_e"], s["wind_d"])
+        R = rotation_body_to_ned(x0[X.PHI], x0[X.THETA], x0[X.PSI])
+        wb = mat_t_vec(R, wind)  # NED -> body: R_nb = R_bn^T
+        u, v, w = x0[X.U] - wb[0], x0[X.V] - wb[1], x0[X.W] - wb[2]
         Va = math.sqrt(u * u + v * v + w * w)
         if not (Va > 0 and t[2] > 0):
             raise GymDataError(f"{where}: airspeed and airspeed target must be > 0")
         derived = {"Va": Va, "alpha": math.atan2(w, u), "beta": math.asin(v / Va)}
+        if any(wind):  # the wind sets' stored alpha and beta are not PyFly's (module docstring)
+            del derived["alpha"], derived["beta"]
         for k, val in derived.items():
             if abs(val - s[k]) > 1e-9 * max(1.0, abs(val)):
                 raise GymDataError(f"{where}: state.{k} = {s[k]} disagrees with the body velocity ({val})")
         for k in _ZERO_KEYS:
             if s[k] != 0.0:
-                raise GymDataError(f"{where}: state.{k} = {s[k]}: the protocol starts with actuators at 0, no wind")
-        out.append(AttitudeScenario(index=i, x0=x0, target=(t[0], t[1], t[2])))
+                raise GymDataError(f"{where}: state.{k} = {s[k]}: the protocol starts with the actuators at 0")
+        out.append(AttitudeScenario(index=i, x0=x0, target=(t[0], t[1], t[2]), wind=wind))
     return out
 
 
@@ -144,13 +164,17 @@ def _records_from_npy(path: Path) -> list[dict[str, Any]]:
     return [dict(state=dict(d["state"]), target=dict(d["target"])) for d in arr.tolist()]
 
 
-def load_test_set(path: str | Path | None = None, *, allow_pickle: bool = False) -> list[AttitudeScenario]:
-    """Load a test set: the shipped one (default), a JSON or CSV file, or a ``.npy`` with ``allow_pickle``.
+def load_test_set(path: str | Path | None = None, *, level: str = "none", allow_pickle: bool = False
+                  ) -> list[AttitudeScenario]:  # fmt: skip
+    """Load a test set: a shipped one (default), a JSON or CSV file, or a ``.npy`` with ``allow_pickle``.
 
     Parameters
     ----------
     path : str or Path, optional
-        File to read; ``None`` reads the shipped ``fwctl/data/gym_test_set.json``.
+        File to read; ``None`` reads the shipped set of ``level``.
+    level : str
+        Wind level of the shipped set (:data:`SHIPPED_LEVELS`: ``none``, ``light``, ``moderate``, ``severe``);
+        only with ``path=None``.
     allow_pickle : bool
         Accept a ``.npy`` file (a pickle: loading it can run arbitrary code, so only for a trusted file).
 
@@ -160,8 +184,11 @@ def load_test_set(path: str | Path | None = None, *, allow_pickle: bool = False)
         Missing file, a ``.npy`` without ``allow_pickle``, an unknown extension, or invalid content.
     """
     if path is None:
-        text = (resources.files("fwctl") / "data" / "gym_test_set.json").read_text(encoding="utf-8")
-        return scenarios_from_records(json.loads(text)["scenarios"], "gym_test_set.json")
+        if level not in SHIPPED_LEVELS:
+            raise GymDataError(f"no shipped test set for level {level!r}; valid: {', '.join(SHIPPED_LEVELS)}")
+        name = SHIPPED_LEVELS[level]
+        text = (resources.files("fwctl") / "data" / name).read_text(encoding="utf-8")
+        return scenarios_from_records(json.loads(text)["scenarios"], name)
     p = Path(path)
     if not p.is_file():
         raise GymDataError(f"{p}: no such test-set file")
@@ -183,8 +210,25 @@ def load_test_set(path: str | Path | None = None, *, allow_pickle: bool = False)
     raise GymDataError(f"{p}: unknown test-set format {suffix!r} (use .json or .csv; .npy with allow_pickle)")
 
 
-def convert_npy(npy_path: str | Path, out_path: str | Path) -> int:
+_ABOUT = {
+    "none": "The 100 no-turbulence scenarios of the fixed-wing-gym attitude-control benchmark "
+            "(test_set_wind_none_step20-20-3.npy, fixed-wing-gym 877e4ba)",
+    **{lv: f"The 100 {lv}-turbulence scenarios of the fixed-wing-gym attitude-control benchmark, with their steady "
+           f"winds (test_set_wind_{lv}_step20-20-3.npy, fixed-wing-gym b00938c; the gust noise is "
+           f"numpy.random.RandomState(S + i).standard_normal((4, 1500)), S = {s}, i the index, not stored)"
+       for lv, s in (("light", 1000), ("moderate", 2000), ("severe", 3000))},
+}  # fmt: skip
+
+
+def convert_npy(npy_path: str | Path, out_path: str | Path, level: str = "none") -> int:
     """Convert a fixed-wing-gym ``.npy`` test set (a pickle: trusted files only) to the plain JSON format.
+
+    Parameters
+    ----------
+    npy_path, out_path : str or Path
+        Source ``.npy`` and the JSON to write.
+    level : str
+        Its wind level (for the description written into the file).
 
     Returns
     -------
@@ -194,10 +238,9 @@ def convert_npy(npy_path: str | Path, out_path: str | Path) -> int:
     recs = _records_from_npy(Path(npy_path))
     scenarios_from_records(recs, str(npy_path))  # validate before writing
     doc = {
-        "about": ("The 100 no-turbulence scenarios of the fixed-wing-gym attitude-control benchmark "
-                  "(test_set_wind_none_step20-20-3.npy, fixed-wing-gym 877e4ba), converted once from the "
-                  "pickle to plain JSON by fwctl.gym.testset.convert_npy; floats are exact. SI units, "
-                  "radians, NED position, body-axis velocity."),
+        "about": (_ABOUT[level] + ", converted once from the pickle to plain JSON by "
+                  "fwctl.gym.testset.convert_npy; floats are exact. SI units, radians, NED position and wind, "
+                  "body-axis velocity (ground-relative); Va is relative to the wind."),
         "license": ATTRIBUTION,
         "scenarios": [{"index": i, "state": {k: float(r["state"][k]) for k in STATE_KEYS},
                        "target": {k: float(r["target"][k]) for k in TARGET_KEYS}} for i, r in enumerate(recs)],

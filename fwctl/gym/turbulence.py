@@ -188,8 +188,8 @@ def _foh(num: tuple[float, ...], den: tuple[float, ...], dt: float) -> tuple[NDA
                    np.zeros((ni, ns + 2 * ni))])  # fmt: skip
     expMT = linalg.expm(M.T)
     Ad = expMT[:ns, :ns]
-    Bd1 = expMT[ns + ni:, :ns]
-    Bd0 = expMT[ns:ns + ni, :ns] - Bd1
+    Bd1 = expMT[ns + ni :, :ns]
+    Bd0 = expMT[ns : ns + ni, :ns] - Bd1
     return Ad, Bd0, Bd1, C, D
 
 
