@@ -133,8 +133,10 @@ def run_benchmark(controller: str, scenarios: list[AttitudeScenario] | None = No
     wall = time.perf_counter() - t0
     metrics = [episode_metrics(ep.errors, ep.goals, ep.commands, protocol.dt, protocol.streak) for ep in episodes]
     stats = dict(ctrl.stats()) if hasattr(ctrl, "stats") else {}
-    stats = {k: v - before[k] if isinstance(v, int | float) and isinstance(before.get(k), int | float) else v
-             for k, v in stats.items()}  # this run's counts when the controller flew before
+    stats = {
+        k: v - before[k] if isinstance(v, int | float) and isinstance(before.get(k), int | float) else v
+        for k, v in stats.items()
+    }  # this run's counts when the controller flew before
     return GymResult(controller, episodes, metrics, aggregate(metrics, protocol.dt), protocol.dt, wall, stats,
                      turbulence)  # fmt: skip
 

@@ -191,8 +191,14 @@ def make_gym_controller(name: str, ac: Aircraft, tp: TrimPoint | None = None, dt
         from fwctl.model.linearize import linearize
 
         tp = design_trim(ac) if tp is None else tp
-        return make_user_controller(name, ac, tp, linearize(ac, tp), methods=("reset", "step"),
-                                    protocol="attitude-controller protocol (fwctl.gym.protocol.AttitudeController)")
+        return make_user_controller(
+            name,
+            ac,
+            tp,
+            linearize(ac, tp),
+            methods=("reset", "step"),
+            protocol="attitude-controller protocol (fwctl.gym.protocol.AttitudeController)",
+        )
     if name not in GYM_CONTROLLERS:
         raise ValueError(f"unknown gym controller {name!r}; valid: {', '.join(GYM_CONTROLLERS)} or module:Factory")
     if name == "gym-pid":

@@ -143,7 +143,7 @@ class AttitudeDesign:
     def target(self, r: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(z_ss (11,), du_ss (3,)) of a target deviation r = (roll, pitch, Va) - trim."""
         xu = self.T @ r
-        return np.concatenate([xu[: self.nx], np.zeros(3)]), xu[self.nx:]
+        return np.concatenate([xu[: self.nx], np.zeros(3)]), xu[self.nx :]
 
 
 def design_attitude(ac: Aircraft, tp: TrimPoint, dt: float = 0.01,
@@ -245,7 +245,7 @@ class AttitudeLQR:
         u = d.u0 + du_ss - d.K @ (z - z_ss)
         uc = np.clip(u, d.u_min, d.u_max)
         sat = np.sign(u - uc)
-        s.xi = conditional_integrate(s.xi, e, self.dt, d.K[:, d.nx:], sat)
+        s.xi = conditional_integrate(s.xi, e, self.dt, d.K[:, d.nx :], sat)
         return _to_full(uc)
 
     def stats(self) -> dict[str, Any]:
@@ -333,20 +333,20 @@ class AttitudeMPC(AttitudeLQR):
         w0 = np.concatenate([dx, s.xi]) - z_ss
         lo, hi = self._bounds(du_ss)
         self._l[:nz], self._u[:nz] = -w0, -w0
-        self._l[self._neq:], self._u[self._neq:] = np.tile(lo, N), np.tile(hi, N)
+        self._l[self._neq :], self._u[self._neq :] = np.tile(lo, N), np.tile(hi, N)
         self._prob.update(l=self._l, u=self._u)
         res = self._prob.solve(raise_error=False)
         self.solves += 1
         ok = res.info.status in ("solved", "solved inaccurate") and res.x is not None and np.all(np.isfinite(res.x))
         self.last_info = {"status": res.info.status, "iter": res.info.iter}
         if ok:
-            v0 = res.x[(N + 1) * nz:(N + 1) * nz + self._nu]
+            v0 = res.x[(N + 1) * nz : (N + 1) * nz + self._nu]
             u = d.u0 + du_ss + v0
         else:  # fall back on the LQR law
             self.fallbacks += 1
             u = d.u0 + du_ss - d.K @ w0
         uc = np.clip(u, d.u_min, d.u_max)
-        s.xi = conditional_integrate(s.xi, e, d.dt, d.K[:, d.nx:], np.sign(u - uc))
+        s.xi = conditional_integrate(s.xi, e, d.dt, d.K[:, d.nx :], np.sign(u - uc))
         s.u = _to_full(uc)
         return s.u.copy()
 

@@ -250,7 +250,8 @@ def gust_plant(ac: Aircraft, n_sub: int = 10) -> GustPlant:
 
 
 def run_episode(ac: Aircraft, scenario: AttitudeScenario, controller: AttitudeController,
-                protocol: GymProtocol = GymProtocol(), gusts: NDArray[np.float64] | None = None) -> Episode:  # fmt: skip
+                protocol: GymProtocol = GymProtocol(), gusts: NDArray[np.float64] | None = None
+                ) -> Episode:  # fmt: skip
     """Fly one scenario with the benchmark's timing and termination rules (module docstring).
 
     Parameters
@@ -328,5 +329,3 @@ def run_episode(ac: Aircraft, scenario: AttitudeScenario, controller: AttitudeCo
     return Episode(index=scenario.index, termination=termination, steps=k, errors=np.array(E),
                    goals=np.array(G, dtype=bool), commands=np.array(C).reshape(-1, 3), x=np.array(Xs),
                    u=np.array(Us), targets=np.array(Ts), reason=reason, controller_stats=stats)  # fmt: skip
-
-
