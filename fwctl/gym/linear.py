@@ -4,7 +4,11 @@ The design model is the aircraft linearized at a wings-level trim (:func:`fwctl.
 restricted to the states that matter at attitude level, dx = (u, v, w, phi, theta, p, q, r) (position and
 heading enter nothing in calm air at constant density), with the inputs (elevator, aileron, throttle)
 and the tracked outputs (roll, pitch, airspeed), discretized exactly (zero-order hold) and augmented with
-the integrals of the three tracking errors, z = (dx, xi), xi+ = xi + dt (y_t - r). Weights follow
+the integrals of the three tracking errors, z = (dx, xi), xi+ = xi + dt (y_t - r). The model's (u, v, w) are
+the air-relative body velocity (in the calm air of the linearization the same as the ground-relative one):
+in the wind sets the controllers take them from the observed airspeed, alpha and beta,
+(Va cos(alpha) cos(beta), Va sin(beta), Va sin(alpha) cos(beta)), not from the body velocity, which
+differs from them by the wind (up to 23 m/s). Weights follow
 Bryson's rule (:class:`AttitudeWeights`). The steady state (dx_ss, du_ss) of a target r is the linear
 model's, so that both controllers regulate z - z_ss, du - du_ss:
 
@@ -231,7 +235,11 @@ class AttitudeLQR:
 
     def _state(self, y: FloatArray, ref: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         d = self.design
-        dx = np.asarray(y, dtype=float)[list(STATES)] - d.x0
+        y = np.asarray(y, dtype=float)
+        dx = y[list(STATES)] - d.x0
+        va, ca_, sa = float(y[Obs.VA]), math.cos(float(y[Obs.ALPHA])), math.sin(float(y[Obs.ALPHA]))
+        cb, sb = math.cos(float(y[Obs.BETA])), math.sin(float(y[Obs.BETA]))
+        dx[:3] = np.array([va * ca_ * cb, va * sb, va * sa * cb]) - d.x0[:3]  # air-relative (module docstring)
         dx[3] = math.remainder(dx[3], 2.0 * math.pi)
         r = np.array([math.remainder(float(ref[0]) - d.y0[0], 2.0 * math.pi), ref[1] - d.y0[1], ref[2] - d.y0[2]])
         return dx, r, _errors(y, ref)
