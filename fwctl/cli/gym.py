@@ -1,4 +1,4 @@
-"""``fwctl gym``: the fixed-wing-gym attitude benchmark (Skywalker X8, 100 scenarios) for one controller."""
+"""``fwctl gym``: the fixed-wing-gym attitude benchmark (Skywalker X8, 100 scenarios), one controller and level."""
 
 from __future__ import annotations
 
@@ -14,12 +14,35 @@ __all__ = ["COMMANDS", "cmd_gym", "table_gym"]
 
 def _add_gym(sub: Any) -> None:
     p = sub.add_parser("gym", help="fixed-wing-gym attitude benchmark on the Skywalker X8")
-    p.add_argument("--controller", required=True,
-                   help="gym-pid (the benchmark's PID), pid, lqr, mpc, or module:Factory / file.py:Factory for your "
-                        "own attitude controller: factory(aircraft, trim, lin) -> object with dt, name, reset(t0), "
-                        "step(t, y, ref) where ref = (roll [rad], pitch [rad], airspeed [m/s])")
-    p.add_argument("--test-set", default=None, metavar="FILE",
-                   help="scenarios as JSON or CSV (default: the shipped 100); .npy only with --allow-pickle")
+    p.add_argument(
+        "--controller",
+        required=True,
+        help="gym-pid (the benchmark's PID), pid, lqr, mpc, or module:Factory / file.py:Factory for your "
+        "own attitude controller: factory(aircraft, trim, lin) -> object with dt, name, reset(t0), "
+        "step(t, y, ref) where ref = (roll [rad], pitch [rad], airspeed [m/s])",
+    )
+    p.add_argument(
+        "--turbulence",
+        default="none",
+        choices=("none", "light", "moderate", "severe"),
+        help="wind level: the level's 100 scenarios with their steady winds (7 / 15 / 23 m/s) and the "
+        "benchmark's gusts (noise RandomState(S + i), S = 1000 / 2000 / 3000); default none",
+    )
+    p.add_argument(
+        "--dryden",
+        default="pyfly",
+        choices=("pyfly", "intended"),
+        help="gust model: pyfly = PyFly's Dryden as the benchmark runs it (constructor arguments shifted: "
+        "dt 1500 s, b 0.01 m, h 2.1 m; default), intended = the arguments PyFly meant (not the "
+        "benchmark)",
+    )
+    p.add_argument(
+        "--test-set",
+        default=None,
+        metavar="FILE",
+        help="scenarios as JSON or CSV (default: the shipped 100 of the level); .npy only with "
+        "--allow-pickle; scenario i flies the level's gusts of index i",
+    )
     p.add_argument("--allow-pickle", action="store_true",
                    help="accept a .npy test set (a pickle: loading it runs code; trusted files only)")  # fmt: skip
     p.add_argument("--json", action="store_true")
@@ -36,18 +59,19 @@ def cmd_gym(args: argparse.Namespace) -> dict[str, Any]:
 
     check_controller_name(args.controller, "gym", GYM_CONTROLLERS)
     try:
-        scenarios = load_test_set(args.test_set, allow_pickle=args.allow_pickle)
+        scenarios = load_test_set(args.test_set, level=args.turbulence, allow_pickle=args.allow_pickle)
     except GymDataError as exc:
         raise CLIError(f"fwctl gym: {exc}") from None
-    res = run_benchmark(args.controller, scenarios)
+    res = run_benchmark(args.controller, scenarios, turbulence=args.turbulence, dryden=args.dryden)
     doc = res.summary()
     if args.out:
         from fwctl.reports.gym import plot_gym
 
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / f"gym_{slug(args.controller)}.json").write_text(json.dumps(doc, indent=1))
-        plot_gym([res], out / f"gym_{slug(args.controller)}.png")
+        name = slug(args.controller) + ("" if args.turbulence == "none" else f"_{args.turbulence}")
+        (out / f"gym_{name}.json").write_text(json.dumps(doc, indent=1))
+        plot_gym([res], out / f"gym_{name}.png")
     return doc
 
 
@@ -58,7 +82,8 @@ def table_gym(d: dict[str, Any]) -> str:
     ends: dict[str, int] = {}
     for s in d["per_scenario"]:
         ends[s["termination"]] = ends.get(s["termination"], 0) + 1
-    lines = [f"fixed-wing-gym, x8, {d['controller']}: {d['scenarios']} scenarios ("
+    wind = "" if d.get("turbulence", "none") == "none" else f", {d['turbulence']} turbulence"
+    lines = [f"fixed-wing-gym, x8{wind}, {d['controller']}: {d['scenarios']} scenarios ("
              + ", ".join(f"{n} {k}" for k, n in sorted(ends.items())) + ")", *gym_table([d])]  # fmt: skip
     return "\n".join(lines)
 
