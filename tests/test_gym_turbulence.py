@@ -1,0 +1,175 @@
+"""The fixed-wing-gym benchmark in wind: test sets, PyFly's gust series, the steady wind's rotation, constraints.
+
+References: ``shared/reference/x8/protocol-turbulence.md`` section 13 (13.2 test sets and noise, 13.3 wind in
+the equations of motion, 13.4 the gust generator and its closed form, 13.1 the +-360 deg/s constraint).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fwctl.gym.benchmark import run_benchmark
+from fwctl.gym.pid import GymPID
+from fwctl.gym.protocol import GymProtocol, run_episode
+from fwctl.gym.testset import load_test_set
+from fwctl.gym.turbulence import PyFlyDryden, gust_series, turbulence_noise
+from fwctl.model.state import X
+
+LEVELS = ("light", "moderate", "severe")
+SEEDS = {"light": 1000, "moderate": 2000, "severe": 3000}
+WIND = {"light": 7.0, "moderate": 15.0, "severe": 23.0}
+
+
+# -- test sets ----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize("level", LEVELS)
+def test_wind_sets_keep_the_calm_sets_attitudes_and_targets(level):
+    """13.2: scenario by scenario the initial roll / pitch and the roll / pitch targets are the calm set's;
+    |wind| = 7 / 15 / 23 m/s with the vertical part down (PyFly's draw)."""
+    calm, windy = load_test_set(), load_test_set(level=level)
+    assert len(windy) == 100 and [s.index for s in windy] == list(range(100))
+    for a, b in zip(calm, windy, strict=True):
+        assert (a.x0[X.PHI], a.x0[X.THETA], a.target[:2]) == (b.x0[X.PHI], b.x0[X.THETA], b.target[:2])
+        assert np.linalg.norm(b.wind) == pytest.approx(WIND[level], abs=1e-12) and b.wind[2] >= 0.0
+        assert a.wind == (0.0, 0.0, 0.0)
+
+
+def test_shipped_wind_sets_carry_the_mit_attribution():
+    import json
+    from importlib import resources
+
+    for level in LEVELS:
+        doc = json.loads((resources.files("fwctl") / "data" / f"gym_test_set_{level}.json").read_text())
+        assert "MIT License" in doc["license"] and "eivindeb" in doc["license"]
+        assert "RandomState(S + i)" in doc["about"] and str(SEEDS[level]) in doc["about"]
+
+
+# -- gust noise and series ----------------------------------------------------------------------------------
+def test_noise_is_the_documented_formula():
+    n = turbulence_noise("moderate", 17)
+    assert n.shape == (4, 1500)
+    np.testing.assert_array_equal(n, np.random.RandomState(2017).standard_normal(size=(4, 1500)))
+    with pytest.raises(ValueError, match="valid: light, moderate, severe"):
+        turbulence_noise("none", 0)
+    with pytest.raises(ValueError, match="index"):
+        turbulence_noise("light", -1)
+
+
+def _closed_form_gains(level):
+    """G(0) and G'(0) of the six filters from 13.4's formulas (dt = 1500 s, b = 0.01 m, h = 2.1 m), written
+    out here independently of fwctl.gym.turbulence."""
+    ft, kn = 3.281, 0.5144
+    h, b, V = 2.1 * ft, 0.01 * ft, 25.0 * ft
+    W20 = {"light": 15.0, "moderate": 30.0, "severe": 45.0}[level] * kn * ft
+    s_w = 0.1 * W20
+    s_u = s_w / (0.177 + 0.000823 * h) ** 0.4
+    L_u = h / (0.177 + 0.000823 * h) ** 1.2
+    assert L_u == pytest.approx(52.9936, abs=1e-4)  # as printed in 13.4
+    L_w = h
+    K_u = s_u * math.sqrt(2 * L_u / (math.pi * V))
+    K_v = s_u * math.sqrt(L_u / (math.pi * V))
+    K_w = s_w * math.sqrt(L_w / (math.pi * V))
+    T_u, T_v1, T_v2, T_w1, T_w2 = L_u / V, math.sqrt(3) * L_u / V, L_u / V, math.sqrt(3) * L_w / V, L_w / V
+    K_p = s_w * math.sqrt(0.8 / V) * (math.pi / (4 * b)) ** (1 / 6) / L_w ** (1 / 3)
+    T_p = 4 * b / (math.pi * V)
+    c = 1 / ft
+    G0 = [c * K_u, c * K_v, c * K_w, K_p, 0.0, 0.0]
+    G1 = [-c * K_u * T_u, c * K_v * (T_v1 - 2 * T_v2), c * K_w * (T_w1 - 2 * T_w2), -K_p * T_p, -K_w / V, K_v / V]
+    return np.array(G0), np.array(G1)
+
+
+# 13.4's table (light; moderate = 2x, severe = 3x): G(0) and G'(0) of u, v, w, p, q, r
+_TABLE_G0 = [0.976794896, 0.690698295, 0.126170239, 0.223053525, 0.0, 0.0]
+_TABLE_G1 = [-0.631074188, -0.1195688, -0.00283980595, -0.000113600227, -0.00504680956, 0.0276279318]
+
+
+@pytest.mark.parametrize("level", LEVELS)
+def test_gust_series_is_the_closed_form_sample_by_sample(level):
+    """13.4: y_0 = 0, y_k = G(0) u_k + G'(0) / Delta (u_k - u_{k-1}), u = sqrt(pi / 1500) n, Delta = 1500^2 / 1499,
+    rows u <- n0, v <- n1, w <- n2, p <- n3, q <- n1, r <- n2: PyFly's lsim route agrees with it to <= 4.6e-16."""
+    G0, G1 = _closed_form_gains(level)
+    scale = {"light": 1, "moderate": 2, "severe": 3}[level]
+    np.testing.assert_allclose(G0, scale * np.array(_TABLE_G0), rtol=5e-9, atol=0)
+    np.testing.assert_allclose(G1, scale * np.array(_TABLE_G1), rtol=5e-8, atol=0)
+    index = 42
+    n = np.random.RandomState(SEEDS[level] + index).standard_normal(size=(4, 1500))
+    u = math.sqrt(math.pi / 1500.0) * n[[0, 1, 2, 3, 1, 2]]
+    delta = 1500.0**2 / 1499.0
+    ref = np.zeros((1500, 6))
+    ref[1:] = (G0[:, None] * u[:, 1:] + G1[:, None] / delta * (u[:, 1:] - u[:, :-1])).T
+    got = gust_series(level, index)
+    assert got.shape == (1500, 6) and np.all(got[0] == 0.0)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=2e-15)
+    # the stds of 13.4's table (light: 0.0447 / 0.0316 / 0.0058 m/s, 0.0102 rad/s), to the sampling spread
+    np.testing.assert_allclose(got[:, :4].std(axis=0), scale * np.array([0.0447, 0.0316, 0.0058, 0.0102]),
+                               rtol=0.06)  # fmt: skip
+
+
+def test_the_intended_dryden_is_an_option_not_the_benchmark():
+    """The arguments PyFly meant (dt 0.01 s, b 2.1 m, h 100 m) give gusts ~25x larger (13.4, for orientation)."""
+    shifted, intended = gust_series("light", 3), gust_series("light", 3, dryden="intended")
+    assert PyFlyDryden.as_pyfly_runs("light") == PyFlyDryden("light", dt=1500.0, b=0.01, h=2.1)
+    assert intended[:, 0].std() > 5 * shifted[:, 0].std()
+    assert np.all(gust_series("none", 3) == 0.0)
+    with pytest.raises(ValueError, match="valid: pyfly"):
+        gust_series("light", 3, dryden="milf8785")
+
+
+# -- steady wind in the equations: NED -> body on the first step ----------------------------------------------
+def _R_nb(phi, theta, psi):
+    """13.3's Euler form of PyFly's NED -> body rotation, written out."""
+    cf, sf, ct, st, cp, sp = (math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta), math.cos(psi),
+                              math.sin(psi))  # fmt: skip
+    return np.array([[ct * cp, ct * sp, -st],
+                     [sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct],
+                     [cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct]])  # fmt: skip
+
+
+@pytest.mark.parametrize("level", LEVELS)
+def test_first_step_air_data_rotate_the_steady_wind_into_body_axes(x8, level):
+    """E_0 and E_1 of every scenario: Va_0 is the stored (PyFly's) airspeed, to 1e-12 m/s, and Va_1 that of
+    x_1 with the wind rotated by R_nb at x_1's attitude (gust sample 0 = 0). The transposed matrix would move
+    the initial airspeeds by up to 11 / 22 / 30 m/s (13.7): the check below is that sensitive."""
+    import json
+    from importlib import resources
+
+    recs = json.loads((resources.files("fwctl") / "data" / f"gym_test_set_{level}.json").read_text())["scenarios"]
+    one = GymProtocol(max_steps=1)
+    worst_transposed = 0.0
+    for sc, rec in zip(load_test_set(level=level), recs, strict=True):
+        ep = run_episode(x8, sc, GymPID(), one, gust_series(level, sc.index, n=1))
+        va0 = sc.target[2] - ep.errors[0, 2]
+        assert va0 == pytest.approx(rec["state"]["Va"], abs=1e-12)
+        w = np.array(sc.wind)
+        x1 = ep.x[1]
+        vr = x1[[X.U, X.V, X.W]] - _R_nb(x1[X.PHI], x1[X.THETA], x1[X.PSI]) @ w
+        assert ep.targets[1, 2] - ep.errors[1, 2] == pytest.approx(np.linalg.norm(vr), abs=1e-12)
+        R0 = _R_nb(sc.x0[X.PHI], sc.x0[X.THETA], sc.x0[X.PSI])
+        wrong = np.linalg.norm(sc.x0[[X.U, X.V, X.W]] - R0.T @ w)
+        worst_transposed = max(worst_transposed, abs(wrong - rec["state"]["Va"]))
+    assert worst_transposed > {"light": 10.0, "moderate": 20.0, "severe": 28.0}[level]
+
+
+# -- constraint terminations --------------------------------------------------------------------------------
+def test_severe_rate_constraint_ends_episodes_at_pyflys_steps(x8):
+    """13.1: with +-360 deg/s two severe episodes of the benchmark PID end on the body-rate constraint, at the
+    steps PyFly ends them (36 and 23, the failed step counted as PyFly's steps_count); +-720 deg/s (the
+    package default of fixed-wing-gym) would let them go on."""
+    sc = load_test_set(level="severe")
+    for i, steps in ((16, 36), (34, 23)):
+        g = gust_series("severe", i)
+        ep = run_episode(x8, sc[i], GymPID(), GymProtocol(), g)
+        assert (ep.termination, ep.steps) == ("failure", steps) and "body rate" in ep.reason
+        assert len(ep.commands) == steps and len(ep.errors) == steps  # the failed step's state is not kept
+        loose = run_episode(x8, sc[i], GymPID(), GymProtocol(rate_limit=4 * math.pi), g)
+        assert loose.steps > steps + 10
+
+
+def test_gusts_are_validated(x8):
+    sc = load_test_set(level="light")[0]
+    with pytest.raises(ValueError, match="gusts must be"):
+        run_episode(x8, sc, GymPID(), GymProtocol(), np.zeros((10, 6)))
+    with pytest.raises(ValueError, match="unknown turbulence level"):
+        run_benchmark("gym-pid", [sc], x8, turbulence="gale")
