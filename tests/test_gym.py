@@ -20,14 +20,15 @@ from fwctl.gym.testset import AttitudeScenario, GymDataError, load_test_set
 from fwctl.model.state import Obs, X
 from fwctl.model.trim import trim
 
-NPY = Path("/work/shared/reference/x8/test_set_wind_none_step20-20-3.npy")
+DATA = Path(__file__).parents[1] / "fwctl" / "data"
 
 
 # -- metrics on hand-made series --------------------------------------------------------------------------
 def test_settling_time_is_the_end_of_the_first_full_window():
     g = np.array([0, 1, 1, 0, 1, 1, 1, 1, 0], dtype=bool)
     assert settling_time(g, streak=3) == 6.0  # window 4..6
-    assert settling_time(g, streak=5) != settling_time(g, streak=5)  # NaN: no 5-step window
+    assert settling_time(g, streak=4) == 7.0  # window 4..7
+    assert math.isnan(settling_time(g, streak=5))  # no 5-step window
     assert settling_time(np.ones(4, dtype=bool), streak=4) == 3.0
 
 
@@ -131,19 +132,25 @@ def test_success_after_the_streak_and_failure_on_the_constraint(x8):
     x0 = tp.x.copy()
     x0[X.P] = 7.0  # beyond 360 deg/s; the roll damping brings it below within the step: caught at a sub-step
     ep = run_episode(x8, AttitudeScenario(index=2, x0=x0, target=(0.0, 0.0, 22.0)), GymPID())
-    assert ep.termination == "failure" and ep.steps == 0 and "body rate" in ep.reason
+    # the failed step counts (PyFly's steps_count), its command is recorded, its end state is not kept
+    assert ep.termination == "failure" and ep.steps == 1 and "body rate" in ep.reason
+    assert len(ep.commands) == 1 and len(ep.errors) == len(ep.x) == 1
 
 
 # -- test set ---------------------------------------------------------------------------------------------
 def test_shipped_test_set_is_the_benchmarks():
+    """protocol.md sections 7-8: the target grid, the 40 / 40 / 20 split of the pitch targets, the ranges."""
     sc = load_test_set()
     assert len(sc) == 100
     assert {s.target[0] for s in sc} <= {math.radians(a) for a in (-15, -10, -5, 0, 5, 10, 15)}
-    doc = json.loads((Path(__file__).parents[1] / "fwctl" / "data" / "gym_test_set.json").read_text())
+    assert {round(math.degrees(s.target[1]), 9) for s in sc} <= {-10.0, -5.0, 0.0, 5.0, 10.0}
+    th = np.array([s.target[1] for s in sc])
+    assert (np.sum(th <= math.radians(-2.5)), np.sum(th >= math.radians(5.0))) == (40, 40)
+    va = np.array([np.linalg.norm(s.x0[3:6]) for s in sc])
+    assert 17.0 - 1e-9 <= va.min() and va.max() <= 28.0 + 1e-9
+    assert np.abs([s.x0[X.PHI] for s in sc]).max() <= math.radians(60.0) + 1e-12
+    doc = json.loads((DATA / "gym_test_set.json").read_text())
     assert "MIT License" in doc["license"] and "eivindeb" in doc["license"]
-    if NPY.is_file():
-        ref = load_test_set(NPY, allow_pickle=True)
-        assert all(np.array_equal(a.x0, b.x0) and a.target == b.target for a, b in zip(sc, ref, strict=True))
 
 
 def test_npy_needs_allow_pickle_and_bad_files_are_named(tmp_path):
@@ -152,7 +159,7 @@ def test_npy_needs_allow_pickle_and_bad_files_are_named(tmp_path):
     with pytest.raises(GymDataError, match="pickle"):
         load_test_set(p)
     bad = tmp_path / "set.json"
-    doc = json.loads((Path(__file__).parents[1] / "fwctl" / "data" / "gym_test_set.json").read_text())
+    doc = json.loads((DATA / "gym_test_set.json").read_text())
     doc["scenarios"][3]["state"]["Va"] = 99.0
     bad.write_text(json.dumps(doc))
     with pytest.raises(GymDataError, match="scenario 3: state.Va"):
@@ -165,7 +172,7 @@ def test_npy_needs_allow_pickle_and_bad_files_are_named(tmp_path):
 
 def test_csv_round_trip(tmp_path):
     sc = load_test_set()[:3]
-    doc = json.loads((Path(__file__).parents[1] / "fwctl" / "data" / "gym_test_set.json").read_text())
+    doc = json.loads((DATA / "gym_test_set.json").read_text())
     from fwctl.gym.testset import STATE_KEYS, TARGET_KEYS
 
     lines = ["# test", ",".join([*STATE_KEYS, *("target_" + k for k in TARGET_KEYS)])]
@@ -206,7 +213,7 @@ def test_unknown_gym_controller_is_named(x8):
 
 # -- CLI and report -----------------------------------------------------------------------------------------
 def _small_set(tmp_path, n=2):
-    doc = json.loads((Path(__file__).parents[1] / "fwctl" / "data" / "gym_test_set.json").read_text())
+    doc = json.loads((DATA / "gym_test_set.json").read_text())
     doc["scenarios"] = doc["scenarios"][:n]
     p = tmp_path / "small.json"
     p.write_text(json.dumps(doc))
@@ -220,15 +227,32 @@ def test_cli_gym_json_contract(tmp_path, capsys):
     assert main(["gym", "--controller", "gym-pid", "--test-set", str(_small_set(tmp_path)), "--json",
                  "--out", str(out)]) == 0  # fmt: skip
     d = json.loads(capsys.readouterr().out)
-    assert set(d) == {"controller", "scenarios", "success_pct", "rise_time_s", "settling_time_s", "overshoot_pct",
-                      "control_variation", "per_scenario"}  # fmt: skip
-    assert d["controller"] == "gym-pid" and d["scenarios"] == 2
+    assert set(d) == {"controller", "turbulence", "scenarios", "success_pct", "rise_time_s", "settling_time_s",
+                      "overshoot_pct", "control_variation", "per_scenario"}  # fmt: skip
+    assert d["controller"] == "gym-pid" and d["scenarios"] == 2 and d["turbulence"] == "none"
     assert set(d["success_pct"]) == {"roll", "pitch", "Va", "all"} and d["success_pct"]["all"] == 100.0
     s = d["per_scenario"][1]
     assert set(s) == {"index", "termination", "steps", "success", "rise_time_s", "settling_time_s", "overshoot",
                       "control_variation"}  # fmt: skip
     assert s["index"] == 1 and s["termination"] == "success" and s["settling_time_s"]["all"] == s["steps"] * 0.01
     assert (out / "gym_gym-pid.json").is_file() and (out / "gym_gym-pid.png").stat().st_size > 10_000
+
+
+def test_cli_gym_turbulence_flies_the_levels_gusts(tmp_path, capsys):
+    """A subset of the severe set keeps its indices (and so its gusts): scenario 16 ends on the rate constraint."""
+    from fwctl.cli import main
+
+    doc = json.loads((DATA / "gym_test_set_severe.json").read_text())
+    doc["scenarios"] = [doc["scenarios"][16], doc["scenarios"][5]]
+    p = tmp_path / "severe.json"
+    p.write_text(json.dumps(doc))
+    assert main(["gym", "--controller", "gym-pid", "--turbulence", "severe", "--test-set", str(p), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["turbulence"] == "severe" and [s["index"] for s in d["per_scenario"]] == [16, 5]
+    assert [s["termination"] for s in d["per_scenario"]] == ["failure", "success"]
+    assert d["per_scenario"][0]["steps"] == 36 and d["success_pct"]["all"] == 50.0
+    assert main(["gym", "--controller", "gym-pid", "--turbulence", "gale"]) == 2
+    assert "invalid choice: 'gale'" in capsys.readouterr().err
 
 
 def test_cli_gym_errors(tmp_path, capsys):

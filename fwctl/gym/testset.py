@@ -98,6 +98,10 @@ def _finite(v: Any, where: str) -> float:
 def scenarios_from_records(records: list[dict[str, Any]], source: str = "<records>") -> list[AttitudeScenario]:
     """Validate fixed-wing-gym scenario records (``{"state": {...}, "target": {...}}``) into scenarios.
 
+    A record's optional ``"index"`` (default: its position) names the scenario, and with it the gust noise
+    it flies in a wind level (:func:`fwctl.gym.turbulence.turbulence_noise`), so that a file holding a
+    subset of a shipped set keeps each scenario's gusts.
+
     Raises
     ------
     GymDataError
@@ -138,7 +142,12 @@ def scenarios_from_records(records: list[dict[str, Any]], source: str = "<record
         for k in _ZERO_KEYS:
             if s[k] != 0.0:
                 raise GymDataError(f"{where}: state.{k} = {s[k]}: the protocol starts with the actuators at 0")
-        out.append(AttitudeScenario(index=i, x0=x0, target=(t[0], t[1], t[2]), wind=wind))
+        index = rec.get("index", i)
+        if isinstance(index, bool) or not isinstance(index, int) or index < 0:
+            raise GymDataError(f"{where}: index must be an integer >= 0, got {index!r}")
+        out.append(AttitudeScenario(index=index, x0=x0, target=(t[0], t[1], t[2]), wind=wind))
+    if len({sc.index for sc in out}) != len(out):
+        raise GymDataError(f"{source}: scenario indices must be unique")
     return out
 
 
