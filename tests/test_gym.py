@@ -268,11 +268,20 @@ def test_cli_gym_errors(tmp_path, capsys):
 
 
 def test_report_section_writes_table_and_figure(tmp_path):
+    """Four rows per controller (calm, light, moderate, severe) and the published PID rows beside them."""
     from fwctl.reports.gym import gym_section
 
-    lines = gym_section(tmp_path, ("gym-pid", "pid"), scenarios=load_test_set()[:2])
-    assert lines[0].startswith("## External benchmark") and any(ln.startswith("| pid | 100") for ln in lines)
-    assert len(json.loads((tmp_path / "gym.json").read_text())) == 2
+    lines = gym_section(tmp_path, ("gym-pid", "pid"), n_scenarios=2)
+    assert lines[0].startswith("## External benchmark")
+    rows = [ln for ln in lines if ln.startswith(("| gym-pid |", "| pid |", "| published PID |"))]
+    assert [ln.split(" | ")[:2] for ln in rows] == [
+        [f"| {c}", lv] for c in ("gym-pid", "pid", "published PID") for lv in ("none", "light", "moderate", "severe")]
+    assert rows[-1].startswith("| published PID | severe | 98 / 98 / 94 / 83 | 0.683 / 0.557 / 0.642 |")
+    text = "\n".join(lines)
+    assert "noise differs" in text and "dt = 1500 s, b = 0.01 m, h = 2.1 m" in text
+    docs = json.loads((tmp_path / "gym.json").read_text())
+    assert [(d["controller"], d["turbulence"], d["scenarios"]) for d in docs][:4] == [
+        ("gym-pid", lv, 2) for lv in ("none", "light", "moderate", "severe")]
     assert (tmp_path / "figures" / "gym.png").stat().st_size > 10_000
 
 
