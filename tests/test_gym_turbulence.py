@@ -173,3 +173,59 @@ def test_gusts_are_validated(x8):
         run_episode(x8, sc, GymPID(), GymProtocol(), np.zeros((10, 6)))
     with pytest.raises(ValueError, match="unknown turbulence level"):
         run_benchmark("gym-pid", [sc], x8, turbulence="gale")
+
+
+# -- the plant in wind ----------------------------------------------------------------------------------------
+def test_gust_plant_in_calm_air_is_the_actuated_step_bit_for_bit(x8):
+    from fwctl.gym.plant import GustPlant
+    from fwctl.gym.protocol import actuated_model
+
+    rng = np.random.default_rng(5)
+    sc = load_test_set()[7]
+    xa = np.array([0.05, -0.1, 0.0, 0.3, 0.5, -0.4, 0.0])
+    cmd = np.array([0.1, -0.2, 0.0, 0.6])
+    ref = actuated_model(x8).step_fn(sc.x0, xa, cmd, np.zeros(6), 0.01)
+    got = GustPlant(x8).step_fn(sc.x0, xa, cmd, np.zeros(9), 0.01)
+    for a, b in zip(ref, got, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    w6 = np.concatenate([rng.normal(0, 5, 3), rng.normal(0, 0.1, 3)])  # steady wind and linear gust: fwctl's path
+    ref = actuated_model(x8).step_fn(sc.x0, xa, cmd, w6, 0.01)
+    got = GustPlant(x8).step_fn(sc.x0, xa, cmd, np.concatenate([w6, np.zeros(3)]), 0.01)
+    for a, b in zip(ref, got, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_angular_gust_enters_only_the_aerodynamic_rate_terms(x8):
+    """13.3: the aerodynamics see p - p_g, q - q_g, r - r_g; kinematics and gyroscopic terms the body rates.
+    Reference: test_x8's independent PyFly force model (protocol.md section 3) evaluated at the shifted rates,
+    with the rigid-body rate terms (Beard & McLain) put back to the body rates."""
+    import casadi as ca
+
+    from fwctl.gym.plant import gust_derivatives
+    from fwctl.model.actuators import effective_inputs, mix_commands
+    from tests.test_x8 import _pyfly_forces
+
+    rng = np.random.default_rng(11)
+    x = load_test_set()[3].x0.copy()
+    x[[X.P, X.Q, X.R]] = rng.uniform(-1, 1, 3)
+    xa = np.array([0.05, -0.1, 0.0, 0.3, 0.0, 0.0, 0.0])
+    g = np.array([0.4, -0.3, 0.2])  # large angular gust [rad/s] so that every rate term shows
+    zs, cs, ws = ca.SX.sym("z", 19), ca.SX.sym("c", 4), ca.SX.sym("w", 9)
+    f = ca.Function("f", [zs, cs, ws], [gust_derivatives(x8, zs[:12], zs[12:], cs, ws)])
+    c = np.array(mix_commands(x8, np.array([0.0, 0.0, 0.0, 0.5])), dtype=float)
+    got = np.asarray(f(np.concatenate([x, xa]), c, np.concatenate([np.zeros(6), g]))).ravel()
+    u = np.array(effective_inputs(x8, xa[:4]), dtype=float)
+    xs = x.copy()
+    xs[[X.P, X.Q, X.R]] -= g
+    ref = _pyfly_forces(x8, xs, u)  # (u, v, w)', (p, q, r)' with every rate term at the shifted rates
+
+    def rigid(p, q, r, uu, vv, ww):
+        _, G1, G2, _, _, G5, G6, G7, _ = x8.mass.gammas
+        return np.array([r * vv - q * ww, p * ww - r * uu, q * uu - p * vv,
+                         G1 * p * q - G2 * q * r, G5 * p * r - G6 * (p * p - r * r), G7 * p * q - G1 * q * r])  # fmt: skip
+
+    vel = x[[X.U, X.V, X.W]]
+    ref += rigid(*x[[X.P, X.Q, X.R]], *vel) - rigid(*xs[[X.P, X.Q, X.R]], *vel)
+    np.testing.assert_allclose(got[[X.U, X.V, X.W, X.P, X.Q, X.R]], ref, rtol=1e-10, atol=1e-10)
+    assert np.max(np.abs(got[[X.P, X.Q, X.R]] - np.asarray(f(np.concatenate([x, xa]), c, np.zeros(9))).ravel()[
+        [X.P, X.Q, X.R]])) > 1.0  # the gust matters at this size
