@@ -221,11 +221,11 @@ def test_angular_gust_enters_only_the_aerodynamic_rate_terms(x8):
 
     def rigid(p, q, r, uu, vv, ww):
         _, G1, G2, _, _, G5, G6, G7, _ = x8.mass.gammas
-        return np.array([r * vv - q * ww, p * ww - r * uu, q * uu - p * vv,
-                         G1 * p * q - G2 * q * r, G5 * p * r - G6 * (p * p - r * r), G7 * p * q - G1 * q * r])  # fmt: skip
+        acc = [r * vv - q * ww, p * ww - r * uu, q * uu - p * vv]
+        return np.array([*acc, G1 * p * q - G2 * q * r, G5 * p * r - G6 * (p * p - r * r), G7 * p * q - G1 * q * r])
 
     vel = x[[X.U, X.V, X.W]]
     ref += rigid(*x[[X.P, X.Q, X.R]], *vel) - rigid(*xs[[X.P, X.Q, X.R]], *vel)
     np.testing.assert_allclose(got[[X.U, X.V, X.W, X.P, X.Q, X.R]], ref, rtol=1e-10, atol=1e-10)
-    assert np.max(np.abs(got[[X.P, X.Q, X.R]] - np.asarray(f(np.concatenate([x, xa]), c, np.zeros(9))).ravel()[
-        [X.P, X.Q, X.R]])) > 1.0  # the gust matters at this size
+    calm = np.asarray(f(np.concatenate([x, xa]), c, np.zeros(9))).ravel()
+    assert np.max(np.abs(got[[X.P, X.Q, X.R]] - calm[[X.P, X.Q, X.R]])) > 1.0  # the gust matters at this size
