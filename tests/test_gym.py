@@ -139,7 +139,7 @@ def test_success_after_the_streak_and_failure_on_the_constraint(x8):
 
 # -- test set ---------------------------------------------------------------------------------------------
 def test_shipped_test_set_is_the_benchmarks():
-    """protocol.md sections 7-8: the target grid, the 40 / 40 / 20 split of the pitch targets, the ranges."""
+    """docs/x8.md sections 7-8: the target grid, the 40 / 40 / 20 split of the pitch targets, the ranges."""
     sc = load_test_set()
     assert len(sc) == 100
     assert {s.target[0] for s in sc} <= {math.radians(a) for a in (-15, -10, -5, 0, 5, 10, 15)}

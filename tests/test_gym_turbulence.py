@@ -1,6 +1,6 @@
 """The fixed-wing-gym benchmark in wind: test sets, PyFly's gust series, the steady wind's rotation, constraints.
 
-References: ``shared/reference/x8/protocol-turbulence.md`` section 13 (13.2 test sets and noise, 13.3 wind in
+References: docs/x8.md section 13 (13.2 test sets and noise, 13.3 wind in
 the equations of motion, 13.4 the gust generator and its closed form, 13.1 the +-360 deg/s constraint).
 """
 
@@ -197,7 +197,7 @@ def test_gust_plant_in_calm_air_is_the_actuated_step_bit_for_bit(x8):
 
 def test_angular_gust_enters_only_the_aerodynamic_rate_terms(x8):
     """13.3: the aerodynamics see p - p_g, q - q_g, r - r_g; kinematics and gyroscopic terms the body rates.
-    Reference: test_x8's independent PyFly force model (protocol.md section 3) evaluated at the shifted rates,
+    Reference: test_x8's independent PyFly force model (docs/x8.md section 3) evaluated at the shifted rates,
     with the rigid-body rate terms (Beard & McLain) put back to the body rates."""
     import casadi as ca
 

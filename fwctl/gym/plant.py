@@ -1,6 +1,6 @@
 """The benchmark's plant: the actuated X8 in a steady wind with PyFly's linear and angular gusts.
 
-``shared/reference/x8/protocol-turbulence.md`` section 13.3. The wind input of one step has nine entries
+docs/x8.md section 13.3. The wind input of one step has nine entries
 (:data:`NG`): the steady wind (north, east, down) [m/s], the linear gust (u_g, v_g, w_g) [m/s] added in body
 axes without rotation, and the angular gust (p_g, q_g, r_g) [rad/s]. The first six are fwctl's wind layout
 (:class:`~fwctl.model.state.Wind`, read by :func:`fwctl.model.dynamics.air_data`: air-relative velocity

@@ -15,7 +15,7 @@ Everything follows docs/x8.md sections 5, 8 and 9. Per step k = 0, 1, ...:
 At reset G_0 and E_0 come from x_0 and T_0. Errors: roll wrap(phi - phi_ref) into [-pi, pi) (the
 benchmark's sign), pitch theta_ref - theta, airspeed Va_ref - Va. The airspeed (and alpha, beta) the
 controller and the errors see after step k is relative to the steady wind and gust sample k
-(protocol-turbulence.md section 13.3); at reset, sample 0 is 0 and only the steady wind enters.
+(docs/x8.md section 13.3); at reset, sample 0 is 0 and only the steady wind enters.
 """
 
 from __future__ import annotations

@@ -2,11 +2,11 @@
 
 Four wind levels, as the README prints them: success % (roll, pitch, Va, all), rise and settling times [s]
 (roll, pitch, Va; no settling time of all), overshoot % (roll, pitch, Va; rounded to whole percent) and the
-control variation. The turbulence rows were flown on noise arrays that are lost (protocol-turbulence.md
+control variation. The turbulence rows were flown on noise arrays that are lost (docs/x8.md
 section 13.5): fwctl's rows in wind are flown on the documented noise ``RandomState(S + i)`` instead, so they can
 agree with these only in aggregate, not scenario by scenario. The calm row's control variation (0.291) carries
-the published script's stale first reference (protocol.md section 12); the turbulence rows were made by the
-same script (6 workers, protocol-turbulence.md section 13.6).
+the published script's stale first reference (docs/x8.md section 12); the turbulence rows were made by the
+same script (6 workers, docs/x8.md section 13.6).
 
 Data from fixed-wing-gym, MIT License, Copyright (c) 2019 eivindeb.
 """

@@ -10,7 +10,7 @@ reads them. A ``.npy`` is read only when the caller passes ``allow_pickle=True``
 
 A scenario's stored ``Va`` is the airspeed relative to the steady wind (NED, rotated into body axes with the
 initial attitude) and is checked against the body velocity. Its ``alpha`` and ``beta`` are checked only in calm
-air: in the wind sets they are not PyFly's (they differ by up to 2.8 rad, protocol-turbulence.md section 13.2),
+air: in the wind sets they are not PyFly's (they differ by up to 2.8 rad, docs/x8.md section 13.2),
 and nothing reads them (the initial air data are recomputed from the body velocity and the wind).
 
 Data from PyFly and fixed-wing-gym, MIT License, Copyright (c) 2019 eivindeb.

@@ -1,6 +1,6 @@
 """The benchmark's wind levels and PyFly's "Dryden" gust series, as the benchmark actually runs it.
 
-``shared/reference/x8/protocol-turbulence.md`` section 13. Each level (light, moderate, severe) has 100
+docs/x8.md section 13. Each level (light, moderate, severe) has 100
 scenarios with a steady NED wind (7, 15, 23 m/s; shipped with the test sets) and a gust series per scenario:
 
 * the noise: ``numpy.random.RandomState(S + i).standard_normal((4, 1500))`` with S = 1000, 2000, 3000 and i

@@ -152,7 +152,7 @@ def gym_section(out_dir: str | Path, controllers: Sequence[str] = GYM_CONTROLLER
         "percent, no settling time of all). **Their noise differs**: the published turbulence rows were flown on "
         "noise arrays that are lost, so `gym-pid` above can agree with them only in aggregate, not scenario by "
         "scenario; the calm row's control variation carries the published script's stale first reference "
-        "(protocol.md section 12).",
+        "(docs/x8.md section 12).",
         "",
         *gym_table([published_row(lv) for lv in levels], levels=True),
         "",
