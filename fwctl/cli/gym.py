@@ -64,13 +64,15 @@ def cmd_gym(args: argparse.Namespace) -> dict[str, Any]:
     res = run_benchmark(args.controller, scenarios, turbulence=args.turbulence, dryden=args.dryden)
     doc = res.summary()
     if args.out:
-        from fwctl.reports.gym import plot_gym
+        from fwctl.plotting.figure import save_figure, use_file_backend
+        from fwctl.plotting.gym import plot_gym
 
+        use_file_backend()
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         name = slug(args.controller) + ("" if args.turbulence == "none" else f"_{args.turbulence}")
         (out / f"gym_{name}.json").write_text(json.dumps(doc, indent=1))
-        plot_gym([res], out / f"gym_{name}.png")
+        save_figure(plot_gym([res]), out / f"gym_{name}.png")
     return doc
 
 
