@@ -229,3 +229,18 @@ def test_angular_gust_enters_only_the_aerodynamic_rate_terms(x8):
     np.testing.assert_allclose(got[[X.U, X.V, X.W, X.P, X.Q, X.R]], ref, rtol=1e-10, atol=1e-10)
     calm = np.asarray(f(np.concatenate([x, xa]), c, np.zeros(9))).ravel()
     assert np.max(np.abs(got[[X.P, X.Q, X.R]] - calm[[X.P, X.Q, X.R]])) > 1.0  # the gust matters at this size
+
+
+def test_every_controller_kind_flies_the_wind_levels(x8):
+    """fwctl's controllers and a user's file.py:Factory on the severe set: a scenario the benchmark PID settles."""
+    from pathlib import Path
+
+    from fwctl.studies.gym import run_gym_study
+
+    spec = f"{Path(__file__).parent / 'user_controllers.py'}:make_attitude_pid"
+    study = run_gym_study(("lqr", spec), load_test_set(level="severe")[5:6], levels=("light", "severe"))
+    assert [(r.controller, r.turbulence) for r in study.results] == [
+        ("lqr", "light"), ("lqr", "severe"), (spec, "light"), (spec, "severe")]  # fmt: skip
+    assert all(r.episodes[0].termination == "success" and r.episodes[0].index == 5 for r in study.results)
+    with pytest.raises(ValueError, match="unknown turbulence level"):
+        run_gym_study(("lqr",), levels=("gale",))
