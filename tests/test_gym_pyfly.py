@@ -10,11 +10,13 @@ aggregate rows to ~0.001 s, ~0.05 percentage points and ~3e-4.
 
 The issue's bar, and this test's: success[all] within one scenario, episode lengths within 2 steps in at
 least 95 % of the scenarios, and rise and settling times, overshoot and control variation to the small
-differences stated at each assertion. Measured (light: all 100 scenarios; severe: those of the reference):
-every episode ends alike; lengths differ in 3 severe scenarios (by 1, 1 and 124 steps: no. 42 wanders in a
-near-stall for 8 s before settling, chaotically sensitive to the integrator); where the lengths agree,
-settling times agree to 1 step, rise times to 1 step in >= 99 % (one 14-step light exception), overshoot to
-<= 2.2e-3 (95 % below 7.2e-4) and the control variation to <= 4.3e-4.
+differences stated at each assertion. Measured on all 3 x 100 scenarios: every episode ends alike (the two
+constraint failures on the same step); lengths differ in 3 severe scenarios (by 1, 1 and 124 steps; all three succeed on
+both sides, no. 42 1.24 s later in PyFly); where the lengths
+agree, settling times agree to 1 step, rise times to 1 step in >= 99.6 % (one 14-step light exception),
+overshoot to <= 2.2e-3 (95 % of the values to 4.7e-4) and the control variation to <= 1.3e-3; the rows agree
+to 0.0016 s, 0.002 percentage points and 2e-6 (light, moderate) and, with severe 42 in them, 0.036 s, 0.31
+points and 0.0018 (severe; success there 95 against 94 % in airspeed, equal elsewhere).
 """
 
 from __future__ import annotations
@@ -66,8 +68,8 @@ def flown(x8):
 
 def test_the_reference_covers_the_three_levels():
     for level in LEVELS:
-        assert len(REF["episodes"][level]) >= 60, level
-    assert len(REF["levels"]["light"]) == 100 and len(WITH_METRICS) >= 2
+        assert len(REF["episodes"][level]) == len(REF["levels"][level]) == 100, level
+    assert [r["index"] for r in REF["levels"]["severe"]] == list(range(100))
 
 
 @pytest.mark.parametrize("level", LEVELS)
@@ -122,7 +124,7 @@ def test_aggregate_rows_agree_with_pyflys(flown, level):
     """The table row. Over the scenarios flown alike: section 11's aggregate tolerances (0.003 s for the times,
     a little above its 0.001 s for one 14-step rise-time difference among ~130 values; 0.05 percentage points;
     3e-4). Over all scenarios, as the benchmark takes the means: 0.06 s, 0.6 points and 0.005, since one episode
-    of a different length (severe 42, 124 steps longer in PyFly) moves means over ~60 successes that much."""
+    of a different length (severe 42, 124 steps longer in PyFly) moves means over 84 successes that much."""
     pairs = _matched(flown, level)
     for (fw, py), (t_tol, o_tol, c_tol) in (
         ((aggregate([m for m, _ in pairs], 0.01), aggregate([p for _, p in pairs], 0.01)), (0.003, 0.05, 3e-4)),
