@@ -37,8 +37,10 @@ def gym_table(rows: Sequence[dict[str, Any]], levels: bool = False) -> list[str]
     With ``levels`` a second column names each row's wind level (``turbulence``).
     """
     lv_head, lv_rule = ("| turbulence ", "---|") if levels else ("", "")
-    head = (f"| controller {lv_head}| success % (roll / pitch / Va / all) | rise time [s] (roll / pitch / Va) | "
-            "settling time [s] (roll / pitch / Va / all) | overshoot % (roll / pitch / Va) | control variation |")
+    head = (
+        f"| controller {lv_head}| success % (roll / pitch / Va / all) | rise time [s] (roll / pitch / Va) | "
+        "settling time [s] (roll / pitch / Va / all) | overshoot % (roll / pitch / Va) | control variation |"
+    )
     lines = [head, "|---|" + lv_rule + "---|---|---|---|---|"]
     for d in rows:
         s, r, t, o = d["success_pct"], d["rise_time_s"], d["settling_time_s"], d["overshoot_pct"]
