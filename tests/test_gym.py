@@ -227,8 +227,8 @@ def test_cli_gym_json_contract(tmp_path, capsys):
     assert main(["gym", "--controller", "gym-pid", "--test-set", str(_small_set(tmp_path)), "--json",
                  "--out", str(out)]) == 0  # fmt: skip
     d = json.loads(capsys.readouterr().out)
-    assert set(d) == {"controller", "turbulence", "scenarios", "success_pct", "rise_time_s", "settling_time_s",
-                      "overshoot_pct", "control_variation", "per_scenario"}  # fmt: skip
+    assert set(d) == {"controller", "turbulence", "dryden", "scenarios", "success_pct", "rise_time_s",
+                      "settling_time_s", "overshoot_pct", "control_variation", "per_scenario"}  # fmt: skip
     assert d["controller"] == "gym-pid" and d["scenarios"] == 2 and d["turbulence"] == "none"
     assert set(d["success_pct"]) == {"roll", "pitch", "Va", "all"} and d["success_pct"]["all"] == 100.0
     s = d["per_scenario"][1]
@@ -251,6 +251,9 @@ def test_cli_gym_turbulence_flies_the_levels_gusts(tmp_path, capsys):
     assert d["turbulence"] == "severe" and [s["index"] for s in d["per_scenario"]] == [16, 5]
     assert [s["termination"] for s in d["per_scenario"]] == ["failure", "success"]
     assert d["per_scenario"][0]["steps"] == 36 and d["success_pct"]["all"] == 50.0
+    assert main(["gym", "--controller", "gym-pid", "--turbulence", "severe", "--test-set", str(p), "--dryden",
+                 "intended"]) == 0  # fmt: skip
+    assert "severe turbulence (intended Dryden arguments, not the benchmark's)" in capsys.readouterr().out
     assert main(["gym", "--controller", "gym-pid", "--turbulence", "gale"]) == 2
     assert "invalid choice: 'gale'" in capsys.readouterr().err
 

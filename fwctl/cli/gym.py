@@ -84,6 +84,8 @@ def table_gym(d: dict[str, Any]) -> str:
     for s in d["per_scenario"]:
         ends[s["termination"]] = ends.get(s["termination"], 0) + 1
     wind = "" if d.get("turbulence", "none") == "none" else f", {d['turbulence']} turbulence"
+    if wind and d.get("dryden", "pyfly") != "pyfly":
+        wind += f" ({d['dryden']} Dryden arguments, not the benchmark's)"
     lines = [f"fixed-wing-gym, x8{wind}, {d['controller']}: {d['scenarios']} scenarios ("
              + ", ".join(f"{n} {k}" for k, n in sorted(ends.items())) + ")", *gym_table([d])]  # fmt: skip
     return "\n".join(lines)

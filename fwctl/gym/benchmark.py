@@ -3,7 +3,7 @@
 :func:`run_benchmark` returns a :class:`GymResult` for one wind level (``none``, ``light``, ``moderate``,
 ``severe``: the level's shipped scenarios with their steady winds and the gusts of
 :func:`fwctl.gym.turbulence.gust_series`); :func:`run_levels` flies several levels. :meth:`GymResult.summary`
-is the JSON document of ``fwctl gym`` (``controller``, ``turbulence``, ``scenarios``, ``success_pct``,
+is the JSON document of ``fwctl gym`` (``controller``, ``turbulence``, ``dryden``, ``scenarios``, ``success_pct``,
 ``rise_time_s``, ``settling_time_s``, ``overshoot_pct``, ``control_variation``, ``per_scenario``), with NaN
 written as ``null``.
 """
@@ -63,6 +63,8 @@ class GymResult:
         Controller counters summed over the episodes.
     turbulence : str
         Wind level flown (one of :data:`~fwctl.gym.turbulence.LEVELS`).
+    dryden : str
+        Gust model: ``"pyfly"`` (the benchmark's) or ``"intended"`` (see :func:`run_benchmark`).
     """
 
     controller: str
@@ -73,6 +75,7 @@ class GymResult:
     wall_time: float
     stats: dict[str, Any] = field(default_factory=dict)
     turbulence: str = "none"
+    dryden: str = "pyfly"
 
     def summary(self) -> dict[str, Any]:
         """The ``fwctl gym --json`` document (times in s, overshoot per scenario as a fraction, NaN -> null)."""
@@ -88,8 +91,8 @@ class GymResult:
                 "overshoot": m["overshoot"],
                 "control_variation": m["control_variation"],
             })  # fmt: skip
-        return clean({"controller": self.controller, "turbulence": self.turbulence, "scenarios": len(self.episodes),
-                      **self.row, "per_scenario": per})  # fmt: skip
+        return clean({"controller": self.controller, "turbulence": self.turbulence, "dryden": self.dryden,
+                      "scenarios": len(self.episodes), **self.row, "per_scenario": per})  # fmt: skip
 
 
 def run_benchmark(controller: str, scenarios: list[AttitudeScenario] | None = None, ac: Aircraft | None = None,
@@ -138,7 +141,7 @@ def run_benchmark(controller: str, scenarios: list[AttitudeScenario] | None = No
         for k, v in stats.items()
     }  # this run's counts when the controller flew before
     return GymResult(controller, episodes, metrics, aggregate(metrics, protocol.dt), protocol.dt, wall, stats,
-                     turbulence)  # fmt: skip
+                     turbulence, dryden)  # fmt: skip
 
 
 def run_levels(controller: str, levels: tuple[str, ...] = LEVELS, ac: Aircraft | None = None,
