@@ -4,8 +4,8 @@ Every ``import`` and ``from ... import`` at any depth of every module under ``fw
 those inside an ``if TYPE_CHECKING:`` block (annotations only, never executed). The layers, bottom up:
 
 * ``model`` imports no other fwctl package;
-* ``design`` and ``estimation`` import only ``model`` (and not each other);
-* ``sim`` imports ``model``, ``design`` and ``estimation``;
+* ``design``, ``guidance`` and ``estimation`` import only ``model`` (and not each other);
+* ``sim`` imports ``model``, ``design``, ``guidance`` and ``estimation``;
 * ``gym`` (attitude-benchmark protocol) sits beside ``sim`` and may import it;
 * ``plotting`` (figures, :class:`matplotlib.figure.Figure` objects, no pyplot) draws objects of ``sim`` and
   below; it sits beside ``gym`` (it draws gym results, but imports their types only for annotations);
@@ -32,14 +32,15 @@ ROOT = Path(__file__).resolve().parents[1] / "fwctl"
 ALLOWED: dict[str, set[str]] = {
     "model": set(),
     "design": {"model"},
+    "guidance": {"model"},  # lateral guidance and path management (issue 25), at the design level
     "estimation": {"model"},
-    "sim": {"model", "design", "estimation"},
-    "gym": {"model", "design", "estimation", "sim"},
-    "plotting": {"model", "design", "estimation", "sim"},
-    "studies": {"model", "design", "estimation", "sim", "gym", "plotting"},
-    "reports": {"model", "design", "estimation", "sim", "gym", "plotting", "studies"},
-    "bench": {"model", "design", "estimation", "sim", "gym", "plotting", "studies", "reports"},
-    "cli": {"model", "design", "estimation", "sim", "gym", "plotting", "studies", "reports", "bench"},
+    "sim": {"model", "design", "guidance", "estimation"},
+    "gym": {"model", "design", "guidance", "estimation", "sim"},
+    "plotting": {"model", "design", "guidance", "estimation", "sim"},
+    "studies": {"model", "design", "guidance", "estimation", "sim", "gym", "plotting"},
+    "reports": {"model", "design", "guidance", "estimation", "sim", "gym", "plotting", "studies"},
+    "bench": {"model", "design", "guidance", "estimation", "sim", "gym", "plotting", "studies", "reports"},
+    "cli": {"model", "design", "guidance", "estimation", "sim", "gym", "plotting", "studies", "reports", "bench"},
     "root": {"cli"},  # fwctl/__init__.py, fwctl/__main__.py
 }
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import warnings
 from typing import Any
 
 from fwctl.cli.common import ESTIMATORS, CLIError, Command, add_command, aircraft_flags, check_name, condition_flags
@@ -83,6 +84,9 @@ def _add_simulate(sub: Any) -> None:
     p.add_argument("--steady-wind", type=float, nargs=3, default=None, metavar=("WN", "WE", "WD"),
                    help="steady NED wind [m/s] (default: the scenario's, none for the standard ones)")  # fmt: skip
     p.add_argument("--estimator", default="truth", help="truth or ekf")
+    p.add_argument("--longitudinal", default="default",
+                   help="longitudinal outer loop: default (the controller's own) or tecs (total energy control "
+                        "over the PID's pitch loop; --controller pid)")  # fmt: skip
     p.add_argument("--compute-delay", action="store_true",
                    help="apply each command one controller sample late (computation delay; default: none)")
     p.add_argument("--delay-compensation", action="store_true",
@@ -105,24 +109,38 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     from fwctl.model.params import load_aircraft
     from fwctl.model.wind import LEVELS
     from fwctl.sim.runner import fly_scenario
-    from fwctl.sim.scenario import load_scenario
+    from fwctl.sim.scenario import ReferenceAfterEndWarning, load_scenario
 
     check_controller_name(args.controller, "simulate")
     check_scenario_name(args.scenario, "simulate")
     check_name(args.wind, LEVELS, "wind level")
     check_name(args.estimator, ESTIMATORS, "estimator")
+    check_name(args.longitudinal, ("default", "tecs"), "longitudinal loop")
+    if args.longitudinal == "tecs" and args.controller != "pid":
+        raise CLIError("fwctl simulate: --longitudinal tecs drives the PID's pitch loop (its attitude-command mode); "
+                       f"use --controller pid, not {args.controller!r}")  # fmt: skip
     if args.save and not args.save.endswith((".npz", ".csv")):
         raise CLIError(f"fwctl simulate: --save needs a .npz or .csv file name, got {args.save!r}")
     start = start_override(args)
     ac = load_aircraft(args.aircraft)
     steady = None if args.steady_wind is None else tuple(args.steady_wind)
-    sc = load_scenario(args.scenario, ac, wind=args.wind, seed=args.seed, duration=args.duration,
-                       steady_wind=steady, start=start)  # fmt: skip
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ReferenceAfterEndWarning)
+        sc = load_scenario(args.scenario, ac, wind=args.wind, seed=args.seed, duration=args.duration,
+                           steady_wind=steady, start=start)  # fmt: skip
+    for w in caught:
+        if issubclass(w.category, ReferenceAfterEndWarning):
+            print(f"fwctl simulate: warning: {w.message} (--duration {args.duration:g})", file=sys.stderr)
     delay = bool(getattr(args, "compute_delay", False))
     compensate = bool(getattr(args, "delay_compensation", False))
     if compensate and not delay:
         raise CLIError("fwctl simulate: --delay-compensation needs --compute-delay (there is no delay to compensate)")
-    res = fly_scenario(sc, args.controller, args.estimator, compute_delay=delay,
+    controller: Any = args.controller
+    if args.longitudinal == "tecs":
+        from fwctl.design.tecs import make_tecs_controller
+
+        controller = make_tecs_controller
+    res = fly_scenario(sc, controller, args.estimator, compute_delay=delay,
                        estimator_inputs=getattr(args, "estimator_inputs", "commanded"),
                        **({"delay_compensation": True} if compensate else {}))
     stats = res.trajectory.controller_stats
