@@ -12,6 +12,7 @@ from fwctl.model.perturb import perturbed_aircraft
 from fwctl.reports.compare import write_report
 from fwctl.reports.montecarlo import write_montecarlo_report
 from fwctl.reports.seed_project import write_seed_project
+from fwctl.sim.verdict import VERDICTS
 from fwctl.studies.compare import CompareConfig, robustness_studies, run_comparison
 from fwctl.studies.montecarlo import run_montecarlo
 
@@ -34,7 +35,8 @@ def test_comparison_report_subset(tmp_path):
     comparison = run_comparison(cfg, tmp_path, progress=False, n_workers=0)  # on Dask: tests/test_compare_dask.py
     records = comparison.records
     assert len(records) == 2 and {r["controller"] for r in records} == {"pid", "lqr"}
-    assert comparison.config is cfg and comparison.elapsed_s > 0 and comparison.verdict_counts() == {"settled": 2}
+    assert comparison.config is cfg and comparison.elapsed_s > 0
+    assert comparison.verdict_counts() == {"lightly damped": 1, "settled": 1}  # the PID's pitch rings
     path = write_report(comparison, robustness_studies(cfg), tmp_path)
     doc = json.loads((tmp_path / "results.json").read_text())
     assert doc == json.loads(json.dumps(comparison.to_json())) and list(doc) == ["config", "runs"]
@@ -46,7 +48,7 @@ def test_comparison_report_subset(tmp_path):
     assert "#### linear prediction beside the nonlinear flight (aerosonde)" in md and "with the runs' computation" in md
     assert "| lqr | altitude-step | altitude | 20 m |" in md
     assert (tmp_path / "figures" / "linear_vs_nonlinear_aerosonde_lqr_altitude-step.png").exists()
-    assert "| pid | truth | none | settled |" in md  # every table has the verdict
+    assert "| lqr | truth | none | settled |" in md  # every table has the verdict (the PID rings: lightly damped)
     assert md.index("## Summary") < md.index("## Metrics") < md.index("## aerosonde")  # the report opens with it
     assert "### Ranking per criterion" in md and (tmp_path / "figures" / "aerosonde_radar.png").exists()
     assert "Winner: " not in md  # no single made-up score
@@ -109,7 +111,7 @@ def test_simulate_json_contract(capsys):
     d = json.loads(out)
     assert {"scenario", "controller", "aircraft", "diverged", "reason", "metrics"} <= set(d)
     assert {"verdict", "verdict_detail"} <= set(d)
-    assert d["verdict"] in ("settled", "not settled", "limit cycle", "saturated", "diverged")
+    assert d["verdict"] in VERDICTS
     m = d["metrics"]
     assert set(m["saturation"]) == {"delta_e", "delta_a", "delta_r", "delta_t", "total"}
     assert all(set(v) == {"position", "rate"} and 0.0 <= v["position"] <= 1.0 for v in m["saturation"].values())

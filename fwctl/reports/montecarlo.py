@@ -32,8 +32,10 @@ def write_montecarlo_report(out_dir: str | Path, summary: MonteCarloSummary) -> 
           f"own gust seed (turbulence: {c.wind or 'scenario default'}, estimator {c.estimator}); "
           f"scheduler {c.scheduler}.", "",
           "Verdicts of the runs (counts):", "",
-          "| controller | runs | " + " | ".join(VERDICTS) + " |", "|" + "|".join(["---"] * (2 + len(VERDICTS))) + "|",
-          *(f"| {name} | {g['n_runs']} | " + " | ".join(str(g.get("verdicts", {}).get(v, "-")) for v in VERDICTS)
+          "| controller | runs | verdict | " + " | ".join(VERDICTS) + " |",
+          "|" + "|".join(["---"] * (3 + len(VERDICTS))) + "|",
+          *(f"| {name} | {g['n_runs']} | {g.get('verdict', {}).get('label', '-')} | "
+            + " | ".join(str(g.get("verdicts", {}).get(v, "-")) for v in VERDICTS)
             + " |" for name, g in summary.groups.items()), "",
           "| controller | runs | divergence rate | metric | mean | p95 | std |",
           "|---|---|---|---|---|---|---|"]  # fmt: skip

@@ -21,6 +21,7 @@ same filter at the same time, and the truth runs go on meanwhile.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import sys
@@ -37,12 +38,14 @@ from fwctl.sim.runner import fly_scenario, start_condition
 from fwctl.sim.runs import slug
 from fwctl.sim.scenario import DEFAULT_SEED, SCENARIOS, Scenario, StartOverride, load_scenario, standard_scenario
 from fwctl.studies.robustness import RobustnessStudy, robustness_study
+from fwctl.studies.seeds import seeds_of
 
 __all__ = [
     "Case",
     "CompareConfig",
     "Comparison",
     "Settings",
+    "case_seeds",
     "cases",
     "scenario_label",
     "scenario_turbulence",
@@ -165,10 +168,11 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
 
 
 def _run_file(rec: dict[str, Any]) -> str:
-    """Where a run is saved, relative to the report folder."""
+    """Where a run is saved, relative to the report folder (a turbulent run's name ends in its seed)."""
+    seed = "" if rec["wind"] == "none" else f"_seed{rec['seed']}"
     return (
         f"runs/{slug(rec['aircraft'])}_{slug(rec['scenario'])}_{slug(rec['controller'])}_{rec['estimator']}_"
-        f"{rec['wind']}.npz"
+        f"{rec['wind']}{seed}.npz"
     )
 
 
@@ -236,9 +240,13 @@ def render_group(title: str, *runs: tuple[dict[str, Any], Trajectory | None, Any
 
 
 def _groups(cases: Sequence[Case]) -> dict[tuple[str, str, str, str], list[int]]:
+    """The runs of each figure: per (aircraft, scenario, estimator, turbulence), each case's first run (seed)."""
     groups: dict[tuple[str, str, str, str], list[int]] = {}
-    for i, (ac, sc, est, wind, _) in enumerate(cases):
-        groups.setdefault((ac, sc, est, wind), []).append(i)
+    seen: set[Case] = set()
+    for i, case in enumerate(cases):
+        if case not in seen:
+            seen.add(case)
+            groups.setdefault(case[:4], []).append(i)
     return groups
 
 
@@ -252,11 +260,15 @@ def fly_comparison(
     out_dir: str | Path,
     settings: Settings = Settings(),
     *,
+    seeds: Sequence[int] | None = None,
     progress: bool = True,
     n_workers: int = 2,
     scheduler: str | None = None,
 ) -> list[dict[str, Any]]:
     """Fly every case, write one figure per group, and return the records in the order of ``cases``.
+
+    A case may appear several times with different ``seeds`` (a turbulent case over N seeds); the figure of a
+    group shows each case's first run.
 
     Parameters
     ----------
@@ -266,6 +278,8 @@ def fly_comparison(
         Folder of the report; figures go to ``out_dir/figures``, the runs' time series to ``out_dir/runs``.
     settings : Settings
         What every run shares (seed, start condition, duration, whether to save the runs).
+    seeds : sequence of int, optional
+        The seed of each case (same length as ``cases``); default ``settings.seed`` for all.
     progress : bool
         Show the progress bar (tqdm, on stderr).
     n_workers : int
@@ -288,6 +302,9 @@ def fly_comparison(
 
     if isinstance(n_workers, bool) or not isinstance(n_workers, int) or n_workers < 0:
         raise ValueError(f"n_workers must be an int >= 0, got {n_workers!r}")
+    if seeds is not None and len(seeds) != len(cases):
+        raise ValueError(f"one seed per case: {len(seeds)} seeds for {len(cases)} cases")
+    per = [settings] * len(cases) if seeds is None else [dataclasses.replace(settings, seed=int(s)) for s in seeds]
     out = Path(out_dir)
     (out / "figures").mkdir(parents=True, exist_ok=True)
     groups = _groups(cases)
@@ -296,15 +313,15 @@ def fly_comparison(
     with bar:
         if n_workers == 0 and scheduler is None:
             results = []
-            for case in cases:
+            for case, st in zip(cases, per, strict=True):
                 bar.set_postfix_str(" ".join(case), refresh=False)
-                results.append(fly_case(case, settings))
+                results.append(fly_case(case, st))
                 _keep(out, settings, *results[-1])
                 bar.update(1)
             for key, idx in groups.items():
                 plot_group(*_figure(out, key), *(results[i] for i in idx))
             return [rec for rec, _, _ in results]
-        return _fly_on_dask(cases, groups, out, settings, bar, n_workers, scheduler)
+        return _fly_on_dask(cases, groups, out, per, bar, n_workers, scheduler)
 
 
 def _keep(out: Path, settings: Settings, rec: dict[str, Any], traj: Trajectory | None, source: str | None) -> None:
@@ -316,7 +333,7 @@ def _fly_on_dask(
     cases: Sequence[Case],
     groups: dict[tuple[str, str, str, str], list[int]],
     out: Path,
-    settings: Settings,
+    per: Sequence[Settings],
     bar: Any,
     n_workers: int,
     scheduler: str | None,
@@ -334,13 +351,14 @@ def _fly_on_dask(
     with open_client(scheduler, max(n_workers, 1)) as client:
 
         def submit(idx: Sequence[int]) -> list[Any]:
-            futs = client.map(fly_case, [cases[i] for i in idx], settings=settings, pure=False,
+            futs = client.map(fly_case, [cases[i] for i in idx], [per[i] for i in idx], pure=False,
                               key=[f"fwctl_compare-{token}-{i}" for i in idx])  # fmt: skip
-            small = client.map(record_and_file, futs, save=settings.save_runs, pure=False,
+            small = client.map(record_and_file, futs, save=per[0].save_runs, pure=False,
                                key=[f"fwctl_compare-{token}-{i}-record" for i in idx])  # fmt: skip
             for i, f, g in zip(idx, futs, small, strict=True):
                 runs[g.key] = i
-                futures[i] = f
+                if i in group_of:  # kept until its group's figure is submitted
+                    futures[i] = f
             return small
 
         ekf_aircraft = sorted({c[0] for c in cases if c[2] == "ekf"})
@@ -368,7 +386,9 @@ def _fly_on_dask(
             if "error" in rec:
                 n_err += 1
                 bar.set_postfix(errors=n_err, refresh=False)
-            key = group_of[i]
+            key = group_of.get(i)
+            if key is None:  # a further seed of a case: not in the figure
+                continue
             left[key] -= 1
             if left[key] == 0:  # the figure takes the trajectories from the workers that hold them
                 path, title = _figure(out, key)
@@ -407,7 +427,11 @@ class CompareConfig:
     turbulence : tuple of str
         Turbulence levels for the step scenarios (``gust-rejection`` always flies in moderate turbulence).
     seed : int
-        Seed of turbulence and sensors.
+        Seed of turbulence and sensors (the first of a turbulent case's seeds).
+    seeds : int
+        Seeds of each turbulent case, ``seed .. seed + seeds - 1`` (calm cases are deterministic and fly
+        once); the report gives each case's medians, ranges and majority verdict
+        (:func:`fwctl.studies.seeds.case_records`), ``results.json`` every run with its ``seed``.
     va, altitude, gamma : float or None
         Start airspeed [m/s], altitude [m] and flight-path angle [rad] of every run; None: the scenario's
         ``[start]``, then the aircraft file's ``[cruise]`` (level flight).
@@ -432,6 +456,7 @@ class CompareConfig:
     estimators: tuple[str, ...] = ("truth", "ekf")
     turbulence: tuple[str, ...] = ("none", "light")
     seed: int = DEFAULT_SEED
+    seeds: int = 5
     va: float | None = None
     altitude: float | None = None
     gamma: float | None = None
@@ -467,13 +492,23 @@ def scenario_turbulence(sc: str, levels: tuple[str, ...]) -> tuple[str, ...]:
 def cases(cfg: CompareConfig) -> list[Case]:
     """The runs of the comparison matrix, in the report's order: aircraft x scenario x estimator x turbulence x
     controller (a scenario whose file states a turbulence, as ``gust-rejection``'s moderate, only in that one:
-    :func:`scenario_turbulence`)."""
+    :func:`scenario_turbulence`), a turbulent case once per seed, consecutively (:func:`case_seeds` gives the
+    seeds)."""
+    return [case for case, _ in _matrix(cfg)]
+
+
+def case_seeds(cfg: CompareConfig) -> list[int]:
+    """The seed of each run of :func:`cases` (:func:`fwctl.studies.seeds.seeds_of`)."""
+    return [seed for _, seed in _matrix(cfg)]
+
+
+def _matrix(cfg: CompareConfig) -> list[tuple[Case, int]]:
     out = []
     winds_of = {sc: scenario_turbulence(sc, cfg.turbulence) for sc in cfg.scenarios}
     for ac, sc, est in itertools.product(cfg.aircraft, cfg.scenarios, cfg.estimators):
         winds = winds_of[sc]
         for wind, ctrl in itertools.product(winds, cfg.controllers):
-            out.append((ac, sc, est, wind, ctrl))
+            out += [((ac, sc, est, wind, ctrl), s) for s in seeds_of(wind, cfg.seed, cfg.seeds)]
     return out
 
 
@@ -527,8 +562,8 @@ def run_comparison(
     settings = Settings(seed=cfg.seed, va=cfg.va, altitude=cfg.altitude, gamma=cfg.gamma, duration=cfg.duration,
                         save_runs=cfg.save_runs, compute_delay=cfg.compute_delay)  # fmt: skip
     t0 = time.perf_counter()
-    records = fly_comparison(cases(cfg), out_dir, settings, progress=progress, n_workers=n_workers,
-                             scheduler=scheduler)  # fmt: skip
+    records = fly_comparison(cases(cfg), out_dir, settings, seeds=case_seeds(cfg), progress=progress,
+                             n_workers=n_workers, scheduler=scheduler)  # fmt: skip
     return Comparison(cfg, tuple(records), time.perf_counter() - t0)
 
 

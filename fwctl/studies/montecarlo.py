@@ -259,8 +259,9 @@ def run_montecarlo(
 
 
 def add_verdict_counts(summary: dict[str, Any], results: list[dict[str, Any]]) -> dict[str, Any]:
-    """Add ``verdicts`` (``{verdict: count}``, every verdict of :data:`fwctl.sim.verdict.VERDICTS`) to each group."""
-    from fwctl.sim.verdict import VERDICTS
+    """Add ``verdicts`` (``{verdict: count}``, every verdict of :data:`fwctl.sim.verdict.VERDICTS`) and
+    ``verdict`` (the majority with its count, :func:`fwctl.sim.verdict.tally`, as in the comparison) to each group."""
+    from fwctl.sim.verdict import VERDICTS, tally
 
     for name, g in summary["groups"].items():
         counts = dict.fromkeys(VERDICTS, 0)
@@ -271,4 +272,6 @@ def add_verdict_counts(summary: dict[str, Any], results: list[dict[str, Any]]) -
                 if v in counts:
                     counts[v] += 1
         g["verdicts"] = counts
+        if sum(counts.values()):
+            g["verdict"] = tally(v for v, n in counts.items() for _ in range(n)).to_json()
     return summary
