@@ -4,6 +4,7 @@ with a reason naming the controller, the simulated time and the cause, and nothi
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,3 +168,37 @@ def test_the_guard_hides_step_into_and_forwards_the_rest():
     assert not hasattr(g, "step_into")
     with pytest.raises(ValueError, match="step_budget_s"):
         GuardedController(Inner(), step_budget_s=0.0)
+
+
+def test_each_command_checks_the_kind_of_controller(tmp_path, capsys):
+    """``simulate`` flies tracking controllers (altitude / course / airspeed), ``gym`` attitude controllers, which
+    must say ``kind = "attitude"``: a controller of the other kind is a clear error, not a silent 11 % success."""
+    root = Path(__file__).parent
+    att = f"{root / 'user_controllers.py'}:make_attitude_pid"
+    err_argv = ["simulate", "--aircraft", "x8", "--controller", att, "--scenario", "altitude-step", "--duration", "1"]
+    assert main(err_argv) == 2
+    err = capsys.readouterr().err
+    assert "declares kind = 'attitude'" in err and "flies tracking controllers" in err
+    tracking = f"{root / 'user_controllers.py'}:make_state_feedback"
+    from fwctl.design.plugin import check_controller
+    from fwctl.gym.controllers import make_gym_controller
+    from fwctl.model.params import load_aircraft
+
+    no_kind = "declares no kind .* flies attitude controllers.*kind = \"attitude\""
+    with pytest.raises(ControllerSpecError, match=no_kind):
+        make_gym_controller(tracking, load_aircraft("x8"))
+
+    class Odd:
+        name, dt, kind = "odd", 0.01, "rate"
+
+        def reset(self, t0=0.0):
+            pass
+
+        def step(self, t, y, ref):
+            return np.zeros(4)
+
+        def stats(self):
+            return {}
+
+    with pytest.raises(ControllerSpecError, match="kind must be one of tracking, attitude, got 'rate'"):
+        check_controller(Odd(), "'odd'")

@@ -90,8 +90,15 @@ def load_factory(spec: str) -> Callable[..., Any]:
     return obj  # type: ignore[no-any-return]
 
 
+#: Controller kinds (a controller's optional ``kind`` attribute): ``"tracking"`` follows altitude, course, airspeed
+#: and sideslip references (``simulate``, ``compare``, ``montecarlo``, ``mission``, ``analyze``; the default when a
+#: controller declares none), ``"attitude"`` follows roll, pitch and airspeed targets (``fwctl gym``; it must say so).
+KINDS = ("tracking", "attitude")
+
+
 def check_controller(obj: Any, where: str, methods: tuple[str, ...] = ("reset", "step", "stats"),
-                     protocol: str = "Controller protocol (fwctl.design.protocol)") -> Controller:
+                     protocol: str = "Controller protocol (fwctl.design.protocol)",
+                     kind: str = "tracking") -> Controller:
     """Return ``obj`` if it satisfies the :class:`~fwctl.design.protocol.Controller` protocol.
 
     Parameters
@@ -105,6 +112,9 @@ def check_controller(obj: Any, where: str, methods: tuple[str, ...] = ("reset", 
         ``stats``).
     protocol : str
         The protocol's name in the message.
+    kind : str
+        The kind of controller the command flies (:data:`KINDS`); a controller's ``kind`` attribute must match it,
+        and an attitude controller must declare it.
 
     Raises
     ------
@@ -121,6 +131,17 @@ def check_controller(obj: Any, where: str, methods: tuple[str, ...] = ("reset", 
     for meth in methods:
         if not callable(getattr(obj, meth, None)):
             problems.append(f"no {meth}() method")
+    declared = getattr(obj, "kind", None)
+    if declared is not None and declared not in KINDS:
+        problems.append(f"kind must be one of {', '.join(KINDS)}, got {declared!r}")
+    elif (declared or "tracking") != kind:
+        what = {"tracking": "altitude / course / airspeed references (fwctl simulate, compare, montecarlo, mission, "
+                            "analyze)", "attitude": "roll / pitch / airspeed targets (fwctl gym)"}  # fmt: skip
+        said = f"declares kind = {declared!r}" if declared else "declares no kind (so it is a tracking controller)"
+        raise ControllerSpecError(f"controller {where}: the {type(obj).__name__} it returned {said}, but this "
+                                  f"command flies {kind} controllers, which follow {what[kind]}"
+                                  + ("; an attitude controller says kind = \"attitude\"" if kind == "attitude" else "")
+                                  )  # fmt: skip
     if problems:
         raise ControllerSpecError(f"controller {where}: the {type(obj).__name__} it returned does not satisfy the "
                                   f"{protocol}: {'; '.join(problems)}")  # fmt: skip
@@ -130,7 +151,7 @@ def check_controller(obj: Any, where: str, methods: tuple[str, ...] = ("reset", 
 def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearModel,
                          methods: tuple[str, ...] = ("reset", "step", "stats"),
                          protocol: str = "Controller protocol (fwctl.design.protocol)",
-                         step_budget_s: float = DEFAULT_STEP_BUDGET_S) -> Controller:
+                         step_budget_s: float = DEFAULT_STEP_BUDGET_S, kind: str = "tracking") -> Controller:
     """Build the controller named by ``spec`` (``module:Factory``) for ``ac`` at ``tp``.
 
     Parameters
@@ -147,6 +168,8 @@ def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearMode
         What the result must provide (see :func:`check_controller`).
     step_budget_s : float
         Wall-clock budget of one step [s] (:class:`~fwctl.design.guard.GuardedController`).
+    kind : str
+        The kind the command flies (:data:`KINDS`), checked by :func:`check_controller`.
 
     Returns
     -------
@@ -169,4 +192,4 @@ def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearMode
         tb = sys.exc_info()[2]
         raise ControllerSpecError(f"controller {spec!r}: factory(aircraft, trim, lin) raised "
                                   f"{type(exc).__name__}: {exc}").with_traceback(tb) from exc  # fmt: skip
-    return GuardedController(check_controller(ctrl, repr(spec), methods, protocol), step_budget_s)
+    return GuardedController(check_controller(ctrl, repr(spec), methods, protocol, kind), step_budget_s)

@@ -116,6 +116,8 @@ class AttitudePID:
     The rudder stays at its trim value (0 for the X8, which has none).
     """
 
+    kind = "attitude"  #: follows roll / pitch / airspeed targets (fwctl gym), not altitude / course
+
     def __init__(self, ac: Aircraft, tp: TrimPoint, settings: AttitudePIDSettings = AttitudePIDSettings(),
                  dt: float = 0.01) -> None:  # fmt: skip
         if not dt > 0:
@@ -198,6 +200,7 @@ def make_gym_controller(name: str, ac: Aircraft, tp: TrimPoint | None = None, dt
             linearize(ac, tp),
             methods=("reset", "step"),
             protocol="attitude-controller protocol (fwctl.gym.protocol.AttitudeController)",
+            kind="attitude",
         )
     if name not in GYM_CONTROLLERS:
         raise ValueError(f"unknown gym controller {name!r}; valid: {', '.join(GYM_CONTROLLERS)} or module:Factory")

@@ -223,6 +223,8 @@ class AttitudeLQR:
         Sample period [s].
     """
 
+    kind = "attitude"  #: follows roll / pitch / airspeed targets (fwctl gym), not altitude / course
+
     def __init__(self, design: AttitudeDesign, dt: float = 0.01) -> None:
         if abs(design.dt - dt) > 1e-12:
             raise ValueError(f"the LQR was designed at dt = {design.dt} s, not {dt} s")

@@ -90,6 +90,8 @@ class GymPID:
         Gains and limits.
     """
 
+    kind = "attitude"  #: follows roll / pitch / airspeed targets (fwctl gym), not altitude / course
+
     gains: GymPIDGains = field(default_factory=GymPIDGains)
     name: str = "gym-pid"
     _s: _State = field(default_factory=_State, repr=False)
