@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from conftest import trim_ref
 
+from fwctl.design.airspeed_filter import AirspeedFilter
 from fwctl.design.envelope import envelope
 from fwctl.design.linear_common import (
     ActuatorLimits,
@@ -19,6 +20,7 @@ from fwctl.design.linear_common import (
     LinearSimulator,
     augment,
     c2d_zoh,
+    checked_step_inputs,
     conditional_integrate,
     ignorable_states,
     load_seed001_plant,
@@ -27,7 +29,7 @@ from fwctl.design.linear_common import (
     tracking_errors,
     wrap_pi,
 )
-from fwctl.design.lqr import LQRController, design_lqr
+from fwctl.design.lqr import LQRController, block_law, design_lqr, lqr_errors, saturate
 from fwctl.design.protocol import NREF, Controller, Ref
 from fwctl.model.params import load_aircraft
 from fwctl.model.state import NOBS, NX, Ctrl, Obs, X
@@ -41,6 +43,60 @@ ENV = envelope(load_aircraft("cessna172"))  # the seed table is the Cessna 172: 
 def cessna() -> LinearPlant:
     return load_seed001_plant(TABLE)
 
+
+
+class ReferenceLQR:
+    """The LQR runtime law of fwctl.design.lqr before it became one CasADi expression (commit ee0fa2d), kept here
+    in numpy as the independent reference of the compiled law: same design, same operations, plain Python state.
+    ``integrate`` replaces the conditional integration (the windup test)."""
+
+    name = "lqr-reference"
+
+    def __init__(self, gains, airspeed_filter=None, integrate=conditional_integrate):
+        self.gains, self.dt, self.integrate = gains, gains.dt, integrate
+        self.filt = AirspeedFilter(gains.dt, airspeed_filter)
+        self.reset()
+
+    def reset(self, t0: float = 0.0) -> None:
+        g = self.gains
+        self.xi = [np.zeros(b.nt) for b in g.blocks]
+        self.u_prev, self.phi_c, self.phi_off, self.chi_int = g.u0.copy(), g.course.phi_trim, 0.0, 0.0
+        self.counts = {"steps": 0, "saturated_steps": 0, "bank_limited_steps": 0}
+        self.filt.reset()
+
+    def stats(self):
+        return dict(self.counts)
+
+    def step(self, t, y, ref):
+        y, ref = checked_step_inputs(y, ref)
+        y = self.filt.apply(y, velocity=True)
+        g = self.gains
+        dx = state_deviation(y, g.x0)
+        u_cmd = g.u0.copy()
+        errs = []
+        e_chi = float(tracking_errors(y, ref, ("course",))[0])
+        phi_c, bank_sat = g.course.command(e_chi, self.phi_c, g.dt, self.chi_int)
+        self.chi_int = g.course.integrate(e_chi, self.chi_int, bank_sat, g.dt)
+        self.phi_c = phi_c
+        self.counts["bank_limited_steps"] += int(bank_sat)
+        phi, theta = float(y[Obs.PHI]), float(y[Obs.THETA])
+        phi_dot = float(y[Obs.P]) + (float(y[Obs.Q]) * math.sin(phi) + float(y[Obs.R]) * math.cos(phi)) * math.tan(
+            theta)
+        self.phi_off = g.course.protect(phi, phi_dot, self.phi_off, g.dt)
+        phi_c -= self.phi_off
+        for j, b in enumerate(g.blocks):
+            ui = list(b.sub.inputs)
+            e_raw = lqr_errors(y, ref, phi_c, b.sub.tracked)
+            e = g.error_limits.clip(e_raw, b.sub.tracked)
+            errs.append(g.error_limits.integrable(e_raw, b.sub.tracked))
+            u_cmd[ui] = b.u0 + block_law(b, dx, self.xi[j], e, self.u_prev[ui] - b.u0)
+        u, sign = saturate(u_cmd, self.u_prev, g.limits, g.dt)
+        for j, b in enumerate(g.blocks):
+            self.xi[j] = self.integrate(self.xi[j], errs[j], g.dt, b.K[:, b.nx:], sign[list(b.sub.inputs)])
+        self.counts["steps"] += 1
+        self.counts["saturated_steps"] += int(np.any(sign != 0.0))
+        self.u_prev = u
+        return u.copy()
 
 
 def run(ctrl, sim: LinearSimulator, ref: np.ndarray, steps: int):
@@ -175,17 +231,17 @@ def test_conditional_integration_blocks_only_windup():
     np.testing.assert_allclose(out, [0.1, 0.1], atol=1e-15)
 
 
-def _climb(cessna, dh: float, steps: int):
+def _climb(cessna, dh: float, steps: int, ctrl=None):
     sim = LinearSimulator(cessna, DT)
     sim.reset()
-    ctrl = LQRController(design_lqr(cessna, DT, envelope=ENV))
+    ctrl = ctrl or LQRController(design_lqr(cessna, DT, envelope=ENV))
     ref = trim_ref(sim)
     ref[Ref.ALTITUDE] += dh
     ys, us = run(ctrl, sim, ref, steps)
     return ctrl, ref, ys, us
 
 
-def test_antiwindup_prevents_integrator_windup_in_a_saturating_climb(cessna, monkeypatch):
+def test_antiwindup_prevents_integrator_windup_in_a_saturating_climb(cessna):
     # a 150 m step saturates the throttle for ~20 s. With conditional integration the loop settles
     # (the remaining ~60 m overshoot is the zoom climb of the proportional part, trading ~15 m/s of
     # airspeed, which happens in the first 3 s); with plain integration it winds up and diverges by
@@ -198,10 +254,10 @@ def test_antiwindup_prevents_integrator_windup_in_a_saturating_climb(cessna, mon
     rate = np.abs(np.diff(np.vstack([cessna.u0, us]), axis=0)) / DT
     assert np.all(rate <= np.array(ENV.actuators.rate_max) + 1e-9)
 
-    import fwctl.design.lqr as lqr_mod
-
-    monkeypatch.setattr(lqr_mod, "conditional_integrate", lambda xi, e, dt, Ki, sign: xi + dt * e)
-    _, _, ys_w, _ = _climb(cessna, 150.0, int(150.0 / DT))
+    # the reference law with plain integration (the compiled law equals the reference with conditional integration:
+    # test_compiled_law_flies_as_the_reference_law)
+    plain = ReferenceLQR(design_lqr(cessna, DT, envelope=ENV), integrate=lambda xi, e, dt, Ki, sign: xi + dt * e)
+    _, _, ys_w, _ = _climb(cessna, 150.0, int(150.0 / DT), plain)
     over_windup = (-ys_w[:, Obs.PD]).max() - ref[Ref.ALTITUDE]
     assert over_windup > 10.0 * over_aw
 
@@ -296,3 +352,141 @@ def test_augment_accepts_weights_whose_output_term_is_asymmetric_at_round_off(ae
         aug = augment(lin, 0.05, subsystem(lin, model), BrysonWeights.for_airspeed(25.0, course=0.1))
         assert np.array_equal(aug.Q, aug.Q.T)
         assert np.max(np.abs(np.linalg.eigvals(aug.Ad - aug.Bd @ aug.K))) < 1.0
+
+
+# -- the compiled law (fwctl/design/lqr_law.py) against the reference law ------------------------------------------
+def _close(a, b, tol=1e-12):
+    """Equal to ``tol`` relative to max(1, |a|): the compiled law sums the matrix products in column order where
+    numpy's BLAS (dgemv) may group and fuse them differently (measured: within a few ulps)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    assert a.shape == b.shape
+    scale = max(1.0, float(np.max(np.abs(a))) if a.size else 1.0)
+    assert float(np.max(np.abs(a - b), initial=0.0)) <= tol * scale
+
+
+def _linear_case(cessna, name: str):
+    """(reference offsets, per-step disturbance, airspeed bias, duration [s]) of the linear-plant runs."""
+    d = np.zeros(NX)
+    d[X.U], d[X.W] = -0.05 * DT, 0.05 * DT
+    return {"climb-saturating": ({Ref.ALTITUDE: 150.0}, None, 0.0, 60.0),
+            "course-90-bank-limited": ({Ref.COURSE: math.radians(90.0)}, None, 0.0, 60.0),
+            "disturbed-biased": ({Ref.ALTITUDE: 15.0, Ref.AIRSPEED: 2.0, Ref.SIDESLIP: 0.05}, d, 1.5, 40.0),
+            "descent-course-back": ({Ref.ALTITUDE: -40.0, Ref.COURSE: math.radians(-170.0)}, None, 0.0, 60.0),
+            }[name]  # fmt: skip
+
+
+@pytest.mark.parametrize("structure", ["split", "full"])
+@pytest.mark.parametrize("case", ["climb-saturating", "course-90-bank-limited", "disturbed-biased",
+                                  "descent-course-back"])  # fmt: skip
+def test_compiled_law_flies_as_the_reference_law_on_the_linear_plant(cessna, structure, case):
+    g = design_lqr(cessna, DT, envelope=ENV, structure=structure)
+    offsets, dist, bias, duration = _linear_case(cessna, case)
+    runs = []
+    for ctrl in (ReferenceLQR(g), LQRController(g), LQRController(g, compiled=False)):
+        sim = LinearSimulator(cessna, DT)
+        sim.reset()
+        ref = trim_ref(sim)
+        for k, v in offsets.items():
+            ref[k] = wrap_pi(ref[k] + v) if k == Ref.COURSE else ref[k] + v
+        us, ys = [], []
+        for k in range(int(duration / DT)):
+            y = sim.observe()
+            y[Obs.VA] += bias
+            u = ctrl.step(k * DT, y, ref)
+            sim.step(u)
+            if dist is not None:
+                sim.dx = sim.dx + dist
+            us.append(u)
+            ys.append(y)
+        runs.append((np.array(us), np.array(ys), ctrl.stats()))
+    (u_ref, y_ref, st_ref), (u_c, y_c, st_c), (u_i, y_i, st_i) = runs
+    _close(u_ref, u_c)
+    _close(y_ref, y_c)
+    assert st_ref == st_c == st_i
+    # compiled C and CasADi's interpreter run the same operations: equal to the last bits here (1e-15 relative)
+    _close(u_c, u_i, 1e-15)
+    if case == "climb-saturating":
+        assert st_c["saturated_steps"] > 0
+    if case == "course-90-bank-limited":
+        assert st_c["bank_limited_steps"] > 0
+
+
+@pytest.mark.parametrize(("aircraft", "scen", "wind"), [("aerosonde", "altitude-step", "moderate"),
+                                                         ("cessna172", "climbing-turn", "light"),
+                                                         ("x8", "course-step", None)])  # fmt: skip
+def test_compiled_law_flies_as_the_reference_law_in_the_harness(aircraft, scen, wind):
+    # the nonlinear plant in turbulence (the airspeed filter's wind estimate and relative velocity), the X8's
+    # design without rudder (a block without the rudder input and the sideslip output)
+    from fwctl.design.registry import make_controller
+    from fwctl.sim.harness import run as fly
+    from fwctl.sim.scenario import standard_scenario
+
+    ac = load_aircraft(aircraft)
+    sc = standard_scenario(scen, ac, wind=wind, seed=3, duration=25.0)
+    ctrl = make_controller("lqr", ac, sc.trim)
+    ta = fly(sc, ctrl)
+    tb = fly(sc, ReferenceLQR(ctrl.gains))
+    assert ta.reason == tb.reason and len(ta.t) == len(tb.t)
+    for f in ("u_cmd", "x", "y"):
+        _close(getattr(ta, f), getattr(tb, f))
+    assert ta.controller_stats == tb.controller_stats
+
+
+def test_compiled_law_state_survives_pickle_and_reset(cessna):
+    import copy
+    import pickle
+
+    g = design_lqr(cessna, DT, envelope=ENV)
+    sim = LinearSimulator(cessna, DT)
+    sim.reset()
+    ref = trim_ref(sim)
+    ref[Ref.ALTITUDE] += 30.0
+    ctrl = LQRController(g)
+    run(ctrl, sim, ref, 40)
+    twins = [pickle.loads(pickle.dumps(ctrl)), copy.deepcopy(ctrl)]
+    y = sim.observe()
+    u = ctrl.step(2.0, y, ref)
+    for tw in twins:
+        np.testing.assert_array_equal(tw.step(2.0, y, ref), u)  # a copy continues identically (same bits)
+    # a step that raises leaves the state as it was
+    sv = ctrl.state_vector
+    bad = y.copy()
+    bad[Obs.Q] = float("inf")
+    with pytest.raises(ValueError, match="non-finite"):
+        ctrl.step(2.05, bad, ref)
+    np.testing.assert_array_equal(ctrl.state_vector, sv)
+    # lists and other float types are accepted (copied), wrong lengths rejected with the layout named
+    np.testing.assert_array_equal(ctrl.step(2.05, y.tolist(), list(ref)), twins[0].step(2.05, y, ref))
+    with pytest.raises(ValueError, match="Obs layout"):
+        ctrl.step(2.1, np.zeros(NOBS + 1), ref)
+
+
+def test_law_jacobians_are_the_linear_lqr_block(cessna):
+    # the AD Jacobians of the law's expression at trim against the hand-derived linear block of the analysis
+    # (fwctl.design.analysis.blocks.lqr_block) of the longitudinal block, airspeed filter off: the same
+    # small-signal law (its D, C and the integrators' B and A), 1e-10 (algebra on gains of order 1e2)
+    from fwctl.design import lqr_law
+    from fwctl.design.airspeed_filter import AirspeedFilterSettings
+    from fwctl.design.analysis.blocks import lqr_block
+
+    g = design_lqr(cessna, DT, envelope=ENV)
+    ctrl = LQRController(g, airspeed_filter=AirspeedFilterSettings(omega=math.inf))
+    sim = LinearSimulator(cessna, DT)
+    sim.reset()
+    names = lqr_law.state_layout(ctrl.shape)
+    jac = lqr_law.law_jacobians(g, ctrl.airspeed_filter, lqr_law.initial_state(g), sim.observe(), trim_ref(sim))
+    lon = g.blocks[0]
+    blk = lqr_block(lon, "lon")
+    A, B, C, D = (np.asarray(m) for m in (blk.A, blk.B, blk.C, blk.D))
+    col = {"pd": ("y", Obs.PD), "u": ("y", Obs.U), "w": ("y", Obs.W), "theta": ("y", Obs.THETA), "q": ("y", Obs.Q),
+           "va": ("y", Obs.VA), "altitude_ref": ("ref", Ref.ALTITUDE), "airspeed_ref": ("ref", Ref.AIRSPEED)}
+    assert set(col) == set(blk.input_labels)
+    xi = [names.index(f"xi0_{t}") for t in lon.sub.tracked]
+    assert blk.state_labels == [f"int_{t}" for t in lon.sub.tracked]
+    rows = [int(i) for i in lon.sub.inputs]
+    for c_blk, label in enumerate(blk.input_labels):
+        src, k = col[label]
+        np.testing.assert_allclose(jac[f"du_d{src}"][rows, k], D[:, c_blk], atol=1e-10, err_msg=label)
+        np.testing.assert_allclose(jac[f"ds_d{src}"][xi, k], B[:, c_blk], atol=1e-10, err_msg=label)
+    np.testing.assert_allclose(jac["du_ds"][np.ix_(rows, xi)], C, atol=1e-10)
+    np.testing.assert_allclose(jac["ds_ds"][np.ix_(xi, xi)], A, atol=1e-10)

@@ -46,6 +46,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.design import lqr_law
 from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.envelope import Envelope
 from fwctl.design.linear_common import (
@@ -57,15 +58,13 @@ from fwctl.design.linear_common import (
     Subsystem,
     augment,
     checked_step_inputs,
-    conditional_integrate,
     ignorable_states,
-    state_deviation,
     tracking_errors,
     without_dead_rudder,
 )
 from fwctl.design.linear_settings import ActuatorLimits
 from fwctl.model.frames import wrap_pi
-from fwctl.model.state import NX, Ctrl, Obs, X
+from fwctl.model.state import NOBS, NU, NX, Ctrl, Obs, X
 
 FloatArray = NDArray[np.float64]
 
@@ -343,88 +342,137 @@ def saturate(u_cmd: FloatArray, u_prev: FloatArray, limits: ActuatorLimits, dt: 
     return u, sign
 
 
-@dataclass
-class _LQRRuntime:
-    xi: list[FloatArray]
-    u_prev: FloatArray
-    steps: int = 0
-    saturated_steps: int = 0
-    bank_limited_steps: int = 0
-    phi_c: float = 0.0
-    phi_off: float = 0.0
-    chi_int: float = 0.0
-    t_last: float = field(default=0.0)
-
-
 class LQRController:
     """Runtime LQR (Controller protocol, ``name = "lqr"``).
+
+    The law (module docstring) is evaluated by one compiled CasADi function, :func:`fwctl.design.lqr_law.lqr_function`
+    (CasADi's interpreter when there is no C compiler): a step is the function call on the controller's own
+    buffers. Its state (integrators, previous input, course loop, counters, the airspeed filter's wind) is one
+    vector, swapped between two buffers so that a step that raises leaves it as it was.
 
     Parameters
     ----------
     gains : LQRGains
         Result of :func:`design_lqr`.
+    airspeed_filter : AirspeedFilterSettings, optional
+        The airspeed feedback filter (:mod:`fwctl.design.airspeed_filter`); default its default settings.
+    compiled : bool
+        Evaluate the compiled C library of the law (default) or CasADi's interpreter (the same operations).
     """
 
     name = "lqr"
 
-    def __init__(self, gains: LQRGains, *, airspeed_filter: AirspeedFilterSettings | None = None) -> None:
+    def __init__(self, gains: LQRGains, *, airspeed_filter: AirspeedFilterSettings | None = None,
+                 compiled: bool = True) -> None:  # fmt: skip
         self.gains = gains
         self.dt = gains.dt
+        #: The filter's settings and coefficients (its state lives in the law's state vector).
         self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)
-        self._s = self._fresh()
+        self.compiled = bool(compiled)
+        self.shape = lqr_law.law_shape(gains)
+        self._names = lqr_law.state_layout(self.shape)
+        self._bind(lqr_law.initial_state(gains))
+        self._t_last = 0.0
 
-    def _fresh(self) -> _LQRRuntime:
-        g = self.gains
-        return _LQRRuntime(xi=[np.zeros(b.nt) for b in g.blocks], u_prev=g.u0.copy(), phi_c=g.course.phi_trim)
+    def _bind(self, sv: FloatArray) -> None:
+        """Buffers of the compiled law: two alternating state vectors (``sv`` current), y, ref, u, flag, c."""
+        fn = lqr_law.lqr_function(self.shape, self.compiled)
+        self._S = (sv.copy(), np.zeros_like(sv))
+        self._cur = 0
+        self._yb, self._rb, self._ub, self._fb = np.zeros(NOBS), np.zeros(4), np.zeros(NU), np.zeros(1)
+        self._cb = lqr_law.constants(self.gains, self.airspeed_filter)
+        self._y_mv, self._r_mv, self._flag = memoryview(self._yb), memoryview(self._rb), memoryview(self._fb)
+        self._bufs, evs = [], []
+        for src in (0, 1):
+            buf, ev = fn.buffer()
+            for i, arr in enumerate((self._S[src], self._yb, self._rb, self._cb)):
+                buf.set_arg(i, memoryview(arr))
+            for i, arr in enumerate((self._ub, self._S[src ^ 1], self._fb)):
+                buf.set_res(i, memoryview(arr))
+            self._bufs.append(buf)
+            evs.append(ev)
+        self._ev = tuple(evs)
+
+    _RUNTIME = frozenset(("_S", "_cur", "_yb", "_rb", "_ub", "_fb", "_cb", "_y_mv", "_r_mv", "_flag", "_bufs",
+                          "_ev"))  # fmt: skip
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Picklable state (the compiled law's buffers are rebuilt by :meth:`__setstate__`)."""
+        d = {k: v for k, v in self.__dict__.items() if k not in self._RUNTIME}
+        d["_state_vector"] = self._S[self._cur].copy()
+        return d
+
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        """Restore from :meth:`__getstate__` (a copy continues the run identically)."""
+        d = dict(d)
+        sv = d.pop("_state_vector")
+        self.__dict__.update(d)
+        self._bind(sv)
+
+    @property
+    def state_vector(self) -> FloatArray:
+        """A copy of the law's state vector (:func:`fwctl.design.lqr_law.state_layout` order)."""
+        return self._S[self._cur].copy()
+
+    def _value(self, name: str) -> float:
+        return float(self._S[self._cur][self._names.index(name)])
 
     def reset(self, t0: float = 0.0) -> None:
-        """Clear the integrators and the airspeed filter; the rate limiter starts from the trim input."""
-        self._s = self._fresh()
-        self.airspeed_filter.reset()
-        self._s.t_last = float(t0)
+        """Clear the integrators and the airspeed filter; the rate limiter starts from the trim input.
+
+        The airspeed filter restarts its start-up average (its wind estimate is overwritten by the first sample).
+        """
+        cur = self._S[self._cur]
+        new = lqr_law.initial_state(self.gains)
+        for k in ("wind_n", "wind_e", "wind_d"):  # as AirspeedFilter.reset, which keeps the estimate
+            i = self._names.index(k)
+            new[i] = cur[i]
+        cur[:] = new
+        self._t_last = float(t0)
+
+    def _load(self, y: Any, ref: Any) -> None:
+        """Copy the observation and the reference into the law's buffers (a memcpy for float64 vectors)."""
+        try:
+            self._y_mv[:] = memoryview(y)
+            self._r_mv[:] = memoryview(ref)
+        except (TypeError, ValueError):
+            yc, rc = checked_step_inputs(y, ref)
+            if yc.shape != (NOBS,) or rc.shape != (4,):
+                raise ValueError(f"y needs the Obs layout ({NOBS},) and ref the Ref layout (4,); got {yc.shape}, "
+                                 f"{rc.shape}") from None  # fmt: skip
+            self._yb[:] = yc
+            self._rb[:] = rc
 
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
-        y, ref = checked_step_inputs(y, ref)
-        y = self.airspeed_filter.apply(y, velocity=True)  # filtered airspeed, velocity relative to the air mass
-        g, s = self.gains, self._s
-        dx = state_deviation(y, g.x0)
-        u_cmd = g.u0.copy()
-        errs = []
-        e_chi = float(tracking_errors(y, ref, ("course",))[0])
-        phi_c, bank_sat = g.course.command(e_chi, s.phi_c, g.dt, s.chi_int)
-        s.chi_int = g.course.integrate(e_chi, s.chi_int, bank_sat, g.dt)
-        s.phi_c = phi_c
-        s.bank_limited_steps += int(bank_sat)
-        phi, theta = float(y[Obs.PHI]), float(y[Obs.THETA])
-        phi_dot = float(y[Obs.P]) + (float(y[Obs.Q]) * math.sin(phi) + float(y[Obs.R]) * math.cos(phi)) * math.tan(
-            theta)
-        s.phi_off = g.course.protect(phi, phi_dot, s.phi_off, g.dt)
-        phi_c -= s.phi_off
-        for j, b in enumerate(g.blocks):
-            ui = list(b.sub.inputs)
-            e_raw = lqr_errors(y, ref, phi_c, b.sub.tracked)
-            e = g.error_limits.clip(e_raw, b.sub.tracked)
-            errs.append(g.error_limits.integrable(e_raw, b.sub.tracked))
-            u_cmd[ui] = b.u0 + block_law(b, dx, s.xi[j], e, s.u_prev[ui] - b.u0)
-        u, sign = saturate(u_cmd, s.u_prev, g.limits, g.dt)
-        for j, b in enumerate(g.blocks):
-            s.xi[j] = conditional_integrate(s.xi[j], errs[j], g.dt, b.K[:, b.nx:], sign[list(b.sub.inputs)])
-        s.steps += 1
-        s.saturated_steps += int(np.any(sign != 0.0))
-        s.u_prev = u
-        s.t_last = float(t)
-        return u.copy()
+        self.step_into(t, y, ref, self._ub)
+        return self._ub.copy()
+
+    def step_into(self, t: float, y: FloatArray, ref: FloatArray, out: FloatArray) -> None:
+        """:meth:`step`, writing the inputs into ``out`` ((NU,) float array)."""
+        self._load(y, ref)
+        i = self._cur
+        self._ev[i]()
+        if self._flag[0] != 0.0:  # NaN: a non-finite input (the state is left as it was)
+            checked_step_inputs(self._yb, self._rb)
+        self._cur = i ^ 1
+        self._t_last = t
+        if out is not self._ub:
+            out[:] = self._ub
 
     def stats(self) -> dict[str, Any]:
         """``{"steps", "saturated_steps", "bank_limited_steps"}`` since the last reset."""
-        s = self._s
-        return {"steps": s.steps, "saturated_steps": s.saturated_steps, "bank_limited_steps": s.bank_limited_steps}
+        return {k: int(self._value(k)) for k in ("steps", "saturated_steps", "bank_limited_steps")}
 
     @property
     def integrators(self) -> tuple[FloatArray, ...]:
         """Copies of the integrator states of each block."""
-        return tuple(x.copy() for x in self._s.xi)
+        sv = self._S[self._cur]
+        out, i = [], 0
+        for b in self.gains.blocks:
+            out.append(sv[i : i + b.nt].copy())
+            i += b.nt
+        return tuple(out)
 
 
 __all__ = ["LAT_BANK", "CourseLoop", "LQRController", "LQRGains", "block_law", "course_loop", "design_lqr",
