@@ -2,7 +2,8 @@
 
 One module per section: ``model`` (:mod:`fwctl.bench.model`: dynamics, RK4, 60 s of flight, trim,
 linearization), ``closed_loop`` (:mod:`fwctl.bench.closed_loop`: 60 s at 100 Hz with the PID: plant,
-controller and total per step, real-time factor), ``mpc`` (:mod:`fwctl.bench.mpc`: OSQP MPC against its
+controller and total per step, real-time factor), ``lqr`` (:mod:`fwctl.bench.lqr`: the LQR step),
+``mpc`` (:mod:`fwctl.bench.mpc`: OSQP MPC against its
 cvxpy twin, lon / lat / full at N = 10, 30, 50), ``ekf`` (:mod:`fwctl.bench.ekf`: predict + update per IMU
 step), ``campaign`` (:mod:`fwctl.bench.campaign`: Monte-Carlo throughput on 1 and 2 local workers),
 ``nmpc`` (:mod:`fwctl.bench.nmpc`: SQP-RTI preparation / feedback against the converged IPOPT NMPC on
@@ -20,7 +21,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 __all__ = ["SECTIONS", "run_bench", "format_bench"]
 
-SECTIONS = ("model", "closed_loop", "mpc", "ekf", "campaign", "nmpc", "gym", "analysis")
+SECTIONS = ("model", "closed_loop", "lqr", "mpc", "ekf", "campaign", "nmpc", "gym", "analysis")
 
 
 def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict[str, Any]:
@@ -34,6 +35,10 @@ def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict
         from fwctl.bench.closed_loop import bench_closed_loop
 
         out["closed_loop"] = bench_closed_loop(repeat=3 if quick else 7)
+    if "lqr" in sections:
+        from fwctl.bench.lqr import bench_lqr
+
+        out["lqr"] = bench_lqr(quick)
     if "mpc" in sections:
         from fwctl.bench.mpc import bench_mpc
 
@@ -95,6 +100,10 @@ def format_bench(d: dict[str, Any]) -> str:
                       f"(no airspeed filter) {c['per_step_total_same_law_min_s'] * 1e6:.2f} us, "
                       f"{c['speedup_vs_976e0d6_same_law']:.2f}x"]  # fmt: skip
         lines.append("")
+    if "lqr" in d:
+        from fwctl.bench.lqr import format_lqr
+
+        lines += format_lqr(d["lqr"]) + [""]
     if "mpc" in d:
         lines.append("MPC per-step solve (OSQP vs cvxpy, same problem):")
         lines.append(f"  {'model':5s} {'N':>3s} {'osqp med':>10s} {'osqp p99':>10s} {'cvxpy med':>10s} {'ratio':>7s} "
