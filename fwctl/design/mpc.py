@@ -68,7 +68,7 @@ from fwctl.design.linear_common import (
     subsystem,
     tracking_errors,
 )
-from fwctl.design.lqr import LAT_BANK, CourseLoop, block_law, course_loop, lqr_errors, saturate
+from fwctl.design.lqr import LAT_BANK, CourseLoop, block_law, course_loop, lqr_errors
 from fwctl.design.mpc_qp import (
     MPCPlan,
     MPCSettings,
@@ -468,6 +468,15 @@ class MPCController:
             self.aux = augment(lin, self.dt, sub, self.settings.weights)
             if sub is LAT_BANK:
                 self.course = course_loop(self.aux, self.x0, self.settings.soft.phi_max)
+        # per-step constants, computed once (the step's operations are unchanged)
+        a = self.aug
+        self._ui, self._si = list(a.sub.inputs), list(a.sub.states)
+        self._lo, self._hi, rate = self.settings.limits.arrays()
+        self._rate_dt = rate * self.dt
+        self._elim = np.array([getattr(self.settings.error_limits, t) for t in a.sub.tracked])
+        self._elim_neg = -self._elim
+        self._Ki = a.K[:, a.nx:]
+        self._bound_tol = 2.0 * self.settings.osqp.bound_margin + 1e-6  # the QP bounds are tightened by the margin
         self._s = self._fresh()
 
     def _fresh(self) -> _MPCRuntime:
@@ -492,12 +501,11 @@ class MPCController:
         y = self.airspeed_filter.apply(y, velocity=True)  # filtered airspeed, velocity relative to the air mass
         s, a = self._s, self.aug
         dx = state_deviation(y, self.x0)
-        ui = list(a.sub.inputs)
-        du_prev = s.u_prev[ui] - a.u0
-        el = self.settings.error_limits
+        ui, u_prev = self._ui, s.u_prev
+        du_prev = u_prev[ui] - a.u0
         e_raw = tracking_errors(y, ref, a.sub.tracked)
-        e = el.clip(e_raw, a.sub.tracked)
-        dxs = dx[list(a.sub.states)]
+        e = np.clip(e_raw, self._elim_neg, self._elim)  # ErrorLimits.clip
+        dxs = dx[self._si]
         r_model = a.Ct @ dxs + a.Dt @ du_prev - e
         z0 = np.concatenate([dxs, s.xi])
         if self.settings.delay_compensation:  # one sample ahead, under the command already issued
@@ -513,16 +521,17 @@ class MPCController:
                 phi_c = s.phi_c = self.course.command(e_chi, s.phi_c, self.dt)[0]
             e_aux_raw = lqr_errors(y, ref, phi_c, self.aux.sub.tracked)
             e_aux = self.error_limits.clip(e_aux_raw, self.aux.sub.tracked)
-            u_cmd[ua] = self.aux.u0 + block_law(self.aux, dx, s.xi_aux, e_aux, s.u_prev[ua] - self.aux.u0)
-        u, sign = saturate(u_cmd, s.u_prev, self.settings.limits, self.dt)
-        # saturation side of the MPC inputs: at (or beyond) a position or rate bound
-        lo, hi, rate = self.settings.limits.arrays()
-        tol = 2.0 * self.settings.osqp.bound_margin + 1e-6  # the QP bounds are tightened by the margin
-        at_hi = u_cmd >= np.minimum(hi, s.u_prev + rate * self.dt) - tol
-        at_lo = u_cmd <= np.maximum(lo, s.u_prev - rate * self.dt) + tol
-        sign = np.where(sign != 0.0, sign, np.where(at_hi, 1.0, np.where(at_lo, -1.0, 0.0)))
-        s.xi = conditional_integrate(s.xi, el.integrable(e_raw, a.sub.tracked), self.dt, a.K[:, a.nx:],
-                                     sign[ui])
+            u_cmd[ua] = self.aux.u0 + block_law(self.aux, dx, s.xi_aux, e_aux, u_prev[ua] - self.aux.u0)
+        # position and rate saturation (fwctl.design.lqr.saturate), then the saturation side of the MPC inputs:
+        # at (or beyond) a position or rate bound
+        lo_eff = np.maximum(self._lo, u_prev - self._rate_dt)
+        hi_eff = np.minimum(self._hi, u_prev + self._rate_dt)
+        u = np.minimum(np.maximum(u_cmd, lo_eff), hi_eff)
+        tol = self._bound_tol
+        side = np.where(u_cmd >= hi_eff - tol, 1.0, np.where(u_cmd <= lo_eff + tol, -1.0, 0.0))
+        sign = np.where(u_cmd > u + 1e-12, 1.0, np.where(u_cmd < u - 1e-12, -1.0, side))
+        integ = np.where(np.abs(e_raw) <= self._elim, e_raw, 0.0)  # ErrorLimits.integrable
+        s.xi = conditional_integrate(s.xi, integ, self.dt, self._Ki, sign[ui])
         if self.aux is not None:
             aux = self.aux
             s.xi_aux = conditional_integrate(s.xi_aux, self.error_limits.integrable(e_aux_raw, aux.sub.tracked),
