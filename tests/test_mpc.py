@@ -115,7 +115,7 @@ def _unconstrained_first_move(mpc: LinearMPC, z0, r, du_prev):
 def test_lqr_fallback_is_the_mpc_first_move_with_rate_weight(cessna, model):
     # review defect: the fallback used the LQR gain K, which ignores the input-rate weight Rd (its first
     # move was 3-8x the MPC's); the fallback gain is the first-stage gain of the same problem with Rd
-    st = settings(model=model, N=30)
+    st = settings(model=model, N=30, qp_solver="osqp")  # OSQP's max_iter forces the failed solve
     mpc = LinearMPC(cessna, st)
     a = mpc.aug
     rng = np.random.default_rng(11)
@@ -191,7 +191,7 @@ def test_soft_bank_limit_relaxes_instead_of_infeasible(cessna):
 
 
 def test_failed_solve_falls_back_and_is_counted(cessna):
-    st = settings(model="full", N=20)
+    st = settings(model="full", N=20, qp_solver="osqp")  # OSQP's max_iter forces the failed solve
     mpc = LinearMPC(cessna, st)
     a = mpc.aug
     z0, r, du = np.zeros(a.nz), np.array([10.0, 0.3, 2.0, 0.0]), np.zeros(a.nu)
@@ -216,7 +216,7 @@ def test_failed_solve_falls_back_and_is_counted(cessna):
 def test_controller_fallback_from_cold_never_raises(cessna):
     # accept_inaccurate=False: one ADMM iteration from the LQR guess is often already "solved
     # inaccurate" (residuals within 10x eps), which would (by default) be accepted
-    st = settings(model="full", N=10, osqp=OSQPSettings(max_iter=1, accept_inaccurate=False))
+    st = settings(model="full", N=10, osqp=OSQPSettings(max_iter=1, accept_inaccurate=False), qp_solver="osqp")
     ctrl = MPCController(cessna, st)
     sim = LinearSimulator(cessna, st.dt)
     sim.reset()
@@ -328,7 +328,7 @@ def test_reset_restores_an_adapted_rho(cessna):
 def test_private_solver_path_falls_back_to_public_api(cessna):
     # the per-step path uses OSQP's private extension object; if its API changes, the public one takes
     # over and gives the same plans (same solver calls: bit-identical)
-    st = settings(model="full", N=15)
+    st = settings(model="full", N=15, qp_solver="osqp")  # the OSQP extension object
     fast, safe = LinearMPC(cessna, st), LinearMPC(cessna, st)
     safe._solver = object()  # an extension object without the expected methods
     rng = np.random.default_rng(7)
@@ -357,7 +357,7 @@ class _RenamedInfo:
 def test_changed_private_info_falls_back_to_public_api(cessna):
     # review defect: the read of info.status_val sat outside the private-path guard, so a changed OSQP
     # interface raised AttributeError out of solve() instead of switching to the public API
-    st = settings(model="full", N=15)
+    st = settings(model="full", N=15, qp_solver="osqp")  # the OSQP extension object
     ref_mpc, mpc = LinearMPC(cessna, st), LinearMPC(cessna, st)
     assert mpc._solver is not None
     mpc._solver = _RenamedInfo(mpc._solver)

@@ -25,7 +25,7 @@ TABLE = Path(__file__).parent / "reference" / "cessna172_seed001_AB.toml"
 @pytest.fixture(scope="module")
 def transient():
     lin = load_seed001_plant(TABLE)
-    st = dataclasses.replace(default_settings(lin), model="full", N=30)
+    st = dataclasses.replace(default_settings(lin), model="full", N=30, qp_solver="osqp")  # OSQP's warm start
     return lin, st, record_transient(lin, st, steps=160)
 
 

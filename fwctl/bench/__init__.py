@@ -4,7 +4,9 @@ One module per section: ``model`` (:mod:`fwctl.bench.model`: dynamics, RK4, 60 s
 linearization), ``closed_loop`` (:mod:`fwctl.bench.closed_loop`: 60 s at 100 Hz with the PID: plant,
 controller and total per step, real-time factor), ``lqr`` (:mod:`fwctl.bench.lqr`: the LQR step),
 ``mpc`` (:mod:`fwctl.bench.mpc`: OSQP MPC against its
-cvxpy twin, lon / lat / full at N = 10, 30, 50), ``ekf`` (:mod:`fwctl.bench.ekf`: predict + update per IMU
+cvxpy twin, lon / lat / full at N = 10, 30, 50), ``mpc_backends`` (:mod:`fwctl.bench.mpc_backends`: the MPC's QP
+backends OSQP and DAQP on recorded QPs against a 1e-10 reference, and the MPC step with each),
+``ekf`` (:mod:`fwctl.bench.ekf`: predict + update per IMU
 step), ``campaign`` (:mod:`fwctl.bench.campaign`: Monte-Carlo throughput on 1 and 2 local workers),
 ``nmpc`` (:mod:`fwctl.bench.nmpc`: SQP-RTI preparation / feedback against the converged IPOPT NMPC on
 closed-loop transients, both aircraft), ``gym`` (:mod:`fwctl.bench.gym`: the 100 fixed-wing-gym
@@ -21,7 +23,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 __all__ = ["SECTIONS", "run_bench", "format_bench"]
 
-SECTIONS = ("model", "closed_loop", "lqr", "mpc", "ekf", "campaign", "nmpc", "gym", "analysis")
+SECTIONS = ("model", "closed_loop", "lqr", "mpc", "mpc_backends", "ekf", "campaign", "nmpc", "gym", "analysis")
 
 
 def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict[str, Any]:
@@ -43,6 +45,10 @@ def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict
         from fwctl.bench.mpc import bench_mpc
 
         out["mpc"] = bench_mpc(quick)
+    if "mpc_backends" in sections:
+        from fwctl.bench.mpc_backends import bench_mpc_backends
+
+        out["mpc_backends"] = bench_mpc_backends(quick)
     if "ekf" in sections:
         from fwctl.bench.ekf import measure_ekf_step
 
@@ -113,6 +119,10 @@ def format_bench(d: dict[str, Any]) -> str:
                          f"{r['osqp_p99_s'] * 1e3:8.3f}ms {r['cvxpy_median_s'] * 1e3:8.3f}ms {r['ratio']:7.1f} "
                          f"{r['warm_iters_median']:8.0f} {r['cold_iters_median']:8.0f}")  # fmt: skip
         lines.append("")
+    if "mpc_backends" in d:
+        from fwctl.bench.mpc_backends import format_mpc_backends
+
+        lines += format_mpc_backends(d["mpc_backends"]) + [""]
     if "ekf" in d:
         lines.append("EKF predict + update per IMU step (median):")
         for a, e in d["ekf"].items():

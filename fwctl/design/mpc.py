@@ -69,6 +69,7 @@ from fwctl.design.linear_common import (
     tracking_errors,
 )
 from fwctl.design.lqr import LAT_BANK, CourseLoop, block_law, course_loop, lqr_errors
+from fwctl.design.mpc_condensed import DaqpQP, condense
 from fwctl.design.mpc_qp import (
     MPCPlan,
     MPCSettings,
@@ -125,6 +126,8 @@ class PlanFallback:
         self.last_plan: MPCPlan | None = None
         self._age = 0
         self.fallbacks = 0
+        self.projections = 0
+        self.max_violation = 0.0
         self.inaccurate = 0
         self.solves = 0
         self.iters: list[int] = []
@@ -140,7 +143,11 @@ class PlanFallback:
         self.solves += 1
         if ok:
             u_plan = u_raw
-            if plan_violation(u_plan, du_prev, self.lo_u, self.hi_u, self.rate_step) > 0.0:
+            # the constraints checked on the QP's own solution, before any projection (counted)
+            viol = plan_violation(u_plan, du_prev, self.lo_u, self.hi_u, self.rate_step)
+            if viol > 0.0:
+                self.projections += 1
+                self.max_violation = max(self.max_violation, viol)
                 u_plan = project_plan(u_plan, du_prev, self.lo_u, self.hi_u, self.rate_step)
             self._good_u, self._age = u_plan, 0
             return MPCPlan(u=u_plan, z=z_raw, slack=s_raw, fallback="none")
@@ -160,11 +167,13 @@ class PlanFallback:
         return MPCPlan(u=u_plan, z=nan_z, slack=nan_s, fallback="lqr")
 
     def solver_stats(self) -> dict[str, Any]:
-        """Counters: fallbacks, accepted inaccurate solves, solves, median / max iterations, median / p99
-        solve time [s]."""
+        """Counters: fallbacks, accepted inaccurate solves, solves, plans projected onto the hard limits (the QP's
+        solution violated a position or rate bound) and their largest violation, median / max iterations,
+        median / p99 solve time [s]."""
         it = np.array(self.iters) if self.iters else np.zeros(1)
         st = np.array(self.solve_times) if self.solve_times else np.zeros(1)
         return {"fallbacks": self.fallbacks, "inaccurate": self.inaccurate, "solves": self.solves,
+                "projections": self.projections, "max_violation": self.max_violation,
                 "iters_median": float(np.median(it)),
                 "iters_max": int(np.max(it)), "solve_time_median_s": float(np.median(st)),
                 "solve_time_p99_s": float(np.percentile(st, 99))}
@@ -252,11 +261,16 @@ class LinearMPC(PlanFallback):
         self._shared_lu = bool(np.array_equal(qp.Ml, qp.Mu))
         self._M = np.vstack([Mq_full, qp.Ml] if self._shared_lu else [Mq_full, qp.Ml, qp.Mu])
         self._d = np.empty(self._M.shape[0])
-        self._prob = osqp.OSQP()
-        self._prob.setup(qp.P, self._q, qp.A, self._l, self._u, **settings.osqp.as_kwargs())
-        raw = getattr(self._prob, "_solver", None)
-        self._solver = raw if all(hasattr(raw, a) for a in ("update_data_vec", "warm_start", "solve",
-                                                                 "info", "solution")) else None
+        self._daqp: DaqpQP | None = None
+        self._solver: Any = None
+        if settings.qp_solver == "daqp":  # condensed QP, DAQP workspace (no OSQP setup)
+            self._daqp = DaqpQP(condense(qp, nz, self.N))
+        else:
+            self._prob = osqp.OSQP()
+            self._prob.setup(qp.P, self._q, qp.A, self._l, self._u, **settings.osqp.as_kwargs())
+            raw = getattr(self._prob, "_solver", None)
+            self._solver = raw if all(hasattr(raw, a) for a in ("update_data_vec", "warm_start", "solve",
+                                                                     "info", "solution")) else None
         self._x_prev: FloatArray | None = None
         self._y_prev: FloatArray | None = None
         self._r_prev = np.zeros(self.aug.nt)
@@ -274,6 +288,8 @@ class LinearMPC(PlanFallback):
             If ``scaling``, ``adaptive_rho``, ``adaptive_rho_interval``, ``sigma`` or ``bound_margin``
             differ (they need a new setup: build a new :class:`LinearMPC`; OSQP ignores a new sigma).
         """
+        if self._daqp is not None:
+            raise ValueError("update_solver_settings changes OSQP's settings; this MPC solves with DAQP")
         old = self.settings.osqp
         for name in ("scaling", "adaptive_rho", "adaptive_rho_interval", "sigma", "bound_margin"):
             if getattr(old, name) != getattr(osqp_settings, name):
@@ -286,7 +302,9 @@ class LinearMPC(PlanFallback):
 
     def reset(self) -> None:
         """Forget the warm start, the last good plan and the counters (and an adapted rho)."""
-        if self.settings.osqp.adaptive_rho:  # OSQP keeps an adapted rho across solves: restore the set one
+        if self._daqp is not None:
+            self._daqp.reset()
+        elif self.settings.osqp.adaptive_rho:  # OSQP keeps an adapted rho across solves: restore the set one
             self._prob.update_settings(rho=float(self.settings.osqp.rho))
         self._x_prev = None
         self._y_prev = None
@@ -385,6 +403,8 @@ class LinearMPC(PlanFallback):
         v[nz + nt:] = du_prev
         if not np.isfinite(v).all():
             raise ValueError("LinearMPC.solve: non-finite state, reference or previous input")
+        if self._daqp is not None:
+            return self._solve_daqp(v, z0, r, du_prev, t_start)
         qp = self.qp
         d, n, m = self._d, qp.n, qp.m
         np.matmul(self._M, v, out=d)
@@ -422,6 +442,34 @@ class LinearMPC(PlanFallback):
                           "solve_time": res.run_time, "wall_time": time.perf_counter() - t_start,
                           "fallback": plan.fallback != "none", "fallback_kind": plan.fallback}
         return plan
+
+
+    def _solve_daqp(self, v: FloatArray, z0: FloatArray, r: FloatArray, du_prev: FloatArray,
+                    t_start: float) -> MPCPlan:  # fmt: skip
+        """:meth:`solve` on the condensed QP by DAQP (warm-started from its last working set)."""
+        dq = self._daqp
+        if dq is None:
+            raise RuntimeError("internal error: _solve_daqp without a DAQP workspace")
+        res = dq.solve(v)
+        ok = res.exitflag > 0 and bool(np.isfinite(res.w).all())
+        self.iters.append(res.iterations)
+        self.solve_times.append(res.solve_time)
+        N, nu, nz = self.N, self.aug.nu, self.aug.nz
+        nU = N * nu
+        plan = self._finish(ok, res.w[:nU].reshape(N, nu), res.z.reshape(N + 1, nz), res.w[nU:].reshape(N, -1),
+                            z0, r, du_prev)  # fmt: skip
+        if not ok:  # a failed solve leaves DAQP's working set undefined: start the next one cold
+            dq.reset()
+        self.last_info = {"status": DAQP_STATUS.get(res.exitflag, f"daqp exit flag {res.exitflag}"),
+                          "status_val": res.exitflag, "iter": res.iterations, "solve_time": res.solve_time,
+                          "wall_time": time.perf_counter() - t_start, "fallback": plan.fallback != "none",
+                          "fallback_kind": plan.fallback}  # fmt: skip
+        return plan
+
+
+#: DAQP's exit flags (https://darnstrom.github.io/daqp/parameters).
+DAQP_STATUS = {1: "solved", 2: "solved (soft constraints relaxed)", -1: "primal infeasible", -2: "cycling",
+               -3: "unbounded", -4: "iteration limit", -5: "nonconvex", -6: "overdetermined initial active set"}
 
 
 @dataclass

@@ -198,6 +198,10 @@ class SoftConstraints:
         return cls(phi_max=env.phi_max - phi_backoff, alpha_min=env.alpha_min, alpha_max=env.alpha_max, **weights)
 
 
+#: The QP backends of the linear MPC (:attr:`MPCSettings.qp_solver`).
+QP_SOLVERS: tuple[str, ...] = ("osqp", "daqp")
+
+
 @dataclass(frozen=True)
 class MPCSettings:
     """Problem settings shared by the OSQP and cvxpy MPC.
@@ -218,7 +222,14 @@ class MPCSettings:
     soft : SoftConstraints
         Soft state / output bounds; required (keyword), ``SoftConstraints.from_envelope(env)``.
     osqp : OSQPSettings
-        Solver settings.
+        Settings of the OSQP solver (``qp_solver = "osqp"``; the bound margin also tightens DAQP's bounds: the
+        same problem).
+    qp_solver : {"osqp", "daqp"}
+        QP backend: ``"osqp"`` the sparse QP by OSQP (ADMM, warm-started with the shifted previous solution),
+        ``"daqp"`` the condensed QP (states eliminated, :mod:`fwctl.design.mpc_condensed`) by DAQP (dual
+        active-set, warm-started with its working set). DAQP solves to its primal tolerance (first moves within
+        1e-6 of a 1e-10 reference on the recorded constrained steps, where OSQP at eps 1e-3 is off by up to
+        5e-2 rad); its dense Hessian grows as ``(N (nu + ns))^2``: for long horizons choose ``"osqp"``.
     error_limits : ErrorLimits
         Clip of the measured tracking errors before they enter the reference (bounded manoeuvres on
         large steps, where the linear prediction degrades) and integration zone of the integrators.
@@ -242,10 +253,13 @@ class MPCSettings:
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
     error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(15.0)))
     delay_compensation: bool = False
+    qp_solver: str = "daqp"
 
     def __post_init__(self) -> None:
         if self.model not in ("lon", "lat", "full"):
             raise ValueError(f"MPCSettings.model must be 'lon', 'lat' or 'full', got {self.model!r}")
+        if self.qp_solver not in QP_SOLVERS:
+            raise ValueError(f"MPCSettings.qp_solver must be one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}")
         if int(self.N) < 1:
             raise ValueError(f"MPCSettings.N must be >= 1, got {self.N}")
         if not self.dt > 0.0:
@@ -505,5 +519,5 @@ def plan_violation(u_plan: FloatArray, du_prev: FloatArray, lo: FloatArray, hi: 
     return max(float((u_plan - hi).max()), float((lo - u_plan).max()), float((np.abs(d) - step).max()), 0.0)
 
 
-__all__ = ["MPCPlan", "MPCSettings", "OSQPSettings", "QPData", "SoftConstraints", "build_qp", "first_move_gain",
-           "plan_violation", "project_plan", "soft_rows"]
+__all__ = ["QP_SOLVERS", "MPCPlan", "MPCSettings", "OSQPSettings", "QPData", "SoftConstraints", "build_qp",
+           "first_move_gain", "plan_violation", "project_plan", "soft_rows"]
