@@ -39,13 +39,21 @@ def is_factory_spec(name: str) -> bool:
 
 
 def load_factory(spec: str) -> Callable[..., Any]:
-    """The callable named by ``module:Factory`` or ``path/to/file.py:Factory`` (``Factory`` may be dotted).
+    """The callable named by ``module:Factory`` or ``path/to/file.py:Factory`` (``Factory`` may be dotted), or the
+    factory of an exported C controller ``c:DIR`` (:func:`fwctl.design.c_library.c_library_factory`).
 
     Raises
     ------
     ControllerSpecError
         If the module or file cannot be imported or has no such callable.
     """
+    if spec.startswith("c:"):  # an exported C library (fwctl export): fwctl.design.c_library
+        from fwctl.design.c_library import c_library_factory
+
+        try:
+            return c_library_factory(spec)  # type: ignore[no-any-return]
+        except ValueError as exc:
+            raise ControllerSpecError(f"controller {spec!r}: {exc}") from None
     mod_name, _, attr = spec.rpartition(":")
     if not mod_name or not attr:
         raise ControllerSpecError(f"controller {spec!r}: expected module:Factory or path/to/file.py:Factory")
