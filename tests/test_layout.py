@@ -34,7 +34,8 @@ ALLOWED: dict[str, set[str]] = {
     "reports": {"model", "design", "estimation", "sim", "gym", "plot"},
     "plot": {"model", "design", "estimation", "sim"},
     "bench": {"model", "design", "estimation", "sim", "gym", "reports", "plot"},
-    "cli": {"model", "design", "estimation", "sim", "gym", "reports", "plot", "bench"},
+    "export": {"model", "design"},
+    "cli": {"model", "design", "estimation", "sim", "gym", "reports", "plot", "bench", "export"},
     "root": {"cli"},  # fwctl/__init__.py, fwctl/__main__.py
 }
 

@@ -16,6 +16,7 @@ from collections.abc import Sequence
 import fwctl.cli.analyze as analyze_cmds
 import fwctl.cli.bench as bench_cmds
 import fwctl.cli.campaign as campaign_cmds
+import fwctl.cli.export as export_cmds
 import fwctl.cli.gym as gym_cmds
 import fwctl.cli.model as model_cmds
 import fwctl.cli.simulate as simulate_cmds
@@ -31,6 +32,7 @@ COMMANDS: dict[str, Command] = {
     **analyze_cmds.COMMANDS,
     **gym_cmds.COMMANDS,
     **bench_cmds.COMMANDS,
+    **export_cmds.COMMANDS,
 }
 
 

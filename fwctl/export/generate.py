@@ -116,10 +116,9 @@ def _design(aircraft: str, controller: str, design: dict[str, float]) -> tuple[A
     from fwctl.model.dynamics import Model
     from fwctl.model.params import load_aircraft
     from fwctl.model.trim import trim
-    from fwctl.sim.scenario import scenario_trim_condition
 
     ac = load_aircraft(aircraft)
-    va, alt = scenario_trim_condition(ac)
+    va, alt = ac.cruise.Va, ac.cruise.altitude  # the standard scenarios' trim (fwctl.sim.scenario)
     tp = trim(Model(ac), design.get("va", va), altitude=design.get("altitude", alt))
     filt = AirspeedFilterSettings(omega=design["airspeed_filter_omega"]) if "airspeed_filter_omega" in design else None
     ctrl = make_controller(controller, ac, tp, dt=design.get("dt"), airspeed_filter=filt)
@@ -344,13 +343,22 @@ def export_controller(aircraft: str, controller: str, out: Path | str, design: P
         "r": [{"index": i, "name": n, "unit": u} for i, (n, u) in enumerate(_R)],
         "u": [{"index": i, "name": n, "unit": u} for i, (n, u) in enumerate(_U)],
         "api": API,
-        "return_codes": {"0": "normal step", ">0": "a fallback was used", "-1": "non-finite y or r (state unchanged)",
-                         "-2": "internal error of the generated law"},  # fmt: skip
+        "return_codes": {
+            "0": "normal step",
+            ">0": "a fallback was used",
+            "-1": "non-finite y or r (state unchanged)",
+            "-2": "internal error of the generated law",
+        },  # fmt: skip
         "state": list(law.state_names),
         "static_memory_bytes": int(static),
         "dynamic_allocation": "none",
-        "library": {"header": "fwctl_controller.h", "static": "libfwctl_controller.a", "shared": LIBRARY,
-                    "sources": ["fwctl_controller.c", "fwctl_law.c"], "build": "make"},  # fmt: skip
+        "library": {
+            "header": "fwctl_controller.h",
+            "static": "libfwctl_controller.a",
+            "shared": LIBRARY,
+            "sources": ["fwctl_controller.c", "fwctl_law.c"],
+            "build": "make",
+        },  # fmt: skip
         "generated_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "casadi": ca.__version__,
     }
@@ -371,4 +379,3 @@ def build(directory: Path | str, cc: str | None = None) -> Path:
     from fwctl.design.c_library import build_library
 
     return build_library(Path(directory), cc)
-
