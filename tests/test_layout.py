@@ -33,7 +33,7 @@ ALLOWED: dict[str, set[str]] = {
     "gym": {"model", "design", "estimation", "sim"},
     "reports": {"model", "design", "estimation", "sim", "gym", "plot"},
     "plot": {"model", "design", "estimation", "sim"},
-    "bench": {"model", "design", "estimation", "sim", "gym", "reports", "plot"},
+    "bench": {"model", "design", "estimation", "sim", "gym", "reports", "plot", "export"},
     "export": {"model", "design"},
     "cli": {"model", "design", "estimation", "sim", "gym", "reports", "plot", "bench", "export"},
     "root": {"cli"},  # fwctl/__init__.py, fwctl/__main__.py

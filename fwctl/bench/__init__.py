@@ -5,9 +5,10 @@ linearization), ``closed_loop`` (:mod:`fwctl.bench.closed_loop`: 60 s at 100 Hz 
 controller and total per step, real-time factor), ``lqr`` (:mod:`fwctl.bench.lqr`: the LQR step),
 ``mpc`` (:mod:`fwctl.bench.mpc`: OSQP MPC against its
 cvxpy twin, lon / lat / full at N = 10, 30, 50), ``mpc_backends`` (:mod:`fwctl.bench.mpc_backends`: the MPC's QP
-backends OSQP and DAQP on recorded QPs against a 1e-10 reference, and the MPC step with each),
-``ekf`` (:mod:`fwctl.bench.ekf`: predict + update per IMU
-step), ``campaign`` (:mod:`fwctl.bench.campaign`: Monte-Carlo throughput on 1 and 2 local workers),
+backends OSQP and DAQP on recorded QPs against a 1e-10 reference, and the MPC step with each), ``export``
+(:mod:`fwctl.bench.export`: the exported C controllers' step, timed in C), ``ekf`` (:mod:`fwctl.bench.ekf`:
+predict + update per IMU step), ``campaign`` (:mod:`fwctl.bench.campaign`: Monte-Carlo throughput on 1 and 2
+local workers),
 ``nmpc`` (:mod:`fwctl.bench.nmpc`: SQP-RTI preparation / feedback against the converged IPOPT NMPC on
 closed-loop transients, both aircraft), ``gym`` (:mod:`fwctl.bench.gym`: the 100 fixed-wing-gym
 scenarios with the benchmark PID) and ``analysis`` (:mod:`fwctl.bench.analysis`: the linear analysis of the
@@ -23,7 +24,8 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 __all__ = ["SECTIONS", "run_bench", "format_bench"]
 
-SECTIONS = ("model", "closed_loop", "lqr", "mpc", "mpc_backends", "ekf", "campaign", "nmpc", "gym", "analysis")
+SECTIONS = ("model", "closed_loop", "lqr", "mpc", "mpc_backends", "export", "ekf", "campaign", "nmpc", "gym",
+            "analysis")
 
 
 def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict[str, Any]:
@@ -49,6 +51,10 @@ def run_bench(sections: tuple[str, ...] = SECTIONS, quick: bool = False) -> dict
         from fwctl.bench.mpc_backends import bench_mpc_backends
 
         out["mpc_backends"] = bench_mpc_backends(quick)
+    if "export" in sections:
+        from fwctl.bench.export import bench_export
+
+        out["export"] = bench_export(quick)
     if "ekf" in sections:
         from fwctl.bench.ekf import measure_ekf_step
 
@@ -123,6 +129,10 @@ def format_bench(d: dict[str, Any]) -> str:
         from fwctl.bench.mpc_backends import format_mpc_backends
 
         lines += format_mpc_backends(d["mpc_backends"]) + [""]
+    if "export" in d:
+        from fwctl.bench.export import format_export
+
+        lines += format_export(d["export"]) + [""]
     if "ekf" in d:
         lines.append("EKF predict + update per IMU step (median):")
         for a, e in d["ekf"].items():
