@@ -53,7 +53,8 @@ def default_settings(lin: LinearSystemLike) -> MPCSettings:
     from fwctl.model.params import load_aircraft
 
     va = float(np.linalg.norm(np.asarray(lin.x0, dtype=float)[3:6]))
-    return MPCSettings.from_envelope(envelope(load_aircraft("cessna172")), BrysonWeights.for_airspeed(va))
+    return MPCSettings.from_envelope(envelope(load_aircraft("cessna172")), BrysonWeights.for_airspeed(va),
+                                     qp_solver="osqp")  # this section measures the OSQP path (DAQP: mpc_backends)
 
 
 #: Tolerances of the reference solve that the plans' accuracy is measured against (cold, polished; on the
@@ -92,7 +93,8 @@ def aircraft_plant(aircraft: str, N: int = 30, model: str = "full") -> tuple[Lin
     m = Model(ac)
     va, alt = scenario_trim_condition(ac)
     lin = linearize(m, trim(m, va, altitude=alt))
-    return lin, mpc_settings(ac, lin, DEFAULT_DT["mpc"], N, model)
+    # this section measures the OSQP path (DAQP: fwctl.bench.mpc_backends)
+    return lin, dataclasses.replace(mpc_settings(ac, lin, DEFAULT_DT["mpc"], N, model), qp_solver="osqp")
 
 
 def first_move_errors(lin: LinearSystemLike, settings: MPCSettings,

@@ -32,6 +32,9 @@ On the linear plant ``r_model`` equals the reference deviation; on the nonlinear
 minus modelled output difference (e.g. airspeed vs. u under wind) shifts the target, and the
 integrators remove the remaining steady-state error.
 
+The runtime law is written once, as a CasADi expression (:mod:`fwctl.design.lqr_law`): the step evaluates it
+compiled to C (1.6 us), ``fwctl export`` generates its C source, and its Jacobians are the linear law.
+
 Anti-windup: conditional integration (:func:`fwctl.design.linear_common.conditional_integrate`): an
 integrator component is frozen while an input that its gain drives is saturated (position or rate) in
 the direction the integration would push it further.

@@ -1,4 +1,11 @@
-"""Linear MPC on OSQP: sparse QP built once, vector updates and shifted warm starts each step.
+"""Linear MPC: the QP built once, its data vectors updated and the solver warm-started each step.
+
+Two QP backends (:attr:`~fwctl.design.mpc_qp.MPCSettings.qp_solver`): ``"daqp"`` (the default) the condensed QP
+(states eliminated, :mod:`fwctl.design.mpc_condensed`) by DAQP, a dual active-set solver warm-started with its
+working set, exact to its primal tolerance; ``"osqp"`` the sparse QP below by OSQP (ADMM) with shifted warm
+starts, for long horizons where the condensed Hessian grows too large. Chosen by measurement
+(``fwctl bench --sections mpc_backends``): on recorded QPs of the full model at N = 30 DAQP took 0.3-0.6x OSQP's
+time and its first moves were within 1.2e-5 of a 1e-10 reference, OSQP's (eps 1e-3) up to 5.4e-2 rad off.
 
 Prediction model: the augmented ZOH model of :func:`fwctl.design.linear_common.augment`, i.e. the
 selected states ("lon", "lat" or "full") plus integrators of the tracked-output errors (the
