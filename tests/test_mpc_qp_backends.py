@@ -123,3 +123,23 @@ def test_dropped_rate_rows_are_caught_before_any_projection(case, monkeypatch):
         steps = np.abs(np.diff(np.vstack([du_prev, plan.u]), axis=0))
         assert np.all(steps <= broken.rate_step + 1e-12)
     assert broken.projections > 0 and broken.max_violation > 1e-3
+
+
+def test_long_horizons_keep_the_sparse_osqp_path(case):
+    # the condensed Hessian is dense: beyond DAQP_MAX_VARIABLES condensed variables the sparse path solves
+    from fwctl.design.mpc import DAQP_MAX_VARIABLES, LinearMPC
+    from fwctl.design.registry import design_model
+    from fwctl.model.dynamics import Model
+    from fwctl.model.params import load_aircraft
+    from fwctl.sim.scenario import standard_scenario
+
+    name, ctrl, _ = case
+    ac = load_aircraft(name)
+    lin = design_model(Model(ac), standard_scenario("altitude-step", ac).trim)
+    per_stage = ctrl.mpc.aug.nu + ctrl.mpc.qp.G.shape[0]
+    n_long = DAQP_MAX_VARIABLES // per_stage + 1
+    long_mpc = LinearMPC(lin, dataclasses.replace(ctrl.settings, N=n_long))
+    assert ctrl.mpc.qp_backend == "daqp" and long_mpc.qp_backend == "osqp"
+    a = long_mpc.aug
+    plan = long_mpc.solve(np.zeros(a.nz), np.zeros(a.nt), np.zeros(a.nu))
+    assert plan.fallback == "none" and plan.u.shape == (n_long, a.nu)

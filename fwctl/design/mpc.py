@@ -95,6 +95,11 @@ _SOLVED = 1  # OSQP_SOLVED status value
 _SOLVED_INACCURATE = 2  # OSQP_SOLVED_INACCURATE: residuals within 10x eps when max_iter / time limit hit
 
 
+#: Largest condensed QP (variables ``N (nu + ns)``) solved by DAQP; beyond it ``qp_solver = "daqp"`` uses the
+#: sparse OSQP path (the full model has 6 variables a stage: N <= 100).
+DAQP_MAX_VARIABLES = 600
+
+
 @dataclass(frozen=True, slots=True)
 class _SolveResult:
     """What :class:`LinearMPC` reads of one OSQP solve (plain Python values and the solution arrays)."""
@@ -270,7 +275,11 @@ class LinearMPC(PlanFallback):
         self._d = np.empty(self._M.shape[0])
         self._daqp: DaqpQP | None = None
         self._solver: Any = None
-        if settings.qp_solver == "daqp":  # condensed QP, DAQP workspace (no OSQP setup)
+        n_condensed = qp.n - (self.N + 1) * nz
+        #: The backend in use: ``settings.qp_solver``, except ``"osqp"`` for a condensed QP of more than
+        #: :data:`DAQP_MAX_VARIABLES` variables (its dense Hessian; the sparse path scales with the horizon).
+        self.qp_backend = "daqp" if settings.qp_solver == "daqp" and n_condensed <= DAQP_MAX_VARIABLES else "osqp"
+        if self.qp_backend == "daqp":  # condensed QP, DAQP workspace (no OSQP setup)
             self._daqp = DaqpQP(condense(qp, nz, self.N))
         else:
             self._prob = osqp.OSQP()
@@ -602,5 +611,5 @@ class MPCController:
         return out
 
 
-__all__ = ["LinearMPC", "MPCController", "MPCPlan", "MPCSettings", "OSQPSettings", "PlanFallback", "QPData",
-           "SoftConstraints", "build_qp", "plan_violation", "project_plan", "soft_rows"]
+__all__ = ["DAQP_MAX_VARIABLES", "DAQP_STATUS", "LinearMPC", "MPCController", "MPCPlan", "MPCSettings", "OSQPSettings",
+           "PlanFallback", "QPData", "SoftConstraints", "build_qp", "plan_violation", "project_plan", "soft_rows"]

@@ -229,7 +229,9 @@ class MPCSettings:
         ``"daqp"`` the condensed QP (states eliminated, :mod:`fwctl.design.mpc_condensed`) by DAQP (dual
         active-set, warm-started with its working set). DAQP solves to its primal tolerance (first moves within
         1e-6 of a 1e-10 reference on the recorded constrained steps, where OSQP at eps 1e-3 is off by up to
-        5e-2 rad); its dense Hessian grows as ``(N (nu + ns))^2``: for long horizons choose ``"osqp"``.
+        5e-2 rad); its dense Hessian grows as ``(N (nu + ns))^2``: beyond
+        :data:`fwctl.design.mpc.DAQP_MAX_VARIABLES` condensed variables (N > 100 for the full model) the MPC
+        keeps the sparse OSQP path (``LinearMPC.qp_backend`` says which one solves).
     error_limits : ErrorLimits
         Clip of the measured tracking errors before they enter the reference (bounded manoeuvres on
         large steps, where the linear prediction degrades) and integration zone of the integrators.
