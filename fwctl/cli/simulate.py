@@ -131,9 +131,11 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
         if getattr(args, "traceback", False) and "fault_traceback" in stats:
             print(stats["fault_traceback"].rstrip("\n"), file=sys.stderr)
     if args.plot:
-        from fwctl.plot import plot_runs
+        from fwctl.plotting.figure import save_figure, use_file_backend
+        from fwctl.plotting.runs import plot_runs
 
-        plot_runs([res.trajectory], args.plot)
+        use_file_backend()
+        save_figure(plot_runs([res.trajectory]), args.plot)
         print(f"fwctl simulate: wrote {args.plot}", file=sys.stderr)
     out = res.summary()
     if args.save:

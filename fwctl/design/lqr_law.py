@@ -30,7 +30,9 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.design.airspeed_filter import filter_step
 from fwctl.model.compile import compiled_or_interpreted
+from fwctl.model.frames import CASADI
 from fwctl.model.state import NOBS, NU, NX
 
 if TYPE_CHECKING:
@@ -178,30 +180,15 @@ def _dot(row: list[Any], v: list[Any]) -> Any:
 
 def _airspeed_filter(y: list[Any], s: dict[str, Any], c: dict[str, Any]) -> list[Any]:
     """:meth:`fwctl.design.airspeed_filter.AirspeedFilter.apply` with ``velocity=True`` (updates ``s``): ``y`` with
-    the filtered airspeed and the body velocity relative to the filtered air mass, when the filter is on."""
-    u, v, wb, phi, theta, psi, va, al, be = y[_U], y[_V], y[_W], y[_PHI], y[_THETA], y[_PSI], y[_VA], y[_AL], y[_BE]
-    cf, sf, ct, st = ca.cos(phi), ca.sin(phi), ca.cos(theta), ca.sin(theta)
-    cp, sp = ca.cos(psi), ca.sin(psi)
-    cb = ca.cos(be)
-    du, dv, dw = u - va * ca.cos(al) * cb, v - va * ca.sin(be), wb - va * ca.sin(al) * cb
-    r10, r11, r12 = sf * st * cp - cf * sp, sf * st * sp + cf * cp, sf * ct
-    r20, r21, r22 = cf * st * cp + sf * sp, cf * st * sp - sf * cp, cf * ct
-    r00, r01, r02 = ct * cp, ct * sp, -st
-    wn = r00 * du + r10 * dv + r20 * dw
-    we = r01 * du + r11 * dv + r21 * dw
-    wd = r02 * du + r12 * dv + r22 * dw
-    w0, w1, w2, n = s["wind_n"], s["wind_e"], s["wind_d"], s["va_samples"]
-    n1 = n + 1.0
-    a = _sel(n1 <= c["va_n_avg"], 1.0 / n1, c["va_a"])
-    fn, fe, fd = w0 + a * (wn - w0), w1 + a * (we - w1), w2 + a * (wd - w2)
-    ur = u - (r00 * fn + r01 * fe + r02 * fd)
-    vr = v - (r10 * fn + r11 * fe + r12 * fd)
-    wr = wb - (r20 * fn + r21 * fe + r22 * fd)
+    the filtered airspeed and the body velocity relative to the filtered air mass, when the filter is on (the
+    filter's one definition, :func:`fwctl.design.airspeed_filter.filter_step`, traced)."""
+    wind = (s["wind_n"], s["wind_e"], s["wind_d"])
+    va_f, wf, n1, v_rel = filter_step(y, wind, s["va_samples"], c["va_a"], c["va_n_avg"], CASADI)
     on = c["va_filter"] == 1.0
-    for k, new in (("wind_n", fn), ("wind_e", fe), ("wind_d", fd), ("va_samples", n1)):
+    for k, new in (("wind_n", wf[0]), ("wind_e", wf[1]), ("wind_d", wf[2]), ("va_samples", n1)):
         s[k] = _sel(on, new, s[k])
     y = list(y)
-    for i, new in ((_VA, ca.sqrt(ur * ur + vr * vr + wr * wr)), (_U, ur), (_V, vr), (_W, wr)):
+    for i, new in ((_VA, va_f), (_U, v_rel[0]), (_V, v_rel[1]), (_W, v_rel[2])):
         y[i] = _sel(on, new, y[i])
     return y
 

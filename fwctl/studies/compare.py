@@ -1,4 +1,6 @@
-"""How the comparison's runs are flown: independent tasks on Dask, on the engine of the Monte-Carlo campaigns.
+"""The controller comparison: every controller through every scenario, on true state and on EKF estimates, with
+and without turbulence (:class:`CompareConfig`, :func:`run_comparison`), flown as independent tasks on Dask, on
+the engine of the Monte-Carlo campaigns. The report is :mod:`fwctl.reports.compare`'s.
 
 Every run of the matrix (aircraft x scenario x estimator x turbulence x controller) is one task,
 :func:`fly_case`, a pure function of its case and seed; every figure (one per aircraft, scenario, estimator and
@@ -20,6 +22,7 @@ same filter at the same time, and the truth runs go on meanwhile.
 from __future__ import annotations
 
 import functools
+import itertools
 import sys
 import time
 import uuid
@@ -32,17 +35,37 @@ from fwctl.model.params import Aircraft, load_aircraft
 from fwctl.sim.harness import Trajectory
 from fwctl.sim.runner import fly_scenario, start_condition
 from fwctl.sim.runs import slug
-from fwctl.sim.scenario import DEFAULT_SEED, Scenario, StartOverride, load_scenario, standard_scenario
+from fwctl.sim.scenario import DEFAULT_SEED, SCENARIOS, Scenario, StartOverride, load_scenario, standard_scenario
+from fwctl.studies.robustness import RobustnessStudy, robustness_study
 
-__all__ = ["Case", "Settings", "fly_case", "fly_comparison", "plot_group", "record_and_file", "render_group",
-           "warm_estimator", "TIMING_FIELDS"]
+__all__ = [
+    "Case",
+    "CompareConfig",
+    "Comparison",
+    "Settings",
+    "cases",
+    "fly_case",
+    "fly_comparison",
+    "plot_group",
+    "record_and_file",
+    "render_group",
+    "robustness_studies",
+    "run_comparison",
+    "warm_estimator",
+    "TIMING_FIELDS",
+]
 
 #: One run of the matrix: (aircraft, scenario, estimator, turbulence, controller).
 Case = tuple[str, str, str, str, str]
 
 #: Record and metric fields that are wall-clock measurements (they differ between any two runs).
-TIMING_FIELDS = ("wall_time_s", "compute_time_median_s", "compute_time_p99_s", "estimator_compute_time_median_s",
-                 "estimator_compute_time_p99_s")
+TIMING_FIELDS = (
+    "wall_time_s",
+    "compute_time_median_s",
+    "compute_time_p99_s",
+    "estimator_compute_time_median_s",
+    "estimator_compute_time_p99_s",
+)
 
 
 @dataclass(frozen=True)
@@ -112,15 +135,28 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
         sc = _scenario(ac_name, sc_name, wind, settings)
         rec["start"] = start_condition(sc)
         # the predictive controllers learn of the delay from the comparison's configuration
-        res = fly_scenario(sc, ctrl, est, compute_delay=settings.compute_delay,
-                           delay_compensation=settings.compute_delay)
+        res = fly_scenario(
+            sc, ctrl, est, compute_delay=settings.compute_delay, delay_compensation=settings.compute_delay
+        )
     except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
-        rec.update(error=f"{type(exc).__name__}: {exc}", diverged=True, reason="error", metrics={},
-                   verdict="error", verdict_detail=f"{type(exc).__name__}: {exc}")
+        rec.update(
+            error=f"{type(exc).__name__}: {exc}",
+            diverged=True,
+            reason="error",
+            metrics={},
+            verdict="error",
+            verdict_detail=f"{type(exc).__name__}: {exc}",
+        )
     else:
         s = res.summary()
-        rec.update(diverged=s["diverged"], reason=s["reason"], verdict=s["verdict"], verdict_detail=s["verdict_detail"],
-                   metrics=s["metrics"], compute_delay=s["compute_delay"])
+        rec.update(
+            diverged=s["diverged"],
+            reason=s["reason"],
+            verdict=s["verdict"],
+            verdict_detail=s["verdict_detail"],
+            metrics=s["metrics"],
+            compute_delay=s["compute_delay"],
+        )
         traj, source = res.trajectory, res.scenario.source
     rec["wall_time_s"] = time.perf_counter() - t0
     return rec, traj, source
@@ -128,8 +164,10 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
 
 def _run_file(rec: dict[str, Any]) -> str:
     """Where a run is saved, relative to the report folder."""
-    return f"runs/{slug(rec['aircraft'])}_{slug(rec['scenario'])}_{slug(rec['controller'])}_{rec['estimator']}_" \
-           f"{rec['wind']}.npz"
+    return (
+        f"runs/{slug(rec['aircraft'])}_{slug(rec['scenario'])}_{slug(rec['controller'])}_{rec['estimator']}_"
+        f"{rec['wind']}.npz"
+    )
 
 
 def _write_run(path: Path, rec: dict[str, Any], traj: Trajectory, source: str | None) -> None:
@@ -146,8 +184,9 @@ def _save(out: Path, rec: dict[str, Any], traj: Trajectory, source: str | None) 
     return rel
 
 
-def record_and_file(run: tuple[dict[str, Any], Trajectory | None, str | None], save: bool
-                    ) -> tuple[dict[str, Any], bytes | None]:
+def record_and_file(
+    run: tuple[dict[str, Any], Trajectory | None, str | None], save: bool
+) -> tuple[dict[str, Any], bytes | None]:
     """On the worker that holds a run: its record and, if ``save``, its ``.npz`` file's bytes.
 
     The client receives these instead of the trajectory: the compression runs in parallel on the workers and
@@ -176,12 +215,13 @@ def warm_estimator(aircraft: str) -> float:
 
 def plot_group(path: str | Path, title: str, *runs: tuple[dict[str, Any], Trajectory | None, Any]) -> str | None:
     """The figure of one group of runs (their trajectories on the same axes); None if none of them flew."""
-    from fwctl.plot import plot_runs
+    from fwctl.plotting.figure import save_figure
+    from fwctl.plotting.runs import plot_runs
 
     trajs = [run[1] for run in runs if run[1] is not None]
     if not trajs:
         return None
-    return str(plot_runs(trajs, path, title=title))
+    return str(save_figure(plot_runs(trajs, title=title), path))
 
 
 def render_group(title: str, *runs: tuple[dict[str, Any], Trajectory | None, Any]) -> bytes | None:
@@ -281,7 +321,7 @@ def _fly_on_dask(
 ) -> list[dict[str, Any]]:
     from distributed import as_completed
 
-    from fwctl.sim.campaign import open_client
+    from fwctl.studies.campaign import open_client
 
     token = uuid.uuid4().hex[:8]  # keys unique per call: comparisons sharing a scheduler never collide
     records: list[dict[str, Any] | None] = [None] * len(cases)
@@ -330,9 +370,148 @@ def _fly_on_dask(
             left[key] -= 1
             if left[key] == 0:  # the figure takes the trajectories from the workers that hold them
                 path, title = _figure(out, key)
-                plots.append((path, client.submit(render_group, title, *(futures.pop(j) for j in groups[key]),
-                                                  pure=False, key=f"fwctl_compare-{token}-plot-{len(plots)}")))
+                plots.append(
+                    (
+                        path,
+                        client.submit(
+                            render_group,
+                            title,
+                            *(futures.pop(j) for j in groups[key]),
+                            pure=False,
+                            key=f"fwctl_compare-{token}-plot-{len(plots)}",
+                        ),
+                    )
+                )
         for path, png in zip([p for p, _ in plots], client.gather([f for _, f in plots]), strict=True):
             if png is not None:
                 path.write_bytes(png)
     return [r for r in records if r is not None]
+
+
+@dataclass(frozen=True)
+class CompareConfig:
+    """What the comparison flies.
+
+    Attributes
+    ----------
+    aircraft : tuple of str
+        Aircraft names or paths.
+    controllers : tuple of str
+        Controller names, or ``module:Factory`` / ``file.py:Factory`` references to a user's controller.
+    scenarios : tuple of str
+        Standard scenario names or paths of scenario files.
+    estimators : tuple of str
+        ``truth`` and/or ``ekf``.
+    turbulence : tuple of str
+        Turbulence levels for the step scenarios (``gust-rejection`` always flies in moderate turbulence).
+    seed : int
+        Seed of turbulence and sensors.
+    va, altitude, gamma : float or None
+        Start airspeed [m/s], altitude [m] and flight-path angle [rad] of every run; None: the scenario's
+        ``[start]``, then the aircraft file's ``[cruise]`` (level flight).
+    save_runs : bool
+        Save every run's time series as ``runs/<case>.npz`` beside ``results.json`` (``run_file`` in each record).
+    duration : float, optional
+        Flight time of every run [s]; default each scenario's.
+    robustness_runs : int
+        Perturbed aircraft of the robustness section's worst case (:mod:`fwctl.studies.robustness`; 0: nominal
+        margins only).
+    compute_delay : bool
+        Fly with one controller sample of computation delay (:func:`fwctl.sim.harness.run`; default on, and
+        the report says so).
+    linear_scenarios : tuple of str
+        Scenarios of the robustness section's linear prediction beside the flight, per design with a linear model
+        (:func:`fwctl.reports.robustness.linear_vs_flown_lines`; the first gets figures); empty: none.
+    """
+
+    aircraft: tuple[str, ...] = ("aerosonde", "cessna172")
+    controllers: tuple[str, ...] = ("pid", "lqr", "mpc", "nmpc")
+    scenarios: tuple[str, ...] = SCENARIOS
+    estimators: tuple[str, ...] = ("truth", "ekf")
+    turbulence: tuple[str, ...] = ("none", "light")
+    seed: int = DEFAULT_SEED
+    va: float | None = None
+    altitude: float | None = None
+    gamma: float | None = None
+    save_runs: bool = True
+    duration: float | None = None
+    robustness_runs: int = 20
+    compute_delay: bool = True
+    linear_scenarios: tuple[str, ...] = ("altitude-step", "course-step")
+
+
+def cases(cfg: CompareConfig) -> list[Case]:
+    """The runs of the comparison matrix, in the report's order: aircraft x scenario x estimator x turbulence x
+    controller (``gust-rejection`` only in moderate turbulence)."""
+    out = []
+    for ac, sc, est in itertools.product(cfg.aircraft, cfg.scenarios, cfg.estimators):
+        winds = ("moderate",) if sc == "gust-rejection" else cfg.turbulence
+        for wind, ctrl in itertools.product(winds, cfg.controllers):
+            out.append((ac, sc, est, wind, ctrl))
+    return out
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The result of :func:`run_comparison`.
+
+    Attributes
+    ----------
+    config : CompareConfig
+        What was flown.
+    records : tuple of dict
+        One record per run (:func:`fly_case`), in the order of :func:`cases`, with ``run_file`` where the run was
+        saved.
+    elapsed_s : float
+        Wall time of the flights and their figures [s].
+    """
+
+    config: CompareConfig
+    records: tuple[dict[str, Any], ...]
+    elapsed_s: float
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``results.json`` document: ``{"config": the configuration's fields, "runs": the records}``."""
+        return {"config": dict(vars(self.config)), "runs": list(self.records)}
+
+    def verdict_counts(self) -> dict[str, int]:
+        """How many runs got each verdict (``-`` for a record without one), in the order first met."""
+        out: dict[str, int] = {}
+        for r in self.records:
+            out[r.get("verdict", "-")] = out.get(r.get("verdict", "-"), 0) + 1
+        return out
+
+
+def run_comparison(
+    cfg: CompareConfig,
+    out_dir: str | Path,
+    progress: bool = True,
+    *,
+    n_workers: int = 2,
+    scheduler: str | None = None,
+) -> Comparison:
+    """Fly the comparison matrix and write the runs' figures (and their time series).
+
+    The runs are independent tasks on Dask (:func:`fly_comparison`): a ``LocalCluster`` of
+    ``n_workers`` processes, or the existing ``scheduler``; ``n_workers=0`` flies them in this process. The
+    records come in the matrix order whatever order the runs finish in. A run that raises (e.g. a controller
+    design failure) is recorded with its error; the others go on. The report is
+    :func:`fwctl.reports.compare.write_report`'s.
+    """
+    settings = Settings(seed=cfg.seed, va=cfg.va, altitude=cfg.altitude, gamma=cfg.gamma, duration=cfg.duration,
+                        save_runs=cfg.save_runs, compute_delay=cfg.compute_delay)  # fmt: skip
+    t0 = time.perf_counter()
+    records = fly_comparison(cases(cfg), out_dir, settings, progress=progress, n_workers=n_workers,
+                             scheduler=scheduler)  # fmt: skip
+    return Comparison(cfg, tuple(records), time.perf_counter() - t0)
+
+
+def robustness_studies(cfg: CompareConfig) -> dict[str, RobustnessStudy]:
+    """The robustness study of every aircraft of the comparison (:func:`fwctl.studies.robustness.robustness_study`
+    at the runs' start condition, with their computation delay; ``cfg.robustness_runs`` perturbed aircraft and the
+    linear prediction of ``cfg.linear_scenarios``)."""
+    start = StartOverride(cfg.va, cfg.altitude, cfg.gamma)
+    return {ac: robustness_study(ac, cfg.controllers, runs=cfg.robustness_runs, va=cfg.va, altitude=cfg.altitude,
+                                 gamma=cfg.gamma, compute_delay=cfg.compute_delay,
+                                 linear_scenarios=cfg.linear_scenarios, start=start)
+            for ac in cfg.aircraft}  # fmt: skip
