@@ -139,8 +139,8 @@ def _law(ctrl: Any, controller: str) -> _Law:
 
         names = pid_law.STATE
         fn = pid_law.pid_functions(compiled=False)[0]
-        consts = np.asarray(ctrl.constants_vector(), dtype=float) if hasattr(ctrl, "constants_vector") else (
-            np.asarray(ctrl._consts(), dtype=float))  # fmt: skip
+        c = ctrl.law_constants()
+        consts = np.array([c[k] for k in pid_law.CONSTS], dtype=float)
         s0 = np.zeros(pid_law.NS)
         s0[names.index("first")] = 1.0
     keep = tuple(names.index(k) for k in ("wind_n", "wind_e", "wind_d"))
