@@ -425,3 +425,40 @@ def test_bad_settings_raise(cessna):
         mpc.update_solver_settings(dataclasses.replace(mpc.settings.osqp, sigma=1e-4))
     with pytest.raises(ValueError):
         CvxpyMPC(cessna, settings(model="lon", N=5), solver="GUROBI")
+
+
+@pytest.mark.parametrize(("aircraft", "scen", "wind"), [("cessna172", "climbing-turn", None),
+                                                         ("aerosonde", "altitude-step", "moderate"),
+                                                         ("x8", "course-step", "light")])  # fmt: skip
+def test_compiled_work_around_the_qp_flies_as_the_numpy_step(aircraft, scen, wind):
+    # fwctl/design/mpc_law.py (airspeed filter, deviations, errors, data vector; saturation, its side, conditional
+    # integration) against the numpy step in the harness: the X8 without rudder, turbulence (the filter), the
+    # Cessna's saturated climbing turn. The expression sums its products in column order where numpy's BLAS may
+    # group them differently (1e-16), and the closed loop through the QP carries that along: 1e-10 relative
+    # (measured 7e-14 on the inputs, 3e-13 m on the positions)
+    from fwctl.design.registry import design_model, mpc_settings
+    from fwctl.model.dynamics import Model
+    from fwctl.sim.harness import run as fly
+    from fwctl.sim.scenario import standard_scenario
+
+    ac = load_aircraft(aircraft)
+    sc = standard_scenario(scen, ac, wind=wind, duration=20.0, seed=2)
+    lin = design_model(Model(ac), sc.trim)
+    st = mpc_settings(ac, lin, 0.05, 30, "full")
+    fast, ref = MPCController(lin, st), MPCController(lin, st, compiled=False)
+    assert fast.compiled and not ref.compiled
+    ta, tb = fly(sc, fast), fly(sc, ref)
+    assert ta.reason == tb.reason and len(ta.t) == len(tb.t)
+    for f in ("u_cmd", "x"):
+        a, b = getattr(ta, f), getattr(tb, f)
+        assert np.max(np.abs(a - b)) <= 1e-10 * max(1.0, float(np.max(np.abs(a)))), f
+    assert ta.controller_stats["steps"] == tb.controller_stats["steps"]
+    # a second run after the reset: the same again; a non-finite input raises and leaves the state as it was
+    tc = fly(sc, fast)
+    np.testing.assert_array_equal(tc.u_cmd, ta.u_cmd)
+    y = np.zeros(16)
+    y[Obs.Q] = float("nan")
+    sv = fast._S[fast._cur].copy()
+    with pytest.raises(ValueError):
+        fast.step(0.0, y, np.zeros(4))
+    np.testing.assert_array_equal(fast._S[fast._cur], sv)

@@ -89,6 +89,7 @@ from fwctl.design.mpc_qp import (
     project_plan,
     soft_rows,
 )
+from fwctl.model.state import NOBS, NU
 
 FloatArray = NDArray[np.float64]
 _SOLVED = 1  # OSQP_SOLVED status value
@@ -516,7 +517,7 @@ class MPCController:
     name = "mpc"
 
     def __init__(self, lin: LinearSystemLike, settings: MPCSettings, mpc: Any = None, *,
-                 airspeed_filter: AirspeedFilterSettings | None = None) -> None:
+                 airspeed_filter: AirspeedFilterSettings | None = None, compiled: bool = True) -> None:
         self.settings = settings
         self.dt = float(self.settings.dt)
         self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)
@@ -542,6 +543,47 @@ class MPCController:
         self._Ki = a.K[:, a.nx:]
         self._bound_tol = 2.0 * self.settings.osqp.bound_margin + 1e-6  # the QP bounds are tightened by the margin
         self._s = self._fresh()
+        #: Whether the work around the QP runs as the compiled functions of :mod:`fwctl.design.mpc_law` (the full
+        #: model without delay compensation; otherwise, or with ``compiled=False``, the numpy step).
+        self.compiled = bool(compiled) and self.settings.model == "full" and not self.settings.delay_compensation
+        if self.compiled:
+            self._bind_law()
+
+    def _bind_law(self) -> None:
+        """Buffers of the compiled pre- and post-processing: two alternating state vectors and the vectors
+        between them and the QP."""
+        from fwctl.design import mpc_law
+
+        a = self.aug
+        tracked = tuple(a.sub.tracked)
+        pre, post = mpc_law.mpc_functions(tuple(a.sub.states), tuple(a.sub.inputs), tracked)
+        self._law_names = mpc_law.state_layout(tracked)
+        n = len(self._law_names)
+        self._S = (np.zeros(n), np.zeros(n))
+        self._S[0][a.nt : a.nt + NU] = self.u0
+        self._cur = 0
+        self._yb, self._rb, self._vb = np.zeros(NOBS), np.zeros(4), np.zeros(a.nz + a.nt + a.nu)
+        self._eb, self._mb, self._fb = np.zeros(a.nt), np.zeros(n), np.zeros(1)
+        self._db, self._ub = np.zeros(a.nu), np.zeros(NU)
+        self._cb = mpc_law.constants(self)
+        self._y_mv, self._r_mv, self._flag = memoryview(self._yb), memoryview(self._rb), memoryview(self._fb)
+        self._law_bufs: list[Any] = []
+        pre_ev, post_ev = [], []
+        for src in (0, 1):
+            buf, ev = pre.buffer()
+            for i, arr in enumerate((self._S[src], self._yb, self._rb, self._cb)):
+                buf.set_arg(i, memoryview(arr))
+            for i, arr in enumerate((self._vb, self._eb, self._mb, self._fb)):
+                buf.set_res(i, memoryview(arr))
+            pbuf, pev = post.buffer()
+            for i, arr in enumerate((self._mb, self._eb, self._db, self._cb)):
+                pbuf.set_arg(i, memoryview(arr))
+            for i, arr in enumerate((self._ub, self._S[src ^ 1])):
+                pbuf.set_res(i, memoryview(arr))
+            self._law_bufs += [buf, pbuf]
+            pre_ev.append(ev)
+            post_ev.append(pev)
+        self._pre_ev, self._post_ev = tuple(pre_ev), tuple(post_ev)
 
     def _fresh(self) -> _MPCRuntime:
         return _MPCRuntime(xi=np.zeros(self.aug.nt), xi_aux=np.zeros(0 if self.aux is None else self.aux.nt),
@@ -558,9 +600,45 @@ class MPCController:
         self.mpc.reset()
         self.airspeed_filter.reset()
         self._s = self._fresh()
+        if self.compiled:  # integrators and previous input cleared; the filter restarts (its wind overwritten)
+            cur = self._S[self._cur]
+            nt = self.aug.nt
+            cur[:nt] = 0.0
+            cur[nt : nt + NU] = self.u0
+            cur[self._law_names.index("va_samples")] = 0.0
 
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
+        if self.compiled:
+            return self._step_law(y, ref)
+        return self._step_numpy(y, ref)
+
+    def _step_law(self, y: FloatArray, ref: FloatArray) -> FloatArray:
+        """:meth:`step` with the compiled pre- and post-processing around the QP."""
+        try:
+            self._y_mv[:] = memoryview(y)
+            self._r_mv[:] = memoryview(ref)
+        except (TypeError, ValueError):
+            yc, rc = checked_step_inputs(y, ref)
+            if yc.shape != (NOBS,) or rc.shape != (4,):
+                raise ValueError(f"y needs the Obs layout ({NOBS},) and ref the Ref layout (4,); got {yc.shape}, "
+                                 f"{rc.shape}") from None  # fmt: skip
+            self._yb[:] = yc
+            self._rb[:] = rc
+        i = self._cur
+        self._pre_ev[i]()
+        if self._flag[0] != 0.0:  # NaN: a non-finite input (the state is left as it was)
+            checked_step_inputs(self._yb, self._rb)
+        a, v = self.aug, self._vb
+        plan = self.mpc.solve(v[: a.nz], v[a.nz : a.nz + a.nt], v[a.nz + a.nt :])
+        self._db[:] = plan.u[0]
+        self._post_ev[i]()
+        self._cur = i ^ 1
+        self._s.steps += 1
+        return self._ub.copy()
+
+    def _step_numpy(self, y: FloatArray, ref: FloatArray) -> FloatArray:
+        """:meth:`step` in numpy (the lon / lat models with their LQR axis, delay compensation, the reference)."""
         y, ref = checked_step_inputs(y, ref)
         y = self.airspeed_filter.apply(y, velocity=True)  # filtered airspeed, velocity relative to the air mass
         s, a = self._s, self.aug
