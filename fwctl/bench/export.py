@@ -18,7 +18,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["bench_export", "format_export"]
+from fwctl.bench.registry import Section
+
+__all__ = ["SECTION", "bench_export", "format_export"]
 
 TARGET_US = {"pid": 0.5, "lqr": 1.0, "mpc": 60.0, "nmpc": 300.0}
 
@@ -122,3 +124,7 @@ def format_export(rows: list[dict[str, Any]]) -> list[str]:
                      f"{r['step_p99_s'] * 1e6:6.3f} us (target {r['target_median_s'] * 1e6:g} us); export + build "
                      f"{r['export_build_s']:.1f} s")  # fmt: skip
     return lines
+
+
+SECTION = Section("export", "the exported C controllers' fwctl_step timed in C (both aircraft), export + build time",
+                  lambda o: bench_export(o.quick), format_export)  # fmt: skip

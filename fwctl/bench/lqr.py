@@ -6,7 +6,9 @@ import statistics
 import time
 from typing import Any
 
-__all__ = ["bench_lqr", "format_lqr"]
+from fwctl.bench.registry import Section
+
+__all__ = ["SECTION", "bench_lqr", "format_lqr"]
 
 #: The numpy LQR step before its law became one compiled expression (commit ee0fa2d), as the issue measured it in
 #: the comparison's compute row: 66-70 us a step.
@@ -72,3 +74,7 @@ def format_lqr(rows: list[dict[str, Any]]) -> list[str]:
         lines.append(f"  {r['aircraft']:10s} compiled {r['step_median_s'] * 1e6:6.2f} us (median), "
                      f"interpreted {r['interpreted_median_s'] * 1e6:6.2f} us")  # fmt: skip
     return lines
+
+
+SECTION = Section("lqr", "the LQR step (its law compiled from one CasADi expression) and its interpreted fallback",
+                  lambda o: bench_lqr(o.quick), format_lqr)  # fmt: skip

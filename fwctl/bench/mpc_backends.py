@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.bench.registry import Section
+
 __all__ = [
     "bench_mpc_backends",
     "format_mpc_backends",
@@ -261,3 +263,8 @@ def read_recording(path: Any) -> tuple[dict[str, float], dict[str, dict[str, Any
         out[name] = {"step": a[:, 0].astype(int), "constrained": a[:, 1] == 1.0, "v": a[:, 2 : 2 + nv],
                      "u_ref": a[:, 2 + nv :]}  # fmt: skip
     return fps, out
+
+
+SECTION = Section("mpc_backends", "the MPC's QP backends (OSQP sparse, DAQP condensed) on recorded QPs against a "
+                  "1e-10 reference, and the MPC step with each", lambda o: bench_mpc_backends(o.quick),
+                  format_mpc_backends)  # fmt: skip
