@@ -22,11 +22,27 @@ from fwctl.cli.simulate import check_controller_name, check_scenario_name, start
 __all__ = ["COMMANDS", "cmd_compare", "table_compare", "cmd_montecarlo", "table_montecarlo"]
 
 
-def _controllers(csv: str, command: str) -> tuple[str, ...]:
+#: The controller reference of the PID under TECS (``--longitudinal tecs``): a factory the Dask workers import.
+TECS_FACTORY = "fwctl.design.tecs:make_tecs_controller"
+
+
+def _controllers(csv: str, command: str, longitudinal: str = "default") -> tuple[str, ...]:
     out = tuple(x.strip() for x in csv.split(",") if x.strip())
     for x in out:
         check_controller_name(x, command)
+    check_name(longitudinal, ("default", "tecs"), "longitudinal loop", command)
+    if longitudinal == "tecs":
+        if out != ("pid",):
+            raise CLIError(f"fwctl {command}: --longitudinal tecs drives the PID's pitch loop (its attitude-command "
+                           f"mode); use --controllers pid, not {csv!r}")  # fmt: skip
+        return (TECS_FACTORY,)
     return out
+
+
+def _longitudinal_flag(p: Any) -> None:
+    p.add_argument("--longitudinal", default="default",
+                   help="longitudinal outer loop: default (each controller's own) or tecs (total energy control "
+                        "over the PID's pitch loop; --controllers pid; runs labelled " + TECS_FACTORY + ")")
 
 
 def _add_compare(sub: Any) -> None:
@@ -62,6 +78,11 @@ def _add_compare(sub: Any) -> None:
                    help="fly without the one-sample computation delay (the report says which)")
     p.add_argument("--no-gym", action="store_true",
                    help="skip the fixed-wing-gym section (flown by default unless --aircraft names another aircraft)")
+    _longitudinal_flag(p)
+    p.add_argument("--missions", default=None, metavar="NAMES",
+                   help="add the missions section: 'all' or comma-separated shipped missions, flown by every guidance "
+                        "law with each of the controllers (pid, lqr, mpc, nmpc among them) on the Aerosonde, calm "
+                        "and turbulent, in this process (default: none)")  # fmt: skip
 
 
 def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
@@ -82,7 +103,7 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         check_scenario_name(sc, "compare")
     cfg = CompareConfig(
         aircraft=(args.aircraft,) if args.aircraft else ("aerosonde", "cessna172"),
-        controllers=_controllers(args.controllers, "compare"),
+        controllers=_controllers(args.controllers, "compare", getattr(args, "longitudinal", "default")),
         scenarios=scenarios,
         estimators=names(args.estimators, ESTIMATORS, "estimator", "compare"),
         turbulence=names(args.turbulence, LEVELS, "wind level", "compare"),
@@ -101,11 +122,26 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     from fwctl.reports.outdir import OutputFolderError, staged_output
 
     gym = () if args.no_gym or args.aircraft not in (None, "x8") else GYM_CONTROLLERS
+    mission_names: tuple[str, ...] = ()
+    if getattr(args, "missions", None):
+        from fwctl.sim.mission_file import MISSIONS
+
+        mission_names = MISSIONS if args.missions == "all" else tuple(
+            x.strip() for x in args.missions.split(",") if x.strip())  # fmt: skip
+        for m in mission_names:
+            check_name(m, MISSIONS, "mission", "compare")
     try:
         with staged_output(args.out) as tmp:  # the report replaces --out whole, or --out is left as it was
             comparison = run_comparison(cfg, tmp, progress=not args.no_progress, n_workers=args.workers,
                                         scheduler=args.scheduler)  # fmt: skip
-            written = write_report(comparison, robustness_studies(cfg), tmp, gym_controllers=gym)
+            missions = None
+            if mission_names:
+                from fwctl.guidance import GUIDANCE_LAWS
+                from fwctl.studies.missions import run_missions
+
+                inner = tuple(c for c in cfg.controllers if c in ("pid", "lqr", "mpc", "nmpc"))
+                missions = run_missions("aerosonde", inner or ("pid",), GUIDANCE_LAWS, mission_names, seed=args.seed)
+            written = write_report(comparison, robustness_studies(cfg), tmp, gym_controllers=gym, missions=missions)
     except OutputFolderError as exc:
         raise CLIError(f"fwctl compare: --out {exc}") from None
     records = comparison.records
@@ -159,6 +195,7 @@ def _add_montecarlo(sub: Any) -> None:
                    help="what each run perturbs, comma-separated among aero (every aerodynamic derivative), mass, "
                         "inertia (the mass distribution's second moments) and cg (along the chord); default all")
     p.add_argument("--no-progress", action="store_true")
+    _longitudinal_flag(p)
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
@@ -170,7 +207,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
     from fwctl.reports.montecarlo import write_montecarlo_report
     from fwctl.studies.montecarlo import run_montecarlo
 
-    ctrls = _controllers(args.controllers, "montecarlo")
+    ctrls = _controllers(args.controllers, "montecarlo", getattr(args, "longitudinal", "default"))
     check_scenario_name(args.scenario, "montecarlo")
     check_name(args.wind, LEVELS, "wind level", "montecarlo")
     check_name(args.estimator, ESTIMATORS, "estimator", "montecarlo")
