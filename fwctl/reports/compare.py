@@ -40,8 +40,20 @@ def _f(v: Any, scale: float = 1.0, digits: int = 3) -> str:
     return f"{v * scale:.{digits}g}"
 
 
-def _settle_cell(m: dict[str, Any]) -> str:
-    return " / ".join(_f(m[ch]["settling_time"]) if m[ch]["overshoot"] is not None else "-"
+def _fr(m: dict[str, Any], rng: dict[str, Any], path: tuple[str, ...], scale: float = 1.0, digits: int = 3) -> str:
+    """The median of a metric over a case's seeds, with its range (min-max) when there are several."""
+    v: Any = m
+    r: Any = rng
+    for k in path:
+        v = v.get(k) if isinstance(v, dict) else None
+        r = r.get(k) if isinstance(r, dict) else None
+    cell = _f(v, scale, digits)
+    lo, hi = (_f(r[0], scale, digits), _f(r[1], scale, digits)) if isinstance(r, list) else ("", "")
+    return cell + (f" ({lo}-{hi})" if lo != hi else "")
+
+
+def _settle_cell(m: dict[str, Any], rng: dict[str, Any] | None = None) -> str:
+    return " / ".join(_fr(m, rng or {}, (ch, "settling_time")) if m[ch]["overshoot"] is not None else "-"
                       for ch in ("altitude", "course", "airspeed"))  # fmt: skip
 
 
@@ -59,19 +71,20 @@ def _table(records: list[dict[str, Any]], ac: str, sc: str) -> list[str]:
             lines.append(f"| {r['controller']} | {r['estimator']} | {r['wind']} | error | {r.get('error', '')} |"
                          + " - |" * 5)  # fmt: skip
             continue
-        a, c, v, sat = m["altitude"], m["course"], m["airspeed"], m["saturation"]["total"]
+        g = r.get("metrics_range") or {}
+        deg = 180 / math.pi
         lines.append(
-            f"| {r['controller']} | {r['estimator']} | {r['wind']} | {r.get('verdict', '-')} | {_settle_cell(m)} | "
-            f"{_f(a['overshoot'], 100)} / {_f(c['overshoot'], 100)} | {_f(a['rms_error'])} / "
-            f"{_f(c['rms_error'], 180 / math.pi)} / {_f(v['rms_error'])} | {_f(sat['position'], 100, 2)} / "
-            f"{_f(sat['rate'], 100, 2)} | {_f(m['envelope']['phi_max_used'], 180 / math.pi)} | "
-            f"{_f(m['compute_time_median_s'], 1e6)} |"
+            f"| {r['controller']} | {r['estimator']} | {r['wind']} | {r.get('verdict_label', r.get('verdict', '-'))} | "
+            f"{_settle_cell(m, g)} | {_fr(m, g, ('altitude', 'overshoot'), 100)} / "
+            f"{_fr(m, g, ('course', 'overshoot'), 100)} | {_fr(m, g, ('altitude', 'rms_error'))} / "
+            f"{_fr(m, g, ('course', 'rms_error'), deg)} / {_fr(m, g, ('airspeed', 'rms_error'))} | "
+            f"{_fr(m, g, ('saturation', 'total', 'position'), 100, 2)} / "
+            f"{_fr(m, g, ('saturation', 'total', 'rate'), 100, 2)} | {_fr(m, g, ('envelope', 'phi_max_used'), deg)} | "
+            f"{_fr(m, g, ('compute_time_median_s',), 1e6)} |"
         )
-    details = [
-        f"- {r['controller']} / {r['estimator']} / {r['wind']}: {r['verdict']}: {r['verdict_detail']}"
-        for r in records
-        if r["aircraft"] == ac and r["scenario"] == sc and r.get("verdict") != "settled"
-    ]
+    details = [f"- {r['controller']} / {r['estimator']} / {r['wind']}: {r.get('verdict_label', r['verdict'])}: "
+               f"{r['verdict_detail']}" for r in records
+               if r["aircraft"] == ac and r["scenario"] == sc and r.get("verdict") != "settled"]  # fmt: skip
     return lines + ([""] + details if details else [])
 
 
@@ -104,14 +117,18 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: 
         if k not in keys:
             keys.append(k)
     by = {(r["aircraft"], r["scenario"], r["estimator"], r["wind"], r["controller"]): r for r in records}
-    md += ["Verdict of every run (colour in the HTML report): settled, not settled (still moving at the end), limit "
-           "cycle (sustained oscillation), saturated (an input on its limit more than 20 % of the final window), "
-           "diverged. Details under each scenario's table.", ""]  # fmt: skip
+    md += ["Verdict of every case (colour in the HTML report): settled, not settled (off its band, still moving or "
+           "wandering at the end), lightly damped (a ringing with damping ratio below 0.1), saturated (an input on "
+           "a position or rate limit more than 20 % of the final window), chattering (an actuator reversing fast "
+           "or on its rate limit), limit cycle (sustained oscillation), diverged. A turbulent case flies "
+           f"{cfg.seeds} seeds: its verdict is the majority, with its count (`settled {cfg.seeds}/{cfg.seeds}`), "
+           "and its numbers are medians (range in the tables). Details under each scenario's table.",
+           ""]  # fmt: skip
     head = "| scenario | estimator | turbulence | " + " | ".join(f"{a} {c}" for a in cfg.aircraft for c in ctrls) + " |"
     md += [head, "|" + "|".join(["---"] * (3 + len(cfg.aircraft) * len(ctrls))) + "|"]
     for sc, est, wind in keys:
-        cells = [by[(a, sc, est, wind, c)].get("verdict", "-") if (a, sc, est, wind, c) in by else "-"
-                 for a in cfg.aircraft for c in ctrls]  # fmt: skip
+        cells = [by[(a, sc, est, wind, c)].get("verdict_label", by[(a, sc, est, wind, c)].get("verdict", "-"))
+                 if (a, sc, est, wind, c) in by else "-" for a in cfg.aircraft for c in ctrls]  # fmt: skip
         md.append(f"| [{label.get(sc, sc)}](#{_anchor(cfg.aircraft[0], label.get(sc, sc))}) | {est} | {wind} | "
                   + " | ".join(cells) + " |")  # fmt: skip
     md += ["<!--next-->", "### Ranking per criterion", "",
@@ -152,18 +169,22 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
     ``missions`` (a :class:`fwctl.studies.missions.MissionStudy`) adds the missions section
     (:func:`fwctl.reports.missions.missions_section`) and writes ``missions.json``.
     """
+    from fwctl.studies.seeds import case_records
+
     records, cfg, elapsed = list(comparison.records), comparison.config, comparison.elapsed_s
     label = {sc: scenario_label(sc) for sc in cfg.scenarios}
     out = Path(out_dir)
     (out / "results.json").write_text(json.dumps(comparison.to_json(), indent=1))
     n_div = sum(r["diverged"] for r in records)
+    runs, records = records, case_records(records)  # the report: one record per case (medians, majority)
     md = [
         "# fwctl controller comparison",
         "",
-        f"{len(records)} runs: aircraft {', '.join(cfg.aircraft)}; controllers {', '.join(cfg.controllers)}; "
-        f"estimators {', '.join(cfg.estimators)}; turbulence {', '.join(cfg.turbulence)} (a scenario that states "
-        f"its own, as gust-rejection's moderate, in that one); seed {cfg.seed}. Wall time {elapsed:.0f} s. "
-        f"Diverged or failed runs: {n_div}. Every "
+        f"{len(runs)} runs ({len(records)} cases): aircraft {', '.join(cfg.aircraft)}; controllers "
+        f"{', '.join(cfg.controllers)}; estimators {', '.join(cfg.estimators)}; turbulence "
+        f"{', '.join(cfg.turbulence)} (a scenario that states its own, as gust-rejection's moderate, in that one); "
+        f"{_seeds_words(cfg)}. Wall time "
+        f"{elapsed:.0f} s. Diverged or failed runs: {n_div}. Every "
         "controller flies with the same envelope, the aircraft file's (bank, alpha, actuator limits).",
         "",
         *_summary(records, cfg, out, gym=bool(gym_controllers)),
@@ -206,6 +227,12 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
     path.write_text(text)
     (out / "report.html").write_text(markdown_to_html(text, "fwctl comparison", VERDICT_COLOURS))
     return path
+
+
+def _seeds_words(cfg: CompareConfig) -> str:
+    if cfg.seeds == 1:
+        return f"seed {cfg.seed}"
+    return f"seeds {cfg.seed}-{cfg.seed + cfg.seeds - 1} in turbulence, {cfg.seed} in calm air"
 
 
 def _harness_line(cfg: CompareConfig) -> str:
