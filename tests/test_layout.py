@@ -39,8 +39,10 @@ ALLOWED: dict[str, set[str]] = {
     "plotting": {"model", "design", "guidance", "estimation", "sim"},
     "studies": {"model", "design", "guidance", "estimation", "sim", "gym", "plotting"},
     "reports": {"model", "design", "guidance", "estimation", "sim", "gym", "plotting", "studies"},
-    "bench": {"model", "design", "guidance", "estimation", "sim", "gym", "plotting", "studies", "reports"},
-    "cli": {"model", "design", "guidance", "estimation", "sim", "gym", "plotting", "studies", "reports", "bench"},
+    "export": {"model", "design"},
+    "bench": {"model", "design", "guidance", "estimation", "sim", "gym", "plotting", "studies", "reports", "export"},
+    "cli": {"model", "design", "guidance", "estimation", "sim", "gym", "plotting", "studies", "reports", "bench",
+            "export"},
     "root": {"cli"},  # fwctl/__init__.py, fwctl/__main__.py
 }
 

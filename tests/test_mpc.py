@@ -115,7 +115,7 @@ def _unconstrained_first_move(mpc: LinearMPC, z0, r, du_prev):
 def test_lqr_fallback_is_the_mpc_first_move_with_rate_weight(cessna, model):
     # review defect: the fallback used the LQR gain K, which ignores the input-rate weight Rd (its first
     # move was 3-8x the MPC's); the fallback gain is the first-stage gain of the same problem with Rd
-    st = settings(model=model, N=30)
+    st = settings(model=model, N=30, qp_solver="osqp")  # OSQP's max_iter forces the failed solve
     mpc = LinearMPC(cessna, st)
     a = mpc.aug
     rng = np.random.default_rng(11)
@@ -191,7 +191,7 @@ def test_soft_bank_limit_relaxes_instead_of_infeasible(cessna):
 
 
 def test_failed_solve_falls_back_and_is_counted(cessna):
-    st = settings(model="full", N=20)
+    st = settings(model="full", N=20, qp_solver="osqp")  # OSQP's max_iter forces the failed solve
     mpc = LinearMPC(cessna, st)
     a = mpc.aug
     z0, r, du = np.zeros(a.nz), np.array([10.0, 0.3, 2.0, 0.0]), np.zeros(a.nu)
@@ -216,7 +216,7 @@ def test_failed_solve_falls_back_and_is_counted(cessna):
 def test_controller_fallback_from_cold_never_raises(cessna):
     # accept_inaccurate=False: one ADMM iteration from the LQR guess is often already "solved
     # inaccurate" (residuals within 10x eps), which would (by default) be accepted
-    st = settings(model="full", N=10, osqp=OSQPSettings(max_iter=1, accept_inaccurate=False))
+    st = settings(model="full", N=10, osqp=OSQPSettings(max_iter=1, accept_inaccurate=False), qp_solver="osqp")
     ctrl = MPCController(cessna, st)
     sim = LinearSimulator(cessna, st.dt)
     sim.reset()
@@ -328,7 +328,7 @@ def test_reset_restores_an_adapted_rho(cessna):
 def test_private_solver_path_falls_back_to_public_api(cessna):
     # the per-step path uses OSQP's private extension object; if its API changes, the public one takes
     # over and gives the same plans (same solver calls: bit-identical)
-    st = settings(model="full", N=15)
+    st = settings(model="full", N=15, qp_solver="osqp")  # the OSQP extension object
     fast, safe = LinearMPC(cessna, st), LinearMPC(cessna, st)
     safe._solver = object()  # an extension object without the expected methods
     rng = np.random.default_rng(7)
@@ -357,7 +357,7 @@ class _RenamedInfo:
 def test_changed_private_info_falls_back_to_public_api(cessna):
     # review defect: the read of info.status_val sat outside the private-path guard, so a changed OSQP
     # interface raised AttributeError out of solve() instead of switching to the public API
-    st = settings(model="full", N=15)
+    st = settings(model="full", N=15, qp_solver="osqp")  # the OSQP extension object
     ref_mpc, mpc = LinearMPC(cessna, st), LinearMPC(cessna, st)
     assert mpc._solver is not None
     mpc._solver = _RenamedInfo(mpc._solver)
@@ -425,3 +425,40 @@ def test_bad_settings_raise(cessna):
         mpc.update_solver_settings(dataclasses.replace(mpc.settings.osqp, sigma=1e-4))
     with pytest.raises(ValueError):
         CvxpyMPC(cessna, settings(model="lon", N=5), solver="GUROBI")
+
+
+@pytest.mark.parametrize(("aircraft", "scen", "wind"), [("cessna172", "climbing-turn", None),
+                                                         ("aerosonde", "altitude-step", "moderate"),
+                                                         ("x8", "course-step", "light")])  # fmt: skip
+def test_compiled_work_around_the_qp_flies_as_the_numpy_step(aircraft, scen, wind):
+    # fwctl/design/mpc_law.py (airspeed filter, deviations, errors, data vector; saturation, its side, conditional
+    # integration) against the numpy step in the harness: the X8 without rudder, turbulence (the filter), the
+    # Cessna's saturated climbing turn. The expression sums its products in column order where numpy's BLAS may
+    # group them differently (1e-16), and the closed loop through the QP carries that along: 1e-10 relative
+    # (measured 7e-14 on the inputs, 3e-13 m on the positions)
+    from fwctl.design.registry import design_model, mpc_settings
+    from fwctl.model.dynamics import Model
+    from fwctl.sim.harness import run as fly
+    from fwctl.sim.scenario import standard_scenario
+
+    ac = load_aircraft(aircraft)
+    sc = standard_scenario(scen, ac, wind=wind, duration=20.0, seed=2)
+    lin = design_model(Model(ac), sc.trim)
+    st = mpc_settings(ac, lin, 0.05, 30, "full")
+    fast, ref = MPCController(lin, st), MPCController(lin, st, compiled=False)
+    assert fast.compiled and not ref.compiled
+    ta, tb = fly(sc, fast), fly(sc, ref)
+    assert ta.reason == tb.reason and len(ta.t) == len(tb.t)
+    for f in ("u_cmd", "x"):
+        a, b = getattr(ta, f), getattr(tb, f)
+        assert np.max(np.abs(a - b)) <= 1e-10 * max(1.0, float(np.max(np.abs(a)))), f
+    assert ta.controller_stats["steps"] == tb.controller_stats["steps"]
+    # a second run after the reset: the same again; a non-finite input raises and leaves the state as it was
+    tc = fly(sc, fast)
+    np.testing.assert_array_equal(tc.u_cmd, ta.u_cmd)
+    y = np.zeros(16)
+    y[Obs.Q] = float("nan")
+    sv = fast._S[fast._cur].copy()
+    with pytest.raises(ValueError):
+        fast.step(0.0, y, np.zeros(4))
+    np.testing.assert_array_equal(fast._S[fast._cur], sv)

@@ -1,4 +1,11 @@
-"""Linear MPC on OSQP: sparse QP built once, vector updates and shifted warm starts each step.
+"""Linear MPC: the QP built once, its data vectors updated and the solver warm-started each step.
+
+Two QP backends (:attr:`~fwctl.design.mpc_qp.MPCSettings.qp_solver`): ``"daqp"`` (the default) the condensed QP
+(states eliminated, :mod:`fwctl.design.mpc_condensed`) by DAQP, a dual active-set solver warm-started with its
+working set, exact to its primal tolerance; ``"osqp"`` the sparse QP below by OSQP (ADMM) with shifted warm
+starts, for long horizons where the condensed Hessian grows too large. Chosen by measurement
+(``fwctl bench --sections mpc_backends``): on recorded QPs of the full model at N = 30 DAQP took 0.3-0.6x OSQP's
+time and its first moves were within 1.2e-5 of a 1e-10 reference, OSQP's (eps 1e-3) up to 5.4e-2 rad off.
 
 Prediction model: the augmented ZOH model of :func:`fwctl.design.linear_common.augment`, i.e. the
 selected states ("lon", "lat" or "full") plus integrators of the tracked-output errors (the
@@ -68,7 +75,8 @@ from fwctl.design.linear_common import (
     subsystem,
     tracking_errors,
 )
-from fwctl.design.lqr import LAT_BANK, CourseLoop, block_law, course_loop, lqr_errors, saturate
+from fwctl.design.lqr import LAT_BANK, CourseLoop, block_law, course_loop, lqr_errors
+from fwctl.design.mpc_condensed import DaqpQP, condense
 from fwctl.design.mpc_qp import (
     MPCPlan,
     MPCSettings,
@@ -81,10 +89,16 @@ from fwctl.design.mpc_qp import (
     project_plan,
     soft_rows,
 )
+from fwctl.model.state import NOBS, NU
 
 FloatArray = NDArray[np.float64]
 _SOLVED = 1  # OSQP_SOLVED status value
 _SOLVED_INACCURATE = 2  # OSQP_SOLVED_INACCURATE: residuals within 10x eps when max_iter / time limit hit
+
+
+#: Largest condensed QP (variables ``N (nu + ns)``) solved by DAQP; beyond it ``qp_solver = "daqp"`` uses the
+#: sparse OSQP path (the full model has 6 variables a stage: N <= 100).
+DAQP_MAX_VARIABLES = 600
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,6 +139,8 @@ class PlanFallback:
         self.last_plan: MPCPlan | None = None
         self._age = 0
         self.fallbacks = 0
+        self.projections = 0
+        self.max_violation = 0.0
         self.inaccurate = 0
         self.solves = 0
         self.iters: list[int] = []
@@ -140,7 +156,11 @@ class PlanFallback:
         self.solves += 1
         if ok:
             u_plan = u_raw
-            if plan_violation(u_plan, du_prev, self.lo_u, self.hi_u, self.rate_step) > 0.0:
+            # the constraints checked on the QP's own solution, before any projection (counted)
+            viol = plan_violation(u_plan, du_prev, self.lo_u, self.hi_u, self.rate_step)
+            if viol > 0.0:
+                self.projections += 1
+                self.max_violation = max(self.max_violation, viol)
                 u_plan = project_plan(u_plan, du_prev, self.lo_u, self.hi_u, self.rate_step)
             self._good_u, self._age = u_plan, 0
             return MPCPlan(u=u_plan, z=z_raw, slack=s_raw, fallback="none")
@@ -160,11 +180,13 @@ class PlanFallback:
         return MPCPlan(u=u_plan, z=nan_z, slack=nan_s, fallback="lqr")
 
     def solver_stats(self) -> dict[str, Any]:
-        """Counters: fallbacks, accepted inaccurate solves, solves, median / max iterations, median / p99
-        solve time [s]."""
+        """Counters: fallbacks, accepted inaccurate solves, solves, plans projected onto the hard limits (the QP's
+        solution violated a position or rate bound) and their largest violation, median / max iterations,
+        median / p99 solve time [s]."""
         it = np.array(self.iters) if self.iters else np.zeros(1)
         st = np.array(self.solve_times) if self.solve_times else np.zeros(1)
         return {"fallbacks": self.fallbacks, "inaccurate": self.inaccurate, "solves": self.solves,
+                "projections": self.projections, "max_violation": self.max_violation,
                 "iters_median": float(np.median(it)),
                 "iters_max": int(np.max(it)), "solve_time_median_s": float(np.median(st)),
                 "solve_time_p99_s": float(np.percentile(st, 99))}
@@ -252,11 +274,20 @@ class LinearMPC(PlanFallback):
         self._shared_lu = bool(np.array_equal(qp.Ml, qp.Mu))
         self._M = np.vstack([Mq_full, qp.Ml] if self._shared_lu else [Mq_full, qp.Ml, qp.Mu])
         self._d = np.empty(self._M.shape[0])
-        self._prob = osqp.OSQP()
-        self._prob.setup(qp.P, self._q, qp.A, self._l, self._u, **settings.osqp.as_kwargs())
-        raw = getattr(self._prob, "_solver", None)
-        self._solver = raw if all(hasattr(raw, a) for a in ("update_data_vec", "warm_start", "solve",
-                                                                 "info", "solution")) else None
+        self._daqp: DaqpQP | None = None
+        self._solver: Any = None
+        n_condensed = qp.n - (self.N + 1) * nz
+        #: The backend in use: ``settings.qp_solver``, except ``"osqp"`` for a condensed QP of more than
+        #: :data:`DAQP_MAX_VARIABLES` variables (its dense Hessian; the sparse path scales with the horizon).
+        self.qp_backend = "daqp" if settings.qp_solver == "daqp" and n_condensed <= DAQP_MAX_VARIABLES else "osqp"
+        if self.qp_backend == "daqp":  # condensed QP, DAQP workspace (no OSQP setup)
+            self._daqp = DaqpQP(condense(qp, nz, self.N))
+        else:
+            self._prob = osqp.OSQP()
+            self._prob.setup(qp.P, self._q, qp.A, self._l, self._u, **settings.osqp.as_kwargs())
+            raw = getattr(self._prob, "_solver", None)
+            self._solver = raw if all(hasattr(raw, a) for a in ("update_data_vec", "warm_start", "solve",
+                                                                     "info", "solution")) else None
         self._x_prev: FloatArray | None = None
         self._y_prev: FloatArray | None = None
         self._r_prev = np.zeros(self.aug.nt)
@@ -274,6 +305,8 @@ class LinearMPC(PlanFallback):
             If ``scaling``, ``adaptive_rho``, ``adaptive_rho_interval``, ``sigma`` or ``bound_margin``
             differ (they need a new setup: build a new :class:`LinearMPC`; OSQP ignores a new sigma).
         """
+        if self._daqp is not None:
+            raise ValueError("update_solver_settings changes OSQP's settings; this MPC solves with DAQP")
         old = self.settings.osqp
         for name in ("scaling", "adaptive_rho", "adaptive_rho_interval", "sigma", "bound_margin"):
             if getattr(old, name) != getattr(osqp_settings, name):
@@ -286,7 +319,9 @@ class LinearMPC(PlanFallback):
 
     def reset(self) -> None:
         """Forget the warm start, the last good plan and the counters (and an adapted rho)."""
-        if self.settings.osqp.adaptive_rho:  # OSQP keeps an adapted rho across solves: restore the set one
+        if self._daqp is not None:
+            self._daqp.reset()
+        elif self.settings.osqp.adaptive_rho:  # OSQP keeps an adapted rho across solves: restore the set one
             self._prob.update_settings(rho=float(self.settings.osqp.rho))
         self._x_prev = None
         self._y_prev = None
@@ -385,6 +420,8 @@ class LinearMPC(PlanFallback):
         v[nz + nt:] = du_prev
         if not np.isfinite(v).all():
             raise ValueError("LinearMPC.solve: non-finite state, reference or previous input")
+        if self._daqp is not None:
+            return self._solve_daqp(v, z0, r, du_prev, t_start)
         qp = self.qp
         d, n, m = self._d, qp.n, qp.m
         np.matmul(self._M, v, out=d)
@@ -424,6 +461,34 @@ class LinearMPC(PlanFallback):
         return plan
 
 
+    def _solve_daqp(self, v: FloatArray, z0: FloatArray, r: FloatArray, du_prev: FloatArray,
+                    t_start: float) -> MPCPlan:  # fmt: skip
+        """:meth:`solve` on the condensed QP by DAQP (warm-started from its last working set)."""
+        dq = self._daqp
+        if dq is None:
+            raise RuntimeError("internal error: _solve_daqp without a DAQP workspace")
+        res = dq.solve(v)
+        ok = res.exitflag > 0 and bool(np.isfinite(res.w).all())
+        self.iters.append(res.iterations)
+        self.solve_times.append(res.solve_time)
+        N, nu, nz = self.N, self.aug.nu, self.aug.nz
+        nU = N * nu
+        plan = self._finish(ok, res.w[:nU].reshape(N, nu), res.z.reshape(N + 1, nz), res.w[nU:].reshape(N, -1),
+                            z0, r, du_prev)  # fmt: skip
+        if not ok:  # a failed solve leaves DAQP's working set undefined: start the next one cold
+            dq.reset()
+        self.last_info = {"status": DAQP_STATUS.get(res.exitflag, f"daqp exit flag {res.exitflag}"),
+                          "status_val": res.exitflag, "iter": res.iterations, "solve_time": res.solve_time,
+                          "wall_time": time.perf_counter() - t_start, "fallback": plan.fallback != "none",
+                          "fallback_kind": plan.fallback}  # fmt: skip
+        return plan
+
+
+#: DAQP's exit flags (https://darnstrom.github.io/daqp/parameters).
+DAQP_STATUS = {1: "solved", 2: "solved (soft constraints relaxed)", -1: "primal infeasible", -2: "cycling",
+               -3: "unbounded", -4: "iteration limit", -5: "nonconvex", -6: "overdetermined initial active set"}
+
+
 @dataclass
 class _MPCRuntime:
     xi: FloatArray
@@ -452,7 +517,7 @@ class MPCController:
     name = "mpc"
 
     def __init__(self, lin: LinearSystemLike, settings: MPCSettings, mpc: Any = None, *,
-                 airspeed_filter: AirspeedFilterSettings | None = None) -> None:
+                 airspeed_filter: AirspeedFilterSettings | None = None, compiled: bool = True) -> None:
         self.settings = settings
         self.dt = float(self.settings.dt)
         self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)
@@ -468,7 +533,57 @@ class MPCController:
             self.aux = augment(lin, self.dt, sub, self.settings.weights)
             if sub is LAT_BANK:
                 self.course = course_loop(self.aux, self.x0, self.settings.soft.phi_max)
+        # per-step constants, computed once (the step's operations are unchanged)
+        a = self.aug
+        self._ui, self._si = list(a.sub.inputs), list(a.sub.states)
+        self._lo, self._hi, rate = self.settings.limits.arrays()
+        self._rate_dt = rate * self.dt
+        self._elim = np.array([getattr(self.settings.error_limits, t) for t in a.sub.tracked])
+        self._elim_neg = -self._elim
+        self._Ki = a.K[:, a.nx:]
+        self._bound_tol = 2.0 * self.settings.osqp.bound_margin + 1e-6  # the QP bounds are tightened by the margin
         self._s = self._fresh()
+        #: Whether the work around the QP runs as the compiled functions of :mod:`fwctl.design.mpc_law` (the full
+        #: model without delay compensation; otherwise, or with ``compiled=False``, the numpy step).
+        self.compiled = bool(compiled) and self.settings.model == "full" and not self.settings.delay_compensation
+        if self.compiled:
+            self._bind_law()
+
+    def _bind_law(self) -> None:
+        """Buffers of the compiled pre- and post-processing: two alternating state vectors and the vectors
+        between them and the QP."""
+        from fwctl.design import mpc_law
+
+        a = self.aug
+        tracked = tuple(a.sub.tracked)
+        pre, post = mpc_law.mpc_functions(tuple(a.sub.states), tuple(a.sub.inputs), tracked)
+        self._law_names = mpc_law.state_layout(tracked)
+        n = len(self._law_names)
+        self._S = (np.zeros(n), np.zeros(n))
+        self._S[0][a.nt : a.nt + NU] = self.u0
+        self._cur = 0
+        self._yb, self._rb, self._vb = np.zeros(NOBS), np.zeros(4), np.zeros(a.nz + a.nt + a.nu)
+        self._eb, self._mb, self._fb = np.zeros(a.nt), np.zeros(n), np.zeros(1)
+        self._db, self._ub = np.zeros(a.nu), np.zeros(NU)
+        self._cb = mpc_law.constants(self)
+        self._y_mv, self._r_mv, self._flag = memoryview(self._yb), memoryview(self._rb), memoryview(self._fb)
+        self._law_bufs: list[Any] = []
+        pre_ev, post_ev = [], []
+        for src in (0, 1):
+            buf, ev = pre.buffer()
+            for i, arr in enumerate((self._S[src], self._yb, self._rb, self._cb)):
+                buf.set_arg(i, memoryview(arr))
+            for i, arr in enumerate((self._vb, self._eb, self._mb, self._fb)):
+                buf.set_res(i, memoryview(arr))
+            pbuf, pev = post.buffer()
+            for i, arr in enumerate((self._mb, self._eb, self._db, self._cb)):
+                pbuf.set_arg(i, memoryview(arr))
+            for i, arr in enumerate((self._ub, self._S[src ^ 1])):
+                pbuf.set_res(i, memoryview(arr))
+            self._law_bufs += [buf, pbuf]
+            pre_ev.append(ev)
+            post_ev.append(pev)
+        self._pre_ev, self._post_ev = tuple(pre_ev), tuple(post_ev)
 
     def _fresh(self) -> _MPCRuntime:
         return _MPCRuntime(xi=np.zeros(self.aug.nt), xi_aux=np.zeros(0 if self.aux is None else self.aux.nt),
@@ -485,19 +600,54 @@ class MPCController:
         self.mpc.reset()
         self.airspeed_filter.reset()
         self._s = self._fresh()
+        if self.compiled:  # integrators and previous input cleared; the filter restarts (its wind overwritten)
+            cur = self._S[self._cur]
+            nt = self.aug.nt
+            cur[:nt] = 0.0
+            cur[nt : nt + NU] = self.u0
+            cur[self._law_names.index("va_samples")] = 0.0
 
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
+        if self.compiled:
+            return self._step_law(y, ref)
+        return self._step_numpy(y, ref)
+
+    def _step_law(self, y: FloatArray, ref: FloatArray) -> FloatArray:
+        """:meth:`step` with the compiled pre- and post-processing around the QP."""
+        try:
+            self._y_mv[:] = memoryview(y)
+            self._r_mv[:] = memoryview(ref)
+        except (TypeError, ValueError):
+            yc, rc = checked_step_inputs(y, ref)
+            if yc.shape != (NOBS,) or rc.shape != (4,):
+                raise ValueError(f"y needs the Obs layout ({NOBS},) and ref the Ref layout (4,); got {yc.shape}, "
+                                 f"{rc.shape}") from None  # fmt: skip
+            self._yb[:] = yc
+            self._rb[:] = rc
+        i = self._cur
+        self._pre_ev[i]()
+        if self._flag[0] != 0.0:  # NaN: a non-finite input (the state is left as it was)
+            checked_step_inputs(self._yb, self._rb)
+        a, v = self.aug, self._vb
+        plan = self.mpc.solve(v[: a.nz], v[a.nz : a.nz + a.nt], v[a.nz + a.nt :])
+        self._db[:] = plan.u[0]
+        self._post_ev[i]()
+        self._cur = i ^ 1
+        self._s.steps += 1
+        return self._ub.copy()
+
+    def _step_numpy(self, y: FloatArray, ref: FloatArray) -> FloatArray:
+        """:meth:`step` in numpy (the lon / lat models with their LQR axis, delay compensation, the reference)."""
         y, ref = checked_step_inputs(y, ref)
         y = self.airspeed_filter.apply(y, velocity=True)  # filtered airspeed, velocity relative to the air mass
         s, a = self._s, self.aug
         dx = state_deviation(y, self.x0)
-        ui = list(a.sub.inputs)
-        du_prev = s.u_prev[ui] - a.u0
-        el = self.settings.error_limits
+        ui, u_prev = self._ui, s.u_prev
+        du_prev = u_prev[ui] - a.u0
         e_raw = tracking_errors(y, ref, a.sub.tracked)
-        e = el.clip(e_raw, a.sub.tracked)
-        dxs = dx[list(a.sub.states)]
+        e = np.clip(e_raw, self._elim_neg, self._elim)  # ErrorLimits.clip
+        dxs = dx[self._si]
         r_model = a.Ct @ dxs + a.Dt @ du_prev - e
         z0 = np.concatenate([dxs, s.xi])
         if self.settings.delay_compensation:  # one sample ahead, under the command already issued
@@ -513,16 +663,17 @@ class MPCController:
                 phi_c = s.phi_c = self.course.command(e_chi, s.phi_c, self.dt)[0]
             e_aux_raw = lqr_errors(y, ref, phi_c, self.aux.sub.tracked)
             e_aux = self.error_limits.clip(e_aux_raw, self.aux.sub.tracked)
-            u_cmd[ua] = self.aux.u0 + block_law(self.aux, dx, s.xi_aux, e_aux, s.u_prev[ua] - self.aux.u0)
-        u, sign = saturate(u_cmd, s.u_prev, self.settings.limits, self.dt)
-        # saturation side of the MPC inputs: at (or beyond) a position or rate bound
-        lo, hi, rate = self.settings.limits.arrays()
-        tol = 2.0 * self.settings.osqp.bound_margin + 1e-6  # the QP bounds are tightened by the margin
-        at_hi = u_cmd >= np.minimum(hi, s.u_prev + rate * self.dt) - tol
-        at_lo = u_cmd <= np.maximum(lo, s.u_prev - rate * self.dt) + tol
-        sign = np.where(sign != 0.0, sign, np.where(at_hi, 1.0, np.where(at_lo, -1.0, 0.0)))
-        s.xi = conditional_integrate(s.xi, el.integrable(e_raw, a.sub.tracked), self.dt, a.K[:, a.nx:],
-                                     sign[ui])
+            u_cmd[ua] = self.aux.u0 + block_law(self.aux, dx, s.xi_aux, e_aux, u_prev[ua] - self.aux.u0)
+        # position and rate saturation (fwctl.design.lqr.saturate), then the saturation side of the MPC inputs:
+        # at (or beyond) a position or rate bound
+        lo_eff = np.maximum(self._lo, u_prev - self._rate_dt)
+        hi_eff = np.minimum(self._hi, u_prev + self._rate_dt)
+        u = np.minimum(np.maximum(u_cmd, lo_eff), hi_eff)
+        tol = self._bound_tol
+        side = np.where(u_cmd >= hi_eff - tol, 1.0, np.where(u_cmd <= lo_eff + tol, -1.0, 0.0))
+        sign = np.where(u_cmd > u + 1e-12, 1.0, np.where(u_cmd < u - 1e-12, -1.0, side))
+        integ = np.where(np.abs(e_raw) <= self._elim, e_raw, 0.0)  # ErrorLimits.integrable
+        s.xi = conditional_integrate(s.xi, integ, self.dt, self._Ki, sign[ui])
         if self.aux is not None:
             aux = self.aux
             s.xi_aux = conditional_integrate(s.xi_aux, self.error_limits.integrable(e_aux_raw, aux.sub.tracked),
@@ -538,5 +689,5 @@ class MPCController:
         return out
 
 
-__all__ = ["LinearMPC", "MPCController", "MPCPlan", "MPCSettings", "OSQPSettings", "PlanFallback", "QPData",
-           "SoftConstraints", "build_qp", "plan_violation", "project_plan", "soft_rows"]
+__all__ = ["DAQP_MAX_VARIABLES", "DAQP_STATUS", "LinearMPC", "MPCController", "MPCPlan", "MPCSettings", "OSQPSettings",
+           "PlanFallback", "QPData", "SoftConstraints", "build_qp", "plan_violation", "project_plan", "soft_rows"]
