@@ -13,9 +13,6 @@ from conftest import trim_ref
 from fwctl.design.airspeed_filter import AirspeedFilter
 from fwctl.design.envelope import envelope
 from fwctl.design.linear_common import (
-    ActuatorLimits,
-    BrysonWeights,
-    ErrorLimits,
     LinearPlant,
     LinearSimulator,
     augment,
@@ -29,6 +26,7 @@ from fwctl.design.linear_common import (
     tracking_errors,
     wrap_pi,
 )
+from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
 from fwctl.design.lqr import LQRController, block_law, design_lqr, lqr_errors, saturate
 from fwctl.design.protocol import NREF, Controller, Ref
 from fwctl.model.params import load_aircraft
@@ -344,7 +342,8 @@ def test_augment_accepts_weights_whose_output_term_is_asymmetric_at_round_off(ae
     refuses an asymmetric Q: a course deviation of 0.1 rad made the Aerosonde's full and lateral designs fail (the
     X8's Q was 2.8e-17 off symmetric). The state weight is symmetrized; the default weights' Q is exactly symmetric,
     so every default design is unchanged bit for bit."""
-    from fwctl.design.linear_common import BrysonWeights, augment, subsystem
+    from fwctl.design.linear_common import augment, subsystem
+    from fwctl.design.linear_settings import BrysonWeights
     from fwctl.model.linearize import linearize
 
     lin = linearize(aerosonde_model, trim_25ms)

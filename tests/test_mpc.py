@@ -11,7 +11,8 @@ import pytest
 from conftest import trim_ref
 
 from fwctl.design.envelope import envelope
-from fwctl.design.linear_common import BrysonWeights, LinearPlant, LinearSimulator, load_seed001_plant, wrap_pi
+from fwctl.design.linear_common import LinearPlant, LinearSimulator, load_seed001_plant, wrap_pi
+from fwctl.design.linear_settings import BrysonWeights
 from fwctl.design.mpc import LinearMPC, MPCController, MPCSettings, OSQPSettings, SoftConstraints, plan_violation
 from fwctl.design.mpc_cvxpy import CvxpyMPC, CvxpyMPCController
 from fwctl.design.protocol import Controller, Ref

@@ -43,7 +43,7 @@ STEPS: dict[str, tuple[float, float, float, float]] = {
 def default_settings(lin: LinearSystemLike) -> MPCSettings:
     """MPC settings for a Cessna table (docs/seed-notes.md section 3.7): its envelope, weights at its airspeed."""
     from fwctl.design.envelope import envelope
-    from fwctl.design.linear_common import BrysonWeights
+    from fwctl.design.linear_settings import BrysonWeights
     from fwctl.model.params import load_aircraft
 
     va = float(np.linalg.norm(np.asarray(lin.x0, dtype=float)[3:6]))

@@ -1,7 +1,7 @@
 """Shared pieces of the linear designs (LQR and MPC): plant interface, subsystems, augmentation, simulator.
 
-The weights and limits (:class:`BrysonWeights`, :class:`ActuatorLimits`, :class:`ErrorLimits`) live in
-:mod:`fwctl.design.linear_settings` and are re-exported here.
+The weights and limits (``BrysonWeights``, ``ActuatorLimits``, ``ErrorLimits``) live in
+:mod:`fwctl.design.linear_settings`.
 
 Both :mod:`fwctl.design.lqr` and :mod:`fwctl.design.mpc` work on the same *augmented* discrete-time
 model of a subsystem ("lon", "lat" or "full") of a linearization about trim:
@@ -42,7 +42,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
+from fwctl.design.linear_settings import BrysonWeights
 from fwctl.design.protocol import Ref
 from fwctl.model.frames import wrap_pi
 from fwctl.model.state import NU, NX, OUTPUT_NAMES, Ctrl, Obs, X
@@ -55,9 +55,6 @@ __all__ = [
     "air_data_rows",
     "load_seed001_plant",
     "without_dead_rudder",
-    "ActuatorLimits",
-    "BrysonWeights",
-    "ErrorLimits",
     "Subsystem",
     "LON",
     "LAT",

@@ -3,8 +3,8 @@
 Frozen dataclasses that validate themselves on construction (``ValueError``): :class:`BrysonWeights` (maximum
 acceptable deviations, turned into the diagonal weights of :func:`fwctl.design.linear_common.augment` and of the
 MPC), :class:`ActuatorLimits` (position and rate limits in the :class:`~fwctl.model.state.Ctrl` layout) and
-:class:`ErrorLimits` (clip and integration zone of the tracking errors fed to the LQR laws). They are re-exported
-by :mod:`fwctl.design.linear_common`, which holds the model-level helpers.
+:class:`ErrorLimits` (clip and integration zone of the tracking errors fed to the LQR laws); this module is their one
+import path (:mod:`fwctl.design.linear_common` holds the model-level helpers).
 """
 
 from __future__ import annotations

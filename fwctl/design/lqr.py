@@ -55,8 +55,6 @@ from fwctl.design.envelope import Envelope
 from fwctl.design.linear_common import (
     LON,
     AugmentedModel,
-    BrysonWeights,
-    ErrorLimits,
     LinearSystemLike,
     Subsystem,
     augment,
@@ -65,7 +63,7 @@ from fwctl.design.linear_common import (
     tracking_errors,
     without_dead_rudder,
 )
-from fwctl.design.linear_settings import ActuatorLimits
+from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
 from fwctl.model.frames import wrap_pi
 from fwctl.model.state import NOBS, NU, NX, Ctrl, Obs, X
 

@@ -66,7 +66,6 @@ from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.linear_common import (
     LON,
     AugmentedModel,
-    ErrorLimits,
     LinearSystemLike,
     augment,
     checked_step_inputs,
@@ -75,6 +74,7 @@ from fwctl.design.linear_common import (
     subsystem,
     tracking_errors,
 )
+from fwctl.design.linear_settings import ErrorLimits
 from fwctl.design.lqr import LAT_BANK, CourseLoop, block_law, course_loop, lqr_errors
 from fwctl.design.mpc_condensed import DaqpQP, condense
 from fwctl.design.mpc_qp import (

@@ -16,13 +16,8 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from fwctl.design.envelope import Envelope
-from fwctl.design.linear_common import (
-    ActuatorLimits,
-    AugmentedModel,
-    BrysonWeights,
-    ErrorLimits,
-    LinearSystemLike,
-)
+from fwctl.design.linear_common import AugmentedModel, LinearSystemLike
+from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
 from fwctl.model.state import X
 
 FloatArray = NDArray[np.float64]

@@ -99,7 +99,7 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
     model : {"full", "lon", "lat"}
         Prediction model.
     """
-    from fwctl.design.linear_common import BrysonWeights, ErrorLimits
+    from fwctl.design.linear_settings import BrysonWeights, ErrorLimits
     from fwctl.design.mpc import MPCSettings
 
     env = envelope(ac)
@@ -199,7 +199,7 @@ def make_controller(
     if lin is None:
         lin = design_model(model or Model(ac), tp)
     if name == "lqr":
-        from fwctl.design.linear_common import BrysonWeights
+        from fwctl.design.linear_settings import BrysonWeights
         from fwctl.design.lqr import LQRController, design_lqr
 
         w = BrysonWeights.for_airspeed(tp.Va)
