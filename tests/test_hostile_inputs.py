@@ -118,3 +118,20 @@ def test_a_duration_that_cuts_a_reference_off_is_a_warning(capsys):
                  "--duration", "0.5", "--json"]) == 0  # fmt: skip
     err = capsys.readouterr().err
     assert "warning: altitude-step: reference change(s) at 1 s" in err and "not flown" in err
+
+
+def test_metrics_of_a_step_that_never_happened_are_absent(capsys):
+    """A step scheduled after the end of a shortened run has no rise time, overshoot or settling time (null in
+    JSON, - in the table), and the verdict says the run ended before it."""
+    import json
+
+    argv = ["simulate", "--aircraft", "aerosonde", "--controller", "pid", "--scenario", "altitude-step",
+            "--duration", "0.5"]  # fmt: skip
+    assert main([*argv, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    alt = doc["metrics"]["altitude"]
+    assert alt["rise_time"] is None and alt["overshoot"] is None and alt["settling_time"] is None
+    assert doc["verdict"] == "not settled" and "before the commanded change at t = 1 s" in doc["verdict_detail"]
+    assert main(argv) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if line.strip().startswith("altitude"))
+    assert row.split()[1:4] == ["-", "-", "-"]

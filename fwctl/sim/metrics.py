@@ -158,7 +158,11 @@ def _tail(t: NDArray) -> NDArray[np.bool_]:
 
 
 def step_metrics(traj: Any, name: str) -> dict[str, float | None]:
-    """Rise time, overshoot, settling time, steady-state and RMS error of one channel."""
+    """Rise time, overshoot, settling time, steady-state and RMS error of one channel.
+
+    The step metrics (rise time, overshoot, settling time) are None for a channel without a step, and for a step
+    scheduled at or after the last sample of the run (cut off by a shorter run, or by a divergence before it).
+    """
     y, ref = channel_series(traj, name)
     t = traj.t
     err = ref - y
@@ -170,7 +174,7 @@ def step_metrics(traj: Any, name: str) -> dict[str, float | None]:
         "rms_error": float(np.sqrt(np.mean(err**2))),
     }
     st = traj.reference.step_of(CHANNELS[name]) if traj.reference is not None else None
-    if st is not None and st[1] != 0:
+    if st is not None and st[1] != 0 and st[0] < t[-1]:  # a step after the end of the run never happened: None
         t_step, delta = st
         y0 = float(ref[0])
         out["rise_time"] = rise_time(t, y, y0, delta, t_step)

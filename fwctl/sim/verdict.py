@@ -392,9 +392,10 @@ def _settling(
     span_s = float(traj.t[-1] - t0)
     if t0 < t_step:
         after = max(float(traj.t[-1]) - t_step, 0.0)
-        out.append(_finding("not settled", "too short", "run", after, st.window_min, "s",
-                            f"the run ends {after:.3g} s after the commanded change (at t = {t_step:.3g} s), less "
-                            f"than the {st.window_min:g} s final window", 10.0))  # fmt: skip
+        why = (f"the run ends {after:.3g} s after the commanded change (at t = {t_step:.3g} s), less than the "
+               f"{st.window_min:g} s final window" if float(traj.t[-1]) > t_step else
+               f"the run ends at t = {float(traj.t[-1]):.3g} s, before the commanded change at t = {t_step:.3g} s")
+        out.append(_finding("not settled", "too short", "run", after, st.window_min, "s", why, 10.0))
     va = max(float(np.mean(traj.y[:, Obs.VA])), 1.0)
     for ch, ref_idx in CHANNELS.items():
         e = sig[ch]
