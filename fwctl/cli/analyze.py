@@ -6,7 +6,7 @@ import argparse
 import math
 from typing import Any
 
-from fwctl.cli.common import CLIError, Command, add_command, aircraft_flags, condition_flags
+from fwctl.cli.common import CLIError, Command, add_command, aircraft_flags, announce, condition_flags
 
 __all__ = ["COMMANDS", "ANALYZABLE", "cmd_analyze", "table_analyze"]
 
@@ -69,6 +69,8 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
 
         use_file_backend()
         out["figures"] = [str(p) for p in save_analysis_figures(an, args.plot)]
+        for f in out["figures"]:
+            announce("analyze", f)
     return out
 
 

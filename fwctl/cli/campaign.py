@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +12,7 @@ from fwctl.cli.common import (
     Command,
     add_command,
     aircraft_flags,
+    announce,
     check_name,
     condition_flags,
     names,
@@ -152,7 +152,7 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         raise CLIError(f"fwctl compare: --out {exc}") from None
     records = comparison.records
     path = Path(args.out) / written.relative_to(tmp)
-    print(f"fwctl compare: wrote {args.out}", file=sys.stderr)
+    announce("compare", args.out)
     from fwctl.reports.compare import start_lines
 
     verdicts = comparison.verdict_counts()
@@ -230,7 +230,7 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
                        estimator=args.estimator, progress=not args.no_progress, start=start_override(args),
                        save_runs=not args.no_save_runs, perturb=perturb)  # fmt: skip
     use_file_backend()
-    write_montecarlo_report(args.out, s)
+    announce("montecarlo", write_montecarlo_report(args.out, s))
     return {**s.to_json(), "report": f"{args.out}/report.md"}
 
 

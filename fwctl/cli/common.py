@@ -13,6 +13,7 @@ __all__ = [
     "ESTIMATORS",
     "add_command",
     "aircraft_flags",
+    "announce",
     "check_name",
     "condition_flags",
     "json_default",
@@ -108,6 +109,13 @@ def condition_flags(
 def add_command(sub: Any, name: str, helptext: str, *parents: argparse.ArgumentParser) -> argparse.ArgumentParser:
     """Add sub-command ``name`` with the shared flags (:func:`output_flags`) and any other parent parsers."""
     return sub.add_parser(name, help=helptext, parents=[output_flags(), *parents])
+
+
+def announce(command: str, path: Any) -> None:
+    """Name a file or folder the command wrote, on stderr (stdout stays the table or the JSON)."""
+    import sys
+
+    print(f"fwctl {command}: wrote {path}", file=sys.stderr)
 
 
 def check_name(value: str | None, valid: tuple[str, ...], what: str, command: str = "simulate") -> None:

@@ -6,7 +6,7 @@ import argparse
 import time
 from typing import Any
 
-from fwctl.cli.common import CLIError, Command, check_name
+from fwctl.cli.common import CLIError, Command, add_command, aircraft_flags, announce, check_name
 
 __all__ = ["COMMANDS", "cmd_export"]
 
@@ -14,9 +14,8 @@ __all__ = ["COMMANDS", "cmd_export"]
 def _add_export(sub: Any) -> None:
     from fwctl.export import CONTROLLERS, DESIGN_KEYS
 
-    p = sub.add_parser("export", help="write a controller as a self-contained C library (header, sources, Makefile, "
-                                      "export.json)")  # fmt: skip
-    p.add_argument("--aircraft", required=True, help="built-in name or path to a TOML file")
+    p = add_command(sub, "export", "write a controller as a self-contained C library (header, sources, Makefile, "
+                    "export.json)", aircraft_flags())  # fmt: skip
     p.add_argument("--controller", required=True, metavar="|".join(CONTROLLERS), help="the controller to export")
     p.add_argument("--design", default=None, metavar="FILE",
                    help=f"design file (TOML [design] table: {', '.join(DESIGN_KEYS)}); default: the controller as "
@@ -24,7 +23,6 @@ def _add_export(sub: Any) -> None:
     p.add_argument(
         "--out", default=None, metavar="DIR", help="output folder (default fwctl_export_<aircraft>_<controller>)"
     )
-    p.add_argument("--json", action="store_true")
 
 
 def cmd_export(args: argparse.Namespace) -> dict[str, Any]:
@@ -40,6 +38,7 @@ def cmd_export(args: argparse.Namespace) -> dict[str, Any]:
         res = export_controller(args.aircraft, args.controller, out, args.design)
     except (ValueError, FileNotFoundError, KeyError) as exc:
         raise CLIError(f"fwctl export: {exc}") from None
+    announce("export", res.directory)
     return {"directory": str(res.directory), "files": list(res.files), "export_s": time.perf_counter() - t0,
             "manifest": res.manifest}  # fmt: skip
 

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from fwctl.cli.common import CLIError, Command, add_command
+from fwctl.cli.common import CLIError, Command, add_command, announce
 
 __all__ = ["COMMANDS", "cmd_gym", "table_gym"]
 
@@ -73,6 +73,8 @@ def cmd_gym(args: argparse.Namespace) -> dict[str, Any]:
         name = slug(args.controller) + ("" if args.turbulence == "none" else f"_{args.turbulence}")
         (out / f"gym_{name}.json").write_text(json.dumps(doc, indent=1))
         save_figure(plot_gym([res]), out / f"gym_{name}.png")
+        for f in (out / f"gym_{name}.json", out / f"gym_{name}.png"):
+            announce("gym", f)
     return doc
 
 

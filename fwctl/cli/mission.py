@@ -6,7 +6,7 @@ import argparse
 import math
 from typing import Any
 
-from fwctl.cli.common import ESTIMATORS, CLIError, Command, add_command, aircraft_flags, check_name
+from fwctl.cli.common import ESTIMATORS, CLIError, Command, add_command, aircraft_flags, announce, check_name
 
 __all__ = ["COMMANDS", "cmd_mission", "table_mission"]
 
@@ -89,11 +89,14 @@ def cmd_mission(args: argparse.Namespace) -> dict[str, Any]:
 
         use_file_backend()
         out["plots"] = [str(p) for p in mission_figures(res, args.plot)]
+        for f in out["plots"]:
+            announce("mission", f)
     if args.save:
         from fwctl.sim.runs import save_run
 
         save_run(args.save, res.trajectory, estimator=args.estimator, seed=args.seed)
         out["saved"] = args.save
+        announce("mission", args.save)
     return out
 
 
