@@ -29,7 +29,11 @@ def user_files(tmp_path, monkeypatch):
     for name, body in _files().items():
         (tmp_path / name).write_text(body)
     short = (tmp_path / "climb_and_turn.toml").read_text().replace("duration = 60.0", "duration = 8.0")
-    (tmp_path / "short.toml").write_text(short.replace("until = 20.0", "until = 7.0"))
+    # an 8 s version keeps only the first reference change: the later ones (25 s, 40 s) would come after its end,
+    # which a scenario file may not say (fwctl.sim.scenario_file)
+    first, second = short.index("[[reference]]"), short.index("[[reference]]", short.index("[[reference]]") + 1)
+    short = short[:first] + short[first:second].replace("until = 20.0", "until = 7.0")
+    (tmp_path / "short.toml").write_text(short)
     monkeypatch.chdir(tmp_path)
     return tmp_path
 
@@ -110,7 +114,8 @@ def test_compare_with_own_controller_and_scenario_saves_every_run(capsys, user_f
                        "--scenarios", "short.toml", "--estimators", "truth", "--turbulence", "none",
                        "--out", "cmp", "--no-progress")
     assert rc == 0, err
-    assert "aerosonde short.toml start: Va = 22 m/s, h = 100 m" in out and "2 runs saved" in out
+    # the file states light turbulence: flown in it (not at --turbulence none), 5 seeds per controller
+    assert "aerosonde short.toml start: Va = 22 m/s, h = 100 m" in out and "10 runs saved" in out
     res = json.loads((user_files / "cmp" / "results.json").read_text())
     assert res["config"]["seed"] == 0
     for r in res["runs"]:
