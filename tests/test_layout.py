@@ -24,8 +24,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1] / "fwctl"
 
 #: Which fwctl packages each layer may import (besides itself).
@@ -119,25 +117,51 @@ def test_graph_found_the_package() -> None:
     assert "fwctl.model.dynamics" in GRAPH and "fwctl.cli" in GRAPH and len(GRAPH) > 40
 
 
-@pytest.mark.parametrize("module", sorted(GRAPH))
-def test_import_directions(module: str) -> None:
-    layer = _layer(module)
+def direction_violations(graph: dict[str, list[tuple[str, list[str], int]]], allowed: dict[str, set[str]]) -> list[str]:
+    """Every import of ``graph`` that goes against ``allowed``, one line each (module, line, target, layers)."""
     bad = []
-    for target, _, line in GRAPH[module]:
-        tl = _layer(target)
-        if tl == "root" and target == "fwctl":
-            continue  # ``import fwctl`` (version) is harmless
-        if tl != layer and tl not in ALLOWED[layer]:
-            bad.append(f"line {line}: {module} ({layer}) imports {target} ({tl})")
-    assert not bad, "\n".join(bad)
+    for module in sorted(graph):
+        layer = _layer(module)
+        for target, _, line in graph[module]:
+            tl = _layer(target)
+            if tl == "root" and target == "fwctl":
+                continue  # ``import fwctl`` (version) is harmless
+            if tl != layer and tl not in allowed[layer]:
+                bad.append(f"{module} line {line}: ({layer}) imports {target} ({tl})")
+    return bad
 
 
-@pytest.mark.parametrize("module", sorted(GRAPH))
-def test_no_private_names_across_packages(module: str) -> None:
-    layer = _layer(module)
-    bad = [f"line {line}: {module} takes {n} from {target}" for target, names, line in GRAPH[module]
-           for n in names if n.startswith("_") and _layer(target) != layer]  # fmt: skip
-    assert not bad, "\n".join(bad)
+def private_name_violations(graph: dict[str, list[tuple[str, list[str], int]]]) -> list[str]:
+    """Every ``_name`` taken by a module from another package, one line each."""
+    return [f"{module} line {line}: takes {n} from {target}" for module in sorted(graph)
+            for target, names, line in graph[module] for n in names
+            if n.startswith("_") and _layer(target) != _layer(module)]  # fmt: skip
+
+
+def test_import_directions() -> None:
+    """One test over every module; a failure lists every violation at once."""
+    bad = direction_violations(GRAPH, ALLOWED)
+    assert not bad, f"{len(bad)} import(s) against the layers:\n" + "\n".join(bad)
+
+
+def test_no_private_names_across_packages() -> None:
+    bad = private_name_violations(GRAPH)
+    assert not bad, f"{len(bad)} private name(s) across packages:\n" + "\n".join(bad)
+
+
+def test_a_bad_import_is_listed_with_every_other() -> None:
+    """The checks can fail: two deliberate bad imports (model -> sim, design -> reports) and a private name,
+    added to a copy of the graph, are each listed, and nothing else is."""
+    g = {m: list(d) for m, d in GRAPH.items()}
+    g["fwctl.model.dynamics"].append(("fwctl.sim.harness", ["Harness"], 9001))
+    g["fwctl.design.pid"].append(("fwctl.reports", ["_private"], 9002))
+    bad = direction_violations(g, ALLOWED)
+    assert bad == ["fwctl.design.pid line 9002: (design) imports fwctl.reports (reports)",
+                   "fwctl.model.dynamics line 9001: (model) imports fwctl.sim.harness (sim)"]  # fmt: skip
+    assert private_name_violations(g) == ["fwctl.design.pid line 9002: takes _private from fwctl.reports"]
+    # and a layer whose table row is narrowed is caught on the real graph
+    narrowed = {**ALLOWED, "sim": {"model"}}
+    assert any("(sim) imports fwctl.design" in b for b in direction_violations(GRAPH, narrowed))
 
 
 def test_no_import_cycles() -> None:
@@ -152,7 +176,7 @@ def test_no_import_cycles() -> None:
         stack.append(n)
         for d in sorted(edges[n]):
             if seen.get(d) == 1:
-                cycles.append(stack[stack.index(d):] + [d])
+                cycles.append(stack[stack.index(d) :] + [d])
             elif d not in seen:
                 dfs(d)
         stack.pop()
