@@ -98,3 +98,108 @@ def test_cli_montecarlo_rejects_an_unknown_group(capsys):
     assert main(["montecarlo", "--aircraft", "aerosonde", "--controllers", "pid", "--scenario", "altitude-step",
                  "--runs", "1", "--perturb", "aero,wings"]) == 2  # fmt: skip
     assert "wings" in capsys.readouterr().err
+
+
+# -- the draws against their stated distribution (module docstring of fwctl.model.perturb) ---------------------
+N_DRAWS = 4000
+
+
+def _draws(ac, spread, groups=("aero", "mass", "inertia", "cg"), n=N_DRAWS, seed=5):
+    """``n`` draws as the campaigns make them (draw_specs), as {key: array of the n values}."""
+    specs = draw_specs(n, seed, perturbation(spread, aero_fields(ac), groups))
+    return {k: np.array([s.params[k] for s in specs]) for k in specs[0].params}
+
+
+@pytest.mark.parametrize("spread", [0.10, 0.30])
+def test_every_perturbed_quantity_is_uniform_with_the_stated_spread(aerosonde, spread):
+    """Every factor is uniform on [1 - s, 1 + s] and the CG shift uniform on [-s/2, +s/2] of the MAC (mean, standard
+    deviation s / sqrt(3), bounds, and a Kolmogorov-Smirnov test against that uniform law at the 0.1 % level), each
+    drawn independently of the others (pairwise correlation within 4 standard errors)."""
+    from scipy import stats
+
+    d = _draws(aerosonde, spread)
+    keys = list(d)
+    assert keys == [*aero_fields(aerosonde), "mass", *INERTIA_KEYS, CG_KEY]
+    assert len(aero_fields(aerosonde)) >= 20 and "Cn_r" in keys and "CY_beta" in keys and "CL_alpha" in keys
+    se = 1.0 / math.sqrt(N_DRAWS)
+    for k, v in d.items():
+        lo, half = (-spread / 2, spread / 2) if k == CG_KEY else (1.0 - spread, spread)
+        mid, std = lo + half, half / math.sqrt(3.0)
+        assert v.min() >= lo and v.max() <= lo + 2 * half, k
+        assert v.min() < lo + 0.01 * half and v.max() > lo + 1.99 * half, k  # the whole interval is used
+        assert abs(v.mean() - mid) < 4 * std * se, (k, v.mean())
+        assert abs(v.std() / std - 1.0) < 4 * math.sqrt(0.2) * se, (k, v.std())  # Var(s^2) = 0.8 sigma^4 (uniform)
+        assert stats.kstest(v, stats.uniform(loc=lo, scale=2 * half).cdf).pvalue > 1e-3, k
+    corr = np.corrcoef(np.array([d[k] for k in keys]))
+    off = np.abs(corr[~np.eye(len(keys), dtype=bool)])
+    assert off.max() < 4.5 * se, off.max()
+
+
+def _inertia_tensor(mass):
+    return np.array([[mass.Jx, 0.0, -mass.Jxz], [0.0, mass.Jy, 0.0], [-mass.Jxz, 0.0, mass.Jz]])
+
+
+def test_each_draw_is_applied_to_its_own_group_and_to_nothing_else(aerosonde):
+    """The aircraft of a draw, field by field, against the draw: aero derivatives and mass times their factors;
+    the inertia that of the body stretched by the square roots of the Sx, Sy, Sz factors (second moments
+    S_i = (J_j + J_k - J_i) / 2 recomputed here, Jxz times sqrt(fx fz)); cg_mac plus the shift; everything else
+    exactly nominal."""
+    ac = aerosonde
+    m0 = ac.mass
+    S = np.array([m0.Jy + m0.Jz - m0.Jx, m0.Jx + m0.Jz - m0.Jy, m0.Jx + m0.Jy - m0.Jz]) / 2
+    fields = aero_fields(ac)
+    ratios = []
+    for spec in draw_specs(50, 21, perturbation(0.10, fields)):
+        f = spec.params
+        p = perturbed_aircraft(ac, f)
+        for fl in dataclasses.fields(ac.aero):
+            nominal = getattr(ac.aero, fl.name)
+            if fl.name in fields:
+                assert getattr(p.aero, fl.name) == pytest.approx(nominal * f[fl.name], rel=1e-15), fl.name
+            else:  # the stall-blend shape, alpha_max and options: untouched
+                assert getattr(p.aero, fl.name) == nominal, fl.name
+        fx, fy, fz = (f[k] for k in INERTIA_KEYS)
+        assert p.mass.m == pytest.approx(m0.m * f["mass"], rel=1e-15)
+        np.testing.assert_allclose((p.mass.Jx, p.mass.Jy, p.mass.Jz, p.mass.Jxz),
+                                   (fy * S[1] + fz * S[2], fx * S[0] + fz * S[2], fx * S[0] + fy * S[1],
+                                    m0.Jxz * math.sqrt(fx * fz)), rtol=1e-13)  # fmt: skip
+        ratios.append((p.mass.Jx / m0.Jx, p.mass.Jy / m0.Jy, p.mass.Jz / m0.Jz))
+        assert p.geometry.cg_mac == pytest.approx(ac.geometry.cg_mac + f[CG_KEY], abs=1e-15)
+        assert dataclasses.replace(p.geometry, cg_mac=ac.geometry.cg_mac) == ac.geometry
+        assert dataclasses.replace(p.mass, m=m0.m, Jx=m0.Jx, Jy=m0.Jy, Jz=m0.Jz, Jxz=m0.Jxz) == m0
+        assert dataclasses.replace(p, aero=ac.aero, mass=m0, geometry=ac.geometry) == ac
+    r = np.array(ratios)
+    assert np.all(np.abs(r - 1.0) <= 0.10 + 1e-12) and np.all(r.std(axis=0) > 0.02)  # applied, within the spread
+
+
+@pytest.mark.parametrize("groups", [("aero",), ("mass",), ("inertia",), ("cg",), ("aero", "cg"), ("mass", "inertia")])
+def test_groups_not_selected_are_untouched(aerosonde, groups):
+    """``--perturb`` groups: a draw holds the keys of the selected groups only, and the aircraft it makes differs
+    from the nominal one in those groups' fields only (every selected group moving in every draw)."""
+    ac = aerosonde
+    fields = aero_fields(ac)
+    m0 = ac.mass
+    for spec in draw_specs(20, 2, perturbation(0.10, fields, groups)):
+        assert list(spec.params) == perturbed_names(fields, groups)
+        p = perturbed_aircraft(ac, spec.params)
+        moved = {"aero": p.aero != ac.aero, "mass": p.mass.m != m0.m,
+                 "inertia": (p.mass.Jx, p.mass.Jy, p.mass.Jz, p.mass.Jxz) != (m0.Jx, m0.Jy, m0.Jz, m0.Jxz),
+                 "cg": p.geometry.cg_mac != ac.geometry.cg_mac}  # fmt: skip
+        assert {g for g, v in moved.items() if v} == set(groups)
+        if "aero" in groups:
+            assert all(getattr(p.aero, k) != getattr(ac.aero, k) for k in fields if getattr(ac.aero, k) != 0.0)
+        assert dataclasses.replace(p, aero=ac.aero, mass=m0, geometry=ac.geometry) == ac
+
+
+@pytest.mark.parametrize("spread", [0.10, 0.50, 0.95])
+def test_every_draw_is_a_rigid_body_at_any_spread(aerosonde, cessna, spread):
+    """For any spread below 1 the inertia of every draw is a rigid body's: the tensor positive definite and each
+    principal moment no larger than the sum of the other two (checked here on the eigenvalues, independently of
+    ``validate``), with positive mass."""
+    for ac in (aerosonde, cessna):
+        groups = ("aero", "mass", "inertia") if spread > 0.2 else ("aero", "mass", "inertia", "cg")  # CG on the chord
+        for spec in draw_specs(300, 13, perturbation(spread, aero_fields(ac), groups)):
+            p = perturbed_aircraft(ac, spec.params)
+            lam = np.linalg.eigvalsh(_inertia_tensor(p.mass))
+            assert lam.min() > 0 and p.mass.m > 0
+            assert np.all(lam <= lam.sum() - lam + 1e-12 * lam.sum()), lam
