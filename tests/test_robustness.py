@@ -100,3 +100,77 @@ def test_x8_loop_has_its_actuator_dynamics(tmp_path):
     f.write_text(SMALL_STEP)
     r = linear_vs_nonlinear(ac, "lqr", str(f))
     assert not r.diverged and r.channels["altitude"].max_difference < 0.02
+
+
+class _StateFeedback:
+    """A user's static state feedback ``du = -K dx`` on the ten plant states (pn, pe dropped), for the analysis only."""
+
+    name = "state-feedback"
+
+    def __init__(self, K: np.ndarray, dt: float) -> None:
+        self.K, self.dt = K, dt
+
+    def reset(self, t0: float = 0.0) -> None:
+        """Nothing to reset: no state."""
+
+    def linear_blocks(self, x_op):
+        import control
+
+        from fwctl.design.analysis.loops import ACTUATORS, PLANT_STATES
+
+        return control.ss(np.zeros((0, 0)), np.zeros((0, 10)), np.zeros((4, 0)), -self.K, self.dt,
+                          inputs=list(PLANT_STATES), outputs=list(ACTUATORS), name="sfb")  # fmt: skip
+
+
+def test_stable_fraction_counts_the_unstable_draws(aerosonde):
+    """A deliberately fragile design: a discrete LQR (Q = I, R = 0.01 I, dt 0.05 s, on the ZOH model computed here
+    with scipy) with its gain raised to 85 % of its upper gain margin, so that 30 % aerodynamic spread makes some
+    closed loops unstable. The study's per-draw ``stable`` flags and ``stable_fraction`` must equal the count made
+    here from the eigenvalues of Ad - Bd K of each perturbed aircraft (seed 1, 24 draws: measured 18 stable, the
+    spectral radii of the two sets apart: < 0.991 and > 1.02, so no rounding decides a draw)."""
+    import scipy.linalg
+
+    from fwctl.design.analysis.loops import PLANT_STATES
+    from fwctl.model.linearize import linearize
+    from fwctl.model.perturb import aero_fields, perturbation, perturbed_aircraft
+    from fwctl.model.state import STATE_NAMES
+    from fwctl.model.trim import trim
+    from fwctl.studies.campaign_run import draw_specs
+    from fwctl.studies.robustness import design_point
+
+    dt, spread, runs, seed = 0.05, 0.30, 24, 1
+    keep = [STATE_NAMES.index(n) for n in PLANT_STATES]
+
+    def zoh(lin):
+        A, B = np.asarray(lin.A)[np.ix_(keep, keep)], np.asarray(lin.B)[keep]
+        M = np.zeros((14, 14))
+        M[:10, :10], M[:10, 10:] = A * dt, B * dt
+        E = scipy.linalg.expm(M)
+        return E[:10, :10], E[:10, 10:]
+
+    def radius(Ad, Bd, K):
+        return float(np.max(np.abs(np.linalg.eigvals(Ad - Bd @ K))))
+
+    dp = design_point(aerosonde)
+    Ad, Bd = zoh(dp.lin)
+    R = 0.01 * np.eye(4)
+    P = scipy.linalg.solve_discrete_are(Ad, Bd, np.eye(10), R)
+    K = np.linalg.solve(R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
+    c = np.linspace(1.0, 10.0, 361)
+    c_max = c[np.argmax([radius(Ad, Bd, ci * K) >= 1.0 for ci in c])]
+    K = 0.85 * c_max * K
+    assert radius(Ad, Bd, K) < 0.99  # nominally stable
+    expect = []
+    for spec in draw_specs(runs, seed, perturbation(spread, aero_fields(aerosonde), ("aero",))):
+        p = perturbed_aircraft(aerosonde, spec.params)
+        rho = radius(*zoh(linearize(p, trim(p, dp.trim.Va, altitude=dp.trim.altitude))), K)
+        assert abs(rho - 1.0) > 0.005, rho  # clear of the boundary
+        expect.append(rho < 1.0)
+    assert 0 < sum(expect) < runs  # stable and unstable draws both
+    r = perturbed_margins(aerosonde, ("state-feedback",), runs, seed=seed, spread=spread, perturb=("aero",),
+                          designs={"state-feedback": _StateFeedback(K, dt)})  # fmt: skip
+    cm = r.controllers["state-feedback"]
+    assert cm.trim_failures == 0 and cm.nominal["stable"]
+    assert [row["stable"] for row in cm.runs] == expect
+    assert cm.stable_fraction == sum(expect) / runs
+    assert cm.requirements_fraction <= cm.stable_fraction
