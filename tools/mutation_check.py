@@ -42,6 +42,7 @@ class Mutation:
     why: str
 
 
+# fmt: off
 MUTATIONS: tuple[Mutation, ...] = (
     # -- margins ----------------------------------------------------------------------------------------------
     Mutation("margins: delay margin x1.05", "fwctl/design/analysis/margins.py",
@@ -75,6 +76,31 @@ MUTATIONS: tuple[Mutation, ...] = (
              "course=wrap_pi(math.atan2(ve, vn) + course_std * e[1]),",
              "course=wrap_pi(x[X.PSI] + course_std * e[1]),",
              ("tests/test_sensors.py",), "course is the ground track, not the heading"),
+    # -- Monte-Carlo perturbations and robustness ----------------------------------------------------------------
+    Mutation("perturb: inertia factors never applied", "fwctl/model/perturb.py",
+             "    if any(k in factors for k in INERTIA_KEYS):\n        mass = perturbed_inertia(",
+             "    if False:\n        mass = perturbed_inertia(",
+             ("tests/test_perturbation.py",), "each draw's inertia factors reach the aircraft"),
+    Mutation("perturb: CG shift over the full spread", "fwctl/model/perturb.py",
+             "rng.uniform(-spread / 2, spread / 2) if n == CG_KEY", "rng.uniform(-spread, spread) if n == CG_KEY",
+             ("tests/test_perturbation.py",), "the CG shift is uniform within +-s/2 of the MAC"),
+    Mutation("perturb: normal factors of the same standard deviation", "fwctl/model/perturb.py",
+             "else rng.uniform(1 - spread, 1 + spread))", "else rng.normal(1.0, spread / math.sqrt(3.0)))",
+             ("tests/test_perturbation.py",), "the factors are uniform on [1 - s, 1 + s], not just of that spread"),
+    Mutation("perturb: mass factor dropped", "fwctl/model/perturb.py",
+             "m=ac.mass.m * factors.get(\"mass\", 1.0)", "m=ac.mass.m",
+             ("tests/test_perturbation.py",), "the mass group is applied"),
+    Mutation("perturb: Jxz not stretched", "fwctl/model/perturb.py",
+             "Jxz=mass.Jxz * math.sqrt(fx * fz)", "Jxz=mass.Jxz",
+             ("tests/test_perturbation.py",), "the product of inertia follows the stretched body"),
+    Mutation("robustness: stable_fraction fixed at 1.0", "fwctl/studies/robustness.py",
+             "stable_fraction=(sum(r[\"stable\"] for r in ok) / len(ok)) if ok else math.nan,",
+             "stable_fraction=1.0,",
+             ("tests/test_robustness.py",), "unstable draws are counted"),
+    Mutation("robustness: draws analysed on the nominal linearization", "fwctl/studies/robustness.py",
+             "            an = analyze(true_ac, lin, designs[c], labels=False, name=c, compute_delay=compute_delay)",
+             "            an = analyze(true_ac, dp.lin, designs[c], labels=False, name=c, compute_delay=compute_delay)",
+             ("tests/test_robustness.py",), "each draw's own closed loop decides its stability"),
     # -- harness, guard and inputs ----------------------------------------------------------------------------
     Mutation("guard: non-finite outputs accepted", "fwctl/design/guard.py",
              "        if not np.all(np.isfinite(arr)):\n            raise self._fail(",
@@ -85,6 +111,7 @@ MUTATIONS: tuple[Mutation, ...] = (
              "    if False:",
              ("tests/test_hostile_inputs.py",), "absurd geometry is a file error"),
 )
+# fmt: on
 
 
 def _copy_tree(dst: Path) -> None:
