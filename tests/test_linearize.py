@@ -259,19 +259,78 @@ def test_mode_identification_not_sort_order(trim_25ms, aerosonde, monkeypatch, o
     assert got.keys() == ref.keys()
     for name, lam in ref.items():  # a conjugate pair may come back as its other member: compare |imag|
         assert got[name].real == pytest.approx(lam.real, rel=1e-12) and abs(got[name].imag) == pytest.approx(
-            abs(lam.imag), rel=1e-12, abs=1e-12), name
+            abs(lam.imag), rel=1e-12, abs=1e-12
+        ), name
 
 
-def test_cessna_modes_values(trim_cessna, cessna):
-    """Cessna 172 cruise: short period wn ~ 5.2 rad/s zeta ~ 0.64, phugoid period ~ 36 s, roll tau ~ 0.086 s,
-    stable spiral, dutch roll wn ~ 3.1 rad/s zeta ~ 0.21: this model's values (regression, 1 %)."""
-    md = {m.name: m for m in modes(cessna, linearize(cessna, trim_cessna))}
-    assert md["short_period"].wn == pytest.approx(5.159, rel=0.01)
-    assert md["short_period"].zeta == pytest.approx(0.641, rel=0.01)
-    assert md["phugoid"].period == pytest.approx(35.85, rel=0.01)
-    assert md["roll"].time_constant == pytest.approx(0.0862, rel=0.01)
+def _printed_blocks(patch=None):
+    """Seed 001's printed A (eq 134, tests/reference/seed001_cessna172.toml) as its longitudinal (u, w, q, theta)
+    and lateral (v, p, r, phi) blocks, each with the half-unit rounding of every printed entry; ``patch`` replaces
+    entries: {(row, col): (value, tolerance)}."""
+    ref = load_reference("seed001_cessna172.toml")["linear"]
+    order = ref["order"]
+    out = []
+    for names in (("u", "w", "q", "theta"), ("v", "p", "r", "phi")):
+        A = np.array([[float(ref["A"][order.index(r)][order.index(c)]) for c in names] for r in names])
+        tol = np.array([[printed_tolerance(ref["A"][order.index(r)][order.index(c)]) for c in names] for r in names])
+        for (r, c), (v, t) in (patch or {}).items():
+            if r in names:
+                A[names.index(r), names.index(c)], tol[names.index(r), names.index(c)] = v, t
+        out.append((A, tol))
+    return out
+
+
+def _eigs_with_bounds(A, tol):
+    """Eigenvalues of ``A`` (numpy) and, per eigenvalue, the first-order bound of its change when each entry moves
+    by up to ``tol``: sum_ij |y_i x_j| tol_ij / |y^H x| (left and right eigenvectors y, x)."""
+    lam, X_ = np.linalg.eig(A)
+    Y = np.linalg.inv(X_).conj().T  # columns: left eigenvectors with y_k^H x_k = 1
+    return [(lam[k], float(np.sum(np.abs(np.outer(Y[:, k], X_[:, k])) * tol))) for k in range(len(lam))]
+
+
+def _reference_modes(A_lon, tol_lon, A_lat, tol_lat):
+    """{mode: (eigenvalue, bound)} from the printed blocks: the faster lon pair is the short period, the slower the
+    phugoid; the fast real lat root the roll, the slow one the spiral, the pair the Dutch roll."""
+    lon = sorted([e for e in _eigs_with_bounds(A_lon, tol_lon) if e[0].imag > 0], key=lambda e: abs(e[0]))
+    lat = _eigs_with_bounds(A_lat, tol_lat)
+    real = sorted([e for e in lat if abs(e[0].imag) < 1e-9], key=lambda e: abs(e[0]))
+    pair = [e for e in lat if e[0].imag > 1e-9]
+    assert len(lon) == 2 and len(real) == 2 and len(pair) == 1
+    return {"phugoid": lon[0], "short_period": lon[1], "spiral": real[0], "roll": real[1], "dutch_roll": pair[0]}
+
+
+@pytest.mark.parametrize("variant", ["seed-table", "physical"])
+def test_cessna_modes_against_the_printed_model(cessna, cessna_seed, variant):
+    """Cessna 172 at seed 001's trim (1524 m, 62.3866 m/s): every mode's eigenvalue against numpy's eigenvalues of
+    seed 001's printed A (eq 134; lon block u, w, q, theta and lat block v, p, r, phi), within the first-order
+    bound of what the printed rounding (half a unit in the last digit of each entry) can move them.
+
+    * ``seed-table``: the negated-drag variant the table was printed from (conftest ``seed_table_variant``);
+    * ``physical``: the shipped aircraft; the printed table with the physical entries of docs/seed-notes.md section
+      6.2 (du/dw = 0.091, dq/dw = -0.265, to their printed digits) and du/du = -0.04716 (section 6.4: the physical
+      trim's throttle; the printed -0.0477 differs by 5.4e-4, taken as that entry's tolerance).
+
+    Reference values (seed table): short period -3.304 +- 3.844j (wn 5.07, zeta 0.65), phugoid -0.0253 +- 0.1728j,
+    roll -11.59, spiral -0.01096 (stable), Dutch roll -0.641 +- 3.041j (wn 3.11, zeta 0.21); all level 1. The bounds
+    are 0.1 % (short period) to 8 % (spiral) of each eigenvalue's modulus; the differences measured are 3 % to 60 %
+    of their bounds (largest: the physical short period, 3.1e-3 against 8.5e-3)."""
+    if variant == "seed-table":
+        ac, patch = cessna_seed, None
+    else:
+        phys = load_reference("seed001_cessna172.toml")["physical"]
+        ac = cessna
+        patch = {("u", "w"): (float(phys["du_dw"]), printed_tolerance(phys["du_dw"])),
+                 ("q", "w"): (float(phys["dq_dw"]), printed_tolerance(phys["dq_dw"])),
+                 ("u", "u"): (-0.04716, abs(-0.0477 + 0.04716))}  # fmt: skip
+    (A_lon, t_lon), (A_lat, t_lat) = _printed_blocks(patch)
+    ref = _reference_modes(A_lon, t_lon, A_lat, t_lat)
+    md = {m.name: m for m in modes(ac, linearize(ac, trim(ac, 62.3866, altitude=1524.0)))}
+    assert set(md) == set(ref)
+    for name, (lam, bound) in ref.items():
+        got = md[name].eigenvalue
+        assert abs(got.real - lam.real) + abs(abs(got.imag) - abs(lam.imag)) <= bound, (name, got, lam, bound)
+        assert bound < 0.08 * abs(lam), (name, bound)  # the rounding leaves the reference sharp enough to test
     assert md["spiral"].eigenvalue.real < 0 and md["spiral"].level == 1
-    assert md["dutch_roll"].wn == pytest.approx(3.107, rel=0.01)
     assert all(m.level == 1 for m in md.values())
 
 
