@@ -46,7 +46,8 @@ def _pyfly_forces(ac, x, u):
     de, da, dt = u[0], u[1], u[3]
     M, a0 = a.stall_M, a.stall_alpha0
     sig = (1 + math.exp(-M * (al - a0)) + math.exp(M * (al + a0))) / (
-        (1 + math.exp(-M * (al - a0))) * (1 + math.exp(M * (al + a0))))
+        (1 + math.exp(-M * (al - a0))) * (1 + math.exp(M * (al + a0)))
+    )
     lin = a.CL0 + a.CL_alpha * al
     CL = (1 - sig) * lin + sig * 2 * math.copysign(1, al) * math.sin(al) ** 2 * math.cos(al)
     ar = geo.b**2 / geo.S
@@ -98,7 +99,11 @@ def test_standard_aircraft_keep_the_standard_forms(aerosonde, cessna):
         a = ac.aero
         assert (a.CD_beta1, a.CD_beta2, a.CD_delta_e2, a.Cm_fp) == (0.0, 0.0, 0.0, 0.0)
         assert (a.Cm_q_length, a.force_axes, ac.actuators, ac.mass.inertia_check) == (
-            "chord", "stability", None, "rigid_body")
+            "chord",
+            "stability",
+            None,
+            "rigid_body",
+        )
 
 
 def test_x8_inertia_needs_the_explicit_option(x8):
@@ -115,8 +120,12 @@ def test_x8_inertia_needs_the_explicit_option(x8):
     with pytest.raises(AircraftFileError, match="Cm_q_length"):
         aircraft_from_dict(raw)
     raw["aero"]["Cm_q_length"] = "span"
-    for key, bad, msg in (("mixing", "canard", "actuators.mixing"), ("rudder", "no", "true or false"),
-                          ("zeta", 0.0, "actuators.zeta"), ("surface_max", -1.0, "actuators.surface_max")):
+    for key, bad, msg in (
+        ("mixing", "canard", "actuators.mixing"),
+        ("rudder", "no", "true or false"),
+        ("zeta", 0.0, "actuators.zeta"),
+        ("surface_max", -1.0, "actuators.surface_max"),
+    ):
         good = raw["actuators"][key]
         raw["actuators"][key] = bad
         with pytest.raises(AircraftFileError, match=msg):
@@ -126,14 +135,39 @@ def test_x8_inertia_needs_the_explicit_option(x8):
     assert dataclasses.replace(x8).actuators.rudder is False
 
 
+def _pyfly_level_trim(ac, Va):
+    """Straight level trim at ``Va`` [m/s], every rate zero, solved here on :func:`_pyfly_forces` (the protocol's
+    equations written out in this file). Without a rudder the propeller torque is held by the ailerons, whose
+    adverse yaw only a sideslip can balance: unknowns alpha, beta, phi, theta, elevator, aileron, throttle;
+    equations the six body accelerations and a zero climb rate."""
+    from scipy.optimize import fsolve
+
+    def res(z):
+        al, be, phi, th, de, da, dt = z
+        x = np.zeros(12)
+        x[X.U], x[X.V], x[X.W] = Va * math.cos(al) * math.cos(be), Va * math.sin(be), Va * math.sin(al) * math.cos(be)
+        x[X.PHI], x[X.THETA] = phi, th
+        d = _pyfly_forces(ac, x, np.array([de, da, 0.0, dt]))
+        climb = x[X.U] * math.sin(th) - (x[X.V] * math.sin(phi) + x[X.W] * math.cos(phi)) * math.cos(th)
+        return [*d, climb]
+
+    z, _, ok, msg = fsolve(res, [0.03, 0.0, 0.0, 0.03, 0.0, 0.0, 0.3], xtol=1e-13, full_output=True)
+    assert np.max(np.abs(res(z))) < 1e-10, msg
+    return z
+
+
 def test_trim_at_18_m_s(x8):
-    tp = trim(x8, 18.0)
+    """fwctl's trim against the level trim solved independently on PyFly's equations (docs/x8.md section 3, written
+    out in :func:`_pyfly_forces`), to the residual's precision: alpha 1.73959 deg, elevator 0.045099 rad, throttle
+    0.270844, and the small lateral trim the missing rudder leaves (beta 0.0110 deg, phi -0.0075 deg, aileron
+    0.00161 rad) at sea-level density, as the protocol's."""
+    tp = trim(x8, 18.0, altitude=0.0)
     assert tp.residual < 1e-9
     assert tp.u[2] == 0.0  # no rudder: the trim frees the sideslip instead
     assert abs(tp.beta) < math.radians(0.1)
-    # regression values of this model (fwctl trim --aircraft x8 --va 18), to the residual's precision
-    np.testing.assert_allclose([math.degrees(tp.alpha), tp.u[0], tp.u[3]], [1.7395880, 0.0450989, 0.2708439],
-                               rtol=1e-6)  # fmt: skip
+    al, be, phi, th, de, da, dt = _pyfly_level_trim(x8, 18.0)
+    np.testing.assert_allclose([tp.alpha, tp.u[0], tp.u[3], tp.x[X.THETA]], [al, de, dt, th], rtol=1e-6)
+    np.testing.assert_allclose([tp.beta, tp.x[X.PHI], tp.u[1]], [be, phi, da], rtol=1e-5, atol=1e-10)
     with pytest.raises(TrimError, match="no rudder"):
         trim(x8, 18.0, beta=0.01)
 
