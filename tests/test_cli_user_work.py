@@ -76,11 +76,45 @@ def test_linearize_json_has_its_trim_and_tables_print_zeros(capsys):
     assert not tiny and "0" in entries
 
 
-def test_modes_show_a_time_to_double_for_the_unstable_spiral(capsys):
+def _beard_mclain_lateral_eigenvalues(tp):
+    """Eigenvalues (numpy) of the lateral model (v, p, r, phi) of Beard & McLain's Table 5.2 with their published
+    Aerosonde coefficients (``tests/test_linearize.py``'s ``_BM_AEROSONDE``) at the trim's u*, w*, theta* (wings
+    level, no sideslip, no rates: the trim-rate terms vanish); psi is left out (no force depends on it)."""
+    from fwctl.model.state import X
+    from tests.test_linearize import _BM_AEROSONDE as p
+
+    u, w, th, Va = tp.x[X.U], tp.x[X.W], tp.x[X.THETA], tp.Va
+    gam = p["Jx"] * p["Jz"] - p["Jxz"] ** 2
+    g3, g4, g8 = p["Jz"] / gam, p["Jxz"] / gam, p["Jx"] / gam
+    cp = {k: g3 * p[f"Cl_{k}"] + g4 * p[f"Cn_{k}"] for k in ("beta", "p", "r")}
+    cr = {k: g4 * p[f"Cl_{k}"] + g8 * p[f"Cn_{k}"] for k in ("beta", "p", "r")}
+    k, b, m = 0.5 * p["rho"] * Va * p["S"], p["b"], p["m"]
+    A = np.array([
+        [k * p["CY_beta"] / m, w + k * b * p["CY_p"] / (2 * m), -u + k * b * p["CY_r"] / (2 * m), 9.81 * math.cos(th)],
+        [k * b * cp["beta"], k * b * b * cp["p"] / 2, k * b * b * cp["r"] / 2, 0.0],
+        [k * b * cr["beta"], k * b * b * cr["p"] / 2, k * b * b * cr["r"] / 2, 0.0],
+        [0.0, 1.0, math.tan(th), 0.0],
+    ])  # fmt: skip
+    return np.linalg.eigvals(A)
+
+
+def test_modes_show_a_time_to_double_for_the_unstable_spiral(capsys, trim_25ms):
+    """The printed lateral roots against those of Beard & McLain's lateral model (Table 5.2, published Aerosonde
+    coefficients) computed here: spiral +0.08925 1/s (unstable, a time to double of ln 2 / 0.08925 = 7.77 s), roll
+    -22.443 1/s, Dutch roll -1.1397 +- 4.6553j; to the printed 4 decimals."""
+    lam = _beard_mclain_lateral_eigenvalues(trim_25ms)
+    spiral_ref = min(lam, key=abs)
+    ref = {"spiral": spiral_ref, "roll": max(lam, key=abs), "dutch_roll": next(x for x in lam if x.imag > 0)}
+    assert spiral_ref.real > 0 and spiral_ref.imag == 0.0
     rc, out, _ = run(capsys, "modes", "--aircraft", "aerosonde", "--va", "25")
-    spiral = next(line for line in out.splitlines() if line.strip().startswith("spiral")).split()
-    assert rc == 0 and spiral[1].startswith("0.0892") and spiral[3:6] == ["-", "-", "-"]
-    assert float(spiral[6]) == pytest.approx(math.log(2) / 0.0892, rel=1e-3)
+    assert rc == 0 and "h = 100 m" in out.splitlines()[0]  # the trim of the reference
+    rows = {ln.split()[0]: ln.split() for ln in out.splitlines() if ln.strip().split()[:1] and ln.split()[0] in ref}
+    for name, lam_ref in ref.items():
+        got = complex(rows[name][1])
+        assert abs(got.real - lam_ref.real) <= 5.1e-5 and abs(got.imag - lam_ref.imag) <= 5.1e-5, (name, got, lam_ref)
+    spiral = rows["spiral"]
+    assert spiral[3:6] == ["-", "-", "-"]
+    assert float(spiral[6]) == pytest.approx(math.log(2) / spiral_ref.real, abs=1e-3)  # T2, printed to 3 decimals
 
 
 def test_simulate_own_scenario_and_controller_saved_and_reloaded(capsys, user_files):
