@@ -191,12 +191,39 @@ def test_scenario_validation(aerosonde):
 
 
 def test_plot_writes_png(tmp_path, aerosonde):
+    """The run figure holds the trajectory (each response and input against the trajectory's own arrays, in the
+    axes' units) and the PNG written shows those curves where they must be (tests/figcheck.py); a blank PNG or one
+    of another run fails."""
+    from figcheck import assert_png_shows_lines, drawn_fraction, solid_lines
+
     from fwctl.plotting.figure import save_figure
     from fwctl.plotting.runs import plot_runs
 
     sc = standard_scenario("course-step", aerosonde, duration=2.0)
-    p = save_figure(plot_runs([run(sc, Hold(sc.trim.u))]), tmp_path / "r.png")
-    assert p.stat().st_size > 10_000
+    u = sc.trim.u.copy()
+    u[Ctrl.AILERON] += 0.02  # a roll that moves the course, bank and sideslip curves
+    tr = run(sc, Hold(u))
+    fig = plot_runs([tr])
+    ax = np.array(fig.axes).reshape(5, 2)
+    deg = 180.0 / math.pi
+    expect = {(0, 0): -tr.x[:, X.PD], (2, 0): tr.y[:, Obs.VA], (3, 0): deg * tr.y[:, Obs.BETA],
+              (4, 0): deg * tr.x[:, X.PHI], (0, 1): deg * tr.u[:, 0], (1, 1): deg * tr.u[:, 1],
+              (2, 1): deg * tr.u[:, 2], (3, 1): tr.u[:, 3], (4, 1): deg * tr.y[:, Obs.ALPHA]}  # fmt: skip
+    for (i, j), y in expect.items():
+        line = ax[i, j].get_lines()[0]
+        np.testing.assert_allclose(line.get_xdata(), tr.t, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(line.get_ydata(), y, rtol=1e-12, atol=1e-12)
+    chi = ax[1, 0].get_lines()[0].get_ydata() / deg
+    np.testing.assert_allclose(np.cos(chi), np.cos(tr.y[:, Obs.CHI]), atol=1e-12)  # course, unwrapped
+    ref = ax[1, 0].get_lines()[1]
+    assert ref.get_linestyle() == "--" and np.allclose(ref.get_ydata(), deg * tr.ref[:, Ref.COURSE])
+    assert np.ptp(deg * tr.x[:, X.PHI]) > 1.0  # the bank curve is no flat line
+    p = save_figure(fig, tmp_path / "r.png")
+    assert assert_png_shows_lines(fig, p) == 10
+    other = run(sc, Hold(sc.trim.u))  # wings level: another bank curve
+    q = save_figure(plot_runs([other]), tmp_path / "other.png")
+    bank = next(ln for a, ln in solid_lines(fig) if a is ax[4, 0])
+    assert drawn_fraction(fig, q, ax[4, 0], bank) < 0.5
 
 
 class Ramp(Hold):

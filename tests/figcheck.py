@@ -1,0 +1,64 @@
+"""Checks that a written figure shows what its :class:`matplotlib.figure.Figure` holds, by the pixels of the file.
+
+:func:`drawn_fraction` maps every point of a plotted line to its pixel in the PNG written from the figure (figure
+fractions, so any ``dpi``; the figure saved without a tight bounding box, as :func:`fwctl.plotting.figure.save_figure`
+does) and counts the points whose neighbourhood holds the line's colour: a file that is blank, shows other data,
+or was written from another figure fails, where its size or existence would not.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.colors import to_rgb
+from matplotlib.figure import Figure
+from matplotlib.image import imread
+
+
+def solid_lines(fig: Figure):
+    """(axes, line) of every visible solid data line with finite points inside its axes."""
+    for ax in fig.axes:
+        for ln in ax.get_lines():
+            if ln.get_visible() and ln.get_linestyle() in ("-", "solid") and len(ln.get_xydata()) > 1:
+                yield ax, ln
+
+
+def drawn_fraction(fig: Figure, png: str | Path, ax, line, *, tol_px: int = 2, max_points: int = 300) -> float:
+    """Share of ``line``'s points (up to ``max_points``, evenly picked, those inside the axes) whose pixel
+    neighbourhood (+- ``tol_px``) in ``png`` holds the line's colour (within 0.12 per RGB channel)."""
+    img = imread(str(png))[..., :3]
+    H, W = img.shape[:2]
+    xy = np.asarray(line.get_xydata(), dtype=float)
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    xy = xy[np.linspace(0, len(xy) - 1, min(max_points, len(xy))).astype(int)]
+    frac = (ax.transData + fig.transFigure.inverted()).transform(xy)
+    box = ax.get_position()
+    inside = (frac[:, 0] > box.x0) & (frac[:, 0] < box.x1) & (frac[:, 1] > box.y0) & (frac[:, 1] < box.y1)
+    frac = frac[inside]
+    if not len(frac):
+        return 0.0
+    colour = np.array(to_rgb(line.get_color()))
+    hits = 0
+    for fx, fy in frac:
+        c, r = int(round(fx * W - 0.5)), int(round((1.0 - fy) * H - 0.5))
+        patch = img[max(r - tol_px, 0) : r + tol_px + 1, max(c - tol_px, 0) : c + tol_px + 1]
+        hits += bool(np.any(np.all(np.abs(patch - colour) < 0.12, axis=-1)))
+    return hits / len(frac)
+
+
+def assert_png_shows_lines(fig: Figure, png: str | Path, *, min_fraction: float = 0.9, min_lines: int = 1) -> int:
+    """Every solid line of ``fig`` is seen in ``png`` at ``min_fraction`` of its points; returns the lines checked.
+
+    Raises
+    ------
+    AssertionError
+        Naming the axes (its y label) and the line whose points are missing, or with fewer than ``min_lines``.
+    """
+    n = 0
+    for ax, ln in solid_lines(fig):
+        f = drawn_fraction(fig, png, ax, ln)
+        assert f >= min_fraction, f"{Path(png).name}: line {ln.get_label()!r} of axes {ax.get_ylabel()!r}: {f:.0%}"
+        n += 1
+    assert n >= min_lines, f"{Path(png).name}: {n} solid lines, expected >= {min_lines}"
+    return n
