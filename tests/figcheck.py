@@ -24,27 +24,48 @@ def solid_lines(fig: Figure):
                 yield ax, ln
 
 
-def drawn_fraction(fig: Figure, png: str | Path, ax, line, *, tol_px: int = 2, max_points: int = 300) -> float:
-    """Share of ``line``'s points (up to ``max_points``, evenly picked, those inside the axes) whose pixel
-    neighbourhood (+- ``tol_px``) in ``png`` holds the line's colour (within 0.12 per RGB channel)."""
-    img = imread(str(png))[..., :3]
-    H, W = img.shape[:2]
+def _pixels(fig: Figure, ax, line, W: int, H: int, max_points: int | None) -> np.ndarray:
+    """(column, row) pixel positions of ``line``'s finite points inside ``ax`` (up to ``max_points``, evenly)."""
     xy = np.asarray(line.get_xydata(), dtype=float)
     xy = xy[np.all(np.isfinite(xy), axis=1)]
-    xy = xy[np.linspace(0, len(xy) - 1, min(max_points, len(xy))).astype(int)]
-    frac = (ax.transData + fig.transFigure.inverted()).transform(xy)
+    if max_points is not None and len(xy) > max_points:
+        xy = xy[np.linspace(0, len(xy) - 1, max_points).astype(int)]
+    frac = (ax.transData + fig.transFigure.inverted()).transform(xy) if len(xy) else np.zeros((0, 2))
     box = ax.get_position()
-    inside = (frac[:, 0] > box.x0) & (frac[:, 0] < box.x1) & (frac[:, 1] > box.y0) & (frac[:, 1] < box.y1)
-    frac = frac[inside]
-    if not len(frac):
+    frac = frac[(frac[:, 0] > box.x0) & (frac[:, 0] < box.x1) & (frac[:, 1] > box.y0) & (frac[:, 1] < box.y1)]
+    return np.column_stack([frac[:, 0] * W - 0.5, (1.0 - frac[:, 1]) * H - 0.5])
+
+
+def _has(patch: np.ndarray, colour: np.ndarray) -> bool:
+    return bool(np.any(np.all(np.abs(patch - colour) < 0.12, axis=-1)))
+
+
+def drawn_fraction(fig: Figure, png: str | Path, ax, line, *, tol_px: int = 2, max_points: int = 300) -> float:
+    """Share of ``line``'s points (up to ``max_points``, evenly picked, those inside the axes) whose pixel
+    neighbourhood (+- ``tol_px``) in ``png`` holds the line's colour (within 0.12 per RGB channel), or where a line
+    drawn after it on the same axes passes (within ``tol_px``) and its colour is seen instead (a curve hidden
+    under another one, e.g. a prediction that equals the flight)."""
+    img = imread(str(png))[..., :3]
+    H, W = img.shape[:2]
+    pts = _pixels(fig, ax, line, W, H, max_points)
+    if not len(pts):
         return 0.0
+    lines = ax.get_lines()
+    later = [(np.array(to_rgb(ln.get_color())), _pixels(fig, ax, ln, W, H, None))
+             for ln in lines[lines.index(line) + 1 :] if ln.get_visible()]  # fmt: skip
     colour = np.array(to_rgb(line.get_color()))
     hits = 0
-    for fx, fy in frac:
-        c, r = int(round(fx * W - 0.5)), int(round((1.0 - fy) * H - 0.5))
+    for x, y in pts:
+        c, r = int(round(x)), int(round(y))
         patch = img[max(r - tol_px, 0) : r + tol_px + 1, max(c - tol_px, 0) : c + tol_px + 1]
-        hits += bool(np.any(np.all(np.abs(patch - colour) < 0.12, axis=-1)))
-    return hits / len(frac)
+        if _has(patch, colour):
+            hits += 1
+            continue
+        for col, q in later:
+            if len(q) and np.min(np.hypot(q[:, 0] - x, q[:, 1] - y)) <= tol_px + 1 and _has(patch, col):
+                hits += 1
+                break
+    return hits / len(pts)
 
 
 def assert_png_shows_lines(fig: Figure, png: str | Path, *, min_fraction: float = 0.9, min_lines: int = 1) -> int:

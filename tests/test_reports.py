@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from fwctl.cli import main
@@ -16,14 +17,53 @@ from fwctl.studies.compare import CompareConfig, robustness_studies, run_compari
 from fwctl.studies.montecarlo import run_montecarlo
 
 
-def test_seed_project_report(tmp_path):
+def _capture_figures(monkeypatch, *modules):
+    """Record (figure, path) of every ``save_figure`` the given modules call (and still write the file)."""
+    from fwctl.plotting.figure import save_figure
+
+    saved = []
+
+    def spy(fig, path, **kw):
+        out = save_figure(fig, path, **kw)
+        saved.append((fig, out))
+        return out
+
+    for mod in modules:
+        monkeypatch.setattr(f"{mod}.save_figure", spy)
+    return saved
+
+
+def test_seed_project_report(tmp_path, monkeypatch):
+    """The report's tables, and its mode figures by content: the input panel is the excitation of
+    fwctl.model.excite.EXCITATIONS (a pulse or doublet from t = 0.5 s, rebuilt here from its amplitude and width),
+    the state panels move, and each PNG shows the figure's curves where they must be (tests/figcheck.py)."""
+    from figcheck import assert_png_shows_lines
+
+    from fwctl.model.excite import EXCITATIONS
+
+    saved = _capture_figures(monkeypatch, "fwctl.reports.seed_project")
     path = write_seed_project(tmp_path)
     text = path.read_text()
     for section in ("## 1. Trim", "## 2. Transfer functions", "## 3. State-space models", "## 4. Modes"):
         assert section in text
+    figs = {p.name: f for f, p in saved}
     for mode in ("short_period", "phugoid", "roll", "spiral", "dutch_roll"):
         assert f"| {mode} |" in text
-        assert (tmp_path / "figures" / f"mode_{mode}.png").stat().st_size > 5_000
+        name = f"mode_{mode}.png"
+        assert (tmp_path / "figures" / name).is_file() and name in figs
+        fig, exc = figs[name], EXCITATIONS[mode]
+        t_in = fig.axes[-1].get_lines()[0].get_xdata()
+        u_in = fig.axes[-1].get_lines()[0].get_ydata()
+        a, w = math.degrees(exc.amplitude), exc.width
+        expect = np.where((t_in >= 0.5) & (t_in < 0.5 + w), a, 0.0)
+        if exc.doublet:
+            expect = np.where((t_in >= 0.5 + w) & (t_in < 0.5 + 2 * w), -a, expect)
+        np.testing.assert_allclose(u_in, expect, atol=1e-12)
+        assert t_in[-1] == pytest.approx(exc.duration)
+        for ax in fig.axes[:-1]:
+            nonlinear, linear = (ln.get_ydata() for ln in ax.get_lines()[:2])
+            assert len(nonlinear) == len(t_in) and np.ptp(nonlinear) > 0
+        assert assert_png_shows_lines(fig, tmp_path / "figures" / name) == 5  # four nonlinear states, the input
     assert "beyond the actuator limit" in text  # the 17 m/s, 150 m trim needs -25.1 deg of elevator
 
 
