@@ -33,6 +33,10 @@ def _pixels(fig: Figure, ax, line, W: int, H: int, max_points: int | None) -> np
     frac = (ax.transData + fig.transFigure.inverted()).transform(xy) if len(xy) else np.zeros((0, 2))
     box = ax.get_position()
     frac = frac[(frac[:, 0] > box.x0) & (frac[:, 0] < box.x1) & (frac[:, 1] > box.y0) & (frac[:, 1] < box.y1)]
+    legend = ax.get_legend()
+    if legend is not None and len(frac):  # a legend box hides what is under it
+        lb = legend.get_window_extent().transformed(fig.transFigure.inverted())
+        frac = frac[~((frac[:, 0] > lb.x0) & (frac[:, 0] < lb.x1) & (frac[:, 1] > lb.y0) & (frac[:, 1] < lb.y1))]
     return np.column_stack([frac[:, 0] * W - 0.5, (1.0 - frac[:, 1]) * H - 0.5])
 
 
@@ -44,7 +48,7 @@ def drawn_fraction(fig: Figure, png: str | Path, ax, line, *, tol_px: int = 2, m
     """Share of ``line``'s points (up to ``max_points``, evenly picked, those inside the axes) whose pixel
     neighbourhood (+- ``tol_px``) in ``png`` holds the line's colour (within 0.12 per RGB channel), or where a line
     drawn after it on the same axes passes (within ``tol_px``) and its colour is seen instead (a curve hidden
-    under another one, e.g. a prediction that equals the flight)."""
+    under another one, e.g. a prediction that equals the flight); points under the axes' legend are left out."""
     img = imread(str(png))[..., :3]
     H, W = img.shape[:2]
     pts = _pixels(fig, ax, line, W, H, max_points)

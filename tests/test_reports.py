@@ -67,7 +67,15 @@ def test_seed_project_report(tmp_path, monkeypatch):
     assert "beyond the actuator limit" in text  # the 17 m/s, 150 m trim needs -25.1 deg of elevator
 
 
-def test_comparison_report_subset(tmp_path):
+def test_comparison_report_subset(tmp_path, monkeypatch):
+    from figcheck import assert_png_shows_lines
+
+    from fwctl.design.protocol import Ref
+    from fwctl.model.params import load_aircraft
+    from fwctl.sim.scenario import standard_scenario
+
+    saved = _capture_figures(monkeypatch, "fwctl.plotting.figure", "fwctl.reports.robustness",
+                             "fwctl.reports.compare_summary")  # fmt: skip (the runs' figures import it late)
     cfg = CompareConfig(aircraft=("aerosonde",), controllers=("pid", "lqr"), scenarios=("altitude-step",),
                         estimators=("truth",), turbulence=("none",), robustness_runs=0,
                         linear_scenarios=("altitude-step",))  # fmt: skip
@@ -100,6 +108,24 @@ def test_comparison_report_subset(tmp_path):
     assert "<table>" in (tmp_path / "report.html").read_text()
     # harness realism (issue 11): the comparison flies with one sample of computation delay and says so
     assert all(r["compute_delay"] for r in records) and "Computation delay: on" in md and "pid 10 ms" in md
+    # the figures by content: every file shows its figure's curves (tests/figcheck.py) ...
+    figs = {p.name: f for f, p in saved}
+    for name in ("aerosonde_altitude-step_truth_none.png", "robustness_aerosonde_pid_nyquist.png",
+                 "linear_vs_nonlinear_aerosonde_lqr_altitude-step.png", "aerosonde_radar.png"):  # fmt: skip
+        assert name in figs and (tmp_path / "figures" / name).is_file(), name
+    for f, p in saved:
+        assert_png_shows_lines(f, p)
+    # ... and the runs' figure holds both flights and the scenario's reference (20 m step of the standard scenario)
+    alt = figs["aerosonde_altitude-step_truth_none.png"].axes[0]
+    flights = {ln.get_label(): ln for ln in alt.get_lines() if ln.get_linestyle() == "-"}
+    ref_line = next(ln for ln in alt.get_lines() if ln.get_label() == "reference")
+    sc = standard_scenario("altitude-step", load_aircraft("aerosonde"))
+    t = ref_line.get_xdata()
+    np.testing.assert_allclose(ref_line.get_ydata(), sc.reference.sample(t)[:, Ref.ALTITUDE], atol=1e-9)
+    assert np.ptp(ref_line.get_ydata()) == pytest.approx(20.0)
+    assert set(flights) == {"pid", "lqr"}
+    for ln in flights.values():
+        assert abs(ln.get_ydata()[-1] - ref_line.get_ydata()[-1]) < 1.0  # both settled on the new altitude
 
 
 def test_perturbation_is_applied_and_recorded(aerosonde):
