@@ -41,7 +41,17 @@ def _pixels(fig: Figure, ax, line, W: int, H: int, max_points: int | None) -> np
 
 
 def _has(patch: np.ndarray, colour: np.ndarray) -> bool:
-    return bool(np.any(np.all(np.abs(patch - colour) < 0.12, axis=-1)))
+    """Whether a pixel of ``patch`` is ``colour`` or, for a thin antialiased line, ``colour`` blended over the white
+    background with a coverage of at least 35 % (within 0.08 per RGB channel)."""
+    px = patch.reshape(-1, 3)
+    if np.any(np.all(np.abs(px - colour) < 0.12, axis=1)):
+        return True
+    d = 1.0 - colour
+    if float(d @ d) < 1e-6:  # a white line: nothing to blend
+        return False
+    a = ((1.0 - px) @ d) / float(d @ d)
+    blend = 1.0 - a[:, None] * d
+    return bool(np.any((a >= 0.35) & np.all(np.abs(px - blend) < 0.08, axis=1)))
 
 
 def drawn_fraction(fig: Figure, png: str | Path, ax, line, *, tol_px: int = 2, max_points: int = 300) -> float:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from fwctl.cli import main
@@ -15,7 +16,18 @@ def _run(capsys, *argv):
     return code, out, err
 
 
-def test_analyze_json_contract(capsys, tmp_path):
+def test_analyze_json_contract(capsys, tmp_path, monkeypatch):
+    from figcheck import assert_png_shows_lines
+
+    from fwctl.plotting.figure import save_figure
+
+    saved = []
+
+    def spy(fig, path, **kw):
+        saved.append((fig, save_figure(fig, path, **kw)))
+        return saved[-1][1]
+
+    monkeypatch.setattr("fwctl.plotting.analysis.save_figure", spy)
     code, out, err = _run(capsys, "analyze", "--aircraft", "cessna172", "--controller", "lqr", "--va", "55",
                           "--altitude", "1524", "--json", "--plot", str(tmp_path))
     assert code == 0, err
@@ -35,7 +47,16 @@ def test_analyze_json_contract(capsys, tmp_path):
     assert reqs["Ms"]["limit"] == 2.0 and reqs["gain_margin_db delta_e"]["limit"] == 6.0
     assert reqs["phase_margin_deg delta_a"]["limit"] == 45.0
     assert all(set(r) == {"name", "value", "limit", "pass"} for r in d["requirements"])
-    assert len(d["figures"]) == 4 and all((tmp_path / p.split("/")[-1]).stat().st_size > 10_000 for p in d["figures"])
+    # the figures by content: each file written shows its figure's curves (tests/figcheck.py), and the pole map
+    # holds the closed-loop poles of the JSON (both members of each pair)
+    assert sorted(p.split("/")[-1] for p in d["figures"]) == sorted(p.name for _, p in saved) and len(saved) == 4
+    for fig, p in saved:
+        assert (tmp_path / p.name).is_file() and assert_png_shows_lines(fig, p) >= 1
+    poles_fig = next(f for f, p in saved if p.name.endswith("_poles.png"))
+    marks = sorted((x, y) for ln in poles_fig.axes[0].get_lines() if ln.get_marker() == "x"
+                   for x, y in zip(ln.get_xdata(), ln.get_ydata(), strict=True))  # fmt: skip
+    expect = sorted((p["real"], s * p["imag"]) for p in d["closed_loop_poles"] for s in (1, -1))
+    assert len(marks) == len(expect) and np.allclose(marks, expect, rtol=1e-9, atol=1e-9)
 
 
 def test_analyze_defaults_to_cruise_and_prints_failures(capsys):
