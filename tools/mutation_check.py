@@ -134,7 +134,16 @@ MUTATIONS: tuple[Mutation, ...] = (
 
 
 def _copy_tree(dst: Path) -> None:
-    ignore = shutil.ignore_patterns(".git", "__pycache__", "*.pyc", "reports", ".pytest_cache", "*.egg-info")
+    """Copy the repository without its caches and its top-level ``reports/`` output folder (``fwctl/reports``, the
+    package, is copied: leaving it out made every test importing it fail to collect, a false kill)."""
+    patterns = shutil.ignore_patterns(".git", "__pycache__", "*.pyc", ".pytest_cache", "*.egg-info")
+
+    def ignore(folder: str, names: list[str]) -> set[str]:
+        out = set(patterns(folder, names))
+        if Path(folder).resolve() == ROOT:
+            out |= {"reports"} & set(names)
+        return out
+
     shutil.copytree(ROOT, dst, ignore=ignore, dirs_exist_ok=True)
 
 
