@@ -114,7 +114,7 @@ def _draws(ac, spread, groups=("aero", "mass", "inertia", "cg"), n=N_DRAWS, seed
 def test_every_perturbed_quantity_is_uniform_with_the_stated_spread(aerosonde, spread):
     """Every factor is uniform on [1 - s, 1 + s] and the CG shift uniform on [-s/2, +s/2] of the MAC (mean, standard
     deviation s / sqrt(3), bounds, and a Kolmogorov-Smirnov test against that uniform law at the 0.1 % level), each
-    drawn independently of the others (pairwise correlation within 4 standard errors)."""
+    drawn independently of the others (every pairwise correlation within 4.5 standard errors, 1 / sqrt(N))."""
     from scipy import stats
 
     d = _draws(aerosonde, spread)
