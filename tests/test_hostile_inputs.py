@@ -104,3 +104,34 @@ def test_a_wings_level_trim_that_fails_is_not_called_a_tight_turn(tmp_path):
 def test_the_limit_hint_says_how_to_get_the_equilibrium():
     with pytest.raises(TrimError, match=r"to get this equilibrium anyway: enforce_limits=False, or --ignore-limits"):
         trim(load_aircraft("aerosonde"), 60.0)
+
+
+def test_a_reference_after_the_end_of_the_run_is_a_file_error(tmp_path, capsys):
+    f = tmp_path / "late.toml"
+    f.write_text('duration = 20.0\n[[reference]]\nchannel = "altitude"\ntime = 30.0\ndelta = 10.0\n')
+    err = _fails(["simulate", "--aircraft", "aerosonde", "--controller", "pid", "--scenario", str(f)], capsys)
+    assert "late.toml: [reference[0].time] 30 s is not before the end of the run (duration = 20 s)" in err
+
+
+def test_a_duration_that_cuts_a_reference_off_is_a_warning(capsys):
+    assert main(["simulate", "--aircraft", "aerosonde", "--controller", "pid", "--scenario", "altitude-step",
+                 "--duration", "0.5", "--json"]) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert "warning: altitude-step: reference change(s) at 1 s" in err and "not flown" in err
+
+
+def test_metrics_of_a_step_that_never_happened_are_absent(capsys):
+    """A step scheduled after the end of a shortened run has no rise time, overshoot or settling time (null in
+    JSON, - in the table), and the verdict says the run ended before it."""
+    import json
+
+    argv = ["simulate", "--aircraft", "aerosonde", "--controller", "pid", "--scenario", "altitude-step",
+            "--duration", "0.5"]  # fmt: skip
+    assert main([*argv, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    alt = doc["metrics"]["altitude"]
+    assert alt["rise_time"] is None and alt["overshoot"] is None and alt["settling_time"] is None
+    assert doc["verdict"] == "not settled" and "before the commanded change at t = 1 s" in doc["verdict_detail"]
+    assert main(argv) == 0
+    row = next(line for line in capsys.readouterr().out.splitlines() if line.strip().startswith("altitude"))
+    assert row.split()[1:4] == ["-", "-", "-"]

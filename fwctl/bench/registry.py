@@ -21,7 +21,10 @@ __all__ = ["SECTION_MODULES", "SECTIONS", "BenchOptions", "Section", "format_ben
 SECTION_MODULES: dict[str, str] = {
     "model": "fwctl.bench.model",
     "closed_loop": "fwctl.bench.closed_loop",
+    "lqr": "fwctl.bench.lqr",
     "mpc": "fwctl.bench.mpc",
+    "mpc_backends": "fwctl.bench.mpc_backends",
+    "export": "fwctl.bench.export",
     "ekf": "fwctl.bench.ekf",
     "campaign": "fwctl.bench.campaign",
     "nmpc": "fwctl.bench.nmpc",

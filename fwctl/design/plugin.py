@@ -40,13 +40,21 @@ def is_factory_spec(name: str) -> bool:
 
 
 def load_factory(spec: str) -> Callable[..., Any]:
-    """The callable named by ``module:Factory`` or ``path/to/file.py:Factory`` (``Factory`` may be dotted).
+    """The callable named by ``module:Factory`` or ``path/to/file.py:Factory`` (``Factory`` may be dotted), or the
+    factory of an exported C controller ``c:DIR`` (:func:`fwctl.design.c_library.c_library_factory`).
 
     Raises
     ------
     ControllerSpecError
         If the module or file cannot be imported or has no such callable.
     """
+    if spec.startswith("c:"):  # an exported C library (fwctl export): fwctl.design.c_library
+        from fwctl.design.c_library import c_library_factory
+
+        try:
+            return c_library_factory(spec)  # type: ignore[no-any-return]
+        except ValueError as exc:
+            raise ControllerSpecError(f"controller {spec!r}: {exc}") from None
     mod_name, _, attr = spec.rpartition(":")
     if not mod_name or not attr:
         raise ControllerSpecError(f"controller {spec!r}: expected module:Factory or path/to/file.py:Factory")
@@ -90,8 +98,15 @@ def load_factory(spec: str) -> Callable[..., Any]:
     return obj  # type: ignore[no-any-return]
 
 
+#: Controller kinds (a controller's optional ``kind`` attribute): ``"tracking"`` follows altitude, course, airspeed
+#: and sideslip references (``simulate``, ``compare``, ``montecarlo``, ``mission``, ``analyze``; the default when a
+#: controller declares none), ``"attitude"`` follows roll, pitch and airspeed targets (``fwctl gym``; it must say so).
+KINDS = ("tracking", "attitude")
+
+
 def check_controller(obj: Any, where: str, methods: tuple[str, ...] = ("reset", "step", "stats"),
-                     protocol: str = "Controller protocol (fwctl.design.protocol)") -> Controller:
+                     protocol: str = "Controller protocol (fwctl.design.protocol)",
+                     kind: str = "tracking") -> Controller:
     """Return ``obj`` if it satisfies the :class:`~fwctl.design.protocol.Controller` protocol.
 
     Parameters
@@ -105,6 +120,9 @@ def check_controller(obj: Any, where: str, methods: tuple[str, ...] = ("reset", 
         ``stats``).
     protocol : str
         The protocol's name in the message.
+    kind : str
+        The kind of controller the command flies (:data:`KINDS`); a controller's ``kind`` attribute must match it,
+        and an attitude controller must declare it.
 
     Raises
     ------
@@ -121,6 +139,17 @@ def check_controller(obj: Any, where: str, methods: tuple[str, ...] = ("reset", 
     for meth in methods:
         if not callable(getattr(obj, meth, None)):
             problems.append(f"no {meth}() method")
+    declared = getattr(obj, "kind", None)
+    if declared is not None and declared not in KINDS:
+        problems.append(f"kind must be one of {', '.join(KINDS)}, got {declared!r}")
+    elif (declared or "tracking") != kind:
+        what = {"tracking": "altitude / course / airspeed references (fwctl simulate, compare, montecarlo, mission, "
+                            "analyze)", "attitude": "roll / pitch / airspeed targets (fwctl gym)"}  # fmt: skip
+        said = f"declares kind = {declared!r}" if declared else "declares no kind (so it is a tracking controller)"
+        raise ControllerSpecError(f"controller {where}: the {type(obj).__name__} it returned {said}, but this "
+                                  f"command flies {kind} controllers, which follow {what[kind]}"
+                                  + ("; an attitude controller says kind = \"attitude\"" if kind == "attitude" else "")
+                                  )  # fmt: skip
     if problems:
         raise ControllerSpecError(f"controller {where}: the {type(obj).__name__} it returned does not satisfy the "
                                   f"{protocol}: {'; '.join(problems)}")  # fmt: skip
@@ -130,7 +159,7 @@ def check_controller(obj: Any, where: str, methods: tuple[str, ...] = ("reset", 
 def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearModel,
                          methods: tuple[str, ...] = ("reset", "step", "stats"),
                          protocol: str = "Controller protocol (fwctl.design.protocol)",
-                         step_budget_s: float = DEFAULT_STEP_BUDGET_S) -> Controller:
+                         step_budget_s: float = DEFAULT_STEP_BUDGET_S, kind: str = "tracking") -> Controller:
     """Build the controller named by ``spec`` (``module:Factory``) for ``ac`` at ``tp``.
 
     Parameters
@@ -147,6 +176,8 @@ def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearMode
         What the result must provide (see :func:`check_controller`).
     step_budget_s : float
         Wall-clock budget of one step [s] (:class:`~fwctl.design.guard.GuardedController`).
+    kind : str
+        The kind the command flies (:data:`KINDS`), checked by :func:`check_controller`.
 
     Returns
     -------
@@ -169,4 +200,4 @@ def make_user_controller(spec: str, ac: Aircraft, tp: TrimPoint, lin: LinearMode
         tb = sys.exc_info()[2]
         raise ControllerSpecError(f"controller {spec!r}: factory(aircraft, trim, lin) raised "
                                   f"{type(exc).__name__}: {exc}").with_traceback(tb) from exc  # fmt: skip
-    return GuardedController(check_controller(ctrl, repr(spec), methods, protocol), step_budget_s)
+    return GuardedController(check_controller(ctrl, repr(spec), methods, protocol, kind), step_budget_s)

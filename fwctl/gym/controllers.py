@@ -116,6 +116,8 @@ class AttitudePID:
     The rudder stays at its trim value (0 for the X8, which has none).
     """
 
+    kind = "attitude"  #: follows roll / pitch / airspeed targets (fwctl gym), not altitude / course
+
     def __init__(self, ac: Aircraft, tp: TrimPoint, settings: AttitudePIDSettings = AttitudePIDSettings(),
                  dt: float = 0.01) -> None:  # fmt: skip
         if not dt > 0:
@@ -191,8 +193,15 @@ def make_gym_controller(name: str, ac: Aircraft, tp: TrimPoint | None = None, dt
         from fwctl.model.linearize import linearize
 
         tp = design_trim(ac) if tp is None else tp
-        return make_user_controller(name, ac, tp, linearize(ac, tp), methods=("reset", "step"),
-                                    protocol="attitude-controller protocol (fwctl.gym.protocol.AttitudeController)")
+        return make_user_controller(
+            name,
+            ac,
+            tp,
+            linearize(ac, tp),
+            methods=("reset", "step"),
+            protocol="attitude-controller protocol (fwctl.gym.protocol.AttitudeController)",
+            kind="attitude",
+        )
     if name not in GYM_CONTROLLERS:
         raise ValueError(f"unknown gym controller {name!r}; valid: {', '.join(GYM_CONTROLLERS)} or module:Factory")
     if name == "gym-pid":

@@ -4,7 +4,11 @@ The design model is the aircraft linearized at a wings-level trim (:func:`fwctl.
 restricted to the states that matter at attitude level, dx = (u, v, w, phi, theta, p, q, r) (position and
 heading enter nothing in calm air at constant density), with the inputs (elevator, aileron, throttle)
 and the tracked outputs (roll, pitch, airspeed), discretized exactly (zero-order hold) and augmented with
-the integrals of the three tracking errors, z = (dx, xi), xi+ = xi + dt (y_t - r). Weights follow
+the integrals of the three tracking errors, z = (dx, xi), xi+ = xi + dt (y_t - r). The model's (u, v, w) are
+the air-relative body velocity (in the calm air of the linearization the same as the ground-relative one):
+in the wind sets the controllers take them from the observed airspeed, alpha and beta,
+(Va cos(alpha) cos(beta), Va sin(beta), Va sin(alpha) cos(beta)), not from the body velocity, which
+differs from them by the wind (up to 23 m/s). Weights follow
 Bryson's rule (:class:`AttitudeWeights`). The steady state (dx_ss, du_ss) of a target r is the linear
 model's, so that both controllers regulate z - z_ss, du - du_ss:
 
@@ -143,7 +147,7 @@ class AttitudeDesign:
     def target(self, r: FloatArray) -> tuple[FloatArray, FloatArray]:
         """(z_ss (11,), du_ss (3,)) of a target deviation r = (roll, pitch, Va) - trim."""
         xu = self.T @ r
-        return np.concatenate([xu[: self.nx], np.zeros(3)]), xu[self.nx:]
+        return np.concatenate([xu[: self.nx], np.zeros(3)]), xu[self.nx :]
 
 
 def design_attitude(ac: Aircraft, tp: TrimPoint, dt: float = 0.01,
@@ -219,6 +223,8 @@ class AttitudeLQR:
         Sample period [s].
     """
 
+    kind = "attitude"  #: follows roll / pitch / airspeed targets (fwctl gym), not altitude / course
+
     def __init__(self, design: AttitudeDesign, dt: float = 0.01) -> None:
         if abs(design.dt - dt) > 1e-12:
             raise ValueError(f"the LQR was designed at dt = {design.dt} s, not {dt} s")
@@ -231,7 +237,11 @@ class AttitudeLQR:
 
     def _state(self, y: FloatArray, ref: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         d = self.design
-        dx = np.asarray(y, dtype=float)[list(STATES)] - d.x0
+        y = np.asarray(y, dtype=float)
+        dx = y[list(STATES)] - d.x0
+        va, ca_, sa = float(y[Obs.VA]), math.cos(float(y[Obs.ALPHA])), math.sin(float(y[Obs.ALPHA]))
+        cb, sb = math.cos(float(y[Obs.BETA])), math.sin(float(y[Obs.BETA]))
+        dx[:3] = np.array([va * ca_ * cb, va * sb, va * sa * cb]) - d.x0[:3]  # air-relative (module docstring)
         dx[3] = math.remainder(dx[3], 2.0 * math.pi)
         r = np.array([math.remainder(float(ref[0]) - d.y0[0], 2.0 * math.pi), ref[1] - d.y0[1], ref[2] - d.y0[2]])
         return dx, r, _errors(y, ref)
@@ -245,7 +255,7 @@ class AttitudeLQR:
         u = d.u0 + du_ss - d.K @ (z - z_ss)
         uc = np.clip(u, d.u_min, d.u_max)
         sat = np.sign(u - uc)
-        s.xi = conditional_integrate(s.xi, e, self.dt, d.K[:, d.nx:], sat)
+        s.xi = conditional_integrate(s.xi, e, self.dt, d.K[:, d.nx :], sat)
         return _to_full(uc)
 
     def stats(self) -> dict[str, Any]:
@@ -333,20 +343,20 @@ class AttitudeMPC(AttitudeLQR):
         w0 = np.concatenate([dx, s.xi]) - z_ss
         lo, hi = self._bounds(du_ss)
         self._l[:nz], self._u[:nz] = -w0, -w0
-        self._l[self._neq:], self._u[self._neq:] = np.tile(lo, N), np.tile(hi, N)
+        self._l[self._neq :], self._u[self._neq :] = np.tile(lo, N), np.tile(hi, N)
         self._prob.update(l=self._l, u=self._u)
         res = self._prob.solve(raise_error=False)
         self.solves += 1
         ok = res.info.status in ("solved", "solved inaccurate") and res.x is not None and np.all(np.isfinite(res.x))
         self.last_info = {"status": res.info.status, "iter": res.info.iter}
         if ok:
-            v0 = res.x[(N + 1) * nz:(N + 1) * nz + self._nu]
+            v0 = res.x[(N + 1) * nz : (N + 1) * nz + self._nu]
             u = d.u0 + du_ss + v0
         else:  # fall back on the LQR law
             self.fallbacks += 1
             u = d.u0 + du_ss - d.K @ w0
         uc = np.clip(u, d.u_min, d.u_max)
-        s.xi = conditional_integrate(s.xi, e, d.dt, d.K[:, d.nx:], np.sign(u - uc))
+        s.xi = conditional_integrate(s.xi, e, d.dt, d.K[:, d.nx :], np.sign(u - uc))
         s.u = _to_full(uc)
         return s.u.copy()
 
