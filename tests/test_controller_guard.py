@@ -133,7 +133,7 @@ def test_prints_are_kept_off_stdout_so_json_stays_json(tmp_path, capsys):
 
 def test_a_factory_calling_sys_exit_is_an_error_not_an_exit(tmp_path, capsys):
     argv = ["simulate", "--aircraft", "aerosonde", "--controller", _spec(tmp_path, "factory-exit"), "--scenario",
-            "altitude-step", "--duration", "0.5"]  # fmt: skip
+            "altitude-step", "--duration", "2"]  # fmt: skip
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert "called sys.exit(3)" in err and len(err.splitlines()) == 1
@@ -200,5 +200,5 @@ def test_each_command_checks_the_kind_of_controller(tmp_path, capsys):
         def stats(self):
             return {}
 
-    with pytest.raises(ControllerSpecError, match="kind must be one of tracking, attitude, got 'rate'"):
+    with pytest.raises(ControllerSpecError, match="has kind 'rate'; kind must be one of tracking, attitude"):
         check_controller(Odd(), "'odd'")

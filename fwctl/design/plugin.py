@@ -139,10 +139,14 @@ def check_controller(obj: Any, where: str, methods: tuple[str, ...] = ("reset", 
     for meth in methods:
         if not callable(getattr(obj, meth, None)):
             problems.append(f"no {meth}() method")
+    if problems:
+        raise ControllerSpecError(f"controller {where}: the {type(obj).__name__} it returned does not satisfy the "
+                                  f"{protocol}: {'; '.join(problems)}")  # fmt: skip
     declared = getattr(obj, "kind", None)
     if declared is not None and declared not in KINDS:
-        problems.append(f"kind must be one of {', '.join(KINDS)}, got {declared!r}")
-    elif (declared or "tracking") != kind:
+        raise ControllerSpecError(f"controller {where}: the {type(obj).__name__} it returned has kind {declared!r}; "
+                                  f"kind must be one of {', '.join(KINDS)}")  # fmt: skip
+    if (declared or "tracking") != kind:
         what = {"tracking": "altitude / course / airspeed references (fwctl simulate, compare, montecarlo, mission, "
                             "analyze)", "attitude": "roll / pitch / airspeed targets (fwctl gym)"}  # fmt: skip
         said = f"declares kind = {declared!r}" if declared else "declares no kind (so it is a tracking controller)"
@@ -150,9 +154,6 @@ def check_controller(obj: Any, where: str, methods: tuple[str, ...] = ("reset", 
                                   f"command flies {kind} controllers, which follow {what[kind]}"
                                   + ("; an attitude controller says kind = \"attitude\"" if kind == "attitude" else "")
                                   )  # fmt: skip
-    if problems:
-        raise ControllerSpecError(f"controller {where}: the {type(obj).__name__} it returned does not satisfy the "
-                                  f"{protocol}: {'; '.join(problems)}")  # fmt: skip
     return obj  # type: ignore[no-any-return]
 
 
