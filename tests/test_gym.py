@@ -235,7 +235,16 @@ def test_cli_gym_json_contract(tmp_path, capsys):
     assert set(s) == {"index", "termination", "steps", "success", "rise_time_s", "settling_time_s", "overshoot",
                       "control_variation"}  # fmt: skip
     assert s["index"] == 1 and s["termination"] == "success" and s["settling_time_s"]["all"] == s["steps"] * 0.01
-    assert (out / "gym_gym-pid.json").is_file() and (out / "gym_gym-pid.png").stat().st_size > 10_000
+    assert json.loads((out / "gym_gym-pid.json").read_text()) == d
+    # the figure written shows the curves of the same benchmark (the pixels of its lines, not the file's size)
+    from figcheck import assert_png_shows_lines
+
+    from fwctl.gym.benchmark import run_benchmark
+    from fwctl.gym.testset import load_test_set
+    from fwctl.plotting.gym import plot_gym
+
+    fig = plot_gym([run_benchmark("gym-pid", load_test_set(_small_set(tmp_path)))])
+    assert assert_png_shows_lines(fig, out / "gym_gym-pid.png", min_lines=2) >= 2
 
 
 def test_cli_gym_turbulence_flies_the_levels_gusts(tmp_path, capsys):

@@ -16,6 +16,7 @@ import math
 from contextlib import redirect_stdout
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from fwctl.cli.app import main
@@ -194,7 +195,23 @@ def test_cli_save_and_plot(tmp_path, short_file):
     assert code == 0
     d = json.loads(buf.getvalue())
     assert {p.rsplit("/", 1)[-1] for p in d["plots"]} == {"ground_track.png", "altitude.png", "airspeed.png"}
-    assert all((tmp_path / "fig" / n).stat().st_size > 1000 for n in ("ground_track.png", "altitude.png"))
+    # the written figures show the curves of the same flight (their lines' pixels, not the files' sizes)
+    from figcheck import assert_png_shows_lines
+
+    from fwctl.model.params import load_aircraft
+    from fwctl.plotting.mission import plot_ground_track, plot_mission_channel
+    from fwctl.sim.mission import fly_mission
+    from fwctl.sim.mission_file import load_mission
+
+    ac = load_aircraft("aerosonde")
+    res = fly_mission(ac, "pid", load_mission(short_file, ac), guidance="vf")
+    track = plot_ground_track(res)
+    track.draw_without_rendering()  # its equal aspect places the axes at draw time, as when it was saved
+    assert assert_png_shows_lines(track, tmp_path / "fig" / "ground_track.png") >= 1
+    # the altitude figure is saved with a tight bounding box (figcheck maps untrimmed figures): its data instead
+    alt = plot_mission_channel(res, "altitude")
+    flown = next(ln for ax in alt.axes for ln in ax.get_lines() if len(ln.get_xdata()) == len(res.trajectory.t))
+    np.testing.assert_allclose(flown.get_ydata(), -res.trajectory.x[:, 2], atol=1e-9)
     from fwctl.sim.runs import load_run
 
     tr = load_run(tmp_path / "run.npz")
