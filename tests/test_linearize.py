@@ -264,9 +264,9 @@ def test_mode_identification_not_sort_order(trim_25ms, aerosonde, monkeypatch, o
 
 
 def _printed_blocks(patch=None):
-    """Seed 001's printed A (eq 134, tests/reference/seed001_cessna172.toml) as its longitudinal (u, w, q, theta)
-    and lateral (v, p, r, phi) blocks, each with the half-unit rounding of every printed entry; ``patch`` replaces
-    entries: {(row, col): (value, tolerance)}."""
+    """Seed 001's printed A (eq 134, docs/seed-notes.md section 3.7; tests/reference/seed001_cessna172.toml) as
+    its longitudinal (u, w, q, theta) and lateral (v, p, r, phi) blocks, each with the half-unit rounding of every
+    printed entry; ``patch`` replaces entries: {(row, col): (value, tolerance)}."""
     ref = load_reference("seed001_cessna172.toml")["linear"]
     order = ref["order"]
     out = []
