@@ -32,7 +32,7 @@ def test_save_and_load_round_trip(tmp_path, short_run, suffix):
                                                                              False)
     assert back.reference == tr.reference
     md = load_run_metadata(p)
-    assert md["seed"] == 4 and md["versions"]["fwctl"] and md["format"] == "fwctl-run-2"
+    assert md["seed"] == 4 and md["versions"]["fwctl"] and md["format"] == "fwctl-run-3"
 
 
 def test_load_run_errors(tmp_path):

@@ -40,8 +40,10 @@ def test_compact_run_is_within_half_a_step_of_the_flown_one(tmp_path, ekf_run):
         assert np.all(err <= 0.5 * q * (1 + 1e-9) + 1e-15 * np.abs(a).reshape(len(a), -1)), key
         assert np.any(err > 0), f"{key}: nothing was quantized"
     assert back.est_errors.keys() == tr.est_errors.keys() and len(tr.est_errors) == 8
+    # The errors are recomputed from the loaded estimate and observation: within the sum of their half steps.
+    assert load_run_metadata(tmp_path / "r.npz")["est_from_yhat"]
     for k, v in tr.est_errors.items():
-        assert np.max(np.abs(back.est_errors[k] - v)) <= 0.5 * RESOLUTION[f"est_{k}"][0] * (1 + 1e-9), k
+        assert np.max(np.abs(back.est_errors[k] - v)) <= RESOLUTION[f"est_{k}"][0] * (1 + 1e-9), k
     for k in ("u_trim", "u_min", "u_max"):
         np.testing.assert_array_equal(getattr(back, k), getattr(tr, k))
     assert (back.diverged, back.reason, back.reference) == (tr.diverged, tr.reason, tr.reference)
@@ -56,6 +58,19 @@ def test_exact_run_is_bit_for_bit(tmp_path, ekf_run):
     for k, v in tr.est_errors.items():
         np.testing.assert_array_equal(back.est_errors[k], v, err_msg=k)
     assert all(c["step"] is None for c in load_run_metadata(tmp_path / "r.npz")["codec"].values())
+
+
+def test_errors_that_are_not_the_estimates_are_stored(tmp_path, ekf_run):
+    """A user's estimator whose errors are not its estimate minus the true observation keeps them as saved."""
+    errs = {k: np.asarray(v) + 0.01 for k, v in ekf_run.est_errors.items()}
+    tr = dataclasses.replace(ekf_run, est_errors=errs)
+    for exact in (False, True):
+        p = save_run(tmp_path / f"u{exact}.npz", tr, exact=exact)
+        assert not load_run_metadata(p)["est_from_yhat"]
+        back = fwctl.sim.load_run(p)
+        for k, v in errs.items():
+            half = 0.0 if exact else 0.5 * RESOLUTION[f"est_{k}"][0]
+            assert np.max(np.abs(back.est_errors[k] - v)) <= half * (1 + 1e-9), k
 
 
 def test_compact_run_size_bound(tmp_path, ekf_run):
@@ -101,6 +116,7 @@ def test_format_1_files_still_load(tmp_path, ekf_run):
     tr = ekf_run
     md = json.loads(json.dumps({**load_run_metadata(save_run(tmp_path / "n.npz", tr)), "format": "fwctl-run-1"}))
     md.pop("codec")
+    md.pop("est_from_yhat")
     md["y_states_from_x"] = False
     arrays = {k: getattr(tr, k) for k in (*SERIES, "u_trim", "u_min", "u_max")}
     arrays |= {f"est_{k}": v for k, v in tr.est_errors.items()}

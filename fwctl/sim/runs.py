@@ -45,32 +45,35 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.design.protocol import REF_NAMES
-from fwctl.model.state import INPUT_NAMES, NOBS, NX, OBS_NAMES, STATE_NAMES, WIND_NAMES
+from fwctl.model.frames import wrap_pi
+from fwctl.model.state import INPUT_NAMES, NOBS, NX, OBS_NAMES, STATE_NAMES, WIND_NAMES, Obs
 from fwctl.sim.harness import Trajectory
 from fwctl.sim.scenario import Reference, Step
 
 __all__ = ["FORMAT", "RESOLUTION", "RunFileError", "save_run", "load_run", "load_run_metadata", "run_metadata",
            "slug"]  # fmt: skip
 
-FORMAT = "fwctl-run-2"  #: format tag written into every file's metadata
-_FORMATS = ("fwctl-run-1", FORMAT)  # formats load_run reads
+FORMAT = "fwctl-run-3"  #: format tag written into every file's metadata
+_FORMATS = ("fwctl-run-1", "fwctl-run-2", FORMAT)  # formats load_run reads
 _SERIES = {"x": STATE_NAMES, "y": OBS_NAMES, "u": INPUT_NAMES, "u_cmd": INPUT_NAMES, "ref": REF_NAMES,
            "wind": WIND_NAMES}  # fmt: skip
 
-_POS, _VEL, _ANG, _RATE, _SURF = 1e-3, 1e-3, 1e-4, 1e-4, 1e-5  # [m], [m/s], [rad], [rad/s], [rad] and [-]
+_POS, _VEL, _ANG, _RATE = 1e-3, 1e-3, 1e-4, 1e-4  # [m], [m/s], [rad], [rad/s]
+_SURF, _WIND = 1e-4, 1e-2  # [rad] and throttle [-], [m/s]
 _OBS_STEP = (_POS,) * 3 + (_VEL,) * 3 + (_ANG,) * 3 + (_RATE,) * 3 + (_VEL, _ANG, _ANG, _ANG)
 _EST_STEP = {"phi": _ANG, "theta": _ANG, "psi": _ANG, "chi": _ANG, "pn": _POS, "pe": _POS, "h": _POS, "Va": _VEL}
 
 #: Quantization step of each channel in a compact ``.npz`` run (SI units, radians): states, observations and
 #: estimates (position 1 mm, velocity and airspeed 1 mm/s, angles 1e-4 rad = 0.006 deg, rates 1e-4 rad/s), inputs
-#: (surfaces 1e-5 rad, throttle 1e-5), wind (1 mm/s), compute time (10 ns), NEES (1e-4) and estimation errors (as
-#: their channel). The rms of the rounding (step / sqrt(12)) is 80x or more below the sensor noise of
-#: :class:`~fwctl.model.sensor_params.SensorParams` (gyros 2.3e-3 rad/s, GPS ground speed 0.05 m/s, position
-#: 0.2 m) and below the printed precision of every metric. ``t`` and ``ref`` are always exact, and so is a series
-#: without an entry (``est_<name>`` of a user's estimator).
+#: (surfaces 1e-4 rad = 0.006 deg, a twentieth of a hobby servo's 0.1 deg resolution; throttle 1e-4), wind
+#: (1 cm/s, 1/100 of the light turbulence's ~1 m/s sigma), compute time (100 ns), NEES (1e-3) and estimation
+#: errors (as their channel). The rms of the rounding (step / sqrt(12)) of the states and observations is 80x or
+#: more below the sensor noise of :class:`~fwctl.model.sensor_params.SensorParams` (gyros 2.3e-3 rad/s, GPS ground
+#: speed 0.05 m/s, position 0.2 m), and every rounding is below the printed precision of every metric. ``t`` and
+#: ``ref`` are always exact, and so is a series without an entry (``est_<name>`` of a user's estimator).
 RESOLUTION: dict[str, tuple[float, ...]] = {
     "x": _OBS_STEP[:NX], "y": _OBS_STEP, "yhat": _OBS_STEP, "u": (_SURF,) * 4, "u_cmd": (_SURF,) * 4,
-    "wind": (_VEL,) * 6, "compute_time": (1e-8,), "nees": (1e-4,),
+    "wind": (_WIND,) * 6, "compute_time": (1e-7,), "nees": (1e-3,),
     **{f"est_{k}": (v,) for k, v in _EST_STEP.items()},
 }  # fmt: skip
 #: LZMA preset: 1 saves a heavy run in ~56 ms of CPU (zlib of the float64 series took 69 ms) for 5 % more bytes
@@ -173,7 +176,9 @@ def save_run(path: str | Path, tr: Trajectory, *, exact: bool = False, **meta: A
             series["yhat"] = tr.yhat
         if tr.nees is not None:
             series["nees"] = tr.nees
-        series.update({f"est_{k}": np.asarray(v) for k, v in tr.est_errors.items()})
+        md["est_from_yhat"] = _errors_derivable(tr, exact)
+        if not md["est_from_yhat"]:
+            series.update({f"est_{k}": np.asarray(v) for k, v in tr.est_errors.items()})
         codec: dict[str, dict[str, Any]] = {}
         blobs: dict[str, NDArray[np.uint8]] = {}
         for key, a in series.items():
@@ -184,7 +189,8 @@ def save_run(path: str | Path, tr: Trajectory, *, exact: bool = False, **meta: A
         md["codec"] = codec
         plain = {k: np.asarray(getattr(tr, k), dtype=float) for k in ("u_trim", "u_min", "u_max")}
         with p.open("wb") as fh:
-            np.savez(fh, meta=np.array(json.dumps(md)), **plain, **blobs)
+            meta = np.frombuffer(lzma.compress(json.dumps(md).encode(), preset=_LZMA_PRESET), dtype=np.uint8)
+            np.savez(fh, meta=meta, **plain, **blobs)
         return p
     md.update(u_trim=tr.u_trim.tolist(), u_min=tr.u_min.tolist(), u_max=tr.u_max.tolist())
     cols, data = _flat(tr, meta.get("controller_dt"), md["y_states_from_x"])
@@ -196,6 +202,44 @@ def save_run(path: str | Path, tr: Trajectory, *, exact: bool = False, **meta: A
         for row in data:
             w.writerow(["" if math.isnan(v) else repr(float(v)) for v in row])
     return p
+
+
+def _meta(entry: NDArray[Any]) -> dict[str, Any]:
+    """The metadata of an ``.npz`` run: LZMA-compressed UTF-8 JSON bytes (``fwctl-run-3``) or a string entry."""
+    if entry.dtype == np.uint8:
+        return dict(json.loads(lzma.decompress(entry.tobytes()).decode()))
+    return dict(json.loads(str(entry)))
+
+
+_EST_ANGLES = {"phi": Obs.PHI, "theta": Obs.THETA, "psi": Obs.PSI, "chi": Obs.CHI}
+
+
+def _obs_errors(yhat: NDArray[np.float64], y: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+    """Estimate minus truth of every sample, as :func:`fwctl.estimation.truth.obs_errors` computes each one from
+    the estimated and the true observation (angles wrapped to (-pi, pi] [rad], pn, pe, h [m], Va [m/s])."""
+    out = {k: np.asarray(wrap_pi(yhat[:, i] - y[:, i]), dtype=float) for k, i in _EST_ANGLES.items()}
+    out |= {"pn": yhat[:, Obs.PN] - y[:, Obs.PN], "pe": yhat[:, Obs.PE] - y[:, Obs.PE],
+            "h": -(yhat[:, Obs.PD] - y[:, Obs.PD]), "Va": yhat[:, Obs.VA] - y[:, Obs.VA]}  # fmt: skip
+    return {k: out[k] for k in ("phi", "theta", "psi", "chi", "pn", "pe", "h", "Va")}
+
+
+def _errors_derivable(tr: Trajectory, exact: bool) -> bool:
+    """Whether the run's estimation errors are those of its estimate and true observation at every sample (the
+    errors of fwctl's estimators), so that :func:`load_run` recomputes them instead of storing them: bit for bit
+    for an exact file, to 1e-12 otherwise (the loaded errors are then within one step of the estimate's and the
+    observation's rounding)."""
+    if tr.yhat is None or not tr.est_errors or tr.yhat.shape != tr.y.shape:
+        return False
+    want = _obs_errors(tr.yhat, tr.y)
+    if set(tr.est_errors) != set(want):
+        return False
+    for k, v in tr.est_errors.items():
+        v = np.asarray(v, dtype=float)
+        if v.shape != want[k].shape:
+            return False
+        if not (np.array_equal(v, want[k]) if exact else np.allclose(v, want[k], rtol=0.0, atol=1e-12)):
+            return False
+    return True
 
 
 def _ctrl_every(tr: Trajectory, controller_dt: float | None) -> int | None:
@@ -264,7 +308,7 @@ def load_run(path: str | Path) -> Trajectory:
         with np.load(p, allow_pickle=False) as z:
             if "meta" not in z:
                 raise RunFileError(f"{p}: not an fwctl run (no 'meta' entry)")
-            md = json.loads(str(z["meta"]))
+            md = _meta(z["meta"])
             codec = md.get("codec", {})
             arr = {k: _decode(np.asarray(z[k]), codec[k]) if k in codec else np.asarray(z[k])
                    for k in z.files if k != "meta"}  # fmt: skip
@@ -281,6 +325,8 @@ def load_run(path: str | Path) -> Trajectory:
         raise RunFileError(f"{p}: missing series {', '.join(missing)}")
     if md.get("y_states_from_x"):
         arr["y"] = np.hstack([arr["x"], arr["y"]])
+    if md.get("est_from_yhat"):
+        arr.update({f"est_{k}": v for k, v in _obs_errors(arr["yhat"], arr["y"]).items()})
     ref = md.get("reference")
     return Trajectory(
         t=arr["t"], x=arr["x"], y=arr["y"], u=arr["u"], u_cmd=arr["u_cmd"], ref=arr["ref"], wind=arr["wind"],
@@ -302,7 +348,7 @@ def load_run_metadata(path: str | Path) -> dict[str, Any]:
     p = Path(path)
     if p.suffix == ".npz":
         with np.load(p, allow_pickle=False) as z:
-            return dict(json.loads(str(z["meta"])))
+            return _meta(z["meta"])
     return _read_csv(p)[0]
 
 
