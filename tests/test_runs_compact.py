@@ -73,6 +73,25 @@ def test_errors_that_are_not_the_estimates_are_stored(tmp_path, ekf_run):
             assert np.max(np.abs(back.est_errors[k] - v)) <= half * (1 + 1e-9), k
 
 
+def test_recomputed_heading_error_wraps_at_pi(tmp_path, ekf_run):
+    """A heading flown at 180 deg: estimate and truth on opposite sides of +-pi give a small error, not 2 pi."""
+    from fwctl.model.frames import wrap_pi
+    from fwctl.model.state import Obs
+
+    x, y, yh = ekf_run.x.copy(), ekf_run.y.copy(), ekf_run.yhat.copy()
+    psi = np.pi - 2e-4  # [rad]
+    e = np.asarray(ekf_run.est_errors["psi"])
+    x[:, Obs.PSI] = y[:, Obs.PSI] = psi
+    yh[:, Obs.PSI] = wrap_pi(psi + e)
+    errs = {**ekf_run.est_errors, "psi": np.asarray(wrap_pi(yh[:, Obs.PSI] - psi), dtype=float)}
+    tr = dataclasses.replace(ekf_run, x=x, y=y, yhat=yh, est_errors=errs)
+    assert np.any(yh[:, Obs.PSI] < 0) and np.max(np.abs(errs["psi"])) < 0.1  # the case: both sides of +-pi
+    p = save_run(tmp_path / "w.npz", tr)
+    assert load_run_metadata(p)["est_from_yhat"]
+    back = fwctl.sim.load_run(p)
+    assert np.max(np.abs(back.est_errors["psi"] - errs["psi"])) <= RESOLUTION["est_psi"][0] * (1 + 1e-9)
+
+
 def test_compact_run_size_bound(tmp_path, ekf_run):
     """Bytes per plant step of the heaviest run kind. Measured: the 60 s runs of the comparison 5-51 B a step (calm
     truth runs to EKF runs in moderate turbulence), this 12 s EKF run 64 and 345 exact (5.4x); zlib of the float64
