@@ -191,6 +191,27 @@ def test_soft_bank_limit_relaxes_instead_of_infeasible(cessna):
                                atol=1e-3)
 
 
+def test_soft_alpha_band_is_a_row_of_the_qp(cessna):
+    """A 60 m climb asks for far more angle of attack than a band 2 deg above trim: the QP's alpha row holds the
+    predicted alpha (the model's alpha output row) down, its slack covers exactly the excess, and without the band
+    (40 deg) the same climb plans twice the angle."""
+    alpha0 = math.atan2(cessna.x0[X.W], cessna.x0[X.U])  # trim alpha [rad] (no y0 on the seed plant)
+    c = np.asarray(cessna.C)[list(cessna.output_names).index("alpha")]
+    peaks = []
+    for alpha_max in (alpha0 + math.radians(2.0), math.radians(40.0)):
+        mpc = LinearMPC(cessna, settings(model="lon", N=30, soft=dataclasses.replace(ENV_SOFT, alpha_max=alpha_max)))
+        a = mpc.aug
+        r = np.zeros(a.nt)
+        r[list(a.sub.tracked).index("altitude")] = 60.0
+        plan = mpc.solve(np.zeros(a.nz), r, np.zeros(a.nu))
+        assert mpc.last_info["status"] == "solved" and plan.fallback == "none"
+        alpha = alpha0 + plan.z[:, : a.nx] @ c[list(a.sub.states)]
+        assert plan.slack.shape == (30, 1)  # the alpha row (no bank row in the longitudinal model)
+        np.testing.assert_allclose(plan.slack[:, 0], np.maximum(alpha[1:] - alpha_max, 0.0), atol=1e-6)
+        peaks.append(float(alpha.max()))
+    assert peaks[0] > math.radians(2.0) and peaks[1] > 2.0 * peaks[0]  # the band binds, and it is what holds alpha
+
+
 def test_failed_solve_falls_back_and_is_counted(cessna):
     st = settings(model="full", N=20, qp_solver="osqp")  # OSQP's max_iter forces the failed solve
     mpc = LinearMPC(cessna, st)
