@@ -186,7 +186,10 @@ def execute_run(spec: RunSpec, task: Callable[[RunSpec], Mapping[str, Any]], att
     t0 = time.perf_counter()
     rec: dict[str, Any] = {"run_id": spec.run_id, "seed": spec.seed, "params": spec.params}
     try:
-        out = task(spec)
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1, user_api="blas"):  # small matrices: see fwctl.cli.app.one_blas_thread
+            out = task(spec)
         if not isinstance(out, Mapping):
             raise TypeError(f"task must return a dict, got {type(out).__name__}")
         rec.update(status="ok", result=_to_json(dict(out), allow_nan=True), error=None, error_type=None)
