@@ -49,6 +49,8 @@ Scalar: TypeAlias = float | NDArray[np.float64] | ca.SX | ca.MX | ca.DM
 _NUMPY = SimpleNamespace(
     exp=np.exp, sqrt=np.sqrt, fmin=np.minimum, fmax=np.maximum, expm1=np.expm1, log1p=np.log1p
 )
+#: Python floats (a scalar altitude): the same operations without a numpy array per call.
+_MATH = SimpleNamespace(exp=math.exp, sqrt=math.sqrt, fmin=min, fmax=max, expm1=math.expm1, log1p=math.log1p)
 _CASADI = SimpleNamespace(
     exp=ca.exp, sqrt=ca.sqrt, fmin=ca.fmin, fmax=ca.fmax, expm1=ca.expm1, log1p=ca.log1p
 )
@@ -290,6 +292,8 @@ class ISA:
         ValueError
             Numeric ``h`` outside ``[h_min, h_max]`` or not finite.
         """
+        if isinstance(h, float) and self.h_min <= h <= self.h_max:  # a scalar in range (NaN is not): ~50x quicker
+            return float(self._pressure(h, _MATH) / (self.R * self._temperature(h, _MATH)))
         if is_symbolic(h):
             ops, hh = _CASADI, h
         else:
