@@ -79,3 +79,30 @@ def test_a_closed_pipe_ends_quietly_with_exit_0(monkeypatch, capsys):
     assert main(["trim", "--aircraft", "aerosonde", "--va", "25"]) == 0
     monkeypatch.undo()
     assert capsys.readouterr().err == ""
+
+
+def test_ctrl_c_on_a_montecarlo_is_one_line_and_keeps_its_runs(tmp_path):
+    """A real Ctrl-C (SIGINT to the process group, as a terminal sends it) during a campaign on the local Dask
+    cluster: exit 130, the one line on stderr (no worker tracebacks, no Dask shutdown warnings), and the runs
+    recorded so far kept in results.jsonl (so that the same command resumes)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "mc"
+    cmd = [sys.executable, "-m", "fwctl", "montecarlo", "--aircraft", "aerosonde", "--controllers", "pid",
+           "--scenario", "altitude-step", "--runs", "200", "--out", str(out), "--no-progress"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
+    results = out / "results.jsonl"
+    t0 = time.monotonic()
+    while not (results.is_file() and results.read_text().count("\n") >= 2) and time.monotonic() - t0 < 240:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines() == ["fwctl: interrupted"], err
+    assert 2 <= results.read_text().count("\n") < 200

@@ -37,11 +37,15 @@ helper (``functools.lru_cache``) so each worker process pays it once, not once p
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import math
 import os
+import signal
 import socket
 import sys
+import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -135,6 +139,29 @@ class CampaignSummary:
 
 
 @contextmanager
+def _interrupts_ignored() -> Iterator[None]:
+    """SIGINT ignored in the block (in the main thread): worker processes started in it, and the compilers they
+    run, inherit the disposition, so that a Ctrl-C reaches only this process, which then shuts them down
+    (instead of every worker printing its own traceback)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _quiet_dask_logs() -> None:
+    """Dask's loggers of this process to CRITICAL: the warnings of a shutdown asked for (cancelled tasks, workers
+    killed after their grace period) are not news to the user who pressed Ctrl-C."""
+    for name in ("distributed", "distributed.nanny", "distributed.worker", "distributed.scheduler",
+                 "distributed.worker.state_machine"):  # fmt: skip
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
+@contextmanager
 def open_client(scheduler: str | None, n_workers: int, threads_per_worker: int = 1) -> Iterator[Any]:
     """A Dask client: on a fresh ``LocalCluster`` of ``n_workers`` processes (loopback, no dashboard) when
     ``scheduler`` is None, else connected to that address (``tcp://host:port``) or scheduler file (``*.json``).
@@ -145,8 +172,8 @@ def open_client(scheduler: str | None, n_workers: int, threads_per_worker: int =
     from distributed import Client, LocalCluster
 
     if scheduler is None:
-        with (
-            LocalCluster(
+        with _interrupts_ignored():  # the cluster starts its worker processes in its constructor
+            cluster = LocalCluster(
                 n_workers=n_workers,
                 threads_per_worker=threads_per_worker,
                 processes=True,
@@ -154,10 +181,15 @@ def open_client(scheduler: str | None, n_workers: int, threads_per_worker: int =
                 # The scheduler always serves HTTP (health, metrics); keep it on loopback, random port, no UI.
                 dashboard_address="127.0.0.1:0",
                 scheduler_kwargs={"dashboard": False},
-            ) as cluster,
-            Client(cluster, set_as_default=False) as client,
-        ):
-            yield client
+            )
+        with cluster, Client(cluster, set_as_default=False) as client:
+            try:
+                yield client
+            except KeyboardInterrupt:  # the workers are stopped on purpose: no shutdown warnings, one line
+                _quiet_dask_logs()
+                with contextlib.suppress(Exception):
+                    client.run(_quiet_dask_logs, wait=True)  # the workers' own (their cancelled tasks)
+                raise
     elif scheduler.endswith(".json") and Path(scheduler).is_file():
         with Client(scheduler_file=scheduler, set_as_default=False) as client:
             yield client

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,7 +21,7 @@ from fwctl.model.params import Aircraft, load_aircraft
 from fwctl.model.perturb import PERTURBED_GROUPS, aero_fields, check_groups, perturbation, perturbed_aircraft
 from fwctl.model.trim import trim
 from fwctl.sim.runner import start_condition
-from fwctl.sim.scenario import DEFAULT_SEED, NO_OVERRIDE, StartOverride, load_scenario
+from fwctl.sim.scenario import DEFAULT_SEED, NO_OVERRIDE, ReferenceAfterEndWarning, StartOverride, load_scenario
 from fwctl.studies.campaign import run_campaign
 from fwctl.studies.campaign_run import RunSpec, draw_specs
 from fwctl.studies.campaign_store import load_results, summarize
@@ -237,7 +238,9 @@ def run_montecarlo(
     """
     ac = load_aircraft(aircraft)
     specs = draw_specs(runs, seed, perturbation(spread, aero_fields(ac), perturb))
-    sc0 = load_scenario(scenario, ac, wind=wind, seed=seed, duration=1.0, start=start)  # fail fast, and the start
+    with warnings.catch_warnings():  # a 1 s check of the file and the start, not a flight: its late steps are fine
+        warnings.simplefilter("ignore", ReferenceAfterEndWarning)
+        sc0 = load_scenario(scenario, ac, wind=wind, seed=seed, duration=1.0, start=start)  # fail fast, and the start
     save_dir = str(Path(out_dir).resolve()) if save_runs else None
     task = functools.partial(montecarlo_task, aircraft=aircraft, scenario=scenario, controllers=tuple(controllers),
                              wind=wind, estimator=estimator, start=start, save_dir=save_dir)  # fmt: skip
