@@ -30,7 +30,7 @@ from fwctl.model.state import X
 from fwctl.model.trim import TrimPoint
 
 __all__ = ["CONTROLLERS", "DEFAULT_DT", "DEFAULT_N", "design_model", "make_controller", "actuator_limits",
-           "mpc_settings", "nmpc_settings"]
+           "mpc_settings", "nmpc_settings", "bryson_weights"]
 
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy", "nmpc", "nmpc-ipopt")
 
@@ -78,6 +78,42 @@ def design_model(model: Model, tp: TrimPoint) -> LinearModel:
     return dataclasses.replace(still, x0=x0, u0=tp.u.copy(), y0=y0, trim=tp)
 
 
+def bryson_weights(ac: Aircraft, controller: str, va: float) -> Any:
+    """The ``BrysonWeights`` of the LQR or MPC of ``ac`` designed at airspeed ``va`` [m/s]:
+    ``BrysonWeights.for_airspeed(va)`` with the aircraft file's ``[design.<controller>]`` choices applied.
+
+    Parameters
+    ----------
+    ac : Aircraft
+        Aircraft (its ``design`` choices).
+    controller : {"lqr", "mpc"}
+        Whose choices.
+    va : float
+        Design airspeed [m/s].
+
+    Raises
+    ------
+    AircraftFileError
+        Naming the file and the ``design.<controller>.<field>`` that is no ``BrysonWeights`` field or has a bad value.
+    """
+    from fwctl.design.linear_settings import BrysonWeights
+    from fwctl.model.errors import AircraftFileError
+
+    kw = ac.design.for_controller(controller)
+    valid = {f.name for f in dataclasses.fields(BrysonWeights)}
+    for k, v in kw.items():
+        if k not in valid:
+            raise AircraftFileError(ac.source, f"design.{controller}.{k}",
+                                    f"unknown key (valid keys: {', '.join(sorted(valid))})")  # fmt: skip
+        if not isinstance(v, float):
+            raise AircraftFileError(ac.source, f"design.{controller}.{k}", f"must be a number, got {v!r}")
+    try:
+        return BrysonWeights.for_airspeed(float(va), **kw)
+    except ValueError as exc:
+        field = next((k for k in kw if f"BrysonWeights.{k} " in str(exc)), next(iter(kw), ""))
+        raise AircraftFileError(ac.source, f"design.{controller}.{field}", str(exc)) from None
+
+
 def actuator_limits(ac: Aircraft) -> Any:
     """The aircraft file's actuator limits as the linear controllers' ``ActuatorLimits`` (the envelope's)."""
     return envelope(ac).actuators
@@ -99,14 +135,14 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
     model : {"full", "lon", "lat"}
         Prediction model.
     """
-    from fwctl.design.linear_settings import BrysonWeights, ErrorLimits
+    from fwctl.design.linear_settings import ErrorLimits
     from fwctl.design.mpc import MPCSettings
 
     env = envelope(ac)
     # the course-error clip is half the bank limit, so that a large course step asks for about the full bank:
     # Aerosonde (45 deg) 22.5 deg: peak bank 40.7 deg in the course step, settling 9.4 s, overshoot 2.9 %
     # (with the former 15 deg: 26.9 deg, 11.9 s, 2.2 %); Cessna (30 deg) 15 deg as before (it reached 30.0 deg)
-    return MPCSettings.from_envelope(env, BrysonWeights.for_airspeed(lin.trim.Va), model=model, N=N, dt=dt,
+    return MPCSettings.from_envelope(env, bryson_weights(ac, "mpc", lin.trim.Va), model=model, N=N, dt=dt,
                                      error_limits=ErrorLimits(course=env.phi_max / 2.0))
 
 
@@ -199,10 +235,9 @@ def make_controller(
     if lin is None:
         lin = design_model(model or Model(ac), tp)
     if name == "lqr":
-        from fwctl.design.linear_settings import BrysonWeights
         from fwctl.design.lqr import LQRController, design_lqr
 
-        w = BrysonWeights.for_airspeed(tp.Va)
+        w = bryson_weights(ac, "lqr", tp.Va)
         return LQRController(design_lqr(lin, dt=dt, weights=w, envelope=envelope(ac)),
                              airspeed_filter=airspeed_filter)
     N = DEFAULT_N[name] if N is None else N

@@ -316,7 +316,7 @@ class CruiseCondition:
 
 
 #: Controllers whose design choices an aircraft file may set in ``[design.<name>]``.
-DESIGN_SECTIONS = ("pid", "tecs")
+DESIGN_SECTIONS = ("pid", "tecs", "lqr", "mpc")
 
 
 @dataclass(frozen=True, slots=True)
@@ -332,10 +332,16 @@ class DesignChoices:
     tecs : tuple of (str, value) pairs
         Fields of :class:`fwctl.design.tecs.TECSSettings` for this aircraft (``[design.tecs]``; checked by name
         when TECS is built).
+    lqr, mpc : tuple of (str, value) pairs
+        Fields of :class:`fwctl.design.linear_settings.BrysonWeights` (maximum acceptable deviations, SI units and
+        radians) replacing those of ``BrysonWeights.for_airspeed`` at the design trim (``[design.lqr]``,
+        ``[design.mpc]``; the NMPC keeps the MPC's; checked by name when the controller is designed).
     """
 
     pid: tuple[tuple[str, Any], ...] = ()
     tecs: tuple[tuple[str, Any], ...] = ()
+    lqr: tuple[tuple[str, Any], ...] = ()
+    mpc: tuple[tuple[str, Any], ...] = ()
 
     def for_controller(self, name: str) -> dict[str, Any]:
         """The choices of controller ``name`` as keyword arguments (empty when the file sets none)."""
@@ -457,9 +463,10 @@ def aircraft_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Aircraft:
         On an unknown or missing section or key, a wrong type, or a non-physical value.
     """
     src = source
-    if extra := sorted(raw.keys() - set(_SECTIONS) - {"aircraft", "sensors", "design"}):
+    # [requirements]: the aircraft's overrides of fwctl tune's requirements, read by fwctl.design.tuning
+    if extra := sorted(raw.keys() - set(_SECTIONS) - {"aircraft", "sensors", "design", "requirements"}):
         raise AircraftFileError(src, extra[0], f"unknown section (valid: aircraft, {', '.join(_SECTIONS)}, sensors, "
-                                "design)")  # fmt: skip
+                                "design, requirements)")  # fmt: skip
     head = raw.get("aircraft")
     if not isinstance(head, dict):
         raise AircraftFileError(src, "aircraft", "missing section")

@@ -12,7 +12,7 @@ difference of each requirement's value is its derivative. The parameters:
 * LQR and MPC: the finite :class:`~fwctl.design.linear_settings.BrysonWeights` (maximum acceptable deviations,
   weight ``1 / max^2``; the LQR has no rate weights). The LQR is re-made as
   :func:`fwctl.design.registry.make_controller` makes it (``BrysonWeights.for_airspeed`` at the trim airspeed),
-  and checked to reproduce the analysed gains first.
+  with the aircraft file's ``[design.lqr]`` choices, and checked to reproduce the analysed gains first.
 
 The parameters are ranked by the change of the requirement's value for a 10 % rise (``0.1 p dv/dp``, comparable
 across units) and the top ones reported with the direction that improves the requirement.
@@ -60,7 +60,7 @@ def _per(num: str, den: str) -> str:
     return f"{num}/({den})" if ("/" in den or " " in den) else f"{num}/{den}"
 
 
-def design_parameters(ctrl: Any, tp: Any) -> dict[str, tuple[float, str]]:
+def design_parameters(ctrl: Any, tp: Any, ac: Any = None) -> dict[str, tuple[float, str]]:
     """The design parameters of a controller: name -> (value, unit).
 
     Parameters
@@ -69,6 +69,8 @@ def design_parameters(ctrl: Any, tp: Any) -> dict[str, tuple[float, str]]:
         The analysed design.
     tp : TrimPoint
         Its design trim (the LQR's weights scale with its airspeed).
+    ac : Aircraft, optional
+        The aircraft whose file's ``[design.lqr]`` choices the LQR's weights carry (default: none).
 
     Raises
     ------
@@ -79,12 +81,21 @@ def design_parameters(ctrl: Any, tp: Any) -> dict[str, tuple[float, str]]:
         d = ctrl.gains.design
         return {k: (float(getattr(d, k)), u) for k, u in PID_PARAMETERS.items()}
     if isinstance(ctrl, LQRController | MPCController):
-        w = ctrl.settings.weights if isinstance(ctrl, MPCController) else BrysonWeights.for_airspeed(float(tp.Va))
+        w = ctrl.settings.weights if isinstance(ctrl, MPCController) else _lqr_weights(ac, tp)
         skip = _RATES if isinstance(ctrl, LQRController) else ()
         return {k: (float(getattr(w, k)), u) for k, u in BRYSON_UNITS.items()
                 if k not in skip and math.isfinite(getattr(w, k))}  # fmt: skip
     raise TypeError(f"no design parameters known for a {type(ctrl).__name__}; sensitivities need fwctl's PID, "
                     "LQR or MPC")  # fmt: skip
+
+
+def _lqr_weights(ac: Any, tp: Any) -> BrysonWeights:
+    """The LQR's weights as :func:`fwctl.design.registry.make_controller` makes them (with ``ac``'s choices)."""
+    if ac is None:
+        return BrysonWeights.for_airspeed(float(tp.Va))
+    from fwctl.design.registry import bryson_weights
+
+    return bryson_weights(ac, "lqr", float(tp.Va))
 
 
 def redesign(ctrl: Any, ac: Any, tp: Any, design_lin: Any, changes: dict[str, float]) -> Any:
@@ -114,7 +125,7 @@ def redesign(ctrl: Any, ac: Any, tp: Any, design_lin: Any, changes: dict[str, fl
     if isinstance(ctrl, LQRController):
         from fwctl.design.lqr import design_lqr
 
-        w = dataclasses.replace(BrysonWeights.for_airspeed(float(tp.Va)), **changes)
+        w = dataclasses.replace(_lqr_weights(ac, tp), **changes)
         gains = design_lqr(design_lin, dt=ctrl.dt, weights=w, envelope=envelope(ac))
         return LQRController(gains, airspeed_filter=ctrl.airspeed_filter.settings)
     if isinstance(ctrl, MPCController):
@@ -207,12 +218,12 @@ def sensitivities(an: Analysis, ac: Any, lin: Any, ctrl: Any, *, design_lin: Any
         return an
     tp = lin.trim
     design_lin = lin if design_lin is None else design_lin
-    params = design_parameters(ctrl, tp)
+    params = design_parameters(ctrl, tp, ac)
     if isinstance(ctrl, LQRController):
         again = redesign(ctrl, ac, tp, design_lin, {})
         if not all(np.allclose(a.K, b.K, rtol=1e-9, atol=1e-12) for a, b in zip(again.gains.blocks,
                                                                                  ctrl.gains.blocks, strict=True)):
-            raise RuntimeError("the LQR re-made with BrysonWeights.for_airspeed(Va) differs from the analysed one: "
+            raise RuntimeError("the LQR re-made with the aircraft's BrysonWeights differs from the analysed one: "
                                "its sensitivities need the weights it was designed with")  # fmt: skip
     base = [r.value for r in failing]
     table: list[list[Sensitivity]] = [[] for _ in failing]
