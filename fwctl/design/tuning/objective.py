@@ -20,7 +20,7 @@ margins, ``Ms`` and the damping ``fwctl tune`` reports equal those ``fwctl analy
 Score (:func:`score`): each goal ``f = 1 + (value - limit) / scale`` for ``<=`` (mirrored for ``>=``; the phase
 margin in magnitude), clipped below at 0, met at ``f <= 1``; the objective is ``HARD_WEIGHT sum max(0, f - HARD_AT)``
 over the hard goals plus the largest ``f`` of the soft goals (minimized: MATLAB's ``systune`` formulation, with the
-hard goals as exact penalties). An unstable closed loop scores :data:`UNSTABLE` plus its largest real part.
+hard goals as exact penalties) plus ``SOFT_SUM sum max(0, f - 1)`` over the soft goals. An unstable closed loop scores :data:`UNSTABLE` plus its largest real part.
 """
 
 from __future__ import annotations
@@ -46,7 +46,7 @@ from fwctl.design.envelope import envelope
 from fwctl.design.tuning.requirements import CASCADES, CHANNELS, KINDS, Goal, Requirements
 
 __all__ = ["Plant", "Evaluation", "Evaluator", "loop_values", "goal_score", "goal_passed", "score", "FAST_S",
-           "SLOW_DT", "HARD_WEIGHT", "HARD_AT", "UNSTABLE", "settling_time", "overshoot"]  # fmt: skip
+           "SLOW_DT", "HARD_WEIGHT", "HARD_AT", "SOFT_SUM", "UNSTABLE", "settling_time", "overshoot"]  # fmt: skip
 
 #: Step responses: simulated at every sample for this long [s] ...
 FAST_S = 5.0
@@ -56,6 +56,9 @@ SLOW_DT = 0.05
 HARD_WEIGHT = 100.0
 #: A hard goal is penalized above this score (a little inside its limit, so that the tuned design keeps it) [-].
 HARD_AT = 0.995
+#: Weight of the sum of the soft goals' violations beside their maximum (so that goals below the worst one are
+#: still pushed inside their limits) [-].
+SOFT_SUM = 0.1
 #: Objective of an unstable closed loop (above any stable design's) [-].
 UNSTABLE = 1.0e4
 _MARGIN_KINDS = ("gain_margin_upper_db", "gain_margin_lower_db", "phase_margin_deg", "disk_gain_margin_db",
@@ -298,7 +301,8 @@ def score(goals: Sequence[Goal], values: dict[str, float], stable: bool) -> floa
         return UNSTABLE + max(0.0, values.get("closed_loop_max_real", 0.0))
     hard = sum(max(0.0, goal_score(g, values[g.name]) - HARD_AT) for g in goals if g.hard)
     soft = [goal_score(g, values[g.name]) for g in goals if not g.hard]
-    return HARD_WEIGHT * hard + (max(soft) if soft else 0.0)
+    spread = SOFT_SUM * sum(max(0.0, f - 1.0) for f in soft)
+    return HARD_WEIGHT * hard + (max(soft) if soft else 0.0) + spread
 
 
 class Evaluator:
