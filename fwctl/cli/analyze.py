@@ -6,7 +6,16 @@ import argparse
 import math
 from typing import Any
 
-from fwctl.cli.common import CLIError, Command, add_command, aircraft_flags, announce, condition_flags
+from fwctl.cli.common import (
+    CLIError,
+    Command,
+    add_command,
+    aircraft_flags,
+    announce,
+    apply_design,
+    condition_flags,
+    design_flags,
+)
 
 __all__ = ["COMMANDS", "ANALYZABLE", "cmd_analyze", "table_analyze"]
 
@@ -16,7 +25,8 @@ ANALYZABLE = ("pid", "lqr", "mpc")
 
 def _add_analyze(sub: Any) -> None:
     p = add_command(sub, "analyze", "stability margins, sensitivities, closed-loop poles and gains of a design",
-                    aircraft_flags(), condition_flags(gamma_default=0.0, radius=True, what="design"))  # fmt: skip
+                    aircraft_flags(), condition_flags(gamma_default=0.0, radius=True, what="design"),
+                    design_flags())  # fmt: skip
     p.add_argument("--controller", required=True,
                    help="pid, lqr, mpc, or module:Factory / file.py:Factory for your own controller with a "
                         "linear_blocks(x_op) method (fwctl.design.protocol.LinearizableController)")
@@ -44,6 +54,7 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
     from fwctl.model.trim import trim
 
     check_controller_name(args.controller, "analyze", ANALYZABLE)
+    apply_design(args, "analyze")
     ac = load_aircraft(args.aircraft)
     va = ac.cruise.Va if args.va is None else args.va
     alt = ac.cruise.altitude if args.altitude is None else args.altitude

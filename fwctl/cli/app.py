@@ -6,7 +6,8 @@ sub-command) adds the full traceback. A closed pipe (``fwctl trim ... | head -1`
 interrupt (Ctrl-C) with one line and exit 130. The shared flags (``--json``, ``--traceback``, ``--aircraft``, the
 flight condition) come from the parent parsers of :mod:`fwctl.cli.common`. The commands
 live one group a module: :mod:`fwctl.cli.model` (trim, linearize, modes), :mod:`fwctl.cli.simulate`,
-:mod:`fwctl.cli.campaign` (compare, montecarlo), :mod:`fwctl.cli.analyze` and :mod:`fwctl.cli.bench`.
+:mod:`fwctl.cli.campaign` (compare, montecarlo), :mod:`fwctl.cli.analyze`, :mod:`fwctl.cli.tune` and
+:mod:`fwctl.cli.bench`.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import fwctl.cli.gym as gym_cmds
 import fwctl.cli.mission as mission_cmds
 import fwctl.cli.model as model_cmds
 import fwctl.cli.simulate as simulate_cmds
+import fwctl.cli.tune as tune_cmds
 from fwctl.cli.common import CLIError, Command, json_default
 
 __all__ = ["COMMANDS", "build_parser", "main"]
@@ -37,6 +39,7 @@ COMMANDS: dict[str, Command] = {
     **mission_cmds.COMMANDS,
     **campaign_cmds.COMMANDS,
     **analyze_cmds.COMMANDS,
+    **tune_cmds.COMMANDS,
     **gym_cmds.COMMANDS,
     **bench_cmds.COMMANDS,
     **export_cmds.COMMANDS,

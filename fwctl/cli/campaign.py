@@ -13,8 +13,10 @@ from fwctl.cli.common import (
     add_command,
     aircraft_flags,
     announce,
+    apply_design,
     check_name,
     condition_flags,
+    design_flags,
     names,
 )
 from fwctl.cli.simulate import check_controller_name, check_scenario_name, start_override, turbulence_flag
@@ -50,7 +52,7 @@ def _add_compare(sub: Any) -> None:
 
     p = add_command(sub, "compare", "fly every controller through every standard scenario; write a report",
                     aircraft_flags(False, "aircraft name or path (default: aerosonde and cessna172)"),
-                    condition_flags())  # fmt: skip
+                    condition_flags(), design_flags())  # fmt: skip
     p.add_argument("--out", default="reports/compare", metavar="DIR", help="output folder (default reports/compare)")
     p.add_argument("--controllers", default="pid,lqr,mpc,nmpc",
                    help="comma-separated controller names or module:Factory / file.py:Factory references")
@@ -90,6 +92,7 @@ def _add_compare(sub: Any) -> None:
 
 def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl compare``: fly the comparison matrix and write the report."""
+    apply_design(args, "compare")
     from fwctl.model.wind import LEVELS
     from fwctl.plotting.figure import use_file_backend
     from fwctl.reports.compare import write_report
@@ -180,7 +183,7 @@ def _add_montecarlo(sub: Any) -> None:
     from fwctl.sim.scenario import DEFAULT_SEED
 
     p = add_command(sub, "montecarlo", "Monte-Carlo campaign on Dask (perturbed aircraft, gust seeds)",
-                    aircraft_flags(), condition_flags())  # fmt: skip
+                    aircraft_flags(), condition_flags(), design_flags())  # fmt: skip
     p.add_argument("--controllers", default="pid,lqr,mpc",
                    help="comma-separated controller names or module:Factory / file.py:Factory references (a module "
                         "must be importable by the Dask workers; a file path works on this machine)")  # fmt: skip
@@ -206,6 +209,7 @@ def _add_montecarlo(sub: Any) -> None:
 
 def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl montecarlo``: run or resume a campaign; returns its summary."""
+    apply_design(args, "montecarlo")
     from fwctl.model.params import load_aircraft
     from fwctl.model.perturb import PERTURBED_GROUPS
     from fwctl.model.wind import LEVELS

@@ -16,6 +16,8 @@ __all__ = [
     "announce",
     "check_name",
     "condition_flags",
+    "design_flags",
+    "apply_design",
     "json_default",
     "names",
     "output_flags",
@@ -104,6 +106,61 @@ def condition_flags(
         p.add_argument("--radius", type=float, default=None, metavar="M",
                        help="turn radius [m]; > 0 right-hand, < 0 left-hand; omitted: wings level")  # fmt: skip
     return p
+
+
+def design_flags() -> argparse.ArgumentParser:
+    """The parent parser of ``--design FILE``: a design file (``[design.pid]``, ``[design.lqr]``, ``[design.mpc]``
+    tables, as ``fwctl tune --out`` writes) merged over the aircraft file's own design choices."""
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--design", default=None, metavar="FILE",
+                   help="design file ([design.pid], [design.lqr], [design.mpc] tables, e.g. written by fwctl tune "
+                        "--out) whose keys replace the aircraft file's [design.<controller>] keys")  # fmt: skip
+    return p
+
+
+def apply_design(args: argparse.Namespace, command: str, default_aircraft: str | None = None) -> None:
+    """With ``--design FILE``: point ``args.aircraft`` at the aircraft file with the design merged in.
+
+    The merged file is written to a temporary folder removed when the process exits, named as the aircraft
+    (``<dir>/aerosonde.toml``), so that every path that loads the aircraft by name (Dask workers included) flies
+    the design.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed flags (``design``, ``aircraft``).
+    command : str
+        The sub-command (in messages).
+    default_aircraft : str, optional
+        The aircraft when the command has no ``--aircraft`` (e.g. ``gym``: ``x8``).
+
+    Raises
+    ------
+    CLIError
+        A malformed design file, or no single aircraft to merge it into.
+    """
+    if not getattr(args, "design", None):
+        return
+    import atexit
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    from fwctl.design.tuning.design_file import merged_aircraft_text, read_design_file
+    from fwctl.model.errors import DataFileError
+
+    aircraft = getattr(args, "aircraft", None) or default_aircraft
+    if not aircraft:
+        raise CLIError(f"fwctl {command}: --design needs one --aircraft to merge the design into")
+    try:
+        text = merged_aircraft_text(aircraft, read_design_file(args.design), str(args.design))
+    except DataFileError as exc:
+        raise CLIError(f"fwctl {command}: {exc}") from None
+    folder = Path(tempfile.mkdtemp(prefix="fwctl_design_"))
+    atexit.register(shutil.rmtree, folder, True)
+    path = folder / f"{Path(aircraft).stem}.toml"
+    path.write_text(text, encoding="utf-8")
+    args.aircraft = str(path)
 
 
 def add_command(sub: Any, name: str, helptext: str, *parents: argparse.ArgumentParser) -> argparse.ArgumentParser:

@@ -7,13 +7,13 @@ import json
 from pathlib import Path
 from typing import Any
 
-from fwctl.cli.common import CLIError, Command, add_command, announce
+from fwctl.cli.common import CLIError, Command, add_command, announce, apply_design, design_flags
 
 __all__ = ["COMMANDS", "cmd_gym", "table_gym"]
 
 
 def _add_gym(sub: Any) -> None:
-    p = add_command(sub, "gym", "fixed-wing-gym attitude benchmark on the Skywalker X8")
+    p = add_command(sub, "gym", "fixed-wing-gym attitude benchmark on the Skywalker X8", design_flags())
     p.add_argument(
         "--controller",
         required=True,
@@ -61,7 +61,13 @@ def cmd_gym(args: argparse.Namespace) -> dict[str, Any]:
         scenarios = load_test_set(args.test_set, level=args.turbulence, allow_pickle=args.allow_pickle)
     except GymDataError as exc:
         raise CLIError(f"fwctl gym: {exc}") from None
-    res = run_benchmark(args.controller, scenarios, turbulence=args.turbulence, dryden=args.dryden)
+    ac = None
+    if args.design:
+        from fwctl.model.params import load_aircraft
+
+        apply_design(args, "gym", default_aircraft="x8")
+        ac = load_aircraft(args.aircraft)
+    res = run_benchmark(args.controller, scenarios, ac, turbulence=args.turbulence, dryden=args.dryden)
     doc = res.summary()
     if args.out:
         from fwctl.plotting.figure import save_figure, use_file_backend

@@ -8,7 +8,17 @@ import sys
 import warnings
 from typing import Any
 
-from fwctl.cli.common import ESTIMATORS, CLIError, Command, add_command, aircraft_flags, check_name, condition_flags
+from fwctl.cli.common import (
+    ESTIMATORS,
+    CLIError,
+    Command,
+    add_command,
+    aircraft_flags,
+    apply_design,
+    check_name,
+    condition_flags,
+    design_flags,
+)
 
 __all__ = ["COMMANDS", "cmd_simulate", "table_simulate"]
 
@@ -72,7 +82,7 @@ def _add_simulate(sub: Any) -> None:
     from fwctl.sim.scenario import DEFAULT_SEED
 
     p = add_command(sub, "simulate", "fly a controller through a scenario and score it", aircraft_flags(),
-                    condition_flags())  # fmt: skip
+                    condition_flags(), design_flags())  # fmt: skip
     p.add_argument("--controller", required=True,
                    help="pid, lqr, mpc, mpc-cvxpy, nmpc, nmpc-ipopt, or your own as module:Factory or "
                         "path/to/file.py:Factory (a callable factory(aircraft, trim, lin) returning a "
@@ -113,6 +123,7 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
 
     check_controller_name(args.controller, "simulate")
     check_scenario_name(args.scenario, "simulate")
+    apply_design(args, "simulate")
     check_name(args.wind, LEVELS, "wind level")
     check_name(args.estimator, ESTIMATORS, "estimator")
     check_name(args.longitudinal, ("default", "tecs"), "longitudinal loop")

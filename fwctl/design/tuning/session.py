@@ -199,7 +199,7 @@ def _points(lm: Any) -> dict[str, tuple[str, ...]]:
 
 
 def tune_design(ac: Any, controller: str, *, requirements: Requirements | None = None, robust: int = 0,
-                compute_delay: bool = False, va: float | None = None, altitude: float | None = None,
+                compute_delay: bool = False, va: float | None = None, altitude: float | None = None, gamma: float = 0.0,
                 max_evaluations: int = 400, max_seconds: float = 50.0, seed: int = 0,
                 progress: Callable[[str], None] | None = None) -> TuneReport:  # fmt: skip
     """Tune a built-in design of ``ac`` to its requirements (module docstring).
@@ -218,6 +218,8 @@ def tune_design(ac: Any, controller: str, *, requirements: Requirements | None =
         One sample of computation delay in the loop, and the MPC compensating it (as ``fwctl compare`` flies).
     va, altitude : float, optional
         Design airspeed [m/s] and altitude [m]; default the aircraft file's ``[cruise]``.
+    gamma : float
+        Design flight-path angle [rad].
     max_evaluations : int
         Evaluation budget of the search.
     max_seconds : float
@@ -246,7 +248,8 @@ def tune_design(ac: Any, controller: str, *, requirements: Requirements | None =
     t0 = time.perf_counter()
     req = requirements if requirements is not None else load_requirements(ac)
     model = Model(ac)
-    tp = trim(model, ac.cruise.Va if va is None else va, altitude=ac.cruise.altitude if altitude is None else altitude)
+    tp = trim(model, ac.cruise.Va if va is None else va, gamma=gamma,
+              altitude=ac.cruise.altitude if altitude is None else altitude)
     lin = linearize(model, tp)
     dlin = lin  # the LQR / MPC are designed on it, as fwctl analyze designs them
     ctrl0 = make_controller(controller, ac, tp, model=model, lin=lin, delay_compensation=compute_delay)
