@@ -47,6 +47,9 @@ def _add_tune(sub: Any) -> None:
                    help="time budget of the search [s] (default 50; trim, linearizations and the final analysis "
                         "come on top)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the search's restarts (default 0)")
+    p.add_argument("--parameters", default=None, metavar="NAMES",
+                   help="comma-separated parameters to tune (default: every candidate field of the design settings: "
+                        "PIDDesign for pid, BrysonWeights for lqr and mpc)")  # fmt: skip
 
 
 def cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
@@ -75,10 +78,18 @@ def cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
     def progress(line: str) -> None:
         print(f"fwctl tune: {line}", file=sys.stderr, flush=True)
 
-    rep = tune_design(ac, args.controller, requirements=req, robust=args.robust, compute_delay=args.compute_delay,
-                      va=args.va, altitude=args.altitude, gamma=math.radians(args.gamma),
-                      max_evaluations=args.max_evaluations, max_seconds=args.max_seconds, seed=args.seed,
-                      progress=progress)  # fmt: skip
+    only = [x.strip() for x in args.parameters.split(",") if x.strip()] if args.parameters else None
+    try:
+        rep = tune_design(ac, args.controller, requirements=req, robust=args.robust,
+                          compute_delay=args.compute_delay, va=args.va, altitude=args.altitude,
+                          gamma=math.radians(args.gamma), max_evaluations=args.max_evaluations,
+                          max_seconds=args.max_seconds, seed=args.seed, progress=progress, only=only)  # fmt: skip
+    except DataFileError as exc:  # the aircraft's design choices (e.g. an unknown [design.lqr] key)
+        raise CLIError(f"fwctl tune: {exc}") from None
+    except ValueError as exc:
+        if "unknown parameter" in str(exc):
+            raise CLIError(f"fwctl tune: {exc}") from None
+        raise
     doc = rep.to_json()
     progress(doc["message"])
     if args.out:

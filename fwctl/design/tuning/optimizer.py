@@ -6,8 +6,9 @@ penalties on the hard goals plus the worst soft goal, a nonsmooth function that 
 gradients. Steps:
 
 1. evaluate the starting design;
-2. probe each parameter once (a factor ``e^PROBE``): a parameter that changes no goal's value is *inactive* (a
-   large-signal setting, a weight the controller does not use) and stays as it is;
+2. probe each parameter once (a factor ``e^PROBE``): a parameter that changes no goal's value (or, cheaper, none
+   of the controller's linear matrices) is *inactive* (a large-signal setting, a weight the controller does not
+   use) and stays as it is;
 3. Nelder-Mead (``scipy.optimize.minimize``, ``method="Nelder-Mead"``, adaptive, with bounds) from the best
    point so far, restarted from the best point with a fresh simplex of smaller size and random signs (seeded)
    while a restart still improves the objective, until the evaluation or time budget is spent.
@@ -75,9 +76,17 @@ class TuneResult:
     stopped: str
 
 
+def _signature(signature: Callable[[dict[str, float]], Any], values: dict[str, float]) -> Any:
+    try:
+        return np.asarray(signature(values), dtype=float)
+    except (ValueError, np.linalg.LinAlgError, ZeroDivisionError):
+        return None
+
+
 def tune(objective: Callable[[dict[str, float]], tuple[float, Any]], params: Sequence[Parameter], *,
          max_evaluations: int = 400, max_seconds: float = 55.0, seed: int = 0,
-         progress: Callable[[str], None] | None = None, tol: float = 1e-4) -> TuneResult:  # fmt: skip
+         progress: Callable[[str], None] | None = None, tol: float = 1e-4,
+         signature: Callable[[dict[str, float]], Any] | None = None) -> TuneResult:  # fmt: skip
     """Minimize ``objective`` over the parameters (module docstring).
 
     Parameters
@@ -98,6 +107,10 @@ def tune(objective: Callable[[dict[str, float]], tuple[float, Any]], params: Seq
         Receives one line per improvement and per restart.
     tol : float
         A restart that improves the objective by less than this (relative) ends the search [-].
+    signature : callable, optional
+        ``signature(values) -> array-like``: a cheaper stand-in for the objective's signature in the activity probe
+        (e.g. the controller's linear matrices: a parameter that changes none of them changes no goal); the probes
+        then cost no evaluation.
 
     Raises
     ------
@@ -150,11 +163,13 @@ def tune(objective: Callable[[dict[str, float]], tuple[float, Any]], params: Seq
     try:
         J0, sig0 = full(np.zeros(len(params)))
         say(f"start: objective {J0:.4g}")
+        if signature is not None:
+            sig0 = _signature(signature, values_of(np.zeros(len(params))))
         active = []
         for i in range(len(params)):
             x = np.zeros(len(params))
             x[i] = PROBE if hi[i] >= PROBE else -PROBE
-            J, sig = full(x)
+            sig = full(x)[1] if signature is None else _signature(signature, values_of(x))
             if sig0 is None or sig is None or not np.allclose(np.asarray(sig, dtype=float), np.asarray(
                     sig0, dtype=float), rtol=1e-9, atol=1e-12, equal_nan=True):  # fmt: skip
                 active.append(i)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -201,7 +201,7 @@ def _points(lm: Any) -> dict[str, tuple[str, ...]]:
 def tune_design(ac: Any, controller: str, *, requirements: Requirements | None = None, robust: int = 0,
                 compute_delay: bool = False, va: float | None = None, altitude: float | None = None, gamma: float = 0.0,
                 max_evaluations: int = 400, max_seconds: float = 50.0, seed: int = 0,
-                progress: Callable[[str], None] | None = None) -> TuneReport:  # fmt: skip
+                progress: Callable[[str], None] | None = None, only: Sequence[str] | None = None) -> TuneReport:  # fmt: skip
     """Tune a built-in design of ``ac`` to its requirements (module docstring).
 
     Parameters
@@ -228,11 +228,13 @@ def tune_design(ac: Any, controller: str, *, requirements: Requirements | None =
         Seed of the search's restarts.
     progress : callable, optional
         Receives progress lines.
+    only : sequence of str, optional
+        Tune only these parameters (the others stay as they are); default every candidate.
 
     Raises
     ------
     ValueError
-        An unknown controller, a negative ``robust``.
+        An unknown controller, a negative ``robust``, a name of ``only`` that is no candidate parameter.
     """
     from fwctl.design.analysis.loops import loop_model
     from fwctl.design.registry import make_controller
@@ -263,16 +265,26 @@ def tune_design(ac: Any, controller: str, *, requirements: Requirements | None =
     goals = ev.goals
     settings = settings_of(ctrl0, ac, tp)
     params = tunable_parameters(settings)
+    if only is not None:
+        valid = [p.name for p in params]
+        if bad := [n for n in only if n not in valid]:
+            raise ValueError(f"unknown parameter(s) {bad} of the {controller}; valid: {', '.join(valid)}")
+        params = tuple(p for p in params if p.name in only)
 
     def objective(values: dict[str, float]) -> tuple[float, Any]:
         e = search(build(ctrl0, ac, tp, dlin, values))
         sig = [e.values[g.name] for g in goals] + [float(e.stable)]
         return score(goals, e.values, e.stable), np.array(sig, dtype=float)
 
+    def signature(values: dict[str, float]) -> Any:
+        blocks = loop_model(build(ctrl0, ac, tp, dlin, values), lin, compute_delay=compute_delay, ac=ac).blocks
+        return np.concatenate([np.ravel(np.asarray(m, dtype=float)) for b in blocks for m in (b.A, b.B, b.C, b.D)])
+
     before = ev(ctrl0)
     say(f"{ac.name} {controller}: {len(goals)} goals, {len(params)} candidate parameters, {len(plants)} aircraft; "
         f"{sum(goal_passed(g, before.values[g.name], before.stable) for g in goals)} goals met at the start")
-    res = tune(objective, params, max_evaluations=max_evaluations, max_seconds=max_seconds, seed=seed, progress=say)
+    res = tune(objective, params, max_evaluations=max_evaluations, max_seconds=max_seconds, seed=seed, progress=say,
+               signature=signature)
     tuned_ctrl = build(ctrl0, ac, tp, dlin, res.values)
     after = ev(tuned_ctrl)
     if score(goals, after.values, after.stable) > score(goals, before.values, before.stable):  # keep the better
