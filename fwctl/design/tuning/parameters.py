@@ -18,6 +18,7 @@ the class docstring when it names one unit, else ``"?"``.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import re
 from dataclasses import dataclass
@@ -92,9 +93,9 @@ def settings_of(ctrl: Any, ac: Any, tp: Any) -> Any:
 def docstring_units(cls: type) -> dict[str, str]:
     """Field -> unit from a numpydoc ``Attributes`` section: the first ``[...]`` of a field's description when the
     entry names one field or the bracket one unit."""
-    doc = cls.__doc__ or ""
+    doc = inspect.cleandoc(cls.__doc__ or "")
     out: dict[str, str] = {}
-    for m in re.finditer(r"^\s*([\w, ]+) : [^\n]+\n((?:\s{8,}[^\n]*\n?)+)", doc, flags=re.M):
+    for m in re.finditer(r"^([\w, ]+) : [^\n]+\n((?:[ ]{2,}[^\n]*\n?)+)", doc, flags=re.M):
         names = [n.strip() for n in m.group(1).split(",") if n.strip()]
         b = re.search(r"\[([^\]]+)\]", m.group(2))
         if not b:
