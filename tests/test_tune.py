@@ -197,8 +197,22 @@ def test_tuner_restores_a_detuned_lqr(capsys, tmp_path):
     """Aileron and rudder Bryson deviations x3 (weights / 9): the Aerosonde LQR fails its margins and Ms with the
     computation delay; tuning those two weights restores every hard requirement."""
     detuned = _write(tmp_path / "detuned.toml", "[design.lqr]\ndelta_a = 0.6\ndelta_r = 0.6\n")
-    code, out, err = _run(capsys, "tune", "--aircraft", "aerosonde", "--controller", "lqr", "--design", detuned,
-                          "--compute-delay", "--parameters", "delta_a,delta_r", "--max-evaluations", "25", "--json")
+    code, out, err = _run(
+        capsys,
+        "tune",
+        "--aircraft",
+        "aerosonde",
+        "--controller",
+        "lqr",
+        "--design",
+        detuned,
+        "--compute-delay",
+        "--parameters",
+        "delta_a,delta_r",
+        "--max-evaluations",
+        "25",
+        "--json",
+    )
     assert code == 0, err
     d = json.loads(out)
     hard = [r for r in d["requirements"] if r["hard"]]
@@ -246,7 +260,8 @@ def test_design_flag_merges_over_the_aircraft(tmp_path):
     assert bryson_weights(ac, "lqr", 18.0).course == 0.5
     x8 = load_aircraft("x8").design.for_controller("pid")
     assert {k: v for k, v in ac.design.for_controller("pid").items() if k != "zeta_phi"} == {
-        k: v for k, v in x8.items() if k != "zeta_phi"}  # the aircraft's other choices kept
+        k: v for k, v in x8.items() if k != "zeta_phi"
+    }  # the aircraft's other choices kept
     bad = _write(tmp_path / "bad.toml", "[design.lqr]\ncourse_typo = 0.5\n")
     args = argparse.Namespace(aircraft="aerosonde", design=bad)
     apply_design(args, "analyze")

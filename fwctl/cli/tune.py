@@ -30,19 +30,28 @@ def _add_tune(sub: Any) -> None:
                     "crossovers, step responses, actuator rates)", aircraft_flags(),
                     condition_flags(gamma_default=0.0, what="design"), design_flags())  # fmt: skip
     p.add_argument("--controller", required=True, metavar="|".join(TUNABLE), help="the design to tune")
-    p.add_argument("--requirements", default=None, metavar="FILE",
-                   help="requirements file ([requirements.<goal>] tables with limit, unit, hard) merged over the "
-                        "shipped defaults (fwctl/data/requirements.toml) and the aircraft file's [requirements]")
+    p.add_argument(
+        "--requirements",
+        default=None,
+        metavar="FILE",
+        help="requirements file ([requirements.<goal>] tables with limit, unit, hard) merged over the "
+        "shipped defaults (fwctl/data/requirements.toml) and the aircraft file's [requirements]",
+    )
     p.add_argument("--robust", type=int, default=0, metavar="N",
                    help="the goals must also hold on N Monte-Carlo-perturbed aircraft (spread 0.1, seed 0: the "
                         "montecarlo draws); values are the worst over them")  # fmt: skip
     p.add_argument("--compute-delay", action="store_true",
                    help="one controller sample of computation delay at the actuators, and the MPC compensating it (as "
                         "fwctl compare flies)")  # fmt: skip
-    p.add_argument("--out", default=None, metavar="FILE.toml",
-                   help="write the tuned design as a design file ([design.<controller>]) for --design FILE")
-    p.add_argument("--max-evaluations", type=int, default=400, metavar="N",
-                   help="evaluation budget of the search (default 400)")
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="FILE.toml",
+        help="write the tuned design as a design file ([design.<controller>]) for --design FILE",
+    )
+    p.add_argument(
+        "--max-evaluations", type=int, default=400, metavar="N", help="evaluation budget of the search (default 400)"
+    )
     p.add_argument("--max-seconds", type=float, default=50.0, metavar="S",
                    help="time budget of the search [s] (default 50; trim, linearizations and the final analysis "
                         "come on top)")  # fmt: skip

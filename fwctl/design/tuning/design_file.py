@@ -139,4 +139,6 @@ def merged_aircraft_text(aircraft: str, sections: dict[str, dict[str, Any]], des
         design.setdefault(ctrl, {}).update(table)
     raw = dict(raw)
     raw["design"] = design
-    return f"# {src} with the design of {design_source or 'a design file'} merged in (fwctl --design)\n" + toml_text(raw)
+    return f"# {src} with the design of {design_source or 'a design file'} merged in (fwctl --design)\n" + toml_text(
+        raw
+    )

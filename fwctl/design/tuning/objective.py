@@ -20,7 +20,8 @@ margins, ``Ms`` and the damping ``fwctl tune`` reports equal those ``fwctl analy
 Score (:func:`score`): each goal ``f = 1 + (value - limit) / scale`` for ``<=`` (mirrored for ``>=``; the phase
 margin in magnitude), clipped below at 0, met at ``f <= 1``; the objective is ``HARD_WEIGHT sum max(0, f - HARD_AT)``
 over the hard goals plus the largest ``f`` of the soft goals (minimized: MATLAB's ``systune`` formulation, with the
-hard goals as exact penalties) plus ``SOFT_SUM sum max(0, f - 1)`` over the soft goals. An unstable closed loop scores :data:`UNSTABLE` plus its largest real part.
+hard goals as exact penalties) plus ``SOFT_SUM sum max(0, f - 1)`` over the soft goals. An unstable closed loop
+scores :data:`UNSTABLE` plus its largest real part.
 """
 
 from __future__ import annotations

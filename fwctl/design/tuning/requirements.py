@@ -211,8 +211,12 @@ def _goal(source: str, name: str, table: Any) -> Goal | None:
     at = parts[1] if len(parts) == 2 else ""
     valid_points = _POINTS[kind.points]
     if at and at not in valid_points:
-        raise RequirementsFileError(source, where, f"unknown point {at!r} for {parts[0]}" + (
-            f"; valid: {', '.join(valid_points)}" if valid_points else ": it is one global value"))
+        raise RequirementsFileError(
+            source,
+            where,
+            f"unknown point {at!r} for {parts[0]}"
+            + (f"; valid: {', '.join(valid_points)}" if valid_points else ": it is one global value"),
+        )
     if not isinstance(table, dict):
         raise RequirementsFileError(source, where, "must be a table with limit, unit and hard")
     if extra := sorted(set(table) - set(_KEYS)):
@@ -244,7 +248,7 @@ def _steps(source: str, raw: Any) -> dict[str, float]:
             raise RequirementsFileError(source, where, f"unknown channel (valid: {', '.join(CHANNELS)})")
         units = CHANNELS[ch][3]
         if not isinstance(spec, dict) or set(spec) != {"value", "unit"}:
-            raise RequirementsFileError(source, where, "must be { value = <number>, unit = \"<unit>\" }")
+            raise RequirementsFileError(source, where, 'must be { value = <number>, unit = "<unit>" }')
         v, u = spec["value"], spec["unit"]
         if isinstance(v, bool) or not isinstance(v, int | float) or not (math.isfinite(v) and v > 0):
             raise RequirementsFileError(source, f"{where}.value", f"must be a positive number, got {v!r}")

@@ -198,10 +198,22 @@ def _points(lm: Any) -> dict[str, tuple[str, ...]]:
     return {"margin": acts + cascades, "actuator": acts, "cascade": cascades, "reference": tuple(CHANNELS)}
 
 
-def tune_design(ac: Any, controller: str, *, requirements: Requirements | None = None, robust: int = 0,
-                compute_delay: bool = False, va: float | None = None, altitude: float | None = None, gamma: float = 0.0,
-                max_evaluations: int = 400, max_seconds: float = 50.0, seed: int = 0,
-                progress: Callable[[str], None] | None = None, only: Sequence[str] | None = None) -> TuneReport:  # fmt: skip
+def tune_design(
+    ac: Any,
+    controller: str,
+    *,
+    requirements: Requirements | None = None,
+    robust: int = 0,
+    compute_delay: bool = False,
+    va: float | None = None,
+    altitude: float | None = None,
+    gamma: float = 0.0,
+    max_evaluations: int = 400,
+    max_seconds: float = 50.0,
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+    only: Sequence[str] | None = None,
+) -> TuneReport:
     """Tune a built-in design of ``ac`` to its requirements (module docstring).
 
     Parameters
@@ -250,8 +262,12 @@ def tune_design(ac: Any, controller: str, *, requirements: Requirements | None =
     t0 = time.perf_counter()
     req = requirements if requirements is not None else load_requirements(ac)
     model = Model(ac)
-    tp = trim(model, ac.cruise.Va if va is None else va, gamma=gamma,
-              altitude=ac.cruise.altitude if altitude is None else altitude)
+    tp = trim(
+        model,
+        ac.cruise.Va if va is None else va,
+        gamma=gamma,
+        altitude=ac.cruise.altitude if altitude is None else altitude,
+    )
     lin = linearize(model, tp)
     dlin = lin  # the LQR / MPC are designed on it, as fwctl analyze designs them
     ctrl0 = make_controller(controller, ac, tp, model=model, lin=lin, delay_compensation=compute_delay)
@@ -281,10 +297,19 @@ def tune_design(ac: Any, controller: str, *, requirements: Requirements | None =
         return np.concatenate([np.ravel(np.asarray(m, dtype=float)) for b in blocks for m in (b.A, b.B, b.C, b.D)])
 
     before = ev(ctrl0)
-    say(f"{ac.name} {controller}: {len(goals)} goals, {len(params)} candidate parameters, {len(plants)} aircraft; "
-        f"{sum(goal_passed(g, before.values[g.name], before.stable) for g in goals)} goals met at the start")
-    res = tune(objective, params, max_evaluations=max_evaluations, max_seconds=max_seconds, seed=seed, progress=say,
-               signature=signature)
+    say(
+        f"{ac.name} {controller}: {len(goals)} goals, {len(params)} candidate parameters, {len(plants)} aircraft; "
+        f"{sum(goal_passed(g, before.values[g.name], before.stable) for g in goals)} goals met at the start"
+    )
+    res = tune(
+        objective,
+        params,
+        max_evaluations=max_evaluations,
+        max_seconds=max_seconds,
+        seed=seed,
+        progress=say,
+        signature=signature,
+    )
     tuned_ctrl = build(ctrl0, ac, tp, dlin, res.values)
     after = ev(tuned_ctrl)
     if score(goals, after.values, after.stable) > score(goals, before.values, before.stable):  # keep the better
