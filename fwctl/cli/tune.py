@@ -52,8 +52,8 @@ def _add_tune(sub: Any) -> None:
     p.add_argument(
         "--max-evaluations", type=int, default=400, metavar="N", help="evaluation budget of the search (default 400)"
     )
-    p.add_argument("--max-seconds", type=float, default=50.0, metavar="S",
-                   help="time budget of the search [s] (default 50; trim, linearizations and the final analysis "
+    p.add_argument("--max-seconds", type=float, default=45.0, metavar="S",
+                   help="time budget of the search [s] (default 45; trim, linearizations and the final analysis "
                         "come on top)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the search's restarts (default 0)")
     p.add_argument("--parameters", default=None, metavar="NAMES",

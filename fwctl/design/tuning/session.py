@@ -60,6 +60,9 @@ class TuneReport:
         The optimizer's record.
     seconds : float
         Wall time of the whole tuning [s] (trim, linearizations, search, final analysis).
+    cpu_seconds : float
+        CPU time of this process over the same span [s] (the wall time on a machine shared with other jobs is
+        longer).
     robust : int
         Perturbed aircraft asked for.
     plants : int
@@ -82,6 +85,7 @@ class TuneReport:
     tuned: Evaluation
     search: TuneResult
     seconds: float
+    cpu_seconds: float
     robust: int
     plants: int
     compute_delay: bool
@@ -127,7 +131,7 @@ class TuneReport:
                                     "active": p.name in self.active, "lower": p.lower, "upper": p.upper}
                            for p in self.parameters},
             "requirements": self.rows(),
-            "evaluations": self.search.evaluations, "seconds": self.seconds,
+            "evaluations": self.search.evaluations, "seconds": self.seconds, "cpu_seconds": self.cpu_seconds,
             "objective": {"before": self.search.objective_start, "after": self.search.objective},
             "stopped": self.search.stopped, "restarts": self.search.restarts,
             "compute_delay": self.compute_delay, "requirement_files": list(self.sources),
@@ -209,7 +213,7 @@ def tune_design(
     altitude: float | None = None,
     gamma: float = 0.0,
     max_evaluations: int = 400,
-    max_seconds: float = 50.0,
+    max_seconds: float = 45.0,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
     only: Sequence[str] | None = None,
@@ -259,7 +263,7 @@ def tune_design(
     if isinstance(robust, bool) or not isinstance(robust, int) or robust < 0:
         raise ValueError(f"robust must be a non-negative number of perturbed aircraft, got {robust!r}")
     say = progress or (lambda s: None)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     req = requirements if requirements is not None else load_requirements(ac)
     model = Model(ac)
     tp = trim(
@@ -318,9 +322,9 @@ def tune_design(
         after = before
     choices = dict(ac.design.for_controller(controller))
     choices.update({k: v for k, v in res.values.items() if k in res.active})
-    seconds = time.perf_counter() - t0
-    say(f"{res.evaluations} evaluations in {seconds:.1f} s ({res.stopped})")
+    seconds, cpu = time.perf_counter() - t0, time.process_time() - c0
+    say(f"{res.evaluations} evaluations in {seconds:.1f} s ({cpu:.1f} s CPU; {res.stopped})")
     return TuneReport(aircraft=ac.name, controller=controller, parameters=params, after=res.values,
                       active=res.active, goals=goals, before=before, tuned=after, search=res, seconds=seconds,
-                      robust=robust, plants=len(plants), compute_delay=compute_delay, sources=req.sources,
+                      cpu_seconds=cpu, robust=robust, plants=len(plants), compute_delay=compute_delay, sources=req.sources,
                       design_sections={controller: choices})  # fmt: skip
