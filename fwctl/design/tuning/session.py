@@ -326,5 +326,5 @@ def tune_design(
     say(f"{res.evaluations} evaluations in {seconds:.1f} s ({cpu:.1f} s CPU; {res.stopped})")
     return TuneReport(aircraft=ac.name, controller=controller, parameters=params, after=res.values,
                       active=res.active, goals=goals, before=before, tuned=after, search=res, seconds=seconds,
-                      cpu_seconds=cpu, robust=robust, plants=len(plants), compute_delay=compute_delay, sources=req.sources,
-                      design_sections={controller: choices})  # fmt: skip
+                      cpu_seconds=cpu, robust=robust, plants=len(plants), compute_delay=compute_delay,
+                      sources=req.sources, design_sections={controller: choices})  # fmt: skip
