@@ -269,3 +269,18 @@ def test_design_flag_merges_over_the_aircraft(tmp_path):
         bryson_weights(load_aircraft(args.aircraft), "lqr", 25.0)
     with pytest.raises(CLIError, match="no such design file"):
         apply_design(argparse.Namespace(aircraft="aerosonde", design=str(tmp_path / "none.toml")), "simulate")
+
+
+def test_aircraft_file_overrides_the_shipped_requirements(tmp_path):
+    from importlib import resources
+
+    text = (resources.files("fwctl") / "data" / "aerosonde.toml").read_text(encoding="utf-8")
+    path = _write(tmp_path / "mine.toml", text + '\n[requirements.Ms]\nlimit = 1.6\nunit = "-"\nhard = true\n'
+                  '[requirements.steps]\ncourse = { value = 0.5, unit = "rad" }\n')  # fmt: skip
+    ac = load_aircraft(path)  # the loader accepts the table and leaves it to fwctl.design.tuning
+    req = load_requirements(ac)
+    assert next(g for g in req.goals if g.name == "Ms").limit == 1.6 and req.steps["course"] == 0.5
+    assert req.sources == ("requirements.toml", path)
+    bad = _write(tmp_path / "bad.toml", text + '\n[requirements.Ms]\nlimit = 1.6\nunit = "dB"\n')
+    with pytest.raises(RequirementsFileError, match=r"bad\.toml: \[requirements\.Ms\.unit\] bad unit 'dB'"):
+        load_requirements(load_aircraft(bad))
