@@ -5,9 +5,12 @@ The starting design is the one ``fwctl analyze`` analyses (:func:`fwctl.design.r
 aircraft file's ``[design.<controller>]`` choices); its linearization and trim are computed once, and so are the
 perturbed aircraft's of ``robust`` (drawn as :func:`fwctl.studies.campaign_run.draw_specs` draws a Monte-Carlo
 campaign's: run ``i`` here is run ``i`` of a campaign with the same seed and spread; a perturbed aircraft that
-cannot be trimmed at the condition is left out and counted). Each evaluation re-makes only the controller and its
-linear loop, on a grid of :data:`SEARCH_FREQUENCIES`. The "before" and "after" values are those of the full analysis
-grid (``analyze``'s 400 frequencies); with ``robust`` they are the worst over the nominal and the perturbed aircraft.
+cannot be trimmed at the condition is left out and counted). With more than :data:`SEARCH_PLANTS` of them, the
+search evaluates the nominal aircraft and the :data:`SEARCH_PLANTS` perturbed ones whose objective is worst for the
+starting design (an active set; the reported values are the worst over all). Each evaluation re-makes only the
+controller and its linear loop, on a grid of :data:`SEARCH_FREQUENCIES`. The "before" and "after" values are those
+of the full analysis grid (``analyze``'s 400 frequencies); with ``robust`` they are the worst over the nominal and
+the perturbed aircraft.
 """
 
 from __future__ import annotations
@@ -21,17 +24,28 @@ from typing import Any
 import numpy as np
 
 from fwctl.design.analysis.loops import ACTUATORS
-from fwctl.design.tuning.objective import Evaluation, Evaluator, Plant, goal_passed, goal_score, score
+from fwctl.design.tuning.objective import Evaluation, Evaluator, Plant, goal_passed, goal_score, loop_values, score
 from fwctl.design.tuning.optimizer import TuneResult, tune
 from fwctl.design.tuning.parameters import TUNABLE, Parameter, build, settings_of, tunable_parameters
 from fwctl.design.tuning.requirements import CASCADES, CHANNELS, Goal, Requirements, load_requirements
 
-__all__ = ["TuneReport", "tune_design", "perturbed_plants", "ROBUST_SPREAD", "ROBUST_SEED", "SEARCH_FREQUENCIES"]
+__all__ = [
+    "TuneReport",
+    "tune_design",
+    "perturbed_plants",
+    "ROBUST_SPREAD",
+    "ROBUST_SEED",
+    "SEARCH_FREQUENCIES",
+    "SEARCH_PLANTS",
+]
 
 #: Relative spread of the perturbations of ``robust`` (the Monte-Carlo default) [-].
 ROBUST_SPREAD = 0.10
 #: Seed of the perturbations of ``robust``.
 ROBUST_SEED = 0
+#: Perturbed aircraft the search evaluates with ``robust``: those with the worst objective for the starting design
+#: (the before and after values are the worst over all of them).
+SEARCH_PLANTS = 3
 #: Frequency grid of the search (the margins and peaks are refined off the grid by root finding and Brent's method,
 #: so a coarser grid finds the same values unless a feature falls between two points; before and after are
 #: evaluated on analyze's 400 points).
@@ -196,6 +210,12 @@ def perturbed_plants(ac: Any, tp: Any, n: int, seed: int = ROBUST_SEED, spread: 
     return out
 
 
+def _plant_score(ctrl: Any, plant: Plant, req: Requirements, goals: tuple[Goal, ...], compute_delay: bool) -> float:
+    vals, ok = loop_values(ctrl, plant, goals, compute_delay=compute_delay, n_freq=SEARCH_FREQUENCIES,
+                           steps=req.steps)  # fmt: skip
+    return score(goals, vals, ok)
+
+
 def _points(lm: Any) -> dict[str, tuple[str, ...]]:
     acts = tuple(lm.actuators)
     cascades = tuple(p for p in lm.loops if p not in ACTUATORS and p in CASCADES)
@@ -281,7 +301,6 @@ def tune_design(
         plants += perturbed_plants(ac, tp, robust)
     lm = loop_model(ctrl0, lin, compute_delay=compute_delay, ac=ac)
     ev = Evaluator(plants, req, _points(lm), compute_delay=compute_delay)  # analyze's grid: before and after
-    search = Evaluator(plants, req, _points(lm), compute_delay=compute_delay, n_freq=SEARCH_FREQUENCIES)
     goals = ev.goals
     settings = settings_of(ctrl0, ac, tp)
     params = tunable_parameters(settings)
@@ -301,6 +320,15 @@ def tune_design(
         return np.concatenate([np.ravel(np.asarray(m, dtype=float)) for b in blocks for m in (b.A, b.B, b.C, b.D)])
 
     before = ev(ctrl0)
+    searched = plants
+    if len(plants) > 1 + SEARCH_PLANTS:  # the search on the nominal and the perturbed aircraft worst at the start
+        ranked = sorted(plants[1:], key=lambda p: -_plant_score(ctrl0, p, req, goals, compute_delay))
+        searched = [plants[0], *ranked[:SEARCH_PLANTS]]
+        say(
+            f"searching on the nominal aircraft and the {SEARCH_PLANTS} perturbed ones worst at the start: "
+            + ", ".join(p.label for p in searched[1:])
+        )
+    search = Evaluator(searched, req, _points(lm), compute_delay=compute_delay, n_freq=SEARCH_FREQUENCIES)
     say(
         f"{ac.name} {controller}: {len(goals)} goals, {len(params)} candidate parameters, {len(plants)} aircraft; "
         f"{sum(goal_passed(g, before.values[g.name], before.stable) for g in goals)} goals met at the start"
