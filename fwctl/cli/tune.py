@@ -53,8 +53,8 @@ def _add_tune(sub: Any) -> None:
         "--max-evaluations", type=int, default=400, metavar="N", help="evaluation budget of the search (default 400)"
     )
     p.add_argument("--max-seconds", type=float, default=45.0, metavar="S",
-                   help="time budget of the search [s] (default 45; trim, linearizations and the final analysis "
-                        "come on top)")  # fmt: skip
+                   help="time budget of the search [s] in CPU time of the process, the wall time on an unloaded "
+                        "machine (default 45; trim, linearizations and the final analysis come on top)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the search's restarts (default 0)")
     p.add_argument("--parameters", default=None, metavar="NAMES",
                    help="comma-separated parameters to tune (default: every candidate field of the design settings: "

@@ -84,7 +84,7 @@ def _signature(signature: Callable[[dict[str, float]], Any], values: dict[str, f
 
 
 def tune(objective: Callable[[dict[str, float]], tuple[float, Any]], params: Sequence[Parameter], *,
-         max_evaluations: int = 400, max_seconds: float = 55.0, seed: int = 0,
+         max_evaluations: int = 400, max_seconds: float = 45.0, seed: int = 0,
          progress: Callable[[str], None] | None = None, tol: float = 1e-4,
          signature: Callable[[dict[str, float]], Any] | None = None) -> TuneResult:  # fmt: skip
     """Minimize ``objective`` over the parameters (module docstring).
@@ -100,7 +100,8 @@ def tune(objective: Callable[[dict[str, float]], tuple[float, Any]], params: Seq
     max_evaluations : int
         Evaluation budget (>= 1).
     max_seconds : float
-        Time budget [s] (> 0); the running evaluation completes.
+        Time budget [s] (> 0) in CPU time of this process (the wall time on an unloaded machine; on a machine shared
+        with other jobs the wall time is longer, the evaluations the same); the running evaluation completes.
     seed : int
         Seed of the restarts' random simplex signs.
     progress : callable, optional
@@ -122,7 +123,7 @@ def tune(objective: Callable[[dict[str, float]], tuple[float, Any]], params: Seq
     if max_evaluations < 1 or not max_seconds > 0:
         raise ValueError(f"budgets must be positive, got {max_evaluations} evaluations, {max_seconds} s")
     say = progress or (lambda s: None)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     p0 = np.array([p.value for p in params])
     lo = np.log(np.array([p.lower for p in params]) / p0)
     hi = np.log(np.array([p.upper for p in params]) / p0)
@@ -142,7 +143,7 @@ def tune(objective: Callable[[dict[str, float]], tuple[float, Any]], params: Seq
         if best["n"] >= max_evaluations:
             stop["why"] = "evaluations"
             raise _Budget
-        if time.perf_counter() - t0 > max_seconds:
+        if time.process_time() - c0 > max_seconds:
             stop["why"] = "seconds"
             raise _Budget
         best["n"] += 1

@@ -259,7 +259,7 @@ def tune_design(
     max_evaluations : int
         Evaluation budget of the search.
     max_seconds : float
-        Time budget of the search [s].
+        Time budget of the search [s], in CPU time of this process (:func:`fwctl.design.tuning.optimizer.tune`).
     seed : int
         Seed of the search's restarts.
     progress : callable, optional
