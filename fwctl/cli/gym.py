@@ -67,6 +67,11 @@ def cmd_gym(args: argparse.Namespace) -> dict[str, Any]:
 
         apply_design(args, "gym", default_aircraft="x8")
         ac = load_aircraft(args.aircraft)
+        if ":" not in args.controller:
+            import sys
+
+            print(f"fwctl gym: note: the benchmark's attitude {args.controller} has its own design settings; the "
+                  "design file reaches a module:Factory controller through the aircraft", file=sys.stderr)  # fmt: skip
     res = run_benchmark(args.controller, scenarios, ac, turbulence=args.turbulence, dryden=args.dryden)
     doc = res.summary()
     if args.out:
