@@ -284,3 +284,15 @@ def test_aircraft_file_overrides_the_shipped_requirements(tmp_path):
     bad = _write(tmp_path / "bad.toml", text + '\n[requirements.Ms]\nlimit = 1.6\nunit = "dB"\n')
     with pytest.raises(RequirementsFileError, match=r"bad\.toml: \[requirements\.Ms\.unit\] bad unit 'dB'"):
         load_requirements(load_aircraft(bad))
+
+
+def test_analyze_sensitivities_follow_a_design_file(capsys, tmp_path):
+    """The sensitivities re-make the LQR with the aircraft's (here the design file's) weights: the detuned rudder
+    weight is named as the parameter the failing rudder phase margin is most sensitive to."""
+    detuned = _write(tmp_path / "detuned.toml", "[design.lqr]\ndelta_a = 0.6\ndelta_r = 0.6\n")
+    code, out, err = _run(capsys, "analyze", "--aircraft", "aerosonde", "--controller", "lqr", "--design", detuned,
+                          "--compute-delay", "--json")  # fmt: skip
+    assert code == 0, err
+    r = next(r for r in json.loads(out)["requirements"] if r["name"] == "phase_margin_deg delta_r")
+    assert not r["pass"] and r["sensitive_to"][0]["parameter"] == "delta_r"
+    assert r["sensitive_to"][0]["value"] == 0.6 and r["sensitive_to"][0]["direction"] == "lower"
