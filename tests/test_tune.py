@@ -235,14 +235,20 @@ def test_infeasible_requirements_exit_0_naming_the_binding_goal(capsys, tmp_path
 
 
 def test_robust_worst_case(capsys):
-    code, out, err = _run(capsys, "tune", "--aircraft", "aerosonde", "--controller", "lqr", "--robust", "2",
+    code, out, err = _run(capsys, "tune", "--aircraft", "aerosonde", "--controller", "lqr", "--robust", "4",
                           "--max-evaluations", "2", "--json")  # fmt: skip
     assert code == 0, err
     d = json.loads(out)
     wc = d["worst_case"]
-    assert wc["perturbed"] == 2 and wc["evaluated_on"] == 3
+    assert wc["perturbed"] == 4 and wc["evaluated_on"] == 5
+    assert "the 3 perturbed ones worst at the start" in err  # the search's active set
+    for name, r in wc["requirements"].items():  # the reported values are the worst over all five
+        g = next(x for x in d["requirements"] if x["name"] == name)
+        assert g["before"] == r["worst_before"] and g["after"] == r["worst_after"], name
     r = wc["requirements"]["Ms"]
-    assert r["worst_before"] >= r["nominal_before"] and r["worst_on_before"] in ("nominal", "run000000", "run000001")
+    assert r["worst_before"] >= r["nominal_before"] and r["worst_on_before"] in {"nominal"} | {
+        f"run{i:06d}" for i in range(4)
+    }
     pm = wc["requirements"]["phase_margin_deg delta_e"]
     assert abs(pm["worst_after"]) <= abs(pm["nominal_after"])
 

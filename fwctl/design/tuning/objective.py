@@ -99,12 +99,15 @@ class Evaluation:
         Goal name -> value on the nominal plant.
     stable : bool
         Closed loop stable on every plant.
+    per_plant : tuple of (dict, bool)
+        The values and stability on each plant evaluated, in order.
     """
 
     values: dict[str, float]
     worst: dict[str, str]
     nominal: dict[str, float]
     stable: bool
+    per_plant: tuple[tuple[dict[str, float], bool], ...] = ()
 
 
 def overshoot(y: np.ndarray) -> float:
@@ -333,22 +336,24 @@ class Evaluator:
         self.compute_delay = bool(compute_delay)
         self.n_freq = int(n_freq)
 
-    def __call__(self, ctrl: Any) -> Evaluation:
-        """Evaluate ``ctrl`` on every plant."""
+    def __call__(self, ctrl: Any, every: bool = False) -> Evaluation:
+        """Evaluate ``ctrl`` on every plant (stopping at the first unstable one unless ``every``)."""
         worst: dict[str, float] = {}
         where: dict[str, str] = {}
         nominal: dict[str, float] = {}
         stable = True
+        per: list[tuple[dict[str, float], bool]] = []
         for k, p in enumerate(self.plants):
             vals, ok = loop_values(ctrl, p, self.goals, compute_delay=self.compute_delay, n_freq=self.n_freq,
                                    steps=self.requirements.steps)  # fmt: skip
             stable = stable and ok
+            per.append((vals, ok))
             if k == 0:
                 nominal = vals
             for g in self.goals:
                 v = vals[g.name]
                 if g.name not in worst or goal_score(g, v, ok) > goal_score(g, worst[g.name]):
                     worst[g.name], where[g.name] = v, p.label
-            if not ok:  # an unstable member: the others cannot make the design acceptable
+            if not ok and not every:  # an unstable member: the others cannot make the design acceptable
                 break
-        return Evaluation(worst, where, nominal, stable)
+        return Evaluation(worst, where, nominal, stable, tuple(per))

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from fwctl.design.analysis.loops import ACTUATORS
-from fwctl.design.tuning.objective import Evaluation, Evaluator, Plant, goal_passed, goal_score, loop_values, score
+from fwctl.design.tuning.objective import Evaluation, Evaluator, Plant, goal_passed, goal_score, score
 from fwctl.design.tuning.optimizer import TuneResult, tune
 from fwctl.design.tuning.parameters import TUNABLE, Parameter, build, settings_of, tunable_parameters
 from fwctl.design.tuning.requirements import CASCADES, CHANNELS, Goal, Requirements, load_requirements
@@ -210,12 +210,6 @@ def perturbed_plants(ac: Any, tp: Any, n: int, seed: int = ROBUST_SEED, spread: 
     return out
 
 
-def _plant_score(ctrl: Any, plant: Plant, req: Requirements, goals: tuple[Goal, ...], compute_delay: bool) -> float:
-    vals, ok = loop_values(ctrl, plant, goals, compute_delay=compute_delay, n_freq=SEARCH_FREQUENCIES,
-                           steps=req.steps)  # fmt: skip
-    return score(goals, vals, ok)
-
-
 def _points(lm: Any) -> dict[str, tuple[str, ...]]:
     acts = tuple(lm.actuators)
     cascades = tuple(p for p in lm.loops if p not in ACTUATORS and p in CASCADES)
@@ -319,10 +313,11 @@ def tune_design(
         blocks = loop_model(build(ctrl0, ac, tp, dlin, values), lin, compute_delay=compute_delay, ac=ac).blocks
         return np.concatenate([np.ravel(np.asarray(m, dtype=float)) for b in blocks for m in (b.A, b.B, b.C, b.D)])
 
-    before = ev(ctrl0)
+    before = ev(ctrl0, every=True)
     searched = plants
     if len(plants) > 1 + SEARCH_PLANTS:  # the search on the nominal and the perturbed aircraft worst at the start
-        ranked = sorted(plants[1:], key=lambda p: -_plant_score(ctrl0, p, req, goals, compute_delay))
+        scores = [score(goals, vals, ok) for vals, ok in before.per_plant[1:]]
+        ranked = [plants[1 + i] for i in np.argsort(scores, kind="stable")[::-1]]
         searched = [plants[0], *ranked[:SEARCH_PLANTS]]
         say(
             f"searching on the nominal aircraft and the {SEARCH_PLANTS} perturbed ones worst at the start: "
