@@ -302,3 +302,18 @@ def test_analyze_sensitivities_follow_a_design_file(capsys, tmp_path):
     r = next(r for r in json.loads(out)["requirements"] if r["name"] == "phase_margin_deg delta_r")
     assert not r["pass"] and r["sensitive_to"][0]["parameter"] == "delta_r"
     assert r["sensitive_to"][0]["value"] == 0.6 and r["sensitive_to"][0]["direction"] == "lower"
+
+
+def test_simulate_flies_the_design_file(capsys, tmp_path):
+    """``simulate --design`` flies the file's design: the detuned LQR (aileron / rudder weights / 9) works its
+    aileron harder in the course step than the shipped one, and its JSON is otherwise the same contract."""
+    detuned = _write(tmp_path / "detuned.toml", "[design.lqr]\ndelta_a = 0.6\ndelta_r = 0.6\n")
+    docs = []
+    for extra in ((), ("--design", detuned)):
+        code, out, err = _run(capsys, "simulate", "--aircraft", "aerosonde", "--controller", "lqr", "--scenario",
+                              "course-step", "--duration", "6", "--json", *extra)  # fmt: skip
+        assert code == 0, err
+        docs.append(json.loads(out))
+    shipped, tuned = (d["metrics"]["total_variation"]["delta_a"] for d in docs)
+    assert tuned > 1.2 * shipped
+    assert docs[0]["metrics"].keys() == docs[1]["metrics"].keys()
