@@ -5,7 +5,8 @@ Any error exits with code 2 and one line on stderr that names the problem; ``--t
 sub-command) adds the full traceback. A closed pipe (``fwctl trim ... | head -1``) ends quietly with exit 0, an
 interrupt (Ctrl-C) with one line and exit 130. The shared flags (``--json``, ``--traceback``, ``--aircraft``, the
 flight condition) come from the parent parsers of :mod:`fwctl.cli.common`. The commands
-live one group a module: :mod:`fwctl.cli.model` (trim, linearize, modes), :mod:`fwctl.cli.simulate`,
+live one group a module: :mod:`fwctl.cli.model` (trim, linearize, modes), :mod:`fwctl.cli.envelope_map`
+(envelope), :mod:`fwctl.cli.simulate`,
 :mod:`fwctl.cli.campaign` (compare, montecarlo), :mod:`fwctl.cli.analyze` and :mod:`fwctl.cli.bench`.
 """
 
@@ -21,6 +22,7 @@ from collections.abc import Sequence
 import fwctl.cli.analyze as analyze_cmds
 import fwctl.cli.bench as bench_cmds
 import fwctl.cli.campaign as campaign_cmds
+import fwctl.cli.envelope_map as envelope_cmds
 import fwctl.cli.export as export_cmds
 import fwctl.cli.gym as gym_cmds
 import fwctl.cli.mission as mission_cmds
@@ -33,6 +35,7 @@ __all__ = ["COMMANDS", "build_parser", "main"]
 #: Every sub-command, in the order ``fwctl --help`` lists them.
 COMMANDS: dict[str, Command] = {
     **model_cmds.COMMANDS,
+    **envelope_cmds.COMMANDS,
     **simulate_cmds.COMMANDS,
     **mission_cmds.COMMANDS,
     **campaign_cmds.COMMANDS,

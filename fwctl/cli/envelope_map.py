@@ -1,0 +1,173 @@
+"""``fwctl envelope``: the trim and flying-qualities map over airspeed x altitude x flight-path angle.
+
+The computation is :func:`fwctl.studies.envelope_map.envelope_map` (not :mod:`fwctl.design.envelope`, the limits
+every controller is given); the figures :func:`fwctl.plotting.envelope_map.save_envelope_figures`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+from fwctl.cli.common import CLIError, Command, add_command, aircraft_flags, announce
+
+__all__ = ["COMMANDS", "cmd_envelope", "parse_list", "parse_range", "table_envelope"]
+
+
+def parse_range(text: str | None, flag: str, unit: str) -> tuple[float, ...] | None:
+    """``MIN:MAX:N`` (N evenly spaced values, MIN and MAX included) or one value, as floats; None passes.
+
+    Raises
+    ------
+    CLIError
+        Not numbers, ``MIN > MAX``, ``N`` not an integer >= 1, or ``N = 1`` with ``MIN != MAX``.
+    """
+    if text is None:
+        return None
+    parts = text.split(":")
+    err = f"fwctl envelope: {flag} must be MIN:MAX:N ({unit}; N values from MIN to MAX) or one value"
+    if len(parts) not in (1, 3):
+        raise CLIError(f"{err}, got {text!r}")
+    try:
+        nums = [float(x) for x in parts[:2]]
+    except ValueError:
+        raise CLIError(f"{err}, got {text!r}") from None
+    if not all(math.isfinite(v) for v in nums):
+        raise CLIError(f"{err}, got the non-finite {text!r}")
+    if len(parts) == 1:
+        return (nums[0],)
+    lo, hi = nums
+    try:
+        n = int(parts[2])
+    except ValueError:
+        raise CLIError(f"fwctl envelope: {flag}: N must be an integer >= 1, got {parts[2]!r}") from None
+    if n < 1:
+        raise CLIError(f"fwctl envelope: {flag}: N must be an integer >= 1, got {n}")
+    if lo > hi:
+        raise CLIError(f"fwctl envelope: {flag}: MIN {lo:g} is above MAX {hi:g} {unit}")
+    if n == 1 and lo != hi:
+        raise CLIError(f"fwctl envelope: {flag}: N = 1 needs MIN = MAX (or give one value), got {text!r}")
+    if n == 1:
+        return (lo,)
+    return tuple(lo + (hi - lo) * i / (n - 1) for i in range(n))
+
+
+def parse_list(text: str | None, flag: str) -> tuple[float, ...] | None:
+    """A comma-separated list of numbers; None passes. Raises :class:`CLIError` on a non-number or an empty list."""
+    if text is None:
+        return None
+    try:
+        out = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise CLIError(f"fwctl envelope: {flag} must be comma-separated numbers, got {text!r}") from None
+    if not out:
+        raise CLIError(f"fwctl envelope: {flag} is empty")
+    return out
+
+
+def _add(sub: Any) -> None:
+    p = add_command(sub, "envelope", "trim feasibility, modes, CAP and speed / climb boundaries over airspeed x "
+                    "altitude x flight-path angle", aircraft_flags())  # fmt: skip
+    p.add_argument("--va", default=None, metavar="MIN:MAX:N",
+                   help="airspeeds [m/s] (default: 12 from 90 %% of the lowest stall speed to 105 %% of the highest "
+                        "top speed found)")  # fmt: skip
+    p.add_argument("--altitude", default=None, metavar="MIN:MAX:N",
+                   help="altitudes [m] (default: 5 from 0 to twice the cruise altitude, at least 1000 m; the cruise "
+                        "altitude alone for a constant-density atmosphere)")  # fmt: skip
+    p.add_argument("--gamma-deg", default=None, metavar="LIST",
+                   help="comma-separated flight-path angles [deg] within (-90, 90) (default: 0; -6,-3,0,3,6 for a "
+                        "constant-density atmosphere)")  # fmt: skip
+    p.add_argument("--plot", default=None, metavar="DIR",
+                   help="write the heat maps here (feasibility, throttle, short-period, Dutch-roll and CAP levels)")
+
+
+def cmd_envelope(args: argparse.Namespace) -> dict[str, Any]:
+    """``fwctl envelope``: the map as the JSON contract's dict (SI units, radians)."""
+    from fwctl.model.dynamics import Model
+    from fwctl.model.params import load_aircraft
+    from fwctl.studies.envelope_map import envelope_map
+
+    va = parse_range(args.va, "--va", "m/s")
+    alt = parse_range(args.altitude, "--altitude", "m")
+    gam_deg = parse_list(args.gamma_deg, "--gamma-deg")
+    if va is not None and min(va) <= 0.0:
+        raise CLIError(f"fwctl envelope: --va: airspeeds must be positive [m/s], got {min(va):g}")
+    if gam_deg is not None and not all(abs(g) < 90.0 for g in gam_deg):
+        raise CLIError(f"fwctl envelope: --gamma-deg: flight-path angles must be within (-90, 90) deg, got "
+                       f"{args.gamma_deg!r}")  # fmt: skip
+    ac = load_aircraft(args.aircraft)
+    gam = None if gam_deg is None else tuple(math.radians(g) for g in gam_deg)
+    try:
+        emap = envelope_map(Model(ac), va=va, altitude=alt, gamma=gam)
+    except ValueError as exc:
+        raise CLIError(f"fwctl envelope: {exc}") from None
+    out = emap.to_json()
+    if args.plot:
+        from fwctl.plotting.envelope_map import save_envelope_figures
+        from fwctl.plotting.figure import use_file_backend
+
+        use_file_backend()
+        out["figures"] = [str(p) for p in save_envelope_figures(emap, args.plot)]
+        for f in out["figures"]:
+            announce("envelope", f)
+    return out
+
+
+def _opt(v: float | None, fmt: str, scale: float = 1.0) -> str:
+    return "-" if v is None else format(v * scale, fmt)
+
+
+_SHORT = {"delta_e": "elev", "delta_a": "ail", "delta_r": "rud", "delta_t": "thr", "alpha": "alpha",
+          "convergence": "no-trim", "request": "request"}  # fmt: skip
+
+
+def _lim(name: str | None) -> str:
+    return "-" if name is None else _SHORT.get(name, name)
+
+
+def _limits(p: dict[str, Any]) -> str:
+    if p["feasible"]:
+        return "ok"
+    return ",".join(_lim(k) for k in p["limits_exceeded"])
+
+
+def table_envelope(d: dict[str, Any]) -> str:
+    """Readable tables of :func:`cmd_envelope`'s result: the boundaries per altitude, then one row per grid point
+    (degrees and percent; levels MIL-F-8785C for the modes, MIL-STD-1797A for CAP)."""
+    fq = d["flying_qualities"]
+    b = d["boundaries"]
+    lines = [f"{d['aircraft']}: envelope map (class {fq['class']}, category {fq['category']}; boundaries in level "
+             f"flight to {d['tolerances']['va']:g} m/s)",
+             f"  {'h[m]':>7s} {'stall[m/s]':>10s} {'by':>6s} {'max[m/s]':>9s} {'by':>6s} {'climb[m/s]':>10s} "
+             f"{'at[m/s]':>8s} {'sink[m/s]':>9s} {'at[m/s]':>8s}"]  # fmt: skip
+    for i, h in enumerate(b["altitude"]):
+        lines.append(f"  {h:7.0f} {_opt(b['stall_va'][i], '10.2f')} {_lim(b['stall_limit'][i]):>6s} "
+                     f"{_opt(b['max_va'][i], '9.2f')} {_lim(b['max_va_limit'][i]):>6s} "
+                     f"{_opt(b['max_climb_rate'][i], '10.2f')} {_opt(b['best_climb_va'][i], '8.2f')} "
+                     f"{_opt(b['min_sink_rate'][i], '9.2f')} {_opt(b['min_sink_va'][i], '8.2f')}"
+                     + (f"  ({b['note'][i]})" if b["note"][i] else ""))  # fmt: skip
+    lines.append(f"  {'Va':>5s} {'h[m]':>6s} {'gam':>5s} {'trim':>9s} {'alpha':>6s} {'elev':>6s} {'thr%':>6s} "
+                 f"{'sp wn':>6s} {'zeta':>5s} L {'dr wn':>6s} {'zeta':>5s} L ph ro spi {'CAP':>6s} L")  # fmt: skip
+    for p in d["points"]:
+        m = p["modes"]
+
+        def lvl(name: str, m: dict[str, Any] = m) -> str:
+            return str(m[name]["level"]) if name in m else "-"
+
+        def pair(name: str, m: dict[str, Any] = m) -> str:
+            return f"{m[name]['wn']:6.2f} {m[name]['zeta']:5.2f}" if name in m else f"{'-':>6s} {'-':>5s}"
+
+        lines.append(f"  {p['va']:5.1f} {p['altitude']:6.0f} {math.degrees(p['gamma']):5.1f} {_limits(p):>9s} "
+                     f"{_opt(p['alpha'], '6.2f', 180 / math.pi)} {_opt(p['delta_e'], '6.2f', 180 / math.pi)} "
+                     f"{_opt(p['delta_t'], '6.1f', 100.0)} {pair('short_period')} {lvl('short_period')} "
+                     f"{pair('dutch_roll')} {lvl('dutch_roll')} {lvl('phugoid'):>2s} {lvl('roll'):>2s} "
+                     f"{lvl('spiral'):>3s} {_opt(p['cap'], '6.3f')} {p['cap_level'] or '-'}")  # fmt: skip
+    lines.append("  (trim: ok, or the limits the equilibrium exceeds; angles in deg; modes and CAP of an infeasible "
+                 "trim describe the equilibrium beyond its limit)")  # fmt: skip
+    for f in d.get("figures", []):
+        lines.append(f"  figure: {f}")
+    return "\n".join(lines)
+
+
+COMMANDS: dict[str, Command] = {"envelope": Command(_add, cmd_envelope, table_envelope)}
