@@ -78,8 +78,12 @@ def _add(sub: Any) -> None:
     p.add_argument("--gamma-deg", default=None, metavar="LIST",
                    help="comma-separated flight-path angles [deg] within (-90, 90) (default: 0; -6,-3,0,3,6 for a "
                         "constant-density atmosphere)")  # fmt: skip
-    p.add_argument("--plot", default=None, metavar="DIR",
-                   help="write the heat maps here (feasibility, throttle, short-period, Dutch-roll and CAP levels)")
+    p.add_argument(
+        "--plot",
+        default=None,
+        metavar="DIR",
+        help="write the heat maps here (feasibility, throttle, short-period, Dutch-roll and CAP levels)",
+    )
 
 
 def cmd_envelope(args: argparse.Namespace) -> dict[str, Any]:

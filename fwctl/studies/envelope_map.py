@@ -330,8 +330,9 @@ def _gamma_at_throttle(model: Model, va: float, altitude: float, throttle: float
     return None if tp is None or others else root
 
 
-def _best_rate(model: Model, altitude: float, lo: float, hi: float, throttle: float, up: bool
-               ) -> tuple[float | None, float | None, float | None]:
+def _best_rate(
+    model: Model, altitude: float, lo: float, hi: float, throttle: float, up: bool
+) -> tuple[float | None, float | None, float | None]:
     """(best rate [m/s], its airspeed [m/s], its gamma [rad]) of the climb (``up``) or sink at ``throttle``."""
     found: dict[float, float] = {}
 
@@ -365,8 +366,9 @@ def altitude_boundaries(model: Model, altitude: float) -> AltitudeBoundaries:
     scan = [_feasible(model, float(v), altitude) for v in speeds]
     ok = [i for i, (f, _) in enumerate(scan) if f]
     if not ok:
-        return AltitudeBoundaries(altitude, note=f"no feasible level trim between {speeds[0]:.4g} and {speeds[-1]:.4g} "
-                                  "m/s")
+        return AltitudeBoundaries(
+            altitude, note=f"no feasible level trim between {speeds[0]:.4g} and {speeds[-1]:.4g} m/s"
+        )
     i0, i1 = ok[0], ok[-1]
     stall = (None, None) if i0 == 0 else _bisect(model, altitude, float(speeds[i0]), float(speeds[i0 - 1]),
                                                  scan[i0 - 1][1])  # fmt: skip
@@ -377,8 +379,8 @@ def altitude_boundaries(model: Model, altitude: float) -> AltitudeBoundaries:
     lim = ac.limits
     climb = _best_rate(model, altitude, lo, hi, lim.delta_t_max, True)
     sink = _best_rate(model, altitude, lo, hi, lim.delta_t_min, False)
-    notes = [f"{what} the scan's {v:.4g} m/s: not found" for what, b, v in
-             (("stall speed below", stall[0], speeds[0]), ("top speed above", top[0], speeds[-1])) if b is None]  # fmt: skip
+    ends = (("stall speed below", stall[0], speeds[0]), ("top speed above", top[0], speeds[-1]))
+    notes = [f"{what} the scan's {v:.4g} m/s: not found" for what, b, v in ends if b is None]
     notes += [f"no feasible trim at {what} ({100 * t:g} % throttle) between {lo:.4g} and {hi:.4g} m/s"
               for what, r, t in (("full throttle", climb, lim.delta_t_max), ("idle", sink, lim.delta_t_min))
               if r[0] is None]  # fmt: skip
