@@ -194,6 +194,8 @@ class EnvelopeMap:
         One per grid point, altitude outermost, then flight-path angle, airspeed innermost.
     boundaries : tuple of AltitudeBoundaries
         One per altitude of the grid.
+    throttle_range : tuple of float
+        The aircraft's idle and full throttle (``delta_t_min``, ``delta_t_max``) [-].
     """
 
     aircraft: str
@@ -204,6 +206,7 @@ class EnvelopeMap:
     gamma: tuple[float, ...]
     points: tuple[MapPoint, ...]
     boundaries: tuple[AltitudeBoundaries, ...]
+    throttle_range: tuple[float, float] = (0.0, 1.0)
 
     def point(self, va: float, altitude: float, gamma: float = 0.0) -> MapPoint:
         """The grid point at airspeed ``va`` [m/s], ``altitude`` [m] and ``gamma`` [rad] (exact grid values)."""
