@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from typing import Any
 
 from fwctl.cli.common import CLIError, Command, add_command, aircraft_flags, announce
@@ -78,6 +79,8 @@ def _add(sub: Any) -> None:
     p.add_argument("--gamma-deg", default=None, metavar="LIST",
                    help="comma-separated flight-path angles [deg] within (-90, 90) (default: 0; -6,-3,0,3,6 for a "
                         "constant-density atmosphere)")  # fmt: skip
+    # a range may start with a minus sign (--altitude -500:2000:6): read it as a value, not as an unknown option
+    p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-[\d.]+(?:e[-+]?\d+)?:")
     p.add_argument(
         "--plot",
         default=None,
