@@ -400,3 +400,84 @@ def test_plot_flag_writes_the_figures(capsys, tmp_path):
     figs = json.loads(out)["figures"]
     assert len(figs) == len(QUANTITIES) and all((tmp_path / f.split("/")[-1]).stat().st_size > 10_000 for f in figs)
     assert err.count("fwctl envelope: wrote") == len(QUANTITIES)
+
+
+# -- item 3: the cruise design's margins across the envelope ------------------------------------------------------
+@pytest.fixture(scope="module")
+def lqr_margins(aerosonde):
+    from fwctl.studies.envelope_margins import envelope_margins
+
+    ac, model = aerosonde
+    return envelope_margins(ac, "lqr", (10.0, 18.0, 25.0, 32.0), (100.0,), (0.0,), model=model, workers=1)
+
+
+def test_margins_at_the_design_point_equal_fwctl_analyze(lqr_margins, capsys):
+    p = next(p for p in lqr_margins.points if p.design_point)
+    assert (p.va, p.altitude, p.gamma) == (25.0, 100.0, 0.0) and p.analysed
+    rc, out, _ = run(capsys, "analyze", "--aircraft", "aerosonde", "--controller", "lqr", "--no-sensitivity", "--json")
+    assert rc == 0
+    a = json.loads(out)
+    assert p.requirements_pass == all(r["pass"] for r in a["requirements"])
+    assert set(p.failed) == {r["name"] for r in a["requirements"] if not r["pass"]}
+    assert p.Ms == pytest.approx(a["Ms"], rel=1e-9)
+    acts = [lp for lp in a["loops"] if lp["break_point"] in ("delta_e", "delta_a", "delta_r", "delta_t")]
+    assert p.min_disk_alpha == pytest.approx(min(lp["disk_margin"]["alpha"] for lp in acts), rel=1e-9)
+
+
+def test_margins_off_design_are_the_cruise_design_not_a_redesign(lqr_margins, aerosonde):
+    from fwctl.design.analysis.report import analyze
+    from fwctl.design.registry import make_controller
+
+    ac, model = aerosonde
+    p = next(p for p in lqr_margins.points if p.va == 18.0)
+    assert p.analysed and not p.design_point
+    tp0 = trim(model, 25.0, altitude=100.0)
+    cruise = make_controller("lqr", ac, tp0, model=model, lin=linearize(model, tp0))
+    tp = trim(model, 18.0, altitude=100.0)
+    lin = linearize(model, tp)
+    assert p.Ms == pytest.approx(analyze(ac, lin, cruise, labels=False).Ms, rel=1e-9)
+    local = make_controller("lqr", ac, tp, model=model, lin=lin)
+    assert abs(analyze(ac, lin, local, labels=False).Ms - p.Ms) > 1e-3  # a design made there would differ
+    # infeasible trims are not analysed
+    (low,) = [q for q in lqr_margins.points if q.va == 10.0]
+    assert not low.analysed and low.requirements_pass is None and "no feasible trim" in low.note
+
+
+def test_margins_in_two_processes_equal_one(lqr_margins, aerosonde):
+    from fwctl.studies.envelope_margins import envelope_margins
+
+    ac, model = aerosonde
+    two = envelope_margins(ac, "lqr", lqr_margins.va, lqr_margins.altitude, lqr_margins.gamma, model=model, workers=2)
+    assert two.to_json() == lqr_margins.to_json()
+
+
+def test_margin_figure_marks_failures_and_infeasible_cells(lqr_margins, tmp_path):
+    import dataclasses as dc
+
+    from fwctl.plotting.envelope_map import plot_envelope_margins, save_margin_figure
+
+    pts = list(lqr_margins.points)
+    pts[2] = dc.replace(pts[2], requirements_pass=False, failed=("Ms",))  # one failing point, to be framed
+    fake = dc.replace(lqr_margins, points=tuple(pts))
+    fig = plot_envelope_margins(fake)
+    ax = fig.axes[0]
+    framed = [pa for pa in ax.patches if not pa.get_fill() and not pa.get_hatch()]
+    hatched = [pa for pa in ax.patches if pa.get_hatch()]
+    assert len(framed) == sum(p.analysed and not p.requirements_pass for p in fake.points) == 1
+    assert len(hatched) == sum(not p.analysed for p in fake.points) == 1
+    assert save_margin_figure(lqr_margins, tmp_path).name == "aerosonde_envelope_margins_lqr.png"
+
+
+def test_controller_flag_json_and_errors(capsys):
+    rc, out, _ = run(capsys, "envelope", "--aircraft", "aerosonde", "--va", "18:25:2", "--gamma-deg", "0",
+                     "--controller", "lqr", "--workers", "1", "--json")  # fmt: skip
+    assert rc == 0
+    m = json.loads(out)["margins"]["lqr"]
+    assert m["design_point"] == {"va": 25.0, "altitude": 100.0, "gamma": 0.0}
+    for p in m["points"]:
+        assert {"va", "altitude", "design_point", "requirements_pass", "min_disk_alpha", "Ms"} <= set(p)
+    assert [p["design_point"] for p in m["points"]] == [False, True]
+    rc, _, err = run(capsys, "envelope", "--aircraft", "aerosonde", "--controller", "nmpc")
+    assert rc == 2 and "unknown controller 'nmpc'" in err and "pid, lqr, mpc" in err
+    rc, _, err = run(capsys, "envelope", "--aircraft", "aerosonde", "--controller", "lqr", "--workers", "0")
+    assert rc == 2 and "--workers must be >= 1" in err

@@ -67,6 +67,18 @@ def parse_list(text: str | None, flag: str) -> tuple[float, ...] | None:
     return out
 
 
+def _controllers(text: str | None) -> tuple[str, ...]:
+    from fwctl.cli.common import names
+    from fwctl.studies.envelope_margins import ANALYZABLE
+
+    if text is None:
+        return ()
+    out = names(text, ANALYZABLE, "controller", "envelope")
+    if not out:
+        raise CLIError(f"fwctl envelope: --controller is empty; valid: {', '.join(ANALYZABLE)}")
+    return out
+
+
 def _add(sub: Any) -> None:
     p = add_command(sub, "envelope", "trim feasibility, modes, CAP and speed / climb boundaries over airspeed x "
                     "altitude x flight-path angle", aircraft_flags())  # fmt: skip
@@ -79,6 +91,15 @@ def _add(sub: Any) -> None:
     p.add_argument("--gamma-deg", default=None, metavar="LIST",
                    help="comma-separated flight-path angles [deg] within (-90, 90) (default: 0; -6,-3,0,3,6 for a "
                         "constant-density atmosphere)")  # fmt: skip
+    p.add_argument(
+        "--controller",
+        default=None,
+        metavar="NAMES",
+        help="comma-separated pid, lqr, mpc: analyse each one's design made at cruise at every trimmed grid "
+        "point (the requirements of fwctl analyze, the worst disk margin, Ms) and map its margins",
+    )
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes of the margin analyses (default: the CPUs available, at most 4)")  # fmt: skip
     # a range may start with a minus sign (--altitude -500:2000:6): read it as a value, not as an unknown option
     p._negative_number_matcher = re.compile(r"^-\d+$|^-\d*\.\d+$|^-[\d.]+(?:e[-+]?\d+)?:")
     p.add_argument(
@@ -103,19 +124,31 @@ def cmd_envelope(args: argparse.Namespace) -> dict[str, Any]:
     if gam_deg is not None and not all(abs(g) < 90.0 for g in gam_deg):
         raise CLIError(f"fwctl envelope: --gamma-deg: flight-path angles must be within (-90, 90) deg, got "
                        f"{args.gamma_deg!r}")  # fmt: skip
+    ctrls = _controllers(args.controller)
+    if args.workers is not None and args.workers < 1:
+        raise CLIError(f"fwctl envelope: --workers must be >= 1, got {args.workers}")
     ac = load_aircraft(args.aircraft)
     gam = None if gam_deg is None else tuple(math.radians(g) for g in gam_deg)
     try:
-        emap = envelope_map(Model(ac), va=va, altitude=alt, gamma=gam)
+        model = Model(ac)
+        emap = envelope_map(model, va=va, altitude=alt, gamma=gam)
     except ValueError as exc:
         raise CLIError(f"fwctl envelope: {exc}") from None
     out = emap.to_json()
+    margins = []
+    if ctrls:
+        from fwctl.studies.envelope_margins import envelope_margins
+
+        margins = [envelope_margins(ac, c, emap.va, emap.altitude, emap.gamma, model=model, workers=args.workers)
+                   for c in ctrls]  # fmt: skip
+        out["margins"] = {m.controller: m.to_json() for m in margins}
     if args.plot:
-        from fwctl.plotting.envelope_map import save_envelope_figures
+        from fwctl.plotting.envelope_map import save_envelope_figures, save_margin_figure
         from fwctl.plotting.figure import use_file_backend
 
         use_file_backend()
-        out["figures"] = [str(p) for p in save_envelope_figures(emap, args.plot)]
+        figs = save_envelope_figures(emap, args.plot) + [save_margin_figure(m, args.plot) for m in margins]
+        out["figures"] = [str(p) for p in figs]
         for f in out["figures"]:
             announce("envelope", f)
     return out
@@ -172,9 +205,35 @@ def table_envelope(d: dict[str, Any]) -> str:
                      f"{lvl('spiral'):>3s} {_opt(p['cap'], '6.3f')} {p['cap_level'] or '-'}")  # fmt: skip
     lines.append("  (trim: ok, or the limits the equilibrium exceeds; angles in deg; modes and CAP of an infeasible "
                  "trim describe the equilibrium beyond its limit)")  # fmt: skip
+    for c, m in d.get("margins", {}).items():
+        lines += _margin_table(c, m, d["grid"])
     for f in d.get("figures", []):
         lines.append(f"  figure: {f}")
     return "\n".join(lines)
+
+
+def _margin_table(controller: str, m: dict[str, Any], grid: dict[str, Any]) -> list[str]:
+    """One row per altitude and flight-path angle, one column per airspeed: the worst disk margin, ``!`` when a
+    requirement fails, ``-`` where no trim is feasible, ``*`` at the design point."""
+    dp = m["design_point"]
+    out = [f"{controller}: design at cruise (Va = {dp['va']:g} m/s, h = {dp['altitude']:g} m), analysed at "
+           f"{m['analysed']} trimmed points, {m['passed']} meet every requirement; smallest disk margin alpha "
+           "(! misses a requirement, * design point, - no feasible trim)",
+           f"  {'h[m]':>6s} {'gam':>5s} " + " ".join(f"{v:>6.1f}" for v in grid["va"])]  # fmt: skip
+    pts = iter(m["points"])
+    for h in grid["altitude"]:
+        for g in grid["gamma"]:
+            cells = []
+            for _ in grid["va"]:
+                p = next(pts)
+                if not p["analysed"]:
+                    cells.append(f"{'-':>6s}")
+                    continue
+                mark = ("*" if p["design_point"] else "") + ("" if p["requirements_pass"] else "!")
+                a = p["min_disk_alpha"]
+                cells.append(f"{(f'{a:.2f}' if a is not None else 'inf') + mark:>6s}")
+            out.append(f"  {h:6.0f} {math.degrees(g):5.1f} " + " ".join(cells))
+    return out
 
 
 COMMANDS: dict[str, Command] = {"envelope": Command(_add, cmd_envelope, table_envelope)}

@@ -10,6 +10,7 @@ per altitude are drawn over altitude maps.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -23,8 +24,9 @@ from fwctl.plotting.figure import figure_or_new, save_figure
 
 if TYPE_CHECKING:
     from fwctl.studies.envelope_map import EnvelopeMap, MapPoint
+    from fwctl.studies.envelope_margins import EnvelopeMargins
 
-__all__ = ["QUANTITIES", "plot_envelope_map", "save_envelope_figures"]
+__all__ = ["QUANTITIES", "plot_envelope_map", "plot_envelope_margins", "save_envelope_figures", "save_margin_figure"]
 
 #: The quantities a figure shows, by name: (title, file stem).
 QUANTITIES: dict[str, tuple[str, str]] = {
@@ -80,6 +82,47 @@ def _value(q: str, p: MapPoint, delta_t_min: float) -> float:
     return math.nan if m is None else float(m.level)
 
 
+@dataclass(frozen=True)
+class _Layout:
+    fig: Figure
+    axes: Any
+    panels: list[int | None]
+    by_alt: bool
+    va: NDArray[np.float64]
+    gams: NDArray[np.float64]
+    xe: NDArray[np.float64]
+    ye: NDArray[np.float64]
+    yc: NDArray[np.float64]
+    ylabel: str
+
+
+def _layout(fig: Figure | None, va_: Any, alts_: Any, gamma_: Any) -> _Layout:
+    """Panels (one per flight-path angle over airspeed x altitude, or one airspeed x flight-path angle) and cells."""
+    va = np.asarray(va_, dtype=float)
+    alts = np.asarray(alts_, dtype=float)
+    gams = np.degrees(np.asarray(gamma_, dtype=float))
+    by_alt = len(alts) > 1
+    panels: list[int | None] = list(range(len(gams))) if by_alt else [None]
+    ncols = min(len(panels), 3)
+    nrows = math.ceil(len(panels) / ncols)
+    fig = figure_or_new(fig, (max(7.0, 0.55 * len(va) * ncols + 2.5), 1.2 + nrows * max(3.0, 0.45 * len(alts) + 1.5)
+                              if by_alt else max(3.2, 0.45 * len(gams) + 2.0)))  # fmt: skip
+    fig.set_layout_engine("constrained")
+    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
+    for ax in axes[len(panels) :]:
+        ax.set_visible(False)
+    if by_alt:
+        ye, yc, ylabel = _edges(alts, 50.0), alts, "altitude h [m]"
+    else:
+        ye, yc, ylabel = _edges(gams, 0.5), gams, "flight-path angle gamma [deg]"
+    return _Layout(fig, axes, panels, by_alt, va, gams, _edges(va, 0.5), ye, yc, ylabel)
+
+
+def _hatch(ax: Any, xe: NDArray[np.float64], ye: NDArray[np.float64], r: int, c: int) -> None:
+    ax.add_patch(Rectangle((xe[c], ye[r]), xe[c + 1] - xe[c], ye[r + 1] - ye[r], fill=False, hatch="///",
+                           edgecolor="#555555", linewidth=0.0))  # fmt: skip
+
+
 def plot_envelope_map(emap: EnvelopeMap, quantity: str, fig: Figure | None = None) -> Figure:
     """One heat map of the envelope map.
 
@@ -99,25 +142,12 @@ def plot_envelope_map(emap: EnvelopeMap, quantity: str, fig: Figure | None = Non
     """
     if quantity not in QUANTITIES:
         raise ValueError(f"unknown quantity {quantity!r}; valid: {', '.join(QUANTITIES)}")
-    va = np.asarray(emap.va, dtype=float)
-    alts = np.asarray(emap.altitude, dtype=float)
-    gams = np.degrees(np.asarray(emap.gamma, dtype=float))
-    by_alt = len(alts) > 1
+    lay = _layout(fig, emap.va, emap.altitude, emap.gamma)
+    fig, axes, panels, by_alt = lay.fig, lay.axes, lay.panels, lay.by_alt
+    va, gams, xe, ye, yc, ylabel = lay.va, lay.gams, lay.xe, lay.ye, lay.yc, lay.ylabel
     delta_t_min = emap.throttle_range[0]
     vals = emap.grid(lambda p: _value(quantity, p, delta_t_min))  # (n_alt, n_gamma, n_va)
     feas = emap.grid(lambda p: 1.0 if p.feasible else 0.0)
-    panels = list(range(len(gams))) if by_alt else [None]
-    ncols = min(len(panels), 3)
-    nrows = math.ceil(len(panels) / ncols)
-    fig = figure_or_new(fig, (max(7.0, 0.55 * len(va) * ncols + 2.5), 1.2 + nrows * max(3.0, 0.45 * len(alts) + 1.5)
-                              if by_alt else max(3.2, 0.45 * len(gams) + 2.0)))  # fmt: skip
-    fig.set_layout_engine("constrained")
-    axes = np.atleast_1d(fig.subplots(nrows, ncols, squeeze=False)).ravel()
-    xe = _edges(va, 0.5)
-    if by_alt:
-        ye, yc, ylabel = _edges(alts, 50.0), alts, "altitude h [m]"
-    else:
-        ye, yc, ylabel = _edges(gams, 0.5), gams, "flight-path angle gamma [deg]"
     if quantity == "feasibility":
         cmap = ListedColormap([c for _, c in _FEASIBILITY])
         norm = BoundaryNorm(np.arange(len(_FEASIBILITY) + 1) - 0.5, cmap.N)
@@ -127,10 +157,7 @@ def plot_envelope_map(emap: EnvelopeMap, quantity: str, fig: Figure | None = Non
         cmap = ListedColormap(list(_LEVEL_COLOURS))
         norm = BoundaryNorm([0.5, 1.5, 2.5, 3.5, 4.5], cmap.N)
     mesh: Any = None
-    for k, ax in enumerate(axes):
-        if k >= len(panels):
-            ax.set_visible(False)
-            continue
+    for k, ax in enumerate(axes[: len(panels)]):
         j = panels[k]
         Z = vals[:, j, :] if by_alt else vals[0, :, :]
         F = feas[:, j, :] if by_alt else feas[0, :, :]
@@ -143,8 +170,7 @@ def plot_envelope_map(emap: EnvelopeMap, quantity: str, fig: Figure | None = Non
         for r in range(Z.shape[0]):
             for c in range(Z.shape[1]):
                 if F[r, c] < 0.5 and quantity != "feasibility":
-                    ax.add_patch(Rectangle((xe[c], ye[r]), xe[c + 1] - xe[c], ye[r + 1] - ye[r], fill=False,
-                                           hatch="///", edgecolor="#555555", linewidth=0.0))  # fmt: skip
+                    _hatch(ax, xe, ye, r, c)
                 if len(va) <= 20 and np.isfinite(Z[r, c]) and quantity != "feasibility":
                     txt = f"{Z[r, c]:.0f}"
                     ax.text(va[c], yc[r], txt, ha="center", va="center", fontsize=7,
@@ -198,3 +224,94 @@ def save_envelope_figures(emap: EnvelopeMap, out_dir: str | Path) -> list[Path]:
     out = Path(out_dir)
     return [save_figure(plot_envelope_map(emap, q), out / f"{emap.aircraft}_envelope_{stem}.png", dpi=100)
             for q, (_, stem) in QUANTITIES.items()]  # fmt: skip
+
+
+def plot_envelope_margins(margins: EnvelopeMargins, fig: Figure | None = None) -> Figure:
+    """The cruise design's worst disk margin over the grid, its failing points and the design point.
+
+    Colour: the smallest disk margin alpha over the actuator loops (0.2, about +-1.8 dB / +-11 deg, red; 1, about
+    +-6 dB / +-53 deg, and above, green); each analysed cell is annotated with it, a cell that misses a requirement
+    of ``fwctl analyze`` is framed in red and marked "fail"; infeasible cells are hatched; the design point is a star.
+
+    Parameters
+    ----------
+    margins : EnvelopeMargins
+        :func:`fwctl.studies.envelope_margins.envelope_margins`'s result.
+    fig : Figure, optional
+        Figure to draw into; default a new figure sized to the grid.
+
+    Returns
+    -------
+    Figure
+        The figure.
+    """
+    lay = _layout(fig, margins.va, margins.altitude, margins.gamma)
+    fig, axes = lay.fig, lay.axes
+    n_a, n_g, n_v = len(margins.altitude), len(margins.gamma), len(margins.va)
+    pts = np.array(margins.points, dtype=object).reshape(n_a, n_g, n_v)
+    mesh: Any = None
+    for k, ax in enumerate(axes[: len(lay.panels)]):
+        j = lay.panels[k]
+        P = pts[:, j, :] if lay.by_alt else pts[0, :, :]
+        Z = np.array([[np.nan if p.min_disk_alpha is None else p.min_disk_alpha for p in row] for row in P])
+        ax.set_facecolor("#e0e0e0")
+        mesh = ax.pcolormesh(lay.xe, lay.ye, np.ma.masked_invalid(Z), cmap="RdYlGn", vmin=0.2, vmax=1.0,
+                             shading="flat")  # fmt: skip
+        for r in range(P.shape[0]):
+            for c in range(P.shape[1]):
+                p = P[r, c]
+                if not p.analysed:
+                    _hatch(ax, lay.xe, lay.ye, r, c)
+                    continue
+                if not p.requirements_pass:
+                    ax.add_patch(Rectangle((lay.xe[c], lay.ye[r]), lay.xe[c + 1] - lay.xe[c],
+                                           lay.ye[r + 1] - lay.ye[r], fill=False, edgecolor="#b71c1c",
+                                           linewidth=2.0))  # fmt: skip
+                if n_v <= 20:
+                    txt = f"{Z[r, c]:.2f}" + ("" if p.requirements_pass else "\nfail")
+                    ax.text(lay.va[c], lay.yc[r], txt, ha="center", va="center", fontsize=7)
+        d = margins.design
+        dy = d["altitude"] if lay.by_alt else math.degrees(d["gamma"])
+        if (not lay.by_alt or math.isclose(math.degrees(d["gamma"]), lay.gams[j])) and (
+            lay.xe[0] <= d["va"] <= lay.xe[-1] and lay.ye[0] <= dy <= lay.ye[-1]
+        ):
+            ax.plot([d["va"]], [dy], marker="*", markersize=11, color="white", markeredgecolor="black", alpha=0.8,
+                    linestyle="none", label="design point (cruise)")  # fmt: skip
+        if lay.by_alt:
+            ax.set_title(f"gamma = {lay.gams[j]:g} deg", fontsize=9)
+        ax.set_xlim(lay.xe[0], lay.xe[-1])
+        ax.set_ylim(lay.ye[0], lay.ye[-1])
+        ax.set_xlabel("airspeed Va [m/s]")
+        ax.set_ylabel(lay.ylabel)
+    used = list(axes[: len(lay.panels)])
+    cb = fig.colorbar(mesh, ax=used, shrink=0.9)
+    cb.set_label("smallest disk margin alpha over the actuator loops [-]")
+    handles: list[Any] = [
+        Patch(facecolor="none", edgecolor="#b71c1c", linewidth=2.0, label="misses a requirement (fwctl analyze)"),
+        Patch(facecolor="#e0e0e0", hatch="///", edgecolor="#555555", label="infeasible trim (not analysed)"),
+    ]
+    for ax in used:
+        h, _ = ax.get_legend_handles_labels()
+        if h:
+            handles += h[:1]
+            break
+    fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8, frameon=False)
+    n_ok = sum(bool(p.requirements_pass) for p in margins.points if p.analysed)
+    n_an = sum(p.analysed for p in margins.points)
+    fig.suptitle(f"{margins.aircraft}: the {margins.controller} design made at cruise, across the envelope\n"
+                 f"{n_ok} of {n_an} trimmed points meet every requirement", fontsize=11)  # fmt: skip
+    return fig
+
+
+def save_margin_figure(margins: EnvelopeMargins, out_dir: str | Path) -> Path:
+    """:func:`plot_envelope_margins` into ``out_dir`` as ``<aircraft>_envelope_margins_<controller>.png``.
+
+    Parameters
+    ----------
+    margins : EnvelopeMargins
+        The margins.
+    out_dir : str or Path
+        Directory (created if needed).
+    """
+    name = f"{margins.aircraft}_envelope_margins_{margins.controller}.png"
+    return save_figure(plot_envelope_margins(margins), Path(out_dir) / name, dpi=100)
