@@ -438,9 +438,11 @@ def test_margins_off_design_are_the_cruise_design_not_a_redesign(lqr_margins, ae
     assert p.Ms == pytest.approx(analyze(ac, lin, cruise, labels=False).Ms, rel=1e-9)
     local = make_controller("lqr", ac, tp, model=model, lin=lin)
     assert abs(analyze(ac, lin, local, labels=False).Ms - p.Ms) > 1e-3  # a design made there would differ
-    # infeasible trims are not analysed
+    # infeasible trims are not analysed: analysed exactly where the map's trim is feasible
     (low,) = [q for q in lqr_margins.points if q.va == 10.0]
     assert not low.analysed and low.requirements_pass is None and "no feasible trim" in low.note
+    for q in lqr_margins.points:
+        assert q.analysed == map_point(model, q.va, q.altitude, q.gamma).feasible
 
 
 def test_margins_in_two_processes_equal_one(lqr_margins, aerosonde):

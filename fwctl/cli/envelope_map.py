@@ -155,7 +155,11 @@ def cmd_envelope(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def _opt(v: float | None, fmt: str, scale: float = 1.0) -> str:
-    return "-" if v is None else format(v * scale, fmt)
+    """``v * scale`` in ``fmt``; None as ``-`` in the same width."""
+    if v is None:
+        width = re.match(r"\d*", fmt).group()
+        return format("-", f">{width}" if width else "")
+    return format(v * scale, fmt)
 
 
 _SHORT = {"delta_e": "elev", "delta_a": "ail", "delta_r": "rud", "delta_t": "thr", "alpha": "alpha",
