@@ -354,6 +354,9 @@ def test_table(capsys):
     (["--altitude", "-900:0:3"], "outside the range"),
     (["--gamma-deg", "0,95"], "within (-90, 90) deg"),
     (["--gamma-deg", "a"], "comma-separated numbers"),
+    (["--va", "nan:30:3"], "non-finite"),
+    (["--va", "10:30:100000000"], "more than 500 values"),
+    (["--va", "10:30:200", "--altitude", "0:3000:200"], "more than 20000"),
 ])  # fmt: skip
 def test_bad_ranges_exit_2_with_one_line(capsys, argv, needle):
     rc, out, err = run(capsys, "envelope", "--aircraft", "aerosonde", *argv)

@@ -13,7 +13,11 @@ from typing import Any
 
 from fwctl.cli.common import CLIError, Command, add_command, aircraft_flags, announce
 
-__all__ = ["COMMANDS", "cmd_envelope", "parse_list", "parse_range", "table_envelope"]
+__all__ = ["COMMANDS", "MAX_GRID", "MAX_POINTS", "cmd_envelope", "parse_list", "parse_range", "table_envelope"]
+
+#: Most values on one axis of the grid, and most grid points in all (a few milliseconds each, more with margins).
+MAX_POINTS = 500
+MAX_GRID = 20000
 
 
 def parse_range(text: str | None, flag: str, unit: str) -> tuple[float, ...] | None:
@@ -45,6 +49,8 @@ def parse_range(text: str | None, flag: str, unit: str) -> tuple[float, ...] | N
         raise CLIError(f"fwctl envelope: {flag}: N must be an integer >= 1, got {parts[2]!r}") from None
     if n < 1:
         raise CLIError(f"fwctl envelope: {flag}: N must be an integer >= 1, got {n}")
+    if n > MAX_POINTS:
+        raise CLIError(f"fwctl envelope: {flag}: N = {n} is more than {MAX_POINTS} values on one axis")
     if lo > hi:
         raise CLIError(f"fwctl envelope: {flag}: MIN {lo:g} is above MAX {hi:g} {unit}")
     if n == 1 and lo != hi:
@@ -64,6 +70,8 @@ def parse_list(text: str | None, flag: str) -> tuple[float, ...] | None:
         raise CLIError(f"fwctl envelope: {flag} must be comma-separated numbers, got {text!r}") from None
     if not out:
         raise CLIError(f"fwctl envelope: {flag} is empty")
+    if len(out) > MAX_POINTS:
+        raise CLIError(f"fwctl envelope: {flag} has {len(out)} values, more than {MAX_POINTS}")
     return out
 
 
@@ -124,6 +132,9 @@ def cmd_envelope(args: argparse.Namespace) -> dict[str, Any]:
     if gam_deg is not None and not all(abs(g) < 90.0 for g in gam_deg):
         raise CLIError(f"fwctl envelope: --gamma-deg: flight-path angles must be within (-90, 90) deg, got "
                        f"{args.gamma_deg!r}")  # fmt: skip
+    sizes = [len(x) for x in (va, alt, gam_deg) if x is not None]
+    if math.prod(sizes) > MAX_GRID:
+        raise CLIError(f"fwctl envelope: the grid has {math.prod(sizes)} points, more than {MAX_GRID}")
     ctrls = _controllers(args.controller)
     if args.workers is not None and args.workers < 1:
         raise CLIError(f"fwctl envelope: --workers must be >= 1, got {args.workers}")
