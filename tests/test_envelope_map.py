@@ -486,3 +486,20 @@ def test_controller_flag_json_and_errors(capsys):
     assert rc == 2 and "unknown controller 'nmpc'" in err and "pid, lqr, mpc" in err
     rc, _, err = run(capsys, "envelope", "--aircraft", "aerosonde", "--controller", "lqr", "--workers", "0")
     assert rc == 2 and "--workers must be >= 1" in err
+
+
+def test_margins_with_computation_delay_equal_fwctl_analyze(aerosonde, capsys):
+    from fwctl.studies.envelope_margins import envelope_margins
+
+    ac, model = aerosonde
+    em = envelope_margins(ac, "mpc", (25.0,), (100.0,), (0.0,), model=model, workers=1, compute_delay=True)
+    (p,) = em.points
+    assert p.design_point and p.analysed and em.to_json()["compute_delay"] is True
+    rc, out, _ = run(capsys, "analyze", "--aircraft", "aerosonde", "--controller", "mpc", "--compute-delay",
+                     "--no-sensitivity", "--json")  # fmt: skip
+    a = json.loads(out)
+    assert rc == 0 and a["compute_delay"] is True
+    assert p.Ms == pytest.approx(a["Ms"], rel=1e-9)
+    assert p.requirements_pass == all(r["pass"] for r in a["requirements"])
+    plain = envelope_margins(ac, "mpc", (25.0,), (100.0,), (0.0,), model=model, workers=1)
+    assert abs(plain.points[0].Ms - p.Ms) > 1e-6  # the delay changes the loop

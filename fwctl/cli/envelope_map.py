@@ -106,6 +106,9 @@ def _add(sub: Any) -> None:
         help="comma-separated pid, lqr, mpc: analyse each one's design made at cruise at every trimmed grid "
         "point (the requirements of fwctl analyze, the worst disk margin, Ms) and map its margins",
     )
+    p.add_argument("--compute-delay", action="store_true",
+                   help="with --controller: one controller sample of computation delay at the actuators, and the MPC "
+                        "compensating it (as fwctl analyze --compute-delay and fwctl compare)")  # fmt: skip
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes of the margin analyses (default: the CPUs available, at most 4)")  # fmt: skip
     # a range may start with a minus sign (--altitude -500:2000:6): read it as a value, not as an unknown option
@@ -150,7 +153,8 @@ def cmd_envelope(args: argparse.Namespace) -> dict[str, Any]:
     if ctrls:
         from fwctl.studies.envelope_margins import envelope_margins
 
-        margins = [envelope_margins(ac, c, emap.va, emap.altitude, emap.gamma, model=model, workers=args.workers)
+        margins = [envelope_margins(ac, c, emap.va, emap.altitude, emap.gamma, model=model, workers=args.workers,
+                                    compute_delay=args.compute_delay)
                    for c in ctrls]  # fmt: skip
         out["margins"] = {m.controller: m.to_json() for m in margins}
     if args.plot:

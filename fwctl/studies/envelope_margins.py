@@ -112,6 +112,8 @@ class EnvelopeMargins:
         The grid (as :class:`~fwctl.studies.envelope_map.EnvelopeMap`).
     points : tuple of MarginPoint
         Altitude outermost, then flight-path angle, airspeed innermost.
+    compute_delay : bool
+        Analysed with one sample of computation delay at the actuators.
     """
 
     aircraft: str
@@ -121,6 +123,7 @@ class EnvelopeMargins:
     altitude: tuple[float, ...]
     gamma: tuple[float, ...]
     points: tuple[MarginPoint, ...]
+    compute_delay: bool = False
 
     def to_json(self) -> dict[str, Any]:
         """The ``margins`` entry of ``fwctl envelope --controller C --json`` (SI units, radians)."""
@@ -128,6 +131,7 @@ class EnvelopeMargins:
         return {
             "controller": self.controller,
             "design_point": dict(self.design),
+            "compute_delay": self.compute_delay,
             "analysed": len(analysed),
             "passed": sum(bool(p.requirements_pass) for p in analysed),
             "points": [p.as_dict() for p in self.points],
@@ -135,7 +139,7 @@ class EnvelopeMargins:
 
 
 def margin_point(ac: Aircraft, model: Model, ctrl: Any, name: str, va: float, altitude: float, gamma: float,
-                 design: tuple[float, float, float]) -> MarginPoint:  # fmt: skip
+                 design: tuple[float, float, float], compute_delay: bool = False) -> MarginPoint:  # fmt: skip
     """Analyse the design ``ctrl`` on the aircraft linearized at one condition.
 
     Parameters
@@ -156,13 +160,16 @@ def margin_point(ac: Aircraft, model: Model, ctrl: Any, name: str, va: float, al
         Flight-path angle [rad].
     design : tuple of float
         The design condition (va [m/s], altitude [m], gamma [rad]).
+    compute_delay : bool
+        Analyse with one controller sample of computation delay at the actuators (``fwctl analyze
+        --compute-delay``).
     """
     at_design = (va, altitude, gamma) == tuple(design)
     try:
         tp = trim(model, va, gamma=gamma, altitude=altitude)
     except TrimError as exc:
         return MarginPoint(va, altitude, gamma, at_design, False, note=f"no feasible trim: {exc}")
-    an = analyze(ac, linearize(model, tp), ctrl, labels=False, name=name)
+    an = analyze(ac, linearize(model, tp), ctrl, labels=False, name=name, compute_delay=compute_delay)
     acts = [lr for lr in an.loops if lr.break_point in ACTUATORS]
     return MarginPoint(
         va, altitude, gamma, at_design, True, requirements_pass=not an.failed(),
@@ -179,7 +186,7 @@ _SHARED: dict[str, Any] = {}
 
 def _work(cond: tuple[float, float, float]) -> MarginPoint:
     s = _SHARED
-    return margin_point(s["ac"], s["model"], s["ctrl"], s["name"], *cond, s["design"])
+    return margin_point(s["ac"], s["model"], s["ctrl"], s["name"], *cond, s["design"], s["compute_delay"])
 
 
 def envelope_margins(
@@ -191,6 +198,7 @@ def envelope_margins(
     *,
     model: Model | None = None,
     workers: int | None = None,
+    compute_delay: bool = False,
 ) -> EnvelopeMargins:
     """The cruise design of ``controller`` analysed at every point of the grid va x altitude x gamma.
 
@@ -210,6 +218,9 @@ def envelope_margins(
         The aircraft's model (default: built).
     workers : int, optional
         Processes (default: the CPUs available, at most 4; 1 analyses in this process).
+    compute_delay : bool
+        One controller sample of computation delay at the actuators, and the MPC designed to compensate it, as
+        ``fwctl analyze --compute-delay`` (and ``fwctl compare``) fly.
 
     Raises
     ------
@@ -221,13 +232,13 @@ def envelope_margins(
     model = Model(ac) if model is None else model
     design = (float(ac.cruise.Va), float(ac.cruise.altitude), 0.0)
     tp = trim(model, design[0], gamma=design[2], altitude=design[1])
-    ctrl = make_controller(controller, ac, tp, model=model, lin=linearize(model, tp))
+    ctrl = make_controller(controller, ac, tp, model=model, lin=linearize(model, tp), delay_compensation=compute_delay)
     conds = [(float(v), float(h), float(g)) for h in altitude for g in gamma for v in va]
     n = min(len(os.sched_getaffinity(0)), 4) if workers is None else max(1, int(workers))
     if n == 1 or len(conds) < 4 or "fork" not in multiprocessing.get_all_start_methods():
-        points = [margin_point(ac, model, ctrl, controller, *c, design) for c in conds]
+        points = [margin_point(ac, model, ctrl, controller, *c, design, compute_delay) for c in conds]
     else:
-        _SHARED.update(ac=ac, model=model, ctrl=ctrl, name=controller, design=design)
+        _SHARED.update(ac=ac, model=model, ctrl=ctrl, name=controller, design=design, compute_delay=compute_delay)
         try:
             ctx = multiprocessing.get_context("fork")
             with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
@@ -237,5 +248,5 @@ def envelope_margins(
     return EnvelopeMargins(
         ac.name, controller, {"va": design[0], "altitude": design[1], "gamma": design[2]},
         tuple(float(v) for v in va), tuple(float(h) for h in altitude), tuple(float(g) for g in gamma),
-        tuple(points),
+        tuple(points), compute_delay,
     )  # fmt: skip
