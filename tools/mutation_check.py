@@ -129,6 +129,23 @@ MUTATIONS: tuple[Mutation, ...] = (
              "    if not WING_LOADING[0] <= loading <= WING_LOADING[1]:",
              "    if False:",
              ("tests/test_hostile_inputs.py",), "absurd geometry is a file error"),
+    # -- envelope map (fwctl envelope) ------------------------------------------------------------------------
+    Mutation("envelope: boundary bisection returns the infeasible end", "fwctl/studies/envelope_map.py",
+             "    return good, limit", "    return bad, limit",
+             ("tests/test_envelope_map.py",), "the stall speed against the fixed-alpha balance"),
+    Mutation("envelope: feasibility ignores the limits", "fwctl/studies/envelope_map.py",
+             '"feasible": not exceeded,', '"feasible": True,',
+             ("tests/test_envelope_map.py",), "feasibility flips with the limits"),
+    Mutation("envelope: climb optimised the wrong way", "fwctl/studies/envelope_map.py",
+             "        return -va * math.sin(g)", "        return va * math.sin(g)",
+             ("tests/test_envelope_map.py",), "the best climb at full throttle beats every sampled speed"),
+    Mutation("flying qualities: n/alpha without the lift slope", "fwctl/model/flying_qualities.py",
+             "    return qbar * ac.geometry.S * lift_slope(ac, alpha) / (ac.mass.m * ac.mass.g)",
+             "    return qbar * ac.geometry.S / (ac.mass.m * ac.mass.g)",
+             ("tests/test_envelope_map.py",), "CAP recomputed from the aircraft file"),
+    Mutation("flying qualities: CAP level 1 band open at its floor", "fwctl/model/flying_qualities.py",
+             "    if l1_lo <= value <= l1_hi:", "    if l1_lo < value <= l1_hi:",
+             ("tests/test_envelope_map.py",), "the MIL-STD-1797A bands are closed"),
 )
 # fmt: on
 

@@ -91,11 +91,12 @@ def _add(sub: Any) -> None:
     p = add_command(sub, "envelope", "trim feasibility, modes, CAP and speed / climb boundaries over airspeed x "
                     "altitude x flight-path angle", aircraft_flags())  # fmt: skip
     p.add_argument("--va", default=None, metavar="MIN:MAX:N",
-                   help="airspeeds [m/s] (default: 12 from 90 %% of the lowest stall speed to 105 %% of the highest "
-                        "top speed found)")  # fmt: skip
+                   help="airspeeds [m/s]: N evenly spaced from MIN to MAX, or one value (default: 12 from 90 %% of "
+                        "the lower of the file's Va_min and the lowest stall speed found to 105 %% of the higher of "
+                        "Va_max and the highest top speed)")  # fmt: skip
     p.add_argument("--altitude", default=None, metavar="MIN:MAX:N",
-                   help="altitudes [m] (default: 5 from 0 to twice the cruise altitude, at least 1000 m; the cruise "
-                        "altitude alone for a constant-density atmosphere)")  # fmt: skip
+                   help="altitudes [m]: MIN:MAX:N or one value (default: 5 from 0 to twice the cruise altitude, at "
+                        "least 1000 m; the cruise altitude alone for a constant-density atmosphere)")  # fmt: skip
     p.add_argument("--gamma-deg", default=None, metavar="LIST",
                    help="comma-separated flight-path angles [deg] within (-90, 90) (default: 0; -6,-3,0,3,6 for a "
                         "constant-density atmosphere)")  # fmt: skip
