@@ -440,7 +440,16 @@ def test_margins_off_design_are_the_cruise_design_not_a_redesign(lqr_margins, ae
     lin = linearize(model, tp)
     assert p.Ms == pytest.approx(analyze(ac, lin, cruise, labels=False).Ms, rel=1e-9)
     local = make_controller("lqr", ac, tp, model=model, lin=lin)
-    assert abs(analyze(ac, lin, local, labels=False).Ms - p.Ms) > 1e-3  # a design made there would differ
+    local_ms = analyze(ac, lin, local, labels=False).Ms
+    assert abs(local_ms - p.Ms) > 1e-3  # a design made there would differ
+    # ... and is what the local designs report there; at cruise the local design is the cruise design
+    from fwctl.studies.envelope_margins import envelope_margins
+
+    loc = envelope_margins(ac, "lqr", (18.0, 25.0), (100.0,), (0.0,), model=model, workers=1, local=True)
+    assert loc.design is None and all(q.design_point for q in loc.points)
+    assert loc.points[0].Ms == pytest.approx(local_ms, rel=1e-9)
+    cruise_pt = next(q for q in lqr_margins.points if q.design_point)
+    assert loc.points[1].as_dict() == cruise_pt.as_dict()
     # infeasible trims are not analysed: analysed exactly where the map's trim is feasible
     (low,) = [q for q in lqr_margins.points if q.va == 10.0]
     assert not low.analysed and low.requirements_pass is None and "no feasible trim" in low.note
@@ -482,6 +491,14 @@ def test_controller_flag_json_and_errors(capsys):
     for p in m["points"]:
         assert {"va", "altitude", "design_point", "requirements_pass", "min_disk_alpha", "Ms"} <= set(p)
     assert [p["design_point"] for p in m["points"]] == [False, True]
+    rc, out, _ = run(capsys, "envelope", "--aircraft", "aerosonde", "--va", "18:25:2", "--gamma-deg", "0",
+                     "--controller", "lqr", "--workers", "1", "--local-designs", "--json")  # fmt: skip
+    d = json.loads(out)
+    assert rc == 0 and d["local_margins"]["lqr"]["design"] == "local" and d["margins"]["lqr"]["design"] == "cruise"
+    assert d["local_margins"]["lqr"]["design_point"] is None
+    assert [p["design_point"] for p in d["local_margins"]["lqr"]["points"]] == [True, True]
+    rc, _, err = run(capsys, "envelope", "--aircraft", "aerosonde", "--local-designs")
+    assert rc == 2 and "need --controller" in err
     rc, _, err = run(capsys, "envelope", "--aircraft", "aerosonde", "--controller", "nmpc")
     assert rc == 2 and "unknown controller 'nmpc'" in err and "pid, lqr, mpc" in err
     rc, _, err = run(capsys, "envelope", "--aircraft", "aerosonde", "--controller", "lqr", "--workers", "0")

@@ -107,6 +107,12 @@ def _add(sub: Any) -> None:
         help="comma-separated pid, lqr, mpc: analyse each one's design made at cruise at every trimmed grid "
         "point (the requirements of fwctl analyze, the worst disk margin, Ms) and map its margins",
     )
+    p.add_argument(
+        "--local-designs",
+        action="store_true",
+        help="with --controller: also design each controller anew at every grid point and analyse it there "
+        "(the frozen-point limit of a design scheduled on the grid), beside the cruise design",
+    )
     p.add_argument("--compute-delay", action="store_true",
                    help="with --controller: one controller sample of computation delay at the actuators, and the MPC "
                         "compensating it (as fwctl analyze --compute-delay and fwctl compare)")  # fmt: skip
@@ -140,6 +146,8 @@ def cmd_envelope(args: argparse.Namespace) -> dict[str, Any]:
     if math.prod(sizes) > MAX_GRID:
         raise CLIError(f"fwctl envelope: the grid has {math.prod(sizes)} points, more than {MAX_GRID}")
     ctrls = _controllers(args.controller)
+    if (args.local_designs or args.compute_delay or args.workers is not None) and not ctrls:
+        raise CLIError("fwctl envelope: --local-designs, --compute-delay and --workers need --controller")
     if args.workers is not None and args.workers < 1:
         raise CLIError(f"fwctl envelope: --workers must be >= 1, got {args.workers}")
     ac = load_aircraft(args.aircraft)
@@ -158,6 +166,11 @@ def cmd_envelope(args: argparse.Namespace) -> dict[str, Any]:
                                     compute_delay=args.compute_delay)
                    for c in ctrls]  # fmt: skip
         out["margins"] = {m.controller: m.to_json() for m in margins}
+        if args.local_designs:
+            local = [envelope_margins(ac, c, emap.va, emap.altitude, emap.gamma, model=model, workers=args.workers,
+                                      compute_delay=args.compute_delay, local=True) for c in ctrls]  # fmt: skip
+            out["local_margins"] = {m.controller: m.to_json() for m in local}
+            margins += local
     if args.plot:
         from fwctl.plotting.envelope_map import save_envelope_figures, save_margin_figure
         from fwctl.plotting.figure import use_file_backend
@@ -227,6 +240,8 @@ def table_envelope(d: dict[str, Any]) -> str:
                  "trim describe the equilibrium beyond its limit)")  # fmt: skip
     for c, m in d.get("margins", {}).items():
         lines += _margin_table(c, m, d["grid"])
+    for c, m in d.get("local_margins", {}).items():
+        lines += _margin_table(c, m, d["grid"])
     for f in d.get("figures", []):
         lines.append(f"  figure: {f}")
     return "\n".join(lines)
@@ -236,7 +251,12 @@ def _margin_table(controller: str, m: dict[str, Any], grid: dict[str, Any]) -> l
     """One row per altitude and flight-path angle, one column per airspeed: the worst disk margin, ``!`` when a
     requirement fails, ``-`` where no trim is feasible, ``*`` at the design point."""
     dp = m["design_point"]
-    out = [f"{controller}: design at cruise (Va = {dp['va']:g} m/s, h = {dp['altitude']:g} m), analysed at "
+    where = (
+        "designed at each grid point"
+        if dp is None
+        else f"design at cruise (Va = {dp['va']:g} m/s, h = {dp['altitude']:g} m)"
+    )
+    out = [f"{controller}: {where}, analysed at "
            f"{m['analysed']} trimmed points, {m['passed']} meet every requirement; smallest disk margin alpha "
            "(! misses a requirement, * design point, - no feasible trim)",
            f"  {'h[m]':>6s} {'gam':>5s} " + " ".join(f"{v:>6.1f}" for v in grid["va"])]  # fmt: skip
@@ -249,7 +269,8 @@ def _margin_table(controller: str, m: dict[str, Any], grid: dict[str, Any]) -> l
                 if not p["analysed"]:
                     cells.append(f"{'-':>6s}")
                     continue
-                mark = ("*" if p["design_point"] else "") + ("" if p["requirements_pass"] else "!")
+                star = p["design_point"] and dp is not None  # a local design is made at every point: no star
+                mark = ("*" if star else "") + ("" if p["requirements_pass"] else "!")
                 a = p["min_disk_alpha"]
                 cells.append(f"{(f'{a:.2f}' if a is not None else 'inf') + mark:>6s}")
             out.append(f"  {h:6.0f} {math.degrees(g):5.1f} " + " ".join(cells))

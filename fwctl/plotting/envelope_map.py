@@ -271,9 +271,11 @@ def plot_envelope_margins(margins: EnvelopeMargins, fig: Figure | None = None) -
                     txt = f"{Z[r, c]:.2f}" + ("" if p.requirements_pass else "\nfail")
                     ax.text(lay.va[c], lay.yc[r], txt, ha="center", va="center", fontsize=7)
         d = margins.design
-        dy = d["altitude"] if lay.by_alt else math.degrees(d["gamma"])
-        if (not lay.by_alt or math.isclose(math.degrees(d["gamma"]), lay.gams[j])) and (
-            lay.xe[0] <= d["va"] <= lay.xe[-1] and lay.ye[0] <= dy <= lay.ye[-1]
+        dy = 0.0 if d is None else (d["altitude"] if lay.by_alt else math.degrees(d["gamma"]))
+        if (
+            d is not None
+            and (not lay.by_alt or math.isclose(math.degrees(d["gamma"]), lay.gams[j]))
+            and (lay.xe[0] <= d["va"] <= lay.xe[-1] and lay.ye[0] <= dy <= lay.ye[-1])
         ):
             ax.plot([d["va"]], [dy], marker="*", markersize=11, color="white", markeredgecolor="black", alpha=0.8,
                     linestyle="none", label="design point (cruise)")  # fmt: skip
@@ -298,13 +300,15 @@ def plot_envelope_margins(margins: EnvelopeMargins, fig: Figure | None = None) -
     fig.legend(handles=handles, loc="outside lower center", ncol=3, fontsize=8, frameon=False)
     n_ok = sum(bool(p.requirements_pass) for p in margins.points if p.analysed)
     n_an = sum(p.analysed for p in margins.points)
-    fig.suptitle(f"{margins.aircraft}: the {margins.controller} design made at cruise, across the envelope\n"
+    made = "designed at each grid point" if margins.design is None else "design made at cruise, across the envelope"
+    fig.suptitle(f"{margins.aircraft}: the {margins.controller} {made}\n"
                  f"{n_ok} of {n_an} trimmed points meet every requirement", fontsize=11)  # fmt: skip
     return fig
 
 
 def save_margin_figure(margins: EnvelopeMargins, out_dir: str | Path) -> Path:
-    """:func:`plot_envelope_margins` into ``out_dir`` as ``<aircraft>_envelope_margins_<controller>.png``.
+    """:func:`plot_envelope_margins` into ``out_dir`` as ``<aircraft>_envelope_margins_<controller>.png``
+    (``..._local.png`` for designs made at every grid point).
 
     Parameters
     ----------
@@ -313,5 +317,6 @@ def save_margin_figure(margins: EnvelopeMargins, out_dir: str | Path) -> Path:
     out_dir : str or Path
         Directory (created if needed).
     """
-    name = f"{margins.aircraft}_envelope_margins_{margins.controller}.png"
+    local = "_local" if margins.design is None else ""
+    name = f"{margins.aircraft}_envelope_margins_{margins.controller}{local}.png"
     return save_figure(plot_envelope_margins(margins), Path(out_dir) / name, dpi=100)

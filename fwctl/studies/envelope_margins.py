@@ -10,6 +10,10 @@ the worst disk margin over the actuator loops (``min_disk_alpha``), the simultan
 smallest classical gain and phase margins. A grid point whose trim is infeasible
 (:func:`fwctl.studies.envelope_map.map_point`) is not analysed: no closed loop flies there.
 
+With ``local=True`` the controller is instead designed anew at every grid point and analysed there: the
+frozen-point limit of a design scheduled on the grid (a gain table at its own points), beside which the fixed
+cruise design is judged; where the local design passes and the cruise design fails, scheduling would help.
+
 The points are analysed in ``workers`` processes (forked: each inherits the design and the model).
 """
 
@@ -106,8 +110,9 @@ class EnvelopeMargins:
     ----------
     aircraft, controller : str
         Names.
-    design : dict
-        The design condition ``{"va" [m/s], "altitude" [m], "gamma" [rad]}``.
+    design : dict or None
+        The design condition ``{"va" [m/s], "altitude" [m], "gamma" [rad]}``; None for designs made at every grid
+        point (``local``).
     va, altitude, gamma : tuple of float
         The grid (as :class:`~fwctl.studies.envelope_map.EnvelopeMap`).
     points : tuple of MarginPoint
@@ -118,7 +123,7 @@ class EnvelopeMargins:
 
     aircraft: str
     controller: str
-    design: dict[str, float]
+    design: dict[str, float] | None
     va: tuple[float, ...]
     altitude: tuple[float, ...]
     gamma: tuple[float, ...]
@@ -130,7 +135,8 @@ class EnvelopeMargins:
         analysed = [p for p in self.points if p.analysed]
         return {
             "controller": self.controller,
-            "design_point": dict(self.design),
+            "design": "local" if self.design is None else "cruise",
+            "design_point": None if self.design is None else dict(self.design),
             "compute_delay": self.compute_delay,
             "analysed": len(analysed),
             "passed": sum(bool(p.requirements_pass) for p in analysed),
@@ -139,8 +145,9 @@ class EnvelopeMargins:
 
 
 def margin_point(ac: Aircraft, model: Model, ctrl: Any, name: str, va: float, altitude: float, gamma: float,
-                 design: tuple[float, float, float], compute_delay: bool = False) -> MarginPoint:  # fmt: skip
-    """Analyse the design ``ctrl`` on the aircraft linearized at one condition.
+                 design: tuple[float, float, float] | None, compute_delay: bool = False) -> MarginPoint:  # fmt: skip
+    """Analyse the design ``ctrl`` (None: a design of ``name`` made here) on the aircraft linearized at one
+    condition.
 
     Parameters
     ----------
@@ -148,28 +155,31 @@ def margin_point(ac: Aircraft, model: Model, ctrl: Any, name: str, va: float, al
         The aircraft.
     model : Model
         Its model.
-    ctrl : controller
-        The design (made at ``design``).
+    ctrl : controller or None
+        The design (made at ``design``); None designs controller ``name`` at this condition (a local design).
     name : str
-        Its name in the analysis.
+        Its name in the analysis (and the controller designed when ``ctrl`` is None).
     va : float
         Airspeed [m/s].
     altitude : float
         Altitude [m].
     gamma : float
         Flight-path angle [rad].
-    design : tuple of float
-        The design condition (va [m/s], altitude [m], gamma [rad]).
+    design : tuple of float or None
+        The design condition (va [m/s], altitude [m], gamma [rad]); None for a local design.
     compute_delay : bool
         Analyse with one controller sample of computation delay at the actuators (``fwctl analyze
-        --compute-delay``).
+        --compute-delay``), a local MPC designed to compensate it.
     """
-    at_design = (va, altitude, gamma) == tuple(design)
+    at_design = design is None or (va, altitude, gamma) == tuple(design)
     try:
         tp = trim(model, va, gamma=gamma, altitude=altitude)
     except TrimError as exc:
         return MarginPoint(va, altitude, gamma, at_design, False, note=f"no feasible trim: {exc}")
-    an = analyze(ac, linearize(model, tp), ctrl, labels=False, name=name, compute_delay=compute_delay)
+    lin = linearize(model, tp)
+    if ctrl is None:
+        ctrl = make_controller(name, ac, tp, model=model, lin=lin, delay_compensation=compute_delay)
+    an = analyze(ac, lin, ctrl, labels=False, name=name, compute_delay=compute_delay)
     acts = [lr for lr in an.loops if lr.break_point in ACTUATORS]
     return MarginPoint(
         va, altitude, gamma, at_design, True, requirements_pass=not an.failed(),
@@ -199,6 +209,7 @@ def envelope_margins(
     model: Model | None = None,
     workers: int | None = None,
     compute_delay: bool = False,
+    local: bool = False,
 ) -> EnvelopeMargins:
     """The cruise design of ``controller`` analysed at every point of the grid va x altitude x gamma.
 
@@ -221,6 +232,10 @@ def envelope_margins(
     compute_delay : bool
         One controller sample of computation delay at the actuators, and the MPC designed to compensate it, as
         ``fwctl analyze --compute-delay`` (and ``fwctl compare``) fly.
+    local : bool
+        Design the controller anew at every grid point instead of once at cruise: the frozen-point limit of a
+        design scheduled on the grid (what a gain table gives at its own points), beside which the fixed cruise
+        design is judged.
 
     Raises
     ------
@@ -230,9 +245,13 @@ def envelope_margins(
     if controller not in ANALYZABLE:
         raise ValueError(f"unknown controller {controller!r} for the envelope margins; valid: {', '.join(ANALYZABLE)}")
     model = Model(ac) if model is None else model
-    design = (float(ac.cruise.Va), float(ac.cruise.altitude), 0.0)
-    tp = trim(model, design[0], gamma=design[2], altitude=design[1])
-    ctrl = make_controller(controller, ac, tp, model=model, lin=linearize(model, tp), delay_compensation=compute_delay)
+    cruise = (float(ac.cruise.Va), float(ac.cruise.altitude), 0.0)
+    design: tuple[float, float, float] | None = None if local else cruise
+    ctrl = None
+    if not local:
+        tp = trim(model, cruise[0], gamma=cruise[2], altitude=cruise[1])
+        ctrl = make_controller(controller, ac, tp, model=model, lin=linearize(model, tp),
+                               delay_compensation=compute_delay)  # fmt: skip
     conds = [(float(v), float(h), float(g)) for h in altitude for g in gamma for v in va]
     n = min(len(os.sched_getaffinity(0)), 4) if workers is None else max(1, int(workers))
     if n == 1 or len(conds) < 4 or "fork" not in multiprocessing.get_all_start_methods():
@@ -246,7 +265,7 @@ def envelope_margins(
         finally:
             _SHARED.clear()
     return EnvelopeMargins(
-        ac.name, controller, {"va": design[0], "altitude": design[1], "gamma": design[2]},
+        ac.name, controller, None if design is None else {"va": design[0], "altitude": design[1], "gamma": design[2]},
         tuple(float(v) for v in va), tuple(float(h) for h in altitude), tuple(float(g) for g in gamma),
         tuple(points), compute_delay,
     )  # fmt: skip
