@@ -5,9 +5,9 @@ Any error exits with code 2 and one line on stderr that names the problem; ``--t
 sub-command) adds the full traceback. A closed pipe (``fwctl trim ... | head -1``) ends quietly with exit 0, an
 interrupt (Ctrl-C) with one line and exit 130. The shared flags (``--json``, ``--traceback``, ``--aircraft``, the
 flight condition) come from the parent parsers of :mod:`fwctl.cli.common`. The commands
-live one group a module: :mod:`fwctl.cli.model` (trim, linearize, modes), :mod:`fwctl.cli.simulate`,
-:mod:`fwctl.cli.campaign` (compare, montecarlo), :mod:`fwctl.cli.analyze`, :mod:`fwctl.cli.tune` and
-:mod:`fwctl.cli.bench`.
+live one group a module: :mod:`fwctl.cli.model` (trim, linearize, modes), :mod:`fwctl.cli.envelope_map`
+(envelope), :mod:`fwctl.cli.simulate`, :mod:`fwctl.cli.campaign` (compare, montecarlo), :mod:`fwctl.cli.analyze`,
+:mod:`fwctl.cli.tune` and :mod:`fwctl.cli.bench`.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from typing import Any
 import fwctl.cli.analyze as analyze_cmds
 import fwctl.cli.bench as bench_cmds
 import fwctl.cli.campaign as campaign_cmds
+import fwctl.cli.envelope_map as envelope_cmds
 import fwctl.cli.export as export_cmds
 import fwctl.cli.gym as gym_cmds
 import fwctl.cli.mission as mission_cmds
@@ -36,6 +37,7 @@ __all__ = ["COMMANDS", "build_parser", "main", "one_blas_thread"]
 #: Every sub-command, in the order ``fwctl --help`` lists them.
 COMMANDS: dict[str, Command] = {
     **model_cmds.COMMANDS,
+    **envelope_cmds.COMMANDS,
     **simulate_cmds.COMMANDS,
     **mission_cmds.COMMANDS,
     **campaign_cmds.COMMANDS,
