@@ -15,9 +15,15 @@ Loops (all angles in radians, deviations ``*`` from trim fed forward)::
     yaw damper delta_r = delta_r* + k_ari (delta_a - delta_a*) + k_r (r - r_lowpass)    (washout, default)
     sideslip   delta_r = delta_r* + k_ari (delta_a - delta_a*) + kp_beta e_beta + ki_beta int(e_beta)
     pitch      delta_e = delta_e* + kp_theta (theta_c - theta) - kd_theta theta_dot
-    altitude   theta_c = theta* + kp_h e_h + ki_h int(e_h)
+    altitude   theta_c = theta* + kp_h e_h + ki_h int(e_h) - kd_h h_dot        (h_dot: kinematic vertical speed)
     V (pitch)  theta_c = theta* + kp_V2 e_V + ki_V2 int(e_V)
-    V (thr.)   delta_t = delta_t* + kp_V e_V + ki_V int(e_V)
+    V (thr.)   delta_t = LP_t[delta_t* + kp_V e_V + ki_V int(e_V)]
+
+The derivative paths (``phi_dot``, ``theta_dot`` and the yaw damper's ``r``) read the body rates through a
+first-order roll-off of corner ``w_rolloff`` and the throttle passes a first-order low-pass ``LP_t`` of corner
+``w_throttle`` (:class:`~fwctl.design.pid_design.PIDGains`; ``inf``: none, as in the textbook design). Every
+integrator stops while the surface it drives sits on a position or rate limit (the law models each surface as
+its command followed at the actuator's rate limit).
 
 The altitude state machine of Beard & McLain (fig. 6.21, without the take-off zone): more than
 ``h_hold`` below the command (climb zone) full throttle and airspeed with pitch; more than ``h_hold``
@@ -143,6 +149,12 @@ class PIDController:
         self._pre = (pole(g.kp_chi, g.ki_chi), pole(g.kp_beta, g.ki_beta), pole(g.kp_h, g.ki_h),
                      pole(g.kp_V2, g.ki_V2), pole(g.kp_V, g.ki_V))  # fmt: skip
         self._a_wo = 1.0 - math.exp(-g.p_wo * self.dt)
+
+        def low_pass(w: float) -> float:  # blend factor of a first-order low-pass of corner w [rad/s] (inf: none)
+            return 1.0 if not math.isfinite(w) else 1.0 - math.exp(-w * self.dt)
+
+        self._a_d, self._a_t = low_pass(g.w_rolloff), low_pass(g.w_throttle)
+        self._du = tuple(float(r) * self.dt for r in env.actuators.rate_max)  # rate limits per sample
         den = roll_loop_denominator(g)  # roll reference model, exact zero-order-hold discretization
         Ac = np.array([[0.0, 1.0], [-den[2], -den[1]]])
         Md = expm(np.block([[Ac, np.array([[0.0], [den[2]]])], [np.zeros((1, 3))]]) * self.dt)
@@ -166,7 +178,8 @@ class PIDController:
                "ff_phi": self._ff[4], "ff_theta": self._ff[5], "phi_max": self._phi_max, "theta_max": self._theta_max,
                "dphi": self._dphi_max, "h_hold": self._h_hold, "dt": self.dt, "a_wo": self._a_wo,
                "yaw_damper": float(self._yaw_damper), "va_filter": float(self._va_filter), "va_a": f.blend,
-               "va_n_avg": float(f.startup_samples), "zero": 0.0}  # fmt: skip
+               "va_n_avg": float(f.startup_samples), "zero": 0.0, "a_d": self._a_d, "a_t": self._a_t}  # fmt: skip
+        val |= {f"du_{k}": v for k, v in zip("eart", self._du, strict=True)}
         val |= {f"lo_{k}": v for k, v in zip("eart", self._umin, strict=True)}
         val |= {f"hi_{k}": v for k, v in zip("eart", self._umax, strict=True)}
         val |= {f"a_{k}": v for k, v in zip(("chi", "beta", "h", "V2", "V"), self._pre, strict=True)}
@@ -229,11 +242,12 @@ class PIDController:
         """A copy of the runtime state (integrators, filters, zone, counters, the airspeed filter's wind)."""
         v = dict(zip(pid_law.STATE, self._S[self._cur].tolist(), strict=True))
         ints = ("zone", "steps", "zone_changes", "phi_c_sat", "theta_c_sat")
+        four = {"act": [v[f"act_{k}"] for k in "eart"], "lim": [int(v[f"lim_{k}"]) for k in "eart"]}
         kw = {k: (int(v[k]) if k in ints else v[k]) for k in PIDState.__dataclass_fields__ if k in v}
         return PIDState(**(kw | {"first": v["first"] == 1.0,
                                  "sat": [int(v[k]) for k in ("sat_e", "sat_a", "sat_r", "sat_t")],
                                  "zone_steps": [int(v[k]) for k in ("zone_descend", "zone_hold", "zone_climb")],
-                                 "wind": (v["wind_n"], v["wind_e"], v["wind_d"])}))  # fmt: skip
+                                 "wind": (v["wind_n"], v["wind_e"], v["wind_d"])} | four))  # fmt: skip
 
     def reset(self, t0: float = 0.0) -> None:
         """Clear integrators, filters, zone and counters; the next step starts from trim.
@@ -258,11 +272,13 @@ class PIDController:
             sideslip, altitude, airspeed-with-pitch and airspeed-with-throttle command prefilters (1.0 when a
             prefilter is off); ``washout``: the yaw-damper low-pass blend factor; ``roll_model``: the exact
             ZOH discretization ``(m00, m01, m10, m11, b0, b1)`` of the roll reference model
-            ``(phi_m, phi_m_dot)``; ``yaw_damper``: whether the rudder loop is the yaw damper.
+            ``(phi_m, phi_m_dot)``; ``yaw_damper``: whether the rudder loop is the yaw damper; ``rolloff`` and
+            ``throttle``: the blend factors of the derivative roll-off and the throttle low-pass (1.0: off).
         """
         keys = ("course", "sideslip", "altitude", "airspeed_pitch", "airspeed_throttle")
         return {"prefilter": dict(zip(keys, self._pre, strict=True)), "washout": self._a_wo,
-                "roll_model": self._roll_model, "yaw_damper": self._yaw_damper}  # fmt: skip
+                "roll_model": self._roll_model, "yaw_damper": self._yaw_damper, "rolloff": self._a_d,
+                "throttle": self._a_t}  # fmt: skip
 
     def stats(self) -> dict[str, Any]:
         """Step count, saturation fractions per input, command-limit fractions and altitude-zone usage."""

@@ -11,7 +11,7 @@ their sign conventions, are described in :mod:`fwctl.design.pid`, whose runtime
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,9 +34,13 @@ __all__ = [
     "predicted_response",
     "roll_loop_denominator",
     "RUDDER_MODES",
+    "METHODS",
 ]
 
 RUDDER_MODES = ("sideslip", "yaw_damper")
+#: Design methods: ``"closed-loop"`` (each loop sized on the loops it closes, servo and delay included: the
+#: default) and ``"textbook"`` (the seeds' successive-loop-closure formulas on the reduced transfer functions).
+METHODS = ("closed-loop", "textbook")
 
 
 class PIDDesignError(ValueError):
@@ -98,6 +102,24 @@ class PIDDesign:
         Half width of the altitude hold zone [m]; ``inf`` disables the climb and descend zones.
     prefilter : bool
         Pass the outer-loop commands through the zero-cancelling first-order prefilters.
+    method : str
+        ``"closed-loop"`` (default) or ``"textbook"``: see :func:`design_pid`.
+    separation : float
+        Closed-loop method: bandwidth separation [-] of each outer loop from the inner loop it closes: the outer
+        crossover is the inner closed loop's -3 dB bandwidth divided by ``separation``.
+    servo_separation : float
+        Closed-loop method: the inner (pitch and roll) crossovers stay below the servo's natural frequency divided by
+        this [-] (no servo model: the sample rate's Nyquist frequency divided by it).
+    pm_inner, pm_outer : float
+        Closed-loop method: phase margins [rad] the pitch and roll loops and the altitude loop are designed to.
+    W_i_outer : float
+        Closed-loop method: the outer PI zeros (altitude, course) sit at the crossover divided by this [-].
+    rolloff : float
+        Closed-loop method: corner of the derivative roll-off, times the inner crossover [-] (the corner is stated
+        in :attr:`PIDGains.w_rolloff`).
+    throttle_corner : float
+        Closed-loop method: corner of the throttle low-pass, times the airspeed loop's natural frequency ``wn_V``
+        [-] (stated in :attr:`PIDGains.w_throttle`).
     """
 
     e_phi_max: float = math.radians(20.0)
@@ -122,9 +144,18 @@ class PIDDesign:
     zeta_V: float = 0.9
     h_hold: float = 25.0
     prefilter: bool = True
+    method: str = "closed-loop"
+    separation: float = 4.0
+    servo_separation: float = 4.0
+    pm_inner: float = math.radians(55.0)
+    pm_outer: float = math.radians(60.0)
+    W_i_outer: float = 5.0
+    rolloff: float = 4.0
+    throttle_corner: float = 4.0
 
     def __post_init__(self) -> None:
-        positive = ("e_phi_max", "phi_rate_max", "e_beta_max", "e_theta_max", "tau_washout", "wn_V", "h_hold")
+        positive = ("e_phi_max", "phi_rate_max", "e_beta_max", "e_theta_max", "tau_washout", "wn_V", "h_hold",
+                    "rolloff", "throttle_corner")
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v > 0 and not math.isnan(v)):
@@ -134,12 +165,18 @@ class PIDDesign:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0 < v <= 2):
                 raise ValueError(f"PIDDesign.{name} must be a damping ratio in (0, 2], got {v!r}")
-        for name in ("W_i_phi", "W_chi", "W_h", "W_V2"):
+        for name in ("W_i_phi", "W_chi", "W_h", "W_V2", "separation", "servo_separation", "W_i_outer"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 1 < v < math.inf):
                 raise ValueError(f"PIDDesign.{name} must be a finite bandwidth separation > 1, got {v!r}")
         if self.rudder not in RUDDER_MODES:
             raise ValueError(f"PIDDesign.rudder must be one of {RUDDER_MODES}, got {self.rudder!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"PIDDesign.method must be one of {METHODS}, got {self.method!r}")
+        for name in ("pm_inner", "pm_outer"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and 0 < v < math.pi / 2):
+                raise ValueError(f"PIDDesign.{name} must be a phase margin in (0, pi/2) rad, got {v!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,6 +190,13 @@ class PIDGains:
     ``ki_V`` [1/m]. ``K_theta_DC`` [-] is the DC gain of the pitch loop; ``wn_*`` [rad/s] the design
     natural frequencies; ``dutch_roll`` the Dutch-roll poles [1/s] of the linear lateral model with the
     rudder loop closed (yaw damper) or open (sideslip mode); ``tf`` the coefficients designed from.
+    ``kd_h`` [rad s/m] is the altitude loop's vertical-speed damping, ``w_rolloff`` [rad/s] the corner of the
+    derivative paths' first-order roll-off and ``w_throttle`` [rad/s] that of the throttle low-pass (``inf``: none);
+    ``method`` the design method flown (:data:`METHODS`). The closed-loop method also states what it sized the
+    loops on: ``wc`` the designed crossovers [rad/s] (``"theta"``, ``"phi"``: inner loops at ``delta_e``,
+    ``delta_a``; ``"h"``, ``"chi"``: outer loops at ``theta_c``, ``phi_c``) and ``wb`` the -3 dB bandwidths [rad/s]
+    of the closed inner loops ``theta / theta_c`` and ``phi / phi_c`` (servo and delay included); empty for the
+    textbook method.
     """
 
     kp_phi: float
@@ -184,6 +228,12 @@ class PIDGains:
     dutch_roll: tuple[complex, complex]
     tf: TFCoefficients
     design: PIDDesign
+    kd_h: float = 0.0
+    w_rolloff: float = math.inf
+    w_throttle: float = math.inf
+    method: str = "textbook"
+    wc: dict[str, float] = field(default_factory=dict)
+    wb: dict[str, float] = field(default_factory=dict)
 
 
 def _sign(v: float, what: str) -> float:
@@ -270,8 +320,8 @@ def pid_design_for(ac: Aircraft) -> PIDDesign:
         raise AircraftFileError(ac.source, f"design.pid.{field}", str(exc)) from None
 
 
-def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None) -> PIDGains:
-    """Gains of every loop by successive loop closure at a trim (Beard & McLain sections 6.3-6.5).
+def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None, dt: float = 0.01) -> PIDGains:
+    """Gains of every loop at a trim: the textbook successive loop closure, or (default) sized on the closed loops.
 
     Parameters
     ----------
@@ -281,6 +331,9 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None) -> 
         Trim to design at (wings level or turning; its Va is used as the ground speed Vg).
     design : PIDDesign, optional
         Design choices; default :func:`pid_design_for` (fwctl's defaults with the aircraft file's ``[design.pid]``).
+    dt : float
+        Sample period [s] of the controller the closed-loop method designs for (its one sample of computation
+        delay is part of the loops it closes).
 
     Returns
     -------
@@ -293,7 +346,11 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None) -> 
 
     Notes
     -----
-    roll: kp = sgn(a_phi2) da_max / e_phi_max, wn_phi = sqrt(kp a_phi2), kd = (2 zeta wn - a_phi1) / a_phi2,
+    ``method = "textbook"``: the seeds' successive loop closure (Beard & McLain sections 6.3-6.5) on the reduced
+    transfer functions, below. ``method = "closed-loop"`` (default): :func:`closed_loop_design`, which starts from
+    these gains and re-sizes each loop on the sampled linear loop it actually closes.
+
+    Textbook formulas: roll: kp = sgn(a_phi2) da_max / e_phi_max, wn_phi = sqrt(kp a_phi2), kd = (2 zeta wn - a_phi1) / a_phi2,
     ki = kp wn_phi / W_i_phi;
     course: wn = wn_phi / W_chi, kp = 2 zeta wn Vg / g, ki = wn^2 Vg / g; sideslip (2nd ed. 6.15):
     kp = sgn(a_beta2) dr_max / e_beta_max, wn = (a_beta1 + a_beta2 kp) / (2 zeta), ki = wn^2 / a_beta2;
@@ -307,6 +364,18 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None) -> 
     (their gains are 0).
     """
     d = pid_design_for(ac) if design is None else design
+    if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive finite sample period [s], got {dt!r}")
+    g = _textbook(ac, tp, d)
+    if d.method == "textbook":
+        return g
+    from fwctl.design.pid_loops import closed_loop_design  # the loop shaping runs the analysis's linear loop
+
+    return closed_loop_design(ac, tp, g, dt)
+
+
+def _textbook(ac: Aircraft, tp: TrimPoint, d: PIDDesign) -> PIDGains:
+    """The successive-loop-closure gains of :func:`design_pid` (``method = "textbook"``)."""
     if np.any(np.asarray(tp.wind) != 0.0):
         # A steady wind leaves the air-relative dynamics unchanged, but the lateral sub-model of a trim in a
         # crosswind couples the heading into the ground-relative side velocity: its spiral and heading modes merge

@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Any
 
+import math
+
 import casadi as ca
 
 from fwctl.design.airspeed_filter import filter_step
@@ -45,23 +47,28 @@ __all__ = ["STATE", "CONSTS", "NS", "NC", "PIDState", "observe", "outer_loops", 
 
 #: Entries of the state vector ``s``: the fields of :class:`PIDState` (counters and the
 #: zone as floats; ``sat_*`` and ``zone_*`` are the lists ``sat`` and ``zone_steps``), then the airspeed
-#: filter's wind estimate (north, east, down) [m/s] and its sample count.
+#: filter's wind estimate (north, east, down) [m/s] and its sample count, the roll-off-filtered body rates ``p_f,
+#: q_f, r_f`` [rad/s] the derivative paths read, the modelled surface positions ``act_*`` (each command followed at
+#: the actuator's rate limit) and the limit flags ``lim_*`` of the last sample (+1 on an upper position or rate
+#: limit, -1 on a lower one, 0 free) the outer integrators stop on.
 STATE: tuple[str, ...] = (
     "first", "I_phi", "phi_m", "phi_m_dot", "I_chi", "I_beta", "I_h", "I_V2", "I_V", "chi_f", "beta_f", "h_f",
     "Va_f", "r_lp", "zone", "phi_c", "theta_c", "delta_t", "steps", "zone_changes", "sat_e", "sat_a", "sat_r",
     "sat_t", "zone_descend", "zone_hold", "zone_climb", "phi_c_sat", "theta_c_sat", "wind_n", "wind_e", "wind_d",
-    "va_samples",
+    "va_samples", "p_f", "q_f", "r_f", "act_e", "act_a", "act_r", "act_t", "lim_e", "lim_a", "lim_r", "lim_t",
 )  # fmt: skip
 #: Entries of the constants vector ``c``: gains, trim feed-forward (``ff_*``; angles [rad]), actuator limits,
 #: attitude limits and bank slew per sample, the hold band, the prefilter blend factors ``a_*``, the sample
 #: period, the roll reference model ``m0..m5``, the rudder mode (1: yaw damper), the washout factor, the
-#: airspeed filter (1: on, its blend factor and start-up sample count) and ``zero`` (must be 0.0: the NaN probe).
+#: airspeed filter (1: on, its blend factor and start-up sample count), ``zero`` (must be 0.0: the NaN probe), the
+#: vertical-speed damping ``kd_h`` [rad s/m], the blend factors of the derivative roll-off ``a_d`` and of the
+#: throttle low-pass ``a_t`` (1.0: off) and the actuator rate limits per sample ``du_*`` [rad, -].
 CONSTS: tuple[str, ...] = (
     "kp_chi", "ki_chi", "kp_h", "ki_h", "kp_V2", "ki_V2", "kp_V", "ki_V", "kp_phi", "kd_phi", "ki_phi", "kp_theta",
     "kd_theta", "k_ari", "k_r", "kp_beta", "ki_beta", "ff_e", "ff_a", "ff_r", "ff_t", "ff_phi", "ff_theta",
     "lo_e", "lo_a", "lo_r", "lo_t", "hi_e", "hi_a", "hi_r", "hi_t", "phi_max", "theta_max", "dphi", "h_hold",
     "a_chi", "a_beta", "a_h", "a_V2", "a_V", "dt", "m0", "m1", "m2", "m3", "m4", "m5", "yaw_damper", "a_wo",
-    "va_filter", "va_a", "va_n_avg", "zero",
+    "va_filter", "va_a", "va_n_avg", "zero", "kd_h", "a_d", "a_t", "du_e", "du_a", "du_r", "du_t",
 )  # fmt: skip
 NS, NC = len(STATE), len(CONSTS)
 
@@ -99,6 +106,12 @@ class PIDState:
         Samples with the course or altitude loop's command on its attitude limit.
     wind : tuple of 3 float
         The airspeed filter's wind estimate (north, east, down) [m/s] (the state vector's ``wind_*``).
+    p_f, q_f, r_f : float
+        Body rates through the derivative roll-off [rad/s].
+    act : list of 4 float
+        Modelled surface positions [rad, -]: each command followed at the actuator's rate limit.
+    lim : list of 4 int
+        Limit flags of the last sample per input (+1 upper position or rate limit, -1 lower, 0 free).
     """
 
     first: bool = True
@@ -126,6 +139,11 @@ class PIDState:
     phi_c_sat: int = 0
     theta_c_sat: int = 0
     wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    p_f: float = 0.0
+    q_f: float = 0.0
+    r_f: float = 0.0
+    act: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0, 0.0])
+    lim: list[int] = field(default_factory=lambda: [0, 0, 0, 0])
 
 
 _TWO_PI = 6.283185307179586  # 2.0 * math.pi
@@ -160,6 +178,19 @@ def _pi(ff: Any, kp: Any, ki: Any, e: Any, integ: Any, dt: Any, lo: Any, hi: Any
     kie = ki * e
     new = sel(above, sel(kie > 0, integ, cand), sel(below, sel(kie < 0, integ, cand), cand))
     return out, new
+
+
+def _limit_flag(u: Any, act: Any, lo: Any, hi: Any, du: Any, ops: SimpleNamespace) -> Any:
+    """+1 when the raw command ``u`` is at or above ``hi`` or rises faster than the rate limit ``du`` per sample from
+    the modelled surface ``act``, -1 likewise downwards, else 0: the surface sits on a limit."""
+    sel, lor = ops.if_else, ops.logic_or
+    return sel(lor(u >= hi, u - act > du), 1.0, sel(lor(u <= lo, act - u > du), -1.0, 0.0))
+
+
+def _freeze(integ: Any, cand: Any, lim: Any, push: Any, ops: SimpleNamespace) -> Any:
+    """Anti-windup: the integrator stays at ``integ`` when its increment moves its surface (``push``: the increment's
+    effect on the surface, signed) further into the limit ``lim`` (+1 / -1), else it advances to ``cand``."""
+    return ops.if_else(lim * push > 0.0, integ, cand)
 
 
 def _bumpless(target: Any, ff: Any, kp: Any, ki: Any, e: Any, lo: Any, hi: Any, ops: SimpleNamespace) -> Any:
@@ -209,7 +240,9 @@ def observe(s: Dict, y: Any, c: Dict, ops: SimpleNamespace = CASADI) -> tuple[Di
     s["va_samples"] = sel(on, n1, s["va_samples"])
     first = s["first"] == 1.0
     start = {"chi_f": y[15], "beta_f": y[14], "h_f": -y[2], "Va_f": y[12], "r_lp": y[11], "phi_m": y[6],
-             "phi_m_dot": 0.0, "phi_c": y[6], "theta_c": c["ff_theta"], "delta_t": c["ff_t"], "first": 0.0}  # fmt: skip
+             "phi_m_dot": 0.0, "phi_c": y[6], "theta_c": c["ff_theta"], "delta_t": c["ff_t"], "first": 0.0,
+             "p_f": y[9], "q_f": y[10], "r_f": y[11], "act_e": c["ff_e"], "act_a": c["ff_a"], "act_r": c["ff_r"],
+             "act_t": c["ff_t"], "lim_e": 0.0, "lim_a": 0.0, "lim_r": 0.0, "lim_t": 0.0}  # fmt: skip
     for k, v in start.items():
         s[k] = sel(first, v, s[k])
     return s, y
@@ -243,7 +276,12 @@ def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASAD
     More than ``h_hold`` below the altitude command (climb zone): full throttle and airspeed with pitch; more
     than ``h_hold`` above (descend zone): minimum throttle and airspeed with pitch; otherwise (hold zone)
     altitude with pitch and airspeed with throttle. A zone change back-calculates the new integrator so that
-    the commands stay continuous (bumpless).
+    the commands stay continuous (bumpless). The altitude loop is damped by the kinematic vertical speed
+    ``h_dot = u sin(theta) - (v sin(phi) + w cos(phi)) cos(theta)`` (``theta_c -= kd_h h_dot``); the throttle passes a
+    first-order low-pass (blend factor ``a_t``). Anti-windup: besides the conditional integration at the attitude and
+    throttle limits, the course integrator stops while the aileron sat on a position or rate limit in the last
+    sample, the altitude and airspeed-with-pitch integrators while the elevator did, in the direction that would
+    drive the surface further into it; the throttle integrator while the throttle command sits on its rate limit.
     """
     sel, lor, land = ops.if_else, ops.logic_or, ops.logic_and
     h_c, chi_c, va_c = ref[0], ref[1], ref[2]
@@ -251,7 +289,9 @@ def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASAD
     # course -> roll command
     chi_f = s["chi_f"] = _wrap(s["chi_f"] + c["a_chi"] * _wrap(chi_c - s["chi_f"], ops), ops)
     e = _wrap(chi_f - y[15], ops)
-    phi_c, s["I_chi"] = _pi(c["ff_phi"], c["kp_chi"], c["ki_chi"], e, s["I_chi"], dt, -pm, pm, ops)
+    i_chi0 = s["I_chi"]
+    phi_c, i_chi = _pi(c["ff_phi"], c["kp_chi"], c["ki_chi"], e, i_chi0, dt, -pm, pm, ops)
+    s["I_chi"] = _freeze(i_chi0, i_chi, s["lim_a"], c["ki_chi"] * c["kp_phi"] * e, ops)
     s["phi_c_sat"] = s["phi_c_sat"] + sel(lor(phi_c == pm, phi_c == -pm), 1.0, 0.0)
     dphi = c["dphi"]
     phi_c = s["phi_c"] = s["phi_c"] + _min(_max(phi_c - s["phi_c"], -dphi, ops), dphi, ops)
@@ -264,8 +304,11 @@ def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASAD
     enter_hold = land(changed, zone == 0.0)
     leave_hold = land(land(changed, zone != 0.0), s["zone"] == 0.0)
     th_ff, dt_ff = c["ff_theta"], c["ff_t"]
+    phi, theta = y[6], y[7]
+    h_dot = y[3] * ops.sin(theta) - (y[4] * ops.sin(phi) + y[5] * ops.cos(phi)) * ops.cos(theta)
+    th_ff_h = th_ff - c["kd_h"] * h_dot  # vertical-speed damping of the altitude loop
     h_f = sel(enter_hold, h, s["h_f"])
-    i_h = sel(enter_hold, _bumpless(s["theta_c"], th_ff, c["kp_h"], c["ki_h"], 0.0, -tm, tm, ops), s["I_h"])
+    i_h = sel(enter_hold, _bumpless(s["theta_c"], th_ff_h, c["kp_h"], c["ki_h"], 0.0, -tm, tm, ops), s["I_h"])
     i_v = sel(enter_hold, _bumpless(s["delta_t"], dt_ff, c["kp_V"], c["ki_V"], s["Va_f"] - va, lo_t, hi_t, ops),
               s["I_V"])  # fmt: skip
     i_v2 = sel(leave_hold, _bumpless(s["theta_c"], th_ff, c["kp_V2"], c["ki_V2"], s["Va_f"] - va, -tm, tm, ops),
@@ -277,16 +320,24 @@ def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASAD
     # hold zone: altitude with pitch, airspeed with throttle
     h_f_hold = h_f + c["a_h"] * (h_c - h_f)
     va_f_hold = s["Va_f"] + c["a_V"] * (va_c - s["Va_f"])
-    th_hold, i_h_hold = _pi(th_ff, c["kp_h"], c["ki_h"], h_f_hold - h, i_h, dt, -tm, tm, ops)
-    dt_hold, i_v_hold = _pi(dt_ff, c["kp_V"], c["ki_V"], va_f_hold - va, i_v, dt, lo_t, hi_t, ops)
+    e_h_hold = h_f_hold - h
+    th_hold, i_h_hold = _pi(th_ff_h, c["kp_h"], c["ki_h"], e_h_hold, i_h, dt, -tm, tm, ops)
+    i_h_hold = _freeze(i_h, i_h_hold, s["lim_e"], c["ki_h"] * c["kp_theta"] * e_h_hold, ops)
+    e_v_hold = va_f_hold - va
+    dt_hold, i_v_hold = _pi(dt_ff, c["kp_V"], c["ki_V"], e_v_hold, i_v, dt, lo_t, hi_t, ops)
     # climb / descend zone: airspeed with pitch, throttle on its stop
     va_f_other = s["Va_f"] + c["a_V2"] * (va_c - s["Va_f"])
-    th_other, i_v2_other = _pi(th_ff, c["kp_V2"], c["ki_V2"], va_f_other - va, i_v2, dt, -tm, tm, ops)
+    e_v_other = va_f_other - va
+    th_other, i_v2_other = _pi(th_ff, c["kp_V2"], c["ki_V2"], e_v_other, i_v2, dt, -tm, tm, ops)
+    i_v2_other = _freeze(i_v2, i_v2_other, s["lim_e"], c["ki_V2"] * c["kp_theta"] * e_v_other, ops)
     dt_other = sel(zone == 1.0, hi_t, lo_t)
     s["h_f"] = sel(hold, h_f_hold, h)
     s["Va_f"] = sel(hold, va_f_hold, va_f_other)
     theta_c = sel(hold, th_hold, th_other)
-    d_t = sel(hold, dt_hold, dt_other)
+    d_t = s["delta_t"] + c["a_t"] * (sel(hold, dt_hold, dt_other) - s["delta_t"])  # throttle low-pass
+    # the throttle integrator stops while the throttle command outruns the throttle's rate limit
+    lim_t = _limit_flag(d_t, s["act_t"], -math.inf, math.inf, c["du_t"], ops)
+    i_v_hold = _freeze(i_v, i_v_hold, lim_t, c["ki_V"] * e_v_hold, ops)
     s["I_h"] = sel(hold, i_h_hold, i_h)
     s["I_V"] = sel(hold, i_v_hold, i_v)
     s["I_V2"] = sel(hold, i_v2, i_v2_other)
@@ -323,15 +374,23 @@ def inner_loops(s: Dict, y: Any, phi_c: Any, theta_c: Any, d_t: Any, beta_c: Any
 
     Notes
     -----
-    The derivative terms use the Euler-angle rates of the measured body rates. The roll integrator acts on the
-    error to the roll reference model; while the aileron saturates it is frozen and the model re-synchronised to
-    the aircraft. The rudder is the yaw damper (washout) or the sideslip PI, plus the aileron-rudder interconnect.
+    The derivative terms use the Euler-angle rates of the body rates passed through a first-order roll-off
+    (blend factor ``a_d``; 1: none), as does the yaw damper. The roll integrator acts on the error to the roll
+    reference model; while the aileron sits on a position limit, or its command outruns the rate limit in the
+    direction the integrator drives, it is frozen and the model re-synchronised to the aircraft. The rudder is the
+    yaw damper (washout) or the sideslip PI, plus the aileron-rudder interconnect; the sideslip integrator stops
+    while the rudder sits on a rate limit. Each input's modelled surface ``act_*`` follows its command at the rate
+    limit, and ``lim_*`` keeps this sample's limit flags for the outer loops' integrators.
     """
     sel, lor = ops.if_else, ops.logic_or
     dt = c["dt"]
     lo_e, lo_a, lo_r, lo_t, hi_e, hi_a, hi_r, hi_t = (c[k] for k in ("lo_e", "lo_a", "lo_r", "lo_t", "hi_e", "hi_a",
                                                                      "hi_r", "hi_t"))  # fmt: skip
-    phi, theta, p, q, r = y[6], y[7], y[9], y[10], y[11]
+    phi, theta = y[6], y[7]
+    a_d = c["a_d"]
+    p = s["p_f"] = s["p_f"] + a_d * (y[9] - s["p_f"])  # derivative roll-off
+    q = s["q_f"] = s["q_f"] + a_d * (y[10] - s["q_f"])
+    r = s["r_f"] = s["r_f"] + a_d * (y[11] - s["r_f"])
     sf, cf = ops.sin(phi), ops.cos(phi)
     phi_dot = p + (q * sf + r * cf) * ops.tan(theta)
     theta_dot = q * cf - r * sf
@@ -340,9 +399,10 @@ def inner_loops(s: Dict, y: Any, phi_c: Any, theta_c: Any, d_t: Any, beta_c: Any
     cand = s["I_phi"] + e_i * dt
     ff_a = c["ff_a"]
     d_a = ff_a + c["kp_phi"] * (phi_c - phi) - c["kd_phi"] * phi_dot + c["ki_phi"] * cand
+    lim_a = _limit_flag(d_a, s["act_a"], lo_a, hi_a, c["du_a"], ops)
     above = d_a > hi_a
-    sat = lor(above, d_a < lo_a)
-    d_a = sel(sat, sel(above, hi_a, lo_a), d_a)
+    sat = lor(lor(above, d_a < lo_a), lim_a * c["ki_phi"] * e_i > 0.0)
+    d_a = sel(lor(above, d_a < lo_a), sel(above, hi_a, lo_a), d_a)
     pm, pmd = sel(sat, phi, s["phi_m"]), sel(sat, phi_dot, s["phi_m_dot"])
     s["I_phi"] = sel(sat, s["I_phi"], cand)
     s["phi_m"] = c["m0"] * pm + c["m1"] * pmd + c["m4"] * phi_c
@@ -353,12 +413,18 @@ def inner_loops(s: Dict, y: Any, phi_c: Any, theta_c: Any, d_t: Any, beta_c: Any
     r_lp = s["r_lp"] + c["a_wo"] * (r - s["r_lp"])
     d_r_yaw = ff_r + c["k_r"] * (r - r_lp)
     beta_f = s["beta_f"] + c["a_beta"] * (beta_c - s["beta_f"])
-    d_r_beta, i_beta = _pi(ff_r, c["kp_beta"], c["ki_beta"], beta_f - y[14], s["I_beta"], dt, lo_r, hi_r, ops)
+    e_b = beta_f - y[14]
+    d_r_beta, i_beta = _pi(ff_r, c["kp_beta"], c["ki_beta"], e_b, s["I_beta"], dt, lo_r, hi_r, ops)
+    lim_r = _limit_flag(d_r_beta, s["act_r"], -math.inf, math.inf, c["du_r"], ops)
+    i_beta = _freeze(s["I_beta"], i_beta, lim_r, c["ki_beta"] * e_b, ops)
     s["r_lp"] = sel(yaw, r_lp, s["r_lp"])
     s["beta_f"] = sel(yaw, s["beta_f"], beta_f)
     s["I_beta"] = sel(yaw, s["I_beta"], i_beta)
     d_r = sel(yaw, d_r_yaw, d_r_beta)
     s["steps"] = s["steps"] + 1.0
+    lims = {"e": _limit_flag(d_e, s["act_e"], lo_e, hi_e, c["du_e"], ops), "a": lim_a,
+            "r": _limit_flag(d_r, s["act_r"], lo_r, hi_r, c["du_r"], ops),
+            "t": _limit_flag(d_t, s["act_t"], lo_t, hi_t, c["du_t"], ops)}  # fmt: skip
     s["sat_e"] = s["sat_e"] + sel(lor(d_e > hi_e, d_e < lo_e), 1.0, 0.0)
     d_e = sel(d_e > hi_e, hi_e, sel(d_e < lo_e, lo_e, d_e))
     s["sat_a"] = s["sat_a"] + sel(lor(d_a >= hi_a, d_a <= lo_a), 1.0, 0.0)
@@ -366,6 +432,10 @@ def inner_loops(s: Dict, y: Any, phi_c: Any, theta_c: Any, d_t: Any, beta_c: Any
     s["sat_r"] = s["sat_r"] + sel(sat_r, 1.0, 0.0)
     d_r = sel(sat_r, _min(_max(d_r, lo_r, ops), hi_r, ops), d_r)
     s["sat_t"] = s["sat_t"] + sel(lor(d_t >= hi_t, d_t <= lo_t), 1.0, 0.0)
+    for k, u in zip("eart", (d_e, d_a, d_r, d_t), strict=True):  # the modelled surfaces and this sample's flags
+        du = c[f"du_{k}"]
+        s[f"act_{k}"] = s[f"act_{k}"] + _min(_max(u - s[f"act_{k}"], -du, ops), du, ops)
+        s[f"lim_{k}"] = lims[k]
     return [d_e, d_a, d_r, d_t]
 
 

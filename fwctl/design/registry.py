@@ -195,7 +195,7 @@ def make_controller(
         from fwctl.design.pid import PIDController
         from fwctl.design.pid_design import design_pid
 
-        return PIDController(ac, tp, design_pid(ac, tp), dt=dt, airspeed_filter=airspeed_filter)
+        return PIDController(ac, tp, design_pid(ac, tp, dt=dt), dt=dt, airspeed_filter=airspeed_filter)
     if lin is None:
         lin = design_model(model or Model(ac), tp)
     if name == "lqr":

@@ -94,7 +94,16 @@ _OUTER_INPUTS = {
     "chi": ("y", Obs.CHI),
     "pd": ("y", Obs.PD),
     "va": ("y", Obs.VA),
+    "u": ("y", Obs.U),  # the vertical-speed damping's kinematic h_dot
+    "v": ("y", Obs.V),
+    "w": ("y", Obs.W),
+    "phi": ("y", Obs.PHI),
+    "theta": ("y", Obs.THETA),
 }
+#: Filter states present only when their filter is on (blend factor < 1): the throttle low-pass (outer), the
+#: derivative roll-off of the body rates (inner).
+_THROTTLE_STATES = {"lp_throttle": "delta_t"}
+_ROLLOFF_STATES = {"rolloff_p": "p_f", "rolloff_q": "q_f", "rolloff_r": "r_f"}
 _OUTER_OUTPUTS = ("phi_c", "theta_c", "delta_t")
 #: Inner block (the rudder loop's states and inputs by mode); ``cmd`` = (phi_c, theta_c, delta_t, beta_c).
 _INNER_STATES = {"int_phi": "I_phi", "phi_m": "phi_m", "phi_m_dot": "phi_m_dot"}
@@ -106,7 +115,8 @@ _INNER_OUTPUTS = ("delta_e", "delta_a", "delta_r")
 #: Constants that bound the law (clips, slew limit, hold band): lifted to +-inf for the small-signal blocks.
 _UNBOUNDED = {"lo_e": -math.inf, "lo_a": -math.inf, "lo_r": -math.inf, "lo_t": -math.inf, "hi_e": math.inf,
               "hi_a": math.inf, "hi_r": math.inf, "hi_t": math.inf, "phi_max": math.inf, "theta_max": math.inf,
-              "dphi": math.inf, "h_hold": math.inf}  # fmt: skip
+              "dphi": math.inf, "h_hold": math.inf, "du_e": math.inf, "du_a": math.inf, "du_r": math.inf,
+              "du_t": math.inf}  # fmt: skip
 
 
 @functools.cache
@@ -193,15 +203,19 @@ def pid_blocks(ctrl: PIDController, x_op: FloatArray) -> tuple[control.StateSpac
     ref = [-x[X.PD], chi, ad["va"], ad["beta"]]
     s = dict.fromkeys(STATE, 0.0) | {"chi_f": chi, "h_f": -x[X.PD], "Va_f": ad["va"], "beta_f": ad["beta"],
                                      "r_lp": x[X.R], "phi_m": x[X.PHI], "phi_c": c["ff_phi"],
-                                     "theta_c": c["ff_theta"], "delta_t": c["ff_t"]}  # fmt: skip
+                                     "theta_c": c["ff_theta"], "delta_t": c["ff_t"], "p_f": x[X.P], "q_f": x[X.Q],
+                                     "r_f": x[X.R], "act_e": c["ff_e"], "act_a": c["ff_a"], "act_r": c["ff_r"],
+                                     "act_t": c["ff_t"]}  # fmt: skip
     sv, cv = [s[k] for k in STATE], [c[k] for k in CONSTS]
     f_outer, f_inner = _pid_jacobians()
     J = np.array(f_outer(sv, y, ref, cv))
-    outer = _linear_block(J, _OUTER_STATES, _OUTER_INPUTS, _OUTER_OUTPUTS, (("y", NOBS), ("ref", 4)), ctrl.dt, "outer")
+    outer_states = _OUTER_STATES | (_THROTTLE_STATES if c["a_t"] < 1.0 else {})
+    outer = _linear_block(J, outer_states, _OUTER_INPUTS, _OUTER_OUTPUTS, (("y", NOBS), ("ref", 4)), ctrl.dt, "outer")
     yaw = c["yaw_damper"] == 1.0
     J = np.array(f_inner(sv, y, [x[X.PHI], x[X.THETA], c["ff_t"], ad["beta"]], cv))
-    inner = _linear_block(J, _INNER_STATES | _RUDDER_STATES[yaw], _INNER_INPUTS | _RUDDER_INPUTS[yaw],
-                          _INNER_OUTPUTS, (("y", NOBS), ("cmd", 4)), ctrl.dt, "inner")  # fmt: skip
+    inner_states = _INNER_STATES | _RUDDER_STATES[yaw] | (_ROLLOFF_STATES if c["a_d"] < 1.0 else {})
+    inner = _linear_block(J, inner_states, _INNER_INPUTS | _RUDDER_INPUTS[yaw], _INNER_OUTPUTS, (("y", NOBS), ("cmd", 4)),
+                          ctrl.dt, "inner")  # fmt: skip
     return outer, inner
 
 

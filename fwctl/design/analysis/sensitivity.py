@@ -109,7 +109,7 @@ def redesign(ctrl: Any, ac: Any, tp: Any, design_lin: Any, changes: dict[str, fl
         from fwctl.design.pid_design import design_pid
 
         design = dataclasses.replace(ctrl.gains.design, **changes)
-        return PIDController(ac, tp, design_pid(ac, tp, design), dt=ctrl.dt,
+        return PIDController(ac, tp, design_pid(ac, tp, design, dt=ctrl.dt), dt=ctrl.dt,
                              airspeed_filter=ctrl.airspeed_filter.settings, compiled=False)  # fmt: skip
     if isinstance(ctrl, LQRController):
         from fwctl.design.lqr import design_lqr
