@@ -78,6 +78,9 @@ class PIDDesign:
         Aileron-rudder interconnect: feed ``k_ari (delta_a - delta_a*)`` forward to the rudder with
         ``k_ari = -C_n_delta_a / C_n_delta_r`` (body axes at the trim alpha), cancelling the aileron's
         yawing moment. It keeps the Cessna (C_n_delta_a = -0.053) within its bank limit at roll-in.
+    ari_fraction : float
+        Fraction of that cancelling gain the interconnect feeds [-] (1: full cancellation; less keeps the
+        aileron-rudder coupling of the input sensitivity down where the full gain is large).
     e_beta_max : float
         Sideslip error [rad] that saturates the rudder: kp_beta = delta_r_max / e_beta_max.
     zeta_beta : float
@@ -130,6 +133,7 @@ class PIDDesign:
     zeta_chi: float = 0.9
     rudder: str = "yaw_damper"
     interconnect: bool = True
+    ari_fraction: float = 1.0
     e_beta_max: float = math.radians(5.0)
     zeta_beta: float = 0.707
     zeta_dutch_roll: float = 0.5
@@ -155,7 +159,7 @@ class PIDDesign:
 
     def __post_init__(self) -> None:
         positive = ("e_phi_max", "phi_rate_max", "e_beta_max", "e_theta_max", "tau_washout", "wn_V", "h_hold",
-                    "rolloff", "throttle_corner")
+                    "rolloff", "throttle_corner", "ari_fraction")
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v > 0 and not math.isnan(v)):
@@ -392,7 +396,7 @@ def _textbook(ac: Aircraft, tp: TrimPoint, d: PIDDesign) -> PIDGains:
     kd_phi = kd_phi if kd_phi * s_phi > 0 else 0.0
     ki_phi = kp_phi * wn_phi / d.W_i_phi
     lat = body_lateral_derivatives(ac, tp.alpha)
-    k_ari = -lat["Cn_delta_a"] / lat["Cn_delta_r"] if d.interconnect and lat["Cn_delta_r"] != 0 else 0.0
+    k_ari = -d.ari_fraction * lat["Cn_delta_a"] / lat["Cn_delta_r"] if d.interconnect and lat["Cn_delta_r"] != 0 else 0.0
     # course, with the trim airspeed as ground speed (no wind at design)
     wn_chi = wn_phi / d.W_chi
     kp_chi = 2 * d.zeta_chi * wn_chi * k.Va / k.g

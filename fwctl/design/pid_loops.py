@@ -51,7 +51,8 @@ _FEEDBACK = ("kp_phi", "kd_phi", "ki_phi", "k_ari", "kp_chi", "ki_chi", "kp_beta
 _GM = 2.0  # 6 dB: the gain margin kept on both sides of every phase crossover [-]
 _ITERATIONS = 8  # re-sizings of the inner loops on their true margins
 _PM_SLACK = math.radians(3.0)
-_PM_CASCADE = math.radians(50.0)  # the roll loop's margin with the course loop closed (45 deg required) [rad]  # a true inner margin this much below pm_inner re-sizes the loop [rad]
+_PM_CASCADE = math.radians(50.0)  # an inner loop's margin with the outer loops closed (45 deg required) [rad]
+_PM_THROTTLE = math.radians(47.0)  # the throttle loop's margin with the altitude loop closed [rad]  # a true inner margin this much below pm_inner re-sizes the loop [rad]
 
 
 def _phase_margin(L: ComplexArray) -> float:
@@ -195,6 +196,12 @@ def _yaw_damper(ac: Aircraft, lin: Any, d: Any, k0: float, w_roll: float, dt: fl
     return float(best[1])
 
 
+def _siso(lm: Any, point: str, w: NDArray[np.float64]) -> ComplexArray:
+    """The loop transfer of ``lm`` broken at ``point`` (every other loop closed), sampled at ``w`` [rad/s]."""
+    L = lm.loop_transfer([point])
+    return frequency_responses(L, L.input_labels[0], (L.output_labels[0],), w)[L.output_labels[0]]
+
+
 def _bandwidth(w: NDArray[np.float64], T: ComplexArray) -> float:
     """The -3 dB bandwidth [rad/s] of a closed loop (relative to its low-frequency gain)."""
     m = np.abs(T)
@@ -244,35 +251,55 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
     phi0, th0 = float(tp.x[6]), float(tp.x[7])
     # 2. inner loops on the plant with servo and delay (the yaw damper closed for the roll loop)
     k_r = g.k_r if g.k_r == 0.0 else _yaw_damper(ac, lin, d, g.k_r, w_roll, dt)
-    yd = dataclasses.replace(base, k_r=k_r)
-    cl = _loop(ac, tp, lin, yd, dt).closed()
-    pe = frequency_responses(cl, "d_delta_e", ("theta", "q", "r"), w)
-    pa = frequency_responses(cl, "d_delta_a", ("phi", "p", "q", "r"), w)
-    th_dot = math.cos(phi0) * pe["q"] - math.sin(phi0) * pe["r"]
-    ph_dot = pa["p"] + math.tan(th0) * (math.sin(phi0) * pa["q"] + math.cos(phi0) * pa["r"])
-    caps = {"theta": w_cap, "phi": w_cap}
-    for _ in range(_ITERATIONS):  # re-size a loop whose true margin (interconnect, coupling) falls short
-        kp_th, kd_th, wc_th = _inner(w, pe["theta"], F * th_dot, None, 0.0, math.copysign(1.0, g.kp_theta),
-                                     abs(g.kp_theta), caps["theta"], d.pm_inner)  # fmt: skip
-        kp_ph, kd_ph, wc_ph = _inner(w, pa["phi"], F * ph_dot, integ, 1.0 / d.W_i_phi, math.copysign(1.0, g.kp_phi),
-                                     abs(g.kp_phi), caps["phi"], d.pm_inner)  # fmt: skip
-        for name, v in (("pitch (delta_e)", wc_th), ("roll (delta_a)", wc_ph)):
-            if not math.isfinite(v):
-                raise PIDDesignError(f"closed-loop design: no crossover of the {name} loop up to {w_cap:.3g} rad/s "
-                                     f"meets the {math.degrees(d.pm_inner):.0f} deg phase margin and 6 dB gain "
-                                     "margins")  # fmt: skip
-        inner = dataclasses.replace(yd, kp_theta=kp_th, kd_theta=kd_th, kp_phi=kp_ph, kd_phi=kd_ph,
-                                    ki_phi=kp_ph * wc_ph / d.W_i_phi, k_ari=g.k_ari, kp_beta=g.kp_beta,
-                                    ki_beta=g.ki_beta, kp_V=g.kp_V, ki_V=g.ki_V)  # fmt: skip
-        lm = _loop(ac, tp, lin, inner, dt)
-        short = False
-        for key, point, wc in (("theta", "delta_e", wc_th), ("phi", "delta_a", wc_ph)):
-            L = lm.loop_transfer([point])
-            Lw = frequency_responses(L, L.input_labels[0], (L.output_labels[0],), w)[L.output_labels[0]]
-            if _phase_margin(Lw) < d.pm_inner - _PM_SLACK:
-                caps[key], short = 0.85 * wc, True
-        if not short:
-            break
+    def inner_loops() -> tuple[PIDGains, Any, float, float]:
+        yd = dataclasses.replace(base, k_r=k_r)
+        cl = _loop(ac, tp, lin, yd, dt).closed()
+        pe = frequency_responses(cl, "d_delta_e", ("theta", "q", "r"), w)
+        pa = frequency_responses(cl, "d_delta_a", ("phi", "p", "q", "r"), w)
+        th_dot = math.cos(phi0) * pe["q"] - math.sin(phi0) * pe["r"]
+        ph_dot = pa["p"] + math.tan(th0) * (math.sin(phi0) * pa["q"] + math.cos(phi0) * pa["r"])
+        caps = {"theta": w_cap, "phi": w_cap}
+        for _ in range(_ITERATIONS):  # re-size a loop whose true margin (interconnect, coupling) falls short
+            kp_th, kd_th, wc_th = _inner(w, pe["theta"], F * th_dot, None, 0.0, math.copysign(1.0, g.kp_theta),
+                                         abs(g.kp_theta), caps["theta"], d.pm_inner)  # fmt: skip
+            kp_ph, kd_ph, wc_ph = _inner(w, pa["phi"], F * ph_dot, integ, 1.0 / d.W_i_phi,
+                                         math.copysign(1.0, g.kp_phi), abs(g.kp_phi), caps["phi"], d.pm_inner)  # fmt: skip
+            for name, v in (("pitch (delta_e)", wc_th), ("roll (delta_a)", wc_ph)):
+                if not math.isfinite(v):
+                    raise PIDDesignError(f"closed-loop design: no crossover of the {name} loop up to {w_cap:.3g} "
+                                         f"rad/s meets the {math.degrees(d.pm_inner):.0f} deg phase margin and 6 dB "
+                                         "gain margins")  # fmt: skip
+            inner = dataclasses.replace(yd, kp_theta=kp_th, kd_theta=kd_th, kp_phi=kp_ph, kd_phi=kd_ph,
+                                        ki_phi=kp_ph * wc_ph / d.W_i_phi, k_ari=g.k_ari, kp_beta=g.kp_beta,
+                                        ki_beta=g.ki_beta)  # fmt: skip
+            lm = _loop(ac, tp, lin, inner, dt)
+            short = False
+            for key, point, wc in (("theta", "delta_e", wc_th), ("phi", "delta_a", wc_ph)):
+                if _phase_margin(_siso(lm, point, w)) < d.pm_inner - _PM_SLACK:
+                    caps[key], short = 0.85 * wc, True
+            if not short:
+                break
+        return inner, lm, wc_th, wc_ph
+
+    inner, lm, wc_th, wc_ph = inner_loops()
+    # airspeed with throttle: PI at the crossover wn_V with the phase margin pm_outer, on the airspeed response to the
+    # throttle through its servo, the delay and the throttle low-pass (the pitch loop holding the attitude)
+    a_t = 1.0 - math.exp(-w_thr * dt)
+    Ft = a_t / (1.0 - (1.0 - a_t) * z1)
+    Gv = frequency_responses(lm.closed(), "d_delta_t", ("va",), w)["va"] * Ft
+
+    def throttle(wc: float) -> tuple[float, float]:
+        k = int(np.searchsorted(w, wc))
+        kp, ki = _two_gain(w, Gv, Gv * integ, k, d.pm_outer)
+        if not (kp >= 0 and ki > 0):  # the plant's phase leaves more than pm_outer: integral zero at wc / W_i_outer
+            kp = 1.0 / abs(Gv[k] * (1.0 + wc / d.W_i_outer * integ[k]))
+            ki = kp * wc / d.W_i_outer
+        return float(kp), float(ki)
+
+    wc_V = d.wn_V
+    kp_V, ki_V = throttle(wc_V)
+    inner = dataclasses.replace(inner, kp_V=kp_V, ki_V=ki_V)
+    lm = _loop(ac, tp, lin, inner, dt)
     # 3. the closed inner loops and 4. the outer loops sized on them
     cl = lm.closed()
     rt = frequency_responses(cl, "d_theta_c", ("theta", "h", "u", "v", "w", "phi"), w)
@@ -284,12 +311,16 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
     sf, cf, st, ct = math.sin(phi0), math.cos(phi0), math.sin(th0), math.cos(th0)
     h_dot = (st * rt["u"] - ct * (sf * rt["v"] + cf * rt["w"]) + (u0 * ct + (v0 * sf + w0 * cf) * st) * rt["theta"]
              - ct * (v0 * cf - w0 * sf) * rt["phi"])  # fmt: skip
+    def altitude(wc: float) -> tuple[float, float, float]:
+        k = int(np.searchsorted(w, wc))
+        Ph = rt["h"] * (1.0 + wc / d.W_i_outer * integ)
+        kp, kd = _two_gain(w, Ph, h_dot, k, d.pm_outer)
+        if not (kp > 0 and kd >= 0):
+            kp, kd = 1.0 / abs(Ph[k]), 0.0
+        return float(kp), float(kp * wc / d.W_i_outer), float(kd)
+
     wc_h = min(wb_th, wc_th) / d.separation
-    k = int(np.searchsorted(w, wc_h))
-    Ph = rt["h"] * (1.0 + wc_h / d.W_i_outer * integ)
-    kp_h, kd_h = _two_gain(w, Ph, h_dot, k, d.pm_outer)
-    if not (kp_h > 0 and kd_h >= 0):
-        kp_h, kd_h = 1.0 / abs(Ph[k]), 0.0
+    kp_h, ki_h, kd_h = altitude(wc_h)
     def course(wc: float) -> tuple[float, float]:
         k = int(np.searchsorted(w, wc))
         kp = 1.0 / abs(rp["chi"][k] * (1.0 + wc / d.W_i_outer * integ[k]))
@@ -297,22 +328,33 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
 
     wc_chi = min(wb_ph, wc_ph) / d.separation
     kp_chi, ki_chi = course(wc_chi)
-    outer = dataclasses.replace(inner, kp_h=kp_h, ki_h=kp_h * wc_h / d.W_i_outer, kd_h=kd_h, kp_chi=kp_chi,
-                                ki_chi=ki_chi)  # fmt: skip
-    for _ in range(_ITERATIONS):  # the course loop separated further while it costs the roll loop its margin
-        L = _loop(ac, tp, lin, outer, dt).loop_transfer(["delta_a"])
-        Lw = frequency_responses(L, L.input_labels[0], (L.output_labels[0],), w)[L.output_labels[0]]
-        if _phase_margin(Lw) >= _PM_CASCADE:
+    outer = dataclasses.replace(inner, kp_h=kp_h, ki_h=ki_h, kd_h=kd_h, kp_chi=kp_chi, ki_chi=ki_chi)
+    for _ in range(_ITERATIONS):  # a loop slowed while the loops it couples with cost a loop its margin
+        lm = _loop(ac, tp, lin, outer, dt)
+        short = False
+        for point in ("delta_a", "delta_e", "delta_t"):
+            if _phase_margin(_siso(lm, point, w)) >= (_PM_CASCADE if point != "delta_t" else _PM_THROTTLE):
+                continue
+            short = True
+            if point == "delta_a":  # the course loop separated further from the roll loop
+                wc_chi *= 0.85
+                kp_chi, ki_chi = course(wc_chi)
+            elif point == "delta_e":  # the altitude loop from the pitch loop
+                wc_h *= 0.85
+                kp_h, ki_h, kd_h = altitude(wc_h)
+            else:  # the airspeed loop slowed where it couples with the altitude loop
+                wc_V *= 0.85
+                kp_V, ki_V = throttle(wc_V)
+        if not short:
             break
-        wc_chi *= 0.85
-        kp_chi, ki_chi = course(wc_chi)
-        outer = dataclasses.replace(outer, kp_chi=kp_chi, ki_chi=ki_chi)
+        outer = dataclasses.replace(outer, kp_h=kp_h, ki_h=ki_h, kd_h=kd_h, kp_chi=kp_chi, ki_chi=ki_chi, kp_V=kp_V,
+                                    ki_V=ki_V)  # fmt: skip
     # airspeed with pitch: the textbook formula on the closed pitch loop's DC gain
     K = float(abs(rt["theta"][0]))
     kp_V2 = (g.tf.a_V1 - 2 * d.zeta_V2 * g.wn_V2) / (K * g.tf.a_V3)
     ki_V2 = -(g.wn_V2**2) / (K * g.tf.a_V3)
     return dataclasses.replace(
         outer, kp_V2=kp_V2, ki_V2=ki_V2, K_theta_DC=K,
-        wc={"theta": wc_th, "phi": wc_ph, "h": float(wc_h), "chi": float(wc_chi)},
+        wc={"theta": wc_th, "phi": wc_ph, "h": float(wc_h), "chi": float(wc_chi), "V": float(wc_V)},
         wb={"theta": wb_th, "phi": wb_ph},
     )  # fmt: skip

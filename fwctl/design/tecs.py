@@ -488,5 +488,5 @@ def make_tecs_controller(ac: Aircraft, tp: TrimPoint, lin: Any = None, *, dt: fl
     from fwctl.design.pid import PIDController
     from fwctl.design.pid_design import design_pid
 
-    pid = PIDController(ac, tp, design_pid(ac, tp), dt=dt)
+    pid = PIDController(ac, tp, design_pid(ac, tp, dt=dt), dt=dt)
     return TECSController(pid, TECS(ac, tp, tecs_settings(ac), dt=dt))

@@ -62,7 +62,7 @@ class AttitudePIDSettings:
         reaches the command (the integrator removes what the linear model misses).
     """
 
-    design: PIDDesign = field(default_factory=lambda: PIDDesign(zeta_phi=2.0, zeta_theta=1.5))
+    design: PIDDesign = field(default_factory=lambda: PIDDesign(zeta_phi=2.0, zeta_theta=1.5, method="textbook"))
     W_i_theta: float = 10.0
     dc_compensation: bool = True
 
