@@ -57,6 +57,20 @@ def _pi(ff: float, kp: float, ki: float, e: float, integ: float, dt: float, lo: 
     return v, cand
 
 
+def _limit_flag(u: float, act: float, lo: float, hi: float, du: float) -> float:
+    """+1 on an upper position or rate limit of the modelled surface ``act``, -1 on a lower one, else 0."""
+    if u >= hi or u - act > du:
+        return 1.0
+    if u <= lo or act - u > du:
+        return -1.0
+    return 0.0
+
+
+def _freeze(integ: float, cand: float, lim: float, push: float) -> float:
+    """Anti-windup: keep ``integ`` while its increment drives the surface further into the limit ``lim``."""
+    return integ if lim * push > 0.0 else cand
+
+
 def _bumpless(target: float, ff: float, kp: float, ki: float, e: float, lo: float, hi: float) -> float:
     """Integrator value that makes ff + kp e + ki I equal target (clamped to the output range)."""
     if ki == 0.0:
@@ -186,6 +200,9 @@ class ReferencePID:
         self._pre = (pole(g.kp_chi, g.ki_chi), pole(g.kp_beta, g.ki_beta), pole(g.kp_h, g.ki_h),
                      pole(g.kp_V2, g.ki_V2), pole(g.kp_V, g.ki_V))  # fmt: skip
         self._a_wo = 1.0 - math.exp(-g.p_wo * self.dt)
+        self._a_d = 1.0 if not math.isfinite(g.w_rolloff) else 1.0 - math.exp(-g.w_rolloff * self.dt)
+        self._a_t = 1.0 if not math.isfinite(g.w_throttle) else 1.0 - math.exp(-g.w_throttle * self.dt)
+        self._du = [float(r) * self.dt for r in env.actuators.rate_max]
         den = _roll_den(g)  # roll reference model, exact zero-order-hold discretization
         Ac = np.array([[0.0, 1.0], [-den[2], -den[1]]])
         Md = expm(np.block([[Ac, np.array([[0.0], [den[2]]])], [np.zeros((1, 3))]]) * self.dt)
@@ -227,7 +244,8 @@ class ReferencePID:
         """Prefilter blend factors, washout factor, roll reference model and rudder mode (as the analysis reads)."""
         keys = ("course", "sideslip", "altitude", "airspeed_pitch", "airspeed_throttle")
         return {"prefilter": dict(zip(keys, self._pre, strict=True)), "washout": self._a_wo,
-                "roll_model": self._roll_model, "yaw_damper": self._yaw_damper}  # fmt: skip
+                "roll_model": self._roll_model, "yaw_damper": self._yaw_damper, "rolloff": self._a_d,
+                "throttle": self._a_t}  # fmt: skip
 
     def stats(self) -> dict[str, Any]:
         """Step count, saturation fractions per input, command-limit fractions and altitude-zone usage."""
@@ -247,6 +265,8 @@ class ReferencePID:
         s.chi_f, s.beta_f, s.h_f, s.Va_f, s.r_lp = yl[15], yl[14], -yl[2], yl[12], yl[11]
         s.phi_m, s.phi_m_dot, s.phi_c = yl[6], 0.0, yl[6]
         s.theta_c, s.delta_t = self._ff[5], self._ff[3]
+        s.p_f, s.q_f, s.r_f = yl[9], yl[10], yl[11]
+        s.act, s.lim = [self._ff[0], self._ff[1], self._ff[2], self._ff[3]], [0, 0, 0, 0]
 
     def _obs(self, y: FloatArray) -> list[float]:
         yl = y.tolist() if isinstance(y, np.ndarray) else [float(v) for v in y]
@@ -274,25 +294,29 @@ class ReferencePID:
         h_c, chi_c, Va_c, beta_c = rl = ref.tolist() if isinstance(ref, np.ndarray) else list(ref)
         if not math.isfinite(sum(rl)):
             raise ValueError("the reference contains NaN or inf")
-        s = self._s
+        s, g = self._s, self.gains
         (kp_chi, ki_chi, kp_h, ki_h, kp_V2, ki_V2, kp_V, ki_V, phi_ff, th_ff, dt_ff, lo_t, hi_t, pm, tm, dphi,
          h_hold, a_chi, a_h, a_V2, a_V, dt) = self._k_outer  # fmt: skip
         # course -> roll command
         s.chi_f = chi_f = _wrap(s.chi_f + a_chi * _wrap(chi_c - s.chi_f))
         e = _wrap(chi_f - yl[15])
-        phi_c, s.I_chi = _pi(phi_ff, kp_chi, ki_chi, e, s.I_chi, dt, -pm, pm)
+        phi_c, i_chi = _pi(phi_ff, kp_chi, ki_chi, e, s.I_chi, dt, -pm, pm)
+        s.I_chi = _freeze(s.I_chi, i_chi, s.lim[1], ki_chi * g.kp_phi * e)
         if phi_c == pm or phi_c == -pm:
             s.phi_c_sat += 1
         phi_c = s.phi_c = s.phi_c + min(max(phi_c - s.phi_c, -dphi), dphi)
         # altitude state machine -> pitch command and throttle
         h, Va = -yl[2], yl[12]
+        phi, theta = yl[6], yl[7]
+        h_dot = yl[3] * math.sin(theta) - (yl[4] * math.sin(phi) + yl[5] * math.cos(phi)) * math.cos(theta)
+        th_ff_h = th_ff - g.kd_h * h_dot  # vertical-speed damping
         e_h = h_c - h
         zone = 1 if e_h > h_hold else (-1 if e_h < -h_hold else 0)
         if zone != s.zone:
             s.zone_changes += 1
             if zone == 0:  # entering hold: altitude filter from here, bumpless pitch and throttle integrators
                 s.h_f = h
-                s.I_h = _bumpless(s.theta_c, th_ff, kp_h, ki_h, 0.0, -tm, tm)
+                s.I_h = _bumpless(s.theta_c, th_ff_h, kp_h, ki_h, 0.0, -tm, tm)
                 s.I_V = _bumpless(s.delta_t, dt_ff, kp_V, ki_V, s.Va_f - Va, lo_t, hi_t)
             elif s.zone == 0:  # leaving hold: airspeed-with-pitch takes over the pitch command
                 s.I_V2 = _bumpless(s.theta_c, th_ff, kp_V2, ki_V2, s.Va_f - Va, -tm, tm)
@@ -301,13 +325,20 @@ class ReferencePID:
         if zone == 0:
             s.h_f = h_f = s.h_f + a_h * (h_c - s.h_f)
             s.Va_f = Va_f = s.Va_f + a_V * (Va_c - s.Va_f)
-            theta_c, s.I_h = _pi(th_ff, kp_h, ki_h, h_f - h, s.I_h, dt, -tm, tm)
-            d_t, s.I_V = _pi(dt_ff, kp_V, ki_V, Va_f - Va, s.I_V, dt, lo_t, hi_t)
+            e_h = h_f - h
+            theta_c, i_h = _pi(th_ff_h, kp_h, ki_h, e_h, s.I_h, dt, -tm, tm)
+            s.I_h = _freeze(s.I_h, i_h, s.lim[0], ki_h * g.kp_theta * e_h)
+            d_raw, i_v = _pi(dt_ff, kp_V, ki_V, Va_f - Va, s.I_V, dt, lo_t, hi_t)
+            d_t = s.delta_t + self._a_t * (d_raw - s.delta_t)  # throttle low-pass
+            s.I_V = _freeze(s.I_V, i_v, _limit_flag(d_t, s.act[3], -math.inf, math.inf, self._du[3]),
+                            ki_V * (Va_f - Va))
         else:
             s.h_f = h
             s.Va_f = Va_f = s.Va_f + a_V2 * (Va_c - s.Va_f)
-            theta_c, s.I_V2 = _pi(th_ff, kp_V2, ki_V2, Va_f - Va, s.I_V2, dt, -tm, tm)
-            d_t = hi_t if zone == 1 else lo_t
+            e_v = Va_f - Va
+            theta_c, i_v2 = _pi(th_ff, kp_V2, ki_V2, e_v, s.I_V2, dt, -tm, tm)
+            s.I_V2 = _freeze(s.I_V2, i_v2, s.lim[0], ki_V2 * g.kp_theta * e_v)
+            d_t = s.delta_t + self._a_t * ((hi_t if zone == 1 else lo_t) - s.delta_t)
         if theta_c == tm or theta_c == -tm:
             s.theta_c_sat += 1
         s.theta_c, s.delta_t = theta_c, d_t
@@ -330,7 +361,11 @@ class ReferencePID:
         s = self._s
         (kp_phi, kd_phi, ki_phi, kp_theta, kd_theta, k_ari, k_r, kp_beta, ki_beta, ff_e, ff_a, ff_r0, lo_e, lo_a,
          lo_r, lo_t, hi_e, hi_a, hi_r, hi_t, m, yaw_damper, a_wo, a_beta, dt) = self._k_inner  # fmt: skip
-        phi, theta, p, q, r = yl[6], yl[7], yl[9], yl[10], yl[11]
+        phi, theta = yl[6], yl[7]
+        a_d, du = self._a_d, self._du
+        p = s.p_f = s.p_f + a_d * (yl[9] - s.p_f)  # derivative roll-off
+        q = s.q_f = s.q_f + a_d * (yl[10] - s.q_f)
+        r = s.r_f = s.r_f + a_d * (yl[11] - s.r_f)
         sf, cf = math.sin(phi), math.cos(phi)
         phi_dot = p + (q * sf + r * cf) * math.tan(theta)
         theta_dot = q * cf - r * sf
@@ -338,8 +373,10 @@ class ReferencePID:
         e_i = s.phi_m - phi
         cand = s.I_phi + e_i * dt
         d_a = ff_a + kp_phi * (phi_c - phi) - kd_phi * phi_dot + ki_phi * cand
-        if d_a > hi_a or d_a < lo_a:  # saturated: freeze the integrator, re-sync the model to the aircraft
-            d_a = hi_a if d_a > hi_a else lo_a
+        lim_a = _limit_flag(d_a, s.act[1], lo_a, hi_a, du[1])
+        if d_a > hi_a or d_a < lo_a or lim_a * ki_phi * e_i > 0.0:  # on a limit: freeze, re-sync the model
+            if d_a > hi_a or d_a < lo_a:
+                d_a = hi_a if d_a > hi_a else lo_a
             pm, pmd = phi, phi_dot
         else:
             s.I_phi = cand
@@ -352,8 +389,12 @@ class ReferencePID:
             d_r = ff_r + k_r * (r - r_lp)
         else:
             s.beta_f = beta_f = s.beta_f + a_beta * (beta_c - s.beta_f)
-            d_r, s.I_beta = _pi(ff_r, kp_beta, ki_beta, beta_f - yl[14], s.I_beta, dt, lo_r, hi_r)
+            e_b = beta_f - yl[14]
+            d_r, i_beta = _pi(ff_r, kp_beta, ki_beta, e_b, s.I_beta, dt, lo_r, hi_r)
+            s.I_beta = _freeze(s.I_beta, i_beta, _limit_flag(d_r, s.act[2], -math.inf, math.inf, du[2]), ki_beta * e_b)
         s.steps += 1
+        lims = [_limit_flag(d_e, s.act[0], lo_e, hi_e, du[0]), lim_a, _limit_flag(d_r, s.act[2], lo_r, hi_r, du[2]),
+                _limit_flag(d_t, s.act[3], lo_t, hi_t, du[3])]  # fmt: skip
         sat = s.sat
         if d_e > hi_e:
             d_e, sat[0] = hi_e, sat[0] + 1
@@ -365,6 +406,9 @@ class ReferencePID:
             d_r, sat[2] = min(max(d_r, lo_r), hi_r), sat[2] + 1
         if d_t >= hi_t or d_t <= lo_t:
             sat[3] += 1
+        for i, u in enumerate((d_e, d_a, d_r, d_t)):  # the modelled surfaces, this sample's limit flags
+            s.act[i] = s.act[i] + min(max(u - s.act[i], -du[i]), du[i])
+        s.lim = [int(v) for v in lims]
         return np.array((d_e, d_a, d_r, d_t))
 
 
@@ -428,10 +472,16 @@ def pid_blocks_reference(ctrl: ReferencePID, x_op: FloatArray) -> tuple[control.
     g, dt = ctrl.gains, ctrl.dt
     co = ctrl.discrete_coefficients()
     pre = co["prefilter"]
-    # outer loops
-    E = Eqs(("pre_chi", "int_chi", "pre_h", "int_h", "pre_va", "int_va"),
-             ("course_ref", "altitude_ref", "airspeed_ref", "chi", "pd", "va"))  # fmt: skip
+    # outer loops (the throttle low-pass a state when it is on)
+    lp_t = co["throttle"] < 1.0
+    E = Eqs(("pre_chi", "int_chi", "pre_h", "int_h", "pre_va", "int_va") + (("lp_throttle",) if lp_t else ()),
+            ("course_ref", "altitude_ref", "airspeed_ref", "chi", "pd", "va", "u", "v", "w", "phi", "theta"))  # fmt: skip
     nxt: dict[str, FloatArray] = {}
+    x = np.asarray(x_op, dtype=float)
+    u0, v0, w0, ph0, th0 = (float(x[i]) for i in (X.U, X.V, X.W, X.PHI, X.THETA))
+    sf0, cf0, st0, ct0 = math.sin(ph0), math.cos(ph0), math.sin(th0), math.cos(th0)
+    h_dot = (st0 * E.u("u") - sf0 * ct0 * E.u("v") - cf0 * ct0 * E.u("w")
+             + (u0 * ct0 + (v0 * sf0 + w0 * cf0) * st0) * E.u("theta") - (v0 * cf0 - w0 * sf0) * ct0 * E.u("phi"))
     chi_f = (1 - pre["course"]) * E.x("pre_chi") + pre["course"] * E.u("course_ref")
     e_chi = chi_f - E.u("chi")
     i_chi = E.x("int_chi") + dt * e_chi
@@ -442,32 +492,46 @@ def pid_blocks_reference(ctrl: ReferencePID, x_op: FloatArray) -> tuple[control.
     e_v = va_f - E.u("va")
     i_v = E.x("int_va") + dt * e_v
     nxt.update(pre_chi=chi_f, int_chi=i_chi, pre_h=h_f, int_h=i_h, pre_va=va_f, int_va=i_v)
-    out = {"phi_c": g.kp_chi * e_chi + g.ki_chi * i_chi, "theta_c": g.kp_h * e_h + g.ki_h * i_h,
-           "delta_t": g.kp_V * e_v + g.ki_V * i_v}  # fmt: skip
+    d_t = g.kp_V * e_v + g.ki_V * i_v
+    if lp_t:
+        a = co["throttle"]
+        d_t = (1 - a) * E.x("lp_throttle") + a * d_t
+        nxt["lp_throttle"] = d_t
+    out = {"phi_c": g.kp_chi * e_chi + g.ki_chi * i_chi, "theta_c": g.kp_h * e_h + g.ki_h * i_h - g.kd_h * h_dot,
+           "delta_t": d_t}  # fmt: skip
     outer = E.system(nxt, out, dt, "outer")
     # inner loops
     yaw = co["yaw_damper"]
-    st = ("int_phi", "phi_m", "phi_m_dot") + (("washout_r",) if yaw else ("pre_beta", "int_beta"))
+    ro = co["rolloff"] < 1.0
+    st = (("int_phi", "phi_m", "phi_m_dot") + (("washout_r",) if yaw else ("pre_beta", "int_beta"))
+          + (("rolloff_p", "rolloff_q", "rolloff_r") if ro else ()))  # fmt: skip
     ins = ("phi_c", "theta_c", "phi", "theta", "p", "q", "r") + (() if yaw else ("sideslip_ref", "beta"))
     E = Eqs(st, ins)
+    nxt = {}
+    rates = {}
+    for k in "pqr":  # the derivative roll-off of the body rates
+        rates[k] = E.u(k)
+        if ro:
+            a = co["rolloff"]
+            rates[k] = nxt[f"rolloff_{k}"] = (1 - a) * E.x(f"rolloff_{k}") + a * E.u(k)
     phi0, th0 = float(x_op[X.PHI]), float(x_op[X.THETA])
     q0, r0 = float(x_op[X.Q]), float(x_op[X.R])
     sf, cf, tt = math.sin(phi0), math.cos(phi0), math.tan(th0)
-    phi_dot = (E.u("p") + sf * tt * E.u("q") + cf * tt * E.u("r") + (q0 * cf - r0 * sf) * tt * E.u("phi")
+    phi_dot = (rates["p"] + sf * tt * rates["q"] + cf * tt * rates["r"] + (q0 * cf - r0 * sf) * tt * E.u("phi")
                + (q0 * sf + r0 * cf) / math.cos(th0) ** 2 * E.u("theta"))  # fmt: skip
-    theta_dot = cf * E.u("q") - sf * E.u("r") - (q0 * sf + r0 * cf) * E.u("phi")
+    theta_dot = cf * rates["q"] - sf * rates["r"] - (q0 * sf + r0 * cf) * E.u("phi")
     cand = E.x("int_phi") + dt * (E.x("phi_m") - E.u("phi"))
     d_a = g.kp_phi * (E.u("phi_c") - E.u("phi")) - g.kd_phi * phi_dot + g.ki_phi * cand
     m = co["roll_model"]
-    nxt = {"int_phi": cand,
-           "phi_m": m[0] * E.x("phi_m") + m[1] * E.x("phi_m_dot") + m[4] * E.u("phi_c"),
-           "phi_m_dot": m[2] * E.x("phi_m") + m[3] * E.x("phi_m_dot") + m[5] * E.u("phi_c")}  # fmt: skip
+    nxt.update({"int_phi": cand,
+                "phi_m": m[0] * E.x("phi_m") + m[1] * E.x("phi_m_dot") + m[4] * E.u("phi_c"),
+                "phi_m_dot": m[2] * E.x("phi_m") + m[3] * E.x("phi_m_dot") + m[5] * E.u("phi_c")})  # fmt: skip
     d_e = g.kp_theta * (E.u("theta_c") - E.u("theta")) - g.kd_theta * theta_dot
     if yaw:
         a = co["washout"]
-        r_lp = E.x("washout_r") + a * (E.u("r") - E.x("washout_r"))
+        r_lp = E.x("washout_r") + a * (rates["r"] - E.x("washout_r"))
         nxt["washout_r"] = r_lp
-        d_r = g.k_ari * d_a + g.k_r * (E.u("r") - r_lp)
+        d_r = g.k_ari * d_a + g.k_r * (rates["r"] - r_lp)
     else:
         b = pre["sideslip"]
         beta_f = (1 - b) * E.x("pre_beta") + b * E.u("sideslip_ref")

@@ -47,10 +47,17 @@ def _scenario(name, scen="altitude-step", wind=None, steps=(), duration=20.0):
 
 #: (aircraft, wind, reference steps, design, airspeed filter, gains override); the comments say what each covers.
 CASES = {
-    # descend (-45 m) then climb (+90 m) zones, a 150 deg course change (bank command on its limit), turbulence
+    # descend (-45 m) then climb (+90 m) zones, a 150 deg course change (bank command on its limit), turbulence;
+    # the textbook design, whose hotter loops put the commands and the elevator on their limits
     "zones-yaw-damper": ("aerosonde", "moderate",
                          (Step(Ref.ALTITUDE, 1.0, -45.0), Step(Ref.COURSE, 3.0, 150 * DEG),
-                          Step(Ref.ALTITUDE, 9.0, 90.0), Step(Ref.AIRSPEED, 14.0, 3.0)), PIDDesign(), None, {}),
+                          Step(Ref.ALTITUDE, 9.0, 90.0), Step(Ref.AIRSPEED, 14.0, 3.0)), PIDDesign(method="textbook"),
+                         None, {}),
+    # the closed-loop design (derivative roll-off, vertical-speed damping, throttle low-pass) through the zones, a
+    # course change and the anti-windup on the Cessna's slow surfaces (60 deg/s) and throttle (0.5 1/s)
+    "closed-loop-filters": ("cessna172", "light",
+                            (Step(Ref.ALTITUDE, 1.0, -45.0), Step(Ref.COURSE, 3.0, 100 * DEG),
+                             Step(Ref.ALTITUDE, 9.0, 60.0)), PIDDesign(ari_fraction=0.6), None, {}),
     # sideslip rudder loop with a sideslip step, raw airspeed, climb then back into hold
     "sideslip-raw-airspeed": ("cessna172", "light",
                               (Step(Ref.ALTITUDE, 1.0, 40.0), Step(Ref.SIDESLIP, 4.0, 8 * DEG),
@@ -58,8 +65,9 @@ CASES = {
     # outer integrators off (the bumpless transfer's ki == 0 branch), no prefilters, a descent into hold
     "no-integrators": ("aerosonde", None, (Step(Ref.ALTITUDE, 1.0, -60.0), Step(Ref.AIRSPEED, 2.0, -3.0)),
                        PIDDesign(prefilter=False), None, {"ki_h": 0.0, "ki_V": 0.0, "ki_V2": 0.0, "ki_chi": 0.0}),
-    # the X8 (elevons) in a course step: aileron on its limits
-    "x8-aileron-saturation": ("x8", "light", (Step(Ref.COURSE, 1.0, 120 * DEG),), PIDDesign(), None, {}),
+    # the X8 (elevons) in a course step: aileron on its limits (the textbook design's course loop is the hotter)
+    "x8-aileron-saturation": ("x8", "light", (Step(Ref.COURSE, 1.0, 120 * DEG),), PIDDesign(method="textbook"), None,
+                              {}),
 }  # fmt: skip
 
 
@@ -133,6 +141,10 @@ def test_cases_cover_the_law(flown):
     assert st["sideslip-raw-airspeed"]["zone_climb"] > 0 and st["no-integrators"]["zone_descend"] > 0
     assert st["x8-aileron-saturation"]["sat_delta_a"] > 0
     assert flown["sideslip-raw-airspeed"][1][1].gains.design.rudder == "sideslip"
+    g = flown["closed-loop-filters"][1][1].gains
+    assert g.method == "closed-loop" and g.kd_h > 0 and math.isfinite(g.w_rolloff) and math.isfinite(g.w_throttle)
+    c = st["closed-loop-filters"]
+    assert c["zone_descend"] > 0 and c["zone_climb"] > 0 and c["zone_hold"] > 0
 
 
 def test_attitude_mode_and_reset_equal():

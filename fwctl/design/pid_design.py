@@ -375,7 +375,23 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None, dt:
         return g
     from fwctl.design.pid_loops import closed_loop_design  # the loop shaping runs the analysis's linear loop
 
-    return closed_loop_design(ac, tp, g, dt)
+    tp = _still_air(ac, tp)
+    key = (ac, np.asarray(tp.x).tobytes(), np.asarray(tp.u).tobytes(), d, float(dt))
+    if key not in _CLOSED_LOOP:  # a few seconds of loop shaping per aircraft, trim, design and sample period
+        if len(_CLOSED_LOOP) >= 64:
+            _CLOSED_LOOP.pop(next(iter(_CLOSED_LOOP)))
+        _CLOSED_LOOP[key] = closed_loop_design(ac, tp, g, dt)
+    return _CLOSED_LOOP[key]
+
+
+_CLOSED_LOOP: dict[tuple, PIDGains] = {}
+
+
+def _still_air(ac: Aircraft, tp: TrimPoint) -> TrimPoint:
+    """The trim at the same air-relative condition in still air (the loops are designed there; see :func:`_textbook`)."""
+    if np.any(np.asarray(tp.wind) != 0.0):
+        return trim(ac, tp.Va, tp.gamma, tp.R, tp.altitude, tp.beta, enforce_limits=False)
+    return tp
 
 
 def _textbook(ac: Aircraft, tp: TrimPoint, d: PIDDesign) -> PIDGains:
