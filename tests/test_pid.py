@@ -50,8 +50,10 @@ from fwctl.model.trim import trim
 
 DT = 0.01  # [s] controller and plant step
 TRIMS = {"aerosonde": (25.0, 100.0), "cessna172": (62.3866, 1524.0)}  # (Va [m/s], altitude [m])
-DEFAULT = PIDDesign()
-SIDESLIP = PIDDesign(rudder="sideslip")
+# The design algebra and the closed-loop checks here are those of the textbook successive loop closure (the seeds'
+# formulas, ``method = "textbook"``); the default closed-loop design is tested in tests/test_pid_closed_loop.py.
+DEFAULT = PIDDesign(method="textbook")
+SIDESLIP = PIDDesign(rudder="sideslip", method="textbook")
 AIRSPEED_STEP = {"aerosonde": 5.0, "cessna172": 10.0}  # [m/s]
 
 
@@ -130,7 +132,7 @@ def test_design_rejects_bad_settings(kw):
 def test_design_algebra(plant):
     # The design formulas of Beard & McLain ch. 6 hold exactly (1e-12: algebra only).
     _, ac, tp, _ = plant
-    d = PIDDesign()
+    d = DEFAULT
     g = design_pid(ac, tp, d)
     k = tf_coefficients(ac, tp)
     assert g.tf == k
@@ -181,7 +183,7 @@ def test_gain_signs(plant):
     assert g.kp_V2 < 0 and g.ki_V2 < 0  # too slow -> pitch down
     assert g.kp_V > 0 and g.ki_V > 0  # too slow -> more throttle
     assert 0 < g.K_theta_DC < 1
-    yd = design_pid(ac, tp)  # the default rudder loop is the yaw damper
+    yd = design_pid(ac, tp, DEFAULT)  # the default rudder loop is the yaw damper
     g = design_pid(ac, tp, SIDESLIP)
     # Positive rudder yaws the nose left, so the damper feeds +r to +rudder, and it damps the Dutch roll
     # beyond the open-loop value (linear lateral model; the 0.5 target is reached for both aircraft).
@@ -367,7 +369,7 @@ def test_inner_loop_rise_times(plant):
     # pitch 0.152 vs 0.167 s (Aerosonde), 0.186 vs 0.204 s (Cessna). Tolerance 30 % (brief): the
     # reduced-order models neglect the sideslip and airspeed couplings.
     _, ac, tp, _ = plant
-    g = design_pid(ac, tp)
+    g = design_pid(ac, tp, DEFAULT)
     pr = predicted_response(g)
     step = math.radians(5.0)
     ref = trim_ref(tp)
