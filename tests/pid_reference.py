@@ -330,8 +330,8 @@ class ReferencePID:
             s.I_h = _freeze(s.I_h, i_h, s.lim[0], ki_h * g.kp_theta * e_h)
             d_raw, i_v = _pi(dt_ff, kp_V, ki_V, Va_f - Va, s.I_V, dt, lo_t, hi_t)
             d_t = s.delta_t + self._a_t * (d_raw - s.delta_t)  # throttle low-pass
-            s.I_V = _freeze(s.I_V, i_v, _limit_flag(d_t, s.act[3], -math.inf, math.inf, self._du[3]),
-                            ki_V * (Va_f - Va))
+            lim_t = _limit_flag(d_t, s.act[3], -math.inf, math.inf, self._du[3])
+            s.I_V = _freeze(s.I_V, i_v, lim_t, ki_V * (Va_f - Va))
         else:
             s.h_f = h
             s.Va_f = Va_f = s.Va_f + a_V2 * (Va_c - s.Va_f)
@@ -475,13 +475,14 @@ def pid_blocks_reference(ctrl: ReferencePID, x_op: FloatArray) -> tuple[control.
     # outer loops (the throttle low-pass a state when it is on)
     lp_t = co["throttle"] < 1.0
     E = Eqs(("pre_chi", "int_chi", "pre_h", "int_h", "pre_va", "int_va") + (("lp_throttle",) if lp_t else ()),
-            ("course_ref", "altitude_ref", "airspeed_ref", "chi", "pd", "va", "u", "v", "w", "phi", "theta"))  # fmt: skip
+            ("course_ref", "altitude_ref", "airspeed_ref", "chi", "pd", "va", "u", "v", "w", "phi",
+             "theta"))  # fmt: skip
     nxt: dict[str, FloatArray] = {}
     x = np.asarray(x_op, dtype=float)
     u0, v0, w0, ph0, th0 = (float(x[i]) for i in (X.U, X.V, X.W, X.PHI, X.THETA))
     sf0, cf0, st0, ct0 = math.sin(ph0), math.cos(ph0), math.sin(th0), math.cos(th0)
     h_dot = (st0 * E.u("u") - sf0 * ct0 * E.u("v") - cf0 * ct0 * E.u("w")
-             + (u0 * ct0 + (v0 * sf0 + w0 * cf0) * st0) * E.u("theta") - (v0 * cf0 - w0 * sf0) * ct0 * E.u("phi"))
+             + (u0 * ct0 + (v0 * sf0 + w0 * cf0) * st0) * E.u("theta") - (v0 * cf0 - w0 * sf0) * ct0 * E.u("phi"))  # fmt: skip
     chi_f = (1 - pre["course"]) * E.x("pre_chi") + pre["course"] * E.u("course_ref")
     e_chi = chi_f - E.u("chi")
     i_chi = E.x("int_chi") + dt * e_chi

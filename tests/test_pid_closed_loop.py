@@ -143,23 +143,24 @@ def test_altitude_integrator_stops_while_the_elevator_sits_on_its_limit():
     ref[Ref.ALTITUDE] += 5.0
     y_down = y.copy()
     y_down[Obs.THETA] = tp.theta - math.radians(25.0)
-    I = []
+    integ = []
     for _ in range(50):
         u = ctrl.step(0.0, y_down, ref)
-        I.append(ctrl.state.I_h)
+        integ.append(ctrl.state.I_h)
     lo_e = float(ac.limits.u_min[0])
     assert u[0] == pytest.approx(lo_e) and ctrl.state.lim[0] == -1  # nose up: the elevator's negative limit
     # frozen: without the freeze it grows by e_h dt per sample, the prefiltered error rising towards 5 m
-    assert ctrl.state.h_f - tp.altitude > 0.1 and max(I[2:]) - min(I[2:]) == 0.0
+    assert ctrl.state.h_f - tp.altitude > 0.1 and max(integ[2:]) - min(integ[2:]) == 0.0
     for _ in range(20):
         ctrl.step(0.0, y, ref)
-    assert ctrl.state.lim[0] == 0 and ctrl.state.I_h > I[-1] + 0.02  # free again (measured: +0.064 m s)
+    assert ctrl.state.lim[0] == 0 and ctrl.state.I_h > integ[-1] + 0.02  # free again (measured: +0.064 m s)
 
 
 def test_throttle_integrator_stops_while_the_throttle_sits_on_its_rate_limit():
-    # A 1 m/s airspeed error (the command stays inside the throttle's position limits): the throttle command outruns the Cessna's 0.5 1/s rate limit (0.005 per sample) and
-    # the throttle integrator holds while it does; the modelled throttle follows at the rate limit. (The textbook
-    # design: the closed-loop design's throttle low-pass keeps its command within the rate limit, as it should.)
+    # A 1 m/s airspeed error (the command stays inside the throttle's position limits): the throttle command outruns
+    # the Cessna's 0.5 1/s rate limit (0.005 per sample) and the throttle integrator holds while it does; the
+    # modelled throttle follows at the rate limit. (The textbook design: the closed-loop design's throttle low-pass
+    # keeps its command within the rate limit, as it should.)
     ac, tp, ctrl, y, ref = _controller_at_trim("cessna172", method="textbook")
     y_slow = y.copy()
     y_slow[Obs.VA] -= 1.0

@@ -66,7 +66,7 @@ The derivative gains are clamped to zero when the plant's own damping already ex
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -75,11 +75,13 @@ from scipy.linalg import expm
 from fwctl.design import pid_law
 from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.envelope import envelope
-from fwctl.design.pid_design import PIDGains, roll_loop_denominator
-from fwctl.design.pid_law import PIDState
+from fwctl.design.pid_law import PIDState, roll_loop_denominator
 from fwctl.model.params import Aircraft
 from fwctl.model.state import NOBS, NU, Ctrl, X
 from fwctl.model.trim import TrimPoint
+
+if TYPE_CHECKING:
+    from fwctl.design.pid_design import PIDGains
 
 __all__ = ["PIDController", "ZONE_NAMES"]
 

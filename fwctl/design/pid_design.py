@@ -11,13 +11,14 @@ their sign conventions, are described in :mod:`fwctl.design.pid`, whose runtime
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
 from fwctl.design.envelope import envelope
+from fwctl.design.pid_law import roll_loop_denominator
 from fwctl.model.linearize import linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.state import Ctrl
@@ -159,7 +160,7 @@ class PIDDesign:
 
     def __post_init__(self) -> None:
         positive = ("e_phi_max", "phi_rate_max", "e_beta_max", "e_theta_max", "tau_washout", "wn_V", "h_hold",
-                    "rolloff", "throttle_corner", "ari_fraction")
+                    "rolloff", "throttle_corner", "ari_fraction")  # fmt: skip
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v > 0 and not math.isnan(v)):
@@ -354,7 +355,8 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None, dt:
     transfer functions, below. ``method = "closed-loop"`` (default): :func:`closed_loop_design`, which starts from
     these gains and re-sizes each loop on the sampled linear loop it actually closes.
 
-    Textbook formulas: roll: kp = sgn(a_phi2) da_max / e_phi_max, wn_phi = sqrt(kp a_phi2), kd = (2 zeta wn - a_phi1) / a_phi2,
+    Textbook formulas: roll: kp = sgn(a_phi2) da_max / e_phi_max, wn_phi = sqrt(kp a_phi2),
+    kd = (2 zeta wn - a_phi1) / a_phi2,
     ki = kp wn_phi / W_i_phi;
     course: wn = wn_phi / W_chi, kp = 2 zeta wn Vg / g, ki = wn^2 Vg / g; sideslip (2nd ed. 6.15):
     kp = sgn(a_beta2) dr_max / e_beta_max, wn = (a_beta1 + a_beta2 kp) / (2 zeta), ki = wn^2 / a_beta2;
@@ -373,14 +375,17 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None, dt:
     g = _textbook(ac, tp, d)
     if d.method == "textbook":
         return g
-    from fwctl.design.pid_loops import closed_loop_design  # the loop shaping runs the analysis's linear loop
+    from fwctl.design.pid_loops import LoopShapingError, closed_loop_design  # loop shaping on the analysis's loop
 
     tp = _still_air(ac, tp)
     key = (ac, np.asarray(tp.x).tobytes(), np.asarray(tp.u).tobytes(), d, float(dt))
     if key not in _CLOSED_LOOP:  # a few seconds of loop shaping per aircraft, trim, design and sample period
         if len(_CLOSED_LOOP) >= 64:
             _CLOSED_LOOP.pop(next(iter(_CLOSED_LOOP)))
-        _CLOSED_LOOP[key] = closed_loop_design(ac, tp, g, dt)
+        try:
+            _CLOSED_LOOP[key] = closed_loop_design(ac, tp, g, dt)
+        except LoopShapingError as exc:
+            raise PIDDesignError(str(exc)) from None
     return _CLOSED_LOOP[key]
 
 
@@ -388,7 +393,7 @@ _CLOSED_LOOP: dict[tuple, PIDGains] = {}
 
 
 def _still_air(ac: Aircraft, tp: TrimPoint) -> TrimPoint:
-    """The trim at the same air-relative condition in still air (the loops are designed there; see :func:`_textbook`)."""
+    """The trim at the same air-relative condition in still air (the loops are designed there: :func:`_textbook`)."""
     if np.any(np.asarray(tp.wind) != 0.0):
         return trim(ac, tp.Va, tp.gamma, tp.R, tp.altitude, tp.beta, enforce_limits=False)
     return tp
@@ -412,7 +417,8 @@ def _textbook(ac: Aircraft, tp: TrimPoint, d: PIDDesign) -> PIDGains:
     kd_phi = kd_phi if kd_phi * s_phi > 0 else 0.0
     ki_phi = kp_phi * wn_phi / d.W_i_phi
     lat = body_lateral_derivatives(ac, tp.alpha)
-    k_ari = -d.ari_fraction * lat["Cn_delta_a"] / lat["Cn_delta_r"] if d.interconnect and lat["Cn_delta_r"] != 0 else 0.0
+    ari = d.interconnect and lat["Cn_delta_r"] != 0
+    k_ari = -d.ari_fraction * lat["Cn_delta_a"] / lat["Cn_delta_r"] if ari else 0.0
     # course, with the trim airspeed as ground speed (no wind at design)
     wn_chi = wn_phi / d.W_chi
     kp_chi = 2 * d.zeta_chi * wn_chi * k.Va / k.g
@@ -507,15 +513,6 @@ def _loop_response(num: list[float], den: list[float]) -> LoopResponse:
     t10 = float(np.interp(0.1, np.maximum.accumulate(yn), t))
     t90 = float(np.interp(0.9, np.maximum.accumulate(yn), t))
     return LoopResponse(poles, wn, zeta, dc, t90 - t10, max(float(yn.max()) - 1.0, 0.0))
-
-
-def roll_loop_denominator(g: PIDGains) -> list[float]:
-    """Denominator ``[1, a_phi1 + a_phi2 kd_phi, a_phi2 kp_phi]`` of the designed roll loop ``phi / phi_c``.
-
-    The runtime's roll reference model (:class:`fwctl.design.pid.PIDController`) is this loop, discretized.
-    """
-    k = g.tf
-    return [1.0, k.a_phi1 + k.a_phi2 * g.kd_phi, k.a_phi2 * g.kp_phi]
 
 
 def predicted_response(gains: PIDGains) -> dict[str, LoopResponse]:

@@ -29,11 +29,10 @@ last bit, tolerance 1e-12), and the blocks linearized by hand (equal to 1e-9).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 from typing import Any
-
-import math
 
 import casadi as ca
 
@@ -43,7 +42,7 @@ from fwctl.model.frames import CASADI
 from fwctl.model.state import NOBS
 
 __all__ = ["STATE", "CONSTS", "NS", "NC", "PIDState", "observe", "outer_loops", "inner_loops", "pid_step",
-           "pid_attitude", "pid_functions"]  # fmt: skip
+           "pid_attitude", "pid_functions", "roll_loop_denominator"]  # fmt: skip
 
 #: Entries of the state vector ``s``: the fields of :class:`PIDState` (counters and the
 #: zone as floats; ``sat_*`` and ``zone_*`` are the lists ``sat`` and ``zone_steps``), then the airspeed
@@ -486,6 +485,17 @@ def pid_attitude(s: Dict, y: Any, ref: Any, att: Any, c: Dict,
     u = inner_loops(s, yl, _min(_max(att[0], -pm, ops), pm, ops), _min(_max(att[1], -tm, ops), tm, ops), d_t, ref[3],
                     c, ops)  # fmt: skip
     return u, s, _probe(y, c["zero"]) + _probe([*ref, att[0], att[1]], c["zero"])
+
+
+def roll_loop_denominator(g: Any) -> list[float]:
+    """Denominator ``[1, a_phi1 + a_phi2 kd_phi, a_phi2 kp_phi]`` of the designed roll loop ``phi / phi_c`` of
+    :class:`~fwctl.design.pid_design.PIDGains` ``g``.
+
+    The law's roll reference model (``phi_m``, ``phi_m_dot``; :class:`fwctl.design.pid.PIDController`
+    discretizes it) is this loop.
+    """
+    k = g.tf
+    return [1.0, k.a_phi1 + k.a_phi2 * g.kd_phi, k.a_phi2 * g.kp_phi]
 
 
 def _build() -> tuple[ca.Function, ca.Function]:

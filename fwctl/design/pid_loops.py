@@ -42,7 +42,7 @@ if TYPE_CHECKING:
     from fwctl.model.params import Aircraft
     from fwctl.model.trim import TrimPoint
 
-__all__ = ["closed_loop_design", "servo_bandwidth", "frequency_responses"]
+__all__ = ["closed_loop_design", "servo_bandwidth", "frequency_responses", "LoopShapingError"]
 
 ComplexArray = NDArray[np.complex128]
 #: Every feedback gain of the cascade: set to 0 to open the loops a design step does not close.
@@ -50,9 +50,9 @@ _FEEDBACK = ("kp_phi", "kd_phi", "ki_phi", "k_ari", "kp_chi", "ki_chi", "kp_beta
              "kd_theta", "kp_h", "ki_h", "kd_h", "kp_V2", "ki_V2", "kp_V", "ki_V")  # fmt: skip
 _GM = 2.0  # 6 dB: the gain margin kept on both sides of every phase crossover [-]
 _ITERATIONS = 8  # re-sizings of the inner loops on their true margins
-_PM_SLACK = math.radians(3.0)
+_PM_SLACK = math.radians(3.0)  # a true inner margin this much below pm_inner re-sizes the loop [rad]
 _PM_CASCADE = math.radians(50.0)  # an inner loop's margin with the outer loops closed (45 deg required) [rad]
-_PM_THROTTLE = math.radians(47.0)  # the throttle loop's margin with the altitude loop closed [rad]  # a true inner margin this much below pm_inner re-sizes the loop [rad]
+_PM_THROTTLE = math.radians(47.0)  # the throttle loop's margin with the altitude loop closed [rad]
 
 
 def _phase_margin(L: ComplexArray) -> float:
@@ -62,6 +62,11 @@ def _phase_margin(L: ComplexArray) -> float:
         return math.pi if len(above) == 0 else -math.pi
     k = above[-1]
     return float(abs(np.angle(-L[k])))
+
+
+class LoopShapingError(ValueError):
+    """No inner-loop crossover meets the margins (:func:`~fwctl.design.pid_design.design_pid` raises it as a
+    :class:`~fwctl.design.pid_design.PIDDesignError`)."""
 
 
 def servo_bandwidth(ac: Aircraft, dt: float) -> float:
@@ -133,7 +138,7 @@ def _inner(w: NDArray[np.float64], P: ComplexArray, Pd: ComplexArray, integ: Com
             L = kp * Pa + kd * Pd
             if math.pi + float(np.angle(L[k])) < pm - 1e-6 and kd == 0.0:
                 continue
-            if np.any(np.abs(L[k + 1:]) > 1.0 + 1e-9) or not _margins_ok(L):  # one crossover, 6 dB both sides
+            if np.any(np.abs(L[k + 1 :]) > 1.0 + 1e-9) or not _margins_ok(L):  # one crossover, 6 dB both sides
                 continue
             best = (float(kp), float(kd), float(w[k]))
             break
@@ -144,7 +149,8 @@ def _servo_lag(ac: Aircraft, tau: float) -> tuple[NDArray[np.float64], NDArray[n
     """``(A, b, c, d)`` of a first-order Pade delay ``tau`` [s] in series with the surface servo (second order, or
     none): ``x' = A x + b u``, surface ``c x + d u``."""
     act = ac.actuators
-    # (1 - s tau / 2) / (1 + s tau / 2) = -1 + (4 / tau) / (s + 2 / tau): x_d' = -(2 / tau) x_d + u, y = (4 / tau) x_d - u
+    # (1 - s tau / 2) / (1 + s tau / 2) = -1 + (4 / tau) / (s + 2 / tau):
+    # x_d' = -(2 / tau) x_d + u, y = (4 / tau) x_d - u
     if act is None or act.surface_model != "second_order":
         return np.array([[-2.0 / tau]]), np.array([1.0]), np.array([4.0 / tau]), -1.0
     w0, z = float(act.omega0), float(act.zeta)
@@ -165,8 +171,8 @@ def _yaw_damper(ac: Aircraft, lin: Any, d: Any, k0: float, w_roll: float, dt: fl
     i_f, i_w = 5 + ns, 6 + ns
     M0 = np.zeros((n, n))
     M0[:5, :5] = A
-    M0[:5, 5:5 + ns] = np.outer(B[:, 1], cs)
-    M0[5:5 + ns, 5:5 + ns] = As
+    M0[:5, 5 : 5 + ns] = np.outer(B[:, 1], cs)
+    M0[5 : 5 + ns, 5 : 5 + ns] = As
     M0[i_f, 2], M0[i_f, i_f] = w_roll, -w_roll
     M0[i_w, i_f], M0[i_w, i_w] = p_wo, -p_wo
     g = np.zeros(n)  # the command k (r_f - r_lp) per unit gain
@@ -178,7 +184,7 @@ def _yaw_damper(ac: Aircraft, lin: Any, d: Any, k0: float, w_roll: float, dt: fl
     for mag in np.logspace(-3, 1, 161):
         k = math.copysign(mag, k0)
         M = M0.copy()
-        M[5:5 + ns] += k * np.outer(bs, g)
+        M[5 : 5 + ns] += k * np.outer(bs, g)
         M[:5] += k * ds * np.outer(B[:, 1], g)
         e = np.linalg.eigvals(M)
         osc = [x for x in e if x.imag > 1e-6]
@@ -230,10 +236,9 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
 
     Raises
     ------
-    PIDDesignError
+    LoopShapingError
         When no crossover up to the servo ceiling meets the phase and gain margins of an inner loop.
     """
-    from fwctl.design.pid_design import PIDDesignError
     from fwctl.model.linearize import linearize
 
     d = g.design
@@ -251,6 +256,7 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
     phi0, th0 = float(tp.x[6]), float(tp.x[7])
     # 2. inner loops on the plant with servo and delay (the yaw damper closed for the roll loop)
     k_r = g.k_r if g.k_r == 0.0 else _yaw_damper(ac, lin, d, g.k_r, w_roll, dt)
+
     def inner_loops() -> tuple[PIDGains, Any, float, float]:
         yd = dataclasses.replace(base, k_r=k_r)
         cl = _loop(ac, tp, lin, yd, dt).closed()
@@ -263,10 +269,11 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
             kp_th, kd_th, wc_th = _inner(w, pe["theta"], F * th_dot, None, 0.0, math.copysign(1.0, g.kp_theta),
                                          abs(g.kp_theta), caps["theta"], d.pm_inner)  # fmt: skip
             kp_ph, kd_ph, wc_ph = _inner(w, pa["phi"], F * ph_dot, integ, 1.0 / d.W_i_phi,
-                                         math.copysign(1.0, g.kp_phi), abs(g.kp_phi), caps["phi"], d.pm_inner)  # fmt: skip
+                                         math.copysign(1.0, g.kp_phi), abs(g.kp_phi), caps["phi"],
+                                         d.pm_inner)  # fmt: skip
             for name, v in (("pitch (delta_e)", wc_th), ("roll (delta_a)", wc_ph)):
                 if not math.isfinite(v):
-                    raise PIDDesignError(f"closed-loop design: no crossover of the {name} loop up to {w_cap:.3g} "
+                    raise LoopShapingError(f"closed-loop design: no crossover of the {name} loop up to {w_cap:.3g} "
                                          f"rad/s meets the {math.degrees(d.pm_inner):.0f} deg phase margin and 6 dB "
                                          "gain margins")  # fmt: skip
             inner = dataclasses.replace(yd, kp_theta=kp_th, kd_theta=kd_th, kp_phi=kp_ph, kd_phi=kd_ph,
@@ -311,6 +318,7 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
     sf, cf, st, ct = math.sin(phi0), math.cos(phi0), math.sin(th0), math.cos(th0)
     h_dot = (st * rt["u"] - ct * (sf * rt["v"] + cf * rt["w"]) + (u0 * ct + (v0 * sf + w0 * cf) * st) * rt["theta"]
              - ct * (v0 * cf - w0 * sf) * rt["phi"])  # fmt: skip
+
     def altitude(wc: float) -> tuple[float, float, float]:
         k = int(np.searchsorted(w, wc))
         Ph = rt["h"] * (1.0 + wc / d.W_i_outer * integ)
@@ -321,6 +329,7 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
 
     wc_h = min(wb_th, wc_th) / d.separation
     kp_h, ki_h, kd_h = altitude(wc_h)
+
     def course(wc: float) -> tuple[float, float]:
         k = int(np.searchsorted(w, wc))
         kp = 1.0 / abs(rp["chi"][k] * (1.0 + wc / d.W_i_outer * integ[k]))
