@@ -203,6 +203,9 @@ class ReferencePID:
         self._a_d = 1.0 if not math.isfinite(g.w_rolloff) else 1.0 - math.exp(-g.w_rolloff * self.dt)
         self._a_t = 1.0 if not math.isfinite(g.w_throttle) else 1.0 - math.exp(-g.w_throttle * self.dt)
         self._du = [float(r) * self.dt for r in env.actuators.rate_max]
+        x = [float(v) for v in tp.x]
+        self._hdot = x[X.U] * math.sin(x[X.THETA]) - (x[X.V] * math.sin(x[X.PHI]) + x[X.W] * math.cos(x[X.PHI])) * (
+            math.cos(x[X.THETA]))  # fmt: skip
         den = _roll_den(g)  # roll reference model, exact zero-order-hold discretization
         Ac = np.array([[0.0, 1.0], [-den[2], -den[1]]])
         Md = expm(np.block([[Ac, np.array([[0.0], [den[2]]])], [np.zeros((1, 3))]]) * self.dt)
@@ -309,7 +312,7 @@ class ReferencePID:
         h, Va = -yl[2], yl[12]
         phi, theta = yl[6], yl[7]
         h_dot = yl[3] * math.sin(theta) - (yl[4] * math.sin(phi) + yl[5] * math.cos(phi)) * math.cos(theta)
-        th_ff_h = th_ff - g.kd_h * h_dot  # vertical-speed damping
+        th_ff_h = th_ff - g.kd_h * (h_dot - self._hdot)  # vertical-speed damping
         e_h = h_c - h
         zone = 1 if e_h > h_hold else (-1 if e_h < -h_hold else 0)
         if zone != s.zone:

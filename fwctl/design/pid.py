@@ -157,6 +157,9 @@ class PIDController:
 
         self._a_d, self._a_t = low_pass(g.w_rolloff), low_pass(g.w_throttle)
         self._du = tuple(float(r) * self.dt for r in env.actuators.rate_max)  # rate limits per sample
+        x = [float(v) for v in tp.x]  # the trim's kinematic vertical speed (the altitude damping's reference)
+        self._hdot = x[X.U] * math.sin(x[X.THETA]) - (x[X.V] * math.sin(x[X.PHI]) + x[X.W] * math.cos(x[X.PHI])) * (
+            math.cos(x[X.THETA]))  # fmt: skip
         den = roll_loop_denominator(g)  # roll reference model, exact zero-order-hold discretization
         Ac = np.array([[0.0, 1.0], [-den[2], -den[1]]])
         Md = expm(np.block([[Ac, np.array([[0.0], [den[2]]])], [np.zeros((1, 3))]]) * self.dt)
@@ -180,7 +183,7 @@ class PIDController:
                "ff_phi": self._ff[4], "ff_theta": self._ff[5], "phi_max": self._phi_max, "theta_max": self._theta_max,
                "dphi": self._dphi_max, "h_hold": self._h_hold, "dt": self.dt, "a_wo": self._a_wo,
                "yaw_damper": float(self._yaw_damper), "va_filter": float(self._va_filter), "va_a": f.blend,
-               "va_n_avg": float(f.startup_samples), "zero": 0.0, "a_d": self._a_d, "a_t": self._a_t}  # fmt: skip
+               "va_n_avg": float(f.startup_samples), "zero": 0.0, "a_d": self._a_d, "a_t": self._a_t, "ff_hdot": self._hdot}  # fmt: skip
         val |= {f"du_{k}": v for k, v in zip("eart", self._du, strict=True)}
         val |= {f"lo_{k}": v for k, v in zip("eart", self._umin, strict=True)}
         val |= {f"hi_{k}": v for k, v in zip("eart", self._umax, strict=True)}

@@ -61,13 +61,14 @@ STATE: tuple[str, ...] = (
 #: period, the roll reference model ``m0..m5``, the rudder mode (1: yaw damper), the washout factor, the
 #: airspeed filter (1: on, its blend factor and start-up sample count), ``zero`` (must be 0.0: the NaN probe), the
 #: vertical-speed damping ``kd_h`` [rad s/m], the blend factors of the derivative roll-off ``a_d`` and of the
-#: throttle low-pass ``a_t`` (1.0: off) and the actuator rate limits per sample ``du_*`` [rad, -].
+#: throttle low-pass ``a_t`` (1.0: off), the actuator rate limits per sample ``du_*`` [rad, -] and the trim's vertical
+#: speed ``ff_hdot`` [m/s] (the damping acts on the deviation from it).
 CONSTS: tuple[str, ...] = (
     "kp_chi", "ki_chi", "kp_h", "ki_h", "kp_V2", "ki_V2", "kp_V", "ki_V", "kp_phi", "kd_phi", "ki_phi", "kp_theta",
     "kd_theta", "k_ari", "k_r", "kp_beta", "ki_beta", "ff_e", "ff_a", "ff_r", "ff_t", "ff_phi", "ff_theta",
     "lo_e", "lo_a", "lo_r", "lo_t", "hi_e", "hi_a", "hi_r", "hi_t", "phi_max", "theta_max", "dphi", "h_hold",
     "a_chi", "a_beta", "a_h", "a_V2", "a_V", "dt", "m0", "m1", "m2", "m3", "m4", "m5", "yaw_damper", "a_wo",
-    "va_filter", "va_a", "va_n_avg", "zero", "kd_h", "a_d", "a_t", "du_e", "du_a", "du_r", "du_t",
+    "va_filter", "va_a", "va_n_avg", "zero", "kd_h", "a_d", "a_t", "du_e", "du_a", "du_r", "du_t", "ff_hdot",
 )  # fmt: skip
 NS, NC = len(STATE), len(CONSTS)
 
@@ -276,7 +277,8 @@ def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASAD
     than ``h_hold`` above (descend zone): minimum throttle and airspeed with pitch; otherwise (hold zone)
     altitude with pitch and airspeed with throttle. A zone change back-calculates the new integrator so that
     the commands stay continuous (bumpless). The altitude loop is damped by the kinematic vertical speed
-    ``h_dot = u sin(theta) - (v sin(phi) + w cos(phi)) cos(theta)`` (``theta_c -= kd_h h_dot``); the throttle passes a
+    ``h_dot = u sin(theta) - (v sin(phi) + w cos(phi)) cos(theta)`` (``theta_c -= kd_h (h_dot - h_dot*)``, ``h_dot*``
+    the trim's); the throttle passes a
     first-order low-pass (blend factor ``a_t``). Anti-windup: besides the conditional integration at the attitude and
     throttle limits, the course integrator stops while the aileron sat on a position or rate limit in the last
     sample, the altitude and airspeed-with-pitch integrators while the elevator did, in the direction that would
@@ -305,7 +307,7 @@ def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASAD
     th_ff, dt_ff = c["ff_theta"], c["ff_t"]
     phi, theta = y[6], y[7]
     h_dot = y[3] * ops.sin(theta) - (y[4] * ops.sin(phi) + y[5] * ops.cos(phi)) * ops.cos(theta)
-    th_ff_h = th_ff - c["kd_h"] * h_dot  # vertical-speed damping of the altitude loop
+    th_ff_h = th_ff - c["kd_h"] * (h_dot - c["ff_hdot"])  # vertical-speed damping of the altitude loop
     h_f = sel(enter_hold, h, s["h_f"])
     i_h = sel(enter_hold, _bumpless(s["theta_c"], th_ff_h, c["kp_h"], c["ki_h"], 0.0, -tm, tm, ops), s["I_h"])
     i_v = sel(enter_hold, _bumpless(s["delta_t"], dt_ff, c["kp_V"], c["ki_V"], s["Va_f"] - va, lo_t, hi_t, ops),
