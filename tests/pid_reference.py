@@ -485,7 +485,8 @@ def pid_blocks_reference(ctrl: ReferencePID, x_op: FloatArray) -> tuple[control.
     u0, v0, w0, ph0, th0 = (float(x[i]) for i in (X.U, X.V, X.W, X.PHI, X.THETA))
     sf0, cf0, st0, ct0 = math.sin(ph0), math.cos(ph0), math.sin(th0), math.cos(th0)
     h_dot = (st0 * E.u("u") - sf0 * ct0 * E.u("v") - cf0 * ct0 * E.u("w")
-             + (u0 * ct0 + (v0 * sf0 + w0 * cf0) * st0) * E.u("theta") - (v0 * cf0 - w0 * sf0) * ct0 * E.u("phi"))  # fmt: skip
+             + (u0 * ct0 + (v0 * sf0 + w0 * cf0) * st0) * E.u("theta")
+             - (v0 * cf0 - w0 * sf0) * ct0 * E.u("phi"))  # fmt: skip
     chi_f = (1 - pre["course"]) * E.x("pre_chi") + pre["course"] * E.u("course_ref")
     e_chi = chi_f - E.u("chi")
     i_chi = E.x("int_chi") + dt * e_chi

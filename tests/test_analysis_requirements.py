@@ -35,7 +35,16 @@ def lin(aerosonde_model, trim_25ms):
 
 @pytest.fixture(scope="module")
 def ctrls(aerosonde, aerosonde_model, trim_25ms, lin):
-    return {c: make_controller(c, aerosonde, trim_25ms, model=aerosonde_model, lin=lin) for c in DESIGNS}
+    # the PID is the textbook design (PIDDesign method "textbook"): the failing requirements these tests read are
+    # its own (the shipped closed-loop design passes them all: tests/test_pid_closed_loop.py)
+    from dataclasses import replace
+
+    from fwctl.design.pid import PIDController
+    from fwctl.design.pid_design import design_pid, pid_design_for
+
+    out = {c: make_controller(c, aerosonde, trim_25ms, model=aerosonde_model, lin=lin) for c in DESIGNS if c != "pid"}
+    textbook = replace(pid_design_for(aerosonde), method="textbook")
+    return {"pid": PIDController(aerosonde, trim_25ms, design_pid(aerosonde, trim_25ms, textbook))} | out
 
 
 @pytest.fixture(scope="module")
@@ -105,9 +114,9 @@ def test_cascade_break_points_carry_the_margin_requirements(ans, name, cascade):
         assert req[f"phase_margin_deg {bp}"].passed == (abs(m.phase_margin_deg) >= 45.0)
         assert req[f"gain_margin_upper_db {bp}"].value == m.gain_margin_upper_db
         assert req[f"gain_margin_lower_db {bp}"].value == m.gain_margin_lower_db
-    if name == "pid":  # the altitude cascade: 8.3 deg at theta_c, a failing requirement now
+    if name == "pid":  # the altitude cascade: 8.3 deg at theta_c (6.9 with the file's servos), a failing requirement
         r = req["phase_margin_deg theta_c"]
-        assert not r.passed and r.value == pytest.approx(8.3, abs=0.5)
+        assert not r.passed and r.value == pytest.approx(6.9, abs=0.5)
 
 
 # -- 3. refined peaks -----------------------------------------------------------------------------------------------
@@ -176,7 +185,8 @@ def test_every_lightly_damped_pole_in_band_is_a_failing_requirement(ans, name):
 def test_the_pid_altitude_cascade_pole_is_flagged_and_named_for_what_moves(ans):
     an = ans["pid"]
     p = min(an.poles, key=lambda p: abs(p.wn - 2.17))
-    assert p.wn == pytest.approx(2.17, abs=0.05) and p.zeta == pytest.approx(0.075, abs=0.01)
+    # zeta 0.075 without servos; 0.063 with the aircraft file's 40 rad/s servos
+    assert p.wn == pytest.approx(2.17, abs=0.05) and p.zeta == pytest.approx(0.063, abs=0.01)
     assert p.mode == "pitch/altitude cascade"  # not "phugoid": the open-loop phugoid is at 0.5 rad/s
     r = next(r for r in an.requirements if r.key == "closed_loop_damping" and r.at == p.mode)
     assert not r.passed and r.frequency_rad_s == pytest.approx(p.wn)

@@ -278,18 +278,23 @@ def test_x8_flies_a_standard_scenario_through_the_harness(x8):
 def test_x8_file_pid_choices_fly_the_course_step_the_default_design_stalls_in():
     """x8.toml's [design.pid] (zeta_phi 2, zeta_theta 1.5: rate feedback the default design clamps to 0 on the
     X8's strong natural damping): the 90 deg course step, flown as the comparison flies it (one sample of
-    computation delay), settles; with fwctl's default design the same run stalls (airspeed 7.2 m/s at 13.2 s)."""
+    computation delay), settles; with fwctl's default textbook design the same run stalled (airspeed 7.2 m/s at 13.2 s);
+    since the anti-windup stops the integrators on the elevons' rate limits it no longer stalls but does not settle
+    (airspeed down to 12.5 m/s, the throttle on its limit half of the final window).
+    The file also sets the closed-loop method's roll crossover (servo_separation, e_phi_max: the Dutch-roll damping
+    without a rudder)."""
     import dataclasses
 
     from fwctl.model.params import DesignChoices, load_aircraft
     from fwctl.sim.runner import fly
 
     x8 = load_aircraft("x8")
-    assert x8.design.for_controller("pid") == {"zeta_phi": 2.0, "zeta_theta": 1.5}
+    assert x8.design.for_controller("pid") == {"zeta_phi": 2.0, "zeta_theta": 1.5, "servo_separation": 3.0,
+                                               "e_phi_max": 0.2618}  # fmt: skip
     res = fly(x8, "pid", "course-step", compute_delay=True)
     # it does not diverge; since issue 22 the verdict also sees its bank swinging +47 / -26 / +26 / -20 deg after
     # the turn, roll rate on +-55 deg/s: "lightly damped" (phi)
     assert res.verdict.verdict in ("settled", "lightly damped"), res.verdict.detail
-    default = fly(dataclasses.replace(x8, design=DesignChoices()), "pid", "course-step", compute_delay=True,
-                  duration=16.0)  # fmt: skip
-    assert default.trajectory.diverged and "stall" in default.trajectory.reason
+    default = fly(dataclasses.replace(x8, design=DesignChoices(pid=(("method", "textbook"),))), "pid", "course-step",
+                  compute_delay=True, duration=16.0)  # fmt: skip
+    assert default.verdict.verdict not in ("settled", "lightly damped"), default.verdict.detail

@@ -183,7 +183,8 @@ class PIDController:
                "ff_phi": self._ff[4], "ff_theta": self._ff[5], "phi_max": self._phi_max, "theta_max": self._theta_max,
                "dphi": self._dphi_max, "h_hold": self._h_hold, "dt": self.dt, "a_wo": self._a_wo,
                "yaw_damper": float(self._yaw_damper), "va_filter": float(self._va_filter), "va_a": f.blend,
-               "va_n_avg": float(f.startup_samples), "zero": 0.0, "a_d": self._a_d, "a_t": self._a_t, "ff_hdot": self._hdot}  # fmt: skip
+               "va_n_avg": float(f.startup_samples), "zero": 0.0, "a_d": self._a_d, "a_t": self._a_t,
+               "ff_hdot": self._hdot}  # fmt: skip
         val |= {f"du_{k}": v for k, v in zip("eart", self._du, strict=True)}
         val |= {f"lo_{k}": v for k, v in zip("eart", self._umin, strict=True)}
         val |= {f"hi_{k}": v for k, v in zip("eart", self._umax, strict=True)}

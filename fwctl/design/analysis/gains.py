@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,8 +35,10 @@ PID_GAINS: tuple[tuple[str, str, str], ...] = (
     ("kp_beta", "sideslip", "-"), ("ki_beta", "sideslip", "1/s"),
     ("kp_theta", "pitch", "-"), ("kd_theta", "pitch", "s"),
     ("kp_h", "altitude", "rad/m"), ("ki_h", "altitude", "rad/(m s)"),
+    ("kd_h", "altitude vertical-speed damping", "rad s/m"),
     ("kp_V2", "airspeed with pitch", "rad s/m"), ("ki_V2", "airspeed with pitch", "rad/m"),
     ("kp_V", "airspeed with throttle", "s/m"), ("ki_V", "airspeed with throttle", "1/m"),
+    ("w_rolloff", "derivative roll-off corner", "rad/s"), ("w_throttle", "throttle low-pass corner", "rad/s"),
 )  # fmt: skip
 
 
@@ -108,9 +111,10 @@ def gain_tables(ctrl: Any, law: AffineLaw | None = None, blocks: tuple[Any, ...]
         rows = [(f, loop, unit) for f, loop, unit in PID_GAINS if not (ctrl.gains.design.rudder == "yaw_damper"
                 and f in ("kp_beta", "ki_beta")) and not (ctrl.gains.design.rudder == "sideslip"
                 and f in ("k_r", "p_wo"))]  # fmt: skip
+        rows = [r for r in rows if math.isfinite(float(getattr(g, r[0])))]  # a filter that is off has no corner
         vals = np.array([[float(getattr(g, f))] for f, _, _ in rows])
-        return [GainTable(name="pid gains", rows=tuple(f"{f} ({loop})" for f, loop, _ in rows), columns=("value",),
-                          values=vals, units=tuple(u for _, _, u in rows))]  # fmt: skip
+        return [GainTable(name=f"pid gains ({g.method} design)", rows=tuple(f"{f} ({loop})" for f, loop, _ in rows),
+                          columns=("value",), values=vals, units=tuple(u for _, _, u in rows))]  # fmt: skip
     if isinstance(ctrl, LQRController):
         return [_lqr_table(b, f"lqr {b.sub.name} K") for b in ctrl.gains.blocks]
     if isinstance(ctrl, MPCController):
