@@ -55,6 +55,7 @@ def test_shipped_design_passes_analyze_with_servos_and_delay(shipped):
     failing = [(r.name, r.value) for r in an.requirements if not r.passed]
     assert not failing, failing
     assert ctrl.gains.method == "closed-loop" and ctrl.gains.design.method == "closed-loop"
+    assert an.gains[0].name == "pid gains (closed-loop design)"  # the report says which design is flown
     # every break point of the cascade is judged, the rudderless X8 has no rudder loop
     judged = {r.name.split()[-1] for r in an.requirements if r.name.startswith("phase_margin_deg")}
     assert {"delta_e", "delta_a", "delta_t", "phi_c", "theta_c"} <= judged
