@@ -181,9 +181,10 @@ def pid_blocks(ctrl: PIDController, x_op: FloatArray) -> tuple[control.StateSpac
     Returns
     -------
     outer, inner : control.StateSpace
-        ``outer``: inputs ``course_ref, altitude_ref, airspeed_ref, chi, pd, va``, outputs ``phi_c, theta_c,
-        delta_t``; ``inner``: inputs ``phi_c, theta_c, phi, theta, p, q, r`` (and ``sideslip_ref, beta`` with
-        the sideslip rudder loop), outputs ``delta_e, delta_a, delta_r``.
+        ``outer``: inputs ``course_ref, altitude_ref, airspeed_ref, chi, pd, va`` and ``u, v, w, phi, theta`` (the
+        vertical-speed damping), outputs ``phi_c, theta_c, delta_t`` (states: also the throttle low-pass when it is
+        on); ``inner``: inputs ``phi_c, theta_c, phi, theta, p, q, r`` (and ``sideslip_ref, beta`` with the sideslip
+        rudder loop), outputs ``delta_e, delta_a, delta_r`` (states: also the derivative roll-off when it is on).
 
     Notes
     -----
