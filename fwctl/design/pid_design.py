@@ -11,13 +11,14 @@ their sign conventions, are described in :mod:`fwctl.design.pid`, whose runtime
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
 from fwctl.design.envelope import envelope
+from fwctl.design.pid_law import roll_loop_denominator
 from fwctl.model.linearize import linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.state import Ctrl
@@ -34,9 +35,13 @@ __all__ = [
     "predicted_response",
     "roll_loop_denominator",
     "RUDDER_MODES",
+    "METHODS",
 ]
 
 RUDDER_MODES = ("sideslip", "yaw_damper")
+#: Design methods: ``"closed-loop"`` (each loop sized on the loops it closes, servo and delay included: the
+#: default) and ``"textbook"`` (the seeds' successive-loop-closure formulas on the reduced transfer functions).
+METHODS = ("closed-loop", "textbook")
 
 
 class PIDDesignError(ValueError):
@@ -74,6 +79,9 @@ class PIDDesign:
         Aileron-rudder interconnect: feed ``k_ari (delta_a - delta_a*)`` forward to the rudder with
         ``k_ari = -C_n_delta_a / C_n_delta_r`` (body axes at the trim alpha), cancelling the aileron's
         yawing moment. It keeps the Cessna (C_n_delta_a = -0.053) within its bank limit at roll-in.
+    ari_fraction : float
+        Fraction of that cancelling gain the interconnect feeds [-] (1: full cancellation; less keeps the
+        aileron-rudder coupling of the input sensitivity down where the full gain is large).
     e_beta_max : float
         Sideslip error [rad] that saturates the rudder: kp_beta = delta_r_max / e_beta_max.
     zeta_beta : float
@@ -98,6 +106,24 @@ class PIDDesign:
         Half width of the altitude hold zone [m]; ``inf`` disables the climb and descend zones.
     prefilter : bool
         Pass the outer-loop commands through the zero-cancelling first-order prefilters.
+    method : str
+        ``"closed-loop"`` (default) or ``"textbook"``: see :func:`design_pid`.
+    separation : float
+        Closed-loop method: bandwidth separation [-] of each outer loop from the inner loop it closes: the outer
+        crossover is the inner closed loop's -3 dB bandwidth divided by ``separation``.
+    servo_separation : float
+        Closed-loop method: the inner (pitch and roll) crossovers stay below the servo's natural frequency divided by
+        this [-] (no servo model: the sample rate's Nyquist frequency divided by it).
+    pm_inner, pm_outer : float
+        Closed-loop method: phase margins [rad] the pitch and roll loops and the altitude loop are designed to.
+    W_i_outer : float
+        Closed-loop method: the outer PI zeros (altitude, course) sit at the crossover divided by this [-].
+    rolloff : float
+        Closed-loop method: corner of the derivative roll-off, times the inner crossover [-] (the corner is stated
+        in :attr:`PIDGains.w_rolloff`).
+    throttle_corner : float
+        Closed-loop method: corner of the throttle low-pass, times the airspeed loop's natural frequency ``wn_V``
+        [-] (stated in :attr:`PIDGains.w_throttle`).
     """
 
     e_phi_max: float = math.radians(20.0)
@@ -108,6 +134,7 @@ class PIDDesign:
     zeta_chi: float = 0.9
     rudder: str = "yaw_damper"
     interconnect: bool = True
+    ari_fraction: float = 1.0
     e_beta_max: float = math.radians(5.0)
     zeta_beta: float = 0.707
     zeta_dutch_roll: float = 0.5
@@ -122,9 +149,18 @@ class PIDDesign:
     zeta_V: float = 0.9
     h_hold: float = 25.0
     prefilter: bool = True
+    method: str = "closed-loop"
+    separation: float = 4.0
+    servo_separation: float = 4.0
+    pm_inner: float = math.radians(55.0)
+    pm_outer: float = math.radians(60.0)
+    W_i_outer: float = 5.0
+    rolloff: float = 4.0
+    throttle_corner: float = 4.0
 
     def __post_init__(self) -> None:
-        positive = ("e_phi_max", "phi_rate_max", "e_beta_max", "e_theta_max", "tau_washout", "wn_V", "h_hold")
+        positive = ("e_phi_max", "phi_rate_max", "e_beta_max", "e_theta_max", "tau_washout", "wn_V", "h_hold",
+                    "rolloff", "throttle_corner", "ari_fraction")  # fmt: skip
         for name in positive:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and v > 0 and not math.isnan(v)):
@@ -134,12 +170,18 @@ class PIDDesign:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0 < v <= 2):
                 raise ValueError(f"PIDDesign.{name} must be a damping ratio in (0, 2], got {v!r}")
-        for name in ("W_i_phi", "W_chi", "W_h", "W_V2"):
+        for name in ("W_i_phi", "W_chi", "W_h", "W_V2", "separation", "servo_separation", "W_i_outer"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 1 < v < math.inf):
                 raise ValueError(f"PIDDesign.{name} must be a finite bandwidth separation > 1, got {v!r}")
         if self.rudder not in RUDDER_MODES:
             raise ValueError(f"PIDDesign.rudder must be one of {RUDDER_MODES}, got {self.rudder!r}")
+        if self.method not in METHODS:
+            raise ValueError(f"PIDDesign.method must be one of {METHODS}, got {self.method!r}")
+        for name in ("pm_inner", "pm_outer"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and 0 < v < math.pi / 2):
+                raise ValueError(f"PIDDesign.{name} must be a phase margin in (0, pi/2) rad, got {v!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,6 +195,13 @@ class PIDGains:
     ``ki_V`` [1/m]. ``K_theta_DC`` [-] is the DC gain of the pitch loop; ``wn_*`` [rad/s] the design
     natural frequencies; ``dutch_roll`` the Dutch-roll poles [1/s] of the linear lateral model with the
     rudder loop closed (yaw damper) or open (sideslip mode); ``tf`` the coefficients designed from.
+    ``kd_h`` [rad s/m] is the altitude loop's vertical-speed damping, ``w_rolloff`` [rad/s] the corner of the
+    derivative paths' first-order roll-off and ``w_throttle`` [rad/s] that of the throttle low-pass (``inf``: none);
+    ``method`` the design method flown (:data:`METHODS`). The closed-loop method also states what it sized the
+    loops on: ``wc`` the designed crossovers [rad/s] (``"theta"``, ``"phi"``: inner loops at ``delta_e``,
+    ``delta_a``; ``"h"``, ``"chi"``: outer loops at ``theta_c``, ``phi_c``) and ``wb`` the -3 dB bandwidths [rad/s]
+    of the closed inner loops ``theta / theta_c`` and ``phi / phi_c`` (servo and delay included); empty for the
+    textbook method.
     """
 
     kp_phi: float
@@ -184,6 +233,12 @@ class PIDGains:
     dutch_roll: tuple[complex, complex]
     tf: TFCoefficients
     design: PIDDesign
+    kd_h: float = 0.0
+    w_rolloff: float = math.inf
+    w_throttle: float = math.inf
+    method: str = "textbook"
+    wc: dict[str, float] = field(default_factory=dict)
+    wb: dict[str, float] = field(default_factory=dict)
 
 
 def _sign(v: float, what: str) -> float:
@@ -270,8 +325,8 @@ def pid_design_for(ac: Aircraft) -> PIDDesign:
         raise AircraftFileError(ac.source, f"design.pid.{field}", str(exc)) from None
 
 
-def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None) -> PIDGains:
-    """Gains of every loop by successive loop closure at a trim (Beard & McLain sections 6.3-6.5).
+def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None, dt: float = 0.01) -> PIDGains:
+    """Gains of every loop at a trim: the textbook successive loop closure, or (default) sized on the closed loops.
 
     Parameters
     ----------
@@ -281,6 +336,9 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None) -> 
         Trim to design at (wings level or turning; its Va is used as the ground speed Vg).
     design : PIDDesign, optional
         Design choices; default :func:`pid_design_for` (fwctl's defaults with the aircraft file's ``[design.pid]``).
+    dt : float
+        Sample period [s] of the controller the closed-loop method designs for (its one sample of computation
+        delay is part of the loops it closes).
 
     Returns
     -------
@@ -293,7 +351,12 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None) -> 
 
     Notes
     -----
-    roll: kp = sgn(a_phi2) da_max / e_phi_max, wn_phi = sqrt(kp a_phi2), kd = (2 zeta wn - a_phi1) / a_phi2,
+    ``method = "textbook"``: the seeds' successive loop closure (Beard & McLain sections 6.3-6.5) on the reduced
+    transfer functions, below. ``method = "closed-loop"`` (default): :func:`closed_loop_design`, which starts from
+    these gains and re-sizes each loop on the sampled linear loop it actually closes.
+
+    Textbook formulas: roll: kp = sgn(a_phi2) da_max / e_phi_max, wn_phi = sqrt(kp a_phi2),
+    kd = (2 zeta wn - a_phi1) / a_phi2,
     ki = kp wn_phi / W_i_phi;
     course: wn = wn_phi / W_chi, kp = 2 zeta wn Vg / g, ki = wn^2 Vg / g; sideslip (2nd ed. 6.15):
     kp = sgn(a_beta2) dr_max / e_beta_max, wn = (a_beta1 + a_beta2 kp) / (2 zeta), ki = wn^2 / a_beta2;
@@ -307,6 +370,37 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None) -> 
     (their gains are 0).
     """
     d = pid_design_for(ac) if design is None else design
+    if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive finite sample period [s], got {dt!r}")
+    g = _textbook(ac, tp, d)
+    if d.method == "textbook":
+        return g
+    from fwctl.design.pid_loops import LoopShapingError, closed_loop_design  # loop shaping on the analysis's loop
+
+    tp = _still_air(ac, tp)
+    key = (ac, np.asarray(tp.x).tobytes(), np.asarray(tp.u).tobytes(), d, float(dt))
+    if key not in _CLOSED_LOOP:  # a few seconds of loop shaping per aircraft, trim, design and sample period
+        if len(_CLOSED_LOOP) >= 64:
+            _CLOSED_LOOP.pop(next(iter(_CLOSED_LOOP)))
+        try:
+            _CLOSED_LOOP[key] = closed_loop_design(ac, tp, g, dt)
+        except LoopShapingError as exc:
+            raise PIDDesignError(str(exc)) from None
+    return _CLOSED_LOOP[key]
+
+
+_CLOSED_LOOP: dict[tuple, PIDGains] = {}
+
+
+def _still_air(ac: Aircraft, tp: TrimPoint) -> TrimPoint:
+    """The trim at the same air-relative condition in still air (the loops are designed there: :func:`_textbook`)."""
+    if np.any(np.asarray(tp.wind) != 0.0):
+        return trim(ac, tp.Va, tp.gamma, tp.R, tp.altitude, tp.beta, enforce_limits=False)
+    return tp
+
+
+def _textbook(ac: Aircraft, tp: TrimPoint, d: PIDDesign) -> PIDGains:
+    """The successive-loop-closure gains of :func:`design_pid` (``method = "textbook"``)."""
     if np.any(np.asarray(tp.wind) != 0.0):
         # A steady wind leaves the air-relative dynamics unchanged, but the lateral sub-model of a trim in a
         # crosswind couples the heading into the ground-relative side velocity: its spiral and heading modes merge
@@ -323,7 +417,8 @@ def design_pid(ac: Aircraft, tp: TrimPoint, design: PIDDesign | None = None) -> 
     kd_phi = kd_phi if kd_phi * s_phi > 0 else 0.0
     ki_phi = kp_phi * wn_phi / d.W_i_phi
     lat = body_lateral_derivatives(ac, tp.alpha)
-    k_ari = -lat["Cn_delta_a"] / lat["Cn_delta_r"] if d.interconnect and lat["Cn_delta_r"] != 0 else 0.0
+    ari = d.interconnect and lat["Cn_delta_r"] != 0
+    k_ari = -d.ari_fraction * lat["Cn_delta_a"] / lat["Cn_delta_r"] if ari else 0.0
     # course, with the trim airspeed as ground speed (no wind at design)
     wn_chi = wn_phi / d.W_chi
     kp_chi = 2 * d.zeta_chi * wn_chi * k.Va / k.g
@@ -418,15 +513,6 @@ def _loop_response(num: list[float], den: list[float]) -> LoopResponse:
     t10 = float(np.interp(0.1, np.maximum.accumulate(yn), t))
     t90 = float(np.interp(0.9, np.maximum.accumulate(yn), t))
     return LoopResponse(poles, wn, zeta, dc, t90 - t10, max(float(yn.max()) - 1.0, 0.0))
-
-
-def roll_loop_denominator(g: PIDGains) -> list[float]:
-    """Denominator ``[1, a_phi1 + a_phi2 kd_phi, a_phi2 kp_phi]`` of the designed roll loop ``phi / phi_c``.
-
-    The runtime's roll reference model (:class:`fwctl.design.pid.PIDController`) is this loop, discretized.
-    """
-    k = g.tf
-    return [1.0, k.a_phi1 + k.a_phi2 * g.kd_phi, k.a_phi2 * g.kp_phi]
 
 
 def predicted_response(gains: PIDGains) -> dict[str, LoopResponse]:
