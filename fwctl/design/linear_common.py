@@ -44,8 +44,9 @@ from numpy.typing import NDArray
 
 from fwctl.design.linear_settings import BrysonWeights
 from fwctl.design.protocol import Ref
+from fwctl.design.servo_model import ServoDynamics
 from fwctl.model.frames import wrap_pi
-from fwctl.model.state import NU, NX, OUTPUT_NAMES, Ctrl, Obs, X
+from fwctl.model.state import INPUT_NAMES, NU, NX, OUTPUT_NAMES, Ctrl, Obs, X
 
 __all__ = [
     "TRACKED",
@@ -301,7 +302,10 @@ def c2d_zoh(A: FloatArray, B: FloatArray, dt: float) -> tuple[FloatArray, FloatA
 
 @dataclass(frozen=True)
 class AugmentedModel:
-    """Discrete augmented model ``z = (dx_sub, xi)`` of one subsystem, its weights and Riccati solution.
+    """Discrete augmented model ``z = (dx, xi)`` of one subsystem, its weights and Riccati solution.
+
+    ``dx`` is the deviation of the subsystem's ``nm`` measured states followed by its ``ni`` internal states
+    (servos, command memory; :attr:`internal`), ``nx = nm + ni``.
 
     Attributes
     ----------
@@ -316,7 +320,7 @@ class AugmentedModel:
     E : ndarray, shape (nz, nt)
         Reference input: ``z[k+1] = Ad z[k] + Bd du[k] + E r`` (``E = [0; -dt I]``).
     Ct, Dt : ndarray, shapes (nt, nx), (nt, nu)
-        Tracked outputs ``y_t = Ct dx + Dt du`` (deviations).
+        Tracked outputs ``y_t = Ct dx + Dt du`` (deviations; the internal states' columns are zero).
     Q : ndarray, shape (nz, nz)
         State weight (states, ``Ct' Qy Ct`` and integrals).
     R : ndarray, shape (nu, nu)
@@ -329,8 +333,12 @@ class AugmentedModel:
         LQR gain, ``du = du_ss - K (z - z_ss)``.
     T : ndarray, shape (nx + nu, nt)
         Steady-state target map ``(dx_ss, du_ss) = T r``.
-    x0, u0 : ndarray, shapes (nx,), (nu,)
-        Trim values of the selected states and inputs.
+    x0, u0 : ndarray, shapes (nm,), (nu,)
+        Trim values of the selected (measured) states and inputs.
+    internal : tuple of str
+        Names of the model's internal states, after the ``nm`` measured ones in ``dx``: the servo states and
+        the command memory of the computation delay (:func:`augment`); the controller predicts them with the
+        model's own rows (:attr:`Ai`, :attr:`Bi`) from the commands it issues. Empty without servo and delay.
     """
 
     sub: Subsystem
@@ -348,10 +356,32 @@ class AugmentedModel:
     T: FloatArray
     x0: FloatArray
     u0: FloatArray
+    internal: tuple[str, ...] = ()
+
+    @property
+    def nm(self) -> int:
+        """Number of measured states (``sub.states``)."""
+        return len(self.sub.states)
+
+    @property
+    def ni(self) -> int:
+        """Number of internal (predicted) states."""
+        return len(self.internal)
 
     @property
     def nx(self) -> int:
-        return len(self.sub.states)
+        """Number of model states: measured, then internal."""
+        return len(self.sub.states) + len(self.internal)
+
+    @property
+    def Ai(self) -> FloatArray:
+        """Predictor of the internal states, ``w[k+1] = Ai w[k] + Bi du[k]``: their rows of ``Ad``, (ni, ni)."""
+        return self.Ad[self.nm : self.nx, self.nm : self.nx]
+
+    @property
+    def Bi(self) -> FloatArray:
+        """Their rows of ``Bd``, (ni, nu)."""
+        return self.Bd[self.nm : self.nx]
 
     @property
     def nu(self) -> int:
@@ -371,8 +401,14 @@ class AugmentedModel:
         return np.concatenate([xu[: self.nx], np.zeros(self.nt)]), xu[self.nx:]
 
 
-def augment(lin: LinearSystemLike, dt: float, sub: Subsystem, weights: BrysonWeights) -> AugmentedModel:
+def augment(lin: LinearSystemLike, dt: float, sub: Subsystem, weights: BrysonWeights, *,
+            servo: ServoDynamics | None = None, delay: bool = False) -> AugmentedModel:
     """Discretize, augment with output-error integrators, weight and solve the DARE for one subsystem.
+
+    With ``servo`` the model's inputs are the servo commands (the servo states follow the measured states in
+    ``dx``); with ``delay`` each command acts one sample late (``u_applied[k] = u_cmd[k - 1]``: one memory
+    state ``pending_<input>`` per input, as the harness's ``compute_delay`` flies it). These internal states are
+    not weighted; the controller predicts them (:attr:`AugmentedModel.Ai`).
 
     Parameters
     ----------
@@ -384,6 +420,10 @@ def augment(lin: LinearSystemLike, dt: float, sub: Subsystem, weights: BrysonWei
         States, inputs and tracked outputs to design for.
     weights : BrysonWeights
         Maximum acceptable deviations.
+    servo : ServoDynamics, optional
+        Servo dynamics of the inputs (:mod:`fwctl.design.servo_model`); None: the inputs act directly.
+    delay : bool
+        One sample of computation delay on every input.
 
     Raises
     ------
@@ -396,10 +436,24 @@ def augment(lin: LinearSystemLike, dt: float, sub: Subsystem, weights: BrysonWei
     B = np.asarray(lin.B, dtype=float)[np.ix_(si, ui)]
     if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
         raise ValueError("the linear model has non-finite A or B entries")
+    nm, nu = len(si), len(ui)
+    internal: list[str] = []
+    if servo is not None:  # x' = A x + B (Cs xs + Ds c), xs' = As xs + Bs c
+        As, Bs, Cs, Ds, names = servo.continuous(tuple(sub.inputs))
+        ns = As.shape[0]
+        A = np.block([[A, B @ Cs], [np.zeros((ns, nm)), As]])
+        B = np.vstack([B @ Ds, Bs])
+        internal += names
     Ad, Bd = c2d_zoh(A, B, dt)
+    if delay:  # the model input is held one sample in the memory states before it acts
+        n = Ad.shape[0]
+        Ad = np.block([[Ad, Bd], [np.zeros((nu, n + nu))]])
+        Bd = np.vstack([np.zeros((n, nu)), np.eye(nu)])
+        internal += [f"pending_{INPUT_NAMES[i]}" for i in ui]
     C_full, D_full = tracked_rows(lin, sub.tracked)
-    Ct, Dt = C_full[:, si], D_full[:, ui]
-    nx, nt = len(si), len(sub.tracked)
+    Ct = np.hstack([C_full[:, si], np.zeros((len(sub.tracked), len(internal)))])
+    Dt = D_full[:, ui]
+    nx, nt = nm + len(internal), len(sub.tracked)
     nz = nx + nt
     Aa = np.zeros((nz, nz))
     Aa[:nx, :nx] = Ad
@@ -408,7 +462,8 @@ def augment(lin: LinearSystemLike, dt: float, sub: Subsystem, weights: BrysonWei
     Ba = np.vstack([Bd, dt * Dt])
     E = np.vstack([np.zeros((nx, nt)), -dt * np.eye(nt)])
 
-    Qx = np.diag(weights.state_weights()[si]) + Ct.T @ np.diag(weights.output_weights(sub.tracked)) @ Ct
+    Qx = np.diag(np.concatenate([weights.state_weights()[si], np.zeros(len(internal))]))
+    Qx = Qx + Ct.T @ np.diag(weights.output_weights(sub.tracked)) @ Ct
     Qx = 0.5 * (Qx + Qx.T)  # Ct' W Ct is symmetric only to round-off for some weights; dlqr insists on symmetry
     Q = np.zeros((nz, nz))
     Q[:nx, :nx] = Qx
@@ -432,7 +487,7 @@ def augment(lin: LinearSystemLike, dt: float, sub: Subsystem, weights: BrysonWei
     x0 = np.asarray(lin.x0, dtype=float)[si]
     u0 = np.asarray(lin.u0, dtype=float)[ui]
     return AugmentedModel(sub=sub, dt=float(dt), Ad=Aa, Bd=Ba, E=E, Ct=Ct, Dt=Dt, Q=Q, R=R, Rd=Rd,
-                          P=np.asarray(P), K=np.asarray(K), T=T, x0=x0, u0=u0)
+                          P=np.asarray(P), K=np.asarray(K), T=T, x0=x0, u0=u0, internal=tuple(internal))
 
 
 def state_deviation(y: FloatArray, x0: FloatArray) -> FloatArray:

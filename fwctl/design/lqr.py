@@ -64,6 +64,7 @@ from fwctl.design.linear_common import (
     without_dead_rudder,
 )
 from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
+from fwctl.design.servo_model import ServoDynamics
 from fwctl.model.frames import wrap_pi
 from fwctl.model.state import NOBS, NU, NX, Ctrl, Obs, X
 
@@ -248,7 +249,8 @@ class LQRGains:
 
 def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights | None = None, *,
                envelope: Envelope, structure: str = "split", error_limits: ErrorLimits | None = None,
-               course_separation: float = 6.0) -> LQRGains:
+               course_separation: float = 6.0, servo: ServoDynamics | None = None,
+               delay: bool = False) -> LQRGains:
     """Design the discrete LQR with integral action and its bank-limited course loop.
 
     Parameters
@@ -268,6 +270,12 @@ def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights |
         clipped: the bank limit bounds the turn).
     course_separation : float
         Bandwidth ratio inner bank loop / outer course loop [-], > 1.
+    servo : ServoDynamics, optional
+        The servos the harness flies (:func:`fwctl.design.servo_model.servo_dynamics` of the aircraft): designed
+        on, and predicted by the law from its own commands.
+    delay : bool
+        Design for one sample of computation delay (each command acts from the next sample on, the harness's
+        ``compute_delay``); the law remembers the command in flight.
 
     Returns
     -------
@@ -294,7 +302,7 @@ def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights |
         subs = (full_bank_subsystem(lin),)
     else:
         raise ValueError(f"unknown structure {structure!r}; choose 'split' or 'full'")
-    blocks = tuple(augment(lin, dt, without_dead_rudder(lin, s), weights) for s in subs)
+    blocks = tuple(augment(lin, dt, without_dead_rudder(lin, s), weights, servo=servo, delay=delay) for s in subs)
     course = course_loop(blocks[-1], x0, envelope.phi_max, course_separation)
     return LQRGains(blocks=blocks, x0=x0.copy(), u0=u0.copy(), limits=envelope.actuators, dt=float(dt),
                     course=course, envelope=envelope, error_limits=error_limits or ErrorLimits())
@@ -309,7 +317,7 @@ def lqr_errors(y: FloatArray, ref: FloatArray, phi_c: float, tracked: tuple[str,
 
 
 def block_law(aug: AugmentedModel, dx: FloatArray, xi: FloatArray, e: FloatArray,
-              du_prev: FloatArray) -> FloatArray:
+              du_prev: FloatArray, w: FloatArray | None = None) -> FloatArray:
     """Unconstrained LQR input deviation of one block.
 
     Parameters
@@ -324,8 +332,11 @@ def block_law(aug: AugmentedModel, dx: FloatArray, xi: FloatArray, e: FloatArray
         Measured tracking errors ``y_t - ref``.
     du_prev : ndarray, shape (nu,)
         Previously applied input deviation of the block's inputs.
+    w : ndarray, shape (ni,), optional
+        Predicted internal states (servos, command memory: ``aug.internal``); zero if omitted.
     """
-    dxs = dx[list(aug.sub.states)]
+    w = np.zeros(aug.ni) if w is None else np.asarray(w, dtype=float)
+    dxs = np.concatenate([dx[list(aug.sub.states)], w])
     r_model = aug.Ct @ dxs + aug.Dt @ du_prev - e
     zss, duss = aug.target(r_model)
     z = np.concatenate([dxs, xi])

@@ -53,15 +53,21 @@ _ANGLES = (6, 7, 8)
 
 @dataclass(frozen=True)
 class BlockShape:
-    """Structure of one LQR block: selected states and inputs (indices in the X / Ctrl layouts), tracked outputs."""
+    """Structure of one LQR block: selected (measured) states and inputs (indices in the X / Ctrl layouts), tracked
+    outputs, and the number ``ni`` of internal states the law predicts (servos, command memory)."""
 
     states: tuple[int, ...]
     inputs: tuple[int, ...]
     tracked: tuple[str, ...]
+    ni: int = 0
+
+    @property
+    def nm(self) -> int:
+        return len(self.states)
 
     @property
     def nx(self) -> int:
-        return len(self.states)
+        return len(self.states) + self.ni
 
     @property
     def nu(self) -> int:
@@ -81,7 +87,7 @@ class LawShape:
 
 def law_shape(gains: LQRGains) -> LawShape:
     """The structure of a design's law."""
-    return LawShape(tuple(BlockShape(tuple(b.sub.states), tuple(b.sub.inputs), tuple(b.sub.tracked))
+    return LawShape(tuple(BlockShape(tuple(b.sub.states), tuple(b.sub.inputs), tuple(b.sub.tracked), b.ni)
                           for b in gains.blocks))  # fmt: skip
 
 
@@ -95,7 +101,8 @@ _SCALARS: tuple[str, ...] = (
 def constant_layout(shape: LawShape) -> tuple[str, ...]:
     """Names of the entries of the constants vector ``c``: scalars, ``x0_*`` (12), ``u0_*`` / ``lo_*`` /
     ``hi_*`` / ``rate_*`` (4 each), then per block ``j``: ``elim{j}_*`` (nt), ``K{j}_r_c`` (nu x nz),
-    ``T{j}_r_c`` ((nx + nu) x nt), ``Ct{j}_r_c`` (nt x nx), ``Dt{j}_r_c`` (nt x nu), row-major."""
+    ``T{j}_r_c`` ((nx + nu) x nt), ``Ct{j}_r_c`` (nt x nx), ``Dt{j}_r_c`` (nt x nu), and the predictor of its
+    internal states ``Ai{j}_r_c`` (ni x ni), ``Bi{j}_r_c`` (ni x nu), row-major."""
     names = list(_SCALARS)
     names += [f"x0_{i}" for i in range(NX)]
     for k in ("u0", "lo", "hi", "rate"):
@@ -103,7 +110,7 @@ def constant_layout(shape: LawShape) -> tuple[str, ...]:
     for j, b in enumerate(shape.blocks):
         names += [f"elim{j}_{t}" for t in b.tracked]
         for m, (nr, nc) in (("K", (b.nu, b.nx + b.nt)), ("T", (b.nx + b.nu, b.nt)), ("Ct", (b.nt, b.nx)),
-                            ("Dt", (b.nt, b.nu))):  # fmt: skip
+                            ("Dt", (b.nt, b.nu)), ("Ai", (b.ni, b.ni)), ("Bi", (b.ni, b.nu))):  # fmt: skip
             names += [f"{m}{j}_{r}_{c}" for r in range(nr) for c in range(nc)]
     return tuple(names)
 
@@ -112,11 +119,13 @@ def state_layout(shape: LawShape) -> tuple[str, ...]:
     """Names of the entries of the state vector ``s``: each block's integrators ``xi{j}_<tracked>``, the previous
     inputs ``u_prev_*`` (4), the course loop's ``phi_c``, ``phi_off``, ``chi_int`` [rad, rad, rad s], the counters
     ``steps``, ``saturated_steps``, ``bank_limited_steps`` and the airspeed filter's wind estimate
-    ``wind_n``, ``wind_e``, ``wind_d`` [m/s] with its sample count ``va_samples``."""
+    ``wind_n``, ``wind_e``, ``wind_d`` [m/s] with its sample count ``va_samples``, and each block's predicted
+    internal states ``w{j}_<k>`` (servo positions and rates, commands in flight; deviations from trim)."""
     names = [f"xi{j}_{t}" for j, b in enumerate(shape.blocks) for t in b.tracked]
     names += [f"u_prev_{i}" for i in range(NU)]
     names += ["phi_c", "phi_off", "chi_int", "steps", "saturated_steps", "bank_limited_steps",
               "wind_n", "wind_e", "wind_d", "va_samples"]  # fmt: skip
+    names += [f"w{j}_{k}" for j, b in enumerate(shape.blocks) for k in range(b.ni)]
     return tuple(names)
 
 
@@ -129,7 +138,7 @@ def constants(gains: LQRGains, airspeed_filter: AirspeedFilter) -> FloatArray:
     parts = [np.array(val, dtype=float), g.x0, g.u0, lo, hi, rate]
     for b in g.blocks:
         parts.append(np.array([getattr(g.error_limits, t) for t in b.sub.tracked], dtype=float))
-        parts += [np.asarray(m, dtype=float).ravel() for m in (b.K, b.T, b.Ct, b.Dt)]
+        parts += [np.asarray(m, dtype=float).ravel() for m in (b.K, b.T, b.Ct, b.Dt, b.Ai, b.Bi)]
     out = np.concatenate(parts)
     if out.size != len(constant_layout(law_shape(g))):
         raise ValueError("the LQR design's matrices do not match its blocks' structure")
@@ -255,7 +264,7 @@ def _law(sv: Any, yv: Any, rv: Any, cv: Any, shape: LawShape) -> tuple[list[Any]
         e_raw = [_error(t, y, ref, phi_c) for t in b.tracked]
         e = [_min(_max(v, -m), m) for v, m in zip(e_raw, lim, strict=True)]
         integrable.append([_sel(ca.fabs(v) <= m, v, 0.0) for v, m in zip(e_raw, lim, strict=True)])
-        dxs = [dx[i] for i in b.states]
+        dxs = [dx[i] for i in b.states] + [s[f"w{j}_{k}"] for k in range(b.ni)]
         u0b = [c[f"u0_{i}"] for i in b.inputs]
         du_prev = [u_prev[i] - u0 for i, u0 in zip(b.inputs, u0b, strict=True)]
         Ct, Dt = _matrix(c, f"Ct{j}", b.nt, b.nx), _matrix(c, f"Dt{j}", b.nt, b.nu)
@@ -289,6 +298,14 @@ def _law(sv: Any, yv: Any, rv: Any, cv: Any, shape: LawShape) -> tuple[list[Any]
     s["saturated_steps"] = s["saturated_steps"] + _sel(any_sat, 1.0, 0.0)
     for i in range(NU):
         s[f"u_prev_{i}"] = u[i]
+    # the predictor of the internal states, driven by the command issued (fwctl.design.linear_common.AugmentedModel)
+    for j, b in enumerate(shape.blocks):
+        if b.ni:
+            w = [s[f"w{j}_{k}"] for k in range(b.ni)]
+            du = [u[i] - c[f"u0_{i}"] for i in b.inputs]
+            Ai, Bi = _matrix(c, f"Ai{j}", b.ni, b.ni), _matrix(c, f"Bi{j}", b.ni, b.nu)
+            for k in range(b.ni):
+                s[f"w{j}_{k}"] = _dot(Ai[k], w) + _dot(Bi[k], du)
     return u, ca.vertcat(*(s[k] for k in sn)), flag
 
 

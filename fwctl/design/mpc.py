@@ -232,7 +232,7 @@ class LinearMPC(PlanFallback):
     def __init__(self, lin: LinearSystemLike, settings: MPCSettings) -> None:
         self.settings = settings
         self.N = int(settings.N)
-        self.aug = augment(lin, settings.dt, subsystem(lin, settings.model), settings.weights)
+        self.aug = augment(lin, settings.dt, subsystem(lin, settings.model), settings.weights, servo=settings.servo)
         self.qp = build_qp(lin, self.aug, settings)
         self.lo_u, self.hi_u, self.rate_step = self.qp.lo_u, self.qp.hi_u, self.qp.rate_step
         qp = self.qp
@@ -494,6 +494,7 @@ class _MPCRuntime:
     xi: FloatArray
     xi_aux: FloatArray
     u_prev: FloatArray
+    w: FloatArray  # predicted servo states of the prediction model (AugmentedModel.internal)
     steps: int = 0
     phi_c: float = 0.0  # bank command of the lateral LQR's course loop (model "lon")
 
@@ -544,8 +545,10 @@ class MPCController:
         self._bound_tol = 2.0 * self.settings.osqp.bound_margin + 1e-6  # the QP bounds are tightened by the margin
         self._s = self._fresh()
         #: Whether the work around the QP runs as the compiled functions of :mod:`fwctl.design.mpc_law` (the full
-        #: model without delay compensation; otherwise, or with ``compiled=False``, the numpy step).
-        self.compiled = bool(compiled) and self.settings.model == "full" and not self.settings.delay_compensation
+        #: model without delay compensation and without servo states; otherwise, or with ``compiled=False``, the
+        #: numpy step).
+        self.compiled = (bool(compiled) and self.settings.model == "full" and not self.settings.delay_compensation
+                         and a.ni == 0)  # fmt: skip
         if self.compiled:
             self._bind_law()
 
@@ -587,7 +590,8 @@ class MPCController:
 
     def _fresh(self) -> _MPCRuntime:
         return _MPCRuntime(xi=np.zeros(self.aug.nt), xi_aux=np.zeros(0 if self.aux is None else self.aux.nt),
-                           u_prev=self.u0.copy(), phi_c=self.course.phi_trim if self.course else 0.0)
+                           u_prev=self.u0.copy(), w=np.zeros(self.aug.ni),
+                           phi_c=self.course.phi_trim if self.course else 0.0)  # fmt: skip
 
     @property
     def last_info(self) -> dict[str, Any]:
@@ -647,7 +651,7 @@ class MPCController:
         du_prev = u_prev[ui] - a.u0
         e_raw = tracking_errors(y, ref, a.sub.tracked)
         e = np.clip(e_raw, self._elim_neg, self._elim)  # ErrorLimits.clip
-        dxs = dx[self._si]
+        dxs = np.concatenate([dx[self._si], s.w])  # measured states, then the predicted servo states
         r_model = a.Ct @ dxs + a.Dt @ du_prev - e
         z0 = np.concatenate([dxs, s.xi])
         if self.settings.delay_compensation:  # one sample ahead, under the command already issued
@@ -678,6 +682,8 @@ class MPCController:
             aux = self.aux
             s.xi_aux = conditional_integrate(s.xi_aux, self.error_limits.integrable(e_aux_raw, aux.sub.tracked),
                                              self.dt, aux.K[:, aux.nx:], sign[list(aux.sub.inputs)])
+        if a.ni:  # the servo predictor, driven by the command that acts over the next sample
+            s.w = a.Ai @ s.w + a.Bi @ (du_prev if self.settings.delay_compensation else u[ui] - a.u0)
         s.u_prev = u
         s.steps += 1
         return u.copy()

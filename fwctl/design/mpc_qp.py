@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from fwctl.design.envelope import Envelope
 from fwctl.design.linear_common import AugmentedModel, LinearSystemLike
 from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
+from fwctl.design.servo_model import ServoDynamics
 from fwctl.model.state import X
 
 FloatArray = NDArray[np.float64]
@@ -239,6 +240,9 @@ class MPCSettings:
         one sample ahead under the command already issued, so that the plan's first input is the one that
         acts next. Set by the comparison from its own ``compute_delay`` (:mod:`fwctl.studies.compare`);
         default off (no delay).
+    servo : ServoDynamics, optional
+        The servos of the aircraft (:func:`fwctl.design.servo_model.servo_dynamics`): the prediction model has
+        their states, which the controller predicts from the commands that act (it cannot measure them).
     """
 
     model: str = "full"
@@ -251,6 +255,7 @@ class MPCSettings:
     error_limits: ErrorLimits = field(default_factory=lambda: ErrorLimits(course=math.radians(15.0)))
     delay_compensation: bool = False
     qp_solver: str = "daqp"
+    servo: ServoDynamics | None = None
 
     def __post_init__(self) -> None:
         if self.model not in ("lon", "lat", "full"):
@@ -343,7 +348,7 @@ def soft_rows(lin: LinearSystemLike, aug: AugmentedModel, soft: SoftConstraints
         c = np.asarray(lin.C, dtype=float)[names.index("alpha")]
         if np.any(c[si]) and not np.any(np.delete(c, si)):
             g = np.zeros(aug.nz)
-            g[: aug.nx] = c[si]
+            g[: aug.nm] = c[si]
             y0 = getattr(lin, "y0", None)  # trim outputs (air-relative alpha, also in a steady wind)
             alpha0 = float(y0[names.index("alpha")]) if y0 is not None else math.atan2(x0[X.W], x0[X.U])
             rows.append(g)

@@ -30,7 +30,7 @@ from fwctl.model.state import X
 from fwctl.model.trim import TrimPoint
 
 __all__ = ["CONTROLLERS", "DEFAULT_DT", "DEFAULT_N", "design_model", "make_controller", "actuator_limits",
-           "mpc_settings", "nmpc_settings"]
+           "linear_weights", "mpc_settings", "nmpc_settings"]
 
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy", "nmpc", "nmpc-ipopt")
 
@@ -83,6 +83,27 @@ def actuator_limits(ac: Aircraft) -> Any:
     return envelope(ac).actuators
 
 
+def linear_weights(ac: Aircraft, controller: str, va: float) -> Any:
+    """The Bryson weights of the LQR or MPC for ``ac``: :meth:`BrysonWeights.for_airspeed` at ``va`` [m/s] with the
+    fields the aircraft file's ``[design.lqr]`` / ``[design.mpc]`` sets (maximum deviations, SI units and rad).
+
+    Raises
+    ------
+    ValueError
+        A key of that table that is no ``BrysonWeights`` field (``course_separation`` is the LQR's too).
+    """
+    from fwctl.design.linear_settings import BrysonWeights
+
+    table = {k: v for k, v in ac.design.for_controller(controller).items() if k != "course_separation"}
+    valid = {f.name for f in dataclasses.fields(BrysonWeights)}
+    if bad := sorted(set(table) - valid):
+        raise ValueError(f"{ac.name}: [design.{controller}] has unknown field(s) {bad}; valid: BrysonWeights fields "
+                         f"({', '.join(sorted(valid))})" + (" and course_separation" if controller == "lqr" else ""))
+    if controller != "lqr" and "course_separation" in ac.design.for_controller(controller):
+        raise ValueError(f"{ac.name}: [design.{controller}] course_separation is a field of [design.lqr] only")
+    return BrysonWeights.for_airspeed(va, **{k: float(v) for k, v in table.items()})
+
+
 def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) -> Any:
     """The ``MPCSettings`` that ``make_controller("mpc", ...)`` uses for ``ac`` linearized as ``lin``.
 
@@ -102,12 +123,15 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
     from fwctl.design.linear_settings import BrysonWeights, ErrorLimits
     from fwctl.design.mpc import MPCSettings
 
+    from fwctl.design.servo_model import servo_dynamics
+
     env = envelope(ac)
+    weights = linear_weights(ac, "mpc", lin.trim.Va)
     # the course-error clip is half the bank limit, so that a large course step asks for about the full bank:
     # Aerosonde (45 deg) 22.5 deg: peak bank 40.7 deg in the course step, settling 9.4 s, overshoot 2.9 %
     # (with the former 15 deg: 26.9 deg, 11.9 s, 2.2 %); Cessna (30 deg) 15 deg as before (it reached 30.0 deg)
-    return MPCSettings.from_envelope(env, BrysonWeights.for_airspeed(lin.trim.Va), model=model, N=N, dt=dt,
-                                     error_limits=ErrorLimits(course=env.phi_max / 2.0))
+    return MPCSettings.from_envelope(env, weights, model=model, N=N, dt=dt,
+                                     error_limits=ErrorLimits(course=env.phi_max / 2.0), servo=servo_dynamics(ac))
 
 
 def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
@@ -175,9 +199,10 @@ def make_controller(
         The airspeed feedback filter of PID, LQR, MPC and NMPC (:mod:`fwctl.design.airspeed_filter`); default its
         default settings, ``AirspeedFilterSettings(omega=math.inf)`` feeds the raw airspeed back.
     delay_compensation : bool
-        The predictive controllers (MPC, NMPC) predict from the state one sample ahead under the command
-        already issued, for a loop that applies each command one sample late (``delay_compensation`` of
-        ``MPCSettings`` / ``NMPCSettings``); PID and LQR have no prediction and ignore it.
+        For a loop that applies each command one sample late: the predictive controllers (MPC, NMPC) predict
+        from the state one sample ahead under the command already issued (``delay_compensation`` of
+        ``MPCSettings`` / ``NMPCSettings``), the LQR is designed on the model with that delay (``delay`` of
+        :func:`fwctl.design.lqr.design_lqr`); the PID ignores it.
 
     Raises
     ------
@@ -202,9 +227,12 @@ def make_controller(
         from fwctl.design.linear_settings import BrysonWeights
         from fwctl.design.lqr import LQRController, design_lqr
 
-        w = BrysonWeights.for_airspeed(tp.Va)
-        return LQRController(design_lqr(lin, dt=dt, weights=w, envelope=envelope(ac)),
-                             airspeed_filter=airspeed_filter)
+        from fwctl.design.servo_model import servo_dynamics
+
+        sep = float(ac.design.for_controller("lqr").get("course_separation", 6.0))
+        gains = design_lqr(lin, dt=dt, weights=linear_weights(ac, "lqr", tp.Va), envelope=envelope(ac),
+                           course_separation=sep, servo=servo_dynamics(ac), delay=bool(delay_compensation))
+        return LQRController(gains, airspeed_filter=airspeed_filter)
     N = DEFAULT_N[name] if N is None else N
     if name in ("nmpc", "nmpc-ipopt"):
         if mpc_model != "full":

@@ -316,7 +316,7 @@ class CruiseCondition:
 
 
 #: Controllers whose design choices an aircraft file may set in ``[design.<name>]``.
-DESIGN_SECTIONS = ("pid", "tecs")
+DESIGN_SECTIONS = ("pid", "tecs", "lqr", "mpc")
 
 
 @dataclass(frozen=True, slots=True)
@@ -332,10 +332,17 @@ class DesignChoices:
     tecs : tuple of (str, value) pairs
         Fields of :class:`fwctl.design.tecs.TECSSettings` for this aircraft (``[design.tecs]``; checked by name
         when TECS is built).
+    lqr : tuple of (str, value) pairs
+        Fields of :class:`fwctl.design.linear_settings.BrysonWeights` (maximum deviations [SI units, rad]) and
+        ``course_separation`` of the LQR (``[design.lqr]``; checked by name when the LQR is designed).
+    mpc : tuple of (str, value) pairs
+        Fields of ``BrysonWeights`` of the linear MPC, which the NMPC shares (``[design.mpc]``).
     """
 
     pid: tuple[tuple[str, Any], ...] = ()
     tecs: tuple[tuple[str, Any], ...] = ()
+    lqr: tuple[tuple[str, Any], ...] = ()
+    mpc: tuple[tuple[str, Any], ...] = ()
 
     def for_controller(self, name: str) -> dict[str, Any]:
         """The choices of controller ``name`` as keyword arguments (empty when the file sets none)."""

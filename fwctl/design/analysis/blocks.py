@@ -215,11 +215,18 @@ def _block_inputs(aug: AugmentedModel) -> tuple[str, ...]:
     return tuple(names) + tuple(_TRACKED_SIGNAL[t][2] for t in aug.sub.tracked)
 
 
+def _internal_states(aug: AugmentedModel) -> tuple[str, ...]:
+    """The block's states that predict the model's internal states (servos, command memory): ``pred_<name>``."""
+    return tuple(f"pred_{n}" for n in aug.internal)
+
+
 def _block_rows(E: _Eqs, aug: AugmentedModel) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Rows of dxs (nx), the tracking errors e (nt) and r_model = Ct dxs - e (nt) in a block's equations."""
+    """Rows of dxs (nx: the measured states, then the predicted internal ones), the tracking errors e (nt) and
+    r_model = Ct dxs - e (nt) in a block's equations."""
     if np.any(aug.Dt):
         raise ValueError("the analysis needs tracked outputs without input feedthrough (Dt = 0)")
-    dxs = np.array([E.u(STATE_NAMES[i]) for i in aug.sub.states])
+    dxs = np.array([E.u(STATE_NAMES[i]) for i in aug.sub.states] + [E.x(n) for n in _internal_states(aug)])
+    dxs = dxs.reshape(aug.nx, E.width)
     e = np.array([_TRACKED_SIGNAL[t][1] * E.u(_TRACKED_SIGNAL[t][0]) - E.u(_TRACKED_SIGNAL[t][2])
                   for t in aug.sub.tracked])  # fmt: skip
     return dxs, e, aug.Ct @ dxs - e
@@ -238,15 +245,20 @@ def lqr_block(aug: AugmentedModel, name: str = "lqr") -> control.StateSpace:
     Returns
     -------
     control.StateSpace
-        States ``int_<tracked>``; inputs the block's measured states, the tracked signals and
+        States ``int_<tracked>`` and the predictor ``pred_<internal>`` of the servo and command-memory states
+        (``w[k+1] = Ai w[k] + Bi du[k]``); inputs the block's measured states, the tracked signals and
         ``<tracked>_ref``; outputs the block's actuator inputs.
     """
-    E = _Eqs(tuple(f"int_{t}" for t in aug.sub.tracked), _block_inputs(aug))
+    pred = _internal_states(aug)
+    E = _Eqs(tuple(f"int_{t}" for t in aug.sub.tracked) + pred, _block_inputs(aug))
     dxs, e, r_model = _block_rows(E, aug)
     xu = aug.T @ r_model
     xi = np.array([E.x(f"int_{t}") for t in aug.sub.tracked])
     du = xu[aug.nx :] - aug.K[:, : aug.nx] @ (dxs - xu[: aug.nx]) - aug.K[:, aug.nx :] @ xi
     nxt = {f"int_{t}": xi[j] + aug.dt * e[j] for j, t in enumerate(aug.sub.tracked)}
+    if pred:
+        w = dxs[aug.nm :]
+        nxt.update({p: row for p, row in zip(pred, aug.Ai @ w + aug.Bi @ du, strict=True)})
     return E.system(nxt, {INPUT_NAMES[i]: du[j] for j, i in enumerate(aug.sub.inputs)}, aug.dt, name)
 
 
@@ -443,7 +455,8 @@ def mpc_block(
     a = mpc.aug
     law = law or mpc_affine_law(mpc)
     prev = tuple(f"prev_{INPUT_NAMES[i]}" for i in a.sub.inputs)
-    E = _Eqs(tuple(f"int_{t}" for t in a.sub.tracked) + prev, _block_inputs(a))
+    pred = _internal_states(a)
+    E = _Eqs(tuple(f"int_{t}" for t in a.sub.tracked) + prev + pred, _block_inputs(a))
     dxs, e, r_model = _block_rows(E, a)
     xi = np.array([E.x(f"int_{t}") for t in a.sub.tracked])
     up = np.array([E.x(p) for p in prev])
@@ -455,4 +468,8 @@ def mpc_block(
         raise ValueError(f"the MPC's unconstrained law has a constant term {law.f0}; not a linear controller")
     nxt = {f"int_{t}": xi[j] + a.dt * e[j] for j, t in enumerate(a.sub.tracked)}
     nxt.update({p: du[j] for j, p in enumerate(prev)})
+    if pred:  # the servo predictor, driven by the command that acts next (the previous one with the delay)
+        w = dxs[a.nm :]
+        nxt.update({p: row for p, row in zip(pred, a.Ai @ w + a.Bi @ (up if delay_compensation else du),
+                                             strict=True)})  # fmt: skip
     return E.system(nxt, {INPUT_NAMES[i]: du[j] for j, i in enumerate(a.sub.inputs)}, a.dt, name)

@@ -78,7 +78,8 @@ class GainTable:
 
 
 def _state_columns(aug: AugmentedModel) -> tuple[str, ...]:
-    return tuple(STATE_NAMES[i] for i in aug.sub.states) + tuple(f"int_{t}" for t in aug.sub.tracked)
+    return (tuple(STATE_NAMES[i] for i in aug.sub.states) + tuple(aug.internal)
+            + tuple(f"int_{t}" for t in aug.sub.tracked))  # fmt: skip
 
 
 def _lqr_table(aug: AugmentedModel, name: str) -> GainTable:
