@@ -55,7 +55,9 @@ def reference_runs() -> dict[str, np.ndarray]:
         ("aerosonde", "altitude-step", None, 0, 0.0, 0.01, 6.0, 3.0),  # big doublets: diverges (attitude)
     )
     for i, (name, scen, wind, seed, lag, dt, scale, dur) in enumerate(cases):
-        ac = load_aircraft(name)
+        # the airframe with the rate-limited default actuators the recording was made with (the aircraft files'
+        # [actuators] second-order servos, added later, take the actuated plant path, which has no lag to set)
+        ac = replace(load_aircraft(name), actuators=None)
         sc = replace(standard_scenario(scen, ac, wind=wind, seed=seed, duration=dur), actuator_lag=lag)
         tr = run(sc, Doublets(sc.trim.u, dt, scale))
         for f in ("x", "y", "u", "u_cmd"):

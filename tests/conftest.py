@@ -67,6 +67,17 @@ def aerosonde_model(aerosonde: Aircraft) -> Model:
 
 
 @pytest.fixture(scope="session")
+def aerosonde_rate_limited(aerosonde: Aircraft) -> Aircraft:
+    """The Aerosonde without its [actuators] servos: the plant's rate-limited default actuators (lag, actuate())."""
+    return dataclasses.replace(aerosonde, actuators=None)
+
+
+@pytest.fixture(scope="session")
+def aerosonde_rate_limited_model(aerosonde_rate_limited: Aircraft) -> Model:
+    return Model(aerosonde_rate_limited)
+
+
+@pytest.fixture(scope="session")
 def cessna_model(cessna: Aircraft) -> Model:
     return Model(cessna)
 

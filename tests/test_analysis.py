@@ -120,12 +120,17 @@ def test_loops_at_a_time_equal_interconnect_broken_at_one_point(analyses):
 @pytest.mark.parametrize("name", DESIGNS)
 def test_every_break_point_closes_to_the_same_loop(analyses, name):
     """Breaking at any signal (actuator, measurement, cascade command) and closing it again gives the closed loop."""
+    from scipy.optimize import linear_sum_assignment
+
     lm = analyses[name].model
-    ref = np.sort_complex(np.linalg.eigvals(lm.closed().A))
+    ref = np.linalg.eigvals(lm.closed().A)
     for bp in lm.break_points:
         H = lm.opened([bp])
-        ev = np.sort_complex(np.linalg.eigvals(close_siso(H, 1.0)))
-        np.testing.assert_allclose(ev, ref, atol=1e-8, err_msg=bp)
+        ev = np.linalg.eigvals(close_siso(H, 1.0))
+        assert ev.shape == ref.shape, bp
+        # matched one to one (the identical servos of the three surfaces repeat eigenvalues: no sort pairs them)
+        i, j = linear_sum_assignment(np.abs(ev[:, None] - ref[None, :]))
+        np.testing.assert_allclose(ev[i], ref[j], atol=1e-8, err_msg=bp)
 
 
 def test_bad_break_point_and_controller_are_named(analyses, lin_25):
@@ -241,7 +246,7 @@ def test_gain_margin_gain_oscillates_at_the_phase_crossover_in_simulation(analys
 
 
 @pytest.mark.parametrize("name", DESIGNS)
-def test_delay_margin_bounds_the_stable_delays(analyses, designs, lin_25, name):
+def test_delay_margin_bounds_the_stable_delays(analyses, designs, lin_25, aerosonde, name):
     """Exact sampled-data transport delay at each actuator input (modified z-transform, see plant_system):
     0.99x the delay margin keeps the loop stable, 1.01x destabilizes it (the margin is right to 1 %), on every
     actuator loop with a finite delay margin (at least one per design)."""
@@ -253,7 +258,7 @@ def test_delay_margin_bounds_the_stable_delays(analyses, designs, lin_25, name):
         tau = lr.margins.delay_margin_s
         rho = []
         for f in (0.99, 1.01):
-            lm = loop_model(designs[name], lin_25, delays={lr.break_point: f * tau})
+            lm = loop_model(designs[name], lin_25, delays={lr.break_point: f * tau}, ac=aerosonde)
             rho.append(np.max(np.abs(np.linalg.eigvals(lm.closed().A))))
         assert rho[0] < 1.0 < rho[1], (lr.break_point, tau, rho)
         checked.append(lr.break_point)
@@ -361,7 +366,10 @@ def test_poles_are_the_closed_loop_eigenvalues(analyses, name):
     assert len(zp) == len(z)
     classical = [p.mode for p in an.poles if p.mode in ("short_period", "phugoid", "roll", "spiral", "dutch_roll")]
     assert len(classical) == len(set(classical))
-    assert "short_period" in classical and "roll" in classical
+    # with the Aerosonde's elevator servo (40 rad/s) in the PID's loop the short period mixes with it and is labelled
+    # "pitch/actuator cascade" (its zeta 0.41 at 26 rad/s); the LQR and MPC keep a short period of their own
+    pitch = [p.mode for p in an.poles if p.mode == "short_period" or p.mode.startswith("pitch/actuator")]
+    assert pitch and "roll" in classical
 
 
 def test_gain_tables_are_labelled_with_the_design_gains(designs):
@@ -395,7 +403,8 @@ def test_mpc_unconstrained_equivalent_equals_the_qp_first_move(designs, lin_25):
     errs = []
     while accepted < 100 and tried < 300:
         tried += 1
-        z0 = np.concatenate([rng.normal(size=a.nx) * x_scale * 0.2, rng.normal(size=a.nt) * 0.05])
+        z0 = np.concatenate([rng.normal(size=a.nm) * x_scale * 0.2, rng.normal(size=a.ni) * 2e-3,  # servo states
+                             rng.normal(size=a.nt) * 0.05])  # fmt: skip
         r = rng.normal(size=a.nt) * np.array([0.5, 0.005, 0.1, 0.002])
         du_prev = rng.normal(size=a.nu) * 2e-3
         plan = mpc.solve(z0, r, du_prev)

@@ -105,9 +105,10 @@ def test_cascade_break_points_carry_the_margin_requirements(ans, name, cascade):
         assert req[f"phase_margin_deg {bp}"].passed == (abs(m.phase_margin_deg) >= 45.0)
         assert req[f"gain_margin_upper_db {bp}"].value == m.gain_margin_upper_db
         assert req[f"gain_margin_lower_db {bp}"].value == m.gain_margin_lower_db
-    if name == "pid":  # the altitude cascade: 8.3 deg at theta_c, a failing requirement now
+    if name == "pid":  # the altitude cascade: 8.3 deg at theta_c without servos, 6.4 deg with the Aerosonde's
+        # 40 rad/s elevator servo in the loop (its lag at the cascade's 2.2 rad/s), a failing requirement now
         r = req["phase_margin_deg theta_c"]
-        assert not r.passed and r.value == pytest.approx(8.3, abs=0.5)
+        assert not r.passed and r.value == pytest.approx(6.4, abs=0.5)
 
 
 # -- 3. refined peaks -----------------------------------------------------------------------------------------------
@@ -175,8 +176,9 @@ def test_every_lightly_damped_pole_in_band_is_a_failing_requirement(ans, name):
 
 def test_the_pid_altitude_cascade_pole_is_flagged_and_named_for_what_moves(ans):
     an = ans["pid"]
-    p = min(an.poles, key=lambda p: abs(p.wn - 2.17))
-    assert p.wn == pytest.approx(2.17, abs=0.05) and p.zeta == pytest.approx(0.075, abs=0.01)
+    # 2.17 rad/s, zeta 0.075 without servos; the Aerosonde's 40 rad/s elevator servo lowers it to zeta 0.057 at 2.19
+    p = min(an.poles, key=lambda p: abs(p.wn - 2.19))
+    assert p.wn == pytest.approx(2.19, abs=0.05) and p.zeta == pytest.approx(0.057, abs=0.01)
     assert p.mode == "pitch/altitude cascade"  # not "phugoid": the open-loop phugoid is at 0.5 rad/s
     r = next(r for r in an.requirements if r.key == "closed_loop_damping" and r.at == p.mode)
     assert not r.passed and r.frequency_rad_s == pytest.approx(p.wn)

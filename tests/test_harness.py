@@ -79,7 +79,9 @@ def test_multirate_controller_calls(aerosonde):
         run(sc, Hold(sc.trim.u, dt=0.015))
 
 
-def test_actuator_limits_rates_and_lag(aerosonde, aerosonde_model):
+def test_actuator_limits_rates_and_lag(aerosonde_rate_limited, aerosonde_rate_limited_model):
+    """The default actuators (an airframe without [actuators] servos): rate and position limits, first-order lag."""
+    aerosonde, aerosonde_model = aerosonde_rate_limited, aerosonde_rate_limited_model
     act = Actuators.from_aircraft(aerosonde, lag=0.05)
     p = Plant(aerosonde_model, act, 0.01)
     tp = SimpleNamespace(x=np.array([0, 0, -100, 25.0, 0, 1.2, 0, 0.05, 0, 0, 0, 0]))

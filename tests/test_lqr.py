@@ -45,8 +45,9 @@ def cessna() -> LinearPlant:
 
 class ReferenceLQR:
     """The LQR runtime law of fwctl.design.lqr before it became one CasADi expression (commit ee0fa2d), kept here
-    in numpy as the independent reference of the compiled law: same design, same operations, plain Python state.
-    ``integrate`` replaces the conditional integration (the windup test)."""
+    in numpy as the independent reference of the compiled law: same design, same operations, plain Python state,
+    and the predictor of a design's servo and command-memory states (``w[k+1] = Ai w[k] + Bi du[k]`` with the
+    command issued). ``integrate`` replaces the conditional integration (the windup test)."""
 
     name = "lqr-reference"
 
@@ -58,6 +59,7 @@ class ReferenceLQR:
     def reset(self, t0: float = 0.0) -> None:
         g = self.gains
         self.xi = [np.zeros(b.nt) for b in g.blocks]
+        self.w = [np.zeros(b.ni) for b in g.blocks]
         self.u_prev, self.phi_c, self.phi_off, self.chi_int = g.u0.copy(), g.course.phi_trim, 0.0, 0.0
         self.counts = {"steps": 0, "saturated_steps": 0, "bank_limited_steps": 0}
         self.filt.reset()
@@ -87,10 +89,11 @@ class ReferenceLQR:
             e_raw = lqr_errors(y, ref, phi_c, b.sub.tracked)
             e = g.error_limits.clip(e_raw, b.sub.tracked)
             errs.append(g.error_limits.integrable(e_raw, b.sub.tracked))
-            u_cmd[ui] = b.u0 + block_law(b, dx, self.xi[j], e, self.u_prev[ui] - b.u0)
+            u_cmd[ui] = b.u0 + block_law(b, dx, self.xi[j], e, self.u_prev[ui] - b.u0, self.w[j])
         u, sign = saturate(u_cmd, self.u_prev, g.limits, g.dt)
         for j, b in enumerate(g.blocks):
             self.xi[j] = self.integrate(self.xi[j], errs[j], g.dt, b.K[:, b.nx:], sign[list(b.sub.inputs)])
+            self.w[j] = b.Ai @ self.w[j] + b.Bi @ (u[list(b.sub.inputs)] - b.u0)
         self.counts["steps"] += 1
         self.counts["saturated_steps"] += int(np.any(sign != 0.0))
         self.u_prev = u

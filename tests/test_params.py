@@ -187,7 +187,7 @@ def test_design_section_sets_pid_choices_checked_by_name():
     assert pid_design_for(ac) == PIDDesign(zeta_phi=1.2, h_hold=30.0)
     g = design_pid(ac, trim(ac, 25.0, altitude=100.0))
     assert g.design.zeta_phi == 1.2 and g.design.h_hold == 30.0
-    for bad, field, words in (({"lqr": {"q": 1.0}}, "design.lqr", "unknown controller"),
+    for bad, field, words in (({"hinf": {"q": 1.0}}, "design.hinf", "unknown controller"),
                               ({"pid": {"zeta_phi": [1.0]}}, "design.pid.zeta_phi", "finite number"),
                               ({"pid": 3.0}, "design.pid", "must be a table")):  # fmt: skip
         d["design"] = bad

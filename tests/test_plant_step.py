@@ -36,8 +36,10 @@ def test_runs_match_the_recorded_harness():
     assert str(ref["2_reason"]).startswith("attitude")
 
 
-def test_advance_equals_the_model_rk4_step(aerosonde_model, trim_25ms):
-    """One plant step with the trim inputs held is the model's RK4 step, its observation and its derivative."""
+def test_advance_equals_the_model_rk4_step(aerosonde_rate_limited_model, trim_25ms):
+    """One plant step with the trim inputs held is the model's RK4 step, its observation and its derivative (the
+    default rate-limited actuators: the airframe without its [actuators] servos)."""
+    aerosonde_model = aerosonde_rate_limited_model
     p = Plant(aerosonde_model, Actuators.from_aircraft(aerosonde_model.aircraft), 0.01)
     w0, w1 = np.array([1.0, -2.0, 0.0, 0.3, 0.1, -0.2]), np.array([1.1, -2.0, 0.1, 0.2, 0.0, -0.1])
     p.reset(trim_25ms.x, trim_25ms.u, w0)

@@ -231,6 +231,14 @@ class LQRGains:
         The envelope the design was given.
     error_limits : ErrorLimits
         Clip of the tracking errors (bounded manoeuvres on large steps).
+    weights : BrysonWeights, optional
+        The weights it was designed with.
+    servo : ServoDynamics, optional
+        The servos it was designed on.
+    delay : bool
+        Whether it was designed for one sample of computation delay.
+    course_separation : float
+        Bandwidth ratio bank loop / course loop it was designed with [-].
     """
 
     blocks: tuple[AugmentedModel, ...]
@@ -241,6 +249,10 @@ class LQRGains:
     course: CourseLoop
     envelope: Envelope
     error_limits: ErrorLimits = field(default_factory=ErrorLimits)
+    weights: BrysonWeights | None = None
+    servo: ServoDynamics | None = None
+    delay: bool = False
+    course_separation: float = 6.0
 
     def closed_loop_poles(self) -> FloatArray:
         """Eigenvalues of ``Ad - Bd K`` of every block (discrete, unconstrained), concatenated."""
@@ -305,7 +317,8 @@ def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights |
     blocks = tuple(augment(lin, dt, without_dead_rudder(lin, s), weights, servo=servo, delay=delay) for s in subs)
     course = course_loop(blocks[-1], x0, envelope.phi_max, course_separation)
     return LQRGains(blocks=blocks, x0=x0.copy(), u0=u0.copy(), limits=envelope.actuators, dt=float(dt),
-                    course=course, envelope=envelope, error_limits=error_limits or ErrorLimits())
+                    course=course, envelope=envelope, error_limits=error_limits or ErrorLimits(), weights=weights,
+                    servo=servo, delay=bool(delay), course_separation=float(course_separation))
 
 
 def lqr_errors(y: FloatArray, ref: FloatArray, phi_c: float, tracked: tuple[str, ...]) -> FloatArray:

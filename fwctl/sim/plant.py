@@ -201,6 +201,10 @@ def _actuated_plant_function(model: Model) -> ca.Function:
         rec, cmd = ca.MX.sym("rec", NREC), ca.MX.sym("u_cmd", NU)
         ww, p = ca.MX.sym("ww", 2 * NW), ca.MX.sym("p", _NP)
         xn, xan, u = am.step_expr(rec[REC.X], rec[REC.XA], cmd, ww[:NW], p[0])
+        # the mixing's clips (fmin / fmax) would turn a NaN command into a limit: the NaN probe (0) carries a
+        # non-finite command into the state, which ends the run as "non-finite state", as the default actuators do
+        probe = ca.sum1(cmd) * p[2 + 3 * NU]
+        xn, xan = xn + probe, xan + probe
         xs, us, ws, ps = ca.SX.sym("x", NX), ca.SX.sym("u", NU), ca.SX.sym("w", NW), ca.SX.sym("p", _NP)
         y = _obs_expr(model, xs, ws)
         post = ca.Function("plant_post", [xs, us, ws, ps],

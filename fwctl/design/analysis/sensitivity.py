@@ -79,12 +79,18 @@ def design_parameters(ctrl: Any, tp: Any) -> dict[str, tuple[float, str]]:
         d = ctrl.gains.design
         return {k: (float(getattr(d, k)), u) for k, u in PID_PARAMETERS.items()}
     if isinstance(ctrl, LQRController | MPCController):
-        w = ctrl.settings.weights if isinstance(ctrl, MPCController) else BrysonWeights.for_airspeed(float(tp.Va))
+        w = ctrl.settings.weights if isinstance(ctrl, MPCController) else _lqr_weights(ctrl, tp)
         skip = _RATES if isinstance(ctrl, LQRController) else ()
         return {k: (float(getattr(w, k)), u) for k, u in BRYSON_UNITS.items()
                 if k not in skip and math.isfinite(getattr(w, k))}  # fmt: skip
     raise TypeError(f"no design parameters known for a {type(ctrl).__name__}; sensitivities need fwctl's PID, "
                     "LQR or MPC")  # fmt: skip
+
+
+def _lqr_weights(ctrl: LQRController, tp: Any) -> BrysonWeights:
+    """The weights the LQR was designed with (``BrysonWeights.for_airspeed`` at the trim if it does not say)."""
+    w = ctrl.gains.weights
+    return w if w is not None else BrysonWeights.for_airspeed(float(tp.Va))
 
 
 def redesign(ctrl: Any, ac: Any, tp: Any, design_lin: Any, changes: dict[str, float]) -> Any:
@@ -114,8 +120,10 @@ def redesign(ctrl: Any, ac: Any, tp: Any, design_lin: Any, changes: dict[str, fl
     if isinstance(ctrl, LQRController):
         from fwctl.design.lqr import design_lqr
 
-        w = dataclasses.replace(BrysonWeights.for_airspeed(float(tp.Va)), **changes)
-        gains = design_lqr(design_lin, dt=ctrl.dt, weights=w, envelope=envelope(ac))
+        g = ctrl.gains
+        w = dataclasses.replace(_lqr_weights(ctrl, tp), **changes)
+        gains = design_lqr(design_lin, dt=ctrl.dt, weights=w, envelope=envelope(ac), servo=g.servo, delay=g.delay,
+                           course_separation=g.course_separation)  # fmt: skip
         return LQRController(gains, airspeed_filter=ctrl.airspeed_filter.settings)
     if isinstance(ctrl, MPCController):
         st = dataclasses.replace(ctrl.settings, weights=dataclasses.replace(ctrl.settings.weights, **changes))
