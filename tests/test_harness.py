@@ -203,7 +203,7 @@ def test_plot_writes_png(tmp_path, aerosonde):
 
     sc = standard_scenario("course-step", aerosonde, duration=2.0)
     u = sc.trim.u.copy()
-    u[Ctrl.AILERON] += 0.02  # a roll that moves the course, bank and sideslip curves
+    u[Ctrl.AILERON] += 0.04  # a roll that moves the course, bank and sideslip curves (through the 40 rad/s servo)
     tr = run(sc, Hold(u))
     fig = plot_runs([tr])
     ax = np.array(fig.axes).reshape(5, 2)

@@ -25,7 +25,16 @@ Cost (times 1/2)::
 ``Rd = 0`` the first move equals the LQR law), ``(z_ss, du_ss)`` the steady-state target of the
 reference. Constraints: dynamics (equalities), input bounds and input-rate bounds (hard, with
 ``du_{-1}`` the previously applied input), and soft bounds on bank angle and angle of attack
-``lo - s_k <= G z_k <= hi + s_k``, ``s_k >= 0``.
+``lo - s_k <= G z_k <= hi + s_k``, ``s_k >= 0`` (k = 1 .. N; from k = 2 on when the model has servo states,
+:mod:`fwctl.design.servo_model`).
+
+With servo states the prediction model's inputs are the servo commands and the controller predicts the servo
+states from the commands that act (``MPCController``: the observation has no servo position). The first move
+then reaches the bank of ``z_1`` only through the servo and the roll dynamics (a third-order lag over one
+sample): the exact l1 penalty of a soft bound at ``z_1``, which the move can barely change, made the QP switch
+the bound's activity every sample on the Cessna's climbing turn at its bank limit (aileron pulses of 1.3 deg
+every 0.35 s, iterations median 6 instead of 1, a closed loop sensitive to round-off); without the ``z_1`` bound
+the command holds still at the limit and the bank stays within 0.1 deg of the back-off.
 
 Per step only ``q``, ``l``, ``u`` change (one ``update`` call; their affine maps precomputed as one dense
 matrix) and the solver is warm-started from the previous primal / dual solution shifted by one stage.
@@ -545,10 +554,8 @@ class MPCController:
         self._bound_tol = 2.0 * self.settings.osqp.bound_margin + 1e-6  # the QP bounds are tightened by the margin
         self._s = self._fresh()
         #: Whether the work around the QP runs as the compiled functions of :mod:`fwctl.design.mpc_law` (the full
-        #: model without delay compensation and without servo states; otherwise, or with ``compiled=False``, the
-        #: numpy step).
-        self.compiled = (bool(compiled) and self.settings.model == "full" and not self.settings.delay_compensation
-                         and a.ni == 0)  # fmt: skip
+        #: model without delay compensation; otherwise, or with ``compiled=False``, the numpy step).
+        self.compiled = bool(compiled) and self.settings.model == "full" and not self.settings.delay_compensation
         if self.compiled:
             self._bind_law()
 
@@ -559,8 +566,8 @@ class MPCController:
 
         a = self.aug
         tracked = tuple(a.sub.tracked)
-        pre, post = mpc_law.mpc_functions(tuple(a.sub.states), tuple(a.sub.inputs), tracked)
-        self._law_names = mpc_law.state_layout(tracked)
+        pre, post = mpc_law.mpc_functions(tuple(a.sub.states), tuple(a.sub.inputs), tracked, ni=a.ni)
+        self._law_names = mpc_law.state_layout(tracked, a.ni)
         n = len(self._law_names)
         self._S = (np.zeros(n), np.zeros(n))
         self._S[0][a.nt : a.nt + NU] = self.u0
@@ -610,6 +617,8 @@ class MPCController:
             cur[:nt] = 0.0
             cur[nt : nt + NU] = self.u0
             cur[self._law_names.index("va_samples")] = 0.0
+            i = self._law_names.index("va_samples") + 1
+            cur[i : i + self.aug.ni] = 0.0  # the servo prediction at rest
 
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""

@@ -60,7 +60,8 @@ class CvxpyMPC(PlanFallback):
         self.solver_options = dict(solver_options if solver_options is not None else
                                    (CLARABEL_TIGHT if solver == "CLARABEL" else OSQP_TIGHT))
         self.N = N = int(settings.N)
-        self.aug = a = augment(lin, settings.dt, subsystem(lin, settings.model), settings.weights)
+        self.aug = a = augment(lin, settings.dt, subsystem(lin, settings.model), settings.weights,
+                               servo=settings.servo)
         qp = build_qp(lin, a, settings)
         self.lo_u, self.hi_u, self.rate_step = qp.lo_u, qp.hi_u, qp.rate_step
         nz, nu, nt = a.nz, a.nu, a.nt

@@ -1,5 +1,7 @@
 """The linear MPC's work around its QP as two compiled CasADi functions (full model, no delay compensation).
 
+With servo states in the prediction model, ``mpc_post`` also propagates their prediction from the command issued.
+
 :func:`mpc_functions` gives ``mpc_pre(s, y, ref, c) -> (v, e_raw, s_mid, flag)`` and
 ``mpc_post(s_mid, e_raw, du0, c) -> (u, s_next)``: what :meth:`fwctl.design.mpc.MPCController.step` does before
 and after :meth:`fwctl.design.mpc.LinearMPC.solve` -- the airspeed filter (its one definition,
@@ -34,17 +36,19 @@ FloatArray = NDArray[np.float64]
 _ANGLES = (6, 7, 8)
 
 
-def state_layout(tracked: tuple[str, ...]) -> tuple[str, ...]:
+def state_layout(tracked: tuple[str, ...], ni: int = 0) -> tuple[str, ...]:
     """Entries of the state vector: integrators ``xi_<tracked>``, ``u_prev_*`` (4), the airspeed filter's wind
-    ``wind_n``, ``wind_e``, ``wind_d`` [m/s] and its sample count ``va_samples``."""
+    ``wind_n``, ``wind_e``, ``wind_d`` [m/s] and its sample count ``va_samples``, then the ``ni`` predicted servo
+    states ``w_<k>`` of the prediction model (:attr:`fwctl.design.linear_common.AugmentedModel.internal`)."""
     return (*(f"xi_{t}" for t in tracked), *(f"u_prev_{i}" for i in range(NU)), "wind_n", "wind_e", "wind_d",
-            "va_samples")  # fmt: skip
+            "va_samples", *(f"w_{k}" for k in range(ni)))  # fmt: skip
 
 
-def constant_layout(nx: int, nu: int, tracked: tuple[str, ...]) -> tuple[str, ...]:
+def constant_layout(nx: int, nu: int, tracked: tuple[str, ...], ni: int = 0) -> tuple[str, ...]:
     """Entries of the constants vector: ``x0_*`` (12), ``u0_*``, ``lo_*``, ``hi_*``, ``rate_dt_*`` (4 each),
-    ``elim_<tracked>``, ``Ct_r_c`` (nt x nx), ``Dt_r_c`` (nt x nu), ``Ki_r_c`` (nu x nt) of the model's ``nu``
-    inputs, ``dt``, ``tol``, the filter's ``va_filter``, ``va_a``, ``va_n_avg`` and ``zero``."""
+    ``elim_<tracked>``, ``Ct_r_c`` (nt x nx, nx the model's states: measured and servo), ``Dt_r_c`` (nt x nu),
+    ``Ki_r_c`` (nu x nt) of the model's ``nu`` inputs, ``dt``, ``tol``, the filter's ``va_filter``, ``va_a``,
+    ``va_n_avg`` and ``zero``, then the servo predictor ``Ai_r_c`` (ni x ni) and ``Bi_r_c`` (ni x nu)."""
     nt = len(tracked)
     names = [f"x0_{i}" for i in range(NX)]
     for k in ("u0", "lo", "hi", "rate_dt"):
@@ -53,7 +57,10 @@ def constant_layout(nx: int, nu: int, tracked: tuple[str, ...]) -> tuple[str, ..
     names += [f"Ct_{r}_{c}" for r in range(nt) for c in range(nx)]
     names += [f"Dt_{r}_{c}" for r in range(nt) for c in range(nu)]
     names += [f"Ki_{r}_{c}" for r in range(nu) for c in range(nt)]
-    return (*names, "dt", "tol", "va_filter", "va_a", "va_n_avg", "zero")
+    names += ["dt", "tol", "va_filter", "va_a", "va_n_avg", "zero"]
+    names += [f"Ai_{r}_{c}" for r in range(ni) for c in range(ni)]
+    names += [f"Bi_{r}_{c}" for r in range(ni) for c in range(nu)]
+    return tuple(names)
 
 
 def constants(ctrl: MPCController) -> FloatArray:
@@ -61,14 +68,14 @@ def constants(ctrl: MPCController) -> FloatArray:
     a, f = ctrl.aug, ctrl.airspeed_filter
     parts = [ctrl.x0, ctrl.u0, ctrl._lo, ctrl._hi, ctrl._rate_dt, ctrl._elim, a.Ct.ravel(), a.Dt.ravel(),
              ctrl._Ki.ravel(), np.array([ctrl.dt, ctrl._bound_tol, float(f.settings.enabled), f.blend,
-                                         float(f.startup_samples), 0.0])]  # fmt: skip
+                                         float(f.startup_samples), 0.0]), a.Ai.ravel(), a.Bi.ravel()]  # fmt: skip
     return np.concatenate([np.asarray(p, dtype=float) for p in parts])
 
 
-def _build(states: tuple[int, ...], inputs: tuple[int, ...], tracked: tuple[str, ...]
+def _build(states: tuple[int, ...], inputs: tuple[int, ...], tracked: tuple[str, ...], ni: int = 0
            ) -> tuple[ca.Function, ca.Function]:  # fmt: skip
-    nx, nu, nt = len(states), len(inputs), len(tracked)
-    sn, cn = state_layout(tracked), constant_layout(nx, nu, tracked)
+    nx, nu, nt = len(states) + ni, len(inputs), len(tracked)
+    sn, cn = state_layout(tracked, ni), constant_layout(nx, nu, tracked, ni)
     sv, yv, rv, cv = ca.SX.sym("s", len(sn)), ca.SX.sym("y", NOBS), ca.SX.sym("ref", 4), ca.SX.sym("c", len(cn))
     c = {k: cv[i] for i, k in enumerate(cn)}
     s = {k: sv[i] for i, k in enumerate(sn)}
@@ -81,7 +88,7 @@ def _build(states: tuple[int, ...], inputs: tuple[int, ...], tracked: tuple[str,
     du_prev = [s[f"u_prev_{i}"] - c[f"u0_{i}"] for i in inputs]
     e_raw = [_error(t, y, ref, 0.0) for t in tracked]
     e = [_min(_max(v, -c[f"elim_{t}"]), c[f"elim_{t}"]) for v, t in zip(e_raw, tracked, strict=True)]
-    dxs = [dx[i] for i in states]
+    dxs = [dx[i] for i in states] + [s[f"w_{k}"] for k in range(ni)]
     r_model = [_dot([c[f"Ct_{r}_{k}"] for k in range(nx)], dxs) + _dot([c[f"Dt_{r}_{k}"] for k in range(nu)], du_prev)
                - e[r] for r in range(nt)]  # fmt: skip
     xi = [s[f"xi_{t}"] for t in tracked]
@@ -109,6 +116,12 @@ def _build(states: tuple[int, ...], inputs: tuple[int, ...], tracked: tuple[str,
         for r, i in enumerate(inputs):
             blocked = ca.logic_or(blocked, sign[i] * (-c[f"Ki_{r}_{k}"] * step) > 0.0)
         s[f"xi_{t}"] = _sel(blocked, s[f"xi_{t}"], s[f"xi_{t}"] + step)
+    if ni:  # the servo predictor, driven by the command issued (it acts over the next sample)
+        w = [s[f"w_{k}"] for k in range(ni)]
+        du = [u[i] - c[f"u0_{i}"] for i in inputs]
+        for k in range(ni):
+            s[f"w_{k}"] = (_dot([c[f"Ai_{k}_{j}"] for j in range(ni)], w)
+                           + _dot([c[f"Bi_{k}_{j}"] for j in range(nu)], du))  # fmt: skip
     for i in range(NU):
         s[f"u_prev_{i}"] = u[i]
     post = ca.Function("mpc_post", [sm, ev, dv, cv], [ca.vertcat(*u), ca.vertcat(*(s[k] for k in sn))],
@@ -119,14 +132,15 @@ def _build(states: tuple[int, ...], inputs: tuple[int, ...], tracked: tuple[str,
 _FUNCTIONS: dict[tuple[Any, ...], tuple[ca.Function, ca.Function]] = {}
 
 
-def mpc_functions(states: tuple[int, ...], inputs: tuple[int, ...], tracked: tuple[str, ...], compiled: bool = True
-                  ) -> tuple[ca.Function, ca.Function]:  # fmt: skip
-    """``(mpc_pre, mpc_post)`` for a full model with these states, inputs and tracked outputs, built once per
-    process; ``compiled``: the C libraries of the disk cache (CasADi's interpreter without a C compiler)."""
-    key = (tuple(states), tuple(inputs), tuple(tracked), bool(compiled))
+def mpc_functions(states: tuple[int, ...], inputs: tuple[int, ...], tracked: tuple[str, ...], compiled: bool = True,
+                  ni: int = 0) -> tuple[ca.Function, ca.Function]:  # fmt: skip
+    """``(mpc_pre, mpc_post)`` for a full model with these (measured) states, inputs, tracked outputs and ``ni``
+    predicted servo states, built once per process; ``compiled``: the C libraries of the disk cache (CasADi's
+    interpreter without a C compiler)."""
+    key = (tuple(states), tuple(inputs), tuple(tracked), int(ni), bool(compiled))
     if key not in _FUNCTIONS:
-        base = (*key[:3], False)
-        fns = _FUNCTIONS.get(base) or _build(key[0], key[1], key[2])
+        base = (*key[:4], False)
+        fns = _FUNCTIONS.get(base) or _build(key[0], key[1], key[2], key[3])
         _FUNCTIONS[base] = fns
         if compiled:
             _FUNCTIONS[key] = tuple(compiled_or_interpreted(list(fns), "the MPC's pre- and post-processing"))  # type: ignore[assignment]

@@ -431,6 +431,8 @@ def build_qp(lin: LinearSystemLike, aug: AugmentedModel, settings: MPCSettings) 
     l0[ish:isl], u0v[ish:isl] = -_INF, np.tile(g_hi, N)
     l0[isl:iss], u0v[isl:iss] = np.tile(g_lo, N), _INF
     l0[iss:], u0v[iss:] = 0.0, _INF
+    if aug.ni:  # with servo states the first move barely reaches z_1: its soft bounds off (fwctl.design.mpc)
+        u0v[ish : ish + ns], l0[isl : isl + ns] = _INF, -_INF
     # data vector v = [z0 (nz); r (nt); du_prev (nu)]
     nv = nz + nt + nu
     Mb = np.zeros((m, nv))
