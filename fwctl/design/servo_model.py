@@ -64,8 +64,8 @@ class ServoDynamics:
         Returns
         -------
         As, Bs, Cs, Ds : ndarray
-            Shapes (ns, ns), (ns, nu), (nu, ns), (nu, nu); a surface has the states (position [rad], rate
-            [rad/s]), a lagged throttle its position [-]; an input without dynamics passes through ``Ds``.
+            Shapes (ns, ns), (ns, nu), (nu, ns), (nu, nu); a surface has the states (position [rad], rate divided
+            by omega0 [rad]), a lagged throttle its position [-]; an input without dynamics passes through ``Ds``.
         names : tuple of str
             State names, ``servo_<input>`` and ``servo_rate_<input>``.
         """
@@ -78,7 +78,8 @@ class ServoDynamics:
                     blocks.append((j, np.array([[-1.0 / t]]), np.array([[1.0 / t]]), (f"servo_{name}",)))
             elif np.isfinite(self.omega0):
                 w, z = self.omega0, self.zeta
-                blocks.append((j, np.array([[0.0, 1.0], [-w * w, -2.0 * z * w]]), np.array([[0.0], [w * w]]),
+                # states (position, rate / omega0): balanced entries (omega0, not omega0^2) for the QP solvers
+                blocks.append((j, np.array([[0.0, w], [-w, -2.0 * z * w]]), np.array([[0.0], [w]]),
                                (f"servo_{name}", f"servo_rate_{name}")))  # fmt: skip
         nu = len(inputs)
         ns = sum(b[1].shape[0] for b in blocks)
