@@ -1,0 +1,66 @@
+"""The shipped LQR and MPC designs of every aircraft file pass every requirement of ``fwctl analyze`` with the
+aircraft's servos and the comparison's one-sample computation delay (issue 21, "ship designs that pass").
+
+Each design is made as ``fwctl analyze --compute-delay`` makes it (``make_controller(..., delay_compensation=True)``
+at the cruise trim: the LQR designed on the servos and the delay, the MPC predicting the servos and one sample
+ahead) and re-analysed through the aircraft's servo model: margins at every actuator input and cascade point,
+Ms, closed-loop stability and the damping of every pole inside the bandwidth.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from fwctl.design.analysis.report import analyze
+from fwctl.design.registry import make_controller
+from fwctl.design.servo_model import servo_dynamics
+from fwctl.model.dynamics import Model
+from fwctl.model.linearize import linearize
+from fwctl.model.params import load_aircraft
+from fwctl.model.trim import trim
+
+AIRCRAFT = ("aerosonde", "cessna172", "x8")
+#: Servo natural frequency [rad/s] each aircraft file states (the Aerosonde and Cessna values are the issue's).
+OMEGA0 = {"aerosonde": 40.0, "cessna172": 25.0, "x8": 100.0}
+
+
+@pytest.fixture(scope="module", params=AIRCRAFT)
+def plant(request):
+    ac = load_aircraft(request.param)
+    model = Model(ac)
+    tp = trim(model, ac.cruise.Va, altitude=ac.cruise.altitude)
+    return ac, model, tp, linearize(model, tp)
+
+
+@pytest.mark.parametrize("controller", ["lqr", "mpc"])
+def test_shipped_design_passes_every_requirement_with_servos_and_delay(plant, controller):
+    ac, model, tp, lin = plant
+    ctrl = make_controller(controller, ac, tp, model=model, lin=lin, delay_compensation=True)
+    an = analyze(ac, lin, ctrl, name=controller, compute_delay=True, labels=False)
+    assert an.actuator_model.startswith(f"second-order surface servos (omega0 {OMEGA0[ac.name]:g} rad/s")
+    assert an.stable and an.compute_delay
+    failed = [(r.name, round(r.value, 3)) for r in an.failed()]
+    assert not failed, f"{ac.name} {controller}: {failed}"
+    names = {r.name for r in an.requirements}
+    for bp in an.model.actuators + (("phi_c",) if controller == "lqr" else ()):
+        assert {f"phase_margin_deg {bp}", f"gain_margin_upper_db {bp}", f"gain_margin_lower_db {bp}"} <= names
+    assert "Ms" in names
+
+
+def test_the_lqr_lateral_crossovers_stay_well_below_the_servo(plant):
+    """The LQR's aileron and rudder loops cross over below a quarter of the servo's bandwidth (its natural frequency,
+    or its slow pole when overdamped: the X8's 32 rad/s). The default weights crossed at 15 rad/s on the Aerosonde's
+    rudder and 8 rad/s on the Cessna's aileron (issue 21: 11-15 rad/s)."""
+    ac, model, tp, lin = plant
+    ctrl = make_controller("lqr", ac, tp, model=model, lin=lin, delay_compensation=True)
+    servo = servo_dynamics(ac)
+    assert ctrl.gains.servo == servo and ctrl.gains.delay
+    w0, z = servo.omega0, servo.zeta
+    bandwidth = w0 * (z - math.sqrt(z * z - 1.0)) if z > 1.0 else w0
+    an = analyze(ac, lin, ctrl, compute_delay=True, labels=False)
+    lateral = [lr for lr in an.loops if lr.break_point in ("delta_a", "delta_r")]
+    assert lateral
+    for lr in lateral:
+        assert lr.margins.crossover_rad_s < bandwidth / 4.0, (lr.break_point, lr.margins.crossover_rad_s)
