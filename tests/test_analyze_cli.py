@@ -55,7 +55,9 @@ def test_analyze_json_contract(capsys, tmp_path, monkeypatch):
     for lp in d["loops"]:  # null: unbounded (no phase crossover on that side)
         assert lp["gain_margin_upper_db"] is None or lp["gain_margin_upper_db"] > 0
         assert lp["gain_margin_lower_db"] is None or lp["gain_margin_lower_db"] < 0
-    assert d["actuator_model"] == "none"
+    # the Cessna's [actuators] servos, in the loop analysed
+    assert d["actuator_model"] == ("second-order surface servos (omega0 25 rad/s, zeta 0.7, direct mixing), "
+                                   "first-order throttle lag 0.5 s")
     # the figures by content: each file written shows its figure's curves (tests/figcheck.py), and the pole map
     # holds the closed-loop poles of the JSON (both members of each pair)
     assert sorted(p.split("/")[-1] for p in d["figures"]) == sorted(p.name for _, p in saved) and len(saved) == 4
@@ -73,7 +75,7 @@ def test_analyze_defaults_to_cruise_and_prints_failures(capsys):
     assert code == 0, err
     d = json.loads(out)
     text = table_analyze(d)
-    assert text.startswith("aerosonde / pid at Va 25 m/s, h 100 m") and "actuator model: none" in text
+    assert text.startswith("aerosonde / pid at Va 25 m/s, h 100 m") and "actuator model: second-order surface servos (omega0 40 rad/s" in text
     assert "GM+[dB] GM-[dB]" in text and "gain-reduction margin" in text
     lines = text.splitlines()
     verdicts = [ln.split()[1] for ln in lines if ln.strip().startswith(("pass ", "FAIL "))]

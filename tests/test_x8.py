@@ -98,12 +98,10 @@ def test_standard_aircraft_keep_the_standard_forms(aerosonde, cessna):
     for ac in (aerosonde, cessna):
         a = ac.aero
         assert (a.CD_beta1, a.CD_beta2, a.CD_delta_e2, a.Cm_fp) == (0.0, 0.0, 0.0, 0.0)
-        assert (a.Cm_q_length, a.force_axes, ac.actuators, ac.mass.inertia_check) == (
-            "chord",
-            "stability",
-            None,
-            "rigid_body",
-        )
+        assert (a.Cm_q_length, a.force_axes, ac.mass.inertia_check) == ("chord", "stability", "rigid_body")
+        # direct surfaces with a rudder; second-order servos (issue 21), not the X8's elevons
+        act = ac.actuators
+        assert (act.mixing, act.rudder, act.surface_model) == ("direct", True, "second_order")
 
 
 def test_x8_inertia_needs_the_explicit_option(x8):
