@@ -75,7 +75,8 @@ def test_analyze_defaults_to_cruise_and_prints_failures(capsys):
     assert code == 0, err
     d = json.loads(out)
     text = table_analyze(d)
-    assert text.startswith("aerosonde / pid at Va 25 m/s, h 100 m") and "actuator model: second-order surface servos (omega0 40 rad/s" in text
+    assert text.startswith("aerosonde / pid at Va 25 m/s, h 100 m")
+    assert "actuator model: second-order surface servos (omega0 40 rad/s" in text
     assert "GM+[dB] GM-[dB]" in text and "gain-reduction margin" in text
     lines = text.splitlines()
     verdicts = [ln.split()[1] for ln in lines if ln.strip().startswith(("pass ", "FAIL "))]

@@ -97,8 +97,9 @@ def linear_weights(ac: Aircraft, controller: str, va: float) -> Any:
     table = {k: v for k, v in ac.design.for_controller(controller).items() if k != "course_separation"}
     valid = {f.name for f in dataclasses.fields(BrysonWeights)}
     if bad := sorted(set(table) - valid):
+        extra = " and course_separation" if controller == "lqr" else ""
         raise ValueError(f"{ac.name}: [design.{controller}] has unknown field(s) {bad}; valid: BrysonWeights fields "
-                         f"({', '.join(sorted(valid))})" + (" and course_separation" if controller == "lqr" else ""))
+                         f"({', '.join(sorted(valid))}){extra}")  # fmt: skip
     if controller != "lqr" and "course_separation" in ac.design.for_controller(controller):
         raise ValueError(f"{ac.name}: [design.{controller}] course_separation is a field of [design.lqr] only")
     return BrysonWeights.for_airspeed(va, **{k: float(v) for k, v in table.items()})
@@ -120,9 +121,8 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
     model : {"full", "lon", "lat"}
         Prediction model.
     """
-    from fwctl.design.linear_settings import BrysonWeights, ErrorLimits
+    from fwctl.design.linear_settings import ErrorLimits
     from fwctl.design.mpc import MPCSettings
-
     from fwctl.design.servo_model import servo_dynamics
 
     env = envelope(ac)
@@ -130,8 +130,8 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
     # the course-error clip is half the bank limit, so that a large course step asks for about the full bank:
     # Aerosonde (45 deg) 22.5 deg: peak bank 40.7 deg in the course step, settling 9.4 s, overshoot 2.9 %
     # (with the former 15 deg: 26.9 deg, 11.9 s, 2.2 %); Cessna (30 deg) 15 deg as before (it reached 30.0 deg)
-    return MPCSettings.from_envelope(env, weights, model=model, N=N, dt=dt,
-                                     error_limits=ErrorLimits(course=env.phi_max / 2.0), servo=servo_dynamics(ac))
+    return MPCSettings.from_envelope(env, weights, model=model, N=N, dt=dt, servo=servo_dynamics(ac),
+                                     error_limits=ErrorLimits(course=env.phi_max / 2.0))  # fmt: skip
 
 
 def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
@@ -224,14 +224,12 @@ def make_controller(
     if lin is None:
         lin = design_model(model or Model(ac), tp)
     if name == "lqr":
-        from fwctl.design.linear_settings import BrysonWeights
         from fwctl.design.lqr import LQRController, design_lqr
-
         from fwctl.design.servo_model import servo_dynamics
 
         sep = float(ac.design.for_controller("lqr").get("course_separation", 6.0))
         gains = design_lqr(lin, dt=dt, weights=linear_weights(ac, "lqr", tp.Va), envelope=envelope(ac),
-                           course_separation=sep, servo=servo_dynamics(ac), delay=bool(delay_compensation))
+                           course_separation=sep, servo=servo_dynamics(ac), delay=bool(delay_compensation))  # fmt: skip
         return LQRController(gains, airspeed_filter=airspeed_filter)
     N = DEFAULT_N[name] if N is None else N
     if name in ("nmpc", "nmpc-ipopt"):
