@@ -64,3 +64,26 @@ def test_the_lqr_lateral_crossovers_stay_well_below_the_servo(plant):
     assert lateral
     for lr in lateral:
         assert lr.margins.crossover_rad_s < bandwidth / 4.0, (lr.break_point, lr.margins.crossover_rad_s)
+
+
+def test_design_tables_set_the_weights_and_are_checked_by_name(plant):
+    """``[design.lqr]`` / ``[design.mpc]`` are BrysonWeights fields (maximum deviations) over the airspeed-scaled
+    defaults; the NMPC flies the MPC's; an unknown field is named with the valid ones."""
+    import dataclasses
+
+    from fwctl.design.linear_settings import BrysonWeights
+    from fwctl.design.registry import linear_weights, mpc_settings, nmpc_settings
+    from fwctl.model.params import DesignChoices
+
+    ac, model, tp, lin = plant
+    for name in ("lqr", "mpc"):
+        table = {k: v for k, v in ac.design.for_controller(name).items() if k != "course_separation"}
+        assert table, f"{ac.name} ships no [design.{name}]"
+        w = linear_weights(ac, name, tp.Va)
+        assert w == BrysonWeights.for_airspeed(tp.Va, **table)
+        assert all(getattr(w, k) == v for k, v in table.items())
+    assert nmpc_settings(ac, lin, 0.05, 20).weights == mpc_settings(ac, lin, 0.05, 30, "full").weights
+    bad = dataclasses.replace(ac, design=dataclasses.replace(ac.design, lqr=(("coarse", 0.1),)))
+    assert isinstance(bad.design, DesignChoices)
+    with pytest.raises(ValueError, match=r"\[design.lqr\] has unknown field\(s\) \['coarse'\].*course_separation"):
+        make_controller("lqr", bad, tp, model=model, lin=lin)
