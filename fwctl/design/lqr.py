@@ -35,6 +35,13 @@ integrators remove the remaining steady-state error.
 The runtime law is written once, as a CasADi expression (:mod:`fwctl.design.lqr_law`): the step evaluates it
 compiled to C (1.6 us), ``fwctl export`` generates its C source, and its Jacobians are the linear law.
 
+Servos and delay: with ``servo`` (the aircraft file's ``[actuators]``, :mod:`fwctl.design.servo_model`) each
+block is designed on the airframe driven through its servos, and with ``delay`` on one sample of computation
+delay (the command acts from the next sample on, as the harness's ``compute_delay`` flies it; the registry sets it
+from ``delay_compensation``). The observation has no servo position: the law predicts these internal states
+``w`` from the commands it issues, ``w[k+1] = Ai w[k] + Bi (u[k] - u0)`` (the design model's own rows), and feeds
+them back with the measured states.
+
 Anti-windup: conditional integration (:func:`fwctl.design.linear_common.conditional_integrate`): an
 integrator component is frozen while an input that its gain drives is saturated (position or rate) in
 the direction the integration would push it further.
