@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -32,6 +33,8 @@ def _user(aerosonde):
 
 
 def test_user_state_feedback_closed_loop_poles_match_an_independent_computation(aerosonde):
+    # the independent computation closes the loop on the airframe alone: the Aerosonde without its servos
+    aerosonde = dataclasses.replace(aerosonde, actuators=None)
     mod, tp, lin = _user(aerosonde)
     ctrl = mod.make_state_feedback(aerosonde, tp, lin)
     an = analyze(aerosonde, lin, ctrl, name="user")

@@ -110,7 +110,9 @@ def channels(v, verdict=None):
     return {f["channel"] for f in v.evidence if verdict is None or f["verdict"] == verdict}
 
 
-def test_evidence_entries_have_the_documented_keys(aerosonde):
+def test_evidence_entries_have_the_documented_keys(aerosonde_rate_limited):
+    # the default rate-limited actuators: the Aerosonde's 40 rad/s servos would filter the injected dither
+    aerosonde = aerosonde_rate_limited
     v = fly(aerosonde, wrapped("lqr", RudderDither(), "lqr_chatter"), "altitude-step", duration=20.0).verdict
     assert v.verdict in VERDICTS and v.evidence
     for f in v.evidence:
@@ -120,7 +122,9 @@ def test_evidence_entries_have_the_documented_keys(aerosonde):
     assert ranks == sorted(ranks)  # worst first
 
 
-def test_a_chattering_rudder_is_chattering(aerosonde):
+def test_a_chattering_rudder_is_chattering(aerosonde_rate_limited):
+    # the default rate-limited actuators: the Aerosonde's 40 rad/s servos would filter the injected dither
+    aerosonde = aerosonde_rate_limited
     # the unaltered LQR is settled on this run (test_lqr_is_settled_in_calm_air below)
     v = fly(aerosonde, wrapped("lqr", RudderDither(), "lqr_chatter"), "altitude-step").verdict
     assert v.verdict == "chattering", v.detail
@@ -128,7 +132,9 @@ def test_a_chattering_rudder_is_chattering(aerosonde):
     assert f["channel"] == "delta_r" and f["kind"] in ("reversals", "rate limit") and f["value"] > f["limit"]
 
 
-def test_a_ringing_pitch_is_lightly_damped(aerosonde):
+def test_a_ringing_pitch_is_lightly_damped(aerosonde_rate_limited):
+    # the default rate-limited actuators: the Aerosonde's 40 rad/s servos would filter the injected dither
+    aerosonde = aerosonde_rate_limited
     v = fly(aerosonde, wrapped("lqr", PitchRateInversion(0.38), "lqr_ringing"), "altitude-step").verdict
     # 0.38 rad/(rad/s) leaves the short period at zeta ~ 0.01 (0.4 makes it a limit cycle, 0.35 is settled)
     assert v.verdict == "lightly damped", v.detail
@@ -166,7 +172,8 @@ def test_a_run_shorter_than_its_step_is_not_settled(aerosonde):
 
 
 @pytest.mark.parametrize("compute_delay", [False, True])
-def test_two_sample_chatter_is_chattering_with_or_without_compute_delay(aerosonde, compute_delay):
+def test_two_sample_chatter_is_chattering_with_or_without_compute_delay(aerosonde_rate_limited, compute_delay):
+    aerosonde = aerosonde_rate_limited  # the default actuators (the servos would filter the two-sample dither)
     # a chatter at two samples' period is "chattering", not a limit cycle of period 2 dt (nor settled)
     v = fly(
         aerosonde, wrapped("lqr", RudderDither(), "lqr_chatter"), "altitude-step", compute_delay=compute_delay
@@ -183,4 +190,6 @@ def test_the_same_flight_gets_the_same_verdict_in_simulate_and_compare(aerosonde
 
     rec, _, _ = fly_case(("aerosonde", "course-step", "truth", "light", "lqr"), Settings(seed=2, compute_delay=True))
     sim = fly(aerosonde, "lqr", "course-step", wind="light", seed=2, compute_delay=True).summary()
-    assert rec["verdict"] == sim["verdict"] == "chattering" and rec["verdict_detail"] == sim["verdict_detail"]
+    # the LQR designed without servos chattered its rudder here; the servo-aware design (issue 21) flies it settled,
+    # and both judge it alike
+    assert rec["verdict"] == sim["verdict"] == "settled" and rec["verdict_detail"] == sim["verdict_detail"]
