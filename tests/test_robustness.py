@@ -3,6 +3,7 @@ perturbation set, and the linear closed loop beside the nonlinear flight."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -57,7 +58,9 @@ def test_linear_prediction_matches_the_nonlinear_flight_for_a_small_step(aeroson
     """A 1 m altitude step stays inside the LQR's error clip and the aircraft's linear range: the linear closed loop
     predicts the nonlinear 6-DOF flight to within 0.5 % of the step (measured 0.11 %; the 20 m standard step does
     not: the clip acts). With one sample of computation delay in the harness, the delayed linear loop predicts the
-    delayed flight as well, and the delay itself moves the flight by more than that (measured 0.55 %)."""
+    delayed flight as well, and the delay itself moves the flight by more than that (measured 0.55 %). With the
+    Aerosonde's servos in both loops the prediction is within 0.24 % without and 0.25 % with the delay (0.11 % for
+    the airframe alone)."""
     f = tmp_path / "small.toml"
     f.write_text(SMALL_STEP)
     r = linear_vs_nonlinear(aerosonde, "lqr", str(f))
@@ -67,7 +70,7 @@ def test_linear_prediction_matches_the_nonlinear_flight_for_a_small_step(aeroson
     assert r.channels["airspeed"].max_difference < 0.01
     rd = linear_vs_nonlinear(aerosonde, "lqr", str(f), compute_delay=True)
     alt_d = rd.channels["altitude"]
-    assert alt_d.max_difference < 0.002
+    assert alt_d.max_difference < 0.003
     assert np.abs(alt_d.nonlinear - alt.nonlinear).max() > 2 * alt_d.max_difference
     doc = json.loads(json.dumps(rd.to_json(), allow_nan=False))
     assert len(doc["t"]) == len(doc["channels"]["altitude"]["linear"]) == len(rd.t)
@@ -128,6 +131,7 @@ def test_stable_fraction_counts_the_unstable_draws(aerosonde):
     closed loops unstable. The study's per-draw ``stable`` flags and ``stable_fraction`` must equal the count made
     here from the eigenvalues of Ad - Bd K of each perturbed aircraft (seed 1, 24 draws: measured 18 stable, the
     spectral radii of the two sets apart: < 0.991 and > 1.02, so no rounding decides a draw)."""
+    aerosonde = dataclasses.replace(aerosonde, actuators=None)  # Ad - Bd K here is the airframe's, without servos
     import scipy.linalg
 
     from fwctl.design.analysis.loops import PLANT_STATES
