@@ -92,19 +92,21 @@ def _run(ac: str, scenario: str, controller: str, omega: float, vertical: bool =
     return fly_scenario(sc, controller, airspeed_filter=AirspeedFilterSettings(omega=omega))
 
 
-def _on_stop(r) -> float:
-    th = r.trajectory.u[:, Ctrl.THROTTLE]
+def _on_stop(r, field: str = "u") -> float:
+    th = getattr(r.trajectory, field)[:, Ctrl.THROTTLE]
     return float(np.mean((th <= 1e-3) | (th >= 1.0 - 1e-3)))  # 1e-3: the MPC's QP bounds are tightened
 
 
 @pytest.mark.parametrize("controller", ("pid", "lqr", "mpc"))
 def test_filter_takes_the_throttle_off_its_stops_in_horizontal_gusts(controller):
-    """Cessna, moderate turbulence without its vertical gusts, 90 s: throttle within 1e-3 of a stop
-    26 / 12 / 10 % of the time with the raw airspeed (PID / LQR / MPC), 0 % filtered. With the vertical
-    gusts 49 / 39 / 33 % raw and 31 / 19 / 19 % filtered: the rest is the throttle the altitude hold needs
-    (see the next test), which no airspeed filter removes."""
-    raw = _on_stop(_run("cessna172", "gust-rejection", controller, math.inf, vertical=False))
-    filt = _on_stop(_run("cessna172", "gust-rejection", controller, 0.05, vertical=False))
+    """Cessna, moderate turbulence without its vertical gusts, 90 s: the throttle command within 1e-3 of a stop
+    50 / 15 / 23 % of the time with the raw airspeed (PID / LQR / MPC), 0 % filtered (the throttle itself, behind
+    the engine's 0.5 s lag of [actuators], touches a stop 3 / 0 / 3 % of the time raw, never filtered; before the
+    servos were flown it was 26 / 12 / 10 % raw). With the vertical gusts (throttle, before the servos) 49 / 39 /
+    33 % raw and 31 / 19 / 19 % filtered: the rest is the throttle the altitude hold needs (see the next test),
+    which no airspeed filter removes."""
+    raw = _on_stop(_run("cessna172", "gust-rejection", controller, math.inf, vertical=False), "u_cmd")
+    filt = _on_stop(_run("cessna172", "gust-rejection", controller, 0.05, vertical=False), "u_cmd")
     assert raw > 0.05 and filt <= 0.01
 
 
