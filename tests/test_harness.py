@@ -79,7 +79,9 @@ def test_multirate_controller_calls(aerosonde):
         run(sc, Hold(sc.trim.u, dt=0.015))
 
 
-def test_actuator_limits_rates_and_lag(aerosonde, aerosonde_model):
+def test_actuator_limits_rates_and_lag(aerosonde_rate_limited, aerosonde_rate_limited_model):
+    """The default actuators (an airframe without [actuators] servos): rate and position limits, first-order lag."""
+    aerosonde, aerosonde_model = aerosonde_rate_limited, aerosonde_rate_limited_model
     act = Actuators.from_aircraft(aerosonde, lag=0.05)
     p = Plant(aerosonde_model, act, 0.01)
     tp = SimpleNamespace(x=np.array([0, 0, -100, 25.0, 0, 1.2, 0, 0.05, 0, 0, 0, 0]))
@@ -201,7 +203,7 @@ def test_plot_writes_png(tmp_path, aerosonde):
 
     sc = standard_scenario("course-step", aerosonde, duration=2.0)
     u = sc.trim.u.copy()
-    u[Ctrl.AILERON] += 0.02  # a roll that moves the course, bank and sideslip curves
+    u[Ctrl.AILERON] += 0.04  # a roll that moves the course, bank and sideslip curves (through the 40 rad/s servo)
     tr = run(sc, Hold(u))
     fig = plot_runs([tr])
     ax = np.array(fig.axes).reshape(5, 2)

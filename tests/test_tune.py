@@ -255,7 +255,7 @@ def test_robust_worst_case(capsys):
 
 def test_design_flag_merges_over_the_aircraft(tmp_path):
     from fwctl.cli.common import CLIError, apply_design
-    from fwctl.design.registry import bryson_weights
+    from fwctl.design.registry import linear_weights
     from fwctl.model.errors import AircraftFileError
 
     path = _write(tmp_path / "d.toml", "[design.lqr]\ncourse = 0.5\n[design.pid]\nzeta_phi = 1.1\n")
@@ -263,7 +263,7 @@ def test_design_flag_merges_over_the_aircraft(tmp_path):
     apply_design(args, "simulate")
     ac = load_aircraft(args.aircraft)
     assert ac.name == "x8" and ac.design.for_controller("pid")["zeta_phi"] == 1.1
-    assert bryson_weights(ac, "lqr", 18.0).course == 0.5
+    assert linear_weights(ac, "lqr", 18.0).course == 0.5
     x8 = load_aircraft("x8").design.for_controller("pid")
     assert {k: v for k, v in ac.design.for_controller("pid").items() if k != "zeta_phi"} == {
         k: v for k, v in x8.items() if k != "zeta_phi"
@@ -272,7 +272,7 @@ def test_design_flag_merges_over_the_aircraft(tmp_path):
     args = argparse.Namespace(aircraft="aerosonde", design=bad)
     apply_design(args, "analyze")
     with pytest.raises(AircraftFileError, match=r"design\.lqr\.course_typo\] unknown key"):
-        bryson_weights(load_aircraft(args.aircraft), "lqr", 25.0)
+        linear_weights(load_aircraft(args.aircraft), "lqr", 25.0)
     with pytest.raises(CLIError, match="no such design file"):
         apply_design(argparse.Namespace(aircraft="aerosonde", design=str(tmp_path / "none.toml")), "simulate")
 

@@ -25,7 +25,16 @@ Cost (times 1/2)::
 ``Rd = 0`` the first move equals the LQR law), ``(z_ss, du_ss)`` the steady-state target of the
 reference. Constraints: dynamics (equalities), input bounds and input-rate bounds (hard, with
 ``du_{-1}`` the previously applied input), and soft bounds on bank angle and angle of attack
-``lo - s_k <= G z_k <= hi + s_k``, ``s_k >= 0``.
+``lo - s_k <= G z_k <= hi + s_k``, ``s_k >= 0`` (k = 1 .. N; from k = 2 on when the model has servo states,
+:mod:`fwctl.design.servo_model`).
+
+With servo states the prediction model's inputs are the servo commands and the controller predicts the servo
+states from the commands that act (``MPCController``: the observation has no servo position). The first move
+then reaches the bank of ``z_1`` only through the servo and the roll dynamics (a third-order lag over one
+sample): the exact l1 penalty of a soft bound at ``z_1``, which the move can barely change, made the QP switch
+the bound's activity every sample on the Cessna's climbing turn at its bank limit (aileron pulses of 1.3 deg
+every 0.35 s, iterations median 6 instead of 1, a closed loop sensitive to round-off); without the ``z_1`` bound
+the command holds still at the limit and the bank stays within 0.1 deg of the back-off.
 
 Per step only ``q``, ``l``, ``u`` change (one ``update`` call; their affine maps precomputed as one dense
 matrix) and the solver is warm-started from the previous primal / dual solution shifted by one stage.
@@ -232,7 +241,7 @@ class LinearMPC(PlanFallback):
     def __init__(self, lin: LinearSystemLike, settings: MPCSettings) -> None:
         self.settings = settings
         self.N = int(settings.N)
-        self.aug = augment(lin, settings.dt, subsystem(lin, settings.model), settings.weights)
+        self.aug = augment(lin, settings.dt, subsystem(lin, settings.model), settings.weights, servo=settings.servo)
         self.qp = build_qp(lin, self.aug, settings)
         self.lo_u, self.hi_u, self.rate_step = self.qp.lo_u, self.qp.hi_u, self.qp.rate_step
         qp = self.qp
@@ -494,6 +503,7 @@ class _MPCRuntime:
     xi: FloatArray
     xi_aux: FloatArray
     u_prev: FloatArray
+    w: FloatArray  # predicted servo states of the prediction model (AugmentedModel.internal)
     steps: int = 0
     phi_c: float = 0.0  # bank command of the lateral LQR's course loop (model "lon")
 
@@ -556,8 +566,8 @@ class MPCController:
 
         a = self.aug
         tracked = tuple(a.sub.tracked)
-        pre, post = mpc_law.mpc_functions(tuple(a.sub.states), tuple(a.sub.inputs), tracked)
-        self._law_names = mpc_law.state_layout(tracked)
+        pre, post = mpc_law.mpc_functions(tuple(a.sub.states), tuple(a.sub.inputs), tracked, ni=a.ni)
+        self._law_names = mpc_law.state_layout(tracked, a.ni)
         n = len(self._law_names)
         self._S = (np.zeros(n), np.zeros(n))
         self._S[0][a.nt : a.nt + NU] = self.u0
@@ -587,7 +597,8 @@ class MPCController:
 
     def _fresh(self) -> _MPCRuntime:
         return _MPCRuntime(xi=np.zeros(self.aug.nt), xi_aux=np.zeros(0 if self.aux is None else self.aux.nt),
-                           u_prev=self.u0.copy(), phi_c=self.course.phi_trim if self.course else 0.0)
+                           u_prev=self.u0.copy(), w=np.zeros(self.aug.ni),
+                           phi_c=self.course.phi_trim if self.course else 0.0)  # fmt: skip
 
     @property
     def last_info(self) -> dict[str, Any]:
@@ -606,6 +617,8 @@ class MPCController:
             cur[:nt] = 0.0
             cur[nt : nt + NU] = self.u0
             cur[self._law_names.index("va_samples")] = 0.0
+            i = self._law_names.index("va_samples") + 1
+            cur[i : i + self.aug.ni] = 0.0  # the servo prediction at rest
 
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""
@@ -647,7 +660,7 @@ class MPCController:
         du_prev = u_prev[ui] - a.u0
         e_raw = tracking_errors(y, ref, a.sub.tracked)
         e = np.clip(e_raw, self._elim_neg, self._elim)  # ErrorLimits.clip
-        dxs = dx[self._si]
+        dxs = np.concatenate([dx[self._si], s.w])  # measured states, then the predicted servo states
         r_model = a.Ct @ dxs + a.Dt @ du_prev - e
         z0 = np.concatenate([dxs, s.xi])
         if self.settings.delay_compensation:  # one sample ahead, under the command already issued
@@ -678,6 +691,8 @@ class MPCController:
             aux = self.aux
             s.xi_aux = conditional_integrate(s.xi_aux, self.error_limits.integrable(e_aux_raw, aux.sub.tracked),
                                              self.dt, aux.K[:, aux.nx:], sign[list(aux.sub.inputs)])
+        if a.ni:  # the servo predictor, driven by the command that acts over the next sample
+            s.w = a.Ai @ s.w + a.Bi @ (du_prev if self.settings.delay_compensation else u[ui] - a.u0)
         s.u_prev = u
         s.steps += 1
         return u.copy()

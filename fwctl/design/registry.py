@@ -30,7 +30,7 @@ from fwctl.model.state import X
 from fwctl.model.trim import TrimPoint
 
 __all__ = ["CONTROLLERS", "DEFAULT_DT", "DEFAULT_N", "design_model", "make_controller", "actuator_limits",
-           "mpc_settings", "nmpc_settings", "bryson_weights"]
+           "linear_weights", "mpc_settings", "nmpc_settings"]
 
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy", "nmpc", "nmpc-ipopt")
 
@@ -78,33 +78,43 @@ def design_model(model: Model, tp: TrimPoint) -> LinearModel:
     return dataclasses.replace(still, x0=x0, u0=tp.u.copy(), y0=y0, trim=tp)
 
 
-def bryson_weights(ac: Aircraft, controller: str, va: float) -> Any:
+def actuator_limits(ac: Aircraft) -> Any:
+    """The aircraft file's actuator limits as the linear controllers' ``ActuatorLimits`` (the envelope's)."""
+    return envelope(ac).actuators
+
+
+def linear_weights(ac: Aircraft, controller: str, va: float) -> Any:
     """The ``BrysonWeights`` of the LQR or MPC of ``ac`` designed at airspeed ``va`` [m/s]:
-    ``BrysonWeights.for_airspeed(va)`` with the aircraft file's ``[design.<controller>]`` choices applied.
+    ``BrysonWeights.for_airspeed(va)`` with the fields the aircraft file's ``[design.<controller>]`` sets (maximum
+    deviations, SI units and rad); ``course_separation`` of ``[design.lqr]`` is the LQR's own, not a weight.
 
     Parameters
     ----------
     ac : Aircraft
         Aircraft (its ``design`` choices).
     controller : {"lqr", "mpc"}
-        Whose choices.
+        Whose choices (the NMPC shares the MPC's).
     va : float
         Design airspeed [m/s].
 
     Raises
     ------
     AircraftFileError
-        Naming the file and the ``design.<controller>.<field>`` that is no ``BrysonWeights`` field or has a bad value.
+        Naming the file and the ``design.<controller>.<field>`` that is no ``BrysonWeights`` field (nor the LQR's
+        ``course_separation``) or has a bad value.
     """
     from fwctl.design.linear_settings import BrysonWeights
     from fwctl.model.errors import AircraftFileError
 
-    kw = ac.design.for_controller(controller)
+    table = ac.design.for_controller(controller)
+    own = {"course_separation"} if controller == "lqr" else set()
+    kw = {k: v for k, v in table.items() if k not in own}
     valid = {f.name for f in dataclasses.fields(BrysonWeights)}
     for k, v in kw.items():
         if k not in valid:
+            extra = " and course_separation" if controller == "lqr" else ""
             raise AircraftFileError(ac.source, f"design.{controller}.{k}",
-                                    f"unknown key (valid keys: {', '.join(sorted(valid))})")  # fmt: skip
+                                    f"unknown key (valid keys: {', '.join(sorted(valid))}{extra})")  # fmt: skip
         if not isinstance(v, float):
             raise AircraftFileError(ac.source, f"design.{controller}.{k}", f"must be a number, got {v!r}")
     try:
@@ -112,11 +122,6 @@ def bryson_weights(ac: Aircraft, controller: str, va: float) -> Any:
     except ValueError as exc:
         field = next((k for k in kw if f"BrysonWeights.{k} " in str(exc)), next(iter(kw), ""))
         raise AircraftFileError(ac.source, f"design.{controller}.{field}", str(exc)) from None
-
-
-def actuator_limits(ac: Aircraft) -> Any:
-    """The aircraft file's actuator limits as the linear controllers' ``ActuatorLimits`` (the envelope's)."""
-    return envelope(ac).actuators
 
 
 def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) -> Any:
@@ -137,13 +142,15 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
     """
     from fwctl.design.linear_settings import ErrorLimits
     from fwctl.design.mpc import MPCSettings
+    from fwctl.design.servo_model import servo_dynamics
 
     env = envelope(ac)
+    weights = linear_weights(ac, "mpc", lin.trim.Va)
     # the course-error clip is half the bank limit, so that a large course step asks for about the full bank:
     # Aerosonde (45 deg) 22.5 deg: peak bank 40.7 deg in the course step, settling 9.4 s, overshoot 2.9 %
     # (with the former 15 deg: 26.9 deg, 11.9 s, 2.2 %); Cessna (30 deg) 15 deg as before (it reached 30.0 deg)
-    return MPCSettings.from_envelope(env, bryson_weights(ac, "mpc", lin.trim.Va), model=model, N=N, dt=dt,
-                                     error_limits=ErrorLimits(course=env.phi_max / 2.0))
+    return MPCSettings.from_envelope(env, weights, model=model, N=N, dt=dt, servo=servo_dynamics(ac),
+                                     error_limits=ErrorLimits(course=env.phi_max / 2.0))  # fmt: skip
 
 
 def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
@@ -211,9 +218,10 @@ def make_controller(
         The airspeed feedback filter of PID, LQR, MPC and NMPC (:mod:`fwctl.design.airspeed_filter`); default its
         default settings, ``AirspeedFilterSettings(omega=math.inf)`` feeds the raw airspeed back.
     delay_compensation : bool
-        The predictive controllers (MPC, NMPC) predict from the state one sample ahead under the command
-        already issued, for a loop that applies each command one sample late (``delay_compensation`` of
-        ``MPCSettings`` / ``NMPCSettings``); PID and LQR have no prediction and ignore it.
+        For a loop that applies each command one sample late: the predictive controllers (MPC, NMPC) predict
+        from the state one sample ahead under the command already issued (``delay_compensation`` of
+        ``MPCSettings`` / ``NMPCSettings``), the LQR is designed on the model with that delay (``delay`` of
+        :func:`fwctl.design.lqr.design_lqr`); the PID ignores it.
 
     Raises
     ------
@@ -236,10 +244,12 @@ def make_controller(
         lin = design_model(model or Model(ac), tp)
     if name == "lqr":
         from fwctl.design.lqr import LQRController, design_lqr
+        from fwctl.design.servo_model import servo_dynamics
 
-        w = bryson_weights(ac, "lqr", tp.Va)
-        return LQRController(design_lqr(lin, dt=dt, weights=w, envelope=envelope(ac)),
-                             airspeed_filter=airspeed_filter)
+        sep = float(ac.design.for_controller("lqr").get("course_separation", 6.0))
+        gains = design_lqr(lin, dt=dt, weights=linear_weights(ac, "lqr", tp.Va), envelope=envelope(ac),
+                           course_separation=sep, servo=servo_dynamics(ac), delay=bool(delay_compensation))  # fmt: skip
+        return LQRController(gains, airspeed_filter=airspeed_filter)
     N = DEFAULT_N[name] if N is None else N
     if name in ("nmpc", "nmpc-ipopt"):
         if mpc_model != "full":

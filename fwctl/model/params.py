@@ -332,10 +332,11 @@ class DesignChoices:
     tecs : tuple of (str, value) pairs
         Fields of :class:`fwctl.design.tecs.TECSSettings` for this aircraft (``[design.tecs]``; checked by name
         when TECS is built).
-    lqr, mpc : tuple of (str, value) pairs
-        Fields of :class:`fwctl.design.linear_settings.BrysonWeights` (maximum acceptable deviations, SI units and
-        radians) replacing those of ``BrysonWeights.for_airspeed`` at the design trim (``[design.lqr]``,
-        ``[design.mpc]``; the NMPC keeps the MPC's; checked by name when the controller is designed).
+    lqr : tuple of (str, value) pairs
+        Fields of :class:`fwctl.design.linear_settings.BrysonWeights` (maximum deviations [SI units, rad]) and
+        ``course_separation`` of the LQR (``[design.lqr]``; checked by name when the LQR is designed).
+    mpc : tuple of (str, value) pairs
+        Fields of ``BrysonWeights`` of the linear MPC, which the NMPC shares (``[design.mpc]``).
     """
 
     pid: tuple[tuple[str, Any], ...] = ()

@@ -84,9 +84,9 @@ def settings_of(ctrl: Any, ac: Any, tp: Any) -> Any:
     if isinstance(ctrl, MPCController):
         return ctrl.settings.weights
     if isinstance(ctrl, LQRController):
-        from fwctl.design.registry import bryson_weights
+        from fwctl.design.registry import linear_weights
 
-        return bryson_weights(ac, "lqr", float(tp.Va))
+        return linear_weights(ac, "lqr", float(tp.Va))
     raise TypeError(f"fwctl tune tunes fwctl's PID, LQR and MPC, not a {type(ctrl).__name__}")
 
 
