@@ -122,7 +122,7 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
         Prediction model.
     """
     from fwctl.design.linear_settings import ErrorLimits
-    from fwctl.design.mpc import MPCSettings
+    from fwctl.design.mpc import MPCSettings, OSQPSettings
     from fwctl.design.servo_model import servo_dynamics
 
     env = envelope(ac)
@@ -130,7 +130,12 @@ def mpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int, model: str) 
     # the course-error clip is half the bank limit, so that a large course step asks for about the full bank:
     # Aerosonde (45 deg) 22.5 deg: peak bank 40.7 deg in the course step, settling 9.4 s, overshoot 2.9 %
     # (with the former 15 deg: 26.9 deg, 11.9 s, 2.2 %); Cessna (30 deg) 15 deg as before (it reached 30.0 deg)
-    return MPCSettings.from_envelope(env, weights, model=model, N=N, dt=dt, servo=servo_dynamics(ac),
+    servo = servo_dynamics(ac)
+    # with servo states the first move acts on the cost only through the servo: OSQP's ADMM at eps 1e-3 left the
+    # first moves 1.7e-2 rad (median) off the exact ones on the recorded Cessna QPs (tests/test_mpc_qp_backends.py),
+    # at 1e-4 4e-4 rad; the tolerance of OSQP only (the default DAQP backend solves to its primal tolerance)
+    osqp = OSQPSettings(eps_abs=1e-4, eps_rel=1e-4) if servo is not None else OSQPSettings()
+    return MPCSettings.from_envelope(env, weights, model=model, N=N, dt=dt, servo=servo, osqp=osqp,
                                      error_limits=ErrorLimits(course=env.phi_max / 2.0))  # fmt: skip
 
 
@@ -149,7 +154,7 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
     N : int
         Horizon [samples].
     """
-    from fwctl.design.mpc import SoftConstraints
+    from fwctl.design.mpc import OSQPSettings, SoftConstraints
     from fwctl.design.nmpc_problem import NMPCSettings
 
     ms = mpc_settings(ac, lin, dt, N, "full")
@@ -158,7 +163,7 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
     # MPC): 2 iterations instead of 10 took the update of the NMPC's QP (N = 20) from 0.32 to ~0.18 ms with the
     # same closed loops (regularization 0.3 then; Cessna course / airspeed step: altitude RMS 0.178 / 0.103 m
     # vs 0.179 / 0.103 m, QP iterations p90 9); 1 iteration lengthened the tail (max 51 / 138 vs 18 / 66)
-    osqp = dataclasses.replace(ms.osqp, scaling=2)
+    osqp = dataclasses.replace(OSQPSettings(), scaling=2)  # the default tolerance (the linear MPC's may be tighter)
     return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=osqp,
                         error_limits=ms.error_limits)
 
