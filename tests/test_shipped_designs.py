@@ -85,5 +85,5 @@ def test_design_tables_set_the_weights_and_are_checked_by_name(plant):
     assert nmpc_settings(ac, lin, 0.05, 20).weights == mpc_settings(ac, lin, 0.05, 30, "full").weights
     bad = dataclasses.replace(ac, design=dataclasses.replace(ac.design, lqr=(("coarse", 0.1),)))
     assert isinstance(bad.design, DesignChoices)
-    with pytest.raises(ValueError, match=r"\[design.lqr\] has unknown field\(s\) \['coarse'\].*course_separation"):
+    with pytest.raises(ValueError, match=r"\[design\.lqr\.coarse\] unknown key .*course_separation"):
         make_controller("lqr", bad, tp, model=model, lin=lin)

@@ -194,9 +194,11 @@ def test_design_file_round_trips_through_analyze(capsys, lqr_run):
 
 
 def test_tuner_restores_a_detuned_lqr(capsys, tmp_path):
-    """Aileron and rudder Bryson deviations x3 (weights / 9): the Aerosonde LQR fails its margins and Ms with the
-    computation delay; tuning those two weights restores every hard requirement."""
-    detuned = _write(tmp_path / "detuned.toml", "[design.lqr]\ndelta_a = 0.6\ndelta_r = 0.6\n")
+    """A bank deviation of 0.005 rad (the LQR's weight on phi x ~5000): the servo-aware Aerosonde LQR fails its
+    aileron margins and Ms with the computation delay (GM+ 3.6 dB, PM 39.8 deg, Ms 2.95); tuning that weight
+    restores every hard requirement. (Aileron and rudder deviations x3 no longer do it: the LQR designed on the
+    servos and the delay keeps its margins.)"""
+    detuned = _write(tmp_path / "detuned.toml", "[design.lqr]\nphi = 0.005\n")
     code, out, err = _run(
         capsys,
         "tune",
@@ -208,7 +210,7 @@ def test_tuner_restores_a_detuned_lqr(capsys, tmp_path):
         detuned,
         "--compute-delay",
         "--parameters",
-        "delta_a,delta_r",
+        "phi",
         "--max-evaluations",
         "25",
         "--json",
@@ -217,9 +219,9 @@ def test_tuner_restores_a_detuned_lqr(capsys, tmp_path):
     d = json.loads(out)
     hard = [r for r in d["requirements"] if r["hard"]]
     assert not all(r["pass_before"] for r in hard)
-    assert {r["name"] for r in hard if not r["pass_before"]} >= {"Ms", "phase_margin_deg delta_r"}
+    assert {r["name"] for r in hard if not r["pass_before"]} >= {"Ms", "phase_margin_deg delta_a"}
     assert all(r["pass_after"] for r in hard), [r["name"] for r in hard if not r["pass_after"]]
-    assert d["parameters"]["delta_a"]["after"] < 0.6 and d["parameters"]["delta_r"]["after"] < 0.6
+    assert d["parameters"]["phi"]["after"] > 0.005
 
 
 def test_infeasible_requirements_exit_0_naming_the_binding_goal(capsys, tmp_path):
@@ -293,15 +295,16 @@ def test_aircraft_file_overrides_the_shipped_requirements(tmp_path):
 
 
 def test_analyze_sensitivities_follow_a_design_file(capsys, tmp_path):
-    """The sensitivities re-make the LQR with the aircraft's (here the design file's) weights: the detuned rudder
-    weight is named as the parameter the failing rudder phase margin is most sensitive to."""
-    detuned = _write(tmp_path / "detuned.toml", "[design.lqr]\ndelta_a = 0.6\ndelta_r = 0.6\n")
+    """The sensitivities re-make the LQR with the aircraft's (here the design file's) weights: the detuned bank
+    weight is named as a parameter the failing aileron phase margin is most sensitive to."""
+    detuned = _write(tmp_path / "detuned.toml", "[design.lqr]\nphi = 0.005\n")
     code, out, err = _run(capsys, "analyze", "--aircraft", "aerosonde", "--controller", "lqr", "--design", detuned,
                           "--compute-delay", "--json")  # fmt: skip
     assert code == 0, err
-    r = next(r for r in json.loads(out)["requirements"] if r["name"] == "phase_margin_deg delta_r")
-    assert not r["pass"] and r["sensitive_to"][0]["parameter"] == "delta_r"
-    assert r["sensitive_to"][0]["value"] == 0.6 and r["sensitive_to"][0]["direction"] == "lower"
+    r = next(r for r in json.loads(out)["requirements"] if r["name"] == "phase_margin_deg delta_a")
+    assert not r["pass"]
+    top = {x["parameter"]: x for x in r["sensitive_to"]}
+    assert "phi" in top and top["phi"]["value"] == 0.005 and top["phi"]["direction"] == "raise", r["sensitive_to"]
 
 
 def test_simulate_flies_the_design_file(capsys, tmp_path):
