@@ -70,8 +70,12 @@ def test_analyze_json_contract(capsys, tmp_path, monkeypatch):
     assert len(marks) == len(expect) and np.allclose(marks, expect, rtol=1e-9, atol=1e-9)
 
 
-def test_analyze_defaults_to_cruise_and_prints_failures(capsys):
-    code, out, err = _run(capsys, "analyze", "--aircraft", "aerosonde", "--controller", "pid", "--json")
+def test_analyze_defaults_to_cruise_and_prints_failures(capsys, tmp_path):
+    # the seeds' textbook cascade (the shipped closed-loop design passes every requirement: test_pid_closed_loop)
+    textbook = tmp_path / "textbook.toml"
+    textbook.write_text('[design.pid]\nmethod = "textbook"\n')
+    code, out, err = _run(capsys, "analyze", "--aircraft", "aerosonde", "--controller", "pid", "--design",
+                          str(textbook), "--json")  # fmt: skip
     assert code == 0, err
     d = json.loads(out)
     text = table_analyze(d)
@@ -84,8 +88,8 @@ def test_analyze_defaults_to_cruise_and_prints_failures(capsys):
     assert len(verdicts) == 3 * (4 + 2) + 2 + len(damping) and damping  # GM+, GM-, PM per input and cascade point
     i = next(k for k, ln in enumerate(lines) if "FAIL  phase_margin_deg theta_c" in ln)
     assert lines[i + 1].split()[0] in ("raise", "lower") and "per +10 %" in lines[i + 1]
-    # 2.17 rad/s without servos, 2.19 rad/s with the Aerosonde's 40 rad/s servos in the loop
-    assert any("FAIL  closed_loop_damping pitch/altitude cascade at 2.19 rad/s" in ln for ln in lines)
+    # 2.17 rad/s without servos, 2.16 rad/s with the Aerosonde's 40 rad/s servos and the law's rate roll-off
+    assert any("FAIL  closed_loop_damping pitch/altitude cascade at 2.16 rad/s" in ln for ln in lines)
     modes = [p["mode"] for p in d["closed_loop_poles"]]
     assert len(modes) == len(set(modes)) and "kp_theta (pitch)" in text
 

@@ -84,7 +84,7 @@ def test_comparison_report_subset(tmp_path, monkeypatch):
     records = comparison.records
     assert len(records) == 2 and {r["controller"] for r in records} == {"pid", "lqr"}
     assert comparison.config is cfg and comparison.elapsed_s > 0
-    assert comparison.verdict_counts() == {"lightly damped": 1, "settled": 1}  # the PID's pitch rings
+    assert comparison.verdict_counts() == {"settled": 2}  # the closed-loop PID's pitch no longer rings
     path = write_report(comparison, robustness_studies(cfg), tmp_path)
     doc = json.loads((tmp_path / "results.json").read_text())
     assert doc == json.loads(json.dumps(comparison.to_json())) and list(doc) == ["config", "runs"]

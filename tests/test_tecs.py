@@ -135,7 +135,8 @@ def test_underspeed_recovery(cessna):
     assert abs(-tr.x[-1, 2] - (sc.trim.altitude + 50.0)) < 1.0
     # the speed comes first: at the start the throttle is full and the aircraft does not climb yet
     early = tr.t < 3.0
-    assert tr.u[early, Ctrl.THROTTLE][-1] == pytest.approx(1.0)
+    # the command is full throttle; the throttle itself follows it through the Cessna's 0.5 s engine lag
+    assert tr.u_cmd[early, Ctrl.THROTTLE][-1] == pytest.approx(1.0) and tr.u[early, Ctrl.THROTTLE][-1] > 0.99
     assert -tr.x[early, 2].max() < sc.trim.altitude + 2.0
 
 
