@@ -125,7 +125,10 @@ def test_synthetic_verdicts():
 def test_heavier_aerosonde_pid_altitude_step_is_a_limit_cycle(aerosonde):
     # the issue's case, built from the shipped file: 30 % more mass, PID altitude step. The altitude swings
     # with a ~3 s period to the end of the run (measured: period 3.3 s, amplitude 1.3 m); the old CLI said "ok"
-    heavy = dataclasses.replace(aerosonde, mass=dataclasses.replace(aerosonde.mass, m=aerosonde.mass.m * 1.3))
+    # The seeds' textbook cascade (the shipped closed-loop PID settles here: test_pid_closed_loop.py), on the servos.
+    textbook = dataclasses.replace(aerosonde, design=dataclasses.replace(aerosonde.design,
+                                                                  pid=(("method", "textbook"),)))
+    heavy = dataclasses.replace(textbook, mass=dataclasses.replace(textbook.mass, m=textbook.mass.m * 1.3))
     res = fly(heavy, "pid", "altitude-step")
     v = res.verdict
     assert v.verdict == "limit cycle", v.detail
@@ -140,8 +143,12 @@ def test_heavier_aerosonde_pid_altitude_step_is_a_limit_cycle(aerosonde):
 
 def test_aerosonde_pid_pitch_ringing_is_lightly_damped(aerosonde):
     # the issue's case: the shipped PID's pitch rings at 2.18 rad/s with zeta ~ 0.07 after the altitude step
-    # (measured here: zeta 0.083 at 2.2 rad/s over 10 half cycles, first peak 11.6 deg); it used to be "settled"
-    res = fly(aerosonde, "pid", "altitude-step")
+    # (measured here: zeta 0.083 at 2.2 rad/s over 10 half cycles, first peak 11.6 deg; on the 40 rad/s servos 0.062 at
+    # 2.23 rad/s over 13); it used to be "settled". That PID is now the seeds' textbook cascade: the shipped
+    # closed-loop design settles (test_pid_closed_loop.py)
+    textbook = dataclasses.replace(aerosonde, design=dataclasses.replace(aerosonde.design,
+                                                                  pid=(("method", "textbook"),)))
+    res = fly(textbook, "pid", "altitude-step")
     v = res.verdict
     assert v.verdict == "lightly damped", v.detail
     theta = next(f for f in v.evidence if f["channel"] == "theta")
