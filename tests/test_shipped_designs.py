@@ -87,3 +87,21 @@ def test_design_tables_set_the_weights_and_are_checked_by_name(plant):
     assert isinstance(bad.design, DesignChoices)
     with pytest.raises(ValueError, match=r"\[design\.lqr\.coarse\] unknown key .*course_separation"):
         make_controller("lqr", bad, tp, model=model, lin=lin)
+
+
+def test_design_table_numbers_may_be_toml_integers_and_nothing_else():
+    """``delta_a = 1`` in ``[design.lqr]`` is 1.0 rad (a TOML integer is a number); a string or a boolean is an
+    error naming the file and the field."""
+    import dataclasses
+
+    from fwctl.design.registry import linear_weights
+    from fwctl.model.params import load_aircraft
+
+    ac = load_aircraft("aerosonde")
+    for value, ok in ((1, True), ("x", False), (True, False)):
+        bad = dataclasses.replace(ac, design=dataclasses.replace(ac.design, lqr=(("delta_a", value),)))
+        if ok:
+            assert linear_weights(bad, "lqr", 25.0).delta_a == 1.0
+        else:
+            with pytest.raises(ValueError, match=r"aerosonde\.toml: \[design\.lqr\.delta_a\] must be a number"):
+                linear_weights(bad, "lqr", 25.0)

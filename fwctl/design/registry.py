@@ -115,8 +115,9 @@ def linear_weights(ac: Aircraft, controller: str, va: float) -> Any:
             extra = " and course_separation" if controller == "lqr" else ""
             raise AircraftFileError(ac.source, f"design.{controller}.{k}",
                                     f"unknown key (valid keys: {', '.join(sorted(valid))}{extra})")  # fmt: skip
-        if not isinstance(v, float):
+        if isinstance(v, bool) or not isinstance(v, int | float):
             raise AircraftFileError(ac.source, f"design.{controller}.{k}", f"must be a number, got {v!r}")
+    kw = {k: float(v) for k, v in kw.items()}  # a TOML integer (delta_a = 1) is a number too
     try:
         return BrysonWeights.for_airspeed(float(va), **kw)
     except ValueError as exc:
