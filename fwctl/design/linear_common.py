@@ -46,7 +46,7 @@ from fwctl.design.linear_settings import BrysonWeights
 from fwctl.design.protocol import Ref
 from fwctl.design.servo_model import ServoDynamics
 from fwctl.model.frames import wrap_pi
-from fwctl.model.state import INPUT_NAMES, NU, NX, OUTPUT_NAMES, Ctrl, Obs, X
+from fwctl.model.state import INPUT_NAMES, NOBS, NU, NX, OUTPUT_NAMES, Ctrl, Obs, X
 
 __all__ = [
     "TRACKED",
@@ -71,6 +71,7 @@ __all__ = [
     "LinearSimulator",
     "trim_air_data",
     "checked_step_inputs",
+    "load_step_inputs",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -602,6 +603,28 @@ def trim_air_data(x0: FloatArray) -> dict[str, float]:
     va = math.sqrt(u * u + v * v + w * w)
     beta = math.asin(v / va)
     return {"va": va, "alpha": math.atan2(w, u), "beta": beta, "chi": float(wrap_pi(float(x0[X.PSI]) + beta))}
+
+
+def load_step_inputs(y: Any, ref: Any, y_mv: memoryview, r_mv: memoryview, yb: FloatArray, rb: FloatArray) -> None:
+    """Copy a step's observation and reference into a compiled law's input buffers ``yb`` (NOBS,) and ``rb`` (4,)
+    through their memoryviews ``y_mv``, ``r_mv`` (a memcpy for float64 vectors of those lengths); anything else is
+    converted and checked by :func:`checked_step_inputs` first.
+
+    Raises
+    ------
+    ValueError
+        On a wrong shape or a non-finite value (of an input that needed converting).
+    """
+    try:
+        y_mv[:] = memoryview(y)
+        r_mv[:] = memoryview(ref)
+    except (TypeError, ValueError):
+        yc, rc = checked_step_inputs(y, ref)
+        if yc.shape != (NOBS,) or rc.shape != (4,):
+            raise ValueError(f"y needs the Obs layout ({NOBS},) and ref the Ref layout (4,); got {yc.shape}, "
+                             f"{rc.shape}") from None  # fmt: skip
+        yb[:] = yc
+        rb[:] = rc
 
 
 def checked_step_inputs(y: Any, ref: Any) -> tuple[FloatArray, FloatArray]:

@@ -67,6 +67,7 @@ from fwctl.design.linear_common import (
     augment,
     checked_step_inputs,
     ignorable_states,
+    load_step_inputs,
     tracking_errors,
     without_dead_rudder,
 )
@@ -464,16 +465,7 @@ class LQRController:
 
     def _load(self, y: Any, ref: Any) -> None:
         """Copy the observation and the reference into the law's buffers (a memcpy for float64 vectors)."""
-        try:
-            self._y_mv[:] = memoryview(y)
-            self._r_mv[:] = memoryview(ref)
-        except (TypeError, ValueError):
-            yc, rc = checked_step_inputs(y, ref)
-            if yc.shape != (NOBS,) or rc.shape != (4,):
-                raise ValueError(f"y needs the Obs layout ({NOBS},) and ref the Ref layout (4,); got {yc.shape}, "
-                                 f"{rc.shape}") from None  # fmt: skip
-            self._yb[:] = yc
-            self._rb[:] = rc
+        load_step_inputs(y, ref, self._y_mv, self._r_mv, self._yb, self._rb)
 
     def step(self, t: float, y: FloatArray, ref: FloatArray) -> FloatArray:
         """Inputs (NU,) [rad, -] for observation ``y`` (NOBS,) and absolute reference ``ref`` (NREF,)."""

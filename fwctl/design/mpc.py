@@ -79,6 +79,7 @@ from fwctl.design.linear_common import (
     augment,
     checked_step_inputs,
     conditional_integrate,
+    load_step_inputs,
     state_deviation,
     subsystem,
     tracking_errors,
@@ -628,16 +629,7 @@ class MPCController:
 
     def _step_law(self, y: FloatArray, ref: FloatArray) -> FloatArray:
         """:meth:`step` with the compiled pre- and post-processing around the QP."""
-        try:
-            self._y_mv[:] = memoryview(y)
-            self._r_mv[:] = memoryview(ref)
-        except (TypeError, ValueError):
-            yc, rc = checked_step_inputs(y, ref)
-            if yc.shape != (NOBS,) or rc.shape != (4,):
-                raise ValueError(f"y needs the Obs layout ({NOBS},) and ref the Ref layout (4,); got {yc.shape}, "
-                                 f"{rc.shape}") from None  # fmt: skip
-            self._yb[:] = yc
-            self._rb[:] = rc
+        load_step_inputs(y, ref, self._y_mv, self._r_mv, self._yb, self._rb)
         i = self._cur
         self._pre_ev[i]()
         if self._flag[0] != 0.0:  # NaN: a non-finite input (the state is left as it was)
