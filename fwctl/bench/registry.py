@@ -117,14 +117,14 @@ def run_bench(sections: Sequence[str] = SECTIONS, options: BenchOptions | None =
     KeyError
         For a name that is not a section (before anything runs).
     """
-    from threadpoolctl import threadpool_limits
+    from fwctl.studies.campaign_run import one_blas_thread
 
     opts = options if options is not None else BenchOptions()
     unknown = set(sections) - set(SECTIONS)
     if unknown:
         raise KeyError(f"unknown bench sections {sorted(unknown)}; sections: {', '.join(SECTIONS)}")
     wanted = [get_section(n) for n in SECTIONS if n in set(sections)]
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         return {s.name: s.run(opts) for s in wanted}
 
 

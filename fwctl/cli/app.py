@@ -18,7 +18,6 @@ import os
 import sys
 import traceback
 from collections.abc import Sequence
-from typing import Any
 
 import fwctl.cli.analyze as analyze_cmds
 import fwctl.cli.bench as bench_cmds
@@ -32,7 +31,7 @@ import fwctl.cli.simulate as simulate_cmds
 import fwctl.cli.tune as tune_cmds
 from fwctl.cli.common import CLIError, Command, json_default
 
-__all__ = ["COMMANDS", "build_parser", "main", "one_blas_thread"]
+__all__ = ["COMMANDS", "build_parser", "main"]
 
 #: Every sub-command, in the order ``fwctl --help`` lists them.
 COMMANDS: dict[str, Command] = {
@@ -76,19 +75,6 @@ def _silence_stdout() -> None:
         pass
 
 
-def one_blas_thread() -> Any:
-    """A context limiting the BLAS of this process to one thread (threadpoolctl; no environment variable is set).
-
-    fwctl's matrices are small (12-state models, a 101 x 101 Gram matrix in the verdict's mode fit): a second
-    BLAS thread never pays, and on a busy 2-core machine its spin-waiting made one ``eigh`` of the verdict 30x
-    slower (a 60 s Cessna run judged in 2.5 s instead of 0.05 s). Dask's nanny already starts its workers
-    with one BLAS thread; :func:`fwctl.studies.campaign_run.execute_run` limits a task on any worker too.
-    """
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(limits=1, user_api="blas")
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``fwctl`` console script; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -96,6 +82,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         cmd = COMMANDS[args.command]
+        from fwctl.studies.campaign_run import one_blas_thread
+
         with one_blas_thread():
             out = cmd.run(args)
         if getattr(args, "json", False):

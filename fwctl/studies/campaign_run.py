@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MAX_ERROR_CHARS", "RunSpec", "client_side_error", "draw_specs", "exc_type_name", "execute_run", "utcnow"]
+__all__ = ["MAX_ERROR_CHARS", "RunSpec", "client_side_error", "draw_specs", "exc_type_name", "execute_run",
+           "one_blas_thread", "utcnow"]
 
 #: Longest ``error`` message kept in a record [characters].
 MAX_ERROR_CHARS = 2000
@@ -163,6 +164,20 @@ def _error_fields(exc: BaseException, *, with_traceback: bool) -> dict[str, Any]
     }
 
 
+def one_blas_thread() -> Any:
+    """A context limiting the BLAS of this process to one thread (threadpoolctl; no environment variable is set):
+    around every campaign task, every command of the CLI and ``fwctl bench``.
+
+    fwctl's matrices are small (12-state models, a 101 x 101 Gram matrix in the verdict's mode fit): a second
+    BLAS thread never pays, and on a busy 2-core machine its spin-waiting made one ``eigh`` of the verdict 30x
+    slower (a 60 s Cessna run judged in 2.5 s instead of 0.05 s). Dask's nanny already starts its workers with
+    one BLAS thread; a task on any other worker is limited here.
+    """
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def execute_run(spec: RunSpec, task: Callable[[RunSpec], Mapping[str, Any]], attempt: int = 1) -> dict[str, Any]:
     """Run ``task(spec)`` and return its campaign record; never raises for an ordinary exception.
 
@@ -186,9 +201,7 @@ def execute_run(spec: RunSpec, task: Callable[[RunSpec], Mapping[str, Any]], att
     t0 = time.perf_counter()
     rec: dict[str, Any] = {"run_id": spec.run_id, "seed": spec.seed, "params": spec.params}
     try:
-        from threadpoolctl import threadpool_limits
-
-        with threadpool_limits(limits=1, user_api="blas"):  # small matrices: see fwctl.cli.app.one_blas_thread
+        with one_blas_thread():
             out = task(spec)
         if not isinstance(out, Mapping):
             raise TypeError(f"task must return a dict, got {type(out).__name__}")
