@@ -96,7 +96,8 @@ def test_comparison_report_subset(tmp_path, monkeypatch):
     assert "#### linear prediction beside the nonlinear flight (aerosonde)" in md and "with the runs' computation" in md
     assert "| lqr | altitude-step | altitude | 20 m |" in md
     assert (tmp_path / "figures" / "linear_vs_nonlinear_aerosonde_lqr_altitude-step.png").exists()
-    assert "| lqr | truth | none | settled |" in md  # every table has the verdict (the PID rings: lightly damped)
+    assert "the same actuators, the aircraft file's (aerosonde: second-order surface servos (omega0 40 rad/s" in md
+    assert "| lqr | truth | none | settled |" in md  # every table has the verdict
     assert md.index("## Summary") < md.index("## Metrics") < md.index("## aerosonde")  # the report opens with it
     assert "### Ranking per criterion" in md and (tmp_path / "figures" / "aerosonde_radar.png").exists()
     assert "Winner: " not in md  # no single made-up score

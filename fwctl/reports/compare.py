@@ -156,6 +156,17 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: 
     return md + [""]
 
 
+def _actuator_words(aircraft: Sequence[str]) -> str:
+    """``aerosonde: second-order surface servos (...); cessna172: ...``: what every controller's commands go
+    through on each aircraft (:func:`fwctl.design.analysis.report.actuator_model`)."""
+    from fwctl.design.analysis.report import actuator_model
+    from fwctl.model.params import load_aircraft
+
+    words = {a: actuator_model(load_aircraft(a)) for a in aircraft}
+    return "; ".join(f"{a}: {w if w != 'none' else 'no servo dynamics, its rate and position limits'}"
+                     for a, w in words.items())  # fmt: skip
+
+
 def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStudy], out_dir: str | Path,
                  gym_controllers: tuple[str, ...] = (), missions: Any = None) -> Path:  # fmt: skip
     """Write ``report.md``, ``report.html`` and ``results.json`` of a comparison; returns the Markdown path.
@@ -185,7 +196,8 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
         f"{', '.join(cfg.turbulence)} (a scenario that states its own, as gust-rejection's moderate, in that one); "
         f"{_seeds_words(cfg)}. Wall time "
         f"{elapsed:.0f} s. Diverged or failed runs: {n_div}. Every "
-        "controller flies with the same envelope, the aircraft file's (bank, alpha, actuator limits).",
+        "controller flies with the same envelope, the aircraft file's (bank, alpha, actuator limits), and through "
+        f"the same actuators, the aircraft file's ({_actuator_words(cfg.aircraft)}).",
         "",
         *_summary(records, cfg, out, gym=bool(gym_controllers)),
         "## Metrics",
