@@ -112,8 +112,10 @@ def test_bench_json_contract(capsys):
     c = d["closed_loop"]
     assert c["realtime_factor"] == pytest.approx(60.0 / c["total_s"], rel=1e-12) and c["pid_step_median_s"] > 0
     assert c["per_step_total_s"] > c["pid_step_median_s"]  # the PID step is a part of the closed-loop step
-    # thread CPU-time minima never exceed the wall-clock medians of the same runs
-    assert 0 < c["plant_step_s"] < c["per_step_plant_harness_min_s"] <= c["per_step_plant_harness_s"]
+    # thread CPU-time minima never exceed the wall-clock medians of the same runs (an invariant of the clocks).
+    # The plant step alone is timed in other runs than the harness: on a loaded 2-core machine it was once slower
+    # than the whole harness step (17.9 vs 12.3 us), so the two are not compared here -- the bench prints the ratio.
+    assert 0 < c["plant_step_s"] and 0 < c["per_step_plant_harness_min_s"] <= c["per_step_plant_harness_s"]
     b = load_baseline()
     assert c["baseline"] == b and b["commit"] and b["per_step_total_s"] > b["plant_step_s"] > 0
     assert c["speedup_vs_baseline"] == pytest.approx(b["per_step_total_s"] / c["per_step_total_min_s"], rel=1e-12)
