@@ -296,3 +296,17 @@ def test_x8_file_pid_choices_fly_the_course_step_the_default_design_stalls_in():
     default = fly(dataclasses.replace(x8, design=DesignChoices(pid=(("method", "textbook"),))), "pid", "course-step",
                   compute_delay=True, duration=16.0)  # fmt: skip
     assert default.verdict.verdict not in ("settled", "lightly damped"), default.verdict.detail
+
+
+def test_x8_nmpc_flies_without_a_rudder(x8):
+    """The NMPC on a flying wing: its shooting problem keeps all four inputs (the dead rudder held at trim by its
+    input weight) but tracks no sideslip, like the linear designs (``subsystem`` drops it). It used to fail to
+    build (a 14-state terminal weight against the 13 of the augmented model without the sideslip integrator)."""
+    from fwctl.model.state import Ctrl
+    from fwctl.sim.runner import fly
+
+    res = fly(x8, "nmpc", "course-step", compute_delay=True, duration=25.0)
+    assert not res.trajectory.diverged
+    assert res.verdict.verdict == "settled", res.verdict.detail
+    tr = res.trajectory
+    np.testing.assert_allclose(tr.u_cmd[:, Ctrl.RUDDER], tr.u_cmd[0, Ctrl.RUDDER], atol=1e-9)  # the rudder idles

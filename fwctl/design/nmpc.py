@@ -70,6 +70,7 @@ from fwctl.design.nmpc_problem import (
     wind_from_observation,
 )
 from fwctl.design.nmpc_qp import QPLayout, rti_pattern, shift_index
+from fwctl.design.protocol import Ref
 from fwctl.model.compile import compiler
 from fwctl.model.dynamics import Model
 from fwctl.model.state import Obs, X
@@ -523,7 +524,7 @@ class NMPCController:
         tp_wind = np.asarray(getattr(self.tp, "wind", np.zeros(3)), dtype=float)
         if self.settings.wind_estimate and np.any(tp_wind):
             wind = tp_wind.copy()  # a run that starts at a trim in wind starts with that wind estimated
-        return _NMPCRuntime(xi=np.zeros(4), u_prev=self.u0.copy(), wind=wind)
+        return _NMPCRuntime(xi=np.zeros(len(self.prob.tracked)), u_prev=self.u0.copy(), wind=wind)
 
     @property
     def last_info(self) -> dict[str, Any]:
@@ -535,7 +536,7 @@ class NMPCController:
         the trim."""
         self.airspeed_filter.reset()
         self._s = self._fresh()
-        z_init = np.concatenate([self.x0[self._si], np.zeros(4)])
+        z_init = np.concatenate([self.x0[self._si], np.zeros(len(self.prob.tracked))])
         self.solver.reset(z_init, self.u0)
         self._p = self._params(np.array([-self.x0[X.PD], self.x0[X.PSI], self.tp.Va, 0.0]))
         self._prepare()
@@ -563,7 +564,8 @@ class NMPCController:
         e_raw = tracking_errors(y, ref, tracked)
         e = st.error_limits.clip(e_raw, tracked)
         y_t = np.array([-y[Obs.PD], y[Obs.CHI], y[Obs.VA], y[Obs.BETA]])
-        ref_eff = y_t - e
+        ref_eff = np.array([ref[Ref.ALTITUDE], ref[Ref.COURSE], ref[Ref.AIRSPEED], ref[Ref.SIDESLIP]])
+        ref_eff[list(self.prob.it)] = y_t[list(self.prob.it)] - e  # the clipped errors' references
         p = self._params(ref_eff)
         z_pred = self.solver.Zb[0]
         z_meas = np.concatenate([y[self._si], s.xi])

@@ -39,6 +39,7 @@ Parameter vector ``p`` of every stage (:data:`NP` entries)
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 from dataclasses import dataclass, field
@@ -49,7 +50,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.design.airspeed_filter import measured_wind
-from fwctl.design.linear_common import AugmentedModel, augment, subsystem
+from fwctl.design.linear_common import TRACKED, AugmentedModel, augment, subsystem
 from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
 from fwctl.design.mpc_qp import OSQPSettings, SoftConstraints
 from fwctl.model.compile import compiled_or_interpreted
@@ -197,10 +198,18 @@ class NMPCProblem:
         self.tp = tp
         self.N = int(settings.N)
         self.dt = float(settings.dt)
-        self.aug: AugmentedModel = augment(lin, self.dt, subsystem(lin, "full"), settings.weights)
+        sub = subsystem(lin, "full")
+        # the shooting problem has every input (NU): a rudder without effect (a flying wing) stays in it, held
+        # by its input weight, while its sideslip is not tracked (``subsystem`` drops both)
+        sub = dataclasses.replace(sub, inputs=tuple(range(NU)))
+        self.aug: AugmentedModel = augment(lin, self.dt, sub, settings.weights)
         self.states = tuple(self.aug.sub.states)
         self.nx = len(self.states)
-        self.nz = self.nx + 4
+        #: tracked outputs (``TRACKED`` order; a flying wing without rudder has no sideslip) and their rows in
+        #: the four errors of :meth:`_errors`
+        self.tracked = tuple(self.aug.sub.tracked)
+        self.it = tuple(TRACKED.index(n) for n in self.tracked)
+        self.nz = self.nx + len(self.tracked)
         self.nu = NU
         self.ns = 2
         w = settings.weights
@@ -295,6 +304,7 @@ class NMPCProblem:
         for _ in range(int(self.settings.substeps)):
             xn = rk4_expr(self.model.f, xn, u, wind, h)
         delta, e, alpha = self._deviation(z, p)
+        e = ca.vertcat(*[e[i] for i in self.it])  # the tracked errors
         xi_next = z[nx:] + self.dt * e
         F = ca.vertcat(*[xn[i] for i in self.states], xi_next)
         rho = ca.vertcat(self.wx * delta[:nx], self.wy * e, self.wi * z[nx:])
@@ -320,7 +330,7 @@ class NMPCProblem:
         self.sp_HN = out[1][0].sparsity()
         self.sp_S = Jsoft.sparsity()
         # constant (-dt on the integrator rows): the references enter the dynamics affinely
-        z_trim = np.concatenate([self.tp.x[list(self.states)], np.zeros(4)])
+        z_trim = np.concatenate([self.tp.x[list(self.states)], np.zeros(len(self.tracked))])
         p_trim = np.concatenate([np.zeros(3), [self.tp.altitude, 0.0, self.tp.Va, 0.0], self.target(self.tp.Va)[0]])
         self.dF_dpa = ca.Function("dfp", [z, u, p], [ca.jacobian(F, pa)])(z_trim, self.tp.u, p_trim).full()
         if not np.all(np.isfinite(self.dF_dpa)):
