@@ -157,3 +157,48 @@ def test_errors_name_the_file_and_the_field(tmp_path, aerosonde, text, field, ne
 def test_missing_file_lists_the_standard_names(aerosonde):
     with pytest.raises(ScenarioFileError, match="altitude-step, course-step"):
         load_scenario("no/such.toml", aerosonde)
+
+
+# -- the envelope scenarios (issue 26) ------------------------------------------------------------------------------
+@pytest.mark.parametrize("name, times, va_ref", [
+    ("aerosonde", (0.5, 15.0, 45.0, 110.0, 219.0), (25.0, 21.0, 18.0, 31.0, 25.0)),
+    ("cessna172", (0.5, 25.0, 65.0, 170.0, 299.0), (55.0, 45.0, 35.0, 65.0, 55.0)),
+])  # fmt: skip
+def test_airspeed_sweep_visits_the_envelope(name, times, va_ref):
+    """airspeed-sweep's entries add up to the profile its description states (the hand sums in its comments),
+    between the stall and the top speed of `fwctl envelope`; it is shipped by name, not flown by default."""
+    from fwctl.model.params import load_aircraft
+    from fwctl.sim.scenario import SCENARIOS, load_scenario
+    from fwctl.sim.scenario_file import ENVELOPE_SCENARIOS, SHIPPED_SCENARIOS
+
+    assert "airspeed-sweep" in ENVELOPE_SCENARIOS and "airspeed-sweep" in SHIPPED_SCENARIOS
+    assert "airspeed-sweep" not in SCENARIOS  # the comparison's default set stays the standard five
+    sc = load_scenario("airspeed-sweep", load_aircraft(name))
+    r = sc.reference.sample(np.array(times))
+    np.testing.assert_allclose(r[:, 2], va_ref, atol=1e-9)
+    np.testing.assert_allclose(r[:, 0], r[0, 0], atol=0.0)  # altitude held
+
+
+@pytest.mark.parametrize("name", ["aerosonde", "cessna172"])
+def test_long_climb_reaches_3000_m(name):
+    """long-climb: 100 m at the start, 3 m/s of climb, 3000 m from 967.7 s to the end; the final window (the last
+    quarter of the run) starts after the level-off, so a verdict judges level flight at 3000 m."""
+    from fwctl.model.params import load_aircraft
+    from fwctl.sim.scenario import load_scenario
+
+    sc = load_scenario("long-climb", load_aircraft(name))
+    r = sc.reference.sample(np.array([0.5, 101.0, 967.67, sc.duration]))
+    np.testing.assert_allclose(r[:, 0], [100.0, 400.0, 3000.0, 3000.0], atol=1e-6)
+    assert 0.75 * sc.duration > 967.667 + 60.0
+
+
+def test_airspeed_sweep_flies_settled_above_stall():
+    """The Aerosonde PID through the sweep (the comparison's computation delay): settled at the end, and the
+    airspeed never below the stall speed of `fwctl envelope` (16.8 m/s at 100 m) on the way."""
+    from fwctl.model.params import load_aircraft
+    from fwctl.model.state import Obs
+    from fwctl.sim.runner import fly
+
+    res = fly(load_aircraft("aerosonde"), "pid", "airspeed-sweep", compute_delay=True)
+    assert res.verdict.verdict == "settled", res.verdict.detail
+    assert res.trajectory.y[:, Obs.VA].min() > 16.8

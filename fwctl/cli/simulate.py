@@ -71,11 +71,11 @@ def check_scenario_name(value: str, command: str) -> None:
     """A standard scenario name or the path of an existing scenario file."""
     from pathlib import Path
 
-    from fwctl.sim.scenario import SCENARIOS
+    from fwctl.sim.scenario_file import SHIPPED_SCENARIOS
 
-    if value not in SCENARIOS and not Path(value).is_file():
-        raise CLIError(f"fwctl {command}: unknown scenario {value!r}; valid: {', '.join(SCENARIOS)} or the path of a "
-                       "scenario file (.toml)")  # fmt: skip
+    if value not in SHIPPED_SCENARIOS and not Path(value).is_file():
+        raise CLIError(f"fwctl {command}: unknown scenario {value!r}; valid: {', '.join(SHIPPED_SCENARIOS)} or the "
+                       "path of a scenario file (.toml)")  # fmt: skip
 
 
 def _add_simulate(sub: Any) -> None:
@@ -88,8 +88,9 @@ def _add_simulate(sub: Any) -> None:
                         "path/to/file.py:Factory (a callable factory(aircraft, trim, lin) returning a "
                         "Controller)")  # fmt: skip
     p.add_argument("--scenario", required=True,
-                   help="altitude-step, course-step, airspeed-step, climbing-turn, gust-rejection, or the path of a "
-                        "scenario file (.toml)")  # fmt: skip
+                   help="altitude-step, course-step, airspeed-step, climbing-turn, gust-rejection (the standard "
+                        "five), airspeed-sweep, long-climb (across the envelope), or the path of a scenario file "
+                        "(.toml)")  # fmt: skip
     turbulence_flag(p, "turbulence: none, light, moderate or severe (default: the scenario's)")
     p.add_argument("--steady-wind", type=float, nargs=3, default=None, metavar=("WN", "WE", "WD"),
                    help="steady NED wind [m/s] (default: the scenario's, none for the standard ones)")  # fmt: skip

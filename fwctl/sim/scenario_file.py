@@ -62,10 +62,15 @@ from fwctl.model.errors import DataFileError, read_toml
 from fwctl.model.params import Aircraft
 from fwctl.model.wind import LEVELS, DiscreteGust
 
-__all__ = ["SCENARIOS", "ScenarioFileError", "ScenarioSpec", "StartOverride", "parse_scenario", "read_scenario"]
+__all__ = ["ENVELOPE_SCENARIOS", "SCENARIOS", "SHIPPED_SCENARIOS", "ScenarioFileError", "ScenarioSpec", "StartOverride",
+           "parse_scenario", "read_scenario"]
 
 #: Names of the standard scenarios (shipped as ``fwctl/data/scenarios/<name>.toml``).
 SCENARIOS: tuple[str, ...] = ("altitude-step", "course-step", "airspeed-step", "climbing-turn", "gust-rejection")
+#: Scenarios across the envelope, shipped beside the standard ones but not flown by default.
+ENVELOPE_SCENARIOS: tuple[str, ...] = ("airspeed-sweep", "long-climb")
+#: Every scenario loadable by name.
+SHIPPED_SCENARIOS: tuple[str, ...] = SCENARIOS + ENVELOPE_SCENARIOS
 
 #: Most plant samples in one run (its time series are held in memory: about 0.5 kB a sample).
 MAX_RUN_SAMPLES = 1_000_000
@@ -197,14 +202,15 @@ def read_scenario(name_or_path: str | Path) -> tuple[dict[str, Any], str]:
         If it is neither a shipped name nor an existing file, or is not valid TOML.
     """
     s = str(name_or_path)
-    if s in SCENARIOS:
+    if s in SHIPPED_SCENARIOS:
         ref = resources.files("fwctl") / "data" / "scenarios" / f"{s}.toml"
         src = f"{s}.toml"
         raw = read_toml(ref, src, ScenarioFileError)
     else:
         path = Path(s)
         if not path.is_file():
-            raise ScenarioFileError(s, "file", f"no such scenario file (standard scenarios: {', '.join(SCENARIOS)})")
+            raise ScenarioFileError(s, "file",
+                                    f"no such scenario file (shipped scenarios: {', '.join(SHIPPED_SCENARIOS)})")
         src = str(path)
         raw = read_toml(path, src, ScenarioFileError)
     raw.setdefault("name", Path(src).stem)

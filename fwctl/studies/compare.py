@@ -469,10 +469,9 @@ class CompareConfig:
 
 def scenario_label(sc: str) -> str:
     """How the report names a scenario: a standard one by its name, a scenario file by the ``name`` it states."""
-    from fwctl.sim.scenario import SCENARIOS
-    from fwctl.sim.scenario_file import read_scenario
+    from fwctl.sim.scenario_file import SHIPPED_SCENARIOS, read_scenario
 
-    if sc in SCENARIOS:
+    if sc in SHIPPED_SCENARIOS:
         return sc
     raw, _ = read_scenario(sc)
     return str(raw.get("name", sc))
