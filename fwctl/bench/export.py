@@ -1,10 +1,15 @@
 """``fwctl bench --sections export``: the step of each exported C controller, timed in C.
 
 Each controller is exported (:func:`fwctl.export.export_controller`) and built, the observations and references
-of a closed-loop run of its Python twin (the standard climbing turn, 30 s) are written to a file, and a small C
-driver linked against the static library replays them through ``fwctl_step``, timing every call with
+of a closed-loop run of the library itself (the standard climbing turn, 30 s; the same run as its Python twin's,
+``tests/test_export*.py``) are written to a file, and a small C driver linked against the static library replays
+them through ``fwctl_step`` from ``fwctl_reset``, so that it repeats that run step for step, timing every call with
 ``clock_gettime(CLOCK_MONOTONIC)`` (about 20 ns of the figure is the clock itself): median and p99 over the run,
-best of three replays. The targets of issue 27: PID <= 0.5 us, LQR <= 1 us.
+best of three replays. The targets of issue 27: PID <= 0.5 us, LQR <= 1 us, MPC <= 60 us.
+
+(A replay of the Python twin's observations would not do for the MPC: fed observations that its own commands do
+not move, the controller's internal loop -- the servo prediction and the previous input -- amplifies round-off by
+about 1.14 a sample on the Cessna's climbing turn, and the replay leaves the run it was recorded on.)
 """
 
 from __future__ import annotations
@@ -23,6 +28,9 @@ from fwctl.bench.registry import Section
 __all__ = ["SECTION", "bench_export", "format_export"]
 
 TARGET_US = {"pid": 0.5, "lqr": 1.0, "mpc": 60.0, "nmpc": 300.0}
+#: DAQP's flags for the MPC's second build (``build = "native"``, not with ``--quick``): the export's default ones
+#: (those of the daqp wheel) for this processor's instruction set. The default build is portable.
+NATIVE_DAQP_CFLAGS = "-O3 -fassociative-math -fno-signed-zeros -fno-trapping-math -march=native"
 
 _DRIVER = r"""#define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -77,10 +85,9 @@ class _Recorder:
         return self.ctrl.stats()
 
 
-def bench_export(quick: bool = False, controllers: tuple[str, ...] = ("pid", "lqr")) -> list[dict[str, Any]]:
+def bench_export(quick: bool = False, controllers: tuple[str, ...] = ("pid", "lqr", "mpc")) -> list[dict[str, Any]]:
     """Per aircraft and controller: export + build time [s] and the C step's median and p99 [s]."""
-    from fwctl.design.c_library import build_library
-    from fwctl.design.registry import make_controller
+    from fwctl.design.c_library import CLibraryController, build_library
     from fwctl.export import export_controller
     from fwctl.model.params import load_aircraft
     from fwctl.sim.harness import run
@@ -100,28 +107,40 @@ def bench_export(quick: bool = False, controllers: tuple[str, ...] = ("pid", "lq
                 export_controller(aircraft, name, d)
                 build_library(d)
                 t_build = time.perf_counter() - t0
-                rec = _Recorder(make_controller(name, ac, sc.trim))
+                rec = _Recorder(CLibraryController(d))
                 run(sc, rec)
                 data = d / "yr.bin"
                 np.asarray(rec.rows, dtype="<f8").tofile(data)
                 drv, src = d / "bench_driver", d / "bench_driver.c"
                 src.write_text(_DRIVER)
-                lib = str(d / "libfwctl_controller.a")
-                subprocess.run([cc, "-std=c99", "-O2", f"-I{d}", str(src), lib, "-lm", "-o", str(drv)], check=True)
-                out = subprocess.run([str(drv), str(data), str(len(rec.rows))], capture_output=True, text=True,
-                                     check=True).stdout.split()  # fmt: skip
-                rows.append({"aircraft": aircraft, "controller": name, "steps": len(rec.rows),
-                             "export_build_s": t_build, "step_median_s": float(out[0]), "step_p99_s": float(out[1]),
-                             "target_median_s": TARGET_US[name] * 1e-6})  # fmt: skip
+                builds = [("default", t_build)]
+                if name == "mpc" and not quick:  # DAQP built for this processor (make DAQP_CFLAGS=...)
+                    builds.append(("native", 0.0))
+                for build, t_b in builds:
+                    if build == "native":
+                        t1 = time.perf_counter()
+                        subprocess.run(["make", "-s", "-C", str(d), "clean"], check=True, capture_output=True)
+                        subprocess.run(["make", "-s", "-j2", "-C", str(d), f"DAQP_CFLAGS={NATIVE_DAQP_CFLAGS}"],
+                                       check=True, capture_output=True)  # fmt: skip
+                        t_b = time.perf_counter() - t1
+                    lib = str(d / "libfwctl_controller.a")
+                    subprocess.run([cc, "-std=c99", "-O2", f"-I{d}", str(src), lib, "-lm", "-o", str(drv)], check=True)
+                    out = subprocess.run([str(drv), str(data), str(len(rec.rows))], capture_output=True, text=True,
+                                         check=True).stdout.split()  # fmt: skip
+                    rows.append({"aircraft": aircraft, "controller": name, "build": build, "steps": len(rec.rows),
+                                 "export_build_s": t_b, "step_median_s": float(out[0]), "step_p99_s": float(out[1]),
+                                 "target_median_s": TARGET_US[name] * 1e-6})  # fmt: skip
     return rows
 
 
 def format_export(rows: list[dict[str, Any]]) -> list[str]:
     """Lines of the section's table."""
-    lines = ["exported C controllers (fwctl_step timed in C over a 30 s climbing turn; export + build):"]
+    lines = ["exported C controllers (fwctl_step timed in C over a 30 s climbing turn; export + build; mpc native: "
+             "DAQP built with -march=native, rebuild time):"]  # fmt: skip
     for r in rows:
-        lines.append(f"  {r['aircraft']:10s} {r['controller']:5s} median {r['step_median_s'] * 1e6:6.3f} us, p99 "
-                     f"{r['step_p99_s'] * 1e6:6.3f} us (target {r['target_median_s'] * 1e6:g} us); export + build "
+        tag = r["controller"] + (" native" if r.get("build") == "native" else "")
+        lines.append(f"  {r['aircraft']:10s} {tag:10s} median {r['step_median_s'] * 1e6:7.3f} us, p99 "
+                     f"{r['step_p99_s'] * 1e6:7.3f} us (target {r['target_median_s'] * 1e6:g} us); export + build "
                      f"{r['export_build_s']:.1f} s")  # fmt: skip
     return lines
 

@@ -42,6 +42,7 @@ API: dict[str, str] = {
     "step": "int fwctl_step(double t, const double *y, const double *r, double *u)",
 }
 _PREFIX = "c:"
+_JOBS = 2  # parallel compiler jobs of the build (the MPC export compiles DAQP's eleven sources)
 
 
 def is_c_library_spec(name: str) -> bool:
@@ -65,14 +66,26 @@ def build_library(directory: Path, cc: str | None = None) -> Path:
     env["CC"] = compiler
     make = shutil.which("make")
     if make is not None and (directory / "Makefile").is_file():
-        cmd = [make, "-s", "-C", str(directory)]
-    else:
+        cmd = [make, "-s", f"-j{_JOBS}", "-C", str(directory)]
+    else:  # the sources and include folders export.json lists (the PID / LQR exports: the two files)
+        lib = _library_files(directory)
+        sources = lib.get("sources", ["fwctl_controller.c", "fwctl_law.c"])
         cmd = [compiler, "-std=c99", "-O2", "-fPIC", "-shared", "-o", str(directory / LIBRARY),
-               str(directory / "fwctl_controller.c"), str(directory / "fwctl_law.c"), "-lm"]  # fmt: skip
+               *(f"-I{directory / d}" for d in lib.get("include_dirs", [])),
+               *(str(directory / f) for f in sources), "-lm"]  # fmt: skip
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
     if proc.returncode != 0:
         raise RuntimeError(f"building {directory} failed:\n{(proc.stderr or proc.stdout)[-2000:]}")
     return directory / LIBRARY
+
+
+def _library_files(directory: Path) -> dict[str, Any]:
+    """The ``library`` table of ``export.json`` (``{}`` without one)."""
+    path = Path(directory) / "export.json"
+    if not path.is_file():
+        return {}
+    lib = json.loads(path.read_text()).get("library", {})
+    return lib if isinstance(lib, dict) else {}
 
 
 def read_manifest(directory: Path) -> dict[str, Any]:

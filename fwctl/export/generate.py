@@ -153,6 +153,19 @@ def _renamed(fn: ca.Function) -> ca.Function:
     return ca.Function("fwctl_law", args, fn.call(args), fn.name_in(), fn.name_out())
 
 
+_RETURN_CODES = {
+    "0": "normal step",
+    ">0": "a fallback was used",
+    "-1": "non-finite y or r (state unchanged)",
+    "-2": "internal error of the generated law",
+}
+_RETURN_CODES_MPC = {
+    **_RETURN_CODES,
+    ">0": "a fallback was used (1: the shifted last plan, 2: the unconstrained first move)",
+    "-2": "internal error of the generated functions or of the QP solver's setup",
+}
+
+
 def _c_number(v: float) -> str:
     """A double as C99 source: 17 significant digits (exact round trip), ``INFINITY`` for an infinite limit."""
     if math.isinf(v):
@@ -306,9 +319,10 @@ def _write_law(outdir: Path, ctrl: Any, controller: str, fmt: dict[str, Any]) ->
     (outdir / "Makefile").write_text(_MAKEFILE)
     static = 8 * (len(law.consts) + 3 * len(law.s0) + NU + 1 + sizes["sz_w"]) + 8 * sizes["sz_iw"]
     static += 8 * (sizes["sz_arg"] + sizes["sz_res"]) + 4 * (len(law.keep) + 1)
+    files = ("fwctl_controller.h", "fwctl_controller.c", "fwctl_law.c", "fwctl_law.h", "Makefile")
     return {"digest": digest, "dt": law.dt, "static": static, "state": law.state_names, "extra": {},
             "sources": ["fwctl_controller.c", "fwctl_law.c"], "include_dirs": [], "dynamic": "none",
-            "files": ("fwctl_controller.h", "fwctl_controller.c", "fwctl_law.c", "fwctl_law.h", "Makefile")}
+            "files": files}  # fmt: skip
 
 
 def export_controller(aircraft: str, controller: str, out: Path | str, design: Path | str | None = None
@@ -357,14 +371,7 @@ def export_controller(aircraft: str, controller: str, out: Path | str, design: P
         "r": [{"index": i, "name": n, "unit": u} for i, (n, u) in enumerate(_R)],
         "u": [{"index": i, "name": n, "unit": u} for i, (n, u) in enumerate(_U)],
         "api": API,
-        "return_codes": {
-            "0": "normal step",
-            ">0": "a fallback was used" + (" (1: the shifted last plan, 2: the unconstrained first move)"
-                                           if controller == "mpc" else ""),
-            "-1": "non-finite y or r (state unchanged)",
-            "-2": "internal error of the generated law" + (" or of the QP solver's setup" if controller == "mpc"
-                                                           else ""),
-        },  # fmt: skip
+        "return_codes": _RETURN_CODES_MPC if controller == "mpc" else _RETURN_CODES,
         "state": list(w["state"]),
         "static_memory_bytes": int(w["static"]),
         "dynamic_allocation": w["dynamic"],

@@ -146,7 +146,6 @@ def mpc_export(ctrl: Any) -> MPCExport:
     s0[a.nt : a.nt + 4] = ctrl.u0
     dq = mpc._daqp
     c = dq.cqp
-    nw, nc = c.nw, c.C.shape[0]
     M = np.vstack([c.Mf, c.Mc_lo, c.Mc_hi])
     b0 = np.concatenate([c.f0, c.c_lo0, c.c_hi0])
     rows = [np.flatnonzero(M[i]) for i in range(M.shape[0])]
@@ -196,6 +195,7 @@ _SOURCE = """/* fwctl exported controller: mpc for {aircraft} (design {hash}). G
 #include "fwctl_controller.h"
 #include "fwctl_law.h"
 #include "api.h"
+#include "utils.h"
 
 #define NS {ns}
 #define NC {nc}
@@ -442,16 +442,19 @@ def mpc_source(ex: MPCExport, fmt: dict[str, Any], sizes: dict[str, int]) -> str
 _MAKEFILE = """# fwctl exported controller (mpc): static and shared library (make; make clean), DAQP's sources in daqp/
 CC ?= cc
 CFLAGS ?= -O2
-ALL_CFLAGS = -std=c99 -fPIC -Wall -Idaqp/include $(CFLAGS)
+# DAQP: the flags its Python package (the twin's solver) is built with
+DAQP_CFLAGS ?= -O3 -fassociative-math -fno-signed-zeros -fno-trapping-math
+ALL_CFLAGS = -std=c99 -fPIC -Wall -Idaqp/include
 DAQP_OBJ = {daqp_obj}
 OBJ = fwctl_controller.o fwctl_law.o $(DAQP_OBJ)
 
 all: libfwctl_controller.a libfwctl_controller.so
 
-fwctl_controller.o fwctl_law.o: fwctl_controller.h fwctl_law.h
+fwctl_controller.o fwctl_law.o: %.o: %.c fwctl_controller.h fwctl_law.h
+\t$(CC) $(ALL_CFLAGS) $(CFLAGS) -c $< -o $@
 
-%.o: %.c
-\t$(CC) $(ALL_CFLAGS) -c $< -o $@
+$(DAQP_OBJ): %.o: %.c
+\t$(CC) $(ALL_CFLAGS) $(DAQP_CFLAGS) -c $< -o $@
 
 libfwctl_controller.a: $(OBJ)
 \tar rcs $@ $(OBJ)
@@ -492,8 +495,8 @@ def write_mpc(outdir: Path, ctrl: Any, fmt: dict[str, Any], header: str) -> dict
         h.update(np.ascontiguousarray(arr, dtype="<i8").tobytes())
     h.update((outdir / "fwctl_law.c").read_bytes())
     digest = h.hexdigest()
-    fmt = {**fmt, "hash": digest[:16], "dt": ex.dt,
-           "init_note": "sets the initial state and allocates the QP solver's workspace, once; no allocation after"}
+    note = "sets the initial state and allocates the QP solver's workspace, once; no allocation after"
+    fmt = {**fmt, "hash": digest[:16], "dt": ex.dt, "init_note": note}
     (outdir / "fwctl_controller.h").write_text(header.format(**fmt))
     (outdir / "fwctl_controller.c").write_text(mpc_source(ex, fmt, sizes))
     dst = outdir / "daqp"
@@ -506,12 +509,13 @@ def write_mpc(outdir: Path, ctrl: Any, fmt: dict[str, Any], header: str) -> dict
     daqp_src = [f"daqp/src/{f.name}" for f in srcs]
     (outdir / "Makefile").write_text(_MAKEFILE.format(daqp_obj=" ".join(s[:-2] + ".o" for s in daqp_src)))
     ns, nw, nc = len(ex.s0), ex.nw, ex.nc
-    doubles = (len(ex.consts) + 3 * ns + ex.H.size + ex.A.size + 2 * nw + len(ex.b0) + len(ex.Mx) + ex.L.size
-               + 3 * ex.nu + ex.nv + ex.nt + 1 + ex.nu + 4 + sizes["sz_w"] + 3 * nw + 2 * (nw + nc) + ex.N * ex.nu)
+    data = len(ex.consts) + ns + ex.H.size + ex.A.size + 2 * nw + len(ex.b0) + len(ex.Mx) + ex.L.size + 3 * ex.nu
+    work = 2 * ns + ex.nv + ex.nt + ns + 1 + ex.nu + 4 + sizes["sz_w"] + 3 * nw + 2 * (nw + nc) + ex.N * ex.nu
+    doubles = data + work
     ints = len(ex.Mp) + len(ex.Mj) + len(ex.keep) + (nw + nc) + 4 + sizes["sz_iw"] * 2
     static = 8 * doubles + 4 * ints + 8 * (sizes["sz_arg"] + sizes["sz_res"])
     files = ("fwctl_controller.h", "fwctl_controller.c", "fwctl_law.c", "fwctl_law.h", "Makefile", "daqp/LICENSE",
-             *daqp_src, *(f"daqp/include/{f.name}" for f in sorted((DAQP_DIR / "include").glob("*.h"))))
+             *daqp_src, *(f"daqp/include/{f.name}" for f in sorted((DAQP_DIR / "include").glob("*.h"))))  # fmt: skip
     extra = {"qp": {"solver": f"DAQP {DAQP_VERSION} (C sources in daqp/, MIT licence)",
                     "problem": "condensed (states eliminated): min 1/2 W'HW + f(v)'W, simple bounds on W, general rows "
                                "with bounds affine in v", "variables": nw, "general_rows": nc, "horizon": ex.N,
@@ -519,4 +523,5 @@ def write_mpc(outdir: Path, ctrl: Any, fmt: dict[str, Any], header: str) -> dict
                     "data_vector": f"v = (z0 ({ex.nz}), r ({ex.nt}), du_prev ({ex.nu}))"}}  # fmt: skip
     return {"digest": digest, "dt": ex.dt, "static": static, "state": ex.state_names, "extra": extra,
             "sources": ["fwctl_controller.c", "fwctl_law.c", *daqp_src], "include_dirs": ["daqp/include"],
-            "dynamic": "once, in fwctl_init (DAQP's workspace); none in fwctl_reset or fwctl_step", "files": files}
+            "dynamic": "once, in fwctl_init (DAQP's workspace); none in fwctl_reset or fwctl_step",
+            "files": files}  # fmt: skip
