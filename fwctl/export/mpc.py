@@ -267,6 +267,9 @@ static DAQPProblem qp_prob;
 static int qp_ready; /* 1: set up, -1: DAQP's setup failed */
 static double mpc_good[NH * NUM]; /* the last good plan */
 static int mpc_have_good, mpc_age;
+#ifdef FWCTL_QP_FAIL_PERIOD
+static long qp_solves;
+#endif
 
 static double clip_inf(double x) {{ return x < -QP_INF ? -QP_INF : (x > QP_INF ? QP_INF : x); }}
 
@@ -409,6 +412,9 @@ int fwctl_step(double t, const double *y, const double *r, double *u) {{
     res.x = qp_x;
     res.lam = qp_lam;
     daqp_solve(&res, &qp_work);
+#ifdef FWCTL_QP_FAIL_PERIOD /* fault injection (tests): the n-th solve since fwctl_init fails if n % PERIOD >= FROM */
+    if (qp_solves++ % FWCTL_QP_FAIL_PERIOD >= FWCTL_QP_FAIL_FROM) res.exitflag = -4;
+#endif
     ok = res.exitflag > 0;
     for (i = 0; ok && i < NW; ++i) ok = isfinite(qp_x[i]);
     rc = plan(ok, fwctl_v);
