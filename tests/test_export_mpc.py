@@ -198,3 +198,15 @@ def test_mpc_library_contract(exports):
     sc = standard_scenario("course-step", ac, wind="light", seed=1, duration=6.0)
     t1, t2 = run(sc, a), run(sc, a)  # a reset between: the same run (the working set started cold again)
     assert _max_diff(t1.u_cmd, t2.u_cmd) <= 1e-12
+
+
+def test_cli_mpc_export_and_sil(exports, tmp_path):
+    from fwctl.cli.app import main
+
+    out = tmp_path / "mpc"
+    assert main(["export", "--aircraft", "aerosonde", "--controller", "mpc", "--out", str(out), "--json"]) == 0
+    assert (out / "daqp" / "src" / "daqp.c").is_file() and (out / "Makefile").is_file()
+    d, _ = exports["aerosonde"]
+    assert main(["simulate", "--aircraft", "aerosonde", "--controller", f"c:{d}", "--scenario", "altitude-step",
+                 "--duration", "3", "--json"]) == 0  # fmt: skip
+    assert main(["export", "--aircraft", "aerosonde", "--controller", "nmpc", "--out", str(tmp_path / "n")]) == 2

@@ -7,8 +7,9 @@ state in static memory, so each :class:`CLibraryController` loads its own copy o
 temporary file): two controllers of one export in one process do not share their state.
 
 The C API (:data:`API`) is the C form of the Controller protocol: ``fwctl_init()``, ``fwctl_reset(t0)`` and
-``fwctl_step(t, y, r, u)``, returning 0 on a normal step, > 0 when a fallback was used and -1 on a non-finite
-input (the Python controllers raise ``ValueError`` there; so does this one).
+``fwctl_step(t, y, r, u)``, returning 0 on a normal step, > 0 when a fallback was used (the MPC's: 1 the shifted
+last plan, 2 the unconstrained first move; counted in ``stats()["fallbacks"]``) and -1 on a non-finite input (the
+Python controllers raise ``ValueError`` there; so does this one).
 """
 
 from __future__ import annotations

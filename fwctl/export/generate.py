@@ -13,6 +13,10 @@ expression its Python step evaluates (:func:`fwctl.design.lqr_law.lqr_function`,
   :class:`fwctl.design.protocol.Ref`) and ``u`` (4, :class:`fwctl.model.state.Ctrl`), the sample time, the
   aircraft, a hash of the design, the API and the static memory.
 
+The linear MPC (:mod:`fwctl.export.mpc`) has two generated functions around its QP (``fwctl_mpc_pre``,
+``fwctl_mpc_post``, the expressions of :mod:`fwctl.design.mpc_law`), its condensed QP as constant data and DAQP's C
+sources (``daqp/``), whose workspace ``fwctl_init`` allocates once. The NMPC is not exported yet (a clear error).
+
 :func:`build` runs the Makefile; :class:`fwctl.design.c_library.CLibraryController` flies the library in the
 harness (``--controller c:DIR``).
 """
