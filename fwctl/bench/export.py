@@ -30,7 +30,7 @@ __all__ = ["SECTION", "bench_export", "format_export"]
 TARGET_US = {"pid": 0.5, "lqr": 1.0, "mpc": 60.0, "nmpc": 300.0}
 #: DAQP's flags for the MPC's second build (``build = "native"``, not with ``--quick``): the export's default ones
 #: (those of the daqp wheel) for this processor's instruction set. The default build is portable.
-NATIVE_DAQP_CFLAGS = "-O3 -fassociative-math -fno-signed-zeros -fno-trapping-math -march=native"
+NATIVE_DAQP_CFLAGS = "-O3 -fassociative-math -fno-signed-zeros -fno-trapping-math -funroll-loops -march=native"
 
 _DRIVER = r"""#define _POSIX_C_SOURCE 199309L
 #include <stdio.h>

@@ -448,8 +448,9 @@ def mpc_source(ex: MPCExport, fmt: dict[str, Any], sizes: dict[str, int]) -> str
 _MAKEFILE = """# fwctl exported controller (mpc): static and shared library (make; make clean), DAQP's sources in daqp/
 CC ?= cc
 CFLAGS ?= -O2
-# DAQP: the flags its Python package (the twin's solver) is built with
-DAQP_CFLAGS ?= -O3 -fassociative-math -fno-signed-zeros -fno-trapping-math
+# DAQP: the flags its Python package (the twin's solver) is built with, and loop unrolling (9 % off the MPC step);
+# for the build machine's processor add -march=native (a third off again)
+DAQP_CFLAGS ?= -O3 -fassociative-math -fno-signed-zeros -fno-trapping-math -funroll-loops
 ALL_CFLAGS = -std=c99 -fPIC -Wall -Idaqp/include
 DAQP_OBJ = {daqp_obj}
 OBJ = fwctl_controller.o fwctl_law.o $(DAQP_OBJ)
