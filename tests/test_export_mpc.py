@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import json
+import resource
 import shutil
 import subprocess
 import time
@@ -44,16 +45,22 @@ AIRCRAFT = ("aerosonde", "cessna172")
 QP_TOL = 1e-6
 
 
+def _cpu_seconds() -> float:
+    """CPU time of this process and its finished children (the compiler) [s]."""
+    ch = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + ch.ru_utime + ch.ru_stime
+
+
 @pytest.fixture(scope="module")
 def exports(tmp_path_factory):
-    """aircraft -> (folder, seconds for export + build)."""
+    """aircraft -> (folder, (wall, CPU) seconds for export + build)."""
     out = {}
     for ac in AIRCRAFT:
         d = tmp_path_factory.mktemp(f"{ac}_mpc")
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu_seconds()
         export_controller(ac, "mpc", d)
         build(d)
-        out[ac] = (d, time.perf_counter() - t0)
+        out[ac] = (d, (time.perf_counter() - t0, _cpu_seconds() - c0))
     return out
 
 
@@ -65,9 +72,11 @@ def _max_diff(a, b):
 
 @pytest.mark.parametrize("aircraft", AIRCRAFT)
 def test_mpc_library_flies_the_standard_scenarios_as_the_python_mpc(exports, aircraft):
-    d, seconds = exports[aircraft]
-    # export + build within the issue's 30 s (measured 14-17 s here; 2-core machine shared with other jobs: 60 s)
-    assert seconds < 60.0, seconds
+    d, (wall, cpu) = exports[aircraft]
+    # export + build within the issue's 30 s, in CPU time (the process and the compiler; measured 13 s, most of
+    # it DAQP at -O3): the wall time on the 2-core machine shared with other jobs was 15 s unloaded, 37 s at a
+    # load average of 7.5 -- bounded loosely here
+    assert cpu < 30.0 and wall < 180.0, (cpu, wall)
     ac = load_aircraft(aircraft)
     m = json.loads((d / "export.json").read_text())
     for name in SCENARIOS:
@@ -150,7 +159,10 @@ LIB = "libfwctl_controller.so"
 
 def test_the_mpc_from_a_c_program(exports, tmp_path):
     # a few lines of C linked against the static library (DAQP's objects in it): three steps from trim with a 10 m
-    # climb, as the Python MPC computes them
+    # climb, as the Python MPC computes them. The allocator is wrapped at link time (GNU ld --wrap): DAQP's workspace
+    # is allocated in fwctl_init, nothing in fwctl_reset or fwctl_step.
+    import platform
+
     from fwctl.design.linear_common import trim_air_data
 
     d, _ = exports["cessna172"]
@@ -161,30 +173,51 @@ def test_the_mpc_from_a_c_program(exports, tmp_path):
     air = trim_air_data(x0)
     y = np.concatenate([x0, [air["va"], air["alpha"], air["beta"], air["chi"]]])
     r = np.array([sc.trim.altitude + 10.0, 0.0, sc.trim.Va, 0.0])
+    wrap = platform.system() == "Linux"
     prog = tmp_path / "main.c"
     prog.write_text(f"""#include <stdio.h>
+#include <stdlib.h>
 #include "fwctl_controller.h"
+static long n_alloc;
+static int counting;
+#if {int(wrap)}
+void *__real_malloc(size_t n);
+void *__real_calloc(size_t k, size_t n);
+void *__real_realloc(void *p, size_t n);
+void *__wrap_malloc(size_t n) {{ n_alloc += counting; return __real_malloc(n); }}
+void *__wrap_calloc(size_t k, size_t n) {{ n_alloc += counting; return __real_calloc(k, n); }}
+void *__wrap_realloc(void *p, size_t n) {{ n_alloc += counting; return __real_realloc(p, n); }}
+#endif
 int main(void) {{
     double y[FWCTL_NY] = {{{", ".join(f"{v:.17g}" for v in y)}}};
     double r[FWCTL_NR] = {{{", ".join(f"{v:.17g}" for v in r)}}};
     double u[FWCTL_NU];
     int i, k, rc = 0;
+    long at_init;
+    counting = 1;
     fwctl_init();
+    at_init = n_alloc;
+    n_alloc = 0;
     fwctl_reset(0.0);
     for (k = 0; k < 3; ++k) rc |= fwctl_step(k * FWCTL_DT, y, r, u);
+    counting = 0;
     for (i = 0; i < FWCTL_NU; ++i) printf("%.17g\\n", u[i]);
+    printf("%ld %ld\\n", at_init, n_alloc);
     return rc;
 }}
 """)
     exe = tmp_path / "main"
-    subprocess.run([CC, "-std=c99", f"-I{d}", str(prog), str(d / "libfwctl_controller.a"), "-lm", "-o", str(exe)],
-                   check=True)  # fmt: skip
+    flags = ["-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc"] if wrap else []
+    subprocess.run([CC, "-std=c99", f"-I{d}", str(prog), str(d / "libfwctl_controller.a"), "-lm", *flags, "-o",
+                    str(exe)], check=True)  # fmt: skip
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
     py.reset(0.0)
     for k in range(3):
         u_py = py.step(k * py.dt, y, r)
-    assert _max_diff([float(v) for v in out], u_py) <= QP_TOL
+    assert _max_diff([float(v) for v in out[:4]], u_py) <= QP_TOL
     assert abs(float(out[0]) - sc.trim.u[0]) > 1e-4  # the climb moved the elevator (not the trim input)
+    if wrap:
+        assert int(out[4]) > 0 and int(out[5]) == 0, out[4:]  # allocations in fwctl_init only
 
 
 def test_mpc_library_contract(exports):
