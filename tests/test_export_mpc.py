@@ -220,6 +220,35 @@ int main(void) {{
         assert int(out[4]) > 0 and int(out[5]) == 0, out[4:]  # allocations in fwctl_init only
 
 
+_SETTINGS = ("primal_tol", "dual_tol", "zero_tol", "pivot_tol", "progress_tol", "cycle_tol", "iter_limit",
+             "fval_bound", "eps_prox", "eta_prox", "rho_soft", "rel_subopt", "abs_subopt", "sing_tol", "refactor_tol",
+             "time_limit", "w_soft", "eq_reduction", "presolve")  # fmt: skip
+
+
+def test_the_c_solver_has_the_python_twins_settings(exports, tmp_path):
+    # DAQP's defaults as the exported C sources set them (allocate_daqp_settings in fwctl_init) against the
+    # settings of the Python MPC's daqp.Model
+    d, _ = exports["aerosonde"]
+    ac = load_aircraft("aerosonde")
+    py = make_controller("mpc", ac, standard_scenario("altitude-step", ac).trim)
+    prog = tmp_path / "settings.c"
+    prints = "\n".join(f'    printf("%.17g\\n", (double)s.{k});' for k in _SETTINGS)
+    prog.write_text(f"""#include <stdio.h>
+#include "api.h"
+int main(void) {{
+    DAQPSettings s;
+    daqp_default_settings(&s);
+{prints}
+    return 0;
+}}
+""")
+    exe = tmp_path / "settings"
+    subprocess.run([CC, "-std=c99", f"-I{d / 'daqp' / 'include'}", str(prog), str(d / "libfwctl_controller.a"),
+                    "-lm", "-o", str(exe)], check=True)  # fmt: skip
+    out = [float(v) for v in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()]
+    assert dict(zip(_SETTINGS, out, strict=True)) == pytest.approx(py.mpc._daqp._model.settings, rel=1e-15)
+
+
 def test_mpc_library_contract(exports):
     d, _ = exports["aerosonde"]
     a = CLibraryController(d)

@@ -138,6 +138,8 @@ def mpc_export(ctrl: Any) -> MPCExport:
     if not getattr(ctrl, "compiled", False) or getattr(mpc, "qp_backend", None) != "daqp" or mpc._daqp is None:
         raise ValueError("the mpc export needs the full prediction model without delay compensation on the DAQP "
                          "backend (MPCSettings(model='full', qp_solver='daqp'))")  # fmt: skip
+    if mpc._daqp._settings:
+        raise ValueError(f"the mpc export solves with DAQP's default settings; this MPC sets {mpc._daqp._settings}")
     a = ctrl.aug
     tracked = tuple(a.sub.tracked)
     pre, post = mpc_law.mpc_functions(tuple(a.sub.states), tuple(a.sub.inputs), tracked, compiled=False, ni=a.ni)
