@@ -70,6 +70,7 @@ def _max_diff(a, b):
     return float(np.max(np.abs(a - b), initial=0.0))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("aircraft", AIRCRAFT)
 def test_mpc_library_flies_the_standard_scenarios_as_the_python_mpc(exports, aircraft):
     d, (wall, cpu) = exports[aircraft]
@@ -93,6 +94,7 @@ def test_mpc_library_flies_the_standard_scenarios_as_the_python_mpc(exports, air
         assert tc.controller_stats["fallbacks"] == tp.controller_stats["fallbacks"] == 0, name
 
 
+@pytest.mark.slow
 def test_mpc_fallbacks_in_c_as_in_python(exports, tmp_path):
     # fault injection, in C (a build option) and in Python (the solver wrapped): solves 60-99 of every 100 count as
     # failed, 40 in a row, so the run flies the shifted last plan (ages 1-29), then the unconstrained first move
