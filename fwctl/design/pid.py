@@ -58,7 +58,10 @@ lateral model with the washout but without the interconnect and the roll loop.
 
 Outer PI loops are two-degree-of-freedom: their command passes a first-order prefilter whose pole
 equals the PI zero ``ki / kp``, so the predicted command responses are pure second-order ones with the
-design's damping (no zero-induced overshoot). ``PIDDesign(prefilter=False)`` gives the plain PI loops.
+design's damping (no zero-induced overshoot). ``PIDDesign(prefilter=False)`` gives the plain PI loops. A path
+guidance, which closes its own loop around smooth course commands, turns the course prefilter alone off
+(:meth:`PIDController.set_course_prefilter`) and feeds the turn's bank forward
+(:meth:`PIDController.set_bank_feedforward`).
 The derivative gains are clamped to zero when the plant's own damping already exceeds the design's
 (large ``a_phi1``); :func:`predicted_response` reports the poles of the gains actually used.
 """
@@ -150,6 +153,8 @@ class PIDController:
 
         self._pre = (pole(g.kp_chi, g.ki_chi), pole(g.kp_beta, g.ki_beta), pole(g.kp_h, g.ki_h),
                      pole(g.kp_V2, g.ki_V2), pole(g.kp_V, g.ki_V))  # fmt: skip
+        self._a_chi_design = self._pre[0]  # the course prefilter as designed (set_course_prefilter restores it)
+        self._ff_bank = 0.0  # the turn's bank feed-forward [rad] (set_bank_feedforward)
         self._a_wo = 1.0 - math.exp(-g.p_wo * self.dt)
 
         def low_pass(w: float) -> float:  # blend factor of a first-order low-pass of corner w [rad/s] (inf: none)
@@ -184,7 +189,7 @@ class PIDController:
                "dphi": self._dphi_max, "h_hold": self._h_hold, "dt": self.dt, "a_wo": self._a_wo,
                "yaw_damper": float(self._yaw_damper), "va_filter": float(self._va_filter), "va_a": f.blend,
                "va_n_avg": float(f.startup_samples), "zero": 0.0, "a_d": self._a_d, "a_t": self._a_t,
-               "ff_hdot": self._hdot}  # fmt: skip
+               "ff_hdot": self._hdot, "ff_bank": self._ff_bank}  # fmt: skip
         val |= {f"du_{k}": v for k, v in zip("eart", self._du, strict=True)}
         val |= {f"lo_{k}": v for k, v in zip("eart", self._umin, strict=True)}
         val |= {f"hi_{k}": v for k, v in zip("eart", self._umax, strict=True)}
@@ -201,6 +206,7 @@ class PIDController:
         self._ub, self._fb = np.zeros(NU), np.zeros(1)
         c = self.law_constants()
         self._cb = np.array([c[k] for k in pid_law.CONSTS])
+        self._i_ff_bank = pid_law.CONSTS.index("ff_bank")
         self._flag = memoryview(self._fb)
         self._evals: list[list[Any]] = [[], []]
         for fn, ins, evals in ((step_fn, (self._yb, self._rb), self._evals[0]),
@@ -267,6 +273,36 @@ class PIDController:
             new[i] = old[i]
         new[pid_law.STATE.index("first")] = 1.0
         old[:] = new
+
+    # -- path-following guidance: the course channel ----------------------------------------------------
+    def set_course_prefilter(self, on: bool) -> None:
+        """Pass course commands through the zero-cancelling course prefilter (``on``, as designed) or not.
+
+        The prefilter (pole at the course PI's zero ``ki_chi / kp_chi``, a few seconds) shapes a pilot's course
+        *step* into the design's second-order response. A path-following guidance closes its own loop around the
+        course command, which is smooth; the prefilter's lag inside that loop costs cross-track error, so the
+        guidance turns it off (:class:`fwctl.sim.mission.MissionController`) and feeds the turn forward instead
+        (:meth:`set_bank_feedforward`). The other channels' prefilters are unchanged. Takes effect at the next step.
+        """
+        a = self._a_chi_design if on else 1.0
+        self._pre = (a, *self._pre[1:])
+        self._cb[pid_law.CONSTS.index("a_chi")] = a
+
+    def set_bank_feedforward(self, phi: float) -> None:
+        """Feed the bank ``phi`` [rad] of a path's turn forward into the course loop from the next step on.
+
+        The course loop's bank command becomes ``phi* + phi + kp_chi e_chi + ki_chi int(e_chi)`` (clipped to the
+        bank limit and slew-limited as before); 0 (the default, and the design's) gives the plain course loop.
+
+        Raises
+        ------
+        ValueError
+            ``phi`` is not a finite number.
+        """
+        if not (isinstance(phi, int | float) and math.isfinite(phi)):
+            raise ValueError(f"the bank feed-forward must be a finite angle [rad], got {phi!r}")
+        self._ff_bank = float(phi)
+        self._cb[self._i_ff_bank] = self._ff_bank
 
     def discrete_coefficients(self) -> dict[str, Any]:
         """The per-sample filter coefficients the runtime applies (among :meth:`law_constants`), by role.

@@ -61,14 +61,17 @@ STATE: tuple[str, ...] = (
 #: period, the roll reference model ``m0..m5``, the rudder mode (1: yaw damper), the washout factor, the
 #: airspeed filter (1: on, its blend factor and start-up sample count), ``zero`` (must be 0.0: the NaN probe), the
 #: vertical-speed damping ``kd_h`` [rad s/m], the blend factors of the derivative roll-off ``a_d`` and of the
-#: throttle low-pass ``a_t`` (1.0: off), the actuator rate limits per sample ``du_*`` [rad, -] and the trim's vertical
-#: speed ``ff_hdot`` [m/s] (the damping acts on the deviation from it).
+#: throttle low-pass ``a_t`` (1.0: off), the actuator rate limits per sample ``du_*`` [rad, -], the trim's vertical
+#: speed ``ff_hdot`` [m/s] (the damping acts on the deviation from it) and the turn's bank feed-forward ``ff_bank``
+#: [rad] added to the course loop's bank command (0 but when a path-following guidance sets it between samples:
+#: :meth:`PIDController.set_bank_feedforward <fwctl.design.pid.PIDController.set_bank_feedforward>`).
 CONSTS: tuple[str, ...] = (
     "kp_chi", "ki_chi", "kp_h", "ki_h", "kp_V2", "ki_V2", "kp_V", "ki_V", "kp_phi", "kd_phi", "ki_phi", "kp_theta",
     "kd_theta", "k_ari", "k_r", "kp_beta", "ki_beta", "ff_e", "ff_a", "ff_r", "ff_t", "ff_phi", "ff_theta",
     "lo_e", "lo_a", "lo_r", "lo_t", "hi_e", "hi_a", "hi_r", "hi_t", "phi_max", "theta_max", "dphi", "h_hold",
     "a_chi", "a_beta", "a_h", "a_V2", "a_V", "dt", "m0", "m1", "m2", "m3", "m4", "m5", "yaw_damper", "a_wo",
     "va_filter", "va_a", "va_n_avg", "zero", "kd_h", "a_d", "a_t", "du_e", "du_a", "du_r", "du_t", "ff_hdot",
+    "ff_bank",
 )  # fmt: skip
 NS, NC = len(STATE), len(CONSTS)
 
@@ -278,7 +281,8 @@ def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASAD
     altitude with pitch and airspeed with throttle. A zone change back-calculates the new integrator so that
     the commands stay continuous (bumpless). The altitude loop is damped by the kinematic vertical speed
     ``h_dot = u sin(theta) - (v sin(phi) + w cos(phi)) cos(theta)`` (``theta_c -= kd_h (h_dot - h_dot*)``, ``h_dot*``
-    the trim's); the throttle passes a
+    the trim's); the course loop's bank command is ``phi* + ff_bank + kp_chi e_chi + ki_chi int(e_chi)`` (``ff_bank``:
+    a path's turn, fed forward by the guidance; 0 otherwise); the throttle passes a
     first-order low-pass (blend factor ``a_t``). Anti-windup: besides the conditional integration at the attitude and
     throttle limits, the course integrator stops while the aileron sat on a position or rate limit in the last
     sample, the altitude and airspeed-with-pitch integrators while the elevator did, in the direction that would
@@ -291,7 +295,7 @@ def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASAD
     chi_f = s["chi_f"] = _wrap(s["chi_f"] + c["a_chi"] * _wrap(chi_c - s["chi_f"], ops), ops)
     e = _wrap(chi_f - y[15], ops)
     i_chi0 = s["I_chi"]
-    phi_c, i_chi = _pi(c["ff_phi"], c["kp_chi"], c["ki_chi"], e, i_chi0, dt, -pm, pm, ops)
+    phi_c, i_chi = _pi(c["ff_phi"] + c["ff_bank"], c["kp_chi"], c["ki_chi"], e, i_chi0, dt, -pm, pm, ops)
     s["I_chi"] = _freeze(i_chi0, i_chi, s["lim_a"], c["ki_chi"] * c["kp_phi"] * e, ops)
     s["phi_c_sat"] = s["phi_c_sat"] + sel(lor(phi_c == pm, phi_c == -pm), 1.0, 0.0)
     dphi = c["dphi"]

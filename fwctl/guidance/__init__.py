@@ -17,6 +17,7 @@ from fwctl.guidance.laws import (
     NPFGSettings,
     VectorField,
     VectorFieldSettings,
+    bank_feedforward,
     bearing_feasibility,
     make_guidance,
 )
@@ -25,5 +26,5 @@ from fwctl.guidance.paths import Arc, HalfPlane, Line, PathPoint
 
 __all__ = ["Arc", "GUIDANCE_LAWS", "GuidanceCommand", "HalfPlane", "L1", "L1Settings", "LateralGuidance", "Leg",
            "Line", "NPFG", "NPFGSettings", "Orbit", "PATH_KINDS", "PathManager", "PathPoint", "VectorField",
-           "VectorFieldSettings", "Waypoint", "bearing_feasibility", "build_path", "dubins", "make_guidance",
-           "min_turn_radius"]  # fmt: skip
+           "VectorFieldSettings", "Waypoint", "bank_feedforward", "bearing_feasibility", "build_path", "dubins",
+           "make_guidance", "min_turn_radius"]  # fmt: skip

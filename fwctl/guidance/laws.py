@@ -24,6 +24,11 @@ feed-forward [rad/s] and, for NPFG, an airspeed reference and the bearing feasib
   of the air-velocity reference, ``GuidanceCommand.air_relative``): a ground course cannot be held by a
   course loop when the wind exceeds the airspeed (two headings give each ground course, one of them unstable).
 
+Every law's ``course_rate`` is also the turn the inner loops feed forward: :func:`bank_feedforward` turns it into
+the bank of the coordinated turn (``tan(phi) = a / g``, ``a`` the lateral acceleration of the air velocity), which
+the PID adds to its course loop's bank command while the guidance drives the course (the course loop's integrator
+then corrects only the residue; on an orbit in still air ``phi = atan(Vg^2 / (g R))``).
+
 L1 and NPFG produce a lateral acceleration or a heading directly; :class:`L1` turns its acceleration into
 a course command by integrating the course rate ``a / Vg`` it asks for, the command kept within
 ``course_window`` of the measured course (anti-windup when the bank limit holds the turn back).
@@ -39,7 +44,7 @@ from fwctl.guidance.paths import PathPoint
 from fwctl.model.frames import wrap_pi
 
 __all__ = ["GUIDANCE_LAWS", "GuidanceCommand", "L1", "L1Settings", "LateralGuidance", "NPFG", "NPFGSettings",
-           "VectorField", "VectorFieldSettings", "bearing_feasibility", "make_guidance"]  # fmt: skip
+           "VectorField", "VectorFieldSettings", "bank_feedforward", "bearing_feasibility", "make_guidance"]  # fmt: skip
 
 #: Names of the guidance laws (``--guidance``).
 GUIDANCE_LAWS: tuple[str, ...] = ("vf", "l1", "npfg")
@@ -55,7 +60,9 @@ class GuidanceCommand:
         Course command [rad]: ground course, or the air-mass-relative course (direction of the air
         velocity) when ``air_relative``.
     course_rate : float
-        Course-rate feed-forward [rad/s] (the path's curvature times the ground speed, or the law's own rate).
+        Course-rate feed-forward [rad/s] (the path's curvature times the ground speed, or the law's own rate),
+        of the ground course, or of the air-mass-relative course when ``air_relative``
+        (:func:`bank_feedforward` turns it into a bank).
     air_relative : bool
         Whether ``course`` is the air-mass-relative course.
     airspeed : float
@@ -379,6 +386,46 @@ class NPFG:
         rate = pp.kappa * vg * vg / va
         return GuidanceCommand(math.atan2(ae, an), course_rate=rate, air_relative=True,
                                airspeed=min(va_ref, s.va_max), feasibility=feas)  # fmt: skip
+
+
+def bank_feedforward(
+    cmd: GuidanceCommand, vn: float, ve: float, an: float, ae: float, *, g: float = 9.81, min_cos: float = 0.5
+) -> float:
+    """The bank [rad] of the coordinated turn that turns the course at ``cmd.course_rate``.
+
+    In a steady wind the ground velocity turns with the air velocity, whose lateral acceleration is
+    ``a = Va psi_dot = g tan(phi)`` (``Va`` the horizontal airspeed). An air-relative command turns the air velocity
+    itself: ``a = Va chi_dot``. A ground course turns by the part of ``a`` normal to the ground velocity:
+    ``Vg chi_dot = a cos(chi - chi_a)``, ``chi - chi_a`` the crab angle (on an orbit of radius ``R``, Beard &
+    McLain's feed-forward ``phi = atan(Vg^2 / (g R cos(chi - psi)))``); the cosine is kept above ``min_cos`` (a crab beyond 60 deg in a
+    wind near the airspeed would ask for any bank).
+
+    Parameters
+    ----------
+    cmd : GuidanceCommand
+        The guidance command (its ``course_rate`` [rad/s] and ``air_relative``).
+    vn, ve : float
+        Ground velocity, north and east [m/s].
+    an, ae : float
+        Air velocity, north and east [m/s].
+    g : float
+        Gravitational acceleration [m/s^2].
+    min_cos : float
+        Smallest cosine of the crab angle used [-] (0 < min_cos <= 1).
+
+    Returns
+    -------
+    float
+        Bank angle [rad], in (-pi/2, pi/2) (the inner loops clip it to their bank limit).
+    """
+    va = math.hypot(an, ae)
+    if cmd.air_relative:
+        a = va * cmd.course_rate
+    else:
+        vg = math.hypot(vn, ve)
+        cos = (vn * an + ve * ae) / (vg * va) if vg * va > 1e-9 else 1.0
+        a = vg * cmd.course_rate / max(cos, min_cos)
+    return math.atan(a / g)
 
 
 def make_guidance(name: str, *, va_max: float = math.inf) -> LateralGuidance:

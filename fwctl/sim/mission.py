@@ -5,11 +5,15 @@
 velocities and the wind from the observation, advances the :class:`~fwctl.guidance.PathManager`, asks the
 guidance law for a course command and steps the inner controller (PID, LQR, MPC, NMPC or a user's) with
 the references of :class:`~fwctl.design.protocol.Ref`: the leg's altitude, the course command and the leg's
-airspeed (raised by NPFG for its minimum ground speed). Two adaptations to course-tracking inner loops:
+airspeed (raised by NPFG for its minimum ground speed). Three adaptations to course-tracking inner loops:
 
+* the PID's course channel (a controller with ``set_course_prefilter`` and ``set_bank_feedforward``): its course
+  prefilter, sized for a pilot's course steps (a few seconds of lag), is bypassed, since the guidance closes its
+  own loop around the course command, and the turn is fed forward as a bank
+  (:func:`fwctl.guidance.bank_feedforward` of the law's course rate);
 * a course lead: the inner loop's course lag on a turning path is fed forward, ``chi_ref = chi_c + tau
-  chi_dot_ff`` (``tau``: the PID's course prefilter time constant, which a type-2 course loop otherwise
-  lags a course ramp by; 0 for other controllers);
+  chi_dot_ff`` (``tau``: the time constant of a PID's course prefilter left on, which a type-2 course loop
+  otherwise lags a course ramp by; 0 with the prefilter bypassed and for other controllers);
 * an air-relative command (NPFG): the observation's course is replaced by the air-mass-relative course
   (the direction of the ground velocity minus the low-passed wind estimate, so that gusts do not enter it)
   and the reference is NPFG's; a ground course cannot be held by a course loop once the wind exceeds the
@@ -39,7 +43,8 @@ from numpy.typing import NDArray
 from fwctl.design.envelope import envelope
 from fwctl.design.protocol import Ref
 from fwctl.design.registry import make_controller
-from fwctl.guidance import Arc, GuidanceCommand, LateralGuidance, Leg, PathManager, build_path, make_guidance
+from fwctl.guidance import (Arc, GuidanceCommand, LateralGuidance, Leg, PathManager, bank_feedforward, build_path,
+                            make_guidance)  # fmt: skip
 from fwctl.guidance import min_turn_radius as _min_radius
 from fwctl.model.frames import mat_t_vec, mat_vec, rotation_body_to_ned
 from fwctl.model.params import Aircraft
@@ -105,7 +110,12 @@ class MissionController:
     va_max : float
         Ceiling of the airspeed reference [m/s].
     lead : float, optional
-        Course lead [s] (default :func:`course_lead` of ``inner``).
+        Course lead [s] (default :func:`course_lead` of ``inner``, after the bypass of its course prefilter).
+    course_prefilter : bool
+        Keep the PID's course prefilter and fly without the bank feed-forward (the inner loop as designed for
+        course steps; default ``False``: bypassed, the turn fed forward). The PID ``inner`` is switched in place.
+    g : float
+        Gravitational acceleration [m/s^2] of the bank feed-forward.
     wind_tau : float
         Time constant of the low-pass on the wind estimated from the observation [s].
 
@@ -128,6 +138,8 @@ class MissionController:
         lead: float | None = None,
         wind_tau: float = 3.0,
         longitudinal: Any = None,
+        course_prefilter: bool = False,
+        g: float = 9.81,
     ) -> None:
         self.inner = inner
         self.dt = float(inner.dt)
@@ -135,6 +147,11 @@ class MissionController:
         self.manager = PathManager(legs)
         self.guidance = guidance
         self.va_max = float(va_max)
+        self._feedforward = not course_prefilter and all(
+            hasattr(inner, k) for k in ("set_course_prefilter", "set_bank_feedforward"))  # fmt: skip
+        if self._feedforward:
+            inner.set_course_prefilter(False)
+        self._g = float(g)
         self.lead = course_lead(inner) if lead is None else float(lead)
         self._a_wind = 1.0 - math.exp(-self.dt / wind_tau)
         self.reset(0.0)
@@ -183,6 +200,8 @@ class MissionController:
             self.finished_at = t
         va = float(y[Obs.VA])
         cmd = self.guidance.command(pp, pn, pe, vn, ve, wnf, wef, va, float(y[Obs.CHI]), self.dt)
+        if self._feedforward:
+            self.inner.set_bank_feedforward(bank_feedforward(cmd, vn, ve, an, ae, g=self._g))
         va_ref = leg.airspeed
         if math.isfinite(cmd.airspeed):
             va_ref = max(va_ref, cmd.airspeed)
@@ -439,7 +458,7 @@ def fly_mission(
     else:
         inner = make_controller(controller, ac, tp_design, model=model_for(ac))
     law = make_guidance(guidance, va_max=env.Va_max)
-    mc = MissionController(inner, legs, law, va_max=env.Va_max)
+    mc = MissionController(inner, legs, law, va_max=env.Va_max, g=ac.mass.g)
     est = sens = None
     if estimator == "ekf":
         from fwctl.sim.estimator import make_estimator
