@@ -44,7 +44,8 @@ from fwctl.guidance.paths import PathPoint
 from fwctl.model.frames import wrap_pi
 
 __all__ = ["GUIDANCE_LAWS", "GuidanceCommand", "L1", "L1Settings", "LateralGuidance", "NPFG", "NPFGSettings",
-           "VectorField", "VectorFieldSettings", "bank_feedforward", "bearing_feasibility", "make_guidance"]  # fmt: skip
+           "VectorField", "VectorFieldSettings", "bank_feedforward", "bearing_feasibility",
+           "make_guidance"]  # fmt: skip
 
 #: Names of the guidance laws (``--guidance``).
 GUIDANCE_LAWS: tuple[str, ...] = ("vf", "l1", "npfg")
@@ -397,8 +398,8 @@ def bank_feedforward(
     ``a = Va psi_dot = g tan(phi)`` (``Va`` the horizontal airspeed). An air-relative command turns the air velocity
     itself: ``a = Va chi_dot``. A ground course turns by the part of ``a`` normal to the ground velocity:
     ``Vg chi_dot = a cos(chi - chi_a)``, ``chi - chi_a`` the crab angle (on an orbit of radius ``R``, Beard &
-    McLain's feed-forward ``phi = atan(Vg^2 / (g R cos(chi - psi)))``); the cosine is kept above ``min_cos`` (a crab beyond 60 deg in a
-    wind near the airspeed would ask for any bank).
+    McLain's feed-forward ``phi = atan(Vg^2 / (g R cos(chi - psi)))``); the cosine is kept above ``min_cos`` (a crab
+    beyond 60 deg in a wind near the airspeed would ask for any bank).
 
     Parameters
     ----------
@@ -417,7 +418,14 @@ def bank_feedforward(
     -------
     float
         Bank angle [rad], in (-pi/2, pi/2) (the inner loops clip it to their bank limit).
+
+    Raises
+    ------
+    ValueError
+        ``min_cos`` outside (0, 1].
     """
+    if not 0.0 < min_cos <= 1.0:
+        raise ValueError(f"bank_feedforward: min_cos must be within (0, 1], got {min_cos!r}")
     va = math.hypot(an, ae)
     if cmd.air_relative:
         a = va * cmd.course_rate

@@ -43,8 +43,8 @@ from numpy.typing import NDArray
 from fwctl.design.envelope import envelope
 from fwctl.design.protocol import Ref
 from fwctl.design.registry import make_controller
-from fwctl.guidance import (Arc, GuidanceCommand, LateralGuidance, Leg, PathManager, bank_feedforward, build_path,
-                            make_guidance)  # fmt: skip
+from fwctl.guidance import Arc, GuidanceCommand, LateralGuidance, Leg, PathManager, build_path, make_guidance
+from fwctl.guidance import bank_feedforward as _bank_feedforward
 from fwctl.guidance import min_turn_radius as _min_radius
 from fwctl.model.frames import mat_t_vec, mat_vec, rotation_body_to_ned
 from fwctl.model.params import Aircraft
@@ -201,7 +201,7 @@ class MissionController:
         va = float(y[Obs.VA])
         cmd = self.guidance.command(pp, pn, pe, vn, ve, wnf, wef, va, float(y[Obs.CHI]), self.dt)
         if self._feedforward:
-            self.inner.set_bank_feedforward(bank_feedforward(cmd, vn, ve, an, ae, g=self._g))
+            self.inner.set_bank_feedforward(_bank_feedforward(cmd, vn, ve, an, ae, g=self._g))
         va_ref = leg.airspeed
         if math.isfinite(cmd.airspeed):
             va_ref = max(va_ref, cmd.airspeed)
