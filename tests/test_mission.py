@@ -51,10 +51,9 @@ def test_line_in_wind_and_light_turbulence(aerosonde, short_line, law):
     r = fly_mission(aerosonde, "pid", short_line, guidance=law, steady_wind=(0.0, 5.0, 0.0), turbulence="light")
     j = r.to_json()
     assert j["verdict"] == "completed" and j["waypoints_reached"] == 2
-    # 1 m with the textbook PID on servo-less surfaces; the closed-loop PID on the 40 rad/s servos holds a slower
-    # course loop (sized below its roll loop's bandwidth / 4) and NPFG's path period, tuned on the former, leaves
-    # 1.76 m (vf and l1 stay within 1 m): a regression to tune away, bounded here at what flies now
-    assert j["cross_track_rms_m"] <= (2.0 if law == "npfg" else 1.0)
+    # the done-when bound for every law (flown: vf 0.06, l1 0.06, npfg 0.19 m; with the PID's course prefilter left in
+    # the guidance loop npfg flew 1.76 m)
+    assert j["cross_track_rms_m"] <= 1.0
     assert (j["bearing_feasibility_min"] is None) == (law != "npfg")
 
 
@@ -63,9 +62,9 @@ def test_orbit_in_wind_and_light_turbulence(aerosonde, short_orbit, law):
     r = fly_mission(aerosonde, "pid", short_orbit, guidance=law, steady_wind=(0.0, 5.0, 0.0), turbulence="light")
     j = r.to_json()
     assert j["verdict"] == "completed" and j["metrics"]["orbits_flown"] == 1
-    # 2 m with the textbook PID on servo-less surfaces; with the closed-loop PID on the servos vf 3.0 m and npfg
-    # 3.9 m (the same slower course loop as in the line above; l1 stays within 2 m)
-    assert j["cross_track_rms_m"] <= (2.0 if law == "l1" else 4.5)
+    # the done-when bound for every law (flown: vf 0.26, l1 0.19, npfg 0.29 m; with the course prefilter in the loop
+    # and no bank feed-forward vf flew 3.0 m and npfg 3.9 m)
+    assert j["cross_track_rms_m"] <= 2.0
     # the orbit counts its 1.25 turns: its duration is at least the turns' length at the highest ground speed
     assert j["legs"][0]["duration_s"] >= 1.25 * 2 * math.pi * 200.0 / 30.0
 
@@ -287,6 +286,60 @@ def test_course_lead_is_the_measured_ramp_lag(aerosonde):
         assert course_lead(c) == pytest.approx(lag, abs=0.06)
         if lead is not None:
             assert course_lead(c) == lead
+
+
+def test_guidance_bypasses_the_pid_course_prefilter_and_feeds_the_turn_forward(aerosonde):
+    """While a guidance drives the course, the PID's course prefilter (sized for a pilot's steps) is off and the
+    turn's bank is fed forward: on a 0.1 rad/s course ramp the bank is then carried by the feed-forward, not by the
+    course integrator, and the course has no lag to lead; the other prefilters and the default PID are unchanged."""
+    import copy
+
+    import numpy as np
+
+    from fwctl.design.protocol import Ref
+    from fwctl.design.registry import make_controller
+    from fwctl.guidance import build_path, make_guidance
+    from fwctl.model.trim import trim
+    from fwctl.sim.harness import model_for, run
+    from fwctl.sim.mission import MissionController, course_lead
+    from fwctl.sim.scenario import Reference, Scenario, Step
+
+    tp = trim(aerosonde, 25.0, altitude=100.0)
+    c = make_controller("pid", aerosonde, tp, model=model_for(aerosonde))
+    designed = c.discrete_coefficients()["prefilter"]
+    assert 0.0 < designed["course"] < 1.0 and course_lead(c) > 1.0
+    c.set_course_prefilter(False)
+    off = c.discrete_coefficients()["prefilter"]
+    assert off["course"] == 1.0 == c.law_constants()["a_chi"] and course_lead(c) == 0.0
+    assert {k: v for k, v in off.items() if k != "course"} == {k: v for k, v in designed.items() if k != "course"}
+    c.set_course_prefilter(True)
+    assert c.discrete_coefficients()["prefilter"] == designed
+    with pytest.raises(ValueError, match="finite angle"):
+        c.set_bank_feedforward(math.nan)
+    # the mission controller switches a PID it is given; a copy keeps the feed-forward
+    legs = build_path((Waypoint(0.0, 0.0, 100.0), Waypoint(500.0, 0.0, 100.0)), (), "lines", 100.0, 25.0)
+    mc = MissionController(c, legs, make_guidance("vf"), va_max=30.0)
+    assert mc.lead == 0.0 and c.law_constants()["a_chi"] == 1.0
+    c.set_bank_feedforward(0.1)
+    assert copy.deepcopy(c).law_constants()["ff_bank"] == 0.1
+
+    ramp = Reference(base=(100.0, 0.0, 25.0, 0.0), steps=(Step(Ref.COURSE, 0.0, 3.0, ramp=30.0),))
+    sc = Scenario(name="ramp", aircraft=aerosonde, trim=tp, reference=ramp, duration=30.0)
+    turn = math.atan(25.0 * 0.1 / aerosonde.mass.g)  # the coordinated turn's bank at 0.1 rad/s
+    shares = {}
+    for ff in (0.0, turn):
+        c = make_controller("pid", aerosonde, tp, model=model_for(aerosonde))
+        c.set_course_prefilter(False)
+        c.set_bank_feedforward(ff)
+        tr = run(sc, c)
+        late = tr.t > 20.0
+        lag = float(np.mean(tr.ref[late, 1] - np.unwrap(tr.y[:, 15])[late])) / 0.1
+        assert abs(lag) < 0.06  # a type-2 course loop without the prefilter: no ramp lag [s]
+        shares[ff] = c.gains.ki_chi * c.state.I_chi / turn  # the integrator's share of the turn's bank
+    assert shares[0.0] == pytest.approx(1.0, abs=0.15) and abs(shares[turn]) < 0.15
+    # a default PID has its prefilter and no feed-forward (the law at the design's constants)
+    d = make_controller("pid", aerosonde, tp, model=model_for(aerosonde)).law_constants()
+    assert d["a_chi"] == designed["course"] and d["ff_bank"] == 0.0
 
 
 def test_missions_study_and_report_section(short_file):
