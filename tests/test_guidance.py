@@ -21,6 +21,7 @@ from fwctl.guidance import (
     PathManager,
     VectorField,
     Waypoint,
+    bank_feedforward,
     bearing_feasibility,
     build_path,
     dubins,
@@ -182,6 +183,31 @@ def test_l1_steady_circle_needs_no_feedforward():
     law.reset()
     cmd = law.command(arc.local(pn, pe), pn, pe, -V, 0.0, 0.0, 0.0, V, math.pi, 0.01)
     assert cmd.course_rate * V == pytest.approx(V * V / R, rel=1e-9)
+
+
+def test_bank_feedforward_is_the_coordinated_turn():
+    """The bank fed forward for a law's course rate: Beard & McLain's orbit feed-forward
+    ``atan(Vg^2 / (g R cos(chi - psi)))`` for a ground course, ``atan(Va chi_dot / g)`` for an air-relative one."""
+    from dataclasses import replace
+
+    g, R = 9.81, 200.0
+    arc = Arc(0.0, 0.0, R, 1, math.inf)  # clockwise: the course increases, a right (positive) bank
+    cmd = VectorField().command(arc.local(0.0, R), 0.0, R, -25.0, 0.0, 0.0, 0.0, 25.0, math.pi, 0.01)  # on the circle
+    assert cmd.course_rate == pytest.approx(25.0 / R)
+    assert bank_feedforward(cmd, -25.0, 0.0, -25.0, 0.0, g=g) == pytest.approx(math.atan(25.0**2 / (g * R)))
+    # crabbing 14 deg into a 5 m/s crosswind at 20 m/s over the ground: the turn needs more lateral acceleration
+    crab = math.atan2(5.0, 20.0)
+    turning = replace(cmd, course_rate=20.0 / R)
+    phi = bank_feedforward(turning, 20.0, 0.0, 20.0, 5.0, g=g)
+    assert phi == pytest.approx(math.atan(20.0**2 / (g * R * math.cos(crab))), rel=1e-12)
+    # the cosine is held at min_cos beyond a 60 deg crab
+    assert bank_feedforward(turning, 20.0, 0.0, 5.0, 20.0, g=g) == pytest.approx(math.atan(2 * 20.0**2 / (g * R)))
+    # NPFG's air-relative rate kappa Vg^2 / Va: the air velocity's lateral acceleration kappa Vg^2 (5 m/s tailwind)
+    npfg = NPFG().command(arc.local(0.0, R), 0.0, R, -30.0, 0.0, -5.0, 0.0, 25.0, math.pi, 0.01)
+    assert npfg.air_relative
+    assert bank_feedforward(npfg, -30.0, 0.0, -25.0, 0.0, g=g) == pytest.approx(math.atan(30.0**2 / (g * R)))
+    with pytest.raises(ValueError, match="min_cos"):
+        bank_feedforward(cmd, 1.0, 0.0, 1.0, 0.0, min_cos=0.0)
 
 
 def test_bearing_feasibility():
