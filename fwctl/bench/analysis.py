@@ -35,9 +35,16 @@ def bench_analysis(quick: bool = False, aircraft: tuple[str, ...] = ("aerosonde"
     -------
     list of dict
         ``{"aircraft", "Va", "altitude", "design_median_s": {name: s}, "analysis_median_s": {name: s},
-        "analysis_total_median_s", "target_s", "ratio_to_target"}``.
+        "analysis_total_median_s", "target_s", "ratio_to_target", "sensitivities_textbook_pid_median_s",
+        "sensitivities_textbook_pid_failing"}``: the last two time :func:`~fwctl.design.analysis.sensitivity.
+        sensitivities` on the textbook PID (``method = "textbook"``), whose failing requirements it ranks.
     """
+    from dataclasses import replace
+
     from fwctl.design.analysis.report import analyze
+    from fwctl.design.analysis.sensitivity import sensitivities
+    from fwctl.design.pid import PIDController
+    from fwctl.design.pid_design import design_pid, pid_design_for
     from fwctl.design.registry import make_controller
     from fwctl.model.dynamics import Model
     from fwctl.model.linearize import linearize
@@ -71,6 +78,16 @@ def bench_analysis(quick: bool = False, aircraft: tuple[str, ...] = ("aerosonde"
                 tot += dt
             totals.append(tot)
         total = float(np.median(totals))
+        # the design sensitivities of the failing requirements (fwctl analyze's default), on the textbook PID,
+        # which fails some (the shipped designs fail none, so their sensitivities cost nothing)
+        textbook = PIDController(ac, tp, design_pid(ac, tp, replace(pid_design_for(ac), method="textbook")))
+        an_textbook = analyze(ac, lin, textbook)
+        sens_t = []
+        for _ in range(reps):
+            t0 = time.perf_counter()
+            out = sensitivities(an_textbook, ac, lin, textbook)
+            sens_t.append(time.perf_counter() - t0)
+        failing = sum(not r.passed for r in out.requirements)
         rows.append(
             {
                 "aircraft": name,
@@ -81,6 +98,8 @@ def bench_analysis(quick: bool = False, aircraft: tuple[str, ...] = ("aerosonde"
                 "analysis_total_median_s": total,
                 "target_s": TARGET_S,
                 "ratio_to_target": total / TARGET_S,
+                "sensitivities_textbook_pid_median_s": float(np.median(sens_t)),
+                "sensitivities_textbook_pid_failing": failing,
             }
         )
     return rows
@@ -97,6 +116,8 @@ def format_analysis(rows: list[dict[str, Any]]) -> list[str]:
             + f"; total {r['analysis_total_median_s'] * 1e3:.0f} ms ({r['ratio_to_target']:.2f}x the "
             f"{r['target_s']:g} s target); design " + ", ".join(f"{c} {d[c] * 1e3:.0f}" for c in d)
         )
+        lines.append(f"    sensitivities of the textbook PID's {r['sensitivities_textbook_pid_failing']} failing "
+                     f"requirements: {r['sensitivities_textbook_pid_median_s']:.2f} s")
     return lines
 
 
