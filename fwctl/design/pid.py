@@ -108,6 +108,11 @@ class PIDController:
     compiled : bool
         Run the law (:mod:`fwctl.design.pid_law`) as compiled C (default; CasADi's interpreter when there is no
         C compiler); ``False``: interpreted by CasADi (no compilation; the same numbers, a few times slower).
+    scheduled : bool
+        Scale the inner loops by the airspeed as PX4 and ArduPilot do (:func:`fwctl.design.pid_law.airspeed_scaling`):
+        their gains by ``(V*/V)^2`` and the trim surface deflections by ``V*/V``, ``V*`` the trim airspeed of ``tp``
+        [m/s] and ``V`` the filtered airspeed clipped to the envelope's band ``[Va_min, Va_max]``. Off (default),
+        the law is the unscheduled one, to the last bit.
 
     Notes
     -----
@@ -131,6 +136,7 @@ class PIDController:
         *,
         airspeed_filter: AirspeedFilterSettings | None = None,
         compiled: bool = True,
+        scheduled: bool = False,
     ) -> None:
         if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive finite sample period [s], got {dt!r}")
@@ -168,6 +174,8 @@ class PIDController:
         self._dphi_max = dsg.phi_rate_max * self.dt
         self._phi_max, self._theta_max = float(env.phi_max), float(env.theta_max)
         self._h_hold = float(dsg.h_hold)
+        self.scheduled = bool(scheduled)
+        self._sched = (float(self.scheduled), float(tp.Va), float(env.Va_min), float(env.Va_max))
         self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)  # its settings and coefficients
         self._va_filter = self.airspeed_filter.settings.enabled
         self.compiled = bool(compiled)
@@ -185,6 +193,7 @@ class PIDController:
                "yaw_damper": float(self._yaw_damper), "va_filter": float(self._va_filter), "va_a": f.blend,
                "va_n_avg": float(f.startup_samples), "zero": 0.0, "a_d": self._a_d, "a_t": self._a_t,
                "ff_hdot": self._hdot}  # fmt: skip
+        val |= dict(zip(("sched", "va_trim", "va_lo", "va_hi"), self._sched, strict=True))
         val |= {f"du_{k}": v for k, v in zip("eart", self._du, strict=True)}
         val |= {f"lo_{k}": v for k, v in zip("eart", self._umin, strict=True)}
         val |= {f"hi_{k}": v for k, v in zip("eart", self._umax, strict=True)}

@@ -184,7 +184,8 @@ def pid_blocks(ctrl: PIDController, x_op: FloatArray) -> tuple[control.StateSpac
         ``outer``: inputs ``course_ref, altitude_ref, airspeed_ref, chi, pd, va`` and ``u, v, w, phi, theta`` (the
         vertical-speed damping), outputs ``phi_c, theta_c, delta_t`` (states: also the throttle low-pass when it is
         on); ``inner``: inputs ``phi_c, theta_c, phi, theta, p, q, r`` (and ``sideslip_ref, beta`` with the sideslip
-        rudder loop), outputs ``delta_e, delta_a, delta_r`` (states: also the derivative roll-off when it is on).
+        rudder loop; ``va`` with the airspeed scheduling), outputs ``delta_e, delta_a, delta_r`` (states: also the
+        derivative roll-off when it is on).
 
     Notes
     -----
@@ -215,7 +216,8 @@ def pid_blocks(ctrl: PIDController, x_op: FloatArray) -> tuple[control.StateSpac
     yaw = c["yaw_damper"] == 1.0
     J = np.array(f_inner(sv, y, [x[X.PHI], x[X.THETA], c["ff_t"], ad["beta"]], cv))
     inner_states = _INNER_STATES | _RUDDER_STATES[yaw] | (_ROLLOFF_STATES if c["a_d"] < 1.0 else {})
-    inner = _linear_block(J, inner_states, _INNER_INPUTS | _RUDDER_INPUTS[yaw], _INNER_OUTPUTS,
+    sched = {"va": ("y", Obs.VA)} if c["sched"] == 1.0 else {}  # the airspeed scaling reads the airspeed
+    inner = _linear_block(J, inner_states, _INNER_INPUTS | _RUDDER_INPUTS[yaw] | sched, _INNER_OUTPUTS,
                           (("y", NOBS), ("cmd", 4)), ctrl.dt, "inner")  # fmt: skip
     return outer, inner
 
