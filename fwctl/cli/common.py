@@ -15,12 +15,14 @@ __all__ = [
     "aircraft_flags",
     "announce",
     "check_name",
+    "check_scheduled",
     "condition_flags",
     "design_flags",
     "apply_design",
     "json_default",
     "names",
     "output_flags",
+    "scheduled_flag",
 ]
 
 #: Estimators a closed-loop command accepts.
@@ -198,3 +200,24 @@ def json_default(o: Any) -> Any:
     if isinstance(o, np.floating | np.integer):
         return o.item()
     raise TypeError(f"not JSON serializable: {type(o).__name__}")
+
+
+def scheduled_flag(p: argparse.ArgumentParser) -> None:
+    """Add ``--scheduled``: the scheduled designs (:data:`fwctl.design.registry.SCHEDULED`)."""
+    p.add_argument("--scheduled", action="store_true",
+                   help="fly the scheduled designs: the PID's inner loops scaled by the airspeed ((V*/V)^2, PX4 style), "
+                        "the LQR designed on the aircraft file's [design.schedule] grid of airspeed x altitude and "
+                        "interpolated (pid, lqr)")  # fmt: skip
+
+
+def check_scheduled(args: argparse.Namespace, controllers: Any) -> bool:
+    """Whether ``--scheduled`` is set; a :class:`CLIError` when one of ``controllers`` has no scheduled design."""
+    from fwctl.design.registry import SCHEDULED
+
+    if not getattr(args, "scheduled", False):
+        return False
+    bad = [c for c in controllers if c not in SCHEDULED]
+    if bad:
+        raise CLIError(f"fwctl {args.command}: --scheduled: no scheduled design of {', '.join(map(repr, bad))} "
+                       f"(scheduled: {', '.join(SCHEDULED)})")  # fmt: skip
+    return True

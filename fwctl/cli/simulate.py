@@ -16,8 +16,10 @@ from fwctl.cli.common import (
     aircraft_flags,
     apply_design,
     check_name,
+    check_scheduled,
     condition_flags,
     design_flags,
+    scheduled_flag,
 )
 
 __all__ = ["COMMANDS", "cmd_simulate", "table_simulate"]
@@ -102,6 +104,7 @@ def _add_simulate(sub: Any) -> None:
     p.add_argument("--delay-compensation", action="store_true",
                    help="with --compute-delay: the MPC and NMPC predict from the state one sample ahead under the "
                         "command already issued, as in fwctl compare (default: off)")  # fmt: skip
+    scheduled_flag(p)
     p.add_argument("--estimator-inputs", default="commanded", choices=("commanded", "actuator"),
                    help="what the EKF propagates with: the commanded inputs (default, as an autopilot) or the "
                         "plant's true actuator positions")  # fmt: skip
@@ -151,9 +154,13 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
         from fwctl.design.tecs import make_tecs_controller
 
         controller = make_tecs_controller
+    scheduled = check_scheduled(args, [args.controller])
+    if scheduled and args.longitudinal == "tecs":
+        raise CLIError("fwctl simulate: --scheduled has no TECS design; drop --longitudinal tecs or --scheduled")
     res = fly_scenario(sc, controller, args.estimator, compute_delay=delay,
                        estimator_inputs=getattr(args, "estimator_inputs", "commanded"),
-                       **({"delay_compensation": True} if compensate else {}))
+                       **({"delay_compensation": True} if compensate else {}),
+                       **({"scheduled": True} if scheduled else {}))
     stats = res.trajectory.controller_stats
     if "fault" in stats:  # a user controller failed: the run ended there (its status says so); say why on stderr
         print(f"fwctl simulate: {stats['fault']}", file=sys.stderr)

@@ -404,16 +404,23 @@ class LQRController:
         self.compiled = bool(compiled)
         self.shape = lqr_law.law_shape(gains)
         self._names = lqr_law.state_layout(self.shape)
-        self._bind(lqr_law.initial_state(gains))
+        self._bind(self._initial_state())
         self._t_last = 0.0
+
+    def _initial_state(self) -> FloatArray:
+        """The law's state vector after a reset (:func:`fwctl.design.lqr_law.initial_state`)."""
+        return lqr_law.initial_state(self.gains)
+
+    def _law(self) -> tuple[Any, FloatArray]:
+        """The law's CasADi function and its constants vector."""
+        return lqr_law.lqr_function(self.shape, self.compiled), lqr_law.constants(self.gains, self.airspeed_filter)
 
     def _bind(self, sv: FloatArray) -> None:
         """Buffers of the compiled law: two alternating state vectors (``sv`` current), y, ref, u, flag, c."""
-        fn = lqr_law.lqr_function(self.shape, self.compiled)
+        fn, self._cb = self._law()
         self._S = (sv.copy(), np.zeros_like(sv))
         self._cur = 0
         self._yb, self._rb, self._ub, self._fb = np.zeros(NOBS), np.zeros(4), np.zeros(NU), np.zeros(1)
-        self._cb = lqr_law.constants(self.gains, self.airspeed_filter)
         self._y_mv, self._r_mv, self._flag = memoryview(self._yb), memoryview(self._rb), memoryview(self._fb)
         self._bufs, evs = [], []
         for src in (0, 1):
@@ -456,7 +463,7 @@ class LQRController:
         The airspeed filter restarts its start-up average (its wind estimate is overwritten by the first sample).
         """
         cur = self._S[self._cur]
-        new = lqr_law.initial_state(self.gains)
+        new = self._initial_state()
         for k in ("wind_n", "wind_e", "wind_d"):  # as AirspeedFilter.reset, which keeps the estimate
             i = self._names.index(k)
             new[i] = cur[i]

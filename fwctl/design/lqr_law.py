@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.design.airspeed_filter import filter_step
+from fwctl.design.schedule import hat_weights
 from fwctl.model.compile import compiled_or_interpreted
 from fwctl.model.frames import CASADI
 from fwctl.model.state import NOBS, NU, NX
@@ -39,7 +40,9 @@ if TYPE_CHECKING:
     from fwctl.design.airspeed_filter import AirspeedFilter
     from fwctl.design.lqr import LQRGains
 
-__all__ = ["BlockShape", "LawShape", "constants", "law_jacobians", "law_shape", "lqr_function", "state_layout"]
+__all__ = ["BlockShape", "LawShape", "SCHEDULE_STATES", "constants", "interpolated_names", "law_jacobians", "law_shape",
+           "lqr_function", "scheduled_constant_layout", "scheduled_function", "scheduled_state_layout",
+           "state_layout"]  # fmt: skip
 
 FloatArray = NDArray[np.float64]
 
@@ -126,6 +129,37 @@ def state_layout(shape: LawShape) -> tuple[str, ...]:
     names += ["phi_c", "phi_off", "chi_int", "steps", "saturated_steps", "bank_limited_steps",
               "wind_n", "wind_e", "wind_d", "va_samples"]  # fmt: skip
     names += [f"w{j}_{k}" for j, b in enumerate(shape.blocks) for k in range(b.ni)]
+    return tuple(names)
+
+
+#: Constants every design point of a schedule shares (sample period, limits, airspeed filter, the NaN probe): the
+#: scheduled law takes them from its base design; ``ki_chi`` follows from the interpolated ``w_chi``.
+_SHARED: tuple[str, ...] = ("dt", "phi_max", "zone", "va_filter", "va_a", "va_n_avg", "zero", "ki_chi")
+_SHARED_PREFIXES = ("lo_", "hi_", "rate_", "elim")
+#: The scheduled law's extra states: the low-passed scheduling airspeed [m/s] and altitude [m].
+SCHEDULE_STATES: tuple[str, ...] = ("sched_va", "sched_h")
+
+
+def interpolated_names(shape: LawShape) -> tuple[str, ...]:
+    """The constants (:func:`constant_layout` names) the scheduled law interpolates between its design points:
+    trim, course loop and every block matrix (all but the shared ones)."""
+    return tuple(n for n in constant_layout(shape) if n not in _SHARED and not n.startswith(_SHARED_PREFIXES))
+
+
+def scheduled_state_layout(shape: LawShape) -> tuple[str, ...]:
+    """:func:`state_layout` and the scheduling variables :data:`SCHEDULE_STATES`."""
+    return state_layout(shape) + SCHEDULE_STATES
+
+
+def scheduled_constant_layout(shape: LawShape, n_va: int, n_h: int) -> tuple[str, ...]:
+    """Names of the scheduled law's constants: the base design's :func:`constant_layout`, the grid ``va_<i>``
+    [m/s] and ``alt_<j>`` [m], the scheduling low-pass blend factor ``a_sched``, then the gain table: per design
+    point ``p`` (airspeed outermost) its :func:`interpolated_names` as ``g{p}_<name>``."""
+    names = list(constant_layout(shape)) + [f"va_{i}" for i in range(n_va)] + [f"alt_{j}" for j in range(n_h)]
+    names.append("a_sched")
+    interp = interpolated_names(shape)
+    for p in range(n_va * n_h):
+        names += [f"g{p}_{n}" for n in interp]
     return tuple(names)
 
 
@@ -244,14 +278,47 @@ def _matrix(c: dict[str, Any], name: str, nr: int, nc: int) -> list[list[Any]]:
     return [[c[f"{name}_{r}_{k}"] for k in range(nc)] for r in range(nr)]
 
 
-def _law(sv: Any, yv: Any, rv: Any, cv: Any, shape: LawShape) -> tuple[list[Any], Any, Any]:
-    """The expressions of one sample: inputs (Ctrl layout), next state vector, NaN flag."""
-    cn, sn = constant_layout(shape), state_layout(shape)
+def _schedule(y: list[Any], s: dict[str, Any], c: dict[str, Any], cv: Any, shape: LawShape, n_va: int,
+              n_h: int) -> dict[str, Any]:  # fmt: skip
+    """The scheduled law's constants at this sample (updates ``s``): the scheduling airspeed (the airspeed filter's
+    output) and altitude low-passed (started at the first sample after a reset), and every
+    :func:`interpolated_names` constant interpolated linearly in both on the grid (clamped at its ends)."""
+    base = len(constant_layout(shape))
+    va_g = [cv[base + i] for i in range(n_va)]
+    h_g = [cv[base + n_va + j] for j in range(n_h)]
+    a = cv[base + n_va + n_h]
+    off = base + n_va + n_h + 1
+    first = s["steps"] == 0.0
+    meas = {"sched_va": y[_VA], "sched_h": -y[_PD]}
+    for k, m in meas.items():
+        s[k] = _sel(first, m, s[k] + a * (m - s[k]))
+    wv, wh = hat_weights(s["sched_va"], va_g, CASADI), hat_weights(s["sched_h"], h_g, CASADI)
+    w = [p * q for p in wv for q in wh]
+    names = interpolated_names(shape)
+    n = len(names)
+    c = dict(c)
+    for k, name in enumerate(names):
+        acc = w[0] * cv[off + k]
+        for p in range(1, len(w)):
+            acc = acc + w[p] * cv[off + p * n + k]
+        c[name] = acc
+    c["ki_chi"] = c["w_chi"] * c["w_chi"] / 4.0  # CourseLoop.ki of the interpolated course bandwidth
+    return c
+
+
+def _law(sv: Any, yv: Any, rv: Any, cv: Any, shape: LawShape,
+         schedule: tuple[int, int] | None = None) -> tuple[list[Any], Any, Any]:  # fmt: skip
+    """The expressions of one sample: inputs (Ctrl layout), next state vector, NaN flag; ``schedule``: the grid
+    size ``(n_va, n_h)`` of the scheduled law (its constants interpolated at the current condition)."""
+    cn = constant_layout(shape)
+    sn = state_layout(shape) if schedule is None else scheduled_state_layout(shape)
     c = {k: cv[i] for i, k in enumerate(cn)}
     s = {k: sv[i] for i, k in enumerate(sn)}
     y0, ref = [yv[i] for i in range(NOBS)], [rv[i] for i in range(4)]
     flag = (_dot([1.0] * NOBS, y0) + _dot([1.0] * 4, ref)) * c["zero"]
     y = _airspeed_filter(y0, s, c)
+    if schedule is not None:
+        c = _schedule(y, s, c, cv, shape, *schedule)
     dx = [y[i] - c[f"x0_{i}"] for i in range(NX)]
     for i in _ANGLES:
         dx[i] = _wrap_pi(dx[i])
@@ -322,6 +389,28 @@ def _build(shape: LawShape) -> ca.Function:
 
 
 _FUNCTIONS: dict[tuple[LawShape, bool], ca.Function] = {}
+_SCHEDULED: dict[tuple[LawShape, int, int, bool], ca.Function] = {}
+
+
+def scheduled_function(shape: LawShape, n_va: int, n_h: int, compiled: bool = True) -> ca.Function:
+    """``lqr_scheduled(s, y, ref, c) -> (u, s_next, flag)``: the law with its constants interpolated on an
+    ``n_va`` x ``n_h`` grid (state :func:`scheduled_state_layout`, constants :func:`scheduled_constant_layout`),
+    built once per process and structure; ``compiled`` as :func:`lqr_function`."""
+    key = (shape, int(n_va), int(n_h), bool(compiled))
+    if key not in _SCHEDULED:
+        fn = _SCHEDULED.get((*key[:3], False))
+        if fn is None:
+            sv = ca.SX.sym("s", len(scheduled_state_layout(shape)))
+            cv = ca.SX.sym("c", len(scheduled_constant_layout(shape, n_va, n_h)))
+            yv, rv = ca.SX.sym("y", NOBS), ca.SX.sym("ref", 4)
+            u, s_next, flag = _law(sv, yv, rv, cv, shape, (int(n_va), int(n_h)))
+            fn = ca.Function("lqr_scheduled", [sv, yv, rv, cv], [ca.vertcat(*u), s_next, flag],
+                             ["s", "y", "ref", "c"], ["u", "s_next", "flag"])  # fmt: skip
+            _SCHEDULED[(*key[:3], False)] = fn
+        if compiled:
+            fn = compiled_or_interpreted([fn], "the scheduled LQR control law")[0]
+        _SCHEDULED[key] = fn
+    return _SCHEDULED[key]
 
 
 def lqr_function(shape: LawShape, compiled: bool = True) -> ca.Function:

@@ -22,6 +22,7 @@ from typing import Any
 
 from fwctl.design.envelope import envelope
 from fwctl.design.plugin import is_factory_spec, make_user_controller
+from fwctl.design.schedule import schedule_grid
 from fwctl.design.protocol import Controller
 from fwctl.model.dynamics import Model
 from fwctl.model.linearize import LinearModel, linearize
@@ -29,10 +30,13 @@ from fwctl.model.params import Aircraft
 from fwctl.model.state import X
 from fwctl.model.trim import TrimPoint
 
-__all__ = ["CONTROLLERS", "DEFAULT_DT", "DEFAULT_N", "design_model", "make_controller", "actuator_limits",
-           "linear_weights", "mpc_settings", "nmpc_settings"]
+__all__ = ["CONTROLLERS", "DEFAULT_DT", "DEFAULT_N", "SCHEDULED", "design_model", "grid_trim", "make_controller",
+           "actuator_limits", "linear_weights", "mpc_settings", "nmpc_settings"]
 
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy", "nmpc", "nmpc-ipopt")
+
+#: The controllers with a scheduled design (``make_controller(..., scheduled=True)``, ``--scheduled``).
+SCHEDULED: tuple[str, ...] = ("pid", "lqr")
 
 #: Default sample periods [s].
 DEFAULT_DT = {"pid": 0.01, "lqr": 0.02, "mpc": 0.05, "mpc-cvxpy": 0.05, "nmpc": 0.05, "nmpc-ipopt": 0.05}
@@ -188,6 +192,24 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
                         error_limits=ms.error_limits)
 
 
+def grid_trim(ac: Aircraft, model: Model, va: float, altitude: float) -> TrimPoint:
+    """The straight-and-level still-air trim of a design-grid point (airspeed ``va`` [m/s], ``altitude`` [m]).
+
+    Raises
+    ------
+    AircraftFileError
+        Naming the file and ``design.schedule.va`` when the trim there is infeasible.
+    """
+    from fwctl.model.errors import AircraftFileError
+    from fwctl.model.trim import TrimError, trim
+
+    try:
+        return trim(model, float(va), altitude=float(altitude))
+    except TrimError as exc:
+        raise AircraftFileError(ac.source, "design.schedule.va", f"no feasible trim at the grid point va = {va:g} m/s, "
+                                f"altitude = {altitude:g} m: {exc}") from None  # fmt: skip
+
+
 def make_controller(
     name: str,
     ac: Aircraft,
@@ -200,6 +222,7 @@ def make_controller(
     mpc_model: str = "full",
     airspeed_filter: Any = None,
     delay_compensation: bool = False,
+    scheduled: bool = False,
 ) -> Controller:
     """A controller designed for ``ac`` at trim ``tp``.
 
@@ -228,14 +251,23 @@ def make_controller(
         from the state one sample ahead under the command already issued (``delay_compensation`` of
         ``MPCSettings`` / ``NMPCSettings``), the LQR is designed on the model with that delay (``delay`` of
         :func:`fwctl.design.lqr.design_lqr`); the PID ignores it.
+    scheduled : bool
+        The scheduled design (:data:`SCHEDULED`): the PID with its inner loops scaled by the airspeed
+        (:func:`fwctl.design.pid_law.airspeed_scaling`), the LQR designed at every point of the aircraft file's
+        ``[design.schedule]`` grid (:func:`fwctl.design.schedule.schedule_grid`) and interpolated
+        (:mod:`fwctl.design.schedule_lqr`), its frozen design at ``tp`` as its :attr:`gains`.
 
     Raises
     ------
     ValueError
-        Unknown controller name (the message lists the valid names); for a ``module:Factory`` name,
+        Unknown controller name (the message lists the valid names), ``scheduled`` for a controller without a
+        scheduled design; for a ``module:Factory`` name,
         :class:`~fwctl.design.plugin.ControllerSpecError` (a ValueError) when it cannot be imported or built or
         does not satisfy the protocol.
     """
+    if scheduled and name not in SCHEDULED:
+        raise ValueError(f"controller {name!r} has no scheduled design (--scheduled); scheduled: "
+                         f"{', '.join(SCHEDULED)}")  # fmt: skip
     if is_factory_spec(name):
         return make_user_controller(name, ac, tp, lin if lin is not None else linearize(model or Model(ac), tp))
     if name not in CONTROLLERS:
@@ -245,7 +277,8 @@ def make_controller(
         from fwctl.design.pid import PIDController
         from fwctl.design.pid_design import design_pid
 
-        return PIDController(ac, tp, design_pid(ac, tp, dt=dt), dt=dt, airspeed_filter=airspeed_filter)
+        return PIDController(ac, tp, design_pid(ac, tp, dt=dt), dt=dt, airspeed_filter=airspeed_filter,
+                             scheduled=scheduled)  # fmt: skip
     if lin is None:
         lin = design_model(model or Model(ac), tp)
     if name == "lqr":
@@ -253,9 +286,19 @@ def make_controller(
         from fwctl.design.servo_model import servo_dynamics
 
         sep = float(ac.design.for_controller("lqr").get("course_separation", 6.0))
-        gains = design_lqr(lin, dt=dt, weights=linear_weights(ac, "lqr", tp.Va), envelope=envelope(ac),
-                           course_separation=sep, servo=servo_dynamics(ac), delay=bool(delay_compensation))  # fmt: skip
-        return LQRController(gains, airspeed_filter=airspeed_filter)
+
+        def design_on(lin_p: LinearModel, va: float) -> Any:  # the LQR of this aircraft on one linearization
+            return design_lqr(lin_p, dt=dt, weights=linear_weights(ac, "lqr", va), envelope=envelope(ac),
+                              course_separation=sep, servo=servo_dynamics(ac), delay=bool(delay_compensation))
+
+        if scheduled:
+            from fwctl.design.schedule_lqr import ScheduledLQRController, design_scheduled_lqr
+
+            m = model or Model(ac)
+            sched = design_scheduled_lqr(schedule_grid(ac), lambda v, h: design_on(linearize(m, grid_trim(ac, m, v, h)),
+                                                                                  v))  # fmt: skip
+            return ScheduledLQRController(sched, tp.Va, tp.altitude, airspeed_filter=airspeed_filter)
+        return LQRController(design_on(lin, tp.Va), airspeed_filter=airspeed_filter)
     N = DEFAULT_N[name] if N is None else N
     if name in ("nmpc", "nmpc-ipopt"):
         if mpc_model != "full":

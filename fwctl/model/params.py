@@ -316,7 +316,7 @@ class CruiseCondition:
 
 
 #: Controllers whose design choices an aircraft file may set in ``[design.<name>]``.
-DESIGN_SECTIONS = ("pid", "tecs", "lqr", "mpc")
+DESIGN_SECTIONS = ("pid", "tecs", "lqr", "mpc", "schedule")
 
 
 @dataclass(frozen=True, slots=True)
@@ -337,12 +337,16 @@ class DesignChoices:
         ``course_separation`` of the LQR (``[design.lqr]``; checked by name when the LQR is designed).
     mpc : tuple of (str, value) pairs
         Fields of ``BrysonWeights`` of the linear MPC, which the NMPC shares (``[design.mpc]``).
+    schedule : tuple of (str, value) pairs
+        The design grid of the scheduled designs (``[design.schedule]``: lists of numbers such as
+        ``va = [18, 25, 30]``; checked by name when a scheduled design is made, :mod:`fwctl.design.schedule`).
     """
 
     pid: tuple[tuple[str, Any], ...] = ()
     tecs: tuple[tuple[str, Any], ...] = ()
     lqr: tuple[tuple[str, Any], ...] = ()
     mpc: tuple[tuple[str, Any], ...] = ()
+    schedule: tuple[tuple[str, Any], ...] = ()
 
     def for_controller(self, name: str) -> dict[str, Any]:
         """The choices of controller ``name`` as keyword arguments (empty when the file sets none)."""
@@ -372,9 +376,13 @@ class DesignChoices:
                     items.append((k, v))
                 elif isinstance(v, int | float) and math.isfinite(v):
                     items.append((k, float(v)))
+                elif ctrl == "schedule" and isinstance(v, list) and all(
+                        isinstance(e, int | float) and not isinstance(e, bool) and math.isfinite(e) for e in v):
+                    items.append((k, tuple(float(e) for e in v)))  # a grid: a list of finite numbers
                 else:
                     raise AircraftFileError(source, f"design.{ctrl}.{k}", f"must be a finite number, a string or "
-                                            f"true/false, got {v!r}")  # fmt: skip
+                                            f"true/false{' or a list of finite numbers' if ctrl == 'schedule' else ''}"
+                                            f", got {v!r}")  # fmt: skip
             out[ctrl] = tuple(items)
         return cls(**out)
 
