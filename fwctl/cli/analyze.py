@@ -13,8 +13,10 @@ from fwctl.cli.common import (
     aircraft_flags,
     announce,
     apply_design,
+    check_scheduled,
     condition_flags,
     design_flags,
+    scheduled_flag,
 )
 
 __all__ = ["COMMANDS", "ANALYZABLE", "cmd_analyze", "table_analyze"]
@@ -40,6 +42,10 @@ def _add_analyze(sub: Any) -> None:
                    help="skip the design-parameter sensitivities of the failing requirements (a re-design and partial "
                         "re-analysis per parameter, a few seconds)")  # fmt: skip
     p.add_argument("--plot", default=None, metavar="DIR", help="write Bode, Nyquist, S/T and pole-map figures here")
+    scheduled_flag(p)
+    p.epilog = ("With --scheduled the design is the scheduled one made at the aircraft's [cruise] condition and "
+                "analysed at --va / --altitude (default: cruise): the PID scaled at that airspeed, the LQR's "
+                "interpolated gains frozen there (no sensitivities).")
 
 
 def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
@@ -62,18 +68,29 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
     R = math.inf if args.radius is None else args.radius
     tp = trim(model, va, gamma=math.radians(args.gamma), R=R, altitude=alt)
     lin = linearize(model, tp)
-    ctrl = make_controller(args.controller, ac, tp, model=model, lin=lin, delay_compensation=args.compute_delay)
+    scheduled = check_scheduled(args, [args.controller])
+    if scheduled:  # designed at cruise, analysed at the stated condition
+        tp_d = trim(model, ac.cruise.Va, altitude=ac.cruise.altitude)
+        ctrl = make_controller(args.controller, ac, tp_d, model=model, delay_compensation=args.compute_delay,
+                               scheduled=True)  # fmt: skip
+        if hasattr(ctrl, "frozen"):
+            ctrl = ctrl.frozen(va, alt)
+    else:
+        ctrl = make_controller(args.controller, ac, tp, model=model, lin=lin, delay_compensation=args.compute_delay)
     if not is_analysable(ctrl):
         raise CLIError(f"fwctl analyze: controller {args.controller!r} ({type(ctrl).__name__}) has no linear model: "
                        "give it a linear_blocks(x_op) method returning its discrete control.StateSpace blocks "
                        "(fwctl.design.protocol.LinearizableController)")  # fmt: skip
     loops = tuple(x.strip() for x in args.break_at.split(",") if x.strip()) if args.break_at else None
     an = analyze(ac, lin, ctrl, name=args.controller, loops=loops, compute_delay=args.compute_delay)
-    if not args.no_sensitivity:
+    if not args.no_sensitivity and not scheduled:  # the sensitivities re-design the fixed design
         from fwctl.design.analysis.sensitivity import sensitivities
 
         an = sensitivities(an, ac, lin, ctrl)
     out = an.as_dict()
+    if scheduled:
+        out["scheduled"] = {"design_point": {"va": float(ac.cruise.Va), "altitude": float(ac.cruise.altitude)},
+                            "analysed_at": {"va": float(va), "altitude": float(alt)}}  # fmt: skip
     if args.plot:
         from fwctl.plotting.analysis import save_analysis_figures
         from fwctl.plotting.figure import use_file_backend

@@ -15,9 +15,11 @@ from fwctl.cli.common import (
     announce,
     apply_design,
     check_name,
+    check_scheduled,
     condition_flags,
     design_flags,
     names,
+    scheduled_flag,
 )
 from fwctl.cli.simulate import check_controller_name, check_scenario_name, start_override, turbulence_flag
 
@@ -84,6 +86,7 @@ def _add_compare(sub: Any) -> None:
     p.add_argument("--no-gym", action="store_true",
                    help="skip the fixed-wing-gym section (flown by default unless --aircraft names another aircraft)")
     _longitudinal_flag(p)
+    scheduled_flag(p)
     p.add_argument("--missions", default=None, metavar="NAMES",
                    help="add the missions section: 'all' or comma-separated shipped missions, flown by every guidance "
                         "law with each of the controllers (pid, lqr, mpc, nmpc among them) on the Aerosonde, calm "
@@ -117,6 +120,8 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         save_runs=not args.no_save_runs,
         duration=args.duration, robustness_runs=args.robustness_runs,
         compute_delay=not getattr(args, "no_compute_delay", False), linear_scenarios=lin_sc,
+        scheduled=check_scheduled(args, _controllers(args.controllers, "compare", getattr(args, "longitudinal",
+                                                                                          "default"))),
     )  # fmt: skip
     if args.robustness_runs < 0:
         raise CLIError("fwctl compare: --robustness-runs must be >= 0")
@@ -205,6 +210,7 @@ def _add_montecarlo(sub: Any) -> None:
                         "inertia (the mass distribution's second moments) and cg (along the chord); default all")
     p.add_argument("--no-progress", action="store_true")
     _longitudinal_flag(p)
+    scheduled_flag(p)
 
 
 def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
@@ -232,7 +238,8 @@ def cmd_montecarlo(args: argparse.Namespace) -> dict[str, Any]:
     s = run_montecarlo(args.aircraft, ctrls, args.scenario, args.runs, args.out, scheduler=args.scheduler,
                        n_workers=args.workers, wind=args.wind, seed=args.seed, spread=args.spread,
                        estimator=args.estimator, progress=not args.no_progress, start=start_override(args),
-                       save_runs=not args.no_save_runs, perturb=perturb)  # fmt: skip
+                       save_runs=not args.no_save_runs, perturb=perturb,
+                       **({"scheduled": True} if check_scheduled(args, ctrls) else {}))  # fmt: skip
     use_file_backend()
     announce("montecarlo", write_montecarlo_report(args.out, s))
     return {**s.to_json(), "report": f"{args.out}/report.md"}

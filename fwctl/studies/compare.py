@@ -91,6 +91,8 @@ class Settings:
         One controller sample of computation delay in every run (:func:`fwctl.sim.harness.run`); the MPC and
         NMPC are told (``delay_compensation`` of :func:`fwctl.design.registry.make_controller`) and predict
         from the state one sample ahead.
+    scheduled : bool
+        Fly the scheduled designs (``scheduled`` of :func:`fwctl.design.registry.make_controller`).
     """
 
     seed: int = DEFAULT_SEED
@@ -100,6 +102,7 @@ class Settings:
     duration: float | None = None
     save_runs: bool = True
     compute_delay: bool = False
+    scheduled: bool = False
 
 
 @functools.lru_cache(maxsize=8)
@@ -141,7 +144,8 @@ def fly_case(case: Case, settings: Settings) -> tuple[dict[str, Any], Trajectory
         rec["start"] = start_condition(sc)
         # the predictive controllers learn of the delay from the comparison's configuration
         res = fly_scenario(
-            sc, ctrl, est, compute_delay=settings.compute_delay, delay_compensation=settings.compute_delay
+            sc, ctrl, est, compute_delay=settings.compute_delay, delay_compensation=settings.compute_delay,
+            **({"scheduled": True} if settings.scheduled else {}),
         )
     except Exception as exc:  # noqa: BLE001 - recorded, the comparison goes on
         rec.update(
@@ -448,6 +452,9 @@ class CompareConfig:
     linear_scenarios : tuple of str
         Scenarios of the robustness section's linear prediction beside the flight, per design with a linear model
         (:func:`fwctl.reports.robustness.linear_vs_flown_lines`; the first gets figures); empty: none.
+    scheduled : bool
+        Fly the scheduled designs (:data:`fwctl.design.registry.SCHEDULED`; the robustness section analyses the
+        fixed designs).
     """
 
     aircraft: tuple[str, ...] = ("aerosonde", "cessna172")
@@ -465,6 +472,7 @@ class CompareConfig:
     robustness_runs: int = 20
     compute_delay: bool = True
     linear_scenarios: tuple[str, ...] = ("altitude-step", "course-step")
+    scheduled: bool = False
 
 
 def scenario_label(sc: str) -> str:
@@ -560,7 +568,8 @@ def run_comparison(
     :func:`fwctl.reports.compare.write_report`'s.
     """
     settings = Settings(seed=cfg.seed, va=cfg.va, altitude=cfg.altitude, gamma=cfg.gamma, duration=cfg.duration,
-                        save_runs=cfg.save_runs, compute_delay=cfg.compute_delay)  # fmt: skip
+                        save_runs=cfg.save_runs, compute_delay=cfg.compute_delay,
+                        scheduled=cfg.scheduled)  # fmt: skip
     t0 = time.perf_counter()
     records = fly_comparison(cases(cfg), out_dir, settings, seeds=case_seeds(cfg), progress=progress,
                              n_workers=n_workers, scheduler=scheduler)  # fmt: skip

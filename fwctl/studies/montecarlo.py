@@ -131,6 +131,7 @@ def montecarlo_task(
     estimator: str = "truth",
     start: StartOverride = NO_OVERRIDE,
     save_dir: str | None = None,
+    scheduled: bool = False,
 ) -> dict[str, Any]:
     """One campaign run: fly every controller on this run's perturbed aircraft and gust seed.
 
@@ -152,6 +153,8 @@ def montecarlo_task(
         Start-condition values (None fields: the scenario's, then the aircraft's cruise condition).
     save_dir : str, optional
         Campaign folder: each run is saved as ``runs/<run_id>_<controller>.npz`` there, named by ``run_file``.
+    scheduled : bool
+        Fly the scheduled designs (``scheduled`` of :func:`fwctl.design.registry.make_controller`).
 
     Returns
     -------
@@ -173,7 +176,8 @@ def montecarlo_task(
     sc = dataclasses.replace(sc_nom, aircraft=true_ac, trim=tp_true)
     out: dict[str, Any] = {}
     for name in controllers:
-        ctrl = make_controller(name, nominal, sc_nom.trim, model=model_for(nominal))
+        ctrl = make_controller(name, nominal, sc_nom.trim, model=model_for(nominal),
+                               **({"scheduled": True} if scheduled else {}))  # fmt: skip
         est = sens = None
         if estimator == "ekf":
             from fwctl.sim.estimator import make_estimator
@@ -227,6 +231,7 @@ def run_montecarlo(
     start: StartOverride = NO_OVERRIDE,
     save_runs: bool = True,
     perturb: Sequence[str] = PERTURBED_GROUPS,
+    scheduled: bool = False,
 ) -> MonteCarloSummary:
     """Run (or resume) a campaign; returns its summary (:func:`fwctl.reports.montecarlo.write_montecarlo_report`
     writes ``summary.json``, ``report.md`` and the histograms from it).
@@ -234,7 +239,7 @@ def run_montecarlo(
     Each run's time series are saved in ``out_dir/runs`` (``save_runs``) and named in ``results.jsonl``
     (``run_file`` of each controller's result); the start condition of the nominal aircraft is in the
     summary's ``campaign.start``, what was perturbed in ``campaign.perturbed`` (``perturb``: groups among
-    :data:`PERTURBED_GROUPS`).
+    :data:`PERTURBED_GROUPS`). ``scheduled``: fly the scheduled designs.
     """
     ac = load_aircraft(aircraft)
     specs = draw_specs(runs, seed, perturbation(spread, aero_fields(ac), perturb))
@@ -243,7 +248,8 @@ def run_montecarlo(
         sc0 = load_scenario(scenario, ac, wind=wind, seed=seed, duration=1.0, start=start)  # fail fast, and the start
     save_dir = str(Path(out_dir).resolve()) if save_runs else None
     task = functools.partial(montecarlo_task, aircraft=aircraft, scenario=scenario, controllers=tuple(controllers),
-                             wind=wind, estimator=estimator, start=start, save_dir=save_dir)  # fmt: skip
+                             wind=wind, estimator=estimator, start=start, save_dir=save_dir,
+                             **({"scheduled": True} if scheduled else {}))  # fmt: skip
     cs = run_campaign(specs, task, out_dir, scheduler=scheduler, n_workers=n_workers, progress=progress, retries=0)
     results = load_results(out_dir)
     summary = add_verdict_counts(summarize(results), results)
