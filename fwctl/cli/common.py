@@ -205,9 +205,9 @@ def json_default(o: Any) -> Any:
 def scheduled_flag(p: argparse.ArgumentParser) -> None:
     """Add ``--scheduled``: the scheduled designs (:data:`fwctl.design.registry.SCHEDULED`)."""
     p.add_argument("--scheduled", action="store_true",
-                   help="fly the scheduled designs: the PID's inner loops scaled by the airspeed ((V*/V)^2, PX4 style), "
-                        "the LQR designed on the aircraft file's [design.schedule] grid of airspeed x altitude and "
-                        "interpolated (pid, lqr)")  # fmt: skip
+                   help="fly the scheduled designs: the PID's inner loops scaled by the airspeed ((V*/V)^2, PX4 "
+                        "style), the LQR designed on the aircraft file's [design.schedule] grid of airspeed x "
+                        "altitude and interpolated (pid, lqr)")  # fmt: skip
 
 
 def check_scheduled(args: argparse.Namespace, controllers: Any) -> bool:

@@ -62,9 +62,9 @@ STATE: tuple[str, ...] = (
 #: airspeed filter (1: on, its blend factor and start-up sample count), ``zero`` (must be 0.0: the NaN probe), the
 #: vertical-speed damping ``kd_h`` [rad s/m], the blend factors of the derivative roll-off ``a_d`` and of the
 #: throttle low-pass ``a_t`` (1.0: off), the actuator rate limits per sample ``du_*`` [rad, -], the trim's vertical
-#: speed ``ff_hdot`` [m/s] (the damping acts on the deviation from it) and the airspeed scheduling (:func:`airspeed_scaling`):
-#: ``sched`` (1: on, 0: off, the unscheduled law), the design airspeed ``va_trim`` [m/s] and the airspeed band
-#: ``va_lo``, ``va_hi`` [m/s] the scheduling airspeed is clipped to.
+#: speed ``ff_hdot`` [m/s] (the damping acts on the deviation from it) and the airspeed scheduling
+#: (:func:`airspeed_scaling`): ``sched`` (1: on, 0: off, the unscheduled law), the design airspeed ``va_trim``
+#: [m/s] and the airspeed band ``va_lo``, ``va_hi`` [m/s] the scheduling airspeed is clipped to.
 CONSTS: tuple[str, ...] = (
     "kp_chi", "ki_chi", "kp_h", "ki_h", "kp_V2", "ki_V2", "kp_V", "ki_V", "kp_phi", "kd_phi", "ki_phi", "kp_theta",
     "kd_theta", "k_ari", "k_r", "kp_beta", "ki_beta", "ff_e", "ff_a", "ff_r", "ff_t", "ff_phi", "ff_theta",

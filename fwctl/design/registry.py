@@ -22,8 +22,8 @@ from typing import Any
 
 from fwctl.design.envelope import envelope
 from fwctl.design.plugin import is_factory_spec, make_user_controller
-from fwctl.design.schedule import schedule_grid
 from fwctl.design.protocol import Controller
+from fwctl.design.schedule import schedule_grid
 from fwctl.model.dynamics import Model
 from fwctl.model.linearize import LinearModel, linearize
 from fwctl.model.params import Aircraft

@@ -95,7 +95,8 @@ class ScheduledLQRGains:
         course = {k: float(_mix(w, [getattr(g.course, k) for g in self.designs])) for k in _COURSE}
         weights = None if any(g.weights is None for g in self.designs) else self._nearest(va, altitude).weights
         return dataclasses.replace(
-            g0, blocks=tuple(blocks), x0=_mix(w, [g.x0 for g in self.designs]), u0=_mix(w, [g.u0 for g in self.designs]),
+            g0, blocks=tuple(blocks), x0=_mix(w, [g.x0 for g in self.designs]),
+            u0=_mix(w, [g.u0 for g in self.designs]),
             course=CourseLoop(phi_max=g0.course.phi_max, zone=g0.course.zone, **course), weights=weights,
         )  # fmt: skip
 

@@ -1,0 +1,254 @@
+"""Scheduled designs (issue 26 item 2): the PID's airspeed scaling, the LQR interpolated on its design grid, the
+``--scheduled`` flag and the ``[design.schedule]`` table of the aircraft file."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import tomllib
+from importlib import resources
+
+import numpy as np
+import pytest
+
+from fwctl.cli import main
+from fwctl.design import lqr_law, pid_law
+from fwctl.design.airspeed_filter import AirspeedFilterSettings
+from fwctl.design.analysis.blocks import pid_blocks
+from fwctl.design.lqr import LQRController
+from fwctl.design.pid import PIDController
+from fwctl.design.pid_design import design_pid
+from fwctl.design.registry import grid_trim, make_controller
+from fwctl.design.schedule import ScheduleGrid, hat_weights, schedule_grid
+from fwctl.design.schedule_lqr import ScheduledLQRController, design_scheduled_lqr
+from fwctl.model.frames import SCALAR
+from fwctl.model.linearize import linearize
+from fwctl.model.params import AircraftFileError, aircraft_from_dict
+from fwctl.model.state import NOBS, Obs, X
+from fwctl.model.trim import trim
+from fwctl.studies.envelope_margins import margin_point
+
+RAW = AirspeedFilterSettings(omega=math.inf)  # the loops read the airspeed of the observation itself
+
+
+@pytest.fixture(scope="module")
+def aero_model(aerosonde):
+    from fwctl.sim.harness import model_for
+
+    return model_for(aerosonde)
+
+
+@pytest.fixture(scope="module")
+def cruise(aerosonde, aero_model):
+    return grid_trim(aerosonde, aero_model, 25.0, 100.0)
+
+
+@pytest.fixture(scope="module")
+def pids(aerosonde, cruise):
+    g = design_pid(aerosonde, cruise, dt=0.01)
+    return (
+        PIDController(aerosonde, cruise, g, 0.01, airspeed_filter=RAW, compiled=False),
+        PIDController(aerosonde, cruise, g, 0.01, airspeed_filter=RAW, compiled=False, scheduled=True),
+    )
+
+
+@pytest.fixture(scope="module")
+def sched_lqr(aerosonde, aero_model, cruise):
+    return make_controller("lqr", aerosonde, cruise, model=aero_model, scheduled=True)
+
+
+def _obs(tp, va=None):
+    x = np.asarray(tp.x, dtype=float)
+    y = np.zeros(NOBS)
+    y[:12] = x
+    y[Obs.VA] = float(np.linalg.norm(x[X.U : X.W + 1])) if va is None else va
+    y[Obs.ALPHA] = math.atan2(x[X.W], x[X.U])
+    return y
+
+
+# -- PID -----------------------------------------------------------------------------------------------------------
+def test_scheduled_pid_at_trim_airspeed_is_the_unscheduled_law(pids, cruise):
+    """At V = V* (the airspeed read exactly V*) the scheduled law is the unscheduled one: 400 samples of perturbed
+    observations and references, inputs equal to 1e-12 (they are equal to the last bit: the factors are 1.0)."""
+    fixed, sched = pids
+    rng = np.random.default_rng(0)
+    y0 = _obs(cruise, va=cruise.Va)
+    for c in (fixed, sched):
+        c.reset()
+    for k in range(400):
+        y = y0.copy()
+        y[[Obs.PHI, Obs.THETA, Obs.P, Obs.Q, Obs.R, Obs.BETA]] += rng.normal(0.0, 0.05, 6)
+        y[Obs.PD] += rng.normal(0.0, 2.0)
+        y[Obs.VA] = cruise.Va
+        ref = np.array([100.0 + 5.0 * (k > 100), 0.3 * (k > 200), cruise.Va, 0.0])
+        np.testing.assert_allclose(sched.step(k * 0.01, y, ref), fixed.step(k * 0.01, y, ref), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("va", [18.0, 30.0, 10.0])
+def test_pid_scaling_factors(pids, cruise, aerosonde, aero_model, va):
+    """The law's factors are V*/V and (V*/V)^2 (V clipped to the airspeed band [Va_min, Va_max]: 12 m/s for 10 m/s);
+    linearized, every inner-loop gain of the scheduled law is the unscheduled one times (V*/V)^2, to 1e-12."""
+    fixed, sched = pids
+    v = min(max(va, aerosonde.limits.Va_min), aerosonde.limits.Va_max)
+    k, k2 = pid_law.airspeed_scaling(va, sched.law_constants(), SCALAR)
+    assert k == pytest.approx(cruise.Va / v, rel=1e-15) and k2 == pytest.approx((cruise.Va / v) ** 2, rel=1e-15)
+    assert pid_law.airspeed_scaling(va, fixed.law_constants(), SCALAR) == (1.0, 1.0)
+    x = np.asarray(cruise.x, dtype=float).copy()
+    x[X.U : X.W + 1] *= va / cruise.Va  # the operating point flown at va (same attitude): the law reads Va = va
+    inner_f, inner_s = pid_blocks(fixed, x)[1], pid_blocks(sched, x)[1]
+    for out in ("delta_e", "delta_a", "delta_r"):
+        for inp in ("phi_c", "theta_c", "phi", "theta", "p", "q", "r"):
+            i, j = inner_f.output_labels.index(out), inner_f.input_labels.index(inp)
+            js = inner_s.input_labels.index(inp)
+            assert inner_s.D[i, js] == pytest.approx(inner_f.D[i, j] * (cruise.Va / v) ** 2, rel=1e-12, abs=1e-15)
+    assert "va" in inner_s.input_labels and "va" not in inner_f.input_labels  # the scaled feed-forward reads it
+
+
+# -- LQR -----------------------------------------------------------------------------------------------------------
+def test_lqr_at_a_grid_point_is_the_point_design(sched_lqr, aerosonde, aero_model):
+    """Frozen at each grid point the schedule is that point's design (gains, trim, course loop exactly), and that
+    design is the fixed LQR made at that point's trim."""
+    s = sched_lqr.schedule
+    assert s.grid == schedule_grid(aerosonde) and s.grid.va == (18.0, 21.5, 25.0, 30.0)
+    for p, (va, h) in enumerate(s.grid.points):
+        at = s.at(va, h)
+        fixed = make_controller("lqr", aerosonde, grid_trim(aerosonde, aero_model, va, h), model=aero_model)
+        for b, d, f in zip(at.blocks, s.designs[p].blocks, fixed.gains.blocks, strict=True):
+            assert np.array_equal(b.K, d.K) and np.array_equal(b.T, d.T)
+            np.testing.assert_array_equal(b.K, f.K)
+        np.testing.assert_array_equal(
+            lqr_law.constants(at, sched_lqr.airspeed_filter), lqr_law.constants(fixed.gains, fixed.airspeed_filter)
+        )
+
+
+def test_lqr_between_points_is_the_linear_interpolation(sched_lqr):
+    """At 30 % of the way from 21.5 to 25 m/s the gains and trim are 0.7 / 0.3 of the two neighbours' (1e-12)."""
+    s = sched_lqr.schedule
+    va = 21.5 + 0.3 * 3.5
+    assert hat_weights(va, s.grid.va) == pytest.approx([0.0, 0.7, 0.3, 0.0], abs=1e-14)
+    at, d1, d2 = s.at(va, 100.0), s.designs[1], s.designs[2]
+    for b, b1, b2 in zip(at.blocks, d1.blocks, d2.blocks, strict=True):
+        np.testing.assert_allclose(b.K, 0.7 * b1.K + 0.3 * b2.K, rtol=0, atol=1e-12 * np.max(np.abs(b1.K)))
+    np.testing.assert_allclose(at.u0, 0.7 * d1.u0 + 0.3 * d2.u0, rtol=0, atol=1e-12)
+    assert at.course.w_chi == pytest.approx(0.7 * d1.course.w_chi + 0.3 * d2.course.w_chi, rel=1e-12)
+    # outside the grid the end point's design holds
+    assert np.array_equal(s.at(40.0, 100.0).blocks[0].K, s.designs[-1].blocks[0].K)
+
+
+@pytest.mark.parametrize("va", [25.0, 23.05, 19.0])
+def test_compiled_scheduled_law_flies_the_interpolation(sched_lqr, aero_model, va):
+    """The compiled scheduled law at a condition (its scheduling variables started there) gives the inputs of the
+    fixed law with the frozen gains there, over 50 samples (1e-10: the two sum the interpolation in other orders)."""
+    tq = trim(aero_model, va, altitude=100.0)
+    sched = ScheduledLQRController(sched_lqr.schedule, va, 100.0, compiled=True)
+    y = _obs(tq)
+    sched.reset()
+    sched.step(0.0, y, np.array([100.0, 0.0, va, 0.0]))  # starts the scheduling variables at the observation
+    vs, hs = sched.scheduling
+    frozen = ScheduledLQRController(sched_lqr.schedule, va, 100.0).frozen(vs, hs)
+    sched.reset()
+    rng = np.random.default_rng(1)
+    for k in range(50):
+        yk = y.copy()
+        yk[[Obs.PHI, Obs.THETA, Obs.Q, Obs.R]] += rng.normal(0.0, 0.01, 4)
+        ref = np.array([102.0, 0.1, va + 1.0, 0.0])
+        np.testing.assert_allclose(sched.step(k * 0.02, yk, ref), frozen.step(k * 0.02, yk, ref), rtol=0, atol=1e-10)
+        if k == 0:
+            assert sched.scheduling == pytest.approx((vs, hs), abs=1e-12)
+
+
+def test_scheduling_variables_are_low_passed(sched_lqr, aero_model):
+    """A 5 m/s jump of the airspeed (the airspeed filter off) moves the scheduling airspeed by 1 - exp(-dt / tau) of
+    it per sample."""
+    sched = ScheduledLQRController(sched_lqr.schedule, 25.0, 100.0, airspeed_filter=RAW)
+    y = _obs(trim(aero_model, 25.0, altitude=100.0))
+    ref = np.array([100.0, 0.0, 25.0, 0.0])
+    sched.step(0.0, y, ref)
+    v0 = sched.scheduling[0]
+    y2 = y.copy()
+    y2[X.U : X.W + 1] *= 30.0 / 25.0
+    y2[Obs.VA] = 30.0
+    sched.step(0.02, y2, ref)
+    a = 1.0 - math.exp(-0.02 / sched.schedule.grid.tau)
+    assert sched.scheduling[0] == pytest.approx(v0 + a * (30.0 - v0), rel=1e-9)
+
+
+def test_scheduled_lqr_passes_where_the_cruise_design_fails(cessna):
+    """The Cessna at 36 m/s (1524 m): the cruise LQR (55 m/s) misses the sideslip / yaw-rate damping requirement, the
+    LQR scheduled on a two-point grid (38, 55 m/s) passes every requirement with a smaller Ms (measured 1.72 vs 1.31
+    on the shipped grid)."""
+    from fwctl.sim.harness import model_for
+
+    m = model_for(cessna)
+    cruise = grid_trim(cessna, m, 55.0, 1524.0)
+    fixed = make_controller("lqr", cessna, cruise, model=m)
+    grid = ScheduleGrid(va=(38.0, 55.0), altitude=(1524.0,))
+
+    def design_at(va, h):
+        tp = grid_trim(cessna, m, va, h)
+        return make_controller("lqr", cessna, tp, model=m, lin=linearize(m, tp)).gains
+
+    sched = design_scheduled_lqr(grid, design_at)
+    design = (55.0, 1524.0, 0.0)
+    a = margin_point(cessna, m, fixed, "lqr", 36.0, 1524.0, 0.0, design)
+    b = margin_point(cessna, m, LQRController(sched.at(36.0, 1524.0), compiled=False), "lqr", 36.0, 1524.0, 0.0, design)
+    assert not a.requirements_pass and any("sideslip" in f for f in a.failed)
+    assert b.requirements_pass and b.Ms < a.Ms - 0.2 and b.min_disk_alpha > a.min_disk_alpha
+
+
+# -- the flag and the file -----------------------------------------------------------------------------------------
+def test_simulate_scheduled_airspeed_step_settles(capsys, tmp_path):
+    """fwctl simulate --scheduled: the Aerosonde LQR from 18 to 30 m/s ends settled (measured: altitude RMS 0.74 m vs
+    2.7 m of the LQR designed at 18 m/s, airspeed overshoot 0.4 % vs 9 %)."""
+    sc = tmp_path / "step.toml"
+    sc.write_text('name = "airspeed-18-30"\ndescription = "18 -> 30 m/s"\nduration = 40.0\n[wind]\n'
+                  'turbulence = "none"\n[[reference]]\nchannel = "airspeed"\nkind = "step"\ntime = 1.0\n'
+                  'delta = 12.0\n')  # fmt: skip
+    rc = main(["simulate", "--aircraft", "aerosonde", "--controller", "lqr", "--scenario", str(sc), "--va", "18",
+               "--scheduled", "--json"])  # fmt: skip
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["verdict"] == "settled", d["verdict_detail"]
+    assert d["metrics"]["altitude"]["rms_error"] < 1.5
+
+
+def test_scheduled_flag_rejects_a_controller_without_a_schedule(capsys):
+    rc = main(["simulate", "--aircraft", "aerosonde", "--controller", "nmpc", "--scenario", "altitude-step",
+               "--scheduled"])  # fmt: skip
+    err = capsys.readouterr().err
+    assert rc == 2 and "--scheduled" in err and "pid, lqr" in err
+
+
+def _raw(name: str) -> dict:
+    return tomllib.loads((resources.files("fwctl") / "data" / f"{name}.toml").read_text())
+
+
+@pytest.mark.parametrize(("table", "field", "what"), [
+    ({"va": [25.0, 18.0]}, "design.schedule.va", "increasing"),
+    ({"altitude": "high"}, "design.schedule.altitude", "must be a list of numbers"),
+    ({"tau": -1.0}, "design.schedule.tau", "positive"),
+    ({"vas": [18.0]}, "design.schedule.vas", "unknown key"),
+    ({"va": [0.0, 10.0]}, "design.schedule.va", "positive"),
+])  # fmt: skip
+def test_schedule_errors_name_file_and_field(table, field, what):
+    raw = _raw("aerosonde")
+    raw["design"]["schedule"] = table
+    with pytest.raises(AircraftFileError) as ei:
+        schedule_grid(aircraft_from_dict(raw, "mine.toml"))
+    assert "mine.toml" in str(ei.value) and field in str(ei.value) and what in str(ei.value)
+
+
+def test_infeasible_grid_point_names_the_field(aerosonde, aero_model, cruise):
+    ac = dataclasses.replace(aerosonde, design=dataclasses.replace(aerosonde.design, schedule=(("va", (12.0, 25.0)),)))
+    with pytest.raises(AircraftFileError, match=r"aerosonde\.toml.*design\.schedule\.va.*va = 12 m/s"):
+        make_controller("lqr", ac, cruise, model=aero_model, scheduled=True)
+
+
+def test_default_grid_without_a_schedule_table(aerosonde):
+    raw = _raw("aerosonde")
+    del raw["design"]["schedule"]
+    g = schedule_grid(aircraft_from_dict(raw, "x.toml"))
+    assert g.va == pytest.approx([18.0, 21.5, 25.0, 30.0]) and g.altitude == (100.0,) and g.tau == 1.0
+    assert len(g.midpoints()) == 3
