@@ -16,8 +16,10 @@ from fwctl.cli.common import (
     announce,
     apply_design,
     check_name,
+    check_scheduled,
     condition_flags,
     design_flags,
+    scheduled_flag,
 )
 
 __all__ = ["COMMANDS", "cmd_tune", "table_tune"]
@@ -59,6 +61,7 @@ def _add_tune(sub: Any) -> None:
     p.add_argument("--parameters", default=None, metavar="NAMES",
                    help="comma-separated parameters to tune (default: every candidate field of the design settings: "
                         "PIDDesign for pid, BrysonWeights for lqr and mpc)")  # fmt: skip
+    scheduled_flag(p)
 
 
 def cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
@@ -88,11 +91,13 @@ def cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
         print(f"fwctl tune: {line}", file=sys.stderr, flush=True)
 
     only = [x.strip() for x in args.parameters.split(",") if x.strip()] if args.parameters else None
+    scheduled = check_scheduled(args, [args.controller])
     try:
         rep = tune_design(ac, args.controller, requirements=req, robust=args.robust,
                           compute_delay=args.compute_delay, va=args.va, altitude=args.altitude,
                           gamma=math.radians(args.gamma), max_evaluations=args.max_evaluations,
-                          max_seconds=args.max_seconds, seed=args.seed, progress=progress, only=only)  # fmt: skip
+                          max_seconds=args.max_seconds, seed=args.seed, progress=progress, only=only,
+                          **({"scheduled": True} if scheduled else {}))  # fmt: skip
     except DataFileError as exc:  # the aircraft's design choices (e.g. an unknown [design.lqr] key)
         raise CLIError(f"fwctl tune: {exc}") from None
     except ValueError as exc:
@@ -100,6 +105,10 @@ def cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
             raise CLIError(f"fwctl tune: {exc}") from None
         raise
     doc = rep.to_json()
+    if scheduled:  # the goals held over the design grid (the design condition first)
+        from fwctl.design.schedule import schedule_grid
+
+        doc["scheduled"] = {"grid": [{"va": v, "altitude": h} for v, h in schedule_grid(ac).points]}
     progress(doc["message"])
     if args.out:
         out = Path(args.out)

@@ -287,16 +287,24 @@ def make_controller(
 
         sep = float(ac.design.for_controller("lqr").get("course_separation", 6.0))
 
-        def design_on(lin_p: LinearModel, va: float) -> Any:  # the LQR of this aircraft on one linearization
-            return design_lqr(lin_p, dt=dt, weights=linear_weights(ac, "lqr", va), envelope=envelope(ac),
-                              course_separation=sep, servo=servo_dynamics(ac), delay=bool(delay_compensation))
+        def design_on(lin_p: LinearModel, va: float, changes: dict[str, float] | None = None) -> Any:
+            w = dataclasses.replace(linear_weights(ac, "lqr", va), **(changes or {}))  # this aircraft's LQR on lin_p
+            return design_lqr(lin_p, dt=dt, weights=w, envelope=envelope(ac), course_separation=sep,
+                              servo=servo_dynamics(ac), delay=bool(delay_compensation))
 
         if scheduled:
             from fwctl.design.schedule_lqr import ScheduledLQRController, design_scheduled_lqr
 
             m = model or Model(ac)
-            sched = design_scheduled_lqr(schedule_grid(ac), lambda v, h: design_on(linearize(m, grid_trim(ac, m, v, h)),
-                                                                                  v))  # fmt: skip
+            lins: dict[tuple[float, float], LinearModel] = {}
+
+            def lin_at(v: float, h: float) -> LinearModel:
+                if (v, h) not in lins:
+                    lins[(v, h)] = linearize(m, grid_trim(ac, m, v, h))
+                return lins[(v, h)]
+
+            sched = design_scheduled_lqr(schedule_grid(ac), lambda v, h: design_on(lin_at(v, h), v),
+                                         lambda v, h, ch: design_on(lin_at(v, h), v, ch))  # fmt: skip
             return ScheduledLQRController(sched, tp.Va, tp.altitude, airspeed_filter=airspeed_filter)
         return LQRController(design_on(lin, tp.Va), airspeed_filter=airspeed_filter)
     N = DEFAULT_N[name] if N is None else N

@@ -21,7 +21,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -57,10 +57,18 @@ class ScheduledLQRGains:
         The design grid (airspeeds [m/s], altitudes [m], scheduling time constant [s]).
     designs : tuple of LQRGains
         One design per :attr:`ScheduleGrid.points` entry (airspeed outermost), all of one structure.
+    redesign : callable, optional
+        ``redesign(va, altitude, changes) -> LQRGains``: the point's design with some weights changed
+        (:meth:`ScheduledLQRController.redesigned`, ``fwctl tune --scheduled``).
     """
 
     grid: ScheduleGrid
     designs: tuple[LQRGains, ...]
+    redesign: Callable[[float, float, dict[str, float]], LQRGains] | None = field(default=None, compare=False)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Picklable state: the re-design recipe (a closure over the aircraft's model) is left out."""
+        return dict(self.__dict__) | {"redesign": None}
 
     def __post_init__(self) -> None:
         if len(self.designs) != len(self.grid.points):
@@ -119,7 +127,9 @@ class ScheduledLQRGains:
         return out
 
 
-def design_scheduled_lqr(grid: ScheduleGrid, design_at: Callable[[float, float], LQRGains]) -> ScheduledLQRGains:
+def design_scheduled_lqr(grid: ScheduleGrid, design_at: Callable[[float, float], LQRGains],
+                         redesign: Callable[[float, float, dict[str, float]], LQRGains] | None = None
+                         ) -> ScheduledLQRGains:  # fmt: skip
     """The LQR designed at every grid point.
 
     Parameters
@@ -129,12 +139,15 @@ def design_scheduled_lqr(grid: ScheduleGrid, design_at: Callable[[float, float],
     design_at : callable
         ``design_at(va, altitude) -> LQRGains``: the design at airspeed ``va`` [m/s] and altitude [m]
         (:func:`fwctl.design.registry.make_controller` passes the fixed LQR's recipe at that point's trim).
+    redesign : callable, optional
+        ``redesign(va, altitude, changes) -> LQRGains``: that design with the ``BrysonWeights`` fields ``changes``
+        set (what ``fwctl tune --scheduled`` varies).
 
     Returns
     -------
     ScheduledLQRGains
     """
-    return ScheduledLQRGains(grid, tuple(design_at(v, h) for v, h in grid.points))
+    return ScheduledLQRGains(grid, tuple(design_at(v, h) for v, h in grid.points), redesign)
 
 
 class ScheduledLQRController(LQRController):
@@ -174,6 +187,22 @@ class ScheduledLQRController(LQRController):
         """The scheduled design frozen at airspeed ``va`` [m/s] and altitude [m]: an :class:`LQRController`."""
         return LQRController(self.schedule.at(va, altitude), airspeed_filter=self.airspeed_filter.settings,
                              compiled=self.compiled)  # fmt: skip
+
+    def redesigned(self, changes: dict[str, float]) -> ScheduledLQRController:
+        """The schedule re-made at every grid point with the ``BrysonWeights`` fields ``changes`` set (the same
+        values at every point), as this controller.
+
+        Raises
+        ------
+        ValueError
+            When the schedule was made without a ``redesign`` recipe.
+        """
+        s = self.schedule
+        if s.redesign is None:
+            raise ValueError("this scheduled LQR was made without a re-design recipe (design_scheduled_lqr(redesign=))")
+        new = ScheduledLQRGains(s.grid, tuple(s.redesign(v, h, dict(changes)) for v, h in s.grid.points), s.redesign)
+        return ScheduledLQRController(new, *self.design_condition, airspeed_filter=self.airspeed_filter.settings,
+                                      compiled=self.compiled)  # fmt: skip
 
     @property
     def scheduling(self) -> tuple[float, float]:

@@ -78,11 +78,15 @@ class Plant:
         The aircraft (its actuator dynamics enter the loop).
     lin : LinearModel
         Its linearization at the design condition.
+    condition : tuple of float, optional
+        For a scheduled design flown at a point of its grid (``fwctl tune --scheduled``): the airspeed [m/s] and
+        altitude [m] of ``lin``, where the design is frozen (``ctrl.frozen(va, altitude)``) before it is evaluated.
     """
 
     label: str
     ac: Any
     lin: Any
+    condition: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -203,6 +207,8 @@ def loop_values(ctrl: Any, plant: Plant, goals: Sequence[Goal], *, compute_delay
     stable : bool
         Whether the closed loop is stable.
     """
+    if plant.condition is not None and hasattr(ctrl, "frozen"):  # a scheduled LQR: its design at that point
+        ctrl = ctrl.frozen(*plant.condition)
     lm = loop_model(ctrl, plant.lin, compute_delay=compute_delay, ac=plant.ac)
     w = frequency_grid(lm.dt, n=n_freq)
     acts = list(lm.actuators)

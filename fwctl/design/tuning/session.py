@@ -231,6 +231,7 @@ def tune_design(
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
     only: Sequence[str] | None = None,
+    scheduled: bool = False,
 ) -> TuneReport:
     """Tune a built-in design of ``ac`` to its requirements (module docstring).
 
@@ -260,6 +261,11 @@ def tune_design(
         Receives progress lines.
     only : sequence of str, optional
         Tune only these parameters (the others stay as they are); default every candidate.
+    scheduled : bool
+        Tune the scheduled design (``make_controller(..., scheduled=True)``) over its grid: the goals must hold at
+        every point of the aircraft's ``[design.schedule]`` grid (:func:`fwctl.design.schedule.schedule_grid`), the
+        design flown there (the PID scaled at that airspeed, the LQR designed there with the tuned weights); the
+        design condition first.
 
     Raises
     ------
@@ -288,8 +294,18 @@ def tune_design(
     )
     lin = linearize(model, tp)
     dlin = lin  # the LQR / MPC are designed on it, as fwctl analyze designs them
-    ctrl0 = make_controller(controller, ac, tp, model=model, lin=lin, delay_compensation=compute_delay)
-    plants = [Plant("nominal", ac, lin)]
+    ctrl0 = make_controller(controller, ac, tp, model=model, lin=lin, delay_compensation=compute_delay,
+                            **({"scheduled": True} if scheduled else {}))  # fmt: skip
+    here = (float(tp.Va), float(tp.altitude)) if scheduled else None
+    plants = [Plant("nominal", ac, lin, here)]
+    if scheduled:
+        from fwctl.design.registry import grid_trim
+        from fwctl.design.schedule import schedule_grid
+
+        for v, h in schedule_grid(ac).points:
+            if (v, h) != here:
+                plants.append(Plant(f"grid va {v:g} m/s, h {h:g} m", ac, linearize(model, grid_trim(ac, model, v, h)),
+                                    (v, h)))  # fmt: skip
     if robust:
         say(f"trimming and linearizing {robust} perturbed aircraft")
         plants += perturbed_plants(ac, tp, robust)
