@@ -252,3 +252,26 @@ def test_default_grid_without_a_schedule_table(aerosonde):
     g = schedule_grid(aircraft_from_dict(raw, "x.toml"))
     assert g.va == pytest.approx([18.0, 21.5, 25.0, 30.0]) and g.altitude == (100.0,) and g.tau == 1.0
     assert len(g.midpoints()) == 3
+
+
+def test_analyze_envelope_side_by_side(capsys):
+    """fwctl analyze --envelope --scheduled: the scheduled and the fixed cruise design at the grid points and the
+    midpoints between the design points (Aerosonde LQR on 18, 25 and 30 m/s: 3 points and the 3 midpoints of its
+    grid 18, 21.5, 25, 30 that are not on it)."""
+    rc = main(["analyze", "--aircraft", "aerosonde", "--controller", "lqr", "--scheduled", "--envelope", "--va",
+               "18:30:3", "--altitude", "100", "--no-sensitivity", "--workers", "1", "--json"])  # fmt: skip
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    d = json.loads(out)
+    pts = d["points"]
+    assert [(p["va"], p["midpoint"]) for p in pts] == [(18.0, False), (24.0, False), (30.0, False), (19.75, True),
+                                                       (23.25, True), (27.5, True)]  # fmt: skip
+    for p in pts:
+        assert set(p) >= {"va", "altitude", "design_point", "requirements_pass", "min_disk_alpha", "Ms", "fixed"}
+        assert p["requirements_pass"] and p["fixed"]["requirements_pass"]
+    assert [p["design_point"] for p in pts[:3]] == [True, False, True]
+    # off cruise the scheduled design keeps Ms lower than the cruise design (measured 1.27 vs 1.39 at 18 m/s)
+    assert pts[0]["Ms"] < pts[0]["fixed"]["Ms"] - 0.05 and pts[2]["Ms"] < pts[2]["fixed"]["Ms"] - 0.05
+    assert d["envelope"]["passed_scheduled"] == 6 and d["scheduled"]["analysed_at"]["va"] == 25.0
+    rc = main(["analyze", "--aircraft", "aerosonde", "--controller", "lqr", "--va", "18:30:3"])
+    assert rc == 2 and "needs --envelope" in capsys.readouterr().err

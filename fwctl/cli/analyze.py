@@ -27,7 +27,7 @@ ANALYZABLE = ("pid", "lqr", "mpc")
 
 def _add_analyze(sub: Any) -> None:
     p = add_command(sub, "analyze", "stability margins, sensitivities, closed-loop poles and gains of a design",
-                    aircraft_flags(), condition_flags(gamma_default=0.0, radius=True, what="design"),
+                    aircraft_flags(), condition_flags(gamma_default=0.0, radius=True, what="design", ranges=True),
                     design_flags())  # fmt: skip
     p.add_argument("--controller", required=True,
                    help="pid, lqr, mpc, or module:Factory / file.py:Factory for your own controller with a "
@@ -43,6 +43,12 @@ def _add_analyze(sub: Any) -> None:
                         "re-analysis per parameter, a few seconds)")  # fmt: skip
     p.add_argument("--plot", default=None, metavar="DIR", help="write Bode, Nyquist, S/T and pole-map figures here")
     scheduled_flag(p)
+    p.add_argument("--envelope", action="store_true",
+                   help="also analyse across the envelope: at every point of the --va x --altitude grid (MIN:MAX:N; "
+                        "default the [design.schedule] grid) and every midpoint between the scheduled design's grid "
+                        "points, the scheduled design (pid, lqr) and the fixed cruise design side by side ('points')")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="with --envelope: processes analysing the points (default: the CPUs, at most 4)")
     p.epilog = ("With --scheduled the design is the scheduled one made at the aircraft's [cruise] condition and "
                 "analysed at --va / --altitude (default: cruise): the PID scaled at that airspeed, the LQR's "
                 "interpolated gains frozen there (no sensitivities).")
@@ -62,8 +68,15 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
     check_controller_name(args.controller, "analyze", ANALYZABLE)
     apply_design(args, "analyze")
     ac = load_aircraft(args.aircraft)
-    va = ac.cruise.Va if args.va is None else args.va
-    alt = ac.cruise.altitude if args.altitude is None else args.altitude
+    va_grid = alt_grid = None
+    if args.envelope:
+        va_grid, alt_grid = _ranges(args)
+        va, alt = ac.cruise.Va, ac.cruise.altitude  # the document's own analysis: at cruise
+    else:
+        va = ac.cruise.Va if args.va is None else _number(args.va, "--va")
+        alt = ac.cruise.altitude if args.altitude is None else _number(args.altitude, "--altitude")
+    if not (math.isfinite(va) and va > 0):
+        raise CLIError(f"fwctl analyze: --va must be a finite airspeed > 0 m/s, got {va:g}")
     model = Model(ac)
     R = math.inf if args.radius is None else args.radius
     tp = trim(model, va, gamma=math.radians(args.gamma), R=R, altitude=alt)
@@ -88,6 +101,18 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
 
         an = sensitivities(an, ac, lin, ctrl)
     out = an.as_dict()
+    if args.envelope:
+        import time
+
+        from fwctl.studies.schedule_margins import schedule_margins
+
+        if args.workers is not None and args.workers < 1:
+            raise CLIError(f"fwctl analyze: --workers must be >= 1, got {args.workers}")
+        t0 = time.perf_counter()
+        sm = schedule_margins(ac, args.controller, va_grid, alt_grid, model=model, workers=args.workers,
+                              compute_delay=args.compute_delay)  # fmt: skip
+        out["envelope"] = sm.to_json() | {"seconds": time.perf_counter() - t0}
+        out["points"] = [p.to_json() for p in sm.points]
     if scheduled:
         out["scheduled"] = {"design_point": {"va": float(ac.cruise.Va), "altitude": float(ac.cruise.altitude)},
                             "analysed_at": {"va": float(va), "altitude": float(alt)}}  # fmt: skip
@@ -100,6 +125,30 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
         for f in out["figures"]:
             announce("analyze", f)
     return out
+
+
+def _number(text: str, flag: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise CLIError(f"fwctl analyze: {flag} must be a number (a MIN:MAX:N range needs --envelope), got "
+                       f"{text!r}") from None  # fmt: skip
+
+
+def _ranges(args: argparse.Namespace) -> tuple[tuple[float, ...] | None, tuple[float, ...] | None]:
+    """The ``--envelope`` grid of ``--va`` [m/s] and ``--altitude`` [m] (None: the design grid's)."""
+    from fwctl.cli.envelope_map import parse_range
+
+    try:
+        va = parse_range(args.va, "--va", "m/s")
+        alt = parse_range(args.altitude, "--altitude", "m")
+    except CLIError as exc:
+        raise CLIError(str(exc).replace("fwctl envelope:", "fwctl analyze:", 1)) from None
+    if va is not None and min(va) <= 0.0:
+        raise CLIError(f"fwctl analyze: --va: airspeeds must be positive [m/s], got {min(va):g}")
+    if args.radius is not None or args.gamma != 0.0:
+        raise CLIError("fwctl analyze: --envelope analyses level flight; drop --gamma and --radius")
+    return va, alt
 
 
 def _f(v: Any, fmt: str) -> str:
@@ -169,7 +218,35 @@ def table_analyze(d: dict[str, Any]) -> str:
             lines.append(f"    {r:<{rw}s}" + "".join(f"{v:>{w}.4g}" for v in t["values"][i]) + unit)
     if d.get("figures"):
         lines.append("  figures: " + ", ".join(d["figures"]))
+    if "points" in d:
+        lines.extend(_envelope_lines(d))
     return "\n".join(lines)
+
+
+def _envelope_lines(d: dict[str, Any]) -> list[str]:
+    """The ``--envelope`` section of the table: per point, the scheduled design and the fixed one side by side."""
+    e = d["envelope"]
+    fp = e["fixed_design_point"]
+    head = (f"  across the envelope ({e['analysed']} conditions in {e['seconds']:.1f} s): fixed design (at "
+            f"{fp['va']:g} m/s, {fp['altitude']:g} m) passes {e['passed_fixed']}")
+    if e["scheduled"]:
+        head += f", scheduled design passes {e['passed_scheduled']}"
+    out = [head, f"    {'va[m/s]':>8s} {'h[m]':>7s} {'point':>6s}  {'scheduled':22s}  fixed" if e["scheduled"] else
+           f"    {'va[m/s]':>8s} {'h[m]':>7s} {'point':>6s}  fixed"]  # fmt: skip
+
+    def one(p: dict[str, Any]) -> str:
+        if not p["analysed"]:
+            return "not analysed".ljust(22)
+        ok = "pass" if p["requirements_pass"] else "FAIL"
+        return f"{ok} Ms {_f(p['Ms'], '.2f')} dm {_f(p['min_disk_alpha'], '.2f')}".ljust(22)
+
+    for p in d["points"]:
+        kind = "design" if p["design_point"] else ("mid" if p["midpoint"] else "")
+        both = [p] + ([p["fixed"]] if "fixed" in p else [])
+        missed = "; ".join(", ".join(x["failed"]) for x in both if x["analysed"] and not x["requirements_pass"])
+        cols = "  ".join(one(x) for x in both) + (f"  missed: {missed}" if missed else "")
+        out.append(f"    {p['va']:8.2f} {p['altitude']:7.0f} {kind:>6s}  {cols.rstrip()}")
+    return out
 
 
 COMMANDS: dict[str, Command] = {"analyze": Command(_add_analyze, cmd_analyze, table_analyze)}

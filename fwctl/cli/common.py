@@ -74,7 +74,8 @@ def aircraft_flags(required: bool = True, helptext: str | None = None) -> argpar
 
 
 def condition_flags(
-    *, va_required: bool = False, gamma_default: float | None = None, radius: bool = False, what: str = "start"
+    *, va_required: bool = False, gamma_default: float | None = None, radius: bool = False, what: str = "start",
+    ranges: bool = False,
 ) -> argparse.ArgumentParser:
     """The parent parser of a flight condition: ``--va`` [m/s], ``--altitude`` [m], ``--gamma`` [deg] and, with
     ``radius``, ``--radius`` [m].
@@ -90,17 +91,28 @@ def condition_flags(
         Add ``--radius`` (turn radius [m]; > 0 right-hand, < 0 left-hand; omitted: wings level).
     what : str
         The condition's name in the help texts ("start", "design", "trim").
+    ranges : bool
+        ``--va`` and ``--altitude`` may also be ``MIN:MAX:N`` ranges (``fwctl analyze --envelope``): kept as text,
+        the command parses them.
     """
     p = argparse.ArgumentParser(add_help=False)
-    if va_required:
+    if ranges:
+        p.add_argument("--va", default=None, metavar="M_PER_S|MIN:MAX:N",
+                       help=f"{what} airspeed [m/s] (default: the aircraft file's [cruise]); with --envelope the "
+                            "airspeeds MIN:MAX:N (default: the [design.schedule] grid's)")  # fmt: skip
+        p.add_argument("--altitude", default=None, metavar="M|MIN:MAX:N",
+                       help=f"{what} altitude [m] (default: the aircraft file's [cruise]); with --envelope the "
+                            "altitudes MIN:MAX:N (default: the [design.schedule] grid's)")  # fmt: skip
+    elif va_required:
         p.add_argument("--va", type=float, required=True, metavar="M_PER_S", help=f"{what} airspeed [m/s]")
     else:
         p.add_argument("--va", type=float, default=None, metavar="M_PER_S",
                        help=f"{what} airspeed [m/s] (default: the scenario file's [start], then the aircraft file's "
                             "[cruise]: aerosonde 25, cessna172 55)")  # fmt: skip
-    p.add_argument("--altitude", type=float, default=None, metavar="M",
-                   help=f"{what} altitude [m] (default: the aircraft file's [cruise] altitude: aerosonde 100, "
-                        "cessna172 1524)")  # fmt: skip
+    if not ranges:
+        p.add_argument("--altitude", type=float, default=None, metavar="M",
+                       help=f"{what} altitude [m] (default: the aircraft file's [cruise] altitude: aerosonde 100, "
+                            "cessna172 1524)")  # fmt: skip
     dflt = "the scenario's, then 0" if gamma_default is None else f"{gamma_default:g}"
     p.add_argument("--gamma", type=float, default=gamma_default, metavar="DEG",
                    help=f"{what} flight-path angle [deg], within (-90, 90) (default {dflt})")  # fmt: skip
