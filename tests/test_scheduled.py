@@ -218,7 +218,7 @@ def test_scheduled_flag_rejects_a_controller_without_a_schedule(capsys):
     rc = main(["simulate", "--aircraft", "aerosonde", "--controller", "nmpc", "--scenario", "altitude-step",
                "--scheduled"])  # fmt: skip
     err = capsys.readouterr().err
-    assert rc == 2 and "--scheduled" in err and "pid, lqr" in err
+    assert rc == 2 and "--scheduled" in err and "pid, lqr, mpc" in err
 
 
 def _raw(name: str) -> dict:

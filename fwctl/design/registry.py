@@ -36,7 +36,7 @@ __all__ = ["CONTROLLERS", "DEFAULT_DT", "DEFAULT_N", "SCHEDULED", "design_model"
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "mpc-cvxpy", "nmpc", "nmpc-ipopt")
 
 #: The controllers with a scheduled design (``make_controller(..., scheduled=True)``, ``--scheduled``).
-SCHEDULED: tuple[str, ...] = ("pid", "lqr")
+SCHEDULED: tuple[str, ...] = ("pid", "lqr", "mpc")
 
 #: Default sample periods [s].
 DEFAULT_DT = {"pid": 0.01, "lqr": 0.02, "mpc": 0.05, "mpc-cvxpy": 0.05, "nmpc": 0.05, "nmpc-ipopt": 0.05}
@@ -255,7 +255,8 @@ def make_controller(
         The scheduled design (:data:`SCHEDULED`): the PID with its inner loops scaled by the airspeed
         (:func:`fwctl.design.pid_law.airspeed_scaling`), the LQR designed at every point of the aircraft file's
         ``[design.schedule]`` grid (:func:`fwctl.design.schedule.schedule_grid`) and interpolated
-        (:mod:`fwctl.design.schedule_lqr`), its frozen design at ``tp`` as its :attr:`gains`.
+        (:mod:`fwctl.design.schedule_lqr`), its frozen design at ``tp`` as its :attr:`gains`; the MPC designed at
+        every grid point, the nearest point's flown and switched bumplessly (:mod:`fwctl.design.schedule_mpc`).
 
     Raises
     ------
@@ -319,6 +320,22 @@ def make_controller(
         from fwctl.design.nmpc_ipopt import IpoptNMPCController
 
         return IpoptNMPCController(model or Model(ac), lin, tp, nst, airspeed_filter=airspeed_filter)
+    if scheduled:  # the MPC of the nearest [design.schedule] grid point, switched bumplessly
+        from fwctl.design.mpc import MPCController
+        from fwctl.design.schedule_mpc import design_scheduled_mpc
+
+        if mpc_model != "full":
+            raise ValueError(f"the scheduled MPC predicts with the full model; mpc_model must be 'full', got "
+                             f"{mpc_model!r}")  # fmt: skip
+        m = model or Model(ac)
+
+        def mpc_at(v: float, h: float) -> Any:
+            lin_p = linearize(m, grid_trim(ac, m, v, h))
+            st = dataclasses.replace(mpc_settings(ac, lin_p, dt, N, "full"),
+                                     delay_compensation=bool(delay_compensation))
+            return MPCController(lin_p, st, airspeed_filter=airspeed_filter)
+
+        return design_scheduled_mpc(schedule_grid(ac), mpc_at, tp.Va, tp.altitude)
     settings = dataclasses.replace(mpc_settings(ac, lin, dt, N, mpc_model), delay_compensation=bool(delay_compensation))
     if name == "mpc":
         from fwctl.design.mpc import MPCController
