@@ -275,3 +275,60 @@ def test_analyze_envelope_side_by_side(capsys):
     assert d["envelope"]["passed_scheduled"] == 6 and d["scheduled"]["analysed_at"]["va"] == 25.0
     rc = main(["analyze", "--aircraft", "aerosonde", "--controller", "lqr", "--va", "18:30:3"])
     assert rc == 2 and "needs --envelope" in capsys.readouterr().err
+
+
+# -- MPC -----------------------------------------------------------------------------------------------------------
+class _Recorder:
+    """A controller flown through the harness with its active grid point recorded after every step."""
+
+    name = "mpc"
+
+    def __init__(self, inner):
+        self.inner, self.dt, self.active, self.u = inner, inner.dt, [], []
+
+    def reset(self, t0=0.0):
+        self.inner.reset(t0)
+
+    def step(self, t, y, ref):
+        u = self.inner.step(t, y, ref)
+        self.active.append(self.inner.active)
+        self.u.append(u.copy())
+        return u
+
+    def stats(self):
+        return self.inner.stats()
+
+
+def test_scheduled_mpc_switches_bumplessly(aerosonde, aero_model, tmp_path):
+    """The Aerosonde MPC from 18 to 30 m/s: the scheduled MPC moves through the grid points 18 -> 21.5 -> 25 -> 30
+    m/s, its command does not jump at a switch (the blend: measured at most 0.007 rad from the sample before, where
+    handing the state over alone jumped the elevator by 0.093 rad), and it ends settled with less altitude error
+    than the MPC designed at 18 m/s (measured RMS 1.50 vs 4.70 m, airspeed overshoot 0.8 vs 13 %)."""
+    from fwctl.sim.harness import run
+    from fwctl.sim.metrics import compute_metrics
+    from fwctl.sim.scenario import load_scenario
+    from fwctl.sim.scenario_file import StartOverride
+
+    sc_file = tmp_path / "step.toml"
+    sc_file.write_text('name = "s"\ndescription = "18 -> 30 m/s"\nduration = 40.0\n[wind]\nturbulence = "none"\n'
+                       '[[reference]]\nchannel = "airspeed"\nkind = "step"\ntime = 1.0\ndelta = 12.0\n')  # fmt: skip
+    sc = load_scenario(str(sc_file), aerosonde, start=StartOverride(18.0, None, None))
+    rec = _Recorder(make_controller("mpc", aerosonde, sc.trim, model=aero_model, scheduled=True))
+    tr = run(sc, rec)
+    fixed = run(sc, make_controller("mpc", aerosonde, sc.trim, model=aero_model))
+    act = np.array(rec.active)
+    assert [int(k) for k in act[np.r_[True, np.diff(act) != 0]]] == [0, 1, 2, 3]
+    du = np.max(np.abs(np.diff(np.array(rec.u), axis=0)), axis=1)
+    at_switch = np.flatnonzero(np.diff(act) != 0)  # du[i]: from the sample before the switch to the switch's
+    assert np.all(du[at_switch] < 0.01)
+    from fwctl.sim.verdict import judge
+
+    m_s, m_f = compute_metrics(tr), compute_metrics(fixed)
+    assert judge(tr).verdict == "settled"
+    assert m_s["altitude"]["rms_error"] < 0.5 * m_f["altitude"]["rms_error"]
+
+
+def test_scheduled_mpc_frozen_is_the_nearest_design(aerosonde, aero_model, cruise):
+    s = make_controller("mpc", aerosonde, cruise, model=aero_model, scheduled=True)
+    assert s.active == 2 and s.frozen(19.0, 100.0) is s.designs[0] and s.frozen(28.0, 500.0) is s.designs[3]
+    assert s.frozen(23.0, 100.0) is s.designs[1] and s.frozen(23.5, 100.0) is s.designs[2]

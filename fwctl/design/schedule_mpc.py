@@ -10,11 +10,14 @@ nearer to another point by more than :data:`HYSTERESIS` of the grid spacing (dis
 condition between two points does not chatter between them.
 
 Bumpless switching: the new point's controller takes the old one's state (previous input, integrators, which
-integrate the same tracking errors, airspeed-filter wind and sample count, servo prediction), and the difference
-between the input the old one issued last and the new one's first is added to the inputs as an offset fading with
-the time constant :data:`FADE_TIME` (clipped to the position limits): the input does not jump at a switch. (Choosing
-the new integrators so that the new unconstrained law repeats the last input was tried: on the Aerosonde's 18 ->
-30 m/s step, with the throttle on its limit, it wound the altitude integrator up to 40 m s and lost 48 m.)
+integrate the same tracking errors, airspeed-filter wind and sample count, servo prediction), and for
+:data:`FADE_TIME` after a switch both fly on, each on its own state, the input blended linearly from the old one's
+(at the switch) to the new one's: the input is a convex combination of two continuous commands, it does not jump
+(the next switch waits for the blend's end).
+(Tried and dropped: choosing the new integrators so that its unconstrained law repeats the last input, which, the
+throttle on its limit in the Aerosonde's 18 -> 30 m/s step, wound the altitude integrator up to 40 m s and lost
+48 m; an offset of the first sample's jump fading in 1 s, which left the new MPC's own 4-sample approach to its
+command, 3.4 deg of elevator in one sample.)
 
 The prediction model is a grid point's, not an interpolation (a QP's matrices are not interpolated: each point's
 problem is set up once and only its vectors change per sample, as the fixed MPC's).
@@ -32,7 +35,6 @@ from numpy.typing import NDArray
 
 from fwctl.design.mpc import MPCController
 from fwctl.design.schedule import ScheduleGrid
-from fwctl.model.state import NU
 
 __all__ = ["FADE_TIME", "HYSTERESIS", "ScheduledMPCController", "design_scheduled_mpc"]
 
@@ -40,7 +42,7 @@ FloatArray = NDArray[np.float64]
 
 #: A switch needs the condition nearer to another point by this fraction of the grid spacing [-].
 HYSTERESIS = 0.1
-#: Time constant of the fading offset that makes a switch bumpless [s].
+#: Duration of the blend from the old point's MPC to the new one's after a switch [s].
 FADE_TIME = 1.0
 
 
@@ -80,7 +82,7 @@ class ScheduledMPCController:
         self.design_condition = (float(va), float(altitude))
         self._scale = (_spacing(grid.va), _spacing(grid.altitude))
         self._a = 1.0 - math.exp(-self.dt / grid.tau)
-        self._fade = math.exp(-self.dt / FADE_TIME)
+        self._n_blend = max(1, round(FADE_TIME / self.dt))
         self.reset()
 
     # -- scheduling ----------------------------------------------------------------------------------------------
@@ -130,8 +132,7 @@ class ScheduledMPCController:
         self._sched = self.design_condition
         self._first = True
         self._switches = 0
-        self._offset = np.zeros(NU)
-        self._u_last: FloatArray | None = None
+        self._blend: tuple[int, int] | None = None  # (the point switched from, samples since the switch)
 
     def _hand_over(self, new: MPCController, old: MPCController) -> None:
         """Hand ``old``'s state to ``new``: previous input, integrators (the integrals of the same tracking errors),
@@ -154,20 +155,17 @@ class ScheduledMPCController:
             self._sched = tuple(s + self._a * (m - s) for s, m in zip(self._sched, meas, strict=True))
         d = self._distances(*self._sched)
         k = int(np.argmin(d))
-        switched = k != self._k and d[k] < d[self._k] - HYSTERESIS
-        if switched:
+        if k != self._k and d[k] < d[self._k] - HYSTERESIS and self._blend is None:  # (not during a blend)
             self._hand_over(self.designs[k], self.designs[self._k])
+            self._blend = (self._k, 0)  # the old point flies on beside the new one while the blend lasts
             self._k = k
             self._switches += 1
-        ctrl = self.designs[self._k]
-        u = ctrl.step(t, y, ref)
-        if switched and self._u_last is not None:  # bumpless: the jump is fed back as a fading offset
-            self._offset = self._offset + (self._u_last - u)
-        if np.any(self._offset):
-            u = np.minimum(np.maximum(u + self._offset, ctrl._lo), ctrl._hi)
-            self._offset = self._offset * self._fade
-            self._offset[np.abs(self._offset) < 1e-12] = 0.0
-        self._u_last = u.copy()
+        u = self.designs[self._k].step(t, y, ref)
+        if self._blend is not None:
+            old, i = self._blend
+            beta = i / self._n_blend
+            u = (1.0 - beta) * self.designs[old].step(t, y, ref) + beta * u
+            self._blend = (old, i + 1) if i + 1 < self._n_blend else None
         return u
 
     def stats(self) -> dict[str, Any]:
