@@ -75,8 +75,6 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
     else:
         va = ac.cruise.Va if args.va is None else _number(args.va, "--va")
         alt = ac.cruise.altitude if args.altitude is None else _number(args.altitude, "--altitude")
-    if not (math.isfinite(va) and va > 0):
-        raise CLIError(f"fwctl analyze: --va must be a finite airspeed > 0 m/s, got {va:g}")
     model = Model(ac)
     R = math.inf if args.radius is None else args.radius
     tp = trim(model, va, gamma=math.radians(args.gamma), R=R, altitude=alt)
