@@ -93,7 +93,6 @@ def test_pid_scaling_factors(pids, cruise, aerosonde, aero_model, va):
     v = min(max(va, aerosonde.limits.Va_min), aerosonde.limits.Va_max)
     k, k2 = pid_law.airspeed_scaling(va, sched.law_constants(), SCALAR)
     assert k == pytest.approx(cruise.Va / v, rel=1e-15) and k2 == pytest.approx((cruise.Va / v) ** 2, rel=1e-15)
-    assert pid_law.airspeed_scaling(va, fixed.law_constants(), SCALAR) == (1.0, 1.0)
     x = np.asarray(cruise.x, dtype=float).copy()
     x[X.U : X.W + 1] *= va / cruise.Va  # the operating point flown at va (same attitude): the law reads Va = va
     inner_f, inner_s = pid_blocks(fixed, x)[1], pid_blocks(sched, x)[1]
@@ -103,6 +102,29 @@ def test_pid_scaling_factors(pids, cruise, aerosonde, aero_model, va):
             js = inner_s.input_labels.index(inp)
             assert inner_s.D[i, js] == pytest.approx(inner_f.D[i, j] * (cruise.Va / v) ** 2, rel=1e-12, abs=1e-15)
     assert "va" in inner_s.input_labels and "va" not in inner_f.input_labels  # the scaled feed-forward reads it
+
+
+def test_pid_scaling_per_surface(aerosonde, cruise):
+    """``scaled_surfaces=("aileron",)`` (``scale_elevator = false``, ``scale_rudder = false`` in [design.schedule])
+    scales the roll loop only: at 18 m/s its gains are (25/18)^2 times the unscheduled ones, the pitch loop's and
+    the yaw damper's unchanged (the rudder follows the aileron through the interconnect)."""
+    g = design_pid(aerosonde, cruise, dt=0.01)
+    fixed = PIDController(aerosonde, cruise, g, 0.01, airspeed_filter=RAW, compiled=False)
+    roll = PIDController(aerosonde, cruise, g, 0.01, airspeed_filter=RAW, compiled=False, scheduled=True,
+                         scaled_surfaces=("aileron",))  # fmt: skip
+    x = np.asarray(cruise.x, dtype=float).copy()
+    x[X.U : X.W + 1] *= 18.0 / 25.0
+    bf, br = pid_blocks(fixed, x)[1], pid_blocks(roll, x)[1]
+
+    def gain(b, out, inp):
+        return b.D[b.output_labels.index(out), b.input_labels.index(inp)]
+
+    assert gain(br, "delta_a", "phi_c") == pytest.approx(gain(bf, "delta_a", "phi_c") * (25.0 / 18.0) ** 2, rel=1e-12)
+    assert gain(br, "delta_e", "theta_c") == gain(bf, "delta_e", "theta_c")
+    yaw = [gain(b, "delta_r", "r") - g.k_ari * gain(b, "delta_a", "r") for b in (bf, br)]  # less the interconnect
+    assert yaw[1] == pytest.approx(yaw[0], rel=1e-12)
+    with pytest.raises(ValueError, match="unknown surface"):
+        PIDController(aerosonde, cruise, g, 0.01, compiled=False, scheduled=True, scaled_surfaces=("flap",))
 
 
 # -- LQR -----------------------------------------------------------------------------------------------------------
@@ -231,6 +253,7 @@ def _raw(name: str) -> dict:
     ({"tau": -1.0}, "design.schedule.tau", "positive"),
     ({"vas": [18.0]}, "design.schedule.vas", "unknown key"),
     ({"va": [0.0, 10.0]}, "design.schedule.va", "positive"),
+    ({"scale_rudder": 1.0}, "design.schedule.scale_rudder", "true or false"),
 ])  # fmt: skip
 def test_schedule_errors_name_file_and_field(table, field, what):
     raw = _raw("aerosonde")

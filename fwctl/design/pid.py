@@ -76,6 +76,7 @@ from fwctl.design import pid_law
 from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.envelope import envelope
 from fwctl.design.pid_law import PIDState, roll_loop_denominator
+from fwctl.design.schedule import SURFACES
 from fwctl.model.params import Aircraft
 from fwctl.model.state import NOBS, NU, Ctrl, X
 from fwctl.model.trim import TrimPoint
@@ -113,6 +114,9 @@ class PIDController:
         their gains by ``(V*/V)^2`` and the trim surface deflections by ``V*/V``, ``V*`` the trim airspeed of ``tp``
         [m/s] and ``V`` the filtered airspeed clipped to the envelope's band ``[Va_min, Va_max]``. Off (default),
         the law is the unscheduled one, to the last bit.
+    scaled_surfaces : tuple of str
+        With ``scheduled``, the surfaces whose loops are scaled, among ``"elevator"``, ``"aileron"``, ``"rudder"``
+        (default all three).
 
     Notes
     -----
@@ -137,6 +141,7 @@ class PIDController:
         airspeed_filter: AirspeedFilterSettings | None = None,
         compiled: bool = True,
         scheduled: bool = False,
+        scaled_surfaces: tuple[str, ...] = SURFACES,
     ) -> None:
         if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive finite sample period [s], got {dt!r}")
@@ -174,8 +179,12 @@ class PIDController:
         self._dphi_max = dsg.phi_rate_max * self.dt
         self._phi_max, self._theta_max = float(env.phi_max), float(env.theta_max)
         self._h_hold = float(dsg.h_hold)
+        if bad := [s for s in scaled_surfaces if s not in SURFACES]:
+            raise ValueError(f"scaled_surfaces: unknown surface(s) {bad}; valid: {', '.join(SURFACES)}")
         self.scheduled = bool(scheduled)
-        self._sched = (float(self.scheduled), float(tp.Va), float(env.Va_min), float(env.Va_max))
+        self.scaled_surfaces = tuple(s for s in SURFACES if s in scaled_surfaces) if self.scheduled else ()
+        self._sched = (*(float(s in self.scaled_surfaces) for s in SURFACES), float(tp.Va), float(env.Va_min),
+                       float(env.Va_max))  # fmt: skip
         self.airspeed_filter = AirspeedFilter(self.dt, airspeed_filter)  # its settings and coefficients
         self._va_filter = self.airspeed_filter.settings.enabled
         self.compiled = bool(compiled)
@@ -193,7 +202,7 @@ class PIDController:
                "yaw_damper": float(self._yaw_damper), "va_filter": float(self._va_filter), "va_a": f.blend,
                "va_n_avg": float(f.startup_samples), "zero": 0.0, "a_d": self._a_d, "a_t": self._a_t,
                "ff_hdot": self._hdot}  # fmt: skip
-        val |= dict(zip(("sched", "va_trim", "va_lo", "va_hi"), self._sched, strict=True))
+        val |= dict(zip(("sched_e", "sched_a", "sched_r", "va_trim", "va_lo", "va_hi"), self._sched, strict=True))
         val |= {f"du_{k}": v for k, v in zip("eart", self._du, strict=True)}
         val |= {f"lo_{k}": v for k, v in zip("eart", self._umin, strict=True)}
         val |= {f"hi_{k}": v for k, v in zip("eart", self._umax, strict=True)}

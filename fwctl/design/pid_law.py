@@ -63,15 +63,16 @@ STATE: tuple[str, ...] = (
 #: vertical-speed damping ``kd_h`` [rad s/m], the blend factors of the derivative roll-off ``a_d`` and of the
 #: throttle low-pass ``a_t`` (1.0: off), the actuator rate limits per sample ``du_*`` [rad, -], the trim's vertical
 #: speed ``ff_hdot`` [m/s] (the damping acts on the deviation from it) and the airspeed scheduling
-#: (:func:`airspeed_scaling`): ``sched`` (1: on, 0: off, the unscheduled law), the design airspeed ``va_trim``
-#: [m/s] and the airspeed band ``va_lo``, ``va_hi`` [m/s] the scheduling airspeed is clipped to.
+#: (:func:`airspeed_scaling`): per surface ``sched_e``, ``sched_a``, ``sched_r`` (1: its loop scaled, 0: not; all 0: the
+#: unscheduled law), the design airspeed ``va_trim`` [m/s] and the airspeed band ``va_lo``, ``va_hi`` [m/s] the
+#: scheduling airspeed is clipped to.
 CONSTS: tuple[str, ...] = (
     "kp_chi", "ki_chi", "kp_h", "ki_h", "kp_V2", "ki_V2", "kp_V", "ki_V", "kp_phi", "kd_phi", "ki_phi", "kp_theta",
     "kd_theta", "k_ari", "k_r", "kp_beta", "ki_beta", "ff_e", "ff_a", "ff_r", "ff_t", "ff_phi", "ff_theta",
     "lo_e", "lo_a", "lo_r", "lo_t", "hi_e", "hi_a", "hi_r", "hi_t", "phi_max", "theta_max", "dphi", "h_hold",
     "a_chi", "a_beta", "a_h", "a_V2", "a_V", "dt", "m0", "m1", "m2", "m3", "m4", "m5", "yaw_damper", "a_wo",
     "va_filter", "va_a", "va_n_avg", "zero", "kd_h", "a_d", "a_t", "du_e", "du_a", "du_r", "du_t", "ff_hdot",
-    "sched", "va_trim", "va_lo", "va_hi",
+    "sched_e", "sched_a", "sched_r", "va_trim", "va_lo", "va_hi",
 )  # fmt: skip
 NS, NC = len(STATE), len(CONSTS)
 
@@ -350,21 +351,23 @@ def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASAD
     return phi_c, theta_c, d_t
 
 
-#: The inner-loop gains the airspeed scheduling scales by ``(va_trim / V)^2`` (:func:`airspeed_scaling`): every gain
-#: from an attitude, rate or sideslip error to a surface (not ``k_ari``, a ratio of two surfaces).
-SCALED_GAINS: tuple[str, ...] = ("kp_phi", "kd_phi", "ki_phi", "kp_theta", "kd_theta", "k_r", "kp_beta", "ki_beta")
+#: The inner-loop gains the airspeed scheduling scales by ``(va_trim / V)^2`` (:func:`airspeed_scaling`), per surface
+#: (its switch ``sched_<surface>``): every gain from an attitude, rate or sideslip error to that surface (not
+#: ``k_ari``, a ratio of two surfaces); its trim deflection ``ff_<surface>`` is scaled by ``va_trim / V``.
+SCALED_GAINS: dict[str, tuple[str, ...]] = {"e": ("kp_theta", "kd_theta"), "a": ("kp_phi", "kd_phi", "ki_phi"),
+                                            "r": ("k_r", "kp_beta", "ki_beta")}  # fmt: skip
 
 
 def airspeed_scaling(va: Any, c: Dict, ops: SimpleNamespace = CASADI) -> tuple[Any, Any]:
     """The airspeed scaling of the inner loops, as PX4's and ArduPilot's rate controllers scale theirs:
-    ``(k, k^2)`` with ``k = va_trim / clip(va, va_lo, va_hi)``, or ``(1.0, 1.0)`` when ``sched`` is 0.
+    ``(k, k^2)`` with ``k = va_trim / clip(va, va_lo, va_hi)``.
 
     Parameters
     ----------
     va : float or SX
         The airspeed the loops read [m/s] (the airspeed filter's output when the filter is on).
     c : dict
-        Constants (:data:`CONSTS` names): ``sched``, ``va_trim``, ``va_lo``, ``va_hi`` [m/s].
+        Constants (:data:`CONSTS` names): ``va_trim``, ``va_lo``, ``va_hi`` [m/s].
     ops : SimpleNamespace
         :data:`~fwctl.model.frames.CASADI` or :data:`~fwctl.model.frames.SCALAR`.
 
@@ -372,8 +375,8 @@ def airspeed_scaling(va: Any, c: Dict, ops: SimpleNamespace = CASADI) -> tuple[A
     -------
     k, k2 : float or SX
         The feed-forward factor ``k`` (the trim surface deflections ``ff_e``, ``ff_a``, ``ff_r``) and the gain
-        factor ``k^2`` (:data:`SCALED_GAINS`) [-]. Off, both are exactly 1.0, so that the unscheduled law's
-        numbers are unchanged to the last bit.
+        factor ``k^2`` (:data:`SCALED_GAINS`) [-]. :func:`inner_loops` applies them to the surfaces whose
+        ``sched_<surface>`` is 1, exactly 1.0 to the others (the unscheduled law's numbers, to the last bit).
 
     Notes
     -----
@@ -382,8 +385,7 @@ def airspeed_scaling(va: Any, c: Dict, ops: SimpleNamespace = CASADI) -> tuple[A
     rate PID's output times its square, the feed-forward times it; ArduPilot ``get_speed_scaler``). The clip to
     the airspeed band bounds the gains near stall and at a failed airspeed sensor.
     """
-    v = _min(_max(va, c["va_lo"], ops), c["va_hi"], ops)
-    k = ops.if_else(c["sched"] == 1.0, c["va_trim"] / v, 1.0)
+    k = c["va_trim"] / _min(_max(va, c["va_lo"], ops), c["va_hi"], ops)
     return k, k * k
 
 
@@ -421,14 +423,18 @@ def inner_loops(s: Dict, y: Any, phi_c: Any, theta_c: Any, d_t: Any, beta_c: Any
     direction the integrator drives, it is frozen and the model re-synchronised to the aircraft. The rudder is the
     yaw damper (washout) or the sideslip PI, plus the aileron-rudder interconnect; the sideslip integrator stops
     while the rudder sits on a rate limit. Each input's modelled surface ``act_*`` follows its command at the rate
-    limit, and ``lim_*`` keeps this sample's limit flags for the outer loops' integrators. With ``sched`` on, the
-    gains of :data:`SCALED_GAINS` and the trim surface deflections are scaled by the airspeed
+    limit, and ``lim_*`` keeps this sample's limit flags for the outer loops' integrators. With ``sched_<surface>``
+    on, that surface's gains (:data:`SCALED_GAINS`) and trim deflection are scaled by the airspeed
     (:func:`airspeed_scaling` of ``y[Obs.VA]``).
     """
     sel, lor = ops.if_else, ops.logic_or
     dt = c["dt"]
     k_ff, k2 = airspeed_scaling(y[12], c, ops)
-    c = dict(c) | {k: c[k] * k2 for k in SCALED_GAINS} | {k: c[k] * k_ff for k in ("ff_e", "ff_a", "ff_r")}
+    c = dict(c)
+    for srf, gains in SCALED_GAINS.items():  # off: factors of exactly 1.0
+        on = c[f"sched_{srf}"] == 1.0
+        f1, f2 = sel(on, k_ff, 1.0), sel(on, k2, 1.0)
+        c |= {k: c[k] * f2 for k in gains} | {f"ff_{srf}": c[f"ff_{srf}"] * f1}
     lo_e, lo_a, lo_r, lo_t, hi_e, hi_a, hi_r, hi_t = (c[k] for k in ("lo_e", "lo_a", "lo_r", "lo_t", "hi_e", "hi_a",
                                                                      "hi_r", "hi_t"))  # fmt: skip
     phi, theta = y[6], y[7]

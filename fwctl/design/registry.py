@@ -278,8 +278,9 @@ def make_controller(
         from fwctl.design.pid import PIDController
         from fwctl.design.pid_design import design_pid
 
+        scaled = schedule_grid(ac).pid_surfaces if scheduled else ()
         return PIDController(ac, tp, design_pid(ac, tp, dt=dt), dt=dt, airspeed_filter=airspeed_filter,
-                             scheduled=scheduled)  # fmt: skip
+                             scheduled=scheduled, scaled_surfaces=scaled)  # fmt: skip
     if lin is None:
         lin = design_model(model or Model(ac), tp)
     if name == "lqr":

@@ -12,8 +12,12 @@ altitude (time constant ``tau``); the PID scales its inner loops by the airspeed
     va = [18.0, 21.0, 25.0, 30.0]     # design airspeeds [m/s], increasing
     altitude = [100.0, 1000.0]        # design altitudes [m], increasing
     tau = 1.0                         # time constant of the scheduling variables' low-pass [s]
+    scale_elevator = true             # the PID's airspeed scaling of each surface's loop
+    scale_aileron = true
+    scale_rudder = true
 
-Defaults: ``va`` the cruise airspeed times (0.72, 0.86, 1, 1.2), ``altitude`` the cruise altitude alone, ``tau`` 1 s.
+Defaults: ``va`` the cruise airspeed times (0.72, 0.86, 1, 1.2), ``altitude`` the cruise altitude alone, ``tau`` 1 s,
+every surface scaled.
 
 :func:`hat_weights` are the interpolation weights the law computes (written once over ``ops``: the compiled law
 traces them, :meth:`fwctl.design.schedule_lqr.ScheduledLQRGains.at` evaluates them on floats).
@@ -30,11 +34,13 @@ from fwctl.model.errors import AircraftFileError
 from fwctl.model.frames import SCALAR
 from fwctl.model.params import Aircraft
 
-__all__ = ["DEFAULT_VA_FACTORS", "ScheduleGrid", "hat_weights", "schedule_grid"]
+__all__ = ["DEFAULT_VA_FACTORS", "SURFACES", "ScheduleGrid", "hat_weights", "schedule_grid"]
 
 #: Default design airspeeds as multiples of the cruise airspeed [-].
 DEFAULT_VA_FACTORS = (0.72, 0.86, 1.0, 1.2)
-_KEYS = ("va", "altitude", "tau")
+#: The surfaces whose PID loops the airspeed scaling may scale (``scale_<surface>``).
+SURFACES = ("elevator", "aileron", "rudder")
+_KEYS = ("va", "altitude", "tau", *(f"scale_{s}" for s in SURFACES))
 
 
 @dataclass(frozen=True)
@@ -49,11 +55,14 @@ class ScheduleGrid:
         Design altitudes [m], strictly increasing.
     tau : float
         Time constant of the first-order low-pass of the scheduling airspeed and altitude [s], > 0.
+    pid_surfaces : tuple of str
+        The surfaces whose PID loops are scaled by the airspeed (among :data:`SURFACES`).
     """
 
     va: tuple[float, ...]
     altitude: tuple[float, ...]
     tau: float = 1.0
+    pid_surfaces: tuple[str, ...] = SURFACES
 
     def __post_init__(self) -> None:
         for name in ("va", "altitude"):
@@ -65,6 +74,8 @@ class ScheduleGrid:
             raise ValueError(f"ScheduleGrid.va must be positive airspeeds [m/s], got {list(self.va)}")
         if not (math.isfinite(self.tau) and self.tau > 0.0):
             raise ValueError(f"ScheduleGrid.tau must be a positive time constant [s], got {self.tau!r}")
+        if bad := [s for s in self.pid_surfaces if s not in SURFACES]:
+            raise ValueError(f"ScheduleGrid.pid_surfaces: unknown surface(s) {bad}; valid: {', '.join(SURFACES)}")
 
     @property
     def points(self) -> tuple[tuple[float, float], ...]:
@@ -95,7 +106,8 @@ def schedule_grid(ac: Aircraft) -> ScheduleGrid:
     ------
     AircraftFileError
         Naming the file and the field ``design.schedule.<key>``: an unknown key, a grid that is not a list of
-        increasing numbers (an airspeed not positive), a ``tau`` that is not a positive number.
+        increasing numbers (an airspeed not positive), a ``tau`` that is not a positive number, a ``scale_<surface>``
+        that is not true or false.
     """
     table = ac.design.for_controller("schedule")
     for k in table:
@@ -115,6 +127,11 @@ def schedule_grid(ac: Aircraft) -> ScheduleGrid:
         if isinstance(table["tau"], bool | str | tuple):
             raise AircraftFileError(ac.source, "design.schedule.tau", f"must be a number [s], got {table['tau']!r}")
         kw["tau"] = float(table["tau"])
+    for s in SURFACES:
+        v = table.get(f"scale_{s}", True)
+        if not isinstance(v, bool):
+            raise AircraftFileError(ac.source, f"design.schedule.scale_{s}", f"must be true or false, got {v!r}")
+    kw["pid_surfaces"] = tuple(s for s in SURFACES if table.get(f"scale_{s}", True))
     try:
         return ScheduleGrid(**kw)
     except ValueError as exc:

@@ -216,7 +216,8 @@ def pid_blocks(ctrl: PIDController, x_op: FloatArray) -> tuple[control.StateSpac
     yaw = c["yaw_damper"] == 1.0
     J = np.array(f_inner(sv, y, [x[X.PHI], x[X.THETA], c["ff_t"], ad["beta"]], cv))
     inner_states = _INNER_STATES | _RUDDER_STATES[yaw] | (_ROLLOFF_STATES if c["a_d"] < 1.0 else {})
-    sched = {"va": ("y", Obs.VA)} if c["sched"] == 1.0 else {}  # the airspeed scaling reads the airspeed
+    scaled = any(c[f"sched_{s}"] == 1.0 for s in "ear")
+    sched = {"va": ("y", Obs.VA)} if scaled else {}  # the airspeed scaling reads the airspeed
     inner = _linear_block(J, inner_states, _INNER_INPUTS | _RUDDER_INPUTS[yaw] | sched, _INNER_OUTPUTS,
                           (("y", NOBS), ("cmd", 4)), ctrl.dt, "inner")  # fmt: skip
     return outer, inner

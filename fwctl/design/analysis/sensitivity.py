@@ -119,7 +119,8 @@ def redesign(ctrl: Any, ac: Any, tp: Any, design_lin: Any, changes: dict[str, fl
         design = dataclasses.replace(ctrl.gains.design, **changes)
         return PIDController(ac, tp, design_pid(ac, tp, design, dt=ctrl.dt), dt=ctrl.dt,
                              airspeed_filter=ctrl.airspeed_filter.settings, compiled=False,
-                             scheduled=getattr(ctrl, "scheduled", False))  # fmt: skip
+                             scheduled=getattr(ctrl, "scheduled", False),
+                             scaled_surfaces=getattr(ctrl, "scaled_surfaces", ()))  # fmt: skip
     if hasattr(ctrl, "redesigned"):  # a scheduled LQR: re-made at every point of its grid
         return ctrl.redesigned(changes)
     if isinstance(ctrl, LQRController):
