@@ -355,3 +355,29 @@ def test_scheduled_mpc_frozen_is_the_nearest_design(aerosonde, aero_model, cruis
     s = make_controller("mpc", aerosonde, cruise, model=aero_model, scheduled=True)
     assert s.active == 2 and s.frozen(19.0, 100.0) is s.designs[0] and s.frozen(28.0, 500.0) is s.designs[3]
     assert s.frozen(23.0, 100.0) is s.designs[1] and s.frozen(23.5, 100.0) is s.designs[2]
+
+
+def test_tune_evaluates_the_scheduled_lqr_at_each_grid_point(sched_lqr, aerosonde, aero_model):
+    """``fwctl tune --scheduled``: a grid plant (``Plant.condition``) is flown by the schedule frozen there, and a
+    re-design changes the weights at every grid point (the point's airspeed-scaled weights with the change)."""
+    import dataclasses as dc
+
+    from fwctl.design.registry import linear_weights
+    from fwctl.design.tuning.objective import Plant, loop_values
+    from fwctl.design.tuning.requirements import load_requirements
+
+    tq = grid_trim(aerosonde, aero_model, 18.0, 100.0)
+    lin = linearize(aero_model, tq)
+    req = load_requirements(aerosonde)
+    goals = [g for g in req.expand({"margin": ("delta_e", "delta_a"), "actuator": ("delta_e",), "cascade": (),
+                                    "reference": ()}) if g.name.startswith(("phase_margin", "gain_margin", "Ms"))]
+    kw = {"compute_delay": False, "steps": req.steps}
+    via_plant = loop_values(sched_lqr, Plant("grid", aerosonde, lin, (18.0, 100.0)), goals, **kw)
+    frozen = loop_values(sched_lqr.frozen(18.0, 100.0), Plant("grid", aerosonde, lin), goals, **kw)
+    cruise_design = loop_values(sched_lqr, Plant("grid", aerosonde, lin), goals, **kw)
+    assert via_plant[0]["Ms"] != cruise_design[0]["Ms"]  # (the schedule frozen at cruise differs there)
+    assert via_plant == frozen
+    new = sched_lqr.redesigned({"delta_e": 0.2})
+    for (va, _h), d in zip(new.schedule.grid.points, new.schedule.designs, strict=True):
+        assert d.weights == dc.replace(linear_weights(aerosonde, "lqr", va), delta_e=0.2)
+    assert not np.array_equal(new.schedule.designs[0].blocks[0].K, sched_lqr.schedule.designs[0].blocks[0].K)
