@@ -369,8 +369,13 @@ def test_tune_evaluates_the_scheduled_lqr_at_each_grid_point(sched_lqr, aerosond
     tq = grid_trim(aerosonde, aero_model, 18.0, 100.0)
     lin = linearize(aero_model, tq)
     req = load_requirements(aerosonde)
-    goals = [g for g in req.expand({"margin": ("delta_e", "delta_a"), "actuator": ("delta_e",), "cascade": (),
-                                    "reference": ()}) if g.name.startswith(("phase_margin", "gain_margin", "Ms"))]
+    goals = [
+        g
+        for g in req.expand(
+            {"margin": ("delta_e", "delta_a"), "actuator": ("delta_e",), "cascade": (), "reference": ()}
+        )
+        if g.name.startswith(("phase_margin", "gain_margin", "Ms"))
+    ]
     kw = {"compute_delay": False, "steps": req.steps}
     via_plant = loop_values(sched_lqr, Plant("grid", aerosonde, lin, (18.0, 100.0)), goals, **kw)
     frozen = loop_values(sched_lqr.frozen(18.0, 100.0), Plant("grid", aerosonde, lin), goals, **kw)
