@@ -277,12 +277,13 @@ def test_default_grid_without_a_schedule_table(aerosonde):
     assert len(g.midpoints()) == 3
 
 
-def test_analyze_envelope_side_by_side(capsys):
+def test_analyze_envelope_side_by_side(capsys, tmp_path):
     """fwctl analyze --envelope --scheduled: the scheduled and the fixed cruise design at the grid points and the
     midpoints between the design points (Aerosonde LQR on 18, 25 and 30 m/s: 3 points and the 3 midpoints of its
     grid 18, 21.5, 25, 30 that are not on it)."""
     rc = main(["analyze", "--aircraft", "aerosonde", "--controller", "lqr", "--scheduled", "--envelope", "--va",
-               "18:30:3", "--altitude", "100", "--no-sensitivity", "--workers", "1", "--json"])  # fmt: skip
+               "18:30:3", "--altitude", "100", "--no-sensitivity", "--workers", "1", "--json", "--plot",
+               str(tmp_path)])  # fmt: skip
     out, err = capsys.readouterr()
     assert rc == 0, err
     d = json.loads(out)
@@ -296,6 +297,10 @@ def test_analyze_envelope_side_by_side(capsys):
     # off cruise the scheduled design keeps Ms lower than the cruise design (measured 1.27 vs 1.39 at 18 m/s)
     assert pts[0]["Ms"] < pts[0]["fixed"]["Ms"] - 0.05 and pts[2]["Ms"] < pts[2]["fixed"]["Ms"] - 0.05
     assert d["envelope"]["passed_scheduled"] == 6 and d["scheduled"]["analysed_at"]["va"] == 25.0
+    assert sorted(p.rsplit("/", 1)[-1] for p in d["envelope"]["figures"]) == [
+        "aerosonde_envelope_margins_lqr-scheduled.png",
+        "aerosonde_envelope_margins_lqr.png",
+    ]  # the margin maps
     rc = main(["analyze", "--aircraft", "aerosonde", "--controller", "lqr", "--va", "18:30:3"])
     assert rc == 2 and "needs --envelope" in capsys.readouterr().err
 

@@ -111,6 +111,14 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
                               compute_delay=args.compute_delay)  # fmt: skip
         out["envelope"] = sm.to_json() | {"seconds": time.perf_counter() - t0}
         out["points"] = [p.to_json() for p in sm.points]
+        if args.plot:  # the margin maps of the grid, fixed and scheduled
+            from fwctl.plotting.envelope_map import save_margin_figure
+            from fwctl.plotting.figure import use_file_backend
+
+            use_file_backend()
+            out["envelope"]["figures"] = [str(save_margin_figure(m, args.plot)) for m in sm.envelope_margins()]
+            for f in out["envelope"]["figures"]:
+                announce("analyze", f)
     if scheduled:
         out["scheduled"] = {"design_point": {"va": float(ac.cruise.Va), "altitude": float(ac.cruise.altitude)},
                             "analysed_at": {"va": float(va), "altitude": float(alt)}}  # fmt: skip

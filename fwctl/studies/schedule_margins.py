@@ -27,7 +27,7 @@ from fwctl.model.dynamics import Model
 from fwctl.model.linearize import linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.trim import trim
-from fwctl.studies.envelope_margins import MarginPoint, margin_point
+from fwctl.studies.envelope_margins import EnvelopeMargins, MarginPoint, margin_point
 
 __all__ = ["ScheduleMargins", "SchedulePoint", "schedule_margins"]
 
@@ -88,7 +88,9 @@ class ScheduleMargins:
     cruise : tuple of float
         The fixed design's condition (airspeed [m/s], altitude [m]).
     points : tuple of SchedulePoint
-        The grid points (altitude outermost), then the midpoints.
+        The grid points (altitude outermost, airspeed innermost), then the midpoints.
+    va, altitude : tuple of float
+        The grid's axes [m/s, m].
     compute_delay : bool
         Analysed with one sample of computation delay.
     """
@@ -98,7 +100,23 @@ class ScheduleMargins:
     grid: ScheduleGrid | None
     cruise: tuple[float, float]
     points: tuple[SchedulePoint, ...]
+    va: tuple[float, ...] = ()
+    altitude: tuple[float, ...] = ()
     compute_delay: bool = False
+
+    def envelope_margins(self) -> tuple[EnvelopeMargins, ...]:
+        """The grid points (not the midpoints) as :class:`~fwctl.studies.envelope_margins.EnvelopeMargins` (level
+        flight): the fixed design's, then the scheduled one's (controller ``<name>-scheduled``), for the margin maps
+        of :func:`fwctl.plotting.envelope_map.save_margin_figure`."""
+        grid = self.points[: len(self.va) * len(self.altitude)]
+        design = {"va": self.cruise[0], "altitude": self.cruise[1], "gamma": 0.0}
+        out = [EnvelopeMargins(self.aircraft, self.controller, design, self.va, self.altitude, (0.0,),
+                               tuple(p.fixed for p in grid), self.compute_delay)]  # fmt: skip
+        if self.grid is not None:
+            out.append(EnvelopeMargins(self.aircraft, f"{self.controller}-scheduled", design, self.va, self.altitude,
+                                       (0.0,), tuple(p.scheduled for p in grid if p.scheduled is not None),
+                                       self.compute_delay))  # fmt: skip
+        return tuple(out)
 
     def to_json(self) -> dict[str, Any]:
         """The ``envelope`` summary of ``fwctl analyze --envelope --json`` (its ``points`` are separate)."""
@@ -189,4 +207,6 @@ def schedule_margins(
     on_grid = set(grid.points) if hasattr(sched, "frozen") else {cruise}  # the PID's scaling has no grid
     points = tuple(SchedulePoint(v, h, (v, h) in on_grid, k >= len(conds), s, f)
                    for k, ((v, h), (s, f)) in enumerate(zip(everything, res, strict=True)))  # fmt: skip
-    return ScheduleMargins(ac.name, controller, grid if sched is not None else None, cruise, points, compute_delay)
+    return ScheduleMargins(
+        ac.name, controller, grid if sched is not None else None, cruise, points, vas, alts, compute_delay
+    )
