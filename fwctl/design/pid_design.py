@@ -23,7 +23,7 @@ from fwctl.model.linearize import linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.state import Ctrl
 from fwctl.model.transfer import TFCoefficients, body_lateral_derivatives, tf_coefficients
-from fwctl.model.trim import TrimPoint, trim
+from fwctl.model.trim import TrimPoint, sideslip_request, trim
 
 __all__ = [
     "PIDDesign",
@@ -395,7 +395,7 @@ _CLOSED_LOOP: dict[tuple, PIDGains] = {}
 def _still_air(ac: Aircraft, tp: TrimPoint) -> TrimPoint:
     """The trim at the same air-relative condition in still air (the loops are designed there: :func:`_textbook`)."""
     if np.any(np.asarray(tp.wind) != 0.0):
-        return trim(ac, tp.Va, tp.gamma, tp.R, tp.altitude, tp.beta, enforce_limits=False)
+        return trim(ac, tp.Va, tp.gamma, tp.R, tp.altitude, sideslip_request(ac, tp), enforce_limits=False)
     return tp
 
 
@@ -407,7 +407,7 @@ def _textbook(ac: Aircraft, tp: TrimPoint, d: PIDDesign) -> PIDGains:
         # into a slow oscillatory pair that the yaw-damper root locus tried to damp (k_r at its sweep limit, 10,
         # instead of 0.11 for the Aerosonde in a 3 m/s crosswind: a chattering rudder). The loops are designed at
         # the same air-relative condition in still air; the trim inputs are the same.
-        tp = trim(ac, tp.Va, tp.gamma, tp.R, tp.altitude, tp.beta, enforce_limits=False)
+        tp = trim(ac, tp.Va, tp.gamma, tp.R, tp.altitude, sideslip_request(ac, tp), enforce_limits=False)
     k = tf_coefficients(ac, tp)
     # roll
     s_phi = _sign(k.a_phi2, "a_phi2")

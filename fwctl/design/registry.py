@@ -68,9 +68,9 @@ def design_model(model: Model, tp: TrimPoint) -> LinearModel:
 
     if not np.any(tp.wind):
         return linearize(model, tp)
-    from fwctl.model.trim import trim
+    from fwctl.model.trim import sideslip_request, trim
 
-    still = linearize(model, trim(model, tp.Va, tp.gamma, tp.R, tp.altitude, tp.beta))
+    still = linearize(model, trim(model, tp.Va, tp.gamma, tp.R, tp.altitude, sideslip_request(model, tp)))
     x0 = tp.x.copy()
     x0[X.U: X.W + 1] = still.x0[X.U: X.W + 1]  # air-relative body velocity (what the controllers feed back)
     y0 = still.y0.copy()

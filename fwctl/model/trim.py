@@ -38,7 +38,7 @@ from fwctl.model.frames import NUMPY, mat_t_vec, mat_vec, rotation_body_to_ned, 
 from fwctl.model.params import Aircraft
 from fwctl.model.state import INPUT_NAMES, NW, X
 
-__all__ = ["TrimError", "TrimPoint", "trim"]
+__all__ = ["TrimError", "TrimPoint", "sideslip_request", "trim"]
 
 RESIDUAL_TOL = 1e-9  #: max-norm of the trim equations accepted as converged
 _MAX_BANK = math.radians(80.0)  #: beyond this bank angle a turn is reported as too tight
@@ -384,6 +384,13 @@ def trim(
         x=x, u=u, xdot=model.xdot(x, u, w6), alpha=float(alpha), beta=float(beta_s),
         residual=best_res, iterations=it, wind=w_ned.copy(),
     )  # fmt: skip
+
+
+def sideslip_request(ac: Aircraft | Model, tp: TrimPoint) -> float:
+    """The ``beta`` argument that re-trims ``tp`` at another wind or condition [rad]: its sideslip, or 0 for an
+    aircraft without a rudder (whose trim sideslip is a result of the trim, not a request :func:`trim` accepts)."""
+    air = ac.aircraft if isinstance(ac, Model) else ac
+    return 0.0 if air.actuators is not None and not air.actuators.rudder else float(tp.beta)
 
 
 def _in_wind(name: str, x_air: NDArray, w_ned: NDArray, course: float, turn: bool) -> NDArray:

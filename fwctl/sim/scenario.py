@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from fwctl.design.protocol import NREF, Ref
 from fwctl.model.params import Aircraft
-from fwctl.model.trim import TrimError, TrimPoint, trim
+from fwctl.model.trim import TrimError, TrimPoint, sideslip_request, trim
 from fwctl.model.wind import LEVELS, WindField
 from fwctl.sim.scenario_file import (
     MAX_RUN_SAMPLES,
@@ -403,7 +403,7 @@ def trim_in_wind(tp: TrimPoint, ac: Aircraft,
     course = tp.course if math.isinf(tp.R) else None
     climb = tp.Va * math.sin(tp.gamma) - float(tp.wind[2])  # ground climb rate [m/s]
     gamma = math.asin(max(-1.0, min(1.0, (climb + float(w[2])) / tp.Va)))
-    return trim(ac, tp.Va, gamma, tp.R, tp.altitude, tp.beta, wind=w, course=course)
+    return trim(ac, tp.Va, gamma, tp.R, tp.altitude, sideslip_request(ac, tp), wind=w, course=course)
 
 
 def with_wind(sc: Scenario, level: str, steady_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> Scenario:
