@@ -186,14 +186,18 @@ class ErrorLimits:
     sideslip : float
         [rad]
     bank : float
-        [rad] (the bank error of the LQR's inner lateral loop, see :mod:`fwctl.design.lqr`).
+        [rad] (the bank error of the LQR's inner lateral loop, see :mod:`fwctl.design.lqr`). 0.2: at 0.1 the clip
+        capped the bank term of the aileron command below what the uncapped sideslip feedback and bank integral
+        reach in moderate turbulence, and the X8 rolled past 85 deg in 7 of 20 seeds (tests/test_chatter_x8_gusts.py);
+        the course loop bounds the bank command and its rate in any case. Course steps settle sooner (Aerosonde
+        7.0 -> 5.1 s, overshoot 5.4 -> 0.5 %).
     """
 
     altitude: float = 10.0
     course: float = math.radians(12.0)
     airspeed: float = 5.0
     sideslip: float = math.inf
-    bank: float = 0.1
+    bank: float = 0.2
 
     def __post_init__(self) -> None:
         for f in fields(self):
