@@ -13,7 +13,13 @@ from fwctl.design.linear_settings import BrysonWeights
 from fwctl.design.pid_design import pid_design_for
 from fwctl.design.registry import linear_weights
 from fwctl.model.params import load_aircraft
-from fwctl.reports.design_changes import before_after_table, design_change, design_changes_section, textbook_aircraft
+from fwctl.reports.design_changes import (
+    before_after_table,
+    design_change,
+    design_changes_section,
+    summary_table,
+    textbook_aircraft,
+)
 
 
 @pytest.fixture(scope="module")
@@ -64,4 +70,14 @@ def test_the_section_names_what_it_skips(aerosonde):
     text = "\n".join(md)
     assert "#### aerosonde lqr: textbook -> shipped" in text and "#### aerosonde nmpc" not in text
     assert "Not compared (no textbook design of their own): nmpc." in text
-    assert "Settings that moved: delta_r 0.2 -> 0.1; sideslip 0.05 -> 0.1 rad." in text
+    assert "Settings that moved: delta_r 0.2 -> 0.1 rad; sideslip 0.05 -> 0.1 rad." in text
+    assert "| aerosonde | lqr | 0 -> 0 of 20 | " in text  # the summary row, before the table
+
+
+def test_the_summary_row_says_what_moved(pid_change):
+    (row,) = summary_table([pid_change])[2:]
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    n = len(pid_change.after.requirements)
+    assert cells[:3] == ["aerosonde", "pid", f"{len(pid_change.before.failed())} -> 0 of {n}"]
+    assert cells[3].startswith("5.82 (theta_c) -> ")  # the textbook's worst loop, the theta_c
+    assert cells[4] == f"{pid_change.before.Ms:.3g} -> {pid_change.after.Ms:.3g}"

@@ -10,7 +10,8 @@ linear analysis only (``fwctl analyze``; no flight).
 Both are analysed as ``fwctl analyze --compute-delay`` does at the aircraft's cruise trim (servos on, one sample of
 computation delay): :func:`design_change` returns the two analyses and the parameters that differ;
 :func:`before_after_table` renders one as Markdown (the requirement table, then the closed-loop figures);
-:func:`design_changes_section` is the section a report adds for a set of aircraft and controllers.
+:func:`summary_table` gives one row per design; :func:`design_changes_section` is the section a report adds for a set
+of aircraft and controllers (the summary, then each table).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from fwctl.design.analysis.report import Analysis, analyze
 from fwctl.model.params import Aircraft
 
 __all__ = ["CONTROLLERS", "DesignChange", "before_after_table", "design_change", "design_changes_section",
-           "textbook_aircraft"]  # fmt: skip
+           "summary_table", "textbook_aircraft"]  # fmt: skip
 
 #: The controllers whose design a section compares (the NMPC flies the MPC's weights).
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc")
@@ -91,7 +92,13 @@ def _units(controller: str) -> dict[str, str]:
         return docstring_units(PIDDesign)
     from fwctl.design.linear_settings import BrysonWeights
 
-    return {**docstring_units(BrysonWeights), "course_separation": "-"}
+    return {**_BRYSON_UNITS, **docstring_units(BrysonWeights), "course_separation": "-"}
+
+
+#: Units of the BrysonWeights fields whose docstring entry lists fewer units than names (states, inputs, rates).
+_BRYSON_UNITS = {"pd": "m", "u": "m/s", "v": "m/s", "w": "m/s", "phi": "rad", "theta": "rad", "psi": "rad",
+                 "p": "rad/s", "q": "rad/s", "r": "rad/s", "delta_e": "rad", "delta_a": "rad", "delta_r": "rad",
+                 "delta_t": "-", "rate_e": "rad/s", "rate_a": "rad/s", "rate_r": "rad/s", "rate_t": "1/s"}  # fmt: skip
 
 
 def _analysis(ac: Aircraft, controller: str, compute_delay: bool) -> Analysis:
@@ -185,6 +192,27 @@ def before_after_table(change: DesignChange) -> list[str]:
     return md + [""]
 
 
+def _worst_phase_margin(an: Analysis) -> tuple[float, str]:
+    pm = [(abs(r.value), r.at or r.name.split(" ", 1)[-1]) for r in an.requirements if r.key == "phase_margin_deg"]
+    return min(pm) if pm else (math.nan, "")
+
+
+def summary_table(changes: Sequence[DesignChange]) -> list[str]:
+    """Markdown lines: one row per design change, textbook -> shipped: requirements missed, the worst phase margin
+    and where, Ms, the simultaneous disk margin at the inputs and the bandwidth."""
+    md = ["| aircraft | controller | requirements missed | worst phase margin [deg] | Ms | simultaneous disk margin "
+          "[dB] | bandwidth [rad/s] |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for ch in changes:
+        b, a = ch.before, ch.after
+        (pb, wb), (pa, wa) = _worst_phase_margin(b), _worst_phase_margin(a)
+        pm_b = f"{_g(pb)} ({wb})" if b.stable else "unstable"
+        md.append(f"| {ch.aircraft} | {ch.controller} | {len(b.failed())} -> {len(a.failed())} of "
+                  f"{len(a.requirements)} | {pm_b} -> {_g(pa)} ({wa}) | {_g(b.Ms)} -> {_g(a.Ms)} | "
+                  f"+-{_g(b.simultaneous.gain_db)} -> +-{_g(a.simultaneous.gain_db)} | "
+                  f"{_g(b.bandwidth_rad_s)} -> {_g(a.bandwidth_rad_s)} |")  # fmt: skip
+    return md
+
+
 def design_changes_section(aircraft: Sequence[Aircraft], controllers: Sequence[str] = CONTROLLERS, *,
                            compute_delay: bool = True) -> list[str]:  # fmt: skip
     """Markdown lines of a report section: :func:`before_after_table` for every aircraft and controller (linear
@@ -207,7 +235,8 @@ def design_changes_section(aircraft: Sequence[Aircraft], controllers: Sequence[s
           f"analyze{' --compute-delay' if compute_delay else ''}` does at the cruise trim.", ""]  # fmt: skip
     if skipped:
         md += [f"Not compared (no textbook design of their own): {', '.join(skipped)}.", ""]
-    for ac in aircraft:
-        for c in shown:
-            md += before_after_table(design_change(ac, c, compute_delay=compute_delay))
+    changes = [design_change(ac, c, compute_delay=compute_delay) for ac in aircraft for c in shown]
+    md += summary_table(changes) + [""]
+    for ch in changes:
+        md += before_after_table(ch)
     return md
