@@ -86,7 +86,8 @@ def frequency_responses(sys: Any, inp: str, outs: tuple[str, ...], w: NDArray[np
     A, b = np.asarray(sys.A), np.asarray(sys.B)[:, i]
     C, d = np.asarray(sys.C)[rows], np.asarray(sys.D)[rows, i]
     n = A.shape[0]
-    X = np.array([np.linalg.solve(z * np.eye(n) - A, b) for z in np.exp(1j * w * sys.dt)])  # (nw, n)
+    z = np.exp(1j * w * sys.dt)
+    X = np.linalg.solve(z[:, None, None] * np.eye(n) - A, np.broadcast_to(b, (len(w), n))[..., None])[..., 0]  # (nw, n)
     R = X @ C.T + d
     return {o: R[:, k] for k, o in enumerate(outs)}
 
