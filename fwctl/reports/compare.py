@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from fwctl.reports.compare_summary import VERDICT_COLOURS, tradeoff_sentence, write_radar
+from fwctl.reports.design_changes import design_changes_section
 from fwctl.reports.html import heading_id, markdown_to_html
 from fwctl.reports.robustness import robustness_section
 from fwctl.sim.runs import slug
@@ -177,9 +178,13 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
     ``gym_controllers`` (names of :data:`fwctl.gym.controllers.GYM_CONTROLLERS`) adds the fixed-wing-gym
     section (:func:`fwctl.reports.gym.gym_section`: flies them, writes ``gym.json`` and ``figures/gym.png``).
 
+    Per aircraft, :func:`fwctl.reports.design_changes.design_changes_section` sets each shipped design beside its
+    textbook starting point (linear analyses only).
+
     ``missions`` (a :class:`fwctl.studies.missions.MissionStudy`) adds the missions section
     (:func:`fwctl.reports.missions.missions_section`) and writes ``missions.json``.
     """
+    from fwctl.model.params import load_aircraft
     from fwctl.studies.seeds import case_records
 
     records, cfg, elapsed = list(comparison.records), comparison.config, comparison.elapsed_s
@@ -225,6 +230,7 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
                         md.append(f"![{ac} {sc} {est} {wind}]({fig})")
             md.append("")
         md += robustness_section(robustness[ac], out)
+        md += design_changes_section([load_aircraft(ac)], cfg.controllers, compute_delay=cfg.compute_delay) + [""]
     if gym_controllers:
         from fwctl.reports.gym import gym_section
 
