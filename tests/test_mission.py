@@ -177,6 +177,19 @@ def test_cli_errors(argv, msg, capsys):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("law", LAWS)
+def test_orbit_with_tecs_gets_the_bank_feedforward(aerosonde, short_orbit, law):
+    """TECS's own course loop takes the guidance's bank feed-forward as the PID's does (TECSController.
+    set_bank_feedforward): the orbit within the done-when bound (flown: vf 0.16, l1 0.10, npfg 0.21 m on the shipped
+    orbit-steady-wind in light turbulence; without the feed-forward 2-4.5 m)."""
+    r = fly_mission(aerosonde, "pid", short_orbit, guidance=law, longitudinal="tecs", steady_wind=(0.0, 5.0, 0.0),
+                    turbulence="light")  # fmt: skip
+    j = r.to_json()
+    assert j["verdict"] == "completed" and j["longitudinal"] == "tecs"
+    assert j["cross_track_rms_m"] <= 2.0
+
+
+@pytest.mark.slow
 def test_mission_with_tecs_and_ekf(aerosonde, short_line):
     """TECS as the longitudinal loop, then the EKF's estimates instead of the true state: the same line is flown."""
     j = fly_mission(aerosonde, "pid", short_line, guidance="npfg", longitudinal="tecs").to_json()

@@ -442,7 +442,26 @@ class TECSController:
         g = pid.gains
         self._kp, self._ki = float(g.kp_chi), float(g.ki_chi)
         self._phi_max = tecs.phi_max
+        self._ff_bank = 0.0
         self.reset()
+
+    def set_course_prefilter(self, on: bool) -> None:
+        """Accepted for a path-following guidance (:class:`fwctl.sim.mission.MissionController`): TECS's course
+        loop has no reference prefilter, so there is nothing to bypass."""
+
+    def set_bank_feedforward(self, phi: float) -> None:
+        """The turn's bank [rad] added to the course loop's bank command (a path-following guidance sets it each
+        sample: :func:`fwctl.guidance.bank_feedforward`), as the PID's ``ff_bank``.
+
+        Raises
+        ------
+        ValueError
+            If ``phi`` is not finite.
+        """
+        phi = float(phi)
+        if not math.isfinite(phi):
+            raise ValueError(f"the bank feed-forward must be finite, got {phi!r} rad")
+        self._ff_bank = phi
 
     def reset(self, t0: float = 0.0) -> None:
         """Reset the PID, TECS and the course integrator."""
@@ -465,7 +484,7 @@ class TECSController:
         """Inputs (NU,) for observation ``y`` and reference ``ref`` (altitude, course, airspeed, sideslip)."""
         e = _wrap(float(ref[Ref.COURSE]) - float(y[Obs.CHI]))
         cand = self._i_chi + e * self.dt
-        phi_c = self._kp * e + self._ki * cand
+        phi_c = self._ff_bank + self._kp * e + self._ki * cand
         pm = self._phi_max
         if -pm < phi_c < pm:
             self._i_chi = cand
