@@ -13,7 +13,7 @@ from pathlib import Path
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-__all__ = ["axes_or_new", "figure_or_new", "save_figure", "use_file_backend"]
+__all__ = ["PNG_COLOURS", "axes_or_new", "figure_or_new", "save_figure", "use_file_backend"]
 
 
 def figure_or_new(fig: Figure | None, figsize: tuple[float, float]) -> Figure:
@@ -36,13 +36,35 @@ def axes_or_new(ax: Axes | None, figsize: tuple[float, float], **subplot: object
     return ax.figure, ax
 
 
+#: Colours of a written PNG's palette (:func:`save_figure`).
+PNG_COLOURS = 256
+
+
 def save_figure(fig: Figure, path: str | Path, *, dpi: int = 90, tight: bool = False) -> Path:
-    """Write ``fig`` to ``path`` (parent folders made; ``tight``: ``tight_layout`` first); returns the path."""
+    """Write ``fig`` to ``path`` (parent folders made; ``tight``: ``tight_layout`` first); returns the path.
+
+    A ``.png`` is written with a palette of :data:`PNG_COLOURS` colours (Pillow's median cut, no dithering)
+    instead of 32-bit RGBA: a line plot has far fewer colours than that (its lines, their antialiased edges and
+    the text), and the file is ~2.7x smaller (the 23 figures of a one-aircraft comparison 4.4 -> 1.6 MB) with
+    no visible change. Other formats are written as matplotlib writes them.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if tight:
         fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
+    if path.suffix.lower() != ".png":
+        fig.savefig(path, dpi=dpi)
+        return path
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    with Image.open(buf) as im:
+        rgb = im.convert("RGB")
+    pal = rgb.quantize(colors=PNG_COLOURS, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    pal.save(path, format="PNG", optimize=True)
     return path
 
 

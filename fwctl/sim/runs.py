@@ -48,38 +48,54 @@ from fwctl.design.protocol import REF_NAMES
 from fwctl.model.frames import wrap_pi
 from fwctl.model.state import INPUT_NAMES, NOBS, NX, OBS_NAMES, STATE_NAMES, WIND_NAMES, Obs
 from fwctl.sim.harness import Trajectory
+from fwctl.sim.run_codec import LZMA_PRESET, decode, encode
 from fwctl.sim.scenario import Reference, Step
 
 __all__ = ["FORMAT", "RESOLUTION", "RunFileError", "save_run", "load_run", "load_run_metadata", "run_metadata",
            "slug"]  # fmt: skip
 
-FORMAT = "fwctl-run-3"  #: format tag written into every file's metadata
-_FORMATS = ("fwctl-run-1", "fwctl-run-2", FORMAT)  # formats load_run reads
+FORMAT = "fwctl-run-4"  #: format tag written into every file's metadata
+_FORMATS = ("fwctl-run-1", "fwctl-run-2", "fwctl-run-3", FORMAT)  # formats load_run reads
 _SERIES = {"x": STATE_NAMES, "y": OBS_NAMES, "u": INPUT_NAMES, "u_cmd": INPUT_NAMES, "ref": REF_NAMES,
            "wind": WIND_NAMES}  # fmt: skip
 
-_POS, _VEL, _ANG, _RATE = 1e-3, 1e-3, 1e-4, 1e-4  # [m], [m/s], [rad], [rad/s]
-_SURF, _WIND = 1e-4, 1e-2  # [rad] and throttle [-], [m/s]
-_OBS_STEP = (_POS,) * 3 + (_VEL,) * 3 + (_ANG,) * 3 + (_RATE,) * 3 + (_VEL, _ANG, _ANG, _ANG)
-_EST_STEP = {"phi": _ANG, "theta": _ANG, "psi": _ANG, "chi": _ANG, "pn": _POS, "pe": _POS, "h": _POS, "Va": _VEL}
+_POS, _VEL, _ANG, _RATE = 1e-3, 1e-3, 1e-4, 2e-3  # [m], [m/s], [rad], [rad/s]
+_SURF, _CMD, _WIND = 1e-4, 1e-3, 1e-2  # [rad] and throttle [-], [m/s]
+_EST_POS, _EST_VEL, _EST_AIR = 1e-2, 1e-2, 1e-3  # estimates: [m], [m/s], alpha and beta [rad]
+_X_STEP = (_POS,) * 3 + (1e-2,) * 3 + (_ANG,) * 3 + (_RATE,) * 3
+_OBS_STEP = _X_STEP + (_VEL, _ANG, _ANG, _ANG)
+_YHAT_STEP = (_EST_POS,) * 3 + (_EST_VEL,) * 3 + (_ANG,) * 3 + (_RATE,) * 3 + (_EST_VEL, _EST_AIR, _EST_AIR, _ANG)
+_EST_STEP = {"phi": _ANG, "theta": _ANG, "psi": _ANG, "chi": _ANG, "pn": _EST_POS, "pe": _EST_POS, "h": _EST_POS,
+             "Va": _EST_VEL}  # fmt: skip
 
-#: Quantization step of each channel in a compact ``.npz`` run (SI units, radians): states, observations and
-#: estimates (position 1 mm, velocity and airspeed 1 mm/s, angles 1e-4 rad = 0.006 deg, rates 1e-4 rad/s), inputs
-#: (surfaces 1e-4 rad = 0.006 deg, a twentieth of a hobby servo's 0.1 deg resolution; throttle 1e-4), wind
-#: (1 cm/s, 1/100 of the light turbulence's ~1 m/s sigma), compute time (100 ns), NEES (1e-3) and estimation
-#: errors (as their channel). The rms of the rounding (step / sqrt(12)) of the states and observations is 80x or
-#: more below the sensor noise of :class:`~fwctl.model.sensor_params.SensorParams` (gyros 2.3e-3 rad/s, GPS ground
-#: speed 0.05 m/s, position 0.2 m), and every rounding is below the printed precision of every metric. ``t`` and
-#: ``ref`` are always exact, and so is a series without an entry (``est_<name>`` of a user's estimator).
+#: Quantization step of each channel in a compact ``.npz`` run (SI units, radians), by what reads it.
+#:
+#: * What the metrics and verdicts read keeps the steps of ``fwctl-run-3``: altitude (``pd``) 1 mm, bank and
+#:   pitch 1e-4 rad (0.006 deg), airspeed 1 mm/s, alpha, beta and course 1e-4 rad, the applied inputs 1e-4 rad
+#:   (a twentieth of a hobby servo's 0.1 deg; throttle 1e-4), compute time 100 ns. The estimates that the
+#:   estimation errors are taken from: angles and course 1e-4 rad, position 1 cm and airspeed 1 cm/s (the errors'
+#:   RMS are 0.04-0.2 m and m/s; the GPS position noise is 0.2 m).
+#: * The other channels are for looking at: north and east position 1 mm, body velocities 1 cm/s (a fifth of the
+#:   GPS ground-speed noise, 0.05 m/s), heading 1e-4 rad, body rates 2e-3 rad/s (about the gyro noise, 2.3e-3
+#:   rad/s; 0.11 deg/s), the estimate's body velocities 1 cm/s, rates 2e-3 rad/s, alpha and beta 1e-3 rad, the
+#:   commands 1e-3 rad (0.06 deg), wind 1 cm/s (1/100 of the light turbulence's ~1 m/s sigma), NEES 0.05 (of a
+#:   17-dof statistic, mean ~17).
+#:
+#: ``t`` and ``ref`` are always exact, and so is a series without an entry (``est_<name>`` of a user's estimator).
 RESOLUTION: dict[str, tuple[float, ...]] = {
-    "x": _OBS_STEP[:NX], "y": _OBS_STEP, "yhat": _OBS_STEP, "u": (_SURF,) * 4, "u_cmd": (_SURF,) * 4,
-    "wind": (_WIND,) * 6, "compute_time": (1e-7,), "nees": (1e-3,),
+    "x": _X_STEP, "y": _OBS_STEP, "yhat": _YHAT_STEP, "u": (_SURF,) * 4, "u_cmd": (_CMD,) * 4,
+    "wind": (_WIND,) * 6, "compute_time": (1e-7,), "nees": (0.05,),
     **{f"est_{k}": (v,) for k, v in _EST_STEP.items()},
 }  # fmt: skip
-#: LZMA preset: 1 saves a heavy run in ~56 ms of CPU (zlib of the float64 series took 69 ms) for 5 % more bytes
-#: than the default 6 (157 ms).
-_LZMA_PRESET = 1
-_MAX_INT = 2.0**50  # largest |value / step| quantized (exact integers in float64, no int64 overflow in differences)
+#: The prediction (:data:`fwctl.sim.run_codec.BASES`) each series is coded against: the estimate against the true
+#: observation, the turbulence against the kinematics of the state and air data.
+_BASE = {"yhat": "obs", "wind": "air"}
+#: The order series are coded and decoded in (a prediction reads series coded before it); others follow.
+_ORDER = ("t", "x", "y", "u", "u_cmd", "ref", "compute_time", "yhat", "nees", "wind")
+
+
+def _coding_order(keys: dict[str, Any]) -> list[str]:
+    return [k for k in _ORDER if k in keys] + [k for k in keys if k not in _ORDER]
 
 
 class RunFileError(ValueError):
@@ -128,6 +144,9 @@ def run_metadata(tr: Trajectory, **extra: Any) -> dict[str, Any]:
         "reason": tr.reason,
         "controller_stats": _plain(tr.controller_stats),
         "estimator_stats": _plain(tr.estimator_stats),
+        "rate_max": None if tr.rate_max is None else np.asarray(tr.rate_max, dtype=float).tolist(),
+        "compute_delay": bool(tr.compute_delay),
+        "estimator_inputs": tr.estimator_inputs,
         "reference": None if ref is None else {"base": list(ref.base),
                                               "steps": [[s.channel, s.time, s.delta, s.ramp] for s in ref.steps],
                                               "follow": [[s.channel, s.time, s.delta, s.ramp] for s in ref.follow]},
@@ -181,15 +200,17 @@ def save_run(path: str | Path, tr: Trajectory, *, exact: bool = False, **meta: A
             series.update({f"est_{k}": np.asarray(v) for k, v in tr.est_errors.items()})
         codec: dict[str, dict[str, Any]] = {}
         blobs: dict[str, NDArray[np.uint8]] = {}
-        for key, a in series.items():
+        ctx: dict[str, NDArray[np.float64]] = {}
+        for key in _coding_order(series):
             step = None if exact else RESOLUTION.get(key)
             if key == "y" and step is not None and md["y_states_from_x"]:
                 step = step[NX:]
-            blobs[key], codec[key] = _encode(np.asarray(a, dtype=float), step)
+            a = np.asarray(series[key], dtype=float)
+            blobs[key], codec[key], ctx[key] = encode(a, step, _BASE.get(key), ctx)
         md["codec"] = codec
         plain = {k: np.asarray(getattr(tr, k), dtype=float) for k in ("u_trim", "u_min", "u_max")}
         with p.open("wb") as fh:
-            meta = np.frombuffer(lzma.compress(json.dumps(md).encode(), preset=_LZMA_PRESET), dtype=np.uint8)
+            meta = np.frombuffer(lzma.compress(json.dumps(md).encode(), preset=LZMA_PRESET), dtype=np.uint8)
             np.savez(fh, meta=meta, **plain, **blobs)
         return p
     md.update(u_trim=tr.u_trim.tolist(), u_min=tr.u_min.tolist(), u_max=tr.u_max.tolist())
@@ -310,8 +331,10 @@ def load_run(path: str | Path) -> Trajectory:
                 raise RunFileError(f"{p}: not an fwctl run (no 'meta' entry)")
             md = _meta(z["meta"])
             codec = md.get("codec", {})
-            arr = {k: _decode(np.asarray(z[k]), codec[k]) if k in codec else np.asarray(z[k])
-                   for k in z.files if k != "meta"}  # fmt: skip
+            arr: dict[str, NDArray[Any]] = {}
+            for k in _coding_order(dict.fromkeys(z.files)):
+                if k != "meta":
+                    arr[k] = decode(np.asarray(z[k]), codec[k], arr) if k in codec else np.asarray(z[k])
     elif p.suffix == ".csv":
         md, arr = _read_csv(p)
     else:
@@ -340,6 +363,8 @@ def load_run(path: str | Path) -> Trajectory:
             tuple(Step(int(s[0]), *s[1:]) for s in ref.get("follow", []))),
         controller_stats=md.get("controller_stats", {}), estimator_stats=md.get("estimator_stats", {}),
         nees=arr.get("nees"), est_errors={k[4:]: v for k, v in arr.items() if k.startswith("est_")},
+        rate_max=None if md.get("rate_max") is None else np.asarray(md["rate_max"], dtype=float),
+        compute_delay=bool(md.get("compute_delay", False)), estimator_inputs=md.get("estimator_inputs", "commanded"),
     )  # fmt: skip
 
 
@@ -379,44 +404,3 @@ def _read_csv(p: Path) -> tuple[dict[str, Any], dict[str, NDArray[np.float64]]]:
     if ct is not None:
         arr["compute_time"] = ct[~np.isnan(ct)]
     return md, arr
-
-
-def _encode(a: NDArray[np.float64], step: tuple[float, ...] | None) -> tuple[NDArray[np.uint8], dict[str, Any]]:
-    """One series as LZMA-compressed byte planes of its differences along time, and how to decode it.
-
-    With ``step`` (one per column), the integers ``round(a / step)``; without, or when ``a`` holds a non-finite
-    value or one beyond :data:`_MAX_INT` steps, the bit patterns of ``a`` (exact). The order of the difference
-    (1 or 2) is the one with the smaller sum of magnitudes.
-    """
-    cols = a.reshape(len(a), int(np.prod(a.shape[1:], dtype=int)) if a.ndim > 1 else 1)
-    q = None if step is None else np.asarray(step, dtype=float)
-    if q is not None and (q.shape != (cols.shape[1],) or not np.isfinite(cols).all()
-                          or (cols.size and float(np.max(np.abs(cols) / q)) >= _MAX_INT)):  # fmt: skip
-        q = None
-    ints = cols.view(np.int64) if q is None else np.rint(cols / q).astype(np.int64)
-    with np.errstate(over="ignore"):  # bit patterns: wrapping differences, undone by wrapping sums
-        d1 = np.diff(ints, axis=0, prepend=np.zeros((1, ints.shape[1]), np.int64))
-        d2 = np.diff(d1, axis=0, prepend=np.zeros((1, ints.shape[1]), np.int64))
-        zz = [((d << 1) ^ (d >> 63)).view(np.uint64) for d in (d1, d2)]  # zigzag: small magnitudes, small numbers
-    order = 1 if float(np.sum(zz[0], dtype=float)) <= float(np.sum(zz[1], dtype=float)) else 2
-    planes = np.ascontiguousarray(zz[order - 1].T).view(np.uint8).reshape(ints.shape[1], -1, 8).transpose(0, 2, 1)
-    blob = np.frombuffer(lzma.compress(np.ascontiguousarray(planes).tobytes(), preset=_LZMA_PRESET), dtype=np.uint8)
-    return blob, {"shape": list(a.shape), "order": order, "step": None if q is None else q.tolist()}
-
-
-def _decode(blob: NDArray[np.uint8], spec: dict[str, Any]) -> NDArray[np.float64]:
-    """Inverse of :func:`_encode`."""
-    shape = tuple(int(n) for n in spec["shape"])
-    n = shape[0] if shape else 0
-    m = int(np.prod(shape[1:], dtype=int)) if len(shape) > 1 else 1
-    planes = np.frombuffer(lzma.decompress(blob.tobytes()), dtype=np.uint8).reshape(m, 8, n)
-    zz = np.ascontiguousarray(planes.transpose(0, 2, 1)).view(np.uint64).reshape(m, n).T
-    d = ((zz >> np.uint64(1)) ^ (np.uint64(0) - (zz & np.uint64(1)))).view(np.int64)
-    with np.errstate(over="ignore"):
-        for _ in range(int(spec["order"])):
-            d = np.cumsum(d, axis=0, dtype=np.int64)
-    if spec["step"] is None:
-        out = np.ascontiguousarray(d).view(np.float64)
-    else:
-        out = d * np.asarray(spec["step"], dtype=float)
-    return out.reshape(shape)
