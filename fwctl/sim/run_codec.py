@@ -35,7 +35,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from fwctl.model.dynamics import air_data
 from fwctl.model.frames import rotation_body_to_ned
 from fwctl.model.state import NOBS, NX, Obs, Wind, X
 
@@ -48,7 +47,9 @@ MAX_INT = 2.0**50
 LZMA_PRESET = 6
 
 
-def gust_from_air_data(x: NDArray[np.float64], y: NDArray[np.float64], steady: NDArray[np.float64]) -> NDArray[np.float64]:
+def gust_from_air_data(
+    x: NDArray[np.float64], y: NDArray[np.float64], steady: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """The body-axis gust ``(ug, vg, wg)`` [m/s], shape (n, 3), that gives the state ``x`` (n, 12), the
     observation ``y`` (n, 16; Va [m/s], alpha, beta [rad]) and the steady NED wind ``steady`` (n, 3) [m/s]: the
     inverse of :func:`fwctl.model.dynamics.air_data`."""
@@ -74,27 +75,13 @@ def _obs_base(ctx: Mapping[str, NDArray[np.float64]], shape: tuple[int, ...]) ->
     return y if y is not None and y.shape == shape else None
 
 
-def _predict(base: str, ctx: Mapping[str, NDArray[np.float64]], partial: NDArray[np.float64] | None,
-             shape: tuple[int, ...]) -> NDArray[np.float64] | None:
+def _predict(
+    base: str, ctx: Mapping[str, NDArray[np.float64]], partial: NDArray[np.float64] | None, shape: tuple[int, ...]
+) -> NDArray[np.float64] | None:
     """The float prediction (same shape as the series, NaN where a column has none) of ``base``; ``partial``:
     the series' columns decoded so far (the steady wind, for ``air``)."""
     if base == "obs":
         return _obs_base(ctx, shape)
-    if base == "airdata":
-        x, w = ctx.get("x"), ctx.get("wind")
-        if x is None or w is None or x.shape != (shape[0], NX) or w.shape != (shape[0], len(Wind)) or len(shape) != 2:
-            return None
-        with np.errstate(all="ignore"):
-            va, alpha, beta, _ = air_data(x.T, w.T)
-            R = rotation_body_to_ned(x[:, X.PHI], x[:, X.THETA], x[:, X.PSI])
-            vn = R[0][0] * x[:, X.U] + R[0][1] * x[:, X.V] + R[0][2] * x[:, X.W]
-            ve = R[1][0] * x[:, X.U] + R[1][1] * x[:, X.V] + R[1][2] * x[:, X.W]
-            extra = np.column_stack([va, alpha, beta, np.arctan2(ve, vn)])
-        if shape[1] == NOBS - NX:
-            return extra
-        if shape[1] == NOBS:
-            return np.hstack([np.full((shape[0], NX), np.nan), extra])
-        return None
     if base == "air":
         y, x = _full_obs(ctx), ctx.get("x")
         if y is None or x is None or partial is None or x.shape != (shape[0], NX) or y.shape[0] != shape[0]:
@@ -107,7 +94,7 @@ def _predict(base: str, ctx: Mapping[str, NDArray[np.float64]], partial: NDArray
 
 
 #: The predictions a series may be coded against, and the columns each one predicts (None: all).
-BASES: dict[str, tuple[int, ...] | None] = {"obs": None, "air": (Wind.UG, Wind.VG, Wind.WG), "airdata": None}
+BASES: dict[str, tuple[int, ...] | None] = {"obs": None, "air": (Wind.UG, Wind.VG, Wind.WG)}
 
 
 def _zigzag(d: NDArray[np.int64]) -> NDArray[np.uint64]:
@@ -234,4 +221,3 @@ def decode(
             raise ValueError(f"prediction {base!r} cannot be made from the decoded series")
         d[:, base_cols] += ip[:, base_cols]
     return (d * q).reshape(shape)
-

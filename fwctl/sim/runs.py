@@ -32,6 +32,7 @@ are kept exact.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import lzma
@@ -52,7 +53,7 @@ from fwctl.sim.run_codec import LZMA_PRESET, decode, encode
 from fwctl.sim.scenario import Reference, Step
 
 __all__ = ["FORMAT", "RESOLUTION", "RunFileError", "save_run", "load_run", "load_run_metadata", "run_metadata",
-           "slug"]  # fmt: skip
+           "slug", "strided"]  # fmt: skip
 
 FORMAT = "fwctl-run-4"  #: format tag written into every file's metadata
 _FORMATS = ("fwctl-run-1", "fwctl-run-2", "fwctl-run-3", FORMAT)  # formats load_run reads
@@ -78,13 +79,13 @@ _EST_STEP = {"phi": _ANG, "theta": _ANG, "psi": _ANG, "chi": _ANG, "pn": _EST_PO
 #: * The other channels are for looking at: north and east position 1 mm, body velocities 1 cm/s (a fifth of the
 #:   GPS ground-speed noise, 0.05 m/s), heading 1e-4 rad, body rates 2e-3 rad/s (about the gyro noise, 2.3e-3
 #:   rad/s; 0.11 deg/s), the estimate's body velocities 1 cm/s, rates 2e-3 rad/s, alpha and beta 1e-3 rad, the
-#:   commands 1e-3 rad (0.06 deg), wind 1 cm/s (1/100 of the light turbulence's ~1 m/s sigma), NEES 0.05 (of a
+#:   commands 1e-3 rad (0.06 deg), wind 1 cm/s (1/100 of the light turbulence's ~1 m/s sigma), NEES 0.1 (of a
 #:   17-dof statistic, mean ~17).
 #:
 #: ``t`` and ``ref`` are always exact, and so is a series without an entry (``est_<name>`` of a user's estimator).
 RESOLUTION: dict[str, tuple[float, ...]] = {
     "x": _X_STEP, "y": _OBS_STEP, "yhat": _YHAT_STEP, "u": (_SURF,) * 4, "u_cmd": (_CMD,) * 4,
-    "wind": (_WIND,) * 6, "compute_time": (1e-7,), "nees": (0.05,),
+    "wind": (_WIND,) * 6, "compute_time": (1e-7,), "nees": (0.1,),
     **{f"est_{k}": (v,) for k, v in _EST_STEP.items()},
 }  # fmt: skip
 #: The prediction (:data:`fwctl.sim.run_codec.BASES`) each series is coded against: the estimate against the true
@@ -160,7 +161,28 @@ def _plain(d: dict[str, Any]) -> dict[str, Any]:
     return json.loads(json.dumps(d, default=lambda o: o.item() if isinstance(o, np.generic) else str(o)))
 
 
-def save_run(path: str | Path, tr: Trajectory, *, exact: bool = False, **meta: Any) -> Path:
+def strided(tr: Trajectory, every: int) -> Trajectory:
+    """``tr`` with every ``every``-th sample of its time series (from the first; the last too when it falls on
+    the stride), as :func:`save_run` stores it with ``every``; the controller's compute times too when there is
+    one per sample."""
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise ValueError(f"every must be an int >= 1, got {every!r}")
+    if every == 1:
+        return tr
+    n = len(tr.t)
+    cut = slice(None, None, every)
+
+    def pick(a: Any) -> Any:
+        return a[cut] if a is not None and len(a) == n else a
+
+    return dataclasses.replace(
+        tr, t=tr.t[cut], x=tr.x[cut], y=tr.y[cut], u=tr.u[cut], u_cmd=tr.u_cmd[cut], ref=tr.ref[cut],
+        wind=tr.wind[cut], yhat=pick(tr.yhat), nees=pick(tr.nees), compute_time=pick(tr.compute_time),
+        est_errors={k: pick(np.asarray(v)) for k, v in tr.est_errors.items()},
+    )  # fmt: skip
+
+
+def save_run(path: str | Path, tr: Trajectory, *, exact: bool = False, every: int = 1, **meta: Any) -> Path:
     """Write a run to ``path`` (``.npz`` or ``.csv``, by suffix); returns the path.
 
     Parameters
@@ -172,6 +194,10 @@ def save_run(path: str | Path, tr: Trajectory, *, exact: bool = False, **meta: A
     exact : bool
         ``.npz`` only: keep every series bit for bit (about 5x larger) instead of quantizing it to
         :data:`RESOLUTION` (a CSV is always exact).
+    every : int
+        Keep every ``every``-th sample of the flight (:func:`strided`; ``every`` in the metadata): 2 halves the
+        file of a turbulent run (the noise of turbulence and sensors is in every sample, so a coarser step would
+        not); 1 (default) keeps every sample.
     **meta
         Extra metadata (see :func:`run_metadata`); ``controller_dt`` [s] places the compute times in a CSV.
 
@@ -183,8 +209,10 @@ def save_run(path: str | Path, tr: Trajectory, *, exact: bool = False, **meta: A
     p = Path(path)
     if p.suffix not in (".npz", ".csv"):
         raise RunFileError(f"{p}: a run is saved as .npz or .csv, got suffix {p.suffix!r}")
+    tr = strided(tr, every)
     p.parent.mkdir(parents=True, exist_ok=True)
     md = run_metadata(tr, **meta)
+    md["every"] = every
     # The observation repeats the 12 states: store only its air data and course when it does.
     md["y_states_from_x"] = bool(tr.y.shape == (len(tr.t), NOBS) and np.array_equal(tr.y[:, :NX], tr.x))
     if p.suffix == ".npz":

@@ -176,11 +176,25 @@ def _run_file(rec: dict[str, Any]) -> str:
     )
 
 
+#: The sample stride of a saved turbulent run (:func:`fwctl.sim.runs.save_run`'s ``every``): every second
+#: sample (50 Hz at the 0.01 s plant step). Turbulence and sensor noise put new information in every sample (a
+#: turbulent run's file is 10x a calm one's), so a stride, not a coarser quantization, is what shrinks it: the 400
+#: turbulent runs of the main job 30.6 -> 20.4 MB. A calm run keeps every sample. The flown metrics and verdict
+#: of every run are in its file's metadata and in ``results.json``.
+TURBULENT_EVERY = 2
+
+
+def _every(rec: dict[str, Any]) -> int:
+    """The sample stride a run is saved with: :data:`TURBULENT_EVERY` in turbulence, else 1."""
+    return 1 if rec.get("wind", "none") == "none" else TURBULENT_EVERY
+
+
 def _write_run(path: Path, rec: dict[str, Any], traj: Trajectory, source: str | None) -> None:
     from fwctl.sim.runs import save_run
 
-    save_run(path, traj, estimator=rec["estimator"], wind=rec["wind"], seed=rec["seed"], start=rec["start"],
-             scenario_file=source, metrics=rec["metrics"])  # fmt: skip
+    save_run(path, traj, every=_every(rec), estimator=rec["estimator"], wind=rec["wind"], seed=rec["seed"],
+             start=rec["start"], scenario_file=source, metrics=rec["metrics"], verdict=rec.get("verdict"),
+             verdict_detail=rec.get("verdict_detail"))  # fmt: skip
 
 
 def _save(out: Path, rec: dict[str, Any], traj: Trajectory, source: str | None) -> str:
