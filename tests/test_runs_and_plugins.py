@@ -13,7 +13,7 @@ import fwctl.sim
 from fwctl.design.plugin import ControllerSpecError
 from fwctl.model.trim import trim
 from fwctl.sim.runner import fly
-from fwctl.sim.runs import RunFileError, load_run_metadata, save_run
+from fwctl.sim.runs import FORMAT, RunFileError, load_run_metadata, save_run
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,7 @@ def test_save_and_load_round_trip(tmp_path, short_run, suffix):
                                                                              False)
     assert back.reference == tr.reference
     md = load_run_metadata(p)
-    assert md["seed"] == 4 and md["versions"]["fwctl"] and md["format"] == "fwctl-run-3"
+    assert md["seed"] == 4 and md["versions"]["fwctl"] and md["format"] == FORMAT
 
 
 def test_load_run_errors(tmp_path):

@@ -1,17 +1,22 @@
-"""Compact saved runs: the size of a run file and its round trip through ``load_run``, compact and exact."""
+"""Compact saved runs (format ``fwctl-run-4``): the size of a run file, its round trip through ``load_run``
+(compact, exact and strided), the metrics and verdict of a loaded run, and the formats it still reads."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import lzma
+import math
 
 import numpy as np
 import pytest
 
 import fwctl.sim
-from fwctl.model.state import NX
+from fwctl.model.state import NX, Wind
+from fwctl.sim.metrics import compute_metrics
 from fwctl.sim.runner import fly
-from fwctl.sim.runs import RESOLUTION, load_run_metadata, save_run
+from fwctl.sim.runs import FORMAT, RESOLUTION, RunFileError, load_run_metadata, save_run, strided
+from fwctl.sim.verdict import judge
 
 SERIES = ("t", "x", "y", "u", "u_cmd", "ref", "wind", "yhat", "nees", "compute_time")
 
@@ -92,17 +97,97 @@ def test_recomputed_heading_error_wraps_at_pi(tmp_path, ekf_run):
     assert np.max(np.abs(back.est_errors["psi"] - errs["psi"])) <= RESOLUTION["est_psi"][0] * (1 + 1e-9)
 
 
-def test_compact_run_size_bound(tmp_path, ekf_run):
-    """Bytes per plant step of the heaviest run kind. Measured: the 60 s runs of the comparison 5-51 B a step (calm
-    truth runs to EKF runs in moderate turbulence), this 12 s EKF run 64 and 345 exact (5.4x); zlib of the float64
-    series (format fwctl-run-1) 170-400. The comparison's 144 runs in 30 MB leave ~150 B a step on average: the
-    bound asks for 90 on this worst kind and a 4x gain on the exact coding."""
+def test_compact_run_size_per_simulated_second(tmp_path, ekf_run):
+    """Bytes per simulated second of the heaviest run kind (EKF estimates in moderate turbulence, every series
+    noisy). Measured: this run 2.5 kB/s (fwctl-run-3: 6.4 kB/s), 1.7 kB/s with every second sample, 28 kB/s
+    exact; a calm truth run 0.6 kB/s. The main job (464 runs, ~35,000 simulated seconds, 80 % of them turbulent)
+    has ~0.7 kB/s on average for its runs within 30 MB: the bound leaves 40 % above this worst kind, and the exact
+    coding must stay 8x larger (the quantization is what makes the file small)."""
     tr = ekf_run
+    seconds = float(tr.t[-1] - tr.t[0])
     compact = save_run(tmp_path / "c.npz", tr).stat().st_size
     exact = save_run(tmp_path / "e.npz", tr, exact=True).stat().st_size
-    n = len(tr.t)
-    assert compact / n <= 90.0, f"{compact} bytes for {n} steps"
-    assert exact >= 4 * compact, (exact, compact)
+    half = save_run(tmp_path / "h.npz", tr, every=2).stat().st_size
+    assert compact / seconds <= 3500.0, f"{compact} bytes for {seconds} s"
+    assert exact >= 8 * compact, (exact, compact)
+    assert half <= 0.8 * compact, (half, compact)
+
+
+def test_predictions_are_used(tmp_path, ekf_run):
+    """The estimate is coded against the true observation and the gust against the state and air data (the
+    predictions that make a turbulent EKF run small); the steady wind is coded on its own."""
+    codec = load_run_metadata(save_run(tmp_path / "p.npz", ekf_run))["codec"]
+    assert codec["wind"]["base"] == "air" and codec["wind"]["base_cols"] == [Wind.UG, Wind.VG, Wind.WG]
+    assert codec["yhat"]["base"] == "obs" and len(codec["yhat"]["base_cols"]) >= 8
+    assert codec["x"]["base"] is None and all(o in (0, 1, 2) for o in codec["x"]["order"])
+
+
+def _flat(d: dict, pre: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        out.update(_flat(v, f"{pre}{k}.") if isinstance(v, dict) else {f"{pre}{k}": v})
+    return out
+
+
+#: How far a metric of a loaded run may be from the flown run's (absolute, in the metric's unit). A mean, RMS or
+#: peak moves by at most half its channel's step (1 mm, 1e-4 rad, 1 mm/s, 1e-4 of an input); a time read off a
+#: band crossing by a few samples; a share of time by a few samples of the run (1201 here).
+METRIC_TOL = {"rise_time": 0.05, "settling_time": 0.05, "overshoot": 2e-3, "steady_state_error": 1e-3,
+              "rms_error": 1e-3, "control_effort": 1e-4, "saturation": 5.0 / 1201, "saturation_fraction": 5.0 / 1201,
+              "phi_max_used": 1e-4, "alpha_max_used": 1e-4, "max_bank": 1e-4, "sideslip_rms": 1e-4,
+              "total_variation": 2e-3, "estimation": 5e-3, "nees_mean": 0.05, "compute_time": 1e-7,
+              "duration_flown": 0.0}  # fmt: skip
+
+
+def _tol(key: str) -> float:
+    parts = key.split(".")
+    if parts[0].startswith("controller_"):  # the controller's counters, saved as they are
+        return 0.0
+    for p in (parts[-1], parts[0]):
+        if p in METRIC_TOL:
+            return METRIC_TOL[p]
+    if any(p.startswith("compute_time") for p in parts):
+        return METRIC_TOL["compute_time"]
+    raise KeyError(key)
+
+
+@pytest.mark.parametrize("kind", ["ekf", "calm"])
+def test_loaded_run_gives_the_flown_verdict_and_metrics(tmp_path, ekf_run, aerosonde, kind):
+    """The metrics and verdict recomputed from a loaded run are the flown run's: the same verdict and detail,
+    every metric within :data:`METRIC_TOL` (the rate limits, saved with the run, count the rate saturation)."""
+    tr = ekf_run if kind == "ekf" else fly(aerosonde, "lqr", "airspeed-step", duration=12.0).trajectory
+    back = fwctl.sim.load_run(save_run(tmp_path / "m.npz", tr))
+    np.testing.assert_array_equal(back.rate_max, tr.rate_max)
+    assert (back.compute_delay, back.estimator_inputs) == (tr.compute_delay, tr.estimator_inputs)
+    v0, v1 = judge(tr), judge(back)
+    assert (v1.verdict, v1.detail) == (v0.verdict, v0.detail)
+    m0, m1 = _flat(compute_metrics(tr)), _flat(compute_metrics(back))
+    m0 = {k: v for k, v in m0.items() if not k.startswith("estimator_compute_time")}  # not saved: wall time
+    assert m1.keys() == m0.keys()
+    for k, a in m0.items():
+        b = m1[k]
+        if isinstance(a, float) and isinstance(b, float):
+            assert abs(a - b) <= _tol(k), f"{k}: flown {a!r}, loaded {b!r}"
+        else:
+            assert a == b, k
+
+
+def test_strided_run(tmp_path, ekf_run):
+    """``every=2`` keeps samples 0, 2, 4 ... of every series (within half a step), says so in the metadata, and
+    its verdict is the flown run's; a stride that is not a positive int is refused."""
+    tr = ekf_run
+    p = save_run(tmp_path / "s.npz", tr, every=2)
+    back, want = fwctl.sim.load_run(p), strided(tr, 2)
+    assert load_run_metadata(p)["every"] == 2 and len(back.t) == math.ceil(len(tr.t) / 2)
+    np.testing.assert_array_equal(back.t, tr.t[::2])
+    for key in ("x", "u", "wind", "yhat", "nees", "compute_time"):
+        q = np.asarray(RESOLUTION[key])
+        err = np.abs(getattr(back, key) - getattr(want, key)).reshape(len(back.t), -1)
+        assert np.all(err <= 0.5 * q * (1 + 1e-9) + 1e-12), key
+    assert judge(back).verdict == judge(tr).verdict
+    for bad in (0, 1.5, True):
+        with pytest.raises(ValueError, match="every must be an int >= 1"):
+            save_run(tmp_path / "bad.npz", tr, every=bad)
 
 
 def test_non_finite_and_huge_series_are_kept_exact(tmp_path, ekf_run):
@@ -143,6 +228,43 @@ def test_format_1_files_still_load(tmp_path, ekf_run):
     back = fwctl.sim.load_run(tmp_path / "old.npz")
     for key in SERIES:
         np.testing.assert_array_equal(getattr(back, key), getattr(tr, key), err_msg=key)
+
+
+def _v3_entry(a: np.ndarray, step: list | None) -> tuple[np.ndarray, dict]:
+    """A series as ``fwctl-run-3`` wrote it: first differences of the integers, zigzagged, byte planes, LZMA."""
+    cols = a.reshape(len(a), -1)
+    ints = cols.view(np.int64) if step is None else np.rint(cols / np.asarray(step)).astype(np.int64)
+    d = np.diff(ints, axis=0, prepend=np.zeros((1, ints.shape[1]), np.int64))
+    zz = ((d << 1) ^ (d >> 63)).view(np.uint64)
+    planes = np.ascontiguousarray(zz.T).view(np.uint8).reshape(ints.shape[1], -1, 8).transpose(0, 2, 1)
+    blob = np.frombuffer(lzma.compress(np.ascontiguousarray(planes).tobytes()), dtype=np.uint8)
+    return blob, {"shape": list(a.shape), "order": 1, "step": step}
+
+
+def test_format_3_files_still_load(tmp_path, ekf_run):
+    """A run written by ``fwctl-run-3`` (one difference order per series, no prediction) reads back to within half
+    its steps; a file of an unknown format is refused with its format named."""
+    tr = ekf_run
+    md = {**load_run_metadata(save_run(tmp_path / "n.npz", tr)), "format": "fwctl-run-3"}
+    steps = {"x": [1e-3] * 6 + [1e-4] * 6, "y": [1e-3, 1e-4, 1e-4, 1e-4], "u": [1e-4] * 4, "u_cmd": [1e-4] * 4,
+             "wind": [1e-2] * 6, "yhat": [1e-3] * 6 + [1e-4] * 6 + [1e-3, 1e-4, 1e-4, 1e-4], "t": None,
+             "ref": None}  # fmt: skip
+    arrays = {"x": tr.x, "y": tr.y[:, NX:], "u": tr.u, "u_cmd": tr.u_cmd, "wind": tr.wind, "yhat": tr.yhat,
+              "t": tr.t, "ref": tr.ref}  # fmt: skip
+    blobs, md["codec"] = {}, {}
+    for k, a in arrays.items():
+        blobs[k], md["codec"][k] = _v3_entry(np.asarray(a, dtype=float), steps[k])
+    meta = np.frombuffer(lzma.compress(json.dumps(md).encode()), dtype=np.uint8)
+    plain = {k: getattr(tr, k) for k in ("u_trim", "u_min", "u_max")}
+    np.savez(tmp_path / "v3.npz", meta=meta, **plain, **blobs)
+    back = fwctl.sim.load_run(tmp_path / "v3.npz")
+    np.testing.assert_array_equal(back.t, tr.t)
+    for k in ("x", "u", "wind", "yhat"):
+        assert np.max(np.abs(getattr(back, k) - getattr(tr, k))) <= 0.5 * max(steps[k]) * (1 + 1e-9), k
+    v9 = np.frombuffer(lzma.compress(json.dumps({**md, "format": "fwctl-run-9"}).encode()), dtype=np.uint8)
+    np.savez(tmp_path / "v9.npz", meta=v9, **plain, **blobs)
+    with pytest.raises(RunFileError, match=f"format 'fwctl-run-9', expected one of .*{FORMAT}"):
+        fwctl.sim.load_run(tmp_path / "v9.npz")
 
 
 def test_empty_and_single_sample_series_round_trip(tmp_path, ekf_run):
