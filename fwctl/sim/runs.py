@@ -2,31 +2,41 @@
 
 Two formats, chosen by the file's suffix:
 
-* ``.npz`` (numpy archive): one entry per series (``t``, ``x``, ``y``, ``u``, ``u_cmd``, ``ref``, ``wind``,
-  ``yhat``, ``compute_time``, ``nees``, ``est_<name>``; ``u_trim``, ``u_min``, ``u_max`` as plain arrays) and
-  ``meta``, a JSON string. Each series is encoded (:data:`RESOLUTION`, ``codec`` in the metadata): quantized to
-  a fixed step per channel (``compact``, the default) or kept bit for bit (``exact=True``), then differenced
-  along time, its bytes split into planes and LZMA-compressed. Read the entries with :func:`load_run`, not
-  with ``np.load`` alone;
+* ``.npz`` (numpy archive, format ``fwctl-run-4``): one entry per series (``t``, ``x``, ``y``, ``u``,
+  ``u_cmd``, ``ref``, ``wind``, ``yhat``, ``compute_time``, ``nees``, ``est_<name>``; ``u_trim``, ``u_min``,
+  ``u_max`` as plain arrays) and ``meta``, LZMA-compressed JSON. Each series is coded by
+  :mod:`fwctl.sim.run_codec` (``codec`` in the metadata): quantized to a fixed step per channel
+  (:data:`RESOLUTION`, the default) or kept bit for bit (``exact=True``), the estimate predicted from the true
+  observation and the gust from the state and air data, differenced along time, split into byte planes and
+  LZMA-compressed. Read the entries with :func:`load_run`, not with ``np.load`` alone;
 * ``.csv``: one flat table, a row per plant step and a column per signal (``t``, ``x_pn`` ... ``x_r``,
   ``y_va`` ... , ``u_delta_e`` ..., ``u_cmd_*``, ``ref_altitude`` ..., ``wind_*``, ``yhat_*``, ``nees``,
   ``est_*``, ``compute_time`` at the controller's sample steps, empty elsewhere), preceded by ``# meta: {json}``;
   always exact.
 
+``save_run(..., every=k)`` keeps every k-th sample (``every`` in the metadata; the comparison saves its
+turbulent runs so, :data:`fwctl.studies.compare.TURBULENT_EVERY`).
+
 Units are those of the Trajectory: SI and radians. The metadata holds the aircraft, controller, scenario,
-estimator, seed, the start condition, the reference profile, the run's status and the versions of fwctl,
-Python, numpy and CasADi. :func:`load_run` reads either format back into a Trajectory (and the format
-``fwctl-run-1`` of earlier versions: one ``np.savez_compressed`` array per series).
+estimator, seed, the start condition, the reference profile, the actuator rate limits, the computation delay,
+the run's status and the versions of fwctl, Python, numpy and CasADi, plus what the caller adds (the
+comparison: the flown metrics and verdict). :func:`load_run` reads either format back into a Trajectory, and
+the ``.npz`` formats of earlier versions: ``fwctl-run-1`` (one ``np.savez_compressed`` array per series),
+``-2`` and ``-3`` (one difference order per series, no prediction, finer steps for the channels that are only
+looked at); another format is refused with its name.
 
 Notes
 -----
-Why the compact default: a run's float64 series carry ~7 bytes of entropy per sample (turbulence, sensor noise
-and the low mantissa bits of integrated states), so no lossless coding gets far below the 1-2 MB of a 60 s run:
-measured on the 18 runs of ``fwctl compare --aircraft aerosonde --controllers pid`` (calm, light and moderate
-turbulence, true state and EKF), zlib of every series as in ``fwctl-run-1`` 24.6 MB, the exact coding here
-20.1 MB, float32 and zlib 7.9 MB, the compact coding 2.7 MB. A loaded value is within half a step of
-:data:`RESOLUTION` of the flown one. Non-finite values, or a series too large for its step (a diverged run),
-are kept exact.
+Why quantize: a run's float64 series carry ~7 bytes of entropy per sample (turbulence, sensor noise and the
+low mantissa bits of integrated states), so no lossless coding gets far below the 1-2 MB of a 60 s run. The
+steps are what the metrics and verdicts need where they read a channel (a loaded run gives the flown verdict
+and metrics within half a step; ``tests/test_runs_compact.py``) and coarser, about a fifth of the sensor noise,
+for the channels that are only looked at. A loaded value is within half a step of the flown one. Non-finite
+values, or a series too large for its step (a diverged run), are kept exact. Measured on the 144 runs of a
+one-seed comparison extrapolated to the main job's 464 (its four further seeds of each turbulent case):
+``fwctl-run-3`` 55 MB, ``fwctl-run-4`` 33 MB with every sample, 23 MB with the turbulent runs at every second
+sample. What is left is noise: the turbulence in the air data (Va, alpha, beta: 22 % of the bytes) and the
+sensor noise in the estimate (26 %), each at the step the metrics need.
 """
 
 from __future__ import annotations
