@@ -155,10 +155,11 @@ def test_compare_with_own_controller_and_scenario_saves_every_run(capsys, user_f
     for r in res["runs"]:
         assert not r["diverged"] and r["start"]["Va"] == 22.0
         tr = fwctl.sim.load_run(user_files / "cmp" / r["run_file"])
-        assert tr.scenario == "climb-and-turn" and len(tr.t) == 801
-        # the saved run is compact (fwctl.sim.runs.RESOLUTION): pd within half of its 1 mm step of the flown one
+        # a turbulent run is saved at every second sample (fwctl.studies.compare.TURBULENT_EVERY) of its 801
+        assert tr.scenario == "climb-and-turn" and len(tr.t) == 401 and abs(tr.t[1] - 0.02) < 1e-12
+        # and compact (fwctl.sim.runs.RESOLUTION): the RMS altitude error of its samples is the flown one's to 2 %
         np.testing.assert_allclose(np.sqrt(np.mean((tr.ref[:, 0] + tr.x[:, 2]) ** 2)),
-                                   r["metrics"]["altitude"]["rms_error"], rtol=0.0, atol=0.5e-3)
+                                   r["metrics"]["altitude"]["rms_error"], rtol=0.02)
 
 
 def test_montecarlo_dask_workers_import_the_users_controller(capsys, user_files):

@@ -37,7 +37,7 @@ def axes_or_new(ax: Axes | None, figsize: tuple[float, float], **subplot: object
 
 
 #: Colours of a written PNG's palette (:func:`save_figure`).
-PNG_COLOURS = 256
+PNG_COLOURS = 128
 
 
 def save_figure(fig: Figure, path: str | Path, *, dpi: int = 90, tight: bool = False) -> Path:
@@ -45,8 +45,9 @@ def save_figure(fig: Figure, path: str | Path, *, dpi: int = 90, tight: bool = F
 
     A ``.png`` is written with a palette of :data:`PNG_COLOURS` colours (Pillow's median cut, no dithering)
     instead of 32-bit RGBA: a line plot has far fewer colours than that (its lines, their antialiased edges and
-    the text), and the file is ~2.7x smaller (the 23 figures of a one-aircraft comparison 4.4 -> 1.6 MB) with
-    no visible change. Other formats are written as matplotlib writes them.
+    the text), and the file is ~3x smaller with no visible change (the 59 figures of the main job, measured:
+    ~11 MB in RGBA, 3.9 MB with 256 colours, 3.5 MB with 128, 3.2 MB with 64). Other formats are written as
+    matplotlib writes them.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

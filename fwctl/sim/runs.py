@@ -71,13 +71,13 @@ _SERIES = {"x": STATE_NAMES, "y": OBS_NAMES, "u": INPUT_NAMES, "u_cmd": INPUT_NA
            "wind": WIND_NAMES}  # fmt: skip
 
 _POS, _VEL, _ANG, _RATE = 1e-3, 1e-3, 1e-4, 2e-3  # [m], [m/s], [rad], [rad/s]
-_SURF, _CMD, _WIND = 1e-4, 1e-3, 1e-2  # [rad] and throttle [-], [m/s]
-_EST_POS, _EST_VEL, _EST_AIR = 1e-2, 1e-2, 1e-3  # estimates: [m], [m/s], alpha and beta [rad]
+_SURF, _CMD, _WIND = 1e-4, 2e-3, 1e-2  # [rad] and throttle [-], [m/s]
+_EST_POS, _EST_VEL, _EST_RATE, _EST_AIR = 1e-2, 5e-2, 5e-3, 5e-3  # estimates: [m], [m/s], [rad/s], [rad]
 _X_STEP = (_POS,) * 3 + (1e-2,) * 3 + (_ANG,) * 3 + (_RATE,) * 3
 _OBS_STEP = _X_STEP + (_VEL, _ANG, _ANG, _ANG)
-_YHAT_STEP = (_EST_POS,) * 3 + (_EST_VEL,) * 3 + (_ANG,) * 3 + (_RATE,) * 3 + (_EST_VEL, _EST_AIR, _EST_AIR, _ANG)
+_YHAT_STEP = (_EST_POS,) * 3 + (_EST_VEL,) * 3 + (_ANG,) * 3 + (_EST_RATE,) * 3 + (1e-2, _EST_AIR, _EST_AIR, _ANG)
 _EST_STEP = {"phi": _ANG, "theta": _ANG, "psi": _ANG, "chi": _ANG, "pn": _EST_POS, "pe": _EST_POS, "h": _EST_POS,
-             "Va": _EST_VEL}  # fmt: skip
+             "Va": 1e-2}  # fmt: skip
 
 #: Quantization step of each channel in a compact ``.npz`` run (SI units, radians), by what reads it.
 #:
@@ -88,14 +88,15 @@ _EST_STEP = {"phi": _ANG, "theta": _ANG, "psi": _ANG, "chi": _ANG, "pn": _EST_PO
 #:   RMS are 0.04-0.2 m and m/s; the GPS position noise is 0.2 m).
 #: * The other channels are for looking at: north and east position 1 mm, body velocities 1 cm/s (a fifth of the
 #:   GPS ground-speed noise, 0.05 m/s), heading 1e-4 rad, body rates 2e-3 rad/s (about the gyro noise, 2.3e-3
-#:   rad/s; 0.11 deg/s), the estimate's body velocities 1 cm/s, rates 2e-3 rad/s, alpha and beta 1e-3 rad, the
-#:   commands 1e-3 rad (0.06 deg), wind 1 cm/s (1/100 of the light turbulence's ~1 m/s sigma), NEES 0.1 (of a
-#:   17-dof statistic, mean ~17).
+#:   rad/s; 0.11 deg/s); the estimate's body velocities 5 cm/s (the GPS ground-speed noise), rates 5e-3 rad/s,
+#:   alpha and beta 5e-3 rad (0.3 deg): what the controller saw, at about its own noise; the commands 2e-3 rad
+#:   (0.11 deg, a hobby servo's resolution), wind 1 cm/s (1/100 of the light turbulence's ~1 m/s sigma), NEES
+#:   0.5 (of a 17-dof statistic, mean ~17).
 #:
 #: ``t`` and ``ref`` are always exact, and so is a series without an entry (``est_<name>`` of a user's estimator).
 RESOLUTION: dict[str, tuple[float, ...]] = {
     "x": _X_STEP, "y": _OBS_STEP, "yhat": _YHAT_STEP, "u": (_SURF,) * 4, "u_cmd": (_CMD,) * 4,
-    "wind": (_WIND,) * 6, "compute_time": (1e-7,), "nees": (0.1,),
+    "wind": (_WIND,) * 6, "compute_time": (1e-7,), "nees": (0.5,),
     **{f"est_{k}": (v,) for k, v in _EST_STEP.items()},
 }  # fmt: skip
 #: The prediction (:data:`fwctl.sim.run_codec.BASES`) each series is coded against: the estimate against the true
