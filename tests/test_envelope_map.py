@@ -401,7 +401,8 @@ def test_plot_flag_writes_the_figures(capsys, tmp_path):
                        "--json")  # fmt: skip
     assert rc == 0
     figs = json.loads(out)["figures"]
-    assert len(figs) == len(QUANTITIES) and all((tmp_path / f.split("/")[-1]).stat().st_size > 10_000 for f in figs)
+    # more than empty axes (~3 kB as a palette PNG, fwctl.plotting.figure.save_figure; these 7-13 kB)
+    assert len(figs) == len(QUANTITIES) and all((tmp_path / f.split("/")[-1]).stat().st_size > 5_000 for f in figs)
     assert err.count("fwctl envelope: wrote") == len(QUANTITIES)
 
 
