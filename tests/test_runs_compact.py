@@ -99,9 +99,9 @@ def test_recomputed_heading_error_wraps_at_pi(tmp_path, ekf_run):
 
 def test_compact_run_size_per_simulated_second(tmp_path, ekf_run):
     """Bytes per simulated second of the heaviest run kind (EKF estimates in moderate turbulence, every series
-    noisy). Measured: this run 2.5 kB/s (fwctl-run-3: 6.4 kB/s), 1.7 kB/s with every second sample, 28 kB/s
+    noisy). Measured: this run 2.3 kB/s (fwctl-run-3: 6.4 kB/s), 1.6 kB/s with every second sample, 28 kB/s
     exact; a calm truth run 0.6 kB/s. The main job (464 runs, ~35,000 simulated seconds, 80 % of them turbulent)
-    has ~0.7 kB/s on average for its runs within 30 MB: the bound leaves 40 % above this worst kind, and the exact
+    has ~0.7 kB/s on average for its runs within 30 MB: the bound leaves 50 % above this worst kind, and the exact
     coding must stay 8x larger (the quantization is what makes the file small)."""
     tr = ekf_run
     seconds = float(tr.t[-1] - tr.t[0])
