@@ -30,13 +30,13 @@ Notes
 Why quantize: a run's float64 series carry ~7 bytes of entropy per sample (turbulence, sensor noise and the
 low mantissa bits of integrated states), so no lossless coding gets far below the 1-2 MB of a 60 s run. The
 steps are what the metrics and verdicts need where they read a channel (a loaded run gives the flown verdict
-and metrics within half a step; ``tests/test_runs_compact.py``) and coarser, about a fifth of the sensor noise,
-for the channels that are only looked at. A loaded value is within half a step of the flown one. Non-finite
-values, or a series too large for its step (a diverged run), are kept exact. Measured on the main job's 464
-runs (``fwctl compare``): ``fwctl-run-3`` 55 MB; this format ~31 MB with every sample (extrapolated from the
-144 runs of one seed), 21.6 MB with the turbulent runs at every second sample (as the comparison saves them).
-What is left is noise: the turbulence in the air data (Va, alpha, beta: 19 % of the bytes) and the
-sensor noise in the estimate (20 %), each at the step the metrics need.
+and metrics within half a step; ``tests/test_runs_compact.py``) and coarser, from a fifth of the sensor noise to
+about the noise itself, for the channels that are only looked at. A loaded value is within half a step of the
+flown one. Non-finite values, or a series too large for its step (a diverged run), are kept exact. Measured on
+the main job's 464 runs (``fwctl compare``): ``fwctl-run-3`` 55 MB; this format ~31 MB with every sample
+(extrapolated from the 144 runs of one seed), 21.6 MB with the turbulent runs at every second sample (as the
+comparison saves them). What is left is noise: the turbulence in the air data (Va, alpha, beta: 19 % of the
+bytes) and the sensor noise in the estimate (20 %), each at the step the metrics need.
 """
 
 from __future__ import annotations
