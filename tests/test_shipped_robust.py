@@ -31,10 +31,10 @@ RUNS = 20  #: perturbed aircraft, as the issue states
 NOT_YET = {
     ("aerosonde", "pid"): "Ms 2.16 (limit 2)",
     ("cessna172", "pid"): "PM 41.3 deg at delta_e, Ms 2.01",
-    ("cessna172", "mpc"): "PM 40.1 deg at delta_e",
     ("x8", "pid"): "PM 38.3 / 37.2 deg at delta_e / delta_a, Ms 2.06",
+    # fwctl tune --robust 20 found weights meeting every hard goal on the 20 (delta_a 0.056, p 0.72, ...), but
+    # flown they departed in moderate turbulence on seed 4 of tests/test_chatter_x8_gusts.py (bank -85 deg)
     ("x8", "lqr"): "PM 44.4 deg at delta_a",
-    ("x8", "mpc"): "PM 44.8 / 43.3 deg at delta_e / delta_a",
 }
 
 
