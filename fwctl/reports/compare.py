@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from fwctl.reports.compare_summary import VERDICT_COLOURS, tradeoff_sentence, write_radar
-from fwctl.reports.design_changes import design_changes_section
+from fwctl.reports.design_changes import DESIGN_CHANGES_HEADING, design_changes_section
 from fwctl.reports.html import heading_id, markdown_to_html
 from fwctl.reports.robustness import robustness_section
 from fwctl.sim.runs import slug
@@ -105,6 +105,7 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: 
             f"- [{a}](#{_anchor(a)}): "
             + ", ".join(f"[{label[sc]}](#{_anchor(a, label[sc])})" for sc in cfg.scenarios)
             + f", [robustness](#{_anchor('robustness', a)})"
+            + f", [what the designs moved](#{heading_id(f'{a}: {DESIGN_CHANGES_HEADING}')})"
         )
     if gym:
         from fwctl.reports.gym import GYM_HEADING
@@ -230,7 +231,8 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
                         md.append(f"![{ac} {sc} {est} {wind}]({fig})")
             md.append("")
         md += robustness_section(robustness[ac], out)
-        md += design_changes_section([load_aircraft(ac)], cfg.controllers, compute_delay=cfg.compute_delay) + [""]
+        md += design_changes_section([load_aircraft(ac)], cfg.controllers, compute_delay=cfg.compute_delay,
+                                     heading=f"{ac}: {DESIGN_CHANGES_HEADING}") + [""]  # fmt: skip
     if gym_controllers:
         from fwctl.reports.gym import gym_section
 

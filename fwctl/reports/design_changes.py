@@ -26,11 +26,13 @@ from typing import Any
 from fwctl.design.analysis.report import Analysis, analyze
 from fwctl.model.params import Aircraft
 
-__all__ = ["CONTROLLERS", "DesignChange", "before_after_table", "design_change", "design_changes_section",
-           "summary_table", "textbook_aircraft"]  # fmt: skip
+__all__ = ["CONTROLLERS", "DESIGN_CHANGES_HEADING", "DesignChange", "before_after_table", "design_change",
+           "design_changes_section", "summary_table", "textbook_aircraft"]  # fmt: skip
 
 #: The controllers whose design a section compares (the NMPC flies the MPC's weights).
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc")
+#: The section's default heading.
+DESIGN_CHANGES_HEADING = "what the designs moved (textbook -> shipped)"
 
 
 @dataclass(frozen=True)
@@ -214,7 +216,7 @@ def summary_table(changes: Sequence[DesignChange]) -> list[str]:
 
 
 def design_changes_section(aircraft: Sequence[Aircraft], controllers: Sequence[str] = CONTROLLERS, *,
-                           compute_delay: bool = True) -> list[str]:  # fmt: skip
+                           compute_delay: bool = True, heading: str = DESIGN_CHANGES_HEADING) -> list[str]:  # fmt: skip
     """Markdown lines of a report section: :func:`before_after_table` for every aircraft and controller (linear
     analyses only, about a second per design).
 
@@ -226,10 +228,12 @@ def design_changes_section(aircraft: Sequence[Aircraft], controllers: Sequence[s
         Of :data:`CONTROLLERS`; others (the NMPC, a user's controller) are skipped with a note.
     compute_delay : bool
         As :func:`design_change`.
+    heading : str
+        The section's heading (a report names one per aircraft).
     """
     shown = [c for c in controllers if c in CONTROLLERS]
     skipped = [c for c in controllers if c not in CONTROLLERS]
-    md = ["### what the designs moved (textbook -> shipped)", "",
+    md = [f"### {heading}", "",
           "Each shipped design beside its textbook starting point (the PID's successive loop closure of the seeds; the "
           "LQR's and MPC's Bryson-rule weights, still designed on the servos and the delay), both analysed as `fwctl "
           f"analyze{' --compute-delay' if compute_delay else ''}` does at the cruise trim.", ""]  # fmt: skip
