@@ -70,7 +70,6 @@ from fwctl.design.nmpc_problem import (
     wind_from_observation,
 )
 from fwctl.design.nmpc_qp import QPLayout, rti_pattern, shift_index
-from fwctl.design.protocol import Ref
 from fwctl.model.compile import compiler
 from fwctl.model.dynamics import Model
 from fwctl.model.state import Obs, X
@@ -564,8 +563,9 @@ class NMPCController:
         e_raw = tracking_errors(y, ref, tracked)
         e = st.error_limits.clip(e_raw, tracked)
         y_t = np.array([-y[Obs.PD], y[Obs.CHI], y[Obs.VA], y[Obs.BETA]])
-        ref_eff = np.array([ref[Ref.ALTITUDE], ref[Ref.COURSE], ref[Ref.AIRSPEED], ref[Ref.SIDESLIP]])
-        ref_eff[list(self.prob.it)] = y_t[list(self.prob.it)] - e  # the clipped errors' references
+        ref_eff = ref[:4].copy()  # Ref order is the errors' order (altitude, course, airspeed, sideslip)
+        it = self.prob.it
+        ref_eff[it] = y_t[it] - e  # the clipped errors' references; an untracked sideslip keeps its reference
         p = self._params(ref_eff)
         z_pred = self.solver.Zb[0]
         z_meas = np.concatenate([y[self._si], s.xi])

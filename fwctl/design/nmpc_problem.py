@@ -208,7 +208,7 @@ class NMPCProblem:
         #: tracked outputs (``TRACKED`` order; a flying wing without rudder has no sideslip) and their rows in
         #: the four errors of :meth:`_errors`
         self.tracked = tuple(self.aug.sub.tracked)
-        self.it = tuple(TRACKED.index(n) for n in self.tracked)
+        self.it = np.array([TRACKED.index(n) for n in self.tracked], dtype=np.intp)
         self.nz = self.nx + len(self.tracked)
         self.nu = NU
         self.ns = 2
@@ -304,7 +304,7 @@ class NMPCProblem:
         for _ in range(int(self.settings.substeps)):
             xn = rk4_expr(self.model.f, xn, u, wind, h)
         delta, e, alpha = self._deviation(z, p)
-        e = ca.vertcat(*[e[i] for i in self.it])  # the tracked errors
+        e = ca.vertcat(*[e[int(i)] for i in self.it])  # the tracked errors
         xi_next = z[nx:] + self.dt * e
         F = ca.vertcat(*[xn[i] for i in self.states], xi_next)
         rho = ca.vertcat(self.wx * delta[:nx], self.wy * e, self.wi * z[nx:])
