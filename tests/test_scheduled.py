@@ -391,3 +391,20 @@ def test_tune_evaluates_the_scheduled_lqr_at_each_grid_point(sched_lqr, aerosond
     for (va, _h), d in zip(new.schedule.grid.points, new.schedule.designs, strict=True):
         assert d.weights == dc.replace(linear_weights(aerosonde, "lqr", va), delta_e=0.2)
     assert not np.array_equal(new.schedule.designs[0].blocks[0].K, sched_lqr.schedule.designs[0].blocks[0].K)
+
+
+def test_a_design_file_carries_a_schedule_grid(tmp_path):
+    """`--design FILE` may hold [design.schedule] with its grids (lists of numbers); a list with anything else, or a
+    list in another section, is an error naming the file and the field."""
+    from fwctl.design.tuning.design_file import DesignFileError, read_design_file
+
+    good = tmp_path / "grid.toml"
+    good.write_text("[design.schedule]\nva = [18.0, 25, 30.0]\naltitude = [100.0]\n")
+    assert read_design_file(good)["schedule"] == {"va": [18.0, 25, 30.0], "altitude": [100.0]}
+    for text, field in (("[design.schedule]\nva = [18.0, \"fast\"]\n", "design.schedule.va"),
+                        ("[design.schedule]\nva = [18.0, true]\n", "design.schedule.va"),
+                        ("[design.lqr]\nbank = [0.1]\n", "design.lqr.bank")):  # fmt: skip
+        bad = tmp_path / "bad.toml"
+        bad.write_text(text)
+        with pytest.raises(DesignFileError, match=field.replace(".", r"\.")):
+            read_design_file(bad)

@@ -88,7 +88,10 @@ def read_design_file(path: str | Path) -> dict[str, dict[str, Any]]:
         if not isinstance(table, dict):
             raise DesignFileError(src, f"design.{ctrl}", "must be a table")
         for k, v in table.items():
-            if isinstance(v, dict | list):
+            grid = ctrl == "schedule" and isinstance(v, list)  # [design.schedule]'s grids: lists of numbers
+            if grid and not all(isinstance(x, int | float) and not isinstance(x, bool) for x in v):
+                raise DesignFileError(src, f"design.{ctrl}.{k}", "must be a list of numbers")
+            if isinstance(v, dict) or (isinstance(v, list) and not grid):
                 raise DesignFileError(src, f"design.{ctrl}.{k}", "must be a number, a string or true/false")
         out[ctrl] = dict(table)
     return out
