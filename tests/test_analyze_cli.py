@@ -114,3 +114,13 @@ def test_analyze_errors_are_one_line(capsys, argv, msg):
     code, out, err = _run(capsys, "analyze", "--aircraft", "aerosonde", *argv)
     assert code == 2 and out == ""
     assert err.startswith(msg) and len(err.strip().splitlines()) == 1
+
+
+def test_error_in_a_design_file_names_the_design_file(capsys, tmp_path):
+    # the design file is merged over the aircraft file in a temporary copy; its errors must name the user's file
+    bad = tmp_path / "mine.toml"
+    bad.write_text("[design.pid]\nbogus = 3\n")
+    code, out, err = _run(capsys, "analyze", "--aircraft", "aerosonde", "--controller", "pid", "--design", str(bad))
+    assert code == 2 and out == ""
+    assert f"{bad} (design file, merged over aerosonde): [design.pid.bogus] unknown key" in err, err
+    assert "fwctl_design_" not in err

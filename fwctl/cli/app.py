@@ -29,7 +29,7 @@ import fwctl.cli.mission as mission_cmds
 import fwctl.cli.model as model_cmds
 import fwctl.cli.simulate as simulate_cmds
 import fwctl.cli.tune as tune_cmds
-from fwctl.cli.common import CLIError, Command, json_default
+from fwctl.cli.common import CLIError, Command, json_default, merged_source_names
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
@@ -100,13 +100,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("fwctl: interrupted", file=sys.stderr)
         return 130
     except CLIError as exc:
-        print(str(exc), file=sys.stderr)
+        print(merged_source_names(str(exc)), file=sys.stderr)
         if show_traceback:
             traceback.print_exc()
         return 2
     except Exception as exc:  # noqa: BLE001 - the contract: one line on stderr, exit 2
         name = type(exc).__name__
-        print(f"fwctl: {name}: {exc}".splitlines()[0], file=sys.stderr)
+        print(merged_source_names(f"fwctl: {name}: {exc}".splitlines()[0]), file=sys.stderr)
         if show_traceback:
             traceback.print_exc()
         return 2

@@ -20,10 +20,15 @@ __all__ = [
     "design_flags",
     "apply_design",
     "json_default",
+    "merged_source_names",
     "names",
     "output_flags",
     "scheduled_flag",
 ]
+
+#: The aircraft files :func:`apply_design` wrote (a temporary path) and how a message names each instead: the user's
+#: design file and the aircraft it was merged into (see :func:`merged_source_names`).
+MERGED_SOURCES: dict[str, str] = {}
 
 #: Estimators a closed-loop command accepts.
 ESTIMATORS = ("truth", "ekf")
@@ -174,7 +179,21 @@ def apply_design(args: argparse.Namespace, command: str, default_aircraft: str |
     atexit.register(shutil.rmtree, folder, True)
     path = folder / f"{Path(aircraft).stem}.toml"
     path.write_text(text, encoding="utf-8")
+    MERGED_SOURCES[str(path)] = f"{args.design} (design file, merged over {aircraft})"
     args.aircraft = str(path)
+
+
+def merged_source_names(message: str) -> str:
+    """``message`` with every temporary merged aircraft file of :func:`apply_design` named as the user knows it.
+
+    An error in a ``[design.*]`` key of a ``--design`` file is found when the merged aircraft file is loaded, so
+    it names the temporary file; the user wrote the design file (e.g. ``"/tmp/fwctl_design_x/aerosonde.toml:
+    [design.pid.bogus] unknown key"`` becomes ``"mine.toml (design file, merged over aerosonde): [design.pid.bogus]
+    unknown key"``).
+    """
+    for path, name in MERGED_SOURCES.items():
+        message = message.replace(path, name)
+    return message
 
 
 def add_command(sub: Any, name: str, helptext: str, *parents: argparse.ArgumentParser) -> argparse.ArgumentParser:
