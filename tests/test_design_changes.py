@@ -1,4 +1,5 @@
-"""The textbook -> shipped design table of the reports (fwctl.reports.design_changes): linear analyses only.
+"""The textbook -> shipped design table of the reports (computed by fwctl.studies.design_changes, rendered by
+fwctl.reports.design_changes): linear analyses only.
 
 Reference values: the issue's own measurements of the textbook Aerosonde PID (phase margin 17 deg at delta_e and
 8 deg at theta_c without servos; with the servos and the delay they are lower still, 11.6 and 5.8 deg) and the
@@ -13,13 +14,8 @@ from fwctl.design.linear_settings import BrysonWeights
 from fwctl.design.pid_design import pid_design_for
 from fwctl.design.registry import linear_weights
 from fwctl.model.params import load_aircraft
-from fwctl.reports.design_changes import (
-    before_after_table,
-    design_change,
-    design_changes_section,
-    summary_table,
-    textbook_aircraft,
-)
+from fwctl.reports.design_changes import before_after_table, design_changes_section, summary_table
+from fwctl.studies.design_changes import design_change, textbook_aircraft
 
 
 @pytest.fixture(scope="module")
