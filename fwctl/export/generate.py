@@ -42,7 +42,7 @@ __all__ = ["CONTROLLERS", "DESIGN_KEYS", "EXPORTABLE", "ExportResult", "build", 
 
 #: Controllers ``fwctl export`` accepts, and those it can export today.
 CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc", "nmpc")
-EXPORTABLE: tuple[str, ...] = ("pid", "lqr", "mpc")
+EXPORTABLE: tuple[str, ...] = ("pid", "lqr", "mpc", "nmpc")
 #: Keys of a design file's ``[design]`` table: sample period [s], trim airspeed [m/s] and altitude [m], the
 #: airspeed filter's crossover [rad/s] (``inf``: raw airspeed).
 DESIGN_KEYS: tuple[str, ...] = ("dt", "va", "altitude", "airspeed_filter_omega")
@@ -362,6 +362,10 @@ def export_controller(aircraft: str, controller: str, out: Path | str, design: P
         from fwctl.export.mpc import write_mpc
 
         w = write_mpc(outdir, ctrl, fmt, _HEADER)
+    elif controller == "nmpc":
+        from fwctl.export.nmpc import write_nmpc
+
+        w = write_nmpc(outdir, ctrl, fmt, _HEADER)
     else:
         w = _write_law(outdir, ctrl, controller, fmt)
     manifest = {
@@ -375,7 +379,7 @@ def export_controller(aircraft: str, controller: str, out: Path | str, design: P
         "r": [{"index": i, "name": n, "unit": u} for i, (n, u) in enumerate(_R)],
         "u": [{"index": i, "name": n, "unit": u} for i, (n, u) in enumerate(_U)],
         "api": API,
-        "return_codes": _RETURN_CODES_MPC if controller == "mpc" else _RETURN_CODES,
+        "return_codes": _RETURN_CODES_MPC if controller in ("mpc", "nmpc") else _RETURN_CODES,
         "state": list(w["state"]),
         "static_memory_bytes": int(w["static"]),
         "dynamic_allocation": w["dynamic"],
