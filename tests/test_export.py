@@ -172,7 +172,7 @@ def test_cli_export_and_sil(tmp_path):
     bad.write_text("[design]\nN = 3\n")
     assert main(["export", "--aircraft", "aerosonde", "--controller", "lqr", "--design", str(bad), "--out",
                  str(tmp_path / "x")]) == 2  # fmt: skip
-    assert main(["export", "--aircraft", "aerosonde", "--controller", "nmpc", "--out", str(tmp_path / "m")]) == 2
+    assert main(["export", "--aircraft", "aerosonde", "--controller", "nmpc-ipopt", "--out", str(tmp_path / "m")]) == 2
     assert main(["export", "--aircraft", "aerosonde", "--controller", "foo", "--out", str(tmp_path / "m")]) == 2
     dsg = tmp_path / "good.toml"
     dsg.write_text("[design]\ndt = 0.05\n")

@@ -273,4 +273,4 @@ def test_cli_mpc_export_and_sil(exports, tmp_path):
     d, _ = exports["aerosonde"]
     assert main(["simulate", "--aircraft", "aerosonde", "--controller", f"c:{d}", "--scenario", "altitude-step",
                  "--duration", "3", "--json"]) == 0  # fmt: skip
-    assert main(["export", "--aircraft", "aerosonde", "--controller", "nmpc", "--out", str(tmp_path / "n")]) == 2
+    assert main(["export", "--aircraft", "aerosonde", "--controller", "nmpc-ipopt", "--out", str(tmp_path / "n")]) == 2

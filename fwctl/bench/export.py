@@ -5,7 +5,8 @@ of a closed-loop run of the library itself (the standard climbing turn, 30 s; th
 ``tests/test_export*.py``) are written to a file, and a small C driver linked against the static library replays
 them through ``fwctl_step`` from ``fwctl_reset``, so that it repeats that run step for step, timing every call with
 ``clock_gettime(CLOCK_MONOTONIC)`` (about 20 ns of the figure is the clock itself): median and p99 over the run,
-best of three replays. The targets of issue 27: PID <= 0.5 us, LQR <= 1 us, MPC <= 60 us.
+best of three replays. The targets of issue 27: PID <= 0.5 us, LQR <= 1 us, MPC <= 60 us, NMPC <= 300 us (the whole
+SQP-RTI sample: feedback and the next preparation, both inside ``fwctl_step``).
 
 (A replay of the Python twin's observations would not do for the MPC: fed observations that its own commands do
 not move, the controller's internal loop -- the servo prediction and the previous input -- amplifies round-off by
@@ -85,7 +86,8 @@ class _Recorder:
         return self.ctrl.stats()
 
 
-def bench_export(quick: bool = False, controllers: tuple[str, ...] = ("pid", "lqr", "mpc")) -> list[dict[str, Any]]:
+def bench_export(quick: bool = False, controllers: tuple[str, ...] = ("pid", "lqr", "mpc", "nmpc")
+                 ) -> list[dict[str, Any]]:  # fmt: skip
     """Per aircraft and controller: export + build time [s] and the C step's median and p99 [s]."""
     from fwctl.design.c_library import CLibraryController, build_library
     from fwctl.export import export_controller

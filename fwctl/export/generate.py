@@ -15,7 +15,9 @@ expression its Python step evaluates (:func:`fwctl.design.lqr_law.lqr_function`,
 
 The linear MPC (:mod:`fwctl.export.mpc`) has two generated functions around its QP (``fwctl_mpc_pre``,
 ``fwctl_mpc_post``, the expressions of :mod:`fwctl.design.mpc_law`), its condensed QP as constant data and DAQP's C
-sources (``daqp/``), whose workspace ``fwctl_init`` allocates once. The NMPC is not exported yet (a clear error).
+sources (``daqp/``), whose workspace ``fwctl_init`` allocates once. The NMPC (:mod:`fwctl.export.nmpc`) has four
+generated functions (its pre-processing, the linearization of its SQP-RTI, the warm start and the linear MPC's
+``mpc_post``), the RTI's bookkeeping in C and OSQP's generated code (``osqp/``, the workspace as static data).
 
 :func:`build` runs the Makefile; :class:`fwctl.design.c_library.CLibraryController` flies the library in the
 harness (``--controller c:DIR``).
@@ -338,7 +340,7 @@ def export_controller(aircraft: str, controller: str, out: Path | str, design: P
     aircraft : str
         Built-in aircraft name or the path of an aircraft TOML file.
     controller : {"pid", "lqr", "mpc", "nmpc"}
-        The controller (``nmpc`` is not exported yet: a clear error; ``mpc``: :mod:`fwctl.export.mpc`).
+        The controller (``mpc``: :mod:`fwctl.export.mpc`; ``nmpc``: :mod:`fwctl.export.nmpc`).
     out : path-like
         Output folder (created; existing files of the export are overwritten).
     design : path-like, optional
@@ -347,7 +349,7 @@ def export_controller(aircraft: str, controller: str, out: Path | str, design: P
     Raises
     ------
     ValueError
-        Unknown or not yet exportable controller, or a bad design file.
+        Unknown or not exportable controller, or a bad design file.
     """
     if controller not in CONTROLLERS:
         raise ValueError(f"unknown controller {controller!r}; valid: {', '.join(CONTROLLERS)}")

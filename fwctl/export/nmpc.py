@@ -625,6 +625,9 @@ int fwctl_step(double t, const double *y, const double *r, double *u) {{
 _MAKEFILE = """# fwctl exported controller (nmpc): static and shared library (make; make clean); OSQP's code in osqp/
 CC ?= cc
 CFLAGS ?= -O2
+# the generated functions (the 6-DOF model's linearization: 30,000 lines) at the Python NMPC's own flags
+# (fwctl.model.compile): half the compile time of -O2
+LAW_CFLAGS ?= -O1
 # OSQP: its generated workspace (static data) and sources, at the optimization of its Python package's build
 OSQP_CFLAGS ?= -O3
 ALL_CFLAGS = -std=c99 -fPIC -Wall -Iosqp -Iosqp/inc/public -Iosqp/inc/private
@@ -633,8 +636,11 @@ OBJ = fwctl_controller.o fwctl_law.o $(OSQP_OBJ)
 
 all: libfwctl_controller.a libfwctl_controller.so
 
-fwctl_controller.o fwctl_law.o: %.o: %.c fwctl_controller.h fwctl_law.h
+fwctl_controller.o: fwctl_controller.c fwctl_controller.h fwctl_law.h
 \t$(CC) $(ALL_CFLAGS) $(CFLAGS) -c $< -o $@
+
+fwctl_law.o: fwctl_law.c fwctl_law.h
+\t$(CC) $(ALL_CFLAGS) $(LAW_CFLAGS) -c $< -o $@
 
 $(OSQP_OBJ): %.o: %.c
 \t$(CC) $(ALL_CFLAGS) $(OSQP_CFLAGS) -c $< -o $@

@@ -1,0 +1,250 @@
+"""The nonlinear MPC exported as C (``fwctl export --controller nmpc``) flies like its Python twin.
+
+Each aircraft's NMPC is exported and built with the system C compiler (OSQP's generated code in the export) and
+flown through the standard scenarios by the harness twice: with the library (``c:DIR``) and with the Python
+controller. Both run one SQP-RTI step a sample on the same sparse QP -- the linearization generated from the same
+CasADi expression (:func:`fwctl.design.nmpc_problem.prep_function`), the same OSQP release and settings, the same
+call sequence (matrix update, vector update, warm start, solve) -- so they differ by round-off only while OSQP takes
+the same iterations. The commands are compared at :data:`QP_TOL`: OSQP's tolerance (``eps_abs``, 1e-3) would be
+the most a solve that stopped one termination check earlier or later could move a first move; measured closed loop
+against closed loop over 25 s of every standard scenario of both aircraft, the largest difference was ~1e-11, so the
+bound is set at 1e-6, far below OSQP's tolerance and far above the round-off: an export that changes one QP
+(a wrong sign, a missed term, a different warm start) fails it. Same verdicts and fallback counts. The fallbacks
+themselves (the shifted last plan, then the unconstrained first move, the duals dropped) are flown with failures
+injected into every 100 solves from the 60th, in C (``-DFWCTL_QP_FAIL_PERIOD``) and in Python (the solver wrapped),
+against each other.
+"""
+
+from __future__ import annotations
+
+import json
+import resource
+import shutil
+import subprocess
+import time
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from fwctl.design.c_library import CLibraryController
+from fwctl.design.registry import make_controller
+from fwctl.export import build, export_controller
+from fwctl.export.nmpc import OSQP_VERSION
+from fwctl.model.params import load_aircraft
+from fwctl.sim.harness import run
+from fwctl.sim.scenario import SCENARIOS, standard_scenario
+from fwctl.sim.verdict import judge
+
+CC = shutil.which("cc") or shutil.which("gcc")
+pytestmark = pytest.mark.skipif(CC is None or shutil.which("make") is None,
+                                reason="no C compiler or make: the export cannot be built here")  # fmt: skip
+
+AIRCRAFT = ("aerosonde", "cessna172")
+#: Bound on the difference of the commands of the library and the Python NMPC [rad, throttle fraction] (see the
+#: module docstring: round-off is ~1e-11, OSQP's own tolerance 1e-3).
+QP_TOL = 1e-6
+LIB = "libfwctl_controller.so"
+
+
+def _cpu_seconds() -> float:
+    """CPU time of this process and its finished children (the compiler) [s]."""
+    ch = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.process_time() + ch.ru_utime + ch.ru_stime
+
+
+@pytest.fixture(scope="module")
+def exports(tmp_path_factory):
+    """aircraft -> (folder, (wall, CPU) seconds for export + build)."""
+    out = {}
+    for ac in AIRCRAFT:
+        d = tmp_path_factory.mktemp(f"{ac}_nmpc")
+        t0, c0 = time.perf_counter(), _cpu_seconds()
+        export_controller(ac, "nmpc", d)
+        build(d)
+        out[ac] = (d, (time.perf_counter() - t0, _cpu_seconds() - c0))
+    return out
+
+
+def _max_diff(a, b):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    assert a.shape == b.shape
+    return float(np.max(np.abs(a - b), initial=0.0))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("aircraft", AIRCRAFT)
+def test_nmpc_library_flies_the_standard_scenarios_as_the_python_nmpc(exports, aircraft):
+    d, (wall, cpu) = exports[aircraft]
+    # export + build within the issue's 30 s, in CPU time (the process and the compiler; measured ~13 s, most of it
+    # gcc on the generated linearization); the wall time on the shared 2-core machine is bounded loosely
+    assert cpu < 30.0 and wall < 180.0, (cpu, wall)
+    ac = load_aircraft(aircraft)
+    m = json.loads((d / "export.json").read_text())
+    for name in SCENARIOS:
+        sc = standard_scenario(name, ac, seed=5, duration=25.0)
+        py = make_controller("nmpc", ac, sc.trim)
+        kw = py.settings.osqp.as_kwargs()
+        assert {k: kw[k] for k in m["qp"]["settings"]} == m["qp"]["settings"]  # the same solver settings
+        tc = run(sc, CLibraryController(d))
+        tp = run(sc, py)
+        assert tc.reason == tp.reason and len(tc.t) == len(tp.t), name
+        assert _max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL, name
+        assert _max_diff(tc.x, tp.x) <= 1e3 * QP_TOL, name  # states [m, m/s, rad]: the commands' effect
+        assert judge(tc).verdict == judge(tp).verdict, name
+        assert tc.controller_stats["fallbacks"] == tp.controller_stats["fallbacks"] == 0, name
+
+
+@pytest.mark.slow
+def test_nmpc_fallbacks_in_c_as_in_python(exports, tmp_path):
+    # fault injection, in C (a build option) and in Python (the solver wrapped): solves 60-99 of every 100 count as
+    # failed, 40 in a row, so the run flies the shifted last plan (ages 1-19), then the unconstrained first move
+    # (from age 20 = N), and the next solve starts from dropped duals
+    src, _ = exports["cessna172"]
+    d = tmp_path / "faulty"
+    shutil.copytree(src, d)
+    for f in ("libfwctl_controller.so", "libfwctl_controller.a", "fwctl_controller.o"):
+        (d / f).unlink()
+    subprocess.run(["make", "-s", "-C", str(d), "CFLAGS=-O2 -DFWCTL_QP_FAIL_PERIOD=100 -DFWCTL_QP_FAIL_FROM=60"],
+                   check=True)  # fmt: skip
+    ac = load_aircraft("cessna172")
+    sc = standard_scenario("climbing-turn", ac, seed=5, duration=15.0)
+    py = make_controller("nmpc", ac, sc.trim)
+    rti, n = py.solver, [0]
+    solve = rti._solve
+
+    def faulty(q, lo, hi, xw):
+        info, x, y = solve(q, lo, hi, xw)
+        n[0] += 1
+        if (n[0] - 1) % 100 >= 60:
+            return SimpleNamespace(status="injected", iter=info.iter, status_val=-2), x, y
+        return info, x, y
+
+    rti._solve = faulty
+    kinds = []
+    finish = rti._finish
+
+    def recorded(*args):
+        plan = finish(*args)
+        kinds.append(plan.fallback)
+        return plan
+
+    rti._finish = recorded
+    tp = run(sc, py)
+    tc = run(sc, CLibraryController(d))
+    assert kinds.count("shifted") == 3 * 19 and kinds.count("lqr") == 3 * 21  # every path of the plan logic
+    assert tc.controller_stats["fallbacks"] == tp.controller_stats["fallbacks"] == 120
+    assert _max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL
+    assert judge(tc).verdict == judge(tp).verdict
+
+
+def test_nmpc_export_json_and_files(exports):
+    d, _ = exports["aerosonde"]
+    m = json.loads((d / "export.json").read_text())
+    assert m["controller"] == "nmpc" and m["aircraft"] == "aerosonde" and m["sample_time_s"] == 0.05
+    q = m["qp"]
+    assert q["horizon"] == 20 and q["solver"].startswith(f"OSQP {OSQP_VERSION}")
+    assert q["variables"] == 21 * 14 + 20 * 4 + 20 * 2 and q["settings"]["scaling"] == 2
+    lib = m["library"]
+    assert "osqp/fwctl_workspace.c" in lib["sources"] and "osqp/src/osqp_api.c" in lib["sources"]
+    for f in lib["sources"] + ["osqp/LICENSE", "fwctl_controller.h", "libfwctl_controller.a", LIB]:
+        assert (d / f).is_file(), f
+    assert m["dynamic_allocation"].startswith("none") and m["static_memory_bytes"] > 8 * 11000
+    assert m["return_codes"][">0"].startswith("a fallback was used (1: the shifted last plan")
+
+
+def test_the_nmpc_from_a_c_program(exports, tmp_path):
+    # a few lines of C linked against the static library: three steps from trim with a 10 m climb, as the Python
+    # NMPC computes them. The allocator is wrapped at link time (GNU ld --wrap): nothing is allocated, not even in
+    # fwctl_init (OSQP's workspace is static data).
+    import platform
+
+    from fwctl.design.linear_common import trim_air_data
+
+    d, _ = exports["cessna172"]
+    ac = load_aircraft("cessna172")
+    sc = standard_scenario("altitude-step", ac)
+    py = make_controller("nmpc", ac, sc.trim)
+    x0 = np.asarray(sc.trim.x, dtype=float)
+    air = trim_air_data(x0)
+    y = np.concatenate([x0, [air["va"], air["alpha"], air["beta"], air["chi"]]])
+    r = np.array([sc.trim.altitude + 10.0, 0.0, sc.trim.Va, 0.0])
+    wrap = platform.system() == "Linux"
+    prog = tmp_path / "main.c"
+    prog.write_text(f"""#include <stdio.h>
+#include <stdlib.h>
+#include "fwctl_controller.h"
+static long n_alloc;
+#if {int(wrap)}
+void *__real_malloc(size_t n);
+void *__real_calloc(size_t k, size_t n);
+void *__real_realloc(void *p, size_t n);
+void *__wrap_malloc(size_t n) {{ ++n_alloc; return __real_malloc(n); }}
+void *__wrap_calloc(size_t k, size_t n) {{ ++n_alloc; return __real_calloc(k, n); }}
+void *__wrap_realloc(void *p, size_t n) {{ ++n_alloc; return __real_realloc(p, n); }}
+#endif
+int main(void) {{
+    double y[FWCTL_NY] = {{{", ".join(f"{v:.17g}" for v in y)}}};
+    double r[FWCTL_NR] = {{{", ".join(f"{v:.17g}" for v in r)}}};
+    double u[FWCTL_NU];
+    int i, k, rc = 0;
+    long n;
+    fwctl_init();
+    fwctl_reset(0.0);
+    for (k = 0; k < 3; ++k) rc |= fwctl_step(k * FWCTL_DT, y, r, u);
+    n = n_alloc;
+    for (i = 0; i < FWCTL_NU; ++i) printf("%.17g\\n", u[i]);
+    printf("%ld\\n", n);
+    return rc;
+}}
+""")
+    exe = tmp_path / "main"
+    flags = ["-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc"] if wrap else []
+    subprocess.run([CC, "-std=c99", f"-I{d}", str(prog), str(d / "libfwctl_controller.a"), "-lm", *flags, "-o",
+                    str(exe)], check=True)  # fmt: skip
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+    py.reset(0.0)
+    for k in range(3):
+        u_py = py.step(k * py.dt, y, r)
+    assert _max_diff([float(v) for v in out[:4]], u_py) <= QP_TOL
+    assert abs(float(out[0]) - sc.trim.u[0]) > 1e-4  # the climb moved the elevator (not the trim input)
+    if wrap:
+        assert int(out[4]) == 0, out[4]  # no allocation at all
+
+
+def test_nmpc_library_contract(exports):
+    d, _ = exports["aerosonde"]
+    a = CLibraryController(d)
+    y = np.zeros(16)
+    y[12] = float("nan")
+    with pytest.raises(ValueError, match="non-finite"):
+        a.step(0.0, y, np.zeros(4))
+    ac = load_aircraft("aerosonde")
+    sc = standard_scenario("course-step", ac, wind="light", seed=1, duration=6.0)
+    t1, t2 = run(sc, a), run(sc, a)  # a reset between: the same run (trajectory, duals and rho restarted)
+    assert _max_diff(t1.u_cmd, t2.u_cmd) <= 1e-12
+    tp = run(sc, make_controller("nmpc", ac, sc.trim))  # in light turbulence, with the wind estimated
+    assert _max_diff(t1.u_cmd, tp.u_cmd) <= QP_TOL
+
+
+def test_nmpc_export_refuses_delay_compensation():
+    import dataclasses
+
+    from fwctl.export.nmpc import nmpc_export
+
+    ac = load_aircraft("aerosonde")
+    py = make_controller("nmpc", ac, standard_scenario("altitude-step", ac).trim)
+    py.settings = dataclasses.replace(py.settings, delay_compensation=True)
+    with pytest.raises(ValueError, match="delay compensation"):
+        nmpc_export(py)
+
+
+def test_cli_nmpc_export_and_sil(exports, tmp_path):
+    from fwctl.cli.app import main
+
+    out = tmp_path / "nmpc"
+    assert main(["export", "--aircraft", "aerosonde", "--controller", "nmpc", "--out", str(out), "--json"]) == 0
+    assert (out / "osqp" / "fwctl_workspace.c").is_file() and (out / "Makefile").is_file()
+    d, _ = exports["aerosonde"]
+    assert main(["simulate", "--aircraft", "aerosonde", "--controller", f"c:{d}", "--scenario", "altitude-step",
+                 "--duration", "3", "--json"]) == 0  # fmt: skip
