@@ -32,6 +32,9 @@ TARGET_US = {"pid": 0.5, "lqr": 1.0, "mpc": 60.0, "nmpc": 300.0}
 #: DAQP's flags for the MPC's second build (``build = "native"``, not with ``--quick``): the export's default ones
 #: (those of the daqp wheel) for this processor's instruction set. The default build is portable.
 NATIVE_DAQP_CFLAGS = "-O3 -fassociative-math -fno-signed-zeros -fno-trapping-math -funroll-loops -march=native"
+#: The second build's make variables per controller: the QP solver's sources for this processor (DAQP's for the MPC,
+#: OSQP's for the NMPC).
+NATIVE_BUILD = {"mpc": f"DAQP_CFLAGS={NATIVE_DAQP_CFLAGS}", "nmpc": "OSQP_CFLAGS=-O3 -march=native"}
 
 _DRIVER = r"""#define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
@@ -116,13 +119,13 @@ def bench_export(quick: bool = False, controllers: tuple[str, ...] = ("pid", "lq
                 drv, src = d / "bench_driver", d / "bench_driver.c"
                 src.write_text(_DRIVER)
                 builds = [("default", t_build)]
-                if name == "mpc" and not quick:  # DAQP built for this processor (make DAQP_CFLAGS=...)
+                if name in NATIVE_BUILD and not quick:  # the QP solver built for this processor (make ..._CFLAGS=)
                     builds.append(("native", 0.0))
                 for build, t_b in builds:
                     if build == "native":
                         t1 = time.perf_counter()
                         subprocess.run(["make", "-s", "-C", str(d), "clean"], check=True, capture_output=True)
-                        subprocess.run(["make", "-s", "-j2", "-C", str(d), f"DAQP_CFLAGS={NATIVE_DAQP_CFLAGS}"],
+                        subprocess.run(["make", "-s", "-j2", "-C", str(d), NATIVE_BUILD[name]],
                                        check=True, capture_output=True)  # fmt: skip
                         t_b = time.perf_counter() - t1
                     lib = str(d / "libfwctl_controller.a")
@@ -137,8 +140,8 @@ def bench_export(quick: bool = False, controllers: tuple[str, ...] = ("pid", "lq
 
 def format_export(rows: list[dict[str, Any]]) -> list[str]:
     """Lines of the section's table."""
-    lines = ["exported C controllers (fwctl_step timed in C over a 30 s climbing turn; export + build; mpc native: "
-             "DAQP built with -march=native, rebuild time):"]  # fmt: skip
+    lines = ["exported C controllers (fwctl_step timed in C over a 30 s climbing turn; export + build; native: the QP "
+             "solver (mpc DAQP, nmpc OSQP) built with -march=native, rebuild time):"]  # fmt: skip
     for r in rows:
         tag = r["controller"] + (" native" if r.get("build") == "native" else "")
         lines.append(f"  {r['aircraft']:10s} {tag:10s} median {r['step_median_s'] * 1e6:7.3f} us, p99 "

@@ -630,7 +630,8 @@ CFLAGS ?= -O2
 LAW_CFLAGS ?= -O1
 # OSQP: its generated workspace (static data) and sources, at the optimization of its Python package's build
 OSQP_CFLAGS ?= -O3
-ALL_CFLAGS = -std=c99 -fPIC -Wall -Iosqp -Iosqp/inc/public -Iosqp/inc/private
+INC = -Iosqp -Iosqp/inc/public -Iosqp/inc/private
+ALL_CFLAGS = -std=c99 -fPIC -Wall $(INC)
 OSQP_OBJ = {osqp_obj}
 OBJ = fwctl_controller.o fwctl_law.o $(OSQP_OBJ)
 
@@ -643,7 +644,7 @@ fwctl_law.o: fwctl_law.c fwctl_law.h
 \t$(CC) $(ALL_CFLAGS) $(LAW_CFLAGS) -c $< -o $@
 
 $(OSQP_OBJ): %.o: %.c
-\t$(CC) $(ALL_CFLAGS) $(OSQP_CFLAGS) -c $< -o $@
+\t$(CC) -std=c99 -fPIC $(INC) $(OSQP_CFLAGS) -c $< -o $@
 
 libfwctl_controller.a: $(OBJ)
 \tar rcs $@ $(OBJ)
