@@ -29,9 +29,16 @@ The QP solver is the Python NMPC's own: OSQP, from the code its Python package g
 all), set up as the Python controller sets it up, with its settings. Both twins run the same OSQP release on the
 same sparse QP and the same call sequence (update, warm start, solve), so they agree to round-off while OSQP takes
 the same iterations; a solve that stops one termination check (3 iterations) earlier or later moves the first
-move by up to OSQP's tolerance (``eps_abs = eps_rel = 1e-3``). (DAQP on a condensed QP, the linear MPC's export
-solver, would have to condense and factorize the changing 120-variable QP every sample; see the module's caller,
-:func:`write_nmpc`, and the tests.)
+move by up to OSQP's tolerance (``eps_abs = eps_rel = 1e-3``; ``tests/test_export_nmpc.py``).
+
+Why OSQP and not DAQP on the condensed QP (the linear MPC's export solver), measured on 400 recorded QPs of the
+Python NMPC (climbing turn, N = 20; states eliminated: 120 variables, 160 general rows; one sitting, machine load
+8-10): the condensed Hessian changes every sample, so DAQP sets up (factorizes) anew each time -- 0.80 ms at the
+median before its first iteration, 1.13 / 1.27 ms with the solve (Aerosonde / Cessna, cold) -- while OSQP's warm
+solve took 0.16 ms on the Aerosonde (3 iterations) and 5.4 ms on the Cessna (48 iterations at the median), and the
+condensing itself would come on top. DAQP would win only where OSQP needs many iterations, and it would change the
+Python NMPC's QP solutions (first moves off OSQP's by up to 3.6e-2, OSQP's inexactness), a redesign of the NMPC rather
+than its export; so the export keeps the Python NMPC's solver, and the twins are the same controller.
 
 ``fwctl_step`` returns 0 on a solved QP, 1 when the shifted last plan was applied and 2 for the unconstrained first
 move (the Python controller counts both in ``stats()["fallbacks"]``).
