@@ -3,7 +3,8 @@ post-processing, the RTI's bookkeeping around the QP and OSQP's generated code.
 
 One step of :meth:`fwctl.design.nmpc.NMPCController.step` (SQP-RTI on OSQP, no delay compensation) is, in order:
 
-1. ``fwctl_nmpc_pre(s, y, ref, c) -> (z_meas, wind, ref_eff, v, e_raw, s_mid, flag)`` (:func:`pre_function`, a
+1. ``fwctl_nmpc_pre(s, y, ref, c) -> (z_meas, wind, ref_eff, v, e_raw, s_mid, flag)``
+   (:func:`fwctl.design.nmpc_law.pre_function`, a
    CasADi expression exported by ``casadi.CodeGenerator``): the airspeed filter (its one definition,
    :func:`fwctl.design.airspeed_filter.filter_step`), the wind of the prediction, the clipped tracking errors and
    the references they give, the measured shooting state and the linear MPC's data vector ``v = (z0, r, du_prev)``
@@ -61,14 +62,11 @@ from numpy.typing import NDArray
 from fwctl.export.c_source import c_array, c_ints, renamed
 from fwctl.export.mpc import first_move_map
 
-__all__ = ["NMPCExport", "OSQP_VERSION", "nmpc_export", "pre_function", "write_nmpc"]
+__all__ = ["NMPCExport", "OSQP_VERSION", "nmpc_export", "write_nmpc"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.intp]
 _INF = 1e30
-#: Entries of the constants vector after those of :func:`fwctl.design.mpc_law.constant_layout`: the low-pass gain
-#: of the NMPC's own wind estimate (airspeed filter off) and the steady wind of the prediction [m/s].
-_EXTRA = ("wind_k", "steady_n", "steady_e", "steady_d")
 
 
 def _osqp_version() -> str:
@@ -81,85 +79,6 @@ def _osqp_version() -> str:
 
 #: The OSQP release whose generated code the export carries (the Python NMPC's solver).
 OSQP_VERSION = _osqp_version()
-
-
-def pre_function(states: tuple[int, ...], tracked: tuple[str, ...], it: tuple[int, ...], wind_mode: str,
-                 filter_on: bool) -> ca.Function:  # fmt: skip
-    """``fwctl_nmpc_pre(s, y, ref, c) -> (z_meas, wind, ref_eff, v, e_raw, s_mid, flag)``: the NMPC's step before
-    its QP, as :meth:`fwctl.design.nmpc.NMPCController.step` computes it.
-
-    Parameters
-    ----------
-    states : tuple of int
-        Shooting states (X layout).
-    tracked : tuple of str
-        Tracked outputs; ``it`` their rows in ``(altitude, course, airspeed, sideslip)``.
-    it : tuple of int
-    wind_mode : {"filter", "lowpass", "steady"}
-        The prediction's wind: the airspeed filter's estimate, the NMPC's own low-pass of the measured wind
-        (``wind_k``), or the constant ``steady_*``.
-    filter_on : bool
-        The airspeed filter is enabled (its airspeed is the fed-back one).
-
-    Notes
-    -----
-    The state ``s`` has the layout of :func:`fwctl.design.mpc_law.state_layout` (integrators, previous input, the
-    wind, the filter's sample count); the constants ``c`` that of :func:`fwctl.design.mpc_law.constant_layout`
-    followed by :data:`_EXTRA`, so that ``mpc_post`` reads the same vector.
-    """
-    from fwctl.design.airspeed_filter import filter_step, measured_wind
-    from fwctl.design.lqr_law import _dot, _error, _max, _min, _wrap_pi
-    from fwctl.design.mpc_law import constant_layout, state_layout
-    from fwctl.model.frames import CASADI
-    from fwctl.model.state import NOBS, NU, NX, Obs
-
-    if wind_mode not in ("filter", "lowpass", "steady"):
-        raise ValueError(f"unknown wind mode {wind_mode!r}")
-    nx, nt = len(states), len(tracked)
-    sn, cn = state_layout(tracked, 0), (*constant_layout(nx, NU, tracked, 0), *_EXTRA)
-    sv, yv, rv, cv = ca.SX.sym("s", len(sn)), ca.SX.sym("y", NOBS), ca.SX.sym("ref", 4), ca.SX.sym("c", len(cn))
-    c = {k: cv[i] for i, k in enumerate(cn)}
-    s = {k: sv[i] for i, k in enumerate(sn)}
-    y0, ref = [yv[i] for i in range(NOBS)], [rv[i] for i in range(4)]
-    flag = (_dot([1.0] * NOBS, y0) + _dot([1.0] * 4, ref)) * c["zero"]
-    y = list(y0)
-    wk = ("wind_n", "wind_e", "wind_d")
-    if filter_on:  # AirspeedFilter.apply: the airspeed filtered, the (ground-relative) velocities kept
-        va_f, wf, n1, _ = filter_step(y0, tuple(s[k] for k in wk), s["va_samples"], c["va_a"], c["va_n_avg"], CASADI)
-        for k, new in zip(wk, wf, strict=True):
-            s[k] = new
-        s["va_samples"] = n1
-        y[Obs.VA] = va_f
-    if wind_mode == "filter":
-        wind = [s[k] for k in wk]
-    elif wind_mode == "lowpass":
-        wm = measured_wind(y, CASADI)
-        for j, k in enumerate(wk):
-            s[k] = s[k] + c["wind_k"] * (wm[j] - s[k])
-        wind = [s[k] for k in wk]
-    else:
-        wind = [c["steady_n"], c["steady_e"], c["steady_d"]]
-    e_raw = [_error(t, y, ref, 0.0) for t in tracked]
-    e = [_min(_max(v, -c[f"elim_{t}"]), c[f"elim_{t}"]) for v, t in zip(e_raw, tracked, strict=True)]
-    y_t = [-y[Obs.PD], y[Obs.CHI], y[Obs.VA], y[Obs.BETA]]
-    ref_eff = list(ref)
-    for j, i in enumerate(it):
-        ref_eff[i] = y_t[i] - e[j]
-    xi = [s[f"xi_{t}"] for t in tracked]
-    z_meas = [y[i] for i in states] + xi
-    dx = [y[i] - c[f"x0_{i}"] for i in range(NX)]
-    for i in (Obs.PHI, Obs.THETA, Obs.PSI):
-        dx[i] = _wrap_pi(dx[i])
-    dxs = [dx[i] for i in states]
-    du_prev = [s[f"u_prev_{i}"] - c[f"u0_{i}"] for i in range(NU)]
-    r_lin = [_dot([c[f"Ct_{r}_{k}"] for k in range(nx)], dxs) + _dot([c[f"Dt_{r}_{k}"] for k in range(NU)], du_prev)
-             - e[r] for r in range(nt)]  # fmt: skip
-    v = ca.vertcat(*dxs, *xi, *r_lin, *du_prev)
-    return ca.Function("fwctl_nmpc_pre", [sv, yv, rv, cv],
-                       [ca.vertcat(*z_meas), ca.vertcat(*wind), ca.vertcat(*ref_eff), v, ca.vertcat(*e_raw),
-                        ca.vertcat(*(s[k] for k in sn)), flag],
-                       ["s", "y", "ref", "c"],
-                       ["z_meas", "wind", "ref_eff", "v", "e_raw", "s_mid", "flag"])  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -210,6 +129,7 @@ def nmpc_export(ctrl: Any) -> NMPCExport:
         generation: those are not exported.
     """
     from fwctl.design.mpc_law import mpc_functions, state_layout
+    from fwctl.design.nmpc_law import pre_function
     from fwctl.design.nmpc_problem import NP, NP_AFF, PREP_OUTPUTS, prep_function, warm_function
     from fwctl.model.state import NU, X
 
