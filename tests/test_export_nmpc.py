@@ -262,3 +262,27 @@ def test_cli_nmpc_export_and_sil(exports, tmp_path):
     d, _ = exports["aerosonde"]
     assert main(["simulate", "--aircraft", "aerosonde", "--controller", f"c:{d}", "--scenario", "altitude-step",
                  "--duration", "3", "--json"]) == 0  # fmt: skip
+
+
+@pytest.mark.slow
+def test_nmpc_without_the_airspeed_filter_as_the_python_nmpc(tmp_path):
+    # a design file that disables the airspeed filter (raw airspeed fed back; the NMPC's own low-pass wind estimate
+    # in the prediction), in moderate turbulence: the other branch of the pre-processing
+    import math
+
+    from fwctl.design.airspeed_filter import AirspeedFilterSettings
+
+    dsg = tmp_path / "design.toml"
+    dsg.write_text("[design]\nairspeed_filter_omega = inf\n")
+    d = tmp_path / "lib"
+    m = export_controller("aerosonde", "nmpc", d, dsg).manifest
+    build(d)
+    assert m["state"][-4:] == ["wind_n", "wind_e", "wind_d", "va_samples"]
+    ac = load_aircraft("aerosonde")
+    sc = standard_scenario("course-step", ac, wind="moderate", seed=3, duration=12.0)
+    py = make_controller("nmpc", ac, sc.trim, airspeed_filter=AirspeedFilterSettings(omega=math.inf))
+    tc, tp = run(sc, CLibraryController(d)), run(sc, py)
+    assert _max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL
+    early = np.asarray(tc.t) <= EXACT_S
+    assert _max_diff(np.asarray(tc.u_cmd)[early], np.asarray(tp.u_cmd)[early]) <= ROUND_OFF
+    assert judge(tc).verdict == judge(tp).verdict
