@@ -83,8 +83,9 @@ def _max_diff(a, b):
 @pytest.mark.parametrize("aircraft", AIRCRAFT)
 def test_nmpc_library_flies_the_standard_scenarios_as_the_python_nmpc(exports, aircraft):
     d, (wall, cpu) = exports[aircraft]
-    # export + build within the issue's 30 s, in CPU time (the process and the compiler; measured ~13 s, most of it
-    # gcc on the generated linearization); the wall time on the shared 2-core machine is bounded loosely
+    # export + build within the issue's 30 s, in CPU time (the process and the compiler; measured 10 s, 16 s with a
+    # cold cache of the Python twin's compiled functions; most of it gcc on the generated linearization, ~5 s at
+    # -O1); the wall time on the shared 2-core machine (14-16 s in the bench, 41 s cold at a load of 8) loosely
     assert cpu < 30.0 and wall < 180.0, (cpu, wall)
     ac = load_aircraft(aircraft)
     m = json.loads((d / "export.json").read_text())
