@@ -217,13 +217,13 @@ class PIDController:
 
     def _bind(self, sv: NDArray[np.float64] | None) -> None:
         """Buffers of the law's functions: two alternating state vectors (``sv`` or a fresh one current)."""
-        step_fn, att_fn = pid_law.pid_functions(self.compiled)
-        self._S = (np.zeros(pid_law.NS), np.zeros(pid_law.NS))
+        step_fn, att_fn = self._functions()
+        self._cb = self._constants_vector()
+        ns = pid_law.NS + len(pid_law.SCHEDULE_STATES) * self._gain_table
+        self._S = (np.zeros(ns), np.zeros(ns))
         self._cur = 0
         self._yb, self._rb, self._ab = np.zeros(NOBS), np.zeros(4), np.zeros(2)
         self._ub, self._fb = np.zeros(NU), np.zeros(1)
-        c = self.law_constants()
-        self._cb = np.array([c[k] for k in pid_law.CONSTS])
         self._i_ff_bank = pid_law.CONSTS.index("ff_bank")
         self._flag = memoryview(self._fb)
         self._evals: list[list[Any]] = [[], []]
@@ -245,6 +245,18 @@ class PIDController:
             self._S[0][pid_law.STATE.index("first")] = 1.0
         else:
             self._S[0][:] = sv
+
+    #: Whether the law is the gain table's (:mod:`fwctl.design.schedule_pid`: its state has the scheduling variables).
+    _gain_table = False
+
+    def _functions(self) -> tuple[Any, Any]:
+        """The law's ``(step, attitude)`` functions (:func:`fwctl.design.pid_law.pid_functions`)."""
+        return pid_law.pid_functions(self.compiled)
+
+    def _constants_vector(self) -> NDArray[np.float64]:
+        """The law's constants vector (:data:`fwctl.design.pid_law.CONSTS` layout)."""
+        c = self.law_constants()
+        return np.array([c[k] for k in pid_law.CONSTS])
 
     _RUNTIME = frozenset(("_S", "_cur", "_yb", "_rb", "_ab", "_ub", "_fb", "_cb", "_flag",
                           "_evals", "_step_ev", "_att_ev", "_bound", "_seen", "_y_mv",
@@ -270,7 +282,7 @@ class PIDController:
     @property
     def state(self) -> PIDState:
         """A copy of the runtime state (integrators, filters, zone, counters, the airspeed filter's wind)."""
-        v = dict(zip(pid_law.STATE, self._S[self._cur].tolist(), strict=True))
+        v = dict(zip(pid_law.STATE, self._S[self._cur][: pid_law.NS].tolist(), strict=True))
         ints = ("zone", "steps", "zone_changes", "phi_c_sat", "theta_c_sat")
         four = {"act": [v[f"act_{k}"] for k in "eart"], "lim": [int(v[f"lim_{k}"]) for k in "eart"]}
         kw = {k: (int(v[k]) if k in ints else v[k]) for k in PIDState.__dataclass_fields__ if k in v}
@@ -285,7 +297,7 @@ class PIDController:
         The airspeed filter restarts its start-up average (its wind estimate is overwritten by the first sample).
         """
         old = self._S[self._cur]
-        new = np.zeros(pid_law.NS)
+        new = np.zeros(old.size)
         for k in ("wind_n", "wind_e", "wind_d"):  # as AirspeedFilter.reset, which keeps the estimate
             i = pid_law.STATE.index(k)
             new[i] = old[i]

@@ -116,6 +116,9 @@ class PIDDesign:
         this [-] (no servo model: the sample rate's Nyquist frequency divided by it).
     pm_inner, pm_outer : float
         Closed-loop method: phase margins [rad] the pitch and roll loops and the altitude loop are designed to.
+    gm_inner : float
+        Closed-loop method: the gain margin factor [-] (> 1; 2: 6 dB) the pitch and roll loops keep on both sides of
+        every phase crossover.
     W_i_outer : float
         Closed-loop method: the outer PI zeros (altitude, course) sit at the crossover divided by this [-].
     rolloff : float
@@ -154,6 +157,7 @@ class PIDDesign:
     servo_separation: float = 4.0
     pm_inner: float = math.radians(55.0)
     pm_outer: float = math.radians(60.0)
+    gm_inner: float = 2.0
     W_i_outer: float = 5.0
     rolloff: float = 4.0
     throttle_corner: float = 4.0
@@ -178,6 +182,8 @@ class PIDDesign:
             raise ValueError(f"PIDDesign.rudder must be one of {RUDDER_MODES}, got {self.rudder!r}")
         if self.method not in METHODS:
             raise ValueError(f"PIDDesign.method must be one of {METHODS}, got {self.method!r}")
+        if not (isinstance(self.gm_inner, int | float) and 1 < self.gm_inner < math.inf):
+            raise ValueError(f"PIDDesign.gm_inner must be a finite gain margin factor > 1, got {self.gm_inner!r}")
         for name in ("pm_inner", "pm_outer"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0 < v < math.pi / 2):

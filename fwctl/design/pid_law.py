@@ -37,12 +37,15 @@ from typing import Any
 import casadi as ca
 
 from fwctl.design.airspeed_filter import filter_step
+from fwctl.design.schedule import hat_weights
 from fwctl.model.compile import compiled_or_interpreted
 from fwctl.model.frames import CASADI
 from fwctl.model.state import NOBS
 
-__all__ = ["STATE", "CONSTS", "NS", "NC", "SCALED_GAINS", "PIDState", "observe", "outer_loops", "inner_loops",
-           "airspeed_scaling", "pid_step", "pid_attitude", "pid_functions", "roll_loop_denominator"]  # fmt: skip
+__all__ = ["STATE", "CONSTS", "NS", "NC", "SCALED_GAINS", "SCHEDULE_STATES", "SHARED", "INTERPOLATED", "PIDState",
+           "observe", "outer_loops", "inner_loops", "airspeed_scaling", "pid_step", "pid_attitude", "pid_functions",
+           "roll_loop_denominator", "scheduled_constant_layout", "schedule_constants",
+           "scheduled_functions"]  # fmt: skip
 
 #: Entries of the state vector ``s``: the fields of :class:`PIDState` (counters and the
 #: zone as floats; ``sat_*`` and ``zone_*`` are the lists ``sat`` and ``zone_steps``), then the airspeed
@@ -77,6 +80,18 @@ CONSTS: tuple[str, ...] = (
     "ff_bank", "sched_e", "sched_a", "sched_r", "va_trim", "va_lo", "va_hi",
 )  # fmt: skip
 NS, NC = len(STATE), len(CONSTS)
+#: The gain-table law's extra states (after :data:`STATE`): the low-passed scheduling airspeed [m/s] and altitude [m].
+SCHEDULE_STATES: tuple[str, ...] = ("sched_va", "sched_h")
+#: The constants every point of a gain table shares (limits, sample period, mode switches, the airspeed filter, the
+#: NaN probe, the guidance's bank feed-forward, the airspeed scaling's switches and band); the others
+#: (:data:`INTERPOLATED`: gains, trim feed-forward, filter and reference-model coefficients) are the table's.
+SHARED: tuple[str, ...] = (
+    "lo_e", "lo_a", "lo_r", "lo_t", "hi_e", "hi_a", "hi_r", "hi_t", "du_e", "du_a", "du_r", "du_t", "phi_max",
+    "theta_max", "dphi", "h_hold", "dt", "yaw_damper", "va_filter", "va_a", "va_n_avg", "zero", "ff_bank", "sched_e",
+    "sched_a", "sched_r", "va_trim", "va_lo", "va_hi",
+)  # fmt: skip
+#: The constants a gain table interpolates between its design points (:data:`CONSTS` order).
+INTERPOLATED: tuple[str, ...] = tuple(k for k in CONSTS if k not in SHARED)
 
 
 @dataclass(slots=True)
@@ -584,3 +599,123 @@ def pid_functions(compiled: bool = True) -> tuple[ca.Function, ca.Function]:
         if compiled:
             _FUNCTIONS[True] = tuple(compiled_or_interpreted(list(fns), "the PID control law"))  # type: ignore[assignment]
     return _FUNCTIONS[compiled]
+
+
+# -- the gain table ------------------------------------------------------------------------------------------------
+def scheduled_constant_layout(n_va: int, n_h: int) -> tuple[str, ...]:
+    """Names of the gain-table law's constants: :data:`CONSTS` (the shared ones read from here), the grid ``va_<i>``
+    [m/s] and ``alt_<j>`` [m], the scheduling low-pass blend factor ``a_sched``, then per design point ``p``
+    (airspeed outermost) its :data:`INTERPOLATED` constants as ``g{p}_<name>``."""
+    names = [*CONSTS, *(f"va_{i}" for i in range(n_va)), *(f"alt_{j}" for j in range(n_h)), "a_sched"]
+    for p in range(n_va * n_h):
+        names += [f"g{p}_{k}" for k in INTERPOLATED]
+    return tuple(names)
+
+
+def schedule_constants(s: Dict, y: Any, c: Dict, table: Any, va_grid: Any, h_grid: Any, a: Any,
+                       ops: SimpleNamespace = CASADI) -> Dict:  # fmt: skip
+    """Advance the scheduling variables in ``s`` (in place) and interpolate the gain table there.
+
+    Parameters
+    ----------
+    s : dict
+        State (:data:`STATE` and :data:`SCHEDULE_STATES` names; ``first`` as it was before :func:`observe`).
+    y : sequence, shape (NOBS,)
+        The observation the loops read (after the airspeed filter).
+    c : dict
+        Constants (:data:`CONSTS` names; the shared ones are kept).
+    table : sequence of sequences
+        Per design point (airspeed outermost), its :data:`INTERPOLATED` constants.
+    va_grid, h_grid : sequence
+        The design airspeeds [m/s] and altitudes [m], increasing.
+    a : float or SX
+        Blend factor of the scheduling low-pass per sample, ``1 - exp(-dt / tau)`` [-].
+    ops : SimpleNamespace
+        :data:`~fwctl.model.frames.CASADI` or :data:`~fwctl.model.frames.SCALAR`.
+
+    Returns
+    -------
+    dict
+        ``c`` with the :data:`INTERPOLATED` constants the bilinear interpolation of the table at the new scheduling
+        airspeed and altitude (:func:`fwctl.design.schedule.hat_weights`, held at the grid's edge outside it),
+        summed in point order. On the first sample after a reset the scheduling variables start at the measured
+        airspeed and altitude, then follow ``x += a (measured - x)``.
+    """
+    sel = ops.if_else
+    first = s["first"] == 1.0
+    for k, m in (("sched_va", y[12]), ("sched_h", -y[2])):
+        s[k] = sel(first, m, s[k] + a * (m - s[k]))
+    w = [p * q for p in hat_weights(s["sched_va"], va_grid, ops) for q in hat_weights(s["sched_h"], h_grid, ops)]
+    c = dict(c)
+    for k, name in enumerate(INTERPOLATED):
+        acc = w[0] * table[0][k]
+        for p in range(1, len(w)):
+            acc = acc + w[p] * table[p][k]
+        c[name] = acc
+    return c
+
+
+def _scheduled(s0: Dict, y: Any, c0: Dict, table: Any, grids: Any, a: Any,
+               ops: SimpleNamespace) -> tuple[Dict, Any, Dict]:  # fmt: skip
+    """The airspeed filter, the scheduling variables and the table at them, the start values: ``(s, y, c)``."""
+    _, yl = observe(s0, y, c0, ops)  # the filtered airspeed (the filter's constants are shared)
+    s = dict(s0)
+    c = schedule_constants(s, yl, c0, table, *grids, a, ops)
+    s, yl = observe(s, y, c, ops)  # the start values of the interpolated trim
+    return s, yl, c
+
+
+def _build_scheduled(n_va: int, n_h: int) -> tuple[ca.Function, ca.Function]:
+    names = scheduled_constant_layout(n_va, n_h)
+    ns, ni, npt = NS + len(SCHEDULE_STATES), len(INTERPOLATED), n_va * n_h
+    sv, yv, rv, av, cv = (ca.SX.sym(n, k) for n, k in (("s", ns), ("y", NOBS), ("ref", 4), ("att", 2),
+                                                        ("c", len(names))))  # fmt: skip
+    c0 = {k: cv[i] for i, k in enumerate(CONSTS)}
+    va_g = [cv[NC + i] for i in range(n_va)]
+    h_g = [cv[NC + n_va + j] for j in range(n_h)]
+    a = cv[NC + n_va + n_h]
+    off = NC + n_va + n_h + 1
+    table = [[cv[off + p * ni + k] for k in range(ni)] for p in range(npt)]
+    keys = STATE + SCHEDULE_STATES
+    y, ref, att = [yv[i] for i in range(NOBS)], [rv[i] for i in range(4)], [av[0], av[1]]
+    fns = []
+    for attitude in (False, True):
+        s0 = {k: sv[i] for i, k in enumerate(keys)}
+        s, yl, c = _scheduled(s0, y, c0, table, (va_g, h_g), a, CASADI)
+        if attitude:
+            s["Va_f"] = s["Va_f"] + c["a_V"] * (ref[2] - s["Va_f"])
+            d_t, s["I_V"] = _pi(c["ff_t"], c["kp_V"], c["ki_V"], s["Va_f"] - yl[12], s["I_V"], c["dt"], c["lo_t"],
+                                c["hi_t"], CASADI)  # fmt: skip
+            pm, tm = c["phi_max"], c["theta_max"]
+            u = inner_loops(s, yl, _min(_max(att[0], -pm, CASADI), pm, CASADI),
+                            _min(_max(att[1], -tm, CASADI), tm, CASADI), d_t, ref[3], c)  # fmt: skip
+            flag = _probe(y, c["zero"]) + _probe([*ref, att[0], att[1]], c["zero"])
+            fns.append(ca.Function("pid_scheduled_attitude", [sv, yv, rv, av, cv],
+                                   [ca.vertcat(*u), ca.vertcat(*(s[k] for k in keys)), flag],
+                                   ["s", "y", "ref", "att", "c"], ["u", "s_next", "flag"]))  # fmt: skip
+        else:
+            phi_c, theta_c, d_t = outer_loops(s, yl, ref, c)
+            u = inner_loops(s, yl, phi_c, theta_c, d_t, ref[3], c)
+            flag = _probe(y, c["zero"]) + _probe(ref, c["zero"])
+            fns.append(ca.Function("pid_scheduled_step", [sv, yv, rv, cv],
+                                   [ca.vertcat(*u), ca.vertcat(*(s[k] for k in keys)), flag],
+                                   ["s", "y", "ref", "c"], ["u", "s_next", "flag"]))  # fmt: skip
+    return fns[0], fns[1]
+
+
+_SCHEDULED: dict[tuple[int, int, bool], tuple[ca.Function, ca.Function]] = {}
+
+
+def scheduled_functions(n_va: int, n_h: int, compiled: bool = True) -> tuple[ca.Function, ca.Function]:
+    """``(pid_scheduled_step, pid_scheduled_attitude)``: :func:`pid_functions` with the :data:`INTERPOLATED`
+    constants interpolated on an ``n_va`` x ``n_h`` gain table at the low-passed airspeed and altitude
+    (:func:`schedule_constants`; state :data:`STATE` + :data:`SCHEDULE_STATES`, constants
+    :func:`scheduled_constant_layout`), traced once per process and grid size; ``compiled`` as
+    :func:`pid_functions`."""
+    key = (int(n_va), int(n_h), bool(compiled))
+    if key not in _SCHEDULED:
+        fns = _SCHEDULED.get((*key[:2], False)) or _build_scheduled(*key[:2])
+        _SCHEDULED[(*key[:2], False)] = fns
+        if compiled:
+            _SCHEDULED[key] = tuple(compiled_or_interpreted(list(fns), "the scheduled PID control law"))  # type: ignore[assignment]
+    return _SCHEDULED[key]

@@ -13,8 +13,8 @@ law's own blocks (:func:`fwctl.design.analysis.loops.loop_model`, the Jacobians 
    frequency responses of the plant with servo and delay, the PD (pitch) and PID (roll, its integrator zero at
    ``wc / W_i_phi``) gains that put the crossover at ``wc`` with the phase margin ``pm_inner`` are solved exactly at
    each frequency; ``wc`` is the highest frequency up to ``w_cap`` whose gains have the plant's sign, do not exceed
-   the textbook proportional gain (the actuator-headroom rule ``kp = delta_max / e_max``) and keep 6 dB of gain
-   margin on both sides of every phase crossover.
+   the textbook proportional gain (the actuator-headroom rule ``kp = delta_max / e_max``) and keep the gain margin
+   ``gm_inner`` (default a factor 2, 6 dB) on both sides of every phase crossover.
 3. Inner bandwidths: the -3 dB bandwidths ``wb`` of the closed inner loops ``theta / theta_c`` and ``phi / phi_c``.
 4. Outer loops on those closed inner loops (the yaw damper and the airspeed-with-throttle loop closed):
    altitude at ``theta_c``: PI plus vertical-speed damping, crossover ``wb_theta / separation``, phase margin
@@ -48,7 +48,6 @@ ComplexArray = NDArray[np.complex128]
 #: Every feedback gain of the cascade: set to 0 to open the loops a design step does not close.
 _FEEDBACK = ("kp_phi", "kd_phi", "ki_phi", "k_ari", "kp_chi", "ki_chi", "kp_beta", "ki_beta", "k_r", "kp_theta",
              "kd_theta", "kp_h", "ki_h", "kd_h", "kp_V2", "ki_V2", "kp_V", "ki_V")  # fmt: skip
-_GM = 2.0  # 6 dB: the gain margin kept on both sides of every phase crossover [-]
 _ITERATIONS = 8  # re-sizings of the inner loops on their true margins
 _PM_SLACK = math.radians(3.0)  # a true inner margin this much below pm_inner re-sizes the loop [rad]
 _PM_CASCADE = math.radians(50.0)  # an inner loop's margin with the outer loops closed (45 deg required) [rad]
@@ -100,13 +99,14 @@ def _loop(ac: Aircraft, tp: TrimPoint, lin: Any, g: PIDGains, dt: float) -> Any:
     return loop_model(PIDController(ac, tp, g, dt=dt, compiled=False), lin, compute_delay=True, ac=ac)
 
 
-def _margins_ok(L: ComplexArray) -> bool:
-    """Whether every phase crossover of the loop ``L`` (sampled on a grid) keeps the gain 6 dB away from 1."""
+def _margins_ok(L: ComplexArray, gm: float = 2.0) -> bool:
+    """Whether every phase crossover of the loop ``L`` (sampled on a grid) keeps the gain the factor ``gm`` [-] (2:
+    6 dB) away from 1."""
     ang = np.angle(-L)  # 0 at the -180 deg crossing
     cross = np.nonzero((np.sign(ang[:-1]) != np.sign(ang[1:])) & (np.abs(ang[:-1]) < 1.5) & (np.abs(ang[1:]) < 1.5))[0]
     for k in cross:
         m = 0.5 * (abs(L[k]) + abs(L[k + 1]))
-        if 1.0 / _GM < m < _GM:
+        if 1.0 / gm < m < gm:
             return False
     return True
 
@@ -123,10 +123,12 @@ def _two_gain(w: NDArray[np.float64], Pa: ComplexArray, Pb: ComplexArray, k: int
 
 
 def _inner(w: NDArray[np.float64], P: ComplexArray, Pd: ComplexArray, integ: ComplexArray | None, zi: float,
-           sign: float, kp_max: float, w_cap: float, pm: float) -> tuple[float, float, float]:  # fmt: skip
+           sign: float, kp_max: float, w_cap: float, pm: float, gm: float = 2.0
+           ) -> tuple[float, float, float]:  # fmt: skip
     """``(kp, kd, wc)``: the highest crossover ``wc <= w_cap`` of ``L = kp (1 + zi wc I) P + kd Pd`` (``I`` the
     discrete integrator ``dt / (1 - z^-1)``, ``zi wc`` the integrator zero; ``integ=None``: PD) with phase margin
-    ``pm``, gains of sign ``sign``, ``|kp| <= kp_max`` and 6 dB of gain margin at every phase crossover."""
+    ``pm``, gains of sign ``sign``, ``|kp| <= kp_max`` and the gain margin factor ``gm`` [-] (2: 6 dB) at every phase
+    crossover."""
     best = (math.nan, math.nan, math.nan)
     for k in range(len(w)):
         if w[k] > w_cap:
@@ -139,7 +141,7 @@ def _inner(w: NDArray[np.float64], P: ComplexArray, Pd: ComplexArray, integ: Com
             L = kp * Pa + kd * Pd
             if math.pi + float(np.angle(L[k])) < pm - 1e-6 and kd == 0.0:
                 continue
-            if np.any(np.abs(L[k + 1 :]) > 1.0 + 1e-9) or not _margins_ok(L):  # one crossover, 6 dB both sides
+            if np.any(np.abs(L[k + 1 :]) > 1.0 + 1e-9) or not _margins_ok(L, gm):  # one crossover, gm both sides
                 continue
             best = (float(kp), float(kd), float(w[k]))
             break
@@ -268,15 +270,15 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
         caps = {"theta": w_cap, "phi": w_cap}
         for _ in range(_ITERATIONS):  # re-size a loop whose true margin (interconnect, coupling) falls short
             kp_th, kd_th, wc_th = _inner(w, pe["theta"], F * th_dot, None, 0.0, math.copysign(1.0, g.kp_theta),
-                                         abs(g.kp_theta), caps["theta"], d.pm_inner)  # fmt: skip
+                                         abs(g.kp_theta), caps["theta"], d.pm_inner, d.gm_inner)  # fmt: skip
             kp_ph, kd_ph, wc_ph = _inner(w, pa["phi"], F * ph_dot, integ, 1.0 / d.W_i_phi,
                                          math.copysign(1.0, g.kp_phi), abs(g.kp_phi), caps["phi"],
-                                         d.pm_inner)  # fmt: skip
+                                         d.pm_inner, d.gm_inner)  # fmt: skip
             for name, v in (("pitch (delta_e)", wc_th), ("roll (delta_a)", wc_ph)):
                 if not math.isfinite(v):
                     raise LoopShapingError(f"closed-loop design: no crossover of the {name} loop up to {w_cap:.3g} "
-                                         f"rad/s meets the {math.degrees(d.pm_inner):.0f} deg phase margin and 6 dB "
-                                         "gain margins")  # fmt: skip
+                                         f"rad/s meets the {math.degrees(d.pm_inner):.0f} deg phase margin and "
+                                         f"{20.0 * math.log10(d.gm_inner):.3g} dB gain margins")  # fmt: skip
             inner = dataclasses.replace(yd, kp_theta=kp_th, kd_theta=kd_th, kp_phi=kp_ph, kd_phi=kd_ph,
                                         ki_phi=kp_ph * wc_ph / d.W_i_phi, k_ari=g.k_ari, kp_beta=g.kp_beta,
                                         ki_beta=g.ki_beta)  # fmt: skip

@@ -252,9 +252,11 @@ def make_controller(
         ``MPCSettings`` / ``NMPCSettings``), the LQR is designed on the model with that delay (``delay`` of
         :func:`fwctl.design.lqr.design_lqr`); the PID ignores it.
     scheduled : bool
-        The scheduled design (:data:`SCHEDULED`): the PID with its inner loops scaled by the airspeed
-        (:func:`fwctl.design.pid_law.airspeed_scaling`), the LQR designed at every point of the aircraft file's
-        ``[design.schedule]`` grid (:func:`fwctl.design.schedule.schedule_grid`) and interpolated
+        The scheduled design (:data:`SCHEDULED`): the PID designed at every point of the aircraft file's
+        ``[design.schedule]`` grid to ``fwctl analyze``'s requirements and interpolated (a gain table,
+        :mod:`fwctl.design.schedule_pid`; with ``pid = "scaling"`` there: the cruise design with its inner loops
+        scaled by the airspeed, :func:`fwctl.design.pid_law.airspeed_scaling`), the LQR designed at every point of
+        that grid (:func:`fwctl.design.schedule.schedule_grid`) and interpolated
         (:mod:`fwctl.design.schedule_lqr`), its frozen design at ``tp`` as its :attr:`gains`; the MPC designed at
         every grid point, the nearest point's flown and switched bumplessly (:mod:`fwctl.design.schedule_mpc`).
 
@@ -278,7 +280,19 @@ def make_controller(
         from fwctl.design.pid import PIDController
         from fwctl.design.pid_design import design_pid
 
-        scaled = schedule_grid(ac).pid_surfaces if scheduled else ()
+        grid = schedule_grid(ac) if scheduled else None
+        if grid is not None and grid.pid == "table":  # designed at every grid point, its constants interpolated
+            from fwctl.design.pid_design import pid_design_for
+            from fwctl.design.schedule_pid import ScheduledPIDController, design_point, design_scheduled_pid
+
+            m, base = model or Model(ac), pid_design_for(ac)
+
+            def point(v: float, h: float) -> Any:
+                tp_p = grid_trim(ac, m, v, h)
+                return design_point(ac, tp_p, linearize(m, tp_p), dt, base, airspeed_filter)
+
+            return ScheduledPIDController(ac, tp, design_scheduled_pid(grid, point), airspeed_filter=airspeed_filter)
+        scaled = grid.pid_surfaces if grid is not None else ()
         return PIDController(ac, tp, design_pid(ac, tp, dt=dt), dt=dt, airspeed_filter=airspeed_filter,
                              scheduled=scheduled, scaled_surfaces=scaled)  # fmt: skip
     if lin is None:

@@ -3,8 +3,10 @@
 A scheduled design (``--scheduled``; :func:`fwctl.design.registry.make_controller`) is designed at the points of a
 grid of airspeed x altitude and flies the design of its current condition: the LQR interpolates its gains and trim
 linearly between the grid points (:mod:`fwctl.design.schedule_lqr`), reading a first-order filtered airspeed and
-altitude (time constant ``tau``); the PID scales its inner loops by the airspeed (PX4 / ArduPilot style,
-:func:`fwctl.design.pid_law.airspeed_scaling`) and needs no grid.
+altitude (time constant ``tau``); the PID is designed at every grid point too and interpolates its law's constants
+the same way (a gain table, :mod:`fwctl.design.schedule_pid`; ``pid = "table"``, the default) or, with ``pid =
+"scaling"``, scales its cruise design's inner loops by the airspeed (PX4 / ArduPilot style,
+:func:`fwctl.design.pid_law.airspeed_scaling`; no grid).
 
 ``[design.schedule]`` of the aircraft file (every key optional)::
 
@@ -12,12 +14,13 @@ altitude (time constant ``tau``); the PID scales its inner loops by the airspeed
     va = [18.0, 21.0, 25.0, 30.0]     # design airspeeds [m/s], increasing
     altitude = [100.0, 1000.0]        # design altitudes [m], increasing
     tau = 1.0                         # time constant of the scheduling variables' low-pass [s]
-    scale_elevator = true             # the PID's airspeed scaling of each surface's loop
+    pid = "table"                     # the scheduled PID: "table" (gain table) or "scaling" (airspeed scaling)
+    scale_elevator = true             # with pid = "scaling": the airspeed scaling of each surface's loop
     scale_aileron = true
     scale_rudder = true
 
 Defaults: ``va`` the cruise airspeed times (0.72, 0.86, 1, 1.2), ``altitude`` the cruise altitude alone, ``tau`` 1 s,
-every surface scaled.
+the gain table, every surface scaled.
 
 :func:`hat_weights` are the interpolation weights the law computes (written once over ``ops``: the compiled law
 traces them, :meth:`fwctl.design.schedule_lqr.ScheduledLQRGains.at` evaluates them on floats).
@@ -34,13 +37,15 @@ from fwctl.model.errors import AircraftFileError
 from fwctl.model.frames import SCALAR
 from fwctl.model.params import Aircraft
 
-__all__ = ["DEFAULT_VA_FACTORS", "SURFACES", "ScheduleGrid", "hat_weights", "schedule_grid"]
+__all__ = ["DEFAULT_VA_FACTORS", "PID_SCHEDULES", "SURFACES", "ScheduleGrid", "hat_weights", "schedule_grid"]
 
 #: Default design airspeeds as multiples of the cruise airspeed [-].
 DEFAULT_VA_FACTORS = (0.72, 0.86, 1.0, 1.2)
 #: The surfaces whose PID loops the airspeed scaling may scale (``scale_<surface>``).
 SURFACES = ("elevator", "aileron", "rudder")
-_KEYS = ("va", "altitude", "tau", *(f"scale_{s}" for s in SURFACES))
+#: The scheduled PID's kinds (``pid``): a gain table over the grid, or the cruise design scaled by the airspeed.
+PID_SCHEDULES = ("table", "scaling")
+_KEYS = ("va", "altitude", "tau", "pid", *(f"scale_{s}" for s in SURFACES))
 
 
 @dataclass(frozen=True)
@@ -56,13 +61,17 @@ class ScheduleGrid:
     tau : float
         Time constant of the first-order low-pass of the scheduling airspeed and altitude [s], > 0.
     pid_surfaces : tuple of str
-        The surfaces whose PID loops are scaled by the airspeed (among :data:`SURFACES`).
+        With ``pid = "scaling"``: the surfaces whose PID loops are scaled by the airspeed (among :data:`SURFACES`).
+    pid : str
+        The scheduled PID (:data:`PID_SCHEDULES`): ``"table"`` (designed at every grid point, interpolated) or
+        ``"scaling"`` (the cruise design's inner loops scaled by the airspeed).
     """
 
     va: tuple[float, ...]
     altitude: tuple[float, ...]
     tau: float = 1.0
     pid_surfaces: tuple[str, ...] = SURFACES
+    pid: str = "table"
 
     def __post_init__(self) -> None:
         for name in ("va", "altitude"):
@@ -74,6 +83,8 @@ class ScheduleGrid:
             raise ValueError(f"ScheduleGrid.va must be positive airspeeds [m/s], got {list(self.va)}")
         if not (math.isfinite(self.tau) and self.tau > 0.0):
             raise ValueError(f"ScheduleGrid.tau must be a positive time constant [s], got {self.tau!r}")
+        if self.pid not in PID_SCHEDULES:
+            raise ValueError(f"ScheduleGrid.pid must be one of {', '.join(PID_SCHEDULES)}, got {self.pid!r}")
         if bad := [s for s in self.pid_surfaces if s not in SURFACES]:
             raise ValueError(f"ScheduleGrid.pid_surfaces: unknown surface(s) {bad}; valid: {', '.join(SURFACES)}")
 
@@ -106,8 +117,8 @@ def schedule_grid(ac: Aircraft) -> ScheduleGrid:
     ------
     AircraftFileError
         Naming the file and the field ``design.schedule.<key>``: an unknown key, a grid that is not a list of
-        increasing numbers (an airspeed not positive), a ``tau`` that is not a positive number, a ``scale_<surface>``
-        that is not true or false.
+        increasing numbers (an airspeed not positive), a ``tau`` that is not a positive number, a ``pid`` that is
+        not one of :data:`PID_SCHEDULES`, a ``scale_<surface>`` that is not true or false.
     """
     table = ac.design.for_controller("schedule")
     for k in table:
@@ -127,6 +138,11 @@ def schedule_grid(ac: Aircraft) -> ScheduleGrid:
         if isinstance(table["tau"], bool | str | tuple):
             raise AircraftFileError(ac.source, "design.schedule.tau", f"must be a number [s], got {table['tau']!r}")
         kw["tau"] = float(table["tau"])
+    if "pid" in table:
+        if table["pid"] not in PID_SCHEDULES:
+            raise AircraftFileError(ac.source, "design.schedule.pid", f"must be one of {', '.join(PID_SCHEDULES)}, "
+                                    f"got {table['pid']!r}")  # fmt: skip
+        kw["pid"] = table["pid"]
     for s in SURFACES:
         v = table.get(f"scale_{s}", True)
         if not isinstance(v, bool):
