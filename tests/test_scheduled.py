@@ -1,5 +1,6 @@
-"""Scheduled designs (issue 26 item 2): the PID's airspeed scaling, the LQR interpolated on its design grid, the
-``--scheduled`` flag and the ``[design.schedule]`` table of the aircraft file."""
+"""Scheduled designs (issue 26 item 2): the PID's airspeed scaling and its gain table, the LQR interpolated on its
+design grid, the ``--scheduled`` flag, the ``[design.schedule]`` table of the aircraft file and the comparison
+report's envelope section."""
 
 from __future__ import annotations
 
@@ -18,10 +19,11 @@ from fwctl.design.airspeed_filter import AirspeedFilterSettings
 from fwctl.design.analysis.blocks import pid_blocks
 from fwctl.design.lqr import LQRController
 from fwctl.design.pid import PIDController
-from fwctl.design.pid_design import design_pid
+from fwctl.design.pid_design import design_pid, pid_design_for
 from fwctl.design.registry import grid_trim, make_controller
 from fwctl.design.schedule import ScheduleGrid, hat_weights, schedule_grid
 from fwctl.design.schedule_lqr import ScheduledLQRController, design_scheduled_lqr
+from fwctl.design.schedule_pid import FrozenPIDController, design_point, design_scheduled_pid, violation
 from fwctl.model.frames import SCALAR
 from fwctl.model.linearize import linearize
 from fwctl.model.params import AircraftFileError, aircraft_from_dict
@@ -408,3 +410,164 @@ def test_a_design_file_carries_a_schedule_grid(tmp_path):
         bad.write_text(text)
         with pytest.raises(DesignFileError, match=field.replace(".", r"\.")):
             read_design_file(bad)
+
+
+# -- the PID gain table --------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def pid_table(aerosonde, aero_model):
+    """The gain-table PID on a two-point grid, 21.5 and 25 m/s (both pass with the aircraft's own choices)."""
+    grid = ScheduleGrid(va=(21.5, 25.0), altitude=(100.0,))
+    base = pid_design_for(aerosonde)
+
+    def point(v, h):
+        tp = grid_trim(aerosonde, aero_model, v, h)
+        return design_point(aerosonde, tp, linearize(aero_model, tp), 0.01, base, RAW)
+
+    return design_scheduled_pid(grid, point)
+
+
+def test_pid_table_at_a_grid_point_is_the_point_design(pid_table, aerosonde, aero_model):
+    """At each grid point the table's constants are those of the fixed PID designed at that point's trim, exactly
+    (but the unused trim airspeed of the airspeed scaling, shared), and that design meets analyze's requirements there with the aircraft's own choices (no back-off)."""
+    for p, (va, h) in zip(pid_table.points, pid_table.grid.points, strict=True):
+        tp = grid_trim(aerosonde, aero_model, va, h)
+        fixed = PIDController(aerosonde, tp, design_pid(aerosonde, tp, dt=0.01), 0.01, airspeed_filter=RAW,
+                              compiled=False)  # fmt: skip
+        assert p.requirements_pass and p.changes == {} and p.failed == ()
+        c, cf = pid_table.constants_at(va, h), fixed.law_constants()
+        assert c["sched_e"] == c["sched_a"] == c["sched_r"] == 0.0  # no airspeed scaling: its va_trim unused
+        assert {k: v for k, v in c.items() if k != "va_trim"} == {k: v for k, v in cf.items() if k != "va_trim"}
+        assert pid_table.gains_at(va, h) == p.gains
+    assert pid_table.passed() == 2
+
+
+def test_pid_table_between_points_is_the_linear_interpolation(pid_table):
+    """At 30 % of the way from 21.5 to 25 m/s every interpolated constant is 0.7 / 0.3 of the two points' (1e-12),
+    the shared ones (limits, sample period, switches) the first point's; outside the grid the end point's hold."""
+    va = 21.5 + 0.3 * 3.5
+    c, (p1, p2) = pid_table.constants_at(va, 100.0), pid_table.points
+    c1, c2 = p1.constants, p2.constants
+    assert any(c1[k] != c2[k] for k in pid_law.INTERPOLATED)  # the two designs differ
+    for k in pid_law.INTERPOLATED:
+        assert c[k] == pytest.approx(0.7 * c1[k] + 0.3 * c2[k], rel=1e-12, abs=1e-15), k
+    for k in pid_law.SHARED:
+        assert c[k] == c1[k], k
+    g = pid_table.gains_at(va, 100.0)
+    assert g.kp_theta == pytest.approx(0.7 * p1.gains.kp_theta + 0.3 * p2.gains.kp_theta, rel=1e-12)
+    hi, lo = pid_table.constants_at(40.0, 100.0), pid_table.constants_at(10.0, 500.0)
+    assert all(hi[k] == c2[k] for k in pid_law.INTERPOLATED) and lo == c1
+
+
+@pytest.mark.parametrize("va", [25.0, 23.05])
+def test_compiled_pid_table_flies_the_interpolation(pid_table, aerosonde, aero_model, va):
+    """The compiled gain-table law at a condition (its scheduling variables started there) gives the inputs of the
+    fixed law with the constants frozen there, over 50 samples (1e-10), and a copy made mid-run continues alike."""
+    import copy
+
+    from fwctl.design.schedule_pid import ScheduledPIDController
+
+    tq = trim(aero_model, va, altitude=100.0)
+    sched = ScheduledPIDController(aerosonde, tq, pid_table, airspeed_filter=RAW, compiled=True)
+    y, ref = _obs(tq), np.array([102.0, 0.1, va + 1.0, 0.0])
+    sched.step(0.0, y, ref)  # starts the scheduling variables at the observation
+    vs, hs = sched.scheduling
+    assert (vs, hs) == pytest.approx((va, 100.0), abs=1e-9)
+    frozen = sched.frozen(vs, hs)
+    sched.reset()
+    rng = np.random.default_rng(1)
+    for k in range(50):
+        yk = y.copy()
+        yk[[Obs.PHI, Obs.THETA, Obs.Q, Obs.R]] += rng.normal(0.0, 0.01, 4)
+        np.testing.assert_allclose(sched.step(k * 0.01, yk, ref), frozen.step(k * 0.01, yk, ref), rtol=0, atol=1e-10)
+    twin = copy.deepcopy(sched)
+    for k in range(50, 54):
+        np.testing.assert_array_equal(twin.step(k * 0.01, y, ref), sched.step(k * 0.01, y, ref))
+    assert sched.state.steps == 54 and sched.scheduling == pytest.approx((vs, hs), abs=1e-9)
+    sched.set_course_prefilter(False)  # off at every point of the table, as for the fixed law
+    frozen.set_course_prefilter(False)
+    sched.reset()
+    frozen.reset()
+    for k in range(5):
+        np.testing.assert_allclose(sched.step(k * 0.01, y, ref), frozen.step(k * 0.01, y, ref), rtol=0, atol=1e-10)
+
+
+def test_pid_table_scheduling_variables_are_low_passed(pid_table, aerosonde, aero_model):
+    """A 3 m/s jump of the airspeed (the airspeed filter off) moves the scheduling airspeed by 1 - exp(-dt / tau) of
+    it per sample; a 20 m climb the scheduling altitude likewise."""
+    from fwctl.design.schedule_pid import ScheduledPIDController
+
+    tq = trim(aero_model, 22.0, altitude=100.0)
+    sched = ScheduledPIDController(aerosonde, tq, pid_table, airspeed_filter=RAW, compiled=False)
+    y, ref = _obs(tq), np.array([100.0, 0.0, 22.0, 0.0])
+    sched.step(0.0, y, ref)
+    v0, h0 = sched.scheduling
+    y2 = y.copy()
+    y2[Obs.VA], y2[Obs.PD] = 25.0, y[Obs.PD] - 20.0
+    sched.step(0.01, y2, ref)
+    a = 1.0 - math.exp(-0.01 / pid_table.grid.tau)
+    assert sched.scheduling == pytest.approx((v0 + a * 3.0, h0 + a * 20.0), rel=1e-12)
+
+
+def test_scheduled_pid_passes_where_the_cruise_design_fails(aerosonde, aero_model, cruise):
+    """The Aerosonde at 30 m/s: the cruise PID (25 m/s) misses Ms <= 2 (measured 2.11); the point's own design misses
+    it too (2.23) and is re-designed with 25 % more gain margin in the inner loops (gm_inner 2.5), which passes
+    (measured Ms 1.87)."""
+    tp = grid_trim(aerosonde, aero_model, 30.0, 100.0)
+    pd = design_point(aerosonde, tp, linearize(aero_model, tp), 0.01, pid_design_for(aerosonde))
+    assert pd.requirements_pass and pd.changes == {"gm_inner": 1.25}
+    fixed = make_controller("pid", aerosonde, cruise, model=aero_model)
+    design = (25.0, 100.0, 0.0)
+    a = margin_point(aerosonde, aero_model, fixed, "pid", 30.0, 100.0, 0.0, design, True)
+    frozen = FrozenPIDController(aerosonde, tp, pd.gains, pd.constants, compiled=False)
+    b = margin_point(aerosonde, aero_model, frozen, "pid", 30.0, 100.0, 0.0, design, True)
+    assert not a.requirements_pass and "Ms" in a.failed and a.Ms > 2.0
+    assert b.requirements_pass and b.Ms < 2.0 < a.Ms
+
+
+def test_violation_measures_the_missed_requirements():
+    """0 when all pass; |value - limit| / |limit| summed over the failed ones (an Ms of 2.5 against 2: 0.25; a phase
+    margin of 30 deg against 45: 1/3)."""
+    from types import SimpleNamespace as N
+
+    assert violation([]) == 0.0
+    assert violation([N(value=2.5, limit=2.0), N(value=-30.0, limit=45.0)]) == pytest.approx(0.25 + 1.0 / 3.0)
+    assert violation([N(value=math.nan, limit=2.0)]) == 1.0
+
+
+# -- the report's envelope section ---------------------------------------------------------------------------------
+def _mp(va, h, ok, ms):
+    from fwctl.studies.envelope_margins import MarginPoint
+
+    return MarginPoint(va, h, 0.0, False, True, requirements_pass=ok, failed=() if ok else ("Ms",), Ms=ms,
+                       min_disk_alpha=0.5)  # fmt: skip
+
+
+def test_envelope_margin_map_shows_where_the_fixed_design_fails():
+    """The map's cells hold both designs' verdicts and Ms; the summary row counts them and names where the fixed
+    design fails (a hand-made two-point grid with one midpoint)."""
+    from fwctl.reports.envelope import margin_map, summary_rows
+    from fwctl.studies.schedule_margins import ScheduleMargins, SchedulePoint
+
+    grid = ScheduleGrid(va=(20.0, 30.0), altitude=(100.0,))
+    pts = (SchedulePoint(20.0, 100.0, True, False, _mp(20.0, 100.0, True, 1.61), _mp(20.0, 100.0, False, 2.12)),
+           SchedulePoint(30.0, 100.0, True, False, _mp(30.0, 100.0, True, 1.87), _mp(30.0, 100.0, True, 1.95)),
+           SchedulePoint(25.0, 100.0, False, True, _mp(25.0, 100.0, True, 1.7), _mp(25.0, 100.0, False, 2.03)))
+    sm = ScheduleMargins("plane", "pid", grid, (30.0, 100.0), pts, (20.0, 30.0), (100.0,), True)
+    md = "\n".join(margin_map(sm))
+    assert "| h \\ Va | 20 | 30 |" in md and "| 100 | ok 1.61 / **FAIL** 2.12 | ok 1.87 / ok 1.95 |" in md
+    assert "25 / 100: ok 1.70 / **FAIL** 2.03" in md
+    rows = summary_rows([sm])
+    assert rows[2] == "| pid | 3 | 3 | 1 | 20 / 100, 25 / 100 | nowhere |"
+
+
+def test_envelope_section_of_the_scheduled_lqr(aerosonde):
+    """The section on the Aerosonde's design grid (4 points and 3 midpoints): the scheduled LQR passes at all 7
+    conditions (measured, README), the NMPC is named as not analysed."""
+    from fwctl.reports.envelope import ENVELOPE_HEADING, envelope_section
+
+    md = "\n".join(envelope_section([aerosonde], ("lqr", "nmpc"), workers=1))
+    assert f"### {ENVELOPE_HEADING}" in md and "Not analysed (no scheduled design): nmpc." in md
+    assert "(Va 18, 21.5, 25, 30 m/s x h 100 m)" in md
+    row = next(ln for ln in md.splitlines() if ln.startswith("| lqr |"))
+    assert row.startswith("| lqr | 7 | 7 |") and row.endswith("| nowhere |")
+    assert "lqr: scheduled / fixed design" in md and "| 100 | ok " in md

@@ -48,7 +48,7 @@ FloatArray = NDArray[np.float64]
 #: :class:`~fwctl.design.pid_design.PIDDesign` fields (the aircraft's own choices times these). Slower airspeed loop
 #: (``wn_V``: its coupling with the altitude loop through the phugoid), more pitch gain per error (``e_theta_max``:
 #: the elevator headroom near stall), more gain margin in the inner loops (``gm_inner``), a weaker aileron-rudder
-#: interconnect (``ari_fraction``), and their combinations.
+#: interconnect (``ari_fraction``), more phase margin in the inner loops (``pm_inner``), and their combinations.
 BACKOFF: tuple[dict[str, float], ...] = (
     {"wn_V": 0.5},
     {"ari_fraction": 0.5},
@@ -57,6 +57,7 @@ BACKOFF: tuple[dict[str, float], ...] = (
     {"e_theta_max": 0.3},
     {"wn_V": 0.5, "ari_fraction": 0.5},
     {"wn_V": 0.5, "gm_inner": 1.25},
+    {"wn_V": 0.5, "pm_inner": 1.1},
     {"gm_inner": 1.25, "ari_fraction": 0.5},
     {"e_theta_max": 0.3, "wn_V": 0.5},
     {"wn_V": 0.25, "gm_inner": 1.25, "ari_fraction": 0.5},
@@ -143,6 +144,22 @@ def design_point(ac: Aircraft, tp: TrimPoint, lin: Any, dt: float, base: PIDDesi
     """
     from fwctl.design.analysis.report import analyze
 
+    key = (ac, np.asarray(tp.x).tobytes(), np.asarray(tp.u).tobytes(), float(dt), base, airspeed_filter,
+           tuple(tuple(sorted(f.items())) for f in backoff))  # fmt: skip
+    if key in _POINTS:  # an analysis and a flight of one process design the same table once
+        return _POINTS[key]
+    if len(_POINTS) >= 64:
+        _POINTS.pop(next(iter(_POINTS)))
+    _POINTS[key] = _design_point(ac, tp, lin, dt, base, airspeed_filter, backoff, analyze)
+    return _POINTS[key]
+
+
+_POINTS: dict[tuple, PointDesign] = {}
+
+
+def _design_point(ac: Aircraft, tp: TrimPoint, lin: Any, dt: float, base: PIDDesign,
+                  airspeed_filter: AirspeedFilterSettings | None, backoff: Sequence[dict[str, float]],
+                  analyze: Callable[..., Any]) -> PointDesign:  # fmt: skip
     best: tuple[float, PointDesign] | None = None
     for factors in ({}, *backoff):
         try:

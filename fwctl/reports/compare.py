@@ -12,6 +12,7 @@ from typing import Any
 
 from fwctl.reports.compare_summary import VERDICT_COLOURS, tradeoff_sentence, write_radar
 from fwctl.reports.design_changes import DESIGN_CHANGES_HEADING, design_changes_section
+from fwctl.reports.envelope import ENVELOPE_HEADING, envelope_section
 from fwctl.reports.html import heading_id, markdown_to_html
 from fwctl.reports.robustness import robustness_section
 from fwctl.sim.runs import slug
@@ -95,7 +96,8 @@ def _anchor(*parts: str) -> str:
     return heading_id(": ".join(parts))
 
 
-def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: bool = False) -> list[str]:
+def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: bool = False,
+             envelope: bool = False) -> list[str]:  # fmt: skip
     """The report's opening: verdict matrix, per-criterion ranking, winner or trade-off, radar charts, contents."""
     ctrls = tuple(cfg.controllers)
     label = {sc: scenario_label(sc) for sc in cfg.scenarios}
@@ -106,6 +108,7 @@ def _summary(records: list[dict[str, Any]], cfg: CompareConfig, out: Path, gym: 
             + ", ".join(f"[{label[sc]}](#{_anchor(a, label[sc])})" for sc in cfg.scenarios)
             + f", [robustness](#{_anchor('robustness', a)})"
             + f", [what the designs moved](#{heading_id(f'{a}: {DESIGN_CHANGES_HEADING}')})"
+            + (f", [across the envelope](#{heading_id(f'{a}: {ENVELOPE_HEADING}')})" if envelope else "")
         )
     if gym:
         from fwctl.reports.gym import GYM_HEADING
@@ -170,7 +173,8 @@ def _actuator_words(aircraft: Sequence[str]) -> str:
 
 
 def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStudy], out_dir: str | Path,
-                 gym_controllers: tuple[str, ...] = (), missions: Any = None) -> Path:  # fmt: skip
+                 gym_controllers: tuple[str, ...] = (), missions: Any = None,
+                 envelope: bool = True) -> Path:  # fmt: skip
     """Write ``report.md``, ``report.html`` and ``results.json`` of a comparison; returns the Markdown path.
 
     ``robustness`` holds the robustness study of every aircraft (:func:`fwctl.studies.compare.robustness_studies`),
@@ -180,7 +184,9 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
     section (:func:`fwctl.reports.gym.gym_section`: flies them, writes ``gym.json`` and ``figures/gym.png``).
 
     Per aircraft, :func:`fwctl.reports.design_changes.design_changes_section` sets each shipped design beside its
-    textbook starting point (linear analyses only).
+    textbook starting point (linear analyses only); with ``envelope`` (default),
+    :func:`fwctl.reports.envelope.envelope_section` sets each scheduled design beside its fixed cruise design over
+    the aircraft file's design grid and its midpoints (linear analyses only), showing where the fixed design fails.
 
     ``missions`` (a :class:`fwctl.studies.missions.MissionStudy`) adds the missions section
     (:func:`fwctl.reports.missions.missions_section`) and writes ``missions.json``.
@@ -205,7 +211,7 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
         "controller flies with the same envelope, the aircraft file's (bank, alpha, actuator limits), and through "
         f"the same actuators, the aircraft file's ({_actuator_words(cfg.aircraft)}).",
         "",
-        *_summary(records, cfg, out, gym=bool(gym_controllers)),
+        *_summary(records, cfg, out, gym=bool(gym_controllers), envelope=envelope),
         "## Metrics",
         "",
         "2 % settling time from the step, overshoot as a percentage of the step, RMS tracking error over the whole "
@@ -233,6 +239,9 @@ def write_report(comparison: Comparison, robustness: Mapping[str, RobustnessStud
         md += robustness_section(robustness[ac], out)
         md += design_changes_section([load_aircraft(ac)], cfg.controllers, compute_delay=cfg.compute_delay,
                                      heading=f"{ac}: {DESIGN_CHANGES_HEADING}") + [""]  # fmt: skip
+        if envelope:
+            md += envelope_section([load_aircraft(ac)], cfg.controllers, compute_delay=cfg.compute_delay,
+                                   heading=f"{ac}: {ENVELOPE_HEADING}") + [""]  # fmt: skip
     if gym_controllers:
         from fwctl.reports.gym import gym_section
 
