@@ -428,7 +428,8 @@ def pid_table(aerosonde, aero_model):
 
 def test_pid_table_at_a_grid_point_is_the_point_design(pid_table, aerosonde, aero_model):
     """At each grid point the table's constants are those of the fixed PID designed at that point's trim, exactly
-    (but the unused trim airspeed of the airspeed scaling, shared), and that design meets analyze's requirements there with the aircraft's own choices (no back-off)."""
+    (but the unused trim airspeed of the airspeed scaling, shared), and that design meets analyze's requirements
+    there with the aircraft's own choices (no back-off)."""
     for p, (va, h) in zip(pid_table.points, pid_table.grid.points, strict=True):
         tp = grid_trim(aerosonde, aero_model, va, h)
         fixed = PIDController(aerosonde, tp, design_pid(aerosonde, tp, dt=0.01), 0.01, airspeed_filter=RAW,
@@ -549,9 +550,11 @@ def test_envelope_margin_map_shows_where_the_fixed_design_fails():
     from fwctl.studies.schedule_margins import ScheduleMargins, SchedulePoint
 
     grid = ScheduleGrid(va=(20.0, 30.0), altitude=(100.0,))
-    pts = (SchedulePoint(20.0, 100.0, True, False, _mp(20.0, 100.0, True, 1.61), _mp(20.0, 100.0, False, 2.12)),
-           SchedulePoint(30.0, 100.0, True, False, _mp(30.0, 100.0, True, 1.87), _mp(30.0, 100.0, True, 1.95)),
-           SchedulePoint(25.0, 100.0, False, True, _mp(25.0, 100.0, True, 1.7), _mp(25.0, 100.0, False, 2.03)))
+    pts = (
+        SchedulePoint(20.0, 100.0, True, False, _mp(20.0, 100.0, True, 1.61), _mp(20.0, 100.0, False, 2.12)),
+        SchedulePoint(30.0, 100.0, True, False, _mp(30.0, 100.0, True, 1.87), _mp(30.0, 100.0, True, 1.95)),
+        SchedulePoint(25.0, 100.0, False, True, _mp(25.0, 100.0, True, 1.7), _mp(25.0, 100.0, False, 2.03)),
+    )
     sm = ScheduleMargins("plane", "pid", grid, (30.0, 100.0), pts, (20.0, 30.0), (100.0,), True)
     md = "\n".join(margin_map(sm))
     assert "| h \\ Va | 20 | 30 |" in md and "| 100 | ok 1.61 / **FAIL** 2.12 | ok 1.87 / ok 1.95 |" in md
