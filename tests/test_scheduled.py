@@ -256,6 +256,7 @@ def _raw(name: str) -> dict:
     ({"vas": [18.0]}, "design.schedule.vas", "unknown key"),
     ({"va": [0.0, 10.0]}, "design.schedule.va", "positive"),
     ({"scale_rudder": 1.0}, "design.schedule.scale_rudder", "true or false"),
+    ({"pid": "tabel"}, "design.schedule.pid", "must be one of table, scaling"),
 ])  # fmt: skip
 def test_schedule_errors_name_file_and_field(table, field, what):
     raw = _raw("aerosonde")
@@ -269,6 +270,15 @@ def test_infeasible_grid_point_names_the_field(aerosonde, aero_model, cruise):
     ac = dataclasses.replace(aerosonde, design=dataclasses.replace(aerosonde.design, schedule=(("va", (12.0, 25.0)),)))
     with pytest.raises(AircraftFileError, match=r"aerosonde\.toml.*design\.schedule\.va.*va = 12 m/s"):
         make_controller("lqr", ac, cruise, model=aero_model, scheduled=True)
+
+
+def test_pid_scaling_kept_by_the_schedule_table(aerosonde, aero_model, cruise):
+    """``pid = "scaling"`` in ``[design.schedule]``: the scheduled PID is the cruise design with its inner loops scaled
+    by the airspeed (no grid); the default is the gain table."""
+    assert schedule_grid(aerosonde).pid == "table"
+    ac = dataclasses.replace(aerosonde, design=dataclasses.replace(aerosonde.design, schedule=(("pid", "scaling"),)))
+    c = make_controller("pid", ac, cruise, model=aero_model, scheduled=True)
+    assert type(c) is PIDController and c.scheduled and c.scaled_surfaces == ("elevator", "aileron", "rudder")
 
 
 def test_default_grid_without_a_schedule_table(aerosonde):
