@@ -570,7 +570,7 @@ def test_envelope_margin_map_shows_where_the_fixed_design_fails():
     assert "| h \\ Va | 20 | 30 |" in md and "| 100 | ok 1.61 / **FAIL** 2.12 | ok 1.87 / ok 1.95 |" in md
     assert "25 / 100: ok 1.70 / **FAIL** 2.03" in md
     rows = summary_rows([sm])
-    assert rows[2] == "| pid | 3 | 3 | 1 | 20 / 100, 25 / 100 | nowhere |"
+    assert rows[2] == "| pid | 3 | 3 | 1 | 20 / 100, 1 midpoint | nowhere |"
 
 
 def test_envelope_section_of_the_scheduled_lqr(aerosonde):

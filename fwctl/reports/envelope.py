@@ -29,12 +29,18 @@ def _ok(p: MarginPoint | None) -> bool:
 
 
 def _where(points: Sequence[SchedulePoint]) -> str:
-    return ", ".join(f"{p.va:g} / {p.altitude:g}" for p in points) or "nowhere"
+    """The grid points among ``points`` as ``va / h``, then how many midpoints (``nowhere`` for none)."""
+    grid = [f"{p.va:g} / {p.altitude:g}" for p in points if not p.midpoint]
+    n_mid = sum(p.midpoint for p in points)
+    if n_mid:
+        grid.append(f"{n_mid} midpoint{'s' if n_mid > 1 else ''}")
+    return ", ".join(grid) or "nowhere"
 
 
 def summary_rows(margins: Sequence[ScheduleMargins]) -> list[str]:
     """Markdown table lines: per controller, the conditions analysed, how many the scheduled and the fixed design
-    pass, and where (airspeed [m/s] / altitude [m]) the fixed design misses a requirement."""
+    pass, and where (grid points as airspeed [m/s] / altitude [m], then the number of midpoints) each misses a
+    requirement."""
     md = ["| controller | conditions | scheduled passes | fixed (cruise design) passes | fixed fails at (Va m/s / h m) "
           "| scheduled fails at |", "|---|---|---|---|---|---|"]  # fmt: skip
     for sm in margins:

@@ -3,11 +3,13 @@
 
 The fixed design is made once at the aircraft's ``[cruise]`` condition (level flight); the scheduled one
 (:func:`fwctl.design.registry.make_controller` with ``scheduled=True``) is made there too and flown as its
-schedule gives it at each condition: the PID with its inner loops scaled at that airspeed, the LQR frozen at its
-interpolated design (:meth:`fwctl.design.schedule_lqr.ScheduledLQRController.frozen`). Both are analysed with
+schedule gives it at each condition: the PID's gain table and the LQR frozen at their interpolated designs
+(:meth:`fwctl.design.schedule_pid.ScheduledPIDController.frozen`,
+:meth:`fwctl.design.schedule_lqr.ScheduledLQRController.frozen`; the PID with ``pid = "scaling"``: its inner loops
+scaled at that airspeed), the MPC as the nearest grid point's design. Both are analysed with
 :func:`fwctl.studies.envelope_margins.margin_point` on the aircraft linearized at every point of a grid and at
 every midpoint between the scheduled design's grid points (:meth:`fwctl.design.schedule.ScheduleGrid.midpoints`).
-A controller without a scheduled design (the MPC) is analysed fixed only.
+A controller without a scheduled design is analysed fixed only.
 
 The points are analysed in ``workers`` processes (forked: each inherits the designs and the model).
 """
@@ -46,8 +48,8 @@ class SchedulePoint:
     va, altitude : float
         Airspeed [m/s] and altitude [m].
     design_point : bool
-        A point of the scheduled LQR's grid (for the PID, whose scaling needs no grid, and a fixed-only controller:
-        the cruise condition).
+        A point of the scheduled design's grid (for the PID's airspeed scaling, which needs no grid, and a fixed-only
+        controller: the cruise condition).
     midpoint : bool
         A midpoint between design points.
     scheduled : MarginPoint or None
@@ -160,6 +162,7 @@ def schedule_margins(
     model: Model | None = None,
     workers: int | None = None,
     compute_delay: bool = False,
+    midpoints: bool = True,
 ) -> ScheduleMargins:
     """The scheduled and the fixed cruise design of ``controller`` analysed over va x altitude and the midpoints.
 
@@ -168,7 +171,7 @@ def schedule_margins(
     ac : Aircraft
         The aircraft.
     controller : str
-        ``pid``, ``lqr`` (both designs) or ``mpc`` (fixed only).
+        ``pid``, ``lqr``, ``mpc`` (both designs) or another controller (fixed only).
     va, altitude : sequence of float, optional
         The grid [m/s, m]; default the scheduled design's grid (for the MPC, the default one of
         :func:`fwctl.design.schedule.schedule_grid`).
@@ -178,6 +181,8 @@ def schedule_margins(
         Processes (default the CPUs available, at most 4; 1: this process).
     compute_delay : bool
         One sample of computation delay at the actuators (the MPC compensating it).
+    midpoints : bool
+        Also analyse the midpoints between the design grid's points (default); False: the grid alone.
     """
     model = Model(ac) if model is None else model
     grid = schedule_grid(ac)
@@ -190,7 +195,7 @@ def schedule_margins(
     vas = tuple(float(v) for v in (grid.va if va is None else va))
     alts = tuple(float(h) for h in (grid.altitude if altitude is None else altitude))
     conds = [(v, h) for h in alts for v in vas]
-    mids = [c for c in grid.midpoints() if c not in conds]
+    mids = [c for c in grid.midpoints() if c not in conds] if midpoints else []
     design = (*cruise, 0.0)
     everything = conds + mids
     n = min(len(os.sched_getaffinity(0)), 4) if workers is None else max(1, int(workers))
