@@ -23,7 +23,7 @@ from fwctl.design.pid_design import design_pid, pid_design_for
 from fwctl.design.registry import grid_trim, make_controller
 from fwctl.design.schedule import ScheduleGrid, hat_weights, schedule_grid
 from fwctl.design.schedule_lqr import ScheduledLQRController, design_scheduled_lqr
-from fwctl.design.schedule_pid import FrozenPIDController, design_point, design_scheduled_pid, violation
+from fwctl.design.schedule_pid import FrozenPIDController, design_point, design_table, violation
 from fwctl.model.frames import SCALAR
 from fwctl.model.linearize import linearize
 from fwctl.model.params import AircraftFileError, aircraft_from_dict
@@ -425,15 +425,10 @@ def test_a_design_file_carries_a_schedule_grid(tmp_path):
 # -- the PID gain table --------------------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def pid_table(aerosonde, aero_model):
-    """The gain-table PID on a two-point grid, 21.5 and 25 m/s (both pass with the aircraft's own choices)."""
+    """The gain-table PID on a two-point grid, 21.5 and 25 m/s (both pass with the aircraft's own choices), its points
+    designed in two forked processes."""
     grid = ScheduleGrid(va=(21.5, 25.0), altitude=(100.0,))
-    base = pid_design_for(aerosonde)
-
-    def point(v, h):
-        tp = grid_trim(aerosonde, aero_model, v, h)
-        return design_point(aerosonde, tp, linearize(aero_model, tp), 0.01, base, RAW)
-
-    return design_scheduled_pid(grid, point)
+    return design_table(aerosonde, aero_model, grid, 0.01, pid_design_for(aerosonde), grid_trim, RAW, workers=2)
 
 
 def test_pid_table_at_a_grid_point_is_the_point_design(pid_table, aerosonde, aero_model):

@@ -283,15 +283,10 @@ def make_controller(
         grid = schedule_grid(ac) if scheduled else None
         if grid is not None and grid.pid == "table":  # designed at every grid point, its constants interpolated
             from fwctl.design.pid_design import pid_design_for
-            from fwctl.design.schedule_pid import ScheduledPIDController, design_point, design_scheduled_pid
+            from fwctl.design.schedule_pid import ScheduledPIDController, design_table
 
-            m, base = model or Model(ac), pid_design_for(ac)
-
-            def point(v: float, h: float) -> Any:
-                tp_p = grid_trim(ac, m, v, h)
-                return design_point(ac, tp_p, linearize(m, tp_p), dt, base, airspeed_filter)
-
-            return ScheduledPIDController(ac, tp, design_scheduled_pid(grid, point), airspeed_filter=airspeed_filter)
+            table = design_table(ac, model or Model(ac), grid, dt, pid_design_for(ac), grid_trim, airspeed_filter)
+            return ScheduledPIDController(ac, tp, table, airspeed_filter=airspeed_filter)
         scaled = grid.pid_surfaces if grid is not None else ()
         return PIDController(ac, tp, design_pid(ac, tp, dt=dt), dt=dt, airspeed_filter=airspeed_filter,
                              scheduled=scheduled, scaled_surfaces=scaled)  # fmt: skip

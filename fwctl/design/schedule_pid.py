@@ -40,7 +40,7 @@ from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimPoint
 
 __all__ = ["BACKOFF", "FrozenPIDController", "PointDesign", "ScheduledPIDController", "ScheduledPIDGains",
-           "design_point", "design_scheduled_pid", "violation"]  # fmt: skip
+           "design_point", "design_scheduled_pid", "design_table", "violation"]  # fmt: skip
 
 FloatArray = NDArray[np.float64]
 
@@ -144,8 +144,7 @@ def design_point(ac: Aircraft, tp: TrimPoint, lin: Any, dt: float, base: PIDDesi
     """
     from fwctl.design.analysis.report import analyze
 
-    key = (ac, np.asarray(tp.x).tobytes(), np.asarray(tp.u).tobytes(), float(dt), base, airspeed_filter,
-           tuple(tuple(sorted(f.items())) for f in backoff))  # fmt: skip
+    key = _key(ac, tp, dt, base, airspeed_filter, backoff)
     if key in _POINTS:  # an analysis and a flight of one process design the same table once
         return _POINTS[key]
     if len(_POINTS) >= 64:
@@ -155,6 +154,13 @@ def design_point(ac: Aircraft, tp: TrimPoint, lin: Any, dt: float, base: PIDDesi
 
 
 _POINTS: dict[tuple, PointDesign] = {}
+
+
+def _key(ac: Aircraft, tp: TrimPoint, dt: float, base: PIDDesign, airspeed_filter: Any,
+         backoff: Sequence[dict[str, float]]) -> tuple:  # fmt: skip
+    """The cache key of a point's design."""
+    return (ac, np.asarray(tp.x).tobytes(), np.asarray(tp.u).tobytes(), float(dt), base, airspeed_filter,
+            tuple(tuple(sorted(f.items())) for f in backoff))  # fmt: skip
 
 
 def _design_point(ac: Aircraft, tp: TrimPoint, lin: Any, dt: float, base: PIDDesign,
@@ -261,6 +267,71 @@ def design_scheduled_pid(grid: ScheduleGrid, design_at: Callable[[float, float],
     ScheduledPIDGains
     """
     return ScheduledPIDGains(grid, tuple(design_at(v, h) for v, h in grid.points))
+
+
+#: What a forked worker of :func:`design_table` designs with, set before the fork.
+_SHARED: dict[str, Any] = {}
+
+
+def _table_point(k: int) -> PointDesign:
+    s = _SHARED
+    v, h = s["grid"].points[k]
+    tp = s["trim_at"](s["ac"], s["model"], v, h)
+    return design_point(s["ac"], tp, s["linearize"](s["model"], tp), s["dt"], s["base"], s["airspeed_filter"])
+
+
+def design_table(ac: Aircraft, model: Any, grid: ScheduleGrid, dt: float, base: PIDDesign,
+                 trim_at: Callable[[Aircraft, Any, float, float], TrimPoint],
+                 airspeed_filter: AirspeedFilterSettings | None = None,
+                 workers: int = 1) -> ScheduledPIDGains:  # fmt: skip
+    """:func:`design_point` at every grid point.
+
+    Parameters
+    ----------
+    ac : Aircraft
+        The aircraft.
+    model : Model
+        Its model.
+    grid : ScheduleGrid
+        The design grid.
+    dt : float
+        Sample period [s].
+    base : PIDDesign
+        The aircraft's design choices.
+    trim_at : callable
+        ``trim_at(ac, model, va, altitude) -> TrimPoint``: a grid point's trim
+        (:func:`fwctl.design.registry.grid_trim`).
+    airspeed_filter : AirspeedFilterSettings, optional
+        The airspeed filter.
+    workers : int
+        Processes designing the points (forked; 1, or no fork available, or inside a daemonic process such as a
+        Dask worker: this process). The points' designs are kept in this process's cache either way, so that a
+        :func:`fwctl.design.registry.make_controller` that follows designs nothing again.
+
+    Returns
+    -------
+    ScheduledPIDGains
+    """
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from fwctl.model.linearize import linearize
+
+    _SHARED.update(ac=ac, model=model, grid=grid, dt=dt, base=base, airspeed_filter=airspeed_filter, trim_at=trim_at,
+                   linearize=linearize)  # fmt: skip
+    idx = range(len(grid.points))
+    fork = "fork" in multiprocessing.get_all_start_methods() and not multiprocessing.current_process().daemon
+    try:
+        if workers <= 1 or not fork or len(idx) < 2:
+            return ScheduledPIDGains(grid, tuple(_table_point(k) for k in idx))
+        ctx = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(max_workers=min(workers, len(idx)), mp_context=ctx) as ex:
+            pts = list(ex.map(_table_point, idx))
+    finally:
+        _SHARED.clear()
+    for (v, h), pd in zip(grid.points, pts, strict=True):  # this process's cache, as design_point keys it
+        _POINTS[_key(ac, trim_at(ac, model, v, h), dt, base, airspeed_filter, BACKOFF)] = pd
+    return ScheduledPIDGains(grid, tuple(pts))
 
 
 class FrozenPIDController(PIDController):

@@ -190,6 +190,13 @@ def schedule_margins(
     tp = trim(model, cruise[0], altitude=cruise[1])
     fixed = make_controller(controller, ac, tp, model=model, lin=linearize(model, tp), delay_compensation=compute_delay)
     sched = None
+    n = min(len(os.sched_getaffinity(0)), 4) if workers is None else max(1, int(workers))
+    if controller == "pid" and grid.pid == "table":  # the gain table's points designed in parallel (then cached)
+        from fwctl.design.pid_design import pid_design_for
+        from fwctl.design.registry import DEFAULT_DT, grid_trim
+        from fwctl.design.schedule_pid import design_table
+
+        design_table(ac, model, grid, DEFAULT_DT["pid"], pid_design_for(ac), grid_trim, workers=n)
     if controller in SCHEDULED:
         sched = make_controller(controller, ac, tp, model=model, delay_compensation=compute_delay, scheduled=True)
     vas = tuple(float(v) for v in (grid.va if va is None else va))
@@ -198,7 +205,6 @@ def schedule_margins(
     mids = [c for c in grid.midpoints() if c not in conds] if midpoints else []
     design = (*cruise, 0.0)
     everything = conds + mids
-    n = min(len(os.sched_getaffinity(0)), 4) if workers is None else max(1, int(workers))
     if n == 1 or len(everything) < 4 or "fork" not in multiprocessing.get_all_start_methods():
         res = [_point(ac, model, controller, fixed, sched, v, h, design, compute_delay) for v, h in everything]
     else:
