@@ -569,11 +569,11 @@ def test_envelope_margin_map_shows_where_the_fixed_design_fails():
 
 
 def test_envelope_section_of_the_scheduled_lqr(aerosonde):
-    """The section on the Aerosonde's design grid (4 points and 3 midpoints): the scheduled LQR passes at all 7
-    conditions (measured, README), the NMPC is named as not analysed."""
+    """The section on the Aerosonde's design grid with its midpoints (4 points and 3 midpoints): the scheduled LQR
+    passes at all 7 conditions (measured, README), the NMPC is named as not analysed."""
     from fwctl.reports.envelope import ENVELOPE_HEADING, envelope_section
 
-    md = "\n".join(envelope_section([aerosonde], ("lqr", "nmpc"), workers=1))
+    md = "\n".join(envelope_section([aerosonde], ("lqr", "nmpc"), workers=1, midpoints=True))
     assert f"### {ENVELOPE_HEADING}" in md and "Not analysed (no scheduled design): nmpc." in md
     assert "(Va 18, 21.5, 25, 30 m/s x h 100 m)" in md
     row = next(ln for ln in md.splitlines() if ln.startswith("| lqr |"))

@@ -3,10 +3,10 @@ analysed over the design grid (linear analyses only; issue 26 item 4).
 
 :func:`envelope_section` runs :func:`fwctl.studies.schedule_margins.schedule_margins` (what ``fwctl analyze
 --envelope --scheduled`` runs) for every aircraft and scheduled controller: both designs analysed with the aircraft's
-servos (and the comparison's computation delay) at every point of the aircraft file's ``[design.schedule]`` grid and
-at every midpoint between its points. :func:`summary_rows` gives one row per controller (how many conditions each
-design passes, where the fixed one fails), :func:`margin_map` a small airspeed x altitude table of both designs'
-verdicts and Ms.
+servos (and the comparison's computation delay) at every point of the aircraft file's ``[design.schedule]`` grid (and,
+with ``midpoints``, at every midpoint between its points). :func:`summary_rows` gives one row per controller (how
+many conditions each design passes, where the fixed one fails), :func:`margin_map` a small airspeed x altitude table
+of both designs' verdicts and Ms.
 """
 
 from __future__ import annotations
@@ -79,7 +79,8 @@ def margin_map(sm: ScheduleMargins) -> list[str]:
 
 
 def envelope_section(aircraft: Sequence[Aircraft], controllers: Sequence[str], *, compute_delay: bool = True,
-                     heading: str = ENVELOPE_HEADING, workers: int | None = None) -> list[str]:  # fmt: skip
+                     heading: str = ENVELOPE_HEADING, workers: int | None = None,
+                     midpoints: bool = False) -> list[str]:  # fmt: skip
     """Markdown lines of the report section: per aircraft, :func:`summary_rows` and each controller's
     :func:`margin_map`.
 
@@ -95,21 +96,27 @@ def envelope_section(aircraft: Sequence[Aircraft], controllers: Sequence[str], *
     heading : str
         The section's heading (a report names one per aircraft).
     workers : int, optional
-        Processes analysing the points (default: the CPUs, at most 4).
+        Processes designing the PID's gain table and analysing the points (default: the CPUs, at most 4).
+    midpoints : bool
+        Also the midpoints between the grid points (``fwctl analyze --envelope`` analyses them; off by default: the
+        comparison's section stays within about a minute, the PID's gain table and the analyses of the grid).
     """
     shown = [c for c in controllers if c in SCHEDULED]
     skipped = [c for c in controllers if c not in SCHEDULED]
     md = [f"### {heading}", ""]
     for ac in aircraft:
-        margins = [schedule_margins(ac, c, compute_delay=compute_delay, workers=workers) for c in shown]
+        margins = [schedule_margins(ac, c, compute_delay=compute_delay, workers=workers, midpoints=midpoints)
+                   for c in shown]  # fmt: skip
         g = next((sm.grid for sm in margins if sm.grid is not None), None)
         grid = "" if g is None else (f" (Va {', '.join(f'{v:g}' for v in g.va)} m/s x h "
                                      f"{', '.join(f'{h:g}' for h in g.altitude)} m)")  # fmt: skip
         md += [f"Each controller's scheduled design (`--scheduled`: designed at every point of the `[design.schedule]` "
                f"grid{grid} and interpolated) beside its fixed design made at cruise, both analysed as `fwctl analyze "
-               f"--envelope --scheduled{' --compute-delay' if compute_delay else ''}` does: at every grid point and "
-               "every midpoint between grid points, with the servos, against analyze's requirements (linear analyses, "
-               "no flight).", ""]  # fmt: skip
+               f"--envelope --scheduled{' --compute-delay' if compute_delay else ''}` does: at every grid point"
+               f"{' and every midpoint between grid points' if midpoints else ''}, with the servos, against analyze's "
+               "requirements (linear analyses, no flight)"
+               f"{'' if midpoints else '; `fwctl analyze --envelope` adds the midpoints between the grid points'}.",
+               ""]  # fmt: skip
         if skipped:
             md += [f"Not analysed (no scheduled design): {', '.join(skipped)}.", ""]
         if not margins:
