@@ -276,7 +276,8 @@ class PIDController:
         self._bind(sv)
 
     def state_vector(self) -> NDArray[np.float64]:
-        """A copy of the law's state vector (:data:`fwctl.design.pid_law.STATE` layout), shape (NS,)."""
+        """A copy of the law's state vector (:data:`fwctl.design.pid_law.STATE` layout, shape (NS,); a gain table's
+        adds :data:`~fwctl.design.pid_law.SCHEDULE_STATES`)."""
         return self._S[self._cur].copy()
 
     @property
