@@ -116,7 +116,7 @@ def _changed(base: PIDDesign, factors: dict[str, float]) -> PIDDesign:
 
 def design_point(ac: Aircraft, tp: TrimPoint, lin: Any, dt: float, base: PIDDesign,
                  airspeed_filter: AirspeedFilterSettings | None = None,
-                 backoff: Sequence[dict[str, float]] = BACKOFF) -> PointDesign:  # fmt: skip
+                 backoff: Sequence[dict[str, float]] | None = None) -> PointDesign:  # fmt: skip
     """The PID designed at one trim to ``fwctl analyze``'s requirements.
 
     Parameters
@@ -133,7 +133,7 @@ def design_point(ac: Aircraft, tp: TrimPoint, lin: Any, dt: float, base: PIDDesi
         The aircraft's design choices.
     airspeed_filter : AirspeedFilterSettings, optional
         The airspeed filter the law flies (its constants are the table's shared ones).
-    backoff : sequence of dict
+    backoff : sequence of dict, optional
         The re-designs tried in order when ``base`` misses a requirement (default :data:`BACKOFF`).
 
     Returns
@@ -144,6 +144,7 @@ def design_point(ac: Aircraft, tp: TrimPoint, lin: Any, dt: float, base: PIDDesi
     """
     from fwctl.design.analysis.report import analyze
 
+    backoff = BACKOFF if backoff is None else tuple(backoff)
     key = _key(ac, tp, dt, base, airspeed_filter, backoff)
     if key in _POINTS:  # an analysis and a flight of one process design the same table once
         return _POINTS[key]
