@@ -115,7 +115,8 @@ def test_textbook_method_stays_available():
     # the seeds' formulas as a design option: no filters, no vertical-speed damping, the reduced model's K_theta_DC
     ac = load_aircraft("aerosonde")
     tp = trim(ac, 25.0, altitude=100.0)
-    tb = design_pid(ac, tp, replace(pid_design_for(ac), method="textbook"))
+    # the issue's 0.39 is that of the textbook pitch gain with the default 10 deg pitch error (the Aerosonde ships 12)
+    tb = design_pid(ac, tp, replace(pid_design_for(ac), method="textbook", e_theta_max=math.radians(10.0)))
     cl = design_pid(ac, tp)
     assert tb.method == "textbook" and cl.method == "closed-loop"
     assert tb.kd_h == 0.0 and math.isinf(tb.w_rolloff) and math.isinf(tb.w_throttle) and not tb.wc

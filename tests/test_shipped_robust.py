@@ -29,7 +29,6 @@ RUNS = 20  #: perturbed aircraft, as the issue states
 #: Designs that do not yet hold on the worst perturbed aircraft (measured; the README says so): strict, so that a
 #: design that comes to pass makes its entry fail here and must be removed.
 NOT_YET = {
-    ("aerosonde", "pid"): "Ms 2.16 (limit 2)",
     ("cessna172", "pid"): "PM 41.3 deg at delta_e, Ms 2.01",
     ("x8", "pid"): "PM 38.3 / 37.2 deg at delta_e / delta_a, Ms 2.06",
     # fwctl tune --robust 20 found weights meeting every hard goal on the 20, but with them the MPC's moderate gust
