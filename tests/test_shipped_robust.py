@@ -34,9 +34,6 @@ NOT_YET = {
     # fwctl tune --robust 20 found weights meeting every hard goal on the 20, but with them the MPC's moderate gust
     # rejection, the QP-backend tests and the NMPC (which keeps the MPC's weights) failed their tests
     ("cessna172", "mpc"): "PM 40.1 deg at delta_e",
-    # fwctl tune --robust 20 found weights meeting every hard goal on the 20 (delta_a 0.056, p 0.72, ...), but
-    # flown they departed in moderate turbulence on seed 4 of tests/test_chatter_x8_gusts.py (bank -85 deg)
-    ("x8", "lqr"): "PM 44.4 deg at delta_a",
 }
 
 
