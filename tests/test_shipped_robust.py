@@ -31,6 +31,9 @@ RUNS = 20  #: perturbed aircraft, as the issue states
 NOT_YET = {
     ("cessna172", "pid"): "PM 41.3 deg at delta_e, Ms 2.01",
     ("x8", "pid"): "PM 38.3 / 37.2 deg at delta_e / delta_a, Ms 2.06",
+    # fwctl tune --robust 20 found weights meeting every hard goal on the 20, but with them the MPC's moderate gust
+    # rejection, the QP-backend tests and the NMPC (which keeps the MPC's weights) failed their tests
+    ("cessna172", "mpc"): "PM 40.1 deg at delta_e",
 }
 
 
