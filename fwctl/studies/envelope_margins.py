@@ -35,7 +35,7 @@ from fwctl.model.linearize import linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimError, trim
 
-__all__ = ["ANALYZABLE", "EnvelopeMargins", "MarginPoint", "envelope_margins", "margin_point"]
+__all__ = ["ANALYZABLE", "EnvelopeMargins", "MarginPoint", "envelope_margins", "margin_point", "linearized_point"]
 
 #: Built-in controllers with a linear model.
 ANALYZABLE = ("pid", "lqr", "mpc")
@@ -145,7 +145,8 @@ class EnvelopeMargins:
 
 
 def margin_point(ac: Aircraft, model: Model, ctrl: Any, name: str, va: float, altitude: float, gamma: float,
-                 design: tuple[float, float, float] | None, compute_delay: bool = False) -> MarginPoint:  # fmt: skip
+                 design: tuple[float, float, float] | None, compute_delay: bool = False, *,
+                 linearized: tuple[Any, Any] | None = None) -> MarginPoint:  # fmt: skip
     """Analyse the design ``ctrl`` (None: a design of ``name`` made here) on the aircraft linearized at one
     condition.
 
@@ -170,13 +171,16 @@ def margin_point(ac: Aircraft, model: Model, ctrl: Any, name: str, va: float, al
     compute_delay : bool
         Analyse with one controller sample of computation delay at the actuators (``fwctl analyze
         --compute-delay``), a local MPC designed to compensate it.
+    linearized : tuple, optional
+        The trim at this condition and its linearization (:func:`linearized_point`) if already computed (several
+        designs analysed at one point share them); a :class:`~fwctl.model.trim.TrimError` in their place: the point
+        is infeasible.
     """
     at_design = design is None or (va, altitude, gamma) == tuple(design)
-    try:
-        tp = trim(model, va, gamma=gamma, altitude=altitude)
-    except TrimError as exc:
-        return MarginPoint(va, altitude, gamma, at_design, False, note=f"no feasible trim: {exc}")
-    lin = linearize(model, tp)
+    got = linearized_point(model, va, altitude, gamma) if linearized is None else linearized
+    if isinstance(got, TrimError):
+        return MarginPoint(va, altitude, gamma, at_design, False, note=f"no feasible trim: {got}")
+    tp, lin = got
     if ctrl is None:
         ctrl = make_controller(name, ac, tp, model=model, lin=lin, delay_compensation=compute_delay)
     an = analyze(ac, lin, ctrl, labels=False, name=name, compute_delay=compute_delay)
@@ -188,6 +192,16 @@ def margin_point(ac: Aircraft, model: Model, ctrl: Any, name: str, va: float, al
         min_abs_gain_margin_db=min(abs(lr.margins.gain_margin_db) for lr in acts),
         min_abs_phase_margin_deg=min(abs(lr.margins.phase_margin_deg) for lr in acts),
     )  # fmt: skip
+
+
+def linearized_point(model: Model, va: float, altitude: float, gamma: float) -> tuple[Any, Any] | TrimError:
+    """The trim at one condition and its linearization, or the :class:`~fwctl.model.trim.TrimError` that says why
+    there is none (airspeed [m/s], altitude [m], flight-path angle [rad])."""
+    try:
+        tp = trim(model, va, gamma=gamma, altitude=altitude)
+    except TrimError as exc:
+        return exc
+    return tp, linearize(model, tp)
 
 
 #: What a forked worker analyses with: (aircraft, model, design, name, design condition), set before the fork.

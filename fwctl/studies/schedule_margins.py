@@ -27,7 +27,7 @@ from fwctl.model.dynamics import Model
 from fwctl.model.linearize import linearize
 from fwctl.model.params import Aircraft
 from fwctl.model.trim import trim
-from fwctl.studies.envelope_margins import EnvelopeMargins, MarginPoint, margin_point
+from fwctl.studies.envelope_margins import EnvelopeMargins, MarginPoint, linearized_point, margin_point
 
 __all__ = ["ScheduleMargins", "SchedulePoint", "schedule_margins"]
 
@@ -139,11 +139,12 @@ _SHARED: dict[str, Any] = {}
 def _point(ac: Aircraft, model: Model, name: str, fixed: Any, sched: Any, va: float, h: float,
            design: tuple[float, float, float], compute_delay: bool
            ) -> tuple[MarginPoint | None, MarginPoint]:  # fmt: skip
-    b = margin_point(ac, model, fixed, name, va, h, 0.0, design, compute_delay)
+    here = linearized_point(model, va, h, 0.0)  # one trim, linearization and plant for both designs
+    b = margin_point(ac, model, fixed, name, va, h, 0.0, design, compute_delay, linearized=here)
     if sched is None:
         return None, b
     ctrl = sched.frozen(va, h) if hasattr(sched, "frozen") else sched
-    return margin_point(ac, model, ctrl, name, va, h, 0.0, design, compute_delay), b
+    return margin_point(ac, model, ctrl, name, va, h, 0.0, design, compute_delay, linearized=here), b
 
 
 def _work(cond: tuple[float, float]) -> tuple[MarginPoint | None, MarginPoint]:

@@ -10,9 +10,9 @@ Signals (deviations from trim, SI units and radians): the actuator inputs ``delt
 delta_t``; the measured outputs :data:`MEASURED` (the observation the controllers read: states, airspeed,
 alpha, beta, course; altitude as ``pd``); the references :data:`REFERENCES` (deviations of the commanded
 altitude, course, airspeed, sideslip); for the PID cascade the inner-loop commands ``phi_c`` and
-``theta_c``. :class:`LoopModel` keeps the plant and the controller blocks apart and joins them with
-``control.interconnect`` by signal name, so that the loop can be broken at any of these signals
-(:meth:`LoopModel.opened`).
+``theta_c``. :class:`LoopModel` keeps the plant and the controller blocks apart and joins them by signal name
+(the system ``control.interconnect`` gives, computed in closed form from the blocks' matrices side by side: a
+test checks the two agree), so that the loop can be broken at any of these signals (:meth:`LoopModel.opened`).
 
 Controllers (written in :mod:`fwctl.design.analysis.blocks`; each reads the airspeed through its
 complementary filter, :func:`airspeed_filter_block`, when the filter is on: the default):
@@ -32,7 +32,9 @@ complementary filter, :func:`airspeed_filter_block`, when the filter is on: the 
 
 from __future__ import annotations
 
+import functools
 import math
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -68,6 +70,7 @@ __all__ = [
     "is_analysable",
     "user_blocks",
     "close_siso",
+    "close_all_but",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -86,6 +89,24 @@ def _gamma(A: FloatArray, B: FloatArray, t: float) -> tuple[FloatArray, FloatArr
     M[:n, :n], M[:n, n:] = A * t, B * t
     E = scipy.linalg.expm(M)
     return E[:n, :n], E[:n, n:]
+
+
+@functools.lru_cache(maxsize=64)
+def _actuated_jacobians(ac: Any) -> Any:
+    """CasADi ``(x, xa, cmd) -> (d rhs / d(x, xa), d rhs / d cmd)`` of an aircraft with actuator states, built once per
+    aircraft (a frozen, hashable :class:`~fwctl.model.params.Aircraft`: the perturbed aircraft of a robustness study
+    each get theirs)."""
+    import casadi as ca
+
+    from fwctl.model.actuators import Act, ActuatedModel, mix_commands
+    from fwctl.model.frames import CASADI
+
+    am = ActuatedModel(ac)
+    x, xa, cmd = ca.SX.sym("x", 12), ca.SX.sym("xa", len(Act)), ca.SX.sym("cmd", 4)
+    act = ca.vertcat(*mix_commands(ac, [cmd[i] for i in range(4)], CASADI))
+    rhs = am.f(x, xa, act, ca.DM.zeros(6))
+    z = ca.vertcat(x, xa)
+    return ca.Function("actuated_jacobians", [x, xa, cmd], [ca.jacobian(rhs, z), ca.jacobian(rhs, cmd)])
 
 
 def actuator_linearization(ac: Any, lin: LinearSystemLike) -> tuple[FloatArray, FloatArray, tuple[str, ...]]:
@@ -108,17 +129,10 @@ def actuator_linearization(ac: Any, lin: LinearSystemLike) -> tuple[FloatArray, 
         Names of the na actuator states, ``act_s0`` ... (:class:`fwctl.model.actuators.Act`, lower case; the
         rudder's two are left out when the aircraft has none).
     """
-    import casadi as ca
-
-    from fwctl.model.actuators import Act, ActuatedModel, mix_commands
-    from fwctl.model.frames import CASADI
+    from fwctl.model.actuators import Act, ActuatedModel
 
     am = ActuatedModel(ac)
-    x, xa, cmd = ca.SX.sym("x", 12), ca.SX.sym("xa", len(Act)), ca.SX.sym("cmd", 4)
-    act = ca.vertcat(*mix_commands(ac, [cmd[i] for i in range(4)], CASADI))
-    rhs = am.f(x, xa, act, ca.DM.zeros(6))
-    z = ca.vertcat(x, xa)
-    jac = ca.Function("actuated_jacobians", [x, xa, cmd], [ca.jacobian(rhs, z), ca.jacobian(rhs, cmd)])
+    jac = _actuated_jacobians(ac)
     u0 = np.asarray(lin.u0, dtype=float)
     A, B = (np.asarray(m) for m in jac(np.asarray(lin.x0, dtype=float), am.initial_state(u0), u0))
     acts = list(Act)
@@ -226,6 +240,54 @@ def plant_system(lin: LinearSystemLike, dt: float, delays: Mapping[str, float] |
                       inputs=list(ACTUATORS), outputs=list(MEASURED) + ["h"], states=states, name="plant")  # fmt: skip
 
 
+class _IdentityCache:
+    """Values derived from an object, kept while it lives: keyed by its identity (a linearization holds arrays and
+    is not hashable), dropped when it is garbage-collected."""
+
+    def __init__(self) -> None:
+        self._entries: dict[int, tuple[weakref.ref[Any], dict[Any, Any]]] = {}
+
+    def _drop(self, k: int, ref: weakref.ref[Any]) -> None:
+        if k in self._entries and self._entries[k][0] is ref:
+            del self._entries[k]
+
+    def get(self, obj: Any, key: Any, make: Any) -> Any:
+        """``make()`` for ``(obj, key)``, computed once while ``obj`` lives (every call if it cannot be referenced
+        weakly)."""
+        k = id(obj)
+        entry = self._entries.get(k)
+        if entry is None or entry[0]() is not obj:
+            try:
+                ref = weakref.ref(obj, lambda r, k=k: self._drop(k, r))
+            except TypeError:
+                return make()
+            entry = self._entries[k] = (ref, {})
+        if key not in entry[1]:
+            entry[1][key] = make()
+        return entry[1][key]
+
+
+_PLANTS = _IdentityCache()
+
+
+def _plant(lin: LinearSystemLike, dt: float, delays: Mapping[str, float] | None, ac: Any) -> control.StateSpace:
+    """:func:`plant_system` with the aircraft's actuator dynamics, built once per linearization, sample period,
+    delays and aircraft (a tuning re-closes the loop around the same plants at every evaluation; the fixed and the
+    scheduled design of an envelope point share theirs)."""
+    from fwctl.model.actuators import has_actuator_states
+
+    def make() -> control.StateSpace:
+        act = actuator_linearization(ac, lin) if ac is not None and has_actuator_states(ac) else None
+        return plant_system(lin, dt, delays, act)
+
+    try:
+        key = (float(dt), tuple(sorted((delays or {}).items())), ac)
+        hash(key)
+    except TypeError:  # an unhashable aircraft-like object: no caching
+        return make()
+    return _PLANTS.get(lin, key, make)
+
+
 # -- the loop ------------------------------------------------------------------------------------------------
 def close_siso(H: control.StateSpace, k: float = 1.0) -> FloatArray:
     """State matrix of a SISO opened loop ``w = H v`` closed with ``v = k w`` (positive feedback through k).
@@ -243,9 +305,87 @@ def close_siso(H: control.StateSpace, k: float = 1.0) -> FloatArray:
     return H.A + k * H.B @ H.C / (1.0 - k * d)
 
 
+def close_all_but(H: control.StateSpace, keep: Sequence[int], name: str | None = None) -> control.StateSpace:
+    """The loop transfer at the channels ``keep`` of an opened loop ``w = H v``, every other channel closed again.
+
+    Parameters
+    ----------
+    H : control.StateSpace
+        Loop broken at n points (:meth:`LoopModel.opened`: n inputs, n outputs, input i and output i the two sides
+        of point i).
+    keep : sequence of int
+        The channels left open.
+    name : str, optional
+        System name.
+
+    Returns
+    -------
+    control.StateSpace
+        ``L = -H_kk`` with ``v_c = w_c`` on the other channels c (unit positive feedback: the nominal connection),
+        in closed form: ``y_c = (I - D_cc)^-1 (C_c x + D_ck v_k)``. The same system as
+        ``-control.feedback(H, diag(mask), sign=1)`` restricted to ``keep``, without python-control's general
+        interconnection.
+
+    Raises
+    ------
+    ValueError
+        When closing the other channels forms an algebraic loop (``I - D_cc`` singular).
+    """
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (H.A, H.B, H.C, H.D))
+    k = list(keep)
+    c = [i for i in range(D.shape[0]) if i not in k]
+    Ak, Bk, Ck, Dk = A, B[:, k], C[k], D[np.ix_(k, k)]
+    if c:
+        try:
+            # y_c = G [x; v_k]
+            G = np.linalg.solve(np.eye(len(c)) - D[np.ix_(c, c)], np.hstack([C[c], D[np.ix_(c, k)]]))
+        except np.linalg.LinAlgError:
+            raise ValueError(f"closing the loops at channels {c} forms an algebraic loop") from None
+        Gx, Gv = G[:, : A.shape[0]], G[:, A.shape[0] :]
+        Ak = A + B[:, c] @ Gx
+        Bk = Bk + B[:, c] @ Gv
+        Ck = Ck + D[np.ix_(k, c)] @ Gx
+        Dk = Dk + D[np.ix_(k, c)] @ Gv
+    labels = [H.input_labels[i] for i in k]
+    return control.ss(Ak, Bk, -Ck, -Dk, H.dt, inputs=labels, outputs=[H.output_labels[i] for i in k],
+                      states=list(H.state_labels), **({"name": name} if name else {}))  # fmt: skip
+
+
+@dataclass(frozen=True)
+class _Stacked:
+    """The systems of a loop side by side: block-diagonal matrices and where each named signal sits."""
+
+    A: FloatArray
+    B: FloatArray
+    C: FloatArray
+    D: FloatArray
+    inputs: dict[tuple[str, str], int]
+    outputs: dict[tuple[str, str], int]
+    states: tuple[str, ...]
+
+
+def _stack(systems: Sequence[control.StateSpace]) -> _Stacked:
+    A = scipy.linalg.block_diag(*[np.asarray(s.A, dtype=float) for s in systems])
+    B = scipy.linalg.block_diag(*[np.asarray(s.B, dtype=float).reshape(s.nstates, s.ninputs) for s in systems])
+    C = scipy.linalg.block_diag(*[np.asarray(s.C, dtype=float).reshape(s.noutputs, s.nstates) for s in systems])
+    D = scipy.linalg.block_diag(*[np.asarray(s.D, dtype=float) for s in systems])
+    ins: dict[tuple[str, str], int] = {}
+    outs: dict[tuple[str, str], int] = {}
+    states: list[str] = []
+    for s in systems:
+        for lab in s.input_labels:
+            ins[(s.name, lab)] = len(ins)
+        for lab in s.output_labels:
+            outs[(s.name, lab)] = len(outs)
+        states += [f"{s.name}_{lab}" for lab in s.state_labels]  # control.interconnect's names
+    n = len(states)
+    return _Stacked(A.reshape(n, n), B.reshape(n, len(ins)), C.reshape(len(outs), n), D.reshape(len(outs), len(ins)),
+                    ins, outs, tuple(states))  # fmt: skip
+
+
 @dataclass(frozen=True)
 class LoopModel:
-    """A design and the linear aircraft as named-signal blocks that ``control.interconnect`` joins.
+    """A design and the linear aircraft as named-signal blocks, joined by signal name.
 
     Attributes
     ----------
@@ -308,7 +448,9 @@ class LoopModel:
         if bad:
             raise ValueError(f"cannot break the {self.controller} loop at {bad}; valid: {', '.join(self.break_points)}")
 
-    def _connections(self, opened: Sequence[str]) -> list[list[str]]:
+    def connections(self, opened: Sequence[str]) -> list[list[str]]:
+        """The ``connections`` argument of ``control.interconnect`` that joins :attr:`systems` except at ``opened``
+        (``[reader.signal, producer.signal]`` pairs: the reference the closed-form joins are tested against)."""
         return [[f"{r}.{s}", f"{p}.{s}"] for s, (p, rec) in self._wiring.items() if p and s not in opened
                 for r in rec]  # fmt: skip
 
@@ -328,12 +470,42 @@ class LoopModel:
         """
         points = list(points)
         self._check(points)
-        return control.interconnect(
-            list(self.systems), connections=self._connections(points),
-            inplist=[[f"{r}.{p}" for r in self._wiring[p][1]] for p in points], inputs=points,
-            outlist=[f"{self._wiring[p][0]}.{p}" for p in points], outputs=points,
-            name=f"{self.controller}_opened", check_unused=False, warn_duplicate=False,
-        )  # fmt: skip
+        return self._interconnect(points, [[(r, p) for r in self._wiring[p][1]] for p in points], points,
+                                  [(self._wiring[p][0], p) for p in points], points, f"{self.controller}_opened")
+
+    @functools.cached_property
+    def _stacked(self) -> _Stacked:
+        return _stack(self.systems)
+
+    def _interconnect(self, opened: Sequence[str], inplist: Sequence[Sequence[tuple[str, str]]],
+                      inputs: Sequence[str], outlist: Sequence[tuple[str, str]], outputs: Sequence[str], name: str
+                      ) -> control.StateSpace:  # fmt: skip
+        """The systems joined by signal name except at ``opened``: what ``control.interconnect`` gives for these
+        linear blocks (its state names ``<system>_<state>``, in the systems' order), in closed form.
+
+        Every connected input reads its producer's output (``u = K y + Bv v``); with ``y = C x + D u`` the outputs
+        are ``y = (I - D K)^-1 (C x + D Bv v)``, the external inputs ``v`` drive the readers of ``inplist`` and
+        the outputs are the producers' signals of ``outlist``.
+        """
+        st = self._stacked
+        K = np.zeros((len(st.inputs), len(st.outputs)))
+        for sig, (prod, rec) in self._wiring.items():
+            if prod and sig not in opened:
+                for r in rec:
+                    K[st.inputs[(r, sig)], st.outputs[(prod, sig)]] = 1.0
+        Bv = np.zeros((len(st.inputs), len(inputs)))
+        for j, dests in enumerate(inplist):
+            for d in dests:
+                Bv[st.inputs[d], j] = 1.0
+        E = np.eye(len(st.outputs)) - st.D @ K
+        try:
+            G = np.linalg.solve(E, np.hstack([st.C, st.D @ Bv]))  # y = G [x; v]
+        except np.linalg.LinAlgError:
+            raise ValueError(f"the {self.controller} loop has an algebraic loop (I - D K singular)") from None
+        Gx, Gv = G[:, : st.A.shape[0]], G[:, st.A.shape[0] :]
+        rows = [st.outputs[o] for o in outlist]
+        return control.ss(st.A + st.B @ K @ Gx, st.B @ (Bv + K @ Gv), Gx[rows], Gv[rows], self.dt,
+                          inputs=list(inputs), outputs=list(outputs), states=list(st.states), name=name)  # fmt: skip
 
     def loop_transfer(self, points: Sequence[str]) -> control.StateSpace:
         """Loop transfer ``L = -H`` broken at ``points`` (SISO for one point, square MIMO for several)."""
@@ -343,19 +515,12 @@ class LoopModel:
         """The SISO loop transfer at each of ``points`` with every other loop closed.
 
         One interconnection broken at all ``points`` (``w = H v``) is closed again at all but one point
-        (``v_j = w_j``, ``control.feedback`` with positive unit feedback on those channels), which gives the
-        same loops as :meth:`loop_transfer` of each point alone at a fraction of the cost.
+        (``v_j = w_j``, :func:`close_all_but`), which gives the same loops as :meth:`loop_transfer` of each point
+        alone at a fraction of the cost.
         """
         points = list(points)
         H = self.opened(points)
-        out = {}
-        for i, p in enumerate(points):
-            mask = np.ones(len(points))
-            mask[i] = 0.0
-            Hc = control.feedback(H, np.diag(mask), sign=1)
-            out[p] = -control.ss(Hc.A, Hc.B[:, [i]], Hc.C[[i], :], Hc.D[[i]][:, [i]], Hc.dt, inputs=[p],
-                                 outputs=[p], name=f"{self.controller}_{p}")  # fmt: skip
-        return out
+        return {p: close_all_but(H, [i], name=f"{self.controller}_{p}") for i, p in enumerate(points)}
 
     def closed(self) -> control.StateSpace:
         """The closed loop: inputs :data:`REFERENCES` (those the design reads) and ``d_<s>`` additive at each
@@ -363,13 +528,9 @@ class LoopModel:
         refs = [r for r in REFERENCES if r in self._wiring]
         bps = list(self.break_points)
         outs = [s for s in self._output_signals()]
-        return control.interconnect(
-            list(self.systems), connections=self._connections(()),
-            inplist=[[f"{r}.{s}" for r in self._wiring[s][1]] for s in refs + bps],
-            inputs=refs + [f"d_{s}" for s in bps],
-            outlist=[f"{self._producer(s)}.{s}" for s in outs], outputs=outs,
-            name=f"{self.controller}_closed", check_unused=False, warn_duplicate=False,
-        )  # fmt: skip
+        return self._interconnect((), [[(r, s) for r in self._wiring[s][1]] for s in refs + bps],
+                                  refs + [f"d_{s}" for s in bps], [(self._producer(s), s) for s in outs], outs,
+                                  f"{self.controller}_closed")
 
     def _output_signals(self) -> list[str]:
         return [o for s in self.systems for o in s.output_labels]
@@ -481,10 +642,7 @@ def loop_model(ctrl: Any, lin: LinearSystemLike, delays: Mapping[str, float] | N
                         "(fwctl.design.protocol.LinearizableController)")  # fmt: skip
     if compute_delay:
         delays = {a: float((delays or {}).get(a, 0.0)) + ctrl.dt for a in ACTUATORS}
-    from fwctl.model.actuators import has_actuator_states
-
-    act = actuator_linearization(ac, lin) if ac is not None and has_actuator_states(ac) else None
-    plant = plant_system(lin, ctrl.dt, delays, act)
+    plant = _plant(lin, ctrl.dt, delays, ac)
     x_op = np.asarray(lin.x0, dtype=float)
     filt = getattr(ctrl, "airspeed_filter", None)
     filtered = filt is not None and filt.settings.enabled

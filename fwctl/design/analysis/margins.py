@@ -28,11 +28,13 @@ Frequencies are in rad/s; a discrete system is evaluated at ``z = exp(j w dt)`` 
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import control
 import numpy as np
+import scipy.linalg
 import scipy.optimize
 from numpy.typing import NDArray
 
@@ -71,33 +73,85 @@ def frequency_grid(dt: float, n: int = 500, w_min: float = 1e-3, w_max: float = 
     return np.logspace(math.log10(w_min), math.log10(top), n)
 
 
-def _z(sys: control.StateSpace, w: FloatArray) -> ComplexArray:
+def _z(sys: Any, w: FloatArray) -> ComplexArray:
     dt = sys.dt
     return np.exp(1j * np.asarray(w) * dt) if dt else 1j * np.asarray(w)
 
 
 class _Response:
-    """Frequency-response evaluator of one system: the eigendecomposition of A is computed once."""
+    """Frequency-response evaluator of one system, its decomposition of A computed once.
+
+    * Well-conditioned eigenvectors (``cond(V) < 1e8``): the modal form, ``G(z) = sum_k R_k / (z - lam_k) + D``
+      with the residues ``R_k = (C v_k) (w_k^T B)`` precomputed (O(n) per frequency and output-input pair).
+    * Otherwise (Jordan blocks: the delay buffers' and integrators' repeated poles make every loop with a
+      computation delay defective): the complex Schur form ``A = U T U^H``, ``G(z) = (C U) (zI - T)^-1 (U^H B) + D``,
+      one back substitution over the whole frequency grid at once (O(n^2) per frequency instead of a dense
+      O(n^3) solve), or a LAPACK triangular solve per frequency for a few frequencies (the refinements).
+
+    Both are exact to rounding; a test compares them with a dense solve per frequency.
+    """
 
     def __init__(self, sys: control.StateSpace) -> None:
-        self.sys = sys
+        self.dt = sys.dt
         self.A, self.B, self.C, self.D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
         self.modal = False
-        if self.A.shape[0]:
+        n = self.A.shape[0]
+        if n:
             lam, V = np.linalg.eig(self.A)
             if np.linalg.cond(V) < 1e8:
                 self.modal, self.lam = True, lam
-                self.CV, self.WB = self.C @ V, np.linalg.solve(V, self.B)
+                CV, WB = self.C @ V, np.linalg.solve(V, self.B)
+                self.R = (CV[:, :, None] * WB[None, :, :]).transpose(1, 0, 2).reshape(n, -1)  # (n, ny * nu)
+            else:
+                T, U = scipy.linalg.schur(self.A.astype(complex), output="complex")
+                self.T, self.U, self.UB = T, U, U.conj().T @ self.B
+                self.tdiag = np.diag(T).copy()
 
     def __call__(self, w: FloatArray) -> ComplexArray:
-        z = _z(self.sys, np.atleast_1d(np.asarray(w, dtype=float)))
-        A, B, C, D = self.A, self.B, self.C, self.D
+        z = _z(self, np.atleast_1d(np.asarray(w, dtype=float)))
+        A, D = self.A, self.D
+        ny, nu = D.shape
         if A.shape[0] == 0:
             return np.broadcast_to(D.astype(complex), (len(z),) + D.shape).copy()
         if self.modal:
-            return np.einsum("ik,wk,kj->wij", self.CV, 1.0 / (z[:, None] - self.lam[None, :]), self.WB) + D[None]
-        M = z[:, None, None] * np.eye(A.shape[0])[None] - A[None]
-        return C[None] @ np.linalg.solve(M, np.broadcast_to(B, (len(z),) + B.shape)) + D[None]
+            return ((1.0 / (z[:, None] - self.lam[None, :])) @ self.R).reshape(len(z), ny, nu) + D[None]
+        if len(z) <= 4:  # a few frequencies (root finding, peak refinement): a dense solve each
+            M = z[:, None, None] * np.eye(A.shape[0])[None] - A[None]
+            return self.C[None] @ np.linalg.solve(M, np.broadcast_to(self.B, (len(z),) + self.B.shape)) + D[None]
+        # the whole grid: back substitution on the Schur form, then one step of iterative refinement with the
+        # residual of the original system (the Schur form is A's to rounding in norm; near a pole, at low frequency
+        # next to the integrators, the refined solution is as accurate as a dense LU solve per frequency). The
+        # columns of the (n, nz nu) right-hand sides are (frequency, input) pairs: every product is one GEMM.
+        nz = len(z)
+        zc = np.repeat(z, nu)  # (nz nu,)
+        inv = 1.0 / (zc[None, :] - self.tdiag[:, None])  # (n, nz nu)
+        Bt = np.tile(self.B, (1, nz))
+        X = self.U @ _back_substitution(self.T, inv, np.tile(self.UB, (1, nz)))
+        R = Bt - X * zc[None, :] + A @ X
+        X = X + self.U @ _back_substitution(self.T, inv, self.U.conj().T @ R)
+        return (self.C @ X).reshape(ny, nz, nu).transpose(1, 0, 2) + D[None]
+
+
+def _back_substitution(T: ComplexArray, inv: ComplexArray, Y: ComplexArray) -> ComplexArray:
+    """``(z_k I - T)^-1 y_k`` for an upper-triangular T and every column k of ``Y`` (n, K), given
+    ``inv[i, k] = 1 / (z_k - T[i, i])``: the rows from the last one up, each step over every column at once."""
+    n = T.shape[0]
+    X = np.empty_like(Y, dtype=complex)
+    for i in range(n - 1, -1, -1):
+        X[i] = (Y[i] + T[i, i + 1 :] @ X[i + 1 :]) * inv[i]
+    return X
+
+
+_RESPONSES: weakref.WeakKeyDictionary[control.StateSpace, _Response] = weakref.WeakKeyDictionary()
+
+
+def _response(sys: control.StateSpace) -> _Response:
+    """The evaluator of ``sys``, made once per system object (the margins, peaks and their refinements of one loop
+    all evaluate it; systems are not modified once built)."""
+    ev = _RESPONSES.get(sys)
+    if ev is None:
+        ev = _RESPONSES[sys] = _Response(sys)
+    return ev
 
 
 def freqresp(sys: control.StateSpace, w: FloatArray) -> ComplexArray:
@@ -115,7 +169,7 @@ def freqresp(sys: control.StateSpace, w: FloatArray) -> ComplexArray:
     Through the eigendecomposition of A when its eigenvectors are well conditioned (O(n) per frequency),
     otherwise by a linear solve per frequency.
     """
-    return _Response(sys)(w)
+    return _response(sys)(w)
 
 
 def is_stable(sys: control.StateSpace, A: FloatArray | None = None) -> bool:
@@ -186,7 +240,7 @@ def classical_margins(L: control.StateSpace, w: FloatArray, closed_loop_stable: 
     _siso(L)
     w = np.asarray(w, dtype=float)
 
-    ev = _Response(L)
+    ev = _response(L)
 
     def resp(x: float) -> complex:
         return complex(ev(np.array([x]))[0, 0, 0])
@@ -306,12 +360,19 @@ def disk_margin(L: control.StateSpace, w: FloatArray, response: ComplexArray | N
     v = np.abs(1.0 / (1.0 + Lw) - 0.5)
     peak = float(np.max(v))
     if refine:
-        ev = _Response(L)
-        peak, _ = refine_peak(lambda x: np.abs(1.0 / (1.0 + ev(x)[:, 0, 0]) - 0.5), w, v)
+        ev = _response(L)
+        peak, _ = refine_peak(lambda x: np.abs(1.0 / (1.0 + ev(x)[:, 0, 0]) - 0.5), w, v, batched=ev.modal)
     return disk_from_alpha(float(1.0 / peak))
 
 
-def refine_peak(f: Any, w: FloatArray, values: FloatArray | None = None, n_peaks: int = 3) -> tuple[float, float]:
+#: Points per bracket and iteration of :func:`refine_peak` (the bracket shrinks by (REFINE_POINTS - 1) / 2 a step).
+REFINE_POINTS = 21
+#: Spacing in ``log w`` at which :func:`refine_peak` stops [-].
+REFINE_XATOL = 1e-7
+
+
+def refine_peak(f: Any, w: FloatArray, values: FloatArray | None = None, n_peaks: int = 3, batched: bool = False
+                ) -> tuple[float, float]:  # fmt: skip
     """The maximum of ``f`` over the grid's span, refined between grid points around its highest grid maxima.
 
     Parameters
@@ -325,6 +386,9 @@ def refine_peak(f: Any, w: FloatArray, values: FloatArray | None = None, n_peaks
     n_peaks : int
         Largest number of local grid maxima refined: the highest ones, within 10 % of the grid's maximum (a
         neighbouring peak may overtake the grid's highest).
+    batched : bool
+        Refine by a shrinking grid, every bracket in one call of ``f`` per step (for an ``f`` whose cost hardly grows
+        with the number of frequencies: a modal evaluator); otherwise a bounded Brent search per bracket.
 
     Returns
     -------
@@ -335,9 +399,12 @@ def refine_peak(f: Any, w: FloatArray, values: FloatArray | None = None, n_peaks
 
     Notes
     -----
-    Each local grid maximum ``i`` is refined by ``scipy.optimize.minimize_scalar(method="bounded")`` on
-    ``log w`` in ``[w[i-1], w[i+1]]`` (a smooth peak lies in that bracket), to ``xatol = 1e-7`` in ``log w``: a
-    peak of width ``zeta`` in ``log w`` is then exact to ~``(1e-7 / zeta)^2`` relative.
+    Each local grid maximum ``i`` is refined in ``log w`` on ``[w[i-1], w[i+1]]`` (a smooth peak lies in that
+    bracket), to :data:`REFINE_XATOL` = 1e-7 in ``log w``: a peak of width ``zeta`` in ``log w`` is then exact to
+    ~``(1e-7 / zeta)^2`` relative. Either by ``scipy.optimize.minimize_scalar(method="bounded")``, or (``batched``)
+    by a shrinking grid: :data:`REFINE_POINTS` points across every bracket, each bracket narrowed to its best
+    point's two neighbours, until the spacing is below ``REFINE_XATOL``: five or six calls of ``f`` in all, where
+    the scalar search needs a call per point (a test checks the two agree).
     """
     w = np.asarray(w, dtype=float)
     v = np.asarray(f(w) if values is None else values, dtype=float)
@@ -351,14 +418,36 @@ def refine_peak(f: Any, w: FloatArray, values: FloatArray | None = None, n_peaks
     best, w_best = float(v[best_i]), float(w[best_i])
     # a peak the grid reads low is low by a few per cent at most: only maxima within 10 % of the highest can win
     cand = [i for i in local[np.argsort(-v[local])][:n_peaks] if v[i] >= 0.9 * best]
-    for i in cand:
-        lo, hi = math.log(w[max(i - 1, 0)]), math.log(w[min(i + 1, n - 1)])
-        if hi <= lo:
-            continue
-        res = scipy.optimize.minimize_scalar(lambda x: -float(f(np.array([math.exp(x)]))[0]), bounds=(lo, hi),
-                                             method="bounded", options={"xatol": 1e-7})  # fmt: skip
-        if -res.fun > best:
-            best, w_best = float(-res.fun), math.exp(float(res.x))
+    if not batched:
+        for i in cand:
+            lo, hi = math.log(w[max(i - 1, 0)]), math.log(w[min(i + 1, n - 1)])
+            if hi <= lo:
+                continue
+            res = scipy.optimize.minimize_scalar(lambda x: -float(f(np.array([math.exp(x)]))[0]), bounds=(lo, hi),
+                                                 method="bounded", options={"xatol": REFINE_XATOL})  # fmt: skip
+            if -res.fun > best:
+                best, w_best = float(-res.fun), math.exp(float(res.x))
+        return best, w_best
+    lo = np.array([math.log(w[max(i - 1, 0)]) for i in cand])
+    hi = np.array([math.log(w[min(i + 1, n - 1)]) for i in cand])
+    keep = hi > lo
+    lo, hi = lo[keep], hi[keep]
+    lo0, hi0 = lo.copy(), hi.copy()
+    steps = np.arange(REFINE_POINTS)
+    while lo.size:
+        h = (hi - lo) / (REFINE_POINTS - 1)
+        xs = lo[:, None] + h[:, None] * steps[None, :]  # (brackets, points) in log w
+        vals = np.asarray(f(np.exp(xs.ravel())), dtype=float).reshape(xs.shape)
+        vals = np.where(np.isnan(vals), -np.inf, vals)
+        j = np.argmax(vals, axis=1)
+        top = vals[np.arange(len(j)), j]
+        k = int(np.argmax(top))
+        if top[k] > best:
+            best, w_best = float(top[k]), math.exp(float(xs[k, j[k]]))
+        if float(np.max(h)) <= REFINE_XATOL:
+            break
+        x = xs[np.arange(len(j)), j]
+        lo, hi = np.maximum(x - h, lo0), np.minimum(x + h, hi0)
     return best, w_best
 
 
@@ -389,10 +478,11 @@ def _perron_scaled(M: ComplexArray) -> FloatArray:
 def _refine(M: ComplexArray) -> float:
     """min over diagonal D of sigma_max(D M D^-1) (local minimization over log D, D[0] = 1)."""
     n = M.shape[0]
+    d = np.ones(n)
 
     def f(x: FloatArray) -> float:
-        d = np.exp(np.concatenate([[0.0], x]))
-        return float(_sigma_max((d[:, None] * M) / d[None, :]))
+        d[1:] = np.exp(x)
+        return float(np.linalg.svd(M * (d[:, None] / d[None, :]), compute_uv=False)[0])
 
     x0 = np.log(_perron_d(M[None])[0])[1:]
     res = scipy.optimize.minimize(f, x0, method="Nelder-Mead", options={"xatol": 1e-6, "fatol": 1e-9,
@@ -420,7 +510,12 @@ def mu_upper_bound(M: ComplexArray, refine: int = 12) -> FloatArray:
     M = np.asarray(M, dtype=complex)
     if M.ndim != 3 or M.shape[1] != M.shape[2]:
         raise ValueError(f"M must have shape (nw, n, n), got {M.shape}")
-    ub = _perron_scaled(M)
+    return _refined_bound(M, _perron_scaled(M), refine)
+
+
+def _refined_bound(M: ComplexArray, perron: FloatArray, refine: int) -> FloatArray:
+    """:func:`mu_upper_bound` from the Perron-scaled bounds ``perron`` of ``M`` (computed once by the caller)."""
+    ub = np.array(perron, dtype=float)
     if M.shape[1] == 1:
         return ub
     done: set[int] = set()
@@ -453,16 +548,16 @@ def simultaneous_disk_margin(Lw: ComplexArray, L: control.StateSpace | None = No
     """
     n = Lw.shape[1]
     eye = np.eye(n)[None]
-    S = np.linalg.inv(eye + Lw)
-    mu = mu_upper_bound(S - 0.5 * eye)
-    worst = float(np.max(mu))
+    M = np.linalg.inv(eye + Lw) - 0.5 * eye
+    perron = _perron_scaled(M)  # once: the grid's bounds, and the values the peak is refined from
+    worst = float(np.max(_refined_bound(M, perron, 12)))
     if L is not None and w is not None:
-        ev = _Response(L)
+        ev = _response(L)
 
         def m_at(x: FloatArray) -> ComplexArray:
             return np.linalg.inv(eye + ev(x)) - 0.5 * eye
 
-        _, w_pk = refine_peak(lambda x: _perron_scaled(m_at(x)), w)
+        _, w_pk = refine_peak(lambda x: _perron_scaled(m_at(x)), w, perron)
         worst = max(worst, float(mu_upper_bound(m_at(np.array([w_pk])))[0]))
     return disk_from_alpha(float(1.0 / worst))
 
@@ -490,20 +585,28 @@ def sensitivity_peaks(Lw: ComplexArray, L: control.StateSpace | None = None, w: 
     """
     n = Lw.shape[1]
     eye = np.eye(n)[None]
-    S = np.linalg.inv(eye + Lw)
-    T = eye - S
-    sS = np.linalg.svd(S, compute_uv=False)
-    sT = np.linalg.svd(T, compute_uv=False)
+    if n == 1:  # one loop: the singular values are the magnitudes
+        S = 1.0 / (1.0 + Lw)
+        sS, sT = np.abs(S[:, 0]), np.abs(1.0 - S[:, 0])
+    else:
+        S = np.linalg.inv(eye + Lw)
+        sS = np.linalg.svd(S, compute_uv=False)
+        sT = np.linalg.svd(eye - S, compute_uv=False)
     Ms, Mt = float(sS[:, 0].max()), float(sT[:, 0].max())
     if L is not None and w is not None:
-        ev = _Response(L)
+        ev = _response(L)
 
         def s_max(x: FloatArray) -> FloatArray:
+            if n == 1:
+                return np.abs(1.0 / (1.0 + ev(x)[:, 0, 0]))
             return _sigma_max(np.linalg.inv(eye + ev(x)))
 
         def t_max(x: FloatArray) -> FloatArray:
+            if n == 1:
+                Lx = ev(x)[:, 0, 0]
+                return np.abs(Lx / (1.0 + Lx))
             return _sigma_max(eye - np.linalg.inv(eye + ev(x)))
 
-        Ms = refine_peak(s_max, w, sS[:, 0])[0]
-        Mt = refine_peak(t_max, w, sT[:, 0])[0]
+        Ms = refine_peak(s_max, w, sS[:, 0], batched=ev.modal)[0]
+        Mt = refine_peak(t_max, w, sT[:, 0], batched=ev.modal)[0]
     return Ms, Mt, sS, sT
