@@ -224,8 +224,8 @@ def _siso(L: control.StateSpace) -> control.StateSpace:
     return L
 
 
-def classical_margins(L: control.StateSpace, w: FloatArray, closed_loop_stable: bool | None = None
-                      ) -> ClassicalMargins:
+def classical_margins(L: control.StateSpace, w: FloatArray, closed_loop_stable: bool | None = None,
+                      response: ComplexArray | None = None) -> ClassicalMargins:  # fmt: skip
     """Margins of a SISO loop transfer ``L`` (negative feedback: closed loop ``1 / (1 + L)``).
 
     Parameters
@@ -236,6 +236,8 @@ def classical_margins(L: control.StateSpace, w: FloatArray, closed_loop_stable: 
         Search grid [rad/s], increasing (:func:`frequency_grid`); crossovers are refined between grid points.
     closed_loop_stable : bool, optional
         Nominal closed-loop stability (computed from ``L`` if omitted); an unstable loop has delay margin 0.
+    response : ndarray, shape (nw,), optional
+        ``L`` at ``w`` if already computed.
     """
     _siso(L)
     w = np.asarray(w, dtype=float)
@@ -245,7 +247,7 @@ def classical_margins(L: control.StateSpace, w: FloatArray, closed_loop_stable: 
     def resp(x: float) -> complex:
         return complex(ev(np.array([x]))[0, 0, 0])
 
-    Lw = ev(w)[:, 0, 0]
+    Lw = ev(w)[:, 0, 0] if response is None else np.asarray(response)
     mag = np.abs(Lw) - 1.0
     gcs = [scipy.optimize.brentq(lambda x: abs(resp(x)) - 1.0, w[i], w[i + 1], xtol=1e-12)
            for i in np.flatnonzero(np.sign(mag[:-1]) * np.sign(mag[1:]) < 0)]  # fmt: skip
@@ -476,7 +478,14 @@ def _perron_scaled(M: ComplexArray) -> FloatArray:
 
 
 def _refine(M: ComplexArray) -> float:
-    """min over diagonal D of sigma_max(D M D^-1) (local minimization over log D, D[0] = 1)."""
+    """min over diagonal D of sigma_max(D M D^-1) (local minimization over log D, D[0] = 1).
+
+    ``sigma_max(e^X M e^-X)`` is convex in the diagonal X (Sezginer and Overton, 1990), and smooth wherever its
+    largest singular value is simple, with the gradient ``sigma (|u_i|^2 - |v_i|^2)`` (u, v the singular vectors):
+    L-BFGS with that gradient finds the minimum in a few steps (a test compares it with Nelder-Mead's). Where the
+    two largest singular values meet at the minimum (the function is not smooth there), Nelder-Mead from the Perron
+    scaling finds it instead.
+    """
     n = M.shape[0]
     d = np.ones(n)
 
@@ -484,10 +493,22 @@ def _refine(M: ComplexArray) -> float:
         d[1:] = np.exp(x)
         return float(np.linalg.svd(M * (d[:, None] / d[None, :]), compute_uv=False)[0])
 
+    def fg(x: FloatArray) -> tuple[float, FloatArray]:
+        d[1:] = np.exp(x)
+        U, sv, Vh = np.linalg.svd(M * (d[:, None] / d[None, :]))
+        return float(sv[0]), sv[0] * (np.abs(U[1:, 0]) ** 2 - np.abs(Vh[0, 1:]) ** 2)
+
     x0 = np.log(_perron_d(M[None])[0])[1:]
+    best = min(f(x0), float(_sigma_max(M)))
+    res = scipy.optimize.minimize(fg, x0, jac=True, method="L-BFGS-B", options={"gtol": 1e-12, "ftol": 1e-15})
+    d[1:] = np.exp(res.x)
+    sv = np.linalg.svd(M * (d[:, None] / d[None, :]), compute_uv=False)
+    smooth = np.isfinite(res.fun) and sv[0] - sv[1] > 1e-6 * sv[0] and np.max(np.abs(fg(res.x)[1])) < 1e-7 * sv[0]
+    if smooth:
+        return min(float(res.fun), best)
     res = scipy.optimize.minimize(f, x0, method="Nelder-Mead", options={"xatol": 1e-6, "fatol": 1e-9,
                                                                         "maxiter": 400 * n})  # fmt: skip
-    return min(float(res.fun), f(x0), float(_sigma_max(M)))
+    return min(float(res.fun), best)
 
 
 def mu_upper_bound(M: ComplexArray, refine: int = 12) -> FloatArray:

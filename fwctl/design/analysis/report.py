@@ -426,5 +426,5 @@ def loop_result(bp: str, L: control.StateSpace, w: NDArray[np.float64], stable: 
     """Margins, disk margin and refined Ms / Mt of the SISO loop ``L`` broken at ``bp`` on the grid ``w`` [rad/s]."""
     Lw = freqresp(L, w)
     Ms, Mt, _, _ = sensitivity_peaks(Lw, L, w)
-    return LoopResult(bp, classical_margins(L, w, closed_loop_stable=stable), disk_margin(L, w, Lw[:, 0, 0]), Ms, Mt,
-                      L, Lw[:, 0, 0])  # fmt: skip
+    return LoopResult(bp, classical_margins(L, w, closed_loop_stable=stable, response=Lw[:, 0, 0]),
+                      disk_margin(L, w, Lw[:, 0, 0]), Ms, Mt, L, Lw[:, 0, 0])  # fmt: skip

@@ -27,7 +27,7 @@ from typing import Any
 import control
 import numpy as np
 
-from fwctl.design.analysis.loops import loop_model
+from fwctl.design.analysis.loops import close_all_but, loop_model
 from fwctl.design.analysis.margins import classical_margins, freqresp, sensitivity_peaks
 from fwctl.design.analysis.report import Analysis, Requirement, Sensitivity
 from fwctl.design.linear_settings import BrysonWeights
@@ -155,10 +155,7 @@ def requirement_values(an: Analysis, ac: Any, lin: Any, ctrl: Any, reqs: list[Re
     stable = bool(np.max(np.abs(ev)) < 1.0)
 
     def broken_at(keep: list[int]) -> control.StateSpace:
-        mask = np.ones(n)
-        mask[keep] = 0.0
-        Hc = control.feedback(H, np.diag(mask), sign=1)  # the other points closed again
-        return -control.ss(Hc.A, Hc.B[:, keep], Hc.C[keep, :], Hc.D[np.ix_(keep, keep)], Hc.dt)
+        return close_all_but(H, keep)  # the other points closed again
 
     margins = {bp: classical_margins(broken_at([pts.index(bp)]), w, closed_loop_stable=stable) for bp in needed}
     Ms = math.nan

@@ -34,7 +34,7 @@ from typing import Any
 import control
 import numpy as np
 
-from fwctl.design.analysis.loops import ACTUATORS, loop_model
+from fwctl.design.analysis.loops import ACTUATORS, close_all_but, loop_model
 from fwctl.design.analysis.margins import (
     classical_margins,
     disk_margin,
@@ -220,17 +220,15 @@ def loop_values(ctrl: Any, plant: Plant, goals: Sequence[Goal], *, compute_delay
     stable = bool(np.max(np.abs(ev)) < 1.0)
 
     def broken_at(keep: list[int]) -> control.StateSpace:
-        mask = np.ones(n)
-        mask[keep] = 0.0
-        Hc = control.feedback(H, np.diag(mask), sign=1)
-        return -control.ss(Hc.A, Hc.B[:, keep], Hc.C[keep, :], Hc.D[np.ix_(keep, keep)], Hc.dt)
+        return close_all_but(H, keep)
 
     kinds = {g.kind for g in goals}
     need = {g.at for g in goals if g.kind in _MARGIN_KINDS} | ({p for p in pts} if kinds & {
         "closed_loop_damping", "crossover_separation"} else set()) | (
         {p for g in goals if g.kind == "crossover_separation" for p in (g.at, CASCADES[g.at])})  # fmt: skip
     loops = {p: broken_at([pts.index(p)]) for p in pts if p in need}
-    margins = {p: classical_margins(L, w, closed_loop_stable=stable) for p, L in loops.items()}
+    responses = {p: freqresp(L, w)[:, 0, 0] for p, L in loops.items()}  # once per loop: margins and disk margin
+    margins = {p: classical_margins(L, w, closed_loop_stable=stable, response=responses[p]) for p, L in loops.items()}
     vals: dict[str, float] = {}
     if kinds & {"Ms", "Mt", "simultaneous_disk_gain_margin_db"}:
         Lsys = broken_at(list(range(len(acts))))
@@ -250,7 +248,7 @@ def loop_values(ctrl: Any, plant: Plant, goals: Sequence[Goal], *, compute_delay
         if g.kind in ("gain_margin_upper_db", "gain_margin_lower_db", "phase_margin_deg"):
             vals[g.name] = float(getattr(margins[g.at], g.kind))
         elif g.kind == "disk_gain_margin_db":
-            vals[g.name] = float(disk_margin(loops[g.at], w).gain_db)
+            vals[g.name] = float(disk_margin(loops[g.at], w, responses[g.at]).gain_db)
         elif g.kind in ("crossover_max_rad_s", "crossover_min_rad_s"):
             gc = margins[g.at].gain_crossovers
             vals[g.name] = (max(gc) if g.kind == "crossover_max_rad_s" else min(gc)) if gc else math.nan
