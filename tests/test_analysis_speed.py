@@ -3,7 +3,8 @@
 Replaced (issue 26, 21): ``control.interconnect`` / ``control.feedback`` by the closed-form joins of
 :class:`~fwctl.design.analysis.loops.LoopModel`; a dense solve per frequency by the Schur back substitution (with one
 refinement step) and the residue form; the bounded Brent search of the peaks by a batched shrinking grid for modal
-loops; Nelder-Mead over the D scales of the simultaneous disk margin by L-BFGS. Each piece is compared with its
+loops; Nelder-Mead over the D scales of the simultaneous disk margin by L-BFGS, and its Perron bounds computed only
+where they can matter. Each piece is compared with its
 reference here, and a whole ``analyze`` / tuning evaluation with every reference put back (monkeypatched) is compared
 with the fast one: margins to 1e-6 relative and 0.01 deg, peaks and disk margins to 1e-6 relative.
 """
@@ -93,6 +94,7 @@ def reference(monkeypatch):
         monkeypatch.setattr(M._Response, "__call__", _dense)
         monkeypatch.setattr(M, "refine_peak", lambda *a, **k: brent(*a, **(k | {"batched": False})))
         monkeypatch.setattr(M, "_refine", _refine_nm)
+        monkeypatch.setattr(M, "_lazy_perron", lambda Mw: (M._perron_scaled(Mw), np.ones(len(Mw), dtype=bool)))
         monkeypatch.setattr(loops_mod.LoopModel, "_interconnect", _interconnect_ref)
         monkeypatch.setattr(loops_mod, "close_all_but", _close_ref)
 

@@ -30,6 +30,7 @@ SECTION_MODULES: dict[str, str] = {
     "nmpc": "fwctl.bench.nmpc",
     "gym": "fwctl.bench.gym",
     "analysis": "fwctl.bench.analysis",
+    "analysis_speed": "fwctl.bench.analysis_speed",
 }
 SECTIONS: tuple[str, ...] = tuple(SECTION_MODULES)
 

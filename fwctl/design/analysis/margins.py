@@ -534,23 +534,65 @@ def mu_upper_bound(M: ComplexArray, refine: int = 12) -> FloatArray:
     return _refined_bound(M, _perron_scaled(M), refine)
 
 
-def _refined_bound(M: ComplexArray, perron: FloatArray, refine: int) -> FloatArray:
-    """:func:`mu_upper_bound` from the Perron-scaled bounds ``perron`` of ``M`` (computed once by the caller)."""
+def _refined_bound(M: ComplexArray, perron: FloatArray, refine: int, exact: NDArray[np.bool_] | None = None
+                   ) -> FloatArray:  # fmt: skip
+    """:func:`mu_upper_bound` from the Perron-scaled bounds ``perron`` of ``M`` (computed once by the caller).
+
+    ``exact``: where ``perron`` holds the Perron bound; elsewhere it holds an upper bound of it (``sigma_max``, see
+    :func:`_lazy_perron`), replaced by the Perron bound whenever it would be chosen: the result is the same.
+    """
     ub = np.array(perron, dtype=float)
     if M.shape[1] == 1:
         return ub
+    known = np.ones(len(ub), dtype=bool) if exact is None else np.array(exact, dtype=bool)
+
+    def top(excluded: set[int]) -> int | None:
+        while True:
+            order = [i for i in np.argsort(-ub) if i not in excluded]
+            if not order:
+                return None
+            k = int(order[0])
+            if known[k]:
+                return k
+            ub[k] = min(ub[k], float(_perron_scaled(M[k : k + 1])[0]))
+            known[k] = True
+
     done: set[int] = set()
     for _ in range(min(refine, len(ub))):
-        order = [i for i in np.argsort(-ub) if i not in done]
-        if not order:
+        k = top(done)
+        if k is None:
             break
-        k = int(order[0])
         best_refined = max((ub[i] for i in done), default=0.0)
         if done and ub[k] <= best_refined:
             break
         ub[k] = min(ub[k], _refine(M[k]))
         done.add(k)
+    top(set())  # the largest value left is a Perron bound (or refined)
     return ub
+
+
+def _lazy_perron(M: ComplexArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Perron bounds of ``M`` (nw, n, n) where they can matter, ``sigma_max`` (>= them) elsewhere, and where each is.
+
+    Exact at every frequency whose ``sigma_max`` reaches 90 % of the largest Perron bound and at its neighbours:
+    what :func:`refine_peak` reads of them (the local maxima within 10 % of the highest) is then what it reads of
+    the bounds at every frequency, and :func:`_refined_bound` computes any other it would choose. Two eigenvalue
+    problems per frequency are spared where ``sigma_max`` is already below the peak.
+    """
+    s = _sigma_max(M)
+    P, exact = s.copy(), np.zeros(len(s), dtype=bool)
+    need = np.zeros(len(s), dtype=bool)
+    need[int(np.argmax(s))] = True
+    while need.any():
+        idx = np.flatnonzero(need)
+        P[idx] = _perron_scaled(M[idx])
+        exact[idx] = True
+        high = s >= 0.9 * float(np.max(P[exact]))
+        near = high.copy()
+        near[1:] |= high[:-1]
+        near[:-1] |= high[1:]
+        need = near & ~exact
+    return P, exact
 
 
 def simultaneous_disk_margin(Lw: ComplexArray, L: control.StateSpace | None = None,
@@ -570,8 +612,8 @@ def simultaneous_disk_margin(Lw: ComplexArray, L: control.StateSpace | None = No
     n = Lw.shape[1]
     eye = np.eye(n)[None]
     M = np.linalg.inv(eye + Lw) - 0.5 * eye
-    perron = _perron_scaled(M)  # once: the grid's bounds, and the values the peak is refined from
-    worst = float(np.max(_refined_bound(M, perron, 12)))
+    perron, exact = _lazy_perron(M)  # once: the grid's bounds, and the values the peak is refined from
+    worst = float(np.max(_refined_bound(M, perron, 12, exact)))
     if L is not None and w is not None:
         ev = _response(L)
 
