@@ -229,3 +229,22 @@ def test_tuning_evaluation_equals_the_reference_algorithms(setups, reference, co
             assert a == b or (math.isnan(a) and math.isnan(b)), g.name
         else:
             assert abs(a - b) <= 1e-6 * max(abs(b), 1e-6) + (0.01 if g.kind == "phase_margin_deg" else 0.0), g.name
+
+
+def test_step_responses_advanced_by_chunks_equal_the_recursion():
+    from fwctl.design.tuning.objective import _advance
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(9, 9))
+    A *= 0.97 / np.max(np.abs(np.linalg.eigvals(A)))
+    G, C, D = rng.normal(size=(9, 2)), rng.normal(size=(3, 9)), rng.normal(size=(3, 2))
+    for n in (0, 1, 15, 16, 17, 503):
+        out = np.empty((n, 3, 2))
+        X = _advance(A, G, np.zeros((9, 2)), n, C, D, out)
+        Xr, ref = np.zeros((9, 2)), []
+        for _ in range(n):
+            Xr = A @ Xr + G
+            ref.append(C @ Xr + D)
+        np.testing.assert_allclose(X, Xr, rtol=1e-10, atol=1e-12)
+        if n:
+            np.testing.assert_allclose(out, np.array(ref), rtol=1e-10, atol=1e-12)

@@ -105,6 +105,7 @@ class _Response:
             else:
                 T, U = scipy.linalg.schur(self.A.astype(complex), output="complex")
                 self.T, self.U, self.UB = T, U, U.conj().T @ self.B
+                self.negA = -self.A.astype(complex)
                 self.tdiag = np.diag(T).copy()
 
     def __call__(self, w: FloatArray) -> ComplexArray:
@@ -116,8 +117,12 @@ class _Response:
         if self.modal:
             return ((1.0 / (z[:, None] - self.lam[None, :])) @ self.R).reshape(len(z), ny, nu) + D[None]
         if len(z) <= 4:  # a few frequencies (root finding, peak refinement): a dense solve each
-            M = z[:, None, None] * np.eye(A.shape[0])[None] - A[None]
-            return self.C[None] @ np.linalg.solve(M, np.broadcast_to(self.B, (len(z),) + self.B.shape)) + D[None]
+            out = np.empty((len(z), ny, nu), dtype=complex)
+            for k, zk in enumerate(z):
+                Mz = self.negA.copy()
+                Mz.flat[:: A.shape[0] + 1] += zk
+                out[k] = self.C @ np.linalg.solve(Mz, self.B) + D
+            return out
         # the whole grid: back substitution on the Schur form, then one step of iterative refinement with the
         # residual of the original system (the Schur form is A's to rounding in norm; near a pole, at low frequency
         # next to the integrators, the refined solution is as accurate as a dense LU solve per frequency). The

@@ -152,10 +152,8 @@ def _steps(cl: control.StateSpace, dt: float, channels: dict[str, tuple[float, f
     Csel = C[rows + arows]
     Dsel = Dr[rows + arows]
     fast = np.empty((n_fast + 1, len(rows) + len(arows), len(chans)))
-    for k in range(n_fast + 1):
-        fast[k] = Csel @ X + Dsel
-        if k < n_fast:
-            X = A @ X + Br
+    fast[0] = Dsel
+    X = _advance(A, Br, X, n_fast, Csel, Dsel, fast[1:])
     AK = np.linalg.matrix_power(A, K)
     GK = np.zeros_like(Br)
     Ai = np.eye(A.shape[0])
@@ -163,10 +161,7 @@ def _steps(cl: control.StateSpace, dt: float, channels: dict[str, tuple[float, f
         GK += Ai @ Br
         Ai = A @ Ai
     slow = np.empty((n_slow, len(rows), len(chans)))
-    Cy, Dy = C[rows], Dr[rows]
-    for k in range(n_slow):
-        X = AK @ X + GK
-        slow[k] = Cy @ X + Dy
+    _advance(AK, GK, X, n_slow, C[rows], Dr[rows], slow)
     t = np.concatenate([np.arange(n_fast + 1) * dt, n_fast * dt + (np.arange(n_slow) + 1) * K * dt])
     for j, c in enumerate(chans):
         amp = channels[c][0]
@@ -179,6 +174,36 @@ def _steps(cl: control.StateSpace, dt: float, channels: dict[str, tuple[float, f
         lim = rate_max.get(a, math.inf)
         out[f"actuator_rate_fraction {a}"] = float(r / lim) if math.isfinite(lim) and lim > 0 else 0.0
     return out
+
+
+#: Samples a step response is advanced by per matrix product in :func:`_advance`.
+_CHUNK = 16
+
+
+def _advance(A: np.ndarray, G: np.ndarray, X: np.ndarray, n: int, C: np.ndarray, D: np.ndarray, out: np.ndarray
+             ) -> np.ndarray:  # fmt: skip
+    """``X[k+1] = A X[k] + G`` for ``n`` samples, ``out[k] = C X[k+1] + D``; returns the last state.
+
+    :data:`_CHUNK` samples at a time: with ``A^j`` and ``G_j = sum_{i<j} A^i G`` (j = 1 .. chunk) precomputed, the
+    states of a whole chunk are one batched product ``A^j X + G_j`` (the same recursion, unrolled).
+    """
+    if n <= 0:
+        return X
+    m = min(_CHUNK, n)
+    powers = np.empty((m,) + A.shape)
+    sums = np.empty((m,) + G.shape)
+    P, S = A.copy(), G.copy()
+    for j in range(m):
+        powers[j], sums[j] = P, S
+        P, S = A @ P, A @ S + G
+    k = 0
+    while k < n:
+        c = min(m, n - k)
+        Xs = powers[:c] @ X + sums[:c]  # (c, nx, cols): the states after 1 .. c samples
+        out[k : k + c] = C @ Xs + D
+        X = Xs[-1]
+        k += c
+    return X
 
 
 def loop_values(ctrl: Any, plant: Plant, goals: Sequence[Goal], *, compute_delay: bool, n_freq: int = 400,
