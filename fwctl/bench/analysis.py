@@ -1,7 +1,7 @@
 """``fwctl bench --sections analysis``: the linear analysis of the three designs at one trim (target < 1 s).
 
 Per aircraft at its cruise trim: the median wall time of :func:`fwctl.design.analysis.analyze` for the PID,
-LQR and MPC designs (loops with ``control.interconnect``, margins and disk margins at every break point, the
+LQR and MPC designs (the loops joined in closed form, margins and disk margins at every break point, the
 simultaneous disk margin, S / T peaks, labelled poles and gain tables), their sum against the 1 s target, and,
 measured in the same run for scale, the median time to make each design (``make_controller``).
 """

@@ -32,12 +32,12 @@ __all__ = ["measure"]
 
 
 def _tune(c: str, robust: int, repeat: int) -> dict[str, Any]:
-    from fwctl.design.analysis.loops import loop_model
+    from fwctl.design.analysis.loops import ACTUATORS, loop_model
     from fwctl.design.registry import make_controller
     from fwctl.design.tuning.objective import Evaluator, Plant
     from fwctl.design.tuning.parameters import build, settings_of, tunable_parameters
-    from fwctl.design.tuning.requirements import load_requirements
-    from fwctl.design.tuning.session import SEARCH_FREQUENCIES, _points, perturbed_plants
+    from fwctl.design.tuning.requirements import CASCADES, CHANNELS, load_requirements
+    from fwctl.design.tuning.session import SEARCH_FREQUENCIES, perturbed_plants
     from fwctl.model.dynamics import Model
     from fwctl.model.linearize import linearize
     from fwctl.model.params import load_aircraft
@@ -49,7 +49,10 @@ def _tune(c: str, robust: int, repeat: int) -> dict[str, Any]:
     lin = linearize(model, tp)
     ctrl = make_controller(c, ac, tp, model=model, lin=lin, delay_compensation=True)
     req = load_requirements(ac)
-    pts = _points(loop_model(ctrl, lin, compute_delay=True, ac=ac))
+    lm = loop_model(ctrl, lin, compute_delay=True, ac=ac)
+    acts = tuple(lm.actuators)
+    cascades = tuple(p for p in lm.loops if p not in ACTUATORS and p in CASCADES)
+    pts = {"margin": acts + cascades, "actuator": acts, "cascade": cascades, "reference": tuple(CHANNELS)}  # as tune
     values = {p.name: p.value for p in tunable_parameters(settings_of(ctrl, ac, tp))}
     nominal = [Plant("nominal", ac, lin)]
     out: dict[str, Any] = {}
