@@ -12,9 +12,10 @@ Measured, in CPU seconds of this process (the machine may be shared):
   ``altitude`` grid in this process (``workers=1``: the scheduled and the fixed cruise design at every grid point and
   midpoint), its CPU time and its number of analyses;
 * ``tune``: per controller (PID, LQR, MPC of the Aerosonde, computation delay on, as ``fwctl tune`` evaluates them on
-  its 200-frequency search grid), the median CPU time of one evaluation (re-design plus
-  :class:`~fwctl.design.tuning.objective.Evaluator`) on the nominal aircraft and on the nominal and ``robust``
-  perturbed aircraft (every one evaluated), and evaluations per second.
+  its 200-frequency search grid), on the nominal aircraft and on the nominal and ``robust`` perturbed aircraft (every
+  one evaluated): the median CPU time of the goals of one design (:class:`~fwctl.design.tuning.objective.Evaluator`)
+  and of a whole evaluation of a new candidate (every parameter moved: its re-design, then the goals), and their
+  rates per second.
 
 Arguments: ``n_va n_alt repeat robust``. Prints one JSON line.
 """
@@ -53,19 +54,25 @@ def _tune(c: str, robust: int, repeat: int) -> dict[str, Any]:
     acts = tuple(lm.actuators)
     cascades = tuple(p for p in lm.loops if p not in ACTUATORS and p in CASCADES)
     pts = {"margin": acts + cascades, "actuator": acts, "cascade": cascades, "reference": tuple(CHANNELS)}  # as tune
-    values = {p.name: p.value for p in tunable_parameters(settings_of(ctrl, ac, tp))}
+    params = tunable_parameters(settings_of(ctrl, ac, tp))
     nominal = [Plant("nominal", ac, lin)]
     out: dict[str, Any] = {}
     for label, plants in (("nominal", nominal), ("robust", nominal + perturbed_plants(ac, tp, robust))):
         ev = Evaluator(plants, req, pts, compute_delay=True, n_freq=SEARCH_FREQUENCIES)
-        ev(build(ctrl, ac, tp, lin, values), every=True)  # warm-up: caches, compiled functions
-        times = []
-        for _ in range(repeat):
+        ev(ctrl, every=True)  # warm-up: caches, compiled functions
+        goals, full = [], []
+        for k in range(repeat):
+            c0 = time.process_time()
+            ev(ctrl, every=True)
+            goals.append(time.process_time() - c0)
+            # a candidate as the search makes one: every parameter moved (a fresh design, no design cache hit)
+            values = {p.name: min(max(p.value * (1.0 + 0.01 * (k + 1)), p.lower), p.upper) for p in params}
             c0 = time.process_time()
             ev(build(ctrl, ac, tp, lin, values), every=True)
-            times.append(time.process_time() - c0)
-        med = statistics.median(times)
-        out[label] = {"plants": len(plants), "cpu_median_s": med, "evaluations_per_s": 1.0 / med}
+            full.append(time.process_time() - c0)
+        med, med_full = statistics.median(goals), statistics.median(full)
+        out[label] = {"plants": len(plants), "cpu_median_s": med, "evaluations_per_s": 1.0 / med,
+                      "with_redesign_cpu_median_s": med_full, "with_redesign_per_s": 1.0 / med_full}  # fmt: skip
     return out
 
 

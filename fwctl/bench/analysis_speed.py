@@ -3,8 +3,8 @@
 
 Per run of :mod:`fwctl.bench.analysis_probe` (a subprocess with ``PYTHONPATH`` at the code measured): the CPU time of
 the scheduled-and-fixed LQR analysis of the Cessna 172 over a 10 x 5 grid and its midpoints, in one process, and the
-median CPU time of one tuning evaluation (re-design and goals) per controller, on the nominal Aerosonde and on it
-with 20 perturbed ones. Beside them, the wall time of the whole command
+median CPU time of one tuning evaluation per controller (the goals of a design, and a new candidate's re-design with
+its goals), on the nominal Aerosonde and on it with 20 perturbed ones. Beside them, the wall time of the whole command
 ``fwctl analyze --aircraft cessna172 --controller lqr --envelope --scheduled --va 30:65:10 --altitude 0:3000:5
 --json`` (process start-up, the cruise analysis, the grid on the default workers), against the 10 s target of
 issue 26. With ``--baseline-checkout DIR`` both are measured for that checkout too, alternately with the running code
@@ -111,19 +111,23 @@ def bench_analysis_speed(quick: bool = False, baseline: Path | None = None, roun
         s: dict[str, Any] = {"envelope_cpu_s": _median(p, "envelope", "cpu_s"),
                              "envelope_analyses": p[0]["envelope"]["analyses"],
                              "command_wall_s": _median(c, "wall_s"), "command_envelope_s": _median(c, "envelope_s"),
-                             "tune_cpu_s": {}, "tune_evaluations_per_s": {}, "tune_plants": {}}  # fmt: skip
+                             "tune_cpu_s": {}, "tune_evaluations_per_s": {}, "tune_redesign_cpu_s": {},
+                             "tune_plants": {}}  # fmt: skip
         for ctrl in p[0]["tune"]:
             for plants in ("nominal", "robust"):
                 key = f"{ctrl} {plants}"
                 s["tune_cpu_s"][key] = _median(p, "tune", ctrl, plants, "cpu_median_s")
                 s["tune_evaluations_per_s"][key] = 1.0 / s["tune_cpu_s"][key]
+                s["tune_redesign_cpu_s"][key] = _median(p, "tune", ctrl, plants, "with_redesign_cpu_median_s")
                 s["tune_plants"][key] = p[0]["tune"][ctrl][plants]["plants"]
         summary[k] = s
     if "baseline" in roots:
         b, c = summary["baseline"], summary["current"]
         summary["ratio"] = {"envelope_cpu": b["envelope_cpu_s"] / c["envelope_cpu_s"],
                             "command_wall": b["command_wall_s"] / c["command_wall_s"],
-                            "tune_cpu": {k: b["tune_cpu_s"][k] / v for k, v in c["tune_cpu_s"].items()}}  # fmt: skip
+                            "tune_cpu": {k: b["tune_cpu_s"][k] / v for k, v in c["tune_cpu_s"].items()},
+                            "tune_redesign_cpu": {k: b["tune_redesign_cpu_s"][k] / v
+                                                  for k, v in c["tune_redesign_cpu_s"].items()}}  # fmt: skip
     return {"runs": runs, "summary": summary, "target_s": TARGET_S,
             "grid": [int(args[0]), int(args[1])], "robust": int(args[3]), "rounds": max(1, n),
             "baseline_checkout": None if baseline is None else str(Path(baseline).resolve())}  # fmt: skip
@@ -141,12 +145,16 @@ def format_analysis_speed(doc: dict[str, Any]) -> list[str]:
         lines.append(f"  {k}: envelope {g[0]} x {g[1]} (cessna172 lqr, {x['envelope_analyses']} analyses, one "
                      f"process) {x['envelope_cpu_s']:.1f} s; fwctl analyze --envelope 10 x 5 wall "
                      f"{x['command_wall_s']:.1f} s (target {doc['target_s']:g} s)")  # fmt: skip
-        lines.append("    tune evaluations/s (aerosonde, compute delay): " + ", ".join(
+        lines.append("    tune goals evaluated per s (aerosonde, compute delay): " + ", ".join(
             f"{key} ({x['tune_plants'][key]} aircraft) {v:.2f}" for key, v in x["tune_evaluations_per_s"].items()))
+        lines.append("    whole evaluations (re-design + goals) per s: " + ", ".join(
+            f"{key} {1.0 / v:.2f}" for key, v in x["tune_redesign_cpu_s"].items()))
     if "ratio" in s:
         r = s["ratio"]
         lines.append(f"  baseline / current: envelope CPU {r['envelope_cpu']:.2f}x, command wall "
-                     f"{r['command_wall']:.2f}x; tune " + ", ".join(f"{k} {v:.2f}x" for k, v in r["tune_cpu"].items()))
+                     f"{r['command_wall']:.2f}x; tune goals "
+                     + ", ".join(f"{k} {v:.2f}x" for k, v in r["tune_cpu"].items()))
+        lines.append("    whole evaluations " + ", ".join(f"{k} {v:.2f}x" for k, v in r["tune_redesign_cpu"].items()))
     return lines
 
 
