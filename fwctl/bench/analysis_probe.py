@@ -57,7 +57,8 @@ def _tune(c: str, robust: int, repeat: int) -> dict[str, Any]:
     params = tunable_parameters(settings_of(ctrl, ac, tp))
     nominal = [Plant("nominal", ac, lin)]
     out: dict[str, Any] = {}
-    for label, plants in (("nominal", nominal), ("robust", nominal + perturbed_plants(ac, tp, robust))):
+    sets = ((1.0, "nominal", nominal), (-1.0, "robust", nominal + perturbed_plants(ac, tp, robust)))
+    for sign, label, plants in sets:  # candidates moved up, then down: no design reused
         ev = Evaluator(plants, req, pts, compute_delay=True, n_freq=SEARCH_FREQUENCIES)
         ev(ctrl, every=True)  # warm-up: caches, compiled functions
         goals, full = [], []
@@ -66,7 +67,7 @@ def _tune(c: str, robust: int, repeat: int) -> dict[str, Any]:
             ev(ctrl, every=True)
             goals.append(time.process_time() - c0)
             # a candidate as the search makes one: every parameter moved (a fresh design, no design cache hit)
-            values = {p.name: min(max(p.value * (1.0 + 0.01 * (k + 1)), p.lower), p.upper) for p in params}
+            values = {p.name: min(max(p.value * (1.0 + sign * 0.01 * (k + 1)), p.lower), p.upper) for p in params}
             c0 = time.process_time()
             ev(build(ctrl, ac, tp, lin, values), every=True)
             full.append(time.process_time() - c0)
