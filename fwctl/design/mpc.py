@@ -312,17 +312,18 @@ class LinearMPC(PlanFallback):
         Raises
         ------
         ValueError
-            If ``scaling``, ``adaptive_rho``, ``adaptive_rho_interval``, ``sigma`` or ``bound_margin``
-            differ (they need a new setup: build a new :class:`LinearMPC`; OSQP ignores a new sigma).
+            If ``scaling``, ``adaptive_rho``, ``adaptive_rho_interval``, ``adaptive_rho_tolerance``, ``sigma`` or
+            ``bound_margin`` differ (they need a new setup: build a new :class:`LinearMPC`; OSQP ignores a new sigma).
         """
         if self._daqp is not None:
             raise ValueError("update_solver_settings changes OSQP's settings; this MPC solves with DAQP")
         old = self.settings.osqp
-        for name in ("scaling", "adaptive_rho", "adaptive_rho_interval", "sigma", "bound_margin"):
+        for name in ("scaling", "adaptive_rho", "adaptive_rho_interval", "adaptive_rho_tolerance", "sigma",
+                     "bound_margin"):
             if getattr(old, name) != getattr(osqp_settings, name):
                 raise ValueError(f"OSQPSettings.{name} cannot change after setup; build a new LinearMPC")
         kw = osqp_settings.as_kwargs()
-        for name in ("scaling", "adaptive_rho", "adaptive_rho_interval", "sigma", "verbose"):
+        for name in ("scaling", "adaptive_rho", "adaptive_rho_interval", "adaptive_rho_tolerance", "sigma", "verbose"):
             kw.pop(name)
         self._prob.update_settings(**kw)
         self.settings = replace(self.settings, osqp=osqp_settings)

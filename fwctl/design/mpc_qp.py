@@ -69,6 +69,9 @@ class OSQPSettings:
     adaptive_rho_interval : int
         Iterations between rho updates (fixed, for deterministic iteration counts; 0 = OSQP's
         time-based heuristic).
+    adaptive_rho_tolerance : float
+        Adapt rho only when OSQP's estimate differs from the current value by at least this factor (OSQP's
+        default 5). The NMPC takes 2 (:func:`fwctl.design.registry.nmpc_settings`).
     rho : float
         Initial ADMM step size, for OSQP's scaled problem. Measured on the closed-loop transients and
         the standard scenarios of both aircraft (full model, N = 30): 0.07-0.12 are best as a fixed
@@ -104,6 +107,7 @@ class OSQPSettings:
     polish: bool = False
     adaptive_rho: bool = True
     adaptive_rho_interval: int = 25
+    adaptive_rho_tolerance: float = 5.0
     rho: float = 0.1
     sigma: float = 1e-6
     alpha: float = 1.4
@@ -125,6 +129,8 @@ class OSQPSettings:
         for name in ("max_iter", "check_termination"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"OSQPSettings.{name} must be >= 1")
+        if not (math.isfinite(self.adaptive_rho_tolerance) and self.adaptive_rho_tolerance >= 1.0):
+            raise ValueError(f"OSQPSettings.adaptive_rho_tolerance must be >= 1, got {self.adaptive_rho_tolerance}")
         if self.adaptive_rho_interval < 0 or self.scaling < 0:
             raise ValueError("OSQPSettings.adaptive_rho_interval and scaling must be >= 0")
 
@@ -135,7 +141,8 @@ class OSQPSettings:
             "time_limit": _NO_TIME_LIMIT if self.time_limit is None else float(self.time_limit),
             "check_termination": int(self.check_termination), "check_dualgap": bool(self.check_dualgap),
             "polishing": bool(self.polish), "adaptive_rho": bool(self.adaptive_rho),
-            "adaptive_rho_interval": int(self.adaptive_rho_interval), "rho": float(self.rho),
+            "adaptive_rho_interval": int(self.adaptive_rho_interval),
+            "adaptive_rho_tolerance": float(self.adaptive_rho_tolerance), "rho": float(self.rho),
             "sigma": float(self.sigma), "alpha": float(self.alpha), "scaling": int(self.scaling),
             "warm_starting": bool(self.warm_start), "verbose": False,
         }
