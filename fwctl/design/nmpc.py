@@ -11,7 +11,7 @@ Preparation (after the input is sent, before the next state arrives)
     scattered into the QP's fixed sparsity pattern (built once: the CSC positions of every entry are
     computed at setup), the Gauss-Newton blocks get a Levenberg-Marquardt term
     (``NMPCSettings.regularization``) and OSQP's matrices are updated in place (``update_data_mat``,
-    which re-runs OSQP's Ruiz equilibration and refactorizes the KKT matrix: the largest single cost of
+    which re-runs OSQP's Ruiz equilibration if enabled and refactorizes the KKT matrix: the largest cost of
     a sample, ~0.2 ms here; the NMPC turns the equilibration off, see
     :func:`fwctl.design.registry.nmpc_settings`).
 Feedback (when the state arrives)
