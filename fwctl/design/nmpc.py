@@ -12,7 +12,7 @@ Preparation (after the input is sent, before the next state arrives)
     computed at setup), the Gauss-Newton blocks get a Levenberg-Marquardt term
     (``NMPCSettings.regularization``) and OSQP's matrices are updated in place (``update_data_mat``,
     which re-runs OSQP's Ruiz equilibration if enabled and refactorizes the KKT matrix: the largest cost of
-    a sample, ~0.2 ms here; the NMPC turns the equilibration off, see
+    a sample; with the NMPC's 2 scaling iterations ~0.18 ms here, with OSQP's 10 0.32 ms, see
     :func:`fwctl.design.registry.nmpc_settings`).
 Feedback (when the state arrives)
     The measured state enters the initial-value rows; the change of the (clipped) reference and of

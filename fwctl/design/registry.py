@@ -183,14 +183,16 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
 
     ms = mpc_settings(ac, lin, dt, N, "full")
     soft = SoftConstraints.from_envelope(envelope(ac), phi_backoff=0.0)  # the nonlinear prediction needs no back-off
-    # OSQP re-runs its Ruiz equilibration at every matrix update (every sample of the RTI, never in the linear MPC).
-    # Replaying 240 recorded QPs of the climbing turn (N = 20; first moves against a 1e-8 solve of the same QPs):
-    # without it (scaling 0) and with rho adapted when OSQP's estimate is 2x off (not 5x), checked every 10
-    # iterations (not 25), the Cessna's QPs took median 12 / mean 30 / p90 102 iterations instead of 60 / 117 / 327
-    # (scaling 2, OSQP's rho adaptation), first-move error median 1.1e-3 / max 3.8e-2 vs 9.6e-4 / 3.6e-2; the
-    # Aerosonde's median 3 / p90 12 vs 3 / 9 (error max 6.5e-3 vs 1.4e-3); the update of the matrices took 0.21 ms
-    # instead of 0.27 ms (the Ruiz passes). Ruiz equilibration with 2 / 10 / 25 passes gave median 60 / 105 / 66.
-    osqp = dataclasses.replace(OSQPSettings(), scaling=0, adaptive_rho_interval=10, adaptive_rho_tolerance=2.0)
+    # OSQP re-runs its Ruiz equilibration at every matrix update (every sample of the RTI, never in the linear MPC):
+    # 2 iterations instead of 10 took the update of the NMPC's QP (N = 20) from 0.32 to ~0.18 ms with the same closed
+    # loops (regularization 0.3 then; Cessna course / airspeed step: altitude RMS 0.178 / 0.103 m vs 0.179 / 0.103 m).
+    # rho is adapted when OSQP's estimate is 2x off (not 5x), checked every 10 iterations (not 25): replaying 240
+    # recorded QPs of the Cessna climbing turn (N = 20) the iterations fell from median 60 / p90 327 / max 400 to
+    # 45 / 207 / 330, first-move errors against a 1e-8 solve unchanged (median 9.6e-4 / 9.4e-4, max 3.6e-2); the
+    # Aerosonde's unchanged (median 3, p90 9). Without the equilibration (scaling 0) the Cessna's took median 12
+    # (C step 0.8 ms instead of 2.5 ms) but the RTI swung between two plans again in the Cessna airspeed step
+    # (tests/test_nmpc.py::test_regularization_stops_the_period_two_iteration: jumps of 8.9 m/s).
+    osqp = dataclasses.replace(OSQPSettings(), scaling=2, adaptive_rho_interval=10, adaptive_rho_tolerance=2.0)
     return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=osqp,
                         error_limits=ms.error_limits)
 
