@@ -183,16 +183,16 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
 
     ms = mpc_settings(ac, lin, dt, N, "full")
     soft = SoftConstraints.from_envelope(envelope(ac), phi_backoff=0.0)  # the nonlinear prediction needs no back-off
-    # OSQP re-runs its Ruiz equilibration at every matrix update (every sample of the RTI, never in the linear MPC):
-    # 2 iterations instead of 10 took the update of the NMPC's QP (N = 20) from 0.32 to ~0.18 ms with the same closed
-    # loops (regularization 0.3 then; Cessna course / airspeed step: altitude RMS 0.178 / 0.103 m vs 0.179 / 0.103 m).
-    # rho is adapted when OSQP's estimate is 2x off (not 5x), checked every 10 iterations (not 25): replaying 240
-    # recorded QPs of the Cessna climbing turn (N = 20) the iterations fell from median 60 / p90 327 / max 400 to
-    # 45 / 207 / 330, first-move errors against a 1e-8 solve unchanged (median 9.6e-4 / 9.4e-4, max 3.6e-2); the
-    # Aerosonde's unchanged (median 3, p90 9). Without the equilibration (scaling 0) the Cessna's took median 12
-    # (C step 0.8 ms instead of 2.5 ms) but the RTI swung between two plans again in the Cessna airspeed step
-    # (tests/test_nmpc.py::test_regularization_stops_the_period_two_iteration: jumps of 8.9 m/s).
-    osqp = dataclasses.replace(OSQPSettings(), scaling=2, adaptive_rho_interval=10, adaptive_rho_tolerance=2.0)
+    # OSQP re-runs its Ruiz equilibration at every matrix update (every sample of the RTI, never in the linear MPC): 2
+    # iterations instead of 10 took the update of the NMPC's QP (N = 20) from 0.32 to ~0.18 ms with the same closed
+    # loops (regularization 0.3 then; Cessna course / airspeed step: altitude RMS 0.178 / 0.103 m vs 0.179 / 0.103 m, QP
+    # iterations p90 9); 1 iteration lengthened the tail (max 51 / 138 vs 18 / 66).
+    # Measured on 240 recorded QPs of the Cessna climbing turn (first moves against a 1e-8 solve): median 60 / p90 327
+    # iterations, first-move error median 9.6e-4, max 3.6e-2. rho adapted at a 2x (not 5x) mismatch every 10
+    # iterations: 45 / 207; no equilibration (scaling 0): 12 / 102 (C step 2.5 -> 0.8 ms) -- but either change made the
+    # Cessna airspeed step fall back (4 steps) or swing between two plans again
+    # (tests/test_nmpc.py::test_regularization_stops_the_period_two_iteration), so neither is the default.
+    osqp = dataclasses.replace(OSQPSettings(), scaling=2)  # the default tolerance (the linear MPC's may be tighter)
     return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=osqp,
                         error_limits=ms.error_limits)
 
