@@ -189,8 +189,8 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
     # iterations p90 9); 1 iteration lengthened the tail (max 51 / 138 vs 18 / 66).
     # Measured on 240 recorded QPs of the Cessna climbing turn (first moves against a 1e-8 solve): median 60 / p90 327
     # iterations, first-move error median 9.6e-4, max 3.6e-2. rho adapted at a 2x (not 5x) mismatch every 10
-    # iterations: 45 / 207; no equilibration (scaling 0): 12 / 102 (C step 2.5 -> 0.8 ms) -- but either change made the
-    # Cessna airspeed step fall back (4 steps) or swing between two plans again
+    # iterations: 45 / 207; no equilibration (scaling 0): 12 / 102 (C step 2.5 -> 0.8 ms) -- but the first made that
+    # test's Cessna airspeed-step runs fall back (4 steps), the second swing between two plans again
     # (tests/test_nmpc.py::test_regularization_stops_the_period_two_iteration), so neither is the default.
     osqp = dataclasses.replace(OSQPSettings(), scaling=2)  # the default tolerance (the linear MPC's may be tighter)
     return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=osqp,
