@@ -212,10 +212,21 @@ def _siso(lm: Any, point: str, w: NDArray[np.float64]) -> ComplexArray:
 
 
 def _bandwidth(w: NDArray[np.float64], T: ComplexArray) -> float:
-    """The -3 dB bandwidth [rad/s] of a closed loop (relative to its low-frequency gain)."""
+    """The bandwidth [rad/s] of a closed loop: its -3 dB frequency (relative to its low-frequency gain), or the
+    frequency where its phase lag reaches 90 deg when that is higher.
+
+    A PD loop without integrator (the pitch loop) tracks with a gain plateau below 1 between its low-frequency
+    gain and its crossover; where that plateau sits near -3 dB, the -3 dB frequency jumps between the plateau's
+    start and its end for a few per cent of gain (the Cessna's pitch loop at 55 m/s: 2.4 rad/s at 3000 m against
+    7.4 rad/s at 1524 m, of one crossover, 6.1 rad/s). The plateau is a gain error, not lag: the frequency of 90 deg
+    lag (a second-order loop's natural frequency) bounds the bandwidth from below without the jump.
+    """
     m = np.abs(T)
     below = np.nonzero(m < m[0] / math.sqrt(2.0))[0]
-    return float(w[below[0]]) if len(below) else float(w[-1])
+    w_db = float(w[below[0]]) if len(below) else float(w[-1])
+    ph = np.unwrap(np.angle(T))
+    late = np.nonzero(ph[0] - ph >= 0.5 * math.pi)[0]
+    return max(w_db, float(w[late[0]]) if len(late) else float(w[-1]))
 
 
 def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> PIDGains:
