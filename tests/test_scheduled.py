@@ -530,6 +530,18 @@ def test_scheduled_pid_passes_where_the_cruise_design_fails(aerosonde, aero_mode
     assert b.requirements_pass and b.Ms < 2.0 < a.Ms
 
 
+def test_pitch_bandwidth_does_not_jump_with_altitude(cessna, cessna_model):
+    """The altitude loop's crossover is the pitch loop's bandwidth over the separation: the Cessna's PD pitch loop at
+    55 m/s tracks with a gain plateau near -3 dB (0.72 at 1524 m, 0.68 at 3000 m), where the -3 dB frequency alone
+    jumped from 7.4 to 2.4 rad/s and took the altitude crossover from 1.02 to 0.40 rad/s (the 3000 m points then
+    slowed their airspeed loops to pass). Measured now: 1.02 and 0.89 rad/s; the pitch crossover is 6.1 rad/s at
+    both."""
+    lo, hi = (design_pid(cessna, grid_trim(cessna, cessna_model, 55.0, h), dt=0.01) for h in (1524.0, 3000.0))
+    assert lo.wc["theta"] == pytest.approx(hi.wc["theta"], rel=0.02)
+    assert hi.wc["h"] > 0.8 * lo.wc["h"]
+    assert hi.wb["theta"] > 0.6 * lo.wb["theta"]
+
+
 def test_violation_measures_the_missed_requirements():
     """0 when all pass; |value - limit| / |limit| summed over the failed ones (an Ms of 2.5 against 2: 0.25; a phase
     margin of 30 deg against 45: 1/3)."""
