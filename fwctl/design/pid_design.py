@@ -36,12 +36,16 @@ __all__ = [
     "roll_loop_denominator",
     "RUDDER_MODES",
     "METHODS",
+    "INNER_BANDWIDTHS",
 ]
 
 RUDDER_MODES = ("sideslip", "yaw_damper")
 #: Design methods: ``"closed-loop"`` (each loop sized on the loops it closes, servo and delay included: the
 #: default) and ``"textbook"`` (the seeds' successive-loop-closure formulas on the reduced transfer functions).
 METHODS = ("closed-loop", "textbook")
+#: The inner closed loops' bandwidths the closed-loop method separates the outer loops from
+#: (:attr:`PIDDesign.inner_bandwidth`).
+INNER_BANDWIDTHS = ("-3dB", "lag-bounded")
 
 
 class PIDDesignError(ValueError):
@@ -127,6 +131,11 @@ class PIDDesign:
     throttle_corner : float
         Closed-loop method: corner of the throttle low-pass, times the airspeed loop's natural frequency ``wn_V``
         [-] (stated in :attr:`PIDGains.w_throttle`).
+    inner_bandwidth : str
+        Closed-loop method: the inner closed loops' bandwidth the outer crossovers are separated from:
+        ``"-3dB"`` (default) or ``"lag-bounded"`` (the -3 dB frequency or, when higher, the frequency of 90 deg phase
+        lag: a PD pitch loop's gain plateau near -3 dB makes the -3 dB frequency alone jump, see
+        :func:`fwctl.design.pid_loops.closed_loop_design`).
     """
 
     e_phi_max: float = math.radians(20.0)
@@ -161,6 +170,7 @@ class PIDDesign:
     W_i_outer: float = 5.0
     rolloff: float = 4.0
     throttle_corner: float = 4.0
+    inner_bandwidth: str = "-3dB"
 
     def __post_init__(self) -> None:
         positive = ("e_phi_max", "phi_rate_max", "e_beta_max", "e_theta_max", "tau_washout", "wn_V", "h_hold",
@@ -180,6 +190,9 @@ class PIDDesign:
                 raise ValueError(f"PIDDesign.{name} must be a finite bandwidth separation > 1, got {v!r}")
         if self.rudder not in RUDDER_MODES:
             raise ValueError(f"PIDDesign.rudder must be one of {RUDDER_MODES}, got {self.rudder!r}")
+        if self.inner_bandwidth not in INNER_BANDWIDTHS:
+            raise ValueError(f"PIDDesign.inner_bandwidth must be one of {INNER_BANDWIDTHS}, got "
+                             f"{self.inner_bandwidth!r}")  # fmt: skip
         if self.method not in METHODS:
             raise ValueError(f"PIDDesign.method must be one of {METHODS}, got {self.method!r}")
         if not (isinstance(self.gm_inner, int | float) and 1 < self.gm_inner < math.inf):

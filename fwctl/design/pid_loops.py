@@ -15,7 +15,8 @@ law's own blocks (:func:`fwctl.design.analysis.loops.loop_model`, the Jacobians 
    each frequency; ``wc`` is the highest frequency up to ``w_cap`` whose gains have the plant's sign, do not exceed
    the textbook proportional gain (the actuator-headroom rule ``kp = delta_max / e_max``) and keep the gain margin
    ``gm_inner`` (default a factor 2, 6 dB) on both sides of every phase crossover.
-3. Inner bandwidths: the -3 dB bandwidths ``wb`` of the closed inner loops ``theta / theta_c`` and ``phi / phi_c``.
+3. Inner bandwidths: the -3 dB bandwidths ``wb`` of the closed inner loops ``theta / theta_c`` and ``phi / phi_c``
+   (``inner_bandwidth = "lag-bounded"``: at least the frequency of their 90 deg phase lag).
 4. Outer loops on those closed inner loops (the yaw damper and the airspeed-with-throttle loop closed):
    altitude at ``theta_c``: PI plus vertical-speed damping, crossover ``wb_theta / separation``, phase margin
    ``pm_outer``, PI zero at ``wc / W_i_outer`` (the damping is set to 0 when the margin needs none); course at
@@ -211,19 +212,22 @@ def _siso(lm: Any, point: str, w: NDArray[np.float64]) -> ComplexArray:
     return frequency_responses(L, L.input_labels[0], (L.output_labels[0],), w)[L.output_labels[0]]
 
 
-def _bandwidth(w: NDArray[np.float64], T: ComplexArray) -> float:
-    """The bandwidth [rad/s] of a closed loop: its -3 dB frequency (relative to its low-frequency gain), or the
+def _bandwidth(w: NDArray[np.float64], T: ComplexArray, lag_bounded: bool = False) -> float:
+    """The -3 dB bandwidth [rad/s] of a closed loop (relative to its low-frequency gain); ``lag_bounded``: or the
     frequency where its phase lag reaches 90 deg when that is higher.
 
     A PD loop without integrator (the pitch loop) tracks with a gain plateau below 1 between its low-frequency
     gain and its crossover; where that plateau sits near -3 dB, the -3 dB frequency jumps between the plateau's
     start and its end for a few per cent of gain (the Cessna's pitch loop at 55 m/s: 2.4 rad/s at 3000 m against
     7.4 rad/s at 1524 m, of one crossover, 6.1 rad/s). The plateau is a gain error, not lag: the frequency of 90 deg
-    lag (a second-order loop's natural frequency) bounds the bandwidth from below without the jump.
+    lag (a second-order loop's natural frequency) bounds the bandwidth from below without the jump
+    (``PIDDesign.inner_bandwidth = "lag-bounded"``).
     """
     m = np.abs(T)
     below = np.nonzero(m < m[0] / math.sqrt(2.0))[0]
     w_db = float(w[below[0]]) if len(below) else float(w[-1])
+    if not lag_bounded:
+        return w_db
     ph = np.unwrap(np.angle(T))
     late = np.nonzero(ph[0] - ph >= 0.5 * math.pi)[0]
     return max(w_db, float(w[late[0]]) if len(late) else float(w[-1]))
@@ -325,7 +329,8 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
     cl = lm.closed()
     rt = frequency_responses(cl, "d_theta_c", ("theta", "h", "u", "v", "w", "phi"), w)
     rp = frequency_responses(cl, "d_phi_c", ("phi", "chi"), w)
-    wb_th, wb_ph = _bandwidth(w, rt["theta"]), _bandwidth(w, rp["phi"])
+    lag = d.inner_bandwidth == "lag-bounded"
+    wb_th, wb_ph = _bandwidth(w, rt["theta"], lag), _bandwidth(w, rp["phi"], lag)
     # altitude: PI + vertical-speed damping on h_dot = u sin(theta) - (v sin(phi) + w cos(phi)) cos(theta)
     x = tp.x
     u0, v0, w0 = float(x[3]), float(x[4]), float(x[5])
