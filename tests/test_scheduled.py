@@ -542,6 +542,22 @@ def test_pitch_bandwidth_does_not_jump_with_altitude(cessna, cessna_model):
     assert hi.wb["theta"] > 0.6 * lo.wb["theta"]
 
 
+def test_inner_bandwidth_choice_is_checked_and_changes_only_where_chosen(aerosonde, cruise):
+    """``inner_bandwidth`` names its valid values; "lag-bounded" at the Aerosonde's cruise (whose -3 dB pitch
+    bandwidth, 2.27 rad/s, is its plateau's start) would raise the pitch bandwidth past the crossover, so the shipped
+    Aerosonde design keeps the default."""
+    from fwctl.design.pid_design import PIDDesign
+
+    with pytest.raises(ValueError, match="inner_bandwidth"):
+        PIDDesign(inner_bandwidth="3dB")
+    assert pid_design_for(aerosonde).inner_bandwidth == "-3dB"
+    base = design_pid(aerosonde, cruise, dt=0.01)
+    lag = design_pid(aerosonde, cruise, dataclasses.replace(pid_design_for(aerosonde), inner_bandwidth="lag-bounded"),
+                     dt=0.01)  # fmt: skip
+    assert lag.wb["theta"] > 2.0 * base.wb["theta"]
+    assert lag.wb["phi"] == pytest.approx(base.wb["phi"])
+
+
 def test_violation_measures_the_missed_requirements():
     """0 when all pass; |value - limit| / |limit| summed over the failed ones (an Ms of 2.5 against 2: 0.25; a phase
     margin of 30 deg against 45: 1/3)."""
