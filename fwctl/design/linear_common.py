@@ -26,7 +26,16 @@ airspeed      ``C["va"]``          Ref.AIRSPEED    ``y[Obs.VA]``
 sideslip      ``C["beta"]``        Ref.SIDESLIP    ``y[Obs.BETA]``
 bank          ``C["phi"]``         (LQR's course   ``y[Obs.PHI]``
                                    loop command)
+pitch         ``C["theta"]``       ``ref[4]``      ``y[Obs.THETA]``
+                                   (TECS)
 ============  ===================  ==============  ==============
+
+The attitude-command designs flown under TECS (:mod:`fwctl.design.tecs`) track the pitch instead of altitude and
+airspeed, and pass TECS's throttle through: their reference is the Ref layout extended by the pitch command [rad]
+and the throttle [-] (:data:`ATTITUDE_REF`, :data:`NREF_ATTITUDE` entries). Their longitudinal model
+(:data:`LON_PITCH`, :func:`attitude_subsystem`) leaves out the altitude and the forward speed, which TECS manages
+through the pitch and the throttle, as the PID's pitch loop does: a design that fed back the speed would fight the
+energy loop.
 """
 
 from __future__ import annotations
@@ -59,6 +68,10 @@ __all__ = [
     "Subsystem",
     "LON",
     "LAT",
+    "LON_PITCH",
+    "ATTITUDE_REF",
+    "NREF_ATTITUDE",
+    "attitude_subsystem",
     "tracked_rows",
     "ignorable_states",
     "subsystem",
@@ -85,6 +98,10 @@ TRACKED_REF: dict[str, int] = {
     "sideslip": int(Ref.SIDESLIP),
 }
 _ANGLE_STATES = (int(X.PHI), int(X.THETA), int(X.PSI))
+#: Indices of the pitch command [rad] and the throttle [-] in the reference of an attitude-command design.
+ATTITUDE_REF: dict[str, int] = {"pitch": 4, "throttle": 5}
+#: Length of that reference (the Ref layout, then the pitch command and the throttle).
+NREF_ATTITUDE = 6
 
 
 class LinearSystemLike(Protocol):
@@ -217,17 +234,30 @@ LON = Subsystem("lon", (int(X.PD), int(X.U), int(X.W), int(X.THETA), int(X.Q)),
                 (int(Ctrl.ELEVATOR), int(Ctrl.THROTTLE)), ("altitude", "airspeed"))
 LAT = Subsystem("lat", (int(X.V), int(X.PHI), int(X.PSI), int(X.P), int(X.R)),
                 (int(Ctrl.AILERON), int(Ctrl.RUDDER)), ("course", "sideslip"))
+#: The attitude-command longitudinal block (under TECS): the short period and the pitch (w, theta, q), the elevator,
+#: the pitch tracked; the throttle is TECS's, passed through.
+LON_PITCH = Subsystem("lon_pitch", (int(X.W), int(X.THETA), int(X.Q)), (int(Ctrl.ELEVATOR),), ("pitch",))
+
+
+def attitude_subsystem(lin: LinearSystemLike) -> Subsystem:
+    """The coupled attitude-command selection (the MPC under TECS): every state but pn, pe, the altitude and the
+    forward speed; elevator, aileron and rudder; pitch, course and sideslip tracked (:func:`without_dead_rudder`)."""
+    drop = set(ignorable_states(lin)) | {int(X.PD), int(X.U)}
+    states = tuple(i for i in range(NX) if i not in drop)
+    sub = Subsystem("attitude", states, (int(Ctrl.ELEVATOR), int(Ctrl.AILERON), int(Ctrl.RUDDER)),
+                    ("pitch", "course", "sideslip"))  # fmt: skip
+    return without_dead_rudder(lin, sub)
 
 
 def tracked_rows(lin: LinearSystemLike, tracked: tuple[str, ...]) -> tuple[FloatArray, FloatArray]:
     """Rows of C and D (full state / input width) for the tracked outputs (see module table)."""
     names = tuple(lin.output_names)
     src = {"altitude": ("pd", -1.0), "course": ("chi", 1.0), "airspeed": ("va", 1.0),
-           "sideslip": ("beta", 1.0), "bank": ("phi", 1.0)}
+           "sideslip": ("beta", 1.0), "bank": ("phi", 1.0), "pitch": ("theta", 1.0)}
     Cr, Dr = [], []
     for t in tracked:
         if t not in src:
-            raise ValueError(f"unknown tracked output {t!r}; choose from {TRACKED + ('bank',)}")
+            raise ValueError(f"unknown tracked output {t!r}; choose from {TRACKED + ('bank', 'pitch')}")
         row, sign = src[t]
         if row not in names:
             raise ValueError(f"the linear model has no output {row!r} (needed to track {t})")
@@ -245,7 +275,8 @@ def ignorable_states(lin: LinearSystemLike) -> tuple[int, ...]:
 
 
 def subsystem(lin: LinearSystemLike, model: str) -> Subsystem:
-    """The ``"lon"``, ``"lat"`` or ``"full"`` selection (full = all non-ignorable states, all inputs).
+    """The ``"lon"``, ``"lat"``, ``"full"`` (all non-ignorable states, all inputs) or ``"attitude"``
+    (:func:`attitude_subsystem`) selection.
 
     Without a rudder (its column of B is zero, e.g. a flying wing) the rudder is dropped from the inputs and
     the sideslip from the tracked outputs (:func:`without_dead_rudder`).
@@ -257,8 +288,10 @@ def subsystem(lin: LinearSystemLike, model: str) -> Subsystem:
     elif model == "full":
         ign = ignorable_states(lin)
         sub = Subsystem("full", tuple(i for i in range(NX) if i not in ign), tuple(range(NU)), TRACKED)
+    elif model == "attitude":
+        return attitude_subsystem(lin)
     else:
-        raise ValueError(f"unknown model {model!r}; choose 'lon', 'lat' or 'full'")
+        raise ValueError(f"unknown model {model!r}; choose 'lon', 'lat', 'full' or 'attitude'")
     return without_dead_rudder(lin, sub)
 
 
@@ -505,13 +538,17 @@ def tracking_errors(y: FloatArray, ref: FloatArray, tracked: tuple[str, ...]) ->
     ----------
     y : ndarray, shape (NOBS,)
         Observation in the :class:`~fwctl.model.state.Obs` layout.
-    ref : ndarray, shape (NREF,)
-        Absolute reference in the :class:`~fwctl.design.protocol.Ref` layout [m, rad, m/s, rad].
+    ref : ndarray, shape (NREF,) or (NREF_ATTITUDE,)
+        Absolute reference in the :class:`~fwctl.design.protocol.Ref` layout [m, rad, m/s, rad] (then the pitch
+        command [rad] and the throttle for ``"pitch"``: :data:`ATTITUDE_REF`).
     tracked : tuple of str
         Which tracked outputs, in order.
     """
     out = np.empty(len(tracked))
     for j, t in enumerate(tracked):
+        if t == "pitch":
+            out[j] = wrap_pi(float(y[Obs.THETA]) - float(ref[ATTITUDE_REF["pitch"]]))
+            continue
         r = float(ref[TRACKED_REF[t]])
         if t == "altitude":
             out[j] = -float(y[Obs.PD]) - r
@@ -606,9 +643,9 @@ def trim_air_data(x0: FloatArray) -> dict[str, float]:
 
 
 def load_step_inputs(y: Any, ref: Any, y_mv: memoryview, r_mv: memoryview, yb: FloatArray, rb: FloatArray) -> None:
-    """Copy a step's observation and reference into a compiled law's input buffers ``yb`` (NOBS,) and ``rb`` (4,)
-    through their memoryviews ``y_mv``, ``r_mv`` (a memcpy for float64 vectors of those lengths); anything else is
-    converted and checked by :func:`checked_step_inputs` first.
+    """Copy a step's observation and reference into a compiled law's input buffers ``yb`` (NOBS,) and ``rb`` (4,),
+    or (NREF_ATTITUDE,) for an attitude-command law, through their memoryviews ``y_mv``, ``r_mv`` (a memcpy for
+    float64 vectors of those lengths); anything else is converted and checked by :func:`checked_step_inputs` first.
 
     Raises
     ------
@@ -620,8 +657,9 @@ def load_step_inputs(y: Any, ref: Any, y_mv: memoryview, r_mv: memoryview, yb: F
         r_mv[:] = memoryview(ref)
     except (TypeError, ValueError):
         yc, rc = checked_step_inputs(y, ref)
-        if yc.shape != (NOBS,) or rc.shape != (4,):
-            raise ValueError(f"y needs the Obs layout ({NOBS},) and ref the Ref layout (4,); got {yc.shape}, "
+        if yc.shape != (NOBS,) or rc.shape != rb.shape:
+            raise ValueError(f"y needs the Obs layout ({NOBS},) and ref the layout {rb.shape} of the law (the Ref "
+                             f"layout (4,), an attitude-command law's ({NREF_ATTITUDE},)); got {yc.shape}, "
                              f"{rc.shape}") from None  # fmt: skip
         yb[:] = yc
         rb[:] = rc

@@ -86,10 +86,11 @@ class BrysonWeights:
     pd, u, v, w, phi, theta, psi, p, q, r : float
         State deviations from trim [m, m/s, rad, rad/s]; ``pd`` and ``psi`` default to ``inf`` because
         altitude and course are penalised as tracked outputs.
-    altitude, course, airspeed, sideslip, bank : float
-        Tracking errors [m, rad, m/s, rad, rad] (bank: the LQR's inner lateral loop).
-    altitude_int, course_int, airspeed_int, sideslip_int, bank_int : float
-        Integrals of the tracking errors [m s, rad s, m, rad s, rad s].
+    altitude, course, airspeed, sideslip, bank, pitch : float
+        Tracking errors [m, rad, m/s, rad, rad, rad] (bank: the LQR's inner lateral loop; pitch: the attitude-command
+        designs under TECS, :data:`fwctl.design.linear_common.LON_PITCH`).
+    altitude_int, course_int, airspeed_int, sideslip_int, bank_int, pitch_int : float
+        Integrals of the tracking errors [m s, rad s, m, rad s, rad s, rad s].
     delta_e, delta_a, delta_r, delta_t : float
         Input deviations from the steady-state input [rad, -].
     rate_e, rate_a, rate_r, rate_t : float
@@ -111,11 +112,13 @@ class BrysonWeights:
     airspeed: float = 2.0
     sideslip: float = 0.05
     bank: float = 0.1
+    pitch: float = 0.05
     altitude_int: float = 10.0
     course_int: float = 1.0
     airspeed_int: float = 3.0
     sideslip_int: float = 0.5
     bank_int: float = 3.0
+    pitch_int: float = 0.1
     delta_e: float = 0.15
     delta_a: float = 0.2
     delta_r: float = 0.2
@@ -191,6 +194,8 @@ class ErrorLimits:
         reach in moderate turbulence, and the X8 rolled past 85 deg in 7 of 20 seeds (tests/test_chatter_x8_gusts.py);
         the course loop bounds the bank command and its rate in any case. Course steps settle sooner (Aerosonde
         7.0 -> 5.1 s, overshoot 5.4 -> 0.5 %).
+    pitch : float
+        [rad] (the pitch error of the attitude-command designs under TECS).
     """
 
     altitude: float = 10.0
@@ -198,6 +203,7 @@ class ErrorLimits:
     airspeed: float = 5.0
     sideslip: float = math.inf
     bank: float = 0.2
+    pitch: float = 0.2
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -60,7 +60,10 @@ from fwctl.design import lqr_law
 from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.envelope import Envelope
 from fwctl.design.linear_common import (
+    ATTITUDE_REF,
     LON,
+    LON_PITCH,
+    NREF_ATTITUDE,
     AugmentedModel,
     LinearSystemLike,
     Subsystem,
@@ -262,6 +265,11 @@ class LQRGains:
     delay: bool = False
     course_separation: float = 6.0
 
+    @property
+    def attitude(self) -> bool:
+        """Whether this is the attitude-command design (its longitudinal block tracks the pitch: under TECS)."""
+        return any("pitch" in b.sub.tracked for b in self.blocks)
+
     def closed_loop_poles(self) -> FloatArray:
         """Eigenvalues of ``Ad - Bd K`` of every block (discrete, unconstrained), concatenated."""
         return np.concatenate([np.linalg.eigvals(b.Ad - b.Bd @ b.K) for b in self.blocks])
@@ -270,7 +278,7 @@ class LQRGains:
 def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights | None = None, *,
                envelope: Envelope, structure: str = "split", error_limits: ErrorLimits | None = None,
                course_separation: float = 6.0, servo: ServoDynamics | None = None,
-               delay: bool = False) -> LQRGains:
+               delay: bool = False, longitudinal: str = "default") -> LQRGains:
     """Design the discrete LQR with integral action and its bank-limited course loop.
 
     Parameters
@@ -296,6 +304,10 @@ def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights |
     delay : bool
         Design for one sample of computation delay (each command acts from the next sample on, the harness's
         ``compute_delay``); the law remembers the command in flight.
+    longitudinal : {"default", "attitude"}
+        The longitudinal block: altitude and airspeed tracked with elevator and throttle (:data:`LON`), or the
+        attitude-command block under TECS (:data:`~fwctl.design.linear_common.LON_PITCH`: the pitch tracked with the
+        elevator on the short period and pitch, the throttle passed through; ``structure="split"`` only).
 
     Returns
     -------
@@ -316,8 +328,12 @@ def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights |
     u0 = np.asarray(lin.u0, dtype=float)
     if weights is None:
         weights = BrysonWeights.for_airspeed(float(np.linalg.norm(x0[3:6])))
+    if longitudinal not in ("default", "attitude"):
+        raise ValueError(f"unknown longitudinal design {longitudinal!r}; choose 'default' or 'attitude'")
+    if longitudinal == "attitude" and structure != "split":
+        raise ValueError("the attitude-command LQR (under TECS) is a split design; use structure='split'")
     if structure == "split":
-        subs: tuple[Subsystem, ...] = (LON, LAT_BANK)
+        subs: tuple[Subsystem, ...] = (LON if longitudinal == "default" else LON_PITCH, LAT_BANK)
     elif structure == "full":
         subs = (full_bank_subsystem(lin),)
     else:
@@ -420,7 +436,8 @@ class LQRController:
         fn, self._cb = self._law()
         self._S = (sv.copy(), np.zeros_like(sv))
         self._cur = 0
-        self._yb, self._rb, self._ub, self._fb = np.zeros(NOBS), np.zeros(4), np.zeros(NU), np.zeros(1)
+        self._yb, self._rb = np.zeros(NOBS), np.zeros(self.shape.nref)
+        self._ub, self._fb = np.zeros(NU), np.zeros(1)
         self._y_mv, self._r_mv, self._flag = memoryview(self._yb), memoryview(self._rb), memoryview(self._fb)
         self._bufs, evs = [], []
         for src in (0, 1):
@@ -490,6 +507,24 @@ class LQRController:
         self._t_last = t
         if out is not self._ub:
             out[:] = self._ub
+
+    def step_pitch(self, t: float, y: FloatArray, ref: FloatArray, theta_c: float, throttle: float) -> FloatArray:
+        """Attitude-command mode (the design of ``longitudinal="attitude"``, under TECS): inputs (NU,) for the pitch
+        command ``theta_c`` [rad] and the throttle ``throttle`` [-] (passed through the law's position and rate
+        limits); the course, bank and sideslip loops fly ``ref`` (Ref layout) as in the default mode.
+
+        Raises
+        ------
+        ValueError
+            If the design is not the attitude-command one (it has no pitch loop to command), or on a non-finite
+            input.
+        """
+        if not self.shape.attitude:
+            raise ValueError("step_pitch needs the attitude-command LQR (design_lqr(..., longitudinal='attitude'))")
+        ext = np.empty(NREF_ATTITUDE)
+        ext[:4] = np.asarray(ref, dtype=float)[:4]
+        ext[ATTITUDE_REF["pitch"]], ext[ATTITUDE_REF["throttle"]] = theta_c, throttle
+        return self.step(t, y, ext)
 
     def stats(self) -> dict[str, Any]:
         """``{"steps", "saturated_steps", "bank_limited_steps"}`` since the last reset."""

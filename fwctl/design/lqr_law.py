@@ -2,7 +2,8 @@
 
 :func:`lqr_function` gives ``lqr_step(s, y, ref, c) -> (u, s_next, flag)``: one sample of
 :meth:`fwctl.design.lqr.LQRController.step` for the state vector ``s`` (:func:`state_layout`), the observation
-``y`` (Obs layout, (16,)), the absolute reference ``ref`` (Ref layout, (4,)) and the constants ``c``
+``y`` (Obs layout, (16,)), the absolute reference ``ref`` (Ref layout, (4,); (6,) for an attitude-command law:
+:class:`LawShape`) and the constants ``c``
 (:func:`constants` of the gains: trim, limits, course loop, error limits, the airspeed filter and each block's
 ``K``, ``T``, ``Ct``, ``Dt``). ``flag`` is 0, or NaN when ``y`` or ``ref`` has a NaN or an infinite entry (a sum
 multiplied by the constant ``zero``, which CasADi cannot fold away).
@@ -31,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.design.airspeed_filter import filter_step
+from fwctl.design.linear_common import ATTITUDE_REF, NREF_ATTITUDE
 from fwctl.design.schedule import hat_weights
 from fwctl.model.compile import compiled_or_interpreted
 from fwctl.model.frames import CASADI
@@ -83,9 +85,25 @@ class BlockShape:
 
 @dataclass(frozen=True)
 class LawShape:
-    """Structure of the whole law: its blocks (the function depends on nothing else)."""
+    """Structure of the whole law: its blocks (the function depends on nothing else).
+
+    An attitude-command law (a block tracks ``"pitch"``: :data:`fwctl.design.linear_common.LON_PITCH`, under TECS)
+    reads the reference extended by the pitch command [rad] and the throttle [-] (``nref = 6``,
+    :data:`fwctl.design.linear_common.ATTITUDE_REF`); an input no block commands (the throttle) is then the
+    reference's throttle, saturated and counted as the others.
+    """
 
     blocks: tuple[BlockShape, ...]
+
+    @property
+    def attitude(self) -> bool:
+        """Whether this is an attitude-command law."""
+        return any("pitch" in b.tracked for b in self.blocks)
+
+    @property
+    def nref(self) -> int:
+        """Length of the reference vector: 4 (the Ref layout), 6 for an attitude-command law."""
+        return NREF_ATTITUDE if self.attitude else 4
 
 
 def law_shape(gains: LQRGains) -> LawShape:
@@ -271,6 +289,8 @@ def _error(t: str, y: list[Any], ref: list[Any], phi_c: Any) -> Any:
         return _wrap_pi(y[_CHI] - ref[1])
     if t == "sideslip":
         return y[_BE] - ref[3]
+    if t == "pitch":
+        return _wrap_pi(y[_THETA] - ref[ATTITUDE_REF["pitch"]])
     raise ValueError(f"unknown tracked output {t!r}")
 
 
@@ -314,8 +334,8 @@ def _law(sv: Any, yv: Any, rv: Any, cv: Any, shape: LawShape,
     sn = state_layout(shape) if schedule is None else scheduled_state_layout(shape)
     c = {k: cv[i] for i, k in enumerate(cn)}
     s = {k: sv[i] for i, k in enumerate(sn)}
-    y0, ref = [yv[i] for i in range(NOBS)], [rv[i] for i in range(4)]
-    flag = (_dot([1.0] * NOBS, y0) + _dot([1.0] * 4, ref)) * c["zero"]
+    y0, ref = [yv[i] for i in range(NOBS)], [rv[i] for i in range(shape.nref)]
+    flag = (_dot([1.0] * NOBS, y0) + _dot([1.0] * shape.nref, ref)) * c["zero"]
     y = _airspeed_filter(y0, s, c)
     if schedule is not None:
         c = _schedule(y, s, c, cv, shape, *schedule)
@@ -325,6 +345,11 @@ def _law(sv: Any, yv: Any, rv: Any, cv: Any, shape: LawShape,
     phi_c = _course(y, ref, s, c)
     u_prev = [s[f"u_prev_{i}"] for i in range(NU)]
     u_cmd = [c[f"u0_{i}"] for i in range(NU)]
+    if shape.attitude:  # the inputs no block commands (the throttle): the reference's, passed through
+        mine = {i for b in shape.blocks for i in b.inputs}
+        for i in range(NU):
+            if i not in mine:
+                u_cmd[i] = ref[ATTITUDE_REF["throttle"]]
     integrable = []
     for j, b in enumerate(shape.blocks):
         lim = [c[f"elim{j}_{t}"] for t in b.tracked]
@@ -377,7 +402,7 @@ def _law(sv: Any, yv: Any, rv: Any, cv: Any, shape: LawShape,
 
 
 def _symbols(shape: LawShape) -> tuple[Any, Any, Any, Any]:
-    return (ca.SX.sym("s", len(state_layout(shape))), ca.SX.sym("y", NOBS), ca.SX.sym("ref", 4),
+    return (ca.SX.sym("s", len(state_layout(shape))), ca.SX.sym("y", NOBS), ca.SX.sym("ref", shape.nref),
             ca.SX.sym("c", len(constant_layout(shape))))  # fmt: skip
 
 

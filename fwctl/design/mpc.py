@@ -73,7 +73,9 @@ from numpy.typing import NDArray
 
 from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.design.linear_common import (
+    ATTITUDE_REF,
     LON,
+    NREF_ATTITUDE,
     AugmentedModel,
     LinearSystemLike,
     augment,
@@ -99,7 +101,7 @@ from fwctl.design.mpc_qp import (
     project_plan,
     soft_rows,
 )
-from fwctl.model.state import NOBS, NU
+from fwctl.model.state import NOBS, NU, Ctrl
 
 FloatArray = NDArray[np.float64]
 _SOLVED = 1  # OSQP_SOLVED status value
@@ -539,7 +541,7 @@ class MPCController:
         self.aux: AugmentedModel | None = None
         self.course: CourseLoop | None = None  # bank-limited course loop of the lateral LQR (model "lon")
         self.error_limits = ErrorLimits()  # for the LQR of the axis the MPC does not fly (lon / lat)
-        if self.settings.model != "full":
+        if self.settings.model in ("lon", "lat"):
             sub = LAT_BANK if self.settings.model == "lon" else LON
             self.aux = augment(lin, self.dt, sub, self.settings.weights)
             if sub is LAT_BANK:
@@ -556,7 +558,10 @@ class MPCController:
         self._s = self._fresh()
         #: Whether the work around the QP runs as the compiled functions of :mod:`fwctl.design.mpc_law` (the full
         #: model without delay compensation; otherwise, or with ``compiled=False``, the numpy step).
-        self.compiled = bool(compiled) and self.settings.model == "full" and not self.settings.delay_compensation
+        self.compiled = (bool(compiled) and self.settings.model in ("full", "attitude")
+                         and not self.settings.delay_compensation)  # fmt: skip
+        #: Whether this is the attitude-command MPC (model ``"attitude"``, under TECS: :meth:`step_pitch`).
+        self.attitude = self.settings.model == "attitude"
         if self.compiled:
             self._bind_law()
 
@@ -573,7 +578,8 @@ class MPCController:
         self._S = (np.zeros(n), np.zeros(n))
         self._S[0][a.nt : a.nt + NU] = self.u0
         self._cur = 0
-        self._yb, self._rb, self._vb = np.zeros(NOBS), np.zeros(4), np.zeros(a.nz + a.nt + a.nu)
+        self._yb, self._rb = np.zeros(NOBS), np.zeros(NREF_ATTITUDE if self.attitude else 4)
+        self._vb = np.zeros(a.nz + a.nt + a.nu)
         self._eb, self._mb, self._fb = np.zeros(a.nt), np.zeros(n), np.zeros(1)
         self._db, self._ub = np.zeros(a.nu), np.zeros(NU)
         self._cb = mpc_law.constants(self)
@@ -659,6 +665,8 @@ class MPCController:
             z0 = a.Ad @ z0 + a.Bd @ du_prev + a.E @ r_model
         plan = self.mpc.solve(z0, r_model, du_prev)
         u_cmd = self.u0.copy()
+        if self.attitude:  # the throttle: the reference's (TECS's), passed through the limits below
+            u_cmd[Ctrl.THROTTLE] = float(ref[ATTITUDE_REF["throttle"]])
         u_cmd[ui] = a.u0 + plan.u[0]
         if self.aux is not None:
             ua = list(self.aux.sub.inputs)
@@ -688,6 +696,23 @@ class MPCController:
         s.u_prev = u
         s.steps += 1
         return u.copy()
+
+    def step_pitch(self, t: float, y: FloatArray, ref: FloatArray, theta_c: float, throttle: float) -> FloatArray:
+        """Attitude-command mode (model ``"attitude"``, under TECS): inputs (NU,) for the pitch command ``theta_c``
+        [rad] and the throttle ``throttle`` [-] (passed through the position and rate limits); course and sideslip
+        track ``ref`` (Ref layout) as in the full model.
+
+        Raises
+        ------
+        ValueError
+            If the prediction model is not ``"attitude"``, or on a non-finite input.
+        """
+        if not self.attitude:
+            raise ValueError(f"step_pitch needs the attitude-command MPC (model 'attitude'), not {self.settings.model!r}")
+        ext = np.empty(NREF_ATTITUDE)
+        ext[:4] = np.asarray(ref, dtype=float)[:4]
+        ext[ATTITUDE_REF["pitch"]], ext[ATTITUDE_REF["throttle"]] = theta_c, throttle
+        return self.step(t, y, ext)
 
     def stats(self) -> dict[str, Any]:
         """``{"fallbacks", "solves", "iters_median", "iters_max", "solve_time_median_s", ...}``."""

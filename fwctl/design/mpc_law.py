@@ -1,4 +1,8 @@
-"""The linear MPC's work around its QP as two compiled CasADi functions (full model, no delay compensation).
+"""The linear MPC's work around its QP as two compiled CasADi functions (full or attitude model, no delay
+compensation).
+
+The attitude-command law (model ``"attitude"``, under TECS) reads the reference extended by the pitch command and
+the throttle (:data:`fwctl.design.linear_common.ATTITUDE_REF`) and passes the throttle through the same limits.
 
 With servo states in the prediction model, ``mpc_post`` also propagates their prediction from the command issued.
 
@@ -23,6 +27,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.design.linear_common import ATTITUDE_REF, NREF_ATTITUDE
 from fwctl.design.lqr_law import _airspeed_filter, _dot, _error, _max, _min, _sel, _wrap_pi
 from fwctl.model.compile import compiled_or_interpreted
 from fwctl.model.state import NOBS, NU, NX
@@ -36,12 +41,21 @@ FloatArray = NDArray[np.float64]
 _ANGLES = (6, 7, 8)
 
 
+def _attitude(tracked: tuple[str, ...]) -> bool:
+    """Whether the law is the attitude-command one (under TECS): its reference has the pitch command and the
+    throttle after the Ref layout (:data:`fwctl.design.linear_common.ATTITUDE_REF`)."""
+    return "pitch" in tracked
+
+
 def state_layout(tracked: tuple[str, ...], ni: int = 0) -> tuple[str, ...]:
     """Entries of the state vector: integrators ``xi_<tracked>``, ``u_prev_*`` (4), the airspeed filter's wind
     ``wind_n``, ``wind_e``, ``wind_d`` [m/s] and its sample count ``va_samples``, then the ``ni`` predicted servo
-    states ``w_<k>`` of the prediction model (:attr:`fwctl.design.linear_common.AugmentedModel.internal`)."""
+    states ``w_<k>`` of the prediction model (:attr:`fwctl.design.linear_common.AugmentedModel.internal`); an
+    attitude-command law (``"pitch"`` tracked) last carries the reference's throttle ``throttle_cmd`` from
+    ``mpc_pre`` to ``mpc_post``."""
+    extra = ("throttle_cmd",) if _attitude(tracked) else ()
     return (*(f"xi_{t}" for t in tracked), *(f"u_prev_{i}" for i in range(NU)), "wind_n", "wind_e", "wind_d",
-            "va_samples", *(f"w_{k}" for k in range(ni)))  # fmt: skip
+            "va_samples", *(f"w_{k}" for k in range(ni)), *extra)  # fmt: skip
 
 
 def constant_layout(nx: int, nu: int, tracked: tuple[str, ...], ni: int = 0) -> tuple[str, ...]:
@@ -76,11 +90,16 @@ def _build(states: tuple[int, ...], inputs: tuple[int, ...], tracked: tuple[str,
            ) -> tuple[ca.Function, ca.Function]:  # fmt: skip
     nx, nu, nt = len(states) + ni, len(inputs), len(tracked)
     sn, cn = state_layout(tracked, ni), constant_layout(nx, nu, tracked, ni)
-    sv, yv, rv, cv = ca.SX.sym("s", len(sn)), ca.SX.sym("y", NOBS), ca.SX.sym("ref", 4), ca.SX.sym("c", len(cn))
+    attitude = _attitude(tracked)
+    nref = NREF_ATTITUDE if attitude else 4
+    sv, yv, rv = ca.SX.sym("s", len(sn)), ca.SX.sym("y", NOBS), ca.SX.sym("ref", nref)
+    cv = ca.SX.sym("c", len(cn))
     c = {k: cv[i] for i, k in enumerate(cn)}
     s = {k: sv[i] for i, k in enumerate(sn)}
-    y0, ref = [yv[i] for i in range(NOBS)], [rv[i] for i in range(4)]
-    flag = (_dot([1.0] * NOBS, y0) + _dot([1.0] * 4, ref)) * c["zero"]
+    y0, ref = [yv[i] for i in range(NOBS)], [rv[i] for i in range(nref)]
+    flag = (_dot([1.0] * NOBS, y0) + _dot([1.0] * nref, ref)) * c["zero"]
+    if attitude:
+        s["throttle_cmd"] = ref[ATTITUDE_REF["throttle"]]
     y = _airspeed_filter(y0, s, c)
     dx = [y[i] - c[f"x0_{i}"] for i in range(NX)]
     for i in _ANGLES:
@@ -103,6 +122,8 @@ def _build(states: tuple[int, ...], inputs: tuple[int, ...], tracked: tuple[str,
     u, sign = [], []
     for i in range(NU):
         u_cmd = c[f"u0_{i}"] + dv[inputs.index(i)] if i in inputs else c[f"u0_{i}"]
+        if attitude and i not in inputs:  # the throttle of the attitude-command law: the reference's
+            u_cmd = s["throttle_cmd"]
         lo = _max(c[f"lo_{i}"], u_prev[i] - c[f"rate_dt_{i}"])
         hi = _min(c[f"hi_{i}"], u_prev[i] + c[f"rate_dt_{i}"])
         ui = _min(_max(u_cmd, lo), hi)

@@ -204,8 +204,10 @@ class MPCSettings:
 
     Attributes
     ----------
-    model : {"lon", "lat", "full"}
-        Prediction model.
+    model : {"lon", "lat", "full", "attitude"}
+        Prediction model (``"attitude"``: the attitude-command model under TECS,
+        :func:`fwctl.design.linear_common.attitude_subsystem`: pitch, course and sideslip tracked, the throttle
+        passed through).
     N : int
         Horizon [samples].
     dt : float
@@ -258,8 +260,8 @@ class MPCSettings:
     servo: ServoDynamics | None = None
 
     def __post_init__(self) -> None:
-        if self.model not in ("lon", "lat", "full"):
-            raise ValueError(f"MPCSettings.model must be 'lon', 'lat' or 'full', got {self.model!r}")
+        if self.model not in ("lon", "lat", "full", "attitude"):
+            raise ValueError(f"MPCSettings.model must be 'lon', 'lat', 'full' or 'attitude', got {self.model!r}")
         if self.qp_solver not in QP_SOLVERS:
             raise ValueError(f"MPCSettings.qp_solver must be one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}")
         if int(self.N) < 1:
@@ -346,6 +348,11 @@ def soft_rows(lin: LinearSystemLike, aug: AugmentedModel, soft: SoftConstraints
     names = tuple(lin.output_names)
     if "alpha" in names:
         c = np.asarray(lin.C, dtype=float)[names.index("alpha")]
+        if aug.sub.name == "attitude":
+            # the attitude model has no forward speed: alpha from w at the trim's speed (the neglected
+            # -w0 du / Va^2 is 0.1 deg for the Cessna at 55 m/s, alpha0 1.2 deg, a 5 m/s speed change)
+            c = c.copy()
+            c[int(X.U)] = 0.0
         if np.any(c[si]) and not np.any(np.delete(c, si)):
             g = np.zeros(aug.nz)
             g[: aug.nm] = c[si]

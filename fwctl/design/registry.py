@@ -223,6 +223,7 @@ def make_controller(
     airspeed_filter: Any = None,
     delay_compensation: bool = False,
     scheduled: bool = False,
+    longitudinal: str = "default",
 ) -> Controller:
     """A controller designed for ``ac`` at trim ``tp``.
 
@@ -257,6 +258,11 @@ def make_controller(
         ``[design.schedule]`` grid (:func:`fwctl.design.schedule.schedule_grid`) and interpolated
         (:mod:`fwctl.design.schedule_lqr`), its frozen design at ``tp`` as its :attr:`gains`; the MPC designed at
         every grid point, the nearest point's flown and switched bumplessly (:mod:`fwctl.design.schedule_mpc`).
+    longitudinal : {"default", "attitude"}
+        ``"attitude"``: the attitude-command design that TECS flies (:mod:`fwctl.design.tecs`): the LQR with its
+        pitch-tracking longitudinal block (``design_lqr(..., longitudinal="attitude")``), the MPC on the attitude
+        prediction model (``mpc_model="attitude"``), the PID as designed (its attitude mode is ``step_attitude``).
+        Not for the NMPC, a user's factory or a scheduled design.
 
     Raises
     ------
@@ -269,6 +275,14 @@ def make_controller(
     if scheduled and name not in SCHEDULED:
         raise ValueError(f"controller {name!r} has no scheduled design (--scheduled); scheduled: "
                          f"{', '.join(SCHEDULED)}")  # fmt: skip
+    if longitudinal not in ("default", "attitude"):
+        raise ValueError(f"unknown longitudinal design {longitudinal!r}; valid: default, attitude")
+    attitude = longitudinal == "attitude"
+    if attitude and (scheduled or name not in ("pid", "lqr", "mpc")):
+        raise ValueError(f"controller {name!r}{' (scheduled)' if scheduled else ''} has no attitude-command design "
+                         "(TECS flies pid, lqr and mpc)")  # fmt: skip
+    if attitude and name == "mpc":
+        mpc_model = "attitude"
     if is_factory_spec(name):
         return make_user_controller(name, ac, tp, lin if lin is not None else linearize(model or Model(ac), tp))
     if name not in CONTROLLERS:
@@ -292,7 +306,7 @@ def make_controller(
         def design_on(lin_p: LinearModel, va: float, changes: dict[str, float] | None = None) -> Any:
             w = dataclasses.replace(linear_weights(ac, "lqr", va), **(changes or {}))  # this aircraft's LQR on lin_p
             return design_lqr(lin_p, dt=dt, weights=w, envelope=envelope(ac), course_separation=sep,
-                              servo=servo_dynamics(ac), delay=bool(delay_compensation))
+                              servo=servo_dynamics(ac), delay=bool(delay_compensation), longitudinal=longitudinal)
 
         if scheduled:
             from fwctl.design.schedule_lqr import ScheduledLQRController, design_scheduled_lqr

@@ -52,10 +52,14 @@ from fwctl.model.trim import TrimError, TrimPoint, trim
 __all__ = [
     "EnergyLimits",
     "TECS",
+    "TECS_CONTROLLERS",
+    "TECSAttitudeController",
     "TECSController",
     "TECSSettings",
     "energy_limits",
     "make_tecs_controller",
+    "make_tecs_lqr",
+    "make_tecs_mpc",
     "tecs_settings",
 ]
 
@@ -499,13 +503,108 @@ class TECSController:
         return u
 
 
-def make_tecs_controller(ac: Aircraft, tp: TrimPoint, lin: Any = None, *, dt: float = 0.01) -> TECSController:
-    """The PID (designed at ``tp``, with the aircraft file's ``[design.pid]``) under TECS (``[design.tecs]``).
+class TECSAttitudeController:
+    """A :class:`~fwctl.design.protocol.Controller`: TECS pitch and throttle into the attitude-command mode of the
+    LQR or the linear MPC (``step_pitch``); their own lateral loops fly the course.
 
-    The signature is a controller factory's (``factory(aircraft, trim, lin)``); ``lin`` is unused.
+    The inner design tracks the pitch command with the elevator on the short period and pitch
+    (:data:`fwctl.design.linear_common.LON_PITCH`, :func:`fwctl.design.linear_common.attitude_subsystem`), on the
+    same servo- and delay-augmented model as its default design, and passes TECS's throttle through its position and
+    rate limits; course and sideslip are its default mode's (the LQR's bank-limited course loop, the MPC's course
+    tracking). ``--longitudinal tecs`` thus changes only the longitudinal axis.
+
+    Parameters
+    ----------
+    inner : LQRController or MPCController
+        The attitude-command design (``make_controller(..., longitudinal="attitude")``).
+    tecs : TECS
     """
-    from fwctl.design.pid import PIDController
-    from fwctl.design.pid_design import design_pid
 
-    pid = PIDController(ac, tp, design_pid(ac, tp, dt=dt), dt=dt)
-    return TECSController(pid, TECS(ac, tp, tecs_settings(ac), dt=dt))
+    def __init__(self, inner: Any, tecs: TECS) -> None:
+        if not (hasattr(inner, "step_pitch") and (getattr(inner, "attitude", False)
+                                                  or getattr(getattr(inner, "gains", None), "attitude", False))):
+            raise ValueError(f"TECS needs an attitude-command design (step_pitch: the LQR or MPC built with "
+                             f"longitudinal='attitude'), got {getattr(inner, 'name', type(inner).__name__)!r}")
+        if abs(inner.dt - tecs.dt) > 1e-12:
+            raise ValueError(f"TECS dt {tecs.dt} s differs from the inner controller's {inner.dt} s")
+        self.inner, self.tecs = inner, tecs
+        self.dt = float(inner.dt)
+        self.name = f"{inner.name}+tecs"
+        self.reset()
+
+    def reset(self, t0: float = 0.0) -> None:
+        """Reset the inner controller and TECS."""
+        self.inner.reset(t0)
+        self.tecs.reset(t0)
+        self._steps = 0
+        self._thr_stop = 0
+        self._under = 0
+
+    def stats(self) -> dict[str, Any]:
+        """The inner controller's counters, the fraction of samples with the throttle on a stop and with the
+        underspeed protection acting."""
+        out = dict(self.inner.stats())
+        out["tecs_throttle_on_stop"] = self._thr_stop / max(self._steps, 1)
+        out["tecs_underspeed"] = self._under / max(self._steps, 1)
+        return out
+
+    def step(self, t: float, y: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Inputs (NU,) for observation ``y`` and reference ``ref`` (altitude, course, airspeed, sideslip)."""
+        theta_c, thr = self.tecs.step(t, y, float(ref[Ref.ALTITUDE]), float(ref[Ref.AIRSPEED]))
+        u = self.inner.step_pitch(t, y, ref, theta_c, thr)
+        self._steps += 1
+        lim = self.tecs.limits
+        self._thr_stop += thr <= lim.throttle_min or thr >= lim.throttle_max
+        self._under += self.tecs.last["underspeed"] > 0.0
+        return u
+
+
+#: The controllers TECS flies (``--longitudinal tecs``).
+TECS_CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc")
+
+
+def make_tecs_controller(ac: Aircraft, tp: TrimPoint, lin: Any = None, *, dt: float | None = None,
+                         controller: str = "pid", model: Any = None, delay_compensation: bool = False
+                         ) -> TECSController | TECSAttitudeController:  # fmt: skip
+    """``controller`` (designed at ``tp`` with the aircraft file's ``[design.<controller>]``) under TECS
+    (``[design.tecs]``): the PID through its attitude mode, the LQR and MPC through their attitude-command designs.
+
+    The signature is a controller factory's (``factory(aircraft, trim, lin)``); ``lin`` is unused (the linear
+    designs use :func:`fwctl.design.registry.design_model` of the trim, as without TECS). ``dt`` defaults to the
+    controller's (:data:`fwctl.design.registry.DEFAULT_DT`); ``model`` (a :class:`fwctl.model.dynamics.Model`)
+    and ``delay_compensation`` are passed to :func:`fwctl.design.registry.make_controller`.
+
+    Raises
+    ------
+    ValueError
+        For a controller not in :data:`TECS_CONTROLLERS` (the message lists them).
+    """
+    from fwctl.design.registry import DEFAULT_DT, make_controller
+
+    if controller not in TECS_CONTROLLERS:
+        raise ValueError(f"TECS flies the pitch loop of {', '.join(TECS_CONTROLLERS)}; {controller!r} has no "
+                         "attitude-command mode")  # fmt: skip
+    dt = DEFAULT_DT[controller] if dt is None else float(dt)
+    law = TECS(ac, tp, tecs_settings(ac), dt=dt)
+    if controller == "pid":
+        from fwctl.design.pid import PIDController
+        from fwctl.design.pid_design import design_pid
+
+        return TECSController(PIDController(ac, tp, design_pid(ac, tp, dt=dt), dt=dt), law)
+    inner = make_controller(controller, ac, tp, model=model, dt=dt, longitudinal="attitude",
+                            delay_compensation=delay_compensation)  # fmt: skip
+    return TECSAttitudeController(inner, law)
+
+
+def make_tecs_lqr(ac: Aircraft, tp: TrimPoint, lin: Any = None) -> TECSAttitudeController:
+    """The LQR under TECS (a controller factory: :func:`make_tecs_controller` with ``controller="lqr"``)."""
+    out = make_tecs_controller(ac, tp, lin, controller="lqr")
+    assert isinstance(out, TECSAttitudeController)
+    return out
+
+
+def make_tecs_mpc(ac: Aircraft, tp: TrimPoint, lin: Any = None) -> TECSAttitudeController:
+    """The linear MPC under TECS (a controller factory: :func:`make_tecs_controller` with ``controller="mpc"``)."""
+    out = make_tecs_controller(ac, tp, lin, controller="mpc")
+    assert isinstance(out, TECSAttitudeController)
+    return out
