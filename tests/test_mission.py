@@ -199,8 +199,8 @@ def test_mission_with_tecs_and_ekf(aerosonde, short_line):
     j = fly_mission(aerosonde, "pid", shorter, guidance="l1", estimator="ekf").to_json()
     assert j["verdict"] == "completed" and j["metrics"]["estimator"] == "ekf"
     assert j["cross_track_rms_m"] <= 2.0
-    with pytest.raises(ValueError, match="PID's pitch loop"):
-        fly_mission(aerosonde, "lqr", short_line, longitudinal="tecs")
+    with pytest.raises(ValueError, match="attitude-command mode"):
+        fly_mission(aerosonde, "nmpc", short_line, longitudinal="tecs")
 
 
 def test_cli_save_and_plot(tmp_path, short_file):
@@ -241,8 +241,12 @@ def test_simulate_longitudinal_tecs(capsys):
     d = json.loads(capsys.readouterr().out)
     assert d["controller"] == "pid+tecs" and d["verdict"] in ("settled", "not settled")
     assert main(["simulate", "--aircraft", "cessna172", "--controller", "lqr", "--scenario", "altitude-step",
+                 "--longitudinal", "tecs", "--duration", "20", "--json"]) == 0  # fmt: skip
+    d = json.loads(capsys.readouterr().out)
+    assert d["controller"] == "lqr+tecs" and d["verdict"] in ("settled", "not settled")
+    assert main(["simulate", "--aircraft", "cessna172", "--controller", "nmpc", "--scenario", "altitude-step",
                  "--longitudinal", "tecs"]) == 2  # fmt: skip
-    assert "use --controller pid" in capsys.readouterr().err
+    assert "'nmpc' has none: use --controller pid, lqr or mpc" in capsys.readouterr().err
 
 
 def test_orbit_tighter_than_the_bank_limit_is_an_error(aerosonde):

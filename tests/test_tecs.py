@@ -185,13 +185,14 @@ def test_settings_validation():
 
 
 def test_campaign_longitudinal_flag(tmp_path, capsys):
-    """``--longitudinal tecs`` on compare and montecarlo flies the PID under TECS (its factory, importable by the
-    workers); with another controller, or another loop name, it is an error."""
+    """``--longitudinal tecs`` on compare and montecarlo flies the PID, LQR and MPC under TECS (their factories,
+    importable by the workers); with a controller without an attitude-command mode (the NMPC), or another loop
+    name, it is an error."""
     from fwctl.cli.app import main
 
-    assert main(["montecarlo", "--aircraft", "cessna172", "--controllers", "lqr", "--scenario", "altitude-step",
+    assert main(["montecarlo", "--aircraft", "cessna172", "--controllers", "pid,nmpc", "--scenario", "altitude-step",
                  "--runs", "1", "--longitudinal", "tecs"]) == 2  # fmt: skip
-    assert "use --controllers pid" in capsys.readouterr().err
+    assert "'nmpc' has none: use --controllers from pid,lqr,mpc" in capsys.readouterr().err
     assert main(["compare", "--controllers", "pid", "--longitudinal", "energy"]) == 2
     assert "unknown longitudinal loop 'energy'" in capsys.readouterr().err
     from fwctl.cli.campaign import TECS_FACTORY
@@ -200,3 +201,8 @@ def test_campaign_longitudinal_flag(tmp_path, capsys):
     ac = load_aircraft("cessna172")
     c = make_controller(TECS_FACTORY, ac, trim(ac, 55.0, altitude=1524.0))  # what each campaign task builds
     assert c.name == "pid+tecs"
+    from fwctl.cli.campaign import TECS_FACTORIES, _controllers
+
+    assert _controllers("pid, lqr,mpc", "compare", "tecs") == tuple(TECS_FACTORIES[k] for k in ("pid", "lqr", "mpc"))
+    for k in ("lqr", "mpc"):
+        assert make_controller(TECS_FACTORIES[k], ac, trim(ac, 55.0, altitude=1524.0)).name == f"{k}+tecs"

@@ -28,6 +28,9 @@ __all__ = ["COMMANDS", "cmd_compare", "table_compare", "cmd_montecarlo", "table_
 
 #: The controller reference of the PID under TECS (``--longitudinal tecs``): a factory the Dask workers import.
 TECS_FACTORY = "fwctl.design.tecs:make_tecs_controller"
+#: The factory of each controller TECS flies (``--longitudinal tecs``; the runs are labelled with it).
+TECS_FACTORIES: dict[str, str] = {"pid": TECS_FACTORY, "lqr": "fwctl.design.tecs:make_tecs_lqr",
+                                  "mpc": "fwctl.design.tecs:make_tecs_mpc"}  # fmt: skip
 
 
 def _controllers(csv: str, command: str, longitudinal: str = "default") -> tuple[str, ...]:
@@ -36,17 +39,19 @@ def _controllers(csv: str, command: str, longitudinal: str = "default") -> tuple
         check_controller_name(x, command)
     check_name(longitudinal, ("default", "tecs"), "longitudinal loop", command)
     if longitudinal == "tecs":
-        if out != ("pid",):
-            raise CLIError(f"fwctl {command}: --longitudinal tecs drives the PID's pitch loop (its attitude-command "
-                           f"mode); use --controllers pid, not {csv!r}")  # fmt: skip
-        return (TECS_FACTORY,)
+        bad = [x for x in out if x not in TECS_FACTORIES]
+        if bad:
+            raise CLIError(f"fwctl {command}: --longitudinal tecs drives the pitch loop of an attitude-command mode "
+                           f"(pid, lqr, mpc); {bad[0]!r} has none: use --controllers from pid,lqr,mpc")  # fmt: skip
+        return tuple(TECS_FACTORIES[x] for x in out)
     return out
 
 
 def _longitudinal_flag(p: Any) -> None:
     p.add_argument("--longitudinal", default="default",
                    help="longitudinal outer loop: default (each controller's own) or tecs (total energy control "
-                        "over the PID's pitch loop; --controllers pid; runs labelled " + TECS_FACTORY + ")")
+                        "over the pitch loop of pid, lqr or mpc; runs labelled with their factories, "
+                        + TECS_FACTORY + " for the PID)")  # fmt: skip
 
 
 def _add_compare(sub: Any) -> None:

@@ -26,7 +26,8 @@ def _add_mission(sub: Any) -> None:
     p.add_argument(
         "--longitudinal",
         default="default",
-        help="longitudinal outer loop: default (the controller's own) or tecs (the PID's pitch loop)",
+        help="longitudinal outer loop: default (the controller's own) or tecs (over the pitch loop of pid, lqr or "
+        "mpc)",
     )
     p.add_argument("--estimator", default="truth", help="truth or ekf")
     p.add_argument(
@@ -74,9 +75,9 @@ def cmd_mission(args: argparse.Namespace) -> dict[str, Any]:
                        "of a mission file (.toml)")  # fmt: skip
     if args.save and not args.save.endswith((".npz", ".csv")):
         raise CLIError(f"fwctl mission: --save needs a .npz or .csv file name, got {args.save!r}")
-    if args.longitudinal == "tecs" and args.controller != "pid":
-        raise CLIError("fwctl mission: --longitudinal tecs drives the PID's pitch loop (its attitude-command mode); "
-                       f"use --controller pid, not {args.controller!r}")  # fmt: skip
+    if args.longitudinal == "tecs" and args.controller not in ("pid", "lqr", "mpc"):
+        raise CLIError("fwctl mission: --longitudinal tecs drives the pitch loop of an attitude-command mode (pid, "
+                       f"lqr, mpc); {args.controller!r} has none: use --controller pid, lqr or mpc")  # fmt: skip
     ac = load_aircraft(args.aircraft)
     spec = load_mission(args.mission, ac)
     res = fly_mission(ac, args.controller, spec, guidance=args.guidance, longitudinal=args.longitudinal,

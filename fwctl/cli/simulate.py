@@ -99,7 +99,7 @@ def _add_simulate(sub: Any) -> None:
     p.add_argument("--estimator", default="truth", help="truth or ekf")
     p.add_argument("--longitudinal", default="default",
                    help="longitudinal outer loop: default (the controller's own) or tecs (total energy control "
-                        "over the PID's pitch loop; --controller pid)")  # fmt: skip
+                        "over the pitch loop of pid, lqr or mpc)")  # fmt: skip
     p.add_argument("--compute-delay", action="store_true",
                    help="apply each command one controller sample late (computation delay; default: none)")
     p.add_argument("--delay-compensation", action="store_true",
@@ -131,9 +131,9 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
     check_name(args.wind, LEVELS, "wind level")
     check_name(args.estimator, ESTIMATORS, "estimator")
     check_name(args.longitudinal, ("default", "tecs"), "longitudinal loop")
-    if args.longitudinal == "tecs" and args.controller != "pid":
-        raise CLIError("fwctl simulate: --longitudinal tecs drives the PID's pitch loop (its attitude-command mode); "
-                       f"use --controller pid, not {args.controller!r}")  # fmt: skip
+    if args.longitudinal == "tecs" and args.controller not in ("pid", "lqr", "mpc"):
+        raise CLIError("fwctl simulate: --longitudinal tecs drives the pitch loop of an attitude-command mode (pid, "
+                       f"lqr, mpc); {args.controller!r} has none: use --controller pid, lqr or mpc")  # fmt: skip
     if args.save and not args.save.endswith((".npz", ".csv")):
         raise CLIError(f"fwctl simulate: --save needs a .npz or .csv file name, got {args.save!r}")
     start = start_override(args)
@@ -152,9 +152,11 @@ def cmd_simulate(args: argparse.Namespace) -> dict[str, Any]:
         raise CLIError("fwctl simulate: --delay-compensation needs --compute-delay (there is no delay to compensate)")
     controller: Any = args.controller
     if args.longitudinal == "tecs":
+        from functools import partial
+
         from fwctl.design.tecs import make_tecs_controller
 
-        controller = make_tecs_controller
+        controller = partial(make_tecs_controller, controller=args.controller, delay_compensation=compensate)
     scheduled = check_scheduled(args, [args.controller])
     if scheduled and args.longitudinal == "tecs":
         raise CLIError("fwctl simulate: --scheduled has no TECS design; drop --longitudinal tecs or --scheduled")

@@ -21,7 +21,8 @@ airspeed (raised by NPFG for its minimum ground speed). Three adaptations to cou
 
 With ``longitudinal="tecs"`` the inner controller is :class:`fwctl.design.tecs.TECSController`: pitch and
 throttle from TECS, the PID in its attitude-command mode (``step_attitude``), the bank from a course PI with
-the PID's gains.
+the PID's gains; or :class:`fwctl.design.tecs.TECSAttitudeController`: the LQR or MPC in its attitude-command
+design (``step_pitch``), the course flown by its own lateral loops.
 
 :func:`fly_mission` builds the start trim (on the first leg, in the mission's steady wind), the scenario
 and the controllers, flies the mission, and scores it (:class:`MissionResult`): cross-track RMS and maximum
@@ -449,12 +450,12 @@ def fly_mission(
     # the Aerosonde in a 3 m/s east wind), though the aircraft's air-relative dynamics are the same
     tp_design = trim(ac, va, altitude=alt)
     if longitudinal == "tecs":
-        if controller != "pid":
-            raise ValueError(f"--longitudinal tecs drives the PID's pitch loop (its attitude-command mode), not "
-                             f"{controller!r}")  # fmt: skip
-        from fwctl.design.tecs import make_tecs_controller
+        from fwctl.design.tecs import TECS_CONTROLLERS, make_tecs_controller
 
-        inner: Any = make_tecs_controller(ac, tp_design)
+        if controller not in TECS_CONTROLLERS:
+            raise ValueError(f"--longitudinal tecs drives the pitch loop of an attitude-command mode "
+                             f"({', '.join(TECS_CONTROLLERS)}), not {controller!r}")  # fmt: skip
+        inner: Any = make_tecs_controller(ac, tp_design, controller=controller, model=model_for(ac))
     else:
         inner = make_controller(controller, ac, tp_design, model=model_for(ac))
     law = make_guidance(guidance, va_max=env.Va_max)
