@@ -708,7 +708,8 @@ class MPCController:
             If the prediction model is not ``"attitude"``, or on a non-finite input.
         """
         if not self.attitude:
-            raise ValueError(f"step_pitch needs the attitude-command MPC (model 'attitude'), not {self.settings.model!r}")
+            raise ValueError(f"step_pitch needs the attitude-command MPC (model 'attitude'), not "
+                             f"{self.settings.model!r}")  # fmt: skip
         ext = np.empty(NREF_ATTITUDE)
         ext[:4] = np.asarray(ref, dtype=float)[:4]
         ext[ATTITUDE_REF["pitch"]], ext[ATTITUDE_REF["throttle"]] = theta_c, throttle

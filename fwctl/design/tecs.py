@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -598,13 +598,9 @@ def make_tecs_controller(ac: Aircraft, tp: TrimPoint, lin: Any = None, *, dt: fl
 
 def make_tecs_lqr(ac: Aircraft, tp: TrimPoint, lin: Any = None) -> TECSAttitudeController:
     """The LQR under TECS (a controller factory: :func:`make_tecs_controller` with ``controller="lqr"``)."""
-    out = make_tecs_controller(ac, tp, lin, controller="lqr")
-    assert isinstance(out, TECSAttitudeController)
-    return out
+    return cast(TECSAttitudeController, make_tecs_controller(ac, tp, lin, controller="lqr"))
 
 
 def make_tecs_mpc(ac: Aircraft, tp: TrimPoint, lin: Any = None) -> TECSAttitudeController:
     """The linear MPC under TECS (a controller factory: :func:`make_tecs_controller` with ``controller="mpc"``)."""
-    out = make_tecs_controller(ac, tp, lin, controller="mpc")
-    assert isinstance(out, TECSAttitudeController)
-    return out
+    return cast(TECSAttitudeController, make_tecs_controller(ac, tp, lin, controller="mpc"))
