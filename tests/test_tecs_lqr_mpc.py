@@ -199,3 +199,21 @@ def test_cessna_gust_rejection(cessna, name):
     assert not tr.diverged
     assert saturation(tr)["delta_t"]["position"] <= 0.10
     assert float(np.sqrt(np.mean((-tr.x[:, 2] - tr.ref[:, 0]) ** 2))) <= 2.5
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", LINEAR)
+def test_mission_with_tecs(name):
+    """A 1 km line in the shipped crosswind and light turbulence (the Aerosonde, NPFG) with TECS over the LQR and
+    MPC: completed, on the line, and the altitude held better than 1 m RMS (measured on the whole shipped line: LQR
+    0.27 m, MPC 0.38 m; their default loops 0.37 / 0.46 m)."""
+    from fwctl.guidance import Waypoint
+    from fwctl.sim.mission import fly_mission
+    from fwctl.sim.mission_file import load_mission
+
+    ac = load_aircraft("aerosonde")
+    spec = load_mission("line-crosswind", ac)
+    spec = replace(spec, waypoints=(spec.waypoints[0], Waypoint(1000.0, 0.0, 100.0)))
+    j = fly_mission(ac, name, spec, guidance="npfg", longitudinal="tecs").to_json()
+    assert j["verdict"] == "completed" and j["longitudinal"] == "tecs"
+    assert j["cross_track_rms_m"] <= 1.0 and j["altitude_rms_m"] <= 1.0
