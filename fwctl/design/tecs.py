@@ -1,4 +1,4 @@
-"""Total energy control (TECS) as the longitudinal outer loop, over the PID's pitch loop (issue 25).
+"""Total energy control (TECS) as the longitudinal outer loop, over the pitch loop of the PID, LQR or MPC (issue 25).
 
 The structure of PX4's ``src/lib/tecs`` and ArduPilot's ``AP_TECS`` (Lambregts' total energy control),
 written from the energy equations. With the specific energies ``E_p = g h`` and ``E_k = V^2 / 2``:
@@ -29,6 +29,16 @@ climb as a function of the normalized energy rate ``Edot_sp / (g V)``. The set-p
 mode (``step_attitude``) gets the bank from a course PI (the PID's course gains) and the pitch from TECS,
 and the throttle comes from TECS. The airspeed and its rate are those of the shared complementary filter
 (:mod:`fwctl.design.airspeed_filter`): gusts faster than its crossover do not enter the energy rates.
+
+:class:`TECSAttitudeController` flies the LQR and the linear MPC this way, through their attitude-command designs
+(``make_controller(..., longitudinal="attitude")``, ``step_pitch``): a longitudinal model without the altitude and
+the forward speed (the short period and the pitch: :data:`fwctl.design.linear_common.LON_PITCH` for the LQR's
+block, :func:`fwctl.design.linear_common.attitude_subsystem` for the MPC's coupled model), the pitch tracked with
+an integrator, designed on the same servo- and delay-augmented plant and limits as their default designs; TECS's
+throttle passes through their compiled laws' position and rate limits. Their own lateral loops fly the course.
+Cessna gust rejection in moderate turbulence (throttle on a stop / altitude RMS): PID 8.4 % / 1.61 m, LQR
+7.8 % / 1.46 m, MPC 7.7 % / 1.41 m (their own longitudinal loops: 1.9 % / 2.64 m, 17.0 % / 1.75 m, 22.5 % /
+2.67 m).
 """
 
 from __future__ import annotations
