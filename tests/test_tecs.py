@@ -206,3 +206,12 @@ def test_campaign_longitudinal_flag(tmp_path, capsys):
     assert _controllers("pid, lqr,mpc", "compare", "tecs") == tuple(TECS_FACTORIES[k] for k in ("pid", "lqr", "mpc"))
     for k in ("lqr", "mpc"):
         assert make_controller(TECS_FACTORIES[k], ac, trim(ac, 55.0, altitude=1524.0)).name == f"{k}+tecs"
+    # the comparison flies with one sample of computation delay: the LQR and MPC under TECS are designed for it
+    from fwctl.cli.campaign import TECS_DELAYED_FACTORIES
+
+    assert _controllers("lqr,mpc", "compare", "tecs", delayed=True) == tuple(TECS_DELAYED_FACTORIES[k]
+                                                                              for k in ("lqr", "mpc"))  # fmt: skip
+    lqr = make_controller(TECS_DELAYED_FACTORIES["lqr"], ac, trim(ac, 55.0, altitude=1524.0))
+    assert lqr.inner.inner.gains.delay  # the guard, TECS, the LQR
+    mpc = make_controller(TECS_DELAYED_FACTORIES["mpc"], ac, trim(ac, 55.0, altitude=1524.0))
+    assert mpc.inner.inner.settings.delay_compensation

@@ -31,9 +31,13 @@ TECS_FACTORY = "fwctl.design.tecs:make_tecs_controller"
 #: The factory of each controller TECS flies (``--longitudinal tecs``; the runs are labelled with it).
 TECS_FACTORIES: dict[str, str] = {"pid": TECS_FACTORY, "lqr": "fwctl.design.tecs:make_tecs_lqr",
                                   "mpc": "fwctl.design.tecs:make_tecs_mpc"}  # fmt: skip
+#: The same, designed for one sample of computation delay (the comparison's default ``compute_delay``), as the
+#: comparison tells the named LQR and MPC (``delay_compensation``); the PID ignores the delay.
+TECS_DELAYED_FACTORIES: dict[str, str] = {"pid": TECS_FACTORY, "lqr": "fwctl.design.tecs:make_tecs_lqr_delayed",
+                                          "mpc": "fwctl.design.tecs:make_tecs_mpc_delayed"}  # fmt: skip
 
 
-def _controllers(csv: str, command: str, longitudinal: str = "default") -> tuple[str, ...]:
+def _controllers(csv: str, command: str, longitudinal: str = "default", delayed: bool = False) -> tuple[str, ...]:
     out = tuple(x.strip() for x in csv.split(",") if x.strip())
     for x in out:
         check_controller_name(x, command)
@@ -43,7 +47,7 @@ def _controllers(csv: str, command: str, longitudinal: str = "default") -> tuple
         if bad:
             raise CLIError(f"fwctl {command}: --longitudinal tecs drives the pitch loop of an attitude-command mode "
                            f"(pid, lqr, mpc); {bad[0]!r} has none: use --controllers from pid,lqr,mpc")  # fmt: skip
-        return tuple(TECS_FACTORIES[x] for x in out)
+        return tuple((TECS_DELAYED_FACTORIES if delayed else TECS_FACTORIES)[x] for x in out)
     return out
 
 
@@ -117,7 +121,8 @@ def cmd_compare(args: argparse.Namespace) -> dict[str, Any]:
         check_scenario_name(sc, "compare")
     cfg = CompareConfig(
         aircraft=(args.aircraft,) if args.aircraft else ("aerosonde", "cessna172"),
-        controllers=_controllers(args.controllers, "compare", getattr(args, "longitudinal", "default")),
+        controllers=_controllers(args.controllers, "compare", getattr(args, "longitudinal", "default"),
+                                 delayed=not getattr(args, "no_compute_delay", False)),
         scenarios=scenarios,
         estimators=names(args.estimators, ESTIMATORS, "estimator", "compare"),
         turbulence=names(args.turbulence, LEVELS, "wind level", "compare"),

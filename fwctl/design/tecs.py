@@ -69,7 +69,9 @@ __all__ = [
     "energy_limits",
     "make_tecs_controller",
     "make_tecs_lqr",
+    "make_tecs_lqr_delayed",
     "make_tecs_mpc",
+    "make_tecs_mpc_delayed",
     "tecs_settings",
 ]
 
@@ -614,3 +616,15 @@ def make_tecs_lqr(ac: Aircraft, tp: TrimPoint, lin: Any = None) -> TECSAttitudeC
 def make_tecs_mpc(ac: Aircraft, tp: TrimPoint, lin: Any = None) -> TECSAttitudeController:
     """The linear MPC under TECS (a controller factory: :func:`make_tecs_controller` with ``controller="mpc"``)."""
     return cast(TECSAttitudeController, make_tecs_controller(ac, tp, lin, controller="mpc"))
+
+
+def make_tecs_lqr_delayed(ac: Aircraft, tp: TrimPoint, lin: Any = None) -> TECSAttitudeController:
+    """:func:`make_tecs_lqr` designed for one sample of computation delay (``delay_compensation=True``: what the
+    comparison flies with its computation delay)."""
+    return cast(TECSAttitudeController, make_tecs_controller(ac, tp, lin, controller="lqr", delay_compensation=True))
+
+
+def make_tecs_mpc_delayed(ac: Aircraft, tp: TrimPoint, lin: Any = None) -> TECSAttitudeController:
+    """:func:`make_tecs_mpc` predicting one sample ahead (``delay_compensation=True``: what the comparison flies
+    with its computation delay)."""
+    return cast(TECSAttitudeController, make_tecs_controller(ac, tp, lin, controller="mpc", delay_compensation=True))
