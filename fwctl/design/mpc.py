@@ -556,8 +556,8 @@ class MPCController:
         self._Ki = a.K[:, a.nx:]
         self._bound_tol = 2.0 * self.settings.osqp.bound_margin + 1e-6  # the QP bounds are tightened by the margin
         self._s = self._fresh()
-        #: Whether the work around the QP runs as the compiled functions of :mod:`fwctl.design.mpc_law` (the full
-        #: model without delay compensation; otherwise, or with ``compiled=False``, the numpy step).
+        #: Whether the work around the QP runs as the compiled functions of :mod:`fwctl.design.mpc_law` (the full or
+        #: attitude model without delay compensation; otherwise, or with ``compiled=False``, the numpy step).
         self.compiled = (bool(compiled) and self.settings.model in ("full", "attitude")
                          and not self.settings.delay_compensation)  # fmt: skip
         #: Whether this is the attitude-command MPC (model ``"attitude"``, under TECS: :meth:`step_pitch`).
