@@ -193,10 +193,13 @@ def test_climb_beyond_capability_without_stall(cessna, name):
 
 @pytest.mark.parametrize("name", LINEAR)
 def test_cessna_gust_rejection(cessna, name):
-    """Measured: LQR 7.8 % of the time on a stop, altitude RMS 1.46 m; MPC 7.7 %, 1.41 m (the PID 8.4 %, 1.61 m)."""
+    """Measured on the applied throttle: LQR 7.8 % of the time on a stop, altitude RMS 1.46 m; MPC 7.7 %, 1.41 m (the
+    PID 8.4 %, 1.61 m). The throttle is TECS's and works: its command's standard deviation 0.30 (a throttle left at
+    the trim would pass the two figures: the pitch alone holds the altitude)."""
     sc = standard_scenario("gust-rejection", cessna)
     tr = run(sc, make_tecs_controller(cessna, sc.trim, controller=name, model=model_for(cessna)))
     assert not tr.diverged
+    assert np.std(tr.u_cmd[:, Ctrl.THROTTLE]) > 0.2
     assert saturation(tr)["delta_t"]["position"] <= 0.10
     assert float(np.sqrt(np.mean((-tr.x[:, 2] - tr.ref[:, 0]) ** 2))) <= 2.5
 
