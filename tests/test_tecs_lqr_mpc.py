@@ -7,7 +7,8 @@ ideas on the 6-DOF model as for the PID (tests/test_tecs.py).
 * an airspeed step follows the first-order response of the speed time constant ``tau_v``;
 * a descent beyond the idle sink rate holds the airspeed at idle throttle;
 * underspeed recovery, and a climb command beyond the climb capability, without stall;
-* Cessna gust rejection in moderate turbulence: throttle on a stop <= 10 % of the time, altitude RMS <= 2.5 m.
+* Cessna gust rejection in moderate turbulence: throttle on a stop <= 10 % of the time, altitude RMS <= 2.5 m;
+  the Aerosonde's within 1.5 m (where a design feeding w back ran away).
 """
 
 from __future__ import annotations
@@ -138,9 +139,9 @@ def test_altitude_steps_end_within_half_a_metre(aircraft, name, dh):
 @pytest.mark.parametrize("name", LINEAR)
 def test_airspeed_step_is_first_order(aircraft, tol, name):
     """Deviation from V0 + dV (1 - exp(-t / tau_v)) at most ``tol`` of the step. Measured: Cessna LQR 10.6 %, MPC
-    10.2 % (the PID 4.1 %: the linear laws hold the throttle command to the envelope's 0.5 /s rate limit, as in their
+    10.3 % (the PID 4.1 %: the linear laws hold the throttle command to the envelope's 0.5 /s rate limit, as in their
     default mode, and the engine's 0.5 s lag follows; the PID's command jumps and only the engine lags), Aerosonde
-    LQR 20.0 %, MPC 19.9 % (the PID 18.9 %)."""
+    LQR 19.8 %, MPC 19.3 % (the PID 18.9 %)."""
     ac = load_aircraft(aircraft)
     dv = 3.0
     sc, c, tr = _fly(ac, name, [Step(Ref.AIRSPEED, 1.0, dv)], duration=40.0)
@@ -193,7 +194,7 @@ def test_climb_beyond_capability_without_stall(cessna, name):
 
 @pytest.mark.parametrize("name", LINEAR)
 def test_cessna_gust_rejection(cessna, name):
-    """Measured on the applied throttle: LQR 7.8 % of the time on a stop, altitude RMS 1.46 m; MPC 7.7 %, 1.41 m (the
+    """Measured on the applied throttle: LQR 8.0 % of the time on a stop, altitude RMS 1.52 m; MPC 8.0 %, 1.51 m (the
     PID 8.4 %, 1.61 m). The throttle is TECS's and works: its command's standard deviation 0.30 (a throttle left at
     the trim would pass the two figures: the pitch alone holds the altitude)."""
     sc = standard_scenario("gust-rejection", cessna)
@@ -220,3 +221,16 @@ def test_mission_with_tecs(name):
     j = fly_mission(ac, name, spec, guidance="npfg", longitudinal="tecs").to_json()
     assert j["verdict"] == "completed" and j["longitudinal"] == "tecs"
     assert j["cross_track_rms_m"] <= 1.0 and j["altitude_rms_m"] <= 1.0
+
+
+@pytest.mark.parametrize("name", LINEAR)
+def test_aerosonde_gust_rejection(name):
+    """The Aerosonde in its moderate gust rejection: altitude RMS measured 0.69 m (LQR), 0.79 m (MPC), the PID's
+    0.77 m; with w in the attitude model (module docstring of :mod:`fwctl.design.linear_common`) 3.6 and 5.3 m, the
+    pitch up to 30 deg and the airspeed down to 15 m/s."""
+    ac = load_aircraft("aerosonde")
+    sc = standard_scenario("gust-rejection", ac)
+    tr = run(sc, make_tecs_controller(ac, sc.trim, controller=name, model=model_for(ac)))
+    assert not tr.diverged
+    assert float(np.sqrt(np.mean((-tr.x[:, 2] - tr.ref[:, 0]) ** 2))) <= 1.5
+    assert np.degrees(np.max(tr.x[:, 7])) < 20.0 and tr.y[:, 12].min() > 0.8 * sc.trim.Va

@@ -33,9 +33,14 @@ pitch         ``C["theta"]``       ``ref[4]``      ``y[Obs.THETA]``
 The attitude-command designs flown under TECS (:mod:`fwctl.design.tecs`) track the pitch instead of altitude and
 airspeed, and pass TECS's throttle through: their reference is the Ref layout extended by the pitch command [rad]
 and the throttle [-] (:data:`ATTITUDE_REF`, :data:`NREF_ATTITUDE` entries). Their longitudinal model
-(:data:`LON_PITCH`, :func:`attitude_subsystem`) leaves out the altitude and the forward speed, which TECS manages
-through the pitch and the throttle, as the PID's pitch loop does: a design that fed back the speed would fight the
-energy loop.
+(:data:`LON_PITCH`, :func:`attitude_subsystem`) is the pitch attitude and rate (theta, q), as the PID's pitch
+loop: it leaves out the altitude and the forward speed, which TECS manages through the pitch and the throttle (a
+design that fed them back would fight the energy loop), and the vertical velocity w. With w (the short period
+without the speed) the LQR's optimum fed the angle of attack back nose-up (0.1 rad of elevator per m/s of w on the
+Aerosonde, relaxing its static stability); the speed the model lacks then closed a runaway in turbulence: as a gust
+slowed the aircraft, the alpha it needed pitched it further up (30 deg, down to 15 m/s; altitude RMS 3.6 m (LQR)
+and 5.3 m (MPC) in the Aerosonde's moderate gust rejection against the PID's 0.77 m). On (theta, q) they fly 0.69
+and 0.79 m.
 """
 
 from __future__ import annotations
@@ -234,15 +239,18 @@ LON = Subsystem("lon", (int(X.PD), int(X.U), int(X.W), int(X.THETA), int(X.Q)),
                 (int(Ctrl.ELEVATOR), int(Ctrl.THROTTLE)), ("altitude", "airspeed"))
 LAT = Subsystem("lat", (int(X.V), int(X.PHI), int(X.PSI), int(X.P), int(X.R)),
                 (int(Ctrl.AILERON), int(Ctrl.RUDDER)), ("course", "sideslip"))
-#: The attitude-command longitudinal block (under TECS): the short period and the pitch (w, theta, q), the elevator,
-#: the pitch tracked; the throttle is TECS's, passed through.
-LON_PITCH = Subsystem("lon_pitch", (int(X.W), int(X.THETA), int(X.Q)), (int(Ctrl.ELEVATOR),), ("pitch",))
+#: The attitude-command longitudinal block (under TECS): the pitch attitude and rate (theta, q), the elevator, the
+#: pitch tracked; the throttle is TECS's, passed through (module docstring: why not w and u).
+LON_PITCH = Subsystem("lon_pitch", (int(X.THETA), int(X.Q)), (int(Ctrl.ELEVATOR),), ("pitch",))
 
 
 def attitude_subsystem(lin: LinearSystemLike) -> Subsystem:
-    """The coupled attitude-command selection (the MPC under TECS): every state but pn, pe, the altitude and the
-    forward speed; elevator, aileron and rudder; pitch, course and sideslip tracked (:func:`without_dead_rudder`)."""
-    drop = set(ignorable_states(lin)) | {int(X.PD), int(X.U)}
+    """The coupled attitude-command selection (the MPC under TECS): every state but pn, pe, the altitude, the forward
+    and the vertical velocity (as :data:`LON_PITCH`); elevator, aileron and rudder; pitch, course and sideslip tracked
+    (:func:`without_dead_rudder`). Without w the model has no angle of attack: the MPC's soft alpha bound
+    (:func:`fwctl.design.mpc_qp.soft_rows`) is left out, as the PID has none; TECS's pitch limit and underspeed
+    protection bound the manoeuvre."""
+    drop = set(ignorable_states(lin)) | {int(X.PD), int(X.U), int(X.W)}
     states = tuple(i for i in range(NX) if i not in drop)
     sub = Subsystem("attitude", states, (int(Ctrl.ELEVATOR), int(Ctrl.AILERON), int(Ctrl.RUDDER)),
                     ("pitch", "course", "sideslip"))  # fmt: skip

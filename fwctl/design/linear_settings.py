@@ -88,10 +88,10 @@ class BrysonWeights:
         altitude and course are penalised as tracked outputs.
     altitude, course, airspeed, sideslip, bank, pitch : float
         Tracking errors [m, rad, m/s, rad, rad, rad] (bank: the LQR's inner lateral loop; pitch: the attitude-command
-        designs under TECS, :data:`fwctl.design.linear_common.LON_PITCH`). ``pitch = 0.04``, ``pitch_int = 0.15``:
-        a 3 deg pitch step at trim throttle reaches 90 % in 0.48 / 0.51 s (Cessna LQR / MPC; Aerosonde 0.39 / 0.47
-        s) with 1.9 / 3.4 % overshoot (the PID's attitude mode: 1.2 s); 0.05 and 0.1 overshot 8-14 %, a weaker
-        integral (0.3) left 0.2 deg of the Aerosonde's step after 9 s.
+        designs under TECS, :data:`fwctl.design.linear_common.LON_PITCH`). ``pitch = 0.04``, ``pitch_int = 0.05``:
+        a 3 deg pitch step at trim throttle reaches 90 % in 0.55 / 0.65 s (Cessna LQR / MPC; Aerosonde 0.80 / 1.16
+        s) with 5-6 % overshoot (the PID's attitude mode: 1.2 / 1.35 s); a weaker integral (0.08) left 0.2 deg of the
+        Aerosonde MPC's step after 9 s and doubled its altitude RMS in the gust rejection under TECS (1.38 m).
     altitude_int, course_int, airspeed_int, sideslip_int, bank_int, pitch_int : float
         Integrals of the tracking errors [m s, rad s, m, rad s, rad s, rad s].
     delta_e, delta_a, delta_r, delta_t : float
@@ -121,7 +121,7 @@ class BrysonWeights:
     airspeed_int: float = 3.0
     sideslip_int: float = 0.5
     bank_int: float = 3.0
-    pitch_int: float = 0.15
+    pitch_int: float = 0.05
     delta_e: float = 0.15
     delta_a: float = 0.2
     delta_r: float = 0.2

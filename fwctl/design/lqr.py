@@ -307,7 +307,7 @@ def design_lqr(lin: LinearSystemLike, dt: float = 0.05, weights: BrysonWeights |
     longitudinal : {"default", "attitude"}
         The longitudinal block: altitude and airspeed tracked with elevator and throttle (:data:`LON`), or the
         attitude-command block under TECS (:data:`~fwctl.design.linear_common.LON_PITCH`: the pitch tracked with the
-        elevator on the short period and pitch, the throttle passed through; ``structure="split"`` only).
+        elevator on the pitch attitude and rate, the throttle passed through; ``structure="split"`` only).
 
     Returns
     -------

@@ -348,11 +348,6 @@ def soft_rows(lin: LinearSystemLike, aug: AugmentedModel, soft: SoftConstraints
     names = tuple(lin.output_names)
     if "alpha" in names:
         c = np.asarray(lin.C, dtype=float)[names.index("alpha")]
-        if aug.sub.name == "attitude":
-            # the attitude model has no forward speed: alpha from w at the trim's speed (the neglected
-            # -w0 du / Va^2 is 0.1 deg for the Cessna at 55 m/s, alpha0 1.2 deg, a 5 m/s speed change)
-            c = c.copy()
-            c[int(X.U)] = 0.0
         if np.any(c[si]) and not np.any(np.delete(c, si)):
             g = np.zeros(aug.nz)
             g[: aug.nm] = c[si]

@@ -31,14 +31,14 @@ and the throttle comes from TECS. The airspeed and its rate are those of the sha
 (:mod:`fwctl.design.airspeed_filter`): gusts faster than its crossover do not enter the energy rates.
 
 :class:`TECSAttitudeController` flies the LQR and the linear MPC this way, through their attitude-command designs
-(``make_controller(..., longitudinal="attitude")``, ``step_pitch``): a longitudinal model without the altitude and
-the forward speed (the short period and the pitch: :data:`fwctl.design.linear_common.LON_PITCH` for the LQR's
-block, :func:`fwctl.design.linear_common.attitude_subsystem` for the MPC's coupled model), the pitch tracked with
-an integrator, designed on the same servo- and delay-augmented plant and limits as their default designs; TECS's
-throttle passes through their compiled laws' position and rate limits. Their own lateral loops fly the course.
-Cessna gust rejection in moderate turbulence (throttle on a stop / altitude RMS): PID 8.4 % / 1.61 m, LQR
-7.8 % / 1.46 m, MPC 7.7 % / 1.41 m (their own longitudinal loops: 1.9 % / 2.64 m, 17.0 % / 1.75 m, 22.5 % /
-2.67 m).
+(``make_controller(..., longitudinal="attitude")``, ``step_pitch``): the longitudinal model is the pitch attitude
+and rate, as the PID's pitch loop (:data:`fwctl.design.linear_common.LON_PITCH` for the LQR's block,
+:func:`fwctl.design.linear_common.attitude_subsystem` for the MPC's coupled model; why not the speed and w: there),
+the pitch tracked with an integrator, designed on the same servo- and delay-augmented plant and limits as their
+default designs; TECS's throttle passes through their compiled laws' position and rate limits. Their own lateral
+loops fly the course. Cessna gust rejection in moderate turbulence (applied throttle on a stop / altitude RMS): PID
+8.4 % / 1.61 m, LQR 8.0 % / 1.52 m, MPC 8.0 % / 1.51 m (their own longitudinal loops: 1.9 % / 2.64 m, 17.0 % /
+1.75 m, 22.5 % / 2.67 m).
 """
 
 from __future__ import annotations
@@ -519,7 +519,7 @@ class TECSAttitudeController:
     """A :class:`~fwctl.design.protocol.Controller`: TECS pitch and throttle into the attitude-command mode of the
     LQR or the linear MPC (``step_pitch``); their own lateral loops fly the course.
 
-    The inner design tracks the pitch command with the elevator on the short period and pitch
+    The inner design tracks the pitch command with the elevator on the pitch attitude and rate
     (:data:`fwctl.design.linear_common.LON_PITCH`, :func:`fwctl.design.linear_common.attitude_subsystem`), on the
     same servo- and delay-augmented model as its default design, and passes TECS's throttle through its position and
     rate limits; course and sideslip are its default mode's (the LQR's bank-limited course loop, the MPC's course
