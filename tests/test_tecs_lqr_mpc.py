@@ -210,7 +210,7 @@ def test_cessna_gust_rejection(cessna, name):
 def test_mission_with_tecs(name):
     """A 1 km line in the shipped crosswind and light turbulence (the Aerosonde, NPFG) with TECS over the LQR and
     MPC: completed, on the line, and the altitude held better than 1 m RMS (measured on the whole shipped line: LQR
-    0.27 m, MPC 0.38 m; their default loops 0.37 / 0.46 m)."""
+    0.33 m, MPC 0.35 m; their default loops 0.37 / 0.46 m)."""
     from fwctl.guidance import Waypoint
     from fwctl.sim.mission import fly_mission
     from fwctl.sim.mission_file import load_mission
