@@ -89,8 +89,8 @@ class BrysonWeights:
     altitude, course, airspeed, sideslip, bank, pitch : float
         Tracking errors [m, rad, m/s, rad, rad, rad] (bank: the LQR's inner lateral loop; pitch: the attitude-command
         designs under TECS, :data:`fwctl.design.linear_common.LON_PITCH`). ``pitch = 0.04``, ``pitch_int = 0.05``:
-        a 3 deg pitch step at trim throttle reaches 90 % in 0.55 / 0.65 s (Cessna LQR / MPC; Aerosonde 0.80 / 1.16
-        s) with 5-6 % overshoot (the PID's attitude mode: 1.2 / 1.35 s); a weaker integral (0.08) left 0.2 deg of the
+        a 3 deg pitch step at trim throttle reaches 90 % in 0.44 / 0.44 s (Cessna LQR / MPC; Aerosonde 0.71 / 0.97
+        s) with 8-10 % overshoot (the PID's attitude mode: 1.2 / 1.35 s); a weaker integral (0.08) left 0.2 deg of the
         Aerosonde MPC's step after 9 s and doubled its altitude RMS in the gust rejection under TECS (1.38 m).
     altitude_int, course_int, airspeed_int, sideslip_int, bank_int, pitch_int : float
         Integrals of the tracking errors [m s, rad s, m, rad s, rad s, rad s].
@@ -198,7 +198,10 @@ class ErrorLimits:
         the course loop bounds the bank command and its rate in any case. Course steps settle sooner (Aerosonde
         7.0 -> 5.1 s, overshoot 5.4 -> 0.5 %).
     pitch : float
-        [rad] (the pitch error of the attitude-command designs under TECS).
+        [rad] (the pitch error of the attitude-command designs under TECS). 0.2: a -20 deg pitch step reaches 90 % in
+        0.8-1.4 s (LQR, MPC, both aircraft); with 0.04 rad the integrators stopped outside the zone and the MPC held
+        -6.8 deg of it (and 4 deg against TECS's -30 deg in the strong headwind mission); unclipped, the Cessna LQR
+        diverged in TECS's +50 m step.
     """
 
     altitude: float = 10.0
@@ -206,7 +209,7 @@ class ErrorLimits:
     airspeed: float = 5.0
     sideslip: float = math.inf
     bank: float = 0.2
-    pitch: float = 0.04
+    pitch: float = 0.2
 
     def __post_init__(self) -> None:
         for f in fields(self):
