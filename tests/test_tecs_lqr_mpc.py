@@ -194,7 +194,7 @@ def test_climb_beyond_capability_without_stall(cessna, name):
 
 @pytest.mark.parametrize("name", LINEAR)
 def test_cessna_gust_rejection(cessna, name):
-    """Measured on the applied throttle: LQR 8.0 % of the time on a stop, altitude RMS 1.52 m; MPC 8.0 %, 1.51 m (the
+    """Measured on the applied throttle: LQR 8.0 % of the time on a stop, altitude RMS 1.52 m; MPC 8.0 %, 1.52 m (the
     PID 8.4 %, 1.61 m). The throttle is TECS's and works: its command's standard deviation 0.30 (a throttle left at
     the trim would pass the two figures: the pitch alone holds the altitude)."""
     sc = standard_scenario("gust-rejection", cessna)
@@ -225,7 +225,7 @@ def test_mission_with_tecs(name):
 
 @pytest.mark.parametrize("name", LINEAR)
 def test_aerosonde_gust_rejection(name):
-    """The Aerosonde in its moderate gust rejection: altitude RMS measured 0.69 m (LQR), 0.79 m (MPC), the PID's
+    """The Aerosonde in its moderate gust rejection: altitude RMS measured 0.69 m (LQR), 0.72 m (MPC), the PID's
     0.77 m; with w in the attitude model (module docstring of :mod:`fwctl.design.linear_common`) 3.6 and 5.3 m, the
     pitch up to 30 deg and the airspeed down to 15 m/s."""
     ac = load_aircraft("aerosonde")

@@ -40,7 +40,7 @@ without the speed) the LQR's optimum fed the angle of attack back nose-up (0.1 r
 Aerosonde, relaxing its static stability); the speed the model lacks then closed a runaway in turbulence: as a gust
 slowed the aircraft, the alpha it needed pitched it further up (30 deg, down to 15 m/s; altitude RMS 3.6 m (LQR)
 and 5.3 m (MPC) in the Aerosonde's moderate gust rejection against the PID's 0.77 m). On (theta, q) they fly 0.69
-and 0.79 m.
+and 0.72 m.
 """
 
 from __future__ import annotations

@@ -37,7 +37,7 @@ and rate, as the PID's pitch loop (:data:`fwctl.design.linear_common.LON_PITCH` 
 the pitch tracked with an integrator, designed on the same servo- and delay-augmented plant and limits as their
 default designs; TECS's throttle passes through their compiled laws' position and rate limits. Their own lateral
 loops fly the course. Cessna gust rejection in moderate turbulence (applied throttle on a stop / altitude RMS): PID
-8.4 % / 1.61 m, LQR 8.0 % / 1.52 m, MPC 8.0 % / 1.51 m (their own longitudinal loops: 1.9 % / 2.64 m, 17.0 % /
+8.4 % / 1.61 m, LQR 8.0 % / 1.52 m, MPC 8.0 % / 1.52 m (their own longitudinal loops: 1.9 % / 2.64 m, 17.0 % /
 1.75 m, 22.5 % / 2.67 m).
 """
 
