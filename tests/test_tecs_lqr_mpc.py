@@ -8,7 +8,7 @@ ideas on the 6-DOF model as for the PID (tests/test_tecs.py).
 * a descent beyond the idle sink rate holds the airspeed at idle throttle;
 * underspeed recovery, and a climb command beyond the climb capability, without stall;
 * Cessna gust rejection in moderate turbulence: throttle on a stop <= 10 % of the time, altitude RMS <= 2.5 m;
-  the Aerosonde's within 1.5 m (where a design feeding w back ran away).
+  the Aerosonde's within 1.5 m.
 """
 
 from __future__ import annotations
@@ -226,8 +226,8 @@ def test_mission_with_tecs(name):
 @pytest.mark.parametrize("name", LINEAR)
 def test_aerosonde_gust_rejection(name):
     """The Aerosonde in its moderate gust rejection: altitude RMS measured 0.69 m (LQR), 0.72 m (MPC), the PID's
-    0.77 m; with w in the attitude model (module docstring of :mod:`fwctl.design.linear_common`) 3.6 and 5.3 m, the
-    pitch up to 30 deg and the airspeed down to 15 m/s."""
+    0.77 m. With a pitch-error clip of 0.04 rad (ErrorLimits.pitch) the integrators stopped outside it and the
+    aircraft ran away (pitch 30 deg, airspeed down to 15 m/s, 3.6 and 5.3 m RMS): this test failed."""
     ac = load_aircraft("aerosonde")
     sc = standard_scenario("gust-rejection", ac)
     tr = run(sc, make_tecs_controller(ac, sc.trim, controller=name, model=model_for(ac)))

@@ -35,12 +35,11 @@ airspeed, and pass TECS's throttle through: their reference is the Ref layout ex
 and the throttle [-] (:data:`ATTITUDE_REF`, :data:`NREF_ATTITUDE` entries). Their longitudinal model
 (:data:`LON_PITCH`, :func:`attitude_subsystem`) is the pitch attitude and rate (theta, q), as the PID's pitch
 loop: it leaves out the altitude and the forward speed, which TECS manages through the pitch and the throttle (a
-design that fed them back would fight the energy loop), and the vertical velocity w. With w (the short period
-without the speed) the LQR's optimum fed the angle of attack back nose-up (0.1 rad of elevator per m/s of w on the
-Aerosonde, relaxing its static stability); the speed the model lacks then closed a runaway in turbulence: as a gust
-slowed the aircraft, the alpha it needed pitched it further up (30 deg, down to 15 m/s; altitude RMS 3.6 m (LQR)
-and 5.3 m (MPC) in the Aerosonde's moderate gust rejection against the PID's 0.77 m). On (theta, q) they fly 0.69
-and 0.72 m.
+design that fed them back would fight the energy loop), and the vertical velocity w, whose equilibrium depends on
+the speed the model lacks (with w the LQR's optimum fed the angle of attack back nose-up, 0.1 rad of elevator per
+m/s of w on the Aerosonde, relaxing its static stability). Measured in the moderate gust rejection (altitude RMS,
+LQR / MPC): Aerosonde 0.69 / 0.72 m on (theta, q), 0.61 / 0.60 m on (w, theta, q); Cessna 1.52 / 1.52 m and
+1.52 / 1.51 m (the PID: 0.77 and 1.61 m).
 """
 
 from __future__ import annotations
