@@ -226,8 +226,8 @@ def test_mission_with_tecs(name):
 @pytest.mark.parametrize("name", LINEAR)
 def test_aerosonde_gust_rejection(name):
     """The Aerosonde in its moderate gust rejection: altitude RMS measured 0.69 m (LQR), 0.72 m (MPC), the PID's
-    0.77 m. With a pitch-error clip of 0.04 rad (ErrorLimits.pitch) the integrators stopped outside it and the
-    aircraft ran away (pitch 30 deg, airspeed down to 15 m/s, 3.6 and 5.3 m RMS): this test failed."""
+    0.77 m. A design on (w, theta, q) with a pitch-error clip of 0.04 rad (ErrorLimits.pitch; its integrators stop
+    outside the clip) ran away here (pitch 30 deg, airspeed down to 15 m/s, 3.6 and 5.3 m RMS): this test failed."""
     ac = load_aircraft("aerosonde")
     sc = standard_scenario("gust-rejection", ac)
     tr = run(sc, make_tecs_controller(ac, sc.trim, controller=name, model=model_for(ac)))
