@@ -86,10 +86,14 @@ class BrysonWeights:
     pd, u, v, w, phi, theta, psi, p, q, r : float
         State deviations from trim [m, m/s, rad, rad/s]; ``pd`` and ``psi`` default to ``inf`` because
         altitude and course are penalised as tracked outputs.
-    altitude, course, airspeed, sideslip, bank : float
-        Tracking errors [m, rad, m/s, rad, rad] (bank: the LQR's inner lateral loop).
-    altitude_int, course_int, airspeed_int, sideslip_int, bank_int : float
-        Integrals of the tracking errors [m s, rad s, m, rad s, rad s].
+    altitude, course, airspeed, sideslip, bank, pitch : float
+        Tracking errors [m, rad, m/s, rad, rad, rad] (bank: the LQR's inner lateral loop; pitch: the attitude-command
+        designs under TECS, :data:`fwctl.design.linear_common.LON_PITCH`). ``pitch = 0.04``, ``pitch_int = 0.05``:
+        a 3 deg pitch step at trim throttle reaches 90 % in 0.44 / 0.44 s (Cessna LQR / MPC; Aerosonde 0.71 / 0.97
+        s) with 8-10 % overshoot (the PID's attitude mode: 1.2 / 1.35 s); a weaker integral (0.08) left 0.2 deg of the
+        Aerosonde MPC's step after 9 s and doubled its altitude RMS in the gust rejection under TECS (1.38 m).
+    altitude_int, course_int, airspeed_int, sideslip_int, bank_int, pitch_int : float
+        Integrals of the tracking errors [m s, rad s, m, rad s, rad s, rad s].
     delta_e, delta_a, delta_r, delta_t : float
         Input deviations from the steady-state input [rad, -].
     rate_e, rate_a, rate_r, rate_t : float
@@ -111,11 +115,13 @@ class BrysonWeights:
     airspeed: float = 2.0
     sideslip: float = 0.05
     bank: float = 0.1
+    pitch: float = 0.04
     altitude_int: float = 10.0
     course_int: float = 1.0
     airspeed_int: float = 3.0
     sideslip_int: float = 0.5
     bank_int: float = 3.0
+    pitch_int: float = 0.05
     delta_e: float = 0.15
     delta_a: float = 0.2
     delta_r: float = 0.2
@@ -191,6 +197,11 @@ class ErrorLimits:
         reach in moderate turbulence, and the X8 rolled past 85 deg in 7 of 20 seeds (tests/test_chatter_x8_gusts.py);
         the course loop bounds the bank command and its rate in any case. Course steps settle sooner (Aerosonde
         7.0 -> 5.1 s, overshoot 5.4 -> 0.5 %).
+    pitch : float
+        [rad] (the pitch error of the attitude-command designs under TECS). 0.2: a -20 deg pitch step reaches 90 % in
+        0.8-1.4 s (LQR, MPC, both aircraft); with 0.04 rad the integrators stopped outside the zone and the MPC held
+        -6.8 deg of it (and 4 deg against TECS's -30 deg in the strong headwind mission); unclipped, the Cessna LQR
+        diverged in TECS's +50 m step.
     """
 
     altitude: float = 10.0
@@ -198,6 +209,7 @@ class ErrorLimits:
     airspeed: float = 5.0
     sideslip: float = math.inf
     bank: float = 0.2
+    pitch: float = 0.2
 
     def __post_init__(self) -> None:
         for f in fields(self):

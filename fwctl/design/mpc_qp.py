@@ -211,8 +211,10 @@ class MPCSettings:
 
     Attributes
     ----------
-    model : {"lon", "lat", "full"}
-        Prediction model.
+    model : {"lon", "lat", "full", "attitude"}
+        Prediction model (``"attitude"``: the attitude-command model under TECS,
+        :func:`fwctl.design.linear_common.attitude_subsystem`: pitch, course and sideslip tracked, the throttle
+        passed through).
     N : int
         Horizon [samples].
     dt : float
@@ -265,8 +267,8 @@ class MPCSettings:
     servo: ServoDynamics | None = None
 
     def __post_init__(self) -> None:
-        if self.model not in ("lon", "lat", "full"):
-            raise ValueError(f"MPCSettings.model must be 'lon', 'lat' or 'full', got {self.model!r}")
+        if self.model not in ("lon", "lat", "full", "attitude"):
+            raise ValueError(f"MPCSettings.model must be 'lon', 'lat', 'full' or 'attitude', got {self.model!r}")
         if self.qp_solver not in QP_SOLVERS:
             raise ValueError(f"MPCSettings.qp_solver must be one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}")
         if int(self.N) < 1:

@@ -1,4 +1,4 @@
-"""Total energy control (TECS) as the longitudinal outer loop, over the PID's pitch loop (issue 25).
+"""Total energy control (TECS) as the longitudinal outer loop, over the pitch loop of the PID, LQR or MPC (issue 25).
 
 The structure of PX4's ``src/lib/tecs`` and ArduPilot's ``AP_TECS`` (Lambregts' total energy control),
 written from the energy equations. With the specific energies ``E_p = g h`` and ``E_k = V^2 / 2``:
@@ -29,13 +29,23 @@ climb as a function of the normalized energy rate ``Edot_sp / (g V)``. The set-p
 mode (``step_attitude``) gets the bank from a course PI (the PID's course gains) and the pitch from TECS,
 and the throttle comes from TECS. The airspeed and its rate are those of the shared complementary filter
 (:mod:`fwctl.design.airspeed_filter`): gusts faster than its crossover do not enter the energy rates.
+
+:class:`TECSAttitudeController` flies the LQR and the linear MPC this way, through their attitude-command designs
+(``make_controller(..., longitudinal="attitude")``, ``step_pitch``): the longitudinal model is the pitch attitude
+and rate, as the PID's pitch loop (:data:`fwctl.design.linear_common.LON_PITCH` for the LQR's block,
+:func:`fwctl.design.linear_common.attitude_subsystem` for the MPC's coupled model; why not the speed and w: there),
+the pitch tracked with an integrator, designed on the same servo- and delay-augmented plant and limits as their
+default designs; TECS's throttle passes through their compiled laws' position and rate limits. Their own lateral
+loops fly the course. Cessna gust rejection in moderate turbulence (applied throttle on a stop / altitude RMS): PID
+8.4 % / 1.61 m, LQR 8.0 % / 1.52 m, MPC 8.0 % / 1.52 m (their own longitudinal loops: 1.9 % / 2.64 m, 17.0 % /
+1.75 m, 22.5 % / 2.67 m).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,10 +62,16 @@ from fwctl.model.trim import TrimError, TrimPoint, trim
 __all__ = [
     "EnergyLimits",
     "TECS",
+    "TECS_CONTROLLERS",
+    "TECSAttitudeController",
     "TECSController",
     "TECSSettings",
     "energy_limits",
     "make_tecs_controller",
+    "make_tecs_lqr",
+    "make_tecs_lqr_delayed",
+    "make_tecs_mpc",
+    "make_tecs_mpc_delayed",
     "tecs_settings",
 ]
 
@@ -499,13 +515,116 @@ class TECSController:
         return u
 
 
-def make_tecs_controller(ac: Aircraft, tp: TrimPoint, lin: Any = None, *, dt: float = 0.01) -> TECSController:
-    """The PID (designed at ``tp``, with the aircraft file's ``[design.pid]``) under TECS (``[design.tecs]``).
+class TECSAttitudeController:
+    """A :class:`~fwctl.design.protocol.Controller`: TECS pitch and throttle into the attitude-command mode of the
+    LQR or the linear MPC (``step_pitch``); their own lateral loops fly the course.
 
-    The signature is a controller factory's (``factory(aircraft, trim, lin)``); ``lin`` is unused.
+    The inner design tracks the pitch command with the elevator on the pitch attitude and rate
+    (:data:`fwctl.design.linear_common.LON_PITCH`, :func:`fwctl.design.linear_common.attitude_subsystem`), on the
+    same servo- and delay-augmented model as its default design, and passes TECS's throttle through its position and
+    rate limits; course and sideslip are its default mode's (the LQR's bank-limited course loop, the MPC's course
+    tracking). ``--longitudinal tecs`` thus changes only the longitudinal axis.
+
+    Parameters
+    ----------
+    inner : LQRController or MPCController
+        The attitude-command design (``make_controller(..., longitudinal="attitude")``).
+    tecs : TECS
     """
-    from fwctl.design.pid import PIDController
-    from fwctl.design.pid_design import design_pid
 
-    pid = PIDController(ac, tp, design_pid(ac, tp, dt=dt), dt=dt)
-    return TECSController(pid, TECS(ac, tp, tecs_settings(ac), dt=dt))
+    def __init__(self, inner: Any, tecs: TECS) -> None:
+        if not (hasattr(inner, "step_pitch") and (getattr(inner, "attitude", False)
+                                                  or getattr(getattr(inner, "gains", None), "attitude", False))):
+            raise ValueError(f"TECS needs an attitude-command design (step_pitch: the LQR or MPC built with "
+                             f"longitudinal='attitude'), got {getattr(inner, 'name', type(inner).__name__)!r}")
+        if abs(inner.dt - tecs.dt) > 1e-12:
+            raise ValueError(f"TECS dt {tecs.dt} s differs from the inner controller's {inner.dt} s")
+        self.inner, self.tecs = inner, tecs
+        self.dt = float(inner.dt)
+        self.name = f"{inner.name}+tecs"
+        self.reset()
+
+    def reset(self, t0: float = 0.0) -> None:
+        """Reset the inner controller and TECS."""
+        self.inner.reset(t0)
+        self.tecs.reset(t0)
+        self._steps = 0
+        self._thr_stop = 0
+        self._under = 0
+
+    def stats(self) -> dict[str, Any]:
+        """The inner controller's counters, the fraction of samples with the throttle on a stop and with the
+        underspeed protection acting."""
+        out = dict(self.inner.stats())
+        out["tecs_throttle_on_stop"] = self._thr_stop / max(self._steps, 1)
+        out["tecs_underspeed"] = self._under / max(self._steps, 1)
+        return out
+
+    def step(self, t: float, y: NDArray[np.float64], ref: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Inputs (NU,) for observation ``y`` and reference ``ref`` (altitude, course, airspeed, sideslip)."""
+        theta_c, thr = self.tecs.step(t, y, float(ref[Ref.ALTITUDE]), float(ref[Ref.AIRSPEED]))
+        u = self.inner.step_pitch(t, y, ref, theta_c, thr)
+        self._steps += 1
+        lim = self.tecs.limits
+        self._thr_stop += thr <= lim.throttle_min or thr >= lim.throttle_max
+        self._under += self.tecs.last["underspeed"] > 0.0
+        return u
+
+
+#: The controllers TECS flies (``--longitudinal tecs``).
+TECS_CONTROLLERS: tuple[str, ...] = ("pid", "lqr", "mpc")
+
+
+def make_tecs_controller(ac: Aircraft, tp: TrimPoint, lin: Any = None, *, dt: float | None = None,
+                         controller: str = "pid", model: Any = None, delay_compensation: bool = False
+                         ) -> TECSController | TECSAttitudeController:  # fmt: skip
+    """``controller`` (designed at ``tp`` with the aircraft file's ``[design.<controller>]``) under TECS
+    (``[design.tecs]``): the PID through its attitude mode, the LQR and MPC through their attitude-command designs.
+
+    The signature is a controller factory's (``factory(aircraft, trim, lin)``); ``lin`` is unused (the linear
+    designs use :func:`fwctl.design.registry.design_model` of the trim, as without TECS). ``dt`` defaults to the
+    controller's (:data:`fwctl.design.registry.DEFAULT_DT`); ``model`` (a :class:`fwctl.model.dynamics.Model`)
+    and ``delay_compensation`` are passed to :func:`fwctl.design.registry.make_controller`.
+
+    Raises
+    ------
+    ValueError
+        For a controller not in :data:`TECS_CONTROLLERS` (the message lists them).
+    """
+    from fwctl.design.registry import DEFAULT_DT, make_controller
+
+    if controller not in TECS_CONTROLLERS:
+        raise ValueError(f"TECS flies the pitch loop of {', '.join(TECS_CONTROLLERS)}; {controller!r} has no "
+                         "attitude-command mode")  # fmt: skip
+    dt = DEFAULT_DT[controller] if dt is None else float(dt)
+    law = TECS(ac, tp, tecs_settings(ac), dt=dt)
+    if controller == "pid":
+        from fwctl.design.pid import PIDController
+        from fwctl.design.pid_design import design_pid
+
+        return TECSController(PIDController(ac, tp, design_pid(ac, tp, dt=dt), dt=dt), law)
+    inner = make_controller(controller, ac, tp, model=model, dt=dt, longitudinal="attitude",
+                            delay_compensation=delay_compensation)  # fmt: skip
+    return TECSAttitudeController(inner, law)
+
+
+def make_tecs_lqr(ac: Aircraft, tp: TrimPoint, lin: Any = None) -> TECSAttitudeController:
+    """The LQR under TECS (a controller factory: :func:`make_tecs_controller` with ``controller="lqr"``)."""
+    return cast(TECSAttitudeController, make_tecs_controller(ac, tp, lin, controller="lqr"))
+
+
+def make_tecs_mpc(ac: Aircraft, tp: TrimPoint, lin: Any = None) -> TECSAttitudeController:
+    """The linear MPC under TECS (a controller factory: :func:`make_tecs_controller` with ``controller="mpc"``)."""
+    return cast(TECSAttitudeController, make_tecs_controller(ac, tp, lin, controller="mpc"))
+
+
+def make_tecs_lqr_delayed(ac: Aircraft, tp: TrimPoint, lin: Any = None) -> TECSAttitudeController:
+    """:func:`make_tecs_lqr` designed for one sample of computation delay (``delay_compensation=True``: what the
+    comparison flies with its computation delay)."""
+    return cast(TECSAttitudeController, make_tecs_controller(ac, tp, lin, controller="lqr", delay_compensation=True))
+
+
+def make_tecs_mpc_delayed(ac: Aircraft, tp: TrimPoint, lin: Any = None) -> TECSAttitudeController:
+    """:func:`make_tecs_mpc` predicting one sample ahead (``delay_compensation=True``: what the comparison flies
+    with its computation delay)."""
+    return cast(TECSAttitudeController, make_tecs_controller(ac, tp, lin, controller="mpc", delay_compensation=True))
