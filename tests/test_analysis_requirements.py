@@ -42,7 +42,8 @@ def ctrls(aerosonde, aerosonde_model, trim_25ms, lin):
     from fwctl.design.pid_design import design_pid, pid_design_for
 
     out = {c: make_controller(c, aerosonde, trim_25ms, model=aerosonde_model, lin=lin) for c in DESIGNS if c != "pid"}
-    textbook = replace(pid_design_for(aerosonde), method="textbook")
+    # the textbook pitch-error saturation (10 deg) and separation (4), not the shipped robust design's 12 deg and 3.3
+    textbook = replace(pid_design_for(aerosonde), method="textbook", e_theta_max=math.radians(10.0), separation=4.0)
     return {"pid": PIDController(aerosonde, trim_25ms, design_pid(aerosonde, trim_25ms, textbook))} | out
 
 

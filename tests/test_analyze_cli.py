@@ -73,7 +73,8 @@ def test_analyze_json_contract(capsys, tmp_path, monkeypatch):
 def test_analyze_defaults_to_cruise_and_prints_failures(capsys, tmp_path):
     # the seeds' textbook cascade (the shipped closed-loop design passes every requirement: test_pid_closed_loop)
     textbook = tmp_path / "textbook.toml"
-    textbook.write_text('[design.pid]\nmethod = "textbook"\n')
+    # the textbook pitch-error saturation (10 deg) and separation (4), not the shipped robust design's 12 deg and 3.3
+    textbook.write_text('[design.pid]\nmethod = "textbook"\ne_theta_max = 0.17453292519943295\nseparation = 4.0\n')
     code, out, err = _run(capsys, "analyze", "--aircraft", "aerosonde", "--controller", "pid", "--design",
                           str(textbook), "--json")  # fmt: skip
     assert code == 0, err

@@ -92,9 +92,10 @@ def test_comparison_report_subset(tmp_path, monkeypatch):
     md = path.read_text()
     assert "### robustness (aerosonde)" in md and "| lqr | delta_e |" in md  # issue 13's section
     # issue 26's envelope section: the scheduled designs pass at the 4 grid points, linked from the contents (the
-    # fixed cruise PID fails at 18 and 30 m/s: measured Ms 2.12, 2.11)
+    # fixed cruise PID fails at 18 m/s: measured Ms 2.15 and 3.8 deg at theta_c; at 30 m/s it passes since the robust
+    # Aerosonde PID's softer pitch loop, Ms 1.86)
     assert "### aerosonde: across the envelope (scheduled vs fixed)" in md and "(#aerosonde-across-the-envelope" in md
-    assert "| pid | 4 | 4 | 2 | 18 / 100, 30 / 100 | nowhere |" in md and "| lqr | 4 | 4 |" in md
+    assert "| pid | 4 | 4 | 3 | 18 / 100 | nowhere |" in md and "| lqr | 4 | 4 |" in md
     assert (tmp_path / "figures" / "robustness_aerosonde_pid_nyquist.png").exists()
     # the linear closed loop of each design beside its flight (with the runs' computation delay)
     assert "#### linear prediction beside the nonlinear flight (aerosonde)" in md and "with the runs' computation" in md

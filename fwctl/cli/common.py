@@ -187,7 +187,7 @@ def merged_source_names(message: str) -> str:
     """``message`` with every temporary merged aircraft file of :func:`apply_design` named as the user knows it.
 
     An error in a ``[design.*]`` key of a ``--design`` file is found when the merged aircraft file is loaded, so
-    it names the temporary file; the user wrote the design file (e.g. ``"/tmp/fwctl_design_x/aerosonde.toml:
+    it names the temporary file; the user wrote the design file (``"<temporary folder>/aerosonde.toml:
     [design.pid.bogus] unknown key"`` becomes ``"mine.toml (design file, merged over aerosonde): [design.pid.bogus]
     unknown key"``).
     """
