@@ -9,7 +9,20 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-__all__ = ["c_array", "c_ints", "c_number", "renamed"]
+__all__ = ["MAKEFILE_LIBRARIES", "c_array", "c_ints", "c_number", "renamed"]
+
+#: The end of every export's Makefile: the static and the shared library of ``$(OBJ)``, and ``clean``.
+MAKEFILE_LIBRARIES = """libfwctl_controller.a: $(OBJ)
+\tar rcs $@ $(OBJ)
+
+libfwctl_controller.so: $(OBJ)
+\t$(CC) -shared -o $@ $(OBJ) -lm
+
+clean:
+\trm -f $(OBJ) libfwctl_controller.a libfwctl_controller.so
+
+.PHONY: all clean
+"""
 
 
 def c_number(v: float) -> str:

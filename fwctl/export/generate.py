@@ -38,6 +38,7 @@ import casadi as ca
 import numpy as np
 
 from fwctl.design.c_library import API, EXPORT_FORMAT, LIBRARY
+from fwctl.export.c_source import MAKEFILE_LIBRARIES
 from fwctl.model.state import NOBS, NU, OBS_NAMES
 
 __all__ = ["CONTROLLERS", "DESIGN_KEYS", "EXPORTABLE", "ExportResult", "build", "export_controller", "read_design"]
@@ -290,17 +291,7 @@ all: libfwctl_controller.a libfwctl_controller.so
 %.o: %.c fwctl_controller.h fwctl_law.h
 \t$(CC) $(ALL_CFLAGS) -c $< -o $@
 
-libfwctl_controller.a: $(OBJ)
-\tar rcs $@ $(OBJ)
-
-libfwctl_controller.so: $(OBJ)
-\t$(CC) -shared -o $@ $(OBJ) -lm
-
-clean:
-\trm -f $(OBJ) libfwctl_controller.a libfwctl_controller.so
-
-.PHONY: all clean
-"""
+""" + MAKEFILE_LIBRARIES
 
 
 def _write_law(outdir: Path, ctrl: Any, controller: str, fmt: dict[str, Any]) -> dict[str, Any]:

@@ -37,6 +37,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
+from fwctl.export.c_source import MAKEFILE_LIBRARIES
 from fwctl.export.c_source import c_array as _array
 from fwctl.export.c_source import c_ints as _ints
 from fwctl.export.c_source import renamed as _renamed
@@ -455,17 +456,7 @@ fwctl_controller.o fwctl_law.o: %.o: %.c fwctl_controller.h fwctl_law.h
 $(DAQP_OBJ): %.o: %.c
 \t$(CC) $(ALL_CFLAGS) $(DAQP_CFLAGS) -c $< -o $@
 
-libfwctl_controller.a: $(OBJ)
-\tar rcs $@ $(OBJ)
-
-libfwctl_controller.so: $(OBJ)
-\t$(CC) -shared -o $@ $(OBJ) -lm
-
-clean:
-\trm -f $(OBJ) libfwctl_controller.a libfwctl_controller.so
-
-.PHONY: all clean
-"""
+""" + MAKEFILE_LIBRARIES
 
 
 def _daqp_settings() -> dict[str, float]:

@@ -59,7 +59,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
-from fwctl.export.c_source import c_array, c_ints, renamed
+from fwctl.export.c_source import MAKEFILE_LIBRARIES, c_array, c_ints, renamed
 from fwctl.export.mpc import first_move_map
 
 __all__ = ["NMPCExport", "OSQP_VERSION", "nmpc_export", "write_nmpc"]
@@ -573,17 +573,7 @@ fwctl_law.o: fwctl_law.c fwctl_law.h
 $(OSQP_OBJ): %.o: %.c
 \t$(CC) -std=c99 -fPIC $(INC) $(OSQP_CFLAGS) -c $< -o $@
 
-libfwctl_controller.a: $(OBJ)
-\tar rcs $@ $(OBJ)
-
-libfwctl_controller.so: $(OBJ)
-\t$(CC) -shared -o $@ $(OBJ) -lm
-
-clean:
-\trm -f $(OBJ) libfwctl_controller.a libfwctl_controller.so
-
-.PHONY: all clean
-"""
+""" + MAKEFILE_LIBRARIES
 
 
 def _osqp_license() -> str | None:
