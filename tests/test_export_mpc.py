@@ -19,55 +19,32 @@ from __future__ import annotations
 
 import importlib.metadata
 import json
-import resource
 import shutil
 import subprocess
-import time
 
 import numpy as np
 import pytest
+from export_builds import CC, NEEDS_CC, built_exports, max_diff
 
 from fwctl.design.c_library import CLibraryController
 from fwctl.design.registry import make_controller
-from fwctl.export import build, export_controller
 from fwctl.export.mpc import DAQP_VERSION
 from fwctl.model.params import load_aircraft
 from fwctl.sim.harness import run
 from fwctl.sim.scenario import SCENARIOS, standard_scenario
 from fwctl.sim.verdict import judge
 
-CC = shutil.which("cc") or shutil.which("gcc")
-pytestmark = pytest.mark.skipif(CC is None or shutil.which("make") is None,
-                                reason="no C compiler or make: the export cannot be built here")  # fmt: skip
+pytestmark = NEEDS_CC
 
 AIRCRAFT = ("aerosonde", "cessna172")
 #: DAQP's primal tolerance (its default ``primal_tol``): the QP tolerance of both twins [rad, throttle fraction].
 QP_TOL = 1e-6
 
 
-def _cpu_seconds() -> float:
-    """CPU time of this process and its finished children (the compiler) [s]."""
-    ch = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return time.process_time() + ch.ru_utime + ch.ru_stime
-
-
 @pytest.fixture(scope="module")
 def exports(tmp_path_factory):
     """aircraft -> (folder, (wall, CPU) seconds for export + build)."""
-    out = {}
-    for ac in AIRCRAFT:
-        d = tmp_path_factory.mktemp(f"{ac}_mpc")
-        t0, c0 = time.perf_counter(), _cpu_seconds()
-        export_controller(ac, "mpc", d)
-        build(d)
-        out[ac] = (d, (time.perf_counter() - t0, _cpu_seconds() - c0))
-    return out
-
-
-def _max_diff(a, b):
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    assert a.shape == b.shape
-    return float(np.max(np.abs(a - b), initial=0.0))
+    return built_exports(tmp_path_factory, "mpc", AIRCRAFT)
 
 
 @pytest.mark.slow
@@ -88,8 +65,8 @@ def test_mpc_library_flies_the_standard_scenarios_as_the_python_mpc(exports, air
         tc = run(sc, CLibraryController(d))
         tp = run(sc, py)
         assert tc.reason == tp.reason and len(tc.t) == len(tp.t), name
-        assert _max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL, name
-        assert _max_diff(tc.x, tp.x) <= 1e3 * QP_TOL, name  # states [m, m/s, rad]: the commands' effect
+        assert max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL, name
+        assert max_diff(tc.x, tp.x) <= 1e3 * QP_TOL, name  # states [m, m/s, rad]: the commands' effect
         assert judge(tc).verdict == judge(tp).verdict, name
         assert tc.controller_stats["fallbacks"] == tp.controller_stats["fallbacks"] == 0, name
 
@@ -135,7 +112,7 @@ def test_mpc_fallbacks_in_c_as_in_python(exports, tmp_path):
     tc = run(sc, CLibraryController(d))
     assert kinds.count("shifted") == 3 * 29 and kinds.count("lqr") == 3 * 11  # every path of the plan logic
     assert tc.controller_stats["fallbacks"] == tp.controller_stats["fallbacks"] == 120
-    assert _max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL
+    assert max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL
     assert judge(tc).verdict == judge(tp).verdict
 
 
@@ -216,7 +193,7 @@ int main(void) {{
     py.reset(0.0)
     for k in range(3):
         u_py = py.step(k * py.dt, y, r)
-    assert _max_diff([float(v) for v in out[:4]], u_py) <= QP_TOL
+    assert max_diff([float(v) for v in out[:4]], u_py) <= QP_TOL
     assert abs(float(out[0]) - sc.trim.u[0]) > 1e-4  # the climb moved the elevator (not the trim input)
     if wrap:
         assert int(out[4]) > 0 and int(out[5]) == 0, out[4:]  # allocations in fwctl_init only
@@ -261,7 +238,7 @@ def test_mpc_library_contract(exports):
     ac = load_aircraft("aerosonde")
     sc = standard_scenario("course-step", ac, wind="light", seed=1, duration=6.0)
     t1, t2 = run(sc, a), run(sc, a)  # a reset between: the same run (the working set started cold again)
-    assert _max_diff(t1.u_cmd, t2.u_cmd) <= 1e-12
+    assert max_diff(t1.u_cmd, t2.u_cmd) <= 1e-12
 
 
 def test_cli_mpc_export_and_sil(exports, tmp_path):

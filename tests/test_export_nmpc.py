@@ -22,14 +22,13 @@ against each other: equal to round-off through the first failures and the recove
 from __future__ import annotations
 
 import json
-import resource
 import shutil
 import subprocess
-import time
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from export_builds import CC, NEEDS_CC, built_exports, max_diff
 
 from fwctl.design.c_library import CLibraryController
 from fwctl.design.registry import make_controller
@@ -40,9 +39,7 @@ from fwctl.sim.harness import run
 from fwctl.sim.scenario import SCENARIOS, standard_scenario
 from fwctl.sim.verdict import judge
 
-CC = shutil.which("cc") or shutil.which("gcc")
-pytestmark = pytest.mark.skipif(CC is None or shutil.which("make") is None,
-                                reason="no C compiler or make: the export cannot be built here")  # fmt: skip
+pytestmark = NEEDS_CC
 
 AIRCRAFT = ("aerosonde", "cessna172")
 #: OSQP's tolerance (the NMPC's ``eps_abs``): bound on the difference of the commands of the library and the Python
@@ -54,29 +51,10 @@ ROUND_OFF, EXACT_S = 1e-9, 5.0
 LIB = "libfwctl_controller.so"
 
 
-def _cpu_seconds() -> float:
-    """CPU time of this process and its finished children (the compiler) [s]."""
-    ch = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return time.process_time() + ch.ru_utime + ch.ru_stime
-
-
 @pytest.fixture(scope="module")
 def exports(tmp_path_factory):
     """aircraft -> (folder, (wall, CPU) seconds for export + build)."""
-    out = {}
-    for ac in AIRCRAFT:
-        d = tmp_path_factory.mktemp(f"{ac}_nmpc")
-        t0, c0 = time.perf_counter(), _cpu_seconds()
-        export_controller(ac, "nmpc", d)
-        build(d)
-        out[ac] = (d, (time.perf_counter() - t0, _cpu_seconds() - c0))
-    return out
-
-
-def _max_diff(a, b):
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    assert a.shape == b.shape
-    return float(np.max(np.abs(a - b), initial=0.0))
+    return built_exports(tmp_path_factory, "nmpc", AIRCRAFT)
 
 
 @pytest.mark.slow
@@ -97,10 +75,10 @@ def test_nmpc_library_flies_the_standard_scenarios_as_the_python_nmpc(exports, a
         tc = run(sc, CLibraryController(d))
         tp = run(sc, py)
         assert tc.reason == tp.reason and len(tc.t) == len(tp.t), name
-        assert _max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL, name
+        assert max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL, name
         early = np.asarray(tc.t) <= EXACT_S
-        assert _max_diff(np.asarray(tc.u_cmd)[early], np.asarray(tp.u_cmd)[early]) <= ROUND_OFF, name
-        assert _max_diff(tc.x, tp.x) <= 10.0 * QP_TOL, name  # states [m, m/s, rad]: the commands' effect
+        assert max_diff(np.asarray(tc.u_cmd)[early], np.asarray(tp.u_cmd)[early]) <= ROUND_OFF, name
+        assert max_diff(tc.x, tp.x) <= 10.0 * QP_TOL, name  # states [m, m/s, rad]: the commands' effect
         assert judge(tc).verdict == judge(tp).verdict, name
         assert tc.controller_stats["fallbacks"] == tp.controller_stats["fallbacks"] == 0, name
 
@@ -147,9 +125,9 @@ def test_nmpc_fallbacks_in_c_as_in_python(exports, tmp_path):
     tc = run(sc, CLibraryController(d))
     assert kinds.count("shifted") == 2 * 19 and kinds.count("lqr") == 2 * 21  # every path of the plan logic
     assert tc.controller_stats["fallbacks"] == tp.controller_stats["fallbacks"] == 80
-    assert _max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL
+    assert max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL
     first = np.asarray(tc.t) <= 5.5  # the first block (solves 60-99, 3-5 s) and the recovery
-    assert _max_diff(np.asarray(tc.u_cmd)[first], np.asarray(tp.u_cmd)[first]) <= ROUND_OFF
+    assert max_diff(np.asarray(tc.u_cmd)[first], np.asarray(tp.u_cmd)[first]) <= ROUND_OFF
     assert judge(tc).verdict == judge(tp).verdict
 
 
@@ -221,7 +199,7 @@ int main(void) {{
     py.reset(0.0)
     for k in range(3):
         u_py = py.step(k * py.dt, y, r)
-    assert _max_diff([float(v) for v in out[:4]], u_py) <= ROUND_OFF
+    assert max_diff([float(v) for v in out[:4]], u_py) <= ROUND_OFF
     assert abs(float(out[0]) - sc.trim.u[0]) > 1e-4  # the climb moved the elevator (not the trim input)
     if wrap:
         assert int(out[4]) == 0, out[4]  # no allocation at all
@@ -237,9 +215,9 @@ def test_nmpc_library_contract(exports):
     ac = load_aircraft("aerosonde")
     sc = standard_scenario("course-step", ac, wind="light", seed=1, duration=6.0)
     t1, t2 = run(sc, a), run(sc, a)  # a reset between: the same run (trajectory, duals and rho restarted)
-    assert _max_diff(t1.u_cmd, t2.u_cmd) <= 1e-12
+    assert max_diff(t1.u_cmd, t2.u_cmd) <= 1e-12
     tp = run(sc, make_controller("nmpc", ac, sc.trim))  # in light turbulence, with the wind estimated
-    assert _max_diff(t1.u_cmd, tp.u_cmd) <= QP_TOL
+    assert max_diff(t1.u_cmd, tp.u_cmd) <= QP_TOL
 
 
 def test_nmpc_export_refuses_delay_compensation():
@@ -283,7 +261,7 @@ def test_nmpc_without_the_airspeed_filter_as_the_python_nmpc(tmp_path):
     sc = standard_scenario("course-step", ac, wind="moderate", seed=3, duration=12.0)
     py = make_controller("nmpc", ac, sc.trim, airspeed_filter=AirspeedFilterSettings(omega=math.inf))
     tc, tp = run(sc, CLibraryController(d)), run(sc, py)
-    assert _max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL
+    assert max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL
     early = np.asarray(tc.t) <= EXACT_S
-    assert _max_diff(np.asarray(tc.u_cmd)[early], np.asarray(tp.u_cmd)[early]) <= ROUND_OFF
+    assert max_diff(np.asarray(tc.u_cmd)[early], np.asarray(tp.u_cmd)[early]) <= ROUND_OFF
     assert judge(tc).verdict == judge(tp).verdict
