@@ -1,11 +1,12 @@
 """What the software-in-the-loop tests of the exported MPC and NMPC share (tests/test_export_mpc.py,
-tests/test_export_nmpc.py): the C compiler, the exports built once per aircraft with their cost, and the largest
-difference of two recordings."""
+tests/test_export_nmpc.py): the C compiler, the exports built once per aircraft with their cost, the fault-injection
+rebuild and the largest difference of two recordings."""
 
 from __future__ import annotations
 
 import resource
 import shutil
+import subprocess
 import time
 
 import numpy as np
@@ -43,3 +44,13 @@ def max_diff(a, b) -> float:
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     assert a.shape == b.shape
     return float(np.max(np.abs(a - b), initial=0.0))
+
+
+def faulty_build(src, dest) -> None:
+    """A copy of the built export ``src`` in ``dest`` rebuilt with the C fault injection: solves 60-99 of every 100
+    count as failed (``-DFWCTL_QP_FAIL_PERIOD=100 -DFWCTL_QP_FAIL_FROM=60``)."""
+    shutil.copytree(src, dest)
+    for f in ("libfwctl_controller.so", "libfwctl_controller.a", "fwctl_controller.o"):
+        (dest / f).unlink()
+    subprocess.run(["make", "-s", "-C", str(dest), "CFLAGS=-O2 -DFWCTL_QP_FAIL_PERIOD=100 -DFWCTL_QP_FAIL_FROM=60"],
+                   check=True)  # fmt: skip

@@ -19,12 +19,11 @@ from __future__ import annotations
 
 import importlib.metadata
 import json
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
-from export_builds import CC, NEEDS_CC, built_exports, max_diff
+from export_builds import CC, NEEDS_CC, built_exports, faulty_build, max_diff
 
 from fwctl.design.c_library import CLibraryController
 from fwctl.design.registry import make_controller
@@ -80,11 +79,7 @@ def test_mpc_fallbacks_in_c_as_in_python(exports, tmp_path):
 
     src, _ = exports["cessna172"]
     d = tmp_path / "faulty"
-    shutil.copytree(src, d)
-    for f in ("libfwctl_controller.so", "libfwctl_controller.a", "fwctl_controller.o"):
-        (d / f).unlink()
-    subprocess.run(["make", "-s", "-C", str(d), "CFLAGS=-O2 -DFWCTL_QP_FAIL_PERIOD=100 -DFWCTL_QP_FAIL_FROM=60"],
-                   check=True)  # fmt: skip
+    faulty_build(src, d)
     ac = load_aircraft("cessna172")
     sc = standard_scenario("climbing-turn", ac, seed=5, duration=15.0)
     py = make_controller("mpc", ac, sc.trim)

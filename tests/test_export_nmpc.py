@@ -22,13 +22,12 @@ against each other: equal to round-off through the first failures and the recove
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from export_builds import CC, NEEDS_CC, built_exports, max_diff
+from export_builds import CC, NEEDS_CC, built_exports, faulty_build, max_diff
 
 from fwctl.design.c_library import CLibraryController
 from fwctl.design.registry import make_controller
@@ -93,11 +92,7 @@ def test_nmpc_fallbacks_in_c_as_in_python(exports, tmp_path):
     # beyond 10 s, by up to 3e-2 -- the inaccurate solves at the iteration cap amplify it), so the run ends at 10 s
     src, _ = exports["cessna172"]
     d = tmp_path / "faulty"
-    shutil.copytree(src, d)
-    for f in ("libfwctl_controller.so", "libfwctl_controller.a", "fwctl_controller.o"):
-        (d / f).unlink()
-    subprocess.run(["make", "-s", "-C", str(d), "CFLAGS=-O2 -DFWCTL_QP_FAIL_PERIOD=100 -DFWCTL_QP_FAIL_FROM=60"],
-                   check=True)  # fmt: skip
+    faulty_build(src, d)
     ac = load_aircraft("cessna172")
     sc = standard_scenario("climbing-turn", ac, seed=5, duration=10.0)
     py = make_controller("nmpc", ac, sc.trim)
