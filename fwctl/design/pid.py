@@ -120,6 +120,12 @@ class PIDController:
     scaled_surfaces : tuple of str
         With ``scheduled``, the surfaces whose loops are scaled, among ``"elevator"``, ``"aileron"``, ``"rudder"``
         (default all three).
+    climb_feedforward : float
+        The climb-rate feed-forward to the throttle, ``d(delta_t) / d(h_dot)`` [1/(m/s)]
+        (:func:`fwctl.design.climb_feedforward.climb_throttle_gain`): in the altitude-hold zone the throttle's
+        feed-forward grows by it times the rate of the prefiltered altitude reference. 0 (default): none, the law
+        without it to the last bit (the scheduled gain table, :mod:`fwctl.design.schedule_pid`, flies it at every
+        point).
 
     Notes
     -----
@@ -145,7 +151,12 @@ class PIDController:
         compiled: bool = True,
         scheduled: bool = False,
         scaled_surfaces: tuple[str, ...] = SURFACES,
+        climb_feedforward: float = 0.0,
     ) -> None:
+        if not (isinstance(climb_feedforward, int | float) and math.isfinite(climb_feedforward)):
+            raise ValueError(f"climb_feedforward must be a finite throttle per vertical speed [1/(m/s)], got "
+                             f"{climb_feedforward!r}")  # fmt: skip
+        self._ff_t_hdot = float(climb_feedforward)
         if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive finite sample period [s], got {dt!r}")
         self.dt = float(dt)
@@ -206,7 +217,7 @@ class PIDController:
                "dphi": self._dphi_max, "h_hold": self._h_hold, "dt": self.dt, "a_wo": self._a_wo,
                "yaw_damper": float(self._yaw_damper), "va_filter": float(self._va_filter), "va_a": f.blend,
                "va_n_avg": float(f.startup_samples), "zero": 0.0, "a_d": self._a_d, "a_t": self._a_t,
-               "ff_hdot": self._hdot, "ff_bank": self._ff_bank}  # fmt: skip
+               "ff_hdot": self._hdot, "ff_bank": self._ff_bank, "ff_t_hdot": self._ff_t_hdot}  # fmt: skip
         val |= dict(zip(("sched_e", "sched_a", "sched_r", "va_trim", "va_lo", "va_hi"), self._sched, strict=True))
         val |= {f"du_{k}": v for k, v in zip("eart", self._du, strict=True)}
         val |= {f"lo_{k}": v for k, v in zip("eart", self._umin, strict=True)}

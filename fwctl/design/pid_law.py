@@ -70,14 +70,16 @@ STATE: tuple[str, ...] = (
 #: :meth:`PIDController.set_bank_feedforward <fwctl.design.pid.PIDController.set_bank_feedforward>`) and the airspeed
 #: scheduling (:func:`airspeed_scaling`): per surface ``sched_e``, ``sched_a``, ``sched_r`` (1: its loop scaled, 0:
 #: not; all 0: the unscheduled law), the design airspeed ``va_trim`` [m/s] and the airspeed band ``va_lo``, ``va_hi``
-#: [m/s] the scheduling airspeed is clipped to.
+#: [m/s] the scheduling airspeed is clipped to, and the climb-rate feed-forward to the throttle ``ff_t_hdot``
+#: [1/(m/s)]: the throttle per metre per second of the prefiltered altitude reference's rate in the hold zone (0:
+#: none, the law without it to the last bit; :mod:`fwctl.design.climb_feedforward`).
 CONSTS: tuple[str, ...] = (
     "kp_chi", "ki_chi", "kp_h", "ki_h", "kp_V2", "ki_V2", "kp_V", "ki_V", "kp_phi", "kd_phi", "ki_phi", "kp_theta",
     "kd_theta", "k_ari", "k_r", "kp_beta", "ki_beta", "ff_e", "ff_a", "ff_r", "ff_t", "ff_phi", "ff_theta",
     "lo_e", "lo_a", "lo_r", "lo_t", "hi_e", "hi_a", "hi_r", "hi_t", "phi_max", "theta_max", "dphi", "h_hold",
     "a_chi", "a_beta", "a_h", "a_V2", "a_V", "dt", "m0", "m1", "m2", "m3", "m4", "m5", "yaw_damper", "a_wo",
     "va_filter", "va_a", "va_n_avg", "zero", "kd_h", "a_d", "a_t", "du_e", "du_a", "du_r", "du_t", "ff_hdot",
-    "ff_bank", "sched_e", "sched_a", "sched_r", "va_trim", "va_lo", "va_hi",
+    "ff_bank", "sched_e", "sched_a", "sched_r", "va_trim", "va_lo", "va_hi", "ff_t_hdot",
 )  # fmt: skip
 NS, NC = len(STATE), len(CONSTS)
 #: The gain-table law's extra states (after :data:`STATE`): the low-passed scheduling airspeed [m/s] and altitude [m].
@@ -299,8 +301,10 @@ def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASAD
     altitude with pitch and airspeed with throttle. A zone change back-calculates the new integrator so that
     the commands stay continuous (bumpless). The altitude loop is damped by the kinematic vertical speed
     ``h_dot = u sin(theta) - (v sin(phi) + w cos(phi)) cos(theta)`` (``theta_c -= kd_h (h_dot - h_dot*)``, ``h_dot*``
-    the trim's); the course loop's bank command is ``phi* + ff_bank + kp_chi e_chi + ki_chi int(e_chi)`` (``ff_bank``:
-    a path's turn, fed forward by the guidance; 0 otherwise); the throttle passes a
+    the trim's); in the hold zone the throttle's feed-forward is the trim's plus ``ff_t_hdot`` times the rate of the
+    prefiltered altitude reference (``(h_f' - h_f) / dt``: a climb's throttle, fed forward; it acts on the reference
+    alone, so the loops' margins are unchanged); the course loop's bank command is ``phi* + ff_bank + kp_chi e_chi +
+    ki_chi int(e_chi)`` (``ff_bank``: a path's turn, fed forward by the guidance; 0 otherwise); the throttle passes a
     first-order low-pass (blend factor ``a_t``). Anti-windup: besides the conditional integration at the attitude and
     throttle limits, the course integrator stops while the aileron sat on a position or rate limit in the last
     sample, the altitude and airspeed-with-pitch integrators while the elevator did, in the direction that would
@@ -331,8 +335,10 @@ def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASAD
     h_dot = y[3] * ops.sin(theta) - (y[4] * ops.sin(phi) + y[5] * ops.cos(phi)) * ops.cos(theta)
     th_ff_h = th_ff - c["kd_h"] * (h_dot - c["ff_hdot"])  # vertical-speed damping of the altitude loop
     h_f = sel(enter_hold, h, s["h_f"])
+    h_f_hold = h_f + c["a_h"] * (h_c - h_f)  # the hold zone's prefiltered altitude reference
+    dt_ff_h = dt_ff + c["ff_t_hdot"] * ((h_f_hold - h_f) / dt)  # climb-rate feed-forward: the throttle its rate needs
     i_h = sel(enter_hold, _bumpless(s["theta_c"], th_ff_h, c["kp_h"], c["ki_h"], 0.0, -tm, tm, ops), s["I_h"])
-    i_v = sel(enter_hold, _bumpless(s["delta_t"], dt_ff, c["kp_V"], c["ki_V"], s["Va_f"] - va, lo_t, hi_t, ops),
+    i_v = sel(enter_hold, _bumpless(s["delta_t"], dt_ff_h, c["kp_V"], c["ki_V"], s["Va_f"] - va, lo_t, hi_t, ops),
               s["I_V"])  # fmt: skip
     i_v2 = sel(leave_hold, _bumpless(s["theta_c"], th_ff, c["kp_V2"], c["ki_V2"], s["Va_f"] - va, -tm, tm, ops),
                s["I_V2"])  # fmt: skip
@@ -341,13 +347,12 @@ def outer_loops(s: Dict, y: Any, ref: Any, c: Dict, ops: SimpleNamespace = CASAD
         s[name] = s[name] + sel(zone == z, 1.0, 0.0)
     hold = zone == 0.0
     # hold zone: altitude with pitch, airspeed with throttle
-    h_f_hold = h_f + c["a_h"] * (h_c - h_f)
     va_f_hold = s["Va_f"] + c["a_V"] * (va_c - s["Va_f"])
     e_h_hold = h_f_hold - h
     th_hold, i_h_hold = _pi(th_ff_h, c["kp_h"], c["ki_h"], e_h_hold, i_h, dt, -tm, tm, ops)
     i_h_hold = _freeze(i_h, i_h_hold, s["lim_e"], c["ki_h"] * c["kp_theta"] * e_h_hold, ops)
     e_v_hold = va_f_hold - va
-    dt_hold, i_v_hold = _pi(dt_ff, c["kp_V"], c["ki_V"], e_v_hold, i_v, dt, lo_t, hi_t, ops)
+    dt_hold, i_v_hold = _pi(dt_ff_h, c["kp_V"], c["ki_V"], e_v_hold, i_v, dt, lo_t, hi_t, ops)
     # climb / descend zone: airspeed with pitch, throttle on its stop
     va_f_other = s["Va_f"] + c["a_V2"] * (va_c - s["Va_f"])
     e_v_other = va_f_other - va

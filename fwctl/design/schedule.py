@@ -15,12 +15,13 @@ the same way (a gain table, :mod:`fwctl.design.schedule_pid`; ``pid = "table"``,
     altitude = [100.0, 1000.0]        # design altitudes [m], increasing
     tau = 1.0                         # time constant of the scheduling variables' low-pass [s]
     pid = "table"                     # the scheduled PID: "table" (gain table) or "scaling" (airspeed scaling)
+    climb_feedforward = true          # with pid = "table": the climb-rate feed-forward to the throttle at every point
     scale_elevator = true             # with pid = "scaling": the airspeed scaling of each surface's loop
     scale_aileron = true
     scale_rudder = true
 
 Defaults: ``va`` the cruise airspeed times (0.72, 0.86, 1, 1.2), ``altitude`` the cruise altitude alone, ``tau`` 1 s,
-the gain table, every surface scaled.
+the gain table with its climb-rate feed-forward (:mod:`fwctl.design.climb_feedforward`), every surface scaled.
 
 :func:`hat_weights` are the interpolation weights the law computes (written once over ``ops``: the compiled law
 traces them, :meth:`fwctl.design.schedule_lqr.ScheduledLQRGains.at` evaluates them on floats).
@@ -45,7 +46,7 @@ DEFAULT_VA_FACTORS = (0.72, 0.86, 1.0, 1.2)
 SURFACES = ("elevator", "aileron", "rudder")
 #: The scheduled PID's kinds (``pid``): a gain table over the grid, or the cruise design scaled by the airspeed.
 PID_SCHEDULES = ("table", "scaling")
-_KEYS = ("va", "altitude", "tau", "pid", *(f"scale_{s}" for s in SURFACES))
+_KEYS = ("va", "altitude", "tau", "pid", "climb_feedforward", *(f"scale_{s}" for s in SURFACES))
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,9 @@ class ScheduleGrid:
     pid : str
         The scheduled PID (:data:`PID_SCHEDULES`): ``"table"`` (designed at every grid point, interpolated) or
         ``"scaling"`` (the cruise design's inner loops scaled by the airspeed).
+    pid_climb_feedforward : bool
+        With ``pid = "table"``: each point's law feeds the climb rate of its altitude reference forward to the
+        throttle (:func:`fwctl.design.climb_feedforward.climb_throttle_gain` at that point; default on).
     """
 
     va: tuple[float, ...]
@@ -72,6 +76,7 @@ class ScheduleGrid:
     tau: float = 1.0
     pid_surfaces: tuple[str, ...] = SURFACES
     pid: str = "table"
+    pid_climb_feedforward: bool = True
 
     def __post_init__(self) -> None:
         for name in ("va", "altitude"):
@@ -118,7 +123,7 @@ def schedule_grid(ac: Aircraft) -> ScheduleGrid:
     AircraftFileError
         Naming the file and the field ``design.schedule.<key>``: an unknown key, a grid that is not a list of
         increasing numbers (an airspeed not positive), a ``tau`` that is not a positive number, a ``pid`` that is
-        not one of :data:`PID_SCHEDULES`, a ``scale_<surface>`` that is not true or false.
+        not one of :data:`PID_SCHEDULES`, a ``scale_<surface>`` or ``climb_feedforward`` that is not true or false.
     """
     table = ac.design.for_controller("schedule")
     for k in table:
@@ -148,6 +153,10 @@ def schedule_grid(ac: Aircraft) -> ScheduleGrid:
         if not isinstance(v, bool):
             raise AircraftFileError(ac.source, f"design.schedule.scale_{s}", f"must be true or false, got {v!r}")
     kw["pid_surfaces"] = tuple(s for s in SURFACES if table.get(f"scale_{s}", True))
+    kw["pid_climb_feedforward"] = table.get("climb_feedforward", True)
+    if not isinstance(kw["pid_climb_feedforward"], bool):
+        raise AircraftFileError(ac.source, "design.schedule.climb_feedforward",
+                                f"must be true or false, got {kw['pid_climb_feedforward']!r}")  # fmt: skip
     try:
         return ScheduleGrid(**kw)
     except ValueError as exc:

@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 
 from fwctl.design import pid_law
 from fwctl.design.airspeed_filter import AirspeedFilterSettings
+from fwctl.design.climb_feedforward import climb_throttle_gain
 from fwctl.design.pid import PIDController
 from fwctl.design.pid_design import PIDDesign, PIDDesignError, PIDGains, design_pid
 from fwctl.design.schedule import ScheduleGrid, hat_weights
@@ -40,7 +41,7 @@ from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimPoint
 
 __all__ = ["BACKOFF", "FrozenPIDController", "PointDesign", "ScheduledPIDController", "ScheduledPIDGains",
-           "design_point", "design_scheduled_pid", "design_table", "violation"]  # fmt: skip
+           "design_point", "design_scheduled_pid", "design_table", "violation", "with_climb_feedforward"]  # fmt: skip
 
 FloatArray = NDArray[np.float64]
 
@@ -278,14 +279,22 @@ def _table_point(k: int) -> PointDesign:
     s = _SHARED
     v, h = s["grid"].points[k]
     tp = s["trim_at"](s["ac"], s["model"], v, h)
-    return design_point(s["ac"], tp, s["linearize"](s["model"], tp), s["dt"], s["base"], s["airspeed_filter"])
+    pd = design_point(s["ac"], tp, s["linearize"](s["model"], tp), s["dt"], s["base"], s["airspeed_filter"])
+    return with_climb_feedforward(pd, s["model"]) if s["grid"].pid_climb_feedforward else pd
+
+
+def with_climb_feedforward(pd: PointDesign, model: Any) -> PointDesign:
+    """``pd`` with its law's climb-rate feed-forward to the throttle (constant ``ff_t_hdot`` [1/(m/s)],
+    :func:`fwctl.design.climb_feedforward.climb_throttle_gain` at the point's airspeed and altitude)."""
+    ff = climb_throttle_gain(model, pd.va, pd.altitude)
+    return dataclasses.replace(pd, constants=pd.constants | {"ff_t_hdot": ff})
 
 
 def design_table(ac: Aircraft, model: Any, grid: ScheduleGrid, dt: float, base: PIDDesign,
                  trim_at: Callable[[Aircraft, Any, float, float], TrimPoint],
                  airspeed_filter: AirspeedFilterSettings | None = None,
-                 workers: int = 1) -> ScheduledPIDGains:  # fmt: skip
-    """:func:`design_point` at every grid point.
+                 workers: int = 1, cache: bool = True) -> ScheduledPIDGains:  # fmt: skip
+    """:func:`design_point` at every grid point (with :func:`with_climb_feedforward` where the grid asks for it).
 
     Parameters
     ----------
@@ -308,11 +317,40 @@ def design_table(ac: Aircraft, model: Any, grid: ScheduleGrid, dt: float, base: 
         Processes designing the points (forked; 1, or no fork available, or inside a daemonic process such as a
         Dask worker: this process). The points' designs are kept in this process's cache either way, so that a
         :func:`fwctl.design.registry.make_controller` that follows designs nothing again.
+    cache : bool
+        Read the table from the disk cache and write it there (:mod:`fwctl.design.table_cache`, keyed by the
+        hash of every argument but ``workers``, the model's options and the code; default) and keep it in this
+        process; ``False``: design it (:func:`design_point`'s cache of this process still serves).
 
     Returns
     -------
     ScheduledPIDGains
     """
+    from fwctl.design import table_cache
+
+    key = table_cache.table_key(ac, model.opts, grid, float(dt), base, airspeed_filter, BACKOFF,
+                                f"{trim_at.__module__}.{trim_at.__qualname__}")  # fmt: skip
+    if not cache:
+        return _design_table(ac, model, grid, dt, base, trim_at, airspeed_filter, workers)
+    if key in _TABLES:
+        return _TABLES[key]
+    table = table_cache.load(key, grid)
+    if table is None:
+        table = _design_table(ac, model, grid, dt, base, trim_at, airspeed_filter, workers)
+        table_cache.store(key, table)
+    if len(_TABLES) >= 8:
+        _TABLES.pop(next(iter(_TABLES)))
+    _TABLES[key] = table
+    return table
+
+
+#: This process's tables, by :func:`fwctl.design.table_cache.table_key` (a flight after an analysis reads nothing).
+_TABLES: dict[str, ScheduledPIDGains] = {}
+
+
+def _design_table(ac: Aircraft, model: Any, grid: ScheduleGrid, dt: float, base: PIDDesign,
+                  trim_at: Callable[[Aircraft, Any, float, float], TrimPoint],
+                  airspeed_filter: AirspeedFilterSettings | None, workers: int) -> ScheduledPIDGains:  # fmt: skip
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
@@ -331,7 +369,8 @@ def design_table(ac: Aircraft, model: Any, grid: ScheduleGrid, dt: float, base: 
     finally:
         _SHARED.clear()
     for (v, h), pd in zip(grid.points, pts, strict=True):  # this process's cache, as design_point keys it
-        _POINTS[_key(ac, trim_at(ac, model, v, h), dt, base, airspeed_filter, BACKOFF)] = pd
+        raw = dataclasses.replace(pd, constants=pd.constants | {"ff_t_hdot": 0.0})  # design_point's own
+        _POINTS[_key(ac, trim_at(ac, model, v, h), dt, base, airspeed_filter, BACKOFF)] = raw
     return ScheduledPIDGains(grid, tuple(pts))
 
 
