@@ -433,8 +433,11 @@ def pid_table(aerosonde, aero_model):
 
 def test_pid_table_at_a_grid_point_is_the_point_design(pid_table, aerosonde, aero_model):
     """At each grid point the table's constants are those of the fixed PID designed at that point's trim, exactly
-    (but the unused trim airspeed of the airspeed scaling, shared), and that design meets analyze's requirements
-    there with the aircraft's own choices (no back-off)."""
+    (but the unused trim airspeed of the airspeed scaling, shared, and the table's climb-rate feed-forward, the
+    trims' slope there), and that design meets analyze's requirements there with the aircraft's own choices (no
+    back-off)."""
+    from fwctl.design.climb_feedforward import climb_throttle_gain
+
     for p, (va, h) in zip(pid_table.points, pid_table.grid.points, strict=True):
         tp = grid_trim(aerosonde, aero_model, va, h)
         fixed = PIDController(aerosonde, tp, design_pid(aerosonde, tp, dt=0.01), 0.01, airspeed_filter=RAW,
@@ -442,7 +445,9 @@ def test_pid_table_at_a_grid_point_is_the_point_design(pid_table, aerosonde, aer
         assert p.requirements_pass and p.changes == {} and p.failed == ()
         c, cf = pid_table.constants_at(va, h), fixed.law_constants()
         assert c["sched_e"] == c["sched_a"] == c["sched_r"] == 0.0  # no airspeed scaling: its va_trim unused
-        assert {k: v for k, v in c.items() if k != "va_trim"} == {k: v for k, v in cf.items() if k != "va_trim"}
+        skip = ("va_trim", "ff_t_hdot")
+        assert {k: v for k, v in c.items() if k not in skip} == {k: v for k, v in cf.items() if k not in skip}
+        assert cf["ff_t_hdot"] == 0.0 and c["ff_t_hdot"] == climb_throttle_gain(aero_model, va, h) > 0.0
         assert pid_table.gains_at(va, h) == p.gains
     assert pid_table.passed() == 2
 
