@@ -169,7 +169,7 @@ def test_cached_table_is_the_fresh_design_and_a_setting_invalidates_it(isolated_
     key = files[0].stem.removeprefix("pid_table_")
     files[0].write_bytes(b"not a pickle")
     monkeypatch.setattr(schedule_pid, "_TABLES", {})
-    assert table_cache.load(key, grid) is None
+    assert table_cache.load(key, ScheduledPIDGains, grid) is None
     design_table(aerosonde, model, grid, 0.01, base, grid_trim)
     assert len(designed) == n + 4  # designed again, and the file rewritten
-    assert table_cache.load(key, grid) is not None
+    assert table_cache.load(key, ScheduledPIDGains, grid) is not None

@@ -334,7 +334,7 @@ def design_table(ac: Aircraft, model: Any, grid: ScheduleGrid, dt: float, base: 
         return _design_table(ac, model, grid, dt, base, trim_at, airspeed_filter, workers)
     if key in _TABLES:
         return _TABLES[key]
-    table = table_cache.load(key, grid)
+    table = table_cache.load(key, ScheduledPIDGains, grid)
     if table is None:
         table = _design_table(ac, model, grid, dt, base, trim_at, airspeed_filter, workers)
         table_cache.store(key, table)

@@ -70,11 +70,9 @@ def _path(key: str) -> Path:
     return table_dir() / f"pid_table_{key}.pkl"
 
 
-def load(key: str, grid: Any) -> Any | None:
-    """The cached table of ``key``, or ``None`` (no file, a file that does not load, or not a gain table of
-    ``grid``)."""
-    from fwctl.design.schedule_pid import ScheduledPIDGains
-
+def load(key: str, kind: type, grid: Any) -> Any | None:
+    """The cached table of ``key``, or ``None`` (no file, a file that does not load, or not a ``kind``, the table's
+    class, whose ``grid`` is ``grid``)."""
     try:
         with open(_path(key), "rb") as fh:
             table = pickle.load(fh)
@@ -82,7 +80,7 @@ def load(key: str, grid: Any) -> Any | None:
         return None
     except Exception:  # noqa: BLE001 -- a truncated or stale file is a miss: designed again, overwritten
         return None
-    if not isinstance(table, ScheduledPIDGains) or table.grid != grid:
+    if not isinstance(table, kind) or getattr(table, "grid", None) != grid:
         return None
     return table
 
