@@ -101,7 +101,8 @@ def _response(blk, z: complex) -> np.ndarray:
 
 def test_feedforward_is_the_gain_times_the_reference_rate(cessna, cessna_model):
     """In the hold zone a reference 6 m above the prefiltered one moves the throttle (its low-pass off) by
-    ``ff_t_hdot`` times the prefiltered reference's rate ``a_h (h_c - h_f) / dt`` (1e-9). (``ff_t_hdot = 0``, the
+    ``ff_t_hdot`` times the prefiltered reference's rate ``a_h (h_c - h_f) / dt`` (1e-9); at the entry into the
+    hold zone the throttle is continuous with it as without it (1e-12). (``ff_t_hdot = 0``, the
     fixed PID's default, is the law without it to the last bit: tests/test_pid_compiled.py flies it against the
     reference law, which has no such term.)"""
     from fwctl.model.frames import SCALAR
@@ -119,6 +120,15 @@ def test_feedforward_is_the_gain_times_the_reference_rate(cessna, cessna_model):
         outs.append(pid_law.outer_loops(s1, y, ref, c0 | {"ff_t_hdot": k, "a_t": 1.0}, SCALAR)[2])
     rate = c0["a_h"] * (ref[0] - 1524.0) / 0.01
     assert outs[1] - outs[0] == pytest.approx(0.25 * rate, rel=1e-9)
+    # entering the hold zone from the climb zone (full throttle, 6 m below the reference): the throttle integrator is
+    # back-calculated with the feed-forward in, so the throttle is the same with and without it (bumpless)
+    s.update(zone=1.0, delta_t=0.9, act_t=0.9)
+    entry = []
+    for k in (0.0, 0.25):
+        s1 = dict(s)
+        entry.append(pid_law.outer_loops(s1, y, ref, c0 | {"ff_t_hdot": k, "a_t": 1.0}, SCALAR)[2])
+        assert s1["zone"] == 0.0
+    assert entry[1] == pytest.approx(entry[0], abs=1e-12) and abs(entry[0] - 0.9) < 0.01
 
 
 # -- the disk cache of the gain table -------------------------------------------------------------------------------
