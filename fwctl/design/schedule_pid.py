@@ -6,6 +6,10 @@ each at its own straight-and-level still-air trim. A point whose design misses a
 (:data:`fwctl.design.analysis.report.REQUIREMENTS`, analysed with the aircraft's servos and one sample of computation
 delay, as the comparison flies) is re-designed with the more conservative choices of :data:`BACKOFF`, tried in
 order, until one passes (:func:`design_point`); the point keeps the first that passes (or the one closest to passing).
+Each point's law also feeds the climb rate of its altitude reference forward to the throttle, at the slope of that
+point's climbing and descending trims (:func:`with_climb_feedforward`; ``[design.schedule] climb_feedforward``).
+:func:`design_table` designs the whole table, in forked processes if asked, and keeps it in a disk cache keyed by
+the hash of everything it depends on (:mod:`fwctl.design.table_cache`): a later process reads it in milliseconds.
 
 :class:`ScheduledPIDController` flies the table as one law (:func:`fwctl.design.pid_law.scheduled_functions`,
 compiled as the fixed PID's): at each sample the airspeed filter's airspeed and the altitude pass a first-order
@@ -328,10 +332,10 @@ def design_table(ac: Aircraft, model: Any, grid: ScheduleGrid, dt: float, base: 
     """
     from fwctl.design import table_cache
 
-    key = table_cache.table_key(ac, model.opts, grid, float(dt), base, airspeed_filter, BACKOFF,
-                                f"{trim_at.__module__}.{trim_at.__qualname__}")  # fmt: skip
     if not cache:
         return _design_table(ac, model, grid, dt, base, trim_at, airspeed_filter, workers)
+    key = table_cache.table_key(ac, model.opts, grid, float(dt), base, airspeed_filter, BACKOFF,
+                                f"{trim_at.__module__}.{trim_at.__qualname__}")  # fmt: skip
     if key in _TABLES:
         return _TABLES[key]
     table = table_cache.load(key, ScheduledPIDGains, grid)
