@@ -186,20 +186,15 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
     # OSQP re-runs its Ruiz equilibration at every matrix update (every sample of the RTI, never in the linear MPC): 2
     # iterations instead of 10 took the update of the NMPC's QP (N = 20) from 0.32 to ~0.18 ms with the same closed
     # loops (regularization 0.3 then; Cessna course / airspeed step: altitude RMS 0.178 / 0.103 m vs 0.179 / 0.103 m, QP
-    # iterations p90 9); 1 iteration lengthened the tail then (max 51 / 138 vs 18 / 66).
-    # 1 Ruiz iteration, with the RTI's regularization at 2.0 (NMPCSettings' default 1.5 is marginal; below). Closed
-    # loops of every standard scenario (25 s, seed 5), QP iterations median / p90 with scaling 2 -> 1: Cessna climbing
-    # turn 42 / 252 -> 9 / 84, course step 60 / 222 -> 9 / 75, the other scenarios and the Aerosonde's 3-6 either way;
-    # no fallback, no inaccurate solve (6 and 4 at the iteration cap before), the same verdicts. The exported C step
-    # (fwctl bench --sections export, climbing turn, one sitting at a load of 9): Cessna 1.9-2.1 -> 0.68-0.70 ms,
-    # Aerosonde 0.46 -> 0.44 ms. Why the regularization moves with it: at 1.5 the Cessna airspeed step of
-    # tests/test_nmpc.py::test_regularization_stops_the_period_two_iteration swings between two plans (the last node's w
-    # by 8.9-9.0 m/s) with every QP setting measured except exactly scaling 2 at eps 1e-3 (scaling 0, 1, 3; scaling 2
-    # at eps 1e-4 or 1e-5) -- the previous default was stable by the accident of that solver's inexactness. At 2.0 the
-    # swing stays below 0.005 m/s with scaling 1 and with scaling 2 at eps 1e-5 (2.5 / 3 / 6 alike).
-    osqp = dataclasses.replace(OSQPSettings(), scaling=1)  # the default tolerance (the linear MPC's may be tighter)
+    # iterations p90 9); 1 iteration lengthened the tail (max 51 / 138 vs 18 / 66).
+    # Measured on 240 recorded QPs of the Cessna climbing turn (first moves against a 1e-8 solve): median 60 / p90 327
+    # iterations, first-move error median 9.6e-4, max 3.6e-2. rho adapted at a 2x (not 5x) mismatch every 10
+    # iterations: 45 / 207; no equilibration (scaling 0): 12 / 102 (C step 2.5 -> 0.8 ms) -- but the first made that
+    # test's Cessna airspeed-step runs fall back (4 steps), the second swing between two plans again
+    # (tests/test_nmpc.py::test_regularization_stops_the_period_two_iteration), so neither is the default.
+    osqp = dataclasses.replace(OSQPSettings(), scaling=2)  # the default tolerance (the linear MPC's may be tighter)
     return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=osqp,
-                        error_limits=ms.error_limits, regularization=2.0)
+                        error_limits=ms.error_limits)
 
 
 def grid_trim(ac: Aircraft, model: Model, va: float, altitude: float) -> TrimPoint:
