@@ -109,6 +109,11 @@ class NMPCSettings:
         already 0.07). Whole airspeed step: altitude RMS 0.80 m without, 0.20 m with the ramp at 1.5,
         IPOPT 0.22 m. The price is a slower plan after a reference step (Aerosonde course step, N = 10:
         largest course difference to IPOPT 0.58 deg without, 1.78 / 2.33 deg with the ramp at 1.0 / 1.5).
+        The margin at 1.5 is thin: in the Cessna airspeed step of ``tests/test_nmpc.py`` (6 s) the last node's
+        w swings by 8.9-9.0 m/s again with the QPs solved more accurately (OSQP eps 1e-4 or 1e-5) or scaled
+        otherwise (Ruiz iterations 0, 1 or 3 instead of the NMPC's 2), 0.004 m/s only with the NMPC's OSQP
+        settings; at 2.0 (2.5, 3, 6 alike) it stays below 0.005 m/s with eps 1e-5 and with 1 Ruiz iteration.
+        With 2.0 the Aerosonde's course step (N = 10) came within 2.93 deg of IPOPT's (1 Ruiz iteration).
     wind_estimate : bool
         Predict with the wind estimated from the observation (else with ``steady_wind``).
     wind_tau : float

@@ -192,6 +192,14 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
     # iterations: 45 / 207; no equilibration (scaling 0): 12 / 102 (C step 2.5 -> 0.8 ms) -- but the first made that
     # test's Cessna airspeed-step runs fall back (4 steps), the second swing between two plans again
     # (tests/test_nmpc.py::test_regularization_stops_the_period_two_iteration), so neither is the default.
+    # 1 iteration re-measured at regularization 1.5 (closed loops of every standard scenario, 25 s, seed 5; QP
+    # iterations median / p90, scaling 2 -> 1): Cessna climbing turn 42 / 252 -> 9 / 84, course step 60 / 222 -> 9 / 75,
+    # the rest 3-6 either way, no fallback; the exported C step on the Cessna 1.9-2.1 -> 0.68-0.70 ms (load 9). Not the
+    # default, for two reasons: the period-two swing comes back (8.9 m/s; raising the regularization to 2.0 stops it),
+    # and then the Cessna's course step and climbing turn amplify round-off (1e-14 relative on the observations ->
+    # 0.07-0.23 rad in the commands after 6-11 s with 1 iteration at regularization 1.75, 2 or 3, 0.01-0.12 even with 2
+    # iterations at 2.0; < 4e-4 with these settings), so the exported C twin parts from the Python one
+    # (tests/test_export_nmpc.py: 0.24 rad). See fwctl.export.nmpc for where the C step goes.
     osqp = dataclasses.replace(OSQPSettings(), scaling=2)  # the default tolerance (the linear MPC's may be tighter)
     return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=osqp,
                         error_limits=ms.error_limits)
