@@ -200,6 +200,9 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
     # 0.07-0.23 rad in the commands after 6-11 s with 1 iteration at regularization 1.75, 2 or 3, 0.01-0.12 even with 2
     # iterations at 2.0; < 4e-4 with these settings), so the exported C twin parts from the Python one
     # (tests/test_export_nmpc.py: 0.24 rad). See fwctl.export.nmpc for where the C step goes.
+    # First moves of these settings against a 1e-9 (polished) solve of the same QPs, closed loop (climbing turn, 25 s,
+    # seed 5) [rad, -]: Cessna median 1.7e-3, p90 3.3e-3, p99 2.0e-2, max 3.6e-2; Aerosonde median 5.9e-7, p99
+    # 1.1e-3, max 1.4e-3.
     osqp = dataclasses.replace(OSQPSettings(), scaling=2)  # the default tolerance (the linear MPC's may be tighter)
     return NMPCSettings(N=N, dt=dt, weights=ms.weights, limits=ms.limits, soft=soft, osqp=osqp,
                         error_limits=ms.error_limits)

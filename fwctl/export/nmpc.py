@@ -48,8 +48,11 @@ at a load of 0.2: median 459 / 1212 us (Aerosonde / Cessna). Each phase timed in
 KKT matrix: 11,271 nonzeros in L, ~226,000 multiply-adds), the solve 176 / 2544 us (3.8 / 63 ADMM iterations at the
 mean, 40-46 us each: two triangular solves over L and the products with A, A' and P). The preparation alone (~370
 us) is above the target, whatever the iterations: OSQP on this sparse QP cannot meet it at N = 20 on this machine;
-that needs a solver exploiting the stage structure with dense block kernels (a Riccati recursion: the same ~200,000
-multiply-adds at several times QDLDL's rate) or a smaller QP (the same export at N = 10: 233 / 776 us, load 5).
+that needs a solver exploiting the stage structure with dense block kernels or a smaller QP (the same export at
+N = 10: 233 / 776 us, load 5). A timing probe of a dense Riccati recursion of this structure (N = 20, 14 states, 4
+inputs; plain C loops, best of 2000 at a load of 10): 44-51 us a factorization and 6-7 us a solve at -O3 / -O2
+(25 / 5 us with -march=native), against QDLDL's ~155 us and ~23 us (the triangular solves of one ADMM iteration) --
+the work of one OSQP-like iteration on the stage structure, not a QP solver.
 One Ruiz iteration instead of two (with the RTI's regularization raised to 2.0, which that needs, see
 :func:`fwctl.design.registry.nmpc_settings`) took the Cessna to 0.68-0.70 ms (from 1.9-2.1 ms in the same sitting
 at a load of 9; its QP iterations median 42-60 -> 9) and the Aerosonde from 0.46 to 0.44 ms, but is not the default:
