@@ -41,23 +41,23 @@ condensing itself would come on top. DAQP would win only where OSQP needs many i
 Python NMPC's QP solutions (first moves off OSQP's by up to 3.6e-2, OSQP's inexactness), a redesign of the NMPC rather
 than its export; so the export keeps the Python NMPC's solver, and the twins are the same controller.
 
-Where the C step goes (issue 27's target: <= 300 us median). ``fwctl bench --sections export`` (climbing turn, 30 s)
-at a load of 0.2: median 459 / 1212 us (Aerosonde / Cessna). Each phase timed in thread CPU time inside the step
-(mean over the run, a load of 10, so somewhat above the idle machine's): the linearization ``fwctl_nmpc_prep`` 102 /
-130 us, OSQP's matrix update 250 / 298 us (Ruiz equilibration and the numeric LDL' factorization of the 988 x 988
-KKT matrix: 11,271 nonzeros in L, ~226,000 multiply-adds), the solve 176 / 2544 us (3.8 / 63 ADMM iterations at the
-mean, 40-46 us each: two triangular solves over L and the products with A, A' and P). The preparation alone (~370
-us) is above the target, whatever the iterations: OSQP on this sparse QP cannot meet it at N = 20 on this machine;
-that needs a solver exploiting the stage structure with dense block kernels or a smaller QP (the same export at
-N = 10: 233 / 776 us, load 5). A timing probe of a dense Riccati recursion of this structure (N = 20, 14 states, 4
-inputs; plain C loops, best of 2000 at a load of 10): 44-51 us a factorization and 6-7 us a solve at -O3 / -O2
-(25 / 5 us with -march=native), against QDLDL's ~155 us and ~23 us (the triangular solves of one ADMM iteration) --
-the work of one OSQP-like iteration on the stage structure, not a QP solver.
-One Ruiz iteration instead of two (with the RTI's regularization raised to 2.0, which that needs, see
-:func:`fwctl.design.registry.nmpc_settings`) took the Cessna to 0.68-0.70 ms (from 1.9-2.1 ms in the same sitting
-at a load of 9; its QP iterations median 42-60 -> 9) and the Aerosonde from 0.46 to 0.44 ms, but is not the default:
-the Cessna's closed loops (course step, climbing turn) then amplify round-off (1e-14 on the observations -> 0.1-0.2
-rad in the commands after 6-11 s), so this export and its Python twin part by 0.24 rad (``tests/test_export_nmpc.py``).
+Where the C step goes (issue 27's target: <= 300 us median). ``fwctl bench --sections export`` (climbing turn, 30 s) at
+a load of 0.2: median 459 / 1212 us (Aerosonde / Cessna). Each phase timed in thread CPU time inside the step (mean over
+the run, a load of 10, so somewhat above the idle machine's): the linearization ``fwctl_nmpc_prep`` 102 / 130 us, OSQP's
+matrix update 250 / 298 us (Ruiz equilibration and the numeric LDL' factorization of the 988 x 988 KKT matrix: 11,271
+nonzeros in L, ~226,000 multiply-adds), the solve 176 / 2544 us (3.8 / 63 ADMM iterations at the mean, 40-46 us each:
+two triangular solves over L and the products with A, A' and P). The preparation alone (~370 us) is above the target,
+whatever the iterations: OSQP on this sparse QP cannot meet it at N = 20 on this machine; that needs a solver exploiting
+the stage structure with dense block kernels or a smaller QP (the same export at N = 10: 233 / 776 us, load 5). A timing
+probe of a dense Riccati recursion of this structure (N = 20, 14 states, 4 inputs; plain C loops, best of 2000 at a load
+of 10): 44-51 us a factorization and 6-7 us a solve at -O3 / -O2 (25 / 5 us with -march=native), against QDLDL's ~170 us
+and ~22 us (perf, mean over the bench run at low load: the factorization, and the triangular solves of one ADMM
+iteration) -- the work of one OSQP-like iteration on the stage structure, not a QP solver. One Ruiz iteration instead of
+two (with the RTI's regularization raised to 2.0, which that needs, see :func:`fwctl.design.registry.nmpc_settings`)
+took the Cessna to 0.68-0.70 ms (from 1.9-2.1 ms in the same sitting at a load of 9; its QP iterations median 42-60 ->
+9) and the Aerosonde from 0.46 to 0.44 ms, but is not the default: the Cessna's closed loops (course step, climbing
+turn) then amplify round-off (1e-14 on the observations -> 0.1-0.2 rad in the commands after 6-11 s), so this export and
+its Python twin part by 0.24 rad (``tests/test_export_nmpc.py``).
 
 ``fwctl_step`` returns 0 on a solved QP, 1 when the shifted last plan was applied and 2 for the unconstrained first
 move (the Python controller counts both in ``stats()["fallbacks"]``).
