@@ -201,7 +201,7 @@ def nmpc_settings(ac: Aircraft, lin: LinearModel, dt: float, N: int) -> Any:
     # iterations at 2.0; < 4e-4 with these settings), so the exported C twin parts from the Python one
     # (tests/test_export_nmpc.py: 0.24 rad). With the QPs solved to eps 1e-5 the same perturbation stays at 4e-4 /
     # 1.3e-3 (regularization 1.5 / 2.0; Cessna course step) -- the amplification is the inexact QPs' (their iteration
-    # counts jump with round-off), not the plant's -- but OSQP then takes 500-630 iterations at the median.
+    # counts jump with round-off) more than the plant's -- but OSQP then takes 500-630 iterations at the median.
     # See fwctl.export.nmpc for where the C step goes.
     # First moves of these settings against a 1e-9 (polished) solve of the same QPs, closed loop (climbing turn, 25 s,
     # seed 5) [rad, -]: Cessna median 1.7e-3, p90 3.3e-3, p99 2.0e-2, max 3.6e-2; Aerosonde median 5.9e-7, p99
