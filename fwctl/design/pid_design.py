@@ -37,6 +37,7 @@ __all__ = [
     "RUDDER_MODES",
     "METHODS",
     "INNER_BANDWIDTHS",
+    "THROTTLE_DESIGNS",
 ]
 
 RUDDER_MODES = ("sideslip", "yaw_damper")
@@ -46,6 +47,8 @@ METHODS = ("closed-loop", "textbook")
 #: The inner closed loops' bandwidths the closed-loop method separates the outer loops from
 #: (:attr:`PIDDesign.inner_bandwidth`).
 INNER_BANDWIDTHS = ("-3dB", "lag-bounded")
+#: The loop the closed-loop method sizes the airspeed-with-throttle PI on (:attr:`PIDDesign.throttle_design`).
+THROTTLE_DESIGNS = ("pitch-loop", "altitude-loop")
 
 
 class PIDDesignError(ValueError):
@@ -120,6 +123,11 @@ class PIDDesign:
         this [-] (no servo model: the sample rate's Nyquist frequency divided by it).
     pm_inner, pm_outer : float
         Closed-loop method: phase margins [rad] the pitch and roll loops and the altitude loop are designed to.
+    pm_cascade : float
+        Closed-loop method: the phase margin [rad] the pitch and roll loops keep with every outer loop closed: the
+        altitude and course crossovers are lowered until the margins at ``delta_e`` and ``delta_a`` reach it (45 deg
+        required; the default 50 deg leaves 5 deg for the plant's spread, more is needed where the perturbed
+        aircraft's inner-loop margins spread further, e.g. the X8's roll loop on its near-singular inertia).
     gm_inner : float
         Closed-loop method: the gain margin factor [-] (> 1; 2: 6 dB) the pitch and roll loops keep on both sides of
         every phase crossover.
@@ -136,6 +144,12 @@ class PIDDesign:
         ``"-3dB"`` (default) or ``"lag-bounded"`` (the -3 dB frequency or, when higher, the frequency of 90 deg phase
         lag: a PD pitch loop's gain plateau near -3 dB makes the -3 dB frequency alone jump, see
         :func:`fwctl.design.pid_loops.closed_loop_design`).
+    throttle_design : str
+        Closed-loop method: the airspeed's response to the throttle the throttle PI is sized on: ``"pitch-loop"``
+        (default: the pitch loop holding the attitude, the altitude loop open) or ``"altitude-loop"`` (the altitude
+        and course loops closed as designed, re-sized as they are lowered). Where the elevator moves the airspeed
+        strongly (the Cessna) the altitude loop's pitch changes are most of that response: a PI sized without them
+        puts its zero too near the crossover and costs the throttle loop its margin in the cascade.
     """
 
     e_phi_max: float = math.radians(20.0)
@@ -166,11 +180,13 @@ class PIDDesign:
     servo_separation: float = 4.0
     pm_inner: float = math.radians(55.0)
     pm_outer: float = math.radians(60.0)
+    pm_cascade: float = math.radians(50.0)
     gm_inner: float = 2.0
     W_i_outer: float = 5.0
     rolloff: float = 4.0
     throttle_corner: float = 4.0
     inner_bandwidth: str = "-3dB"
+    throttle_design: str = "pitch-loop"
 
     def __post_init__(self) -> None:
         positive = ("e_phi_max", "phi_rate_max", "e_beta_max", "e_theta_max", "tau_washout", "wn_V", "h_hold",
@@ -193,11 +209,14 @@ class PIDDesign:
         if self.inner_bandwidth not in INNER_BANDWIDTHS:
             raise ValueError(f"PIDDesign.inner_bandwidth must be one of {INNER_BANDWIDTHS}, got "
                              f"{self.inner_bandwidth!r}")  # fmt: skip
+        if self.throttle_design not in THROTTLE_DESIGNS:
+            raise ValueError(f"PIDDesign.throttle_design must be one of {THROTTLE_DESIGNS}, got "
+                             f"{self.throttle_design!r}")  # fmt: skip
         if self.method not in METHODS:
             raise ValueError(f"PIDDesign.method must be one of {METHODS}, got {self.method!r}")
         if not (isinstance(self.gm_inner, int | float) and 1 < self.gm_inner < math.inf):
             raise ValueError(f"PIDDesign.gm_inner must be a finite gain margin factor > 1, got {self.gm_inner!r}")
-        for name in ("pm_inner", "pm_outer"):
+        for name in ("pm_inner", "pm_outer", "pm_cascade"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and 0 < v < math.pi / 2):
                 raise ValueError(f"PIDDesign.{name} must be a phase margin in (0, pi/2) rad, got {v!r}")

@@ -51,7 +51,6 @@ _FEEDBACK = ("kp_phi", "kd_phi", "ki_phi", "k_ari", "kp_chi", "ki_chi", "kp_beta
              "kd_theta", "kp_h", "ki_h", "kd_h", "kp_V2", "ki_V2", "kp_V", "ki_V")  # fmt: skip
 _ITERATIONS = 8  # re-sizings of the inner loops on their true margins
 _PM_SLACK = math.radians(3.0)  # a true inner margin this much below pm_inner re-sizes the loop [rad]
-_PM_CASCADE = math.radians(50.0)  # an inner loop's margin with the outer loops closed (45 deg required) [rad]
 _PM_THROTTLE = math.radians(47.0)  # the throttle loop's margin with the altitude loop closed [rad]
 
 
@@ -357,11 +356,21 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
     wc_chi = min(wb_ph, wc_ph) / d.separation
     kp_chi, ki_chi = course(wc_chi)
     outer = dataclasses.replace(inner, kp_h=kp_h, ki_h=ki_h, kd_h=kd_h, kp_chi=kp_chi, ki_chi=ki_chi)
+
+    def throttle_on_outer(o: PIDGains) -> None:  # the airspeed's response to the throttle with the altitude loop closed
+        nonlocal Gv
+        cl_o = _loop(ac, tp, lin, dataclasses.replace(o, kp_V=0.0, ki_V=0.0), dt).closed()
+        Gv = frequency_responses(cl_o, "d_delta_t", ("va",), w)["va"] * Ft
+
+    if d.throttle_design == "altitude-loop":
+        throttle_on_outer(outer)
+        kp_V, ki_V = throttle(wc_V)
+        outer = dataclasses.replace(outer, kp_V=kp_V, ki_V=ki_V)
     for _ in range(_ITERATIONS):  # a loop slowed while the loops it couples with cost a loop its margin
         lm = _loop(ac, tp, lin, outer, dt)
         short = False
         for point in ("delta_a", "delta_e", "delta_t"):
-            if _phase_margin(_siso(lm, point, w)) >= (_PM_CASCADE if point != "delta_t" else _PM_THROTTLE):
+            if _phase_margin(_siso(lm, point, w)) >= (d.pm_cascade if point != "delta_t" else _PM_THROTTLE):
                 continue
             short = True
             if point == "delta_a":  # the course loop separated further from the roll loop
@@ -377,6 +386,10 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
             break
         outer = dataclasses.replace(outer, kp_h=kp_h, ki_h=ki_h, kd_h=kd_h, kp_chi=kp_chi, ki_chi=ki_chi, kp_V=kp_V,
                                     ki_V=ki_V)  # fmt: skip
+        if d.throttle_design == "altitude-loop":  # re-sized on the altitude loop as it now is
+            throttle_on_outer(outer)
+            kp_V, ki_V = throttle(wc_V)
+            outer = dataclasses.replace(outer, kp_V=kp_V, ki_V=ki_V)
     # airspeed with pitch: the textbook formula on the closed pitch loop's DC gain
     K = float(abs(rt["theta"][0]))
     kp_V2 = (g.tf.a_V1 - 2 * d.zeta_V2 * g.wn_V2) / (K * g.tf.a_V3)
