@@ -126,6 +126,52 @@ def test_textbook_method_stays_available():
         PIDDesign(method="successive")
 
 
+def _phase_margins(an) -> dict[str, float]:
+    """Break point -> |phase margin| [deg] of an analysis (loop at a time, every other loop closed)."""
+    return {lr.break_point: abs(lr.margins.phase_margin_deg) for lr in an.loops}
+
+
+def test_inner_loops_keep_pm_cascade_with_the_outer_loops_closed(shipped):
+    # pm_cascade is the margin the pitch and roll loops keep once the altitude and course loops are closed (the
+    # outer crossovers are lowered until they do): measured by the analysis, within its grid's 1 deg. The Cessna
+    # (56 deg) and the X8 (58 deg) ship more than the default 50 deg for their perturbed aircraft' spread: with the
+    # old fixed 50 deg the Cessna kept 50.3 deg at delta_e and lost 9 deg of it on its CG-aft aircraft.
+    ac, _, _, ctrl, an = shipped
+    d = ctrl.gains.design
+    pm = _phase_margins(an)
+    assert min(pm["delta_e"], pm["delta_a"]) >= math.degrees(d.pm_cascade) - 1.0, (pm, math.degrees(d.pm_cascade))
+    expected = {"aerosonde": 50.0, "cessna172": 56.0, "x8": 58.0}[ac.name]
+    assert math.degrees(d.pm_cascade) == pytest.approx(expected, abs=0.01)
+    with pytest.raises(ValueError, match="pm_cascade"):
+        PIDDesign(pm_cascade=math.radians(95.0))
+
+
+def test_throttle_sized_on_the_closed_altitude_loop_keeps_its_margin():
+    # throttle_design = "altitude-loop": the throttle PI meets pm_outer (60 deg) at its crossover on the airspeed's
+    # response with the altitude loop closed, so the analysis (every other loop closed) finds that margin at
+    # delta_t; the same Cessna design with the PI sized with the altitude loop open ("pitch-loop") keeps 28 deg there
+    # (its zero near the crossover; the cascade's slowing of the throttle loop, to 0.04 rad/s, does not mend it) and
+    # puts the elevator-to-throttle coupling of the input sensitivity at Ms 2.35 (measured).
+    ac = load_aircraft("cessna172")
+    m = Model(ac)
+    tp = trim(m, ac.cruise.Va, altitude=ac.cruise.altitude)
+    lin = linearize(m, tp)
+    d = pid_design_for(ac)
+    assert d.throttle_design == "altitude-loop"
+    out = {}
+    for choice in ("altitude-loop", "pitch-loop"):
+        g = design_pid(ac, tp, replace(d, throttle_design=choice))
+        an = analyze(ac, lin, PIDController(ac, tp, g, dt=0.01, compiled=False), name="pid", compute_delay=True)
+        out[choice] = (_phase_margins(an)["delta_t"], an.Ms, g)
+    pm_alt, ms_alt, g_alt = out["altitude-loop"]
+    pm_pitch, ms_pitch, _ = out["pitch-loop"]
+    assert pm_alt == pytest.approx(math.degrees(d.pm_outer), abs=1.0)
+    assert g_alt.wc["V"] == pytest.approx(d.wn_V, rel=1e-12)  # not slowed: the margin is met at the crossover
+    assert pm_pitch < pm_alt - 8.0 and ms_pitch > 2.0 > ms_alt, (pm_pitch, ms_pitch, ms_alt)
+    with pytest.raises(ValueError, match="throttle_design"):
+        PIDDesign(throttle_design="altitude")
+
+
 # -- anti-windup ---------------------------------------------------------------------------------------------------
 def _controller_at_trim(name: str, **design):
     ac = load_aircraft(name)
