@@ -22,8 +22,13 @@ law's own blocks (:func:`fwctl.design.analysis.loops.loop_model`, the Jacobians 
    ``pm_outer``, PI zero at ``wc / W_i_outer`` (the damping is set to 0 when the margin needs none); course at
    ``phi_c``: PI, crossover ``wb_phi / separation``, zero at ``wc / W_i_outer``. Airspeed with pitch (the climb
    and descend zones, outside the analysed hold zone): the textbook formula with the closed pitch loop's measured
-   DC gain in place of the reduced model's ``K_theta_DC``. Airspeed with throttle: the textbook gains behind a
-   first-order low-pass of corner ``w_throttle = throttle_corner * wn_V``.
+   DC gain in place of the reduced model's ``K_theta_DC``. Airspeed with throttle: a PI at the crossover ``wn_V``
+   with the phase margin ``pm_outer`` behind a first-order low-pass of corner ``w_throttle = throttle_corner * wn_V``,
+   sized on the airspeed's response to the throttle with the pitch loop holding the attitude
+   (``throttle_design = "pitch-loop"``) or with the altitude and course loops closed as designed
+   (``"altitude-loop"``, re-sized whenever they are lowered).
+5. The cascade: while the margin at ``delta_e`` or ``delta_a`` with every loop closed is below ``pm_cascade``, the
+   altitude or course crossover is lowered by 15 %; while that at ``delta_t`` is below 47 deg, the throttle's.
 
 The bandwidth separation is thus stated (``PIDDesign.separation``) and checked on the result: ``PIDGains.wc`` holds
 the crossovers designed, ``PIDGains.wb`` the inner bandwidths they were sized on.
