@@ -29,15 +29,6 @@ RUNS = 20  #: perturbed aircraft, as the issue states
 #: Designs that do not yet hold on the worst perturbed aircraft (measured; the README says so): strict, so that a
 #: design that comes to pass makes its entry fail here and must be removed.
 NOT_YET = {
-    # both on run 3 (CG 13 % aft); pm_inner 60 deg lifts delta_e to 54 deg but the elevator-to-throttle coupling of
-    # the slower altitude loop takes the multivariable Ms to 4.8 (at 0.22 rad/s); e_theta_max, servo_separation
-    # 4.5 / 5, separation 3 / 4, wn_V 0.15 / 0.3 leave delta_e or delta_t short; fwctl tune --robust 20 (PIDDesign):
-    # delta_e 44.8 deg and theta_c 43.1 deg
-    ("cessna172", "pid"): "PM 41.3 deg at delta_e, Ms 2.01",
-    # e_theta_max 15 deg mends the pitch (delta_e 53.6 deg, Ms 1.88 on the worst) but not the roll loop (run 0:
-    # delta_a 37.2 deg; rolloff 6, W_i_phi 20, e_phi_max 0.32, servo_separation 3.4: 36.8-38.1 deg; pm_inner 65 deg:
-    # 43.2 deg with the damping at 0.27); fwctl tune --robust 20: delta_a 43.1 deg, damping 0.31
-    ("x8", "pid"): "PM 38.3 / 37.2 deg at delta_e / delta_a, Ms 2.06",
     # fwctl tune --robust 20 found weights meeting every hard goal on the 20, but with them the MPC's moderate gust
     # rejection, the QP-backend tests and the NMPC (which keeps the MPC's weights) failed their tests. Each single
     # weight that lifts it (run 3, CG 13 % aft) softens the pitch loop, and the NMPC's one-step iteration then swings
