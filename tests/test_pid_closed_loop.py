@@ -78,9 +78,15 @@ def test_outer_loops_are_separated_from_the_inner_closed_loops(shipped):
     w = np.logspace(-2, 2, 2000)
 
     def bandwidth(inp: str, out: str) -> float:
+        # the -3 dB frequency; with inner_bandwidth = "lag-bounded" (the Cessna) at least that of 90 deg phase lag
         sub = cl[cl.output_labels.index(out), cl.input_labels.index(inp)]
-        mag = np.abs(control.frequency_response(sub, w).complex).ravel()
-        return float(w[np.nonzero(mag < mag[0] / math.sqrt(2.0))[0][0]])
+        resp = control.frequency_response(sub, w).complex.ravel()
+        mag = np.abs(resp)
+        w_db = float(w[np.nonzero(mag < mag[0] / math.sqrt(2.0))[0][0]])
+        if d.inner_bandwidth != "lag-bounded":
+            return w_db
+        lag = np.unwrap(np.angle(resp))
+        return max(w_db, float(w[np.nonzero(lag[0] - lag >= 0.5 * math.pi)[0][0]]))
 
     wc = {lr.break_point: lr.margins.gain_crossovers for lr in an.loops}
     for outer, inner, (inp, out) in (("theta_c", "delta_e", ("d_theta_c", "theta")),
@@ -209,7 +215,9 @@ def test_throttle_integrator_stops_while_the_throttle_sits_on_its_rate_limit():
     # the Cessna's 0.5 1/s rate limit (0.005 per sample) and the throttle integrator holds while it does; the
     # modelled throttle follows at the rate limit. (The textbook design: the closed-loop design's throttle low-pass
     # keeps its command within the rate limit, as it should.)
-    ac, tp, ctrl, y, ref = _controller_at_trim("cessna172", method="textbook")
+    # (wn_V = 0.2 rad/s: with the Cessna's 0.15 the textbook throttle command falls back within the rate limit before
+    # the 30 samples end)
+    ac, tp, ctrl, y, ref = _controller_at_trim("cessna172", method="textbook", wn_V=0.2)
     y_slow = y.copy()
     y_slow[Obs.VA] -= 1.0
     ctrl.step(0.0, y, ref)
