@@ -153,11 +153,11 @@ def test_inner_loops_keep_pm_cascade_with_the_outer_loops_closed(shipped):
 
 
 def test_throttle_sized_on_the_closed_altitude_loop_keeps_its_margin():
-    # throttle_design = "altitude-loop": the throttle PI meets pm_outer (60 deg) at its crossover on the airspeed's
+    # throttle_design = "altitude-loop": the throttle PI meets pm_outer (55 deg) at its crossover on the airspeed's
     # response with the altitude loop closed, so the analysis (every other loop closed) finds that margin at
-    # delta_t; the same Cessna design with the PI sized with the altitude loop open ("pitch-loop") keeps 28 deg there
-    # (its zero near the crossover; the cascade's slowing of the throttle loop, to 0.04 rad/s, does not mend it) and
-    # puts the elevator-to-throttle coupling of the input sensitivity at Ms 2.35 (measured).
+    # delta_t; the same Cessna design with the PI sized with the altitude loop open ("pitch-loop") keeps 26 deg there
+    # (its zero near the crossover; the cascade's slowing of the throttle loop, to 0.05 rad/s, does not mend it) and
+    # puts the elevator-to-throttle coupling of the input sensitivity at Ms 2.47 (measured; 1.82 sized on it).
     ac = load_aircraft("cessna172")
     m = Model(ac)
     tp = trim(m, ac.cruise.Va, altitude=ac.cruise.altitude)
@@ -215,9 +215,7 @@ def test_throttle_integrator_stops_while_the_throttle_sits_on_its_rate_limit():
     # the Cessna's 0.5 1/s rate limit (0.005 per sample) and the throttle integrator holds while it does; the
     # modelled throttle follows at the rate limit. (The textbook design: the closed-loop design's throttle low-pass
     # keeps its command within the rate limit, as it should.)
-    # (wn_V = 0.2 rad/s: with the Cessna's 0.15 the textbook throttle command falls back within the rate limit before
-    # the 30 samples end)
-    ac, tp, ctrl, y, ref = _controller_at_trim("cessna172", method="textbook", wn_V=0.2)
+    ac, tp, ctrl, y, ref = _controller_at_trim("cessna172", method="textbook")
     y_slow = y.copy()
     y_slow[Obs.VA] -= 1.0
     ctrl.step(0.0, y, ref)
