@@ -287,12 +287,14 @@ def test_x8_file_pid_choices_fly_the_course_step_the_default_design_stalls_in():
     from fwctl.sim.runner import fly
 
     x8 = load_aircraft("x8")
-    assert x8.design.for_controller("pid") == {"zeta_phi": 2.0, "zeta_theta": 1.5, "servo_separation": 3.0,
-                                               "e_phi_max": 0.2618}  # fmt: skip
+    assert x8.design.for_controller("pid") == {"zeta_phi": 2.0, "zeta_theta": 1.5, "servo_separation": 2.2,
+                                               "e_phi_max": 0.17, "pm_inner": 1.13, "pm_cascade": 1.0123,
+                                               "rolloff": 8.0, "W_i_phi": 15.0, "e_theta_max": 0.2618,
+                                               "throttle_design": "altitude-loop", "phi_rate_max": 0.5}  # fmt: skip
     res = fly(x8, "pid", "course-step", compute_delay=True)
-    # it does not diverge; since issue 22 the verdict also sees its bank swinging +47 / -26 / +26 / -20 deg after
-    # the turn, roll rate on +-55 deg/s: "lightly damped" (phi)
-    assert res.verdict.verdict in ("settled", "lightly damped"), res.verdict.detail
+    # since issue 22 the verdict saw its bank swinging +47 / -26 / +26 / -20 deg after the turn ("lightly damped");
+    # the design robust on the perturbed aircraft, its bank command slewed at 0.5 rad/s, settles
+    assert res.verdict.verdict == "settled", res.verdict.detail
     default = fly(dataclasses.replace(x8, design=DesignChoices(pid=(("method", "textbook"),))), "pid", "course-step",
                   compute_delay=True, duration=16.0)  # fmt: skip
     assert default.verdict.verdict not in ("settled", "lightly damped"), default.verdict.detail
