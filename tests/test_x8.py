@@ -290,7 +290,8 @@ def test_x8_file_pid_choices_fly_the_course_step_the_default_design_stalls_in():
     assert x8.design.for_controller("pid") == {"zeta_phi": 2.0, "zeta_theta": 1.5, "servo_separation": 2.2,
                                                "e_phi_max": 0.17, "pm_inner": 1.13, "pm_cascade": 1.0123,
                                                "rolloff": 8.0, "W_i_phi": 15.0, "e_theta_max": 0.2618,
-                                               "throttle_design": "altitude-loop", "phi_rate_max": 0.5}  # fmt: skip
+                                               "throttle_design": "altitude-loop", "phi_rate_max": 0.5,
+                                               "pm_outer": 0.96, "wn_V": 0.6}  # fmt: skip
     res = fly(x8, "pid", "course-step", compute_delay=True)
     # since issue 22 the verdict saw its bank swinging +47 / -26 / +26 / -20 deg after the turn ("lightly damped");
     # the design robust on the perturbed aircraft, its bank command slewed at 0.5 rad/s, settles
