@@ -78,9 +78,15 @@ def test_outer_loops_are_separated_from_the_inner_closed_loops(shipped):
     w = np.logspace(-2, 2, 2000)
 
     def bandwidth(inp: str, out: str) -> float:
+        # the -3 dB frequency; with inner_bandwidth = "lag-bounded" (the Cessna) at least that of 90 deg phase lag
         sub = cl[cl.output_labels.index(out), cl.input_labels.index(inp)]
-        mag = np.abs(control.frequency_response(sub, w).complex).ravel()
-        return float(w[np.nonzero(mag < mag[0] / math.sqrt(2.0))[0][0]])
+        resp = control.frequency_response(sub, w).complex.ravel()
+        mag = np.abs(resp)
+        w_db = float(w[np.nonzero(mag < mag[0] / math.sqrt(2.0))[0][0]])
+        if d.inner_bandwidth != "lag-bounded":
+            return w_db
+        lag = np.unwrap(np.angle(resp))
+        return max(w_db, float(w[np.nonzero(lag[0] - lag >= 0.5 * math.pi)[0][0]]))
 
     wc = {lr.break_point: lr.margins.gain_crossovers for lr in an.loops}
     for outer, inner, (inp, out) in (("theta_c", "delta_e", ("d_theta_c", "theta")),
@@ -124,6 +130,52 @@ def test_textbook_method_stays_available():
     assert cl.K_theta_DC == pytest.approx(1.0, abs=0.05)  # the closed pitch loop's measured DC gain
     with pytest.raises(ValueError, match="method"):
         PIDDesign(method="successive")
+
+
+def _phase_margins(an) -> dict[str, float]:
+    """Break point -> |phase margin| [deg] of an analysis (loop at a time, every other loop closed)."""
+    return {lr.break_point: abs(lr.margins.phase_margin_deg) for lr in an.loops}
+
+
+def test_inner_loops_keep_pm_cascade_with_the_outer_loops_closed(shipped):
+    # pm_cascade is the margin the pitch and roll loops keep once the altitude and course loops are closed (the
+    # outer crossovers are lowered until they do): measured by the analysis, within its grid's 1 deg. The Cessna
+    # (56 deg) and the X8 (58 deg) ship more than the default 50 deg for their perturbed aircraft' spread: with the
+    # old fixed 50 deg the Cessna kept 50.3 deg at delta_e and lost 9 deg of it on its CG-aft aircraft.
+    ac, _, _, ctrl, an = shipped
+    d = ctrl.gains.design
+    pm = _phase_margins(an)
+    assert min(pm["delta_e"], pm["delta_a"]) >= math.degrees(d.pm_cascade) - 1.0, (pm, math.degrees(d.pm_cascade))
+    expected = {"aerosonde": 50.0, "cessna172": 56.0, "x8": 58.0}[ac.name]
+    assert math.degrees(d.pm_cascade) == pytest.approx(expected, abs=0.01)
+    with pytest.raises(ValueError, match="pm_cascade"):
+        PIDDesign(pm_cascade=math.radians(95.0))
+
+
+def test_throttle_sized_on_the_closed_altitude_loop_keeps_its_margin():
+    # throttle_design = "altitude-loop": the throttle PI meets pm_outer (55 deg) at its crossover on the airspeed's
+    # response with the altitude loop closed, so the analysis (every other loop closed) finds that margin at
+    # delta_t; the same Cessna design with the PI sized with the altitude loop open ("pitch-loop") keeps 26 deg there
+    # (its zero near the crossover; the cascade's slowing of the throttle loop, to 0.05 rad/s, does not mend it) and
+    # puts the elevator-to-throttle coupling of the input sensitivity at Ms 2.47 (measured; 1.82 sized on it).
+    ac = load_aircraft("cessna172")
+    m = Model(ac)
+    tp = trim(m, ac.cruise.Va, altitude=ac.cruise.altitude)
+    lin = linearize(m, tp)
+    d = pid_design_for(ac)
+    assert d.throttle_design == "altitude-loop"
+    out = {}
+    for choice in ("altitude-loop", "pitch-loop"):
+        g = design_pid(ac, tp, replace(d, throttle_design=choice))
+        an = analyze(ac, lin, PIDController(ac, tp, g, dt=0.01, compiled=False), name="pid", compute_delay=True)
+        out[choice] = (_phase_margins(an)["delta_t"], an.Ms, g)
+    pm_alt, ms_alt, g_alt = out["altitude-loop"]
+    pm_pitch, ms_pitch, _ = out["pitch-loop"]
+    assert pm_alt == pytest.approx(math.degrees(d.pm_outer), abs=1.0)
+    assert g_alt.wc["V"] == pytest.approx(d.wn_V, rel=1e-12)  # not slowed: the margin is met at the crossover
+    assert pm_pitch < pm_alt - 8.0 and ms_pitch > 2.0 > ms_alt, (pm_pitch, ms_pitch, ms_alt)
+    with pytest.raises(ValueError, match="throttle_design"):
+        PIDDesign(throttle_design="altitude")
 
 
 # -- anti-windup ---------------------------------------------------------------------------------------------------

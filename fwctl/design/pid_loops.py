@@ -22,8 +22,13 @@ law's own blocks (:func:`fwctl.design.analysis.loops.loop_model`, the Jacobians 
    ``pm_outer``, PI zero at ``wc / W_i_outer`` (the damping is set to 0 when the margin needs none); course at
    ``phi_c``: PI, crossover ``wb_phi / separation``, zero at ``wc / W_i_outer``. Airspeed with pitch (the climb
    and descend zones, outside the analysed hold zone): the textbook formula with the closed pitch loop's measured
-   DC gain in place of the reduced model's ``K_theta_DC``. Airspeed with throttle: the textbook gains behind a
-   first-order low-pass of corner ``w_throttle = throttle_corner * wn_V``.
+   DC gain in place of the reduced model's ``K_theta_DC``. Airspeed with throttle: a PI at the crossover ``wn_V``
+   with the phase margin ``pm_outer`` behind a first-order low-pass of corner ``w_throttle = throttle_corner * wn_V``,
+   sized on the airspeed's response to the throttle with the pitch loop holding the attitude
+   (``throttle_design = "pitch-loop"``) or with the altitude and course loops closed as designed
+   (``"altitude-loop"``, re-sized whenever they are lowered).
+5. The cascade: while the margin at ``delta_e`` or ``delta_a`` with every loop closed is below ``pm_cascade``, the
+   altitude or course crossover is lowered by 15 %; while that at ``delta_t`` is below 47 deg, the throttle's.
 
 The bandwidth separation is thus stated (``PIDDesign.separation``) and checked on the result: ``PIDGains.wc`` holds
 the crossovers designed, ``PIDGains.wb`` the inner bandwidths they were sized on.
@@ -51,7 +56,6 @@ _FEEDBACK = ("kp_phi", "kd_phi", "ki_phi", "k_ari", "kp_chi", "ki_chi", "kp_beta
              "kd_theta", "kp_h", "ki_h", "kd_h", "kp_V2", "ki_V2", "kp_V", "ki_V")  # fmt: skip
 _ITERATIONS = 8  # re-sizings of the inner loops on their true margins
 _PM_SLACK = math.radians(3.0)  # a true inner margin this much below pm_inner re-sizes the loop [rad]
-_PM_CASCADE = math.radians(50.0)  # an inner loop's margin with the outer loops closed (45 deg required) [rad]
 _PM_THROTTLE = math.radians(47.0)  # the throttle loop's margin with the altitude loop closed [rad]
 
 
@@ -357,11 +361,21 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
     wc_chi = min(wb_ph, wc_ph) / d.separation
     kp_chi, ki_chi = course(wc_chi)
     outer = dataclasses.replace(inner, kp_h=kp_h, ki_h=ki_h, kd_h=kd_h, kp_chi=kp_chi, ki_chi=ki_chi)
+
+    def throttle_on_outer(o: PIDGains) -> None:  # the airspeed's response to the throttle with the altitude loop closed
+        nonlocal Gv
+        cl_o = _loop(ac, tp, lin, dataclasses.replace(o, kp_V=0.0, ki_V=0.0), dt).closed()
+        Gv = frequency_responses(cl_o, "d_delta_t", ("va",), w)["va"] * Ft
+
+    if d.throttle_design == "altitude-loop":
+        throttle_on_outer(outer)
+        kp_V, ki_V = throttle(wc_V)
+        outer = dataclasses.replace(outer, kp_V=kp_V, ki_V=ki_V)
     for _ in range(_ITERATIONS):  # a loop slowed while the loops it couples with cost a loop its margin
         lm = _loop(ac, tp, lin, outer, dt)
         short = False
         for point in ("delta_a", "delta_e", "delta_t"):
-            if _phase_margin(_siso(lm, point, w)) >= (_PM_CASCADE if point != "delta_t" else _PM_THROTTLE):
+            if _phase_margin(_siso(lm, point, w)) >= (d.pm_cascade if point != "delta_t" else _PM_THROTTLE):
                 continue
             short = True
             if point == "delta_a":  # the course loop separated further from the roll loop
@@ -377,6 +391,10 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
             break
         outer = dataclasses.replace(outer, kp_h=kp_h, ki_h=ki_h, kd_h=kd_h, kp_chi=kp_chi, ki_chi=ki_chi, kp_V=kp_V,
                                     ki_V=ki_V)  # fmt: skip
+        if d.throttle_design == "altitude-loop":  # re-sized on the altitude loop as it now is
+            throttle_on_outer(outer)
+            kp_V, ki_V = throttle(wc_V)
+            outer = dataclasses.replace(outer, kp_V=kp_V, ki_V=ki_V)
     # airspeed with pitch: the textbook formula on the closed pitch loop's DC gain
     K = float(abs(rt["theta"][0]))
     kp_V2 = (g.tf.a_V1 - 2 * d.zeta_V2 * g.wn_V2) / (K * g.tf.a_V3)
