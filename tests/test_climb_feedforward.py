@@ -54,8 +54,8 @@ def _climb(tmp_path, ac, duration: float, h0: float) -> object:
 
 
 def test_feedforward_settles_the_cessna_climb(tmp_path, cessna, cessna_model):
-    """The gain table of the Cessna's 55 m/s x 3000 m point, as the scheduled PID designs it there (the slow airspeed
-    loop of BACKOFF's ``wn_V`` x 0.5, the first re-design that passes analyze there), flies the last 300 m of
+    """The gain table of the Cessna's 55 m/s x 3000 m point with the slow airspeed loop of BACKOFF's ``wn_V`` x 0.5
+    (the first re-design that passed analyze there) and the throttle PI sized on the pitch loop, flies the last 300 m of
     long-climb (3 m/s) and 300 s level with the computation delay: with the climb-rate feed-forward it ends settled
     (measured airspeed RMS 0.03 m/s over the final 100 s), without it the throttle integrator still unwinds the
     climb's throttle (measured 0.59 m/s: not settled). The feed-forward leaves the law's linear blocks (the
@@ -66,7 +66,11 @@ def test_feedforward_settles_the_cessna_climb(tmp_path, cessna, cessna_model):
 
     tp = grid_trim(cessna, cessna_model, 55.0, 3000.0)
     base = pid_design_for(cessna)
-    g = design_pid(cessna, tp, dataclasses.replace(base, wn_V=0.5 * base.wn_V), dt=0.01)
+    # The throttle PI sized on the pitch loop (PIDDesign's default), not on the closed altitude loop as the Cessna's
+    # own [design.pid] sizes it: with that one the point settles even without the feed-forward (measured), so the
+    # slow throttle loop that needs it is the one flown here.
+    slow = dataclasses.replace(base, wn_V=0.5 * base.wn_V, throttle_design="pitch-loop")
+    g = design_pid(cessna, tp, slow, dt=0.01)
     ctrl = PIDController(cessna, tp, g, 0.01, compiled=False)
     pd = PointDesign(55.0, 3000.0, g, ctrl.law_constants(), {"wn_V": 0.5}, True)
     grid = ScheduleGrid(va=(55.0,), altitude=(3000.0,))
