@@ -38,13 +38,6 @@ NOT_YET = {
     # delta_a 37.2 deg; rolloff 6, W_i_phi 20, e_phi_max 0.32, servo_separation 3.4: 36.8-38.1 deg; pm_inner 65 deg:
     # 43.2 deg with the damping at 0.27); fwctl tune --robust 20: delta_a 43.1 deg, damping 0.31
     ("x8", "pid"): "PM 38.3 / 37.2 deg at delta_e / delta_a, Ms 2.06",
-    # fwctl tune --robust 20 found weights meeting every hard goal on the 20, but with them the MPC's moderate gust
-    # rejection, the QP-backend tests and the NMPC (which keeps the MPC's weights) failed their tests. Each single
-    # weight that lifts it (run 3, CG 13 % aft) softens the pitch loop, and the NMPC's one-step iteration then swings
-    # between two plans in the saturated airspeed step (tests/test_nmpc.py, last-node w jump, < 0.5 m/s required):
-    # rate_e 1 -> 3 rad/s 49.6 deg (jump 8.9 m/s), 2: 46.8 (6.1), 1.5: 44.3 (0.045); theta 0.3 -> 1 rad 48.8 (10.2);
-    # delta_e 0.15 -> 0.27 rad 51.8 (13.0). The MPC itself flew them as before (compare, calm to moderate)
-    ("cessna172", "mpc"): "PM 40.1 deg at delta_e",
 }
 
 
