@@ -103,12 +103,17 @@ class NMPCSettings:
         bank-limited climbing turn) made the one-step iteration oscillate from sample to sample (period two,
         the plan's last node swinging by up to 26 m/s in w): the Gauss-Newton Hessian leaves out the
         multiplier-weighted curvature of the dynamics, which such residuals make large. RTI alone, not
-        IPOPT, uses it. Measured on the Cessna (calm, true state, 12 s): the last node's w still jumped by
-        19 / 10 m/s from one sample to the next in the airspeed step with a uniform 0.3 / 0.7, by 10 m/s
-        with this ramp at 0.7, by at most 0.05 m/s with the ramp at 1.0 and 1.5 (climbing turn: ramp 0.7
-        already 0.07). Whole airspeed step: altitude RMS 0.80 m without, 0.20 m with the ramp at 1.5,
+        IPOPT, uses it. Measured on the Cessna with the default weights (calm, true state, 12 s): the last
+        node's w jumped by 19 / 10 m/s from one sample to the next in the airspeed step with a uniform 0.3 /
+        0.7, by 10 m/s with this ramp at 0.7, by at most 0.05 m/s with the ramp at 1.0 and 1.5 (climbing
+        turn: ramp 0.7 already 0.07). Whole airspeed step: altitude RMS 0.80 m without, 0.20 m with the ramp at 1.5,
         IPOPT 0.22 m. The price is a slower plan after a reference step (Aerosonde course step, N = 10:
         largest course difference to IPOPT 0.58 deg without, 1.78 / 2.33 deg with the ramp at 1.0 / 1.5).
+        The smallest ramp that stops the swing depends on the weights: the Gauss-Newton curvature (and the
+        Marquardt term, proportional to it) of the swinging direction against the missing one. Cessna
+        airspeed step, 12 s, largest last-node w jump at ramp 0.6 / 0.7 / 1.2 / 1.5 / 2.0: shipped weights
+        (w = 3 m/s) 12.9 / 0.014 / - / 0.005 / - m/s; with w = 6.6 m/s (the default scaled to 55 m/s)
+        - / 18.8 / 14.0 / 0.004 / - m/s; with w = 6.6 m/s and rate_e 3 rad/s - / - / - / 8.9 / 0.015 m/s.
     wind_estimate : bool
         Predict with the wind estimated from the observation (else with ``steady_wind``).
     wind_tau : float
