@@ -262,8 +262,8 @@ def test_the_comparison_tells_the_predictive_controllers_of_its_delay(monkeypatc
 def test_regularization_stops_the_period_two_iteration():
     """Cessna airspeed step (+10 m/s, the throttle at its stop: a residual the inputs cannot remove), 6 s. Without
     the Levenberg-Marquardt term the one-step iteration swings between two plans from sample to sample (the
-    last node's w jumped by up to 24.9 m/s between consecutive samples after 3 s); with the default (ramp to
-    1.5) by at most 0.005 m/s (the Cessna's weights with w = 3 m/s; the swing starts below a ramp of 0.7)."""
+    last node's w jumped by up to 26.4 m/s between consecutive samples after 3 s); with the default (ramp to
+    1.5) by at most 0.004 m/s (the Cessna's weights with w = 4.5 m/s; the swing starts below a ramp of 1.2)."""
     from fwctl.model.params import load_aircraft
 
     ac = load_aircraft("cessna172")

@@ -111,9 +111,14 @@ class NMPCSettings:
         largest course difference to IPOPT 0.58 deg without, 1.78 / 2.33 deg with the ramp at 1.0 / 1.5).
         The smallest ramp that stops the swing depends on the weights: the Gauss-Newton curvature (and the
         Marquardt term, proportional to it) of the swinging direction against the missing one. Cessna
-        airspeed step, 12 s, largest last-node w jump at ramp 0.6 / 0.7 / 1.2 / 1.5 / 2.0: shipped weights
-        (w = 3 m/s) 12.9 / 0.014 / - / 0.005 / - m/s; with w = 6.6 m/s (the default scaled to 55 m/s)
-        - / 18.8 / 14.0 / 0.004 / - m/s; with w = 6.6 m/s and rate_e 3 rad/s - / - / - / 8.9 / 0.015 m/s.
+        airspeed step, 12 s, largest last-node w jump at ramp 0.6 / 0.7 / 1.0 / 1.2 / 1.5 / 2.0: shipped
+        weights (w = 4.5 m/s) - / - / 12.6 / 0.005 / 0.009 / - m/s; with w = 3 m/s 12.9 / 0.014 / - / - / 0.005
+        / - m/s; with w = 6.6 m/s (the default scaled to 55 m/s) - / 18.8 / 15.9 / 14.0 / 0.004 / - m/s; with
+        w = 6.6 m/s and rate_e 3 rad/s - / - / - / - / 8.9 / 0.015 m/s. At IPOPT's converged solution (4 s)
+        the full-step Gauss-Newton iteration, reduced to the active constraints' null space, has its most
+        negative eigenvalue at -3.4 without the ramp (the period two), -0.60 / -0.20 / -0.08 at 0.7 / 1.2 /
+        1.5 (w = 6.6 m/s): the swing at 1.2 is not that of the converged solution's local iteration but of
+        the RTI's own trajectory (switched from 1.5 to 1.2 at 6 s of the step it grows within ~1 s).
     wind_estimate : bool
         Predict with the wind estimated from the observation (else with ``steady_wind``).
     wind_tau : float
