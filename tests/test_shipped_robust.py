@@ -28,15 +28,7 @@ from fwctl.model.trim import trim
 RUNS = 20  #: perturbed aircraft, as the issue states
 #: Designs that do not yet hold on the worst perturbed aircraft (measured; the README says so): strict, so that a
 #: design that comes to pass makes its entry fail here and must be removed.
-NOT_YET = {
-    # fwctl tune --robust 20 found weights meeting every hard goal on the 20, but with them the MPC's moderate gust
-    # rejection, the QP-backend tests and the NMPC (which keeps the MPC's weights) failed their tests. Each single
-    # weight that lifts it (run 3, CG 13 % aft) softens the pitch loop, and the NMPC's one-step iteration then swings
-    # between two plans in the saturated airspeed step (tests/test_nmpc.py, last-node w jump, < 0.5 m/s required):
-    # rate_e 1 -> 3 rad/s 49.6 deg (jump 8.9 m/s), 2: 46.8 (6.1), 1.5: 44.3 (0.045); theta 0.3 -> 1 rad 48.8 (10.2);
-    # delta_e 0.15 -> 0.27 rad 51.8 (13.0). The MPC itself flew them as before (compare, calm to moderate)
-    ("cessna172", "mpc"): "PM 40.1 deg at delta_e",
-}
+NOT_YET: dict[tuple[str, str], str] = {}  # every shipped design holds (Cessna / X8 PID and Cessna MPC since 2026-12-24)
 
 
 @pytest.fixture(scope="module", params=["aerosonde", "cessna172", "x8"])
