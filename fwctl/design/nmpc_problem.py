@@ -109,7 +109,8 @@ class NMPCSettings:
         turn: ramp 0.7 already 0.07). Whole airspeed step: altitude RMS 0.80 m without, 0.20 m with the ramp at 1.5,
         IPOPT 0.22 m. The price is a slower plan after a reference step (Aerosonde course step, N = 10:
         largest course difference to IPOPT 0.58 deg without, 1.78 / 2.33 deg with the ramp at 1.0 / 1.5).
-        With the former Cessna weights (w = 6.6 m/s) the margin at 1.5 was thin: in the Cessna airspeed step of ``tests/test_nmpc.py`` (6 s) the last node's
+        With the former Cessna weights (w = 6.6 m/s) the margin at 1.5 was thin: in the Cessna airspeed step
+        of ``tests/test_nmpc.py`` (6 s) the last node's
         w swings by 8.9-9.0 m/s again with the QPs solved more accurately (OSQP eps 1e-4 or 1e-5) or scaled
         otherwise (Ruiz iterations 0, 1 or 3 instead of the NMPC's 2), 0.004 m/s only with the NMPC's OSQP
         settings; at 2.0 (2.5, 3, 6 alike) it stays below 0.005 m/s with eps 1e-5 and with 1 Ruiz iteration.
