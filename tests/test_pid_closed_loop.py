@@ -203,3 +203,23 @@ def test_cessna_pid_on_ekf_keeps_its_throttle_off_the_rate_limit():
     s = f.summary()
     assert s["metrics"]["saturation"]["delta_t"]["rate"] <= 0.05
     assert s["verdict"] == "settled", s.get("verdict_detail")
+
+
+def test_loop_shaping_frequency_responses_equal_a_dense_solve_per_frequency(shipped):
+    # the closed-loop design's responses (the analysis's modal / Schur evaluation on the one-input subsystem) are
+    # those of a dense solve of (zI - A) x = b at every frequency, to rounding: the speed-up changes no gain
+    from fwctl.design.analysis.loops import loop_model
+    from fwctl.design.pid_loops import frequency_responses
+
+    ac, _, lin, ctrl, _ = shipped
+    cl = loop_model(ctrl, lin, compute_delay=True, ac=ac).closed()
+    w = np.logspace(-2.0, math.log10(0.98 * math.pi / cl.dt), 500)
+    outs = ("theta", "q", "h", "va")
+    got = frequency_responses(cl, "d_delta_e", outs, w)
+    i = cl.input_labels.index("d_delta_e")
+    A, b = np.asarray(cl.A), np.asarray(cl.B)[:, i]
+    for o in outs:
+        r = cl.output_labels.index(o)
+        c, d = np.asarray(cl.C)[r], float(np.asarray(cl.D)[r, i])
+        dense = np.array([c @ np.linalg.solve(np.exp(1j * wk * cl.dt) * np.eye(len(A)) - A, b) + d for wk in w])
+        np.testing.assert_allclose(got[o], dense, rtol=1e-9, atol=1e-12 * np.abs(dense).max())

@@ -19,7 +19,7 @@ from scipy import signal
 
 from fwctl.design.envelope import envelope
 from fwctl.design.pid_law import roll_loop_denominator
-from fwctl.model.linearize import linearize
+from fwctl.model.linearize import LinearModel
 from fwctl.model.params import Aircraft
 from fwctl.model.state import Ctrl
 from fwctl.model.transfer import TFCoefficients, body_lateral_derivatives, tf_coefficients
@@ -285,7 +285,7 @@ def _complex_damping(eigs: NDArray[np.complex128]) -> tuple[float, complex]:
 
 def _yaw_damper(ac: Aircraft, tp: TrimPoint, d: PIDDesign) -> tuple[float, float, tuple[complex, complex]]:
     """k_r by a root-locus sweep on the linear lateral model: the smallest gain giving zeta_dutch_roll."""
-    A, B = linearize(ac, tp).lat_matrices  # (v, p, r, phi, psi), (delta_a, delta_r)
+    A, B = _lin(ac, tp).lat_matrices  # (v, p, r, phi, psi), (delta_a, delta_r)
     b = B[:, 1]
     p_wo = 1.0 / d.tau_washout
     sgn = -_sign(float(b[2]), "d(r_dot)/d(delta_r)")  # rudder must oppose the yaw rate
@@ -418,6 +418,13 @@ def _still_air(ac: Aircraft, tp: TrimPoint) -> TrimPoint:
     return tp
 
 
+def _lin(ac: Aircraft, tp: TrimPoint) -> LinearModel:
+    """The linearization at the trim (:func:`fwctl.design.pid_loops.linearized`: once per aircraft and trim)."""
+    from fwctl.design.pid_loops import linearized  # computed once per aircraft and trim
+
+    return linearized(ac, tp)
+
+
 def _textbook(ac: Aircraft, tp: TrimPoint, d: PIDDesign) -> PIDGains:
     """The successive-loop-closure gains of :func:`design_pid` (``method = "textbook"``)."""
     if np.any(np.asarray(tp.wind) != 0.0):
@@ -447,7 +454,7 @@ def _textbook(ac: Aircraft, tp: TrimPoint, d: PIDDesign) -> PIDGains:
         # no rudder (a flying wing): no sideslip loop and no yaw damper; report the open-loop Dutch roll
         kp_beta = ki_beta = wn_beta = k_r = 0.0
         p_wo = 1.0 / d.tau_washout
-        A, _ = linearize(ac, tp).lat_matrices
+        A, _ = _lin(ac, tp).lat_matrices
         _, pole = _complex_damping(np.linalg.eigvals(A))
         dutch = (pole, pole.conjugate())
     elif d.rudder == "yaw_damper":
@@ -456,7 +463,7 @@ def _textbook(ac: Aircraft, tp: TrimPoint, d: PIDDesign) -> PIDGains:
     else:
         kp_beta, ki_beta, wn_beta = _sideslip_gains(ac, tp, k, d)
         k_r, p_wo = 0.0, 1.0 / d.tau_washout
-        A, _ = linearize(ac, tp).lat_matrices
+        A, _ = _lin(ac, tp).lat_matrices
         _, pole = _complex_damping(np.linalg.eigvals(A))
         dutch = (pole, pole.conjugate())
     # pitch

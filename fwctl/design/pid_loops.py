@@ -43,7 +43,7 @@ if TYPE_CHECKING:
     from fwctl.model.params import Aircraft
     from fwctl.model.trim import TrimPoint
 
-__all__ = ["closed_loop_design", "servo_bandwidth", "frequency_responses", "LoopShapingError"]
+__all__ = ["closed_loop_design", "servo_bandwidth", "frequency_responses", "linearized", "LoopShapingError"]
 
 ComplexArray = NDArray[np.complex128]
 #: Every feedback gain of the cascade: set to 0 to open the loops a design step does not close.
@@ -69,6 +69,22 @@ class LoopShapingError(ValueError):
     :class:`~fwctl.design.pid_design.PIDDesignError`)."""
 
 
+_LINEARIZED: dict[tuple[Any, bytes, bytes, bytes], Any] = {}
+
+
+def linearized(ac: Aircraft, tp: TrimPoint) -> Any:
+    """:func:`fwctl.model.linearize.linearize` of the aircraft at the trim, computed once per aircraft and trim state
+    (the design re-made for other design choices, as ``fwctl tune`` does, re-uses it)."""
+    from fwctl.model.linearize import linearize
+
+    key = (ac, np.asarray(tp.x).tobytes(), np.asarray(tp.u).tobytes(), np.asarray(tp.wind).tobytes())
+    if key not in _LINEARIZED:
+        if len(_LINEARIZED) >= 16:
+            _LINEARIZED.pop(next(iter(_LINEARIZED)))
+        _LINEARIZED[key] = linearize(ac, tp)
+    return _LINEARIZED[key]
+
+
 def servo_bandwidth(ac: Aircraft, dt: float) -> float:
     """The surface servo's bandwidth [rad/s]: its natural frequency ``omega0`` (``zeta <= 1``), or its slow pole
     ``omega0 (zeta - sqrt(zeta^2 - 1))`` when overdamped; without a servo model the Nyquist frequency ``pi / dt``."""
@@ -80,15 +96,21 @@ def servo_bandwidth(ac: Aircraft, dt: float) -> float:
 
 
 def frequency_responses(sys: Any, inp: str, outs: tuple[str, ...], w: NDArray[np.float64]) -> dict[str, ComplexArray]:
-    """Frequency responses ``out / inp`` of a discrete ``control.StateSpace`` at ``w`` [rad/s] (``z = e^{j w dt}``)."""
+    """Frequency responses ``out / inp`` of a discrete ``control.StateSpace`` at ``w`` [rad/s] (``z = e^{j w dt}``).
+
+    Evaluated by :func:`fwctl.design.analysis.margins.freqresp` (the modal form, or the complex Schur form with one
+    back substitution over the whole grid and a step of iterative refinement) on the one-input subsystem: the same
+    values as a dense solve per frequency to rounding, ~10x faster on the 30-40-state loops of the design.
+    """
+    import control
+
+    from fwctl.design.analysis.margins import freqresp
+
     i = sys.input_labels.index(inp)
     rows = [sys.output_labels.index(o) for o in outs]
-    A, b = np.asarray(sys.A), np.asarray(sys.B)[:, i]
-    C, d = np.asarray(sys.C)[rows], np.asarray(sys.D)[rows, i]
-    n = A.shape[0]
-    z = np.exp(1j * w * sys.dt)
-    X = np.linalg.solve(z[:, None, None] * np.eye(n) - A, np.broadcast_to(b, (len(w), n))[..., None])[..., 0]  # (nw, n)
-    R = X @ C.T + d
+    sub = control.StateSpace(np.asarray(sys.A), np.asarray(sys.B)[:, [i]], np.asarray(sys.C)[rows],
+                             np.asarray(sys.D)[np.ix_(rows, [i])], sys.dt)  # fmt: skip
+    R = freqresp(sub, np.asarray(w, dtype=float))[:, :, 0]
     return {o: R[:, k] for k, o in enumerate(outs)}
 
 
@@ -257,10 +279,8 @@ def closed_loop_design(ac: Aircraft, tp: TrimPoint, g: PIDGains, dt: float) -> P
     LoopShapingError
         When no crossover up to the servo ceiling meets the phase and gain margins of an inner loop.
     """
-    from fwctl.model.linearize import linearize
-
     d = g.design
-    lin = linearize(ac, tp)
+    lin = linearized(ac, tp)
     w = np.logspace(-2.0, math.log10(0.98 * math.pi / dt), 500)
     w_cap = servo_bandwidth(ac, dt) / d.servo_separation
     w_roll = d.rolloff * w_cap
