@@ -61,12 +61,56 @@ def _add_tune(sub: Any) -> None:
     p.add_argument("--parameters", default=None, metavar="NAMES",
                    help="comma-separated parameters to tune (default: every candidate field of the design settings: "
                         "PIDDesign for pid, BrysonWeights for lqr and mpc)")  # fmt: skip
+    p.add_argument("--rederive", action="store_true",
+                   help="run the derivation the aircraft file states for this design "
+                        "([design.<controller>.derivation]: start point, tuned parameters, --robust, --compute-delay, "
+                        "evaluation budget, seed) and report whether the result agrees with the shipped values (JSON "
+                        "'derivation')")  # fmt: skip
     scheduled_flag(p)
+
+
+def _progress(line: str) -> None:
+    print(f"fwctl tune: {line}", file=sys.stderr, flush=True)
+
+
+def _rederive(args: argparse.Namespace, progress: Any) -> tuple[dict[str, Any], Any]:
+    """``fwctl tune --rederive``: the tuning document with its ``derivation`` entry."""
+    from fwctl.design.tuning.derivation import command_line, load_derivation, rederive
+    from fwctl.model.errors import DataFileError
+    from fwctl.model.params import load_aircraft
+
+    given = [f for f, on in (("--parameters", args.parameters), ("--robust", args.robust),
+                             ("--requirements", args.requirements), ("--design", args.design),
+                             ("--scheduled", args.scheduled), ("--va", args.va), ("--altitude", args.altitude),
+                             ("--gamma", args.gamma), ("--seed", args.seed),
+                             ("--max-evaluations", args.max_evaluations != 400)) if on]  # fmt: skip
+    if given:
+        raise CLIError(f"fwctl tune: --rederive runs the aircraft file's derivation; it takes no {', '.join(given)}")
+    try:
+        ac = load_aircraft(args.aircraft)
+        d = load_derivation(ac, args.controller)
+        if args.compute_delay and not d.compute_delay:
+            raise CLIError(f"fwctl tune: the derivation of the {args.controller} of {ac.name} has no computation "
+                           "delay (compute_delay = false): --compute-delay contradicts it")  # fmt: skip
+        progress(f"re-deriving: {command_line(ac, d)} (from the start design of the derivation)")
+        rep, agreement = rederive(ac, args.controller, progress=progress)
+    except DataFileError as exc:
+        raise CLIError(f"fwctl tune: {exc}") from None
+    doc = rep.to_json()
+    doc["derivation"] = {"parameters": list(d.parameters), "start": {p.name: p.value for p in rep.parameters},
+                         "robust": d.robust, "compute_delay": d.compute_delay, "seed": d.seed,
+                         "max_evaluations": d.max_evaluations, "command": command_line(ac, d),
+                         **agreement.to_json()}  # fmt: skip
+    worst = max(agreement.relative, key=agreement.relative.get)  # type: ignore[arg-type]
+    progress(
+        f"derived values {'agree' if agreement.agrees else 'DO NOT agree'} with the shipped ones (largest "
+        f"relative difference {agreement.relative[worst]:.2e} at {worst}, tolerance {agreement.rtol:g})"
+    )
+    return doc, rep
 
 
 def cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
     """``fwctl tune``: the tuning document (SI units except where a goal's unit says otherwise)."""
-    from fwctl.design.tuning.design_file import design_file_text
     from fwctl.design.tuning.parameters import TUNABLE
     from fwctl.design.tuning.requirements import load_requirements
     from fwctl.design.tuning.session import tune_design
@@ -80,6 +124,9 @@ def cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
         raise CLIError("fwctl tune: --max-evaluations and --max-seconds must be positive")
     if args.out and Path(args.out).suffix != ".toml":
         raise CLIError(f"fwctl tune: --out must name a .toml file, got {args.out!r}")
+    if args.rederive:
+        doc, rep = _rederive(args, _progress)
+        return _finish(args, doc, rep)
     apply_design(args, "tune")
     try:
         ac = load_aircraft(args.aircraft)
@@ -87,9 +134,7 @@ def cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
     except DataFileError as exc:
         raise CLIError(f"fwctl tune: {exc}") from None
 
-    def progress(line: str) -> None:
-        print(f"fwctl tune: {line}", file=sys.stderr, flush=True)
-
+    progress = _progress
     only = [x.strip() for x in args.parameters.split(",") if x.strip()] if args.parameters else None
     scheduled = check_scheduled(args, [args.controller])
     try:
@@ -109,7 +154,14 @@ def cmd_tune(args: argparse.Namespace) -> dict[str, Any]:
         from fwctl.design.schedule import schedule_grid
 
         doc["scheduled"] = {"grid": [{"va": v, "altitude": h} for v, h in schedule_grid(ac).points]}
-    progress(doc["message"])
+    return _finish(args, doc, rep)
+
+
+def _finish(args: argparse.Namespace, doc: dict[str, Any], rep: Any) -> dict[str, Any]:
+    """The closing message on stderr and the ``--out`` design file."""
+    from fwctl.design.tuning.design_file import design_file_text
+
+    _progress(doc["message"])
     if args.out:
         out = Path(args.out)
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -337,6 +337,10 @@ class DesignChoices:
         ``course_separation`` of the LQR (``[design.lqr]``; checked by name when the LQR is designed).
     mpc : tuple of (str, value) pairs
         Fields of ``BrysonWeights`` of the linear MPC, which the NMPC shares (``[design.mpc]``).
+
+        A controller's table may hold a ``derivation`` sub-table (``[design.<controller>.derivation]``: how
+        ``fwctl tune --rederive`` re-derives the design); it is no design choice and is left to
+        :mod:`fwctl.design.tuning.derivation`.
     schedule : tuple of (str, value) pairs
         The design grid of the scheduled designs (``[design.schedule]``: lists of numbers such as
         ``va = [18, 25, 30]``; checked by name when a scheduled design is made, :mod:`fwctl.design.schedule`).
@@ -372,6 +376,8 @@ class DesignChoices:
                 raise AircraftFileError(source, f"design.{ctrl}", "must be a table")
             items = []
             for k, v in table.items():
+                if k == "derivation" and ctrl != "schedule" and isinstance(v, dict):
+                    continue  # how the design was derived (fwctl tune --rederive), read by fwctl.design.tuning
                 if isinstance(v, bool) or isinstance(v, str):
                     items.append((k, v))
                 elif isinstance(v, int | float) and math.isfinite(v):
