@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_every_section_is_registered_with_its_run_and_format():
     assert SECTIONS == ("model", "closed_loop", "lqr", "mpc", "mpc_backends", "export", "ekf", "campaign", "nmpc",
-                        "gym", "analysis", "analysis_speed")
+                        "gym", "analysis", "analysis_speed", "rederive")
     for name in SECTIONS:
         sec = get_section(name)
         assert isinstance(sec, Section) and sec.name == name and sec.summary

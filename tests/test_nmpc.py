@@ -224,8 +224,10 @@ def test_delay_compensation_predicts_one_sample_ahead(design, name):
     undelayed loop's (Aerosonde course step, 5 s). Measured max differences to the undelayed loop without / with
     the compensation: NMPC altitude 0.095 / 0.016 m, airspeed 0.020 / 0.0023 m/s; MPC 0.121 / 0.028 m,
     0.029 / 0.011 m/s before the servos; with the Aerosonde's servos in the MPC's prediction and its shipped
-    [design.mpc] weights 0.122 / 0.043 m, 0.031 / 0.016 m/s (the airspeed difference halved: bound 0.6 for the MPC).
-    (The course lags the undelayed loop's by the delay either way: 0.4 / 2.6 deg.)"""
+    [design.mpc] weights 0.122 / 0.043 m, 0.031 / 0.016 m/s (the airspeed difference halved: bound 0.6 for the MPC);
+    with the pitch-rate weight of its derivation (2.5 rad/s, fwctl tune --rederive) 0.119 / 0.051 m, 0.030 / 0.017 m/s
+    (bound 0.5 on the altitude for the MPC). (The course lags the undelayed loop's by the delay either way: 0.4 / 2.6
+    deg.)"""
     ac, tp, model, lin = design
     sc = standard_scenario("course-step", ac, duration=5.0)
     ref = run(sc, make_controller(name, ac, tp, model=model, lin=lin))
@@ -237,8 +239,8 @@ def test_delay_compensation_predicts_one_sample_ahead(design, name):
         assert not tr.diverged and ctrl.stats()["fallbacks"] == 0
         d = np.abs(tr.y - ref.y)
         err[dc] = (d[:, X.PD].max(), d[:, Obs.VA].max())
-    k_va = 0.6 if name == "mpc" else 0.5
-    assert err[True][0] < 0.4 * err[False][0] and err[True][1] < k_va * err[False][1], err
+    k_h, k_va = (0.5, 0.6) if name == "mpc" else (0.4, 0.5)
+    assert err[True][0] < k_h * err[False][0] and err[True][1] < k_va * err[False][1], err
 
 
 def test_the_comparison_tells_the_predictive_controllers_of_its_delay(monkeypatch):

@@ -31,6 +31,7 @@ SECTION_MODULES: dict[str, str] = {
     "gym": "fwctl.bench.gym",
     "analysis": "fwctl.bench.analysis",
     "analysis_speed": "fwctl.bench.analysis_speed",
+    "rederive": "fwctl.bench.rederive",
 }
 SECTIONS: tuple[str, ...] = tuple(SECTION_MODULES)
 
