@@ -7,5 +7,7 @@
 * :mod:`~fwctl.design.tuning.objective`: the goals' values on the closed loop (worst over perturbed aircraft) and
   their normalized score;
 * :mod:`~fwctl.design.tuning.optimizer`: multi-start bounded Nelder-Mead on log-parameters;
-* :mod:`~fwctl.design.tuning.design_file`: the ``[design.<controller>]`` file ``fwctl tune --out`` writes.
+* :mod:`~fwctl.design.tuning.design_file`: the ``[design.<controller>]`` file ``fwctl tune --out`` writes;
+* :mod:`~fwctl.design.tuning.derivation`: how a shipped design was derived (its ``[design.<controller>.derivation]``
+  table) and its re-derivation (``fwctl tune --rederive``).
 """
