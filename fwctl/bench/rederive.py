@@ -71,4 +71,3 @@ def format_rederive(rows: list[dict[str, Any]]) -> list[str]:
 
 SECTION = Section("rederive", "each shipped design re-derived by fwctl tune --rederive: time, agreement",
                   lambda o: bench_rederive(o.quick), format_rederive)  # fmt: skip
-
