@@ -197,6 +197,10 @@ def table_tune(d: dict[str, Any]) -> str:
         lines.append(f"    {'H' if r['hard'] else 's'} {r['name']:{w}s} {_v(r['before']):>9s} "
                      f"{'pass' if r['pass_before'] else 'FAIL'} -> {_v(r['after']):>9s} "
                      f"{'pass' if r['pass_after'] else 'FAIL'}  (limit {r['limit']:g}{unit})")  # fmt: skip
+    if dv := d.get("derivation"):
+        verdict = "agree" if dv["agrees"] else "DO NOT agree"
+        lines.append(f"  derivation ({dv['command']}): the shipped values {verdict} (largest relative difference "
+                     f"{dv['max_relative_difference']:.2e}, tolerance {dv['rtol']:g})")  # fmt: skip
     if d.get("out"):
         lines.append(f"  design file: {d['out']}")
     return "\n".join(lines)
