@@ -99,3 +99,13 @@ def test_rederive_takes_no_flag_of_its_own_run():
                          timeout=120)  # fmt: skip
     assert out.returncode != 0 and "--rederive runs the aircraft file's derivation; it takes no --robust" in out.stderr
     assert not out.stdout.strip() or "error" in json.loads(out.stdout)
+
+
+def test_the_readable_table_says_whether_the_shipped_values_agree():
+    from fwctl.cli.tune import table_tune
+
+    doc = {"aircraft": "aerosonde", "controller": "mpc", "passed": {"before": 30, "after": 31, "of": 35},
+           "evaluations": 4, "seconds": 14.8, "stopped": "converged", "message": "m", "parameters": {},
+           "requirements": [], "derivation": {"command": "fwctl tune --aircraft aerosonde", "agrees": False,
+                                              "max_relative_difference": 0.02, "rtol": 1e-4}}  # fmt: skip
+    assert "the shipped values DO NOT agree (largest relative difference 2.00e-02, tolerance 0.0001)" in table_tune(doc)
