@@ -66,7 +66,7 @@ def test_the_section_names_what_it_skips(aerosonde):
     text = "\n".join(md)
     assert "#### aerosonde lqr: textbook -> shipped" in text and "#### aerosonde nmpc" not in text
     assert "Not compared (no textbook design of their own): nmpc." in text
-    assert "Settings that moved: delta_r 0.2 -> 0.1 rad; sideslip 0.05 -> 0.1 rad." in text
+    assert "Settings that moved: delta_r 0.2 -> 0.121 rad; sideslip 0.05 -> 0.1 rad." in text  # fwctl tune --rederive
     assert "| aerosonde | lqr | 0 -> 0 of 20 | " in text  # the summary row, before the table
 
 

@@ -61,9 +61,9 @@ def test_the_derivation_table_is_no_design_choice_and_states_the_start():
     ac = load_aircraft("aerosonde")
     assert "derivation" not in ac.design.for_controller("lqr")  # the loader skips it
     d = load_derivation(ac, "lqr")
-    assert d.parameters == ("delta_r", "sideslip") and d.robust == 20 and d.compute_delay and d.max_evaluations > 0
+    assert d.parameters == ("delta_r",) and d.robust == 20 and d.compute_delay and d.max_evaluations > 0
     start = start_aircraft(ac, d).design.for_controller("lqr")
-    assert "delta_r" not in start and "sideslip" not in start  # from their defaults
+    assert "delta_r" not in start and start["sideslip"] == 0.1  # the tuned one from its default, the others kept
     with pytest.raises(DerivationError, match=r"design\.pid\.derivation\] missing"):
         load_derivation(load_aircraft("cessna172"), "pid")
     with pytest.raises(DerivationError, match="aircraft 'aerosonde' was not read from a file"):

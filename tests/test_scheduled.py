@@ -515,8 +515,9 @@ def test_pid_table_scheduling_variables_are_low_passed(pid_table, aerosonde, aer
 
 
 def test_scheduled_pid_passes_where_the_cruise_design_fails(aerosonde, aero_model, cruise):
-    """The Aerosonde at 18 m/s: the cruise PID (25 m/s) misses Ms <= 2 (measured 2.15) and the phase margin at the
-    altitude cascade's break point; the point's own design is re-designed with a 0.3 x pitch-error saturation
+    """The Aerosonde at 18 m/s: the cruise PID (25 m/s) misses the phase margin at the altitude cascade's break point
+    (and, before the shipped PID became its derivation's result, Ms <= 2: measured 2.15, now 1.97); the point's own
+    design is re-designed with a 0.3 x pitch-error saturation
     (e_theta_max, more pitch gain near stall), which passes (measured Ms 1.63). At 30 m/s the point's own design
     needs 25 % more gain margin in the inner loops (gm_inner 2.5)."""
     tp = grid_trim(aerosonde, aero_model, 18.0, 100.0)
@@ -527,8 +528,8 @@ def test_scheduled_pid_passes_where_the_cruise_design_fails(aerosonde, aero_mode
     a = margin_point(aerosonde, aero_model, fixed, "pid", 18.0, 100.0, 0.0, design, True)
     frozen = FrozenPIDController(aerosonde, tp, pd.gains, pd.constants, compiled=False)
     b = margin_point(aerosonde, aero_model, frozen, "pid", 18.0, 100.0, 0.0, design, True)
-    assert not a.requirements_pass and set(a.failed) == {"Ms", "phase_margin_deg theta_c"} and a.Ms > 2.0
-    assert b.requirements_pass and b.Ms < 1.8 < 2.0 < a.Ms
+    assert not a.requirements_pass and set(a.failed) == {"phase_margin_deg theta_c"} and a.Ms > 1.9
+    assert b.requirements_pass and b.Ms < 1.8 < a.Ms
     tp30 = grid_trim(aerosonde, aero_model, 30.0, 100.0)
     assert design_point(aerosonde, tp30, linearize(aero_model, tp30), 0.01, pid_design_for(aerosonde)).changes == {
         "gm_inner": 1.25}
