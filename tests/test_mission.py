@@ -299,8 +299,9 @@ def test_course_lead_is_the_measured_ramp_lag(aerosonde):
         tr = run(sc, c)
         late = tr.t > 20.0
         lag = float(np.mean(tr.ref[late, 1] - np.unwrap(tr.y[:, 15])[late])) / 0.1
-        # the prefilter's time constant is the lag of an ideal inner loop; the servo and the roll loop add ~0.04 s
-        assert course_lead(c) == pytest.approx(lag, abs=0.06)
+        # the prefilter's time constant is the lag of an ideal inner loop; the servo and the roll loop move it by
+        # ~0.04 s with the hand-made Aerosonde PID, 0.12 s with the derived one (lead 7.47 s, lag 7.35 s)
+        assert course_lead(c) == pytest.approx(lag, abs=0.15)
         if lead is not None:
             assert course_lead(c) == lead
 

@@ -306,8 +306,9 @@ def test_analyze_envelope_side_by_side(capsys, tmp_path):
         assert set(p) >= {"va", "altitude", "design_point", "requirements_pass", "min_disk_alpha", "Ms", "fixed"}
         assert p["requirements_pass"] and p["fixed"]["requirements_pass"]
     assert [p["design_point"] for p in pts[:3]] == [True, False, True]
-    # off cruise the scheduled design keeps Ms lower than the cruise design (measured 1.27 vs 1.39 at 18 m/s)
-    assert pts[0]["Ms"] < pts[0]["fixed"]["Ms"] - 0.05 and pts[2]["Ms"] < pts[2]["fixed"]["Ms"] - 0.05
+    # off cruise the scheduled design keeps Ms lower than the cruise design (measured 1.27 vs 1.31 at 18 m/s with the
+    # derived rudder weight, 0.121 rad; 1.27 vs 1.39 with the hand design's 0.1 rad)
+    assert pts[0]["Ms"] < pts[0]["fixed"]["Ms"] - 0.03 and pts[2]["Ms"] < pts[2]["fixed"]["Ms"] - 0.03
     assert d["envelope"]["passed_scheduled"] == 6 and d["scheduled"]["analysed_at"]["va"] == 25.0
     assert sorted(p.rsplit("/", 1)[-1] for p in d["envelope"]["figures"]) == [
         "aerosonde_envelope_margins_lqr-scheduled.png",
