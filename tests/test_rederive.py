@@ -3,7 +3,7 @@ the optimizer's tolerance) in <= 60 s on 2 cores").
 
 Each aircraft file's ``[design.<controller>.derivation]`` states the tuning whose result its ``[design.<controller>]``
 values are (:mod:`fwctl.design.tuning.derivation`). The full re-derivation of every design is marked ``rederive``
-(off by default: ``pytest -m rederive``, ~6 min of CPU); the default suite re-derives the cheapest one (the Aerosonde
+(off by default: ``pytest -m rederive``, ~3 min of CPU); the default suite re-derives the cheapest one (the Aerosonde
 MPC, ~6 s of CPU) and checks the table's parsing.
 """
 
