@@ -65,7 +65,8 @@ def plot_runs(trajs: Sequence[Trajectory], title: str = "", fig: Figure | None =
     tr0 = trajs[0]
     for ax, name in zip(axes[:4, 0], left, strict=True):
         _, ref = channel_series(tr0, name)
-        ax.plot(tr0.t, ref * _UNITS[name][1], "k--", lw=1, label="reference")
+        # under the flights (zorder 1.9 < 2): a flight that settles on its reference stays seen, the dashes beside it
+        ax.plot(tr0.t, ref * _UNITS[name][1], "k--", lw=1, label="reference", zorder=1.9)
         ax.set_ylabel(_UNITS[name][0])
     axes[4, 0].set_ylabel("phi [deg]")
     for i in range(4):
