@@ -163,9 +163,8 @@ class RTISolver(PlanFallback):
         self._u = np.zeros(L.m)
         self._l[L.ish: L.isl], self._u[L.isl: L.iss] = -_INF, _INF
         self._l[L.iss:], self._u[L.iss:] = 0.0, _INF
-        s_lo = np.array([-st.soft.phi_max, st.soft.alpha_min])
-        s_hi = np.array([st.soft.phi_max, st.soft.alpha_max])
-        self._s_lo, self._s_hi = s_lo, s_hi
+        s_lo, s_hi = prob.soft_bounds()  # nodes 1..N; OSQP's infinity where a node has no bank bound
+        s_lo, s_hi = np.maximum(s_lo, -_INF).ravel(), np.minimum(s_hi, _INF).ravel()
         mg = st.osqp.bound_margin
         self._mg = mg
         self._rs = prob.rate_step - mg
@@ -193,8 +192,8 @@ class RTISolver(PlanFallback):
         self._umin_t = np.tile(prob.u_min + mg, N)
         self._umax_t = np.tile(prob.u_max - mg, N)
         self._rs_t = np.tile(self._rs, N)
-        self._shi_t = np.tile(s_hi, N)
-        self._slo_t = np.tile(s_lo, N)
+        self._shi_t = s_hi
+        self._slo_t = s_lo
         self._rate = np.zeros(N * nu)
         self._p_prep = np.zeros(NP)
         self._uss_prep = np.zeros(nu)

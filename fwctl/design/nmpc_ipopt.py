@@ -84,12 +84,10 @@ class IpoptSolver(PlanFallback):
         inf = np.inf
         self._lbx = np.concatenate([np.full(nz * (N + 1), -inf), np.tile(prob.u_min, N), np.zeros(ns * N)])
         self._ubx = np.concatenate([np.full(nz * (N + 1), inf), np.tile(prob.u_max, N), np.full(ns * N, inf)])
-        sl = prob.settings.soft
-        s_lo, s_hi = np.array([-sl.phi_max, sl.alpha_min]), np.array([sl.phi_max, sl.alpha_max])
+        s_lo, s_hi = (b.ravel() for b in prob.soft_bounds())
         neq = nz * (N + 1)
-        self._lbg = np.concatenate([np.zeros(neq), np.tile(-prob.rate_step, N), np.full(ns * N, -inf),
-                                    np.tile(s_lo, N)])
-        self._ubg = np.concatenate([np.zeros(neq), np.tile(prob.rate_step, N), np.tile(s_hi, N),
+        self._lbg = np.concatenate([np.zeros(neq), np.tile(-prob.rate_step, N), np.full(ns * N, -inf), s_lo])
+        self._ubg = np.concatenate([np.zeros(neq), np.tile(prob.rate_step, N), s_hi,
                                     np.full(ns * N, inf)])
         self._init_fallback()
         self.last_info: dict[str, Any] = {}

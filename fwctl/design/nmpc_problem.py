@@ -141,6 +141,17 @@ class NMPCSettings:
         too) from the state one sample ahead under the command already issued, so that the plan's first
         input is the one that acts next. Set by the comparison from its own ``compute_delay``
         (:mod:`fwctl.studies.compare`); default off (no delay).
+    bank_bound_from : int
+        First shooting node (1..N) on which the soft bank bound ``|phi| <= phi_max`` applies (the angle-of-
+        attack bounds apply on nodes 1..N). The bank has relative degree two in the aileron (``phi' ~ p``,
+        ``p' ~ L_da da``): node 1's bank is fixed by the first node's state (the measured or, with
+        ``delay_compensation``, the predicted one) up to ``L_da da dt^2 / 2``, so a bound there is nearly
+        uncontrollable. Riding the bound (Cessna climbing turn, 30 deg), node 1's predicted bank overshot it by
+        0.1-0.4 deg, its slack's multiplier sat on the exact penalty (1000: the bound infeasible) and the QP
+        bought those tenths with 5 deg aileron steps (OSQP at its iteration limit): a 9.4 rad/s roll
+        oscillation (zeta 0.048, roll rate 19 deg/s peak to peak over 8-15 s); more accurate QPs made it
+        worse, as it is the problem's, not the solver's. From node 2 on (the default): 0.3 deg/s peak to peak,
+        the bank 30.02-30.07 deg. 1 keeps the bound on every node.
     """
 
     N: int = 20
@@ -157,10 +168,13 @@ class NMPCSettings:
     steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
     jit: bool = True
     delay_compensation: bool = False
+    bank_bound_from: int = 2
 
     def __post_init__(self) -> None:
         if int(self.N) < 2:
             raise ValueError(f"NMPCSettings.N must be >= 2, got {self.N}")
+        if not 1 <= int(self.bank_bound_from) <= int(self.N):
+            raise ValueError(f"NMPCSettings.bank_bound_from must be in 1..N = {self.N}, got {self.bank_bound_from}")
         if not (math.isfinite(self.dt) and self.dt > 0.0):
             raise ValueError(f"NMPCSettings.dt must be positive, got {self.dt}")
         if not (math.isfinite(self.regularization) and self.regularization >= 0.0):
@@ -269,6 +283,16 @@ class NMPCProblem:
         w = min(max((va_ref - va[i]) / (va[i + 1] - va[i]), 0.0), 1.0)  # linear, held beyond the table
         vals = (1.0 - w) * tab[i, 1:] + w * tab[i + 1, 1:]
         return vals[:3], np.minimum(np.maximum(vals[3:], self.u_min), self.u_max)
+
+    def soft_bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Lower and upper soft bounds ``(N, ns)`` of shooting nodes 1..N (rows: nodes; columns: bank [rad],
+        angle of attack [rad]); the bank's are infinite before ``NMPCSettings.bank_bound_from``."""
+        sl, N = self.settings.soft, self.N
+        lo = np.tile([-sl.phi_max, sl.alpha_min], (N, 1))
+        hi = np.tile([sl.phi_max, sl.alpha_max], (N, 1))
+        k = int(self.settings.bank_bound_from) - 1  # rows of nodes 1 .. bank_bound_from - 1
+        lo[:k, 0], hi[:k, 0] = -np.inf, np.inf
+        return lo, hi
 
     # -- symbolic functions -----------------------------------------------------------------------------
     def _x12(self, z: Any) -> Any:

@@ -202,7 +202,7 @@ def nmpc_export(ctrl: Any) -> NMPCExport:
         "rti_P0": solver._P_val, "rti_A0": solver._A_val, "rti_lm": solver._lm, "rti_q0": solver._q,
         "rti_l0": solver._l, "rti_u0": solver._u, "rti_Mu_x": np.concatenate([Mu[i, r] for i, r in enumerate(rows)]),
         "rti_R": prob.R, "rti_Rd": prob.Rd, "rti_umin": prob.u_min + solver._mg, "rti_umax": prob.u_max - solver._mg,
-        "rti_rs": solver._rs, "rti_slo": solver._s_lo, "rti_shi": solver._s_hi, "rti_dF": prob.dF_dpa,
+        "rti_rs": solver._rs, "rti_slo": solver._slo_t, "rti_shi": solver._shi_t, "rti_dF": prob.dF_dpa,
         "rti_lo_u": solver.lo_u, "rti_hi_u": solver.hi_u, "rti_step": solver.rate_step, "rti_aug_u0": a.u0,
         "rti_Lfb": first_move_map(a, N), "rti_table": prob.target_table, "rti_umin_t": prob.u_min,
         "rti_umax_t": prob.u_max, "rti_z_init": z_init, "rti_p_init": p_init, "rti_uss_init": u_ss_init,
@@ -402,8 +402,8 @@ static int prepare(const double *p, const double *uss, const double *u_prev, int
         rti_u[IRATE + i] = rti_rs[j] - rti_rate[i];
     }}
     for (i = 0; i < N * NSOFT; ++i) {{
-        rti_u[ISH + i] = rti_shi[i % NSOFT] - rti_o[O_SOFT + i];
-        rti_l[ISL + i] = rti_slo[i % NSOFT] - rti_o[O_SOFT + i];
+        rti_u[ISH + i] = rti_shi[i] - rti_o[O_SOFT + i];
+        rti_l[ISL + i] = rti_slo[i] - rti_o[O_SOFT + i];
     }}
     memcpy(rti_pprep, p, sizeof rti_pprep);
     memcpy(rti_ussprep, uss, sizeof rti_ussprep);
