@@ -307,3 +307,45 @@ def test_simulate_delay_compensation_flag(capsys):
         out[extra] = json.loads(capsys.readouterr().out)
     assert out[()]["compute_delay"] and out[("--delay-compensation",)]["compute_delay"]
     assert out[()]["metrics"]["control_effort"] != out[("--delay-compensation",)]["metrics"]["control_effort"]
+
+
+def test_bank_bound_starts_at_node_three(design):
+    """The first nodes' bank is nearly fixed by the first node's state (relative degree two in the aileron): the
+    soft bank bound starts at node 3 (the alpha bounds at node 1)."""
+    ac, tp, model, lin = design
+    st = nmpc_settings(ac, lin, 0.05, 10)
+    assert st.bank_bound_from == 3
+    ctrl = NMPCController(model, lin, tp, st)
+    lo, hi = ctrl.prob.soft_bounds()
+    assert lo.shape == hi.shape == (10, 2)
+    assert np.all(np.isinf(hi[:2, 0])) and np.all(np.isinf(lo[:2, 0])) and np.all(np.isfinite(hi[2:, 0]))
+    assert np.allclose(hi[2:, 0], ac.limits.phi_max) and np.allclose(lo[2:, 0], -ac.limits.phi_max)
+    assert np.all(np.isfinite(lo[:, 1])) and np.all(np.isfinite(hi[:, 1]))  # alpha on every node
+    for bad in (0, 11):
+        with pytest.raises(ValueError, match="bank_bound_from"):
+            dataclasses.replace(st, bank_bound_from=bad)
+
+
+def test_no_roll_jitter_riding_the_bank_bound():
+    """Cessna climbing turn at its 30 deg bank bound, one sample of computation delay, compensated (as the
+    comparison flies it), 12 s. With the bound on node 1 as well (``bank_bound_from=1``) the exact penalty traded
+    tenths of a degree of node 1's nearly input-independent bank for 5 deg aileron steps: the roll rate
+    jittered by 19.3 deg/s peak to peak over 8-12 s (bank 28.6-30.5 deg); from node 3 on (default) by 0.28 deg/s
+    (30.02-30.05 deg)."""
+    from fwctl.model.params import load_aircraft
+
+    ac = load_aircraft("cessna172")
+    model = model_for(ac)
+    sc = standard_scenario("climbing-turn", ac, duration=12.0)
+    lin = linearize(model, sc.trim)
+    p2p, bank = {}, {}
+    for first in (1, 3):
+        st = dataclasses.replace(nmpc_settings(ac, lin, 0.05, 20), delay_compensation=True, bank_bound_from=first)
+        ctrl = NMPCController(model, lin, sc.trim, st)
+        tr = run(sc, ctrl, compute_delay=True)
+        assert not tr.diverged and (first == 1 or ctrl.stats()["fallbacks"] == 0)  # 1: one fallback
+        w = tr.t >= 8.0
+        p2p[first] = math.degrees(np.ptp(tr.x[w, X.P]))
+        bank[first] = math.degrees(np.abs(tr.x[w, X.PHI]).max())
+    assert p2p[1] > 8.0 and p2p[3] < 1.0, p2p
+    assert bank[3] <= math.degrees(ac.limits.phi_max) + 1.0, bank

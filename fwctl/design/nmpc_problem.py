@@ -144,14 +144,17 @@ class NMPCSettings:
     bank_bound_from : int
         First shooting node (1..N) on which the soft bank bound ``|phi| <= phi_max`` applies (the angle-of-
         attack bounds apply on nodes 1..N). The bank has relative degree two in the aileron (``phi' ~ p``,
-        ``p' ~ L_da da``): node 1's bank is fixed by the first node's state (the measured or, with
-        ``delay_compensation``, the predicted one) up to ``L_da da dt^2 / 2``, so a bound there is nearly
-        uncontrollable. Riding the bound (Cessna climbing turn, 30 deg), node 1's predicted bank overshot it by
-        0.1-0.4 deg, its slack's multiplier sat on the exact penalty (1000: the bound infeasible) and the QP
-        bought those tenths with 5 deg aileron steps (OSQP at its iteration limit): a 9.4 rad/s roll
-        oscillation (zeta 0.048, roll rate 19 deg/s peak to peak over 8-15 s); more accurate QPs made it
-        worse, as it is the problem's, not the solver's. From node 2 on (the default): 0.3 deg/s peak to peak,
-        the bank 30.02-30.07 deg. 1 keeps the bound on every node.
+        ``p' ~ L_da da``): the inputs move node k's bank by only ``~k^2 L_da da dt^2 / 2`` beyond what the first
+        node's state (measured or, with ``delay_compensation``, predicted) fixes, so a bound on the first nodes
+        is nearly uncontrollable and the exact penalty buys tenths of a degree there with large aileron moves.
+        Measured on the Cessna's climbing turn riding its 30 deg bound (one sample of computation delay,
+        compensated, calm; roll rate peak to peak and bank over 8-12 s): bound from node 1, node 1's predicted
+        bank overshot it by 0.1-0.4 deg, its multiplier sat on the exact penalty (1000: infeasible), the QP
+        answered with 5 deg aileron steps (OSQP at its iteration limit), a 9.4 rad/s roll oscillation (verdict
+        "lightly damped", zeta 0.048), 19.3 deg/s, bank 28.6-30.5 deg, one fallback; more accurate QPs made it
+        worse (the problem's, not the solver's); from node 2, node 2's multiplier still switched between 0 and
+        ~80 from sample to sample, 3.9 deg/s, 29.8-30.1 deg; from node 3 (default) 0.28 deg/s, 30.02-30.05 deg;
+        from node 4 0.34 deg/s, 30.12-30.17 deg.
     """
 
     N: int = 20
@@ -168,7 +171,7 @@ class NMPCSettings:
     steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
     jit: bool = True
     delay_compensation: bool = False
-    bank_bound_from: int = 2
+    bank_bound_from: int = 3
 
     def __post_init__(self) -> None:
         if int(self.N) < 2:
@@ -286,7 +289,7 @@ class NMPCProblem:
 
     def soft_bounds(self) -> tuple[FloatArray, FloatArray]:
         """Lower and upper soft bounds ``(N, ns)`` of shooting nodes 1..N (rows: nodes; columns: bank [rad],
-        angle of attack [rad]); the bank's are infinite before ``NMPCSettings.bank_bound_from``."""
+        angle of attack [rad]); the bank's are infinite on the nodes before ``NMPCSettings.bank_bound_from``."""
         sl, N = self.settings.soft, self.N
         lo = np.tile([-sl.phi_max, sl.alpha_min], (N, 1))
         hi = np.tile([sl.phi_max, sl.alpha_max], (N, 1))
