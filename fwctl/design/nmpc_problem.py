@@ -26,7 +26,8 @@ Cost (Gauss-Newton least squares, the nonlinear counterpart of the linear MPC's 
     the input increments. Terminal: the DARE solution ``P`` of the linear MPC's augmented model on the
     deviation ``delta(z_N)`` from that steady state (altitude and heading deviations expressed through
     the tracking errors, so that the quadratic form is invariant to the reference). Soft constraints:
-    bank ``|phi| <= phi_max`` and ``alpha_min <= alpha <= alpha_max`` with an L1 + L2 slack penalty.
+    bank ``|phi| <= phi_max`` (from node ``bank_bound_from`` on, see :class:`NMPCSettings`) and
+    ``alpha_min <= alpha <= alpha_max`` with an L1 + L2 slack penalty.
     Hard constraints: input position and rate limits.
 Steady-state targets
     Trims of the one model (level, wings-level) over the aircraft's airspeed envelope at the design

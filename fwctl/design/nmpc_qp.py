@@ -105,7 +105,8 @@ def rti_pattern(prob: Any, L: QPLayout, slack_weight_l2: float) -> QPPattern:
 
     Variables ``(z_0..z_N, u_0..u_N-1, s_0..s_N-1)`` as deviations from the shifted trajectory; rows: the
     initial value and the dynamics ``A_k dz_k + B_k du_k - dz_k+1``, the input bounds, the input rates, the soft
-    upper and lower rows ``G dz -+ s`` on nodes 1..N and the slacks' signs (see :class:`QPLayout`).
+    upper and lower rows ``G dz -+ s`` on nodes 1..N (a bound a node does not have is infinite, the row kept: one
+    layout) and the slacks' signs (see :class:`QPLayout`).
 
     Parameters
     ----------
