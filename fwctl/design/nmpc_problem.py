@@ -26,7 +26,8 @@ Cost (Gauss-Newton least squares, the nonlinear counterpart of the linear MPC's 
     the input increments. Terminal: the DARE solution ``P`` of the linear MPC's augmented model on the
     deviation ``delta(z_N)`` from that steady state (altitude and heading deviations expressed through
     the tracking errors, so that the quadratic form is invariant to the reference). Soft constraints:
-    bank ``|phi| <= phi_max`` and ``alpha_min <= alpha <= alpha_max`` with an L1 + L2 slack penalty.
+    bank ``|phi| <= phi_max`` (from node ``bank_bound_from`` on, see :class:`NMPCSettings`) and
+    ``alpha_min <= alpha <= alpha_max`` with an L1 + L2 slack penalty.
     Hard constraints: input position and rate limits.
 Steady-state targets
     Trims of the one model (level, wings-level) over the aircraft's airspeed envelope at the design
@@ -141,6 +142,20 @@ class NMPCSettings:
         too) from the state one sample ahead under the command already issued, so that the plan's first
         input is the one that acts next. Set by the comparison from its own ``compute_delay``
         (:mod:`fwctl.studies.compare`); default off (no delay).
+    bank_bound_from : int
+        First shooting node (1..N) on which the soft bank bound ``|phi| <= phi_max`` applies (the angle-of-
+        attack bounds apply on nodes 1..N). The bank has relative degree two in the aileron (``phi' ~ p``,
+        ``p' ~ L_da da``): the inputs move node k's bank by only ``~k^2 L_da da dt^2 / 2`` beyond what the first
+        node's state (measured or, with ``delay_compensation``, predicted) fixes, so a bound on the first nodes
+        is nearly uncontrollable and the exact penalty buys tenths of a degree there with large aileron moves.
+        Measured on the Cessna's climbing turn riding its 30 deg bound (one sample of computation delay,
+        compensated, calm; roll rate peak to peak and bank over 8-12 s): bound from node 1, node 1's predicted
+        bank overshot it by 0.1-0.4 deg, its multiplier sat on the exact penalty (1000: infeasible), the QP
+        answered with 5 deg aileron steps (OSQP at its iteration limit), a 9.4 rad/s roll oscillation (verdict
+        "lightly damped", zeta 0.048), 19.3 deg/s, bank 28.6-30.5 deg, one fallback; more accurate QPs made it
+        worse (the problem's, not the solver's); from node 2, node 2's multiplier still switched between 0 and
+        ~80 from sample to sample, 3.9 deg/s, 29.8-30.1 deg; from node 3 (default) 0.28 deg/s, 30.02-30.05 deg;
+        from node 4 0.34 deg/s, 30.12-30.17 deg.
     """
 
     N: int = 20
@@ -157,10 +172,13 @@ class NMPCSettings:
     steady_wind: tuple[float, float, float] = (0.0, 0.0, 0.0)
     jit: bool = True
     delay_compensation: bool = False
+    bank_bound_from: int = 3
 
     def __post_init__(self) -> None:
         if int(self.N) < 2:
             raise ValueError(f"NMPCSettings.N must be >= 2, got {self.N}")
+        if not 1 <= int(self.bank_bound_from) <= int(self.N):
+            raise ValueError(f"NMPCSettings.bank_bound_from must be in 1..N = {self.N}, got {self.bank_bound_from}")
         if not (math.isfinite(self.dt) and self.dt > 0.0):
             raise ValueError(f"NMPCSettings.dt must be positive, got {self.dt}")
         if not (math.isfinite(self.regularization) and self.regularization >= 0.0):
@@ -269,6 +287,16 @@ class NMPCProblem:
         w = min(max((va_ref - va[i]) / (va[i + 1] - va[i]), 0.0), 1.0)  # linear, held beyond the table
         vals = (1.0 - w) * tab[i, 1:] + w * tab[i + 1, 1:]
         return vals[:3], np.minimum(np.maximum(vals[3:], self.u_min), self.u_max)
+
+    def soft_bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Lower and upper soft bounds ``(N, ns)`` of shooting nodes 1..N (rows: nodes; columns: bank [rad],
+        angle of attack [rad]); the bank's are infinite on the nodes before ``NMPCSettings.bank_bound_from``."""
+        sl, N = self.settings.soft, self.N
+        lo = np.tile([-sl.phi_max, sl.alpha_min], (N, 1))
+        hi = np.tile([sl.phi_max, sl.alpha_max], (N, 1))
+        k = int(self.settings.bank_bound_from) - 1  # rows of nodes 1 .. bank_bound_from - 1
+        lo[:k, 0], hi[:k, 0] = -np.inf, np.inf
+        return lo, hi
 
     # -- symbolic functions -----------------------------------------------------------------------------
     def _x12(self, z: Any) -> Any:
