@@ -23,11 +23,7 @@ from fwctl.model.params import load_aircraft
 ROOT = Path(__file__).resolve().parents[1]
 DESIGNS = [(a, c) for a in ("aerosonde", "cessna172", "x8") for c in ("pid", "lqr", "mpc")]
 #: Designs whose file states no derivation yet (strict: a derivation added makes its entry fail here).
-NOT_YET = {
-    ("cessna172", "pid"): "being re-designed for the perturbed aircraft (issue 21)",
-    ("cessna172", "mpc"): "being re-designed for the perturbed aircraft (issue 21)",
-    ("x8", "pid"): "being re-designed for the perturbed aircraft (issue 21)",
-}
+NOT_YET: dict[tuple[str, str], str] = {}
 #: Issue 21's bound on one re-derivation [s], compared with the CPU time of the tuning (the wall time of an unloaded
 #: 2-core machine: the tuning runs in one process with one BLAS thread).
 TARGET_S = 60.0
@@ -57,7 +53,7 @@ def test_the_aerosonde_mpc_is_re_derived_by_fwctl_tune():
     _check("aerosonde", "mpc")
 
 
-def test_the_derivation_table_is_no_design_choice_and_states_the_start():
+def test_the_derivation_table_is_no_design_choice_and_states_the_start(tmp_path):
     ac = load_aircraft("aerosonde")
     assert "derivation" not in ac.design.for_controller("lqr")  # the loader skips it
     d = load_derivation(ac, "lqr")
@@ -65,9 +61,18 @@ def test_the_derivation_table_is_no_design_choice_and_states_the_start():
     start = start_aircraft(ac, d).design.for_controller("lqr")
     assert "delta_r" not in start and start["sideslip"] == 0.1  # the tuned one from its default, the others kept
     with pytest.raises(DerivationError, match=r"design\.pid\.derivation\] missing"):
-        load_derivation(load_aircraft("cessna172"), "pid")
+        load_derivation(load_aircraft(_without(tmp_path, "pid")), "pid")
     with pytest.raises(DerivationError, match="aircraft 'aerosonde' was not read from a file"):
         load_derivation(dataclasses.replace(ac, source="<dict>"), "lqr")
+
+
+def _without(tmp_path: Path, controller: str) -> str:
+    """The Aerosonde's file without its ``[design.<controller>.derivation]`` table (every shipped design has one)."""
+    text = (ROOT / "fwctl" / "data" / "aerosonde.toml").read_text(encoding="utf-8")
+    head, tail = text.split(f"[design.{controller}.derivation]\n", 1)
+    path = tmp_path / "aerosonde.toml"
+    path.write_text(head + tail[tail.index("\n[") :], encoding="utf-8")
+    return str(path)
 
 
 def _file(tmp_path: Path, derivation: str) -> str:
