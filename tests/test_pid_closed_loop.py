@@ -140,13 +140,14 @@ def _phase_margins(an) -> dict[str, float]:
 def test_inner_loops_keep_pm_cascade_with_the_outer_loops_closed(shipped):
     # pm_cascade is the margin the pitch and roll loops keep once the altitude and course loops are closed (the
     # outer crossovers are lowered until they do): measured by the analysis, within its grid's 1 deg. The Cessna
-    # (56 deg) and the X8 (58 deg) ship more than the default 50 deg for their perturbed aircraft' spread: with the
-    # old fixed 50 deg the Cessna kept 50.3 deg at delta_e and lost 9 deg of it on its CG-aft aircraft.
+    # (54.9 deg, derived by fwctl tune --rederive; the hand design had 56) and the X8 (58 deg) ship more than the
+    # default 50 deg for their perturbed aircraft' spread: with the old fixed 50 deg the Cessna kept 50.3 deg at
+    # delta_e and lost 9 deg of it on its CG-aft aircraft.
     ac, _, _, ctrl, an = shipped
     d = ctrl.gains.design
     pm = _phase_margins(an)
     assert min(pm["delta_e"], pm["delta_a"]) >= math.degrees(d.pm_cascade) - 1.0, (pm, math.degrees(d.pm_cascade))
-    expected = {"aerosonde": 50.0, "cessna172": 56.0, "x8": 58.0}[ac.name]
+    expected = {"aerosonde": 50.0, "cessna172": 54.91, "x8": 58.0}[ac.name]
     assert math.degrees(d.pm_cascade) == pytest.approx(expected, abs=0.01)
     with pytest.raises(ValueError, match="pm_cascade"):
         PIDDesign(pm_cascade=math.radians(95.0))
