@@ -26,6 +26,12 @@ Feedback (when the state arrives)
     ``NMPCSettings.delay_compensation`` the measured state is first propagated one shooting interval under
     the command already issued (a loop that applies each command one sample late).
 
+Servos (``NMPCSettings.servo_model``): the shooting state carries the aircraft's servo states
+(:mod:`fwctl.design.nmpc_problem`). The observation has none: the controller predicts them from the commands
+that act, exactly over each sample (the command just issued, or with ``delay_compensation`` the one issued a
+sample before, which the loop applies now), as the linear MPC's servo predictor does; the delay compensation
+then propagates them with the airframe through one shooting interval.
+
 Fallback (as the linear MPC's, :class:`fwctl.design.mpc.PlanFallback`): a QP that OSQP does not solve
 (or a non-finite linearization) never raises; the controller applies the remainder of the last good
 plan, then the LQR law of the linear MPC's augmented model at the design trim, and counts every such
@@ -435,6 +441,7 @@ class _NMPCRuntime:
     xi: FloatArray
     u_prev: FloatArray
     wind: FloatArray
+    w: FloatArray  # predicted servo states (absolute; NMPCProblem.ni entries)
     steps: int = 0
 
 
@@ -486,6 +493,7 @@ class NMPCController:
         self.u0 = np.asarray(lin.u0, dtype=float).copy()
         self._si = list(self.prob.states)
         self._ipsi = self._si.index(int(X.PSI))
+        self._w0 = self.prob.servo_rest @ self.u0
         self._lim = self.settings.limits.arrays()
         if self.settings.delay_compensation:  # the shooting interval, compiled, through its buffer interface
             nz = self.prob.nz
@@ -523,7 +531,8 @@ class NMPCController:
         tp_wind = np.asarray(getattr(self.tp, "wind", np.zeros(3)), dtype=float)
         if self.settings.wind_estimate and np.any(tp_wind):
             wind = tp_wind.copy()  # a run that starts at a trim in wind starts with that wind estimated
-        return _NMPCRuntime(xi=np.zeros(len(self.prob.tracked)), u_prev=self.u0.copy(), wind=wind)
+        return _NMPCRuntime(xi=np.zeros(len(self.prob.tracked)), u_prev=self.u0.copy(), wind=wind,
+                            w=self.prob.servo_rest @ self.u0)
 
     @property
     def last_info(self) -> dict[str, Any]:
@@ -535,7 +544,7 @@ class NMPCController:
         the trim."""
         self.airspeed_filter.reset()
         self._s = self._fresh()
-        z_init = np.concatenate([self.x0[self._si], np.zeros(len(self.prob.tracked))])
+        z_init = self.prob.shooting_state(self.x0[self._si], self._s.w, np.zeros(len(self.prob.tracked)))
         self.solver.reset(z_init, self.u0)
         self._p = self._params(np.array([-self.x0[X.PD], self.x0[X.PSI], self.tp.Va, 0.0]))
         self._prepare()
@@ -568,7 +577,7 @@ class NMPCController:
         ref_eff[it] = y_t[it] - e  # the clipped errors' references; an untracked sideslip keeps its reference
         p = self._params(ref_eff)
         z_pred = self.solver.Zb[0]
-        z_meas = np.concatenate([y[self._si], s.xi])
+        z_meas = self.prob.shooting_state(y[self._si], s.w, s.xi)
         ipsi = self._ipsi
         z_meas[ipsi] = z_pred[ipsi] + math.remainder(z_meas[ipsi] - z_pred[ipsi], 2.0 * math.pi)
         if st.delay_compensation:  # the state when this sample's command will act: one interval under u_prev
@@ -576,7 +585,8 @@ class NMPCController:
             self._deval()
             z_meas = self._zn.copy()
         # the linear MPC's coordinates, for the LQR fallback
-        dxs = state_deviation(y, self.x0)[self._si]
+        # (the servo states as deviations from their rest at the trim input)
+        dxs = np.concatenate([state_deviation(y, self.x0)[self._si], s.w - self._w0])
         du_prev = s.u_prev - a.u0
         r_lin = a.Ct @ dxs + a.Dt @ du_prev - e
         plan = self.solver.feedback(z_meas, p, self._u_ss, np.concatenate([dxs, s.xi]), r_lin, du_prev)
@@ -588,6 +598,8 @@ class NMPCController:
         at_lo = u_cmd <= np.maximum(lo, s.u_prev - rate * self.dt) + tol
         sign = np.where(sign != 0.0, sign, np.where(at_hi, 1.0, np.where(at_lo, -1.0, 0.0)))
         s.xi = conditional_integrate(s.xi, st.error_limits.integrable(e_raw, tracked), self.dt, a.K[:, a.nx:], sign)
+        if self.prob.ni:  # the servo predictor, driven by the command that acts over the next sample
+            s.w = self.prob.servo_Ad @ s.w + self.prob.servo_Bd @ (s.u_prev if st.delay_compensation else u)
         s.u_prev = u
         s.steps += 1
         self._p = p

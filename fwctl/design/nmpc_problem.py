@@ -9,7 +9,10 @@ Prediction model
     the full 12-state model with the inputs held. The shooting state is the linear MPC's ``"full"``
     augmented state ``z = (x_sub, xi)``: the 10 states that act on the dynamics or the tracked outputs
     (pn and pe are ignorable on a flat earth, as in :func:`fwctl.design.linear_common.subsystem`) plus
-    four integrators of the tracked-output errors.
+    four integrators of the tracked-output errors. With ``NMPCSettings.servo_model`` the aircraft's servo states
+    (absolute positions [rad, -] and surface rates divided by omega0, :mod:`fwctl.design.servo_model`) follow the
+    10, ``z = (x_sub, x_servo, xi)``, the inputs are the servo commands: within a shooting interval the servos
+    are integrated exactly (they are linear) and the airframe's RK4 stages see their positions at the stage times.
 Offset-free tracking: integral states
     ``xi[k+1] = xi[k] + dt e(x_k)`` with ``e = (h - h_r, wrap(chi - chi_r), Va - Va_r, beta - beta_r)``,
     fed each sample with the *measured* error (conditional integration and integration zone as the
@@ -51,9 +54,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fwctl.design.airspeed_filter import measured_wind
-from fwctl.design.linear_common import TRACKED, AugmentedModel, augment, subsystem
+from fwctl.design.linear_common import TRACKED, AugmentedModel, augment, c2d_zoh, subsystem
 from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
 from fwctl.design.mpc_qp import OSQPSettings, SoftConstraints
+from fwctl.design.servo_model import ServoDynamics, servo_dynamics
 from fwctl.model.compile import compiled_or_interpreted
 from fwctl.model.dynamics import Model, air_data, rk4_expr
 from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
@@ -156,6 +160,12 @@ class NMPCSettings:
         worse (the problem's, not the solver's); from node 2, node 2's multiplier still switched between 0 and
         ~80 from sample to sample, 3.9 deg/s, 29.8-30.1 deg; from node 3 (default) 0.28 deg/s, 30.02-30.05 deg;
         from node 4 0.34 deg/s, 30.12-30.17 deg.
+    servo_model : bool
+        Predict through the aircraft's servos (its ``[actuators]`` section, :func:`fwctl.design.servo_model.servo_dynamics`,
+        the small-signal dynamics the LQR and the linear MPC design on): the servo states follow the airframe's in the
+        shooting state, driven by the commanded inputs, and the controller predicts their current values from the
+        commands it issued (the observation has none). False, or an aircraft whose actuators have no states: the
+        airframe alone, its inputs acting at once.
     """
 
     N: int = 20
@@ -173,6 +183,7 @@ class NMPCSettings:
     jit: bool = True
     delay_compensation: bool = False
     bank_bound_from: int = 3
+    servo_model: bool = False
 
     def __post_init__(self) -> None:
         if int(self.N) < 2:
@@ -222,7 +233,15 @@ class NMPCProblem:
     states : tuple of int
         Indices (X layout) of the shooting states.
     nx, nz, nu, ns : int
-        Shooting states, augmented states, inputs, soft constraints per stage.
+        Airframe shooting states, augmented states, inputs, soft constraints per stage.
+    servo : ServoDynamics or None
+        The servos of the prediction (``NMPCSettings.servo_model``), None without.
+    ni : int
+        Servo states of the shooting state (after the ``nx`` airframe ones; 0 without servo model).
+    servo_rest : ndarray, shape (ni, nu)
+        Servo state at rest under a constant command ``c``: ``servo_rest @ c`` (positions ``c``, rates 0).
+    servo_Ad, servo_Bd : ndarray, shapes (ni, ni), (ni, nu)
+        The servos over one sample (exact), the controller's predictor of their current state.
     """
 
     def __init__(self, model: Model, lin: Any, tp: TrimPoint, settings: NMPCSettings) -> None:
@@ -236,14 +255,25 @@ class NMPCProblem:
         # the shooting problem has every input (NU): a rudder without effect (a flying wing) stays in it, held
         # by its input weight, while its sideslip is not tracked (``subsystem`` drops both)
         sub = dataclasses.replace(sub, inputs=tuple(range(NU)))
-        self.aug: AugmentedModel = augment(lin, self.dt, sub, settings.weights)
+        self.servo: ServoDynamics | None = servo_dynamics(model.aircraft) if settings.servo_model else None
+        self.aug: AugmentedModel = augment(lin, self.dt, sub, settings.weights, servo=self.servo)
         self.states = tuple(self.aug.sub.states)
         self.nx = len(self.states)
+        self.ni = self.aug.ni
+        if self.servo is not None and self.ni:
+            As, Bs, _, _, _ = self.servo.continuous(tuple(range(NU)))
+            self._servo_AB = (As, Bs)
+            self.servo_rest = -np.linalg.solve(As, Bs)
+            self.servo_Ad, self.servo_Bd = c2d_zoh(As, Bs, self.dt)
+        else:
+            self._servo_AB = None
+            self.servo_rest = np.zeros((0, NU))
+            self.servo_Ad, self.servo_Bd = np.zeros((0, 0)), np.zeros((0, NU))
         #: tracked outputs (``TRACKED`` order; a flying wing without rudder has no sideslip) and their rows in
         #: the four errors of :meth:`_errors`
         self.tracked = tuple(self.aug.sub.tracked)
         self.it = np.array([TRACKED.index(n) for n in self.tracked], dtype=np.intp)
-        self.nz = self.nx + len(self.tracked)
+        self.nz = self.nx + self.ni + len(self.tracked)
         self.nu = NU
         self.ns = 2
         w = settings.weights
@@ -253,11 +283,21 @@ class NMPCProblem:
         self.R = w.input_weights()
         self.Rd = w.rate_weights(self.dt)
         P = 0.5 * (self.aug.P + self.aug.P.T)
-        self.L = np.linalg.cholesky(P + 1e-12 * np.eye(self.nz) * np.trace(P))
+        if self.ni:  # the servo states minimized out of the terminal cost (their steady state u_ss is no stage
+            # parameter): the Schur complement, the DARE cost-to-go with the servos at their best value
+            ks = np.r_[0 : self.nx, self.nx + self.ni : self.nz]
+            ds = np.arange(self.nx, self.nx + self.ni)
+            P = P[np.ix_(ks, ks)] - P[np.ix_(ks, ds)] @ np.linalg.solve(P[np.ix_(ds, ds)], P[np.ix_(ds, ks)])
+            P = 0.5 * (P + P.T)
+        self.L = np.linalg.cholesky(P + 1e-12 * np.eye(P.shape[0]) * np.trace(P))
         u_min, u_max, rate = settings.limits.arrays()
         self.u_min, self.u_max, self.rate_step = u_min, u_max, rate * self.dt
         self._build_targets(tp)
         self._build_functions()
+
+    def shooting_state(self, x_sub: FloatArray, x_servo: FloatArray, xi: FloatArray) -> FloatArray:
+        """The shooting state ``(x_sub, x_servo, xi)`` (nz,) of airframe states, servo states (ni) and integrators."""
+        return np.concatenate([x_sub, x_servo, xi]).astype(float)
 
     # -- steady-state targets ---------------------------------------------------------------------------
     def _build_targets(self, tp: TrimPoint) -> None:
@@ -317,7 +357,8 @@ class NMPCProblem:
         return e, alpha, beta, ca.vertcat(ur, vr, wr)
 
     def _deviation(self, z: Any, p: Any) -> tuple[Any, Any, Any]:
-        """Deviation ``delta`` (nz) from the reference's steady state, the errors and alpha."""
+        """Deviation ``delta`` (nz - ni: airframe states and integrators, no servo state) from the reference's
+        steady state, the errors and alpha."""
         x12 = self._x12(z)
         e, alpha, beta, vr = self._errors(x12, p)
         d = []
@@ -336,22 +377,42 @@ class NMPCProblem:
                 d.append(x12[i] - p[9])
             else:
                 d.append(x12[i])
-        return ca.vertcat(*d, z[self.nx:]), e, alpha
+        return ca.vertcat(*d, z[self.nx + self.ni:]), e, alpha
 
     def _build_functions(self) -> None:
-        nz, nu, nx = self.nz, self.nu, self.nx
+        nz, nu, nx, ni = self.nz, self.nu, self.nx, self.ni
         z, u, p = ca.SX.sym("z", nz), ca.SX.sym("u", nu), ca.SX.sym("p", NP)
         x12 = self._x12(z)
         wind = ca.vertcat(p[_IW], 0.0, 0.0, 0.0)
         h = self.dt / int(self.settings.substeps)
         xn = x12
-        for _ in range(int(self.settings.substeps)):
-            xn = rk4_expr(self.model.f, xn, u, wind, h)
+        xs = z[nx : nx + ni]
+        if self._servo_AB is None:
+            for _ in range(int(self.settings.substeps)):
+                xn = rk4_expr(self.model.f, xn, u, wind, h)
+        else:  # servos exact (linear), the airframe's RK4 stages at their positions at the stage times
+            As, Bs = self._servo_AB
+            _, _, Cs, Ds, _ = self.servo.continuous(tuple(range(NU)))  # type: ignore[union-attr]
+            Eh, Gh = c2d_zoh(As, Bs, h / 2.0)
+            E1, G1 = c2d_zoh(As, Bs, h)
+            f = self.model.f
+            for _ in range(int(self.settings.substeps)):
+                u0_ = ca.mtimes(Cs, xs) + ca.mtimes(Ds, u)
+                xs_h = ca.mtimes(Eh, xs) + ca.mtimes(Gh, u)
+                uh = ca.mtimes(Cs, xs_h) + ca.mtimes(Ds, u)
+                xs = ca.mtimes(E1, xs) + ca.mtimes(G1, u)
+                u1 = ca.mtimes(Cs, xs) + ca.mtimes(Ds, u)
+                k1 = f(xn, u0_, wind)
+                k2 = f(xn + h / 2 * k1, uh, wind)
+                k3 = f(xn + h / 2 * k2, uh, wind)
+                k4 = f(xn + h * k3, u1, wind)
+                xn = xn + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         delta, e, alpha = self._deviation(z, p)
         e = ca.vertcat(*[e[int(i)] for i in self.it])  # the tracked errors
-        xi_next = z[nx:] + self.dt * e
-        F = ca.vertcat(*[xn[i] for i in self.states], xi_next)
-        rho = ca.vertcat(self.wx * delta[:nx], self.wy * e, self.wi * z[nx:])
+        xi = z[nx + ni:]
+        xi_next = xi + self.dt * e
+        F = ca.vertcat(*[xn[i] for i in self.states], xs, xi_next)
+        rho = ca.vertcat(self.wx * delta[:nx], self.wy * e, self.wi * xi)
         soft = ca.vertcat(z[self.states.index(int(X.PHI))], alpha)
         rho_N = ca.mtimes(self.L.T, delta)
         # exact (NLP) functions, shared with IPOPT
@@ -374,7 +435,7 @@ class NMPCProblem:
         self.sp_HN = out[1][0].sparsity()
         self.sp_S = Jsoft.sparsity()
         # constant (-dt on the integrator rows): the references enter the dynamics affinely
-        z_trim = np.concatenate([self.tp.x[list(self.states)], np.zeros(len(self.tracked))])
+        z_trim = self.shooting_state(self.tp.x[list(self.states)], self.servo_rest @ self.tp.u, np.zeros(len(self.tracked)))
         p_trim = np.concatenate([np.zeros(3), [self.tp.altitude, 0.0, self.tp.Va, 0.0], self.target(self.tp.Va)[0]])
         self.dF_dpa = ca.Function("dfp", [z, u, p], [ca.jacobian(F, pa)])(z_trim, self.tp.u, p_trim).full()
         if not np.all(np.isfinite(self.dF_dpa)):
@@ -416,7 +477,7 @@ def stage_functions(prob: NMPCProblem, jit: bool) -> tuple[ca.Function, ca.Funct
     without a C compiler the CasADi virtual machine evaluates them (about 5x slower).
     """
     st = prob.settings
-    key = "stage:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights)) + str(jit)
+    key = "stage:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights, st.servo_model)) + str(jit)
     if key not in PROBLEM_CACHE:
         fns = [prob.stage_lin, prob.term_lin]
         if jit:
@@ -445,7 +506,7 @@ def prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
 def dyn_function(prob: NMPCProblem, jit: bool) -> ca.Function:
     """The shooting interval ``(z, u, p) -> z_next`` (:attr:`NMPCProblem.f_dyn`), compiled to C (disk-cached)."""
     st = prob.settings
-    key = "dyn:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights)) + str(jit)
+    key = "dyn:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights, st.servo_model)) + str(jit)
     if key not in PROBLEM_CACHE:
         fn = prob.f_dyn
         if jit:

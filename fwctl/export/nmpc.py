@@ -154,6 +154,9 @@ def nmpc_export(ctrl: Any) -> NMPCExport:
     st, solver, prob = ctrl.settings, ctrl.solver, ctrl.prob
     if st.delay_compensation:
         raise ValueError("the nmpc export has no delay compensation (NMPCSettings.delay_compensation=False)")
+    if prob.ni:
+        raise ValueError("the nmpc export has no servo model: its C step neither carries nor predicts the servo "
+                         "states (NMPCSettings.servo_model=False)")
     if not st.osqp.warm_start or st.osqp.time_limit is not None or st.osqp.polish:
         raise ValueError("the nmpc export needs OSQP warm-started, without a time limit and without polishing")
     if solver._prob is None or not hasattr(solver._prob, "codegen"):
