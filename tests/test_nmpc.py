@@ -351,3 +351,78 @@ def test_no_roll_jitter_riding_the_bank_bound():
         bank[first] = math.degrees(np.abs(tr.x[w, X.PHI]).max())
     assert p2p[1] > 8.0 and p2p[3] < 1.0, p2p
     assert bank[3] <= math.degrees(ac.limits.phi_max) + 1.0, bank
+
+
+def test_servo_model_predicts_the_plant_with_servos(cessna):
+    """With ``servo_model`` the shooting interval predicts the plant that flies the Cessna's servos (second-order
+    surfaces, omega0 25 rad/s, throttle lag 0.5 s): eight shooting intervals (0.4 s) of an elevator step, an aileron
+    doublet and a throttle step from the trim, small enough to stay off the surface rate limit (linear servos), against
+    the harness's actuated plant (10 ms steps, 10 RK4 sub-steps each). Measured largest error over the nodes relative to
+    the largest response: bank 0.04 %, roll rate 0.07 %, pitch rate 0.08 %, w 0.16 %; the airframe alone (the inputs
+    acting at once) 38 %, 62 %, 37 %, 28 %."""
+    from fwctl.design.nmpc_problem import NMPCProblem, stage_param
+    from fwctl.model.actuators import ActuatedModel
+
+    sc = standard_scenario("climbing-turn", cessna)
+    tp, model = sc.trim, model_for(cessna)
+    lin = linearize(model, tp)
+    plant = ActuatedModel(cessna)
+    dt, n = 0.05, 8
+    cmds = [tp.u + np.array([-0.03 if k < 4 else 0.0, 0.02 if k < 3 else -0.01, 0.0, 0.2]) for k in range(n)]
+    x, xa = tp.x.copy(), plant.initial_state(tp.u)
+    xs = [x]
+    for c in cmds:
+        for _ in range(5):
+            x, xa, _ = plant.step(x, xa, c, dt / 5)
+        xs.append(x)
+    truth = np.array(xs)
+    chans = (X.PHI, X.P, X.Q, X.W)
+    rel = {}
+    for servo in (False, True):
+        st = dataclasses.replace(nmpc_settings(cessna, lin, dt, 20), servo_model=servo)
+        prob = NMPCProblem(model, lin, tp, st)
+        assert prob.ni == (7 if servo else 0)  # three surfaces (position, rate) and the throttle
+        p = stage_param(np.zeros(3), np.array([tp.altitude, 0.0, tp.Va, 0.0]), prob.target(tp.Va)[0])
+        z = prob.shooting_state(tp.x[list(prob.states)], prob.servo_rest @ tp.u, np.zeros(len(prob.tracked)))
+        zs = [z]
+        for c in cmds:
+            z = np.asarray(prob.f_dyn(z, c, p)).ravel()
+            zs.append(z)
+        zs = np.array(zs)
+        rel[servo] = {int(i): float(np.abs(zs[:, prob.states.index(int(i))] - truth[:, i]).max()
+                                    / np.abs(truth[:, i] - tp.x[i]).max()) for i in chans}  # fmt: skip
+    assert all(v < 0.01 for v in rel[True].values()), rel
+    assert all(v > 0.2 for v in rel[False].values()), rel
+
+
+def test_servo_model_predicts_the_servo_states_from_the_commands(cessna):
+    """The controller's servo states (not observed) follow the plant's actuator states: Cessna climbing turn, 4 s,
+    one sample of computation delay compensated, servo model on; the predicted surface positions against the
+    plant's (the applied inputs of the recorded run): median error 0.001-0.003 deg; largest 0.57 deg at the roll-in
+    (1.1-1.6 s), where the plant's servos run into their 60 deg/s rate limit, which the linear predictor leaves out (as
+    the LQR's and the linear MPC's do). Predicted from the command just issued instead of the one acting (wrong under
+    the delay): median 0.008-0.23 deg."""
+    sc = standard_scenario("climbing-turn", cessna, duration=4.0)
+    model = model_for(cessna)
+    lin = linearize(model, sc.trim)
+    st = dataclasses.replace(nmpc_settings(cessna, lin, 0.05, 20), servo_model=True, delay_compensation=True)
+    ctrl = NMPCController(model, lin, sc.trim, st)
+    seen = []
+    step = ctrl.step
+
+    def spy(t, y, ref):
+        seen.append((t, ctrl._s.w.copy()))
+        return step(t, y, ref)
+
+    ctrl.step = spy
+    tr = run(sc, ctrl, compute_delay=True)
+    assert not tr.diverged and ctrl.stats()["fallbacks"] == 0
+    t_pred = np.array([s[0] for s in seen])
+    w = np.array([s[1] for s in seen])
+    pos = [0, 2, 4]  # servo_delta_e, servo_delta_a, servo_delta_r (position, rate / omega0 each), then the throttle
+    i = np.searchsorted(tr.t, t_pred - 1e-9)
+    assert np.allclose(tr.t[i], t_pred, atol=1e-9)
+    err = np.abs(w[:, pos] - tr.u[i, :3])
+    assert np.degrees(np.median(err, axis=0)).max() < 0.01, np.degrees(np.median(err, axis=0))
+    assert np.degrees(err.max()) < 1.0, np.degrees(err.max(axis=0))
+    assert np.median(np.abs(w[:, 6] - tr.u[i, 3])) < 1e-4
