@@ -227,6 +227,27 @@ def test_nmpc_export_refuses_delay_compensation():
         nmpc_export(py)
 
 
+def test_nmpc_export_refuses_the_servo_model():
+    """The C step carries no servo state: a servo-model NMPC is refused, naming the setting."""
+    import dataclasses
+
+    from fwctl.design.nmpc import NMPCController
+    from fwctl.design.registry import nmpc_settings
+    from fwctl.export.nmpc import nmpc_export
+    from fwctl.model.linearize import linearize
+    from fwctl.sim.harness import model_for
+
+    ac = load_aircraft("aerosonde")
+    tp = standard_scenario("altitude-step", ac).trim
+    model = model_for(ac)
+    lin = linearize(model, tp)
+    st = dataclasses.replace(nmpc_settings(ac, lin, 0.05, 20), servo_model=True)
+    py = NMPCController(model, lin, tp, st)
+    assert py.prob.ni == 7
+    with pytest.raises(ValueError, match="servo_model"):
+        nmpc_export(py)
+
+
 def test_cli_nmpc_export_and_sil(exports, tmp_path):
     from fwctl.cli.app import main
 

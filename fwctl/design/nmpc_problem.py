@@ -161,11 +161,12 @@ class NMPCSettings:
         ~80 from sample to sample, 3.9 deg/s, 29.8-30.1 deg; from node 3 (default) 0.28 deg/s, 30.02-30.05 deg;
         from node 4 0.34 deg/s, 30.12-30.17 deg.
     servo_model : bool
-        Predict through the aircraft's servos (its ``[actuators]`` section, :func:`fwctl.design.servo_model.servo_dynamics`,
-        the small-signal dynamics the LQR and the linear MPC design on): the servo states follow the airframe's in the
-        shooting state, driven by the commanded inputs, and the controller predicts their current values from the
-        commands it issued (the observation has none). False, or an aircraft whose actuators have no states: the
-        airframe alone, its inputs acting at once.
+        Predict through the aircraft's servos (its ``[actuators]`` section,
+        :func:`fwctl.design.servo_model.servo_dynamics`, the small-signal dynamics the LQR and the linear MPC design
+        on): the servo states follow the airframe's in the shooting state, driven by the commanded inputs, and the
+        controller predicts their current values from the commands it issued (the observation has none). False, or
+        an aircraft whose actuators have no states: the airframe alone, its inputs acting at once. Default off: the C
+        export (:mod:`fwctl.export.nmpc`) has no servo states yet and refuses it.
     """
 
     N: int = 20
@@ -283,13 +284,8 @@ class NMPCProblem:
         self.R = w.input_weights()
         self.Rd = w.rate_weights(self.dt)
         P = 0.5 * (self.aug.P + self.aug.P.T)
-        if self.ni:  # the servo states minimized out of the terminal cost (their steady state u_ss is no stage
-            # parameter): the Schur complement, the DARE cost-to-go with the servos at their best value
-            ks = np.r_[0 : self.nx, self.nx + self.ni : self.nz]
-            ds = np.arange(self.nx, self.nx + self.ni)
-            P = P[np.ix_(ks, ks)] - P[np.ix_(ks, ds)] @ np.linalg.solve(P[np.ix_(ds, ds)], P[np.ix_(ds, ks)])
-            P = 0.5 * (P + P.T)
-        self.L = np.linalg.cholesky(P + 1e-12 * np.eye(P.shape[0]) * np.trace(P))
+        # (with servo states: their deviation from their rest at the trim input, see _deviation)
+        self.L = np.linalg.cholesky(P + 1e-12 * np.eye(self.nz) * np.trace(P))
         u_min, u_max, rate = settings.limits.arrays()
         self.u_min, self.u_max, self.rate_step = u_min, u_max, rate * self.dt
         self._build_targets(tp)
@@ -357,8 +353,8 @@ class NMPCProblem:
         return e, alpha, beta, ca.vertcat(ur, vr, wr)
 
     def _deviation(self, z: Any, p: Any) -> tuple[Any, Any, Any]:
-        """Deviation ``delta`` (nz - ni: airframe states and integrators, no servo state) from the reference's
-        steady state, the errors and alpha."""
+        """Deviation ``delta`` (nz) from the reference's steady state (the servo states' from their rest at the
+        trim), the errors and alpha."""
         x12 = self._x12(z)
         e, alpha, beta, vr = self._errors(x12, p)
         d = []
@@ -377,6 +373,10 @@ class NMPCProblem:
                 d.append(x12[i] - p[9])
             else:
                 d.append(x12[i])
+        # the servo states: from their rest at the trim input (the reference's steady input u_ss is no stage
+        # parameter; minimized out of the terminal cost instead, the Schur complement of P, the Cessna's throttle lag
+        # let the airspeed wander by 0.4 m/s RMS on the climbing turn)
+        d += [z[self.nx + j] - v for j, v in enumerate(self.servo_rest @ self.tp.u)]
         return ca.vertcat(*d, z[self.nx + self.ni:]), e, alpha
 
     def _build_functions(self) -> None:
@@ -435,7 +435,8 @@ class NMPCProblem:
         self.sp_HN = out[1][0].sparsity()
         self.sp_S = Jsoft.sparsity()
         # constant (-dt on the integrator rows): the references enter the dynamics affinely
-        z_trim = self.shooting_state(self.tp.x[list(self.states)], self.servo_rest @ self.tp.u, np.zeros(len(self.tracked)))
+        z_trim = self.shooting_state(self.tp.x[list(self.states)], self.servo_rest @ self.tp.u,
+                                     np.zeros(len(self.tracked)))
         p_trim = np.concatenate([np.zeros(3), [self.tp.altitude, 0.0, self.tp.Va, 0.0], self.target(self.tp.Va)[0]])
         self.dF_dpa = ca.Function("dfp", [z, u, p], [ca.jacobian(F, pa)])(z_trim, self.tp.u, p_trim).full()
         if not np.all(np.isfinite(self.dF_dpa)):
@@ -477,7 +478,8 @@ def stage_functions(prob: NMPCProblem, jit: bool) -> tuple[ca.Function, ca.Funct
     without a C compiler the CasADi virtual machine evaluates them (about 5x slower).
     """
     st = prob.settings
-    key = "stage:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights, st.servo_model)) + str(jit)
+    stage_def = (st.dt, st.substeps, st.weights, st.servo_model)
+    key = "stage:" + problem_key(prob.model, prob.lin, prob.tp, stage_def) + str(jit)
     if key not in PROBLEM_CACHE:
         fns = [prob.stage_lin, prob.term_lin]
         if jit:
@@ -506,7 +508,8 @@ def prep_function(prob: NMPCProblem, jit: bool) -> ca.Function:
 def dyn_function(prob: NMPCProblem, jit: bool) -> ca.Function:
     """The shooting interval ``(z, u, p) -> z_next`` (:attr:`NMPCProblem.f_dyn`), compiled to C (disk-cached)."""
     st = prob.settings
-    key = "dyn:" + problem_key(prob.model, prob.lin, prob.tp, (st.dt, st.substeps, st.weights, st.servo_model)) + str(jit)
+    stage_def = (st.dt, st.substeps, st.weights, st.servo_model)
+    key = "dyn:" + problem_key(prob.model, prob.lin, prob.tp, stage_def) + str(jit)
     if key not in PROBLEM_CACHE:
         fn = prob.f_dyn
         if jit:
