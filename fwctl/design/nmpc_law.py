@@ -23,7 +23,7 @@ EXTRA_CONSTANTS: tuple[str, ...] = ("wind_k", "steady_n", "steady_e", "steady_d"
 
 
 def pre_function(states: tuple[int, ...], tracked: tuple[str, ...], it: tuple[int, ...], wind_mode: str,
-                 filter_on: bool) -> ca.Function:  # fmt: skip
+                 filter_on: bool, ni: int = 0) -> ca.Function:  # fmt: skip
     """``fwctl_nmpc_pre(s, y, ref, c) -> (z_meas, wind, ref_eff, v, e_raw, s_mid, flag)``: the NMPC's step before
     its QP, as :meth:`fwctl.design.nmpc.NMPCController.step` computes it.
 
@@ -39,6 +39,10 @@ def pre_function(states: tuple[int, ...], tracked: tuple[str, ...], it: tuple[in
         (``wind_k``), or the constant ``steady_*``.
     filter_on : bool
         The airspeed filter is enabled (its airspeed is the fed-back one).
+    ni : int
+        Servo states of the prediction (``NMPCSettings.servo_model``): the state carries their prediction ``w_k`` as
+        deviations from their rest at the trim input, the constants that rest ``w0_k`` after :data:`EXTRA_CONSTANTS`
+        (the shooting state holds them absolute, ``w0_k + w_k``), ``mpc_post`` with ``ni`` propagates them.
 
     Notes
     -----
@@ -53,8 +57,10 @@ def pre_function(states: tuple[int, ...], tracked: tuple[str, ...], it: tuple[in
 
     if wind_mode not in ("filter", "lowpass", "steady"):
         raise ValueError(f"unknown wind mode {wind_mode!r}")
-    nx, nt = len(states), len(tracked)
-    sn, cn = state_layout(tracked, 0), (*constant_layout(nx, NU, tracked, 0), *EXTRA_CONSTANTS)
+    nm, nt = len(states), len(tracked)
+    nx = nm + ni
+    sn = state_layout(tracked, ni)
+    cn = (*constant_layout(nx, NU, tracked, ni), *EXTRA_CONSTANTS, *(f"w0_{k}" for k in range(ni)))
     sv, yv, rv, cv = ca.SX.sym("s", len(sn)), ca.SX.sym("y", NOBS), ca.SX.sym("ref", 4), ca.SX.sym("c", len(cn))
     c = {k: cv[i] for i, k in enumerate(cn)}
     s = {k: sv[i] for i, k in enumerate(sn)}
@@ -84,11 +90,12 @@ def pre_function(states: tuple[int, ...], tracked: tuple[str, ...], it: tuple[in
     for j, i in enumerate(it):
         ref_eff[i] = y_t[i] - e[j]
     xi = [s[f"xi_{t}"] for t in tracked]
-    z_meas = [y[i] for i in states] + xi
+    w = [s[f"w_{k}"] for k in range(ni)]
+    z_meas = [y[i] for i in states] + [c[f"w0_{k}"] + w[k] for k in range(ni)] + xi
     dx = [y[i] - c[f"x0_{i}"] for i in range(NX)]
     for i in (Obs.PHI, Obs.THETA, Obs.PSI):
         dx[i] = _wrap_pi(dx[i])
-    dxs = [dx[i] for i in states]
+    dxs = [dx[i] for i in states] + w
     du_prev = [s[f"u_prev_{i}"] - c[f"u0_{i}"] for i in range(NU)]
     r_lin = [_dot([c[f"Ct_{r}_{k}"] for k in range(nx)], dxs) + _dot([c[f"Dt_{r}_{k}"] for k in range(NU)], du_prev)
              - e[r] for r in range(nt)]  # fmt: skip

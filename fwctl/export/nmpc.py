@@ -154,9 +154,6 @@ def nmpc_export(ctrl: Any) -> NMPCExport:
     st, solver, prob = ctrl.settings, ctrl.solver, ctrl.prob
     if st.delay_compensation:
         raise ValueError("the nmpc export has no delay compensation (NMPCSettings.delay_compensation=False)")
-    if prob.ni:
-        raise ValueError("the nmpc export has no servo model: its C step neither carries nor predicts the servo "
-                         "states (NMPCSettings.servo_model=False)")
     if not st.osqp.warm_start or st.osqp.time_limit is not None or st.osqp.polish:
         raise ValueError("the nmpc export needs OSQP warm-started, without a time limit and without polishing")
     if solver._prob is None or not hasattr(solver._prob, "codegen"):
@@ -169,8 +166,9 @@ def nmpc_export(ctrl: Any) -> NMPCExport:
     filt = ctrl.airspeed_filter
     filter_on = bool(filt.settings.enabled)
     wind_mode = ("filter" if filter_on else "lowpass") if st.wind_estimate else "steady"
-    pre = pre_function(states, tracked, tuple(int(i) for i in prob.it), wind_mode, filter_on)
-    post = renamed(mpc_functions(states, tuple(range(NU)), tracked, compiled=False)[1], "fwctl_nmpc_post")
+    ni = int(prob.ni)
+    pre = pre_function(states, tracked, tuple(int(i) for i in prob.it), wind_mode, filter_on, ni)
+    post = renamed(mpc_functions(states, tuple(range(NU)), tracked, compiled=False, ni=ni)[1], "fwctl_nmpc_post")
     prep = renamed(prep_function(prob, False), "fwctl_nmpc_prep")
     warm = renamed(warm_function(prob, False), "fwctl_nmpc_warm")
     lo, hi, rate = st.limits.arrays()
@@ -178,9 +176,11 @@ def nmpc_export(ctrl: Any) -> NMPCExport:
     tol = 2.0 * st.osqp.bound_margin + 1e-6
     consts = np.concatenate([np.asarray(v, dtype=float).ravel() for v in (
         ctrl.x0, a.u0, lo, hi, rate * ctrl.dt, elim, a.Ct, a.Dt, a.K[:, a.nx:],
-        [ctrl.dt, tol, float(filter_on), filt.blend, float(filt.startup_samples), 0.0],
-        [1.0 - math.exp(-ctrl.dt / st.wind_tau)], st.steady_wind)])  # fmt: skip
-    names = state_layout(tracked, 0)
+        [ctrl.dt, tol, float(filter_on), filt.blend, float(filt.startup_samples), 0.0], prob.servo_Ad, prob.servo_Bd,
+        [1.0 - math.exp(-ctrl.dt / st.wind_tau)], st.steady_wind, prob.servo_rest @ ctrl.u0)])  # fmt: skip
+    names = state_layout(tracked, ni)
+    if consts.size != pre.size1_in(3) or len(names) != pre.size1_in(0):
+        raise RuntimeError("internal error: the nmpc export's constants or state do not match fwctl_nmpc_pre's layout")
     s0 = np.zeros(len(names))
     s0[nt : nt + NU] = ctrl.u0
     fresh = ctrl._fresh()
@@ -195,7 +195,7 @@ def nmpc_export(ctrl: Any) -> NMPCExport:
     rows = [np.flatnonzero(Mu[i]) for i in range(Mu.shape[0])]
     p_init = np.asarray(ctrl._p, dtype=float)
     u_ss_init = np.asarray(ctrl._u_ss, dtype=float)
-    z_init = np.concatenate([ctrl.x0[list(states)], np.zeros(nt)])
+    z_init = prob.shooting_state(ctrl.x0[list(states)], prob.servo_rest @ ctrl.u0, np.zeros(nt))
     ints = {
         "rti_P_dyn": solver._P_dyn, "rti_P_diag": solver._P_diag, "rti_A_dst": solver._A_dst,
         "rti_A_src": solver._A_src, "rti_shift_y": solver.shift_y,
