@@ -333,7 +333,8 @@ def test_no_roll_jitter_riding_the_bank_bound():
     comparison flies it), 12 s. With the bound on node 1 as well (``bank_bound_from=1``) the exact penalty traded
     tenths of a degree of node 1's nearly input-independent bank for 5 deg aileron steps: the roll rate
     jittered by 19.3 deg/s peak to peak over 8-12 s (bank 28.6-30.5 deg); from node 3 on (default) by 0.28 deg/s
-    (30.02-30.05 deg)."""
+    (30.02-30.05 deg). Measured with the airframe-only prediction (``servo_model=False``, pinned here); with the servo
+    model the node-1 bound no longer jitters either (0.43 / 0.42 deg/s from node 1 / 3)."""
     from fwctl.model.params import load_aircraft
 
     ac = load_aircraft("cessna172")
@@ -342,7 +343,8 @@ def test_no_roll_jitter_riding_the_bank_bound():
     lin = linearize(model, sc.trim)
     p2p, bank = {}, {}
     for first in (1, 3):
-        st = dataclasses.replace(nmpc_settings(ac, lin, 0.05, 20), delay_compensation=True, bank_bound_from=first)
+        st = dataclasses.replace(nmpc_settings(ac, lin, 0.05, 20), delay_compensation=True, bank_bound_from=first,
+                                 servo_model=False)
         ctrl = NMPCController(model, lin, sc.trim, st)
         tr = run(sc, ctrl, compute_delay=True)
         assert not tr.diverged and (first == 1 or ctrl.stats()["fallbacks"] == 0)  # 1: one fallback
