@@ -14,7 +14,8 @@ Preparation (after the input is sent, before the next state arrives)
     which re-runs OSQP's Ruiz equilibration if enabled and refactorizes the KKT matrix: the largest cost of
     a sample; with the NMPC's 2 scaling iterations ~0.18 ms here, with OSQP's 10 0.32 ms, see
     :func:`fwctl.design.registry.nmpc_settings`; in the exported C step ~250 us of thread CPU time at a load of 10,
-    the factorization of the 988 x 988 KKT matrix most of it, see :mod:`fwctl.export.nmpc`).
+    the factorization of the 988 x 988 KKT matrix most of it, see :mod:`fwctl.export.nmpc`; measured before the
+    servo model, whose seven servo states make it 1282 x 1282).
 Feedback (when the state arrives)
     The measured state enters the initial-value rows; the change of the (clipped) reference and of
     the input target since the preparation is applied exactly (the cost and the integrator dynamics
