@@ -66,9 +66,13 @@ def test_nmpc_library_flies_the_standard_scenarios_as_the_python_nmpc(exports, a
     assert cpu < 30.0 and wall < 180.0, (cpu, wall)
     ac = load_aircraft(aircraft)
     m = json.loads((d / "export.json").read_text())
+    # the prediction's servo states (NMPCSettings.servo_model: three second-order surfaces and the throttle lag),
+    # carried by the C step as deviations from their rest at the trim input and propagated from the command issued
+    assert sum(k.startswith("w_") for k in m["state"]) == 7, m["state"]
     for name in SCENARIOS:
         sc = standard_scenario(name, ac, seed=5, duration=25.0)
         py = make_controller("nmpc", ac, sc.trim)
+        assert py.prob.ni == 7
         kw = py.settings.osqp.as_kwargs()
         assert {k: kw[k] for k in m["qp"]["settings"]} == m["qp"]["settings"]  # the same solver settings
         tc = run(sc, CLibraryController(d))
@@ -230,37 +234,6 @@ def test_nmpc_export_refuses_delay_compensation():
     py.settings = dataclasses.replace(py.settings, delay_compensation=True)
     with pytest.raises(ValueError, match="delay compensation"):
         nmpc_export(py)
-
-
-@pytest.mark.slow
-def test_servo_model_nmpc_library_as_the_python_nmpc(tmp_path, monkeypatch):
-    """The servo-model NMPC (``NMPCSettings.servo_model``, the Cessna's seven servo states in the prediction) exported
-    flies as its Python twin: the C step carries the servo prediction (deviations from the rest at the trim input)
-    and propagates it in ``fwctl_nmpc_post`` from the command issued. Cessna course step and climbing turn, 12 s:
-    commands to round-off over the first EXACT_S seconds, within OSQP's tolerance after, same verdicts."""
-    import dataclasses
-
-    import fwctl.design.registry as registry
-
-    orig = registry.nmpc_settings
-    monkeypatch.setattr(registry, "nmpc_settings", lambda *a, **k: dataclasses.replace(orig(*a, **k), servo_model=True))
-    ac = load_aircraft("cessna172")
-    export_controller("cessna172", "nmpc", tmp_path)
-    build(tmp_path)
-    m = json.loads((tmp_path / "export.json").read_text())
-    assert sum(k.startswith("w_") for k in m["state"]) == 7, m["state"]
-    for name in ("course-step", "climbing-turn"):
-        sc = standard_scenario(name, ac, seed=5, duration=12.0)
-        py = make_controller("nmpc", ac, sc.trim)
-        assert py.prob.ni == 7
-        tc = run(sc, CLibraryController(tmp_path))
-        tp = run(sc, py)
-        assert tc.reason == tp.reason and len(tc.t) == len(tp.t), name
-        assert max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL, name
-        early = np.asarray(tc.t) <= EXACT_S
-        assert max_diff(np.asarray(tc.u_cmd)[early], np.asarray(tp.u_cmd)[early]) <= ROUND_OFF, name
-        assert judge(tc).verdict == judge(tp).verdict, name
-        assert tc.controller_stats["fallbacks"] == tp.controller_stats["fallbacks"] == 0, name
 
 
 def test_cli_nmpc_export_and_sil(exports, tmp_path):
