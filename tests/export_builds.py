@@ -54,3 +54,61 @@ def faulty_build(src, dest) -> None:
         (dest / f).unlink()
     subprocess.run(["make", "-s", "-C", str(dest), "CFLAGS=-O2 -DFWCTL_QP_FAIL_PERIOD=100 -DFWCTL_QP_FAIL_FROM=60"],
                    check=True)  # fmt: skip
+
+
+def climb_from_trim(sc) -> tuple[np.ndarray, np.ndarray]:
+    """The observation at ``sc``'s trim and a reference 10 m above it (``Obs``, ``Ref`` order)."""
+    from fwctl.design.linear_common import trim_air_data
+
+    x0 = np.asarray(sc.trim.x, dtype=float)
+    air = trim_air_data(x0)
+    y = np.concatenate([x0, [air["va"], air["alpha"], air["beta"], air["chi"]]])
+    return y, np.array([sc.trim.altitude + 10.0, 0.0, sc.trim.Va, 0.0])
+
+
+def c_program_steps(d, tmp_path, y, r, steps: int = 3) -> tuple[list[float], int | None, int | None]:
+    """Link a few lines of C against the static library in ``d`` and run ``fwctl_init``, ``fwctl_reset(0)`` and
+    ``steps`` calls of ``fwctl_step`` from (``y``, ``r``): the last command, and the allocations counted in
+    ``fwctl_init`` and in reset + steps (GNU ld ``--wrap`` of malloc/calloc/realloc; both None off Linux)."""
+    import platform
+
+    wrap = platform.system() == "Linux"
+    prog = tmp_path / "main.c"
+    prog.write_text(f"""#include <stdio.h>
+#include <stdlib.h>
+#include "fwctl_controller.h"
+static long n_alloc;
+static int counting;
+#if {int(wrap)}
+void *__real_malloc(size_t n);
+void *__real_calloc(size_t k, size_t n);
+void *__real_realloc(void *p, size_t n);
+void *__wrap_malloc(size_t n) {{ n_alloc += counting; return __real_malloc(n); }}
+void *__wrap_calloc(size_t k, size_t n) {{ n_alloc += counting; return __real_calloc(k, n); }}
+void *__wrap_realloc(void *p, size_t n) {{ n_alloc += counting; return __real_realloc(p, n); }}
+#endif
+int main(void) {{
+    double y[FWCTL_NY] = {{{", ".join(f"{v:.17g}" for v in y)}}};
+    double r[FWCTL_NR] = {{{", ".join(f"{v:.17g}" for v in r)}}};
+    double u[FWCTL_NU];
+    int i, k, rc = 0;
+    long at_init;
+    counting = 1;
+    fwctl_init();
+    at_init = n_alloc;
+    n_alloc = 0;
+    fwctl_reset(0.0);
+    for (k = 0; k < {int(steps)}; ++k) rc |= fwctl_step(k * FWCTL_DT, y, r, u);
+    counting = 0;
+    for (i = 0; i < FWCTL_NU; ++i) printf("%.17g\\n", u[i]);
+    printf("%ld %ld\\n", at_init, n_alloc);
+    return rc;
+}}
+""")
+    exe = tmp_path / "main"
+    flags = ["-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc"] if wrap else []
+    subprocess.run([CC, "-std=c99", f"-I{d}", str(prog), str(d / "libfwctl_controller.a"), "-lm", *flags, "-o",
+                    str(exe)], check=True)  # fmt: skip
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+    u = [float(v) for v in out[:-2]]
+    return (u, int(out[-2]), int(out[-1])) if wrap else (u, None, None)

@@ -22,12 +22,11 @@ against each other: equal to round-off through the first failures and the recove
 from __future__ import annotations
 
 import json
-import subprocess
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from export_builds import CC, NEEDS_CC, built_exports, faulty_build, max_diff
+from export_builds import NEEDS_CC, built_exports, c_program_steps, climb_from_trim, faulty_build, max_diff
 
 from fwctl.design.c_library import CLibraryController
 from fwctl.design.registry import make_controller
@@ -154,59 +153,19 @@ def test_the_nmpc_from_a_c_program(exports, tmp_path):
     # a few lines of C linked against the static library: three steps from trim with a 10 m climb, as the Python
     # NMPC computes them. The allocator is wrapped at link time (GNU ld --wrap): nothing is allocated, not even in
     # fwctl_init (OSQP's workspace is static data).
-    import platform
-
-    from fwctl.design.linear_common import trim_air_data
-
     d, _ = exports["cessna172"]
     ac = load_aircraft("cessna172")
     sc = standard_scenario("altitude-step", ac)
     py = make_controller("nmpc", ac, sc.trim)
-    x0 = np.asarray(sc.trim.x, dtype=float)
-    air = trim_air_data(x0)
-    y = np.concatenate([x0, [air["va"], air["alpha"], air["beta"], air["chi"]]])
-    r = np.array([sc.trim.altitude + 10.0, 0.0, sc.trim.Va, 0.0])
-    wrap = platform.system() == "Linux"
-    prog = tmp_path / "main.c"
-    prog.write_text(f"""#include <stdio.h>
-#include <stdlib.h>
-#include "fwctl_controller.h"
-static long n_alloc;
-#if {int(wrap)}
-void *__real_malloc(size_t n);
-void *__real_calloc(size_t k, size_t n);
-void *__real_realloc(void *p, size_t n);
-void *__wrap_malloc(size_t n) {{ ++n_alloc; return __real_malloc(n); }}
-void *__wrap_calloc(size_t k, size_t n) {{ ++n_alloc; return __real_calloc(k, n); }}
-void *__wrap_realloc(void *p, size_t n) {{ ++n_alloc; return __real_realloc(p, n); }}
-#endif
-int main(void) {{
-    double y[FWCTL_NY] = {{{", ".join(f"{v:.17g}" for v in y)}}};
-    double r[FWCTL_NR] = {{{", ".join(f"{v:.17g}" for v in r)}}};
-    double u[FWCTL_NU];
-    int i, k, rc = 0;
-    long n;
-    fwctl_init();
-    fwctl_reset(0.0);
-    for (k = 0; k < 3; ++k) rc |= fwctl_step(k * FWCTL_DT, y, r, u);
-    n = n_alloc;
-    for (i = 0; i < FWCTL_NU; ++i) printf("%.17g\\n", u[i]);
-    printf("%ld\\n", n);
-    return rc;
-}}
-""")
-    exe = tmp_path / "main"
-    flags = ["-Wl,--wrap=malloc,--wrap=calloc,--wrap=realloc"] if wrap else []
-    subprocess.run([CC, "-std=c99", f"-I{d}", str(prog), str(d / "libfwctl_controller.a"), "-lm", *flags, "-o",
-                    str(exe)], check=True)  # fmt: skip
-    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+    y, r = climb_from_trim(sc)
+    u_c, at_init, in_steps = c_program_steps(d, tmp_path, y, r, steps=3)
     py.reset(0.0)
     for k in range(3):
         u_py = py.step(k * py.dt, y, r)
-    assert max_diff([float(v) for v in out[:4]], u_py) <= ROUND_OFF
-    assert abs(float(out[0]) - sc.trim.u[0]) > 1e-4  # the climb moved the elevator (not the trim input)
-    if wrap:
-        assert int(out[4]) == 0, out[4]  # no allocation at all
+    assert max_diff(u_c, u_py) <= ROUND_OFF
+    assert abs(u_c[0] - sc.trim.u[0]) > 1e-4  # the climb moved the elevator (not the trim input)
+    if at_init is not None:
+        assert at_init == 0 and in_steps == 0, (at_init, in_steps)  # no allocation at all
 
 
 def test_nmpc_library_contract(exports):
