@@ -1,6 +1,6 @@
 """What the software-in-the-loop tests of the exported MPC and NMPC share (tests/test_export_mpc.py,
 tests/test_export_nmpc.py): the C compiler, the exports built once per aircraft with their cost, the fault-injection
-rebuild and the largest difference of two recordings."""
+rebuild, the largest difference of two recordings and the replay of a controller's inputs through its twin."""
 
 from __future__ import annotations
 
@@ -44,6 +44,44 @@ def max_diff(a, b) -> float:
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     assert a.shape == b.shape
     return float(np.max(np.abs(a - b), initial=0.0))
+
+
+class Recorded:
+    """A controller flown by the harness that records every call: ``resets`` (t0) and ``calls`` (t, y, ref, u).
+
+    Only the :class:`~fwctl.design.protocol.Controller` protocol is forwarded (``dt``, ``name``, ``reset``, ``step``,
+    ``stats``): no ``step_into``, so that every command goes through :meth:`step` and is recorded.
+    """
+
+    def __init__(self, ctrl) -> None:
+        self.ctrl, self.dt, self.name = ctrl, ctrl.dt, getattr(ctrl, "name", type(ctrl).__name__)
+        self.resets: list[float] = []
+        self.calls: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def reset(self, t0: float = 0.0) -> None:
+        self.resets.append(float(t0))
+        self.ctrl.reset(t0)
+
+    def step(self, t, y, ref):
+        u = np.array(self.ctrl.step(t, y, ref), dtype=float)
+        self.calls.append((float(t), np.array(y, dtype=float), np.array(ref, dtype=float), u.copy()))
+        return u
+
+    def stats(self) -> dict:
+        return self.ctrl.stats()
+
+
+def replayed(rec: Recorded, twin) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Feed ``twin`` the observations and references ``rec``'s controller got, in the same calls (resets included):
+    the sample times [s], the recorded commands and the twin's, shape (n, NU) each. The twin's own commands are
+    not fed back: the comparison measures the controllers, not the closed loop's amplification of their
+    differences."""
+    assert len(rec.resets) == 1, rec.resets  # one run
+    twin.reset(rec.resets[0])
+    t = np.array([c[0] for c in rec.calls])
+    u_rec = np.array([c[3] for c in rec.calls])
+    u_twin = np.array([np.array(twin.step(c[0], c[1], c[2]), dtype=float) for c in rec.calls])
+    return t, u_rec, u_twin
 
 
 def faulty_build(src, dest) -> None:

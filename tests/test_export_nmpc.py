@@ -5,18 +5,21 @@ flown through the standard scenarios by the harness twice: with the library (``c
 controller. Both run one SQP-RTI step a sample on the same sparse QP -- the linearization generated from the same
 CasADi expression (:func:`fwctl.design.nmpc_problem.prep_function`), the same OSQP release and settings, the same
 call sequence (matrix update, vector update, warm start, solve) -- so they differ by round-off only while OSQP takes
-the same iterations. The commands are compared at OSQP's tolerance, :data:`QP_TOL` (``eps_abs = eps_rel = 1e-3``,
-the QP tolerance of both twins): the most a solve that stops one termination check (3 iterations) earlier or later
-moves a first move. That happens: the twins' data differ by round-off (numpy's BLAS sums against the C loops), and
-once a residual sits on the termination threshold the two take different iterations; from then on the warm starts
-differ too. Measured closed loop against closed loop over 25 s of every standard scenario: the Aerosonde's commands
-agree to 5e-14 throughout; the Cessna's to 1e-13 until the first such step (8.2 s into the course step and the
-climbing turn), then by up to 5.1e-5 (course step; states 8.6e-4). So the test also requires agreement to round-off
+the same iterations. Their data differ by round-off (numpy's BLAS sums against the C loops, and on another CPU FMA
+and libm), and once a residual sits on a termination threshold the two stop at different iterations: the commands
+then differ by up to OSQP's tolerance, :data:`QP_TOL` (``eps_abs = eps_rel = 1e-3``, the QP tolerance of both
+twins: the most a solve that stops one termination check (3 iterations) earlier or later moves a first move), and
+from then on the warm starts differ too. In the closed loop such a difference is the loop's to amplify: measured
+earlier with other weights, the Cessna's commands grew from 1e-13 to 1.8e-2 in 25 s of the course step, a property of
+the closed loop, not of the export. So the commands are compared where only the controllers act: the observations
+and references the Python NMPC got in its flight are replayed through the library (:func:`export_builds.replayed`),
+whose commands must stay within :data:`QP_TOL` of the Python ones over the whole run, and to round-off
 (:data:`ROUND_OFF`) over the first :data:`EXACT_S` seconds, which an export that changes every QP (a wrong sign, a
-missed term, another warm start) fails. Same verdicts and fallback counts. The fallbacks
-themselves (the shifted last plan, then the unconstrained first move, the duals dropped) are flown with failures
-injected into every 100 solves from the 60th, in C (``-DFWCTL_QP_FAIL_PERIOD``) and in Python (the solver wrapped),
-against each other: equal to round-off through the first failures and the recovery, within OSQP's tolerance after.
+missed term, another warm start) fails. Flown closed loop, both end with the same reason, verdict and fallback
+count, and agree to round-off over the first :data:`EXACT_S` seconds. The fallbacks themselves (the shifted last
+plan, then the unconstrained first move, the duals dropped) are flown with failures injected into every 100 solves
+from the 60th, in C (``-DFWCTL_QP_FAIL_PERIOD``) and in Python (the solver wrapped), against each other: equal to
+round-off through the first failures and the recovery, within OSQP's tolerance after.
 """
 
 from __future__ import annotations
@@ -26,7 +29,16 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from export_builds import NEEDS_CC, built_exports, c_program_steps, climb_from_trim, faulty_build, max_diff
+from export_builds import (
+    NEEDS_CC,
+    Recorded,
+    built_exports,
+    c_program_steps,
+    climb_from_trim,
+    faulty_build,
+    max_diff,
+    replayed,
+)
 
 from fwctl.design.c_library import CLibraryController
 from fwctl.design.registry import make_controller
@@ -44,7 +56,8 @@ AIRCRAFT = ("aerosonde", "cessna172")
 #: NMPC [rad, throttle fraction] (see the module docstring).
 QP_TOL = 1e-3
 #: Round-off bound on the commands [rad, throttle fraction] while both twins' OSQP take the same iterations, and the
-#: time from the start of a run over which they do in every standard scenario [s] (measured: 8.2 s at the earliest).
+#: time from the start of a run over which they do in every standard scenario [s] (measured with the shipped designs:
+#: through all 25 s, closed loop and replayed, to 4e-13; with earlier weights the first parting came at 8.2 s).
 ROUND_OFF, EXACT_S = 1e-9, 5.0
 LIB = "libfwctl_controller.so"
 
@@ -74,13 +87,17 @@ def test_nmpc_library_flies_the_standard_scenarios_as_the_python_nmpc(exports, a
         assert py.prob.ni == 7
         kw = py.settings.osqp.as_kwargs()
         assert {k: kw[k] for k in m["qp"]["settings"]} == m["qp"]["settings"]  # the same solver settings
+        rec = Recorded(py)
         tc = run(sc, CLibraryController(d))
-        tp = run(sc, py)
+        tp = run(sc, rec)
         assert tc.reason == tp.reason and len(tc.t) == len(tp.t), name
-        assert max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL, name
         early = np.asarray(tc.t) <= EXACT_S
         assert max_diff(np.asarray(tc.u_cmd)[early], np.asarray(tp.u_cmd)[early]) <= ROUND_OFF, name
-        assert max_diff(tc.x, tp.x) <= 10.0 * QP_TOL, name  # states [m, m/s, rad]: the commands' effect
+        t, u_py, u_c = replayed(rec, CLibraryController(d))  # the library fed the Python twin's inputs
+        rows = np.round(t / sc.dt).astype(int)  # every controller sample of the flight recorded, as flown
+        assert t[-1] > tp.t[-1] - py.dt and max_diff(u_py, np.asarray(tp.u_cmd)[rows]) == 0.0, name
+        assert max_diff(u_c, u_py) <= QP_TOL, name
+        assert max_diff(u_c[t <= EXACT_S], u_py[t <= EXACT_S]) <= ROUND_OFF, name
         assert judge(tc).verdict == judge(tp).verdict, name
         assert tc.controller_stats["fallbacks"] == tp.controller_stats["fallbacks"] == 0, name
 
@@ -223,9 +240,10 @@ def test_nmpc_without_the_airspeed_filter_as_the_python_nmpc(tmp_path):
     assert m["state"][i:] == ["wind_n", "wind_e", "wind_d", "va_samples", *(f"w_{k}" for k in range(7))]
     ac = load_aircraft("aerosonde")
     sc = standard_scenario("course-step", ac, wind="moderate", seed=3, duration=12.0)
-    py = make_controller("nmpc", ac, sc.trim, airspeed_filter=AirspeedFilterSettings(omega=math.inf))
-    tc, tp = run(sc, CLibraryController(d)), run(sc, py)
-    assert max_diff(tc.u_cmd, tp.u_cmd) <= QP_TOL
+    rec = Recorded(make_controller("nmpc", ac, sc.trim, airspeed_filter=AirspeedFilterSettings(omega=math.inf)))
+    tc, tp = run(sc, CLibraryController(d)), run(sc, rec)
     early = np.asarray(tc.t) <= EXACT_S
     assert max_diff(np.asarray(tc.u_cmd)[early], np.asarray(tp.u_cmd)[early]) <= ROUND_OFF
     assert judge(tc).verdict == judge(tp).verdict
+    t, u_py, u_c = replayed(rec, CLibraryController(d))
+    assert max_diff(u_c, u_py) <= QP_TOL and max_diff(u_c[t <= EXACT_S], u_py[t <= EXACT_S]) <= ROUND_OFF

@@ -23,13 +23,7 @@ from fwctl.model.params import load_aircraft
 ROOT = Path(__file__).resolve().parents[1]
 DESIGNS = [(a, c) for a in ("aerosonde", "cessna172", "x8") for c in ("pid", "lqr", "mpc")]
 #: Designs whose file states no derivation yet (strict: a derivation added makes its entry fail here).
-NOT_YET = {
-    # The NMPC C export's twin tests (tests/test_export_nmpc.py) part from the Python NMPC on each derived value
-    # (derivations from the pre-retune value, robust 20, each converged in <= 30 s of CPU): w 6.6 -> 4.748 m/s
-    # (course step 1.8e-2 > 1e-3, fallbacks 2.3e-7 > 1e-9), course 0.25 -> 0.122 rad (course step 9.2e-2), airspeed
-    # 4.4 -> 1.198 m/s (fallbacks 4.6e-4); the hand design (w 4.5) keeps them within 3e-6.
-    ("cessna172", "mpc"): "every derived value breaks the NMPC C-export twin tests (issue 21)",
-}
+NOT_YET: dict[tuple[str, str], str] = {}
 #: Issue 21's bound on one re-derivation [s], compared with the CPU time of the tuning (the wall time of an unloaded
 #: 2-core machine: the tuning runs in one process with one BLAS thread).
 TARGET_S = 60.0
