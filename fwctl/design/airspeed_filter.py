@@ -129,7 +129,11 @@ def filter_step(y: Any, wind: Any, n: Any, blend: Any, n_avg: Any,
     u, v, w = y[3], y[4], y[5]  # Obs.U, V, W
     n1 = n + 1
     a = ops.if_else(n1 <= n_avg, 1.0 / n1, blend)  # running mean over the start-up time
-    wf = (wind[0] + a * (wm[0] - wind[0]), wind[1] + a * (wm[1] - wind[1]), wind[2] + a * (wm[2] - wind[2]))
+    # the first sample takes the measurement itself: w + 1 (wm - w) is wm only to round-off, through which the
+    # estimate of before a reset (which keeps it) would leak into the run after it (1e-16 on the MPC's z0); from
+    # the zero estimate of a new controller both are wm exactly
+    first = n1 <= 1
+    wf = tuple(ops.if_else(first, wm[i], wind[i] + a * (wm[i] - wind[i])) for i in range(3))
     # velocity relative to the filtered air mass, in body axes: v_b - R^T w_f (its norm is Va_f)
     wb = mat_t_vec(R, wf)
     v_rel = (u - wb[0], v - wb[1], w - wb[2])

@@ -202,13 +202,9 @@ class DaqpQP:
         self._f = np.zeros(nw)
         self._zc = np.empty(c.Zv.shape[0])
         self._v0 = np.zeros(nv)
-        self._model = daqp.Model()
-        d = self._b0 + self._M @ self._v0
-        self._split(d)
-        self._model.setup(c.H, self._f, c.C, self._hi, self._lo, np.zeros(nw + nc, dtype=np.int32))
-        if settings:
-            self._model.settings = dict(settings)
         self._settings = dict(settings or {})
+        self._daqp = daqp
+        self.reset()
 
     def _split(self, d: FloatArray) -> None:
         nw, nc = self._nw, self._nc
@@ -217,8 +213,11 @@ class DaqpQP:
         self._hi[nw:] = _finite(d[nw + nc : nw + 2 * nc])
 
     def reset(self) -> None:
-        """Forget the working set (a cold start at the next solve)."""
+        """Forget the working set: a new workspace set up on the data of ``v = 0``, as at construction (a cold
+        start at the next solve; a run after a reset repeats the first one)."""
         c = self.cqp
+        self._split(self._b0 + self._M @ self._v0)
+        self._model = self._daqp.Model()
         self._model.setup(c.H, self._f, c.C, self._hi, self._lo, np.zeros(self._nw + self._nc, dtype=np.int32))
         if self._settings:
             self._model.settings = dict(self._settings)
