@@ -10,7 +10,8 @@ preparation, the vectors after the feedback's update) apart into its stages:
 
 (deviations from the shifted trajectory; ``D u`` the input increments, the first from the input now; ``Mu`` the
 constant input block). The pieces are checked to rebuild OSQP's P, A, q, l, u exactly. Each QP is then solved by
-Clarabel (interior point, tolerances 1e-10) as the reference, cross-checked by OSQP polished at eps 1e-9.
+Clarabel (interior point, tolerances 1e-10) as the reference, cross-checked on every 8th QP by OSQP polished at
+eps 1e-9.
 
 The binary file (little-endian, :func:`write_qps`) is what ``probe.c`` reads; see ``README.md``.
 
@@ -44,6 +45,7 @@ FloatArray = NDArray[np.float64]
 MAGIC = 0x4E4D5051  # "NMPQ"
 VERSION = 1
 INF = 1e30  # OSQP's and DAQP's infinity in the NMPC's QP
+CHECK_EVERY = 8
 CASES = (("aerosonde", "climbing-turn"), ("aerosonde", "course-step"),
          ("cessna172", "climbing-turn"), ("cessna172", "course-step"))
 
@@ -79,8 +81,8 @@ def split_qp(rti: Any, P_data: FloatArray, A_data: FloatArray, q: FloatArray, lo
     """The stage form of the RTI's QP (the layout of :class:`fwctl.design.nmpc_qp.QPLayout`), checked to rebuild it."""
     L = rti.lay
     N, nz, nu, ns = L.N, L.nz, L.nu, L.ns
-    P = sp.csc_matrix((P_data, rti.P.indices, rti.P.indptr), shape=rti.P.shape)
-    A = sp.csc_matrix((A_data, rti.A.indices, rti.A.indptr), shape=rti.A.shape)
+    P = sp.csc_matrix((P_data.copy(), rti.P.indices, rti.P.indptr), shape=rti.P.shape)  # copies: the RTI reuses
+    A = sp.csc_matrix((A_data.copy(), rti.A.indices, rti.A.indptr), shape=rti.A.shape)  # its buffers
     Pf = (P + sp.triu(P, 1).T).toarray()
     Af = A.toarray()
     zs = [slice(k * nz, (k + 1) * nz) for k in range(N + 1)]
@@ -168,11 +170,13 @@ def reference(P: sp.csc_matrix, A: sp.csc_matrix, q: FloatArray, lo: FloatArray,
 
 
 def tight_osqp(P: sp.csc_matrix, A: sp.csc_matrix, q: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
-    """OSQP at eps 1e-9, polished (the second opinion on the reference)."""
+    """OSQP at eps 1e-9, polished (the second opinion on the reference); NaN where it does not solve in 20,000
+    iterations."""
     m = osqp.OSQP()
-    m.setup(sp.triu(P).tocsc(), q, A, lo, hi, eps_abs=1e-9, eps_rel=1e-9, max_iter=200000, polishing=True,
+    m.setup(sp.triu(P).tocsc(), q, A, lo, hi, eps_abs=1e-9, eps_rel=1e-9, max_iter=20000, polishing=True,
             verbose=False)
-    return np.array(m.solve(raise_error=False).x)
+    res = m.solve(raise_error=False)
+    return np.array(res.x) if int(res.info.status_val) == 1 else np.full(P.shape[0], np.nan)
 
 
 def record_case(aircraft: str, scenario: str, duration: float, seed: int) -> tuple[list[StageQP], dict[str, Any]]:
@@ -197,10 +201,12 @@ def record_case(aircraft: str, scenario: str, duration: float, seed: int) -> tup
     run(sc, ctrl)
     L = rti.lay
     out = []
-    for qp, (P, A, q, lo, hi) in qps:
+    for i, (qp, (P, A, q, lo, hi)) in enumerate(qps):
         x, obj = reference(P, A, q, lo, hi)
         qp.ref_u, qp.ref_s, qp.ref_obj = x[L.iu: L.is_], x[L.is_:].reshape(L.N, L.ns), obj
-        qp.check_u = tight_osqp(P, A, q, lo, hi)[L.iu: L.is_]
+        # the second opinion on every CHECK_EVERY-th QP (OSQP at 1e-9 takes up to seconds in Python on the hard ones)
+        qp.check_u = (tight_osqp(P, A, q, lo, hi)[L.iu: L.is_] if i % CHECK_EVERY == 0
+                      else np.full(L.N * L.nu, np.nan))
         out.append(qp)
     const = {"N": L.N, "nz": L.nz, "nu": L.nu, "ns": L.ns, "Mu": rti._Mu, "w1": rti.settings.soft.weight_l1,
              "w2": rti.settings.soft.weight_l2}
@@ -252,14 +258,14 @@ def main(argv: list[str] | None = None) -> int:
     for ci, (aircraft, scenario) in enumerate(CASES):
         t0 = time.perf_counter()
         qps, const = record_case(aircraft, scenario, args.duration, args.seed)
-        du = np.array([abs(q.check_u - q.ref_u).max() for q in qps])
+        du = np.array([abs(q.check_u - q.ref_u).max() for q in qps[::CHECK_EVERY]])
         fm = np.array([abs(q.osqp_u[:4] - q.ref_u[:4]).max() for q in qps])
         print(f"case {ci} {aircraft} {scenario}: {len(qps)} QPs ({time.perf_counter() - t0:.0f} s); reference vs "
-              f"OSQP 1e-9: max {du.max():.1e}; NMPC's OSQP first move vs reference: median {np.median(fm):.1e}, "
-              f"max {fm.max():.1e}; OSQP iterations median {np.median([q.osqp_iter for q in qps]):.0f}")
+              f"OSQP 1e-9: max {np.nanmax(du):.1e} ({np.isnan(du).sum()} of {du.size} unsolved); NMPC's OSQP first move vs reference: median {np.median(fm):.1e}, "
+              f"max {fm.max():.1e}; OSQP iterations median {np.median([q.osqp_iter for q in qps]):.0f}", flush=True)
         cases.append((ci, qps))
-    n = write_qps(args.out, cases, const)
-    print(f"wrote {n} QPs to {args.out}")
+        n = write_qps(args.out, cases, const)  # after every case: a cut-off run leaves the cases so far
+        print(f"wrote {n} QPs to {args.out}", flush=True)
     for aircraft in ("aerosonde", "cessna172"):
         med, p99 = linearization_time(aircraft)
         print(f"linearization (prep function, {aircraft}): median {med * 1e6:.0f} us, p99 {p99 * 1e6:.0f} us")

@@ -1,0 +1,29 @@
+# The NMPC QP probe: condensing + DAQP on recorded QPs (see README.md). `make` builds both variants in build/:
+#   build/probe         the export's default flags (CFLAGS -O2 for fwctl's own C; DAQP's as in an MPC export)
+#   build/probe-native  -O3 -march=native for everything
+# DAQP's C sources are fwctl's copy (fwctl/export/daqp, DAQP 0.11.0, MIT).
+CC ?= cc
+DAQP = ../../fwctl/export/daqp
+CFLAGS ?= -O2
+DAQP_CFLAGS ?= -O3 -fassociative-math -fno-signed-zeros -fno-trapping-math -funroll-loops
+NATIVE = -O3 -march=native
+ALL = -std=c99 -Wall -I$(DAQP)/include
+SRC = probe.c condense.c
+DAQP_SRC = $(wildcard $(DAQP)/src/*.c)
+
+all: build/probe build/probe-native
+
+build/probe: $(SRC) condense.h $(DAQP_SRC)
+	@mkdir -p build/default
+	for f in $(DAQP_SRC); do $(CC) $(ALL) $(DAQP_CFLAGS) -c $$f -o build/default/$$(basename $$f .c).o || exit 1; done
+	$(CC) $(ALL) $(CFLAGS) $(SRC) build/default/*.o -lm -o $@
+
+build/probe-native: $(SRC) condense.h $(DAQP_SRC)
+	@mkdir -p build/native
+	for f in $(DAQP_SRC); do $(CC) $(ALL) $(DAQP_CFLAGS) $(NATIVE) -c $$f -o build/native/$$(basename $$f .c).o || exit 1; done
+	$(CC) $(ALL) $(NATIVE) $(SRC) build/native/*.o -lm -o $@
+
+clean:
+	rm -rf build/probe build/probe-native build/default build/native
+
+.PHONY: all clean

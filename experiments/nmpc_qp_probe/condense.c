@@ -1,0 +1,232 @@
+/* Condensing of the NMPC's QP: see condense.h. */
+#include "condense.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+static size_t gidx(const Condenser *c, int k, int j) {
+    return ((size_t)k * (size_t)(k - 1) / 2 + (size_t)j) * (size_t)(c->nz * c->nu);
+}
+
+int cond_init(Condenser *c, int N, int nz, int nu, int ns, const int *a_ptr, const int *a_col) {
+    memset(c, 0, sizeof *c);
+    c->N = N;
+    c->nz = nz;
+    c->nu = nu;
+    c->ns = ns;
+    c->n = N * nu;
+    c->P = calloc((size_t)(N + 1) * nz * nz, sizeof(double));
+    c->W = calloc((size_t)N * nz * nu, sizeof(double));
+    c->G = calloc((size_t)N * (N + 1) / 2 * nz * nu, sizeof(double));
+    c->zf = calloc((size_t)(N + 1) * nz, sizeof(double));
+    c->lam = calloc((size_t)(N + 1) * nz, sizeof(double));
+    c->T = calloc((size_t)nz * nz, sizeof(double));
+    if (!c->P || !c->W || !c->G || !c->zf || !c->lam || !c->T) return -1;
+    if (a_ptr != NULL) {
+        c->sparse = 1;
+        c->a_nnz = a_ptr[nz];
+        c->a_ptr = malloc((size_t)(nz + 1) * sizeof(int));
+        c->a_col = malloc((size_t)(c->a_nnz ? c->a_nnz : 1) * sizeof(int));
+        c->a_val = malloc((size_t)N * (c->a_nnz ? c->a_nnz : 1) * sizeof(double));
+        if (!c->a_ptr || !c->a_col || !c->a_val) return -1;
+        memcpy(c->a_ptr, a_ptr, (size_t)(nz + 1) * sizeof(int));
+        memcpy(c->a_col, a_col, (size_t)c->a_nnz * sizeof(int));
+    }
+    return 0;
+}
+
+void cond_free(Condenser *c) {
+    free(c->P);
+    free(c->W);
+    free(c->G);
+    free(c->zf);
+    free(c->lam);
+    free(c->T);
+    free(c->a_ptr);
+    free(c->a_col);
+    free(c->a_val);
+    memset(c, 0, sizeof *c);
+}
+
+/* y = M x (M m x p), accumulated into y when acc */
+static void matvec(int m, int p, const double *restrict M, const double *restrict x, double *restrict y, int acc) {
+    for (int i = 0; i < m; ++i) {
+        double s = acc ? y[i] : 0.0;
+        for (int l = 0; l < p; ++l) s += M[i * p + l] * x[l];
+        y[i] = s;
+    }
+}
+
+/* y += M' x (M m x p) */
+static void matvec_t_acc(int m, int p, const double *restrict M, const double *restrict x, double *restrict y) {
+    for (int l = 0; l < m; ++l) {
+        const double xl = x[l];
+        for (int i = 0; i < p; ++i) y[i] += M[l * p + i] * xl;
+    }
+}
+
+/* C = A B (A m x p, B p x q) */
+static void matmul(int m, int p, int q, const double *restrict A, const double *restrict B, double *restrict C) {
+    memset(C, 0, (size_t)m * q * sizeof(double));
+    for (int i = 0; i < m; ++i)
+        for (int l = 0; l < p; ++l) {
+            const double a = A[i * p + l];
+            for (int j = 0; j < q; ++j) C[i * q + j] += a * B[l * q + j];
+        }
+}
+
+/* C (+)= A' B (A p x m, B p x q), accumulated when acc */
+static void matmul_tn(int m, int p, int q, const double *restrict A, const double *restrict B, double *restrict C,
+                      int acc) {
+    if (!acc) memset(C, 0, (size_t)m * q * sizeof(double));
+    for (int l = 0; l < p; ++l)
+        for (int i = 0; i < m; ++i) {
+            const double a = A[l * m + i];
+            for (int j = 0; j < q; ++j) C[i * q + j] += a * B[l * q + j];
+        }
+}
+
+/* --- A_k products: dense or through the compressed rows ------------------------------------------------------ */
+
+/* out (nz x q) = A_k X (X nz x q) */
+static void a_mul(const Condenser *c, int k, const double *restrict X, int q, double *restrict out) {
+    const int nz = c->nz;
+    if (!c->sparse) {
+        matmul(nz, nz, q, c->A_dense + (size_t)k * nz * nz, X, out);
+        return;
+    }
+    const double *v = c->a_val + (size_t)k * c->a_nnz;
+    memset(out, 0, (size_t)nz * q * sizeof(double));
+    for (int i = 0; i < nz; ++i)
+        for (int e = c->a_ptr[i]; e < c->a_ptr[i + 1]; ++e) {
+            const double a = v[e];
+            const double *x = X + (size_t)c->a_col[e] * q;
+            for (int j = 0; j < q; ++j) out[i * q + j] += a * x[j];
+        }
+}
+
+/* out (nz x nz) (+)= A_k' X (X nz x nz) */
+static void a_tmul(const Condenser *c, int k, const double *restrict X, double *restrict out) {
+    const int nz = c->nz;
+    if (!c->sparse) {
+        matmul_tn(nz, nz, nz, c->A_dense + (size_t)k * nz * nz, X, out, 1);
+        return;
+    }
+    const double *v = c->a_val + (size_t)k * c->a_nnz;
+    for (int l = 0; l < nz; ++l)
+        for (int e = c->a_ptr[l]; e < c->a_ptr[l + 1]; ++e) {
+            const double a = v[e];
+            double *o = out + (size_t)c->a_col[e] * nz;
+            const double *x = X + (size_t)l * nz;
+            for (int j = 0; j < nz; ++j) o[j] += a * x[j];
+        }
+}
+
+/* T = P A_k (P nz x nz) */
+static void mul_a(const Condenser *c, int k, const double *restrict P, double *restrict T) {
+    const int nz = c->nz;
+    if (!c->sparse) {
+        matmul(nz, nz, nz, P, c->A_dense + (size_t)k * nz * nz, T);
+        return;
+    }
+    const double *v = c->a_val + (size_t)k * c->a_nnz;
+    memset(T, 0, (size_t)nz * nz * sizeof(double));
+    for (int i = 0; i < nz; ++i) {
+        const double *p = P + (size_t)i * nz;
+        double *t = T + (size_t)i * nz;
+        for (int l = 0; l < nz; ++l) {
+            const double pl = p[l];
+            for (int e = c->a_ptr[l]; e < c->a_ptr[l + 1]; ++e) t[c->a_col[e]] += pl * v[e];
+        }
+    }
+}
+
+void cond_condense(Condenser *c, const StageQP *qp, double *H, double *f, double *Cs, double *cs) {
+    const int N = c->N, nz = c->nz, nu = c->nu, ns = c->ns, n = c->n;
+    const size_t zz = (size_t)nz * nz, zu = (size_t)nz * nu;
+    c->A_dense = qp->A;
+    if (c->sparse) /* gather A_k's values into the pattern (the stage data arrive dense from the recording) */
+        for (int k = 0; k < N; ++k)
+            for (int i = 0; i < nz; ++i)
+                for (int e = c->a_ptr[i]; e < c->a_ptr[i + 1]; ++e)
+                    c->a_val[(size_t)k * c->a_nnz + e] = qp->A[k * zz + (size_t)i * nz + c->a_col[e]];
+    /* free response zf_k+1 = A_k zf_k + c_k */
+    memcpy(c->zf, qp->gap, (size_t)nz * sizeof(double));
+    for (int k = 0; k < N; ++k) {
+        a_mul(c, k, c->zf + (size_t)k * nz, 1, c->zf + (size_t)(k + 1) * nz);
+        for (int i = 0; i < nz; ++i) c->zf[(size_t)(k + 1) * nz + i] += qp->c[(size_t)k * nz + i];
+    }
+    /* P_N = Q_N, P_k = Q_k + A_k' P_k+1 A_k (k = N-1 .. 1); lam likewise */
+    double *P = c->P, *lam = c->lam;
+    memcpy(P + N * zz, qp->Q + N * zz, zz * sizeof(double));
+    matvec(nz, nz, qp->Q + N * zz, c->zf + (size_t)N * nz, lam + (size_t)N * nz, 0);
+    for (int i = 0; i < nz; ++i) lam[(size_t)N * nz + i] += qp->qz[(size_t)N * nz + i];
+    for (int k = N - 1; k >= 1; --k) {
+        mul_a(c, k, P + (k + 1) * zz, c->T);
+        memcpy(P + k * zz, qp->Q + k * zz, zz * sizeof(double));
+        a_tmul(c, k, c->T, P + k * zz);
+        double *lk = lam + (size_t)k * nz;
+        matvec(nz, nz, qp->Q + k * zz, c->zf + (size_t)k * nz, lk, 0);
+        for (int i = 0; i < nz; ++i) lk[i] += qp->qz[(size_t)k * nz + i];
+        /* lk += A_k' lam_k+1 */
+        if (!c->sparse) {
+            matvec_t_acc(nz, nz, qp->A + k * zz, lam + (size_t)(k + 1) * nz, lk);
+        } else {
+            const double *v = c->a_val + (size_t)k * c->a_nnz, *ln = lam + (size_t)(k + 1) * nz;
+            for (int l = 0; l < nz; ++l)
+                for (int e = c->a_ptr[l]; e < c->a_ptr[l + 1]; ++e) lk[c->a_col[e]] += v[e] * ln[l];
+        }
+    }
+    /* W_i = P_i+1 B_i; f_i = qu_i + B_i' lam_i+1 */
+    for (int i = 0; i < N; ++i) {
+        matmul(nz, nz, nu, P + (i + 1) * zz, qp->B + i * zu, c->W + i * zu);
+        for (int a = 0; a < nu; ++a) f[i * nu + a] = qp->qu[i * nu + a];
+        matvec_t_acc(nz, nu, qp->B + i * zu, lam + (size_t)(i + 1) * nz, f + i * nu);
+    }
+    /* G_j+1,j = B_j, G_k+1,j = A_k G_kj */
+    for (int j = 0; j < N; ++j) {
+        memcpy(c->G + gidx(c, j + 1, j), qp->B + j * zu, zu * sizeof(double));
+        for (int k = j + 1; k < N; ++k) a_mul(c, k, c->G + gidx(c, k, j), nu, c->G + gidx(c, k + 1, j));
+    }
+    /* H = Mu + the blocks (lower triangle computed, mirrored) */
+    memcpy(H, qp->Mu, (size_t)n * n * sizeof(double));
+    double blk[64]; /* nu x nu, nu <= 8 */
+    for (int i = 0; i < N; ++i)
+        for (int j = 0; j <= i; ++j) {
+            matmul_tn(nu, nz, nu, c->W + i * zu, i == j ? qp->B + i * zu : c->G + gidx(c, i + 1, j), blk, 0);
+            for (int a = 0; a < nu; ++a)
+                for (int b = 0; b < nu; ++b) {
+                    const double v = blk[a * nu + b];
+                    H[(size_t)(i * nu + a) * n + j * nu + b] += v;
+                    if (i != j) H[(size_t)(j * nu + b) * n + i * nu + a] += v;
+                }
+        }
+    /* soft rows of node k = 1..N */
+    memset(Cs, 0, (size_t)N * ns * n * sizeof(double));
+    for (int k = 1; k <= N; ++k) {
+        const double *S = qp->S + (size_t)(k - 1) * ns * nz;
+        for (int s = 0; s < ns; ++s) {
+            double *row = Cs + (size_t)((k - 1) * ns + s) * n;
+            double v = 0.0;
+            for (int l = 0; l < nz; ++l) v += S[s * nz + l] * c->zf[(size_t)k * nz + l];
+            cs[(k - 1) * ns + s] = v;
+            for (int j = 0; j < k; ++j) {
+                const double *Gk = c->G + gidx(c, k, j);
+                for (int l = 0; l < nz; ++l) {
+                    const double sl = S[s * nz + l];
+                    if (sl == 0.0) continue;
+                    for (int b = 0; b < nu; ++b) row[j * nu + b] += sl * Gk[l * nu + b];
+                }
+            }
+        }
+    }
+}
+
+void cond_states(const Condenser *c, const double *u, double *z) {
+    const int N = c->N, nz = c->nz, nu = c->nu;
+    for (int k = 1; k <= N; ++k) {
+        double *zk = z + (size_t)(k - 1) * nz;
+        memcpy(zk, c->zf + (size_t)k * nz, (size_t)nz * sizeof(double));
+        for (int j = 0; j < k; ++j) matvec(nz, nu, c->G + gidx(c, k, j), u + j * nu, zk, 1);
+    }
+}
