@@ -261,8 +261,9 @@ def main(argv: list[str] | None = None) -> int:
         du = np.array([abs(q.check_u - q.ref_u).max() for q in qps[::CHECK_EVERY]])
         fm = np.array([abs(q.osqp_u[:4] - q.ref_u[:4]).max() for q in qps])
         print(f"case {ci} {aircraft} {scenario}: {len(qps)} QPs ({time.perf_counter() - t0:.0f} s); reference vs "
-              f"OSQP 1e-9: max {np.nanmax(du):.1e} ({np.isnan(du).sum()} of {du.size} unsolved); NMPC's OSQP first move vs reference: median {np.median(fm):.1e}, "
-              f"max {fm.max():.1e}; OSQP iterations median {np.median([q.osqp_iter for q in qps]):.0f}", flush=True)
+              f"OSQP 1e-9: max {np.nanmax(du):.1e} ({np.isnan(du).sum()} of {du.size} unsolved); NMPC's OSQP first "
+              f"move vs reference: median {np.median(fm):.1e}, max {fm.max():.1e}; OSQP iterations median "
+              f"{np.median([q.osqp_iter for q in qps]):.0f}", flush=True)
         cases.append((ci, qps))
         n = write_qps(args.out, cases, const)  # after every case: a cut-off run leaves the cases so far
         print(f"wrote {n} QPs to {args.out}", flush=True)
