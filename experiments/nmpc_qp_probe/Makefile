@@ -8,17 +8,17 @@ CFLAGS ?= -O2
 DAQP_CFLAGS ?= -O3 -fassociative-math -fno-signed-zeros -fno-trapping-math -funroll-loops
 NATIVE = -O3 -march=native
 ALL = -std=c99 -Wall -I$(DAQP)/include
-SRC = probe.c condense.c
+SRC = probe.c condense.c ldp.c
 DAQP_SRC = $(wildcard $(DAQP)/src/*.c)
 
 all: build/probe build/probe-native
 
-build/probe: $(SRC) condense.h $(DAQP_SRC)
+build/probe: $(SRC) condense.h ldp.h $(DAQP_SRC)
 	@mkdir -p build/default
 	for f in $(DAQP_SRC); do $(CC) $(ALL) $(DAQP_CFLAGS) -c $$f -o build/default/$$(basename $$f .c).o || exit 1; done
 	$(CC) $(ALL) $(CFLAGS) $(SRC) build/default/*.o -lm -o $@
 
-build/probe-native: $(SRC) condense.h $(DAQP_SRC)
+build/probe-native: $(SRC) condense.h ldp.h $(DAQP_SRC)
 	@mkdir -p build/native
 	for f in $(DAQP_SRC); do $(CC) $(ALL) $(DAQP_CFLAGS) $(NATIVE) -c $$f -o build/native/$$(basename $$f .c).o || exit 1; done
 	$(CC) $(ALL) $(NATIVE) $(SRC) build/native/*.o -lm -o $@

@@ -23,6 +23,7 @@
 #include "api.h"
 #include "utils.h"
 #include "condense.h"
+#include "ldp.h"
 
 #define MAGIC 0x4E4D5051
 #define INF 1e30
@@ -39,8 +40,9 @@ typedef struct {
 } Rec;
 
 typedef struct {
-    int N, nz, nu, ns, count;
-    double *Mu, w1, w2;
+    int N, nz, nu, ns, count, ncase;
+    const double *Mu[NCASE_MAX]; /* per case (the input weights are the aircraft's) */
+    double w1[NCASE_MAX], w2[NCASE_MAX];
     Rec *qp;
     char *blob;
 } Data;
@@ -84,20 +86,26 @@ static int load(const char *path, Data *d) {
         return -1;
     }
     fclose(f);
-    int32_t h[7];
+    int32_t h[8];
     memcpy(h, d->blob, sizeof h);
-    if (h[0] != MAGIC || h[1] != 1) {
-        fprintf(stderr, "probe: %s is not a QP recording of version 1 (record.py)\n", path);
+    if (h[0] != MAGIC || h[1] != 2) {
+        fprintf(stderr, "probe: %s is not a QP recording of version 2 (record.py)\n", path);
         return -1;
     }
-    d->N = h[2], d->nz = h[3], d->nu = h[4], d->ns = h[5], d->count = h[6];
+    d->N = h[2], d->nz = h[3], d->nu = h[4], d->ns = h[5], d->count = h[6], d->ncase = h[7];
+    if (d->ncase < 1 || d->ncase > NCASE_MAX) {
+        fprintf(stderr, "probe: %d cases (at most %d)\n", d->ncase, NCASE_MAX);
+        return -1;
+    }
     const int N = d->N, nz = d->nz, nu = d->nu, ns = d->ns, n = N * nu;
     char *p = d->blob + sizeof h;
-    d->Mu = (double *)p;
-    p += (size_t)n * n * sizeof(double);
-    memcpy(&d->w1, p, sizeof(double));
-    memcpy(&d->w2, p + sizeof(double), sizeof(double));
-    p += 2 * sizeof(double);
+    for (int c = 0; c < d->ncase; ++c) {
+        d->Mu[c] = (const double *)p;
+        p += (size_t)n * n * sizeof(double);
+        memcpy(&d->w1[c], p, sizeof(double));
+        memcpy(&d->w2[c], p + sizeof(double), sizeof(double));
+        p += 2 * sizeof(double);
+    }
     d->qp = calloc((size_t)d->count, sizeof(Rec));
     const size_t per = (size_t)nz + (N + 1) * (nz * nz + nz) + N * (nz * nz + nz * nu + nz) + 5 * n + N * ns * nz
                        + 2 * N * ns + 3 * n + N * ns;
@@ -135,7 +143,7 @@ static int load(const char *path, Data *d) {
 #undef TAKE
         memcpy(&r->ref_obj, x, sizeof(double));
         p = (char *)(x + 1);
-        if (r->kase < 0 || r->kase >= NCASE_MAX) {
+        if (r->kase < 0 || r->kase >= d->ncase) {
             fprintf(stderr, "probe: bad case index %d\n", r->kase);
             return -1;
         }
@@ -165,6 +173,7 @@ typedef struct {
     const char *name;
     int sparse;
     int warm; /* 0: none (cold), 1: the last working set as it is, 2: shifted one stage */
+    int ldp;  /* 1: the LDP formed by ldp_form (DAQP given H = NULL), 0: DAQP forms it from H */
 } Variant;
 
 typedef struct { /* per QP of one pass */
@@ -193,6 +202,11 @@ static int run_case(const Data *d, int kase, const Variant *v, const int *aptr, 
     double *bu = malloc((size_t)m * sizeof(double)), *bl = malloc((size_t)m * sizeof(double));
     double *x = malloc((size_t)n * sizeof(double)), *lam = malloc((size_t)m * sizeof(double));
     int *sense = calloc((size_t)m, sizeof(int)), *shift = malloc((size_t)m * sizeof(int));
+    /* the LDP variant: R, R^-1, v, M (all rows general) and DAQP's solution y */
+    double *R = malloc((size_t)n * n * sizeof(double)), *Rinv = malloc((size_t)n * n * sizeof(double));
+    double *vl = malloc((size_t)n * sizeof(double)), *Ml = malloc((size_t)m * n * sizeof(double));
+    double *y = malloc((size_t)n * sizeof(double)), *w = malloc((size_t)n * sizeof(double));
+    double *dl = malloc((size_t)m * sizeof(double)), *du = malloc((size_t)m * sizeof(double));
     for (int i = 0; i < n; ++i) { /* the rate rows: u_i - u_i-nu (the first from the input now: in the bounds) */
         A[(size_t)i * n + i] = 1.0;
         if (i >= nu) A[(size_t)i * n + i - nu] = -1.0;
@@ -218,18 +232,18 @@ static int run_case(const Data *d, int kase, const Variant *v, const int *aptr, 
     DAQPWorkspace work = {0};
     prob.n = n;
     prob.m = m;
-    prob.ms = n;
-    prob.H = H;
-    prob.f = f;
-    prob.A = A;
-    prob.bupper = bu;
-    prob.blower = bl;
+    prob.ms = v->ldp ? 0 : n;
+    prob.H = v->ldp ? NULL : H;
+    prob.f = v->ldp ? NULL : f;
+    prob.A = v->ldp ? Ml : A;
+    prob.bupper = v->ldp ? du : bu;
+    prob.blower = v->ldp ? dl : bl;
     prob.sense = sense;
     int ready = 0;
     for (int q = 0, k = 0; q < d->count; ++q) {
         const Rec *r = d->qp + q;
         if (r->kase != kase) continue;
-        StageQP sq = {N, nz, nu, ns, r->gap, r->Q, r->qz, r->A, r->B, r->c, r->qu, d->Mu, r->S};
+        StageQP sq = {N, nz, nu, ns, r->gap, r->Q, r->qz, r->A, r->B, r->c, r->qu, d->Mu[kase], r->S};
         Sample *s = out + k++;
         const double t0 = now_us();
         cond_condense(&cd, &sq, H, f, Cs, cs);
@@ -246,15 +260,20 @@ static int run_case(const Data *d, int kase, const Variant *v, const int *aptr, 
             bu[2 * n + j] = r->s_hi[row] < INF ? r->s_hi[row] - cs[row] : INF;
         }
         const double t1 = now_us();
-        int flag;
-        if (!ready) {
+        int flag = 0;
+        if (v->ldp) {
+            if (ldp_form(n, nu, ns, H, f, Cs, soft, nsoft, R, Rinv, vl, Ml) < 0) flag = -1;
+            else ldp_bounds(m, n, Ml, vl, bl, bu, INF, dl, du);
+        }
+        if (flag < 0) {
+        } else if (!ready) {
             allocate_daqp_settings(&work);
-            work.settings->w_soft = d->w1;
-            work.settings->rho_soft = 1.0 / d->w2;
+            work.settings->w_soft = d->w1[kase];
+            work.settings->rho_soft = 1.0 / d->w2[kase];
             flag = setup_daqp_main(&prob, &work, NULL, 0);
             ready = flag >= 0;
         } else {
-            int mask = DAQP_UPDATE_Rinv | DAQP_UPDATE_M | DAQP_UPDATE_v | DAQP_UPDATE_d;
+            int mask = (v->ldp ? 0 : DAQP_UPDATE_Rinv | DAQP_UPDATE_v) | DAQP_UPDATE_M | DAQP_UPDATE_d;
             if (v->warm != 1) {
                 for (int i = 0; i < m; ++i) {
                     const int st = v->warm == 2 ? work.sense[shift[i]] & (DAQP_ACTIVE | DAQP_LOWER) : 0;
@@ -266,9 +285,10 @@ static int run_case(const Data *d, int kase, const Variant *v, const int *aptr, 
         }
         const double t2 = now_us();
         DAQPResult res = {0};
-        res.x = x;
+        res.x = v->ldp ? w : x;
         res.lam = lam;
         if (flag >= 0) daqp_solve(&res, &work);
+        if (v->ldp && flag >= 0) ldp_input(n, Rinv, vl, w, y, x);
         const double t3 = now_us();
         s->t_cond = t1 - t0;
         s->t_ldp = t2 - t1;
@@ -293,7 +313,7 @@ static int run_case(const Data *d, int kase, const Variant *v, const int *aptr, 
     if (ready) free_daqp_workspace(&work);
     cond_free(&cd);
     free(soft), free(H), free(f), free(Cs), free(cs), free(A), free(bu), free(bl), free(x), free(lam), free(sense);
-    free(shift);
+    free(shift), free(R), free(Rinv), free(vl), free(Ml), free(y), free(w), free(dl), free(du);
     return cnt;
 }
 
@@ -342,9 +362,7 @@ int main(int argc, char **argv) {
            d.count, d.N, d.nz, d.nu, d.ns, d.N * d.nu, aptr[d.nz], d.nz * d.nz);
     printf("columns: median / p99 [us] of the step (condensing + DAQP), condensing, DAQP's LDP update, DAQP's "
            "iterations; iterations median / p99 / max; first-move error vs the reference median / p99 / max\n");
-    int ncase = 0;
-    for (int i = 0; i < d.count; ++i)
-        if (d.qp[i].kase + 1 > ncase) ncase = d.qp[i].kase + 1;
+    const int ncase = d.ncase;
     /* the NMPC's own OSQP solutions (as recorded) against the reference, for comparison */
     for (int c = 0; c < ncase; ++c) {
         int cnt = 0;
@@ -367,11 +385,14 @@ int main(int argc, char **argv) {
         free(e);
         free(it);
     }
-    const Variant variants[] = {{"dense, warm start: last working set", 0, 1},
-                                {"dense, warm start: shifted working set", 0, 2},
-                                {"dense, cold start", 0, 0},
-                                {"sparse A_k, warm start: last working set", 1, 1},
-                                {"sparse A_k, warm start: shifted working set", 1, 2}};
+    const Variant variants[] = {
+        {"dense condensing, DAQP's LDP, warm start: last working set", 0, 1, 0},
+        {"dense condensing, DAQP's LDP, warm start: shifted working set", 0, 2, 0},
+        {"dense condensing, DAQP's LDP, cold start", 0, 0, 0},
+        {"sparse-A_k condensing, DAQP's LDP, warm start: last working set", 1, 1, 0},
+        {"sparse-A_k condensing, structured LDP, warm start: last working set", 1, 1, 1},
+        {"sparse-A_k condensing, structured LDP, warm start: shifted working set", 1, 2, 1},
+        {"sparse-A_k condensing, structured LDP, cold start", 1, 0, 1}};
     Sample *s = malloc((size_t)d.count * sizeof(Sample));
     for (size_t vi = 0; vi < sizeof variants / sizeof variants[0]; ++vi) {
         printf("\n%s\n", variants[vi].name);

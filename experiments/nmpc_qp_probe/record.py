@@ -43,7 +43,7 @@ from fwctl.sim.scenario import standard_scenario
 
 FloatArray = NDArray[np.float64]
 MAGIC = 0x4E4D5051  # "NMPQ"
-VERSION = 1
+VERSION = 2
 INF = 1e30  # OSQP's and DAQP's infinity in the NMPC's QP
 CHECK_EVERY = 8
 CASES = (("aerosonde", "climbing-turn"), ("aerosonde", "course-step"),
@@ -227,17 +227,22 @@ def linearization_time(aircraft: str, reps: int = 2000) -> tuple[float, float]:
     return float(np.median(t)), float(np.percentile(t, 99))
 
 
-def write_qps(path: Path, cases: list[tuple[int, list[StageQP]]], const: dict[str, Any]) -> int:
-    """Write the QPs: header (int32 magic, version, N, nz, nu, ns, count), Mu, w1, w2, then per QP the case index
-    (int32), the OSQP iterations (int32) and the float64 arrays in the order of :class:`StageQP`."""
+def write_qps(path: Path, cases: list[tuple[int, list[StageQP], dict[str, Any]]]) -> int:
+    """Write the QPs: header (int32 magic, version, N, nz, nu, ns, count of QPs, count of cases), per case its
+    constants (float64 Mu, w1, w2: the input weights are the aircraft's), then per QP the case index (int32), the
+    OSQP iterations (int32), the float64 arrays in the order of :class:`StageQP` and the reference's objective."""
     fields = ("gap", "Q", "qz", "A", "B", "c", "qu", "u_lo", "u_hi", "r_lo", "r_hi", "S", "s_lo", "s_hi",
               "osqp_u", "ref_u", "ref_s", "check_u")
-    n = sum(len(q) for _, q in cases)
+    n = sum(len(q) for _, q, _ in cases)
+    c0 = cases[0][2]
+    if sorted(ci for ci, _, _ in cases) != list(range(len(cases))):
+        raise ValueError("the cases must be numbered 0 .. count - 1")
     with open(path, "wb") as f:
-        f.write(struct.pack("<7i", MAGIC, VERSION, const["N"], const["nz"], const["nu"], const["ns"], n))
-        f.write(np.ascontiguousarray(const["Mu"], dtype="<f8").tobytes())
-        f.write(struct.pack("<2d", const["w1"], const["w2"]))
-        for ci, qps in cases:
+        f.write(struct.pack("<8i", MAGIC, VERSION, c0["N"], c0["nz"], c0["nu"], c0["ns"], n, len(cases)))
+        for _, _, const in sorted(cases, key=lambda c: c[0]):
+            f.write(np.ascontiguousarray(const["Mu"], dtype="<f8").tobytes())
+            f.write(struct.pack("<2d", const["w1"], const["w2"]))
+        for ci, qps, _ in cases:
             for qp in qps:
                 f.write(struct.pack("<2i", ci, qp.osqp_iter))
                 for name in fields:
@@ -254,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=5)
     args = ap.parse_args(argv)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    cases, const = [], None
+    cases = []
     for ci, (aircraft, scenario) in enumerate(CASES):
         t0 = time.perf_counter()
         qps, const = record_case(aircraft, scenario, args.duration, args.seed)
@@ -264,8 +269,8 @@ def main(argv: list[str] | None = None) -> int:
               f"OSQP 1e-9: max {np.nanmax(du):.1e} ({np.isnan(du).sum()} of {du.size} unsolved); NMPC's OSQP first "
               f"move vs reference: median {np.median(fm):.1e}, max {fm.max():.1e}; OSQP iterations median "
               f"{np.median([q.osqp_iter for q in qps]):.0f}", flush=True)
-        cases.append((ci, qps))
-        n = write_qps(args.out, cases, const)  # after every case: a cut-off run leaves the cases so far
+        cases.append((ci, qps, const))
+        n = write_qps(args.out, cases)  # after every case: a cut-off run leaves the cases so far
         print(f"wrote {n} QPs to {args.out}", flush=True)
     for aircraft in ("aerosonde", "cessna172"):
         med, p99 = linearization_time(aircraft)
