@@ -4,9 +4,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-static size_t gidx(const Condenser *c, int k, int j) {
-    return ((size_t)k * (size_t)(k - 1) / 2 + (size_t)j) * (size_t)(c->nz * c->nu);
-}
+/* Gamma_k = dz_k / du (nz x n, row-major; only the first k nu columns nonzero) */
+static double *gam(const Condenser *c, int k) { return c->G + (size_t)k * c->nz * c->n; }
 
 int cond_init(Condenser *c, int N, int nz, int nu, int ns, const int *a_ptr, const int *a_col) {
     memset(c, 0, sizeof *c);
@@ -17,10 +16,10 @@ int cond_init(Condenser *c, int N, int nz, int nu, int ns, const int *a_ptr, con
     c->n = N * nu;
     c->P = calloc((size_t)(N + 1) * nz * nz, sizeof(double));
     c->W = calloc((size_t)N * nz * nu, sizeof(double));
-    c->G = calloc((size_t)N * (N + 1) / 2 * nz * nu, sizeof(double));
+    c->G = calloc((size_t)(N + 1) * nz * N * nu, sizeof(double));
     c->zf = calloc((size_t)(N + 1) * nz, sizeof(double));
     c->lam = calloc((size_t)(N + 1) * nz, sizeof(double));
-    c->T = calloc((size_t)nz * nz, sizeof(double));
+    c->T = calloc((size_t)2 * nz * nz, sizeof(double));
     if (!c->P || !c->W || !c->G || !c->zf || !c->lam || !c->T) return -1;
     if (a_ptr != NULL) {
         c->sparse = 1;
@@ -105,6 +104,31 @@ static void a_mul(const Condenser *c, int k, const double *restrict X, int q, do
         }
 }
 
+/* out[:, :w] = A_k X[:, :w] (X, out: nz rows of stride n) */
+static void a_mul_rows(const Condenser *c, int k, const double *restrict X, int w, double *restrict out) {
+    const int nz = c->nz, n = c->n;
+    for (int i = 0; i < nz; ++i) {
+        double *o = out + (size_t)i * n;
+        memset(o, 0, (size_t)w * sizeof(double));
+        if (!c->sparse) {
+            const double *a = c->A_dense + (size_t)k * nz * nz + (size_t)i * nz;
+            for (int l = 0; l < nz; ++l) {
+                const double al = a[l];
+                if (al == 0.0) continue;
+                const double *x = X + (size_t)l * n;
+                for (int j = 0; j < w; ++j) o[j] += al * x[j];
+            }
+        } else {
+            const double *v = c->a_val + (size_t)k * c->a_nnz;
+            for (int e = c->a_ptr[i]; e < c->a_ptr[i + 1]; ++e) {
+                const double al = v[e];
+                const double *x = X + (size_t)c->a_col[e] * n;
+                for (int j = 0; j < w; ++j) o[j] += al * x[j];
+            }
+        }
+    }
+}
+
 /* out (nz x nz) (+)= A_k' X (X nz x nz) */
 static void a_tmul(const Condenser *c, int k, const double *restrict X, double *restrict out) {
     const int nz = c->nz;
@@ -122,23 +146,18 @@ static void a_tmul(const Condenser *c, int k, const double *restrict X, double *
         }
 }
 
-/* T = P A_k (P nz x nz) */
+/* T = P A_k (P nz x nz, symmetric): in the sparse case as (A_k' P)' (row updates, then a transpose) */
 static void mul_a(const Condenser *c, int k, const double *restrict P, double *restrict T) {
     const int nz = c->nz;
     if (!c->sparse) {
         matmul(nz, nz, nz, P, c->A_dense + (size_t)k * nz * nz, T);
         return;
     }
-    const double *v = c->a_val + (size_t)k * c->a_nnz;
-    memset(T, 0, (size_t)nz * nz * sizeof(double));
-    for (int i = 0; i < nz; ++i) {
-        const double *p = P + (size_t)i * nz;
-        double *t = T + (size_t)i * nz;
-        for (int l = 0; l < nz; ++l) {
-            const double pl = p[l];
-            for (int e = c->a_ptr[l]; e < c->a_ptr[l + 1]; ++e) t[c->a_col[e]] += pl * v[e];
-        }
-    }
+    double *U = c->T + (size_t)nz * nz; /* scratch: A_k' P */
+    memset(U, 0, (size_t)nz * nz * sizeof(double));
+    a_tmul(c, k, P, U);
+    for (int i = 0; i < nz; ++i)
+        for (int j = 0; j < nz; ++j) T[(size_t)i * nz + j] = U[(size_t)j * nz + i];
 }
 
 void cond_condense(Condenser *c, const StageQP *qp, double *H, double *f, double *Cs, double *cs) {
@@ -183,50 +202,57 @@ void cond_condense(Condenser *c, const StageQP *qp, double *H, double *f, double
         for (int a = 0; a < nu; ++a) f[i * nu + a] = qp->qu[i * nu + a];
         matvec_t_acc(nz, nu, qp->B + i * zu, lam + (size_t)(i + 1) * nz, f + i * nu);
     }
-    /* G_j+1,j = B_j, G_k+1,j = A_k G_kj */
-    for (int j = 0; j < N; ++j) {
-        memcpy(c->G + gidx(c, j + 1, j), qp->B + j * zu, zu * sizeof(double));
-        for (int k = j + 1; k < N; ++k) a_mul(c, k, c->G + gidx(c, k, j), nu, c->G + gidx(c, k + 1, j));
+    /* Gamma_1 = [B_0], Gamma_k+1 = [A_k Gamma_k, B_k]: one product over all earlier inputs (rows of k nu) */
+    for (int k = 0; k < N; ++k) {
+        double *g1 = gam(c, k + 1);
+        const int w = k * nu;
+        if (k > 0) a_mul_rows(c, k, gam(c, k), w, g1);
+        for (int i = 0; i < nz; ++i) memcpy(g1 + (size_t)i * n + w, qp->B + k * zu + (size_t)i * nu, nu * sizeof(double));
     }
-    /* H = Mu + the blocks (lower triangle computed, mirrored) */
+    /* H = Mu + the block rows i: H_i,0..i = W_i' Gamma_i+1 (lower triangle, mirrored) */
     memcpy(H, qp->Mu, (size_t)n * n * sizeof(double));
-    double blk[64]; /* nu x nu, nu <= 8 */
-    for (int i = 0; i < N; ++i)
-        for (int j = 0; j <= i; ++j) {
-            matmul_tn(nu, nz, nu, c->W + i * zu, i == j ? qp->B + i * zu : c->G + gidx(c, i + 1, j), blk, 0);
-            for (int a = 0; a < nu; ++a)
-                for (int b = 0; b < nu; ++b) {
-                    const double v = blk[a * nu + b];
-                    H[(size_t)(i * nu + a) * n + j * nu + b] += v;
-                    if (i != j) H[(size_t)(j * nu + b) * n + i * nu + a] += v;
-                }
+    for (int i = 0; i < N; ++i) {
+        const double *g = gam(c, i + 1), *W = c->W + i * zu;
+        const int w = (i + 1) * nu;
+        for (int a = 0; a < nu; ++a) {
+            double *h = H + (size_t)(i * nu + a) * n;
+            for (int l = 0; l < nz; ++l) {
+                const double x = W[l * nu + a];
+                const double *gl = g + (size_t)l * n;
+                for (int j = 0; j < w; ++j) h[j] += x * gl[j];
+            }
         }
-    /* soft rows of node k = 1..N */
+    }
+    for (int r = 0; r < n; ++r) /* the upper triangle from the lower one (Mu's part included once) */
+        for (int j = (r / nu + 1) * nu; j < n; ++j) H[(size_t)r * n + j] = H[(size_t)j * n + r];
+    /* soft rows of node k = 1..N: S_k Gamma_k, constant S_k zf_k */
     memset(Cs, 0, (size_t)N * ns * n * sizeof(double));
     for (int k = 1; k <= N; ++k) {
-        const double *S = qp->S + (size_t)(k - 1) * ns * nz;
+        const double *S = qp->S + (size_t)(k - 1) * ns * nz, *g = gam(c, k);
+        const int w = k * nu;
         for (int s = 0; s < ns; ++s) {
             double *row = Cs + (size_t)((k - 1) * ns + s) * n;
             double v = 0.0;
-            for (int l = 0; l < nz; ++l) v += S[s * nz + l] * c->zf[(size_t)k * nz + l];
-            cs[(k - 1) * ns + s] = v;
-            for (int j = 0; j < k; ++j) {
-                const double *Gk = c->G + gidx(c, k, j);
-                for (int l = 0; l < nz; ++l) {
-                    const double sl = S[s * nz + l];
-                    if (sl == 0.0) continue;
-                    for (int b = 0; b < nu; ++b) row[j * nu + b] += sl * Gk[l * nu + b];
-                }
+            for (int l = 0; l < nz; ++l) {
+                const double sl = S[s * nz + l];
+                if (sl == 0.0) continue;
+                v += sl * c->zf[(size_t)k * nz + l];
+                const double *gl = g + (size_t)l * n;
+                for (int j = 0; j < w; ++j) row[j] += sl * gl[j];
             }
+            cs[(k - 1) * ns + s] = v;
         }
     }
 }
 
 void cond_states(const Condenser *c, const double *u, double *z) {
-    const int N = c->N, nz = c->nz, nu = c->nu;
+    const int N = c->N, nz = c->nz, nu = c->nu, n = c->n;
     for (int k = 1; k <= N; ++k) {
-        double *zk = z + (size_t)(k - 1) * nz;
-        memcpy(zk, c->zf + (size_t)k * nz, (size_t)nz * sizeof(double));
-        for (int j = 0; j < k; ++j) matvec(nz, nu, c->G + gidx(c, k, j), u + j * nu, zk, 1);
+        const double *g = gam(c, k);
+        for (int i = 0; i < nz; ++i) {
+            double v = c->zf[(size_t)k * nz + i];
+            for (int j = 0; j < k * nu; ++j) v += g[(size_t)i * n + j] * u[j];
+            z[(size_t)(k - 1) * nz + i] = v;
+        }
     }
 }

@@ -9,7 +9,9 @@
  *   f_i = qu_i + B_i' lam_i+1,  lam_N = Q_N zf_N + qz_N,  lam_k = Q_k zf_k + qz_k + A_k' lam_k+1.
  * The soft rows S_k z_k (k = 1..N) become rows sum_j<k (S_k G_kj) u_j plus the constant S_k zf_k.
  *
- * Cost: the recursion for P is O(N nz^3), the G blocks O(N^2 nz^2 nu), H O(N^2 nz nu^2). Two kernels: dense
+ * Cost: the recursion for P is O(N nz^3), the G blocks O(N^2 nz^2 nu), H O(N^2 nz nu^2). The G blocks of node k are
+ * kept as one row-major nz x (k nu) matrix Gamma_k, so that Gamma_k+1 = [A_k Gamma_k, B_k], H's block rows and the
+ * soft rows are products whose inner loops run along rows of up to N nu entries (vectorized). Two kernels: dense
  * stage matrices, or A_k in compressed rows of a pattern fixed for the run (the union of the recorded nonzeros).
  * No allocation after cond_init.
  */
@@ -32,9 +34,9 @@ typedef struct {
     const double *A_dense; /* the stage data's A (borrowed, set by cond_condense) */
     double *P;            /* P_k, k = 0..N (slot 0 unused), nz x nz */
     double *W;            /* P_k+1 B_k, k = 0..N-1, nz x nu */
-    double *G;            /* G_kj for 1 <= k <= N, j < k: block (k, j) at gidx(k, j), nz x nu */
+    double *G;            /* Gamma_k = dz_k / du, k = 0..N: nz x n each (row-major, first k nu columns) */
     double *zf, *lam;     /* free response (N+1 nz), adjoint (N+1 nz) */
-    double *T;            /* scratch nz x nz */
+    double *T;            /* scratch 2 nz x nz */
 } Condenser;
 
 /* Allocate for the dimensions; the A pattern (nz + 1 row pointers, columns) if sparse, else NULL. */
