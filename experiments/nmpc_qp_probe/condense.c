@@ -74,6 +74,22 @@ static void matmul(int m, int p, int q, const double *restrict A, const double *
         }
 }
 
+/* C = A B (A m x p, B p x 4) */
+static void matmul4(int m, int p, const double *restrict A, const double *restrict B, double *restrict C) {
+    for (int i = 0; i < m; ++i) {
+        double c0 = 0.0, c1 = 0.0, c2 = 0.0, c3 = 0.0;
+        for (int l = 0; l < p; ++l) {
+            const double a = A[i * p + l];
+            const double *b = B + l * 4;
+            c0 += a * b[0];
+            c1 += a * b[1];
+            c2 += a * b[2];
+            c3 += a * b[3];
+        }
+        C[i * 4] = c0, C[i * 4 + 1] = c1, C[i * 4 + 2] = c2, C[i * 4 + 3] = c3;
+    }
+}
+
 /* C (+)= A' B (A p x m, B p x q), accumulated when acc */
 static void matmul_tn(int m, int p, int q, const double *restrict A, const double *restrict B, double *restrict C,
                       int acc) {
@@ -146,6 +162,22 @@ static void a_tmul(const Condenser *c, int k, const double *restrict X, double *
         }
 }
 
+/* out (nz x nz, symmetric) += A_k' X, the upper triangle only, then mirrored (sparse A_k) */
+static void a_tmul_sym(const Condenser *c, int k, const double *restrict X, double *restrict out) {
+    const int nz = c->nz;
+    const double *v = c->a_val + (size_t)k * c->a_nnz;
+    for (int l = 0; l < nz; ++l)
+        for (int e = c->a_ptr[l]; e < c->a_ptr[l + 1]; ++e) {
+            const int col = c->a_col[e];
+            const double a = v[e];
+            double *o = out + (size_t)col * nz;
+            const double *x = X + (size_t)l * nz;
+            for (int j = col; j < nz; ++j) o[j] += a * x[j];
+        }
+    for (int i = 1; i < nz; ++i)
+        for (int j = 0; j < i; ++j) out[(size_t)i * nz + j] = out[(size_t)j * nz + i];
+}
+
 /* T = P A_k (P nz x nz, symmetric): in the sparse case as (A_k' P)' (row updates, then a transpose) */
 static void mul_a(const Condenser *c, int k, const double *restrict P, double *restrict T) {
     const int nz = c->nz;
@@ -183,7 +215,10 @@ void cond_condense(Condenser *c, const StageQP *qp, double *H, double *f, double
     for (int k = N - 1; k >= 1; --k) {
         mul_a(c, k, P + (k + 1) * zz, c->T);
         memcpy(P + k * zz, qp->Q + k * zz, zz * sizeof(double));
-        a_tmul(c, k, c->T, P + k * zz);
+        if (c->sparse)
+            a_tmul_sym(c, k, c->T, P + k * zz);
+        else
+            a_tmul(c, k, c->T, P + k * zz);
         double *lk = lam + (size_t)k * nz;
         matvec(nz, nz, qp->Q + k * zz, c->zf + (size_t)k * nz, lk, 0);
         for (int i = 0; i < nz; ++i) lk[i] += qp->qz[(size_t)k * nz + i];
@@ -198,7 +233,10 @@ void cond_condense(Condenser *c, const StageQP *qp, double *H, double *f, double
     }
     /* W_i = P_i+1 B_i; f_i = qu_i + B_i' lam_i+1 */
     for (int i = 0; i < N; ++i) {
-        matmul(nz, nz, nu, P + (i + 1) * zz, qp->B + i * zu, c->W + i * zu);
+        if (nu == 4) /* the aircraft's four inputs: a fixed-width inner loop (one vector) */
+            matmul4(nz, nz, P + (i + 1) * zz, qp->B + i * zu, c->W + i * zu);
+        else
+            matmul(nz, nz, nu, P + (i + 1) * zz, qp->B + i * zu, c->W + i * zu);
         for (int a = 0; a < nu; ++a) f[i * nu + a] = qp->qu[i * nu + a];
         matvec_t_acc(nz, nu, qp->B + i * zu, lam + (size_t)(i + 1) * nz, f + i * nu);
     }

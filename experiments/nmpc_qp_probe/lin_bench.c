@@ -15,6 +15,10 @@
 
 #include "nmpc_prep.h"
 
+/* nonzeros of a CasADi sparsity pattern as generated code holds it: (nrow, ncol, 1) when dense, else
+ * (nrow, ncol, colind[ncol + 1], row[nnz]) */
+static casadi_int nnz_of(const casadi_int *sp) { return sp[2] == 1 ? sp[0] * sp[1] : sp[2 + sp[1]]; }
+
 static int cmp_double(const void *a, const void *b) {
     const double x = *(const double *)a, y = *(const double *)b;
     return (x > y) - (x < y);
@@ -39,8 +43,7 @@ int main(int argc, char **argv) {
         return 1;
     }
     for (int i = 0; i < nin; ++i) {
-        const casadi_int *sp = nmpc_prep_sparsity_in(i);
-        const casadi_int nnz = sp[2 + sp[1]];
+        const casadi_int nnz = nnz_of(nmpc_prep_sparsity_in(i));
         double *a = malloc((size_t)nnz * sizeof(double));
         if (fread(a, sizeof(double), (size_t)nnz, f) != (size_t)nnz) {
             fprintf(stderr, "lin_bench: %s is short (argument %d)\n", argv[1], i);
@@ -50,8 +53,7 @@ int main(int argc, char **argv) {
     }
     fclose(f);
     for (int i = 0; i < nout; ++i) {
-        const casadi_int *sp = nmpc_prep_sparsity_out(i);
-        res[i] = malloc((size_t)(sp[2 + sp[1]] + 1) * sizeof(double));
+        res[i] = malloc((size_t)(nnz_of(nmpc_prep_sparsity_out(i)) + 1) * sizeof(double));
     }
     double *t = malloc((size_t)reps * sizeof(double)), check = 0.0;
     for (int r = 0; r < reps; ++r) {

@@ -202,6 +202,8 @@ static int run_case(const Data *d, int kase, const Variant *v, const int *aptr, 
     double *bu = malloc((size_t)m * sizeof(double)), *bl = malloc((size_t)m * sizeof(double));
     double *x = malloc((size_t)n * sizeof(double)), *lam = malloc((size_t)m * sizeof(double));
     int *sense = calloc((size_t)m, sizeof(int)), *shift = malloc((size_t)m * sizeof(int));
+    double *stage = malloc(((size_t)nz + (N + 1) * (nz * nz + nz) + (size_t)N * (nz * nz + nz * nu + nz) + n
+                            + (size_t)N * ns * nz) * sizeof(double));
     /* the LDP variant: R, R^-1, v, M (all rows general) and DAQP's solution y */
     double *R = malloc((size_t)n * n * sizeof(double)), *Rinv = malloc((size_t)n * n * sizeof(double));
     double *vl = malloc((size_t)n * sizeof(double)), *Ml = malloc((size_t)m * n * sizeof(double));
@@ -243,7 +245,19 @@ static int run_case(const Data *d, int kase, const Variant *v, const int *aptr, 
     for (int q = 0, k = 0; q < d->count; ++q) {
         const Rec *r = d->qp + q;
         if (r->kase != kase) continue;
-        StageQP sq = {N, nz, nu, ns, r->gap, r->Q, r->qz, r->A, r->B, r->c, r->qu, d->Mu[kase], r->S};
+        /* the stage data copied into one buffer first, untimed: in the controller they are the linearization's
+         * outputs, just written (in cache), not a recording read from memory */
+        double *st = stage;
+        const double *src[] = {r->gap, r->Q, r->qz, r->A, r->B, r->c, r->qu, r->S};
+        const size_t len[] = {(size_t)nz, (size_t)(N + 1) * nz * nz, (size_t)(N + 1) * nz, (size_t)N * nz * nz,
+                              (size_t)N * nz * nu, (size_t)N * nz, (size_t)n, (size_t)N * ns * nz};
+        const double *dst[8];
+        for (int i = 0; i < 8; ++i) {
+            memcpy(st, src[i], len[i] * sizeof(double));
+            dst[i] = st;
+            st += len[i];
+        }
+        StageQP sq = {N, nz, nu, ns, dst[0], dst[1], dst[2], dst[3], dst[4], dst[5], dst[6], d->Mu[kase], dst[7]};
         Sample *s = out + k++;
         const double t0 = now_us();
         cond_condense(&cd, &sq, H, f, Cs, cs);
@@ -313,7 +327,7 @@ static int run_case(const Data *d, int kase, const Variant *v, const int *aptr, 
     if (ready) free_daqp_workspace(&work);
     cond_free(&cd);
     free(soft), free(H), free(f), free(Cs), free(cs), free(A), free(bu), free(bl), free(x), free(lam), free(sense);
-    free(shift), free(R), free(Rinv), free(vl), free(Ml), free(y), free(w), free(dl), free(du);
+    free(shift), free(R), free(Rinv), free(vl), free(Ml), free(y), free(w), free(dl), free(du), free(stage);
     return cnt;
 }
 
