@@ -12,7 +12,11 @@ ALL = -std=c99 -Wall -I$(DAQP)/include
 SRC = probe.c condense.c ldp.c
 DAQP_SRC = $(wildcard $(DAQP)/src/*.c)
 
-all: build/probe build/probe-native
+# build/probe-fixed(-default): native (the default flags), and the NMPC's dimensions fixed at compile time (N = 20,
+# nz = 21, nu = 4, ns = 2)
+FIXED = -DCOND_N=20 -DCOND_NZ=21 -DCOND_NU=4 -DCOND_NS=2
+
+all: build/probe build/probe-native build/probe-fixed build/probe-fixed-default
 
 build/probe: $(SRC) condense.h ldp.h $(DAQP_SRC)
 	@mkdir -p build/default
@@ -23,6 +27,12 @@ build/probe-native: $(SRC) condense.h ldp.h $(DAQP_SRC)
 	@mkdir -p build/native
 	for f in $(DAQP_SRC); do $(CC) $(ALL) $(DAQP_CFLAGS) $(NATIVE) -c $$f -o build/native/$$(basename $$f .c).o || exit 1; done
 	$(CC) $(ALL) $(NATIVE) $(SRC) build/native/*.o -lm -o $@
+
+build/probe-fixed: build/probe-native
+	$(CC) $(ALL) $(NATIVE) $(FIXED) $(SRC) build/native/*.o -lm -o $@
+
+build/probe-fixed-default: build/probe
+	$(CC) $(ALL) $(CFLAGS) $(FIXED) $(SRC) build/default/*.o -lm -o $@
 
 # the linearization (after linearization.py has written build/lin/<aircraft>/): at the export's LAW_CFLAGS and native
 LAW_CFLAGS ?= -O1
@@ -36,6 +46,6 @@ build/lin/%/lin_bench-native: lin_bench.c build/lin/%/nmpc_prep.c
 	$(CC) -std=c99 -Wall $(NATIVE) -Ibuild/lin/$* lin_bench.c build/lin/$*/nmpc_prep.c -lm -o $@
 
 clean:
-	rm -rf build/probe build/probe-native build/default build/native build/lin/*/lin_bench*
+	rm -rf build/probe build/probe-native build/probe-fixed build/probe-fixed-default build/default build/native build/lin/*/lin_bench*
 
 .PHONY: all clean lin

@@ -4,11 +4,26 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* The dimensions, fixed at compile time when COND_N, COND_NZ, COND_NU, COND_NS are defined (as an export would, for
+ * its design), so that the loops have constant trip counts; else read from the condenser. */
+#ifndef COND_N
+#define COND_N 0
+#define COND_NZ 0
+#define COND_NU 0
+#define COND_NS 0
+#endif
+#define CH(c) (COND_N ? COND_N : (c)->N)
+#define CZ(c) (COND_NZ ? COND_NZ : (c)->nz)
+#define CU(c) (COND_NU ? COND_NU : (c)->nu)
+#define CS(c) (COND_NS ? COND_NS : (c)->ns)
+#define CN(c) (COND_N ? COND_N * COND_NU : (c)->n)
+
 /* Gamma_k = dz_k / du (nz x n, row-major; only the first k nu columns nonzero) */
-static double *gam(const Condenser *c, int k) { return c->G + (size_t)k * c->nz * c->n; }
+static double *gam(const Condenser *c, int k) { return c->G + (size_t)k * CZ(c) * CN(c); }
 
 int cond_init(Condenser *c, int N, int nz, int nu, int ns, const int *a_ptr, const int *a_col) {
     memset(c, 0, sizeof *c);
+    if (COND_N && (N != COND_N || nz != COND_NZ || nu != COND_NU || ns != COND_NS)) return -2; /* built for others */
     c->N = N;
     c->nz = nz;
     c->nu = nu;
@@ -105,7 +120,7 @@ static void matmul_tn(int m, int p, int q, const double *restrict A, const doubl
 
 /* out (nz x q) = A_k X (X nz x q) */
 static void a_mul(const Condenser *c, int k, const double *restrict X, int q, double *restrict out) {
-    const int nz = c->nz;
+    const int nz = CZ(c);
     if (!c->sparse) {
         matmul(nz, nz, q, c->A_dense + (size_t)k * nz * nz, X, out);
         return;
@@ -122,7 +137,7 @@ static void a_mul(const Condenser *c, int k, const double *restrict X, int q, do
 
 /* out[:, :w] = A_k X[:, :w] (X, out: nz rows of stride n) */
 static void a_mul_rows(const Condenser *c, int k, const double *restrict X, int w, double *restrict out) {
-    const int nz = c->nz, n = c->n;
+    const int nz = CZ(c), n = CN(c);
     for (int i = 0; i < nz; ++i) {
         double *o = out + (size_t)i * n;
         memset(o, 0, (size_t)w * sizeof(double));
@@ -147,7 +162,7 @@ static void a_mul_rows(const Condenser *c, int k, const double *restrict X, int 
 
 /* out (nz x nz) (+)= A_k' X (X nz x nz) */
 static void a_tmul(const Condenser *c, int k, const double *restrict X, double *restrict out) {
-    const int nz = c->nz;
+    const int nz = CZ(c);
     if (!c->sparse) {
         matmul_tn(nz, nz, nz, c->A_dense + (size_t)k * nz * nz, X, out, 1);
         return;
@@ -164,7 +179,7 @@ static void a_tmul(const Condenser *c, int k, const double *restrict X, double *
 
 /* out (nz x nz, symmetric) += A_k' X, the upper triangle only, then mirrored (sparse A_k) */
 static void a_tmul_sym(const Condenser *c, int k, const double *restrict X, double *restrict out) {
-    const int nz = c->nz;
+    const int nz = CZ(c);
     const double *v = c->a_val + (size_t)k * c->a_nnz;
     for (int l = 0; l < nz; ++l)
         for (int e = c->a_ptr[l]; e < c->a_ptr[l + 1]; ++e) {
@@ -180,7 +195,7 @@ static void a_tmul_sym(const Condenser *c, int k, const double *restrict X, doub
 
 /* T = P A_k (P nz x nz, symmetric): in the sparse case as (A_k' P)' (row updates, then a transpose) */
 static void mul_a(const Condenser *c, int k, const double *restrict P, double *restrict T) {
-    const int nz = c->nz;
+    const int nz = CZ(c);
     if (!c->sparse) {
         matmul(nz, nz, nz, P, c->A_dense + (size_t)k * nz * nz, T);
         return;
@@ -193,7 +208,7 @@ static void mul_a(const Condenser *c, int k, const double *restrict P, double *r
 }
 
 void cond_condense(Condenser *c, const StageQP *qp, double *H, double *f, double *Cs, double *cs) {
-    const int N = c->N, nz = c->nz, nu = c->nu, ns = c->ns, n = c->n;
+    const int N = CH(c), nz = CZ(c), nu = CU(c), ns = CS(c), n = CN(c);
     const size_t zz = (size_t)nz * nz, zu = (size_t)nz * nu;
     c->A_dense = qp->A;
     if (c->sparse) /* gather A_k's values into the pattern (the stage data arrive dense from the recording) */
@@ -284,7 +299,7 @@ void cond_condense(Condenser *c, const StageQP *qp, double *H, double *f, double
 }
 
 void cond_states(const Condenser *c, const double *u, double *z) {
-    const int N = c->N, nz = c->nz, nu = c->nu, n = c->n;
+    const int N = CH(c), nz = CZ(c), nu = CU(c), n = CN(c);
     for (int k = 1; k <= N; ++k) {
         const double *g = gam(c, k);
         for (int i = 0; i < nz; ++i) {

@@ -4,8 +4,16 @@
 #include <math.h>
 #include <string.h>
 
-int ldp_form(int n, int nu, int ns, const double *H, const double *f, const double *Cs, const int *soft, int nsoft,
+#ifndef COND_N /* the dimensions fixed at compile time (see condense.c) */
+#define COND_N 0
+#define COND_NU 0
+#define COND_NS 0
+#endif
+
+int ldp_form(int n_, int nu_, int ns_, const double *H, const double *f, const double *Cs, const int *soft, int nsoft,
              double *R, double *Rinv, double *v, double *M) {
+    const int n = COND_N ? COND_N * COND_NU : n_, nu = COND_NU ? COND_NU : nu_, ns = COND_NS ? COND_NS : ns_;
+    if (n != n_ || nu != nu_ || ns != ns_) return -2;
     /* Cholesky H = R' R, right-looking on the upper triangle (the inner loops run along rows) */
     memcpy(R, H, (size_t)n * n * sizeof(double));
     for (int k = 0; k < n; ++k) {

@@ -14,8 +14,9 @@
 
 /* R, Rinv: n x n scratch (row-major, upper triangles used). M: (2 n + nsoft) x n, rows: the input bounds (n), the
  * rates u_i - u_i-nu (n, the first nu rows u_i), the soft rows Cs[soft[j]] (nsoft), Cs's row r being node
- * r / ns + 1's (nonzero in its first (r / ns + 1) nu columns). Returns 0, or -1 when H is not positive definite. */
-int ldp_form(int n, int nu, int ns, const double *H, const double *f, const double *Cs, const int *soft, int nsoft,
+ * r / ns + 1's (nonzero in its first (r / ns + 1) nu columns). Returns 0, -1 when H is not positive definite, -2 for
+ * dimensions other than those it was built for. */
+int ldp_form(int n_, int nu_, int ns_, const double *H, const double *f, const double *Cs, const int *soft, int nsoft,
              double *R, double *Rinv, double *v, double *M);
 
 /* The LDP's bounds dl = bl + M v, du = bu + M v (m rows; infinite bounds, |b| >= inf, kept). */

@@ -227,7 +227,7 @@ static int run_case(const Data *d, int kase, const Variant *v, const int *aptr, 
     }
     Condenser cd;
     if (cond_init(&cd, N, nz, nu, ns, v->sparse ? aptr : NULL, v->sparse ? acol : NULL)) {
-        fprintf(stderr, "probe: out of memory\n");
+        fprintf(stderr, "probe: out of memory, or built for other dimensions (COND_*)\n");
         exit(1);
     }
     DAQPProblem prob = {0};
