@@ -42,14 +42,18 @@ def spread(vals: list[float], fmt: str = "{:.0f}") -> str:
 def main(argv: list[str]) -> int:
     for name in argv:
         print(f"\n{Path(name).stem} (medians [us] of each pass, the range over the passes)")
-        print("| variant | case | total | p99 | condensing | LDP | iterations (time) | iter. med/p99/max | "
-              "first-move err. max | fails |")
+        print(
+            "| variant | case | total | p99 | condensing | LDP | iterations (time) | iter. med/p99/max | "
+            "first-move err. max | fails |"
+        )
         print("|---|---|---|---|---|---|---|---|---|---|")
         for (variant, case), rows in parse(Path(name)).items():
             col = list(zip(*rows, strict=True))
-            print(f"| {variant} | {case} | {spread(col[0])} | {spread(col[1])} | {spread(col[2])} | {spread(col[4])} | "
-                  f"{spread(col[6])} | {col[8][0]:.0f}/{col[9][0]:.0f}/{col[10][0]:.0f} | {max(col[13]):.1e} | "
-                  f"{int(max(col[15]))} |")
+            print(
+                f"| {variant} | {case} | {spread(col[0])} | {spread(col[1])} | {spread(col[2])} | {spread(col[4])} | "
+                f"{spread(col[6])} | {col[8][0]:.0f}/{col[9][0]:.0f}/{col[10][0]:.0f} | {max(col[13]):.1e} | "
+                f"{int(max(col[15]))} |"
+            )
     return 0
 
 
