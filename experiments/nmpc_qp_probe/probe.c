@@ -8,7 +8,8 @@
  * in order, as the controller meets them, PASSES times (default 3), and prints per case and pass the median and p99
  * of each phase [us] (condensing; DAQP's update of its LDP: Cholesky of H, R^-1, M = A R^-1, the bounds and the
  * working set's factorization; DAQP's iterations), the iteration counts and the first-move error against the
- * reference [rad or throttle fraction]. Times by clock_gettime(CLOCK_MONOTONIC), as `fwctl bench --sections export`.
+ * reference [rad or throttle fraction]. Times by clock_gettime(CLOCK_MONOTONIC), as `fwctl bench --sections export`;
+ * the last column, the step's median and p99 in the thread's CPU time, leaves out the preemptions of a loaded machine.
  * The soft rows are DAQP's soft constraints with the NMPC's penalties (linear w1 = settings w_soft, quadratic w2 =
  * 1 / rho_soft), the exact equivalent of the NMPC's slack variables (one slack per row, both sides).
  */
@@ -50,6 +51,13 @@ typedef struct {
 static double now_us(void) {
     struct timespec t;
     clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec * 1e6 + (double)t.tv_nsec * 1e-3;
+}
+
+/* the thread's CPU time [us]: without the time the thread is preempted (the tail on a loaded machine) */
+static double cpu_us(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
     return (double)t.tv_sec * 1e6 + (double)t.tv_nsec * 1e-3;
 }
 
@@ -177,7 +185,7 @@ typedef struct {
 } Variant;
 
 typedef struct { /* per QP of one pass */
-    double t_cond, t_ldp, t_solve, t_total, err_fm, err_plan;
+    double t_cond, t_ldp, t_solve, t_total, t_cpu, err_fm, err_plan;
     int iter, fail;
 } Sample;
 
@@ -259,7 +267,7 @@ static int run_case(const Data *d, int kase, const Variant *v, const int *aptr, 
         }
         StageQP sq = {N, nz, nu, ns, dst[0], dst[1], dst[2], dst[3], dst[4], dst[5], dst[6], d->Mu[kase], dst[7]};
         Sample *s = out + k++;
-        const double t0 = now_us();
+        const double c0 = cpu_us(), t0 = now_us();
         cond_condense(&cd, &sq, H, f, Cs, cs);
         for (int i = 0; i < n; ++i) {
             bl[i] = r->u_lo[i];
@@ -303,11 +311,12 @@ static int run_case(const Data *d, int kase, const Variant *v, const int *aptr, 
         res.lam = lam;
         if (flag >= 0) daqp_solve(&res, &work);
         if (v->ldp && flag >= 0) ldp_input(n, Rinv, vl, w, y, x);
-        const double t3 = now_us();
+        const double t3 = now_us(), c3 = cpu_us();
         s->t_cond = t1 - t0;
         s->t_ldp = t2 - t1;
         s->t_solve = t3 - t2;
         s->t_total = t3 - t0;
+        s->t_cpu = c3 - c0;
         s->iter = res.iter;
         s->fail = flag < 0 || res.exitflag <= 0;
         double efm = 0.0, epl = 0.0;
@@ -357,7 +366,9 @@ static void report(const char *what, const Sample *s, int cnt) {
     for (int i = 0; i < cnt; ++i)
         if (!s[i].fail) v[k++] = s[i].err_plan;
     if (k) printf(" | plan-err max %.1e", quantile(v, k, 1.0));
-    printf(" | fail %d\n", fails);
+    printf(" | fail %d", fails);
+    COL(t_cpu, 1.0)
+    printf(" | cpu %6.1f / %6.1f\n", quantile(v, cnt, 0.5), quantile(v, cnt, 0.99));
 #undef COL
     free(v);
 }
