@@ -46,6 +46,7 @@ build/lin/%/lin_bench-native: lin_bench.c build/lin/%/nmpc_prep.c
 	$(CC) -std=c99 -Wall $(NATIVE) -Ibuild/lin/$* lin_bench.c build/lin/$*/nmpc_prep.c -lm -o $@
 
 clean:
-	rm -rf build/probe build/probe-native build/probe-fixed build/probe-fixed-default build/default build/native build/lin/*/lin_bench*
+	rm -rf build/probe build/probe-native build/probe-fixed build/probe-fixed-default build/default build/native \
+		build/lin/*/lin_bench*
 
 .PHONY: all clean lin

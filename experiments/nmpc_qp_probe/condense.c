@@ -260,7 +260,8 @@ void cond_condense(Condenser *c, const StageQP *qp, double *H, double *f, double
         double *g1 = gam(c, k + 1);
         const int w = k * nu;
         if (k > 0) a_mul_rows(c, k, gam(c, k), w, g1);
-        for (int i = 0; i < nz; ++i) memcpy(g1 + (size_t)i * n + w, qp->B + k * zu + (size_t)i * nu, nu * sizeof(double));
+        for (int i = 0; i < nz; ++i)
+            memcpy(g1 + (size_t)i * n + w, qp->B + k * zu + (size_t)i * nu, nu * sizeof(double));
     }
     /* H = Mu + the block rows i: H_i,0..i = W_i' Gamma_i+1 (lower triangle, mirrored) */
     memcpy(H, qp->Mu, (size_t)n * n * sizeof(double));
