@@ -63,6 +63,7 @@ from fwctl.design.linear_common import checked_step_inputs, conditional_integrat
 from fwctl.design.lqr import saturate
 from fwctl.design.mpc import PlanFallback
 from fwctl.design.mpc_qp import MPCPlan
+from fwctl.design.nmpc_condensed import CondensedRTI
 from fwctl.design.nmpc_problem import (
     NP,
     NP_AFF,
@@ -206,6 +207,10 @@ class RTISolver(PlanFallback):
         self._uss_prep = np.zeros(nu)
         self._y = np.zeros(L.m)
         self._s_bar = np.zeros((N, ns))
+        self._cqp: CondensedRTI | None = None  # NMPCSettings.qp_solver == "daqp": the condensed QP on DAQP
+        if st.qp_solver == "daqp":
+            soft = (s_hi < _INF) | (s_lo > -_INF)
+            self._cqp = CondensedRTI(L, self.P, self.A, self._Mu, soft, st.soft.weight_l1, st.soft.weight_l2)
 
     # -- runtime ----------------------------------------------------------------------------------------
     def reset(self, z_init: FloatArray, u_init: FloatArray) -> None:
@@ -216,6 +221,8 @@ class RTISolver(PlanFallback):
         self.Ub[:] = u_init
         self._s_bar[:] = 0.0
         self._y[:] = 0.0
+        if self._cqp is not None:
+            self._cqp.reset()
         self._ready = False
         self._pending = None
         self._init_fallback()
@@ -279,6 +286,10 @@ class RTISolver(PlanFallback):
         self._Gp = o[self._sl_Gp].reshape(N + 1, NP_AFF, nz)
         self._p_prep[:] = p
         self._uss_prep[:] = u_ss
+        if self._cqp is not None:  # the condensed QP's matrices (the vectors follow in the feedback)
+            self._ready = self._cqp.prepare(Pd, Ad)
+            self.prep_times.append(time.perf_counter() - t0)
+            return self._ready
         try:
             if self._prob is None:
                 self.P.data[:] = Pd
@@ -342,6 +353,9 @@ class RTISolver(PlanFallback):
                 q[L.iu: L.is_].reshape(N, nu)[:] -= duss * self.prob.R
             gap = z_meas - self.Zb[0]
             lo[:nz] = hi[:nz] = -gap
+        if self._ready and self._cqp is not None:
+            x, status, iters = self._cqp.solve(q, lo, hi)
+        elif self._ready:
             xw = self._xw  # z_k+1 = A_k z_k + defect_k from z_0 = gap, inputs unchanged, slacks as planned
             self._gap[:] = gap
             self._weval()
@@ -363,7 +377,7 @@ class RTISolver(PlanFallback):
             u0 = self.Ub[0] + x[L.iu: L.iu + nu] - self.aug.u0
             u0 = np.minimum(np.maximum(u0, np.maximum(self.lo_u, prev - self.rate_step)),
                             np.minimum(self.hi_u, prev + self.rate_step))
-            self._pending = (x, np.array(ys), z_lin, r_lin, du_prev)
+            self._pending = (x, None if self._cqp is not None else np.array(ys), z_lin, r_lin, du_prev)
             plan = MPCPlan(u=u0[None, :], z=self._no_z, slack=self._no_s, fallback="none")
         else:
             plan = self._finish(False, self.Ub - self.aug.u0, self.Zb.copy(), self._s_bar.copy(), z_lin, r_lin,
@@ -396,7 +410,8 @@ class RTISolver(PlanFallback):
         self._s_bar[:] = x[L.is_:].reshape(N, -1)
         plan = self._finish(True, self.Ub - self.aug.u0, self.Zb.copy(), self._s_bar.copy(), z_lin, r_lin, du_prev)
         self.Ub[:] = self.aug.u0 + plan.u  # projected onto the hard limits if needed
-        self._y = ys[self.shift_y]
+        if ys is not None:  # (the DAQP path has no duals: OSQP's dual warm start only)
+            self._y = ys[self.shift_y]
 
     def _solve(self, q: FloatArray, lo: FloatArray, hi: FloatArray, xw: FloatArray) -> tuple[Any, Any, Any]:
         """Update the vectors, warm-start and solve; returns (info, x, y).

@@ -64,7 +64,7 @@ from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
 from fwctl.model.state import NU, NW, NX, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 
-__all__ = ["NMPCSettings", "NMPCProblem", "NP", "PROBLEM_CACHE", "NP_AFF", "PREP_OUTPUTS", "dyn_function",
+__all__ = ["NMPCSettings", "NMPCProblem", "NMPC_QP_SOLVERS", "NP", "PROBLEM_CACHE", "NP_AFF", "PREP_OUTPUTS", "dyn_function",
            "prep_function", "problem_key", "stage_functions", "stage_param", "warm_function", "wind_from_observation"]
 
 FloatArray = NDArray[np.float64]
@@ -72,6 +72,8 @@ FloatArray = NDArray[np.float64]
 NP = 10  #: stage parameters: steady wind (3), references (4), steady-state air velocity and pitch (3)
 NP_AFF = 7  #: the trailing parameters that enter affinely (references and targets)
 _IW = slice(0, 3)
+#: The values of ``NMPCSettings.qp_solver``.
+NMPC_QP_SOLVERS: tuple[str, ...] = ("osqp", "daqp")
 #: Built problems and compiled functions per process, by content key (see :func:`problem_key`).
 PROBLEM_CACHE: dict[str, Any] = {}
 
@@ -172,6 +174,10 @@ class NMPCSettings:
         342-400 without (median 3 either way); settling times within 0.5 s of each other; the Aerosonde's bank
         peaks 0.3-0.6 deg lower. The price: 21 instead of 14 shooting states, the Python step's median CPU time
         ~1.3-1.6x (Cessna climbing turn 2.8-3.3 against 1.9-2.2 ms of thread CPU at a load of 8).
+    qp_solver : str
+        The RTI's QP solver (one of :data:`NMPC_QP_SOLVERS`): ``"osqp"`` (default; the sparse QP, the exported C
+        NMPC's) or ``"daqp"`` (the QP condensed over the inputs and solved by DAQP, warm-started from the last
+        working set, :mod:`fwctl.design.nmpc_condensed`; the ``osqp`` settings' ``bound_margin`` still applies).
     """
 
     N: int = 20
@@ -190,8 +196,12 @@ class NMPCSettings:
     delay_compensation: bool = False
     bank_bound_from: int = 3
     servo_model: bool = True
+    qp_solver: str = "osqp"
 
     def __post_init__(self) -> None:
+        if self.qp_solver not in NMPC_QP_SOLVERS:
+            raise ValueError(f"NMPCSettings.qp_solver must be one of {', '.join(NMPC_QP_SOLVERS)}, "
+                             f"got {self.qp_solver!r}")
         if int(self.N) < 2:
             raise ValueError(f"NMPCSettings.N must be >= 2, got {self.N}")
         if not 1 <= int(self.bank_bound_from) <= int(self.N):
