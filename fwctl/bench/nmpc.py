@@ -27,11 +27,14 @@ from fwctl.model.params import load_aircraft
 from fwctl.sim.harness import model_for, run
 from fwctl.sim.scenario import standard_scenario
 
-__all__ = ["BENCH_SCENARIOS", "SECTION", "bench_nmpc", "cpu_clock", "format_nmpc", "nmpc_rows", "transient_timings"]
+__all__ = ["BENCH_SCENARIOS", "QP_SOLVER_SCENARIO", "SECTION", "bench_nmpc", "cpu_clock", "format_nmpc", "nmpc_rows",
+           "qp_solver_rows", "transient_timings"]
 
 FloatArray = NDArray[np.float64]
 
 BENCH_SCENARIOS: tuple[str, ...] = ("altitude-step", "course-step", "airspeed-step", "climbing-turn")
+#: The flight of :func:`qp_solver_rows` (the NMPC with each ``NMPCSettings.qp_solver``).
+QP_SOLVER_SCENARIO = "climbing-turn"
 
 
 def transient_timings(
@@ -140,6 +143,62 @@ def nmpc_rows(
     return rows
 
 
+def qp_solver_rows(
+    aircraft: tuple[str, ...] = ("aerosonde", "cessna172"),
+    duration: float = 20.0,
+    qp_solvers: tuple[str, ...] = ("osqp", "daqp"),
+) -> list[dict[str, Any]]:
+    """The Python NMPC step with each ``NMPCSettings.qp_solver``, one after the other on the same flight.
+
+    Each aircraft flies :data:`QP_SOLVER_SCENARIO` for ``duration`` [s] with the registry's NMPC, once per QP solver
+    (:mod:`fwctl.design.nmpc_condensed` for ``"daqp"``). ``step`` is the controller's whole ``step`` call (feedback,
+    bookkeeping and the next preparation), timed around it; ``rti_total`` the RTI's preparation + feedback of the same
+    sample; the first sample (solver setup) excluded.
+
+    Returns
+    -------
+    list of dict
+        One row per aircraft and solver: ``aircraft``, ``qp_solver``, ``scenario``, ``duration_s``,
+        ``step_median_s``, ``step_p99_s``, ``rti_total_median_s``, ``qp_iters_median``, ``qp_iters_max``,
+        ``fallbacks``.
+    """
+    import dataclasses
+
+    from fwctl.design.nmpc import NMPCController
+
+    rows = []
+    for a in aircraft:
+        ac = load_aircraft(a)
+        model = model_for(ac)
+        sc = standard_scenario(QP_SOLVER_SCENARIO, ac, duration=duration)
+        base = make_controller("nmpc", ac, sc.trim, model=model)
+        for qs in qp_solvers:
+            ctrl = NMPCController(base.model, base.lin, base.tp,  # type: ignore[attr-defined]
+                                  dataclasses.replace(base.settings, qp_solver=qs),  # type: ignore[attr-defined]
+                                  airspeed_filter=base._asf)  # type: ignore[attr-defined]
+            times: list[float] = []
+            step = ctrl.step
+
+            def timed(t: float, y: FloatArray, ref: FloatArray, step: Any = step, times: list[float] = times) -> Any:
+                t0 = time.perf_counter()
+                u = step(t, y, ref)
+                times.append(time.perf_counter() - t0)
+                return u
+
+            ctrl.step = timed  # type: ignore[method-assign]
+            tr = run(sc, ctrl)
+            if tr.diverged:
+                raise RuntimeError(f"{a}: the NMPC ({qs}) diverged in {QP_SOLVER_SCENARIO} during the benchmark")
+            st = ctrl.stats()
+            ts = np.array(times[1:])
+            rows.append({"aircraft": a, "qp_solver": qs, "scenario": QP_SOLVER_SCENARIO, "duration_s": float(duration),
+                         "step_median_s": float(np.median(ts)), "step_p99_s": float(np.percentile(ts, 99)),
+                         "rti_total_median_s": float(st["rti_total_median_s"]),
+                         "qp_iters_median": float(st["iters_median"]), "qp_iters_max": int(st["iters_max"]),
+                         "fallbacks": int(st["fallbacks"])})  # fmt: skip
+    return rows
+
+
 @contextlib.contextmanager
 def cpu_clock() -> Iterator[None]:
     """Within the block, ``time.perf_counter`` is ``time.process_time`` (the process's CPU time) [s].
@@ -156,18 +215,22 @@ def cpu_clock() -> Iterator[None]:
 
 
 def bench_nmpc(quick: bool = False, cpu_time: bool = False) -> list[dict[str, Any]]:
-    """``fwctl bench --sections nmpc``: :func:`nmpc_rows` for both aircraft, in wall or process CPU time.
+    """``fwctl bench --sections nmpc``: :func:`nmpc_rows` for both aircraft, then :func:`qp_solver_rows` (20 s of the
+    climbing turn, 6 s with ``quick``), in wall or process CPU time.
 
-    Each row gets ``clock``: ``"wall"`` or ``"process CPU"``.
+    Each row gets ``clock``: ``"wall"`` or ``"process CPU"``; the rows of :func:`qp_solver_rows` have ``qp_solver``.
     """
     with cpu_clock() if cpu_time else contextlib.nullcontext():
         rows = nmpc_rows(quick=quick)
+        rows += qp_solver_rows(duration=6.0 if quick else 20.0)
     return [{**r, "clock": "process CPU" if cpu_time else "wall"} for r in rows]
 
 
 def format_nmpc(rows: list[dict[str, Any]]) -> list[str]:
     """Table lines of the ``nmpc`` section."""
     clock = rows[0].get("clock", "wall") if rows else "wall"
+    qs_rows = [r for r in rows if "qp_solver" in r]
+    rows = [r for r in rows if "qp_solver" not in r]
     lines = [f"NMPC per sample (SQP-RTI on OSQP vs converged IPOPT, closed-loop transients; {clock} time):",
              f"  {'aircraft':10s} {'N':>3s} {'prep med':>9s} {'fb med':>9s} {'total med':>10s} {'total p99':>10s} "
              f"{'ipopt med':>10s} {'ratio':>6s} {'qp it':>6s} {'fallb.':>6s}"]  # fmt: skip
@@ -176,6 +239,15 @@ def format_nmpc(rows: list[dict[str, Any]]) -> list[str]:
                      f"{r['rti_feedback_median_s'] * 1e3:7.3f}ms {r['rti_total_median_s'] * 1e3:8.3f}ms "
                      f"{r['rti_total_p99_s'] * 1e3:8.3f}ms {r['ipopt_median_s'] * 1e3:8.1f}ms {r['ratio']:6.0f} "
                      f"{r['qp_iters_median']:6.0f} {r['fallbacks']:6d}")  # fmt: skip
+    if qs_rows:
+        r0 = qs_rows[0]
+        lines += [f"NMPC step by QP solver ({r0['scenario']}, {r0['duration_s']:.0f} s; {clock} time):",
+                  f"  {'aircraft':10s} {'solver':6s} {'step med':>9s} {'step p99':>9s} {'rti med':>9s} "
+                  f"{'qp it':>6s} {'it max':>6s} {'fallb.':>6s}"]  # fmt: skip
+        for r in qs_rows:
+            lines.append(f"  {r['aircraft']:10s} {r['qp_solver']:6s} {r['step_median_s'] * 1e3:7.3f}ms "
+                         f"{r['step_p99_s'] * 1e3:7.3f}ms {r['rti_total_median_s'] * 1e3:7.3f}ms "
+                         f"{r['qp_iters_median']:6.0f} {r['qp_iters_max']:6d} {r['fallbacks']:6d}")  # fmt: skip
     return lines
 
 
