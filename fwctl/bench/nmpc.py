@@ -173,9 +173,8 @@ def qp_solver_rows(
         sc = standard_scenario(QP_SOLVER_SCENARIO, ac, duration=duration)
         base = make_controller("nmpc", ac, sc.trim, model=model)
         for qs in qp_solvers:
-            ctrl = NMPCController(base.model, base.lin, base.tp,  # type: ignore[attr-defined]
-                                  dataclasses.replace(base.settings, qp_solver=qs),  # type: ignore[attr-defined]
-                                  airspeed_filter=base._asf)  # type: ignore[attr-defined]
+            st = dataclasses.replace(base.settings, qp_solver=qs)  # type: ignore[attr-defined]
+            ctrl = NMPCController(base.model, base.lin, base.tp, st)  # type: ignore[attr-defined]  # (as the registry's)
             times: list[float] = []
             step = ctrl.step
 

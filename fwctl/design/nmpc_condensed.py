@@ -66,7 +66,7 @@ def stage_maps(P: sp.csc_matrix, A: sp.csc_matrix, L: QPLayout) -> dict[str, tup
     positions in ``P.data`` / ``A.data`` and the flat indices into ``Q (N+1, nz, nz)``, ``A (N, nz, nz)``,
     ``B (N, nz, nu)`` and ``S (N, ns, nz)`` (the soft rows of nodes 1..N).
     """
-    N, nz, nu, ns = L.N, L.nz, L.nu, L.ns
+    nz, nu, ns = L.nz, L.nu, L.ns
 
     def triplets(M: sp.csc_matrix) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
         cols = np.repeat(np.arange(M.shape[1]), np.diff(M.indptr))

@@ -64,8 +64,9 @@ from fwctl.model.frames import CASADI, mat_vec, rotation_body_to_ned
 from fwctl.model.state import NU, NW, NX, X
 from fwctl.model.trim import TrimError, TrimPoint, trim
 
-__all__ = ["NMPCSettings", "NMPCProblem", "NMPC_QP_SOLVERS", "NP", "PROBLEM_CACHE", "NP_AFF", "PREP_OUTPUTS", "dyn_function",
-           "prep_function", "problem_key", "stage_functions", "stage_param", "warm_function", "wind_from_observation"]
+__all__ = ["NMPCSettings", "NMPCProblem", "NMPC_QP_SOLVERS", "NP", "PROBLEM_CACHE", "NP_AFF", "PREP_OUTPUTS",
+           "dyn_function", "prep_function", "problem_key", "stage_functions", "stage_param", "warm_function",
+           "wind_from_observation"]
 
 FloatArray = NDArray[np.float64]
 
