@@ -138,6 +138,7 @@ class RTISolver(PlanFallback):
             self._buf.set_res(i, memoryview(self._obuf[off[i]: off[i + 1]]))
         self.Zb = self._Z.reshape(N + 1, nz)  # row k = shooting state k (column-major (nz, N+1))
         self.Ub = self._U.reshape(N, nu)
+        self._warm_fn = warm
         self._build_qp()
         # the warm start's free response, computed by a compiled function into the primal warm start
         self._xw = np.zeros(L.n)
@@ -210,7 +211,8 @@ class RTISolver(PlanFallback):
         self._cqp: CondensedRTI | None = None  # NMPCSettings.qp_solver == "daqp": the condensed QP on DAQP
         if st.qp_solver == "daqp":
             soft = (s_hi < _INF) | (s_lo > -_INF)
-            self._cqp = CondensedRTI(L, self.P, self.A, self._Mu, soft, st.soft.weight_l1, st.soft.weight_l2)
+            self._cqp = CondensedRTI(L, self.P, self.A, self._Mu, soft, st.soft.weight_l1, st.soft.weight_l2,
+                                     warm=self._warm_fn, ja=self._obuf[self._sl["Ja"]])
 
     # -- runtime ----------------------------------------------------------------------------------------
     def reset(self, z_init: FloatArray, u_init: FloatArray) -> None:

@@ -17,8 +17,10 @@ a finite bound: the bank rows from ``NMPCSettings.bank_bound_from`` on, the angl
 The soft rows are DAQP soft constraints with the NMPC's slack penalties per row (linear ``w1``, reciprocal
 quadratic ``1 / w2``): the exact equivalent of the slacks (a row's two sides are never violated together, so one
 slack per row or one per side is the same problem). The matrices (``Gamma``, ``H``, the soft rows) depend on the
-preparation's linearization only and are built in the preparation phase (:meth:`CondensedRTI.prepare`); the
-vectors (``zf``, ``f``, the bounds) on the measured state, in the feedback (:meth:`CondensedRTI.solve`).
+preparation's linearization only and are built in the preparation phase (:meth:`CondensedRTI.prepare`), with
+DAQP's LDP (the Cholesky factor of ``H``, the rows through its inverse: ~0.45 ms in Python, the largest cost); the
+vectors (``zf``, ``f``, the bounds) depend on the measured state and are set in the feedback
+(:meth:`CondensedRTI.solve`, ~0.1 ms with the solve).
 
 DAQP (a dual active-set solver) is warm-started from the last working set (the one workspace's constraint states
 kept from one sample to the next); after a failed solve the next one starts cold. The solution is returned in the
@@ -115,6 +117,10 @@ class CondensedRTI:
         The slacks' linear and quadratic penalties.
     settings : dict, optional
         DAQP settings (``iter_limit``, ``primal_tol``...), default DAQP's.
+    warm : casadi.Function, optional
+        The compiled free response of :func:`~fwctl.design.nmpc_problem.warm_function` (else a numpy loop).
+    ja : ndarray, optional
+        The buffer the preparation writes the dynamics Jacobians' nonzeros to (``warm``'s first argument).
 
     Attributes
     ----------
@@ -123,7 +129,8 @@ class CondensedRTI:
     """
 
     def __init__(self, L: QPLayout, P: sp.csc_matrix, A: sp.csc_matrix, Mu: FloatArray, soft_rows: NDArray[np.bool_],
-                 weight_l1: float, weight_l2: float, settings: dict[str, Any] | None = None) -> None:
+                 weight_l1: float, weight_l2: float, settings: dict[str, Any] | None = None, warm: Any = None,
+                 ja: FloatArray | None = None) -> None:
         import daqp
 
         if not weight_l2 > 0.0:
@@ -154,6 +161,15 @@ class CondensedRTI:
         self._sense = np.zeros(self._m, dtype=np.int32)
         self._sense[2 * n:] = _DAQP_SOFT
         self._zf = np.zeros((N + 1, nz))
+        self._weval = None
+        if warm is not None:  # (ja, c, gap) -> zf through the function's buffer interface
+            if ja is None:
+                raise ValueError("CondensedRTI: the free-response function needs the dynamics Jacobians' buffer ja")
+            self._c, self._gap = np.zeros(N * nz), np.zeros(nz)
+            self._wbuf, self._weval = warm.buffer()
+            for i, arr in enumerate((ja, self._c, self._gap)):
+                self._wbuf.set_arg(i, memoryview(arr))
+            self._wbuf.set_res(0, memoryview(self._zf.reshape(-1)))
         self._x = np.zeros(L.n)
         self._model: Any = None
         self._cold = True
@@ -187,7 +203,13 @@ class CondensedRTI:
         H += H.T
         H *= 0.5
         self._C[n:] = np.matmul(self._S, G[1:]).reshape(-1, n)[self._soft]
-        return bool(np.isfinite(H).all() and np.isfinite(self._C).all())
+        ok = bool(np.isfinite(H).all() and np.isfinite(self._C).all())
+        if ok and self._model is not None:  # DAQP's LDP (Cholesky of H, the rows through its inverse) formed here
+            flag = int(self._model.update(H=H, A=self._C, sense=self._sense if self._cold else None))
+            self._cold = False
+            if flag < 0:
+                self.reset()
+        return ok
 
     def solve(self, q: FloatArray, lo: FloatArray, hi: FloatArray) -> tuple[FloatArray | None, str, int]:
         """Solve the prepared QP with the sparse QP's vectors ``q``, ``lo``, ``hi`` (the RTI's layout).
@@ -205,12 +227,18 @@ class CondensedRTI:
         L = self.lay
         N, nz, nu = L.N, L.nz, L.nu
         n = N * nu
-        zf, A = self._zf, self._A
-        zf[0] = -lo[:nz]
-        c = -lo[nz: L.iin].reshape(N, nz)
-        for k in range(N):  # free response: zf_k+1 = A_k zf_k + c_k
-            np.matmul(A[k], zf[k], out=zf[k + 1])
-            zf[k + 1] += c[k]
+        zf = self._zf
+        if self._weval is not None:  # free response zf_k+1 = A_k zf_k + c_k, zf_0 = gap: the compiled recursion
+            np.negative(lo[:nz], out=self._gap)
+            np.negative(lo[nz: L.iin], out=self._c)
+            self._weval()
+        else:
+            A = self._A
+            zf[0] = -lo[:nz]
+            c = -lo[nz: L.iin].reshape(N, nz)
+            for k in range(N):
+                np.matmul(A[k], zf[k], out=zf[k + 1])
+                zf[k + 1] += c[k]
         wz = np.matmul(self._Q, zf[:, :, None])[:, :, 0]
         wz += q[: L.iu].reshape(N + 1, nz)
         f = q[L.iu: L.is_] + self._G.reshape(-1, n).T @ wz.reshape(-1)
@@ -228,8 +256,7 @@ class CondensedRTI:
         if self._model is None:
             flag = self._setup(f)
         else:
-            flag = int(self._model.update(H=self._H, f=f, A=self._C, bupper=hi_b, blower=lo_b,
-                                          sense=self._sense if self._cold else None))
+            flag = int(self._model.update(f=f, bupper=hi_b, blower=lo_b))
         self._cold = False
         if flag < 0:
             self._model, self._cold = None, True
