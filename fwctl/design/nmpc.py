@@ -27,6 +27,13 @@ Feedback (when the state arrives)
     ``NMPCSettings.delay_compensation`` the measured state is first propagated one shooting interval under
     the command already issued (a loop that applies each command one sample late).
 
+QP solver (``NMPCSettings.qp_solver``): ``"osqp"`` (default) as above; ``"daqp"`` condenses the same QP over the
+inputs and solves it by DAQP (:mod:`fwctl.design.nmpc_condensed`): the condensed matrices and DAQP's factorization
+in the preparation, the vectors and the solve (warm-started from the last working set) in the feedback. Its
+solution comes back in the sparse QP's layout (states reconstructed, slacks the soft rows' violations) and is taken
+over and shifted as OSQP's; it has no duals (OSQP's dual warm start is not used), and a DAQP failure is a failed
+solve (the fallback below) with a status ``"daqp: <cause> (exitflag <flag>)"``.
+
 Servos (``NMPCSettings.servo_model``): the shooting state carries the aircraft's servo states
 (:mod:`fwctl.design.nmpc_problem`). The observation has none: the controller predicts them from the commands
 that act, exactly over each sample (the command just issued, or with ``delay_compensation`` the one issued a
