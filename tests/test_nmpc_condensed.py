@@ -167,3 +167,26 @@ def test_daqp_failure_flies_the_fallbacks_with_its_status():
     cqp.reset()
     ctrl.step(0.05 * (N + 5), y, ref)
     assert ctrl.last_info["status"] == "solved"
+
+
+@pytest.mark.parametrize("shift", [0.05, 0.2])
+def test_violated_soft_rows_carry_the_nmpcs_slack_penalties(shift):
+    # the recorded QPs mostly hold the soft rows exactly (the L1 penalty is exact), so the slacks' weights are checked
+    # here: the last prepared QP with the soft bounds moved by `shift` [rad] into the planned trajectory (slacks of
+    # that size, the quadratic penalty 1 / 2 w2 s^2 a few percent of the linear one at 0.05, ~10 % at 0.2)
+    ctrl, _ = recorded_qps("cessna172", "climbing-turn", 3.0, primal_tol=1e-9)
+    rti = ctrl.solver
+    L = rti.lay
+    q, lo, hi = rti._q.copy(), rti._l.copy(), rti._u.copy()  # the preparation's vectors: gap 0
+    fin = hi[L.ish: L.isl] < INF
+    hi[L.ish: L.isl][fin] -= shift
+    fin = lo[L.isl: L.iss] > -INF
+    lo[L.isl: L.iss][fin] += shift
+    x, status, _ = rti._cqp.solve(q, lo, hi)
+    assert x is not None, status
+    P = sp.csc_matrix((rti._P_val, rti.P.indices, rti.P.indptr), shape=rti.P.shape)
+    A = sp.csc_matrix((rti._A_val, rti.A.indices, rti.A.indptr), shape=rti.A.shape)
+    xr, obj = reference(P, A, q, lo, hi)
+    assert xr[L.is_:].max() > 0.5 * shift  # slacks of the size of the shift
+    assert np.abs(x[L.is_:] - xr[L.is_:]).max() <= 1e-7
+    assert np.abs(x[L.iu: L.is_] - xr[L.iu: L.is_]).max() <= 1e-7
