@@ -10,6 +10,7 @@ fallback (shifted plan, then the unconstrained first move) with a status naming 
 from __future__ import annotations
 
 import dataclasses
+import pickle
 
 import clarabel
 import numpy as np
@@ -190,3 +191,16 @@ def test_violated_soft_rows_carry_the_nmpcs_slack_penalties(shift):
     assert xr[L.is_:].max() > 0.5 * shift  # slacks of the size of the shift
     assert np.abs(x[L.is_:] - xr[L.is_:]).max() <= 1e-7
     assert np.abs(x[L.iu: L.is_] - xr[L.iu: L.is_]).max() <= 1e-7
+
+
+def test_daqp_nmpc_repeats_after_reset_and_pickles():
+    # the working set is forgotten at reset (a run after a reset repeats the first), and qp_solver survives a pickle
+    ac = load_aircraft("cessna172")
+    sc = standard_scenario("climbing-turn", ac, duration=4.0)
+    ctrl = daqp_twin(make_controller("nmpc", ac, sc.trim))  # type: ignore[arg-type]
+    first, second = run(sc, ctrl), run(sc, ctrl)
+    twin = pickle.loads(pickle.dumps(ctrl))
+    assert twin.settings.qp_solver == "daqp"
+    third = run(sc, twin)
+    assert np.array_equal(np.asarray(first.u_cmd), np.asarray(second.u_cmd))
+    assert np.array_equal(np.asarray(first.u_cmd), np.asarray(third.u_cmd))
