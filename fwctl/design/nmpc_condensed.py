@@ -29,6 +29,11 @@ the RTI takes it over (trajectory, shift) as it takes OSQP's. The DAQP path give
 start is not used. Measured on 1284 QPs recorded from the NMPC (``experiments/nmpc_qp_probe``): first moves within
 2.6e-5 of a 1e-10 reference, 1 iteration at the median, at most 18 (``tests/test_nmpc_condensed.py`` checks the
 first moves on QPs of the running NMPC against Clarabel).
+
+Measured (``fwctl.bench.nmpc.qp_solver_rows``, 20 s of the climbing turn, process CPU time, load 6-7 on the 2-core
+machine): the Python NMPC step's median 1.66-1.89 ms with DAQP against 1.70-1.76 ms with OSQP on the Aerosonde
+(OSQP needs 3 iterations there), 1.68-2.78 ms against 4.3-6.1 ms on the Cessna (OSQP 48 iterations at the median);
+DAQP 1 iteration at the median, at most 9 / 18.
 """
 
 from __future__ import annotations
