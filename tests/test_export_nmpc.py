@@ -200,15 +200,19 @@ def test_nmpc_library_contract(exports):
     assert max_diff(t1.u_cmd, tp.u_cmd) <= QP_TOL
 
 
-def test_nmpc_export_refuses_delay_compensation():
+def test_nmpc_export_refuses_delay_compensation_and_other_qp_solvers():
     import dataclasses
 
     from fwctl.export.nmpc import nmpc_export
 
     ac = load_aircraft("aerosonde")
     py = make_controller("nmpc", ac, standard_scenario("altitude-step", ac).trim)
-    py.settings = dataclasses.replace(py.settings, delay_compensation=True)
+    st = py.settings
+    py.settings = dataclasses.replace(st, delay_compensation=True)
     with pytest.raises(ValueError, match="delay compensation"):
+        nmpc_export(py)
+    py.settings = dataclasses.replace(st, qp_solver="daqp")  # the C export is OSQP's: no silent other twin
+    with pytest.raises(ValueError, match="qp_solver='osqp'"):
         nmpc_export(py)
 
 

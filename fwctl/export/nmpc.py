@@ -143,8 +143,8 @@ def nmpc_export(ctrl: Any) -> NMPCExport:
     Raises
     ------
     ValueError
-        If the controller compensates a computation delay, does not warm-start OSQP, or its OSQP has no code
-        generation: those are not exported.
+        If the controller compensates a computation delay, solves its QPs with another solver than OSQP, does
+        not warm-start OSQP, or its OSQP has no code generation: those are not exported.
     """
     from fwctl.design.mpc_law import mpc_functions, state_layout
     from fwctl.design.nmpc_law import pre_function
@@ -154,6 +154,9 @@ def nmpc_export(ctrl: Any) -> NMPCExport:
     st, solver, prob = ctrl.settings, ctrl.solver, ctrl.prob
     if st.delay_compensation:
         raise ValueError("the nmpc export has no delay compensation (NMPCSettings.delay_compensation=False)")
+    if st.qp_solver != "osqp":
+        raise ValueError(f"the nmpc export solves its QPs with OSQP (NMPCSettings.qp_solver='osqp'), not "
+                         f"{st.qp_solver!r}: the C twin of a {st.qp_solver} NMPC would fly another solver")
     if not st.osqp.warm_start or st.osqp.time_limit is not None or st.osqp.polish:
         raise ValueError("the nmpc export needs OSQP warm-started, without a time limit and without polishing")
     if solver._prob is None or not hasattr(solver._prob, "codegen"):
