@@ -1,8 +1,16 @@
-"""Shared session-scoped fixtures: the two shipped aircraft, their models and reference trims."""
+"""Shared session-scoped fixtures: the shipped aircraft, their models and reference trims.
+
+Every test that flies a shipped aircraft takes it from :func:`shipped_aircraft` (or the fixtures built on it): one
+:class:`~fwctl.model.params.Aircraft` object per aircraft and process, so :func:`fwctl.sim.harness.model_for`
+(keyed by the object) builds and JIT-compiles the plant of each aircraft once per test process instead of once
+per test or module (about 0.5 s of C compiler each). The aircraft is a frozen dataclass: sharing it shares no
+state between tests. The loader itself is tested on fresh loads (tests/test_params.py, tests/test_hostile_inputs.py).
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import tomllib
 from pathlib import Path
@@ -14,8 +22,15 @@ import pytest  # noqa: E402
 from fwctl.model.dynamics import Model  # noqa: E402
 from fwctl.model.params import Aircraft, load_aircraft  # noqa: E402
 from fwctl.model.trim import TrimPoint, trim  # noqa: E402
+from fwctl.sim.harness import model_for  # noqa: E402
 
 REFERENCE = Path(__file__).parent / "reference"
+
+
+@functools.cache
+def shipped_aircraft(name: str) -> Aircraft:
+    """The shipped aircraft ``name`` (``"aerosonde"``, ``"cessna172"``, ``"x8"``), loaded once per process."""
+    return load_aircraft(name)
 
 
 def load_reference(name: str) -> dict:
@@ -48,22 +63,22 @@ def trim_ref(sim):
 
 @pytest.fixture(scope="session")
 def aerosonde() -> Aircraft:
-    return load_aircraft("aerosonde")
+    return shipped_aircraft("aerosonde")
 
 
 @pytest.fixture(scope="session")
 def cessna() -> Aircraft:
-    return load_aircraft("cessna172")
+    return shipped_aircraft("cessna172")
 
 
 @pytest.fixture(scope="session")
 def cessna_seed() -> Aircraft:
-    return seed_table_variant(load_aircraft("cessna172"))
+    return seed_table_variant(shipped_aircraft("cessna172"))
 
 
 @pytest.fixture(scope="session")
 def aerosonde_model(aerosonde: Aircraft) -> Model:
-    return Model(aerosonde)
+    return model_for(aerosonde)
 
 
 @pytest.fixture(scope="session")
@@ -74,12 +89,12 @@ def aerosonde_rate_limited(aerosonde: Aircraft) -> Aircraft:
 
 @pytest.fixture(scope="session")
 def aerosonde_rate_limited_model(aerosonde_rate_limited: Aircraft) -> Model:
-    return Model(aerosonde_rate_limited)
+    return model_for(aerosonde_rate_limited)
 
 
 @pytest.fixture(scope="session")
 def cessna_model(cessna: Aircraft) -> Model:
-    return Model(cessna)
+    return model_for(cessna)
 
 
 @pytest.fixture(scope="session")
@@ -94,7 +109,7 @@ def trim_cessna(cessna_model: Model) -> TrimPoint:
 
 @pytest.fixture(scope="session")
 def x8() -> Aircraft:
-    return load_aircraft("x8")
+    return shipped_aircraft("x8")
 
 
 @pytest.fixture(scope="session")

@@ -8,10 +8,10 @@ import math
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.airspeed_filter import AirspeedFilter, AirspeedFilterSettings
 from fwctl.model.frames import rotation_body_to_ned
-from fwctl.model.params import load_aircraft
 from fwctl.model.state import NOBS, Ctrl, Obs
 from fwctl.sim.runner import fly_scenario
 from fwctl.sim.scenario import standard_scenario
@@ -84,7 +84,7 @@ def test_start_up_average_and_bad_settings():
 
 @functools.cache
 def _run(ac: str, scenario: str, controller: str, omega: float, vertical: bool = True):
-    sc = standard_scenario(scenario, load_aircraft(ac), seed=0)
+    sc = standard_scenario(scenario, shipped_aircraft(ac), seed=0)
     if not vertical:
         sc = dataclasses.replace(
             sc, wind=dataclasses.replace(sc.wind, turbulence=dataclasses.replace(sc.wind.turbulence, sigma_w=0.0))
@@ -135,7 +135,7 @@ def test_holding_the_cessna_in_its_moderate_vertical_gusts_needs_the_throttle_st
     from fwctl.model.trim import trim
     from fwctl.model.wind import wind_series
 
-    ac = load_aircraft("cessna172")
+    ac = shipped_aircraft("cessna172")
     sc = standard_scenario("gust-rejection", ac, seed=0)
 
     def throttle(w):

@@ -30,8 +30,8 @@ import dataclasses
 import math
 
 import pytest
+from conftest import shipped_aircraft
 
-from fwctl.model.params import load_aircraft
 from fwctl.model.wind import DiscreteGust
 from fwctl.sim.metrics import INPUT_NAMES, saturation
 from fwctl.sim.runner import fly_scenario
@@ -56,7 +56,7 @@ def steady_wind(speed: float, toward_deg: float) -> tuple[float, float, float]:
 
 @pytest.fixture(scope="module")
 def aircraft():
-    return {a: load_aircraft(a) for a in AIRCRAFT}
+    return {a: shipped_aircraft(a) for a in AIRCRAFT}
 
 
 @pytest.mark.parametrize(("name", "controller", "wind"), CASES, ids=[f"{a}-{c}-{w[0]:g}mps-{w[1]}deg"

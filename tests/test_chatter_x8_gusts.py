@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
-from fwctl.model.params import load_aircraft
 from fwctl.model.state import X
 from fwctl.sim.runner import fly_scenario
 from fwctl.sim.scenario import load_scenario
@@ -30,7 +30,7 @@ MAX_BANK = math.radians(20.0)  # [rad]; measured 8 deg at most
 
 @pytest.fixture(scope="module")
 def x8():
-    return load_aircraft("x8")
+    return shipped_aircraft("x8")
 
 
 def test_x8_lqr_rides_out_moderate_turbulence(x8):

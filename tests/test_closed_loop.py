@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.protocol import Ref
 from fwctl.model.frames import wrap_pi
-from fwctl.model.params import load_aircraft
 from fwctl.model.state import Obs, X
 from fwctl.sim.runner import fly_scenario
 from fwctl.sim.scenario import SCENARIOS, standard_scenario
@@ -26,7 +26,7 @@ CONTROLLERS = ("pid", "lqr", "mpc")
 
 @functools.cache
 def _ac(name):
-    return load_aircraft(name)
+    return shipped_aircraft(name)
 
 
 @functools.cache

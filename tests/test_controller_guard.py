@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.cli import main
 from fwctl.design.guard import ControllerFault, GuardedController
 from fwctl.design.plugin import ControllerSpecError, load_factory
-from fwctl.model.params import load_aircraft
 from fwctl.sim.runner import fly
 
 #: A trim-holding controller that misbehaves at its N-th call as MODE says (written to a file per test).
@@ -71,7 +71,7 @@ def _spec(tmp_path, mode: str, n: int = 50) -> str:
 
 @pytest.fixture(scope="module")
 def aerosonde():
-    return load_aircraft("aerosonde")
+    return shipped_aircraft("aerosonde")
 
 
 @pytest.mark.parametrize(
@@ -182,11 +182,10 @@ def test_each_command_checks_the_kind_of_controller(tmp_path, capsys):
     tracking = f"{root / 'user_controllers.py'}:make_state_feedback"
     from fwctl.design.plugin import check_controller
     from fwctl.gym.controllers import make_gym_controller
-    from fwctl.model.params import load_aircraft
 
     no_kind = "declares no kind .* flies attitude controllers.*kind = \"attitude\""
     with pytest.raises(ControllerSpecError, match=no_kind):
-        make_gym_controller(tracking, load_aircraft("x8"))
+        make_gym_controller(tracking, shipped_aircraft("x8"))
 
     class Odd:
         name, dt, kind = "odd", 0.01, "rate"

@@ -9,18 +9,18 @@ shipped designs passing every requirement (tests/test_shipped_designs.py, tests/
 from __future__ import annotations
 
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.linear_settings import BrysonWeights
 from fwctl.design.pid_design import pid_design_for
 from fwctl.design.registry import linear_weights
-from fwctl.model.params import load_aircraft
 from fwctl.reports.design_changes import before_after_table, design_changes_section, summary_table
 from fwctl.studies.design_changes import design_change, textbook_aircraft
 
 
 @pytest.fixture(scope="module")
 def aerosonde():
-    return load_aircraft("aerosonde")
+    return shipped_aircraft("aerosonde")
 
 
 @pytest.fixture(scope="module")

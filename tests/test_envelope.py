@@ -15,11 +15,11 @@ import math
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.envelope import Envelope, envelope
 from fwctl.design.linear_settings import ActuatorLimits
 from fwctl.design.registry import make_controller
-from fwctl.model.params import load_aircraft
 from fwctl.model.state import Obs, X
 from fwctl.sim.harness import model_for, run
 from fwctl.sim.scenario import SCENARIOS, standard_scenario
@@ -32,7 +32,7 @@ DURATION = 15.0  # [s]
 
 @functools.cache
 def _ac(name: str):
-    return load_aircraft(name)
+    return shipped_aircraft(name)
 
 
 @functools.cache

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 from matplotlib.colors import to_rgb
 from matplotlib.image import imread
 from scipy.optimize import fsolve
@@ -24,7 +25,6 @@ from fwctl.model.atmosphere import STANDARD_ATMOSPHERE
 from fwctl.model.dynamics import Model
 from fwctl.model.flying_qualities import CAP_BOUNDS, cap, cap_level, lift_slope, n_per_alpha
 from fwctl.model.linearize import linearize
-from fwctl.model.params import load_aircraft
 from fwctl.model.state import NW, X
 from fwctl.model.trim import trim
 from fwctl.plotting.envelope_map import _FEASIBILITY, QUANTITIES, plot_envelope_map, save_envelope_figures
@@ -46,13 +46,13 @@ def run(capsys, *argv):
 
 @pytest.fixture(scope="module")
 def cessna():
-    ac = load_aircraft("cessna172")
+    ac = shipped_aircraft("cessna172")
     return ac, Model(ac)
 
 
 @pytest.fixture(scope="module")
 def aerosonde():
-    ac = load_aircraft("aerosonde")
+    ac = shipped_aircraft("aerosonde")
     return ac, Model(ac)
 
 
@@ -238,7 +238,7 @@ def test_a_trim_that_does_not_converge_is_infeasible_not_an_error(aerosonde):
 # -- CAP -----------------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["aerosonde", "cessna172"])
 def test_cap_recomputed_independently(name):
-    ac = load_aircraft(name)
+    ac = shipped_aircraft(name)
     model = Model(ac)
     va, h = ac.cruise.Va, ac.cruise.altitude
     p = map_point(model, va, h)
@@ -277,7 +277,7 @@ def test_lift_slope_is_the_local_slope_of_the_stall_blended_curve():
     from fwctl.model import aero
     from fwctl.model.frames import NUMPY
 
-    ac = load_aircraft("x8")  # pyfly: the stall blend is active below alpha_max
+    ac = shipped_aircraft("x8")  # pyfly: the stall blend is active below alpha_max
     for a in (0.05, 0.2, 0.25):
         h = 1e-6
         fd = (aero.lift_drag_coefficients(ac, a + h, NUMPY)[0] - aero.lift_drag_coefficients(ac, a - h, NUMPY)[0]) / (
@@ -285,7 +285,7 @@ def test_lift_slope_is_the_local_slope_of_the_stall_blended_curve():
         )
         assert lift_slope(ac, a) == pytest.approx(float(fd), rel=1e-6)
     assert lift_slope(ac, 0.25) < 0.5 * ac.aero.CL_alpha  # near the lift peak the slope collapses
-    ac = load_aircraft("cessna172")
+    ac = shipped_aircraft("cessna172")
     assert lift_slope(ac, 0.1) == ac.aero.CL_alpha
     assert n_per_alpha(ac, 50.0, 0.0, 0.1) == pytest.approx(
         0.5

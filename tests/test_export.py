@@ -17,12 +17,12 @@ import time
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.c_library import API, CLibraryController
 from fwctl.design.protocol import REF_NAMES
 from fwctl.design.registry import make_controller
 from fwctl.export import build, export_controller
-from fwctl.model.params import load_aircraft
 from fwctl.model.state import OBS_NAMES
 from fwctl.sim.harness import run
 from fwctl.sim.scenario import SCENARIOS, standard_scenario
@@ -58,7 +58,7 @@ def test_library_flies_the_standard_scenarios_as_the_python_controller(exports, 
     d, seconds = exports[(aircraft, controller)]
     # export + build within the issue's 30 s per controller (2-core machine shared with other jobs: 60 s here)
     assert seconds < 60.0, seconds
-    ac = load_aircraft(aircraft)
+    ac = shipped_aircraft(aircraft)
     for name in SCENARIOS:
         sc = standard_scenario(name, ac, seed=5, duration=25.0)
         tc = run(sc, CLibraryController(d))
@@ -83,7 +83,7 @@ def test_export_json_describes_the_library(exports):
     assert (
         m["sample_time_s"]
         == make_controller(
-            "lqr", load_aircraft("cessna172"), standard_scenario("altitude-step", load_aircraft("cessna172")).trim
+            "lqr", shipped_aircraft("cessna172"), standard_scenario("altitude-step", shipped_aircraft("cessna172")).trim
         ).dt
     )
     assert len(m["design_hash"]) == 64 and m["static_memory_bytes"] > 0 and m["dynamic_allocation"] == "none"
@@ -103,7 +103,7 @@ def test_export_json_describes_the_library(exports):
 def test_the_api_from_a_c_program(exports, tmp_path):
     # the README's few lines of C, linked against the static library: one step from trim with a 10 m climb
     d, _ = exports[("aerosonde", "lqr")]
-    ac = load_aircraft("aerosonde")
+    ac = shipped_aircraft("aerosonde")
     sc = standard_scenario("altitude-step", ac)
     py = make_controller("lqr", ac, sc.trim)
     from fwctl.design.linear_common import trim_air_data
@@ -140,7 +140,7 @@ int main(void) {{
 def test_library_contract(exports):
     d, _ = exports[("cessna172", "pid")]
     a, b = CLibraryController(d), CLibraryController(d)  # two instances: their own static state
-    ac = load_aircraft("cessna172")
+    ac = shipped_aircraft("cessna172")
     sc = standard_scenario("course-step", ac, wind="light", seed=1, duration=6.0)
     ta = run(sc, a)
     tb = run(sc, b)

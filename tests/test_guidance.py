@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.guidance import (
     L1,
@@ -28,7 +29,6 @@ from fwctl.guidance import (
     make_guidance,
     min_turn_radius,
 )
-from fwctl.model.params import load_aircraft
 from fwctl.sim.mission_file import MissionFileError, parse_mission
 
 DEG = math.pi / 180.0
@@ -244,7 +244,7 @@ def test_make_guidance_names():
 
 @pytest.fixture(scope="module")
 def aerosonde():
-    return load_aircraft("aerosonde")
+    return shipped_aircraft("aerosonde")
 
 
 _OK = {"name": "m", "waypoint": [{"n": 0, "e": 0, "altitude": 100}, {"n": 500, "e": 0, "altitude": 100}]}

@@ -8,7 +8,7 @@ from pathlib import Path
 import control
 import numpy as np
 import pytest
-from conftest import trim_ref
+from conftest import shipped_aircraft, trim_ref
 
 from fwctl.design.airspeed_filter import AirspeedFilter
 from fwctl.design.envelope import envelope
@@ -29,12 +29,11 @@ from fwctl.design.linear_common import (
 from fwctl.design.linear_settings import ActuatorLimits, BrysonWeights, ErrorLimits
 from fwctl.design.lqr import LQRController, block_law, design_lqr, lqr_errors, saturate
 from fwctl.design.protocol import NREF, Controller, Ref
-from fwctl.model.params import load_aircraft
 from fwctl.model.state import NOBS, NX, Ctrl, Obs, X
 
 TABLE = Path(__file__).parent / "reference" / "cessna172_seed001_AB.toml"
 DT = 0.05
-ENV = envelope(load_aircraft("cessna172"))  # the seed table is the Cessna 172: its file's limits
+ENV = envelope(shipped_aircraft("cessna172"))  # the seed table is the Cessna 172: its file's limits
 
 
 @pytest.fixture(scope="module")
@@ -423,7 +422,7 @@ def test_compiled_law_flies_as_the_reference_law_in_the_harness(aircraft, scen, 
     from fwctl.sim.harness import run as fly
     from fwctl.sim.scenario import standard_scenario
 
-    ac = load_aircraft(aircraft)
+    ac = shipped_aircraft(aircraft)
     sc = standard_scenario(scen, ac, wind=wind, seed=3, duration=25.0)
     ctrl = make_controller("lqr", ac, sc.trim)
     ta = fly(sc, ctrl)

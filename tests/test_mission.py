@@ -18,11 +18,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.cli.app import main
 from fwctl.design.envelope import envelope
 from fwctl.guidance import Waypoint
-from fwctl.model.params import load_aircraft
 from fwctl.sim.mission import fly_mission
 from fwctl.sim.mission_file import MISSIONS, load_mission
 
@@ -31,7 +31,7 @@ LAWS = ("vf", "l1", "npfg")
 
 @pytest.fixture(scope="module")
 def aerosonde():
-    return load_aircraft("aerosonde")
+    return shipped_aircraft("aerosonde")
 
 
 @pytest.fixture(scope="module")
@@ -215,12 +215,11 @@ def test_cli_save_and_plot(tmp_path, short_file):
     # the written figures show the curves of the same flight (their lines' pixels, not the files' sizes)
     from figcheck import assert_png_shows_lines
 
-    from fwctl.model.params import load_aircraft
     from fwctl.plotting.mission import plot_ground_track, plot_mission_channel
     from fwctl.sim.mission import fly_mission
     from fwctl.sim.mission_file import load_mission
 
-    ac = load_aircraft("aerosonde")
+    ac = shipped_aircraft("aerosonde")
     res = fly_mission(ac, "pid", load_mission(short_file, ac), guidance="vf")
     track = plot_ground_track(res)
     track.draw_without_rendering()  # its equal aspect places the axes at draw time, as when it was saved

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import trim_ref
+from conftest import shipped_aircraft, trim_ref
 
 from fwctl.design.envelope import envelope
 from fwctl.design.linear_common import LinearPlant, LinearSimulator, load_seed001_plant, wrap_pi
@@ -16,7 +16,6 @@ from fwctl.design.linear_settings import BrysonWeights
 from fwctl.design.mpc import LinearMPC, MPCController, MPCSettings, OSQPSettings, SoftConstraints, plan_violation
 from fwctl.design.mpc_cvxpy import CvxpyMPC, CvxpyMPCController
 from fwctl.design.protocol import Controller, Ref
-from fwctl.model.params import load_aircraft
 from fwctl.model.state import NX, Ctrl, Obs, X
 
 TABLE = Path(__file__).parent / "reference" / "cessna172_seed001_AB.toml"
@@ -27,7 +26,7 @@ REF_SCALE = {"altitude": 40.0, "course": 0.8, "airspeed": 6.0, "sideslip": 0.05}
 
 
 #: the seed table is the Cessna 172: its file's envelope, weights at the table's trim airspeed
-ENV = envelope(load_aircraft("cessna172"))
+ENV = envelope(shipped_aircraft("cessna172"))
 ENV_SOFT = SoftConstraints.from_envelope(ENV)
 
 
@@ -463,7 +462,7 @@ def test_compiled_work_around_the_qp_flies_as_the_numpy_step(aircraft, scen, win
     from fwctl.sim.harness import run as fly
     from fwctl.sim.scenario import standard_scenario
 
-    ac = load_aircraft(aircraft)
+    ac = shipped_aircraft(aircraft)
     sc = standard_scenario(scen, ac, wind=wind, duration=20.0, seed=2)
     lin = design_model(Model(ac), sc.trim)
     st = mpc_settings(ac, lin, 0.05, 30, "full")

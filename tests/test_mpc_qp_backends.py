@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.bench.mpc_backends import mpc_for, qp_fingerprint, read_recording
 from fwctl.design.mpc_qp import MPCSettings
@@ -107,10 +108,9 @@ def test_dropped_rate_rows_are_caught_before_any_projection(case, monkeypatch):
     monkeypatch.setattr(mpc_mod, "build_qp", without_rates)
     from fwctl.design.registry import design_model
     from fwctl.model.dynamics import Model
-    from fwctl.model.params import load_aircraft
     from fwctl.sim.scenario import standard_scenario
 
-    ac = load_aircraft(name)
+    ac = shipped_aircraft(name)
     scenario = {"cessna172": "climbing-turn", "aerosonde": "altitude-step"}[name]
     lin = design_model(Model(ac), standard_scenario(scenario, ac).trim)
     broken = LinearMPC(lin, ctrl.settings)
@@ -130,11 +130,10 @@ def test_long_horizons_keep_the_sparse_osqp_path(case):
     from fwctl.design.mpc import DAQP_MAX_VARIABLES, LinearMPC
     from fwctl.design.registry import design_model
     from fwctl.model.dynamics import Model
-    from fwctl.model.params import load_aircraft
     from fwctl.sim.scenario import standard_scenario
 
     name, ctrl, _ = case
-    ac = load_aircraft(name)
+    ac = shipped_aircraft(name)
     lin = design_model(Model(ac), standard_scenario("altitude-step", ac).trim)
     per_stage = ctrl.mpc.aug.nu + ctrl.mpc.qp.G.shape[0]
     n_long = DAQP_MAX_VARIABLES // per_stage + 1

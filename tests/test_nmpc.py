@@ -12,6 +12,7 @@ import pickle
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.nmpc import NMPCController
 from fwctl.design.nmpc_ipopt import IpoptNMPCController
@@ -266,9 +267,8 @@ def test_regularization_stops_the_period_two_iteration():
     the Levenberg-Marquardt term the one-step iteration swings between two plans from sample to sample (the
     last node's w jumped by up to 26.4 m/s between consecutive samples after 3 s); with the default (ramp to
     1.5) by at most 0.004 m/s (the Cessna's weights with w = 4.5 m/s; the swing starts below a ramp of 1.2)."""
-    from fwctl.model.params import load_aircraft
 
-    ac = load_aircraft("cessna172")
+    ac = shipped_aircraft("cessna172")
     model = model_for(ac)
     sc = standard_scenario("airspeed-step", ac, duration=6.0)
     lin = linearize(model, sc.trim)
@@ -335,9 +335,8 @@ def test_no_roll_jitter_riding_the_bank_bound():
     jittered by 19.3 deg/s peak to peak over 8-12 s (bank 28.6-30.5 deg); from node 3 on (default) by 0.28 deg/s
     (30.02-30.05 deg). Measured with the airframe-only prediction (``servo_model=False``, pinned here); with the servo
     model the node-1 bound no longer jitters either (0.43 / 0.42 deg/s from node 1 / 3)."""
-    from fwctl.model.params import load_aircraft
 
-    ac = load_aircraft("cessna172")
+    ac = shipped_aircraft("cessna172")
     model = model_for(ac)
     sc = standard_scenario("climbing-turn", ac, duration=12.0)
     lin = linearize(model, sc.trim)

@@ -31,6 +31,7 @@ from dataclasses import replace
 import control
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.pid import PIDController
 from fwctl.design.pid_design import (
@@ -43,7 +44,6 @@ from fwctl.design.pid_design import (
 from fwctl.design.protocol import NREF, Controller, Ref
 from fwctl.model.dynamics import Model
 from fwctl.model.frames import rotation_body_to_ned
-from fwctl.model.params import load_aircraft
 from fwctl.model.state import NOBS, NU, Obs
 from fwctl.model.transfer import body_lateral_derivatives, tf_coefficients
 from fwctl.model.trim import trim
@@ -60,7 +60,7 @@ AIRSPEED_STEP = {"aerosonde": 5.0, "cessna172": 10.0}  # [m/s]
 @pytest.fixture(scope="module", params=sorted(TRIMS))
 def plant(request):
     name = request.param
-    ac = load_aircraft(name)
+    ac = shipped_aircraft(name)
     Va, h = TRIMS[name]
     tp = trim(ac, Va, altitude=h)
     return name, ac, tp, Model(ac)
@@ -421,7 +421,7 @@ def test_the_design_in_a_steady_wind_is_the_still_air_design():
     """A steady wind leaves the air-relative dynamics unchanged, so the gains designed at a trim in a 4 m/s
     crosswind equal those at the still-air trim (the crosswind's lateral sub-model once merged spiral and heading
     into a slow oscillatory pair and put the yaw damper at its sweep limit, k_r = 10 instead of 0.11)."""
-    ac = load_aircraft("aerosonde")
+    ac = shipped_aircraft("aerosonde")
     still = design_pid(ac, trim(ac, 25.0))
     for w in ((0.0, 4.0, 0.0), (3.0, 5.0, 0.0), (0.0, -4.0, 0.0)):
         windy = design_pid(ac, trim(ac, 25.0, wind=w, course=0.0))
@@ -436,7 +436,7 @@ def test_no_actuator_chatters_in_a_10_mps_steady_wind(heading_deg):
     rate limit more than 5 % of the run (the rudder once chattered at two samples' period, 96 % of the time)."""
     from fwctl.sim.runner import fly
 
-    ac = load_aircraft("aerosonde")
+    ac = shipped_aircraft("aerosonde")
     a = math.radians(heading_deg)
     w = (10.0 * math.cos(a), 10.0 * math.sin(a), 0.0)
     f = fly(ac, "pid", "gust-rejection", wind="none", steady_wind=w, duration=20.0)

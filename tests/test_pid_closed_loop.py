@@ -18,6 +18,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.analysis.report import analyze
 from fwctl.design.pid import PIDController
@@ -26,7 +27,6 @@ from fwctl.design.pid_loops import servo_bandwidth
 from fwctl.design.protocol import Ref
 from fwctl.model.dynamics import Model
 from fwctl.model.linearize import linearize
-from fwctl.model.params import load_aircraft
 from fwctl.model.state import Obs
 from fwctl.model.trim import trim
 from fwctl.sim.plant import observation
@@ -37,7 +37,7 @@ AIRCRAFT = ("aerosonde", "cessna172", "x8")
 @pytest.fixture(scope="module", params=AIRCRAFT)
 def shipped(request):
     """(aircraft, trim, linearization, controller, analysis) of the shipped PID design at cruise."""
-    ac = load_aircraft(request.param)
+    ac = shipped_aircraft(request.param)
     m = Model(ac)
     tp = trim(m, ac.cruise.Va, altitude=ac.cruise.altitude)
     lin = linearize(m, tp)
@@ -119,7 +119,7 @@ def test_closed_loop_design_has_damping_and_filters(shipped):
 
 def test_textbook_method_stays_available():
     # the seeds' formulas as a design option: no filters, no vertical-speed damping, the reduced model's K_theta_DC
-    ac = load_aircraft("aerosonde")
+    ac = shipped_aircraft("aerosonde")
     tp = trim(ac, 25.0, altitude=100.0)
     # the issue's 0.39 is that of the textbook pitch gain with the default 10 deg pitch error (the Aerosonde ships 12)
     tb = design_pid(ac, tp, replace(pid_design_for(ac), method="textbook", e_theta_max=math.radians(10.0)))
@@ -159,7 +159,7 @@ def test_throttle_sized_on_the_closed_altitude_loop_keeps_its_margin():
     # delta_t; the same Cessna design with the PI sized with the altitude loop open ("pitch-loop") keeps 26 deg there
     # (its zero near the crossover; the cascade's slowing of the throttle loop, to 0.05 rad/s, does not mend it) and
     # puts the elevator-to-throttle coupling of the input sensitivity at Ms 2.47 (measured; 1.82 sized on it).
-    ac = load_aircraft("cessna172")
+    ac = shipped_aircraft("cessna172")
     m = Model(ac)
     tp = trim(m, ac.cruise.Va, altitude=ac.cruise.altitude)
     lin = linearize(m, tp)
@@ -181,7 +181,7 @@ def test_throttle_sized_on_the_closed_altitude_loop_keeps_its_margin():
 
 # -- anti-windup ---------------------------------------------------------------------------------------------------
 def _controller_at_trim(name: str, **design):
-    ac = load_aircraft(name)
+    ac = shipped_aircraft(name)
     m = Model(ac)
     tp = trim(m, ac.cruise.Va, altitude=ac.cruise.altitude)
     ctrl = PIDController(ac, tp, design_pid(ac, tp, replace(pid_design_for(ac), **design)), dt=0.01)
@@ -251,7 +251,7 @@ def test_cessna_pid_on_ekf_keeps_its_throttle_off_the_rate_limit():
     # 53 % of the run on the throttle's rate limit, verdict "chattering"). Measured now: 0.0 %, settled.
     from fwctl.sim.runner import fly
 
-    ac = load_aircraft("cessna172")
+    ac = shipped_aircraft("cessna172")
     f = fly(ac, "pid", "altitude-step", wind="none", estimator="ekf", compute_delay=True)
     s = f.summary()
     assert s["metrics"]["saturation"]["delta_t"]["rate"] <= 0.05

@@ -20,6 +20,7 @@ from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 from pid_reference import ReferencePID
 
 from fwctl.design import pid_law
@@ -28,7 +29,6 @@ from fwctl.design.pid import PIDController
 from fwctl.design.pid_design import PIDDesign, design_pid
 from fwctl.design.protocol import Ref
 from fwctl.model.frames import SCALAR
-from fwctl.model.params import load_aircraft
 from fwctl.model.state import Obs
 from fwctl.sim.harness import run
 from fwctl.sim.scenario import Reference, Step, standard_scenario
@@ -38,7 +38,7 @@ DEG = math.radians(1.0)
 
 
 def _scenario(name, scen="altitude-step", wind=None, steps=(), duration=20.0):
-    ac = load_aircraft(name)
+    ac = shipped_aircraft(name)
     sc = standard_scenario(scen, ac, wind=wind, seed=4, duration=duration)
     if steps:
         sc = replace(sc, reference=Reference(sc.reference.base, tuple(steps)))

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from closed_loop_reference import reference_runs
+from conftest import shipped_aircraft
 
 from fwctl.model.state import NU, NW, Obs, X
 from fwctl.sim.harness import DivergenceLimits, envelope
@@ -199,11 +200,10 @@ def test_harness_overhead_ratio():
     import time
 
     from fwctl.bench.closed_loop import HoldTrim
-    from fwctl.model.params import load_aircraft
     from fwctl.sim.harness import model_for, run
     from fwctl.sim.scenario import standard_scenario
 
-    ac = load_aircraft("aerosonde")
+    ac = shipped_aircraft("aerosonde")
     sc = standard_scenario("altitude-step", ac, duration=30.0)
     hold = HoldTrim(sc.trim.u.copy(), 0.01)
     run(sc, hold)

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.cli import main
 from fwctl.model.perturb import perturbed_aircraft
@@ -72,7 +73,6 @@ def test_comparison_report_subset(tmp_path, monkeypatch):
     from figcheck import assert_png_shows_lines
 
     from fwctl.design.protocol import Ref
-    from fwctl.model.params import load_aircraft
     from fwctl.sim.scenario import standard_scenario
 
     saved = _capture_figures(monkeypatch, "fwctl.plotting.figure", "fwctl.reports.robustness",
@@ -127,7 +127,7 @@ def test_comparison_report_subset(tmp_path, monkeypatch):
     alt = figs["aerosonde_altitude-step_truth_none.png"].axes[0]
     flights = {ln.get_label(): ln for ln in alt.get_lines() if ln.get_linestyle() == "-"}
     ref_line = next(ln for ln in alt.get_lines() if ln.get_label() == "reference")
-    sc = standard_scenario("altitude-step", load_aircraft("aerosonde"))
+    sc = standard_scenario("altitude-step", shipped_aircraft("aerosonde"))
     t = ref_line.get_xdata()
     np.testing.assert_allclose(ref_line.get_ydata(), sc.reference.sample(t)[:, Ref.ALTITUDE], atol=1e-9)
     assert np.ptp(ref_line.get_ydata()) == pytest.approx(20.0)

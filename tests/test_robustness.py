@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.reports.robustness import robustness_table
 from fwctl.studies.robustness import linear_vs_nonlinear, perturbed_margins
@@ -86,10 +87,9 @@ def test_x8_loop_has_its_actuator_dynamics(tmp_path):
 
     from fwctl.design.analysis.loops import actuator_linearization
     from fwctl.model.linearize import linearize
-    from fwctl.model.params import load_aircraft
     from fwctl.model.trim import trim
 
-    ac = load_aircraft("x8")
+    ac = shipped_aircraft("x8")
     lin = linearize(ac, trim(ac, ac.cruise.Va, altitude=ac.cruise.altitude))
     A, B, names = actuator_linearization(ac, lin)
     np.testing.assert_allclose(A[:12, :12], lin.A, atol=1e-12)

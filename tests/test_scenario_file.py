@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.protocol import Ref
 from fwctl.model.trim import trim
@@ -167,13 +168,12 @@ def test_missing_file_lists_the_standard_names(aerosonde):
 def test_airspeed_sweep_visits_the_envelope(name, times, va_ref):
     """airspeed-sweep's entries add up to the profile its description states (the hand sums in its comments),
     between the stall and the top speed of `fwctl envelope`; it is shipped by name, not flown by default."""
-    from fwctl.model.params import load_aircraft
     from fwctl.sim.scenario import SCENARIOS, load_scenario
     from fwctl.sim.scenario_file import ENVELOPE_SCENARIOS, SHIPPED_SCENARIOS
 
     assert "airspeed-sweep" in ENVELOPE_SCENARIOS and "airspeed-sweep" in SHIPPED_SCENARIOS
     assert "airspeed-sweep" not in SCENARIOS  # the comparison's default set stays the standard five
-    sc = load_scenario("airspeed-sweep", load_aircraft(name))
+    sc = load_scenario("airspeed-sweep", shipped_aircraft(name))
     r = sc.reference.sample(np.array(times))
     np.testing.assert_allclose(r[:, 2], va_ref, atol=1e-9)
     np.testing.assert_allclose(r[:, 0], r[0, 0], atol=0.0)  # altitude held
@@ -183,10 +183,9 @@ def test_airspeed_sweep_visits_the_envelope(name, times, va_ref):
 def test_long_climb_reaches_3000_m(name):
     """long-climb: 100 m at the start, 3 m/s of climb, 3000 m from 967.7 s to the end; the final window (the last
     quarter of the run) starts after the level-off, so a verdict judges level flight at 3000 m."""
-    from fwctl.model.params import load_aircraft
     from fwctl.sim.scenario import load_scenario
 
-    sc = load_scenario("long-climb", load_aircraft(name))
+    sc = load_scenario("long-climb", shipped_aircraft(name))
     r = sc.reference.sample(np.array([0.5, 101.0, 967.67, sc.duration]))
     np.testing.assert_allclose(r[:, 0], [100.0, 400.0, 3000.0, 3000.0], atol=1e-6)
     assert 0.75 * sc.duration > 967.667 + 60.0
@@ -195,10 +194,9 @@ def test_long_climb_reaches_3000_m(name):
 def test_airspeed_sweep_flies_settled_above_stall():
     """The Aerosonde PID through the sweep (the comparison's computation delay): settled at the end, and the
     airspeed never below the stall speed of `fwctl envelope` (16.8 m/s at 100 m) on the way."""
-    from fwctl.model.params import load_aircraft
     from fwctl.model.state import Obs
     from fwctl.sim.runner import fly
 
-    res = fly(load_aircraft("aerosonde"), "pid", "airspeed-sweep", compute_delay=True)
+    res = fly(shipped_aircraft("aerosonde"), "pid", "airspeed-sweep", compute_delay=True)
     assert res.verdict.verdict == "settled", res.verdict.detail
     assert res.trajectory.y[:, Obs.VA].min() > 16.8

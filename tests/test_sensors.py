@@ -7,12 +7,13 @@ import math
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.estimation.sensors import SensorParams, SensorSuite, gps_gm_stationary_std, specific_force
 from fwctl.model import aero
 from fwctl.model.dynamics import Model, air_data
 from fwctl.model.frames import NUMPY
-from fwctl.model.params import AircraftFileError, load_aircraft
+from fwctl.model.params import AircraftFileError
 from fwctl.model.state import NW, X
 from fwctl.model.trim import trim
 
@@ -24,12 +25,12 @@ ZERO_NOISE = SensorParams(
 
 @pytest.fixture(scope="module")
 def aerosonde():
-    return load_aircraft("aerosonde")
+    return shipped_aircraft("aerosonde")
 
 
 @pytest.fixture(scope="module")
 def cessna():
-    return load_aircraft("cessna172")
+    return shipped_aircraft("cessna172")
 
 
 @pytest.fixture(scope="module")

@@ -12,13 +12,13 @@ from __future__ import annotations
 import math
 
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.analysis.report import analyze
 from fwctl.design.registry import make_controller
 from fwctl.design.servo_model import servo_dynamics
 from fwctl.model.dynamics import Model
 from fwctl.model.linearize import linearize
-from fwctl.model.params import load_aircraft
 from fwctl.model.trim import trim
 
 AIRCRAFT = ("aerosonde", "cessna172", "x8")
@@ -28,7 +28,7 @@ OMEGA0 = {"aerosonde": 40.0, "cessna172": 25.0, "x8": 100.0}
 
 @pytest.fixture(scope="module", params=AIRCRAFT)
 def plant(request):
-    ac = load_aircraft(request.param)
+    ac = shipped_aircraft(request.param)
     model = Model(ac)
     tp = trim(model, ac.cruise.Va, altitude=ac.cruise.altitude)
     return ac, model, tp, linearize(model, tp)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.analysis.loops import loop_model
 from fwctl.design.registry import make_controller
@@ -22,7 +23,6 @@ from fwctl.design.tuning.requirements import load_requirements
 from fwctl.design.tuning.session import _points, perturbed_plants
 from fwctl.model.dynamics import Model
 from fwctl.model.linearize import linearize
-from fwctl.model.params import load_aircraft
 from fwctl.model.trim import trim
 
 RUNS = 20  #: perturbed aircraft, as the issue states
@@ -33,7 +33,7 @@ NOT_YET: dict[tuple[str, str], str] = {}  # every shipped design holds (Cessna /
 
 @pytest.fixture(scope="module", params=["aerosonde", "cessna172", "x8"])
 def plants(request):
-    ac = load_aircraft(request.param)
+    ac = shipped_aircraft(request.param)
     model = Model(ac)
     tp = trim(model, ac.cruise.Va, altitude=ac.cruise.altitude)
     lin = linearize(model, tp)

@@ -21,12 +21,13 @@ from importlib import resources
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.envelope import envelope
 from fwctl.design.protocol import Ref
 from fwctl.design.tecs import TECSSettings, energy_limits, make_tecs_controller, tecs_settings
 from fwctl.model.errors import AircraftFileError
-from fwctl.model.params import aircraft_from_dict, load_aircraft
+from fwctl.model.params import aircraft_from_dict
 from fwctl.model.state import Ctrl
 from fwctl.model.trim import trim
 from fwctl.sim.harness import run
@@ -36,12 +37,12 @@ from fwctl.sim.scenario import Reference, Step, standard_scenario
 
 @pytest.fixture(scope="module", params=["aerosonde", "cessna172"])
 def ac(request):
-    return load_aircraft(request.param)
+    return shipped_aircraft(request.param)
 
 
 @pytest.fixture(scope="module")
 def cessna():
-    return load_aircraft("cessna172")
+    return shipped_aircraft("cessna172")
 
 
 def _fly(ac, steps, duration=60.0, *, va=None, settings=None):
@@ -81,7 +82,7 @@ def test_altitude_steps_end_within_half_a_metre(ac, dh):
 def test_airspeed_step_is_first_order(name, tol):
     """Deviation from V0 + dV (1 - exp(-t / tau_v)) at most ``tol`` of the step (measured: Cessna 5 %, Aerosonde
     18 %: the Aerosonde's throttle loop lags the first-order model by about 0.5 s)."""
-    ac = load_aircraft(name)
+    ac = shipped_aircraft(name)
     dv = 3.0
     sc, c, tr = _fly(ac, [Step(Ref.AIRSPEED, 1.0, dv)], duration=40.0)
     tau = c.tecs.settings.tau_v
@@ -198,7 +199,7 @@ def test_campaign_longitudinal_flag(tmp_path, capsys):
     from fwctl.cli.campaign import TECS_FACTORY
     from fwctl.design.registry import make_controller
 
-    ac = load_aircraft("cessna172")
+    ac = shipped_aircraft("cessna172")
     c = make_controller(TECS_FACTORY, ac, trim(ac, 55.0, altitude=1524.0))  # what each campaign task builds
     assert c.name == "pid+tecs"
     from fwctl.cli.campaign import TECS_FACTORIES, _controllers

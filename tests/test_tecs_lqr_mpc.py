@@ -17,12 +17,12 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 
 from fwctl.design.envelope import envelope
 from fwctl.design.protocol import Ref
 from fwctl.design.registry import make_controller
 from fwctl.design.tecs import TECSAttitudeController, energy_limits, make_tecs_controller, tecs_settings
-from fwctl.model.params import load_aircraft
 from fwctl.model.state import Ctrl, Obs
 from fwctl.model.trim import trim
 from fwctl.sim.harness import model_for, run
@@ -34,7 +34,7 @@ LINEAR = ("lqr", "mpc")
 
 @pytest.fixture(scope="module")
 def cessna():
-    return load_aircraft("cessna172")
+    return shipped_aircraft("cessna172")
 
 
 def _fly(ac, controller, steps, duration=60.0, *, va=None, settings=None):
@@ -129,7 +129,7 @@ def test_mpc_attitude_compiled_equals_numpy(cessna):
 @pytest.mark.parametrize("name", LINEAR)
 @pytest.mark.parametrize("dh", [50.0, -50.0])
 def test_altitude_steps_end_within_half_a_metre(aircraft, name, dh):
-    ac = load_aircraft(aircraft)
+    ac = shipped_aircraft(aircraft)
     sc, _, tr = _fly(ac, name, [Step(Ref.ALTITUDE, 1.0, dh)])
     assert not tr.diverged
     assert abs(-tr.x[-1, 2] - (sc.trim.altitude + dh)) <= 0.5
@@ -142,7 +142,7 @@ def test_airspeed_step_is_first_order(aircraft, tol, name):
     10.3 % (the PID 4.1 %: the linear laws hold the throttle command to the envelope's 0.5 /s rate limit, as in their
     default mode, and the engine's 0.5 s lag follows; the PID's command jumps and only the engine lags), Aerosonde
     LQR 19.8 %, MPC 19.3 % (the PID 18.9 %)."""
-    ac = load_aircraft(aircraft)
+    ac = shipped_aircraft(aircraft)
     dv = 3.0
     sc, c, tr = _fly(ac, name, [Step(Ref.AIRSPEED, 1.0, dv)], duration=40.0)
     tau = c.tecs.settings.tau_v
@@ -215,7 +215,7 @@ def test_mission_with_tecs(name):
     from fwctl.sim.mission import fly_mission
     from fwctl.sim.mission_file import load_mission
 
-    ac = load_aircraft("aerosonde")
+    ac = shipped_aircraft("aerosonde")
     spec = load_mission("line-crosswind", ac)
     spec = replace(spec, waypoints=(spec.waypoints[0], Waypoint(1000.0, 0.0, 100.0)))
     j = fly_mission(ac, name, spec, guidance="npfg", longitudinal="tecs").to_json()
@@ -228,7 +228,7 @@ def test_aerosonde_gust_rejection(name):
     """The Aerosonde in its moderate gust rejection: altitude RMS measured 0.69 m (LQR), 0.72 m (MPC), the PID's
     0.77 m. A design on (w, theta, q) with a pitch-error clip of 0.04 rad (ErrorLimits.pitch; its integrators stop
     outside the clip) ran away here (pitch 30 deg, airspeed down to 15 m/s, 3.6 and 5.3 m RMS): this test failed."""
-    ac = load_aircraft("aerosonde")
+    ac = shipped_aircraft("aerosonde")
     sc = standard_scenario("gust-rejection", ac)
     tr = run(sc, make_tecs_controller(ac, sc.trim, controller=name, model=model_for(ac)))
     assert not tr.diverged

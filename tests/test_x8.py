@@ -10,6 +10,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import shipped_aircraft
 from scipy.integrate import solve_ivp
 
 from fwctl.gym.protocol import actuated_model
@@ -283,10 +284,10 @@ def test_x8_file_pid_choices_fly_the_course_step_the_default_design_stalls_in():
     without a rudder)."""
     import dataclasses
 
-    from fwctl.model.params import DesignChoices, load_aircraft
+    from fwctl.model.params import DesignChoices
     from fwctl.sim.runner import fly
 
-    x8 = load_aircraft("x8")
+    x8 = shipped_aircraft("x8")
     assert x8.design.for_controller("pid") == {"zeta_phi": 2.0, "zeta_theta": 1.5, "servo_separation": 2.70918,
                                                "e_phi_max": 0.17, "pm_inner": 1.13, "pm_cascade": 1.0123,
                                                "rolloff": 8.0, "W_i_phi": 15.0, "e_theta_max": 0.2618,
