@@ -206,30 +206,43 @@ def _matched_monte_carlo(model, settings, M, T, seed0=100, truth_settings=None):
     random-walk steady wind, first-order Gauss-Markov gusts with the stated sigma and L / Va; the initial
     errors of the 12 states, the wind and the gusts are drawn from the filter's P0 (the default one: 0.5 m/s,
     2 deg, 3 m/s wind, 1 m/s gusts). Aerosonde in a 300 m turn.
+
+    The M runs advance side by side: one call of the model's RK4 step (and of f, for the accelerometers)
+    mapped over the M truths per time step instead of M calls of ``Model.step`` / ``Model.xdot`` (the same
+    CasADi function evaluated column by column: the same numbers). Each run keeps its own random streams
+    (truth seed0 + run, sensors seed0 + 900 + run), drawn in the order of a run flown alone.
     """
     tp = trim(model, 25.0, R=300.0)
     sp = SensorParams()
     qc = _stated_intensities(settings if truth_settings is None else truth_settings)
     n = int(round(T / DT)) + 1
     nees, att = np.empty((M, n)), np.empty((M, n))
+    rk4, f = model.rk4.map(M), model.f.map(M)
+    u = tp.u
+    U = np.repeat(u[:, None], M, axis=1)
+    rngs = [np.random.default_rng(seed0 + run) for run in range(M)]
+    suites = [SensorSuite(model.aircraft, sp, np.random.default_rng(seed0 + 900 + run)) for run in range(M)]
+    ekfs = [EKF(model, sp, settings) for _ in range(M)]
+    xs, ws = [tp.x.copy() for _ in range(M)], [np.zeros(NW) for _ in range(M)]
     for run in range(M):
-        rng = np.random.default_rng(seed0 + run)
-        suite = SensorSuite(model.aircraft, sp, np.random.default_rng(seed0 + 900 + run))
-        ekf = EKF(model, sp, settings)
-        e0 = np.sqrt(np.diag(ekf.initial_covariance())) * rng.standard_normal(NE)
-        w = np.zeros(NW)
-        w[0:2], w[3:6] = e0[12:14], e0[14:17]
-        x, u = tp.x.copy(), tp.u
-        ekf.reset(x + e0[:12], u)
-        for k in range(n):
-            if k:
-                x = model.step(x, u, DT, w) + np.sqrt(qc[:12] * DT) * rng.standard_normal(12)
+        e0 = np.sqrt(np.diag(ekfs[run].initial_covariance())) * rngs[run].standard_normal(NE)
+        ws[run][0:2], ws[run][3:6] = e0[12:14], e0[14:17]
+        ekfs[run].reset(xs[run] + e0[:12], u)
+    for k in range(n):
+        if k:
+            Xn = np.asarray(rk4(np.column_stack(xs), U, np.column_stack(ws), DT))
+            for run in range(M):
+                rng, w = rngs[run], ws[run]
+                x = xs[run] = Xn[:, run] + np.sqrt(qc[:12] * DT) * rng.standard_normal(12)
                 w[0:2] += np.sqrt(qc[12:14] * DT) * rng.standard_normal(2)
                 kg = float(air_data(x, w, NUMPY)[0]) / settings.gust_length
                 w[3:6] = math.exp(-kg * DT) * w[3:6] + settings.gust_std * math.sqrt(-math.expm1(-2 * kg * DT)) * (
                     rng.standard_normal(3)
                 )
-            ekf.step(k * DT, suite.measure(k * DT, x, model.xdot(x, u, w), w), u)
+        Xd = np.asarray(f(np.column_stack(xs), U, np.column_stack(ws))).T.copy()  # row r: xdot of run r
+        for run in range(M):
+            ekf, x, w = ekfs[run], xs[run], ws[run]
+            ekf.step(k * DT, suites[run].measure(k * DT, x, Xd[run], w), u)
             nees[run, k] = ekf.nees(x, w)
             e = ekf.x[X.PHI : X.THETA + 1] - x[X.PHI : X.THETA + 1]
             att[run, k] = e @ np.linalg.solve(ekf.P[X.PHI : X.THETA + 1, X.PHI : X.THETA + 1], e)
