@@ -21,7 +21,7 @@ from fwctl.estimation.truth import TruthEstimator, obs_vector
 from fwctl.model.dynamics import Model, air_data
 from fwctl.model.frames import NUMPY, rotation_body_to_ned
 from fwctl.model.params import load_aircraft
-from fwctl.model.state import NOBS, NW, Ctrl, Obs, X
+from fwctl.model.state import NOBS, NW, NX, Ctrl, Obs, X
 from fwctl.model.trim import trim
 from fwctl.model.wind import WindField, wind_series
 
@@ -58,25 +58,35 @@ DEFAULT_SETTINGS = EKFSettings()
 
 def fly(model, Va, alt, R, T, seed, *, level="none", steady=(4.0, -3.0, 0.0), doublets=False, psi0=0.0,
         sensors=DEFAULT_SENSORS, settings=DEFAULT_SETTINGS) -> Flight:  # fmt: skip
-    """Open-loop flight from a trim flown in the steady wind (the trim's air-relative velocity plus the wind)."""
+    """Open-loop flight from a trim flown in the steady wind (the trim's air-relative velocity plus the wind).
+
+    The truth does not depend on the filter (open loop, the inputs a function of time), so it is computed first,
+    in one call: ``Model.rk4`` accumulated over the run (CasADi ``mapaccum``) and ``Model.f`` mapped over its
+    samples, the same functions as ``Model.step`` / ``Model.xdot`` called step by step (the same numbers).
+    """
     tp = trim(model, Va, R=R, altitude=alt)
     n = int(round(T / DT)) + 1
     t = np.arange(n) * DT
     W = wind_series(WindField.from_level(level, alt, steady_ned=steady, seed=seed), t, Va)
     suite = SensorSuite(model.aircraft, sensors, np.random.default_rng(seed))
     ekf = EKF(model, sensors, settings)
-    x, u = tp.x.copy(), tp.u.copy()
+    x = tp.x.copy()
     x[X.PSI] = psi0
     Rb = rotation_body_to_ned(x[X.PHI], x[X.THETA], x[X.PSI])
     x[X.U : X.W + 1] += np.array(Rb).T @ np.asarray(steady)  # steady flight relative to the air mass
-    ekf.reset(x, u)  # the filter starts at the true state but does not know the wind
+    # U[k]: the input in effect at sample k, applied over the step that ended there (the trim's at k = 0)
+    U = np.array([tp.u] + [_doublets(tk, tp.u) if doublets else tp.u for tk in t[:-1]])
+    Xs = np.empty((n, NX))
+    Xs[0] = x
+    Xs[1:] = np.asarray(model.rk4.mapaccum(n - 1)(x, U[1:].T, W[:-1].T, np.full((1, n - 1), DT))).T
+    Xd = np.asarray(model.f.map(n)(Xs.T, U.T, W.T)).T.copy()
+    ekf.reset(x, U[0])  # the filter starts at the true state but does not know the wind
     err = {k: np.empty(n) for k in ERR_KEYS}
     psi, sig, eig, sym = np.empty(n), np.empty(n), [], True
     for k in range(n):
-        if k:
-            x = model.step(x, u, DT, W[k - 1])  # u was applied over the last step
-        meas = suite.measure(t[k], x, model.xdot(x, u, W[k]), W[k])
-        ekf.step(t[k], meas, u)
+        x = Xs[k]
+        meas = suite.measure(t[k], x, Xd[k], W[k])
+        ekf.step(t[k], meas, U[k])
         for key, v in ekf.errors(x, W[k]).items():
             err[key][k] = v
         psi[k] = x[X.PSI]
@@ -85,8 +95,6 @@ def fly(model, Va, alt, R, T, seed, *, level="none", steady=(4.0, -3.0, 0.0), do
         if k % 50 == 0:
             eig.append(np.linalg.eigvalsh(P)[0])
             sym = sym and bool(np.array_equal(P, P.T))
-        if doublets:
-            u = _doublets(t[k], tp.u)  # the input for the next step
     return Flight(t, err, psi, sig, np.array(eig), sym, ekf.stats())
 
 
