@@ -55,6 +55,9 @@ def test_step_scenarios_meet_the_specification(ac, controller):
     ct = flight(ac, "climbing-turn", controller)
     assert not ct.trajectory.diverged
     assert ct.metrics["altitude"]["settling_time"] is not None and ct.metrics["course"]["settling_time"] is not None
+    if controller == "mpc":  # no QP fallback on the standard set (the gust rejection's in the test below)
+        for r in (alt, crs, spd, ct):
+            assert r.metrics["controller_fallbacks"] == 0, (ac, r.scenario.name)
 
 
 @pytest.mark.parametrize("controller", CONTROLLERS)
@@ -66,6 +69,8 @@ def test_gust_rejection_under_moderate_turbulence(ac, controller):
     assert not r.trajectory.diverged
     assert r.metrics["altitude"]["rms_error"] < 3.0
     assert r.metrics["course"]["rms_error"] < math.radians(5.0)
+    if controller == "mpc":
+        assert r.metrics["controller_fallbacks"] == 0, ac
 
 
 @pytest.mark.parametrize("controller", ("lqr", "mpc"))
@@ -114,12 +119,6 @@ def test_a_steady_crosswind_run_starts_in_equilibrium(ac, controller):
     assert abs(tr.y[0, Obs.BETA]) < 1e-9 and abs(sc.trim.crab) > math.radians(5.0)
     assert np.max(np.abs(-tr.x[:, X.PD] - tr.ref[:, Ref.ALTITUDE])) < 0.1
     assert np.max(np.abs(wrap_pi(tr.y[:, Obs.CHI] - tr.ref[:, Ref.COURSE]))) < math.radians(0.2)
-
-
-def test_mpc_has_no_fallbacks_on_the_standard_set():
-    for ac in AIRCRAFT:
-        for sc in SCENARIOS:
-            assert flight(ac, sc, "mpc").metrics["controller_fallbacks"] == 0, (ac, sc)
 
 
 @pytest.mark.parametrize("scenario", ("course-step", "climbing-turn"))
