@@ -21,7 +21,7 @@ from fwctl.estimation.truth import TruthEstimator, obs_vector
 from fwctl.model.dynamics import Model, air_data
 from fwctl.model.frames import NUMPY, rotation_body_to_ned
 from fwctl.model.params import load_aircraft
-from fwctl.model.state import NOBS, NW, Ctrl, Obs, X
+from fwctl.model.state import NOBS, NW, NX, Ctrl, Obs, X
 from fwctl.model.trim import trim
 from fwctl.model.wind import WindField, wind_series
 
@@ -58,25 +58,35 @@ DEFAULT_SETTINGS = EKFSettings()
 
 def fly(model, Va, alt, R, T, seed, *, level="none", steady=(4.0, -3.0, 0.0), doublets=False, psi0=0.0,
         sensors=DEFAULT_SENSORS, settings=DEFAULT_SETTINGS) -> Flight:  # fmt: skip
-    """Open-loop flight from a trim flown in the steady wind (the trim's air-relative velocity plus the wind)."""
+    """Open-loop flight from a trim flown in the steady wind (the trim's air-relative velocity plus the wind).
+
+    The truth does not depend on the filter (open loop, the inputs a function of time), so it is computed first,
+    in one call: ``Model.rk4`` accumulated over the run (CasADi ``mapaccum``) and ``Model.f`` mapped over its
+    samples, the same functions as ``Model.step`` / ``Model.xdot`` called step by step (the same numbers).
+    """
     tp = trim(model, Va, R=R, altitude=alt)
     n = int(round(T / DT)) + 1
     t = np.arange(n) * DT
     W = wind_series(WindField.from_level(level, alt, steady_ned=steady, seed=seed), t, Va)
     suite = SensorSuite(model.aircraft, sensors, np.random.default_rng(seed))
     ekf = EKF(model, sensors, settings)
-    x, u = tp.x.copy(), tp.u.copy()
+    x = tp.x.copy()
     x[X.PSI] = psi0
     Rb = rotation_body_to_ned(x[X.PHI], x[X.THETA], x[X.PSI])
     x[X.U : X.W + 1] += np.array(Rb).T @ np.asarray(steady)  # steady flight relative to the air mass
-    ekf.reset(x, u)  # the filter starts at the true state but does not know the wind
+    # U[k]: the input in effect at sample k, applied over the step that ended there (the trim's at k = 0)
+    U = np.array([tp.u] + [_doublets(tk, tp.u) if doublets else tp.u for tk in t[:-1]])
+    Xs = np.empty((n, NX))
+    Xs[0] = x
+    Xs[1:] = np.asarray(model.rk4.mapaccum(n - 1)(x, U[1:].T, W[:-1].T, np.full((1, n - 1), DT))).T
+    Xd = np.asarray(model.f.map(n)(Xs.T, U.T, W.T)).T.copy()
+    ekf.reset(x, U[0])  # the filter starts at the true state but does not know the wind
     err = {k: np.empty(n) for k in ERR_KEYS}
     psi, sig, eig, sym = np.empty(n), np.empty(n), [], True
     for k in range(n):
-        if k:
-            x = model.step(x, u, DT, W[k - 1])  # u was applied over the last step
-        meas = suite.measure(t[k], x, model.xdot(x, u, W[k]), W[k])
-        ekf.step(t[k], meas, u)
+        x = Xs[k]
+        meas = suite.measure(t[k], x, Xd[k], W[k])
+        ekf.step(t[k], meas, U[k])
         for key, v in ekf.errors(x, W[k]).items():
             err[key][k] = v
         psi[k] = x[X.PSI]
@@ -85,8 +95,6 @@ def fly(model, Va, alt, R, T, seed, *, level="none", steady=(4.0, -3.0, 0.0), do
         if k % 50 == 0:
             eig.append(np.linalg.eigvalsh(P)[0])
             sym = sym and bool(np.array_equal(P, P.T))
-        if doublets:
-            u = _doublets(t[k], tp.u)  # the input for the next step
     return Flight(t, err, psi, sig, np.array(eig), sym, ekf.stats())
 
 
@@ -206,30 +214,43 @@ def _matched_monte_carlo(model, settings, M, T, seed0=100, truth_settings=None):
     random-walk steady wind, first-order Gauss-Markov gusts with the stated sigma and L / Va; the initial
     errors of the 12 states, the wind and the gusts are drawn from the filter's P0 (the default one: 0.5 m/s,
     2 deg, 3 m/s wind, 1 m/s gusts). Aerosonde in a 300 m turn.
+
+    The M runs advance side by side: one call of the model's RK4 step (and of f, for the accelerometers)
+    mapped over the M truths per time step instead of M calls of ``Model.step`` / ``Model.xdot`` (the same
+    CasADi function evaluated column by column: the same numbers). Each run keeps its own random streams
+    (truth seed0 + run, sensors seed0 + 900 + run), drawn in the order of a run flown alone.
     """
     tp = trim(model, 25.0, R=300.0)
     sp = SensorParams()
     qc = _stated_intensities(settings if truth_settings is None else truth_settings)
     n = int(round(T / DT)) + 1
     nees, att = np.empty((M, n)), np.empty((M, n))
+    rk4, f = model.rk4.map(M), model.f.map(M)
+    u = tp.u
+    U = np.repeat(u[:, None], M, axis=1)
+    rngs = [np.random.default_rng(seed0 + run) for run in range(M)]
+    suites = [SensorSuite(model.aircraft, sp, np.random.default_rng(seed0 + 900 + run)) for run in range(M)]
+    ekfs = [EKF(model, sp, settings) for _ in range(M)]
+    xs, ws = [tp.x.copy() for _ in range(M)], [np.zeros(NW) for _ in range(M)]
     for run in range(M):
-        rng = np.random.default_rng(seed0 + run)
-        suite = SensorSuite(model.aircraft, sp, np.random.default_rng(seed0 + 900 + run))
-        ekf = EKF(model, sp, settings)
-        e0 = np.sqrt(np.diag(ekf.initial_covariance())) * rng.standard_normal(NE)
-        w = np.zeros(NW)
-        w[0:2], w[3:6] = e0[12:14], e0[14:17]
-        x, u = tp.x.copy(), tp.u
-        ekf.reset(x + e0[:12], u)
-        for k in range(n):
-            if k:
-                x = model.step(x, u, DT, w) + np.sqrt(qc[:12] * DT) * rng.standard_normal(12)
+        e0 = np.sqrt(np.diag(ekfs[run].initial_covariance())) * rngs[run].standard_normal(NE)
+        ws[run][0:2], ws[run][3:6] = e0[12:14], e0[14:17]
+        ekfs[run].reset(xs[run] + e0[:12], u)
+    for k in range(n):
+        if k:
+            Xn = np.asarray(rk4(np.column_stack(xs), U, np.column_stack(ws), DT))
+            for run in range(M):
+                rng, w = rngs[run], ws[run]
+                x = xs[run] = Xn[:, run] + np.sqrt(qc[:12] * DT) * rng.standard_normal(12)
                 w[0:2] += np.sqrt(qc[12:14] * DT) * rng.standard_normal(2)
                 kg = float(air_data(x, w, NUMPY)[0]) / settings.gust_length
                 w[3:6] = math.exp(-kg * DT) * w[3:6] + settings.gust_std * math.sqrt(-math.expm1(-2 * kg * DT)) * (
                     rng.standard_normal(3)
                 )
-            ekf.step(k * DT, suite.measure(k * DT, x, model.xdot(x, u, w), w), u)
+        Xd = np.asarray(f(np.column_stack(xs), U, np.column_stack(ws))).T.copy()  # row r: xdot of run r
+        for run in range(M):
+            ekf, x, w = ekfs[run], xs[run], ws[run]
+            ekf.step(k * DT, suites[run].measure(k * DT, x, Xd[run], w), u)
             nees[run, k] = ekf.nees(x, w)
             e = ekf.x[X.PHI : X.THETA + 1] - x[X.PHI : X.THETA + 1]
             att[run, k] = e @ np.linalg.solve(ekf.P[X.PHI : X.THETA + 1, X.PHI : X.THETA + 1], e)
