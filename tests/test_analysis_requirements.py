@@ -154,7 +154,10 @@ def test_refine_peak_takes_the_higher_of_two_peaks_and_the_disk_margin_its_worst
     assert peak == pytest.approx(f(dense).max(), rel=1e-6)
     assert w_pk == pytest.approx(dense[np.argmax(f(dense))], rel=1e-5)
     L = control.ss(control.tf([4.0], [1, 0.3, 0]))
-    alpha_ref = 1 / np.max(np.abs(1 / (1 + control.frequency_response(L, dense).complex) - 0.5))
+    jw = 1j * dense  # L(jw) = 4 / ((jw)^2 + 0.3 jw) evaluated directly on the dense grid (python-control's state-space
+    Ljw = 4.0 / (jw * jw + 0.3 * jw)  # frequency response of 2e6 points took ~2 min of the suite for the same values)
+    assert Ljw[::200_000] == pytest.approx(control.frequency_response(L, dense[::200_000]).complex, rel=1e-12)
+    alpha_ref = 1 / np.max(np.abs(1 / (1 + Ljw) - 0.5))
     assert disk_margin(L, w).alpha == pytest.approx(alpha_ref, rel=1e-6)
 
 
