@@ -37,6 +37,7 @@ import numpy as np
 import scipy.linalg
 import scipy.optimize
 from numpy.typing import NDArray
+from scipy.linalg.lapack import ztrtrs as _trtrs
 
 __all__ = [
     "ClassicalMargins",
@@ -86,7 +87,10 @@ class _Response:
     * Otherwise (Jordan blocks: the delay buffers' and integrators' repeated poles make every loop with a
       computation delay defective): the complex Schur form ``A = U T U^H``, ``G(z) = (C U) (zI - T)^-1 (U^H B) + D``,
       one back substitution over the whole frequency grid at once (O(n^2) per frequency instead of a dense
-      O(n^3) solve), or a LAPACK triangular solve per frequency for a few frequencies (the refinements).
+      O(n^3) solve); for a few frequencies (the root finding and peak refinements, most of an analysis's
+      evaluations) a LAPACK triangular solve on the same Schur form per frequency (``ztrtrs``, O(n^2): a sixth of a
+      dense LU solve's time at n = 44), each followed by one step of iterative refinement with the residual of the
+      original system, as on the grid.
 
     Both are exact to rounding; a test compares them with a dense solve per frequency.
     """
@@ -107,6 +111,10 @@ class _Response:
                 self.T, self.U, self.UB = T, U, U.conj().T @ self.B
                 self.negA = -self.A.astype(complex)
                 self.tdiag = np.diag(T).copy()
+                # the few-frequency path: -T in LAPACK's (column-major) order, the products it needs
+                self.negT_f = np.asfortranarray(-T)
+                self.UH, self.CU = U.conj().T, self.C @ U
+                self.Ac, self.Bc = self.A.astype(complex), self.B.astype(complex)
 
     def __call__(self, w: FloatArray) -> ComplexArray:
         z = _z(self, np.atleast_1d(np.asarray(w, dtype=float)))
@@ -116,13 +124,8 @@ class _Response:
             return np.broadcast_to(D.astype(complex), (len(z),) + D.shape).copy()
         if self.modal:
             return ((1.0 / (z[:, None] - self.lam[None, :])) @ self.R).reshape(len(z), ny, nu) + D[None]
-        if len(z) <= 4:  # a few frequencies (root finding, peak refinement): a dense solve each
-            out = np.empty((len(z), ny, nu), dtype=complex)
-            for k, zk in enumerate(z):
-                Mz = self.negA.copy()
-                Mz.flat[:: A.shape[0] + 1] += zk
-                out[k] = self.C @ np.linalg.solve(Mz, self.B) + D
-            return out
+        if len(z) <= 4:  # a few frequencies (root finding, peak refinement): a triangular solve each
+            return self._few(z)
         # the whole grid: back substitution on the Schur form, then one step of iterative refinement with the
         # residual of the original system (the Schur form is A's to rounding in norm; near a pole, at low frequency
         # next to the integrators, the refined solution is as accurate as a dense LU solve per frequency). The
@@ -135,6 +138,28 @@ class _Response:
         R = Bt - X * zc[None, :] + A @ X
         X = X + self.U @ _back_substitution(self.T, inv, self.U.conj().T @ R)
         return (self.C @ X).reshape(ny, nz, nu).transpose(1, 0, 2) + D[None]
+
+
+    def _few(self, z: ComplexArray) -> ComplexArray:
+        """The response at a few points ``z`` of the Schur path: per point ``(zI - T) y = U^H B`` by LAPACK's
+        triangular solve, then one step of iterative refinement with the residual ``B - (zI - A) U y`` of the
+        original system (next to the integrators, where the Schur form alone loses digits, the refined value is a
+        dense LU solve's to ~1e-12 relative); a singular ``zI - T`` (z on a pole) is left to the dense solve."""
+        n = self.A.shape[0]
+        out = np.empty((len(z),) + self.D.shape, dtype=complex)
+        for k, zk in enumerate(z):
+            Tz = self.negT_f.copy(order="F")
+            Tz.T.reshape(-1)[:: n + 1] = zk - self.tdiag  # the diagonal of zI - T (a view: Tz.T is C-contiguous)
+            y, info = _trtrs(Tz, self.UB)
+            if info != 0:
+                Mz = self.negA.copy()
+                Mz.flat[:: n + 1] += zk
+                out[k] = self.C @ np.linalg.solve(Mz, self.B) + self.D
+                continue
+            X = self.U @ y
+            y += _trtrs(Tz, self.UH @ (self.Bc - zk * X + self.Ac @ X))[0]
+            out[k] = self.CU @ y + self.D
+        return out
 
 
 def _back_substitution(T: ComplexArray, inv: ComplexArray, Y: ComplexArray) -> ComplexArray:
