@@ -80,35 +80,53 @@ def cmd_analyze(args: argparse.Namespace) -> dict[str, Any]:
     tp = trim(model, va, gamma=math.radians(args.gamma), R=R, altitude=alt)
     lin = linearize(model, tp)
     scheduled = check_scheduled(args, [args.controller])
-    if scheduled:  # designed at cruise, analysed at the stated condition
-        tp_d = trim(model, ac.cruise.Va, altitude=ac.cruise.altitude)
-        ctrl = make_controller(args.controller, ac, tp_d, model=model, delay_compensation=args.compute_delay,
-                               scheduled=True)  # fmt: skip
-        if hasattr(ctrl, "frozen"):
-            ctrl = ctrl.frozen(va, alt)
-    else:
-        ctrl = make_controller(args.controller, ac, tp, model=model, lin=lin, delay_compensation=args.compute_delay)
-    if not is_analysable(ctrl):
-        raise CLIError(f"fwctl analyze: controller {args.controller!r} ({type(ctrl).__name__}) has no linear model: "
-                       "give it a linear_blocks(x_op) method returning its discrete control.StateSpace blocks "
-                       "(fwctl.design.protocol.LinearizableController)")  # fmt: skip
     loops = tuple(x.strip() for x in args.break_at.split(",") if x.strip()) if args.break_at else None
-    an = analyze(ac, lin, ctrl, name=args.controller, loops=loops, compute_delay=args.compute_delay)
-    if not args.no_sensitivity and not scheduled:  # the sensitivities re-design the fixed design
-        from fwctl.design.analysis.sensitivity import sensitivities
+    if args.envelope and args.workers is not None and args.workers < 1:
+        raise CLIError(f"fwctl analyze: --workers must be >= 1, got {args.workers}")
 
-        an = sensitivities(an, ac, lin, ctrl)
-    out = an.as_dict()
-    if args.envelope:
+    def own(ctrl: Any) -> Any:
+        """The document's own analysis of ``ctrl`` at (va, alt), with the sensitivities of a fixed design."""
+        if not is_analysable(ctrl):
+            raise CLIError(f"fwctl analyze: controller {args.controller!r} ({type(ctrl).__name__}) has no linear "
+                           "model: give it a linear_blocks(x_op) method returning its discrete control.StateSpace "
+                           "blocks (fwctl.design.protocol.LinearizableController)")  # fmt: skip
+        an = analyze(ac, lin, ctrl, name=args.controller, loops=loops, compute_delay=args.compute_delay)
+        if not args.no_sensitivity and not scheduled:  # the sensitivities re-design the fixed design
+            from fwctl.design.analysis.sensitivity import sensitivities
+
+            an = sensitivities(an, ac, lin, ctrl)
+        return an
+
+    if not args.envelope:
+        if scheduled:  # designed at cruise, analysed at the stated condition
+            tp_d = trim(model, ac.cruise.Va, altitude=ac.cruise.altitude)
+            ctrl = make_controller(args.controller, ac, tp_d, model=model, delay_compensation=args.compute_delay,
+                                   scheduled=True)  # fmt: skip
+            if hasattr(ctrl, "frozen"):
+                ctrl = ctrl.frozen(va, alt)
+        else:
+            ctrl = make_controller(args.controller, ac, tp, model=model, lin=lin,
+                                   delay_compensation=args.compute_delay)  # fmt: skip
+        an = own(ctrl)
+        out = an.as_dict()
+    else:  # the envelope's designs are the document's (made at cruise, level flight), analysed while it runs
         import time
 
         from fwctl.studies.schedule_margins import schedule_margins
 
-        if args.workers is not None and args.workers < 1:
-            raise CLIError(f"fwctl analyze: --workers must be >= 1, got {args.workers}")
+        got: dict[str, Any] = {}
+
+        def meanwhile(fixed: Any, sched: Any) -> None:
+            ctrl = fixed
+            if scheduled:
+                ctrl = sched.frozen(va, alt) if hasattr(sched, "frozen") else sched
+            got["an"] = own(ctrl)
+
         t0 = time.perf_counter()
         sm = schedule_margins(ac, args.controller, va_grid, alt_grid, model=model, workers=args.workers,
-                              compute_delay=args.compute_delay)  # fmt: skip
+                              compute_delay=args.compute_delay, meanwhile=meanwhile)  # fmt: skip
+        an = got["an"]
+        out = an.as_dict()
         out["envelope"] = sm.to_json() | {"seconds": time.perf_counter() - t0}
         out["points"] = [p.to_json() for p in sm.points]
         if args.plot:  # the margin maps of the grid, fixed and scheduled

@@ -27,6 +27,7 @@ at a point is that PID's (the scheduling variables' own slow dynamics left out, 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -45,7 +46,8 @@ from fwctl.model.params import Aircraft
 from fwctl.model.trim import TrimPoint
 
 __all__ = ["BACKOFF", "FrozenPIDController", "PointDesign", "ScheduledPIDController", "ScheduledPIDGains",
-           "design_point", "design_scheduled_pid", "design_table", "violation", "with_climb_feedforward"]  # fmt: skip
+           "TableDesign", "design_point", "design_scheduled_pid", "design_table", "violation",
+           "with_climb_feedforward"]  # fmt: skip
 
 FloatArray = NDArray[np.float64]
 
@@ -275,16 +277,12 @@ def design_scheduled_pid(grid: ScheduleGrid, design_at: Callable[[float, float],
     return ScheduledPIDGains(grid, tuple(design_at(v, h) for v, h in grid.points))
 
 
-#: What a forked worker of :func:`design_table` designs with, set before the fork.
+#: What a forked worker of :func:`design_table` designs with (``job``: a :class:`TableDesign`), set before the fork.
 _SHARED: dict[str, Any] = {}
 
 
 def _table_point(k: int) -> PointDesign:
-    s = _SHARED
-    v, h = s["grid"].points[k]
-    tp = s["trim_at"](s["ac"], s["model"], v, h)
-    pd = design_point(s["ac"], tp, s["linearize"](s["model"], tp), s["dt"], s["base"], s["airspeed_filter"])
-    return with_climb_feedforward(pd, s["model"]) if s["grid"].pid_climb_feedforward else pd
+    return _SHARED["job"].point(k)
 
 
 def with_climb_feedforward(pd: PointDesign, model: Any) -> PointDesign:
@@ -292,6 +290,80 @@ def with_climb_feedforward(pd: PointDesign, model: Any) -> PointDesign:
     :func:`fwctl.design.climb_feedforward.climb_throttle_gain` at the point's airspeed and altitude)."""
     ff = climb_throttle_gain(model, pd.va, pd.altitude)
     return dataclasses.replace(pd, constants=pd.constants | {"ff_t_hdot": ff})
+
+
+@dataclass(frozen=True, eq=False)
+class TableDesign:
+    """The design of one gain table taken apart, for a caller that spreads its points over its own workers.
+
+    :func:`design_table` is :meth:`cached`, then :meth:`point` at every grid point, then :meth:`finish`; a caller
+    with its own processes (:func:`fwctl.studies.schedule_margins.schedule_margins`, which designs the points
+    beside its analyses of the fixed design) runs :meth:`point` in processes forked from this one and
+    :meth:`finish` here, with the same table, disk cache and in-process caches as a result.
+
+    Attributes
+    ----------
+    ac, model, grid, dt, base, trim_at, airspeed_filter
+        As :func:`design_table`.
+    """
+
+    ac: Aircraft
+    model: Any
+    grid: ScheduleGrid
+    dt: float
+    base: PIDDesign
+    trim_at: Callable[[Aircraft, Any, float, float], TrimPoint]
+    airspeed_filter: AirspeedFilterSettings | None = None
+
+    @functools.cached_property
+    def key(self) -> str:
+        """The table's key in the disk cache (:func:`fwctl.design.table_cache.table_key`)."""
+        from fwctl.design import table_cache
+
+        return table_cache.table_key(self.ac, self.model.opts, self.grid, float(self.dt), self.base,
+                                     self.airspeed_filter, BACKOFF,
+                                     f"{self.trim_at.__module__}.{self.trim_at.__qualname__}")  # fmt: skip
+
+    def cached(self) -> ScheduledPIDGains | None:
+        """The table from this process's memory or the disk cache (kept in memory), or None."""
+        from fwctl.design import table_cache
+
+        if self.key in _TABLES:
+            return _TABLES[self.key]
+        table = table_cache.load(self.key, ScheduledPIDGains, self.grid)
+        if table is not None:
+            self._remember(table)
+        return table
+
+    def point(self, k: int) -> PointDesign:
+        """The design at grid point ``k`` (of :attr:`ScheduleGrid.points`), at its trim, with the climb feed-forward
+        where the grid asks for it."""
+        v, h = self.grid.points[k]
+        tp = self.trim_at(self.ac, self.model, v, h)
+        from fwctl.model.linearize import linearize
+
+        pd = design_point(self.ac, tp, linearize(self.model, tp), self.dt, self.base, self.airspeed_filter)
+        return with_climb_feedforward(pd, self.model) if self.grid.pid_climb_feedforward else pd
+
+    def finish(self, points: Sequence[PointDesign], store: bool = True) -> ScheduledPIDGains:
+        """The table of the points' designs (one per grid point, in order; designed in other processes): kept in
+        this process's caches (as :func:`design_point` keys its points) and, with ``store``, in the disk cache."""
+        from fwctl.design import table_cache
+
+        for (v, h), pd in zip(self.grid.points, points, strict=True):
+            raw = dataclasses.replace(pd, constants=pd.constants | {"ff_t_hdot": 0.0})  # design_point's own
+            tp = self.trim_at(self.ac, self.model, v, h)
+            _POINTS[_key(self.ac, tp, self.dt, self.base, self.airspeed_filter, BACKOFF)] = raw
+        table = ScheduledPIDGains(self.grid, tuple(points))
+        if store:
+            table_cache.store(self.key, table)
+            self._remember(table)
+        return table
+
+    def _remember(self, table: ScheduledPIDGains) -> None:
+        if len(_TABLES) >= 8:
+            _TABLES.pop(next(iter(_TABLES)))
+        _TABLES[self.key] = table
 
 
 def design_table(ac: Aircraft, model: Any, grid: ScheduleGrid, dt: float, base: PIDDesign,
@@ -330,21 +402,16 @@ def design_table(ac: Aircraft, model: Any, grid: ScheduleGrid, dt: float, base: 
     -------
     ScheduledPIDGains
     """
-    from fwctl.design import table_cache
-
     if not cache:
         return _design_table(ac, model, grid, dt, base, trim_at, airspeed_filter, workers)
-    key = table_cache.table_key(ac, model.opts, grid, float(dt), base, airspeed_filter, BACKOFF,
-                                f"{trim_at.__module__}.{trim_at.__qualname__}")  # fmt: skip
-    if key in _TABLES:
-        return _TABLES[key]
-    table = table_cache.load(key, ScheduledPIDGains, grid)
+    job = TableDesign(ac, model, grid, dt, base, trim_at, airspeed_filter)
+    table = job.cached()
     if table is None:
         table = _design_table(ac, model, grid, dt, base, trim_at, airspeed_filter, workers)
-        table_cache.store(key, table)
-    if len(_TABLES) >= 8:
-        _TABLES.pop(next(iter(_TABLES)))
-    _TABLES[key] = table
+        from fwctl.design import table_cache
+
+        table_cache.store(job.key, table)
+        job._remember(table)
     return table
 
 
@@ -358,24 +425,19 @@ def _design_table(ac: Aircraft, model: Any, grid: ScheduleGrid, dt: float, base:
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    from fwctl.model.linearize import linearize
-
-    _SHARED.update(ac=ac, model=model, grid=grid, dt=dt, base=base, airspeed_filter=airspeed_filter, trim_at=trim_at,
-                   linearize=linearize)  # fmt: skip
+    job = TableDesign(ac, model, grid, dt, base, trim_at, airspeed_filter)
     idx = range(len(grid.points))
     fork = "fork" in multiprocessing.get_all_start_methods() and not multiprocessing.current_process().daemon
+    if workers <= 1 or not fork or len(idx) < 2:
+        return ScheduledPIDGains(grid, tuple(job.point(k) for k in idx))
+    _SHARED.update(job=job)
     try:
-        if workers <= 1 or not fork or len(idx) < 2:
-            return ScheduledPIDGains(grid, tuple(_table_point(k) for k in idx))
         ctx = multiprocessing.get_context("fork")
         with ProcessPoolExecutor(max_workers=min(workers, len(idx)), mp_context=ctx) as ex:
             pts = list(ex.map(_table_point, idx))
     finally:
         _SHARED.clear()
-    for (v, h), pd in zip(grid.points, pts, strict=True):  # this process's cache, as design_point keys it
-        raw = dataclasses.replace(pd, constants=pd.constants | {"ff_t_hdot": 0.0})  # design_point's own
-        _POINTS[_key(ac, trim_at(ac, model, v, h), dt, base, airspeed_filter, BACKOFF)] = raw
-    return ScheduledPIDGains(grid, tuple(pts))
+    return job.finish(pts, store=False)
 
 
 class FrozenPIDController(PIDController):

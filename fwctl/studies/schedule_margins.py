@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Any
@@ -134,24 +134,27 @@ class ScheduleMargins:
         return out
 
 
-#: What a forked worker analyses with, set before the fork.
+#: What the forked workers analyse with, set before each fork (the scheduled design only before the second pool's).
 _SHARED: dict[str, Any] = {}
 
 
-def _point(ac: Aircraft, model: Model, name: str, fixed: Any, sched: Any, va: float, h: float,
-           design: tuple[float, float, float], compute_delay: bool
-           ) -> tuple[MarginPoint | None, MarginPoint]:  # fmt: skip
-    here = linearized_point(model, va, h, 0.0)  # one trim, linearization and plant for both designs
-    b = margin_point(ac, model, fixed, name, va, h, 0.0, design, compute_delay, linearized=here)
-    if sched is None:
-        return None, b
-    ctrl = sched.frozen(va, h) if hasattr(sched, "frozen") else sched
-    return margin_point(ac, model, ctrl, name, va, h, 0.0, design, compute_delay, linearized=here), b
+def _point(ac: Aircraft, model: Model, name: str, ctrl: Any, va: float, h: float, design: tuple[float, float, float],
+           compute_delay: bool, scheduled: bool) -> MarginPoint:  # fmt: skip
+    """One design at one condition: the fixed one, or the scheduled one frozen there."""
+    here = linearized_point(model, va, h, 0.0)
+    if scheduled and hasattr(ctrl, "frozen") and not isinstance(here, Exception):
+        ctrl = ctrl.frozen(va, h)
+    return margin_point(ac, model, ctrl, name, va, h, 0.0, design, compute_delay, linearized=here)
 
 
-def _work(cond: tuple[float, float]) -> tuple[MarginPoint | None, MarginPoint]:
+def _work(task: tuple[str, Any]) -> Any:
+    """A worker's task: ``("table", k)`` a gain-table point's design, ``("fixed" | "scheduled", (va, h))`` an
+    analysis."""
+    kind, arg = task
     s = _SHARED
-    return _point(s["ac"], s["model"], s["name"], s["fixed"], s["sched"], *cond, s["design"], s["compute_delay"])
+    if kind == "table":
+        return s["table"].point(arg)
+    return _point(s["ac"], s["model"], s["name"], s[kind], *arg, s["design"], s["compute_delay"], kind == "scheduled")
 
 
 def schedule_margins(
@@ -164,6 +167,7 @@ def schedule_margins(
     workers: int | None = None,
     compute_delay: bool = False,
     midpoints: bool = True,
+    meanwhile: Callable[[Any, Any], Any] | None = None,
 ) -> ScheduleMargins:
     """The scheduled and the fixed cruise design of ``controller`` analysed over va x altitude and the midpoints.
 
@@ -184,41 +188,102 @@ def schedule_margins(
         One sample of computation delay at the actuators (the MPC compensating it).
     midpoints : bool
         Also analyse the midpoints between the design grid's points (default); False: the grid alone.
+    meanwhile : callable, optional
+        ``meanwhile(fixed, scheduled)``, called in this process with the two designs (``scheduled`` None for a
+        controller without one) once every analysis is under way: work of the caller's (``fwctl analyze``'s own
+        analysis at cruise) done while the workers analyse.
+
+    Notes
+    -----
+    The fixed design is made first and the workers analysing it are forked at once; with the gain-table PID
+    whose table is not cached, the table's points are designed first in the same processes
+    (:class:`fwctl.design.schedule_pid.TableDesign`). Meanwhile this process makes the scheduled design (from the
+    table), then forks a second set of workers for its analyses. Every task is handed out one at a time, so no
+    worker idles while another has a queue. The points' trims and linearizations are made in the worker analysing
+    them (about 2 ms each).
     """
     model = Model(ac) if model is None else model
     grid = schedule_grid(ac)
     cruise = (float(ac.cruise.Va), float(ac.cruise.altitude))
     tp = trim(model, cruise[0], altitude=cruise[1])
     fixed = make_controller(controller, ac, tp, model=model, lin=linearize(model, tp), delay_compensation=compute_delay)
-    sched = None
     n = min(len(os.sched_getaffinity(0)), 4) if workers is None else max(1, int(workers))
-    if controller == "pid" and grid.pid == "table":  # the gain table's points designed in parallel (then cached)
-        from fwctl.design.pid_design import pid_design_for
-        from fwctl.design.registry import DEFAULT_DT, grid_trim
-        from fwctl.design.schedule_pid import design_table
-
-        design_table(ac, model, grid, DEFAULT_DT["pid"], pid_design_for(ac), grid_trim, workers=n)
-    if controller in SCHEDULED:
-        sched = make_controller(controller, ac, tp, model=model, delay_compensation=compute_delay, scheduled=True)
     vas = tuple(float(v) for v in (grid.va if va is None else va))
     alts = tuple(float(h) for h in (grid.altitude if altitude is None else altitude))
     conds = [(v, h) for h in alts for v in vas]
     mids = [c for c in grid.midpoints() if c not in conds] if midpoints else []
     design = (*cruise, 0.0)
     everything = conds + mids
-    if n == 1 or len(everything) < 4 or "fork" not in multiprocessing.get_all_start_methods():
-        res = [_point(ac, model, controller, fixed, sched, v, h, design, compute_delay) for v, h in everything]
+    table = None
+    if controller == "pid" and grid.pid == "table":  # the gain table's points, designed in the workers if not cached
+        from fwctl.design.pid_design import pid_design_for
+        from fwctl.design.registry import DEFAULT_DT, grid_trim
+        from fwctl.design.schedule_pid import TableDesign
+
+        table = TableDesign(ac, model, grid, DEFAULT_DT["pid"], pid_design_for(ac), grid_trim)
+        if table.cached() is not None:
+            table = None
+
+    def scheduled_design() -> Any:
+        if controller not in SCHEDULED:
+            return None
+        return make_controller(controller, ac, tp, model=model, delay_compensation=compute_delay, scheduled=True)
+
+    fork = "fork" in multiprocessing.get_all_start_methods() and not multiprocessing.current_process().daemon
+    if n == 1 or len(everything) < 4 or not fork:
+        if table is not None:
+            table.finish([table.point(k) for k in range(len(grid.points))])
+        sched = scheduled_design()
+        if meanwhile is not None:
+            meanwhile(fixed, sched)
+        fx = [_point(ac, model, controller, fixed, v, h, design, compute_delay, False) for v, h in everything]
+        sc = [None if sched is None else _point(ac, model, controller, sched, v, h, design, compute_delay, True)
+              for v, h in everything]  # fmt: skip
     else:
-        _SHARED.update(ac=ac, model=model, name=controller, fixed=fixed, sched=sched, design=design,
-                       compute_delay=compute_delay)  # fmt: skip
-        try:
-            with ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("fork")) as pool:
-                res = list(pool.map(_work, everything, chunksize=max(1, len(everything) // (4 * n))))
-        finally:
-            _SHARED.clear()
+        sched, fx, sc = _in_workers(n, everything, table, scheduled_design, meanwhile,
+                                    dict(ac=ac, model=model, name=controller, fixed=fixed, design=design,
+                                         compute_delay=compute_delay))  # fmt: skip
     on_grid = set(grid.points) if hasattr(sched, "frozen") else {cruise}  # the PID's scaling has no grid
     points = tuple(SchedulePoint(v, h, (v, h) in on_grid, k >= len(conds), s, f)
-                   for k, ((v, h), (s, f)) in enumerate(zip(everything, res, strict=True)))  # fmt: skip
+                   for k, ((v, h), s, f) in enumerate(zip(everything, sc, fx, strict=True)))  # fmt: skip
     return ScheduleMargins(
         ac.name, controller, grid if sched is not None else None, cruise, points, vas, alts, compute_delay
     )
+
+
+def _in_workers(n: int, conds: list[tuple[float, float]], table: Any, scheduled_design: Callable[[], Any],
+                meanwhile: Callable[[Any, Any], Any] | None, shared: dict[str, Any]
+                ) -> tuple[Any, list[MarginPoint], list[MarginPoint | None]]:  # fmt: skip
+    """:func:`schedule_margins`'s work in two sets of ``n`` forked workers: the first (forked with the fixed design)
+    designs the missing gain table's points, then analyses the fixed design; the second (forked once this process
+    has made the scheduled design) analyses the scheduled one."""
+    ctx = multiprocessing.get_context("fork")
+    pools: list[ProcessPoolExecutor] = []
+    try:
+        _SHARED.update(shared, table=table)
+        first = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+        pools.append(first)
+        table_jobs = [] if table is None else [first.submit(_work, ("table", k)) for k in range(len(table.grid.points))]
+        fixed_jobs = [first.submit(_work, ("fixed", c)) for c in conds]
+        if table is not None:
+            table.finish([f.result() for f in table_jobs])
+        sched = scheduled_design()
+        sched_jobs: list[Any] = []
+        if sched is not None:
+            _SHARED["scheduled"] = sched
+            second = ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+            pools.append(second)
+            sched_jobs = [second.submit(_work, ("scheduled", c)) for c in conds]
+        if meanwhile is not None:
+            meanwhile(shared["fixed"], sched)
+        fx = [f.result() for f in fixed_jobs]
+        sc = [f.result() for f in sched_jobs] if sched_jobs else [None] * len(conds)
+    except BaseException:
+        for p in pools:
+            p.shutdown(wait=False, cancel_futures=True)
+        raise
+    finally:
+        _SHARED.clear()
+    for p in pools:
+        p.shutdown()
+    return sched, fx, sc
