@@ -181,7 +181,7 @@ def _design_point(ac: Aircraft, tp: TrimPoint, lin: Any, dt: float, base: PIDDes
         except PIDDesignError:
             continue
         ctrl = PIDController(ac, tp, g, dt, airspeed_filter=airspeed_filter, compiled=False)
-        failed = analyze(ac, lin, ctrl, labels=False, name="pid", compute_delay=True).failed()
+        failed = analyze(ac, lin, ctrl, labels=False, name="pid", compute_delay=True, detail="requirements").failed()
         pd = PointDesign(float(tp.Va), float(tp.altitude), g, ctrl.law_constants(), dict(factors), not failed,
                          tuple(r.name for r in failed))  # fmt: skip
         if not failed:

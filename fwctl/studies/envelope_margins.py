@@ -183,7 +183,7 @@ def margin_point(ac: Aircraft, model: Model, ctrl: Any, name: str, va: float, al
     tp, lin = got
     if ctrl is None:
         ctrl = make_controller(name, ac, tp, model=model, lin=lin, delay_compensation=compute_delay)
-    an = analyze(ac, lin, ctrl, labels=False, name=name, compute_delay=compute_delay)
+    an = analyze(ac, lin, ctrl, labels=False, name=name, compute_delay=compute_delay, detail="margins")
     acts = [lr for lr in an.loops if lr.break_point in ACTUATORS]
     return MarginPoint(
         va, altitude, gamma, at_design, True, requirements_pass=not an.failed(),

@@ -655,8 +655,8 @@ def simultaneous_disk_margin(Lw: ComplexArray, L: control.StateSpace | None = No
     return disk_from_alpha(float(1.0 / worst))
 
 
-def sensitivity_peaks(Lw: ComplexArray, L: control.StateSpace | None = None, w: FloatArray | None = None
-                      ) -> tuple[float, float, FloatArray, FloatArray]:
+def sensitivity_peaks(Lw: ComplexArray, L: control.StateSpace | None = None, w: FloatArray | None = None,
+                      refine_Mt: bool = True) -> tuple[float, float, FloatArray, FloatArray]:
     """Peaks ``Ms``, ``Mt`` and the singular values of S and T over frequency.
 
     Parameters
@@ -668,6 +668,8 @@ def sensitivity_peaks(Lw: ComplexArray, L: control.StateSpace | None = None, w: 
         (:func:`refine_peak`).
     w : ndarray, shape (nw,), optional
         The grid of ``Lw`` [rad/s].
+    refine_Mt : bool
+        With ``L`` and ``w``: refine ``Mt`` too (default); False refines ``Ms`` alone and reads ``Mt`` on the grid.
 
     Returns
     -------
@@ -701,5 +703,6 @@ def sensitivity_peaks(Lw: ComplexArray, L: control.StateSpace | None = None, w: 
             return _sigma_max(eye - np.linalg.inv(eye + ev(x)))
 
         Ms = refine_peak(s_max, w, sS[:, 0], batched=ev.modal)[0]
-        Mt = refine_peak(t_max, w, sT[:, 0], batched=ev.modal)[0]
+        if refine_Mt:
+            Mt = refine_peak(t_max, w, sT[:, 0], batched=ev.modal)[0]
     return Ms, Mt, sS, sT

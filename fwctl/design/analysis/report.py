@@ -45,8 +45,12 @@ from fwctl.design.lqr import LQRController
 from fwctl.design.mpc import MPCController
 from fwctl.design.pid import PIDController
 
-__all__ = ["REQUIREMENTS", "LoopResult", "Requirement", "Sensitivity", "Analysis", "analyze", "bandwidth",
+__all__ = ["DETAILS", "REQUIREMENTS", "LoopResult", "Requirement", "Sensitivity", "Analysis", "analyze", "bandwidth",
            "actuator_model", "requirements_of", "loop_result"]  # fmt: skip
+
+#: The levels of :func:`analyze`'s ``detail``: everything refined, what the envelope's margins read, what the
+#: requirements read.
+DETAILS = ("full", "margins", "requirements")
 
 #: key -> (limit, sense, unit). Senses: ``">=|x|"`` in magnitude (a phase margin of -55 deg meets 45 deg), ``">="``,
 #: ``"<="``, ``"<"``; the margins count only for a stable closed loop.
@@ -358,7 +362,8 @@ def _condition(tp: Any) -> dict[str, Any]:
 
 
 def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = None, n_freq: int = 400,
-            labels: bool = True, name: str | None = None, compute_delay: bool = False) -> Analysis:
+            labels: bool = True, name: str | None = None, compute_delay: bool = False, detail: str = "full"
+            ) -> Analysis:  # fmt: skip
     """Margins, sensitivities, poles and gains of a design flying the aircraft linearized as ``lin``.
 
     Parameters
@@ -383,21 +388,38 @@ def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = Non
     compute_delay : bool
         Analyse the loop with one controller sample of computation delay at every actuator input (as the
         harness flies with ``compute_delay``, the comparison report's default).
+    detail : {"full", "margins", "requirements"}
+        What is refined between the grid's frequencies (:data:`DETAILS`): ``"full"`` everything (default);
+        ``"margins"`` what the margins across the envelope read (:func:`fwctl.studies.envelope_margins.margin_point`:
+        the requirements, the disk margins, the simultaneous one): each loop's Ms and Mt and the Mt of the actuator
+        loops are their grid maxima; ``"requirements"`` only what :meth:`Analysis.failed` reads (the gain-table
+        design's check): the loops' disk margins on the grid, no simultaneous disk margin (NaN). Every value a level
+        keeps is the full analysis's, exactly.
 
     Returns
     -------
     Analysis
+
+    Raises
+    ------
+    ValueError
+        An unknown ``detail``.
     """
+    if detail not in DETAILS:
+        raise ValueError(f"unknown analysis detail {detail!r}; valid: {', '.join(DETAILS)}")
     law = mpc_affine_law(ctrl.mpc) if isinstance(ctrl, MPCController) else None
     lm = loop_model(ctrl, lin, compute_delay=compute_delay, ac=ac)
     w = frequency_grid(lm.dt, n=n_freq)
     cl = lm.closed()
     stable = bool(np.max(np.abs(np.linalg.eigvals(cl.A))) < 1.0)
-    results = [loop_result(bp, L, w, stable) for bp, L in lm.loops_at_a_time(loops or lm.loops).items()]
+    results = [loop_result(bp, L, w, stable, detail) for bp, L in lm.loops_at_a_time(loops or lm.loops).items()]
     Lsys = lm.loop_transfer(list(lm.actuators))
     Lmimo = freqresp(Lsys, w)
-    Ms, Mt, sS, sT = sensitivity_peaks(Lmimo, Lsys, w)
-    sim = simultaneous_disk_margin(Lmimo, Lsys, w)
+    Ms, Mt, sS, sT = sensitivity_peaks(Lmimo, Lsys, w, refine_Mt=detail == "full")
+    if detail == "requirements":
+        sim = DiskMargin(math.nan, math.nan, math.nan)
+    else:
+        sim = simultaneous_disk_margin(Lmimo, Lsys, w)
     classical = None
     tables: list[GainTable] = []
     if labels:
@@ -422,9 +444,14 @@ def analyze(ac: Any, lin: Any, ctrl: Any, *, loops: tuple[str, ...] | None = Non
                     bandwidth_rad_s=wb)  # fmt: skip
 
 
-def loop_result(bp: str, L: control.StateSpace, w: NDArray[np.float64], stable: bool) -> LoopResult:
-    """Margins, disk margin and refined Ms / Mt of the SISO loop ``L`` broken at ``bp`` on the grid ``w`` [rad/s]."""
+def loop_result(bp: str, L: control.StateSpace, w: NDArray[np.float64], stable: bool, detail: str = "full"
+                ) -> LoopResult:  # fmt: skip
+    """Margins, disk margin and refined Ms / Mt of the SISO loop ``L`` broken at ``bp`` on the grid ``w`` [rad/s]
+    (with ``detail`` as :func:`analyze`'s: Ms / Mt on the grid unless ``"full"``, the disk margin on the grid for
+    ``"requirements"``)."""
     Lw = freqresp(L, w)
-    Ms, Mt, _, _ = sensitivity_peaks(Lw, L, w)
+    full = detail == "full"
+    Ms, Mt, _, _ = sensitivity_peaks(Lw, L if full else None, w if full else None)
     return LoopResult(bp, classical_margins(L, w, closed_loop_stable=stable, response=Lw[:, 0, 0]),
-                      disk_margin(L, w, Lw[:, 0, 0]), Ms, Mt, L, Lw[:, 0, 0])  # fmt: skip
+                      disk_margin(L, w, Lw[:, 0, 0], refine=detail != "requirements"), Ms, Mt, L,
+                      Lw[:, 0, 0])  # fmt: skip
