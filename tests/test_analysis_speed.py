@@ -145,9 +145,10 @@ def test_frequency_response_equals_a_dense_solve_per_frequency(setups, aircraft,
         np.testing.assert_array_less(np.abs(ev(w) - ref) / scale, 1e-7)
         hi = w > 0.01
         np.testing.assert_array_less((np.abs(ev(w) - ref) / scale)[hi], 1e-9)
-        few = w[::97]  # one frequency at a time (the refinements' path)
+        few = w[::97]  # one frequency at a time (the refinements' path: a triangular solve on the Schur form)
         one = np.concatenate([ev(np.array([x])) for x in few])
         np.testing.assert_array_less(np.abs(one - ref[::97]) / scale[::97], 1e-7)
+        np.testing.assert_array_less((np.abs(one - ref[::97]) / scale[::97])[few > 0.01], 1e-9)
     if delay:
         assert False in kinds  # the computation delay's buffers make the loops defective: the Schur path ran
 
@@ -248,3 +249,28 @@ def test_step_responses_advanced_by_chunks_equal_the_recursion():
         np.testing.assert_allclose(X, Xr, rtol=1e-10, atol=1e-12)
         if n:
             np.testing.assert_allclose(out, np.array(ref), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize(("aircraft", "controller"), [("aerosonde", "pid"), ("cessna172", "lqr"), ("aerosonde", "mpc")])
+def test_detail_levels_keep_the_full_analysis_values(setups, aircraft, controller):
+    """``analyze(detail="margins")`` (the envelope's margins) and ``"requirements"`` (the gain table's check) skip
+    refinements their callers do not read; every value they keep is the full analysis's, bit for bit, and what they
+    skip is the grid's reading (never above the refined peak)."""
+    ac, lin, ctrl, _ = _loop(setups, aircraft, controller, True)
+    full, margins, reqs = (analyze(ac, lin, ctrl, labels=False, compute_delay=True, detail=d)
+                           for d in ("full", "margins", "requirements"))  # fmt: skip
+    for an in (margins, reqs):
+        assert [(r.name, r.value, r.passed) for r in an.requirements] == [
+            (r.name, r.value, r.passed) for r in full.requirements
+        ]
+        assert an.Ms == full.Ms and an.stable == full.stable
+        for a, b in zip(an.loops, full.loops, strict=True):
+            assert a.margins == b.margins
+            assert a.Ms <= b.Ms and a.Mt <= b.Mt
+    assert margins.simultaneous == full.simultaneous
+    assert [lr.disk for lr in margins.loops] == [lr.disk for lr in full.loops]
+    assert all(a.disk.alpha >= b.disk.alpha for a, b in zip(reqs.loops, full.loops, strict=True))  # grid: no worse
+    assert math.isnan(reqs.simultaneous.alpha)
+    assert any(a.Ms < b.Ms for a, b in zip(margins.loops, full.loops, strict=True))  # the skipped refinement
+    with pytest.raises(ValueError, match="unknown analysis detail 'some'"):
+        analyze(ac, lin, ctrl, labels=False, compute_delay=True, detail="some")

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import functools
 import math
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import casadi as ca
 import control
@@ -404,8 +406,14 @@ class AffineLaw:
         return self.Fz @ z0 + self.Fr @ r + self.Fp @ du_prev + self.f0
 
 
+#: The affine law of each MPC (weakly keyed by the controller, with the QP data and augmentation it was made from):
+#: an analysis needs it twice and an envelope of analyses of one design once per point.
+_LAWS: weakref.WeakKeyDictionary[Any, tuple[Any, Any, AffineLaw]] = weakref.WeakKeyDictionary()
+
+
 def mpc_affine_law(mpc: LinearMPC) -> AffineLaw:
-    """The exact unconstrained equivalent of an MPC's QP, from the QP matrices the solver is given.
+    """The exact unconstrained equivalent of an MPC's QP, from the QP matrices the solver is given (made once per
+    MPC and QP: the sparse factorization below is a third of an MPC analysis).
 
     Parameters
     ----------
@@ -423,6 +431,15 @@ def mpc_affine_law(mpc: LinearMPC) -> AffineLaw:
     inequality; the KKT system of what remains is factorized once (sparse LU) and solved for the affine
     maps of the data vector ``(z0, r, du_prev)``.
     """
+    got = _LAWS.get(mpc)
+    if got is not None and got[0] is mpc.qp and got[1] is mpc.aug:
+        return got[2]
+    law = _affine_law(mpc)
+    _LAWS[mpc] = (mpc.qp, mpc.aug, law)
+    return law
+
+
+def _affine_law(mpc: LinearMPC) -> AffineLaw:
     qp, a = mpc.qp, mpc.aug
     N, nz, nu, nt = mpc.N, a.nz, a.nu, a.nt
     n_keep = (N + 1) * nz + N * nu
