@@ -11,7 +11,10 @@ scaled at that airspeed), the MPC as the nearest grid point's design. Both are a
 every midpoint between the scheduled design's grid points (:meth:`fwctl.design.schedule.ScheduleGrid.midpoints`).
 A controller without a scheduled design is analysed fixed only.
 
-The points are analysed in ``workers`` processes (forked: each inherits the designs and the model).
+The points are analysed in two sets of ``workers`` forked processes: the first, forked as soon as the fixed design
+exists, analyses it (after designing the points of a gain table that is not cached yet); the second, forked once
+this process has made the scheduled design meanwhile, analyses that one. Each analysis refines only what a point
+reports (``analyze(..., detail="margins")``).
 """
 
 from __future__ import annotations
