@@ -130,15 +130,14 @@ class _Response:
         # residual of the original system (the Schur form is A's to rounding in norm; near a pole, at low frequency
         # next to the integrators, the refined solution is as accurate as a dense LU solve per frequency). The
         # columns of the (n, nz nu) right-hand sides are (frequency, input) pairs: every product is one GEMM.
-        # In Schur coordinates y (X = U y) throughout: the output is (C U) (y + dy).
         nz = len(z)
         zc = np.repeat(z, nu)  # (nz nu,)
         inv = 1.0 / (zc[None, :] - self.tdiag[:, None])  # (n, nz nu)
-        Y = _back_substitution(self.T, inv, np.tile(self.UB, (1, nz)))
-        X = self.U @ Y
-        R = np.tile(self.Bc, (1, nz)) - X * zc[None, :] + self.Ac @ X
-        Y += _back_substitution(self.T, inv, self.UH @ R)
-        return (self.CU @ Y).reshape(ny, nz, nu).transpose(1, 0, 2) + D[None]
+        Bt = np.tile(self.B, (1, nz))
+        X = self.U @ _back_substitution(self.T, inv, np.tile(self.UB, (1, nz)))
+        R = Bt - X * zc[None, :] + A @ X
+        X = X + self.U @ _back_substitution(self.T, inv, self.U.conj().T @ R)
+        return (self.C @ X).reshape(ny, nz, nu).transpose(1, 0, 2) + D[None]
 
     def _few(self, z: ComplexArray) -> ComplexArray:
         """The response at a few points ``z`` of the Schur path: per point ``(zI - T) y = U^H B`` by LAPACK's
