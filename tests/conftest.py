@@ -126,3 +126,15 @@ def gym_pid_episode(x8):
     pid.reset()
     cmds = [pid.step(0.0, observe(ac, ep.x[k]), ep.targets[k]) for k in range(ep.steps)]
     return ep, cmds
+
+
+@pytest.fixture
+def isolated_table_cache(tmp_path, monkeypatch):
+    """The PID gain-table disk cache in ``tmp_path`` (returned: its folder) and this process's caches of tables and
+    point designs emptied (tests/test_climb_feedforward.py, tests/test_scheduled_workers.py)."""
+    from fwctl.design import schedule_pid, table_cache
+
+    monkeypatch.setattr(table_cache, "table_dir", lambda: tmp_path / "pid_tables")
+    monkeypatch.setattr(schedule_pid, "_TABLES", {})
+    monkeypatch.setattr(schedule_pid, "_POINTS", {})
+    return tmp_path / "pid_tables"

@@ -136,16 +136,7 @@ def test_feedforward_is_the_gain_times_the_reference_rate(cessna, cessna_model):
 
 
 # -- the disk cache of the gain table -------------------------------------------------------------------------------
-@pytest.fixture
-def isolated_cache(tmp_path, monkeypatch):
-    """The gain-table cache in ``tmp_path`` and this process's caches of tables and point designs emptied."""
-    monkeypatch.setattr(table_cache, "table_dir", lambda: tmp_path / "pid_tables")
-    monkeypatch.setattr(schedule_pid, "_TABLES", {})
-    monkeypatch.setattr(schedule_pid, "_POINTS", {})
-    return tmp_path / "pid_tables"
-
-
-def test_cached_table_is_the_fresh_design_and_a_setting_invalidates_it(isolated_cache, aerosonde, monkeypatch):
+def test_cached_table_is_the_fresh_design_and_a_setting_invalidates_it(isolated_table_cache, aerosonde, monkeypatch):
     """The Aerosonde's gain table on one point (25 m/s, 100 m): designed once and written to the cache; a new process
     (the in-process caches emptied) reads it back without designing (the design function replaced by one that
     fails), equal to a fresh design (cache=False) in every constant and gain; a changed design setting (``wn_V``), a
@@ -155,7 +146,7 @@ def test_cached_table_is_the_fresh_design_and_a_setting_invalidates_it(isolated_
     model = model_for(aerosonde)
     grid, base = ScheduleGrid(va=(25.0,), altitude=(100.0,)), pid_design_for(aerosonde)
     first = design_table(aerosonde, model, grid, 0.01, base, grid_trim)
-    files = sorted(isolated_cache.glob("pid_table_*.pkl"))
+    files = sorted(isolated_table_cache.glob("pid_table_*.pkl"))
     assert len(files) == 1
     designed = []
     real = schedule_pid._design_table
@@ -179,7 +170,7 @@ def test_cached_table_is_the_fresh_design_and_a_setting_invalidates_it(isolated_
     design_table(aerosonde, model, grid, 0.01, dataclasses.replace(base, wn_V=0.9 * base.wn_V), grid_trim)
     design_table(aerosonde, model, dataclasses.replace(grid, pid_climb_feedforward=False), 0.01, base, grid_trim)
     design_table(aerosonde, model, grid, 0.02, base, grid_trim)
-    assert len(designed) == n + 3 and len(list(isolated_cache.glob("pid_table_*.pkl"))) == 4
+    assert len(designed) == n + 3 and len(list(isolated_table_cache.glob("pid_table_*.pkl"))) == 4
     key = files[0].stem.removeprefix("pid_table_")
     files[0].write_bytes(b"not a pickle")
     monkeypatch.setattr(schedule_pid, "_TABLES", {})

@@ -13,22 +13,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fwctl.design import schedule_pid, table_cache
+from fwctl.design import schedule_pid
 from fwctl.design.pid_design import pid_design_for
 from fwctl.design.registry import DEFAULT_DT, grid_trim
 from fwctl.design.schedule import schedule_grid
 from fwctl.design.schedule_pid import ScheduledPIDController, TableDesign, design_table
 from fwctl.model.dynamics import Model
 from fwctl.studies.schedule_margins import schedule_margins
-
-
-@pytest.fixture
-def empty_cache(tmp_path, monkeypatch):
-    """The gain-table cache in ``tmp_path``, this process's caches of tables and point designs emptied."""
-    monkeypatch.setattr(table_cache, "table_dir", lambda: tmp_path / "pid_tables")
-    monkeypatch.setattr(schedule_pid, "_TABLES", {})
-    monkeypatch.setattr(schedule_pid, "_POINTS", {})
-    return tmp_path / "pid_tables"
 
 
 def _run(ac, model, controller, workers):
@@ -47,12 +38,12 @@ def _same_points(a, b):
         assert p.fixed.as_dict() == q.fixed.as_dict() and p.scheduled.as_dict() == q.scheduled.as_dict()
 
 
-def test_pid_table_designed_in_the_workers_is_the_in_process_one(aerosonde, empty_cache, monkeypatch):
+def test_pid_table_designed_in_the_workers_is_the_in_process_one(aerosonde, isolated_table_cache, monkeypatch):
     model = Model(aerosonde)
     grid = schedule_grid(aerosonde)
     forked, seen = _run(aerosonde, model, "pid", 2)
     assert len(seen) == 1 and isinstance(seen[0][1], ScheduledPIDController)
-    assert len(list(empty_cache.glob("pid_table_*.pkl"))) == 1  # designed in the workers, then cached
+    assert len(list(isolated_table_cache.glob("pid_table_*.pkl"))) == 1  # designed in the workers, then cached
     job = TableDesign(aerosonde, model, grid, DEFAULT_DT["pid"], pid_design_for(aerosonde), grid_trim)
     from_workers = job.cached()
     monkeypatch.setattr(schedule_pid, "_TABLES", {})
