@@ -122,9 +122,10 @@ class CondensedRTI:
         The slacks' linear and quadratic penalties.
     settings : dict, optional
         DAQP settings (``iter_limit``, ``primal_tol``...), default DAQP's.
-    warm : casadi.Function, optional
-        The compiled free response of :func:`~fwctl.design.nmpc_problem.warm_function` (else a numpy loop).
-    ja : ndarray, optional
+    warm : casadi.Function
+        The compiled free response of :func:`~fwctl.design.nmpc_problem.warm_function` (the RTI's own, for its
+        OSQP warm start: one expression of the recursion for both paths).
+    ja : ndarray
         The buffer the preparation writes the dynamics Jacobians' nonzeros to (``warm``'s first argument).
 
     Attributes
@@ -134,8 +135,8 @@ class CondensedRTI:
     """
 
     def __init__(self, L: QPLayout, P: sp.csc_matrix, A: sp.csc_matrix, Mu: FloatArray, soft_rows: NDArray[np.bool_],
-                 weight_l1: float, weight_l2: float, settings: dict[str, Any] | None = None, warm: Any = None,
-                 ja: FloatArray | None = None) -> None:
+                 weight_l1: float, weight_l2: float, *, warm: Any, ja: FloatArray,
+                 settings: dict[str, Any] | None = None) -> None:
         import daqp
 
         if not weight_l2 > 0.0:
@@ -166,15 +167,12 @@ class CondensedRTI:
         self._sense = np.zeros(self._m, dtype=np.int32)
         self._sense[2 * n:] = _DAQP_SOFT
         self._zf = np.zeros((N + 1, nz))
-        self._weval = None
-        if warm is not None:  # (ja, c, gap) -> zf through the function's buffer interface
-            if ja is None:
-                raise ValueError("CondensedRTI: the free-response function needs the dynamics Jacobians' buffer ja")
-            self._c, self._gap = np.zeros(N * nz), np.zeros(nz)
-            self._wbuf, self._weval = warm.buffer()
-            for i, arr in enumerate((ja, self._c, self._gap)):
-                self._wbuf.set_arg(i, memoryview(arr))
-            self._wbuf.set_res(0, memoryview(self._zf.reshape(-1)))
+        # (ja, c, gap) -> zf through the function's buffer interface
+        self._c, self._gap = np.zeros(N * nz), np.zeros(nz)
+        self._wbuf, self._weval = warm.buffer()
+        for i, arr in enumerate((ja, self._c, self._gap)):
+            self._wbuf.set_arg(i, memoryview(arr))
+        self._wbuf.set_res(0, memoryview(self._zf.reshape(-1)))
         self._x = np.zeros(L.n)
         self._model: Any = None
         self._cold = True
@@ -233,17 +231,9 @@ class CondensedRTI:
         N, nz, nu = L.N, L.nz, L.nu
         n = N * nu
         zf = self._zf
-        if self._weval is not None:  # free response zf_k+1 = A_k zf_k + c_k, zf_0 = gap: the compiled recursion
-            np.negative(lo[:nz], out=self._gap)
-            np.negative(lo[nz: L.iin], out=self._c)
-            self._weval()
-        else:
-            A = self._A
-            zf[0] = -lo[:nz]
-            c = -lo[nz: L.iin].reshape(N, nz)
-            for k in range(N):
-                np.matmul(A[k], zf[k], out=zf[k + 1])
-                zf[k + 1] += c[k]
+        np.negative(lo[:nz], out=self._gap)  # free response zf_k+1 = A_k zf_k + c_k, zf_0 = gap: the compiled
+        np.negative(lo[nz: L.iin], out=self._c)  # recursion
+        self._weval()
         wz = np.matmul(self._Q, zf[:, :, None])[:, :, 0]
         wz += q[: L.iu].reshape(N + 1, nz)
         f = q[L.iu: L.is_] + self._G.reshape(-1, n).T @ wz.reshape(-1)
